@@ -1,0 +1,41 @@
+cmake_minimum_required(VERSION 3.25)
+project(needlerl VERSION 0.1.0 LANGUAGES CXX)
+
+# needlerl: learn surgical needle pick-and-place with TD3 + HER, served as an experiment daemon.
+# Libraries: sim (ODE needle world), learner (TD3 + HER), server (HTTP daemon, SQLite queue);
+# the needlerl executable is a thin main over them.
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+
+option(NEEDLERL_NATIVE "Compile for the host's vector instructions (-march=native)" ON)
+option(NEEDLERL_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(NEEDLERL_BUILD_TESTS "Build the test suite" ON)
+
+if(NEEDLERL_NATIVE)
+  add_compile_options(-march=native)
+endif()
+if(NEEDLERL_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+add_compile_options(-Wall -Wextra -Wno-unused-parameter)
+
+include(cmake/Dependencies.cmake)
+
+add_subdirectory(sim)
+add_subdirectory(learner)
+add_subdirectory(server)
+
+add_executable(needlerl server/main.cc)
+target_link_libraries(needlerl PRIVATE needlerl_server needlerl_learner needlerl_sim CLI11::CLI11)
+target_compile_definitions(needlerl PRIVATE NEEDLERL_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+
+if(NEEDLERL_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+
+include(cmake/Install.cmake OPTIONAL)

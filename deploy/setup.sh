@@ -1,0 +1,47 @@
+#!/usr/bin/env bash
+# Installs what needlerl needs on Debian 12, and nothing when all is there (quiet, idempotent).
+#   deploy/setup.sh            build tools, libraries, curl/jq, Node.js, chromium, npm packages
+#   deploy/setup.sh --slurm    also slurm-wlm and munge (for the tests labelled slurm)
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+packages=(
+  g++ cmake ninja-build pkg-config git
+  libode-dev libeigen3-dev libsqlite3-dev libcpp-httplib-dev nlohmann-json3-dev libcli11-dev
+  libgtest-dev libgmock-dev libssl-dev
+  clang-format clang-tidy
+  curl jq sqlite3 chromium
+)
+for arg in "$@"; do
+  case "$arg" in
+    --slurm) packages+=(slurm-wlm munge) ;;
+    *) echo "setup.sh: unknown option '$arg' (expected --slurm)" >&2; exit 2 ;;
+  esac
+done
+# Node.js may come from another source than Debian (with its own npm); only ask Debian when absent.
+command -v node >/dev/null 2>&1 || packages+=(nodejs)
+command -v npm >/dev/null 2>&1 || packages+=(npm)
+
+missing=()
+for p in "${packages[@]}"; do
+  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+done
+
+if [ ${#missing[@]} -gt 0 ]; then
+  echo "setup.sh: installing ${missing[*]}"
+  sudo_cmd=""
+  [ "$(id -u)" -eq 0 ] || sudo_cmd="sudo"
+  export DEBIAN_FRONTEND=noninteractive
+  $sudo_cmd apt-get update -qq
+  $sudo_cmd apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
+fi
+
+# The dashboard's libraries and the browser test's driver, from the committed lockfile.
+if [ -f web/package-lock.json ]; then
+  stamp=web/node_modules/.needlerl-lock
+  if [ ! -f "$stamp" ] || ! cmp -s web/package-lock.json "$stamp"; then
+    echo "setup.sh: npm ci in web/"
+    (cd web && npm ci --no-audit --no-fund --loglevel=error >/dev/null)
+    cp web/package-lock.json "$stamp"
+  fi
+fi

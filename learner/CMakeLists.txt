@@ -1,0 +1,7 @@
+# learner: TD3 + HER on Eigen, the prior and the transfer (see ../shared/design/learner.md).
+add_library(needlerl_learner
+  bench.cc
+  version.cc
+)
+target_include_directories(needlerl_learner PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(needlerl_learner PUBLIC needlerl_sim Eigen3::Eigen nlohmann_json::nlohmann_json Threads::Threads)

@@ -1,0 +1,91 @@
+// The learner's front door for the server: validate a training spec, and run one training or
+// evaluation job to completion (or until asked to stop), reporting through hooks.
+//
+// The learner knows nothing of HTTP or SQLite: the server stores what the hooks hand it and gives
+// back, on resume, the bytes of the last checkpoint and the same episode log file.
+//
+// Thread safety: RunJob may be called from several threads at once on different requests; each
+// call owns all its state (envs, networks, RNGs). Hooks are called on the calling thread.
+#ifndef NEEDLERL_LEARNER_JOB_H_
+#define NEEDLERL_LEARNER_JOB_H_
+
+#include <cstdint>
+#include <filesystem>
+#include <functional>
+#include <optional>
+#include <span>
+#include <string>
+#include <string_view>
+#include <variant>
+
+#include <nlohmann/json.hpp>
+
+namespace needlerl::learner {
+
+// A spec error names the field at fault (JSON-pointer-like dotted path, e.g. "config.batch_size")
+// and what was expected: "must be an integer in [1, 65536], got -5".
+struct SpecError {
+  std::string field;
+  std::string message;
+};
+
+// Validates the learning part of a job spec and returns it normalized, every default filled in:
+//   {"stage": "prior" | "target" | "eval",
+//    "preset": "paper" | "fast" | "smoke",          (default "fast")
+//    "seed": integer >= 0,                          (default 0)
+//    "variant": "ours" | "her" | ...,               (target only; default "ours")
+//    "config": {field: value, ...}}                 (every hyperparameter, preset + overrides)
+// Unknown fields, wrong types and out-of-range values are errors.
+std::variant<nlohmann::json, SpecError> NormalizeSpec(const nlohmann::json& spec);
+
+struct MetricPoint {
+  int64_t step;
+  std::string name;  // e.g. "eval/success_rate", "train/critic_loss"
+  double value;
+};
+
+struct RunHooks {
+  // A batch of new metric points (called at least at every evaluation).
+  std::function<void(std::span<const MetricPoint>)> on_metrics;
+  // Progress in environment steps.
+  std::function<void(int64_t steps_done, int64_t steps_total)> on_progress;
+  // A full checkpoint at `step`; kind is "latest" (periodic, and when stopped) or "final".
+  // The run continues only after this returns, so the caller may write it durably.
+  std::function<void(int64_t step, std::string_view kind, const std::string& bytes)>
+      on_checkpoint;
+  // Polled at every step boundary; true asks the run to write a "latest" checkpoint and return
+  // kStopped (cancel, or daemon shutdown).
+  std::function<bool()> should_stop;
+  // A recorded episode (sim's recording JSON) for the replay view.
+  std::function<void(const nlohmann::json& episode)> on_recorded_episode;
+};
+
+struct RunRequest {
+  nlohmann::json spec;  // output of NormalizeSpec
+  // Append-only log of the collected episodes; with resume_checkpoint, the run rebuilds its
+  // replay buffer from it (exact resume). Must be the same path on every attempt of a job.
+  std::filesystem::path episode_log;
+  std::optional<std::string> resume_checkpoint;  // bytes of this job's last checkpoint
+  std::optional<std::string> prior_checkpoint;   // target: bytes of the prior's checkpoint
+  std::optional<std::string> eval_checkpoint;    // eval: bytes of the checkpoint to evaluate
+  int eval_episodes = 100;                       // eval only
+  int record_episodes = 3;                       // eval only: how many to hand on_recorded_episode
+};
+
+enum class RunOutcome { kSucceeded, kStopped, kFailed };
+
+struct RunResult {
+  RunOutcome outcome = RunOutcome::kFailed;
+  // On success: {"peak_success", "final_success", "steps_to_90pct_peak", "mean_episode_length",
+  // "steps", "wall_s", ...}.
+  nlohmann::json result;
+  // On failure: reason is one of "invalid_spec", "diverged", "io_error", "internal".
+  std::string error_reason;
+  std::string error_message;
+};
+
+RunResult RunJob(const RunRequest& request, const RunHooks& hooks);
+
+}  // namespace needlerl::learner
+
+#endif  // NEEDLERL_LEARNER_JOB_H_

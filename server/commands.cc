@@ -1,0 +1,21 @@
+#include "server/commands.h"
+
+#include <iostream>
+
+namespace needlerl::server {
+namespace {
+
+int NotBuiltYet(const char* what) {
+  std::cerr << "needlerl: " << what << " is not built yet\n";
+  return 2;
+}
+
+}  // namespace
+
+int Serve(const ServeOptions&) { return NotBuiltYet("serve"); }
+int RunForeground(const RunOptions&) { return NotBuiltYet("run"); }
+int EvalCheckpoint(const EvalOptions&) { return NotBuiltYet("eval"); }
+int Work(const WorkOptions&) { return NotBuiltYet("work"); }
+int RunBench(std::ostream&) { return NotBuiltYet("bench server"); }
+
+}  // namespace needlerl::server

@@ -1,0 +1,53 @@
+// The needlerl subcommands that the server library implements. main.cc parses the command line
+// (CLI11) into these option structs and calls one function; each returns a process exit code.
+#ifndef NEEDLERL_SERVER_COMMANDS_H_
+#define NEEDLERL_SERVER_COMMANDS_H_
+
+#include <cstdint>
+#include <ostream>
+#include <string>
+
+namespace needlerl::server {
+
+struct ServeOptions {
+  std::string listen = "127.0.0.1:8080";  // host:port
+  std::string data_dir = "var";           // SQLite DB, checkpoints/, episodes/
+  int workers = 0;                        // 0: one per core
+  std::string token_file;                 // bearer token; NEEDLERL_TOKEN also works
+  std::string web_dir = "web";            // static dashboard files
+  std::string executor = "local";         // "local" or "slurm"
+  std::string slurm_partition;
+  int slurm_cpus_per_job = 1;
+};
+int Serve(const ServeOptions& options);
+
+struct RunOptions {
+  std::string spec_path;
+  std::string out_dir = "run";
+};
+int RunForeground(const RunOptions& options);
+
+struct EvalOptions {
+  std::string checkpoint_path;
+  int episodes = 100;
+};
+int EvalCheckpoint(const EvalOptions& options);
+
+struct WorkOptions {
+  std::string server_url;
+  int64_t job_id = 0;
+  std::string token_file;
+};
+int Work(const WorkOptions& options);
+
+// `needlerl bench server`: JSON object on `out`.
+int RunBench(std::ostream& out);
+
+// Versions of SQLite, cpp-httplib and nlohmann-json this build uses.
+std::string SqliteVersion();
+std::string HttplibVersion();
+std::string JsonVersion();
+
+}  // namespace needlerl::server
+
+#endif  // NEEDLERL_SERVER_COMMANDS_H_

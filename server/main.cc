@@ -1,0 +1,98 @@
+// needlerl: the command line. Parses flags with CLI11 and hands each subcommand to the library
+// that implements it; nothing else lives here.
+#include <cstdlib>
+#include <iostream>
+#include <string>
+
+#include <CLI/CLI.hpp>
+
+#include "learner/bench.h"
+#include "learner/version.h"
+#include "server/commands.h"
+#include "sim/bench.h"
+#include "sim/env.h"
+
+namespace {
+
+constexpr const char* kVersion = "0.1.0";
+
+int PrintVersion() {
+  namespace srv = needlerl::server;
+  std::cout << "needlerl " << kVersion << "\n"
+            << "  ODE          " << needlerl::sim::OdeVersion() << "\n"
+            << "  Eigen        " << needlerl::learner::EigenVersion() << "\n"
+            << "  SQLite       " << srv::SqliteVersion() << "\n"
+            << "  cpp-httplib  " << srv::HttplibVersion() << "\n"
+            << "  nlohmann-json " << srv::JsonVersion() << "\n"
+            << "  vector ISA   " << needlerl::learner::VectorIsa() << "\n";
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"needlerl: learn surgical needle pick-and-place with TD3 + HER, as a service"};
+  app.require_subcommand(1);
+  app.set_version_flag("--version", kVersion);
+
+  needlerl::server::ServeOptions serve;
+  auto* serve_cmd = app.add_subcommand("serve", "Run the daemon: HTTP API, dashboard, job queue");
+  serve_cmd->add_option("--listen", serve.listen, "host:port to listen on")->capture_default_str();
+  serve_cmd->add_option("--data", serve.data_dir, "data directory (SQLite DB, checkpoints)")
+      ->capture_default_str();
+  serve_cmd->add_option("--workers", serve.workers, "worker threads (0: one per core)")
+      ->check(CLI::Range(0, 256))
+      ->capture_default_str();
+  serve_cmd->add_option("--token-file", serve.token_file,
+                        "file holding the bearer token every /api request must carry");
+  serve_cmd->add_option("--web", serve.web_dir, "directory of the dashboard's static files")
+      ->capture_default_str();
+  serve_cmd->add_option("--executor", serve.executor, "where jobs run")
+      ->check(CLI::IsMember({"local", "slurm"}))
+      ->capture_default_str();
+  serve_cmd->add_option("--slurm-partition", serve.slurm_partition, "Slurm partition for jobs");
+  serve_cmd->add_option("--slurm-cpus-per-job", serve.slurm_cpus_per_job, "CPUs per Slurm job")
+      ->check(CLI::Range(1, 1024))
+      ->capture_default_str();
+
+  needlerl::server::RunOptions run;
+  auto* run_cmd = app.add_subcommand("run", "Run one job in the foreground, no daemon");
+  run_cmd->add_option("spec", run.spec_path, "job spec (JSON file)")->required();
+  run_cmd->add_option("--out", run.out_dir, "directory for metrics and checkpoints")
+      ->capture_default_str();
+
+  needlerl::server::EvalOptions eval;
+  auto* eval_cmd = app.add_subcommand("eval", "Evaluate a stored policy");
+  eval_cmd->add_option("checkpoint", eval.checkpoint_path, "checkpoint file")->required();
+  eval_cmd->add_option("--episodes", eval.episodes, "evaluation episodes")
+      ->check(CLI::Range(1, 100000))
+      ->capture_default_str();
+
+  std::string bench_what = "sim";
+  auto* bench_cmd = app.add_subcommand("bench", "Benchmarks; prints one JSON object");
+  bench_cmd->add_option("what", bench_what, "what to measure")
+      ->check(CLI::IsMember({"sim", "learner", "server"}))
+      ->capture_default_str();
+
+  needlerl::server::WorkOptions work;
+  auto* work_cmd = app.add_subcommand("work", "Run one job for a remote daemon (Slurm batch step)");
+  work_cmd->add_option("--server", work.server_url, "daemon URL")->required();
+  work_cmd->add_option("--job", work.job_id, "job id")->required();
+  work_cmd->add_option("--token-file", work.token_file, "file holding the daemon's token");
+
+  auto* version_cmd = app.add_subcommand("version", "Print versions of needlerl and its libraries");
+
+  CLI11_PARSE(app, argc, argv);
+
+  if (*serve_cmd) return needlerl::server::Serve(serve);
+  if (*run_cmd) return needlerl::server::RunForeground(run);
+  if (*eval_cmd) return needlerl::server::EvalCheckpoint(eval);
+  if (*work_cmd) return needlerl::server::Work(work);
+  if (*version_cmd) return PrintVersion();
+  if (*bench_cmd) {
+    if (bench_what == "sim") return needlerl::sim::RunBench(std::cout);
+    if (bench_what == "learner") return needlerl::learner::RunBench(std::cout);
+    return needlerl::server::RunBench(std::cout);
+  }
+  return EXIT_FAILURE;
+}

@@ -1,0 +1,151 @@
+// The needle world: a dVRK PSM arm with two jaws, a suture needle and a tray pad, simulated with
+// ODE, exposed as the two goal-conditioned tasks NeedleReach and NeedlePickAndPlace.
+//
+// All quantities in this API are SI (metres, radians, seconds, kilograms), in the task frame:
+// origin at the centre of the top face of the tray pad, z up. See ../shared/design/sim.md.
+//
+// Thread safety: an Env is not thread-safe; it owns all its state (ODE world, space, RNG), so
+// different Envs may be used from different threads at once. The free functions are pure.
+#ifndef NEEDLERL_SIM_ENV_H_
+#define NEEDLERL_SIM_ENV_H_
+
+#include <array>
+#include <cstdint>
+#include <memory>
+#include <optional>
+#include <span>
+#include <string>
+#include <string_view>
+
+#include <nlohmann/json_fwd.hpp>
+
+namespace needlerl::sim {
+
+using Vec3 = std::array<double, 3>;
+
+inline constexpr int kObsDim = 17;    // scene observation, layout in ObservationLayout()
+inline constexpr int kGoalDim = 3;    // every goal is a position
+inline constexpr int kActionDim = 5;  // dx, dy, dz, dyaw, jaw; each in [-0.5, 0.5]
+inline constexpr double kActionBound = 0.5;
+
+using Action = std::array<double, kActionDim>;
+
+enum class TaskKind { kNeedleReach, kNeedlePickAndPlace };
+enum class GraspMode { kAssisted, kFriction };
+enum class GoalNorm { kL1, kL2 };
+
+// Names used in specs and JSON: "NeedleReach", "NeedlePickAndPlace"; "assisted", "friction".
+std::string_view TaskName(TaskKind task);
+std::optional<TaskKind> ParseTaskName(std::string_view name);
+std::string_view GraspModeName(GraspMode mode);
+std::optional<GraspMode> ParseGraspMode(std::string_view name);
+
+// One named slice of the 17-value scene observation.
+struct ObsField {
+  std::string_view name;  // e.g. "tip_pos"
+  int offset;
+  int size;
+};
+// tip_pos(3) tip_rpy(3) jaw_angle(1) needle_point(3) needle_point_minus_tip(3) needle_quat(4).
+std::span<const ObsField> ObservationLayout();
+
+// Fixed parameters of a task; an Env never changes them.
+struct TaskConfig {
+  TaskKind task = TaskKind::kNeedleReach;
+  GraspMode grasp = GraspMode::kAssisted;
+  int max_steps = 50;                    // 50 for NeedleReach, 100 for NeedlePickAndPlace
+  double success_threshold_m = 0.0008;   // 0.0008 for NeedleReach, 0.005 for NeedlePickAndPlace
+  GoalNorm norm = GoalNorm::kL1;
+};
+TaskConfig DefaultTaskConfig(TaskKind task);
+
+// Pure goal functions, used by the env and by hindsight relabelling on stored goals.
+// Reward is sparse: 0 when IsSuccess, else -1.
+bool IsSuccess(const TaskConfig& config, const Vec3& achieved, const Vec3& desired);
+double ComputeReward(const TaskConfig& config, const Vec3& achieved, const Vec3& desired);
+
+// What the agent sees after a reset or a step. Both tasks fill every field:
+//   achieved_tip    = tip position            (NeedleReach's achieved goal)
+//   achieved_needle = needle point position   (NeedlePickAndPlace's achieved goal)
+//   goal_needle     = g1, the needle point now (NeedleReach's desired goal)
+//   goal_place      = g2, the place goal       (NeedlePickAndPlace's desired goal)
+struct Observation {
+  std::array<double, kObsDim> obs{};
+  Vec3 achieved_tip{};
+  Vec3 achieved_needle{};
+  Vec3 goal_needle{};
+  Vec3 goal_place{};
+  // The achieved and desired goal of this env's task (tip/g1 or needle/g2).
+  const Vec3& achieved(TaskKind task) const;
+  const Vec3& desired(TaskKind task) const;
+};
+
+struct StepResult {
+  Observation observation;
+  double reward = -1.0;
+  bool success = false;
+  bool terminated = false;  // success ends the episode
+  bool truncated = false;   // max_steps reached without success (not terminal for learning)
+  // Set when the physics produced a non-finite state; names the episode seed and step.
+  // The episode is over; the Env must be Reset before the next Step.
+  std::optional<std::string> error;
+};
+
+class Env {
+ public:
+  explicit Env(const TaskConfig& config);
+  ~Env();
+  Env(const Env&) = delete;
+  Env& operator=(const Env&) = delete;
+
+  const TaskConfig& config() const;
+
+  // Starts an episode: the arm at its start pose, the needle dropped and settled on the pad at a
+  // pose drawn from `seed`, the place goal drawn from `seed`. Same seed -> same episode.
+  Observation Reset(uint64_t seed);
+
+  // Applies one action (clipped to [-0.5, 0.5]) for 0.2 s of simulated time.
+  StepResult Step(const Action& action);
+
+  int step_count() const;
+  // True while the needle is held by the jaws (fixed joint in assisted mode, or lifted by
+  // friction with both jaws touching it).
+  bool grasped() const;
+  // Current joint positions q1..q6 (rad or m) and jaw opening (rad).
+  std::array<double, 6> joint_positions() const;
+  double jaw_angle_rad() const;
+  // Height of the needle's lowest point above the pad top (m); never meaningfully negative.
+  double needle_min_z_m() const;
+
+  // Recording: every Reset and Step after StartRecording is kept until StopRecording, as JSON
+  // {"task", "grasp", "seed", "dt_s", "goal_needle", "goal_place", "steps": [{"tip_pos",
+  // "tip_yaw", "jaw_angle", "needle_pos", "needle_quat", "reward", "success"}...]}.
+  void StartRecording();
+  nlohmann::json StopRecording();
+
+ private:
+  struct State;
+  std::unique_ptr<State> state_;
+};
+
+// Scripted waypoint controller for both tasks (tests and demonstration baselines).
+// Not thread-safe; one per Env. Reset at every episode start.
+class Planner {
+ public:
+  explicit Planner(const TaskConfig& config);
+  void Reset();
+  Action Act(const Observation& observation);
+
+ private:
+  TaskConfig config_;
+  int phase_ = 0;
+  int phase_steps_ = 0;
+  double yaw_target_rad_ = 0.0;
+};
+
+// Library versions this build uses, for `needlerl version`.
+std::string OdeVersion();
+
+}  // namespace needlerl::sim
+
+#endif  // NEEDLERL_SIM_ENV_H_

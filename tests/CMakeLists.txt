@@ -1,0 +1,27 @@
+# Tests mirror the libraries. Labels: unit (fast, also run under the sanitizers), learning
+# (bounded-minute learning checks), e2e (curl + jq against a real daemon), browser (chromium),
+# slurm (a real single-node Slurm).
+include(GoogleTest)
+
+# needlerl_test(NAME LABEL SOURCES... LIBS ...): a GoogleTest binary registered test-by-test.
+function(needlerl_test name label)
+  cmake_parse_arguments(ARG "" "TIMEOUT" "SOURCES;LIBS" ${ARGN})
+  add_executable(${name} ${ARG_SOURCES})
+  target_link_libraries(${name} PRIVATE ${ARG_LIBS} GTest::gtest GTest::gtest_main)
+  if(NOT ARG_TIMEOUT)
+    set(ARG_TIMEOUT 300)
+  endif()
+  gtest_discover_tests(${name} PROPERTIES LABELS ${label} TIMEOUT ${ARG_TIMEOUT}
+                       DISCOVERY_TIMEOUT 60)
+endfunction()
+
+add_subdirectory(sim)
+add_subdirectory(learner)
+add_subdirectory(server)
+
+# A smoke check of the binary itself.
+add_test(NAME cli.version COMMAND needlerl version)
+set_tests_properties(cli.version PROPERTIES LABELS unit
+  PASS_REGULAR_EXPRESSION "ODE +[0-9].*Eigen +3.*SQLite +3.*cpp-httplib +0.*vector ISA")
+add_test(NAME cli.bad_flag COMMAND needlerl serve --workers=-3)
+set_tests_properties(cli.bad_flag PROPERTIES LABELS unit WILL_FAIL TRUE)

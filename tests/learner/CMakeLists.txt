@@ -1,0 +1,2 @@
+# Tests of needlerl_learner.
+needlerl_test(learner_version_test unit SOURCES version_test.cc LIBS needlerl_learner)

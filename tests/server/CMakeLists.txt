@@ -1,0 +1,2 @@
+# Tests of needlerl_server.
+needlerl_test(server_version_test unit SOURCES version_test.cc LIBS needlerl_server)

@@ -1,0 +1,2 @@
+# Tests of needlerl_sim.
+needlerl_test(sim_version_test unit SOURCES ode_version_test.cc LIBS needlerl_sim)
