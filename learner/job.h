@@ -51,8 +51,7 @@ struct RunHooks {
   std::function<void(int64_t steps_done, int64_t steps_total)> on_progress;
   // A full checkpoint at `step`; kind is "latest" (periodic, and when stopped) or "final".
   // The run continues only after this returns, so the caller may write it durably.
-  std::function<void(int64_t step, std::string_view kind, const std::string& bytes)>
-      on_checkpoint;
+  std::function<void(int64_t step, std::string_view kind, const std::string& bytes)> on_checkpoint;
   // Polled at every step boundary; true asks the run to write a "latest" checkpoint and return
   // kStopped (cancel, or daemon shutdown).
   std::function<bool()> should_stop;

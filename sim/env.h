@@ -53,8 +53,8 @@ std::span<const ObsField> ObservationLayout();
 struct TaskConfig {
   TaskKind task = TaskKind::kNeedleReach;
   GraspMode grasp = GraspMode::kAssisted;
-  int max_steps = 50;                    // 50 for NeedleReach, 100 for NeedlePickAndPlace
-  double success_threshold_m = 0.0008;   // 0.0008 for NeedleReach, 0.005 for NeedlePickAndPlace
+  int max_steps = 50;                   // 50 for NeedleReach, 100 for NeedlePickAndPlace
+  double success_threshold_m = 0.0008;  // 0.0008 for NeedleReach, 0.005 for NeedlePickAndPlace
   GoalNorm norm = GoalNorm::kL1;
 };
 TaskConfig DefaultTaskConfig(TaskKind task);
