@@ -25,3 +25,8 @@ set_tests_properties(cli.version PROPERTIES LABELS unit
   PASS_REGULAR_EXPRESSION "ODE +[0-9].*Eigen +3.*SQLite +3.*cpp-httplib +0.*vector ISA")
 add_test(NAME cli.bad_flag COMMAND needlerl serve --workers=-3)
 set_tests_properties(cli.bad_flag PROPERTIES LABELS unit WILL_FAIL TRUE)
+
+# A missing dependency stops the configure step with the Debian package to install.
+add_test(NAME cmake.missing_dependency
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/missing_dependency_test.sh ${PROJECT_SOURCE_DIR})
+set_tests_properties(cmake.missing_dependency PROPERTIES LABELS unit TIMEOUT 120)
