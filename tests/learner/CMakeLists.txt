@@ -1,2 +1,3 @@
 # Tests of needlerl_learner.
 needlerl_test(learner_version_test unit SOURCES version_test.cc LIBS needlerl_learner)
+needlerl_test(learner_mlp_test unit SOURCES mlp_test.cc LIBS needlerl_learner)
