@@ -1,0 +1,123 @@
+// A thin RAII layer over SQLite: a connection, prepared statements, transactions, and the schema
+// migrations from schema/ (embedded at build time).
+//
+// Thread safety: a Db is used by one thread at a time (one connection per thread, as SQLite
+// wants); several Db objects may open the same file concurrently (WAL mode, busy_timeout).
+// Errors are thrown as DbError carrying SQLite's message and the statement at fault.
+#ifndef NEEDLERL_SERVER_DB_H_
+#define NEEDLERL_SERVER_DB_H_
+
+#include <cstdint>
+#include <memory>
+#include <optional>
+#include <stdexcept>
+#include <string>
+#include <string_view>
+#include <utility>
+#include <vector>
+
+struct sqlite3;
+struct sqlite3_stmt;
+
+namespace needlerl::server {
+
+class DbError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+// One numbered migration: schema/NNN_name.sql.
+struct Migration {
+  int version;
+  std::string name;
+  std::string sql;
+};
+
+// The migrations compiled into this binary, in version order.
+const std::vector<Migration>& EmbeddedMigrations();
+
+struct SqliteCloser {
+  void operator()(sqlite3* db) const;
+};
+struct StmtFinalizer {
+  void operator()(sqlite3_stmt* stmt) const;
+};
+
+class Db;
+
+// A prepared statement with 1-based positional binds. Step() returns true while rows come.
+class Stmt {
+ public:
+  Stmt(Db& db, std::string_view sql);
+
+  Stmt& Bind(int index, int64_t value);
+  Stmt& Bind(int index, int value) { return Bind(index, static_cast<int64_t>(value)); }
+  Stmt& Bind(int index, double value);
+  Stmt& Bind(int index, std::string_view value);
+  Stmt& Bind(int index, const char* value) { return Bind(index, std::string_view(value)); }
+  Stmt& Bind(int index, const std::string& value) { return Bind(index, std::string_view(value)); }
+  Stmt& BindNull(int index);
+  template <typename T>
+  Stmt& Bind(int index, const std::optional<T>& value) {
+    return value ? Bind(index, *value) : BindNull(index);
+  }
+
+  // Advances to the next row; false when done. Throws DbError on failure.
+  bool Step();
+  // Runs the statement to completion (for statements without rows).
+  void Run();
+  // Resets for another execution with new binds.
+  void Reset();
+
+  bool IsNull(int column) const;
+  int64_t Int(int column) const;
+  double Real(int column) const;
+  std::string Text(int column) const;
+  std::optional<int64_t> OptInt(int column) const;
+  std::optional<double> OptReal(int column) const;
+  std::optional<std::string> OptText(int column) const;
+
+ private:
+  Db* db_;
+  std::string sql_;
+  std::unique_ptr<sqlite3_stmt, StmtFinalizer> stmt_;
+};
+
+// A connection with WAL, foreign keys and a busy timeout set.
+class Db {
+ public:
+  // Opens (creating if absent) the database at `path`; ":memory:" works for tests.
+  explicit Db(const std::string& path, int busy_timeout_ms = 10000);
+
+  // Applies every migration newer than PRAGMA user_version, each in its own transaction.
+  // Returns the resulting version. Re-running is a no-op.
+  int Migrate(const std::vector<Migration>& migrations = EmbeddedMigrations());
+  int UserVersion();
+
+  void Exec(std::string_view sql);
+  int64_t LastInsertId() const;
+  int Changes() const;
+  sqlite3* handle() const { return db_.get(); }
+  [[noreturn]] void Fail(std::string_view what) const;
+
+ private:
+  std::unique_ptr<sqlite3, SqliteCloser> db_;
+};
+
+// BEGIN IMMEDIATE on construction; rolls back in the destructor unless Commit() was called.
+class Transaction {
+ public:
+  explicit Transaction(Db& db);
+  ~Transaction();
+  Transaction(const Transaction&) = delete;
+  Transaction& operator=(const Transaction&) = delete;
+  void Commit();
+
+ private:
+  Db& db_;
+  bool done_ = false;
+};
+
+}  // namespace needlerl::server
+
+#endif  // NEEDLERL_SERVER_DB_H_

@@ -1,0 +1,194 @@
+// The job store: jobs, dependencies, metrics, checkpoints, events and recorded episodes in SQLite.
+//
+// Every write is one short BEGIN IMMEDIATE transaction. A worker claims a job atomically (one
+// UPDATE ... RETURNING), renews its lease while it runs, and writes progress, checkpoints and the
+// outcome fenced on (job id, lease owner, attempt): a worker whose lease was lost and whose job
+// was claimed again cannot overwrite the new attempt's state.
+//
+// Thread safety: a Store is thread-safe. It keeps a pool of connections and hands each call its
+// own, so callers on different threads never share a sqlite3 handle.
+#ifndef NEEDLERL_SERVER_STORE_H_
+#define NEEDLERL_SERVER_STORE_H_
+
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <mutex>
+#include <optional>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "server/db.h"
+
+namespace needlerl::server {
+
+// Seconds since the Unix epoch, as stored in the database.
+double NowSeconds();
+
+// A job to insert. depends_on names existing jobs; sibling_deps names earlier entries of the same
+// Submit call's `children` by index (an ablation's seeds depend on its own prior).
+struct NewJob {
+  std::string kind;
+  std::string name;
+  nlohmann::json spec;  // normalized
+  int priority = 0;
+  int max_attempts = 3;
+  std::vector<int64_t> depends_on;
+  std::vector<int> sibling_deps;
+  std::optional<std::string> idempotency_key;
+};
+
+struct Job {
+  int64_t id = 0;
+  std::string kind, name, state;
+  nlohmann::json spec;
+  int priority = 0;
+  std::optional<int64_t> parent_id;
+  int attempts = 0, max_attempts = 0;
+  std::optional<std::string> lease_owner;
+  std::optional<double> lease_expires;
+  bool cancel_requested = false;
+  int64_t steps_done = 0, steps_total = 0;
+  nlohmann::json result;  // null until succeeded
+  std::optional<std::string> error_reason, error_message;
+  double created_at = 0, updated_at = 0;
+  std::optional<double> started_at, finished_at;
+  std::vector<int64_t> depends_on, children;
+};
+
+// What a worker holds while it runs a job; the fence for every write it makes.
+struct Claim {
+  int64_t job_id = 0;
+  std::string owner;
+  int attempt = 0;
+  std::string kind;
+  nlohmann::json spec;
+};
+
+struct CheckpointRow {
+  int64_t id = 0, job_id = 0, step = 0, bytes = 0;
+  std::string kind, path, sha256;
+  double created_at = 0;
+};
+
+struct EventRow {
+  int64_t id = 0, job_id = 0;
+  double time = 0;
+  std::string level, message;
+};
+
+struct MetricRow {
+  std::string name;
+  int64_t step = 0;
+  double value = 0;
+};
+
+struct JobFilter {
+  std::optional<std::string> state, kind;
+  std::optional<int64_t> parent_id;
+  std::optional<int64_t> after;  // page: ids below this one (the list is newest first)
+  int limit = 50;
+};
+
+// How a running job ended, for Finish().
+enum class Ending { kSucceeded, kFailed, kCancelled, kRequeued };
+
+// Outcome of a user action on a job (cancel, retry, delete).
+enum class ActionResult { kDone, kNotFound, kConflict };
+
+class Store {
+ public:
+  // Opens (creating) the database file and applies the migrations.
+  explicit Store(std::string path);
+
+  // Inserts `root` (and `children` with parent_id = root) in one transaction. With an
+  // idempotency key already present, inserts nothing and returns that job with created = false.
+  // Throws std::invalid_argument naming the field when a dependency does not exist.
+  struct Submitted {
+    int64_t id;
+    bool created;
+  };
+  Submitted Submit(const NewJob& root, const std::vector<NewJob>& children = {});
+
+  std::optional<Job> Get(int64_t id);
+  std::vector<Job> List(const JobFilter& filter);
+
+  // Claims the queued job of highest priority (then lowest id) for `owner`, or nothing.
+  std::optional<Claim> ClaimNext(const std::string& owner, double lease_s);
+  // Extends the lease; false when the fence no longer holds (the job was lost or re-claimed).
+  // `cancel_requested` is set from the row.
+  bool RenewLease(const Claim& claim, double lease_s, bool* cancel_requested);
+  // Records progress and a batch of metric points (replacing points at the same step).
+  bool WriteProgress(const Claim& claim, int64_t steps_done, int64_t steps_total,
+                     const std::vector<MetricRow>& metrics);
+  // Records a checkpoint whose file is already durable at `path` (relative to the data dir).
+  bool AddCheckpoint(const Claim& claim, int64_t step, const std::string& kind,
+                     const std::string& path, int64_t bytes, const std::string& sha256);
+  bool AddRecording(const Claim& claim, const std::string& data);
+  // Ends the attempt. Success releases waiting dependents; failure or cancellation cancels them.
+  bool Finish(const Claim& claim, Ending ending, const nlohmann::json& result = nullptr,
+              const std::string& reason = "", const std::string& message = "");
+
+  // Requeues running jobs whose lease expired before `now`, or (with owner_prefix) whose owner
+  // starts with it; jobs out of attempts fail as worker_lost. Returns how many were touched.
+  int RecoverLeases(double now, const std::string& owner_prefix = "");
+
+  ActionResult Cancel(int64_t id);
+  ActionResult Retry(int64_t id);
+  // Deletes a finished job (and its children); `files` receives the paths it owned.
+  ActionResult Delete(int64_t id, std::vector<std::string>* files);
+
+  void AddEvent(int64_t job_id, const std::string& level, const std::string& message);
+  std::vector<EventRow> Events(int64_t job_id, int64_t after_id, int limit = 500);
+  std::vector<CheckpointRow> Checkpoints(int64_t job_id);
+  std::optional<CheckpointRow> GetCheckpoint(int64_t checkpoint_id);
+  // The newest checkpoint of a job, preferring "final" when `final_first`.
+  std::optional<CheckpointRow> LatestCheckpoint(int64_t job_id, bool final_first);
+  std::vector<std::string> MetricNames(int64_t job_id);
+  // Points of one series with from <= step <= to, in step order.
+  void ScanMetrics(int64_t job_id, const std::string& name, int64_t from, int64_t to,
+                   const std::function<void(int64_t step, double value)>& visit);
+  // Count and step range of one series in [from, to].
+  struct SeriesRange {
+    int64_t count = 0, min_step = 0, max_step = 0;
+  };
+  SeriesRange MetricRange(int64_t job_id, const std::string& name, int64_t from, int64_t to);
+  std::vector<MetricRow> MetricsAfter(int64_t job_id, int64_t after_step, int limit);
+  std::vector<std::string> Recordings(int64_t job_id);
+  // Job counts per state, for /metrics.
+  std::vector<std::pair<std::string, int64_t>> CountByState();
+  // PRAGMA integrity_check == "ok".
+  bool IntegrityOk();
+
+ private:
+  // A pooled connection, returned to the pool when it goes out of scope.
+  class Conn {
+   public:
+    Conn(Store* store, std::unique_ptr<Db> db) : store_(store), db_(std::move(db)) {}
+    Conn(Conn&&) = default;
+    ~Conn() {
+      if (db_) store_->Release(std::move(db_));
+    }
+    Db& operator*() { return *db_; }
+
+   private:
+    Store* store_;
+    std::unique_ptr<Db> db_;
+  };
+  Conn Acquire();
+  void Release(std::unique_ptr<Db> db);
+  bool FenceHolds(Db& db, const Claim& claim);
+  void ReleaseDependents(Db& db, int64_t job_id, double now);
+  void CancelDependents(Db& db, int64_t job_id, double now);
+
+  std::string path_;
+  std::mutex mu_;
+  std::vector<std::unique_ptr<Db>> idle_;  // GUARDED_BY(mu_)
+};
+
+}  // namespace needlerl::server
+
+#endif  // NEEDLERL_SERVER_STORE_H_

@@ -1,0 +1,235 @@
+// The job store's state transitions: finishing, recovery, cancel, retry and delete (store.h).
+#include <string>
+#include <vector>
+
+#include "server/store.h"
+
+namespace needlerl::server {
+
+namespace {
+
+void Event(Db& db, int64_t job_id, const std::string& level, const std::string& message) {
+  Stmt s(db, "INSERT INTO events (job_id, time, level, message) VALUES (?, ?, ?, ?)");
+  s.Bind(1, job_id).Bind(2, NowSeconds()).Bind(3, level).Bind(4, message).Run();
+}
+
+std::string StateOf(Db& db, int64_t id) {
+  Stmt s(db, "SELECT state FROM jobs WHERE id = ?");
+  return s.Bind(1, id).Step() ? s.Text(0) : std::string();
+}
+
+// Counts dependencies of `id` not yet in an acceptable state: for an ablation waiting on its own
+// children any finished state will do (the report covers the failures); otherwise only success.
+int64_t UnmetDeps(Db& db, int64_t id) {
+  Stmt s(db,
+         "SELECT count(*) FROM job_deps d JOIN jobs o ON o.id = d.depends_on "
+         "JOIN jobs me ON me.id = d.job_id WHERE d.job_id = ?1 AND CASE "
+         "WHEN me.kind = 'ablation' AND o.parent_id = me.id "
+         "THEN o.state NOT IN ('succeeded', 'failed', 'cancelled') "
+         "ELSE o.state != 'succeeded' END");
+  s.Bind(1, id).Step();
+  return s.Int(0);
+}
+
+// After `id` finished: queue dependents whose dependencies are now met; cancel those that can
+// never run because `id` did not succeed (and, in turn, their dependents).
+void OnFinished(Db& db, int64_t id, bool succeeded, double now) {
+  Stmt s(db,
+         "SELECT j.id, j.kind, coalesce(f.parent_id, 0) FROM job_deps d "
+         "JOIN jobs j ON j.id = d.job_id JOIN jobs f ON f.id = d.depends_on "
+         "WHERE d.depends_on = ? AND j.state = 'waiting'");
+  s.Bind(1, id);
+  struct Dependent {
+    int64_t id;
+    bool is_my_ablation;
+  };
+  std::vector<Dependent> dependents;
+  while (s.Step())
+    dependents.push_back({s.Int(0), s.Text(1) == "ablation" && s.Int(2) == s.Int(0)});
+  for (const Dependent& d : dependents) {
+    if (succeeded || d.is_my_ablation) {
+      if (UnmetDeps(db, d.id) > 0) continue;
+      Stmt q(db, "UPDATE jobs SET state = 'queued', updated_at = ? WHERE id = ?");
+      q.Bind(1, now).Bind(2, d.id).Run();
+      Event(db, d.id, "info", "dependencies met; queued");
+    } else {
+      Stmt c(db,
+             "UPDATE jobs SET state = 'cancelled', error_reason = 'dependency', error_message = ?,"
+             " finished_at = ?, updated_at = ? WHERE id = ?");
+      std::string why = "dependency job " + std::to_string(id) + " did not succeed";
+      c.Bind(1, why).Bind(2, now).Bind(3, now).Bind(4, d.id).Run();
+      Event(db, d.id, "warn", why);
+      OnFinished(db, d.id, false, now);
+    }
+  }
+}
+
+}  // namespace
+
+bool Store::Finish(const Claim& c, Ending ending, const nlohmann::json& result,
+                   const std::string& reason, const std::string& message) {
+  Conn db = Acquire();
+  Transaction tx(*db);
+  if (!FenceHolds(*db, c)) return false;
+  double now = NowSeconds();
+  if (ending == Ending::kRequeued) {
+    // A graceful stop does not use up an attempt.
+    Stmt s(*db,
+           "UPDATE jobs SET state = 'queued', attempts = max(attempts - 1, 0), lease_owner = NULL,"
+           " lease_expires = NULL, updated_at = ? WHERE id = ?");
+    s.Bind(1, now).Bind(2, c.job_id).Run();
+    Event(*db, c.job_id, "info", "stopped by shutdown; requeued");
+    tx.Commit();
+    return true;
+  }
+  const char* state = ending == Ending::kSucceeded   ? "succeeded"
+                      : ending == Ending::kCancelled ? "cancelled"
+                                                     : "failed";
+  Stmt s(*db,
+         "UPDATE jobs SET state = ?, result = ?, error_reason = ?, error_message = ?, "
+         "lease_owner = NULL, lease_expires = NULL, finished_at = ?, updated_at = ? WHERE id = ?");
+  s.Bind(1, state);
+  if (result.is_null()) {
+    s.BindNull(2);
+  } else {
+    s.Bind(2, result.dump());
+  }
+  if (reason.empty()) {
+    s.BindNull(3).BindNull(4);
+  } else {
+    s.Bind(3, reason).Bind(4, message);
+  }
+  s.Bind(5, now).Bind(6, now).Bind(7, c.job_id).Run();
+  Event(*db, c.job_id, ending == Ending::kFailed ? "error" : "info",
+        std::string(state) + (message.empty() ? "" : ": " + message));
+  OnFinished(*db, c.job_id, ending == Ending::kSucceeded, now);
+  tx.Commit();
+  return true;
+}
+
+int Store::RecoverLeases(double now, const std::string& owner_prefix) {
+  Conn db = Acquire();
+  Transaction tx(*db);
+  Stmt s(*db,
+         "SELECT id, attempts >= max_attempts FROM jobs WHERE state = 'running' AND "
+         "(lease_expires < ?1 OR (?2 != '' AND substr(lease_owner, 1, length(?2)) = ?2))");
+  s.Bind(1, now).Bind(2, owner_prefix);
+  std::vector<std::pair<int64_t, bool>> lost;
+  while (s.Step()) lost.emplace_back(s.Int(0), s.Int(1) != 0);
+  for (auto [id, exhausted] : lost) {
+    if (exhausted) {
+      Stmt f(*db,
+             "UPDATE jobs SET state = 'failed', error_reason = 'worker_lost', error_message = "
+             "'the worker running it was lost on its last allowed attempt (max_attempts)', "
+             "lease_owner = NULL, lease_expires = NULL, finished_at = ?1, updated_at = ?1 "
+             "WHERE id = ?2");
+      f.Bind(1, now).Bind(2, id).Run();
+      Event(*db, id, "error", "worker lost; out of attempts");
+      OnFinished(*db, id, false, now);
+    } else {
+      Stmt q(*db,
+             "UPDATE jobs SET state = 'queued', lease_owner = NULL, lease_expires = NULL, "
+             "updated_at = ? WHERE id = ?");
+      q.Bind(1, now).Bind(2, id).Run();
+      Event(*db, id, "warn", "worker lost; requeued to resume from its last checkpoint");
+    }
+  }
+  tx.Commit();
+  return static_cast<int>(lost.size());
+}
+
+ActionResult Store::Cancel(int64_t id) {
+  Conn db = Acquire();
+  Transaction tx(*db);
+  std::string state = StateOf(*db, id);
+  if (state.empty()) return ActionResult::kNotFound;
+  if (state == "succeeded" || state == "failed" || state == "cancelled") {
+    return ActionResult::kConflict;
+  }
+  double now = NowSeconds();
+  // Running jobs (this one or an ablation's children) stop at their next step boundary; the
+  // rest are cancelled at once, children first so the parent is not released by them.
+  Stmt r(*db,
+         "UPDATE jobs SET cancel_requested = 1, updated_at = ?1 WHERE state = 'running' AND "
+         "(id = ?2 OR parent_id = ?2)");
+  r.Bind(1, now).Bind(2, id).Run();
+  Stmt q(*db,
+         "UPDATE jobs SET state = 'cancelled', error_reason = 'cancelled', error_message = "
+         "'cancelled by request', finished_at = ?1, updated_at = ?1 WHERE state IN "
+         "('waiting', 'queued') AND (parent_id = ?2 OR id = ?2) RETURNING id");
+  q.Bind(1, now).Bind(2, id);
+  std::vector<int64_t> done;
+  while (q.Step()) done.push_back(q.Int(0));
+  for (int64_t j : done) {
+    Event(*db, j, "info", "cancelled by request");
+    OnFinished(*db, j, false, now);
+  }
+  if (state == "running") Event(*db, id, "info", "cancel requested");
+  tx.Commit();
+  return ActionResult::kDone;
+}
+
+ActionResult Store::Retry(int64_t id) {
+  Conn db = Acquire();
+  Transaction tx(*db);
+  std::string state = StateOf(*db, id);
+  if (state.empty()) return ActionResult::kNotFound;
+  if (state != "failed" && state != "cancelled") return ActionResult::kConflict;
+  double now = NowSeconds();
+  // Children first (an ablation retries its unfinished study), then the job itself; each goes
+  // back to waiting or queued by its dependencies and resumes from its last checkpoint.
+  Stmt sel(*db,
+           "SELECT id FROM jobs WHERE (parent_id = ?1 AND state IN ('failed', 'cancelled')) "
+           "OR id = ?1 ORDER BY id = ?1, id");
+  sel.Bind(1, id);
+  std::vector<int64_t> ids;
+  while (sel.Step()) ids.push_back(sel.Int(0));
+  for (int64_t j : ids) {
+    Stmt u(*db,
+           "UPDATE jobs SET state = 'queued', attempts = 0, cancel_requested = 0, result = NULL,"
+           " error_reason = NULL, error_message = NULL, finished_at = NULL, lease_owner = NULL,"
+           " lease_expires = NULL, updated_at = ? WHERE id = ?");
+    u.Bind(1, now).Bind(2, j).Run();
+    if (UnmetDeps(*db, j) > 0) {
+      Stmt w(*db, "UPDATE jobs SET state = 'waiting' WHERE id = ?");
+      w.Bind(1, j).Run();
+    }
+    Event(*db, j, "info", "retried");
+  }
+  tx.Commit();
+  return ActionResult::kDone;
+}
+
+ActionResult Store::Delete(int64_t id, std::vector<std::string>* files) {
+  Conn db = Acquire();
+  Transaction tx(*db);
+  std::string state = StateOf(*db, id);
+  if (state.empty()) return ActionResult::kNotFound;
+  // Refuse while the job or a child runs, or while an unfinished job outside this tree still
+  // depends on it (a queued target needs its prior's checkpoint).
+  Stmt busy(*db,
+            "SELECT count(*) FROM jobs WHERE (id = ?1 OR parent_id = ?1) AND state NOT IN "
+            "('succeeded', 'failed', 'cancelled')");
+  busy.Bind(1, id).Step();
+  Stmt needed(*db,
+              "SELECT count(*) FROM job_deps d JOIN jobs j ON j.id = d.job_id WHERE "
+              "d.depends_on IN (SELECT id FROM jobs WHERE id = ?1 OR parent_id = ?1) AND "
+              "j.id != ?1 AND coalesce(j.parent_id, 0) != ?1 AND j.state NOT IN "
+              "('succeeded', 'failed', 'cancelled')");
+  needed.Bind(1, id).Step();
+  if (busy.Int(0) > 0 || needed.Int(0) > 0) return ActionResult::kConflict;
+  Stmt paths(*db,
+             "SELECT path FROM checkpoints WHERE job_id IN (SELECT id FROM jobs WHERE id = ?1 "
+             "OR parent_id = ?1)");
+  paths.Bind(1, id);
+  while (paths.Step()) files->push_back(paths.Text(0));
+  Stmt tree(*db, "SELECT id FROM jobs WHERE id = ?1 OR parent_id = ?1");
+  tree.Bind(1, id);
+  while (tree.Step()) files->push_back("episodes/" + std::to_string(tree.Int(0)) + ".log");
+  Stmt del(*db, "DELETE FROM jobs WHERE id = ?");
+  del.Bind(1, id).Run();
+  tx.Commit();
+  return ActionResult::kDone;
+}
+
+}  // namespace needlerl::server

@@ -1,0 +1,326 @@
+// Tests of the SQLite job store: migrations, transactions, the atomic claim under contention,
+// leases and the completion fence, dependencies, and the user actions.
+#include "server/store.h"
+
+#include <gtest/gtest.h>
+
+#include <unistd.h>
+#include <algorithm>
+#include <filesystem>
+#include <map>
+#include <mutex>
+#include <set>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "server/db.h"
+
+namespace needlerl::server {
+namespace {
+
+namespace fs = std::filesystem;
+
+class TempDir {
+ public:
+  TempDir() {
+    path_ = fs::temp_directory_path() /
+            ("needlerl_store_" + std::to_string(::getpid()) + "_" + std::to_string(counter_++));
+    fs::remove_all(path_);
+    fs::create_directories(path_);
+  }
+  ~TempDir() { fs::remove_all(path_); }
+  std::string File(const std::string& name) const { return (path_ / name).string(); }
+
+ private:
+  static inline int counter_ = 0;
+  fs::path path_;
+};
+
+NewJob Prior(int priority = 0) {
+  NewJob job;
+  job.kind = "prior";
+  job.spec = {{"kind", "prior"}};
+  job.priority = priority;
+  return job;
+}
+
+TEST(MigrationsTest, FromEmptyAndRerun) {
+  TempDir dir;
+  const int latest = EmbeddedMigrations().back().version;
+  {
+    Db db(dir.File("a.db"));
+    EXPECT_EQ(db.UserVersion(), 0);
+    EXPECT_EQ(db.Migrate(), latest);
+    Stmt tables(db,
+                "SELECT count(*) FROM sqlite_master WHERE type = 'table' AND name IN "
+                "('jobs', 'job_deps', 'metrics', 'checkpoints', 'events')");
+    tables.Step();
+    EXPECT_EQ(tables.Int(0), 5);
+    EXPECT_EQ(db.Migrate(), latest);
+  }
+  Db again(dir.File("a.db"));
+  EXPECT_EQ(again.Migrate(), latest);
+  Stmt fk(again, "PRAGMA foreign_keys");
+  fk.Step();
+  EXPECT_EQ(fk.Int(0), 1);
+  Stmt mode(again, "PRAGMA journal_mode");
+  mode.Step();
+  EXPECT_EQ(mode.Text(0), "wal");
+}
+
+TEST(MigrationsTest, FailingMigrationLeavesVersionUnchanged) {
+  TempDir dir;
+  Db db(dir.File("b.db"));
+  std::vector<Migration> migrations = {{1, "001_ok.sql", "CREATE TABLE t (x INTEGER);"},
+                                       {2, "002_bad.sql", "CREATE TABLE u (;"}};
+  EXPECT_THROW(db.Migrate(migrations), DbError);
+  EXPECT_EQ(db.UserVersion(), 1);
+}
+
+TEST(TransactionTest, RollsBackUnlessCommitted) {
+  Db db(":memory:");
+  db.Exec("CREATE TABLE t (x INTEGER)");
+  {
+    Transaction tx(db);
+    db.Exec("INSERT INTO t VALUES (1)");
+  }
+  {
+    Transaction tx(db);
+    db.Exec("INSERT INTO t VALUES (2)");
+    tx.Commit();
+  }
+  Stmt s(db, "SELECT group_concat(x) FROM t");
+  s.Step();
+  EXPECT_EQ(s.Text(0), "2");
+}
+
+TEST(StoreTest, ClaimsByPriorityThenId) {
+  TempDir dir;
+  Store store(dir.File("s.db"));
+  int64_t low = store.Submit(Prior(0)).id;
+  int64_t high = store.Submit(Prior(5)).id;
+  int64_t low2 = store.Submit(Prior(0)).id;
+  EXPECT_EQ(store.ClaimNext("w", 30)->job_id, high);
+  EXPECT_EQ(store.ClaimNext("w", 30)->job_id, low);
+  EXPECT_EQ(store.ClaimNext("w", 30)->job_id, low2);
+  EXPECT_FALSE(store.ClaimNext("w", 30).has_value());
+}
+
+TEST(StoreTest, EachJobClaimedOnceUnderContention) {
+  TempDir dir;
+  Store store(dir.File("s.db"));
+  constexpr int kJobs = 120;
+  for (int i = 0; i < kJobs; ++i) store.Submit(Prior(i % 3));
+  std::mutex mu;
+  std::map<int64_t, int> claims;
+  std::vector<std::thread> threads;
+  for (int t = 0; t < 4; ++t) {
+    threads.emplace_back([&, t] {
+      // Each thread has its own Store (its own connections), like separate processes would.
+      Store mine(dir.File("s.db"));
+      while (auto claim = mine.ClaimNext("w" + std::to_string(t), 30)) {
+        EXPECT_TRUE(mine.Finish(*claim, Ending::kSucceeded, {{"ok", true}}));
+        std::lock_guard<std::mutex> lock(mu);
+        ++claims[claim->job_id];
+      }
+    });
+  }
+  for (auto& t : threads) t.join();
+  EXPECT_EQ(claims.size(), static_cast<size_t>(kJobs));
+  for (auto [id, n] : claims) EXPECT_EQ(n, 1) << "job " << id;
+  EXPECT_TRUE(store.List({.state = "queued"}).empty());
+}
+
+TEST(StoreTest, FenceStopsStaleWorker) {
+  TempDir dir;
+  Store store(dir.File("s.db"));
+  int64_t id = store.Submit(Prior()).id;
+  Claim a = *store.ClaimNext("a", 30);
+  bool cancel = true;
+  EXPECT_TRUE(store.RenewLease(a, 30, &cancel));
+  EXPECT_FALSE(cancel);
+  // The lease expires (as if worker a hung); recovery requeues; b claims the second attempt.
+  EXPECT_EQ(store.RecoverLeases(NowSeconds() + 60), 1);
+  Claim b = *store.ClaimNext("b", 30);
+  EXPECT_EQ(b.job_id, id);
+  EXPECT_EQ(b.attempt, 2);
+  EXPECT_FALSE(store.RenewLease(a, 30, nullptr));
+  EXPECT_FALSE(store.WriteProgress(a, 10, 100, {{"x", 10, 1.0}}));
+  EXPECT_FALSE(store.Finish(a, Ending::kFailed, nullptr, "internal", "stale"));
+  EXPECT_TRUE(store.WriteProgress(b, 20, 100, {{"x", 20, 2.0}}));
+  EXPECT_TRUE(store.Finish(b, Ending::kSucceeded, {{"peak_success", 1.0}}));
+  Job job = *store.Get(id);
+  EXPECT_EQ(job.state, "succeeded");
+  EXPECT_EQ(job.steps_done, 20);
+  EXPECT_FALSE(job.error_reason.has_value());
+}
+
+TEST(StoreTest, ContendedFinishHasOneWinner) {
+  TempDir dir;
+  Store store(dir.File("s.db"));
+  int64_t id = store.Submit(Prior()).id;
+  Claim a = *store.ClaimNext("a", 30);
+  store.RecoverLeases(NowSeconds() + 60);
+  Claim b = *store.ClaimNext("b", 30);
+  int wins = 0;
+  std::mutex mu;
+  std::vector<std::thread> threads;
+  for (const Claim& c : {a, b, a, b}) {
+    threads.emplace_back([&, c] {
+      Store mine(dir.File("s.db"));
+      bool won = mine.Finish(c, Ending::kSucceeded, {{"by", c.owner}});
+      std::lock_guard<std::mutex> lock(mu);
+      wins += won;
+    });
+  }
+  for (auto& t : threads) t.join();
+  EXPECT_EQ(wins, 1);
+  EXPECT_EQ(store.Get(id)->result["by"], "b");
+}
+
+TEST(StoreTest, OutOfAttemptsFailsAsWorkerLost) {
+  TempDir dir;
+  Store store(dir.File("s.db"));
+  NewJob job = Prior();
+  job.max_attempts = 2;
+  int64_t id = store.Submit(job).id;
+  store.ClaimNext("a", 30);
+  EXPECT_EQ(store.RecoverLeases(0, "a"), 1);
+  EXPECT_EQ(store.Get(id)->state, "queued");
+  store.ClaimNext("a", 30);
+  EXPECT_EQ(store.RecoverLeases(0, "a"), 1);
+  Job lost = *store.Get(id);
+  EXPECT_EQ(lost.state, "failed");
+  EXPECT_EQ(lost.error_reason, "worker_lost");
+}
+
+TEST(StoreTest, GracefulRequeueKeepsAttempts) {
+  TempDir dir;
+  Store store(dir.File("s.db"));
+  int64_t id = store.Submit(Prior()).id;
+  Claim a = *store.ClaimNext("a", 30);
+  EXPECT_TRUE(store.Finish(a, Ending::kRequeued));
+  Job job = *store.Get(id);
+  EXPECT_EQ(job.state, "queued");
+  EXPECT_EQ(job.attempts, 0);
+}
+
+TEST(StoreTest, DependenciesReleaseOrCancel) {
+  TempDir dir;
+  Store store(dir.File("s.db"));
+  int64_t a = store.Submit(Prior()).id;
+  NewJob dep = Prior();
+  dep.depends_on = {a};
+  int64_t b = store.Submit(dep).id;
+  dep.depends_on = {b};
+  int64_t c = store.Submit(dep).id;
+  EXPECT_EQ(store.Get(b)->state, "waiting");
+  EXPECT_THROW(
+      {
+        NewJob bad = Prior();
+        bad.depends_on = {999};
+        store.Submit(bad);
+      },
+      std::invalid_argument);
+  store.Finish(*store.ClaimNext("w", 30), Ending::kSucceeded);
+  EXPECT_EQ(store.Get(b)->state, "queued");
+  Claim cb = *store.ClaimNext("w", 30);
+  EXPECT_EQ(cb.job_id, b);
+  store.Finish(cb, Ending::kFailed, nullptr, "diverged", "NaN in critic loss");
+  Job jc = *store.Get(c);
+  EXPECT_EQ(jc.state, "cancelled");
+  EXPECT_EQ(jc.error_reason, "dependency");
+}
+
+TEST(StoreTest, AblationWaitsForAllChildrenEvenFailed) {
+  TempDir dir;
+  Store store(dir.File("s.db"));
+  NewJob root;
+  root.kind = "ablation";
+  root.spec = {{"kind", "ablation"}};
+  NewJob prior = Prior();
+  NewJob seed = Prior();
+  seed.kind = "target";
+  seed.sibling_deps = {0};
+  int64_t id = store.Submit(root, {prior, seed, seed}).id;
+  Job parent = *store.Get(id);
+  ASSERT_EQ(parent.children.size(), 3u);
+  EXPECT_EQ(parent.state, "waiting");
+  EXPECT_EQ(store.Get(parent.children[1])->state, "waiting");
+  store.Finish(*store.ClaimNext("w", 30), Ending::kSucceeded);
+  store.Finish(*store.ClaimNext("w", 30), Ending::kFailed, nullptr, "diverged", "NaN");
+  EXPECT_EQ(store.Get(id)->state, "waiting");
+  store.Finish(*store.ClaimNext("w", 30), Ending::kSucceeded);
+  EXPECT_EQ(store.Get(id)->state, "queued");
+}
+
+TEST(StoreTest, CancelRetryDelete) {
+  TempDir dir;
+  Store store(dir.File("s.db"));
+  int64_t queued = store.Submit(Prior()).id;
+  EXPECT_EQ(store.Cancel(queued), ActionResult::kDone);
+  EXPECT_EQ(store.Get(queued)->state, "cancelled");
+  EXPECT_EQ(store.Cancel(queued), ActionResult::kConflict);
+  EXPECT_EQ(store.Cancel(12345), ActionResult::kNotFound);
+
+  int64_t running = store.Submit(Prior()).id;
+  Claim c = *store.ClaimNext("w", 30);
+  ASSERT_EQ(c.job_id, running);
+  EXPECT_EQ(store.Cancel(running), ActionResult::kDone);
+  bool cancel = false;
+  EXPECT_TRUE(store.RenewLease(c, 30, &cancel));
+  EXPECT_TRUE(cancel);
+  std::vector<std::string> files;
+  EXPECT_EQ(store.Delete(running, &files), ActionResult::kConflict);
+  EXPECT_TRUE(store.AddCheckpoint(c, 10, "latest", "checkpoints/2/10.ckpt", 4, "abcd"));
+  store.Finish(c, Ending::kCancelled, nullptr, "cancelled", "cancelled by request");
+
+  EXPECT_EQ(store.Retry(running), ActionResult::kDone);
+  Job retried = *store.Get(running);
+  EXPECT_EQ(retried.state, "queued");
+  EXPECT_EQ(retried.attempts, 0);
+  EXPECT_FALSE(retried.cancel_requested);
+  EXPECT_EQ(store.Retry(running), ActionResult::kConflict);
+  EXPECT_EQ(store.LatestCheckpoint(running, false)->step, 10);
+
+  EXPECT_EQ(store.Delete(queued, &files), ActionResult::kDone);
+  EXPECT_FALSE(store.Get(queued).has_value());
+  EXPECT_NE(std::find(files.begin(), files.end(), "episodes/" + std::to_string(queued) + ".log"),
+            files.end());
+  EXPECT_TRUE(store.IntegrityOk());
+}
+
+TEST(StoreTest, IdempotencyKeyReturnsSameJob) {
+  TempDir dir;
+  Store store(dir.File("s.db"));
+  NewJob job = Prior();
+  job.idempotency_key = "k-1";
+  auto first = store.Submit(job);
+  auto second = store.Submit(job);
+  EXPECT_TRUE(first.created);
+  EXPECT_FALSE(second.created);
+  EXPECT_EQ(first.id, second.id);
+  EXPECT_EQ(store.List({}).size(), 1u);
+}
+
+TEST(StoreTest, MetricsReplaceSameStepAndScanInOrder) {
+  TempDir dir;
+  Store store(dir.File("s.db"));
+  store.Submit(Prior());
+  Claim c = *store.ClaimNext("w", 30);
+  store.WriteProgress(c, 3, 10, {{"m", 3, 0.3}, {"m", 1, 0.1}, {"n", 2, 5.0}});
+  store.WriteProgress(c, 3, 10, {{"m", 3, 0.9}});
+  std::vector<std::pair<int64_t, double>> seen;
+  store.ScanMetrics(c.job_id, "m", 0, 100, [&](int64_t s, double v) { seen.emplace_back(s, v); });
+  ASSERT_EQ(seen.size(), 2u);
+  EXPECT_EQ(seen[0], std::make_pair(int64_t{1}, 0.1));
+  EXPECT_EQ(seen[1], std::make_pair(int64_t{3}, 0.9));
+  EXPECT_EQ(store.MetricNames(c.job_id), (std::vector<std::string>{"m", "n"}));
+  auto range = store.MetricRange(c.job_id, "m", 0, 100);
+  EXPECT_EQ(range.count, 2);
+  EXPECT_EQ(range.max_step, 3);
+}
+
+}  // namespace
+}  // namespace needlerl::server
