@@ -1,8 +1,10 @@
 # sim: the ODE needle world (see ../shared/design/sim.md).
 add_library(needlerl_sim
   bench.cc
+  kinematics.cc
   version.cc
 )
 target_include_directories(needlerl_sim PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(needlerl_sim PUBLIC nlohmann_json::nlohmann_json PRIVATE PkgConfig::ODE Threads::Threads)
+target_link_libraries(needlerl_sim PUBLIC nlohmann_json::nlohmann_json Eigen3::Eigen
+                      PRIVATE PkgConfig::ODE Threads::Threads)
 target_compile_definitions(needlerl_sim PRIVATE NEEDLERL_ODE_VERSION="${NEEDLERL_ODE_VERSION}")
