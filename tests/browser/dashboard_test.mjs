@@ -1,0 +1,101 @@
+// The dashboard in a real browser against a real daemon: the page loads cleanly, a smoke prior
+// submitted from the form appears and runs to done with a success curve, and a bad form value
+// shows the server's own validation message at the field it names.
+
+import assert from 'node:assert/strict';
+import { after, before, test } from 'node:test';
+
+import { Api, OpenBrowser, StartDaemon, WaitFor } from './harness.mjs';
+
+const kJobTimeoutMs = 240000;
+let daemon;
+let browser;
+let api;
+let prior_id = null;
+
+before(async () => {
+  daemon = await StartDaemon();
+  api = Api(daemon.url);
+  browser = await OpenBrowser(daemon.url);
+});
+
+after(async () => {
+  if (browser) await browser.Close();
+  if (daemon) await daemon.Stop();
+});
+
+test('the jobs page loads with no console errors', async () => {
+  const { page, errors } = browser;
+  await page.goto(`${daemon.url}/`);
+  await page.waitForSelector('#jobs-table tbody tr');
+  await page.waitForSelector('#submit-form #f-preset option', { state: 'attached' });
+  assert.equal(await page.locator('#banner').isHidden(), true, await page.locator('#banner').textContent());
+  assert.match(await page.locator('#server-info').textContent(), /needlerl/);
+  assert.deepEqual(errors, []);
+});
+
+test('a smoke prior submitted from the form appears, runs to done and draws its curve', async () => {
+  const { page, errors } = browser;
+  await page.goto(`${daemon.url}/#/jobs`);
+  await page.check('input[name=kind][value=prior]');
+  await page.selectOption('#f-preset', 'smoke');
+  await page.fill('#f-seed', '0');
+  await page.click('#submit-job');
+  const link = page.locator('#submit-status a');
+  await link.waitFor();
+  prior_id = Number((await link.textContent()).replace('#', ''));
+  assert.ok(prior_id > 0);
+  const job = await api.Get(`/jobs/${prior_id}`);
+  assert.equal(job.kind ?? job.spec?.kind, 'prior');
+
+  // The row appears; record every fraction its progress bar shows until the job is done.
+  const row = page.locator(`#jobs-table tr[data-job-id="${prior_id}"]`);
+  await row.waitFor();
+  await page.evaluate((id) => {
+    window.__fractions = [];
+    const Record = () => {
+      const bar = document.querySelector(`#jobs-table tr[data-job-id="${id}"] .progress`);
+      if (bar) window.__fractions.push(Number(bar.dataset.fraction));
+    };
+    Record();
+    new MutationObserver(Record).observe(document.getElementById('jobs-table'), { childList: true, subtree: true });
+  }, prior_id);
+  await page.locator(`#jobs-table tr[data-job-id="${prior_id}"][data-state=succeeded]`)
+      .waitFor({ timeout: kJobTimeoutMs });
+  const fractions = await page.evaluate(() => window.__fractions);
+  assert.ok(fractions.length >= 1);
+  for (let i = 1; i < fractions.length; i++) assert.ok(fractions[i] >= fractions[i - 1], `${fractions}`);
+  assert.equal(fractions[fractions.length - 1], 1);
+  assert.equal(await row.locator('.progress-text').textContent(), 'done');
+  await browser.Shot('jobs');
+
+  // Its job view draws the success curve with at least one point.
+  await page.click(`#jobs-table tr[data-job-id="${prior_id}"] a[href="#/job/${prior_id}"] >> nth=0`);
+  const chart = page.locator('#job-charts [data-chart=success] figure');
+  await WaitFor('the success chart to have points',
+                async () => Number(await chart.getAttribute('data-points')) > 0, { timeout_ms: 20000 });
+  await page.locator('#job-checkpoints table').waitFor();
+  await browser.Shot('job');
+  assert.deepEqual(errors, []);
+});
+
+test('an invalid form value shows the server message at its field', async () => {
+  const { page, errors } = browser;
+  await page.goto(`${daemon.url}/#/jobs`);
+  await page.check('input[name=kind][value=prior]');
+  await page.selectOption('#f-preset', 'smoke');
+  await page.fill('#f-seed', '-3');
+  const spec = JSON.parse(await page.locator('#spec-preview').textContent());
+  const direct = await api.Call('POST', '/jobs', spec);
+  assert.equal(direct.status, 400);
+  assert.equal(direct.body.error.field, 'seed');
+
+  await page.click('#submit-job');
+  const slot = page.locator('.field[data-field=seed] .field-error');
+  await WaitFor('the seed error', async () => (await slot.textContent()) !== '', { timeout_ms: 10000 });
+  assert.equal(await slot.textContent(), direct.body.error.message);
+  assert.equal(await page.locator('.field[data-field=seed]').getAttribute('class'), 'field invalid');
+  assert.equal(await page.locator('#submit-status a').count(), 0);
+  await browser.Shot('jobs-invalid');
+  assert.deepEqual(errors.filter((e) => !/status of 400/.test(e)), []);
+});

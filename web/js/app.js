@@ -1,0 +1,85 @@
+// The dashboard's shell: hash routing between the four views, the token field, the server's
+// /info line and the error banner. Each view module exports Mount(container, route, context)
+// and returns a function that stops its timers and streams when the view is left.
+
+import { ApiError, Get, GetToken, SetToken } from './api.js';
+import * as compare from './compare.js';
+import * as job from './job.js';
+import * as jobs from './jobs.js';
+import * as replay from './replay.js';
+import { Clear, ParseRoute } from './util.js';
+
+const kViews = { jobs, job, compare, replay };
+
+const view_el = document.getElementById('view');
+const banner_el = document.getElementById('banner');
+const token_form = document.getElementById('token-form');
+const token_input = document.getElementById('token-input');
+let unmount = null;
+let info = null;
+
+// Shows (or with an empty message hides) the page-wide banner.
+function ShowBanner(message) {
+  banner_el.textContent = message || '';
+  banner_el.hidden = !message;
+}
+
+// A failed request from any view: 401 asks for the token, others go to the banner.
+function ReportError(error) {
+  if (error instanceof ApiError && error.status === 401) {
+    token_form.hidden = false;
+    ShowBanner(`The daemon needs an API token: ${error.message}`);
+    return;
+  }
+  if (error && error.name === 'AbortError') return;
+  ShowBanner(error instanceof Error ? error.message : String(error));
+}
+
+async function LoadInfo() {
+  try {
+    info = await Get('/info');
+    const version = info.version ? `needlerl ${info.version}` : 'needlerl';
+    const workers = info.workers !== undefined
+                        ? ` · ${typeof info.workers === 'object' ? info.workers.count ?? '' : info.workers} workers`
+                        : '';
+    document.getElementById('server-info').textContent = `${version}${workers}`;
+    ShowBanner('');
+  } catch (error) {
+    info = null;
+    ReportError(error);
+  }
+}
+
+function Route() {
+  if (unmount) unmount();
+  unmount = null;
+  const route = ParseRoute(location.hash);
+  const view = kViews[route.name] || jobs;
+  for (const link of document.querySelectorAll('[data-nav]')) {
+    const active = link.dataset.nav === route.name || (route.name === 'job' && link.dataset.nav === 'jobs');
+    link.classList.toggle('active', active);
+    if (active) link.setAttribute('aria-current', 'page');
+    else link.removeAttribute('aria-current');
+  }
+  Clear(view_el);
+  view_el.dataset.view = route.name;
+  const context = { info: () => info, report: ReportError, banner: ShowBanner };
+  unmount = view.Mount(view_el, route, context) || null;
+}
+
+token_input.value = GetToken();
+token_form.hidden = !GetToken();
+token_form.addEventListener('submit', async (event) => {
+  event.preventDefault();
+  SetToken(token_input.value.trim());
+  await LoadInfo();
+  Route();
+});
+
+window.addEventListener('hashchange', Route);
+window.addEventListener('unhandledrejection', (event) => {
+  event.preventDefault();
+  ReportError(event.reason);
+});
+if (!location.hash) history.replaceState(null, '', '#/jobs');
+LoadInfo().then(Route);

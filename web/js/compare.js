@@ -1,0 +1,150 @@
+// The Compare view. Two modes, chosen by the route:
+//   #/compare?jobs=3,4,9   the success curves of the chosen jobs overlaid, one line each;
+//   #/compare?ablation=7   for an ablation, one curve per variant: the mean over its seeds with a
+//                          95 % band (the paper's Fig. 4), and the report table of /jobs/7/report.
+// Without a choice it shows pickers for both.
+
+import { Get } from './api.js';
+import { LineChart } from './charts.js';
+import { ListFrom, ReadJob, ReadMetrics, SuccessSeries } from './model.js';
+import { MeanBand } from './stats.js';
+import { FormatNumber, FormatPercent, h } from './util.js';
+
+const kMaxPoints = 1000;
+
+async function SuccessOf(job_id) {
+  const series = ReadMetrics(await Get(`/jobs/${job_id}/metrics`, { query: { max_points: kMaxPoints } }));
+  return SuccessSeries(series) || [[], []];
+}
+
+function JobLabel(job) {
+  const parts = [`#${job.id}`, job.kind];
+  if (job.variant) parts.push(job.variant);
+  if (job.seed !== '') parts.push(`seed ${job.seed}`);
+  return parts.join(' ');
+}
+
+// A cell of the report table: numbers as they are, {mean, ci/lo/hi/half} as "mean ± half".
+function Cell(value) {
+  if (value === null || value === undefined) return '–';
+  if (typeof value === 'number') return FormatNumber(value);
+  if (Array.isArray(value)) return value.map(Cell).join(', ');
+  if (typeof value === 'object' && value.mean !== undefined) {
+    const ci = value.ci95 ?? value.ci;
+    let lo = value.lo ?? value.lower ?? (Array.isArray(ci) ? ci[0] : undefined);
+    let hi = value.hi ?? value.upper ?? (Array.isArray(ci) ? ci[1] : undefined);
+    const half = value.half ?? value.half_width ?? (typeof ci === 'number' ? ci : undefined);
+    if (lo === undefined && half !== undefined) [lo, hi] = [value.mean - half, value.mean + half];
+    let text = FormatNumber(value.mean);
+    if (lo !== undefined && hi !== undefined) text += ` [${FormatNumber(lo)}, ${FormatNumber(hi)}]`;
+    return text;
+  }
+  if (typeof value === 'object') return JSON.stringify(value);
+  return String(value);
+}
+
+// The report as a table: one row per variant, one column per reported quantity.
+export function ReportTable(body) {
+  let rows = ListFrom(body, 'variants', 'rows', 'report');
+  const source = body && (body.variants ?? body.report);
+  if (!rows.length && source && typeof source === 'object') {
+    rows = Object.entries(source).map(([variant, row]) => ({ variant, ...row }));
+  }
+  if (!rows.length) return h('p', { class: 'muted' }, 'no report yet');
+  const columns = [...new Set(rows.flatMap((r) => Object.keys(r)))];
+  columns.sort((a, b) => (a === 'variant' ? -1 : b === 'variant' ? 1 : 0));
+  return h('table', { class: 'report', id: 'report-table' },
+           h('caption', {}, 'Mean over seeds, with the 95 % confidence interval in brackets'),
+           h('thead', {}, h('tr', {}, columns.map((c) => h('th', {}, c.replace(/_/g, ' '))))),
+           h('tbody', {}, rows.map((r) => h('tr', { dataset: { variant: String(r.variant ?? '') } },
+                                           columns.map((c) => h('td', {}, Cell(r[c])))))));
+}
+
+async function Children(ablation) {
+  if (ablation.children.length) {
+    return Promise.all(ablation.children.map(async (id) => ReadJob(await Get(`/jobs/${id}`))));
+  }
+  const answer = await Get('/jobs', { query: { parent: ablation.id, limit: 500 } });
+  return ListFrom(answer, 'jobs').map(ReadJob);
+}
+
+async function ShowAblation(box, id, context) {
+  const ablation = ReadJob(await Get(`/jobs/${id}`));
+  const children = (await Children(ablation)).filter((c) => c.kind !== 'prior');
+  const by_variant = new Map();
+  for (const child of children) {
+    const key = child.variant || 'default';
+    if (!by_variant.has(key)) by_variant.set(key, []);
+    by_variant.get(key).push(child);
+  }
+  const bands = [];
+  const seeds_text = [];
+  for (const [variant, jobs] of by_variant) {
+    const curves = (await Promise.all(jobs.map((j) => SuccessOf(j.id)))).filter((c) => c[0].length);
+    if (!curves.length) continue;
+    bands.push({ label: variant, ...MeanBand(curves) });
+    seeds_text.push(`${variant}: ${curves.length} seed${curves.length === 1 ? '' : 's'}`);
+  }
+  const chart_slot = h('div', { class: 'chart-slot wide', id: 'compare-chart' });
+  const report_box = h('div', { id: 'report' });
+  box.replaceChildren(h('h2', {}, `Ablation #${ablation.id}`, ablation.name ? ` · ${ablation.name}` : ''),
+                      h('p', { class: 'muted' }, seeds_text.join(' · ') || 'no evaluated children yet'),
+                      chart_slot, h('h2', {}, 'Report'), report_box);
+  const chart = new LineChart(chart_slot, { title: 'Evaluation success rate: mean over seeds, 95 % band', y_range: [0, 1], height: 320 });
+  chart.Set([], bands);
+  try {
+    report_box.replaceChildren(ReportTable(await Get(`/jobs/${id}/report`)));
+  } catch (error) {
+    report_box.replaceChildren(h('p', { class: 'muted' }, `report: ${error.message}`));
+  }
+  return chart;
+}
+
+async function ShowJobs(box, ids) {
+  const jobs = await Promise.all(ids.map(async (id) => ReadJob(await Get(`/jobs/${id}`))));
+  const curves = await Promise.all(jobs.map((j) => SuccessOf(j.id)));
+  const chart_slot = h('div', { class: 'chart-slot wide', id: 'compare-chart' });
+  box.replaceChildren(h('h2', {}, 'Success rate of the chosen jobs'), chart_slot,
+                      h('table', { class: 'kv' }, jobs.map((j) => h('tr', {}, h('th', {}, JobLabel(j)),
+                                                                    h('td', {}, `peak ${FormatPercent(j.peak_success)} · final ${FormatPercent(j.final_success)}`)))));
+  const chart = new LineChart(chart_slot, { title: 'Evaluation success rate', y_range: [0, 1], height: 320 });
+  chart.Set(jobs.map((j, i) => ({ label: JobLabel(j), data: curves[i] })));
+  return chart;
+}
+
+// Checkboxes of jobs to overlay and a list of ablations to open.
+async function ShowPickers(box, chosen) {
+  const answer = await Get('/jobs', { query: { limit: 200 } });
+  const jobs = ListFrom(answer, 'jobs').map(ReadJob);
+  const ablations = jobs.filter((j) => j.kind === 'ablation');
+  const boxes = jobs.filter((j) => j.kind !== 'ablation').map((j) => h('label', { class: 'check' },
+      h('input', { type: 'checkbox', value: String(j.id), checked: chosen.includes(String(j.id)) }), ` ${JobLabel(j)} (${j.state})`));
+  const go = h('button', { type: 'submit' }, 'Overlay');
+  const form = h('form', { class: 'picker', id: 'compare-picker' }, h('div', { class: 'checks column' }, boxes.length ? boxes : h('p', { class: 'muted' }, 'no jobs yet')), go);
+  form.addEventListener('submit', (event) => {
+    event.preventDefault();
+    const ids = boxes.map((l) => l.firstChild).filter((c) => c.checked).map((c) => c.value);
+    location.hash = `#/compare?jobs=${ids.join(',')}`;
+  });
+  box.replaceChildren(h('h2', {}, 'Ablations'),
+                      ablations.length ? h('ul', {}, ablations.map((a) => h('li', {}, h('a', { href: `#/compare?ablation=${a.id}` }, JobLabel(a)), ` (${a.state})`)))
+                                       : h('p', { class: 'muted' }, 'no ablations yet'),
+                      h('h2', {}, 'Overlay jobs'), form);
+}
+
+export function Mount(container, route, context) {
+  const main = h('section', { class: 'panel' }, h('p', { class: 'muted' }, 'loading…'));
+  const side = h('section', { class: 'panel' });
+  container.append(h('div', { class: 'compare-layout' }, main, side));
+  const ablation = route.query.get('ablation');
+  const ids = (route.query.get('jobs') || '').split(',').filter(Boolean);
+  let chart = null;
+  const shown = ablation ? ShowAblation(main, ablation, context)
+              : ids.length ? ShowJobs(main, ids)
+              : Promise.resolve(main.replaceChildren(h('p', { class: 'muted' }, 'Pick jobs to overlay, or an ablation.')));
+  shown.then((c) => { chart = c || null; container.dataset.ready = 'true'; }).catch(context.report);
+  ShowPickers(side, ids).catch(context.report);
+  return () => {
+    if (chart) chart.Destroy();
+  };
+}

@@ -1,0 +1,198 @@
+// The Job view: state and progress, live learning curves over SSE (success rate, episode length,
+// losses, Q, epsilon and anything else the job records), its spec and result, its checkpoints
+// with download links, its children, and its log.
+
+import { Download, FollowEvents, Get } from './api.js';
+import { LineChart } from './charts.js';
+import { JobActions, ProgressBar, StateBadge } from './jobs.js';
+import { ChartGroupOf, kChartGroups, kTerminalStates, ListFrom, MergePoints, ReadJob,
+         ReadMetrics } from './model.js';
+import { FormatNumber, FormatTime, h } from './util.js';
+
+const kPollMs = 3000;
+const kRedrawMs = 400;
+const kMaxPoints = 2000;
+
+// Short label of a metric inside its chart: "eval/success_rate" -> "eval success rate".
+function MetricLabel(name) {
+  return name.replace(/[/_]+/g, ' ');
+}
+
+function KeyValues(object) {
+  const rows = Object.entries(object || {}).filter(([, v]) => typeof v !== 'object' || v === null);
+  if (!rows.length) return h('p', { class: 'muted' }, 'none yet');
+  return h('table', { class: 'kv' }, rows.map(([k, v]) => h('tr', {}, h('th', {}, k), h('td', {}, FormatNumber(v)))));
+}
+
+function CheckpointTable(list, context) {
+  if (!list.length) return h('p', { class: 'muted' }, 'no checkpoints yet');
+  return h('table', { class: 'checkpoints' },
+           h('thead', {}, h('tr', {}, ['id', 'step', 'kind', 'size', 'sha256', ''].map((t) => h('th', {}, t)))),
+           h('tbody', {}, list.map((c) => {
+             const path = `/checkpoints/${c.id}`;
+             const link = h('a', { href: `api/v1${path}`, download: `needlerl-checkpoint-${c.id}.bin`,
+                                   class: 'download' }, 'download');
+             link.addEventListener('click', (event) => {
+               event.preventDefault();
+               Download(path, `needlerl-checkpoint-${c.id}.bin`).catch(context.report);
+             });
+             return h('tr', {}, h('td', { class: 'num' }, c.id), h('td', { class: 'num' }, c.step ?? '–'),
+                      h('td', {}, c.kind ?? ''), h('td', { class: 'num' }, c.bytes !== undefined ? `${(c.bytes / 1024).toFixed(1)} KiB` : '–'),
+                      h('td', { class: 'mono' }, (c.sha256 || '').slice(0, 16)), h('td', {}, link));
+           })));
+}
+
+export function Mount(container, route, context) {
+  const id = route.args[0];
+  let job = null;
+  let stopped = false;
+  let poll = null;
+  let redraw = null;
+  let stream = null;
+  let stream_open = false;
+  let metrics_loaded = false;
+  const series = new Map();
+  const charts = new Map();
+  const log_lines = [];
+
+  const header = h('div', { class: 'job-header' });
+  const chart_grid = h('div', { class: 'chart-grid', id: 'job-charts' });
+  const spec_box = h('pre', { class: 'spec', id: 'job-spec' });
+  const result_box = h('div', { id: 'job-result' });
+  const error_box = h('div', { id: 'job-error' });
+  const ckpt_box = h('div', { id: 'job-checkpoints' });
+  const children_box = h('div', { id: 'job-children' });
+  const log_box = h('ol', { class: 'log', id: 'job-log' });
+  const live = h('span', { class: 'muted live', id: 'job-live' }, 'connecting…');
+  container.append(header,
+                   h('section', { class: 'panel' }, h('div', { class: 'toolbar' }, h('h2', {}, 'Learning curves'), live), chart_grid),
+                   h('div', { class: 'two-col' },
+                     h('section', { class: 'panel' }, h('h2', {}, 'Result'), error_box, result_box, h('h2', {}, 'Checkpoints'), ckpt_box, children_box),
+                     h('section', { class: 'panel' }, h('h2', {}, 'Spec'), spec_box)),
+                   h('section', { class: 'panel' }, h('h2', {}, 'Log'), log_box));
+
+  function Log(level, message, time) {
+    log_lines.push({ level, message, time });
+    log_box.append(h('li', { class: `level-${level}` }, h('span', { class: 'muted' }, `${FormatTime(time ?? Date.now() / 1000)} `),
+                     h('strong', {}, `${level} `), message));
+  }
+
+  function DrawHeader() {
+    const links = [];
+    if (job.kind === 'ablation') links.push(h('a', { href: `#/compare?ablation=${job.id}` }, 'compare variants'));
+    links.push(h('a', { href: `#/replay/${job.id}` }, 'replay'));
+    header.replaceChildren(
+        h('h1', {}, `#${job.id} ${job.kind}`, job.name ? ` · ${job.name}` : '', ' ', StateBadge(job.state)),
+        h('div', { class: 'job-meta' },
+          h('span', {}, `variant ${job.variant || '–'} · seed ${job.seed === '' ? '–' : job.seed}`),
+          job.attempts !== null ? h('span', {}, ` · attempt ${job.attempts}`) : '',
+          h('span', { class: 'muted' }, ` · created ${FormatTime(job.created_at)}`),
+          job.parent ? h('span', {}, ' · part of ', h('a', { href: `#/job/${job.parent}` }, `#${job.parent}`)) : ''),
+        h('div', { class: 'job-progress' }, ProgressBar(job)),
+        h('div', { class: 'actions' }, ...links, ...JobActions(job, context, LoadJob)));
+  }
+
+  function DrawCharts() {
+    redraw = null;
+    const groups = new Map();
+    for (const name of [...series.keys()].sort()) {
+      const key = ChartGroupOf(name);
+      if (!groups.has(key)) groups.set(key, []);
+      groups.get(key).push(name);
+    }
+    const order = [...kChartGroups.map((g) => g.key), 'other'];
+    for (const key of order) {
+      if (!groups.has(key) && !['success', 'length', 'loss', 'q', 'epsilon'].includes(key)) continue;
+      if (!charts.has(key)) {
+        const group = kChartGroups.find((g) => g.key === key);
+        const slot = h('div', { class: 'chart-slot', dataset: { chart: key } });
+        chart_grid.append(slot);
+        charts.set(key, new LineChart(slot, { title: group ? group.title : 'Other', y_range: key === 'success' ? [0, 1] : undefined }));
+      }
+      const names = groups.get(key) || [];
+      charts.get(key).Set(names.map((n) => ({ label: MetricLabel(n), data: series.get(n) })));
+    }
+  }
+  const ScheduleDraw = () => {
+    if (!redraw && !stopped) redraw = setTimeout(DrawCharts, kRedrawMs);
+  };
+
+  async function LoadMetrics() {
+    const answer = await Get(`/jobs/${id}/metrics`, { query: { max_points: kMaxPoints } });
+    for (const [name, points] of ReadMetrics(answer)) {
+      const [steps, values] = points;
+      MergePoints(series, steps.map((s, i) => ({ name, step: s, value: values[i] })));
+    }
+    metrics_loaded = true;
+    ScheduleDraw();
+  }
+
+  async function LoadSide() {
+    const checkpoints = await Get(`/jobs/${id}/checkpoints`).catch(() => []);
+    ckpt_box.replaceChildren(CheckpointTable(ListFrom(checkpoints, 'checkpoints'), context));
+    if (job.children.length) {
+      children_box.replaceChildren(h('h2', {}, 'Children'),
+                                   h('p', {}, job.children.map((c) => h('a', { href: `#/job/${c}`, class: 'chip' }, `#${c}`))));
+    }
+  }
+
+  async function LoadJob() {
+    clearTimeout(poll);
+    try {
+      const before = job ? job.state : null;
+      job = ReadJob(await Get(`/jobs/${id}`));
+      if (stopped) return;
+      DrawHeader();
+      spec_box.textContent = JSON.stringify(job.spec, null, 2);
+      result_box.replaceChildren(KeyValues(job.result));
+      error_box.replaceChildren(job.error ? h('div', { class: 'error-box' }, h('strong', {}, job.error.reason || 'error'), ': ', job.error.message || '') : '');
+      for (const e of ListFrom(job.raw.events ?? job.raw.log)) {
+        if (!log_lines.some((l) => l.message === e.message && l.time === e.time)) Log(e.level || 'info', e.message, e.time);
+      }
+      if (before !== job.state || kTerminalStates.includes(job.state)) await LoadSide();
+      if (!stream_open || !metrics_loaded) await LoadMetrics();
+      context.banner('');
+    } catch (error) {
+      context.report(error);
+    }
+    if (!stopped && !(job && kTerminalStates.includes(job.state) && !stream_open)) poll = setTimeout(LoadJob, kPollMs);
+  }
+
+  // One SSE message: dispatched by its type, or by what its data holds when the type is generic.
+  function OnEvent(type, data) {
+    if (!data || typeof data !== 'object') return;
+    const has_points = data.name !== undefined && data.step !== undefined || Array.isArray(data.points) ||
+                       Array.isArray(data.metrics) || (data.values && typeof data.values === 'object') || Array.isArray(data);
+    if (/metric/.test(type) || has_points) {
+      if (MergePoints(series, data).size) ScheduleDraw();
+      return;
+    }
+    if (type === 'progress' || data.steps_done !== undefined || data.progress) {
+      if (job) {
+        job.progress = ReadJob({ ...job.raw, progress: data.progress ?? data }).progress;
+        DrawHeader();
+      }
+      return;
+    }
+    if (type === 'state' || data.state !== undefined) {
+      if (job && data.state !== job.state) Log('info', `state ${data.state}`, data.time);
+      LoadJob();
+      return;
+    }
+    if (data.message) Log(data.level || 'info', data.message, data.time);
+  }
+
+  stream = FollowEvents(id, OnEvent, (status) => {
+    stream_open = status === 'open';
+    live.textContent = { open: 'live', retrying: 'reconnecting…', closed: 'not live' }[status];
+    live.dataset.status = status;
+  });
+  LoadJob();
+  return () => {
+    stopped = true;
+    clearTimeout(poll);
+    clearTimeout(redraw);
+    stream.close();
+    for (const chart of charts.values()) chart.Destroy();
+  };
+}

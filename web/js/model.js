@@ -1,0 +1,182 @@
+// Reading the daemon's JSON into the few shapes the views draw: a job row, metric series, a
+// report table, recorded episodes. Pure functions (no DOM, no fetch), so node can test them.
+//
+// The readers accept the documented field names and a few close spellings (an array or an
+// object wrapping it, progress flat or nested), so a small change on the server side shows up
+// as a missing value rather than a broken page.
+
+export const kTerminalStates = ['succeeded', 'failed', 'cancelled'];
+export const kStates = ['waiting', 'queued', 'running', ...kTerminalStates];
+export const kKinds = ['prior', 'target', 'ablation', 'eval'];
+
+function Num(value) {
+  const number = typeof value === 'string' && value.trim() !== '' ? Number(value) : value;
+  return typeof number === 'number' && Number.isFinite(number) ? number : null;
+}
+
+// The first array found in `body` itself or under one of `keys`.
+export function ListFrom(body, ...keys) {
+  if (Array.isArray(body)) return body;
+  if (body && typeof body === 'object') {
+    for (const key of [...keys, 'items', 'data', 'results']) {
+      if (Array.isArray(body[key])) return body[key];
+    }
+  }
+  return [];
+}
+
+// {done, total, fraction (0..1 or null), eta_s (or null)} from a job or an SSE progress event.
+export function ReadProgress(source) {
+  const p = source && typeof source.progress === 'object' && source.progress !== null
+                ? source.progress
+                : source || {};
+  const done = Num(p.steps_done ?? p.done ?? p.step);
+  const total = Num(p.steps_total ?? p.total);
+  let fraction = Num(p.fraction);
+  if (fraction === null && done !== null && total) fraction = done / total;
+  if (fraction !== null) fraction = Math.min(1, Math.max(0, fraction));
+  const eta_s = Num(p.eta_s ?? p.eta_seconds ?? p.eta);
+  return { done, total, fraction, eta_s };
+}
+
+// The normalized form of one job, whatever the daemon's exact spelling.
+export function ReadJob(raw) {
+  const spec = raw.spec && typeof raw.spec === 'object' ? raw.spec : {};
+  const result = raw.result && typeof raw.result === 'object' ? raw.result : {};
+  const error = raw.error && typeof raw.error === 'object'
+                    ? raw.error
+                    : raw.error || raw.error_message
+                    ? { reason: raw.error_reason || '', message: raw.error_message || raw.error }
+                    : null;
+  const variant = raw.variant ?? spec.variant ?? (Array.isArray(spec.variants)
+                                                      ? spec.variants.join(', ')
+                                                      : null);
+  const seed = raw.seed ?? spec.seed ?? (Array.isArray(spec.seeds) ? spec.seeds.join(', ')
+                                                                    : spec.seeds ?? null);
+  const children = ListFrom(raw.children).map((c) => (typeof c === 'object' ? c.id : c));
+  return {
+    id: raw.id,
+    kind: raw.kind ?? spec.kind ?? '',
+    name: raw.name || '',
+    state: raw.state || '',
+    variant: variant ?? '',
+    seed: seed ?? '',
+    preset: spec.preset ?? raw.preset ?? '',
+    progress: ReadProgress(raw),
+    peak_success: Num(result.peak_success ?? raw.peak_success),
+    final_success: Num(result.final_success),
+    result,
+    error,
+    spec,
+    parent: raw.parent_id ?? raw.parent ?? null,
+    children,
+    attempts: raw.attempts ?? null,
+    created_at: raw.created_at ?? null,
+    started_at: raw.started_at ?? null,
+    finished_at: raw.finished_at ?? null,
+    raw,
+  };
+}
+
+// Points of one series as [[step...], [value...]], sorted by step, finite values only.
+function PointsFrom(series) {
+  let pairs = [];
+  if (Array.isArray(series)) {
+    pairs = series.map((p) => (Array.isArray(p) ? [p[0], p[1]] : [p.step, p.value]));
+  } else if (series && typeof series === 'object') {
+    const steps = series.steps || series.step || series.x || [];
+    const values = series.values || series.value || series.y || [];
+    pairs = steps.map((s, i) => [s, values[i]]);
+    if (!steps.length && Array.isArray(series.points)) return PointsFrom(series.points);
+  }
+  pairs = pairs.map(([s, v]) => [Num(s), Num(v)]).filter(([s, v]) => s !== null && v !== null);
+  pairs.sort((a, b) => a[0] - b[0]);
+  return [pairs.map((p) => p[0]), pairs.map((p) => p[1])];
+}
+
+// A metrics answer as Map(name -> [[steps], [values]]). Accepts {"series": {name: points}},
+// {name: points}, [{name, points|steps/values}] and flat [{name, step, value}] rows.
+export function ReadMetrics(body) {
+  const out = new Map();
+  const source = body && body.series !== undefined ? body.series : body?.metrics ?? body;
+  if (Array.isArray(source)) {
+    const flat = source.length && source[0].step !== undefined && source[0].name !== undefined;
+    if (flat) {
+      const grouped = {};
+      for (const row of source) (grouped[row.name] ||= []).push([row.step, row.value]);
+      for (const [name, rows] of Object.entries(grouped)) out.set(name, PointsFrom(rows));
+    } else {
+      for (const s of source) out.set(s.name, PointsFrom(s.points ?? s));
+    }
+  } else if (source && typeof source === 'object') {
+    for (const [name, series] of Object.entries(source)) {
+      if (name === 'job_id' || name === 'id') continue;
+      out.set(name, PointsFrom(series));
+    }
+  }
+  return out;
+}
+
+// Adds new points (from an SSE metrics event) into `series` in place; returns the names touched.
+// Accepts {name, step, value}, {step, values: {name: v}}, {points: [...]} and arrays of these.
+export function MergePoints(series, data) {
+  const touched = new Set();
+  const Add = (name, step, value) => {
+    const s = Num(step);
+    const v = Num(value);
+    if (!name || s === null || v === null) return;
+    const [steps, values] = series.get(name) || [[], []];
+    let at = steps.length;
+    while (at > 0 && steps[at - 1] > s) at--;
+    if (at > 0 && steps[at - 1] === s) values[at - 1] = v;
+    else {
+      steps.splice(at, 0, s);
+      values.splice(at, 0, v);
+    }
+    series.set(name, [steps, values]);
+    touched.add(name);
+  };
+  const Walk = (item) => {
+    if (!item || typeof item !== 'object') return;
+    if (Array.isArray(item)) return item.forEach(Walk);
+    if (Array.isArray(item.points)) return item.points.forEach(Walk);
+    if (Array.isArray(item.metrics)) return item.metrics.forEach(Walk);
+    if (item.name !== undefined) return Add(item.name, item.step, item.value);
+    if (item.values && typeof item.values === 'object') {
+      for (const [name, value] of Object.entries(item.values)) Add(name, item.step, value);
+    }
+  };
+  Walk(data);
+  return touched;
+}
+
+// Which chart a metric belongs to on the job view.
+export const kChartGroups = [
+  { key: 'success', title: 'Success rate', test: /success/i },
+  { key: 'length', title: 'Episode length (steps)', test: /length|ep_len/i },
+  { key: 'loss', title: 'Losses', test: /loss/i },
+  { key: 'q', title: 'Q value', test: /(^|\/|_)q(_|$)|q_mean|mean_q/i },
+  { key: 'epsilon', title: 'ε (prior guidance weight)', test: /eps(ilon)?($|_)/i },
+];
+
+export function ChartGroupOf(name) {
+  const group = kChartGroups.find((g) => g.test.test(name));
+  return group ? group.key : 'other';
+}
+
+// The success-rate series of a metrics map: the evaluation one when present.
+export function SuccessSeries(series) {
+  const names = [...series.keys()].filter((n) => /success/i.test(n));
+  const name = names.find((n) => /eval/i.test(n)) || names[0];
+  return name ? series.get(name) : null;
+}
+
+// Recorded episodes from /jobs/{id}/episodes: each item may be the recording itself or wrap
+// it ({id, data} with data as an object or a JSON string).
+export function ReadEpisodes(body) {
+  return ListFrom(body, 'episodes', 'recordings').map((item, index) => {
+    let data = item.data ?? item.episode ?? item.recording ?? item;
+    if (typeof data === 'string') data = JSON.parse(data);
+    return { id: item.id ?? index, ...data };
+  }).filter((e) => Array.isArray(e.steps));
+}

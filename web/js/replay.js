@@ -1,0 +1,267 @@
+// The Replay view: a recorded episode of /jobs/{id}/episodes drawn in 3D with three.js — the
+// tray pad, the needle arc, the two jaws at the tool tip, the goals — with play/pause and a
+// time slider. Scene units are metres in the task frame (z up, origin at the pad's top centre).
+//
+// The recording (sim/env.h): {"task", "grasp", "seed", "dt_s", "goal_needle", "goal_place",
+// "steps": [{"tip_pos", "tip_yaw", "jaw_angle", "needle_pos", "needle_quat" (w, x, y, z),
+// "reward", "success"}]}. Between recorded steps the pose is interpolated for smooth playback.
+
+import * as THREE from 'three';
+import { OrbitControls } from 'three/addons/controls/OrbitControls.js';
+
+import { Get } from './api.js';
+import { ListFrom, ReadEpisodes, ReadJob } from './model.js';
+import { h } from './util.js';
+
+const kPad = { x: 0.101, y: 0.170, z: 0.0052 };
+const kNeedleRadiusM = 0.020;
+const kWireRadiusM = 0.0006;
+const kJawLengthM = 0.010;
+const kPlaceToleranceM = 0.005;
+
+// A scene with everything but the changing poses; returns the parts to move.
+function BuildScene() {
+  const scene = new THREE.Scene();
+  scene.background = new THREE.Color(0xf4f5f7);
+  scene.add(new THREE.HemisphereLight(0xffffff, 0x667788, 2.2));
+  const sun = new THREE.DirectionalLight(0xffffff, 1.5);
+  sun.position.set(0.1, -0.2, 0.3);
+  scene.add(sun);
+
+  const pad = new THREE.Mesh(new THREE.BoxGeometry(kPad.x, kPad.y, kPad.z),
+                             new THREE.MeshStandardMaterial({ color: 0xb8c4cc, roughness: 0.9 }));
+  pad.position.z = -kPad.z / 2;
+  scene.add(pad);
+  const grid = new THREE.GridHelper(0.1, 10, 0x8899aa, 0xa8b4be);
+  grid.rotation.x = Math.PI / 2;
+  grid.position.z = 0.0002;
+  scene.add(grid);
+
+  // The needle: a half torus in its body's xy plane around the arc centre; the needle point
+  // (arc midpoint) on +y, marked by a small sphere.
+  const needle = new THREE.Group();
+  needle.add(new THREE.Mesh(new THREE.TorusGeometry(kNeedleRadiusM, kWireRadiusM * 1.5, 8, 48, Math.PI),
+                            new THREE.MeshStandardMaterial({ color: 0x555a60, metalness: 0.8, roughness: 0.3 })));
+  const point = new THREE.Mesh(new THREE.SphereGeometry(0.0015, 12, 8),
+                               new THREE.MeshStandardMaterial({ color: 0xd55e00 }));
+  point.position.set(0, kNeedleRadiusM, 0);
+  needle.add(point);
+  scene.add(needle);
+
+  // The tool: a shaft and two jaws hinged kJawLengthM above the tip, opening in the yaw plane.
+  const tool = new THREE.Group();
+  const steel = new THREE.MeshStandardMaterial({ color: 0x8a939b, metalness: 0.6, roughness: 0.4 });
+  const shaft = new THREE.Mesh(new THREE.CylinderGeometry(0.0025, 0.0025, 0.06, 16), steel);
+  shaft.rotation.x = Math.PI / 2;
+  shaft.position.z = kJawLengthM + 0.03;
+  tool.add(shaft);
+  const jaws = [0, 1].map(() => {
+    const hinge = new THREE.Group();
+    hinge.position.z = kJawLengthM;
+    const jaw = new THREE.Mesh(new THREE.BoxGeometry(0.0012, 0.002, kJawLengthM),
+                               new THREE.MeshStandardMaterial({ color: 0x0072b2 }));
+    jaw.position.z = -kJawLengthM / 2;
+    hinge.add(jaw);
+    tool.add(hinge);
+    return hinge;
+  });
+  scene.add(tool);
+
+  const goal = new THREE.Mesh(new THREE.SphereGeometry(kPlaceToleranceM, 20, 14),
+                              new THREE.MeshStandardMaterial({ color: 0x009e73, transparent: true, opacity: 0.35 }));
+  scene.add(goal);
+  const goal_needle = new THREE.Mesh(new THREE.OctahedronGeometry(0.0015),
+                                     new THREE.MeshStandardMaterial({ color: 0xcc79a7 }));
+  scene.add(goal_needle);
+  const trail = new THREE.Line(new THREE.BufferGeometry(), new THREE.LineDashedMaterial({ color: 0x333333, dashSize: 0.002, gapSize: 0.0015 }));
+  scene.add(trail);
+  return { scene, needle, tool, jaws, goal, goal_needle, trail };
+}
+
+const Lerp = (a, b, t) => a + (b - a) * t;
+const Vec = (p) => new THREE.Vector3(p[0], p[1], p[2]);
+const Quat = (q) => new THREE.Quaternion(q[1], q[2], q[3], q[0]);
+
+// Puts the scene at time `t` (in steps, fractional between recorded steps).
+function Pose(parts, episode, t) {
+  const steps = episode.steps;
+  const i = Math.min(steps.length - 1, Math.floor(t));
+  const j = Math.min(steps.length - 1, i + 1);
+  const f = t - i;
+  const a = steps[i];
+  const b = steps[j];
+  parts.tool.position.copy(Vec(a.tip_pos).lerp(Vec(b.tip_pos), f));
+  parts.tool.rotation.set(0, 0, Lerp(a.tip_yaw, b.tip_yaw, f));
+  const opening = Math.max(0, Lerp(a.jaw_angle, b.jaw_angle, f));
+  parts.jaws[0].rotation.set(0, opening / 2, 0);
+  parts.jaws[1].rotation.set(0, -opening / 2, 0);
+  parts.needle.position.copy(Vec(a.needle_pos).lerp(Vec(b.needle_pos), f));
+  parts.needle.quaternion.copy(Quat(a.needle_quat).slerp(Quat(b.needle_quat), f));
+}
+
+function Player(stage, episode) {
+  const parts = BuildScene();
+  const renderer = new THREE.WebGLRenderer({ antialias: true, preserveDrawingBuffer: true });
+  renderer.setPixelRatio(Math.min(2, window.devicePixelRatio || 1));
+  stage.append(renderer.domElement);
+  const camera = new THREE.PerspectiveCamera(40, 1, 0.001, 2);
+  camera.up.set(0, 0, 1);
+  camera.position.set(0.12, -0.16, 0.12);
+  const controls = new OrbitControls(camera, renderer.domElement);
+  controls.target.set(0, 0, 0.015);
+  controls.update();
+
+  parts.goal.position.copy(Vec(episode.goal_place || [0, 0, 0]));
+  parts.goal.visible = episode.task !== 'NeedleReach' && !!episode.goal_place;
+  parts.goal_needle.position.copy(Vec(episode.goal_needle || [0, 0, 0]));
+  parts.goal_needle.visible = !!episode.goal_needle;
+  parts.trail.geometry.setFromPoints(episode.steps.map((s) => Vec(s.tip_pos)));
+  parts.trail.computeLineDistances();
+
+  const Render = () => renderer.render(parts.scene, camera);
+  const Resize = () => {
+    const width = Math.max(320, stage.clientWidth);
+    const height = Math.round(Math.min(560, Math.max(300, width * 0.6)));
+    renderer.setSize(width, height);
+    camera.aspect = width / height;
+    camera.updateProjectionMatrix();
+    Render();
+  };
+  const observer = new ResizeObserver(Resize);
+  observer.observe(stage);
+  controls.addEventListener('change', Render);
+  Resize();
+  return {
+    Show(t) {
+      Pose(parts, episode, t);
+      Render();
+    },
+    Destroy() {
+      observer.disconnect();
+      controls.dispose();
+      renderer.dispose();
+      renderer.domElement.remove();
+    },
+  };
+}
+
+function EpisodeLabel(e, index) {
+  const last = e.steps[e.steps.length - 1] || {};
+  return `episode ${index + 1} · ${e.task || ''} · seed ${e.seed ?? '–'} · ${e.steps.length} steps · ${last.success ? 'success' : 'no success'}`;
+}
+
+export function Mount(container, route, context) {
+  let player = null;
+  let frame = null;
+  const job_select = h('select', { id: 'replay-job', 'aria-label': 'job' });
+  const episode_select = h('select', { id: 'replay-episode', 'aria-label': 'episode' });
+  const play = h('button', { id: 'replay-play', type: 'button', disabled: true }, '▶ Play');
+  const slider = h('input', { id: 'replay-slider', type: 'range', min: '0', max: '0', step: '1', value: '0', disabled: true, 'aria-label': 'time step' });
+  const readout = h('span', { id: 'replay-readout', class: 'mono' }, '');
+  const stage = h('div', { class: 'stage', id: 'replay-stage' });
+  const legend = h('p', { class: 'muted legend' },
+                   'pad (grey) · needle arc with its grasp point (orange dot) · jaws (blue) · place goal (green sphere, 5 mm) · needle goal (pink) · tip path (dashed)');
+  container.append(h('section', { class: 'panel' },
+                     h('div', { class: 'toolbar' }, h('h2', {}, 'Replay'), job_select, episode_select),
+                     stage, h('div', { class: 'player' }, play, slider, readout), legend));
+  let episodes = [];
+  let playing = false;
+  let t = 0;
+
+  function Readout() {
+    const episode = episodes[episode_select.value];
+    if (!episode) return;
+    const s = episode.steps[Math.min(episode.steps.length - 1, Math.floor(t))];
+    const dt = episode.dt_s || 0.2;
+    readout.textContent = `step ${Math.floor(t)} / ${episode.steps.length - 1} · t ${(Math.floor(t) * dt).toFixed(1)} s · reward ${s.reward} · ${s.success ? 'success' : 'not yet'}`;
+    stage.dataset.step = String(Math.floor(t));
+  }
+  function Seek(value) {
+    t = value;
+    slider.value = String(Math.floor(t));
+    player.Show(t);
+    Readout();
+  }
+  function Pause() {
+    playing = false;
+    cancelAnimationFrame(frame);
+    play.textContent = '▶ Play';
+    stage.dataset.playing = 'false';
+  }
+  function Play() {
+    const episode = episodes[episode_select.value];
+    if (t >= episode.steps.length - 1) t = 0;
+    playing = true;
+    play.textContent = '❚❚ Pause';
+    stage.dataset.playing = 'true';
+    let last = performance.now();
+    const Tick = (now) => {
+      if (!playing) return;
+      const steps_per_s = 1 / (episode.dt_s || 0.2);
+      const next = Math.min(episode.steps.length - 1, t + ((now - last) / 1000) * steps_per_s);
+      last = now;
+      Seek(next);
+      if (next >= episode.steps.length - 1) return Pause();
+      frame = requestAnimationFrame(Tick);
+    };
+    frame = requestAnimationFrame(Tick);
+  }
+  function ShowEpisode() {
+    Pause();
+    if (player) player.Destroy();
+    player = null;
+    const episode = episodes[episode_select.value];
+    play.disabled = slider.disabled = !episode;
+    if (!episode) return;
+    player = Player(stage, episode);
+    slider.max = String(episode.steps.length - 1);
+    Seek(0);
+    stage.dataset.ready = 'true';
+  }
+  async function LoadEpisodes(id) {
+    Pause();
+    episodes = [];
+    episode_select.replaceChildren();
+    stage.dataset.ready = 'false';
+    if (!id) return ShowEpisode();
+    try {
+      episodes = ReadEpisodes(await Get(`/jobs/${id}/episodes`));
+    } catch (error) {
+      context.report(error);
+    }
+    episode_select.replaceChildren(...(episodes.length ? episodes.map((e, i) => h('option', { value: String(i) }, EpisodeLabel(e, i)))
+                                                       : [h('option', { value: '' }, 'no recorded episodes')]));
+    ShowEpisode();
+  }
+
+  play.addEventListener('click', () => (playing ? Pause() : Play()));
+  slider.addEventListener('input', () => {
+    Pause();
+    Seek(Number(slider.value));
+  });
+  episode_select.addEventListener('change', ShowEpisode);
+  job_select.addEventListener('change', () => {
+    history.replaceState(null, '', `#/replay/${job_select.value}`);
+    LoadEpisodes(job_select.value);
+  });
+
+  (async () => {
+    const id = route.args[0] || '';
+    try {
+      const answer = await Get('/jobs', { query: { limit: 200 } });
+      const jobs = ListFrom(answer, 'jobs').map(ReadJob).filter((j) => j.state === 'succeeded' || String(j.id) === id);
+      job_select.replaceChildren(h('option', { value: '' }, '— pick a job —'),
+                                 ...jobs.map((j) => h('option', { value: String(j.id) }, `#${j.id} ${j.kind} ${j.variant || ''}`)));
+    } catch (error) {
+      context.report(error);
+    }
+    if (id && ![...job_select.options].some((o) => o.value === id)) job_select.append(h('option', { value: id }, `#${id}`));
+    job_select.value = id;
+    await LoadEpisodes(id);
+  })();
+
+  return () => {
+    Pause();
+    if (player) player.Destroy();
+  };
+}

@@ -1,0 +1,75 @@
+// Statistics for the compare view: mean and 95 % confidence band over seeds of curves that may
+// have been evaluated at slightly different steps. Pure functions; node tests them.
+
+// Two-sided 97.5 % quantiles of Student's t for 1..30 degrees of freedom; 1.96 beyond.
+const kT975 = [12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201,
+               2.179, 2.160, 2.145, 2.131, 2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074,
+               2.069, 2.064, 2.060, 2.056, 2.052, 2.048, 2.045, 2.042];
+
+export function T975(dof) {
+  if (dof < 1) return NaN;
+  return dof <= kT975.length ? kT975[dof - 1] : 1.96;
+}
+
+// Mean and half-width of the 95 % CI of the mean of `values` (Student's t; half 0 for one value).
+export function MeanCi(values) {
+  const n = values.length;
+  if (n === 0) return { mean: NaN, half: NaN, n };
+  const mean = values.reduce((a, b) => a + b, 0) / n;
+  if (n === 1) return { mean, half: 0, n };
+  const variance = values.reduce((a, v) => a + (v - mean) ** 2, 0) / (n - 1);
+  return { mean, half: T975(n - 1) * Math.sqrt(variance / n), n };
+}
+
+// The value of curve [steps, values] at `step` by linear interpolation, or null outside it.
+export function ValueAt([steps, values], step) {
+  if (!steps.length || step < steps[0] || step > steps[steps.length - 1]) return null;
+  let lo = 0;
+  let hi = steps.length - 1;
+  while (hi - lo > 1) {
+    const mid = (lo + hi) >> 1;
+    if (steps[mid] <= step) lo = mid;
+    else hi = mid;
+  }
+  if (steps[lo] === step) return values[lo];
+  if (steps[hi] === step) return values[hi];
+  const t = (step - steps[lo]) / (steps[hi] - steps[lo]);
+  return values[lo] + t * (values[hi] - values[lo]);
+}
+
+// Mean curve and 95 % band over `curves` (each [steps, values]) on the union of their steps.
+// A step where fewer than `min_seeds` curves have a value is left out.
+// Returns {steps, mean, lower, upper, n} (arrays of equal length).
+export function MeanBand(curves, min_seeds = 1) {
+  const all = new Set();
+  for (const [steps] of curves) steps.forEach((s) => all.add(s));
+  const out = { steps: [], mean: [], lower: [], upper: [], n: [] };
+  for (const step of [...all].sort((a, b) => a - b)) {
+    const at = curves.map((c) => ValueAt(c, step)).filter((v) => v !== null);
+    if (at.length < min_seeds) continue;
+    const { mean, half } = MeanCi(at);
+    out.steps.push(step);
+    out.mean.push(mean);
+    out.lower.push(mean - half);
+    out.upper.push(mean + half);
+    out.n.push(at.length);
+  }
+  return out;
+}
+
+// Series sharing one x axis, as uPlot wants them: [xs, ys1, ys2, ...] with null where a series
+// has no point at that x.
+export function AlignSeries(curves) {
+  const all = new Set();
+  for (const [steps] of curves) steps.forEach((s) => all.add(s));
+  const xs = [...all].sort((a, b) => a - b);
+  const index = new Map(xs.map((x, i) => [x, i]));
+  const ys = curves.map(([steps, values]) => {
+    const row = new Array(xs.length).fill(null);
+    steps.forEach((s, i) => {
+      row[index.get(s)] = values[i];
+    });
+    return row;
+  });
+  return [xs, ...ys];
+}
