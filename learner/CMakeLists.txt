@@ -1,6 +1,13 @@
 # learner: TD3 + HER on Eigen, the prior and the transfer (see ../shared/design/learner.md).
 add_library(needlerl_learner
   bench.cc
+  checkpoint.cc
+  config.cc
+  replay.cc
+  td3.cc
+  toy_task.cc
+  trainer.cc
+  trainer_checkpoint.cc
   version.cc
 )
 target_include_directories(needlerl_learner PUBLIC ${PROJECT_SOURCE_DIR})

@@ -121,9 +121,10 @@ class Mlp {
   }
 
   // Given dL/d(output) (out × B) for the batch of the last Forward on `cache`, overwrites grads()
-  // with dL/d(params) and, when want_input_grad, leaves dL/d(input) (in × B) in cache.grad[0].
-  void Backward(const Eigen::Ref<const Matrix>& grad_out, MlpCache<S>& cache,
-                bool want_input_grad) {
+  // with dL/d(params) (unless want_param_grad is false) and, when want_input_grad, leaves
+  // dL/d(input) (in × B) in cache.grad[0].
+  void Backward(const Eigen::Ref<const Matrix>& grad_out, MlpCache<S>& cache, bool want_input_grad,
+                bool want_param_grad = true) {
     const int layers = num_layers();
     Matrix& g_last = cache.grad[layers];
     if (shape_.output == OutputKind::kTanh) {
@@ -137,9 +138,11 @@ class Mlp {
       g_last = grad_out;
     }
     for (int i = layers - 1; i >= 0; --i) {
-      Matrix& gz = cache.grad[i + 1];                   // dL/dz_i, out × B
-      dW(i).noalias() = gz * cache.act[i].transpose();  // dL/dW = dL/dz · xᵀ
-      dB(i) = gz.rowwise().sum();                       // dL/db = Σ_batch dL/dz
+      Matrix& gz = cache.grad[i + 1];  // dL/dz_i, out × B
+      if (want_param_grad) {
+        dW(i).noalias() = gz * cache.act[i].transpose();  // dL/dW = dL/dz · xᵀ
+        dB(i) = gz.rowwise().sum();                       // dL/db = Σ_batch dL/dz
+      }
       if (i == 0 && !want_input_grad) break;
       Matrix& gx = cache.grad[i];
       gx.resize(dims_[i], gz.cols());

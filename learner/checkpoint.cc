@@ -1,0 +1,120 @@
+#include "learner/checkpoint.h"
+
+#include <cstring>
+
+#include "learner/replay.h"
+
+namespace needlerl::learner {
+namespace {
+
+constexpr char kMagic[8] = {'N', 'R', 'L', 'C', 'K', 'P', 'T', '1'};
+constexpr size_t kHeaderSize = sizeof(kMagic) + sizeof(uint32_t) + sizeof(uint64_t);
+
+void WriteAdam(const Adam<float>& adam, ByteWriter& out) {
+  out.Put<int64_t>(adam.step());
+  out.PutVector(adam.m());
+  out.PutVector(adam.v());
+}
+
+void ReadAdam(ByteReader& in, Adam<float>& adam, const std::string& what) {
+  adam.set_step(in.Get<int64_t>(what + ".t"));
+  in.GetVector(adam.m(), what + ".m");
+  in.GetVector(adam.v(), what + ".v");
+}
+
+}  // namespace
+
+void ByteWriter::PutString(std::string_view s) {
+  Put<uint64_t>(s.size());
+  bytes_.append(s);
+}
+
+std::string ByteReader::GetString(std::string_view what) {
+  const uint64_t n = Get<uint64_t>(what);
+  if (!ok() || !Need(n, what)) return {};
+  std::string s(bytes_.substr(offset_, n));
+  offset_ += n;
+  return s;
+}
+
+bool ByteReader::Need(size_t n, std::string_view what) {
+  if (!ok()) return false;
+  if (bytes_.size() - offset_ < n) {
+    Fail(std::string(what) + ": checkpoint ends early (truncated)");
+    return false;
+  }
+  return true;
+}
+
+std::string WrapCheckpoint(std::string_view payload) {
+  std::string out(kMagic, sizeof(kMagic));
+  const uint32_t version = kCheckpointVersion;
+  const uint64_t size = payload.size();
+  out.append(reinterpret_cast<const char*>(&version), sizeof(version));
+  out.append(reinterpret_cast<const char*>(&size), sizeof(size));
+  out.append(payload);
+  const uint32_t crc = Crc32(payload);
+  out.append(reinterpret_cast<const char*>(&crc), sizeof(crc));
+  return out;
+}
+
+std::variant<std::string_view, std::string> UnwrapCheckpoint(std::string_view bytes) {
+  if (bytes.size() < kHeaderSize || std::memcmp(bytes.data(), kMagic, sizeof(kMagic)) != 0) {
+    return std::string("checkpoint: not a needlerl checkpoint (bad magic)");
+  }
+  uint32_t version = 0;
+  uint64_t size = 0;
+  std::memcpy(&version, bytes.data() + sizeof(kMagic), sizeof(version));
+  std::memcpy(&size, bytes.data() + sizeof(kMagic) + sizeof(version), sizeof(size));
+  if (version != kCheckpointVersion) {
+    return "checkpoint: format version " + std::to_string(version) +
+           " is not supported (expected " + std::to_string(kCheckpointVersion) + ")";
+  }
+  if (bytes.size() != kHeaderSize + size + sizeof(uint32_t)) {
+    return "checkpoint: size " + std::to_string(bytes.size()) +
+           " bytes does not match its header (" +
+           std::to_string(kHeaderSize + size + sizeof(uint32_t)) + " expected; truncated?)";
+  }
+  const std::string_view payload = bytes.substr(kHeaderSize, size);
+  uint32_t crc = 0;
+  std::memcpy(&crc, bytes.data() + kHeaderSize + size, sizeof(crc));
+  if (crc != Crc32(payload)) return std::string("checkpoint: checksum mismatch (corrupt file)");
+  return payload;
+}
+
+void WriteAgent(Td3& agent, ByteWriter& out) {
+  out.Put<int64_t>(agent.updates());
+  out.PutVector(agent.actor().params());
+  out.PutVector(agent.actor_target().params());
+  for (int i = 0; i < 2; ++i) {
+    out.PutVector(agent.critic(i).params());
+    out.PutVector(agent.critic_target(i).params());
+  }
+  WriteAdam(agent.actor_adam(), out);
+  WriteAdam(agent.critic_adam(0), out);
+  WriteAdam(agent.critic_adam(1), out);
+  Normalizer<float>& norm = agent.normalizer();
+  out.Put<double>(norm.count());
+  out.PutVector(norm.sum());
+  out.PutVector(norm.sumsq());
+}
+
+void ReadAgent(ByteReader& in, Td3& agent) {
+  agent.set_updates(in.Get<int64_t>("updates"));
+  in.GetVector(agent.actor().params(), "actor");
+  in.GetVector(agent.actor_target().params(), "actor_target");
+  for (int i = 0; i < 2; ++i) {
+    in.GetVector(agent.critic(i).params(), "critic" + std::to_string(i + 1));
+    in.GetVector(agent.critic_target(i).params(), "critic" + std::to_string(i + 1) + "_target");
+  }
+  ReadAdam(in, agent.actor_adam(), "actor_adam");
+  ReadAdam(in, agent.critic_adam(0), "critic1_adam");
+  ReadAdam(in, agent.critic_adam(1), "critic2_adam");
+  Normalizer<float>& norm = agent.normalizer();
+  norm.set_count(in.Get<double>("normalizer.count"));
+  in.GetVector(norm.sum(), "normalizer.sum");
+  in.GetVector(norm.sumsq(), "normalizer.sumsq");
+  if (in.ok()) norm.RecomputeStats();
+}
+
+}  // namespace needlerl::learner

@@ -1,0 +1,128 @@
+#include "learner/config.h"
+
+#include <cmath>
+#include <sstream>
+#include <vector>
+
+namespace needlerl::learner {
+namespace {
+
+// One field: its name, where it lives, and its allowed closed range.
+struct Field {
+  const char* name;
+  int64_t Config::*integer = nullptr;
+  double Config::*real = nullptr;
+  double lo = 0;
+  double hi = 0;
+};
+
+const std::vector<Field>& Fields() {
+  static const std::vector<Field> fields = {
+      {"total_steps", &Config::total_steps, nullptr, 1, 1e9},
+      {"preload_steps", &Config::preload_steps, nullptr, 0, 1e8},
+      {"buffer_capacity", &Config::buffer_capacity, nullptr, 1000, 1e8},
+      {"random_eps", nullptr, &Config::random_eps, 0, 1},
+      {"exploration_noise", nullptr, &Config::exploration_noise, 0, 10},
+      {"batch_size", &Config::batch_size, nullptr, 1, 65536},
+      {"updates_per_step", nullptr, &Config::updates_per_step, 0, 64},
+      {"her_k", &Config::her_k, nullptr, 0, 64},
+      {"hidden_layers", &Config::hidden_layers, nullptr, 1, 8},
+      {"hidden_units", &Config::hidden_units, nullptr, 1, 4096},
+      {"actor_lr", nullptr, &Config::actor_lr, 1e-8, 1},
+      {"critic_lr", nullptr, &Config::critic_lr, 1e-8, 1},
+      {"gamma", nullptr, &Config::gamma, 0, 0.9999},
+      {"tau", nullptr, &Config::tau, 0, 1},
+      {"policy_delay", &Config::policy_delay, nullptr, 1, 100},
+      {"target_noise", nullptr, &Config::target_noise, 0, 10},
+      {"target_noise_clip", nullptr, &Config::target_noise_clip, 0, 10},
+      {"action_l2", nullptr, &Config::action_l2, 0, 100},
+      {"eval_every", &Config::eval_every, nullptr, 1, 1e9},
+      {"eval_episodes", &Config::eval_episodes, nullptr, 1, 10000},
+      {"checkpoint_every", &Config::checkpoint_every, nullptr, 1, 1e9},
+      {"success_threshold_m", nullptr, &Config::success_threshold_m, 1e-6, 1},
+      {"max_steps", &Config::max_steps, nullptr, 0, 10000},
+      {"epsilon_decay_steps", &Config::epsilon_decay_steps, nullptr, 1, 1e9},
+      {"bc_lambda", nullptr, &Config::bc_lambda, 0, 1000},
+  };
+  return fields;
+}
+
+std::string Range(const Field& f) {
+  std::ostringstream s;
+  s << (f.integer ? "an integer" : "a number") << " in [" << f.lo << ", " << f.hi << "]";
+  return s.str();
+}
+
+}  // namespace
+
+std::optional<Config> Preset(std::string_view name) {
+  Config c;
+  if (name == "fast") return c;  // the struct's defaults
+  if (name == "paper") {
+    c.total_steps = 500000;
+    c.batch_size = 2048;
+    c.updates_per_step = 1.0;
+    c.actor_lr = 1e-4;
+    c.critic_lr = 1e-4;
+    c.eval_every = 100000;
+    c.eval_episodes = 100;
+    c.checkpoint_every = 100000;
+    return c;
+  }
+  if (name == "smoke") {
+    c.total_steps = 20000;
+    c.preload_steps = 2000;
+    c.buffer_capacity = 100000;
+    c.batch_size = 128;
+    c.updates_per_step = 0.5;
+    c.hidden_layers = 2;
+    c.hidden_units = 64;
+    c.eval_every = 5000;
+    c.eval_episodes = 20;
+    c.checkpoint_every = 5000;
+    c.success_threshold_m = 0.005;
+    return c;
+  }
+  return std::nullopt;
+}
+
+std::optional<std::pair<std::string, std::string>> ApplyConfigJson(const nlohmann::json& json,
+                                                                   Config& config) {
+  if (!json.is_object()) return std::pair<std::string, std::string>{"config", "must be an object"};
+  for (const auto& [key, value] : json.items()) {
+    const Field* field = nullptr;
+    for (const Field& f : Fields()) {
+      if (key == f.name) field = &f;
+    }
+    if (!field) return std::pair<std::string, std::string>{key, "is not a known config field"};
+    const bool is_integer =
+        value.is_number_integer() ||
+        (value.is_number_float() && std::floor(value.get<double>()) == value.get<double>());
+    const bool ok_type = field->integer ? is_integer : value.is_number();
+    const double v = value.is_number() ? value.get<double>() : 0;
+    if (!ok_type || !(v >= field->lo && v <= field->hi)) {
+      return std::pair<std::string, std::string>{
+          key, "must be " + Range(*field) + ", got " + value.dump()};
+    }
+    if (field->integer) {
+      config.*(field->integer) = static_cast<int64_t>(v);
+    } else {
+      config.*(field->real) = v;
+    }
+  }
+  return std::nullopt;
+}
+
+nlohmann::json ConfigToJson(const Config& config) {
+  nlohmann::json j = nlohmann::json::object();
+  for (const Field& f : Fields()) {
+    if (f.integer) {
+      j[f.name] = config.*(f.integer);
+    } else {
+      j[f.name] = config.*(f.real);
+    }
+  }
+  return j;
+}
+
+}  // namespace needlerl::learner

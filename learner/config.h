@@ -1,0 +1,64 @@
+// Every hyperparameter of a learning run in one struct, the presets `paper`, `fast` and `smoke`,
+// and their JSON form (every field filled in; unknown or out-of-range fields are errors naming
+// the field and the allowed range).
+//
+// Thread safety: plain values and pure functions.
+#ifndef NEEDLERL_LEARNER_CONFIG_H_
+#define NEEDLERL_LEARNER_CONFIG_H_
+
+#include <cstdint>
+#include <optional>
+#include <string>
+#include <string_view>
+
+#include <nlohmann/json.hpp>
+
+namespace needlerl::learner {
+
+struct Config {
+  // Data collection.
+  int64_t total_steps = 200000;       // environment steps in all, preload included
+  int64_t preload_steps = 10000;      // random-action steps stored before learning starts
+  int64_t buffer_capacity = 1000000;  // replay capacity in steps (oldest episodes dropped whole)
+  double random_eps = 0.3;            // probability of a uniform random action when exploring
+  double exploration_noise = 0.1;     // σ of the Gaussian action noise, in action bounds
+  // Updates.
+  int64_t batch_size = 256;        // samples per TD3 update
+  double updates_per_step = 0.5;   // update-to-data ratio: TD3 updates per environment step
+  int64_t her_k = 4;               // HER ratio k: future_p = 1 − 1/(1 + k)
+  int64_t hidden_layers = 3;       // hidden layers of actor and critics
+  int64_t hidden_units = 256;      // units per hidden layer
+  double actor_lr = 1e-3;          // Adam learning rate of the actor
+  double critic_lr = 1e-3;         // Adam learning rate of the critics
+  double gamma = 0.98;             // discount
+  double tau = 0.05;               // Polyak rate: target ← (1 − τ) target + τ online
+  int64_t policy_delay = 2;        // critic updates per actor and target update
+  double target_noise = 0.2;       // σ of target policy smoothing, in action bounds
+  double target_noise_clip = 0.5;  // clip of the smoothing noise, in action bounds
+  double action_l2 = 1.0;          // weight of the mean squared (action / bound) in the actor loss
+  // Evaluation and checkpoints.
+  int64_t eval_every = 10000;        // environment steps between evaluations
+  int64_t eval_episodes = 50;        // deterministic episodes per evaluation, on held-out seeds
+  int64_t checkpoint_every = 20000;  // environment steps between "latest" checkpoints
+  // Task.
+  double success_threshold_m = 0.0008;  // success distance of the learned goal (task's norm), m
+  int64_t max_steps = 0;                // episode step limit; 0 = the task's default
+  // Stage 2 (transfer); unused by stage 1.
+  int64_t epsilon_decay_steps = 1000000;  // steps over which prior guidance ε decays 1 → 0
+  double bc_lambda = 1.0;                 // weight of the behaviour-cloning loss (BC variants)
+};
+
+// The named presets: "paper" (the paper's settings), "fast" (sized for a 2-core CPU), "smoke"
+// (tests: small networks, a loosened threshold). std::nullopt for an unknown name.
+std::optional<Config> Preset(std::string_view name);
+
+// Applies the overrides in `json` (an object of field: value) to `config`. On error returns
+// {field, message} with the field name and the allowed range or type.
+std::optional<std::pair<std::string, std::string>> ApplyConfigJson(const nlohmann::json& json,
+                                                                   Config& config);
+// Every field of `config` as a JSON object.
+nlohmann::json ConfigToJson(const Config& config);
+
+}  // namespace needlerl::learner
+
+#endif  // NEEDLERL_LEARNER_CONFIG_H_

@@ -1,0 +1,113 @@
+// TD3 (twin critics, target policy smoothing, delayed actor updates, Polyak-averaged targets) on
+// goal-conditioned inputs s = normalize([obs; goal]).
+//
+// Networks (column per sample): actor  s (in × B) → a (action_dim × B), tanh scaled to the bound;
+// critics [s; a / bound] ((in + action_dim) × B) → Q (1 × B), linear. in = obs_dim + goal_dim.
+//
+// Critic target: T = r + γ (1 − terminated) min(Q1', Q2')(s', π'(s') + clipped_noise), clipped to
+// [−1/(1 − γ), 0]. Actor loss: −w · mean Q1(s, π(s)) + action_l2 · mean (π(s)/bound)², plus an
+// optional extra term (stage 2: prior-critic guidance, behaviour cloning) through ActorLossTerm.
+//
+// Thread safety: not thread-safe. After the first Update at a given batch size, Update and Act
+// allocate nothing.
+#ifndef NEEDLERL_LEARNER_TD3_H_
+#define NEEDLERL_LEARNER_TD3_H_
+
+#include <array>
+#include <cstdint>
+#include <span>
+#include <vector>
+
+#include "learner/mlp.h"
+#include "learner/replay.h"
+#include "learner/rng.h"
+#include "learner/task.h"
+
+namespace needlerl::learner {
+
+struct Td3Params {
+  std::vector<int> hidden{256, 256, 256};
+  double gamma = 0.98;
+  double tau = 0.05;               // target ← (1 − τ) target + τ online
+  int policy_delay = 2;            // critic updates per actor (and target) update
+  double target_noise = 0.2;       // σ of the target smoothing noise, in action bounds
+  double target_noise_clip = 0.5;  // its clip, in action bounds
+  double actor_lr = 1e-3;
+  double critic_lr = 1e-3;
+  double action_l2 = 1.0;  // weight of the action magnitude penalty in the actor loss
+};
+
+// An extra actor-loss term: given the batch and the actor's actions (action_dim × B), adds its
+// dL/da into grad_actions and returns its loss value. q_weight scales the TD3 term −mean Q1.
+class ActorLossTerm {
+ public:
+  virtual ~ActorLossTerm() = default;
+  virtual double q_weight() const { return 1.0; }
+  virtual double AddGradient(const Batch& batch, const MatrixT<float>& actions,
+                             MatrixT<float>& grad_actions) = 0;
+};
+
+struct UpdateStats {
+  double critic_loss = 0;  // mean of the two critics' MSE
+  double mean_q = 0;       // mean Q1(s, a) over the batch
+  bool actor_updated = false;
+  double actor_loss = 0;  // valid when actor_updated
+};
+
+class Td3 {
+ public:
+  using Matrix = MatrixT<float>;
+  Td3(const TaskSpec& spec, const Td3Params& params, uint64_t init_seed);
+
+  // The deterministic action π(obs, goal) (action_dim values) into `action`.
+  void Act(std::span<const float> obs, std::span<const float> goal, std::span<float> action);
+  // Q1(s, a) for one (obs, goal, action), for diagnostics and stage 2's frozen prior critic.
+  double Q(std::span<const float> obs, std::span<const float> goal, std::span<const float> action);
+
+  // One TD3 step on `batch`: both critics, and every policy_delay-th call the actor and targets.
+  UpdateStats Update(const Batch& batch, Rng& noise_rng, ActorLossTerm* extra = nullptr);
+
+  // Floating-point operations of one Update at batch size B, averaged over policy_delay calls.
+  double FlopsPerUpdate(int batch_size) const;
+
+  const TaskSpec& spec() const { return spec_; }
+  const Td3Params& params() const { return params_; }
+  int input_dim() const { return spec_.obs_dim + spec_.goal_dim; }
+  int64_t updates() const { return updates_; }
+  void set_updates(int64_t n) { updates_ = n; }
+
+  Normalizer<float>& normalizer() { return normalizer_; }
+  Mlp<float>& actor() { return actor_; }
+  Mlp<float>& actor_target() { return actor_target_; }
+  Mlp<float>& critic(int i) { return critic_[i]; }
+  Mlp<float>& critic_target(int i) { return critic_target_[i]; }
+  Adam<float>& actor_adam() { return actor_adam_; }
+  Adam<float>& critic_adam(int i) { return critic_adam_[i]; }
+
+  // Writes normalize([obs; goal]) (in × B) into `out`; obs is obs_dim × B, goal goal_dim × B.
+  void NormalizeInputs(const Matrix& obs, const Matrix& goal, Matrix& out) const;
+
+ private:
+  void UpdateCritics(const Batch& batch, Rng& noise_rng, UpdateStats& stats);
+  void UpdateActor(const Batch& batch, ActorLossTerm* extra, UpdateStats& stats);
+  void UpdateTargets();
+
+  TaskSpec spec_;
+  Td3Params params_;
+  Normalizer<float> normalizer_;
+  Mlp<float> actor_, actor_target_;
+  std::array<Mlp<float>, 2> critic_, critic_target_;
+  Adam<float> actor_adam_;
+  std::array<Adam<float>, 2> critic_adam_;
+  int64_t updates_ = 0;
+
+  // Work buffers, sized on first use.
+  Matrix raw_, s_, s_next_, sa_, sa_next_, a_next_, noise_, target_, grad_q_, grad_a_, sa_pi_;
+  MlpCache<float> actor_cache_, actor_target_cache_, critic_pi_cache_, act_cache_;
+  std::array<MlpCache<float>, 2> critic_cache_, critic_target_cache_;
+  Matrix act_in_, act_raw_, q_in_;
+};
+
+}  // namespace needlerl::learner
+
+#endif  // NEEDLERL_LEARNER_TD3_H_

@@ -1,0 +1,281 @@
+#include "learner/trainer.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+
+#include "learner/checkpoint.h"
+
+namespace needlerl::learner {
+namespace {
+
+// Held-out evaluation seeds: far from anything the episode generator is likely to draw twice.
+constexpr uint64_t kEvalSeedBase = 0x5eed000000000000ULL;
+
+Td3Params AgentParams(const Config& c) {
+  Td3Params p;
+  p.hidden.assign(c.hidden_layers, static_cast<int>(c.hidden_units));
+  p.gamma = c.gamma;
+  p.tau = c.tau;
+  p.policy_delay = static_cast<int>(c.policy_delay);
+  p.target_noise = c.target_noise;
+  p.target_noise_clip = c.target_noise_clip;
+  p.actor_lr = c.actor_lr;
+  p.critic_lr = c.critic_lr;
+  p.action_l2 = c.action_l2;
+  return p;
+}
+
+double Seconds(std::chrono::steady_clock::time_point since) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - since).count();
+}
+
+// The desired goal of `channel` as the agent sees it in `o`.
+std::span<const float> GoalOf(const TaskSpec& spec, const TaskObservation& o, int channel) {
+  if (spec.desired_offset[channel] >= 0) {
+    return std::span<const float>(o.obs).subspan(spec.desired_offset[channel], spec.goal_dim);
+  }
+  return std::span<const float>(o.desired[channel]).first(spec.goal_dim);
+}
+
+}  // namespace
+
+Trainer::Trainer(std::unique_ptr<GoalTask> task, std::unique_ptr<GoalTask> eval_task,
+                 const Config& config, uint64_t seed, int channel, std::string spec_json)
+    : task_(std::move(task)),
+      eval_task_(std::move(eval_task)),
+      config_(config),
+      seed_(seed),
+      channel_(channel),
+      spec_json_(std::move(spec_json)),
+      spec_(task_->spec()),
+      future_p_(1.0 - 1.0 / (1.0 + static_cast<double>(config.her_k))),
+      agent_(spec_, AgentParams(config), seed ^ 0x1111),
+      buffer_(spec_, config.buffer_capacity),
+      episode_rng_(seed ^ 0x2222),
+      explore_rng_(seed ^ 0x3333),
+      sample_rng_(seed ^ 0x4444),
+      noise_rng_(seed ^ 0x5555),
+      next_eval_(config.eval_every),
+      next_checkpoint_(config.checkpoint_every) {}
+
+Episode Trainer::CollectEpisode(bool random_actions) {
+  const int od = spec_.obs_dim, ad = spec_.action_dim;
+  const double bound = spec_.action_bound;
+  Episode e;
+  e.seed = episode_rng_.Next();
+  TaskObservation o = task_->Reset(e.seed);
+  e.desired = o.desired;
+  e.obs.assign(o.obs.begin(), o.obs.begin() + od);
+  std::array<float, kMaxActionDim> a{};
+  for (int t = 0; t < spec_.max_steps; ++t) {
+    // Explore: a uniform random action with probability random_eps (always while preloading),
+    // else π(s) plus Gaussian noise, clipped to the bound.
+    if (random_actions || explore_rng_.Uniform() < config_.random_eps) {
+      for (int k = 0; k < ad; ++k) a[k] = static_cast<float>(explore_rng_.Uniform(-bound, bound));
+    } else {
+      agent_.Act(std::span<const float>(o.obs).first(od), GoalOf(spec_, o, channel_), a);
+      for (int k = 0; k < ad; ++k) {
+        const double noisy = a[k] + config_.exploration_noise * bound * explore_rng_.Normal();
+        a[k] = static_cast<float>(std::clamp(noisy, -bound, bound));
+      }
+    }
+    const TaskStep step = task_->Step(std::span<const float>(a).first(ad));
+    if (step.error) return Episode{};  // length 0: discarded by the caller
+    o = step.observation;
+    e.actions.insert(e.actions.end(), a.begin(), a.begin() + ad);
+    e.obs.insert(e.obs.end(), o.obs.begin(), o.obs.begin() + od);
+    ++e.length;
+    if (step.terminated || step.truncated) break;
+  }
+  return e;
+}
+
+// As the reference baselines: the normalizer sees each stored step's observation with the goal
+// HER would train on (a future achieved goal with probability future_p).
+void Trainer::UpdateNormalizer(const Episode& e) {
+  const int od = spec_.obs_dim, gd = spec_.goal_dim;
+  MatrixT<float> x(od + gd, e.length);
+  for (int t = 0; t < e.length; ++t) {
+    const float* goal = HerBuffer::DesiredGoal(spec_, e, channel_, t);
+    if (sample_rng_.Uniform() < future_p_) {
+      const int future = t + 1 + static_cast<int>(sample_rng_.Below(e.length - t));
+      goal = HerBuffer::AchievedGoal(spec_, e, channel_, future);
+    }
+    std::copy(e.obs.begin() + static_cast<size_t>(t) * od,
+              e.obs.begin() + static_cast<size_t>(t + 1) * od, x.col(t).data());
+    std::copy(goal, goal + gd, x.col(t).data() + od);
+  }
+  agent_.normalizer().Update(x);
+  agent_.normalizer().RecomputeStats();
+}
+
+std::optional<std::string> Trainer::Train(int updates) {
+  for (int i = 0; i < updates; ++i) {
+    buffer_.Sample(*task_, channel_, static_cast<int>(config_.batch_size), future_p_, sample_rng_,
+                   batch_);
+    const UpdateStats stats = agent_.Update(batch_, noise_rng_);
+    // A non-finite loss or Q ends the run: name the quantity and where.
+    const auto bad = [&](const char* what, double value) -> std::optional<std::string> {
+      if (std::isfinite(value)) return std::nullopt;
+      return std::string(what) + " is " + std::to_string(value) + " at step " +
+             std::to_string(env_steps_) + " (update " + std::to_string(agent_.updates()) + ")";
+    };
+    if (auto e = bad("critic_loss", stats.critic_loss)) return e;
+    if (auto e = bad("mean_q", stats.mean_q)) return e;
+    if (stats.actor_updated) {
+      if (auto e = bad("actor_loss", stats.actor_loss)) return e;
+      actor_loss_sum_ += stats.actor_loss;
+      ++actor_count_;
+    }
+    critic_loss_sum_ += stats.critic_loss;
+    q_sum_ += stats.mean_q;
+    ++critic_count_;
+  }
+  return std::nullopt;
+}
+
+TrainResult Trainer::Run(const TrainerHooks& hooks) {
+  const auto start = std::chrono::steady_clock::now();
+  auto window_start = start;
+  int64_t window_steps = env_steps_, window_updates = agent_.updates();
+  const auto checkpoint = [&](std::string_view kind) {
+    const double saved = wall_s_;
+    wall_s_ += Seconds(start);
+    if (hooks.on_checkpoint) hooks.on_checkpoint(env_steps_, kind, SaveCheckpoint());
+    wall_s_ = saved;
+  };
+
+  while (env_steps_ < config_.total_steps) {
+    if (hooks.should_stop && hooks.should_stop()) {
+      checkpoint("latest");
+      return {TrainOutcome::kStopped, "stopped at step " + std::to_string(env_steps_)};
+    }
+    // Collect one episode (random actions while preloading) and store it.
+    const bool preloading = env_steps_ < config_.preload_steps;
+    Episode episode = CollectEpisode(preloading);
+    if (episode.length == 0) {
+      ++sim_errors_;
+      continue;
+    }
+    env_steps_ += episode.length;
+    ++episodes_stored_;
+    UpdateNormalizer(episode);
+    if (hooks.on_episode) hooks.on_episode(episode);
+    const int length = episode.length;
+    buffer_.Store(std::move(episode));
+
+    // Update: updates_per_step TD3 updates per collected step once the preload is in.
+    if (!preloading) {
+      update_credit_ += config_.updates_per_step * length;
+      const int updates = static_cast<int>(update_credit_);
+      update_credit_ -= updates;
+      if (auto diverged = Train(updates)) return {TrainOutcome::kDiverged, *diverged};
+    }
+
+    // Evaluate every eval_every steps and report.
+    if (env_steps_ >= next_eval_) {
+      while (next_eval_ <= env_steps_) next_eval_ += config_.eval_every;
+      const double window_s = std::max(Seconds(window_start), 1e-9);
+      std::vector<Metric> perf = {
+          {env_steps_, "perf/env_steps_per_s", (env_steps_ - window_steps) / window_s},
+          {env_steps_, "perf/updates_per_s", (agent_.updates() - window_updates) / window_s},
+          {env_steps_, "perf/wall_s", wall_s_ + Seconds(start)}};
+      EmitEvaluation(hooks);
+      if (hooks.on_metrics) hooks.on_metrics(perf);
+      window_start = std::chrono::steady_clock::now();
+      window_steps = env_steps_;
+      window_updates = agent_.updates();
+    }
+    if (hooks.on_progress) hooks.on_progress(env_steps_, config_.total_steps);
+    if (env_steps_ >= next_checkpoint_) {
+      while (next_checkpoint_ <= env_steps_) next_checkpoint_ += config_.checkpoint_every;
+      checkpoint("latest");
+    }
+  }
+  if (eval_history_.empty() || eval_history_.back().first != env_steps_) EmitEvaluation(hooks);
+  wall_s_ += Seconds(start);
+  if (hooks.on_checkpoint) hooks.on_checkpoint(env_steps_, "final", SaveCheckpoint());
+  return {TrainOutcome::kFinished, ""};
+}
+
+void Trainer::EmitEvaluation(const TrainerHooks& hooks) {
+  last_eval_ = Evaluate(static_cast<int>(config_.eval_episodes));
+  eval_history_.emplace_back(env_steps_, last_eval_.success_rate);
+  std::vector<Metric> m = {
+      {env_steps_, "eval/success_rate", last_eval_.success_rate},
+      {env_steps_, "eval/mean_episode_length", last_eval_.mean_length},
+      {env_steps_, "eval/mean_return", last_eval_.mean_return},
+      {env_steps_, "buffer/steps", static_cast<double>(buffer_.num_steps())},
+      {env_steps_, "train/sim_errors", static_cast<double>(sim_errors_)},
+  };
+  if (critic_count_ > 0) {
+    m.push_back({env_steps_, "train/critic_loss", critic_loss_sum_ / critic_count_});
+    m.push_back({env_steps_, "train/mean_q", q_sum_ / critic_count_});
+  }
+  if (actor_count_ > 0) {
+    m.push_back({env_steps_, "train/actor_loss", actor_loss_sum_ / actor_count_});
+  }
+  critic_loss_sum_ = q_sum_ = actor_loss_sum_ = 0;
+  critic_count_ = actor_count_ = 0;
+  if (hooks.on_metrics) hooks.on_metrics(m);
+}
+
+EvalResult Trainer::Evaluate(int episodes, int record,
+                             const std::function<void(const nlohmann::json&)>& on_record) {
+  const int od = spec_.obs_dim, ad = spec_.action_dim;
+  EvalResult r;
+  std::array<float, kMaxActionDim> a{};
+  for (int i = 0; i < episodes; ++i) {
+    const bool recording = i < record && on_record;
+    if (recording) eval_task_->StartRecording();
+    TaskObservation o = eval_task_->Reset(kEvalSeedBase + static_cast<uint64_t>(i));
+    int length = 0;
+    double ret = 0;
+    bool success = false;
+    for (int t = 0; t < spec_.max_steps; ++t) {
+      agent_.Act(std::span<const float>(o.obs).first(od), GoalOf(spec_, o, channel_), a);
+      const TaskStep step = eval_task_->Step(std::span<const float>(a).first(ad));
+      ++length;
+      ret += step.reward;
+      o = step.observation;
+      success = step.success;
+      if (step.error || step.terminated || step.truncated) break;
+    }
+    if (recording) on_record(eval_task_->StopRecording());
+    r.success_rate += success ? 1 : 0;
+    r.mean_length += length;
+    r.mean_return += ret;
+  }
+  r.success_rate /= episodes;
+  r.mean_length /= episodes;
+  r.mean_return /= episodes;
+  return r;
+}
+
+nlohmann::json Trainer::Summary() const {
+  double peak = 0;
+  for (const auto& [step, success] : eval_history_) peak = std::max(peak, success);
+  int64_t steps_to_90 = -1;
+  for (const auto& [step, success] : eval_history_) {
+    if (success >= 0.9 * peak && peak > 0) {
+      steps_to_90 = step;
+      break;
+    }
+  }
+  nlohmann::json curve = nlohmann::json::array();
+  for (const auto& [step, success] : eval_history_) curve.push_back({step, success});
+  return {{"peak_success", peak},
+          {"final_success", eval_history_.empty() ? 0.0 : eval_history_.back().second},
+          {"steps_to_90pct_peak", steps_to_90},
+          {"mean_episode_length", last_eval_.mean_length},
+          {"mean_return", last_eval_.mean_return},
+          {"steps", env_steps_},
+          {"updates", agent_.updates()},
+          {"episodes", episodes_stored_},
+          {"buffer_bytes_per_step", buffer_.BytesPerStep()},
+          {"wall_s", wall_s_},
+          {"success_curve", curve}};
+}
+
+}  // namespace needlerl::learner
