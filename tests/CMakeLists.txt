@@ -18,6 +18,7 @@ endfunction()
 add_subdirectory(sim)
 add_subdirectory(learner)
 add_subdirectory(server)
+add_subdirectory(browser)
 
 # A smoke check of the binary itself.
 add_test(NAME cli.version COMMAND needlerl version)

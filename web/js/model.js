@@ -156,7 +156,7 @@ export const kChartGroups = [
   { key: 'length', title: 'Episode length (steps)', test: /length|ep_len/i },
   { key: 'loss', title: 'Losses', test: /loss/i },
   { key: 'q', title: 'Q value', test: /(^|\/|_)q(_|$)|q_mean|mean_q/i },
-  { key: 'epsilon', title: 'ε (prior guidance weight)', test: /eps(ilon)?($|_)/i },
+  { key: 'epsilon', title: 'ε (prior guidance weight)', test: /(^|\/|_)(eps|epsilon)($|_)/i },
 ];
 
 export function ChartGroupOf(name) {

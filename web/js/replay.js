@@ -4,7 +4,8 @@
 //
 // The recording (sim/env.h): {"task", "grasp", "seed", "dt_s", "goal_needle", "goal_place",
 // "steps": [{"tip_pos", "tip_yaw", "jaw_angle", "needle_pos", "needle_quat" (w, x, y, z),
-// "reward", "success"}]}. Between recorded steps the pose is interpolated for smooth playback.
+// "reward", "success"}]}; needle_pos is the needle point (the arc's midpoint) and a recording
+// may add "needle_centre" (the arc's centre). Between recorded steps the pose is interpolated.
 
 import * as THREE from 'three';
 import { OrbitControls } from 'three/addons/controls/OrbitControls.js';
@@ -58,7 +59,7 @@ function BuildScene() {
   const jaws = [0, 1].map(() => {
     const hinge = new THREE.Group();
     hinge.position.z = kJawLengthM;
-    const jaw = new THREE.Mesh(new THREE.BoxGeometry(0.0012, 0.002, kJawLengthM),
+    const jaw = new THREE.Mesh(new THREE.BoxGeometry(0.0015, 0.0025, kJawLengthM),
                                new THREE.MeshStandardMaterial({ color: 0x0072b2 }));
     jaw.position.z = -kJawLengthM / 2;
     hinge.add(jaw);
@@ -95,8 +96,15 @@ function Pose(parts, episode, t) {
   const opening = Math.max(0, Lerp(a.jaw_angle, b.jaw_angle, f));
   parts.jaws[0].rotation.set(0, opening / 2, 0);
   parts.jaws[1].rotation.set(0, -opening / 2, 0);
-  parts.needle.position.copy(Vec(a.needle_pos).lerp(Vec(b.needle_pos), f));
-  parts.needle.quaternion.copy(Quat(a.needle_quat).slerp(Quat(b.needle_quat), f));
+  // The group's origin is the arc centre: recorded as needle_centre, or found from the needle
+  // point, which sits at (0, R, 0) in the needle's frame.
+  const q = Quat(a.needle_quat).slerp(Quat(b.needle_quat), f);
+  const point = Vec(a.needle_pos).lerp(Vec(b.needle_pos), f);
+  const centre = a.needle_centre && b.needle_centre
+                     ? Vec(a.needle_centre).lerp(Vec(b.needle_centre), f)
+                     : point.sub(new THREE.Vector3(0, kNeedleRadiusM, 0).applyQuaternion(q));
+  parts.needle.position.copy(centre);
+  parts.needle.quaternion.copy(q);
 }
 
 function Player(stage, episode) {
@@ -106,9 +114,9 @@ function Player(stage, episode) {
   stage.append(renderer.domElement);
   const camera = new THREE.PerspectiveCamera(40, 1, 0.001, 2);
   camera.up.set(0, 0, 1);
-  camera.position.set(0.12, -0.16, 0.12);
+  camera.position.set(0.08, -0.115, 0.085);
   const controls = new OrbitControls(camera, renderer.domElement);
-  controls.target.set(0, 0, 0.015);
+  controls.target.set(0, 0, 0.012);
   controls.update();
 
   parts.goal.position.copy(Vec(episode.goal_place || [0, 0, 0]));
