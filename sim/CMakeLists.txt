@@ -1,6 +1,9 @@
 # sim: the ODE needle world (see ../shared/design/sim.md).
 add_library(needlerl_sim
   bench.cc
+  env.cc
+  planner.cc
+  world.cc
   kinematics.cc
   version.cc
 )

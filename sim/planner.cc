@@ -1,0 +1,109 @@
+// The scripted waypoint controller of sim.md: yaw to the needle, hover above the needle point
+// with the jaw open, descend, close, lift and carry the needle point to the place goal (or, for
+// NeedleReach, bring the tip onto the needle point).
+#include <algorithm>
+#include <cmath>
+
+#include "sim/env.h"
+#include "sim/kinematics.h"
+
+namespace needlerl::sim {
+namespace {
+
+enum Phase { kHover = 0, kDescend, kClose, kLift, kCarry };
+
+constexpr double kHoverM = 0.008;      // hover height above the needle point
+constexpr double kGraspDzM = -0.0004;  // tip height relative to the needle point when closing
+constexpr double kLiftZM = 0.034;      // lift straight up to the place height first
+constexpr double kReachedM = 2e-4;     // waypoint tolerance (max norm)
+constexpr double kYawReachedRad = 0.01;
+constexpr int kCloseSteps = 2;
+constexpr double kLostM = 0.012;  // needle point this far from the tip: the grasp was lost
+
+double WrapPi(double a) {
+  a = std::fmod(a + kPi, 2 * kPi);
+  if (a < 0) a += 2 * kPi;
+  return a - kPi;
+}
+
+Eigen::Vector3d Slice3(const Observation& o, int offset) {
+  return Eigen::Vector3d(o.obs[offset], o.obs[offset + 1], o.obs[offset + 2]);
+}
+
+// Yaw of the needle's wire tangent at the needle point (its frame's x axis) in the world.
+double NeedleYaw(const Observation& o) {
+  const Eigen::Quaterniond q(o.obs[13], o.obs[14], o.obs[15], o.obs[16]);
+  const Eigen::Vector3d x = q.normalized() * Eigen::Vector3d::UnitX();
+  return std::atan2(x.y(), x.x());
+}
+
+}  // namespace
+
+Planner::Planner(const TaskConfig& config) : config_(config) {}
+
+void Planner::Reset() {
+  phase_ = kHover;
+  phase_steps_ = 0;
+  yaw_target_rad_ = 0.0;
+}
+
+Action Planner::Act(const Observation& o) {
+  const Eigen::Vector3d tip = Slice3(o, 0);
+  const Eigen::Vector3d point = Slice3(o, 7);
+  const Eigen::Vector3d place(o.goal_place[0], o.goal_place[1], o.goal_place[2]);
+  const double yaw = o.obs[5];
+  // The jaws close across the wire: jaw yaw = needle yaw or needle yaw + pi, whichever is nearer.
+  if (phase_ == kHover) {
+    const double psi = NeedleYaw(o);
+    const double d = WrapPi(psi - yaw);
+    yaw_target_rad_ = std::abs(d) <= kPi / 2 ? psi : psi + kPi;
+  }
+  const double dyaw = WrapPi(yaw_target_rad_ - yaw);
+  const bool reach = config_.task == TaskKind::kNeedleReach;
+  if (phase_ >= kLift && (point - tip).norm() > kLostM) phase_ = kHover;  // dropped: retry
+
+  Eigen::Vector3d target = tip;
+  bool open = true;
+  switch (phase_) {
+    case kHover:
+      target = point + Eigen::Vector3d(0.0, 0.0, kHoverM);
+      break;
+    case kDescend:
+      target = point + Eigen::Vector3d(0.0, 0.0, reach ? 0.0 : kGraspDzM);
+      break;
+    case kClose:
+      target = tip;
+      open = false;
+      break;
+    case kLift:
+      target = Eigen::Vector3d(tip.x(), tip.y(), kLiftZM);
+      open = false;
+      break;
+    default:
+      target = tip + (place - point);
+      open = false;
+      break;
+  }
+  const Eigen::Vector3d err = target - tip;
+  const bool at_waypoint = err.cwiseAbs().maxCoeff() < kReachedM;
+  ++phase_steps_;
+  const int before = phase_;
+  if (phase_ == kHover && at_waypoint && std::abs(dyaw) < kYawReachedRad) {
+    phase_ = kDescend;
+  } else if (phase_ == kDescend && at_waypoint && !reach) {
+    phase_ = kClose;
+  } else if (phase_ == kClose && phase_steps_ > kCloseSteps) {
+    phase_ = kLift;
+  } else if (phase_ == kLift && at_waypoint) {
+    phase_ = kCarry;
+  }
+  if (phase_ != before) phase_steps_ = 0;
+
+  Action a{};
+  for (int i = 0; i < 3; ++i) a[i] = std::clamp(err[i] / 0.02, -kActionBound, kActionBound);
+  a[3] = std::clamp(dyaw / (kPi / 3), -kActionBound, kActionBound);
+  a[4] = open ? kActionBound : -kActionBound;
+  return a;
+}
+
+}  // namespace needlerl::sim

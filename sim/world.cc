@@ -1,0 +1,387 @@
+#include "sim/world.h"
+
+#include <algorithm>
+#include <cmath>
+#include <mutex>
+
+#include "sim/kinematics.h"
+
+namespace needlerl::sim {
+namespace {
+
+// Jaw drive: per-jaw angle targets, a proportional velocity law and bounded torques.
+constexpr double kJawOpenHalf = 20 * kDeg;   // open command: 40 deg total
+constexpr double kJawGainPerS = 25.0;        // velocity = gain * angle error
+constexpr double kJawSpeedRadPerS = 4.0;     // fastest jaw motion
+constexpr double kJawCloseTorqueNm = 0.004;  // ~0.4 N of grip at the jaw tips
+constexpr double kJawOpenTorqueNm = 0.02;
+// Assisted grasp: rise of the needle point before the joint binds, and its force bound.
+constexpr double kGraspRiseM = 0.005;
+constexpr double kGraspHoldForceN = 2.0;
+// Contacts.
+constexpr int kMaxContactsPerPair = 2;
+constexpr int kMaxPadContacts = 4;
+constexpr double kContactSoftErp = 0.4;
+constexpr double kContactSoftCfm = 1e-6;
+// The needle sleeps (is disabled) after this many still substeps with no jaw contact.
+constexpr int kSleepSubsteps = 24;
+constexpr double kSleepLinearMPerS = 2e-4;
+constexpr double kSleepAngularRadPerS = 0.02;
+
+void EnsureOdeForThisThread() {
+  static std::once_flag init_once;
+  std::call_once(init_once, [] { dInitODE2(0); });
+  thread_local bool allocated = false;
+  if (!allocated) {
+    dAllocateODEDataForThread(dAllocateMaskAll);
+    allocated = true;
+  }
+}
+
+void ToOde(const Eigen::Matrix3d& r, dMatrix3 out) {
+  for (int i = 0; i < 3; ++i) {
+    for (int j = 0; j < 3; ++j) out[i * 4 + j] = r(i, j);
+    out[i * 4 + 3] = 0.0;
+  }
+}
+
+Eigen::Matrix3d FromOde(const dReal* r) {
+  Eigen::Matrix3d m;
+  for (int i = 0; i < 3; ++i) {
+    for (int j = 0; j < 3; ++j) m(i, j) = r[i * 4 + j];
+  }
+  return m;
+}
+
+Eigen::Vector3d Vec(const dReal* v) { return Eigen::Vector3d(v[0], v[1], v[2]); }
+
+void SetPose(dBodyID body, const Eigen::Vector3d& p, const Eigen::Matrix3d& r) {
+  dMatrix3 m;
+  ToOde(r, m);
+  dBodySetPosition(body, p.x(), p.y(), p.z());
+  dBodySetRotation(body, m);
+}
+
+// The hinge point (joint 6) of a tip frame: kJawLength back along the tool axis.
+Eigen::Vector3d HingePoint(const Eigen::Isometry3d& tip) {
+  return tip.translation() - kJawLength * tip.linear().col(2);
+}
+
+bool Finite(const dReal* v, int n) {
+  for (int i = 0; i < n; ++i) {
+    if (!std::isfinite(v[i])) return false;
+  }
+  return true;
+}
+
+}  // namespace
+
+World::World() {
+  EnsureOdeForThisThread();
+  world_.reset(dWorldCreate());
+  space_.reset(dSimpleSpaceCreate(nullptr));
+  needle_space_.reset(dSimpleSpaceCreate(nullptr));
+  contacts_.reset(dJointGroupCreate(0));
+  dxWorld* w = world_.get();
+  dWorldSetGravity(w, 0.0, 0.0, -9.81);
+  dWorldSetERP(w, 0.2);
+  dWorldSetCFM(w, 1e-9);
+  dWorldSetContactSurfaceLayer(w, 1e-5);
+  dWorldSetContactMaxCorrectingVel(w, 0.05);
+  dWorldSetAutoDisableFlag(w, 0);
+
+  pad_ = dCreateBox(space_.get(), kPadSizeX, kPadSizeY, kPadSizeZ);
+  dGeomSetPosition(pad_, 0.0, 0.0, -kPadSizeZ / 2);
+  BuildNeedle();
+  BuildJaws();
+}
+
+World::~World() = default;
+
+void World::BuildNeedle() {
+  // Capsule ends on a circle of radius r_nodes so that the chords straddle the true arc: the
+  // chord midpoints lie as far inside the arc radius as the ends lie outside it.
+  const double step = kPi / kNeedleSegments;
+  const double r_nodes = 2.0 * kArcRadius / (1.0 + std::cos(step / 2));
+  for (int i = 0; i <= kNeedleSegments; ++i) {
+    needle_nodes_[i] = r_nodes * Eigen::Vector3d(std::cos(i * step), std::sin(i * step), 0.0);
+  }
+  needle_com_.setZero();
+  for (int i = 0; i < kNeedleSegments; ++i) {
+    needle_com_ += (needle_nodes_[i] + needle_nodes_[i + 1]) / (2.0 * kNeedleSegments);
+  }
+  needle_ = dBodyCreate(world_.get());
+  dMass total;
+  dMassSetZero(&total);
+  for (int i = 0; i < kNeedleSegments; ++i) {
+    const Eigen::Vector3d axis = needle_nodes_[i + 1] - needle_nodes_[i];
+    const Eigen::Vector3d mid = (needle_nodes_[i] + needle_nodes_[i + 1]) / 2.0 - needle_com_;
+    dMatrix3 r;
+    dRFromZAxis(r, axis.x(), axis.y(), axis.z());
+    dMass m;
+    dMassSetCapsuleTotal(&m, kNeedleMass / kNeedleSegments, 3, kWireRadius, axis.norm());
+    dMassRotate(&m, r);
+    dMassTranslate(&m, mid.x(), mid.y(), mid.z());
+    dMassAdd(&total, &m);
+    dGeomID g = dCreateCapsule(needle_space_.get(), kWireRadius, axis.norm());
+    dGeomSetBody(g, needle_);
+    dGeomSetOffsetPosition(g, mid.x(), mid.y(), mid.z());
+    dGeomSetOffsetRotation(g, r);
+  }
+  // The segments are symmetric about the centre of mass up to rounding; ODE wants it at zero.
+  total.c[0] = total.c[1] = total.c[2] = 0.0;
+  dBodySetMass(needle_, &total);
+  dBodySetAutoDisableFlag(needle_, 0);
+}
+
+void World::BuildJaws() {
+  wrist_ = dBodyCreate(world_.get());
+  dBodySetKinematic(wrist_);
+  for (int i = 0; i < 2; ++i) {
+    jaw_[i] = dBodyCreate(world_.get());
+    dMass m;
+    dMassSetBoxTotal(&m, kJawMass, kJawWidth, kJawThickness, kJawLength);
+    dBodySetMass(jaw_[i], &m);
+    dBodySetAutoDisableFlag(jaw_[i], 0);
+    jaw_geom_[i] = dCreateBox(space_.get(), kJawWidth, kJawThickness, kJawLength);
+    dGeomSetBody(jaw_geom_[i], jaw_[i]);
+  }
+  // Hinges are made with both jaws at zero angle, so the hinge angle is the jaw's angle.
+  const Eigen::Isometry3d tip = ToolDownPose(Eigen::Vector3d(0.0, 0.0, 0.05), kPi);
+  PoseJaws(tip, 0.0);
+  const Eigen::Vector3d hinge = HingePoint(tip);
+  const Eigen::Vector3d x_tip = tip.linear().col(0);
+  for (int i = 0; i < 2; ++i) {
+    hinge_[i] = dJointCreateHinge(world_.get(), nullptr);
+    dJointAttach(hinge_[i], jaw_[i], wrist_);
+    dJointSetHingeAnchor(hinge_[i], hinge.x(), hinge.y(), hinge.z());
+    const Eigen::Vector3d axis = i == 0 ? -x_tip : x_tip;  // positive angle opens either jaw
+    dJointSetHingeAxis(hinge_[i], axis.x(), axis.y(), axis.z());
+    dJointSetHingeParam(hinge_[i], dParamHiStop, kJawUpper / 2);
+    dJointSetHingeParam(hinge_[i], dParamLoStop, kJawLower / 2);
+  }
+}
+
+void World::PoseJaws(const Eigen::Isometry3d& tip, double jaw_rad) {
+  const Eigen::Matrix3d r_tip = tip.linear();
+  const Eigen::Vector3d hinge = HingePoint(tip);
+  SetPose(wrist_, hinge, r_tip);
+  dBodySetLinearVel(wrist_, 0, 0, 0);
+  dBodySetAngularVel(wrist_, 0, 0, 0);
+  const double half = jaw_rad / 2;
+  for (int i = 0; i < 2; ++i) {
+    // Jaw 0 opens towards +y_tip, jaw 1 towards -y_tip; inner faces meet on the axis at zero.
+    const double side = i == 0 ? 1.0 : -1.0;
+    const Eigen::Matrix3d r =
+        r_tip * Eigen::AngleAxisd(-side * half, Eigen::Vector3d::UnitX()).toRotationMatrix();
+    const Eigen::Vector3d centre =
+        hinge + r * Eigen::Vector3d(0.0, side * kJawThickness / 2, kJawLength / 2);
+    SetPose(jaw_[i], centre, r);
+    dBodySetLinearVel(jaw_[i], 0, 0, 0);
+    dBodySetAngularVel(jaw_[i], 0, 0, 0);
+  }
+}
+
+void World::PlaceArm(const Eigen::Isometry3d& tip, double jaw_rad) {
+  if (grasp_joint_ != nullptr) {
+    dJointDestroy(grasp_joint_);
+    grasp_joint_ = nullptr;
+  }
+  PoseJaws(tip, jaw_rad);
+  touching_ = {false, false};
+}
+
+void World::PlaceNeedle(double x_m, double y_m, double yaw_rad) {
+  const Eigen::Matrix3d r = Eigen::AngleAxisd(yaw_rad, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  // The capsule ends touch the pad top: the wire's centre line lies at z = wire radius.
+  const Eigen::Vector3d centre(x_m, y_m, kWireRadius);
+  SetPose(needle_, centre + r * needle_com_, r);
+  dBodySetLinearVel(needle_, 0, 0, 0);
+  dBodySetAngularVel(needle_, 0, 0, 0);
+  dBodyEnable(needle_);
+  still_substeps_ = 0;
+}
+
+void World::MarkNeedleRest() { rest_point_z_ = NeedlePoint().z(); }
+
+Eigen::Quaterniond World::NeedleOrientation() const {
+  const dReal* q = dBodyGetQuaternion(needle_);
+  return Eigen::Quaterniond(q[0], q[1], q[2], q[3]);
+}
+
+Eigen::Vector3d World::NeedleCentre() const {
+  const Eigen::Matrix3d r = FromOde(dBodyGetRotation(needle_));
+  return Vec(dBodyGetPosition(needle_)) - r * needle_com_;
+}
+
+Eigen::Vector3d World::NeedlePoint() const {
+  const Eigen::Matrix3d r = FromOde(dBodyGetRotation(needle_));
+  return Vec(dBodyGetPosition(needle_)) + r * (Eigen::Vector3d(0.0, kArcRadius, 0.0) - needle_com_);
+}
+
+double World::NeedleMinZ() const {
+  const Eigen::Matrix3d r = FromOde(dBodyGetRotation(needle_));
+  const Eigen::Vector3d p = Vec(dBodyGetPosition(needle_));
+  double min_z = INFINITY;
+  for (const Eigen::Vector3d& node : needle_nodes_) {
+    min_z = std::min(min_z, (p + r * (node - needle_com_)).z());
+  }
+  return min_z - kWireRadius;
+}
+
+double World::JawAngle() const {
+  return dJointGetHingeAngle(hinge_[0]) + dJointGetHingeAngle(hinge_[1]);
+}
+
+void World::NearCallback(void* data, dGeomID o1, dGeomID o2) {
+  World* self = static_cast<World*>(data);
+  std::array<dContact, kMaxContactsPerPair> found;
+  const int n = dCollide(o1, o2, kMaxContactsPerPair, &found[0].geom, sizeof(dContact));
+  for (int i = 0; i < n; ++i) {
+    dContact& c = found[i];
+    c.surface.mode = dContactApprox1 | dContactSoftERP | dContactSoftCFM;
+    c.surface.mu = kNeedleFriction;
+    c.surface.soft_erp = kContactSoftErp;
+    c.surface.soft_cfm = kContactSoftCfm;
+    if (self->contact_target_ == 2) {
+      if (self->pad_count_ < static_cast<int>(self->pad_buffer_.size())) {
+        self->pad_buffer_[self->pad_count_++] = c;
+      }
+      continue;
+    }
+    self->touching_[self->contact_target_] = true;
+    dJointID j = dJointCreateContact(self->world_.get(), self->contacts_.get(), &c);
+    dJointAttach(j, dGeomGetBody(c.geom.g1), dGeomGetBody(c.geom.g2));
+    ++self->contact_count_;
+  }
+}
+
+void World::AddPadContacts() {
+  // Keep a few well-spread support points: the deepest, then repeatedly the candidate farthest
+  // from those already kept. Fewer rows keep the LCP small; the support polygon stays wide.
+  std::array<bool, kPadBufferSize> kept{};
+  int best = -1;
+  for (int i = 0; i < pad_count_; ++i) {
+    if (best < 0 || pad_buffer_[i].geom.depth > pad_buffer_[best].geom.depth) best = i;
+  }
+  for (int n = 0; n < kMaxPadContacts && best >= 0; ++n) {
+    kept[best] = true;
+    dContact& c = pad_buffer_[best];
+    dJointID j = dJointCreateContact(world_.get(), contacts_.get(), &c);
+    dJointAttach(j, dGeomGetBody(c.geom.g1), dGeomGetBody(c.geom.g2));
+    ++contact_count_;
+    best = -1;
+    double best_d = 0.0;
+    for (int i = 0; i < pad_count_; ++i) {
+      if (kept[i]) continue;
+      double d = INFINITY;
+      for (int k = 0; k < pad_count_; ++k) {
+        if (!kept[k]) continue;
+        const Eigen::Vector3d a = Vec(pad_buffer_[i].geom.pos), b = Vec(pad_buffer_[k].geom.pos);
+        d = std::min(d, (a - b).squaredNorm());
+      }
+      if (d > best_d + 1e-14) {
+        best_d = d;
+        best = i;
+      }
+    }
+  }
+}
+
+void World::Collide() {
+  dJointGroupEmpty(contacts_.get());
+  touching_ = {false, false};
+  contact_count_ = 0;
+  for (int i = 0; i < 2; ++i) {
+    contact_target_ = i;
+    dSpaceCollide2(reinterpret_cast<dGeomID>(needle_space_.get()), jaw_geom_[i], this,
+                   &World::NearCallback);
+  }
+  if (touching_[0] || touching_[1]) {
+    dBodyEnable(needle_);
+    still_substeps_ = 0;
+  }
+  // A sleeping needle untouched by the jaws stays where it is; its pad contacts would do nothing.
+  if (!needle_awake()) return;
+  contact_target_ = 2;
+  pad_count_ = 0;
+  dSpaceCollide2(reinterpret_cast<dGeomID>(needle_space_.get()), pad_, this, &World::NearCallback);
+  AddPadContacts();
+}
+
+void World::DriveJaws() {
+  const double target = jaw_closing_ ? kJawLower / 2 : kJawOpenHalf;
+  const double torque = jaw_closing_ ? kJawCloseTorqueNm : kJawOpenTorqueNm;
+  for (dJointID h : hinge_) {
+    const double error = target - dJointGetHingeAngle(h);
+    const double vel = std::clamp(kJawGainPerS * error, -kJawSpeedRadPerS, kJawSpeedRadPerS);
+    dJointSetHingeParam(h, dParamVel, vel);
+    dJointSetHingeParam(h, dParamFMax, torque);
+  }
+}
+
+void World::UpdateGraspJoint(bool assisted) {
+  if (grasp_joint_ != nullptr) {
+    // Released when the jaw opens or neither jaw touches the needle any more.
+    if (!jaw_closing_ || (!touching_[0] && !touching_[1])) {
+      dJointDestroy(grasp_joint_);
+      grasp_joint_ = nullptr;
+    }
+    return;
+  }
+  if (!assisted || !jaw_closing_ || !touching_[0] || !touching_[1]) return;
+  if (NeedlePoint().z() - rest_point_z_ < kGraspRiseM) return;
+  // Bind the needle to the jaw frame at its current relative pose.
+  grasp_joint_ = dJointCreateFixed(world_.get(), nullptr);
+  dJointAttach(grasp_joint_, needle_, wrist_);
+  dJointSetFixed(grasp_joint_);
+  dJointSetFeedback(grasp_joint_, &grasp_feedback_);
+}
+
+void World::UpdateSleep() {
+  if (!needle_awake() || grasp_joint_ != nullptr || touching_[0] || touching_[1]) {
+    still_substeps_ = 0;
+    return;
+  }
+  const Eigen::Vector3d v = Vec(dBodyGetLinearVel(needle_));
+  const Eigen::Vector3d w = Vec(dBodyGetAngularVel(needle_));
+  if (v.norm() < kSleepLinearMPerS && w.norm() < kSleepAngularRadPerS) {
+    if (++still_substeps_ >= kSleepSubsteps) {
+      dBodySetLinearVel(needle_, 0, 0, 0);
+      dBodySetAngularVel(needle_, 0, 0, 0);
+      dBodyDisable(needle_);
+      still_substeps_ = 0;
+    }
+  } else {
+    still_substeps_ = 0;
+  }
+}
+
+bool World::Substep(const Eigen::Isometry3d& from, const Eigen::Isometry3d& to, bool assisted) {
+  Collide();
+  DriveJaws();
+  UpdateGraspJoint(assisted);
+  // The wrist is kinematic: placed at `from` and moving at the velocity that reaches `to`.
+  const Eigen::Vector3d h0 = HingePoint(from), h1 = HingePoint(to);
+  SetPose(wrist_, h0, from.linear());
+  const Eigen::Vector3d v = (h1 - h0) / kSubstepS;
+  const Eigen::AngleAxisd turn(to.linear() * from.linear().transpose());
+  const Eigen::Vector3d w = turn.axis() * (turn.angle() / kSubstepS);
+  dBodySetLinearVel(wrist_, v.x(), v.y(), v.z());
+  dBodySetAngularVel(wrist_, w.x(), w.y(), w.z());
+  dWorldStep(world_.get(), kSubstepS);
+  if (grasp_joint_ != nullptr && Vec(grasp_feedback_.f1).norm() > kGraspHoldForceN) {
+    dJointDestroy(grasp_joint_);
+    grasp_joint_ = nullptr;
+  }
+  UpdateSleep();
+  for (dBodyID b : {needle_, jaw_[0], jaw_[1]}) {
+    if (!Finite(dBodyGetPosition(b), 3) || !Finite(dBodyGetQuaternion(b), 4) ||
+        !Finite(dBodyGetLinearVel(b), 3) || !Finite(dBodyGetAngularVel(b), 3)) {
+      return false;
+    }
+  }
+  return true;
+}
+
+}  // namespace needlerl::sim

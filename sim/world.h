@@ -1,0 +1,127 @@
+// The ODE world of the needle scene (internal to the sim library): the tray pad, the suture
+// needle, the PSM's wrist as a kinematic body carrying two jaws on motorised hinges, and the
+// optional assisted-grasp joint. World knows nothing of tasks or actions; Env drives it.
+//
+// Units: SI throughout; the world is not scaled (ODE runs in double precision, and the contact
+// parameters below are chosen for the millimetre-sized wire directly).
+//
+// Collisions: only needle-pad and needle-jaw pairs are ever tested (dSpaceCollide2 of the
+// needle's own space against each geom), so the pad and the jaws never touch each other.
+//
+// Thread safety: a World is not thread-safe; different Worlds may step in different threads at
+// once. The first World in a process initialises ODE (once, under std::call_once) and each thread
+// allocates its ODE data before its first World.
+#ifndef NEEDLERL_SIM_WORLD_H_
+#define NEEDLERL_SIM_WORLD_H_
+
+#include <array>
+#include <memory>
+
+#include <ode/ode.h>
+#include <Eigen/Geometry>
+
+namespace needlerl::sim {
+
+// Needle: a semicircular arc of capsules in one rigid body.
+inline constexpr double kArcRadius = 0.020;
+inline constexpr double kWireRadius = 0.0006;
+inline constexpr double kNeedleMass = 0.01;
+inline constexpr double kNeedleFriction = 1.0;
+inline constexpr int kNeedleSegments = 13;  // odd, so one capsule is centred on the needle point
+// Tray pad: a box whose top face is the plane z = 0.
+inline constexpr double kPadSizeX = 0.101, kPadSizeY = 0.170, kPadSizeZ = 0.0052;
+// Jaws: boxes from the hinge to the tip (length along the tool), width along the hinge axis,
+// thickness across the closing direction.
+inline constexpr double kJawLength = 0.0102, kJawWidth = 0.002, kJawThickness = 0.001;
+inline constexpr double kJawMass = 0.001;
+// Physics time step, seconds (1/240 s, the upper bound of sim.md).
+inline constexpr double kSubstepS = 1.0 / 240.0;
+
+struct OdeWorldDeleter {
+  void operator()(dxWorld* w) const { dWorldDestroy(w); }
+};
+struct OdeSpaceDeleter {
+  void operator()(dxSpace* s) const { dSpaceDestroy(s); }
+};
+struct OdeJointGroupDeleter {
+  void operator()(dxJointGroup* g) const { dJointGroupDestroy(g); }
+};
+
+class World {
+ public:
+  World();
+  ~World();
+  World(const World&) = delete;
+  World& operator=(const World&) = delete;
+
+  // Moves the wrist so the tip frame is `tip`, with the jaws at total opening jaw_rad, at rest;
+  // removes any grasp joint.
+  void PlaceArm(const Eigen::Isometry3d& tip, double jaw_rad);
+  // Lays the needle flat on the pad, arc centre at (x, y), rotated by yaw about z, at rest.
+  void PlaceNeedle(double x_m, double y_m, double yaw_rad);
+  // Records the needle point's current height as its resting height (for the assisted grasp).
+  void MarkNeedleRest();
+
+  // Jaw command: true drives the jaws shut with a bounded torque, false opens them to 40 deg.
+  void SetJawClosing(bool closing) { jaw_closing_ = closing; }
+  // Advances one substep while the tip moves from `from` to `to`; `assisted` enables the grasp
+  // joint of sim.md. Returns false if the state became non-finite.
+  bool Substep(const Eigen::Isometry3d& from, const Eigen::Isometry3d& to, bool assisted);
+
+  // The needle point (midpoint of the arc), world frame.
+  Eigen::Vector3d NeedlePoint() const;
+  // Needle orientation (body frame = needle frame: arc in its x-y plane, point on +y).
+  Eigen::Quaterniond NeedleOrientation() const;
+  // Arc centre of the needle, world frame.
+  Eigen::Vector3d NeedleCentre() const;
+  // Lowest point of the needle's surface (m).
+  double NeedleMinZ() const;
+  // Total jaw opening (rad): the sum of both jaws' angles from the tool axis.
+  double JawAngle() const;
+  // Contact state after the last substep.
+  bool jaw_touching(int jaw) const { return touching_[jaw]; }
+  bool grasp_joint_active() const { return grasp_joint_ != nullptr; }
+  bool needle_awake() const { return dBodyIsEnabled(needle_) != 0; }
+  int last_contact_count() const { return contact_count_; }
+
+ private:
+  void BuildNeedle();
+  void BuildJaws();
+  void PoseJaws(const Eigen::Isometry3d& tip, double jaw_rad);
+  void Collide();
+  void AddPadContacts();
+  void DriveJaws();
+  void UpdateGraspJoint(bool assisted);
+  void UpdateSleep();
+  static void NearCallback(void* data, dGeomID o1, dGeomID o2);
+
+  std::unique_ptr<dxWorld, OdeWorldDeleter> world_;
+  std::unique_ptr<dxSpace, OdeSpaceDeleter> space_;         // owns the pad and the jaws
+  std::unique_ptr<dxSpace, OdeSpaceDeleter> needle_space_;  // the needle's capsules
+  std::unique_ptr<dxJointGroup, OdeJointGroupDeleter> contacts_;
+
+  dGeomID pad_ = nullptr;
+  dBodyID needle_ = nullptr;
+  Eigen::Vector3d needle_com_;  // centre of mass in the needle frame (arc centre at origin)
+  std::array<Eigen::Vector3d, kNeedleSegments + 1> needle_nodes_;  // capsule ends, needle frame
+  dBodyID wrist_ = nullptr;                                        // kinematic, at the hinge
+  std::array<dBodyID, 2> jaw_{};
+  std::array<dGeomID, 2> jaw_geom_{};
+  std::array<dJointID, 2> hinge_{};
+  dJointID grasp_joint_ = nullptr;
+  dJointFeedback grasp_feedback_{};
+
+  bool jaw_closing_ = false;
+  std::array<bool, 2> touching_{};
+  int contact_count_ = 0;
+  int contact_target_ = 0;  // which jaw (0, 1) or the pad (2) the near callback collides
+  int still_substeps_ = 0;
+  static constexpr int kPadBufferSize = 2 * kNeedleSegments;
+  std::array<dContact, kPadBufferSize> pad_buffer_{};  // needle-pad candidates of one substep
+  int pad_count_ = 0;
+  double rest_point_z_ = 0.0;
+};
+
+}  // namespace needlerl::sim
+
+#endif  // NEEDLERL_SIM_WORLD_H_
