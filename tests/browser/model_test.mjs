@@ -93,9 +93,11 @@ test('the form builds the spec per preset and leaves judging to the server', () 
   assert.deepEqual(BuildSpec({ kind: 'prior', preset: 'smoke', seed: '3', name: ' a ' }).spec,
                    { kind: 'prior', name: 'a', preset: 'smoke', seed: 3 });
   assert.deepEqual(BuildSpec({ kind: 'target', preset: 'fast', seed: 'x', variant: 'her', prior: '12' }).spec,
-                   { kind: 'target', preset: 'fast', seed: 'x', variant: 'her', prior: 12 });
+                   { kind: 'target', preset: 'fast', seed: 'x', variant: 'her', prior: { job: 12 } });
   assert.deepEqual(BuildSpec({ kind: 'ablation', preset: 'smoke', variants: ['ours', 'her'], seeds: '0, 1', prior: '' }).spec,
-                   { kind: 'ablation', preset: 'smoke', variants: ['ours', 'her'], seeds: [0, 1] });
+                   { kind: 'ablation', preset: 'smoke', variants: ['ours', 'her'], seeds: [0, 1],
+                     prior: { train: { preset: 'smoke' } } });
+  assert.deepEqual(BuildSpec({ kind: 'ablation', variants: [], seeds: '2', prior: '4' }).spec.prior, { job: 4 });
   assert.deepEqual(ParseSeeds('0 1,-2 a'), [0, 1, -2, 'a']);
   assert.equal(BuildSpec({ kind: 'prior', overrides: '[1]' }).error.field, 'config');
   assert.deepEqual(BuildSpec({ kind: 'prior', overrides: '{"eval_every": 5}' }).spec.config, { eval_every: 5 });

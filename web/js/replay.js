@@ -114,9 +114,9 @@ function Player(stage, episode) {
   stage.append(renderer.domElement);
   const camera = new THREE.PerspectiveCamera(40, 1, 0.001, 2);
   camera.up.set(0, 0, 1);
-  camera.position.set(0.08, -0.115, 0.085);
+  camera.position.set(0.1, -0.15, 0.115);
   const controls = new OrbitControls(camera, renderer.domElement);
-  controls.target.set(0, 0, 0.012);
+  controls.target.set(0, 0, 0.016);
   controls.update();
 
   parts.goal.position.copy(Vec(episode.goal_place || [0, 0, 0]));
@@ -185,7 +185,7 @@ export function Mount(container, route, context) {
     stage.dataset.step = String(Math.floor(t));
   }
   function Seek(value) {
-    t = value;
+    t = Math.max(0, value);
     slider.value = String(Math.floor(t));
     player.Show(t);
     Readout();
@@ -206,7 +206,8 @@ export function Mount(container, route, context) {
     const Tick = (now) => {
       if (!playing) return;
       const steps_per_s = 1 / (episode.dt_s || 0.2);
-      const next = Math.min(episode.steps.length - 1, t + ((now - last) / 1000) * steps_per_s);
+      const elapsed_s = Math.max(0, now - last) / 1000;
+      const next = Math.min(episode.steps.length - 1, t + elapsed_s * steps_per_s);
       last = now;
       Seek(next);
       if (next >= episode.steps.length - 1) return Pause();

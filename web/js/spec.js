@@ -21,7 +21,8 @@ function IntOrText(text) {
   return /^-?\d+$/.test(trimmed) ? Number(trimmed) : trimmed;
 }
 
-// values: {kind, name, preset, seed, variant, prior, variants: [], seeds, overrides (JSON text)}.
+// values: {kind, name, preset, seed, variant, prior (a job id), variants: [], seeds,
+// overrides (JSON text)}.
 // Returns {spec} or {error: {field, message}} when the overrides are not a JSON object.
 export function BuildSpec(values) {
   const spec = { kind: values.kind };
@@ -33,9 +34,13 @@ export function BuildSpec(values) {
     spec.variants = values.variants || [];
     spec.seeds = ParseSeeds(values.seeds);
   }
-  if ((values.kind === 'target' || values.kind === 'ablation') && values.prior !== '' &&
-      values.prior !== undefined && values.prior !== null) {
-    spec.prior = IntOrText(values.prior);
+  // A prior is {"job": id} of a finished prior; an ablation without one trains its own at the
+  // same size.
+  const has_prior = values.prior !== '' && values.prior !== undefined && values.prior !== null;
+  if ((values.kind === 'target' || values.kind === 'ablation') && has_prior) {
+    spec.prior = { job: IntOrText(values.prior) };
+  } else if (values.kind === 'ablation') {
+    spec.prior = { train: values.preset ? { preset: values.preset } : {} };
   }
   const overrides = String(values.overrides ?? '').trim();
   if (overrides) {

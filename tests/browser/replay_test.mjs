@@ -1,0 +1,68 @@
+// The replay view plays a recorded episode: a smoke prior is trained, its final checkpoint is
+// evaluated with recorded episodes, and the 3D view steps through one of them when played.
+
+import assert from 'node:assert/strict';
+import { after, before, test } from 'node:test';
+
+import { Api, OpenBrowser, StartDaemon, WaitFor, WaitSucceeded } from './harness.mjs';
+
+const kJobTimeoutMs = 300000;
+let daemon;
+let browser;
+let api;
+
+before(async () => {
+  daemon = await StartDaemon();
+  api = Api(daemon.url);
+  browser = await OpenBrowser(daemon.url);
+});
+
+after(async () => {
+  if (browser) await browser.Close();
+  if (daemon) await daemon.Stop();
+});
+
+// A job with recorded episodes: the prior itself when it records any, else an eval of its
+// final checkpoint.
+async function JobWithEpisodes() {
+  const prior = await api.Post('/jobs', { kind: 'prior', preset: 'smoke', seed: 0 });
+  await WaitSucceeded(api, prior.id, kJobTimeoutMs);
+  const own = await api.Get(`/jobs/${prior.id}/episodes`);
+  if ((own.episodes ?? own).length) return prior.id;
+  const checkpoints = await api.Get(`/jobs/${prior.id}/checkpoints`);
+  const list = checkpoints.checkpoints ?? checkpoints;
+  const final = list.find((c) => c.kind === 'final') ?? list[list.length - 1];
+  assert.ok(final, `prior ${prior.id} has no checkpoint`);
+  const evaluation = await api.Post('/jobs', { kind: 'eval', checkpoint: final.id, episodes: 3,
+                                               record_episodes: 2 });
+  await WaitSucceeded(api, evaluation.id, kJobTimeoutMs);
+  return evaluation.id;
+}
+
+test('the replay view plays a recorded episode', async () => {
+  const { page, errors } = browser;
+  const id = await JobWithEpisodes();
+  await page.goto(`${daemon.url}/#/replay/${id}`);
+  const stage = page.locator('#replay-stage');
+  await page.locator('#replay-stage[data-ready=true] canvas').waitFor();
+  assert.equal(await stage.getAttribute('data-step'), '0');
+  const last = Number(await page.locator('#replay-slider').getAttribute('max'));
+  assert.ok(last > 0, `the episode has ${last + 1} steps`);
+  await browser.Shot('replay-start');
+
+  await page.click('#replay-play');
+  await WaitFor('playback to pass step 0', async () => Number(await stage.getAttribute('data-step')) > 0,
+                { timeout_ms: 20000 });
+  await WaitFor('playback to reach the last step and stop',
+                async () => (await stage.getAttribute('data-playing')) === 'false',
+                { timeout_ms: 120000 });
+  assert.equal(Number(await stage.getAttribute('data-step')), last);
+  assert.equal(await page.locator('#replay-slider').inputValue(), String(last));
+  assert.match(await page.locator('#replay-readout').textContent(), new RegExp(`step ${last} / ${last}`));
+
+  // The slider seeks.
+  await page.locator('#replay-slider').fill('1');
+  assert.equal(await stage.getAttribute('data-step'), '1');
+  await browser.Shot('replay');
+  assert.deepEqual(errors, []);
+});
