@@ -1,0 +1,259 @@
+#include "learner/job.h"
+
+#include <fstream>
+#include <sstream>
+
+#include "learner/checkpoint.h"
+#include "learner/config.h"
+#include "learner/needle_task.h"
+#include "learner/toy_task.h"
+#include "learner/trainer.h"
+
+namespace needlerl::learner {
+namespace {
+
+const char* const kVariants[] = {"ours",        "her",          "her_bc",       "her_demo",
+                                 "her_demo_bc", "preload_only", "guidance_only"};
+
+// The task a stage trains on by default, and the tasks it allows.
+std::string DefaultTask(const std::string& stage) {
+  return stage == "target" ? "NeedlePickAndPlace" : "NeedleReach";
+}
+
+SpecError Bad(std::string field, std::string message) {
+  return SpecError{std::move(field), std::move(message)};
+}
+
+RunResult Failed(std::string reason, std::string message) {
+  RunResult r;
+  r.outcome = RunOutcome::kFailed;
+  r.error_reason = std::move(reason);
+  r.error_message = std::move(message);
+  return r;
+}
+
+std::variant<std::unique_ptr<GoalTask>, std::string> MakeTask(const nlohmann::json& spec,
+                                                              const Config& config) {
+  const std::string name = spec["task"];
+  if (name == "PointReach2D") return std::unique_ptr<GoalTask>(std::make_unique<PointReachTask>());
+  return MakeNeedleTask({.pick_and_place = name == "NeedlePickAndPlace",
+                         .success_threshold_m = config.success_threshold_m,
+                         .max_steps = static_cast<int>(config.max_steps)});
+}
+
+// A trainer for a normalized prior (or evaluated) spec, or an error message.
+std::variant<std::unique_ptr<Trainer>, std::string> MakeTrainer(const nlohmann::json& spec) {
+  Config config = *Preset(spec["preset"].get<std::string>());
+  ApplyConfigJson(spec["config"], config);
+  auto task = MakeTask(spec, config);
+  auto eval_task = MakeTask(spec, config);
+  if (auto* e = std::get_if<std::string>(&task)) return *e;
+  return std::make_unique<Trainer>(std::move(std::get<0>(task)), std::move(std::get<0>(eval_task)),
+                                   config, spec["seed"].get<uint64_t>(), /*channel=*/0,
+                                   spec.dump());
+}
+
+bool ReadFile(const std::filesystem::path& path, std::string& out) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) return false;
+  std::ostringstream s;
+  s << in.rdbuf();
+  out = s.str();
+  return true;
+}
+
+RunResult RunEval(const RunRequest& request, const RunHooks& hooks);
+RunResult RunPrior(const RunRequest& request, const RunHooks& hooks, const nlohmann::json& spec);
+
+}  // namespace
+
+std::variant<nlohmann::json, SpecError> NormalizeSpec(const nlohmann::json& spec) {
+  if (!spec.is_object()) return Bad("", "the spec must be a JSON object");
+  for (const auto& [key, value] : spec.items()) {
+    if (key != "stage" && key != "preset" && key != "seed" && key != "variant" && key != "config" &&
+        key != "task") {
+      return Bad(key, "is not a known spec field (stage, preset, seed, variant, task, config)");
+    }
+  }
+  nlohmann::json out;
+  if (!spec.contains("stage") || !spec["stage"].is_string()) {
+    return Bad("stage", "must be one of \"prior\", \"target\", \"eval\"");
+  }
+  const std::string stage = spec["stage"];
+  if (stage != "prior" && stage != "target" && stage != "eval") {
+    return Bad("stage", "must be one of \"prior\", \"target\", \"eval\", got \"" + stage + "\"");
+  }
+  out["stage"] = stage;
+
+  const nlohmann::json preset_json = spec.value("preset", nlohmann::json("fast"));
+  if (!preset_json.is_string() || !Preset(preset_json.get<std::string>())) {
+    return Bad("preset",
+               "must be one of \"paper\", \"fast\", \"smoke\", got " + preset_json.dump());
+  }
+  const std::string preset = preset_json;
+  out["preset"] = preset;
+
+  const nlohmann::json seed = spec.value("seed", nlohmann::json(0));
+  if (!seed.is_number_integer() || seed.get<int64_t>() < 0) {
+    return Bad("seed", "must be an integer >= 0, got " + seed.dump());
+  }
+  out["seed"] = seed.get<uint64_t>();
+
+  if (spec.contains("variant")) {
+    if (stage != "target") return Bad("variant", "is only allowed with stage \"target\"");
+    const nlohmann::json& v = spec["variant"];
+    bool known = false;
+    for (const char* name : kVariants) known |= v.is_string() && v.get<std::string>() == name;
+    if (!known) {
+      return Bad("variant",
+                 "must be one of ours, her, her_bc, her_demo, her_demo_bc, preload_only, "
+                 "guidance_only; got " +
+                     v.dump());
+    }
+  }
+  if (stage == "target") out["variant"] = spec.value("variant", std::string("ours"));
+
+  const nlohmann::json task_json = spec.value("task", nlohmann::json(DefaultTask(stage)));
+  const std::string task = task_json.is_string() ? task_json.get<std::string>() : "";
+  const bool task_ok = stage == "target" ? task == "NeedlePickAndPlace"
+                                         : task == "NeedleReach" || task == "PointReach2D";
+  if (!task_ok) {
+    return Bad("task", (stage == "target" ? std::string("must be \"NeedlePickAndPlace\"")
+                                          : std::string("must be \"NeedleReach\" (or the test "
+                                                        "task \"PointReach2D\")")) +
+                           ", got " + task_json.dump());
+  }
+  out["task"] = task;
+
+  Config config = *Preset(preset);
+  if (spec.contains("config")) {
+    if (auto error = ApplyConfigJson(spec["config"], config)) {
+      return Bad(error->first == "config" ? "config" : "config." + error->first, error->second);
+    }
+  }
+  out["config"] = ConfigToJson(config);
+  return out;
+}
+
+RunResult RunJob(const RunRequest& request, const RunHooks& hooks) {
+  auto normalized = NormalizeSpec(request.spec);
+  if (auto* error = std::get_if<SpecError>(&normalized)) {
+    return Failed("invalid_spec", error->field + ": " + error->message);
+  }
+  const nlohmann::json& spec = std::get<nlohmann::json>(normalized);
+  const std::string stage = spec["stage"];
+  if (stage == "eval") return RunEval(request, hooks);
+  if (stage == "target") {
+    return Failed("invalid_spec",
+                  "stage: \"target\" (NeedlePickAndPlace transfer, stage 2) is not implemented "
+                  "yet");
+  }
+  return RunPrior(request, hooks, spec);
+}
+
+namespace {
+
+// Stage 1: train the NeedleReach prior, resuming from a checkpoint plus the episode log.
+RunResult RunPrior(const RunRequest& request, const RunHooks& hooks, const nlohmann::json& spec) {
+  auto made = MakeTrainer(spec);
+  if (auto* e = std::get_if<std::string>(&made)) return Failed("invalid_spec", "task: " + *e);
+  Trainer& trainer = *std::get<0>(made);
+
+  // Resume: restore the state, refill the buffer from the log's first episodes_stored() records
+  // and cut the log there (dropping a partial or extra tail written after the checkpoint).
+  size_t log_keep = 0;
+  if (request.resume_checkpoint) {
+    if (auto error = trainer.LoadCheckpoint(*request.resume_checkpoint)) {
+      return Failed("io_error", "resume_checkpoint: " + *error);
+    }
+    std::string log;
+    if (!ReadFile(request.episode_log, log) && trainer.episodes_stored() > 0) {
+      return Failed("io_error", "episode_log: cannot read " + request.episode_log.string());
+    }
+    for (int64_t i = 0; i < trainer.episodes_stored(); ++i) {
+      auto episode = ParseEpisodeRecord(log, log_keep);
+      if (!episode) {
+        return Failed("io_error", "episode_log: " + request.episode_log.string() + " holds only " +
+                                      std::to_string(i) + " complete episodes, the checkpoint " +
+                                      std::to_string(trainer.episodes_stored()));
+      }
+      trainer.RestoreEpisode(std::move(*episode));
+    }
+  }
+  std::error_code ec;
+  if (std::filesystem::exists(request.episode_log, ec)) {
+    std::filesystem::resize_file(request.episode_log, log_keep, ec);
+  }
+  std::ofstream log(request.episode_log, std::ios::binary | std::ios::app);
+  if (ec || !log) {
+    return Failed("io_error", "episode_log: cannot open " + request.episode_log.string() +
+                                  " for appending" + (ec ? ": " + ec.message() : ""));
+  }
+
+  TrainerHooks th;
+  bool log_failed = false;
+  th.on_episode = [&](const Episode& e) {
+    std::string record;
+    AppendEpisodeRecord(e, record);
+    log.write(record.data(), static_cast<std::streamsize>(record.size()));
+    log.flush();
+    log_failed |= !log.good();
+  };
+  th.on_metrics = [&](const std::vector<Metric>& metrics) {
+    if (!hooks.on_metrics) return;
+    std::vector<MetricPoint> points;
+    for (const Metric& m : metrics) points.push_back({m.step, m.name, m.value});
+    hooks.on_metrics(points);
+  };
+  th.on_progress = hooks.on_progress;
+  th.on_checkpoint = hooks.on_checkpoint;
+  th.should_stop = [&] { return log_failed || (hooks.should_stop && hooks.should_stop()); };
+
+  const TrainResult result = trainer.Run(th);
+  if (log_failed) {
+    return Failed("io_error", "episode_log: writing " + request.episode_log.string() + " failed");
+  }
+  if (result.outcome == TrainOutcome::kDiverged) return Failed("diverged", result.message);
+  RunResult r;
+  r.outcome =
+      result.outcome == TrainOutcome::kStopped ? RunOutcome::kStopped : RunOutcome::kSucceeded;
+  r.result = trainer.Summary();
+  return r;
+}
+
+// Evaluate a checkpoint: deterministic episodes on the held-out seeds, a few of them recorded.
+RunResult RunEval(const RunRequest& request, const RunHooks& hooks) {
+  if (!request.eval_checkpoint) {
+    return Failed("invalid_spec", "eval_checkpoint: stage \"eval\" needs a checkpoint");
+  }
+  auto unwrapped = UnwrapCheckpoint(*request.eval_checkpoint);
+  if (auto* e = std::get_if<std::string>(&unwrapped)) return Failed("io_error", *e);
+  ByteReader reader(std::get<std::string_view>(unwrapped));
+  const std::string spec_text = reader.GetString("spec");
+  const nlohmann::json spec = nlohmann::json::parse(spec_text, nullptr, /*allow_exceptions=*/false);
+  if (!reader.ok() || spec.is_discarded() || !spec.contains("stage")) {
+    return Failed("io_error", "eval_checkpoint: its spec is unreadable");
+  }
+  auto made = MakeTrainer(spec);
+  if (auto* e = std::get_if<std::string>(&made)) return Failed("invalid_spec", "task: " + *e);
+  Trainer& trainer = *std::get<0>(made);
+  if (auto error = trainer.LoadCheckpoint(*request.eval_checkpoint)) {
+    return Failed("io_error", "eval_checkpoint: " + *error);
+  }
+  const EvalResult e =
+      trainer.Evaluate(request.eval_episodes, request.record_episodes, hooks.on_recorded_episode);
+  const int64_t step = trainer.env_steps();
+  const std::vector<MetricPoint> points = {{step, "eval/success_rate", e.success_rate},
+                                           {step, "eval/mean_episode_length", e.mean_length},
+                                           {step, "eval/mean_return", e.mean_return}};
+  if (hooks.on_metrics) hooks.on_metrics(points);
+  RunResult r;
+  r.outcome = RunOutcome::kSucceeded;
+  r.result = {{"success_rate", e.success_rate}, {"mean_episode_length", e.mean_length},
+              {"mean_return", e.mean_return},   {"episodes", request.eval_episodes},
+              {"checkpoint_step", step},        {"checkpoint_spec", spec}};
+  return r;
+}
+
+}  // namespace
+}  // namespace needlerl::learner

@@ -1,0 +1,91 @@
+#include "learner/needle_task.h"
+
+#include <algorithm>
+
+#include "sim/env.h"
+
+namespace needlerl::learner {
+namespace {
+
+int FieldOffset(std::string_view name) {
+  for (const sim::ObsField& f : sim::ObservationLayout()) {
+    if (f.name == name) return f.offset;
+  }
+  return -1;
+}
+
+class NeedleTask : public GoalTask {
+ public:
+  explicit NeedleTask(const NeedleTaskOptions& options)
+      : reach_(sim::DefaultTaskConfig(sim::TaskKind::kNeedleReach)),
+        place_(sim::DefaultTaskConfig(sim::TaskKind::kNeedlePickAndPlace)),
+        channel_(options.pick_and_place ? 1 : 0) {
+    sim::TaskConfig& own = options.pick_and_place ? place_ : reach_;
+    if (options.success_threshold_m > 0) own.success_threshold_m = options.success_threshold_m;
+    if (options.max_steps > 0) own.max_steps = options.max_steps;
+    if (options.friction_grasp) place_.grasp = sim::GraspMode::kFriction;
+    env_ = std::make_unique<sim::Env>(own);
+    spec_.obs_dim = sim::kObsDim;
+    spec_.goal_dim = sim::kGoalDim;
+    spec_.action_dim = sim::kActionDim;
+    spec_.action_bound = sim::kActionBound;
+    spec_.max_steps = own.max_steps;
+    spec_.achieved_offset = {FieldOffset("tip_pos"), FieldOffset("needle_point")};
+    spec_.desired_offset = {FieldOffset("needle_point"), -1};
+  }
+
+  const TaskSpec& spec() const override { return spec_; }
+  int channel() const override { return channel_; }
+
+  TaskObservation Reset(uint64_t seed) override { return Convert(env_->Reset(seed)); }
+
+  TaskStep Step(std::span<const float> action) override {
+    sim::Action a{};
+    for (int k = 0; k < sim::kActionDim; ++k) a[k] = action[k];
+    const sim::StepResult r = env_->Step(a);
+    TaskStep step;
+    step.observation = Convert(r.observation);
+    step.reward = r.reward;
+    step.success = r.success;
+    step.terminated = r.terminated;
+    step.truncated = r.truncated;
+    step.error = r.error;
+    return step;
+  }
+
+  bool IsSuccess(int channel, std::span<const float> achieved,
+                 std::span<const float> desired) const override {
+    const sim::Vec3 a{achieved[0], achieved[1], achieved[2]};
+    const sim::Vec3 d{desired[0], desired[1], desired[2]};
+    return sim::IsSuccess(channel == 0 ? reach_ : place_, a, d);
+  }
+
+  void StartRecording() override { env_->StartRecording(); }
+  nlohmann::json StopRecording() override { return env_->StopRecording(); }
+
+ private:
+  static TaskObservation Convert(const sim::Observation& o) {
+    TaskObservation t;
+    std::transform(o.obs.begin(), o.obs.end(), t.obs.begin(),
+                   [](double v) { return static_cast<float>(v); });
+    for (int k = 0; k < sim::kGoalDim; ++k) {
+      t.desired[0][k] = static_cast<float>(o.goal_needle[k]);
+      t.desired[1][k] = static_cast<float>(o.goal_place[k]);
+    }
+    return t;
+  }
+
+  sim::TaskConfig reach_, place_;
+  int channel_;
+  TaskSpec spec_;
+  std::unique_ptr<sim::Env> env_;
+};
+
+}  // namespace
+
+std::variant<std::unique_ptr<GoalTask>, std::string> MakeNeedleTask(
+    const NeedleTaskOptions& options) {
+  return std::unique_ptr<GoalTask>(std::make_unique<NeedleTask>(options));
+}
+
+}  // namespace needlerl::learner

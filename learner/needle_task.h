@@ -1,0 +1,32 @@
+// The needle world's tasks (sim::Env) behind the learner's GoalTask interface.
+//
+// Channel 0 is NeedleReach's goal (achieved: tip_pos, desired: g1 = needle_point, both slices of
+// the observation); channel 1 is NeedlePickAndPlace's (achieved: needle_point, desired: g2, the
+// place goal, constant over an episode).
+//
+// Thread safety: not thread-safe (owns an ODE world); IsSuccess is pure.
+#ifndef NEEDLERL_LEARNER_NEEDLE_TASK_H_
+#define NEEDLERL_LEARNER_NEEDLE_TASK_H_
+
+#include <memory>
+#include <string>
+#include <variant>
+
+#include "learner/task.h"
+
+namespace needlerl::learner {
+
+struct NeedleTaskOptions {
+  bool pick_and_place = false;     // false: NeedleReach (channel 0); true: NeedlePickAndPlace
+  double success_threshold_m = 0;  // 0: the task's default
+  int max_steps = 0;               // 0: the task's default
+  bool friction_grasp = false;     // NeedlePickAndPlace: friction instead of assisted grasp
+};
+
+// A NeedleReach or NeedlePickAndPlace task, or an error if the simulator is not built in.
+std::variant<std::unique_ptr<GoalTask>, std::string> MakeNeedleTask(
+    const NeedleTaskOptions& options);
+
+}  // namespace needlerl::learner
+
+#endif  // NEEDLERL_LEARNER_NEEDLE_TASK_H_

@@ -1,0 +1,229 @@
+// The server-facing API on the toy task: spec validation, determinism, checkpoints, exact resume.
+#include "learner/job.h"
+
+#include <filesystem>
+#include <fstream>
+#include <limits>
+
+#include <gtest/gtest.h>
+
+#include "learner/toy_task.h"
+#include "learner/trainer.h"
+
+namespace needlerl::learner {
+namespace {
+
+nlohmann::json ToySpec() {
+  return {{"stage", "prior"},
+          {"preset", "smoke"},
+          {"seed", 7},
+          {"task", "PointReach2D"},
+          {"config",
+           {{"total_steps", 4000},
+            {"preload_steps", 500},
+            {"eval_every", 1000},
+            {"eval_episodes", 10},
+            {"checkpoint_every", 1500},
+            {"hidden_units", 32}}}};
+}
+
+std::filesystem::path TempLog(const std::string& name) {
+  const auto path = std::filesystem::temp_directory_path() /
+                    ("needlerl_job_test_" + name + "_" + std::to_string(::getpid()) + ".log");
+  std::filesystem::remove(path);
+  return path;
+}
+
+struct Collected {
+  std::vector<std::tuple<int64_t, std::string, double>> metrics;  // perf/ excluded
+  std::vector<std::pair<int64_t, std::string>> checkpoints;       // (step, kind)
+  std::string last_checkpoint;
+  RunHooks Hooks() {
+    RunHooks h;
+    h.on_metrics = [this](std::span<const MetricPoint> points) {
+      for (const MetricPoint& p : points) {
+        if (p.name.rfind("perf/", 0) != 0) metrics.emplace_back(p.step, p.name, p.value);
+      }
+    };
+    h.on_checkpoint = [this](int64_t step, std::string_view kind, const std::string& bytes) {
+      checkpoints.emplace_back(step, std::string(kind));
+      last_checkpoint = bytes;
+    };
+    return h;
+  }
+};
+
+TEST(NormalizeSpec, FillsEveryDefault) {
+  auto out = NormalizeSpec({{"stage", "prior"}});
+  ASSERT_TRUE(std::holds_alternative<nlohmann::json>(out));
+  const nlohmann::json& spec = std::get<nlohmann::json>(out);
+  EXPECT_EQ(spec["preset"], "fast");
+  EXPECT_EQ(spec["seed"], 0);
+  EXPECT_EQ(spec["task"], "NeedleReach");
+  EXPECT_EQ(spec["config"]["batch_size"], 256);
+  EXPECT_EQ(spec["config"]["her_k"], 4);
+  EXPECT_EQ(spec["config"]["success_threshold_m"], 0.0008);
+  // Normalizing is idempotent.
+  auto again = NormalizeSpec(spec);
+  ASSERT_TRUE(std::holds_alternative<nlohmann::json>(again));
+  EXPECT_EQ(std::get<nlohmann::json>(again), spec);
+  auto target = NormalizeSpec({{"stage", "target"}});
+  EXPECT_EQ(std::get<nlohmann::json>(target)["variant"], "ours");
+}
+
+TEST(NormalizeSpec, ErrorsNameTheFieldAndTheRange) {
+  auto error = [](const nlohmann::json& spec) {
+    auto out = NormalizeSpec(spec);
+    EXPECT_TRUE(std::holds_alternative<SpecError>(out)) << spec.dump();
+    return std::holds_alternative<SpecError>(out) ? std::get<SpecError>(out) : SpecError{};
+  };
+  SpecError e = error({{"stage", "prior"}, {"config", {{"batch_size", -5}}}});
+  EXPECT_EQ(e.field, "config.batch_size");
+  EXPECT_EQ(e.message, "must be an integer in [1, 65536], got -5");
+  e = error({{"stage", "prior"}, {"config", {{"gamma", 1.5}}}});
+  EXPECT_EQ(e.field, "config.gamma");
+  EXPECT_NE(e.message.find("[0, 0.9999]"), std::string::npos);
+  EXPECT_EQ(error({{"stage", "prior"}, {"config", {{"nope", 1}}}}).field, "config.nope");
+  EXPECT_EQ(error({{"stage", "prior"}, {"colour", 1}}).field, "colour");
+  EXPECT_EQ(error({{"stage", "later"}}).field, "stage");
+  EXPECT_EQ(error({{"stage", "prior"}, {"preset", 3}}).field, "preset");
+  EXPECT_EQ(error({{"stage", "prior"}, {"seed", -1}}).field, "seed");
+  EXPECT_EQ(error({{"stage", "prior"}, {"variant", "ours"}}).field, "variant");
+  EXPECT_EQ(error({{"stage", "target"}, {"variant", "mine"}}).field, "variant");
+  EXPECT_EQ(error({{"stage", "prior"}, {"config", {{"hidden_layers", 2.5}}}}).field,
+            "config.hidden_layers");
+}
+
+TEST(RunJob, TargetStageIsNotImplementedYet) {
+  const RunResult r = RunJob({.spec = {{"stage", "target"}}, .episode_log = TempLog("target")}, {});
+  EXPECT_EQ(r.outcome, RunOutcome::kFailed);
+  EXPECT_EQ(r.error_reason, "invalid_spec");
+  EXPECT_NE(r.error_message.find("not implemented"), std::string::npos);
+}
+
+TEST(RunJob, SameSpecAndSeedGiveIdenticalMetrics) {
+  Collected a, b;
+  const RunResult ra = RunJob({.spec = ToySpec(), .episode_log = TempLog("det_a")}, a.Hooks());
+  const RunResult rb = RunJob({.spec = ToySpec(), .episode_log = TempLog("det_b")}, b.Hooks());
+  ASSERT_EQ(ra.outcome, RunOutcome::kSucceeded) << ra.error_message;
+  ASSERT_EQ(rb.outcome, RunOutcome::kSucceeded) << rb.error_message;
+  ASSERT_GT(a.metrics.size(), 20u);
+  EXPECT_EQ(a.metrics, b.metrics);
+  // A different seed gives a different run.
+  nlohmann::json other = ToySpec();
+  other["seed"] = 8;
+  Collected c;
+  RunJob({.spec = other, .episode_log = TempLog("det_c")}, c.Hooks());
+  EXPECT_NE(a.metrics, c.metrics);
+  // Checkpoints: "latest" every checkpoint_every steps at episode boundaries, then "final".
+  ASSERT_GE(a.checkpoints.size(), 3u);
+  EXPECT_GE(a.checkpoints[0].first, 1500);
+  EXPECT_EQ(a.checkpoints[0].second, "latest");
+  EXPECT_EQ(a.checkpoints.back().second, "final");
+  EXPECT_GE(ra.result["steps"].get<int64_t>(), 4000);
+}
+
+TEST(RunJob, ResumedRunEqualsTheUninterruptedOne) {
+  Collected full;
+  const RunResult rf = RunJob({.spec = ToySpec(), .episode_log = TempLog("full")}, full.Hooks());
+  ASSERT_EQ(rf.outcome, RunOutcome::kSucceeded) << rf.error_message;
+
+  // Stop at step >= 2300 (between checkpoints and evaluations, after the preload).
+  const auto log = TempLog("resume");
+  Collected first;
+  RunHooks hooks = first.Hooks();
+  int64_t done = 0;
+  hooks.on_progress = [&](int64_t steps, int64_t) { done = steps; };
+  hooks.should_stop = [&] { return done >= 2300; };
+  const RunResult stopped = RunJob({.spec = ToySpec(), .episode_log = log}, hooks);
+  ASSERT_EQ(stopped.outcome, RunOutcome::kStopped);
+  ASSERT_EQ(first.checkpoints.back().second, "latest");
+  const std::string checkpoint = first.last_checkpoint;
+  // A partial record after the checkpoint (a crash mid-write) is cut off on resume.
+  {
+    std::ofstream out(log, std::ios::binary | std::ios::app);
+    out << "NEPL partial";
+  }
+  Collected second;
+  const RunResult resumed = RunJob(
+      {.spec = ToySpec(), .episode_log = log, .resume_checkpoint = checkpoint}, second.Hooks());
+  ASSERT_EQ(resumed.outcome, RunOutcome::kSucceeded) << resumed.error_message;
+  auto joined = first.metrics;
+  joined.insert(joined.end(), second.metrics.begin(), second.metrics.end());
+  EXPECT_EQ(joined, full.metrics);
+  EXPECT_EQ(resumed.result["peak_success"], rf.result["peak_success"]);
+  EXPECT_EQ(resumed.result["updates"], rf.result["updates"]);
+}
+
+TEST(RunJob, ResumeWithAShortLogIsAnError) {
+  const auto log = TempLog("short");
+  Collected first;
+  RunHooks hooks = first.Hooks();
+  hooks.should_stop = [&] { return !first.metrics.empty(); };
+  RunJob({.spec = ToySpec(), .episode_log = log}, hooks);
+  std::filesystem::resize_file(log, std::filesystem::file_size(log) / 2);
+  const RunResult r = RunJob(
+      {.spec = ToySpec(), .episode_log = log, .resume_checkpoint = first.last_checkpoint}, {});
+  EXPECT_EQ(r.error_reason, "io_error");
+  EXPECT_NE(r.error_message.find("complete episodes"), std::string::npos) << r.error_message;
+}
+
+TEST(Checkpoint, RoundTripsAndRejectsDamage) {
+  Collected c;
+  RunJob({.spec = ToySpec(), .episode_log = TempLog("ckpt")}, c.Hooks());
+  const std::string bytes = c.last_checkpoint;
+  const auto spec = std::get<nlohmann::json>(NormalizeSpec(ToySpec()));
+  Config config = *Preset("smoke");
+  ApplyConfigJson(spec["config"], config);
+  const auto make = [&] {
+    return Trainer(std::make_unique<PointReachTask>(), std::make_unique<PointReachTask>(), config,
+                   7, 0, spec.dump());
+  };
+  Trainer t = make();
+  ASSERT_EQ(t.LoadCheckpoint(bytes), std::nullopt);
+  EXPECT_EQ(t.SaveCheckpoint(), bytes);
+  EXPECT_GE(t.env_steps(), 4000);
+
+  std::string corrupt = bytes;
+  corrupt[corrupt.size() / 2] ^= 0x01;
+  EXPECT_NE(make().LoadCheckpoint(corrupt).value_or("").find("checksum"), std::string::npos);
+  EXPECT_NE(
+      make().LoadCheckpoint(bytes.substr(0, bytes.size() - 10)).value_or("").find("truncated"),
+      std::string::npos);
+  EXPECT_NE(make().LoadCheckpoint("hello").value_or("").find("magic"), std::string::npos);
+  std::string future = bytes;
+  future[8] = 99;  // format version
+  EXPECT_NE(make().LoadCheckpoint(future).value_or("").find("version"), std::string::npos);
+  Trainer other(std::make_unique<PointReachTask>(), std::make_unique<PointReachTask>(), config, 7,
+                0, "another spec");
+  EXPECT_NE(other.LoadCheckpoint(bytes).value_or("").find("different spec"), std::string::npos);
+
+  // An evaluation job on the checkpoint reproduces the run's final evaluation.
+  Collected e;
+  const RunResult er = RunJob({.spec = {{"stage", "eval"}},
+                               .episode_log = TempLog("eval"),
+                               .eval_checkpoint = bytes,
+                               .eval_episodes = 10},
+                              e.Hooks());
+  ASSERT_EQ(er.outcome, RunOutcome::kSucceeded) << er.error_message;
+  double final_success = -1;
+  for (const auto& [step, name, value] : c.metrics) {
+    if (name == "eval/success_rate") final_success = value;
+  }
+  EXPECT_EQ(er.result["success_rate"].get<double>(), final_success);
+}
+
+TEST(Trainer, NonFiniteLossEndsTheRunAsDiverged) {
+  Config config = *Preset("smoke");
+  config.total_steps = 2000;
+  config.preload_steps = 200;
+  Trainer t(std::make_unique<PointReachTask>(), std::make_unique<PointReachTask>(), config, 1, 0,
+            "toy");
+  t.agent().critic(0).params()[3] = std::numeric_limits<float>::quiet_NaN();
+  const TrainResult r = t.Run({});
+  EXPECT_EQ(r.outcome, TrainOutcome::kDiverged);
+  EXPECT_NE(r.message.find("critic_loss is nan at step"), std::string::npos) << r.message;
+}
+
+}  // namespace
+}  // namespace needlerl::learner
