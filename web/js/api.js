@@ -120,11 +120,12 @@ export function FollowEvents(job_id, on_event, on_status = () => {}) {
                                  { headers: Headers(extra), signal: controller.signal });
     if (!response.ok) throw await ErrorFrom(response);
     on_status('open');
+    let received = false;
     const reader = response.body.pipeThrough(new TextDecoderStream()).getReader();
     let buffer = '';
     for (;;) {
       const { value, done } = await reader.read();
-      if (done) return;
+      if (done) return received;
       buffer += value.replace(/\r\n?/g, '\n');
       let cut;
       while ((cut = buffer.indexOf('\n\n')) >= 0) {
@@ -132,6 +133,7 @@ export function FollowEvents(job_id, on_event, on_status = () => {}) {
         buffer = buffer.slice(cut + 2);
         if (event.id !== null) last_id = event.id;
         if (!event.data) continue;
+        received = true;
         let data = event.data;
         try {
           data = JSON.parse(event.data);
@@ -147,8 +149,8 @@ export function FollowEvents(job_id, on_event, on_status = () => {}) {
     let delay_ms = 500;
     while (!closed) {
       try {
-        await ReadOnce();
-        delay_ms = 500;
+        // A stream that ended after sending something is picked up again at once.
+        if (await ReadOnce()) delay_ms = 250;
       } catch (error) {
         if (closed) break;
         if (error instanceof ApiError && error.status >= 400 && error.status < 500) {

@@ -2,11 +2,11 @@
 // losses, Q, epsilon and anything else the job records), its spec and result, its checkpoints
 // with download links, its children, and its log.
 
-import { Download, FollowEvents, Get } from './api.js';
+import { Download, FollowEvents, Get, Post } from './api.js';
 import { LineChart } from './charts.js';
 import { JobActions, ProgressBar, StateBadge } from './jobs.js';
 import { ChartGroupOf, kChartGroups, kTerminalStates, ListFrom, MergePoints, ReadJob,
-         ReadMetrics } from './model.js';
+         ReadMetrics, ReadProgress } from './model.js';
 import { FormatNumber, FormatTime, h } from './util.js';
 
 const kPollMs = 3000;
@@ -36,9 +36,20 @@ function CheckpointTable(list, context) {
                event.preventDefault();
                Download(path, `needlerl-checkpoint-${c.id}.bin`).catch(context.report);
              });
+             const evaluate = h('button', { class: 'small', title: 'evaluate this checkpoint and record episodes for the replay view' }, 'evaluate');
+             evaluate.addEventListener('click', async () => {
+               evaluate.disabled = true;
+               try {
+                 const answer = await Post('/jobs', { kind: 'eval', checkpoint: c.id, record_episodes: 3 });
+                 location.hash = `#/job/${(answer.job ?? answer).id}`;
+               } catch (error) {
+                 context.report(error);
+                 evaluate.disabled = false;
+               }
+             });
              return h('tr', {}, h('td', { class: 'num' }, c.id), h('td', { class: 'num' }, c.step ?? '–'),
                       h('td', {}, c.kind ?? ''), h('td', { class: 'num' }, c.bytes !== undefined ? `${(c.bytes / 1024).toFixed(1)} KiB` : '–'),
-                      h('td', { class: 'mono' }, (c.sha256 || '').slice(0, 16)), h('td', {}, link));
+                      h('td', { class: 'mono', title: c.sha256 || '' }, (c.sha256 || '').slice(0, 16)), h('td', { class: 'actions' }, link, evaluate));
            })));
 }
 
@@ -62,7 +73,7 @@ export function Mount(container, route, context) {
   const error_box = h('div', { id: 'job-error' });
   const ckpt_box = h('div', { id: 'job-checkpoints' });
   const children_box = h('div', { id: 'job-children' });
-  const log_box = h('ol', { class: 'log', id: 'job-log' });
+  const log_box = h('ol', { class: 'log', id: 'job-log', dataset: { empty: 'no log entries yet' } });
   const live = h('span', { class: 'muted live', id: 'job-live' }, 'connecting…');
   container.append(header,
                    h('section', { class: 'panel' }, h('div', { class: 'toolbar' }, h('h2', {}, 'Learning curves'), live), chart_grid),
@@ -158,25 +169,40 @@ export function Mount(container, route, context) {
     if (!stopped && !(job && kTerminalStates.includes(job.state) && !stream_open)) poll = setTimeout(LoadJob, kPollMs);
   }
 
-  // One SSE message: dispatched by its type, or by what its data holds when the type is generic.
+  // Progress from a state or progress event; the ETA stays as last computed when absent.
+  function UpdateProgress(data) {
+    if (!job) return;
+    const before = job.progress;
+    job.progress = ReadProgress(data);
+    if (job.progress.eta_s === null) job.progress.eta_s = before.eta_s;
+  }
+
+  // One SSE message: "log" {time, level, message}, "metrics" {points: [{name, step, value}]},
+  // "state" {state, steps_done, steps_total, error}; other types are read by what they hold.
   function OnEvent(type, data) {
     if (!data || typeof data !== 'object') return;
-    const has_points = data.name !== undefined && data.step !== undefined || Array.isArray(data.points) ||
-                       Array.isArray(data.metrics) || (data.values && typeof data.values === 'object') || Array.isArray(data);
+    if (type === 'log') return Log(data.level || 'info', data.message ?? '', data.time);
+    const has_points = (data.name !== undefined && data.step !== undefined) || Array.isArray(data.points) ||
+                       Array.isArray(data.metrics) || Array.isArray(data);
     if (/metric/.test(type) || has_points) {
       if (MergePoints(series, data).size) ScheduleDraw();
       return;
     }
-    if (type === 'progress' || data.steps_done !== undefined || data.progress) {
-      if (job) {
-        job.progress = ReadJob({ ...job.raw, progress: data.progress ?? data }).progress;
+    if (data.state !== undefined) {
+      UpdateProgress(data);
+      if (job && data.state !== job.state) {
+        Log('info', `state ${job.state} → ${data.state}`, data.time);
+        job.state = data.state;
+        LoadJob();
+      } else if (job) {
         DrawHeader();
       }
+      if (kTerminalStates.includes(data.state)) stream.close();
       return;
     }
-    if (type === 'state' || data.state !== undefined) {
-      if (job && data.state !== job.state) Log('info', `state ${data.state}`, data.time);
-      LoadJob();
+    if (type === 'progress' || data.steps_done !== undefined || data.progress) {
+      UpdateProgress(data.progress ?? data);
+      if (job) DrawHeader();
       return;
     }
     if (data.message) Log(data.level || 'info', data.message, data.time);

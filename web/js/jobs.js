@@ -4,10 +4,11 @@
 import { Get, Post } from './api.js';
 import { MountSubmitForm } from './jobs_form.js';
 import { kKinds, kStates, kTerminalStates, ListFrom, ReadJob } from './model.js';
-import { FormatDuration, FormatPercent, FormatSteps, FormatTime, h } from './util.js';
+import { FormatDuration, FormatPercent, FormatShortTime, FormatSteps, FormatTime, h } from './util.js';
 
 const kRefreshMs = 1500;
 const kPageSize = 100;
+const kMaxLimit = 500;
 
 // A progress bar with its percentage and ETA written out (not colour alone).
 export function ProgressBar(job) {
@@ -61,7 +62,7 @@ export function JobActions(job, context, after) {
 function Row(job, context, refresh) {
   const links = [h('a', { href: `#/job/${job.id}` }, 'view')];
   if (job.kind === 'ablation') links.push(h('a', { href: `#/compare?ablation=${job.id}` }, 'compare'));
-  if (job.kind === 'eval' || job.state === 'succeeded') {
+  if (job.kind !== 'ablation' && job.state === 'succeeded') {
     links.push(h('a', { href: `#/replay/${job.id}` }, 'replay'));
   }
   return h('tr', { dataset: { jobId: String(job.id), state: job.state, kind: job.kind } },
@@ -73,13 +74,14 @@ function Row(job, context, refresh) {
            h('td', { class: 'progress-cell' }, ProgressBar(job)),
            h('td', { class: 'num', dataset: { peak: String(job.peak_success ?? '') } },
              FormatPercent(job.peak_success)),
-           h('td', { class: 'muted' }, FormatTime(job.created_at)),
+           h('td', { class: 'muted', title: FormatTime(job.created_at) }, FormatShortTime(job.created_at)),
            h('td', { class: 'actions' }, ...links, ...JobActions(job, context, refresh)));
 }
 
 export function Mount(container, route, context) {
   let timer = null;
   let stopped = false;
+  let limit = kPageSize;
   const state_filter = h('select', { id: 'filter-state', 'aria-label': 'state' },
                          h('option', { value: '' }, 'any state'),
                          kStates.map((s) => h('option', { value: s }, s)));
@@ -99,18 +101,25 @@ export function Mount(container, route, context) {
     clearTimeout(timer);
     try {
       const answer = await Get('/jobs', {
-        query: { state: state_filter.value, kind: kind_filter.value, limit: kPageSize },
+        query: { state: state_filter.value, kind: kind_filter.value, limit },
       });
       const list = ListFrom(answer, 'jobs').map(ReadJob);
       if (stopped) return;
       body.replaceChildren(...list.map((j) => Row(j, context, Refresh)));
       if (!list.length) body.append(h('tr', {}, h('td', { colspan: '9', class: 'muted' }, 'no jobs')));
-      count.textContent = `${list.length} job${list.length === 1 ? '' : 's'}`;
+      const more = answer && answer.next_after !== undefined ? answer.next_after !== null : list.length >= limit;
+      count.textContent = `${list.length}${more ? '+' : ''} job${list.length === 1 ? '' : 's'}`;
+      more_button.hidden = !more || limit >= kMaxLimit;
     } catch (error) {
       context.report(error);
     }
     if (!stopped) timer = setTimeout(Refresh, kRefreshMs);
   }
+
+  const more_button = h('button', { class: 'small', hidden: true, onclick: () => {
+    limit = Math.min(kMaxLimit, limit + kPageSize);
+    Refresh();
+  } }, 'show more');
 
   const OnFilter = () => {
     const query = new URLSearchParams();
@@ -126,7 +135,7 @@ export function Mount(container, route, context) {
   container.append(h('div', { class: 'jobs-layout' },
                      h('section', { class: 'panel' },
                        h('div', { class: 'toolbar' }, h('h2', {}, 'Jobs'), state_filter, kind_filter, count),
-                       h('div', { class: 'table-wrap' }, table)),
+                       h('div', { class: 'table-wrap' }, table), more_button),
                      form_box));
   MountSubmitForm(form_box, context, Refresh);
   Refresh();

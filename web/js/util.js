@@ -50,11 +50,26 @@ export function FormatSteps(n) {
   return String(n);
 }
 
+// Unix seconds (or an ISO string) as a Date, or null.
+function ToDate(value) {
+  if (value === null || value === undefined || value === '') return null;
+  const date = typeof value === 'number' ? new Date(value * 1000) : new Date(value);
+  return Number.isNaN(date.getTime()) ? null : date;
+}
+
 // Unix seconds (or an ISO string) as local date and time.
 export function FormatTime(value) {
-  if (value === null || value === undefined || value === '') return '–';
-  const date = typeof value === 'number' ? new Date(value * 1000) : new Date(value);
-  return Number.isNaN(date.getTime()) ? String(value) : date.toLocaleString();
+  const date = ToDate(value);
+  return date ? date.toLocaleString() : value ? String(value) : '–';
+}
+
+// The same, short: the time of day for today, else the date and minutes.
+export function FormatShortTime(value) {
+  const date = ToDate(value);
+  if (!date) return '–';
+  const today = date.toDateString() === new Date().toDateString();
+  return today ? date.toLocaleTimeString([], { hour: '2-digit', minute: '2-digit', second: '2-digit' })
+               : date.toLocaleString([], { month: 'short', day: 'numeric', hour: '2-digit', minute: '2-digit' });
 }
 
 export function FormatNumber(value, digits = 3) {
