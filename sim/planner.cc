@@ -12,10 +12,11 @@ namespace {
 
 enum Phase { kHover = 0, kDescend, kClose, kLift, kCarry };
 
-constexpr double kHoverM = 0.008;      // hover height above the needle point
-constexpr double kGraspDzM = -0.0004;  // tip height relative to the needle point when closing
-constexpr double kLiftZM = 0.034;      // lift straight up to the place height first
-constexpr double kReachedM = 2e-4;     // waypoint tolerance (max norm)
+constexpr double kHoverM = 0.008;     // hover height above the needle point
+constexpr double kGraspDzM = -0.001;  // tip height relative to the needle point when closing  //
+                                      // tip height relative to the needle point when closing
+constexpr double kLiftZM = 0.034;     // lift straight up to the place height first
+constexpr double kReachedM = 2e-4;    // waypoint tolerance (max norm)
 constexpr double kYawReachedRad = 0.01;
 constexpr int kCloseSteps = 2;
 constexpr double kLostM = 0.012;  // needle point this far from the tip: the grasp was lost

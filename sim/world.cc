@@ -15,9 +15,15 @@ constexpr double kJawGainPerS = 25.0;        // velocity = gain * angle error
 constexpr double kJawSpeedRadPerS = 4.0;     // fastest jaw motion
 constexpr double kJawCloseTorqueNm = 0.004;  // ~0.4 N of grip at the jaw tips
 constexpr double kJawOpenTorqueNm = 0.02;
+constexpr double kJawServoGainPerS = 50.0;  // symmetry servo of the two jaws
+constexpr double kJawServoTorqueNm = 0.05;
 // Assisted grasp: rise of the needle point before the joint binds, and its force bound.
 constexpr double kGraspRiseM = 0.005;
 constexpr double kGraspHoldForceN = 2.0;
+// ... and only when the needle point is inside the grip: within this distance of the jaws' centre
+// line (half the jaw width plus the wire radius), so a grasp away from the needle point must
+// hold by friction alone.
+constexpr double kGraspPointReachM = kJawWidth / 2 + kWireRadius;
 // Contacts.
 constexpr int kMaxContactsPerPair = 2;
 constexpr int kMaxPadContacts = 4;
@@ -146,19 +152,20 @@ void World::BuildJaws() {
     jaw_geom_[i] = dCreateBox(space_.get(), kJawWidth, kJawThickness, kJawLength);
     dGeomSetBody(jaw_geom_[i], jaw_[i]);
   }
-  // Hinges are made with both jaws at zero angle, so the hinge angle is the jaw's angle.
+  // Hinges are made with both jaws at zero angle, so hinge angles are jaw angles. Jaw 1 hangs
+  // on the wrist; jaw 0 hangs on jaw 1, so hinge 0 measures the jaw opening directly.
   const Eigen::Isometry3d tip = ToolDownPose(Eigen::Vector3d(0.0, 0.0, 0.05), kPi);
   PoseJaws(tip, 0.0);
   const Eigen::Vector3d hinge = HingePoint(tip);
   const Eigen::Vector3d x_tip = tip.linear().col(0);
   for (int i = 0; i < 2; ++i) {
     hinge_[i] = dJointCreateHinge(world_.get(), nullptr);
-    dJointAttach(hinge_[i], jaw_[i], wrist_);
+    dJointAttach(hinge_[i], jaw_[i], i == 0 ? jaw_[1] : wrist_);
     dJointSetHingeAnchor(hinge_[i], hinge.x(), hinge.y(), hinge.z());
-    const Eigen::Vector3d axis = i == 0 ? -x_tip : x_tip;  // positive angle opens either jaw
+    const Eigen::Vector3d axis = i == 0 ? -x_tip : x_tip;  // positive angles open
     dJointSetHingeAxis(hinge_[i], axis.x(), axis.y(), axis.z());
-    dJointSetHingeParam(hinge_[i], dParamHiStop, kJawUpper / 2);
-    dJointSetHingeParam(hinge_[i], dParamLoStop, kJawLower / 2);
+    // No hinge stops: ODE applies a powered joint's force explicitly while it sits on a stop,
+    // which these light jaws cannot take; the motor targets keep the jaws within their range.
   }
 }
 
@@ -229,9 +236,7 @@ double World::NeedleMinZ() const {
   return min_z - kWireRadius;
 }
 
-double World::JawAngle() const {
-  return dJointGetHingeAngle(hinge_[0]) + dJointGetHingeAngle(hinge_[1]);
-}
+double World::JawAngle() const { return dJointGetHingeAngle(hinge_[0]); }
 
 void World::NearCallback(void* data, dGeomID o1, dGeomID o2) {
   World* self = static_cast<World*>(data);
@@ -310,14 +315,28 @@ void World::Collide() {
 }
 
 void World::DriveJaws() {
-  const double target = jaw_closing_ ? kJawLower / 2 : kJawOpenHalf;
+  // Opening (hinge 0): towards 40 deg, or shut with a bounded torque.
+  const double opening = dJointGetHingeAngle(hinge_[0]);
+  const double target = jaw_closing_ ? kJawLower : 2 * kJawOpenHalf;
   const double torque = jaw_closing_ ? kJawCloseTorqueNm : kJawOpenTorqueNm;
-  for (dJointID h : hinge_) {
-    const double error = target - dJointGetHingeAngle(h);
-    const double vel = std::clamp(kJawGainPerS * error, -kJawSpeedRadPerS, kJawSpeedRadPerS);
-    dJointSetHingeParam(h, dParamVel, vel);
-    dJointSetHingeParam(h, dParamFMax, torque);
-  }
+  const double vel =
+      std::clamp(kJawGainPerS * (target - opening), -kJawSpeedRadPerS, kJawSpeedRadPerS);
+  dJointSetHingeParam(hinge_[0], dParamVel, vel);
+  dJointSetHingeParam(hinge_[0], dParamFMax, torque);
+  // Symmetry (hinge 1): jaw 1 is servoed to half the opening, so both jaws stay symmetric about
+  // the tool axis, as the dVRK's position-controlled wrist yaw keeps them.
+  const double half_error = opening / 2 - dJointGetHingeAngle(hinge_[1]);
+  const double rate = dJointGetHingeAngleRate(hinge_[0]) / 2 + kJawServoGainPerS * half_error;
+  dJointSetHingeParam(hinge_[1], dParamVel, rate);
+  dJointSetHingeParam(hinge_[1], dParamFMax, kJawServoTorqueNm);
+}
+
+double World::DistanceToGrip(const Eigen::Vector3d& p) const {
+  // The grip's centre line runs from the hinge to the jaw tip along the tool axis.
+  const Eigen::Vector3d hinge = Vec(dBodyGetPosition(wrist_));
+  const Eigen::Vector3d axis = FromOde(dBodyGetRotation(wrist_)).col(2);
+  const double s = std::clamp((p - hinge).dot(axis), 0.0, kJawLength);
+  return (p - (hinge + s * axis)).norm();
 }
 
 void World::UpdateGraspJoint(bool assisted) {
@@ -330,7 +349,9 @@ void World::UpdateGraspJoint(bool assisted) {
     return;
   }
   if (!assisted || !jaw_closing_ || !touching_[0] || !touching_[1]) return;
-  if (NeedlePoint().z() - rest_point_z_ < kGraspRiseM) return;
+  const Eigen::Vector3d point = NeedlePoint();
+  if (point.z() - rest_point_z_ < kGraspRiseM) return;
+  if (DistanceToGrip(point) > kGraspPointReachM) return;
   // Bind the needle to the jaw frame at its current relative pose.
   grasp_joint_ = dJointCreateFixed(world_.get(), nullptr);
   dJointAttach(grasp_joint_, needle_, wrist_);

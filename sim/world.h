@@ -92,6 +92,7 @@ class World {
   void AddPadContacts();
   void DriveJaws();
   void UpdateGraspJoint(bool assisted);
+  double DistanceToGrip(const Eigen::Vector3d& point) const;
   void UpdateSleep();
   static void NearCallback(void* data, dGeomID o1, dGeomID o2);
 
