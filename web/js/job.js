@@ -103,25 +103,23 @@ export function Mount(container, route, context) {
         h('div', { class: 'actions' }, ...links, ...JobActions(job, context, LoadJob)));
   }
 
+  // One chart per group of kChartGroups (shown even before their first point), then one per
+  // metric that fits no group (throughput, wall time, ...), each on its own scale.
   function DrawCharts() {
     redraw = null;
-    const groups = new Map();
+    const groups = new Map(kChartGroups.map((g) => [g.key, { title: g.title, names: [] }]));
     for (const name of [...series.keys()].sort()) {
       const key = ChartGroupOf(name);
-      if (!groups.has(key)) groups.set(key, []);
-      groups.get(key).push(name);
+      if (key === 'other') groups.set(`metric:${name}`, { title: MetricLabel(name), names: [name] });
+      else groups.get(key).names.push(name);
     }
-    const order = [...kChartGroups.map((g) => g.key), 'other'];
-    for (const key of order) {
-      if (!groups.has(key) && !['success', 'length', 'loss', 'q', 'epsilon'].includes(key)) continue;
+    for (const [key, group] of groups) {
       if (!charts.has(key)) {
-        const group = kChartGroups.find((g) => g.key === key);
         const slot = h('div', { class: 'chart-slot', dataset: { chart: key } });
         chart_grid.append(slot);
-        charts.set(key, new LineChart(slot, { title: group ? group.title : 'Other', y_range: key === 'success' ? [0, 1] : undefined }));
+        charts.set(key, new LineChart(slot, { title: group.title, y_range: key === 'success' ? [0, 1] : undefined }));
       }
-      const names = groups.get(key) || [];
-      charts.get(key).Set(names.map((n) => ({ label: MetricLabel(n), data: series.get(n) })));
+      charts.get(key).Set(group.names.map((n) => ({ label: MetricLabel(n), data: series.get(n) })));
     }
   }
   const ScheduleDraw = () => {
