@@ -279,6 +279,8 @@ StepResult Env::Step(const Action& action) {
   return result;
 }
 
+void Env::CorruptStateForTesting() { state_->world.CorruptNeedle(); }
+
 void Env::StartRecording() {
   state_->recording = true;
   state_->record = nlohmann::json::object();

@@ -117,6 +117,10 @@ class Env {
   // Height of the needle's lowest point above the pad top (m); never meaningfully negative.
   double needle_min_z_m() const;
 
+  // For tests of the error path: makes the needle's state non-finite, as diverged physics would,
+  // so that the next Step must report an error.
+  void CorruptStateForTesting();
+
   // Recording: every Reset and Step after StartRecording is kept until StopRecording, as JSON
   // {"task", "grasp", "seed", "dt_s", "goal_needle", "goal_place", "steps": [{"tip_pos",
   // "tip_yaw", "jaw_angle", "needle_pos", "needle_quat", "reward", "success"}...]}.

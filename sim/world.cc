@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdarg>
 #include <mutex>
 
 #include "sim/kinematics.h"
@@ -29,6 +30,11 @@ constexpr int kMaxContactsPerPair = 2;
 constexpr int kMaxPadContacts = 4;
 constexpr double kContactSoftErp = 0.4;
 constexpr double kContactSoftCfm = 1e-6;
+constexpr double kJawContactSoftCfm = 1e-4;  // jaw-needle: slightly compliant (~1e6 N/m)
+// Safety bound on the needle's speed. A needle wedged between a jaw (moved kinematically by the
+// arm) and the pad would otherwise be shot away by the solver; no real motion here is faster.
+constexpr double kNeedleMaxSpeedMPerS = 0.5;
+constexpr double kNeedleMaxSpinRadPerS = 60.0;
 // The needle sleeps (is disabled) after this many still substeps with no jaw contact.
 constexpr int kSleepSubsteps = 24;
 constexpr double kSleepLinearMPerS = 2e-4;
@@ -36,7 +42,13 @@ constexpr double kSleepAngularRadPerS = 0.02;
 
 void EnsureOdeForThisThread() {
   static std::once_flag init_once;
-  std::call_once(init_once, [] { dInitODE2(0); });
+  std::call_once(init_once, [] {
+    dInitODE2(0);
+    // ODE reports recoverable solver trouble ("LCP internal error" when a pinched needle makes
+    // the contact set degenerate) through its message handler; the step still completes and the
+    // state is checked for finiteness, so these warnings are dropped rather than printed.
+    dSetMessageHandler([](int, const char*, va_list) {});
+  });
   thread_local bool allocated = false;
   if (!allocated) {
     dAllocateODEDataForThread(dAllocateMaskAll);
@@ -130,6 +142,7 @@ void World::BuildNeedle() {
     dMassTranslate(&m, mid.x(), mid.y(), mid.z());
     dMassAdd(&total, &m);
     dGeomID g = dCreateCapsule(needle_space_.get(), kWireRadius, axis.norm());
+    needle_geoms_[i] = g;
     dGeomSetBody(g, needle_);
     dGeomSetOffsetPosition(g, mid.x(), mid.y(), mid.z());
     dGeomSetOffsetRotation(g, r);
@@ -164,8 +177,13 @@ void World::BuildJaws() {
     dJointSetHingeAnchor(hinge_[i], hinge.x(), hinge.y(), hinge.z());
     const Eigen::Vector3d axis = i == 0 ? -x_tip : x_tip;  // positive angles open
     dJointSetHingeAxis(hinge_[i], axis.x(), axis.y(), axis.z());
-    // No hinge stops: ODE applies a powered joint's force explicitly while it sits on a stop,
-    // which these light jaws cannot take; the motor targets keep the jaws within their range.
+    // Stops at the jaw limits. While a powered hinge sits on a stop ODE applies the motor torque
+    // explicitly; a fudge factor of 0 removes the part that would fling these light jaws away
+    // from the stop, and the part pushing into the stop is taken by the stop itself.
+    const double scale = i == 0 ? 1.0 : 0.5;
+    dJointSetHingeParam(hinge_[i], dParamHiStop, kJawUpper * scale);
+    dJointSetHingeParam(hinge_[i], dParamLoStop, kJawLower * scale);
+    dJointSetHingeParam(hinge_[i], dParamFudgeFactor, 0.0);
   }
 }
 
@@ -238,27 +256,34 @@ double World::NeedleMinZ() const {
 
 double World::JawAngle() const { return dJointGetHingeAngle(hinge_[0]); }
 
-void World::NearCallback(void* data, dGeomID o1, dGeomID o2) {
-  World* self = static_cast<World*>(data);
-  std::array<dContact, kMaxContactsPerPair> found;
-  const int n = dCollide(o1, o2, kMaxContactsPerPair, &found[0].geom, sizeof(dContact));
-  for (int i = 0; i < n; ++i) {
-    dContact& c = found[i];
-    c.surface.mode = dContactApprox1 | dContactSoftERP | dContactSoftCFM;
-    c.surface.mu = kNeedleFriction;
-    c.surface.soft_erp = kContactSoftErp;
-    c.surface.soft_cfm = kContactSoftCfm;
-    if (self->contact_target_ == 2) {
-      if (self->pad_count_ < static_cast<int>(self->pad_buffer_.size())) {
-        self->pad_buffer_[self->pad_count_++] = c;
-      }
-      continue;
-    }
-    self->touching_[self->contact_target_] = true;
-    dJointID j = dJointCreateContact(self->world_.get(), self->contacts_.get(), &c);
-    dJointAttach(j, dGeomGetBody(c.geom.g1), dGeomGetBody(c.geom.g2));
-    ++self->contact_count_;
+static bool AabbOverlap(dGeomID a, dGeomID b) {
+  dReal aa[6], bb[6];
+  dGeomGetAABB(a, aa);
+  dGeomGetAABB(b, bb);
+  for (int i = 0; i < 3; ++i) {
+    if (aa[2 * i] > bb[2 * i + 1] || bb[2 * i] > aa[2 * i + 1]) return false;
   }
+  return true;
+}
+
+int World::CollidePair(dGeomID needle_geom, dGeomID other, dContact* out) const {
+  const double soft_cfm = other == pad_ ? kContactSoftCfm : kJawContactSoftCfm;
+  if (!AabbOverlap(needle_geom, other)) return 0;
+  const int n = dCollide(needle_geom, other, kMaxContactsPerPair, &out[0].geom, sizeof(dContact));
+  for (int i = 0; i < n; ++i) {
+    dSurfaceParameters& surface = out[i].surface;
+    surface.mode = dContactApprox1 | dContactSoftERP | dContactSoftCFM;
+    surface.mu = kNeedleFriction;
+    surface.soft_erp = kContactSoftErp;
+    surface.soft_cfm = soft_cfm;
+  }
+  return n;
+}
+
+void World::AddContact(dContact& c) {
+  dJointID j = dJointCreateContact(world_.get(), contacts_.get(), &c);
+  dJointAttach(j, dGeomGetBody(c.geom.g1), dGeomGetBody(c.geom.g2));
+  ++contact_count_;
 }
 
 void World::AddPadContacts() {
@@ -271,10 +296,7 @@ void World::AddPadContacts() {
   }
   for (int n = 0; n < kMaxPadContacts && best >= 0; ++n) {
     kept[best] = true;
-    dContact& c = pad_buffer_[best];
-    dJointID j = dJointCreateContact(world_.get(), contacts_.get(), &c);
-    dJointAttach(j, dGeomGetBody(c.geom.g1), dGeomGetBody(c.geom.g2));
-    ++contact_count_;
+    AddContact(pad_buffer_[best]);
     best = -1;
     double best_d = 0.0;
     for (int i = 0; i < pad_count_; ++i) {
@@ -294,13 +316,18 @@ void World::AddPadContacts() {
 }
 
 void World::Collide() {
+  // Pairs are tested in a fixed order (not ODE's space order, which changes as geoms move), so
+  // that the contact list, and with it the whole step, is reproducible.
   dJointGroupEmpty(contacts_.get());
   touching_ = {false, false};
   contact_count_ = 0;
+  std::array<dContact, kMaxContactsPerPair> found;
   for (int i = 0; i < 2; ++i) {
-    contact_target_ = i;
-    dSpaceCollide2(reinterpret_cast<dGeomID>(needle_space_.get()), jaw_geom_[i], this,
-                   &World::NearCallback);
+    for (dGeomID g : needle_geoms_) {
+      const int n = CollidePair(g, jaw_geom_[i], found.data());
+      for (int k = 0; k < n; ++k) AddContact(found[k]);
+      touching_[i] = touching_[i] || n > 0;
+    }
   }
   if (touching_[0] || touching_[1]) {
     dBodyEnable(needle_);
@@ -308,9 +335,10 @@ void World::Collide() {
   }
   // A sleeping needle untouched by the jaws stays where it is; its pad contacts would do nothing.
   if (!needle_awake()) return;
-  contact_target_ = 2;
   pad_count_ = 0;
-  dSpaceCollide2(reinterpret_cast<dGeomID>(needle_space_.get()), pad_, this, &World::NearCallback);
+  for (dGeomID g : needle_geoms_) {
+    pad_count_ += CollidePair(g, pad_, &pad_buffer_[pad_count_]);
+  }
   AddPadContacts();
 }
 
@@ -359,6 +387,19 @@ void World::UpdateGraspJoint(bool assisted) {
   dJointSetFeedback(grasp_joint_, &grasp_feedback_);
 }
 
+void World::ClampNeedleSpeed() {
+  const Eigen::Vector3d v = Vec(dBodyGetLinearVel(needle_));
+  const Eigen::Vector3d w = Vec(dBodyGetAngularVel(needle_));
+  if (v.norm() > kNeedleMaxSpeedMPerS) {
+    const Eigen::Vector3d c = v * (kNeedleMaxSpeedMPerS / v.norm());
+    dBodySetLinearVel(needle_, c.x(), c.y(), c.z());
+  }
+  if (w.norm() > kNeedleMaxSpinRadPerS) {
+    const Eigen::Vector3d c = w * (kNeedleMaxSpinRadPerS / w.norm());
+    dBodySetAngularVel(needle_, c.x(), c.y(), c.z());
+  }
+}
+
 void World::UpdateSleep() {
   if (!needle_awake() || grasp_joint_ != nullptr || touching_[0] || touching_[1]) {
     still_substeps_ = 0;
@@ -395,6 +436,7 @@ bool World::Substep(const Eigen::Isometry3d& from, const Eigen::Isometry3d& to, 
     dJointDestroy(grasp_joint_);
     grasp_joint_ = nullptr;
   }
+  ClampNeedleSpeed();
   UpdateSleep();
   for (dBodyID b : {needle_, jaw_[0], jaw_[1]}) {
     if (!Finite(dBodyGetPosition(b), 3) || !Finite(dBodyGetQuaternion(b), 4) ||

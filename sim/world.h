@@ -5,8 +5,8 @@
 // Units: SI throughout; the world is not scaled (ODE runs in double precision, and the contact
 // parameters below are chosen for the millimetre-sized wire directly).
 //
-// Collisions: only needle-pad and needle-jaw pairs are ever tested (dSpaceCollide2 of the
-// needle's own space against each geom), so the pad and the jaws never touch each other.
+// Collisions: only needle-pad and needle-jaw pairs are ever tested (each needle capsule against
+// the pad and each jaw, in a fixed order), so the pad and the jaws never touch each other.
 //
 // Thread safety: a World is not thread-safe; different Worlds may step in different threads at
 // once. The first World in a process initialises ODE (once, under std::call_once) and each thread
@@ -15,6 +15,7 @@
 #define NEEDLERL_SIM_WORLD_H_
 
 #include <array>
+#include <cmath>
 #include <memory>
 
 #include <ode/ode.h>
@@ -68,6 +69,9 @@ class World {
   // joint of sim.md. Returns false if the state became non-finite.
   bool Substep(const Eigen::Isometry3d& from, const Eigen::Isometry3d& to, bool assisted);
 
+  // Sets the needle's velocity to NaN (for tests of the error path).
+  void CorruptNeedle() { dBodySetLinearVel(needle_, NAN, NAN, NAN); }
+
   // The needle point (midpoint of the arc), world frame.
   Eigen::Vector3d NeedlePoint() const;
   // Needle orientation (body frame = needle frame: arc in its x-y plane, point on +y).
@@ -94,7 +98,10 @@ class World {
   void UpdateGraspJoint(bool assisted);
   double DistanceToGrip(const Eigen::Vector3d& point) const;
   void UpdateSleep();
-  static void NearCallback(void* data, dGeomID o1, dGeomID o2);
+  void ClampNeedleSpeed();
+  // Collides one needle capsule with the pad or a jaw into `out` (at most kMaxContactsPerPair).
+  int CollidePair(dGeomID needle_geom, dGeomID other, dContact* out) const;
+  void AddContact(dContact& contact);
 
   std::unique_ptr<dxWorld, OdeWorldDeleter> world_;
   std::unique_ptr<dxSpace, OdeSpaceDeleter> space_;         // owns the pad and the jaws
@@ -104,8 +111,9 @@ class World {
   dGeomID pad_ = nullptr;
   dBodyID needle_ = nullptr;
   Eigen::Vector3d needle_com_;  // centre of mass in the needle frame (arc centre at origin)
-  std::array<Eigen::Vector3d, kNeedleSegments + 1> needle_nodes_;  // capsule ends, needle frame
-  dBodyID wrist_ = nullptr;                                        // kinematic, at the hinge
+  std::array<Eigen::Vector3d, kNeedleSegments + 1> needle_nodes_;
+  std::array<dGeomID, kNeedleSegments> needle_geoms_{};  // capsule ends, needle frame
+  dBodyID wrist_ = nullptr;                              // kinematic, at the hinge
   std::array<dBodyID, 2> jaw_{};
   std::array<dGeomID, 2> jaw_geom_{};
   std::array<dJointID, 2> hinge_{};
@@ -115,7 +123,6 @@ class World {
   bool jaw_closing_ = false;
   std::array<bool, 2> touching_{};
   int contact_count_ = 0;
-  int contact_target_ = 0;  // which jaw (0, 1) or the pad (2) the near callback collides
   int still_substeps_ = 0;
   static constexpr int kPadBufferSize = 2 * kNeedleSegments;
   std::array<dContact, kPadBufferSize> pad_buffer_{};  // needle-pad candidates of one substep
