@@ -70,11 +70,11 @@ std::optional<Config> Preset(std::string_view name) {
     return c;
   }
   if (name == "smoke") {
-    c.total_steps = 20000;
+    c.total_steps = 30000;
     c.preload_steps = 2000;
     c.buffer_capacity = 100000;
     c.batch_size = 128;
-    c.updates_per_step = 0.5;
+    c.updates_per_step = 1.0;
     c.hidden_layers = 2;
     c.hidden_units = 64;
     c.eval_every = 5000;

@@ -23,7 +23,7 @@ struct NeedleTaskOptions {
   bool friction_grasp = false;     // NeedlePickAndPlace: friction instead of assisted grasp
 };
 
-// A NeedleReach or NeedlePickAndPlace task, or an error if the simulator is not built in.
+// A NeedleReach or NeedlePickAndPlace task (the variant leaves room for a construction error).
 std::variant<std::unique_ptr<GoalTask>, std::string> MakeNeedleTask(
     const NeedleTaskOptions& options);
 

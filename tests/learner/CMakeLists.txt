@@ -4,3 +4,5 @@ needlerl_test(learner_mlp_test unit SOURCES mlp_test.cc LIBS needlerl_learner)
 needlerl_test(learner_replay_test unit SOURCES replay_test.cc LIBS needlerl_learner)
 needlerl_test(learner_toy_learning_test learning SOURCES toy_learning_test.cc LIBS needlerl_learner)
 needlerl_test(learner_job_test unit SOURCES job_test.cc LIBS needlerl_learner)
+needlerl_test(learner_needle_reach_learning_test learning SOURCES needle_reach_learning_test.cc
+              LIBS needlerl_learner)

@@ -1,0 +1,55 @@
+// Learning, not just running: the smoke preset learns NeedleReach (with the smoke preset's
+// loosened success threshold) to a success rate well above an untrained agent's.
+#include <algorithm>
+#include <cstdio>
+
+#include <gtest/gtest.h>
+
+#include "learner/config.h"
+#include "learner/needle_task.h"
+#include "learner/trainer.h"
+
+namespace needlerl::learner {
+namespace {
+
+std::unique_ptr<GoalTask> Reach(const Config& c) {
+  auto task = MakeNeedleTask({.success_threshold_m = c.success_threshold_m});
+  EXPECT_TRUE(std::holds_alternative<std::unique_ptr<GoalTask>>(task));
+  return std::move(std::get<0>(task));
+}
+
+TEST(NeedleTask, GoalsAreTheDocumentedObservationSlices) {
+  Config c = *Preset("smoke");
+  auto task = Reach(c);
+  const TaskSpec& spec = task->spec();
+  const TaskObservation o = task->Reset(3);
+  for (int k = 0; k < 3; ++k) {
+    // g1 (the needle point now) is the observation's needle_point slice.
+    EXPECT_FLOAT_EQ(o.obs[spec.desired_offset[0] + k], o.desired[0][k]);
+  }
+  std::array<float, 5> a{0.5f, 0, -0.5f, 0, 0};
+  const TaskStep s = task->Step(a);
+  const std::span<const float> tip(s.observation.obs.data() + spec.achieved_offset[0], 3);
+  EXPECT_EQ(task->IsSuccess(0, tip, std::span<const float>(s.observation.desired[0]).first(3)),
+            s.success);
+}
+
+TEST(NeedleReachLearning, SmokePresetLearnsWellAboveUntrained) {
+  Config c = *Preset("smoke");
+  Trainer trainer(Reach(c), Reach(c), c, /*seed=*/1, /*channel=*/0, "smoke");
+  const double untrained = trainer.Evaluate(static_cast<int>(c.eval_episodes)).success_rate;
+  const TrainResult r = trainer.Run({});
+  ASSERT_EQ(r.outcome, TrainOutcome::kFinished) << r.message;
+  std::printf("untrained %.2f\n", untrained);
+  for (const auto& [step, success] : trainer.eval_history()) {
+    std::printf("step %lld success %.2f\n", static_cast<long long>(step), success);
+  }
+  // The best of the last two evaluations (single evaluations of 20 episodes are noisy).
+  const auto& history = trainer.eval_history();
+  ASSERT_GE(history.size(), 2u);
+  const double late = std::max(history.back().second, history[history.size() - 2].second);
+  EXPECT_GE(late, untrained + 0.5);
+}
+
+}  // namespace
+}  // namespace needlerl::learner
