@@ -108,6 +108,9 @@ export async function OpenBrowser(base_url) {
            '--enable-unsafe-swiftshader'],
   });
   const page = context.pages()[0] || await context.newPage();
+  // Generous: the machine is shared, and a cold page load fetches three.js and uPlot.
+  page.setDefaultTimeout(60000);
+  page.setDefaultNavigationTimeout(120000);
   const errors = [];
   page.on('console', (message) => {
     if (message.type() === 'error') errors.push(`console: ${message.text()}`);

@@ -3,13 +3,15 @@
 // and returns a function that stops its timers and streams when the view is left.
 
 import { ApiError, Get, GetToken, SetToken } from './api.js';
-import * as compare from './compare.js';
-import * as job from './job.js';
-import * as jobs from './jobs.js';
-import * as replay from './replay.js';
 import { Clear, ParseRoute } from './util.js';
 
-const kViews = { jobs, job, compare, replay };
+// Views load on first use, so the jobs page does not wait for three.js.
+const kViews = {
+  jobs: () => import('./jobs.js'),
+  job: () => import('./job.js'),
+  compare: () => import('./compare.js'),
+  replay: () => import('./replay.js'),
+};
 
 const view_el = document.getElementById('view');
 const banner_el = document.getElementById('banner');
@@ -50,11 +52,20 @@ async function LoadInfo() {
   }
 }
 
-function Route() {
+let route_serial = 0;
+
+async function Route() {
   if (unmount) unmount();
   unmount = null;
+  const serial = ++route_serial;
   const route = ParseRoute(location.hash);
-  const view = kViews[route.name] || jobs;
+  let view;
+  try {
+    view = await (kViews[route.name] || kViews.jobs)();
+  } catch (error) {
+    return ReportError(error);
+  }
+  if (serial !== route_serial) return;
   for (const link of document.querySelectorAll('[data-nav]')) {
     const active = link.dataset.nav === route.name || (route.name === 'job' && link.dataset.nav === 'jobs');
     link.classList.toggle('active', active);

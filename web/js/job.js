@@ -114,6 +114,8 @@ export function Mount(container, route, context) {
       else groups.get(key).names.push(name);
     }
     for (const [key, group] of groups) {
+      // ε exists only for a target's guided actor loss.
+      if (key === 'epsilon' && !group.names.length && job && job.kind !== 'target') continue;
       if (!charts.has(key)) {
         const slot = h('div', { class: 'chart-slot', dataset: { chart: key } });
         chart_grid.append(slot);
@@ -208,7 +210,8 @@ export function Mount(container, route, context) {
 
   stream = FollowEvents(id, OnEvent, (status) => {
     stream_open = status === 'open';
-    live.textContent = { open: 'live', retrying: 'reconnecting…', closed: 'not live' }[status];
+    const finished = job && kTerminalStates.includes(job.state);
+    live.textContent = { open: 'live', retrying: 'reconnecting…', closed: finished ? 'finished' : 'not live' }[status];
     live.dataset.status = status;
   });
   LoadJob();
