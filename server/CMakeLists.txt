@@ -31,9 +31,20 @@ const std::vector<Migration>& EmbeddedMigrations() {
 add_library(needlerl_server
   commands.cc
   db.cc
+  downsample.cc
+  execute.cc
+  files.cc
+  http_api.cc
+  http_results.cc
+  http_stream.cc
+  learner_runner.cc
+  report.cc
+  serve.cc
+  spec.cc
   store.cc
   store_lifecycle.cc
   version.cc
+  workers.cc
   "${CMAKE_CURRENT_BINARY_DIR}/migrations.cc"
 )
 target_include_directories(needlerl_server PUBLIC ${PROJECT_SOURCE_DIR})

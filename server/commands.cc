@@ -2,6 +2,9 @@
 
 #include <iostream>
 
+#include "server/runner.h"
+#include "server/serve.h"
+
 namespace needlerl::server {
 namespace {
 
@@ -12,7 +15,11 @@ int NotBuiltYet(const char* what) {
 
 }  // namespace
 
-int Serve(const ServeOptions&) { return NotBuiltYet("serve"); }
+int Serve(const ServeOptions& options) {
+  if (options.executor != "local") return NotBuiltYet("the slurm executor");
+  auto runner = MakeLearnerRunner();
+  return ServeWith(options, *runner);
+}
 int RunForeground(const RunOptions&) { return NotBuiltYet("run"); }
 int EvalCheckpoint(const EvalOptions&) { return NotBuiltYet("eval"); }
 int Work(const WorkOptions&) { return NotBuiltYet("work"); }

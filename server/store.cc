@@ -132,7 +132,11 @@ Store::Submitted Store::Submit(const NewJob& root, const std::vector<NewJob>& ch
     for (const NewJob& child : children) {
       std::vector<int64_t> deps = child.depends_on;
       for (int index : child.sibling_deps) deps.push_back(child_ids.at(index));
-      child_ids.push_back(InsertJob(*db, child, root_id, deps, now));
+      NewJob resolved = child;
+      if (child.prior_sibling) {
+        resolved.spec["prior"] = {{"job", child_ids.at(*child.prior_sibling)}};
+      }
+      child_ids.push_back(InsertJob(*db, resolved, root_id, deps, now));
     }
     for (int64_t child : child_ids) {
       Stmt s(*db, "INSERT INTO job_deps (job_id, depends_on) VALUES (?, ?)");

@@ -38,6 +38,8 @@ struct NewJob {
   int max_attempts = 3;
   std::vector<int64_t> depends_on;
   std::vector<int> sibling_deps;
+  // With a value, spec["prior"] becomes {"job": id of that earlier child} on insertion.
+  std::optional<int> prior_sibling;
   std::optional<std::string> idempotency_key;
 };
 

@@ -1,0 +1,244 @@
+// One claimed job from start to end: gather its inputs (resume checkpoint, prior, episodes log),
+// run it with hooks that batch metrics and write checkpoints durably, and record the outcome.
+#include <condition_variable>
+#include <filesystem>
+#include <mutex>
+#include <stdexcept>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "server/files.h"
+#include "server/report.h"
+#include "server/spec.h"
+#include "server/workers.h"
+
+namespace needlerl::server {
+namespace {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+// A failure with a reason class (io_error, invalid_spec, ...) for the job's error.
+struct JobFault {
+  std::string reason, message;
+};
+
+// The bytes of a checkpoint row's file, checked against its recorded sha256.
+std::string ReadCheckpoint(const WorkerOptions& options, const CheckpointRow& row) {
+  auto bytes = ReadWholeFile(options.data_dir / row.path);
+  if (!bytes) {
+    throw JobFault{"io_error", "checkpoint " + std::to_string(row.id) + " file '" + row.path +
+                                   "' cannot be read"};
+  }
+  if (Sha256Hex(*bytes) != row.sha256) {
+    throw JobFault{"io_error", "checkpoint " + std::to_string(row.id) + " file '" + row.path +
+                                   "' does not match its sha256"};
+  }
+  return std::move(*bytes);
+}
+
+// The checkpoint a spec reference names: {"job": id} (its final, else latest) or
+// {"checkpoint": id}.
+std::string Referenced(Store& store, const WorkerOptions& options, const json& ref,
+                       const std::string& what) {
+  std::optional<CheckpointRow> row;
+  if (ref.contains("job") && ref["job"].is_number_integer()) {
+    row = store.LatestCheckpoint(ref["job"].get<int64_t>(), true);
+    if (!row)
+      throw JobFault{"io_error", what + ": job " + ref["job"].dump() + " has no checkpoint"};
+  } else if (ref.contains("checkpoint")) {
+    row = store.GetCheckpoint(ref["checkpoint"].get<int64_t>());
+    if (!row)
+      throw JobFault{"io_error", what + ": checkpoint " + ref["checkpoint"].dump() + " is gone"};
+  } else {
+    throw JobFault{"invalid_spec", what + ": no job or checkpoint named"};
+  }
+  return ReadCheckpoint(options, *row);
+}
+
+learner::RunRequest BuildRequest(Store& store, const WorkerOptions& options, const Claim& claim) {
+  learner::RunRequest request;
+  request.spec = LearningPart(claim.spec);
+  request.episode_log = options.data_dir / "episodes" / (std::to_string(claim.job_id) + ".log");
+  fs::create_directories(request.episode_log.parent_path());
+  if (auto latest = store.LatestCheckpoint(claim.job_id, false)) {
+    request.resume_checkpoint = ReadCheckpoint(options, *latest);
+  }
+  if (claim.kind == "target") {
+    request.prior_checkpoint = Referenced(store, options, claim.spec["prior"], "prior");
+  }
+  if (claim.kind == "eval") {
+    request.eval_checkpoint =
+        Referenced(store, options, {{"checkpoint", claim.spec["checkpoint"]}}, "checkpoint");
+    request.eval_episodes = claim.spec.value("episodes", 100);
+    request.record_episodes = claim.spec.value("record_episodes", 3);
+  }
+  return request;
+}
+
+// What the hooks share with the heartbeat thread that flushes batches and renews the lease.
+class RunState {
+ public:
+  RunState(Store& store, const Claim& claim, const WorkerOptions& options)
+      : store_(store), claim_(claim), options_(options) {}
+
+  void AddMetrics(std::span<const learner::MetricPoint> points) {
+    std::lock_guard<std::mutex> lock(mu_);
+    for (const auto& p : points) pending_.push_back({p.name, p.step, p.value});
+  }
+  void SetProgress(int64_t done, int64_t total) {
+    std::lock_guard<std::mutex> lock(mu_);
+    done_ = done;
+    total_ = total;
+    dirty_ = true;
+  }
+  // Writes pending metrics and progress in one transaction; notes a lost fence.
+  void Flush() {
+    std::vector<MetricRow> batch;
+    int64_t done, total;
+    {
+      std::lock_guard<std::mutex> lock(mu_);
+      if (pending_.empty() && !dirty_) return;
+      batch.swap(pending_);
+      done = done_;
+      total = total_;
+      dirty_ = false;
+    }
+    if (!store_.WriteProgress(claim_, done, total, batch)) lost_ = true;
+  }
+  void Heartbeat() {
+    std::unique_lock<std::mutex> lock(beat_mu_);
+    while (!finished_) {
+      beat_.wait_for(lock, options_.flush_every);
+      if (finished_) break;
+      lock.unlock();
+      try {
+        Flush();
+        bool cancel = false;
+        if (!store_.RenewLease(claim_, options_.lease_s, &cancel)) lost_ = true;
+        if (cancel) cancel_ = true;
+      } catch (const std::exception&) {
+        // The database is busy or failing; the next beat tries again before the lease runs out.
+      }
+      lock.lock();
+    }
+  }
+  void Finish() {
+    std::lock_guard<std::mutex> lock(beat_mu_);
+    finished_ = true;
+    beat_.notify_all();
+  }
+  bool lost() const { return lost_; }
+  bool cancelled() const { return cancel_; }
+  void MarkLost() { lost_ = true; }
+
+ private:
+  Store& store_;
+  const Claim& claim_;
+  const WorkerOptions& options_;
+  std::mutex mu_;
+  std::vector<MetricRow> pending_;  // GUARDED_BY(mu_)
+  int64_t done_ = 0, total_ = 0;    // GUARDED_BY(mu_)
+  bool dirty_ = false;              // GUARDED_BY(mu_)
+  std::atomic<bool> lost_{false}, cancel_{false};
+  std::mutex beat_mu_;
+  std::condition_variable beat_;
+  bool finished_ = false;  // GUARDED_BY(beat_mu_)
+};
+
+// Writes the checkpoint file durably, then (metrics up to it first) its row.
+void SaveCheckpoint(Store& store, const WorkerOptions& options, const Claim& claim, RunState& state,
+                    int64_t step, std::string_view kind, const std::string& bytes) {
+  std::string rel = "checkpoints/" + std::to_string(claim.job_id) + "/a" +
+                    std::to_string(claim.attempt) + "-" + std::to_string(step) + "-" +
+                    std::string(kind) + ".ckpt";
+  std::string error = WriteFileAtomic(options.data_dir / rel, bytes);
+  if (!error.empty())
+    throw JobFault{"io_error", "checkpoint at step " + std::to_string(step) + ": " + error};
+  state.Flush();
+  if (!store.AddCheckpoint(claim, step, std::string(kind), rel, static_cast<int64_t>(bytes.size()),
+                           Sha256Hex(bytes))) {
+    state.MarkLost();
+  }
+}
+
+void RunAblationReport(Store& store, const Claim& claim) {
+  JobFilter filter;
+  filter.parent_id = claim.job_id;
+  filter.limit = 10000;
+  json report = AblationReport(store.List(filter));
+  int succeeded = 0;
+  for (const auto& [name, row] : report["variants"].items())
+    succeeded += row["succeeded"].get<int>();
+  if (succeeded == 0) {
+    store.Finish(claim, Ending::kFailed, report, "internal", "no run of the study succeeded");
+  } else {
+    store.Finish(claim, Ending::kSucceeded, report);
+  }
+}
+
+void RunLearning(Store& store, JobRunner& runner, const WorkerOptions& options, const Claim& claim,
+                 const std::atomic<bool>& shutdown) {
+  learner::RunRequest request = BuildRequest(store, options, claim);
+  RunState state(store, claim, options);
+  learner::RunHooks hooks;
+  hooks.on_metrics = [&](std::span<const learner::MetricPoint> p) { state.AddMetrics(p); };
+  hooks.on_progress = [&](int64_t done, int64_t total) { state.SetProgress(done, total); };
+  hooks.on_checkpoint = [&](int64_t step, std::string_view kind, const std::string& bytes) {
+    SaveCheckpoint(store, options, claim, state, step, kind, bytes);
+  };
+  hooks.should_stop = [&] { return shutdown || state.cancelled() || state.lost(); };
+  hooks.on_recorded_episode = [&](const json& episode) {
+    if (!store.AddRecording(claim, episode.dump())) state.MarkLost();
+  };
+  std::thread heartbeat([&] { state.Heartbeat(); });
+  learner::RunResult result;
+  try {
+    result = runner.Run(request, hooks);
+  } catch (...) {
+    state.Finish();
+    heartbeat.join();
+    throw;
+  }
+  state.Finish();
+  heartbeat.join();
+  state.Flush();
+  if (state.lost()) return;  // another attempt owns the job now; record nothing
+  switch (result.outcome) {
+    case learner::RunOutcome::kSucceeded:
+      store.Finish(claim, Ending::kSucceeded, result.result);
+      break;
+    case learner::RunOutcome::kFailed:
+      store.Finish(claim, Ending::kFailed, result.result,
+                   result.error_reason.empty() ? "internal" : result.error_reason,
+                   result.error_message);
+      break;
+    case learner::RunOutcome::kStopped:
+      if (state.cancelled()) {
+        store.Finish(claim, Ending::kCancelled, nullptr, "cancelled", "cancelled by request");
+      } else {
+        store.Finish(claim, Ending::kRequeued);
+      }
+      break;
+  }
+}
+
+}  // namespace
+
+void ExecuteClaim(Store& store, JobRunner& runner, const WorkerOptions& options, const Claim& claim,
+                  const std::atomic<bool>& shutdown) {
+  try {
+    if (claim.kind == "ablation") {
+      RunAblationReport(store, claim);
+    } else {
+      RunLearning(store, runner, options, claim, shutdown);
+    }
+  } catch (const JobFault& fault) {
+    store.Finish(claim, Ending::kFailed, nullptr, fault.reason, fault.message);
+  } catch (const std::exception& e) {
+    store.Finish(claim, Ending::kFailed, nullptr, "internal", e.what());
+  }
+}
+
+}  // namespace needlerl::server

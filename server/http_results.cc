@@ -1,0 +1,191 @@
+// The read-side routes of the API: metrics (downsampled), event streams, checkpoints, reports,
+// episodes, info, health, Prometheus metrics and the static dashboard (see http_api.h).
+#include <httplib.h>
+
+#include <algorithm>
+#include <chrono>
+#include <filesystem>
+#include <sstream>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "server/downsample.h"
+#include "server/files.h"
+#include "server/http_api.h"
+#include "server/http_util.h"
+#include "server/report.h"
+#include "server/workers.h"
+
+namespace needlerl::server {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+namespace {
+
+std::vector<std::string> SplitNames(const std::string& text) {
+  std::vector<std::string> out;
+  std::stringstream in(text);
+  std::string name;
+  while (std::getline(in, name, ',')) {
+    if (!name.empty()) out.push_back(name);
+  }
+  return out;
+}
+
+}  // namespace
+
+void Api::JobMetrics(const httplib::Request& req, httplib::Response& res) {
+  Job job = MustGetJob(req);
+  int64_t from = QueryInt(req, "from", 0, INT64_MAX).value_or(0);
+  int64_t to = QueryInt(req, "to", 0, INT64_MAX).value_or(INT64_MAX);
+  int max_points = static_cast<int>(QueryInt(req, "max_points", 2, 100000).value_or(1000));
+  std::vector<std::string> names = req.has_param("names") ? SplitNames(req.get_param_value("names"))
+                                                          : store_.MetricNames(job.id);
+  json series = json::object();
+  bool downsampled = false;
+  for (const std::string& name : names) {
+    auto range = store_.MetricRange(job.id, name, from, to);
+    Downsampler sampler(range.count, range.min_step, range.max_step, max_points);
+    store_.ScanMetrics(job.id, name, from, to, [&](int64_t s, double v) { sampler.Add(s, v); });
+    downsampled = downsampled || sampler.downsampled();
+    json points = json::array();
+    for (auto [s, v] : sampler.Finish()) points.push_back({s, v});
+    series[name] = std::move(points);
+  }
+  SendJson(res, 200,
+           {{"job_id", job.id},
+            {"series", series},
+            {"downsampled", downsampled},
+            {"max_points", max_points}});
+}
+
+void Api::JobCheckpoints(const httplib::Request& req, httplib::Response& res) {
+  Job job = MustGetJob(req);
+  json list = json::array();
+  for (const CheckpointRow& c : store_.Checkpoints(job.id)) {
+    list.push_back({{"id", c.id},
+                    {"job_id", c.job_id},
+                    {"step", c.step},
+                    {"kind", c.kind},
+                    {"bytes", c.bytes},
+                    {"sha256", c.sha256},
+                    {"created_at", c.created_at},
+                    {"url", "/api/v1/checkpoints/" + std::to_string(c.id)}});
+  }
+  SendJson(res, 200, {{"checkpoints", list}});
+}
+
+void Api::DownloadCheckpoint(const httplib::Request& req, httplib::Response& res) {
+  int64_t id = PathId(req);
+  auto row = store_.GetCheckpoint(id);
+  if (!row)
+    throw ApiError(404, "not_found", "checkpoint " + std::to_string(id) + " does not exist");
+  auto bytes = ReadWholeFile(options_.data_dir / row->path);
+  if (!bytes) {
+    throw ApiError(
+        500, "io_error",
+        "checkpoint " + std::to_string(id) + ": file '" + row->path + "' cannot be read");
+  }
+  res.set_header("X-Checkpoint-Sha256", row->sha256);
+  res.set_header("Digest", "sha-256=" + row->sha256);
+  res.set_header("Content-Disposition",
+                 "attachment; filename=\"needlerl-job" + std::to_string(row->job_id) + "-step" +
+                     std::to_string(row->step) + "-" + row->kind + ".ckpt\"");
+  res.status = 200;
+  res.set_content(std::move(*bytes), "application/octet-stream");
+}
+
+void Api::JobReport(const httplib::Request& req, httplib::Response& res) {
+  Job job = MustGetJob(req);
+  if (job.kind != "ablation") {
+    throw ApiError(409, "not_an_ablation",
+                   "job " + std::to_string(job.id) + " is a " + job.kind +
+                       " job; reports exist for ablations");
+  }
+  JobFilter filter;
+  filter.parent_id = job.id;
+  filter.limit = 10000;
+  json report = AblationReport(store_.List(filter));
+  report["job_id"] = job.id;
+  report["state"] = job.state;
+  SendJson(res, 200, report);
+}
+
+void Api::JobEpisodes(const httplib::Request& req, httplib::Response& res) {
+  Job job = MustGetJob(req);
+  json list = json::array();
+  for (const std::string& data : store_.Recordings(job.id)) list.push_back(json::parse(data));
+  SendJson(res, 200, {{"job_id", job.id}, {"episodes", list}});
+}
+
+void Api::Info(const httplib::Request&, httplib::Response& res) {
+  const SpecLimits& l = options_.limits;
+  json info = {
+      {"version", kServerVersion},
+      {"kinds", {"prior", "target", "ablation", "eval"}},
+      {"tasks",
+       {{{"name", "NeedleReach"}, {"stage", "prior"}},
+        {{"name", "NeedlePickAndPlace"}, {"stage", "target"}}}},
+      {"variants",
+       {"ours", "her", "her_bc", "her_demo", "her_demo_bc", "preload_only", "guidance_only"}},
+      {"presets", {"paper", "fast", "smoke"}},
+      {"limits",
+       {{"body_bytes", options_.body_limit},
+        {"name_chars", l.max_name_chars},
+        {"depends_on", l.max_depends_on},
+        {"variants_x_seeds", l.max_runs},
+        {"seeds", l.max_seeds},
+        {"eval_episodes", l.max_eval_episodes},
+        {"record_episodes", l.max_record_episodes},
+        {"config_steps", l.max_config_steps}}},
+      {"workers", workers_ ? workers_->size() : 0},
+      {"auth", !options_.token.empty()}};
+  SendJson(res, 200, info);
+}
+
+void Api::Health(const httplib::Request&, httplib::Response& res) {
+  bool ok = false;
+  std::string detail;
+  try {
+    store_.CountByState();
+    ok = true;
+  } catch (const std::exception& e) {
+    detail = e.what();
+  }
+  if (!ok) throw ApiError(503, "storage_error", "database check failed: " + detail);
+  SendJson(res, 200, {{"ok", true}, {"db", "ok"}, {"version", kServerVersion}});
+}
+
+void Api::Prometheus(const httplib::Request&, httplib::Response& res) {
+  std::ostringstream out;
+  out << "# HELP needlerl_jobs Jobs by state.\n# TYPE needlerl_jobs gauge\n";
+  std::map<std::string, int64_t> by_state;
+  for (const char* s : {"waiting", "queued", "running", "succeeded", "failed", "cancelled"}) {
+    by_state[s] = 0;
+  }
+  for (auto [state, n] : store_.CountByState()) by_state[state] = n;
+  for (auto [state, n] : by_state) out << "needlerl_jobs{state=\"" << state << "\"} " << n << "\n";
+  out << "# HELP needlerl_workers Worker threads.\n# TYPE needlerl_workers gauge\n"
+      << "needlerl_workers " << (workers_ ? workers_->size() : 0) << "\n"
+      << "# HELP needlerl_workers_busy Workers running a job.\n# TYPE needlerl_workers_busy gauge\n"
+      << "needlerl_workers_busy " << (workers_ ? workers_->busy() : 0) << "\n"
+      << "# HELP needlerl_jobs_submitted_total Jobs submitted since start.\n"
+      << "# TYPE needlerl_jobs_submitted_total counter\n"
+      << "needlerl_jobs_submitted_total " << jobs_submitted_.load() << "\n"
+      << "# HELP needlerl_http_responses_total HTTP responses by status since start.\n"
+      << "# TYPE needlerl_http_responses_total counter\n";
+  {
+    std::lock_guard<std::mutex> lock(counts_mu_);
+    for (auto [status, n] : responses_by_status_) {
+      out << "needlerl_http_responses_total{code=\"" << status << "\"} " << n << "\n";
+    }
+  }
+  out << "# HELP needlerl_build_info Build version.\n# TYPE needlerl_build_info gauge\n"
+      << "needlerl_build_info{version=\"" << kServerVersion << "\"} 1\n";
+  res.status = 200;
+  res.set_content(out.str(), "text/plain; version=0.0.4");
+}
+
+}  // namespace needlerl::server

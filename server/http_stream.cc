@@ -1,0 +1,196 @@
+// The event stream of a job (Server-Sent Events) and the static dashboard files (http_api.h).
+#include <httplib.h>
+
+#include <algorithm>
+#include <chrono>
+#include <filesystem>
+#include <memory>
+#include <string>
+#include <thread>
+
+#include "server/files.h"
+#include "server/http_api.h"
+#include "server/http_util.h"
+
+namespace needlerl::server {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+namespace {
+
+// Where a stream is: the last event row and the last metric step it sent. The SSE id is
+// "<event id>-<metric step>", so a reconnecting client's Last-Event-ID resumes both.
+struct StreamCursor {
+  int64_t job_id = 0;
+  int64_t event_id = 0;
+  int64_t metric_step = -1;
+  std::string last_state;  // the state/progress last sent, to send changes only
+  std::chrono::steady_clock::time_point last_write = std::chrono::steady_clock::now();
+};
+
+bool ParseCursor(const std::string& text, StreamCursor* cursor) {
+  size_t dash = text.find('-');
+  if (dash == std::string::npos) return false;
+  try {
+    cursor->event_id = std::stoll(text.substr(0, dash));
+    cursor->metric_step = std::stoll(text.substr(dash + 1));
+  } catch (const std::exception&) {
+    return false;
+  }
+  return true;
+}
+
+bool Send(httplib::DataSink& sink, StreamCursor& cursor, const std::string& type,
+          const json& data) {
+  std::string frame = "id: " + std::to_string(cursor.event_id) + "-" +
+                      std::to_string(cursor.metric_step) + "\nevent: " + type +
+                      "\ndata: " + data.dump() + "\n\n";
+  cursor.last_write = std::chrono::steady_clock::now();
+  return sink.write(frame.data(), frame.size());
+}
+
+bool IsFinished(const std::string& state) {
+  return state == "succeeded" || state == "failed" || state == "cancelled";
+}
+
+}  // namespace
+
+void Api::JobEvents(const httplib::Request& req, httplib::Response& res) {
+  Job job = MustGetJob(req);
+  auto cursor = std::make_shared<StreamCursor>();
+  cursor->job_id = job.id;
+  std::string resume = req.get_header_value("Last-Event-ID");
+  if (resume.empty() && req.has_param("last_event_id"))
+    resume = req.get_param_value("last_event_id");
+  if (!ParseCursor(resume, cursor.get())) {
+    // A new stream: all of the (few) log events, and metric points from now on (history comes
+    // from /metrics, downsampled).
+    cursor->event_id = 0;
+    cursor->metric_step = job.steps_done;
+  }
+  res.set_header("Cache-Control", "no-cache");
+  res.set_header("X-Accel-Buffering", "no");
+  res.set_chunked_content_provider(
+      "text/event-stream", [this, cursor](size_t, httplib::DataSink& sink) {
+        try {
+          auto current = store_.Get(cursor->job_id);
+          if (!current || stopping_) {
+            sink.done();
+            return true;
+          }
+          bool wrote = false;
+          for (const EventRow& e : store_.Events(cursor->job_id, cursor->event_id, 200)) {
+            cursor->event_id = e.id;
+            if (!Send(sink, *cursor, "log",
+                      {{"time", e.time}, {"level", e.level}, {"message", e.message}})) {
+              return false;
+            }
+            wrote = true;
+          }
+          auto points = store_.MetricsAfter(cursor->job_id, cursor->metric_step, 5000);
+          if (!points.empty()) {
+            json list = json::array();
+            for (const MetricRow& p : points) {
+              list.push_back({{"name", p.name}, {"step", p.step}, {"value", p.value}});
+            }
+            // Only whole steps advance the cursor, so a step split across batches is not skipped.
+            int64_t last = points.back().step;
+            if (points.size() == 5000 && points.front().step != last) {
+              while (!list.empty() && list.back()["step"] == last) list.erase(list.end() - 1);
+              last = list.back()["step"];
+            }
+            cursor->metric_step = last;
+            if (!Send(sink, *cursor, "metrics", {{"points", list}})) return false;
+            wrote = true;
+          }
+          json state = {{"id", current->id},
+                        {"state", current->state},
+                        {"attempts", current->attempts},
+                        {"steps_done", current->steps_done},
+                        {"steps_total", current->steps_total},
+                        {"error", current->error_reason
+                                      ? json{{"reason", *current->error_reason},
+                                             {"message", current->error_message.value_or("")}}
+                                      : json()}};
+          if (state.dump() != cursor->last_state) {
+            cursor->last_state = state.dump();
+            if (!Send(sink, *cursor, "state", state)) return false;
+            wrote = true;
+          }
+          if (IsFinished(current->state) && !wrote) {
+            sink.done();
+            return true;
+          }
+          if (!wrote) {
+            // A comment now and then keeps proxies from closing the stream and notices a gone
+            // client.
+            if (std::chrono::steady_clock::now() - cursor->last_write > std::chrono::seconds(15)) {
+              cursor->last_write = std::chrono::steady_clock::now();
+              if (!sink.write(":\n\n", 3)) return false;
+            }
+            std::this_thread::sleep_for(options_.sse_poll);
+          }
+          return sink.is_writable();
+        } catch (const std::exception&) {
+          return false;
+        }
+      });
+}
+
+namespace {
+
+std::string ContentType(const fs::path& path) {
+  std::string ext = path.extension().string();
+  if (ext == ".html") return "text/html; charset=utf-8";
+  if (ext == ".js" || ext == ".mjs") return "text/javascript; charset=utf-8";
+  if (ext == ".css") return "text/css; charset=utf-8";
+  if (ext == ".json" || ext == ".map") return "application/json";
+  if (ext == ".svg") return "image/svg+xml";
+  if (ext == ".png") return "image/png";
+  if (ext == ".ico") return "image/x-icon";
+  if (ext == ".wasm") return "application/wasm";
+  return "application/octet-stream";
+}
+
+constexpr const char* kPlaceholder =
+    "<!doctype html><html><head><meta charset=\"utf-8\"><title>needlerl</title></head><body>"
+    "<h1>needlerl</h1><p>The dashboard is not installed (no index.html in the web directory). "
+    "The API is at <code>/api/v1</code>; see <a href=\"api/v1/info\">/api/v1/info</a>.</p>"
+    "</body></html>";
+
+}  // namespace
+
+void Api::Static(const httplib::Request& req, httplib::Response& res) {
+  // The decoded path must stay inside web/: no "..", no backslashes or NULs, and the resolved
+  // file (after symlinks) must still lie under the resolved web directory.
+  const std::string& path = req.path;
+  if (path.find('\0') != std::string::npos || path.find('\\') != std::string::npos ||
+      path.find("/..") != std::string::npos || path.find("../") != std::string::npos ||
+      path == "..") {
+    throw ApiError(400, "bad_path", "path escapes the web directory: " + path);
+  }
+  std::string rel = path.substr(1);
+  if (rel.empty() || rel.back() == '/') rel += "index.html";
+  std::error_code ec;
+  fs::path root = fs::weakly_canonical(options_.web_dir, ec);
+  fs::path file = fs::weakly_canonical(root / rel, ec);
+  auto [end, _] = std::mismatch(root.begin(), root.end(), file.begin(), file.end());
+  if (ec || end != root.end())
+    throw ApiError(400, "bad_path", "path escapes the web directory: " + path);
+  if (fs::is_directory(file, ec)) file /= "index.html";
+  auto bytes = fs::is_regular_file(file, ec) ? ReadWholeFile(file) : std::nullopt;
+  if (!bytes) {
+    if (rel == "index.html") {
+      res.status = 200;
+      res.set_content(kPlaceholder, "text/html; charset=utf-8");
+      return;
+    }
+    throw ApiError(404, "not_found", "no file " + path);
+  }
+  res.status = 200;
+  res.set_header("Cache-Control", "no-cache");
+  res.set_content(std::move(*bytes), ContentType(file).c_str());
+}
+
+}  // namespace needlerl::server

@@ -1,0 +1,55 @@
+// Small helpers shared by the API's route files: JSON responses, path ids, query integers.
+// Internal to server/; include only from .cc files that already use httplib.
+#ifndef NEEDLERL_SERVER_HTTP_UTIL_H_
+#define NEEDLERL_SERVER_HTTP_UTIL_H_
+
+#include <httplib.h>
+
+#include <cstdint>
+#include <optional>
+#include <string>
+
+#include <nlohmann/json.hpp>
+
+#include "server/http_api.h"
+
+namespace needlerl::server {
+
+inline void SendJson(httplib::Response& res, int status, const nlohmann::json& body) {
+  res.status = status;
+  res.set_content(body.dump(), "application/json");
+}
+
+// The first capture of the route's pattern as an id.
+inline int64_t PathId(const httplib::Request& req) {
+  try {
+    return std::stoll(req.matches[1].str());
+  } catch (const std::exception&) {
+    throw ApiError(404, "not_found", "no such id: " + req.matches[1].str());
+  }
+}
+
+// A query parameter that must be an integer in [lo, hi] when present.
+inline std::optional<int64_t> QueryInt(const httplib::Request& req, const std::string& key,
+                                       int64_t lo, int64_t hi) {
+  if (!req.has_param(key.c_str())) return std::nullopt;
+  std::string text = req.get_param_value(key.c_str());
+  size_t used = 0;
+  int64_t value = 0;
+  try {
+    value = std::stoll(text, &used);
+  } catch (const std::exception&) {
+    used = 0;
+  }
+  if (text.empty() || used != text.size() || value < lo || value > hi) {
+    throw ApiError(400, "invalid_parameter",
+                   key + ": must be an integer in [" + std::to_string(lo) + ", " +
+                       std::to_string(hi) + "], got \"" + text + "\"",
+                   key);
+  }
+  return value;
+}
+
+}  // namespace needlerl::server
+
+#endif  // NEEDLERL_SERVER_HTTP_UTIL_H_

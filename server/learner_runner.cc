@@ -1,0 +1,24 @@
+// The in-process learner behind the JobRunner seam (runner.h).
+#include "learner/job.h"
+#include "server/runner.h"
+
+namespace needlerl::server {
+namespace {
+
+class LearnerRunner : public JobRunner {
+ public:
+  std::variant<nlohmann::json, learner::SpecError> Normalize(
+      const nlohmann::json& learning_spec) const override {
+    return learner::NormalizeSpec(learning_spec);
+  }
+  learner::RunResult Run(const learner::RunRequest& request,
+                         const learner::RunHooks& hooks) override {
+    return learner::RunJob(request, hooks);
+  }
+};
+
+}  // namespace
+
+std::unique_ptr<JobRunner> MakeLearnerRunner() { return std::make_unique<LearnerRunner>(); }
+
+}  // namespace needlerl::server

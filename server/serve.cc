@@ -1,0 +1,189 @@
+#include "server/serve.h"
+
+#include <fcntl.h>
+#include <httplib.h>
+#include <signal.h>
+#include <sys/file.h>
+#include <unistd.h>
+
+#include <atomic>
+#include <chrono>
+#include <cstdlib>
+#include <filesystem>
+#include <future>
+#include <iostream>
+#include <thread>
+
+#include "server/files.h"
+#include "server/http_api.h"
+#include "server/store.h"
+#include "server/workers.h"
+
+namespace needlerl::server {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+constexpr auto kShutdownGrace = std::chrono::seconds(20);
+constexpr int kHttpThreads = 64;
+
+struct FdGuard {
+  int fd = -1;
+  ~FdGuard() {
+    if (fd >= 0) ::close(fd);
+  }
+};
+
+}  // namespace
+
+std::optional<ListenAddress> ParseListen(const std::string& text) {
+  size_t colon = text.rfind(':');
+  if (colon == std::string::npos || colon == 0) return std::nullopt;
+  ListenAddress out;
+  out.host = text.substr(0, colon);
+  if (out.host.size() > 2 && out.host.front() == '[' && out.host.back() == ']') {
+    out.host = out.host.substr(1, out.host.size() - 2);
+  }
+  std::string port = text.substr(colon + 1);
+  if (port.empty() || port.size() > 5 ||
+      port.find_first_not_of("0123456789") != std::string::npos) {
+    return std::nullopt;
+  }
+  out.port = std::stoi(port);
+  if (out.port > 65535) return std::nullopt;
+  return out;
+}
+
+bool IsLoopback(const std::string& host) {
+  return host == "127.0.0.1" || host == "localhost" || host == "::1" || host.rfind("127.", 0) == 0;
+}
+
+std::string LoadToken(const std::string& token_file, std::string* error) {
+  std::string token;
+  if (!token_file.empty()) {
+    auto bytes = ReadWholeFile(token_file);
+    if (!bytes) {
+      *error = "--token-file '" + token_file + "' cannot be read";
+      return "";
+    }
+    token = *bytes;
+  } else if (const char* env = std::getenv("NEEDLERL_TOKEN")) {
+    token = env;
+  }
+  while (!token.empty() && (token.back() == '\n' || token.back() == '\r' || token.back() == ' ')) {
+    token.pop_back();
+  }
+  if (!token_file.empty() && token.size() < 16) {
+    *error = "--token-file '" + token_file + "': the token must be at least 16 characters";
+  }
+  return token;
+}
+
+int ServeWith(const ServeOptions& options, JobRunner& runner) {
+  auto address = ParseListen(options.listen);
+  if (!address) {
+    std::cerr << "needlerl serve: --listen must be host:port, got '" << options.listen << "'\n";
+    return 2;
+  }
+  std::string error;
+  std::string token = LoadToken(options.token_file, &error);
+  if (!error.empty()) {
+    std::cerr << "needlerl serve: " << error << "\n";
+    return 2;
+  }
+  if (!IsLoopback(address->host) && token.empty()) {
+    std::cerr << "needlerl serve: refusing to listen on " << address->host
+              << " (not loopback) without a token; pass --token-file or set NEEDLERL_TOKEN\n";
+    return 2;
+  }
+  fs::path data = options.data_dir;
+  std::error_code ec;
+  fs::create_directories(data / "checkpoints", ec);
+  fs::create_directories(data / "episodes", ec);
+  if (ec) {
+    std::cerr << "needlerl serve: cannot create data directory '" << data.string()
+              << "': " << ec.message() << "\n";
+    return 2;
+  }
+  // One daemon per data directory: then every lease held by a local worker at start belongs to
+  // a daemon that died, and its job can be requeued at once.
+  FdGuard lock{::open((data / "needlerl.lock").c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644)};
+  if (lock.fd < 0 || ::flock(lock.fd, LOCK_EX | LOCK_NB) != 0) {
+    std::cerr << "needlerl serve: data directory '" << data.string()
+              << "' is in use by another daemon (lock file needlerl.lock)\n";
+    return 2;
+  }
+
+  // Signals are taken by one thread with sigwait; every other thread (created below) blocks them.
+  sigset_t signals;
+  sigemptyset(&signals);
+  sigaddset(&signals, SIGTERM);
+  sigaddset(&signals, SIGINT);
+  pthread_sigmask(SIG_BLOCK, &signals, nullptr);
+  ::signal(SIGPIPE, SIG_IGN);
+
+  Store store((data / "needlerl.db").string());
+  int recovered = store.RecoverLeases(NowSeconds(), "local:");
+  if (recovered > 0) std::cerr << "needlerl: requeued " << recovered << " interrupted job(s)\n";
+
+  WorkerOptions wopts;
+  wopts.workers =
+      options.workers > 0 ? options.workers : std::max(1u, std::thread::hardware_concurrency());
+  wopts.data_dir = data;
+  wopts.owner_prefix = "local:" + std::to_string(::getpid()) + ":";
+  WorkerPool pool(store, runner, wopts);
+
+  ApiOptions aopts;
+  aopts.token = token;
+  aopts.data_dir = data;
+  aopts.web_dir = options.web_dir;
+  Api api(store, runner, &pool, aopts);
+  httplib::Server http;
+  http.new_task_queue = [] { return new httplib::ThreadPool(kHttpThreads); };
+  http.set_keep_alive_max_count(1000);
+  api.Register(http);
+
+  int port = address->port;
+  if (port == 0) {
+    port = http.bind_to_any_port(address->host);
+  } else if (!http.bind_to_port(address->host, port)) {
+    port = -1;
+  }
+  if (port < 0) {
+    std::cerr << "needlerl serve: cannot listen on " << options.listen << "\n";
+    return 2;
+  }
+  pool.Start();
+  std::cerr << "needlerl: listening on http://" << address->host << ":" << port << " with "
+            << wopts.workers << " worker(s), data in " << data.string()
+            << (token.empty() ? "" : ", token required") << std::endl;
+
+  std::atomic<bool> signalled{false};
+  std::thread signal_thread([&] {
+    int sig = 0;
+    sigwait(&signals, &sig);
+    signalled = true;
+    std::cerr << "needlerl: signal " << sig << "; stopping (running jobs checkpoint and requeue)"
+              << std::endl;
+    api.StopStreams();
+    http.stop();
+  });
+  http.listen_after_bind();
+
+  // Workers stop at their jobs' next step boundary; a run that does not return in time is left
+  // to the next start, which requeues it from its last checkpoint.
+  auto stopped = std::async(std::launch::async, [&] { pool.Stop(); });
+  if (stopped.wait_for(kShutdownGrace) != std::future_status::ready) {
+    std::cerr << "needlerl: workers did not stop within " << kShutdownGrace.count()
+              << " s; exiting anyway\n";
+    std::_Exit(1);
+  }
+  // listen() can also end without a signal (a socket error): then wake the signal thread.
+  if (!signalled) ::kill(::getpid(), SIGTERM);
+  signal_thread.join();
+  std::cerr << "needlerl: stopped\n";
+  return 0;
+}
+
+}  // namespace needlerl::server

@@ -1,0 +1,65 @@
+#include "server/workers.h"
+
+#include <iostream>
+#include <utility>
+
+namespace needlerl::server {
+
+WorkerPool::WorkerPool(Store& store, JobRunner& runner, WorkerOptions options)
+    : store_(store), runner_(runner), options_(std::move(options)) {}
+
+WorkerPool::~WorkerPool() { Stop(); }
+
+void WorkerPool::Start() {
+  for (int i = 0; i < options_.workers; ++i) threads_.emplace_back([this, i] { Loop(i); });
+}
+
+void WorkerPool::Wake() {
+  std::lock_guard<std::mutex> lock(mu_);
+  ++wake_count_;
+  wake_.notify_all();
+}
+
+void WorkerPool::Stop() {
+  stopping_ = true;
+  Wake();
+  for (std::thread& t : threads_) {
+    if (t.joinable()) t.join();
+  }
+  threads_.clear();
+}
+
+void WorkerPool::Loop(int index) {
+  const std::string owner = options_.owner_prefix + std::to_string(index);
+  while (!stopping_) {
+    uint64_t seen;
+    {
+      std::lock_guard<std::mutex> lock(mu_);
+      seen = wake_count_;
+    }
+    try {
+      // Leases that were not renewed in time belong to lost workers (another process, or a
+      // hung run); any idle worker puts them back, at most once a second.
+      double now = NowSeconds();
+      if (now - last_recovery_.load() > 1.0) {
+        last_recovery_ = now;
+        store_.RecoverLeases(now);
+      }
+      if (auto claim = store_.ClaimNext(owner, options_.lease_s)) {
+        ++busy_;
+        struct BusyGuard {
+          std::atomic<int>& n;
+          ~BusyGuard() { --n; }
+        } guard{busy_};
+        ExecuteClaim(store_, runner_, options_, *claim, stopping_);
+        continue;
+      }
+    } catch (const std::exception& e) {
+      std::cerr << "needlerl: worker " << owner << ": " << e.what() << "\n";
+    }
+    std::unique_lock<std::mutex> lock(mu_);
+    wake_.wait_for(lock, options_.idle_poll, [&] { return stopping_ || wake_count_ != seen; });
+  }
+}
+
+}  // namespace needlerl::server

@@ -1,0 +1,70 @@
+// Worker threads: each claims one job at a time from the store, runs it through the JobRunner,
+// streams progress and metrics to the store in batches, writes checkpoints durably, and records
+// the outcome fenced on its claim. Stopping asks running jobs to checkpoint and requeues them.
+//
+// Thread safety: Start/Wake/Stop may be called from any thread; Stop blocks until every worker
+// has returned (the caller bounds the time it is willing to wait).
+#ifndef NEEDLERL_SERVER_WORKERS_H_
+#define NEEDLERL_SERVER_WORKERS_H_
+
+#include <atomic>
+#include <chrono>
+#include <condition_variable>
+#include <filesystem>
+#include <mutex>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "server/runner.h"
+#include "server/store.h"
+
+namespace needlerl::server {
+
+struct WorkerOptions {
+  int workers = 1;
+  std::filesystem::path data_dir;  // checkpoints/ and episodes/ live here
+  std::string owner_prefix = "local:";
+  double lease_s = 15;  // a lease not renewed for this long is considered lost
+  std::chrono::milliseconds flush_every{500};  // metric/progress batches and lease renewals
+  std::chrono::milliseconds idle_poll{500};    // how often an idle worker looks for work
+};
+
+// Runs one claimed job to its end and records the outcome; `shutdown` asks it to checkpoint and
+// requeue. Exceptions from the runner become a failed job (reason internal).
+void ExecuteClaim(Store& store, JobRunner& runner, const WorkerOptions& options, const Claim& claim,
+                  const std::atomic<bool>& shutdown);
+
+class WorkerPool {
+ public:
+  WorkerPool(Store& store, JobRunner& runner, WorkerOptions options);
+  ~WorkerPool();
+  WorkerPool(const WorkerPool&) = delete;
+  WorkerPool& operator=(const WorkerPool&) = delete;
+
+  void Start();
+  // A job may have become claimable (submitted, retried, released).
+  void Wake();
+  // Stops claiming, asks running jobs to stop (they checkpoint and are requeued), joins.
+  void Stop();
+  int size() const { return options_.workers; }
+  int busy() const { return busy_; }
+
+ private:
+  void Loop(int index);
+
+  Store& store_;
+  JobRunner& runner_;
+  WorkerOptions options_;
+  std::atomic<bool> stopping_{false};
+  std::atomic<int> busy_{0};
+  std::atomic<double> last_recovery_{0};
+  std::mutex mu_;
+  std::condition_variable wake_;
+  uint64_t wake_count_ = 0;  // GUARDED_BY(mu_)
+  std::vector<std::thread> threads_;
+};
+
+}  // namespace needlerl::server
+
+#endif  // NEEDLERL_SERVER_WORKERS_H_

@@ -1,0 +1,141 @@
+// A test double for the learner: normalizes a small spec ({stage, preset, seed, variant,
+// config: {steps, checkpoint_every}}) and "trains" by counting steps, reporting metrics and
+// checkpoints through the hooks exactly as the real learner would. With HoldAt(n), every run
+// waits when it reaches step n until Release() or until it is asked to stop.
+#ifndef NEEDLERL_TESTS_SERVER_FAKE_RUNNER_H_
+#define NEEDLERL_TESTS_SERVER_FAKE_RUNNER_H_
+
+#include <atomic>
+#include <chrono>
+#include <condition_variable>
+#include <fstream>
+#include <mutex>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "server/runner.h"
+
+namespace needlerl::server {
+
+class FakeRunner : public JobRunner {
+ public:
+  std::variant<nlohmann::json, learner::SpecError> Normalize(
+      const nlohmann::json& spec) const override {
+    using nlohmann::json;
+    const std::vector<std::string> variants = {"ours", "her", "her_bc", "her_demo"};
+    json out = {{"stage", spec.value("stage", "prior")},
+                {"preset", "fast"},
+                {"seed", 0},
+                {"config", {{"steps", 100}, {"checkpoint_every", 50}}}};
+    for (const auto& [key, value] : spec.items()) {
+      if (key == "stage") continue;
+      if (key == "preset") {
+        if (!value.is_string() || (value != "fast" && value != "smoke" && value != "paper")) {
+          return learner::SpecError{"preset",
+                                    "must be one of paper, fast, smoke, got " + value.dump()};
+        }
+        out["preset"] = value;
+      } else if (key == "seed") {
+        if (!value.is_number_integer() || value.get<int64_t>() < 0) {
+          return learner::SpecError{"seed", "must be an integer >= 0, got " + value.dump()};
+        }
+        out["seed"] = value;
+      } else if (key == "variant" && out["stage"] == "target") {
+        if (!value.is_string() || std::find(variants.begin(), variants.end(),
+                                            value.get<std::string>()) == variants.end()) {
+          return learner::SpecError{
+              "variant", "must be one of ours, her, her_bc, her_demo, got " + value.dump()};
+        }
+        out["variant"] = value;
+      } else if (key == "config" && value.is_object()) {
+        for (const auto& [ck, cv] : value.items()) {
+          if (ck != "steps" && ck != "checkpoint_every") {
+            return learner::SpecError{"config." + ck, "unknown field"};
+          }
+          if (!cv.is_number_integer() || cv.get<int64_t>() < 1 || cv.get<int64_t>() > 1000000000) {
+            return learner::SpecError{"config." + ck,
+                                      "must be an integer in [1, 1000000000], got " + cv.dump()};
+          }
+          out["config"][ck] = cv;
+        }
+      } else {
+        return learner::SpecError{key, "unknown field"};
+      }
+    }
+    if (out["stage"] == "target" && !out.contains("variant")) out["variant"] = "ours";
+    return out;
+  }
+
+  learner::RunResult Run(const learner::RunRequest& request,
+                         const learner::RunHooks& hooks) override {
+    runs_started_++;
+    const auto& config = request.spec["config"];
+    const int64_t steps = config["steps"], every = config["checkpoint_every"];
+    int64_t step = 0;
+    if (request.resume_checkpoint) step = std::stoll(*request.resume_checkpoint);
+    resumed_from_ = step;
+    if (request.spec["stage"] == "target" && !request.prior_checkpoint) {
+      return {learner::RunOutcome::kFailed, nullptr, "invalid_spec", "no prior checkpoint"};
+    }
+    if (request.spec["stage"] == "eval") {
+      for (int i = 0; i < request.record_episodes; ++i) hooks.on_recorded_episode({{"i", i}});
+      return {learner::RunOutcome::kSucceeded, {{"success_rate", 0.5}}, "", ""};
+    }
+    std::ofstream(request.episode_log, std::ios::app) << "resume " << step << "\n";
+    while (step < steps) {
+      WaitIfHeld(step, hooks);
+      if (hooks.should_stop()) {
+        hooks.on_checkpoint(step, "latest", std::to_string(step));
+        return {learner::RunOutcome::kStopped, nullptr, "", ""};
+      }
+      ++step;
+      double success = static_cast<double>(step) / steps;
+      learner::MetricPoint point{step, "eval/success_rate", success};
+      hooks.on_metrics({&point, 1});
+      hooks.on_progress(step, steps);
+      if (step % every == 0 && step < steps)
+        hooks.on_checkpoint(step, "latest", std::to_string(step));
+    }
+    hooks.on_checkpoint(step, "final", std::to_string(step));
+    int64_t seed = request.spec["seed"];
+    double peak = 0.5 + 0.1 * static_cast<double>(seed % 3);
+    return {learner::RunOutcome::kSucceeded,
+            {{"peak_success", peak},
+             {"final_success", peak - 0.05},
+             {"mean_episode_length", 40.0 + static_cast<double>(seed)},
+             {"steps", step}},
+            "",
+            ""};
+  }
+
+  void HoldAt(int64_t step) {
+    std::lock_guard<std::mutex> lock(mu_);
+    hold_at_ = step;
+  }
+  void Release() {
+    std::lock_guard<std::mutex> lock(mu_);
+    hold_at_ = -1;
+    cv_.notify_all();
+  }
+  int runs_started() const { return runs_started_; }
+  int64_t resumed_from() const { return resumed_from_; }
+
+ private:
+  void WaitIfHeld(int64_t step, const learner::RunHooks& hooks) {
+    std::unique_lock<std::mutex> lock(mu_);
+    while (step == hold_at_ && !hooks.should_stop()) {
+      cv_.wait_for(lock, std::chrono::milliseconds(5));
+    }
+  }
+
+  std::mutex mu_;
+  std::condition_variable cv_;
+  int64_t hold_at_ = -1;
+  std::atomic<int> runs_started_{0};
+  std::atomic<int64_t> resumed_from_{0};
+};
+
+}  // namespace needlerl::server
+
+#endif  // NEEDLERL_TESTS_SERVER_FAKE_RUNNER_H_
