@@ -1,10 +1,111 @@
+// `needlerl bench sim`: one core, NeedlePickAndPlace, random actions and the scripted planner.
 #include "sim/bench.h"
 
+#include <chrono>
+
+#include <nlohmann/json.hpp>
+
+#include "sim/env.h"
+#include "sim/rng.h"
+
 namespace needlerl::sim {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+double Seconds(Clock::time_point since) {
+  return std::chrono::duration<double>(Clock::now() - since).count();
+}
+
+struct Run {
+  long steps = 0;
+  int episodes = 0;
+  int successes = 0;
+  double seconds = 0.0;  // stepping only (resets excluded)
+  double reset_seconds = 0.0;
+};
+
+// Random actions in [-0.5, 0.5]^5 for `episodes` full episodes.
+Run RunRandom(const TaskConfig& config, int episodes) {
+  Env env(config);
+  Rng rng(12345);
+  Run run;
+  for (int e = 0; e < episodes; ++e) {
+    const Clock::time_point reset_start = Clock::now();
+    env.Reset(1000 + e);
+    run.reset_seconds += Seconds(reset_start);
+    const Clock::time_point start = Clock::now();
+    for (int t = 0; t < config.max_steps; ++t) {
+      Action a;
+      for (double& v : a) v = rng.Uniform(-kActionBound, kActionBound);
+      const StepResult r = env.Step(a);
+      ++run.steps;
+      if (r.terminated || r.error) break;
+    }
+    run.seconds += Seconds(start);
+    ++run.episodes;
+  }
+  return run;
+}
+
+Run RunPlanner(const TaskConfig& config, int episodes) {
+  Env env(config);
+  Planner planner(config);
+  Run run;
+  for (int e = 0; e < episodes; ++e) {
+    const Clock::time_point reset_start = Clock::now();
+    Observation o = env.Reset(e);
+    planner.Reset();
+    run.reset_seconds += Seconds(reset_start);
+    const Clock::time_point start = Clock::now();
+    for (int t = 0; t < config.max_steps; ++t) {
+      const StepResult r = env.Step(planner.Act(o));
+      ++run.steps;
+      o = r.observation;
+      if (r.success) ++run.successes;
+      if (r.terminated || r.error) break;
+    }
+    run.seconds += Seconds(start);
+    ++run.episodes;
+  }
+  return run;
+}
+
+}  // namespace
 
 int RunBench(std::ostream& out) {
-  out << "{\"error\": \"bench sim is not built yet\"}\n";
-  return 2;
+  const TaskConfig config = DefaultTaskConfig(TaskKind::kNeedlePickAndPlace);
+  const Run random = RunRandom(config, 40);
+  const Run planner = RunPlanner(config, 200);
+  TaskConfig friction = config;
+  friction.grasp = GraspMode::kFriction;
+  const Run planner_friction = RunPlanner(friction, 100);
+  const double random_rate = random.steps / random.seconds;
+  const nlohmann::json result = {
+      {"task", TaskName(config.task)},
+      {"grasp", GraspModeName(config.grasp)},
+      {"threads", 1},
+      {"random",
+       {{"env_steps_per_s", random_rate},
+        {"steps", random.steps},
+        {"episodes", random.episodes},
+        {"reset_ms", 1e3 * random.reset_seconds / random.episodes}}},
+      {"planner",
+       {{"env_steps_per_s", planner.steps / planner.seconds},
+        {"steps", planner.steps},
+        {"episodes", planner.episodes},
+        {"success_rate", static_cast<double>(planner.successes) / planner.episodes}}},
+      {"planner_friction",
+       {{"env_steps_per_s", planner_friction.steps / planner_friction.seconds},
+        {"episodes", planner_friction.episodes},
+        {"success_rate",
+         static_cast<double>(planner_friction.successes) / planner_friction.episodes}}},
+      {"substeps_per_step", SubstepsPerStep()},
+      {"substep_s", StepDurationS() / SubstepsPerStep()},
+      {"substep_us", 1e6 / (random_rate * SubstepsPerStep())},
+  };
+  out << result.dump() << "\n";
+  return 0;
 }
 
 }  // namespace needlerl::sim

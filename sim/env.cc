@@ -66,6 +66,9 @@ std::optional<GraspMode> ParseGraspMode(std::string_view name) {
 
 std::span<const ObsField> ObservationLayout() { return kLayout; }
 
+double StepDurationS() { return kStepS; }
+int SubstepsPerStep() { return kSubsteps; }
+
 TaskConfig DefaultTaskConfig(TaskKind task) {
   TaskConfig config;
   config.task = task;

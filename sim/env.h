@@ -49,6 +49,10 @@ struct ObsField {
 // tip_pos(3) tip_rpy(3) jaw_angle(1) needle_point(3) needle_point_minus_tip(3) needle_quat(4).
 std::span<const ObsField> ObservationLayout();
 
+// Simulated time of one env step (0.2 s) and the fixed physics substeps it is made of.
+double StepDurationS();
+int SubstepsPerStep();
+
 // Fixed parameters of a task; an Env never changes them.
 struct TaskConfig {
   TaskKind task = TaskKind::kNeedleReach;

@@ -10,10 +10,7 @@
 namespace needlerl::sim {
 namespace {
 
-// Jaw drive: per-jaw angle targets, a proportional velocity law and bounded torques.
-constexpr double kJawOpenHalf = 20 * kDeg;   // open command: 40 deg total
-constexpr double kJawGainPerS = 25.0;        // velocity = gain * angle error
-constexpr double kJawSpeedRadPerS = 4.0;     // fastest jaw motion
+// Jaw drive torques (the velocity law is in world.h).
 constexpr double kJawCloseTorqueNm = 0.004;  // ~0.4 N of grip at the jaw tips
 constexpr double kJawOpenTorqueNm = 0.02;
 constexpr double kJawServoGainPerS = 50.0;  // symmetry servo of the two jaws
@@ -56,6 +53,15 @@ void EnsureOdeForThisThread() {
   }
 }
 
+bool Finite(const dReal* v, int n) {
+  for (int i = 0; i < n; ++i) {
+    if (!std::isfinite(v[i])) return false;
+  }
+  return true;
+}
+
+}  // namespace
+
 void ToOde(const Eigen::Matrix3d& r, dMatrix3 out) {
   for (int i = 0; i < 3; ++i) {
     for (int j = 0; j < 3; ++j) out[i * 4 + j] = r(i, j);
@@ -71,8 +77,6 @@ Eigen::Matrix3d FromOde(const dReal* r) {
   return m;
 }
 
-Eigen::Vector3d Vec(const dReal* v) { return Eigen::Vector3d(v[0], v[1], v[2]); }
-
 void SetPose(dBodyID body, const Eigen::Vector3d& p, const Eigen::Matrix3d& r) {
   dMatrix3 m;
   ToOde(r, m);
@@ -80,19 +84,16 @@ void SetPose(dBodyID body, const Eigen::Vector3d& p, const Eigen::Matrix3d& r) {
   dBodySetRotation(body, m);
 }
 
-// The hinge point (joint 6) of a tip frame: kJawLength back along the tool axis.
 Eigen::Vector3d HingePoint(const Eigen::Isometry3d& tip) {
   return tip.translation() - kJawLength * tip.linear().col(2);
 }
 
-bool Finite(const dReal* v, int n) {
-  for (int i = 0; i < n; ++i) {
-    if (!std::isfinite(v[i])) return false;
-  }
-  return true;
+Eigen::Isometry3d BodyPose(dBodyID body) {
+  Eigen::Isometry3d t = Eigen::Isometry3d::Identity();
+  t.linear() = FromOde(dBodyGetRotation(body));
+  t.translation() = Vec(dBodyGetPosition(body));
+  return t;
 }
-
-}  // namespace
 
 World::World() {
   EnsureOdeForThisThread();
@@ -345,7 +346,7 @@ void World::Collide() {
 void World::DriveJaws() {
   // Opening (hinge 0): towards 40 deg, or shut with a bounded torque.
   const double opening = dJointGetHingeAngle(hinge_[0]);
-  const double target = jaw_closing_ ? kJawLower : 2 * kJawOpenHalf;
+  const double target = jaw_closing_ ? kJawLower : kJawOpenRad;
   const double torque = jaw_closing_ ? kJawCloseTorqueNm : kJawOpenTorqueNm;
   const double vel =
       std::clamp(kJawGainPerS * (target - opening), -kJawSpeedRadPerS, kJawSpeedRadPerS);
@@ -385,6 +386,7 @@ void World::UpdateGraspJoint(bool assisted) {
   dJointAttach(grasp_joint_, needle_, wrist_);
   dJointSetFixed(grasp_joint_);
   dJointSetFeedback(grasp_joint_, &grasp_feedback_);
+  grasp_relative_ = BodyPose(wrist_).inverse() * BodyPose(needle_);
 }
 
 void World::ClampNeedleSpeed() {
@@ -420,6 +422,26 @@ void World::UpdateSleep() {
 }
 
 bool World::Substep(const Eigen::Isometry3d& from, const Eigen::Isometry3d& to, bool assisted) {
+  // Two exact shortcuts skip the solver: nothing can touch the sleeping needle, or the needle is
+  // held by the grasp joint clear of the pad. Otherwise the full dynamics run.
+  if (grasp_joint_ != nullptr && jaw_closing_ && NeedleMinZ() > kCarryClearanceM) {
+    CarrySubstep(from, to);
+  } else if (grasp_joint_ == nullptr && !needle_awake() && !JawsNearNeedle()) {
+    FreeSubstep(from, to);
+  } else {
+    DynamicSubstep(from, to, assisted);
+  }
+  for (dBodyID b : {needle_, jaw_[0], jaw_[1]}) {
+    if (!Finite(dBodyGetPosition(b), 3) || !Finite(dBodyGetQuaternion(b), 4) ||
+        !Finite(dBodyGetLinearVel(b), 3) || !Finite(dBodyGetAngularVel(b), 3)) {
+      return false;
+    }
+  }
+  return true;
+}
+
+void World::DynamicSubstep(const Eigen::Isometry3d& from, const Eigen::Isometry3d& to,
+                           bool assisted) {
   Collide();
   DriveJaws();
   UpdateGraspJoint(assisted);
@@ -438,13 +460,6 @@ bool World::Substep(const Eigen::Isometry3d& from, const Eigen::Isometry3d& to, 
   }
   ClampNeedleSpeed();
   UpdateSleep();
-  for (dBodyID b : {needle_, jaw_[0], jaw_[1]}) {
-    if (!Finite(dBodyGetPosition(b), 3) || !Finite(dBodyGetQuaternion(b), 4) ||
-        !Finite(dBodyGetLinearVel(b), 3) || !Finite(dBodyGetAngularVel(b), 3)) {
-      return false;
-    }
-  }
-  return true;
 }
 
 }  // namespace needlerl::sim

@@ -37,6 +37,21 @@ inline constexpr double kJawLength = 0.0102, kJawWidth = 0.002, kJawThickness = 
 inline constexpr double kJawMass = 0.001;
 // Physics time step, seconds (1/240 s, the upper bound of sim.md).
 inline constexpr double kSubstepS = 1.0 / 240.0;
+// Jaw opening drive: velocity = gain * (target - opening), at most kJawSpeedRadPerS.
+inline constexpr double kJawOpenRad = 40.0 * 3.14159265358979323846 / 180.0;
+inline constexpr double kJawGainPerS = 25.0;
+inline constexpr double kJawSpeedRadPerS = 4.0;
+// A needle held by the grasp joint this far above the pad moves with the wrist exactly.
+inline constexpr double kCarryClearanceM = 0.001;
+
+// Conversions between Eigen and ODE, and body poses.
+void ToOde(const Eigen::Matrix3d& r, dMatrix3 out);
+Eigen::Matrix3d FromOde(const dReal* r);
+inline Eigen::Vector3d Vec(const dReal* v) { return Eigen::Vector3d(v[0], v[1], v[2]); }
+void SetPose(dBodyID body, const Eigen::Vector3d& p, const Eigen::Matrix3d& r);
+Eigen::Isometry3d BodyPose(dBodyID body);
+// The hinge point (joint 6) of a tip frame: kJawLength back along the tool axis.
+Eigen::Vector3d HingePoint(const Eigen::Isometry3d& tip);
 
 struct OdeWorldDeleter {
   void operator()(dxWorld* w) const { dWorldDestroy(w); }
@@ -92,6 +107,14 @@ class World {
   void BuildNeedle();
   void BuildJaws();
   void PoseJaws(const Eigen::Isometry3d& tip, double jaw_rad);
+  // The three kinds of substep (world.cc, world_fast.cc).
+  void DynamicSubstep(const Eigen::Isometry3d& from, const Eigen::Isometry3d& to, bool assisted);
+  void FreeSubstep(const Eigen::Isometry3d& from, const Eigen::Isometry3d& to);
+  void CarrySubstep(const Eigen::Isometry3d& from, const Eigen::Isometry3d& to);
+  // Moves wrist and jaws to `to` with opening `jaw_rad`, velocities matching the motion.
+  void MoveArmKinematically(const Eigen::Isometry3d& to, double jaw_rad);
+  // True if a jaw might touch the needle within the next substep (bounding boxes, with margin).
+  bool JawsNearNeedle() const;
   void Collide();
   void AddPadContacts();
   void DriveJaws();
@@ -119,6 +142,7 @@ class World {
   std::array<dJointID, 2> hinge_{};
   dJointID grasp_joint_ = nullptr;
   dJointFeedback grasp_feedback_{};
+  Eigen::Isometry3d grasp_relative_ = Eigen::Isometry3d::Identity();  // needle in wrist frame
 
   bool jaw_closing_ = false;
   std::array<bool, 2> touching_{};

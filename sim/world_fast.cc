@@ -1,0 +1,82 @@
+// The two substeps of World that need no solver: free motion of the arm while nothing can touch
+// the sleeping needle, and carrying the needle on the assisted-grasp joint clear of the pad. Both
+// reproduce what the solver would compute (the jaws follow their velocity law; a needle bound
+// rigidly to the kinematic wrist moves with it) at a fraction of the cost.
+#include <algorithm>
+
+#include "sim/kinematics.h"
+#include "sim/world.h"
+
+namespace needlerl::sim {
+namespace {
+
+// A jaw moves less than this in one substep (0.25 mm at the fastest arm and jaw motion).
+constexpr double kNearMarginM = 0.002;
+
+bool BoxesOverlap(const dReal* a, const dReal* b, double margin) {
+  for (int i = 0; i < 3; ++i) {
+    if (a[2 * i] - margin > b[2 * i + 1] || b[2 * i] - margin > a[2 * i + 1]) return false;
+  }
+  return true;
+}
+
+// Places `body` at `after` with the velocities that carried it there from `before` in a substep.
+void SetMotion(dBodyID body, const Eigen::Isometry3d& before, const Eigen::Isometry3d& after) {
+  SetPose(body, after.translation(), after.linear());
+  const Eigen::Vector3d v = (after.translation() - before.translation()) / kSubstepS;
+  const Eigen::AngleAxisd turn(after.linear() * before.linear().transpose());
+  const Eigen::Vector3d w = turn.axis() * (turn.angle() / kSubstepS);
+  dBodySetLinearVel(body, v.x(), v.y(), v.z());
+  dBodySetAngularVel(body, w.x(), w.y(), w.z());
+}
+
+}  // namespace
+
+bool World::JawsNearNeedle() const {
+  dReal needle[6] = {INFINITY, -INFINITY, INFINITY, -INFINITY, INFINITY, -INFINITY};
+  for (dGeomID g : needle_geoms_) {
+    dReal box[6];
+    dGeomGetAABB(g, box);
+    for (int i = 0; i < 3; ++i) {
+      needle[2 * i] = std::min(needle[2 * i], box[2 * i]);
+      needle[2 * i + 1] = std::max(needle[2 * i + 1], box[2 * i + 1]);
+    }
+  }
+  for (dGeomID jaw : jaw_geom_) {
+    dReal box[6];
+    dGeomGetAABB(jaw, box);
+    if (BoxesOverlap(box, needle, kNearMarginM)) return true;
+  }
+  return false;
+}
+
+void World::MoveArmKinematically(const Eigen::Isometry3d& to, double jaw_rad) {
+  const Eigen::Isometry3d wrist_before = BodyPose(wrist_);
+  const std::array<Eigen::Isometry3d, 2> jaw_before = {BodyPose(jaw_[0]), BodyPose(jaw_[1])};
+  PoseJaws(to, jaw_rad);
+  SetMotion(wrist_, wrist_before, BodyPose(wrist_));
+  for (int i = 0; i < 2; ++i) SetMotion(jaw_[i], jaw_before[i], BodyPose(jaw_[i]));
+}
+
+void World::FreeSubstep(const Eigen::Isometry3d& from, const Eigen::Isometry3d& to) {
+  dJointGroupEmpty(contacts_.get());
+  touching_ = {false, false};
+  contact_count_ = 0;
+  // Unloaded, the jaw motor achieves its commanded velocity exactly (see DriveJaws).
+  const double opening = JawAngle();
+  const double target = jaw_closing_ ? kJawLower : kJawOpenRad;
+  const double rate =
+      std::clamp(kJawGainPerS * (target - opening), -kJawSpeedRadPerS, kJawSpeedRadPerS);
+  MoveArmKinematically(to, opening + rate * kSubstepS);
+}
+
+void World::CarrySubstep(const Eigen::Isometry3d& from, const Eigen::Isometry3d& to) {
+  // The jaws keep their grip; the needle keeps its pose relative to the wrist. The joint's load
+  // is the needle's weight and inertia, far below its bound, so it holds.
+  dJointGroupEmpty(contacts_.get());
+  contact_count_ = 0;
+  MoveArmKinematically(to, JawAngle());
+  SetMotion(needle_, BodyPose(needle_), BodyPose(wrist_) * grasp_relative_);
+}
+
+}  // namespace needlerl::sim
