@@ -1,6 +1,7 @@
 // The dashboard in a real browser against a real daemon: the page loads cleanly, a smoke prior
-// submitted from the form appears and runs to done with a success curve, and a bad form value
-// shows the server's own validation message at the field it names.
+// submitted from the form appears and runs to done with a success curve, the compare view
+// overlays that curve, and a bad form value shows the server's own validation message at the
+// field it names.
 
 import assert from 'node:assert/strict';
 import { after, before, test } from 'node:test';
@@ -76,6 +77,22 @@ test('a smoke prior submitted from the form appears, runs to done and draws its 
                 async () => Number(await chart.getAttribute('data-points')) > 0, { timeout_ms: 20000 });
   await page.locator('#job-checkpoints table').waitFor();
   await browser.Shot('job');
+  assert.deepEqual(errors, []);
+});
+
+test('the compare view overlays a chosen job\'s success curve', async () => {
+  const { page, errors } = browser;
+  assert.ok(prior_id, 'needs the prior of the test before');
+  await page.goto(`${daemon.url}/#/compare`);
+  await page.check(`#compare-picker input[value="${prior_id}"]`);
+  await page.click('#compare-picker button[type=submit]');
+  const chart = page.locator('#compare-chart figure');
+  await page.locator('#compare-chart figure[data-series]').waitFor();
+  assert.equal(await chart.getAttribute('data-series'), '1');
+  assert.equal(await chart.getAttribute('data-bands'), '0');
+  assert.ok(Number(await chart.getAttribute('data-points')) > 0);
+  assert.match(await page.locator('#compare-chart .u-legend').textContent(), new RegExp(`#${prior_id} prior`));
+  await browser.Shot('compare-overlay');
   assert.deepEqual(errors, []);
 });
 

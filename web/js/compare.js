@@ -6,11 +6,12 @@
 
 import { Get } from './api.js';
 import { LineChart } from './charts.js';
-import { ListFrom, ReadJob, ReadMetrics, SuccessSeries } from './model.js';
+import { kTerminalStates, ListFrom, ReadJob, ReadMetrics, SuccessSeries } from './model.js';
 import { MeanBand } from './stats.js';
 import { FormatNumber, FormatPercent, h } from './util.js';
 
 const kMaxPoints = 1000;
+const kRefreshMs = 5000;
 
 async function SuccessOf(job_id) {
   const series = ReadMetrics(await Get(`/jobs/${job_id}/metrics`, { query: { max_points: kMaxPoints } }));
@@ -24,26 +25,30 @@ function JobLabel(job) {
   return parts.join(' ');
 }
 
-// A cell of the report table: numbers as they are, {mean, ci/lo/hi/half} as "mean ± half".
-function Cell(value) {
+// A cell of the report table: {n, mean, ci95: [lo, hi]} as "mean [lo, hi]" (success rates in
+// per cent, '–' when no seed finished), lists joined, numbers as they are.
+function Cell(value, column) {
+  const percent = /success/.test(column);
+  const Fmt = (v) => (percent ? FormatPercent(v) : FormatNumber(v));
   if (value === null || value === undefined) return '–';
-  if (typeof value === 'number') return FormatNumber(value);
-  if (Array.isArray(value)) return value.map(Cell).join(', ');
+  if (typeof value === 'number') return Fmt(value);
+  if (Array.isArray(value)) return value.length ? value.map((v) => Cell(v, column)).join(', ') : '–';
   if (typeof value === 'object' && value.mean !== undefined) {
+    if (value.n === 0) return '–';
     const ci = value.ci95 ?? value.ci;
-    let lo = value.lo ?? value.lower ?? (Array.isArray(ci) ? ci[0] : undefined);
-    let hi = value.hi ?? value.upper ?? (Array.isArray(ci) ? ci[1] : undefined);
+    let lo = value.lo ?? value.low ?? value.lower ?? (Array.isArray(ci) ? ci[0] : undefined);
+    let hi = value.hi ?? value.high ?? value.upper ?? (Array.isArray(ci) ? ci[1] : undefined);
     const half = value.half ?? value.half_width ?? (typeof ci === 'number' ? ci : undefined);
     if (lo === undefined && half !== undefined) [lo, hi] = [value.mean - half, value.mean + half];
-    let text = FormatNumber(value.mean);
-    if (lo !== undefined && hi !== undefined) text += ` [${FormatNumber(lo)}, ${FormatNumber(hi)}]`;
+    let text = Fmt(value.mean);
+    if (lo !== undefined && hi !== undefined) text += ` [${Fmt(lo)}, ${Fmt(hi)}]`;
     return text;
   }
   if (typeof value === 'object') return JSON.stringify(value);
   return String(value);
 }
 
-// The report as a table: one row per variant, one column per reported quantity.
+// The report as a table: one row per variant; the variant, then counts, then the statistics.
 export function ReportTable(body) {
   let rows = ListFrom(body, 'variants', 'rows', 'report');
   const source = body && (body.variants ?? body.report);
@@ -51,13 +56,19 @@ export function ReportTable(body) {
     rows = Object.entries(source).map(([variant, row]) => ({ variant, ...row }));
   }
   if (!rows.length) return h('p', { class: 'muted' }, 'no report yet');
-  const columns = [...new Set(rows.flatMap((r) => Object.keys(r)))];
-  columns.sort((a, b) => (a === 'variant' ? -1 : b === 'variant' ? 1 : 0));
+  const IsStat = (c) => rows.some((r) => r[c] && typeof r[c] === 'object' && !Array.isArray(r[c]));
+  const columns = [...new Set(rows.flatMap((r) => Object.keys(r)))].filter((c) => c !== 'variant');
+  const kOrder = ['peak_success', 'final_success', 'mean_episode_length'];
+  const Rank = (c) => (kOrder.includes(c) ? kOrder.indexOf(c) : kOrder.length);
+  columns.sort((a, b) => IsStat(a) - IsStat(b) || Rank(a) - Rank(b));
+  columns.unshift('variant');
+  const finished = body.finished !== undefined && body.total !== undefined
+                       ? ` · ${body.finished} of ${body.total} runs finished` : '';
   return h('table', { class: 'report', id: 'report-table' },
-           h('caption', {}, 'Mean over seeds, with the 95 % confidence interval in brackets'),
+           h('caption', {}, `Mean over seeds, with the 95 % confidence interval in brackets${finished}`),
            h('thead', {}, h('tr', {}, columns.map((c) => h('th', {}, c.replace(/_/g, ' '))))),
            h('tbody', {}, rows.map((r) => h('tr', { dataset: { variant: String(r.variant ?? '') } },
-                                           columns.map((c) => h('td', {}, Cell(r[c])))))));
+                                           columns.map((c) => h('td', {}, c === 'variant' ? r[c] : Cell(r[c], c)))))));
 }
 
 async function Children(ablation) {
@@ -97,7 +108,7 @@ async function ShowAblation(box, id, context) {
   } catch (error) {
     report_box.replaceChildren(h('p', { class: 'muted' }, `report: ${error.message}`));
   }
-  return chart;
+  return { chart, finished: kTerminalStates.includes(ablation.state) };
 }
 
 async function ShowJobs(box, ids) {
@@ -109,7 +120,7 @@ async function ShowJobs(box, ids) {
                                                                     h('td', {}, `peak ${FormatPercent(j.peak_success)} · final ${FormatPercent(j.final_success)}`)))));
   const chart = new LineChart(chart_slot, { title: 'Evaluation success rate', y_range: [0, 1], height: 320 });
   chart.Set(jobs.map((j, i) => ({ label: JobLabel(j), data: curves[i] })));
-  return chart;
+  return { chart, finished: jobs.every((j) => kTerminalStates.includes(j.state)) };
 }
 
 // Checkboxes of jobs to overlay and a list of ablations to open.
@@ -139,12 +150,31 @@ export function Mount(container, route, context) {
   const ablation = route.query.get('ablation');
   const ids = (route.query.get('jobs') || '').split(',').filter(Boolean);
   let chart = null;
-  const shown = ablation ? ShowAblation(main, ablation, context)
-              : ids.length ? ShowJobs(main, ids)
-              : Promise.resolve(main.replaceChildren(h('p', { class: 'muted' }, 'Pick jobs to overlay, or an ablation.')));
-  shown.then((c) => { chart = c || null; container.dataset.ready = 'true'; }).catch(context.report);
+  let timer = null;
+  let stopped = false;
+
+  // Draws the chosen comparison, and again every few seconds until its jobs have finished.
+  async function Show() {
+    if (!ablation && !ids.length) {
+      main.replaceChildren(h('p', { class: 'muted' }, 'Pick jobs to overlay, or an ablation.'));
+      return;
+    }
+    try {
+      const shown = ablation ? await ShowAblation(main, ablation, context) : await ShowJobs(main, ids);
+      if (chart) chart.Destroy();
+      chart = shown.chart;
+      if (stopped) return chart.Destroy();
+      container.dataset.ready = 'true';
+      if (!shown.finished) timer = setTimeout(Show, kRefreshMs);
+    } catch (error) {
+      context.report(error);
+    }
+  }
+  Show();
   ShowPickers(side, ids).catch(context.report);
   return () => {
+    stopped = true;
+    clearTimeout(timer);
     if (chart) chart.Destroy();
   };
 }

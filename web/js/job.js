@@ -4,7 +4,7 @@
 
 import { Download, FollowEvents, Get, Post } from './api.js';
 import { LineChart } from './charts.js';
-import { JobActions, ProgressBar, StateBadge } from './jobs.js';
+import { JobActions, JobRow, JobTable, ProgressBar, StateBadge } from './jobs.js';
 import { ChartGroupOf, kChartGroups, kTerminalStates, ListFrom, MergePoints, ReadJob,
          ReadMetrics, ReadProgress } from './model.js';
 import { FormatNumber, FormatTime, h } from './util.js';
@@ -75,8 +75,11 @@ export function Mount(container, route, context) {
   const children_box = h('div', { id: 'job-children' });
   const log_box = h('ol', { class: 'log', id: 'job-log', dataset: { empty: 'no log entries yet' } });
   const live = h('span', { class: 'muted live', id: 'job-live' }, 'connecting…');
-  container.append(header,
-                   h('section', { class: 'panel' }, h('div', { class: 'toolbar' }, h('h2', {}, 'Learning curves'), live), chart_grid),
+  const curves_panel = h('section', { class: 'panel' }, h('div', { class: 'toolbar' }, h('h2', {}, 'Learning curves'), live), chart_grid);
+  const runs_body = h('tbody');
+  const runs_panel = h('section', { class: 'panel', hidden: true },
+                       h('h2', {}, 'Runs of this study'), h('div', { class: 'table-wrap' }, JobTable(runs_body, 'job-runs')));
+  container.append(header, curves_panel, runs_panel,
                    h('div', { class: 'two-col' },
                      h('section', { class: 'panel' }, h('h2', {}, 'Result'), error_box, result_box, h('h2', {}, 'Checkpoints'), ckpt_box, children_box),
                      h('section', { class: 'panel' }, h('h2', {}, 'Spec'), spec_box)),
@@ -91,7 +94,7 @@ export function Mount(container, route, context) {
   function DrawHeader() {
     const links = [];
     if (job.kind === 'ablation') links.push(h('a', { href: `#/compare?ablation=${job.id}` }, 'compare variants'));
-    links.push(h('a', { href: `#/replay/${job.id}` }, 'replay'));
+    if (job.kind !== 'ablation') links.push(h('a', { href: `#/replay/${job.id}` }, 'replay'));
     header.replaceChildren(
         h('h1', {}, `#${job.id} ${job.kind}`, job.name ? ` · ${job.name}` : '', ' ', StateBadge(job.state)),
         h('div', { class: 'job-meta' },
@@ -138,10 +141,17 @@ export function Mount(container, route, context) {
     ScheduleDraw();
   }
 
+  // An ablation has no curves of its own: its runs are listed instead.
+  async function LoadRuns() {
+    const answer = await Get('/jobs', { query: { parent: id, limit: 500 } });
+    const runs = ListFrom(answer, 'jobs').map(ReadJob).sort((a, b) => a.id - b.id);
+    runs_body.replaceChildren(...runs.map((r) => JobRow(r, context, LoadJob)));
+  }
+
   async function LoadSide() {
     const checkpoints = await Get(`/jobs/${id}/checkpoints`).catch(() => []);
     ckpt_box.replaceChildren(CheckpointTable(ListFrom(checkpoints, 'checkpoints'), context));
-    if (job.children.length) {
+    if (job.children.length && job.kind !== 'ablation') {
       children_box.replaceChildren(h('h2', {}, 'Children'),
                                    h('p', {}, job.children.map((c) => h('a', { href: `#/job/${c}`, class: 'chip' }, `#${c}`))));
     }
@@ -160,6 +170,9 @@ export function Mount(container, route, context) {
       for (const e of ListFrom(job.raw.events ?? job.raw.log)) {
         if (!log_lines.some((l) => l.message === e.message && l.time === e.time)) Log(e.level || 'info', e.message, e.time);
       }
+      curves_panel.hidden = job.kind === 'ablation';
+      runs_panel.hidden = job.kind !== 'ablation';
+      if (job.kind === 'ablation') await LoadRuns();
       if (before !== job.state || kTerminalStates.includes(job.state)) await LoadSide();
       if (!stream_open || !metrics_loaded) await LoadMetrics();
       context.banner('');

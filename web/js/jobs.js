@@ -59,7 +59,7 @@ export function JobActions(job, context, after) {
   return actions;
 }
 
-function Row(job, context, refresh) {
+export function JobRow(job, context, refresh) {
   const links = [h('a', { href: `#/job/${job.id}` }, 'view')];
   if (job.kind === 'ablation') links.push(h('a', { href: `#/compare?ablation=${job.id}` }, 'compare'));
   if (job.kind !== 'ablation' && job.state === 'succeeded') {
@@ -70,12 +70,21 @@ function Row(job, context, refresh) {
            h('td', {}, job.kind, job.parent ? h('span', { class: 'muted' }, ` in #${job.parent}`) : ''),
            h('td', {}, job.variant || '–'),
            h('td', { class: 'num' }, job.seed === '' ? '–' : job.seed),
-           h('td', {}, StateBadge(job.state)),
+           h('td', { title: job.error ? job.error.message || '' : undefined }, StateBadge(job.state),
+             job.error && job.error.reason ? h('span', { class: 'muted reason' }, ` ${job.error.reason}`) : ''),
            h('td', { class: 'progress-cell' }, ProgressBar(job)),
            h('td', { class: 'num', dataset: { peak: String(job.peak_success ?? '') } },
              FormatPercent(job.peak_success)),
            h('td', { class: 'muted', title: FormatTime(job.created_at) }, FormatShortTime(job.created_at)),
            h('td', { class: 'actions' }, ...links, ...JobActions(job, context, refresh)));
+}
+
+// A table of job rows around `body` (a tbody).
+export function JobTable(body, id) {
+  return h('table', { class: 'jobs', id },
+           h('thead', {}, h('tr', {}, ['id', 'kind', 'variant', 'seed', 'state', 'progress',
+                                       'peak success', 'created', ''].map((t) => h('th', {}, t)))),
+           body);
 }
 
 export function Mount(container, route, context) {
@@ -92,10 +101,7 @@ export function Mount(container, route, context) {
   kind_filter.value = route.query.get('kind') || '';
   const body = h('tbody');
   const count = h('span', { class: 'muted' });
-  const table = h('table', { class: 'jobs', id: 'jobs-table' },
-                  h('thead', {}, h('tr', {}, ['id', 'kind', 'variant', 'seed', 'state', 'progress',
-                                              'peak success', 'created', ''].map((t) => h('th', {}, t)))),
-                  body);
+  const table = JobTable(body, 'jobs-table');
 
   async function Refresh() {
     clearTimeout(timer);
@@ -105,7 +111,7 @@ export function Mount(container, route, context) {
       });
       const list = ListFrom(answer, 'jobs').map(ReadJob);
       if (stopped) return;
-      body.replaceChildren(...list.map((j) => Row(j, context, Refresh)));
+      body.replaceChildren(...list.map((j) => JobRow(j, context, Refresh)));
       if (!list.length) body.append(h('tr', {}, h('td', { colspan: '9', class: 'muted' }, 'no jobs')));
       const more = answer && answer.next_after !== undefined ? answer.next_after !== null : list.length >= limit;
       count.textContent = `${list.length}${more ? '+' : ''} job${list.length === 1 ? '' : 's'}`;
