@@ -6,6 +6,7 @@
 #include "learner/checkpoint.h"
 #include "learner/config.h"
 #include "learner/needle_task.h"
+#include "learner/prior.h"
 #include "learner/toy_task.h"
 #include "learner/trainer.h"
 
@@ -256,4 +257,24 @@ RunResult RunEval(const RunRequest& request, const RunHooks& hooks) {
 }
 
 }  // namespace
+std::variant<Prior, std::string> LoadPrior(std::string_view checkpoint) {
+  auto unwrapped = UnwrapCheckpoint(checkpoint);
+  if (auto* e = std::get_if<std::string>(&unwrapped)) return "prior " + *e;
+  ByteReader reader(std::get<std::string_view>(unwrapped));
+  nlohmann::json spec =
+      nlohmann::json::parse(reader.GetString("spec"), nullptr, /*allow_exceptions=*/false);
+  if (!reader.ok() || spec.is_discarded() || spec.value("stage", "") != "prior") {
+    return std::string("prior checkpoint: not the checkpoint of a stage \"prior\" job");
+  }
+  auto made = MakeTrainer(spec);
+  if (auto* e = std::get_if<std::string>(&made)) return "prior checkpoint: " + *e;
+  Trainer& trainer = *std::get<0>(made);
+  if (auto error = trainer.LoadCheckpoint(checkpoint)) return "prior " + *error;
+  Prior prior;
+  prior.steps = trainer.env_steps();
+  prior.agent = std::make_unique<Td3>(std::move(trainer.agent()));
+  prior.spec = std::move(spec);
+  return prior;
+}
+
 }  // namespace needlerl::learner

@@ -208,4 +208,22 @@ double Td3::FlopsPerUpdate(int batch_size) const {
   return 2.0 * batch_size * (critic_step + actor_step / params_.policy_delay);
 }
 
+double PriorCriticGuidance::AddGradient(const Batch& batch, const MatrixT<float>& actions,
+                                        MatrixT<float>& grad_actions) {
+  const int in = prior_.input_dim(), ad = prior_.spec().action_dim;
+  const int n = static_cast<int>(actions.cols());
+  const float bound = static_cast<float>(prior_.spec().action_bound);
+  const float eps = static_cast<float>(epsilon_);
+  prior_.NormalizeInputs(batch.obs, batch.other_goal, s_);  // s¹, in × B
+  sa_.resize(in + ad, n);
+  sa_.topRows(in) = s_;
+  sa_.bottomRows(ad) = actions / bound;
+  const MatrixT<float>& q = prior_.critic(0).Forward(sa_, cache_);
+  // L = −ε mean Qⁿ: dL/dQ = −ε / B; dL/da = dL/d(a/bound) / bound. The prior stays frozen.
+  grad_q_.setConstant(1, n, -eps / n);
+  prior_.critic(0).Backward(grad_q_, cache_, /*want_input_grad=*/true, /*want_param_grad=*/false);
+  grad_actions += cache_.grad[0].bottomRows(ad) / bound;
+  return -eps * q.mean();
+}
+
 }  // namespace needlerl::learner

@@ -47,6 +47,25 @@ class ActorLossTerm {
                              MatrixT<float>& grad_actions) = 0;
 };
 
+// Stage 2's prior-critic guidance: with weight ε, the actor also climbs the frozen prior critic
+// Qⁿ(s¹, A(s²)), where s¹ = (obs, g1) is normalized by the prior's own normalizer (batch.obs and
+// batch.other_goal); the TD3 term gets weight 1 − ε. The prior must outlive this object.
+class PriorCriticGuidance : public ActorLossTerm {
+ public:
+  explicit PriorCriticGuidance(class Td3& prior) : prior_(prior) {}
+  void set_epsilon(double epsilon) { epsilon_ = epsilon; }
+  double q_weight() const override { return 1.0 - epsilon_; }
+  // Adds dL/da of L = −ε · mean Qⁿ(s¹, a) and returns that L.
+  double AddGradient(const Batch& batch, const MatrixT<float>& actions,
+                     MatrixT<float>& grad_actions) override;
+
+ private:
+  class Td3& prior_;
+  double epsilon_ = 1.0;
+  MatrixT<float> s_, sa_, grad_q_;
+  MlpCache<float> cache_;
+};
+
 struct UpdateStats {
   double critic_loss = 0;  // mean of the two critics' MSE
   double mean_q = 0;       // mean Q1(s, a) over the batch

@@ -7,6 +7,7 @@
 
 #include <gtest/gtest.h>
 
+#include "learner/prior.h"
 #include "learner/toy_task.h"
 #include "learner/trainer.h"
 
@@ -24,7 +25,9 @@ nlohmann::json ToySpec() {
             {"eval_every", 1000},
             {"eval_episodes", 10},
             {"checkpoint_every", 1500},
-            {"hidden_units", 32}}}};
+            {"hidden_units", 32},
+            {"batch_size", 64},
+            {"updates_per_step", 0.5}}}};
 }
 
 std::filesystem::path TempLog(const std::string& name) {
@@ -223,6 +226,48 @@ TEST(Trainer, NonFiniteLossEndsTheRunAsDiverged) {
   const TrainResult r = t.Run({});
   EXPECT_EQ(r.outcome, TrainOutcome::kDiverged);
   EXPECT_NE(r.message.find("critic_loss is nan at step"), std::string::npos) << r.message;
+}
+
+TEST(Prior, LoadsFrozenAgentAndGuidesWithItsCritic) {
+  Collected c;
+  RunJob({.spec = ToySpec(), .episode_log = TempLog("prior")}, c.Hooks());
+  EXPECT_NE(std::get<std::string>(LoadPrior("junk")).find("magic"), std::string::npos);
+  auto loaded = LoadPrior(c.last_checkpoint);
+  ASSERT_TRUE(std::holds_alternative<Prior>(loaded)) << std::get<std::string>(loaded);
+  Prior& prior = std::get<Prior>(loaded);
+  EXPECT_GE(prior.steps, 4000);
+  EXPECT_GT(prior.agent->normalizer().count(), 0);
+
+  // The guidance term: L = −ε mean Qⁿ(obs, g1, a), q_weight 1 − ε, dL/da by the prior critic.
+  Rng rng(4);
+  Batch batch;
+  batch.Resize(prior.agent->spec(), 8);
+  MatrixT<float> actions(2, 8), grad = MatrixT<float>::Zero(2, 8);
+  for (float& v : batch.obs.reshaped()) v = static_cast<float>(rng.Uniform(-1, 1));
+  for (float& v : batch.other_goal.reshaped()) v = static_cast<float>(rng.Uniform(-1, 1));
+  for (float& v : actions.reshaped()) v = static_cast<float>(rng.Uniform(-0.9, 0.9));
+  PriorCriticGuidance guidance(*prior.agent);
+  guidance.set_epsilon(0.25);
+  EXPECT_DOUBLE_EQ(guidance.q_weight(), 0.75);
+  const auto loss_at = [&](const MatrixT<float>& a) {
+    double sum = 0;
+    for (int j = 0; j < 8; ++j) {
+      sum += prior.agent->Q(std::span<const float>(batch.obs.col(j).data(), 2),
+                            std::span<const float>(batch.other_goal.col(j).data(), 2),
+                            std::span<const float>(a.col(j).data(), 2));
+    }
+    return -0.25 * sum / 8;
+  };
+  const double loss = guidance.AddGradient(batch, actions, grad);
+  EXPECT_NEAR(loss, loss_at(actions), 1e-5);
+  const float h = 1e-2f;
+  for (int k = 0; k < 2; ++k) {
+    MatrixT<float> up = actions, down = actions;
+    up(k, 3) += h;
+    down(k, 3) -= h;
+    const double numeric = (loss_at(up) - loss_at(down)) / (2 * h);
+    EXPECT_NEAR(grad(k, 3), numeric, 2e-2 * std::abs(numeric) + 1e-4) << "action " << k;
+  }
 }
 
 }  // namespace
