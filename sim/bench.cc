@@ -1,6 +1,8 @@
 // `needlerl bench sim`: one core, NeedlePickAndPlace, random actions and the scripted planner.
 #include "sim/bench.h"
 
+#include <time.h>
+
 #include <chrono>
 
 #include <nlohmann/json.hpp>
@@ -11,10 +13,23 @@
 namespace needlerl::sim {
 namespace {
 
-using Clock = std::chrono::steady_clock;
+// Time is this thread's CPU time, so the figure is per core even on a busy shared machine;
+// wall time is reported beside it.
+struct Clock {
+  struct time_point {
+    double cpu_s;
+    std::chrono::steady_clock::time_point wall;
+  };
+  static time_point now() {
+    timespec ts;
+    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+    return {ts.tv_sec + 1e-9 * ts.tv_nsec, std::chrono::steady_clock::now()};
+  }
+};
 
-double Seconds(Clock::time_point since) {
-  return std::chrono::duration<double>(Clock::now() - since).count();
+double Seconds(Clock::time_point since) { return Clock::now().cpu_s - since.cpu_s; }
+double WallSeconds(Clock::time_point since) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - since.wall).count();
 }
 
 struct Run {
@@ -23,6 +38,7 @@ struct Run {
   int successes = 0;
   double seconds = 0.0;  // stepping only (resets excluded)
   double reset_seconds = 0.0;
+  double wall_seconds = 0.0;
 };
 
 // Random actions in [-0.5, 0.5]^5 for `episodes` full episodes.
@@ -43,6 +59,7 @@ Run RunRandom(const TaskConfig& config, int episodes) {
       if (r.terminated || r.error) break;
     }
     run.seconds += Seconds(start);
+    run.wall_seconds += WallSeconds(start);
     ++run.episodes;
   }
   return run;
@@ -66,6 +83,7 @@ Run RunPlanner(const TaskConfig& config, int episodes) {
       if (r.terminated || r.error) break;
     }
     run.seconds += Seconds(start);
+    run.wall_seconds += WallSeconds(start);
     ++run.episodes;
   }
   return run;
@@ -85,13 +103,16 @@ int RunBench(std::ostream& out) {
       {"task", TaskName(config.task)},
       {"grasp", GraspModeName(config.grasp)},
       {"threads", 1},
+      {"clock", "thread CPU time (wall_env_steps_per_s: wall clock)"},
       {"random",
        {{"env_steps_per_s", random_rate},
+        {"wall_env_steps_per_s", random.steps / random.wall_seconds},
         {"steps", random.steps},
         {"episodes", random.episodes},
         {"reset_ms", 1e3 * random.reset_seconds / random.episodes}}},
       {"planner",
        {{"env_steps_per_s", planner.steps / planner.seconds},
+        {"wall_env_steps_per_s", planner.steps / planner.wall_seconds},
         {"steps", planner.steps},
         {"episodes", planner.episodes},
         {"success_rate", static_cast<double>(planner.successes) / planner.episodes}}},

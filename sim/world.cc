@@ -213,6 +213,9 @@ void World::PlaceArm(const Eigen::Isometry3d& tip, double jaw_rad) {
     dJointDestroy(grasp_joint_);
     grasp_joint_ = nullptr;
   }
+  dBodyEnable(jaw_[0]);
+  dBodyEnable(jaw_[1]);
+  jaws_enabled_ = true;
   PoseJaws(tip, jaw_rad);
   touching_ = {false, false};
 }
@@ -316,14 +319,14 @@ void World::AddPadContacts() {
   }
 }
 
-void World::Collide() {
+void World::Collide(bool with_jaws) {
   // Pairs are tested in a fixed order (not ODE's space order, which changes as geoms move), so
   // that the contact list, and with it the whole step, is reproducible.
   dJointGroupEmpty(contacts_.get());
-  touching_ = {false, false};
   contact_count_ = 0;
   std::array<dContact, kMaxContactsPerPair> found;
-  for (int i = 0; i < 2; ++i) {
+  if (with_jaws) touching_ = {false, false};
+  for (int i = 0; with_jaws && i < 2; ++i) {
     for (dGeomID g : needle_geoms_) {
       const int n = CollidePair(g, jaw_geom_[i], found.data());
       for (int k = 0; k < n; ++k) AddContact(found[k]);
@@ -422,10 +425,19 @@ void World::UpdateSleep() {
 }
 
 bool World::Substep(const Eigen::Isometry3d& from, const Eigen::Isometry3d& to, bool assisted) {
-  // Two exact shortcuts skip the solver: nothing can touch the sleeping needle, or the needle is
-  // held by the grasp joint clear of the pad. Otherwise the full dynamics run.
-  if (grasp_joint_ != nullptr && jaw_closing_ && NeedleMinZ() > kCarryClearanceM) {
+  // Shortcuts: nothing can touch the sleeping needle (no solver), the needle is held by the grasp
+  // joint clear of the pad (no solver), or held near the pad (solver without the jaws).
+  // Otherwise the full dynamics run.
+  const bool held = grasp_joint_ != nullptr && jaw_closing_;
+  if (!held && !jaws_enabled_) {
+    dBodyEnable(jaw_[0]);
+    dBodyEnable(jaw_[1]);
+    jaws_enabled_ = true;
+  }
+  if (held && NeedleMinZ() > kCarryClearanceM) {
     CarrySubstep(from, to);
+  } else if (held) {
+    HeldSubstep(from, to);
   } else if (grasp_joint_ == nullptr && !needle_awake() && !JawsNearNeedle()) {
     FreeSubstep(from, to);
   } else {
@@ -440,11 +452,7 @@ bool World::Substep(const Eigen::Isometry3d& from, const Eigen::Isometry3d& to, 
   return true;
 }
 
-void World::DynamicSubstep(const Eigen::Isometry3d& from, const Eigen::Isometry3d& to,
-                           bool assisted) {
-  Collide();
-  DriveJaws();
-  UpdateGraspJoint(assisted);
+void World::MoveWrist(const Eigen::Isometry3d& from, const Eigen::Isometry3d& to) {
   // The wrist is kinematic: placed at `from` and moving at the velocity that reaches `to`.
   const Eigen::Vector3d h0 = HingePoint(from), h1 = HingePoint(to);
   SetPose(wrist_, h0, from.linear());
@@ -453,6 +461,9 @@ void World::DynamicSubstep(const Eigen::Isometry3d& from, const Eigen::Isometry3
   const Eigen::Vector3d w = turn.axis() * (turn.angle() / kSubstepS);
   dBodySetLinearVel(wrist_, v.x(), v.y(), v.z());
   dBodySetAngularVel(wrist_, w.x(), w.y(), w.z());
+}
+
+void World::StepSolver() {
   dWorldStep(world_.get(), kSubstepS);
   if (grasp_joint_ != nullptr && Vec(grasp_feedback_.f1).norm() > kGraspHoldForceN) {
     dJointDestroy(grasp_joint_);
@@ -460,6 +471,15 @@ void World::DynamicSubstep(const Eigen::Isometry3d& from, const Eigen::Isometry3
   }
   ClampNeedleSpeed();
   UpdateSleep();
+}
+
+void World::DynamicSubstep(const Eigen::Isometry3d& from, const Eigen::Isometry3d& to,
+                           bool assisted) {
+  Collide(/*with_jaws=*/true);
+  DriveJaws();
+  UpdateGraspJoint(assisted);
+  MoveWrist(from, to);
+  StepSolver();
 }
 
 }  // namespace needlerl::sim

@@ -111,11 +111,16 @@ class World {
   void DynamicSubstep(const Eigen::Isometry3d& from, const Eigen::Isometry3d& to, bool assisted);
   void FreeSubstep(const Eigen::Isometry3d& from, const Eigen::Isometry3d& to);
   void CarrySubstep(const Eigen::Isometry3d& from, const Eigen::Isometry3d& to);
+  void HeldSubstep(const Eigen::Isometry3d& from, const Eigen::Isometry3d& to);
   // Moves wrist and jaws to `to` with opening `jaw_rad`, velocities matching the motion.
   void MoveArmKinematically(const Eigen::Isometry3d& to, double jaw_rad);
   // True if a jaw might touch the needle within the next substep (bounding boxes, with margin).
   bool JawsNearNeedle() const;
-  void Collide();
+  // Creates this substep's contacts: needle-pad, and needle-jaw unless with_jaws is false (then
+  // the jaw contact flags keep their values).
+  void Collide(bool with_jaws);
+  void MoveWrist(const Eigen::Isometry3d& from, const Eigen::Isometry3d& to);
+  void StepSolver();
   void AddPadContacts();
   void DriveJaws();
   void UpdateGraspJoint(bool assisted);
@@ -145,6 +150,7 @@ class World {
   Eigen::Isometry3d grasp_relative_ = Eigen::Isometry3d::Identity();  // needle in wrist frame
 
   bool jaw_closing_ = false;
+  bool jaws_enabled_ = true;  // false while held: the jaws are posed, not simulated
   std::array<bool, 2> touching_{};
   int contact_count_ = 0;
   int still_substeps_ = 0;

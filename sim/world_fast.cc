@@ -1,7 +1,8 @@
-// The two substeps of World that need no solver: free motion of the arm while nothing can touch
-// the sleeping needle, and carrying the needle on the assisted-grasp joint clear of the pad. Both
-// reproduce what the solver would compute (the jaws follow their velocity law; a needle bound
-// rigidly to the kinematic wrist moves with it) at a fraction of the cost.
+// The substeps of World that skip all or part of the solver: free motion of the arm while nothing
+// can touch the sleeping needle, carrying the needle on the assisted-grasp joint clear of the pad,
+// and holding it on that joint near the pad. They reproduce what the full solver would compute
+// (the jaws follow their velocity law; a needle bound rigidly to the kinematic wrist moves with
+// it; jaws gripping a bound needle do not move relative to it) at a fraction of the cost.
 #include <algorithm>
 
 #include "sim/kinematics.h"
@@ -77,6 +78,21 @@ void World::CarrySubstep(const Eigen::Isometry3d& from, const Eigen::Isometry3d&
   contact_count_ = 0;
   MoveArmKinematically(to, JawAngle());
   SetMotion(needle_, BodyPose(needle_), BodyPose(wrist_) * grasp_relative_);
+}
+
+void World::HeldSubstep(const Eigen::Isometry3d& from, const Eigen::Isometry3d& to) {
+  // The needle is bound to the wrist but may touch the pad, so the solver runs for it, its joint
+  // and its pad contacts. The jaws keep their grip on it: they are posed, not simulated.
+  if (jaws_enabled_) {
+    dBodyDisable(jaw_[0]);
+    dBodyDisable(jaw_[1]);
+    jaws_enabled_ = false;
+  }
+  const double opening = JawAngle();
+  Collide(/*with_jaws=*/false);
+  MoveWrist(from, to);
+  StepSolver();
+  MoveArmKinematically(to, opening);
 }
 
 }  // namespace needlerl::sim
