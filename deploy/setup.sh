@@ -45,3 +45,10 @@ if [ -f web/package-lock.json ]; then
     cp web/package-lock.json "$stamp"
   fi
 fi
+# The JSON Schema validator of the spec agreement test, from its committed lockfile.
+stamp=tests/server/node_modules/.needlerl-lock
+if [ ! -f "$stamp" ] || ! cmp -s tests/server/package-lock.json "$stamp"; then
+  echo "setup.sh: npm ci in tests/server/"
+  (cd tests/server && npm ci --no-audit --no-fund --loglevel=error >/dev/null)
+  cp tests/server/package-lock.json "$stamp"
+fi

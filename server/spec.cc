@@ -171,10 +171,10 @@ json PriorReference(const json& ref, const SpecContext& context, NewJob* job, bo
 }
 
 ValidatedSpec Prior(const json& spec, const JobRunner& runner, const SpecLimits& limits) {
-  CheckKeys(spec, With(kCommonKeys, {"preset", "seed", "config"}), "");
+  CheckKeys(spec, With(kCommonKeys, {"preset", "seed", "task", "config"}), "");
   ValidatedSpec out{Common(spec, "prior", limits), {}};
-  out.root.spec.update(NormalizeLearning(PickLearning(spec, "prior", {"preset", "seed", "config"}),
-                                         runner, limits, ""));
+  out.root.spec.update(NormalizeLearning(
+      PickLearning(spec, "prior", {"preset", "seed", "task", "config"}), runner, limits, ""));
   return out;
 }
 
@@ -351,7 +351,7 @@ std::variant<ValidatedSpec, SpecError> ValidateSpec(const json& spec, const JobR
 
 json LearningPart(const json& normalized) {
   json out = json::object();
-  for (const char* key : {"stage", "preset", "seed", "variant", "config"}) {
+  for (const char* key : {"stage", "preset", "seed", "variant", "task", "config"}) {
     if (normalized.contains(key)) out[key] = normalized[key];
   }
   return out;

@@ -5,3 +5,12 @@ needlerl_test(server_http_test unit SOURCES http_test.cc
               LIBS needlerl_server PkgConfig::HTTPLIB PkgConfig::OPENSSL Threads::Threads)
 needlerl_test(server_spec_test unit SOURCES spec_test.cc LIBS needlerl_server)
 needlerl_test(server_results_test unit SOURCES results_test.cc LIBS needlerl_server)
+needlerl_test(server_spec_schema_test unit SOURCES spec_schema_test.cc LIBS needlerl_server)
+target_compile_definitions(server_spec_schema_test PRIVATE
+  NEEDLERL_SPEC_CASES="${CMAKE_CURRENT_SOURCE_DIR}/spec_cases.json")
+# The same cases against the JSON Schemas, with ajv from tests/server/package-lock.json
+# (deploy/setup.sh runs npm ci here).
+add_test(NAME server.schema_agreement
+  COMMAND node ${CMAKE_CURRENT_SOURCE_DIR}/schema_check.mjs ${PROJECT_SOURCE_DIR}/schema
+          ${CMAKE_CURRENT_SOURCE_DIR}/spec_cases.json)
+set_tests_properties(server.schema_agreement PROPERTIES LABELS unit TIMEOUT 60)
