@@ -18,7 +18,7 @@ constexpr double kGraspDzM = -0.001;  // tip height relative to the needle point
 constexpr double kLiftZM = 0.034;     // lift straight up to the place height first
 constexpr double kReachedM = 2e-4;    // waypoint tolerance (max norm)
 constexpr double kYawReachedRad = 0.01;
-constexpr int kCloseSteps = 2;
+constexpr int kCloseSteps = 1;
 constexpr double kLostM = 0.012;  // needle point this far from the tip: the grasp was lost
 
 double WrapPi(double a) {

@@ -429,6 +429,7 @@ bool World::Substep(const Eigen::Isometry3d& from, const Eigen::Isometry3d& to, 
   // joint clear of the pad (no solver), or held near the pad (solver without the jaws).
   // Otherwise the full dynamics run.
   const bool held = grasp_joint_ != nullptr && jaw_closing_;
+  const bool needle_was_awake = needle_awake();
   if (!held && !jaws_enabled_) {
     dBodyEnable(jaw_[0]);
     dBodyEnable(jaw_[1]);
@@ -438,10 +439,10 @@ bool World::Substep(const Eigen::Isometry3d& from, const Eigen::Isometry3d& to, 
     CarrySubstep(from, to);
   } else if (held) {
     HeldSubstep(from, to);
-  } else if (grasp_joint_ == nullptr && !needle_awake() && !JawsNearNeedle()) {
+  } else if (grasp_joint_ == nullptr && !needle_awake() && !JawsTouchSleepingNeedle()) {
     FreeSubstep(from, to);
   } else {
-    DynamicSubstep(from, to, assisted);
+    DynamicSubstep(from, to, assisted, /*collided=*/!needle_was_awake);
   }
   for (dBodyID b : {needle_, jaw_[0], jaw_[1]}) {
     if (!Finite(dBodyGetPosition(b), 3) || !Finite(dBodyGetQuaternion(b), 4) ||
@@ -474,8 +475,8 @@ void World::StepSolver() {
 }
 
 void World::DynamicSubstep(const Eigen::Isometry3d& from, const Eigen::Isometry3d& to,
-                           bool assisted) {
-  Collide(/*with_jaws=*/true);
+                           bool assisted, bool collided) {
+  if (!collided) Collide(/*with_jaws=*/true);
   DriveJaws();
   UpdateGraspJoint(assisted);
   MoveWrist(from, to);

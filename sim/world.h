@@ -108,7 +108,9 @@ class World {
   void BuildJaws();
   void PoseJaws(const Eigen::Isometry3d& tip, double jaw_rad);
   // The three kinds of substep (world.cc, world_fast.cc).
-  void DynamicSubstep(const Eigen::Isometry3d& from, const Eigen::Isometry3d& to, bool assisted);
+  // `collided`: this substep's contacts were already made (by JawsTouchSleepingNeedle).
+  void DynamicSubstep(const Eigen::Isometry3d& from, const Eigen::Isometry3d& to, bool assisted,
+                      bool collided);
   void FreeSubstep(const Eigen::Isometry3d& from, const Eigen::Isometry3d& to);
   void CarrySubstep(const Eigen::Isometry3d& from, const Eigen::Isometry3d& to);
   void HeldSubstep(const Eigen::Isometry3d& from, const Eigen::Isometry3d& to);
@@ -116,6 +118,8 @@ class World {
   void MoveArmKinematically(const Eigen::Isometry3d& to, double jaw_rad);
   // True if a jaw might touch the needle within the next substep (bounding boxes, with margin).
   bool JawsNearNeedle() const;
+  // For a sleeping needle: makes this substep's contacts and says whether a jaw touches it.
+  bool JawsTouchSleepingNeedle();
   // Creates this substep's contacts: needle-pad, and needle-jaw unless with_jaws is false (then
   // the jaw contact flags keep their values).
   void Collide(bool with_jaws);

@@ -51,6 +51,17 @@ bool World::JawsNearNeedle() const {
   return false;
 }
 
+bool World::JawsTouchSleepingNeedle() {
+  if (!JawsNearNeedle()) {
+    dJointGroupEmpty(contacts_.get());
+    contact_count_ = 0;
+    touching_ = {false, false};
+    return false;
+  }
+  Collide(/*with_jaws=*/true);  // wakes the needle if a jaw touches it
+  return touching_[0] || touching_[1];
+}
+
 void World::MoveArmKinematically(const Eigen::Isometry3d& to, double jaw_rad) {
   const Eigen::Isometry3d wrist_before = BodyPose(wrist_);
   const std::array<Eigen::Isometry3d, 2> jaw_before = {BodyPose(jaw_[0]), BodyPose(jaw_[1])};
