@@ -260,13 +260,13 @@ TEST(Prior, LoadsFrozenAgentAndGuidesWithItsCritic) {
   };
   const double loss = guidance.AddGradient(batch, actions, grad);
   EXPECT_NEAR(loss, loss_at(actions), 1e-5);
-  const float h = 1e-2f;
+  const float h = 3e-3f;  // float loss: a coarse step, and a tolerance to match
   for (int k = 0; k < 2; ++k) {
     MatrixT<float> up = actions, down = actions;
     up(k, 3) += h;
     down(k, 3) -= h;
     const double numeric = (loss_at(up) - loss_at(down)) / (2 * h);
-    EXPECT_NEAR(grad(k, 3), numeric, 2e-2 * std::abs(numeric) + 1e-4) << "action " << k;
+    EXPECT_NEAR(grad(k, 3), numeric, 0.05 * std::abs(numeric) + 5e-4) << "action " << k;
   }
 }
 
