@@ -53,16 +53,24 @@ export async function WaitFor(what, probe, { timeout_ms = 60000, interval_ms = 2
 }
 
 // Starts `needlerl serve` on a free port with a fresh data dir; resolves once /healthz answers.
-export async function StartDaemon({ workers = 2 } = {}) {
+// With `token`, the daemon requires it as a bearer token on every /api request.
+export async function StartDaemon({ workers = 2, token = '' } = {}) {
   if (process.env.NEEDLERL_URL) return { url: process.env.NEEDLERL_URL.replace(/\/$/, ''), Stop: async () => {} };
   const bin = process.env.NEEDLERL_BIN;
   assert.ok(bin && fs.existsSync(bin), `NEEDLERL_BIN must name the needlerl binary, got '${bin}'`);
   const data = fs.mkdtempSync(path.join(os.tmpdir(), 'needlerl-browser-data-'));
   const port = await FreePort();
   const url = `http://127.0.0.1:${port}`;
-  const child = spawn(bin, ['serve', '--listen', `127.0.0.1:${port}`, '--data', data, '--web', kWeb,
-                            '--workers', String(workers)],
-                      { stdio: ['ignore', 'pipe', 'pipe'] });
+  const args = ['serve', '--listen', `127.0.0.1:${port}`, '--data', data, '--web', kWeb,
+                '--workers', String(workers)];
+  if (token) {
+    const token_file = path.join(data, 'token');
+    fs.writeFileSync(token_file, `${token}\n`, { mode: 0o600 });
+    args.push('--token-file', token_file);
+  }
+  const env = { ...process.env };
+  delete env.NEEDLERL_TOKEN;
+  const child = spawn(bin, args, { stdio: ['ignore', 'pipe', 'pipe'], env });
   let output = '';
   child.stdout.on('data', (d) => (output += d));
   child.stderr.on('data', (d) => (output += d));
@@ -138,11 +146,13 @@ export async function OpenBrowser(base_url) {
 }
 
 // JSON over the daemon's API, for setting up and checking what the page shows.
-export function Api(base_url) {
+export function Api(base_url, token = '') {
   async function Call(method, route, body) {
+    const headers = body === undefined ? {} : { 'Content-Type': 'application/json' };
+    if (token) headers.Authorization = `Bearer ${token}`;
     const response = await fetch(`${base_url}/api/v1${route}`, {
       method,
-      headers: body === undefined ? {} : { 'Content-Type': 'application/json' },
+      headers,
       body: body === undefined ? undefined : JSON.stringify(body),
     });
     const text = await response.text();

@@ -83,6 +83,7 @@ token_form.hidden = !GetToken();
 token_form.addEventListener('submit', async (event) => {
   event.preventDefault();
   SetToken(token_input.value.trim());
+  ShowBanner('');
   await LoadInfo();
   Route();
 });

@@ -66,7 +66,8 @@ export function JobRow(job, context, refresh) {
     links.push(h('a', { href: `#/replay/${job.id}` }, 'replay'));
   }
   return h('tr', { dataset: { jobId: String(job.id), state: job.state, kind: job.kind } },
-           h('td', { class: 'num' }, h('a', { href: `#/job/${job.id}` }, `#${job.id}`)),
+           h('td', { class: 'num' }, h('a', { href: `#/job/${job.id}` }, `#${job.id}`),
+             job.name ? h('div', { class: 'muted job-name', title: job.name }, job.name) : ''),
            h('td', {}, job.kind, job.parent ? h('span', { class: 'muted' }, ` in #${job.parent}`) : ''),
            h('td', {}, job.variant || '–'),
            h('td', { class: 'num' }, job.seed === '' ? '–' : job.seed),

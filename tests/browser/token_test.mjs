@@ -1,0 +1,50 @@
+// A daemon started with a token: the page asks for it, keeps it in localStorage, and then
+// lists jobs; a wrong token is refused with the server's message.
+
+import assert from 'node:assert/strict';
+import { after, before, test } from 'node:test';
+
+import { Api, OpenBrowser, StartDaemon } from './harness.mjs';
+
+const kToken = 'browser-test-token-3f9c';
+let daemon;
+let browser;
+
+before(async () => {
+  daemon = await StartDaemon({ token: kToken });
+  browser = await OpenBrowser(daemon.url);
+});
+
+after(async () => {
+  if (browser) await browser.Close();
+  if (daemon) await daemon.Stop();
+});
+
+test('the page asks for the token, stores it and then lists jobs', async () => {
+  const { page, errors } = browser;
+  const api = Api(daemon.url, kToken);
+  const job = await api.Post('/jobs', { kind: 'prior', preset: 'smoke', seed: 4, name: 'token-check' });
+  assert.equal((await Api(daemon.url).Call('GET', '/jobs')).status, 401);
+
+  await page.goto(`${daemon.url}/#/jobs`);
+  await page.locator('#token-form').waitFor();
+  assert.match(await page.locator('#banner').textContent(), /token/i);
+
+  await page.fill('#token-input', 'wrong');
+  await page.click('#token-form button');
+  await page.locator('#banner:has-text("token")').waitFor();
+  assert.equal(await page.locator(`#jobs-table tr[data-job-id="${job.id}"]`).count(), 0);
+
+  await page.fill('#token-input', kToken);
+  await page.click('#token-form button');
+  await page.locator(`#jobs-table tr[data-job-id="${job.id}"]`).waitFor();
+  assert.equal(await page.locator('#banner').isHidden(), true);
+  assert.equal(await page.evaluate(() => localStorage.getItem('needlerl.token')), kToken);
+
+  // The stored token is used after a reload.
+  await page.reload();
+  await page.locator(`#jobs-table tr[data-job-id="${job.id}"]`).waitFor();
+  await browser.Shot('jobs-token');
+  await api.Call('POST', `/jobs/${job.id}/cancel`);
+  assert.deepEqual(errors.filter((e) => !/status of 401/.test(e)), []);
+});
