@@ -6,3 +6,4 @@ needlerl_test(learner_toy_learning_test learning SOURCES toy_learning_test.cc LI
 needlerl_test(learner_job_test unit SOURCES job_test.cc LIBS needlerl_learner)
 needlerl_test(learner_needle_reach_learning_test learning SOURCES needle_reach_learning_test.cc
               LIBS needlerl_learner)
+needlerl_test(learner_td3_test unit SOURCES td3_test.cc LIBS needlerl_learner)

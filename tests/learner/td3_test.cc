@@ -1,0 +1,122 @@
+#include "learner/td3.h"
+
+#include <atomic>
+#include <cstdlib>
+
+#include <gtest/gtest.h>
+
+// Counts heap allocations (malloc is what Eigen and operator new both end in) so the test can
+// show a training step makes none. Not under AddressSanitizer, which owns malloc itself.
+#if defined(__SANITIZE_ADDRESS__)
+#define NEEDLERL_COUNT_MALLOC 0
+#else
+#define NEEDLERL_COUNT_MALLOC 1
+namespace {
+std::atomic<int64_t> g_allocations{0};
+}  // namespace
+extern "C" {
+void* __libc_malloc(size_t size);
+void* __libc_calloc(size_t n, size_t size);
+void* __libc_realloc(void* p, size_t size);
+void* malloc(size_t size) {
+  ++g_allocations;
+  return __libc_malloc(size);
+}
+void* calloc(size_t n, size_t size) {
+  ++g_allocations;
+  return __libc_calloc(n, size);
+}
+void* realloc(void* p, size_t size) {
+  ++g_allocations;
+  return __libc_realloc(p, size);
+}
+}
+#endif
+
+namespace needlerl::learner {
+namespace {
+
+TaskSpec Spec() {
+  TaskSpec s;
+  s.obs_dim = 6;
+  s.goal_dim = 3;
+  s.action_dim = 2;
+  s.action_bound = 0.5;
+  s.max_steps = 10;
+  return s;
+}
+
+Batch RandomBatch(int n, Rng& rng) {
+  Batch b;
+  b.Resize(Spec(), n);
+  for (auto* m : {&b.obs, &b.obs_next, &b.goal, &b.other_goal}) {
+    for (float& v : m->reshaped()) v = static_cast<float>(rng.Uniform(-1, 1));
+  }
+  for (float& v : b.action.reshaped()) v = static_cast<float>(rng.Uniform(-0.5, 0.5));
+  for (int j = 0; j < n; ++j) {
+    b.terminated(0, j) = j % 3 == 0;
+    b.reward(0, j) = b.terminated(0, j) - 1;
+  }
+  return b;
+}
+
+TEST(Td3, TrainingStepAllocatesNothingAfterWarmUp) {
+#if !NEEDLERL_COUNT_MALLOC
+  GTEST_SKIP() << "malloc is AddressSanitizer's in this build";
+#else
+  Td3 agent(Spec(), {.hidden = {32, 32}}, 1);
+  Rng rng(2), noise(3);
+  const Batch batch = RandomBatch(64, rng);
+  agent.Update(batch, noise);
+  agent.Update(batch, noise);  // both the critic-only and the actor step have run once
+  const int64_t before = g_allocations.load();
+  for (int i = 0; i < 10; ++i) agent.Update(batch, noise);
+  EXPECT_EQ(g_allocations.load() - before, 0);
+  // The counter does see Eigen's allocations: a new batch size resizes the work buffers.
+  const Batch other = RandomBatch(65, rng);
+  agent.Update(other, noise);
+  EXPECT_GT(g_allocations.load() - before, 0);
+#endif
+}
+
+TEST(Td3, DelayedActorAndPolyakTargets) {
+  const double tau = 0.05;
+  Td3 agent(Spec(), {.hidden = {16}, .tau = tau, .policy_delay = 2}, 1);
+  Rng rng(2), noise(3);
+  const Batch batch = RandomBatch(32, rng);
+  const VectorT<float> actor0 = agent.actor().params();
+  const VectorT<float> critic_target0 = agent.critic_target(0).params();
+  EXPECT_EQ(agent.critic_target(0).params(), agent.critic(0).params());  // targets start equal
+
+  UpdateStats s1 = agent.Update(batch, noise);
+  EXPECT_FALSE(s1.actor_updated);
+  EXPECT_EQ(agent.actor().params(), actor0);                   // no actor step yet
+  EXPECT_EQ(agent.critic_target(0).params(), critic_target0);  // nor target update
+  EXPECT_NE(agent.critic(0).params(), critic_target0);         // but the critic learned
+
+  UpdateStats s2 = agent.Update(batch, noise);
+  EXPECT_TRUE(s2.actor_updated);
+  EXPECT_NE(agent.actor().params(), actor0);
+  // target ← (1 − τ) target + τ online, after the second critic step.
+  const VectorT<double> expected =
+      (1 - tau) * critic_target0.cast<double>() + tau * agent.critic(0).params().cast<double>();
+  EXPECT_LT((agent.critic_target(0).params().cast<double>() - expected).cwiseAbs().maxCoeff(),
+            1e-6);
+  EXPECT_TRUE(std::isfinite(s2.critic_loss) && std::isfinite(s2.actor_loss));
+}
+
+TEST(Td3, ActionsStayWithinTheBound) {
+  Td3 agent(Spec(), {.hidden = {16}}, 5);
+  agent.actor().params() *= 100.0f;  // saturate the tanh
+  std::array<float, 6> obs{1, -1, 2, -2, 3, -3};
+  std::array<float, 3> goal{0.5f, 0.5f, 0.5f};
+  std::array<float, 2> a{};
+  agent.Act(obs, goal, a);
+  for (float v : a) {
+    EXPECT_LE(std::abs(v), 0.5f);
+    EXPECT_GT(std::abs(v), 0.4f);
+  }
+}
+
+}  // namespace
+}  // namespace needlerl::learner
