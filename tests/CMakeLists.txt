@@ -18,6 +18,7 @@ endfunction()
 add_subdirectory(sim)
 add_subdirectory(learner)
 add_subdirectory(server)
+add_subdirectory(e2e)
 add_subdirectory(browser)
 
 # A smoke check of the binary itself.

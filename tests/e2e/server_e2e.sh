@@ -1,0 +1,189 @@
+#!/usr/bin/env bash
+# End-to-end check of `needlerl serve` with curl and jq: a real daemon on a free loopback port with
+# a fresh data directory, stopped by pid. Usage: server_e2e.sh PATH/TO/needlerl
+set -euo pipefail
+
+bin=$(realpath "$1")
+work=$(mktemp -d "${TMPDIR:-/tmp}/needlerl-e2e.XXXXXX")
+token="e2e-token-$(od -An -N8 -tx1 /dev/urandom | tr -d ' \n')"
+printf '%s\n' "$token" >"$work/token"
+mkdir -p "$work/web"
+pid=""
+port=""
+
+cleanup() {
+  if [ -n "$pid" ] && kill -0 "$pid" 2>/dev/null; then kill -KILL "$pid" 2>/dev/null || true; fi
+  rm -rf "$work"
+}
+trap cleanup EXIT
+
+fail() {
+  echo "FAIL: $*" >&2
+  for log in "$work"/daemon.*.log; do
+    [ -f "$log" ] && { echo "--- $log" >&2; grep -v "^ODE Message\|^$" "$log" | tail -20 >&2; }
+  done
+  exit 1
+}
+step() { echo "== $*"; }
+
+# Starts the daemon on port 0 and reads the port it bound from its log.
+start_daemon() {
+  local n=$1
+  "$bin" serve --listen 127.0.0.1:0 --data "$work/data" --web "$work/web" \
+    --token-file "$work/token" --workers 2 >"$work/daemon.$n.log" 2>&1 &
+  pid=$!
+  for _ in $(seq 1 300); do
+    port=$(grep -o 'listening on http://127.0.0.1:[0-9]*' "$work/daemon.$n.log" | grep -o '[0-9]*$' || true)
+    [ -n "$port" ] && return 0
+    kill -0 "$pid" 2>/dev/null || fail "daemon exited at start"
+    sleep 0.1
+  done
+  fail "daemon did not report its port"
+}
+
+# api METHOD PATH [curl args...]: prints the body, then the status on the last line.
+api() {
+  local method=$1 path=$2
+  shift 2
+  curl -sS -X "$method" -H "Authorization: Bearer $token" -w '\n%{http_code}' "$@" \
+    "http://127.0.0.1:$port$path"
+}
+body() { sed '$d'; }
+status() { tail -n1; }
+expect_status() {
+  local want=$1 got
+  shift
+  got=$(api "$@" | status)
+  [ "$got" = "$want" ] || fail "$* answered $got, expected $want"
+}
+submit() { api POST /api/v1/jobs -H 'Content-Type: application/json' -d "$1" | body | jq -r .id; }
+job() { api GET "/api/v1/jobs/$1" | body; }
+
+# wait_for ID JQ_CONDITION SECONDS
+wait_for() {
+  local id=$1 cond=$2 limit=$3 start=$SECONDS
+  while [ $((SECONDS - start)) -lt "$limit" ]; do
+    if job "$id" | jq -e "$cond" >/dev/null 2>&1; then return 0; fi
+    sleep 0.2
+  done
+  fail "job $id: '$cond' not reached in ${limit}s: $(job "$id" | jq -c '{state, progress, error}')"
+}
+
+start_daemon 1
+
+step "auth and health"
+code=$(curl -s -o /dev/null -w '%{http_code}' "http://127.0.0.1:$port/api/v1/jobs")
+[ "$code" = 401 ] || fail "no token answered $code, expected 401"
+curl -s "http://127.0.0.1:$port/api/v1/jobs" | jq -e '.error.code == "unauthorized"' >/dev/null ||
+  fail "401 body is not the error shape"
+curl -sf "http://127.0.0.1:$port/healthz" | jq -e '.ok == true' >/dev/null || fail "healthz"
+curl -sf "http://127.0.0.1:$port/metrics" | grep -q '^needlerl_workers 2$' || fail "/metrics"
+
+step "bad requests"
+expect_status 400 POST /api/v1/jobs -d '{"kind": "prior",'
+api POST /api/v1/jobs -d '{"kind": "prior",' | body | jq -e '.error.code == "malformed_json"' >/dev/null ||
+  fail "malformed JSON error code"
+head -c 2000000 /dev/zero | tr '\0' ' ' >"$work/big.json"
+expect_status 413 POST /api/v1/jobs --data-binary "@$work/big.json"
+expect_status 400 POST /api/v1/jobs -d '{"kind": "prior", "seed": -4}'
+api POST /api/v1/jobs -d '{"kind": "prior", "seed": -4}' | body | jq -e '.error.field == "seed"' >/dev/null ||
+  fail "invalid spec does not name the field"
+expect_status 400 GET /../../etc/passwd --path-as-is
+expect_status 400 GET /%2e%2e/%2e%2e/etc/passwd --path-as-is
+expect_status 404 GET /api/v1/jobs/424242
+
+step "smoke prior to succeeded"
+prior=$(submit '{"kind": "prior", "name": "e2e prior", "preset": "smoke"}')
+[ "$prior" -ge 1 ] || fail "no job id"
+job "$prior" | jq -e '.spec.config.total_steps > 0 and .spec.preset == "smoke"' >/dev/null ||
+  fail "stored spec is not normalized"
+wait_for "$prior" '.state == "succeeded"' 240
+job "$prior" | jq -e '.result.peak_success >= 0 and .progress.fraction == 1' >/dev/null ||
+  fail "result or progress missing"
+
+step "metrics and downsampling"
+api GET "/api/v1/jobs/$prior/metrics" | body >"$work/metrics.json"
+n=$(jq '.series["eval/success_rate"] | length' "$work/metrics.json")
+[ "$n" -ge 3 ] || fail "expected >= 3 evaluation points, got $n"
+api GET "/api/v1/jobs/$prior/metrics?names=eval/success_rate&max_points=2" | body >"$work/few.json"
+jq -e '.downsampled == true and (.series["eval/success_rate"] | length) <= 2' "$work/few.json" >/dev/null ||
+  fail "max_points=2 not honoured: $(cat "$work/few.json")"
+
+step "checkpoint download and sha256"
+ckpt=$(api GET "/api/v1/jobs/$prior/checkpoints" | body | jq -r '[.checkpoints[] | select(.kind == "final")][0].id')
+[ "$ckpt" != null ] || fail "no final checkpoint"
+curl -sf -D "$work/headers" -H "Authorization: Bearer $token" -o "$work/ckpt.bin" \
+  "http://127.0.0.1:$port/api/v1/checkpoints/$ckpt" || fail "download"
+want=$(grep -i '^x-checkpoint-sha256:' "$work/headers" | awk '{print $2}' | tr -d '\r')
+got=$(sha256sum "$work/ckpt.bin" | awk '{print $1}')
+[ -n "$want" ] && [ "$want" = "$got" ] || fail "sha256 header '$want' != file '$got'"
+
+step "idempotent resubmit"
+first=$(api POST /api/v1/jobs -H 'Idempotency-Key: e2e-1' -d '{"kind": "eval", "checkpoint": '"$ckpt"', "episodes": 3, "record_episodes": 1}')
+again=$(api POST /api/v1/jobs -H 'Idempotency-Key: e2e-1' -d '{"kind": "eval", "checkpoint": '"$ckpt"', "episodes": 3, "record_episodes": 1}')
+[ "$(echo "$first" | status)" = 201 ] && [ "$(echo "$again" | status)" = 200 ] || fail "idempotency statuses"
+[ "$(echo "$first" | body | jq .id)" = "$(echo "$again" | body | jq .id)" ] || fail "resubmit made a new job"
+eval_job=$(echo "$first" | body | jq .id)
+wait_for "$eval_job" '.state == "succeeded"' 120
+api GET "/api/v1/jobs/$eval_job/episodes" | body | jq -e '.episodes | length == 1' >/dev/null ||
+  fail "eval recorded no episode"
+
+step "target and ablation name the prior"
+target=$(submit '{"kind": "target", "prior": {"job": '"$prior"'}, "preset": "smoke"}')
+job "$target" | jq -e --argjson p "$prior" '.depends_on == [$p] and .spec.variant == "ours"' >/dev/null ||
+  fail "target does not depend on its prior"
+study=$(submit '{"kind": "ablation", "name": "e2e study", "variants": ["ours", "her"], "seeds": 2, "prior": {"job": '"$prior"'}, "preset": "smoke", "priority": -1}')
+job "$study" | jq -e '.children | length == 4' >/dev/null || fail "ablation did not expand to 4 runs"
+# Stop the study early (200), unless its runs have already ended (409).
+code=$(api POST "/api/v1/jobs/$study/cancel" -d "" | status)
+[ "$code" = 200 ] || [ "$code" = 409 ] || fail "cancel study answered $code"
+wait_for "$study" '.state | IN("succeeded", "failed", "cancelled")' 120
+api GET "/api/v1/jobs/$study/report" | body | jq -e '.variants.ours.runs == 2 and .variants.her.runs == 2 and .total == 4' >/dev/null ||
+  fail "ablation report: $(api GET "/api/v1/jobs/$study/report" | body)"
+api POST "/api/v1/jobs/$target/cancel" -d "" >/dev/null
+
+step "cancel a running job and retry it"
+long=$(submit '{"kind": "prior", "preset": "smoke", "config": {"total_steps": 400000, "checkpoint_every": 2000}}')
+wait_for "$long" '.state == "running" and .progress.steps_done > 2000' 120
+expect_status 409 DELETE "/api/v1/jobs/$long"
+expect_status 200 POST "/api/v1/jobs/$long/cancel" -d ""
+wait_for "$long" '.state == "cancelled"' 60
+expect_status 200 POST "/api/v1/jobs/$long/retry" -d ""
+wait_for "$long" '.state == "running"' 60
+expect_status 200 POST "/api/v1/jobs/$long/cancel" -d ""
+wait_for "$long" '.state == "cancelled"' 60
+expect_status 204 DELETE "/api/v1/jobs/$long"
+expect_status 404 GET "/api/v1/jobs/$long"
+
+step "kill -9 mid-run, restart, resume"
+crash=$(submit '{"kind": "prior", "preset": "smoke", "config": {"total_steps": 24000, "checkpoint_every": 4000, "eval_every": 4000}}')
+wait_for "$crash" '.state == "running"' 60
+start=$SECONDS
+until [ "$(api GET "/api/v1/jobs/$crash/checkpoints" | body | jq '.checkpoints | length')" -ge 1 ] &&
+  [ "$(api GET "/api/v1/jobs/$crash/metrics?names=eval/success_rate" | body | jq '.series["eval/success_rate"] | length')" -ge 1 ]; do
+  [ $((SECONDS - start)) -lt 120 ] || fail "no checkpoint before the kill"
+  sleep 0.2
+done
+before=$(api GET "/api/v1/jobs/$crash/metrics?names=eval/success_rate" | body | jq '.series["eval/success_rate"] | length')
+kill -KILL "$pid"
+wait "$pid" 2>/dev/null || true
+start_daemon 2
+grep -q "requeued 1 interrupted job" "$work/daemon.2.log" || fail "restart did not requeue the job"
+wait_for "$crash" '.state == "succeeded"' 240
+job "$crash" | jq -e '.attempts == 2' >/dev/null || fail "expected a second attempt: $(job "$crash" | jq -c .)"
+after=$(api GET "/api/v1/jobs/$crash/metrics?names=eval/success_rate" | body | jq '.series["eval/success_rate"] | length')
+[ "$before" -ge 1 ] && [ "$after" -gt "$before" ] || fail "metrics lost across the crash: $before then $after"
+api GET "/api/v1/jobs/$crash/events" -H 'Last-Event-ID: 0-0' -m 10 | grep -q 'worker lost; requeued' ||
+  fail "event stream lacks the requeue"
+
+step "graceful stop on SIGTERM"
+kill -TERM "$pid"
+start=$SECONDS
+while kill -0 "$pid" 2>/dev/null; do
+  [ $((SECONDS - start)) -lt 30 ] || fail "daemon did not stop within 30 s of SIGTERM"
+  sleep 0.1
+done
+wait "$pid" || fail "daemon exited with an error after SIGTERM"
+pid=""
+[ "$(sqlite3 "$work/data/needlerl.db" 'PRAGMA integrity_check')" = ok ] || fail "integrity_check"
+echo "e2e: all checks passed"
