@@ -53,21 +53,74 @@ function CheckpointTable(list, context) {
            })));
 }
 
+// The job's learning curves: every metric series it has, drawn one chart per group of
+// kChartGroups (shown before their first point), then one per metric that fits no group
+// (throughput, wall time, ...), each on its own scale. Redraws are batched.
+class CurveBoard {
+  constructor(grid) {
+    this.grid = grid;
+    this.series = new Map();  // name -> [[steps], [values]]
+    this.charts = new Map();  // chart key -> LineChart
+    this.timer = null;
+    this.kind = '';
+  }
+
+  // Adds points in any shape MergePoints reads; redraws soon if any were new.
+  Add(points) {
+    if (MergePoints(this.series, points).size) this.Schedule();
+  }
+
+  // Adds a metrics answer of /jobs/{id}/metrics.
+  AddAnswer(answer) {
+    for (const [name, [steps, values]] of ReadMetrics(answer)) {
+      MergePoints(this.series, steps.map((s, i) => ({ name, step: s, value: values[i] })));
+    }
+    this.Schedule();
+  }
+
+  Schedule() {
+    if (!this.timer) this.timer = setTimeout(() => this.Draw(), kRedrawMs);
+  }
+
+  Draw() {
+    this.timer = null;
+    const groups = new Map(kChartGroups.map((g) => [g.key, { title: g.title, names: [] }]));
+    for (const name of [...this.series.keys()].sort()) {
+      const key = ChartGroupOf(name);
+      if (key === 'other') groups.set(`metric:${name}`, { title: MetricLabel(name), names: [name] });
+      else groups.get(key).names.push(name);
+    }
+    for (const [key, group] of groups) {
+      // ε exists only for a target's guided actor loss.
+      if (key === 'epsilon' && !group.names.length && this.kind !== 'target') continue;
+      if (!this.charts.has(key)) {
+        const slot = h('div', { class: 'chart-slot', dataset: { chart: key } });
+        this.grid.append(slot);
+        this.charts.set(key, new LineChart(slot, { title: group.title, y_range: key === 'success' ? [0, 1] : undefined }));
+      }
+      this.charts.get(key).Set(group.names.map((n) => ({ label: MetricLabel(n), data: this.series.get(n) })));
+    }
+  }
+
+  Destroy() {
+    clearTimeout(this.timer);
+    for (const chart of this.charts.values()) chart.Destroy();
+  }
+}
+
 export function Mount(container, route, context) {
   const id = route.args[0];
   let job = null;
   let stopped = false;
   let poll = null;
-  let redraw = null;
   let stream = null;
   let stream_open = false;
   let metrics_loaded = false;
-  const series = new Map();
-  const charts = new Map();
   const log_lines = [];
 
   const header = h('div', { class: 'job-header' });
   const chart_grid = h('div', { class: 'chart-grid', id: 'job-charts' });
+  const board = new CurveBoard(chart_grid);
   const spec_box = h('pre', { class: 'spec', id: 'job-spec' });
   const result_box = h('div', { id: 'job-result' });
   const error_box = h('div', { id: 'job-error' });
@@ -106,39 +159,9 @@ export function Mount(container, route, context) {
         h('div', { class: 'actions' }, ...links, ...JobActions(job, context, LoadJob)));
   }
 
-  // One chart per group of kChartGroups (shown even before their first point), then one per
-  // metric that fits no group (throughput, wall time, ...), each on its own scale.
-  function DrawCharts() {
-    redraw = null;
-    const groups = new Map(kChartGroups.map((g) => [g.key, { title: g.title, names: [] }]));
-    for (const name of [...series.keys()].sort()) {
-      const key = ChartGroupOf(name);
-      if (key === 'other') groups.set(`metric:${name}`, { title: MetricLabel(name), names: [name] });
-      else groups.get(key).names.push(name);
-    }
-    for (const [key, group] of groups) {
-      // ε exists only for a target's guided actor loss.
-      if (key === 'epsilon' && !group.names.length && job && job.kind !== 'target') continue;
-      if (!charts.has(key)) {
-        const slot = h('div', { class: 'chart-slot', dataset: { chart: key } });
-        chart_grid.append(slot);
-        charts.set(key, new LineChart(slot, { title: group.title, y_range: key === 'success' ? [0, 1] : undefined }));
-      }
-      charts.get(key).Set(group.names.map((n) => ({ label: MetricLabel(n), data: series.get(n) })));
-    }
-  }
-  const ScheduleDraw = () => {
-    if (!redraw && !stopped) redraw = setTimeout(DrawCharts, kRedrawMs);
-  };
-
   async function LoadMetrics() {
-    const answer = await Get(`/jobs/${id}/metrics`, { query: { max_points: kMaxPoints } });
-    for (const [name, points] of ReadMetrics(answer)) {
-      const [steps, values] = points;
-      MergePoints(series, steps.map((s, i) => ({ name, step: s, value: values[i] })));
-    }
+    board.AddAnswer(await Get(`/jobs/${id}/metrics`, { query: { max_points: kMaxPoints } }));
     metrics_loaded = true;
-    ScheduleDraw();
   }
 
   // An ablation has no curves of its own: its runs are listed instead.
@@ -163,6 +186,7 @@ export function Mount(container, route, context) {
       const before = job ? job.state : null;
       job = ReadJob(await Get(`/jobs/${id}`));
       if (stopped) return;
+      board.kind = job.kind;
       DrawHeader();
       spec_box.textContent = JSON.stringify(job.spec, null, 2);
       result_box.replaceChildren(KeyValues(job.result));
@@ -197,10 +221,7 @@ export function Mount(container, route, context) {
     if (type === 'log') return Log(data.level || 'info', data.message ?? '', data.time);
     const has_points = (data.name !== undefined && data.step !== undefined) || Array.isArray(data.points) ||
                        Array.isArray(data.metrics) || Array.isArray(data);
-    if (/metric/.test(type) || has_points) {
-      if (MergePoints(series, data).size) ScheduleDraw();
-      return;
-    }
+    if (/metric/.test(type) || has_points) return board.Add(data);
     if (data.state !== undefined) {
       UpdateProgress(data);
       if (job && data.state !== job.state) {
@@ -231,8 +252,7 @@ export function Mount(container, route, context) {
   return () => {
     stopped = true;
     clearTimeout(poll);
-    clearTimeout(redraw);
     stream.close();
-    for (const chart of charts.values()) chart.Destroy();
+    board.Destroy();
   };
 }

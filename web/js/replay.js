@@ -158,9 +158,83 @@ function EpisodeLabel(e, index) {
   return `episode ${index + 1} · ${e.task || ''} · seed ${e.seed ?? '–'} · ${e.steps.length} steps · ${last.success ? 'success' : 'no success'}`;
 }
 
+// Play/pause, the time slider and the readout around one Player; `t` is in steps.
+class Playback {
+  constructor(stage, play, slider, readout) {
+    Object.assign(this, { stage, play, slider, readout });
+    this.player = null;
+    this.episode = null;
+    this.playing = false;
+    this.frame = null;
+    this.t = 0;
+    play.addEventListener('click', () => (this.playing ? this.Pause() : this.Play()));
+    slider.addEventListener('input', () => {
+      this.Pause();
+      this.Seek(Number(slider.value));
+    });
+  }
+
+  // Shows `episode` (or nothing) from its first step.
+  Load(episode) {
+    this.Pause();
+    if (this.player) this.player.Destroy();
+    this.player = null;
+    this.episode = episode || null;
+    this.play.disabled = this.slider.disabled = !episode;
+    this.stage.dataset.ready = String(!!episode);
+    if (!episode) return;
+    this.player = Player(this.stage, episode);
+    this.slider.max = String(episode.steps.length - 1);
+    this.Seek(0);
+  }
+
+  Last() {
+    return this.episode.steps.length - 1;
+  }
+
+  Seek(t) {
+    this.t = Math.min(this.Last(), Math.max(0, t));
+    const step = Math.floor(this.t);
+    const s = this.episode.steps[step];
+    this.slider.value = String(step);
+    this.player.Show(this.t);
+    this.readout.textContent = `step ${step} / ${this.Last()} · t ${(step * (this.episode.dt_s || 0.2)).toFixed(1)} s` +
+                               ` · reward ${s.reward} · ${s.success ? 'success' : 'not yet'}`;
+    this.stage.dataset.step = String(step);
+  }
+
+  // Plays in real time (one recorded step per dt_s) until the last step or Pause.
+  Play() {
+    if (this.t >= this.Last()) this.t = 0;
+    this.playing = true;
+    this.play.textContent = '❚❚ Pause';
+    this.stage.dataset.playing = 'true';
+    const steps_per_s = 1 / (this.episode.dt_s || 0.2);
+    let last = performance.now();
+    const Tick = (now) => {
+      if (!this.playing) return;
+      const elapsed_s = Math.max(0, now - last) / 1000;
+      last = now;
+      this.Seek(this.t + elapsed_s * steps_per_s);
+      if (this.t >= this.Last()) return this.Pause();
+      this.frame = requestAnimationFrame(Tick);
+    };
+    this.frame = requestAnimationFrame(Tick);
+  }
+
+  Pause() {
+    this.playing = false;
+    cancelAnimationFrame(this.frame);
+    this.play.textContent = '▶ Play';
+    this.stage.dataset.playing = 'false';
+  }
+
+  Destroy() {
+    this.Load(null);
+  }
+}
+
 export function Mount(container, route, context) {
-  let player = null;
-  let frame = null;
   const job_select = h('select', { id: 'replay-job', 'aria-label': 'job' });
   const episode_select = h('select', { id: 'replay-episode', 'aria-label': 'episode' });
   const play = h('button', { id: 'replay-play', type: 'button', disabled: true }, '▶ Play');
@@ -172,93 +246,37 @@ export function Mount(container, route, context) {
   container.append(h('section', { class: 'panel' },
                      h('div', { class: 'toolbar' }, h('h2', {}, 'Replay'), job_select, episode_select),
                      stage, h('div', { class: 'player' }, play, slider, readout), legend));
+  const playback = new Playback(stage, play, slider, readout);
   let episodes = [];
-  let playing = false;
-  let t = 0;
 
-  function Readout() {
-    const episode = episodes[episode_select.value];
-    if (!episode) return;
-    const s = episode.steps[Math.min(episode.steps.length - 1, Math.floor(t))];
-    const dt = episode.dt_s || 0.2;
-    readout.textContent = `step ${Math.floor(t)} / ${episode.steps.length - 1} · t ${(Math.floor(t) * dt).toFixed(1)} s · reward ${s.reward} · ${s.success ? 'success' : 'not yet'}`;
-    stage.dataset.step = String(Math.floor(t));
-  }
-  function Seek(value) {
-    t = Math.max(0, value);
-    slider.value = String(Math.floor(t));
-    player.Show(t);
-    Readout();
-  }
-  function Pause() {
-    playing = false;
-    cancelAnimationFrame(frame);
-    play.textContent = '▶ Play';
-    stage.dataset.playing = 'false';
-  }
-  function Play() {
-    const episode = episodes[episode_select.value];
-    if (t >= episode.steps.length - 1) t = 0;
-    playing = true;
-    play.textContent = '❚❚ Pause';
-    stage.dataset.playing = 'true';
-    let last = performance.now();
-    const Tick = (now) => {
-      if (!playing) return;
-      const steps_per_s = 1 / (episode.dt_s || 0.2);
-      const elapsed_s = Math.max(0, now - last) / 1000;
-      const next = Math.min(episode.steps.length - 1, t + elapsed_s * steps_per_s);
-      last = now;
-      Seek(next);
-      if (next >= episode.steps.length - 1) return Pause();
-      frame = requestAnimationFrame(Tick);
-    };
-    frame = requestAnimationFrame(Tick);
-  }
-  function ShowEpisode() {
-    Pause();
-    if (player) player.Destroy();
-    player = null;
-    const episode = episodes[episode_select.value];
-    play.disabled = slider.disabled = !episode;
-    if (!episode) return;
-    player = Player(stage, episode);
-    slider.max = String(episode.steps.length - 1);
-    Seek(0);
-    stage.dataset.ready = 'true';
-  }
   async function LoadEpisodes(id) {
-    Pause();
+    playback.Load(null);
     episodes = [];
-    episode_select.replaceChildren();
-    stage.dataset.ready = 'false';
-    if (!id) return ShowEpisode();
-    try {
-      episodes = ReadEpisodes(await Get(`/jobs/${id}/episodes`));
-    } catch (error) {
-      context.report(error);
+    if (id) {
+      try {
+        episodes = ReadEpisodes(await Get(`/jobs/${id}/episodes`));
+      } catch (error) {
+        context.report(error);
+      }
     }
     episode_select.replaceChildren(...(episodes.length ? episodes.map((e, i) => h('option', { value: String(i) }, EpisodeLabel(e, i)))
-                                                       : [h('option', { value: '' }, 'no recorded episodes')]));
-    ShowEpisode();
+                                                       : [h('option', { value: '' }, id ? 'no recorded episodes' : '—')]));
+    playback.Load(episodes[0]);
   }
 
-  play.addEventListener('click', () => (playing ? Pause() : Play()));
-  slider.addEventListener('input', () => {
-    Pause();
-    Seek(Number(slider.value));
-  });
-  episode_select.addEventListener('change', ShowEpisode);
+  episode_select.addEventListener('change', () => playback.Load(episodes[episode_select.value]));
   job_select.addEventListener('change', () => {
     history.replaceState(null, '', `#/replay/${job_select.value}`);
     LoadEpisodes(job_select.value);
   });
 
+  // The jobs that may have recordings (finished ones), with the routed one chosen.
   (async () => {
     const id = route.args[0] || '';
     try {
       const answer = await Get('/jobs', { query: { limit: 200 } });
-      const jobs = ListFrom(answer, 'jobs').map(ReadJob).filter((j) => j.state === 'succeeded' || String(j.id) === id);
+      const jobs = ListFrom(answer, 'jobs').map(ReadJob)
+                       .filter((j) => (j.state === 'succeeded' && j.kind !== 'ablation') || String(j.id) === id);
       job_select.replaceChildren(h('option', { value: '' }, '— pick a job —'),
                                  ...jobs.map((j) => h('option', { value: String(j.id) }, `#${j.id} ${j.kind} ${j.variant || ''}`)));
     } catch (error) {
@@ -269,8 +287,5 @@ export function Mount(container, route, context) {
     await LoadEpisodes(id);
   })();
 
-  return () => {
-    Pause();
-    if (player) player.Destroy();
-  };
+  return () => playback.Destroy();
 }
