@@ -1,7 +1,7 @@
 // The dashboard in a real browser against a real daemon: the page loads cleanly, a smoke prior
 // submitted from the form appears and runs to done with a success curve, the compare view
-// overlays that curve, and a bad form value shows the server's own validation message at the
-// field it names.
+// overlays that curve, the target preset offers it as a prior, and a bad form value shows the
+// server's own validation message at the field it names.
 
 import assert from 'node:assert/strict';
 import { after, before, test } from 'node:test';
@@ -93,6 +93,27 @@ test('the compare view overlays a chosen job\'s success curve', async () => {
   assert.ok(Number(await chart.getAttribute('data-points')) > 0);
   assert.match(await page.locator('#compare-chart .u-legend').textContent(), new RegExp(`#${prior_id} prior`));
   await browser.Shot('compare-overlay');
+  assert.deepEqual(errors, []);
+});
+
+test('the target preset offers finished priors and submits the chosen one', async () => {
+  const { page, errors } = browser;
+  assert.ok(prior_id, 'needs the prior of the test before');
+  await page.goto(`${daemon.url}/#/jobs`);
+  await page.check('input[name=kind][value=target]');
+  await page.locator(`#f-prior option[value="${prior_id}"]`).waitFor({ state: 'attached' });
+  await page.selectOption('#f-prior', String(prior_id));
+  await page.selectOption('#f-preset', 'smoke');
+  await page.selectOption('#f-variant', 'her');
+  await page.click('#submit-job');
+  const link = page.locator('#submit-status a');
+  await link.waitFor();
+  const target_id = Number((await link.textContent()).replace('#', ''));
+  const target = await api.Get(`/jobs/${target_id}`);
+  await api.Call('POST', `/jobs/${target_id}/cancel`);
+  assert.equal(target.kind, 'target');
+  assert.deepEqual(target.spec.prior, { job: prior_id });
+  assert.equal(target.spec.variant, 'her');
   assert.deepEqual(errors, []);
 });
 
