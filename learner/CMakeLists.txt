@@ -14,3 +14,7 @@ add_library(needlerl_learner
 )
 target_include_directories(needlerl_learner PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(needlerl_learner PUBLIC needlerl_sim Eigen3::Eigen nlohmann_json::nlohmann_json Threads::Threads)
+# The bench reports whether this build targets the host's vector instructions.
+if(NEEDLERL_NATIVE)
+  target_compile_definitions(needlerl_learner PRIVATE NEEDLERL_MARCH_NATIVE=1)
+endif()
