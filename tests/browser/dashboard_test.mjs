@@ -35,7 +35,7 @@ test('the jobs page loads with no console errors', async () => {
   assert.deepEqual(errors, []);
 });
 
-test('a smoke prior submitted from the form appears, runs to done and draws its curve', async () => {
+test('a smoke prior submitted from the form appears, runs to done and draws its curve', async (t) => {
   const { page, errors } = browser;
   await page.goto(`${daemon.url}/#/jobs`);
   await page.check('input[name=kind][value=prior]');
@@ -64,6 +64,7 @@ test('a smoke prior submitted from the form appears, runs to done and draws its 
   await page.locator(`#jobs-table tr[data-job-id="${prior_id}"][data-state=succeeded]`)
       .waitFor({ timeout: kJobTimeoutMs });
   const fractions = await page.evaluate(() => window.__fractions);
+  t.diagnostic(`progress fractions shown: ${[...new Set(fractions)].map((f) => f.toFixed(2)).join(' ')}`);
   assert.ok(fractions.length >= 1);
   for (let i = 1; i < fractions.length; i++) assert.ok(fractions[i] >= fractions[i - 1], `${fractions}`);
   assert.equal(fractions[fractions.length - 1], 1);
