@@ -41,9 +41,8 @@ async function LoadInfo() {
   try {
     info = await Get('/info');
     const version = info.version ? `needlerl ${info.version}` : 'needlerl';
-    const workers = info.workers !== undefined
-                        ? ` · ${typeof info.workers === 'object' ? info.workers.count ?? '' : info.workers} workers`
-                        : '';
+    const count = typeof info.workers === 'object' && info.workers ? info.workers.count : info.workers;
+    const workers = count !== undefined ? ` · ${count} worker${count === 1 ? '' : 's'}` : '';
     document.getElementById('server-info').textContent = `${version}${workers}`;
     ShowBanner('');
   } catch (error) {

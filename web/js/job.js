@@ -221,7 +221,10 @@ export function Mount(container, route, context) {
     if (type === 'log') return Log(data.level || 'info', data.message ?? '', data.time);
     const has_points = (data.name !== undefined && data.step !== undefined) || Array.isArray(data.points) ||
                        Array.isArray(data.metrics) || Array.isArray(data);
-    if (/metric/.test(type) || has_points) return board.Add(data);
+    if (/metric/.test(type) || has_points) {
+      live.dataset.metricEvents = String(Number(live.dataset.metricEvents || 0) + 1);
+      return board.Add(data);
+    }
     if (data.state !== undefined) {
       UpdateProgress(data);
       if (job && data.state !== job.state) {
