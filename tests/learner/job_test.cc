@@ -5,6 +5,8 @@
 #include <fstream>
 #include <limits>
 
+#include <unistd.h>
+
 #include <gtest/gtest.h>
 
 #include "learner/prior.h"
@@ -30,9 +32,19 @@ nlohmann::json ToySpec() {
             {"updates_per_step", 0.5}}}};
 }
 
+// Episode logs live in one directory per test process, removed when the process exits.
 std::filesystem::path TempLog(const std::string& name) {
-  const auto path = std::filesystem::temp_directory_path() /
-                    ("needlerl_job_test_" + name + "_" + std::to_string(::getpid()) + ".log");
+  struct Dir {
+    std::filesystem::path path = std::filesystem::temp_directory_path() /
+                                 ("needlerl_job_test_" + std::to_string(::getpid()));
+    Dir() { std::filesystem::create_directories(path); }
+    ~Dir() {
+      std::error_code ec;
+      std::filesystem::remove_all(path, ec);
+    }
+  };
+  static Dir dir;
+  const auto path = dir.path / (name + ".log");
   std::filesystem::remove(path);
   return path;
 }
