@@ -1,5 +1,6 @@
 // A daemon started with a token: the page asks for it, keeps it in localStorage, and then
-// lists jobs; a wrong token is refused with the server's message.
+// lists jobs; a wrong token is refused with the server's message; cancel and retry from the
+// table work with it.
 
 import assert from 'node:assert/strict';
 import { after, before, test } from 'node:test';
@@ -23,7 +24,7 @@ after(async () => {
 test('the page asks for the token, stores it and then lists jobs', async () => {
   const { page, errors } = browser;
   const api = Api(daemon.url, kToken);
-  const job = await api.Post('/jobs', { kind: 'prior', preset: 'smoke', seed: 4, name: 'token-check' });
+  const job = await api.Post('/jobs', { kind: 'prior', preset: 'fast', seed: 4, name: 'token-check' });
   assert.equal((await Api(daemon.url).Call('GET', '/jobs')).status, 401);
 
   await page.goto(`${daemon.url}/#/jobs`);
@@ -45,6 +46,21 @@ test('the page asks for the token, stores it and then lists jobs', async () => {
   await page.reload();
   await page.locator(`#jobs-table tr[data-job-id="${job.id}"]`).waitFor();
   await browser.Shot('jobs-token');
-  await api.Call('POST', `/jobs/${job.id}/cancel`);
   assert.deepEqual(errors.filter((e) => !/status of 401/.test(e)), []);
+});
+
+test('cancel and retry from the table carry the token', async () => {
+  const { page, errors } = browser;
+  errors.length = 0;  // the 401s of the test before
+  const api = Api(daemon.url, kToken);
+  const id = (await api.Get('/jobs?kind=prior&limit=1')).jobs[0].id;
+  const row = (state) => page.locator(`#jobs-table tr[data-job-id="${id}"][data-state=${state}]`);
+  await page.goto(`${daemon.url}/#/jobs`);
+  await page.locator(`#jobs-table tr[data-job-id="${id}"] button[data-action=cancel]`).click();
+  await row('cancelled').waitFor();
+  await page.locator(`#jobs-table tr[data-job-id="${id}"] button[data-action=retry]`).click();
+  await page.locator(`#jobs-table tr[data-job-id="${id}"]:is([data-state=queued], [data-state=running])`).waitFor();
+  assert.equal((await api.Get(`/jobs/${id}`)).attempts >= 1, true);
+  await api.Call('POST', `/jobs/${id}/cancel`);
+  assert.deepEqual(errors, []);
 });
