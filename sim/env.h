@@ -47,6 +47,11 @@ struct ObsField {
   int size;
 };
 // tip_pos(3) tip_rpy(3) jaw_angle(1) needle_point(3) needle_point_minus_tip(3) needle_quat(4).
+// Conventions: tip_rpy is Z-Y-X roll, pitch, yaw of the tip frame (z along the tool, x along the
+// jaw hinge) with roll and yaw wrapped to [0, 2 pi), so tool-down reads (pi, 0, yaw) and the
+// start yaw pi is far from the wrap; jaw_angle is the total opening (rad, [-20, 80] deg);
+// needle_quat is (w, x, y, z) of the needle frame (arc in its x-y plane, needle point on +y,
+// x along the wire at the needle point), sign chosen so that w >= 0.
 std::span<const ObsField> ObservationLayout();
 
 // Simulated time of one env step (0.2 s) and the fixed physics substeps it is made of.
@@ -105,7 +110,8 @@ class Env {
   const TaskConfig& config() const;
 
   // Starts an episode: the arm at its start pose, the needle dropped and settled on the pad at a
-  // pose drawn from `seed`, the place goal drawn from `seed`. Same seed -> same episode.
+  // pose drawn from `seed`, the place goal drawn from `seed`. Same seed -> same episode. Must be
+  // called before the first Step.
   Observation Reset(uint64_t seed);
 
   // Applies one action (clipped to [-0.5, 0.5]) for 0.2 s of simulated time.
@@ -127,7 +133,10 @@ class Env {
 
   // Recording: every Reset and Step after StartRecording is kept until StopRecording, as JSON
   // {"task", "grasp", "seed", "dt_s", "goal_needle", "goal_place", "steps": [{"tip_pos",
-  // "tip_yaw", "jaw_angle", "needle_pos", "needle_quat", "reward", "success"}...]}.
+  // "tip_yaw", "jaw_angle", "needle_pos", "needle_centre", "needle_quat", "reward",
+  // "success"}...]}. needle_pos is the needle point, needle_centre the arc centre, needle_quat
+  // (w, x, y, z); steps[0] is the state after Reset (reward 0, success false). A Reset while
+  // recording starts the record afresh.
   void StartRecording();
   nlohmann::json StopRecording();
 

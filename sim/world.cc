@@ -27,6 +27,9 @@ constexpr int kMaxContactsPerPair = 2;
 constexpr int kMaxPadContacts = 4;
 constexpr double kContactSoftErp = 0.4;
 constexpr double kContactSoftCfm = 1e-6;
+constexpr double kSpeculativeM = 0.005;  // pad contacts start this far above the pad
+// A candidate pad contact is kept when its predicted gap after the substep is below this.
+constexpr double kSpeculativeSlackM = 2e-4;
 constexpr double kJawContactSoftCfm = 1e-4;  // jaw-needle: slightly compliant (~1e6 N/m)
 // Safety bound on the needle's speed. A needle wedged between a jaw (moved kinematically by the
 // arm) and the pad would otherwise be shot away by the solver; no real motion here is faster.
@@ -109,8 +112,10 @@ World::World() {
   dWorldSetContactMaxCorrectingVel(w, 0.05);
   dWorldSetAutoDisableFlag(w, 0);
 
-  pad_ = dCreateBox(space_.get(), kPadSizeX, kPadSizeY, kPadSizeZ);
-  dGeomSetPosition(pad_, 0.0, 0.0, -kPadSizeZ / 2);
+  // The pad's collision box reaches kSpeculativeM above the real top face (z = 0); contacts in
+  // that band are speculative (see CollidePair).
+  pad_ = dCreateBox(space_.get(), kPadSizeX, kPadSizeY, kPadSizeZ + kSpeculativeM);
+  dGeomSetPosition(pad_, 0.0, 0.0, (kSpeculativeM - kPadSizeZ) / 2);
   BuildNeedle();
   BuildJaws();
 }
@@ -220,10 +225,12 @@ void World::PlaceArm(const Eigen::Isometry3d& tip, double jaw_rad) {
   touching_ = {false, false};
 }
 
-void World::PlaceNeedle(double x_m, double y_m, double yaw_rad) {
-  const Eigen::Matrix3d r = Eigen::AngleAxisd(yaw_rad, Eigen::Vector3d::UnitZ()).toRotationMatrix();
-  // The capsule ends touch the pad top: the wire's centre line lies at z = wire radius.
-  const Eigen::Vector3d centre(x_m, y_m, kWireRadius);
+void World::PlaceNeedle(double x_m, double y_m, double yaw_rad, double height_m, double tilt_rad) {
+  const Eigen::Matrix3d r = (Eigen::AngleAxisd(yaw_rad, Eigen::Vector3d::UnitZ()) *
+                             Eigen::AngleAxisd(tilt_rad, Eigen::Vector3d::UnitX()))
+                                .toRotationMatrix();
+  // Flat, the capsule ends touch the pad top: the wire's centre line lies at z = wire radius.
+  const Eigen::Vector3d centre(x_m, y_m, kWireRadius + height_m);
   SetPose(needle_, centre + r * needle_com_, r);
   dBodySetLinearVel(needle_, 0, 0, 0);
   dBodySetAngularVel(needle_, 0, 0, 0);
@@ -280,6 +287,17 @@ int World::CollidePair(dGeomID needle_geom, dGeomID other, dContact* out) const 
     surface.mu = kNeedleFriction;
     surface.soft_erp = kContactSoftErp;
     surface.soft_cfm = soft_cfm;
+    if (other != pad_) continue;
+    // Speculative pad contact: a wire `gap` above the real top face may close the gap in this
+    // substep but not pass it, so a fast fall (a pivoting needle's far side moves ~2 mm in one
+    // substep) stops at the pad instead of tunnelling into it.
+    dContactGeom& g = out[i].geom;
+    const double gap = kSpeculativeM - g.depth;
+    g.depth = std::max(0.0, -gap);
+    if (gap > 0.0) {
+      surface.mode |= dContactMotionN;
+      surface.motionN = -gap / kSubstepS;
+    }
   }
   return n;
 }
@@ -291,20 +309,32 @@ void World::AddContact(dContact& c) {
 }
 
 void World::AddPadContacts() {
-  // Keep a few well-spread support points: the deepest, then repeatedly the candidate farthest
-  // from those already kept. Fewer rows keep the LCP small; the support polygon stays wide.
+  // Keep a few well-spread support points among the candidates that will touch the pad during
+  // this substep (predicted gap, from the gap and the point's vertical speed, at most zero):
+  // first the one that would sink deepest, then repeatedly the one farthest from those kept.
+  // Fewer rows keep the LCP small; the support polygon stays wide.
+  const Eigen::Vector3d v = Vec(dBodyGetLinearVel(needle_));
+  const Eigen::Vector3d w = Vec(dBodyGetAngularVel(needle_));
+  const Eigen::Vector3d com = Vec(dBodyGetPosition(needle_));
+  std::array<double, kPadBufferSize> predicted{};
   std::array<bool, kPadBufferSize> kept{};
   int best = -1;
   for (int i = 0; i < pad_count_; ++i) {
-    if (best < 0 || pad_buffer_[i].geom.depth > pad_buffer_[best].geom.depth) best = i;
+    const dContact& c = pad_buffer_[i];
+    const double gap =
+        (c.surface.mode & dContactMotionN) ? -c.surface.motionN * kSubstepS : -c.geom.depth;
+    const Eigen::Vector3d p = Vec(c.geom.pos);
+    predicted[i] = gap + (v + w.cross(p - com)).z() * kSubstepS;
+    if (best < 0 || predicted[i] < predicted[best]) best = i;
   }
+  if (best >= 0 && predicted[best] > kSpeculativeSlackM) return;  // nothing reaches the pad
   for (int n = 0; n < kMaxPadContacts && best >= 0; ++n) {
     kept[best] = true;
     AddContact(pad_buffer_[best]);
     best = -1;
     double best_d = 0.0;
     for (int i = 0; i < pad_count_; ++i) {
-      if (kept[i]) continue;
+      if (kept[i] || predicted[i] > kSpeculativeSlackM) continue;
       double d = INFINITY;
       for (int k = 0; k < pad_count_; ++k) {
         if (!kept[k]) continue;

@@ -73,8 +73,11 @@ class World {
   // Moves the wrist so the tip frame is `tip`, with the jaws at total opening jaw_rad, at rest;
   // removes any grasp joint.
   void PlaceArm(const Eigen::Isometry3d& tip, double jaw_rad);
-  // Lays the needle flat on the pad, arc centre at (x, y), rotated by yaw about z, at rest.
-  void PlaceNeedle(double x_m, double y_m, double yaw_rad);
+  // Puts the needle at rest with its arc centre at (x, y), rotated by yaw about z, then tilted by
+  // tilt_rad about its x axis, its wire's centre line lifted by height_m above lying flat on the
+  // pad (0, 0: flat on the pad).
+  void PlaceNeedle(double x_m, double y_m, double yaw_rad, double height_m = 0.0,
+                   double tilt_rad = 0.0);
   // Records the needle point's current height as its resting height (for the assisted grasp).
   void MarkNeedleRest();
 
