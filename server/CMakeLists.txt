@@ -34,6 +34,7 @@ add_library(needlerl_server
   downsample.cc
   execute.cc
   files.cc
+  foreground.cc
   http_api.cc
   http_results.cc
   http_stream.cc

@@ -20,8 +20,6 @@ int Serve(const ServeOptions& options) {
   auto runner = MakeLearnerRunner();
   return ServeWith(options, *runner);
 }
-int RunForeground(const RunOptions&) { return NotBuiltYet("run"); }
-int EvalCheckpoint(const EvalOptions&) { return NotBuiltYet("eval"); }
 int Work(const WorkOptions&) { return NotBuiltYet("work"); }
 int RunBench(std::ostream&) { return NotBuiltYet("bench server"); }
 

@@ -1,0 +1,206 @@
+// `needlerl run SPEC.json` and `needlerl eval CHECKPOINT`: jobs in the foreground, no daemon.
+// A run uses the same store, worker code and file layout as the daemon, in --out DIR, so its
+// metrics and checkpoints can be inspected (or served) the same way.
+#include <unistd.h>
+
+#include <atomic>
+#include <chrono>
+#include <csignal>
+#include <cstdio>
+#include <filesystem>
+#include <iostream>
+#include <mutex>
+#include <string>
+
+#include "server/commands.h"
+#include "server/files.h"
+#include "server/runner.h"
+#include "server/spec.h"
+#include "server/store.h"
+#include "server/workers.h"
+
+namespace needlerl::server {
+namespace {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+std::atomic<bool> g_interrupted{false};
+void OnInterrupt(int) { g_interrupted = true; }
+
+// Prints progress of the running job: a redrawn bar on a terminal, plain lines otherwise.
+class ProgressRunner : public JobRunner {
+ public:
+  explicit ProgressRunner(JobRunner& inner) : inner_(inner), tty_(::isatty(STDERR_FILENO)) {}
+
+  std::variant<json, learner::SpecError> Normalize(const json& spec) const override {
+    return inner_.Normalize(spec);
+  }
+
+  learner::RunResult Run(const learner::RunRequest& request,
+                         const learner::RunHooks& hooks) override {
+    start_ = std::chrono::steady_clock::now();
+    last_line_fraction_ = -1;
+    learner::RunHooks wrapped = hooks;
+    wrapped.on_metrics = [&](std::span<const learner::MetricPoint> points) {
+      for (const auto& p : points) {
+        if (p.name == "eval/success_rate") {
+          success_ = p.value;
+          if (!tty_) std::cerr << "step " << p.step << ": success " << p.value << "\n";
+        }
+      }
+      hooks.on_metrics(points);
+    };
+    wrapped.on_progress = [&](int64_t done, int64_t total) {
+      Draw(done, total);
+      hooks.on_progress(done, total);
+    };
+    learner::RunResult result = inner_.Run(request, wrapped);
+    if (tty_) std::cerr << "\n";
+    return result;
+  }
+
+ private:
+  void Draw(int64_t done, int64_t total) {
+    if (total <= 0) return;
+    double fraction = std::min(1.0, static_cast<double>(done) / static_cast<double>(total));
+    double elapsed =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
+    double eta = fraction > 0 ? elapsed / fraction * (1 - fraction) : 0;
+    if (!tty_) {
+      // One plain line per tenth of the run.
+      if (fraction - last_line_fraction_ < 0.1 && fraction < 1.0) return;
+      last_line_fraction_ = fraction;
+      std::fprintf(stderr, "%lld/%lld steps (%.0f%%), eta %.0f s\n", static_cast<long long>(done),
+                   static_cast<long long>(total), 100 * fraction, eta);
+      return;
+    }
+    auto now = std::chrono::steady_clock::now();
+    if (now - last_draw_ < std::chrono::milliseconds(100) && fraction < 1.0) return;
+    last_draw_ = now;
+    constexpr int kWidth = 30;
+    int filled = static_cast<int>(fraction * kWidth);
+    std::string bar = std::string(filled, '#') + std::string(kWidth - filled, '.');
+    std::fprintf(stderr, "\r[%s] %lld/%lld steps  success %s  eta %.0f s   ", bar.c_str(),
+                 static_cast<long long>(done), static_cast<long long>(total),
+                 success_ < 0 ? "-" : std::to_string(success_).substr(0, 4).c_str(), eta);
+  }
+
+  JobRunner& inner_;
+  bool tty_;
+  double success_ = -1;
+  double last_line_fraction_ = -1;
+  std::chrono::steady_clock::time_point start_, last_draw_;
+};
+
+void PrintSummary(Store& store, int64_t id, const fs::path& out) {
+  Job job = *store.Get(id);
+  std::cout << "job " << job.id << " (" << job.kind << ") " << job.state << "\n";
+  if (job.error_reason)
+    std::cout << "  error: " << *job.error_reason << ": " << job.error_message.value_or("") << "\n";
+  if (job.result.is_object()) {
+    for (const char* key : {"peak_success", "final_success", "steps_to_90pct_peak",
+                            "mean_episode_length", "success_rate", "steps", "wall_s"}) {
+      if (job.result.contains(key)) std::cout << "  " << key << ": " << job.result[key] << "\n";
+    }
+  }
+  if (auto ckpt = store.LatestCheckpoint(id, true)) {
+    std::cout << "  checkpoint: " << (out / ckpt->path).string() << " (sha256 " << ckpt->sha256
+              << ")\n";
+  }
+  std::cout << "  metrics and checkpoints in " << out.string() << " (needlerl.db)\n";
+}
+
+}  // namespace
+
+int RunForeground(const RunOptions& options) {
+  auto text = ReadWholeFile(options.spec_path);
+  if (!text) {
+    std::cerr << "needlerl run: cannot read spec '" << options.spec_path << "'\n";
+    return 2;
+  }
+  json spec = json::parse(*text, nullptr, false);
+  if (spec.is_discarded()) {
+    std::cerr << "needlerl run: '" << options.spec_path << "' is not valid JSON\n";
+    return 2;
+  }
+  fs::path out = options.out_dir;
+  std::error_code ec;
+  fs::create_directories(out, ec);
+  Store store((out / "needlerl.db").string());
+  auto learner = MakeLearnerRunner();
+  SpecContext context;
+  context.job_kind = [&](int64_t id) -> std::optional<std::string> {
+    auto job = store.Get(id);
+    if (!job) return std::nullopt;
+    return job->kind;
+  };
+  context.checkpoint_exists = [&](int64_t id) { return store.GetCheckpoint(id).has_value(); };
+  auto validated = ValidateSpec(spec, *learner, context);
+  if (auto* error = std::get_if<SpecError>(&validated)) {
+    std::cerr << "needlerl run: invalid spec: " << error->field << ": " << error->message << "\n";
+    return 2;
+  }
+  auto& v = std::get<ValidatedSpec>(validated);
+  int64_t id = store.Submit(v.root, v.children).id;
+  std::signal(SIGINT, OnInterrupt);
+  std::signal(SIGTERM, OnInterrupt);
+  ProgressRunner runner(*learner);
+  WorkerOptions wopts;
+  wopts.data_dir = out;
+  wopts.owner_prefix = "run:";
+  // Jobs run one after another (an ablation's prior, then its runs) until none is left.
+  while (!g_interrupted) {
+    auto claim = store.ClaimNext(wopts.owner_prefix + "0", wopts.lease_s);
+    if (!claim) break;
+    std::cerr << "running job " << claim->job_id << " (" << claim->kind
+              << (claim->spec.value("name", "").empty() ? "" : ", " + claim->spec.value("name", ""))
+              << ")\n";
+    ExecuteClaim(store, runner, wopts, *claim, g_interrupted);
+  }
+  PrintSummary(store, id, out);
+  if (g_interrupted) {
+    std::cerr << "needlerl run: interrupted; checkpointed, `needlerl serve --data " << out.string()
+              << "` resumes it\n";
+    return 130;
+  }
+  return store.Get(id)->state == "succeeded" ? 0 : 1;
+}
+
+int EvalCheckpoint(const EvalOptions& options) {
+  auto bytes = ReadWholeFile(options.checkpoint_path);
+  if (!bytes) {
+    std::cerr << "needlerl eval: cannot read checkpoint '" << options.checkpoint_path << "'\n";
+    return 2;
+  }
+  auto learner = MakeLearnerRunner();
+  auto normalized = learner->Normalize({{"stage", "eval"}});
+  if (auto* error = std::get_if<learner::SpecError>(&normalized)) {
+    std::cerr << "needlerl eval: " << error->field << ": " << error->message << "\n";
+    return 2;
+  }
+  fs::path temp = fs::temp_directory_path() / ("needlerl-eval-" + std::to_string(::getpid()));
+  fs::create_directories(temp);
+  learner::RunRequest request;
+  request.spec = std::get<json>(normalized);
+  request.episode_log = temp / "episodes.log";
+  request.eval_checkpoint = std::move(*bytes);
+  request.eval_episodes = options.episodes;
+  request.record_episodes = 0;
+  learner::RunHooks hooks;
+  hooks.on_metrics = [](std::span<const learner::MetricPoint>) {};
+  hooks.on_progress = [](int64_t, int64_t) {};
+  hooks.on_checkpoint = [](int64_t, std::string_view, const std::string&) {};
+  hooks.should_stop = [] { return false; };
+  hooks.on_recorded_episode = [](const json&) {};
+  learner::RunResult result = learner->Run(request, hooks);
+  fs::remove_all(temp);
+  if (result.outcome != learner::RunOutcome::kSucceeded) {
+    std::cerr << "needlerl eval: " << result.error_reason << ": " << result.error_message << "\n";
+    return 1;
+  }
+  std::cout << result.result.dump(2) << "\n";
+  return 0;
+}
+
+}  // namespace needlerl::server
