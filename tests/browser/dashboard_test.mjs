@@ -4,6 +4,8 @@
 // server's own validation message at the field it names.
 
 import assert from 'node:assert/strict';
+import crypto from 'node:crypto';
+import fs from 'node:fs';
 import { after, before, test } from 'node:test';
 
 import { Api, OpenBrowser, StartDaemon, WaitFor } from './harness.mjs';
@@ -78,6 +80,16 @@ test('a smoke prior submitted from the form appears, runs to done and draws its 
                 async () => Number(await chart.getAttribute('data-points')) > 0, { timeout_ms: 20000 });
   await page.locator('#job-checkpoints table').waitFor();
   await browser.Shot('job');
+
+  // A checkpoint's download link hands over the stored file: same size and sha256.
+  const listed = await api.Get(`/jobs/${prior_id}/checkpoints`);
+  const final = (listed.checkpoints ?? listed).find((c) => c.kind === 'final');
+  assert.ok(final, 'the finished prior has a final checkpoint');
+  const download_link = page.locator(`#job-checkpoints tr[data-checkpoint-id="${final.id}"] a.download`);
+  const [download] = await Promise.all([page.waitForEvent('download'), download_link.click()]);
+  const bytes = fs.readFileSync(await download.path());
+  assert.equal(bytes.length, final.bytes);
+  assert.equal(crypto.createHash('sha256').update(bytes).digest('hex'), final.sha256);
   assert.deepEqual(errors, []);
 });
 

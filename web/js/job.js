@@ -47,7 +47,7 @@ function CheckpointTable(list, context) {
                  evaluate.disabled = false;
                }
              });
-             return h('tr', {}, h('td', { class: 'num' }, c.id), h('td', { class: 'num' }, c.step ?? '–'),
+             return h('tr', { dataset: { checkpointId: String(c.id) } }, h('td', { class: 'num' }, c.id), h('td', { class: 'num' }, c.step ?? '–'),
                       h('td', {}, c.kind ?? ''), h('td', { class: 'num' }, c.bytes !== undefined ? `${(c.bytes / 1024).toFixed(1)} KiB` : '–'),
                       h('td', { class: 'mono', title: c.sha256 || '' }, (c.sha256 || '').slice(0, 16)), h('td', { class: 'actions' }, link, evaluate));
            })));
