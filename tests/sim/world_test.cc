@@ -39,6 +39,8 @@ TEST(World, DroppedNeedleLandsOnThePadAndComesToRest) {
   ExpectLandsAndRests(0.03, 0.3);
   ExpectLandsAndRests(0.03, -1.0);
   ExpectLandsAndRests(0.06, 0.0);
+  ExpectLandsAndRests(0.06, 0.5);
+  ExpectLandsAndRests(0.06, -1.4);
 }
 
 TEST(World, JawsOpenAndCloseWithinTheirRange) {
