@@ -30,12 +30,12 @@ constexpr double kContactSoftCfm = 1e-6;
 constexpr double kSpeculativeM = 0.005;  // pad contacts start this far above the pad
 // A candidate pad contact is kept when its predicted gap after the substep is below this.
 constexpr double kSpeculativeSlackM = 2e-4;
-constexpr double kJawContactSoftCfm = 1e-4;  // jaw-needle: slightly compliant (~1e6 N/m)
+constexpr double kJawContactSoftCfm = 1e-4;
 // Safety bound on the needle's speed. A needle wedged between a jaw (moved kinematically by the
 // arm) and the pad would otherwise be shot away by the solver, and a needle falling faster and
-// pivoting onto the pad could outrun the speculative band. A free fall reaches it after 3.3 cm,
+// pivoting onto the pad could outrun the speculative band. A free fall reaches it after 1.3 cm,
 // so only drops from higher than that are slowed.
-constexpr double kNeedleMaxSpeedMPerS = 0.8;
+constexpr double kNeedleMaxSpeedMPerS = 0.5;
 constexpr double kNeedleMaxSpinRadPerS = 60.0;
 // The needle sleeps (is disabled) after this many still substeps with no jaw contact.
 constexpr int kSleepSubsteps = 24;
