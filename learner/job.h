@@ -34,8 +34,13 @@ struct SpecError {
 //    "preset": "paper" | "fast" | "smoke",          (default "fast")
 //    "seed": integer >= 0,                          (default 0)
 //    "variant": "ours" | "her" | ...,               (target only; default "ours")
-//    "config": {field: value, ...}}                 (every hyperparameter, preset + overrides)
-// Unknown fields, wrong types and out-of-range values are errors.
+//    "task": "NeedleReach" | "PointReach2D",        (prior/eval; default "NeedleReach"; the 2-D
+//                                                    toy task is for tests)
+//            "NeedlePickAndPlace"                   (target; the only choice)
+//    "config": {field: value, ...}}                 (every hyperparameter, preset + overrides;
+//                                                    fields and ranges in learner/config.h)
+// Unknown fields, wrong types and out-of-range values are errors. "eval" runs with the spec
+// stored in RunRequest::eval_checkpoint; its own spec needs only {"stage": "eval"}.
 std::variant<nlohmann::json, SpecError> NormalizeSpec(const nlohmann::json& spec);
 
 struct MetricPoint {
@@ -52,7 +57,8 @@ struct RunHooks {
   // A full checkpoint at `step`; kind is "latest" (periodic, and when stopped) or "final".
   // The run continues only after this returns, so the caller may write it durably.
   std::function<void(int64_t step, std::string_view kind, const std::string& bytes)> on_checkpoint;
-  // Polled at every step boundary; true asks the run to write a "latest" checkpoint and return
+  // Polled at every episode boundary (at most max_steps env steps apart; checkpoints are taken
+  // only there); true asks the run to write a "latest" checkpoint and return
   // kStopped (cancel, or daemon shutdown).
   std::function<bool()> should_stop;
   // A recorded episode (sim's recording JSON) for the replay view.
