@@ -103,8 +103,9 @@ export function MountSubmitForm(container, context, on_submitted) {
     idempotency_key = NewKey();
   }
 
+  let priors_serial = 0;
   async function LoadPriors() {
-    const chosen = prior.value;
+    const serial = ++priors_serial;
     const options = [h('option', { value: '' }, Kind() === 'ablation' ? 'train its own prior' : '— pick a finished prior —')];
     try {
       const answer = await Get('/jobs', { query: { kind: 'prior', state: 'succeeded', limit: 100 } });
@@ -116,6 +117,9 @@ export function MountSubmitForm(container, context, on_submitted) {
     } catch (error) {
       context.report(error);
     }
+    if (serial !== priors_serial) return;  // a newer load is under way
+    // Keep what the user picked meanwhile.
+    const chosen = prior.value;
     prior.replaceChildren(...options);
     if ([...prior.options].some((o) => o.value === chosen)) prior.value = chosen;
     Update();
