@@ -118,6 +118,10 @@ World::World() {
   // that band are speculative (see CollidePair).
   pad_ = dCreateBox(space_.get(), kPadSizeX, kPadSizeY, kPadSizeZ + kSpeculativeM);
   dGeomSetPosition(pad_, 0.0, 0.0, (kSpeculativeM - kPadSizeZ) / 2);
+  // The table the pad lies on (as in the reference scene), so a needle pushed off the pad's edge
+  // lands on it rather than falling for ever. Same speculative band.
+  table_ = dCreateBox(space_.get(), kTableSize, kTableSize, kTableThickness + kSpeculativeM);
+  dGeomSetPosition(table_, 0.0, 0.0, -kPadSizeZ + (kSpeculativeM - kTableThickness) / 2);
   BuildNeedle();
   BuildJaws();
 }
@@ -280,7 +284,7 @@ static bool AabbOverlap(dGeomID a, dGeomID b) {
 }
 
 int World::CollidePair(dGeomID needle_geom, dGeomID other, dContact* out) const {
-  const double soft_cfm = other == pad_ ? kContactSoftCfm : kJawContactSoftCfm;
+  const double soft_cfm = other == pad_ || other == table_ ? kContactSoftCfm : kJawContactSoftCfm;
   if (!AabbOverlap(needle_geom, other)) return 0;
   const int n = dCollide(needle_geom, other, kMaxContactsPerPair, &out[0].geom, sizeof(dContact));
   for (int i = 0; i < n; ++i) {
@@ -289,7 +293,7 @@ int World::CollidePair(dGeomID needle_geom, dGeomID other, dContact* out) const 
     surface.mu = kNeedleFriction;
     surface.soft_erp = kContactSoftErp;
     surface.soft_cfm = soft_cfm;
-    if (other != pad_) continue;
+    if (other != pad_ && other != table_) continue;
     // Speculative pad contact: a wire `gap` above the real top face may close the gap in this
     // substep but not pass it, so a fast fall (a pivoting needle's far side moves ~2 mm in one
     // substep) stops at the pad instead of tunnelling into it.
@@ -372,8 +376,10 @@ void World::Collide(bool with_jaws) {
   // A sleeping needle untouched by the jaws stays where it is; its pad contacts would do nothing.
   if (!needle_awake()) return;
   pad_count_ = 0;
-  for (dGeomID g : needle_geoms_) {
-    pad_count_ += CollidePair(g, pad_, &pad_buffer_[pad_count_]);
+  for (dGeomID support : {pad_, table_}) {
+    for (dGeomID g : needle_geoms_) {
+      pad_count_ += CollidePair(g, support, &pad_buffer_[pad_count_]);
+    }
   }
   AddPadContacts();
 }

@@ -31,6 +31,8 @@ inline constexpr double kNeedleFriction = 1.0;
 inline constexpr int kNeedleSegments = 13;  // odd, so one capsule is centred on the needle point
 // Tray pad: a box whose top face is the plane z = 0.
 inline constexpr double kPadSizeX = 0.101, kPadSizeY = 0.170, kPadSizeZ = 0.0052;
+// The table under the pad (its top face is the pad's bottom face).
+inline constexpr double kTableSize = 0.4, kTableThickness = 0.02;
 // Jaws: boxes from the hinge to the tip (length along the tool), width along the hinge axis,
 // thickness across the closing direction.
 inline constexpr double kJawLength = 0.0102, kJawWidth = 0.002, kJawThickness = 0.001;
@@ -144,6 +146,7 @@ class World {
   std::unique_ptr<dxJointGroup, OdeJointGroupDeleter> contacts_;
 
   dGeomID pad_ = nullptr;
+  dGeomID table_ = nullptr;
   dBodyID needle_ = nullptr;
   Eigen::Vector3d needle_com_;  // centre of mass in the needle frame (arc centre at origin)
   std::array<Eigen::Vector3d, kNeedleSegments + 1> needle_nodes_;
@@ -161,8 +164,8 @@ class World {
   std::array<bool, 2> touching_{};
   int contact_count_ = 0;
   int still_substeps_ = 0;
-  static constexpr int kPadBufferSize = 2 * kNeedleSegments;
-  std::array<dContact, kPadBufferSize> pad_buffer_{};  // needle-pad candidates of one substep
+  static constexpr int kPadBufferSize = 4 * kNeedleSegments;  // 2 per capsule, pad and table
+  std::array<dContact, kPadBufferSize> pad_buffer_{};         // support candidates of one substep
   int pad_count_ = 0;
   double rest_point_z_ = 0.0;
 };

@@ -43,6 +43,17 @@ TEST(World, DroppedNeedleLandsOnThePadAndComesToRest) {
   ExpectLandsAndRests(0.06, -1.4);
 }
 
+TEST(World, NeedleOffThePadLandsOnTheTable) {
+  World world;
+  world.PlaceArm(kParked, kJawLower);
+  world.PlaceNeedle(0.09, 0.0, 0.0);  // wholly beyond the pad's +x edge (0.0505 m)
+  for (int k = 0; k < 480 && world.needle_awake(); ++k) {
+    ASSERT_TRUE(world.Substep(kParked, kParked, true));
+  }
+  EXPECT_FALSE(world.needle_awake());
+  EXPECT_NEAR(world.NeedleMinZ(), -kPadSizeZ, 1e-4);
+}
+
 TEST(World, JawsOpenAndCloseWithinTheirRange) {
   World world;
   world.PlaceArm(kParked, kJawLower);
