@@ -8,7 +8,9 @@
 #include <nlohmann/json.hpp>
 
 #include "sim/env.h"
+#include "sim/kinematics.h"
 #include "sim/rng.h"
+#include "sim/world.h"
 
 namespace needlerl::sim {
 namespace {
@@ -89,6 +91,20 @@ Run RunPlanner(const TaskConfig& config, int episodes) {
   return run;
 }
 
+// Microseconds per substep with the full solver running: jaws pinching the needle on the pad
+// (jaw and pad contacts, hinges), the costliest case, which the fast paths never take.
+double SolverSubstepUs() {
+  World world;
+  world.PlaceNeedle(0.0, -0.02, 0.0);
+  const Eigen::Isometry3d grip = ToolDownPose(Eigen::Vector3d(0.0, 0.0, -0.0004), kPi);
+  world.PlaceArm(grip, 40 * kDeg);
+  world.SetJawClosing(true);
+  constexpr int kSubsteps = 4800;
+  const Clock::time_point start = Clock::now();
+  for (int k = 0; k < kSubsteps; ++k) world.Substep(grip, grip, /*assisted=*/false);
+  return 1e6 * Seconds(start) / kSubsteps;
+}
+
 }  // namespace
 
 int RunBench(std::ostream& out) {
@@ -124,6 +140,7 @@ int RunBench(std::ostream& out) {
       {"substeps_per_step", SubstepsPerStep()},
       {"substep_s", StepDurationS() / SubstepsPerStep()},
       {"substep_us", 1e6 / (random_rate * SubstepsPerStep())},
+      {"solver_substep_us", SolverSubstepUs()},
   };
   out << result.dump() << "\n";
   return 0;
