@@ -29,6 +29,7 @@ const std::vector<Migration>& EmbeddedMigrations() {
 ")
 
 add_library(needlerl_server
+  bench_server.cc
   commands.cc
   db.cc
   downsample.cc

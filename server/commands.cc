@@ -21,6 +21,5 @@ int Serve(const ServeOptions& options) {
   return ServeWith(options, *runner);
 }
 int Work(const WorkOptions&) { return NotBuiltYet("work"); }
-int RunBench(std::ostream&) { return NotBuiltYet("bench server"); }
 
 }  // namespace needlerl::server

@@ -46,7 +46,7 @@ void Api::JobMetrics(const httplib::Request& req, httplib::Response& res) {
   json series = json::object();
   bool downsampled = false;
   for (const std::string& name : names) {
-    auto range = store_.MetricRange(job.id, name, from, to);
+    auto range = store_.MetricRange(job.id, name, from, to, max_points + 1);
     Downsampler sampler(range.count, range.min_step, range.max_step, max_points);
     store_.ScanMetrics(job.id, name, from, to, [&](int64_t s, double v) { sampler.Add(s, v); });
     downsampled = downsampled || sampler.downsampled();

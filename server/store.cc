@@ -324,12 +324,17 @@ void Store::ScanMetrics(int64_t job_id, const std::string& name, int64_t from, i
 }
 
 Store::SeriesRange Store::MetricRange(int64_t job_id, const std::string& name, int64_t from,
-                                      int64_t to) {
+                                      int64_t to, int64_t count_limit) {
   Conn db = Acquire();
+  // min and max come from the index; the count stops at `count_limit` rows instead of scanning.
   Stmt s(*db,
-         "SELECT count(*), coalesce(min(step), 0), coalesce(max(step), 0) FROM metrics WHERE "
-         "job_id = ? AND name = ? AND step BETWEEN ? AND ?");
-  s.Bind(1, job_id).Bind(2, name).Bind(3, from).Bind(4, to).Step();
+         "SELECT (SELECT count(*) FROM (SELECT 1 FROM metrics WHERE job_id = ?1 AND name = ?2 AND "
+         "step BETWEEN ?3 AND ?4 LIMIT ?5)), "
+         "coalesce((SELECT min(step) FROM metrics WHERE job_id = ?1 AND name = ?2 AND "
+         "step BETWEEN ?3 AND ?4), 0), "
+         "coalesce((SELECT max(step) FROM metrics WHERE job_id = ?1 AND name = ?2 AND "
+         "step BETWEEN ?3 AND ?4), 0)");
+  s.Bind(1, job_id).Bind(2, name).Bind(3, from).Bind(4, to).Bind(5, count_limit).Step();
   return {s.Int(0), s.Int(1), s.Int(2)};
 }
 

@@ -153,11 +153,12 @@ class Store {
   // Points of one series with from <= step <= to, in step order.
   void ScanMetrics(int64_t job_id, const std::string& name, int64_t from, int64_t to,
                    const std::function<void(int64_t step, double value)>& visit);
-  // Count and step range of one series in [from, to].
+  // Count (capped at count_limit) and step range of one series in [from, to].
   struct SeriesRange {
     int64_t count = 0, min_step = 0, max_step = 0;
   };
-  SeriesRange MetricRange(int64_t job_id, const std::string& name, int64_t from, int64_t to);
+  SeriesRange MetricRange(int64_t job_id, const std::string& name, int64_t from, int64_t to,
+                          int64_t count_limit = INT64_MAX);
   std::vector<MetricRow> MetricsAfter(int64_t job_id, int64_t after_step, int limit);
   std::vector<std::string> Recordings(int64_t job_id);
   // Job counts per state, for /metrics.

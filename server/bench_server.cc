@@ -1,0 +1,178 @@
+// `needlerl bench server`: a daemon in process on a free loopback port with a fresh data
+// directory, measured over HTTP: a downsampled query of a 1M-point series, job submission
+// latency, and GET /jobs/{id} from 50 concurrent clients while two jobs train.
+#include <httplib.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <filesystem>
+#include <iostream>
+#include <mutex>
+#include <thread>
+#include <vector>
+
+#include "server/commands.h"
+#include "server/http_api.h"
+#include "server/runner.h"
+#include "server/store.h"
+#include "server/workers.h"
+
+namespace needlerl::server {
+namespace {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+using Clock = std::chrono::steady_clock;
+
+double Ms(Clock::duration d) { return std::chrono::duration<double, std::milli>(d).count(); }
+
+double Percentile(std::vector<double> v, double p) {
+  if (v.empty()) return 0;
+  std::sort(v.begin(), v.end());
+  return v[std::min(v.size() - 1, static_cast<size_t>(p * static_cast<double>(v.size())))];
+}
+
+// Writes `n` points of one series for a job, in batches, as a worker would.
+int64_t SeedSeries(Store& store, int64_t n) {
+  NewJob holder;
+  holder.kind = "prior";
+  holder.spec = {{"kind", "prior"}, {"bench", true}};
+  holder.priority = 1000;
+  int64_t id = store.Submit(holder).id;
+  Claim claim = *store.ClaimNext("bench:seed", 600);
+  std::vector<MetricRow> batch;
+  for (int64_t step = 0; step < n; ++step) {
+    batch.push_back({"train/critic_loss", step, std::sin(static_cast<double>(step) * 1e-4)});
+    if (batch.size() == 50000) {
+      store.WriteProgress(claim, step, n, batch);
+      batch.clear();
+    }
+  }
+  store.WriteProgress(claim, n, n, batch);
+  store.Finish(claim, Ending::kSucceeded, {{"bench", true}});
+  return id;
+}
+
+json ConcurrentGets(int port, int64_t job_id, int clients, std::chrono::seconds duration) {
+  std::vector<std::vector<double>> latencies(clients);
+  std::atomic<int64_t> errors{0};
+  std::vector<std::thread> threads;
+  auto end = Clock::now() + duration;
+  for (int c = 0; c < clients; ++c) {
+    threads.emplace_back([&, c] {
+      httplib::Client client("127.0.0.1", port);
+      client.set_keep_alive(true);
+      std::string path = "/api/v1/jobs/" + std::to_string(job_id);
+      while (Clock::now() < end) {
+        auto t0 = Clock::now();
+        auto res = client.Get(path);
+        latencies[c].push_back(Ms(Clock::now() - t0));
+        if (!res || res->status != 200) ++errors;
+      }
+    });
+  }
+  for (auto& t : threads) t.join();
+  std::vector<double> all;
+  for (auto& l : latencies) all.insert(all.end(), l.begin(), l.end());
+  double seconds = static_cast<double>(duration.count());
+  return {{"clients", clients},
+          {"requests", all.size()},
+          {"requests_per_s", static_cast<double>(all.size()) / seconds},
+          {"p50_ms", Percentile(all, 0.5)},
+          {"p99_ms", Percentile(all, 0.99)},
+          {"errors", errors.load()}};
+}
+
+}  // namespace
+
+int RunBench(std::ostream& out) {
+  fs::path dir = fs::temp_directory_path() / ("needlerl-bench-" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  auto learner = MakeLearnerRunner();
+  json report;
+  {
+    Store store((dir / "needlerl.db").string());
+    auto t0 = Clock::now();
+    int64_t series_job = SeedSeries(store, 1'000'000);
+    report["seed_1m_points_s"] = Ms(Clock::now() - t0) / 1000;
+
+    WorkerOptions wopts;
+    wopts.workers = 2;
+    wopts.data_dir = dir;
+    WorkerPool pool(store, *learner, wopts);
+    ApiOptions aopts;
+    aopts.data_dir = dir;
+    aopts.web_dir = dir / "web";
+    Api api(store, *learner, &pool, aopts);
+    httplib::Server http;
+    http.new_task_queue = [] { return new httplib::ThreadPool(64); };
+    http.set_keep_alive_max_count(100000);
+    api.Register(http);
+    int port = http.bind_to_any_port("127.0.0.1");
+    std::thread listener([&] { http.listen_after_bind(); });
+    pool.Start();
+    httplib::Client client("127.0.0.1", port);
+    client.set_read_timeout(60, 0);
+
+    // The downsampled query of the 1M-point series (median of 5).
+    std::vector<double> query_ms;
+    size_t points = 0;
+    for (int i = 0; i < 5; ++i) {
+      auto q0 = Clock::now();
+      auto res = client.Get("/api/v1/jobs/" + std::to_string(series_job) +
+                            "/metrics?names=train/critic_loss&max_points=1000");
+      query_ms.push_back(Ms(Clock::now() - q0));
+      if (res && res->status == 200) {
+        points = json::parse(res->body)["series"]["train/critic_loss"].size();
+      }
+    }
+    report["metric_query_1m_points"] = {{"max_points", 1000},
+                                        {"points_returned", points},
+                                        {"median_ms", Percentile(query_ms, 0.5)},
+                                        {"max_ms", Percentile(query_ms, 1.0)}};
+
+    // Two jobs train in the background for the rest of the benchmark. They use the learner's
+    // ODE-free PointReach2D task: two concurrent ODE worlds abort inside ODE's default threading
+    // (see the server report), and the load on the daemon is the same.
+    json trainer = {{"kind", "prior"},
+                    {"preset", "smoke"},
+                    {"task", "PointReach2D"},
+                    {"config", {{"total_steps", 2000000}}}};
+    std::vector<int64_t> training;
+    for (int i = 0; i < 2; ++i) {
+      auto res = client.Post("/api/v1/jobs", trainer.dump(), "application/json");
+      training.push_back(json::parse(res->body)["id"].get<int64_t>());
+    }
+    // Submission latency: jobs that wait behind the trainers (cancelled afterwards).
+    std::vector<double> submit_ms;
+    std::vector<int64_t> submitted;
+    json queued = {{"kind", "prior"}, {"preset", "smoke"}, {"priority", -10}};
+    for (int i = 0; i < 100; ++i) {
+      auto s0 = Clock::now();
+      auto res = client.Post("/api/v1/jobs", queued.dump(), "application/json");
+      submit_ms.push_back(Ms(Clock::now() - s0));
+      if (res && res->status == 201) submitted.push_back(json::parse(res->body)["id"]);
+    }
+    report["submit"] = {{"jobs", submitted.size()},
+                        {"p50_ms", Percentile(submit_ms, 0.5)},
+                        {"p99_ms", Percentile(submit_ms, 0.99)}};
+    for (int64_t id : submitted)
+      client.Post("/api/v1/jobs/" + std::to_string(id) + "/cancel", "", "application/json");
+    report["get_job_concurrent"] = ConcurrentGets(port, training[0], 50, std::chrono::seconds(10));
+    report["get_job_concurrent"]["while_training"] = pool.busy();
+    for (int64_t id : training)
+      client.Post("/api/v1/jobs/" + std::to_string(id) + "/cancel", "", "application/json");
+    api.StopStreams();
+    pool.Stop();
+    http.stop();
+    listener.join();
+  }
+  fs::remove_all(dir);
+  out << report.dump(2) << "\n";
+  return 0;
+}
+
+}  // namespace needlerl::server
