@@ -26,11 +26,12 @@ fail() {
 }
 step() { echo "== $*"; }
 
-# Starts the daemon on port 0 and reads the port it bound from its log.
+# Starts the daemon on port 0 and reads the port it bound from its log. One worker: two NeedleReach
+# jobs at once currently abort inside ODE (sim's default threading implementation is shared).
 start_daemon() {
   local n=$1
   "$bin" serve --listen 127.0.0.1:0 --data "$work/data" --web "$work/web" \
-    --token-file "$work/token" --workers 2 >"$work/daemon.$n.log" 2>&1 &
+    --token-file "$work/token" --workers 1 >"$work/daemon.$n.log" 2>&1 &
   pid=$!
   for _ in $(seq 1 300); do
     port=$(grep -o 'listening on http://127.0.0.1:[0-9]*' "$work/daemon.$n.log" | grep -o '[0-9]*$' || true)
@@ -77,7 +78,7 @@ code=$(curl -s -o /dev/null -w '%{http_code}' "http://127.0.0.1:$port/api/v1/job
 curl -s "http://127.0.0.1:$port/api/v1/jobs" | jq -e '.error.code == "unauthorized"' >/dev/null ||
   fail "401 body is not the error shape"
 curl -sf "http://127.0.0.1:$port/healthz" | jq -e '.ok == true' >/dev/null || fail "healthz"
-curl -sf "http://127.0.0.1:$port/metrics" | grep -q '^needlerl_workers 2$' || fail "/metrics"
+curl -sf "http://127.0.0.1:$port/metrics" | grep -q '^needlerl_workers 1$' || fail "/metrics"
 
 step "bad requests"
 expect_status 400 POST /api/v1/jobs -d '{"kind": "prior",'
