@@ -102,7 +102,10 @@ Eigen::Isometry3d BodyPose(dBodyID body) {
 
 World::World() {
   EnsureOdeForThisThread();
+  threading_.reset(dThreadingAllocateSelfThreadedImplementation());
   world_.reset(dWorldCreate());
+  dWorldSetStepThreadingImplementation(
+      world_.get(), dThreadingImplementationGetFunctions(threading_.get()), threading_.get());
   space_.reset(dSimpleSpaceCreate(nullptr));
   needle_space_.reset(dSimpleSpaceCreate(nullptr));
   contacts_.reset(dJointGroupCreate(0));
@@ -463,6 +466,7 @@ void World::UpdateSleep() {
 }
 
 bool World::Substep(const Eigen::Isometry3d& from, const Eigen::Isometry3d& to, bool assisted) {
+  EnsureOdeForThisThread();  // an Env may be built in one thread and stepped in another
   // Shortcuts: nothing can touch the sleeping needle (no solver), the needle is held by the grasp
   // joint clear of the pad (no solver), or held near the pad (solver without the jaws).
   // Otherwise the full dynamics run.

@@ -55,6 +55,12 @@ Eigen::Isometry3d BodyPose(dBodyID body);
 // The hinge point (joint 6) of a tip frame: kJawLength back along the tool axis.
 Eigen::Vector3d HingePoint(const Eigen::Isometry3d& tip);
 
+struct OdeThreadingDeleter {
+  void operator()(dxThreadingImplementation* t) const {
+    dThreadingImplementationShutdownProcessing(t);
+    dThreadingFreeImplementation(t);
+  }
+};
 struct OdeWorldDeleter {
   void operator()(dxWorld* w) const { dWorldDestroy(w); }
 };
@@ -140,6 +146,10 @@ class World {
   int CollidePair(dGeomID needle_geom, dGeomID other, dContact* out) const;
   void AddContact(dContact& contact);
 
+  // Each world steps on its own (self-threaded) threading implementation: ODE's default one is
+  // a single shared object, and two worlds stepping on it in two threads at once abort.
+  // Declared before world_ so that it outlives it.
+  std::unique_ptr<dxThreadingImplementation, OdeThreadingDeleter> threading_;
   std::unique_ptr<dxWorld, OdeWorldDeleter> world_;
   std::unique_ptr<dxSpace, OdeSpaceDeleter> space_;         // owns the pad and the jaws
   std::unique_ptr<dxSpace, OdeSpaceDeleter> needle_space_;  // the needle's capsules

@@ -208,16 +208,36 @@ TEST(EnvDeterminism, OneEnvResetTwiceMatchesItself) {
   EXPECT_EQ(runs[0], runs[1]);
 }
 
+// Planner episodes from seeds [first, first + episodes): every observation, flattened. The
+// planner's grasps keep the full solver busy (contacts, hinges, the grasp joint).
+std::vector<double> PlannerRollouts(uint64_t first, int episodes) {
+  Env env(DefaultTaskConfig(TaskKind::kNeedlePickAndPlace));
+  Planner planner(env.config());
+  std::vector<double> out;
+  for (uint64_t seed = first; seed < first + episodes; ++seed) {
+    Observation o = env.Reset(seed);
+    planner.Reset();
+    for (int t = 0; t < 30; ++t) {
+      o = env.Step(planner.Act(o)).observation;
+      out.insert(out.end(), o.obs.begin(), o.obs.end());
+    }
+  }
+  return out;
+}
+
 TEST(EnvDeterminism, TwoThreadsAtOnceMatchSerialRuns) {
   const std::vector<double> serial_a = RandomRollout(21, 60, TaskKind::kNeedlePickAndPlace);
-  const std::vector<double> serial_b = RandomRollout(22, 60, TaskKind::kNeedlePickAndPlace);
-  std::vector<double> threaded_a, threaded_b;
+  const std::vector<double> serial_b = PlannerRollouts(100, 20);
+  std::vector<double> threaded_a, threaded_b, threaded_c;
   std::thread ta([&] { threaded_a = RandomRollout(21, 60, TaskKind::kNeedlePickAndPlace); });
-  std::thread tb([&] { threaded_b = RandomRollout(22, 60, TaskKind::kNeedlePickAndPlace); });
+  std::thread tb([&] { threaded_b = PlannerRollouts(100, 20); });
+  std::thread tc([&] { threaded_c = PlannerRollouts(100, 20); });
   ta.join();
   tb.join();
+  tc.join();
   EXPECT_EQ(threaded_a, serial_a);
   EXPECT_EQ(threaded_b, serial_b);
+  EXPECT_EQ(threaded_c, serial_b);
 }
 
 TEST(EnvRecording, KeepsGoalsAndEveryStep) {
