@@ -149,10 +149,10 @@ int RunBench(std::ostream& out) {
   nlohmann::json result = {
     {"threads", 1},
     {"isa", VectorIsa()},
-#if defined(__AVX512F__) || defined(__AVX2__)
-    {"compiled_for_host_isa", true},
+#if defined(NEEDLERL_MARCH_NATIVE)
+    {"build", "-march=native"},
 #else
-    {"compiled_for_host_isa", false},
+    {"build", "generic (NEEDLERL_NATIVE=OFF)"},
 #endif
     {"eigen", EigenVersion()},
     {"networks", "actor and twin critics, 3 x 256 ReLU, float32"},
