@@ -161,6 +161,9 @@ constexpr const char* kPlaceholder =
 
 }  // namespace
 
+// Static files larger than this are sent uncompressed (see Api::Static).
+constexpr size_t kCompressMaxBytes = 64 * 1024;
+
 void Api::Static(const httplib::Request& req, httplib::Response& res) {
   // The decoded path must stay inside web/: no "..", no backslashes or NULs, and the resolved
   // file (after symlinks) must still lie under the resolved web directory.
@@ -190,7 +193,17 @@ void Api::Static(const httplib::Request& req, httplib::Response& res) {
   }
   res.status = 200;
   res.set_header("Cache-Control", "no-cache");
-  res.set_content(std::move(*bytes), ContentType(file).c_str());
+  if (bytes->size() <= kCompressMaxBytes) {
+    res.set_content(std::move(*bytes), ContentType(file).c_str());
+    return;
+  }
+  // httplib compresses a plain body at brotli's slowest quality on every request (seconds for
+  // three.js); a body from a sized content provider is sent as it is.
+  auto body = std::make_shared<std::string>(std::move(*bytes));
+  res.set_content_provider(body->size(), ContentType(file).c_str(),
+                           [body](size_t offset, size_t length, httplib::DataSink& sink) {
+                             return sink.write(body->data() + offset, length);
+                           });
 }
 
 }  // namespace needlerl::server
