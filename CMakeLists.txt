@@ -21,7 +21,10 @@ if(NEEDLERL_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
   add_link_options(-fsanitize=address,undefined)
 endif()
-add_compile_options(-Wall -Wextra -Wno-unused-parameter)
+# GCC 12 reports false maybe-uninitialized warnings inside Eigen's AVX-512 kernels; designated
+# initializers that leave fields at their defaults are idiomatic here.
+add_compile_options(-Wall -Wextra -Wno-unused-parameter -Wno-maybe-uninitialized
+                    -Wno-missing-field-initializers)
 
 include(cmake/Dependencies.cmake)
 
