@@ -78,7 +78,10 @@ code=$(curl -s -o /dev/null -w '%{http_code}' "http://127.0.0.1:$port/api/v1/job
 curl -s "http://127.0.0.1:$port/api/v1/jobs" | jq -e '.error.code == "unauthorized"' >/dev/null ||
   fail "401 body is not the error shape"
 curl -sf "http://127.0.0.1:$port/healthz" | jq -e '.ok == true' >/dev/null || fail "healthz"
-curl -sf "http://127.0.0.1:$port/metrics" | grep -q '^needlerl_workers 1$' || fail "/metrics"
+# (grep -q reads from a variable, not a pipe: under pipefail an early exit of grep -q would fail
+# the writer with SIGPIPE even on a match.)
+prometheus=$(curl -sf "http://127.0.0.1:$port/metrics")
+grep -q '^needlerl_workers 1$' <<<"$prometheus" || fail "/metrics"
 
 step "bad requests"
 expect_status 400 POST /api/v1/jobs -d '{"kind": "prior",'
@@ -174,8 +177,9 @@ wait_for "$crash" '.state == "succeeded"' 240
 job "$crash" | jq -e '.attempts == 2' >/dev/null || fail "expected a second attempt: $(job "$crash" | jq -c .)"
 after=$(api GET "/api/v1/jobs/$crash/metrics?names=eval/success_rate" | body | jq '.series["eval/success_rate"] | length')
 [ "$before" -ge 1 ] && [ "$after" -gt "$before" ] || fail "metrics lost across the crash: $before then $after"
-api GET "/api/v1/jobs/$crash/events" -H 'Last-Event-ID: 0-0' -m 10 | grep -q 'worker lost; requeued' ||
-  fail "event stream lacks the requeue"
+# The stream stays open: curl's -m ends it (exit 28), so keep what it read and ignore its status.
+events=$(api GET "/api/v1/jobs/$crash/events" -H 'Last-Event-ID: 0-0' -m 10 || true)
+grep -q 'worker lost; requeued' <<<"$events" || fail "event stream lacks the requeue"
 
 step "graceful stop on SIGTERM"
 kill -TERM "$pid"
