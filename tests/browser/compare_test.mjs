@@ -1,32 +1,26 @@
-// The compare view of a 2-variant ablation submitted from the form: once its children have run,
-// the chart draws one mean curve with a 95 % band per variant and the report table has a row
-// per variant.
+// The compare view of a 2-variant ablation submitted from the form on a prior picked from the
+// finished priors: once its runs have finished, the chart draws one mean curve with a 95 % band
+// per variant, each named on the plot, and the report table has a row per variant.
+// Budgets are tiny (config overrides): the test is about the pipeline, not what is learnt.
 
 import assert from 'node:assert/strict';
-import { after, before, test } from 'node:test';
 
-import { Api, OpenBrowser, StartDaemon, WaitSucceeded } from './harness.mjs';
+import { BrowserSession, WaitSucceeded } from './harness.mjs';
 
 const kStudyTimeoutMs = 600000;
-let daemon;
-let browser;
-let api;
+const kTiny = { total_steps: 3000, preload_steps: 1000, eval_every: 1500, eval_episodes: 3,
+                checkpoint_every: 1500 };
+const session = BrowserSession();
 
-before(async () => {
-  daemon = await StartDaemon();
-  api = Api(daemon.url);
-  browser = await OpenBrowser(daemon.url);
-});
+session.Test('the compare view of a 2-variant ablation draws one band per variant', async (t) => {
+  const { page, api, url } = session;
+  const prior = await api.Post('/jobs', { kind: 'prior', preset: 'smoke', name: 'tiny prior', config: kTiny });
+  await WaitSucceeded(api, prior.id, kStudyTimeoutMs);
 
-after(async () => {
-  if (browser) await browser.Close();
-  if (daemon) await daemon.Stop();
-});
-
-test('the compare view of a 2-variant ablation draws one band per variant', async () => {
-  const { page, errors } = browser;
-  await page.goto(`${daemon.url}/#/jobs`);
+  await page.goto(`${url}/#/jobs`);
   await page.check('input[name=kind][value=ablation]');
+  await page.locator(`#f-prior option[value="${prior.id}"]`).waitFor({ state: 'attached' });
+  await page.selectOption('#f-prior', String(prior.id));
   await page.selectOption('#f-preset', 'smoke');
   for (const box of await page.locator('.field[data-field=variants] input').all()) {
     const value = await box.getAttribute('value');
@@ -34,24 +28,40 @@ test('the compare view of a 2-variant ablation draws one band per variant', asyn
     else await box.uncheck();
   }
   await page.fill('#f-seeds', '0, 1');
+  await page.fill('#f-config', JSON.stringify(kTiny));
   await page.click('#submit-job');
   const link = page.locator('#submit-status a');
   await link.waitFor();
   const id = Number((await link.textContent()).replace('#', ''));
+  const study = await api.Get(`/jobs/${id}`);
+  assert.equal(study.kind, 'ablation');
+  assert.deepEqual(study.spec.prior, { job: prior.id });
+  assert.equal(study.children.length, 4);
+  const started = Date.now();
   await WaitSucceeded(api, id, kStudyTimeoutMs);
+  t.diagnostic(`the study's 4 runs took ${((Date.now() - started) / 1000).toFixed(0)} s`);
 
-  await page.goto(`${daemon.url}/#/compare?ablation=${id}`);
+  await page.goto(`${url}/#/compare?ablation=${id}`);
   const chart = page.locator('#compare-chart figure');
   await page.locator('#compare-chart figure[data-bands]').waitFor();
   await page.locator('#report-table').waitFor();
   assert.equal(await chart.getAttribute('data-bands'), '2');
+  assert.equal(await chart.getAttribute('data-series'), '2');
+  assert.equal(await chart.getAttribute('data-end-labels'), '2');
   assert.ok(Number(await chart.getAttribute('data-points')) > 0);
   const legend = await page.locator('#compare-chart .u-legend').textContent();
   assert.match(legend, /ours \(mean\)/);
   assert.match(legend, /her \(mean\)/);
+  assert.match(await page.locator('#compare-seeds').textContent(), /ours: 2 seeds · her: 2 seeds|her: 2 seeds · ours: 2 seeds/);
   const variants = await page.locator('#report-table tbody tr').evaluateAll(
       (rows) => rows.map((r) => r.dataset.variant).sort());
   assert.deepEqual(variants, ['her', 'ours']);
-  await browser.Shot('compare');
-  assert.deepEqual(errors, []);
+  assert.match(await page.locator('#report-table caption').textContent(), /4 of 4 runs finished/);
+  await session.Shot('compare');
+
+  // The job view of the study lists its four runs, each done.
+  await page.goto(`${url}/#/job/${id}`);
+  await page.locator('#job-runs tbody tr[data-state=succeeded] >> nth=3').waitFor();
+  assert.equal(await page.locator('#job-runs tbody tr').count(), 4);
+  await session.Shot('job-ablation');
 });

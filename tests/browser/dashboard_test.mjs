@@ -1,45 +1,31 @@
 // The dashboard in a real browser against a real daemon: the page loads cleanly, a smoke prior
 // submitted from the form appears and runs to done with a success curve, the compare view
-// overlays that curve, the target preset offers it as a prior, and a bad form value shows the
-// server's own validation message at the field it names.
+// overlays that curve, the views fit a laptop screen and use a wide one, the target preset
+// offers the prior, and a bad form value shows the server's own validation message at the
+// field it names.
 
 import assert from 'node:assert/strict';
 import crypto from 'node:crypto';
 import fs from 'node:fs';
-import { after, before, test } from 'node:test';
 
-import { Api, OpenBrowser, StartDaemon, WaitFor } from './harness.mjs';
+import { BrowserSession, WaitFor } from './harness.mjs';
 
 const kJobTimeoutMs = 240000;
-let daemon;
-let browser;
-let api;
+const session = BrowserSession();
 let prior_id = null;
 
-before(async () => {
-  daemon = await StartDaemon();
-  api = Api(daemon.url);
-  browser = await OpenBrowser(daemon.url);
-});
-
-after(async () => {
-  if (browser) await browser.Close();
-  if (daemon) await daemon.Stop();
-});
-
-test('the jobs page loads with no console errors', async () => {
-  const { page, errors } = browser;
-  await page.goto(`${daemon.url}/`);
+session.Test('the jobs page loads with no console errors', async () => {
+  const { page, url } = session;
+  await page.goto(`${url}/`);
   await page.waitForSelector('#jobs-table tbody tr');
   await page.waitForSelector('#submit-form #f-preset option', { state: 'attached' });
   assert.equal(await page.locator('#banner').isHidden(), true, await page.locator('#banner').textContent());
   assert.match(await page.locator('#server-info').textContent(), /needlerl/);
-  assert.deepEqual(errors, []);
 });
 
-test('a smoke prior submitted from the form appears, runs to done and draws its curve', async (t) => {
-  const { page, errors } = browser;
-  await page.goto(`${daemon.url}/#/jobs`);
+session.Test('a smoke prior submitted from the form appears, runs to done and draws its curve', async (t) => {
+  const { page, api, url } = session;
+  await page.goto(`${url}/#/jobs`);
   await page.check('input[name=kind][value=prior]');
   await page.selectOption('#f-preset', 'smoke');
   await page.fill('#f-seed', '0');
@@ -71,7 +57,7 @@ test('a smoke prior submitted from the form appears, runs to done and draws its 
   for (let i = 1; i < fractions.length; i++) assert.ok(fractions[i] >= fractions[i - 1], `${fractions}`);
   assert.equal(fractions[fractions.length - 1], 1);
   assert.equal(await row.locator('.progress-text').textContent(), 'done');
-  await browser.Shot('jobs');
+  await session.Shot('jobs');
 
   // Its job view draws the success curve with at least one point.
   await page.click(`#jobs-table tr[data-job-id="${prior_id}"] a[href="#/job/${prior_id}"] >> nth=0`);
@@ -79,7 +65,7 @@ test('a smoke prior submitted from the form appears, runs to done and draws its 
   await WaitFor('the success chart to have points',
                 async () => Number(await chart.getAttribute('data-points')) > 0, { timeout_ms: 20000 });
   await page.locator('#job-checkpoints table').waitFor();
-  await browser.Shot('job');
+  await session.Shot('job');
 
   // A checkpoint's download link hands over the stored file: same size and sha256.
   const listed = await api.Get(`/jobs/${prior_id}/checkpoints`);
@@ -90,13 +76,12 @@ test('a smoke prior submitted from the form appears, runs to done and draws its 
   const bytes = fs.readFileSync(await download.path());
   assert.equal(bytes.length, final.bytes);
   assert.equal(crypto.createHash('sha256').update(bytes).digest('hex'), final.sha256);
-  assert.deepEqual(errors, []);
 });
 
-test('the compare view overlays a chosen job\'s success curve', async () => {
-  const { page, errors } = browser;
+session.Test('the compare view overlays a chosen job\'s success curve', async () => {
+  const { page, url } = session;
   assert.ok(prior_id, 'needs the prior of the test before');
-  await page.goto(`${daemon.url}/#/compare`);
+  await page.goto(`${url}/#/compare`);
   await page.check(`#compare-picker input[value="${prior_id}"]`);
   await page.click('#compare-picker button[type=submit]');
   const chart = page.locator('#compare-chart figure');
@@ -105,14 +90,50 @@ test('the compare view overlays a chosen job\'s success curve', async () => {
   assert.equal(await chart.getAttribute('data-bands'), '0');
   assert.ok(Number(await chart.getAttribute('data-points')) > 0);
   assert.match(await page.locator('#compare-chart .u-legend').textContent(), new RegExp(`#${prior_id} prior`));
-  await browser.Shot('compare-overlay');
-  assert.deepEqual(errors, []);
+  // The line is named on the plot itself, not by its colour alone.
+  assert.equal(await chart.getAttribute('data-end-labels'), '1');
+  await session.Shot('compare-overlay');
 });
 
-test('the target preset offers finished priors and submits the chosen one', async () => {
-  const { page, errors } = browser;
+// How many of the job view's charts sit side by side in its first row.
+async function ChartColumns(page) {
+  return page.locator('#job-charts .chart-slot').evaluateAll((slots) =>
+      slots.filter((s) => s.offsetTop === slots[0].offsetTop).length);
+}
+
+session.Test('the views fit a laptop screen and spread out on a wide one', async () => {
+  const { page, url } = session;
   assert.ok(prior_id, 'needs the prior of the test before');
-  await page.goto(`${daemon.url}/#/jobs`);
+  const views = [
+    ['jobs', '#/jobs', `#jobs-table tr[data-job-id="${prior_id}"]`],
+    ['job', `#/job/${prior_id}`, '#job-charts [data-chart=success] figure:not([data-points="0"])[data-points]'],
+    ['compare', `#/compare?jobs=${prior_id}`, '#compare-chart figure[data-series="1"]'],
+  ];
+  const columns = {};
+  try {
+    for (const [screen, width, height] of [['laptop', 1366, 768], ['wide', 2560, 1440]]) {
+      await page.setViewportSize({ width, height });
+      for (const [view, route, ready] of views) {
+        await page.goto(`${url}/${route}`);
+        await page.locator(ready).waitFor();
+        const sideways = await page.evaluate(() => document.documentElement.scrollWidth -
+                                                   document.documentElement.clientWidth);
+        assert.equal(sideways, 0, `the ${view} view at ${width}×${height} scrolls sideways`);
+        if (view === 'job') columns[screen] = await ChartColumns(page);
+        await session.Shot(`${view}-${screen}`);
+      }
+    }
+  } finally {
+    await page.setViewportSize({ width: 1440, height: 900 });
+  }
+  assert.ok(columns.laptop >= 2, `${columns.laptop} chart columns on a laptop`);
+  assert.ok(columns.wide > columns.laptop, `${columns.wide} chart columns wide, ${columns.laptop} on a laptop`);
+});
+
+session.Test('the target preset offers finished priors and submits the chosen one', async () => {
+  const { page, api, url } = session;
+  assert.ok(prior_id, 'needs the prior of the test before');
+  await page.goto(`${url}/#/jobs`);
   await page.check('input[name=kind][value=target]');
   await page.locator(`#f-prior option[value="${prior_id}"]`).waitFor({ state: 'attached' });
   await page.selectOption('#f-prior', String(prior_id));
@@ -127,12 +148,11 @@ test('the target preset offers finished priors and submits the chosen one', asyn
   assert.equal(target.kind, 'target');
   assert.deepEqual(target.spec.prior, { job: prior_id });
   assert.equal(target.spec.variant, 'her');
-  assert.deepEqual(errors, []);
 });
 
-test('an invalid form value shows the server message at its field', async () => {
-  const { page, errors } = browser;
-  await page.goto(`${daemon.url}/#/jobs`);
+session.Test('an invalid form value shows the server message at its field', async () => {
+  const { page, api, url } = session;
+  await page.goto(`${url}/#/jobs`);
   await page.check('input[name=kind][value=prior]');
   await page.selectOption('#f-preset', 'smoke');
   await page.fill('#f-seed', '-3');
@@ -147,6 +167,5 @@ test('an invalid form value shows the server message at its field', async () => 
   assert.equal(await slot.textContent(), direct.body.error.message);
   assert.equal(await page.locator('.field[data-field=seed]').getAttribute('class'), 'field invalid');
   assert.equal(await page.locator('#submit-status a').count(), 0);
-  await browser.Shot('jobs-invalid');
-  assert.deepEqual(errors.filter((e) => !/status of 400/.test(e)), []);
-});
+  await session.Shot('jobs-invalid');
+}, { allow: /status of 400/ });

@@ -3,6 +3,10 @@
 // profile, a console-error collector, screenshots into the artifacts directory, and a small
 // JSON client for setting up jobs over the API.
 //
+// A test file normally calls BrowserSession() once and writes its scenarios with session.Test:
+// the session's hooks start and stop the daemon and the browser, and each scenario fails on any
+// console error it did not expect and leaves a screenshot of the page when it fails.
+//
 // Environment (set by tests/browser/CMakeLists.txt):
 //   NEEDLERL_BIN   the needlerl binary            NEEDLERL_WEB  the web/ directory
 //   ARTIFACTS_DIR  where screenshots go           CHROMIUM      default /usr/bin/chromium
@@ -14,6 +18,7 @@ import fs from 'node:fs';
 import net from 'node:net';
 import os from 'node:os';
 import path from 'node:path';
+import { after, before, test } from 'node:test';
 
 const kWeb = process.env.NEEDLERL_WEB || path.resolve(import.meta.dirname, '../../web');
 const kArtifacts = process.env.ARTIFACTS_DIR || path.join(os.tmpdir(), 'needlerl-browser-artifacts');
@@ -181,4 +186,53 @@ export async function WaitSucceeded(api, id, timeout_ms) {
   }, { timeout_ms, interval_ms: 500 });
   assert.equal(job.state, 'succeeded', `job ${id}: ${JSON.stringify(job.error ?? job)}`);
   return job;
+}
+
+// A file name for `text`: lower case, runs of other characters as one dash.
+function Slug(text) {
+  return text.toLowerCase().replace(/[^a-z0-9]+/g, '-').replace(/^-|-$/g, '').slice(0, 80);
+}
+
+// Registers the hooks of one test file: before its tests, a daemon (StartDaemon's `options`), an
+// API client with the same token and a browser; after them, both stopped. Returns the session,
+// whose fields are set once the before hook has run:
+//   daemon, url, api, browser, page, Shot(name)
+//   Test(name, fn, {allow})  a node:test test running `fn(t)`; it then fails if the page logged
+//                            errors other than those matching the RegExp `allow`. On a failure it
+//                            saves failed-<name>.png and reports the daemon's last output lines.
+export function BrowserSession(options = {}) {
+  const session = {
+    daemon: null, url: '', api: null, browser: null, page: null,
+    Shot: (name) => session.browser.Shot(name),
+    Test(name, fn, { allow = null } = {}) {
+      test(name, async (t) => {
+        const errors = session.browser.errors;
+        errors.length = 0;
+        try {
+          await fn(t);
+          assert.deepEqual(errors.filter((e) => !(allow && allow.test(e))), [],
+                           'the page logged errors');
+        } catch (error) {
+          const file = await session.Shot(`failed-${Slug(name)}`).catch(() => null);
+          if (file) t.diagnostic(`screenshot of the failure: ${file}`);
+          const output = session.daemon.Output ? session.daemon.Output() : '';
+          const tail = output.split('\n').filter((l) => l && !l.startsWith('ODE Message')).slice(-20);
+          for (const line of tail) t.diagnostic(`daemon: ${line}`);
+          throw error;
+        }
+      });
+    },
+  };
+  before(async () => {
+    session.daemon = await StartDaemon(options);
+    session.url = session.daemon.url;
+    session.api = Api(session.url, options.token || '');
+    session.browser = await OpenBrowser(session.url);
+    session.page = session.browser.page;
+  });
+  after(async () => {
+    if (session.browser) await session.browser.Close();
+    if (session.daemon) await session.daemon.Stop();
+  });
+  return session;
 }

@@ -3,32 +3,18 @@
 // the job finishing, without a reload.
 
 import assert from 'node:assert/strict';
-import { after, before, test } from 'node:test';
 
-import { Api, OpenBrowser, StartDaemon, WaitFor } from './harness.mjs';
+import { BrowserSession, WaitFor } from './harness.mjs';
 
 const kJobTimeoutMs = 300000;
-let daemon;
-let browser;
-let api;
+const session = BrowserSession({ workers: 1 });
 
-before(async () => {
-  daemon = await StartDaemon({ workers: 1 });
-  api = Api(daemon.url);
-  browser = await OpenBrowser(daemon.url);
-});
-
-after(async () => {
-  if (browser) await browser.Close();
-  if (daemon) await daemon.Stop();
-});
-
-test('the job view draws streamed points of a job it saw queued', async (t) => {
-  const { page, errors } = browser;
+session.Test('the job view draws streamed points of a job it saw queued', async (t) => {
+  const { page, api, url } = session;
   await api.Post('/jobs', { kind: 'prior', preset: 'smoke', seed: 1 });
   const job = await api.Post('/jobs', { kind: 'prior', preset: 'smoke', seed: 2 });
 
-  await page.goto(`${daemon.url}/#/job/${job.id}`);
+  await page.goto(`${url}/#/job/${job.id}`);
   await page.locator('#job-live[data-status=open]').waitFor();
   await page.evaluate(() => (window.__not_reloaded = true));
   const state = (await api.Get(`/jobs/${job.id}`)).state;
@@ -45,6 +31,5 @@ test('the job view draws streamed points of a job it saw queued', async (t) => {
   assert.equal(await page.evaluate(() => window.__not_reloaded), true);
   assert.equal(await page.locator('.job-header .progress-text').textContent(), 'done');
   await page.locator('#job-checkpoints table').waitFor();
-  await browser.Shot('job-live');
-  assert.deepEqual(errors, []);
+  await session.Shot('job-live');
 });

@@ -2,29 +2,15 @@
 // evaluated with recorded episodes, and the 3D view steps through one of them when played.
 
 import assert from 'node:assert/strict';
-import { after, before, test } from 'node:test';
 
-import { Api, OpenBrowser, StartDaemon, WaitFor, WaitSucceeded } from './harness.mjs';
+import { BrowserSession, WaitFor, WaitSucceeded } from './harness.mjs';
 
 const kJobTimeoutMs = 300000;
-let daemon;
-let browser;
-let api;
-
-before(async () => {
-  daemon = await StartDaemon();
-  api = Api(daemon.url);
-  browser = await OpenBrowser(daemon.url);
-});
-
-after(async () => {
-  if (browser) await browser.Close();
-  if (daemon) await daemon.Stop();
-});
+const session = BrowserSession();
 
 // A job with recorded episodes: the prior itself when it records any, else an eval of its
 // final checkpoint.
-async function JobWithEpisodes() {
+async function JobWithEpisodes(api) {
   const prior = await api.Post('/jobs', { kind: 'prior', preset: 'smoke', seed: 0 });
   await WaitSucceeded(api, prior.id, kJobTimeoutMs);
   const own = await api.Get(`/jobs/${prior.id}/episodes`);
@@ -39,16 +25,16 @@ async function JobWithEpisodes() {
   return evaluation.id;
 }
 
-test('the replay view plays a recorded episode', async () => {
-  const { page, errors } = browser;
-  const id = await JobWithEpisodes();
-  await page.goto(`${daemon.url}/#/replay/${id}`);
+session.Test('the replay view plays a recorded episode', async () => {
+  const { page, api, url } = session;
+  const id = await JobWithEpisodes(api);
+  await page.goto(`${url}/#/replay/${id}`);
   const stage = page.locator('#replay-stage');
   await page.locator('#replay-stage[data-ready=true] canvas').waitFor();
   assert.equal(await stage.getAttribute('data-step'), '0');
   const last = Number(await page.locator('#replay-slider').getAttribute('max'));
   assert.ok(last > 0, `the episode has ${last + 1} steps`);
-  await browser.Shot('replay-start');
+  await session.Shot('replay-start');
 
   await page.click('#replay-play');
   await WaitFor('playback to pass step 0', async () => Number(await stage.getAttribute('data-step')) > 0,
@@ -63,6 +49,5 @@ test('the replay view plays a recorded episode', async () => {
   // The slider seeks.
   await page.locator('#replay-slider').fill('1');
   assert.equal(await stage.getAttribute('data-step'), '1');
-  await browser.Shot('replay');
-  assert.deepEqual(errors, []);
+  await session.Shot('replay');
 });

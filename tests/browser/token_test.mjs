@@ -3,31 +3,18 @@
 // table work with it.
 
 import assert from 'node:assert/strict';
-import { after, before, test } from 'node:test';
 
-import { Api, OpenBrowser, StartDaemon } from './harness.mjs';
+import { Api, BrowserSession } from './harness.mjs';
 
 const kToken = 'browser-test-token-3f9c';
-let daemon;
-let browser;
+const session = BrowserSession({ token: kToken });
 
-before(async () => {
-  daemon = await StartDaemon({ token: kToken });
-  browser = await OpenBrowser(daemon.url);
-});
-
-after(async () => {
-  if (browser) await browser.Close();
-  if (daemon) await daemon.Stop();
-});
-
-test('the page asks for the token, stores it and then lists jobs', async () => {
-  const { page, errors } = browser;
-  const api = Api(daemon.url, kToken);
+session.Test('the page asks for the token, stores it and then lists jobs', async () => {
+  const { page, api, url } = session;
   const job = await api.Post('/jobs', { kind: 'prior', preset: 'fast', seed: 4, name: 'token-check' });
-  assert.equal((await Api(daemon.url).Call('GET', '/jobs')).status, 401);
+  assert.equal((await Api(url).Call('GET', '/jobs')).status, 401);
 
-  await page.goto(`${daemon.url}/#/jobs`);
+  await page.goto(`${url}/#/jobs`);
   await page.locator('#token-form').waitFor();
   assert.match(await page.locator('#banner').textContent(), /token/i);
 
@@ -45,22 +32,18 @@ test('the page asks for the token, stores it and then lists jobs', async () => {
   // The stored token is used after a reload.
   await page.reload();
   await page.locator(`#jobs-table tr[data-job-id="${job.id}"]`).waitFor();
-  await browser.Shot('jobs-token');
-  assert.deepEqual(errors.filter((e) => !/status of 401/.test(e)), []);
-});
+  await session.Shot('jobs-token');
+}, { allow: /status of 401/ });
 
-test('cancel and retry from the table carry the token', async () => {
-  const { page, errors } = browser;
-  errors.length = 0;  // the 401s of the test before
-  const api = Api(daemon.url, kToken);
+session.Test('cancel and retry from the table carry the token', async () => {
+  const { page, api, url } = session;
   const id = (await api.Get('/jobs?kind=prior&limit=1')).jobs[0].id;
   const row = (state) => page.locator(`#jobs-table tr[data-job-id="${id}"][data-state=${state}]`);
-  await page.goto(`${daemon.url}/#/jobs`);
+  await page.goto(`${url}/#/jobs`);
   await page.locator(`#jobs-table tr[data-job-id="${id}"] button[data-action=cancel]`).click();
   await row('cancelled').waitFor();
   await page.locator(`#jobs-table tr[data-job-id="${id}"] button[data-action=retry]`).click();
   await page.locator(`#jobs-table tr[data-job-id="${id}"]:is([data-state=queued], [data-state=running])`).waitFor();
   assert.equal((await api.Get(`/jobs/${id}`)).attempts >= 1, true);
   await api.Call('POST', `/jobs/${id}/cancel`);
-  assert.deepEqual(errors, []);
 });

@@ -99,9 +99,10 @@ async function ShowAblation(box, id, context) {
   const chart_slot = h('div', { class: 'chart-slot wide', id: 'compare-chart' });
   const report_box = h('div', { id: 'report' });
   box.replaceChildren(h('h2', {}, `Ablation #${ablation.id}`, ablation.name ? ` · ${ablation.name}` : ''),
-                      h('p', { class: 'muted' }, seeds_text.join(' · ') || 'no evaluated children yet'),
+                      h('p', { class: 'muted', id: 'compare-seeds' }, seeds_text.join(' · ') || 'no evaluated runs yet'),
                       chart_slot, h('h2', {}, 'Report'), report_box);
-  const chart = new LineChart(chart_slot, { title: 'Evaluation success rate: mean over seeds, 95 % band', y_range: [0, 1], height: 320 });
+  const chart = new LineChart(chart_slot, { title: 'Evaluation success rate: mean over seeds, 95 % band', y_range: [0, 1], height: 320,
+                                                end_labels: true });
   chart.Set([], bands);
   try {
     report_box.replaceChildren(ReportTable(await Get(`/jobs/${id}/report`)));
@@ -118,7 +119,7 @@ async function ShowJobs(box, ids) {
   box.replaceChildren(h('h2', {}, 'Success rate of the chosen jobs'), chart_slot,
                       h('table', { class: 'kv' }, jobs.map((j) => h('tr', {}, h('th', {}, JobLabel(j)),
                                                                     h('td', {}, `peak ${FormatPercent(j.peak_success)} · final ${FormatPercent(j.final_success)}`)))));
-  const chart = new LineChart(chart_slot, { title: 'Evaluation success rate', y_range: [0, 1], height: 320 });
+  const chart = new LineChart(chart_slot, { title: 'Evaluation success rate', y_range: [0, 1], height: 320, end_labels: true });
   chart.Set(jobs.map((j, i) => ({ label: JobLabel(j), data: curves[i] })));
   return { chart, finished: jobs.every((j) => kTerminalStates.includes(j.state)) };
 }

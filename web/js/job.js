@@ -7,7 +7,7 @@ import { LineChart } from './charts.js';
 import { JobActions, JobRow, JobTable, ProgressBar, StateBadge } from './jobs.js';
 import { ChartGroupOf, kChartGroups, kTerminalStates, ListFrom, MergePoints, ReadJob,
          ReadMetrics, ReadProgress } from './model.js';
-import { FormatNumber, FormatTime, h } from './util.js';
+import { FormatNumber, FormatPercent, FormatTime, h } from './util.js';
 
 const kPollMs = 3000;
 const kRedrawMs = 400;
@@ -18,10 +18,13 @@ function MetricLabel(name) {
   return name.replace(/[/_]+/g, ' ');
 }
 
+// A result's scalar fields as a table; success rates in per cent.
 function KeyValues(object) {
   const rows = Object.entries(object || {}).filter(([, v]) => typeof v !== 'object' || v === null);
   if (!rows.length) return h('p', { class: 'muted' }, 'none yet');
-  return h('table', { class: 'kv' }, rows.map(([k, v]) => h('tr', {}, h('th', {}, k), h('td', {}, FormatNumber(v)))));
+  const Format = (k, v) => (/success/.test(k) && typeof v === 'number' ? FormatPercent(v) : FormatNumber(v));
+  return h('table', { class: 'kv' }, rows.map(([k, v]) => h('tr', { dataset: { key: k } }, h('th', {}, k.replace(/_/g, ' ')),
+                                                          h('td', {}, Format(k, v)))));
 }
 
 function CheckpointTable(list, context) {
@@ -96,7 +99,8 @@ class CurveBoard {
       if (!this.charts.has(key)) {
         const slot = h('div', { class: 'chart-slot', dataset: { chart: key } });
         this.grid.append(slot);
-        this.charts.set(key, new LineChart(slot, { title: group.title, y_range: key === 'success' ? [0, 1] : undefined }));
+        this.charts.set(key, new LineChart(slot, { title: group.title, y_range: key === 'success' ? [0, 1] : undefined,
+                                                    end_labels: 'several' }));
       }
       this.charts.get(key).Set(group.names.map((n) => ({ label: MetricLabel(n), data: this.series.get(n) })));
     }
@@ -188,6 +192,7 @@ export function Mount(container, route, context) {
       if (stopped) return;
       board.kind = job.kind;
       DrawHeader();
+      if (live.dataset.status) ShowLive(live.dataset.status);
       spec_box.textContent = JSON.stringify(job.spec, null, 2);
       result_box.replaceChildren(KeyValues(job.result));
       error_box.replaceChildren(job.error ? h('div', { class: 'error-box' }, h('strong', {}, job.error.reason || 'error'), ': ', job.error.message || '') : '');
@@ -245,11 +250,16 @@ export function Mount(container, route, context) {
     if (data.message) Log(data.level || 'info', data.message, data.time);
   }
 
-  stream = FollowEvents(id, OnEvent, (status) => {
-    stream_open = status === 'open';
+  // The stream's status next to the curves; a closed stream of a finished job reads 'finished'.
+  function ShowLive(status) {
     const finished = job && kTerminalStates.includes(job.state);
     live.textContent = { open: 'live', retrying: 'reconnecting…', closed: finished ? 'finished' : 'not live' }[status];
     live.dataset.status = status;
+  }
+
+  stream = FollowEvents(id, OnEvent, (status) => {
+    stream_open = status === 'open';
+    ShowLive(status);
   });
   LoadJob();
   return () => {
