@@ -61,6 +61,13 @@ test('metric names go to their charts; the eval success series is preferred', ()
   assert.equal(ChartGroupOf('train/q_mean'), 'q');
   assert.equal(ChartGroupOf('train/epsilon'), 'epsilon');
   assert.equal(ChartGroupOf('perf/env_steps_per_s'), 'other');
+  // Stage 2's own series.
+  assert.equal(ChartGroupOf('train/mean_q'), 'q');
+  assert.equal(ChartGroupOf('train/prior_q'), 'q');
+  assert.equal(ChartGroupOf('train/q_filter_kept'), 'other');
+  assert.equal(ChartGroupOf('train/bc_loss'), 'loss');
+  assert.equal(ChartGroupOf('eval/lift_rate'), 'lift');
+  assert.equal(ChartGroupOf('preload/lift_rate'), 'lift');
   const series = new Map([['train/success_rate', [[1], [0]]], ['eval/success_rate', [[1], [1]]]]);
   assert.deepEqual(SuccessSeries(series), [[1], [1]]);
 });

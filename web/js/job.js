@@ -94,12 +94,12 @@ class CurveBoard {
       else groups.get(key).names.push(name);
     }
     for (const [key, group] of groups) {
-      // ε exists only for a target's guided actor loss.
-      if (key === 'epsilon' && !group.names.length && this.kind !== 'target') continue;
+      // ε (a target's guided actor loss) and the lift rate exist only for stage-2 targets.
+      if ((key === 'epsilon' || key === 'lift') && !group.names.length && this.kind !== 'target') continue;
       if (!this.charts.has(key)) {
         const slot = h('div', { class: 'chart-slot', dataset: { chart: key } });
         this.grid.append(slot);
-        this.charts.set(key, new LineChart(slot, { title: group.title, y_range: key === 'success' ? [0, 1] : undefined,
+        this.charts.set(key, new LineChart(slot, { title: group.title, y_range: key === 'success' || key === 'lift' ? [0, 1] : undefined,
                                                     end_labels: 'several' }));
       }
       this.charts.get(key).Set(group.names.map((n) => ({ label: MetricLabel(n), data: this.series.get(n) })));

@@ -155,8 +155,11 @@ export const kChartGroups = [
   { key: 'success', title: 'Success rate', test: /success/i },
   { key: 'length', title: 'Episode length (steps)', test: /length|ep_len/i },
   { key: 'loss', title: 'Losses', test: /loss/i },
-  { key: 'q', title: 'Q value', test: /(^|\/|_)q(_|$)|q_mean|mean_q/i },
+  // Q values (train/mean_q, a target's train/prior_q), not train/q_filter_kept (a fraction).
+  { key: 'q', title: 'Q value', test: /(^|\/|_)q($|_(?!filter))|q_mean|mean_q/i },
   { key: 'epsilon', title: 'ε (prior guidance weight)', test: /(^|\/|_)(eps|epsilon)($|_)/i },
+  // Stage 2: how often the needle was lifted off the pad (evaluation, and the preload episodes).
+  { key: 'lift', title: 'Needle lift rate', test: /lift/i },
 ];
 
 export function ChartGroupOf(name) {
