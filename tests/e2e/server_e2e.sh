@@ -26,12 +26,12 @@ fail() {
 }
 step() { echo "== $*"; }
 
-# Starts the daemon on port 0 and reads the port it bound from its log. One worker: two NeedleReach
-# jobs at once currently abort inside ODE (sim's default threading implementation is shared).
+# Starts the daemon on port 0 and reads the port it bound from its log. Two workers, so that jobs
+# really run side by side (each ODE world steps on its own threading implementation).
 start_daemon() {
   local n=$1
   "$bin" serve --listen 127.0.0.1:0 --data "$work/data" --web "$work/web" \
-    --token-file "$work/token" --workers 1 >"$work/daemon.$n.log" 2>&1 &
+    --token-file "$work/token" --workers 2 >"$work/daemon.$n.log" 2>&1 &
   pid=$!
   for _ in $(seq 1 300); do
     port=$(grep -o 'listening on http://127.0.0.1:[0-9]*' "$work/daemon.$n.log" | grep -o '[0-9]*$' || true)
@@ -81,7 +81,7 @@ curl -sf "http://127.0.0.1:$port/healthz" | jq -e '.ok == true' >/dev/null || fa
 # (grep -q reads from a variable, not a pipe: under pipefail an early exit of grep -q would fail
 # the writer with SIGPIPE even on a match.)
 prometheus=$(curl -sf "http://127.0.0.1:$port/metrics")
-grep -q '^needlerl_workers 1$' <<<"$prometheus" || fail "/metrics"
+grep -q '^needlerl_workers 2$' <<<"$prometheus" || fail "/metrics"
 
 step "bad requests"
 expect_status 400 POST /api/v1/jobs -d '{"kind": "prior",'
