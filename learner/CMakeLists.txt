@@ -10,6 +10,7 @@ add_library(needlerl_learner
   toy_task.cc
   trainer.cc
   trainer_checkpoint.cc
+  trainer_transfer.cc
   version.cc
 )
 target_include_directories(needlerl_learner PUBLIC ${PROJECT_SOURCE_DIR})

@@ -7,13 +7,17 @@
 namespace needlerl::learner {
 namespace {
 
-// One field: its name, where it lives, and its allowed closed range.
+// One field: its name, where it lives (exactly one member pointer is set), and its allowed
+// closed range (numbers) or values (strings).
 struct Field {
   const char* name;
   int64_t Config::*integer = nullptr;
   double Config::*real = nullptr;
   double lo = 0;
   double hi = 0;
+  bool Config::*flag = nullptr;
+  std::string Config::*text = nullptr;
+  std::vector<std::string> choices = {};
 };
 
 const std::vector<Field>& Fields() {
@@ -41,21 +45,71 @@ const std::vector<Field>& Fields() {
       {"checkpoint_every", &Config::checkpoint_every, nullptr, 1, 1e9},
       {"success_threshold_m", nullptr, &Config::success_threshold_m, 1e-6, 1},
       {"max_steps", &Config::max_steps, nullptr, 0, 10000},
-      {"epsilon_decay_steps", &Config::epsilon_decay_steps, nullptr, 1, 1e9},
+      {"preload_source",
+       nullptr,
+       nullptr,
+       0,
+       0,
+       nullptr,
+       &Config::preload_source,
+       {"random", "prior", "planner"}},
+      {"prior_guidance", nullptr, nullptr, 0, 0, &Config::prior_guidance},
+      {"bc", nullptr, nullptr, 0, 0, &Config::bc},
+      {"q_filter", nullptr, nullptr, 0, 0, &Config::q_filter},
+      {"epsilon_decay_steps", &Config::epsilon_decay_steps, nullptr, 0, 1e9},
       {"bc_lambda", nullptr, &Config::bc_lambda, 0, 1000},
+      {"planner_noise", nullptr, &Config::planner_noise, 0, 10},
   };
   return fields;
 }
 
 std::string Range(const Field& f) {
   std::ostringstream s;
+  if (f.flag) return "a boolean";
+  if (f.text) {
+    s << "one of";
+    for (size_t i = 0; i < f.choices.size(); ++i) s << (i ? ", \"" : " \"") << f.choices[i] << '"';
+    return s.str();
+  }
   s << (f.integer ? "an integer" : "a number") << " in [" << f.lo << ", " << f.hi << "]";
   return s.str();
 }
 
-}  // namespace
+// Sets `field` of `config` from `value`, or returns why it cannot.
+std::optional<std::string> SetField(const Field& field, const nlohmann::json& value,
+                                    Config& config) {
+  const std::string expected = "must be " + Range(field) + ", got " + value.dump();
+  if (field.flag) {
+    if (!value.is_boolean()) return expected;
+    config.*(field.flag) = value.get<bool>();
+    return std::nullopt;
+  }
+  if (field.text) {
+    if (!value.is_string()) return expected;
+    for (const std::string& choice : field.choices) {
+      if (value.get<std::string>() == choice) {
+        config.*(field.text) = choice;
+        return std::nullopt;
+      }
+    }
+    return expected;
+  }
+  const bool is_integer =
+      value.is_number_integer() ||
+      (value.is_number_float() && std::floor(value.get<double>()) == value.get<double>());
+  const bool ok_type = field.integer ? is_integer : value.is_number();
+  const double v = value.is_number() ? value.get<double>() : 0;
+  if (!ok_type || !(v >= field.lo && v <= field.hi)) return expected;
+  if (field.integer) {
+    config.*(field.integer) = static_cast<int64_t>(v);
+  } else {
+    config.*(field.real) = v;
+  }
+  return std::nullopt;
+}
 
-std::optional<Config> Preset(std::string_view name) {
+// The stage-1 presets (also the base of the stage-2 ones).
+std::optional<Config> StagePreset(std::string_view name) {
   Config c;
   if (name == "fast") return c;  // the struct's defaults
   if (name == "paper") {
@@ -86,6 +140,59 @@ std::optional<Config> Preset(std::string_view name) {
   return std::nullopt;
 }
 
+// The stage-2 presets: NeedlePickAndPlace's success threshold, the paper's 2M steps and 50k
+// preload, and proportionally sized fast and smoke runs.
+void TargetPreset(std::string_view name, Config& c) {
+  c.success_threshold_m = 0.005;
+  if (name == "paper") {
+    c.total_steps = 2000000;
+    c.preload_steps = 50000;
+  } else if (name == "fast") {
+    c.total_steps = 300000;
+    c.preload_steps = 20000;
+    c.eval_every = 20000;
+  } else {
+    c.total_steps = 30000;
+    c.preload_steps = 5000;
+  }
+  ApplyVariant("ours", c);
+}
+
+const char* const kVariants[] = {"ours",        "her",          "her_bc",       "her_demo",
+                                 "her_demo_bc", "preload_only", "guidance_only"};
+
+}  // namespace
+
+std::optional<Config> Preset(std::string_view name, std::string_view stage) {
+  std::optional<Config> c = StagePreset(name);
+  if (c && stage == "target") TargetPreset(name, *c);
+  return c;
+}
+
+std::span<const char* const> VariantNames() { return kVariants; }
+
+bool ApplyVariant(std::string_view variant, Config& config) {
+  // variant: preload source, BC loss, prior-critic guidance (learner.md's table).
+  struct Row {
+    const char* name;
+    const char* source;
+    bool bc, guidance;
+  };
+  static const Row kRows[] = {
+      {"ours", "prior", false, true},          {"her", "random", false, false},
+      {"her_bc", "random", true, false},       {"her_demo", "planner", false, false},
+      {"her_demo_bc", "planner", true, false}, {"preload_only", "prior", false, false},
+      {"guidance_only", "random", false, true}};
+  for (const Row& row : kRows) {
+    if (variant != row.name) continue;
+    config.preload_source = row.source;
+    config.bc = row.bc;
+    config.prior_guidance = row.guidance;
+    return true;
+  }
+  return false;
+}
+
 std::optional<std::pair<std::string, std::string>> ApplyConfigJson(const nlohmann::json& json,
                                                                    Config& config) {
   if (!json.is_object()) return std::pair<std::string, std::string>{"config", "must be an object"};
@@ -95,19 +202,8 @@ std::optional<std::pair<std::string, std::string>> ApplyConfigJson(const nlohman
       if (key == f.name) field = &f;
     }
     if (!field) return std::pair<std::string, std::string>{key, "is not a known config field"};
-    const bool is_integer =
-        value.is_number_integer() ||
-        (value.is_number_float() && std::floor(value.get<double>()) == value.get<double>());
-    const bool ok_type = field->integer ? is_integer : value.is_number();
-    const double v = value.is_number() ? value.get<double>() : 0;
-    if (!ok_type || !(v >= field->lo && v <= field->hi)) {
-      return std::pair<std::string, std::string>{
-          key, "must be " + Range(*field) + ", got " + value.dump()};
-    }
-    if (field->integer) {
-      config.*(field->integer) = static_cast<int64_t>(v);
-    } else {
-      config.*(field->real) = v;
+    if (auto error = SetField(*field, value, config)) {
+      return std::pair<std::string, std::string>{key, *error};
     }
   }
   return std::nullopt;
@@ -118,8 +214,12 @@ nlohmann::json ConfigToJson(const Config& config) {
   for (const Field& f : Fields()) {
     if (f.integer) {
       j[f.name] = config.*(f.integer);
-    } else {
+    } else if (f.real) {
       j[f.name] = config.*(f.real);
+    } else if (f.flag) {
+      j[f.name] = config.*(f.flag);
+    } else {
+      j[f.name] = config.*(f.text);
     }
   }
   return j;

@@ -1,6 +1,7 @@
-// Every hyperparameter of a learning run in one struct, the presets `paper`, `fast` and `smoke`,
-// and their JSON form (every field filled in; unknown or out-of-range fields are errors naming
-// the field and the allowed range).
+// Every hyperparameter of a learning run in one struct, the presets `paper`, `fast` and `smoke`
+// (per stage), the stage-2 variants as presets over the same struct, and their JSON form (every
+// field filled in; unknown, mistyped or out-of-range fields are errors naming the field and the
+// allowed range or values).
 //
 // Thread safety: plain values and pure functions.
 #ifndef NEEDLERL_LEARNER_CONFIG_H_
@@ -8,6 +9,7 @@
 
 #include <cstdint>
 #include <optional>
+#include <span>
 #include <string>
 #include <string_view>
 
@@ -43,14 +45,31 @@ struct Config {
   // Task.
   double success_threshold_m = 0.0008;  // success distance of the learned goal (task's norm), m
   int64_t max_steps = 0;                // episode step limit; 0 = the task's default
-  // Stage 2 (transfer); unused by stage 1.
-  int64_t epsilon_decay_steps = 1000000;  // steps over which prior guidance ε decays 1 → 0
-  double bc_lambda = 1.0;                 // weight of the behaviour-cloning loss (BC variants)
+  // Preload and stage 2 (transfer). A variant (ApplyVariant) sets the first four.
+  std::string preload_source = "random";  // who acts the preload episodes: "random" (uniform
+                                          // actions), "prior" (the prior's actor on (obs, g1),
+                                          // with the exploration noise), "planner" (the scripted
+                                          // planner plus planner_noise)
+  bool prior_guidance = false;            // actor loss also climbs the prior critic, weight ε
+  bool bc = false;                        // behaviour-cloning loss on the preloaded episodes
+  bool q_filter = false;                  // BC only where Q(s*, a*) > Q(s*, A(s*)) (Nair et al.)
+  int64_t epsilon_decay_steps = 0;        // env steps after the preload over which ε decays
+                                          // linearly 1 → 0; 0 = the whole stage, i.e.
+                                          // total_steps − preload_steps
+  double bc_lambda = 1.0;       // weight λ of the BC loss λ · mean ‖a* − A(s*)‖₂
+  double planner_noise = 0.05;  // σ of Gaussian noise on planner actions, in bounds
 };
 
 // The named presets: "paper" (the paper's settings), "fast" (sized for a 2-core CPU), "smoke"
-// (tests: small networks, a loosened threshold). std::nullopt for an unknown name.
-std::optional<Config> Preset(std::string_view name);
+// (tests: small networks, a loosened threshold), for a stage ("prior" and "eval": NeedleReach;
+// "target": NeedlePickAndPlace, with its success threshold and longer runs). std::nullopt for an
+// unknown name.
+std::optional<Config> Preset(std::string_view name, std::string_view stage = "prior");
+
+// The stage-2 variants of the paper's comparison and ablation (learner.md), in table order.
+std::span<const char* const> VariantNames();
+// Sets preload_source, prior_guidance and bc for the named variant; false for an unknown name.
+bool ApplyVariant(std::string_view variant, Config& config);
 
 // Applies the overrides in `json` (an object of field: value) to `config`. On error returns
 // {field, message} with the field name and the allowed range or type.

@@ -13,9 +13,6 @@
 namespace needlerl::learner {
 namespace {
 
-const char* const kVariants[] = {"ours",        "her",          "her_bc",       "her_demo",
-                                 "her_demo_bc", "preload_only", "guidance_only"};
-
 // The task a stage trains on by default, and the tasks it allows.
 std::string DefaultTask(const std::string& stage) {
   return stage == "target" ? "NeedlePickAndPlace" : "NeedleReach";
@@ -42,16 +39,21 @@ std::variant<std::unique_ptr<GoalTask>, std::string> MakeTask(const nlohmann::js
                          .max_steps = static_cast<int>(config.max_steps)});
 }
 
-// A trainer for a normalized prior (or evaluated) spec, or an error message.
+// A trainer for a normalized spec (the target stage learns channel 1, g2), or an error message.
 std::variant<std::unique_ptr<Trainer>, std::string> MakeTrainer(const nlohmann::json& spec) {
-  Config config = *Preset(spec["preset"].get<std::string>());
-  ApplyConfigJson(spec["config"], config);
+  const std::string stage = spec.value("stage", "prior");
+  auto preset = Preset(spec.value("preset", "fast"), stage);
+  if (!preset) return std::string("the spec's preset is unknown");
+  Config config = *preset;
+  if (auto error = ApplyConfigJson(spec.value("config", nlohmann::json::object()), config)) {
+    return "config." + error->first + ": " + error->second;
+  }
   auto task = MakeTask(spec, config);
   auto eval_task = MakeTask(spec, config);
   if (auto* e = std::get_if<std::string>(&task)) return *e;
   return std::make_unique<Trainer>(std::move(std::get<0>(task)), std::move(std::get<0>(eval_task)),
-                                   config, spec["seed"].get<uint64_t>(), /*channel=*/0,
-                                   spec.dump());
+                                   config, spec["seed"].get<uint64_t>(),
+                                   /*channel=*/stage == "target" ? 1 : 0, spec.dump());
 }
 
 bool ReadFile(const std::filesystem::path& path, std::string& out) {
@@ -64,7 +66,22 @@ bool ReadFile(const std::filesystem::path& path, std::string& out) {
 }
 
 RunResult RunEval(const RunRequest& request, const RunHooks& hooks);
-RunResult RunPrior(const RunRequest& request, const RunHooks& hooks, const nlohmann::json& spec);
+RunResult RunTraining(Trainer& trainer, const RunRequest& request, const RunHooks& hooks);
+
+// Stage-specific checks of a normalized config: what needs a prior, or a scripted planner.
+std::optional<SpecError> CheckStageConfig(const std::string& stage, const std::string& task,
+                                          const Config& config) {
+  if (stage != "target" && config.preload_source == "prior") {
+    return Bad("config.preload_source", "\"prior\" needs a prior: only for stage \"target\"");
+  }
+  if (stage != "target" && config.prior_guidance) {
+    return Bad("config.prior_guidance", "needs a prior: only for stage \"target\"");
+  }
+  if (task == "PointReach2D" && config.preload_source == "planner") {
+    return Bad("config.preload_source", "the task PointReach2D has no scripted planner");
+  }
+  return std::nullopt;
+}
 
 }  // namespace
 
@@ -104,7 +121,7 @@ std::variant<nlohmann::json, SpecError> NormalizeSpec(const nlohmann::json& spec
     if (stage != "target") return Bad("variant", "is only allowed with stage \"target\"");
     const nlohmann::json& v = spec["variant"];
     bool known = false;
-    for (const char* name : kVariants) known |= v.is_string() && v.get<std::string>() == name;
+    for (const char* name : VariantNames()) known |= v.is_string() && v.get<std::string>() == name;
     if (!known) {
       return Bad("variant",
                  "must be one of ours, her, her_bc, her_demo, her_demo_bc, preload_only, "
@@ -126,12 +143,15 @@ std::variant<nlohmann::json, SpecError> NormalizeSpec(const nlohmann::json& spec
   }
   out["task"] = task;
 
-  Config config = *Preset(preset);
+  // Config: the stage's preset, then the variant's fields, then the spec's overrides.
+  Config config = *Preset(preset, stage);
+  if (stage == "target") ApplyVariant(out["variant"].get<std::string>(), config);
   if (spec.contains("config")) {
     if (auto error = ApplyConfigJson(spec["config"], config)) {
       return Bad(error->first == "config" ? "config" : "config." + error->first, error->second);
     }
   }
+  if (auto error = CheckStageConfig(stage, task, config)) return *error;
   out["config"] = ConfigToJson(config);
   return out;
 }
@@ -144,22 +164,47 @@ RunResult RunJob(const RunRequest& request, const RunHooks& hooks) {
   const nlohmann::json& spec = std::get<nlohmann::json>(normalized);
   const std::string stage = spec["stage"];
   if (stage == "eval") return RunEval(request, hooks);
+  auto made = MakeTrainer(spec);
+  if (auto* e = std::get_if<std::string>(&made)) return Failed("invalid_spec", "task: " + *e);
+  Trainer& trainer = *std::get<0>(made);
   if (stage == "target") {
-    return Failed("invalid_spec",
-                  "stage: \"target\" (NeedlePickAndPlace transfer, stage 2) is not implemented "
-                  "yet");
+    // Stage 2 learns from a NeedleReach prior whose shapes match the target's.
+    if (!request.prior_checkpoint) {
+      return Failed("invalid_spec", "prior_checkpoint: stage \"target\" needs a prior checkpoint");
+    }
+    auto loaded = LoadPrior(*request.prior_checkpoint);
+    if (auto* e = std::get_if<std::string>(&loaded)) return Failed("invalid_spec", *e);
+    Prior& prior = std::get<Prior>(loaded);
+    if (prior.spec.value("task", "") != "NeedleReach") {
+      return Failed("invalid_spec", "prior checkpoint: not a NeedleReach prior (its task is " +
+                                        prior.spec.value("task", nlohmann::json()).dump() + ")");
+    }
+    if (auto e = CheckPriorShape(prior.agent->spec(), trainer.agent().spec())) {
+      return Failed("invalid_spec", *e);
+    }
+    trainer.SetPrior(std::move(prior.agent));
   }
-  return RunPrior(request, hooks, spec);
+  return RunTraining(trainer, request, hooks);
+}
+
+std::optional<std::string> CheckPriorShape(const TaskSpec& prior, const TaskSpec& target) {
+  if (prior.obs_dim == target.obs_dim && prior.goal_dim == target.goal_dim &&
+      prior.action_dim == target.action_dim && prior.action_bound == target.action_bound) {
+    return std::nullopt;
+  }
+  const auto shape = [](const TaskSpec& s) {
+    return "obs " + std::to_string(s.obs_dim) + ", goal " + std::to_string(s.goal_dim) +
+           ", action " + std::to_string(s.action_dim) + " (bound " +
+           std::to_string(s.action_bound) + ")";
+  };
+  return "prior checkpoint: its shapes (" + shape(prior) + ") do not match the target's (" +
+         shape(target) + ")";
 }
 
 namespace {
 
-// Stage 1: train the NeedleReach prior, resuming from a checkpoint plus the episode log.
-RunResult RunPrior(const RunRequest& request, const RunHooks& hooks, const nlohmann::json& spec) {
-  auto made = MakeTrainer(spec);
-  if (auto* e = std::get_if<std::string>(&made)) return Failed("invalid_spec", "task: " + *e);
-  Trainer& trainer = *std::get<0>(made);
-
+// Either stage: train, resuming from a checkpoint plus the episode log.
+RunResult RunTraining(Trainer& trainer, const RunRequest& request, const RunHooks& hooks) {
   // Resume: restore the state, refill the buffer from the log's first episodes_stored() records
   // and cut the log there (dropping a partial or extra tail written after the checkpoint).
   size_t log_keep = 0;
@@ -244,15 +289,18 @@ RunResult RunEval(const RunRequest& request, const RunHooks& hooks) {
   const EvalResult e =
       trainer.Evaluate(request.eval_episodes, request.record_episodes, hooks.on_recorded_episode);
   const int64_t step = trainer.env_steps();
-  const std::vector<MetricPoint> points = {{step, "eval/success_rate", e.success_rate},
-                                           {step, "eval/mean_episode_length", e.mean_length},
-                                           {step, "eval/mean_return", e.mean_return}};
+  std::vector<MetricPoint> points = {{step, "eval/success_rate", e.success_rate},
+                                     {step, "eval/mean_episode_length", e.mean_length},
+                                     {step, "eval/mean_return", e.mean_return}};
+  const bool target = spec.value("stage", "") == "target";
+  if (target) points.push_back({step, "eval/lift_rate", e.lift_rate});
   if (hooks.on_metrics) hooks.on_metrics(points);
   RunResult r;
   r.outcome = RunOutcome::kSucceeded;
   r.result = {{"success_rate", e.success_rate}, {"mean_episode_length", e.mean_length},
               {"mean_return", e.mean_return},   {"episodes", request.eval_episodes},
               {"checkpoint_step", step},        {"checkpoint_spec", spec}};
+  if (target) r.result["lift_rate"] = e.lift_rate;
   return r;
 }
 

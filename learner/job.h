@@ -20,6 +20,8 @@
 
 #include <nlohmann/json.hpp>
 
+#include "learner/task.h"
+
 namespace needlerl::learner {
 
 // A spec error names the field at fault (JSON-pointer-like dotted path, e.g. "config.batch_size")
@@ -33,7 +35,9 @@ struct SpecError {
 //   {"stage": "prior" | "target" | "eval",
 //    "preset": "paper" | "fast" | "smoke",          (default "fast")
 //    "seed": integer >= 0,                          (default 0)
-//    "variant": "ours" | "her" | ...,               (target only; default "ours")
+//    "variant": "ours" | "her" | ...,               (target only; default "ours"; a preset
+//                                                    of config.preload_source, prior_guidance
+//                                                    and bc, which config may override)
 //    "task": "NeedleReach" | "PointReach2D",        (prior/eval; default "NeedleReach"; the 2-D
 //                                                    toy task is for tests)
 //            "NeedlePickAndPlace"                   (target; the only choice)
@@ -89,7 +93,15 @@ struct RunResult {
   std::string error_message;
 };
 
+// Runs a prior, target or eval job. A target job needs request.prior_checkpoint: the checkpoint
+// of a stage-"prior" NeedleReach job whose task shapes match NeedlePickAndPlace's (else the run
+// fails with reason "invalid_spec" and a message saying which); its variant's preload source,
+// guidance and BC are in its normalized config (learner/config.h).
 RunResult RunJob(const RunRequest& request, const RunHooks& hooks);
+
+// Whether a prior with task shape `prior` can guide a target of shape `target`: std::nullopt, or
+// an error naming both shapes.
+std::optional<std::string> CheckPriorShape(const TaskSpec& prior, const TaskSpec& target);
 
 }  // namespace needlerl::learner
 

@@ -25,6 +25,7 @@ class NeedleTask : public GoalTask {
     if (options.max_steps > 0) own.max_steps = options.max_steps;
     if (options.friction_grasp) place_.grasp = sim::GraspMode::kFriction;
     env_ = std::make_unique<sim::Env>(own);
+    planner_ = std::make_unique<sim::Planner>(own);
     spec_.obs_dim = sim::kObsDim;
     spec_.goal_dim = sim::kGoalDim;
     spec_.action_dim = sim::kActionDim;
@@ -37,12 +38,23 @@ class NeedleTask : public GoalTask {
   const TaskSpec& spec() const override { return spec_; }
   int channel() const override { return channel_; }
 
-  TaskObservation Reset(uint64_t seed) override { return Convert(env_->Reset(seed)); }
+  TaskObservation Reset(uint64_t seed) override {
+    last_ = env_->Reset(seed);
+    planner_->Reset();
+    return Convert(last_);
+  }
+
+  bool ScriptedAction(std::span<float> action) override {
+    const sim::Action a = planner_->Act(last_);
+    for (int k = 0; k < sim::kActionDim; ++k) action[k] = static_cast<float>(a[k]);
+    return true;
+  }
 
   TaskStep Step(std::span<const float> action) override {
     sim::Action a{};
     for (int k = 0; k < sim::kActionDim; ++k) a[k] = action[k];
     const sim::StepResult r = env_->Step(a);
+    last_ = r.observation;
     TaskStep step;
     step.observation = Convert(r.observation);
     step.reward = r.reward;
@@ -79,6 +91,8 @@ class NeedleTask : public GoalTask {
   int channel_;
   TaskSpec spec_;
   std::unique_ptr<sim::Env> env_;
+  std::unique_ptr<sim::Planner> planner_;
+  sim::Observation last_;  // for the planner
 };
 
 }  // namespace

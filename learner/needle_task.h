@@ -2,7 +2,7 @@
 //
 // Channel 0 is NeedleReach's goal (achieved: tip_pos, desired: g1 = needle_point, both slices of
 // the observation); channel 1 is NeedlePickAndPlace's (achieved: needle_point, desired: g2, the
-// place goal, constant over an episode).
+// place goal, constant over an episode). ScriptedAction is sim's waypoint Planner for the task.
 //
 // Thread safety: not thread-safe (owns an ODE world); IsSuccess is pure.
 #ifndef NEEDLERL_LEARNER_NEEDLE_TASK_H_

@@ -75,6 +75,9 @@ class GoalTask {
   float Reward(int channel, std::span<const float> achieved, std::span<const float> desired) const {
     return IsSuccess(channel, achieved, desired) ? 0.0f : -1.0f;
   }
+  // The scripted planner's action (action_dim values) for the current state of the episode, for
+  // demonstration preloading; false if the task has no planner. Call after Reset and each Step.
+  virtual bool ScriptedAction(std::span<float> /*action*/) { return false; }
   // Optional episode recording (sim's recording JSON); the default records nothing.
   virtual void StartRecording() {}
   virtual nlohmann::json StopRecording() { return nlohmann::json(); }

@@ -102,12 +102,13 @@ double Td3::Q(std::span<const float> obs, std::span<const float> goal,
   return critic_[0].Forward(q_in_, act_cache_)(0, 0);
 }
 
-UpdateStats Td3::Update(const Batch& batch, Rng& noise_rng, ActorLossTerm* extra) {
+UpdateStats Td3::Update(const Batch& batch, Rng& noise_rng, ActorLossTerm* extra,
+                        const BehaviourCloning* bc) {
   UpdateStats stats;
   UpdateCritics(batch, noise_rng, stats);
   ++updates_;
   if (updates_ % params_.policy_delay == 0) {
-    UpdateActor(batch, extra, stats);
+    UpdateActor(batch, extra, bc, stats);
     UpdateTargets();
   }
   return stats;
@@ -158,7 +159,11 @@ void Td3::UpdateCritics(const Batch& batch, Rng& noise_rng, UpdateStats& stats) 
   stats.critic_loss = loss_sum / 2;
 }
 
-void Td3::UpdateActor(const Batch& batch, ActorLossTerm* extra, UpdateStats& stats) {
+void Td3::UpdateActor(const Batch& batch, ActorLossTerm* extra, const BehaviourCloning* bc,
+                      UpdateStats& stats) {
+  // Behaviour cloning first: its parameter gradient is kept aside in bc_grads_.
+  if (bc) BehaviourCloningGradient(*bc, stats);
+
   const int in = input_dim(), ad = spec_.action_dim, n = static_cast<int>(batch.obs.cols());
   const float bound = static_cast<float>(spec_.action_bound);
   const float q_weight = static_cast<float>(extra ? extra->q_weight() : 1.0);
@@ -180,9 +185,55 @@ void Td3::UpdateActor(const Batch& batch, ActorLossTerm* extra, UpdateStats& sta
       critic_pi_cache_.grad[0].bottomRows(ad) / bound + (2.0f * l2 / (bound * bound * n * ad)) * a;
   if (extra) loss += extra->AddGradient(batch, a, grad_a_);
   actor_.Backward(grad_a_, actor_cache_, /*want_input_grad=*/false);
+  if (bc) {
+    actor_.grads() += bc_grads_;
+    loss += stats.bc_loss;
+  }
   actor_adam_.Step(actor_.params(), actor_.grads());
   stats.actor_updated = true;
   stats.actor_loss = loss;
+}
+
+void Td3::BehaviourCloningGradient(const BehaviourCloning& bc, UpdateStats& stats) {
+  const Batch& demo = *bc.demo;
+  const int in = input_dim(), ad = spec_.action_dim, n = static_cast<int>(demo.obs.cols());
+  const float bound = static_cast<float>(spec_.action_bound);
+  NormalizeInputs(demo.obs, demo.goal, s_demo_);              // s*, in × B
+  const Matrix& a_demo = actor_.Forward(s_demo_, bc_cache_);  // A(s*), ad × B
+  diff_ = a_demo - demo.action;                               // A(s*) − a*, ad × B
+  norms_ = diff_.colwise().norm();                            // 1 × B
+
+  // Q-filter: keep sample j only where the critic prefers the demo action to the actor's.
+  int kept = n;
+  if (bc.q_filter) {
+    sa_demo_.resize(in + ad, n);
+    sa_demo_.topRows(in) = s_demo_;
+    sa_demo_.bottomRows(ad) = demo.action / bound;
+    q_demo_ = critic_[0].Forward(sa_demo_, q_filter_cache_);  // Q1(s*, a*), 1 × B
+    sa_demo_.bottomRows(ad) = a_demo / bound;
+    const Matrix& q_actor = critic_[0].Forward(sa_demo_, q_filter_cache_);  // Q1(s*, A(s*))
+    kept = 0;
+    for (int j = 0; j < n; ++j) {
+      const bool keep = q_demo_(0, j) > q_actor(0, j);
+      kept += keep;
+      if (!keep) norms_(0, j) = 0;
+    }
+  }
+  // L = λ/B Σ_j m_j ‖d_j‖; dL/dA_j = λ/B · m_j d_j / ‖d_j‖ (0 where d_j = 0 or m_j = 0).
+  const float scale = static_cast<float>(bc.lambda) / n;
+  grad_bc_.resize(ad, n);
+  for (int j = 0; j < n; ++j) {
+    const float norm = norms_(0, j);
+    if (norm > 1e-12f) {
+      grad_bc_.col(j) = (scale / norm) * diff_.col(j);
+    } else {
+      grad_bc_.col(j).setZero();
+    }
+  }
+  stats.bc_loss = scale * norms_.sum();
+  stats.q_filter_kept = static_cast<double>(kept) / n;
+  actor_.Backward(grad_bc_, bc_cache_, /*want_input_grad=*/false);
+  bc_grads_ = actor_.grads();
 }
 
 void Td3::UpdateTargets() {
@@ -219,11 +270,13 @@ double PriorCriticGuidance::AddGradient(const Batch& batch, const MatrixT<float>
   sa_.topRows(in) = s_;
   sa_.bottomRows(ad) = actions / bound;
   const MatrixT<float>& q = prior_.critic(0).Forward(sa_, cache_);
+  last_mean_q_ = q.mean();
+  if (eps == 0.0f) return 0.0;
   // L = −ε mean Qⁿ: dL/dQ = −ε / B; dL/da = dL/d(a/bound) / bound. The prior stays frozen.
   grad_q_.setConstant(1, n, -eps / n);
   prior_.critic(0).Backward(grad_q_, cache_, /*want_input_grad=*/true, /*want_param_grad=*/false);
   grad_actions += cache_.grad[0].bottomRows(ad) / bound;
-  return -eps * q.mean();
+  return -eps * last_mean_q_;
 }
 
 }  // namespace needlerl::learner

@@ -6,7 +6,8 @@
 //
 // Critic target: T = r + γ (1 − terminated) min(Q1', Q2')(s', π'(s') + clipped_noise), clipped to
 // [−1/(1 − γ), 0]. Actor loss: −w · mean Q1(s, π(s)) + action_l2 · mean (π(s)/bound)², plus an
-// optional extra term (stage 2: prior-critic guidance, behaviour cloning) through ActorLossTerm.
+// optional extra term on the same batch (stage 2's prior-critic guidance) through ActorLossTerm,
+// plus an optional behaviour-cloning term on a separate demo batch (BehaviourCloning).
 //
 // Thread safety: not thread-safe. After the first Update at a given batch size, Update and Act
 // allocate nothing.
@@ -54,23 +55,40 @@ class PriorCriticGuidance : public ActorLossTerm {
  public:
   explicit PriorCriticGuidance(class Td3& prior) : prior_(prior) {}
   void set_epsilon(double epsilon) { epsilon_ = epsilon; }
+  double epsilon() const { return epsilon_; }
   double q_weight() const override { return 1.0 - epsilon_; }
-  // Adds dL/da of L = −ε · mean Qⁿ(s¹, a) and returns that L.
+  // Adds dL/da of L = −ε · mean Qⁿ(s¹, a) and returns that L (with ε = 0 the prior critic is
+  // still evaluated, for last_mean_q, but adds nothing).
   double AddGradient(const Batch& batch, const MatrixT<float>& actions,
                      MatrixT<float>& grad_actions) override;
+  // mean Qⁿ(s¹, a) of the last AddGradient.
+  double last_mean_q() const { return last_mean_q_; }
 
  private:
   class Td3& prior_;
   double epsilon_ = 1.0;
+  double last_mean_q_ = 0;
   MatrixT<float> s_, sa_, grad_q_;
   MlpCache<float> cache_;
+};
+
+// Behaviour cloning at each actor update: L_bc = λ · (1/B) Σ_j m_j ‖a*_j − A(s*_j)‖₂ over a demo
+// batch (s*, a*) of B samples, s* = normalize([obs; goal]) by this agent's normalizer; m_j = 1,
+// or with q_filter m_j = [Q1(s*_j, a*_j) > Q1(s*_j, A(s*_j))] (the Q-filter of Nair et al.).
+// The action distance is in action units (not divided by the bound).
+struct BehaviourCloning {
+  const Batch* demo = nullptr;
+  double lambda = 1.0;
+  bool q_filter = false;
 };
 
 struct UpdateStats {
   double critic_loss = 0;  // mean of the two critics' MSE
   double mean_q = 0;       // mean Q1(s, a) over the batch
   bool actor_updated = false;
-  double actor_loss = 0;  // valid when actor_updated
+  double actor_loss = 0;     // valid when actor_updated; includes the BC term
+  double bc_loss = 0;        // L_bc, valid when actor_updated with BehaviourCloning
+  double q_filter_kept = 1;  // share of demo samples with m_j = 1, likewise
 };
 
 class Td3 {
@@ -83,8 +101,10 @@ class Td3 {
   // Q1(s, a) for one (obs, goal, action), for diagnostics and stage 2's frozen prior critic.
   double Q(std::span<const float> obs, std::span<const float> goal, std::span<const float> action);
 
-  // One TD3 step on `batch`: both critics, and every policy_delay-th call the actor and targets.
-  UpdateStats Update(const Batch& batch, Rng& noise_rng, ActorLossTerm* extra = nullptr);
+  // One TD3 step on `batch`: both critics, and every policy_delay-th call the actor (with the
+  // optional extra term and behaviour cloning) and targets.
+  UpdateStats Update(const Batch& batch, Rng& noise_rng, ActorLossTerm* extra = nullptr,
+                     const BehaviourCloning* bc = nullptr);
 
   // Floating-point operations of one Update at batch size B, averaged over policy_delay calls.
   double FlopsPerUpdate(int batch_size) const;
@@ -108,7 +128,10 @@ class Td3 {
 
  private:
   void UpdateCritics(const Batch& batch, Rng& noise_rng, UpdateStats& stats);
-  void UpdateActor(const Batch& batch, ActorLossTerm* extra, UpdateStats& stats);
+  void UpdateActor(const Batch& batch, ActorLossTerm* extra, const BehaviourCloning* bc,
+                   UpdateStats& stats);
+  // Writes dL_bc/dθ into bc_grads_ and fills stats.bc_loss and stats.q_filter_kept.
+  void BehaviourCloningGradient(const BehaviourCloning& bc, UpdateStats& stats);
   void UpdateTargets();
 
   TaskSpec spec_;
@@ -125,6 +148,9 @@ class Td3 {
   MlpCache<float> actor_cache_, actor_target_cache_, critic_pi_cache_, act_cache_;
   std::array<MlpCache<float>, 2> critic_cache_, critic_target_cache_;
   Matrix act_in_, act_raw_, q_in_;
+  Matrix s_demo_, sa_demo_, q_demo_, diff_, norms_, grad_bc_;
+  MlpCache<float> bc_cache_, q_filter_cache_;
+  VectorT<float> bc_grads_;
 };
 
 }  // namespace needlerl::learner

@@ -57,11 +57,16 @@ Trainer::Trainer(std::unique_ptr<GoalTask> task, std::unique_ptr<GoalTask> eval_
       sample_rng_(seed ^ 0x4444),
       noise_rng_(seed ^ 0x5555),
       next_eval_(config.eval_every),
-      next_checkpoint_(config.checkpoint_every) {}
+      next_checkpoint_(config.checkpoint_every) {
+  // BC's demo buffer holds the preloaded episodes (all of them).
+  if (config.bc) {
+    demo_ = std::make_unique<HerBuffer>(spec_, config.preload_steps + spec_.max_steps);
+    bc_ = {.demo = &demo_batch_, .lambda = config.bc_lambda, .q_filter = config.q_filter};
+  }
+}
 
-Episode Trainer::CollectEpisode(bool random_actions) {
+Episode Trainer::CollectEpisode(bool preloading) {
   const int od = spec_.obs_dim, ad = spec_.action_dim;
-  const double bound = spec_.action_bound;
   Episode e;
   e.seed = episode_rng_.Next();
   TaskObservation o = task_->Reset(e.seed);
@@ -69,17 +74,7 @@ Episode Trainer::CollectEpisode(bool random_actions) {
   e.obs.assign(o.obs.begin(), o.obs.begin() + od);
   std::array<float, kMaxActionDim> a{};
   for (int t = 0; t < spec_.max_steps; ++t) {
-    // Explore: a uniform random action with probability random_eps (always while preloading),
-    // else π(s) plus Gaussian noise, clipped to the bound.
-    if (random_actions || explore_rng_.Uniform() < config_.random_eps) {
-      for (int k = 0; k < ad; ++k) a[k] = static_cast<float>(explore_rng_.Uniform(-bound, bound));
-    } else {
-      agent_.Act(std::span<const float>(o.obs).first(od), GoalOf(spec_, o, channel_), a);
-      for (int k = 0; k < ad; ++k) {
-        const double noisy = a[k] + config_.exploration_noise * bound * explore_rng_.Normal();
-        a[k] = static_cast<float>(std::clamp(noisy, -bound, bound));
-      }
-    }
+    ExploreAction(preloading, o, std::span<float>(a).first(ad));
     const TaskStep step = task_->Step(std::span<const float>(a).first(ad));
     if (step.error) return Episode{};  // length 0: discarded by the caller
     o = step.observation;
@@ -89,6 +84,36 @@ Episode Trainer::CollectEpisode(bool random_actions) {
     if (step.terminated || step.truncated) break;
   }
   return e;
+}
+
+void Trainer::ExploreAction(bool preloading, const TaskObservation& o, std::span<float> a) {
+  const int od = spec_.obs_dim, ad = spec_.action_dim;
+  const double bound = spec_.action_bound;
+  const std::string_view source = preloading ? std::string_view(config_.preload_source) : "agent";
+  const auto add_noise = [&](double sigma) {
+    for (int k = 0; k < ad; ++k) {
+      const double noisy = a[k] + sigma * bound * explore_rng_.Normal();
+      a[k] = static_cast<float>(std::clamp(noisy, -bound, bound));
+    }
+  };
+  // The scripted planner, with its own Gaussian noise.
+  if (source == "planner" && task_->ScriptedAction(a)) {
+    add_noise(config_.planner_noise);
+    return;
+  }
+  // Explore: a uniform random action while preloading randomly or with probability random_eps,
+  // else π(s) (the prior's on (obs, g1) while preloading from it) plus Gaussian noise.
+  if (source == "random" || explore_rng_.Uniform() < config_.random_eps) {
+    for (int k = 0; k < ad; ++k) a[k] = static_cast<float>(explore_rng_.Uniform(-bound, bound));
+    return;
+  }
+  const std::span<const float> obs = std::span<const float>(o.obs).first(od);
+  if (source == "prior" && prior_) {
+    prior_->Act(obs, GoalOf(spec_, o, 0), a);
+  } else {
+    agent_.Act(obs, GoalOf(spec_, o, channel_), a);
+  }
+  add_noise(config_.exploration_noise);
 }
 
 // As the reference baselines: the normalizer sees each stored step's observation with the goal
@@ -111,10 +136,16 @@ void Trainer::UpdateNormalizer(const Episode& e) {
 }
 
 std::optional<std::string> Trainer::Train(int updates) {
+  // Stage 2: ε for this episode's updates (0 without guidance: the prior critic is then only
+  // evaluated, for train/prior_q).
+  if (guidance_) guidance_->set_epsilon(config_.prior_guidance ? Epsilon() : 0.0);
+  const int batch_size = static_cast<int>(config_.batch_size);
   for (int i = 0; i < updates; ++i) {
-    buffer_.Sample(*task_, channel_, static_cast<int>(config_.batch_size), future_p_, sample_rng_,
-                   batch_);
-    const UpdateStats stats = agent_.Update(batch_, noise_rng_);
+    buffer_.Sample(*task_, channel_, batch_size, future_p_, sample_rng_, batch_);
+    const bool bc = demo_ && demo_->num_episodes() > 0;
+    if (bc) demo_->Sample(*task_, channel_, batch_size, future_p_, sample_rng_, demo_batch_);
+    const UpdateStats stats =
+        agent_.Update(batch_, noise_rng_, guidance_.get(), bc ? &bc_ : nullptr);
     // A non-finite loss or Q ends the run: name the quantity and where.
     const auto bad = [&](const char* what, double value) -> std::optional<std::string> {
       if (std::isfinite(value)) return std::nullopt;
@@ -127,6 +158,9 @@ std::optional<std::string> Trainer::Train(int updates) {
       if (auto e = bad("actor_loss", stats.actor_loss)) return e;
       actor_loss_sum_ += stats.actor_loss;
       ++actor_count_;
+      if (guidance_) prior_q_sum_ += guidance_->last_mean_q();
+      bc_loss_sum_ += stats.bc_loss;
+      q_filter_sum_ += stats.q_filter_kept;
     }
     critic_loss_sum_ += stats.critic_loss;
     q_sum_ += stats.mean_q;
@@ -151,7 +185,7 @@ TrainResult Trainer::Run(const TrainerHooks& hooks) {
       checkpoint("latest");
       return {TrainOutcome::kStopped, "stopped at step " + std::to_string(env_steps_)};
     }
-    // Collect one episode (random actions while preloading) and store it.
+    // Collect one episode (by the preload source while preloading) and store it.
     const bool preloading = env_steps_ < config_.preload_steps;
     Episode episode = CollectEpisode(preloading);
     if (episode.length == 0) {
@@ -163,7 +197,11 @@ TrainResult Trainer::Run(const TrainerHooks& hooks) {
     UpdateNormalizer(episode);
     if (hooks.on_episode) hooks.on_episode(episode);
     const int length = episode.length;
-    buffer_.Store(std::move(episode));
+    if (preloading && channel_ == 1) {
+      ++preload_episodes_;
+      preload_lifted_ += NeedleLifted(spec_, episode);
+    }
+    StoreEpisode(std::move(episode), preloading);
 
     // Update: updates_per_step TD3 updates per collected step once the preload is in.
     if (!preloading) {
@@ -202,6 +240,7 @@ TrainResult Trainer::Run(const TrainerHooks& hooks) {
 void Trainer::EmitEvaluation(const TrainerHooks& hooks) {
   last_eval_ = Evaluate(static_cast<int>(config_.eval_episodes));
   eval_history_.emplace_back(env_steps_, last_eval_.success_rate);
+  if (channel_ == 1) lift_history_.push_back(last_eval_.lift_rate);
   std::vector<Metric> m = {
       {env_steps_, "eval/success_rate", last_eval_.success_rate},
       {env_steps_, "eval/mean_episode_length", last_eval_.mean_length},
@@ -216,7 +255,9 @@ void Trainer::EmitEvaluation(const TrainerHooks& hooks) {
   if (actor_count_ > 0) {
     m.push_back({env_steps_, "train/actor_loss", actor_loss_sum_ / actor_count_});
   }
+  if (channel_ == 1) AddStage2Metrics(m);
   critic_loss_sum_ = q_sum_ = actor_loss_sum_ = 0;
+  prior_q_sum_ = bc_loss_sum_ = q_filter_sum_ = 0;
   critic_count_ = actor_count_ = 0;
   if (hooks.on_metrics) hooks.on_metrics(m);
 }
@@ -230,9 +271,12 @@ EvalResult Trainer::Evaluate(int episodes, int record,
     const bool recording = i < record && on_record;
     if (recording) eval_task_->StartRecording();
     TaskObservation o = eval_task_->Reset(kEvalSeedBase + static_cast<uint64_t>(i));
+    // The needle point's height (stage 2's lift criterion).
+    const int z = spec_.achieved_offset[1] + 2;
+    const float rest_z = o.obs[z];
     int length = 0;
     double ret = 0;
-    bool success = false;
+    bool success = false, lifted = false;
     for (int t = 0; t < spec_.max_steps; ++t) {
       agent_.Act(std::span<const float>(o.obs).first(od), GoalOf(spec_, o, channel_), a);
       const TaskStep step = eval_task_->Step(std::span<const float>(a).first(ad));
@@ -240,16 +284,19 @@ EvalResult Trainer::Evaluate(int episodes, int record,
       ret += step.reward;
       o = step.observation;
       success = step.success;
+      lifted |= o.obs[z] - rest_z >= kLiftM;
       if (step.error || step.terminated || step.truncated) break;
     }
     if (recording) on_record(eval_task_->StopRecording());
     r.success_rate += success ? 1 : 0;
+    r.lift_rate += channel_ == 1 && lifted ? 1 : 0;
     r.mean_length += length;
     r.mean_return += ret;
   }
   r.success_rate /= episodes;
   r.mean_length /= episodes;
   r.mean_return /= episodes;
+  r.lift_rate /= episodes;
   return r;
 }
 
@@ -265,17 +312,28 @@ nlohmann::json Trainer::Summary() const {
   }
   nlohmann::json curve = nlohmann::json::array();
   for (const auto& [step, success] : eval_history_) curve.push_back({step, success});
-  return {{"peak_success", peak},
-          {"final_success", eval_history_.empty() ? 0.0 : eval_history_.back().second},
-          {"steps_to_90pct_peak", steps_to_90},
-          {"mean_episode_length", last_eval_.mean_length},
-          {"mean_return", last_eval_.mean_return},
-          {"steps", env_steps_},
-          {"updates", agent_.updates()},
-          {"episodes", episodes_stored_},
-          {"buffer_bytes_per_step", buffer_.BytesPerStep()},
-          {"wall_s", wall_s_},
-          {"success_curve", curve}};
+  nlohmann::json summary = {
+      {"peak_success", peak},
+      {"final_success", eval_history_.empty() ? 0.0 : eval_history_.back().second},
+      {"steps_to_90pct_peak", steps_to_90},
+      {"mean_episode_length", last_eval_.mean_length},
+      {"mean_return", last_eval_.mean_return},
+      {"steps", env_steps_},
+      {"updates", agent_.updates()},
+      {"episodes", episodes_stored_},
+      {"buffer_bytes_per_step", buffer_.BytesPerStep()},
+      {"wall_s", wall_s_},
+      {"success_curve", curve}};
+  if (channel_ == 1) {
+    double peak_lift = 0;
+    for (double lift : lift_history_) peak_lift = std::max(peak_lift, lift);
+    summary["final_lift_rate"] = last_eval_.lift_rate;
+    summary["peak_lift_rate"] = peak_lift;
+    summary["preload_lift_rate"] =
+        preload_episodes_ > 0 ? static_cast<double>(preload_lifted_) / preload_episodes_ : 0.0;
+    summary["preload_source"] = config_.preload_source;
+  }
+  return summary;
 }
 
 }  // namespace needlerl::learner

@@ -1,6 +1,19 @@
-// The stage-1 training loop (vanilla TD3 + HER from scratch), its evaluation, and its full state
-// as a checkpoint. The loop reads top to bottom: collect an episode → store it → update with the
-// configured update-to-data ratio → evaluate every eval_every steps → report metrics → checkpoint.
+// The training loop of both stages, its evaluation, and its full state as a checkpoint. The loop
+// reads top to bottom: collect an episode → store it → update with the configured update-to-data
+// ratio → evaluate every eval_every steps → report metrics → checkpoint.
+//
+// Stage 1 (channel 0, NeedleReach): vanilla TD3 + HER, preloaded with random (or planner) steps.
+// Stage 2 (channel 1, NeedlePickAndPlace; Algorithm 1 of the paper), given a frozen prior
+// (SetPrior): the first preload_steps steps are acted by config.preload_source ("prior": the
+// prior's actor on (obs, g1) with the exploration noise; "random"; "planner" with planner_noise);
+// with prior_guidance the actor loss is −[(1 − ε) Q(s², A(s²)) + ε Qⁿ(s¹, A(s²))], ε = 1 − (steps
+// after the preload) / horizon, clipped to [0, 1], horizon = epsilon_decay_steps or, when that is
+// 0, total_steps − preload_steps; with bc, a behaviour-cloning term on a separate buffer holding
+// the preloaded episodes (HER-sampled like the main one; see BehaviourCloning in td3.h).
+//
+// Lift: an episode lifted the needle when its needle point rose at least kLiftM above its height
+// at the episode's start (the needle's rest height after the reset) at any step. Stage 2 reports
+// the share of preloaded episodes that lifted it and, at each evaluation, eval/lift_rate.
 //
 // Everything random goes through the run's four seeded generators (episode seeds, exploration,
 // replay sampling, target noise); with one thread, the same config and seed give the same
@@ -27,16 +40,23 @@
 
 namespace needlerl::learner {
 
+class ByteWriter;
+class ByteReader;
+
 struct Metric {
   int64_t step;
   std::string name;
   double value;
 };
 
+// The lift criterion's height, metres (see the header comment).
+inline constexpr double kLiftM = 0.010;
+
 struct EvalResult {
   double success_rate = 0;
   double mean_length = 0;
   double mean_return = 0;
+  double lift_rate = 0;  // share of episodes that lifted the needle (stage 2; else 0)
 };
 
 struct TrainerHooks {
@@ -66,6 +86,10 @@ class Trainer {
   // should_stop (kStopped, after a "latest" checkpoint) or until a non-finite loss (kDiverged).
   TrainResult Run(const TrainerHooks& hooks);
 
+  // Stage 2: the frozen prior (its actor acts "prior" preloads, its critic guides and is
+  // reported as train/prior_q). Its task shape must equal this trainer's; call before Run.
+  void SetPrior(std::unique_ptr<Td3> prior);
+
   // Deterministic episodes (no noise) on the held-out seeds eval_seed_base + i.
   EvalResult Evaluate(int episodes, int record = 0,
                       const std::function<void(const nlohmann::json&)>& on_record = nullptr);
@@ -75,22 +99,37 @@ class Trainer {
   // the logged order, episodes_stored() of them.
   std::string SaveCheckpoint();
   std::optional<std::string> LoadCheckpoint(std::string_view bytes);
-  void RestoreEpisode(Episode episode) { buffer_.Store(std::move(episode)); }
+  void RestoreEpisode(Episode episode);
   int64_t episodes_stored() const { return episodes_stored_; }
 
   int64_t env_steps() const { return env_steps_; }
   Td3& agent() { return agent_; }
   HerBuffer& buffer() { return buffer_; }
+  // BC's buffer of the preloaded episodes (nullptr without bc).
+  const HerBuffer* demo_buffer() const { return demo_.get(); }
   // (step, success rate) of every evaluation so far.
   const std::vector<std::pair<int64_t, double>>& eval_history() const { return eval_history_; }
   // The job result: peak and final success, steps to the first evaluation at >= 90 % of peak.
   nlohmann::json Summary() const;
 
+  // Prior-guidance weight ε after env_steps steps (see the header comment), and now.
+  static double EpsilonAt(const Config& config, int64_t env_steps);
+  double Epsilon() const { return EpsilonAt(config_, env_steps_); }
+  // Whether `episode` lifted the needle by kLiftM (stage 2's tasks).
+  static bool NeedleLifted(const TaskSpec& spec, const Episode& episode);
+
  private:
-  Episode CollectEpisode(bool random_actions);
+  Episode CollectEpisode(bool preloading);
+  // The exploring action while preloading (config.preload_source) or training, into `a`.
+  void ExploreAction(bool preloading, const TaskObservation& o, std::span<float> a);
   void UpdateNormalizer(const Episode& episode);
+  // Stores a collected or restored episode (and, if it was preloaded, into the demo buffer).
+  void StoreEpisode(Episode episode, bool preloaded);
   std::optional<std::string> Train(int updates);
+  void AddStage2Metrics(std::vector<Metric>& metrics);
   void EmitEvaluation(const TrainerHooks& hooks);
+  void SaveStage2(ByteWriter& out) const;
+  void LoadStage2(ByteReader& in);
 
   std::unique_ptr<GoalTask> task_;
   std::unique_ptr<GoalTask> eval_task_;
@@ -103,6 +142,12 @@ class Trainer {
   Td3 agent_;
   HerBuffer buffer_;
   Batch batch_;
+  // Stage 2: the frozen prior and its critic's guidance term; the demo buffer for BC.
+  std::unique_ptr<Td3> prior_;
+  std::unique_ptr<PriorCriticGuidance> guidance_;
+  std::unique_ptr<HerBuffer> demo_;
+  Batch demo_batch_;
+  BehaviourCloning bc_;
   Rng episode_rng_, explore_rng_, sample_rng_, noise_rng_;
 
   // Counters.
@@ -112,11 +157,15 @@ class Trainer {
   int64_t next_checkpoint_ = 0;
   double update_credit_ = 0;  // fractional updates carried between episodes
   int64_t sim_errors_ = 0;
+  int64_t restored_steps_ = 0;  // steps of the episodes restored so far (which were preloaded)
+  int64_t preload_episodes_ = 0, preload_lifted_ = 0;
   // Training statistics since the last evaluation.
   double critic_loss_sum_ = 0, q_sum_ = 0, actor_loss_sum_ = 0;
   int64_t critic_count_ = 0, actor_count_ = 0;
+  double prior_q_sum_ = 0, bc_loss_sum_ = 0, q_filter_sum_ = 0;
   double wall_s_ = 0;  // wall time of earlier attempts (resumed runs), not part of determinism
   std::vector<std::pair<int64_t, double>> eval_history_;
+  std::vector<double> lift_history_;  // stage 2: eval lift rate of each evaluation
   EvalResult last_eval_;
 };
 

@@ -44,12 +44,16 @@ std::string Trainer::SaveCheckpoint() {
   out.Put(critic_count_);
   out.Put(actor_count_);
   out.Put(wall_s_);
-  out.Put(last_eval_);
+  out.Put(last_eval_.success_rate);
+  out.Put(last_eval_.mean_length);
+  out.Put(last_eval_.mean_return);
   out.Put<uint64_t>(eval_history_.size());
   for (const auto& [step, success] : eval_history_) {
     out.Put(step);
     out.Put(success);
   }
+  // Stage 2 only (stage-1 checkpoints keep their layout).
+  if (channel_ == 1) SaveStage2(out);
   return WrapCheckpoint(out.bytes());
 }
 
@@ -84,7 +88,10 @@ std::optional<std::string> Trainer::LoadCheckpoint(std::string_view bytes) {
   critic_count_ = in.Get<int64_t>("critic_count");
   actor_count_ = in.Get<int64_t>("actor_count");
   wall_s_ = in.Get<double>("wall_s");
-  last_eval_ = in.Get<EvalResult>("last_eval");
+  last_eval_ = EvalResult{};
+  last_eval_.success_rate = in.Get<double>("last_eval.success_rate");
+  last_eval_.mean_length = in.Get<double>("last_eval.mean_length");
+  last_eval_.mean_return = in.Get<double>("last_eval.mean_return");
   const uint64_t evals = in.Get<uint64_t>("eval_history");
   eval_history_.clear();
   for (uint64_t i = 0; i < evals && in.ok(); ++i) {
@@ -92,6 +99,7 @@ std::optional<std::string> Trainer::LoadCheckpoint(std::string_view bytes) {
     const double success = in.Get<double>("eval_history.success");
     eval_history_.emplace_back(step, success);
   }
+  if (channel_ == 1) LoadStage2(in);
   if (in.ok() && !in.at_end()) in.Fail("checkpoint: unexpected bytes after the last field");
   if (!in.ok()) return "checkpoint: " + in.error();
   return std::nullopt;

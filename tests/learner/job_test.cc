@@ -12,6 +12,7 @@
 #include "learner/prior.h"
 #include "learner/toy_task.h"
 #include "learner/trainer.h"
+#include "tests/learner/job_fixture.h"
 
 namespace needlerl::learner {
 namespace {
@@ -32,42 +33,6 @@ nlohmann::json ToySpec() {
             {"updates_per_step", 0.5}}}};
 }
 
-// Episode logs live in one directory per test process, removed when the process exits.
-std::filesystem::path TempLog(const std::string& name) {
-  struct Dir {
-    std::filesystem::path path = std::filesystem::temp_directory_path() /
-                                 ("needlerl_job_test_" + std::to_string(::getpid()));
-    Dir() { std::filesystem::create_directories(path); }
-    ~Dir() {
-      std::error_code ec;
-      std::filesystem::remove_all(path, ec);
-    }
-  };
-  static Dir dir;
-  const auto path = dir.path / (name + ".log");
-  std::filesystem::remove(path);
-  return path;
-}
-
-struct Collected {
-  std::vector<std::tuple<int64_t, std::string, double>> metrics;  // perf/ excluded
-  std::vector<std::pair<int64_t, std::string>> checkpoints;       // (step, kind)
-  std::string last_checkpoint;
-  RunHooks Hooks() {
-    RunHooks h;
-    h.on_metrics = [this](std::span<const MetricPoint> points) {
-      for (const MetricPoint& p : points) {
-        if (p.name.rfind("perf/", 0) != 0) metrics.emplace_back(p.step, p.name, p.value);
-      }
-    };
-    h.on_checkpoint = [this](int64_t step, std::string_view kind, const std::string& bytes) {
-      checkpoints.emplace_back(step, std::string(kind));
-      last_checkpoint = bytes;
-    };
-    return h;
-  }
-};
-
 TEST(NormalizeSpec, FillsEveryDefault) {
   auto out = NormalizeSpec({{"stage", "prior"}});
   ASSERT_TRUE(std::holds_alternative<nlohmann::json>(out));
@@ -84,6 +49,32 @@ TEST(NormalizeSpec, FillsEveryDefault) {
   EXPECT_EQ(std::get<nlohmann::json>(again), spec);
   auto target = NormalizeSpec({{"stage", "target"}});
   EXPECT_EQ(std::get<nlohmann::json>(target)["variant"], "ours");
+}
+
+TEST(NormalizeSpec, TargetVariantsArePresetsAndFieldsOverride) {
+  auto spec = [](const nlohmann::json& s) { return std::get<nlohmann::json>(NormalizeSpec(s)); };
+  const nlohmann::json ours = spec({{"stage", "target"}, {"preset", "smoke"}});
+  EXPECT_EQ(ours["task"], "NeedlePickAndPlace");
+  EXPECT_EQ(ours["config"]["preload_source"], "prior");
+  EXPECT_EQ(ours["config"]["prior_guidance"], true);
+  EXPECT_EQ(ours["config"]["bc"], false);
+  EXPECT_EQ(ours["config"]["q_filter"], false);
+  EXPECT_EQ(ours["config"]["epsilon_decay_steps"], 0);  // the whole stage
+  EXPECT_EQ(ours["config"]["success_threshold_m"], 0.005);
+  EXPECT_EQ(spec(ours), ours);  // idempotent
+  const nlohmann::json demo = spec({{"stage", "target"}, {"variant", "her_demo_bc"}});
+  EXPECT_EQ(demo["config"]["preload_source"], "planner");
+  EXPECT_EQ(demo["config"]["bc"], true);
+  // Any field is overridable.
+  const nlohmann::json mixed = spec(
+      {{"stage", "target"}, {"variant", "her"}, {"config", {{"bc", true}, {"q_filter", true}}}});
+  EXPECT_EQ(mixed["config"]["preload_source"], "random");
+  EXPECT_EQ(mixed["config"]["bc"], true);
+  EXPECT_EQ(mixed["config"]["q_filter"], true);
+  // Priors have the stage-2 fields too, at values that need no prior.
+  const nlohmann::json prior = spec({{"stage", "prior"}});
+  EXPECT_EQ(prior["config"]["preload_source"], "random");
+  EXPECT_EQ(prior["config"]["prior_guidance"], false);
 }
 
 TEST(NormalizeSpec, ErrorsNameTheFieldAndTheRange) {
@@ -107,13 +98,20 @@ TEST(NormalizeSpec, ErrorsNameTheFieldAndTheRange) {
   EXPECT_EQ(error({{"stage", "target"}, {"variant", "mine"}}).field, "variant");
   EXPECT_EQ(error({{"stage", "prior"}, {"config", {{"hidden_layers", 2.5}}}}).field,
             "config.hidden_layers");
-}
-
-TEST(RunJob, TargetStageIsNotImplementedYet) {
-  const RunResult r = RunJob({.spec = {{"stage", "target"}}, .episode_log = TempLog("target")}, {});
-  EXPECT_EQ(r.outcome, RunOutcome::kFailed);
-  EXPECT_EQ(r.error_reason, "invalid_spec");
-  EXPECT_NE(r.error_message.find("not implemented"), std::string::npos);
+  e = error({{"stage", "target"}, {"config", {{"preload_source", "expert"}}}});
+  EXPECT_EQ(e.field, "config.preload_source");
+  EXPECT_EQ(e.message, "must be one of \"random\", \"prior\", \"planner\", got \"expert\"");
+  e = error({{"stage", "target"}, {"config", {{"bc", 1}}}});
+  EXPECT_EQ(e.message, "must be a boolean, got 1");
+  EXPECT_EQ(error({{"stage", "prior"}, {"config", {{"preload_source", "prior"}}}}).field,
+            "config.preload_source");
+  EXPECT_EQ(error({{"stage", "prior"}, {"config", {{"prior_guidance", true}}}}).field,
+            "config.prior_guidance");
+  EXPECT_EQ(error({{"stage", "prior"},
+                   {"task", "PointReach2D"},
+                   {"config", {{"preload_source", "planner"}}}})
+                .field,
+            "config.preload_source");
 }
 
 TEST(RunJob, SameSpecAndSeedGiveIdenticalMetrics) {

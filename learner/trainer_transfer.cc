@@ -1,0 +1,87 @@
+// The stage-2 parts of the Trainer (see trainer.h): the frozen prior, the ε schedule, the demo
+// buffer, the lift criterion, their metrics and their part of the checkpoint.
+#include <algorithm>
+
+#include "learner/checkpoint.h"
+#include "learner/trainer.h"
+
+namespace needlerl::learner {
+
+void Trainer::SetPrior(std::unique_ptr<Td3> prior) {
+  prior_ = std::move(prior);
+  guidance_ = prior_ ? std::make_unique<PriorCriticGuidance>(*prior_) : nullptr;
+}
+
+double Trainer::EpsilonAt(const Config& config, int64_t env_steps) {
+  const int64_t horizon = config.epsilon_decay_steps > 0
+                              ? config.epsilon_decay_steps
+                              : std::max<int64_t>(1, config.total_steps - config.preload_steps);
+  const double after_preload = static_cast<double>(env_steps - config.preload_steps);
+  return std::clamp(1.0 - after_preload / static_cast<double>(horizon), 0.0, 1.0);
+}
+
+bool Trainer::NeedleLifted(const TaskSpec& spec, const Episode& episode) {
+  // The needle point's z in each stored observation, against the first one (its rest height).
+  const size_t z = spec.achieved_offset[1] + 2;
+  const float rest_z = episode.obs[z];
+  for (int t = 1; t <= episode.length; ++t) {
+    if (episode.obs[static_cast<size_t>(t) * spec.obs_dim + z] - rest_z >= kLiftM) return true;
+  }
+  return false;
+}
+
+void Trainer::StoreEpisode(Episode episode, bool preloaded) {
+  if (preloaded && demo_) demo_->Store(episode);
+  buffer_.Store(std::move(episode));
+}
+
+// Restored episodes come in the logged order; the ones that began before preload_steps steps
+// had been collected were preloaded (sim errors store no episode and add no steps).
+void Trainer::RestoreEpisode(Episode episode) {
+  const bool preloaded = restored_steps_ < config_.preload_steps;
+  restored_steps_ += episode.length;
+  StoreEpisode(std::move(episode), preloaded);
+}
+
+void Trainer::AddStage2Metrics(std::vector<Metric>& m) {
+  if (config_.prior_guidance) m.push_back({env_steps_, "train/epsilon", Epsilon()});
+  if (actor_count_ > 0 && guidance_) {
+    m.push_back({env_steps_, "train/prior_q", prior_q_sum_ / actor_count_});
+  }
+  if (actor_count_ > 0 && demo_) {
+    m.push_back({env_steps_, "train/bc_loss", bc_loss_sum_ / actor_count_});
+    if (config_.q_filter) {
+      m.push_back({env_steps_, "train/q_filter_kept", q_filter_sum_ / actor_count_});
+    }
+  }
+  if (preload_episodes_ > 0) {
+    m.push_back({env_steps_, "preload/lift_rate",
+                 static_cast<double>(preload_lifted_) / static_cast<double>(preload_episodes_)});
+  }
+  m.push_back({env_steps_, "eval/lift_rate", last_eval_.lift_rate});
+}
+
+void Trainer::SaveStage2(ByteWriter& out) const {
+  out.Put(preload_episodes_);
+  out.Put(preload_lifted_);
+  out.Put(prior_q_sum_);
+  out.Put(bc_loss_sum_);
+  out.Put(q_filter_sum_);
+  out.Put(last_eval_.lift_rate);
+  out.Put<uint64_t>(lift_history_.size());
+  for (double lift : lift_history_) out.Put(lift);
+}
+
+void Trainer::LoadStage2(ByteReader& in) {
+  preload_episodes_ = in.Get<int64_t>("preload_episodes");
+  preload_lifted_ = in.Get<int64_t>("preload_lifted");
+  prior_q_sum_ = in.Get<double>("prior_q_sum");
+  bc_loss_sum_ = in.Get<double>("bc_loss_sum");
+  q_filter_sum_ = in.Get<double>("q_filter_sum");
+  last_eval_.lift_rate = in.Get<double>("last_eval.lift_rate");
+  const uint64_t n = in.Get<uint64_t>("lift_history");
+  lift_history_.clear();
+  for (uint64_t i = 0; i < n && in.ok(); ++i) lift_history_.push_back(in.Get<double>("lift"));
+}
+
+}  // namespace needlerl::learner

@@ -1,0 +1,193 @@
+// Stage-2 ("target") jobs through RunJob: every variant runs, its metrics are there, a target run
+// is deterministic and resumes exactly, and a bad prior is a clear invalid_spec error.
+#include <fstream>
+#include <set>
+
+#include <gtest/gtest.h>
+
+#include "learner/config.h"
+#include "learner/job.h"
+#include "tests/learner/job_fixture.h"
+
+namespace needlerl::learner {
+namespace {
+
+// A tiny NeedleReach prior, trained once per test process (what it learned does not matter here).
+const std::string& ReachPrior() {
+  static const std::string bytes = [] {
+    Collected c;
+    const RunResult r = RunJob({.spec = {{"stage", "prior"},
+                                         {"preset", "smoke"},
+                                         {"seed", 1},
+                                         {"config",
+                                          {{"total_steps", 600},
+                                           {"preload_steps", 200},
+                                           {"hidden_units", 16},
+                                           {"batch_size", 32},
+                                           {"max_steps", 20},
+                                           {"eval_every", 600},
+                                           {"eval_episodes", 2}}}},
+                                .episode_log = TempLog("reach_prior")},
+                               c.Hooks());
+    EXPECT_EQ(r.outcome, RunOutcome::kSucceeded) << r.error_message;
+    return c.last_checkpoint;
+  }();
+  return bytes;
+}
+
+nlohmann::json TargetSpec(const std::string& variant, nlohmann::json extra = {}) {
+  nlohmann::json config = {{"total_steps", 1200}, {"preload_steps", 400},   {"max_steps", 20},
+                           {"hidden_units", 16},  {"batch_size", 32},       {"eval_every", 400},
+                           {"eval_episodes", 3},  {"checkpoint_every", 500}};
+  if (extra.is_object()) config.update(extra);
+  return {{"stage", "target"},
+          {"preset", "smoke"},
+          {"seed", 5},
+          {"variant", variant},
+          {"config", config}};
+}
+
+RunResult RunTarget(const nlohmann::json& spec, const std::string& log, Collected& c,
+                    std::optional<std::string> resume = std::nullopt) {
+  return RunJob({.spec = spec,
+                 .episode_log = TempLog(log),
+                 .resume_checkpoint = std::move(resume),
+                 .prior_checkpoint = ReachPrior()},
+                c.Hooks());
+}
+
+std::set<std::string> Names(const Collected& c) {
+  std::set<std::string> names;
+  for (const auto& [step, name, value] : c.metrics) names.insert(name);
+  return names;
+}
+
+TEST(TargetJob, EveryVariantRunsWithItsMetrics) {
+  for (const char* variant : VariantNames()) {
+    Collected c;
+    const RunResult r = RunTarget(TargetSpec(variant), std::string("variant_") + variant, c);
+    ASSERT_EQ(r.outcome, RunOutcome::kSucceeded) << variant << ": " << r.error_message;
+    EXPECT_GE(r.result["steps"].get<int64_t>(), 1200) << variant;
+    EXPECT_TRUE(r.result.contains("final_lift_rate")) << variant;
+    const std::set<std::string> names = Names(c);
+    const std::string v = variant;
+    const bool guided = v == "ours" || v == "guidance_only";
+    const bool bc = v == "her_bc" || v == "her_demo_bc";
+    for (const char* always : {"eval/success_rate", "eval/lift_rate", "preload/lift_rate",
+                               "train/mean_q", "train/prior_q", "train/actor_loss"}) {
+      EXPECT_TRUE(names.count(always)) << variant << " lacks " << always;
+    }
+    EXPECT_EQ(names.count("train/epsilon"), guided ? 1u : 0u) << variant;
+    EXPECT_EQ(names.count("train/bc_loss"), bc ? 1u : 0u) << variant;
+    // ε decays from 1 to 0 over the 800 steps after the preload.
+    if (guided) {
+      double first = -1, last = -1;
+      for (const auto& [step, name, value] : c.metrics) {
+        if (name != "train/epsilon") continue;
+        if (first < 0) first = value;
+        last = value;
+      }
+      EXPECT_GT(first, 0.4) << variant;
+      EXPECT_EQ(last, 0.0) << variant;
+    }
+  }
+}
+
+TEST(TargetJob, SameSpecAndSeedGiveIdenticalMetrics) {
+  Collected a, b, c;
+  ASSERT_EQ(RunTarget(TargetSpec("ours"), "det_a", a).outcome, RunOutcome::kSucceeded);
+  ASSERT_EQ(RunTarget(TargetSpec("ours"), "det_b", b).outcome, RunOutcome::kSucceeded);
+  ASSERT_GT(a.metrics.size(), 20u);
+  EXPECT_EQ(a.metrics, b.metrics);
+  nlohmann::json other = TargetSpec("ours");
+  other["seed"] = 6;
+  RunTarget(other, "det_c", c);
+  EXPECT_NE(a.metrics, c.metrics);
+}
+
+// Stopped after the preload, resumed from the checkpoint plus the log: the same curve, for the
+// prior-preloaded guided variant and for a planner-preloaded, Q-filtered BC one (its demo buffer
+// is rebuilt from the log).
+TEST(TargetJob, ResumedRunEqualsTheUninterruptedOne) {
+  for (const nlohmann::json& spec :
+       {TargetSpec("ours"), TargetSpec("her_demo_bc", {{"q_filter", true}})}) {
+    Collected full;
+    const RunResult rf = RunTarget(spec, "full", full);
+    ASSERT_EQ(rf.outcome, RunOutcome::kSucceeded) << rf.error_message;
+
+    const auto log = TempLog("resume");
+    Collected first;
+    RunHooks hooks = first.Hooks();
+    int64_t done = 0;
+    hooks.on_progress = [&](int64_t steps, int64_t) { done = steps; };
+    hooks.should_stop = [&] { return done >= 700; };
+    const RunResult stopped =
+        RunJob({.spec = spec, .episode_log = log, .prior_checkpoint = ReachPrior()}, hooks);
+    ASSERT_EQ(stopped.outcome, RunOutcome::kStopped);
+    Collected second;
+    const RunResult resumed = RunJob({.spec = spec,
+                                      .episode_log = log,
+                                      .resume_checkpoint = first.last_checkpoint,
+                                      .prior_checkpoint = ReachPrior()},
+                                     second.Hooks());
+    ASSERT_EQ(resumed.outcome, RunOutcome::kSucceeded) << resumed.error_message;
+    auto joined = first.metrics;
+    joined.insert(joined.end(), second.metrics.begin(), second.metrics.end());
+    EXPECT_EQ(joined, full.metrics) << spec["variant"];
+    EXPECT_EQ(resumed.result["preload_lift_rate"], rf.result["preload_lift_rate"]);
+    EXPECT_EQ(resumed.result["updates"], rf.result["updates"]);
+  }
+}
+
+TEST(TargetJob, EvaluatingATargetCheckpointReportsTheLiftRate) {
+  Collected c;
+  ASSERT_EQ(RunTarget(TargetSpec("her"), "eval_src", c).outcome, RunOutcome::kSucceeded);
+  Collected e;
+  const RunResult r = RunJob({.spec = {{"stage", "eval"}},
+                              .episode_log = TempLog("eval"),
+                              .eval_checkpoint = c.last_checkpoint,
+                              .eval_episodes = 3},
+                             e.Hooks());
+  ASSERT_EQ(r.outcome, RunOutcome::kSucceeded) << r.error_message;
+  EXPECT_TRUE(r.result.contains("lift_rate"));
+  double final_success = -1;
+  for (const auto& [step, name, value] : c.metrics) {
+    if (name == "eval/success_rate") final_success = value;
+  }
+  EXPECT_EQ(r.result["success_rate"].get<double>(), final_success);
+}
+
+TEST(TargetJob, BadPriorsAreInvalidSpecErrors) {
+  const auto fails = [](std::optional<std::string> prior, const std::string& expected) {
+    const RunResult r = RunJob(
+        {.spec = TargetSpec("her"), .episode_log = TempLog("bad"), .prior_checkpoint = prior}, {});
+    EXPECT_EQ(r.outcome, RunOutcome::kFailed);
+    EXPECT_EQ(r.error_reason, "invalid_spec");
+    EXPECT_NE(r.error_message.find(expected), std::string::npos) << r.error_message;
+  };
+  fails(std::nullopt, "needs a prior checkpoint");
+  fails("not a checkpoint", "magic");
+  // A prior of the 2-D toy task is a stage-1 checkpoint, but not a NeedleReach prior.
+  Collected toy;
+  RunJob({.spec = {{"stage", "prior"},
+                   {"preset", "smoke"},
+                   {"task", "PointReach2D"},
+                   {"config", {{"total_steps", 300}, {"preload_steps", 100}, {"eval_every", 300}}}},
+          .episode_log = TempLog("toy")},
+         toy.Hooks());
+  fails(toy.last_checkpoint, "not a NeedleReach prior");
+  // A target's checkpoint is not a prior's.
+  Collected target;
+  RunTarget(TargetSpec("her", {{"total_steps", 500}}), "target_as_prior", target);
+  fails(target.last_checkpoint, "not the checkpoint of a stage \"prior\" job");
+  // Shapes: the toy task's (2-D) against the needle tasks' (17-D observations).
+  TaskSpec toy_shape{.obs_dim = 2, .goal_dim = 2, .action_dim = 2};
+  TaskSpec needle{.obs_dim = 17, .goal_dim = 3, .action_dim = 5, .action_bound = 0.5};
+  EXPECT_EQ(CheckPriorShape(needle, needle), std::nullopt);
+  const std::string e = CheckPriorShape(toy_shape, needle).value_or("");
+  EXPECT_NE(e.find("do not match"), std::string::npos) << e;
+  EXPECT_NE(e.find("obs 2, goal 2"), std::string::npos) << e;
+}
+
+}  // namespace
+}  // namespace needlerl::learner
