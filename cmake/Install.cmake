@@ -18,6 +18,9 @@ endforeach()
 install(FILES ${PROJECT_SOURCE_DIR}/deploy/systemd/needlerl.service DESTINATION /lib/systemd/system)
 install(FILES ${PROJECT_SOURCE_DIR}/deploy/systemd/needlerl.default
   DESTINATION /etc/default RENAME needlerl)
+# The Slurm executor's example batch template and guide.
+install(FILES ${PROJECT_SOURCE_DIR}/deploy/slurm/needlerl.sbatch
+  ${PROJECT_SOURCE_DIR}/deploy/slurm/README.md DESTINATION ${CMAKE_INSTALL_DATADIR}/needlerl/slurm)
 
 set(CPACK_GENERATOR DEB)
 set(CPACK_PACKAGE_NAME needlerl)

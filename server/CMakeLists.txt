@@ -39,13 +39,17 @@ add_library(needlerl_server
   http_api.cc
   http_results.cc
   http_stream.cc
+  http_work.cc
   learner_runner.cc
   report.cc
+  run_command.cc
   serve.cc
+  slurm_executor.cc
   spec.cc
   store.cc
   store_lifecycle.cc
   version.cc
+  work.cc
   workers.cc
   "${CMAKE_CURRENT_BINARY_DIR}/migrations.cc"
 )

@@ -16,8 +16,15 @@ struct ServeOptions {
   std::string token_file;                 // bearer token; NEEDLERL_TOKEN also works
   std::string web_dir = "web";            // static dashboard files
   std::string executor = "local";         // "local" or "slurm"
-  std::string slurm_partition;
+  std::string slurm_partition;            // empty: the cluster's default
   int slurm_cpus_per_job = 1;
+  // The URL batch steps reach the daemon at; empty: http://<listen host, or this host's name
+  // when listening on all addresses>:<port>.
+  std::string slurm_server_url;
+  std::string slurm_template;  // batch script template file; empty: the built-in one
+  // The Slurm tools; empty: $NEEDLERL_SBATCH / $NEEDLERL_SQUEUE / $NEEDLERL_SCANCEL, else PATH.
+  std::string sbatch, squeue, scancel;
+  int slurm_poll_ms = 2000;  // reconciliation period
 };
 int Serve(const ServeOptions& options);
 
@@ -36,7 +43,9 @@ int EvalCheckpoint(const EvalOptions& options);
 struct WorkOptions {
   std::string server_url;
   int64_t job_id = 0;
-  std::string token_file;
+  std::string token_file;  // else NEEDLERL_TOKEN
+  int attempt = 0;         // the attempt the batch job was submitted for; 0: $NEEDLERL_ATTEMPT or
+                           // whichever attempt holds the job
 };
 int Work(const WorkOptions& options);
 

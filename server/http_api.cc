@@ -8,8 +8,8 @@
 #include <utility>
 #include <vector>
 
+#include "server/executor.h"
 #include "server/http_util.h"
-#include "server/workers.h"
 
 namespace needlerl::server {
 
@@ -23,7 +23,7 @@ void SetError(httplib::Response& res, int status, const std::string& code,
   res.set_content(body.dump(), "application/json");
 }
 
-Api::Api(Store& store, JobRunner& runner, WorkerPool* workers, ApiOptions options)
+Api::Api(Store& store, JobRunner& runner, Executor* workers, ApiOptions options)
     : store_(store), runner_(runner), workers_(workers), options_(std::move(options)) {}
 
 namespace {
@@ -43,6 +43,7 @@ void Api::Register(httplib::Server& server) {
     const char* method;
     const char* pattern;
     Handler handler;
+    bool upload = false;  // the body may be up to upload_limit instead of body_limit
   };
   // The whole API, in one place.
   static const Route kRoutes[] = {
@@ -59,6 +60,13 @@ void Api::Register(httplib::Server& server) {
       {"GET", R"(/api/v1/jobs/(\d+)/report)", &Api::JobReport},
       {"GET", R"(/api/v1/jobs/(\d+)/episodes)", &Api::JobEpisodes},
       {"GET", "/api/v1/info", &Api::Info},
+      {"POST", R"(/api/v1/work/(\d+)/start)", &Api::WorkStart},
+      {"POST", R"(/api/v1/work/(\d+)/progress)", &Api::WorkProgress},
+      {"POST", R"(/api/v1/work/(\d+)/checkpoints)", &Api::WorkCheckpoint, true},
+      {"POST", R"(/api/v1/work/(\d+)/episode-log)", &Api::WorkPutEpisodeLog, true},
+      {"GET", R"(/api/v1/work/(\d+)/episode-log)", &Api::WorkGetEpisodeLog},
+      {"POST", R"(/api/v1/work/(\d+)/recordings)", &Api::WorkRecording, true},
+      {"POST", R"(/api/v1/work/(\d+)/finish)", &Api::WorkFinish},
       {"GET", "/healthz", &Api::Health},
       {"GET", "/metrics", &Api::Prometheus},
       {"GET", "/api/.*", &Api::NotFound},
@@ -67,15 +75,18 @@ void Api::Register(httplib::Server& server) {
       {"GET", "/.*", &Api::Static},
   };
   for (const Route& route : kRoutes) {
-    auto handler = [this, h = route.handler](const httplib::Request& req, httplib::Response& res) {
-      Wrap(h, req, res);
+    size_t limit = route.upload ? options_.upload_limit : options_.body_limit;
+    auto handler = [this, h = route.handler, limit](const httplib::Request& req,
+                                                    httplib::Response& res) {
+      Wrap(h, limit, req, res);
     };
     std::string method = route.method;
     if (method == "GET") server.Get(route.pattern, handler);
     if (method == "POST") server.Post(route.pattern, handler);
     if (method == "DELETE") server.Delete(route.pattern, handler);
   }
-  server.set_payload_max_length(options_.body_limit);
+  // httplib's own limit is the larger one; Wrap holds every other route to body_limit.
+  server.set_payload_max_length(std::max(options_.body_limit, options_.upload_limit));
   // Every /api request carries the bearer token when one is configured.
   server.set_pre_routing_handler([this](const httplib::Request& req, httplib::Response& res) {
     if (options_.token.empty() || req.path.rfind("/api/", 0) != 0) {
@@ -108,8 +119,13 @@ void Api::CountResponse(int status) {
   ++responses_by_status_[status];
 }
 
-void Api::Wrap(Handler handler, const httplib::Request& req, httplib::Response& res) {
+void Api::Wrap(Handler handler, size_t body_limit, const httplib::Request& req,
+               httplib::Response& res) {
   try {
+    if (req.body.size() > body_limit) {
+      throw ApiError(413, "body_too_large",
+                     "request body exceeds " + std::to_string(body_limit) + " bytes");
+    }
     (this->*handler)(req, res);
   } catch (const ApiError& e) {
     SetError(res, e.status, e.code, e.what(), e.field);
@@ -270,6 +286,7 @@ void Api::CancelJob(const httplib::Request& req, httplib::Response& res) {
   if (r == ActionResult::kConflict) {
     throw ApiError(409, "conflict", "job " + std::to_string(id) + " has already finished");
   }
+  if (workers_) workers_->Wake();  // a remote executor cancels the job's batch job
   SendJson(res, 200, JobJson(*store_.Get(id), true));
 }
 

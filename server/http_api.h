@@ -32,7 +32,7 @@ struct Response;
 
 namespace needlerl::server {
 
-class WorkerPool;
+class Executor;
 
 inline constexpr const char* kServerVersion = "0.1.0";
 
@@ -53,14 +53,16 @@ struct ApiOptions {
   std::string token;  // empty: no authentication
   std::filesystem::path data_dir;
   std::filesystem::path web_dir;
-  size_t body_limit = 1 << 20;  // bytes of a request body
+  size_t body_limit = 1 << 20;            // bytes of a request body
+  size_t upload_limit = size_t{1} << 28;  // bytes of a batch step's upload (checkpoint, log chunk)
+  double work_lease_s = 60;               // a batch step's lease, renewed by its heartbeats
   SpecLimits limits;
   std::chrono::milliseconds sse_poll{250};
 };
 
 class Api {
  public:
-  Api(Store& store, JobRunner& runner, WorkerPool* workers, ApiOptions options);
+  Api(Store& store, JobRunner& runner, Executor* workers, ApiOptions options);
 
   // Registers every route, the authentication check and the error handler on `server`.
   void Register(httplib::Server& server);
@@ -69,7 +71,8 @@ class Api {
 
  private:
   using Handler = void (Api::*)(const httplib::Request&, httplib::Response&);
-  void Wrap(Handler handler, const httplib::Request& req, httplib::Response& res);
+  void Wrap(Handler handler, size_t body_limit, const httplib::Request& req,
+            httplib::Response& res);
 
   void SubmitJob(const httplib::Request& req, httplib::Response& res);
   void ListJobs(const httplib::Request& req, httplib::Response& res);
@@ -89,18 +92,31 @@ class Api {
   void Static(const httplib::Request& req, httplib::Response& res);
   void NotFound(const httplib::Request& req, httplib::Response& res);
 
+  // The batch step's routes under /api/v1/work/{id}/ (http_work.cc).
+  void WorkStart(const httplib::Request& req, httplib::Response& res);
+  void WorkProgress(const httplib::Request& req, httplib::Response& res);
+  void WorkCheckpoint(const httplib::Request& req, httplib::Response& res);
+  void WorkPutEpisodeLog(const httplib::Request& req, httplib::Response& res);
+  void WorkGetEpisodeLog(const httplib::Request& req, httplib::Response& res);
+  void WorkRecording(const httplib::Request& req, httplib::Response& res);
+  void WorkFinish(const httplib::Request& req, httplib::Response& res);
+  // The fence a work request carries (X-Needlerl-Owner, X-Needlerl-Attempt), renewed; 409 when
+  // it no longer holds. `cancel_requested` is set from the job.
+  Claim WorkClaim(const httplib::Request& req, bool* cancel_requested = nullptr);
+
   Job MustGetJob(const httplib::Request& req);
   nlohmann::json JobJson(const Job& job, bool detailed);
   void CountResponse(int status);
 
   Store& store_;
   JobRunner& runner_;
-  WorkerPool* workers_;
+  Executor* workers_;
   ApiOptions options_;
   std::atomic<bool> stopping_{false};
   std::mutex counts_mu_;
   std::map<int, int64_t> responses_by_status_;  // GUARDED_BY(counts_mu_)
   std::atomic<int64_t> jobs_submitted_{0};
+  std::mutex episode_log_mu_;  // serializes writes of uploaded episode logs
 };
 
 // Writes the error body with `status` into `res`.

@@ -11,11 +11,11 @@
 #include <vector>
 
 #include "server/downsample.h"
+#include "server/executor.h"
 #include "server/files.h"
 #include "server/http_api.h"
 #include "server/http_util.h"
 #include "server/report.h"
-#include "server/workers.h"
 
 namespace needlerl::server {
 
@@ -141,6 +141,7 @@ void Api::Info(const httplib::Request&, httplib::Response& res) {
         {"record_episodes", l.max_record_episodes},
         {"config_steps", l.max_config_steps}}},
       {"workers", workers_ ? workers_->size() : 0},
+      {"executor", workers_ ? workers_->name() : "none"},
       {"auth", !options_.token.empty()}};
   SendJson(res, 200, info);
 }

@@ -54,6 +54,16 @@ int main(int argc, char** argv) {
   serve_cmd->add_option("--slurm-cpus-per-job", serve.slurm_cpus_per_job, "CPUs per Slurm job")
       ->check(CLI::Range(1, 1024))
       ->capture_default_str();
+  serve_cmd->add_option("--slurm-server-url", serve.slurm_server_url,
+                        "URL batch steps reach the daemon at (default: from --listen)");
+  serve_cmd->add_option("--slurm-template", serve.slurm_template, "batch script template file");
+  serve_cmd->add_option("--sbatch", serve.sbatch, "sbatch to run (default $NEEDLERL_SBATCH, PATH)");
+  serve_cmd->add_option("--squeue", serve.squeue, "squeue to run (default $NEEDLERL_SQUEUE, PATH)");
+  serve_cmd->add_option("--scancel", serve.scancel,
+                        "scancel to run (default $NEEDLERL_SCANCEL, PATH)");
+  serve_cmd->add_option("--slurm-poll-ms", serve.slurm_poll_ms, "Slurm reconciliation period")
+      ->check(CLI::Range(100, 600000))
+      ->capture_default_str();
 
   needlerl::server::RunOptions run;
   auto* run_cmd = app.add_subcommand("run", "Run one job in the foreground, no daemon");
@@ -79,6 +89,8 @@ int main(int argc, char** argv) {
   work_cmd->add_option("--server", work.server_url, "daemon URL")->required();
   work_cmd->add_option("--job", work.job_id, "job id")->required();
   work_cmd->add_option("--token-file", work.token_file, "file holding the daemon's token");
+  work_cmd->add_option("--attempt", work.attempt, "the attempt the batch job was submitted for")
+      ->check(CLI::Range(1, 1000000));
 
   auto* version_cmd = app.add_subcommand("version", "Print versions of needlerl and its libraries");
 

@@ -10,12 +10,14 @@
 #include <chrono>
 #include <cstdlib>
 #include <filesystem>
+#include <fstream>
 #include <future>
 #include <iostream>
 #include <thread>
 
 #include "server/files.h"
 #include "server/http_api.h"
+#include "server/slurm_executor.h"
 #include "server/store.h"
 #include "server/workers.h"
 
@@ -80,6 +82,85 @@ std::string LoadToken(const std::string& token_file, std::string* error) {
   return token;
 }
 
+namespace {
+
+// The daemon's id, made once and kept in DATA/daemon_id: every Slurm job it submits carries it,
+// so a restarted daemon recognises its own jobs (and no other daemon's).
+std::optional<std::string> DaemonId(const fs::path& data, std::string* error) {
+  const fs::path path = data / "daemon_id";
+  if (auto bytes = ReadWholeFile(path)) {
+    std::string id = bytes->substr(0, bytes->find_first_of("\r\n"));
+    if (!id.empty() && id.size() <= 32 &&
+        id.find_first_not_of("0123456789abcdefghijklmnopqrstuvwxyz") == std::string::npos) {
+      return id;
+    }
+    *error = "'" + path.string() + "' must hold a daemon id (1-32 of [0-9a-z]), got '" + id + "'";
+    return std::nullopt;
+  }
+  unsigned char raw[6];
+  std::ifstream urandom("/dev/urandom", std::ios::binary);
+  urandom.read(reinterpret_cast<char*>(raw), sizeof raw);
+  std::string id;
+  for (unsigned char c : raw) id += "0123456789abcdef"[c >> 4], id += "0123456789abcdef"[c & 15];
+  std::string write_error = WriteFileAtomic(path, id + "\n");
+  if (!urandom || !write_error.empty()) {
+    *error = "cannot create the daemon id in '" + path.string() + "': " + write_error;
+    return std::nullopt;
+  }
+  return id;
+}
+
+std::string Tool(const std::string& flag, const char* env, const char* fallback) {
+  if (!flag.empty()) return flag;
+  const char* value = std::getenv(env);
+  return value && *value ? value : fallback;
+}
+
+std::optional<SlurmOptions> MakeSlurmOptions(const ServeOptions& options, const fs::path& data,
+                                             const std::string& host, int port,
+                                             std::string* error) {
+  SlurmOptions slurm;
+  auto id = DaemonId(data, error);
+  if (!id) return std::nullopt;
+  slurm.daemon_id = *id;
+  slurm.server_url = options.slurm_server_url;
+  if (slurm.server_url.empty()) {
+    std::string reach = host;
+    if (host == "0.0.0.0" || host == "::" || host.empty()) {
+      char name[256] = {};
+      ::gethostname(name, sizeof name - 1);
+      reach = name;
+    }
+    if (reach.find(':') != std::string::npos) reach = "[" + reach + "]";
+    slurm.server_url = "http://" + reach + ":" + std::to_string(port);
+  }
+  std::error_code ec;
+  slurm.needlerl_path = fs::read_symlink("/proc/self/exe", ec).string();
+  if (ec) {
+    *error = "cannot find this binary's path for the batch script: " + ec.message();
+    return std::nullopt;
+  }
+  if (!options.token_file.empty()) slurm.token_file = fs::absolute(options.token_file).string();
+  slurm.partition = options.slurm_partition;
+  slurm.cpus_per_job = options.slurm_cpus_per_job;
+  slurm.sbatch = Tool(options.sbatch, "NEEDLERL_SBATCH", "sbatch");
+  slurm.squeue = Tool(options.squeue, "NEEDLERL_SQUEUE", "squeue");
+  slurm.scancel = Tool(options.scancel, "NEEDLERL_SCANCEL", "scancel");
+  if (!options.slurm_template.empty()) {
+    auto script = ReadWholeFile(options.slurm_template);
+    if (!script) {
+      *error = "--slurm-template '" + options.slurm_template + "' cannot be read";
+      return std::nullopt;
+    }
+    slurm.batch_template = *script;
+  }
+  slurm.data_dir = fs::absolute(data);
+  slurm.poll = std::chrono::milliseconds(options.slurm_poll_ms);
+  return slurm;
+}
+
+}  // namespace
+
 int ServeWith(const ServeOptions& options, JobRunner& runner) {
   auto address = ParseListen(options.listen);
   if (!address) {
@@ -127,23 +208,9 @@ int ServeWith(const ServeOptions& options, JobRunner& runner) {
   int recovered = store.RecoverLeases(NowSeconds(), "local:");
   if (recovered > 0) std::cerr << "needlerl: requeued " << recovered << " interrupted job(s)\n";
 
-  WorkerOptions wopts;
-  wopts.workers =
-      options.workers > 0 ? options.workers : std::max(1u, std::thread::hardware_concurrency());
-  wopts.data_dir = data;
-  wopts.owner_prefix = "local:" + std::to_string(::getpid()) + ":";
-  WorkerPool pool(store, runner, wopts);
-
-  ApiOptions aopts;
-  aopts.token = token;
-  aopts.data_dir = data;
-  aopts.web_dir = options.web_dir;
-  Api api(store, runner, &pool, aopts);
   httplib::Server http;
   http.new_task_queue = [] { return new httplib::ThreadPool(kHttpThreads); };
   http.set_keep_alive_max_count(1000);
-  api.Register(http);
-
   int port = address->port;
   if (port == 0) {
     port = http.bind_to_any_port(address->host);
@@ -154,9 +221,37 @@ int ServeWith(const ServeOptions& options, JobRunner& runner) {
     std::cerr << "needlerl serve: cannot listen on " << options.listen << "\n";
     return 2;
   }
-  pool.Start();
+
+  std::unique_ptr<Executor> executor;
+  std::string executor_note;
+  if (options.executor == "slurm") {
+    auto slurm = MakeSlurmOptions(options, data, address->host, port, &error);
+    if (!slurm) {
+      std::cerr << "needlerl serve: " << error << "\n";
+      return 2;
+    }
+    executor_note = "the slurm executor (daemon id " + slurm->daemon_id + ", steps report to " +
+                    slurm->server_url + ")";
+    executor = std::make_unique<SlurmExecutor>(store, runner, std::move(*slurm));
+  } else {
+    WorkerOptions wopts;
+    wopts.workers =
+        options.workers > 0 ? options.workers : std::max(1u, std::thread::hardware_concurrency());
+    wopts.data_dir = data;
+    wopts.owner_prefix = "local:" + std::to_string(::getpid()) + ":";
+    executor_note = std::to_string(wopts.workers) + " worker(s)";
+    executor = std::make_unique<WorkerPool>(store, runner, wopts);
+  }
+
+  ApiOptions aopts;
+  aopts.token = token;
+  aopts.data_dir = data;
+  aopts.web_dir = options.web_dir;
+  Api api(store, runner, executor.get(), aopts);
+  api.Register(http);
+  executor->Start();
   std::cerr << "needlerl: listening on http://" << address->host << ":" << port << " with "
-            << wopts.workers << " worker(s), data in " << data.string()
+            << executor_note << ", data in " << data.string()
             << (token.empty() ? "" : ", token required") << std::endl;
 
   std::atomic<bool> signalled{false};
@@ -173,7 +268,7 @@ int ServeWith(const ServeOptions& options, JobRunner& runner) {
 
   // Workers stop at their jobs' next step boundary; a run that does not return in time is left
   // to the next start, which requeues it from its last checkpoint.
-  auto stopped = std::async(std::launch::async, [&] { pool.Stop(); });
+  auto stopped = std::async(std::launch::async, [&] { executor->Stop(); });
   if (stopped.wait_for(kShutdownGrace) != std::future_status::ready) {
     std::cerr << "needlerl: workers did not stop within " << kShutdownGrace.count()
               << " s; exiting anyway\n";

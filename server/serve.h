@@ -15,6 +15,12 @@ namespace needlerl::server {
 // Runs until SIGTERM/SIGINT; returns the process exit code.
 int ServeWith(const ServeOptions& options, JobRunner& runner);
 
+// `needlerl work` with a given runner (work.cc): runs one job for the daemon at
+// options.server_url and returns the process exit code (0 when the outcome was recorded and was
+// not a failure, 1 on failure, 2 on a usage error, 3 when the daemon no longer holds the job for
+// this step). SIGTERM and SIGINT stop the run with a checkpoint; the job goes back to the queue.
+int WorkWith(const WorkOptions& options, JobRunner& runner);
+
 struct ListenAddress {
   std::string host;
   int port = 0;

@@ -134,6 +134,13 @@ class Store {
   bool Finish(const Claim& claim, Ending ending, const nlohmann::json& result = nullptr,
               const std::string& reason = "", const std::string& message = "");
 
+  // Gives up the attempt `claim` holds because its worker was lost (a batch job that vanished or
+  // failed without reporting, a failed submission): the job is queued again to resume from its
+  // last checkpoint, or fails as worker_lost once out of attempts. `why` goes to its events (and
+  // error message). Fenced: nothing happens when the claim no longer holds.
+  enum class Abandoned { kRequeued, kFailed, kFenceLost };
+  Abandoned Abandon(const Claim& claim, const std::string& why);
+
   // Requeues running jobs whose lease expired before `now`, or (with owner_prefix) whose owner
   // starts with it; jobs out of attempts fail as worker_lost. Returns how many were touched.
   int RecoverLeases(double now, const std::string& owner_prefix = "");

@@ -138,6 +138,35 @@ int Store::RecoverLeases(double now, const std::string& owner_prefix) {
   return static_cast<int>(lost.size());
 }
 
+Store::Abandoned Store::Abandon(const Claim& c, const std::string& why) {
+  Conn db = Acquire();
+  Transaction tx(*db);
+  if (!FenceHolds(*db, c)) return Abandoned::kFenceLost;
+  double now = NowSeconds();
+  Stmt s(*db, "SELECT attempts >= max_attempts FROM jobs WHERE id = ?");
+  s.Bind(1, c.job_id).Step();
+  const bool exhausted = s.Int(0) != 0;
+  if (exhausted) {
+    Stmt f(*db,
+           "UPDATE jobs SET state = 'failed', error_reason = 'worker_lost', error_message = ?1, "
+           "lease_owner = NULL, lease_expires = NULL, finished_at = ?2, updated_at = ?2 "
+           "WHERE id = ?3");
+    f.Bind(1, why + " on its last allowed attempt (max_attempts)").Bind(2, now).Bind(3, c.job_id);
+    f.Run();
+    Event(*db, c.job_id, "error", "worker lost (" + why + "); out of attempts");
+    OnFinished(*db, c.job_id, false, now);
+  } else {
+    Stmt q(*db,
+           "UPDATE jobs SET state = 'queued', lease_owner = NULL, lease_expires = NULL, "
+           "updated_at = ? WHERE id = ?");
+    q.Bind(1, now).Bind(2, c.job_id).Run();
+    Event(*db, c.job_id, "warn",
+          "worker lost (" + why + "); requeued to resume from its last checkpoint");
+  }
+  tx.Commit();
+  return exhausted ? Abandoned::kFailed : Abandoned::kRequeued;
+}
+
 ActionResult Store::Cancel(int64_t id) {
   Conn db = Acquire();
   Transaction tx(*db);

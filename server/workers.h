@@ -16,6 +16,7 @@
 #include <thread>
 #include <vector>
 
+#include "server/executor.h"
 #include "server/runner.h"
 #include "server/store.h"
 
@@ -35,20 +36,21 @@ struct WorkerOptions {
 void ExecuteClaim(Store& store, JobRunner& runner, const WorkerOptions& options, const Claim& claim,
                   const std::atomic<bool>& shutdown);
 
-class WorkerPool {
+class WorkerPool : public Executor {
  public:
   WorkerPool(Store& store, JobRunner& runner, WorkerOptions options);
-  ~WorkerPool();
+  ~WorkerPool() override;
   WorkerPool(const WorkerPool&) = delete;
   WorkerPool& operator=(const WorkerPool&) = delete;
 
-  void Start();
+  void Start() override;
   // A job may have become claimable (submitted, retried, released).
-  void Wake();
+  void Wake() override;
   // Stops claiming, asks running jobs to stop (they checkpoint and are requeued), joins.
-  void Stop();
-  int size() const { return options_.workers; }
-  int busy() const { return busy_; }
+  void Stop() override;
+  int size() const override { return options_.workers; }
+  int busy() const override { return busy_; }
+  std::string name() const override { return "local"; }
 
  private:
   void Loop(int index);

@@ -20,6 +20,7 @@ add_subdirectory(learner)
 add_subdirectory(server)
 add_subdirectory(e2e)
 add_subdirectory(browser)
+add_subdirectory(slurm)
 
 # A smoke check of the binary itself.
 add_test(NAME cli.version COMMAND needlerl version)

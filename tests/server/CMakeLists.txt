@@ -14,3 +14,7 @@ add_test(NAME server.schema_agreement
   COMMAND node ${CMAKE_CURRENT_SOURCE_DIR}/schema_check.mjs ${PROJECT_SOURCE_DIR}/schema
           ${CMAKE_CURRENT_SOURCE_DIR}/spec_cases.json)
 set_tests_properties(server.schema_agreement PROPERTIES LABELS unit TIMEOUT 60)
+# The Slurm executor against a fake Slurm, and the batch step's routes and client.
+needlerl_test(server_slurm_executor_test unit SOURCES slurm_executor_test.cc LIBS needlerl_server)
+needlerl_test(server_slurm_work_test unit SOURCES slurm_work_test.cc
+              LIBS needlerl_server PkgConfig::HTTPLIB PkgConfig::OPENSSL Threads::Threads)

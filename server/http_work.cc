@@ -1,0 +1,298 @@
+// The routes a batch step (`needlerl work`, the Slurm executor's job) uses, under
+// /api/v1/work/{id}/, behind the same token and limits as the rest of the API.
+//
+// A step starts by asking for its claim; every later request carries the claim's fence in the
+// headers X-Needlerl-Owner and X-Needlerl-Attempt and renews the lease. A request whose fence no
+// longer holds (the job was requeued, cancelled or claimed again) is answered 409 lease_lost,
+// and the step stops.
+#include <fcntl.h>
+#include <unistd.h>
+
+#include <filesystem>
+#include <fstream>
+#include <string>
+
+#include "server/executor.h"
+#include "server/files.h"
+#include "server/http_api.h"
+#include "server/http_util.h"
+#include "server/spec.h"
+
+namespace needlerl::server {
+
+using nlohmann::json;
+namespace fs = std::filesystem;
+
+namespace {
+
+constexpr const char* kBatchOwnerPrefix = "slurm:";
+constexpr size_t kMaxMetricsPerRequest = 100000;
+
+json CheckpointRef(const CheckpointRow& row) {
+  return {{"id", row.id},     {"job_id", row.job_id}, {"step", row.step},
+          {"kind", row.kind}, {"bytes", row.bytes},   {"sha256", row.sha256}};
+}
+
+// A JSON body that must be an object.
+json ObjectBody(const httplib::Request& req) {
+  json body = req.body.empty() ? json::object() : json::parse(req.body);
+  if (!body.is_object()) throw ApiError(400, "invalid_body", "the body must be a JSON object");
+  return body;
+}
+
+fs::path EpisodeLogPath(const fs::path& data_dir, int64_t job_id) {
+  return data_dir / "episodes" / (std::to_string(job_id) + ".log");
+}
+
+}  // namespace
+
+Claim Api::WorkClaim(const httplib::Request& req, bool* cancel_requested) {
+  Claim claim;
+  claim.job_id = PathId(req);
+  claim.owner = req.get_header_value("X-Needlerl-Owner");
+  std::string attempt = req.get_header_value("X-Needlerl-Attempt");
+  if (claim.owner.rfind(kBatchOwnerPrefix, 0) != 0) {
+    throw ApiError(
+        400, "invalid_header",
+        "X-Needlerl-Owner: must be the lease owner /start returned, got \"" + claim.owner + "\"",
+        "X-Needlerl-Owner");
+  }
+  if (attempt.empty() || attempt.size() > 9 ||
+      attempt.find_first_not_of("0123456789") != std::string::npos) {
+    throw ApiError(
+        400, "invalid_header",
+        "X-Needlerl-Attempt: must be the attempt /start returned, got \"" + attempt + "\"",
+        "X-Needlerl-Attempt");
+  }
+  claim.attempt = std::stoi(attempt);
+  bool cancel = false;
+  if (!store_.RenewLease(claim, options_.work_lease_s, &cancel)) {
+    throw ApiError(409, "lease_lost",
+                   "job " + std::to_string(claim.job_id) + " attempt " + attempt +
+                       " is no longer held by " + claim.owner +
+                       " (requeued, cancelled or claimed again)");
+  }
+  if (cancel_requested) *cancel_requested = cancel;
+  return claim;
+}
+
+void Api::WorkStart(const httplib::Request& req, httplib::Response& res) {
+  Job job = MustGetJob(req);
+  json body = ObjectBody(req);
+  const std::string id = std::to_string(job.id);
+  if (job.state != "running" || !job.lease_owner ||
+      job.lease_owner->rfind(kBatchOwnerPrefix, 0) != 0 || job.kind == "ablation") {
+    throw ApiError(
+        409, "not_claimed",
+        "job " + id + " is " + job.state + " (" + job.kind + "), not running on a batch executor");
+  }
+  if (body.contains("attempt") && !body["attempt"].is_null() &&
+      (!body["attempt"].is_number_integer() || body["attempt"].get<int>() != job.attempts)) {
+    throw ApiError(409, "stale_attempt",
+                   "job " + id + " is on attempt " + std::to_string(job.attempts) + ", not " +
+                       body["attempt"].dump(),
+                   "attempt");
+  }
+  Claim claim{job.id, *job.lease_owner, job.attempts, job.kind, job.spec};
+  bool cancel = false;
+  if (!store_.RenewLease(claim, options_.work_lease_s, &cancel)) {
+    throw ApiError(409, "lease_lost", "job " + id + " changed hands while starting");
+  }
+  json out = {{"job_id", job.id},
+              {"owner", claim.owner},
+              {"attempt", claim.attempt},
+              {"kind", job.kind},
+              {"spec", LearningPart(job.spec)},
+              {"lease_s", options_.work_lease_s},
+              {"cancel_requested", cancel},
+              {"resume", nullptr},
+              {"prior", nullptr},
+              {"eval", nullptr}};
+  std::error_code ec;
+  auto log_bytes = fs::file_size(EpisodeLogPath(options_.data_dir, job.id), ec);
+  out["episode_log_bytes"] = ec ? 0 : log_bytes;
+  if (auto latest = store_.LatestCheckpoint(job.id, false)) out["resume"] = CheckpointRef(*latest);
+  if (job.kind == "target") {
+    const json& ref = job.spec["prior"];
+    std::optional<CheckpointRow> row;
+    if (ref.contains("job")) row = store_.LatestCheckpoint(ref["job"].get<int64_t>(), true);
+    if (ref.contains("checkpoint")) row = store_.GetCheckpoint(ref["checkpoint"].get<int64_t>());
+    if (!row) throw ApiError(409, "prior_missing", "prior of job " + id + " has no checkpoint");
+    out["prior"] = CheckpointRef(*row);
+  }
+  if (job.kind == "eval") {
+    auto row = store_.GetCheckpoint(job.spec["checkpoint"].get<int64_t>());
+    if (!row) throw ApiError(409, "checkpoint_missing", "checkpoint of job " + id + " is gone");
+    out["eval"] = CheckpointRef(*row);
+    out["eval_episodes"] = job.spec.value("episodes", 100);
+    out["record_episodes"] = job.spec.value("record_episodes", 3);
+  }
+  SendJson(res, 200, out);
+}
+
+void Api::WorkProgress(const httplib::Request& req, httplib::Response& res) {
+  bool cancel = false;
+  Claim claim = WorkClaim(req, &cancel);
+  json body = ObjectBody(req);
+  std::vector<MetricRow> metrics;
+  const json& points = body.value("metrics", json::array());
+  if (!points.is_array() || points.size() > kMaxMetricsPerRequest) {
+    throw ApiError(400, "invalid_body",
+                   "metrics: must be an array of at most " + std::to_string(kMaxMetricsPerRequest) +
+                       " [name, step, value] triples",
+                   "metrics");
+  }
+  for (const json& p : points) {
+    if (!p.is_array() || p.size() != 3 || !p[0].is_string() || !p[1].is_number_integer() ||
+        !p[2].is_number()) {
+      throw ApiError(400, "invalid_body", "metrics: each point must be [name, step, value]",
+                     "metrics");
+    }
+    metrics.push_back({p[0].get<std::string>(), p[1].get<int64_t>(), p[2].get<double>()});
+  }
+  int64_t done = body.value("steps_done", int64_t{0}),
+          total = body.value("steps_total", int64_t{0});
+  if (!store_.WriteProgress(claim, done, total, metrics)) {
+    throw ApiError(409, "lease_lost", "job " + std::to_string(claim.job_id) + " changed hands");
+  }
+  SendJson(res, 200, {{"cancel_requested", cancel}});
+}
+
+void Api::WorkCheckpoint(const httplib::Request& req, httplib::Response& res) {
+  Claim claim = WorkClaim(req);
+  int64_t step = QueryInt(req, "step", 0, INT64_MAX).value_or(-1);
+  std::string kind = req.get_param_value("kind");
+  if (step < 0) throw ApiError(400, "invalid_parameter", "step: is required", "step");
+  if (kind != "latest" && kind != "final") {
+    throw ApiError(400, "invalid_parameter",
+                   "kind: must be \"latest\" or \"final\", got \"" + kind + "\"", "kind");
+  }
+  // The digest is checked on receipt: a checkpoint damaged on the way is refused, not stored.
+  const std::string claimed = req.get_header_value("X-Checkpoint-Sha256");
+  const std::string actual = Sha256Hex(req.body);
+  if (claimed != actual) {
+    throw ApiError(400, "checksum_mismatch",
+                   "X-Checkpoint-Sha256: the body's sha256 is " + actual + ", the header says \"" +
+                       claimed + "\"",
+                   "X-Checkpoint-Sha256");
+  }
+  std::string rel = "checkpoints/" + std::to_string(claim.job_id) + "/a" +
+                    std::to_string(claim.attempt) + "-" + std::to_string(step) + "-" + kind +
+                    ".ckpt";
+  std::string error = WriteFileAtomic(options_.data_dir / rel, req.body);
+  if (!error.empty())
+    throw ApiError(500, "io_error", "checkpoint at step " + std::to_string(step) + ": " + error);
+  if (!store_.AddCheckpoint(claim, step, kind, rel, static_cast<int64_t>(req.body.size()),
+                            actual)) {
+    std::error_code ec;
+    fs::remove(options_.data_dir / rel, ec);
+    throw ApiError(409, "lease_lost", "job " + std::to_string(claim.job_id) + " changed hands");
+  }
+  SendJson(res, 201,
+           {{"step", step}, {"kind", kind}, {"bytes", req.body.size()}, {"sha256", actual}});
+}
+
+void Api::WorkPutEpisodeLog(const httplib::Request& req, httplib::Response& res) {
+  Claim claim = WorkClaim(req);
+  auto offset = QueryInt(req, "offset", 0, INT64_MAX);
+  if (!offset) throw ApiError(400, "invalid_parameter", "offset: is required", "offset");
+  fs::path path = EpisodeLogPath(options_.data_dir, claim.job_id);
+  std::lock_guard<std::mutex> lock(episode_log_mu_);
+  std::error_code ec;
+  fs::create_directories(path.parent_path(), ec);
+  auto size = fs::file_size(path, ec);
+  if (ec) size = 0;
+  // The bytes go at `offset`, replacing whatever followed it (a resumed run cuts the log at its
+  // checkpoint); a gap would corrupt it.
+  if (static_cast<uint64_t>(*offset) > size) {
+    throw ApiError(409, "offset_gap",
+                   "offset: the daemon holds " + std::to_string(size) + " bytes of the log, got " +
+                       std::to_string(*offset),
+                   "offset");
+  }
+  int fd = ::open(path.c_str(), O_WRONLY | O_CREAT | O_CLOEXEC, 0644);
+  bool ok = fd >= 0 && ::ftruncate(fd, *offset) == 0;
+  size_t written = 0;
+  while (ok && written < req.body.size()) {
+    ssize_t n = ::pwrite(fd, req.body.data() + written, req.body.size() - written,
+                         *offset + static_cast<off_t>(written));
+    ok = n > 0;
+    if (ok) written += static_cast<size_t>(n);
+  }
+  ok = ok && ::fsync(fd) == 0;
+  if (fd >= 0) ::close(fd);
+  if (!ok)
+    throw ApiError(500, "io_error",
+                   "episode log of job " + std::to_string(claim.job_id) + " cannot be written");
+  SendJson(res, 200, {{"bytes", *offset + static_cast<int64_t>(req.body.size())}});
+}
+
+void Api::WorkGetEpisodeLog(const httplib::Request& req, httplib::Response& res) {
+  Claim claim = WorkClaim(req);
+  fs::path path = EpisodeLogPath(options_.data_dir, claim.job_id);
+  std::error_code ec;
+  auto size = fs::file_size(path, ec);
+  if (ec) size = 0;
+  res.status = 200;
+  res.set_content_provider(size, "application/octet-stream",
+                           [path](size_t offset, size_t length, httplib::DataSink& sink) {
+                             std::ifstream in(path, std::ios::binary);
+                             in.seekg(static_cast<std::streamoff>(offset));
+                             std::string chunk(std::min<size_t>(length, 1 << 20), '\0');
+                             in.read(chunk.data(), static_cast<std::streamsize>(chunk.size()));
+                             if (in.gcount() <= 0) return false;
+                             sink.write(chunk.data(), static_cast<size_t>(in.gcount()));
+                             return true;
+                           });
+}
+
+void Api::WorkRecording(const httplib::Request& req, httplib::Response& res) {
+  Claim claim = WorkClaim(req);
+  json episode = ObjectBody(req);
+  if (!store_.AddRecording(claim, episode.dump())) {
+    throw ApiError(409, "lease_lost", "job " + std::to_string(claim.job_id) + " changed hands");
+  }
+  SendJson(res, 201, {{"ok", true}});
+}
+
+void Api::WorkFinish(const httplib::Request& req, httplib::Response& res) {
+  bool cancel = false;
+  Claim claim = WorkClaim(req, &cancel);
+  json body = ObjectBody(req);
+  std::string outcome = body.value("outcome", "");
+  bool done = false;
+  std::string state;
+  if (outcome == "succeeded") {
+    done = store_.Finish(claim, Ending::kSucceeded, body.value("result", json()));
+    state = "succeeded";
+  } else if (outcome == "failed") {
+    std::string reason = body.value("reason", "internal");
+    if (reason != "invalid_spec" && reason != "diverged" && reason != "io_error")
+      reason = "internal";
+    done = store_.Finish(claim, Ending::kFailed, body.value("result", json()), reason,
+                         body.value("message", std::string("the batch step failed")));
+    state = "failed";
+  } else if (outcome == "stopped") {
+    // Stopped without a cancellation (the step was signalled: a time limit, a preemption):
+    // back to the queue, resuming from the checkpoint it has just uploaded.
+    // It uses up an attempt, so that every Slurm submission of a job carries its own tag.
+    done = cancel ? store_.Finish(claim, Ending::kCancelled, nullptr, "cancelled",
+                                  "cancelled by request")
+                  : store_.Abandon(claim,
+                                   "the batch step was stopped by a signal (scancel, a "
+                                   "time limit, a preemption)") != Store::Abandoned::kFenceLost;
+    state = cancel ? "cancelled" : store_.Get(claim.job_id)->state;
+  } else {
+    throw ApiError(
+        400, "invalid_body",
+        "outcome: must be \"succeeded\", \"failed\" or \"stopped\", got \"" + outcome + "\"",
+        "outcome");
+  }
+  if (!done) {
+    throw ApiError(409, "lease_lost", "job " + std::to_string(claim.job_id) + " changed hands");
+  }
+  if (workers_) workers_->Wake();
+  SendJson(res, 200, {{"state", state}});
+}
+
+}  // namespace needlerl::server

@@ -1,0 +1,326 @@
+#include "server/slurm_executor.h"
+
+#include <iostream>
+#include <map>
+#include <set>
+#include <sstream>
+#include <utility>
+
+#include "server/workers.h"
+
+namespace needlerl::server {
+
+const char* const kDefaultBatchTemplate =
+    "#!/bin/sh\n"
+    "#SBATCH --output={{LOG_DIR}}/%x-%j.out\n"
+    "#SBATCH --open-mode=append\n"
+    "# needlerl job {{JOB_ID}}, attempt {{ATTEMPT}}: the step reports to the daemon over HTTP.\n"
+    "exec {{NEEDLERL}} work --server {{SERVER_URL}} --job {{JOB_ID}} --attempt {{ATTEMPT}}"
+    "{{TOKEN_ARGS}}\n";
+
+std::string SlurmJobName(const SlurmTag& tag) {
+  return "needlerl-" + tag.daemon_id + "-j" + std::to_string(tag.job_id) + "-a" +
+         std::to_string(tag.attempt);
+}
+
+std::string SlurmComment(const SlurmTag& tag) {
+  return "needlerl daemon=" + tag.daemon_id + " job=" + std::to_string(tag.job_id) +
+         " attempt=" + std::to_string(tag.attempt);
+}
+
+namespace {
+
+// Digits only, as an integer in [1, 2^62]; nothing otherwise.
+std::optional<int64_t> Number(const std::string& text) {
+  if (text.empty() || text.size() > 18 || text.find_first_not_of("0123456789") != std::string::npos)
+    return std::nullopt;
+  int64_t n = std::stoll(text);
+  if (n < 1) return std::nullopt;
+  return n;
+}
+
+bool ValidDaemonId(const std::string& id) {
+  return !id.empty() && id.size() <= 64 &&
+         id.find_first_not_of("0123456789abcdefghijklmnopqrstuvwxyz") == std::string::npos;
+}
+
+std::string ShellQuote(const std::string& s) {
+  std::string out = "'";
+  for (char c : s) out += c == '\'' ? std::string("'\\''") : std::string(1, c);
+  return out + "'";
+}
+
+}  // namespace
+
+std::optional<SlurmTag> ParseSlurmTag(const std::string& text) {
+  SlurmTag tag;
+  std::optional<int64_t> job, attempt;
+  if (text.rfind("needlerl daemon=", 0) == 0) {
+    // The comment: "needlerl daemon=<id> job=<n> attempt=<n>".
+    std::istringstream in(text);
+    std::string word, d, j, a;
+    in >> word >> d >> j >> a;
+    if (d.rfind("daemon=", 0) != 0 || j.rfind("job=", 0) != 0 || a.rfind("attempt=", 0) != 0)
+      return std::nullopt;
+    tag.daemon_id = d.substr(7);
+    job = Number(j.substr(4));
+    attempt = Number(a.substr(8));
+  } else if (text.rfind("needlerl-", 0) == 0) {
+    // The job name: "needlerl-<id>-j<n>-a<n>".
+    size_t a_pos = text.rfind("-a"), j_pos = text.rfind("-j", a_pos == 0 ? 0 : a_pos - 1);
+    if (a_pos == std::string::npos || j_pos == std::string::npos || j_pos < 9) return std::nullopt;
+    tag.daemon_id = text.substr(9, j_pos - 9);
+    job = Number(text.substr(j_pos + 2, a_pos - j_pos - 2));
+    attempt = Number(text.substr(a_pos + 2));
+  } else {
+    return std::nullopt;
+  }
+  if (!ValidDaemonId(tag.daemon_id) || !job || !attempt || *attempt > 1000000) return std::nullopt;
+  tag.job_id = *job;
+  tag.attempt = static_cast<int>(*attempt);
+  return tag;
+}
+
+std::vector<SlurmJob> ParseSqueue(const std::string& out) {
+  std::vector<SlurmJob> jobs;
+  std::istringstream in(out);
+  std::string line;
+  while (std::getline(in, line)) {
+    // id|name|state|comment; the comment is last, so a '|' inside it stays in it.
+    size_t a = line.find('|');
+    size_t b = a == std::string::npos ? a : line.find('|', a + 1);
+    size_t c = b == std::string::npos ? b : line.find('|', b + 1);
+    if (c == std::string::npos) continue;
+    SlurmJob job{line.substr(0, a), line.substr(a + 1, b - a - 1), line.substr(b + 1, c - b - 1),
+                 line.substr(c + 1)};
+    while (!job.comment.empty() && (job.comment.back() == '\r' || job.comment.back() == ' '))
+      job.comment.pop_back();
+    if (!job.slurm_id.empty()) jobs.push_back(std::move(job));
+  }
+  return jobs;
+}
+
+bool SlurmStateAlive(const std::string& state) {
+  static const std::set<std::string> kAlive = {
+      "PENDING",     "RUNNING",       "CONFIGURING", "SUSPENDED", "REQUEUED",  "REQUEUE_HOLD",
+      "REQUEUE_FED", "RESV_DEL_HOLD", "RESIZING",    "SIGNALING", "STAGE_OUT", "STOPPED"};
+  return kAlive.count(state) > 0;
+}
+
+std::string RenderBatchScript(const std::string& script, const SlurmOptions& options,
+                              const SlurmTag& tag) {
+  std::filesystem::path log_dir =
+      options.log_dir.empty() ? options.data_dir / "slurm" : options.log_dir;
+  const std::map<std::string, std::string> values = {
+      {"{{NEEDLERL}}", ShellQuote(options.needlerl_path)},
+      {"{{SERVER_URL}}", ShellQuote(options.server_url)},
+      {"{{JOB_ID}}", std::to_string(tag.job_id)},
+      {"{{ATTEMPT}}", std::to_string(tag.attempt)},
+      {"{{TOKEN_ARGS}}",
+       options.token_file.empty() ? "" : " --token-file " + ShellQuote(options.token_file)},
+      {"{{LOG_DIR}}", std::filesystem::absolute(log_dir).string()},
+      {"{{JOB_NAME}}", SlurmJobName(tag)}};
+  std::string out;
+  for (size_t i = 0; i < script.size();) {
+    bool replaced = false;
+    if (script.compare(i, 2, "{{") == 0) {
+      for (const auto& [key, value] : values) {
+        if (script.compare(i, key.size(), key) == 0) {
+          out += value;
+          i += key.size();
+          replaced = true;
+          break;
+        }
+      }
+    }
+    if (!replaced) out += script[i++];
+  }
+  return out;
+}
+
+SlurmExecutor::SlurmExecutor(Store& store, JobRunner& runner, SlurmOptions options,
+                             CommandRunner run)
+    : store_(store),
+      runner_(runner),
+      options_(std::move(options)),
+      run_(std::move(run)),
+      owner_("slurm:" + options_.daemon_id) {}
+
+SlurmExecutor::~SlurmExecutor() { Stop(); }
+
+void SlurmExecutor::Start() {
+  std::error_code ec;
+  std::filesystem::create_directories(
+      options_.log_dir.empty() ? options_.data_dir / "slurm" : options_.log_dir, ec);
+  thread_ = std::thread([this] { Loop(); });
+}
+
+void SlurmExecutor::Wake() {
+  std::lock_guard<std::mutex> lock(mu_);
+  ++wake_count_;
+  wake_.notify_all();
+}
+
+void SlurmExecutor::Stop() {
+  stopping_ = true;
+  Wake();
+  if (thread_.joinable()) thread_.join();
+}
+
+void SlurmExecutor::Loop() {
+  while (!stopping_) {
+    uint64_t seen;
+    {
+      std::lock_guard<std::mutex> lock(mu_);
+      seen = wake_count_;
+    }
+    try {
+      ReconcileOnce();
+    } catch (const std::exception& e) {
+      std::cerr << "needlerl: slurm executor: " << e.what() << "\n";
+    }
+    std::unique_lock<std::mutex> lock(mu_);
+    wake_.wait_for(lock, options_.poll, [&] { return stopping_ || wake_count_ != seen; });
+  }
+}
+
+bool SlurmExecutor::ReconcileOnce() {
+  // The listing comes first: a job submitted after it is only judged by the next pass, and a
+  // step that reported its end before it is no longer running when the jobs are read.
+  auto listed = ListSlurmJobs();
+  if (!listed) return false;
+  Reconcile(*listed);
+  SubmitRunnable();
+  return true;
+}
+
+std::optional<std::vector<SlurmJob>> SlurmExecutor::ListSlurmJobs() {
+  CommandResult r = run_({options_.squeue, "-h", "--states=all", "-o", "%i|%j|%T|%k"}, "");
+  if (r.exit_code != 0) {
+    std::cerr << "needlerl: squeue failed (exit " << r.exit_code << "): " << r.err
+              << "; reconciliation waits for the next pass\n";
+    return std::nullopt;
+  }
+  return ParseSqueue(r.out);
+}
+
+}  // namespace needlerl::server
+
+namespace needlerl::server {
+
+void SlurmExecutor::Reconcile(const std::vector<SlurmJob>& listed) {
+  // This daemon's Slurm jobs by (job id, attempt); of two with one tag, a live one wins.
+  using Key = std::pair<int64_t, int>;
+  std::map<Key, const SlurmJob*> ours;
+  for (const SlurmJob& sj : listed) {
+    auto tag = ParseSlurmTag(sj.comment);
+    if (!tag) tag = ParseSlurmTag(sj.name);
+    if (!tag || tag->daemon_id != options_.daemon_id) continue;
+    Key key{tag->job_id, tag->attempt};
+    auto it = ours.find(key);
+    if (it == ours.end() || (!SlurmStateAlive(it->second->state) && SlurmStateAlive(sj.state)))
+      ours[key] = &sj;
+  }
+  JobFilter filter;
+  filter.state = "running";
+  filter.limit = 1000000;
+  std::set<Key> claimed;
+  const double now = NowSeconds();
+  int busy = 0;
+  for (const Job& job : store_.List(filter)) {
+    if (job.lease_owner != owner_) continue;
+    const Claim claim{job.id, owner_, job.attempts, job.kind, job.spec};
+    if (job.kind == "ablation") {
+      // Summaries run to their end within a pass: one still running was cut off by a restart.
+      store_.Abandon(claim, "the daemon stopped while summarising the study");
+      continue;
+    }
+    const Key key{job.id, job.attempts};
+    claimed.insert(key);
+    auto it = ours.find(key);
+    const SlurmJob* sj = it == ours.end() ? nullptr : it->second;
+    const bool alive = sj && SlurmStateAlive(sj->state);
+    if (job.cancel_requested) {
+      if (alive) Scancel(sj->slurm_id);
+      store_.Finish(claim, Ending::kCancelled, nullptr, "cancelled", "cancelled by request");
+      continue;
+    }
+    if (!alive) {
+      store_.Abandon(claim,
+                     sj ? "Slurm job " + sj->slurm_id + " ended " + sj->state + " without reporting"
+                        : "its Slurm job vanished from squeue");
+      continue;
+    }
+    if (sj->state == "PENDING" || sj->state == "CONFIGURING" ||
+        sj->state.rfind("REQUEUE", 0) == 0) {
+      // Waiting in Slurm's queue is not a lost worker: the daemon holds the lease meanwhile.
+      store_.RenewLease(claim, options_.pending_lease_s, nullptr);
+    } else if (job.lease_expires && *job.lease_expires < now) {
+      Scancel(sj->slurm_id);
+      store_.Abandon(claim, "Slurm job " + sj->slurm_id + " stopped renewing its lease");
+      continue;
+    }
+    ++busy;
+  }
+  // Live Slurm jobs that no running attempt owns: an older attempt of a requeued job, or a job
+  // cancelled or deleted meanwhile. A step whose job has just ended is left to exit by itself.
+  for (const auto& [key, sj] : ours) {
+    if (!SlurmStateAlive(sj->state) || claimed.count(key)) continue;
+    auto job = store_.Get(key.first);
+    if (!job || job->state == "cancelled" || job->state == "queued" || job->state == "waiting" ||
+        (job->state == "running" && job->attempts != key.second)) {
+      Scancel(sj->slurm_id);
+    }
+  }
+  busy_ = busy;
+  // Leases of other owners that ran out (a local worker of an earlier daemon, for one).
+  store_.RecoverLeases(now);
+}
+
+void SlurmExecutor::SubmitRunnable() {
+  WorkerOptions local;
+  local.data_dir = options_.data_dir;
+  while (!stopping_ && busy_ < options_.max_submitted) {
+    auto claim = store_.ClaimNext(owner_, options_.pending_lease_s);
+    if (!claim) return;
+    if (claim->kind == "ablation") {
+      ExecuteClaim(store_, runner_, local, *claim, stopping_);
+      continue;
+    }
+    if (!Submit(*claim)) return;  // sbatch is failing: the next pass tries again
+    ++busy_;
+  }
+}
+
+bool SlurmExecutor::Submit(const Claim& claim) {
+  const SlurmTag tag{options_.daemon_id, claim.job_id, claim.attempt};
+  std::vector<std::string> argv = {options_.sbatch, "--parsable", "--job-name=" + SlurmJobName(tag),
+                                   "--comment=" + SlurmComment(tag),
+                                   "--cpus-per-task=" + std::to_string(options_.cpus_per_job)};
+  if (!options_.partition.empty()) argv.push_back("--partition=" + options_.partition);
+  const std::string& script = options_.batch_template.empty() ? std::string(kDefaultBatchTemplate)
+                                                              : options_.batch_template;
+  CommandResult r = run_(argv, RenderBatchScript(script, options_, tag));
+  std::string slurm_id = r.out.substr(0, r.out.find_first_of(";\n"));
+  if (r.exit_code != 0 || !Number(slurm_id)) {
+    std::string err = r.err.substr(0, 500);
+    while (!err.empty() && (err.back() == '\n' || err.back() == ' ')) err.pop_back();
+    std::cerr << "needlerl: sbatch for job " << claim.job_id << " failed (exit " << r.exit_code
+              << "): " << err << "\n";
+    store_.Abandon(claim, "sbatch failed (exit " + std::to_string(r.exit_code) + "): " + err);
+    return false;
+  }
+  store_.AddEvent(claim.job_id, "info",
+                  "submitted to Slurm as job " + slurm_id + " (" + SlurmJobName(tag) + ")");
+  return true;
+}
+
+void SlurmExecutor::Scancel(const std::string& slurm_id) {
+  CommandResult r = run_({options_.scancel, slurm_id}, "");
+  if (r.exit_code != 0) {
+    std::cerr << "needlerl: scancel " << slurm_id << " failed (exit " << r.exit_code
+              << "): " << r.err << "\n";
+  }
+}
+
+}  // namespace needlerl::server

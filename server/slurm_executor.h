@@ -1,0 +1,138 @@
+// The Slurm executor: every runnable job is claimed by the daemon and submitted with sbatch; its
+// batch step (`needlerl work`) pulls the spec and reports over the HTTP API (http_work.cc).
+//
+// Each submission is tagged with the daemon's id, the job id and the attempt, in both the Slurm
+// job name (needlerl-<daemon>-j<job>-a<attempt>) and its comment. A reconciliation pass matches
+// squeue's listing to the running jobs by that tag, never by Slurm job id alone (a restarted
+// controller can lose or reuse ids):
+//   - a job whose Slurm job vanished, or ended without the step reporting, goes back to the queue
+//     (at-least-once) and fails as worker_lost once out of attempts;
+//   - a job still pending in Slurm has its lease renewed by the daemon; a running step renews it
+//     itself, and one that stops doing so is scancelled and requeued;
+//   - a job whose cancellation was requested is scancelled and recorded as cancelled;
+//   - a tagged Slurm job that no running attempt owns (a stale attempt, a cancelled job) is
+//     scancelled.
+// Ablation parents only summarise their children, so they run in the daemon.
+//
+// Thread safety: Start/Wake/Stop and the accessors may be called from any thread; the passes
+// run on one thread of the executor's own (or on the caller's, with ReconcileOnce, in tests).
+#ifndef NEEDLERL_SERVER_SLURM_EXECUTOR_H_
+#define NEEDLERL_SERVER_SLURM_EXECUTOR_H_
+
+#include <atomic>
+#include <chrono>
+#include <condition_variable>
+#include <cstdint>
+#include <filesystem>
+#include <functional>
+#include <map>
+#include <mutex>
+#include <optional>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "server/executor.h"
+#include "server/runner.h"
+#include "server/store.h"
+
+namespace needlerl::server {
+
+// What a command printed and how it ended; exit_code is 127 when it could not be started and
+// -1 when it was killed for running past its time.
+struct CommandResult {
+  int exit_code = 0;
+  std::string out, err;
+};
+// Runs argv (argv[0] looked up in PATH) with `input` on its stdin, in this process's environment.
+using CommandRunner =
+    std::function<CommandResult(const std::vector<std::string>& argv, const std::string& input)>;
+CommandResult RunCommand(const std::vector<std::string>& argv, const std::string& input);
+
+struct SlurmOptions {
+  std::string daemon_id;      // persisted in the data directory (daemon_id)
+  std::string server_url;     // what batch steps connect to, e.g. http://head:8080
+  std::string needlerl_path;  // the binary the batch step runs
+  std::string token_file;     // handed to the step; empty: NEEDLERL_TOKEN is exported instead
+  std::string partition;      // empty: the cluster's default
+  int cpus_per_job = 1;
+  std::string sbatch = "sbatch", squeue = "squeue", scancel = "scancel";
+  std::string batch_template;      // the script (see RenderBatchScript); empty: the built-in one
+  std::filesystem::path data_dir;  // ablation reports; the default log directory
+  std::filesystem::path log_dir;   // the steps' output files; empty: DATA/slurm
+  double pending_lease_s = 120;    // lease while a job waits in Slurm's queue or starts
+  std::chrono::milliseconds poll{2000};
+  int max_submitted = 256;  // Slurm jobs in flight at once
+};
+
+// A job's tag, as written into the Slurm job name and comment.
+struct SlurmTag {
+  std::string daemon_id;
+  int64_t job_id = 0;
+  int attempt = 0;
+};
+std::string SlurmJobName(const SlurmTag& tag);
+std::string SlurmComment(const SlurmTag& tag);
+// Reads a tag back from a job name or a comment; nothing if it is not one of ours.
+std::optional<SlurmTag> ParseSlurmTag(const std::string& text);
+
+// One line of `squeue -h -o %i|%j|%T|%k`.
+struct SlurmJob {
+  std::string slurm_id, name, state, comment;
+};
+std::vector<SlurmJob> ParseSqueue(const std::string& out);
+// Slurm states in which the job may still run (pending, running, configuring, suspended, ...).
+bool SlurmStateAlive(const std::string& state);
+
+// Fills {{NEEDLERL}}, {{SERVER_URL}}, {{JOB_ID}}, {{ATTEMPT}}, {{TOKEN_ARGS}}, {{LOG_DIR}},
+// {{JOB_NAME}} in `script` (command-line values are shell-quoted).
+std::string RenderBatchScript(const std::string& script, const SlurmOptions& options,
+                              const SlurmTag& tag);
+extern const char* const kDefaultBatchTemplate;
+
+class SlurmExecutor : public Executor {
+ public:
+  SlurmExecutor(Store& store, JobRunner& runner, SlurmOptions options,
+                CommandRunner run = RunCommand);
+  ~SlurmExecutor() override;
+  SlurmExecutor(const SlurmExecutor&) = delete;
+  SlurmExecutor& operator=(const SlurmExecutor&) = delete;
+
+  void Start() override;
+  void Wake() override;
+  // Ends the reconciliation thread; Slurm jobs keep running and are adopted on the next start.
+  void Stop() override;
+  int size() const override { return options_.max_submitted; }
+  int busy() const override { return busy_; }
+  std::string name() const override { return "slurm"; }
+
+  // One pass: list the Slurm jobs, reconcile the running jobs with them, submit runnable jobs.
+  // Returns false when squeue failed (nothing was reconciled or submitted).
+  bool ReconcileOnce();
+  // The lease owner of every claim this daemon makes ("slurm:<daemon id>").
+  const std::string& owner() const { return owner_; }
+
+ private:
+  void Loop();
+  std::optional<std::vector<SlurmJob>> ListSlurmJobs();
+  void Reconcile(const std::vector<SlurmJob>& listed);
+  void SubmitRunnable();
+  bool Submit(const Claim& claim);
+  void Scancel(const std::string& slurm_id);
+
+  Store& store_;
+  JobRunner& runner_;
+  SlurmOptions options_;
+  CommandRunner run_;
+  std::string owner_;
+  std::atomic<bool> stopping_{false};
+  std::atomic<int> busy_{0};
+  std::mutex mu_;
+  std::condition_variable wake_;
+  uint64_t wake_count_ = 0;  // GUARDED_BY(mu_)
+  std::thread thread_;
+};
+
+}  // namespace needlerl::server
+
+#endif  // NEEDLERL_SERVER_SLURM_EXECUTOR_H_

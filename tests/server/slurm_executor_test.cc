@@ -1,0 +1,326 @@
+// The Slurm executor's reconciliation against a fake Slurm: an in-memory queue behind the
+// executor's command runner that answers sbatch, squeue and scancel as the real tools do.
+#include "server/slurm_executor.h"
+
+#include <unistd.h>
+
+#include <filesystem>
+#include <map>
+#include <string>
+#include <vector>
+
+#include <gtest/gtest.h>
+
+#include "tests/server/fake_runner.h"
+
+namespace needlerl::server {
+namespace {
+
+using nlohmann::json;
+
+// Slurm as the executor sees it. Jobs keep their state until a test changes it; `vanish` drops
+// one from squeue's listing altogether (a controller that lost it).
+class FakeSlurm {
+ public:
+  struct Submission {
+    std::vector<std::string> argv;
+    std::string script, name, comment, id;
+  };
+
+  CommandResult operator()(const std::vector<std::string>& argv, const std::string& input) {
+    calls.push_back(argv);
+    if (argv[0] == "fake-sbatch") {
+      if (fail_sbatch) return {1, "", "sbatch: error: Batch job submission failed"};
+      Submission s{argv, input, Flag(argv, "--job-name="), Flag(argv, "--comment="),
+                   std::to_string(next_id++)};
+      submissions.push_back(s);
+      order.push_back(s.id);
+      jobs[s.id] = {s.id, s.name, "PENDING", s.comment};
+      return {0, s.id + "\n", ""};
+    }
+    if (argv[0] == "fake-squeue") {
+      if (fail_squeue) return {1, "", "squeue: error: Unable to contact slurm controller"};
+      std::string out;
+      for (const std::string& id : order) {
+        auto it = jobs.find(id);
+        if (it == jobs.end()) continue;
+        const SlurmJob& j = it->second;
+        out += j.slurm_id + "|" + j.name + "|" + j.state + "|" + j.comment + "\n";
+      }
+      return {0, out, ""};
+    }
+    if (argv[0] == "fake-scancel") {
+      cancelled.push_back(argv.at(1));
+      auto it = jobs.find(argv.at(1));
+      if (it != jobs.end()) it->second.state = "CANCELLED";
+      return {0, "", ""};
+    }
+    return {127, "", "unknown tool " + argv[0]};
+  }
+
+  static std::string Flag(const std::vector<std::string>& argv, const std::string& prefix) {
+    for (const std::string& a : argv)
+      if (a.rfind(prefix, 0) == 0) return a.substr(prefix.size());
+    return "";
+  }
+  void SetState(const std::string& id, const std::string& state) { jobs.at(id).state = state; }
+  void Vanish(const std::string& id) { jobs.erase(id); }
+
+  std::vector<std::vector<std::string>> calls;
+  std::vector<Submission> submissions;
+  std::vector<std::string> cancelled, order;
+  std::map<std::string, SlurmJob> jobs;
+  int next_id = 100;
+  bool fail_sbatch = false, fail_squeue = false;
+};
+
+class SlurmExecutorTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    static int counter = 0;
+    dir_ = std::filesystem::temp_directory_path() /
+           ("needlerl_slurm_" + std::to_string(::getpid()) + "_" + std::to_string(counter++));
+    std::filesystem::remove_all(dir_);
+    std::filesystem::create_directories(dir_);
+    store_ = std::make_unique<Store>((dir_ / "needlerl.db").string());
+    SlurmOptions o;
+    o.daemon_id = "d0a1";
+    o.server_url = "http://head:8080";
+    o.needlerl_path = "/opt/needlerl/bin/needlerl";
+    o.token_file = "/etc/needlerl/token";
+    o.partition = "gpu";
+    o.cpus_per_job = 2;
+    o.sbatch = "fake-sbatch";
+    o.squeue = "fake-squeue";
+    o.scancel = "fake-scancel";
+    o.data_dir = dir_;
+    executor_ = std::make_unique<SlurmExecutor>(
+        *store_, runner_, o,
+        [this](const std::vector<std::string>& argv, const std::string& input) {
+          return slurm_(argv, input);
+        });
+  }
+  void TearDown() override {
+    executor_.reset();
+    std::filesystem::remove_all(dir_);
+  }
+
+  int64_t SubmitPrior(int max_attempts = 3) {
+    NewJob job;
+    job.kind = "prior";
+    job.name = "p";
+    job.spec = {{"kind", "prior"}, {"stage", "prior"}, {"config", {{"steps", 10}}}};
+    job.max_attempts = max_attempts;
+    return store_->Submit(job).id;
+  }
+  Job Get(int64_t id) { return *store_->Get(id); }
+  bool HasEvent(int64_t id, const std::string& needle) {
+    for (const EventRow& e : store_->Events(id, 0))
+      if (e.message.find(needle) != std::string::npos) return true;
+    return false;
+  }
+
+  std::filesystem::path dir_;
+  FakeRunner runner_;
+  FakeSlurm slurm_;
+  std::unique_ptr<Store> store_;
+  std::unique_ptr<SlurmExecutor> executor_;
+};
+
+TEST(SlurmTag, RoundTripsThroughNameAndComment) {
+  SlurmTag tag{"d0a1", 42, 3};
+  EXPECT_EQ(SlurmJobName(tag), "needlerl-d0a1-j42-a3");
+  for (const std::string& text : {SlurmJobName(tag), SlurmComment(tag)}) {
+    auto parsed = ParseSlurmTag(text);
+    ASSERT_TRUE(parsed) << text;
+    EXPECT_EQ(parsed->daemon_id, "d0a1");
+    EXPECT_EQ(parsed->job_id, 42);
+    EXPECT_EQ(parsed->attempt, 3);
+  }
+  for (const char* junk : {"", "myjob", "needlerl-", "needlerl-d0a1-j-a1", "needlerl-d0a1-j4-ax",
+                           "needlerl daemon=d0a1 job=4", "needlerl daemon=D! job=4 attempt=1",
+                           "needlerl-d0a1-j0-a1"}) {
+    EXPECT_FALSE(ParseSlurmTag(junk)) << junk;
+  }
+}
+
+TEST(SlurmTag, SqueueLinesKeepTheCommentWhole) {
+  auto jobs = ParseSqueue("7|n|RUNNING|a|b\n\ngarbage\n8|m|PENDING|\n");
+  ASSERT_EQ(jobs.size(), 2u);
+  EXPECT_EQ(jobs[0].slurm_id, "7");
+  EXPECT_EQ(jobs[0].comment, "a|b");
+  EXPECT_EQ(jobs[1].state, "PENDING");
+  EXPECT_TRUE(SlurmStateAlive("RUNNING"));
+  EXPECT_FALSE(SlurmStateAlive("COMPLETED"));
+  EXPECT_FALSE(SlurmStateAlive("FAILED"));
+}
+
+TEST_F(SlurmExecutorTest, SubmitsARunnableJobTaggedWithDaemonJobAndAttempt) {
+  int64_t id = SubmitPrior();
+  ASSERT_TRUE(executor_->ReconcileOnce());
+  ASSERT_EQ(slurm_.submissions.size(), 1u);
+  const auto& s = slurm_.submissions[0];
+  EXPECT_EQ(s.name, "needlerl-d0a1-j" + std::to_string(id) + "-a1");
+  EXPECT_EQ(s.comment, "needlerl daemon=d0a1 job=" + std::to_string(id) + " attempt=1");
+  EXPECT_EQ(FakeSlurm::Flag(s.argv, "--cpus-per-task="), "2");
+  EXPECT_EQ(FakeSlurm::Flag(s.argv, "--partition="), "gpu");
+  EXPECT_NE(s.script.find("'/opt/needlerl/bin/needlerl' work --server 'http://head:8080' --job " +
+                          std::to_string(id) + " --attempt 1 --token-file '/etc/needlerl/token'"),
+            std::string::npos)
+      << s.script;
+  EXPECT_NE(s.script.find("#SBATCH --output=" + (dir_ / "slurm").string()), std::string::npos);
+  Job job = Get(id);
+  EXPECT_EQ(job.state, "running");
+  EXPECT_EQ(job.lease_owner.value_or(""), "slurm:d0a1");
+  EXPECT_TRUE(HasEvent(id, "submitted to Slurm as job 100"));
+  // The next pass finds it pending: nothing new is submitted and its lease is renewed.
+  double lease = *job.lease_expires;
+  ASSERT_TRUE(executor_->ReconcileOnce());
+  EXPECT_EQ(slurm_.submissions.size(), 1u);
+  EXPECT_GE(*Get(id).lease_expires, lease);
+  EXPECT_EQ(Get(id).state, "running");
+  EXPECT_EQ(executor_->busy(), 1);
+}
+
+TEST_F(SlurmExecutorTest, AVanishedJobIsRequeuedAndResubmittedAsTheNextAttempt) {
+  int64_t id = SubmitPrior();
+  executor_->ReconcileOnce();
+  slurm_.SetState("100", "RUNNING");
+  slurm_.Vanish("100");
+  ASSERT_TRUE(executor_->ReconcileOnce());
+  EXPECT_TRUE(HasEvent(id, "its Slurm job vanished from squeue"));
+  // The same pass resubmits it.
+  ASSERT_EQ(slurm_.submissions.size(), 2u);
+  EXPECT_EQ(slurm_.submissions[1].name, "needlerl-d0a1-j" + std::to_string(id) + "-a2");
+  EXPECT_EQ(Get(id).attempts, 2);
+  EXPECT_EQ(Get(id).state, "running");
+}
+
+TEST_F(SlurmExecutorTest, AJobThatEndedWithoutReportingIsRequeued) {
+  int64_t id = SubmitPrior();
+  executor_->ReconcileOnce();
+  slurm_.SetState("100", "FAILED");
+  executor_->ReconcileOnce();
+  EXPECT_TRUE(HasEvent(id, "Slurm job 100 ended FAILED without reporting"));
+  EXPECT_EQ(slurm_.submissions.size(), 2u);
+}
+
+TEST_F(SlurmExecutorTest, MatchesByTagNotBySlurmId) {
+  int64_t id = SubmitPrior();
+  executor_->ReconcileOnce();
+  // The controller restarted and gave id 100 to someone else's job: ours is gone.
+  slurm_.jobs["100"] = {"100", "someone-else", "RUNNING", "their comment"};
+  executor_->ReconcileOnce();
+  EXPECT_TRUE(HasEvent(id, "vanished"));
+  EXPECT_EQ(Get(id).attempts, 2);
+  // Another daemon's job with our job id's tag is not ours either.
+  slurm_.jobs["101"].comment = "needlerl daemon=other job=" + std::to_string(id) + " attempt=2";
+  slurm_.jobs["101"].name = "x";
+  executor_->ReconcileOnce();
+  EXPECT_EQ(Get(id).attempts, 3);
+  EXPECT_TRUE(slurm_.cancelled.empty()) << "scancelled a job that is not ours";
+}
+
+TEST_F(SlurmExecutorTest, AttemptsAreBoundedThenTheJobFailsAsWorkerLost) {
+  int64_t id = SubmitPrior(2);
+  executor_->ReconcileOnce();
+  slurm_.Vanish("100");
+  executor_->ReconcileOnce();  // attempt 2 submitted as 101
+  slurm_.Vanish("101");
+  executor_->ReconcileOnce();
+  Job job = Get(id);
+  EXPECT_EQ(job.state, "failed");
+  EXPECT_EQ(job.error_reason.value_or(""), "worker_lost");
+  EXPECT_NE(job.error_message.value_or("").find("vanished"), std::string::npos);
+  EXPECT_EQ(slurm_.submissions.size(), 2u);
+}
+
+TEST_F(SlurmExecutorTest, CancellingARunningJobScancelsItsSlurmJob) {
+  int64_t id = SubmitPrior();
+  executor_->ReconcileOnce();
+  slurm_.SetState("100", "RUNNING");
+  ASSERT_EQ(store_->Cancel(id), ActionResult::kDone);
+  executor_->ReconcileOnce();
+  ASSERT_EQ(slurm_.cancelled.size(), 1u);
+  EXPECT_EQ(slurm_.cancelled[0], "100");
+  EXPECT_EQ(Get(id).state, "cancelled");
+  EXPECT_EQ(slurm_.submissions.size(), 1u);
+}
+
+TEST_F(SlurmExecutorTest, AStaleAttemptStillInSlurmIsScancelled) {
+  int64_t id = SubmitPrior();
+  executor_->ReconcileOnce();
+  slurm_.SetState("100", "RUNNING");
+  // The daemon gave up on attempt 1 (its lease ran out) while Slurm still runs it.
+  Claim claim{id, "slurm:d0a1", 1, "prior", {}};
+  ASSERT_EQ(store_->Abandon(claim, "test"), Store::Abandoned::kRequeued);
+  executor_->ReconcileOnce();
+  EXPECT_EQ(slurm_.cancelled, std::vector<std::string>{"100"});
+  EXPECT_EQ(slurm_.submissions.size(), 2u);
+}
+
+TEST_F(SlurmExecutorTest, ARunningStepThatStopsRenewingItsLeaseIsScancelledAndRequeued) {
+  int64_t id = SubmitPrior();
+  executor_->ReconcileOnce();
+  slurm_.SetState("100", "RUNNING");
+  Claim claim{id, "slurm:d0a1", 1, "prior", {}};
+  ASSERT_TRUE(store_->RenewLease(claim, -1, nullptr));  // expired a second ago
+  executor_->ReconcileOnce();
+  EXPECT_EQ(slurm_.cancelled, std::vector<std::string>{"100"});
+  EXPECT_TRUE(HasEvent(id, "stopped renewing its lease"));
+  EXPECT_EQ(Get(id).attempts, 2);
+}
+
+TEST_F(SlurmExecutorTest, SbatchFailuresUseUpAttemptsAndNameTheError) {
+  slurm_.fail_sbatch = true;
+  int64_t id = SubmitPrior(2);
+  executor_->ReconcileOnce();
+  EXPECT_EQ(Get(id).state, "queued");
+  EXPECT_TRUE(HasEvent(id, "sbatch failed (exit 1): sbatch: error: Batch job submission failed"));
+  executor_->ReconcileOnce();
+  EXPECT_EQ(Get(id).state, "failed");
+  EXPECT_EQ(Get(id).error_reason.value_or(""), "worker_lost");
+}
+
+TEST_F(SlurmExecutorTest, NothingIsReconciledWhileSqueueFails) {
+  int64_t id = SubmitPrior();
+  executor_->ReconcileOnce();
+  slurm_.fail_squeue = true;
+  slurm_.Vanish("100");
+  EXPECT_FALSE(executor_->ReconcileOnce());
+  EXPECT_EQ(Get(id).attempts, 1);
+  EXPECT_EQ(Get(id).state, "running");
+}
+
+TEST_F(SlurmExecutorTest, AnAblationIsSummarisedInTheDaemonOnceItsRunsEnd) {
+  NewJob root;
+  root.kind = "ablation";
+  root.name = "study";
+  root.spec = {{"kind", "ablation"}};
+  NewJob child;
+  child.kind = "target";
+  child.name = "c";
+  child.spec = {{"kind", "target"}, {"stage", "target"}, {"variant", "ours"}, {"seed", 0}};
+  int64_t study = store_->Submit(root, {child}).id;
+  executor_->ReconcileOnce();
+  ASSERT_EQ(slurm_.submissions.size(), 1u);  // the child only
+  int64_t child_id = Get(study).children.at(0);
+  Claim claim{child_id, "slurm:d0a1", 1, "target", {}};
+  ASSERT_TRUE(store_->Finish(claim, Ending::kSucceeded,
+                             json{{"peak_success", 0.5}, {"final_success", 0.4}}));
+  slurm_.SetState("100", "COMPLETED");
+  executor_->ReconcileOnce();
+  EXPECT_EQ(slurm_.submissions.size(), 1u);
+  EXPECT_EQ(Get(study).state, "succeeded");
+}
+
+TEST(RunCommand, FeedsStdinAndCapturesBothStreams) {
+  CommandResult r = RunCommand({"sh", "-c", "cat; echo oops >&2; exit 3"}, "hello\n");
+  EXPECT_EQ(r.exit_code, 3);
+  EXPECT_EQ(r.out, "hello\n");
+  EXPECT_EQ(r.err, "oops\n");
+  EXPECT_EQ(RunCommand({"/nonexistent/tool"}, "").exit_code, 127);
+}
+
+}  // namespace
+}  // namespace needlerl::server

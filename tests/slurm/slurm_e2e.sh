@@ -1,0 +1,184 @@
+#!/usr/bin/env bash
+# The Slurm executor against a real single-node Slurm on loopback (label slurm). Installs Slurm
+# through the set-up script when it is missing, starts the cluster (slurm_cluster.sh) and the
+# daemon with --executor slurm on a free port with a fresh data directory, then checks:
+#   1. a 2-variant x 2-seed smoke ablation with its own prior runs as Slurm jobs (jobcomp log),
+#      its metrics and checkpoints reach the daemon, and its report is complete;
+#   2. cancelling a running job scancels its Slurm job;
+#   3. a batch step killed with SIGKILL has its job requeued, resumed and completed.
+# Every daemon and Slurm process it starts, it stops by pid. Exits 77 (skip) only when Slurm
+# cannot be installed or started. Usage: slurm_e2e.sh PATH/TO/needlerl
+set -euo pipefail
+
+bin=$(realpath "$1")
+here=$(cd "$(dirname "$0")" && pwd)
+repo=$(cd "$here/../.." && pwd)
+work=$(mktemp -d "${TMPDIR:-/tmp}/needlerl-slurm.XXXXXX")
+token="slurm-token-$(od -An -N8 -tx1 /dev/urandom | tr -d ' \n')"
+printf '%s\n' "$token" >"$work/token"
+mkdir -p "$work/web"
+pid=""
+port=""
+cluster_up=""
+
+skip() {
+  echo "SKIP: $*"
+  exit 77
+}
+step() { echo "== $* ($SECONDS s)"; }
+
+# The pids of `needlerl work` steps that report to this test's daemon.
+step_pids() {
+  local p
+  for p in /proc/[0-9]*; do
+    if tr '\0' ' ' 2>/dev/null <"$p/cmdline" | grep -q -- "work --server http://127.0.0.1:$port "; then
+      echo "${p#/proc/}"
+    fi
+  done
+}
+
+cleanup() {
+  set +e
+  if [ -n "$cluster_up" ]; then
+    # Slurm's steps outlive slurmd: cancel every job of this cluster first, then stop it.
+    for id in $(squeue -h -o %i 2>/dev/null); do scancel "$id" 2>/dev/null; done
+    for _ in $(seq 100); do [ -z "$(squeue -h -o %i 2>/dev/null)" ] && break; sleep 0.1; done
+  fi
+  if [ -n "$pid" ] && kill -0 "$pid" 2>/dev/null; then
+    kill -TERM "$pid" 2>/dev/null
+    for _ in $(seq 100); do kill -0 "$pid" 2>/dev/null || break; sleep 0.1; done
+    kill -KILL "$pid" 2>/dev/null
+  fi
+  if [ -n "$port" ]; then
+    for p in $(step_pids); do kill -KILL "$p" 2>/dev/null; done
+  fi
+  [ -n "$cluster_up" ] && "$here/slurm_cluster.sh" stop "$work/slurm" >/dev/null 2>&1
+  rm -rf "$work"
+}
+trap cleanup EXIT
+
+fail() {
+  echo "FAIL: $*" >&2
+  for log in "$work"/daemon.log "$work"/slurm/log/slurmctld.log "$work"/data/slurm/*.out; do
+    [ -f "$log" ] && { echo "--- $log" >&2; grep -v "^ODE Message\|^$" "$log" | tail -15 >&2; }
+  done
+  exit 1
+}
+
+# Slurm: installed by the set-up script when missing (as CI does), then started.
+if ! command -v sbatch >/dev/null || ! command -v slurmctld >/dev/null || ! command -v munged >/dev/null; then
+  "$repo/deploy/setup.sh" --slurm >/dev/null 2>&1 || true
+fi
+for tool in sbatch squeue scancel slurmctld slurmd munged; do
+  command -v "$tool" >/dev/null || skip "Slurm cannot be installed here ($tool missing after deploy/setup.sh --slurm)"
+done
+cluster_up=1
+exports=$("$here/slurm_cluster.sh" start "$work/slurm" 2>"$work/cluster.err") ||
+  skip "a single-node Slurm cannot be started here: $(tail -3 "$work/cluster.err" | tr '\n' ' ')"
+eval "$exports"
+jobcomp="$work/slurm/log/jobcomp.log"
+
+step "daemon with the slurm executor"
+"$bin" serve --executor slurm --slurm-cpus-per-job 1 --slurm-poll-ms 300 \
+  --slurm-template "$repo/deploy/slurm/needlerl.sbatch" \
+  --listen 127.0.0.1:0 --data "$work/data" --web "$work/web" --token-file "$work/token" \
+  >"$work/daemon.log" 2>&1 &
+pid=$!
+for _ in $(seq 1 300); do
+  port=$(grep -o 'listening on http://127.0.0.1:[0-9]*' "$work/daemon.log" | grep -o '[0-9]*$' || true)
+  [ -n "$port" ] && break
+  kill -0 "$pid" 2>/dev/null || fail "daemon exited at start"
+  sleep 0.1
+done
+[ -n "$port" ] || fail "daemon did not report its port"
+daemon_id=$(cat "$work/data/daemon_id")
+grep -q "slurm executor (daemon id $daemon_id" "$work/daemon.log" || fail "daemon is not on the slurm executor"
+
+api() {
+  local method=$1 path=$2
+  shift 2
+  curl -sS -X "$method" -H "Authorization: Bearer $token" -H 'Content-Type: application/json' \
+    "$@" "http://127.0.0.1:$port$path"
+}
+job() { api GET "/api/v1/jobs/$1"; }
+submit() { api POST /api/v1/jobs -d "$1" | jq -r .id; }
+# wait_for ID JQ_CONDITION SECONDS: polls the job until the condition holds.
+wait_for() {
+  local id=$1 cond=$2 limit=$3 start=$SECONDS
+  until job "$id" | jq -e "$cond" >/dev/null 2>&1; do
+    [ $((SECONDS - start)) -lt "$limit" ] || fail "job $id: '$cond' not reached in $limit s: $(job "$id" | jq -c '{state, attempts, error, progress}')"
+    sleep 0.2
+  done
+}
+# The Slurm job id squeue lists for a needlerl job and attempt, or nothing.
+slurm_id() { squeue -h --states=all -o '%i %j' | awk -v n="needlerl-$daemon_id-j$1-a$2" '$2 == n {print $1}' | tail -1; }
+ran_in_slurm() { grep -q "Name=needlerl-$daemon_id-j$1-a" "$jobcomp" 2>/dev/null; }
+
+step "2-variant x 2-seed smoke ablation with its own prior"
+small='"config": {"total_steps": 3000, "preload_steps": 500, "eval_every": 1000, "checkpoint_every": 1000, "eval_episodes": 5}'
+study=$(submit '{"kind": "ablation", "name": "slurm study", "variants": ["ours", "her"], "seeds": 2,
+  "preset": "smoke", '"$small"', "prior": {"train": {"preset": "smoke", '"$small"'}}}')
+[ "$study" -ge 1 ] 2>/dev/null || fail "study was not accepted: $study"
+job "$study" | jq -e '.children | length == 5' >/dev/null || fail "study did not expand to a prior and 4 runs"
+prior=$(job "$study" | jq '.children[0]')
+wait_for "$study" '.state | IN("succeeded", "failed")' 600
+job "$prior" | jq -e '.state == "succeeded" and .progress.fraction == 1 and .result.peak_success >= 0' >/dev/null ||
+  fail "prior did not succeed: $(job "$prior" | jq -c '{state, error}')"
+for child in $(job "$study" | jq '.children[]'); do
+  ran_in_slurm "$child" || fail "job $child did not run as a Slurm job (jobcomp log)"
+  job "$child" | jq -e --arg d "$daemon_id" '.state | IN("succeeded", "failed")' >/dev/null ||
+    fail "job $child did not finish"
+done
+# The prior's metrics and checkpoints came over HTTP from its batch step.
+api GET "/api/v1/jobs/$prior/metrics?names=eval/success_rate" |
+  jq -e '.series["eval/success_rate"] | length >= 3' >/dev/null || fail "prior's metrics did not reach the daemon"
+api GET "/api/v1/jobs/$prior/checkpoints" >"$work/ckpts.json"
+jq -e '[.checkpoints[] | select(.kind == "final")] | length == 1' "$work/ckpts.json" >/dev/null ||
+  fail "prior's final checkpoint did not reach the daemon: $(cat "$work/ckpts.json")"
+ckpt=$(jq -r '[.checkpoints[] | select(.kind == "final")][0].id' "$work/ckpts.json")
+want=$(jq -r '[.checkpoints[] | select(.kind == "final")][0].sha256' "$work/ckpts.json")
+api GET "/api/v1/checkpoints/$ckpt" -o "$work/final.ckpt"
+[ "$(sha256sum "$work/final.ckpt" | cut -d' ' -f1)" = "$want" ] || fail "final checkpoint does not match its sha256"
+api GET "/api/v1/jobs/$study/report" >"$work/report.json"
+jq -e '.variants.ours.runs == 2 and .variants.her.runs == 2 and .total == 4 and .complete' "$work/report.json" >/dev/null ||
+  fail "report incomplete: $(cat "$work/report.json")"
+api GET "/api/v1/jobs/$prior/events" -m 3 -H 'Last-Event-ID: 0-0' >"$work/events.txt" || true
+grep -q "submitted to Slurm as job" "$work/events.txt" || fail "prior's events lack the Slurm submission"
+
+step "cancel a running job: its Slurm job goes away"
+long=$(submit '{"kind": "prior", "preset": "smoke", "config": {"total_steps": 400000, "checkpoint_every": 2000}}')
+wait_for "$long" '.state == "running" and .progress.steps_done > 0' 180
+sid=$(slurm_id "$long" 1)
+[ -n "$sid" ] || fail "no Slurm job for job $long"
+code=$(api POST "/api/v1/jobs/$long/cancel" -d '' -o /dev/null -w '%{http_code}')
+[ "$code" = 200 ] || fail "cancel answered $code"
+wait_for "$long" '.state == "cancelled"' 60
+start=$SECONDS
+while squeue -h -j "$sid" -o %T 2>/dev/null | grep -qE 'PENDING|RUNNING|CONFIGURING|COMPLETING|SUSPENDED'; do
+  [ $((SECONDS - start)) -lt 90 ] || fail "Slurm job $sid still listed after the cancel: $(squeue -h -j "$sid" -o %T)"
+  sleep 0.2
+done
+
+step "SIGKILL a batch step: its job is requeued and completes"
+crash=$(submit '{"kind": "prior", "preset": "smoke", "config": {"total_steps": 20000, "preload_steps": 500, "checkpoint_every": 2000, "eval_every": 5000, "eval_episodes": 5}}')
+wait_for "$crash" '.state == "running"' 180
+start=$SECONDS
+until [ "$(api GET "/api/v1/jobs/$crash/checkpoints" | jq '.checkpoints | length')" -ge 1 ]; do
+  [ $((SECONDS - start)) -lt 240 ] || fail "no checkpoint before the kill"
+  sleep 0.2
+done
+victim=""
+for p in $(step_pids); do
+  tr '\0' ' ' 2>/dev/null <"/proc/$p/cmdline" | grep -q -- "--job $crash " && victim=$p
+done
+[ -n "$victim" ] || fail "no batch step process for job $crash"
+first_sid=$(slurm_id "$crash" 1)
+kill -KILL "$victim"
+wait_for "$crash" '.state == "succeeded"' 300
+job "$crash" | jq -e '.attempts == 2' >/dev/null || fail "expected a second attempt: $(job "$crash" | jq -c '{attempts, state}')"
+api GET "/api/v1/jobs/$crash/events" -m 3 -H 'Last-Event-ID: 0-0' >"$work/events.txt" || true
+grep -q "ended .* without reporting\|vanished from squeue" "$work/events.txt" || fail "events lack the lost batch step"
+grep -q "resuming" "$work/data/slurm/needlerl-$daemon_id-j$crash-a2-"*.out || fail "attempt 2 did not resume from the checkpoint"
+grep -q "JobId=$first_sid .*JobState=FAILED" "$jobcomp" || fail "Slurm did not record job $first_sid as failed"
+
+echo "slurm: all checks passed ($SECONDS s)"
