@@ -6,6 +6,8 @@ add_library(needlerl_learner
   job.cc
   needle_task.cc
   replay.cc
+  stats.cc
+  study.cc
   td3.cc
   toy_task.cc
   trainer.cc

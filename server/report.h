@@ -10,18 +10,15 @@
 
 #include <nlohmann/json.hpp>
 
+#include "learner/stats.h"
 #include "server/store.h"
 
 namespace needlerl::server {
 
-// Two-sided 95 % critical value of Student's t with `dof` degrees of freedom (dof >= 1).
-double StudentT975(int dof);
-
-struct MeanCi {
-  int n = 0;
-  double mean = 0, low = 0, high = 0;  // low == high == mean when n < 2
-};
-MeanCi MeanWithCi(const std::vector<double>& values);
+// The statistics are the learner's (one implementation for the study runner and this report).
+using learner::MeanCi;
+using learner::MeanWithCi;
+using learner::StudentT975;
 
 // {"variants": {name: {"runs", "succeeded", "peak_success": {n, mean, ci95: [lo, hi]}, ...}},
 //  "finished", "total", "complete"} over the children of an ablation.

@@ -9,3 +9,4 @@ needlerl_test(learner_needle_reach_learning_test learning SOURCES needle_reach_l
 needlerl_test(learner_td3_test unit SOURCES td3_test.cc LIBS needlerl_learner)
 needlerl_test(learner_transfer_test unit SOURCES transfer_test.cc LIBS needlerl_learner)
 needlerl_test(learner_target_job_test unit SOURCES target_job_test.cc LIBS needlerl_learner)
+needlerl_test(learner_study_test unit SOURCES study_test.cc LIBS needlerl_learner)
