@@ -2,8 +2,8 @@
 # The Slurm executor against a real single-node Slurm on loopback (label slurm). Installs Slurm
 # through the set-up script when it is missing, starts the cluster (slurm_cluster.sh) and the
 # daemon with --executor slurm on a free port with a fresh data directory, then checks:
-#   1. a 2-variant x 2-seed smoke ablation with its own prior runs as Slurm jobs (jobcomp log),
-#      its metrics and checkpoints reach the daemon, and its report is complete;
+#   1. a 2-variant x 2-seed smoke ablation (targets) with its own prior runs as Slurm jobs
+#      (jobcomp log), their metrics and checkpoints reach the daemon, and its report is complete;
 #   2. cancelling a running job scancels its Slurm job;
 #   3. a batch step killed with SIGKILL has its job requeued, resumed and completed.
 # Every daemon and Slurm process it starts, it stops by pid. Exits 77 (skip) only when Slurm
@@ -121,26 +121,29 @@ study=$(submit '{"kind": "ablation", "name": "slurm study", "variants": ["ours",
 [ "$study" -ge 1 ] 2>/dev/null || fail "study was not accepted: $study"
 job "$study" | jq -e '.children | length == 5' >/dev/null || fail "study did not expand to a prior and 4 runs"
 prior=$(job "$study" | jq '.children[0]')
-wait_for "$study" '.state | IN("succeeded", "failed")' 600
-job "$prior" | jq -e '.state == "succeeded" and .progress.fraction == 1 and .result.peak_success >= 0' >/dev/null ||
-  fail "prior did not succeed: $(job "$prior" | jq -c '{state, error}')"
+wait_for "$study" '.state == "succeeded"' 600
 for child in $(job "$study" | jq '.children[]'); do
   ran_in_slurm "$child" || fail "job $child did not run as a Slurm job (jobcomp log)"
-  job "$child" | jq -e --arg d "$daemon_id" '.state | IN("succeeded", "failed")' >/dev/null ||
-    fail "job $child did not finish"
+  job "$child" | jq -e '.state == "succeeded" and .progress.fraction == 1 and .result.peak_success >= 0' >/dev/null ||
+    fail "job $child did not succeed: $(job "$child" | jq -c '{kind, state, error}')"
+  # Its metrics and checkpoints came over HTTP from its batch step.
+  api GET "/api/v1/jobs/$child/metrics?names=eval/success_rate" |
+    jq -e '.series["eval/success_rate"] | length >= 1' >/dev/null || fail "job $child's metrics did not reach the daemon"
+  api GET "/api/v1/jobs/$child/checkpoints" >"$work/ckpts.json"
+  jq -e '[.checkpoints[] | select(.kind == "final")] | length == 1' "$work/ckpts.json" >/dev/null ||
+    fail "job $child's final checkpoint did not reach the daemon: $(cat "$work/ckpts.json")"
 done
-# The prior's metrics and checkpoints came over HTTP from its batch step.
 api GET "/api/v1/jobs/$prior/metrics?names=eval/success_rate" |
   jq -e '.series["eval/success_rate"] | length >= 3' >/dev/null || fail "prior's metrics did not reach the daemon"
 api GET "/api/v1/jobs/$prior/checkpoints" >"$work/ckpts.json"
-jq -e '[.checkpoints[] | select(.kind == "final")] | length == 1' "$work/ckpts.json" >/dev/null ||
-  fail "prior's final checkpoint did not reach the daemon: $(cat "$work/ckpts.json")"
 ckpt=$(jq -r '[.checkpoints[] | select(.kind == "final")][0].id' "$work/ckpts.json")
 want=$(jq -r '[.checkpoints[] | select(.kind == "final")][0].sha256' "$work/ckpts.json")
 api GET "/api/v1/checkpoints/$ckpt" -o "$work/final.ckpt"
 [ "$(sha256sum "$work/final.ckpt" | cut -d' ' -f1)" = "$want" ] || fail "final checkpoint does not match its sha256"
 api GET "/api/v1/jobs/$study/report" >"$work/report.json"
-jq -e '.variants.ours.runs == 2 and .variants.her.runs == 2 and .total == 4 and .complete' "$work/report.json" >/dev/null ||
+jq -e '.total == 4 and .complete and ([.variants.ours, .variants.her] |
+    all(.runs == 2 and .succeeded == 2 and .peak_success.n == 2 and .final_success.n == 2 and
+        (.peak_success.mean | type == "number")))' "$work/report.json" >/dev/null ||
   fail "report incomplete: $(cat "$work/report.json")"
 api GET "/api/v1/jobs/$prior/events" -m 3 -H 'Last-Event-ID: 0-0' >"$work/events.txt" || true
 grep -q "submitted to Slurm as job" "$work/events.txt" || fail "prior's events lack the Slurm submission"
