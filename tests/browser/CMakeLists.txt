@@ -4,8 +4,7 @@
 #   browser.live        web/'s lockfile by deploy/setup.sh) against a daemon each test starts on
 #   browser.replay      a free port with a fresh data dir, label browser; screenshots of each
 #   browser.token       view go to ${CMAKE_CURRENT_BINARY_DIR}/artifacts.
-# compare_test.mjs (a 2-variant ablation drawn as one band per variant) is not registered yet:
-# it needs stage-2 target jobs, which the learner does not run yet.
+#   browser.compare     (a failing scenario leaves failed-<name>.png there too.)
 find_program(NODE_EXECUTABLE node REQUIRED)
 
 add_test(NAME browser.model
@@ -16,7 +15,7 @@ set(browser_env
   "NEEDLERL_BIN=$<TARGET_FILE:needlerl>"
   "NEEDLERL_WEB=${PROJECT_SOURCE_DIR}/web"
   "ARTIFACTS_DIR=${CMAKE_CURRENT_BINARY_DIR}/artifacts")
-foreach(part dashboard live replay token)
+foreach(part dashboard live replay token compare)
   add_test(NAME browser.${part}
     COMMAND ${NODE_EXECUTABLE} --test ${CMAKE_CURRENT_SOURCE_DIR}/${part}_test.mjs)
   # A daemon with two workers and a browser: the two cores of the machine.

@@ -56,6 +56,12 @@ session.Test('the compare view of a 2-variant ablation draws one band per varian
   const variants = await page.locator('#report-table tbody tr').evaluateAll(
       (rows) => rows.map((r) => r.dataset.variant).sort());
   assert.deepEqual(variants, ['her', 'ours']);
+  // Each row: its seeds in order, and success as a mean with its 95 % interval.
+  for (const row of await page.locator('#report-table tbody tr').all()) {
+    const cells = await row.locator('td').allTextContents();
+    assert.ok(cells.includes('0, 1'), `seeds in ${cells}`);
+    assert.ok(cells.some((c) => /^\d+\.\d % \[\d+\.\d %, \d+\.\d %\]$/.test(c)), `mean [CI] in ${cells}`);
+  }
   assert.match(await page.locator('#report-table caption').textContent(), /4 of 4 runs finished/);
   await session.Shot('compare');
 

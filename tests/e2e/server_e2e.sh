@@ -24,7 +24,7 @@ fail() {
   done
   exit 1
 }
-step() { echo "== $*"; }
+step() { echo "== [${SECONDS} s] $*"; }
 
 # Starts the daemon on port 0 and reads the port it bound from its log. Two workers, so that jobs
 # really run side by side (each ODE world steps on its own threading implementation).
@@ -132,19 +132,35 @@ wait_for "$eval_job" '.state == "succeeded"' 120
 api GET "/api/v1/jobs/$eval_job/episodes" | body | jq -e '.episodes | length == 1' >/dev/null ||
   fail "eval recorded no episode"
 
-step "target and ablation name the prior"
-target=$(submit '{"kind": "target", "prior": {"job": '"$prior"'}, "preset": "smoke"}')
-job "$target" | jq -e --argjson p "$prior" '.depends_on == [$p] and .spec.variant == "ours"' >/dev/null ||
-  fail "target does not depend on its prior"
-study=$(submit '{"kind": "ablation", "name": "e2e study", "variants": ["ours", "her"], "seeds": 2, "prior": {"job": '"$prior"'}, "preset": "smoke", "priority": -1}')
+step "targets and a 2 variants x 2 seeds ablation name the prior"
+# Stage-2 runs with tiny budgets: the point is the pipeline (dependency, transfer, report), not
+# what they learn. All are submitted at once, so that the workers share them. One target names
+# the prior by job, one by its checkpoint (preloading from the prior's actor).
+tiny='{"total_steps": 3000, "preload_steps": 1000, "eval_every": 1500, "eval_episodes": 3, "checkpoint_every": 1500}'
+target=$(submit '{"kind": "target", "prior": {"job": '"$prior"'}, "preset": "smoke", "config": '"$tiny"'}')
+job "$target" | jq -e --argjson p "$prior" '.depends_on == [$p] and .spec.variant == "ours" and .spec.config.total_steps == 3000' >/dev/null ||
+  fail "target does not depend on its prior or lost its overrides: $(job "$target" | jq -c .spec)"
+by_ckpt=$(submit '{"kind": "target", "prior": {"checkpoint": '"$ckpt"'}, "variant": "preload_only", "seed": 3, "preset": "smoke", "config": '"$tiny"'}')
+study=$(submit '{"kind": "ablation", "name": "e2e study", "variants": ["ours", "her"], "seeds": 2, "prior": {"job": '"$prior"'}, "preset": "smoke", "config": '"$tiny"'}')
 job "$study" | jq -e '.children | length == 4' >/dev/null || fail "ablation did not expand to 4 runs"
-# Stop the study early (200), unless its runs have already ended (409).
-code=$(api POST "/api/v1/jobs/$study/cancel" -d "" | status)
-[ "$code" = 200 ] || [ "$code" = 409 ] || fail "cancel study answered $code"
-wait_for "$study" '.state | IN("succeeded", "failed", "cancelled")' 120
-api GET "/api/v1/jobs/$study/report" | body | jq -e '.variants.ours.runs == 2 and .variants.her.runs == 2 and .total == 4' >/dev/null ||
-  fail "ablation report: $(api GET "/api/v1/jobs/$study/report" | body)"
-api POST "/api/v1/jobs/$target/cancel" -d "" >/dev/null
+
+for t in "$target" "$by_ckpt"; do
+  wait_for "$t" '.state | IN("succeeded", "failed", "cancelled")' 300
+  job "$t" | jq -e '.state == "succeeded" and (.result.peak_success | type) == "number"' >/dev/null ||
+    fail "target $t: $(job "$t" | jq -c '{state, error, result}')"
+  api GET "/api/v1/jobs/$t/metrics?names=eval/success_rate" | body |
+    jq -e '.series["eval/success_rate"] | length >= 2' >/dev/null || fail "target $t has no evaluation curve"
+done
+
+wait_for "$study" '.state | IN("succeeded", "failed", "cancelled")' 600
+job "$study" | jq -e '.state == "succeeded"' >/dev/null || fail "study: $(job "$study" | jq -c '{state, error}')"
+api GET "/api/v1/jobs/$study/report" | body >"$work/report.json"
+# Per variant: both seeds succeeded, and each measure has n = 2 and a 95 % CI around its mean.
+jq -e '.complete == true and .finished == 4 and .total == 4 and (.variants | keys) == ["her", "ours"] and
+       all(.variants[]; .runs == 2 and .succeeded == 2 and (.seeds | sort) == [0, 1] and
+           all(.peak_success, .final_success, .mean_episode_length;
+               .n == 2 and (.mean | type) == "number" and .ci95[0] <= .mean and .mean <= .ci95[1]))' \
+  "$work/report.json" >/dev/null || fail "ablation report: $(jq -c . "$work/report.json")"
 
 step "cancel a running job and retry it"
 long=$(submit '{"kind": "prior", "preset": "smoke", "config": {"total_steps": 400000, "checkpoint_every": 2000}}')

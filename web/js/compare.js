@@ -26,13 +26,17 @@ function JobLabel(job) {
 }
 
 // A cell of the report table: {n, mean, ci95: [lo, hi]} as "mean [lo, hi]" (success rates in
-// per cent, '–' when no seed finished), lists joined, numbers as they are.
+// per cent, '–' when no seed finished), lists joined (numbers sorted), numbers as they are.
 function Cell(value, column) {
   const percent = /success/.test(column);
   const Fmt = (v) => (percent ? FormatPercent(v) : FormatNumber(v));
   if (value === null || value === undefined) return '–';
   if (typeof value === 'number') return Fmt(value);
-  if (Array.isArray(value)) return value.length ? value.map((v) => Cell(v, column)).join(', ') : '–';
+  if (Array.isArray(value)) {
+    // Lists of numbers (the seeds) in order, whatever order the runs finished in.
+    const list = value.every((v) => typeof v === 'number') ? [...value].sort((a, b) => a - b) : value;
+    return list.length ? list.map((v) => Cell(v, column)).join(', ') : '–';
+  }
   if (typeof value === 'object' && value.mean !== undefined) {
     if (value.n === 0) return '–';
     const ci = value.ci95 ?? value.ci;
