@@ -96,7 +96,7 @@ Run RunPlanner(const TaskConfig& config, int episodes) {
 double SolverSubstepUs() {
   World world;
   world.PlaceNeedle(0.0, -0.02, 0.0);
-  const Eigen::Isometry3d grip = ToolDownPose(Eigen::Vector3d(0.0, 0.0, -0.0004), kPi);
+  const Eigen::Isometry3d grip = ToolDownPose(Eigen::Vector3d(0.0, 0.0, TipPadFloorM()), kPi);
   world.PlaceArm(grip, 40 * kDeg);
   world.SetJawClosing(true);
   constexpr int kSubsteps = 4800;

@@ -250,6 +250,12 @@ StepResult Env::Step(const Action& action) {
   // Target: measured tip plus the displacement, clipped to the workspace; yaw plus its change.
   Eigen::Vector3d target = s.tip + kMoveScaleM * Eigen::Vector3d(a[0], a[1], a[2]);
   target = target.cwiseMax(kWorkspaceLo).cwiseMin(kWorkspaceHi);
+  // The pad is solid. sim.md's workspace reaches 3 mm below its top, as the reference's does, but
+  // there the jaws collide with the tray and a command below it only presses them onto the tray.
+  // Here the arm is kinematic and the jaws have no pad contact, so the pad's reaction is a floor
+  // on the tip: no part of the jaws goes below the pad's top face (the x-y workspace lies wholly
+  // over the pad). Without it, jaws 3 mm down scoop the needle under the pad top.
+  target.z() = std::max(target.z(), TipPadFloorM());
   double yaw_target = s.yaw_rad + kYawScaleRad * a[3];
   const std::optional<Joints> q = PsmInverse(ToolDownPose(target, yaw_target), s.q[3]);
   if (!q) {

@@ -114,7 +114,9 @@ class Env {
   // called before the first Step.
   Observation Reset(uint64_t seed);
 
-  // Applies one action (clipped to [-0.5, 0.5]) for 0.2 s of simulated time.
+  // Applies one action (clipped to [-0.5, 0.5]) for 0.2 s of simulated time. The tip target is
+  // clipped to the workspace of sim.md and floored at the height where the jaws touch the pad's
+  // top face (the pad is solid; see env.cc).
   StepResult Step(const Action& action);
 
   int step_count() const;

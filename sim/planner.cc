@@ -6,17 +6,19 @@
 
 #include "sim/env.h"
 #include "sim/kinematics.h"
+#include "sim/world.h"
 
 namespace needlerl::sim {
 namespace {
 
 enum Phase { kHover = 0, kDescend, kClose, kLift, kCarry };
 
-constexpr double kHoverM = 0.008;     // hover height above the needle point
-constexpr double kGraspDzM = -0.001;  // tip height relative to the needle point when closing  //
-                                      // tip height relative to the needle point when closing
-constexpr double kLiftZM = 0.034;     // lift straight up to the place height first
-constexpr double kReachedM = 2e-4;    // waypoint tolerance (max norm)
+constexpr double kHoverM = 0.008;  // hover height above the needle point
+// Tip height relative to the needle point when closing: the jaw tips at the wire's underside,
+// which for a needle lying on the pad is the pad top (the tip is floored there, TipPadFloorM).
+constexpr double kGraspDzM = -kWireRadius;
+constexpr double kLiftZM = 0.034;   // lift straight up to the place height first
+constexpr double kReachedM = 2e-4;  // waypoint tolerance (max norm)
 constexpr double kYawReachedRad = 0.01;
 constexpr int kCloseSteps = 1;
 constexpr double kLostM = 0.012;  // needle point this far from the tip: the grasp was lost
@@ -71,6 +73,7 @@ Action Planner::Act(const Observation& o) {
       break;
     case kDescend:
       target = point + Eigen::Vector3d(0.0, 0.0, reach ? 0.0 : kGraspDzM);
+      target.z() = std::max(target.z(), TipPadFloorM());  // where the env's floor stops the tip
       break;
     case kClose:
       target = tip;

@@ -22,9 +22,12 @@ constexpr double kGraspHoldForceN = 2.0;
 // line (half the jaw width plus the wire radius), so a grasp away from the needle point must
 // hold by friction alone.
 constexpr double kGraspPointReachM = kJawWidth / 2 + kWireRadius;
+// ... and only with the jaws closing across the wire: its tangent at the needle point within this
+// angle of the jaw hinge axis (the jaws' faces square to the wire).
+constexpr double kGraspAxisToleranceRad = 15.0 * kDeg;
 // Contacts.
 constexpr int kMaxContactsPerPair = 2;
-constexpr int kMaxPadContacts = 4;
+constexpr int kMaxPadContacts = 5;
 constexpr double kContactSoftErp = 0.4;
 constexpr double kContactSoftCfm = 1e-6;
 constexpr double kSpeculativeM = 0.005;  // pad contacts start this far above the pad
@@ -89,6 +92,15 @@ void SetPose(dBodyID body, const Eigen::Vector3d& p, const Eigen::Matrix3d& r) {
   dBodySetRotation(body, m);
 }
 
+double TipPadFloorM() {
+  // A jaw turned by `half` about the hinge axis reaches L cos(half) + t |sin(half)| below the
+  // hinge with its outer tip corner when over-closed (half < 0), and L cos(half) with its inner
+  // one otherwise; the deepest reach over [kJawLower, kJawUpper] is at the closed limit (or zero).
+  const double half = std::min(0.0, kJawLower / 2);
+  const double reach = kJawLength * std::cos(half) + kJawThickness * std::abs(std::sin(half));
+  return std::max(reach, kJawLength) - kJawLength;
+}
+
 Eigen::Vector3d HingePoint(const Eigen::Isometry3d& tip) {
   return tip.translation() - kJawLength * tip.linear().col(2);
 }
@@ -117,14 +129,18 @@ World::World() {
   dWorldSetContactMaxCorrectingVel(w, 0.05);
   dWorldSetAutoDisableFlag(w, 0);
 
-  // The pad's collision box reaches kSpeculativeM above the real top face (z = 0); contacts in
-  // that band are speculative (see CollidePair).
-  pad_ = dCreateBox(space_.get(), kPadSizeX, kPadSizeY, kPadSizeZ + kSpeculativeM);
-  dGeomSetPosition(pad_, 0.0, 0.0, (kSpeculativeM - kPadSizeZ) / 2);
-  // The table the pad lies on (as in the reference scene), so a needle pushed off the pad's edge
-  // lands on it rather than falling for ever. Same speculative band.
-  table_ = dCreateBox(space_.get(), kTableSize, kTableSize, kTableThickness + kSpeculativeM);
-  dGeomSetPosition(table_, 0.0, 0.0, -kPadSizeZ + (kSpeculativeM - kTableThickness) / 2);
+  // The pad's top face and the table's (as in the reference scene, so a needle pushed off the
+  // pad's edge lands on it rather than falling for ever) collide as planes raised kSpeculativeM
+  // above the real faces; contacts in that band are speculative (see CollidePair), and each
+  // plane's contacts are kept only over its own face (the pad's footprint, or outside it). A
+  // plane's contact normal is its face's normal however deep a capsule sinks, where a box's would
+  // come from its box-box fallback once the wire's centre line is inside the box. Capsules that
+  // cross the pad's outline also collide with the pad as a box (its true size), which supports a
+  // wire lying over the pad's edge and stops one on the table at the pad's side.
+  pad_ = dCreatePlane(space_.get(), 0.0, 0.0, 1.0, kSpeculativeM);
+  table_ = dCreatePlane(space_.get(), 0.0, 0.0, 1.0, -kPadSizeZ + kSpeculativeM);
+  pad_edge_ = dCreateBox(space_.get(), kPadSizeX, kPadSizeY, kPadSizeZ);
+  dGeomSetPosition(pad_edge_, 0.0, 0.0, -kPadSizeZ / 2);
   BuildNeedle();
   BuildJaws();
 }
@@ -230,6 +246,7 @@ void World::PlaceArm(const Eigen::Isometry3d& tip, double jaw_rad) {
   dBodyEnable(jaw_[0]);
   dBodyEnable(jaw_[1]);
   jaws_enabled_ = true;
+  grasp_slipping_ = false;
   PoseJaws(tip, jaw_rad);
   touching_ = {false, false};
 }
@@ -286,17 +303,44 @@ static bool AabbOverlap(dGeomID a, dGeomID b) {
   return true;
 }
 
+static bool OverPad(const dReal* point) {
+  return std::abs(point[0]) <= kPadSizeX / 2 && std::abs(point[1]) <= kPadSizeY / 2;
+}
+
+// True if the geom's bounding box reaches across the pad's outline (in x or y) below the top of
+// the speculative band.
+static bool CrossesPadOutline(dGeomID g, double band_m) {
+  dReal box[6];
+  dGeomGetAABB(g, box);
+  if (box[4] > band_m) return false;
+  const auto crosses = [](double lo, double hi, double half) {
+    return (lo < half && hi > half) || (lo < -half && hi > -half);
+  };
+  return crosses(box[0], box[1], kPadSizeX / 2) || crosses(box[2], box[3], kPadSizeY / 2);
+}
+
 int World::CollidePair(dGeomID needle_geom, dGeomID other, dContact* out) const {
-  const double soft_cfm = other == pad_ || other == table_ ? kContactSoftCfm : kJawContactSoftCfm;
-  if (!AabbOverlap(needle_geom, other)) return 0;
-  const int n = dCollide(needle_geom, other, kMaxContactsPerPair, &out[0].geom, sizeof(dContact));
+  const bool plane = other == pad_ || other == table_;
+  const bool support = plane || other == pad_edge_;
+  const double soft_cfm = support ? kContactSoftCfm : kJawContactSoftCfm;
+  if (!plane && !AabbOverlap(needle_geom, other)) return 0;
+  int n = dCollide(needle_geom, other, kMaxContactsPerPair, &out[0].geom, sizeof(dContact));
+  if (plane) {
+    // Each plane supports only over its own face: the pad over its footprint, the table off it.
+    int kept = 0;
+    for (int i = 0; i < n; ++i) {
+      if (OverPad(out[i].geom.pos) == (other == pad_)) out[kept++].geom = out[i].geom;
+    }
+    n = kept;
+  }
   for (int i = 0; i < n; ++i) {
     dSurfaceParameters& surface = out[i].surface;
     surface.mode = dContactApprox1 | dContactSoftERP | dContactSoftCFM;
-    surface.mu = kNeedleFriction;
+    // A failed assisted grasp slips: its jaw contacts lose their friction (see UpdateGraspJoint).
+    surface.mu = !support && grasp_slipping_ ? 0.0 : kNeedleFriction;
     surface.soft_erp = kContactSoftErp;
     surface.soft_cfm = soft_cfm;
-    if (other != pad_ && other != table_) continue;
+    if (!plane) continue;
     // Speculative pad contact: a wire `gap` above the real top face may close the gap in this
     // substep but not pass it, so a fast fall (a pivoting needle's far side moves ~2 mm in one
     // substep) stops at the pad instead of tunnelling into it.
@@ -384,6 +428,11 @@ void World::Collide(bool with_jaws) {
       pad_count_ += CollidePair(g, support, &pad_buffer_[pad_count_]);
     }
   }
+  for (dGeomID g : needle_geoms_) {
+    if (CrossesPadOutline(g, kSpeculativeM)) {
+      pad_count_ += CollidePair(g, pad_edge_, &pad_buffer_[pad_count_]);
+    }
+  }
   AddPadContacts();
 }
 
@@ -412,6 +461,14 @@ double World::DistanceToGrip(const Eigen::Vector3d& p) const {
   return (p - (hinge + s * axis)).norm();
 }
 
+bool World::GripsNeedlePoint() const {
+  // The needle point lies between the jaws, and the wire runs along the hinge axis there.
+  const Eigen::Vector3d tangent = FromOde(dBodyGetRotation(needle_)).col(0);
+  const Eigen::Vector3d hinge_axis = FromOde(dBodyGetRotation(wrist_)).col(0);
+  return DistanceToGrip(NeedlePoint()) <= kGraspPointReachM &&
+         std::abs(tangent.dot(hinge_axis)) >= std::cos(kGraspAxisToleranceRad);
+}
+
 void World::UpdateGraspJoint(bool assisted) {
   if (grasp_joint_ != nullptr) {
     // Released when the jaw opens or neither jaw touches the needle any more.
@@ -421,10 +478,15 @@ void World::UpdateGraspJoint(bool assisted) {
     }
     return;
   }
-  if (!assisted || !jaw_closing_ || !touching_[0] || !touching_[1]) return;
-  const Eigen::Vector3d point = NeedlePoint();
-  if (point.z() - rest_point_z_ < kGraspRiseM) return;
-  if (DistanceToGrip(point) > kGraspPointReachM) return;
+  if (!assisted || !jaw_closing_ || grasp_slipping_ || (!touching_[0] && !touching_[1])) return;
+  if (NeedlePoint().z() - rest_point_z_ < kGraspRiseM) return;
+  // The friction lift has raised the needle point: the grasp is judged now. Closed on the needle
+  // point across the wire, with both jaws on it, it is bound; anywhere else it slips.
+  if (!GripsNeedlePoint()) {
+    grasp_slipping_ = true;
+    return;
+  }
+  if (!touching_[0] || !touching_[1]) return;
   // Bind the needle to the jaw frame at its current relative pose.
   grasp_joint_ = dJointCreateFixed(world_.get(), nullptr);
   dJointAttach(grasp_joint_, needle_, wrist_);

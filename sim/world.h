@@ -6,7 +6,8 @@
 // parameters below are chosen for the millimetre-sized wire directly).
 //
 // Collisions: only needle-pad and needle-jaw pairs are ever tested (each needle capsule against
-// the pad and each jaw, in a fixed order), so the pad and the jaws never touch each other.
+// the pad and each jaw, in a fixed order). The jaws never collide with the pad: callers keep the
+// tip at or above TipPadFloorM(), so the jaws stay above the pad's top face.
 //
 // Thread safety: a World is not thread-safe; different Worlds may step in different threads at
 // once. The first World in a process initialises ODE (once, under std::call_once) and each thread
@@ -31,8 +32,7 @@ inline constexpr double kNeedleFriction = 1.0;
 inline constexpr int kNeedleSegments = 13;  // odd, so one capsule is centred on the needle point
 // Tray pad: a box whose top face is the plane z = 0.
 inline constexpr double kPadSizeX = 0.101, kPadSizeY = 0.170, kPadSizeZ = 0.0052;
-// The table under the pad (its top face is the pad's bottom face).
-inline constexpr double kTableSize = 0.4, kTableThickness = 0.02;
+// The table under the pad is a plane: its top face is the pad's bottom face.
 // Jaws: boxes from the hinge to the tip (length along the tool), width along the hinge axis,
 // thickness across the closing direction.
 inline constexpr double kJawLength = 0.0102, kJawWidth = 0.002, kJawThickness = 0.001;
@@ -45,6 +45,13 @@ inline constexpr double kJawGainPerS = 25.0;
 inline constexpr double kJawSpeedRadPerS = 4.0;
 // A needle held by the grasp joint this far above the pad moves with the wrist exactly.
 inline constexpr double kCarryClearanceM = 0.001;
+
+// The lowest tip height (m, task frame) at which no part of either jaw, at any opening the jaws
+// can take, lies below the pad's top face, for a tool-down tip frame. The jaws have no contact
+// with the pad (the arm is kinematic and would override it), so the pad's reaction on the jaws
+// is this floor on the tip, which Env applies with the workspace clip. It is a few hundredths of
+// a millimetre: over-closed jaws (-20 deg) swing their outer tip corners slightly past the tip.
+double TipPadFloorM();
 
 // Conversions between Eigen and ODE, and body poses.
 void ToOde(const Eigen::Matrix3d& r, dMatrix3 out);
@@ -90,7 +97,11 @@ class World {
   void MarkNeedleRest();
 
   // Jaw command: true drives the jaws shut with a bounded torque, false opens them to 40 deg.
-  void SetJawClosing(bool closing) { jaw_closing_ = closing; }
+  // Opening the jaws also ends a failed assisted grasp (see grasp_slipping_).
+  void SetJawClosing(bool closing) {
+    jaw_closing_ = closing;
+    if (!closing) grasp_slipping_ = false;
+  }
   // Advances one substep while the tip moves from `from` to `to`; `assisted` enables the grasp
   // joint of sim.md. Returns false if the state became non-finite.
   bool Substep(const Eigen::Isometry3d& from, const Eigen::Isometry3d& to, bool assisted);
@@ -138,7 +149,11 @@ class World {
   void StepSolver();
   void AddPadContacts();
   void DriveJaws();
+  // Assisted grasp (sim.md): binds the needle once a friction lift has raised its point
+  // kGraspRiseM with the jaws closed on the needle point across the wire; a lift held anywhere
+  // else (off the point, or the jaws not square to the wire) makes the grasp slip instead.
   void UpdateGraspJoint(bool assisted);
+  bool GripsNeedlePoint() const;
   double DistanceToGrip(const Eigen::Vector3d& point) const;
   void UpdateSleep();
   void ClampNeedleSpeed();
@@ -157,6 +172,7 @@ class World {
 
   dGeomID pad_ = nullptr;
   dGeomID table_ = nullptr;
+  dGeomID pad_edge_ = nullptr;  // the pad as a box, for capsules across its outline
   dBodyID needle_ = nullptr;
   Eigen::Vector3d needle_com_;  // centre of mass in the needle frame (arc centre at origin)
   std::array<Eigen::Vector3d, kNeedleSegments + 1> needle_nodes_;
@@ -171,11 +187,16 @@ class World {
 
   bool jaw_closing_ = false;
   bool jaws_enabled_ = true;  // false while held: the jaws are posed, not simulated
+  // An assisted grasp judged off the needle point: the jaw contacts are frictionless until the
+  // jaws open, so the needle slides out. The assisted mode models a grasp that holds exactly when
+  // it is made at the needle point; friction mode has no such rule.
+  bool grasp_slipping_ = false;
   std::array<bool, 2> touching_{};
   int contact_count_ = 0;
   int still_substeps_ = 0;
-  static constexpr int kPadBufferSize = 4 * kNeedleSegments;  // 2 per capsule, pad and table
-  std::array<dContact, kPadBufferSize> pad_buffer_{};         // support candidates of one substep
+  // 2 per capsule each with the pad, the table and the pad's edge.
+  static constexpr int kPadBufferSize = 6 * kNeedleSegments;
+  std::array<dContact, kPadBufferSize> pad_buffer_{};  // support candidates of one substep
   int pad_count_ = 0;
   double rest_point_z_ = 0.0;
 };

@@ -1,14 +1,18 @@
 #include "sim/env.h"
 
+#include <algorithm>
 #include <cmath>
 #include <thread>
+#include <utility>
 #include <vector>
 
 #include <gtest/gtest.h>
+#include <Eigen/Geometry>
 #include <nlohmann/json.hpp>
 
 #include "sim/kinematics.h"
 #include "sim/rng.h"
+#include "sim/world.h"
 
 namespace needlerl::sim {
 namespace {
@@ -122,29 +126,73 @@ TEST(EnvStep, NeedleLeftAloneDoesNotDrift) {
   }
 }
 
-TEST(EnvStep, RandomActionsStayFiniteWithinLimitsAndWorkspace) {
-  Env env(DefaultTaskConfig(TaskKind::kNeedlePickAndPlace));
-  Rng rng(7);
-  double min_needle_z = 1.0;
-  for (uint64_t seed = 0; seed < 6; ++seed) {
-    env.Reset(seed);
-    for (int t = 0; t < 100; ++t) {
-      Action a = RandomAction(rng);
-      if (t % 3 == 0) a[2] = -0.5;  // push down often, so the jaws meet the needle and pad
-      const StepResult r = env.Step(a);
-      ASSERT_FALSE(r.error.has_value()) << *r.error;
-      for (double v : r.observation.obs) ASSERT_TRUE(std::isfinite(v)) << "step " << t;
-      EXPECT_TRUE(WithinJointLimits(env.joint_positions()));
-      EXPECT_GE(r.observation.obs[0], -0.05 - 1e-9);
-      EXPECT_LE(r.observation.obs[0], 0.05 + 1e-9);
-      EXPECT_GE(r.observation.obs[2], -0.003 - 1e-9);
-      EXPECT_LE(r.observation.obs[2], 0.064 + 1e-9);
-      EXPECT_GE(env.jaw_angle_rad(), kJawLower - 0.02);
-      EXPECT_LE(env.jaw_angle_rad(), kJawUpper + 0.02);
-      min_needle_z = std::min(min_needle_z, env.needle_min_z_m());
-    }
+// How far the needle's wire dips below the surface under it (the pad's top face over the pad,
+// the table's off it), sampled along the arc from the observed needle point and orientation (m;
+// negative when it dips below).
+double NeedleClearance(const Observation& o) {
+  const Eigen::Vector3d point(o.obs[7], o.obs[8], o.obs[9]);
+  const Eigen::Matrix3d r =
+      Eigen::Quaterniond(o.obs[13], o.obs[14], o.obs[15], o.obs[16]).toRotationMatrix();
+  const Eigen::Vector3d centre = point - kArcRadius * r.col(1);
+  double clearance = INFINITY;
+  for (int i = 0; i <= 64; ++i) {
+    const double a = kPi * i / 64;
+    const Eigen::Vector3d p =
+        centre + kArcRadius * (std::cos(a) * r.col(0) + std::sin(a) * r.col(1));
+    const bool over_pad = std::abs(p.x()) <= kPadSizeX / 2 && std::abs(p.y()) <= kPadSizeY / 2;
+    clearance = std::min(clearance, p.z() - kWireRadius - (over_pad ? 0.0 : -kPadSizeZ));
   }
-  EXPECT_GT(min_needle_z, -0.0006) << "the needle tunnelled into the pad";
+  return clearance;
+}
+
+// Random actions, 50 ordinary seeds of 100 steps for each task (and PickAndPlace in both grasp
+// modes), each with its own action stream; half of them push down every third step so that the
+// jaws often meet the needle and the pad.
+TEST(EnvStep, RandomActionsStayFiniteWithinLimitsAndAbovePad) {
+  // The pad's contacts are soft, the needle's arc is a chain of capsules whose ends lie 0.07 mm
+  // outside the true arc, and a jaw's first touch on a resting needle can tip it for a substep
+  // before its pad contacts follow (seen up to 0.19 mm, over 100 seeds of pushing down); a needle
+  // through the pad would be a wire's width or more below it.
+  constexpr double kSinkToleranceM = 0.00025;
+  const std::pair<TaskKind, GraspMode> runs[] = {
+      {TaskKind::kNeedleReach, GraspMode::kAssisted},
+      {TaskKind::kNeedlePickAndPlace, GraspMode::kAssisted},
+      {TaskKind::kNeedlePickAndPlace, GraspMode::kFriction}};
+  for (int run = 0; run < 3; ++run) {
+    const auto [task, grasp] = runs[run];
+    TaskConfig config = DefaultTaskConfig(task);
+    config.grasp = grasp;
+    Env env(config);
+    double worst = INFINITY;
+    for (uint64_t seed = 0; seed < 50; ++seed) {
+      env.Reset(seed);
+      Rng rng(seed + 5000 + 1000 * run);
+      for (int t = 0; t < 100; ++t) {
+        Action a = RandomAction(rng);
+        if (seed % 2 == 1 && t % 3 == 0) a[2] = -0.5;
+        const StepResult r = env.Step(a);
+        SCOPED_TRACE(testing::Message() << TaskName(task) << " " << GraspModeName(grasp) << " seed "
+                                        << seed << " step " << t);
+        ASSERT_FALSE(r.error.has_value()) << *r.error;
+        for (double v : r.observation.obs) ASSERT_TRUE(std::isfinite(v));
+        EXPECT_TRUE(WithinJointLimits(env.joint_positions()));
+        for (int i = 0; i < 2; ++i) {
+          EXPECT_GE(r.observation.obs[i], -0.05 - 1e-9);
+          EXPECT_LE(r.observation.obs[i], 0.05 + 1e-9);
+        }
+        EXPECT_GE(r.observation.obs[2], TipPadFloorM() - 1e-9);  // the jaws stay above the pad
+        EXPECT_LE(r.observation.obs[2], 0.064 + 1e-9);
+        EXPECT_GE(env.jaw_angle_rad(), kJawLower - 0.02);
+        EXPECT_LE(env.jaw_angle_rad(), kJawUpper + 0.02);
+        const double clearance = NeedleClearance(r.observation);
+        ASSERT_GT(clearance, -kSinkToleranceM) << "the needle was pressed into the pad";
+        worst = std::min(worst, clearance);
+      }
+    }
+    RecordProperty(
+        std::string(TaskName(task)) + "_" + std::string(GraspModeName(grasp)) + "_deepest_sink_m",
+        std::to_string(-worst));
+  }
 }
 
 TEST(EnvStep, NonFiniteActionsAreIgnoredAndClipped) {

@@ -70,7 +70,7 @@ TEST(World, ClosedJawsPinchTheWireSymmetrically) {
   World world;
   const double yaw = kPi;  // needle yaw 0: the wire runs along x at the needle point (0, 0.02)
   world.PlaceNeedle(0.0, -0.02, 0.0);
-  const Eigen::Isometry3d grip = ToolDownPose(Eigen::Vector3d(0.0, 0.0, -0.0004), yaw);
+  const Eigen::Isometry3d grip = ToolDownPose(Eigen::Vector3d(0.0, 0.0, TipPadFloorM()), yaw);
   world.PlaceArm(grip, 40 * kDeg);
   world.SetJawClosing(true);
   for (int k = 0; k < 96; ++k) ASSERT_TRUE(world.Substep(grip, grip, true));
