@@ -1,6 +1,7 @@
 // The compare view of a 2-variant ablation submitted from the form on a prior picked from the
 // finished priors: once its runs have finished, the chart draws one mean curve with a 95 % band
-// per variant, each named on the plot, and the report table has a row per variant.
+// per variant, each named on the plot, and the report table has a row per variant; a guided run's
+// job view draws its ε and lift-rate curves.
 // Budgets are tiny (config overrides): the test is about the pipeline, not what is learnt.
 
 import assert from 'node:assert/strict';
@@ -70,4 +71,13 @@ session.Test('the compare view of a 2-variant ablation draws one band per varian
   await page.locator('#job-runs tbody tr[data-state=succeeded] >> nth=3').waitFor();
   assert.equal(await page.locator('#job-runs tbody tr').count(), 4);
   await session.Shot('job-ablation');
+
+  // A guided run ('ours') draws its ε and lift-rate curves beside the success rate.
+  const runs = await Promise.all(study.children.map((c) => api.Get(`/jobs/${c.id ?? c}`)));
+  const ours = runs.find((r) => r.spec.variant === 'ours');
+  await page.goto(`${url}/#/job/${ours.id}`);
+  for (const key of ['success', 'epsilon', 'lift']) {
+    await page.locator(`#job-charts [data-chart=${key}] figure:not([data-points="0"])[data-points]`).waitFor();
+  }
+  await session.Shot('job-target');
 });

@@ -18,11 +18,11 @@ function MetricLabel(name) {
   return name.replace(/[/_]+/g, ' ');
 }
 
-// A result's scalar fields as a table; success rates in per cent.
+// A result's scalar fields as a table; success and other rates in per cent.
 function KeyValues(object) {
   const rows = Object.entries(object || {}).filter(([, v]) => typeof v !== 'object' || v === null);
   if (!rows.length) return h('p', { class: 'muted' }, 'none yet');
-  const Format = (k, v) => (/success/.test(k) && typeof v === 'number' ? FormatPercent(v) : FormatNumber(v));
+  const Format = (k, v) => (/success|_rate$/.test(k) && typeof v === 'number' ? FormatPercent(v) : FormatNumber(v));
   return h('table', { class: 'kv' }, rows.map(([k, v]) => h('tr', { dataset: { key: k } }, h('th', {}, k.replace(/_/g, ' ')),
                                                           h('td', {}, Format(k, v)))));
 }
