@@ -314,6 +314,34 @@ TEST_F(SlurmExecutorTest, AnAblationIsSummarisedInTheDaemonOnceItsRunsEnd) {
   EXPECT_EQ(Get(study).state, "succeeded");
 }
 
+TEST_F(SlurmExecutorTest, ARestartedDaemonAdoptsItsSlurmJobsAndLeavesOthersAlone) {
+  int64_t id = SubmitPrior();
+  executor_->ReconcileOnce();
+  slurm_.SetState("100", "RUNNING");
+  // A new executor with the same daemon id (the id persists in the data directory).
+  SlurmOptions o;
+  o.daemon_id = "d0a1";
+  o.sbatch = "fake-sbatch";
+  o.squeue = "fake-squeue";
+  o.scancel = "fake-scancel";
+  o.data_dir = dir_;
+  auto run = [this](const std::vector<std::string>& argv, const std::string& input) {
+    return slurm_(argv, input);
+  };
+  SlurmExecutor restarted(*store_, runner_, o, run);
+  ASSERT_TRUE(restarted.ReconcileOnce());
+  EXPECT_EQ(Get(id).state, "running");
+  EXPECT_EQ(Get(id).attempts, 1);
+  EXPECT_EQ(slurm_.submissions.size(), 1u);
+  EXPECT_TRUE(slurm_.cancelled.empty());
+  // A daemon with another id sees nothing of its own and touches nothing.
+  o.daemon_id = "ffff";
+  SlurmExecutor stranger(*store_, runner_, o, run);
+  ASSERT_TRUE(stranger.ReconcileOnce());
+  EXPECT_EQ(Get(id).attempts, 1);
+  EXPECT_TRUE(slurm_.cancelled.empty());
+}
+
 TEST(RunCommand, FeedsStdinAndCapturesBothStreams) {
   CommandResult r = RunCommand({"sh", "-c", "cat; echo oops >&2; exit 3"}, "hello\n");
   EXPECT_EQ(r.exit_code, 3);
