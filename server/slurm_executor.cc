@@ -278,6 +278,7 @@ void SlurmExecutor::Reconcile(const std::vector<SlurmJob>& listed) {
 }
 
 void SlurmExecutor::SubmitRunnable() {
+  if (std::chrono::steady_clock::now() < submit_after_) return;
   WorkerOptions local;
   local.data_dir = options_.data_dir;
   while (!stopping_ && busy_ < options_.max_submitted) {
@@ -308,8 +309,12 @@ bool SlurmExecutor::Submit(const Claim& claim) {
     std::cerr << "needlerl: sbatch for job " << claim.job_id << " failed (exit " << r.exit_code
               << "): " << err << "\n";
     store_.Abandon(claim, "sbatch failed (exit " + std::to_string(r.exit_code) + "): " + err);
+    auto pause = options_.sbatch_backoff * (int64_t{1} << std::min(sbatch_failures_++, 6));
+    submit_after_ = std::chrono::steady_clock::now() +
+                    std::min<std::chrono::milliseconds>(pause, std::chrono::minutes(5));
     return false;
   }
+  sbatch_failures_ = 0;
   store_.AddEvent(claim.job_id, "info",
                   "submitted to Slurm as job " + slurm_id + " (" + SlurmJobName(tag) + ")");
   return true;

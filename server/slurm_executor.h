@@ -63,6 +63,9 @@ struct SlurmOptions {
   double pending_lease_s = 120;    // lease while a job waits in Slurm's queue or starts
   std::chrono::milliseconds poll{2000};
   int max_submitted = 256;  // Slurm jobs in flight at once
+  // After a failed sbatch, submissions pause for this long, doubled per further failure (at most
+  // five minutes), so that a short controller outage does not use up every queued job's attempts.
+  std::chrono::milliseconds sbatch_backoff{5000};
 };
 
 // A job's tag, as written into the Slurm job name and comment.
@@ -127,6 +130,8 @@ class SlurmExecutor : public Executor {
   std::string owner_;
   std::atomic<bool> stopping_{false};
   std::atomic<int> busy_{0};
+  int sbatch_failures_ = 0;                               // consecutive; pass thread only
+  std::chrono::steady_clock::time_point submit_after_{};  // pass thread only
   std::mutex mu_;
   std::condition_variable wake_;
   uint64_t wake_count_ = 0;  // GUARDED_BY(mu_)

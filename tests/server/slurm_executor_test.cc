@@ -277,9 +277,32 @@ TEST_F(SlurmExecutorTest, SbatchFailuresUseUpAttemptsAndNameTheError) {
   executor_->ReconcileOnce();
   EXPECT_EQ(Get(id).state, "queued");
   EXPECT_TRUE(HasEvent(id, "sbatch failed (exit 1): sbatch: error: Batch job submission failed"));
+  // Submissions pause after a failure (5 s here): the next pass leaves the job queued.
   executor_->ReconcileOnce();
+  EXPECT_EQ(Get(id).state, "queued");
+  EXPECT_EQ(Get(id).attempts, 1);
+  EXPECT_EQ(slurm_.calls.size(), 3u);  // squeue, sbatch, squeue
+}
+
+TEST_F(SlurmExecutorTest, SbatchFailuresAreBoundedByTheJobsAttempts) {
+  SlurmOptions o;
+  o.daemon_id = "d0a1";
+  o.sbatch = "fake-sbatch";
+  o.squeue = "fake-squeue";
+  o.scancel = "fake-scancel";
+  o.data_dir = dir_;
+  o.sbatch_backoff = std::chrono::milliseconds(0);
+  SlurmExecutor executor(*store_, runner_, o,
+                         [this](const std::vector<std::string>& argv, const std::string& input) {
+                           return slurm_(argv, input);
+                         });
+  slurm_.fail_sbatch = true;
+  int64_t id = SubmitPrior(2);
+  executor.ReconcileOnce();
+  executor.ReconcileOnce();
   EXPECT_EQ(Get(id).state, "failed");
   EXPECT_EQ(Get(id).error_reason.value_or(""), "worker_lost");
+  EXPECT_NE(Get(id).error_message.value_or("").find("sbatch failed"), std::string::npos);
 }
 
 TEST_F(SlurmExecutorTest, NothingIsReconciledWhileSqueueFails) {
