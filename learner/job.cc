@@ -50,7 +50,7 @@ std::variant<std::unique_ptr<Trainer>, std::string> MakeTrainer(const nlohmann::
   }
   auto task = MakeTask(spec, config);
   auto eval_task = MakeTask(spec, config);
-  if (auto* e = std::get_if<std::string>(&task)) return *e;
+  if (auto* e = std::get_if<std::string>(&task)) return "task: " + *e;
   return std::make_unique<Trainer>(std::move(std::get<0>(task)), std::move(std::get<0>(eval_task)),
                                    config, spec["seed"].get<uint64_t>(),
                                    /*channel=*/stage == "target" ? 1 : 0, spec.dump());
@@ -165,7 +165,7 @@ RunResult RunJob(const RunRequest& request, const RunHooks& hooks) {
   const std::string stage = spec["stage"];
   if (stage == "eval") return RunEval(request, hooks);
   auto made = MakeTrainer(spec);
-  if (auto* e = std::get_if<std::string>(&made)) return Failed("invalid_spec", "task: " + *e);
+  if (auto* e = std::get_if<std::string>(&made)) return Failed("invalid_spec", *e);
   Trainer& trainer = *std::get<0>(made);
   if (stage == "target") {
     // Stage 2 learns from a NeedleReach prior whose shapes match the target's.
@@ -281,7 +281,7 @@ RunResult RunEval(const RunRequest& request, const RunHooks& hooks) {
     return Failed("io_error", "eval_checkpoint: its spec is unreadable");
   }
   auto made = MakeTrainer(spec);
-  if (auto* e = std::get_if<std::string>(&made)) return Failed("invalid_spec", "task: " + *e);
+  if (auto* e = std::get_if<std::string>(&made)) return Failed("invalid_spec", *e);
   Trainer& trainer = *std::get<0>(made);
   if (auto error = trainer.LoadCheckpoint(*request.eval_checkpoint)) {
     return Failed("io_error", "eval_checkpoint: " + *error);
