@@ -16,6 +16,7 @@
 #include "server/http_api.h"
 #include "server/http_util.h"
 #include "server/report.h"
+#include "sim/env.h"
 
 namespace needlerl::server {
 
@@ -120,14 +121,46 @@ void Api::JobEpisodes(const httplib::Request& req, httplib::Response& res) {
   SendJson(res, 200, {{"job_id", job.id}, {"episodes", list}});
 }
 
+namespace {
+
+// The tasks as the learner sees them: the scene observation's layout (from the sim, so it cannot
+// drift), goals, action, step limit and success threshold.
+json TasksInfo() {
+  json layout = json::array();
+  for (const sim::ObsField& f : sim::ObservationLayout()) {
+    layout.push_back({{"name", f.name}, {"offset", f.offset}, {"size", f.size}});
+  }
+  auto task = [&](sim::TaskKind kind, std::string_view name, std::string_view stage,
+                  std::string_view achieved, json desired) {
+    sim::TaskConfig c = sim::DefaultTaskConfig(kind);
+    return json{{"name", name},
+                {"stage", stage},
+                {"observation", {{"size", sim::kObsDim}, {"fields", layout}}},
+                {"achieved_goal", achieved},
+                {"desired_goals", std::move(desired)},
+                {"goal_size", sim::kGoalDim},
+                {"action",
+                 {{"size", sim::kActionDim},
+                  {"bound", sim::kActionBound},
+                  {"fields", {"dx", "dy", "dz", "dyaw", "jaw"}}}},
+                {"max_steps", c.max_steps},
+                {"success_threshold_m", c.success_threshold_m},
+                {"step_s", sim::StepDurationS()}};
+  };
+  return json::array(
+      {task(sim::TaskKind::kNeedleReach, "NeedleReach", "prior", "tip_pos", {"g1_needle_point"}),
+       task(sim::TaskKind::kNeedlePickAndPlace, "NeedlePickAndPlace", "target", "needle_point",
+            {"g1_needle_point", "g2_place"})});
+}
+
+}  // namespace
+
 void Api::Info(const httplib::Request&, httplib::Response& res) {
   const SpecLimits& l = options_.limits;
   json info = {
       {"version", kServerVersion},
       {"kinds", {"prior", "target", "ablation", "eval"}},
-      {"tasks",
-       {{{"name", "NeedleReach"}, {"stage", "prior"}},
-        {{"name", "NeedlePickAndPlace"}, {"stage", "target"}}}},
+      {"tasks", TasksInfo()},
       {"variants",
        {"ours", "her", "her_bc", "her_demo", "her_demo_bc", "preload_only", "guidance_only"}},
       {"presets", {"paper", "fast", "smoke"}},

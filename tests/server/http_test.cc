@@ -250,5 +250,27 @@ TEST_F(HttpTest, ListPagesNewestFirst) {
   EXPECT_NE(metrics->body.find("needlerl_jobs_submitted_total 5"), std::string::npos);
 }
 
+TEST_F(HttpTest, InfoDescribesEachTaskFromTheSim) {
+  json info = Get("/api/v1/info");
+  ASSERT_EQ(info["tasks"].size(), 2u);
+  for (const json& task : info["tasks"]) {
+    const json& fields = task["observation"]["fields"];
+    ASSERT_EQ(fields.size(), 6u) << task.dump();
+    int next_offset = 0;  // the fields tile the observation in order, without gaps
+    for (const json& f : fields) {
+      EXPECT_EQ(f["offset"], next_offset) << f.dump();
+      next_offset += f["size"].get<int>();
+    }
+    EXPECT_EQ(next_offset, task["observation"]["size"]);
+    EXPECT_EQ(fields[0]["name"], "tip_pos");
+    EXPECT_EQ(task["action"]["size"], 5);
+  }
+  EXPECT_EQ(info["tasks"][0]["name"], "NeedleReach");
+  EXPECT_EQ(info["tasks"][0]["max_steps"], 50);
+  EXPECT_EQ(info["tasks"][1]["max_steps"], 100);
+  EXPECT_DOUBLE_EQ(info["tasks"][1]["success_threshold_m"].get<double>(), 0.005);
+  EXPECT_EQ(info["tasks"][1]["desired_goals"].size(), 2u);
+}
+
 }  // namespace
 }  // namespace needlerl::server
