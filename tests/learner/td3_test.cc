@@ -5,6 +5,8 @@
 
 #include <gtest/gtest.h>
 
+#include "tests/learner/batch_fixture.h"
+
 // Counts heap allocations (malloc is what Eigen and operator new both end in) so the test can
 // show a training step makes none. Not under AddressSanitizer, which owns malloc itself.
 #if defined(__SANITIZE_ADDRESS__)
@@ -36,29 +38,8 @@ void* realloc(void* p, size_t size) {
 namespace needlerl::learner {
 namespace {
 
-TaskSpec Spec() {
-  TaskSpec s;
-  s.obs_dim = 6;
-  s.goal_dim = 3;
-  s.action_dim = 2;
-  s.action_bound = 0.5;
-  s.max_steps = 10;
-  return s;
-}
-
-Batch RandomBatch(int n, Rng& rng) {
-  Batch b;
-  b.Resize(Spec(), n);
-  for (auto* m : {&b.obs, &b.obs_next, &b.goal, &b.other_goal}) {
-    for (float& v : m->reshaped()) v = static_cast<float>(rng.Uniform(-1, 1));
-  }
-  for (float& v : b.action.reshaped()) v = static_cast<float>(rng.Uniform(-0.5, 0.5));
-  for (int j = 0; j < n; ++j) {
-    b.terminated(0, j) = j % 3 == 0;
-    b.reward(0, j) = b.terminated(0, j) - 1;
-  }
-  return b;
-}
+using test_support::RandomBatch;
+using test_support::Spec;
 
 TEST(Td3, TrainingStepAllocatesNothingAfterWarmUp) {
 #if !NEEDLERL_COUNT_MALLOC

@@ -8,33 +8,13 @@
 #include "learner/needle_task.h"
 #include "learner/td3.h"
 #include "learner/trainer.h"
+#include "tests/learner/batch_fixture.h"
 
 namespace needlerl::learner {
 namespace {
 
-TaskSpec Spec() {
-  TaskSpec s;
-  s.obs_dim = 6;
-  s.goal_dim = 3;
-  s.action_dim = 2;
-  s.action_bound = 0.5;
-  s.max_steps = 10;
-  return s;
-}
-
-Batch RandomBatch(int n, Rng& rng) {
-  Batch b;
-  b.Resize(Spec(), n);
-  for (auto* m : {&b.obs, &b.obs_next, &b.goal, &b.other_goal}) {
-    for (float& v : m->reshaped()) v = static_cast<float>(rng.Uniform(-1, 1));
-  }
-  for (float& v : b.action.reshaped()) v = static_cast<float>(rng.Uniform(-0.5, 0.5));
-  for (int j = 0; j < n; ++j) {
-    b.terminated(0, j) = j % 3 == 0;
-    b.reward(0, j) = b.terminated(0, j) - 1;
-  }
-  return b;
-}
+using test_support::RandomBatch;
+using test_support::Spec;
 
 // An agent whose actor updates on every call, without the action penalty (so that the actor
 // gradient is the Q terms' alone).
