@@ -142,7 +142,8 @@ json TasksInfo() {
                 {"action",
                  {{"size", sim::kActionDim},
                   {"bound", sim::kActionBound},
-                  {"fields", {"dx", "dy", "dz", "dyaw", "jaw"}}}},
+                  {"fields", {"dx", "dy", "dz", "dyaw", "jaw"}},
+                  {"jaw_blocked", c.jaw_blocked}}},
                 {"max_steps", c.max_steps},
                 {"success_threshold_m", c.success_threshold_m},
                 {"step_s", sim::StepDurationS()}};
