@@ -142,8 +142,7 @@ json TasksInfo() {
                 {"action",
                  {{"size", sim::kActionDim},
                   {"bound", sim::kActionBound},
-                  {"fields", {"dx", "dy", "dz", "dyaw", "jaw"}},
-                  {"jaw_blocked", c.jaw_blocked}}},
+                  {"fields", {"dx", "dy", "dz", "dyaw", "jaw"}}}},
                 {"max_steps", c.max_steps},
                 {"success_threshold_m", c.success_threshold_m},
                 {"step_s", sim::StepDurationS()}};

@@ -75,7 +75,6 @@ TaskConfig DefaultTaskConfig(TaskKind task) {
   if (task == TaskKind::kNeedlePickAndPlace) {
     config.max_steps = 100;
     config.success_threshold_m = 0.005;
-    config.jaw_blocked = false;
   }
   return config;
 }
@@ -264,11 +263,7 @@ StepResult Env::Step(const Action& action) {
     target = s.tip;
     yaw_target = s.yaw_rad;
   }
-  // A blocked gripper (NeedleReach) stays closed whatever a[4] says. With the jaw free, a reach
-  // prior learns to hold it open near the needle (an open jaw never nudges its goal), and its
-  // episodes in NeedlePickAndPlace then almost never close on the needle: 1.5 % of 200 noisy prior
-  // episodes lifted it, against 12-20 % with an a[4] left near 0 as a blocked-gripper prior's is.
-  s.jaw_closing = s.config.jaw_blocked || a[4] < 0.0;
+  s.jaw_closing = a[4] < 0.0;
   s.world.SetJawClosing(s.jaw_closing);
   const bool finite = s.RunSubsteps(target, yaw_target);
   if (q) s.q = *q;

@@ -65,10 +65,6 @@ struct TaskConfig {
   int max_steps = 50;                   // 50 for NeedleReach, 100 for NeedlePickAndPlace
   double success_threshold_m = 0.0008;  // 0.0008 for NeedleReach, 0.005 for NeedlePickAndPlace
   GoalNorm norm = GoalNorm::kL1;
-  // The jaws stay closed and a[4] is ignored, as in the reference's reach tasks (SurRoL's
-  // block_gripper): true for NeedleReach, false for NeedlePickAndPlace. A NeedleReach prior so
-  // never learns a jaw habit of its own; stage 2 sees its untrained a[4] (see env.cc).
-  bool jaw_blocked = true;
 };
 TaskConfig DefaultTaskConfig(TaskKind task);
 

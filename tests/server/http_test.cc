@@ -266,8 +266,6 @@ TEST_F(HttpTest, InfoDescribesEachTaskFromTheSim) {
     EXPECT_EQ(task["action"]["size"], 5);
   }
   EXPECT_EQ(info["tasks"][0]["name"], "NeedleReach");
-  EXPECT_EQ(info["tasks"][0]["action"]["jaw_blocked"], true);
-  EXPECT_EQ(info["tasks"][1]["action"]["jaw_blocked"], false);
   EXPECT_EQ(info["tasks"][0]["max_steps"], 50);
   EXPECT_EQ(info["tasks"][1]["max_steps"], 100);
   EXPECT_DOUBLE_EQ(info["tasks"][1]["success_threshold_m"].get<double>(), 0.005);

@@ -207,22 +207,6 @@ TEST(EnvStep, NonFiniteActionsAreIgnoredAndClipped) {
   EXPECT_NEAR(ra.observation.obs[1], 0.05, 1e-9);  // y clipped at the workspace edge
 }
 
-// NeedleReach blocks the gripper as the reference's reach tasks do; NeedlePickAndPlace obeys a[4].
-TEST(EnvStep, ReachKeepsTheJawClosedWhateverTheJawCommand) {
-  for (TaskKind task : {TaskKind::kNeedleReach, TaskKind::kNeedlePickAndPlace}) {
-    Env env(DefaultTaskConfig(task));
-    EXPECT_EQ(env.config().jaw_blocked, task == TaskKind::kNeedleReach);
-    const double closed = env.Reset(8).obs[6];
-    double opened = closed;
-    for (int t = 0; t < 5; ++t) opened = env.Step({0.0, 0.0, 0.2, 0.0, 0.5}).observation.obs[6];
-    if (task == TaskKind::kNeedleReach) {
-      EXPECT_NEAR(opened, closed, 1e-3);
-    } else {
-      EXPECT_GT(opened, closed + 30.0 * M_PI / 180.0);
-    }
-  }
-}
-
 TEST(EnvStep, NonFiniteStateEndsEpisodeWithError) {
   Env env(DefaultTaskConfig(TaskKind::kNeedlePickAndPlace));
   env.Reset(42);
