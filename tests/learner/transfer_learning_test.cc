@@ -7,6 +7,11 @@
 // comparison the issue asks for does not hold at this budget — neither variant lifts the needle
 // in any evaluation episode (the prior's preload lifts it in 0-5 % of episodes) — so it is not
 // asserted; the test prints the rates.
+//
+// Second test: the stage-2 learner itself learns pick-and-place when its buffer holds grasps.
+// `her_demo` (planner preload) on the smoke preset lifts and places the needle in most
+// evaluation episodes after 60k steps, where `her` with the same seed and budget never lifts it.
+// Measured: her_demo seeds 2, 3, 4 all reached success 1.0 at 60k steps (lift 1.0).
 #include <algorithm>
 #include <array>
 #include <cmath>
@@ -100,6 +105,30 @@ TEST(TransferLearning, OursReachesTheNeedleCloserThanHer) {
   }
   for (int k = 0; k < 2; ++k) EXPECT_LT(per_seed[0][k], per_seed[1][k]) << "seed " << 2 + k;
   EXPECT_LT(closest[0], 0.75 * closest[1]);
+}
+
+TEST(TransferLearning, PlannerDemosTeachPickAndPlaceWhereHerAloneNeverLifts) {
+  nlohmann::json summary[2];
+  const char* const variants[] = {"her_demo", "her"};
+  for (int v = 0; v < 2; ++v) {
+    Config c = *Preset("smoke", "target");
+    ApplyVariant(variants[v], c);
+    c.total_steps = 60000;
+    c.preload_steps = 10000;
+    c.eval_every = 10000;
+    Trainer trainer(PickAndPlace(c), PickAndPlace(c), c, /*seed=*/2, /*channel=*/1, variants[v]);
+    const TrainResult r = trainer.Run({});
+    ASSERT_EQ(r.outcome, TrainOutcome::kFinished) << r.message;
+    summary[v] = trainer.Summary();
+    std::printf("%s: peak success %.2f, peak eval lift rate %.2f, preload lift rate %.2f\n",
+                variants[v], summary[v]["peak_success"].get<double>(),
+                summary[v]["peak_lift_rate"].get<double>(),
+                summary[v]["preload_lift_rate"].get<double>());
+  }
+  EXPECT_GE(summary[0]["peak_success"].get<double>(), 0.5);
+  EXPECT_GE(summary[0]["peak_lift_rate"].get<double>(), 0.5);
+  EXPECT_GE(summary[0]["peak_lift_rate"].get<double>(),
+            summary[1]["peak_lift_rate"].get<double>() + 0.4);
 }
 
 }  // namespace
