@@ -36,6 +36,7 @@ add_library(needlerl_server
   execute.cc
   files.cc
   foreground.cc
+  heartbeat.cc
   http_api.cc
   http_results.cc
   http_stream.cc

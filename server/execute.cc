@@ -1,14 +1,13 @@
 // One claimed job from start to end: gather its inputs (resume checkpoint, prior, episodes log),
 // run it with hooks that batch metrics and write checkpoints durably, and record the outcome.
-#include <condition_variable>
 #include <filesystem>
 #include <mutex>
 #include <stdexcept>
 #include <string>
-#include <thread>
 #include <vector>
 
 #include "server/files.h"
+#include "server/heartbeat.h"
 #include "server/report.h"
 #include "server/spec.h"
 #include "server/workers.h"
@@ -107,27 +106,16 @@ class RunState {
     }
     if (!store_.WriteProgress(claim_, done, total, batch)) lost_ = true;
   }
-  void Heartbeat() {
-    std::unique_lock<std::mutex> lock(beat_mu_);
-    while (!finished_) {
-      beat_.wait_for(lock, options_.flush_every);
-      if (finished_) break;
-      lock.unlock();
-      try {
-        Flush();
-        bool cancel = false;
-        if (!store_.RenewLease(claim_, options_.lease_s, &cancel)) lost_ = true;
-        if (cancel) cancel_ = true;
-      } catch (const std::exception&) {
-        // The database is busy or failing; the next beat tries again before the lease runs out.
-      }
-      lock.lock();
+  // One heartbeat: the batch so far, then the lease renewed (learning of a cancellation).
+  void Beat() {
+    try {
+      Flush();
+      bool cancel = false;
+      if (!store_.RenewLease(claim_, options_.lease_s, &cancel)) lost_ = true;
+      if (cancel) cancel_ = true;
+    } catch (const std::exception&) {
+      // The database is busy or failing; the next beat tries again before the lease runs out.
     }
-  }
-  void Finish() {
-    std::lock_guard<std::mutex> lock(beat_mu_);
-    finished_ = true;
-    beat_.notify_all();
   }
   bool lost() const { return lost_; }
   bool cancelled() const { return cancel_; }
@@ -142,9 +130,6 @@ class RunState {
   int64_t done_ = 0, total_ = 0;    // GUARDED_BY(mu_)
   bool dirty_ = false;              // GUARDED_BY(mu_)
   std::atomic<bool> lost_{false}, cancel_{false};
-  std::mutex beat_mu_;
-  std::condition_variable beat_;
-  bool finished_ = false;  // GUARDED_BY(beat_mu_)
 };
 
 // Writes the checkpoint file durably, then (metrics up to it first) its row.
@@ -192,17 +177,12 @@ void RunLearning(Store& store, JobRunner& runner, const WorkerOptions& options, 
   hooks.on_recorded_episode = [&](const json& episode) {
     if (!store.AddRecording(claim, episode.dump())) state.MarkLost();
   };
-  std::thread heartbeat([&] { state.Heartbeat(); });
   learner::RunResult result;
-  try {
+  {
+    // Stopped (on the way out of this block, also by an exception) before the last flush.
+    Heartbeat heartbeat(options.flush_every, [&] { state.Beat(); });
     result = runner.Run(request, hooks);
-  } catch (...) {
-    state.Finish();
-    heartbeat.join();
-    throw;
   }
-  state.Finish();
-  heartbeat.join();
   state.Flush();
   if (state.lost()) return;  // another attempt owns the job now; record nothing
   switch (result.outcome) {

@@ -12,7 +12,6 @@
 
 #include <atomic>
 #include <chrono>
-#include <condition_variable>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -22,6 +21,7 @@
 
 #include "server/commands.h"
 #include "server/files.h"
+#include "server/heartbeat.h"
 #include "server/runner.h"
 #include "server/serve.h"
 
@@ -155,25 +155,14 @@ class Reporter {
     daemon_.Post("/checkpoints?step=" + std::to_string(step) + "&kind=" + std::string(kind), bytes,
                  "application/octet-stream", {{"X-Checkpoint-Sha256", Sha256Hex(bytes)}});
   }
-  void Heartbeat() {
-    std::unique_lock<std::mutex> lock(beat_mu_);
-    while (!finished_) {
-      beat_.wait_for(lock, kHeartbeat);
-      if (finished_) break;
-      lock.unlock();
-      try {
-        Flush();
-      } catch (const WorkError& e) {
-        if (e.lost) lost_ = true;
-        std::cerr << "needlerl work: " << e.message << "\n";
-      }
-      lock.lock();
+  // One heartbeat: the batch so far, which renews the lease; errors are noted, not thrown.
+  void Beat() {
+    try {
+      Flush();
+    } catch (const WorkError& e) {
+      if (e.lost) lost_ = true;
+      std::cerr << "needlerl work: " << e.message << "\n";
     }
-  }
-  void Finish() {
-    std::lock_guard<std::mutex> lock(beat_mu_);
-    finished_ = true;
-    beat_.notify_all();
   }
   bool cancelled() const { return cancel_; }
   bool lost() const { return lost_; }
@@ -187,9 +176,6 @@ class Reporter {
   json pending_ = json::array();  // GUARDED_BY(mu_)
   int64_t done_ = 0, total_ = 0;  // GUARDED_BY(mu_)
   std::atomic<bool> cancel_{false}, lost_{false};
-  std::mutex beat_mu_;
-  std::condition_variable beat_;
-  bool finished_ = false;  // GUARDED_BY(beat_mu_)
 };
 
 // Builds the request from /start's answer; the episode log is downloaded into `dir`.
@@ -236,15 +222,14 @@ int RunClaimed(Daemon& daemon, JobRunner& runner, const json& start, const fs::p
       reporter.MarkLost();
     }
   };
-  std::thread heartbeat([&] { reporter.Heartbeat(); });
+  Heartbeat heartbeat(kHeartbeat, [&] { reporter.Beat(); });
   learner::RunResult result;
   try {
     result = runner.Run(request, hooks);
   } catch (const std::exception& e) {
     result = {learner::RunOutcome::kFailed, nullptr, "internal", e.what()};
   }
-  reporter.Finish();
-  heartbeat.join();
+  heartbeat.Stop();
   if (reporter.lost()) {
     std::cerr << "needlerl work: the job is no longer ours; nothing recorded\n";
     return 3;

@@ -3,13 +3,11 @@
 # a fresh data directory, stopped by pid. Usage: server_e2e.sh PATH/TO/needlerl
 set -euo pipefail
 
+# shellcheck source=tests/lib.sh
+source "$(dirname "${BASH_SOURCE[0]}")/../lib.sh"
 bin=$(realpath "$1")
-work=$(mktemp -d "${TMPDIR:-/tmp}/needlerl-e2e.XXXXXX")
-token="e2e-token-$(od -An -N8 -tx1 /dev/urandom | tr -d ' \n')"
-printf '%s\n' "$token" >"$work/token"
-mkdir -p "$work/web"
-pid=""
-port=""
+new_workspace e2e
+fail_logs=("$work/daemon.*.log")
 
 cleanup() {
   if [ -n "$pid" ] && kill -0 "$pid" 2>/dev/null; then kill -KILL "$pid" 2>/dev/null || true; fi
@@ -17,38 +15,17 @@ cleanup() {
 }
 trap cleanup EXIT
 
-fail() {
-  echo "FAIL: $*" >&2
-  for log in "$work"/daemon.*.log; do
-    [ -f "$log" ] && { echo "--- $log" >&2; grep -v "^ODE Message\|^$" "$log" | tail -20 >&2; }
-  done
-  exit 1
-}
 step() { echo "== [${SECONDS} s] $*"; }
 
-# Starts the daemon on port 0 and reads the port it bound from its log. Two workers, so that jobs
-# really run side by side (each ODE world steps on its own threading implementation).
-start_daemon() {
-  local n=$1
-  "$bin" serve --listen 127.0.0.1:0 --data "$work/data" --web "$work/web" \
-    --token-file "$work/token" --workers 2 >"$work/daemon.$n.log" 2>&1 &
-  pid=$!
-  for _ in $(seq 1 300); do
-    port=$(grep -o 'listening on http://127.0.0.1:[0-9]*' "$work/daemon.$n.log" | grep -o '[0-9]*$' || true)
-    [ -n "$port" ] && return 0
-    kill -0 "$pid" 2>/dev/null || fail "daemon exited at start"
-    sleep 0.1
-  done
-  fail "daemon did not report its port"
+# The daemon on port 0 with its log in daemon.N.log. Two workers, so that jobs really run side
+# by side (each ODE world steps on its own threading implementation).
+start_e2e_daemon() {
+  start_daemon "$work/daemon.$1.log" --listen 127.0.0.1:0 --data "$work/data" --web "$work/web" \
+    --token-file "$work/token" --workers 2
 }
 
 # api METHOD PATH [curl args...]: prints the body, then the status on the last line.
-api() {
-  local method=$1 path=$2
-  shift 2
-  curl -sS -X "$method" -H "Authorization: Bearer $token" -w '\n%{http_code}' "$@" \
-    "http://127.0.0.1:$port$path"
-}
+api() { curl_api "$1" "$2" -w '\n%{http_code}' "${@:3}"; }
 body() { sed '$d'; }
 status() { tail -n1; }
 expect_status() {
@@ -60,17 +37,7 @@ expect_status() {
 submit() { api POST /api/v1/jobs -H 'Content-Type: application/json' -d "$1" | body | jq -r .id; }
 job() { api GET "/api/v1/jobs/$1" | body; }
 
-# wait_for ID JQ_CONDITION SECONDS
-wait_for() {
-  local id=$1 cond=$2 limit=$3 start=$SECONDS
-  while [ $((SECONDS - start)) -lt "$limit" ]; do
-    if job "$id" | jq -e "$cond" >/dev/null 2>&1; then return 0; fi
-    sleep 0.2
-  done
-  fail "job $id: '$cond' not reached in ${limit}s: $(job "$id" | jq -c '{state, progress, error}')"
-}
-
-start_daemon 1
+start_e2e_daemon 1
 
 step "auth and health"
 code=$(curl -s -o /dev/null -w '%{http_code}' "http://127.0.0.1:$port/api/v1/jobs")
@@ -187,7 +154,7 @@ done
 before=$(api GET "/api/v1/jobs/$crash/metrics?names=eval/success_rate" | body | jq '.series["eval/success_rate"] | length')
 kill -KILL "$pid"
 wait "$pid" 2>/dev/null || true
-start_daemon 2
+start_e2e_daemon 2
 grep -q "requeued 1 interrupted job" "$work/daemon.2.log" || fail "restart did not requeue the job"
 wait_for "$crash" '.state == "succeeded"' 240
 job "$crash" | jq -e '.attempts == 2' >/dev/null || fail "expected a second attempt: $(job "$crash" | jq -c .)"

@@ -10,15 +10,13 @@
 # cannot be installed or started. Usage: slurm_e2e.sh PATH/TO/needlerl
 set -euo pipefail
 
+# shellcheck source=tests/lib.sh
+source "$(dirname "${BASH_SOURCE[0]}")/../lib.sh"
 bin=$(realpath "$1")
 here=$(cd "$(dirname "$0")" && pwd)
 repo=$(cd "$here/../.." && pwd)
-work=$(mktemp -d "${TMPDIR:-/tmp}/needlerl-slurm.XXXXXX")
-token="slurm-token-$(od -An -N8 -tx1 /dev/urandom | tr -d ' \n')"
-printf '%s\n' "$token" >"$work/token"
-mkdir -p "$work/web"
-pid=""
-port=""
+new_workspace slurm
+fail_logs=("$work/daemon.log" "$work/slurm/log/slurmctld.log" "$work/data/slurm/*.out")
 cluster_up=""
 
 skip() {
@@ -57,14 +55,6 @@ cleanup() {
 }
 trap cleanup EXIT
 
-fail() {
-  echo "FAIL: $*" >&2
-  for log in "$work"/daemon.log "$work"/slurm/log/slurmctld.log "$work"/data/slurm/*.out; do
-    [ -f "$log" ] && { echo "--- $log" >&2; grep -v "^ODE Message\|^$" "$log" | tail -15 >&2; }
-  done
-  exit 1
-}
-
 # Slurm: installed by the set-up script when missing (as CI does), then started.
 if ! command -v sbatch >/dev/null || ! command -v slurmctld >/dev/null || ! command -v munged >/dev/null; then
   "$repo/deploy/setup.sh" --slurm >/dev/null 2>&1 || true
@@ -79,37 +69,15 @@ eval "$exports"
 jobcomp="$work/slurm/log/jobcomp.log"
 
 step "daemon with the slurm executor"
-"$bin" serve --executor slurm --slurm-cpus-per-job 1 --slurm-poll-ms 300 \
+start_daemon "$work/daemon.log" --executor slurm --slurm-cpus-per-job 1 --slurm-poll-ms 300 \
   --slurm-template "$repo/deploy/slurm/needlerl.sbatch" \
-  --listen 127.0.0.1:0 --data "$work/data" --web "$work/web" --token-file "$work/token" \
-  >"$work/daemon.log" 2>&1 &
-pid=$!
-for _ in $(seq 1 300); do
-  port=$(grep -o 'listening on http://127.0.0.1:[0-9]*' "$work/daemon.log" | grep -o '[0-9]*$' || true)
-  [ -n "$port" ] && break
-  kill -0 "$pid" 2>/dev/null || fail "daemon exited at start"
-  sleep 0.1
-done
-[ -n "$port" ] || fail "daemon did not report its port"
+  --listen 127.0.0.1:0 --data "$work/data" --web "$work/web" --token-file "$work/token"
 daemon_id=$(cat "$work/data/daemon_id")
 grep -q "slurm executor (daemon id $daemon_id" "$work/daemon.log" || fail "daemon is not on the slurm executor"
 
-api() {
-  local method=$1 path=$2
-  shift 2
-  curl -sS -X "$method" -H "Authorization: Bearer $token" -H 'Content-Type: application/json' \
-    "$@" "http://127.0.0.1:$port$path"
-}
+api() { curl_api "$1" "$2" -H 'Content-Type: application/json' "${@:3}"; }
 job() { api GET "/api/v1/jobs/$1"; }
 submit() { api POST /api/v1/jobs -d "$1" | jq -r .id; }
-# wait_for ID JQ_CONDITION SECONDS: polls the job until the condition holds.
-wait_for() {
-  local id=$1 cond=$2 limit=$3 start=$SECONDS
-  until job "$id" | jq -e "$cond" >/dev/null 2>&1; do
-    [ $((SECONDS - start)) -lt "$limit" ] || fail "job $id: '$cond' not reached in $limit s: $(job "$id" | jq -c '{state, attempts, error, progress}')"
-    sleep 0.2
-  done
-}
 # The Slurm job id squeue lists for a needlerl job and attempt, or nothing.
 slurm_id() { squeue -h --states=all -o '%i %j' | awk -v n="needlerl-$daemon_id-j$1-a$2" '$2 == n {print $1}' | tail -1; }
 ran_in_slurm() { grep -q "Name=needlerl-$daemon_id-j$1-a" "$jobcomp" 2>/dev/null; }
