@@ -201,7 +201,7 @@ TrainResult Trainer::Run(const TrainerHooks& hooks) {
       ++preload_episodes_;
       preload_lifted_ += NeedleLifted(spec_, episode);
     }
-    StoreEpisode(std::move(episode), preloading);
+    StoreEpisode(std::move(episode), preloading, env_steps_);
 
     // Update: updates_per_step TD3 updates per collected step once the preload is in.
     if (!preloading) {

@@ -123,8 +123,9 @@ class Trainer {
   // The exploring action while preloading (config.preload_source) or training, into `a`.
   void ExploreAction(bool preloading, const TaskObservation& o, std::span<float> a);
   void UpdateNormalizer(const Episode& episode);
-  // Stores a collected or restored episode (and, if it was preloaded, into the demo buffer).
-  void StoreEpisode(Episode episode, bool preloaded);
+  // Stores a collected or restored episode that ended at env step `end_step` (and, if it was
+  // preloaded, into the demo buffer).
+  void StoreEpisode(Episode episode, bool preloaded, int64_t end_step);
   std::optional<std::string> Train(int updates);
   void AddStage2Metrics(std::vector<Metric>& metrics);
   void EmitEvaluation(const TrainerHooks& hooks);
@@ -166,6 +167,9 @@ class Trainer {
   double wall_s_ = 0;  // wall time of earlier attempts (resumed runs), not part of determinism
   std::vector<std::pair<int64_t, double>> eval_history_;
   std::vector<double> lift_history_;  // stage 2: eval lift rate of each evaluation
+  // Stage 2: (end step, lifted) of every episode the agent acted after the preload. Rebuilt from
+  // the episode log on resume, so it is not checkpointed.
+  std::vector<std::pair<int64_t, bool>> explore_lifts_;
   EvalResult last_eval_;
 };
 

@@ -30,7 +30,10 @@ bool Trainer::NeedleLifted(const TaskSpec& spec, const Episode& episode) {
   return false;
 }
 
-void Trainer::StoreEpisode(Episode episode, bool preloaded) {
+void Trainer::StoreEpisode(Episode episode, bool preloaded, int64_t end_step) {
+  if (channel_ == 1 && !preloaded) {
+    explore_lifts_.emplace_back(end_step, NeedleLifted(spec_, episode));
+  }
   if (preloaded && demo_) demo_->Store(episode);
   buffer_.Store(std::move(episode));
 }
@@ -40,7 +43,7 @@ void Trainer::StoreEpisode(Episode episode, bool preloaded) {
 void Trainer::RestoreEpisode(Episode episode) {
   const bool preloaded = restored_steps_ < config_.preload_steps;
   restored_steps_ += episode.length;
-  StoreEpisode(std::move(episode), preloaded);
+  StoreEpisode(std::move(episode), preloaded, restored_steps_);
 }
 
 void Trainer::AddStage2Metrics(std::vector<Metric>& m) {
@@ -59,6 +62,18 @@ void Trainer::AddStage2Metrics(std::vector<Metric>& m) {
                  static_cast<double>(preload_lifted_) / static_cast<double>(preload_episodes_)});
   }
   m.push_back({env_steps_, "eval/lift_rate", last_eval_.lift_rate});
+  // The lifted share of the agent's own exploring episodes over the last eval_every steps: whether
+  // exploration reaches grasps at all, which the deterministic evaluation may not show yet.
+  int64_t n = 0, lifted = 0;
+  for (auto it = explore_lifts_.rbegin();
+       it != explore_lifts_.rend() && it->first > env_steps_ - config_.eval_every; ++it) {
+    ++n;
+    lifted += it->second;
+  }
+  if (n > 0) {
+    m.push_back(
+        {env_steps_, "train/lift_rate", static_cast<double>(lifted) / static_cast<double>(n)});
+  }
 }
 
 void Trainer::SaveStage2(ByteWriter& out) const {

@@ -1,12 +1,16 @@
 // Stage-2 ("target") jobs through RunJob: every variant runs, its metrics are there, a target run
 // is deterministic and resumes exactly, and a bad prior is a clear invalid_spec error.
 #include <fstream>
+#include <iterator>
 #include <set>
 
 #include <gtest/gtest.h>
 
 #include "learner/config.h"
 #include "learner/job.h"
+#include "learner/needle_task.h"
+#include "learner/replay.h"
+#include "learner/trainer.h"
 #include "tests/learner/job_fixture.h"
 
 namespace needlerl::learner {
@@ -73,8 +77,9 @@ TEST(TargetJob, EveryVariantRunsWithItsMetrics) {
     const std::string v = variant;
     const bool guided = v == "ours" || v == "guidance_only";
     const bool bc = v == "her_bc" || v == "her_demo_bc";
-    for (const char* always : {"eval/success_rate", "eval/lift_rate", "preload/lift_rate",
-                               "train/mean_q", "train/prior_q", "train/actor_loss"}) {
+    for (const char* always :
+         {"eval/success_rate", "eval/lift_rate", "preload/lift_rate", "train/lift_rate",
+          "train/mean_q", "train/prior_q", "train/actor_loss"}) {
       EXPECT_TRUE(names.count(always)) << variant << " lacks " << always;
     }
     EXPECT_EQ(names.count("train/epsilon"), guided ? 1u : 0u) << variant;
@@ -137,6 +142,51 @@ TEST(TargetJob, ResumedRunEqualsTheUninterruptedOne) {
     EXPECT_EQ(resumed.result["preload_lift_rate"], rf.result["preload_lift_rate"]);
     EXPECT_EQ(resumed.result["updates"], rf.result["updates"]);
   }
+}
+
+// train/lift_rate is the lifted share of the agent's own episodes that ended within eval_every
+// steps of the evaluation, preloaded ones excluded: recomputed here from the episode log. The
+// planner's preload lifts the needle, so counting preloaded episodes would show.
+TEST(TargetJob, TrainLiftRateCountsTheAgentsRecentEpisodesOnly) {
+  const nlohmann::json spec =
+      TargetSpec("her_demo", {{"max_steps", 60}, {"preload_steps", 600}, {"total_steps", 2400}});
+  const auto log = TempLog("train_lift");
+  Collected c;
+  const RunResult r =
+      RunJob({.spec = spec, .episode_log = log, .prior_checkpoint = ReachPrior()}, c.Hooks());
+  ASSERT_EQ(r.outcome, RunOutcome::kSucceeded) << r.error_message;
+
+  std::ifstream in(log, std::ios::binary);
+  const std::string data((std::istreambuf_iterator<char>(in)), {});
+  const TaskSpec task = std::get<0>(MakeNeedleTask({.pick_and_place = true}))->spec();
+  std::vector<std::pair<int64_t, bool>> agent_episodes;  // (end step, lifted)
+  int64_t steps = 0, preload_lifted = 0;
+  size_t offset = 0;
+  while (std::optional<Episode> e = ParseEpisodeRecord(data, offset)) {
+    const bool preloaded = steps < 600;
+    steps += e->length;
+    if (preloaded) {
+      preload_lifted += Trainer::NeedleLifted(task, *e);
+    } else {
+      agent_episodes.emplace_back(steps, Trainer::NeedleLifted(task, *e));
+    }
+  }
+  ASSERT_GT(preload_lifted, 0) << "the test needs lifted preload episodes";
+  int checked = 0;
+  for (const auto& [step, name, value] : c.metrics) {
+    if (name != "train/lift_rate") continue;
+    int n = 0, lifted = 0;
+    for (const auto& [end, l] : agent_episodes) {
+      if (end > step - 400 && end <= step) {
+        ++n;
+        lifted += l;
+      }
+    }
+    ASSERT_GT(n, 0) << step;
+    EXPECT_DOUBLE_EQ(value, static_cast<double>(lifted) / n) << step;
+    ++checked;
+  }
+  EXPECT_GE(checked, 3);
 }
 
 TEST(TargetJob, EvaluatingATargetCheckpointReportsTheLiftRate) {
