@@ -158,7 +158,7 @@ export const kChartGroups = [
   // Q values (train/mean_q, a target's train/prior_q), not train/q_filter_kept (a fraction).
   { key: 'q', title: 'Q value', test: /(^|\/|_)q($|_(?!filter))|q_mean|mean_q/i },
   { key: 'epsilon', title: 'ε (prior guidance weight)', test: /(^|\/|_)(eps|epsilon)($|_)/i },
-  // Stage 2: how often the needle was lifted off the pad (evaluation, and the preload episodes).
+  // Stage 2: how often the needle was lifted off the pad (evaluation, exploration, preload).
   { key: 'lift', title: 'Needle lift rate', test: /lift/i },
 ];
 
