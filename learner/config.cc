@@ -166,6 +166,17 @@ const char* const kVariants[] = {"ours",        "her",          "her_bc",       
 std::optional<Config> Preset(std::string_view name, std::string_view stage) {
   std::optional<Config> c = StagePreset(name);
   if (c && stage == "target") TargetPreset(name, *c);
+  if (c && stage == "prior") {
+    // Deviation from learner.md's TD3 smoothing (σ 0.2, clip 0.5, kept for stage 2): NeedleReach
+    // succeeds within 0.8 mm, and σ 0.2 of the bound jitters the smoothed target action by 2 mm
+    // a step, so the target almost never succeeds and the critic's values sink as it sharpens. A
+    // fast prior's Q at the start pose fell from -23 to -41 over 200k steps while its actor
+    // reached in ~8 steps (true value about -7.5), and a critic that flat far from the needle
+    // does not guide stage 2's actor there. With σ 0.05, clip 0.1, a smoke prior's start Q stays
+    // at -6.5 to -7.9 over 100k steps (σ 0.2: -15 to -35) and its success rises to 1.0.
+    c->target_noise = 0.05;
+    c->target_noise_clip = 0.1;
+  }
   return c;
 }
 

@@ -2,8 +2,8 @@
 // critic guidance) transfers part of the reaching skill to a smoke-sized NeedlePickAndPlace run:
 // with each of two seeds its deterministic policy brings the tip closer to the needle point
 // (closest approach per episode, mean over 20 episodes) than `her` with the same budget and seed,
-// and on average over the seeds within 3/4 of her's distance. Measured (sim of 11:00 UTC): ours
-// 0.031 / 0.051 m, her 0.068 / 0.066 m (an earlier sim gave ours 0.023 / 0.033 m). The lift
+// and on average over the seeds within 3/4 of her's distance. Measured (priors trained with
+// stage 1's smaller target smoothing): ours 0.053 / 0.028 m, her 0.068 / 0.066 m. The lift
 // comparison the issue asks for does not hold at this budget — neither variant lifts the needle
 // in any evaluation episode (the prior's preload lifts it in 0-5 % of episodes) — so it is not
 // asserted; the test prints the rates.
