@@ -37,13 +37,13 @@ std::string ReadCheckpoint(const WorkerOptions& options, const CheckpointRow& ro
   return std::move(*bytes);
 }
 
-// The checkpoint a spec reference names: {"job": id} (its final, else latest) or
+// The checkpoint a spec reference names: {"job": id} (its best evaluated, see Store::BestCheckpoint) or
 // {"checkpoint": id}.
 std::string Referenced(Store& store, const WorkerOptions& options, const json& ref,
-                       const std::string& what) {
+                       const std::string& what, int64_t for_job) {
   std::optional<CheckpointRow> row;
   if (ref.contains("job") && ref["job"].is_number_integer()) {
-    row = store.LatestCheckpoint(ref["job"].get<int64_t>(), true);
+    row = store.BestCheckpoint(ref["job"].get<int64_t>());
     if (!row)
       throw JobFault{"io_error", what + ": job " + ref["job"].dump() + " has no checkpoint"};
   } else if (ref.contains("checkpoint")) {
@@ -53,6 +53,7 @@ std::string Referenced(Store& store, const WorkerOptions& options, const json& r
   } else {
     throw JobFault{"invalid_spec", what + ": no job or checkpoint named"};
   }
+  store.AddEvent(for_job, "info", what + ": " + CheckpointLabel(*row));
   return ReadCheckpoint(options, *row);
 }
 
@@ -65,11 +66,12 @@ learner::RunRequest BuildRequest(Store& store, const WorkerOptions& options, con
     request.resume_checkpoint = ReadCheckpoint(options, *latest);
   }
   if (claim.kind == "target") {
-    request.prior_checkpoint = Referenced(store, options, claim.spec["prior"], "prior");
+    request.prior_checkpoint = Referenced(store, options, claim.spec["prior"], "prior", claim.job_id);
   }
   if (claim.kind == "eval") {
     request.eval_checkpoint =
-        Referenced(store, options, {{"checkpoint", claim.spec["checkpoint"]}}, "checkpoint");
+        Referenced(store, options, {{"checkpoint", claim.spec["checkpoint"]}}, "checkpoint",
+                   claim.job_id);
     request.eval_episodes = claim.spec.value("episodes", 100);
     request.record_episodes = claim.spec.value("record_episodes", 3);
   }

@@ -115,9 +115,10 @@ void Api::WorkStart(const httplib::Request& req, httplib::Response& res) {
   if (job.kind == "target") {
     const json& ref = job.spec["prior"];
     std::optional<CheckpointRow> row;
-    if (ref.contains("job")) row = store_.LatestCheckpoint(ref["job"].get<int64_t>(), true);
+    if (ref.contains("job")) row = store_.BestCheckpoint(ref["job"].get<int64_t>());
     if (ref.contains("checkpoint")) row = store_.GetCheckpoint(ref["checkpoint"].get<int64_t>());
     if (!row) throw ApiError(409, "prior_missing", "prior of job " + id + " has no checkpoint");
+    store_.AddEvent(job.id, "info", "prior: " + CheckpointLabel(*row));
     out["prior"] = CheckpointRef(*row);
   }
   if (job.kind == "eval") {

@@ -304,6 +304,24 @@ std::optional<CheckpointRow> Store::LatestCheckpoint(int64_t job_id, bool final_
   return ReadCheckpoint(s);
 }
 
+std::string CheckpointLabel(const CheckpointRow& row) {
+  return "checkpoint " + std::to_string(row.id) + " (job " + std::to_string(row.job_id) +
+         ", step " + std::to_string(row.step) + ", " + row.kind + ")";
+}
+
+std::optional<CheckpointRow> Store::BestCheckpoint(int64_t job_id) {
+  {
+    Conn db = Acquire();
+    Stmt s(*db,
+           "SELECT c.id, c.job_id, c.step, c.bytes, c.kind, c.path, c.sha256, c.created_at "
+           "FROM checkpoints c JOIN metrics m ON m.job_id = c.job_id AND "
+           "m.name = 'eval/success_rate' AND m.step = c.step "
+           "WHERE c.job_id = ? ORDER BY m.value DESC, c.step DESC, c.id DESC LIMIT 1");
+    if (s.Bind(1, job_id).Step()) return ReadCheckpoint(s);
+  }
+  return LatestCheckpoint(job_id, true);
+}
+
 std::vector<std::string> Store::MetricNames(int64_t job_id) {
   Conn db = Acquire();
   Stmt s(*db, "SELECT DISTINCT name FROM metrics WHERE job_id = ? ORDER BY name");

@@ -75,6 +75,8 @@ struct CheckpointRow {
   std::string kind, path, sha256;
   double created_at = 0;
 };
+// "checkpoint 8 (job 1, step 160026, latest)", for events and errors.
+std::string CheckpointLabel(const CheckpointRow& row);
 
 struct EventRow {
   int64_t id = 0, job_id = 0;
@@ -156,6 +158,11 @@ class Store {
   std::optional<CheckpointRow> GetCheckpoint(int64_t checkpoint_id);
   // The newest checkpoint of a job, preferring "final" when `final_first`.
   std::optional<CheckpointRow> LatestCheckpoint(int64_t job_id, bool final_first);
+  // The checkpoint a {"job": id} prior reference names: the one taken where the job's
+  // eval/success_rate was highest (the latest among equals), else LatestCheckpoint(id, true). A
+  // run's last checkpoint is not always its best (a fast prior evaluated 1.0 at 160k steps and
+  // 0.32 at its final 200k).
+  std::optional<CheckpointRow> BestCheckpoint(int64_t job_id);
   std::vector<std::string> MetricNames(int64_t job_id);
   // Points of one series with from <= step <= to, in step order.
   void ScanMetrics(int64_t job_id, const std::string& name, int64_t from, int64_t to,

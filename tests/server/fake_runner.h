@@ -1,6 +1,7 @@
 // A test double for the learner: normalizes a small spec ({stage, preset, seed, variant,
-// config: {steps, checkpoint_every}}) and "trains" by counting steps, reporting metrics and
-// checkpoints through the hooks exactly as the real learner would. With HoldAt(n), every run
+// config: {steps, checkpoint_every, peak_at}}) and "trains" by counting steps, reporting metrics
+// and checkpoints through the hooks exactly as the real learner would. Its eval/success_rate
+// rises to 1 at step peak_at (default: the last step) and reads 0.5 after it. With HoldAt(n), every run
 // waits when it reaches step n until Release() or until it is asked to stop.
 #ifndef NEEDLERL_TESTS_SERVER_FAKE_RUNNER_H_
 #define NEEDLERL_TESTS_SERVER_FAKE_RUNNER_H_
@@ -50,7 +51,7 @@ class FakeRunner : public JobRunner {
         out["variant"] = value;
       } else if (key == "config" && value.is_object()) {
         for (const auto& [ck, cv] : value.items()) {
-          if (ck != "steps" && ck != "checkpoint_every") {
+          if (ck != "steps" && ck != "checkpoint_every" && ck != "peak_at") {
             return learner::SpecError{"config." + ck, "unknown field"};
           }
           if (!cv.is_number_integer() || cv.get<int64_t>() < 1 || cv.get<int64_t>() > 1000000000) {
@@ -72,11 +73,16 @@ class FakeRunner : public JobRunner {
     runs_started_++;
     const auto& config = request.spec["config"];
     const int64_t steps = config["steps"], every = config["checkpoint_every"];
+    const int64_t peak_at = config.value("peak_at", steps);
     int64_t step = 0;
     if (request.resume_checkpoint) step = std::stoll(*request.resume_checkpoint);
     resumed_from_ = step;
     if (request.spec["stage"] == "target" && !request.prior_checkpoint) {
       return {learner::RunOutcome::kFailed, nullptr, "invalid_spec", "no prior checkpoint"};
+    }
+    if (request.prior_checkpoint) {
+      std::lock_guard<std::mutex> lock(mu_);
+      prior_used_ = *request.prior_checkpoint;
     }
     if (request.spec["stage"] == "eval") {
       for (int i = 0; i < request.record_episodes; ++i) hooks.on_recorded_episode({{"i", i}});
@@ -90,7 +96,7 @@ class FakeRunner : public JobRunner {
         return {learner::RunOutcome::kStopped, nullptr, "", ""};
       }
       ++step;
-      double success = static_cast<double>(step) / steps;
+      double success = step <= peak_at ? static_cast<double>(step) / peak_at : 0.5;
       learner::MetricPoint point{step, "eval/success_rate", success};
       hooks.on_metrics({&point, 1});
       hooks.on_progress(step, steps);
@@ -120,6 +126,11 @@ class FakeRunner : public JobRunner {
   }
   int runs_started() const { return runs_started_; }
   int64_t resumed_from() const { return resumed_from_; }
+  // The prior checkpoint's bytes (the step it was taken at) of the last run that had one.
+  std::string prior_used() {
+    std::lock_guard<std::mutex> lock(mu_);
+    return prior_used_;
+  }
 
  private:
   void WaitIfHeld(int64_t step, const learner::RunHooks& hooks) {
@@ -132,6 +143,7 @@ class FakeRunner : public JobRunner {
   std::mutex mu_;
   std::condition_variable cv_;
   int64_t hold_at_ = -1;
+  std::string prior_used_;
   std::atomic<int> runs_started_{0};
   std::atomic<int64_t> resumed_from_{0};
 };

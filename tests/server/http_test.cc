@@ -152,6 +152,20 @@ TEST_F(HttpTest, TargetWaitsForItsPriorAndGetsItsCheckpoint) {
   EXPECT_EQ(bad["error"]["field"], "prior.job");
 }
 
+TEST_F(HttpTest, APriorJobLendsItsBestEvaluatedCheckpointAndTheTargetSaysWhich) {
+  // Success rises to 1 at step 10 and reads 0.5 from 11 to the final step 20.
+  int64_t prior = Submit(
+      {{"kind", "prior"}, {"config", {{"steps", 20}, {"checkpoint_every", 5}, {"peak_at", 10}}}});
+  int64_t target = Submit({{"kind", "target"}, {"prior", {{"job", prior}}}, {"variant", "her"}});
+  WaitState(target, "succeeded");
+  EXPECT_EQ(runner_.prior_used(), "10");
+  auto res = client_->Get("/api/v1/jobs/" + std::to_string(target) + "/events",
+                          {{"Last-Event-ID", "0-0"}});
+  ASSERT_TRUE(res);
+  EXPECT_NE(res->body.find("prior: checkpoint"), std::string::npos) << res->body;
+  EXPECT_NE(res->body.find("step 10, latest"), std::string::npos) << res->body;
+}
+
 TEST_F(HttpTest, AblationExpandsAndReports) {
   int64_t id = Submit({{"kind", "ablation"},
                        {"name", "study"},

@@ -291,6 +291,36 @@ TEST(StoreTest, CancelRetryDelete) {
   EXPECT_TRUE(store.IntegrityOk());
 }
 
+TEST(StoreTest, BestCheckpointIsTheBestEvaluatedOneElseTheFinal) {
+  TempDir dir;
+  Store store(dir.File("s.db"));
+  const int64_t id = store.Submit(Prior()).id;
+  Claim c = *store.ClaimNext("w", 30);
+  auto add = [&](int64_t step, const char* kind) {
+    const std::string path = "checkpoints/1/" + std::to_string(step) + kind;
+    ASSERT_TRUE(store.AddCheckpoint(c, step, kind, path, 4, "abcd"));
+  };
+  // Nothing evaluated at a checkpoint's step: the final, else the newest.
+  add(10, "latest");
+  add(20, "latest");
+  EXPECT_EQ(store.BestCheckpoint(id)->step, 20);
+  add(30, "final");
+  add(30, "latest");
+  EXPECT_EQ(store.BestCheckpoint(id)->kind, "final");
+  // Evaluated: the highest success; among equals the latest step; other series and steps with
+  // no checkpoint do not count.
+  ASSERT_TRUE(store.WriteProgress(c, 30, 30,
+                                  {{"eval/success_rate", 10, 0.9},
+                                   {"eval/success_rate", 15, 1.0},
+                                   {"eval/success_rate", 20, 0.9},
+                                   {"eval/success_rate", 30, 0.3},
+                                   {"eval/lift_rate", 30, 1.0}}));
+  const CheckpointRow best = *store.BestCheckpoint(id);
+  EXPECT_EQ(best.step, 20);
+  EXPECT_EQ(best.kind, "latest");
+  EXPECT_FALSE(store.BestCheckpoint(id + 1).has_value());
+}
+
 TEST(StoreTest, IdempotencyKeyReturnsSameJob) {
   TempDir dir;
   Store store(dir.File("s.db"));
