@@ -37,7 +37,8 @@ std::string ReadCheckpoint(const WorkerOptions& options, const CheckpointRow& ro
   return std::move(*bytes);
 }
 
-// The checkpoint a spec reference names: {"job": id} (its best evaluated, see Store::BestCheckpoint) or
+// The checkpoint a spec reference names: {"job": id} (its best evaluated, see
+// Store::BestCheckpoint) or
 // {"checkpoint": id}.
 std::string Referenced(Store& store, const WorkerOptions& options, const json& ref,
                        const std::string& what, int64_t for_job) {
@@ -66,12 +67,12 @@ learner::RunRequest BuildRequest(Store& store, const WorkerOptions& options, con
     request.resume_checkpoint = ReadCheckpoint(options, *latest);
   }
   if (claim.kind == "target") {
-    request.prior_checkpoint = Referenced(store, options, claim.spec["prior"], "prior", claim.job_id);
+    request.prior_checkpoint =
+        Referenced(store, options, claim.spec["prior"], "prior", claim.job_id);
   }
   if (claim.kind == "eval") {
-    request.eval_checkpoint =
-        Referenced(store, options, {{"checkpoint", claim.spec["checkpoint"]}}, "checkpoint",
-                   claim.job_id);
+    request.eval_checkpoint = Referenced(store, options, {{"checkpoint", claim.spec["checkpoint"]}},
+                                         "checkpoint", claim.job_id);
     request.eval_episodes = claim.spec.value("episodes", 100);
     request.record_episodes = claim.spec.value("record_episodes", 3);
   }

@@ -1,8 +1,8 @@
 // A test double for the learner: normalizes a small spec ({stage, preset, seed, variant,
 // config: {steps, checkpoint_every, peak_at}}) and "trains" by counting steps, reporting metrics
 // and checkpoints through the hooks exactly as the real learner would. Its eval/success_rate
-// rises to 1 at step peak_at (default: the last step) and reads 0.5 after it. With HoldAt(n), every run
-// waits when it reaches step n until Release() or until it is asked to stop.
+// rises to 1 at step peak_at (default: the last step) and reads 0.5 after it. With HoldAt(n), every
+// run waits when it reaches step n until Release() or until it is asked to stop.
 #ifndef NEEDLERL_TESTS_SERVER_FAKE_RUNNER_H_
 #define NEEDLERL_TESTS_SERVER_FAKE_RUNNER_H_
 
