@@ -1,12 +1,21 @@
-// Learning, stage 2: with a small NeedleReach prior trained here, `ours` (prior preload + prior
-// critic guidance) transfers part of the reaching skill to a smoke-sized NeedlePickAndPlace run:
-// with each of two seeds its deterministic policy brings the tip closer to the needle point
-// (closest approach per episode, mean over 20 episodes) than `her` with the same budget and seed,
-// and on average over the seeds within 3/4 of her's distance. Measured (priors trained with
-// stage 1's smaller target smoothing): ours 0.053 / 0.028 m, her 0.068 / 0.066 m. The lift
-// comparison the issue asks for does not hold at this budget — neither variant lifts the needle
-// in any evaluation episode (the prior's preload lifts it in 0-5 % of episodes) — so it is not
-// asserted; the test prints the rates.
+// Learning, stage 2, two tests.
+//
+// First: with a small NeedleReach prior trained here, `ours` (prior preload + prior critic
+// guidance) transfers the reaching skill to a smoke-sized NeedlePickAndPlace run. With each of
+// two seeds, against `her` with the same budget and seed:
+//   - its training episodes (the prior's preload and its own exploration) lift the needle in a
+//     clearly larger share: measured 13 % / 14 % of 200 episodes against her's 0 % / 0 %;
+//   - its deterministic policy brings the tip closer to the needle point (closest approach per
+//     episode, mean over 20 episodes), and on average within 3/4 of her's distance: measured
+//     0.044 / 0.036 m against 0.064 / 0.071 m.
+// The prior reaches to NeedleReach's own 0.8 mm, not the smoke preset's loosened 5 mm: the
+// assisted grasp needs the needle point within 1.6 mm, and a 5 mm prior's preload lifted the
+// needle in 0-5 % of episodes. What the issue asked for, the needle lifted in a larger share of
+// *evaluation* episodes, does not happen at a CI budget: there ours lifts in 0-5 % of evaluation
+// episodes, like her. Measured with the smoke nets, ours' deterministic policy took to lifting
+// only after 110k-240k steps (eval lift 0.35 at 240k of 300k steps; 0.45 at 120k with 4 updates a
+// step), 2-5 CPU-minutes a run, and not at all in 150k steps with two of three priors. So the
+// evaluation lift rates are printed, not asserted; the study (learner/studies) shows the rest.
 //
 // Second test: the stage-2 learner itself learns pick-and-place when its buffer holds grasps.
 // `her_demo` (planner preload) on the smoke preset lifts and places the needle in most
@@ -61,50 +70,63 @@ double MeanClosestApproachM(Trainer& trainer, const Config& c, int episodes) {
   return sum / episodes;
 }
 
-TEST(TransferLearning, OursReachesTheNeedleCloserThanHer) {
-  // The prior: smoke-sized NeedleReach.
+TEST(TransferLearning, OursLiftsInMoreTrainingEpisodesAndReachesCloserThanHer) {
+  // The prior: smoke-sized NeedleReach, to NeedleReach's own success threshold.
   Collected prior;
-  const RunResult p =
-      RunJob({.spec = {{"stage", "prior"},
-                       {"preset", "smoke"},
-                       {"seed", 1},
-                       {"config", {{"total_steps", 6000}, {"preload_steps", 1000}}}},
-              .episode_log = TempLog("transfer_prior")},
-             prior.Hooks());
+  const RunResult p = RunJob({.spec = {{"stage", "prior"},
+                                       {"preset", "smoke"},
+                                       {"seed", 1},
+                                       {"config",
+                                        {{"total_steps", 40000},
+                                         {"preload_steps", 1000},
+                                         {"success_threshold_m", 0.0008}}}},
+                              .episode_log = TempLog("transfer_prior")},
+                             prior.Hooks());
   ASSERT_EQ(p.outcome, RunOutcome::kSucceeded) << p.error_message;
   std::printf("prior success %.2f\n", p.result["final_success"].get<double>());
 
-  // Each variant with the same two seeds; the closest approach averaged over both.
-  double closest[2] = {0, 0};
-  std::array<std::array<double, 2>, 2> per_seed{};
+  // Each variant with the same two seeds.
   const char* const variants[] = {"ours", "her"};
+  std::array<std::array<double, 2>, 2> closest{}, lifted{};
   for (int v = 0; v < 2; ++v) {
     for (int k = 0; k < 2; ++k) {
       const uint64_t seed = 2 + k;
       Config c = *Preset("smoke", "target");
       ApplyVariant(variants[v], c);
-      c.total_steps = 10000;
-      c.preload_steps = 2000;
-      c.max_steps = 50;
-      c.eval_every = 10000;
+      c.total_steps = 20000;
+      c.preload_steps = 5000;
+      c.eval_every = 20000;
       Trainer trainer(PickAndPlace(c), PickAndPlace(c), c, seed, /*channel=*/1, variants[v]);
       auto loaded = LoadPrior(prior.last_checkpoint);
       ASSERT_TRUE(std::holds_alternative<Prior>(loaded));
       trainer.SetPrior(std::move(std::get<Prior>(loaded).agent));
-      const TrainResult r = trainer.Run({});
+      int episodes = 0, lifts = 0;
+      const TaskSpec spec = PickAndPlace(c)->spec();
+      TrainerHooks hooks;
+      hooks.on_episode = [&](const Episode& e) {
+        ++episodes;
+        lifts += Trainer::NeedleLifted(spec, e);
+      };
+      const TrainResult r = trainer.Run(hooks);
       ASSERT_EQ(r.outcome, TrainOutcome::kFinished) << r.message;
-      const double approach = MeanClosestApproachM(trainer, c, 20);
-      closest[v] += approach / 2;
-      per_seed[v][k] = approach;
+      ASSERT_GT(episodes, 0);
+      lifted[v][k] = static_cast<double>(lifts) / episodes;
+      closest[v][k] = MeanClosestApproachM(trainer, c, 20);
       const nlohmann::json summary = trainer.Summary();
       std::printf(
-          "%s seed %d: closest approach %.4f m, eval lift rate %.2f, preload lift rate %.2f\n",
-          variants[v], static_cast<int>(seed), approach, summary["final_lift_rate"].get<double>(),
-          summary["preload_lift_rate"].get<double>());
+          "%s seed %d: training episodes lifted %.3f (%d of %d; preload %.2f), closest approach "
+          "%.4f m, eval lift rate %.2f\n",
+          variants[v], static_cast<int>(seed), lifted[v][k], lifts, episodes,
+          summary["preload_lift_rate"].get<double>(), closest[v][k],
+          summary["final_lift_rate"].get<double>());
     }
   }
-  for (int k = 0; k < 2; ++k) EXPECT_LT(per_seed[0][k], per_seed[1][k]) << "seed " << 2 + k;
-  EXPECT_LT(closest[0], 0.75 * closest[1]);
+  for (int k = 0; k < 2; ++k) {
+    EXPECT_GE(lifted[0][k], 0.04) << "seed " << 2 + k;
+    EXPECT_GE(lifted[0][k], 3 * lifted[1][k] + 0.03) << "seed " << 2 + k;
+    EXPECT_LT(closest[0][k], closest[1][k]) << "seed " << 2 + k;
+  }
+  EXPECT_LT(closest[0][0] + closest[0][1], 0.75 * (closest[1][0] + closest[1][1]));
 }
 
 TEST(TransferLearning, PlannerDemosTeachPickAndPlaceWhereHerAloneNeverLifts) {
