@@ -1,8 +1,11 @@
-// RunCommand (slurm_executor.h): fork/exec with the three standard streams on pipes, fed and
-// drained with poll() so neither side can block the other, bounded in time.
+// RunCommand (slurm_executor.h): posix_spawnp with the three standard streams on pipes, fed
+// and drained with poll() so neither side can block the other, bounded in time. posix_spawn, not
+// fork + exec: the daemon has many threads, and between fork and exec a child may call only
+// async-signal-safe functions (execvp's PATH search allocates).
 #include <fcntl.h>
 #include <poll.h>
 #include <signal.h>
+#include <spawn.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -44,23 +47,28 @@ CommandResult RunCommand(const std::vector<std::string>& argv, const std::string
   std::vector<char*> args;
   for (const std::string& a : argv) args.push_back(const_cast<char*>(a.c_str()));
   args.push_back(nullptr);
-  pid_t pid = ::fork();
-  if (pid < 0) return {127, "", "fork failed: " + std::string(std::strerror(errno))};
-  if (pid == 0) {
-    // The child: the pipes become its standard streams; the daemon's blocked signals are
-    // unblocked so that the tool behaves as if started from a shell.
-    sigset_t none;
-    sigemptyset(&none);
-    pthread_sigmask(SIG_SETMASK, &none, nullptr);
-    ::signal(SIGPIPE, SIG_DFL);
-    ::dup2(in.fd[0], 0);
-    ::dup2(out.fd[1], 1);
-    ::dup2(err.fd[1], 2);
-    ::execvp(args[0], args.data());
-    const char* msg = "cannot execute ";
-    (void)!::write(2, msg, std::strlen(msg));
-    (void)!::write(2, args[0], std::strlen(args[0]));
-    ::_exit(127);
+  // The child: the pipes become its standard streams; the daemon's blocked signals are
+  // unblocked and SIGPIPE is default again, so the tool behaves as if started from a shell.
+  posix_spawn_file_actions_t actions;
+  posix_spawnattr_t attr;
+  posix_spawn_file_actions_init(&actions);
+  posix_spawnattr_init(&attr);
+  posix_spawn_file_actions_adddup2(&actions, in.fd[0], 0);
+  posix_spawn_file_actions_adddup2(&actions, out.fd[1], 1);
+  posix_spawn_file_actions_adddup2(&actions, err.fd[1], 2);
+  sigset_t none, pipe_default;
+  sigemptyset(&none);
+  sigemptyset(&pipe_default);
+  sigaddset(&pipe_default, SIGPIPE);
+  posix_spawnattr_setsigmask(&attr, &none);
+  posix_spawnattr_setsigdefault(&attr, &pipe_default);
+  posix_spawnattr_setflags(&attr, POSIX_SPAWN_SETSIGMASK | POSIX_SPAWN_SETSIGDEF);
+  pid_t pid = 0;
+  const int spawned = ::posix_spawnp(&pid, args[0], &actions, &attr, args.data(), environ);
+  posix_spawn_file_actions_destroy(&actions);
+  posix_spawnattr_destroy(&attr);
+  if (spawned != 0) {
+    return {127, "", "cannot execute " + argv[0] + ": " + std::string(std::strerror(spawned))};
   }
   in.Close(0);
   out.Close(1);

@@ -2,8 +2,10 @@
 // executor's command runner that answers sbatch, squeue and scancel as the real tools do.
 #include "server/slurm_executor.h"
 
+#include <signal.h>
 #include <unistd.h>
 
+#include <cstdio>
 #include <filesystem>
 #include <map>
 #include <string>
@@ -370,7 +372,26 @@ TEST(RunCommand, FeedsStdinAndCapturesBothStreams) {
   EXPECT_EQ(r.exit_code, 3);
   EXPECT_EQ(r.out, "hello\n");
   EXPECT_EQ(r.err, "oops\n");
-  EXPECT_EQ(RunCommand({"/nonexistent/tool"}, "").exit_code, 127);
+  const CommandResult missing = RunCommand({"/nonexistent/tool"}, "");
+  EXPECT_EQ(missing.exit_code, 127);
+  EXPECT_NE(missing.err.find("cannot execute /nonexistent/tool"), std::string::npos) << missing.err;
+}
+
+TEST(RunCommand, TheToolStartsWithNoSignalBlockedAndSigpipeDefault) {
+  // The daemon blocks signals in its threads and ignores SIGPIPE; a tool must not inherit that.
+  sigset_t block, old;
+  sigemptyset(&block);
+  sigaddset(&block, SIGTERM);
+  sigaddset(&block, SIGINT);
+  ASSERT_EQ(pthread_sigmask(SIG_BLOCK, &block, &old), 0);
+  const CommandResult r = RunCommand({"grep", "-E", "^Sig(Blk|Ign)", "/proc/self/status"}, "");
+  pthread_sigmask(SIG_SETMASK, &old, nullptr);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  unsigned long long blocked = ~0ull, ignored = ~0ull;
+  ASSERT_EQ(std::sscanf(r.out.c_str(), "SigBlk: %llx SigIgn: %llx", &blocked, &ignored), 2)
+      << r.out;
+  EXPECT_EQ(blocked, 0u) << r.out;
+  EXPECT_EQ(ignored & (1ull << (SIGPIPE - 1)), 0u) << r.out;
 }
 
 }  // namespace
