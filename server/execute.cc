@@ -37,9 +37,8 @@ std::string ReadCheckpoint(const WorkerOptions& options, const CheckpointRow& ro
   return std::move(*bytes);
 }
 
-// The checkpoint a spec reference names: {"job": id} (its best evaluated, see
-// Store::BestCheckpoint) or
-// {"checkpoint": id}.
+// The checkpoint a spec reference names, {"job": id} (its best-evaluated one, see
+// Store::BestCheckpoint) or {"checkpoint": id}; the job it is for records which as an event.
 std::string Referenced(Store& store, const WorkerOptions& options, const json& ref,
                        const std::string& what, int64_t for_job) {
   std::optional<CheckpointRow> row;
