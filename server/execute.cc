@@ -37,21 +37,19 @@ std::string ReadCheckpoint(const WorkerOptions& options, const CheckpointRow& ro
   return std::move(*bytes);
 }
 
-// The checkpoint a spec reference names, {"job": id} (its best-evaluated one, see
-// Store::BestCheckpoint) or {"checkpoint": id}; the job it is for records which as an event.
+// The checkpoint a spec reference names (Store::ReferencedCheckpoint); the job it is for records
+// which as an event.
 std::string Referenced(Store& store, const WorkerOptions& options, const json& ref,
                        const std::string& what, int64_t for_job) {
-  std::optional<CheckpointRow> row;
-  if (ref.contains("job") && ref["job"].is_number_integer()) {
-    row = store.BestCheckpoint(ref["job"].get<int64_t>());
-    if (!row)
-      throw JobFault{"io_error", what + ": job " + ref["job"].dump() + " has no checkpoint"};
-  } else if (ref.contains("checkpoint")) {
-    row = store.GetCheckpoint(ref["checkpoint"].get<int64_t>());
-    if (!row)
-      throw JobFault{"io_error", what + ": checkpoint " + ref["checkpoint"].dump() + " is gone"};
-  } else {
+  const bool by_job = ref.contains("job") && ref["job"].is_number_integer();
+  if (!by_job && !ref.contains("checkpoint")) {
     throw JobFault{"invalid_spec", what + ": no job or checkpoint named"};
+  }
+  const std::optional<CheckpointRow> row = store.ReferencedCheckpoint(ref);
+  if (!row) {
+    throw JobFault{"io_error",
+                   by_job ? what + ": job " + ref["job"].dump() + " has no checkpoint"
+                          : what + ": checkpoint " + ref["checkpoint"].dump() + " is gone"};
   }
   store.AddEvent(for_job, "info", what + ": " + CheckpointLabel(*row));
   return ReadCheckpoint(options, *row);

@@ -113,10 +113,7 @@ void Api::WorkStart(const httplib::Request& req, httplib::Response& res) {
   out["episode_log_bytes"] = ec ? 0 : log_bytes;
   if (auto latest = store_.LatestCheckpoint(job.id, false)) out["resume"] = CheckpointRef(*latest);
   if (job.kind == "target") {
-    const json& ref = job.spec["prior"];
-    std::optional<CheckpointRow> row;
-    if (ref.contains("job")) row = store_.BestCheckpoint(ref["job"].get<int64_t>());
-    if (ref.contains("checkpoint")) row = store_.GetCheckpoint(ref["checkpoint"].get<int64_t>());
+    const std::optional<CheckpointRow> row = store_.ReferencedCheckpoint(job.spec["prior"]);
     if (!row) throw ApiError(409, "prior_missing", "prior of job " + id + " has no checkpoint");
     store_.AddEvent(job.id, "info", "prior: " + CheckpointLabel(*row));
     out["prior"] = CheckpointRef(*row);

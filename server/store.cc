@@ -322,6 +322,16 @@ std::optional<CheckpointRow> Store::BestCheckpoint(int64_t job_id) {
   return LatestCheckpoint(job_id, true);
 }
 
+std::optional<CheckpointRow> Store::ReferencedCheckpoint(const nlohmann::json& ref) {
+  if (ref.contains("job") && ref["job"].is_number_integer()) {
+    return BestCheckpoint(ref["job"].get<int64_t>());
+  }
+  if (ref.contains("checkpoint") && ref["checkpoint"].is_number_integer()) {
+    return GetCheckpoint(ref["checkpoint"].get<int64_t>());
+  }
+  return std::nullopt;
+}
+
 std::vector<std::string> Store::MetricNames(int64_t job_id) {
   Conn db = Acquire();
   Stmt s(*db, "SELECT DISTINCT name FROM metrics WHERE job_id = ? ORDER BY name");

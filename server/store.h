@@ -163,6 +163,9 @@ class Store {
   // run's last checkpoint is not always its best (a fast prior evaluated 1.0 at 160k steps and
   // 0.32 at its final 200k).
   std::optional<CheckpointRow> BestCheckpoint(int64_t job_id);
+  // The checkpoint a spec reference names: {"job": id} its BestCheckpoint, {"checkpoint": id}
+  // that one; nothing when the reference names neither or the checkpoint is missing.
+  std::optional<CheckpointRow> ReferencedCheckpoint(const nlohmann::json& ref);
   std::vector<std::string> MetricNames(int64_t job_id);
   // Points of one series with from <= step <= to, in step order.
   void ScanMetrics(int64_t job_id, const std::string& name, int64_t from, int64_t to,
