@@ -34,6 +34,12 @@ if(NOT HTTPLIB_FOUND)
   needlerl_missing("cpp-httplib" "libcpp-httplib-dev")
 endif()
 
+# The learner's float32 products, and the GEMM yardstick of its benchmark.
+pkg_check_modules(OPENBLAS QUIET IMPORTED_TARGET openblas)
+if(NOT OPENBLAS_FOUND)
+  needlerl_missing("OpenBLAS" "libopenblas-dev")
+endif()
+
 find_package(nlohmann_json 3 QUIET)
 if(NOT nlohmann_json_FOUND)
   needlerl_missing("nlohmann-json" "nlohmann-json3-dev")

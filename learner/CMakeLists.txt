@@ -4,6 +4,8 @@ add_library(needlerl_learner
   checkpoint.cc
   config.cc
   job.cc
+  kernels.cc
+  kernels_amx.cc
   needle_task.cc
   replay.cc
   stats.cc
@@ -16,7 +18,14 @@ add_library(needlerl_learner
   version.cc
 )
 target_include_directories(needlerl_learner PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(needlerl_learner PUBLIC needlerl_sim Eigen3::Eigen nlohmann_json::nlohmann_json Threads::Threads)
+target_link_libraries(needlerl_learner PUBLIC needlerl_sim Eigen3::Eigen nlohmann_json::nlohmann_json Threads::Threads
+                      PRIVATE PkgConfig::OPENBLAS)
+# The AMX kernels are compiled alone with the instructions they use and run only where the CPU
+# has them (kernels.cc asks first), so the rest of the learner does not depend on them.
+set_source_files_properties(kernels_amx.cc PROPERTIES COMPILE_OPTIONS
+  "-mamx-tile;-mamx-bf16;-mavx512f;-mavx512bw;-mavx512vl;-mavx512bf16")
+# Adam's sqrt vectorizes only without errno (nothing here reads errno).
+target_compile_options(needlerl_learner PRIVATE -fno-math-errno)
 # The bench reports whether this build targets the host's vector instructions.
 if(NEEDLERL_NATIVE)
   target_compile_definitions(needlerl_learner PRIVATE NEEDLERL_MARCH_NATIVE=1)

@@ -1,11 +1,32 @@
-// `needlerl bench learner`: TD3 updates/s for 3x256 networks at batch 256 and 2048, one thread,
-// with achieved GFLOP/s next to a plain Eigen GEMM of the same shapes, as one JSON object.
+// `needlerl bench learner`: TD3 updates per second of the exact update a training run does
+// (Trainer::TrainUpdates: HER sampling, then Td3::Update, timed by the trainer's own counters
+// behind perf/updates_per_s) on the fast preset's NeedleReach trainer (3 × 256, twin critics),
+// at batch 256 and 2048, on 1 and 2 threads, in both precisions; next to the machine's yardstick,
+// a float32 GEMM of 256 × 256 × 256 through the BLAS, measured in the same run. One JSON object:
+//   {"threads", "isa", "blas", "gemm_gflops", "amx_gemm_gflops", "default_precision",
+//    "cases": [{"precision", "batch", "threads", "updates_per_s", "sample_us", "gflops",
+//               "gemm_fraction", "gflop_per_update"}]}
 #ifndef NEEDLERL_LEARNER_BENCH_H_
 #define NEEDLERL_LEARNER_BENCH_H_
 
+#include <cstdint>
 #include <ostream>
 
 namespace needlerl::learner {
+
+class Trainer;
+
+// What one timing of a trainer's updates measured, from its PerfCounters.
+struct UpdateTiming {
+  int64_t updates = 0;
+  double busy_s = 0;    // sampling + updating
+  double sample_s = 0;  // sampling alone
+  double updates_per_s() const { return busy_s > 0 ? updates / busy_s : 0; }
+};
+
+// Runs trainer.TrainUpdates in chunks until at least min_seconds of update time have passed
+// (at least one chunk), after a short warm-up; the trainer's buffer must hold episodes.
+UpdateTiming TimeUpdates(Trainer& trainer, double min_seconds);
 
 // Runs the benchmark and writes its JSON object to `out`; returns a process exit code.
 int RunBench(std::ostream& out);

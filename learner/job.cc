@@ -39,6 +39,8 @@ std::variant<std::unique_ptr<GoalTask>, std::string> MakeTask(const nlohmann::js
                          .max_steps = static_cast<int>(config.max_steps)});
 }
 
+}  // namespace
+
 // A trainer for a normalized spec (the target stage learns channel 1, g2), or an error message.
 std::variant<std::unique_ptr<Trainer>, std::string> MakeTrainer(const nlohmann::json& spec) {
   const std::string stage = spec.value("stage", "prior");
@@ -55,6 +57,8 @@ std::variant<std::unique_ptr<Trainer>, std::string> MakeTrainer(const nlohmann::
                                    config, spec["seed"].get<uint64_t>(),
                                    /*channel=*/stage == "target" ? 1 : 0, spec.dump());
 }
+
+namespace {
 
 bool ReadFile(const std::filesystem::path& path, std::string& out) {
   std::ifstream in(path, std::ios::binary);

@@ -12,6 +12,7 @@
 #include <cstdint>
 #include <filesystem>
 #include <functional>
+#include <memory>
 #include <optional>
 #include <span>
 #include <string>
@@ -98,6 +99,10 @@ struct RunResult {
 // fails with reason "invalid_spec" and a message saying which); its variant's preload source,
 // guidance and BC are in its normalized config (learner/config.h).
 RunResult RunJob(const RunRequest& request, const RunHooks& hooks);
+
+// The trainer a normalized spec (NormalizeSpec's output) runs, or an error message; for
+// benchmarks and tests that drive a Trainer directly.
+std::variant<std::unique_ptr<class Trainer>, std::string> MakeTrainer(const nlohmann::json& spec);
 
 // Whether a prior with task shape `prior` can guide a target of shape `target`: std::nullopt, or
 // an error naming both shapes.

@@ -9,16 +9,23 @@
 // its gradients in a second vector of the same shape, so Adam, Polyak averaging and checkpoints
 // each touch one contiguous block.
 //
+// Products: in float, every layer's product goes through kernels::Gemm (the machine's BLAS in
+// float32, or bf16 on AMX tiles; set_precision) with the bias and ReLU fused into it, and the
+// ReLU's backward mask into the input-gradient product; in double (the gradient checks) through
+// Eigen, in the same order of operations.
+//
 // Thread safety: none of these classes is thread-safe; each run owns its own.
 #ifndef NEEDLERL_LEARNER_MLP_H_
 #define NEEDLERL_LEARNER_MLP_H_
 
 #include <cmath>
 #include <cstdint>
+#include <type_traits>
 #include <vector>
 
 #include <Eigen/Core>
 
+#include "learner/kernels.h"
 #include "learner/rng.h"
 
 namespace needlerl::learner {
@@ -72,6 +79,12 @@ class Mlp {
   }
 
   const MlpShape& shape() const { return shape_; }
+  // The precision and threads of the float products (see kernels.h); double ignores them.
+  void set_precision(kernels::Precision precision, int threads = 1) {
+    precision_ = precision;
+    threads_ = threads;
+  }
+  kernels::Precision precision() const { return precision_; }
   int num_layers() const { return static_cast<int>(w_offset_.size()); }
   int input_dim() const { return dims_.front(); }
   int output_dim() const { return dims_.back(); }
@@ -106,15 +119,20 @@ class Mlp {
     for (int i = 0; i < layers; ++i) {
       Matrix& z = cache.act[i + 1];
       z.resize(dims_[i + 1], x.cols());
-      z.noalias() = W(i) * cache.act[i];  // (out × in)(in × B)
-      const auto bias = B(i);
-      if (i + 1 < layers) {
-        z = (z.colwise() + bias).cwiseMax(S(0));  // ReLU(W x + b)
-      } else if (shape_.output == OutputKind::kTanh) {
-        const S scale = static_cast<S>(shape_.output_scale);
-        z = ((z.colwise() + bias).array().tanh() * scale).matrix();  // scale · tanh(W x + b)
+      const bool hidden = i + 1 < layers;
+      if constexpr (std::is_same_v<S, float>) {
+        // z = W x + b (out × in)(in × B), and ReLU for hidden layers, in one product.
+        kernels::Gemm(precision_, kernels::Op::kN, kernels::Op::kN, dims_[i + 1], x.cols(),
+                      dims_[i], W(i).data(), dims_[i + 1], cache.act[i].data(), dims_[i], z.data(),
+                      dims_[i + 1], {.bias = B(i).data(), .relu = hidden}, threads_);
       } else {
-        z.colwise() += bias;
+        z.noalias() = W(i) * cache.act[i];  // (out × in)(in × B)
+        z.colwise() += B(i);
+        if (hidden) z = z.cwiseMax(S(0));  // ReLU(W x + b)
+      }
+      if (!hidden && shape_.output == OutputKind::kTanh) {
+        const S scale = static_cast<S>(shape_.output_scale);
+        z = (z.array().tanh() * scale).matrix();  // scale · tanh(W x + b)
       }
     }
     return cache.act.back();
@@ -139,17 +157,32 @@ class Mlp {
     }
     for (int i = layers - 1; i >= 0; --i) {
       Matrix& gz = cache.grad[i + 1];  // dL/dz_i, out × B
+      const int out = dims_[i + 1], in = dims_[i], batch = static_cast<int>(gz.cols());
       if (want_param_grad) {
-        dW(i).noalias() = gz * cache.act[i].transpose();  // dL/dW = dL/dz · xᵀ
-        dB(i) = gz.rowwise().sum();                       // dL/db = Σ_batch dL/dz
+        if constexpr (std::is_same_v<S, float>) {
+          // dL/dW = dL/dz · xᵀ: (out × B)(B × in).
+          kernels::Gemm(precision_, kernels::Op::kN, kernels::Op::kT, out, in, batch, gz.data(),
+                        out, cache.act[i].data(), in, dW(i).data(), out, {}, threads_);
+        } else {
+          dW(i).noalias() = gz * cache.act[i].transpose();  // dL/dW = dL/dz · xᵀ
+        }
+        dB(i) = gz.rowwise().sum();  // dL/db = Σ_batch dL/dz
       }
       if (i == 0 && !want_input_grad) break;
       Matrix& gx = cache.grad[i];
-      gx.resize(dims_[i], gz.cols());
-      gx.noalias() = W(i).transpose() * gz;  // dL/dx = Wᵀ · dL/dz
-      if (i > 0) {
-        // ReLU: dL/dz = dL/dh where h > 0, else 0 (h is the layer's output act[i]).
-        gx = (cache.act[i].array() > S(0)).select(gx, S(0));
+      gx.resize(in, batch);
+      if constexpr (std::is_same_v<S, float>) {
+        // dL/dx = Wᵀ · dL/dz: (in × out)(out × B); below the first layer, masked by ReLU's
+        // derivative (dL/dz = dL/dh where h = act[i] > 0, else 0).
+        kernels::Gemm(precision_, kernels::Op::kT, kernels::Op::kN, in, batch, out, W(i).data(),
+                      out, gz.data(), out, gx.data(), in,
+                      {.mask = i > 0 ? cache.act[i].data() : nullptr}, threads_);
+      } else {
+        gx.noalias() = W(i).transpose() * gz;  // dL/dx = Wᵀ · dL/dz
+        if (i > 0) {
+          // ReLU: dL/dz = dL/dh where h > 0, else 0 (h is the layer's output act[i]).
+          gx = (cache.act[i].array() > S(0)).select(gx, S(0));
+        }
       }
     }
   }
@@ -161,6 +194,8 @@ class Mlp {
   std::vector<int64_t> b_offset_;
   Vector params_;
   Vector grads_;
+  kernels::Precision precision_ = kernels::Precision::kFp32;
+  int threads_ = 1;
 };
 
 // Adam with its own step counter: bias correction advances once per Step.
@@ -185,9 +220,17 @@ class Adam {
     const S c1 = static_cast<S>(1.0 / (1.0 - std::pow(config_.beta1, static_cast<double>(t_))));
     const S c2 = static_cast<S>(1.0 / (1.0 - std::pow(config_.beta2, static_cast<double>(t_))));
     const S lr = static_cast<S>(config_.lr), eps = static_cast<S>(config_.eps);
-    m_ = b1 * m_ + (S(1) - b1) * grads;
-    v_ = b2 * v_ + (S(1) - b2) * grads.cwiseAbs2();
-    params.array() -= lr * (m_.array() * c1) / ((v_.array() * c2).sqrt() + eps);
+    // One pass over the four arrays (they do not all fit in cache at once).
+    S* p = params.data();
+    const S* g = grads.data();
+    S* m = m_.data();
+    S* v = v_.data();
+    const int64_t size = params.size();
+    for (int64_t i = 0; i < size; ++i) {
+      m[i] = b1 * m[i] + (S(1) - b1) * g[i];
+      v[i] = b2 * v[i] + (S(1) - b2) * (g[i] * g[i]);
+      p[i] -= lr * (m[i] * c1) / (std::sqrt(v[i] * c2) + eps);
+    }
   }
 
   int64_t step() const { return t_; }

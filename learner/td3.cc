@@ -45,6 +45,10 @@ Td3::Td3(const TaskSpec& spec, const Td3Params& params, uint64_t init_seed)
       actor_adam_(actor_.params().size(), {.lr = params.actor_lr}),
       critic_adam_{Adam<float>(critic_[0].params().size(), {.lr = params.critic_lr}),
                    Adam<float>(critic_[1].params().size(), {.lr = params.critic_lr})} {
+  for (Mlp<float>* net : {&actor_, &actor_target_, &critic_[0], &critic_[1], &critic_target_[0],
+                          &critic_target_[1]}) {
+    net->set_precision(params.precision, params.threads);
+  }
   Rng rng(init_seed);
   actor_.Init(rng);
   critic_[0].Init(rng);

@@ -36,6 +36,8 @@ struct Td3Params {
   double actor_lr = 1e-3;
   double critic_lr = 1e-3;
   double action_l2 = 1.0;  // weight of the action magnitude penalty in the actor loss
+  kernels::Precision precision = kernels::Precision::kFp32;  // of every network's products
+  int threads = 1;                                           // threads of each product
 };
 
 // An extra actor-loss term: given the batch and the actor's actions (action_dim × B), adds its

@@ -23,6 +23,8 @@ Td3Params AgentParams(const Config& c) {
   p.actor_lr = c.actor_lr;
   p.critic_lr = c.critic_lr;
   p.action_l2 = c.action_l2;
+  p.precision = kernels::ParsePrecision(c.precision).value_or(kernels::Precision::kFp32);
+  p.threads = static_cast<int>(c.threads);
   return p;
 }
 
@@ -135,17 +137,24 @@ void Trainer::UpdateNormalizer(const Episode& e) {
   agent_.normalizer().RecomputeStats();
 }
 
-std::optional<std::string> Trainer::Train(int updates) {
+std::optional<std::string> Trainer::TrainUpdates(int updates) {
   // Stage 2: ε for this episode's updates (0 without guidance: the prior critic is then only
   // evaluated, for train/prior_q).
   if (guidance_) guidance_->set_epsilon(config_.prior_guidance ? Epsilon() : 0.0);
   const int batch_size = static_cast<int>(config_.batch_size);
   for (int i = 0; i < updates; ++i) {
+    // Sample (HER relabelling included), then update; each timed for perf/.
+    const auto t0 = std::chrono::steady_clock::now();
     buffer_.Sample(*task_, channel_, batch_size, future_p_, sample_rng_, batch_);
     const bool bc = demo_ && demo_->num_episodes() > 0;
     if (bc) demo_->Sample(*task_, channel_, batch_size, future_p_, sample_rng_, demo_batch_);
+    const auto t1 = std::chrono::steady_clock::now();
     const UpdateStats stats =
         agent_.Update(batch_, noise_rng_, guidance_.get(), bc ? &bc_ : nullptr);
+    const auto t2 = std::chrono::steady_clock::now();
+    perf_.sample_s += std::chrono::duration<double>(t1 - t0).count();
+    perf_.update_s += std::chrono::duration<double>(t2 - t1).count();
+    ++perf_.updates;
     // A non-finite loss or Q ends the run: name the quantity and where.
     const auto bad = [&](const char* what, double value) -> std::optional<std::string> {
       if (std::isfinite(value)) return std::nullopt;
@@ -172,7 +181,8 @@ std::optional<std::string> Trainer::Train(int updates) {
 TrainResult Trainer::Run(const TrainerHooks& hooks) {
   const auto start = std::chrono::steady_clock::now();
   auto window_start = start;
-  int64_t window_steps = env_steps_, window_updates = agent_.updates();
+  int64_t window_steps = env_steps_;
+  PerfCounters window_perf = perf_;
   const auto checkpoint = [&](std::string_view kind) {
     const double saved = wall_s_;
     wall_s_ += Seconds(start);
@@ -208,22 +218,31 @@ TrainResult Trainer::Run(const TrainerHooks& hooks) {
       update_credit_ += config_.updates_per_step * length;
       const int updates = static_cast<int>(update_credit_);
       update_credit_ -= updates;
-      if (auto diverged = Train(updates)) return {TrainOutcome::kDiverged, *diverged};
+      if (auto diverged = TrainUpdates(updates)) return {TrainOutcome::kDiverged, *diverged};
     }
 
     // Evaluate every eval_every steps and report.
     if (env_steps_ >= next_eval_) {
       while (next_eval_ <= env_steps_) next_eval_ += config_.eval_every;
+      // Updates per second of update time (sampling included; what `needlerl bench learner`
+      // measures), the time per update spent sampling, and the share of wall time in updates.
       const double window_s = std::max(Seconds(window_start), 1e-9);
+      const int64_t updates = perf_.updates - window_perf.updates;
+      const double sample_s = perf_.sample_s - window_perf.sample_s;
+      const double busy_s = sample_s + perf_.update_s - window_perf.update_s;
       std::vector<Metric> perf = {
           {env_steps_, "perf/env_steps_per_s", (env_steps_ - window_steps) / window_s},
-          {env_steps_, "perf/updates_per_s", (agent_.updates() - window_updates) / window_s},
           {env_steps_, "perf/wall_s", wall_s_ + Seconds(start)}};
+      if (updates > 0) {
+        perf.push_back({env_steps_, "perf/updates_per_s", updates / std::max(busy_s, 1e-9)});
+        perf.push_back({env_steps_, "perf/sample_us", 1e6 * sample_s / updates});
+        perf.push_back({env_steps_, "perf/update_share", busy_s / window_s});
+      }
       EmitEvaluation(hooks);
       if (hooks.on_metrics) hooks.on_metrics(perf);
       window_start = std::chrono::steady_clock::now();
       window_steps = env_steps_;
-      window_updates = agent_.updates();
+      window_perf = perf_;
     }
     if (hooks.on_progress) hooks.on_progress(env_steps_, config_.total_steps);
     if (env_steps_ >= next_checkpoint_) {

@@ -71,6 +71,13 @@ struct TrainerHooks {
 
 enum class TrainOutcome { kFinished, kStopped, kDiverged };
 
+// Where a run's update time went, since the trainer was made (not checkpointed).
+struct PerfCounters {
+  int64_t updates = 0;  // TD3 updates done by TrainUpdates
+  double sample_s = 0;  // seconds sampling their batches (HER relabelling included)
+  double update_s = 0;  // seconds in Td3::Update
+};
+
 struct TrainResult {
   TrainOutcome outcome = TrainOutcome::kFinished;
   std::string message;  // for kDiverged: the step and the quantity
@@ -102,6 +109,12 @@ class Trainer {
   void RestoreEpisode(Episode episode);
   int64_t episodes_stored() const { return episodes_stored_; }
 
+  // `updates` TD3 updates, each on a fresh HER batch (and demo batch with BC), exactly as Run
+  // does between episodes; an error message names a non-finite loss. Needs a non-empty buffer.
+  // needlerl bench learner times this.
+  std::optional<std::string> TrainUpdates(int updates);
+  const PerfCounters& perf() const { return perf_; }
+
   int64_t env_steps() const { return env_steps_; }
   Td3& agent() { return agent_; }
   HerBuffer& buffer() { return buffer_; }
@@ -126,7 +139,6 @@ class Trainer {
   // Stores a collected or restored episode that ended at env step `end_step` (and, if it was
   // preloaded, into the demo buffer).
   void StoreEpisode(Episode episode, bool preloaded, int64_t end_step);
-  std::optional<std::string> Train(int updates);
   void AddStage2Metrics(std::vector<Metric>& metrics);
   void EmitEvaluation(const TrainerHooks& hooks);
   void SaveStage2(ByteWriter& out) const;
@@ -171,6 +183,7 @@ class Trainer {
   // the episode log on resume, so it is not checkpointed.
   std::vector<std::pair<int64_t, bool>> explore_lifts_;
   EvalResult last_eval_;
+  PerfCounters perf_;
 };
 
 }  // namespace needlerl::learner

@@ -41,22 +41,43 @@ namespace {
 using test_support::RandomBatch;
 using test_support::Spec;
 
+// Allocations of 12 updates after the first two (the critic-only and the actor step have then
+// both run once at this batch size).
+int64_t AllocationsOfUpdates(Td3& agent, int batch_size) {
+  Rng rng(2), noise(3);
+  const Batch batch = RandomBatch(batch_size, rng);
+  agent.Update(batch, noise);
+  agent.Update(batch, noise);
+  const int64_t before = g_allocations.load();
+  for (int i = 0; i < 12; ++i) agent.Update(batch, noise);
+  return g_allocations.load() - before;
+}
+
+// In bf16 on AMX every product is ours, so a step allocates nothing at all.
 TEST(Td3, TrainingStepAllocatesNothingAfterWarmUp) {
 #if !NEEDLERL_COUNT_MALLOC
   GTEST_SKIP() << "malloc is AddressSanitizer's in this build";
 #else
-  Td3 agent(Spec(), {.hidden = {32, 32}}, 1);
-  Rng rng(2), noise(3);
-  const Batch batch = RandomBatch(64, rng);
-  agent.Update(batch, noise);
-  agent.Update(batch, noise);  // both the critic-only and the actor step have run once
-  const int64_t before = g_allocations.load();
-  for (int i = 0; i < 10; ++i) agent.Update(batch, noise);
-  EXPECT_EQ(g_allocations.load() - before, 0);
+  if (!kernels::AmxActive()) GTEST_SKIP() << "bf16 goes through the BLAS here: " << kernels::Isa();
+  Td3 agent(Spec(), {.hidden = {32, 32}, .precision = kernels::Precision::kBf16}, 1);
+  EXPECT_EQ(AllocationsOfUpdates(agent, 64), 0);
   // The counter does see Eigen's allocations: a new batch size resizes the work buffers.
-  const Batch other = RandomBatch(65, rng);
-  agent.Update(other, noise);
+  Rng rng(2), noise(3);
+  const int64_t before = g_allocations.load();
+  agent.Update(RandomBatch(65, rng), noise);
   EXPECT_GT(g_allocations.load() - before, 0);
+#endif
+}
+
+// In fp32 at the presets' sizes (3 × 256) neither our code nor OpenBLAS allocates. (OpenBLAS's
+// small-matrix kernels, which it takes for products of under about 64³, malloc a little on
+// every call; that is the library's, not ours.)
+TEST(Td3, Fp32TrainingStepAtPresetSizeAllocatesNothing) {
+#if !NEEDLERL_COUNT_MALLOC
+  GTEST_SKIP() << "malloc is AddressSanitizer's in this build";
+#else
+  Td3 agent(Spec(), {.hidden = {256, 256, 256}}, 1);
+  EXPECT_EQ(AllocationsOfUpdates(agent, 256), 0);
 #endif
 }
 

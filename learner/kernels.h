@@ -1,0 +1,71 @@
+// The learner's dense kernel: a column-major single-precision matrix product with a fused
+// epilogue (bias, ReLU, ReLU mask, accumulate), in one of two precisions:
+//
+//   kFp32  products in float32 through the machine's BLAS (OpenBLAS's sgemm).
+//   kBf16  operands rounded to bfloat16 (round to nearest even), products accumulated in
+//          float32. On a CPU with AMX (Intel Sapphire Rapids and later) the tiles' TDPBF16PS
+//          does the products; elsewhere the rounded operands go through sgemm, which gives the
+//          same products up to the order of float32 accumulation.
+//
+// Which hardware path a precision takes is chosen once per process (Isa()): AMX when the CPU
+// has it and the kernel grants the tile state, unless NEEDLERL_ISA names a lesser one
+// ("avx512", "avx2" or "generic": no AMX; OpenBLAS picks its own kernels for the CPU, and
+// OPENBLAS_CORETYPE forces one). With one thread and one path, the same inputs give the same
+// bits on every call.
+//
+// Threads: Gemm may run on `threads` threads of a process-wide pool (columns of C split into
+// contiguous ranges, each range computed exactly as one thread would, so the result does not
+// depend on the thread count). Gemm is safe to call from several threads at once; each caller
+// then shares the pool.
+#ifndef NEEDLERL_LEARNER_KERNELS_H_
+#define NEEDLERL_LEARNER_KERNELS_H_
+
+#include <cstdint>
+#include <optional>
+#include <string>
+#include <string_view>
+
+namespace needlerl::learner::kernels {
+
+enum class Precision { kFp32, kBf16 };
+enum class Op { kN, kT };  // use a matrix as stored, or its transpose
+
+// "fp32" / "bf16", and back (std::nullopt for another name).
+const char* PrecisionName(Precision precision);
+std::optional<Precision> ParsePrecision(std::string_view name);
+
+// What Gemm does to C after the product P = op(A) · op(B), per element (i, j):
+//   C = (accumulate ? C + P : P) + bias[i]; if relu, C = max(C, 0); if mask, C = 0 where
+//   mask(i, j) <= 0 (mask is m × n with C's leading dimension: ReLU's backward pass).
+struct Epilogue {
+  const float* bias = nullptr;  // m values, or none
+  bool relu = false;
+  const float* mask = nullptr;
+  bool accumulate = false;
+};
+
+// C (m × n, column-major, leading dimension ldc) = op(A) · op(B), then the epilogue. op(A) is
+// m × k: A is stored m × k (kN) or k × m (kT), column-major with leading dimension lda; op(B) is
+// k × n likewise. C may not alias A, B or the mask. threads >= 1.
+void Gemm(Precision precision, Op op_a, Op op_b, int m, int n, int k, const float* a, int lda,
+          const float* b, int ldb, float* c, int ldc, const Epilogue& epilogue = {},
+          int threads = 1);
+
+// Floating-point operations of one Gemm: 2·m·n·k.
+inline double GemmFlops(int m, int n, int k) { return 2.0 * m * n * k; }
+
+// The hardware path: "amx-bf16+avx512" (AMX tiles for bf16), or "avx512", "avx2", "generic"
+// (bf16 emulated on BLAS), after NEEDLERL_ISA.
+const std::string& Isa();
+// True when bf16 products run on AMX tiles in this process.
+bool AmxActive();
+// The BLAS library and its configuration, e.g. "OpenBLAS 0.3.21 DYNAMIC_ARCH ... SapphireRapids".
+std::string BlasName();
+
+// Plain sgemm through the BLAS (C = A · B, all column-major, no transposes), for benchmarks'
+// yardsticks.
+void BlasSgemm(int m, int n, int k, const float* a, const float* b, float* c);
+
+}  // namespace needlerl::learner::kernels
+
+#endif  // NEEDLERL_LEARNER_KERNELS_H_

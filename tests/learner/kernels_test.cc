@@ -1,0 +1,149 @@
+#include "learner/kernels.h"
+
+#include <cmath>
+#include <cstring>
+#include <tuple>
+#include <vector>
+
+#include <gtest/gtest.h>
+#include <Eigen/Core>
+
+#include "learner/rng.h"
+
+namespace needlerl::learner::kernels {
+namespace {
+
+using MatrixF = Eigen::MatrixXf;
+using MatrixD = Eigen::MatrixXd;
+
+MatrixF Random(int rows, int cols, Rng& rng) {
+  MatrixF m(rows, cols);
+  for (float& v : m.reshaped()) v = static_cast<float>(rng.Uniform(-1, 1));
+  return m;
+}
+
+// bf16 of x (round to nearest even, denormals to zero) as a double.
+double Bf16(float x) {
+  uint32_t u;
+  std::memcpy(&u, &x, sizeof(u));
+  if ((u & 0x7f800000u) == 0) return 0.0;
+  u = (u + 0x7fffu + ((u >> 16) & 1u)) & 0xffff0000u;
+  float r;
+  std::memcpy(&r, &u, sizeof(r));
+  return r;
+}
+
+MatrixD Rounded(const MatrixF& m, bool bf16) {
+  MatrixD d = m.cast<double>();
+  if (bf16) {
+    for (Eigen::Index i = 0; i < m.size(); ++i) d.data()[i] = Bf16(m.data()[i]);
+  }
+  return d;
+}
+
+// (m, n, k, op_a, op_b): the shapes of an MLP's forward, weight-gradient and input-gradient
+// products (first layers of 20 and 25 inputs, outputs of 5 and 1), and odd sizes around the
+// 16 / 32 tile edges.
+using Case = std::tuple<int, int, int, Op, Op>;
+const Case kCases[] = {
+    {256, 256, 256, Op::kN, Op::kN}, {256, 128, 20, Op::kN, Op::kN}, {5, 256, 256, Op::kN, Op::kN},
+    {1, 77, 256, Op::kN, Op::kN},    {256, 25, 256, Op::kN, Op::kT}, {5, 256, 256, Op::kN, Op::kT},
+    {25, 256, 256, Op::kT, Op::kN},  {256, 256, 1, Op::kT, Op::kN},  {17, 33, 47, Op::kT, Op::kT},
+    {48, 31, 63, Op::kN, Op::kT},    {33, 65, 17, Op::kT, Op::kN},
+};
+
+class GemmTest : public ::testing::TestWithParam<Precision> {};
+
+// Every case, with every epilogue, against the product of the (rounded) operands in double.
+TEST_P(GemmTest, MatchesTheProductOfTheRoundedOperandsInDouble) {
+  const Precision precision = GetParam();
+  const bool bf16 = precision == Precision::kBf16;
+  Rng rng(7);
+  for (const auto& [m, n, k, op_a, op_b] : kCases) {
+    SCOPED_TRACE(testing::Message() << m << "x" << n << "x" << k << " ta " << (op_a == Op::kT)
+                                    << " tb " << (op_b == Op::kT));
+    const MatrixF a = op_a == Op::kN ? Random(m, k, rng) : Random(k, m, rng);
+    const MatrixF b = op_b == Op::kN ? Random(k, n, rng) : Random(n, k, rng);
+    const MatrixF bias = Random(m, 1, rng);
+    const MatrixF mask = Random(m, n, rng);
+    const MatrixF start = Random(m, n, rng);
+    MatrixD ad = Rounded(a, bf16), bd = Rounded(b, bf16);
+    if (op_a == Op::kT) ad.transposeInPlace();
+    if (op_b == Op::kT) bd.transposeInPlace();
+    const MatrixD product = ad * bd;
+    const double tolerance = 1e-5 * std::sqrt(static_cast<double>(k)) + 1e-6;
+
+    for (int variant = 0; variant < 4; ++variant) {
+      Epilogue e;
+      MatrixD want = product;
+      MatrixF c = start;
+      if (variant == 1) {  // bias + ReLU (a hidden layer's forward pass)
+        e.bias = bias.data();
+        e.relu = true;
+        want = (product.colwise() + bias.cast<double>().col(0)).cwiseMax(0.0);
+      } else if (variant == 2) {  // ReLU mask (its backward pass)
+        e.mask = mask.data();
+        want = (mask.array() > 0).select(product, 0.0);
+      } else if (variant == 3) {  // accumulate
+        e.accumulate = true;
+        want = product + start.cast<double>();
+      }
+      Gemm(precision, op_a, op_b, m, n, k, a.data(), a.rows(), b.data(), b.rows(), c.data(), m, e);
+      const double error = (c.cast<double>() - want).cwiseAbs().maxCoeff();
+      EXPECT_LT(error, tolerance) << "epilogue variant " << variant;
+    }
+  }
+}
+
+// bf16 really rounds: its products differ from float32's by about 2⁻⁹ relative, not 2⁻²⁴.
+TEST(GemmPrecisionTest, Bf16RoundsTheOperandsAndFp32DoesNot) {
+  Rng rng(3);
+  const MatrixF a = Random(64, 64, rng), b = Random(64, 64, rng);
+  MatrixF c32(64, 64), c16(64, 64);
+  Gemm(Precision::kFp32, Op::kN, Op::kN, 64, 64, 64, a.data(), 64, b.data(), 64, c32.data(), 64);
+  Gemm(Precision::kBf16, Op::kN, Op::kN, 64, 64, 64, a.data(), 64, b.data(), 64, c16.data(), 64);
+  const MatrixD exact = a.cast<double>() * b.cast<double>();
+  EXPECT_LT((c32.cast<double>() - exact).cwiseAbs().maxCoeff(), 1e-4);
+  EXPECT_GT((c16.cast<double>() - exact).cwiseAbs().maxCoeff(), 1e-3);
+}
+
+// Splitting C's columns over threads computes every column as one thread would.
+TEST_P(GemmTest, TwoThreadsGiveTheBitsOfOne) {
+  const Precision precision = GetParam();
+  Rng rng(11);
+  for (const int n : {256, 2048, 40}) {
+    const MatrixF w = Random(256, 256, rng), x = Random(256, n, rng), bias = Random(256, 1, rng);
+    MatrixF one(256, n), two(256, n);
+    const Epilogue e{.bias = bias.data(), .relu = true};
+    Gemm(precision, Op::kN, Op::kN, 256, n, 256, w.data(), 256, x.data(), 256, one.data(), 256, e,
+         1);
+    Gemm(precision, Op::kN, Op::kN, 256, n, 256, w.data(), 256, x.data(), 256, two.data(), 256, e,
+         2);
+    EXPECT_EQ(std::memcmp(one.data(), two.data(), sizeof(float) * one.size()), 0) << "n " << n;
+  }
+}
+
+// The same inputs give the same bits on every call.
+TEST_P(GemmTest, IsDeterministic) {
+  Rng rng(5);
+  const MatrixF a = Random(256, 256, rng), b = Random(256, 300, rng);
+  MatrixF first(256, 300), again(256, 300);
+  Gemm(GetParam(), Op::kT, Op::kN, 256, 300, 256, a.data(), 256, b.data(), 256, first.data(), 256);
+  Gemm(GetParam(), Op::kT, Op::kN, 256, 300, 256, a.data(), 256, b.data(), 256, again.data(), 256);
+  EXPECT_EQ(std::memcmp(first.data(), again.data(), sizeof(float) * first.size()), 0);
+}
+
+INSTANTIATE_TEST_SUITE_P(Precisions, GemmTest,
+                         ::testing::Values(Precision::kFp32, Precision::kBf16),
+                         [](const auto& info) { return std::string(PrecisionName(info.param)); });
+
+TEST(KernelsTest, NamesTheIsaAndTheBlas) {
+  EXPECT_FALSE(Isa().empty());
+  EXPECT_NE(BlasName().find("OpenBLAS"), std::string::npos) << BlasName();
+  EXPECT_EQ(ParsePrecision("bf16"), Precision::kBf16);
+  EXPECT_EQ(ParsePrecision("fp32"), Precision::kFp32);
+  EXPECT_EQ(ParsePrecision("fp16"), std::nullopt);
+}
+
+}  // namespace
+}  // namespace needlerl::learner::kernels
