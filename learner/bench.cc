@@ -61,6 +61,7 @@ std::variant<std::unique_ptr<Trainer>, std::string> PreloadedTrainer(int batch, 
   if (auto* error = std::get_if<std::string>(&made)) return *error;
   std::unique_ptr<Trainer> trainer = std::move(std::get<0>(made));
   trainer->Run({});
+  trainer->SetThreads(threads);
   return trainer;
 }
 

@@ -41,7 +41,6 @@ const std::vector<Field>& Fields() {
       {"target_noise_clip", nullptr, &Config::target_noise_clip, 0, 10},
       {"action_l2", nullptr, &Config::action_l2, 0, 100},
       {"precision", nullptr, nullptr, 0, 0, nullptr, &Config::precision, {"fp32", "bf16"}},
-      {"threads", &Config::threads, nullptr, 1, 64},
       {"eval_every", &Config::eval_every, nullptr, 1, 1e9},
       {"eval_episodes", &Config::eval_episodes, nullptr, 1, 10000},
       {"checkpoint_every", &Config::checkpoint_every, nullptr, 1, 1e9},

@@ -41,8 +41,6 @@ struct Config {
   std::string precision = "fp32";  // of the networks' products: "fp32", or "bf16" (operands
                                    // rounded to bfloat16, float32 sums; AMX tiles where the CPU
                                    // has them; see learner/kernels.h)
-  int64_t threads = 1;             // threads of each TD3 update's products (results do not
-                                   // depend on it with bf16 on AMX; see kernels.h)
   // Evaluation and checkpoints.
   int64_t eval_every = 10000;        // environment steps between evaluations
   int64_t eval_episodes = 50;        // deterministic episodes per evaluation, on held-out seeds

@@ -258,6 +258,7 @@ RunResult RunTraining(Trainer& trainer, const RunRequest& request, const RunHook
   th.on_progress = hooks.on_progress;
   th.on_checkpoint = hooks.on_checkpoint;
   th.should_stop = [&] { return log_failed || (hooks.should_stop && hooks.should_stop()); };
+  th.update_threads = hooks.update_threads;
 
   const TrainResult result = trainer.Run(th);
   if (log_failed) {

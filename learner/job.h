@@ -66,6 +66,9 @@ struct RunHooks {
   // only there); true asks the run to write a "latest" checkpoint and return
   // kStopped (cancel, or daemon shutdown).
   std::function<bool()> should_stop;
+  // Threads for the TD3 updates, polled at every episode boundary (default 1). Results do not
+  // depend on it, so a daemon may change it as other jobs start and end.
+  std::function<int()> update_threads;
   // A recorded episode (sim's recording JSON) for the replay view.
   std::function<void(const nlohmann::json& episode)> on_recorded_episode;
 };

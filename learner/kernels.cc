@@ -140,20 +140,19 @@ class Pool {
     return pool;
   }
 
-  template <typename F>
-  void Run(int count, const F& job) {
+  void Run(int count, void (*run)(const void*, int), const void* job) {
     std::lock_guard<std::mutex> run_lock(run_mutex_);
     Grow(count - 1);
     {
       std::lock_guard<std::mutex> lock(mutex_);
-      job_ = [](const void* f, int i) { (*static_cast<const F*>(f))(i); };
-      job_arg_ = &job;
+      job_ = run;
+      job_arg_ = job;
       count_ = count;
       pending_ = count - 1;
       ++generation_;
     }
     wake_.notify_all();
-    job(0);
+    run(job, 0);
     std::unique_lock<std::mutex> lock(mutex_);
     done_.wait(lock, [&] { return pending_ == 0; });
   }
@@ -250,11 +249,12 @@ void Gemm(Precision precision, Op op_a, Op op_b, int m, int n, int k, const floa
   // Split C's columns into `threads` contiguous ranges of whole 32-column blocks.
   const int blocks = (n + 31) / 32;
   threads = std::clamp(threads, 1, std::max(blocks, 1));
+  if (static_cast<int64_t>(m) * n * k < kSplitMacs) threads = 1;
   if (threads == 1) {
     GemmOneThread(precision, op_a, op_b, m, n, k, a, lda, b, ldb, c, ldc, e);
     return;
   }
-  Pool::Get().Run(threads, [&](int part) {
+  RunParallel(threads, [&](int part) {
     const int first = blocks * part / threads * 32;
     const int last = std::min(n, blocks * (part + 1) / threads * 32);
     if (first >= last) return;
@@ -265,6 +265,14 @@ void Gemm(Precision precision, Op op_a, Op op_b, int m, int n, int k, const floa
     GemmOneThread(precision, op_a, op_b, m, last - first, k, a, lda, b_part, ldb,
                   c + static_cast<int64_t>(first) * ldc, ldc, ep);
   });
+}
+
+void RunParallelJobs(int count, void (*run)(const void* job, int index), const void* job) {
+  if (count <= 1) {
+    run(job, 0);
+    return;
+  }
+  Pool::Get().Run(count, run, job);
 }
 
 void BlasSgemm(int m, int n, int k, const float* a, const float* b, float* c) {

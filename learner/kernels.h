@@ -14,9 +14,12 @@
 // bits on every call.
 //
 // Threads: Gemm may run on `threads` threads of a process-wide pool (columns of C split into
-// contiguous ranges, each range computed exactly as one thread would, so the result does not
-// depend on the thread count). Gemm is safe to call from several threads at once; each caller
-// then shares the pool.
+// contiguous ranges of whole 32-column blocks, each computed exactly as one thread would, so the
+// result does not depend on the thread count); it splits only products of at least
+// kSplitMacs multiply-adds, below which waking a thread costs more than it saves. RunParallel
+// runs independent jobs on the same pool. Both are safe to call from several threads at once
+// (calls take turns on the pool); a job running on the pool must not itself ask for more than
+// one thread.
 #ifndef NEEDLERL_LEARNER_KERNELS_H_
 #define NEEDLERL_LEARNER_KERNELS_H_
 
@@ -50,6 +53,18 @@ struct Epilogue {
 void Gemm(Precision precision, Op op_a, Op op_b, int m, int n, int k, const float* a, int lda,
           const float* b, int ldb, float* c, int ldc, const Epilogue& epilogue = {},
           int threads = 1);
+
+// Products of fewer multiply-adds than this run on one thread whatever `threads` says.
+inline constexpr int64_t kSplitMacs = int64_t{1} << 25;
+
+// Runs job(0), ..., job(count − 1) at once, job 0 on the calling thread and the rest on the
+// pool's, and returns when all have. F is called as job(int); count >= 1.
+void RunParallelJobs(int count, void (*run)(const void* job, int index), const void* job);
+template <typename F>
+void RunParallel(int count, const F& job) {
+  RunParallelJobs(
+      count, [](const void* f, int index) { (*static_cast<const F*>(f))(index); }, &job);
+}
 
 // Floating-point operations of one Gemm: 2·m·n·k.
 inline double GemmFlops(int m, int n, int k) { return 2.0 * m * n * k; }

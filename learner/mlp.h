@@ -80,10 +80,8 @@ class Mlp {
 
   const MlpShape& shape() const { return shape_; }
   // The precision and threads of the float products (see kernels.h); double ignores them.
-  void set_precision(kernels::Precision precision, int threads = 1) {
-    precision_ = precision;
-    threads_ = threads;
-  }
+  void set_precision(kernels::Precision precision) { precision_ = precision; }
+  void set_threads(int threads) { threads_ = threads; }
   kernels::Precision precision() const { return precision_; }
   int num_layers() const { return static_cast<int>(w_offset_.size()); }
   int input_dim() const { return dims_.front(); }

@@ -47,7 +47,7 @@ Td3::Td3(const TaskSpec& spec, const Td3Params& params, uint64_t init_seed)
                    Adam<float>(critic_[1].params().size(), {.lr = params.critic_lr})} {
   for (Mlp<float>* net : {&actor_, &actor_target_, &critic_[0], &critic_[1], &critic_target_[0],
                           &critic_target_[1]}) {
-    net->set_precision(params.precision, params.threads);
+    net->set_precision(params.precision);
   }
   Rng rng(init_seed);
   actor_.Init(rng);
@@ -56,6 +56,18 @@ Td3::Td3(const TaskSpec& spec, const Td3Params& params, uint64_t init_seed)
   actor_target_.params() = actor_.params();
   critic_target_[0].params() = critic_[0].params();
   critic_target_[1].params() = critic_[1].params();
+}
+
+void Td3::SetThreads(int threads) {
+  threads_ = std::max(threads, 1);
+  // The critics' products run inside their own parallel jobs, one thread each; the actor's
+  // (and the critic's products in the actor step) may split.
+  actor_.set_threads(threads_);
+  actor_target_.set_threads(threads_);
+  for (int i = 0; i < 2; ++i) {
+    critic_[i].set_threads(1);
+    critic_target_[i].set_threads(1);
+  }
 }
 
 void Td3::NormalizeInputs(const Matrix& obs, const Matrix& goal, Matrix& out) const {
@@ -136,9 +148,15 @@ void Td3::UpdateCritics(const Batch& batch, Rng& noise_rng, UpdateStats& stats) 
   sa_next_.topRows(in) = s_next_;
   sa_next_.bottomRows(ad) = ((a_next + noise_).cwiseMax(-bound).cwiseMin(bound)) / bound;
 
-  // min_q_next_target, and T = clip(r + γ (1 − d) min Q', [−1/(1 − γ), 0]).
-  const Matrix& q1_next = critic_target_[0].Forward(sa_next_, critic_target_cache_[0]);
-  const Matrix& q2_next = critic_target_[1].Forward(sa_next_, critic_target_cache_[1]);
+  // min_q_next_target, and T = clip(r + γ (1 − d) min Q', [−1/(1 − γ), 0]). The two target
+  // critics are independent: side by side when there are threads for it.
+  kernels::RunParallel(threads_ > 1 ? 2 : 1, [&](int part) {
+    for (int i = part; i<2; i += threads_> 1 ? 2 : 1) {
+      critic_target_[i].Forward(sa_next_, critic_target_cache_[i]);
+    }
+  });
+  const Matrix& q1_next = critic_target_cache_[0].act.back();
+  const Matrix& q2_next = critic_target_cache_[1].act.back();
   const float gamma = static_cast<float>(params_.gamma);
   const float clip_low = static_cast<float>(-1.0 / (1.0 - params_.gamma));
   target_ = (batch.reward.array() +
@@ -147,20 +165,22 @@ void Td3::UpdateCritics(const Batch& batch, Rng& noise_rng, UpdateStats& stats) 
                 .min(0.0f)
                 .matrix();
 
-  // Each critic: L = mean (Q(s, a) − T)², dL/dQ = 2 (Q − T) / B.
+  // Each critic: L = mean (Q(s, a) − T)², dL/dQ = 2 (Q − T) / B; the two side by side likewise.
   sa_.resize(in + ad, n);
   sa_.topRows(in) = s_;
   sa_.bottomRows(ad) = batch.action / bound;
-  double loss_sum = 0;
-  for (int i = 0; i < 2; ++i) {
-    const Matrix& q = critic_[i].Forward(sa_, critic_cache_[i]);
-    grad_q_ = (2.0f / n) * (q - target_);
-    loss_sum += (q - target_).squaredNorm() / n;
-    if (i == 0) stats.mean_q = q.mean();
-    critic_[i].Backward(grad_q_, critic_cache_[i], /*want_input_grad=*/false);
-    critic_adam_[i].Step(critic_[i].params(), critic_[i].grads());
-  }
-  stats.critic_loss = loss_sum / 2;
+  std::array<double, 2> loss{};
+  kernels::RunParallel(threads_ > 1 ? 2 : 1, [&](int part) {
+    for (int i = part; i<2; i += threads_> 1 ? 2 : 1) {
+      const Matrix& q = critic_[i].Forward(sa_, critic_cache_[i]);
+      critic_grad_q_[i] = (2.0f / n) * (q - target_);
+      loss[i] = (q - target_).squaredNorm() / n;
+      critic_[i].Backward(critic_grad_q_[i], critic_cache_[i], /*want_input_grad=*/false);
+      critic_adam_[i].Step(critic_[i].params(), critic_[i].grads());
+    }
+  });
+  stats.mean_q = critic_cache_[0].act.back().mean();
+  stats.critic_loss = (loss[0] + loss[1]) / 2;
 }
 
 void Td3::UpdateActor(const Batch& batch, ActorLossTerm* extra, const BehaviourCloning* bc,
@@ -173,7 +193,9 @@ void Td3::UpdateActor(const Batch& batch, ActorLossTerm* extra, const BehaviourC
   const float q_weight = static_cast<float>(extra ? extra->q_weight() : 1.0);
   const float l2 = static_cast<float>(params_.action_l2);
 
-  // a = π(s); Q1(s, a) through the critic, which is not updated here.
+  // a = π(s); Q1(s, a) through the critic, which is not updated here (and whose products may
+  // split over the threads now that no critic job runs beside it).
+  critic_[0].set_threads(threads_);
   const Matrix& a = actor_.Forward(s_, actor_cache_);  // ad × B
   sa_pi_.resize(in + ad, n);
   sa_pi_.topRows(in) = s_;
@@ -185,6 +207,7 @@ void Td3::UpdateActor(const Batch& batch, ActorLossTerm* extra, const BehaviourC
   grad_q_.setConstant(1, n, -q_weight / n);
   critic_[0].Backward(grad_q_, critic_pi_cache_, /*want_input_grad=*/true,
                       /*want_param_grad=*/false);
+  critic_[0].set_threads(1);
   grad_a_ =
       critic_pi_cache_.grad[0].bottomRows(ad) / bound + (2.0f * l2 / (bound * bound * n * ad)) * a;
   if (extra) loss += extra->AddGradient(batch, a, grad_a_);

@@ -37,7 +37,6 @@ struct Td3Params {
   double critic_lr = 1e-3;
   double action_l2 = 1.0;  // weight of the action magnitude penalty in the actor loss
   kernels::Precision precision = kernels::Precision::kFp32;  // of every network's products
-  int threads = 1;                                           // threads of each product
 };
 
 // An extra actor-loss term: given the batch and the actor's actions (action_dim × B), adds its
@@ -108,6 +107,11 @@ class Td3 {
   UpdateStats Update(const Batch& batch, Rng& noise_rng, ActorLossTerm* extra = nullptr,
                      const BehaviourCloning* bc = nullptr);
 
+  // Threads of each Update (>= 1): with two or more, the twin critics (and their targets) update
+  // side by side and the large products are split; the result does not depend on it.
+  void SetThreads(int threads);
+  int threads() const { return threads_; }
+
   // Floating-point operations of one Update at batch size B, averaged over policy_delay calls.
   double FlopsPerUpdate(int batch_size) const;
 
@@ -144,9 +148,11 @@ class Td3 {
   Adam<float> actor_adam_;
   std::array<Adam<float>, 2> critic_adam_;
   int64_t updates_ = 0;
+  int threads_ = 1;
 
   // Work buffers, sized on first use.
   Matrix raw_, s_, s_next_, sa_, sa_next_, a_next_, noise_, target_, grad_q_, grad_a_, sa_pi_;
+  std::array<Matrix, 2> critic_grad_q_;
   MlpCache<float> actor_cache_, actor_target_cache_, critic_pi_cache_, act_cache_;
   std::array<MlpCache<float>, 2> critic_cache_, critic_target_cache_;
   Matrix act_in_, act_raw_, q_in_;

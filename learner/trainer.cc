@@ -24,7 +24,6 @@ Td3Params AgentParams(const Config& c) {
   p.critic_lr = c.critic_lr;
   p.action_l2 = c.action_l2;
   p.precision = kernels::ParsePrecision(c.precision).value_or(kernels::Precision::kFp32);
-  p.threads = static_cast<int>(c.threads);
   return p;
 }
 
@@ -137,6 +136,15 @@ void Trainer::UpdateNormalizer(const Episode& e) {
   agent_.normalizer().RecomputeStats();
 }
 
+void Trainer::SetThreads(int threads) {
+  if (threads == agent_.threads()) return;
+  agent_.SetThreads(threads);
+  if (prior_) {
+    prior_->SetThreads(threads);
+    prior_->critic(0).set_threads(prior_->threads());  // used only outside the critic jobs
+  }
+}
+
 std::optional<std::string> Trainer::TrainUpdates(int updates) {
   // Stage 2: ε for this episode's updates (0 without guidance: the prior critic is then only
   // evaluated, for train/prior_q).
@@ -191,6 +199,7 @@ TrainResult Trainer::Run(const TrainerHooks& hooks) {
   };
 
   while (env_steps_ < config_.total_steps) {
+    if (hooks.update_threads) SetThreads(hooks.update_threads());
     if (hooks.should_stop && hooks.should_stop()) {
       checkpoint("latest");
       return {TrainOutcome::kStopped, "stopped at step " + std::to_string(env_steps_)};

@@ -65,6 +65,8 @@ struct TrainerHooks {
   // A checkpoint (Trainer::SaveCheckpoint bytes) of kind "latest" or "final".
   std::function<void(int64_t step, std::string_view kind, const std::string& bytes)> on_checkpoint;
   std::function<bool()> should_stop;
+  // Threads for the updates, polled at every episode boundary (results do not depend on it).
+  std::function<int()> update_threads;
   // A finished, stored episode; the job appends it to the episode log.
   std::function<void(const Episode& episode)> on_episode;
 };
@@ -113,6 +115,8 @@ class Trainer {
   // does between episodes; an error message names a non-finite loss. Needs a non-empty buffer.
   // needlerl bench learner times this.
   std::optional<std::string> TrainUpdates(int updates);
+  // Threads of each update (Td3::SetThreads), the prior's guidance included.
+  void SetThreads(int threads);
   const PerfCounters& perf() const { return perf_; }
 
   int64_t env_steps() const { return env_steps_; }

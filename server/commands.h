@@ -13,6 +13,8 @@ struct ServeOptions {
   std::string listen = "127.0.0.1:8080";  // host:port
   std::string data_dir = "var";           // SQLite DB, checkpoints/, episodes/
   int workers = 0;                        // 0: one per core
+  int threads_per_job = 0;                // threads of each job's TD3 updates; 0: the cores
+                                          // shared by the running jobs (WorkerOptions)
   std::string token_file;                 // bearer token; NEEDLERL_TOKEN also works
   std::string web_dir = "web";            // static dashboard files
   std::string executor = "local";         // "local" or "slurm"

@@ -174,6 +174,7 @@ void RunLearning(Store& store, JobRunner& runner, const WorkerOptions& options, 
     SaveCheckpoint(store, options, claim, state, step, kind, bytes);
   };
   hooks.should_stop = [&] { return shutdown || state.cancelled() || state.lost(); };
+  hooks.update_threads = [&] { return UpdateThreads(options); };
   hooks.on_recorded_episode = [&](const json& episode) {
     if (!store.AddRecording(claim, episode.dump())) state.MarkLost();
   };

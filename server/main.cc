@@ -43,6 +43,12 @@ int main(int argc, char** argv) {
   serve_cmd->add_option("--workers", serve.workers, "worker threads (0: one per core)")
       ->check(CLI::Range(0, 256))
       ->capture_default_str();
+  serve_cmd
+      ->add_option("--threads-per-job", serve.threads_per_job,
+                   "threads of each job's TD3 updates (0: the cores shared by the running "
+                   "jobs, rechecked every episode; results do not depend on it)")
+      ->check(CLI::Range(0, 64))
+      ->capture_default_str();
   serve_cmd->add_option("--token-file", serve.token_file,
                         "file holding the bearer token every /api request must carry");
   serve_cmd->add_option("--web", serve.web_dir, "directory of the dashboard's static files")

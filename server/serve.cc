@@ -238,6 +238,7 @@ int ServeWith(const ServeOptions& options, JobRunner& runner) {
     wopts.workers =
         options.workers > 0 ? options.workers : std::max(1u, std::thread::hardware_concurrency());
     wopts.data_dir = data;
+    wopts.threads_per_job = options.threads_per_job;
     wopts.owner_prefix = "local:" + std::to_string(::getpid()) + ":";
     executor_note = std::to_string(wopts.workers) + " worker(s)";
     executor = std::make_unique<WorkerPool>(store, runner, wopts);

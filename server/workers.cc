@@ -1,12 +1,23 @@
 #include "server/workers.h"
 
+#include <algorithm>
 #include <iostream>
+#include <thread>
 #include <utility>
 
 namespace needlerl::server {
 
+int UpdateThreads(const WorkerOptions& options) {
+  if (options.threads_per_job > 0) return options.threads_per_job;
+  const int cores = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  const int running = options.running ? std::max(options.running->load(), 1) : 1;
+  return std::max(1, cores / running);
+}
+
 WorkerPool::WorkerPool(Store& store, JobRunner& runner, WorkerOptions options)
-    : store_(store), runner_(runner), options_(std::move(options)) {}
+    : store_(store), runner_(runner), options_(std::move(options)) {
+  options_.running = &busy_;
+}
 
 WorkerPool::~WorkerPool() { Stop(); }
 

@@ -29,7 +29,15 @@ struct WorkerOptions {
   double lease_s = 15;  // a lease not renewed for this long is considered lost
   std::chrono::milliseconds flush_every{500};  // metric/progress batches and lease renewals
   std::chrono::milliseconds idle_poll{500};    // how often an idle worker looks for work
+  // Threads of each job's TD3 updates: a fixed count, or 0 for the cores shared among the jobs
+  // running now (at least 1; polled by the job at every episode boundary). Results do not
+  // depend on it (learner/kernels.h).
+  int threads_per_job = 0;
+  const std::atomic<int>* running = nullptr;  // set by WorkerPool: its busy workers
 };
+
+// The update threads a job gets under `options` right now.
+int UpdateThreads(const WorkerOptions& options);
 
 // Runs one claimed job to its end and records the outcome; `shutdown` asks it to checkpoint and
 // requeue. Exceptions from the runner become a failed job (reason internal).

@@ -2,6 +2,7 @@
 needlerl_test(learner_version_test unit SOURCES version_test.cc LIBS needlerl_learner)
 needlerl_test(learner_mlp_test unit SOURCES mlp_test.cc LIBS needlerl_learner)
 needlerl_test(learner_kernels_test unit SOURCES kernels_test.cc LIBS needlerl_learner)
+needlerl_test(learner_bench_test unit SOURCES bench_test.cc LIBS needlerl_learner)
 needlerl_test(learner_replay_test unit SOURCES replay_test.cc LIBS needlerl_learner)
 needlerl_test(learner_toy_learning_test learning SOURCES toy_learning_test.cc LIBS needlerl_learner)
 needlerl_test(learner_job_test unit SOURCES job_test.cc LIBS needlerl_learner)

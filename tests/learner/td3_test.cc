@@ -81,6 +81,28 @@ TEST(Td3, Fp32TrainingStepAtPresetSizeAllocatesNothing) {
 #endif
 }
 
+// With two threads the twin critics update side by side and the large products split, yet every
+// parameter comes out bit for bit as on one thread, in both precisions.
+TEST(Td3, TwoThreadsGiveTheBitsOfOne) {
+  for (const auto precision : {kernels::Precision::kFp32, kernels::Precision::kBf16}) {
+    SCOPED_TRACE(kernels::PrecisionName(precision));
+    const Td3Params params{.hidden = {256, 256}, .precision = precision};
+    Td3 one(Spec(), params, 1), two(Spec(), params, 1);
+    two.SetThreads(2);
+    Rng rng(2), noise_one(3), noise_two(3);
+    const Batch batch = RandomBatch(1024, rng);  // 256 × 1024 × 256 products: split
+    for (int i = 0; i < 4; ++i) {
+      const UpdateStats a = one.Update(batch, noise_one), b = two.Update(batch, noise_two);
+      EXPECT_EQ(a.critic_loss, b.critic_loss);
+      EXPECT_EQ(a.actor_loss, b.actor_loss);
+    }
+    EXPECT_EQ(one.actor().params(), two.actor().params());
+    EXPECT_EQ(one.critic(0).params(), two.critic(0).params());
+    EXPECT_EQ(one.critic(1).params(), two.critic(1).params());
+    EXPECT_EQ(one.critic_target(1).params(), two.critic_target(1).params());
+  }
+}
+
 TEST(Td3, DelayedActorAndPolyakTargets) {
   const double tau = 0.05;
   Td3 agent(Spec(), {.hidden = {16}, .tau = tau, .policy_delay = 2}, 1);

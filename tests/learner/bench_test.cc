@@ -1,0 +1,59 @@
+// The learner benchmark times the training loop's own update path: Trainer::TrainUpdates and
+// the PerfCounters behind perf/updates_per_s.
+#include "learner/bench.h"
+
+#include <variant>
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include "learner/job.h"
+#include "learner/trainer.h"
+
+namespace needlerl::learner {
+namespace {
+
+std::unique_ptr<Trainer> SmallTrainer() {
+  const nlohmann::json request = {
+      {"stage", "prior"},
+      {"preset", "smoke"},
+      {"seed", 3},
+      {"config",
+       {{"total_steps", 1200}, {"preload_steps", 600}, {"eval_every", 300}, {"eval_episodes", 2}}}};
+  auto spec = NormalizeSpec(request);
+  EXPECT_TRUE(std::holds_alternative<nlohmann::json>(spec));
+  auto made = MakeTrainer(std::get<nlohmann::json>(spec));
+  EXPECT_TRUE(std::holds_alternative<std::unique_ptr<Trainer>>(made));
+  return std::move(std::get<0>(made));
+}
+
+TEST(LearnerBench, TimesTheUpdatesTheTrainingLoopRunsAndCounts) {
+  auto trainer = SmallTrainer();
+  std::vector<Metric> perf;
+  TrainerHooks hooks;
+  hooks.on_metrics = [&](const std::vector<Metric>& m) {
+    for (const Metric& x : m) {
+      if (x.name == "perf/updates_per_s") perf.push_back(x);
+    }
+  };
+  ASSERT_EQ(trainer->Run(hooks).outcome, TrainOutcome::kFinished);
+  // Every update of the run went through TrainUpdates' timed path, and the run reported it.
+  EXPECT_GT(trainer->agent().updates(), 0);
+  EXPECT_EQ(trainer->perf().updates, trainer->agent().updates());
+  ASSERT_FALSE(perf.empty());
+  for (const Metric& m : perf) EXPECT_GT(m.value, 0);
+
+  // The benchmark's timing is those counters' difference over its own TrainUpdates calls.
+  const PerfCounters before = trainer->perf();
+  const int64_t agent_before = trainer->agent().updates();
+  const UpdateTiming t = TimeUpdates(*trainer, 0.0);
+  const PerfCounters& after = trainer->perf();
+  EXPECT_EQ(t.updates + 4, after.updates - before.updates);  // + the 4-update warm-up
+  EXPECT_EQ(after.updates - before.updates, trainer->agent().updates() - agent_before);
+  EXPECT_GT(t.busy_s, t.sample_s);
+  EXPECT_GT(t.sample_s, 0);
+  EXPECT_DOUBLE_EQ(t.updates_per_s(), t.updates / t.busy_s);
+}
+
+}  // namespace
+}  // namespace needlerl::learner
