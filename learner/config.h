@@ -38,9 +38,10 @@ struct Config {
   double target_noise = 0.2;       // σ of target policy smoothing, in action bounds
   double target_noise_clip = 0.5;  // clip of the smoothing noise, in action bounds
   double action_l2 = 1.0;          // weight of the mean squared (action / bound) in the actor loss
-  std::string precision = "fp32";  // of the networks' products: "fp32", or "bf16" (operands
-                                   // rounded to bfloat16, float32 sums; AMX tiles where the CPU
-                                   // has them; see learner/kernels.h)
+  std::string precision = "bf16";  // of the networks' products: "bf16" (operands rounded to
+                                   // bfloat16, float32 sums: AMX tiles where the CPU has them,
+                                   // emulated on sgemm elsewhere) or "fp32" (sgemm); weights,
+                                   // gradients and Adam stay float32 (learner/kernels.h)
   // Evaluation and checkpoints.
   int64_t eval_every = 10000;        // environment steps between evaluations
   int64_t eval_episodes = 50;        // deterministic episodes per evaluation, on held-out seeds

@@ -182,7 +182,7 @@ void StoreTile(const float* tile, int j0, int i0, int m, int n, float* c, int ld
     __m512 v = _mm512_loadu_ps(tile + 16 * r);
     if (e.accumulate) v = _mm512_add_ps(v, _mm512_maskz_loadu_ps(mask, c + at));
     v = _mm512_add_ps(v, bias);
-    if (e.relu) v = _mm512_max_ps(v, zero);
+    if (e.relu) v = _mm512_max_ps(zero, v);  // max(0, NaN) is NaN: a diverged value shows
     if (e.mask) {
       const __mmask16 on =
           _mm512_cmp_ps_mask(_mm512_maskz_loadu_ps(mask, e.mask + at), zero, _CMP_GT_OQ);

@@ -240,7 +240,11 @@ TEST(Trainer, NonFiniteLossEndsTheRunAsDiverged) {
 
 TEST(Prior, LoadsFrozenAgentAndGuidesWithItsCritic) {
   Collected c;
-  RunJob({.spec = ToySpec(), .episode_log = TempLog("prior")}, c.Hooks());
+  // fp32: the finite differences below need a loss that is smooth at a 3e-3 step (bf16's
+  // rounded operands make it a staircase).
+  nlohmann::json spec = ToySpec();
+  spec["config"]["precision"] = "fp32";
+  RunJob({.spec = spec, .episode_log = TempLog("prior")}, c.Hooks());
   EXPECT_NE(std::get<std::string>(LoadPrior("junk")).find("magic"), std::string::npos);
   auto loaded = LoadPrior(c.last_checkpoint);
   ASSERT_TRUE(std::holds_alternative<Prior>(loaded)) << std::get<std::string>(loaded);

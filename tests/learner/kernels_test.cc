@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <cstring>
+#include <limits>
 #include <tuple>
 #include <vector>
 
@@ -105,6 +106,19 @@ TEST(GemmPrecisionTest, Bf16RoundsTheOperandsAndFp32DoesNot) {
   const MatrixD exact = a.cast<double>() * b.cast<double>();
   EXPECT_LT((c32.cast<double>() - exact).cwiseAbs().maxCoeff(), 1e-4);
   EXPECT_GT((c16.cast<double>() - exact).cwiseAbs().maxCoeff(), 1e-3);
+}
+
+// A NaN operand comes out as NaN through bias and ReLU, so a diverged network is seen as one.
+TEST_P(GemmTest, NanSurvivesTheReluEpilogue) {
+  Rng rng(9);
+  MatrixF w = Random(64, 8, rng);
+  const MatrixF x = Random(8, 32, rng), bias = Random(64, 1, rng);
+  w(3, 0) = std::numeric_limits<float>::quiet_NaN();
+  MatrixF c(64, 32);
+  Gemm(GetParam(), Op::kN, Op::kN, 64, 32, 8, w.data(), 64, x.data(), 8, c.data(), 64,
+       {.bias = bias.data(), .relu = true});
+  for (int j = 0; j < 32; ++j) EXPECT_TRUE(std::isnan(c(3, j))) << j;
+  EXPECT_FALSE(std::isnan(c(4, 0)));
 }
 
 // Splitting C's columns over threads computes every column as one thread would.
