@@ -101,7 +101,7 @@ double SolverSubstepUs() {
   world.SetJawClosing(true);
   constexpr int kSubsteps = 4800;
   const Clock::time_point start = Clock::now();
-  for (int k = 0; k < kSubsteps; ++k) world.Substep(grip, grip, /*assisted=*/false);
+  for (int k = 0; k < kSubsteps; ++k) world.Substep(grip, grip, GraspRule::kNone);
   return 1e6 * Seconds(start) / kSubsteps;
 }
 

@@ -54,13 +54,21 @@ std::optional<TaskKind> ParseTaskName(std::string_view name) {
   return std::nullopt;
 }
 
+std::span<const std::string_view> GraspModeNames() {
+  // In GraspMode's order.
+  static constexpr std::string_view kNames[] = {"assisted", "friction", "assisted_centred"};
+  return kNames;
+}
+
 std::string_view GraspModeName(GraspMode mode) {
-  return mode == GraspMode::kAssisted ? "assisted" : "friction";
+  return GraspModeNames()[static_cast<int>(mode)];
 }
 
 std::optional<GraspMode> ParseGraspMode(std::string_view name) {
-  if (name == "assisted") return GraspMode::kAssisted;
-  if (name == "friction") return GraspMode::kFriction;
+  const std::span<const std::string_view> names = GraspModeNames();
+  for (size_t i = 0; i < names.size(); ++i) {
+    if (name == names[i]) return static_cast<GraspMode>(i);
+  }
   return std::nullopt;
 }
 
@@ -170,12 +178,14 @@ bool Env::State::RunSubsteps(const Eigen::Vector3d& tip_to, double yaw_to) {
   const Eigen::Vector3d tip_from = tip;
   const double yaw_from = yaw_rad;
   Eigen::Isometry3d from = ToolDownPose(tip_from, yaw_from);
-  const bool assisted = config.grasp == GraspMode::kAssisted;
+  const GraspRule rule = config.grasp == GraspMode::kAssisted         ? GraspRule::kReference
+                         : config.grasp == GraspMode::kAssistedCentred ? GraspRule::kCentred
+                                                                       : GraspRule::kNone;
   for (int k = 1; k <= kSubsteps; ++k) {
     const double s = static_cast<double>(k) / kSubsteps;
     const Eigen::Isometry3d to =
         ToolDownPose(tip_from + s * (tip_to - tip_from), yaw_from + s * (yaw_to - yaw_from));
-    if (!world.Substep(from, to, assisted)) return false;
+    if (!world.Substep(from, to, rule)) return false;
     from = to;
   }
   return true;
@@ -195,6 +205,8 @@ bool Env::grasped() const {
   if (w.grasp_joint_active()) return true;
   return w.jaw_touching(0) && w.jaw_touching(1) && w.NeedleMinZ() > 0.001;
 }
+
+int Env::grasp_binds() const { return state_->world.grasp_binds(); }
 
 Observation Env::Reset(uint64_t seed) {
   State& s = *state_;

@@ -31,14 +31,19 @@ inline constexpr double kActionBound = 0.5;
 using Action = std::array<double, kActionDim>;
 
 enum class TaskKind { kNeedleReach, kNeedlePickAndPlace };
-enum class GraspMode { kAssisted, kFriction };
+// kAssisted: the reference's assisted grasp (sim.md); kFriction: contacts only; kAssistedCentred:
+// an assisted grasp that binds only jaws closed on the needle point square to the wire (within
+// 1.6 mm and 15 deg) and makes any other lift slip, kept for comparison.
+enum class GraspMode { kAssisted, kFriction, kAssistedCentred };
 enum class GoalNorm { kL1, kL2 };
 
-// Names used in specs and JSON: "NeedleReach", "NeedlePickAndPlace"; "assisted", "friction".
+// Names used in specs and JSON: "NeedleReach", "NeedlePickAndPlace"; "assisted", "friction",
+// "assisted_centred" (GraspModeNames lists them).
 std::string_view TaskName(TaskKind task);
 std::optional<TaskKind> ParseTaskName(std::string_view name);
 std::string_view GraspModeName(GraspMode mode);
 std::optional<GraspMode> ParseGraspMode(std::string_view name);
+std::span<const std::string_view> GraspModeNames();
 
 // One named slice of the 17-value scene observation.
 struct ObsField {
@@ -123,6 +128,8 @@ class Env {
   // True while the needle is held by the jaws (fixed joint in assisted mode, or lifted by
   // friction with both jaws touching it).
   bool grasped() const;
+  // Assisted-grasp joints made this episode (0 in friction mode).
+  int grasp_binds() const;
   // Current joint positions q1..q6 (rad or m) and jaw opening (rad).
   std::array<double, 6> joint_positions() const;
   double jaw_angle_rad() const;

@@ -15,12 +15,9 @@ constexpr double kJawCloseTorqueNm = 0.004;  // ~0.4 N of grip at the jaw tips
 constexpr double kJawOpenTorqueNm = 0.02;
 constexpr double kJawServoGainPerS = 50.0;  // symmetry servo of the two jaws
 constexpr double kJawServoTorqueNm = 0.05;
-// Assisted grasp: rise of the needle point before the joint binds, and its force bound.
-constexpr double kGraspRiseM = 0.005;
-constexpr double kGraspHoldForceN = 2.0;
-// ... and only when the needle point is inside the grip: within this distance of the jaws' centre
-// line (half the jaw width plus the wire radius), so a grasp away from the needle point must
-// hold by friction alone.
+// The centred assisted grasp (GraspRule::kCentred) binds only when the needle point is inside
+// the grip: within this distance of the jaws' centre line (half the jaw width plus the wire
+// radius), so a grasp away from the needle point must hold by friction alone ...
 constexpr double kGraspPointReachM = kJawWidth / 2 + kWireRadius;
 // ... and only with the jaws closing across the wire: its tangent at the needle point within this
 // angle of the jaw hinge axis (the jaws' faces square to the wire).
@@ -122,7 +119,7 @@ World::World() {
   needle_space_.reset(dSimpleSpaceCreate(nullptr));
   contacts_.reset(dJointGroupCreate(0));
   dxWorld* w = world_.get();
-  dWorldSetGravity(w, 0.0, 0.0, -9.81);
+  dWorldSetGravity(w, 0.0, 0.0, -kGravityMPerS2);
   dWorldSetERP(w, 0.2);
   dWorldSetCFM(w, 1e-9);
   dWorldSetContactSurfaceLayer(w, 1e-5);
@@ -239,14 +236,12 @@ void World::PoseJaws(const Eigen::Isometry3d& tip, double jaw_rad) {
 }
 
 void World::PlaceArm(const Eigen::Isometry3d& tip, double jaw_rad) {
-  if (grasp_joint_ != nullptr) {
-    dJointDestroy(grasp_joint_);
-    grasp_joint_ = nullptr;
-  }
+  ReleaseNeedle();
   dBodyEnable(jaw_[0]);
   dBodyEnable(jaw_[1]);
   jaws_enabled_ = true;
   grasp_slipping_ = false;
+  grasp_binds_ = 0;
   PoseJaws(tip, jaw_rad);
   touching_ = {false, false};
 }
@@ -336,7 +331,7 @@ int World::CollidePair(dGeomID needle_geom, dGeomID other, dContact* out) const 
   for (int i = 0; i < n; ++i) {
     dSurfaceParameters& surface = out[i].surface;
     surface.mode = dContactApprox1 | dContactSoftERP | dContactSoftCFM;
-    // A failed assisted grasp slips: its jaw contacts lose their friction (see UpdateGraspJoint).
+    // A failed centred grasp slips: its jaw contacts lose their friction (see UpdateGraspJoint).
     surface.mu = !support && grasp_slipping_ ? 0.0 : kNeedleFriction;
     surface.soft_erp = kContactSoftErp;
     surface.soft_cfm = soft_cfm;
@@ -469,30 +464,51 @@ bool World::GripsNeedlePoint() const {
          std::abs(tangent.dot(hinge_axis)) >= std::cos(kGraspAxisToleranceRad);
 }
 
-void World::UpdateGraspJoint(bool assisted) {
+void World::UpdateGraspJoint(GraspRule rule) {
+  const bool touching = touching_[0] || touching_[1];
   if (grasp_joint_ != nullptr) {
     // Released when the jaw opens or neither jaw touches the needle any more.
-    if (!jaw_closing_ || (!touching_[0] && !touching_[1])) {
-      dJointDestroy(grasp_joint_);
-      grasp_joint_ = nullptr;
-    }
+    if (!jaw_closing_ || !touching) ReleaseNeedle();
     return;
   }
-  if (!assisted || !jaw_closing_ || grasp_slipping_ || (!touching_[0] && !touching_[1])) return;
-  if (NeedlePoint().z() - rest_point_z_ < kGraspRiseM) return;
-  // The friction lift has raised the needle point: the grasp is judged now. Closed on the needle
-  // point across the wire, with both jaws on it, it is bound; anywhere else it slips.
+  if (rule == GraspRule::kNone || !jaw_closing_) return;
+  const bool risen = NeedlePoint().z() - rest_point_z_ >= kGraspRiseM;
+  if (rule == GraspRule::kReference) {
+    // As the reference (SurRoL's PsmEnv): the grasp is activated once both jaws touch the needle
+    // while the jaw closes, and stays so until the jaw opens; an activated grasp binds once the
+    // friction lift has raised the needle point kGraspRiseM, wherever the jaws hold it. (The
+    // reference binds without looking at contacts and drops the joint at its next contact check
+    // if none is left; here a jaw must still touch, the same check made at once.)
+    if (touching_[0] && touching_[1]) grasp_armed_ = true;
+    if (grasp_armed_ && touching && risen) BindNeedle();
+    return;
+  }
+  // kCentred: the friction lift has raised the needle point, so the grasp is judged now. Closed
+  // on the needle point across the wire, with both jaws on it, it is bound; elsewhere it slips.
+  if (grasp_slipping_ || !touching || !risen) return;
   if (!GripsNeedlePoint()) {
     grasp_slipping_ = true;
     return;
   }
-  if (!touching_[0] || !touching_[1]) return;
-  // Bind the needle to the jaw frame at its current relative pose.
+  if (touching_[0] && touching_[1]) BindNeedle();
+}
+
+void World::BindNeedle() {
+  // A fixed joint at the needle's current pose relative to the jaw frame (the wrist).
   grasp_joint_ = dJointCreateFixed(world_.get(), nullptr);
   dJointAttach(grasp_joint_, needle_, wrist_);
   dJointSetFixed(grasp_joint_);
   dJointSetFeedback(grasp_joint_, &grasp_feedback_);
   grasp_relative_ = BodyPose(wrist_).inverse() * BodyPose(needle_);
+  ++grasp_binds_;
+}
+
+void World::ReleaseNeedle() {
+  // As the reference's release: the activation ends with the joint.
+  grasp_armed_ = false;
+  if (grasp_joint_ == nullptr) return;
+  dJointDestroy(grasp_joint_);
+  grasp_joint_ = nullptr;
 }
 
 void World::ClampNeedleSpeed() {
@@ -527,26 +543,33 @@ void World::UpdateSleep() {
   }
 }
 
-bool World::Substep(const Eigen::Isometry3d& from, const Eigen::Isometry3d& to, bool assisted) {
+bool World::Substep(const Eigen::Isometry3d& from, const Eigen::Isometry3d& to, GraspRule rule) {
   EnsureOdeForThisThread();  // an Env may be built in one thread and stepped in another
   // Shortcuts: nothing can touch the sleeping needle (no solver), the needle is held by the grasp
-  // joint clear of the pad (no solver), or held near the pad (solver without the jaws).
+  // joint clear of the pad for the whole substep (no solver; the tool stays down, so only the
+  // wrist's descent lowers the needle), or held near the pad (solver without the jaws).
   // Otherwise the full dynamics run.
-  const bool held = grasp_joint_ != nullptr && jaw_closing_;
+  const bool held = shortcuts_ && grasp_joint_ != nullptr && jaw_closing_;
   const bool needle_was_awake = needle_awake();
+  const bool skip_free = shortcuts_ && grasp_joint_ == nullptr && !needle_was_awake;
   if (!held && !jaws_enabled_) {
     dBodyEnable(jaw_[0]);
     dBodyEnable(jaw_[1]);
     jaws_enabled_ = true;
   }
-  if (held && NeedleMinZ() > kCarryClearanceM) {
+  const double descent = std::max(0.0, HingePoint(from).z() - HingePoint(to).z());
+  if (held && NeedleMinZ() - descent > kCarryClearanceM) {
+    ++counts_.carry;
     CarrySubstep(from, to);
   } else if (held) {
+    ++counts_.held;
     HeldSubstep(from, to);
-  } else if (grasp_joint_ == nullptr && !needle_awake() && !JawsTouchSleepingNeedle()) {
+  } else if (skip_free && !JawsTouchSleepingNeedle()) {
+    ++counts_.free;
     FreeSubstep(from, to);
   } else {
-    DynamicSubstep(from, to, assisted, /*collided=*/!needle_was_awake);
+    ++counts_.dynamic;
+    DynamicSubstep(from, to, rule, /*collided=*/skip_free);
   }
   for (dBodyID b : {needle_, jaw_[0], jaw_[1]}) {
     if (!Finite(dBodyGetPosition(b), 3) || !Finite(dBodyGetQuaternion(b), 4) ||
@@ -570,19 +593,19 @@ void World::MoveWrist(const Eigen::Isometry3d& from, const Eigen::Isometry3d& to
 
 void World::StepSolver() {
   dWorldStep(world_.get(), kSubstepS);
+  // The hold-force bound: past it the joint breaks.
   if (grasp_joint_ != nullptr && Vec(grasp_feedback_.f1).norm() > kGraspHoldForceN) {
-    dJointDestroy(grasp_joint_);
-    grasp_joint_ = nullptr;
+    ReleaseNeedle();
   }
   ClampNeedleSpeed();
   UpdateSleep();
 }
 
 void World::DynamicSubstep(const Eigen::Isometry3d& from, const Eigen::Isometry3d& to,
-                           bool assisted, bool collided) {
+                           GraspRule rule, bool collided) {
   if (!collided) Collide(/*with_jaws=*/true);
   DriveJaws();
-  UpdateGraspJoint(assisted);
+  UpdateGraspJoint(rule);
   MoveWrist(from, to);
   StepSolver();
 }

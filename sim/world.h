@@ -17,6 +17,7 @@
 
 #include <array>
 #include <cmath>
+#include <cstdint>
 #include <memory>
 
 #include <ode/ode.h>
@@ -37,6 +38,7 @@ inline constexpr double kPadSizeX = 0.101, kPadSizeY = 0.170, kPadSizeZ = 0.0052
 // thickness across the closing direction.
 inline constexpr double kJawLength = 0.0102, kJawWidth = 0.002, kJawThickness = 0.001;
 inline constexpr double kJawMass = 0.001;
+inline constexpr double kGravityMPerS2 = 9.81;
 // Physics time step, seconds (1/240 s, the upper bound of sim.md).
 inline constexpr double kSubstepS = 1.0 / 240.0;
 // Jaw opening drive: velocity = gain * (target - opening), at most kJawSpeedRadPerS.
@@ -45,6 +47,19 @@ inline constexpr double kJawGainPerS = 25.0;
 inline constexpr double kJawSpeedRadPerS = 4.0;
 // A needle held by the grasp joint this far above the pad moves with the wrist exactly.
 inline constexpr double kCarryClearanceM = 0.001;
+// Assisted grasp: rise of the needle point above its resting height before the joint binds, and
+// the bound on the joint's holding force (past it the joint breaks).
+inline constexpr double kGraspRiseM = 0.005;
+inline constexpr double kGraspHoldForceN = 2.0;
+
+// Which assisted-grasp joint a substep may make (sim.md, "Grasping"; Env maps GraspMode to it).
+enum class GraspRule {
+  kNone,       // friction mode: contacts only, never a joint
+  kReference,  // the reference's: both jaws touched while closing, then a 5 mm friction lift
+               // binds the needle at its current relative pose, wherever the jaws hold it
+  kCentred,    // stricter: binds only with the needle point in the grip and the wire square to
+               // the jaws; a friction lift anywhere else is made to slip
+};
 
 // The lowest tip height (m, task frame) at which no part of either jaw, at any opening the jaws
 // can take, lies below the pad's top face, for a tool-down tip frame. The jaws have no contact
@@ -97,14 +112,14 @@ class World {
   void MarkNeedleRest();
 
   // Jaw command: true drives the jaws shut with a bounded torque, false opens them to 40 deg.
-  // Opening the jaws also ends a failed assisted grasp (see grasp_slipping_).
+  // Opening the jaws also disarms the assisted grasp and ends a slipping one (kCentred).
   void SetJawClosing(bool closing) {
     jaw_closing_ = closing;
-    if (!closing) grasp_slipping_ = false;
+    if (!closing) grasp_slipping_ = grasp_armed_ = false;
   }
-  // Advances one substep while the tip moves from `from` to `to`; `assisted` enables the grasp
-  // joint of sim.md. Returns false if the state became non-finite.
-  bool Substep(const Eigen::Isometry3d& from, const Eigen::Isometry3d& to, bool assisted);
+  // Advances one substep while the tip moves from `from` to `to`; `rule` says which grasp joint
+  // may bind the needle. Returns false if the state became non-finite.
+  bool Substep(const Eigen::Isometry3d& from, const Eigen::Isometry3d& to, GraspRule rule);
 
   // Sets the needle's velocity to NaN (for tests of the error path).
   void CorruptNeedle() { dBodySetLinearVel(needle_, NAN, NAN, NAN); }
@@ -124,6 +139,16 @@ class World {
   bool grasp_joint_active() const { return grasp_joint_ != nullptr; }
   bool needle_awake() const { return dBodyIsEnabled(needle_) != 0; }
   int last_contact_count() const { return contact_count_; }
+  // Grasp joints made since the last PlaceArm.
+  int grasp_binds() const { return grasp_binds_; }
+
+  // For tests: how many substeps of each kind ran (see Substep), and a switch that sends every
+  // substep through the full solver (the reference the shortcuts must reproduce).
+  struct SubstepCounts {
+    int64_t free = 0, dynamic = 0, carry = 0, held = 0;
+  };
+  const SubstepCounts& substep_counts() const { return counts_; }
+  void set_shortcuts_for_testing(bool enabled) { shortcuts_ = enabled; }
 
  private:
   void BuildNeedle();
@@ -131,7 +156,7 @@ class World {
   void PoseJaws(const Eigen::Isometry3d& tip, double jaw_rad);
   // The three kinds of substep (world.cc, world_fast.cc).
   // `collided`: this substep's contacts were already made (by JawsTouchSleepingNeedle).
-  void DynamicSubstep(const Eigen::Isometry3d& from, const Eigen::Isometry3d& to, bool assisted,
+  void DynamicSubstep(const Eigen::Isometry3d& from, const Eigen::Isometry3d& to, GraspRule rule,
                       bool collided);
   void FreeSubstep(const Eigen::Isometry3d& from, const Eigen::Isometry3d& to);
   void CarrySubstep(const Eigen::Isometry3d& from, const Eigen::Isometry3d& to);
@@ -149,10 +174,12 @@ class World {
   void StepSolver();
   void AddPadContacts();
   void DriveJaws();
-  // Assisted grasp (sim.md): binds the needle once a friction lift has raised its point
-  // kGraspRiseM with the jaws closed on the needle point across the wire; a lift held anywhere
-  // else (off the point, or the jaws not square to the wire) makes the grasp slip instead.
-  void UpdateGraspJoint(bool assisted);
+  // Assisted grasp (sim.md): releases a joint whose jaw opened or lost all contact; otherwise,
+  // under `rule`, binds the needle once a friction lift has raised its point kGraspRiseM (see
+  // GraspRule for where the jaws may hold it).
+  void UpdateGraspJoint(GraspRule rule);
+  void BindNeedle();
+  void ReleaseNeedle();
   bool GripsNeedlePoint() const;
   double DistanceToGrip(const Eigen::Vector3d& point) const;
   void UpdateSleep();
@@ -187,10 +214,15 @@ class World {
 
   bool jaw_closing_ = false;
   bool jaws_enabled_ = true;  // false while held: the jaws are posed, not simulated
-  // An assisted grasp judged off the needle point: the jaw contacts are frictionless until the
-  // jaws open, so the needle slides out. The assisted mode models a grasp that holds exactly when
-  // it is made at the needle point; friction mode has no such rule.
+  // The reference's activation: both jaws have touched the needle since the jaw began closing
+  // (cleared when it opens or a joint is released), so a later 5 mm rise binds it.
+  bool grasp_armed_ = false;
+  // kCentred only: a grasp judged off the needle point. The jaw contacts are frictionless until
+  // the jaws open, so the needle slides out.
   bool grasp_slipping_ = false;
+  int grasp_binds_ = 0;
+  bool shortcuts_ = true;
+  SubstepCounts counts_;
   std::array<bool, 2> touching_{};
   int contact_count_ = 0;
   int still_substeps_ = 0;

@@ -83,12 +83,21 @@ void World::FreeSubstep(const Eigen::Isometry3d& from, const Eigen::Isometry3d& 
 }
 
 void World::CarrySubstep(const Eigen::Isometry3d& from, const Eigen::Isometry3d& to) {
-  // The jaws keep their grip; the needle keeps its pose relative to the wrist. The joint's load
-  // is the needle's weight and inertia, far below its bound, so it holds.
+  // The jaws keep their grip; the needle keeps its pose relative to the wrist. The joint's load is
+  // what changes the needle's momentum against gravity; past the hold-force bound the joint
+  // breaks after the substep, as it does in the solver (StepSolver), and the needle flies free.
   dJointGroupEmpty(contacts_.get());
   contact_count_ = 0;
+  const Eigen::Vector3d v_before = Vec(dBodyGetLinearVel(needle_));
   MoveArmKinematically(to, JawAngle());
   SetMotion(needle_, BodyPose(needle_), BodyPose(wrist_) * grasp_relative_);
+  const Eigen::Vector3d dv = Vec(dBodyGetLinearVel(needle_)) - v_before;
+  const Eigen::Vector3d load =
+      kNeedleMass * (dv / kSubstepS + Eigen::Vector3d(0.0, 0.0, kGravityMPerS2));
+  if (load.norm() > kGraspHoldForceN) {
+    ReleaseNeedle();
+    ClampNeedleSpeed();
+  }
 }
 
 void World::HeldSubstep(const Eigen::Isometry3d& from, const Eigen::Isometry3d& to) {

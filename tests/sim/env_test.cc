@@ -42,7 +42,7 @@ TEST(EnvNames, RoundTrip) {
   for (TaskKind t : {TaskKind::kNeedleReach, TaskKind::kNeedlePickAndPlace}) {
     EXPECT_EQ(ParseTaskName(TaskName(t)), t);
   }
-  for (GraspMode g : {GraspMode::kAssisted, GraspMode::kFriction}) {
+  for (GraspMode g : {GraspMode::kAssisted, GraspMode::kFriction, GraspMode::kAssistedCentred}) {
     EXPECT_EQ(ParseGraspMode(GraspModeName(g)), g);
   }
   EXPECT_FALSE(ParseTaskName("NeedlePick").has_value());

@@ -21,7 +21,7 @@ void ExpectLandsAndRests(double height_m, double tilt_rad) {
   double lowest = 1.0;
   int substeps = 0;
   for (; substeps < 960 && world.needle_awake(); ++substeps) {
-    ASSERT_TRUE(world.Substep(kParked, kParked, true));
+    ASSERT_TRUE(world.Substep(kParked, kParked, GraspRule::kReference));
     lowest = std::min(lowest, world.NeedleMinZ());
   }
   SCOPED_TRACE(testing::Message() << "height " << height_m << " tilt " << tilt_rad);
@@ -30,7 +30,7 @@ void ExpectLandsAndRests(double height_m, double tilt_rad) {
   EXPECT_GT(lowest, -1e-4) << "went into the pad";
   EXPECT_NEAR(world.NeedleMinZ(), 0.0, 1e-4);
   const Eigen::Vector3d rest = world.NeedlePoint();
-  for (int k = 0; k < 4800; ++k) ASSERT_TRUE(world.Substep(kParked, kParked, true));
+  for (int k = 0; k < 4800; ++k) ASSERT_TRUE(world.Substep(kParked, kParked, GraspRule::kReference));
   EXPECT_LT((world.NeedlePoint() - rest).norm(), 1e-4);
 }
 
@@ -48,7 +48,7 @@ TEST(World, NeedleOffThePadLandsOnTheTable) {
   world.PlaceArm(kParked, kJawLower);
   world.PlaceNeedle(0.09, 0.0, 0.0);  // wholly beyond the pad's +x edge (0.0505 m)
   for (int k = 0; k < 480 && world.needle_awake(); ++k) {
-    ASSERT_TRUE(world.Substep(kParked, kParked, true));
+    ASSERT_TRUE(world.Substep(kParked, kParked, GraspRule::kReference));
   }
   EXPECT_FALSE(world.needle_awake());
   EXPECT_NEAR(world.NeedleMinZ(), -kPadSizeZ, 1e-4);
@@ -59,10 +59,10 @@ TEST(World, JawsOpenAndCloseWithinTheirRange) {
   world.PlaceArm(kParked, kJawLower);
   world.PlaceNeedle(0.0, 0.0, 0.0);
   world.SetJawClosing(false);
-  for (int k = 0; k < 120; ++k) ASSERT_TRUE(world.Substep(kParked, kParked, true));
+  for (int k = 0; k < 120; ++k) ASSERT_TRUE(world.Substep(kParked, kParked, GraspRule::kReference));
   EXPECT_NEAR(world.JawAngle(), 40 * kDeg, 0.5 * kDeg);
   world.SetJawClosing(true);
-  for (int k = 0; k < 120; ++k) ASSERT_TRUE(world.Substep(kParked, kParked, true));
+  for (int k = 0; k < 120; ++k) ASSERT_TRUE(world.Substep(kParked, kParked, GraspRule::kReference));
   EXPECT_NEAR(world.JawAngle(), kJawLower, 0.5 * kDeg);
 }
 
@@ -73,7 +73,7 @@ TEST(World, ClosedJawsPinchTheWireSymmetrically) {
   const Eigen::Isometry3d grip = ToolDownPose(Eigen::Vector3d(0.0, 0.0, TipPadFloorM()), yaw);
   world.PlaceArm(grip, 40 * kDeg);
   world.SetJawClosing(true);
-  for (int k = 0; k < 96; ++k) ASSERT_TRUE(world.Substep(grip, grip, true));
+  for (int k = 0; k < 96; ++k) ASSERT_TRUE(world.Substep(grip, grip, GraspRule::kReference));
   EXPECT_TRUE(world.jaw_touching(0));
   EXPECT_TRUE(world.jaw_touching(1));
   // Stopped by the 1.2 mm wire, well above the closed limit.
