@@ -60,9 +60,7 @@ std::span<const std::string_view> GraspModeNames() {
   return kNames;
 }
 
-std::string_view GraspModeName(GraspMode mode) {
-  return GraspModeNames()[static_cast<int>(mode)];
-}
+std::string_view GraspModeName(GraspMode mode) { return GraspModeNames()[static_cast<int>(mode)]; }
 
 std::optional<GraspMode> ParseGraspMode(std::string_view name) {
   const std::span<const std::string_view> names = GraspModeNames();
@@ -178,7 +176,7 @@ bool Env::State::RunSubsteps(const Eigen::Vector3d& tip_to, double yaw_to) {
   const Eigen::Vector3d tip_from = tip;
   const double yaw_from = yaw_rad;
   Eigen::Isometry3d from = ToolDownPose(tip_from, yaw_from);
-  const GraspRule rule = config.grasp == GraspMode::kAssisted         ? GraspRule::kReference
+  const GraspRule rule = config.grasp == GraspMode::kAssisted          ? GraspRule::kReference
                          : config.grasp == GraspMode::kAssistedCentred ? GraspRule::kCentred
                                                                        : GraspRule::kNone;
   for (int k = 1; k <= kSubsteps; ++k) {

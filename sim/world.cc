@@ -501,6 +501,7 @@ void World::BindNeedle() {
   dJointSetFeedback(grasp_joint_, &grasp_feedback_);
   grasp_relative_ = BodyPose(wrist_).inverse() * BodyPose(needle_);
   ++grasp_binds_;
+  just_bound_ = true;
 }
 
 void World::ReleaseNeedle() {
@@ -593,10 +594,12 @@ void World::MoveWrist(const Eigen::Isometry3d& from, const Eigen::Isometry3d& to
 
 void World::StepSolver() {
   dWorldStep(world_.get(), kSubstepS);
-  // The hold-force bound: past it the joint breaks.
-  if (grasp_joint_ != nullptr && Vec(grasp_feedback_.f1).norm() > kGraspHoldForceN) {
+  // The hold-force bound: past it the joint breaks (not in its first substep, see just_bound_).
+  if (grasp_joint_ != nullptr && !just_bound_ &&
+      Vec(grasp_feedback_.f1).norm() > kGraspHoldForceN) {
     ReleaseNeedle();
   }
+  just_bound_ = false;
   ClampNeedleSpeed();
   UpdateSleep();
 }

@@ -221,6 +221,9 @@ class World {
   // the jaws open, so the needle slides out.
   bool grasp_slipping_ = false;
   int grasp_binds_ = 0;
+  // The joint was made in this substep: its first solve takes up the jaws' contact forces and
+  // the needle's motion relative to the wrist, a transient the hold-force bound ignores.
+  bool just_bound_ = false;
   bool shortcuts_ = true;
   SubstepCounts counts_;
   std::array<bool, 2> touching_{};

@@ -1,6 +1,7 @@
 #include "sim/world.h"
 
 #include <cmath>
+#include <cstdio>
 
 #include <gtest/gtest.h>
 
@@ -30,7 +31,8 @@ void ExpectLandsAndRests(double height_m, double tilt_rad) {
   EXPECT_GT(lowest, -1e-4) << "went into the pad";
   EXPECT_NEAR(world.NeedleMinZ(), 0.0, 1e-4);
   const Eigen::Vector3d rest = world.NeedlePoint();
-  for (int k = 0; k < 4800; ++k) ASSERT_TRUE(world.Substep(kParked, kParked, GraspRule::kReference));
+  for (int k = 0; k < 4800; ++k)
+    ASSERT_TRUE(world.Substep(kParked, kParked, GraspRule::kReference));
   EXPECT_LT((world.NeedlePoint() - rest).norm(), 1e-4);
 }
 
@@ -81,6 +83,125 @@ TEST(World, ClosedJawsPinchTheWireSymmetrically) {
   EXPECT_LT(world.JawAngle(), 0.3);
   // The wire stays centred between the jaws (symmetric grip).
   EXPECT_NEAR(world.NeedlePoint().y(), 0.0, 3e-4);
+}
+
+// The hold-force bound (sim.md, "Grasping") on every simulation path: the full solver, carrying
+// the bound needle clear of the pad (no solver) and holding it near the pad (solver without the
+// jaws). Each test checks through the world's substep counters that it took the path it names.
+enum class Path { kFull, kCarry, kHeld };
+
+const char* PathName(Path p) {
+  return p == Path::kFull ? "full" : p == Path::kCarry ? "carry" : "held";
+}
+
+// Moves the tip by `delta` over `substeps` substeps.
+Eigen::Isometry3d MoveTip(World& world, Eigen::Isometry3d tip, const Eigen::Vector3d& delta,
+                          int substeps) {
+  for (int k = 0; k < substeps; ++k) {
+    Eigen::Isometry3d to = tip;
+    to.translation() += delta / substeps;
+    EXPECT_TRUE(world.Substep(tip, to, GraspRule::kReference));
+    tip = to;
+  }
+  return tip;
+}
+
+// Closes the jaws on the needle point of a needle lying on the pad and lifts the tip at 24 mm/s
+// until the reference's rule binds it (its point 5 mm up, the needle tilted, its ends still on
+// the pad). Returns the tip pose.
+Eigen::Isometry3d BindNeedle(World& world) {
+  world.PlaceNeedle(0.0, -0.02, 0.0);  // the wire runs along x at the needle point (0, 0)
+  Eigen::Isometry3d tip = ToolDownPose(Eigen::Vector3d(0.0, 0.0, TipPadFloorM()), kPi);
+  world.PlaceArm(tip, 40 * kDeg);
+  world.SetJawClosing(false);
+  for (int k = 0; k < 48; ++k) EXPECT_TRUE(world.Substep(tip, tip, GraspRule::kReference));
+  world.MarkNeedleRest();
+  world.SetJawClosing(true);
+  for (int k = 0; k < 48; ++k) EXPECT_TRUE(world.Substep(tip, tip, GraspRule::kReference));
+  for (int k = 0; k < 100 && !world.grasp_joint_active(); ++k) {
+    tip = MoveTip(world, tip, Eigen::Vector3d(0.0, 0.0, 1e-4), 1);
+  }
+  EXPECT_TRUE(world.grasp_joint_active());
+  EXPECT_EQ(world.grasp_binds(), 1);
+  EXPECT_LT(world.NeedleMinZ(), kCarryClearanceM);  // near the pad
+  return tip;
+}
+
+// Substeps of each kind since `before`.
+World::SubstepCounts Since(const World& world, const World::SubstepCounts& before) {
+  const World::SubstepCounts& now = world.substep_counts();
+  return {now.free - before.free, now.dynamic - before.dynamic, now.carry - before.carry,
+          now.held - before.held};
+}
+
+void ExpectOnlyPath(const World::SubstepCounts& c, Path path) {
+  EXPECT_EQ(c.free, 0);
+  EXPECT_EQ(c.dynamic > 0, path == Path::kFull);
+  EXPECT_EQ(c.carry > 0, path == Path::kCarry);
+  EXPECT_EQ(c.held > 0, path == Path::kHeld);
+}
+
+TEST(WorldGrasp, BoundNeedleYankedPastTheBoundComesLoose) {
+  // A 2 cm jump of the wrist in one substep (4.8 m/s) needs ~12 N to take the needle along; the
+  // gentle moves before it (24 mm/s) stay far below the 2 N bound and keep it bound.
+  for (Path path : {Path::kFull, Path::kCarry, Path::kHeld}) {
+    SCOPED_TRACE(PathName(path));
+    World world;
+    world.set_shortcuts_for_testing(path != Path::kFull);
+    Eigen::Isometry3d tip = BindNeedle(world);
+    if (path != Path::kHeld) {
+      // Clear of the pad: the tip at 2 cm, then 1 cm sideways.
+      tip = MoveTip(world, tip, Eigen::Vector3d(0.0, 0.0, 0.02 - tip.translation().z()), 150);
+      tip = MoveTip(world, tip, Eigen::Vector3d(0.01, 0.0, 0.0), 100);
+      ASSERT_TRUE(world.grasp_joint_active());
+      EXPECT_GT(world.NeedleMinZ(), kCarryClearanceM + 0.001);
+    }
+    const World::SubstepCounts before = world.substep_counts();
+    const Eigen::Vector3d yank =
+        path == Path::kHeld ? Eigen::Vector3d(0.0, 0.0, 0.02) : Eigen::Vector3d(0.0, 0.02, 0.0);
+    tip = MoveTip(world, tip, yank, 1);
+    ExpectOnlyPath(Since(world, before), path);
+    EXPECT_FALSE(world.grasp_joint_active());
+    // Loose, the needle is under the full solver again (whether the still-closing jaws then hold
+    // it by friction, and the reference's rule binds it again, is the physics' to decide).
+    const World::SubstepCounts loose = world.substep_counts();
+    ASSERT_TRUE(world.Substep(tip, tip, GraspRule::kReference));
+    EXPECT_EQ(Since(world, loose).dynamic, 1);
+  }
+}
+
+TEST(WorldGrasp, BoundNeedlePushedIntoThePadComesLoose) {
+  // Bound with its ends on the pad, the needle is pushed into the pad as the tip goes back down
+  // (to the tip's floor, at 24 mm/s): the pad's reaction on it passes the bound.
+  for (Path path : {Path::kFull, Path::kHeld}) {
+    SCOPED_TRACE(PathName(path));
+    World world;
+    world.set_shortcuts_for_testing(path != Path::kFull);
+    Eigen::Isometry3d tip = BindNeedle(world);
+    const World::SubstepCounts before = world.substep_counts();
+    int substeps = 0;
+    for (; substeps < 100 && world.grasp_joint_active(); ++substeps) {
+      tip = MoveTip(world, tip, Eigen::Vector3d(0.0, 0.0, -1e-4), 1);
+    }
+    ExpectOnlyPath(Since(world, before), path);
+    EXPECT_FALSE(world.grasp_joint_active());
+    EXPECT_GT(tip.translation().z(), TipPadFloorM()) << "came loose before the tip's floor";
+    EXPECT_GT(world.NeedleMinZ(), -2e-4);
+    std::printf("%s: loose after %d substeps down\n", PathName(path), substeps);
+  }
+}
+
+TEST(WorldGrasp, ClearOfThePadTheCarryPathTakesOverFromTheHeldOne) {
+  // Lifted, the bound needle leaves the held path for the carry path, and stays bound.
+  World world;
+  Eigen::Isometry3d tip = BindNeedle(world);
+  const World::SubstepCounts before = world.substep_counts();
+  tip = MoveTip(world, tip, Eigen::Vector3d(0.0, 0.0, 0.02), 200);
+  const World::SubstepCounts c = Since(world, before);
+  EXPECT_GT(c.held, 0);
+  EXPECT_GT(c.carry, 100);
+  EXPECT_EQ(c.dynamic + c.free, 0);
+  EXPECT_TRUE(world.grasp_joint_active());
 }
 
 }  // namespace
