@@ -4,6 +4,8 @@
 #include <sstream>
 #include <vector>
 
+#include "sim/env.h"
+
 namespace needlerl::learner {
 namespace {
 
@@ -46,6 +48,8 @@ const std::vector<Field>& Fields() {
       {"checkpoint_every", &Config::checkpoint_every, nullptr, 1, 1e9},
       {"success_threshold_m", nullptr, &Config::success_threshold_m, 1e-6, 1},
       {"max_steps", &Config::max_steps, nullptr, 0, 10000},
+      {"grasp", nullptr, nullptr, 0, 0, nullptr, &Config::grasp,
+       std::vector<std::string>(sim::GraspModeNames().begin(), sim::GraspModeNames().end())},
       {"preload_source",
        nullptr,
        nullptr,

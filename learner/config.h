@@ -48,6 +48,7 @@ struct Config {
   // Task.
   double success_threshold_m = 0.0008;  // success distance of the learned goal (task's norm), m
   int64_t max_steps = 0;                // episode step limit; 0 = the task's default
+  std::string grasp = "assisted";       // NeedlePickAndPlace's grasp mode (sim::GraspModeNames)
   // Preload and stage 2 (transfer). A variant (ApplyVariant) sets the first four.
   std::string preload_source = "random";  // who acts the preload episodes: "random" (uniform
                                           // actions), "prior" (the prior's actor on (obs, g1),

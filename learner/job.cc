@@ -36,7 +36,8 @@ std::variant<std::unique_ptr<GoalTask>, std::string> MakeTask(const nlohmann::js
   if (name == "PointReach2D") return std::unique_ptr<GoalTask>(std::make_unique<PointReachTask>());
   return MakeNeedleTask({.pick_and_place = name == "NeedlePickAndPlace",
                          .success_threshold_m = config.success_threshold_m,
-                         .max_steps = static_cast<int>(config.max_steps)});
+                         .max_steps = static_cast<int>(config.max_steps),
+                         .grasp = config.grasp});
 }
 
 }  // namespace

@@ -23,7 +23,7 @@ class NeedleTask : public GoalTask {
     sim::TaskConfig& own = options.pick_and_place ? place_ : reach_;
     if (options.success_threshold_m > 0) own.success_threshold_m = options.success_threshold_m;
     if (options.max_steps > 0) own.max_steps = options.max_steps;
-    if (options.friction_grasp) place_.grasp = sim::GraspMode::kFriction;
+    place_.grasp = sim::ParseGraspMode(options.grasp).value_or(sim::GraspMode::kAssisted);
     env_ = std::make_unique<sim::Env>(own);
     planner_ = std::make_unique<sim::Planner>(own);
     spec_.obs_dim = sim::kObsDim;
@@ -99,6 +99,7 @@ class NeedleTask : public GoalTask {
 
 std::variant<std::unique_ptr<GoalTask>, std::string> MakeNeedleTask(
     const NeedleTaskOptions& options) {
+  if (!sim::ParseGraspMode(options.grasp)) return "unknown grasp mode \"" + options.grasp + "\"";
   return std::unique_ptr<GoalTask>(std::make_unique<NeedleTask>(options));
 }
 

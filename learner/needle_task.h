@@ -20,7 +20,7 @@ struct NeedleTaskOptions {
   bool pick_and_place = false;     // false: NeedleReach (channel 0); true: NeedlePickAndPlace
   double success_threshold_m = 0;  // 0: the task's default
   int max_steps = 0;               // 0: the task's default
-  bool friction_grasp = false;     // NeedlePickAndPlace: friction instead of assisted grasp
+  std::string grasp = "assisted";  // NeedlePickAndPlace's grasp mode (sim::GraspModeNames)
 };
 
 // A NeedleReach or NeedlePickAndPlace task (the variant leaves room for a construction error).

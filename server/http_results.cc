@@ -164,6 +164,8 @@ void Api::Info(const httplib::Request&, httplib::Response& res) {
       {"variants",
        {"ours", "her", "her_bc", "her_demo", "her_demo_bc", "preload_only", "guidance_only"}},
       {"presets", {"paper", "fast", "smoke"}},
+      {"grasp_modes",
+       std::vector<std::string>(sim::GraspModeNames().begin(), sim::GraspModeNames().end())},
       {"limits",
        {{"body_bytes", options_.body_limit},
         {"name_chars", l.max_name_chars},

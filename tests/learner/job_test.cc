@@ -43,6 +43,7 @@ TEST(NormalizeSpec, FillsEveryDefault) {
   EXPECT_EQ(spec["config"]["batch_size"], 256);
   EXPECT_EQ(spec["config"]["her_k"], 4);
   EXPECT_EQ(spec["config"]["success_threshold_m"], 0.0008);
+  EXPECT_EQ(spec["config"]["grasp"], "assisted");
   // Normalizing is idempotent.
   auto again = NormalizeSpec(spec);
   ASSERT_TRUE(std::holds_alternative<nlohmann::json>(again));
@@ -101,6 +102,10 @@ TEST(NormalizeSpec, ErrorsNameTheFieldAndTheRange) {
   e = error({{"stage", "target"}, {"config", {{"preload_source", "expert"}}}});
   EXPECT_EQ(e.field, "config.preload_source");
   EXPECT_EQ(e.message, "must be one of \"random\", \"prior\", \"planner\", got \"expert\"");
+  e = error({{"stage", "target"}, {"config", {{"grasp", "glue"}}}});
+  EXPECT_EQ(e.field, "config.grasp");
+  EXPECT_EQ(e.message,
+            "must be one of \"assisted\", \"friction\", \"assisted_centred\", got \"glue\"");
   e = error({{"stage", "target"}, {"config", {{"bc", 1}}}});
   EXPECT_EQ(e.message, "must be a boolean, got 1");
   EXPECT_EQ(error({{"stage", "prior"}, {"config", {{"preload_source", "prior"}}}}).field,

@@ -239,5 +239,15 @@ TEST(TargetJob, BadPriorsAreInvalidSpecErrors) {
   EXPECT_NE(e.find("obs 2, goal 2"), std::string::npos) << e;
 }
 
+TEST(NeedleTask, GraspModeIsChecked) {
+  EXPECT_EQ(std::get<std::string>(MakeNeedleTask({.pick_and_place = true, .grasp = "glue"})),
+            "unknown grasp mode \"glue\"");
+  for (const char* mode : {"assisted", "assisted_centred", "friction"}) {
+    EXPECT_TRUE(std::holds_alternative<std::unique_ptr<GoalTask>>(
+        MakeNeedleTask({.pick_and_place = true, .grasp = mode})))
+        << mode;
+  }
+}
+
 }  // namespace
 }  // namespace needlerl::learner
