@@ -5,6 +5,7 @@ add_library(needlerl_sim
   planner.cc
   world.cc
   world_fast.cc
+  world_grasp.cc
   kinematics.cc
   version.cc
 )

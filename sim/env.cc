@@ -122,7 +122,13 @@ struct Env::State {
   bool recording = false;
   nlohmann::json record;
 
-  explicit State(const TaskConfig& c) : config(c) {}
+  GraspRule rule;
+
+  explicit State(const TaskConfig& c)
+      : config(c),
+        rule(c.grasp == GraspMode::kAssisted          ? GraspRule::kReference
+             : c.grasp == GraspMode::kAssistedCentred ? GraspRule::kCentred
+                                                      : GraspRule::kNone) {}
   Observation Observe() const;
   void Record(const Observation& obs, double reward, bool success);
   bool RunSubsteps(const Eigen::Vector3d& tip_to, double yaw_to);
@@ -176,9 +182,6 @@ bool Env::State::RunSubsteps(const Eigen::Vector3d& tip_to, double yaw_to) {
   const Eigen::Vector3d tip_from = tip;
   const double yaw_from = yaw_rad;
   Eigen::Isometry3d from = ToolDownPose(tip_from, yaw_from);
-  const GraspRule rule = config.grasp == GraspMode::kAssisted          ? GraspRule::kReference
-                         : config.grasp == GraspMode::kAssistedCentred ? GraspRule::kCentred
-                                                                       : GraspRule::kNone;
   for (int k = 1; k <= kSubsteps; ++k) {
     const double s = static_cast<double>(k) / kSubsteps;
     const Eigen::Isometry3d to =
@@ -275,7 +278,9 @@ StepResult Env::Step(const Action& action) {
   }
   s.jaw_closing = a[4] < 0.0;
   s.world.SetJawClosing(s.jaw_closing);
+  s.world.BeginGraspStep(s.rule);
   const bool finite = s.RunSubsteps(target, yaw_target);
+  s.world.EndGraspStep(s.rule);
   if (q) s.q = *q;
   s.tip = PsmForward(s.q).translation();
   s.yaw_rad = yaw_target;

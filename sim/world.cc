@@ -15,13 +15,6 @@ constexpr double kJawCloseTorqueNm = 0.004;  // ~0.4 N of grip at the jaw tips
 constexpr double kJawOpenTorqueNm = 0.02;
 constexpr double kJawServoGainPerS = 50.0;  // symmetry servo of the two jaws
 constexpr double kJawServoTorqueNm = 0.05;
-// The centred assisted grasp (GraspRule::kCentred) binds only when the needle point is inside
-// the grip: within this distance of the jaws' centre line (half the jaw width plus the wire
-// radius), so a grasp away from the needle point must hold by friction alone ...
-constexpr double kGraspPointReachM = kJawWidth / 2 + kWireRadius;
-// ... and only with the jaws closing across the wire: its tangent at the needle point within this
-// angle of the jaw hinge axis (the jaws' faces square to the wire).
-constexpr double kGraspAxisToleranceRad = 15.0 * kDeg;
 // Contacts.
 constexpr int kMaxContactsPerPair = 2;
 constexpr int kMaxPadContacts = 5;
@@ -350,10 +343,11 @@ int World::CollidePair(dGeomID needle_geom, dGeomID other, dContact* out) const 
   return n;
 }
 
-void World::AddContact(dContact& c) {
+dJointID World::AddContact(dContact& c) {
   dJointID j = dJointCreateContact(world_.get(), contacts_.get(), &c);
   dJointAttach(j, dGeomGetBody(c.geom.g1), dGeomGetBody(c.geom.g2));
   ++contact_count_;
+  return j;
 }
 
 void World::AddPadContacts() {
@@ -404,10 +398,14 @@ void World::Collide(bool with_jaws) {
   contact_count_ = 0;
   std::array<dContact, kMaxContactsPerPair> found;
   if (with_jaws) touching_ = {false, false};
+  jaw_feedback_count_ = 0;
   for (int i = 0; with_jaws && i < 2; ++i) {
     for (dGeomID g : needle_geoms_) {
       const int n = CollidePair(g, jaw_geom_[i], found.data());
-      for (int k = 0; k < n; ++k) AddContact(found[k]);
+      // The needle is each contact's first body, so its feedback f1 is the jaw's force on it.
+      for (int k = 0; k < n; ++k) {
+        dJointSetFeedback(AddContact(found[k]), &jaw_feedback_[jaw_feedback_count_++]);
+      }
       touching_[i] = touching_[i] || n > 0;
     }
   }
@@ -446,70 +444,6 @@ void World::DriveJaws() {
   const double rate = dJointGetHingeAngleRate(hinge_[0]) / 2 + kJawServoGainPerS * half_error;
   dJointSetHingeParam(hinge_[1], dParamVel, rate);
   dJointSetHingeParam(hinge_[1], dParamFMax, kJawServoTorqueNm);
-}
-
-double World::DistanceToGrip(const Eigen::Vector3d& p) const {
-  // The grip's centre line runs from the hinge to the jaw tip along the tool axis.
-  const Eigen::Vector3d hinge = Vec(dBodyGetPosition(wrist_));
-  const Eigen::Vector3d axis = FromOde(dBodyGetRotation(wrist_)).col(2);
-  const double s = std::clamp((p - hinge).dot(axis), 0.0, kJawLength);
-  return (p - (hinge + s * axis)).norm();
-}
-
-bool World::GripsNeedlePoint() const {
-  // The needle point lies between the jaws, and the wire runs along the hinge axis there.
-  const Eigen::Vector3d tangent = FromOde(dBodyGetRotation(needle_)).col(0);
-  const Eigen::Vector3d hinge_axis = FromOde(dBodyGetRotation(wrist_)).col(0);
-  return DistanceToGrip(NeedlePoint()) <= kGraspPointReachM &&
-         std::abs(tangent.dot(hinge_axis)) >= std::cos(kGraspAxisToleranceRad);
-}
-
-void World::UpdateGraspJoint(GraspRule rule) {
-  const bool touching = touching_[0] || touching_[1];
-  if (grasp_joint_ != nullptr) {
-    // Released when the jaw opens or neither jaw touches the needle any more.
-    if (!jaw_closing_ || !touching) ReleaseNeedle();
-    return;
-  }
-  if (rule == GraspRule::kNone || !jaw_closing_) return;
-  const bool risen = NeedlePoint().z() - rest_point_z_ >= kGraspRiseM;
-  if (rule == GraspRule::kReference) {
-    // As the reference (SurRoL's PsmEnv): the grasp is activated once both jaws touch the needle
-    // while the jaw closes, and stays so until the jaw opens; an activated grasp binds once the
-    // friction lift has raised the needle point kGraspRiseM, wherever the jaws hold it. (The
-    // reference binds without looking at contacts and drops the joint at its next contact check
-    // if none is left; here a jaw must still touch, the same check made at once.)
-    if (touching_[0] && touching_[1]) grasp_armed_ = true;
-    if (grasp_armed_ && touching && risen) BindNeedle();
-    return;
-  }
-  // kCentred: the friction lift has raised the needle point, so the grasp is judged now. Closed
-  // on the needle point across the wire, with both jaws on it, it is bound; elsewhere it slips.
-  if (grasp_slipping_ || !touching || !risen) return;
-  if (!GripsNeedlePoint()) {
-    grasp_slipping_ = true;
-    return;
-  }
-  if (touching_[0] && touching_[1]) BindNeedle();
-}
-
-void World::BindNeedle() {
-  // A fixed joint at the needle's current pose relative to the jaw frame (the wrist).
-  grasp_joint_ = dJointCreateFixed(world_.get(), nullptr);
-  dJointAttach(grasp_joint_, needle_, wrist_);
-  dJointSetFixed(grasp_joint_);
-  dJointSetFeedback(grasp_joint_, &grasp_feedback_);
-  grasp_relative_ = BodyPose(wrist_).inverse() * BodyPose(needle_);
-  ++grasp_binds_;
-  just_bound_ = true;
-}
-
-void World::ReleaseNeedle() {
-  // As the reference's release: the activation ends with the joint.
-  grasp_armed_ = false;
-  if (grasp_joint_ == nullptr) return;
-  dJointDestroy(grasp_joint_);
-  grasp_joint_ = nullptr;
 }
 
 void World::ClampNeedleSpeed() {
@@ -594,12 +528,14 @@ void World::MoveWrist(const Eigen::Isometry3d& from, const Eigen::Isometry3d& to
 
 void World::StepSolver() {
   dWorldStep(world_.get(), kSubstepS);
-  // The hold-force bound: past it the joint breaks (not in its first substep, see just_bound_).
-  if (grasp_joint_ != nullptr && !just_bound_ &&
-      Vec(grasp_feedback_.f1).norm() > kGraspHoldForceN) {
-    ReleaseNeedle();
+  // The hold-force bound: past it the joint breaks. The holding force is what the grasp (the
+  // joint and the jaws' contacts) exerts on the needle, so the jaws' squeeze, which the joint
+  // takes up while the jaws are simulated, cancels out.
+  if (grasp_joint_ != nullptr) {
+    Eigen::Vector3d hold = Vec(grasp_feedback_.f1);
+    for (int i = 0; i < jaw_feedback_count_; ++i) hold += Vec(jaw_feedback_[i].f1);
+    if (hold.norm() > kGraspHoldForceN) ReleaseNeedle();
   }
-  just_bound_ = false;
   ClampNeedleSpeed();
   UpdateSleep();
 }

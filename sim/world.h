@@ -120,6 +120,12 @@ class World {
   // Advances one substep while the tip moves from `from` to `to`; `rule` says which grasp joint
   // may bind the needle. Returns false if the state became non-finite.
   bool Substep(const Eigen::Isometry3d& from, const Eigen::Isometry3d& to, GraspRule rule);
+  // The reference's grasp (GraspRule::kReference) is judged once per env step, as in SurRoL's
+  // PsmEnv: BeginGraspStep as the step's jaw command is set (both jaws on the needle with the
+  // jaw closing activate the grasp), EndGraspStep after the step's substeps (an activated grasp
+  // binds once the needle point has risen kGraspRiseM). Other rules ignore both.
+  void BeginGraspStep(GraspRule rule);
+  void EndGraspStep(GraspRule rule);
 
   // Sets the needle's velocity to NaN (for tests of the error path).
   void CorruptNeedle() { dBodySetLinearVel(needle_, NAN, NAN, NAN); }
@@ -174,10 +180,10 @@ class World {
   void StepSolver();
   void AddPadContacts();
   void DriveJaws();
-  // Assisted grasp (sim.md): releases a joint whose jaw opened or lost all contact; otherwise,
-  // under `rule`, binds the needle once a friction lift has raised its point kGraspRiseM (see
-  // GraspRule for where the jaws may hold it).
+  // Assisted grasp, every full-solver substep (world_grasp.cc): releases a joint whose jaw opened
+  // or lost all contact; under kCentred, binds or makes slip a needle lifted kGraspRiseM.
   void UpdateGraspJoint(GraspRule rule);
+  bool NeedleRisen() const;  // the needle point kGraspRiseM above its resting height
   void BindNeedle();
   void ReleaseNeedle();
   bool GripsNeedlePoint() const;
@@ -186,7 +192,7 @@ class World {
   void ClampNeedleSpeed();
   // Collides one needle capsule with the pad or a jaw into `out` (at most kMaxContactsPerPair).
   int CollidePair(dGeomID needle_geom, dGeomID other, dContact* out) const;
-  void AddContact(dContact& contact);
+  dJointID AddContact(dContact& contact);
 
   // Each world steps on its own (self-threaded) threading implementation: ODE's default one is
   // a single shared object, and two worlds stepping on it in two threads at once abort.
@@ -210,6 +216,9 @@ class World {
   std::array<dJointID, 2> hinge_{};
   dJointID grasp_joint_ = nullptr;
   dJointFeedback grasp_feedback_{};
+  // Forces of this substep's jaw contacts on the needle (2 jaws x capsules x contacts per pair).
+  std::array<dJointFeedback, 2 * kNeedleSegments * 2> jaw_feedback_{};
+  int jaw_feedback_count_ = 0;
   Eigen::Isometry3d grasp_relative_ = Eigen::Isometry3d::Identity();  // needle in wrist frame
 
   bool jaw_closing_ = false;
@@ -221,9 +230,6 @@ class World {
   // the jaws open, so the needle slides out.
   bool grasp_slipping_ = false;
   int grasp_binds_ = 0;
-  // The joint was made in this substep: its first solve takes up the jaws' contact forces and
-  // the needle's motion relative to the wrist, a transient the hold-force bound ignores.
-  bool just_bound_ = false;
   bool shortcuts_ = true;
   SubstepCounts counts_;
   std::array<bool, 2> touching_{};

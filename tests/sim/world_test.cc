@@ -118,8 +118,11 @@ Eigen::Isometry3d BindNeedle(World& world) {
   world.MarkNeedleRest();
   world.SetJawClosing(true);
   for (int k = 0; k < 48; ++k) EXPECT_TRUE(world.Substep(tip, tip, GraspRule::kReference));
+  // Env steps of one substep each: the reference's rule is judged around every step.
   for (int k = 0; k < 100 && !world.grasp_joint_active(); ++k) {
+    world.BeginGraspStep(GraspRule::kReference);
     tip = MoveTip(world, tip, Eigen::Vector3d(0.0, 0.0, 1e-4), 1);
+    world.EndGraspStep(GraspRule::kReference);
   }
   EXPECT_TRUE(world.grasp_joint_active());
   EXPECT_EQ(world.grasp_binds(), 1);
@@ -156,6 +159,7 @@ TEST(WorldGrasp, BoundNeedleYankedPastTheBoundComesLoose) {
       ASSERT_TRUE(world.grasp_joint_active());
       EXPECT_GT(world.NeedleMinZ(), kCarryClearanceM + 0.001);
     }
+    EXPECT_EQ(world.grasp_binds(), 1);
     const World::SubstepCounts before = world.substep_counts();
     const Eigen::Vector3d yank =
         path == Path::kHeld ? Eigen::Vector3d(0.0, 0.0, 0.02) : Eigen::Vector3d(0.0, 0.02, 0.0);
@@ -178,6 +182,9 @@ TEST(WorldGrasp, BoundNeedlePushedIntoThePadComesLoose) {
     World world;
     world.set_shortcuts_for_testing(path != Path::kFull);
     Eigen::Isometry3d tip = BindNeedle(world);
+    // Held still, it stays bound: only the push breaks it.
+    tip = MoveTip(world, tip, Eigen::Vector3d::Zero(), 48);
+    ASSERT_TRUE(world.grasp_joint_active());
     const World::SubstepCounts before = world.substep_counts();
     int substeps = 0;
     for (; substeps < 100 && world.grasp_joint_active(); ++substeps) {
