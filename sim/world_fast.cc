@@ -85,7 +85,7 @@ void World::FreeSubstep(const Eigen::Isometry3d& from, const Eigen::Isometry3d& 
 void World::CarrySubstep(const Eigen::Isometry3d& from, const Eigen::Isometry3d& to) {
   // The jaws keep their grip; the needle keeps its pose relative to the wrist. The joint's load is
   // what changes the needle's momentum against gravity; past the hold-force bound the joint
-  // breaks after the substep, as it does in the solver (StepSolver), and the needle flies free.
+  // breaks after the substep, as it does in the solver (StepSolver), and the needle is free.
   dJointGroupEmpty(contacts_.get());
   contact_count_ = 0;
   const Eigen::Vector3d v_before = Vec(dBodyGetLinearVel(needle_));
