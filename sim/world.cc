@@ -15,16 +15,6 @@ constexpr double kJawCloseTorqueNm = 0.004;  // ~0.4 N of grip at the jaw tips
 constexpr double kJawOpenTorqueNm = 0.02;
 constexpr double kJawServoGainPerS = 50.0;  // symmetry servo of the two jaws
 constexpr double kJawServoTorqueNm = 0.05;
-// Assisted grasp: rise of the needle point before the joint binds, and its force bound.
-constexpr double kGraspRiseM = 0.005;
-constexpr double kGraspHoldForceN = 2.0;
-// ... and only when the needle point is inside the grip: within this distance of the jaws' centre
-// line (half the jaw width plus the wire radius), so a grasp away from the needle point must
-// hold by friction alone.
-constexpr double kGraspPointReachM = kJawWidth / 2 + kWireRadius;
-// ... and only with the jaws closing across the wire: its tangent at the needle point within this
-// angle of the jaw hinge axis (the jaws' faces square to the wire).
-constexpr double kGraspAxisToleranceRad = 15.0 * kDeg;
 // Contacts.
 constexpr int kMaxContactsPerPair = 2;
 constexpr int kMaxPadContacts = 5;
@@ -122,7 +112,7 @@ World::World() {
   needle_space_.reset(dSimpleSpaceCreate(nullptr));
   contacts_.reset(dJointGroupCreate(0));
   dxWorld* w = world_.get();
-  dWorldSetGravity(w, 0.0, 0.0, -9.81);
+  dWorldSetGravity(w, 0.0, 0.0, -kGravityMPerS2);
   dWorldSetERP(w, 0.2);
   dWorldSetCFM(w, 1e-9);
   dWorldSetContactSurfaceLayer(w, 1e-5);
@@ -239,14 +229,12 @@ void World::PoseJaws(const Eigen::Isometry3d& tip, double jaw_rad) {
 }
 
 void World::PlaceArm(const Eigen::Isometry3d& tip, double jaw_rad) {
-  if (grasp_joint_ != nullptr) {
-    dJointDestroy(grasp_joint_);
-    grasp_joint_ = nullptr;
-  }
+  ReleaseNeedle();
   dBodyEnable(jaw_[0]);
   dBodyEnable(jaw_[1]);
   jaws_enabled_ = true;
   grasp_slipping_ = false;
+  grasp_binds_ = 0;
   PoseJaws(tip, jaw_rad);
   touching_ = {false, false};
 }
@@ -336,7 +324,7 @@ int World::CollidePair(dGeomID needle_geom, dGeomID other, dContact* out) const 
   for (int i = 0; i < n; ++i) {
     dSurfaceParameters& surface = out[i].surface;
     surface.mode = dContactApprox1 | dContactSoftERP | dContactSoftCFM;
-    // A failed assisted grasp slips: its jaw contacts lose their friction (see UpdateGraspJoint).
+    // A failed centred grasp slips: its jaw contacts lose their friction (see UpdateGraspJoint).
     surface.mu = !support && grasp_slipping_ ? 0.0 : kNeedleFriction;
     surface.soft_erp = kContactSoftErp;
     surface.soft_cfm = soft_cfm;
@@ -355,10 +343,11 @@ int World::CollidePair(dGeomID needle_geom, dGeomID other, dContact* out) const 
   return n;
 }
 
-void World::AddContact(dContact& c) {
+dJointID World::AddContact(dContact& c) {
   dJointID j = dJointCreateContact(world_.get(), contacts_.get(), &c);
   dJointAttach(j, dGeomGetBody(c.geom.g1), dGeomGetBody(c.geom.g2));
   ++contact_count_;
+  return j;
 }
 
 void World::AddPadContacts() {
@@ -409,10 +398,14 @@ void World::Collide(bool with_jaws) {
   contact_count_ = 0;
   std::array<dContact, kMaxContactsPerPair> found;
   if (with_jaws) touching_ = {false, false};
+  jaw_feedback_count_ = 0;
   for (int i = 0; with_jaws && i < 2; ++i) {
     for (dGeomID g : needle_geoms_) {
       const int n = CollidePair(g, jaw_geom_[i], found.data());
-      for (int k = 0; k < n; ++k) AddContact(found[k]);
+      // The needle is each contact's first body, so its feedback f1 is the jaw's force on it.
+      for (int k = 0; k < n; ++k) {
+        dJointSetFeedback(AddContact(found[k]), &jaw_feedback_[jaw_feedback_count_++]);
+      }
       touching_[i] = touching_[i] || n > 0;
     }
   }
@@ -453,48 +446,6 @@ void World::DriveJaws() {
   dJointSetHingeParam(hinge_[1], dParamFMax, kJawServoTorqueNm);
 }
 
-double World::DistanceToGrip(const Eigen::Vector3d& p) const {
-  // The grip's centre line runs from the hinge to the jaw tip along the tool axis.
-  const Eigen::Vector3d hinge = Vec(dBodyGetPosition(wrist_));
-  const Eigen::Vector3d axis = FromOde(dBodyGetRotation(wrist_)).col(2);
-  const double s = std::clamp((p - hinge).dot(axis), 0.0, kJawLength);
-  return (p - (hinge + s * axis)).norm();
-}
-
-bool World::GripsNeedlePoint() const {
-  // The needle point lies between the jaws, and the wire runs along the hinge axis there.
-  const Eigen::Vector3d tangent = FromOde(dBodyGetRotation(needle_)).col(0);
-  const Eigen::Vector3d hinge_axis = FromOde(dBodyGetRotation(wrist_)).col(0);
-  return DistanceToGrip(NeedlePoint()) <= kGraspPointReachM &&
-         std::abs(tangent.dot(hinge_axis)) >= std::cos(kGraspAxisToleranceRad);
-}
-
-void World::UpdateGraspJoint(bool assisted) {
-  if (grasp_joint_ != nullptr) {
-    // Released when the jaw opens or neither jaw touches the needle any more.
-    if (!jaw_closing_ || (!touching_[0] && !touching_[1])) {
-      dJointDestroy(grasp_joint_);
-      grasp_joint_ = nullptr;
-    }
-    return;
-  }
-  if (!assisted || !jaw_closing_ || grasp_slipping_ || (!touching_[0] && !touching_[1])) return;
-  if (NeedlePoint().z() - rest_point_z_ < kGraspRiseM) return;
-  // The friction lift has raised the needle point: the grasp is judged now. Closed on the needle
-  // point across the wire, with both jaws on it, it is bound; anywhere else it slips.
-  if (!GripsNeedlePoint()) {
-    grasp_slipping_ = true;
-    return;
-  }
-  if (!touching_[0] || !touching_[1]) return;
-  // Bind the needle to the jaw frame at its current relative pose.
-  grasp_joint_ = dJointCreateFixed(world_.get(), nullptr);
-  dJointAttach(grasp_joint_, needle_, wrist_);
-  dJointSetFixed(grasp_joint_);
-  dJointSetFeedback(grasp_joint_, &grasp_feedback_);
-  grasp_relative_ = BodyPose(wrist_).inverse() * BodyPose(needle_);
-}
-
 void World::ClampNeedleSpeed() {
   const Eigen::Vector3d v = Vec(dBodyGetLinearVel(needle_));
   const Eigen::Vector3d w = Vec(dBodyGetAngularVel(needle_));
@@ -527,26 +478,33 @@ void World::UpdateSleep() {
   }
 }
 
-bool World::Substep(const Eigen::Isometry3d& from, const Eigen::Isometry3d& to, bool assisted) {
+bool World::Substep(const Eigen::Isometry3d& from, const Eigen::Isometry3d& to, GraspRule rule) {
   EnsureOdeForThisThread();  // an Env may be built in one thread and stepped in another
   // Shortcuts: nothing can touch the sleeping needle (no solver), the needle is held by the grasp
-  // joint clear of the pad (no solver), or held near the pad (solver without the jaws).
+  // joint clear of the pad for the whole substep (no solver; the tool stays down, so only the
+  // wrist's descent lowers the needle), or held near the pad (solver without the jaws).
   // Otherwise the full dynamics run.
-  const bool held = grasp_joint_ != nullptr && jaw_closing_;
+  const bool held = shortcuts_ && grasp_joint_ != nullptr && jaw_closing_;
   const bool needle_was_awake = needle_awake();
+  const bool skip_free = shortcuts_ && grasp_joint_ == nullptr && !needle_was_awake;
   if (!held && !jaws_enabled_) {
     dBodyEnable(jaw_[0]);
     dBodyEnable(jaw_[1]);
     jaws_enabled_ = true;
   }
-  if (held && NeedleMinZ() > kCarryClearanceM) {
+  const double descent = std::max(0.0, HingePoint(from).z() - HingePoint(to).z());
+  if (held && NeedleMinZ() - descent > kCarryClearanceM) {
+    ++counts_.carry;
     CarrySubstep(from, to);
   } else if (held) {
+    ++counts_.held;
     HeldSubstep(from, to);
-  } else if (grasp_joint_ == nullptr && !needle_awake() && !JawsTouchSleepingNeedle()) {
+  } else if (skip_free && !JawsTouchSleepingNeedle()) {
+    ++counts_.free;
     FreeSubstep(from, to);
   } else {
-    DynamicSubstep(from, to, assisted, /*collided=*/!needle_was_awake);
+    ++counts_.dynamic;
+    DynamicSubstep(from, to, rule, /*collided=*/skip_free);
   }
   for (dBodyID b : {needle_, jaw_[0], jaw_[1]}) {
     if (!Finite(dBodyGetPosition(b), 3) || !Finite(dBodyGetQuaternion(b), 4) ||
@@ -570,19 +528,23 @@ void World::MoveWrist(const Eigen::Isometry3d& from, const Eigen::Isometry3d& to
 
 void World::StepSolver() {
   dWorldStep(world_.get(), kSubstepS);
-  if (grasp_joint_ != nullptr && Vec(grasp_feedback_.f1).norm() > kGraspHoldForceN) {
-    dJointDestroy(grasp_joint_);
-    grasp_joint_ = nullptr;
+  // The hold-force bound: past it the joint breaks. The holding force is what the grasp (the
+  // joint and the jaws' contacts) exerts on the needle, so the jaws' squeeze, which the joint
+  // takes up while the jaws are simulated, cancels out.
+  if (grasp_joint_ != nullptr) {
+    Eigen::Vector3d hold = Vec(grasp_feedback_.f1);
+    for (int i = 0; i < jaw_feedback_count_; ++i) hold += Vec(jaw_feedback_[i].f1);
+    if (hold.norm() > kGraspHoldForceN) ReleaseNeedle();
   }
   ClampNeedleSpeed();
   UpdateSleep();
 }
 
 void World::DynamicSubstep(const Eigen::Isometry3d& from, const Eigen::Isometry3d& to,
-                           bool assisted, bool collided) {
+                           GraspRule rule, bool collided) {
   if (!collided) Collide(/*with_jaws=*/true);
   DriveJaws();
-  UpdateGraspJoint(assisted);
+  UpdateGraspJoint(rule);
   MoveWrist(from, to);
   StepSolver();
 }
