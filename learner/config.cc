@@ -43,6 +43,7 @@ const std::vector<Field>& Fields() {
       {"precision", nullptr, nullptr, 0, 0, nullptr, &Config::precision, {"fp32", "bf16"}},
       {"eval_every", &Config::eval_every, nullptr, 1, 1e9},
       {"eval_episodes", &Config::eval_episodes, nullptr, 1, 10000},
+      {"val_episodes", &Config::val_episodes, nullptr, 0, 10000},
       {"checkpoint_every", &Config::checkpoint_every, nullptr, 1, 1e9},
       {"success_threshold_m", nullptr, &Config::success_threshold_m, 1e-6, 1},
       {"max_steps", &Config::max_steps, nullptr, 0, 10000},
@@ -121,6 +122,7 @@ std::optional<Config> StagePreset(std::string_view name) {
     c.critic_lr = 1e-4;
     c.eval_every = 100000;
     c.eval_episodes = 100;
+    c.val_episodes = 100;
     c.checkpoint_every = 100000;
     return c;
   }
@@ -134,6 +136,7 @@ std::optional<Config> StagePreset(std::string_view name) {
     c.hidden_units = 64;
     c.eval_every = 5000;
     c.eval_episodes = 20;
+    c.val_episodes = 20;
     c.checkpoint_every = 5000;
     c.success_threshold_m = 0.005;
     return c;

@@ -44,7 +44,8 @@ struct Config {
                                    // gradients and Adam stay float32 (learner/kernels.h)
   // Evaluation and checkpoints.
   int64_t eval_every = 10000;        // environment steps between evaluations
-  int64_t eval_episodes = 50;        // deterministic episodes per evaluation, on held-out seeds
+  int64_t eval_episodes = 50;        // deterministic episodes per evaluation, on test seeds
+  int64_t val_episodes = 50;         // ... and on validation seeds (val/success_rate; 0 = none)
   int64_t checkpoint_every = 20000;  // environment steps between "latest" checkpoints
   // Task.
   double success_threshold_m = 0.0008;  // success distance of the learned goal (task's norm), m

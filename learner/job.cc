@@ -272,7 +272,8 @@ RunResult RunTraining(Trainer& trainer, const RunRequest& request, const RunHook
   return r;
 }
 
-// Evaluate a checkpoint: deterministic episodes on the held-out seeds, a few of them recorded.
+// Evaluate a checkpoint: deterministic episodes on the test seeds (learner/seeds.h), a few of them
+// recorded.
 RunResult RunEval(const RunRequest& request, const RunHooks& hooks) {
   if (!request.eval_checkpoint) {
     return Failed("invalid_spec", "eval_checkpoint: stage \"eval\" needs a checkpoint");
@@ -304,7 +305,8 @@ RunResult RunEval(const RunRequest& request, const RunHooks& hooks) {
   r.outcome = RunOutcome::kSucceeded;
   r.result = {{"success_rate", e.success_rate}, {"mean_episode_length", e.mean_length},
               {"mean_return", e.mean_return},   {"episodes", request.eval_episodes},
-              {"checkpoint_step", step},        {"checkpoint_spec", spec}};
+              {"checkpoint_step", step},        {"checkpoint_spec", spec},
+              {"seed_range", "test"}};
   if (target) r.result["lift_rate"] = e.lift_rate;
   return r;
 }

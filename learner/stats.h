@@ -10,8 +10,13 @@
 
 namespace needlerl::learner {
 
-// Two-sided 95 % critical value t_{0.975} of Student's t with `dof` degrees of freedom: exact to
-// three decimals for dof 1..30, then 2.000 up to 60 and the normal 1.960 beyond; NaN for dof < 1.
+// The p-quantile of Student's t with `dof` (> 0, not necessarily whole) degrees of freedom,
+// computed exactly (to ~1e-12) by inverting the regularized incomplete beta function; NaN for
+// dof <= 0 or p outside (0, 1).
+double StudentTQuantile(double p, double dof);
+
+// Two-sided 95 % critical value t_{0.975, dof} (12.706 at 1, 2.776 at 4, 1.984 at 100); NaN for
+// dof < 1.
 double StudentT975(int dof);
 
 struct MeanCi {

@@ -1,6 +1,8 @@
 #include "learner/study.h"
 
+#include <algorithm>
 #include <atomic>
+#include <cmath>
 #include <mutex>
 #include <thread>
 
@@ -35,6 +37,43 @@ MeanCi Measure(const std::vector<const RunResult*>& results, const char* key) {
 
 nlohmann::json CiJson(const MeanCi& ci) {
   return {{"n", ci.n}, {"mean", ci.mean}, {"ci95", {ci.low, ci.high}}};
+}
+
+// A run's success_curve ([[step, success], ...]), empty when it has none.
+Curve SuccessCurve(const RunResult& r) {
+  Curve curve;
+  const nlohmann::json& points = r.result.is_object() && r.result.contains("success_curve")
+                                     ? r.result["success_curve"]
+                                     : nlohmann::json::array();
+  for (const nlohmann::json& p : points) {
+    if (p.is_array() && p.size() == 2 && p[0].is_number() && p[1].is_number()) {
+      curve.emplace_back(p[0].get<int64_t>(), p[1].get<double>());
+    }
+  }
+  return curve;
+}
+
+// The peak of the across-seed mean success curve and the first step at 90 % of it.
+void MeasureMeanCurve(const std::vector<const RunResult*>& results, VariantSummary& s) {
+  std::vector<Curve> curves;
+  for (const RunResult* r : results) {
+    Curve curve = SuccessCurve(*r);
+    if (!curve.empty()) curves.push_back(std::move(curve));
+  }
+  const std::vector<MeanCurvePoint> mean = MeanCurve(curves);
+  for (const MeanCurvePoint& p : mean) {
+    if (s.peak_of_mean_success.n == 0 || p.value.mean > s.peak_of_mean_success.mean) {
+      s.peak_of_mean_success = p.value;
+      s.peak_step = p.step;
+    }
+  }
+  if (s.peak_of_mean_success.mean <= 0) return;
+  for (const MeanCurvePoint& p : mean) {
+    if (p.value.mean >= 0.9 * s.peak_of_mean_success.mean) {
+      s.steps_to_90pct_of_peak = p.step;
+      return;
+    }
+  }
 }
 
 }  // namespace
@@ -96,16 +135,38 @@ std::vector<std::pair<std::string, VariantSummary>> SummarizeStudy(
       succeeded.emplace_back();
     }
     ++out[v].second.runs;
-    if (run.result.outcome == RunOutcome::kSucceeded) succeeded[v].push_back(&run.result);
+    if (run.result.outcome != RunOutcome::kSucceeded) continue;
+    succeeded[v].push_back(&run.result);
+    out[v].second.seeds.push_back(run.seed);
   }
   for (size_t v = 0; v < out.size(); ++v) {
     VariantSummary& s = out[v].second;
     s.succeeded = static_cast<int>(succeeded[v].size());
-    s.peak_success = Measure(succeeded[v], "peak_success");
+    MeasureMeanCurve(succeeded[v], s);
     s.final_success = Measure(succeeded[v], "final_success");
+    s.mean_of_seed_peak_success = Measure(succeeded[v], "peak_success");
     s.mean_episode_length = Measure(succeeded[v], "mean_episode_length");
     s.final_lift_rate = Measure(succeeded[v], "final_lift_rate");
+    s.peak_lift_rate = Measure(succeeded[v], "peak_lift_rate");
     s.preload_lift_rate = Measure(succeeded[v], "preload_lift_rate");
+  }
+  return out;
+}
+
+std::vector<MeanCurvePoint> MeanCurve(const std::vector<Curve>& curves) {
+  std::vector<MeanCurvePoint> out;
+  if (curves.empty()) return out;
+  size_t length = curves[0].size();
+  for (const Curve& c : curves) length = std::min(length, c.size());
+  for (size_t k = 0; k < length; ++k) {
+    std::vector<double> values;
+    double step_sum = 0;
+    for (const Curve& c : curves) {
+      step_sum += static_cast<double>(c[k].first);
+      values.push_back(c[k].second);
+    }
+    out.push_back({std::llround(step_sum / static_cast<double>(curves.size())),
+                   MeanWithCi(values)});
   }
   return out;
 }
@@ -113,15 +174,37 @@ std::vector<std::pair<std::string, VariantSummary>> SummarizeStudy(
 nlohmann::json StudyTable(const std::vector<std::pair<std::string, VariantSummary>>& summary) {
   nlohmann::json variants = nlohmann::json::object();
   for (const auto& [name, s] : summary) {
-    variants[name] = {{"runs", s.runs},
-                      {"succeeded", s.succeeded},
-                      {"peak_success", CiJson(s.peak_success)},
-                      {"final_success", CiJson(s.final_success)},
-                      {"mean_episode_length", CiJson(s.mean_episode_length)},
-                      {"final_lift_rate", CiJson(s.final_lift_rate)},
-                      {"preload_lift_rate", CiJson(s.preload_lift_rate)}};
+    nlohmann::json peak = CiJson(s.peak_of_mean_success);
+    peak["step"] = s.peak_step;
+    variants[name] = {
+        {"runs", s.runs},
+        {"succeeded", s.succeeded},
+        {"n_seeds", s.succeeded},
+        {"seeds", s.seeds},
+        {"peak_of_mean_success", peak},
+        {"steps_to_90pct_of_peak", s.steps_to_90pct_of_peak < 0
+                                       ? nlohmann::json(nullptr)
+                                       : nlohmann::json(s.steps_to_90pct_of_peak)},
+        {"final_success", CiJson(s.final_success)},
+        {"mean_of_seed_peak_success", CiJson(s.mean_of_seed_peak_success)},
+        {"mean_episode_length", CiJson(s.mean_episode_length)},
+        {"final_lift_rate", CiJson(s.final_lift_rate)},
+        {"peak_lift_rate", CiJson(s.peak_lift_rate)},
+        {"preload_lift_rate", CiJson(s.preload_lift_rate)}};
   }
-  return {{"variants", variants}};
+  static const nlohmann::json kDefinitions = {
+      {"peak_of_mean_success",
+       "the highest point of the across-seed mean success curve (the paper's peak average "
+       "success rate), its 95 % Student-t CI over seeds at that evaluation, and its step"},
+      {"steps_to_90pct_of_peak", "the first step of the mean curve at >= 90 % of its peak"},
+      {"final_success", "success at each seed's last evaluation: mean and 95 % CI over seeds"},
+      {"mean_of_seed_peak_success", "each seed's best evaluation: mean and 95 % CI over seeds"},
+      {"mean_episode_length", "at each seed's last evaluation: mean and 95 % CI over seeds"},
+      {"final_lift_rate", "share of evaluation episodes lifting the needle, last evaluation"},
+      {"peak_lift_rate", "each seed's highest evaluation lift rate"},
+      {"preload_lift_rate", "share of preloaded episodes that lifted the needle"},
+      {"seed_range", "every number is measured on test episodes (learner/seeds.h)"}};
+  return {{"variants", variants}, {"definitions", kDefinitions}};
 }
 
 }  // namespace needlerl::learner

@@ -5,12 +5,10 @@
 #include <cmath>
 
 #include "learner/checkpoint.h"
+#include "learner/seeds.h"
 
 namespace needlerl::learner {
 namespace {
-
-// Held-out evaluation seeds: far from anything the episode generator is likely to draw twice.
-constexpr uint64_t kEvalSeedBase = 0x5eed000000000000ULL;
 
 Td3Params AgentParams(const Config& c) {
   Td3Params p;
@@ -69,7 +67,7 @@ Trainer::Trainer(std::unique_ptr<GoalTask> task, std::unique_ptr<GoalTask> eval_
 Episode Trainer::CollectEpisode(bool preloading) {
   const int od = spec_.obs_dim, ad = spec_.action_dim;
   Episode e;
-  e.seed = episode_rng_.Next();
+  e.seed = TrainingSeed(episode_rng_.Next());
   TaskObservation o = task_->Reset(e.seed);
   e.desired = o.desired;
   e.obs.assign(o.obs.begin(), o.obs.begin() + od);
@@ -266,6 +264,8 @@ TrainResult Trainer::Run(const TrainerHooks& hooks) {
 }
 
 void Trainer::EmitEvaluation(const TrainerHooks& hooks) {
+  // The reported curve on the test range; beside it, validation success (what a later choice
+  // of checkpoint reads; see learner/seeds.h).
   last_eval_ = Evaluate(static_cast<int>(config_.eval_episodes));
   eval_history_.emplace_back(env_steps_, last_eval_.success_rate);
   if (channel_ == 1) lift_history_.push_back(last_eval_.lift_rate);
@@ -276,6 +276,11 @@ void Trainer::EmitEvaluation(const TrainerHooks& hooks) {
       {env_steps_, "buffer/steps", static_cast<double>(buffer_.num_steps())},
       {env_steps_, "train/sim_errors", static_cast<double>(sim_errors_)},
   };
+  if (config_.val_episodes > 0) {
+    const EvalResult val =
+        EvaluateOn(SeedRange::kValidation, static_cast<int>(config_.val_episodes));
+    m.push_back({env_steps_, "val/success_rate", val.success_rate});
+  }
   if (critic_count_ > 0) {
     m.push_back({env_steps_, "train/critic_loss", critic_loss_sum_ / critic_count_});
     m.push_back({env_steps_, "train/mean_q", q_sum_ / critic_count_});
@@ -292,13 +297,18 @@ void Trainer::EmitEvaluation(const TrainerHooks& hooks) {
 
 EvalResult Trainer::Evaluate(int episodes, int record,
                              const std::function<void(const nlohmann::json&)>& on_record) {
+  return EvaluateOn(SeedRange::kTest, episodes, record, on_record);
+}
+
+EvalResult Trainer::EvaluateOn(SeedRange range, int episodes, int record,
+                               const std::function<void(const nlohmann::json&)>& on_record) {
   const int od = spec_.obs_dim, ad = spec_.action_dim;
   EvalResult r;
   std::array<float, kMaxActionDim> a{};
   for (int i = 0; i < episodes; ++i) {
     const bool recording = i < record && on_record;
     if (recording) eval_task_->StartRecording();
-    TaskObservation o = eval_task_->Reset(kEvalSeedBase + static_cast<uint64_t>(i));
+    TaskObservation o = eval_task_->Reset(EvaluationSeed(range, static_cast<uint64_t>(i)));
     // The needle point's height (stage 2's lift criterion).
     const int z = spec_.achieved_offset[1] + 2;
     const float rest_z = o.obs[z];

@@ -15,6 +15,10 @@
 // at the episode's start (the needle's rest height after the reset) at any step. Stage 2 reports
 // the share of preloaded episodes that lifted it and, at each evaluation, eval/lift_rate.
 //
+// Seeds (learner/seeds.h): training episodes draw from the training range; every evaluation
+// reports eval/* on the test range and val/success_rate on the validation range (val_episodes of
+// them), the only number a later choice of checkpoint may read.
+//
 // Everything random goes through the run's four seeded generators (episode seeds, exploration,
 // replay sampling, target noise); with one thread, the same config and seed give the same
 // metrics, and a run resumed from its checkpoint plus its episode log continues identically.
@@ -35,6 +39,7 @@
 #include "learner/config.h"
 #include "learner/replay.h"
 #include "learner/rng.h"
+#include "learner/seeds.h"
 #include "learner/task.h"
 #include "learner/td3.h"
 
@@ -99,9 +104,13 @@ class Trainer {
   // reported as train/prior_q). Its task shape must equal this trainer's; call before Run.
   void SetPrior(std::unique_ptr<Td3> prior);
 
-  // Deterministic episodes (no noise) on the held-out seeds eval_seed_base + i.
+  // Deterministic episodes (no noise) on the first `episodes` seeds of the test range (the
+  // reported numbers; learner/seeds.h); the first `record` of them are handed to on_record.
   EvalResult Evaluate(int episodes, int record = 0,
                       const std::function<void(const nlohmann::json&)>& on_record = nullptr);
+  // The same on the first `episodes` seeds of `range` (kTest or kValidation).
+  EvalResult EvaluateOn(SeedRange range, int episodes, int record = 0,
+                        const std::function<void(const nlohmann::json&)>& on_record = nullptr);
 
   // The whole run state. LoadCheckpoint restores it (the spec must match) and returns an error
   // message or std::nullopt; it leaves the replay buffer empty: refill it with RestoreEpisode in

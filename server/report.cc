@@ -1,50 +1,41 @@
 #include "server/report.h"
 
-#include <map>
+#include <algorithm>
 #include <string>
+
+#include "learner/study.h"
 
 namespace needlerl::server {
 
 using nlohmann::json;
 
 json AblationReport(const std::vector<Job>& children) {
-  static const char* kMeasures[] = {"peak_success", "final_success", "mean_episode_length"};
-  struct PerVariant {
-    int runs = 0, succeeded = 0;
-    std::map<std::string, std::vector<double>> values;
-    std::vector<int64_t> seeds;
-  };
-  std::map<std::string, PerVariant> variants;
-  int finished = 0, total = 0;
+  // The target children as the learner's study runs (in id order, whatever order they came in),
+  // so that the table is the learner's StudyTable.
+  std::vector<const Job*> targets;
   for (const Job& child : children) {
-    if (child.kind != "target") continue;
-    ++total;
-    PerVariant& pv = variants[child.spec.value("variant", "")];
-    ++pv.runs;
-    if (child.state == "succeeded" || child.state == "failed" || child.state == "cancelled") {
+    if (child.kind == "target") targets.push_back(&child);
+  }
+  std::sort(targets.begin(), targets.end(), [](const Job* a, const Job* b) { return a->id < b->id; });
+  std::vector<learner::StudyRun> runs;
+  int finished = 0;
+  for (const Job* child : targets) {
+    if (child->state == "succeeded" || child->state == "failed" || child->state == "cancelled") {
       ++finished;
     }
-    if (child.state != "succeeded" || !child.result.is_object()) continue;
-    ++pv.succeeded;
-    pv.seeds.push_back(child.spec.value("seed", int64_t{0}));
-    for (const char* m : kMeasures) {
-      if (child.result.contains(m) && child.result[m].is_number()) {
-        pv.values[m].push_back(child.result[m].get<double>());
-      }
-    }
+    learner::StudyRun run;
+    run.variant = child->spec.value("variant", "");
+    run.seed = child->spec.value("seed", uint64_t{0});
+    const bool ok = child->state == "succeeded" && child->result.is_object();
+    run.result.outcome = ok ? learner::RunOutcome::kSucceeded : learner::RunOutcome::kFailed;
+    if (ok) run.result.result = child->result;
+    runs.push_back(std::move(run));
   }
-  json out = {{"variants", json::object()},
-              {"finished", finished},
-              {"total", total},
-              {"complete", finished == total}};
-  for (auto& [name, pv] : variants) {
-    json row = {{"runs", pv.runs}, {"succeeded", pv.succeeded}, {"seeds", pv.seeds}};
-    for (const char* m : kMeasures) {
-      MeanCi ci = MeanWithCi(pv.values[m]);
-      row[m] = {{"n", ci.n}, {"mean", ci.mean}, {"ci95", {ci.low, ci.high}}};
-    }
-    out["variants"][name] = row;
-  }
+  json out = learner::StudyTable(learner::SummarizeStudy(runs));
+  const int total = static_cast<int>(targets.size());
+  out["finished"] = finished;
+  out["total"] = total;
+  out["complete"] = finished == total;
   return out;
 }
 

@@ -1,6 +1,7 @@
-// The summary of an ablation study, as the paper's table: per variant, the mean and 95 %
-// confidence interval (Student's t over seeds) of peak success, final success and mean episode
-// length, from the results of the study's succeeded target jobs.
+// The summary of an ablation study, as the paper's table: the learner's StudyTable
+// (learner/study.h: per variant the peak of the across-seed mean success curve with its 95 %
+// CI, final success, mean of per-seed peaks, episode length, steps to 90 % of peak, lift rates)
+// over the results of the study's succeeded target jobs.
 //
 // Thread safety: pure functions.
 #ifndef NEEDLERL_SERVER_REPORT_H_
@@ -20,8 +21,8 @@ using learner::MeanCi;
 using learner::MeanWithCi;
 using learner::StudentT975;
 
-// {"variants": {name: {"runs", "succeeded", "peak_success": {n, mean, ci95: [lo, hi]}, ...}},
-//  "finished", "total", "complete"} over the children of an ablation.
+// StudyTable's {"variants": {...}, "definitions": {...}} plus "finished", "total" and
+// "complete" over the target children of an ablation.
 nlohmann::json AblationReport(const std::vector<Job>& children);
 
 }  // namespace needlerl::server

@@ -125,7 +125,7 @@ api GET "/api/v1/jobs/$study/report" | body >"$work/report.json"
 # Per variant: both seeds succeeded, and each measure has n = 2 and a 95 % CI around its mean.
 jq -e '.complete == true and .finished == 4 and .total == 4 and (.variants | keys) == ["her", "ours"] and
        all(.variants[]; .runs == 2 and .succeeded == 2 and (.seeds | sort) == [0, 1] and
-           all(.peak_success, .final_success, .mean_episode_length;
+           all(.peak_of_mean_success, .mean_of_seed_peak_success, .final_success, .mean_episode_length;
                .n == 2 and (.mean | type) == "number" and .ci95[0] <= .mean and .mean <= .ci95[1]))' \
   "$work/report.json" >/dev/null || fail "ablation report: $(jq -c . "$work/report.json")"
 

@@ -3,6 +3,7 @@
 // the same runs as one thread).
 #include "learner/study.h"
 
+#include <algorithm>
 #include <cmath>
 
 #include <gtest/gtest.h>
@@ -12,50 +13,103 @@
 namespace needlerl::learner {
 namespace {
 
+TEST(Stats, StudentTQuantilesAreExact) {
+  // Two-sided 95 % values as tables print them (three decimals), then more digits.
+  EXPECT_NEAR(StudentT975(1), 12.706, 5e-4);
+  EXPECT_NEAR(StudentT975(4), 2.776, 5e-4);
+  EXPECT_NEAR(StudentT975(30), 2.042, 5e-4);
+  EXPECT_NEAR(StudentT975(31), 2.040, 5e-4);
+  EXPECT_NEAR(StudentT975(100), 1.984, 5e-4);
+  EXPECT_NEAR(StudentT975(1), 12.7062047362, 1e-8);  // tan(0.475 π)
+  EXPECT_NEAR(StudentT975(100), 1.9839715185, 1e-8);
+  EXPECT_NEAR(StudentTQuantile(0.995, 2), 9.9248432009, 1e-8);
+  EXPECT_NEAR(StudentTQuantile(0.05, 7), -1.8945786051, 1e-8);
+  EXPECT_EQ(StudentTQuantile(0.5, 3), 0.0);
+  EXPECT_TRUE(std::isnan(StudentT975(0)));
+  EXPECT_TRUE(std::isnan(StudentTQuantile(1.0, 3)));
+}
+
 TEST(Stats, MeanWithCiMatchesAHandComputedExample) {
   // {0.2, 0.4, 0.9}: mean 0.5; s² = (0.09 + 0.01 + 0.16) / 2 = 0.13, s = 0.360555;
-  // t_{0.975, 2} = 4.303; half-width 4.303 · 0.360555 / √3 = 0.895741.
+  // t_{0.975, 2} = 4.302653; half-width 4.302653 · 0.360555 / √3 = 0.895669.
   const MeanCi ci = MeanWithCi({0.2, 0.4, 0.9});
   EXPECT_EQ(ci.n, 3);
   EXPECT_DOUBLE_EQ(ci.mean, 0.5);
-  EXPECT_NEAR(ci.low, -0.395741, 1e-6);
-  EXPECT_NEAR(ci.high, 1.395741, 1e-6);
+  EXPECT_NEAR(ci.low, 0.5 - 0.895669, 1e-6);
+  EXPECT_NEAR(ci.high, 0.5 + 0.895669, 1e-6);
   // One value: no spread; none: all zero.
   const MeanCi one = MeanWithCi({0.7});
   EXPECT_EQ(one.low, 0.7);
   EXPECT_EQ(one.high, 0.7);
   EXPECT_EQ(MeanWithCi({}).n, 0);
-  EXPECT_DOUBLE_EQ(StudentT975(1), 12.706);
-  EXPECT_DOUBLE_EQ(StudentT975(4), 2.776);
-  EXPECT_DOUBLE_EQ(StudentT975(1000), 1.960);
-  EXPECT_TRUE(std::isnan(StudentT975(0)));
 }
 
-StudyRun MadeRun(const std::string& variant, double peak, double final_success, double length,
+// A run with this success curve (its peak and final value as the trainer's Summary has them).
+StudyRun MadeRun(const std::string& variant, uint64_t seed, const Curve& curve, double length,
                  bool ok = true) {
-  StudyRun run{.variant = variant};
+  StudyRun run{.variant = variant, .seed = seed};
   run.result.outcome = ok ? RunOutcome::kSucceeded : RunOutcome::kFailed;
-  run.result.result = {
-      {"peak_success", peak}, {"final_success", final_success}, {"mean_episode_length", length}};
+  double peak = 0;
+  nlohmann::json points = nlohmann::json::array();
+  for (const auto& [step, success] : curve) {
+    peak = std::max(peak, success);
+    points.push_back({step, success});
+  }
+  run.result.result = {{"peak_success", peak},
+                       {"final_success", curve.back().second},
+                       {"mean_episode_length", length},
+                       {"success_curve", points},
+                       {"final_lift_rate", 0.5},
+                       {"peak_lift_rate", 0.75},
+                       {"preload_lift_rate", 0.1}};
   return run;
 }
 
+TEST(Study, MeanCurveAlignsSeedsByEvaluation) {
+  const auto mean = MeanCurve({{{10, 0.2}, {20, 0.9}, {30, 0.6}}, {{12, 0.6}, {22, 0.6}}});
+  ASSERT_EQ(mean.size(), 2u);  // as long as the shortest seed
+  EXPECT_EQ(mean[0].step, 11);
+  EXPECT_DOUBLE_EQ(mean[0].value.mean, 0.4);
+  EXPECT_EQ(mean[1].value.n, 2);
+  EXPECT_TRUE(MeanCurve({}).empty());
+}
+
 TEST(Study, SummaryIsPerVariantOverSucceededRuns) {
-  const auto summary = SummarizeStudy({MadeRun("ours", 0.2, 0.1, 50), MadeRun("her", 0.0, 0.0, 100),
-                                       MadeRun("ours", 0.4, 0.3, 40), MadeRun("ours", 0.9, 0.8, 30),
-                                       MadeRun("ours", 1.0, 1.0, 10, /*ok=*/false)});
+  // ours: mean curve 0.4, 0.75, 0.8 at steps 11, 21, 31; per-seed peaks 0.9 and 1.0.
+  const auto summary = SummarizeStudy(
+      {MadeRun("ours", 0, {{10, 0.2}, {20, 0.9}, {30, 0.6}}, 50),
+       MadeRun("her", 0, {{10, 0}, {20, 0}, {30, 0}}, 100),
+       MadeRun("ours", 1, {{12, 0.6}, {22, 0.6}, {32, 1.0}}, 30),
+       MadeRun("ours", 2, {{10, 1.0}, {20, 1.0}, {30, 1.0}}, 10, /*ok=*/false)});
   ASSERT_EQ(summary.size(), 2u);
   EXPECT_EQ(summary[0].first, "ours");  // order of first appearance
   const VariantSummary& ours = summary[0].second;
-  EXPECT_EQ(ours.runs, 4);
-  EXPECT_EQ(ours.succeeded, 3);
-  EXPECT_DOUBLE_EQ(ours.peak_success.mean, 0.5);
-  EXPECT_NEAR(ours.peak_success.high, 1.395741, 1e-6);
+  EXPECT_EQ(ours.runs, 3);
+  EXPECT_EQ(ours.succeeded, 2);
+  EXPECT_EQ(ours.seeds, (std::vector<uint64_t>{0, 1}));
+  // The peak of the mean curve, not the mean of the peaks; its CI over {0.6, 1.0}:
+  // s = 0.282843, t_{0.975, 1} = 12.706205, half-width 12.706205 · 0.282843 / √2 = 2.541241.
+  EXPECT_DOUBLE_EQ(ours.peak_of_mean_success.mean, 0.8);
+  EXPECT_EQ(ours.peak_step, 31);
+  EXPECT_NEAR(ours.peak_of_mean_success.high, 0.8 + 2.541241, 1e-6);
+  EXPECT_DOUBLE_EQ(ours.mean_of_seed_peak_success.mean, 0.95);
+  EXPECT_EQ(ours.steps_to_90pct_of_peak, 21);  // 0.75 >= 0.9 · 0.8
+  EXPECT_DOUBLE_EQ(ours.final_success.mean, 0.8);
   EXPECT_DOUBLE_EQ(ours.mean_episode_length.mean, 40);
-  EXPECT_DOUBLE_EQ(summary[1].second.final_success.mean, 0.0);
+  EXPECT_DOUBLE_EQ(ours.peak_lift_rate.mean, 0.75);
+  const VariantSummary& her = summary[1].second;
+  EXPECT_DOUBLE_EQ(her.peak_of_mean_success.mean, 0.0);
+  EXPECT_EQ(her.steps_to_90pct_of_peak, -1);
+
   const nlohmann::json table = StudyTable(summary);
-  EXPECT_EQ(table["variants"]["ours"]["peak_success"]["n"], 3);
-  EXPECT_NEAR(table["variants"]["ours"]["peak_success"]["ci95"][0].get<double>(), -0.395741, 1e-6);
+  const nlohmann::json& row = table["variants"]["ours"];
+  EXPECT_EQ(row["n_seeds"], 2);
+  EXPECT_EQ(row["peak_of_mean_success"]["step"], 31);
+  EXPECT_NEAR(row["peak_of_mean_success"]["ci95"][0].get<double>(), 0.8 - 2.541241, 1e-6);
+  EXPECT_DOUBLE_EQ(row["mean_of_seed_peak_success"]["mean"].get<double>(), 0.95);
+  EXPECT_EQ(row["steps_to_90pct_of_peak"], 21);
+  EXPECT_TRUE(table["variants"]["her"]["steps_to_90pct_of_peak"].is_null());
+  EXPECT_TRUE(table["definitions"].contains("peak_of_mean_success"));
 }
 
 TEST(Study, RunsVariantsTimesSeedsOverOnePrior) {
