@@ -303,9 +303,12 @@ RunResult RunEval(const RunRequest& request, const RunHooks& hooks) {
   if (hooks.on_metrics) hooks.on_metrics(points);
   RunResult r;
   r.outcome = RunOutcome::kSucceeded;
-  r.result = {{"success_rate", e.success_rate}, {"mean_episode_length", e.mean_length},
-              {"mean_return", e.mean_return},   {"episodes", request.eval_episodes},
-              {"checkpoint_step", step},        {"checkpoint_spec", spec},
+  r.result = {{"success_rate", e.success_rate},
+              {"mean_episode_length", e.mean_length},
+              {"mean_return", e.mean_return},
+              {"episodes", request.eval_episodes},
+              {"checkpoint_step", step},
+              {"checkpoint_spec", spec},
               {"seed_range", "test"}};
   if (target) r.result["lift_rate"] = e.lift_rate;
   return r;

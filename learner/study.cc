@@ -165,8 +165,8 @@ std::vector<MeanCurvePoint> MeanCurve(const std::vector<Curve>& curves) {
       step_sum += static_cast<double>(c[k].first);
       values.push_back(c[k].second);
     }
-    out.push_back({std::llround(step_sum / static_cast<double>(curves.size())),
-                   MeanWithCi(values)});
+    out.push_back(
+        {std::llround(step_sum / static_cast<double>(curves.size())), MeanWithCi(values)});
   }
   return out;
 }
@@ -176,21 +176,20 @@ nlohmann::json StudyTable(const std::vector<std::pair<std::string, VariantSummar
   for (const auto& [name, s] : summary) {
     nlohmann::json peak = CiJson(s.peak_of_mean_success);
     peak["step"] = s.peak_step;
-    variants[name] = {
-        {"runs", s.runs},
-        {"succeeded", s.succeeded},
-        {"n_seeds", s.succeeded},
-        {"seeds", s.seeds},
-        {"peak_of_mean_success", peak},
-        {"steps_to_90pct_of_peak", s.steps_to_90pct_of_peak < 0
-                                       ? nlohmann::json(nullptr)
-                                       : nlohmann::json(s.steps_to_90pct_of_peak)},
-        {"final_success", CiJson(s.final_success)},
-        {"mean_of_seed_peak_success", CiJson(s.mean_of_seed_peak_success)},
-        {"mean_episode_length", CiJson(s.mean_episode_length)},
-        {"final_lift_rate", CiJson(s.final_lift_rate)},
-        {"peak_lift_rate", CiJson(s.peak_lift_rate)},
-        {"preload_lift_rate", CiJson(s.preload_lift_rate)}};
+    variants[name] = {{"runs", s.runs},
+                      {"succeeded", s.succeeded},
+                      {"n_seeds", s.succeeded},
+                      {"seeds", s.seeds},
+                      {"peak_of_mean_success", peak},
+                      {"steps_to_90pct_of_peak", s.steps_to_90pct_of_peak < 0
+                                                     ? nlohmann::json(nullptr)
+                                                     : nlohmann::json(s.steps_to_90pct_of_peak)},
+                      {"final_success", CiJson(s.final_success)},
+                      {"mean_of_seed_peak_success", CiJson(s.mean_of_seed_peak_success)},
+                      {"mean_episode_length", CiJson(s.mean_episode_length)},
+                      {"final_lift_rate", CiJson(s.final_lift_rate)},
+                      {"peak_lift_rate", CiJson(s.peak_lift_rate)},
+                      {"preload_lift_rate", CiJson(s.preload_lift_rate)}};
   }
   static const nlohmann::json kDefinitions = {
       {"peak_of_mean_success",

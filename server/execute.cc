@@ -38,24 +38,27 @@ std::string ReadCheckpoint(const WorkerOptions& options, const CheckpointRow& ro
 }
 
 // The checkpoint a spec reference names (Store::ReferencedCheckpoint); the job it is for records
-// which as an event.
+// which, and on what, as an event, and `choice` receives it (CheckpointChoiceJson).
 std::string Referenced(Store& store, const WorkerOptions& options, const json& ref,
-                       const std::string& what, int64_t for_job) {
+                       const std::string& what, int64_t for_job, json* choice = nullptr) {
   const bool by_job = ref.contains("job") && ref["job"].is_number_integer();
   if (!by_job && !ref.contains("checkpoint")) {
     throw JobFault{"invalid_spec", what + ": no job or checkpoint named"};
   }
-  const std::optional<CheckpointRow> row = store.ReferencedCheckpoint(ref);
-  if (!row) {
+  const std::optional<CheckpointChoice> chosen = store.ReferencedCheckpoint(ref);
+  if (!chosen) {
     throw JobFault{"io_error",
                    by_job ? what + ": job " + ref["job"].dump() + " has no checkpoint"
                           : what + ": checkpoint " + ref["checkpoint"].dump() + " is gone"};
   }
-  store.AddEvent(for_job, "info", what + ": " + CheckpointLabel(*row));
-  return ReadCheckpoint(options, *row);
+  store.AddEvent(for_job, "info", what + ": " + CheckpointChoiceLabel(*chosen));
+  if (choice) *choice = CheckpointChoiceJson(*chosen);
+  return ReadCheckpoint(options, chosen->row);
 }
 
-learner::RunRequest BuildRequest(Store& store, const WorkerOptions& options, const Claim& claim) {
+// The run's inputs; for a target, `prior_choice` receives which prior checkpoint it uses.
+learner::RunRequest BuildRequest(Store& store, const WorkerOptions& options, const Claim& claim,
+                                 json& prior_choice) {
   learner::RunRequest request;
   request.spec = LearningPart(claim.spec);
   request.episode_log = options.data_dir / "episodes" / (std::to_string(claim.job_id) + ".log");
@@ -65,7 +68,7 @@ learner::RunRequest BuildRequest(Store& store, const WorkerOptions& options, con
   }
   if (claim.kind == "target") {
     request.prior_checkpoint =
-        Referenced(store, options, claim.spec["prior"], "prior", claim.job_id);
+        Referenced(store, options, claim.spec["prior"], "prior", claim.job_id, &prior_choice);
   }
   if (claim.kind == "eval") {
     request.eval_checkpoint = Referenced(store, options, {{"checkpoint", claim.spec["checkpoint"]}},
@@ -165,7 +168,8 @@ void RunAblationReport(Store& store, const Claim& claim) {
 
 void RunLearning(Store& store, JobRunner& runner, const WorkerOptions& options, const Claim& claim,
                  const std::atomic<bool>& shutdown) {
-  learner::RunRequest request = BuildRequest(store, options, claim);
+  json prior_choice;
+  learner::RunRequest request = BuildRequest(store, options, claim, prior_choice);
   RunState state(store, claim, options);
   learner::RunHooks hooks;
   hooks.on_metrics = [&](std::span<const learner::MetricPoint> p) { state.AddMetrics(p); };
@@ -188,6 +192,9 @@ void RunLearning(Store& store, JobRunner& runner, const WorkerOptions& options, 
   if (state.lost()) return;  // another attempt owns the job now; record nothing
   switch (result.outcome) {
     case learner::RunOutcome::kSucceeded:
+      if (!prior_choice.is_null() && result.result.is_object()) {
+        result.result["prior_checkpoint"] = prior_choice;
+      }
       store.Finish(claim, Ending::kSucceeded, result.result);
       break;
     case learner::RunOutcome::kFailed:

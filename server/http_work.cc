@@ -113,10 +113,10 @@ void Api::WorkStart(const httplib::Request& req, httplib::Response& res) {
   out["episode_log_bytes"] = ec ? 0 : log_bytes;
   if (auto latest = store_.LatestCheckpoint(job.id, false)) out["resume"] = CheckpointRef(*latest);
   if (job.kind == "target") {
-    const std::optional<CheckpointRow> row = store_.ReferencedCheckpoint(job.spec["prior"]);
-    if (!row) throw ApiError(409, "prior_missing", "prior of job " + id + " has no checkpoint");
-    store_.AddEvent(job.id, "info", "prior: " + CheckpointLabel(*row));
-    out["prior"] = CheckpointRef(*row);
+    const std::optional<CheckpointChoice> chosen = store_.ReferencedCheckpoint(job.spec["prior"]);
+    if (!chosen) throw ApiError(409, "prior_missing", "prior of job " + id + " has no checkpoint");
+    store_.AddEvent(job.id, "info", "prior: " + CheckpointChoiceLabel(*chosen));
+    out["prior"] = CheckpointRef(chosen->row);
   }
   if (job.kind == "eval") {
     auto row = store_.GetCheckpoint(job.spec["checkpoint"].get<int64_t>());
@@ -261,7 +261,16 @@ void Api::WorkFinish(const httplib::Request& req, httplib::Response& res) {
   bool done = false;
   std::string state;
   if (outcome == "succeeded") {
-    done = store_.Finish(claim, Ending::kSucceeded, body.value("result", json()));
+    // A target's result records the prior checkpoint it ran on. The prior has finished (the
+    // target depended on it), so choosing again gives the checkpoint WorkStart handed out.
+    json result = body.value("result", json());
+    const std::optional<Job> job = store_.Get(claim.job_id);
+    if (job && job->kind == "target" && result.is_object() && job->spec.contains("prior")) {
+      if (auto chosen = store_.ReferencedCheckpoint(job->spec["prior"])) {
+        result["prior_checkpoint"] = CheckpointChoiceJson(*chosen);
+      }
+    }
+    done = store_.Finish(claim, Ending::kSucceeded, result);
     state = "succeeded";
   } else if (outcome == "failed") {
     std::string reason = body.value("reason", "internal");

@@ -16,7 +16,8 @@ json AblationReport(const std::vector<Job>& children) {
   for (const Job& child : children) {
     if (child.kind == "target") targets.push_back(&child);
   }
-  std::sort(targets.begin(), targets.end(), [](const Job* a, const Job* b) { return a->id < b->id; });
+  std::sort(targets.begin(), targets.end(),
+            [](const Job* a, const Job* b) { return a->id < b->id; });
   std::vector<learner::StudyRun> runs;
   int finished = 0;
   for (const Job* child : targets) {

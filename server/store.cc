@@ -309,25 +309,46 @@ std::string CheckpointLabel(const CheckpointRow& row) {
          ", step " + std::to_string(row.step) + ", " + row.kind + ")";
 }
 
-std::optional<CheckpointRow> Store::BestCheckpoint(int64_t job_id) {
+json CheckpointChoiceJson(const CheckpointChoice& choice) {
+  return {{"checkpoint", choice.row.id},
+          {"job", choice.row.job_id},
+          {"step", choice.row.step},
+          {"kind", choice.row.kind},
+          {"chosen_on", choice.chosen_on},
+          {"value", choice.value ? json(*choice.value) : json(nullptr)}};
+}
+
+std::string CheckpointChoiceLabel(const CheckpointChoice& choice) {
+  std::string label = CheckpointLabel(choice.row) + ", chosen on " + choice.chosen_on;
+  if (choice.value) label += " " + std::to_string(*choice.value);
+  return label;
+}
+
+std::optional<CheckpointChoice> Store::BestCheckpoint(int64_t job_id) {
   {
     Conn db = Acquire();
     Stmt s(*db,
-           "SELECT c.id, c.job_id, c.step, c.bytes, c.kind, c.path, c.sha256, c.created_at "
-           "FROM checkpoints c JOIN metrics m ON m.job_id = c.job_id AND "
-           "m.name = 'eval/success_rate' AND m.step = c.step "
+           "SELECT c.id, c.job_id, c.step, c.bytes, c.kind, c.path, c.sha256, c.created_at, "
+           "m.value FROM checkpoints c JOIN metrics m ON m.job_id = c.job_id AND "
+           "m.name = 'val/success_rate' AND m.step = c.step "
            "WHERE c.job_id = ? ORDER BY m.value DESC, c.step DESC, c.id DESC LIMIT 1");
-    if (s.Bind(1, job_id).Step()) return ReadCheckpoint(s);
+    if (s.Bind(1, job_id).Step()) {
+      return CheckpointChoice{ReadCheckpoint(s), "validation success_rate", s.Real(8)};
+    }
   }
-  return LatestCheckpoint(job_id, true);
+  auto final_row = LatestCheckpoint(job_id, true);
+  if (!final_row) return std::nullopt;
+  return CheckpointChoice{*final_row, "final (no validation evaluation at a checkpoint)", {}};
 }
 
-std::optional<CheckpointRow> Store::ReferencedCheckpoint(const nlohmann::json& ref) {
+std::optional<CheckpointChoice> Store::ReferencedCheckpoint(const nlohmann::json& ref) {
   if (ref.contains("job") && ref["job"].is_number_integer()) {
     return BestCheckpoint(ref["job"].get<int64_t>());
   }
   if (ref.contains("checkpoint") && ref["checkpoint"].is_number_integer()) {
-    return GetCheckpoint(ref["checkpoint"].get<int64_t>());
+    auto row = GetCheckpoint(ref["checkpoint"].get<int64_t>());
+    if (!row) return std::nullopt;
+    return CheckpointChoice{*row, "named by id", {}};
   }
   return std::nullopt;
 }

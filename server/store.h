@@ -78,6 +78,21 @@ struct CheckpointRow {
 // "checkpoint 8 (job 1, step 160026, latest)", for events and errors.
 std::string CheckpointLabel(const CheckpointRow& row);
 
+// Which checkpoint a reference chose, and on what (learner/seeds.h: only validation episodes may
+// choose anything).
+struct CheckpointChoice {
+  CheckpointRow row;
+  // "validation success_rate" (the best val/success_rate at a checkpoint's step), "named by id"
+  // ({"checkpoint": id}), or "final (no validation evaluation at a checkpoint)".
+  std::string chosen_on;
+  std::optional<double> value;  // val/success_rate at row.step, when chosen on it
+};
+// {"checkpoint", "job", "step", "kind", "chosen_on", "value" (or null)}, as a target's result
+// records its prior.
+nlohmann::json CheckpointChoiceJson(const CheckpointChoice& choice);
+// CheckpointLabel plus what chose it: "checkpoint 8 (...), chosen on validation success_rate 0.96".
+std::string CheckpointChoiceLabel(const CheckpointChoice& choice);
+
 struct EventRow {
   int64_t id = 0, job_id = 0;
   double time = 0;
@@ -159,13 +174,13 @@ class Store {
   // The newest checkpoint of a job, preferring "final" when `final_first`.
   std::optional<CheckpointRow> LatestCheckpoint(int64_t job_id, bool final_first);
   // The checkpoint a {"job": id} prior reference names: the one taken where the job's
-  // eval/success_rate was highest (the latest among equals), else LatestCheckpoint(id, true). A
-  // run's last checkpoint is not always its best (a fast prior evaluated 1.0 at 160k steps and
-  // 0.32 at its final 200k).
-  std::optional<CheckpointRow> BestCheckpoint(int64_t job_id);
+  // val/success_rate (validation episodes, never the test ones) was highest (the latest among
+  // equals), else LatestCheckpoint(id, true). A run's last checkpoint is not always its best (a
+  // fast prior evaluated 1.0 at 160k steps and 0.32 at its final 200k).
+  std::optional<CheckpointChoice> BestCheckpoint(int64_t job_id);
   // The checkpoint a spec reference names: {"job": id} its BestCheckpoint, {"checkpoint": id}
   // that one; nothing when the reference names neither or the checkpoint is missing.
-  std::optional<CheckpointRow> ReferencedCheckpoint(const nlohmann::json& ref);
+  std::optional<CheckpointChoice> ReferencedCheckpoint(const nlohmann::json& ref);
   std::vector<std::string> MetricNames(int64_t job_id);
   // Points of one series with from <= step <= to, in step order.
   void ScanMetrics(int64_t job_id, const std::string& name, int64_t from, int64_t to,

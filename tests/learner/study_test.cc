@@ -55,12 +55,9 @@ StudyRun MadeRun(const std::string& variant, uint64_t seed, const Curve& curve, 
     peak = std::max(peak, success);
     points.push_back({step, success});
   }
-  run.result.result = {{"peak_success", peak},
-                       {"final_success", curve.back().second},
-                       {"mean_episode_length", length},
-                       {"success_curve", points},
-                       {"final_lift_rate", 0.5},
-                       {"peak_lift_rate", 0.75},
+  run.result.result = {{"peak_success", peak},          {"final_success", curve.back().second},
+                       {"mean_episode_length", length}, {"success_curve", points},
+                       {"final_lift_rate", 0.5},        {"peak_lift_rate", 0.75},
                        {"preload_lift_rate", 0.1}};
   return run;
 }
@@ -76,11 +73,11 @@ TEST(Study, MeanCurveAlignsSeedsByEvaluation) {
 
 TEST(Study, SummaryIsPerVariantOverSucceededRuns) {
   // ours: mean curve 0.4, 0.75, 0.8 at steps 11, 21, 31; per-seed peaks 0.9 and 1.0.
-  const auto summary = SummarizeStudy(
-      {MadeRun("ours", 0, {{10, 0.2}, {20, 0.9}, {30, 0.6}}, 50),
-       MadeRun("her", 0, {{10, 0}, {20, 0}, {30, 0}}, 100),
-       MadeRun("ours", 1, {{12, 0.6}, {22, 0.6}, {32, 1.0}}, 30),
-       MadeRun("ours", 2, {{10, 1.0}, {20, 1.0}, {30, 1.0}}, 10, /*ok=*/false)});
+  const auto summary =
+      SummarizeStudy({MadeRun("ours", 0, {{10, 0.2}, {20, 0.9}, {30, 0.6}}, 50),
+                      MadeRun("her", 0, {{10, 0}, {20, 0}, {30, 0}}, 100),
+                      MadeRun("ours", 1, {{12, 0.6}, {22, 0.6}, {32, 1.0}}, 30),
+                      MadeRun("ours", 2, {{10, 1.0}, {20, 1.0}, {30, 1.0}}, 10, /*ok=*/false)});
   ASSERT_EQ(summary.size(), 2u);
   EXPECT_EQ(summary[0].first, "ours");  // order of first appearance
   const VariantSummary& ours = summary[0].second;

@@ -1,7 +1,8 @@
 // A test double for the learner: normalizes a small spec ({stage, preset, seed, variant,
-// config: {steps, checkpoint_every, peak_at}}) and "trains" by counting steps, reporting metrics
-// and checkpoints through the hooks exactly as the real learner would. Its eval/success_rate
-// rises to 1 at step peak_at (default: the last step) and reads 0.5 after it. With HoldAt(n), every
+// config: {steps, checkpoint_every, peak_at, val_peak_at}}) and "trains" by counting steps,
+// reporting metrics and checkpoints through the hooks exactly as the real learner would. Its
+// eval/success_rate rises to 1 at step peak_at (default: the last step) and reads 0.5 after it;
+// its val/success_rate does the same about val_peak_at (default: peak_at). With HoldAt(n), every
 // run waits when it reaches step n until Release() or until it is asked to stop.
 #ifndef NEEDLERL_TESTS_SERVER_FAKE_RUNNER_H_
 #define NEEDLERL_TESTS_SERVER_FAKE_RUNNER_H_
@@ -51,7 +52,7 @@ class FakeRunner : public JobRunner {
         out["variant"] = value;
       } else if (key == "config" && value.is_object()) {
         for (const auto& [ck, cv] : value.items()) {
-          if (ck != "steps" && ck != "checkpoint_every" && ck != "peak_at") {
+          if (ck != "steps" && ck != "checkpoint_every" && ck != "peak_at" && ck != "val_peak_at") {
             return learner::SpecError{"config." + ck, "unknown field"};
           }
           if (!cv.is_number_integer() || cv.get<int64_t>() < 1 || cv.get<int64_t>() > 1000000000) {
@@ -74,6 +75,7 @@ class FakeRunner : public JobRunner {
     const auto& config = request.spec["config"];
     const int64_t steps = config["steps"], every = config["checkpoint_every"];
     const int64_t peak_at = config.value("peak_at", steps);
+    const int64_t val_peak_at = config.value("val_peak_at", peak_at);
     int64_t step = 0;
     if (request.resume_checkpoint) step = std::stoll(*request.resume_checkpoint);
     resumed_from_ = step;
@@ -96,9 +98,11 @@ class FakeRunner : public JobRunner {
         return {learner::RunOutcome::kStopped, nullptr, "", ""};
       }
       ++step;
-      double success = step <= peak_at ? static_cast<double>(step) / peak_at : 0.5;
-      learner::MetricPoint point{step, "eval/success_rate", success};
-      hooks.on_metrics({&point, 1});
+      const double success = step <= peak_at ? static_cast<double>(step) / peak_at : 0.5;
+      const double val = step <= val_peak_at ? static_cast<double>(step) / val_peak_at : 0.5;
+      const learner::MetricPoint points[] = {{step, "eval/success_rate", success},
+                                             {step, "val/success_rate", val}};
+      hooks.on_metrics(points);
       hooks.on_progress(step, steps);
       if (step % every == 0 && step < steps)
         hooks.on_checkpoint(step, "latest", std::to_string(step));
@@ -110,6 +114,7 @@ class FakeRunner : public JobRunner {
             {{"peak_success", peak},
              {"final_success", peak - 0.05},
              {"mean_episode_length", 40.0 + static_cast<double>(seed)},
+             {"success_curve", {{step / 2, peak - 0.1}, {step, peak}}},
              {"steps", step}},
             "",
             ""};

@@ -152,18 +152,27 @@ TEST_F(HttpTest, TargetWaitsForItsPriorAndGetsItsCheckpoint) {
   EXPECT_EQ(bad["error"]["field"], "prior.job");
 }
 
-TEST_F(HttpTest, APriorJobLendsItsBestEvaluatedCheckpointAndTheTargetSaysWhich) {
-  // Success rises to 1 at step 10 and reads 0.5 from 11 to the final step 20.
+TEST_F(HttpTest, APriorJobLendsItsBestValidatedCheckpointAndTheTargetSaysWhich) {
+  // Test success peaks at step 10, validation success at step 15 (0.5 after each peak): the
+  // choice reads validation, never test.
   int64_t prior = Submit(
-      {{"kind", "prior"}, {"config", {{"steps", 20}, {"checkpoint_every", 5}, {"peak_at", 10}}}});
+      {{"kind", "prior"},
+       {"config", {{"steps", 20}, {"checkpoint_every", 5}, {"peak_at", 10}, {"val_peak_at", 15}}}});
   int64_t target = Submit({{"kind", "target"}, {"prior", {{"job", prior}}}, {"variant", "her"}});
-  WaitState(target, "succeeded");
-  EXPECT_EQ(runner_.prior_used(), "10");
+  json done = WaitState(target, "succeeded");
+  EXPECT_EQ(runner_.prior_used(), "15");
+  const json& chosen = done["result"]["prior_checkpoint"];
+  EXPECT_EQ(chosen["job"], prior);
+  EXPECT_EQ(chosen["step"], 15);
+  EXPECT_EQ(chosen["chosen_on"], "validation success_rate");
+  EXPECT_DOUBLE_EQ(chosen["value"].get<double>(), 1.0);
   auto res = client_->Get("/api/v1/jobs/" + std::to_string(target) + "/events",
                           {{"Last-Event-ID", "0-0"}});
   ASSERT_TRUE(res);
   EXPECT_NE(res->body.find("prior: checkpoint"), std::string::npos) << res->body;
-  EXPECT_NE(res->body.find("step 10, latest"), std::string::npos) << res->body;
+  EXPECT_NE(res->body.find("step 15, latest), chosen on validation success_rate"),
+            std::string::npos)
+      << res->body;
 }
 
 TEST_F(HttpTest, AblationExpandsAndReports) {
@@ -188,9 +197,13 @@ TEST_F(HttpTest, AblationExpandsAndReports) {
   EXPECT_TRUE(report["complete"].get<bool>());
   const json& ours = report["variants"]["ours"];
   EXPECT_EQ(ours["succeeded"], 2);
-  // Seeds 0 and 1 peak at 0.5 and 0.6: mean 0.55, half-width t(1) · s / sqrt(2) = 12.706 · 0.05.
-  EXPECT_NEAR(ours["peak_success"]["mean"].get<double>(), 0.55, 1e-9);
-  EXPECT_NEAR(ours["peak_success"]["ci95"][1].get<double>(), 0.55 + 12.706 * 0.05, 1e-6);
+  // Seeds 0 and 1 peak at 0.5 and 0.6 (their last evaluations): mean 0.55, half-width
+  // t(1) · s / sqrt(2) = 12.7062047 · 0.05, for the peak of the mean curve and the mean of peaks.
+  EXPECT_NEAR(ours["mean_of_seed_peak_success"]["mean"].get<double>(), 0.55, 1e-9);
+  EXPECT_NEAR(ours["peak_of_mean_success"]["mean"].get<double>(), 0.55, 1e-9);
+  EXPECT_NEAR(ours["peak_of_mean_success"]["ci95"][1].get<double>(), 0.55 + 12.7062047 * 0.05,
+              1e-6);
+  EXPECT_EQ(ours["peak_of_mean_success"]["step"], 20);
   EXPECT_EQ(done["result"]["variants"]["her"]["runs"], 2);
   int status = 0;
   Get("/api/v1/jobs/" + parent["children"][0].dump() + "/report", &status);

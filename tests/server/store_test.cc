@@ -291,7 +291,7 @@ TEST(StoreTest, CancelRetryDelete) {
   EXPECT_TRUE(store.IntegrityOk());
 }
 
-TEST(StoreTest, BestCheckpointIsTheBestEvaluatedOneElseTheFinal) {
+TEST(StoreTest, BestCheckpointIsTheBestValidatedOneElseTheFinal) {
   TempDir dir;
   Store store(dir.File("s.db"));
   const int64_t id = store.Submit(Prior()).id;
@@ -300,25 +300,41 @@ TEST(StoreTest, BestCheckpointIsTheBestEvaluatedOneElseTheFinal) {
     const std::string path = "checkpoints/1/" + std::to_string(step) + kind;
     ASSERT_TRUE(store.AddCheckpoint(c, step, kind, path, 4, "abcd"));
   };
-  // Nothing evaluated at a checkpoint's step: the final, else the newest.
+  // Nothing validated at a checkpoint's step: the final, else the newest.
   add(10, "latest");
   add(20, "latest");
-  EXPECT_EQ(store.BestCheckpoint(id)->step, 20);
+  EXPECT_EQ(store.BestCheckpoint(id)->row.step, 20);
   add(30, "final");
   add(30, "latest");
-  EXPECT_EQ(store.BestCheckpoint(id)->kind, "final");
-  // Evaluated: the highest success; among equals the latest step; other series and steps with
-  // no checkpoint do not count.
+  EXPECT_EQ(store.BestCheckpoint(id)->row.kind, "final");
+  EXPECT_EQ(store.BestCheckpoint(id)->chosen_on,
+            "final (no validation evaluation at a checkpoint)");
+  // Test success alone chooses nothing.
+  ASSERT_TRUE(store.WriteProgress(c, 30, 30, {{"eval/success_rate", 10, 1.0}}));
+  EXPECT_EQ(store.BestCheckpoint(id)->row.kind, "final");
+  // Validated: the highest validation success; among equals the latest step; test success,
+  // other series and steps with no checkpoint do not count.
   ASSERT_TRUE(store.WriteProgress(c, 30, 30,
-                                  {{"eval/success_rate", 10, 0.9},
-                                   {"eval/success_rate", 15, 1.0},
-                                   {"eval/success_rate", 20, 0.9},
-                                   {"eval/success_rate", 30, 0.3},
+                                  {{"val/success_rate", 10, 0.9},
+                                   {"val/success_rate", 15, 1.0},
+                                   {"val/success_rate", 20, 0.9},
+                                   {"val/success_rate", 30, 0.3},
+                                   {"eval/success_rate", 30, 1.0},
                                    {"eval/lift_rate", 30, 1.0}}));
-  const CheckpointRow best = *store.BestCheckpoint(id);
-  EXPECT_EQ(best.step, 20);
-  EXPECT_EQ(best.kind, "latest");
+  const CheckpointChoice best = *store.BestCheckpoint(id);
+  EXPECT_EQ(best.row.step, 20);
+  EXPECT_EQ(best.row.kind, "latest");
+  EXPECT_EQ(best.chosen_on, "validation success_rate");
+  EXPECT_DOUBLE_EQ(*best.value, 0.9);
+  const nlohmann::json recorded = CheckpointChoiceJson(best);
+  EXPECT_EQ(recorded["checkpoint"], best.row.id);
+  EXPECT_EQ(recorded["job"], id);
+  EXPECT_EQ(recorded["step"], 20);
   EXPECT_FALSE(store.BestCheckpoint(id + 1).has_value());
+  // A checkpoint named by id is that one.
+  const CheckpointChoice named = *store.ReferencedCheckpoint({{"checkpoint", best.row.id - 1}});
+  EXPECT_EQ(named.row.step, 10);
+  EXPECT_EQ(named.chosen_on, "named by id");
 }
 
 TEST(StoreTest, IdempotencyKeyReturnsSameJob) {
