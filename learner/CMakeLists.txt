@@ -7,6 +7,7 @@ add_library(needlerl_learner
   kernels.cc
   kernels_amx.cc
   needle_task.cc
+  paper.cc
   replay.cc
   stats.cc
   study.cc

@@ -49,6 +49,9 @@ add_library(needlerl_server
   spec.cc
   store.cc
   store_lifecycle.cc
+  study_export.cc
+  study_report.cc
+  svg_plot.cc
   version.cc
   work.cc
   workers.cc

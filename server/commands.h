@@ -51,6 +51,22 @@ struct WorkOptions {
 };
 int Work(const WorkOptions& options);
 
+// `needlerl export-study`: an ablation of a daemon's store (opened read-only) as a study
+// directory (server/study_export.h).
+struct ExportStudyOptions {
+  std::string data_dir = "var";
+  int64_t job_id = 0;
+  std::string out_dir;
+};
+int ExportStudyCommand(const ExportStudyOptions& options);
+
+// `needlerl report`: the paper's Fig. 4 (SVG) and table.md from a study directory alone.
+struct StudyReportOptions {
+  std::string study_dir;
+  std::string out_dir;
+};
+int StudyReportCommand(const StudyReportOptions& options);
+
 // `needlerl bench server`: JSON object on `out`.
 int RunBench(std::ostream& out);
 

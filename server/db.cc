@@ -9,11 +9,13 @@ namespace needlerl::server {
 void SqliteCloser::operator()(sqlite3* db) const { sqlite3_close_v2(db); }
 void StmtFinalizer::operator()(sqlite3_stmt* stmt) const { sqlite3_finalize(stmt); }
 
-Db::Db(const std::string& path, int busy_timeout_ms) {
+Db::Db(const std::string& path, int busy_timeout_ms, OpenMode mode) {
   sqlite3* raw = nullptr;
-  int rc =
-      sqlite3_open_v2(path.c_str(), &raw,
-                      SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE | SQLITE_OPEN_NOMUTEX, nullptr);
+  const bool read_only = mode == OpenMode::kReadOnly;
+  const int flags =
+      (read_only ? SQLITE_OPEN_READONLY : SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE) |
+      SQLITE_OPEN_NOMUTEX;
+  int rc = sqlite3_open_v2(path.c_str(), &raw, flags, nullptr);
   db_.reset(raw);
   if (rc != SQLITE_OK) {
     throw DbError("sqlite: cannot open '" + path +
@@ -22,7 +24,7 @@ Db::Db(const std::string& path, int busy_timeout_ms) {
   sqlite3_busy_timeout(raw, busy_timeout_ms);
   // WAL lets readers proceed while one writer commits; NORMAL sync is durable at checkpoints
   // and safe against application crashes (kill -9), which is what recovery relies on.
-  if (path != ":memory:") Exec("PRAGMA journal_mode=WAL");
+  if (path != ":memory:" && !read_only) Exec("PRAGMA journal_mode=WAL");
   Exec("PRAGMA synchronous=NORMAL");
   Exec("PRAGMA foreign_keys=ON");
 }

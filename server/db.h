@@ -83,11 +83,16 @@ class Stmt {
   std::unique_ptr<sqlite3_stmt, StmtFinalizer> stmt_;
 };
 
+// How a connection opens its file: read-write (creating it), or read-only (an existing WAL
+// database another process may be writing; nothing is written, not even the journal mode).
+enum class OpenMode { kReadWrite, kReadOnly };
+
 // A connection with WAL, foreign keys and a busy timeout set.
 class Db {
  public:
   // Opens (creating if absent) the database at `path`; ":memory:" works for tests.
-  explicit Db(const std::string& path, int busy_timeout_ms = 10000);
+  explicit Db(const std::string& path, int busy_timeout_ms = 10000,
+              OpenMode mode = OpenMode::kReadWrite);
 
   // Applies every migration newer than PRAGMA user_version, each in its own transaction.
   // Returns the resulting version. Re-running is a no-op.

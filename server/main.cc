@@ -98,6 +98,21 @@ int main(int argc, char** argv) {
   work_cmd->add_option("--attempt", work.attempt, "the attempt the batch job was submitted for")
       ->check(CLI::Range(1, 1000000));
 
+  needlerl::server::ExportStudyOptions export_study;
+  auto* export_cmd = app.add_subcommand(
+      "export-study", "Write an ablation's report and curves as a study directory (read-only)");
+  export_cmd->add_option("--data", export_study.data_dir, "the daemon's data directory")
+      ->capture_default_str();
+  export_cmd->add_option("--job", export_study.job_id, "the ablation's job id")->required();
+  export_cmd->add_option("--out", export_study.out_dir, "the study directory to write")->required();
+
+  needlerl::server::StudyReportOptions report;
+  auto* report_cmd =
+      app.add_subcommand("report", "Render a study directory as Fig. 4 (SVG) and table.md");
+  report_cmd->add_option("--study", report.study_dir, "a study directory (export-study)")
+      ->required();
+  report_cmd->add_option("--out", report.out_dir, "where the figures and table go")->required();
+
   auto* version_cmd = app.add_subcommand("version", "Print versions of needlerl and its libraries");
 
   CLI11_PARSE(app, argc, argv);
@@ -106,6 +121,8 @@ int main(int argc, char** argv) {
   if (*run_cmd) return needlerl::server::RunForeground(run);
   if (*eval_cmd) return needlerl::server::EvalCheckpoint(eval);
   if (*work_cmd) return needlerl::server::Work(work);
+  if (*export_cmd) return needlerl::server::ExportStudyCommand(export_study);
+  if (*report_cmd) return needlerl::server::StudyReportCommand(report);
   if (*version_cmd) return PrintVersion();
   if (*bench_cmd) {
     if (bench_what == "sim") return needlerl::sim::RunBench(std::cout);

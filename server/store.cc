@@ -13,9 +13,16 @@ double NowSeconds() {
   return duration<double>(std::chrono::system_clock::now().time_since_epoch()).count();
 }
 
-Store::Store(std::string path) : path_(std::move(path)) {
-  auto db = std::make_unique<Db>(path_);
-  db->Migrate();
+Store::Store(std::string path, OpenMode mode) : path_(std::move(path)), mode_(mode) {
+  auto db = std::make_unique<Db>(path_, 10000, mode_);
+  if (mode_ == OpenMode::kReadWrite) {
+    db->Migrate();
+  } else if (const int version = db->UserVersion();
+             version != EmbeddedMigrations().back().version) {
+    throw DbError("sqlite: '" + path_ + "' has schema version " + std::to_string(version) +
+                  ", this needlerl reads version " +
+                  std::to_string(EmbeddedMigrations().back().version));
+  }
   Release(std::move(db));
 }
 
@@ -28,7 +35,7 @@ Store::Conn Store::Acquire() {
       return Conn(this, std::move(db));
     }
   }
-  return Conn(this, std::make_unique<Db>(path_));
+  return Conn(this, std::make_unique<Db>(path_, 10000, mode_));
 }
 
 void Store::Release(std::unique_ptr<Db> db) {

@@ -120,8 +120,10 @@ enum class ActionResult { kDone, kNotFound, kConflict };
 
 class Store {
  public:
-  // Opens (creating) the database file and applies the migrations.
-  explicit Store(std::string path);
+  // Opens (creating) the database file and applies the migrations. Read-only (OpenMode::
+  // kReadOnly, e.g. `needlerl export-study` beside a running daemon), it opens an existing
+  // database of this schema version and throws DbError otherwise; every write then fails.
+  explicit Store(std::string path, OpenMode mode = OpenMode::kReadWrite);
 
   // Inserts `root` (and `children` with parent_id = root) in one transaction. With an
   // idempotency key already present, inserts nothing and returns that job with created = false.
@@ -220,6 +222,7 @@ class Store {
   void CancelDependents(Db& db, int64_t job_id, double now);
 
   std::string path_;
+  OpenMode mode_;
   std::mutex mu_;
   std::vector<std::unique_ptr<Db>> idle_;  // GUARDED_BY(mu_)
 };

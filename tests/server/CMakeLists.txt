@@ -19,3 +19,5 @@ set_tests_properties(server.schema_agreement PROPERTIES LABELS unit TIMEOUT 60)
 needlerl_test(server_slurm_executor_test unit SOURCES slurm_executor_test.cc LIBS needlerl_server)
 needlerl_test(server_slurm_work_test unit SOURCES slurm_work_test.cc
               LIBS needlerl_server PkgConfig::HTTPLIB PkgConfig::OPENSSL Threads::Threads)
+# The study artifact: export-study from a store, and the report's figures and table.
+needlerl_test(server_study_export_test unit SOURCES study_export_test.cc LIBS needlerl_server)

@@ -1,0 +1,162 @@
+// ExportStudy and `needlerl export-study`: an ablation in a store as a study directory (see
+// server/study_export.h).
+#include "server/study_export.h"
+
+#include <algorithm>
+#include <charconv>
+#include <iostream>
+#include <map>
+#include <span>
+
+#include "server/commands.h"
+#include "server/files.h"
+#include "server/report.h"
+
+namespace needlerl::server {
+
+const CurveColumn kRunCurveColumns[6] = {
+    {"success_rate", "eval/success_rate"},    {"mean_episode_length", "eval/mean_episode_length"},
+    {"mean_return", "eval/mean_return"},      {"lift_rate", "eval/lift_rate"},
+    {"val_success_rate", "val/success_rate"}, {"wall_s", "perf/wall_s"}};
+const CurveColumn kPriorCurveColumns[3] = {{"success_rate", "eval/success_rate"},
+                                           {"val_success_rate", "val/success_rate"},
+                                           {"mean_episode_length", "eval/mean_episode_length"}};
+
+namespace {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+// The shortest text that reads back as the same double.
+std::string Shortest(double v) {
+  char buf[64];
+  const auto [end, ec] = std::to_chars(buf, buf + sizeof buf, v);
+  return ec == std::errc() ? std::string(buf, end) : std::to_string(v);
+}
+
+// A job's curve: one row per eval/success_rate point, the other columns at the same step.
+std::string CurveCsv(Store& store, int64_t job_id, std::span<const CurveColumn> columns) {
+  std::vector<std::map<int64_t, double>> series(columns.size());
+  for (size_t c = 0; c < columns.size(); ++c) {
+    store.ScanMetrics(job_id, columns[c].metric, 0, INT64_MAX,
+                      [&](int64_t step, double value) { series[c][step] = value; });
+  }
+  std::string csv = "step";
+  for (const CurveColumn& c : columns) csv += std::string(",") + c.column;
+  csv += "\n";
+  for (const auto& [step, success] : series[0]) {
+    csv += std::to_string(step);
+    for (const auto& s : series) {
+      const auto it = s.find(step);
+      csv += "," + (it == s.end() ? std::string() : Shortest(it->second));
+    }
+    csv += "\n";
+  }
+  return csv;
+}
+
+// The job the ablation's targets learned from: its own prior child, else the job their prior
+// reference names (directly or through a checkpoint).
+std::optional<int64_t> PriorJobOf(Store& store, const std::vector<Job>& children) {
+  for (const Job& c : children) {
+    if (c.kind == "prior") return c.id;
+  }
+  for (const Job& c : children) {
+    if (c.kind != "target" || !c.spec.contains("prior")) continue;
+    const json& ref = c.spec["prior"];
+    if (ref.contains("job") && ref["job"].is_number_integer()) return ref["job"].get<int64_t>();
+    if (ref.contains("checkpoint") && ref["checkpoint"].is_number_integer()) {
+      if (auto row = store.GetCheckpoint(ref["checkpoint"].get<int64_t>())) return row->job_id;
+    }
+  }
+  return std::nullopt;
+}
+
+// "ours_seed3.csv": the curve file of a run.
+std::string CurveFileName(const Job& run) {
+  return run.spec.value("variant", std::string("default")) + "_seed" +
+         std::to_string(run.spec.value("seed", int64_t{0})) + ".csv";
+}
+
+}  // namespace
+
+std::optional<std::string> ExportStudy(Store& store, int64_t ablation_id, const fs::path& out) {
+  const std::optional<Job> ablation = store.Get(ablation_id);
+  if (!ablation) return "job " + std::to_string(ablation_id) + " does not exist";
+  if (ablation->kind != "ablation") {
+    return "job " + std::to_string(ablation_id) + " is a " + ablation->kind + ", not an ablation";
+  }
+  JobFilter filter;
+  filter.parent_id = ablation_id;
+  filter.limit = 100000;
+  std::vector<Job> children = store.List(filter);
+  std::sort(children.begin(), children.end(),
+            [](const Job& a, const Job& b) { return a.id < b.id; });
+  std::error_code ec;
+  fs::create_directories(out / "curves", ec);
+  if (ec) return "--out " + out.string() + ": " + ec.message();
+
+  // Each run's curve file and its row of report.json.
+  json runs = json::array();
+  for (const Job& run : children) {
+    if (run.kind != "target") continue;
+    const std::string file = "curves/" + CurveFileName(run);
+    const std::string error =
+        WriteFileAtomic(out / file, CurveCsv(store, run.id, kRunCurveColumns));
+    if (!error.empty()) return file + ": " + error;
+    const json prior_checkpoint = run.result.is_object() && run.result.contains("prior_checkpoint")
+                                      ? run.result["prior_checkpoint"]
+                                      : json(nullptr);
+    runs.push_back({{"variant", run.spec.value("variant", "")},
+                    {"seed", run.spec.value("seed", int64_t{0})},
+                    {"job", run.id},
+                    {"state", run.state},
+                    {"prior_checkpoint", prior_checkpoint},
+                    {"curve_file", file},
+                    {"result", run.result}});
+  }
+  json prior = nullptr;
+  if (const std::optional<int64_t> prior_id = PriorJobOf(store, children)) {
+    const std::optional<Job> job = store.Get(*prior_id);
+    if (job)
+      prior = {
+          {"job", job->id}, {"state", job->state}, {"spec", job->spec}, {"result", job->result}};
+    const std::string error =
+        WriteFileAtomic(out / "prior.csv", CurveCsv(store, *prior_id, kPriorCurveColumns));
+    if (!error.empty()) return "prior.csv: " + error;
+  }
+  const json report = {{"ablation",
+                        {{"job", ablation->id},
+                         {"name", ablation->name},
+                         {"state", ablation->state},
+                         {"spec", ablation->spec}}},
+                       {"prior", prior},
+                       {"report", AblationReport(children)},
+                       {"runs", runs}};
+  const std::string error = WriteFileAtomic(out / "report.json", report.dump(2) + "\n");
+  if (!error.empty()) return "report.json: " + error;
+  return std::nullopt;
+}
+
+int ExportStudyCommand(const ExportStudyOptions& options) {
+  const fs::path db = fs::path(options.data_dir) / "needlerl.db";
+  std::error_code ec;
+  if (!fs::exists(db, ec)) {
+    std::cerr << "needlerl export-study: --data " << options.data_dir << ": no needlerl.db there\n";
+    return 2;
+  }
+  try {
+    Store store(db.string(), OpenMode::kReadOnly);
+    if (auto error = ExportStudy(store, options.job_id, options.out_dir)) {
+      std::cerr << "needlerl export-study: " << *error << "\n";
+      return 1;
+    }
+  } catch (const std::exception& e) {
+    std::cerr << "needlerl export-study: " << e.what() << "\n";
+    return 1;
+  }
+  std::cout << "wrote " << options.out_dir << "/report.json, curves/ and prior.csv\n";
+  return 0;
+}
+
+}  // namespace needlerl::server

@@ -1,0 +1,58 @@
+// A study as data, and the paper's figures and table from that data alone.
+//
+// ExportStudy (`needlerl export-study`) reads an ablation and its runs from a store (a daemon's,
+// opened read-only while it runs) and writes a study directory:
+//   report.json   {"ablation": {"job", "name", "spec"}, "prior": {"job", "spec", "result"},
+//                  "report": the ablation's report (server/report.h), "runs": [{"variant",
+//                  "seed", "job", "state", "prior_checkpoint", "result"}, ...]}
+//   curves/<variant>_seed<S>.csv   one row per evaluation: step, success_rate,
+//                  mean_episode_length, mean_return, lift_rate, val_success_rate, wall_s (the
+//                  eval/*, val/success_rate and perf/wall_s metrics; a cell is empty where the
+//                  run has no such point)
+//   prior.csv      the prior's evaluations: step, success_rate, val_success_rate,
+//                  mean_episode_length
+// Every number in report.json and the curves' eval columns is measured on test episodes;
+// val_success_rate on validation episodes (learner/seeds.h).
+//
+// RenderStudyReport (`needlerl report`) reads only such a directory and writes the paper's Fig. 4
+// as SVG (fig4a_success.svg: ours, her, her_bc, her_demo, her_demo_bc, the across-seed mean with
+// its 95 % band; fig4b_episode_length.svg: the same variants' episode length;
+// fig4c_ablation.svg: ours, preload_only, guidance_only, her; fig4d_prior.svg: the prior's test
+// and validation success) and table.md: the study table (learner/study.h) beside the paper's
+// numbers (learner/paper.h). Variants the study lacks are left out of the figures and marked
+// "not run" in the table.
+//
+// Thread safety: each call owns its state; the store is thread-safe.
+#ifndef NEEDLERL_SERVER_STUDY_EXPORT_H_
+#define NEEDLERL_SERVER_STUDY_EXPORT_H_
+
+#include <cstdint>
+#include <filesystem>
+#include <optional>
+#include <string>
+
+#include "server/store.h"
+
+namespace needlerl::server {
+
+// Writes the study directory `out` (created) for ablation `ablation_id`; an error message naming
+// what is wrong, or std::nullopt.
+std::optional<std::string> ExportStudy(Store& store, int64_t ablation_id,
+                                       const std::filesystem::path& out);
+
+// Writes the figures and table.md into `out` (created) from the study directory `study`; an
+// error message naming the file at fault, or std::nullopt.
+std::optional<std::string> RenderStudyReport(const std::filesystem::path& study,
+                                             const std::filesystem::path& out);
+
+// The columns of a curve file and the metric each comes from ("step" first, not listed).
+struct CurveColumn {
+  const char* column;
+  const char* metric;
+};
+extern const CurveColumn kRunCurveColumns[6];
+extern const CurveColumn kPriorCurveColumns[3];
+
+}  // namespace needlerl::server
+
+#endif  // NEEDLERL_SERVER_STUDY_EXPORT_H_

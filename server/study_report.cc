@@ -1,0 +1,312 @@
+// RenderStudyReport and `needlerl report`: the paper's Fig. 4 and a table beside the paper's
+// numbers, from a study directory alone (see server/study_export.h).
+#include <algorithm>
+#include <cstdio>
+#include <iostream>
+#include <map>
+#include <set>
+#include <sstream>
+
+#include "learner/paper.h"
+#include "learner/study.h"
+#include "server/commands.h"
+#include "server/files.h"
+#include "server/study_export.h"
+#include "server/svg_plot.h"
+
+namespace needlerl::server {
+namespace {
+
+namespace fs = std::filesystem;
+using learner::Curve;
+using nlohmann::json;
+
+// A curve file as column name → (step, value) points, empty cells skipped.
+std::map<std::string, Curve> ReadCurveCsv(const std::string& text) {
+  std::map<std::string, Curve> out;
+  std::istringstream in(text);
+  std::string line;
+  std::vector<std::string> header;
+  const auto split = [](const std::string& row) {
+    std::vector<std::string> cells(1);
+    for (char c : row) {
+      if (c == ',') {
+        cells.emplace_back();
+      } else if (c != '\r') {
+        cells.back() += c;
+      }
+    }
+    return cells;
+  };
+  while (std::getline(in, line)) {
+    if (line.empty()) continue;
+    std::vector<std::string> cells = split(line);
+    if (header.empty()) {
+      header = cells;
+      continue;
+    }
+    if (cells.empty() || cells[0].empty()) continue;
+    const int64_t step = std::stoll(cells[0]);
+    for (size_t c = 1; c < cells.size() && c < header.size(); ++c) {
+      if (!cells[c].empty()) out[header[c]].emplace_back(step, std::stod(cells[c]));
+    }
+  }
+  return out;
+}
+
+// Curves of one study: per variant, per column, one curve per seed that succeeded.
+using StudyCurves = std::map<std::string, std::map<std::string, std::vector<Curve>>>;
+
+const std::map<std::string, std::string>& Colors() {
+  static const std::map<std::string, std::string> colors = {
+      {"ours", "#d62728"},         {"her", "#1f77b4"},         {"her_bc", "#17becf"},
+      {"her_demo", "#2ca02c"},     {"her_demo_bc", "#9467bd"}, {"preload_only", "#ff7f0e"},
+      {"guidance_only", "#8c564b"}};
+  return colors;
+}
+
+// The across-seed mean of `column` for `variant` with its 95 % band (when there are >= 2 seeds),
+// the band clamped to [lo, hi].
+PlotSeries MeanSeries(const StudyCurves& curves, const std::string& variant,
+                      const std::string& column, double lo, double hi) {
+  PlotSeries s;
+  const auto it = Colors().find(variant);
+  s.color = it == Colors().end() ? "#7f7f7f" : it->second;
+  const auto v = curves.find(variant);
+  if (v == curves.end() || !v->second.count(column)) return s;
+  const std::vector<Curve>& seeds = v->second.at(column);
+  s.label = variant + " (" + std::to_string(seeds.size()) + " seed" +
+            (seeds.size() == 1 ? "" : "s") + ")";
+  for (const learner::MeanCurvePoint& p : learner::MeanCurve(seeds)) {
+    s.x.push_back(static_cast<double>(p.step));
+    s.y.push_back(p.value.mean);
+    s.low.push_back(std::clamp(p.value.low, lo, hi));
+    s.high.push_back(std::clamp(p.value.high, lo, hi));
+  }
+  if (seeds.size() < 2) {
+    s.low.clear();
+    s.high.clear();
+  }
+  return s;
+}
+
+std::optional<std::string> WriteFigure(const fs::path& path, const PlotOptions& options,
+                                       const std::vector<PlotSeries>& series) {
+  std::vector<PlotSeries> drawn;
+  for (const PlotSeries& s : series) {
+    if (!s.x.empty()) drawn.push_back(s);
+  }
+  const std::string error = WriteFileAtomic(path, RenderSvgPlot(options, drawn));
+  if (!error.empty()) return path.filename().string() + ": " + error;
+  return std::nullopt;
+}
+
+std::optional<std::string> WriteFigures(const StudyCurves& curves,
+                                        const std::map<std::string, Curve>& prior,
+                                        const fs::path& out) {
+  const std::vector<std::string> comparison = {"ours", "her", "her_bc", "her_demo", "her_demo_bc"};
+  const std::vector<std::string> ablation = {"ours", "preload_only", "guidance_only", "her"};
+  std::vector<PlotSeries> a, b, c;
+  for (const std::string& v : comparison) a.push_back(MeanSeries(curves, v, "success_rate", 0, 1));
+  for (const std::string& v : comparison) {
+    b.push_back(MeanSeries(curves, v, "mean_episode_length", 0, 1e9));
+  }
+  for (const std::string& v : ablation) c.push_back(MeanSeries(curves, v, "success_rate", 0, 1));
+  const auto plot = [](const char* title, const char* y_label, double y_max) {
+    PlotOptions o;
+    o.title = title;
+    o.x_label = "environment steps";
+    o.y_label = y_label;
+    o.y_max = y_max;
+    return o;
+  };
+  if (auto e = WriteFigure(
+          out / "fig4a_success.svg",
+          plot("(a) Success rate on test episodes: mean over seeds, 95 % band", "success rate", 1),
+          a)) {
+    return e;
+  }
+  if (auto e = WriteFigure(
+          out / "fig4b_episode_length.svg",
+          plot("(b) Mean episode length: mean over seeds, 95 % band", "episode length (steps)", 0),
+          b)) {
+    return e;
+  }
+  if (auto e = WriteFigure(
+          out / "fig4c_ablation.svg",
+          plot("(c) Ablation: success rate, mean over seeds, 95 % band", "success rate", 1), c)) {
+    return e;
+  }
+  // (d) The prior: one run, its test curve and (dashed) its validation curve.
+  std::vector<PlotSeries> d(2);
+  d[0] = {.label = "prior, test", .color = "#d62728"};
+  d[1] = {.label = "prior, validation", .color = "#7f7f7f", .dashed = true};
+  const char* columns[] = {"success_rate", "val_success_rate"};
+  for (int i = 0; i < 2; ++i) {
+    const auto it = prior.find(columns[i]);
+    if (it == prior.end()) continue;
+    for (const auto& [step, value] : it->second) {
+      d[i].x.push_back(static_cast<double>(step));
+      d[i].y.push_back(value);
+    }
+  }
+  return WriteFigure(out / "fig4d_prior.svg",
+                     plot("(d) The prior (NeedleReach): success rate", "success rate", 1), d);
+}
+
+std::string Percent(double v) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.1f %%", 100 * v);
+  return buf;
+}
+
+// "91.1 % [85.0 %, 97.2 %]" (rates, the interval clipped to [0, 1]) or "42.3 [30.1, 54.5]";
+// "–" with no seed.
+std::string Cell(const learner::MeanCi& ci, bool rate) {
+  if (ci.n == 0) return "–";
+  char buf[96];
+  if (rate) {
+    std::snprintf(buf, sizeof buf, "%s [%s, %s]", Percent(ci.mean).c_str(),
+                  Percent(std::clamp(ci.low, 0.0, 1.0)).c_str(),
+                  Percent(std::clamp(ci.high, 0.0, 1.0)).c_str());
+  } else {
+    std::snprintf(buf, sizeof buf, "%.1f [%.1f, %.1f]", ci.mean, std::max(ci.low, 0.0), ci.high);
+  }
+  return buf;
+}
+
+std::string Steps(int64_t step) { return step < 0 ? "–" : std::to_string(step); }
+
+std::string PaperCell(const std::string& variant) {
+  const auto paper = learner::PaperResultOf(variant);
+  if (!paper) return "–";
+  std::string cell = Percent(paper->peak_average_success);
+  if (*paper->note) cell += " (" + std::string(paper->note) + ")";
+  return cell;
+}
+
+// The study table beside the paper's: every paper variant (marked "not run" when the study has
+// none of it), then any other variant the study ran.
+std::string TableMarkdown(
+    const json& report, const std::vector<std::pair<std::string, learner::VariantSummary>>& rows) {
+  std::ostringstream md;
+  const json& ablation = report.value("ablation", json::object());
+  md << "# Study " << ablation.value("name", std::string()) << " (ablation job "
+     << ablation.value("job", int64_t{0}) << ") beside the paper\n\n"
+     << "Measured on test episodes only (learner/seeds.h): the mean over the seeds that succeeded, "
+        "with its Student-t 95 % interval in brackets (rates' intervals clipped to [0, 100 %]). "
+        "*Peak of mean* is the highest point of the across-seed mean success curve (what the "
+        "paper reports as peak average success rate), at the step given; *mean of seed peaks* "
+        "averages each seed's best evaluation. Episode length and lift rates are at each seed's "
+        "last evaluation.\n\n"
+     << "| variant | paper: peak average success | peak of mean success | at step | final success "
+        "| mean of seed peaks | episode length | steps to 90 % of peak | final lift rate | preload "
+        "lift rate | seeds |\n"
+     << "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n";
+  std::vector<std::string> order;
+  for (const learner::PaperResult& p : learner::PaperResults()) order.push_back(p.variant);
+  for (const auto& [name, row] : rows) {
+    if (std::find(order.begin(), order.end(), name) == order.end()) order.push_back(name);
+  }
+  for (const std::string& name : order) {
+    const auto it =
+        std::find_if(rows.begin(), rows.end(), [&](const auto& r) { return r.first == name; });
+    md << "| " << name << " | " << PaperCell(name) << " | ";
+    if (it == rows.end()) {
+      md << "not run | | | | | | | | |\n";
+      continue;
+    }
+    const learner::VariantSummary& s = it->second;
+    std::string seeds;
+    for (uint64_t seed : s.seeds) seeds += (seeds.empty() ? "" : ", ") + std::to_string(seed);
+    md << Cell(s.peak_of_mean_success, true) << " | " << Steps(s.peak_step) << " | "
+       << Cell(s.final_success, true) << " | " << Cell(s.mean_of_seed_peak_success, true) << " | "
+       << Cell(s.mean_episode_length, false) << " | " << Steps(s.steps_to_90pct_of_peak) << " | "
+       << Cell(s.final_lift_rate, true) << " | " << Cell(s.preload_lift_rate, true) << " | "
+       << s.succeeded << " of " << s.runs << " (" << seeds << ") |\n";
+  }
+  return md.str();
+}
+
+// The prior and the checkpoint each run used, as a paragraph under the table.
+std::string PriorMarkdown(const json& report) {
+  std::ostringstream md;
+  const json& prior = report.value("prior", json());
+  if (prior.is_object()) md << "\nPrior: job " << prior.value("job", int64_t{0}) << ".";
+  std::set<std::string> choices;
+  for (const json& run : report.value("runs", json::array())) {
+    const json& c = run.value("prior_checkpoint", json());
+    if (!c.is_object()) continue;
+    std::string text = "checkpoint " + c.value("checkpoint", json()).dump() + " (job " +
+                       c.value("job", json()).dump() + ", step " + c.value("step", json()).dump() +
+                       "), chosen on " + c.value("chosen_on", std::string("?"));
+    if (c.contains("value") && c["value"].is_number()) text += " " + c["value"].dump();
+    choices.insert(text);
+  }
+  for (const std::string& choice : choices) md << " The runs used " << choice << ".";
+  if (!choices.empty() || prior.is_object()) md << "\n";
+  return md.str();
+}
+
+}  // namespace
+
+std::optional<std::string> RenderStudyReport(const fs::path& study, const fs::path& out) {
+  const auto text = ReadWholeFile(study / "report.json");
+  if (!text) return (study / "report.json").string() + ": cannot be read";
+  const json report = json::parse(*text, nullptr, /*allow_exceptions=*/false);
+  if (report.is_discarded() || !report.contains("runs") || !report["runs"].is_array()) {
+    return (study / "report.json").string() + ": not a study report (no \"runs\" array)";
+  }
+  // The runs as the learner's study runs, and their curve files.
+  std::vector<learner::StudyRun> runs;
+  StudyCurves curves;
+  for (const json& run : report["runs"]) {
+    learner::StudyRun r;
+    r.variant = run.value("variant", std::string());
+    r.seed = run.value("seed", uint64_t{0});
+    const bool ok = run.value("state", std::string()) == "succeeded";
+    r.result.outcome = ok ? learner::RunOutcome::kSucceeded : learner::RunOutcome::kFailed;
+    r.result.result = run.value("result", json());
+    runs.push_back(r);
+    if (!ok) continue;
+    const std::string file = run.value("curve_file", std::string());
+    const auto csv = ReadWholeFile(study / file);
+    if (file.empty() || !csv) return (study / file).string() + ": cannot be read";
+    try {
+      for (auto& [column, curve] : ReadCurveCsv(*csv)) {
+        curves[r.variant][column].push_back(std::move(curve));
+      }
+    } catch (const std::exception&) {
+      return (study / file).string() + ": not a curve file (a cell is not a number)";
+    }
+  }
+  std::map<std::string, Curve> prior;
+  if (const auto csv = ReadWholeFile(study / "prior.csv")) {
+    try {
+      prior = ReadCurveCsv(*csv);
+    } catch (const std::exception&) {
+      return (study / "prior.csv").string() + ": not a curve file (a cell is not a number)";
+    }
+  }
+  std::error_code ec;
+  fs::create_directories(out, ec);
+  if (ec) return "--out " + out.string() + ": " + ec.message();
+  if (auto e = WriteFigures(curves, prior, out)) return e;
+  const std::string md =
+      TableMarkdown(report, learner::SummarizeStudy(runs)) + PriorMarkdown(report);
+  const std::string error = WriteFileAtomic(out / "table.md", md);
+  if (!error.empty()) return "table.md: " + error;
+  return std::nullopt;
+}
+
+int StudyReportCommand(const StudyReportOptions& options) {
+  if (auto error = RenderStudyReport(options.study_dir, options.out_dir)) {
+    std::cerr << "needlerl report: " << *error << "\n";
+    return 1;
+  }
+  std::cout << "wrote " << options.out_dir << "/fig4a_success.svg, fig4b_episode_length.svg, "
+            << "fig4c_ablation.svg, fig4d_prior.svg and table.md\n";
+  return 0;
+}
+
+}  // namespace needlerl::server
