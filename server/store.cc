@@ -327,7 +327,7 @@ json CheckpointChoiceJson(const CheckpointChoice& choice) {
 
 std::string CheckpointChoiceLabel(const CheckpointChoice& choice) {
   std::string label = CheckpointLabel(choice.row) + ", chosen on " + choice.chosen_on;
-  if (choice.value) label += " " + std::to_string(*choice.value);
+  if (choice.value) label += " " + json(*choice.value).dump();
   return label;
 }
 

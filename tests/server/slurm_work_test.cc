@@ -202,6 +202,30 @@ TEST_F(WorkApiTest, FinishIsFencedAndEndsTheAttempt) {
   EXPECT_EQ(store_->Get(c.job_id)->state, "succeeded");
 }
 
+TEST_F(WorkApiTest, ABatchTargetRecordsThePriorCheckpointChosenOnValidation) {
+  auto res = client_->Post(
+      "/api/v1/jobs",
+      json{{"kind", "prior"},
+           {"config", {{"steps", 100}, {"checkpoint_every", 50}, {"val_peak_at", 50}}}}
+          .dump(),
+      "application/json");
+  ASSERT_EQ(res->status, 201) << res->body;
+  const int64_t prior = json::parse(res->body)["id"];
+  Claim p = *store_->ClaimNext(kOwner, 60);
+  ASSERT_EQ(WorkWith(StepOptions(p), runner_), 0);
+  res = client_->Post("/api/v1/jobs", json{{"kind", "target"}, {"prior", {{"job", prior}}}}.dump(),
+                      "application/json");
+  ASSERT_EQ(res->status, 201) << res->body;
+  Claim t = *store_->ClaimNext(kOwner, 60);
+  ASSERT_EQ(WorkWith(StepOptions(t), runner_), 0);
+  const Job target = *store_->Get(t.job_id);
+  ASSERT_EQ(target.state, "succeeded");
+  EXPECT_EQ(runner_.prior_used(), "50");
+  EXPECT_EQ(target.result["prior_checkpoint"]["job"], prior);
+  EXPECT_EQ(target.result["prior_checkpoint"]["step"], 50);
+  EXPECT_EQ(target.result["prior_checkpoint"]["chosen_on"], "validation success_rate");
+}
+
 TEST_F(WorkApiTest, AWorkStepRunsTheJobAndReportsEverything) {
   Claim c = SubmitAndClaim(120);
   ASSERT_EQ(WorkWith(StepOptions(c), runner_), 0);
