@@ -110,8 +110,8 @@ api GET "/api/v1/checkpoints/$ckpt" -o "$work/final.ckpt"
 [ "$(sha256sum "$work/final.ckpt" | cut -d' ' -f1)" = "$want" ] || fail "final checkpoint does not match its sha256"
 api GET "/api/v1/jobs/$study/report" >"$work/report.json"
 jq -e '.total == 4 and .complete and ([.variants.ours, .variants.her] |
-    all(.runs == 2 and .succeeded == 2 and .peak_success.n == 2 and .final_success.n == 2 and
-        (.peak_success.mean | type == "number")))' "$work/report.json" >/dev/null ||
+    all(.runs == 2 and .succeeded == 2 and .peak_of_mean_success.n == 2 and .final_success.n == 2 and
+        (.peak_of_mean_success.mean | type == "number")))' "$work/report.json" >/dev/null ||
   fail "report incomplete: $(cat "$work/report.json")"
 api GET "/api/v1/jobs/$prior/events" -m 3 -H 'Last-Event-ID: 0-0' >"$work/events.txt" || true
 grep -q "submitted to Slurm as job" "$work/events.txt" || fail "prior's events lack the Slurm submission"
