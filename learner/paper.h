@@ -15,6 +15,9 @@
 
 namespace needlerl::learner {
 
+// Seeds per variant in the paper's comparison.
+inline constexpr int kPaperSeeds = 5;
+
 struct PaperResult {
   const char* variant;
   double peak_average_success;  // share in [0, 1]
