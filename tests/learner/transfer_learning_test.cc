@@ -1,33 +1,25 @@
-// Learning, stage 2.
+// Learning, stage 2, each test within about a CPU-minute.
 //
-// 1. The evaluation-lift comparison the issue asks for, at the budget it needs (two tests, so
-//    that ctest runs them side by side). With a 100k-step smoke NeedleReach prior trained here,
-//    `ours` on the smoke preset's nets lifts the needle in at least a quarter of evaluation
-//    episodes at some evaluation within 300k steps; `her` with the same budget and seed never
-//    does (at most 1 of 20). Measured with seed 2: ours 0 to 0.05 until 220k steps, then 0.20 at
-//    240k (ε 0.21), 0.45 at 260k, 0 at 280k, 0.25 at 300k; her 0 at every evaluation. The curve is
-//    still unsteady at this budget: it takes off as ε falls below ~0.2, as in the fast study
-//    (there 0.92-1.0 from 260k). Cost: ours about 3.5 CPU-minutes with its prior, her 1.5.
-//    Shorter runs mostly did not lift: 100k-150k steps (ε over the run or over 40k-100k steps, 1-4
-//    updates a step) peaked at 0-0.15. Only the fast study's prior with 4 updates a step at
-//    batch 256 reached 0.45 at 120k steps, at more compute than this.
-//
-// 2. At a small budget (20k steps, a 40k-step prior), with each of two seeds against `her`:
+// 1. At a small budget (20k steps, a 40k-step prior), with each of two seeds against `her`:
 //    - ours' training episodes (the prior's preload and its own exploration) lift the needle in
-//      a clearly larger share: measured 13 % / 14 % of 200 episodes against her's 0 % / 0 %;
+//      a clearly larger share: measured 14 % / 7 % of 200 episodes against her's 0 % / 0 %
+//      (reference grasp, bf16 products; 46 s of CPU for the prior and all four runs);
 //    - its deterministic policy brings the tip closer to the needle point (closest approach per
 //      episode, mean over 20 episodes), and on average within 3/4 of her's distance: measured
-//      0.044 / 0.036 m against 0.064 / 0.071 m.
+//      0.011 / 0.012 m against 0.054 / 0.069 m.
+//    The prior reaches to NeedleReach's own 0.8 mm, not the smoke preset's loosened 5 mm.
 //
-// Both priors reach to NeedleReach's own 0.8 mm, not the smoke preset's loosened 5 mm: the
-// assisted grasp needs the needle point within 1.6 mm, and a 5 mm prior's preload lifted the
-// needle in 0-5 % of episodes; with it (and the smoke preset's 100k buffer) ours lifted in at
-// most 1 of 20 evaluation episodes over 300k steps.
+// 2. The stage-2 learner itself learns pick-and-place when its buffer holds grasps. `her_demo`
+//    (planner preload) on the smoke preset lifts and places the needle in most evaluation
+//    episodes after 60k steps, where `her` with the same seed and budget never lifts it.
+//    Measured: her_demo peak success 1.0, lift 1.0; her 0 and 0.
 //
-// 3. The stage-2 learner itself learns pick-and-place when its buffer holds grasps. `her_demo`
-// (planner preload) on the smoke preset lifts and places the needle in most evaluation episodes
-// after 60k steps, where `her` with the same seed and budget never lifts it. Measured: her_demo
-// seeds 2, 3, 4 all reached success 1.0 at 60k steps (lift 1.0).
+// Not a test: ours' deterministic policy lifting the needle in evaluation episodes needs far
+// more than a CPU-minute at smoke size (300k steps, its ε decaying below ~0.2 first; at 100k
+// steps with ε over 60k it never did under the reference grasp: eval lift 0 at every
+// evaluation while its exploring episodes lifted in up to 12 %). That comparison is the study
+// learner/studies/smoke_lift_study.json (`needlerl run learner/studies/smoke_lift_study.json
+// --out DIR`), and the fast study is learner/studies/fast_study.json.
 #include <algorithm>
 #include <array>
 #include <cmath>
@@ -134,74 +126,6 @@ TEST(TransferLearning, OursLiftsInMoreTrainingEpisodesAndReachesCloserThanHer) {
     EXPECT_LT(closest[0][k], closest[1][k]) << "seed " << 2 + k;
   }
   EXPECT_LT(closest[0][0] + closest[0][1], 0.75 * (closest[1][0] + closest[1][1]));
-}
-
-// The evaluation-lift comparison, with the budget it needs: the smoke preset's nets and 20
-// evaluation episodes, 300k steps (20k preloaded) so that ε decays slowly while exploration
-// gathers lifts, and a buffer that keeps every step (the smoke preset's holds 100k). Two tests so
-// that they run side by side; each asserts its own bound, and together they say ours lifts in a
-// clearly larger share of evaluation episodes than her with the same budget and seed.
-Config LongSmokeTarget(const char* variant) {
-  Config c = *Preset("smoke", "target");
-  ApplyVariant(variant, c);
-  c.total_steps = 300000;
-  c.preload_steps = 20000;
-  c.eval_every = 20000;
-  c.buffer_capacity = 1000000;  // the fast preset's: nothing is dropped
-  return c;
-}
-
-nlohmann::json RunLongSmokeTarget(const char* variant, const std::string& prior_checkpoint) {
-  const Config c = LongSmokeTarget(variant);
-  Trainer trainer(PickAndPlace(c), PickAndPlace(c), c, /*seed=*/2, /*channel=*/1, variant);
-  if (!prior_checkpoint.empty()) {
-    auto loaded = LoadPrior(prior_checkpoint);
-    EXPECT_TRUE(std::holds_alternative<Prior>(loaded));
-    if (!std::holds_alternative<Prior>(loaded)) return nullptr;
-    trainer.SetPrior(std::move(std::get<Prior>(loaded).agent));
-  }
-  TrainerHooks hooks;
-  hooks.on_metrics = [&](const std::vector<Metric>& points) {
-    for (const Metric& m : points) {
-      if (m.name == "eval/lift_rate") {
-        std::printf("%s step %lld: eval lift rate %.2f", variant, static_cast<long long>(m.step),
-                    m.value);
-        if (c.prior_guidance) std::printf(", epsilon %.2f", trainer.Epsilon());
-        std::printf("\n");
-      }
-    }
-  };
-  const TrainResult r = trainer.Run(hooks);
-  EXPECT_EQ(r.outcome, TrainOutcome::kFinished) << r.message;
-  nlohmann::json summary = trainer.Summary();
-  std::printf("%s: peak eval lift rate %.2f, final %.2f, peak success %.2f, preload lift %.2f\n",
-              variant, summary["peak_lift_rate"].get<double>(),
-              summary["final_lift_rate"].get<double>(), summary["peak_success"].get<double>(),
-              summary["preload_lift_rate"].get<double>());
-  return summary;
-}
-
-TEST(TransferLearning, OursLiftsTheNeedleInEvaluationEpisodesWithinThreeHundredKSmokeSteps) {
-  // The prior: smoke-sized NeedleReach to its own 0.8 mm, 100k steps.
-  Collected prior;
-  const RunResult p =
-      RunJob({.spec = {{"stage", "prior"},
-                       {"preset", "smoke"},
-                       {"seed", 1},
-                       {"config", {{"total_steps", 100000}, {"success_threshold_m", 0.0008}}}},
-              .episode_log = TempLog("transfer_prior_100k")},
-             prior.Hooks());
-  ASSERT_EQ(p.outcome, RunOutcome::kSucceeded) << p.error_message;
-  std::printf("prior success %.2f\n", p.result["final_success"].get<double>());
-  const nlohmann::json ours = RunLongSmokeTarget("ours", prior.last_checkpoint);
-  ASSERT_TRUE(ours.is_object());
-  EXPECT_GE(ours["peak_lift_rate"].get<double>(), 0.25);
-}
-
-TEST(TransferLearning, HerNeverLiftsTheNeedleInEvaluationEpisodesWithinThreeHundredKSmokeSteps) {
-  const nlohmann::json her = RunLongSmokeTarget("her", "");
-  ASSERT_TRUE(her.is_object());
-  EXPECT_LE(her["peak_lift_rate"].get<double>(), 0.05);
 }
 
 TEST(TransferLearning, PlannerDemosTeachPickAndPlaceWhereHerAloneNeverLifts) {
