@@ -14,6 +14,9 @@
 
 #include "learner/kernels_amx.h"
 
+// OpenBLAS's own: ends its thread pool (started when the library loads).
+extern "C" int blas_thread_shutdown_(void);
+
 namespace needlerl::learner::kernels {
 namespace {
 
@@ -226,8 +229,11 @@ std::optional<Precision> ParsePrecision(std::string_view name) {
 
 const std::string& Isa() {
   static const std::string isa = [] {
-    // One BLAS thread: parallelism is ours (Gemm's threads, one job per worker).
+    // One BLAS thread: parallelism is ours (Gemm's threads, one job per worker). The pool that
+    // OpenBLAS started at load time is ended too: its threads do not block the signals that a
+    // daemon takes with sigwait, so a SIGTERM could land on one and kill the process.
     openblas_set_num_threads(1);
+    blas_thread_shutdown_();
     return DetectIsa();
   }();
   return isa;

@@ -70,7 +70,9 @@ void RunParallel(int count, const F& job) {
 inline double GemmFlops(int m, int n, int k) { return 2.0 * m * n * k; }
 
 // The hardware path: "amx-bf16+avx512" (AMX tiles for bf16), or "avx512", "avx2", "generic"
-// (bf16 emulated on BLAS), after NEEDLERL_ISA.
+// (bf16 emulated on BLAS), after NEEDLERL_ISA. The first call also sets the BLAS to one thread
+// and ends the thread pool it started at load time; a program that blocks signals for sigwait
+// calls it first, before any thread of its own exists.
 const std::string& Isa();
 // True when bf16 products run on AMX tiles in this process.
 bool AmxActive();

@@ -7,6 +7,7 @@
 #include <CLI/CLI.hpp>
 
 #include "learner/bench.h"
+#include "learner/kernels.h"
 #include "learner/version.h"
 #include "server/commands.h"
 #include "sim/bench.h"
@@ -31,6 +32,8 @@ int PrintVersion() {
 }  // namespace
 
 int main(int argc, char** argv) {
+  // Before anything else: the BLAS's load-time threads would not block the daemon's signals.
+  (void)needlerl::learner::kernels::Isa();
   CLI::App app{"needlerl: learn surgical needle pick-and-place with TD3 + HER, as a service"};
   app.require_subcommand(1);
   app.set_version_flag("--version", kVersion);
