@@ -41,21 +41,11 @@ double GemmGflops(F&& product) {
   return done * kernels::GemmFlops(kN, kN, kN) / elapsed / 1e9;
 }
 
-// The fast preset's NeedleReach trainer at this batch, thread count and precision, with 3,000
-// random steps in its buffer (a run of nothing but its preload, evaluated once).
+// The fast preset's NeedleReach trainer at this batch and precision, with 3,000 random steps in
+// its buffer (a run of nothing but its preload, evaluated once), on `threads` threads.
 std::variant<std::unique_ptr<Trainer>, std::string> PreloadedTrainer(int batch, int threads,
                                                                      const std::string& precision) {
-  const nlohmann::json request = {{"stage", "prior"},
-                                  {"preset", "fast"},
-                                  {"seed", 1},
-                                  {"config",
-                                   {{"batch_size", batch},
-                                    {"threads", threads},
-                                    {"precision", precision},
-                                    {"total_steps", 3000},
-                                    {"preload_steps", 3000},
-                                    {"eval_episodes", 1}}}};
-  auto spec = NormalizeSpec(request);
+  auto spec = NormalizeSpec(BenchTrainerSpec(batch, precision));
   if (auto* error = std::get_if<SpecError>(&spec)) return error->field + ": " + error->message;
   auto made = MakeTrainer(std::get<nlohmann::json>(spec));
   if (auto* error = std::get_if<std::string>(&made)) return *error;
@@ -84,6 +74,18 @@ nlohmann::json BenchCase(int batch, int threads, const std::string& precision, d
 }
 
 }  // namespace
+
+nlohmann::json BenchTrainerSpec(int batch, const std::string& precision) {
+  return {{"stage", "prior"},
+          {"preset", "fast"},
+          {"seed", 1},
+          {"config",
+           {{"batch_size", batch},
+            {"precision", precision},
+            {"total_steps", 3000},
+            {"preload_steps", 3000},
+            {"eval_episodes", 1}}}};
+}
 
 UpdateTiming TimeUpdates(Trainer& trainer, double min_seconds) {
   trainer.TrainUpdates(4);  // warm-up: sizes every buffer
@@ -133,6 +135,9 @@ int RunBench(std::ostream& out) {
     }
   }
   out << result.dump(2) << "\n";
+  for (const auto& c : result["cases"]) {
+    if (c.contains("error")) return 1;
+  }
   return 0;
 }
 

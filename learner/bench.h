@@ -11,6 +11,9 @@
 
 #include <cstdint>
 #include <ostream>
+#include <string>
+
+#include <nlohmann/json.hpp>
 
 namespace needlerl::learner {
 
@@ -28,7 +31,11 @@ struct UpdateTiming {
 // (at least one chunk), after a short warm-up; the trainer's buffer must hold episodes.
 UpdateTiming TimeUpdates(Trainer& trainer, double min_seconds);
 
-// Runs the benchmark and writes its JSON object to `out`; returns a process exit code.
+// The job spec of the benchmark's trainer (fast preset, NeedleReach) at this batch and precision.
+nlohmann::json BenchTrainerSpec(int batch, const std::string& precision);
+
+// Runs the benchmark and writes its JSON object to `out`; returns a process exit code (1 when a
+// case could not run; its error is in the output).
 int RunBench(std::ostream& out);
 
 }  // namespace needlerl::learner

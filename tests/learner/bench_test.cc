@@ -55,5 +55,21 @@ TEST(LearnerBench, TimesTheUpdatesTheTrainingLoopRunsAndCounts) {
   EXPECT_DOUBLE_EQ(t.updates_per_s(), t.updates / t.busy_s);
 }
 
+// Every case the benchmark runs is a valid spec of the fast preset at its batch and precision.
+TEST(LearnerBench, ItsTrainerSpecsAreValid) {
+  for (const char* precision : {"bf16", "fp32"}) {
+    for (int batch : {256, 2048}) {
+      auto spec = NormalizeSpec(BenchTrainerSpec(batch, precision));
+      ASSERT_TRUE(std::holds_alternative<nlohmann::json>(spec))
+          << std::get<SpecError>(spec).field << ": " << std::get<SpecError>(spec).message;
+      const nlohmann::json& config = std::get<nlohmann::json>(spec)["config"];
+      EXPECT_EQ(config["batch_size"], batch);
+      EXPECT_EQ(config["precision"], precision);
+      EXPECT_EQ(config["hidden_units"], 256);
+      EXPECT_EQ(config["hidden_layers"], 3);
+    }
+  }
+}
+
 }  // namespace
 }  // namespace needlerl::learner
