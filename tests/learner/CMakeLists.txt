@@ -14,3 +14,8 @@ needlerl_test(learner_target_job_test unit SOURCES target_job_test.cc LIBS needl
 needlerl_test(learner_study_test unit SOURCES study_test.cc LIBS needlerl_learner)
 needlerl_test(learner_seeds_test unit SOURCES seeds_test.cc LIBS needlerl_learner)
 needlerl_test(learner_transfer_learning_test learning SOURCES transfer_learning_test.cc LIBS needlerl_learner)
+# The kernels and the TD3 step on the forced AVX2 path (no AMX), as a package on an older CPU runs.
+add_test(NAME learner.kernels_avx2 COMMAND learner_kernels_test)
+add_test(NAME learner.td3_avx2 COMMAND learner_td3_test)
+set_tests_properties(learner.kernels_avx2 learner.td3_avx2 PROPERTIES LABELS unit TIMEOUT 60
+                     ENVIRONMENT NEEDLERL_ISA=avx2)

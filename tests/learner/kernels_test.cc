@@ -1,8 +1,10 @@
 #include "learner/kernels.h"
 
 #include <cmath>
+#include <cstdlib>
 #include <cstring>
 #include <limits>
+#include <string>
 #include <tuple>
 #include <vector>
 
@@ -150,6 +152,16 @@ TEST_P(GemmTest, IsDeterministic) {
 INSTANTIATE_TEST_SUITE_P(Precisions, GemmTest,
                          ::testing::Values(Precision::kFp32, Precision::kBf16),
                          [](const auto& info) { return std::string(PrecisionName(info.param)); });
+
+// NEEDLERL_ISA forces a lesser path (the package's portable kernels, issue 17): with "avx2"
+// nothing runs on AMX, and every test above passes through the BLAS emulation instead.
+TEST(KernelsTest, TheIsaFollowsNeedlerlIsa) {
+  const char* forced = std::getenv("NEEDLERL_ISA");
+  if (forced == nullptr || std::string(forced) != "avx2")
+    GTEST_SKIP() << "NEEDLERL_ISA is not avx2";
+  EXPECT_EQ(Isa(), "avx2");
+  EXPECT_FALSE(AmxActive());
+}
 
 TEST(KernelsTest, NamesTheIsaAndTheBlas) {
   EXPECT_FALSE(Isa().empty());
