@@ -13,6 +13,9 @@ set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 option(NEEDLERL_NATIVE "Compile for the host's vector instructions (-march=native)" ON)
 option(NEEDLERL_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(NEEDLERL_BUILD_TESTS "Build the test suite" ON)
+# The sanitize preset builds only the unit tests it runs; a label left out builds no binary.
+set(NEEDLERL_TEST_LABELS "unit;learning;e2e;browser;slurm" CACHE STRING
+    "Test labels whose tests are built and registered")
 
 if(NEEDLERL_NATIVE)
   add_compile_options(-march=native)
@@ -27,6 +30,7 @@ add_compile_options(-Wall -Wextra -Wno-unused-parameter -Wno-maybe-uninitialized
                     -Wno-missing-field-initializers)
 
 include(cmake/Dependencies.cmake)
+include(cmake/Precompiled.cmake)
 
 add_subdirectory(sim)
 add_subdirectory(learner)
@@ -35,6 +39,9 @@ add_subdirectory(server)
 add_executable(needlerl server/main.cc)
 target_link_libraries(needlerl PRIVATE needlerl_server needlerl_learner needlerl_sim CLI11::CLI11)
 target_compile_definitions(needlerl PRIVATE NEEDLERL_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+foreach(target needlerl_sim needlerl_learner needlerl_server needlerl)
+  needlerl_use_pch(${target} needlerl_pch_lib)
+endforeach()
 
 if(NEEDLERL_BUILD_TESTS)
   enable_testing()

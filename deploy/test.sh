@@ -3,6 +3,9 @@
 #   1. formatting of project sources (clang-format, fails on any difference)
 #   2. release build: every test (labels unit, learning, e2e, browser, slurm)
 #   3. sanitizer build (ASan + UBSan): the unit tests
+# The sanitizer tree builds while the release suite runs, at the lowest priority (nice 19): it
+# takes only the CPU the tests leave idle (the daemon and browser tests mostly wait), so the
+# tests run as fast as alone and their timeouts hold. Its log is build/sanitize.log.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 deploy/setup.sh --slurm
@@ -10,10 +13,20 @@ deploy/setup.sh --slurm
 echo "== format check"
 deploy/format.sh --check
 
-echo "== release build and full test suite"
+echo "== release build"
 deploy/build.sh release
-ctest --preset release -j 2 --timeout 900
+
+echo "== release test suite (the sanitizer build runs beside it at nice 19)"
+setsid nice -n 19 deploy/build.sh sanitize >build/sanitize.log 2>&1 &
+sanitize_build=$!
+trap 'kill -- -"$sanitize_build" 2>/dev/null || true' EXIT
+ctest --preset release -j 2
 
 echo "== sanitizer build, unit tests"
-deploy/build.sh sanitize
-ctest --preset sanitize -j 2 --timeout 900
+if ! wait "$sanitize_build"; then
+  tail -n 50 build/sanitize.log
+  echo "test.sh: the sanitizer build failed (whole log: build/sanitize.log)" >&2
+  exit 1
+fi
+trap - EXIT
+ctest --preset sanitize -j 2

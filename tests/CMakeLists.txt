@@ -1,19 +1,49 @@
 # Tests mirror the libraries. Labels: unit (fast, also run under the sanitizers), learning
 # (bounded-minute learning checks), e2e (curl + jq against a real daemon), browser (chromium),
 # slurm (a real single-node Slurm).
+#
+# Every test has its own TIMEOUT, at least 3x its time on a quiet 2-core machine, so that a hung
+# test fails in minutes while a machine with one core taken by something else (each test about
+# half as fast) still passes. The sanitizers make a test 2-4x slower: under NEEDLERL_SANITIZE each
+# timeout is scaled by needlerl_timeout_scale. ctest runs two tests at a time (-j 2, one per
+# core); a test that keeps both cores busy (a daemon with two workers, a browser) says
+# PROCESSORS 2 and runs alone, so two CPU-bound learning tests never share the machine with it.
 include(GoogleTest)
 
-# needlerl_test(NAME LABEL SOURCES... LIBS ...): a GoogleTest binary registered test-by-test.
+if(NEEDLERL_SANITIZE)
+  set(needlerl_timeout_scale 3)
+else()
+  set(needlerl_timeout_scale 1)
+endif()
+
+# needlerl_test(NAME LABEL SOURCES... LIBS... [TIMEOUT s] [PROCESSORS n]): a GoogleTest binary
+# registered test by test, each with LABEL and TIMEOUT (default 60 s, each test's quiet time is
+# under 3 s). Not built when LABEL is not in NEEDLERL_TEST_LABELS.
 function(needlerl_test name label)
-  cmake_parse_arguments(ARG "" "TIMEOUT" "SOURCES;LIBS" ${ARGN})
+  cmake_parse_arguments(ARG "" "TIMEOUT;PROCESSORS" "SOURCES;LIBS" ${ARGN})
+  if(NOT label IN_LIST NEEDLERL_TEST_LABELS)
+    return()
+  endif()
   add_executable(${name} ${ARG_SOURCES})
   target_link_libraries(${name} PRIVATE ${ARG_LIBS} GTest::gtest GTest::gtest_main)
+  needlerl_use_pch(${name} needlerl_pch_test)
   if(NOT ARG_TIMEOUT)
-    set(ARG_TIMEOUT 300)
+    set(ARG_TIMEOUT 60)
   endif()
-  gtest_discover_tests(${name} PROPERTIES LABELS ${label} TIMEOUT ${ARG_TIMEOUT}
-                       DISCOVERY_TIMEOUT 60)
+  if(NOT ARG_PROCESSORS)
+    set(ARG_PROCESSORS 1)
+  endif()
+  math(EXPR timeout "${ARG_TIMEOUT} * ${needlerl_timeout_scale}")
+  # Listing the tests at ctest time (PRE_TEST), not as a step of the build: a build running at
+  # low priority beside the release suite would otherwise starve the listing into its timeout.
+  gtest_discover_tests(${name} PROPERTIES LABELS ${label} TIMEOUT ${timeout}
+                       PROCESSORS ${ARG_PROCESSORS} DISCOVERY_TIMEOUT 60 DISCOVERY_MODE PRE_TEST)
 endfunction()
+
+if(NEEDLERL_PCH)
+  needlerl_pch_owner(needlerl_pch_test HEADERS <gtest/gtest.h>
+                     LIBS nlohmann_json::nlohmann_json Eigen3::Eigen GTest::gtest)
+endif()
 
 add_subdirectory(sim)
 add_subdirectory(learner)
@@ -24,10 +54,10 @@ add_subdirectory(slurm)
 
 # A smoke check of the binary itself.
 add_test(NAME cli.version COMMAND needlerl version)
-set_tests_properties(cli.version PROPERTIES LABELS unit
+set_tests_properties(cli.version PROPERTIES LABELS unit TIMEOUT 30
   PASS_REGULAR_EXPRESSION "ODE +[0-9].*Eigen +3.*SQLite +3.*cpp-httplib +0.*vector ISA")
 add_test(NAME cli.bad_flag COMMAND needlerl serve --workers=-3)
-set_tests_properties(cli.bad_flag PROPERTIES LABELS unit WILL_FAIL TRUE)
+set_tests_properties(cli.bad_flag PROPERTIES LABELS unit WILL_FAIL TRUE TIMEOUT 30)
 
 # A missing dependency stops the configure step with the Debian package to install.
 add_test(NAME cmake.missing_dependency

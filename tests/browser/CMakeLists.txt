@@ -19,6 +19,6 @@ foreach(part dashboard live replay token compare)
   add_test(NAME browser.${part}
     COMMAND ${NODE_EXECUTABLE} --test ${CMAKE_CURRENT_SOURCE_DIR}/${part}_test.mjs)
   # A daemon with two workers and a browser: the two cores of the machine.
-  set_tests_properties(browser.${part} PROPERTIES LABELS browser TIMEOUT 900 PROCESSORS 2
+  set_tests_properties(browser.${part} PROPERTIES LABELS browser TIMEOUT 180 PROCESSORS 2
     ENVIRONMENT "${browser_env}")
 endforeach()

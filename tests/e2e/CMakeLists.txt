@@ -1,6 +1,6 @@
 # End-to-end checks with curl and jq against a real `needlerl serve` (label e2e).
 add_test(NAME e2e.server COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/server_e2e.sh $<TARGET_FILE:needlerl>)
 # The daemon runs two workers: the two cores of the machine.
-set_tests_properties(e2e.server PROPERTIES LABELS e2e TIMEOUT 900 PROCESSORS 2)
+set_tests_properties(e2e.server PROPERTIES LABELS e2e TIMEOUT 240 PROCESSORS 2)
 add_test(NAME e2e.run COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/run_e2e.sh $<TARGET_FILE:needlerl>)
-set_tests_properties(e2e.run PROPERTIES LABELS e2e TIMEOUT 300)
+set_tests_properties(e2e.run PROPERTIES LABELS e2e TIMEOUT 60)

@@ -4,13 +4,19 @@ needlerl_test(learner_mlp_test unit SOURCES mlp_test.cc LIBS needlerl_learner)
 needlerl_test(learner_kernels_test unit SOURCES kernels_test.cc LIBS needlerl_learner)
 needlerl_test(learner_bench_test unit SOURCES bench_test.cc LIBS needlerl_learner)
 needlerl_test(learner_replay_test unit SOURCES replay_test.cc LIBS needlerl_learner)
+# Learning tests: one CPU-bound thread each; TIMEOUT over 3x the slowest test's quiet time.
+# Toy: 2.6 CPU-s.
 needlerl_test(learner_toy_learning_test learning SOURCES toy_learning_test.cc LIBS needlerl_learner)
 needlerl_test(learner_job_test unit SOURCES job_test.cc LIBS needlerl_learner)
+# NeedleReach smoke: 13.5 CPU-s.
 needlerl_test(learner_needle_reach_learning_test learning SOURCES needle_reach_learning_test.cc
-              LIBS needlerl_learner)
+              LIBS needlerl_learner TIMEOUT 120)
 needlerl_test(learner_td3_test unit SOURCES td3_test.cc LIBS needlerl_learner)
 needlerl_test(learner_transfer_test unit SOURCES transfer_test.cc LIBS needlerl_learner)
 needlerl_test(learner_target_job_test unit SOURCES target_job_test.cc LIBS needlerl_learner)
 needlerl_test(learner_study_test unit SOURCES study_test.cc LIBS needlerl_learner)
 needlerl_test(learner_seeds_test unit SOURCES seeds_test.cc LIBS needlerl_learner)
-needlerl_test(learner_transfer_learning_test learning SOURCES transfer_learning_test.cc LIBS needlerl_learner)
+# Transfer: the slowest is `ours` at 300k smoke steps with its 100k-step prior, ~210 CPU-s
+# (the small-budget comparison 63 CPU-s, the planner demos 48).
+needlerl_test(learner_transfer_learning_test learning SOURCES transfer_learning_test.cc
+              LIBS needlerl_learner TIMEOUT 900)

@@ -1,5 +1,5 @@
 # The Slurm executor against a real single-node Slurm started by the test (label slurm). It
 # skips (exit 77) only where Slurm cannot be installed or started.
 add_test(NAME slurm.executor COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/slurm_e2e.sh $<TARGET_FILE:needlerl>)
-set_tests_properties(slurm.executor PROPERTIES LABELS slurm TIMEOUT 900 SKIP_RETURN_CODE 77
+set_tests_properties(slurm.executor PROPERTIES LABELS slurm TIMEOUT 300 SKIP_RETURN_CODE 77
   RESOURCE_LOCK slurm)
