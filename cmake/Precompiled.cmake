@@ -34,11 +34,31 @@ function(needlerl_pch_owner name)
   target_precompile_headers(${name} PRIVATE ${needlerl_pch_headers} ${ARG_HEADERS})
 endfunction()
 
-# needlerl_use_pch(TARGET OWNER): TARGET compiles with OWNER's precompiled header.
+# needlerl_use_pch(TARGET OWNER): TARGET compiles with OWNER's precompiled header, or with a
+# header of its own when its compile options differ from OWNER's (-fno-math-errno, say, which
+# GCC would refuse the shared header for). Files with options of their own (-mamx-tile, say)
+# compile without one. Call it after the target's options are set.
 function(needlerl_use_pch target owner)
-  if(NEEDLERL_PCH)
-    target_precompile_headers(${target} REUSE_FROM ${owner})
+  if(NOT NEEDLERL_PCH)
+    return()
   endif()
+  get_target_property(options ${target} COMPILE_OPTIONS)
+  get_target_property(owner_options ${owner} COMPILE_OPTIONS)
+  if("${options}" STREQUAL "${owner_options}")
+    target_precompile_headers(${target} REUSE_FROM ${owner})
+  else()
+    target_precompile_headers(${target} PRIVATE ${needlerl_pch_headers})
+  endif()
+  get_target_property(sources ${target} SOURCES)
+  get_target_property(source_dir ${target} SOURCE_DIR)
+  foreach(source IN LISTS sources)
+    cmake_path(ABSOLUTE_PATH source BASE_DIRECTORY "${source_dir}")
+    get_source_file_property(source_options "${source}" DIRECTORY "${source_dir}" COMPILE_OPTIONS)
+    if(source_options)
+      set_source_files_properties("${source}" DIRECTORY "${source_dir}"
+                                  PROPERTIES SKIP_PRECOMPILE_HEADERS ON)
+    endif()
+  endforeach()
 endfunction()
 
 if(NEEDLERL_PCH)

@@ -26,7 +26,7 @@ function(needlerl_test name label)
   endif()
   add_executable(${name} ${ARG_SOURCES})
   target_link_libraries(${name} PRIVATE ${ARG_LIBS} GTest::gtest GTest::gtest_main)
-  needlerl_use_pch(${name} needlerl_pch_test)
+  set_property(GLOBAL APPEND PROPERTY needlerl_test_binaries ${name})
   if(NOT ARG_TIMEOUT)
     set(ARG_TIMEOUT 60)
   endif()
@@ -51,6 +51,12 @@ add_subdirectory(server)
 add_subdirectory(e2e)
 add_subdirectory(browser)
 add_subdirectory(slurm)
+
+# The precompiled header, once every test binary's options are set.
+get_property(needlerl_test_binaries GLOBAL PROPERTY needlerl_test_binaries)
+foreach(binary IN LISTS needlerl_test_binaries)
+  needlerl_use_pch(${binary} needlerl_pch_test)
+endforeach()
 
 # A smoke check of the binary itself.
 add_test(NAME cli.version COMMAND needlerl version)

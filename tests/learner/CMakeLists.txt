@@ -16,7 +16,6 @@ needlerl_test(learner_transfer_test unit SOURCES transfer_test.cc LIBS needlerl_
 needlerl_test(learner_target_job_test unit SOURCES target_job_test.cc LIBS needlerl_learner)
 needlerl_test(learner_study_test unit SOURCES study_test.cc LIBS needlerl_learner)
 needlerl_test(learner_seeds_test unit SOURCES seeds_test.cc LIBS needlerl_learner)
-# Transfer: the slowest is `ours` at 300k smoke steps with its 100k-step prior, ~210 CPU-s
-# (the small-budget comparison 63 CPU-s, the planner demos 48).
+# Transfer: the small-budget ours-vs-her comparison 63 CPU-s, the planner demos 48 CPU-s.
 needlerl_test(learner_transfer_learning_test learning SOURCES transfer_learning_test.cc
-              LIBS needlerl_learner TIMEOUT 900)
+              LIBS needlerl_learner TIMEOUT 240)
