@@ -4,8 +4,8 @@
 #   2. release build: every test (labels unit, learning, e2e, browser, slurm)
 #   3. sanitizer build (ASan + UBSan): the unit tests
 # The sanitizer tree builds while the release suite runs, at the lowest priority (nice 19): it
-# takes only the CPU the tests leave idle (the daemon and browser tests mostly wait), so the
-# tests run as fast as alone and their timeouts hold. Its log is build/sanitize.log.
+# takes the CPU the tests leave idle (the daemon and browser tests mostly wait) and yields the
+# rest, so the tests' timeouts hold. Its log is build/sanitize.log.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 deploy/setup.sh --slurm
