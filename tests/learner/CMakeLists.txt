@@ -16,6 +16,7 @@ needlerl_test(learner_transfer_test unit SOURCES transfer_test.cc LIBS needlerl_
 needlerl_test(learner_target_job_test unit SOURCES target_job_test.cc LIBS needlerl_learner)
 needlerl_test(learner_study_test unit SOURCES study_test.cc LIBS needlerl_learner)
 needlerl_test(learner_seeds_test unit SOURCES seeds_test.cc LIBS needlerl_learner)
-# Transfer: the small-budget ours-vs-her comparison 63 CPU-s, the planner demos 48 CPU-s.
+# Transfer: the small-budget ours-vs-her comparison 63 CPU-s, the planner demos 48 CPU-s (173 s
+# and 141 s wall on this 2-core machine at load 7: 300 s leaves room for a busy machine).
 needlerl_test(learner_transfer_learning_test learning SOURCES transfer_learning_test.cc
-              LIBS needlerl_learner TIMEOUT 240)
+              LIBS needlerl_learner TIMEOUT 300)
