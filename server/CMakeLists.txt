@@ -38,9 +38,12 @@ add_library(needlerl_server
   foreground.cc
   heartbeat.cc
   http_api.cc
+  http_guard.cc
   http_results.cc
+  http_server.cc
   http_stream.cc
   http_work.cc
+  json_body.cc
   learner_runner.cc
   report.cc
   run_command.cc

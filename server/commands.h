@@ -6,6 +6,7 @@
 #include <cstdint>
 #include <ostream>
 #include <string>
+#include <vector>
 
 namespace needlerl::server {
 
@@ -27,6 +28,11 @@ struct ServeOptions {
   // The Slurm tools; empty: $NEEDLERL_SBATCH / $NEEDLERL_SQUEUE / $NEEDLERL_SCANCEL, else PATH.
   std::string sbatch, squeue, scancel;
   int slurm_poll_ms = 2000;  // reconciliation period
+  // Origins (scheme://host[:port], or *) whose pages may change state besides the daemon's own.
+  std::vector<std::string> allow_origin;
+  // Host names the daemon answers to besides IP addresses and localhost (DNS-rebinding defence).
+  std::vector<std::string> server_name;
+  int max_queued = 1000;  // waiting or queued jobs; a submission beyond is answered 429
 };
 int Serve(const ServeOptions& options);
 

@@ -4,39 +4,48 @@
 
 #include <algorithm>
 #include <filesystem>
+#include <iostream>
+#include <optional>
 #include <string>
 #include <utility>
 #include <vector>
 
 #include "server/executor.h"
+#include "server/http_guard.h"
+#include "server/http_server.h"
 #include "server/http_util.h"
+#include "server/json_body.h"
 
 namespace needlerl::server {
 
 using nlohmann::json;
 
+namespace {
+
+constexpr size_t kMaxMessageBytes = 400;
+
+// The request as routing sees it, after CheckRequest: a POST without Content-Length has an empty
+// body (what `curl -X POST` sends), and Range is ignored (no route serves parts of a body).
+void Normalize(const httplib::Request& req) {
+  auto& mutable_req = const_cast<httplib::Request&>(req);  // httplib's own, non-const object
+  if (!req.has_header("Content-Length") && req.method != "GET" && req.method != "HEAD") {
+    mutable_req.headers.emplace("Content-Length", "0");
+  }
+  mutable_req.ranges.clear();
+}
+
+}  // namespace
+
 void SetError(httplib::Response& res, int status, const std::string& code,
               const std::string& message, const std::string& field) {
-  json body = {{"error", {{"code", code}, {"message", message}}}};
-  if (!field.empty()) body["error"]["field"] = field;
+  json body = {{"error", {{"code", code}, {"message", BriefText(message, kMaxMessageBytes)}}}};
+  if (!field.empty()) body["error"]["field"] = BriefText(field, 100);
   res.status = status;
-  res.set_content(body.dump(), "application/json");
+  res.set_content(SafeDump(body), "application/json");
 }
 
 Api::Api(Store& store, JobRunner& runner, Executor* workers, ApiOptions options)
     : store_(store), runner_(runner), workers_(workers), options_(std::move(options)) {}
-
-namespace {
-
-// Constant-time comparison, so the token cannot be guessed byte by byte from response times.
-bool SameToken(const std::string& a, const std::string& b) {
-  if (a.size() != b.size()) return false;
-  unsigned char diff = 0;
-  for (size_t i = 0; i < a.size(); ++i) diff |= static_cast<unsigned char>(a[i] ^ b[i]);
-  return diff == 0;
-}
-
-}  // namespace
 
 void Api::Register(httplib::Server& server) {
   struct Route {
@@ -85,24 +94,46 @@ void Api::Register(httplib::Server& server) {
     if (method == "POST") server.Post(route.pattern, handler);
     if (method == "DELETE") server.Delete(route.pattern, handler);
   }
-  // httplib's own limit is the larger one; Wrap holds every other route to body_limit.
+  // httplib's own limit is the larger one; CheckRequest and Wrap hold each route to its own.
   server.set_payload_max_length(std::max(options_.body_limit, options_.upload_limit));
-  // Every /api request carries the bearer token when one is configured.
-  server.set_pre_routing_handler([this](const httplib::Request& req, httplib::Response& res) {
-    if (options_.token.empty() || req.path.rfind("/api/", 0) != 0) {
+  GuardOptions guard{options_.token, options_.server_names, options_.allowed_origins,
+                     options_.body_limit, options_.upload_limit};
+  // Before routing (and before the body is read): Host, framing, Origin, token, Content-Type.
+  server.set_pre_routing_handler([guard](const httplib::Request& req, httplib::Response& res) {
+    std::optional<Refusal> refusal = CheckRequest(req, guard);
+    if (!refusal) {
+      Normalize(req);
       return httplib::Server::HandlerResponse::Unhandled;
     }
-    const std::string auth = req.get_header_value("Authorization");
-    if (auth.rfind("Bearer ", 0) == 0 && SameToken(auth.substr(7), options_.token)) {
-      return httplib::Server::HandlerResponse::Unhandled;
+    if (refusal->status == 401) res.set_header("WWW-Authenticate", "Bearer");
+    // The body was not read: the connection cannot carry another request.
+    const std::string length = req.get_header_value("Content-Length");
+    const bool unread =
+        req.has_header("Transfer-Encoding") || length.find_first_not_of('0') != std::string::npos;
+    if (refusal->close || unread) {
+      res.set_header("Connection", "close");
+      GuardedServer::CloseAfterResponse();
     }
-    res.set_header("WWW-Authenticate", "Bearer");
-    SetError(res, 401, "unauthorized",
-             "a valid 'Authorization: Bearer <token>' header is required");
+    SetError(res, refusal->status, refusal->code, refusal->message);
     return httplib::Server::HandlerResponse::Handled;
   });
-  // httplib calls this for every response >= 400; the errors it produces itself (an oversized
-  // body, a bad request line) get the same body as ours.
+  // The last resort: an exception no handler caught is a 500 in the error shape, its text only
+  // in the daemon's log.
+  server.set_exception_handler(
+      [](const httplib::Request& req, httplib::Response& res, std::exception_ptr error) {
+        std::string what = "unknown exception";
+        try {
+          if (error) std::rethrow_exception(error);
+        } catch (const std::exception& e) {
+          what = e.what();
+        } catch (...) {
+        }
+        std::cerr << "needlerl: internal error on " << req.method << " " << BriefText(req.path)
+                  << ": " << BriefText(what, 200) << std::endl;
+        SetError(res, 500, "internal", "internal error; the daemon's log has the details");
+      });
+  // httplib calls this for every response >= 400; the errors it produces itself (a bad request
+  // line, an unparsable Range) get the same body as ours.
   server.set_error_handler([this](const httplib::Request&, httplib::Response& res) {
     CountResponse(res.status);
     if (!res.body.empty()) return;
@@ -129,13 +160,20 @@ void Api::Wrap(Handler handler, size_t body_limit, const httplib::Request& req,
     (this->*handler)(req, res);
   } catch (const ApiError& e) {
     SetError(res, e.status, e.code, e.what(), e.field);
-  } catch (const json::parse_error& e) {
-    SetError(res, 400, "malformed_json",
-             std::string("request body is not valid JSON: ") + e.what());
+  } catch (const json::exception&) {
+    // A body field of the wrong type or range that a handler read without checking.
+    SetError(res, 400, "invalid_body", "a field of the body has the wrong type or is out of range");
   } catch (const DbError& e) {
-    SetError(res, 503, "storage_error", e.what());
+    std::cerr << "needlerl: storage error on " << req.method << " " << BriefText(req.path) << ": "
+              << BriefText(e.what(), 200) << std::endl;
+    res.set_header("Retry-After", "1");
+    SetError(res, 503, "storage_error", "the database is busy or failing; try again");
   } catch (const std::exception& e) {
-    SetError(res, 500, "internal", e.what());
+    std::cerr << "needlerl: internal error on " << req.method << " " << BriefText(req.path) << ": "
+              << BriefText(e.what(), 200) << std::endl;
+    SetError(res, 500, "internal", "internal error; the daemon's log has the details");
+  } catch (...) {
+    SetError(res, 500, "internal", "internal error; the daemon's log has the details");
   }
   if (res.status < 400) CountResponse(res.status);
 }
@@ -196,7 +234,7 @@ json Api::JobJson(const Job& job, bool detailed) {
 }
 
 void Api::SubmitJob(const httplib::Request& req, httplib::Response& res) {
-  json spec = json::parse(req.body);
+  json spec = ParseJsonBody(req.body);
   SpecContext context;
   context.job_kind = [this](int64_t id) -> std::optional<std::string> {
     auto job = store_.Get(id);
@@ -211,6 +249,20 @@ void Api::SubmitJob(const httplib::Request& req, httplib::Response& res) {
                    error->field);
   }
   ValidatedSpec& v = std::get<ValidatedSpec>(validated);
+  // A cap on what waits to run (a resubmission with a known Idempotency-Key adds nothing, but is
+  // refused the same when the queue is full: the check needs no lookup).
+  int64_t pending = 0;
+  for (const auto& [state, n] : store_.CountByState()) {
+    if (state == "waiting" || state == "queued") pending += n;
+  }
+  const int64_t adding = 1 + static_cast<int64_t>(v.children.size());
+  if (pending + adding > options_.max_queued) {
+    res.set_header("Retry-After", "60");
+    throw ApiError(429, "queue_full",
+                   "the daemon holds " + std::to_string(pending) + " waiting or queued jobs; " +
+                       "this submission adds " + std::to_string(adding) + " and the limit is " +
+                       std::to_string(options_.max_queued) + " (--max-queued)");
+  }
   if (req.has_header("Idempotency-Key")) {
     std::string key = req.get_header_value("Idempotency-Key");
     if (key.empty() || key.size() > 200) {
@@ -251,17 +303,17 @@ void Api::ListJobs(const httplib::Request& req, httplib::Response& res) {
       throw ApiError(400, "invalid_parameter",
                      "state: must be one of waiting, queued, running, succeeded, failed, "
                      "cancelled, got \"" +
-                         *filter.state + "\"",
+                         BriefText(*filter.state) + "\"",
                      "state");
     }
   }
   if (req.has_param("kind")) {
     filter.kind = req.get_param_value("kind");
     if (std::find(kKinds.begin(), kKinds.end(), *filter.kind) == kKinds.end()) {
-      throw ApiError(
-          400, "invalid_parameter",
-          "kind: must be one of prior, target, ablation, eval, got \"" + *filter.kind + "\"",
-          "kind");
+      throw ApiError(400, "invalid_parameter",
+                     "kind: must be one of prior, target, ablation, eval, got \"" +
+                         BriefText(*filter.kind) + "\"",
+                     "kind");
     }
   }
   filter.parent_id = QueryInt(req, "parent", 1, INT64_MAX);
@@ -322,7 +374,7 @@ void Api::DeleteJob(const httplib::Request& req, httplib::Response& res) {
 }
 
 void Api::NotFound(const httplib::Request& req, httplib::Response&) {
-  throw ApiError(404, "not_found", "no route for " + req.method + " " + req.path);
+  throw ApiError(404, "not_found", "no route for " + req.method + " " + BriefText(req.path));
 }
 
 }  // namespace needlerl::server

@@ -14,9 +14,11 @@
 #include <cstdint>
 #include <filesystem>
 #include <map>
+#include <memory>
 #include <mutex>
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 #include <nlohmann/json.hpp>
 
@@ -50,7 +52,9 @@ class ApiError : public std::runtime_error {
 };
 
 struct ApiOptions {
-  std::string token;  // empty: no authentication
+  std::string token;                         // empty: no authentication
+  std::vector<std::string> server_names;     // Host names besides IPs and localhost (http_guard.h)
+  std::vector<std::string> allowed_origins;  // origins that may change state besides our own
   std::filesystem::path data_dir;
   std::filesystem::path web_dir;
   size_t body_limit = 1 << 20;            // bytes of a request body
@@ -58,6 +62,10 @@ struct ApiOptions {
   double work_lease_s = 60;               // a batch step's lease, renewed by its heartbeats
   SpecLimits limits;
   std::chrono::milliseconds sse_poll{250};
+  int max_streams = 256;            // event streams open at once; beyond, 503 + Retry-After
+  int max_streams_per_client = 32;  // ... from one client address
+  int max_queued = 1000;            // jobs waiting or queued; a submission beyond is 429
+  size_t keep_checkpoints = 5;      // periodic checkpoints kept per job (besides best and final)
 };
 
 class Api {
@@ -117,6 +125,12 @@ class Api {
   std::map<int, int64_t> responses_by_status_;  // GUARDED_BY(counts_mu_)
   std::atomic<int64_t> jobs_submitted_{0};
   std::mutex episode_log_mu_;  // serializes writes of uploaded episode logs
+  std::mutex streams_mu_;
+  int streams_open_ = 0;                          // GUARDED_BY(streams_mu_)
+  std::map<std::string, int> streams_by_client_;  // GUARDED_BY(streams_mu_)
+  // A slot for one event stream of `client`, released when the returned handle is destroyed;
+  // nothing when a cap is reached.
+  std::shared_ptr<void> AcquireStream(const std::string& client);
 };
 
 // Writes the error body with `status` into `res`.

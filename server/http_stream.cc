@@ -10,7 +10,9 @@
 
 #include "server/files.h"
 #include "server/http_api.h"
+#include "server/http_server.h"
 #include "server/http_util.h"
+#include "server/json_body.h"
 
 namespace needlerl::server {
 
@@ -45,7 +47,7 @@ bool Send(httplib::DataSink& sink, StreamCursor& cursor, const std::string& type
           const json& data) {
   std::string frame = "id: " + std::to_string(cursor.event_id) + "-" +
                       std::to_string(cursor.metric_step) + "\nevent: " + type +
-                      "\ndata: " + data.dump() + "\n\n";
+                      "\ndata: " + SafeDump(data) + "\n\n";
   cursor.last_write = std::chrono::steady_clock::now();
   return sink.write(frame.data(), frame.size());
 }
@@ -56,8 +58,36 @@ bool IsFinished(const std::string& state) {
 
 }  // namespace
 
+std::shared_ptr<void> Api::AcquireStream(const std::string& client) {
+  std::lock_guard<std::mutex> lock(streams_mu_);
+  if (streams_open_ >= options_.max_streams ||
+      streams_by_client_[client] >= options_.max_streams_per_client) {
+    return nullptr;
+  }
+  ++streams_open_;
+  ++streams_by_client_[client];
+  // The handle points at the Api only to be non-null; its deleter releases the slot.
+  return std::shared_ptr<void>(static_cast<void*>(this), [this, client](void*) {
+    std::lock_guard<std::mutex> lock(streams_mu_);
+    --streams_open_;
+    if (--streams_by_client_[client] == 0) streams_by_client_.erase(client);
+  });
+}
+
 void Api::JobEvents(const httplib::Request& req, httplib::Response& res) {
   Job job = MustGetJob(req);
+  // Streams are capped in all and per client address; beyond, an immediate 503.
+  std::shared_ptr<void> slot = AcquireStream(req.remote_addr);
+  if (!slot) {
+    res.set_header("Retry-After", "10");
+    throw ApiError(503, "too_many_streams",
+                   "too many event streams are open (at most " +
+                       std::to_string(options_.max_streams) + ", " +
+                       std::to_string(options_.max_streams_per_client) +
+                       " per client); retry later or poll /api/v1/jobs/" + std::to_string(job.id));
+  }
+  // The stream holds this thread until it ends, outside the request threads' count.
+  GuardedServer::BeginStream();
   auto cursor = std::make_shared<StreamCursor>();
   cursor->job_id = job.id;
   std::string resume = req.get_header_value("Last-Event-ID");
@@ -72,7 +102,7 @@ void Api::JobEvents(const httplib::Request& req, httplib::Response& res) {
   res.set_header("Cache-Control", "no-cache");
   res.set_header("X-Accel-Buffering", "no");
   res.set_chunked_content_provider(
-      "text/event-stream", [this, cursor](size_t, httplib::DataSink& sink) {
+      "text/event-stream", [this, cursor, slot](size_t, httplib::DataSink& sink) {
         try {
           auto current = store_.Get(cursor->job_id);
           if (!current || stopping_) {
@@ -113,8 +143,8 @@ void Api::JobEvents(const httplib::Request& req, httplib::Response& res) {
                                       ? json{{"reason", *current->error_reason},
                                              {"message", current->error_message.value_or("")}}
                                       : json()}};
-          if (state.dump() != cursor->last_state) {
-            cursor->last_state = state.dump();
+          if (SafeDump(state) != cursor->last_state) {
+            cursor->last_state = SafeDump(state);
             if (!Send(sink, *cursor, "state", state)) return false;
             wrote = true;
           }
@@ -171,7 +201,7 @@ void Api::Static(const httplib::Request& req, httplib::Response& res) {
   if (path.find('\0') != std::string::npos || path.find('\\') != std::string::npos ||
       path.find("/..") != std::string::npos || path.find("../") != std::string::npos ||
       path == "..") {
-    throw ApiError(400, "bad_path", "path escapes the web directory: " + path);
+    throw ApiError(400, "bad_path", "path escapes the web directory: " + BriefText(path));
   }
   std::string rel = path.substr(1);
   if (rel.empty() || rel.back() == '/') rel += "index.html";
@@ -180,7 +210,7 @@ void Api::Static(const httplib::Request& req, httplib::Response& res) {
   fs::path file = fs::weakly_canonical(root / rel, ec);
   auto [end, _] = std::mismatch(root.begin(), root.end(), file.begin(), file.end());
   if (ec || end != root.end())
-    throw ApiError(400, "bad_path", "path escapes the web directory: " + path);
+    throw ApiError(400, "bad_path", "path escapes the web directory: " + BriefText(path));
   if (fs::is_directory(file, ec)) file /= "index.html";
   auto bytes = fs::is_regular_file(file, ec) ? ReadWholeFile(file) : std::nullopt;
   if (!bytes) {
@@ -189,7 +219,7 @@ void Api::Static(const httplib::Request& req, httplib::Response& res) {
       res.set_content(kPlaceholder, "text/html; charset=utf-8");
       return;
     }
-    throw ApiError(404, "not_found", "no file " + path);
+    throw ApiError(404, "not_found", "no file " + BriefText(path));
   }
   res.status = 200;
   res.set_header("Cache-Control", "no-cache");

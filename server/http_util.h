@@ -12,12 +12,13 @@
 #include <nlohmann/json.hpp>
 
 #include "server/http_api.h"
+#include "server/json_body.h"
 
 namespace needlerl::server {
 
 inline void SendJson(httplib::Response& res, int status, const nlohmann::json& body) {
   res.status = status;
-  res.set_content(body.dump(), "application/json");
+  res.set_content(SafeDump(body), "application/json");
 }
 
 // The first capture of the route's pattern as an id.
@@ -25,7 +26,7 @@ inline int64_t PathId(const httplib::Request& req) {
   try {
     return std::stoll(req.matches[1].str());
   } catch (const std::exception&) {
-    throw ApiError(404, "not_found", "no such id: " + req.matches[1].str());
+    throw ApiError(404, "not_found", "no such id: " + BriefText(req.matches[1].str()));
   }
 }
 
@@ -44,7 +45,7 @@ inline std::optional<int64_t> QueryInt(const httplib::Request& req, const std::s
   if (text.empty() || used != text.size() || value < lo || value > hi) {
     throw ApiError(400, "invalid_parameter",
                    key + ": must be an integer in [" + std::to_string(lo) + ", " +
-                       std::to_string(hi) + "], got \"" + text + "\"",
+                       std::to_string(hi) + "], got \"" + BriefText(text) + "\"",
                    key);
   }
   return value;

@@ -16,6 +16,7 @@
 #include "server/files.h"
 #include "server/http_api.h"
 #include "server/http_util.h"
+#include "server/json_body.h"
 #include "server/spec.h"
 
 namespace needlerl::server {
@@ -35,7 +36,7 @@ json CheckpointRef(const CheckpointRow& row) {
 
 // A JSON body that must be an object.
 json ObjectBody(const httplib::Request& req) {
-  json body = req.body.empty() ? json::object() : json::parse(req.body);
+  json body = req.body.empty() ? json::object() : ParseJsonBody(req.body);
   if (!body.is_object()) throw ApiError(400, "invalid_body", "the body must be a JSON object");
   return body;
 }
@@ -52,17 +53,17 @@ Claim Api::WorkClaim(const httplib::Request& req, bool* cancel_requested) {
   claim.owner = req.get_header_value("X-Needlerl-Owner");
   std::string attempt = req.get_header_value("X-Needlerl-Attempt");
   if (claim.owner.rfind(kBatchOwnerPrefix, 0) != 0) {
-    throw ApiError(
-        400, "invalid_header",
-        "X-Needlerl-Owner: must be the lease owner /start returned, got \"" + claim.owner + "\"",
-        "X-Needlerl-Owner");
+    throw ApiError(400, "invalid_header",
+                   "X-Needlerl-Owner: must be the lease owner /start returned, got \"" +
+                       BriefText(claim.owner) + "\"",
+                   "X-Needlerl-Owner");
   }
   if (attempt.empty() || attempt.size() > 9 ||
       attempt.find_first_not_of("0123456789") != std::string::npos) {
-    throw ApiError(
-        400, "invalid_header",
-        "X-Needlerl-Attempt: must be the attempt /start returned, got \"" + attempt + "\"",
-        "X-Needlerl-Attempt");
+    throw ApiError(400, "invalid_header",
+                   "X-Needlerl-Attempt: must be the attempt /start returned, got \"" +
+                       BriefText(attempt) + "\"",
+                   "X-Needlerl-Attempt");
   }
   claim.attempt = std::stoi(attempt);
   bool cancel = false;
@@ -90,7 +91,7 @@ void Api::WorkStart(const httplib::Request& req, httplib::Response& res) {
       (!body["attempt"].is_number_integer() || body["attempt"].get<int>() != job.attempts)) {
     throw ApiError(409, "stale_attempt",
                    "job " + id + " is on attempt " + std::to_string(job.attempts) + ", not " +
-                       body["attempt"].dump(),
+                       Brief(body["attempt"]),
                    "attempt");
   }
   Claim claim{job.id, *job.lease_owner, job.attempts, job.kind, job.spec};
@@ -163,7 +164,8 @@ void Api::WorkCheckpoint(const httplib::Request& req, httplib::Response& res) {
   if (step < 0) throw ApiError(400, "invalid_parameter", "step: is required", "step");
   if (kind != "latest" && kind != "final") {
     throw ApiError(400, "invalid_parameter",
-                   "kind: must be \"latest\" or \"final\", got \"" + kind + "\"", "kind");
+                   "kind: must be \"latest\" or \"final\", got \"" + BriefText(kind) + "\"",
+                   "kind");
   }
   // The digest is checked on receipt: a checkpoint damaged on the way is refused, not stored.
   const std::string claimed = req.get_header_value("X-Checkpoint-Sha256");
@@ -171,7 +173,7 @@ void Api::WorkCheckpoint(const httplib::Request& req, httplib::Response& res) {
   if (claimed != actual) {
     throw ApiError(400, "checksum_mismatch",
                    "X-Checkpoint-Sha256: the body's sha256 is " + actual + ", the header says \"" +
-                       claimed + "\"",
+                       BriefText(claimed, 80) + "\"",
                    "X-Checkpoint-Sha256");
   }
   std::string rel = "checkpoints/" + std::to_string(claim.job_id) + "/a" +
@@ -290,10 +292,10 @@ void Api::WorkFinish(const httplib::Request& req, httplib::Response& res) {
                                    "time limit, a preemption)") != Store::Abandoned::kFenceLost;
     state = cancel ? "cancelled" : store_.Get(claim.job_id)->state;
   } else {
-    throw ApiError(
-        400, "invalid_body",
-        "outcome: must be \"succeeded\", \"failed\" or \"stopped\", got \"" + outcome + "\"",
-        "outcome");
+    throw ApiError(400, "invalid_body",
+                   "outcome: must be \"succeeded\", \"failed\" or \"stopped\", got \"" +
+                       BriefText(outcome) + "\"",
+                   "outcome");
   }
   if (!done) {
     throw ApiError(409, "lease_lost", "job " + std::to_string(claim.job_id) + " changed hands");

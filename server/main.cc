@@ -74,6 +74,18 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(100, 600000))
       ->capture_default_str();
 
+  serve_cmd->add_option("--allow-origin", serve.allow_origin,
+                        "an origin (scheme://host[:port], or *) whose pages may submit, cancel, "
+                        "retry or delete jobs besides the daemon's own (repeatable)");
+  serve_cmd->add_option("--server-name", serve.server_name,
+                        "a host name the daemon answers to besides IP addresses and localhost "
+                        "(repeatable)");
+  serve_cmd
+      ->add_option("--max-queued", serve.max_queued,
+                   "waiting or queued jobs at most; a submission beyond is answered 429")
+      ->check(CLI::Range(1, 1000000))
+      ->capture_default_str();
+
   needlerl::server::RunOptions run;
   auto* run_cmd = app.add_subcommand("run", "Run one job in the foreground, no daemon");
   run_cmd->add_option("spec", run.spec_path, "job spec (JSON file)")->required();

@@ -7,8 +7,10 @@
 #include <unistd.h>
 
 #include <atomic>
+#include <cerrno>
 #include <chrono>
 #include <cstdlib>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <future>
@@ -17,6 +19,7 @@
 
 #include "server/files.h"
 #include "server/http_api.h"
+#include "server/http_server.h"
 #include "server/slurm_executor.h"
 #include "server/store.h"
 #include "server/workers.h"
@@ -28,7 +31,6 @@ namespace fs = std::filesystem;
 namespace {
 
 constexpr auto kShutdownGrace = std::chrono::seconds(20);
-constexpr int kHttpThreads = 64;
 
 struct FdGuard {
   int fd = -1;
@@ -208,17 +210,23 @@ int ServeWith(const ServeOptions& options, JobRunner& runner) {
   int recovered = store.RecoverLeases(NowSeconds(), "local:");
   if (recovered > 0) std::cerr << "needlerl: requeued " << recovered << " interrupted job(s)\n";
 
-  httplib::Server http;
-  http.new_task_queue = [] { return new httplib::ThreadPool(kHttpThreads); };
-  http.set_keep_alive_max_count(1000);
+  GuardedServer http;
   int port = address->port;
+  errno = 0;
   if (port == 0) {
     port = http.bind_to_any_port(address->host);
   } else if (!http.bind_to_port(address->host, port)) {
     port = -1;
   }
   if (port < 0) {
-    std::cerr << "needlerl serve: cannot listen on " << options.listen << "\n";
+    const int bind_errno = errno;
+    std::cerr << "needlerl serve: cannot listen on " << options.listen;
+    if (bind_errno == EADDRINUSE) {
+      std::cerr << ": port " << address->port << " is in use (another daemon or program)";
+    } else if (bind_errno != 0) {
+      std::cerr << " (port " << address->port << "): " << std::strerror(bind_errno);
+    }
+    std::cerr << "\n";
     return 2;
   }
 
@@ -246,6 +254,14 @@ int ServeWith(const ServeOptions& options, JobRunner& runner) {
 
   ApiOptions aopts;
   aopts.token = token;
+  aopts.server_names = options.server_name;
+  if (!IsLoopback(address->host)) {
+    // Reached from other machines by this one's name, too.
+    char name[256] = {};
+    if (::gethostname(name, sizeof name - 1) == 0 && name[0]) aopts.server_names.push_back(name);
+  }
+  aopts.allowed_origins = options.allow_origin;
+  aopts.max_queued = options.max_queued;
   aopts.data_dir = data;
   aopts.web_dir = options.web_dir;
   Api api(store, runner, executor.get(), aopts);

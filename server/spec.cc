@@ -5,6 +5,8 @@
 #include <string>
 #include <utility>
 
+#include "server/json_body.h"
+
 namespace needlerl::server {
 
 using nlohmann::json;
@@ -46,7 +48,7 @@ int64_t GetInt(const json& obj, const std::string& key, int64_t lo, int64_t hi,
   }
   const json& v = obj[key];
   std::string expected = "must be an integer in [" + std::to_string(lo) + ", " +
-                         std::to_string(hi) + "], got " + v.dump();
+                         std::to_string(hi) + "], got " + Brief(v);
   if (!v.is_number_integer()) Fault(field, expected);
   int64_t value =
       v.is_number_unsigned() && v.get<uint64_t>() > INT64_MAX ? hi + 1 : v.get<int64_t>();
@@ -64,7 +66,7 @@ std::string GetString(const json& obj, const std::string& key, size_t max_chars,
                       const std::string& field) {
   if (!obj.contains(key)) return "";
   const json& v = obj[key];
-  if (!v.is_string()) Fault(field, "must be a string, got " + v.dump());
+  if (!v.is_string()) Fault(field, "must be a string, got " + Brief(v));
   std::string s = v.get<std::string>();
   if (s.size() > max_chars) {
     Fault(field, "must be at most " + std::to_string(max_chars) + " characters, got " +
@@ -92,7 +94,7 @@ NewJob Common(const json& spec, const std::string& kind, const SpecLimits& limit
       static_cast<int>(GetInt(spec, "max_attempts", 1, limits.max_attempts, 3, "max_attempts"));
   if (spec.contains("depends_on")) {
     const json& deps = spec["depends_on"];
-    if (!deps.is_array()) Fault("depends_on", "must be an array of job ids, got " + deps.dump());
+    if (!deps.is_array()) Fault("depends_on", "must be an array of job ids, got " + Brief(deps));
     if (deps.size() > static_cast<size_t>(limits.max_depends_on)) {
       Fault("depends_on", "must list at most " + std::to_string(limits.max_depends_on) + " jobs");
     }
@@ -117,13 +119,23 @@ json NormalizeLearning(const json& learning, const JobRunner& runner, const Spec
     Fault(field_prefix + error->field, error->message);
   }
   json out = std::get<json>(std::move(normalized));
+  if (out.contains("config") && out["config"].is_object() &&
+      out["config"].contains("checkpoint_every")) {
+    const json& every = out["config"]["checkpoint_every"];
+    if (every.is_number() &&
+        every.get<double>() < static_cast<double>(limits.min_checkpoint_every)) {
+      Fault(field_prefix + "config.checkpoint_every",
+            "must be at least " + std::to_string(limits.min_checkpoint_every) +
+                " on this server (every checkpoint is a file on disk), got " + Brief(every));
+    }
+  }
   if (out.contains("config") && out["config"].is_object()) {
     for (const auto& [key, value] : out["config"].items()) {
       bool is_steps = key.size() >= 5 && key.compare(key.size() - 5, 5, "steps") == 0;
       if (is_steps && value.is_number() && value.get<double>() > limits.max_config_steps) {
         Fault(field_prefix + "config." + key, "must be at most " +
                                                   std::to_string(limits.max_config_steps) +
-                                                  " on this server, got " + value.dump());
+                                                  " on this server, got " + Brief(value));
       }
     }
   }
@@ -143,7 +155,7 @@ json PickLearning(const json& spec, const std::string& stage,
 json PriorReference(const json& ref, const SpecContext& context, NewJob* job, bool allow_train) {
   if (!ref.is_object() || ref.size() != 1) {
     Fault("prior", std::string("must be an object with exactly one of \"job\", \"checkpoint\"") +
-                       (allow_train ? ", \"train\"" : "") + ", got " + ref.dump());
+                       (allow_train ? ", \"train\"" : "") + ", got " + Brief(ref));
   }
   if (ref.contains("job")) {
     int64_t id = GetInt(ref, "job", 1, INT64_MAX, std::nullopt, "prior.job");
@@ -217,13 +229,13 @@ ValidatedSpec Eval(const json& spec, const JobRunner& runner, const SpecContext&
 std::vector<std::string> Variants(const json& spec) {
   if (!spec.contains("variants")) Fault("variants", "is required: a non-empty array of variants");
   const json& v = spec["variants"];
-  if (!v.is_array() || v.empty()) Fault("variants", "must be a non-empty array, got " + v.dump());
+  if (!v.is_array() || v.empty()) Fault("variants", "must be a non-empty array, got " + Brief(v));
   std::vector<std::string> out;
   for (size_t i = 0; i < v.size(); ++i) {
     std::string field = "variants." + std::to_string(i);
-    if (!v[i].is_string()) Fault(field, "must be a string, got " + v[i].dump());
+    if (!v[i].is_string()) Fault(field, "must be a string, got " + Brief(v[i]));
     if (std::find(out.begin(), out.end(), v[i].get<std::string>()) != out.end()) {
-      Fault(field, "repeats " + v[i].dump());
+      Fault(field, "repeats " + Brief(v[i]));
     }
     out.push_back(v[i].get<std::string>());
   }
@@ -240,7 +252,7 @@ std::vector<int64_t> Seeds(const json& spec, const SpecLimits& limits) {
   const json& s = spec["seeds"];
   if (!s.is_array() || s.empty() || s.size() > static_cast<size_t>(limits.max_seeds)) {
     Fault("seeds", "must be a count or a non-empty array of at most " +
-                       std::to_string(limits.max_seeds) + " seeds, got " + s.dump());
+                       std::to_string(limits.max_seeds) + " seeds, got " + Brief(s));
   }
   std::vector<int64_t> out;
   for (size_t i = 0; i < s.size(); ++i) {
@@ -271,7 +283,7 @@ ValidatedSpec Ablation(const json& spec, const JobRunner& runner, const SpecCont
                                     out.root.depends_on.end());
   if (prior.is_null()) {
     const json& train = prior_spec["train"];
-    if (!train.is_object()) Fault("prior.train", "must be an object, got " + train.dump());
+    if (!train.is_object()) Fault("prior.train", "must be an object, got " + Brief(train));
     CheckKeys(train, {"preset", "seed", "config"}, "prior.train.");
     NewJob child = Common(json::object(), "prior", limits);
     child.name = out.root.name + "/prior";
@@ -334,7 +346,7 @@ std::variant<ValidatedSpec, SpecError> ValidateSpec(const json& spec, const JobR
                                                     const SpecContext& context,
                                                     const SpecLimits& limits) {
   try {
-    if (!spec.is_object()) Fault("", "a job spec must be a JSON object, got " + spec.dump());
+    if (!spec.is_object()) Fault("", "a job spec must be a JSON object, got " + Brief(spec));
     if (!spec.contains("kind") || !spec["kind"].is_string()) {
       Fault("kind", "is required: one of prior, target, ablation, eval");
     }

@@ -37,6 +37,8 @@ struct SpecLimits {
   int max_priority = 1000;  // |priority|
   int max_attempts = 10;
   int64_t max_config_steps = 20'000'000;  // any config field whose name ends in "steps"
+  // config.checkpoint_every: each periodic checkpoint is a file written and fsynced.
+  int64_t min_checkpoint_every = 1000;
 };
 
 // Lookups into the store: the kind of an existing job, whether a checkpoint exists.

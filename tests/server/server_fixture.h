@@ -16,6 +16,7 @@
 #include <nlohmann/json.hpp>
 
 #include "server/http_api.h"
+#include "server/http_server.h"
 #include "server/store.h"
 #include "server/workers.h"
 #include "tests/server/fake_runner.h"
@@ -46,6 +47,8 @@ class ServerFixture : public ::testing::Test {
     aopts.web_dir = dir_ / "web";
     aopts.body_limit = 64 * 1024;
     aopts.sse_poll = std::chrono::milliseconds(10);
+    aopts.limits.min_checkpoint_every = 1;  // the fake runner checkpoints every 50 steps
+    ConfigureApi(aopts);
     api_ = std::make_unique<Api>(*store_, runner_, pool_.get(), aopts);
     api_->Register(http_);
     port_ = http_.bind_to_any_port("127.0.0.1");
@@ -104,7 +107,10 @@ class ServerFixture : public ::testing::Test {
   std::unique_ptr<Store> store_;
   std::unique_ptr<WorkerPool> pool_;
   std::unique_ptr<Api> api_;
-  httplib::Server http_;
+  // A fixture may change the API's options before the server starts.
+  virtual void ConfigureApi(ApiOptions&) {}
+
+  GuardedServer http_;
   int port_ = 0;
   std::thread listener_;
   std::unique_ptr<httplib::Client> client_;

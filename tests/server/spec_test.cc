@@ -24,7 +24,9 @@ class SpecTest : public ::testing::Test {
     context_.checkpoint_exists = [](int64_t id) { return id == 7; };
   }
   std::variant<ValidatedSpec, SpecError> Validate(const json& spec) {
-    return ValidateSpec(spec, runner_, context_);
+    SpecLimits limits;
+    limits.min_checkpoint_every = 1;  // the fake runner checkpoints every 50 steps
+    return ValidateSpec(spec, runner_, context_, limits);
   }
   FakeRunner runner_;
   SpecContext context_;

@@ -1,0 +1,95 @@
+// The daemon's HTTP server: cpp-httplib's request parsing and routing, with connections that slow
+// or hostile clients cannot hold.
+//
+// cpp-httplib alone serves each connection on one of a fixed number of threads and bounds each
+// read separately (5 s), so a client sending a header line every 2 s, or a few dozen idle sockets
+// or event streams, hold every thread. GuardedServer replaces two parts of it:
+//   - the connection loop (process_and_close_socket): each read waits at most until a deadline
+//     for the whole request line and headers (header_timeout from the first byte waited for), then
+//     for the whole body (body_timeout plus the declared length at min_body_rate), so a request is
+//     either complete in time or the connection is closed; idle keep-alive connections close after
+//     keep_alive_idle; a handler can ask for the connection to close after its response;
+//   - the thread pool (ElasticPool): threads are started as connections arrive, up to max_threads
+//     at once, and exit after a while idle. A handler that turns its response into a long-lived
+//     stream (an event stream) calls BeginStream(): its thread then no longer counts toward
+//     max_threads, so streams (capped by the API, see http_api.h) cannot starve requests.
+// The listening socket has SO_REUSEADDR but not the SO_REUSEPORT cpp-httplib sets, so a second
+// daemon cannot bind a port that is in use.
+//
+// Thread safety: the static controls act on the calling thread's connection and are meant for
+// handlers running on this server; everything else is cpp-httplib's (configure, then listen).
+#ifndef NEEDLERL_SERVER_HTTP_SERVER_H_
+#define NEEDLERL_SERVER_HTTP_SERVER_H_
+
+#include <httplib.h>
+
+#include <chrono>
+#include <condition_variable>
+#include <cstddef>
+#include <deque>
+#include <functional>
+#include <map>
+#include <mutex>
+#include <thread>
+#include <vector>
+
+namespace needlerl::server {
+
+struct ConnectionOptions {
+  std::chrono::milliseconds header_timeout{10000};  // request line and headers, in total
+  std::chrono::milliseconds body_timeout{30000};    // a body, in total, plus its length at...
+  size_t min_body_rate = 1 << 20;                   // ...this many bytes per second
+  std::chrono::milliseconds keep_alive_idle{5000};  // between requests on one connection
+  std::chrono::milliseconds write_timeout{10000};   // one write to a client that does not read
+  int keep_alive_max = 1000;                        // requests on one connection
+  size_t min_threads = 4;                           // threads kept when idle
+  size_t max_threads = 1024;                        // connections served at once (not streams)
+};
+
+// A task queue whose threads grow with demand (see the file comment).
+class ElasticPool : public httplib::TaskQueue {
+ public:
+  ElasticPool(size_t min_threads, size_t max_threads);
+  ~ElasticPool() override;
+  void enqueue(std::function<void()> fn) override;
+  // Runs what is queued, waits for every task to return, joins the threads.
+  void shutdown() override;
+  // From a task of some ElasticPool: its thread stops counting toward max_threads until the task
+  // returns. No effect elsewhere.
+  static void DetachCurrent();
+
+ private:
+  void Loop();
+  void StartOrWake();   // REQUIRES(mu_)
+  void JoinFinished();  // REQUIRES(mu_) not held
+
+  const size_t min_threads_, max_threads_;
+  std::mutex mu_;
+  std::condition_variable work_, all_done_;
+  std::deque<std::function<void()>> tasks_;         // GUARDED_BY(mu_)
+  std::map<std::thread::id, std::thread> threads_;  // GUARDED_BY(mu_)
+  std::vector<std::thread> finished_;               // GUARDED_BY(mu_): exited, to join
+  size_t idle_ = 0, detached_ = 0;                  // GUARDED_BY(mu_)
+  bool shutdown_ = false;                           // GUARDED_BY(mu_)
+};
+
+class GuardedServer : public httplib::Server {
+ public:
+  explicit GuardedServer(ConnectionOptions options = {});
+
+  // For a handler (or pre-routing handler) on this server's thread: the connection closes after
+  // the current response.
+  static void CloseAfterResponse();
+  // For a handler whose response is a long-lived stream: its thread leaves the pool's count (see
+  // ElasticPool::DetachCurrent) and the connection closes when the stream ends.
+  static void BeginStream();
+
+ private:
+  bool process_and_close_socket(socket_t sock) override;
+
+  ConnectionOptions options_;
+};
+
+}  // namespace needlerl::server
+
+#endif  // NEEDLERL_SERVER_HTTP_SERVER_H_
