@@ -148,6 +148,12 @@ void SaveCheckpoint(Store& store, const WorkerOptions& options, const Claim& cla
   if (!store.AddCheckpoint(claim, step, std::string(kind), rel, static_cast<int64_t>(bytes.size()),
                            Sha256Hex(bytes))) {
     state.MarkLost();
+    return;
+  }
+  // A job keeps a bounded number of periodic checkpoints (and its best and final ones).
+  std::error_code ec;
+  for (const std::string& old : store.PruneCheckpoints(claim.job_id, options.keep_checkpoints)) {
+    fs::remove(options.data_dir / old, ec);
   }
 }
 

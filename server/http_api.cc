@@ -112,7 +112,7 @@ void Api::Register(httplib::Server& server) {
         req.has_header("Transfer-Encoding") || length.find_first_not_of('0') != std::string::npos;
     if (refusal->close || unread) {
       res.set_header("Connection", "close");
-      GuardedServer::CloseAfterResponse();
+      GuardedServer::CloseAfterResponse(unread);
     }
     SetError(res, refusal->status, refusal->code, refusal->message);
     return httplib::Server::HandlerResponse::Handled;
@@ -214,6 +214,7 @@ json Api::JobJson(const Job& job, bool detailed) {
               {"priority", job.priority},
               {"parent_id", job.parent_id ? json(*job.parent_id) : json()},
               {"attempts", job.attempts},
+              {"interrupted", job.interrupted},
               {"max_attempts", job.max_attempts},
               {"cancel_requested", job.cancel_requested},
               {"progress", progress},

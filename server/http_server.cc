@@ -26,6 +26,7 @@ constexpr auto kStopCheck = std::chrono::milliseconds(250);
 struct ConnectionState {
   std::optional<Clock::time_point> deadline;  // for reads; none while a handler streams
   bool close_after = false;
+  bool drain = false;  // the last request's body was not read
 };
 
 thread_local ConnectionState* tls_connection = nullptr;
@@ -229,8 +230,10 @@ GuardedServer::GuardedServer(ConnectionOptions options) : options_(options) {
       std::chrono::duration_cast<std::chrono::seconds>(options_.write_timeout).count());
 }
 
-void GuardedServer::CloseAfterResponse() {
-  if (tls_connection) tls_connection->close_after = true;
+void GuardedServer::CloseAfterResponse(bool unread_body) {
+  if (!tls_connection) return;
+  tls_connection->close_after = true;
+  tls_connection->drain = tls_connection->drain || unread_body;
 }
 
 void GuardedServer::BeginStream() {
@@ -263,6 +266,15 @@ bool GuardedServer::process_and_close_socket(socket_t sock) {
     if (!ok || closed || state.close_after || stopping()) break;
   }
   tls_connection = nullptr;
+  if (state.drain) {
+    // Our answer is out; what the client still sends is read and dropped until it closes.
+    ::shutdown(sock, SHUT_WR);
+    const auto until = Clock::now() + options_.linger_time;
+    char sink[16384];
+    while (WaitFd(sock, POLLIN, until, stopping) & (POLLIN | POLLHUP)) {
+      if (::recv(sock, sink, sizeof sink, 0) <= 0) break;
+    }
+  }
   ::shutdown(sock, SHUT_RDWR);
   ::close(sock);
   return ok;

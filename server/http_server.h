@@ -42,6 +42,7 @@ struct ConnectionOptions {
   std::chrono::milliseconds keep_alive_idle{5000};  // between requests on one connection
   std::chrono::milliseconds write_timeout{10000};   // one write to a client that does not read
   int keep_alive_max = 1000;                        // requests on one connection
+  std::chrono::milliseconds linger_time{2000};  // see CloseAfterResponse
   size_t min_threads = 4;                           // threads kept when idle
   size_t max_threads = 1024;                        // connections served at once (not streams)
 };
@@ -78,8 +79,10 @@ class GuardedServer : public httplib::Server {
   explicit GuardedServer(ConnectionOptions options = {});
 
   // For a handler (or pre-routing handler) on this server's thread: the connection closes after
-  // the current response.
-  static void CloseAfterResponse();
+  // the current response. With `unread_body`, the request's body was not read: the close then
+  // lingers (drains what the client still sends for up to linger_time) so that the client, still
+  // writing, is not reset before it reads the answer.
+  static void CloseAfterResponse(bool unread_body = false);
   // For a handler whose response is a long-lived stream: its thread leaves the pool's count (see
   // ElasticPool::DetachCurrent) and the connection closes when the stream ends.
   static void BeginStream();

@@ -188,6 +188,10 @@ void Api::WorkCheckpoint(const httplib::Request& req, httplib::Response& res) {
     fs::remove(options_.data_dir / rel, ec);
     throw ApiError(409, "lease_lost", "job " + std::to_string(claim.job_id) + " changed hands");
   }
+  std::error_code ec;
+  for (const std::string& old : store_.PruneCheckpoints(claim.job_id, options_.keep_checkpoints)) {
+    fs::remove(options_.data_dir / old, ec);
+  }
   SendJson(res, 201,
            {{"step", step}, {"kind", kind}, {"bytes", req.body.size()}, {"sha256", actual}});
 }

@@ -207,7 +207,7 @@ int ServeWith(const ServeOptions& options, JobRunner& runner) {
   ::signal(SIGPIPE, SIG_IGN);
 
   Store store((data / "needlerl.db").string());
-  int recovered = store.RecoverLeases(NowSeconds(), "local:");
+  int recovered = store.RecoverAfterRestart("local:");
   if (recovered > 0) std::cerr << "needlerl: requeued " << recovered << " interrupted job(s)\n";
 
   GuardedServer http;

@@ -48,7 +48,7 @@ namespace {
 constexpr const char* kJobColumns =
     "id, kind, name, spec, state, priority, parent_id, attempts, max_attempts, lease_owner, "
     "lease_expires, cancel_requested, steps_done, steps_total, result, error_reason, "
-    "error_message, created_at, updated_at, started_at, finished_at";
+    "error_message, created_at, updated_at, started_at, finished_at, interrupted";
 
 Job ReadJob(Stmt& s) {
   Job j;
@@ -73,6 +73,7 @@ Job ReadJob(Stmt& s) {
   j.updated_at = s.Real(18);
   j.started_at = s.OptReal(19);
   j.finished_at = s.OptReal(20);
+  j.interrupted = static_cast<int>(s.Int(21));
   return j;
 }
 
@@ -114,6 +115,20 @@ int64_t InsertJob(Db& db, const NewJob& job, std::optional<int64_t> parent,
             "JOIN jobs o ON o.id = d.depends_on WHERE d.job_id = ?1 AND o.state != 'succeeded')");
   wait.Bind(1, id).Run();
   Event(db, id, "info", "submitted");
+  // A dependency that already failed or was cancelled will never succeed: the job ends now, as it
+  // would have had it been submitted before (cancelled, reason dependency).
+  Stmt dead(db,
+            "SELECT o.id, o.state FROM job_deps d JOIN jobs o ON o.id = d.depends_on "
+            "WHERE d.job_id = ? AND o.state IN ('failed', 'cancelled') ORDER BY o.id LIMIT 1");
+  if (dead.Bind(1, id).Step()) {
+    std::string why = "dependency job " + std::to_string(dead.Int(0)) + " did not succeed (" +
+                      dead.Text(1) + " before this job was submitted)";
+    Stmt c(db,
+           "UPDATE jobs SET state = 'cancelled', error_reason = 'dependency', error_message = ?, "
+           "finished_at = ?, updated_at = ? WHERE id = ?");
+    c.Bind(1, why).Bind(2, now).Bind(3, now).Bind(4, id).Run();
+    Event(db, id, "warn", why);
+  }
   return id;
 }
 
@@ -149,8 +164,16 @@ Store::Submitted Store::Submit(const NewJob& root, const std::vector<NewJob>& ch
       Stmt s(*db, "INSERT INTO job_deps (job_id, depends_on) VALUES (?, ?)");
       s.Bind(1, root_id).Bind(2, child).Run();
     }
-    Stmt wait(*db, "UPDATE jobs SET state = 'waiting' WHERE id = ?");
+    Stmt wait(*db, "UPDATE jobs SET state = 'waiting' WHERE id = ? AND state = 'queued'");
     wait.Bind(1, root_id).Run();
+    // Children that ended at submission (a dependency had already failed) release nobody: when
+    // none is left to run, the study is summarised at once.
+    Stmt ready(*db,
+               "UPDATE jobs SET state = 'queued' WHERE id = ?1 AND state = 'waiting' AND NOT "
+               "EXISTS (SELECT 1 FROM job_deps d JOIN jobs o ON o.id = d.depends_on WHERE "
+               "d.job_id = ?1 AND CASE WHEN o.parent_id = ?1 THEN o.state NOT IN ('succeeded', "
+               "'failed', 'cancelled') ELSE o.state != 'succeeded' END)");
+    ready.Bind(1, root_id).Run();
   }
   tx.Commit();
   return {root_id, true};

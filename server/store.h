@@ -50,6 +50,7 @@ struct Job {
   int priority = 0;
   std::optional<int64_t> parent_id;
   int attempts = 0, max_attempts = 0;
+  int interrupted = 0;  // attempts lost to a daemon restart; not counted against max_attempts
   std::optional<std::string> lease_owner;
   std::optional<double> lease_expires;
   bool cancel_requested = false;
@@ -163,6 +164,17 @@ class Store {
   // Requeues running jobs whose lease expired before `now`, or (with owner_prefix) whose owner
   // starts with it; jobs out of attempts fail as worker_lost. Returns how many were touched.
   int RecoverLeases(double now, const std::string& owner_prefix = "");
+  // At a daemon's start: requeues the running jobs of `owner_prefix` (its predecessor died). Their
+  // attempt is counted as interrupted, not against max_attempts; after kMaxInterruptions such
+  // restarts a job fails as worker_lost. Then settles waiting jobs whose dependencies have all
+  // finished (a database from before dependencies were settled at submission). Returns how many
+  // running jobs were requeued or failed.
+  static constexpr int kMaxInterruptions = 20;
+  int RecoverAfterRestart(const std::string& owner_prefix);
+  // Deletes the periodic ("latest") checkpoints of a job beyond its newest `keep`, except the
+  // best one (BestCheckpoint) and any a job's spec names; returns their files (relative to the
+  // data directory) for the caller to remove.
+  std::vector<std::string> PruneCheckpoints(int64_t job_id, size_t keep);
 
   ActionResult Cancel(int64_t id);
   ActionResult Retry(int64_t id);

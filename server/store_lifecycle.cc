@@ -111,7 +111,7 @@ int Store::RecoverLeases(double now, const std::string& owner_prefix) {
   Conn db = Acquire();
   Transaction tx(*db);
   Stmt s(*db,
-         "SELECT id, attempts >= max_attempts FROM jobs WHERE state = 'running' AND "
+         "SELECT id, attempts - interrupted >= max_attempts FROM jobs WHERE state = 'running' AND "
          "(lease_expires < ?1 OR (?2 != '' AND substr(lease_owner, 1, length(?2)) = ?2))");
   s.Bind(1, now).Bind(2, owner_prefix);
   std::vector<std::pair<int64_t, bool>> lost;
@@ -138,12 +138,69 @@ int Store::RecoverLeases(double now, const std::string& owner_prefix) {
   return static_cast<int>(lost.size());
 }
 
+int Store::RecoverAfterRestart(const std::string& owner_prefix) {
+  Conn db = Acquire();
+  Transaction tx(*db);
+  const double now = NowSeconds();
+  Stmt s(*db,
+         "UPDATE jobs SET state = 'queued', interrupted = interrupted + 1, lease_owner = NULL, "
+         "lease_expires = NULL, updated_at = ?1 WHERE state = 'running' AND "
+         "substr(lease_owner, 1, length(?2)) = ?2 RETURNING id, interrupted");
+  s.Bind(1, now).Bind(2, owner_prefix);
+  std::vector<std::pair<int64_t, int64_t>> requeued;
+  while (s.Step()) requeued.emplace_back(s.Int(0), s.Int(1));
+  for (auto [id, interrupted] : requeued) {
+    if (interrupted < kMaxInterruptions) {
+      Event(*db, id, "warn",
+            "the daemon stopped without checkpointing it (restart " + std::to_string(interrupted) +
+                "); requeued to resume from its last checkpoint, the attempt not counted");
+      continue;
+    }
+    const std::string why = "interrupted by " + std::to_string(interrupted) +
+                            " daemon restarts (a job may do so at most " +
+                            std::to_string(kMaxInterruptions - 1) + " times)";
+    Stmt f(*db,
+           "UPDATE jobs SET state = 'failed', error_reason = 'worker_lost', error_message = ?1, "
+           "finished_at = ?2, updated_at = ?2 WHERE id = ?3");
+    f.Bind(1, why).Bind(2, now).Bind(3, id).Run();
+    Event(*db, id, "error", why);
+    OnFinished(*db, id, false, now);
+  }
+  // Waiting jobs whose dependencies all ended (before they were settled at submission).
+  Stmt ended(*db,
+             "SELECT DISTINCT o.id, o.state = 'succeeded' FROM job_deps d JOIN jobs j ON "
+             "j.id = d.job_id JOIN jobs o ON o.id = d.depends_on WHERE j.state = 'waiting' AND "
+             "o.state IN ('succeeded', 'failed', 'cancelled') ORDER BY o.id");
+  std::vector<std::pair<int64_t, bool>> finished;
+  while (ended.Step()) finished.emplace_back(ended.Int(0), ended.Int(1) != 0);
+  for (auto [id, succeeded] : finished) OnFinished(*db, id, succeeded, now);
+  tx.Commit();
+  return static_cast<int>(requeued.size());
+}
+
+std::vector<std::string> Store::PruneCheckpoints(int64_t job_id, size_t keep) {
+  const std::optional<CheckpointRow> best = BestCheckpoint(job_id);
+  Conn db = Acquire();
+  Transaction tx(*db);
+  Stmt s(*db,
+         "DELETE FROM checkpoints WHERE job_id = ?1 AND kind = 'latest' AND id != ?3 AND id NOT IN "
+         "(SELECT id FROM checkpoints WHERE job_id = ?1 AND kind = 'latest' ORDER BY id DESC "
+         "LIMIT ?2) AND id NOT IN (SELECT coalesce(json_extract(spec, '$.checkpoint'), 0) FROM jobs "
+         "WHERE kind = 'eval' UNION SELECT coalesce(json_extract(spec, '$.prior.checkpoint'), 0) "
+         "FROM jobs WHERE kind = 'target') RETURNING path");
+  s.Bind(1, job_id).Bind(2, static_cast<int64_t>(keep)).Bind(3, best ? best->id : int64_t{0});
+  std::vector<std::string> paths;
+  while (s.Step()) paths.push_back(s.Text(0));
+  tx.Commit();
+  return paths;
+}
+
 Store::Abandoned Store::Abandon(const Claim& c, const std::string& why) {
   Conn db = Acquire();
   Transaction tx(*db);
   if (!FenceHolds(*db, c)) return Abandoned::kFenceLost;
   double now = NowSeconds();
-  Stmt s(*db, "SELECT attempts >= max_attempts FROM jobs WHERE id = ?");
+  Stmt s(*db, "SELECT attempts - interrupted >= max_attempts FROM jobs WHERE id = ?");
   s.Bind(1, c.job_id).Step();
   const bool exhausted = s.Int(0) != 0;
   if (exhausted) {

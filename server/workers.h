@@ -34,6 +34,7 @@ struct WorkerOptions {
   // depend on it (learner/kernels.h).
   int threads_per_job = 0;
   const std::atomic<int>* running = nullptr;  // set by WorkerPool: its busy workers
+  size_t keep_checkpoints = 5;  // periodic checkpoints kept per job, besides its best and final
 };
 
 // The update threads a job gets under `options` right now.

@@ -52,8 +52,18 @@ TEST_F(HttpTest, PriorRunsToSuccessWithMetricsAndCheckpoints) {
   EXPECT_EQ(points.back()[0], 300);
 
   json list = Get("/api/v1/jobs/" + std::to_string(id) + "/checkpoints")["checkpoints"];
-  ASSERT_EQ(list.size(), 8u);  // every 50 steps, then the final one
+  // Every 50 steps, then the final one; of the 7 periodic ones the newest 5 are kept (the best,
+  // at the last step, is the final one).
+  ASSERT_EQ(list.size(), 6u);
+  EXPECT_EQ(list.front()["step"], 150);
   EXPECT_EQ(list.back()["kind"], "final");
+  for (const json& c : list) {
+    EXPECT_TRUE(std::filesystem::exists(dir_ / "checkpoints" / std::to_string(id) /
+                                        ("a1-" + c["step"].dump() + "-" +
+                                         c["kind"].get<std::string>() + ".ckpt")));
+  }
+  EXPECT_FALSE(std::filesystem::exists(dir_ / "checkpoints" / std::to_string(id) /
+                                       "a1-100-latest.ckpt"));
   auto res = client_->Get("/api/v1/checkpoints/" + list.back()["id"].dump());
   ASSERT_TRUE(res);
   EXPECT_EQ(res->status, 200);

@@ -18,6 +18,7 @@
 #include "server/commands.h"
 #include "server/files.h"
 #include "server/http_api.h"
+#include "server/http_server.h"
 #include "server/serve.h"
 #include "server/store.h"
 #include "tests/server/fake_runner.h"
@@ -45,6 +46,7 @@ class WorkApiTest : public ::testing::Test {
     aopts.web_dir = dir_ / "web";
     aopts.body_limit = 64 * 1024;
     aopts.upload_limit = 1 << 20;
+    aopts.limits.min_checkpoint_every = 1;  // the fake runner checkpoints every 50 steps
     api_ = std::make_unique<Api>(*store_, runner_, nullptr, aopts);
     api_->Register(http_);
     port_ = http_.bind_to_any_port("127.0.0.1");
@@ -96,7 +98,7 @@ class WorkApiTest : public ::testing::Test {
   FakeRunner runner_;
   std::unique_ptr<Store> store_;
   std::unique_ptr<Api> api_;
-  httplib::Server http_;
+  GuardedServer http_;
   int port_ = 0;
   std::thread listener_;
   std::unique_ptr<httplib::Client> client_;
