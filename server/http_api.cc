@@ -101,6 +101,20 @@ void Api::Register(httplib::Server& server) {
   // Before routing (and before the body is read): Host, framing, Origin, token, Content-Type.
   server.set_pre_routing_handler([guard](const httplib::Request& req, httplib::Response& res) {
     std::optional<Refusal> refusal = CheckRequest(req, guard);
+    const std::string origin = req.get_header_value("Origin");
+    if (!refusal && !origin.empty() && OriginListed(origin, guard)) {
+      // An --allow-origin page reads the answers and may send JSON (after a preflight).
+      res.set_header("Access-Control-Allow-Origin", origin);
+      res.set_header("Vary", "Origin");
+      if (req.method == "OPTIONS") {
+        res.set_header("Access-Control-Allow-Methods", "GET, POST, DELETE");
+        res.set_header("Access-Control-Allow-Headers",
+                       "Authorization, Content-Type, Idempotency-Key, Last-Event-ID");
+        res.set_header("Access-Control-Max-Age", "600");
+        res.status = 204;
+        return httplib::Server::HandlerResponse::Handled;
+      }
+    }
     if (!refusal) {
       Normalize(req);
       return httplib::Server::HandlerResponse::Unhandled;

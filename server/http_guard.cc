@@ -36,9 +36,7 @@ bool HostAllowed(const std::string& host_header, const GuardOptions& options) {
 
 bool OriginAllowed(const std::string& origin, const std::string& host_header,
                    const GuardOptions& options) {
-  for (const std::string& allowed : options.allowed_origins) {
-    if (allowed == "*" || Lower(allowed) == Lower(origin)) return true;
-  }
+  if (OriginListed(origin, options)) return true;
   // Same origin: the page was served by this daemon under the name it now sends to.
   const std::string lower = Lower(origin);
   for (const char* scheme : {"http://", "https://"}) {
@@ -103,6 +101,13 @@ std::string HostName(const std::string& authority) {
   return host;
 }
 
+bool OriginListed(const std::string& origin, const GuardOptions& options) {
+  return std::any_of(options.allowed_origins.begin(), options.allowed_origins.end(),
+                     [&](const std::string& allowed) {
+                       return allowed == "*" || Lower(allowed) == Lower(origin);
+                     });
+}
+
 bool IsUploadRoute(const std::string& method, const std::string& path) {
   static const std::regex kUpload(R"(/api/v1/work/\d+/(checkpoints|episode-log|recordings))");
   return method == "POST" && std::regex_match(path, kUpload);
@@ -125,7 +130,8 @@ std::optional<Refusal> CheckRequest(const httplib::Request& req, const GuardOpti
                    "Origin: \"" + BriefText(req.get_header_value("Origin")) +
                        "\" may not change this daemon's state (see --allow-origin)"};
   }
-  if (!options.token.empty() && req.path.rfind("/api/", 0) == 0) {
+  // (A CORS preflight carries no credentials; OPTIONS serves nothing else.)
+  if (!options.token.empty() && req.method != "OPTIONS" && req.path.rfind("/api/", 0) == 0) {
     const std::string auth = req.get_header_value("Authorization");
     if (auth.rfind("Bearer ", 0) != 0 || !SameToken(auth.substr(7), options.token)) {
       return Refusal{401, "unauthorized",

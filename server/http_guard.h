@@ -45,6 +45,9 @@ struct Refusal {
 
 std::optional<Refusal> CheckRequest(const httplib::Request& req, const GuardOptions& options);
 
+// Whether `origin` is one of options.allowed_origins (for the CORS answers those origins get).
+bool OriginListed(const std::string& origin, const GuardOptions& options);
+
 // The routes whose body may be up to upload_limit bytes of any type (checkpoints, episode logs
 // and recordings of a batch step).
 bool IsUploadRoute(const std::string& method, const std::string& path);

@@ -243,6 +243,11 @@ void GuardedServer::BeginStream() {
   ElasticPool::DetachCurrent();
 }
 
+bool GuardedServer::listen_after_bind() {
+  if (svr_sock_ != INVALID_SOCKET) ::listen(svr_sock_, SOMAXCONN);
+  return httplib::Server::listen_after_bind();
+}
+
 bool GuardedServer::process_and_close_socket(socket_t sock) {
   ConnectionState state;
   state.deadline = Clock::now() + options_.header_timeout;

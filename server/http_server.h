@@ -42,7 +42,7 @@ struct ConnectionOptions {
   std::chrono::milliseconds keep_alive_idle{5000};  // between requests on one connection
   std::chrono::milliseconds write_timeout{10000};   // one write to a client that does not read
   int keep_alive_max = 1000;                        // requests on one connection
-  std::chrono::milliseconds linger_time{2000};  // see CloseAfterResponse
+  std::chrono::milliseconds linger_time{2000};      // see CloseAfterResponse
   size_t min_threads = 4;                           // threads kept when idle
   size_t max_threads = 1024;                        // connections served at once (not streams)
 };
@@ -86,6 +86,10 @@ class GuardedServer : public httplib::Server {
   // For a handler whose response is a long-lived stream: its thread leaves the pool's count (see
   // ElasticPool::DetachCurrent) and the connection closes when the stream ends.
   static void BeginStream();
+
+  // httplib's, after widening the listen backlog (httplib's is 5: a burst of connections had
+  // SYNs dropped and waited a second each for the retransmission).
+  bool listen_after_bind();
 
  private:
   bool process_and_close_socket(socket_t sock) override;

@@ -4,6 +4,7 @@
 #include <httplib.h>
 #include <signal.h>
 #include <sys/file.h>
+#include <sys/resource.h>
 #include <unistd.h>
 
 #include <atomic>
@@ -196,6 +197,13 @@ int ServeWith(const ServeOptions& options, JobRunner& runner) {
     std::cerr << "needlerl serve: data directory '" << data.string()
               << "' is in use by another daemon (lock file needlerl.lock)\n";
     return 2;
+  }
+
+  // Every connection and event stream is a descriptor: as many as the hard limit allows.
+  rlimit files{};
+  if (::getrlimit(RLIMIT_NOFILE, &files) == 0 && files.rlim_cur < files.rlim_max) {
+    files.rlim_cur = files.rlim_max;
+    ::setrlimit(RLIMIT_NOFILE, &files);
   }
 
   // Signals are taken by one thread with sigwait; every other thread (created below) blocks them.

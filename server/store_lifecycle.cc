@@ -182,12 +182,13 @@ std::vector<std::string> Store::PruneCheckpoints(int64_t job_id, size_t keep) {
   const std::optional<CheckpointRow> best = BestCheckpoint(job_id);
   Conn db = Acquire();
   Transaction tx(*db);
-  Stmt s(*db,
-         "DELETE FROM checkpoints WHERE job_id = ?1 AND kind = 'latest' AND id != ?3 AND id NOT IN "
-         "(SELECT id FROM checkpoints WHERE job_id = ?1 AND kind = 'latest' ORDER BY id DESC "
-         "LIMIT ?2) AND id NOT IN (SELECT coalesce(json_extract(spec, '$.checkpoint'), 0) FROM jobs "
-         "WHERE kind = 'eval' UNION SELECT coalesce(json_extract(spec, '$.prior.checkpoint'), 0) "
-         "FROM jobs WHERE kind = 'target') RETURNING path");
+  Stmt s(
+      *db,
+      "DELETE FROM checkpoints WHERE job_id = ?1 AND kind = 'latest' AND id != ?3 AND id NOT IN "
+      "(SELECT id FROM checkpoints WHERE job_id = ?1 AND kind = 'latest' ORDER BY id DESC "
+      "LIMIT ?2) AND id NOT IN (SELECT coalesce(json_extract(spec, '$.checkpoint'), 0) FROM jobs "
+      "WHERE kind = 'eval' UNION SELECT coalesce(json_extract(spec, '$.prior.checkpoint'), 0) "
+      "FROM jobs WHERE kind = 'target') RETURNING path");
   s.Bind(1, job_id).Bind(2, static_cast<int64_t>(keep)).Bind(3, best ? best->id : int64_t{0});
   std::vector<std::string> paths;
   while (s.Step()) paths.push_back(s.Text(0));

@@ -4,6 +4,8 @@ needlerl_test(server_store_test unit SOURCES store_test.cc LIBS needlerl_server)
 needlerl_test(server_heartbeat_test unit SOURCES heartbeat_test.cc LIBS needlerl_server)
 needlerl_test(server_http_test unit SOURCES http_test.cc
               LIBS needlerl_server PkgConfig::HTTPLIB PkgConfig::OPENSSL Threads::Threads)
+needlerl_test(server_hardening_test unit SOURCES hardening_test.cc TIMEOUT 120
+              LIBS needlerl_server PkgConfig::HTTPLIB PkgConfig::OPENSSL Threads::Threads)
 needlerl_test(server_spec_test unit SOURCES spec_test.cc LIBS needlerl_server)
 needlerl_test(server_results_test unit SOURCES results_test.cc LIBS needlerl_server)
 needlerl_test(server_spec_schema_test unit SOURCES spec_schema_test.cc LIBS needlerl_server)

@@ -58,12 +58,12 @@ TEST_F(HttpTest, PriorRunsToSuccessWithMetricsAndCheckpoints) {
   EXPECT_EQ(list.front()["step"], 150);
   EXPECT_EQ(list.back()["kind"], "final");
   for (const json& c : list) {
-    EXPECT_TRUE(std::filesystem::exists(dir_ / "checkpoints" / std::to_string(id) /
-                                        ("a1-" + c["step"].dump() + "-" +
-                                         c["kind"].get<std::string>() + ".ckpt")));
+    EXPECT_TRUE(std::filesystem::exists(
+        dir_ / "checkpoints" / std::to_string(id) /
+        ("a1-" + c["step"].dump() + "-" + c["kind"].get<std::string>() + ".ckpt")));
   }
-  EXPECT_FALSE(std::filesystem::exists(dir_ / "checkpoints" / std::to_string(id) /
-                                       "a1-100-latest.ckpt"));
+  EXPECT_FALSE(
+      std::filesystem::exists(dir_ / "checkpoints" / std::to_string(id) / "a1-100-latest.ckpt"));
   auto res = client_->Get("/api/v1/checkpoints/" + list.back()["id"].dump());
   ASSERT_TRUE(res);
   EXPECT_EQ(res->status, 200);

@@ -110,7 +110,14 @@ class ServerFixture : public ::testing::Test {
   // A fixture may change the API's options before the server starts.
   virtual void ConfigureApi(ApiOptions&) {}
 
-  GuardedServer http_;
+  // Connections bounded as in the daemon, with shorter header and idle timeouts.
+  static ConnectionOptions TestConnections() {
+    ConnectionOptions c;
+    c.header_timeout = std::chrono::milliseconds(1500);
+    c.keep_alive_idle = std::chrono::milliseconds(1000);
+    return c;
+  }
+  GuardedServer http_{TestConnections()};
   int port_ = 0;
   std::thread listener_;
   std::unique_ptr<httplib::Client> client_;
