@@ -4,3 +4,6 @@ add_test(NAME e2e.server COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/server_e2e.sh $<TAR
 set_tests_properties(e2e.server PROPERTIES LABELS e2e TIMEOUT 240 PROCESSORS 2)
 add_test(NAME e2e.run COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/run_e2e.sh $<TARGET_FILE:needlerl>)
 set_tests_properties(e2e.run PROPERTIES LABELS e2e TIMEOUT 60)
+add_test(NAME e2e.hardening
+  COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/hardening_e2e.sh $<TARGET_FILE:needlerl>)
+set_tests_properties(e2e.hardening PROPERTIES LABELS e2e TIMEOUT 60)

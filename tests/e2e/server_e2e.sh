@@ -51,13 +51,14 @@ prometheus=$(curl -sf "http://127.0.0.1:$port/metrics")
 grep -q '^needlerl_workers 2$' <<<"$prometheus" || fail "/metrics"
 
 step "bad requests"
-expect_status 400 POST /api/v1/jobs -d '{"kind": "prior",'
-api POST /api/v1/jobs -d '{"kind": "prior",' | body | jq -e '.error.code == "malformed_json"' >/dev/null ||
+json=(-H 'Content-Type: application/json')
+expect_status 400 POST /api/v1/jobs "${json[@]}" -d '{"kind": "prior",'
+api POST /api/v1/jobs "${json[@]}" -d '{"kind": "prior",' | body | jq -e '.error.code == "malformed_json"' >/dev/null ||
   fail "malformed JSON error code"
 head -c 2000000 /dev/zero | tr '\0' ' ' >"$work/big.json"
-expect_status 413 POST /api/v1/jobs --data-binary "@$work/big.json"
-expect_status 400 POST /api/v1/jobs -d '{"kind": "prior", "seed": -4}'
-api POST /api/v1/jobs -d '{"kind": "prior", "seed": -4}' | body | jq -e '.error.field == "seed"' >/dev/null ||
+expect_status 413 POST /api/v1/jobs "${json[@]}" --data-binary "@$work/big.json"
+expect_status 400 POST /api/v1/jobs "${json[@]}" -d '{"kind": "prior", "seed": -4}'
+api POST /api/v1/jobs "${json[@]}" -d '{"kind": "prior", "seed": -4}' | body | jq -e '.error.field == "seed"' >/dev/null ||
   fail "invalid spec does not name the field"
 expect_status 400 GET /../../etc/passwd --path-as-is
 expect_status 400 GET /%2e%2e/%2e%2e/etc/passwd --path-as-is
@@ -90,8 +91,8 @@ got=$(sha256sum "$work/ckpt.bin" | awk '{print $1}')
 [ -n "$want" ] && [ "$want" = "$got" ] || fail "sha256 header '$want' != file '$got'"
 
 step "idempotent resubmit"
-first=$(api POST /api/v1/jobs -H 'Idempotency-Key: e2e-1' -d '{"kind": "eval", "checkpoint": '"$ckpt"', "episodes": 3, "record_episodes": 1}')
-again=$(api POST /api/v1/jobs -H 'Idempotency-Key: e2e-1' -d '{"kind": "eval", "checkpoint": '"$ckpt"', "episodes": 3, "record_episodes": 1}')
+first=$(api POST /api/v1/jobs "${json[@]}" -H 'Idempotency-Key: e2e-1' -d '{"kind": "eval", "checkpoint": '"$ckpt"', "episodes": 3, "record_episodes": 1}')
+again=$(api POST /api/v1/jobs "${json[@]}" -H 'Idempotency-Key: e2e-1' -d '{"kind": "eval", "checkpoint": '"$ckpt"', "episodes": 3, "record_episodes": 1}')
 [ "$(echo "$first" | status)" = 201 ] && [ "$(echo "$again" | status)" = 200 ] || fail "idempotency statuses"
 [ "$(echo "$first" | body | jq .id)" = "$(echo "$again" | body | jq .id)" ] || fail "resubmit made a new job"
 eval_job=$(echo "$first" | body | jq .id)
@@ -157,12 +158,14 @@ wait "$pid" 2>/dev/null || true
 start_e2e_daemon 2
 grep -q "requeued 1 interrupted job" "$work/daemon.2.log" || fail "restart did not requeue the job"
 wait_for "$crash" '.state == "succeeded"' 240
-job "$crash" | jq -e '.attempts == 2' >/dev/null || fail "expected a second attempt: $(job "$crash" | jq -c .)"
+# The daemon's death was not the job's fault: the attempt is counted as interrupted.
+job "$crash" | jq -e '.attempts == 2 and .interrupted == 1' >/dev/null ||
+  fail "expected a second attempt, the first interrupted: $(job "$crash" | jq -c .)"
 after=$(api GET "/api/v1/jobs/$crash/metrics?names=eval/success_rate" | body | jq '.series["eval/success_rate"] | length')
 [ "$before" -ge 1 ] && [ "$after" -gt "$before" ] || fail "metrics lost across the crash: $before then $after"
 # The stream stays open: curl's -m ends it (exit 28), so keep what it read and ignore its status.
 events=$(api GET "/api/v1/jobs/$crash/events" -H 'Last-Event-ID: 0-0' -m 10 || true)
-grep -q 'worker lost; requeued' <<<"$events" || fail "event stream lacks the requeue"
+grep -q 'requeued to resume' <<<"$events" || fail "event stream lacks the requeue"
 
 step "graceful stop on SIGTERM"
 kill -TERM "$pid"

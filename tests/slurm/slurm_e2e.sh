@@ -77,7 +77,7 @@ grep -q "slurm executor (daemon id $daemon_id" "$work/daemon.log" || fail "daemo
 
 api() { curl_api "$1" "$2" -H 'Content-Type: application/json' "${@:3}"; }
 job() { api GET "/api/v1/jobs/$1"; }
-submit() { api POST /api/v1/jobs -d "$1" | jq -r .id; }
+submit() { api POST /api/v1/jobs -H 'Content-Type: application/json' -d "$1" | jq -r .id; }
 # The Slurm job id squeue lists for a needlerl job and attempt, or nothing.
 slurm_id() { squeue -h --states=all -o '%i %j' | awk -v n="needlerl-$daemon_id-j$1-a$2" '$2 == n {print $1}' | tail -1; }
 ran_in_slurm() { grep -q "Name=needlerl-$daemon_id-j$1-a" "$jobcomp" 2>/dev/null; }
