@@ -25,13 +25,11 @@ namespace {
 constexpr size_t kMaxMessageBytes = 400;
 
 // The request as routing sees it, after CheckRequest: a POST without Content-Length has an empty
-// body (what `curl -X POST` sends), and Range is ignored (no route serves parts of a body).
+// body (what `curl -X POST` sends). (httplib's Request is its own non-const object.)
 void Normalize(const httplib::Request& req) {
-  auto& mutable_req = const_cast<httplib::Request&>(req);  // httplib's own, non-const object
   if (!req.has_header("Content-Length") && req.method != "GET" && req.method != "HEAD") {
-    mutable_req.headers.emplace("Content-Length", "0");
+    const_cast<httplib::Request&>(req).headers.emplace("Content-Length", "0");
   }
-  mutable_req.ranges.clear();
 }
 
 }  // namespace
@@ -100,6 +98,8 @@ void Api::Register(httplib::Server& server) {
                      options_.body_limit, options_.upload_limit};
   // Before routing (and before the body is read): Host, framing, Origin, token, Content-Type.
   server.set_pre_routing_handler([guard](const httplib::Request& req, httplib::Response& res) {
+    // No route serves parts of a body; a Range would also cut our own error bodies.
+    const_cast<httplib::Request&>(req).ranges.clear();
     std::optional<Refusal> refusal = CheckRequest(req, guard);
     const std::string origin = req.get_header_value("Origin");
     if (!refusal && !origin.empty() && OriginListed(origin, guard)) {

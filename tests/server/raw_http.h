@@ -46,8 +46,9 @@ struct RawResponse {
   bool closed = false;  // the server closed the connection
 };
 
-// Reads one response from `fd`, waiting at most `timeout` in all.
-inline RawResponse RawRead(int fd, std::chrono::milliseconds timeout) {
+// Reads one response from `fd`, waiting at most `timeout` in all; without `body` (the answer to
+// a HEAD), only the status line and headers.
+inline RawResponse RawRead(int fd, std::chrono::milliseconds timeout, bool body = true) {
   using Clock = std::chrono::steady_clock;
   const auto start = Clock::now(), deadline = start + timeout;
   RawResponse out;
@@ -62,7 +63,7 @@ inline RawResponse RawRead(int fd, std::chrono::milliseconds timeout) {
       }
       size_t cl = out.head.find("Content-Length: ");
       want = cl == std::string::npos ? 0 : end + 4 + std::stoul(out.head.substr(cl + 16));
-      if (out.head.find("Transfer-Encoding: chunked") != std::string::npos) want = 0;
+      if (out.head.find("Transfer-Encoding: chunked") != std::string::npos || !body) want = 0;
     }
     if (!out.head.empty() && (want == 0 || data.size() >= want)) break;
     auto left = std::chrono::duration_cast<std::chrono::milliseconds>(deadline - Clock::now());
@@ -91,7 +92,7 @@ inline RawResponse RawExchange(int port, const std::string& request,
   int fd = RawConnect(port);
   if (fd < 0) return {};
   RawSend(fd, request);
-  RawResponse out = RawRead(fd, timeout);
+  RawResponse out = RawRead(fd, timeout, request.rfind("HEAD ", 0) != 0);
   ::close(fd);
   return out;
 }
