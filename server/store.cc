@@ -23,24 +23,36 @@ Store::Store(std::string path, OpenMode mode) : path_(std::move(path)), mode_(mo
                   ", this needlerl reads version " +
                   std::to_string(EmbeddedMigrations().back().version));
   }
+  open_ = 1;
   Release(std::move(db));
 }
 
 Store::Conn Store::Acquire() {
-  {
-    std::lock_guard<std::mutex> lock(mu_);
-    if (!idle_.empty()) {
-      auto db = std::move(idle_.back());
-      idle_.pop_back();
-      return Conn(this, std::move(db));
-    }
+  // At most kMaxConnections are open: beyond, a caller waits for one to come back (opening one
+  // per caller under load cost more than the wait, and left descriptors behind).
+  std::unique_lock<std::mutex> lock(mu_);
+  returned_.wait(lock, [&] { return !idle_.empty() || open_ < kMaxConnections; });
+  if (!idle_.empty()) {
+    auto db = std::move(idle_.back());
+    idle_.pop_back();
+    return Conn(this, std::move(db));
   }
-  return Conn(this, std::make_unique<Db>(path_, 10000, mode_));
+  ++open_;
+  lock.unlock();
+  try {
+    return Conn(this, std::make_unique<Db>(path_, 10000, mode_));
+  } catch (...) {
+    std::lock_guard<std::mutex> relock(mu_);
+    --open_;
+    returned_.notify_one();
+    throw;
+  }
 }
 
 void Store::Release(std::unique_ptr<Db> db) {
   std::lock_guard<std::mutex> lock(mu_);
-  if (idle_.size() < 16) idle_.push_back(std::move(db));
+  idle_.push_back(std::move(db));
+  returned_.notify_one();
 }
 
 namespace {

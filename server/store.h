@@ -10,6 +10,7 @@
 #ifndef NEEDLERL_SERVER_STORE_H_
 #define NEEDLERL_SERVER_STORE_H_
 
+#include <condition_variable>
 #include <cstdint>
 #include <functional>
 #include <memory>
@@ -233,10 +234,15 @@ class Store {
   void ReleaseDependents(Db& db, int64_t job_id, double now);
   void CancelDependents(Db& db, int64_t job_id, double now);
 
+  // Connections open at once; a Store method holds one at a time (none calls another while
+  // holding its own), so waiting for one cannot deadlock.
+  static constexpr size_t kMaxConnections = 32;
   std::string path_;
   OpenMode mode_;
   std::mutex mu_;
+  std::condition_variable returned_;
   std::vector<std::unique_ptr<Db>> idle_;  // GUARDED_BY(mu_)
+  size_t open_ = 0;                        // GUARDED_BY(mu_): idle or in use
 };
 
 }  // namespace needlerl::server

@@ -7,3 +7,8 @@ set_tests_properties(e2e.run PROPERTIES LABELS e2e TIMEOUT 60)
 add_test(NAME e2e.hardening
   COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/hardening_e2e.sh $<TARGET_FILE:needlerl>)
 set_tests_properties(e2e.hardening PROPERTIES LABELS e2e TIMEOUT 60)
+# 100 clients x 20 s, 20 event streams and a /healthz monitor while a smoke prior trains (Node).
+find_program(NODE_EXECUTABLE node REQUIRED)
+add_test(NAME e2e.load
+  COMMAND ${NODE_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/load_test.mjs $<TARGET_FILE:needlerl>)
+set_tests_properties(e2e.load PROPERTIES LABELS e2e TIMEOUT 90 PROCESSORS 2)
