@@ -5,6 +5,7 @@
 #   browser.replay      a free port with a fresh data dir, label browser; screenshots of each
 #   browser.token       view go to ${CMAKE_CURRENT_BINARY_DIR}/artifacts.
 #   browser.compare     (a failing scenario leaves failed-<name>.png there too.)
+#   browser.cross_origin  hostile pages on other origins and a rebound DNS name (issue 16)
 find_program(NODE_EXECUTABLE node REQUIRED)
 
 add_test(NAME browser.model
@@ -15,7 +16,7 @@ set(browser_env
   "NEEDLERL_BIN=$<TARGET_FILE:needlerl>"
   "NEEDLERL_WEB=${PROJECT_SOURCE_DIR}/web"
   "ARTIFACTS_DIR=${CMAKE_CURRENT_BINARY_DIR}/artifacts")
-foreach(part dashboard live replay token compare)
+foreach(part dashboard live replay token compare cross_origin)
   add_test(NAME browser.${part}
     COMMAND ${NODE_EXECUTABLE} --test ${CMAKE_CURRENT_SOURCE_DIR}/${part}_test.mjs)
   # A daemon with two workers and a browser: the two cores of the machine.

@@ -59,7 +59,8 @@ export async function WaitFor(what, probe, { timeout_ms = 60000, interval_ms = 2
 
 // Starts `needlerl serve` on a free port with a fresh data dir; resolves once /healthz answers.
 // With `token`, the daemon requires it as a bearer token on every /api request.
-export async function StartDaemon({ workers = 2, token = '' } = {}) {
+// `extra_args` are more `needlerl serve` flags.
+export async function StartDaemon({ workers = 2, token = '', extra_args = [] } = {}) {
   if (process.env.NEEDLERL_URL) return { url: process.env.NEEDLERL_URL.replace(/\/$/, ''), Stop: async () => {} };
   const bin = process.env.NEEDLERL_BIN;
   assert.ok(bin && fs.existsSync(bin), `NEEDLERL_BIN must name the needlerl binary, got '${bin}'`);
@@ -67,7 +68,7 @@ export async function StartDaemon({ workers = 2, token = '' } = {}) {
   const port = await FreePort();
   const url = `http://127.0.0.1:${port}`;
   const args = ['serve', '--listen', `127.0.0.1:${port}`, '--data', data, '--web', kWeb,
-                '--workers', String(workers)];
+                '--workers', String(workers), ...extra_args];
   if (token) {
     const token_file = path.join(data, 'token');
     fs.writeFileSync(token_file, `${token}\n`, { mode: 0o600 });
@@ -109,7 +110,8 @@ export async function StartDaemon({ workers = 2, token = '' } = {}) {
 
 // Headless chromium with a fresh profile. Returns {page, errors, Shot, Close}: `errors` collects
 // console errors, page errors and failed requests of the page's own origin.
-export async function OpenBrowser(base_url) {
+// `args` are more chromium flags.
+export async function OpenBrowser(base_url, { args = [] } = {}) {
   const { chromium } = await import(path.join(kWeb, 'node_modules/playwright-core/index.mjs'));
   const profile = fs.mkdtempSync(path.join(os.tmpdir(), 'needlerl-chromium-'));
   const context = await chromium.launchPersistentContext(profile, {
@@ -118,7 +120,7 @@ export async function OpenBrowser(base_url) {
     viewport: { width: 1440, height: 900 },
     args: ['--headless', '--no-sandbox', '--disable-gpu', '--disable-quic', '--no-first-run',
            '--disable-background-networking', '--disable-component-update', '--disable-sync',
-           '--enable-unsafe-swiftshader'],
+           '--enable-unsafe-swiftshader', ...args],
   });
   const page = context.pages()[0] || await context.newPage();
   // Generous: the machine is shared, and a cold page load fetches three.js and uPlot.
@@ -193,7 +195,8 @@ function Slug(text) {
   return text.toLowerCase().replace(/[^a-z0-9]+/g, '-').replace(/^-|-$/g, '').slice(0, 80);
 }
 
-// Registers the hooks of one test file: before its tests, a daemon (StartDaemon's `options`), an
+// Registers the hooks of one test file: before its tests, a daemon (StartDaemon's `options`; with
+// `browser_args`, more chromium flags), an
 // API client with the same token and a browser; after them, both stopped. Returns the session,
 // whose fields are set once the before hook has run:
 //   daemon, url, api, browser, page, Shot(name)
@@ -227,7 +230,7 @@ export function BrowserSession(options = {}) {
     session.daemon = await StartDaemon(options);
     session.url = session.daemon.url;
     session.api = Api(session.url, options.token || '');
-    session.browser = await OpenBrowser(session.url);
+    session.browser = await OpenBrowser(session.url, { args: options.browser_args || [] });
     session.page = session.browser.page;
   });
   after(async () => {
