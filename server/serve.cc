@@ -33,6 +33,16 @@ namespace {
 
 constexpr auto kShutdownGrace = std::chrono::seconds(20);
 
+int g_signal_pipe[2] = {-1, -1};
+
+// Async-signal-safe: one byte, the signal's number, to the pipe the signal thread reads.
+void OnStopSignal(int sig) {
+  const int saved = errno;
+  unsigned char byte = static_cast<unsigned char>(sig);
+  [[maybe_unused]] ssize_t n = ::write(g_signal_pipe[1], &byte, 1);
+  errno = saved;
+}
+
 struct FdGuard {
   int fd = -1;
   ~FdGuard() {
@@ -206,12 +216,18 @@ int ServeWith(const ServeOptions& options, JobRunner& runner) {
     ::setrlimit(RLIMIT_NOFILE, &files);
   }
 
-  // Signals are taken by one thread with sigwait; every other thread (created below) blocks them.
-  sigset_t signals;
-  sigemptyset(&signals);
-  sigaddset(&signals, SIGTERM);
-  sigaddset(&signals, SIGINT);
-  pthread_sigmask(SIG_BLOCK, &signals, nullptr);
+  // SIGTERM and SIGINT reach a handler that only writes the signal to a pipe, read by one thread.
+  // (Blocking them and sigwait is not enough: threads started before main, such as OpenBLAS's
+  // pool, do not block them, and one delivered there killed the daemon without a shutdown.)
+  if (::pipe2(g_signal_pipe, O_CLOEXEC) != 0) {
+    std::cerr << "needlerl serve: cannot create the signal pipe: " << std::strerror(errno) << "\n";
+    return 2;
+  }
+  struct sigaction on_stop {};
+  on_stop.sa_handler = OnStopSignal;
+  sigemptyset(&on_stop.sa_mask);
+  ::sigaction(SIGTERM, &on_stop, nullptr);
+  ::sigaction(SIGINT, &on_stop, nullptr);
   ::signal(SIGPIPE, SIG_IGN);
 
   Store store((data / "needlerl.db").string());
@@ -281,10 +297,11 @@ int ServeWith(const ServeOptions& options, JobRunner& runner) {
 
   std::atomic<bool> signalled{false};
   std::thread signal_thread([&] {
-    int sig = 0;
-    sigwait(&signals, &sig);
+    unsigned char sig = 0;
+    while (::read(g_signal_pipe[0], &sig, 1) < 0 && errno == EINTR) {
+    }
     signalled = true;
-    std::cerr << "needlerl: signal " << sig << "; stopping (running jobs checkpoint and requeue)"
+    std::cerr << "needlerl: signal " << static_cast<int>(sig) << "; stopping (running jobs checkpoint and requeue)"
               << std::endl;
     api.StopStreams();
     http.stop();
@@ -300,7 +317,7 @@ int ServeWith(const ServeOptions& options, JobRunner& runner) {
     std::_Exit(1);
   }
   // listen() can also end without a signal (a socket error): then wake the signal thread.
-  if (!signalled) ::kill(::getpid(), SIGTERM);
+  if (!signalled) OnStopSignal(SIGTERM);
   signal_thread.join();
   std::cerr << "needlerl: stopped\n";
   return 0;
