@@ -95,7 +95,8 @@ try {
   const port = await daemon.port;
   const setup = new http.Agent({ keepAlive: true });
   const submitted = await Request(setup, port, 'POST', '/api/v1/jobs',
-                                  { kind: 'prior', preset: 'smoke', name: 'load' });
+                                  { kind: 'prior', preset: 'smoke', name: 'load',
+                                    config: { total_steps: 2000000 } });  // outlasts the load
   assert.equal(submitted.status, 201, submitted.body);
   const job = JSON.parse(submitted.body).id;
 
