@@ -42,6 +42,61 @@ void SetError(httplib::Response& res, int status, const std::string& code,
   res.set_content(SafeDump(body), "application/json");
 }
 
+namespace {
+
+// The pre-routing check (http_guard.h) and its answer; true when it answered the request.
+bool PreRoute(const GuardOptions& guard, const httplib::Request& req, httplib::Response& res) {
+  // No route serves parts of a body; a Range would also cut our own error bodies.
+  const_cast<httplib::Request&>(req).ranges.clear();
+  std::optional<Refusal> refusal = CheckRequest(req, guard);
+  const std::string origin = req.get_header_value("Origin");
+  if (!refusal && !origin.empty() && OriginListed(origin, guard)) {
+    // An --allow-origin page reads the answers and may send JSON (after a preflight).
+    res.set_header("Access-Control-Allow-Origin", origin);
+    res.set_header("Vary", "Origin");
+    if (req.method == "OPTIONS") {
+      res.set_header("Access-Control-Allow-Methods", "GET, POST, DELETE");
+      res.set_header("Access-Control-Allow-Headers",
+                     "Authorization, Content-Type, Idempotency-Key, Last-Event-ID");
+      res.set_header("Access-Control-Max-Age", "600");
+      res.status = 204;
+      return true;
+    }
+  }
+  if (!refusal) {
+    Normalize(req);
+    return false;
+  }
+  if (refusal->status == 401) res.set_header("WWW-Authenticate", "Bearer");
+  // The body was not read: the connection cannot carry another request.
+  const std::string length = req.get_header_value("Content-Length");
+  const bool unread =
+      req.has_header("Transfer-Encoding") || length.find_first_not_of('0') != std::string::npos;
+  if (refusal->close || unread) {
+    res.set_header("Connection", "close");
+    GuardedServer::CloseAfterResponse(unread);
+  }
+  SetError(res, refusal->status, refusal->code, refusal->message);
+  return true;
+}
+
+// The last resort: an exception no handler caught is a 500 in the error shape, its text only in
+// the daemon's log.
+void LastResort(const httplib::Request& req, httplib::Response& res, std::exception_ptr error) {
+  std::string what = "unknown exception";
+  try {
+    if (error) std::rethrow_exception(error);
+  } catch (const std::exception& e) {
+    what = e.what();
+  } catch (...) {
+  }
+  std::cerr << "needlerl: internal error on " << req.method << " " << BriefText(req.path) << ": "
+            << BriefText(what, 200) << std::endl;
+  SetError(res, 500, "internal", "internal error; the daemon's log has the details");
+}
+
+}  // namespace
+
 Api::Api(Store& store, JobRunner& runner, Executor* workers, ApiOptions options)
     : store_(store), runner_(runner), workers_(workers), options_(std::move(options)) {}
 
@@ -98,54 +153,10 @@ void Api::Register(httplib::Server& server) {
                      options_.body_limit, options_.upload_limit};
   // Before routing (and before the body is read): Host, framing, Origin, token, Content-Type.
   server.set_pre_routing_handler([guard](const httplib::Request& req, httplib::Response& res) {
-    // No route serves parts of a body; a Range would also cut our own error bodies.
-    const_cast<httplib::Request&>(req).ranges.clear();
-    std::optional<Refusal> refusal = CheckRequest(req, guard);
-    const std::string origin = req.get_header_value("Origin");
-    if (!refusal && !origin.empty() && OriginListed(origin, guard)) {
-      // An --allow-origin page reads the answers and may send JSON (after a preflight).
-      res.set_header("Access-Control-Allow-Origin", origin);
-      res.set_header("Vary", "Origin");
-      if (req.method == "OPTIONS") {
-        res.set_header("Access-Control-Allow-Methods", "GET, POST, DELETE");
-        res.set_header("Access-Control-Allow-Headers",
-                       "Authorization, Content-Type, Idempotency-Key, Last-Event-ID");
-        res.set_header("Access-Control-Max-Age", "600");
-        res.status = 204;
-        return httplib::Server::HandlerResponse::Handled;
-      }
-    }
-    if (!refusal) {
-      Normalize(req);
-      return httplib::Server::HandlerResponse::Unhandled;
-    }
-    if (refusal->status == 401) res.set_header("WWW-Authenticate", "Bearer");
-    // The body was not read: the connection cannot carry another request.
-    const std::string length = req.get_header_value("Content-Length");
-    const bool unread =
-        req.has_header("Transfer-Encoding") || length.find_first_not_of('0') != std::string::npos;
-    if (refusal->close || unread) {
-      res.set_header("Connection", "close");
-      GuardedServer::CloseAfterResponse(unread);
-    }
-    SetError(res, refusal->status, refusal->code, refusal->message);
-    return httplib::Server::HandlerResponse::Handled;
+    return PreRoute(guard, req, res) ? httplib::Server::HandlerResponse::Handled
+                                     : httplib::Server::HandlerResponse::Unhandled;
   });
-  // The last resort: an exception no handler caught is a 500 in the error shape, its text only
-  // in the daemon's log.
-  server.set_exception_handler(
-      [](const httplib::Request& req, httplib::Response& res, std::exception_ptr error) {
-        std::string what = "unknown exception";
-        try {
-          if (error) std::rethrow_exception(error);
-        } catch (const std::exception& e) {
-          what = e.what();
-        } catch (...) {
-        }
-        std::cerr << "needlerl: internal error on " << req.method << " " << BriefText(req.path)
-                  << ": " << BriefText(what, 200) << std::endl;
-        SetError(res, 500, "internal", "internal error; the daemon's log has the details");
-      });
+  server.set_exception_handler(LastResort);
   // httplib calls this for every response >= 400; the errors it produces itself (a bad request
   // line, an unparsable Range) get the same body as ours.
   server.set_error_handler([this](const httplib::Request&, httplib::Response& res) {

@@ -301,8 +301,8 @@ int ServeWith(const ServeOptions& options, JobRunner& runner) {
     while (::read(g_signal_pipe[0], &sig, 1) < 0 && errno == EINTR) {
     }
     signalled = true;
-    std::cerr << "needlerl: signal " << static_cast<int>(sig) << "; stopping (running jobs checkpoint and requeue)"
-              << std::endl;
+    std::cerr << "needlerl: signal " << static_cast<int>(sig)
+              << "; stopping (running jobs checkpoint and requeue)" << std::endl;
     api.StopStreams();
     http.stop();
   });
