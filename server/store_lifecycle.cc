@@ -179,7 +179,7 @@ int Store::RecoverAfterRestart(const std::string& owner_prefix) {
 }
 
 std::vector<std::string> Store::PruneCheckpoints(int64_t job_id, size_t keep) {
-  const std::optional<CheckpointRow> best = BestCheckpoint(job_id);
+  const std::optional<CheckpointChoice> best = BestCheckpoint(job_id);
   Conn db = Acquire();
   Transaction tx(*db);
   Stmt s(
@@ -189,7 +189,7 @@ std::vector<std::string> Store::PruneCheckpoints(int64_t job_id, size_t keep) {
       "LIMIT ?2) AND id NOT IN (SELECT coalesce(json_extract(spec, '$.checkpoint'), 0) FROM jobs "
       "WHERE kind = 'eval' UNION SELECT coalesce(json_extract(spec, '$.prior.checkpoint'), 0) "
       "FROM jobs WHERE kind = 'target') RETURNING path");
-  s.Bind(1, job_id).Bind(2, static_cast<int64_t>(keep)).Bind(3, best ? best->id : int64_t{0});
+  s.Bind(1, job_id).Bind(2, static_cast<int64_t>(keep)).Bind(3, best ? best->row.id : int64_t{0});
   std::vector<std::string> paths;
   while (s.Step()) paths.push_back(s.Text(0));
   tx.Commit();
