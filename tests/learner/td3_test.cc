@@ -41,6 +41,7 @@ namespace {
 using test_support::RandomBatch;
 using test_support::Spec;
 
+#if NEEDLERL_COUNT_MALLOC
 // Allocations of 12 updates after the first two (the critic-only and the actor step have then
 // both run once at this batch size).
 int64_t AllocationsOfUpdates(Td3& agent, int batch_size) {
@@ -52,6 +53,7 @@ int64_t AllocationsOfUpdates(Td3& agent, int batch_size) {
   for (int i = 0; i < 12; ++i) agent.Update(batch, noise);
   return g_allocations.load() - before;
 }
+#endif
 
 // In bf16 on AMX every product is ours, so a step allocates nothing at all.
 TEST(Td3, TrainingStepAllocatesNothingAfterWarmUp) {
