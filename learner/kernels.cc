@@ -10,6 +10,7 @@
 #include <vector>
 
 #include <cblas.h>
+#include <xmmintrin.h>
 #include <Eigen/Core>
 
 #include "learner/kernels_amx.h"
@@ -179,6 +180,9 @@ class Pool {
   }
 
   void Work(int index) {
+    // The pool's threads run only the learner's products and critic steps: denormals flushed
+    // to zero there, as in the calling thread during an update (Td3::Update).
+    _mm_setcsr(_mm_getcsr() | 0x8040u);
     int64_t seen = 0;
     for (;;) {
       std::unique_lock<std::mutex> lock(mutex_);

@@ -1,5 +1,7 @@
 #include "learner/td3.h"
 
+#include <xmmintrin.h>
+
 #include <algorithm>
 #include <cmath>
 
@@ -120,6 +122,14 @@ double Td3::Q(std::span<const float> obs, std::span<const float> goal,
 
 UpdateStats Td3::Update(const Batch& batch, Rng& noise_rng, ActorLossTerm* extra,
                         const BehaviourCloning* bc) {
+  // Denormal floats (tiny gradients squared in Adam, late in a run) cost ~100x on x86: the step
+  // flushes them to zero (FTZ, DAZ) and gives the caller its own mode back. Deterministic.
+  const unsigned int mxcsr = _mm_getcsr();
+  _mm_setcsr(mxcsr | 0x8040u);
+  struct Restore {
+    unsigned int mxcsr;
+    ~Restore() { _mm_setcsr(mxcsr); }
+  } restore{mxcsr};
   UpdateStats stats;
   UpdateCritics(batch, noise_rng, stats);
   ++updates_;
