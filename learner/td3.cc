@@ -160,11 +160,7 @@ void Td3::UpdateCritics(const Batch& batch, Rng& noise_rng, UpdateStats& stats) 
 
   // min_q_next_target, and T = clip(r + γ (1 − d) min Q', [−1/(1 − γ), 0]). The two target
   // critics are independent: side by side when there are threads for it.
-  kernels::RunParallel(threads_ > 1 ? 2 : 1, [&](int part) {
-    for (int i = part; i<2; i += threads_> 1 ? 2 : 1) {
-      critic_target_[i].Forward(sa_next_, critic_target_cache_[i]);
-    }
-  });
+  ForBothCritics([&](int i) { critic_target_[i].Forward(sa_next_, critic_target_cache_[i]); });
   const Matrix& q1_next = critic_target_cache_[0].act.back();
   const Matrix& q2_next = critic_target_cache_[1].act.back();
   const float gamma = static_cast<float>(params_.gamma);
@@ -180,14 +176,12 @@ void Td3::UpdateCritics(const Batch& batch, Rng& noise_rng, UpdateStats& stats) 
   sa_.topRows(in) = s_;
   sa_.bottomRows(ad) = batch.action / bound;
   std::array<double, 2> loss{};
-  kernels::RunParallel(threads_ > 1 ? 2 : 1, [&](int part) {
-    for (int i = part; i<2; i += threads_> 1 ? 2 : 1) {
-      const Matrix& q = critic_[i].Forward(sa_, critic_cache_[i]);
-      critic_grad_q_[i] = (2.0f / n) * (q - target_);
-      loss[i] = (q - target_).squaredNorm() / n;
-      critic_[i].Backward(critic_grad_q_[i], critic_cache_[i], /*want_input_grad=*/false);
-      critic_adam_[i].Step(critic_[i].params(), critic_[i].grads());
-    }
+  ForBothCritics([&](int i) {
+    const Matrix& q = critic_[i].Forward(sa_, critic_cache_[i]);
+    critic_grad_q_[i] = (2.0f / n) * (q - target_);
+    loss[i] = (q - target_).squaredNorm() / n;
+    critic_[i].Backward(critic_grad_q_[i], critic_cache_[i], /*want_input_grad=*/false);
+    critic_adam_[i].Step(critic_[i].params(), critic_[i].grads());
   });
   stats.mean_q = critic_cache_[0].act.back().mean();
   stats.critic_loss = (loss[0] + loss[1]) / 2;

@@ -139,6 +139,16 @@ class Td3 {
   // Writes dL_bc/dθ into bc_grads_ and fills stats.bc_loss and stats.q_filter_kept.
   void BehaviourCloningGradient(const BehaviourCloning& bc, UpdateStats& stats);
   void UpdateTargets();
+  // step(0) and step(1): side by side on two threads when this agent has them, else in turn.
+  template <typename F>
+  void ForBothCritics(const F& step) {
+    if (threads_ > 1) {
+      kernels::RunParallel(2, step);
+    } else {
+      step(0);
+      step(1);
+    }
+  }
 
   TaskSpec spec_;
   Td3Params params_;
