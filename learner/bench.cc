@@ -20,6 +20,8 @@ namespace {
 using Clock = std::chrono::steady_clock;
 constexpr double kCaseSeconds = 2.0;
 constexpr double kGemmSeconds = 1.0;
+// Random steps in the benchmark trainers' buffers: the fast preset prior's preload.
+const int64_t kPreloadSteps = Config{}.preload_steps;
 
 // GFLOP/s of C = A · B at 256 × 256 × 256 on one thread, through `product`.
 template <typename F>
@@ -41,22 +43,22 @@ double GemmGflops(F&& product) {
   return done * kernels::GemmFlops(kN, kN, kN) / elapsed / 1e9;
 }
 
-// The fast preset's NeedleReach trainer at this batch and precision, with 3,000 random steps in
-// its buffer (a run of nothing but its preload, evaluated once), on `threads` threads.
-std::variant<std::unique_ptr<Trainer>, std::string> PreloadedTrainer(int batch, int threads,
-                                                                     const std::string& precision) {
-  auto spec = NormalizeSpec(BenchTrainerSpec(batch, precision));
+// A trainer made from `request` and run (on one thread) to its end, then set to `threads`.
+std::variant<std::unique_ptr<Trainer>, std::string> RunTrainer(const nlohmann::json& request,
+                                                               int threads) {
+  auto spec = NormalizeSpec(request);
   if (auto* error = std::get_if<SpecError>(&spec)) return error->field + ": " + error->message;
   auto made = MakeTrainer(std::get<nlohmann::json>(spec));
   if (auto* error = std::get_if<std::string>(&made)) return *error;
   std::unique_ptr<Trainer> trainer = std::move(std::get<0>(made));
+  trainer->SetThreads(1);
   trainer->Run({});
   trainer->SetThreads(threads);
   return trainer;
 }
 
 nlohmann::json BenchCase(int batch, int threads, const std::string& precision, double gemm) {
-  auto made = PreloadedTrainer(batch, threads, precision);
+  auto made = RunTrainer(BenchTrainerSpec(batch, precision), threads);
   if (auto* error = std::get_if<std::string>(&made)) return {{"error", *error}};
   Trainer& trainer = *std::get<0>(made);
   const UpdateTiming t = TimeUpdates(trainer, kCaseSeconds);
@@ -73,7 +75,49 @@ nlohmann::json BenchCase(int batch, int threads, const std::string& precision, d
           {"updates_timed", t.updates}};
 }
 
+// A short fast-preset training run at the default batch and precision on one thread: its own
+// counters over its updates (the figure perf/updates_per_s reports), beside the benchmark case
+// of the same network, batch and precision timed just before and just after it.
+nlohmann::json LoopCase(double gemm) {
+  const Config defaults;
+  const int batch = static_cast<int>(defaults.batch_size);
+  const nlohmann::json before = BenchCase(batch, 1, defaults.precision, gemm);
+  auto made = RunTrainer(BenchLoopSpec(), 1);
+  if (auto* error = std::get_if<std::string>(&made)) return {{"error", *error}};
+  const PerfCounters& p = std::get<0>(made)->perf();
+  const nlohmann::json after = BenchCase(batch, 1, defaults.precision, gemm);
+  if (before.contains("error")) return before;
+  if (after.contains("error")) return after;
+  const double busy_s = p.sample_s + p.update_s;
+  const double loop = busy_s > 0 ? p.updates / busy_s : 0;
+  const double bench =
+      0.5 * (before["updates_per_s"].get<double>() + after["updates_per_s"].get<double>());
+  return {{"precision", defaults.precision},
+          {"batch", batch},
+          {"threads", 1},
+          {"updates", p.updates},
+          {"updates_per_s", loop},
+          {"sample_us", p.updates > 0 ? 1e6 * p.sample_s / p.updates : 0},
+          {"bench_updates_per_s", bench},
+          {"bench_ratio", bench > 0 ? loop / bench : 0}};
+}
+
 }  // namespace
+
+nlohmann::json BenchLoopSpec() {
+  // No evaluation or checkpoint inside the timed part: one validation and one test episode at
+  // the end, outside the update counters either way.
+  return {{"stage", "prior"},
+          {"preset", "fast"},
+          {"seed", 1},
+          {"config",
+           {{"total_steps", kPreloadSteps + 4000},
+            {"preload_steps", kPreloadSteps},
+            {"eval_every", 1000000},
+            {"checkpoint_every", 1000000},
+            {"eval_episodes", 1},
+            {"val_episodes", 1}}}};
+}
 
 nlohmann::json BenchTrainerSpec(int batch, const std::string& precision) {
   return {{"stage", "prior"},
@@ -82,9 +126,10 @@ nlohmann::json BenchTrainerSpec(int batch, const std::string& precision) {
           {"config",
            {{"batch_size", batch},
             {"precision", precision},
-            {"total_steps", 3000},
-            {"preload_steps", 3000},
-            {"eval_episodes", 1}}}};
+            {"total_steps", kPreloadSteps},
+            {"preload_steps", kPreloadSteps},
+            {"eval_episodes", 1},
+            {"val_episodes", 1}}}};
 }
 
 UpdateTiming TimeUpdates(Trainer& trainer, double min_seconds) {
@@ -134,11 +179,12 @@ int RunBench(std::ostream& out) {
       }
     }
   }
+  result["loop"] = LoopCase(gemm);
   out << result.dump(2) << "\n";
   for (const auto& c : result["cases"]) {
     if (c.contains("error")) return 1;
   }
-  return 0;
+  return result["loop"].contains("error") ? 1 : 0;
 }
 
 }  // namespace needlerl::learner

@@ -39,6 +39,7 @@ int Serve(const ServeOptions& options);
 struct RunOptions {
   std::string spec_path;
   std::string out_dir = "run";
+  int threads = 0;  // threads of the TD3 updates (0: every core)
 };
 int RunForeground(const RunOptions& options);
 

@@ -149,6 +149,7 @@ int RunForeground(const RunOptions& options) {
   WorkerOptions wopts;
   wopts.data_dir = out;
   wopts.owner_prefix = "run:";
+  wopts.threads_per_job = options.threads;
   // Jobs run one after another (an ablation's prior, then its runs) until none is left.
   while (!g_interrupted) {
     auto claim = store.ClaimNext(wopts.owner_prefix + "0", wopts.lease_s);

@@ -91,6 +91,11 @@ int main(int argc, char** argv) {
   run_cmd->add_option("spec", run.spec_path, "job spec (JSON file)")->required();
   run_cmd->add_option("--out", run.out_dir, "directory for metrics and checkpoints")
       ->capture_default_str();
+  run_cmd
+      ->add_option("--threads", run.threads,
+                   "threads of the TD3 updates (0: every core; results do not depend on it)")
+      ->check(CLI::Range(0, 64))
+      ->capture_default_str();
 
   needlerl::server::EvalOptions eval;
   auto* eval_cmd = app.add_subcommand("eval", "Evaluate a stored policy");

@@ -299,8 +299,10 @@ ValidatedSpec Ablation(const json& spec, const JobRunner& runner, const SpecCont
     prior = {{"train", LearningPart(child.spec)}};
     out.children.push_back(std::move(child));
   }
-  for (size_t v = 0; v < variants.size(); ++v) {
-    for (int64_t seed : seeds) {
+  // Seed-major: every variant's first seed queues before any second seed, so a study cut short
+  // (or read while it runs) compares all its variants.
+  for (int64_t seed : seeds) {
+    for (size_t v = 0; v < variants.size(); ++v) {
       json learning = PickLearning(spec, "target", {"preset", "config"});
       learning["variant"] = variants[v];
       learning["seed"] = seed;

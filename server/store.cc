@@ -8,6 +8,11 @@ namespace needlerl::server {
 
 using nlohmann::json;
 
+void InsertEvent(Db& db, int64_t job_id, const std::string& level, const std::string& message) {
+  Stmt s(db, "INSERT INTO events (job_id, time, level, message) VALUES (?, ?, ?, ?)");
+  s.Bind(1, job_id).Bind(2, NowSeconds()).Bind(3, level).Bind(4, message).Run();
+}
+
 double NowSeconds() {
   using std::chrono::duration;
   return duration<double>(std::chrono::system_clock::now().time_since_epoch()).count();
@@ -97,11 +102,6 @@ std::vector<int64_t> Ids(Db& db, const char* sql, int64_t id) {
   return out;
 }
 
-void Event(Db& db, int64_t job_id, const std::string& level, const std::string& message) {
-  Stmt s(db, "INSERT INTO events (job_id, time, level, message) VALUES (?, ?, ?, ?)");
-  s.Bind(1, job_id).Bind(2, NowSeconds()).Bind(3, level).Bind(4, message).Run();
-}
-
 // Inserts one job; its state is waiting while any dependency has not succeeded.
 int64_t InsertJob(Db& db, const NewJob& job, std::optional<int64_t> parent,
                   const std::vector<int64_t>& deps, double now) {
@@ -126,7 +126,7 @@ int64_t InsertJob(Db& db, const NewJob& job, std::optional<int64_t> parent,
             "UPDATE jobs SET state = 'waiting' WHERE id = ?1 AND EXISTS (SELECT 1 FROM job_deps d "
             "JOIN jobs o ON o.id = d.depends_on WHERE d.job_id = ?1 AND o.state != 'succeeded')");
   wait.Bind(1, id).Run();
-  Event(db, id, "info", "submitted");
+  InsertEvent(db, id, "info", "submitted");
   // A dependency that already failed or was cancelled will never succeed: the job ends now, as it
   // would have had it been submitted before (cancelled, reason dependency).
   Stmt dead(db,
@@ -139,7 +139,7 @@ int64_t InsertJob(Db& db, const NewJob& job, std::optional<int64_t> parent,
            "UPDATE jobs SET state = 'cancelled', error_reason = 'dependency', error_message = ?, "
            "finished_at = ?, updated_at = ? WHERE id = ?");
     c.Bind(1, why).Bind(2, now).Bind(3, now).Bind(4, id).Run();
-    Event(db, id, "warn", why);
+    InsertEvent(db, id, "warn", why);
   }
   return id;
 }
@@ -227,8 +227,8 @@ std::optional<Claim> Store::ClaimNext(const std::string& owner, double lease_s) 
   if (!s.Step()) return std::nullopt;
   Claim claim{s.Int(0), owner, static_cast<int>(s.Int(1)), s.Text(2), json::parse(s.Text(3))};
   s.Run();
-  Event(*db, claim.job_id, "info",
-        "attempt " + std::to_string(claim.attempt) + " started by " + owner);
+  InsertEvent(*db, claim.job_id, "info",
+              "attempt " + std::to_string(claim.attempt) + " started by " + owner);
   tx.Commit();
   return claim;
 }
@@ -296,7 +296,7 @@ bool Store::AddRecording(const Claim& c, const std::string& data) {
 
 void Store::AddEvent(int64_t job_id, const std::string& level, const std::string& message) {
   Conn db = Acquire();
-  Event(*db, job_id, level, message);
+  InsertEvent(*db, job_id, level, message);
 }
 
 std::vector<EventRow> Store::Events(int64_t job_id, int64_t after_id, int limit) {

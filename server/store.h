@@ -28,6 +28,8 @@ namespace needlerl::server {
 
 // Seconds since the Unix epoch, as stored in the database.
 double NowSeconds();
+// Appends a line to a job's event log, inside the caller's transaction if it has one.
+void InsertEvent(Db& db, int64_t job_id, const std::string& level, const std::string& message);
 
 // A job to insert. depends_on names existing jobs; sibling_deps names earlier entries of the same
 // Submit call's `children` by index (an ablation's seeds depend on its own prior).

@@ -8,11 +8,6 @@ namespace needlerl::server {
 
 namespace {
 
-void Event(Db& db, int64_t job_id, const std::string& level, const std::string& message) {
-  Stmt s(db, "INSERT INTO events (job_id, time, level, message) VALUES (?, ?, ?, ?)");
-  s.Bind(1, job_id).Bind(2, NowSeconds()).Bind(3, level).Bind(4, message).Run();
-}
-
 std::string StateOf(Db& db, int64_t id) {
   Stmt s(db, "SELECT state FROM jobs WHERE id = ?");
   return s.Bind(1, id).Step() ? s.Text(0) : std::string();
@@ -51,14 +46,14 @@ void OnFinished(Db& db, int64_t id, bool succeeded, double now) {
       if (UnmetDeps(db, d.id) > 0) continue;
       Stmt q(db, "UPDATE jobs SET state = 'queued', updated_at = ? WHERE id = ?");
       q.Bind(1, now).Bind(2, d.id).Run();
-      Event(db, d.id, "info", "dependencies met; queued");
+      InsertEvent(db, d.id, "info", "dependencies met; queued");
     } else {
       Stmt c(db,
              "UPDATE jobs SET state = 'cancelled', error_reason = 'dependency', error_message = ?,"
              " finished_at = ?, updated_at = ? WHERE id = ?");
       std::string why = "dependency job " + std::to_string(id) + " did not succeed";
       c.Bind(1, why).Bind(2, now).Bind(3, now).Bind(4, d.id).Run();
-      Event(db, d.id, "warn", why);
+      InsertEvent(db, d.id, "warn", why);
       OnFinished(db, d.id, false, now);
     }
   }
@@ -78,7 +73,7 @@ bool Store::Finish(const Claim& c, Ending ending, const nlohmann::json& result,
            "UPDATE jobs SET state = 'queued', attempts = max(attempts - 1, 0), lease_owner = NULL,"
            " lease_expires = NULL, updated_at = ? WHERE id = ?");
     s.Bind(1, now).Bind(2, c.job_id).Run();
-    Event(*db, c.job_id, "info", "stopped by shutdown; requeued");
+    InsertEvent(*db, c.job_id, "info", "stopped by shutdown; requeued");
     tx.Commit();
     return true;
   }
@@ -100,8 +95,8 @@ bool Store::Finish(const Claim& c, Ending ending, const nlohmann::json& result,
     s.Bind(3, reason).Bind(4, message);
   }
   s.Bind(5, now).Bind(6, now).Bind(7, c.job_id).Run();
-  Event(*db, c.job_id, ending == Ending::kFailed ? "error" : "info",
-        std::string(state) + (message.empty() ? "" : ": " + message));
+  InsertEvent(*db, c.job_id, ending == Ending::kFailed ? "error" : "info",
+              std::string(state) + (message.empty() ? "" : ": " + message));
   OnFinished(*db, c.job_id, ending == Ending::kSucceeded, now);
   tx.Commit();
   return true;
@@ -124,14 +119,14 @@ int Store::RecoverLeases(double now, const std::string& owner_prefix) {
              "lease_owner = NULL, lease_expires = NULL, finished_at = ?1, updated_at = ?1 "
              "WHERE id = ?2");
       f.Bind(1, now).Bind(2, id).Run();
-      Event(*db, id, "error", "worker lost; out of attempts");
+      InsertEvent(*db, id, "error", "worker lost; out of attempts");
       OnFinished(*db, id, false, now);
     } else {
       Stmt q(*db,
              "UPDATE jobs SET state = 'queued', lease_owner = NULL, lease_expires = NULL, "
              "updated_at = ? WHERE id = ?");
       q.Bind(1, now).Bind(2, id).Run();
-      Event(*db, id, "warn", "worker lost; requeued to resume from its last checkpoint");
+      InsertEvent(*db, id, "warn", "worker lost; requeued to resume from its last checkpoint");
     }
   }
   tx.Commit();
@@ -151,9 +146,10 @@ int Store::RecoverAfterRestart(const std::string& owner_prefix) {
   while (s.Step()) requeued.emplace_back(s.Int(0), s.Int(1));
   for (auto [id, interrupted] : requeued) {
     if (interrupted < kMaxInterruptions) {
-      Event(*db, id, "warn",
-            "the daemon stopped without checkpointing it (restart " + std::to_string(interrupted) +
-                "); requeued to resume from its last checkpoint, the attempt not counted");
+      InsertEvent(*db, id, "warn",
+                  "the daemon stopped without checkpointing it (restart " +
+                      std::to_string(interrupted) +
+                      "); requeued to resume from its last checkpoint, the attempt not counted");
       continue;
     }
     const std::string why = "interrupted by " + std::to_string(interrupted) +
@@ -163,7 +159,7 @@ int Store::RecoverAfterRestart(const std::string& owner_prefix) {
            "UPDATE jobs SET state = 'failed', error_reason = 'worker_lost', error_message = ?1, "
            "finished_at = ?2, updated_at = ?2 WHERE id = ?3");
     f.Bind(1, why).Bind(2, now).Bind(3, id).Run();
-    Event(*db, id, "error", why);
+    InsertEvent(*db, id, "error", why);
     OnFinished(*db, id, false, now);
   }
   // Waiting jobs whose dependencies all ended (before they were settled at submission).
@@ -211,15 +207,15 @@ Store::Abandoned Store::Abandon(const Claim& c, const std::string& why) {
            "WHERE id = ?3");
     f.Bind(1, why + " on its last allowed attempt (max_attempts)").Bind(2, now).Bind(3, c.job_id);
     f.Run();
-    Event(*db, c.job_id, "error", "worker lost (" + why + "); out of attempts");
+    InsertEvent(*db, c.job_id, "error", "worker lost (" + why + "); out of attempts");
     OnFinished(*db, c.job_id, false, now);
   } else {
     Stmt q(*db,
            "UPDATE jobs SET state = 'queued', lease_owner = NULL, lease_expires = NULL, "
            "updated_at = ? WHERE id = ?");
     q.Bind(1, now).Bind(2, c.job_id).Run();
-    Event(*db, c.job_id, "warn",
-          "worker lost (" + why + "); requeued to resume from its last checkpoint");
+    InsertEvent(*db, c.job_id, "warn",
+                "worker lost (" + why + "); requeued to resume from its last checkpoint");
   }
   tx.Commit();
   return exhausted ? Abandoned::kFailed : Abandoned::kRequeued;
@@ -248,10 +244,10 @@ ActionResult Store::Cancel(int64_t id) {
   std::vector<int64_t> done;
   while (q.Step()) done.push_back(q.Int(0));
   for (int64_t j : done) {
-    Event(*db, j, "info", "cancelled by request");
+    InsertEvent(*db, j, "info", "cancelled by request");
     OnFinished(*db, j, false, now);
   }
-  if (state == "running") Event(*db, id, "info", "cancel requested");
+  if (state == "running") InsertEvent(*db, id, "info", "cancel requested");
   tx.Commit();
   return ActionResult::kDone;
 }
@@ -281,7 +277,7 @@ ActionResult Store::Retry(int64_t id) {
       Stmt w(*db, "UPDATE jobs SET state = 'waiting' WHERE id = ?");
       w.Bind(1, j).Run();
     }
-    Event(*db, j, "info", "retried");
+    InsertEvent(*db, j, "info", "retried");
   }
   tx.Commit();
   return ActionResult::kDone;

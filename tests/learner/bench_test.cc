@@ -7,6 +7,7 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include "learner/config.h"
 #include "learner/job.h"
 #include "learner/trainer.h"
 
@@ -69,6 +70,22 @@ TEST(LearnerBench, ItsTrainerSpecsAreValid) {
       EXPECT_EQ(config["hidden_layers"], 3);
     }
   }
+}
+
+// The loop case is a fast-preset training run at the default batch and precision (those of the
+// case it is compared with), with training steps after its preload.
+TEST(LearnerBench, ItsLoopIsAFastRunAtTheDefaultBatchAndPrecision) {
+  auto spec = NormalizeSpec(BenchLoopSpec());
+  ASSERT_TRUE(std::holds_alternative<nlohmann::json>(spec))
+      << std::get<SpecError>(spec).field << ": " << std::get<SpecError>(spec).message;
+  const nlohmann::json& config = std::get<nlohmann::json>(spec)["config"];
+  const Config defaults;
+  EXPECT_EQ(config["batch_size"], defaults.batch_size);
+  EXPECT_EQ(config["precision"], defaults.precision);
+  EXPECT_EQ(config["hidden_units"], 256);
+  EXPECT_GT(config["total_steps"].get<int64_t>(), config["preload_steps"].get<int64_t>());
+  EXPECT_EQ(config["preload_steps"], std::get<nlohmann::json>(NormalizeSpec(BenchTrainerSpec(
+                                         256, "bf16")))["config"]["preload_steps"]);
 }
 
 }  // namespace

@@ -5,6 +5,8 @@
 #include <gtest/gtest.h>
 
 #include <string>
+#include <utility>
+#include <vector>
 
 #include "tests/server/fake_runner.h"
 
@@ -66,6 +68,13 @@ TEST_F(SpecTest, AblationExpandsIntoPriorAndRuns) {
   EXPECT_EQ(out.children[4].spec["variant"], "her");
   EXPECT_EQ(out.children[4].spec["seed"], 5);
   EXPECT_EQ(out.children[4].prior_sibling, 0);
+  // Seed-major, so the first runs to finish cover every variant.
+  std::vector<std::pair<std::string, int64_t>> order;
+  for (size_t i = 1; i < out.children.size(); ++i) {
+    order.emplace_back(out.children[i].spec["variant"], out.children[i].spec["seed"]);
+  }
+  EXPECT_EQ(order, (std::vector<std::pair<std::string, int64_t>>{
+                       {"ours", 3}, {"her", 3}, {"ours", 5}, {"her", 5}}));
   EXPECT_EQ(out.root.spec["seeds"], json({3, 5}));
   auto reuse = Validate({{"kind", "ablation"}, {"variants", {"ours"}}, {"prior", {{"job", 1}}}});
   ASSERT_TRUE(std::holds_alternative<ValidatedSpec>(reuse));
