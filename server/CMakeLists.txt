@@ -40,6 +40,7 @@ add_library(needlerl_server
   http_api.cc
   http_guard.cc
   http_results.cc
+  http_semantics.cc
   http_server.cc
   http_stream.cc
   http_work.cc

@@ -46,7 +46,8 @@ namespace {
 
 // The pre-routing check (http_guard.h) and its answer; true when it answered the request.
 bool PreRoute(const GuardOptions& guard, const httplib::Request& req, httplib::Response& res) {
-  // No route serves parts of a body; a Range would also cut our own error bodies.
+  // Routes serve ranges themselves (http_server.h); on a server other than GuardedServer, whose
+  // Range httplib parses, a Range would still cut our error bodies.
   const_cast<httplib::Request&>(req).ranges.clear();
   std::optional<Refusal> refusal = CheckRequest(req, guard);
   const std::string origin = req.get_header_value("Origin");

@@ -14,6 +14,8 @@
 #include "server/executor.h"
 #include "server/files.h"
 #include "server/http_api.h"
+#include "server/http_semantics.h"
+#include "server/http_server.h"
 #include "server/http_util.h"
 #include "server/report.h"
 #include "sim/env.h"
@@ -91,10 +93,26 @@ void Api::DownloadCheckpoint(const httplib::Request& req, httplib::Response& res
   }
   res.set_header("X-Checkpoint-Sha256", row->sha256);
   res.set_header("Digest", "sha-256=" + row->sha256);
+  res.set_header("Accept-Ranges", "bytes");
+  // One range of the file (a resumed download), or all of it (see http_semantics.h).
+  const RangeRequest range = ParseRange(req.get_header_value(kRangeField), bytes->size());
+  if (range.kind == RangeRequest::kUnsatisfiable) {
+    res.set_header("Content-Range", ContentRange(range, bytes->size()));
+    throw ApiError(416, "range_not_satisfiable",
+                   "Range: \"" + BriefText(req.get_header_value(kRangeField)) +
+                       "\" selects no byte of checkpoint " + std::to_string(id) + " (" +
+                       std::to_string(bytes->size()) + " bytes)",
+                   "Range");
+  }
   res.set_header("Content-Disposition",
                  "attachment; filename=\"needlerl-job" + std::to_string(row->job_id) + "-step" +
                      std::to_string(row->step) + "-" + row->kind + ".ckpt\"");
   res.status = 200;
+  if (range.kind == RangeRequest::kPartial) {
+    res.status = 206;
+    res.set_header("Content-Range", ContentRange(range, bytes->size()));
+    *bytes = bytes->substr(range.first, range.last - range.first + 1);
+  }
   res.set_content(std::move(*bytes), "application/octet-stream");
 }
 

@@ -7,10 +7,12 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cctype>
 #include <cerrno>
 #include <cstring>
 #include <optional>
 #include <string>
+#include <string_view>
 #include <utility>
 
 namespace needlerl::server {
@@ -66,6 +68,53 @@ void Address(const sockaddr_storage& addr, std::string& ip, int& port) {
   ip = text;
 }
 
+// Passes a request head on with its Range field renamed kRangeField (see http_server.h): a line
+// that starts "Range:" (in any case; httplib takes nothing else for that field) is held until
+// its sixth byte shows whether it is one. The blank line ends the head; what follows (the body)
+// is not looked at until the next Begin.
+class RangeRenamer {
+ public:
+  void Begin() {
+    in_head_ = true;
+    passing_ = false;
+    held_.clear();
+    line_bytes_ = 0;
+  }
+  bool in_head() const { return in_head_; }
+  // Appends what byte `c` of the head becomes to `out` (nothing while it is held).
+  void Feed(char c, std::string& out) {
+    static constexpr std::string_view kName = "range:";
+    if (c == '\n') {
+      if (line_bytes_ == 0 || (line_bytes_ == 1 && last_ == '\r')) in_head_ = false;
+      out += held_;
+      out += c;
+      held_.clear();
+      line_bytes_ = 0;
+      passing_ = false;
+      return;
+    }
+    ++line_bytes_;
+    last_ = c;
+    if (passing_) {
+      out += c;
+      return;
+    }
+    held_ += c;
+    const bool may_be = std::tolower(static_cast<unsigned char>(c)) == kName[held_.size() - 1];
+    if (may_be && held_.size() < kName.size()) return;
+    out += may_be ? std::string(kRangeField) + ":" : held_;
+    held_.clear();
+    passing_ = true;
+  }
+
+ private:
+  bool in_head_ = false;
+  bool passing_ = false;  // the rest of this line passes as it is
+  std::string held_;      // the start of this line, while it may still be "Range:"
+  size_t line_bytes_ = 0;
+  char last_ = 0;
+};
+
 // A connection's socket as cpp-httplib's Stream, reads bounded by the connection's deadline.
 class DeadlineStream : public httplib::Stream {
  public:
@@ -73,8 +122,11 @@ class DeadlineStream : public httplib::Stream {
                  std::function<bool()> stopping)
       : fd_(fd), options_(options), state_(state), stopping_(std::move(stopping)) {}
 
+  // Before each request: its head goes through the RangeRenamer.
+  void BeginRequest() { renamer_.Begin(); }
+
   bool is_readable() const override {
-    if (begin_ < end_) return true;
+    if (!renamed_.empty() || begin_ < end_) return true;
     return (WaitFd(fd_, POLLIN, ReadDeadline(), stopping_) & (POLLIN | POLLHUP)) != 0;
   }
   // Also false when the client has gone (hung up or half-closed), as cpp-httplib's own check.
@@ -83,16 +135,17 @@ class DeadlineStream : public httplib::Stream {
     return (revents & POLLOUT) && !(revents & (POLLERR | POLLHUP | POLLRDHUP));
   }
   ssize_t read(char* ptr, size_t size) override {
-    if (begin_ == end_) {
-      if (!is_readable()) return -1;
-      ssize_t n = ::recv(fd_, buffer_, sizeof buffer_, 0);
+    // The head byte by byte through the renamer; after it, the socket's bytes as they came.
+    while (renamed_.empty() && renamer_.in_head()) {
+      char c;
+      ssize_t n = ReadRaw(&c, 1);
       if (n <= 0) return n;
-      begin_ = 0;
-      end_ = static_cast<size_t>(n);
+      renamer_.Feed(c, renamed_);
     }
-    size_t n = std::min(size, end_ - begin_);
-    std::memcpy(ptr, buffer_ + begin_, n);
-    begin_ += n;
+    if (renamed_.empty()) return ReadRaw(ptr, size);
+    size_t n = std::min(size, renamed_.size());
+    std::memcpy(ptr, renamed_.data(), n);
+    renamed_.erase(0, n);
     return static_cast<ssize_t>(n);
   }
   ssize_t write(const char* ptr, size_t size) override {
@@ -115,6 +168,20 @@ class DeadlineStream : public httplib::Stream {
   socket_t socket() const override { return fd_; }
 
  private:
+  ssize_t ReadRaw(char* ptr, size_t size) {
+    if (begin_ == end_) {
+      if (!is_readable()) return -1;
+      ssize_t n = ::recv(fd_, buffer_, sizeof buffer_, 0);
+      if (n <= 0) return n;
+      begin_ = 0;
+      end_ = static_cast<size_t>(n);
+    }
+    size_t n = std::min(size, end_ - begin_);
+    std::memcpy(ptr, buffer_ + begin_, n);
+    begin_ += n;
+    return static_cast<ssize_t>(n);
+  }
+
   // A streaming handler reads nothing; a generous bound all the same.
   Clock::time_point ReadDeadline() const {
     return state_.deadline.value_or(Clock::now() + std::chrono::minutes(1));
@@ -126,6 +193,8 @@ class DeadlineStream : public httplib::Stream {
   std::function<bool()> stopping_;
   char buffer_[4096];
   size_t begin_ = 0, end_ = 0;
+  RangeRenamer renamer_;
+  std::string renamed_;  // head bytes out of the renamer, not yet read
 };
 
 // The time a request's body may take: body_timeout plus its declared length at min_body_rate.
@@ -265,6 +334,7 @@ bool GuardedServer::process_and_close_socket(socket_t sock) {
     }
     bool closed = false;
     const bool last = served + 1 == options_.keep_alive_max;
+    stream.BeginRequest();
     ok = process_request(stream, last, closed, [&](httplib::Request& req) {
       state.deadline = Clock::now() + BodyBudget(req, options_);
     });

@@ -16,6 +16,12 @@
 // The listening socket has SO_REUSEADDR but not the SO_REUSEPORT cpp-httplib sets, so a second
 // daemon cannot bind a port that is in use.
 //
+// A request's Range field reaches handlers renamed kRangeField: cpp-httplib (0.11.4) never sees
+// one. Its own range handling answers a Range it cannot parse with 416 before any handler runs
+// (RFC 9110 says to ignore it), sends several ranges as multipart, writes a Content-Range past
+// the end ("bytes 0-99/10") and cuts error bodies; a route that serves ranges reads kRangeField
+// and answers 206 or 416 itself (see http_semantics.h).
+//
 // Thread safety: the static controls act on the calling thread's connection and are meant for
 // handlers running on this server; everything else is cpp-httplib's (configure, then listen).
 #ifndef NEEDLERL_SERVER_HTTP_SERVER_H_
@@ -34,6 +40,9 @@
 #include <vector>
 
 namespace needlerl::server {
+
+// The name under which a GuardedServer hands a request's Range field to handlers.
+inline constexpr const char* kRangeField = "X-Needlerl-Range";
 
 struct ConnectionOptions {
   std::chrono::milliseconds header_timeout{10000};  // request line and headers, in total

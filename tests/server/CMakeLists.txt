@@ -4,6 +4,9 @@ needlerl_test(server_store_test unit SOURCES store_test.cc LIBS needlerl_server)
 needlerl_test(server_heartbeat_test unit SOURCES heartbeat_test.cc LIBS needlerl_server)
 needlerl_test(server_http_test unit SOURCES http_test.cc
               LIBS needlerl_server PkgConfig::HTTPLIB PkgConfig::OPENSSL Threads::Threads)
+# Ranges, digests, entity tags and methods (issue 20).
+needlerl_test(server_http_semantics_test unit SOURCES http_semantics_test.cc
+              LIBS needlerl_server PkgConfig::HTTPLIB PkgConfig::OPENSSL Threads::Threads)
 needlerl_test(server_hardening_test unit SOURCES hardening_test.cc TIMEOUT 60
               LIBS needlerl_server PkgConfig::HTTPLIB PkgConfig::OPENSSL Threads::Threads)
 # A seeded fuzzer: 4 categories x 300 requests (NEEDLERL_FUZZ_CASES scales it).

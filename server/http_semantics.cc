@@ -1,0 +1,87 @@
+#include "server/http_semantics.h"
+
+#include <algorithm>
+#include <cctype>
+#include <optional>
+
+namespace needlerl::server {
+
+namespace {
+
+std::string_view Trim(std::string_view text) {
+  while (!text.empty() && (text.front() == ' ' || text.front() == '\t')) text.remove_prefix(1);
+  while (!text.empty() && (text.back() == ' ' || text.back() == '\t')) text.remove_suffix(1);
+  return text;
+}
+
+bool EqualsIgnoreCase(std::string_view a, std::string_view b) {
+  return a.size() == b.size() && std::equal(a.begin(), a.end(), b.begin(), [](char x, char y) {
+           return std::tolower(static_cast<unsigned char>(x)) ==
+                  std::tolower(static_cast<unsigned char>(y));
+         });
+}
+
+// A run of decimal digits as a number, saturating at UINT64_MAX (a position past any file);
+// nothing when `text` is empty or holds anything else.
+std::optional<uint64_t> Digits(std::string_view text) {
+  if (text.empty()) return std::nullopt;
+  uint64_t value = 0;
+  for (char c : text) {
+    if (c < '0' || c > '9') return std::nullopt;
+    const uint64_t digit = static_cast<uint64_t>(c - '0');
+    value = value > (UINT64_MAX - digit) / 10 ? UINT64_MAX : value * 10 + digit;
+  }
+  return value;
+}
+
+// The one range-spec of a range-set, or nothing when it has none or several. Empty list
+// elements ("bytes=0-9,") are allowed and skipped (RFC 9110 §5.6.1).
+std::optional<std::string_view> OnlySpec(std::string_view set) {
+  std::optional<std::string_view> spec;
+  for (;;) {
+    const size_t comma = set.find(',');
+    const std::string_view element = Trim(set.substr(0, comma));
+    if (!element.empty()) {
+      if (spec) return std::nullopt;
+      spec = element;
+    }
+    if (comma == std::string_view::npos) return spec;
+    set.remove_prefix(comma + 1);
+  }
+}
+
+}  // namespace
+
+RangeRequest ParseRange(std::string_view header, uint64_t size) {
+  constexpr std::string_view kUnit = "bytes=";  // the unit is case-insensitive (§14.1)
+  header = Trim(header);
+  if (header.size() < kUnit.size() || !EqualsIgnoreCase(header.substr(0, kUnit.size()), kUnit)) {
+    return {};
+  }
+  const std::optional<std::string_view> spec = OnlySpec(header.substr(kUnit.size()));
+  const size_t dash = spec ? spec->find('-') : std::string_view::npos;
+  if (dash == std::string_view::npos) return {};
+  const std::string_view first_text = spec->substr(0, dash), last_text = spec->substr(dash + 1);
+  if (first_text.empty()) {
+    // A suffix: the last n bytes, all of them when there are fewer.
+    const std::optional<uint64_t> n = Digits(last_text);
+    if (!n) return {};
+    if (*n == 0 || size == 0) return {RangeRequest::kUnsatisfiable};
+    return {RangeRequest::kPartial, size - std::min(*n, size), size - 1};
+  }
+  const std::optional<uint64_t> first = Digits(first_text);
+  const std::optional<uint64_t> last = last_text.empty() ? UINT64_MAX : Digits(last_text);
+  if (!first || !last || *last < *first) return {};  // invalid: ignored, not unsatisfiable
+  if (*first >= size) return {RangeRequest::kUnsatisfiable};
+  return {RangeRequest::kPartial, *first, std::min(*last, size - 1)};
+}
+
+std::string ContentRange(const RangeRequest& range, uint64_t size) {
+  if (range.kind == RangeRequest::kPartial) {
+    return "bytes " + std::to_string(range.first) + "-" + std::to_string(range.last) + "/" +
+           std::to_string(size);
+  }
+  return "bytes */" + std::to_string(size);
+}
+
+}  // namespace needlerl::server

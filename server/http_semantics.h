@@ -1,0 +1,40 @@
+// The parts of HTTP semantics the API's downloads share: byte ranges (RFC 9110 §14).
+//
+// Ranges are served for one range at a time: a Range of several ranges, of another unit or that
+// does not parse is ignored and the whole representation sent, as §14.2 allows ("a server MAY
+// ignore the Range header field"); only a well-formed single range that lies wholly past the
+// end is unsatisfiable (416).
+//
+// Thread safety: pure functions.
+#ifndef NEEDLERL_SERVER_HTTP_SEMANTICS_H_
+#define NEEDLERL_SERVER_HTTP_SEMANTICS_H_
+
+#include <cstdint>
+#include <string>
+#include <string_view>
+
+namespace needlerl::server {
+
+// What a Range field asks of a representation of `size` bytes.
+struct RangeRequest {
+  enum Kind {
+    kWhole,          // no Range, or one that is ignored: 200 with everything
+    kPartial,        // 206 with bytes [first, last]
+    kUnsatisfiable,  // 416
+  };
+  Kind kind = kWhole;
+  uint64_t first = 0, last = 0;  // inclusive; for kPartial, last < size
+};
+
+// The value of a Range field ("" when there is none) against a representation of `size` bytes:
+// "bytes=a-b" (b clamped to size - 1), "bytes=a-" and "bytes=-n" (the last n bytes, all of them
+// when n >= size) are kPartial, or kUnsatisfiable when a >= size or n == 0 (or size == 0).
+RangeRequest ParseRange(std::string_view header, uint64_t size);
+
+// The Content-Range of an answer to `range`: "bytes first-last/size" for kPartial,
+// "bytes */size" for kUnsatisfiable.
+std::string ContentRange(const RangeRequest& range, uint64_t size);
+
+}  // namespace needlerl::server
+
+#endif  // NEEDLERL_SERVER_HTTP_SEMANTICS_H_

@@ -1,0 +1,173 @@
+// HTTP semantics of the API (issue 20): byte ranges on checkpoint downloads, Repr-Digest, entity
+// tags and 304, 405 with Allow. The parsers alone, then against a real server on a free port.
+#include <httplib.h>
+
+#include <string>
+#include <vector>
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include "server/files.h"
+#include "server/http_semantics.h"
+#include "tests/server/raw_http.h"
+#include "tests/server/server_fixture.h"
+
+namespace needlerl::server {
+namespace {
+
+using nlohmann::json;
+
+TEST(ParseRangeTest, OneRangeIsServedAndClampedToTheEnd) {
+  struct Case {
+    const char* header;
+    RangeRequest::Kind kind;
+    uint64_t first = 0, last = 0;
+  };
+  const std::vector<Case> cases = {
+      {"bytes=0-99", RangeRequest::kPartial, 0, 99},
+      {"bytes=100-199", RangeRequest::kPartial, 100, 199},
+      {"bytes=900-5000", RangeRequest::kPartial, 900, 999},  // last clamped to the end
+      {"bytes=999-999", RangeRequest::kPartial, 999, 999},
+      {"bytes=500-", RangeRequest::kPartial, 500, 999},
+      {"bytes=-10", RangeRequest::kPartial, 990, 999},
+      {"bytes=-5000", RangeRequest::kPartial, 0, 999},  // a suffix longer than the file: all
+      {"Bytes=1-2", RangeRequest::kPartial, 1, 2},      // the unit in any case
+      {" bytes=1-2,", RangeRequest::kPartial, 1, 2},    // empty list elements are skipped
+      {"bytes=0-99999999999999999999999", RangeRequest::kPartial, 0, 999},
+      {"bytes=1000-", RangeRequest::kUnsatisfiable},
+      {"bytes=1000-2000", RangeRequest::kUnsatisfiable},
+      {"bytes=99999999999999999999999-", RangeRequest::kUnsatisfiable},
+      {"bytes=-0", RangeRequest::kUnsatisfiable},
+      // Ignored: absent, several ranges, malformed, invalid (first > last), another unit.
+      {"", RangeRequest::kWhole},
+      {"bytes=0-1,5-6", RangeRequest::kWhole},
+      {"bytes=0-1, 2000-", RangeRequest::kWhole},
+      {"bytes=x", RangeRequest::kWhole},
+      {"bytes=", RangeRequest::kWhole},
+      {"bytes=-", RangeRequest::kWhole},
+      {"bytes=5-2", RangeRequest::kWhole},
+      {"bytes=1 - 2", RangeRequest::kWhole},
+      {"bytes=+1-2", RangeRequest::kWhole},
+      {"bytes 0-1", RangeRequest::kWhole},
+      {"items=0-1", RangeRequest::kWhole},
+  };
+  for (const Case& c : cases) {
+    RangeRequest r = ParseRange(c.header, 1000);
+    EXPECT_EQ(r.kind, c.kind) << c.header;
+    if (c.kind != RangeRequest::kPartial) continue;
+    EXPECT_EQ(r.first, c.first) << c.header;
+    EXPECT_EQ(r.last, c.last) << c.header;
+  }
+  EXPECT_EQ(ParseRange("bytes=-1", 0).kind, RangeRequest::kUnsatisfiable);
+  EXPECT_EQ(ParseRange("bytes=0-", 0).kind, RangeRequest::kUnsatisfiable);
+  EXPECT_EQ(ContentRange(ParseRange("bytes=900-5000", 1000), 1000), "bytes 900-999/1000");
+  EXPECT_EQ(ContentRange(ParseRange("bytes=1000-", 1000), 1000), "bytes */1000");
+}
+
+// A finished prior job of 400 steps: its final checkpoint holds "400".
+class HttpSemanticsTest : public ServerFixture {
+ protected:
+  std::string FinalCheckpointPath() {
+    int64_t id = Submit({{"kind", "prior"}, {"config", {{"steps", 400}}}});
+    WaitState(id, "succeeded");
+    json list = Get("/api/v1/jobs/" + std::to_string(id) + "/checkpoints")["checkpoints"];
+    return list.back()["url"];
+  }
+  std::string Request(const std::string& method, const std::string& target,
+                      const std::string& headers = "") {
+    return method + " " + target + " HTTP/1.1\r\nHost: 127.0.0.1:" + std::to_string(port_) +
+           "\r\nAuthorization: Bearer " + kToken + "\r\n" + headers + "\r\n";
+  }
+  // The value of header `name` in a raw response head ("" when absent).
+  static std::string Header(const RawResponse& r, const std::string& name) {
+    const std::string key = "\r\n" + name + ": ";
+    size_t at = r.head.find(key);
+    if (at == std::string::npos) return "";
+    at += key.size();
+    return r.head.substr(at, r.head.find("\r\n", at) - at);
+  }
+};
+
+TEST_F(HttpSemanticsTest, ACheckpointRangeIs206WithExactlyThoseBytes) {
+  const std::string path = FinalCheckpointPath();
+  auto whole = client_->Get(path);
+  ASSERT_TRUE(whole);
+  EXPECT_EQ(whole->status, 200);
+  EXPECT_EQ(whole->body, "400");
+  EXPECT_EQ(whole->get_header_value("Accept-Ranges"), "bytes");
+  EXPECT_FALSE(whole->has_header("Content-Range"));
+  struct Case {
+    const char* range;
+    const char* content_range;
+    const char* body;
+  };
+  for (const Case& c : std::vector<Case>{{"bytes=0-1", "bytes 0-1/3", "40"},
+                                         {"bytes=1-", "bytes 1-2/3", "00"},
+                                         {"bytes=-1", "bytes 2-2/3", "0"},
+                                         {"bytes=1-99", "bytes 1-2/3", "00"},
+                                         {"bytes=-99", "bytes 0-2/3", "400"}}) {
+    auto part = client_->Get(path, {{"Range", c.range}});
+    ASSERT_TRUE(part) << c.range;
+    EXPECT_EQ(part->status, 206) << c.range;
+    EXPECT_EQ(part->get_header_value("Content-Range"), c.content_range) << c.range;
+    EXPECT_EQ(part->body, c.body) << c.range;
+    EXPECT_EQ(part->get_header_value("Accept-Ranges"), "bytes") << c.range;
+    // The checksum headers describe the whole file, as in the 200.
+    EXPECT_EQ(part->get_header_value("X-Checkpoint-Sha256"), Sha256Hex("400")) << c.range;
+  }
+  // A resumed download (curl -C -): what it had plus the rest is the file.
+  auto rest = client_->Get(path, {{"Range", "bytes=2-"}});
+  EXPECT_EQ(std::string("40") + rest->body, whole->body);
+  // The field's name in any case, on each request of a kept-alive connection.
+  int fd = RawConnect(port_);
+  for (auto [field, body] : std::vector<std::pair<std::string, std::string>>{
+           {"RANGE: bytes=0-0", "4"}, {"range: bytes=1-1", "0"}, {"Range:bytes=0-1", "40"}}) {
+    ASSERT_TRUE(RawSend(fd, Request("GET", path, field + "\r\n")));
+    RawResponse r = RawRead(fd, std::chrono::seconds(10));
+    EXPECT_EQ(r.status, 206) << field << "\n" << r.head;
+    EXPECT_EQ(r.body, body) << field;
+  }
+  ::close(fd);
+}
+
+TEST_F(HttpSemanticsTest, AnUnsatisfiableRangeIs416WithTheSize) {
+  const std::string path = FinalCheckpointPath();
+  for (const char* range : {"bytes=3-", "bytes=3-10", "bytes=-0"}) {
+    RawResponse r =
+        RawExchange(port_, Request("GET", path, std::string("Range: ") + range + "\r\n"));
+    EXPECT_EQ(r.status, 416) << range << "\n" << r.head;
+    EXPECT_EQ(Header(r, "Content-Range"), "bytes */3") << r.head;
+    EXPECT_EQ(Header(r, "Accept-Ranges"), "bytes") << r.head;
+    json body = json::parse(r.body, nullptr, false);
+    EXPECT_EQ(body["error"]["code"], "range_not_satisfiable") << r.body;
+    EXPECT_EQ(body["error"]["field"], "Range") << r.body;
+  }
+}
+
+TEST_F(HttpSemanticsTest, SeveralOrMalformedRangesAreIgnored) {
+  const std::string path = FinalCheckpointPath();
+  for (const char* range :
+       {"bytes=0-0,2-2", "bytes=x", "bytes=2-1", "items=0-1", "bytes=0-1,5-2", "bytes=-"}) {
+    RawResponse r =
+        RawExchange(port_, Request("GET", path, std::string("Range: ") + range + "\r\n"));
+    EXPECT_EQ(r.status, 200) << range << "\n" << r.head;
+    EXPECT_EQ(r.body, "400") << range;
+    EXPECT_EQ(Header(r, "Content-Range"), "") << range;
+    EXPECT_EQ(Header(r, "Accept-Ranges"), "bytes") << range;
+  }
+  // Other routes ignore a Range, whatever it holds; their bodies are never cut.
+  for (const char* range : {"bytes=0-1", "bytes=x", "bytes=99999-", "bytes=0-1,2-3"}) {
+    RawResponse r =
+        RawExchange(port_, Request("GET", "/healthz", std::string("Range: ") + range + "\r\n"));
+    EXPECT_EQ(r.status, 200) << range << "\n" << r.head;
+    EXPECT_TRUE(json::parse(r.body, nullptr, false).is_object()) << range << ": " << r.body;
+    RawResponse missing = RawExchange(
+        port_, Request("GET", "/api/v1/jobs/999", std::string("range: ") + range + "\r\n"));
+    EXPECT_EQ(missing.status, 404) << range << "\n" << missing.head;
+    EXPECT_TRUE(json::parse(missing.body, nullptr, false).is_object()) << range;
+  }
+}
+
+}  // namespace
+}  // namespace needlerl::server
