@@ -91,8 +91,11 @@ void Api::DownloadCheckpoint(const httplib::Request& req, httplib::Response& res
         500, "io_error",
         "checkpoint " + std::to_string(id) + ": file '" + row->path + "' cannot be read");
   }
+  // The file's SHA-256 as the JSON listing has it (hex) and as RFC 9530 says (base64).
   res.set_header("X-Checkpoint-Sha256", row->sha256);
-  res.set_header("Digest", "sha-256=" + row->sha256);
+  if (const std::string digest = ReprDigestSha256(row->sha256); !digest.empty()) {
+    res.set_header("Repr-Digest", digest);
+  }
   res.set_header("Accept-Ranges", "bytes");
   // One range of the file (a resumed download), or all of it (see http_semantics.h).
   const RangeRequest range = ParseRange(req.get_header_value(kRangeField), bytes->size());

@@ -1,5 +1,7 @@
 #include "server/http_semantics.h"
 
+#include <openssl/evp.h>
+
 #include <algorithm>
 #include <cctype>
 #include <optional>
@@ -82,6 +84,27 @@ std::string ContentRange(const RangeRequest& range, uint64_t size) {
            std::to_string(size);
   }
   return "bytes */" + std::to_string(size);
+}
+
+std::string ReprDigestSha256(std::string_view hex) {
+  constexpr size_t kBytes = 32;
+  if (hex.size() != 2 * kBytes) return "";
+  unsigned char raw[kBytes];
+  for (size_t i = 0; i < kBytes; ++i) {
+    int byte = 0;
+    for (char c : hex.substr(2 * i, 2)) {
+      const int nibble = c >= '0' && c <= '9'   ? c - '0'
+                         : c >= 'a' && c <= 'f' ? c - 'a' + 10
+                         : c >= 'A' && c <= 'F' ? c - 'A' + 10
+                                                : -1;
+      if (nibble < 0) return "";
+      byte = byte * 16 + nibble;
+    }
+    raw[i] = static_cast<unsigned char>(byte);
+  }
+  unsigned char base64[4 * ((kBytes + 2) / 3) + 1];  // EVP_EncodeBlock ends it with a NUL
+  EVP_EncodeBlock(base64, raw, kBytes);
+  return "sha-256=:" + std::string(reinterpret_cast<const char*>(base64)) + ":";
 }
 
 }  // namespace needlerl::server

@@ -1,4 +1,5 @@
-// The parts of HTTP semantics the API's downloads share: byte ranges (RFC 9110 §14).
+// The parts of HTTP semantics the API's downloads share: byte ranges (RFC 9110 §14) and the
+// Repr-Digest field (RFC 9530).
 //
 // Ranges are served for one range at a time: a Range of several ranges, of another unit or that
 // does not parse is ignored and the whole representation sent, as §14.2 allows ("a server MAY
@@ -34,6 +35,11 @@ RangeRequest ParseRange(std::string_view header, uint64_t size);
 // The Content-Range of an answer to `range`: "bytes first-last/size" for kPartial,
 // "bytes */size" for kUnsatisfiable.
 std::string ContentRange(const RangeRequest& range, uint64_t size);
+
+// The Repr-Digest field value for a SHA-256 given as 64 hex digits: "sha-256=:<base64>:", the
+// base64 of the 32 raw bytes (RFC 9530 §3, an RFC 8941 byte sequence). Empty if `hex` is not one.
+// It digests the whole representation, so a 206 carries the same value as the 200.
+std::string ReprDigestSha256(std::string_view hex);
 
 }  // namespace needlerl::server
 

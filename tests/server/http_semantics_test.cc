@@ -65,6 +65,18 @@ TEST(ParseRangeTest, OneRangeIsServedAndClampedToTheEnd) {
   EXPECT_EQ(ContentRange(ParseRange("bytes=1000-", 1000), 1000), "bytes */1000");
 }
 
+TEST(ReprDigestTest, IsTheBase64OfTheRawSha256) {
+  // Known values: SHA-256 of "abc" and of nothing (FIPS 180-2), base64 as RFC 4648.
+  EXPECT_EQ(ReprDigestSha256(Sha256Hex("abc")),
+            "sha-256=:ungWv48Bz+pBQUDeXa4iI7ADYaOWF3qctBD/YfIAFa0=:");
+  EXPECT_EQ(ReprDigestSha256(Sha256Hex("")),
+            "sha-256=:47DEQpj8HBSa+/TImW+5JCeuQeRkm5NMpJWZG3hSuFU=:");
+  EXPECT_EQ(ReprDigestSha256("BA7816BF8F01CFEA414140DE5DAE2223B00361A396177A9CB410FF61F20015AD"),
+            "sha-256=:ungWv48Bz+pBQUDeXa4iI7ADYaOWF3qctBD/YfIAFa0=:");
+  EXPECT_EQ(ReprDigestSha256("abc"), "");
+  EXPECT_EQ(ReprDigestSha256(std::string(64, 'g')), "");
+}
+
 // A finished prior job of 400 steps: its final checkpoint holds "400".
 class HttpSemanticsTest : public ServerFixture {
  protected:
@@ -72,6 +84,7 @@ class HttpSemanticsTest : public ServerFixture {
     int64_t id = Submit({{"kind", "prior"}, {"config", {{"steps", 400}}}});
     WaitState(id, "succeeded");
     json list = Get("/api/v1/jobs/" + std::to_string(id) + "/checkpoints")["checkpoints"];
+    EXPECT_EQ(list.back()["sha256"], Sha256Hex("400"));  // the listing keeps hex
     return list.back()["url"];
   }
   std::string Request(const std::string& method, const std::string& target,
@@ -97,6 +110,11 @@ TEST_F(HttpSemanticsTest, ACheckpointRangeIs206WithExactlyThoseBytes) {
   EXPECT_EQ(whole->body, "400");
   EXPECT_EQ(whole->get_header_value("Accept-Ranges"), "bytes");
   EXPECT_FALSE(whole->has_header("Content-Range"));
+  // RFC 9530: the raw SHA-256 in base64 as a byte sequence; the listing's hex stays as it was.
+  const std::string digest = "sha-256=:JtIoZj8TqIWSoS0Wz5WHyqsDiLJi1tnxJu1i+TM6ypQ=:";
+  EXPECT_EQ(whole->get_header_value("Repr-Digest"), digest);
+  EXPECT_FALSE(whole->has_header("Digest"));
+  EXPECT_EQ(whole->get_header_value("X-Checkpoint-Sha256"), Sha256Hex("400"));
   struct Case {
     const char* range;
     const char* content_range;
@@ -115,6 +133,7 @@ TEST_F(HttpSemanticsTest, ACheckpointRangeIs206WithExactlyThoseBytes) {
     EXPECT_EQ(part->get_header_value("Accept-Ranges"), "bytes") << c.range;
     // The checksum headers describe the whole file, as in the 200.
     EXPECT_EQ(part->get_header_value("X-Checkpoint-Sha256"), Sha256Hex("400")) << c.range;
+    EXPECT_EQ(part->get_header_value("Repr-Digest"), digest) << c.range;
   }
   // A resumed download (curl -C -): what it had plus the rest is the file.
   auto rest = client_->Get(path, {{"Range", "bytes=2-"}});
