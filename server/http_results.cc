@@ -85,6 +85,11 @@ void Api::DownloadCheckpoint(const httplib::Request& req, httplib::Response& res
   auto row = store_.GetCheckpoint(id);
   if (!row)
     throw ApiError(404, "not_found", "checkpoint " + std::to_string(id) + " does not exist");
+  // A checkpoint's bytes never change: its SHA-256 is a strong validator, checked before the
+  // file is read.
+  const std::string etag = StrongETag(row->sha256);
+  res.set_header("Accept-Ranges", "bytes");
+  if (NotModified(req, res, etag)) return;
   auto bytes = ReadWholeFile(options_.data_dir / row->path);
   if (!bytes) {
     throw ApiError(
@@ -96,15 +101,16 @@ void Api::DownloadCheckpoint(const httplib::Request& req, httplib::Response& res
   if (const std::string digest = ReprDigestSha256(row->sha256); !digest.empty()) {
     res.set_header("Repr-Digest", digest);
   }
-  res.set_header("Accept-Ranges", "bytes");
-  // One range of the file (a resumed download), or all of it (see http_semantics.h).
-  const RangeRequest range = ParseRange(req.get_header_value(kRangeField), bytes->size());
+  // One range of the file (a resumed download), or all of it (see http_semantics.h); with
+  // If-Range, the range only of this very file (a strong match), else all of it.
+  std::string range_field = req.get_header_value(kRangeField);
+  if (req.has_header("If-Range") && req.get_header_value("If-Range") != etag) range_field.clear();
+  const RangeRequest range = ParseRange(range_field, bytes->size());
   if (range.kind == RangeRequest::kUnsatisfiable) {
     res.set_header("Content-Range", ContentRange(range, bytes->size()));
     throw ApiError(416, "range_not_satisfiable",
-                   "Range: \"" + BriefText(req.get_header_value(kRangeField)) +
-                       "\" selects no byte of checkpoint " + std::to_string(id) + " (" +
-                       std::to_string(bytes->size()) + " bytes)",
+                   "Range: \"" + BriefText(range_field) + "\" selects no byte of checkpoint " +
+                       std::to_string(id) + " (" + std::to_string(bytes->size()) + " bytes)",
                    "Range");
   }
   res.set_header("Content-Disposition",

@@ -86,6 +86,30 @@ std::string ContentRange(const RangeRequest& range, uint64_t size) {
   return "bytes */" + std::to_string(size);
 }
 
+std::string StrongETag(std::string_view hex) {
+  std::string tag(1, '"');
+  tag.append(hex).push_back('"');
+  return tag;
+}
+
+bool NoneMatch(std::string_view if_none_match, std::string_view etag) {
+  std::string_view rest = Trim(if_none_match);
+  if (rest == "*") return true;
+  // A list of entity tags: each is W/ (ignored by the weak comparison) and a quoted opaque tag,
+  // which holds no quote.
+  for (;;) {
+    while (!rest.empty() && (rest.front() == ',' || rest.front() == ' ' || rest.front() == '\t')) {
+      rest.remove_prefix(1);
+    }
+    if (rest.substr(0, 2) == "W/") rest.remove_prefix(2);
+    if (rest.empty() || rest.front() != '"') return false;
+    const size_t close = rest.find('"', 1);
+    if (close == std::string_view::npos) return false;
+    if (rest.substr(0, close + 1) == etag) return true;
+    rest.remove_prefix(close + 1);
+  }
+}
+
 std::string ReprDigestSha256(std::string_view hex) {
   constexpr size_t kBytes = 32;
   if (hex.size() != 2 * kBytes) return "";

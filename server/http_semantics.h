@@ -1,5 +1,5 @@
-// The parts of HTTP semantics the API's downloads share: byte ranges (RFC 9110 §14) and the
-// Repr-Digest field (RFC 9530).
+// The parts of HTTP semantics the API's downloads share: byte ranges (RFC 9110 §14), entity tags
+// and If-None-Match (§8.8.3, §13.1.2) and the Repr-Digest field (RFC 9530).
 //
 // Ranges are served for one range at a time: a Range of several ranges, of another unit or that
 // does not parse is ignored and the whole representation sent, as §14.2 allows ("a server MAY
@@ -35,6 +35,14 @@ RangeRequest ParseRange(std::string_view header, uint64_t size);
 // The Content-Range of an answer to `range`: "bytes first-last/size" for kPartial,
 // "bytes */size" for kUnsatisfiable.
 std::string ContentRange(const RangeRequest& range, uint64_t size);
+
+// A strong entity tag, quotes included, for a representation whose content hash is `hex`.
+std::string StrongETag(std::string_view hex);
+
+// Whether an If-None-Match value names `etag` (a quoted strong tag): "*", or a list of entity
+// tags one of which equals it by the weak comparison (a W/ prefix is ignored). A value that does
+// not parse names nothing.
+bool NoneMatch(std::string_view if_none_match, std::string_view etag);
 
 // The Repr-Digest field value for a SHA-256 given as 64 hex digits: "sha-256=:<base64>:", the
 // base64 of the 32 raw bytes (RFC 9530 §3, an RFC 8941 byte sequence). Empty if `hex` is not one.

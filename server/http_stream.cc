@@ -189,10 +189,29 @@ constexpr const char* kPlaceholder =
     "The API is at <code>/api/v1</code>; see <a href=\"api/v1/info\">/api/v1/info</a>.</p>"
     "</body></html>";
 
-}  // namespace
+// A static body with its validator. No URL under web/ carries a content hash (there is no build
+// step), so no file may be used from a cache without asking: Cache-Control no-cache, with a
+// strong ETag (the content's SHA-256) that turns asking into a 304 without a body. The body goes
+// out as it is: httplib compresses a plain body on the fly (then one ETag would name two byte
+// sequences, and at brotli's slowest quality three.js took seconds); a body from a sized content
+// provider it leaves alone.
+void SendStatic(const httplib::Request& req, httplib::Response& res, std::string bytes,
+                const std::string& type) {
+  res.set_header("Cache-Control", "no-cache");
+  if (NotModified(req, res, StrongETag(Sha256Hex(bytes)))) return;
+  res.status = 200;
+  if (bytes.empty()) {
+    res.set_content("", type.c_str());
+    return;
+  }
+  auto body = std::make_shared<std::string>(std::move(bytes));
+  res.set_content_provider(body->size(), type.c_str(),
+                           [body](size_t offset, size_t length, httplib::DataSink& sink) {
+                             return sink.write(body->data() + offset, length);
+                           });
+}
 
-// Static files larger than this are sent uncompressed (see Api::Static).
-constexpr size_t kCompressMaxBytes = 64 * 1024;
+}  // namespace
 
 void Api::Static(const httplib::Request& req, httplib::Response& res) {
   // The decoded path must stay inside web/: no "..", no backslashes or NULs, and the resolved
@@ -214,26 +233,11 @@ void Api::Static(const httplib::Request& req, httplib::Response& res) {
   if (fs::is_directory(file, ec)) file /= "index.html";
   auto bytes = fs::is_regular_file(file, ec) ? ReadWholeFile(file) : std::nullopt;
   if (!bytes) {
-    if (rel == "index.html") {
-      res.status = 200;
-      res.set_content(kPlaceholder, "text/html; charset=utf-8");
-      return;
-    }
-    throw ApiError(404, "not_found", "no file " + BriefText(path));
+    if (rel != "index.html") throw ApiError(404, "not_found", "no file " + BriefText(path));
+    bytes = kPlaceholder;  // the dashboard is not installed
+    file = "index.html";
   }
-  res.status = 200;
-  res.set_header("Cache-Control", "no-cache");
-  if (bytes->size() <= kCompressMaxBytes) {
-    res.set_content(std::move(*bytes), ContentType(file).c_str());
-    return;
-  }
-  // httplib compresses a plain body at brotli's slowest quality on every request (seconds for
-  // three.js); a body from a sized content provider is sent as it is.
-  auto body = std::make_shared<std::string>(std::move(*bytes));
-  res.set_content_provider(body->size(), ContentType(file).c_str(),
-                           [body](size_t offset, size_t length, httplib::DataSink& sink) {
-                             return sink.write(body->data() + offset, length);
-                           });
+  SendStatic(req, res, std::move(*bytes), ContentType(file));
 }
 
 }  // namespace needlerl::server

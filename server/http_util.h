@@ -1,4 +1,5 @@
-// Small helpers shared by the API's route files: JSON responses, path ids, query integers.
+// Small helpers shared by the API's route files: JSON responses, path ids, query integers,
+// entity tags.
 // Internal to server/; include only from .cc files that already use httplib.
 #ifndef NEEDLERL_SERVER_HTTP_UTIL_H_
 #define NEEDLERL_SERVER_HTTP_UTIL_H_
@@ -12,6 +13,7 @@
 #include <nlohmann/json.hpp>
 
 #include "server/http_api.h"
+#include "server/http_semantics.h"
 #include "server/json_body.h"
 
 namespace needlerl::server {
@@ -19,6 +21,17 @@ namespace needlerl::server {
 inline void SendJson(httplib::Response& res, int status, const nlohmann::json& body) {
   res.status = status;
   res.set_content(SafeDump(body), "application/json");
+}
+
+// Sets `etag` on the response; when the request's If-None-Match names it, also makes the
+// response a 304 without a body and returns true (the caller then adds nothing more).
+inline bool NotModified(const httplib::Request& req, httplib::Response& res,
+                        const std::string& etag) {
+  res.set_header("ETag", etag);
+  if (!req.has_header("If-None-Match") || !NoneMatch(req.get_header_value("If-None-Match"), etag))
+    return false;
+  res.status = 304;
+  return true;
 }
 
 // The first capture of the route's pattern as an id.

@@ -2,7 +2,9 @@
 // tags and 304, 405 with Allow. The parsers alone, then against a real server on a free port.
 #include <httplib.h>
 
+#include <fstream>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <gtest/gtest.h>
@@ -75,6 +77,27 @@ TEST(ReprDigestTest, IsTheBase64OfTheRawSha256) {
             "sha-256=:ungWv48Bz+pBQUDeXa4iI7ADYaOWF3qctBD/YfIAFa0=:");
   EXPECT_EQ(ReprDigestSha256("abc"), "");
   EXPECT_EQ(ReprDigestSha256(std::string(64, 'g')), "");
+}
+
+TEST(NoneMatchTest, ComparesEntityTagsWeakly) {
+  const std::string etag = StrongETag("abc");
+  EXPECT_EQ(etag, "\"abc\"");
+  for (const char* hit :
+       {"\"abc\"", "W/\"abc\"", "\"x\", \"abc\"", "\"x\",W/\"abc\"", "*", " * ", " \"abc\" "}) {
+    EXPECT_TRUE(NoneMatch(hit, etag)) << hit;
+  }
+  for (const char* miss :
+       {"", "\"abcd\"", "\"ab\"", "abc", "\"abc", "W/abc", "\"x\" y, \"abc\"", "\"\""}) {
+    EXPECT_FALSE(NoneMatch(miss, etag)) << miss;
+  }
+}
+
+// The entity tag a content hash gives: the hex SHA-256 of `content`, quoted.
+std::string HashTag(const std::string& content) {
+  std::string tag = "\"";
+  tag += Sha256Hex(content);
+  tag += '"';
+  return tag;
 }
 
 // A finished prior job of 400 steps: its final checkpoint holds "400".
@@ -186,6 +209,68 @@ TEST_F(HttpSemanticsTest, SeveralOrMalformedRangesAreIgnored) {
     EXPECT_EQ(missing.status, 404) << range << "\n" << missing.head;
     EXPECT_TRUE(json::parse(missing.body, nullptr, false).is_object()) << range;
   }
+}
+
+TEST_F(HttpSemanticsTest, ACheckpointHasAStrongETagAndIfNoneMatchIs304) {
+  const std::string path = FinalCheckpointPath();
+  const std::string etag = HashTag("400");
+  auto whole = client_->Get(path);
+  ASSERT_TRUE(whole);
+  EXPECT_EQ(whole->get_header_value("ETag"), etag);
+  for (const std::string& match : {etag, "W/" + etag, "\"other\", " + etag, std::string("*")}) {
+    // (before Range: a cache that has the file needs no part of it)
+    RawResponse r = RawExchange(
+        port_, Request("GET", path, "If-None-Match: " + match + "\r\nRange: bytes=0-0\r\n"));
+    EXPECT_EQ(r.status, 304) << match << "\n" << r.head;
+    EXPECT_EQ(r.body, "") << match;
+    EXPECT_EQ(Header(r, "ETag"), etag) << r.head;
+  }
+  auto changed = client_->Get(path, {{"If-None-Match", HashTag("401")}});
+  EXPECT_EQ(changed->status, 200);
+  EXPECT_EQ(changed->body, "400");
+  // If-Range: the range only of this very file, else all of it.
+  auto same = client_->Get(path, {{"Range", "bytes=1-"}, {"If-Range", etag}});
+  EXPECT_EQ(same->status, 206);
+  EXPECT_EQ(same->body, "00");
+  for (const char* other : {"\"other\"", "W/\"x\"", "Tue, 15 Nov 1994 08:12:31 GMT"}) {
+    auto all = client_->Get(path, {{"Range", "bytes=1-"}, {"If-Range", other}});
+    EXPECT_EQ(all->status, 200) << other;
+    EXPECT_EQ(all->body, "400") << other;
+  }
+}
+
+TEST_F(HttpSemanticsTest, StaticFilesAreRevalidatedByTheirContentHash) {
+  const std::string small = "console.log(1);", large(100 * 1024, 'x');
+  std::ofstream(dir_ / "web" / "app.js") << small;
+  std::ofstream(dir_ / "web" / "three.js") << large;
+  for (auto [target, content] :
+       std::vector<std::pair<std::string, std::string>>{{"/app.js", small}, {"/three.js", large}}) {
+    RawResponse first = RawExchange(port_, Request("GET", target, "Accept-Encoding: gzip, br\r\n"));
+    EXPECT_EQ(first.status, 200) << target;
+    const std::string etag = HashTag(content);
+    EXPECT_EQ(Header(first, "ETag"), etag) << first.head;
+    EXPECT_EQ(Header(first, "Cache-Control"), "no-cache") << first.head;
+    // The body as it is, so that the strong tag names the bytes sent.
+    EXPECT_EQ(Header(first, "Content-Encoding"), "") << first.head;
+    EXPECT_EQ(first.body, content) << target;
+    RawResponse again =
+        RawExchange(port_, Request("GET", target, "If-None-Match: " + etag + "\r\n"));
+    EXPECT_EQ(again.status, 304) << target << "\n" << again.head;
+    EXPECT_EQ(again.body, "");
+    EXPECT_EQ(Header(again, "ETag"), etag);
+    EXPECT_EQ(Header(again, "Cache-Control"), "no-cache");
+  }
+  // A changed file has a new tag; the old one no longer matches.
+  const std::string old_etag = HashTag(small);
+  std::ofstream(dir_ / "web" / "app.js") << "console.log(2);";
+  auto changed = client_->Get("/app.js", {{"If-None-Match", old_etag}});
+  EXPECT_EQ(changed->status, 200);
+  EXPECT_EQ(changed->body, "console.log(2);");
+  EXPECT_EQ(changed->get_header_value("ETag"), HashTag("console.log(2);"));
+  // The placeholder page too.
+  auto page = client_->Get("/");
+  auto cached = client_->Get("/", {{"If-None-Match", page->get_header_value("ETag")}});
+  EXPECT_EQ(cached->status, 304);
 }
 
 }  // namespace
