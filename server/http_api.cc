@@ -6,6 +6,8 @@
 #include <filesystem>
 #include <iostream>
 #include <optional>
+#include <regex>
+#include <set>
 #include <string>
 #include <utility>
 #include <vector>
@@ -55,7 +57,8 @@ bool PreRoute(const GuardOptions& guard, const httplib::Request& req, httplib::R
     // An --allow-origin page reads the answers and may send JSON (after a preflight).
     res.set_header("Access-Control-Allow-Origin", origin);
     res.set_header("Vary", "Origin");
-    if (req.method == "OPTIONS") {
+    // A preflight is answered here; any other OPTIONS is routed (and refused, 405).
+    if (req.method == "OPTIONS" && req.has_header("Access-Control-Request-Method")) {
       res.set_header("Access-Control-Allow-Methods", "GET, POST, DELETE");
       res.set_header("Access-Control-Allow-Headers",
                      "Authorization, Content-Type, Idempotency-Key, Last-Event-ID");
@@ -101,15 +104,8 @@ void LastResort(const httplib::Request& req, httplib::Response& res, std::except
 Api::Api(Store& store, JobRunner& runner, Executor* workers, ApiOptions options)
     : store_(store), runner_(runner), workers_(workers), options_(std::move(options)) {}
 
-void Api::Register(httplib::Server& server) {
-  struct Route {
-    const char* method;
-    const char* pattern;
-    Handler handler;
-    bool upload = false;  // the body may be up to upload_limit instead of body_limit
-  };
-  // The whole API, in one place.
-  static const Route kRoutes[] = {
+const std::vector<Api::Route>& Api::Routes() {
+  static const std::vector<Route> kRoutes = {
       {"POST", "/api/v1/jobs", &Api::SubmitJob},
       {"GET", "/api/v1/jobs", &Api::ListJobs},
       {"GET", R"(/api/v1/jobs/(\d+))", &Api::GetJob},
@@ -132,21 +128,56 @@ void Api::Register(httplib::Server& server) {
       {"POST", R"(/api/v1/work/(\d+)/finish)", &Api::WorkFinish},
       {"GET", "/healthz", &Api::Health},
       {"GET", "/metrics", &Api::Prometheus},
-      {"GET", "/api/.*", &Api::NotFound},
-      {"POST", "/.*", &Api::NotFound},
-      {"DELETE", "/.*", &Api::NotFound},
+      {"GET", "/api/.*", &Api::NoRoute},
       {"GET", "/.*", &Api::Static},
+      // Whatever the routes above do not serve, for every method httplib dispatches.
+      {"POST", "/.*", &Api::NoRoute},
+      {"PUT", "/.*", &Api::NoRoute},
+      {"PATCH", "/.*", &Api::NoRoute},
+      {"DELETE", "/.*", &Api::NoRoute},
+      {"OPTIONS", "/.*", &Api::NoRoute},
   };
-  for (const Route& route : kRoutes) {
+  return kRoutes;
+}
+
+std::string Api::AllowedMethods(const std::string& path) {
+  static const std::vector<Route>& routes = Routes();
+  static const std::vector<std::regex> patterns = [] {
+    std::vector<std::regex> out;
+    for (const Route& route : routes) out.emplace_back(route.pattern);
+    return out;
+  }();
+  // As httplib dispatches: per method, the first route whose pattern matches the whole path.
+  std::set<std::string> decided, allowed;
+  for (size_t i = 0; i < routes.size(); ++i) {
+    if (decided.count(routes[i].method) || !std::regex_match(path, patterns[i])) continue;
+    decided.insert(routes[i].method);
+    if (routes[i].handler != &Api::NoRoute) allowed.insert(routes[i].method);
+  }
+  std::string allow;
+  for (const char* method : {"GET", "HEAD", "POST", "PUT", "PATCH", "DELETE"}) {
+    // httplib serves HEAD with the GET route.
+    if (!allowed.count(std::string(method) == "HEAD" ? "GET" : method)) continue;
+    if (!allow.empty()) allow += ", ";
+    allow += method;
+  }
+  return allow;
+}
+
+void Api::Register(httplib::Server& server) {
+  for (const Route& route : Routes()) {
     size_t limit = route.upload ? options_.upload_limit : options_.body_limit;
     auto handler = [this, h = route.handler, limit](const httplib::Request& req,
                                                     httplib::Response& res) {
       Wrap(h, limit, req, res);
     };
-    std::string method = route.method;
+    const std::string method = route.method;
     if (method == "GET") server.Get(route.pattern, handler);
     if (method == "POST") server.Post(route.pattern, handler);
+    if (method == "PUT") server.Put(route.pattern, handler);
+    if (method == "PATCH") server.Patch(route.pattern, handler);
     if (method == "DELETE") server.Delete(route.pattern, handler);
+    if (method == "OPTIONS") server.Options(route.pattern, handler);
   }
   // httplib's own limit is the larger one; CheckRequest and Wrap hold each route to its own.
   server.set_payload_max_length(std::max(options_.body_limit, options_.upload_limit));
@@ -400,8 +431,14 @@ void Api::DeleteJob(const httplib::Request& req, httplib::Response& res) {
   res.status = 204;
 }
 
-void Api::NotFound(const httplib::Request& req, httplib::Response&) {
-  throw ApiError(404, "not_found", "no route for " + req.method + " " + BriefText(req.path));
+void Api::NoRoute(const httplib::Request& req, httplib::Response& res) {
+  const std::string allow = AllowedMethods(req.path);
+  if (allow.empty()) {
+    throw ApiError(404, "not_found", "no route for " + req.method + " " + BriefText(req.path));
+  }
+  res.set_header("Allow", allow);
+  throw ApiError(405, "method_not_allowed",
+                 req.method + " is not a method of " + BriefText(req.path) + "; it has " + allow);
 }
 
 }  // namespace needlerl::server

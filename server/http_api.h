@@ -1,8 +1,10 @@
 // The HTTP API under /api/v1, /healthz, /metrics and the static dashboard from web/.
 //
-// Every route is registered in one table (Api::Register); every handler runs inside one wrapper
+// Every route is registered in one table (Api::Routes); every handler runs inside one wrapper
 // that maps exceptions to a status and the shared error body
 //   {"error": {"code": "...", "message": "...", "field": "..."}}.
+// A path that some route serves, asked with a method none does, is 405 with an Allow header
+// naming the methods that are (HEAD wherever GET is; OPTIONS only as a CORS preflight).
 // With a token configured, every /api request needs "Authorization: Bearer <token>".
 //
 // Thread safety: an Api serves concurrent requests (httplib's thread pool); its state is the
@@ -79,6 +81,17 @@ class Api {
 
  private:
   using Handler = void (Api::*)(const httplib::Request&, httplib::Response&);
+  struct Route {
+    const char* method;
+    const char* pattern;
+    Handler handler;
+    bool upload = false;  // the body may be up to upload_limit instead of body_limit
+  };
+  // The whole API: for each method httplib takes the first route whose pattern matches.
+  static const std::vector<Route>& Routes();
+  // The methods with a route for `path` other than NoRoute, as an Allow value ("GET, HEAD,
+  // POST"); empty when there is none.
+  static std::string AllowedMethods(const std::string& path);
   void Wrap(Handler handler, size_t body_limit, const httplib::Request& req,
             httplib::Response& res);
 
@@ -98,7 +111,8 @@ class Api {
   void Health(const httplib::Request& req, httplib::Response& res);
   void Prometheus(const httplib::Request& req, httplib::Response& res);
   void Static(const httplib::Request& req, httplib::Response& res);
-  void NotFound(const httplib::Request& req, httplib::Response& res);
+  // What no route serves: 405 with Allow when another method of the path has a route, else 404.
+  void NoRoute(const httplib::Request& req, httplib::Response& res);
 
   // The batch step's routes under /api/v1/work/{id}/ (http_work.cc).
   void WorkStart(const httplib::Request& req, httplib::Response& res);

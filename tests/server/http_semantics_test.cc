@@ -273,5 +273,74 @@ TEST_F(HttpSemanticsTest, StaticFilesAreRevalidatedByTheirContentHash) {
   EXPECT_EQ(cached->status, 304);
 }
 
+TEST_F(HttpSemanticsTest, AWrongMethodOnAKnownPathIs405WithAllow) {
+  int64_t id = Submit({{"kind", "prior"}, {"config", {{"steps", 5}}}});
+  const std::string job = "/api/v1/jobs/" + std::to_string(id);
+  struct Case {
+    std::string method, target, allow;
+  };
+  const std::vector<Case> cases = {
+      {"PUT", "/api/v1/jobs", "GET, HEAD, POST"},
+      {"PATCH", "/api/v1/jobs", "GET, HEAD, POST"},
+      {"DELETE", "/api/v1/jobs", "GET, HEAD, POST"},
+      {"OPTIONS", "/api/v1/jobs", "GET, HEAD, POST"},
+      {"PUT", job, "GET, HEAD, DELETE"},
+      {"PATCH", job, "GET, HEAD, DELETE"},
+      {"POST", job, "GET, HEAD, DELETE"},
+      {"GET", job + "/cancel", "POST"},
+      {"HEAD", job + "/retry", "POST"},
+      {"DELETE", "/api/v1/checkpoints/1", "GET, HEAD"},
+      {"PUT", "/api/v1/work/1/episode-log", "GET, HEAD, POST"},
+      {"POST", "/healthz", "GET, HEAD"},
+      {"OPTIONS", "/metrics", "GET, HEAD"},
+      {"PUT", "/index.html", "GET, HEAD"},  // the dashboard's files
+  };
+  for (const Case& c : cases) {
+    RawResponse r = RawExchange(port_, Request(c.method, c.target));
+    EXPECT_EQ(r.status, 405) << c.method << " " << c.target << "\n" << r.head;
+    EXPECT_EQ(Header(r, "Allow"), c.allow) << c.method << " " << c.target;
+    if (c.method == "HEAD") continue;
+    json body = json::parse(r.body, nullptr, false);
+    EXPECT_EQ(body["error"]["code"], "method_not_allowed") << r.body;
+    EXPECT_NE(body["error"]["message"].get<std::string>().find(c.allow), std::string::npos)
+        << r.body;
+  }
+  // With a JSON body the answer is the same, and the connection serves the next request.
+  int fd = RawConnect(port_);
+  ASSERT_TRUE(RawSend(
+      fd, Request("PUT", job, "Content-Type: application/json\r\nContent-Length: 2\r\n") + "{}"));
+  EXPECT_EQ(RawRead(fd, std::chrono::seconds(10)).status, 405);
+  ASSERT_TRUE(RawSend(fd, Request("GET", job)));
+  EXPECT_EQ(RawRead(fd, std::chrono::seconds(10)).status, 200);
+  ::close(fd);
+  // A path no route serves stays 404 whatever the method.
+  for (const char* method : {"GET", "PUT", "PATCH", "DELETE", "OPTIONS", "POST"}) {
+    RawResponse r = RawExchange(port_, Request(method, "/api/v1/nothing"));
+    EXPECT_EQ(r.status, 404) << method << "\n" << r.head;
+    EXPECT_EQ(Header(r, "Allow"), "") << method;
+  }
+}
+
+class CorsMethodsTest : public HttpSemanticsTest {
+  void ConfigureApi(ApiOptions& options) override {
+    options.allowed_origins = {"http://tools.example:3000"};
+  }
+};
+
+TEST_F(CorsMethodsTest, OnlyAPreflightOptionsIsAnswered) {
+  const std::string origin = "Origin: http://tools.example:3000\r\n";
+  RawResponse preflight = RawExchange(
+      port_,
+      Request("OPTIONS", "/api/v1/jobs", origin + "Access-Control-Request-Method: POST\r\n"));
+  EXPECT_EQ(preflight.status, 204) << preflight.head;
+  EXPECT_EQ(Header(preflight, "Access-Control-Allow-Origin"), "http://tools.example:3000");
+  EXPECT_EQ(Header(preflight, "Access-Control-Allow-Methods"), "GET, POST, DELETE");
+  // From the same origin, an OPTIONS that is no preflight is a method the path lacks.
+  RawResponse plain = RawExchange(port_, Request("OPTIONS", "/api/v1/jobs", origin));
+  EXPECT_EQ(plain.status, 405) << plain.head;
+  EXPECT_EQ(Header(plain, "Allow"), "GET, HEAD, POST");
+  EXPECT_EQ(Header(plain, "Access-Control-Allow-Origin"), "http://tools.example:3000");
+}
+
 }  // namespace
 }  // namespace needlerl::server
