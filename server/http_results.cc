@@ -14,6 +14,8 @@
 #include "server/executor.h"
 #include "server/files.h"
 #include "server/http_api.h"
+#include "server/http_semantics.h"
+#include "server/http_server.h"
 #include "server/http_util.h"
 #include "server/report.h"
 #include "sim/env.h"
@@ -83,18 +85,43 @@ void Api::DownloadCheckpoint(const httplib::Request& req, httplib::Response& res
   auto row = store_.GetCheckpoint(id);
   if (!row)
     throw ApiError(404, "not_found", "checkpoint " + std::to_string(id) + " does not exist");
+  // A checkpoint's bytes never change: its SHA-256 is a strong validator, checked before the
+  // file is read.
+  const std::string etag = StrongETag(row->sha256);
+  res.set_header("Accept-Ranges", "bytes");
+  if (NotModified(req, res, etag)) return;
   auto bytes = ReadWholeFile(options_.data_dir / row->path);
   if (!bytes) {
     throw ApiError(
         500, "io_error",
         "checkpoint " + std::to_string(id) + ": file '" + row->path + "' cannot be read");
   }
+  // The file's SHA-256 as the JSON listing has it (hex) and as RFC 9530 says (base64).
   res.set_header("X-Checkpoint-Sha256", row->sha256);
-  res.set_header("Digest", "sha-256=" + row->sha256);
+  if (const std::string digest = ReprDigestSha256(row->sha256); !digest.empty()) {
+    res.set_header("Repr-Digest", digest);
+  }
+  // One range of the file (a resumed download), or all of it (see http_semantics.h); with
+  // If-Range, the range only of this very file (a strong match), else all of it.
+  std::string range_field = req.get_header_value(kRangeField);
+  if (req.has_header("If-Range") && req.get_header_value("If-Range") != etag) range_field.clear();
+  const RangeRequest range = ParseRange(range_field, bytes->size());
+  if (range.kind == RangeRequest::kUnsatisfiable) {
+    res.set_header("Content-Range", ContentRange(range, bytes->size()));
+    throw ApiError(416, "range_not_satisfiable",
+                   "Range: \"" + BriefText(range_field) + "\" selects no byte of checkpoint " +
+                       std::to_string(id) + " (" + std::to_string(bytes->size()) + " bytes)",
+                   "Range");
+  }
   res.set_header("Content-Disposition",
                  "attachment; filename=\"needlerl-job" + std::to_string(row->job_id) + "-step" +
                      std::to_string(row->step) + "-" + row->kind + ".ckpt\"");
   res.status = 200;
+  if (range.kind == RangeRequest::kPartial) {
+    res.status = 206;
+    res.set_header("Content-Range", ContentRange(range, bytes->size()));
+    *bytes = bytes->substr(range.first, range.last - range.first + 1);
+  }
   res.set_content(std::move(*bytes), "application/octet-stream");
 }
 

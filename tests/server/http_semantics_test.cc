@@ -1,0 +1,346 @@
+// HTTP semantics of the API (issue 20): byte ranges on checkpoint downloads, Repr-Digest, entity
+// tags and 304, 405 with Allow. The parsers alone, then against a real server on a free port.
+#include <httplib.h>
+
+#include <fstream>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include "server/files.h"
+#include "server/http_semantics.h"
+#include "tests/server/raw_http.h"
+#include "tests/server/server_fixture.h"
+
+namespace needlerl::server {
+namespace {
+
+using nlohmann::json;
+
+TEST(ParseRangeTest, OneRangeIsServedAndClampedToTheEnd) {
+  struct Case {
+    const char* header;
+    RangeRequest::Kind kind;
+    uint64_t first = 0, last = 0;
+  };
+  const std::vector<Case> cases = {
+      {"bytes=0-99", RangeRequest::kPartial, 0, 99},
+      {"bytes=100-199", RangeRequest::kPartial, 100, 199},
+      {"bytes=900-5000", RangeRequest::kPartial, 900, 999},  // last clamped to the end
+      {"bytes=999-999", RangeRequest::kPartial, 999, 999},
+      {"bytes=500-", RangeRequest::kPartial, 500, 999},
+      {"bytes=-10", RangeRequest::kPartial, 990, 999},
+      {"bytes=-5000", RangeRequest::kPartial, 0, 999},  // a suffix longer than the file: all
+      {"Bytes=1-2", RangeRequest::kPartial, 1, 2},      // the unit in any case
+      {" bytes=1-2,", RangeRequest::kPartial, 1, 2},    // empty list elements are skipped
+      {"bytes=0-99999999999999999999999", RangeRequest::kPartial, 0, 999},
+      {"bytes=1000-", RangeRequest::kUnsatisfiable},
+      {"bytes=1000-2000", RangeRequest::kUnsatisfiable},
+      {"bytes=99999999999999999999999-", RangeRequest::kUnsatisfiable},
+      {"bytes=-0", RangeRequest::kUnsatisfiable},
+      // Ignored: absent, several ranges, malformed, invalid (first > last), another unit.
+      {"", RangeRequest::kWhole},
+      {"bytes=0-1,5-6", RangeRequest::kWhole},
+      {"bytes=0-1, 2000-", RangeRequest::kWhole},
+      {"bytes=x", RangeRequest::kWhole},
+      {"bytes=", RangeRequest::kWhole},
+      {"bytes=-", RangeRequest::kWhole},
+      {"bytes=5-2", RangeRequest::kWhole},
+      {"bytes=1 - 2", RangeRequest::kWhole},
+      {"bytes=+1-2", RangeRequest::kWhole},
+      {"bytes 0-1", RangeRequest::kWhole},
+      {"items=0-1", RangeRequest::kWhole},
+  };
+  for (const Case& c : cases) {
+    RangeRequest r = ParseRange(c.header, 1000);
+    EXPECT_EQ(r.kind, c.kind) << c.header;
+    if (c.kind != RangeRequest::kPartial) continue;
+    EXPECT_EQ(r.first, c.first) << c.header;
+    EXPECT_EQ(r.last, c.last) << c.header;
+  }
+  EXPECT_EQ(ParseRange("bytes=-1", 0).kind, RangeRequest::kUnsatisfiable);
+  EXPECT_EQ(ParseRange("bytes=0-", 0).kind, RangeRequest::kUnsatisfiable);
+  EXPECT_EQ(ContentRange(ParseRange("bytes=900-5000", 1000), 1000), "bytes 900-999/1000");
+  EXPECT_EQ(ContentRange(ParseRange("bytes=1000-", 1000), 1000), "bytes */1000");
+}
+
+TEST(ReprDigestTest, IsTheBase64OfTheRawSha256) {
+  // Known values: SHA-256 of "abc" and of nothing (FIPS 180-2), base64 as RFC 4648.
+  EXPECT_EQ(ReprDigestSha256(Sha256Hex("abc")),
+            "sha-256=:ungWv48Bz+pBQUDeXa4iI7ADYaOWF3qctBD/YfIAFa0=:");
+  EXPECT_EQ(ReprDigestSha256(Sha256Hex("")),
+            "sha-256=:47DEQpj8HBSa+/TImW+5JCeuQeRkm5NMpJWZG3hSuFU=:");
+  EXPECT_EQ(ReprDigestSha256("BA7816BF8F01CFEA414140DE5DAE2223B00361A396177A9CB410FF61F20015AD"),
+            "sha-256=:ungWv48Bz+pBQUDeXa4iI7ADYaOWF3qctBD/YfIAFa0=:");
+  EXPECT_EQ(ReprDigestSha256("abc"), "");
+  EXPECT_EQ(ReprDigestSha256(std::string(64, 'g')), "");
+}
+
+TEST(NoneMatchTest, ComparesEntityTagsWeakly) {
+  const std::string etag = StrongETag("abc");
+  EXPECT_EQ(etag, "\"abc\"");
+  for (const char* hit :
+       {"\"abc\"", "W/\"abc\"", "\"x\", \"abc\"", "\"x\",W/\"abc\"", "*", " * ", " \"abc\" "}) {
+    EXPECT_TRUE(NoneMatch(hit, etag)) << hit;
+  }
+  for (const char* miss :
+       {"", "\"abcd\"", "\"ab\"", "abc", "\"abc", "W/abc", "\"x\" y, \"abc\"", "\"\""}) {
+    EXPECT_FALSE(NoneMatch(miss, etag)) << miss;
+  }
+}
+
+// The entity tag a content hash gives: the hex SHA-256 of `content`, quoted.
+std::string HashTag(const std::string& content) {
+  std::string tag = "\"";
+  tag += Sha256Hex(content);
+  tag += '"';
+  return tag;
+}
+
+// A finished prior job of 400 steps: its final checkpoint holds "400".
+class HttpSemanticsTest : public ServerFixture {
+ protected:
+  std::string FinalCheckpointPath() {
+    int64_t id = Submit({{"kind", "prior"}, {"config", {{"steps", 400}}}});
+    WaitState(id, "succeeded");
+    json list = Get("/api/v1/jobs/" + std::to_string(id) + "/checkpoints")["checkpoints"];
+    EXPECT_EQ(list.back()["sha256"], Sha256Hex("400"));  // the listing keeps hex
+    return list.back()["url"];
+  }
+  std::string Request(const std::string& method, const std::string& target,
+                      const std::string& headers = "") {
+    return method + " " + target + " HTTP/1.1\r\nHost: 127.0.0.1:" + std::to_string(port_) +
+           "\r\nAuthorization: Bearer " + kToken + "\r\n" + headers + "\r\n";
+  }
+  // The value of header `name` in a raw response head ("" when absent).
+  static std::string Header(const RawResponse& r, const std::string& name) {
+    const std::string key = "\r\n" + name + ": ";
+    size_t at = r.head.find(key);
+    if (at == std::string::npos) return "";
+    at += key.size();
+    return r.head.substr(at, r.head.find("\r\n", at) - at);
+  }
+};
+
+TEST_F(HttpSemanticsTest, ACheckpointRangeIs206WithExactlyThoseBytes) {
+  const std::string path = FinalCheckpointPath();
+  auto whole = client_->Get(path);
+  ASSERT_TRUE(whole);
+  EXPECT_EQ(whole->status, 200);
+  EXPECT_EQ(whole->body, "400");
+  EXPECT_EQ(whole->get_header_value("Accept-Ranges"), "bytes");
+  EXPECT_FALSE(whole->has_header("Content-Range"));
+  // RFC 9530: the raw SHA-256 in base64 as a byte sequence; the listing's hex stays as it was.
+  const std::string digest = "sha-256=:JtIoZj8TqIWSoS0Wz5WHyqsDiLJi1tnxJu1i+TM6ypQ=:";
+  EXPECT_EQ(whole->get_header_value("Repr-Digest"), digest);
+  EXPECT_FALSE(whole->has_header("Digest"));
+  EXPECT_EQ(whole->get_header_value("X-Checkpoint-Sha256"), Sha256Hex("400"));
+  struct Case {
+    const char* range;
+    const char* content_range;
+    const char* body;
+  };
+  for (const Case& c : std::vector<Case>{{"bytes=0-1", "bytes 0-1/3", "40"},
+                                         {"bytes=1-", "bytes 1-2/3", "00"},
+                                         {"bytes=-1", "bytes 2-2/3", "0"},
+                                         {"bytes=1-99", "bytes 1-2/3", "00"},
+                                         {"bytes=-99", "bytes 0-2/3", "400"}}) {
+    auto part = client_->Get(path, {{"Range", c.range}});
+    ASSERT_TRUE(part) << c.range;
+    EXPECT_EQ(part->status, 206) << c.range;
+    EXPECT_EQ(part->get_header_value("Content-Range"), c.content_range) << c.range;
+    EXPECT_EQ(part->body, c.body) << c.range;
+    EXPECT_EQ(part->get_header_value("Accept-Ranges"), "bytes") << c.range;
+    // The checksum headers describe the whole file, as in the 200.
+    EXPECT_EQ(part->get_header_value("X-Checkpoint-Sha256"), Sha256Hex("400")) << c.range;
+    EXPECT_EQ(part->get_header_value("Repr-Digest"), digest) << c.range;
+  }
+  // A resumed download (curl -C -): what it had plus the rest is the file.
+  auto rest = client_->Get(path, {{"Range", "bytes=2-"}});
+  EXPECT_EQ(std::string("40") + rest->body, whole->body);
+  // The field's name in any case, on each request of a kept-alive connection.
+  int fd = RawConnect(port_);
+  for (auto [field, body] : std::vector<std::pair<std::string, std::string>>{
+           {"RANGE: bytes=0-0", "4"}, {"range: bytes=1-1", "0"}, {"Range:bytes=0-1", "40"}}) {
+    ASSERT_TRUE(RawSend(fd, Request("GET", path, field + "\r\n")));
+    RawResponse r = RawRead(fd, std::chrono::seconds(10));
+    EXPECT_EQ(r.status, 206) << field << "\n" << r.head;
+    EXPECT_EQ(r.body, body) << field;
+  }
+  ::close(fd);
+}
+
+TEST_F(HttpSemanticsTest, AnUnsatisfiableRangeIs416WithTheSize) {
+  const std::string path = FinalCheckpointPath();
+  for (const char* range : {"bytes=3-", "bytes=3-10", "bytes=-0"}) {
+    RawResponse r =
+        RawExchange(port_, Request("GET", path, std::string("Range: ") + range + "\r\n"));
+    EXPECT_EQ(r.status, 416) << range << "\n" << r.head;
+    EXPECT_EQ(Header(r, "Content-Range"), "bytes */3") << r.head;
+    EXPECT_EQ(Header(r, "Accept-Ranges"), "bytes") << r.head;
+    json body = json::parse(r.body, nullptr, false);
+    EXPECT_EQ(body["error"]["code"], "range_not_satisfiable") << r.body;
+    EXPECT_EQ(body["error"]["field"], "Range") << r.body;
+  }
+}
+
+TEST_F(HttpSemanticsTest, SeveralOrMalformedRangesAreIgnored) {
+  const std::string path = FinalCheckpointPath();
+  for (const char* range :
+       {"bytes=0-0,2-2", "bytes=x", "bytes=2-1", "items=0-1", "bytes=0-1,5-2", "bytes=-"}) {
+    RawResponse r =
+        RawExchange(port_, Request("GET", path, std::string("Range: ") + range + "\r\n"));
+    EXPECT_EQ(r.status, 200) << range << "\n" << r.head;
+    EXPECT_EQ(r.body, "400") << range;
+    EXPECT_EQ(Header(r, "Content-Range"), "") << range;
+    EXPECT_EQ(Header(r, "Accept-Ranges"), "bytes") << range;
+  }
+  // Other routes ignore a Range, whatever it holds; their bodies are never cut.
+  for (const char* range : {"bytes=0-1", "bytes=x", "bytes=99999-", "bytes=0-1,2-3"}) {
+    RawResponse r =
+        RawExchange(port_, Request("GET", "/healthz", std::string("Range: ") + range + "\r\n"));
+    EXPECT_EQ(r.status, 200) << range << "\n" << r.head;
+    EXPECT_TRUE(json::parse(r.body, nullptr, false).is_object()) << range << ": " << r.body;
+    RawResponse missing = RawExchange(
+        port_, Request("GET", "/api/v1/jobs/999", std::string("range: ") + range + "\r\n"));
+    EXPECT_EQ(missing.status, 404) << range << "\n" << missing.head;
+    EXPECT_TRUE(json::parse(missing.body, nullptr, false).is_object()) << range;
+  }
+}
+
+TEST_F(HttpSemanticsTest, ACheckpointHasAStrongETagAndIfNoneMatchIs304) {
+  const std::string path = FinalCheckpointPath();
+  const std::string etag = HashTag("400");
+  auto whole = client_->Get(path);
+  ASSERT_TRUE(whole);
+  EXPECT_EQ(whole->get_header_value("ETag"), etag);
+  for (const std::string& match : {etag, "W/" + etag, "\"other\", " + etag, std::string("*")}) {
+    // (before Range: a cache that has the file needs no part of it)
+    RawResponse r = RawExchange(
+        port_, Request("GET", path, "If-None-Match: " + match + "\r\nRange: bytes=0-0\r\n"));
+    EXPECT_EQ(r.status, 304) << match << "\n" << r.head;
+    EXPECT_EQ(r.body, "") << match;
+    EXPECT_EQ(Header(r, "ETag"), etag) << r.head;
+  }
+  auto changed = client_->Get(path, {{"If-None-Match", HashTag("401")}});
+  EXPECT_EQ(changed->status, 200);
+  EXPECT_EQ(changed->body, "400");
+  // If-Range: the range only of this very file, else all of it.
+  auto same = client_->Get(path, {{"Range", "bytes=1-"}, {"If-Range", etag}});
+  EXPECT_EQ(same->status, 206);
+  EXPECT_EQ(same->body, "00");
+  for (const char* other : {"\"other\"", "W/\"x\"", "Tue, 15 Nov 1994 08:12:31 GMT"}) {
+    auto all = client_->Get(path, {{"Range", "bytes=1-"}, {"If-Range", other}});
+    EXPECT_EQ(all->status, 200) << other;
+    EXPECT_EQ(all->body, "400") << other;
+  }
+}
+
+TEST_F(HttpSemanticsTest, StaticFilesAreRevalidatedByTheirContentHash) {
+  const std::string small = "console.log(1);", large(100 * 1024, 'x');
+  std::ofstream(dir_ / "web" / "app.js") << small;
+  std::ofstream(dir_ / "web" / "three.js") << large;
+  for (auto [target, content] :
+       std::vector<std::pair<std::string, std::string>>{{"/app.js", small}, {"/three.js", large}}) {
+    RawResponse first = RawExchange(port_, Request("GET", target, "Accept-Encoding: gzip, br\r\n"));
+    EXPECT_EQ(first.status, 200) << target;
+    const std::string etag = HashTag(content);
+    EXPECT_EQ(Header(first, "ETag"), etag) << first.head;
+    EXPECT_EQ(Header(first, "Cache-Control"), "no-cache") << first.head;
+    // The body as it is, so that the strong tag names the bytes sent.
+    EXPECT_EQ(Header(first, "Content-Encoding"), "") << first.head;
+    EXPECT_EQ(first.body, content) << target;
+    RawResponse again =
+        RawExchange(port_, Request("GET", target, "If-None-Match: " + etag + "\r\n"));
+    EXPECT_EQ(again.status, 304) << target << "\n" << again.head;
+    EXPECT_EQ(again.body, "");
+    EXPECT_EQ(Header(again, "ETag"), etag);
+    EXPECT_EQ(Header(again, "Cache-Control"), "no-cache");
+  }
+  // A changed file has a new tag; the old one no longer matches.
+  const std::string old_etag = HashTag(small);
+  std::ofstream(dir_ / "web" / "app.js") << "console.log(2);";
+  auto changed = client_->Get("/app.js", {{"If-None-Match", old_etag}});
+  EXPECT_EQ(changed->status, 200);
+  EXPECT_EQ(changed->body, "console.log(2);");
+  EXPECT_EQ(changed->get_header_value("ETag"), HashTag("console.log(2);"));
+  // The placeholder page too.
+  auto page = client_->Get("/");
+  auto cached = client_->Get("/", {{"If-None-Match", page->get_header_value("ETag")}});
+  EXPECT_EQ(cached->status, 304);
+}
+
+TEST_F(HttpSemanticsTest, AWrongMethodOnAKnownPathIs405WithAllow) {
+  int64_t id = Submit({{"kind", "prior"}, {"config", {{"steps", 5}}}});
+  const std::string job = "/api/v1/jobs/" + std::to_string(id);
+  struct Case {
+    std::string method, target, allow;
+  };
+  const std::vector<Case> cases = {
+      {"PUT", "/api/v1/jobs", "GET, HEAD, POST"},
+      {"PATCH", "/api/v1/jobs", "GET, HEAD, POST"},
+      {"DELETE", "/api/v1/jobs", "GET, HEAD, POST"},
+      {"OPTIONS", "/api/v1/jobs", "GET, HEAD, POST"},
+      {"PUT", job, "GET, HEAD, DELETE"},
+      {"PATCH", job, "GET, HEAD, DELETE"},
+      {"POST", job, "GET, HEAD, DELETE"},
+      {"GET", job + "/cancel", "POST"},
+      {"HEAD", job + "/retry", "POST"},
+      {"DELETE", "/api/v1/checkpoints/1", "GET, HEAD"},
+      {"PUT", "/api/v1/work/1/episode-log", "GET, HEAD, POST"},
+      {"POST", "/healthz", "GET, HEAD"},
+      {"OPTIONS", "/metrics", "GET, HEAD"},
+      {"PUT", "/index.html", "GET, HEAD"},  // the dashboard's files
+  };
+  for (const Case& c : cases) {
+    RawResponse r = RawExchange(port_, Request(c.method, c.target));
+    EXPECT_EQ(r.status, 405) << c.method << " " << c.target << "\n" << r.head;
+    EXPECT_EQ(Header(r, "Allow"), c.allow) << c.method << " " << c.target;
+    if (c.method == "HEAD") continue;
+    json body = json::parse(r.body, nullptr, false);
+    EXPECT_EQ(body["error"]["code"], "method_not_allowed") << r.body;
+    EXPECT_NE(body["error"]["message"].get<std::string>().find(c.allow), std::string::npos)
+        << r.body;
+  }
+  // With a JSON body the answer is the same, and the connection serves the next request.
+  int fd = RawConnect(port_);
+  ASSERT_TRUE(RawSend(
+      fd, Request("PUT", job, "Content-Type: application/json\r\nContent-Length: 2\r\n") + "{}"));
+  EXPECT_EQ(RawRead(fd, std::chrono::seconds(10)).status, 405);
+  ASSERT_TRUE(RawSend(fd, Request("GET", job)));
+  EXPECT_EQ(RawRead(fd, std::chrono::seconds(10)).status, 200);
+  ::close(fd);
+  // A path no route serves stays 404 whatever the method.
+  for (const char* method : {"GET", "PUT", "PATCH", "DELETE", "OPTIONS", "POST"}) {
+    RawResponse r = RawExchange(port_, Request(method, "/api/v1/nothing"));
+    EXPECT_EQ(r.status, 404) << method << "\n" << r.head;
+    EXPECT_EQ(Header(r, "Allow"), "") << method;
+  }
+}
+
+class CorsMethodsTest : public HttpSemanticsTest {
+  void ConfigureApi(ApiOptions& options) override {
+    options.allowed_origins = {"http://tools.example:3000"};
+  }
+};
+
+TEST_F(CorsMethodsTest, OnlyAPreflightOptionsIsAnswered) {
+  const std::string origin = "Origin: http://tools.example:3000\r\n";
+  RawResponse preflight = RawExchange(
+      port_,
+      Request("OPTIONS", "/api/v1/jobs", origin + "Access-Control-Request-Method: POST\r\n"));
+  EXPECT_EQ(preflight.status, 204) << preflight.head;
+  EXPECT_EQ(Header(preflight, "Access-Control-Allow-Origin"), "http://tools.example:3000");
+  EXPECT_EQ(Header(preflight, "Access-Control-Allow-Methods"), "GET, POST, DELETE");
+  // From the same origin, an OPTIONS that is no preflight is a method the path lacks.
+  RawResponse plain = RawExchange(port_, Request("OPTIONS", "/api/v1/jobs", origin));
+  EXPECT_EQ(plain.status, 405) << plain.head;
+  EXPECT_EQ(Header(plain, "Allow"), "GET, HEAD, POST");
+  EXPECT_EQ(Header(plain, "Access-Control-Allow-Origin"), "http://tools.example:3000");
+}
+
+}  // namespace
+}  // namespace needlerl::server
