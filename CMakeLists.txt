@@ -42,6 +42,10 @@ target_compile_definitions(needlerl PRIVATE NEEDLERL_SOURCE_DIR="${CMAKE_SOURCE_
 foreach(target needlerl_sim needlerl_learner needlerl_server needlerl)
   needlerl_use_pch(${target} needlerl_pch_lib)
 endforeach()
+# The sanitizer tree runs the unit tests of the libraries; the release tree tests the binary.
+if(NEEDLERL_SANITIZE)
+  set_target_properties(needlerl PROPERTIES EXCLUDE_FROM_ALL ON)
+endif()
 
 if(NEEDLERL_BUILD_TESTS)
   enable_testing()

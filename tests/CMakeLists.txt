@@ -2,6 +2,11 @@
 # (bounded-minute learning checks), e2e (curl + jq against a real daemon), browser (chromium),
 # slurm (a real single-node Slurm).
 #
+# The sanitize test preset (CMakePresets.json) leaves out three statistical sim tests, which
+# repeat one episode loop over hundreds of seeds (a third of the sanitizer run's time); the
+# release suite runs them, and the same sim code runs under the sanitizers in the env, world,
+# grasp and planner tests.
+#
 # Every test has its own TIMEOUT, at least 3x its time on a quiet 2-core machine, so that a hung
 # test fails in minutes while a machine with one core taken by something else (each test about
 # half as fast) still passes. The sanitizers make a test 2-4x slower: under NEEDLERL_SANITIZE each
@@ -59,12 +64,14 @@ foreach(binary IN LISTS needlerl_test_binaries)
   needlerl_use_pch(${binary} needlerl_pch_test)
 endforeach()
 
-# A smoke check of the binary itself.
-add_test(NAME cli.version COMMAND needlerl version)
-set_tests_properties(cli.version PROPERTIES LABELS unit TIMEOUT 30
-  PASS_REGULAR_EXPRESSION "ODE +[0-9].*Eigen +3.*SQLite +3.*cpp-httplib +0.*vector ISA")
-add_test(NAME cli.bad_flag COMMAND needlerl serve --workers=-3)
-set_tests_properties(cli.bad_flag PROPERTIES LABELS unit WILL_FAIL TRUE TIMEOUT 30)
+# A smoke check of the binary itself (not built in the sanitizer tree).
+if(NOT NEEDLERL_SANITIZE)
+  add_test(NAME cli.version COMMAND needlerl version)
+  set_tests_properties(cli.version PROPERTIES LABELS unit TIMEOUT 30
+    PASS_REGULAR_EXPRESSION "ODE +[0-9].*Eigen +3.*SQLite +3.*cpp-httplib +0.*vector ISA")
+  add_test(NAME cli.bad_flag COMMAND needlerl serve --workers=-3)
+  set_tests_properties(cli.bad_flag PROPERTIES LABELS unit WILL_FAIL TRUE TIMEOUT 30)
+endif()
 
 # A missing dependency stops the configure step with the Debian package to install.
 add_test(NAME cmake.missing_dependency
