@@ -16,7 +16,11 @@ phase "format check"
 deploy/format.sh --check
 
 mkdir -p build
-setsid nice -n 19 deploy/build.sh sanitize >build/sanitize.log 2>&1 &
+# setsid: its own process group, to stop it as one. That also makes it its own autogroup, and
+# the scheduler shares the CPU equally between autogroups whatever their processes' nice, so
+# the group itself is set to nice 19 (/proc/self/autogroup) as well.
+setsid bash -c 'echo 19 >/proc/self/autogroup 2>/dev/null || true
+                exec nice -n 19 deploy/build.sh sanitize' >build/sanitize.log 2>&1 &
 sanitize_build=$!
 trap 'kill -- -"$sanitize_build" 2>/dev/null || true' EXIT
 
