@@ -1,42 +1,61 @@
 #!/usr/bin/env bash
 # The second of the README's two commands: install what is missing, build, run the whole suite.
-#   1. formatting of project sources (clang-format, fails on any difference)
-#   2. release build: every test (labels unit, learning, e2e, browser, slurm)
-#   3. sanitizer build (ASan + UBSan): the unit tests
+#   deploy/test.sh              what CI runs:
+#     1. formatting of project sources (clang-format, fails on any difference)
+#     2. release build: every test (labels unit, learning, e2e, browser, slurm)
+#   deploy/test.sh --sanitize   the same, then
+#     3. sanitizer build (ASan + UBSan): the unit tests
+#
+# Why the sanitizer pass is not in CI: on the 2-core machine CI runs on it costs about as much
+# CPU as everything else together (a second build of every library and unit test, instrumented:
+# ~10 CPU-minutes), which put the run at 13-14 minutes against a 12-minute budget. Run it before
+# merging a change to memory handling, parsing or the HTTP layer (the fuzz and hardening tests
+# are unit tests, so it covers them).
+#
 # The sanitizer tree builds from the start, beside the release build and then the release suite,
 # at the lowest priority (nice 19): it takes the CPU they leave idle (link steps; the daemon and
 # browser tests mostly wait) and yields the rest, so the tests' timeouts hold. Its log is
-# build/sanitize.log. Each phase prints its wall time.
+# build/sanitize.log. Each phase prints the time it starts at.
 set -euo pipefail
 cd "$(dirname "$0")/.."
+sanitize=0
+case "${1:-}" in
+  "") ;;
+  --sanitize) sanitize=1 ;;
+  *) echo "usage: deploy/test.sh [--sanitize]" >&2; exit 2 ;;
+esac
 phase() { echo "== $1 (at ${SECONDS} s)"; }
 deploy/setup.sh --slurm
 
 phase "format check"
 deploy/format.sh --check
 
-mkdir -p build
-# setsid: its own process group, to stop it as one. That also makes it its own autogroup, and
-# the scheduler shares the CPU equally between autogroups whatever their processes' nice, so
-# the group itself is set to nice 19 (/proc/self/autogroup) as well.
-setsid bash -c 'echo 19 >/proc/self/autogroup 2>/dev/null || true
-                exec nice -n 19 deploy/build.sh sanitize' >build/sanitize.log 2>&1 &
-sanitize_build=$!
-trap 'kill -- -"$sanitize_build" 2>/dev/null || true' EXIT
+if ((sanitize)); then
+  mkdir -p build
+  # setsid: its own process group, to stop it as one. That also makes it its own autogroup, and
+  # the scheduler shares the CPU equally between autogroups whatever their processes' nice, so
+  # the group itself is set to nice 19 (/proc/self/autogroup) as well.
+  setsid bash -c 'echo 19 >/proc/self/autogroup 2>/dev/null || true
+                  exec nice -n 19 deploy/build.sh sanitize' >build/sanitize.log 2>&1 &
+  sanitize_build=$!
+  trap 'kill -- -"$sanitize_build" 2>/dev/null || true' EXIT
+fi
 
-phase "release build (the sanitizer tree builds beside it at nice 19)"
+phase "release build"
 deploy/build.sh release
 
 phase "release test suite"
 ctest --preset release -j 2
 
-phase "sanitizer build, unit tests"
-if ! wait "$sanitize_build"; then
-  tail -n 50 build/sanitize.log
-  echo "test.sh: the sanitizer build failed (whole log: build/sanitize.log)" >&2
-  exit 1
+if ((sanitize)); then
+  phase "sanitizer build"
+  if ! wait "$sanitize_build"; then
+    tail -n 50 build/sanitize.log
+    echo "test.sh: the sanitizer build failed (whole log: build/sanitize.log)" >&2
+    exit 1
+  fi
+  trap - EXIT
+  phase "sanitizer unit tests"
+  ctest --preset sanitize -j 2
 fi
-trap - EXIT
-phase "sanitizer unit tests"
-ctest --preset sanitize -j 2
 phase "done"
