@@ -29,7 +29,7 @@ endif()
 add_compile_options(-Wall -Wextra -Wno-unused-parameter -Wno-maybe-uninitialized
                     -Wno-missing-field-initializers)
 # GCC 12 at -O3 also warns that std::string's own memcpy may copy more than 2^63 bytes, in
-# ordinary appends (a known false positive of that release, gone in GCC 13).
+# ordinary appends (a known false positive of GCC 12; newer compilers keep the warning).
 if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)
   add_compile_options(-Wno-stringop-overflow)
 endif()
