@@ -53,6 +53,7 @@ add_library(needlerl_server
   spec.cc
   store.cc
   store_lifecycle.cc
+  store_metrics.cc
   study_export.cc
   study_report.cc
   svg_plot.cc

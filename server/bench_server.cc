@@ -1,5 +1,6 @@
 // `needlerl bench server`: a daemon in process on a free loopback port with a fresh data
-// directory, measured over HTTP: a downsampled query of a 1M-point series, job submission
+// directory, measured over HTTP: a downsampled query of a 1M-point series (beside a plain SQLite
+// scan of the same points, the machine's yardstick), job submission
 // latency, and GET /jobs/{id} from 50 concurrent clients while two jobs train.
 #include <httplib.h>
 #include <unistd.h>
@@ -129,10 +130,26 @@ int RunBench(std::ostream& out) {
         points = json::parse(res->body)["series"]["train/critic_loss"].size();
       }
     }
+    // The yardstick: reading every point of the same series straight from SQLite (median of 5),
+    // which a query that scans the series cannot beat.
+    std::vector<double> scan_ms;
+    int64_t scanned = 0;
+    for (int i = 0; i < 5; ++i) {
+      auto s0 = Clock::now();
+      scanned = 0;
+      store.ScanMetrics(series_job, "train/critic_loss", 0, INT64_MAX,
+                        [&](int64_t, double) { ++scanned; });
+      scan_ms.push_back(Ms(Clock::now() - s0));
+    }
+    const double median_ms = Percentile(query_ms, 0.5), scan_median_ms = Percentile(scan_ms, 0.5);
     report["metric_query_1m_points"] = {{"max_points", 1000},
                                         {"points_returned", points},
-                                        {"median_ms", Percentile(query_ms, 0.5)},
-                                        {"max_ms", Percentile(query_ms, 1.0)}};
+                                        {"median_ms", median_ms},
+                                        {"max_ms", Percentile(query_ms, 1.0)},
+                                        {"target_ms", 50},
+                                        {"sqlite_scan_points", scanned},
+                                        {"sqlite_scan_median_ms", scan_median_ms},
+                                        {"ratio_to_scan", median_ms / scan_median_ms}};
 
     // Two jobs train in the background for the rest of the benchmark. They use the learner's
     // ODE-free PointReach2D task: two concurrent ODE worlds abort inside ODE's default threading

@@ -10,7 +10,6 @@
 #include <thread>
 #include <vector>
 
-#include "server/downsample.h"
 #include "server/executor.h"
 #include "server/files.h"
 #include "server/http_api.h"
@@ -49,12 +48,10 @@ void Api::JobMetrics(const httplib::Request& req, httplib::Response& res) {
   json series = json::object();
   bool downsampled = false;
   for (const std::string& name : names) {
-    auto range = store_.MetricRange(job.id, name, from, to, max_points + 1);
-    Downsampler sampler(range.count, range.min_step, range.max_step, max_points);
-    store_.ScanMetrics(job.id, name, from, to, [&](int64_t s, double v) { sampler.Add(s, v); });
-    downsampled = downsampled || sampler.downsampled();
+    Store::Downsampled sampled = store_.DownsampledSeries(job.id, name, from, to, max_points);
+    downsampled = downsampled || sampled.downsampled;
     json points = json::array();
-    for (auto [s, v] : sampler.Finish()) points.push_back({s, v});
+    for (auto [s, v] : sampled.points) points.push_back({s, v});
     series[name] = std::move(points);
   }
   SendJson(res, 200,

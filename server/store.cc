@@ -266,6 +266,7 @@ bool Store::WriteProgress(const Claim& c, int64_t steps_done, int64_t steps_tota
     m.Reset();
     m.Bind(1, c.job_id).Bind(2, row.name).Bind(3, row.step).Bind(4, row.value).Run();
   }
+  UpdateMetricBlocks(*db, c.job_id, metrics);
   tx.Commit();
   return true;
 }
@@ -393,51 +394,6 @@ std::optional<CheckpointChoice> Store::ReferencedCheckpoint(const nlohmann::json
     return CheckpointChoice{*row, "named by id", {}};
   }
   return std::nullopt;
-}
-
-std::vector<std::string> Store::MetricNames(int64_t job_id) {
-  Conn db = Acquire();
-  Stmt s(*db, "SELECT DISTINCT name FROM metrics WHERE job_id = ? ORDER BY name");
-  s.Bind(1, job_id);
-  std::vector<std::string> out;
-  while (s.Step()) out.push_back(s.Text(0));
-  return out;
-}
-
-void Store::ScanMetrics(int64_t job_id, const std::string& name, int64_t from, int64_t to,
-                        const std::function<void(int64_t, double)>& visit) {
-  Conn db = Acquire();
-  Stmt s(*db,
-         "SELECT step, value FROM metrics WHERE job_id = ? AND name = ? AND step BETWEEN ? AND ? "
-         "ORDER BY step");
-  s.Bind(1, job_id).Bind(2, name).Bind(3, from).Bind(4, to);
-  while (s.Step()) visit(s.Int(0), s.Real(1));
-}
-
-Store::SeriesRange Store::MetricRange(int64_t job_id, const std::string& name, int64_t from,
-                                      int64_t to, int64_t count_limit) {
-  Conn db = Acquire();
-  // min and max come from the index; the count stops at `count_limit` rows instead of scanning.
-  Stmt s(*db,
-         "SELECT (SELECT count(*) FROM (SELECT 1 FROM metrics WHERE job_id = ?1 AND name = ?2 AND "
-         "step BETWEEN ?3 AND ?4 LIMIT ?5)), "
-         "coalesce((SELECT min(step) FROM metrics WHERE job_id = ?1 AND name = ?2 AND "
-         "step BETWEEN ?3 AND ?4), 0), "
-         "coalesce((SELECT max(step) FROM metrics WHERE job_id = ?1 AND name = ?2 AND "
-         "step BETWEEN ?3 AND ?4), 0)");
-  s.Bind(1, job_id).Bind(2, name).Bind(3, from).Bind(4, to).Bind(5, count_limit).Step();
-  return {s.Int(0), s.Int(1), s.Int(2)};
-}
-
-std::vector<MetricRow> Store::MetricsAfter(int64_t job_id, int64_t after_step, int limit) {
-  Conn db = Acquire();
-  Stmt s(*db,
-         "SELECT name, step, value FROM metrics WHERE job_id = ? AND step > ? ORDER BY step, name "
-         "LIMIT ?");
-  s.Bind(1, job_id).Bind(2, after_step).Bind(3, limit);
-  std::vector<MetricRow> out;
-  while (s.Step()) out.push_back({s.Text(0), s.Int(1), s.Real(2)});
-  return out;
 }
 
 std::vector<std::string> Store::Recordings(int64_t job_id) {

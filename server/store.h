@@ -208,6 +208,15 @@ class Store {
   };
   SeriesRange MetricRange(int64_t job_id, const std::string& name, int64_t from, int64_t to,
                           int64_t count_limit = INT64_MAX);
+  // The series in [from, to] as a Downsampler(count, min_step, max_step, max_points) fed by
+  // ScanMetrics returns it (downsample.h), read from the pre-aggregated metric blocks (schema/
+  // 003_metric_blocks.sql): a few rows per bucket instead of every point.
+  struct Downsampled {
+    std::vector<std::pair<int64_t, double>> points;
+    bool downsampled = false;
+  };
+  Downsampled DownsampledSeries(int64_t job_id, const std::string& name, int64_t from, int64_t to,
+                                int max_points);
   std::vector<MetricRow> MetricsAfter(int64_t job_id, int64_t after_step, int limit);
   std::vector<std::string> Recordings(int64_t job_id);
   // Job counts per state, for /metrics.
@@ -233,6 +242,9 @@ class Store {
   Conn Acquire();
   void Release(std::unique_ptr<Db> db);
   bool FenceHolds(Db& db, const Claim& claim);
+  // Recomputes the metric blocks holding `rows` (just written) from the level below, in the
+  // caller's transaction.
+  static void UpdateMetricBlocks(Db& db, int64_t job_id, const std::vector<MetricRow>& rows);
   void ReleaseDependents(Db& db, int64_t job_id, double now);
   void CancelDependents(Db& db, int64_t job_id, double now);
 
