@@ -39,6 +39,7 @@ add_library(needlerl_server
   heartbeat.cc
   http_api.cc
   http_guard.cc
+  http_pages.cc
   http_results.cc
   http_semantics.cc
   http_server.cc

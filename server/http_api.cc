@@ -14,6 +14,7 @@
 
 #include "server/executor.h"
 #include "server/http_guard.h"
+#include "server/http_pages.h"
 #include "server/http_server.h"
 #include "server/http_util.h"
 #include "server/json_body.h"
@@ -375,13 +376,23 @@ void Api::ListJobs(const httplib::Request& req, httplib::Response& res) {
     }
   }
   filter.parent_id = QueryInt(req, "parent", 1, INT64_MAX);
-  filter.after = QueryInt(req, "after", 1, INT64_MAX);
-  filter.limit = static_cast<int>(QueryInt(req, "limit", 1, 500).value_or(50));
-  json jobs = json::array();
+  // Newest first: the cursor (or the older `after`, an id) pages to older jobs. One more than
+  // the page is read, to know whether a next page exists.
+  const PageRequest page = ReadPage(req, 50, 500);
+  filter.after = page.after ? page.after : QueryInt(req, "after", 1, INT64_MAX);
+  filter.limit = page.limit + 1;
   std::vector<Job> list = store_.List(filter);
+  std::optional<int64_t> last;
+  if (list.size() > static_cast<size_t>(page.limit)) {
+    list.pop_back();
+    last = list.back().id;
+  }
+  json jobs = json::array();
   for (const Job& job : list) jobs.push_back(JobJson(job, false));
-  json next = list.size() == static_cast<size_t>(filter.limit) ? json(list.back().id) : json();
-  SendJson(res, 200, {{"jobs", jobs}, {"next_after", next}});
+  json next_cursor = NextPage(req, res, last);
+  SendJson(
+      res, 200,
+      {{"jobs", jobs}, {"next_after", last ? json(*last) : json()}, {"next_cursor", next_cursor}});
 }
 
 void Api::GetJob(const httplib::Request& req, httplib::Response& res) {

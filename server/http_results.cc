@@ -13,6 +13,7 @@
 #include "server/executor.h"
 #include "server/files.h"
 #include "server/http_api.h"
+#include "server/http_pages.h"
 #include "server/http_semantics.h"
 #include "server/http_server.h"
 #include "server/http_util.h"
@@ -25,6 +26,11 @@ namespace fs = std::filesystem;
 using nlohmann::json;
 
 namespace {
+
+// Page sizes (default, maximum) of the lists: checkpoint rows are small, recorded episodes are
+// whole trajectories.
+constexpr int kCheckpointsPage = 100, kCheckpointsPageMax = 1000;
+constexpr int kEpisodesPage = 20, kEpisodesPageMax = 100;
 
 std::vector<std::string> SplitNames(const std::string& text) {
   std::vector<std::string> out;
@@ -63,8 +69,17 @@ void Api::JobMetrics(const httplib::Request& req, httplib::Response& res) {
 
 void Api::JobCheckpoints(const httplib::Request& req, httplib::Response& res) {
   Job job = MustGetJob(req);
+  const PageRequest page = ReadPage(req, kCheckpointsPage, kCheckpointsPageMax);
+  // One more than the page, to know whether a next page exists.
+  std::vector<CheckpointRow> rows =
+      store_.Checkpoints(job.id, page.after.value_or(0), page.limit + 1);
+  std::optional<int64_t> last;
+  if (rows.size() > static_cast<size_t>(page.limit)) {
+    rows.pop_back();
+    last = rows.back().id;
+  }
   json list = json::array();
-  for (const CheckpointRow& c : store_.Checkpoints(job.id)) {
+  for (const CheckpointRow& c : rows) {
     list.push_back({{"id", c.id},
                     {"job_id", c.job_id},
                     {"step", c.step},
@@ -74,7 +89,8 @@ void Api::JobCheckpoints(const httplib::Request& req, httplib::Response& res) {
                     {"created_at", c.created_at},
                     {"url", "/api/v1/checkpoints/" + std::to_string(c.id)}});
   }
-  SendJson(res, 200, {{"checkpoints", list}});
+  json next = NextPage(req, res, last);
+  SendJson(res, 200, {{"checkpoints", list}, {"next_cursor", next}});
 }
 
 void Api::DownloadCheckpoint(const httplib::Request& req, httplib::Response& res) {
@@ -140,9 +156,18 @@ void Api::JobReport(const httplib::Request& req, httplib::Response& res) {
 
 void Api::JobEpisodes(const httplib::Request& req, httplib::Response& res) {
   Job job = MustGetJob(req);
+  const PageRequest page = ReadPage(req, kEpisodesPage, kEpisodesPageMax);
+  std::vector<Store::RecordingRow> rows =
+      store_.Recordings(job.id, page.after.value_or(0), page.limit + 1);
+  std::optional<int64_t> last;
+  if (rows.size() > static_cast<size_t>(page.limit)) {
+    rows.pop_back();
+    last = rows.back().id;
+  }
   json list = json::array();
-  for (const std::string& data : store_.Recordings(job.id)) list.push_back(json::parse(data));
-  SendJson(res, 200, {{"job_id", job.id}, {"episodes", list}});
+  for (const Store::RecordingRow& r : rows) list.push_back(json::parse(r.data));
+  json next = NextPage(req, res, last);
+  SendJson(res, 200, {{"job_id", job.id}, {"episodes", list}, {"next_cursor", next}});
 }
 
 namespace {

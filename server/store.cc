@@ -322,10 +322,10 @@ CheckpointRow ReadCheckpoint(Stmt& s) {
 
 }  // namespace
 
-std::vector<CheckpointRow> Store::Checkpoints(int64_t job_id) {
+std::vector<CheckpointRow> Store::Checkpoints(int64_t job_id, int64_t after_id, int limit) {
   Conn db = Acquire();
-  Stmt s(*db, std::string(kCheckpointColumns) + "WHERE job_id = ? ORDER BY id");
-  s.Bind(1, job_id);
+  Stmt s(*db, std::string(kCheckpointColumns) + "WHERE job_id = ? AND id > ? ORDER BY id LIMIT ?");
+  s.Bind(1, job_id).Bind(2, after_id).Bind(3, limit);
   std::vector<CheckpointRow> out;
   while (s.Step()) out.push_back(ReadCheckpoint(s));
   return out;
@@ -396,12 +396,12 @@ std::optional<CheckpointChoice> Store::ReferencedCheckpoint(const nlohmann::json
   return std::nullopt;
 }
 
-std::vector<std::string> Store::Recordings(int64_t job_id) {
+std::vector<Store::RecordingRow> Store::Recordings(int64_t job_id, int64_t after_id, int limit) {
   Conn db = Acquire();
-  Stmt s(*db, "SELECT data FROM recordings WHERE job_id = ? ORDER BY id");
-  s.Bind(1, job_id);
-  std::vector<std::string> out;
-  while (s.Step()) out.push_back(s.Text(0));
+  Stmt s(*db, "SELECT id, data FROM recordings WHERE job_id = ? AND id > ? ORDER BY id LIMIT ?");
+  s.Bind(1, job_id).Bind(2, after_id).Bind(3, limit);
+  std::vector<RecordingRow> out;
+  while (s.Step()) out.push_back({s.Int(0), s.Text(1)});
   return out;
 }
 

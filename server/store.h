@@ -186,7 +186,8 @@ class Store {
 
   void AddEvent(int64_t job_id, const std::string& level, const std::string& message);
   std::vector<EventRow> Events(int64_t job_id, int64_t after_id, int limit = 500);
-  std::vector<CheckpointRow> Checkpoints(int64_t job_id);
+  // A job's checkpoints with id > after_id in id order, at most `limit` (-1: all).
+  std::vector<CheckpointRow> Checkpoints(int64_t job_id, int64_t after_id = 0, int limit = -1);
   std::optional<CheckpointRow> GetCheckpoint(int64_t checkpoint_id);
   // The newest checkpoint of a job, preferring "final" when `final_first`.
   std::optional<CheckpointRow> LatestCheckpoint(int64_t job_id, bool final_first);
@@ -218,7 +219,12 @@ class Store {
   Downsampled DownsampledSeries(int64_t job_id, const std::string& name, int64_t from, int64_t to,
                                 int max_points);
   std::vector<MetricRow> MetricsAfter(int64_t job_id, int64_t after_step, int limit);
-  std::vector<std::string> Recordings(int64_t job_id);
+  // A job's recorded episodes with id > after_id in id order, at most `limit` (-1: all).
+  struct RecordingRow {
+    int64_t id = 0;
+    std::string data;  // the sim's recording JSON
+  };
+  std::vector<RecordingRow> Recordings(int64_t job_id, int64_t after_id = 0, int limit = -1);
   // Job counts per state, for /metrics.
   std::vector<std::pair<std::string, int64_t>> CountByState();
   // PRAGMA integrity_check == "ok".

@@ -31,3 +31,6 @@ needlerl_test(server_slurm_work_test unit SOURCES slurm_work_test.cc
               LIBS needlerl_server PkgConfig::HTTPLIB PkgConfig::OPENSSL Threads::Threads)
 # The study artifact: export-study from a store, and the report's figures and table.
 needlerl_test(server_study_export_test unit SOURCES study_export_test.cc LIBS needlerl_server)
+# Cursor pagination of every list, with Link headers (issue 20).
+needlerl_test(server_pagination_test unit SOURCES pagination_test.cc
+              LIBS needlerl_server PkgConfig::HTTPLIB PkgConfig::OPENSSL Threads::Threads)

@@ -73,6 +73,20 @@ export async function Request(method, path, { query, body, headers, signal } = {
 export const Get = (path, options) => Request('GET', path, options);
 export const Post = (path, body, options = {}) => Request('POST', path, { ...options, body });
 
+// Every page of a cursor-paginated list (`next_cursor` beside the array `key`): one body with
+// `key` holding all the items, in order. At most `max_pages` requests.
+export async function GetAll(path, key, { query = {}, max_pages = 100, ...options } = {}) {
+  const first = await Get(path, { ...options, query });
+  let body = first;
+  const items = Array.isArray(first?.[key]) ? [...first[key]] : [];
+  for (let page = 1; body && body.next_cursor && page < max_pages; ++page) {
+    body = await Get(path, { ...options, query: { ...query, cursor: body.next_cursor } });
+    if (Array.isArray(body?.[key])) items.push(...body[key]);
+  }
+  if (!first || typeof first !== 'object' || Array.isArray(first)) return first;
+  return { ...first, [key]: items, next_cursor: null };
+}
+
 // Downloads a binary resource with the token and hands it to the browser as a file.
 export async function Download(path, filename) {
   const response = await fetch(`${kBase}${path}`, { headers: Headers({ Accept: '*/*' }) });

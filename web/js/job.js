@@ -2,7 +2,7 @@
 // losses, Q, epsilon and anything else the job records), its spec and result, its checkpoints
 // with download links, its children, and its log.
 
-import { Download, FollowEvents, Get, Post } from './api.js';
+import { Download, FollowEvents, Get, GetAll, Post } from './api.js';
 import { LineChart } from './charts.js';
 import { JobActions, JobRow, JobTable, ProgressBar, StateBadge } from './jobs.js';
 import { ChartGroupOf, kChartGroups, kTerminalStates, ListFrom, MergePoints, ReadJob,
@@ -176,7 +176,7 @@ export function Mount(container, route, context) {
   }
 
   async function LoadSide() {
-    const checkpoints = await Get(`/jobs/${id}/checkpoints`).catch(() => []);
+    const checkpoints = await GetAll(`/jobs/${id}/checkpoints`, 'checkpoints').catch(() => []);
     ckpt_box.replaceChildren(CheckpointTable(ListFrom(checkpoints, 'checkpoints'), context));
     if (job.children.length && job.kind !== 'ablation') {
       children_box.replaceChildren(h('h2', {}, 'Children'),

@@ -10,7 +10,7 @@
 import * as THREE from 'three';
 import { OrbitControls } from 'three/addons/controls/OrbitControls.js';
 
-import { Get } from './api.js';
+import { Get, GetAll } from './api.js';
 import { ListFrom, ReadEpisodes, ReadJob } from './model.js';
 import { h } from './util.js';
 
@@ -254,7 +254,7 @@ export function Mount(container, route, context) {
     episodes = [];
     if (id) {
       try {
-        episodes = ReadEpisodes(await Get(`/jobs/${id}/episodes`));
+        episodes = ReadEpisodes(await GetAll(`/jobs/${id}/episodes`, 'episodes'));
       } catch (error) {
         context.report(error);
       }
