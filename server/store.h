@@ -186,7 +186,8 @@ class Store {
 
   void AddEvent(int64_t job_id, const std::string& level, const std::string& message);
   std::vector<EventRow> Events(int64_t job_id, int64_t after_id, int limit = 500);
-  std::vector<CheckpointRow> Checkpoints(int64_t job_id);
+  // A job's checkpoints with id > after_id in id order, at most `limit` (-1: all).
+  std::vector<CheckpointRow> Checkpoints(int64_t job_id, int64_t after_id = 0, int limit = -1);
   std::optional<CheckpointRow> GetCheckpoint(int64_t checkpoint_id);
   // The newest checkpoint of a job, preferring "final" when `final_first`.
   std::optional<CheckpointRow> LatestCheckpoint(int64_t job_id, bool final_first);
@@ -208,8 +209,22 @@ class Store {
   };
   SeriesRange MetricRange(int64_t job_id, const std::string& name, int64_t from, int64_t to,
                           int64_t count_limit = INT64_MAX);
+  // The series in [from, to] as a Downsampler(count, min_step, max_step, max_points) fed by
+  // ScanMetrics returns it (downsample.h), read from the pre-aggregated metric blocks (schema/
+  // 003_metric_blocks.sql): a few rows per bucket instead of every point.
+  struct Downsampled {
+    std::vector<std::pair<int64_t, double>> points;
+    bool downsampled = false;
+  };
+  Downsampled DownsampledSeries(int64_t job_id, const std::string& name, int64_t from, int64_t to,
+                                int max_points);
   std::vector<MetricRow> MetricsAfter(int64_t job_id, int64_t after_step, int limit);
-  std::vector<std::string> Recordings(int64_t job_id);
+  // A job's recorded episodes with id > after_id in id order, at most `limit` (-1: all).
+  struct RecordingRow {
+    int64_t id = 0;
+    std::string data;  // the sim's recording JSON
+  };
+  std::vector<RecordingRow> Recordings(int64_t job_id, int64_t after_id = 0, int limit = -1);
   // Job counts per state, for /metrics.
   std::vector<std::pair<std::string, int64_t>> CountByState();
   // PRAGMA integrity_check == "ok".
@@ -233,6 +248,9 @@ class Store {
   Conn Acquire();
   void Release(std::unique_ptr<Db> db);
   bool FenceHolds(Db& db, const Claim& claim);
+  // Recomputes the metric blocks holding `rows` (just written) from the level below, in the
+  // caller's transaction.
+  static void UpdateMetricBlocks(Db& db, int64_t job_id, const std::vector<MetricRow>& rows);
   void ReleaseDependents(Db& db, int64_t job_id, double now);
   void CancelDependents(Db& db, int64_t job_id, double now);
 
