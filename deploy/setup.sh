@@ -10,7 +10,7 @@ packages=(
   libode-dev libeigen3-dev libsqlite3-dev libcpp-httplib-dev nlohmann-json3-dev libcli11-dev libopenblas-dev
   libgtest-dev libgmock-dev libssl-dev
   clang-format clang-tidy
-  curl jq sqlite3 chromium
+  curl jq sqlite3 chromium python3-prometheus-client
 )
 for arg in "$@"; do
   case "$arg" in

@@ -39,6 +39,7 @@ add_library(needlerl_server
   heartbeat.cc
   http_api.cc
   http_guard.cc
+  http_prometheus.cc
   http_results.cc
   http_semantics.cc
   http_server.cc
@@ -46,13 +47,16 @@ add_library(needlerl_server
   http_work.cc
   json_body.cc
   learner_runner.cc
+  process_metrics.cc
   report.cc
+  request_metrics.cc
   run_command.cc
   serve.cc
   slurm_executor.cc
   spec.cc
   store.cc
   store_lifecycle.cc
+  store_summary.cc
   study_export.cc
   study_report.cc
   svg_plot.cc

@@ -18,9 +18,13 @@ class Executor {
   virtual void Wake() = 0;
   // Stops taking jobs and returns once the executor's own threads have ended.
   virtual void Stop() = 0;
-  // How many jobs can run at once (local: worker threads) and how many run now.
+  // How many jobs can run at once (local: worker threads; slurm: batch jobs in flight, at most)
+  // and how many run now.
   virtual int size() const = 0;
   virtual int busy() const = 0;
+  // The workers that exist now: local, its threads (size()); slurm, its batch jobs in Slurm,
+  // pending or running (each a worker while it lives).
+  virtual int workers() const { return size(); }
   // "local" or "slurm", for /info and /metrics.
   virtual std::string name() const = 0;
 };

@@ -48,6 +48,7 @@ namespace {
 
 // The pre-routing check (http_guard.h) and its answer; true when it answered the request.
 bool PreRoute(const GuardOptions& guard, const httplib::Request& req, httplib::Response& res) {
+  RequestMetrics::Begin();
   // Routes serve ranges themselves (http_server.h); on a server other than GuardedServer, whose
   // Range httplib parses, a Range would still cut our error bodies.
   const_cast<httplib::Request&>(req).ranges.clear();
@@ -102,7 +103,11 @@ void LastResort(const httplib::Request& req, httplib::Response& res, std::except
 }  // namespace
 
 Api::Api(Store& store, JobRunner& runner, Executor* workers, ApiOptions options)
-    : store_(store), runner_(runner), workers_(workers), options_(std::move(options)) {}
+    : store_(store), runner_(runner), workers_(workers), options_(std::move(options)) {
+  std::vector<RequestMetrics::RouteLabel> labels;
+  for (const Route& route : Routes()) labels.push_back({RouteTemplate(route), route.method});
+  requests_ = std::make_unique<RequestMetrics>(std::move(labels));
+}
 
 const std::vector<Api::Route>& Api::Routes() {
   static const std::vector<Route> kRoutes = {
@@ -140,6 +145,15 @@ const std::vector<Api::Route>& Api::Routes() {
   return kRoutes;
 }
 
+std::string Api::RouteTemplate(const Route& route) {
+  if (route.handler == &Api::NoRoute) return "";
+  if (route.handler == &Api::Static) return "/{path}";
+  std::string out = route.pattern;
+  static const std::string kId = R"((\d+))";
+  for (size_t at; (at = out.find(kId)) != std::string::npos;) out.replace(at, kId.size(), "{id}");
+  return out;
+}
+
 std::string Api::AllowedMethods(const std::string& path) {
   static const std::vector<Route>& routes = Routes();
   static const std::vector<std::regex> patterns = [] {
@@ -165,10 +179,13 @@ std::string Api::AllowedMethods(const std::string& path) {
 }
 
 void Api::Register(httplib::Server& server) {
-  for (const Route& route : Routes()) {
+  const std::vector<Route>& routes = Routes();
+  for (size_t index = 0; index < routes.size(); ++index) {
+    const Route& route = routes[index];
     size_t limit = route.upload ? options_.upload_limit : options_.body_limit;
-    auto handler = [this, h = route.handler, limit](const httplib::Request& req,
-                                                    httplib::Response& res) {
+    auto handler = [this, h = route.handler, limit, index](const httplib::Request& req,
+                                                           httplib::Response& res) {
+      RequestMetrics::NoteRoute(index);
       Wrap(h, limit, req, res);
     };
     const std::string method = route.method;
@@ -192,7 +209,6 @@ void Api::Register(httplib::Server& server) {
   // httplib calls this for every response >= 400; the errors it produces itself (a bad request
   // line, an unparsable Range) get the same body as ours.
   server.set_error_handler([this](const httplib::Request&, httplib::Response& res) {
-    CountResponse(res.status);
     if (!res.body.empty()) return;
     std::string code = res.status == 413 ? "body_too_large" : "http_error";
     std::string message =
@@ -200,11 +216,10 @@ void Api::Register(httplib::Server& server) {
                           : "HTTP status " + std::to_string(res.status);
     SetError(res, res.status, code, message);
   });
-}
-
-void Api::CountResponse(int status) {
-  std::lock_guard<std::mutex> lock(counts_mu_);
-  ++responses_by_status_[status];
+  // After each response is written, with the status sent: the request counters of /metrics.
+  server.set_logger([this](const httplib::Request& req, const httplib::Response& res) {
+    requests_->Record(req.method, res.status);
+  });
 }
 
 void Api::Wrap(Handler handler, size_t body_limit, const httplib::Request& req,
@@ -232,7 +247,6 @@ void Api::Wrap(Handler handler, size_t body_limit, const httplib::Request& req,
   } catch (...) {
     SetError(res, 500, "internal", "internal error; the daemon's log has the details");
   }
-  if (res.status < 400) CountResponse(res.status);
 }
 
 Job Api::MustGetJob(const httplib::Request& req) {

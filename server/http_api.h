@@ -24,6 +24,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "server/request_metrics.h"
 #include "server/runner.h"
 #include "server/spec.h"
 #include "server/store.h"
@@ -89,6 +90,9 @@ class Api {
   };
   // The whole API: for each method httplib takes the first route whose pattern matches.
   static const std::vector<Route>& Routes();
+  // A route's template for /metrics, from its pattern: "/api/v1/jobs/{id}" for
+  // "/api/v1/jobs/(\d+)", "/{path}" for the static files; empty for the NoRoute catch-alls.
+  static std::string RouteTemplate(const Route& route);
   // The methods with a route for `path` other than NoRoute, as an Allow value ("GET, HEAD,
   // POST"); empty when there is none.
   static std::string AllowedMethods(const std::string& path);
@@ -128,15 +132,13 @@ class Api {
 
   Job MustGetJob(const httplib::Request& req);
   nlohmann::json JobJson(const Job& job, bool detailed);
-  void CountResponse(int status);
 
   Store& store_;
   JobRunner& runner_;
   Executor* workers_;
   ApiOptions options_;
   std::atomic<bool> stopping_{false};
-  std::mutex counts_mu_;
-  std::map<int, int64_t> responses_by_status_;  // GUARDED_BY(counts_mu_)
+  std::unique_ptr<RequestMetrics> requests_;  // by route as Routes() lists them
   std::atomic<int64_t> jobs_submitted_{0};
   std::mutex episode_log_mu_;  // serializes writes of uploaded episode logs
   std::mutex streams_mu_;

@@ -1,5 +1,5 @@
 // The read-side routes of the API: metrics (downsampled), event streams, checkpoints, reports,
-// episodes, info, health, Prometheus metrics and the static dashboard (see http_api.h).
+// episodes, info and health (see http_api.h; /metrics is in http_prometheus.cc).
 #include <httplib.h>
 
 #include <algorithm>
@@ -219,36 +219,6 @@ void Api::Health(const httplib::Request&, httplib::Response& res) {
   }
   if (!ok) throw ApiError(503, "storage_error", "database check failed: " + detail);
   SendJson(res, 200, {{"ok", true}, {"db", "ok"}, {"version", kServerVersion}});
-}
-
-void Api::Prometheus(const httplib::Request&, httplib::Response& res) {
-  std::ostringstream out;
-  out << "# HELP needlerl_jobs Jobs by state.\n# TYPE needlerl_jobs gauge\n";
-  std::map<std::string, int64_t> by_state;
-  for (const char* s : {"waiting", "queued", "running", "succeeded", "failed", "cancelled"}) {
-    by_state[s] = 0;
-  }
-  for (auto [state, n] : store_.CountByState()) by_state[state] = n;
-  for (auto [state, n] : by_state) out << "needlerl_jobs{state=\"" << state << "\"} " << n << "\n";
-  out << "# HELP needlerl_workers Worker threads.\n# TYPE needlerl_workers gauge\n"
-      << "needlerl_workers " << (workers_ ? workers_->size() : 0) << "\n"
-      << "# HELP needlerl_workers_busy Workers running a job.\n# TYPE needlerl_workers_busy gauge\n"
-      << "needlerl_workers_busy " << (workers_ ? workers_->busy() : 0) << "\n"
-      << "# HELP needlerl_jobs_submitted_total Jobs submitted since start.\n"
-      << "# TYPE needlerl_jobs_submitted_total counter\n"
-      << "needlerl_jobs_submitted_total " << jobs_submitted_.load() << "\n"
-      << "# HELP needlerl_http_responses_total HTTP responses by status since start.\n"
-      << "# TYPE needlerl_http_responses_total counter\n";
-  {
-    std::lock_guard<std::mutex> lock(counts_mu_);
-    for (auto [status, n] : responses_by_status_) {
-      out << "needlerl_http_responses_total{code=\"" << status << "\"} " << n << "\n";
-    }
-  }
-  out << "# HELP needlerl_build_info Build version.\n# TYPE needlerl_build_info gauge\n"
-      << "needlerl_build_info{version=\"" << kServerVersion << "\"} 1\n";
-  res.status = 200;
-  res.set_content(out.str(), "text/plain; version=0.0.4");
 }
 
 }  // namespace needlerl::server

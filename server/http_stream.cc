@@ -88,6 +88,7 @@ void Api::JobEvents(const httplib::Request& req, httplib::Response& res) {
   }
   // The stream holds this thread until it ends, outside the request threads' count.
   GuardedServer::BeginStream();
+  requests_->NoteStream();
   auto cursor = std::make_shared<StreamCursor>();
   cursor->job_id = job.id;
   std::string resume = req.get_header_value("Last-Event-ID");

@@ -107,6 +107,7 @@ class SlurmExecutor : public Executor {
   void Stop() override;
   int size() const override { return options_.max_submitted; }
   int busy() const override { return busy_; }
+  int workers() const override { return busy_; }
   std::string name() const override { return "slurm"; }
 
   // One pass: list the Slurm jobs, reconcile the running jobs with them, submit runnable jobs.

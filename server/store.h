@@ -210,6 +210,8 @@ class Store {
                           int64_t count_limit = INT64_MAX);
   std::vector<MetricRow> MetricsAfter(int64_t job_id, int64_t after_step, int limit);
   std::vector<std::string> Recordings(int64_t job_id);
+  // Every finished job that ran, as (kind, finished_at - started_at in seconds), for /metrics.
+  std::vector<std::pair<std::string, double>> JobWallTimes();
   // Job counts per state, for /metrics.
   std::vector<std::pair<std::string, int64_t>> CountByState();
   // PRAGMA integrity_check == "ok".

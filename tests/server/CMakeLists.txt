@@ -29,3 +29,7 @@ needlerl_test(server_slurm_work_test unit SOURCES slurm_work_test.cc
               LIBS needlerl_server PkgConfig::HTTPLIB PkgConfig::OPENSSL Threads::Threads)
 # The study artifact: export-study from a store, and the report's figures and table.
 needlerl_test(server_study_export_test unit SOURCES study_export_test.cc LIBS needlerl_server)
+# /metrics scraped from a real server, and parsed by the Prometheus Python client's parser
+# (Debian's python3-prometheus-client, under the system's python3).
+needlerl_test(server_metrics_test unit SOURCES metrics_test.cc
+              LIBS needlerl_server PkgConfig::HTTPLIB PkgConfig::OPENSSL Threads::Threads)

@@ -1,0 +1,117 @@
+#include "server/request_metrics.h"
+
+#include <chrono>
+#include <cstdio>
+#include <optional>
+#include <utility>
+
+namespace needlerl::server {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+// The bounds of RequestMetrics::kBucketLabels, as numbers.
+constexpr std::array<double, RequestMetrics::kBucketLabels.size()> kBounds = {
+    0.001, 0.0025, 0.005, 0.01, 0.025, 0.05, 0.1, 0.25, 0.5, 1, 2.5, 5, 10};
+
+// The methods an unrouted request is labelled with; any other is "other".
+constexpr std::array<const char*, 8> kUnroutedMethods = {"GET",   "HEAD",   "POST",    "PUT",
+                                                         "PATCH", "DELETE", "OPTIONS", "other"};
+
+// The request the calling thread serves.
+struct ThreadRequest {
+  std::optional<Clock::time_point> begun;
+  std::optional<size_t> route;
+  bool stream = false;
+};
+thread_local ThreadRequest tls_request;
+
+}  // namespace
+
+RequestMetrics::RequestMetrics(std::vector<RouteLabel> routes)
+    : routes_(std::move(routes)),
+      slots_(routes_.size() * 2 + kUnroutedMethods.size()),
+      histograms_(new Histogram[slots_]) {}
+
+void RequestMetrics::Begin() { tls_request = {Clock::now(), std::nullopt, false}; }
+
+void RequestMetrics::NoteRoute(size_t route_index) { tls_request.route = route_index; }
+
+void RequestMetrics::NoteStream() {
+  tls_request.stream = true;
+  streams_.fetch_add(1, std::memory_order_relaxed);
+}
+
+size_t RequestMetrics::Slot(const std::string& method) const {
+  const std::optional<size_t> route = tls_request.route;
+  if (route && *route < routes_.size() && !routes_[*route].route.empty()) {
+    return *route * 2 + (method == "HEAD" && routes_[*route].method != "HEAD" ? 1 : 0);
+  }
+  size_t m = 0;
+  while (m + 1 < kUnroutedMethods.size() && method != kUnroutedMethods[m]) ++m;
+  return routes_.size() * 2 + m;
+}
+
+void RequestMetrics::Record(const std::string& method, int status) {
+  if (status >= 0 && static_cast<size_t>(status) < by_status_.size()) {
+    by_status_[status].fetch_add(1, std::memory_order_relaxed);
+  }
+  if (tls_request.begun && !tls_request.stream) {
+    // A head httplib could not parse never began: it has a status but no duration.
+    const double seconds = std::chrono::duration<double>(Clock::now() - *tls_request.begun).count();
+    size_t bucket = 0;
+    while (bucket < kBounds.size() && seconds > kBounds[bucket]) ++bucket;
+    Histogram& h = histograms_[Slot(method)];
+    h.buckets[bucket].fetch_add(1, std::memory_order_relaxed);
+    h.sum_ns.fetch_add(static_cast<uint64_t>(seconds * 1e9), std::memory_order_relaxed);
+  }
+  tls_request = {};
+}
+
+std::string RequestMetrics::SlotLabels(size_t slot) const {
+  if (slot < routes_.size() * 2) {
+    const RouteLabel& r = routes_[slot / 2];
+    return "route=\"" + r.route + "\",method=\"" + (slot % 2 ? "HEAD" : r.method) + "\"";
+  }
+  return std::string("route=\"(unrouted)\",method=\"") +
+         kUnroutedMethods[slot - routes_.size() * 2] + "\"";
+}
+
+void RequestMetrics::Write(std::ostream& out) const {
+  out << "# HELP needlerl_http_request_duration_seconds Time from a request's parsed head to its "
+         "written response, by route template and method (event streams excluded).\n"
+      << "# TYPE needlerl_http_request_duration_seconds histogram\n";
+  for (size_t slot = 0; slot < slots_; ++slot) {
+    const Histogram& h = histograms_[slot];
+    std::array<uint64_t, kBuckets> counts;
+    uint64_t total = 0;
+    for (size_t b = 0; b < kBuckets; ++b) {
+      counts[b] = h.buckets[b].load(std::memory_order_relaxed);
+      total += counts[b];
+    }
+    if (total == 0) continue;  // a route never asked has no series
+    const std::string labels = SlotLabels(slot);
+    uint64_t cumulative = 0;
+    for (size_t b = 0; b < kBuckets; ++b) {
+      cumulative += counts[b];
+      out << "needlerl_http_request_duration_seconds_bucket{" << labels << ",le=\""
+          << (b < kBucketLabels.size() ? kBucketLabels[b] : "+Inf") << "\"} " << cumulative << "\n";
+    }
+    char sum[32];
+    std::snprintf(sum, sizeof sum, "%.6f", h.sum_ns.load(std::memory_order_relaxed) * 1e-9);
+    out << "needlerl_http_request_duration_seconds_sum{" << labels << "} " << sum << "\n"
+        << "needlerl_http_request_duration_seconds_count{" << labels << "} " << total << "\n";
+  }
+  out << "# HELP needlerl_http_responses_total HTTP responses by the status sent, since start.\n"
+      << "# TYPE needlerl_http_responses_total counter\n";
+  for (size_t status = 0; status < by_status_.size(); ++status) {
+    const uint64_t n = by_status_[status].load(std::memory_order_relaxed);
+    if (n > 0) out << "needlerl_http_responses_total{code=\"" << status << "\"} " << n << "\n";
+  }
+  out << "# HELP needlerl_http_streams_total Event streams opened since start.\n"
+      << "# TYPE needlerl_http_streams_total counter\n"
+      << "needlerl_http_streams_total " << streams_.load(std::memory_order_relaxed) << "\n";
+}
+
+}  // namespace needlerl::server

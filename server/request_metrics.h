@@ -1,0 +1,79 @@
+// The HTTP side of /metrics: a duration histogram per route template and method, responses by
+// the status actually sent, and the event streams opened.
+//
+// A request is recorded once, after its response has been written (httplib's logger): Begin()
+// when its head has been parsed (pre-routing), NoteRoute() when a route's handler runs,
+// NoteStream() when the response becomes a long-lived stream, then Record(). The three notes act
+// on the calling thread's request (httplib serves a request, its handler and its response on one
+// thread). A stream is counted in needlerl_http_streams_total when it opens and by its status
+// when it ends, but not in the histogram (its duration is the client's choice). A request no
+// route served (refused before routing, a path or method without a route) is labelled
+// route="(unrouted)"; a head httplib could not parse is counted by status only.
+//
+// The hot path is a few relaxed atomic increments on fixed buckets; no lock, no allocation.
+//
+// Thread safety: every member may be called from any thread at once. A scrape (Write) reads
+// each counter once, so it may see a request's bucket and not yet its sum; _count is the sum of
+// the buckets, so it always equals the +Inf bucket.
+#ifndef NEEDLERL_SERVER_REQUEST_METRICS_H_
+#define NEEDLERL_SERVER_REQUEST_METRICS_H_
+
+#include <array>
+#include <atomic>
+#include <cstddef>
+#include <cstdint>
+#include <memory>
+#include <ostream>
+#include <string>
+#include <vector>
+
+namespace needlerl::server {
+
+class RequestMetrics {
+ public:
+  // One route of the router, in its order: its template ("/api/v1/jobs/{id}") and method.
+  // An empty template marks a route that only refuses (it counts as unrouted).
+  struct RouteLabel {
+    std::string route;
+    std::string method;
+  };
+  // The upper bounds of the duration buckets, in seconds (then +Inf).
+  static constexpr std::array<const char*, 13> kBucketLabels = {
+      "0.001", "0.0025", "0.005", "0.01", "0.025", "0.05", "0.1",
+      "0.25",  "0.5",    "1",     "2.5",  "5",     "10"};
+
+  explicit RequestMetrics(std::vector<RouteLabel> routes);
+
+  // For the request on the calling thread (see the file comment).
+  static void Begin();
+  static void NoteRoute(size_t route_index);
+  // Counts a stream at once (opened), and leaves it out of the histogram when it ends.
+  void NoteStream();
+  // Records the calling thread's request, answered `status` to `method`, and forgets it.
+  void Record(const std::string& method, int status);
+
+  // The exposition of needlerl_http_request_duration_seconds, needlerl_http_responses_total
+  // and needlerl_http_streams_total, with HELP and TYPE lines.
+  void Write(std::ostream& out) const;
+
+ private:
+  static constexpr size_t kBuckets = kBucketLabels.size() + 1;  // the last is +Inf
+  struct Histogram {
+    std::array<std::atomic<uint64_t>, kBuckets> buckets{};  // not cumulative
+    std::atomic<uint64_t> sum_ns{0};
+  };
+  // Series slots: per route its own method and HEAD (a GET route serves HEAD), then one unrouted
+  // slot per method of kUnroutedMethods.
+  size_t Slot(const std::string& method) const;
+  std::string SlotLabels(size_t slot) const;
+
+  std::vector<RouteLabel> routes_;
+  size_t slots_;
+  std::unique_ptr<Histogram[]> histograms_;  // slots_ of them
+  std::array<std::atomic<uint64_t>, 600> by_status_{};
+  std::atomic<uint64_t> streams_{0};
+};
+
+}  // namespace needlerl::server
+
+#endif  // NEEDLERL_SERVER_REQUEST_METRICS_H_
