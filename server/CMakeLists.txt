@@ -45,6 +45,7 @@ add_library(needlerl_server
   http_server.cc
   http_stream.cc
   http_work.cc
+  job_progress.cc
   json_body.cc
   learner_runner.cc
   process_metrics.cc

@@ -16,6 +16,7 @@
 #include "server/http_guard.h"
 #include "server/http_server.h"
 #include "server/http_util.h"
+#include "server/job_progress.h"
 #include "server/json_body.h"
 
 namespace needlerl::server {
@@ -257,38 +258,21 @@ Job Api::MustGetJob(const httplib::Request& req) {
 }
 
 json Api::JobJson(const Job& job, bool detailed) {
-  int64_t done = job.steps_done, total = job.steps_total;
-  if (detailed && job.kind == "ablation" && !job.children.empty()) {
-    JobFilter filter;
-    filter.parent_id = job.id;
-    filter.limit = 10000;
-    done = total = 0;
-    for (const Job& child : store_.List(filter)) {
-      done += child.steps_done;
-      total += child.steps_total;
-    }
-  }
-  json progress = {
-      {"steps_done", done}, {"steps_total", total}, {"fraction", nullptr}, {"eta_s", nullptr}};
-  if (total > 0) {
-    double fraction = std::min(1.0, static_cast<double>(done) / static_cast<double>(total));
-    progress["fraction"] = fraction;
-    if (job.state == "running" && job.started_at && fraction > 0) {
-      double elapsed = NowSeconds() - *job.started_at;
-      progress["eta_s"] = elapsed / fraction * (1.0 - fraction);
-    }
-  }
+  const double now = NowSeconds();
+  std::optional<ChildrenSummary> children;
+  if (job.kind == "ablation") children = store_.Children(job.id, now);
+  JobView view = ViewJob(job, children ? &*children : nullptr, now);
   json out = {{"id", job.id},
               {"kind", job.kind},
               {"name", job.name},
-              {"state", job.state},
+              {"state", view.state},
               {"priority", job.priority},
               {"parent_id", job.parent_id ? json(*job.parent_id) : json()},
               {"attempts", job.attempts},
               {"interrupted", job.interrupted},
               {"max_attempts", job.max_attempts},
               {"cancel_requested", job.cancel_requested},
-              {"progress", progress},
+              {"progress", std::move(view.progress)},
               {"spec", job.spec},
               {"result", job.result},
               {"error", job.error_reason ? json{{"reason", *job.error_reason},
@@ -321,6 +305,12 @@ void Api::SubmitJob(const httplib::Request& req, httplib::Response& res) {
                    error->field);
   }
   ValidatedSpec& v = std::get<ValidatedSpec>(validated);
+  // What each learning job will run, so that a study's progress counts it from submission.
+  auto count_steps = [this](NewJob& job) {
+    if (job.kind == "prior" || job.kind == "target") job.steps_total = runner_.TotalSteps(job.spec);
+  };
+  count_steps(v.root);
+  for (NewJob& child : v.children) count_steps(child);
   // A cap on what waits to run (a resubmission with a known Idempotency-Key adds nothing, but is
   // refused the same when the queue is full: the check needs no lookup).
   int64_t pending = 0;

@@ -5,6 +5,7 @@
 #include <chrono>
 #include <filesystem>
 #include <memory>
+#include <optional>
 #include <string>
 #include <thread>
 
@@ -12,6 +13,7 @@
 #include "server/http_api.h"
 #include "server/http_server.h"
 #include "server/http_util.h"
+#include "server/job_progress.h"
 #include "server/json_body.h"
 
 namespace needlerl::server {
@@ -50,6 +52,26 @@ bool Send(httplib::DataSink& sink, StreamCursor& cursor, const std::string& type
                       "\ndata: " + SafeDump(data) + "\n\n";
   cursor.last_write = std::chrono::steady_clock::now();
   return sink.write(frame.data(), frame.size());
+}
+
+// The "state" event: the job's state and steps as GET /jobs/{id} reports them (an ablation's
+// over its children, with their counts; job_progress.h). The ETA is left out: it changes on
+// every poll, and the event is sent only when something in it changes.
+json StateEvent(Store& store, const Job& job) {
+  const double now = NowSeconds();
+  std::optional<ChildrenSummary> children;
+  if (job.kind == "ablation") children = store.Children(job.id, now);
+  const JobView view = ViewJob(job, children ? &*children : nullptr, now);
+  json state = {{"id", job.id},
+                {"state", view.state},
+                {"attempts", job.attempts},
+                {"steps_done", view.progress["steps_done"]},
+                {"steps_total", view.progress["steps_total"]},
+                {"error", job.error_reason ? json{{"reason", *job.error_reason},
+                                                  {"message", job.error_message.value_or("")}}
+                                           : json()}};
+  if (view.progress.contains("children")) state["children"] = view.progress["children"];
+  return state;
 }
 
 bool IsFinished(const std::string& state) {
@@ -135,15 +157,7 @@ void Api::JobEvents(const httplib::Request& req, httplib::Response& res) {
             if (!Send(sink, *cursor, "metrics", {{"points", list}})) return false;
             wrote = true;
           }
-          json state = {{"id", current->id},
-                        {"state", current->state},
-                        {"attempts", current->attempts},
-                        {"steps_done", current->steps_done},
-                        {"steps_total", current->steps_total},
-                        {"error", current->error_reason
-                                      ? json{{"reason", *current->error_reason},
-                                             {"message", current->error_message.value_or("")}}
-                                      : json()}};
+          json state = StateEvent(store_, *current);
           if (SafeDump(state) != cursor->last_state) {
             cursor->last_state = SafeDump(state);
             if (!Send(sink, *cursor, "state", state)) return false;

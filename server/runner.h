@@ -6,6 +6,7 @@
 #ifndef NEEDLERL_SERVER_RUNNER_H_
 #define NEEDLERL_SERVER_RUNNER_H_
 
+#include <cstdint>
 #include <memory>
 #include <variant>
 
@@ -24,6 +25,14 @@ class JobRunner {
   // The learner's RunJob.
   virtual learner::RunResult Run(const learner::RunRequest& request,
                                  const learner::RunHooks& hooks) = 0;
+  // The steps a job of this normalized spec runs in all, as its progress will report them (the
+  // learner's config.total_steps); 0 when the spec names none (an evaluation).
+  virtual int64_t TotalSteps(const nlohmann::json& spec) const {
+    const auto config = spec.find("config");
+    if (config == spec.end() || !config->is_object()) return 0;
+    const auto steps = config->find("total_steps");
+    return steps != config->end() && steps->is_number_integer() ? steps->get<int64_t>() : 0;
+  }
 };
 
 // The in-process learner.

@@ -113,10 +113,11 @@ int64_t InsertJob(Db& db, const NewJob& job, std::optional<int64_t> parent,
   }
   Stmt ins(db,
            "INSERT INTO jobs (kind, name, spec, state, priority, parent_id, idempotency_key, "
-           "max_attempts, created_at, updated_at) VALUES (?, ?, ?, 'queued', ?, ?, ?, ?, ?, ?)");
+           "max_attempts, created_at, updated_at, steps_total) "
+           "VALUES (?, ?, ?, 'queued', ?, ?, ?, ?, ?, ?, ?)");
   ins.Bind(1, job.kind).Bind(2, job.name).Bind(3, job.spec.dump()).Bind(4, job.priority);
   ins.Bind(5, parent).Bind(6, job.idempotency_key).Bind(7, job.max_attempts).Bind(8, now);
-  ins.Bind(9, now).Run();
+  ins.Bind(9, now).Bind(10, job.steps_total).Run();
   int64_t id = db.LastInsertId();
   for (int64_t dep : deps) {
     Stmt s(db, "INSERT OR IGNORE INTO job_deps (job_id, depends_on) VALUES (?, ?)");

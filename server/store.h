@@ -44,6 +44,9 @@ struct NewJob {
   // With a value, spec["prior"] becomes {"job": id of that earlier child} on insertion.
   std::optional<int> prior_sibling;
   std::optional<std::string> idempotency_key;
+  // The steps the job will run, known from its spec (0: unknown until it reports progress), so
+  // that a study's progress counts the work of children that have not started.
+  int64_t steps_total = 0;
 };
 
 struct Job {
@@ -114,6 +117,18 @@ struct JobFilter {
   std::optional<int64_t> parent_id;
   std::optional<int64_t> after;  // page: ids below this one (the list is newest first)
   int limit = 50;
+};
+
+// What an ablation's children add up to (Store::Children). A finished child's steps all count as
+// done (nothing of it remains to run); an unfinished one counts what it reported, out of the
+// larger of its reported and its submitted total.
+struct ChildrenSummary {
+  int64_t total = 0, finished = 0, running = 0, failed = 0;
+  int64_t started = 0;  // children that have ever been claimed
+  int64_t steps_done = 0, steps_total = 0;
+  // The running children's rates added up (steps_done / seconds since each started): the
+  // study's present throughput, for an ETA.
+  double steps_per_s = 0;
 };
 
 // How a running job ended, for Finish().
@@ -210,6 +225,8 @@ class Store {
                           int64_t count_limit = INT64_MAX);
   std::vector<MetricRow> MetricsAfter(int64_t job_id, int64_t after_step, int limit);
   std::vector<std::string> Recordings(int64_t job_id);
+  // What the children of `parent_id` add up to at time `now` (store_summary.cc).
+  ChildrenSummary Children(int64_t parent_id, double now);
   // Every finished job that ran, as (kind, finished_at - started_at in seconds), for /metrics.
   std::vector<std::pair<std::string, double>> JobWallTimes();
   // Job counts per state, for /metrics.

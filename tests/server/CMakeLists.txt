@@ -33,3 +33,6 @@ needlerl_test(server_study_export_test unit SOURCES study_export_test.cc LIBS ne
 # (Debian's python3-prometheus-client, under the system's python3).
 needlerl_test(server_metrics_test unit SOURCES metrics_test.cc
               LIBS needlerl_server PkgConfig::HTTPLIB PkgConfig::OPENSSL Threads::Threads)
+# An ablation's state and progress computed over its children.
+needlerl_test(server_ablation_progress_test unit SOURCES ablation_progress_test.cc
+              LIBS needlerl_server PkgConfig::HTTPLIB PkgConfig::OPENSSL Threads::Threads)

@@ -3,7 +3,8 @@
 // reporting metrics and checkpoints through the hooks exactly as the real learner would. Its
 // eval/success_rate rises to 1 at step peak_at (default: the last step) and reads 0.5 after it;
 // its val/success_rate does the same about val_peak_at (default: peak_at). With HoldAt(n), every
-// run waits when it reaches step n until Release() or until it is asked to stop.
+// run waits when it reaches step n until Release() or until it is asked to stop; with
+// FailSeed(s), targets of seed s fail at step 5.
 #ifndef NEEDLERL_TESTS_SERVER_FAKE_RUNNER_H_
 #define NEEDLERL_TESTS_SERVER_FAKE_RUNNER_H_
 
@@ -69,6 +70,10 @@ class FakeRunner : public JobRunner {
     return out;
   }
 
+  int64_t TotalSteps(const nlohmann::json& spec) const override {
+    return spec.contains("config") ? spec["config"].value("steps", int64_t{0}) : 0;
+  }
+
   learner::RunResult Run(const learner::RunRequest& request,
                          const learner::RunHooks& hooks) override {
     runs_started_++;
@@ -93,6 +98,10 @@ class FakeRunner : public JobRunner {
     std::ofstream(request.episode_log, std::ios::app) << "resume " << step << "\n";
     while (step < steps) {
       WaitIfHeld(step, hooks);
+      if (step == 5 && request.spec["stage"] == "target" &&
+          request.spec["seed"] == fail_seed_.load()) {
+        return {learner::RunOutcome::kFailed, nullptr, "diverged", "the test's failing seed"};
+      }
       if (hooks.should_stop()) {
         hooks.on_checkpoint(step, "latest", std::to_string(step));
         return {learner::RunOutcome::kStopped, nullptr, "", ""};
@@ -129,6 +138,8 @@ class FakeRunner : public JobRunner {
     hold_at_ = -1;
     cv_.notify_all();
   }
+  // Targets of this seed fail (diverged) at step 5; -1: none.
+  void FailSeed(int64_t seed) { fail_seed_ = seed; }
   int runs_started() const { return runs_started_; }
   int64_t resumed_from() const { return resumed_from_; }
   // The prior checkpoint's bytes (the step it was taken at) of the last run that had one.
@@ -151,6 +162,7 @@ class FakeRunner : public JobRunner {
   std::string prior_used_;
   std::atomic<int> runs_started_{0};
   std::atomic<int64_t> resumed_from_{0};
+  std::atomic<int64_t> fail_seed_{-1};
 };
 
 }  // namespace needlerl::server
