@@ -40,14 +40,18 @@ add_library(needlerl_server
   http_api.cc
   http_guard.cc
   http_pages.cc
+  http_prometheus.cc
   http_results.cc
   http_semantics.cc
   http_server.cc
   http_stream.cc
   http_work.cc
+  job_progress.cc
   json_body.cc
   learner_runner.cc
+  process_metrics.cc
   report.cc
+  request_metrics.cc
   run_command.cc
   serve.cc
   slurm_executor.cc
@@ -55,6 +59,7 @@ add_library(needlerl_server
   store.cc
   store_lifecycle.cc
   store_metrics.cc
+  store_summary.cc
   study_export.cc
   study_report.cc
   svg_plot.cc

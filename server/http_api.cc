@@ -17,6 +17,7 @@
 #include "server/http_pages.h"
 #include "server/http_server.h"
 #include "server/http_util.h"
+#include "server/job_progress.h"
 #include "server/json_body.h"
 
 namespace needlerl::server {
@@ -49,6 +50,7 @@ namespace {
 
 // The pre-routing check (http_guard.h) and its answer; true when it answered the request.
 bool PreRoute(const GuardOptions& guard, const httplib::Request& req, httplib::Response& res) {
+  RequestMetrics::Begin();
   // Routes serve ranges themselves (http_server.h); on a server other than GuardedServer, whose
   // Range httplib parses, a Range would still cut our error bodies.
   const_cast<httplib::Request&>(req).ranges.clear();
@@ -103,7 +105,11 @@ void LastResort(const httplib::Request& req, httplib::Response& res, std::except
 }  // namespace
 
 Api::Api(Store& store, JobRunner& runner, Executor* workers, ApiOptions options)
-    : store_(store), runner_(runner), workers_(workers), options_(std::move(options)) {}
+    : store_(store), runner_(runner), workers_(workers), options_(std::move(options)) {
+  std::vector<RequestMetrics::RouteLabel> labels;
+  for (const Route& route : Routes()) labels.push_back({RouteTemplate(route), route.method});
+  requests_ = std::make_unique<RequestMetrics>(std::move(labels));
+}
 
 const std::vector<Api::Route>& Api::Routes() {
   static const std::vector<Route> kRoutes = {
@@ -141,6 +147,15 @@ const std::vector<Api::Route>& Api::Routes() {
   return kRoutes;
 }
 
+std::string Api::RouteTemplate(const Route& route) {
+  if (route.handler == &Api::NoRoute) return "";
+  if (route.handler == &Api::Static) return "/{path}";
+  std::string out = route.pattern;
+  static const std::string kId = R"((\d+))";
+  for (size_t at; (at = out.find(kId)) != std::string::npos;) out.replace(at, kId.size(), "{id}");
+  return out;
+}
+
 std::string Api::AllowedMethods(const std::string& path) {
   static const std::vector<Route>& routes = Routes();
   static const std::vector<std::regex> patterns = [] {
@@ -166,10 +181,13 @@ std::string Api::AllowedMethods(const std::string& path) {
 }
 
 void Api::Register(httplib::Server& server) {
-  for (const Route& route : Routes()) {
+  const std::vector<Route>& routes = Routes();
+  for (size_t index = 0; index < routes.size(); ++index) {
+    const Route& route = routes[index];
     size_t limit = route.upload ? options_.upload_limit : options_.body_limit;
-    auto handler = [this, h = route.handler, limit](const httplib::Request& req,
-                                                    httplib::Response& res) {
+    auto handler = [this, h = route.handler, limit, index](const httplib::Request& req,
+                                                           httplib::Response& res) {
+      RequestMetrics::NoteRoute(index);
       Wrap(h, limit, req, res);
     };
     const std::string method = route.method;
@@ -193,7 +211,6 @@ void Api::Register(httplib::Server& server) {
   // httplib calls this for every response >= 400; the errors it produces itself (a bad request
   // line, an unparsable Range) get the same body as ours.
   server.set_error_handler([this](const httplib::Request&, httplib::Response& res) {
-    CountResponse(res.status);
     if (!res.body.empty()) return;
     std::string code = res.status == 413 ? "body_too_large" : "http_error";
     std::string message =
@@ -201,11 +218,10 @@ void Api::Register(httplib::Server& server) {
                           : "HTTP status " + std::to_string(res.status);
     SetError(res, res.status, code, message);
   });
-}
-
-void Api::CountResponse(int status) {
-  std::lock_guard<std::mutex> lock(counts_mu_);
-  ++responses_by_status_[status];
+  // After each response is written, with the status sent: the request counters of /metrics.
+  server.set_logger([this](const httplib::Request& req, const httplib::Response& res) {
+    requests_->Record(req.method, res.status);
+  });
 }
 
 void Api::Wrap(Handler handler, size_t body_limit, const httplib::Request& req,
@@ -233,7 +249,6 @@ void Api::Wrap(Handler handler, size_t body_limit, const httplib::Request& req,
   } catch (...) {
     SetError(res, 500, "internal", "internal error; the daemon's log has the details");
   }
-  if (res.status < 400) CountResponse(res.status);
 }
 
 Job Api::MustGetJob(const httplib::Request& req) {
@@ -244,38 +259,21 @@ Job Api::MustGetJob(const httplib::Request& req) {
 }
 
 json Api::JobJson(const Job& job, bool detailed) {
-  int64_t done = job.steps_done, total = job.steps_total;
-  if (detailed && job.kind == "ablation" && !job.children.empty()) {
-    JobFilter filter;
-    filter.parent_id = job.id;
-    filter.limit = 10000;
-    done = total = 0;
-    for (const Job& child : store_.List(filter)) {
-      done += child.steps_done;
-      total += child.steps_total;
-    }
-  }
-  json progress = {
-      {"steps_done", done}, {"steps_total", total}, {"fraction", nullptr}, {"eta_s", nullptr}};
-  if (total > 0) {
-    double fraction = std::min(1.0, static_cast<double>(done) / static_cast<double>(total));
-    progress["fraction"] = fraction;
-    if (job.state == "running" && job.started_at && fraction > 0) {
-      double elapsed = NowSeconds() - *job.started_at;
-      progress["eta_s"] = elapsed / fraction * (1.0 - fraction);
-    }
-  }
+  const double now = NowSeconds();
+  std::optional<ChildrenSummary> children;
+  if (job.kind == "ablation") children = store_.Children(job.id, now);
+  JobView view = ViewJob(job, children ? &*children : nullptr, now);
   json out = {{"id", job.id},
               {"kind", job.kind},
               {"name", job.name},
-              {"state", job.state},
+              {"state", view.state},
               {"priority", job.priority},
               {"parent_id", job.parent_id ? json(*job.parent_id) : json()},
               {"attempts", job.attempts},
               {"interrupted", job.interrupted},
               {"max_attempts", job.max_attempts},
               {"cancel_requested", job.cancel_requested},
-              {"progress", progress},
+              {"progress", std::move(view.progress)},
               {"spec", job.spec},
               {"result", job.result},
               {"error", job.error_reason ? json{{"reason", *job.error_reason},
@@ -308,6 +306,12 @@ void Api::SubmitJob(const httplib::Request& req, httplib::Response& res) {
                    error->field);
   }
   ValidatedSpec& v = std::get<ValidatedSpec>(validated);
+  // What each learning job will run, so that a study's progress counts it from submission.
+  auto count_steps = [this](NewJob& job) {
+    if (job.kind == "prior" || job.kind == "target") job.steps_total = runner_.TotalSteps(job.spec);
+  };
+  count_steps(v.root);
+  for (NewJob& child : v.children) count_steps(child);
   // A cap on what waits to run (a resubmission with a known Idempotency-Key adds nothing, but is
   // refused the same when the queue is full: the check needs no lookup).
   int64_t pending = 0;
