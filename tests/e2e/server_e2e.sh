@@ -48,7 +48,7 @@ curl -sf "http://127.0.0.1:$port/healthz" | jq -e '.ok == true' >/dev/null || fa
 # (grep -q reads from a variable, not a pipe: under pipefail an early exit of grep -q would fail
 # the writer with SIGPIPE even on a match.)
 prometheus=$(curl -sf "http://127.0.0.1:$port/metrics")
-grep -q '^needlerl_workers 2$' <<<"$prometheus" || fail "/metrics"
+grep -q '^needlerl_workers{executor="local"} 2$' <<<"$prometheus" || fail "/metrics: no needlerl_workers{executor=\"local\"} 2"
 
 step "bad requests"
 json=(-H 'Content-Type: application/json')
