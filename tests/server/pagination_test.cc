@@ -2,49 +2,23 @@
 // episodes, pages join to the whole list, `Link: <...>; rel="next"` is there exactly when a next
 // page is, and a bad cursor or limit is a 400 naming the field. Against a real server on a free
 // port, with rows written straight into its store.
-#include <httplib.h>
-#include <unistd.h>
-
-#include <filesystem>
 #include <string>
-#include <thread>
 #include <vector>
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
-#include "server/http_api.h"
 #include "server/store.h"
-#include "tests/server/fake_runner.h"
+#include "tests/server/server_fixture.h"
 
 namespace needlerl::server {
 namespace {
 
 using nlohmann::json;
 
-class PaginationTest : public ::testing::Test {
+class PaginationTest : public ServerFixture {
  protected:
-  void SetUp() override {
-    dir_ =
-        std::filesystem::temp_directory_path() / ("needlerl_pages_" + std::to_string(::getpid()));
-    std::filesystem::remove_all(dir_);
-    std::filesystem::create_directories(dir_ / "web");
-    store_ = std::make_unique<Store>((dir_ / "needlerl.db").string());
-    ApiOptions aopts;
-    aopts.data_dir = dir_;
-    aopts.web_dir = dir_ / "web";
-    api_ = std::make_unique<Api>(*store_, runner_, nullptr, aopts);
-    api_->Register(http_);
-    port_ = http_.bind_to_any_port("127.0.0.1");
-    ASSERT_GT(port_, 0);
-    listener_ = std::thread([this] { http_.listen_after_bind(); });
-    client_ = std::make_unique<httplib::Client>("127.0.0.1", port_);
-  }
-  void TearDown() override {
-    http_.stop();
-    listener_.join();
-    std::filesystem::remove_all(dir_);
-  }
+  bool StartWorkers() const override { return false; }
 
   // A claimed job with `n` checkpoints and `n` recorded episodes.
   int64_t JobWithRows(int n) {
@@ -97,15 +71,6 @@ class PaginationTest : public ::testing::Test {
     EXPECT_EQ(error["field"], field) << url;
     EXPECT_EQ(error["message"].get<std::string>().rfind(field + ":", 0), 0u) << error.dump();
   }
-
-  std::filesystem::path dir_;
-  FakeRunner runner_;
-  std::unique_ptr<Store> store_;
-  std::unique_ptr<Api> api_;
-  httplib::Server http_;
-  int port_ = 0;
-  std::thread listener_;
-  std::unique_ptr<httplib::Client> client_;
 };
 
 TEST_F(PaginationTest, CheckpointsAndEpisodesPagesJoinToTheWholeList) {

@@ -54,7 +54,7 @@ class ServerFixture : public ::testing::Test {
     port_ = http_.bind_to_any_port("127.0.0.1");
     ASSERT_GT(port_, 0);
     listener_ = std::thread([this] { http_.listen_after_bind(); });
-    pool_->Start();
+    if (StartWorkers()) pool_->Start();
     client_ = std::make_unique<httplib::Client>("127.0.0.1", port_);
     client_->set_bearer_token_auth(kToken);
     client_->set_read_timeout(10, 0);
@@ -109,6 +109,9 @@ class ServerFixture : public ::testing::Test {
   std::unique_ptr<Api> api_;
   // A fixture may change the API's options before the server starts.
   virtual void ConfigureApi(ApiOptions&) {}
+  // A fixture that claims jobs itself (writing rows straight into the store) keeps the workers
+  // from claiming them first.
+  virtual bool StartWorkers() const { return true; }
 
   // Connections bounded as in the daemon, with shorter header and idle timeouts.
   static ConnectionOptions TestConnections() {
