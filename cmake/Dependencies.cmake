@@ -45,6 +45,12 @@ if(NOT nlohmann_json_FOUND)
   needlerl_missing("nlohmann-json" "nlohmann-json3-dev")
 endif()
 
+# The validator of submitted job specs against schema/*.schema.json (header-only).
+find_package(valijson QUIET)
+if(NOT valijson_FOUND)
+  needlerl_missing("valijson (JSON Schema validator)" "libvalijson-dev")
+endif()
+
 find_package(CLI11 QUIET)
 if(NOT CLI11_FOUND)
   needlerl_missing("CLI11" "libcli11-dev")

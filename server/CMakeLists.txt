@@ -28,6 +28,33 @@ const std::vector<Migration>& EmbeddedMigrations() {
 }  // namespace needlerl::server
 ")
 
+# The JSON Schemas of the job specs, compiled in too: the validator of every submitted spec and
+# what GET /api/v1/schemas/{name} serves are then the same bytes as schema/*.schema.json.
+file(GLOB needlerl_schemas CONFIGURE_DEPENDS "${PROJECT_SOURCE_DIR}/schema/*.schema.json")
+list(SORT needlerl_schemas)
+set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${needlerl_schemas})
+set(needlerl_schema_entries "")
+foreach(schema IN LISTS needlerl_schemas)
+  file(READ "${schema}" schema_text)
+  get_filename_component(schema_name "${schema}" NAME)
+  string(APPEND needlerl_schema_entries
+         "      {\"${schema_name}\", R\"needlerl_json(${schema_text})needlerl_json\"},\n")
+endforeach()
+file(CONFIGURE OUTPUT "${CMAKE_CURRENT_BINARY_DIR}/schemas.cc" @ONLY CONTENT
+"// Generated from schema/*.schema.json by server/CMakeLists.txt; do not edit.
+#include \"server/json_schema.h\"
+
+namespace needlerl::server {
+
+const std::vector<EmbeddedSchema>& EmbeddedSchemas() {
+  static const std::vector<EmbeddedSchema> schemas = {
+@needlerl_schema_entries@  };
+  return schemas;
+}
+
+}  // namespace needlerl::server
+")
+
 add_library(needlerl_server
   bench_server.cc
   commands.cc
@@ -48,6 +75,7 @@ add_library(needlerl_server
   http_work.cc
   job_progress.cc
   json_body.cc
+  json_schema.cc
   learner_runner.cc
   process_metrics.cc
   report.cc
@@ -67,8 +95,15 @@ add_library(needlerl_server
   work.cc
   workers.cc
   "${CMAKE_CURRENT_BINARY_DIR}/migrations.cc"
+  "${CMAKE_CURRENT_BINARY_DIR}/schemas.cc"
 )
 target_include_directories(needlerl_server PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(needlerl_server
   PUBLIC needlerl_learner needlerl_sim nlohmann_json::nlohmann_json
-  PRIVATE PkgConfig::SQLITE3 PkgConfig::HTTPLIB PkgConfig::OPENSSL Threads::Threads)
+  PRIVATE valijson PkgConfig::SQLITE3 PkgConfig::HTTPLIB PkgConfig::OPENSSL Threads::Threads)
+
+# GCC 12 reports false -Warray-bounds and -Wrestrict inside valijson's JSON-pointer code (std::string::replace
+# inlined; GCC bug 105329), which json_schema.cc alone includes.
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)
+  set_source_files_properties(json_schema.cc PROPERTIES COMPILE_OPTIONS "-Wno-array-bounds;-Wno-restrict")
+endif()

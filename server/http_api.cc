@@ -126,6 +126,8 @@ const std::vector<Api::Route>& Api::Routes() {
       {"GET", R"(/api/v1/jobs/(\d+)/report)", &Api::JobReport},
       {"GET", R"(/api/v1/jobs/(\d+)/episodes)", &Api::JobEpisodes},
       {"GET", "/api/v1/info", &Api::Info},
+      {"GET", "/api/v1/schemas", &Api::ListSchemas},
+      {"GET", R"(/api/v1/schemas/([A-Za-z0-9_.-]+))", &Api::GetSchema},
       {"POST", R"(/api/v1/work/(\d+)/start)", &Api::WorkStart},
       {"POST", R"(/api/v1/work/(\d+)/progress)", &Api::WorkProgress},
       {"POST", R"(/api/v1/work/(\d+)/checkpoints)", &Api::WorkCheckpoint, true},

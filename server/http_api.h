@@ -112,6 +112,8 @@ class Api {
   void JobReport(const httplib::Request& req, httplib::Response& res);
   void JobEpisodes(const httplib::Request& req, httplib::Response& res);
   void Info(const httplib::Request& req, httplib::Response& res);
+  void ListSchemas(const httplib::Request& req, httplib::Response& res);
+  void GetSchema(const httplib::Request& req, httplib::Response& res);
   void Health(const httplib::Request& req, httplib::Response& res);
   void Prometheus(const httplib::Request& req, httplib::Response& res);
   void Static(const httplib::Request& req, httplib::Response& res);

@@ -17,6 +17,7 @@
 #include "server/http_semantics.h"
 #include "server/http_server.h"
 #include "server/http_util.h"
+#include "server/json_schema.h"
 #include "server/report.h"
 #include "sim/env.h"
 
@@ -205,6 +206,9 @@ json TasksInfo() {
 }  // namespace
 
 void Api::Info(const httplib::Request&, httplib::Response& res) {
+  static constexpr std::string_view kCommon = "job.common.schema.json",
+                                    kAblation = "job.ablation.schema.json",
+                                    kEval = "job.eval.schema.json";
   const SpecLimits& l = options_.limits;
   json info = {
       {"version", kServerVersion},
@@ -217,17 +221,40 @@ void Api::Info(const httplib::Request&, httplib::Response& res) {
        std::vector<std::string>(sim::GraspModeNames().begin(), sim::GraspModeNames().end())},
       {"limits",
        {{"body_bytes", options_.body_limit},
-        {"name_chars", l.max_name_chars},
-        {"depends_on", l.max_depends_on},
+        {"name_chars", SchemaValue(kCommon, "/definitions/name/maxLength")},
+        {"depends_on", SchemaValue(kCommon, "/definitions/depends_on/maxItems")},
         {"variants_x_seeds", l.max_runs},
-        {"seeds", l.max_seeds},
-        {"eval_episodes", l.max_eval_episodes},
-        {"record_episodes", l.max_record_episodes},
-        {"config_steps", l.max_config_steps}}},
+        {"seeds", SchemaValue(kAblation, "/properties/seeds/oneOf/1/maxItems")},
+        {"eval_episodes", SchemaValue(kEval, "/properties/episodes/maximum")},
+        {"record_episodes", SchemaValue(kEval, "/properties/record_episodes/maximum")},
+        {"config_steps", l.max_config_steps},
+        {"checkpoint_every", l.min_checkpoint_every}}},
       {"workers", workers_ ? workers_->size() : 0},
       {"executor", workers_ ? workers_->name() : "none"},
       {"auth", !options_.token.empty()}};
   SendJson(res, 200, info);
+}
+
+// The JSON Schemas every submitted spec is checked against (server/json_schema.h), as compiled
+// into this binary; a schema's $id ends in its name, so a client resolves "$ref"s against them.
+void Api::ListSchemas(const httplib::Request&, httplib::Response& res) {
+  json names = json::array();
+  for (const EmbeddedSchema& s : EmbeddedSchemas()) names.push_back(s.name);
+  SendJson(res, 200, {{"schemas", names}, {"kinds", SchemaKinds()}});
+}
+
+void Api::GetSchema(const httplib::Request& req, httplib::Response& res) {
+  const EmbeddedSchema* schema = FindSchema(req.matches[1].str());
+  if (!schema) {
+    throw ApiError(
+        404, "not_found",
+        "no schema " + BriefText(req.matches[1].str()) + "; GET /api/v1/schemas lists them",
+        "name");
+  }
+  // The same bytes for the life of this binary: revalidated by ETag, never stale.
+  res.set_header("Cache-Control", "no-cache");
+  if (NotModified(req, res, StrongETag(Sha256Hex(schema->text)))) return;
+  res.set_content(std::string(schema->text), "application/schema+json");
 }
 
 void Api::Health(const httplib::Request&, httplib::Response& res) {

@@ -6,6 +6,7 @@
 #include <utility>
 
 #include "server/json_body.h"
+#include "server/json_schema.h"
 
 namespace needlerl::server {
 
@@ -23,86 +24,15 @@ struct SpecFault {
   throw SpecFault{field, message};
 }
 
-std::string Join(const std::vector<std::string>& words) {
-  std::string out;
-  for (const std::string& w : words) out += (out.empty() ? "" : ", ") + w;
-  return out;
-}
-
-void CheckKeys(const json& obj, const std::vector<std::string>& allowed,
-               const std::string& prefix) {
-  for (const auto& [key, value] : obj.items()) {
-    if (std::find(allowed.begin(), allowed.end(), key) == allowed.end()) {
-      Fault(prefix + key, "unknown field; expected one of " + Join(allowed));
-    }
-  }
-}
-
-int64_t GetInt(const json& obj, const std::string& key, int64_t lo, int64_t hi,
-               std::optional<int64_t> fallback, const std::string& field) {
-  if (!obj.contains(key)) {
-    if (!fallback)
-      Fault(field,
-            "is required (an integer in [" + std::to_string(lo) + ", " + std::to_string(hi) + "])");
-    return *fallback;
-  }
-  const json& v = obj[key];
-  std::string expected = "must be an integer in [" + std::to_string(lo) + ", " +
-                         std::to_string(hi) + "], got " + Brief(v);
-  if (!v.is_number_integer()) Fault(field, expected);
-  int64_t value =
-      v.is_number_unsigned() && v.get<uint64_t>() > INT64_MAX ? hi + 1 : v.get<int64_t>();
-  if (value < lo || value > hi) Fault(field, expected);
-  return value;
-}
-
-int64_t GetInt(const json& arr, size_t index, int64_t lo, int64_t hi,
-               std::optional<int64_t> fallback, const std::string& field) {
-  json wrapper = {{"v", arr[index]}};
-  return GetInt(wrapper, "v", lo, hi, fallback, field);
-}
-
-std::string GetString(const json& obj, const std::string& key, size_t max_chars,
-                      const std::string& field) {
-  if (!obj.contains(key)) return "";
-  const json& v = obj[key];
-  if (!v.is_string()) Fault(field, "must be a string, got " + Brief(v));
-  std::string s = v.get<std::string>();
-  if (s.size() > max_chars) {
-    Fault(field, "must be at most " + std::to_string(max_chars) + " characters, got " +
-                     std::to_string(s.size()));
-  }
-  return s;
-}
-
-const std::vector<std::string> kCommonKeys = {"kind", "name", "priority", "max_attempts",
-                                              "depends_on"};
-
-std::vector<std::string> With(std::vector<std::string> keys, std::vector<std::string> more) {
-  keys.insert(keys.end(), more.begin(), more.end());
-  return keys;
-}
-
-// Fills the server fields every kind shares into `job` and its normalized spec.
-NewJob Common(const json& spec, const std::string& kind, const SpecLimits& limits) {
+// The server fields every kind shares, into `job` and its normalized spec (the schema has
+// checked their types and ranges; the defaults are the schema's).
+NewJob Common(const json& spec, const std::string& kind) {
   NewJob job;
   job.kind = kind;
-  job.name = GetString(spec, "name", limits.max_name_chars, "name");
-  job.priority = static_cast<int>(
-      GetInt(spec, "priority", -limits.max_priority, limits.max_priority, 0, "priority"));
-  job.max_attempts =
-      static_cast<int>(GetInt(spec, "max_attempts", 1, limits.max_attempts, 3, "max_attempts"));
-  if (spec.contains("depends_on")) {
-    const json& deps = spec["depends_on"];
-    if (!deps.is_array()) Fault("depends_on", "must be an array of job ids, got " + Brief(deps));
-    if (deps.size() > static_cast<size_t>(limits.max_depends_on)) {
-      Fault("depends_on", "must list at most " + std::to_string(limits.max_depends_on) + " jobs");
-    }
-    for (size_t i = 0; i < deps.size(); ++i) {
-      job.depends_on.push_back(
-          GetInt(deps, i, 1, INT64_MAX, std::nullopt, "depends_on." + std::to_string(i)));
-    }
-  }
+  job.name = spec.value("name", "");
+  job.priority = spec.value("priority", 0);
+  job.max_attempts = spec.value("max_attempts", 3);
+  job.depends_on = spec.value("depends_on", std::vector<int64_t>{});
   job.spec = {{"kind", kind},
               {"name", job.name},
               {"priority", job.priority},
@@ -151,14 +81,11 @@ json PickLearning(const json& spec, const std::string& stage,
   return learning;
 }
 
-// A reference to a prior: {"job": id} (which the job then depends on) or {"checkpoint": id}.
-json PriorReference(const json& ref, const SpecContext& context, NewJob* job, bool allow_train) {
-  if (!ref.is_object() || ref.size() != 1) {
-    Fault("prior", std::string("must be an object with exactly one of \"job\", \"checkpoint\"") +
-                       (allow_train ? ", \"train\"" : "") + ", got " + Brief(ref));
-  }
+// A reference to a prior: {"job": id} (which the job then depends on) or {"checkpoint": id};
+// null for {"train": {...}}, which the caller expands. The schema has checked its shape.
+json PriorReference(const json& ref, const SpecContext& context, NewJob* job) {
   if (ref.contains("job")) {
-    int64_t id = GetInt(ref, "job", 1, INT64_MAX, std::nullopt, "prior.job");
+    const int64_t id = ref["job"];
     auto kind = context.job_kind(id);
     if (!kind) Fault("prior.job", "job " + std::to_string(id) + " does not exist");
     if (*kind != "prior") {
@@ -170,135 +97,106 @@ json PriorReference(const json& ref, const SpecContext& context, NewJob* job, bo
     return {{"job", id}};
   }
   if (ref.contains("checkpoint")) {
-    int64_t id = GetInt(ref, "checkpoint", 1, INT64_MAX, std::nullopt, "prior.checkpoint");
+    const int64_t id = ref["checkpoint"];
     if (!context.checkpoint_exists(id)) {
       Fault("prior.checkpoint", "checkpoint " + std::to_string(id) + " does not exist");
     }
     return {{"checkpoint", id}};
   }
-  if (allow_train && ref.contains("train")) return nullptr;  // the caller expands it
-  Fault("prior." + ref.begin().key(), allow_train
-                                          ? "unknown field; expected one of job, checkpoint, train"
-                                          : "unknown field; expected one of job, checkpoint");
+  return nullptr;
 }
 
+// The learning part's keys a kind's spec may carry ("stage" and "task" as a normalized spec
+// read back has them).
+const std::vector<std::string> kLearningKeys = {"stage",   "preset", "seed",
+                                                "variant", "task",   "config"};
+
 ValidatedSpec Prior(const json& spec, const JobRunner& runner, const SpecLimits& limits) {
-  CheckKeys(spec, With(kCommonKeys, {"preset", "seed", "task", "config"}), "");
-  ValidatedSpec out{Common(spec, "prior", limits), {}};
-  out.root.spec.update(NormalizeLearning(
-      PickLearning(spec, "prior", {"preset", "seed", "task", "config"}), runner, limits, ""));
+  ValidatedSpec out{Common(spec, "prior"), {}};
+  out.root.spec.update(
+      NormalizeLearning(PickLearning(spec, "prior", kLearningKeys), runner, limits, ""));
   return out;
 }
 
 ValidatedSpec Target(const json& spec, const JobRunner& runner, const SpecContext& context,
                      const SpecLimits& limits) {
-  CheckKeys(spec, With(kCommonKeys, {"prior", "preset", "seed", "variant", "config"}), "");
-  ValidatedSpec out{Common(spec, "target", limits), {}};
-  if (!spec.contains("prior")) {
-    Fault("prior", "is required: {\"job\": id} of a prior job or {\"checkpoint\": id}");
-  }
-  json prior = PriorReference(spec["prior"], context, &out.root, false);
+  ValidatedSpec out{Common(spec, "target"), {}};
+  json prior = PriorReference(spec["prior"], context, &out.root);
   out.root.spec["depends_on"] = out.root.depends_on;
   out.root.spec["prior"] = prior;
-  out.root.spec.update(NormalizeLearning(
-      PickLearning(spec, "target", {"preset", "seed", "variant", "config"}), runner, limits, ""));
+  out.root.spec.update(
+      NormalizeLearning(PickLearning(spec, "target", kLearningKeys), runner, limits, ""));
   return out;
 }
 
 ValidatedSpec Eval(const json& spec, const JobRunner& runner, const SpecContext& context,
                    const SpecLimits& limits) {
-  CheckKeys(
-      spec,
-      With(kCommonKeys, {"checkpoint", "episodes", "record_episodes", "preset", "seed", "config"}),
-      "");
-  ValidatedSpec out{Common(spec, "eval", limits), {}};
-  int64_t checkpoint = GetInt(spec, "checkpoint", 1, INT64_MAX, std::nullopt, "checkpoint");
+  ValidatedSpec out{Common(spec, "eval"), {}};
+  const int64_t checkpoint = spec["checkpoint"];
   if (!context.checkpoint_exists(checkpoint)) {
     Fault("checkpoint", "checkpoint " + std::to_string(checkpoint) + " does not exist");
   }
   out.root.spec["checkpoint"] = checkpoint;
-  out.root.spec["episodes"] =
-      GetInt(spec, "episodes", 1, limits.max_eval_episodes, 100, "episodes");
-  out.root.spec["record_episodes"] =
-      GetInt(spec, "record_episodes", 0, limits.max_record_episodes, 3, "record_episodes");
-  out.root.spec.update(NormalizeLearning(PickLearning(spec, "eval", {"preset", "seed", "config"}),
-                                         runner, limits, ""));
+  out.root.spec["episodes"] = spec.value("episodes", 100);
+  out.root.spec["record_episodes"] = spec.value("record_episodes", 3);
+  out.root.spec.update(
+      NormalizeLearning(PickLearning(spec, "eval", kLearningKeys), runner, limits, ""));
   return out;
 }
 
-std::vector<std::string> Variants(const json& spec) {
-  if (!spec.contains("variants")) Fault("variants", "is required: a non-empty array of variants");
-  const json& v = spec["variants"];
-  if (!v.is_array() || v.empty()) Fault("variants", "must be a non-empty array, got " + Brief(v));
-  std::vector<std::string> out;
-  for (size_t i = 0; i < v.size(); ++i) {
-    std::string field = "variants." + std::to_string(i);
-    if (!v[i].is_string()) Fault(field, "must be a string, got " + Brief(v[i]));
-    if (std::find(out.begin(), out.end(), v[i].get<std::string>()) != out.end()) {
-      Fault(field, "repeats " + Brief(v[i]));
-    }
-    out.push_back(v[i].get<std::string>());
-  }
+// An ablation's seeds: a count n (seeds 0..n-1, default 3) or the list.
+std::vector<int64_t> Seeds(const json& spec) {
+  const json seeds = spec.value("seeds", json(3));
+  if (seeds.is_array()) return seeds.get<std::vector<int64_t>>();
+  std::vector<int64_t> out(seeds.get<size_t>());
+  for (size_t i = 0; i < out.size(); ++i) out[i] = static_cast<int64_t>(i);
   return out;
 }
 
-std::vector<int64_t> Seeds(const json& spec, const SpecLimits& limits) {
-  if (!spec.contains("seeds") || spec["seeds"].is_number()) {
-    int64_t n = GetInt(spec, "seeds", 1, limits.max_seeds, 3, "seeds");
-    std::vector<int64_t> out;
-    for (int64_t i = 0; i < n; ++i) out.push_back(i);
-    return out;
-  }
-  const json& s = spec["seeds"];
-  if (!s.is_array() || s.empty() || s.size() > static_cast<size_t>(limits.max_seeds)) {
-    Fault("seeds", "must be a count or a non-empty array of at most " +
-                       std::to_string(limits.max_seeds) + " seeds, got " + Brief(s));
-  }
-  std::vector<int64_t> out;
-  for (size_t i = 0; i < s.size(); ++i) {
-    int64_t seed = GetInt(s, i, 0, INT32_MAX, std::nullopt, "seeds." + std::to_string(i));
-    if (std::find(out.begin(), out.end(), seed) != out.end()) {
-      Fault("seeds." + std::to_string(i), "repeats " + std::to_string(seed));
-    }
-    out.push_back(seed);
-  }
-  return out;
+// A job an ablation queues: it shares the ablation's priority and attempts.
+NewJob Child(const NewJob& root, const std::string& kind, const std::string& name,
+             const json& normalized, std::vector<int64_t> depends_on) {
+  NewJob child = Common(json::object(), kind);
+  child.name = name;
+  child.priority = root.priority;
+  child.max_attempts = root.max_attempts;
+  child.depends_on = std::move(depends_on);
+  child.spec.update(normalized);
+  child.spec["name"] = child.name;
+  child.spec["priority"] = child.priority;
+  child.spec["max_attempts"] = child.max_attempts;
+  child.spec["depends_on"] = child.depends_on;
+  return child;
+}
+
+// The prior an ablation trains itself ({"prior": {"train": {...}}}), as its first child.
+json TrainedPrior(const json& train, const JobRunner& runner, const SpecLimits& limits,
+                  ValidatedSpec* out) {
+  json normalized =
+      NormalizeLearning(PickLearning(train, "prior", {"stage", "preset", "seed", "task", "config"}),
+                        runner, limits, "prior.train.");
+  out->children.push_back(
+      Child(out->root, "prior", out->root.name + "/prior", normalized, out->root.depends_on));
+  return {{"train", LearningPart(normalized)}};
 }
 
 // An ablation: an optional prior of its own, then one target per variant × seed depending on it.
 ValidatedSpec Ablation(const json& spec, const JobRunner& runner, const SpecContext& context,
                        const SpecLimits& limits) {
-  CheckKeys(spec, With(kCommonKeys, {"variants", "seeds", "prior", "preset", "config"}), "");
-  ValidatedSpec out{Common(spec, "ablation", limits), {}};
-  std::vector<std::string> variants = Variants(spec);
-  std::vector<int64_t> seeds = Seeds(spec, limits);
+  ValidatedSpec out{Common(spec, "ablation"), {}};
+  const auto variants = spec["variants"].get<std::vector<std::string>>();
+  const std::vector<int64_t> seeds = Seeds(spec);
   if (variants.size() * seeds.size() > static_cast<size_t>(limits.max_runs)) {
     Fault("variants", "variants × seeds must be at most " + std::to_string(limits.max_runs) +
                           ", got " + std::to_string(variants.size() * seeds.size()));
   }
-  json prior_spec = spec.value("prior", json{{"train", json::object()}});
+  const json prior_spec = spec.value("prior", json{{"train", json::object()}});
   NewJob target_template;  // carries the dependency a {"job": id} prior adds
-  json prior = PriorReference(prior_spec, context, &target_template, true);
+  json prior = PriorReference(prior_spec, context, &target_template);
   target_template.depends_on.insert(target_template.depends_on.end(), out.root.depends_on.begin(),
                                     out.root.depends_on.end());
-  if (prior.is_null()) {
-    const json& train = prior_spec["train"];
-    if (!train.is_object()) Fault("prior.train", "must be an object, got " + Brief(train));
-    CheckKeys(train, {"preset", "seed", "config"}, "prior.train.");
-    NewJob child = Common(json::object(), "prior", limits);
-    child.name = out.root.name + "/prior";
-    child.spec["name"] = child.name;
-    child.priority = out.root.priority;
-    child.max_attempts = out.root.max_attempts;
-    child.depends_on = out.root.depends_on;
-    child.spec.update(NormalizeLearning(PickLearning(train, "prior", {"preset", "seed", "config"}),
-                                        runner, limits, "prior.train."));
-    child.spec["priority"] = child.priority;
-    child.spec["max_attempts"] = child.max_attempts;
-    child.spec["depends_on"] = child.depends_on;
-    prior = {{"train", LearningPart(child.spec)}};
-    out.children.push_back(std::move(child));
-  }
+  if (prior.is_null()) prior = TrainedPrior(prior_spec["train"], runner, limits, &out);
+  const bool sibling_prior = prior.contains("train");
   // Seed-major: every variant's first seed queues before any second seed, so a study cut short
   // (or read while it runs) compares all its variants.
   for (int64_t seed : seeds) {
@@ -313,29 +211,20 @@ ValidatedSpec Ablation(const json& spec, const JobRunner& runner, const SpecCont
         Fault(fault.field == "variant" ? "variants." + std::to_string(v) : fault.field,
               fault.message);
       }
-      std::string name = out.root.name + "/" + variants[v] + "/seed" + std::to_string(seed);
-      NewJob child = Common(json::object(), "target", limits);
-      child.name = name;
-      child.spec["name"] = name;
-      child.priority = out.root.priority;
-      child.max_attempts = out.root.max_attempts;
-      child.depends_on = target_template.depends_on;
-      child.spec.update(normalized);
-      child.spec["priority"] = child.priority;
-      child.spec["max_attempts"] = child.max_attempts;
-      child.spec["depends_on"] = child.depends_on;
-      child.spec["prior"] = prior.contains("train") ? json{{"job", nullptr}} : prior;
-      if (prior.contains("train")) {
+      const std::string name = out.root.name + "/" + variants[v] + "/seed" + std::to_string(seed);
+      NewJob child = Child(out.root, "target", name, normalized, target_template.depends_on);
+      child.spec["prior"] = sibling_prior ? json{{"job", nullptr}} : prior;
+      if (sibling_prior) {
         child.sibling_deps = {0};
         child.prior_sibling = 0;
       }
-      if (out.root.spec.find("preset") == out.root.spec.end()) {
-        out.root.spec["preset"] = normalized.value("preset", json());
-        out.root.spec["config"] = normalized.value("config", json::object());
-      }
+      if (!out.root.spec.contains("preset")) out.root.spec["preset"] = normalized["preset"];
       out.children.push_back(std::move(child));
     }
   }
+  // The overrides every run applies over its variant (each run's spec holds its whole config):
+  // the normalized config of one variant would, posted back, force it on all of them.
+  out.root.spec["config"] = spec.value("config", json::object());
   out.root.spec["variants"] = variants;
   out.root.spec["seeds"] = seeds;
   out.root.spec["prior"] = prior;
@@ -352,12 +241,16 @@ std::variant<ValidatedSpec, SpecError> ValidateSpec(const json& spec, const JobR
     if (!spec.contains("kind") || !spec["kind"].is_string()) {
       Fault("kind", "is required: one of prior, target, ablation, eval");
     }
-    std::string kind = spec["kind"];
+    const std::string kind = spec["kind"];
+    const std::vector<std::string>& kinds = SchemaKinds();
+    if (std::find(kinds.begin(), kinds.end(), kind) == kinds.end()) {
+      Fault("kind", "must be one of prior, target, ablation, eval, got \"" + kind + "\"");
+    }
+    if (auto error = CheckSpecSchema(spec)) return *error;
     if (kind == "prior") return Prior(spec, runner, limits);
     if (kind == "target") return Target(spec, runner, context, limits);
     if (kind == "eval") return Eval(spec, runner, context, limits);
-    if (kind == "ablation") return Ablation(spec, runner, context, limits);
-    Fault("kind", "must be one of prior, target, ablation, eval, got \"" + kind + "\"");
+    return Ablation(spec, runner, context, limits);
   } catch (const SpecFault& fault) {
     return SpecError{fault.field, fault.message};
   }

@@ -1,11 +1,11 @@
-// Job specs as submitted to POST /api/v1/jobs: the server's part (kind, name, priority,
-// dependencies, the prior a target starts from, an ablation's variants × seeds, an evaluation's
-// checkpoint) is checked here; the learning part (preset, seed, variant, config) is handed to the
-// runner's Normalize. The result is the normalized spec, every default filled in, and the jobs
-// to insert (an ablation expands into its children here).
-//
-// The JSON Schemas in schema/job.*.schema.json describe the same rules; a test feeds both the
-// same good and bad specs.
+// Job specs as submitted to POST /api/v1/jobs. Each is first checked against its kind's JSON
+// Schema (schema/job.<kind>.schema.json, server/json_schema.h): types, ranges, required and
+// unknown fields are the schema's alone. What is checked here is what a schema cannot say: that
+// a referenced job or checkpoint exists and is of the right kind, an ablation's variants × seeds,
+// and limits on the normalized spec. The learning part (preset, seed, variant, task, config) is
+// handed to the runner's Normalize. The result is the normalized spec, every default filled in,
+// and the jobs to insert (an ablation expands into its children here). A normalized spec read
+// back from GET /api/v1/jobs/{id} conforms to the schema and, posted again, makes the same job.
 //
 // Thread safety: ValidateSpec is a pure function of its arguments (plus the lookups it is given).
 #ifndef NEEDLERL_SERVER_SPEC_H_
@@ -21,23 +21,22 @@
 #include <nlohmann/json.hpp>
 
 #include "learner/job.h"
+#include "server/json_schema.h"
 #include "server/runner.h"
 #include "server/store.h"
 
 namespace needlerl::server {
 
-// Limits checked before a job is queued, so that no spec can exhaust memory or disk.
+// The limits the server checks beyond the schemas: one across fields (an ablation's size), and
+// two on the normalized spec, whose config holds the preset's values besides the overrides the
+// schema saw.
 struct SpecLimits {
-  int max_name_chars = 200;
-  int max_depends_on = 64;
   int max_runs = 64;  // an ablation's variants × seeds
-  int max_seeds = 32;
-  int max_eval_episodes = 10000;
-  int max_record_episodes = 20;
-  int max_priority = 1000;  // |priority|
-  int max_attempts = 10;
-  int64_t max_config_steps = 20'000'000;  // any config field whose name ends in "steps"
-  // config.checkpoint_every: each periodic checkpoint is a file written and fsynced.
+  // Any config field whose name ends in "steps" (the schema's own bound).
+  int64_t max_config_steps =
+      SchemaValue("job.common.schema.json", "/definitions/config/patternProperties/steps$/maximum");
+  // config.checkpoint_every: each periodic checkpoint is a file written and fsynced. An
+  // operator's floor, above the schema's (tests lower it).
   int64_t min_checkpoint_every = 1000;
 };
 

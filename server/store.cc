@@ -171,6 +171,8 @@ Store::Submitted Store::Submit(const NewJob& root, const std::vector<NewJob>& ch
       if (child.prior_sibling) {
         resolved.spec["prior"] = {{"job", child_ids.at(*child.prior_sibling)}};
       }
+      // As a target naming {"job": id} has it: read back and posted again, the same job.
+      resolved.spec["depends_on"] = deps;
       child_ids.push_back(InsertJob(*db, resolved, root_id, deps, now));
     }
     for (int64_t child : child_ids) {

@@ -19,6 +19,11 @@ needlerl_test(server_results_test unit SOURCES results_test.cc LIBS needlerl_ser
 needlerl_test(server_spec_schema_test unit SOURCES spec_schema_test.cc LIBS needlerl_server)
 target_compile_definitions(server_spec_schema_test PRIVATE
   NEEDLERL_SPEC_CASES="${CMAKE_CURRENT_SOURCE_DIR}/spec_cases.json")
+needlerl_test(server_json_schema_test unit SOURCES json_schema_test.cc LIBS needlerl_server)
+target_compile_definitions(server_json_schema_test PRIVATE
+  NEEDLERL_SCHEMA_DIR="${PROJECT_SOURCE_DIR}/schema")
+needlerl_test(server_spec_round_trip_test unit SOURCES spec_round_trip_test.cc
+              LIBS needlerl_server PkgConfig::HTTPLIB PkgConfig::OPENSSL Threads::Threads)
 # The same cases against the JSON Schemas, with ajv from tests/server/package-lock.json
 # (deploy/setup.sh runs npm ci here).
 add_test(NAME server.schema_agreement

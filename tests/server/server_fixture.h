@@ -40,7 +40,7 @@ class ServerFixture : public ::testing::Test {
     wopts.owner_prefix = "test:";
     wopts.flush_every = std::chrono::milliseconds(10);
     wopts.idle_poll = std::chrono::milliseconds(20);
-    pool_ = std::make_unique<WorkerPool>(*store_, runner_, wopts);
+    pool_ = std::make_unique<WorkerPool>(*store_, Runner(), wopts);
     ApiOptions aopts;
     aopts.token = kToken;
     aopts.data_dir = dir_;
@@ -49,7 +49,7 @@ class ServerFixture : public ::testing::Test {
     aopts.sse_poll = std::chrono::milliseconds(10);
     aopts.limits.min_checkpoint_every = 1;  // the fake runner checkpoints every 50 steps
     ConfigureApi(aopts);
-    api_ = std::make_unique<Api>(*store_, runner_, pool_.get(), aopts);
+    api_ = std::make_unique<Api>(*store_, Runner(), pool_.get(), aopts);
     api_->Register(http_);
     port_ = http_.bind_to_any_port("127.0.0.1");
     ASSERT_GT(port_, 0);
@@ -107,6 +107,8 @@ class ServerFixture : public ::testing::Test {
   std::unique_ptr<Store> store_;
   std::unique_ptr<WorkerPool> pool_;
   std::unique_ptr<Api> api_;
+  // The runner the workers and the API use: the FakeRunner, unless a fixture brings another.
+  virtual JobRunner& Runner() { return runner_; }
   // A fixture may change the API's options before the server starts.
   virtual void ConfigureApi(ApiOptions&) {}
   // A fixture that claims jobs itself (writing rows straight into the store) keeps the workers

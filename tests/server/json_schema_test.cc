@@ -1,0 +1,106 @@
+// The compiled-in JSON Schemas: what they accept is what the schema files say (valijson), and a
+// refusal names the deepest field at fault in words taken from the schema.
+#include "server/json_schema.h"
+
+#include <gtest/gtest.h>
+
+#include <fstream>
+#include <sstream>
+#include <string>
+
+#include <nlohmann/json.hpp>
+
+namespace needlerl::server {
+namespace {
+
+using nlohmann::json;
+
+TEST(JsonSchema, EmbedsEverySchemaFileByteForByte) {
+  ASSERT_EQ(SchemaKinds(), (std::vector<std::string>{"prior", "target", "ablation", "eval"}));
+  for (const char* name :
+       {"job.common.schema.json", "job.prior.schema.json", "job.target.schema.json",
+        "job.ablation.schema.json", "job.eval.schema.json"}) {
+    const EmbeddedSchema* schema = FindSchema(name);
+    ASSERT_NE(schema, nullptr) << name;
+    std::ifstream in(std::string(NEEDLERL_SCHEMA_DIR) + "/" + name);
+    std::stringstream file;
+    file << in.rdbuf();
+    EXPECT_EQ(schema->text, file.str()) << name;
+  }
+  EXPECT_EQ(FindSchema("job.train.schema.json"), nullptr);
+}
+
+struct Refusal {
+  json spec;
+  std::string field, message;
+};
+
+TEST(JsonSchema, ARefusalNamesTheDeepestFieldInTheSchemasWords) {
+  const Refusal kCases[] = {
+      {{{"kind", "prior"}, {"max_attempts", 0}},
+       "max_attempts",
+       "must be an integer in [1, 10], got 0"},
+      {{{"kind", "prior"}, {"colour", "red"}},
+       "colour",
+       "unknown field; expected one of config, depends_on, kind, "},
+      {{{"kind", "target"}},
+       "prior",
+       "is required: {\"job\": an integer >= 1} or "
+       "{\"checkpoint\": an integer >= 1}"},
+      {{{"kind", "target"}, {"prior", {{"job", "x"}}}},
+       "prior.job",
+       "must be an integer >= 1, got \"x\""},
+      {{{"kind", "ablation"}, {"variants", {"ours", "best"}}},
+       "variants.1",
+       "must be one of ours, her, her_bc"},
+      {{{"kind", "ablation"}, {"variants", {"her", "ours", "her"}}},
+       "variants.2",
+       "repeats \"her\""},
+      {{{"kind", "ablation"}, {"variants", json::array()}},
+       "variants",
+       "must be a non-empty array"},
+      {{{"kind", "ablation"}, {"variants", {"ours"}}, {"seeds", 40}},
+       "seeds",
+       "must be an integer in [1, 32], got 40"},
+      {{{"kind", "ablation"}, {"variants", {"ours"}}, {"prior", {{"train", {{"seed", -1}}}}}},
+       "prior.train.seed",
+       "must be an integer >= 0, got -1"},
+      {{{"kind", "ablation"}, {"variants", {"ours"}}, {"prior", {{"job", 1}, {"train", {}}}}},
+       "prior",
+       "must be {\"job\": an integer >= 1} or {\"checkpoint\": an integer >= 1} or {\"train\": "},
+      {{{"kind", "prior"}, {"config", {{"total_steps", 3e7}}}},
+       "config.total_steps",
+       "must be a number at most 20000000"},
+      {{{"kind", "eval"}, {"checkpoint", 3}, {"stage", "prior"}},
+       "stage",
+       "must be \"eval\", got \"prior\""},
+  };
+  for (const Refusal& c : kCases) {
+    auto error = CheckSpecSchema(c.spec);
+    ASSERT_TRUE(error) << c.spec.dump();
+    EXPECT_EQ(error->field, c.field) << c.spec.dump() << ": " << error->message;
+    EXPECT_EQ(error->message.rfind(c.message, 0), 0u)
+        << c.spec.dump() << ": got \"" << error->message << "\", expected it to start \""
+        << c.message << "\"";
+  }
+}
+
+TEST(JsonSchema, AcceptsWhatTheSchemaAllows) {
+  for (const json& spec :
+       {json{{"kind", "prior"}},
+        json{{"kind", "target"}, {"prior", {{"checkpoint", 2}}}, {"stage", "target"}},
+        json{{"kind", "ablation"}, {"variants", {"ours", "her"}}, {"seeds", {0, 5}}},
+        json{{"kind", "eval"}, {"checkpoint", 1}, {"episodes", 10000}, {"task", "NeedleReach"}}}) {
+    auto error = CheckSpecSchema(spec);
+    EXPECT_FALSE(error) << spec.dump() << ": " << error->field << ": " << error->message;
+  }
+}
+
+TEST(JsonSchema, ValuesAreReadByPointer) {
+  EXPECT_EQ(SchemaValue("job.common.schema.json", "/definitions/name/maxLength"), 200);
+  EXPECT_THROW(SchemaValue("job.common.schema.json", "/definitions/nothing"), std::out_of_range);
+  EXPECT_THROW(SchemaValue("nope.json", ""), std::out_of_range);
+}
+
+}  // namespace
+}  // namespace needlerl::server
