@@ -28,6 +28,30 @@ const std::vector<Migration>& EmbeddedMigrations() {
 }  // namespace needlerl::server
 ")
 
+# The OpenAPI document (server/openapi.json, the API's single description) is compiled into the
+# binary too, so an installed daemon serves the document of its own version from anywhere.
+# Editing it re-runs the configure step.
+set(needlerl_openapi_file "${CMAKE_CURRENT_SOURCE_DIR}/openapi.json")
+set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS "${needlerl_openapi_file}")
+file(READ "${needlerl_openapi_file}" needlerl_openapi_text)
+string(FIND "${needlerl_openapi_text}" ")needlerl_openapi\"" needlerl_openapi_clash)
+if(NOT needlerl_openapi_clash EQUAL -1)
+  message(FATAL_ERROR "${needlerl_openapi_file} contains the raw string delimiter )needlerl_openapi\"")
+endif()
+file(CONFIGURE OUTPUT "${CMAKE_CURRENT_BINARY_DIR}/openapi_document.cc" @ONLY CONTENT
+"// Generated from server/openapi.json by server/CMakeLists.txt; do not edit.
+#include \"server/openapi.h\"
+
+namespace needlerl::server {
+
+std::string_view OpenApiDocument() {
+  static constexpr std::string_view kDocument = R\"needlerl_openapi(@needlerl_openapi_text@)needlerl_openapi\";
+  return kDocument;
+}
+
+}  // namespace needlerl::server
+")
+
 add_library(needlerl_server
   bench_server.cc
   commands.cc
@@ -67,6 +91,7 @@ add_library(needlerl_server
   work.cc
   workers.cc
   "${CMAKE_CURRENT_BINARY_DIR}/migrations.cc"
+  "${CMAKE_CURRENT_BINARY_DIR}/openapi_document.cc"
 )
 target_include_directories(needlerl_server PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(needlerl_server

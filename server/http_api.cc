@@ -126,6 +126,8 @@ const std::vector<Api::Route>& Api::Routes() {
       {"GET", R"(/api/v1/jobs/(\d+)/report)", &Api::JobReport},
       {"GET", R"(/api/v1/jobs/(\d+)/episodes)", &Api::JobEpisodes},
       {"GET", "/api/v1/info", &Api::Info},
+      {"GET", "/api/v1/openapi.json", &Api::OpenApi},
+      {"GET", R"(/api/v1/schemas/([A-Za-z0-9_.-]+))", &Api::GetSchema},
       {"POST", R"(/api/v1/work/(\d+)/start)", &Api::WorkStart},
       {"POST", R"(/api/v1/work/(\d+)/progress)", &Api::WorkProgress},
       {"POST", R"(/api/v1/work/(\d+)/checkpoints)", &Api::WorkCheckpoint, true},
@@ -153,6 +155,21 @@ std::string Api::RouteTemplate(const Route& route) {
   std::string out = route.pattern;
   static const std::string kId = R"((\d+))";
   for (size_t at; (at = out.find(kId)) != std::string::npos;) out.replace(at, kId.size(), "{id}");
+  // Any other capture (no nested groups in our patterns) is a name.
+  for (size_t at; (at = out.find('(')) != std::string::npos;) {
+    const size_t close = out.find(')', at);
+    if (close == std::string::npos) break;
+    out.replace(at, close - at + 1, "{name}");
+  }
+  return out;
+}
+
+std::vector<Api::RouteName> Api::DocumentedRoutes() {
+  std::vector<RouteName> out;
+  for (const Route& route : Routes()) {
+    if (route.handler == &Api::NoRoute || route.handler == &Api::Static) continue;
+    out.push_back({route.method, RouteTemplate(route)});
+  }
   return out;
 }
 

@@ -80,6 +80,15 @@ class Api {
   // Ends open event streams (for shutdown).
   void StopStreams() { stopping_ = true; }
 
+  // A route as the OpenAPI document (server/openapi.json) names it: "GET" and
+  // "/api/v1/jobs/{id}".
+  struct RouteName {
+    std::string method, path;
+  };
+  // Every route of Routes() but the catch-alls (NoRoute, Static), by template: what the document
+  // must describe, no more and no less.
+  static std::vector<RouteName> DocumentedRoutes();
+
  private:
   using Handler = void (Api::*)(const httplib::Request&, httplib::Response&);
   struct Route {
@@ -90,8 +99,9 @@ class Api {
   };
   // The whole API: for each method httplib takes the first route whose pattern matches.
   static const std::vector<Route>& Routes();
-  // A route's template for /metrics, from its pattern: "/api/v1/jobs/{id}" for
-  // "/api/v1/jobs/(\d+)", "/{path}" for the static files; empty for the NoRoute catch-alls.
+  // A route's template for /metrics and the OpenAPI document, from its pattern:
+  // "/api/v1/jobs/{id}" for "/api/v1/jobs/(\d+)", "{name}" for any other capture
+  // ("/api/v1/schemas/{name}"), "/{path}" for the static files; empty for the NoRoute catch-alls.
   static std::string RouteTemplate(const Route& route);
   // The methods with a route for `path` other than NoRoute, as an Allow value ("GET, HEAD,
   // POST"); empty when there is none.
@@ -114,6 +124,10 @@ class Api {
   void Info(const httplib::Request& req, httplib::Response& res);
   void Health(const httplib::Request& req, httplib::Response& res);
   void Prometheus(const httplib::Request& req, httplib::Response& res);
+  // The OpenAPI document (openapi.h), with a strong ETag.
+  void OpenApi(const httplib::Request& req, httplib::Response& res);
+  // A JSON Schema of schema/ by file name (GET /api/v1/schemas/{name}).
+  void GetSchema(const httplib::Request& req, httplib::Response& res);
   void Static(const httplib::Request& req, httplib::Response& res);
   // What no route serves: 405 with Allow when another method of the path has a route, else 404.
   void NoRoute(const httplib::Request& req, httplib::Response& res);

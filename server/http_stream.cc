@@ -1,4 +1,5 @@
-// The event stream of a job (Server-Sent Events) and the static dashboard files (http_api.h).
+// The event stream of a job (Server-Sent Events), the static dashboard files and the OpenAPI
+// document (http_api.h).
 #include <httplib.h>
 
 #include <algorithm>
@@ -15,6 +16,7 @@
 #include "server/http_util.h"
 #include "server/job_progress.h"
 #include "server/json_body.h"
+#include "server/openapi.h"
 
 namespace needlerl::server {
 
@@ -253,6 +255,16 @@ void Api::Static(const httplib::Request& req, httplib::Response& res) {
     file = "index.html";
   }
   SendStatic(req, res, std::move(*bytes), ContentType(file));
+}
+
+void Api::OpenApi(const httplib::Request& req, httplib::Response& res) {
+  SendStatic(req, res, std::string(OpenApiDocument()), "application/json");
+}
+
+// A stand-in until the schemas are served (issue 20): the route exists, so that the OpenAPI
+// document can name it, and answers that no schema is there.
+void Api::GetSchema(const httplib::Request& req, httplib::Response&) {
+  throw ApiError(404, "not_found", "schema " + BriefText(req.matches[1].str()) + " is not served");
 }
 
 }  // namespace needlerl::server
