@@ -41,3 +41,15 @@ needlerl_test(server_metrics_test unit SOURCES metrics_test.cc
 # An ablation's state and progress computed over its children.
 needlerl_test(server_ablation_progress_test unit SOURCES ablation_progress_test.cc
               LIBS needlerl_server PkgConfig::HTTPLIB PkgConfig::OPENSSL Threads::Threads)
+# The OpenAPI document against Api::Routes() (every route documented, every documented route
+# registered) and as the daemon serves it (issue 20).
+needlerl_test(server_openapi_test unit SOURCES openapi_test.cc
+              LIBS needlerl_server PkgConfig::HTTPLIB PkgConfig::OPENSSL Threads::Threads)
+target_compile_definitions(server_openapi_test PRIVATE
+  NEEDLERL_OPENAPI_FILE="${PROJECT_SOURCE_DIR}/server/openapi.json"
+  NEEDLERL_SCHEMA_DIR="${PROJECT_SOURCE_DIR}/schema")
+# The document is valid OpenAPI 3.1 and its schemas compile (ajv, from package-lock.json); the
+# e2e run (tests/e2e/server_e2e.sh) validates its live responses with the same script.
+add_test(NAME server.openapi_document
+  COMMAND node ${CMAKE_CURRENT_SOURCE_DIR}/openapi_check.mjs ${PROJECT_SOURCE_DIR}/server/openapi.json)
+set_tests_properties(server.openapi_document PROPERTIES LABELS unit TIMEOUT 60)
