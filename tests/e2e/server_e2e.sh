@@ -37,6 +37,19 @@ expect_status() {
 submit() { api POST /api/v1/jobs -H 'Content-Type: application/json' -d "$1" | body | jq -r .id; }
 job() { api GET "/api/v1/jobs/$1" | body; }
 
+# record NAME METHOD TEMPLATE PATH [curl args...]: the response to METHOD PATH, kept as
+# responses/NAME (body) and NAME.headers for the OpenAPI check at the end (openapi_check.mjs
+# validates each against the document's route TEMPLATE); $recorded is the body's path.
+mkdir -p "$work/responses"
+record() {
+  local name=$1 method=$2 template=$3 path=$4
+  shift 4
+  recorded="$work/responses/$name"
+  # (curl's -m ends an event stream with exit 28; what it read is kept.)
+  curl_api "$method" "$path" -D "$recorded.headers" -o "$recorded" "$@" || true
+  printf '%s\t%s\t%s\n' "$method" "$template" "$name" >>"$work/responses/manifest.tsv"
+}
+
 start_e2e_daemon 1
 
 step "auth and health"
@@ -49,6 +62,16 @@ curl -sf "http://127.0.0.1:$port/healthz" | jq -e '.ok == true' >/dev/null || fa
 # the writer with SIGPIPE even on a match.)
 prometheus=$(curl -sf "http://127.0.0.1:$port/metrics")
 grep -q '^needlerl_workers{executor="local"} 2$' <<<"$prometheus" || fail "/metrics: no needlerl_workers{executor=\"local\"} 2"
+record healthz GET /healthz /healthz
+record prometheus GET /metrics /metrics
+record info GET /api/v1/info /api/v1/info
+record openapi.json GET /api/v1/openapi.json /api/v1/openapi.json
+etag=$(grep -i '^etag:' "$recorded.headers" | cut -d' ' -f2- | tr -d '\r')
+record openapi-304 GET /api/v1/openapi.json /api/v1/openapi.json -H "If-None-Match: $etag"
+grep -q '^HTTP/1.1 304' "$work/responses/openapi-304.headers" || fail "openapi.json: If-None-Match is not a 304"
+record schema-prior GET '/api/v1/schemas/{name}' /api/v1/schemas/job.prior.schema.json
+curl -s -D "$work/responses/no-token.headers" -o "$work/responses/no-token" "http://127.0.0.1:$port/api/v1/info"
+printf 'GET\t/api/v1/info\tno-token\n' >>"$work/responses/manifest.tsv"
 
 step "bad requests"
 json=(-H 'Content-Type: application/json')
@@ -63,6 +86,12 @@ api POST /api/v1/jobs "${json[@]}" -d '{"kind": "prior", "seed": -4}' | body | j
 expect_status 400 GET /../../etc/passwd --path-as-is
 expect_status 400 GET /%2e%2e/%2e%2e/etc/passwd --path-as-is
 expect_status 404 GET /api/v1/jobs/424242
+record submit-malformed POST /api/v1/jobs /api/v1/jobs "${json[@]}" -d '{"kind": "prior",'
+record submit-invalid POST /api/v1/jobs /api/v1/jobs "${json[@]}" -d '{"kind": "prior", "seed": -4}'
+record submit-too-large POST /api/v1/jobs /api/v1/jobs "${json[@]}" --data-binary "@$work/big.json"
+record submit-text POST /api/v1/jobs /api/v1/jobs -H 'Content-Type: text/plain' -d '{}'
+record job-missing GET '/api/v1/jobs/{id}' /api/v1/jobs/424242
+record list-bad-state GET /api/v1/jobs '/api/v1/jobs?state=bogus'
 
 step "smoke prior to succeeded"
 prior=$(submit '{"kind": "prior", "name": "e2e prior", "preset": "smoke"}')
@@ -72,6 +101,7 @@ job "$prior" | jq -e '.spec.config.total_steps > 0 and .spec.preset == "smoke"' 
 wait_for "$prior" '.state == "succeeded"' 240
 job "$prior" | jq -e '.result.peak_success >= 0 and .progress.fraction == 1' >/dev/null ||
   fail "result or progress missing"
+record prior GET '/api/v1/jobs/{id}' "/api/v1/jobs/$prior"
 
 step "metrics and downsampling"
 api GET "/api/v1/jobs/$prior/metrics" | body >"$work/metrics.json"
@@ -80,6 +110,9 @@ n=$(jq '.series["eval/success_rate"] | length' "$work/metrics.json")
 api GET "/api/v1/jobs/$prior/metrics?names=eval/success_rate&max_points=2" | body >"$work/few.json"
 jq -e '.downsampled == true and (.series["eval/success_rate"] | length) <= 2' "$work/few.json" >/dev/null ||
   fail "max_points=2 not honoured: $(cat "$work/few.json")"
+record metrics GET '/api/v1/jobs/{id}/metrics' "/api/v1/jobs/$prior/metrics"
+record metrics-few GET '/api/v1/jobs/{id}/metrics' "/api/v1/jobs/$prior/metrics?names=eval/success_rate&max_points=2&from=0"
+record metrics-bad GET '/api/v1/jobs/{id}/metrics' "/api/v1/jobs/$prior/metrics?max_points=1"
 
 step "checkpoint download and sha256"
 ckpt=$(api GET "/api/v1/jobs/$prior/checkpoints" | body | jq -r '[.checkpoints[] | select(.kind == "final")][0].id')
@@ -89,16 +122,27 @@ curl -sf -D "$work/headers" -H "Authorization: Bearer $token" -o "$work/ckpt.bin
 want=$(grep -i '^x-checkpoint-sha256:' "$work/headers" | awk '{print $2}' | tr -d '\r')
 got=$(sha256sum "$work/ckpt.bin" | awk '{print $1}')
 [ -n "$want" ] && [ "$want" = "$got" ] || fail "sha256 header '$want' != file '$got'"
+record checkpoints GET '/api/v1/jobs/{id}/checkpoints' "/api/v1/jobs/$prior/checkpoints"
+record checkpoints-page GET '/api/v1/jobs/{id}/checkpoints' "/api/v1/jobs/$prior/checkpoints?limit=1"
+record download GET '/api/v1/checkpoints/{id}' "/api/v1/checkpoints/$ckpt"
+record download-range GET '/api/v1/checkpoints/{id}' "/api/v1/checkpoints/$ckpt" -H 'Range: bytes=0-99'
+record download-past-end GET '/api/v1/checkpoints/{id}' "/api/v1/checkpoints/$ckpt" -H 'Range: bytes=999999999-'
+record download-304 GET '/api/v1/checkpoints/{id}' "/api/v1/checkpoints/$ckpt" -H "If-None-Match: \"$want\""
+record download-missing GET '/api/v1/checkpoints/{id}' /api/v1/checkpoints/424242
 
 step "idempotent resubmit"
 first=$(api POST /api/v1/jobs "${json[@]}" -H 'Idempotency-Key: e2e-1' -d '{"kind": "eval", "checkpoint": '"$ckpt"', "episodes": 3, "record_episodes": 1}')
 again=$(api POST /api/v1/jobs "${json[@]}" -H 'Idempotency-Key: e2e-1' -d '{"kind": "eval", "checkpoint": '"$ckpt"', "episodes": 3, "record_episodes": 1}')
 [ "$(echo "$first" | status)" = 201 ] && [ "$(echo "$again" | status)" = 200 ] || fail "idempotency statuses"
 [ "$(echo "$first" | body | jq .id)" = "$(echo "$again" | body | jq .id)" ] || fail "resubmit made a new job"
+record resubmit POST /api/v1/jobs /api/v1/jobs "${json[@]}" -H 'Idempotency-Key: e2e-1' -d '{"kind": "eval", "checkpoint": '"$ckpt"', "episodes": 3, "record_episodes": 1}'
+record resubmit-conflict POST /api/v1/jobs /api/v1/jobs "${json[@]}" -H 'Idempotency-Key: e2e-1' -d '{"kind": "eval", "checkpoint": '"$ckpt"', "episodes": 4, "record_episodes": 1}'
 eval_job=$(echo "$first" | body | jq .id)
 wait_for "$eval_job" '.state == "succeeded"' 120
 api GET "/api/v1/jobs/$eval_job/episodes" | body | jq -e '.episodes | length == 1' >/dev/null ||
   fail "eval recorded no episode"
+record episodes GET '/api/v1/jobs/{id}/episodes' "/api/v1/jobs/$eval_job/episodes"
+record eval GET '/api/v1/jobs/{id}' "/api/v1/jobs/$eval_job"
 
 step "targets and a 2 variants x 2 seeds ablation name the prior"
 # Stage-2 runs with tiny budgets: the point is the pipeline (dependency, transfer, report), not
@@ -109,7 +153,10 @@ target=$(submit '{"kind": "target", "prior": {"job": '"$prior"'}, "preset": "smo
 job "$target" | jq -e --argjson p "$prior" '.depends_on == [$p] and .spec.variant == "ours" and .spec.config.total_steps == 3000' >/dev/null ||
   fail "target does not depend on its prior or lost its overrides: $(job "$target" | jq -c .spec)"
 by_ckpt=$(submit '{"kind": "target", "prior": {"checkpoint": '"$ckpt"'}, "variant": "preload_only", "seed": 3, "preset": "smoke", "config": '"$tiny"'}')
-study=$(submit '{"kind": "ablation", "name": "e2e study", "variants": ["ours", "her"], "seeds": 2, "prior": {"job": '"$prior"'}, "preset": "smoke", "config": '"$tiny"'}')
+record submit-ablation POST /api/v1/jobs /api/v1/jobs "${json[@]}" -d '{"kind": "ablation", "name": "e2e study", "variants": ["ours", "her"], "seeds": 2, "prior": {"job": '"$prior"'}, "preset": "smoke", "config": '"$tiny"'}'
+study=$(jq -r .id "$recorded")
+record study-running GET '/api/v1/jobs/{id}' "/api/v1/jobs/$study"
+record report-early GET '/api/v1/jobs/{id}/report' "/api/v1/jobs/$study/report"
 job "$study" | jq -e '.children | length == 4' >/dev/null || fail "ablation did not expand to 4 runs"
 
 for t in "$target" "$by_ckpt"; do
@@ -129,18 +176,31 @@ jq -e '.complete == true and .finished == 4 and .total == 4 and (.variants | key
            all(.peak_of_mean_success, .mean_of_seed_peak_success, .final_success, .mean_episode_length;
                .n == 2 and (.mean | type) == "number" and .ci95[0] <= .mean and .mean <= .ci95[1]))' \
   "$work/report.json" >/dev/null || fail "ablation report: $(jq -c . "$work/report.json")"
+record report GET '/api/v1/jobs/{id}/report' "/api/v1/jobs/$study/report"
+record report-not-ablation GET '/api/v1/jobs/{id}/report' "/api/v1/jobs/$prior/report"
+record study GET '/api/v1/jobs/{id}' "/api/v1/jobs/$study"
+record target GET '/api/v1/jobs/{id}' "/api/v1/jobs/$target"
+record children GET /api/v1/jobs "/api/v1/jobs?parent=$study&limit=2"
+record list GET /api/v1/jobs /api/v1/jobs
+record list-succeeded GET /api/v1/jobs '/api/v1/jobs?state=succeeded&kind=prior'
 
 step "cancel a running job and retry it"
 long=$(submit '{"kind": "prior", "preset": "smoke", "config": {"total_steps": 400000, "checkpoint_every": 2000}}')
 wait_for "$long" '.state == "running" and .progress.steps_done > 2000' 120
 expect_status 409 DELETE "/api/v1/jobs/$long"
-expect_status 200 POST "/api/v1/jobs/$long/cancel" -d ""
+record running GET '/api/v1/jobs/{id}' "/api/v1/jobs/$long"
+record events GET '/api/v1/jobs/{id}/events' "/api/v1/jobs/$long/events" -m 2 2>/dev/null
+record delete-running DELETE '/api/v1/jobs/{id}' "/api/v1/jobs/$long"
+record cancel POST '/api/v1/jobs/{id}/cancel' "/api/v1/jobs/$long/cancel" -d ""
 wait_for "$long" '.state == "cancelled"' 60
-expect_status 200 POST "/api/v1/jobs/$long/retry" -d ""
+record retry POST '/api/v1/jobs/{id}/retry' "/api/v1/jobs/$long/retry" -d ""
+grep -q '^HTTP/1.1 200' "$recorded.headers" || fail "retry: $(cat "$recorded")"
+record retry-again POST '/api/v1/jobs/{id}/retry' "/api/v1/jobs/$long/retry" -d ""
 wait_for "$long" '.state == "running"' 60
 expect_status 200 POST "/api/v1/jobs/$long/cancel" -d ""
 wait_for "$long" '.state == "cancelled"' 60
-expect_status 204 DELETE "/api/v1/jobs/$long"
+record delete DELETE '/api/v1/jobs/{id}' "/api/v1/jobs/$long"
+grep -q '^HTTP/1.1 204' "$recorded.headers" || fail "delete: $(cat "$recorded")"
 expect_status 404 GET "/api/v1/jobs/$long"
 
 step "kill -9 mid-run, restart, resume"
@@ -177,4 +237,8 @@ done
 wait "$pid" || fail "daemon exited with an error after SIGTERM"
 pid=""
 [ "$(sqlite3 "$work/data/needlerl.db" 'PRAGMA integrity_check')" = ok ] || fail "integrity_check"
+step "live responses against the OpenAPI document the daemon served"
+# (tests/server/node_modules comes from npm ci there: deploy/setup.sh.)
+node "$(dirname "${BASH_SOURCE[0]}")/../server/openapi_check.mjs" "$work/responses/openapi.json" "$work/responses" ||
+  fail "responses differ from /api/v1/openapi.json (above)"
 echo "e2e: all checks passed"
