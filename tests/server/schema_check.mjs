@@ -13,7 +13,7 @@ for (const file of readdirSync(schema_dir).filter((f) => f.endsWith('.schema.jso
   ajv.addSchema(JSON.parse(readFileSync(join(schema_dir, file), 'utf8')));
 }
 for (const kind of ['prior', 'target', 'eval', 'ablation']) {
-  validators[kind] = ajv.getSchema(`https://needlerl.example/schema/job.${kind}.schema.json`);
+  validators[kind] = ajv.getSchema(`/api/v1/schemas/job.${kind}.schema.json`);
   if (!validators[kind]) throw new Error(`schema for kind ${kind} is missing in ${schema_dir}`);
 }
 
