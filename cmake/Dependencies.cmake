@@ -50,6 +50,12 @@ if(NOT CLI11_FOUND)
   needlerl_missing("CLI11" "libcli11-dev")
 endif()
 
+# The daemon's log (server/log.h); Debian's build is compiled against its libfmt.
+find_package(spdlog 1.10 QUIET)
+if(NOT spdlog_FOUND)
+  needlerl_missing("spdlog" "libspdlog-dev")
+endif()
+
 pkg_check_modules(OPENSSL QUIET IMPORTED_TARGET openssl)
 if(NOT OPENSSL_FOUND)
   needlerl_missing("OpenSSL (for sha256)" "libssl-dev")

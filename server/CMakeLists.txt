@@ -37,6 +37,7 @@ add_library(needlerl_server
   files.cc
   foreground.cc
   heartbeat.cc
+  http_access.cc
   http_api.cc
   http_guard.cc
   http_pages.cc
@@ -46,9 +47,11 @@ add_library(needlerl_server
   http_server.cc
   http_stream.cc
   http_work.cc
+  job_log.cc
   job_progress.cc
   json_body.cc
   learner_runner.cc
+  log.cc
   process_metrics.cc
   report.cc
   request_metrics.cc
@@ -71,4 +74,4 @@ add_library(needlerl_server
 target_include_directories(needlerl_server PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(needlerl_server
   PUBLIC needlerl_learner needlerl_sim nlohmann_json::nlohmann_json
-  PRIVATE PkgConfig::SQLITE3 PkgConfig::HTTPLIB PkgConfig::OPENSSL Threads::Threads)
+  PRIVATE PkgConfig::SQLITE3 PkgConfig::HTTPLIB PkgConfig::OPENSSL spdlog::spdlog Threads::Threads)

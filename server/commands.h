@@ -33,6 +33,10 @@ struct ServeOptions {
   // Host names the daemon answers to besides IP addresses and localhost (DNS-rebinding defence).
   std::vector<std::string> server_name;
   int max_queued = 1000;  // waiting or queued jobs; a submission beyond is answered 429
+  // The daemon's log on stderr (server/log.h): the lowest level written (trace, debug, info,
+  // warn, error, off) and the line format (text, json). main.cc checks the names.
+  std::string log_level = "info";
+  std::string log_format = "text";
 };
 int Serve(const ServeOptions& options);
 

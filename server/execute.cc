@@ -8,6 +8,7 @@
 
 #include "server/files.h"
 #include "server/heartbeat.h"
+#include "server/job_log.h"
 #include "server/report.h"
 #include "server/spec.h"
 #include "server/workers.h"
@@ -150,6 +151,7 @@ void SaveCheckpoint(Store& store, const WorkerOptions& options, const Claim& cla
     state.MarkLost();
     return;
   }
+  LogCheckpoint(claim, step, kind);
   // A job keeps a bounded number of periodic checkpoints (and its best and final ones).
   std::error_code ec;
   for (const std::string& old : store.PruneCheckpoints(claim.job_id, options.keep_checkpoints)) {
@@ -166,9 +168,9 @@ void RunAblationReport(Store& store, const Claim& claim) {
   for (const auto& [name, row] : report["variants"].items())
     succeeded += row["succeeded"].get<int>();
   if (succeeded == 0) {
-    store.Finish(claim, Ending::kFailed, report, "internal", "no run of the study succeeded");
+    FinishJob(store, claim, Ending::kFailed, report, "internal", "no run of the study succeeded");
   } else {
-    store.Finish(claim, Ending::kSucceeded, report);
+    FinishJob(store, claim, Ending::kSucceeded, report);
   }
 }
 
@@ -201,18 +203,18 @@ void RunLearning(Store& store, JobRunner& runner, const WorkerOptions& options, 
       if (!prior_choice.is_null() && result.result.is_object()) {
         result.result["prior_checkpoint"] = prior_choice;
       }
-      store.Finish(claim, Ending::kSucceeded, result.result);
+      FinishJob(store, claim, Ending::kSucceeded, result.result);
       break;
     case learner::RunOutcome::kFailed:
-      store.Finish(claim, Ending::kFailed, result.result,
-                   result.error_reason.empty() ? "internal" : result.error_reason,
-                   result.error_message);
+      FinishJob(store, claim, Ending::kFailed, result.result,
+                result.error_reason.empty() ? "internal" : result.error_reason,
+                result.error_message);
       break;
     case learner::RunOutcome::kStopped:
       if (state.cancelled()) {
-        store.Finish(claim, Ending::kCancelled, nullptr, "cancelled", "cancelled by request");
+        FinishJob(store, claim, Ending::kCancelled, nullptr, "cancelled", "cancelled by request");
       } else {
-        store.Finish(claim, Ending::kRequeued);
+        FinishJob(store, claim, Ending::kRequeued);
       }
       break;
   }
@@ -229,9 +231,9 @@ void ExecuteClaim(Store& store, JobRunner& runner, const WorkerOptions& options,
       RunLearning(store, runner, options, claim, shutdown);
     }
   } catch (const JobFault& fault) {
-    store.Finish(claim, Ending::kFailed, nullptr, fault.reason, fault.message);
+    FinishJob(store, claim, Ending::kFailed, nullptr, fault.reason, fault.message);
   } catch (const std::exception& e) {
-    store.Finish(claim, Ending::kFailed, nullptr, "internal", e.what());
+    FinishJob(store, claim, Ending::kFailed, nullptr, "internal", e.what());
   }
 }
 

@@ -14,6 +14,7 @@
 
 #include "server/commands.h"
 #include "server/files.h"
+#include "server/log.h"
 #include "server/runner.h"
 #include "server/spec.h"
 #include "server/store.h"
@@ -150,6 +151,9 @@ int RunForeground(const RunOptions& options) {
   wopts.data_dir = out;
   wopts.owner_prefix = "run:";
   wopts.threads_per_job = options.threads;
+  // This command reports each job itself; of the daemon's log (the job lifecycle at info) only
+  // warnings and errors are worth adding.
+  log::Init({log::Level::kWarn, log::Format::kText, nullptr});
   // Jobs run one after another (an ablation's prior, then its runs) until none is left.
   while (!g_interrupted) {
     auto claim = store.ClaimNext(wopts.owner_prefix + "0", wopts.lease_s);

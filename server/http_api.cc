@@ -4,7 +4,6 @@
 
 #include <algorithm>
 #include <filesystem>
-#include <iostream>
 #include <optional>
 #include <regex>
 #include <set>
@@ -17,8 +16,10 @@
 #include "server/http_pages.h"
 #include "server/http_server.h"
 #include "server/http_util.h"
+#include "server/job_log.h"
 #include "server/job_progress.h"
 #include "server/json_body.h"
+#include "server/log.h"
 
 namespace needlerl::server {
 
@@ -97,8 +98,9 @@ void LastResort(const httplib::Request& req, httplib::Response& res, std::except
     what = e.what();
   } catch (...) {
   }
-  std::cerr << "needlerl: internal error on " << req.method << " " << BriefText(req.path) << ": "
-            << BriefText(what, 200) << std::endl;
+  log::Error(
+      "internal error",
+      {{"method", req.method}, {"path", BriefText(req.path)}, {"error", BriefText(what, 200)}});
   SetError(res, 500, "internal", "internal error; the daemon's log has the details");
 }
 
@@ -107,7 +109,10 @@ void LastResort(const httplib::Request& req, httplib::Response& res, std::except
 Api::Api(Store& store, JobRunner& runner, Executor* workers, ApiOptions options)
     : store_(store), runner_(runner), workers_(workers), options_(std::move(options)) {
   std::vector<RequestMetrics::RouteLabel> labels;
-  for (const Route& route : Routes()) labels.push_back({RouteTemplate(route), route.method});
+  for (const Route& route : Routes()) {
+    labels.push_back({RouteTemplate(route), route.method});
+    route_templates_.push_back(labels.back().route);
+  }
   requests_ = std::make_unique<RequestMetrics>(std::move(labels));
 }
 
@@ -218,8 +223,10 @@ void Api::Register(httplib::Server& server) {
                           : "HTTP status " + std::to_string(res.status);
     SetError(res, res.status, code, message);
   });
-  // After each response is written, with the status sent: the request counters of /metrics.
+  // After each response is written, with the status sent: the access line, then the request
+  // counters of /metrics (which forget the thread's request).
   server.set_logger([this](const httplib::Request& req, const httplib::Response& res) {
+    LogAccess(req, res);
     requests_->Record(req.method, res.status);
   });
 }
@@ -238,13 +245,15 @@ void Api::Wrap(Handler handler, size_t body_limit, const httplib::Request& req,
     // A body field of the wrong type or range that a handler read without checking.
     SetError(res, 400, "invalid_body", "a field of the body has the wrong type or is out of range");
   } catch (const DbError& e) {
-    std::cerr << "needlerl: storage error on " << req.method << " " << BriefText(req.path) << ": "
-              << BriefText(e.what(), 200) << std::endl;
+    log::Error("storage error", {{"method", req.method},
+                                 {"path", BriefText(req.path)},
+                                 {"error", BriefText(e.what(), 200)}});
     res.set_header("Retry-After", "1");
     SetError(res, 503, "storage_error", "the database is busy or failing; try again");
   } catch (const std::exception& e) {
-    std::cerr << "needlerl: internal error on " << req.method << " " << BriefText(req.path) << ": "
-              << BriefText(e.what(), 200) << std::endl;
+    log::Error("internal error", {{"method", req.method},
+                                  {"path", BriefText(req.path)},
+                                  {"error", BriefText(e.what(), 200)}});
     SetError(res, 500, "internal", "internal error; the daemon's log has the details");
   } catch (...) {
     SetError(res, 500, "internal", "internal error; the daemon's log has the details");
@@ -348,6 +357,7 @@ void Api::SubmitJob(const httplib::Request& req, httplib::Response& res) {
                    "Idempotency-Key");
   }
   if (submitted.created) {
+    LogSubmitted(store_, job);
     ++jobs_submitted_;
     if (workers_) workers_->Wake();
   }
@@ -412,7 +422,11 @@ void Api::CancelJob(const httplib::Request& req, httplib::Response& res) {
     throw ApiError(409, "conflict", "job " + std::to_string(id) + " has already finished");
   }
   if (workers_) workers_->Wake();  // a remote executor cancels the job's batch job
-  SendJson(res, 200, JobJson(*store_.Get(id), true));
+  const Job job = *store_.Get(id);
+  // A job that was not running is cancelled at once; a running one when its worker stops.
+  log::Info("job cancel requested", {{"id", id}, {"state", job.state}});
+  if (job.finished_at) LogEnded(store_, id);
+  SendJson(res, 200, JobJson(job, true));
 }
 
 void Api::RetryJob(const httplib::Request& req, httplib::Response& res) {
@@ -424,6 +438,7 @@ void Api::RetryJob(const httplib::Request& req, httplib::Response& res) {
     throw ApiError(409, "conflict",
                    "job " + std::to_string(id) + " is not failed or cancelled; only those retry");
   }
+  log::Info("job retried", {{"id", id}});
   if (workers_) workers_->Wake();
   SendJson(res, 200, JobJson(*store_.Get(id), true));
 }

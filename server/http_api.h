@@ -98,6 +98,11 @@ class Api {
   static std::string AllowedMethods(const std::string& path);
   void Wrap(Handler handler, size_t body_limit, const httplib::Request& req,
             httplib::Response& res);
+  // The access line of a request whose response has been written (http_access.cc): method,
+  // route template, path, status, bytes, ms and client, at info (health checks, scrapes and
+  // batch steps' progress reports at debug, server errors at warn). An event stream's line is
+  // written when it ends, with the bytes it sent.
+  void LogAccess(const httplib::Request& req, const httplib::Response& res) const;
 
   void SubmitJob(const httplib::Request& req, httplib::Response& res);
   void ListJobs(const httplib::Request& req, httplib::Response& res);
@@ -139,6 +144,7 @@ class Api {
   ApiOptions options_;
   std::atomic<bool> stopping_{false};
   std::unique_ptr<RequestMetrics> requests_;  // by route as Routes() lists them
+  std::vector<std::string> route_templates_;  // RouteTemplate of each of Routes()
   std::atomic<int64_t> jobs_submitted_{0};
   std::mutex episode_log_mu_;  // serializes writes of uploaded episode logs
   std::mutex streams_mu_;

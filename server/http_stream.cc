@@ -51,6 +51,7 @@ bool Send(httplib::DataSink& sink, StreamCursor& cursor, const std::string& type
                       std::to_string(cursor.metric_step) + "\nevent: " + type +
                       "\ndata: " + SafeDump(data) + "\n\n";
   cursor.last_write = std::chrono::steady_clock::now();
+  RequestMetrics::NoteStreamBytes(frame.size());
   return sink.write(frame.data(), frame.size());
 }
 

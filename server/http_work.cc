@@ -16,7 +16,9 @@
 #include "server/files.h"
 #include "server/http_api.h"
 #include "server/http_util.h"
+#include "server/job_log.h"
 #include "server/json_body.h"
+#include "server/log.h"
 #include "server/spec.h"
 
 namespace needlerl::server {
@@ -126,6 +128,7 @@ void Api::WorkStart(const httplib::Request& req, httplib::Response& res) {
     out["eval_episodes"] = job.spec.value("episodes", 100);
     out["record_episodes"] = job.spec.value("record_episodes", 3);
   }
+  log::Info("batch step started", {{"id", job.id}, {"attempt", claim.attempt}});
   SendJson(res, 200, out);
 }
 
@@ -188,6 +191,7 @@ void Api::WorkCheckpoint(const httplib::Request& req, httplib::Response& res) {
     fs::remove(options_.data_dir / rel, ec);
     throw ApiError(409, "lease_lost", "job " + std::to_string(claim.job_id) + " changed hands");
   }
+  LogCheckpoint(claim, step, kind);
   std::error_code ec;
   for (const std::string& old : store_.PruneCheckpoints(claim.job_id, options_.keep_checkpoints)) {
     fs::remove(options_.data_dir / old, ec);
@@ -276,24 +280,24 @@ void Api::WorkFinish(const httplib::Request& req, httplib::Response& res) {
         result["prior_checkpoint"] = CheckpointChoiceJson(*chosen);
       }
     }
-    done = store_.Finish(claim, Ending::kSucceeded, result);
+    done = FinishJob(store_, claim, Ending::kSucceeded, result);
     state = "succeeded";
   } else if (outcome == "failed") {
     std::string reason = body.value("reason", "internal");
     if (reason != "invalid_spec" && reason != "diverged" && reason != "io_error")
       reason = "internal";
-    done = store_.Finish(claim, Ending::kFailed, body.value("result", json()), reason,
-                         body.value("message", std::string("the batch step failed")));
+    done = FinishJob(store_, claim, Ending::kFailed, body.value("result", json()), reason,
+                     body.value("message", std::string("the batch step failed")));
     state = "failed";
   } else if (outcome == "stopped") {
     // Stopped without a cancellation (the step was signalled: a time limit, a preemption):
     // back to the queue, resuming from the checkpoint it has just uploaded.
     // It uses up an attempt, so that every Slurm submission of a job carries its own tag.
-    done = cancel ? store_.Finish(claim, Ending::kCancelled, nullptr, "cancelled",
-                                  "cancelled by request")
-                  : store_.Abandon(claim,
-                                   "the batch step was stopped by a signal (scancel, a "
-                                   "time limit, a preemption)") != Store::Abandoned::kFenceLost;
+    done = cancel ? FinishJob(store_, claim, Ending::kCancelled, nullptr, "cancelled",
+                              "cancelled by request")
+                  : AbandonJob(store_, claim,
+                               "the batch step was stopped by a signal (scancel, a "
+                               "time limit, a preemption)") != Store::Abandoned::kFenceLost;
     state = cancel ? "cancelled" : store_.Get(claim.job_id)->state;
   } else {
     throw ApiError(400, "invalid_body",

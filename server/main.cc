@@ -86,6 +86,18 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(1, 1000000))
       ->capture_default_str();
 
+  serve_cmd
+      ->add_option("--log-level", serve.log_level,
+                   "lowest level of the log on stderr (request lines are info, health and "
+                   "metrics scrapes debug)")
+      ->check(CLI::IsMember({"trace", "debug", "info", "warn", "error", "off"}))
+      ->capture_default_str();
+  serve_cmd
+      ->add_option("--log-format", serve.log_format,
+                   "log lines as text (key=value fields) or json (one object per line)")
+      ->check(CLI::IsMember({"text", "json"}))
+      ->capture_default_str();
+
   needlerl::server::RunOptions run;
   auto* run_cmd = app.add_subcommand("run", "Run one job in the foreground, no daemon");
   run_cmd->add_option("spec", run.spec_path, "job spec (JSON file)")->required();

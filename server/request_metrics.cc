@@ -24,6 +24,7 @@ struct ThreadRequest {
   std::optional<Clock::time_point> begun;
   std::optional<size_t> route;
   bool stream = false;
+  uint64_t stream_bytes = 0;
 };
 thread_local ThreadRequest tls_request;
 
@@ -34,13 +35,23 @@ RequestMetrics::RequestMetrics(std::vector<RouteLabel> routes)
       slots_(routes_.size() * 2 + kUnroutedMethods.size()),
       histograms_(new Histogram[slots_]) {}
 
-void RequestMetrics::Begin() { tls_request = {Clock::now(), std::nullopt, false}; }
+void RequestMetrics::Begin() { tls_request = {Clock::now(), std::nullopt, false, 0}; }
 
 void RequestMetrics::NoteRoute(size_t route_index) { tls_request.route = route_index; }
 
 void RequestMetrics::NoteStream() {
   tls_request.stream = true;
   streams_.fetch_add(1, std::memory_order_relaxed);
+}
+
+void RequestMetrics::NoteStreamBytes(size_t bytes) { tls_request.stream_bytes += bytes; }
+
+RequestMetrics::Noted RequestMetrics::Current() {
+  Noted noted{tls_request.route, std::nullopt, tls_request.stream, tls_request.stream_bytes};
+  if (tls_request.begun) {
+    noted.seconds = std::chrono::duration<double>(Clock::now() - *tls_request.begun).count();
+  }
+  return noted;
 }
 
 size_t RequestMetrics::Slot(const std::string& method) const {

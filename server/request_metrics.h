@@ -23,6 +23,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <memory>
+#include <optional>
 #include <ostream>
 #include <string>
 #include <vector>
@@ -49,6 +50,16 @@ class RequestMetrics {
   static void NoteRoute(size_t route_index);
   // Counts a stream at once (opened), and leaves it out of the histogram when it ends.
   void NoteStream();
+  // Adds to the bytes the calling thread's stream has written (for the access line).
+  static void NoteStreamBytes(size_t bytes);
+  // The calling thread's request as noted so far, for the access line (read before Record).
+  struct Noted {
+    std::optional<size_t> route;    // the route that served it, if one did
+    std::optional<double> seconds;  // since Begin(); nothing for a head never parsed
+    bool stream = false;
+    uint64_t stream_bytes = 0;
+  };
+  static Noted Current();
   // Records the calling thread's request, answered `status` to `method`, and forgets it.
   void Record(const std::string& method, int status);
 

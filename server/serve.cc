@@ -21,6 +21,7 @@
 #include "server/files.h"
 #include "server/http_api.h"
 #include "server/http_server.h"
+#include "server/log.h"
 #include "server/slurm_executor.h"
 #include "server/store.h"
 #include "server/workers.h"
@@ -172,23 +173,52 @@ std::optional<SlurmOptions> MakeSlurmOptions(const ServeOptions& options, const 
   return slurm;
 }
 
+// The log as --log-level and --log-format say; false (with a message) for a name neither knows
+// (main.cc checks them; this is for other callers).
+bool InitLog(const ServeOptions& options) {
+  const std::optional<log::Level> level = log::ParseLevel(options.log_level);
+  const std::optional<log::Format> format = log::ParseFormat(options.log_format);
+  if (!level || !format) {
+    std::cerr << "needlerl serve: "
+              << (level ? "--log-format must be text or json, got '" + options.log_format
+                        : "--log-level must be trace, debug, info, warn, error or off, got '" +
+                              options.log_level)
+              << "'\n";
+    return false;
+  }
+  log::Init({*level, *format, nullptr});
+  return true;
+}
+
+// Why the port could not be bound, from bind's errno.
+std::string ListenFailure(const std::string& listen, int port, int bind_errno) {
+  std::string out = "needlerl serve: cannot listen on " + listen;
+  if (bind_errno == EADDRINUSE) {
+    out += ": port " + std::to_string(port) + " is in use (another daemon or program)";
+  } else if (bind_errno != 0) {
+    out += " (port " + std::to_string(port) + "): " + std::strerror(bind_errno);
+  }
+  return out;
+}
+
 }  // namespace
 
 int ServeWith(const ServeOptions& options, JobRunner& runner) {
+  if (!InitLog(options)) return 2;
   auto address = ParseListen(options.listen);
   if (!address) {
-    std::cerr << "needlerl serve: --listen must be host:port, got '" << options.listen << "'\n";
+    log::Error("needlerl serve: --listen must be host:port, got '" + options.listen + "'");
     return 2;
   }
   std::string error;
   std::string token = LoadToken(options.token_file, &error);
   if (!error.empty()) {
-    std::cerr << "needlerl serve: " << error << "\n";
+    log::Error("needlerl serve: " + error);
     return 2;
   }
   if (!IsLoopback(address->host) && token.empty()) {
-    std::cerr << "needlerl serve: refusing to listen on " << address->host
-              << " (not loopback) without a token; pass --token-file or set NEEDLERL_TOKEN\n";
+    log::Error("needlerl serve: refusing to listen on " + address->host +
+               " (not loopback) without a token; pass --token-file or set NEEDLERL_TOKEN");
     return 2;
   }
   fs::path data = options.data_dir;
@@ -196,16 +226,16 @@ int ServeWith(const ServeOptions& options, JobRunner& runner) {
   fs::create_directories(data / "checkpoints", ec);
   fs::create_directories(data / "episodes", ec);
   if (ec) {
-    std::cerr << "needlerl serve: cannot create data directory '" << data.string()
-              << "': " << ec.message() << "\n";
+    log::Error("needlerl serve: cannot create data directory '" + data.string() +
+               "': " + ec.message());
     return 2;
   }
   // One daemon per data directory: then every lease held by a local worker at start belongs to
   // a daemon that died, and its job can be requeued at once.
   FdGuard lock{::open((data / "needlerl.lock").c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644)};
   if (lock.fd < 0 || ::flock(lock.fd, LOCK_EX | LOCK_NB) != 0) {
-    std::cerr << "needlerl serve: data directory '" << data.string()
-              << "' is in use by another daemon (lock file needlerl.lock)\n";
+    log::Error("needlerl serve: data directory '" + data.string() +
+               "' is in use by another daemon (lock file needlerl.lock)");
     return 2;
   }
 
@@ -220,7 +250,8 @@ int ServeWith(const ServeOptions& options, JobRunner& runner) {
   // (Blocking them and sigwait is not enough: threads started before main, such as OpenBLAS's
   // pool, do not block them, and one delivered there killed the daemon without a shutdown.)
   if (::pipe2(g_signal_pipe, O_CLOEXEC) != 0) {
-    std::cerr << "needlerl serve: cannot create the signal pipe: " << std::strerror(errno) << "\n";
+    log::Error(std::string("needlerl serve: cannot create the signal pipe: ") +
+               std::strerror(errno));
     return 2;
   }
   struct sigaction on_stop {};
@@ -232,7 +263,11 @@ int ServeWith(const ServeOptions& options, JobRunner& runner) {
 
   Store store((data / "needlerl.db").string());
   int recovered = store.RecoverAfterRestart("local:");
-  if (recovered > 0) std::cerr << "needlerl: requeued " << recovered << " interrupted job(s)\n";
+  if (recovered > 0) {
+    log::Warn("requeued " + std::to_string(recovered) +
+                  " interrupted job(s) (running when the last daemon stopped)",
+              {{"jobs", recovered}});
+  }
 
   GuardedServer http;
   int port = address->port;
@@ -243,14 +278,7 @@ int ServeWith(const ServeOptions& options, JobRunner& runner) {
     port = -1;
   }
   if (port < 0) {
-    const int bind_errno = errno;
-    std::cerr << "needlerl serve: cannot listen on " << options.listen;
-    if (bind_errno == EADDRINUSE) {
-      std::cerr << ": port " << address->port << " is in use (another daemon or program)";
-    } else if (bind_errno != 0) {
-      std::cerr << " (port " << address->port << "): " << std::strerror(bind_errno);
-    }
-    std::cerr << "\n";
+    log::Error(ListenFailure(options.listen, address->port, errno));
     return 2;
   }
 
@@ -259,7 +287,7 @@ int ServeWith(const ServeOptions& options, JobRunner& runner) {
   if (options.executor == "slurm") {
     auto slurm = MakeSlurmOptions(options, data, address->host, port, &error);
     if (!slurm) {
-      std::cerr << "needlerl serve: " << error << "\n";
+      log::Error("needlerl serve: " + error);
       return 2;
     }
     executor_note = "the slurm executor (daemon id " + slurm->daemon_id + ", steps report to " +
@@ -291,9 +319,10 @@ int ServeWith(const ServeOptions& options, JobRunner& runner) {
   Api api(store, runner, executor.get(), aopts);
   api.Register(http);
   executor->Start();
-  std::cerr << "needlerl: listening on http://" << address->host << ":" << port << " with "
-            << executor_note << ", data in " << data.string()
-            << (token.empty() ? "" : ", token required") << std::endl;
+  log::Info("listening on http://" + address->host + ":" + std::to_string(port) + " with " +
+                executor_note + ", data in " + data.string() +
+                (token.empty() ? "" : ", token required"),
+            {{"port", port}, {"executor", executor->name()}, {"data", data.string()}});
 
   std::atomic<bool> signalled{false};
   std::thread signal_thread([&] {
@@ -301,8 +330,8 @@ int ServeWith(const ServeOptions& options, JobRunner& runner) {
     while (::read(g_signal_pipe[0], &sig, 1) < 0 && errno == EINTR) {
     }
     signalled = true;
-    std::cerr << "needlerl: signal " << static_cast<int>(sig)
-              << "; stopping (running jobs checkpoint and requeue)" << std::endl;
+    log::Info("signal " + std::to_string(sig) + "; stopping (running jobs checkpoint and requeue)",
+              {{"signal", sig}});
     api.StopStreams();
     http.stop();
   });
@@ -312,14 +341,14 @@ int ServeWith(const ServeOptions& options, JobRunner& runner) {
   // to the next start, which requeues it from its last checkpoint.
   auto stopped = std::async(std::launch::async, [&] { executor->Stop(); });
   if (stopped.wait_for(kShutdownGrace) != std::future_status::ready) {
-    std::cerr << "needlerl: workers did not stop within " << kShutdownGrace.count()
-              << " s; exiting anyway\n";
+    log::Error("workers did not stop within " + std::to_string(kShutdownGrace.count()) +
+               " s; exiting anyway (the next start requeues their jobs)");
     std::_Exit(1);
   }
   // listen() can also end without a signal (a socket error): then wake the signal thread.
   if (!signalled) OnStopSignal(SIGTERM);
   signal_thread.join();
-  std::cerr << "needlerl: stopped\n";
+  log::Info("stopped");
   return 0;
 }
 

@@ -1,11 +1,12 @@
 #include "server/slurm_executor.h"
 
-#include <iostream>
 #include <map>
 #include <set>
 #include <sstream>
 #include <utility>
 
+#include "server/job_log.h"
+#include "server/log.h"
 #include "server/workers.h"
 
 namespace needlerl::server {
@@ -177,7 +178,7 @@ void SlurmExecutor::Loop() {
     try {
       ReconcileOnce();
     } catch (const std::exception& e) {
-      std::cerr << "needlerl: slurm executor: " << e.what() << "\n";
+      log::Error("slurm executor error", {{"error", e.what()}});
     }
     std::unique_lock<std::mutex> lock(mu_);
     wake_.wait_for(lock, options_.poll, [&] { return stopping_ || wake_count_ != seen; });
@@ -197,8 +198,8 @@ bool SlurmExecutor::ReconcileOnce() {
 std::optional<std::vector<SlurmJob>> SlurmExecutor::ListSlurmJobs() {
   CommandResult r = run_({options_.squeue, "-h", "--states=all", "-o", "%i|%j|%T|%k"}, "");
   if (r.exit_code != 0) {
-    std::cerr << "needlerl: squeue failed (exit " << r.exit_code << "): " << r.err
-              << "; reconciliation waits for the next pass\n";
+    log::Warn("squeue failed; reconciliation waits for the next pass",
+              {{"exit", r.exit_code}, {"stderr", r.err.substr(0, 500)}});
     return std::nullopt;
   }
   return ParseSqueue(r.out);
@@ -232,7 +233,7 @@ void SlurmExecutor::Reconcile(const std::vector<SlurmJob>& listed) {
     const Claim claim{job.id, owner_, job.attempts, job.kind, job.spec};
     if (job.kind == "ablation") {
       // Summaries run to their end within a pass: one still running was cut off by a restart.
-      store_.Abandon(claim, "the daemon stopped while summarising the study");
+      AbandonJob(store_, claim, "the daemon stopped while summarising the study");
       continue;
     }
     const Key key{job.id, job.attempts};
@@ -242,13 +243,13 @@ void SlurmExecutor::Reconcile(const std::vector<SlurmJob>& listed) {
     const bool alive = sj && SlurmStateAlive(sj->state);
     if (job.cancel_requested) {
       if (alive) Scancel(sj->slurm_id);
-      store_.Finish(claim, Ending::kCancelled, nullptr, "cancelled", "cancelled by request");
+      FinishJob(store_, claim, Ending::kCancelled, nullptr, "cancelled", "cancelled by request");
       continue;
     }
     if (!alive) {
-      store_.Abandon(claim,
-                     sj ? "Slurm job " + sj->slurm_id + " ended " + sj->state + " without reporting"
-                        : "its Slurm job vanished from squeue");
+      AbandonJob(store_, claim,
+                 sj ? "Slurm job " + sj->slurm_id + " ended " + sj->state + " without reporting"
+                    : "its Slurm job vanished from squeue");
       continue;
     }
     if (sj->state == "PENDING" || sj->state == "CONFIGURING" ||
@@ -257,7 +258,7 @@ void SlurmExecutor::Reconcile(const std::vector<SlurmJob>& listed) {
       store_.RenewLease(claim, options_.pending_lease_s, nullptr);
     } else if (job.lease_expires && *job.lease_expires < now) {
       Scancel(sj->slurm_id);
-      store_.Abandon(claim, "Slurm job " + sj->slurm_id + " stopped renewing its lease");
+      AbandonJob(store_, claim, "Slurm job " + sj->slurm_id + " stopped renewing its lease");
       continue;
     }
     ++busy;
@@ -274,7 +275,9 @@ void SlurmExecutor::Reconcile(const std::vector<SlurmJob>& listed) {
   }
   busy_ = busy;
   // Leases of other owners that ran out (a local worker of an earlier daemon, for one).
-  store_.RecoverLeases(now);
+  if (int lost = store_.RecoverLeases(now); lost > 0) {
+    log::Warn("requeued or failed job(s) whose lease ran out", {{"jobs", lost}});
+  }
 }
 
 void SlurmExecutor::SubmitRunnable() {
@@ -284,6 +287,7 @@ void SlurmExecutor::SubmitRunnable() {
   while (!stopping_ && busy_ < options_.max_submitted) {
     auto claim = store_.ClaimNext(owner_, options_.pending_lease_s);
     if (!claim) return;
+    LogClaimed(*claim, owner_);
     if (claim->kind == "ablation") {
       ExecuteClaim(store_, runner_, local, *claim, stopping_);
       continue;
@@ -306,9 +310,8 @@ bool SlurmExecutor::Submit(const Claim& claim) {
   if (r.exit_code != 0 || !Number(slurm_id)) {
     std::string err = r.err.substr(0, 500);
     while (!err.empty() && (err.back() == '\n' || err.back() == ' ')) err.pop_back();
-    std::cerr << "needlerl: sbatch for job " << claim.job_id << " failed (exit " << r.exit_code
-              << "): " << err << "\n";
-    store_.Abandon(claim, "sbatch failed (exit " + std::to_string(r.exit_code) + "): " + err);
+    log::Warn("sbatch failed", {{"id", claim.job_id}, {"exit", r.exit_code}, {"stderr", err}});
+    AbandonJob(store_, claim, "sbatch failed (exit " + std::to_string(r.exit_code) + "): " + err);
     auto pause = options_.sbatch_backoff * (int64_t{1} << std::min(sbatch_failures_++, 6));
     submit_after_ = std::chrono::steady_clock::now() +
                     std::min<std::chrono::milliseconds>(pause, std::chrono::minutes(5));
@@ -317,14 +320,16 @@ bool SlurmExecutor::Submit(const Claim& claim) {
   sbatch_failures_ = 0;
   store_.AddEvent(claim.job_id, "info",
                   "submitted to Slurm as job " + slurm_id + " (" + SlurmJobName(tag) + ")");
+  log::Info("job sent to Slurm",
+            {{"id", claim.job_id}, {"attempt", claim.attempt}, {"slurm_job", slurm_id}});
   return true;
 }
 
 void SlurmExecutor::Scancel(const std::string& slurm_id) {
   CommandResult r = run_({options_.scancel, slurm_id}, "");
   if (r.exit_code != 0) {
-    std::cerr << "needlerl: scancel " << slurm_id << " failed (exit " << r.exit_code
-              << "): " << r.err << "\n";
+    log::Warn("scancel failed",
+              {{"slurm_job", slurm_id}, {"exit", r.exit_code}, {"stderr", r.err.substr(0, 500)}});
   }
 }
 

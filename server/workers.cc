@@ -1,9 +1,11 @@
 #include "server/workers.h"
 
 #include <algorithm>
-#include <iostream>
 #include <thread>
 #include <utility>
+
+#include "server/job_log.h"
+#include "server/log.h"
 
 namespace needlerl::server {
 
@@ -54,9 +56,12 @@ void WorkerPool::Loop(int index) {
       double now = NowSeconds();
       if (now - last_recovery_.load() > 1.0) {
         last_recovery_ = now;
-        store_.RecoverLeases(now);
+        if (int lost = store_.RecoverLeases(now); lost > 0) {
+          log::Warn("requeued or failed job(s) whose lease ran out", {{"jobs", lost}});
+        }
       }
       if (auto claim = store_.ClaimNext(owner, options_.lease_s)) {
+        LogClaimed(*claim, owner);
         ++busy_;
         struct BusyGuard {
           std::atomic<int>& n;
@@ -66,7 +71,7 @@ void WorkerPool::Loop(int index) {
         continue;
       }
     } catch (const std::exception& e) {
-      std::cerr << "needlerl: worker " << owner << ": " << e.what() << "\n";
+      log::Error("worker error", {{"worker", owner}, {"error", e.what()}});
     }
     std::unique_lock<std::mutex> lock(mu_);
     wake_.wait_for(lock, options_.idle_poll, [&] { return stopping_ || wake_count_ != seen; });

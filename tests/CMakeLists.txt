@@ -71,6 +71,11 @@ if(NOT NEEDLERL_SANITIZE)
     PASS_REGULAR_EXPRESSION "ODE +[0-9].*Eigen +3.*SQLite +3.*cpp-httplib +0.*vector ISA")
   add_test(NAME cli.bad_flag COMMAND needlerl serve --workers=-3)
   set_tests_properties(cli.bad_flag PROPERTIES LABELS unit WILL_FAIL TRUE TIMEOUT 30)
+  # A log option out of its names is refused with a message naming the option and its names;
+  # the text lines under journald.
+  add_test(NAME cli.log_options
+    COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_log_options_test.sh $<TARGET_FILE:needlerl>)
+  set_tests_properties(cli.log_options PROPERTIES LABELS unit TIMEOUT 30)
 endif()
 
 # A missing dependency stops the configure step with the Debian package to install.

@@ -27,3 +27,5 @@ expect_missing libcli11-dev cmake -S "$src" -B "$work/b2" -DNEEDLERL_BUILD_TESTS
   -DCMAKE_DISABLE_FIND_PACKAGE_CLI11=ON
 expect_missing libeigen3-dev cmake -S "$src" -B "$work/b3" -DNEEDLERL_BUILD_TESTS=OFF \
   -DCMAKE_DISABLE_FIND_PACKAGE_Eigen3=ON
+expect_missing libspdlog-dev cmake -S "$src" -B "$work/b4" -DNEEDLERL_BUILD_TESTS=OFF \
+  -DCMAKE_DISABLE_FIND_PACKAGE_spdlog=ON

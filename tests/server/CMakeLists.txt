@@ -41,3 +41,6 @@ needlerl_test(server_metrics_test unit SOURCES metrics_test.cc
 # An ablation's state and progress computed over its children.
 needlerl_test(server_ablation_progress_test unit SOURCES ablation_progress_test.cc
               LIBS needlerl_server PkgConfig::HTTPLIB PkgConfig::OPENSSL Threads::Threads)
+# The daemon's log: formats, levels, access lines and job lifecycle lines (issue 20).
+needlerl_test(server_log_test unit SOURCES log_test.cc
+              LIBS needlerl_server PkgConfig::HTTPLIB PkgConfig::OPENSSL Threads::Threads)
