@@ -88,6 +88,7 @@ add_library(needlerl_server
   files.cc
   foreground.cc
   heartbeat.cc
+  http_access.cc
   http_api.cc
   http_guard.cc
   http_pages.cc
@@ -97,10 +98,12 @@ add_library(needlerl_server
   http_server.cc
   http_stream.cc
   http_work.cc
+  job_log.cc
   job_progress.cc
   json_body.cc
   json_schema.cc
   learner_runner.cc
+  log.cc
   process_metrics.cc
   report.cc
   request_metrics.cc
@@ -125,7 +128,8 @@ add_library(needlerl_server
 target_include_directories(needlerl_server PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(needlerl_server
   PUBLIC needlerl_learner needlerl_sim nlohmann_json::nlohmann_json
-  PRIVATE valijson PkgConfig::SQLITE3 PkgConfig::HTTPLIB PkgConfig::OPENSSL Threads::Threads)
+  PRIVATE valijson PkgConfig::SQLITE3 PkgConfig::HTTPLIB PkgConfig::OPENSSL spdlog::spdlog
+          Threads::Threads)
 
 # GCC 12 reports false -Warray-bounds and -Wrestrict inside valijson's JSON-pointer code (std::string::replace
 # inlined; GCC bug 105329), which json_schema.cc alone includes.

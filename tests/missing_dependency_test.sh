@@ -29,3 +29,5 @@ expect_missing libeigen3-dev cmake -S "$src" -B "$work/b3" -DNEEDLERL_BUILD_TEST
   -DCMAKE_DISABLE_FIND_PACKAGE_Eigen3=ON
 expect_missing libvalijson-dev cmake -S "$src" -B "$work/b4" -DNEEDLERL_BUILD_TESTS=OFF \
   -DCMAKE_DISABLE_FIND_PACKAGE_valijson=ON
+expect_missing libspdlog-dev cmake -S "$src" -B "$work/b5" -DNEEDLERL_BUILD_TESTS=OFF \
+  -DCMAKE_DISABLE_FIND_PACKAGE_spdlog=ON

@@ -58,3 +58,6 @@ target_compile_definitions(server_openapi_test PRIVATE
 add_test(NAME server.openapi_document
   COMMAND node ${CMAKE_CURRENT_SOURCE_DIR}/openapi_check.mjs ${PROJECT_SOURCE_DIR}/server/openapi.json)
 set_tests_properties(server.openapi_document PROPERTIES LABELS unit TIMEOUT 60)
+# The daemon's log: formats, levels, access lines and job lifecycle lines (issue 20).
+needlerl_test(server_log_test unit SOURCES log_test.cc
+              LIBS needlerl_server PkgConfig::HTTPLIB PkgConfig::OPENSSL Threads::Threads)
