@@ -16,6 +16,7 @@
 
 #include "server/commands.h"
 #include "server/http_api.h"
+#include "server/log.h"
 #include "server/runner.h"
 #include "server/store.h"
 #include "server/workers.h"
@@ -89,6 +90,8 @@ json ConcurrentGets(int port, int64_t job_id, int clients, std::chrono::seconds 
 }  // namespace
 
 int RunBench(std::ostream& out) {
+  // Its daemon's jobs are load, not news: only warnings and errors reach stderr.
+  log::Init({log::Level::kWarn, log::Format::kText, nullptr});
   fs::path dir = fs::temp_directory_path() / ("needlerl-bench-" + std::to_string(::getpid()));
   fs::remove_all(dir);
   fs::create_directories(dir);
