@@ -67,7 +67,37 @@ export async function Request(method, path, { query, body, headers, signal } = {
   if (!response.ok) throw await ErrorFrom(response);
   if (response.status === 204) return null;
   const text = await response.text();
-  return text ? JSON.parse(text) : null;
+  return text ? ParseJson(text) : null;
+}
+
+// JSON.parse, except that integers beyond 2^53 (64-bit episode seeds) come back as their exact
+// decimal strings instead of the nearest double. Pure; node tests it.
+export function ParseJson(text) {
+  return JSON.parse(QuoteBigIntegers(text));
+}
+
+// `text` with every integer literal of more than 15 digits outside strings put in quotes.
+export function QuoteBigIntegers(text) {
+  if (!/\d{16}/.test(text)) return text;
+  let out = '';
+  let from = 0;
+  for (let i = 0; i < text.length; i++) {
+    const c = text[i];
+    if (c === '"') {
+      // Skip the string, escapes included.
+      for (i++; i < text.length && text[i] !== '"'; i++) if (text[i] === '\\') i++;
+      continue;
+    }
+    if ((c === '-' || (c >= '0' && c <= '9')) && !/[\w.]/.test(text[i - 1] || '')) {
+      const match = /^-?\d+([.eE][-+\d.eE]*)?/.exec(text.slice(i, i + 40));
+      if (match && !match[1] && match[0].replace('-', '').length > 15 && !Number.isSafeInteger(Number(match[0]))) {
+        out += `${text.slice(from, i)}"${match[0]}"`;
+        from = i + match[0].length;
+      }
+      if (match) i += match[0].length - 1;
+    }
+  }
+  return out + text.slice(from);
 }
 
 export const Get = (path, options) => Request('GET', path, options);
@@ -87,10 +117,28 @@ export async function GetAll(path, key, { query = {}, max_pages = 100, ...option
   return { ...first, [key]: items, next_cursor: null };
 }
 
-// Downloads a binary resource with the token and hands it to the browser as a file.
-export async function Download(path, filename) {
+// The file name of a Content-Disposition header (filename* or filename), or ''.
+export function DispositionFilename(header) {
+  if (!header) return '';
+  const star = /filename\*\s*=\s*[^']*'[^']*'([^;]+)/i.exec(header);
+  if (star) {
+    try {
+      return decodeURIComponent(star[1].trim());
+    } catch {
+      // Fall back to the plain parameter.
+    }
+  }
+  const plain = /filename\s*=\s*("((?:[^"\\]|\\.)*)"|[^;\s]+)/i.exec(header);
+  if (!plain) return '';
+  return plain[2] !== undefined ? plain[2].replace(/\\(.)/g, '$1') : plain[1];
+}
+
+// Downloads a binary resource with the token and hands it to the browser as a file, named as
+// the server's Content-Disposition says (`fallback` when it says nothing). Returns the name.
+export async function Download(path, fallback) {
   const response = await fetch(`${kBase}${path}`, { headers: Headers({ Accept: '*/*' }) });
   if (!response.ok) throw await ErrorFrom(response);
+  const filename = DispositionFilename(response.headers.get('Content-Disposition')) || fallback;
   const url = URL.createObjectURL(await response.blob());
   const link = document.createElement('a');
   link.href = url;
@@ -99,6 +147,7 @@ export async function Download(path, filename) {
   link.click();
   link.remove();
   setTimeout(() => URL.revokeObjectURL(url), 10000);
+  return filename;
 }
 
 // Parses one SSE block ("event:", "data:", "id:" lines) into {event, data, id}.
@@ -120,11 +169,14 @@ function ParseEventBlock(block) {
 }
 
 // Follows /jobs/{id}/events until close() is called, reconnecting with Last-Event-ID after a
-// dropped connection. on_event receives (type, parsed JSON data or raw text, id).
-// Returns {close}. on_status (optional) receives 'open' | 'retrying' | 'closed'.
-export function FollowEvents(job_id, on_event, on_status = () => {}) {
+// dropped connection, with a backoff from 0.5 s to 10 s (at once after a stream that ended
+// normally). on_event receives (type, parsed JSON data or raw text, id). `last_id` resumes an
+// earlier stream. Returns {close, last_id()}. on_status (optional) receives 'open' (on every
+// connection, so the caller can reload what it may have missed) | 'retrying' | 'closed' (with
+// the ApiError when the server refused the stream with a 4xx: no point in asking again).
+export function FollowEvents(job_id, on_event, on_status = () => {}, { last_id: resume = null } = {}) {
   const controller = new AbortController();
-  let last_id = null;
+  let last_id = resume;
   let closed = false;
 
   async function ReadOnce() {
@@ -150,7 +202,7 @@ export function FollowEvents(job_id, on_event, on_status = () => {}) {
         received = true;
         let data = event.data;
         try {
-          data = JSON.parse(event.data);
+          data = ParseJson(event.data);
         } catch {
           // Keep the raw text.
         }
@@ -168,7 +220,8 @@ export function FollowEvents(job_id, on_event, on_status = () => {}) {
       } catch (error) {
         if (closed) break;
         if (error instanceof ApiError && error.status >= 400 && error.status < 500) {
-          on_status('closed');
+          closed = true;
+          on_status('closed', error);
           return;
         }
       }
@@ -177,13 +230,15 @@ export function FollowEvents(job_id, on_event, on_status = () => {}) {
       await new Promise((resolve) => setTimeout(resolve, delay_ms));
       delay_ms = Math.min(delay_ms * 2, 10000);
     }
-    on_status('closed');
   })();
 
   return {
     close() {
+      if (closed) return;
       closed = true;
       controller.abort();
+      on_status('closed');
     },
+    last_id: () => last_id,
   };
 }

@@ -56,6 +56,8 @@ let route_serial = 0;
 async function Route() {
   if (unmount) unmount();
   unmount = null;
+  // A banner belongs to the view that raised it (a missing token is asked for again by the next).
+  ShowBanner('');
   const serial = ++route_serial;
   const route = ParseRoute(location.hash);
   let view;

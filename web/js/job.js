@@ -2,14 +2,13 @@
 // losses, Q, epsilon and anything else the job records), its spec and result, its checkpoints
 // with download links, its children, and its log.
 
-import { Download, FollowEvents, Get, GetAll, Post } from './api.js';
+import { ApiError, Download, FollowEvents, Get, GetAll, Post } from './api.js';
 import { LineChart } from './charts.js';
 import { JobActions, JobRow, JobTable, ProgressBar, StateBadge } from './jobs.js';
 import { ChartGroupOf, kChartGroups, kTerminalStates, ListFrom, MergePoints, ReadJob,
          ReadMetrics, ReadProgress } from './model.js';
 import { FormatNumber, FormatPercent, FormatTime, h } from './util.js';
 
-const kPollMs = 3000;
 const kRedrawMs = 400;
 const kMaxPoints = 2000;
 
@@ -27,17 +26,26 @@ function KeyValues(object) {
                                                           h('td', {}, Format(k, v)))));
 }
 
+// What a checkpoint is: the trainer saves each periodic one as kind "latest", so only the newest
+// of them is the latest; the others are "periodic".
+export function CheckpointLabel(checkpoint, list) {
+  if (checkpoint.kind !== 'latest') return checkpoint.kind ?? '';
+  const newest = Math.max(...list.filter((c) => c.kind === 'latest').map((c) => c.step ?? -1));
+  return (checkpoint.step ?? -1) === newest ? 'latest' : 'periodic';
+}
+
 function CheckpointTable(list, context) {
   if (!list.length) return h('p', { class: 'muted' }, 'no checkpoints yet');
   return h('table', { class: 'checkpoints' },
            h('thead', {}, h('tr', {}, ['id', 'step', 'kind', 'size', 'sha256', ''].map((t) => h('th', {}, t)))),
            h('tbody', {}, list.map((c) => {
              const path = `/checkpoints/${c.id}`;
-             const link = h('a', { href: `api/v1${path}`, download: `needlerl-checkpoint-${c.id}.bin`,
-                                   class: 'download' }, 'download');
+             // The server names the file (Content-Disposition); the link's own name is a fallback.
+             const fallback = `needlerl-job${c.job_id ?? ''}-step${c.step ?? ''}-${c.kind ?? 'checkpoint'}.ckpt`;
+             const link = h('a', { href: `api/v1${path}`, download: fallback, class: 'download' }, 'download');
              link.addEventListener('click', (event) => {
                event.preventDefault();
-               Download(path, `needlerl-checkpoint-${c.id}.bin`).catch(context.report);
+               Download(path, fallback).then((name) => (link.dataset.savedAs = name)).catch(context.report);
              });
              const evaluate = h('button', { class: 'small', title: 'evaluate this checkpoint and record episodes for the replay view' }, 'evaluate');
              evaluate.addEventListener('click', async () => {
@@ -51,7 +59,7 @@ function CheckpointTable(list, context) {
                }
              });
              return h('tr', { dataset: { checkpointId: String(c.id) } }, h('td', { class: 'num' }, c.id), h('td', { class: 'num' }, c.step ?? '–'),
-                      h('td', {}, c.kind ?? ''), h('td', { class: 'num' }, c.bytes !== undefined ? `${(c.bytes / 1024).toFixed(1)} KiB` : '–'),
+                      h('td', { class: 'checkpoint-kind' }, CheckpointLabel(c, list)), h('td', { class: 'num' }, c.bytes !== undefined ? `${(c.bytes / 1024).toFixed(1)} KiB` : '–'),
                       h('td', { class: 'mono', title: c.sha256 || '' }, (c.sha256 || '').slice(0, 16)), h('td', { class: 'actions' }, link, evaluate));
            })));
 }
@@ -116,10 +124,15 @@ export function Mount(container, route, context) {
   const id = route.args[0];
   let job = null;
   let stopped = false;
-  let poll = null;
+  let not_found = false;
   let stream = null;
-  let stream_open = false;
+  let last_event_id = null;  // kept across streams, so a retried job's log is not repeated
+  let reload_timer = null;
+  let reload_failures = 0;
+  let loading = null;  // the reload under way, and whether another was asked for meanwhile
+  let load_again = false;
   let metrics_loaded = false;
+  let opened = 0;  // connections of the stream so far
   const log_lines = [];
 
   const header = h('div', { class: 'job-header' });
@@ -143,6 +156,7 @@ export function Mount(container, route, context) {
                    h('section', { class: 'panel' }, h('h2', {}, 'Log'), log_box));
 
   function Log(level, message, time) {
+    if (log_lines.some((l) => l.message === message && l.time === time)) return;
     log_lines.push({ level, message, time });
     log_box.append(h('li', { class: `level-${level}` }, h('span', { class: 'muted' }, `${FormatTime(time ?? Date.now() / 1000)} `),
                      h('strong', {}, `${level} `), message));
@@ -160,7 +174,7 @@ export function Mount(container, route, context) {
           h('span', { class: 'muted' }, ` · created ${FormatTime(job.created_at)}`),
           job.parent ? h('span', {}, ' · part of ', h('a', { href: `#/job/${job.parent}` }, `#${job.parent}`)) : ''),
         h('div', { class: 'job-progress' }, ProgressBar(job)),
-        h('div', { class: 'actions' }, ...links, ...JobActions(job, context, LoadJob)));
+        h('div', { class: 'actions' }, ...links, ...JobActions(job, context, Reload)));
   }
 
   async function LoadMetrics() {
@@ -172,7 +186,7 @@ export function Mount(container, route, context) {
   async function LoadRuns() {
     const answer = await Get('/jobs', { query: { parent: id, limit: 500 } });
     const runs = ListFrom(answer, 'jobs').map(ReadJob).sort((a, b) => a.id - b.id);
-    runs_body.replaceChildren(...runs.map((r) => JobRow(r, context, LoadJob)));
+    runs_body.replaceChildren(...runs.map((r) => JobRow(r, context, Reload)));
   }
 
   async function LoadSide() {
@@ -184,31 +198,96 @@ export function Mount(container, route, context) {
     }
   }
 
+  // The stream is the page's one source of live state: it is followed while the job is
+  // unfinished (again after a retry, resuming where the last one stopped), and every connection
+  // reloads the job, so nothing missed while disconnected stays on the page.
+  function Follow() {
+    if (stream || stopped || not_found) return;
+    stream = FollowEvents(id, OnEvent, OnStatus, { last_id: last_event_id });
+    ShowLive('connecting');
+  }
+
+  function Unfollow() {
+    if (!stream) return;
+    last_event_id = stream.last_id();
+    const s = stream;
+    stream = null;
+    s.close();
+  }
+
+  function OnStatus(status, error) {
+    if (stopped) return;
+    if (status === 'closed' && stream) {
+      // The server refused the stream (4xx): a reload says why, or finds the job finished.
+      last_event_id = stream.last_id();
+      stream = null;
+      if (error && error.status === 404) return ShowNotFound(error);
+    }
+    ShowLive(status);
+    // Every connection but the first (made with the page's first load) reloads the job.
+    if (status === 'open' && opened++ > 0) Reload();
+  }
+
+  function ShowNotFound(error) {
+    not_found = true;
+    clearTimeout(reload_timer);
+    Unfollow();
+    container.dataset.notFound = 'true';
+    header.replaceChildren(h('h1', {}, `#${id}`), h('p', { class: 'error-box', id: 'job-not-found' }, error.message));
+    curves_panel.hidden = true;
+    ShowLive('closed');
+    context.report(error);
+  }
+
+  // Reloads the job; with one reload under way, runs one more after it.
+  function Reload() {
+    if (loading) {
+      load_again = true;
+      return loading;
+    }
+    loading = LoadJob().finally(() => {
+      loading = null;
+      if (load_again && !stopped) {
+        load_again = false;
+        Reload();
+      }
+    });
+    return loading;
+  }
+
   async function LoadJob() {
-    clearTimeout(poll);
+    clearTimeout(reload_timer);
+    if (stopped || not_found) return;
     try {
       const before = job ? job.state : null;
       job = ReadJob(await Get(`/jobs/${id}`));
       if (stopped) return;
       board.kind = job.kind;
+      const finished = kTerminalStates.includes(job.state);
       DrawHeader();
-      if (live.dataset.status) ShowLive(live.dataset.status);
       spec_box.textContent = JSON.stringify(job.spec, null, 2);
       result_box.replaceChildren(KeyValues(job.result));
       error_box.replaceChildren(job.error ? h('div', { class: 'error-box' }, h('strong', {}, job.error.reason || 'error'), ': ', job.error.message || '') : '');
-      for (const e of ListFrom(job.raw.events ?? job.raw.log)) {
-        if (!log_lines.some((l) => l.message === e.message && l.time === e.time)) Log(e.level || 'info', e.message, e.time);
-      }
+      for (const e of ListFrom(job.raw.events ?? job.raw.log)) Log(e.level || 'info', e.message, e.time);
       curves_panel.hidden = job.kind === 'ablation';
       runs_panel.hidden = job.kind !== 'ablation';
       if (job.kind === 'ablation') await LoadRuns();
-      if (before !== job.state || kTerminalStates.includes(job.state)) await LoadSide();
-      if (!stream_open || !metrics_loaded) await LoadMetrics();
+      if (before !== job.state || finished) await LoadSide();
+      if (!metrics_loaded || finished) await LoadMetrics();
+      reload_failures = 0;
       context.banner('');
+      if (finished) Unfollow();
+      else Follow();
+      if (!stream) ShowLive('closed');
     } catch (error) {
+      if (stopped) return;
+      if (error instanceof ApiError && error.status === 404) return ShowNotFound(error);
       context.report(error);
+      // A failed reload is tried again, 1 s, 2 s, … up to 10 s later; meanwhile the stream
+      // (when it reconnects) asks for one too.
+      const delay_ms = Math.min(10000, 1000 * 2 ** reload_failures++);
+      reload_timer = setTimeout(Reload, delay_ms);
     }
-    if (!stopped && !(job && kTerminalStates.includes(job.state) && !stream_open)) poll = setTimeout(LoadJob, kPollMs);
   }
 
   // Progress from a state or progress event; the ETA stays as last computed when absent.
@@ -217,10 +296,12 @@ export function Mount(container, route, context) {
     const before = job.progress;
     job.progress = ReadProgress(data);
     if (job.progress.eta_s === null) job.progress.eta_s = before.eta_s;
+    if (!job.progress.children) job.progress.children = before.children;
   }
 
   // One SSE message: "log" {time, level, message}, "metrics" {points: [{name, step, value}]},
   // "state" {state, steps_done, steps_total, error}; other types are read by what they hold.
+  // A change of state reloads the job (its result, checkpoints, buttons).
   function OnEvent(type, data) {
     if (!data || typeof data !== 'object') return;
     if (type === 'log') return Log(data.level || 'info', data.message ?? '', data.time);
@@ -235,11 +316,11 @@ export function Mount(container, route, context) {
       if (job && data.state !== job.state) {
         Log('info', `state ${job.state} → ${data.state}`, data.time);
         job.state = data.state;
-        LoadJob();
+        DrawHeader();
+        Reload();
       } else if (job) {
         DrawHeader();
       }
-      if (kTerminalStates.includes(data.state)) stream.close();
       return;
     }
     if (type === 'progress' || data.steps_done !== undefined || data.progress) {
@@ -250,22 +331,20 @@ export function Mount(container, route, context) {
     if (data.message) Log(data.level || 'info', data.message, data.time);
   }
 
-  // The stream's status next to the curves; a closed stream of a finished job reads 'finished'.
+  // The stream's status next to the curves; no stream for a finished job reads 'finished'.
   function ShowLive(status) {
     const finished = job && kTerminalStates.includes(job.state);
-    live.textContent = { open: 'live', retrying: 'reconnecting…', closed: finished ? 'finished' : 'not live' }[status];
+    live.textContent = { open: 'live', connecting: 'connecting…', retrying: 'reconnecting…',
+                         closed: finished ? 'finished' : 'not live' }[status];
     live.dataset.status = status;
   }
 
-  stream = FollowEvents(id, OnEvent, (status) => {
-    stream_open = status === 'open';
-    ShowLive(status);
-  });
-  LoadJob();
+  Follow();
+  Reload();
   return () => {
     stopped = true;
-    clearTimeout(poll);
-    stream.close();
+    clearTimeout(reload_timer);
+    Unfollow();
     board.Destroy();
   };
 }
