@@ -11,7 +11,7 @@ import { AlignSeries, MeanBand, MeanCi, T975, ValueAt } from '../../web/js/stats
 
 test('progress is read flat or nested and clamped to [0, 1]', () => {
   assert.deepEqual(ReadProgress({ progress: { steps_done: 50, steps_total: 200, eta_s: 3 } }),
-                   { done: 50, total: 200, fraction: 0.25, eta_s: 3 });
+                   { done: 50, total: 200, fraction: 0.25, eta_s: 3, children: null });
   assert.equal(ReadProgress({ steps_done: 300, steps_total: 200 }).fraction, 1);
   assert.equal(ReadProgress({}).fraction, null);
 });

@@ -4,11 +4,11 @@
 //                          95 % band (the paper's Fig. 4), and the report table of /jobs/7/report.
 // Without a choice it shows pickers for both.
 
-import { Get } from './api.js';
+import { ApiError, Get } from './api.js';
 import { LineChart } from './charts.js';
 import { kTerminalStates, ListFrom, ReadJob, ReadMetrics, SuccessSeries } from './model.js';
 import { MeanBand } from './stats.js';
-import { FormatNumber, FormatPercent, h } from './util.js';
+import { FormatNumber, FormatPercent, FormatSteps, h } from './util.js';
 
 const kMaxPoints = 1000;
 const kRefreshMs = 5000;
@@ -28,8 +28,9 @@ function JobLabel(job) {
 // A cell of the report table: {n, mean, ci95: [lo, hi]} as "mean [lo, hi]" (success rates in
 // per cent, '–' when no seed finished), lists joined (numbers sorted), numbers as they are.
 function Cell(value, column) {
-  const percent = /success/.test(column);
-  const Fmt = (v) => (percent ? FormatPercent(v) : FormatNumber(v));
+  const percent = /success|_rate$/.test(column);
+  const steps = /^steps/.test(column);
+  const Fmt = (v) => (percent ? FormatPercent(v) : steps ? (v < 0 ? '–' : FormatSteps(v)) : FormatNumber(v));
   if (value === null || value === undefined) return '–';
   if (typeof value === 'number') return Fmt(value);
   if (Array.isArray(value)) {
@@ -52,6 +53,11 @@ function Cell(value, column) {
   return String(value);
 }
 
+// A column's heading: "steps_to_90pct_of_peak" -> "steps to 90 % of peak".
+export function ColumnLabel(column) {
+  return column.replace(/(\d+)pct/g, '$1 %').replace(/_/g, ' ');
+}
+
 // The report as a table: one row per variant; the variant, then counts, then the statistics.
 export function ReportTable(body) {
   let rows = ListFrom(body, 'variants', 'rows', 'report');
@@ -70,7 +76,7 @@ export function ReportTable(body) {
                        ? ` · ${body.finished} of ${body.total} runs finished` : '';
   return h('table', { class: 'report', id: 'report-table' },
            h('caption', {}, `Mean over seeds, with the 95 % confidence interval in brackets${finished}`),
-           h('thead', {}, h('tr', {}, columns.map((c) => h('th', {}, c.replace(/_/g, ' '))))),
+           h('thead', {}, h('tr', {}, columns.map((c) => h('th', {}, ColumnLabel(c))))),
            h('tbody', {}, rows.map((r) => h('tr', { dataset: { variant: String(r.variant ?? '') } },
                                            columns.map((c) => h('td', {}, c === 'variant' ? r[c] : Cell(r[c], c)))))));
 }
@@ -83,7 +89,9 @@ async function Children(ablation) {
   return ListFrom(answer, 'jobs').map(ReadJob);
 }
 
-async function ShowAblation(box, id, context) {
+// What an ablation's comparison shows: per variant, the mean curve with its 95 % band (clamped to
+// [0, 1]) and each seed's own curve; the seed counts; the report.
+async function AblationData(id) {
   const ablation = ReadJob(await Get(`/jobs/${id}`));
   const children = (await Children(ablation)).filter((c) => c.kind !== 'prior');
   const by_variant = new Map();
@@ -93,48 +101,81 @@ async function ShowAblation(box, id, context) {
     by_variant.get(key).push(child);
   }
   const bands = [];
-  const seeds_text = [];
+  const counts = [];
   for (const [variant, jobs] of by_variant) {
     const curves = (await Promise.all(jobs.map((j) => SuccessOf(j.id)))).filter((c) => c[0].length);
     if (!curves.length) continue;
-    bands.push({ label: variant, ...MeanBand(curves) });
-    seeds_text.push(`${variant}: ${curves.length} seed${curves.length === 1 ? '' : 's'}`);
+    bands.push({ label: variant, ...MeanBand(curves, 1, [0, 1]), seeds: curves });
+    counts.push({ variant, n: curves.length });
   }
-  const chart_slot = h('div', { class: 'chart-slot wide', id: 'compare-chart' });
-  const report_box = h('div', { id: 'report' });
-  box.replaceChildren(h('h2', {}, `Ablation #${ablation.id}`, ablation.name ? ` · ${ablation.name}` : ''),
-                      h('p', { class: 'muted', id: 'compare-seeds' }, seeds_text.join(' · ') || 'no evaluated runs yet'),
-                      chart_slot, h('h2', {}, 'Report'), report_box);
-  const chart = new LineChart(chart_slot, { title: 'Evaluation success rate: mean over seeds, 95 % band', y_range: [0, 1], height: 320,
-                                                end_labels: true });
-  chart.Set([], bands);
-  try {
-    report_box.replaceChildren(ReportTable(await Get(`/jobs/${id}/report`)));
-  } catch (error) {
-    report_box.replaceChildren(h('p', { class: 'muted' }, `report: ${error.message}`));
-  }
-  return { chart, finished: kTerminalStates.includes(ablation.state) };
+  const report = await Get(`/jobs/${id}/report`).catch((error) => error);
+  return { title: `Ablation #${ablation.id}${ablation.name ? ` · ${ablation.name}` : ''}`, bands, lines: [], counts,
+           report, finished: kTerminalStates.includes(ablation.state) };
 }
 
-async function ShowJobs(box, ids) {
+async function JobsData(ids) {
   const jobs = await Promise.all(ids.map(async (id) => ReadJob(await Get(`/jobs/${id}`))));
   const curves = await Promise.all(jobs.map((j) => SuccessOf(j.id)));
-  const chart_slot = h('div', { class: 'chart-slot wide', id: 'compare-chart' });
-  box.replaceChildren(h('h2', {}, 'Success rate of the chosen jobs'), chart_slot,
-                      h('table', { class: 'kv' }, jobs.map((j) => h('tr', {}, h('th', {}, JobLabel(j)),
-                                                                    h('td', {}, `peak ${FormatPercent(j.peak_success)} · final ${FormatPercent(j.final_success)}`)))));
-  const chart = new LineChart(chart_slot, { title: 'Evaluation success rate', y_range: [0, 1], height: 320, end_labels: true });
-  chart.Set(jobs.map((j, i) => ({ label: JobLabel(j), data: curves[i] })));
-  return { chart, finished: jobs.every((j) => kTerminalStates.includes(j.state)) };
+  return { title: 'Success rate of the chosen jobs', jobs, bands: [],
+           lines: jobs.map((j, i) => ({ label: JobLabel(j), data: curves[i] })),
+           finished: jobs.every((j) => kTerminalStates.includes(j.state)) };
 }
 
-// Checkboxes of jobs to overlay and a list of ablations to open.
+// The comparison's page, built once; Update() swaps in new data, so the chart keeps its zoom
+// and hover while the jobs run.
+class ComparePanel {
+  constructor(box, ablation) {
+    this.ablation = ablation;
+    this.heading = h('h2', {});
+    this.seeds = h('p', { class: 'muted', id: 'compare-seeds' });
+    this.warning = h('p', { class: 'warning', id: 'compare-warning', hidden: true });
+    const slot = h('div', { class: 'chart-slot wide', id: 'compare-chart' });
+    this.report = h('div', { id: 'report' });
+    this.summary = h('table', { class: 'kv', id: 'compare-jobs' });
+    box.replaceChildren(this.heading, ...(ablation ? [this.seeds, this.warning] : []), slot,
+                        ...(ablation ? [h('h2', {}, 'Report'), this.report] : [this.summary]));
+    const title = ablation ? 'Evaluation success rate: mean over seeds, 95 % band, each seed thin'
+                           : 'Evaluation success rate';
+    this.chart = new LineChart(slot, { title, y_range: [0, 1], percent: true, height: 320, end_labels: true });
+  }
+
+  Update(shown) {
+    this.heading.textContent = shown.title;
+    this.chart.Set(shown.lines, shown.bands);
+    if (this.ablation) {
+      this.seeds.textContent = shown.counts.map((c) => `${c.variant}: ${c.n} seed${c.n === 1 ? '' : 's'}`).join(' · ') ||
+                               'no evaluated runs yet';
+      const few = shown.counts.filter((c) => c.n < 3);
+      this.warning.hidden = !few.length;
+      this.warning.textContent = few.length
+          ? `Fewer than 3 seeds (${few.map((c) => c.variant).join(', ')}): the 95 % band rests on too few runs to mean much.`
+          : '';
+      this.report.replaceChildren(shown.report instanceof Error
+                                      ? h('p', { class: 'muted' }, `report: ${shown.report.message}`)
+                                      : ReportTable(shown.report));
+    } else {
+      this.summary.replaceChildren(...shown.jobs.map((j) => h('tr', {}, h('th', {}, JobLabel(j)),
+          h('td', {}, `${j.state} · peak ${FormatPercent(j.peak_success)} · final ${FormatPercent(j.final_success)}`))));
+    }
+  }
+
+  Destroy() {
+    this.chart.Destroy();
+  }
+}
+
+// Checkboxes of jobs to overlay and a list of ablations to open, each with its state; redrawn on
+// every refresh, keeping what is ticked. Returns whether every listed job has finished.
 async function ShowPickers(box, chosen) {
   const answer = await Get('/jobs', { query: { limit: 200 } });
   const jobs = ListFrom(answer, 'jobs').map(ReadJob);
+  const ticked = box.querySelector('#compare-picker')
+                     ? [...box.querySelectorAll('#compare-picker input:checked')].map((c) => c.value)
+                     : chosen;
   const ablations = jobs.filter((j) => j.kind === 'ablation');
-  const boxes = jobs.filter((j) => j.kind !== 'ablation').map((j) => h('label', { class: 'check' },
-      h('input', { type: 'checkbox', value: String(j.id), checked: chosen.includes(String(j.id)) }), ` ${JobLabel(j)} (${j.state})`));
+  const State = (j) => h('span', { class: 'muted', dataset: { jobState: j.state } }, ` (${j.state})`);
+  const boxes = jobs.filter((j) => j.kind !== 'ablation').map((j) => h('label', { class: 'check', dataset: { jobId: String(j.id) } },
+      h('input', { type: 'checkbox', value: String(j.id), checked: ticked.includes(String(j.id)) }), ` ${JobLabel(j)}`, State(j)));
   const go = h('button', { type: 'submit' }, 'Overlay');
   const form = h('form', { class: 'picker', id: 'compare-picker' }, h('div', { class: 'checks column' }, boxes.length ? boxes : h('p', { class: 'muted' }, 'no jobs yet')), go);
   form.addEventListener('submit', (event) => {
@@ -143,43 +184,53 @@ async function ShowPickers(box, chosen) {
     location.hash = `#/compare?jobs=${ids.join(',')}`;
   });
   box.replaceChildren(h('h2', {}, 'Ablations'),
-                      ablations.length ? h('ul', {}, ablations.map((a) => h('li', {}, h('a', { href: `#/compare?ablation=${a.id}` }, JobLabel(a)), ` (${a.state})`)))
+                      ablations.length ? h('ul', { id: 'compare-ablations' }, ablations.map((a) => h('li', { dataset: { jobId: String(a.id) } },
+                                                                             h('a', { href: `#/compare?ablation=${a.id}` }, JobLabel(a)), State(a))))
                                        : h('p', { class: 'muted' }, 'no ablations yet'),
                       h('h2', {}, 'Overlay jobs'), form);
+  return jobs.every((j) => kTerminalStates.includes(j.state));
 }
 
 export function Mount(container, route, context) {
   const main = h('section', { class: 'panel' }, h('p', { class: 'muted' }, 'loading…'));
-  const side = h('section', { class: 'panel' });
+  const side = h('section', { class: 'panel', id: 'compare-side' });
   container.append(h('div', { class: 'compare-layout' }, main, side));
   const ablation = route.query.get('ablation');
   const ids = (route.query.get('jobs') || '').split(',').filter(Boolean);
-  let chart = null;
+  let panel = null;
   let timer = null;
   let stopped = false;
 
-  // Draws the chosen comparison, and again every few seconds until its jobs have finished.
-  async function Show() {
-    if (!ablation && !ids.length) {
-      main.replaceChildren(h('p', { class: 'muted' }, 'Pick jobs to overlay, or an ablation.'));
-      return;
-    }
+  // Fetches the comparison and the side list, and again every few seconds while anything in
+  // them runs; the page is built once and updated in place.
+  async function Refresh() {
+    let running = false;
     try {
-      const shown = ablation ? await ShowAblation(main, ablation, context) : await ShowJobs(main, ids);
-      if (chart) chart.Destroy();
-      chart = shown.chart;
-      if (stopped) return chart.Destroy();
-      container.dataset.ready = 'true';
-      if (!shown.finished) timer = setTimeout(Show, kRefreshMs);
+      const side_done = await ShowPickers(side, ids);
+      running = !side_done;
+      if (ablation || ids.length) {
+        const shown = ablation ? await AblationData(ablation) : await JobsData(ids);
+        if (stopped) return;
+        if (!panel) panel = new ComparePanel(main, Boolean(ablation));
+        panel.Update(shown);
+        container.dataset.ready = 'true';
+        container.dataset.refreshes = String(Number(container.dataset.refreshes || 0) + 1);
+        running = running || !shown.finished;
+      } else {
+        main.replaceChildren(h('p', { class: 'muted' }, 'Pick jobs to overlay, or an ablation.'));
+      }
     } catch (error) {
+      if (stopped) return;
       context.report(error);
+      // Asked again at the next refresh, unless the server said there is no such job.
+      running = !(error instanceof ApiError && error.status === 404);
     }
+    if (!stopped && running) timer = setTimeout(Refresh, kRefreshMs);
   }
-  Show();
-  ShowPickers(side, ids).catch(context.report);
+  Refresh();
   return () => {
     stopped = true;
     clearTimeout(timer);
-    if (chart) chart.Destroy();
+    if (panel) panel.Destroy();
   };
 }

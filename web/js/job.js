@@ -17,13 +17,27 @@ function MetricLabel(name) {
   return name.replace(/[/_]+/g, ' ');
 }
 
+// A result field's label and value: rates in per cent, "wall_s" as "wall time" in seconds,
+// "steps_to_90pct_of_peak" as "steps to 90 % of peak" (none when negative).
+export function ResultLabel(key) {
+  if (/_s$/.test(key)) return `${key.slice(0, -2).replace(/_/g, ' ')} time`.replace(/ time time$/, ' time');
+  return key.replace(/(\d+)pct/g, '$1 %').replace(/_/g, ' ');
+}
+
+export function ResultValue(key, value) {
+  if (typeof value !== 'number') return FormatNumber(value);
+  if (/success|_rate$/.test(key)) return FormatPercent(value);
+  if (/_s$/.test(key)) return `${value.toFixed(1)} s`;
+  if (/^steps/.test(key) && value < 0) return '–';
+  return FormatNumber(value);
+}
+
 // A result's scalar fields as a table; success and other rates in per cent.
 function KeyValues(object) {
   const rows = Object.entries(object || {}).filter(([, v]) => typeof v !== 'object' || v === null);
   if (!rows.length) return h('p', { class: 'muted' }, 'none yet');
-  const Format = (k, v) => (/success|_rate$/.test(k) && typeof v === 'number' ? FormatPercent(v) : FormatNumber(v));
-  return h('table', { class: 'kv' }, rows.map(([k, v]) => h('tr', { dataset: { key: k } }, h('th', {}, k.replace(/_/g, ' ')),
-                                                          h('td', {}, Format(k, v)))));
+  return h('table', { class: 'kv' }, rows.map(([k, v]) => h('tr', { dataset: { key: k } }, h('th', {}, ResultLabel(k)),
+                                                          h('td', {}, ResultValue(k, v)))));
 }
 
 // What a checkpoint is: the trainer saves each periodic one as kind "latest", so only the newest
@@ -107,7 +121,8 @@ class CurveBoard {
       if (!this.charts.has(key)) {
         const slot = h('div', { class: 'chart-slot', dataset: { chart: key } });
         this.grid.append(slot);
-        this.charts.set(key, new LineChart(slot, { title: group.title, y_range: key === 'success' || key === 'lift' ? [0, 1] : undefined,
+        const rate = key === 'success' || key === 'lift';
+        this.charts.set(key, new LineChart(slot, { title: group.title, y_range: rate ? [0, 1] : undefined, percent: rate,
                                                     end_labels: 'several' }));
       }
       this.charts.get(key).Set(group.names.map((n) => ({ label: MetricLabel(n), data: this.series.get(n) })));
@@ -187,6 +202,16 @@ export function Mount(container, route, context) {
     const answer = await Get('/jobs', { query: { parent: id, limit: 500 } });
     const runs = ListFrom(answer, 'jobs').map(ReadJob).sort((a, b) => a.id - b.id);
     runs_body.replaceChildren(...runs.map((r) => JobRow(r, context, Reload)));
+  }
+
+  // An ablation's runs table follows its state events, at most every two seconds.
+  let runs_timer = null;
+  function ScheduleRuns() {
+    if (runs_timer || stopped) return;
+    runs_timer = setTimeout(() => {
+      runs_timer = null;
+      if (!stopped) LoadRuns().catch(context.report);
+    }, 2000);
   }
 
   async function LoadSide() {
@@ -313,6 +338,7 @@ export function Mount(container, route, context) {
     }
     if (data.state !== undefined) {
       UpdateProgress(data);
+      if (job && job.kind === 'ablation') ScheduleRuns();
       if (job && data.state !== job.state) {
         Log('info', `state ${job.state} → ${data.state}`, data.time);
         job.state = data.state;
@@ -344,6 +370,7 @@ export function Mount(container, route, context) {
   return () => {
     stopped = true;
     clearTimeout(reload_timer);
+    clearTimeout(runs_timer);
     Unfollow();
     board.Destroy();
   };

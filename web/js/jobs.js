@@ -10,15 +10,22 @@ const kRefreshMs = 1500;
 const kPageSize = 100;
 const kMaxLimit = 500;
 
-// A progress bar with its percentage and ETA written out (not colour alone).
+// A progress bar with its percentage and ETA written out (not colour alone). An ablation's is
+// over all its runs (the server sums them), with "k / N running" and how many are done.
 export function ProgressBar(job) {
-  const { fraction, done, total, eta_s } = job.progress;
+  const { fraction, done, total, eta_s, children } = job.progress;
   const finished = kTerminalStates.includes(job.state);
   const shown = job.state === 'succeeded' ? 1 : fraction ?? 0;
   let text = FormatPercent(shown, 0);
-  if (done !== null && total) text += ` · ${FormatSteps(done)}/${FormatSteps(total)}`;
+  if (children) {
+    text += ` · ${children.running} / ${children.total} running`;
+    if (children.finished) text += ` · ${children.finished} done`;
+    if (children.failed) text += ` · ${children.failed} failed`;
+  } else if (done !== null && total) {
+    text += ` · ${FormatSteps(done)}/${FormatSteps(total)}`;
+  }
   if (!finished && job.state === 'running' && eta_s !== null) text += ` · ETA ${FormatDuration(eta_s)}`;
-  if (job.state === 'succeeded') text = 'done';
+  if (job.state === 'succeeded') text = children ? `done · ${children.total} runs` : 'done';
   return h('div', {
     class: `progress state-${job.state}`,
     role: 'progressbar',

@@ -25,7 +25,8 @@ export function ListFrom(body, ...keys) {
   return [];
 }
 
-// {done, total, fraction (0..1 or null), eta_s (or null)} from a job or an SSE progress event.
+// {done, total, fraction (0..1 or null), eta_s (or null), children} from a job or an SSE state
+// or progress event; `children` is an ablation's {total, finished, running, failed} (else null).
 export function ReadProgress(source) {
   const p = source && typeof source.progress === 'object' && source.progress !== null
                 ? source.progress
@@ -36,7 +37,12 @@ export function ReadProgress(source) {
   if (fraction === null && done !== null && total) fraction = done / total;
   if (fraction !== null) fraction = Math.min(1, Math.max(0, fraction));
   const eta_s = Num(p.eta_s ?? p.eta_seconds ?? p.eta);
-  return { done, total, fraction, eta_s };
+  const c = p.children ?? source?.children;
+  const children = c && typeof c === 'object' && !Array.isArray(c) && Num(c.total) !== null
+                       ? { total: Num(c.total), finished: Num(c.finished) ?? 0, running: Num(c.running) ?? 0,
+                           failed: Num(c.failed) ?? 0 }
+                       : null;
+  return { done, total, fraction, eta_s, children };
 }
 
 // The normalized form of one job, whatever the daemon's exact spelling.

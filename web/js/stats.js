@@ -38,9 +38,11 @@ export function ValueAt([steps, values], step) {
 }
 
 // Mean curve and 95 % band over `curves` (each [steps, values]) on the union of their steps.
-// A step where fewer than `min_seeds` curves have a value is left out.
+// A step where fewer than `min_seeds` curves have a value is left out. With `clamp` [lo, hi] the
+// band is cut to it (a success rate's interval cannot leave [0, 1]; with few seeds Student's t
+// would draw it far outside).
 // Returns {steps, mean, lower, upper, n} (arrays of equal length).
-export function MeanBand(curves, min_seeds = 1) {
+export function MeanBand(curves, min_seeds = 1, clamp = null) {
   const all = new Set();
   for (const [steps] of curves) steps.forEach((s) => all.add(s));
   const out = { steps: [], mean: [], lower: [], upper: [], n: [] };
@@ -50,8 +52,9 @@ export function MeanBand(curves, min_seeds = 1) {
     const { mean, half } = MeanCi(at);
     out.steps.push(step);
     out.mean.push(mean);
-    out.lower.push(mean - half);
-    out.upper.push(mean + half);
+    const Cut = (v) => (clamp ? Math.min(clamp[1], Math.max(clamp[0], v)) : v);
+    out.lower.push(Cut(mean - half));
+    out.upper.push(Cut(mean + half));
     out.n.push(at.length);
   }
   return out;
