@@ -50,4 +50,16 @@ session.Test('the replay view plays a recorded episode', async () => {
   await page.locator('#replay-slider').fill('1');
   assert.equal(await stage.getAttribute('data-step'), '1');
   await session.Shot('replay');
+
+  // Episode seeds are 64-bit: the picker shows each as the server wrote it, digit for digit
+  // (read as doubles, seeds that differ in the last digits come out the same).
+  const raw = await (await fetch(`${url}/api/v1/jobs/${id}/episodes`)).text();
+  const seeds = [...raw.matchAll(/"seed":\s*(\d+)/g)].map((m) => m[1]);
+  assert.ok(seeds.length >= 2, `recorded seeds: ${seeds}`);
+  const labels = await page.locator('#replay-episode option').allTextContents();
+  for (const seed of seeds) {
+    assert.ok(labels.some((l) => l.includes(`seed ${seed} `)), `seed ${seed} in ${labels.join(' | ')}`);
+  }
+  assert.equal(new Set(seeds).size, seeds.length, `the recorded seeds differ: ${seeds}`);
+  assert.ok(seeds.some((s) => !Number.isSafeInteger(Number(s))), `a seed beyond 2^53 among ${seeds}`);
 });

@@ -315,13 +315,20 @@ export function Mount(container, route, context) {
     }
   }
 
-  // Progress from a state or progress event; the ETA stays as last computed when absent.
+  // Progress from a state or progress event. The stream's events carry no ETA: it is estimated
+  // from the rate seen since the first event on this page (the server's, until there is one).
+  let rate_start = null;  // {time_s, done}
   function UpdateProgress(data) {
     if (!job) return;
     const before = job.progress;
     job.progress = ReadProgress(data);
-    if (job.progress.eta_s === null) job.progress.eta_s = before.eta_s;
     if (!job.progress.children) job.progress.children = before.children;
+    const { done, total } = job.progress;
+    if (job.progress.eta_s !== null || done === null || !total) return;
+    const now_s = performance.now() / 1000;
+    if (!rate_start || done < rate_start.done) rate_start = { time_s: now_s, done };
+    const rate = (done - rate_start.done) / (now_s - rate_start.time_s);
+    job.progress.eta_s = rate > 0 && now_s - rate_start.time_s > 1 ? (total - done) / rate : before.eta_s;
   }
 
   // One SSE message: "log" {time, level, message}, "metrics" {points: [{name, step, value}]},

@@ -124,6 +124,8 @@ export function Mount(container, route, context) {
       const more = answer && answer.next_after !== undefined ? answer.next_after !== null : list.length >= limit;
       count.textContent = `${list.length}${more ? '+' : ''} job${list.length === 1 ? '' : 's'}`;
       more_button.hidden = !more || limit >= kMaxLimit;
+      // The first view's load time, for anyone reading the Performance API (the browser test).
+      if (!performance.getEntriesByName('jobs-table-rendered').length) performance.mark('jobs-table-rendered');
     } catch (error) {
       context.report(error);
     }

@@ -1,0 +1,57 @@
+// The views at a laptop's 1366×768 and a wide 1920×1080 while the daemon trains two jobs: the
+// jobs table fits its panel (no row clipped, the ablation's "compare" link in view), and a
+// screenshot set of each view goes to ARTIFACTS_DIR/screenshots (under build/, not committed).
+// It also reports the first view's load time: navigation start to the jobs table's first rows
+// (the page's own performance mark); reported, not asserted.
+
+import assert from 'node:assert/strict';
+import fs from 'node:fs';
+import path from 'node:path';
+
+import { BrowserSession } from './harness.mjs';
+
+const kViewports = [['laptop', 1366, 768], ['wide', 1920, 1080]];
+const session = BrowserSession();
+
+session.Test('the views fit a laptop and a wide screen; the first view loads', async (t) => {
+  const { page, api, url } = session;
+  // Two jobs training (an ablation's own prior and a prior), the ablation waiting for its prior.
+  const study = await api.Post('/jobs', { kind: 'ablation', preset: 'smoke', name: 'layout study',
+                                          variants: ['ours', 'her'], seeds: [0, 1] });
+  const prior = await api.Post('/jobs', { kind: 'prior', preset: 'smoke', name: 'a prior with a longer name', seed: 7 });
+  const dir = path.join(process.env.ARTIFACTS_DIR || '/tmp/needlerl-browser-artifacts', 'screenshots');
+  fs.mkdirSync(dir, { recursive: true });
+
+  for (const [name, width, height] of kViewports) {
+    await page.setViewportSize({ width, height });
+    // A fresh load of the first view, with the browser's cache as a returning user has it.
+    await page.goto(`${url}/#/jobs`);
+    await page.reload();
+    await page.locator(`#jobs-table tr[data-job-id="${study.id}"]`).waitFor();
+    const load_ms = await page.evaluate(() => performance.getEntriesByName('jobs-table-rendered')[0]?.startTime);
+    t.diagnostic(`${name} ${width}×${height}: first view (navigation start to the jobs table) ${load_ms?.toFixed(0)} ms`);
+    const fit = await page.evaluate((id) => {
+      const wrap = document.querySelector('#jobs-table').closest('.table-wrap');
+      const link = document.querySelector(`#jobs-table tr[data-job-id="${id}"] a[href^="#/compare"]`);
+      const panel = wrap.getBoundingClientRect();
+      return { scroll: wrap.scrollWidth, client: wrap.clientWidth, link_right: link.getBoundingClientRect().right,
+               panel_right: panel.right, page: document.documentElement.scrollWidth, viewport: innerWidth };
+    }, study.id);
+    assert.ok(fit.scroll <= fit.client, `${name}: the jobs table is ${fit.scroll - fit.client} px too wide`);
+    assert.ok(fit.link_right <= fit.panel_right, `${name}: the compare link is clipped (${JSON.stringify(fit)})`);
+    assert.ok(fit.page <= fit.viewport, `${name}: the page scrolls sideways (${fit.page} > ${fit.viewport})`);
+    await page.screenshot({ path: path.join(dir, `${name}-jobs.png`) });
+    await page.goto(`${url}/#/job/${prior.id}`);
+    await page.locator('#job-live[data-status=open]').waitFor();
+    await page.screenshot({ path: path.join(dir, `${name}-job.png`) });
+    await page.goto(`${url}/#/job/${study.id}`);
+    await page.locator('#job-runs tbody tr').first().waitFor();
+    await page.screenshot({ path: path.join(dir, `${name}-ablation.png`) });
+    await page.goto(`${url}/#/compare?ablation=${study.id}`);
+    await page.locator('#compare-chart figure').waitFor();
+    await page.screenshot({ path: path.join(dir, `${name}-compare.png`) });
+  }
+  t.diagnostic(`screenshots: ${dir}`);
+  await api.Call('POST', `/jobs/${study.id}/cancel`);
+  await api.Call('POST', `/jobs/${prior.id}/cancel`);
+});
