@@ -166,6 +166,32 @@ session.Test('an invalid form value shows the server message at its field', asyn
   await WaitFor('the seed error', async () => (await slot.textContent()) !== '', { timeout_ms: 10000 });
   assert.equal(await slot.textContent(), direct.body.error.message);
   assert.equal(await page.locator('.field[data-field=seed]').getAttribute('class'), 'field invalid');
+  // Assistive technology hears it too: the field is marked invalid and names its message.
+  assert.equal(await page.locator('#f-seed').getAttribute('aria-invalid'), 'true');
+  assert.equal(await page.locator('#f-seed').getAttribute('aria-describedby'), 'error-seed');
   assert.equal(await page.locator('#submit-status a').count(), 0);
   await session.Shot('jobs-invalid');
+  await page.fill('#f-seed', '5');
+  await page.click('#submit-job');
+  await page.locator('#submit-status a').waitFor();
+  assert.equal(await page.locator('#f-seed').getAttribute('aria-invalid'), null, 'cleared once valid');
 }, { allow: /status of 400/ });
+
+session.Test('the form names kind and preset as the API does, and remembers the preset', async () => {
+  const { page, api, url } = session;
+  await page.goto(`${url}/#/jobs`);
+  assert.equal(await page.locator('.field[data-field=kind] > label').textContent(), 'Kind');
+  assert.equal(await page.locator('.field[data-field=preset] > label').textContent(), 'Preset');
+  await page.check('input[name=kind][value=prior]');
+  await page.selectOption('#f-preset', 'smoke');
+  await page.fill('#f-seed', '11');
+  await page.click('#submit-job');
+  const link = page.locator('#submit-status a');
+  await link.waitFor();
+  const job = await api.Get(`/jobs/${(await link.textContent()).replace('#', '')}`);
+  assert.equal(job.spec.preset, 'smoke');
+  await api.Call('POST', `/jobs/${job.id}/cancel`);
+  await page.reload();
+  await page.locator('#f-preset option').first().waitFor({ state: 'attached' });
+  assert.equal(await page.locator('#f-preset').inputValue(), 'smoke', 'the preset last submitted is the default');
+});

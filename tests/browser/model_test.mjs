@@ -128,3 +128,33 @@ test('recorded episodes are read whether wrapped, stringified or bare', () => {
   assert.equal(episodes[0].task, 'NeedleReach');
   assert.equal(episodes[1].steps.length, 1);
 });
+
+test('JSON integers beyond 2^53 are kept exact as strings, everything else as JSON.parse reads it', async () => {
+  const { ParseJson } = await import('../../web/js/api.js');
+  const text = '{"seed":6840123409045651457,"small":12,"neg":-9223372036854775807,"f":1.5e300,' +
+               '"s":"x 6840123409045651457 \\" 1234567890123456789","list":[9007199254740993,1]}';
+  const parsed = ParseJson(text);
+  assert.equal(parsed.seed, '6840123409045651457');
+  assert.equal(parsed.neg, '-9223372036854775807');
+  assert.equal(parsed.small, 12);
+  assert.equal(parsed.f, 1.5e300);
+  assert.equal(parsed.s, 'x 6840123409045651457 " 1234567890123456789');
+  assert.deepEqual(parsed.list, ['9007199254740993', 1]);
+  assert.deepEqual(ParseJson('{"a":[1,2]}'), { a: [1, 2] });
+});
+
+test("a download's file name is read from Content-Disposition", async () => {
+  const { DispositionFilename } = await import('../../web/js/api.js');
+  assert.equal(DispositionFilename('attachment; filename="needlerl-job1-step3016-latest.ckpt"'),
+               'needlerl-job1-step3016-latest.ckpt');
+  assert.equal(DispositionFilename("attachment; filename*=UTF-8''a%20b.ckpt; filename=\"x\""), 'a b.ckpt');
+  assert.equal(DispositionFilename('attachment; filename=plain.bin'), 'plain.bin');
+  assert.equal(DispositionFilename(null), '');
+});
+
+test('a success band is clamped to [0, 1]', () => {
+  const band = MeanBand([[[0], [0]], [[0], [1]], [[0], [1]]], 1, [0, 1]);
+  assert.ok(Math.abs(band.mean[0] - 2 / 3) < 1e-12);
+  assert.deepEqual([band.lower[0], band.upper[0]], [0, 1]);
+  assert.ok(MeanBand([[[0], [0]], [[0], [1]], [[0], [1]]]).lower[0] < 0, 'unclamped it leaves [0, 1]');
+});

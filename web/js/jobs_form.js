@@ -7,6 +7,7 @@ import { ListFrom, ReadJob } from './model.js';
 import { BuildSpec, FieldFor, kDefaultVariants, kPresetKinds } from './spec.js';
 import { h } from './util.js';
 
+const kPresetKey = 'needlerl.preset';
 const kFields = ['kind', 'name', 'preset', 'seed', 'variant', 'prior', 'variants', 'seeds', 'config'];
 // Which fields each preset shows.
 const kShown = {
@@ -50,7 +51,9 @@ export function MountSubmitForm(container, context, on_submitted) {
                                                h('input', { type: 'radio', name: 'kind', value: k, checked: k === 'prior' }), ` ${k}`));
   const name = h('input', { id: 'f-name', type: 'text', placeholder: 'optional' });
   const preset = h('select', { id: 'f-preset' }, presets.map((p) => h('option', { value: p }, p)));
-  preset.value = presets.includes('fast') ? 'fast' : presets[0];
+  // The preset last submitted is the default of the next visit.
+  const remembered = localStorage.getItem(kPresetKey);
+  preset.value = presets.includes(remembered) ? remembered : presets.includes('fast') ? 'fast' : presets[0];
   const seed = h('input', { id: 'f-seed', type: 'text', inputmode: 'numeric', value: '0' });
   const variant = h('select', { id: 'f-variant' }, variants.map((v) => h('option', { value: v }, v)));
   const prior = h('select', { id: 'f-prior' });
@@ -64,9 +67,9 @@ export function MountSubmitForm(container, context, on_submitted) {
   const submit = h('button', { type: 'submit', id: 'submit-job' }, 'Submit');
 
   const fields = {
-    kind: Field('kind', 'Preset', h('div', { class: 'radios' }, kind_radios)),
+    kind: Field('kind', 'Kind', h('div', { class: 'radios', role: 'radiogroup', 'aria-label': 'kind' }, kind_radios)),
     name: Field('name', 'Name', name),
-    preset: Field('preset', 'Size', preset, 'smoke: seconds, fast: a 2-core CPU, paper: the paper'),
+    preset: Field('preset', 'Preset', preset, 'smoke: seconds, fast: a 2-core CPU, paper: the paper'),
     seed: Field('seed', 'Seed', seed),
     variant: Field('variant', 'Variant', variant),
     prior: Field('prior', 'Prior', prior),
@@ -86,15 +89,27 @@ export function MountSubmitForm(container, context, on_submitted) {
     prior: prior.value, seeds: seeds.value, overrides: overrides.value,
     variants: variant_boxes.map((l) => l.firstChild).filter((c) => c.checked).map((c) => c.value),
   });
+  // The controls of a field that carry aria-invalid and point at its message.
+  const Controls = (field) => [...fields[field].querySelectorAll('input, select, textarea')];
   function ClearErrors() {
     for (const el of form.querySelectorAll('.field-error')) el.textContent = '';
     for (const el of form.querySelectorAll('.field.invalid')) el.classList.remove('invalid');
+    for (const el of form.querySelectorAll('[aria-invalid]')) {
+      el.removeAttribute('aria-invalid');
+      el.removeAttribute('aria-describedby');
+    }
   }
   function ShowError(field, message) {
     const at = FieldFor(field, kShown[Kind()]);
     const slot = at ? fields[at].querySelector('.field-error') : form_error;
     slot.textContent = message;
-    if (at) fields[at].classList.add('invalid');
+    if (!at) return;
+    fields[at].classList.add('invalid');
+    for (const control of Controls(at)) {
+      control.setAttribute('aria-invalid', 'true');
+      control.setAttribute('aria-describedby', slot.id);
+    }
+    (Controls(at)[0] || slot).focus?.();
   }
   function Update() {
     for (const f of kFields) fields[f].hidden = !kShown[Kind()].includes(f);
@@ -144,6 +159,7 @@ export function MountSubmitForm(container, context, on_submitted) {
       const answer = await Post('/jobs', built.spec, { headers: { 'Idempotency-Key': idempotency_key } });
       const job = ReadJob(answer && answer.job ? answer.job : answer || {});
       status.replaceChildren('Submitted ', h('a', { href: `#/job/${job.id}` }, `#${job.id}`));
+      localStorage.setItem(kPresetKey, preset.value);
       idempotency_key = NewKey();
       on_submitted(job);
     } catch (error) {
