@@ -10,15 +10,22 @@ const kRefreshMs = 1500;
 const kPageSize = 100;
 const kMaxLimit = 500;
 
-// A progress bar with its percentage and ETA written out (not colour alone).
+// A progress bar with its percentage and ETA written out (not colour alone). An ablation's is
+// over all its runs (the server sums them), with "k / N running" and how many are done.
 export function ProgressBar(job) {
-  const { fraction, done, total, eta_s } = job.progress;
+  const { fraction, done, total, eta_s, children } = job.progress;
   const finished = kTerminalStates.includes(job.state);
   const shown = job.state === 'succeeded' ? 1 : fraction ?? 0;
   let text = FormatPercent(shown, 0);
-  if (done !== null && total) text += ` · ${FormatSteps(done)}/${FormatSteps(total)}`;
+  if (children) {
+    text += ` · ${children.running} / ${children.total} running`;
+    if (children.finished) text += ` · ${children.finished} done`;
+    if (children.failed) text += ` · ${children.failed} failed`;
+  } else if (done !== null && total) {
+    text += ` · ${FormatSteps(done)}/${FormatSteps(total)}`;
+  }
   if (!finished && job.state === 'running' && eta_s !== null) text += ` · ETA ${FormatDuration(eta_s)}`;
-  if (job.state === 'succeeded') text = 'done';
+  if (job.state === 'succeeded') text = children ? `done · ${children.total} runs` : 'done';
   return h('div', {
     class: `progress state-${job.state}`,
     role: 'progressbar',
@@ -117,6 +124,8 @@ export function Mount(container, route, context) {
       const more = answer && answer.next_after !== undefined ? answer.next_after !== null : list.length >= limit;
       count.textContent = `${list.length}${more ? '+' : ''} job${list.length === 1 ? '' : 's'}`;
       more_button.hidden = !more || limit >= kMaxLimit;
+      // The first view's load time, for anyone reading the Performance API (the browser test).
+      if (!performance.getEntriesByName('jobs-table-rendered').length) performance.mark('jobs-table-rendered');
     } catch (error) {
       context.report(error);
     }
