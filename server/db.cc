@@ -1,10 +1,73 @@
 #include "server/db.h"
 
 #include <sqlite3.h>
+#include <unistd.h>
 
+#include <cerrno>
+#include <cstdlib>
+#include <cstring>
+#include <ctime>
+#include <filesystem>
 #include <string>
 
 namespace needlerl::server {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+// "20250102T030405Z": when a backup was made, in an order names sort by.
+std::string UtcStamp() {
+  const std::time_t now = std::time(nullptr);
+  std::tm utc{};
+  ::gmtime_r(&now, &utc);
+  char text[32];
+  std::strftime(text, sizeof text, "%Y%m%dT%H%M%SZ", &utc);
+  return text;
+}
+
+// A name for a new backup of `db_path` at schema `version` that no file has yet.
+std::string FreeBackupName(const std::string& db_path, int version) {
+  const std::string stem = db_path + ".v" + std::to_string(version) + "." + UtcStamp();
+  std::string name = stem + ".bak";
+  for (int n = 2; fs::exists(name); ++n) name = stem + "-" + std::to_string(n) + ".bak";
+  return name;
+}
+
+// The newest backup Migrate made of `db_path` at a schema version up to `max_version` (the
+// highest version, then the latest time); empty if there is none.
+std::string NewestUsableBackup(const std::string& db_path, int max_version) {
+  const fs::path db(db_path);
+  const std::string prefix = db.filename().string() + ".v";
+  std::string best;
+  int best_version = -1;
+  std::error_code ec;
+  for (const auto& entry : fs::directory_iterator(db.parent_path(), ec)) {
+    const std::string name = entry.path().filename().string();
+    if (name.rfind(prefix, 0) != 0 || !name.ends_with(".bak")) continue;
+    const int version = std::atoi(name.c_str() + prefix.size());
+    if (version < 1 || version > max_version) continue;
+    if (version > best_version || (version == best_version && name > best)) {
+      best = name;
+      best_version = version;
+    }
+  }
+  return best.empty() ? "" : (db.parent_path() / best).string();
+}
+
+std::string TooNewMessage(const std::string& db_path, int version, int known) {
+  const std::string name = fs::path(db_path).filename().string();
+  const std::string backup = NewestUsableBackup(db_path, known);
+  std::string restore = backup.empty() ? "a backup of it taken before it was upgraded"
+                                       : "the backup " + backup + " made before the upgrade";
+  return name + " is at schema version " + std::to_string(version) +
+         ", this needlerl knows up to " + std::to_string(known) +
+         ": use a newer needlerl, or restore " + restore + " (stop the daemon, copy it over " +
+         db_path + " and delete " + name + "-wal and " + name +
+         "-shm; what was recorded since is lost)";
+}
+
+}  // namespace
 
 void SqliteCloser::operator()(sqlite3* db) const { sqlite3_close_v2(db); }
 void StmtFinalizer::operator()(sqlite3_stmt* stmt) const { sqlite3_finalize(stmt); }
@@ -52,7 +115,57 @@ int Db::UserVersion() {
   return static_cast<int>(stmt.Int(0));
 }
 
+std::string Db::Path() const {
+  const char* file = sqlite3_db_filename(db_.get(), "main");
+  return file ? file : "";
+}
+
+void Db::BackupTo(const std::string& path) {
+  if (fs::exists(path)) throw DbError("sqlite: backup '" + path + "' already exists");
+  // A name of this process's own, linked to `path` only once complete: a crash leaves no
+  // partial backup under the final name, and link() never replaces a file that appeared since.
+  const std::string tmp = path + "." + std::to_string(::getpid()) + ".tmp";
+  std::error_code ec;
+  fs::remove(tmp, ec);
+  auto fail = [&](const std::string& why) {
+    fs::remove(tmp, ec);
+    throw DbError("sqlite: cannot back up " + Path() + " to '" + path + "': " + why);
+  };
+  {
+    sqlite3* raw = nullptr;
+    const int rc =
+        sqlite3_open_v2(tmp.c_str(), &raw, SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE, nullptr);
+    std::unique_ptr<sqlite3, SqliteCloser> dest(raw);
+    if (rc != SQLITE_OK) fail(raw ? sqlite3_errmsg(raw) : sqlite3_errstr(rc));
+    sqlite3_backup* backup = sqlite3_backup_init(dest.get(), "main", db_.get(), "main");
+    if (!backup) fail(sqlite3_errmsg(dest.get()));
+    // All pages in one step; a writer holding a lock makes it retry (up to about 10 s).
+    int step = sqlite3_backup_step(backup, -1);
+    for (int tries = 0; (step == SQLITE_BUSY || step == SQLITE_LOCKED) && tries < 200; ++tries) {
+      sqlite3_sleep(50);
+      step = sqlite3_backup_step(backup, -1);
+    }
+    const int finish = sqlite3_backup_finish(backup);
+    if (step != SQLITE_DONE) fail(sqlite3_errstr(step));
+    if (finish != SQLITE_OK) fail(sqlite3_errmsg(dest.get()));
+    // The copy keeps the source's WAL flag; a rollback journal makes it one self-contained file.
+    if (sqlite3_exec(dest.get(), "PRAGMA journal_mode=DELETE", nullptr, nullptr, nullptr) !=
+        SQLITE_OK) {
+      fail(sqlite3_errmsg(dest.get()));
+    }
+  }
+  if (::link(tmp.c_str(), path.c_str()) != 0) fail(std::strerror(errno));
+  fs::remove(tmp, ec);
+}
+
 int Db::Migrate(const std::vector<Migration>& migrations) {
+  const int known = migrations.empty() ? 0 : migrations.back().version;
+  const int current = UserVersion();
+  if (current > known) throw SchemaTooNewError(TooNewMessage(Path(), current, known));
+  // The database as it was, before the first migration changes it (a new one has nothing).
+  if (current > 0 && current < known && !Path().empty()) {
+    BackupTo(FreeBackupName(Path(), current));
+  }
   for (const Migration& m : migrations) {
     // Each migration and its version bump commit together, so a crash leaves either both or
     // neither; re-checking the version inside the transaction makes concurrent starts safe.

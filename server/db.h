@@ -26,6 +26,13 @@ class DbError : public std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
+// The database was migrated by a newer needlerl than this one: its schema is at a version this
+// binary has no migration for. Opening it would let old code write rows the new schema forbids.
+class SchemaTooNewError : public DbError {
+ public:
+  using DbError::DbError;
+};
+
 // One numbered migration: schema/NNN_name.sql.
 struct Migration {
   int version;
@@ -96,8 +103,21 @@ class Db {
 
   // Applies every migration newer than PRAGMA user_version, each in its own transaction.
   // Returns the resulting version. Re-running is a no-op.
+  //
+  // Before the first migration of a file database already at a version above 0, the whole
+  // database is copied (the SQLite online backup API) to `<file>.v<old version>.<UTC time>.bak`
+  // beside it; an existing file is never overwritten, and backups are never deleted. Throws
+  // SchemaTooNewError, naming the newest backup made before an upgrade, when the database is at
+  // a version newer than the last of `migrations`.
   int Migrate(const std::vector<Migration>& migrations = EmbeddedMigrations());
   int UserVersion();
+
+  // Copies the whole database to a new file at `path` (the online backup API: consistent even
+  // while other connections write). Writes `path`.tmp and renames it, so `path` either is a
+  // complete copy or does not exist. Throws DbError if `path` exists or the copy fails.
+  void BackupTo(const std::string& path);
+  // The file of the main database; empty for ":memory:".
+  std::string Path() const;
 
   void Exec(std::string_view sql);
   int64_t LastInsertId() const;
