@@ -104,6 +104,7 @@ add_library(needlerl_server
   json_schema.cc
   learner_runner.cc
   log.cc
+  notify.cc
   process_metrics.cc
   report.cc
   request_metrics.cc

@@ -10,6 +10,11 @@
 
 namespace needlerl::server {
 
+// The exit code of a configuration error (sysexits.h's EX_CONFIG): a bad option, an unreadable
+// token, a data directory or database that cannot be used. Retrying cannot help, so the systemd
+// unit does not restart on it (RestartPreventExitStatus=78).
+constexpr int kExitConfig = 78;
+
 struct ServeOptions {
   std::string listen = "127.0.0.1:8080";  // host:port
   std::string data_dir = "var";           // SQLite DB, checkpoints/, episodes/
@@ -38,6 +43,7 @@ struct ServeOptions {
   std::string log_level = "info";
   std::string log_format = "text";
 };
+// The daemon (serve.h's ServeWith with the in-process learner); its exit codes are ServeWith's.
 int Serve(const ServeOptions& options);
 
 struct RunOptions {

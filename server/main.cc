@@ -147,7 +147,13 @@ int main(int argc, char** argv) {
 
   auto* version_cmd = app.add_subcommand("version", "Print versions of needlerl and its libraries");
 
-  CLI11_PARSE(app, argc, argv);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    const int code = app.exit(e);
+    // A bad option of the daemon is a configuration error: its unit does not restart on one.
+    return code != 0 && serve_cmd->parsed() ? needlerl::server::kExitConfig : code;
+  }
 
   if (*serve_cmd) return needlerl::server::Serve(serve);
   if (*run_cmd) return needlerl::server::RunForeground(run);

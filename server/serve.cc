@@ -22,6 +22,7 @@
 #include "server/http_api.h"
 #include "server/http_server.h"
 #include "server/log.h"
+#include "server/notify.h"
 #include "server/slurm_executor.h"
 #include "server/store.h"
 #include "server/workers.h"
@@ -51,6 +52,26 @@ struct FdGuard {
   }
 };
 
+// Drops the newline (and spaces) a token file usually ends with.
+void TrimLineEnd(std::string& token) {
+  while (!token.empty() && (token.back() == '\n' || token.back() == '\r' || token.back() == ' ')) {
+    token.pop_back();
+  }
+}
+
+// The token in the file at `path`, at least 16 characters; `source` names it in errors.
+std::string ReadToken(const std::string& path, const std::string& source, std::string* error) {
+  auto bytes = ReadWholeFile(path);
+  if (!bytes) {
+    *error = source + " cannot be read";
+    return "";
+  }
+  std::string token = *bytes;
+  TrimLineEnd(token);
+  if (token.size() < 16) *error = source + ": the token must be at least 16 characters";
+  return token;
+}
+
 }  // namespace
 
 std::optional<ListenAddress> ParseListen(const std::string& text) {
@@ -76,23 +97,18 @@ bool IsLoopback(const std::string& host) {
 }
 
 std::string LoadToken(const std::string& token_file, std::string* error) {
-  std::string token;
-  if (!token_file.empty()) {
-    auto bytes = ReadWholeFile(token_file);
-    if (!bytes) {
-      *error = "--token-file '" + token_file + "' cannot be read";
-      return "";
+  if (!token_file.empty()) return ReadToken(token_file, "--token-file '" + token_file + "'", error);
+  // The credential systemd passes a unit with LoadCredential=token:FILE, readable by the
+  // service alone whatever FILE's owner and mode.
+  if (const char* dir = std::getenv("CREDENTIALS_DIRECTORY"); dir && *dir) {
+    const fs::path credential = fs::path(dir) / "token";
+    if (fs::exists(credential)) {
+      return ReadToken(credential.string(), "the credential '" + credential.string() + "'", error);
     }
-    token = *bytes;
-  } else if (const char* env = std::getenv("NEEDLERL_TOKEN")) {
-    token = env;
   }
-  while (!token.empty() && (token.back() == '\n' || token.back() == '\r' || token.back() == ' ')) {
-    token.pop_back();
-  }
-  if (!token_file.empty() && token.size() < 16) {
-    *error = "--token-file '" + token_file + "': the token must be at least 16 characters";
-  }
+  std::string token;
+  if (const char* env = std::getenv("NEEDLERL_TOKEN")) token = env;
+  TrimLineEnd(token);
   return token;
 }
 
@@ -204,22 +220,22 @@ std::string ListenFailure(const std::string& listen, int port, int bind_errno) {
 }  // namespace
 
 int ServeWith(const ServeOptions& options, JobRunner& runner) {
-  if (!InitLog(options)) return 2;
+  if (!InitLog(options)) return kExitConfig;
   auto address = ParseListen(options.listen);
   if (!address) {
     log::Error("needlerl serve: --listen must be host:port, got '" + options.listen + "'");
-    return 2;
+    return kExitConfig;
   }
   std::string error;
   std::string token = LoadToken(options.token_file, &error);
   if (!error.empty()) {
     log::Error("needlerl serve: " + error);
-    return 2;
+    return kExitConfig;
   }
   if (!IsLoopback(address->host) && token.empty()) {
     log::Error("needlerl serve: refusing to listen on " + address->host +
                " (not loopback) without a token; pass --token-file or set NEEDLERL_TOKEN");
-    return 2;
+    return kExitConfig;
   }
   fs::path data = options.data_dir;
   std::error_code ec;
@@ -228,12 +244,17 @@ int ServeWith(const ServeOptions& options, JobRunner& runner) {
   if (ec) {
     log::Error("needlerl serve: cannot create data directory '" + data.string() +
                "': " + ec.message());
-    return 2;
+    return kExitConfig;
   }
   // One daemon per data directory: then every lease held by a local worker at start belongs to
   // a daemon that died, and its job can be requeued at once.
   FdGuard lock{::open((data / "needlerl.lock").c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644)};
-  if (lock.fd < 0 || ::flock(lock.fd, LOCK_EX | LOCK_NB) != 0) {
+  if (lock.fd < 0) {
+    log::Error("needlerl serve: data directory '" + data.string() +
+               "' is not writable: cannot open needlerl.lock: " + std::strerror(errno));
+    return kExitConfig;
+  }
+  if (::flock(lock.fd, LOCK_EX | LOCK_NB) != 0) {
     log::Error("needlerl serve: data directory '" + data.string() +
                "' is in use by another daemon (lock file needlerl.lock)");
     return 2;
@@ -261,7 +282,16 @@ int ServeWith(const ServeOptions& options, JobRunner& runner) {
   ::sigaction(SIGINT, &on_stop, nullptr);
   ::signal(SIGPIPE, SIG_IGN);
 
-  Store store((data / "needlerl.db").string());
+  // A store that cannot be opened (not writable, not a database, migrated by a newer needlerl)
+  // does not open on a retry either.
+  std::optional<Store> opened;
+  try {
+    opened.emplace((data / "needlerl.db").string());
+  } catch (const DbError& e) {
+    log::Error(std::string("needlerl serve: ") + e.what());
+    return kExitConfig;
+  }
+  Store& store = *opened;
   int recovered = store.RecoverAfterRestart("local:");
   if (recovered > 0) {
     log::Warn("requeued " + std::to_string(recovered) +
@@ -288,7 +318,7 @@ int ServeWith(const ServeOptions& options, JobRunner& runner) {
     auto slurm = MakeSlurmOptions(options, data, address->host, port, &error);
     if (!slurm) {
       log::Error("needlerl serve: " + error);
-      return 2;
+      return kExitConfig;
     }
     executor_note = "the slurm executor (daemon id " + slurm->daemon_id + ", steps report to " +
                     slurm->server_url + ")";
@@ -319,10 +349,18 @@ int ServeWith(const ServeOptions& options, JobRunner& runner) {
   Api api(store, runner, executor.get(), aopts);
   api.Register(http);
   executor->Start();
+  if (options.executor == "slurm" && options.token_file.empty() && !token.empty() &&
+      !std::getenv("NEEDLERL_TOKEN")) {
+    log::Warn(
+        "the token came from a credential, which batch steps cannot read: pass "
+        "--token-file with a token file the compute nodes share (deploy/slurm/README.md)");
+  }
   log::Info("listening on http://" + address->host + ":" + std::to_string(port) + " with " +
                 executor_note + ", data in " + data.string() +
                 (token.empty() ? "" : ", token required"),
             {{"port", port}, {"executor", executor->name()}, {"data", data.string()}});
+  // Ready: the store is open and migrated, the port accepts connections, jobs are dispatched.
+  if (std::string e = NotifyServiceManager("READY=1"); !e.empty()) log::Warn(e);
 
   std::atomic<bool> signalled{false};
   std::thread signal_thread([&] {
@@ -330,6 +368,7 @@ int ServeWith(const ServeOptions& options, JobRunner& runner) {
     while (::read(g_signal_pipe[0], &sig, 1) < 0 && errno == EINTR) {
     }
     signalled = true;
+    NotifyServiceManager("STOPPING=1");
     log::Info("signal " + std::to_string(sig) + "; stopping (running jobs checkpoint and requeue)",
               {{"signal", sig}});
     api.StopStreams();

@@ -12,7 +12,10 @@
 
 namespace needlerl::server {
 
-// Runs until SIGTERM/SIGINT; returns the process exit code.
+// Runs until SIGTERM/SIGINT; returns the process exit code: 0 after a clean stop, kExitConfig
+// on a configuration error, 2 when the data directory is in use or the port cannot be bound.
+// Under systemd (Type=notify) it sends READY=1 once the store is open and the port bound, and
+// STOPPING=1 when a signal starts the shutdown.
 int ServeWith(const ServeOptions& options, JobRunner& runner);
 
 // `needlerl work` with a given runner (work.cc): runs one job for the daemon at
@@ -29,7 +32,9 @@ struct ListenAddress {
 std::optional<ListenAddress> ParseListen(const std::string& text);
 bool IsLoopback(const std::string& host);
 
-// The token from `token_file`, else from NEEDLERL_TOKEN, else empty; sets `error` on failure.
+// The token from `token_file`, else from the systemd credential $CREDENTIALS_DIRECTORY/token when
+// that file exists, else from NEEDLERL_TOKEN, else empty. A token read from a file must be at
+// least 16 characters; sets `error` on failure.
 std::string LoadToken(const std::string& token_file, std::string* error);
 
 }  // namespace needlerl::server

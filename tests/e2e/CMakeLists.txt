@@ -12,3 +12,9 @@ find_program(NODE_EXECUTABLE node REQUIRED)
 add_test(NAME e2e.load
   COMMAND ${NODE_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/load_test.mjs $<TARGET_FILE:needlerl>)
 set_tests_properties(e2e.load PROPERTIES LABELS e2e TIMEOUT 90 PROCESSORS 2)
+# The daemon under systemd's protocols without systemd: READY=1/STOPPING=1 on $NOTIFY_SOCKET, the
+# token as a credential, exit 78 on configuration errors, a database backup (issue 17).
+add_test(NAME e2e.systemd
+  COMMAND python3 ${CMAKE_CURRENT_SOURCE_DIR}/systemd_e2e.py $<TARGET_FILE:needlerl>
+          ${PROJECT_SOURCE_DIR})
+set_tests_properties(e2e.systemd PROPERTIES LABELS e2e TIMEOUT 120)

@@ -3,6 +3,8 @@ needlerl_test(server_version_test unit SOURCES version_test.cc LIBS needlerl_ser
 needlerl_test(server_store_test unit SOURCES store_test.cc LIBS needlerl_server)
 # A newer database refused, an older one backed up before it is migrated (issue 17).
 needlerl_test(server_db_test unit SOURCES db_test.cc LIBS needlerl_server)
+# The systemd readiness datagram (issue 17).
+needlerl_test(server_notify_test unit SOURCES notify_test.cc LIBS needlerl_server)
 # The downsampled metric query over pre-aggregated blocks (issue 20).
 needlerl_test(server_store_metrics_test unit SOURCES store_metrics_test.cc LIBS needlerl_server)
 needlerl_test(server_heartbeat_test unit SOURCES heartbeat_test.cc LIBS needlerl_server)
