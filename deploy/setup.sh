@@ -12,6 +12,8 @@ packages=(
   libgtest-dev libgmock-dev libssl-dev
   clang-format clang-tidy
   curl jq sqlite3 chromium python3-prometheus-client
+  # the package tests (lintian; dpkg-shlibdeps for cpack; systemd-analyze) and e2e.systemd
+  lintian dpkg-dev systemd python3
 )
 for arg in "$@"; do
   case "$arg" in

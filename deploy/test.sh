@@ -2,7 +2,8 @@
 # The second of the README's two commands: install what is missing, build, run the whole suite.
 #   deploy/test.sh              what CI runs:
 #     1. formatting of project sources (clang-format, fails on any difference)
-#     2. release build: every test (labels unit, learning, e2e, browser, slurm)
+#     2. release build (and the package preset's, if any): every test (labels unit, learning,
+#        e2e, browser, slurm, package)
 #   deploy/test.sh --sanitize   the same, then
 #     3. sanitizer build (ASan + UBSan): the unit tests
 #
@@ -43,6 +44,11 @@ fi
 
 phase "release build"
 deploy/build.sh release
+# The .deb is built from the package preset's tree when there is one (tests/package/deb_test.sh).
+if cmake --list-presets 2>/dev/null | grep -q '^ *"package" '; then
+  phase "package build"
+  deploy/build.sh package
+fi
 
 phase "release test suite"
 ctest --preset release -j 2

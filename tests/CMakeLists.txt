@@ -1,6 +1,6 @@
 # Tests mirror the libraries. Labels: unit (fast, also run under the sanitizers), learning
 # (bounded-minute learning checks), e2e (curl + jq against a real daemon), browser (chromium),
-# slurm (a real single-node Slurm).
+# slurm (a real single-node Slurm), package (the .deb and the systemd unit).
 #
 # The sanitize test preset (CMakePresets.json) leaves out three statistical sim tests, which
 # repeat one episode loop over hundreds of seeds (a third of the sanitizer run's time); the
@@ -57,6 +57,7 @@ add_subdirectory(server)
 add_subdirectory(e2e)
 add_subdirectory(browser)
 add_subdirectory(slurm)
+add_subdirectory(package)
 
 # The precompiled header, once every test binary's options are set.
 get_property(needlerl_test_binaries GLOBAL PROPERTY needlerl_test_binaries)
