@@ -14,10 +14,12 @@ trap 'rm -rf "$work"' EXIT
 fail() { echo "FAIL: $*" >&2; exit 1; }
 
 if (cd "$src" && cmake --list-presets) | grep -q '^ *"package" '; then
-  echo "== the package preset's tree"
-  (cd "$src" && cmake --preset package >/dev/null && cmake --build --preset package)
-  tree=$(jq -r '.configurePresets[] | select(.name == "package") | .binaryDir' \
-    "$src/CMakePresets.json" | sed "s|\${sourceDir}|$src|")
+  # Its tree is where configuring it writes (it may inherit its binaryDir, even this tree's).
+  out=$(cd "$src" && cmake --preset package 2>&1) || { echo "$out"; fail "cmake --preset package"; }
+  tree=$(sed -n 's/^-- Build files have been written to: //p' <<<"$out" | tail -1)
+  [ -n "$tree" ] || fail "no build tree in: $out"
+  echo "== the package preset's tree, $tree"
+  cmake --build "$tree"
 fi
 tree=$(cd "$tree" && pwd)
 echo "== cpack in $tree"
