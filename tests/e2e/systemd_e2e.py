@@ -2,11 +2,12 @@
 """`needlerl serve` under systemd's protocols, with a real binary and no systemd (issue 17).
 
 The readiness datagram (READY=1 on $NOTIFY_SOCKET, abstract namespace) comes once the port
-serves; the token is the credential $CREDENTIALS_DIRECTORY/token; SIGTERM sends STOPPING=1 and
+serves, with writable-and-executable memory refused as MemoryDenyWriteExecute= does; the token is the credential $CREDENTIALS_DIRECTORY/token; SIGTERM sends STOPPING=1 and
 exits 0. Configuration errors exit 78 (RestartPreventExitStatus) without READY=1, a port in use
 still exits 2, and a v2 database is backed up before it is migrated.
 Usage: systemd_e2e.py PATH/TO/needlerl SOURCE_DIR
 """
+import ctypes
 import os
 import re
 import signal
@@ -45,7 +46,18 @@ class Notify:
             return None
 
 
-def serve(work, args, creds=None, notify=None):
+PR_SET_MDWE, PR_MDWE_REFUSE_EXEC_GAIN = 65, 1
+
+
+def deny_write_execute():
+    """In the child before exec: no mapping may become writable and executable (Linux 6.3+;
+    inherited across exec), the kernel's own form of the unit's MemoryDenyWriteExecute=true."""
+    libc = ctypes.CDLL(None, use_errno=True)
+    if libc.prctl(PR_SET_MDWE, PR_MDWE_REFUSE_EXEC_GAIN, 0, 0, 0) != 0:
+        os.write(2, b"note: PR_SET_MDWE unsupported here; W^X not enforced\n")
+
+
+def serve(work, args, creds=None, notify=None, mdwe=False):
     env = {k: v for k, v in os.environ.items() if k not in ("NEEDLERL_TOKEN", "NOTIFY_SOCKET")}
     if creds:
         env["CREDENTIALS_DIRECTORY"] = str(creds)
@@ -53,7 +65,8 @@ def serve(work, args, creds=None, notify=None):
         env["NOTIFY_SOCKET"] = notify.name
     log = open(work / "daemon.log", "w+")
     cmd = [BIN, "serve", "--workers", "1", "--web", str(SRC / "web"), *args]
-    return subprocess.Popen(cmd, env=env, stdout=log, stderr=subprocess.STDOUT), log
+    return subprocess.Popen(cmd, env=env, stdout=log, stderr=subprocess.STDOUT,
+                            preexec_fn=deny_write_execute if mdwe else None), log
 
 
 def expect_exit(work, name, code, args, message, creds=None):
@@ -106,7 +119,8 @@ def main():
 
         # Readiness after the store opens and the port binds; the credential is the token.
         notify = Notify("ready")
-        proc, log = serve(work, ["--listen", "127.0.0.1:0", "--data", str(data)], creds, notify)
+        proc, log = serve(work, ["--listen", "127.0.0.1:0", "--data", str(data)], creds, notify,
+                          mdwe=True)
         try:
             message = notify.receive()
             if message != "READY=1":
@@ -117,7 +131,7 @@ def main():
             if status(url) != 401 or status(url, TOKEN) != 200:
                 fail(f"after READY=1 the API answers {status(url)} without and "
                      f"{status(url, TOKEN)} with the credential's token")
-            print("ok: READY=1 once the API serves, behind the credential's token")
+            print("ok: READY=1 once the API serves (W^X memory denied), behind the credential's token")
             proc.send_signal(signal.SIGTERM)
             message = notify.receive()
             if message != "STOPPING=1":
@@ -148,6 +162,18 @@ def main():
         expect_exit(work, "newer database", 78, ["--listen", "127.0.0.1:0", "--data", str(data)],
                     r"needlerl\.db is at schema version 99, this needlerl knows up to \d+: use a "
                     r"newer needlerl, or restore the backup \S+\.v2\.\S+\.bak", creds)
+
+        # A short training run under the same W^X rule: the learner's kernels (Eigen, OpenBLAS,
+        # AMX) need no writable-and-executable memory.
+        spec = work / "spec.json"
+        spec.write_text('{"kind": "prior", "preset": "smoke", '
+                        '"config": {"total_steps": 1500, "eval_every": 1500}}')
+        run = subprocess.run([BIN, "run", str(spec), "--out", str(work / "run")],
+                             capture_output=True, text=True, timeout=100,
+                             preexec_fn=deny_write_execute)
+        if run.returncode != 0 or "succeeded" not in run.stdout:
+            fail(f"a training run with W^X memory denied: exit {run.returncode}\n{run.stderr}")
+        print("ok: a training run needs no writable-and-executable memory")
 
         fresh = ["--data", str(work / "fresh")]
         expect_exit(work, "bad option", 78, ["--workers=-3", *fresh], r"--workers")
