@@ -10,7 +10,12 @@ set(CMAKE_CXX_STANDARD_REQUIRED ON)
 set(CMAKE_CXX_EXTENSIONS OFF)
 set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 
-option(NEEDLERL_NATIVE "Compile for the host's vector instructions (-march=native)" ON)
+option(NEEDLERL_NATIVE "Compile for the host's vector instructions (-march=native)" OFF)
+# Without NEEDLERL_NATIVE every file but the dispatched kernels (learner/CMakeLists.txt) targets
+# this baseline, so the binary runs on any x86-64 CPU that has it; the kernels pick AMX or not at
+# run time. x86-64-v3: AVX2, FMA, BMI2 (Intel Haswell 2013, AMD Zen 1 and later).
+set(NEEDLERL_BASELINE_ARCH "x86-64-v3" CACHE STRING
+    "-march of a portable build (NEEDLERL_NATIVE=OFF): x86-64-v3, x86-64-v2 or x86-64")
 option(NEEDLERL_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(NEEDLERL_BUILD_TESTS "Build the test suite" ON)
 # The sanitize preset builds only the unit tests it runs; a label left out builds no binary.
@@ -19,6 +24,8 @@ set(NEEDLERL_TEST_LABELS "unit;learning;e2e;browser;slurm" CACHE STRING
 
 if(NEEDLERL_NATIVE)
   add_compile_options(-march=native)
+else()
+  add_compile_options(-march=${NEEDLERL_BASELINE_ARCH})
 endif()
 if(NEEDLERL_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)

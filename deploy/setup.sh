@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Installs what needlerl needs on Debian 12, and nothing when all is there (quiet, idempotent).
-#   deploy/setup.sh            build tools, libraries, curl/jq, Node.js, chromium, npm packages
+#   deploy/setup.sh            build tools, libraries, curl/jq, Node.js, chromium, qemu-user, npm packages
 #   deploy/setup.sh --slurm    also slurm-wlm and munge (for the tests labelled slurm)
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -12,6 +12,7 @@ packages=(
   libgtest-dev libgmock-dev libssl-dev
   clang-format clang-tidy
   curl jq sqlite3 chromium python3-prometheus-client
+  qemu-user  # runs the portable binary as a CPU without AVX-512 (tests/isa_haswell_test.sh)
 )
 for arg in "$@"; do
   case "$arg" in

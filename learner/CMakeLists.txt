@@ -22,12 +22,17 @@ target_include_directories(needlerl_learner PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(needlerl_learner PUBLIC needlerl_sim Eigen3::Eigen nlohmann_json::nlohmann_json Threads::Threads
                       PRIVATE PkgConfig::OPENBLAS)
 # The AMX kernels are compiled alone with the instructions they use and run only where the CPU
-# has them (kernels.cc asks first), so the rest of the learner does not depend on them.
+# has them (kernels.cc asks first), so the rest of the learner does not depend on them: a
+# portable build (NEEDLERL_NATIVE=OFF) has AVX-512 and AMX instructions in this file only, which
+# tests/isa_dispatch_test.sh checks on the linked binary (kernels_amx.h says what may be here).
 set_source_files_properties(kernels_amx.cc PROPERTIES COMPILE_OPTIONS
   "-mamx-tile;-mamx-bf16;-mavx512f;-mavx512bw;-mavx512vl;-mavx512bf16")
 # Adam's sqrt vectorizes only without errno (nothing here reads errno).
 target_compile_options(needlerl_learner PRIVATE -fno-math-errno)
-# The bench reports whether this build targets the host's vector instructions.
+# The bench reports which -march the build targets.
 if(NEEDLERL_NATIVE)
-  target_compile_definitions(needlerl_learner PRIVATE NEEDLERL_MARCH_NATIVE=1)
+  set_property(SOURCE bench.cc APPEND PROPERTY COMPILE_DEFINITIONS NEEDLERL_MARCH="native")
+else()
+  set_property(SOURCE bench.cc APPEND PROPERTY COMPILE_DEFINITIONS
+               NEEDLERL_MARCH="${NEEDLERL_BASELINE_ARCH}")
 endif()

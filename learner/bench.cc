@@ -2,6 +2,7 @@
 
 #include <chrono>
 #include <string>
+#include <string_view>
 #include <variant>
 #include <vector>
 
@@ -150,22 +151,20 @@ int RunBench(std::ostream& out) {
   const double gemm = GemmGflops(
       [](const float* a, const float* b, float* c) { kernels::BlasSgemm(256, 256, 256, a, b, c); });
   nlohmann::json result = {
-    {"threads", {1, 2}},
-    {"isa", kernels::Isa()},
-    {"compiler_isa", VectorIsa()},
-#if defined(NEEDLERL_MARCH_NATIVE)
-    {"build", "-march=native"},
-#else
-    {"build", "generic (NEEDLERL_NATIVE=OFF)"},
-#endif
-    {"blas", kernels::BlasName()},
-    {"gemm_gflops", gemm},
-    {"gemm", "sgemm 256 x 256 x 256, one thread, through the BLAS"},
-    {"default_precision", Config{}.precision},
-    {"networks", "fast preset: actor and twin critics, 3 x 256 ReLU, NeedleReach shapes"},
-    {"flops_counted", "matrix products only (forward, dW, dX)"},
-    {"cases", nlohmann::json::array()}
-  };
+      {"threads", {1, 2}},
+      {"isa", kernels::Isa()},
+      {"compiler_isa", VectorIsa()},
+      {"build",
+       std::string("-march=") + NEEDLERL_MARCH +
+           (std::string_view(NEEDLERL_MARCH) == "native" ? ""
+                                                         : ", AMX kernels dispatched at run time")},
+      {"blas", kernels::BlasName()},
+      {"gemm_gflops", gemm},
+      {"gemm", "sgemm 256 x 256 x 256, one thread, through the BLAS"},
+      {"default_precision", Config{}.precision},
+      {"networks", "fast preset: actor and twin critics, 3 x 256 ReLU, NeedleReach shapes"},
+      {"flops_counted", "matrix products only (forward, dW, dX)"},
+      {"cases", nlohmann::json::array()}};
   if (kernels::AmxActive()) {
     result["amx_gemm_gflops"] = GemmGflops([](const float* a, const float* b, float* c) {
       kernels::Gemm(kernels::Precision::kBf16, kernels::Op::kN, kernels::Op::kN, 256, 256, 256, a,

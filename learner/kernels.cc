@@ -7,9 +7,13 @@
 #include <cstring>
 #include <mutex>
 #include <thread>
+#include <utility>
 #include <vector>
 
 #include <cblas.h>
+#include <cpuid.h>
+#include <sys/syscall.h>
+#include <unistd.h>
 #include <xmmintrin.h>
 #include <Eigen/Core>
 
@@ -117,12 +121,47 @@ void BlasGemm(Precision precision, Op op_a, Op op_b, int m, int n, int k, const 
   ApplyEpilogue(m, n, s.product.data(), c, ldc, e);
 }
 
+// What the CPU offers the kernels, asked once: cpuid, and for AMX the kernel's grant of the tile
+// state. This file is compiled for the baseline only, so asking runs on every CPU.
+struct Cpu {
+  bool avx2 = false, fma = false, avx512f = false, avx512bf16 = false, amx_bf16 = false;
+  bool amx_granted = false;  // Linux handed this process the 8 KiB tile data state
+};
+
+constexpr long kArchReqXcompPerm = 0x1023;  // arch_prctl: ask for an XSAVE feature
+constexpr long kXfeatureXtiledata = 18;     // the tile data state of AMX
+
+Cpu DetectCpu() {
+  Cpu cpu;
+  // __builtin_cpu_supports also checks that the OS saves the vector state (XCR0).
+  cpu.avx2 = __builtin_cpu_supports("avx2");
+  cpu.fma = __builtin_cpu_supports("fma");
+  cpu.avx512f = __builtin_cpu_supports("avx512f");
+  unsigned eax = 0, ebx = 0, ecx = 0, edx = 0;
+  if (__get_cpuid_count(7, 0, &eax, &ebx, &ecx, &edx)) {
+    cpu.amx_bf16 = (edx & (1u << 22)) && (edx & (1u << 24));  // AMX-BF16 and AMX-TILE
+  }
+  cpu.avx512bf16 = cpu.avx512f && __builtin_cpu_supports("avx512bw") &&
+                   __get_cpuid_count(7, 1, &eax, &ebx, &ecx, &edx) && (eax & (1u << 5));
+  // Asked only when the tiles would be used (once per process; refused where XCR0 lacks them).
+  if (cpu.amx_bf16 && cpu.avx512bf16) {
+    cpu.amx_granted = syscall(SYS_arch_prctl, kArchReqXcompPerm, kXfeatureXtiledata) == 0;
+  }
+  return cpu;
+}
+
+const Cpu& TheCpu() {
+  static const Cpu cpu = DetectCpu();
+  return cpu;
+}
+
 // The ISA after NEEDLERL_ISA: the CPU's best unless the variable names a lesser one.
 std::string DetectIsa() {
-  std::string best = amx::Available()                    ? "amx-bf16+avx512"
-                     : __builtin_cpu_supports("avx512f") ? "avx512"
-                     : __builtin_cpu_supports("avx2")    ? "avx2"
-                                                         : "generic";
+  const Cpu& cpu = TheCpu();
+  std::string best = cpu.amx_granted ? "amx-bf16+avx512"
+                     : cpu.avx512f   ? "avx512"
+                     : cpu.avx2      ? "avx2"
+                                     : "generic";
   const char* forced = std::getenv("NEEDLERL_ISA");
   if (forced == nullptr || *forced == '\0') return best;
   const std::vector<std::string> order = {"generic", "avx2", "avx512", "amx-bf16+avx512"};
@@ -246,6 +285,30 @@ const std::string& Isa() {
 bool AmxActive() {
   static const bool active = Isa() == "amx-bf16+avx512";
   return active;
+}
+
+std::string CpuFeatures() {
+  const Cpu& cpu = TheCpu();
+  std::string out;
+  const std::pair<bool, const char*> features[] = {
+      {cpu.avx2, "avx2"},
+      {cpu.fma, "fma"},
+      {cpu.avx512f, "avx512f"},
+      {cpu.avx512bf16, "avx512bf16"},
+      {cpu.amx_bf16, cpu.amx_granted ? "amx-bf16" : "amx-bf16(denied)"}};
+  for (const auto& [has, name] : features) {
+    if (!has) continue;
+    if (!out.empty()) out += ' ';
+    out += name;
+  }
+  return out.empty() ? "none of avx2 fma avx512f avx512bf16 amx-bf16" : out;
+}
+
+std::string IsaReport() {
+  const char* forced = std::getenv("NEEDLERL_ISA");
+  std::string report = Isa() + " (cpu: " + CpuFeatures();
+  if (forced != nullptr && *forced != '\0') report += "; NEEDLERL_ISA=" + std::string(forced);
+  return report + ")";
 }
 
 std::string BlasName() {

@@ -7,8 +7,10 @@
 //          does the products; elsewhere the rounded operands go through sgemm, which gives the
 //          same products up to the order of float32 accumulation.
 //
-// Which hardware path a precision takes is chosen once per process (Isa()): AMX when the CPU
-// has it and the kernel grants the tile state, unless NEEDLERL_ISA names a lesser one
+// Which hardware path a precision takes is chosen once per process (Isa()), by asking the CPU at
+// run time (the AMX kernels are compiled apart with their own flags, kernels_amx.h; the rest of
+// a portable build targets x86-64-v3): AMX when the CPU has it and the kernel grants the tile
+// state, unless NEEDLERL_ISA names a lesser one
 // ("avx512", "avx2" or "generic": no AMX; OpenBLAS picks its own kernels for the CPU, and
 // OPENBLAS_CORETYPE forces one). With one thread and one path, the same inputs give the same
 // bits on every call.
@@ -76,6 +78,14 @@ inline double GemmFlops(int m, int n, int k) { return 2.0 * m * n * k; }
 const std::string& Isa();
 // True when bf16 products run on AMX tiles in this process.
 bool AmxActive();
+// The features of this CPU that Isa() chooses between, as cpuid reports them (and the OS
+// enables them), e.g. "avx2 fma avx512f avx512bf16 amx-bf16"; "amx-bf16(denied)" when Linux
+// refused this process the tile state.
+std::string CpuFeatures();
+// Isa() with what it was chosen from, for `needlerl version`:
+// "amx-bf16+avx512 (cpu: avx2 fma avx512f avx512bf16 amx-bf16)", or with
+// "; NEEDLERL_ISA=avx2" before the parenthesis closes when the variable is set.
+std::string IsaReport();
 // The BLAS library and its configuration, e.g. "OpenBLAS 0.3.21 DYNAMIC_ARCH ... SapphireRapids".
 std::string BlasName();
 

@@ -1,20 +1,15 @@
 #include "learner/kernels_amx.h"
 
 #include <immintrin.h>
-#include <sys/syscall.h>
-#include <unistd.h>
 
-#include <cpuid.h>
 #include <algorithm>
 #include <cstdint>
+#include <cstdlib>
 #include <cstring>
-#include <vector>
+#include <new>
 
 namespace needlerl::learner::kernels::amx {
 namespace {
-
-constexpr long kArchReqXcompPerm = 0x1023;  // arch_prctl: ask for an XSAVE feature
-constexpr long kXfeatureXtiledata = 18;     // the tile data state of AMX
 
 struct alignas(64) TileConfig {
   uint8_t palette = 0;
@@ -192,8 +187,34 @@ void StoreTile(const float* tile, int j0, int i0, int m, int n, float* c, int ld
   }
 }
 
+// A block of bf16 values, 64-byte aligned, grown on first use and kept. Not std::vector: its
+// member templates instantiated here, with this file's AVX-512 flags, could be the copy the
+// linker keeps for the whole program (see the header).
+class Buffer {
+ public:
+  Buffer() = default;
+  Buffer(const Buffer&) = delete;
+  Buffer& operator=(const Buffer&) = delete;
+  ~Buffer() { std::free(data_); }
+
+  uint16_t* Reserve(size_t count) {
+    if (count > capacity_) {
+      std::free(data_);
+      data_ = static_cast<uint16_t*>(std::aligned_alloc(64, RoundUp(count * 2, 64)));
+      if (data_ == nullptr) throw std::bad_alloc();
+      capacity_ = count;
+    }
+    return data_;
+  }
+
+ private:
+  static size_t RoundUp(size_t x, size_t to) { return (x + to - 1) / to * to; }
+  uint16_t* data_ = nullptr;
+  size_t capacity_ = 0;
+};
+
 struct Packed {
-  std::vector<uint16_t> rows, pairs;
+  Buffer rows, pairs;
 };
 
 Packed& Buffers() {
@@ -203,20 +224,6 @@ Packed& Buffers() {
 
 }  // namespace
 
-bool Available() {
-  static const bool available = [] {
-    unsigned eax = 0, ebx = 0, ecx = 0, edx = 0;
-    if (!__get_cpuid_count(7, 0, &eax, &ebx, &ecx, &edx)) return false;
-    const bool amx_bf16 = edx & (1u << 22), amx_tile = edx & (1u << 24);
-    const bool avx512_bf16 = __builtin_cpu_supports("avx512bw") &&
-                             __get_cpuid_count(7, 1, &eax, &ebx, &ecx, &edx) && (eax & (1u << 5));
-    if (!amx_bf16 || !amx_tile || !avx512_bf16) return false;
-    // Linux hands out the 8 KiB tile state only on request (once per process).
-    return syscall(SYS_arch_prctl, kArchReqXcompPerm, kXfeatureXtiledata) == 0;
-  }();
-  return available;
-}
-
 void Gemm(Op op_a, Op op_b, int m, int n, int k, const float* a, int lda, const float* b, int ldb,
           float* c, int ldc, const Epilogue& e) {
   if (m <= 0 || n <= 0) return;
@@ -225,15 +232,11 @@ void Gemm(Op op_a, Op op_b, int m, int n, int k, const float* a, int lda, const 
   const int np = RoundUp(n, 16);               // rows of Cᵀ (C's columns)
   const int mp = RoundUp(m, 16);               // columns of Cᵀ (C's rows)
   Packed& buf = Buffers();
-  if (buf.rows.size() < static_cast<size_t>(np) * kp) buf.rows.resize(static_cast<size_t>(np) * kp);
-  if (buf.pairs.size() < static_cast<size_t>(mp) * kp) {
-    buf.pairs.resize(static_cast<size_t>(mp) * kp);
-  }
-  PackRows(op_b, n, k, b, ldb, np, kp, buf.rows.data());
-  PackPairs(op_a, m, k, a, lda, mp, kp, buf.pairs.data());
+  uint16_t* rows = buf.rows.Reserve(static_cast<size_t>(np) * kp);
+  uint16_t* pairs = buf.pairs.Reserve(static_cast<size_t>(mp) * kp);
+  PackRows(op_b, n, k, b, ldb, np, kp, rows);
+  PackPairs(op_a, m, k, a, lda, mp, kp, pairs);
 
-  const uint16_t* rows = buf.rows.data();
-  const uint16_t* pairs = buf.pairs.data();
   const int row_stride = kp * 2, pair_stride = mp * 4;  // bytes
   alignas(64) float tile[1][256];
   for (int j0 = 0; j0 < np; j0 += 32) {

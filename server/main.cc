@@ -25,7 +25,8 @@ int PrintVersion() {
             << "  SQLite       " << srv::SqliteVersion() << "\n"
             << "  cpp-httplib  " << srv::HttplibVersion() << "\n"
             << "  nlohmann-json " << srv::JsonVersion() << "\n"
-            << "  vector ISA   " << needlerl::learner::VectorIsa() << "\n";
+            << "  vector ISA   " << needlerl::learner::VectorIsa() << " (the build's baseline)\n"
+            << "  kernels      " << needlerl::learner::kernels::IsaReport() << "\n";
   return 0;
 }
 

@@ -68,7 +68,7 @@ endforeach()
 if(NOT NEEDLERL_SANITIZE)
   add_test(NAME cli.version COMMAND needlerl version)
   set_tests_properties(cli.version PROPERTIES LABELS unit TIMEOUT 30
-    PASS_REGULAR_EXPRESSION "ODE +[0-9].*Eigen +3.*SQLite +3.*cpp-httplib +0.*vector ISA")
+    PASS_REGULAR_EXPRESSION "ODE +[0-9].*Eigen +3.*SQLite +3.*cpp-httplib +0.*vector ISA.*kernels +[a-z0-9+-]+ [(]cpu: ")
   add_test(NAME cli.bad_flag COMMAND needlerl serve --workers=-3)
   set_tests_properties(cli.bad_flag PROPERTIES LABELS unit WILL_FAIL TRUE TIMEOUT 30)
   # A log option out of its names is refused with a message naming the option and its names;
@@ -76,6 +76,22 @@ if(NOT NEEDLERL_SANITIZE)
   add_test(NAME cli.log_options
     COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_log_options_test.sh $<TARGET_FILE:needlerl>)
   set_tests_properties(cli.log_options PROPERTIES LABELS unit TIMEOUT 30)
+endif()
+
+# A portable build (NEEDLERL_NATIVE=OFF, the release preset) runs on a CPU without AVX-512: no
+# AVX-512 or AMX instruction outside the kernels chosen at run time, checked on the disassembled
+# binary; and the binary run on an emulated Haswell (AVX2, no AVX-512: qemu's TCG has none)
+# chooses the AVX2 path and computes the kernels' products right there.
+if(NOT NEEDLERL_SANITIZE AND NOT NEEDLERL_NATIVE)
+  add_test(NAME isa.dispatch_only_in_kernels
+    COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/isa_dispatch_test.sh $<TARGET_FILE:needlerl>)
+  set_tests_properties(isa.dispatch_only_in_kernels PROPERTIES LABELS unit TIMEOUT 60)
+  if(TARGET learner_kernels_test)
+    add_test(NAME isa.runs_without_avx512
+      COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/isa_haswell_test.sh $<TARGET_FILE:needlerl>
+              $<TARGET_FILE:learner_kernels_test>)
+    set_tests_properties(isa.runs_without_avx512 PROPERTIES LABELS unit TIMEOUT 60)
+  endif()
 endif()
 
 # A missing dependency stops the configure step with the Debian package to install.

@@ -20,8 +20,19 @@ needlerl_test(learner_seeds_test unit SOURCES seeds_test.cc LIBS needlerl_learne
 # and 141 s wall on this 2-core machine at load 7: 300 s leaves room for a busy machine).
 needlerl_test(learner_transfer_learning_test learning SOURCES transfer_learning_test.cc
               LIBS needlerl_learner TIMEOUT 300)
-# The kernels and the TD3 step on the forced AVX2 path (no AMX), as a package on an older CPU runs.
+# The kernels, the gradients, the TD3 step and the toy's learning on the forced AVX2 path, as the
+# portable binary runs on a CPU without AVX-512: NEEDLERL_ISA keeps the products off AMX (the rest
+# of a portable build has no AVX-512 at all: tests/isa_dispatch_test.sh; OpenBLAS still picks its
+# kernels for this CPU, and tests/isa_haswell_test.sh runs the kernels on an emulated Haswell).
+# The toy's learning adds 2.6 CPU-s.
 add_test(NAME learner.kernels_avx2 COMMAND learner_kernels_test)
+add_test(NAME learner.mlp_avx2 COMMAND learner_mlp_test)
 add_test(NAME learner.td3_avx2 COMMAND learner_td3_test)
-set_tests_properties(learner.kernels_avx2 learner.td3_avx2 PROPERTIES LABELS unit TIMEOUT 60
+set_tests_properties(learner.kernels_avx2 learner.mlp_avx2 learner.td3_avx2 PROPERTIES
+                     LABELS unit TIMEOUT 60
                      ENVIRONMENT NEEDLERL_ISA=avx2)
+if(TARGET learner_toy_learning_test)
+  add_test(NAME learner.toy_learning_avx2 COMMAND learner_toy_learning_test)
+  set_tests_properties(learner.toy_learning_avx2 PROPERTIES LABELS learning TIMEOUT 60
+                       ENVIRONMENT NEEDLERL_ISA=avx2)
+endif()

@@ -161,6 +161,24 @@ TEST(KernelsTest, TheIsaFollowsNeedlerlIsa) {
     GTEST_SKIP() << "NEEDLERL_ISA is not avx2";
   EXPECT_EQ(Isa(), "avx2");
   EXPECT_FALSE(AmxActive());
+  // `needlerl version` says what was chosen, from what, and why.
+  EXPECT_EQ(IsaReport().rfind("avx2 (cpu: " + CpuFeatures(), 0), 0u) << IsaReport();
+  EXPECT_NE(IsaReport().find("; NEEDLERL_ISA=avx2)"), std::string::npos) << IsaReport();
+}
+
+// The features are the CPU's, whatever was forced: the CPU's own answer agrees.
+TEST(KernelsTest, CpuFeaturesAreTheCpus) {
+  std::string features = " ";
+  features += CpuFeatures();
+  features += ' ';
+  EXPECT_EQ(features.find(" avx2 ") != std::string::npos, __builtin_cpu_supports("avx2") != 0);
+  EXPECT_EQ(features.find(" avx512f ") != std::string::npos,
+            __builtin_cpu_supports("avx512f") != 0);
+  EXPECT_EQ(IsaReport().rfind(Isa() + " (cpu: ", 0), 0u) << IsaReport();
+  // AMX is chosen only where the CPU has it and the tile state was granted.
+  if (AmxActive()) {
+    EXPECT_NE(features.find(" amx-bf16 "), std::string::npos) << features;
+  }
 }
 
 TEST(KernelsTest, NamesTheIsaAndTheBlas) {
