@@ -109,10 +109,13 @@ add_library(needlerl_server
   request_metrics.cc
   run_command.cc
   serve.cc
+  slurm_accounting.cc
   slurm_executor.cc
+  slurm_lookup.cc
   spec.cc
   store.cc
   store_lifecycle.cc
+  store_slurm.cc
   store_metrics.cc
   store_summary.cc
   study_export.cc

@@ -27,7 +27,13 @@ struct ServeOptions {
   std::string slurm_template;  // batch script template file; empty: the built-in one
   // The Slurm tools; empty: $NEEDLERL_SBATCH / $NEEDLERL_SQUEUE / $NEEDLERL_SCANCEL, else PATH.
   std::string sbatch, squeue, scancel;
-  int slurm_poll_ms = 2000;  // reconciliation period
+  // Reconciliation period: --slurm-poll seconds, or the older --slurm-poll-ms.
+  double slurm_poll_s = 0;
+  int slurm_poll_ms = 30000;
+  // sbatch --time, --mem, --account, --qos for every job; empty: the cluster's defaults.
+  std::string slurm_time, slurm_mem, slurm_account, slurm_qos;
+  int slurm_signal_lead_s = 90;   // --signal=B:USR1@<lead>; 0: none
+  int slurm_max_in_flight = 256;  // Slurm jobs pending or running at once
   // Origins (scheme://host[:port], or *) whose pages may change state besides the daemon's own.
   std::vector<std::string> allow_origin;
   // Host names the daemon answers to besides IP addresses and localhost (DNS-rebinding defence).

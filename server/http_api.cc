@@ -313,6 +313,11 @@ json Api::JobJson(const Job& job, bool detailed) {
   if (detailed) {
     out["depends_on"] = job.depends_on;
     out["children"] = job.children;
+    // Where a Slurm executor ran it: every Slurm job of every attempt (result.slurm).
+    if (auto runs = store_.SlurmRuns(job.id); !runs.empty()) {
+      if (!out["result"].is_object()) out["result"] = json::object();
+      out["result"]["slurm"] = SlurmRunsJson(runs);
+    }
   }
   return out;
 }

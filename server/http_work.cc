@@ -291,13 +291,15 @@ void Api::WorkFinish(const httplib::Request& req, httplib::Response& res) {
     state = "failed";
   } else if (outcome == "stopped") {
     // Stopped without a cancellation (the step was signalled: a time limit, a preemption):
-    // back to the queue, resuming from the checkpoint it has just uploaded.
-    // It uses up an attempt, so that every Slurm submission of a job carries its own tag.
+    // back to the queue, resuming from the checkpoint it has just uploaded. The attempt is
+    // counted as interrupted, not against max_attempts; the next submission is the next
+    // attempt, so that every Slurm submission of a job carries its own tag and fence.
     done = cancel ? FinishJob(store_, claim, Ending::kCancelled, nullptr, "cancelled",
                               "cancelled by request")
-                  : AbandonJob(store_, claim,
-                               "the batch step was stopped by a signal (scancel, a "
-                               "time limit, a preemption)") != Store::Abandoned::kFenceLost;
+                  : store_.Interrupt(claim,
+                                     "the batch step was stopped by a signal (a time limit, a "
+                                     "preemption, scancel)") != Store::Abandoned::kFenceLost;
+    if (done && !cancel) LogEnded(store_, claim.job_id);
     state = cancel ? "cancelled" : store_.Get(claim.job_id)->state;
   } else {
     throw ApiError(400, "invalid_body",

@@ -70,8 +70,31 @@ int main(int argc, char** argv) {
   serve_cmd->add_option("--squeue", serve.squeue, "squeue to run (default $NEEDLERL_SQUEUE, PATH)");
   serve_cmd->add_option("--scancel", serve.scancel,
                         "scancel to run (default $NEEDLERL_SCANCEL, PATH)");
-  serve_cmd->add_option("--slurm-poll-ms", serve.slurm_poll_ms, "Slurm reconciliation period")
+  serve_cmd
+      ->add_option("--slurm-poll", serve.slurm_poll_s,
+                   "seconds between Slurm reconciliations (squeue, then sacct) [30]")
+      ->check(CLI::Range(0.1, 600.0));
+  serve_cmd->add_option("--slurm-poll-ms", serve.slurm_poll_ms, "the same in milliseconds")
       ->check(CLI::Range(100, 600000))
+      ->capture_default_str();
+  serve_cmd->add_option("--slurm-time", serve.slurm_time,
+                        "sbatch --time for every job (e.g. 24:00:00); jobs that reach it are "
+                        "checkpointed and requeued");
+  serve_cmd->add_option("--slurm-mem", serve.slurm_mem,
+                        "sbatch --mem for every job (e.g. 4G); a job over it fails as "
+                        "out_of_memory");
+  serve_cmd->add_option("--slurm-account", serve.slurm_account, "sbatch --account");
+  serve_cmd->add_option("--slurm-qos", serve.slurm_qos, "sbatch --qos");
+  serve_cmd
+      ->add_option("--slurm-signal-lead", serve.slurm_signal_lead_s,
+                   "seconds before the time limit that Slurm sends the step SIGUSR1 to "
+                   "checkpoint and exit (sbatch --signal=B:USR1@N); 0: none")
+      ->check(CLI::Range(0, 65535))
+      ->capture_default_str();
+  serve_cmd
+      ->add_option("--slurm-max-in-flight", serve.slurm_max_in_flight,
+                   "Slurm jobs pending or running at once")
+      ->check(CLI::Range(1, 100000))
       ->capture_default_str();
 
   serve_cmd->add_option("--allow-origin", serve.allow_origin,

@@ -7,6 +7,7 @@
 #include <sys/resource.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <atomic>
 #include <cerrno>
 #include <chrono>
@@ -169,7 +170,19 @@ std::optional<SlurmOptions> MakeSlurmOptions(const ServeOptions& options, const 
     slurm.batch_template = *script;
   }
   slurm.data_dir = fs::absolute(data);
-  slurm.poll = std::chrono::milliseconds(options.slurm_poll_ms);
+  slurm.poll = std::chrono::milliseconds(options.slurm_poll_s > 0
+                                             ? static_cast<int64_t>(options.slurm_poll_s * 1000)
+                                             : int64_t{options.slurm_poll_ms});
+  slurm.sacct = Tool("", "NEEDLERL_SACCT", "sacct");
+  slurm.scontrol = Tool("", "NEEDLERL_SCONTROL", "scontrol");
+  slurm.time_limit = options.slurm_time;
+  slurm.mem = options.slurm_mem;
+  slurm.account = options.slurm_account;
+  slurm.qos = options.slurm_qos;
+  slurm.signal_lead_s = options.slurm_signal_lead_s;
+  slurm.max_submitted = options.slurm_max_in_flight;
+  // Jobs waiting in Slurm's queue hold their lease through the passes: a few passes' worth.
+  slurm.pending_lease_s = std::max(slurm.pending_lease_s, 4.0 * slurm.poll.count() / 1000.0);
   return slurm;
 }
 

@@ -1,5 +1,8 @@
 #include "server/slurm_executor.h"
 
+#include <pwd.h>
+#include <unistd.h>
+
 #include <map>
 #include <set>
 #include <sstream>
@@ -139,13 +142,39 @@ std::string RenderBatchScript(const std::string& script, const SlurmOptions& opt
   return out;
 }
 
+std::vector<std::string> SbatchArgs(const SlurmOptions& o, const SlurmTag& tag) {
+  // needlerl requeues (a fresh submission resuming from the last checkpoint, with its own tag),
+  // so Slurm must not: --no-requeue.
+  std::vector<std::string> argv = {o.sbatch,
+                                   "--parsable",
+                                   "--no-requeue",
+                                   "--job-name=" + SlurmJobName(tag),
+                                   "--comment=" + SlurmComment(tag),
+                                   "--cpus-per-task=" + std::to_string(o.cpus_per_job)};
+  if (o.signal_lead_s > 0) argv.push_back("--signal=B:USR1@" + std::to_string(o.signal_lead_s));
+  const std::pair<const char*, const std::string*> optional[] = {{"--partition=", &o.partition},
+                                                                 {"--time=", &o.time_limit},
+                                                                 {"--mem=", &o.mem},
+                                                                 {"--account=", &o.account},
+                                                                 {"--qos=", &o.qos}};
+  for (const auto& [flag, value] : optional)
+    if (!value->empty()) argv.push_back(flag + *value);
+  return argv;
+}
+
+std::string CurrentUser() {
+  if (const passwd* pw = ::getpwuid(::geteuid())) return pw->pw_name;
+  return std::to_string(::geteuid());
+}
+
 SlurmExecutor::SlurmExecutor(Store& store, JobRunner& runner, SlurmOptions options,
                              CommandRunner run)
     : store_(store),
       runner_(runner),
       options_(std::move(options)),
       run_(std::move(run)),
-      owner_("slurm:" + options_.daemon_id) {}
+      owner_("slurm:" + options_.daemon_id),
+      user_(options_.user.empty() ? CurrentUser() : options_.user) {}
 
 SlurmExecutor::~SlurmExecutor() { Stop(); }
 
@@ -196,7 +225,10 @@ bool SlurmExecutor::ReconcileOnce() {
 }
 
 std::optional<std::vector<SlurmJob>> SlurmExecutor::ListSlurmJobs() {
-  CommandResult r = run_({options_.squeue, "-h", "--states=all", "-o", "%i|%j|%T|%k"}, "");
+  // The submitting user's jobs only (ours are picked out by tag), including those that ended
+  // within MinJobAge, which are then looked up in sacct or scontrol.
+  CommandResult r =
+      run_({options_.squeue, "-h", "-u", user_, "--states=all", "-o", "%i|%j|%T|%k"}, "");
   if (r.exit_code != 0) {
     log::Warn("squeue failed; reconciliation waits for the next pass",
               {{"exit", r.exit_code}, {"stderr", r.err.substr(0, 500)}});
@@ -210,6 +242,7 @@ std::optional<std::vector<SlurmJob>> SlurmExecutor::ListSlurmJobs() {
 namespace needlerl::server {
 
 void SlurmExecutor::Reconcile(const std::vector<SlurmJob>& listed) {
+  const std::map<std::string, SlurmFinal> ended = LookUpEnded(listed);
   // This daemon's Slurm jobs by (job id, attempt); of two with one tag, a live one wins.
   using Key = std::pair<int64_t, int>;
   std::map<Key, const SlurmJob*> ours;
@@ -246,15 +279,19 @@ void SlurmExecutor::Reconcile(const std::vector<SlurmJob>& listed) {
       FinishJob(store_, claim, Ending::kCancelled, nullptr, "cancelled", "cancelled by request");
       continue;
     }
-    if (!alive) {
-      AbandonJob(store_, claim,
-                 sj ? "Slurm job " + sj->slurm_id + " ended " + sj->state + " without reporting"
-                    : "its Slurm job vanished from squeue");
+    if (!sj) {
+      AbandonJob(store_, claim, "its Slurm job vanished from squeue");
       continue;
     }
-    if (sj->state == "PENDING" || sj->state == "CONFIGURING" ||
+    if (!alive && sj->state != "COMPLETING") {
+      auto final = ended.find(sj->slurm_id);
+      EndUnreported(claim, *sj, final == ended.end() ? nullptr : &final->second);
+      continue;
+    }
+    if (sj->state == "PENDING" || sj->state == "CONFIGURING" || sj->state == "COMPLETING" ||
         sj->state.rfind("REQUEUE", 0) == 0) {
-      // Waiting in Slurm's queue is not a lost worker: the daemon holds the lease meanwhile.
+      // Waiting in Slurm's queue is not a lost worker, nor is a step Slurm is ending (its end
+      // is judged once it has ended): the daemon holds the lease meanwhile.
       store_.RenewLease(claim, options_.pending_lease_s, nullptr);
     } else if (job.lease_expires && *job.lease_expires < now) {
       Scancel(sj->slurm_id);
@@ -263,16 +300,25 @@ void SlurmExecutor::Reconcile(const std::vector<SlurmJob>& listed) {
     }
     ++busy;
   }
-  // Live Slurm jobs that no running attempt owns: an older attempt of a requeued job, or a job
-  // cancelled or deleted meanwhile. A step whose job has just ended is left to exit by itself.
+  // Live Slurm jobs that no running attempt owns: a job cancelled or deleted meanwhile
+  // (scancelled at once), or an older attempt of a requeued job. The latter is given
+  // stale_grace to end by itself: a step that has just reported "stopped" is exiting with the
+  // status Slurm should record, and one whose claim was lost stops at its next heartbeat.
+  const auto steady_now = std::chrono::steady_clock::now();
+  std::map<std::string, std::chrono::steady_clock::time_point> stale;
   for (const auto& [key, sj] : ours) {
     if (!SlurmStateAlive(sj->state) || claimed.count(key)) continue;
     auto job = store_.Get(key.first);
-    if (!job || job->state == "cancelled" || job->state == "queued" || job->state == "waiting" ||
-        (job->state == "running" && job->attempts != key.second)) {
+    if (!job || job->state == "cancelled") {
       Scancel(sj->slurm_id);
+    } else if (job->state == "queued" || job->state == "waiting" ||
+               (job->state == "running" && job->attempts != key.second)) {
+      auto since = stale_since_.find(sj->slurm_id);
+      stale[sj->slurm_id] = since == stale_since_.end() ? steady_now : since->second;
+      if (steady_now - stale[sj->slurm_id] >= options_.stale_grace) Scancel(sj->slurm_id);
     }
   }
+  stale_since_ = std::move(stale);
   busy_ = busy;
   // Leases of other owners that ran out (a local worker of an earlier daemon, for one).
   if (int lost = store_.RecoverLeases(now); lost > 0) {
@@ -299,10 +345,7 @@ void SlurmExecutor::SubmitRunnable() {
 
 bool SlurmExecutor::Submit(const Claim& claim) {
   const SlurmTag tag{options_.daemon_id, claim.job_id, claim.attempt};
-  std::vector<std::string> argv = {options_.sbatch, "--parsable", "--job-name=" + SlurmJobName(tag),
-                                   "--comment=" + SlurmComment(tag),
-                                   "--cpus-per-task=" + std::to_string(options_.cpus_per_job)};
-  if (!options_.partition.empty()) argv.push_back("--partition=" + options_.partition);
+  std::vector<std::string> argv = SbatchArgs(options_, tag);
   const std::string& script = options_.batch_template.empty() ? std::string(kDefaultBatchTemplate)
                                                               : options_.batch_template;
   CommandResult r = run_(argv, RenderBatchScript(script, options_, tag));
@@ -318,6 +361,8 @@ bool SlurmExecutor::Submit(const Claim& claim) {
     return false;
   }
   sbatch_failures_ = 0;
+  store_.RecordSlurmRun({claim.job_id, slurm_id, claim.attempt, "PENDING"});
+  run_states_[slurm_id] = "PENDING";
   store_.AddEvent(claim.job_id, "info",
                   "submitted to Slurm as job " + slurm_id + " (" + SlurmJobName(tag) + ")");
   log::Info("job sent to Slurm",

@@ -3,15 +3,23 @@
 //
 // Each submission is tagged with the daemon's id, the job id and the attempt, in both the Slurm
 // job name (needlerl-<daemon>-j<job>-a<attempt>) and its comment. A reconciliation pass matches
-// squeue's listing to the running jobs by that tag, never by Slurm job id alone (a restarted
-// controller can lose or reuse ids):
-//   - a job whose Slurm job vanished, or ended without the step reporting, goes back to the queue
-//     (at-least-once) and fails as worker_lost once out of attempts;
+// squeue's listing (of the submitting user's jobs only, at --slurm-poll) to the running jobs by
+// that tag, never by Slurm job id alone (a restarted controller can lose or reuse ids). A Slurm
+// job of ours that squeue lists as ended is looked up once in sacct (its state, exit code, node,
+// elapsed time and peak memory), or, where Slurm's accounting is disabled, in `scontrol show job`
+// (which knows it until MinJobAge); each is recorded as one of the job's Slurm runs
+// (result.slurm). Then, for a job whose step did not report its end:
+//   - preempted, timed out, node failed, or exited kExitInterrupted (the step checkpointed on
+//     its --signal): queued again without using an attempt (Store::Interrupt);
+//   - out of memory (Slurm's OUT_OF_MEMORY, or slurmstepd's memory-kill line in the step's
+//     output): failed as out_of_memory with its peak RSS;
+//   - vanished, or ended any other way: queued again (at-least-once) and failed as worker_lost
+//     once out of attempts;
 //   - a job still pending in Slurm has its lease renewed by the daemon; a running step renews it
 //     itself, and one that stops doing so is scancelled and requeued;
 //   - a job whose cancellation was requested is scancelled and recorded as cancelled;
-//   - a tagged Slurm job that no running attempt owns (a stale attempt, a cancelled job) is
-//     scancelled.
+//   - a tagged Slurm job that no running attempt owns is scancelled: at once for a cancelled or
+//     deleted job, after stale_grace for an older attempt of a requeued one.
 // Ablation parents only summarise their children, so they run in the daemon.
 //
 // Thread safety: Start/Wake/Stop and the accessors may be called from any thread; the passes
@@ -34,6 +42,7 @@
 
 #include "server/executor.h"
 #include "server/runner.h"
+#include "server/slurm_accounting.h"
 #include "server/store.h"
 
 namespace needlerl::server {
@@ -57,15 +66,26 @@ struct SlurmOptions {
   std::string partition;      // empty: the cluster's default
   int cpus_per_job = 1;
   std::string sbatch = "sbatch", squeue = "squeue", scancel = "scancel";
+  std::string sacct = "sacct", scontrol = "scontrol";
+  std::string user;  // squeue -u; empty: the daemon's own user
+  // Passed to sbatch when not empty: --time, --mem, --account, --qos.
+  std::string time_limit, mem, account, qos;
+  // sbatch --signal=B:USR1@<lead>: the step checkpoints and exits kExitInterrupted this long
+  // before its time limit (Slurm may signal up to a minute earlier); 0: no --signal.
+  int signal_lead_s = 90;
   std::string batch_template;      // the script (see RenderBatchScript); empty: the built-in one
   std::filesystem::path data_dir;  // ablation reports; the default log directory
   std::filesystem::path log_dir;   // the steps' output files; empty: DATA/slurm
   double pending_lease_s = 120;    // lease while a job waits in Slurm's queue or starts
-  std::chrono::milliseconds poll{2000};
-  int max_submitted = 256;  // Slurm jobs in flight at once
+  // Reconciliation period. A submission or a step's end wakes a pass at once; the poll only
+  // bounds how late a lost Slurm job is noticed. Must be well under pending_lease_s.
+  std::chrono::milliseconds poll{30000};
+  int max_submitted = 256;  // Slurm jobs in flight at once (--slurm-max-in-flight)
   // After a failed sbatch, submissions pause for this long, doubled per further failure (at most
   // five minutes), so that a short controller outage does not use up every queued job's attempts.
   std::chrono::milliseconds sbatch_backoff{5000};
+  // How long a Slurm job of a requeued attempt may live on before it is scancelled.
+  std::chrono::milliseconds stale_grace{30000};
 };
 
 // A job's tag, as written into the Slurm job name and comment.
@@ -92,6 +112,10 @@ bool SlurmStateAlive(const std::string& state);
 std::string RenderBatchScript(const std::string& script, const SlurmOptions& options,
                               const SlurmTag& tag);
 extern const char* const kDefaultBatchTemplate;
+// sbatch's command line for one submission (the script goes to its stdin).
+std::vector<std::string> SbatchArgs(const SlurmOptions& options, const SlurmTag& tag);
+// The name of the effective user, for squeue -u.
+std::string CurrentUser();
 
 class SlurmExecutor : public Executor {
  public:
@@ -119,6 +143,14 @@ class SlurmExecutor : public Executor {
  private:
   void Loop();
   std::optional<std::vector<SlurmJob>> ListSlurmJobs();
+  // How the ended Slurm jobs among `listed` that are ours ended (sacct, else scontrol), by Slurm
+  // id; each is looked up once, and recorded as a Slurm run of its job.
+  std::map<std::string, SlurmFinal> LookUpEnded(const std::vector<SlurmJob>& listed);
+  std::map<std::string, SlurmFinal> Sacct(const std::vector<std::string>& ids);
+  SlurmFinal Scontrol(const SlurmJob& job);
+  // Ends the attempt of `claim` whose Slurm job `sj` ended without the step reporting.
+  void EndUnreported(const Claim& claim, const SlurmJob& sj, const SlurmFinal* final);
+  void RecordRun(const SlurmTag& tag, const SlurmJob& sj);
   void Reconcile(const std::vector<SlurmJob>& listed);
   void SubmitRunnable();
   bool Submit(const Claim& claim);
@@ -129,10 +161,16 @@ class SlurmExecutor : public Executor {
   SlurmOptions options_;
   CommandRunner run_;
   std::string owner_;
+  std::string user_;  // squeue -u
   std::atomic<bool> stopping_{false};
   std::atomic<int> busy_{0};
   int sbatch_failures_ = 0;                               // consecutive; pass thread only
   std::chrono::steady_clock::time_point submit_after_{};  // pass thread only
+  bool sacct_disabled_ = false;                           // pass thread only
+  std::map<std::string, std::string> run_states_;  // Slurm id → state recorded; pass thread only
+  std::map<std::string, SlurmFinal> ended_;        // looked up, by Slurm id; pass thread only
+  // Slurm id → when it was first seen running for a requeued attempt; pass thread only.
+  std::map<std::string, std::chrono::steady_clock::time_point> stale_since_;
   std::mutex mu_;
   std::condition_variable wake_;
   uint64_t wake_count_ = 0;  // GUARDED_BY(mu_)

@@ -56,7 +56,9 @@ struct Job {
   int priority = 0;
   std::optional<int64_t> parent_id;
   int attempts = 0, max_attempts = 0;
-  int interrupted = 0;  // attempts lost to a daemon restart; not counted against max_attempts
+  // Attempts ended through no fault of the job (a daemon restart, a Slurm preemption, time limit
+  // or node failure); not counted against max_attempts.
+  int interrupted = 0;
   std::optional<std::string> lease_owner;
   std::optional<double> lease_expires;
   bool cancel_requested = false;
@@ -194,6 +196,29 @@ class Store {
   // data directory) for the caller to remove.
   std::vector<std::string> PruneCheckpoints(int64_t job_id, size_t keep);
 
+  // Gives up the attempt `claim` holds through no fault of the job (a Slurm preemption, time
+  // limit or node failure): queued again to resume from its last checkpoint, the attempt counted
+  // as interrupted, not against max_attempts. After kMaxInterruptions the job fails as
+  // worker_lost. Fenced like Abandon.
+  Abandoned Interrupt(const Claim& claim, const std::string& why);
+
+  // One Slurm job that ran (or runs) an attempt of a job (schema/004_slurm_runs.sql).
+  struct SlurmRun {
+    int64_t job_id = 0;
+    std::string slurm_id;
+    int attempt = 0;
+    std::string state;
+    std::optional<int> exit_code;
+    std::string node;
+    std::optional<double> elapsed_s;
+    std::optional<int64_t> max_rss_bytes;
+  };
+  // Inserts or updates the row of (job_id, slurm_id); fields without a value keep the stored
+  // one. Nothing happens when the job is gone.
+  void RecordSlurmRun(const SlurmRun& run);
+  // A job's Slurm jobs in the order they were first recorded.
+  std::vector<SlurmRun> SlurmRuns(int64_t job_id);
+
   ActionResult Cancel(int64_t id);
   ActionResult Retry(int64_t id);
   // Deletes a finished job (and its children); `files` receives the paths it owned.
@@ -283,6 +308,10 @@ class Store {
   std::vector<std::unique_ptr<Db>> idle_;  // GUARDED_BY(mu_)
   size_t open_ = 0;                        // GUARDED_BY(mu_): idle or in use
 };
+
+// A job's Slurm runs as its result lists them (result.slurm): [{job_id, attempt, node, state,
+// exit_code, elapsed_s, max_rss_bytes}], a field null while Slurm has not told it.
+nlohmann::json SlurmRunsJson(const std::vector<Store::SlurmRun>& runs);
 
 }  // namespace needlerl::server
 

@@ -221,6 +221,37 @@ Store::Abandoned Store::Abandon(const Claim& c, const std::string& why) {
   return exhausted ? Abandoned::kFailed : Abandoned::kRequeued;
 }
 
+Store::Abandoned Store::Interrupt(const Claim& c, const std::string& why) {
+  Conn db = Acquire();
+  Transaction tx(*db);
+  if (!FenceHolds(*db, c)) return Abandoned::kFenceLost;
+  const double now = NowSeconds();
+  Stmt s(*db,
+         "UPDATE jobs SET state = 'queued', interrupted = interrupted + 1, lease_owner = NULL, "
+         "lease_expires = NULL, updated_at = ?1 WHERE id = ?2 RETURNING interrupted");
+  s.Bind(1, now).Bind(2, c.job_id).Step();
+  const int64_t interrupted = s.Int(0);
+  s.Reset();  // the RETURNING statement must end before the commit
+  if (interrupted < kMaxInterruptions) {
+    InsertEvent(*db, c.job_id, "warn",
+                why + " (interruption " + std::to_string(interrupted) +
+                    "); requeued to resume from its last checkpoint, the attempt not counted");
+    tx.Commit();
+    return Abandoned::kRequeued;
+  }
+  const std::string message = why + "; interrupted " + std::to_string(interrupted) +
+                              " times (a job may be at most " +
+                              std::to_string(kMaxInterruptions - 1) + " times)";
+  Stmt f(*db,
+         "UPDATE jobs SET state = 'failed', error_reason = 'worker_lost', error_message = ?1, "
+         "finished_at = ?2, updated_at = ?2 WHERE id = ?3");
+  f.Bind(1, message).Bind(2, now).Bind(3, c.job_id).Run();
+  InsertEvent(*db, c.job_id, "error", message);
+  OnFinished(*db, c.job_id, false, now);
+  tx.Commit();
+  return Abandoned::kFailed;
+}
+
 ActionResult Store::Cancel(int64_t id) {
   Conn db = Acquire();
   Transaction tx(*db);

@@ -4,8 +4,13 @@
 // against its sha256), runs the job through the in-process learner, and reports over
 // /api/v1/work/{id}/ (http_work.cc): batched progress and metrics that also renew the lease,
 // checkpoints with their sha256 (after the episode log up to them), and a fenced completion.
-// SIGTERM (scancel, a time limit) stops the run at its next episode boundary with a checkpoint,
-// and the job goes back to the daemon's queue.
+// SIGUSR1 (sbatch --signal=B:USR1@lead before a time limit; a preemption, with Slurm's
+// preempt_send_user_signal) or SIGTERM (scancel, a preemption's grace, a time limit) stops the
+// run at its next episode boundary with a checkpoint; the job goes back to the daemon's queue
+// without using an attempt, and the step exits kExitInterrupted so that Slurm's record says it
+// did not finish.
+// Exit status: 0 succeeded, 1 failed, 2 bad options, 3 the claim was lost, kExitCancelled
+// cancelled, kExitInterrupted stopped by a signal.
 #include <httplib.h>
 #include <signal.h>
 #include <unistd.h>
@@ -24,6 +29,7 @@
 #include "server/heartbeat.h"
 #include "server/runner.h"
 #include "server/serve.h"
+#include "server/slurm_accounting.h"
 
 namespace needlerl::server {
 namespace {
@@ -253,7 +259,15 @@ int RunClaimed(Daemon& daemon, JobRunner& runner, const json& start, const fs::p
   json answer = json::parse(daemon.Post("/finish", finish.dump(), "application/json"));
   std::cerr << "needlerl work: job " << start["job_id"] << " attempt " << start["attempt"] << " "
             << answer.value("state", "?") << "\n";
-  return result.outcome == learner::RunOutcome::kFailed ? 1 : 0;
+  switch (result.outcome) {
+    case learner::RunOutcome::kSucceeded:
+      return 0;
+    case learner::RunOutcome::kFailed:
+      return 1;
+    case learner::RunOutcome::kStopped:
+      break;
+  }
+  return answer.value("state", "") == "cancelled" ? kExitCancelled : kExitInterrupted;
 }
 
 }  // namespace
@@ -275,6 +289,7 @@ int WorkWith(const WorkOptions& options, JobRunner& runner) {
   action.sa_handler = OnTerminate;
   sigaction(SIGTERM, &action, nullptr);
   sigaction(SIGINT, &action, nullptr);
+  sigaction(SIGUSR1, &action, nullptr);
   ::signal(SIGPIPE, SIG_IGN);
 
   Daemon daemon(options.server_url, token, options.job_id);

@@ -32,6 +32,8 @@ add_test(NAME server.schema_agreement
 set_tests_properties(server.schema_agreement PROPERTIES LABELS unit TIMEOUT 60)
 # The Slurm executor against a fake Slurm, and the batch step's routes and client.
 needlerl_test(server_slurm_executor_test unit SOURCES slurm_executor_test.cc LIBS needlerl_server)
+needlerl_test(server_slurm_accounting_test unit SOURCES slurm_accounting_test.cc
+              LIBS needlerl_server)
 needlerl_test(server_slurm_work_test unit SOURCES slurm_work_test.cc
               LIBS needlerl_server PkgConfig::HTTPLIB PkgConfig::OPENSSL Threads::Threads)
 # The study artifact: export-study from a store, and the report's figures and table.

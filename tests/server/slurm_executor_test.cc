@@ -1,5 +1,4 @@
-// The Slurm executor's reconciliation against a fake Slurm: an in-memory queue behind the
-// executor's command runner that answers sbatch, squeue and scancel as the real tools do.
+// The Slurm executor's reconciliation against a fake Slurm (fake_slurm.h).
 #include "server/slurm_executor.h"
 
 #include <signal.h>
@@ -13,121 +12,12 @@
 
 #include <gtest/gtest.h>
 
-#include "tests/server/fake_runner.h"
+#include "tests/server/fake_slurm.h"
 
 namespace needlerl::server {
 namespace {
 
 using nlohmann::json;
-
-// Slurm as the executor sees it. Jobs keep their state until a test changes it; `vanish` drops
-// one from squeue's listing altogether (a controller that lost it).
-class FakeSlurm {
- public:
-  struct Submission {
-    std::vector<std::string> argv;
-    std::string script, name, comment, id;
-  };
-
-  CommandResult operator()(const std::vector<std::string>& argv, const std::string& input) {
-    calls.push_back(argv);
-    if (argv[0] == "fake-sbatch") {
-      if (fail_sbatch) return {1, "", "sbatch: error: Batch job submission failed"};
-      Submission s{argv, input, Flag(argv, "--job-name="), Flag(argv, "--comment="),
-                   std::to_string(next_id++)};
-      submissions.push_back(s);
-      order.push_back(s.id);
-      jobs[s.id] = {s.id, s.name, "PENDING", s.comment};
-      return {0, s.id + "\n", ""};
-    }
-    if (argv[0] == "fake-squeue") {
-      if (fail_squeue) return {1, "", "squeue: error: Unable to contact slurm controller"};
-      std::string out;
-      for (const std::string& id : order) {
-        auto it = jobs.find(id);
-        if (it == jobs.end()) continue;
-        const SlurmJob& j = it->second;
-        out += j.slurm_id + "|" + j.name + "|" + j.state + "|" + j.comment + "\n";
-      }
-      return {0, out, ""};
-    }
-    if (argv[0] == "fake-scancel") {
-      cancelled.push_back(argv.at(1));
-      auto it = jobs.find(argv.at(1));
-      if (it != jobs.end()) it->second.state = "CANCELLED";
-      return {0, "", ""};
-    }
-    return {127, "", "unknown tool " + argv[0]};
-  }
-
-  static std::string Flag(const std::vector<std::string>& argv, const std::string& prefix) {
-    for (const std::string& a : argv)
-      if (a.rfind(prefix, 0) == 0) return a.substr(prefix.size());
-    return "";
-  }
-  void SetState(const std::string& id, const std::string& state) { jobs.at(id).state = state; }
-  void Vanish(const std::string& id) { jobs.erase(id); }
-
-  std::vector<std::vector<std::string>> calls;
-  std::vector<Submission> submissions;
-  std::vector<std::string> cancelled, order;
-  std::map<std::string, SlurmJob> jobs;
-  int next_id = 100;
-  bool fail_sbatch = false, fail_squeue = false;
-};
-
-class SlurmExecutorTest : public ::testing::Test {
- protected:
-  void SetUp() override {
-    static int counter = 0;
-    dir_ = std::filesystem::temp_directory_path() /
-           ("needlerl_slurm_" + std::to_string(::getpid()) + "_" + std::to_string(counter++));
-    std::filesystem::remove_all(dir_);
-    std::filesystem::create_directories(dir_);
-    store_ = std::make_unique<Store>((dir_ / "needlerl.db").string());
-    SlurmOptions o;
-    o.daemon_id = "d0a1";
-    o.server_url = "http://head:8080";
-    o.needlerl_path = "/opt/needlerl/bin/needlerl";
-    o.token_file = "/etc/needlerl/token";
-    o.partition = "gpu";
-    o.cpus_per_job = 2;
-    o.sbatch = "fake-sbatch";
-    o.squeue = "fake-squeue";
-    o.scancel = "fake-scancel";
-    o.data_dir = dir_;
-    executor_ = std::make_unique<SlurmExecutor>(
-        *store_, runner_, o,
-        [this](const std::vector<std::string>& argv, const std::string& input) {
-          return slurm_(argv, input);
-        });
-  }
-  void TearDown() override {
-    executor_.reset();
-    std::filesystem::remove_all(dir_);
-  }
-
-  int64_t SubmitPrior(int max_attempts = 3) {
-    NewJob job;
-    job.kind = "prior";
-    job.name = "p";
-    job.spec = {{"kind", "prior"}, {"stage", "prior"}, {"config", {{"steps", 10}}}};
-    job.max_attempts = max_attempts;
-    return store_->Submit(job).id;
-  }
-  Job Get(int64_t id) { return *store_->Get(id); }
-  bool HasEvent(int64_t id, const std::string& needle) {
-    for (const EventRow& e : store_->Events(id, 0))
-      if (e.message.find(needle) != std::string::npos) return true;
-    return false;
-  }
-
-  std::filesystem::path dir_;
-  FakeRunner runner_;
-  FakeSlurm slurm_;
-  std::unique_ptr<Store> store_;
-  std::unique_ptr<SlurmExecutor> executor_;
-};
 
 TEST(SlurmTag, RoundTripsThroughNameAndComment) {
   SlurmTag tag{"d0a1", 42, 3};
@@ -249,16 +139,31 @@ TEST_F(SlurmExecutorTest, CancellingARunningJobScancelsItsSlurmJob) {
   EXPECT_EQ(slurm_.submissions.size(), 1u);
 }
 
-TEST_F(SlurmExecutorTest, AStaleAttemptStillInSlurmIsScancelled) {
+TEST_F(SlurmExecutorTest, AStaleAttemptStillInSlurmIsScancelledAfterItsGrace) {
   int64_t id = SubmitPrior();
   executor_->ReconcileOnce();
   slurm_.SetState("100", "RUNNING");
-  // The daemon gave up on attempt 1 (its lease ran out) while Slurm still runs it.
+  // The daemon gave up on attempt 1 (its lease ran out) while Slurm still runs it: it is given
+  // 30 s to end by itself (a step that has just reported is exiting).
   Claim claim{id, "slurm:d0a1", 1, "prior", {}};
   ASSERT_EQ(store_->Abandon(claim, "test"), Store::Abandoned::kRequeued);
   executor_->ReconcileOnce();
-  EXPECT_EQ(slurm_.cancelled, std::vector<std::string>{"100"});
+  EXPECT_TRUE(slurm_.cancelled.empty());
   EXPECT_EQ(slurm_.submissions.size(), 2u);
+  // With no grace, the next pass scancels it.
+  SlurmOptions o;
+  o.daemon_id = "d0a1";
+  o.sbatch = "fake-sbatch";
+  o.squeue = "fake-squeue";
+  o.scancel = "fake-scancel";
+  o.data_dir = dir_;
+  o.stale_grace = std::chrono::milliseconds(0);
+  SlurmExecutor impatient(*store_, runner_, o,
+                          [this](const std::vector<std::string>& argv, const std::string& input) {
+                            return slurm_(argv, input);
+                          });
+  impatient.ReconcileOnce();
+  EXPECT_EQ(slurm_.cancelled, std::vector<std::string>{"100"});
 }
 
 TEST_F(SlurmExecutorTest, ARunningStepThatStopsRenewingItsLeaseIsScancelledAndRequeued) {

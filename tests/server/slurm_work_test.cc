@@ -20,6 +20,7 @@
 #include "server/http_api.h"
 #include "server/http_server.h"
 #include "server/serve.h"
+#include "server/slurm_accounting.h"
 #include "server/store.h"
 #include "tests/server/fake_runner.h"
 
@@ -247,7 +248,7 @@ TEST_F(WorkApiTest, AWorkStepRunsTheJobAndReportsEverything) {
   EXPECT_EQ(*ReadWholeFile(dir_ / "episodes" / (std::to_string(c.job_id) + ".log")), "resume 0\n");
 }
 
-TEST_F(WorkApiTest, ASignalledStepCheckpointsAndTheNextAttemptResumesFromIt) {
+TEST_F(WorkApiTest, ASignalledStepCheckpointsExits75AndTheNextAttemptResumesFromIt) {
   Claim c = SubmitAndClaim(120);
   runner_.HoldAt(70);
   auto step = std::async(std::launch::async, [&] { return WorkWith(StepOptions(c), runner_); });
@@ -256,10 +257,12 @@ TEST_F(WorkApiTest, ASignalledStepCheckpointsAndTheNextAttemptResumesFromIt) {
   while (store_->Get(c.job_id)->steps_done < 70 && std::chrono::steady_clock::now() < deadline)
     std::this_thread::sleep_for(std::chrono::milliseconds(10));
   ASSERT_EQ(store_->Get(c.job_id)->steps_done, 70);
-  ::kill(::getpid(), SIGTERM);  // as scancel or a time limit would
-  ASSERT_EQ(step.get(), 0);
+  ::kill(::getpid(), SIGUSR1);  // as the --signal lead before a time limit, or a preemption
+  // It exits "requeue me", never 0: Slurm's record must not say it completed.
+  ASSERT_EQ(step.get(), kExitInterrupted);
   Job job = *store_->Get(c.job_id);
   EXPECT_EQ(job.state, "queued");
+  EXPECT_EQ(job.interrupted, 1);  // the attempt is not counted against max_attempts
   EXPECT_EQ(store_->LatestCheckpoint(c.job_id, false)->step, 70);
   runner_.Release();
   // The executor claims it again; the new step resumes from 70 with the episode log so far.

@@ -60,14 +60,29 @@ TaskPlugin=task/none
 MpiDefault=none
 SchedulerType=sched/builtin
 SelectType=select/cons_tres
-SelectTypeParameters=CR_CPU
+SelectTypeParameters=CR_CPU_Memory
+DefMemPerCPU=1000
 ReturnToService=2
 JobCompType=jobcomp/filetxt
 JobCompLoc=$dir/log/jobcomp.log
-JobAcctGatherType=jobacct_gather/none
+# Memory is enforced by polling (cgroups are not usable in every container): a step over its
+# --mem is killed within a second and the job ends OUT_OF_MEMORY.
+JobAcctGatherType=jobacct_gather/linux
+JobAcctGatherFrequency=task=1
+JobAcctGatherParams=OverMemoryKill
 AccountingStorageType=accounting_storage/none
-NodeName=needlerlnode NodeHostname=localhost NodeAddr=127.0.0.1 CPUs=$cpus RealMemory=2000 State=UNKNOWN
-PartitionName=debug Nodes=needlerlnode Default=YES MaxTime=INFINITE State=UP
+# Time limits and kills act within seconds; ended jobs stay in scontrol for 10 minutes.
+KillWait=5
+OverTimeLimit=0
+MinJobAge=600
+# Preemption as on a shared cluster: a job in 'urgent' cancels jobs in 'debug' after a grace
+# time, sending them their --signal first.
+PreemptType=preempt/partition_prio
+PreemptMode=CANCEL
+SlurmctldParameters=preempt_send_user_signal
+NodeName=needlerlnode NodeHostname=localhost NodeAddr=127.0.0.1 CPUs=$cpus RealMemory=$((cpus * 1000 + 1000)) State=UNKNOWN
+PartitionName=debug Nodes=needlerlnode Default=YES MaxTime=INFINITE State=UP PriorityTier=1 PreemptMode=CANCEL GraceTime=30
+PartitionName=urgent Nodes=needlerlnode MaxTime=INFINITE State=UP PriorityTier=2 PreemptMode=OFF
 CONF
   export SLURM_CONF="$dir/slurm.conf"
   slurmctld -f "$SLURM_CONF"

@@ -1,0 +1,197 @@
+#!/usr/bin/env bash
+# Slurm's faults against a real single-node Slurm on loopback (label slurm; slurm_cluster.sh
+# starts it with preemption, memory enforcement and short kill waits), each with the daemon on
+# --executor slurm:
+#   1. preemption: a job in the partition 'urgent' that needs every CPU preempts a running step
+#      (PreemptMode=CANCEL with a grace time; Slurm sends the step its --signal, USR1). The step
+#      checkpoints and exits 75; the daemon resubmits it without using an attempt, and it resumes
+#      to a curve identical to an uninterrupted run of the same spec and seed.
+#   2. time limit: a step of a daemon with --slurm-time 1 outlives its minute (it is held with
+#      SIGSTOP, which costs no CPU, until Slurm has sent the --signal lead's USR1); requeued the
+#      same way, with the same curve.
+#   3. memory: a daemon with --slurm-mem 16M; the step is killed by Slurm's OverMemoryKill and
+#      the job fails as out_of_memory with its peak RSS.
+# Slurm's accounting is disabled on this cluster (no slurmdbd): the daemon finds sacct says so
+# and reads ended jobs from `scontrol show job` and the steps' output; the test checks it did.
+# Every process it starts, it stops by pid. Exits 77 (skip) only when Slurm cannot be installed
+# or started. Usage: slurm_faults.sh PATH/TO/needlerl
+set -euo pipefail
+
+# shellcheck source=tests/lib.sh
+source "$(dirname "${BASH_SOURCE[0]}")/../lib.sh"
+bin=$(realpath "$1")
+here=$(cd "$(dirname "$0")" && pwd)
+repo=$(cd "$here/../.." && pwd)
+new_workspace slurm-faults
+fail_logs=("$work/daemon*.log" "$work/slurm/log/slurmctld.log" "$work/slurm/log/slurmd.log" "$work/data/slurm/*.out")
+cluster_up=""
+
+skip() {
+  echo "SKIP: $*"
+  exit 77
+}
+step() { echo "== $* ($SECONDS s)"; }
+
+# The pids of `needlerl work` steps for job $1 of this test's daemon.
+step_pids() {
+  local p
+  for p in /proc/[0-9]*; do
+    if tr '\0' ' ' 2>/dev/null <"$p/cmdline" | grep -q -- "work --server http://127.0.0.1:$port --job $1 "; then
+      echo "${p#/proc/}"
+    fi
+  done
+  return 0
+}
+
+stop_daemon() {
+  if [ -n "$pid" ] && kill -0 "$pid" 2>/dev/null; then
+    kill -TERM "$pid" 2>/dev/null
+    for _ in $(seq 100); do kill -0 "$pid" 2>/dev/null || break; sleep 0.1; done
+    kill -KILL "$pid" 2>/dev/null || true
+  fi
+  pid=""
+}
+
+cleanup() {
+  set +e
+  if [ -n "$cluster_up" ]; then
+    for id in $(squeue -h -o %i 2>/dev/null); do scancel "$id" 2>/dev/null; done
+    for _ in $(seq 100); do [ -z "$(squeue -h -o %i 2>/dev/null)" ] && break; sleep 0.1; done
+  fi
+  stop_daemon
+  if [ -n "$port" ]; then
+    for p in $(step_pids ''); do kill -CONT "$p" 2>/dev/null; kill -KILL "$p" 2>/dev/null; done
+  fi
+  [ -n "$cluster_up" ] && "$here/slurm_cluster.sh" stop "$work/slurm" >/dev/null 2>&1
+  rm -rf "$work"
+}
+trap cleanup EXIT
+
+if ! command -v sbatch >/dev/null || ! command -v slurmctld >/dev/null || ! command -v munged >/dev/null; then
+  "$repo/deploy/setup.sh" --slurm >/dev/null 2>&1 || true
+fi
+for tool in sbatch squeue scancel scontrol slurmctld slurmd munged; do
+  command -v "$tool" >/dev/null || skip "Slurm cannot be installed here ($tool missing after deploy/setup.sh --slurm)"
+done
+cluster_up=1
+exports=$("$here/slurm_cluster.sh" start "$work/slurm" 2>"$work/cluster.err") ||
+  skip "a single-node Slurm cannot be started here: $(tail -3 "$work/cluster.err" | tr '\n' ' ')"
+eval "$exports"
+
+api() { curl_api "$1" "$2" -H 'Content-Type: application/json' "${@:3}"; }
+job() { api GET "/api/v1/jobs/$1"; }
+submit() { api POST /api/v1/jobs -d "$1" | jq -r .id; }
+# daemon N [serve args...]: (re)starts the daemon on the same data directory.
+daemon() {
+  local n=$1
+  shift
+  stop_daemon
+  start_daemon "$work/daemon$n.log" --executor slurm --slurm-cpus-per-job 1 --slurm-poll 1 \
+    --slurm-template "$repo/deploy/slurm/needlerl.sbatch" \
+    --listen 127.0.0.1:0 --data "$work/data" --web "$work/web" --token-file "$work/token" "$@"
+}
+# Every metric series of a job, in full, but its wall-clock timings (perf/*).
+curve() {
+  api GET "/api/v1/jobs/$1/metrics?max_points=100000" |
+    jq -S '.series | with_entries(select(.key | startswith("perf/") | not))'
+}
+# hold_until_signalled PID SIGNAL_NUMBER SECONDS: stops the process (no CPU, no heartbeats)
+# until SIGNAL is pending for it, then continues it; returns early when Slurm continued it
+# itself (a preemption sends SIGCONT with its signal) or it ended. Fails after SECONDS.
+hold_until_signalled() {
+  local p=$1 bit=$(( 1 << ($2 - 1) )) limit=$3 start=$SECONDS status mask
+  kill -STOP "$p"
+  while true; do
+    status=$(cat "/proc/$p/status" 2>/dev/null) || return 0
+    grep -q '^State:.*stopped' <<<"$status" || return 0
+    for mask in $(awk '/^(ShdPnd|SigPnd):/ {print $2}' <<<"$status"); do
+      if (( 16#$mask & bit )); then kill -CONT "$p"; return 0; fi
+    done
+    if [ $((SECONDS - start)) -ge "$limit" ]; then kill -CONT "$p"; fail "signal $2 not sent to $p in ${limit}s"; fi
+    sleep 0.2
+  done
+}
+# The step process of job $1 once it runs and has uploaded a checkpoint.
+running_step() {
+  local id=$1 start=$SECONDS p
+  wait_for "$id" '.state == "running"' 120
+  until [ "$(api GET "/api/v1/jobs/$id/checkpoints" | jq '.checkpoints | length')" -ge 1 ]; do
+    [ $((SECONDS - start)) -lt 120 ] || fail "job $id made no checkpoint"
+    sleep 0.1
+  done
+  p=$(step_pids "$id" | head -1)
+  [ -n "$p" ] || fail "no batch step process for job $id"
+  echo "$p"
+}
+# check_requeued ID REFERENCE: succeeded after one interruption, no attempt used, resumed from a
+# checkpoint, its first Slurm job ended with exit 75, and the same curve as REFERENCE.
+check_requeued() {
+  local id=$1 ref=$2
+  wait_for "$id" '.state == "succeeded"' 240
+  # The last Slurm job's end is recorded by the daemon's next pass after the step exits.
+  wait_for "$id" '.result.slurm[-1].state == "COMPLETED"' 60
+  job "$id" >"$work/job.json"
+  jq -e '.interrupted == 1 and .attempts - .interrupted == 1' "$work/job.json" >/dev/null ||
+    fail "job $id: expected one interruption and no attempt used: $(jq -c '{attempts, interrupted}' "$work/job.json")"
+  jq -e '(.result.slurm | length) == 2 and .result.slurm[0].exit_code == 75 and
+         .result.slurm[0].state == "FAILED" and .result.slurm[1].exit_code == 0 and
+         .result.slurm[1].state == "COMPLETED" and .result.slurm[1].attempt == 2 and
+         (.result.slurm | all(.node == "needlerlnode" and (.elapsed_s | type == "number")))' \
+    "$work/job.json" >/dev/null || fail "job $id: result.slurm is wrong: $(jq -c .result.slurm "$work/job.json")"
+  grep -q "resuming" "$work/data/slurm/needlerl-$daemon_id-j$id-a2-"*.out ||
+    fail "job $id: attempt 2 did not resume from a checkpoint"
+  echo "   job $id: $(jq -c '[.result.slurm[] | {job_id, state, exit_code, elapsed_s}]' "$work/job.json")"
+  [ "$(curve "$id")" = "$(curve "$ref")" ] || {
+    diff <(curve "$ref") <(curve "$id") | head -20 >&2 || true
+    fail "job $id: its curve differs from the uninterrupted run's"
+  }
+  curve "$id" | jq -e '(.["eval/success_rate"] | length) >= 3 and ([.[] | length] | add) >= 20' >/dev/null ||
+    fail "job $id has almost no metrics: $(curve "$id" | jq -c 'map_values(length)')"
+}
+
+spec='{"kind": "prior", "preset": "smoke", "seed": 3, "config": {"total_steps": 4000, "preload_steps": 500,
+  "eval_every": 1000, "checkpoint_every": 1000, "eval_episodes": 5}}'
+
+step "daemon 1; an uninterrupted reference run"
+daemon 1 --slurm-signal-lead 20
+daemon_id=$(cat "$work/data/daemon_id")
+ref=$(submit "$spec")
+wait_for "$ref" '.state == "succeeded"' 240
+job "$ref" | jq -e '.interrupted == 0 and .attempts == 1 and (.result.slurm | length) == 1' >/dev/null ||
+  fail "reference run: $(job "$ref" | jq -c '{attempts, interrupted, slurm: .result.slurm}')"
+
+step "1. preemption by a job in a higher-priority partition"
+pre=$(submit "$spec")
+victim=$(running_step "$pre")
+urgent=$(sbatch --parsable -p urgent -n "$(nproc)" -o /dev/null --wrap "sleep 2")
+hold_until_signalled "$victim" 10 60
+check_requeued "$pre" "$ref"
+scontrol show job -o "$urgent" | grep -q "JobState=COMPLETED" || fail "the preempting job did not complete"
+
+step "2. a time limit: --slurm-time 1 with a 20 s signal lead"
+daemon 2 --slurm-signal-lead 20 --slurm-time 1
+timed=$(submit "$spec")
+victim=$(running_step "$timed")
+hold_until_signalled "$victim" 10 90
+check_requeued "$timed" "$ref"
+scontrol show job -o "$(job "$timed" | jq -r '.result.slurm[0].job_id')" | grep -q "TimeLimit=00:01:00" ||
+  fail "the first Slurm job of job $timed did not have the 1 minute limit"
+
+step "3. over --slurm-mem: out_of_memory"
+daemon 3 --slurm-mem 16M
+big=$(submit "$spec")
+wait_for "$big" '.state == "failed"' 120
+job "$big" >"$work/job.json"
+jq -e '.error.reason == "out_of_memory" and .attempts == 1 and
+       (.result.slurm | length) == 1 and .result.slurm[0].state == "OUT_OF_MEMORY" and
+       .result.slurm[0].max_rss_bytes > 16 * 1048576 and .result.max_rss_bytes > 16 * 1048576' \
+  "$work/job.json" >/dev/null || fail "job $big: $(jq -c '{state, error, result}' "$work/job.json")"
+jq -r .error.message "$work/job.json" | grep -q "exceeded its memory limit (--mem 16M); peak RSS" ||
+  fail "job $big: the message lacks the limit and peak: $(jq -r .error.message "$work/job.json")"
+
+echo "   job $big: $(jq -r .error.message "$work/job.json")"
+
+step "which look-up the daemon used"
+grep -q "Slurm accounting is disabled; ended jobs are looked up with scontrol" "$work/daemon1.log" ||
+  fail "the daemon did not fall back to scontrol"
+echo "slurm faults: all checks passed, ended jobs read through scontrol (no slurmdbd) ($SECONDS s)"
