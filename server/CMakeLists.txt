@@ -112,6 +112,7 @@ add_library(needlerl_server
   slurm_accounting.cc
   slurm_executor.cc
   slurm_lookup.cc
+  slurm_submit.cc
   spec.cc
   store.cc
   store_lifecycle.cc

@@ -34,6 +34,7 @@ struct ServeOptions {
   std::string slurm_time, slurm_mem, slurm_account, slurm_qos;
   int slurm_signal_lead_s = 90;   // --signal=B:USR1@<lead>; 0: none
   int slurm_max_in_flight = 256;  // Slurm jobs pending or running at once
+  int slurm_array_parallel = 0;   // a job array's tasks running at once (%M); 0: no limit
   // Origins (scheme://host[:port], or *) whose pages may change state besides the daemon's own.
   std::vector<std::string> allow_origin;
   // Host names the daemon answers to besides IP addresses and localhost (DNS-rebinding defence).

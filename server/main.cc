@@ -92,6 +92,12 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(0, 65535))
       ->capture_default_str();
   serve_cmd
+      ->add_option("--slurm-array-parallel", serve.slurm_array_parallel,
+                   "tasks of an ablation's job array running at once (--array=0-N%M); "
+                   "0: no limit")
+      ->check(CLI::Range(0, 100000))
+      ->capture_default_str();
+  serve_cmd
       ->add_option("--slurm-max-in-flight", serve.slurm_max_in_flight,
                    "Slurm jobs pending or running at once")
       ->check(CLI::Range(1, 100000))

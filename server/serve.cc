@@ -181,6 +181,7 @@ std::optional<SlurmOptions> MakeSlurmOptions(const ServeOptions& options, const 
   slurm.qos = options.slurm_qos;
   slurm.signal_lead_s = options.slurm_signal_lead_s;
   slurm.max_submitted = options.slurm_max_in_flight;
+  slurm.array_parallel = options.slurm_array_parallel;
   // Jobs waiting in Slurm's queue hold their lease through the passes: a few passes' worth.
   slurm.pending_lease_s = std::max(slurm.pending_lease_s, 4.0 * slurm.poll.count() / 1000.0);
   return slurm;

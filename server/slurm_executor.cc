@@ -85,6 +85,34 @@ std::optional<SlurmTag> ParseSlurmTag(const std::string& text) {
   return tag;
 }
 
+std::optional<SlurmTag> SlurmTagOf(const SlurmJob& sj) {
+  if (auto tag = ParseSlurmTag(sj.comment)) return tag;
+  if (auto tag = ParseSlurmTag(sj.name)) return tag;
+  // An array task: "needlerl daemon=<id> array=<job>:<attempt>,..." and its index in "<id>_<i>".
+  std::istringstream in(sj.comment);
+  std::string word, d, list;
+  in >> word >> d >> list;
+  const size_t underscore = sj.slurm_id.find('_');
+  if (word != "needlerl" || d.rfind("daemon=", 0) != 0 || list.rfind("array=", 0) != 0 ||
+      underscore == std::string::npos)
+    return std::nullopt;
+  const std::string index_text = sj.slurm_id.substr(underscore + 1);
+  if (index_text.empty() || index_text.size() > 6 ||
+      index_text.find_first_not_of("0123456789") != std::string::npos)
+    return std::nullopt;
+  std::istringstream tasks(list.substr(6));
+  std::string task;
+  for (int i = std::stoi(index_text); std::getline(tasks, task, ',');) {
+    if (i-- > 0) continue;
+    size_t colon = task.find(':');
+    auto job = Number(task.substr(0, colon == std::string::npos ? 0 : colon));
+    auto attempt = colon == std::string::npos ? std::nullopt : Number(task.substr(colon + 1));
+    if (!job || !attempt || *attempt > 1000000 || !ValidDaemonId(d.substr(7))) return std::nullopt;
+    return SlurmTag{d.substr(7), *job, static_cast<int>(*attempt)};
+  }
+  return std::nullopt;
+}
+
 std::vector<SlurmJob> ParseSqueue(const std::string& out) {
   std::vector<SlurmJob> jobs;
   std::istringstream in(out);
@@ -113,17 +141,24 @@ bool SlurmStateAlive(const std::string& state) {
 
 std::string RenderBatchScript(const std::string& script, const SlurmOptions& options,
                               const SlurmTag& tag) {
+  return RenderBatchScript(
+      script, options,
+      {std::to_string(tag.job_id), std::to_string(tag.attempt), SlurmJobName(tag)});
+}
+
+std::string RenderBatchScript(const std::string& script, const SlurmOptions& options,
+                              const BatchFields& fields) {
   std::filesystem::path log_dir =
       options.log_dir.empty() ? options.data_dir / "slurm" : options.log_dir;
   const std::map<std::string, std::string> values = {
       {"{{NEEDLERL}}", ShellQuote(options.needlerl_path)},
       {"{{SERVER_URL}}", ShellQuote(options.server_url)},
-      {"{{JOB_ID}}", std::to_string(tag.job_id)},
-      {"{{ATTEMPT}}", std::to_string(tag.attempt)},
+      {"{{JOB_ID}}", fields.job_id},
+      {"{{ATTEMPT}}", fields.attempt},
       {"{{TOKEN_ARGS}}",
        options.token_file.empty() ? "" : " --token-file " + ShellQuote(options.token_file)},
       {"{{LOG_DIR}}", std::filesystem::absolute(log_dir).string()},
-      {"{{JOB_NAME}}", SlurmJobName(tag)}};
+      {"{{JOB_NAME}}", fields.job_name}};
   std::string out;
   for (size_t i = 0; i < script.size();) {
     bool replaced = false;
@@ -226,9 +261,10 @@ bool SlurmExecutor::ReconcileOnce() {
 
 std::optional<std::vector<SlurmJob>> SlurmExecutor::ListSlurmJobs() {
   // The submitting user's jobs only (ours are picked out by tag), including those that ended
-  // within MinJobAge, which are then looked up in sacct or scontrol.
+  // within MinJobAge, which are then looked up in sacct or scontrol; -r: an array's tasks one
+  // by one.
   CommandResult r =
-      run_({options_.squeue, "-h", "-u", user_, "--states=all", "-o", "%i|%j|%T|%k"}, "");
+      run_({options_.squeue, "-h", "-r", "-u", user_, "--states=all", "-o", "%i|%j|%T|%k"}, "");
   if (r.exit_code != 0) {
     log::Warn("squeue failed; reconciliation waits for the next pass",
               {{"exit", r.exit_code}, {"stderr", r.err.substr(0, 500)}});
@@ -247,8 +283,7 @@ void SlurmExecutor::Reconcile(const std::vector<SlurmJob>& listed) {
   using Key = std::pair<int64_t, int>;
   std::map<Key, const SlurmJob*> ours;
   for (const SlurmJob& sj : listed) {
-    auto tag = ParseSlurmTag(sj.comment);
-    if (!tag) tag = ParseSlurmTag(sj.name);
+    auto tag = SlurmTagOf(sj);
     if (!tag || tag->daemon_id != options_.daemon_id) continue;
     Key key{tag->job_id, tag->attempt};
     auto it = ours.find(key);
@@ -324,50 +359,6 @@ void SlurmExecutor::Reconcile(const std::vector<SlurmJob>& listed) {
   if (int lost = store_.RecoverLeases(now); lost > 0) {
     log::Warn("requeued or failed job(s) whose lease ran out", {{"jobs", lost}});
   }
-}
-
-void SlurmExecutor::SubmitRunnable() {
-  if (std::chrono::steady_clock::now() < submit_after_) return;
-  WorkerOptions local;
-  local.data_dir = options_.data_dir;
-  while (!stopping_ && busy_ < options_.max_submitted) {
-    auto claim = store_.ClaimNext(owner_, options_.pending_lease_s);
-    if (!claim) return;
-    LogClaimed(*claim, owner_);
-    if (claim->kind == "ablation") {
-      ExecuteClaim(store_, runner_, local, *claim, stopping_);
-      continue;
-    }
-    if (!Submit(*claim)) return;  // sbatch is failing: the next pass tries again
-    ++busy_;
-  }
-}
-
-bool SlurmExecutor::Submit(const Claim& claim) {
-  const SlurmTag tag{options_.daemon_id, claim.job_id, claim.attempt};
-  std::vector<std::string> argv = SbatchArgs(options_, tag);
-  const std::string& script = options_.batch_template.empty() ? std::string(kDefaultBatchTemplate)
-                                                              : options_.batch_template;
-  CommandResult r = run_(argv, RenderBatchScript(script, options_, tag));
-  std::string slurm_id = r.out.substr(0, r.out.find_first_of(";\n"));
-  if (r.exit_code != 0 || !Number(slurm_id)) {
-    std::string err = r.err.substr(0, 500);
-    while (!err.empty() && (err.back() == '\n' || err.back() == ' ')) err.pop_back();
-    log::Warn("sbatch failed", {{"id", claim.job_id}, {"exit", r.exit_code}, {"stderr", err}});
-    AbandonJob(store_, claim, "sbatch failed (exit " + std::to_string(r.exit_code) + "): " + err);
-    auto pause = options_.sbatch_backoff * (int64_t{1} << std::min(sbatch_failures_++, 6));
-    submit_after_ = std::chrono::steady_clock::now() +
-                    std::min<std::chrono::milliseconds>(pause, std::chrono::minutes(5));
-    return false;
-  }
-  sbatch_failures_ = 0;
-  store_.RecordSlurmRun({claim.job_id, slurm_id, claim.attempt, "PENDING"});
-  run_states_[slurm_id] = "PENDING";
-  store_.AddEvent(claim.job_id, "info",
-                  "submitted to Slurm as job " + slurm_id + " (" + SlurmJobName(tag) + ")");
-  log::Info("job sent to Slurm",
-            {{"id", claim.job_id}, {"attempt", claim.attempt}, {"slurm_job", slurm_id}});
-  return true;
 }
 
 void SlurmExecutor::Scancel(const std::string& slurm_id) {

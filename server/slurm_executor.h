@@ -20,7 +20,10 @@
 //   - a job whose cancellation was requested is scancelled and recorded as cancelled;
 //   - a tagged Slurm job that no running attempt owns is scancelled: at once for a cancelled or
 //     deleted job, after stale_grace for an older attempt of a requeued one.
-// Ablation parents only summarise their children, so they run in the daemon.
+// The children of one ablation that become runnable together (its runs, once its prior has
+// succeeded) go in as one job array, `--array=0-<N-1>[%<array_parallel>]`, each task tagged by
+// its index in the array's comment. Ablation parents only summarise their children, so they run
+// in the daemon.
 //
 // Thread safety: Start/Wake/Stop and the accessors may be called from any thread; the passes
 // run on one thread of the executor's own (or on the caller's, with ReconcileOnce, in tests).
@@ -81,6 +84,7 @@ struct SlurmOptions {
   // bounds how late a lost Slurm job is noticed. Must be well under pending_lease_s.
   std::chrono::milliseconds poll{30000};
   int max_submitted = 256;  // Slurm jobs in flight at once (--slurm-max-in-flight)
+  int array_parallel = 0;   // a job array's tasks running at once (%M); 0: no limit
   // After a failed sbatch, submissions pause for this long, doubled per further failure (at most
   // five minutes), so that a short controller outage does not use up every queued job's attempts.
   std::chrono::milliseconds sbatch_backoff{5000};
@@ -93,6 +97,7 @@ struct SlurmTag {
   std::string daemon_id;
   int64_t job_id = 0;
   int attempt = 0;
+  bool operator==(const SlurmTag&) const = default;
 };
 std::string SlurmJobName(const SlurmTag& tag);
 std::string SlurmComment(const SlurmTag& tag);
@@ -107,10 +112,22 @@ std::vector<SlurmJob> ParseSqueue(const std::string& out);
 // Slurm states in which the job may still run (pending, running, configuring, suspended, ...).
 bool SlurmStateAlive(const std::string& state);
 
+// The tag of one squeue line: from its comment or name, or for a task of a job array (Slurm id
+// "<array id>_<index>") the index-th entry of its comment "needlerl daemon=<id>
+// array=<job>:<attempt>,...". Nothing if it is not one of needlerl's.
+std::optional<SlurmTag> SlurmTagOf(const SlurmJob& job);
+
 // Fills {{NEEDLERL}}, {{SERVER_URL}}, {{JOB_ID}}, {{ATTEMPT}}, {{TOKEN_ARGS}}, {{LOG_DIR}},
 // {{JOB_NAME}} in `script` (command-line values are shell-quoted).
 std::string RenderBatchScript(const std::string& script, const SlurmOptions& options,
                               const SlurmTag& tag);
+// The same with the job-specific fields given as shell text: a job array's script picks its
+// job and attempt by $SLURM_ARRAY_TASK_ID.
+struct BatchFields {
+  std::string job_id, attempt, job_name;
+};
+std::string RenderBatchScript(const std::string& script, const SlurmOptions& options,
+                              const BatchFields& fields);
 extern const char* const kDefaultBatchTemplate;
 // sbatch's command line for one submission (the script goes to its stdin).
 std::vector<std::string> SbatchArgs(const SlurmOptions& options, const SlurmTag& tag);
@@ -153,7 +170,9 @@ class SlurmExecutor : public Executor {
   void RecordRun(const SlurmTag& tag, const SlurmJob& sj);
   void Reconcile(const std::vector<SlurmJob>& listed);
   void SubmitRunnable();
-  bool Submit(const Claim& claim);
+  // One sbatch for the claims: a single job, or a job array of siblings that became ready
+  // together. False when sbatch failed (each claim then uses up its attempt).
+  bool Submit(const std::vector<Claim>& claims);
   void Scancel(const std::string& slurm_id);
 
   Store& store_;

@@ -26,8 +26,7 @@ std::string Tail(const std::filesystem::path& path) {
 }
 
 bool IsOurs(const SlurmJob& sj, const std::string& daemon_id, SlurmTag* tag) {
-  auto t = ParseSlurmTag(sj.comment);
-  if (!t) t = ParseSlurmTag(sj.name);
+  auto t = SlurmTagOf(sj);
   if (!t || t->daemon_id != daemon_id) return false;
   *tag = *t;
   return true;

@@ -171,6 +171,8 @@ class Store {
                      const std::string& path, int64_t bytes, const std::string& sha256);
   bool AddRecording(const Claim& claim, const std::string& data);
   // Ends the attempt. Success releases waiting dependents; failure or cancellation cancels them.
+  // kRequeued gives the attempt back (not counted); `message` then says why (default: a
+  // shutdown).
   bool Finish(const Claim& claim, Ending ending, const nlohmann::json& result = nullptr,
               const std::string& reason = "", const std::string& message = "");
 

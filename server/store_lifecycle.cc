@@ -73,7 +73,8 @@ bool Store::Finish(const Claim& c, Ending ending, const nlohmann::json& result,
            "UPDATE jobs SET state = 'queued', attempts = max(attempts - 1, 0), lease_owner = NULL,"
            " lease_expires = NULL, updated_at = ? WHERE id = ?");
     s.Bind(1, now).Bind(2, c.job_id).Run();
-    InsertEvent(*db, c.job_id, "info", "stopped by shutdown; requeued");
+    InsertEvent(*db, c.job_id, "info",
+                (message.empty() ? "stopped by shutdown" : message) + std::string("; requeued"));
     tx.Commit();
     return true;
   }

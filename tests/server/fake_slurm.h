@@ -36,8 +36,13 @@ class FakeSlurm {
       Submission s{argv, input, Flag(argv, "--job-name="), Flag(argv, "--comment="),
                    std::to_string(next_id++)};
       submissions.push_back(s);
-      order.push_back(s.id);
-      jobs[s.id] = {s.id, s.name, "PENDING", s.comment};
+      // A job array --array=0-N[%M] lists as tasks <id>_0 ... <id>_N (squeue -r).
+      const std::string array = Flag(argv, "--array=0-");
+      for (int i = 0; i <= (array.empty() ? 0 : std::stoi(array)); ++i) {
+        const std::string id = array.empty() ? s.id : s.id + "_" + std::to_string(i);
+        order.push_back(id);
+        jobs[id] = {id, s.name, "PENDING", s.comment};
+      }
       return {0, s.id + "\n", ""};
     }
     if (argv[0] == "fake-squeue") {

@@ -112,9 +112,9 @@ TEST_F(SlurmExecutorTest, SbatchGetsNoRequeueTheSignalLeadAndTheResourceOptions)
   // squeue lists the submitting user's jobs only.
   const auto& squeue = slurm_.calls.at(0);
   ASSERT_EQ(squeue.at(0), "fake-squeue");
-  EXPECT_EQ(squeue.at(1), "-h");
-  EXPECT_EQ(squeue.at(2), "-u");
-  EXPECT_EQ(squeue.at(3), "alice");
+  auto u = std::find(squeue.begin(), squeue.end(), "-u");
+  ASSERT_NE(u, squeue.end());
+  EXPECT_EQ(*(u + 1), "alice");
 }
 
 TEST_F(SlurmExecutorTest, AStepThatExitedRequeueMeIsResubmittedWithoutUsingAnAttempt) {

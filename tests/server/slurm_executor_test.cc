@@ -272,6 +272,51 @@ TEST_F(SlurmExecutorTest, ARestartedDaemonAdoptsItsSlurmJobsAndLeavesOthersAlone
   EXPECT_TRUE(slurm_.cancelled.empty());
 }
 
+TEST_F(SlurmExecutorTest, AnAblationsRunsReadyTogetherGoInAsOneJobArray) {
+  NewJob root;
+  root.kind = "ablation";
+  root.name = "study";
+  root.spec = {{"kind", "ablation"}};
+  std::vector<NewJob> children(3);
+  for (int i = 0; i < 3; ++i) {
+    children[i].kind = "target";
+    children[i].name = "c" + std::to_string(i);
+    children[i].spec = {{"kind", "target"}, {"variant", "ours"}, {"seed", i}};
+  }
+  int64_t study = store_->Submit(root, children).id;
+  const std::vector<int64_t> ids = Get(study).children;
+  ASSERT_EQ(ids.size(), 3u);
+  SubmitPrior();  // a job of its own, submitted alone
+  ASSERT_TRUE(executor_->ReconcileOnce());
+  ASSERT_EQ(slurm_.submissions.size(), 2u);
+  const FakeSlurm::Submission array = slurm_.submissions[1];  // a copy: more come
+  EXPECT_EQ(FakeSlurm::Flag(array.argv, "--array="), "0-2");
+  std::string list;
+  for (int64_t id : ids) list += (list.empty() ? "" : ",") + std::to_string(id) + ":1";
+  EXPECT_EQ(array.comment, "needlerl daemon=d0a1 array=" + list);
+  // Each task runs its own job: the script picks it by $SLURM_ARRAY_TASK_ID.
+  EXPECT_NE(array.script.find("--job $(set -- " + std::to_string(ids[0]) + " " +
+                              std::to_string(ids[1]) + " " + std::to_string(ids[2]) +
+                              "; shift \"$SLURM_ARRAY_TASK_ID\"; echo \"$1\")"),
+            std::string::npos)
+      << array.script;
+  EXPECT_TRUE(HasEvent(ids[1], "submitted to Slurm as job 101_1 (in an array of 3"));
+  EXPECT_EQ(store_->SlurmRuns(ids[2]).at(0).slurm_id, "101_2");
+  // The tasks are reconciled one by one, by their index in the array's tag.
+  slurm_.SetState("101_0", "RUNNING");
+  slurm_.Vanish("101_1");
+  ASSERT_TRUE(executor_->ReconcileOnce());
+  EXPECT_EQ(Get(ids[0]).attempts, 1);
+  EXPECT_TRUE(HasEvent(ids[1], "vanished"));
+  EXPECT_EQ(Get(ids[1]).attempts, 2);
+  EXPECT_EQ(Get(ids[2]).attempts, 1);
+  EXPECT_EQ(slurm_.submissions.size(), 3u);  // the lost one alone
+  EXPECT_EQ(FakeSlurm::Flag(slurm_.submissions[2].argv, "--array="), "");
+  EXPECT_EQ(*SlurmTagOf({"101_2", "x", "RUNNING", array.comment}), (SlurmTag{"d0a1", ids[2], 1}));
+  EXPECT_FALSE(SlurmTagOf({"101_3", "x", "RUNNING", array.comment}));
+  EXPECT_FALSE(SlurmTagOf({"101_[0-2]", "x", "PENDING", array.comment}));
+}
+
 TEST(RunCommand, FeedsStdinAndCapturesBothStreams) {
   CommandResult r = RunCommand({"sh", "-c", "cat; echo oops >&2; exit 3"}, "hello\n");
   EXPECT_EQ(r.exit_code, 3);

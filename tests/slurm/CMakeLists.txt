@@ -5,5 +5,5 @@ set_tests_properties(slurm.executor PROPERTIES LABELS slurm TIMEOUT 300 SKIP_RET
   RESOURCE_LOCK slurm)
 # Preemption, a time limit and out of memory on the same kind of cluster (slurm_faults.sh).
 add_test(NAME slurm.faults COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/slurm_faults.sh $<TARGET_FILE:needlerl>)
-set_tests_properties(slurm.faults PROPERTIES LABELS slurm TIMEOUT 600 SKIP_RETURN_CODE 77
+set_tests_properties(slurm.faults PROPERTIES LABELS slurm TIMEOUT 300 SKIP_RETURN_CODE 77
   RESOURCE_LOCK slurm)

@@ -3,7 +3,8 @@
 # through the set-up script when it is missing, starts the cluster (slurm_cluster.sh) and the
 # daemon with --executor slurm on a free port with a fresh data directory, then checks:
 #   1. a 2-variant x 2-seed smoke ablation (targets) with its own prior runs as Slurm jobs
-#      (jobcomp log), their metrics and checkpoints reach the daemon, and its report is complete;
+#      (jobcomp log, result.slurm), the four runs as one job array once the prior succeeded,
+#      their metrics and checkpoints reach the daemon, and its report is complete;
 #   2. cancelling a running job scancels its Slurm job;
 #   3. a batch step killed with SIGKILL has its job requeued, resumed and completed.
 # Every daemon and Slurm process it starts, it stops by pid. Exits 77 (skip) only when Slurm
@@ -80,7 +81,13 @@ job() { api GET "/api/v1/jobs/$1"; }
 submit() { api POST /api/v1/jobs -H 'Content-Type: application/json' -d "$1" | jq -r .id; }
 # The Slurm job id squeue lists for a needlerl job and attempt, or nothing.
 slurm_id() { squeue -h --states=all -o '%i %j' | awk -v n="needlerl-$daemon_id-j$1-a$2" '$2 == n {print $1}' | tail -1; }
-ran_in_slurm() { grep -q "Name=needlerl-$daemon_id-j$1-a" "$jobcomp" 2>/dev/null; }
+# A job ran in Slurm: its result lists a Slurm job that completed (recorded by the daemon's next
+# pass after the step exits), and Slurm's job completion log has a job of its name (alone, or
+# the job array it was a task of).
+ran_in_slurm() {
+  wait_for "$1" '.result.slurm | length >= 1 and .[-1].state == "COMPLETED"' 30
+  grep -q "Name=needlerl-$daemon_id-\(j$1-a\|array-j\)" "$jobcomp" 2>/dev/null
+}
 
 step "2-variant x 2-seed smoke ablation with its own prior"
 small='"config": {"total_steps": 3000, "preload_steps": 500, "eval_every": 1000, "checkpoint_every": 1000, "eval_episodes": 5}'
@@ -101,6 +108,12 @@ for child in $(job "$study" | jq '.children[]'); do
   jq -e '[.checkpoints[] | select(.kind == "final")] | length == 1' "$work/ckpts.json" >/dev/null ||
     fail "job $child's final checkpoint did not reach the daemon: $(cat "$work/ckpts.json")"
 done
+# The four runs became ready together when the prior succeeded: one job array of four tasks.
+job "$study" | jq -r '.children[1:][]' >"$work/runs.txt"
+arrays=$(for child in $(cat "$work/runs.txt"); do job "$child" | jq -r '.result.slurm[0].job_id'; done |
+  sed 's/_[0-9]*$//' | sort -u | wc -l)
+tasks=$(for child in $(cat "$work/runs.txt"); do job "$child" | jq -r '.result.slurm[0].job_id'; done | grep -c '_')
+[ "$arrays" = 1 ] && [ "$tasks" = 4 ] || fail "the study's runs were not one job array: $arrays array(s), $tasks task(s)"
 api GET "/api/v1/jobs/$prior/metrics?names=eval/success_rate" |
   jq -e '.series["eval/success_rate"] | length >= 3' >/dev/null || fail "prior's metrics did not reach the daemon"
 api GET "/api/v1/jobs/$prior/checkpoints" >"$work/ckpts.json"
