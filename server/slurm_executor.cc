@@ -277,15 +277,37 @@ std::optional<std::vector<SlurmJob>> SlurmExecutor::ListSlurmJobs() {
 
 namespace needlerl::server {
 
+void SlurmExecutor::ScancelUnowned(const std::map<SlurmKey, const SlurmJob*>& ours,
+                                   const std::set<SlurmKey>& claimed) {
+  // Live Slurm jobs that no running attempt owns: a job cancelled or deleted meanwhile
+  // (scancelled at once), or an older attempt of a requeued job. The latter is given
+  // stale_grace to end by itself: a step that has just reported "stopped" is exiting with the
+  // status Slurm should record, and one whose claim was lost stops at its next heartbeat.
+  const auto steady_now = std::chrono::steady_clock::now();
+  std::map<std::string, std::chrono::steady_clock::time_point> stale;
+  for (const auto& [key, sj] : ours) {
+    if (!SlurmStateAlive(sj->state) || claimed.count(key)) continue;
+    auto job = store_.Get(key.first);
+    if (!job || job->state == "cancelled") {
+      Scancel(sj->slurm_id);
+    } else if (job->state == "queued" || job->state == "waiting" ||
+               (job->state == "running" && job->attempts != key.second)) {
+      auto since = stale_since_.find(sj->slurm_id);
+      stale[sj->slurm_id] = since == stale_since_.end() ? steady_now : since->second;
+      if (steady_now - stale[sj->slurm_id] >= options_.stale_grace) Scancel(sj->slurm_id);
+    }
+  }
+  stale_since_ = std::move(stale);
+}
+
 void SlurmExecutor::Reconcile(const std::vector<SlurmJob>& listed) {
   const std::map<std::string, SlurmFinal> ended = LookUpEnded(listed);
   // This daemon's Slurm jobs by (job id, attempt); of two with one tag, a live one wins.
-  using Key = std::pair<int64_t, int>;
-  std::map<Key, const SlurmJob*> ours;
+  std::map<SlurmKey, const SlurmJob*> ours;
   for (const SlurmJob& sj : listed) {
     auto tag = SlurmTagOf(sj);
     if (!tag || tag->daemon_id != options_.daemon_id) continue;
-    Key key{tag->job_id, tag->attempt};
+    SlurmKey key{tag->job_id, tag->attempt};
     auto it = ours.find(key);
     if (it == ours.end() || (!SlurmStateAlive(it->second->state) && SlurmStateAlive(sj.state)))
       ours[key] = &sj;
@@ -293,7 +315,7 @@ void SlurmExecutor::Reconcile(const std::vector<SlurmJob>& listed) {
   JobFilter filter;
   filter.state = "running";
   filter.limit = 1000000;
-  std::set<Key> claimed;
+  std::set<SlurmKey> claimed;
   const double now = NowSeconds();
   int busy = 0;
   for (const Job& job : store_.List(filter)) {
@@ -304,7 +326,7 @@ void SlurmExecutor::Reconcile(const std::vector<SlurmJob>& listed) {
       AbandonJob(store_, claim, "the daemon stopped while summarising the study");
       continue;
     }
-    const Key key{job.id, job.attempts};
+    const SlurmKey key{job.id, job.attempts};
     claimed.insert(key);
     auto it = ours.find(key);
     const SlurmJob* sj = it == ours.end() ? nullptr : it->second;
@@ -335,25 +357,7 @@ void SlurmExecutor::Reconcile(const std::vector<SlurmJob>& listed) {
     }
     ++busy;
   }
-  // Live Slurm jobs that no running attempt owns: a job cancelled or deleted meanwhile
-  // (scancelled at once), or an older attempt of a requeued job. The latter is given
-  // stale_grace to end by itself: a step that has just reported "stopped" is exiting with the
-  // status Slurm should record, and one whose claim was lost stops at its next heartbeat.
-  const auto steady_now = std::chrono::steady_clock::now();
-  std::map<std::string, std::chrono::steady_clock::time_point> stale;
-  for (const auto& [key, sj] : ours) {
-    if (!SlurmStateAlive(sj->state) || claimed.count(key)) continue;
-    auto job = store_.Get(key.first);
-    if (!job || job->state == "cancelled") {
-      Scancel(sj->slurm_id);
-    } else if (job->state == "queued" || job->state == "waiting" ||
-               (job->state == "running" && job->attempts != key.second)) {
-      auto since = stale_since_.find(sj->slurm_id);
-      stale[sj->slurm_id] = since == stale_since_.end() ? steady_now : since->second;
-      if (steady_now - stale[sj->slurm_id] >= options_.stale_grace) Scancel(sj->slurm_id);
-    }
-  }
-  stale_since_ = std::move(stale);
+  ScancelUnowned(ours, claimed);
   busy_ = busy;
   // Leases of other owners that ran out (a local worker of an earlier daemon, for one).
   if (int lost = store_.RecoverLeases(now); lost > 0) {

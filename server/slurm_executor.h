@@ -39,6 +39,7 @@
 #include <map>
 #include <mutex>
 #include <optional>
+#include <set>
 #include <string>
 #include <thread>
 #include <vector>
@@ -168,6 +169,11 @@ class SlurmExecutor : public Executor {
   // Ends the attempt of `claim` whose Slurm job `sj` ended without the step reporting.
   void EndUnreported(const Claim& claim, const SlurmJob& sj, const SlurmFinal* final);
   void RecordRun(const SlurmTag& tag, const SlurmJob& sj);
+  // This daemon's Slurm jobs by (job id, attempt).
+  using SlurmKey = std::pair<int64_t, int>;
+  // Scancels the live ones of `ours` that no attempt in `claimed` (running, ours) owns.
+  void ScancelUnowned(const std::map<SlurmKey, const SlurmJob*>& ours,
+                      const std::set<SlurmKey>& claimed);
   void Reconcile(const std::vector<SlurmJob>& listed);
   void SubmitRunnable();
   // One sbatch for the claims: a single job, or a job array of siblings that became ready
