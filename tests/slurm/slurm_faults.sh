@@ -6,10 +6,10 @@
 #      (PreemptMode=CANCEL with a grace time; Slurm sends the step its --signal, USR1). The step
 #      checkpoints and exits 75; the daemon resubmits it without using an attempt, and it resumes
 #      to a curve identical to an uninterrupted run of the same spec and seed.
-#   2. time limit: a step of a daemon with --slurm-time 1 outlives its minute (it is held with
-#      SIGSTOP, which costs no CPU, until Slurm has sent the --signal lead's USR1); requeued the
-#      same way, with the same curve.
-#   3. memory: a daemon with --slurm-mem 16M; the step is killed by Slurm's OverMemoryKill and
+#   2. time limit: a step of a daemon with --slurm-time 1 and --slurm-signal-lead 20 outlives
+#      its limit (it is held with SIGSTOP, which costs no CPU, until Slurm has sent the lead's
+#      USR1); requeued the same way, with the same curve.
+#   3. memory: a daemon with --slurm-mem 8M; the step is killed by Slurm's OverMemoryKill and
 #      the job fails as out_of_memory with its peak RSS.
 # Slurm's accounting is disabled on this cluster (no slurmdbd): the daemon finds sacct says so
 # and reads ended jobs from `scontrol show job` and the steps' output; the test checks it did.
@@ -97,7 +97,9 @@ curve() {
 }
 # hold_until_signalled PID SIGNAL_NUMBER SECONDS: stops the process (no CPU, no heartbeats)
 # until SIGNAL is pending for it, then continues it; returns early when Slurm continued it
-# itself (a preemption sends SIGCONT with its signal) or it ended. Fails after SECONDS.
+# itself (a preemption sends SIGCONT with its signal) or it ended. After SECONDS (under the
+# 60 s lease) it continues it anyway: the signal may have come just before the stop, and what
+# the step did is checked afterwards, not here.
 hold_until_signalled() {
   local p=$1 bit=$(( 1 << ($2 - 1) )) limit=$3 start=$SECONDS status mask
   kill -STOP "$p"
@@ -107,20 +109,28 @@ hold_until_signalled() {
     for mask in $(awk '/^(ShdPnd|SigPnd):/ {print $2}' <<<"$status"); do
       if (( 16#$mask & bit )); then kill -CONT "$p"; return 0; fi
     done
-    if [ $((SECONDS - start)) -ge "$limit" ]; then kill -CONT "$p"; fail "signal $2 not sent to $p in ${limit}s"; fi
+    if [ $((SECONDS - start)) -ge "$limit" ]; then
+      echo "   signal $2 not pending for $p after ${limit}s; continuing it"
+      kill -CONT "$p"
+      return 0
+    fi
     sleep 0.2
   done
 }
-# The step process of job $1 once it runs and has uploaded a checkpoint.
+# The step process of job $1 once it runs (and, with "checkpointed", has uploaded a checkpoint).
 running_step() {
-  local id=$1 start=$SECONDS p
-  wait_for "$id" '.state == "running"' 120
-  until [ "$(api GET "/api/v1/jobs/$id/checkpoints" | jq '.checkpoints | length')" -ge 1 ]; do
-    [ $((SECONDS - start)) -lt 120 ] || fail "job $id made no checkpoint"
-    sleep 0.1
+  local id=$1 start=$SECONDS p=""
+  if [ "${2:-}" = checkpointed ]; then
+    wait_for "$id" '.state == "running"' 120
+    until [ "$(api GET "/api/v1/jobs/$id/checkpoints" | jq '.checkpoints | length')" -ge 1 ]; do
+      [ $((SECONDS - start)) -lt 120 ] || fail "job $id made no checkpoint"
+      sleep 0.1
+    done
+  fi
+  until [ -n "$p" ]; do
+    [ $((SECONDS - start)) -lt 120 ] || fail "no batch step process for job $id"
+    p=$(step_pids "$id" | head -1)
   done
-  p=$(step_pids "$id" | head -1)
-  [ -n "$p" ] || fail "no batch step process for job $id"
   echo "$p"
 }
 # check_requeued ID REFERENCE: succeeded after one interruption, no attempt used, resumed from a
@@ -162,7 +172,7 @@ job "$ref" | jq -e '.interrupted == 0 and .attempts == 1 and (.result.slurm | le
 
 step "1. preemption by a job in a higher-priority partition"
 pre=$(submit "$spec")
-victim=$(running_step "$pre")
+victim=$(running_step "$pre" checkpointed)
 urgent=$(sbatch --parsable -p urgent -n "$(nproc)" -o /dev/null --wrap "sleep 2")
 hold_until_signalled "$victim" 10 60
 check_requeued "$pre" "$ref"
@@ -171,22 +181,24 @@ scontrol show job -o "$urgent" | grep -q "JobState=COMPLETED" || fail "the preem
 step "2. a time limit: --slurm-time 1 with a 20 s signal lead"
 daemon 2 --slurm-signal-lead 20 --slurm-time 1
 timed=$(submit "$spec")
+# Held from its start: Slurm checks limits every 30 s or so and may signal up to a minute early,
+# so with a 1 minute limit the signal comes at its first check.
 victim=$(running_step "$timed")
-hold_until_signalled "$victim" 10 90
+hold_until_signalled "$victim" 10 50
 check_requeued "$timed" "$ref"
 scontrol show job -o "$(job "$timed" | jq -r '.result.slurm[0].job_id')" | grep -q "TimeLimit=00:01:00" ||
   fail "the first Slurm job of job $timed did not have the 1 minute limit"
 
 step "3. over --slurm-mem: out_of_memory"
-daemon 3 --slurm-mem 16M
+daemon 3 --slurm-mem 8M
 big=$(submit "$spec")
 wait_for "$big" '.state == "failed"' 120
 job "$big" >"$work/job.json"
 jq -e '.error.reason == "out_of_memory" and .attempts == 1 and
        (.result.slurm | length) == 1 and .result.slurm[0].state == "OUT_OF_MEMORY" and
-       .result.slurm[0].max_rss_bytes > 16 * 1048576 and .result.max_rss_bytes > 16 * 1048576' \
+       .result.slurm[0].max_rss_bytes > 8 * 1048576 and .result.max_rss_bytes > 8 * 1048576' \
   "$work/job.json" >/dev/null || fail "job $big: $(jq -c '{state, error, result}' "$work/job.json")"
-jq -r .error.message "$work/job.json" | grep -q "exceeded its memory limit (--mem 16M); peak RSS" ||
+jq -r .error.message "$work/job.json" | grep -q "exceeded its memory limit (--mem 8M); peak RSS" ||
   fail "job $big: the message lacks the limit and peak: $(jq -r .error.message "$work/job.json")"
 
 echo "   job $big: $(jq -r .error.message "$work/job.json")"
