@@ -11,8 +11,9 @@
 namespace needlerl::server {
 namespace {
 
-// Captured from `sacct --parsable2 --noheader -o JobID,JobName,State,ExitCode,NodeList,Elapsed,
-// MaxRSS` on a cluster with slurmdbd (22.05): the allocation's line has no MaxRSS, its steps do.
+// `sacct --parsable2 --noheader -o JobID,JobName,State,ExitCode,NodeList,Elapsed,MaxRSS` as
+// Slurm 22.05 prints it (written from its documented format: the test cluster has no slurmdbd):
+// the allocation's line has no MaxRSS, its steps' lines do.
 constexpr const char* kSacct =
     "100|needlerl-d0a1-j1-a1|OUT_OF_MEMORY|0:125|node7|00:01:02|\n"
     "100.batch|batch|OUT_OF_MEMORY|0:125|node7|00:01:02|1048576K\n"
