@@ -1,5 +1,8 @@
 #include "server/slurm_executor.h"
 
+#include <pwd.h>
+#include <unistd.h>
+
 #include <map>
 #include <set>
 #include <sstream>
@@ -82,6 +85,34 @@ std::optional<SlurmTag> ParseSlurmTag(const std::string& text) {
   return tag;
 }
 
+std::optional<SlurmTag> SlurmTagOf(const SlurmJob& sj) {
+  if (auto tag = ParseSlurmTag(sj.comment)) return tag;
+  if (auto tag = ParseSlurmTag(sj.name)) return tag;
+  // An array task: "needlerl daemon=<id> array=<job>:<attempt>,..." and its index in "<id>_<i>".
+  std::istringstream in(sj.comment);
+  std::string word, d, list;
+  in >> word >> d >> list;
+  const size_t underscore = sj.slurm_id.find('_');
+  if (word != "needlerl" || d.rfind("daemon=", 0) != 0 || list.rfind("array=", 0) != 0 ||
+      underscore == std::string::npos)
+    return std::nullopt;
+  const std::string index_text = sj.slurm_id.substr(underscore + 1);
+  if (index_text.empty() || index_text.size() > 6 ||
+      index_text.find_first_not_of("0123456789") != std::string::npos)
+    return std::nullopt;
+  std::istringstream tasks(list.substr(6));
+  std::string task;
+  for (int i = std::stoi(index_text); std::getline(tasks, task, ',');) {
+    if (i-- > 0) continue;
+    size_t colon = task.find(':');
+    auto job = Number(task.substr(0, colon == std::string::npos ? 0 : colon));
+    auto attempt = colon == std::string::npos ? std::nullopt : Number(task.substr(colon + 1));
+    if (!job || !attempt || *attempt > 1000000 || !ValidDaemonId(d.substr(7))) return std::nullopt;
+    return SlurmTag{d.substr(7), *job, static_cast<int>(*attempt)};
+  }
+  return std::nullopt;
+}
+
 std::vector<SlurmJob> ParseSqueue(const std::string& out) {
   std::vector<SlurmJob> jobs;
   std::istringstream in(out);
@@ -110,17 +141,24 @@ bool SlurmStateAlive(const std::string& state) {
 
 std::string RenderBatchScript(const std::string& script, const SlurmOptions& options,
                               const SlurmTag& tag) {
+  return RenderBatchScript(
+      script, options,
+      {std::to_string(tag.job_id), std::to_string(tag.attempt), SlurmJobName(tag)});
+}
+
+std::string RenderBatchScript(const std::string& script, const SlurmOptions& options,
+                              const BatchFields& fields) {
   std::filesystem::path log_dir =
       options.log_dir.empty() ? options.data_dir / "slurm" : options.log_dir;
   const std::map<std::string, std::string> values = {
       {"{{NEEDLERL}}", ShellQuote(options.needlerl_path)},
       {"{{SERVER_URL}}", ShellQuote(options.server_url)},
-      {"{{JOB_ID}}", std::to_string(tag.job_id)},
-      {"{{ATTEMPT}}", std::to_string(tag.attempt)},
+      {"{{JOB_ID}}", fields.job_id},
+      {"{{ATTEMPT}}", fields.attempt},
       {"{{TOKEN_ARGS}}",
        options.token_file.empty() ? "" : " --token-file " + ShellQuote(options.token_file)},
       {"{{LOG_DIR}}", std::filesystem::absolute(log_dir).string()},
-      {"{{JOB_NAME}}", SlurmJobName(tag)}};
+      {"{{JOB_NAME}}", fields.job_name}};
   std::string out;
   for (size_t i = 0; i < script.size();) {
     bool replaced = false;
@@ -139,13 +177,39 @@ std::string RenderBatchScript(const std::string& script, const SlurmOptions& opt
   return out;
 }
 
+std::vector<std::string> SbatchArgs(const SlurmOptions& o, const SlurmTag& tag) {
+  // needlerl requeues (a fresh submission resuming from the last checkpoint, with its own tag),
+  // so Slurm must not: --no-requeue.
+  std::vector<std::string> argv = {o.sbatch,
+                                   "--parsable",
+                                   "--no-requeue",
+                                   "--job-name=" + SlurmJobName(tag),
+                                   "--comment=" + SlurmComment(tag),
+                                   "--cpus-per-task=" + std::to_string(o.cpus_per_job)};
+  if (o.signal_lead_s > 0) argv.push_back("--signal=B:USR1@" + std::to_string(o.signal_lead_s));
+  const std::pair<const char*, const std::string*> optional[] = {{"--partition=", &o.partition},
+                                                                 {"--time=", &o.time_limit},
+                                                                 {"--mem=", &o.mem},
+                                                                 {"--account=", &o.account},
+                                                                 {"--qos=", &o.qos}};
+  for (const auto& [flag, value] : optional)
+    if (!value->empty()) argv.push_back(flag + *value);
+  return argv;
+}
+
+std::string CurrentUser() {
+  if (const passwd* pw = ::getpwuid(::geteuid())) return pw->pw_name;
+  return std::to_string(::geteuid());
+}
+
 SlurmExecutor::SlurmExecutor(Store& store, JobRunner& runner, SlurmOptions options,
                              CommandRunner run)
     : store_(store),
       runner_(runner),
       options_(std::move(options)),
       run_(std::move(run)),
-      owner_("slurm:" + options_.daemon_id) {}
+      owner_("slurm:" + options_.daemon_id),
+      user_(options_.user.empty() ? CurrentUser() : options_.user) {}
 
 SlurmExecutor::~SlurmExecutor() { Stop(); }
 
@@ -196,7 +260,11 @@ bool SlurmExecutor::ReconcileOnce() {
 }
 
 std::optional<std::vector<SlurmJob>> SlurmExecutor::ListSlurmJobs() {
-  CommandResult r = run_({options_.squeue, "-h", "--states=all", "-o", "%i|%j|%T|%k"}, "");
+  // The submitting user's jobs only (ours are picked out by tag), including those that ended
+  // within MinJobAge, which are then looked up in sacct or scontrol; -r: an array's tasks one
+  // by one.
+  CommandResult r =
+      run_({options_.squeue, "-h", "-r", "-u", user_, "--states=all", "-o", "%i|%j|%T|%k"}, "");
   if (r.exit_code != 0) {
     log::Warn("squeue failed; reconciliation waits for the next pass",
               {{"exit", r.exit_code}, {"stderr", r.err.substr(0, 500)}});
@@ -209,15 +277,37 @@ std::optional<std::vector<SlurmJob>> SlurmExecutor::ListSlurmJobs() {
 
 namespace needlerl::server {
 
+void SlurmExecutor::ScancelUnowned(const std::map<SlurmKey, const SlurmJob*>& ours,
+                                   const std::set<SlurmKey>& claimed) {
+  // Live Slurm jobs that no running attempt owns: a job cancelled or deleted meanwhile
+  // (scancelled at once), or an older attempt of a requeued job. The latter is given
+  // stale_grace to end by itself: a step that has just reported "stopped" is exiting with the
+  // status Slurm should record, and one whose claim was lost stops at its next heartbeat.
+  const auto steady_now = std::chrono::steady_clock::now();
+  std::map<std::string, std::chrono::steady_clock::time_point> stale;
+  for (const auto& [key, sj] : ours) {
+    if (!SlurmStateAlive(sj->state) || claimed.count(key)) continue;
+    auto job = store_.Get(key.first);
+    if (!job || job->state == "cancelled") {
+      Scancel(sj->slurm_id);
+    } else if (job->state == "queued" || job->state == "waiting" ||
+               (job->state == "running" && job->attempts != key.second)) {
+      auto since = stale_since_.find(sj->slurm_id);
+      stale[sj->slurm_id] = since == stale_since_.end() ? steady_now : since->second;
+      if (steady_now - stale[sj->slurm_id] >= options_.stale_grace) Scancel(sj->slurm_id);
+    }
+  }
+  stale_since_ = std::move(stale);
+}
+
 void SlurmExecutor::Reconcile(const std::vector<SlurmJob>& listed) {
+  const std::map<std::string, SlurmFinal> ended = LookUpEnded(listed);
   // This daemon's Slurm jobs by (job id, attempt); of two with one tag, a live one wins.
-  using Key = std::pair<int64_t, int>;
-  std::map<Key, const SlurmJob*> ours;
+  std::map<SlurmKey, const SlurmJob*> ours;
   for (const SlurmJob& sj : listed) {
-    auto tag = ParseSlurmTag(sj.comment);
-    if (!tag) tag = ParseSlurmTag(sj.name);
+    auto tag = SlurmTagOf(sj);
     if (!tag || tag->daemon_id != options_.daemon_id) continue;
-    Key key{tag->job_id, tag->attempt};
+    SlurmKey key{tag->job_id, tag->attempt};
     auto it = ours.find(key);
     if (it == ours.end() || (!SlurmStateAlive(it->second->state) && SlurmStateAlive(sj.state)))
       ours[key] = &sj;
@@ -225,7 +315,7 @@ void SlurmExecutor::Reconcile(const std::vector<SlurmJob>& listed) {
   JobFilter filter;
   filter.state = "running";
   filter.limit = 1000000;
-  std::set<Key> claimed;
+  std::set<SlurmKey> claimed;
   const double now = NowSeconds();
   int busy = 0;
   for (const Job& job : store_.List(filter)) {
@@ -236,7 +326,7 @@ void SlurmExecutor::Reconcile(const std::vector<SlurmJob>& listed) {
       AbandonJob(store_, claim, "the daemon stopped while summarising the study");
       continue;
     }
-    const Key key{job.id, job.attempts};
+    const SlurmKey key{job.id, job.attempts};
     claimed.insert(key);
     auto it = ours.find(key);
     const SlurmJob* sj = it == ours.end() ? nullptr : it->second;
@@ -246,15 +336,19 @@ void SlurmExecutor::Reconcile(const std::vector<SlurmJob>& listed) {
       FinishJob(store_, claim, Ending::kCancelled, nullptr, "cancelled", "cancelled by request");
       continue;
     }
-    if (!alive) {
-      AbandonJob(store_, claim,
-                 sj ? "Slurm job " + sj->slurm_id + " ended " + sj->state + " without reporting"
-                    : "its Slurm job vanished from squeue");
+    if (!sj) {
+      AbandonJob(store_, claim, "its Slurm job vanished from squeue");
       continue;
     }
-    if (sj->state == "PENDING" || sj->state == "CONFIGURING" ||
+    if (!alive && sj->state != "COMPLETING") {
+      auto final = ended.find(sj->slurm_id);
+      EndUnreported(claim, *sj, final == ended.end() ? nullptr : &final->second);
+      continue;
+    }
+    if (sj->state == "PENDING" || sj->state == "CONFIGURING" || sj->state == "COMPLETING" ||
         sj->state.rfind("REQUEUE", 0) == 0) {
-      // Waiting in Slurm's queue is not a lost worker: the daemon holds the lease meanwhile.
+      // Waiting in Slurm's queue is not a lost worker, nor is a step Slurm is ending (its end
+      // is judged once it has ended): the daemon holds the lease meanwhile.
       store_.RenewLease(claim, options_.pending_lease_s, nullptr);
     } else if (job.lease_expires && *job.lease_expires < now) {
       Scancel(sj->slurm_id);
@@ -263,66 +357,12 @@ void SlurmExecutor::Reconcile(const std::vector<SlurmJob>& listed) {
     }
     ++busy;
   }
-  // Live Slurm jobs that no running attempt owns: an older attempt of a requeued job, or a job
-  // cancelled or deleted meanwhile. A step whose job has just ended is left to exit by itself.
-  for (const auto& [key, sj] : ours) {
-    if (!SlurmStateAlive(sj->state) || claimed.count(key)) continue;
-    auto job = store_.Get(key.first);
-    if (!job || job->state == "cancelled" || job->state == "queued" || job->state == "waiting" ||
-        (job->state == "running" && job->attempts != key.second)) {
-      Scancel(sj->slurm_id);
-    }
-  }
+  ScancelUnowned(ours, claimed);
   busy_ = busy;
   // Leases of other owners that ran out (a local worker of an earlier daemon, for one).
   if (int lost = store_.RecoverLeases(now); lost > 0) {
     log::Warn("requeued or failed job(s) whose lease ran out", {{"jobs", lost}});
   }
-}
-
-void SlurmExecutor::SubmitRunnable() {
-  if (std::chrono::steady_clock::now() < submit_after_) return;
-  WorkerOptions local;
-  local.data_dir = options_.data_dir;
-  while (!stopping_ && busy_ < options_.max_submitted) {
-    auto claim = store_.ClaimNext(owner_, options_.pending_lease_s);
-    if (!claim) return;
-    LogClaimed(*claim, owner_);
-    if (claim->kind == "ablation") {
-      ExecuteClaim(store_, runner_, local, *claim, stopping_);
-      continue;
-    }
-    if (!Submit(*claim)) return;  // sbatch is failing: the next pass tries again
-    ++busy_;
-  }
-}
-
-bool SlurmExecutor::Submit(const Claim& claim) {
-  const SlurmTag tag{options_.daemon_id, claim.job_id, claim.attempt};
-  std::vector<std::string> argv = {options_.sbatch, "--parsable", "--job-name=" + SlurmJobName(tag),
-                                   "--comment=" + SlurmComment(tag),
-                                   "--cpus-per-task=" + std::to_string(options_.cpus_per_job)};
-  if (!options_.partition.empty()) argv.push_back("--partition=" + options_.partition);
-  const std::string& script = options_.batch_template.empty() ? std::string(kDefaultBatchTemplate)
-                                                              : options_.batch_template;
-  CommandResult r = run_(argv, RenderBatchScript(script, options_, tag));
-  std::string slurm_id = r.out.substr(0, r.out.find_first_of(";\n"));
-  if (r.exit_code != 0 || !Number(slurm_id)) {
-    std::string err = r.err.substr(0, 500);
-    while (!err.empty() && (err.back() == '\n' || err.back() == ' ')) err.pop_back();
-    log::Warn("sbatch failed", {{"id", claim.job_id}, {"exit", r.exit_code}, {"stderr", err}});
-    AbandonJob(store_, claim, "sbatch failed (exit " + std::to_string(r.exit_code) + "): " + err);
-    auto pause = options_.sbatch_backoff * (int64_t{1} << std::min(sbatch_failures_++, 6));
-    submit_after_ = std::chrono::steady_clock::now() +
-                    std::min<std::chrono::milliseconds>(pause, std::chrono::minutes(5));
-    return false;
-  }
-  sbatch_failures_ = 0;
-  store_.AddEvent(claim.job_id, "info",
-                  "submitted to Slurm as job " + slurm_id + " (" + SlurmJobName(tag) + ")");
-  log::Info("job sent to Slurm",
-            {{"id", claim.job_id}, {"attempt", claim.attempt}, {"slurm_job", slurm_id}});
-  return true;
 }
 
 void SlurmExecutor::Scancel(const std::string& slurm_id) {
