@@ -316,27 +316,50 @@ std::string BlasName() {
   return config + " (core " + openblas_get_corename() + ")";
 }
 
+namespace {
+
+// The BLAS's bits for a column of C can depend on the shape of the call that computes it
+// (OpenBLAS's Haswell kernels' do; its SkylakeX ones' and our AMX kernel's do not). On the BLAS
+// path a split product is therefore always computed in the same chunks of columns, one call
+// each, whatever the thread count; a thread takes whole chunks. (A call per chunk repacks the
+// 256 x 256 operand A, a few per mille of the chunk's multiply-adds.)
+constexpr int kBlasChunkColumns = 256;
+
+}  // namespace
+
 void Gemm(Precision precision, Op op_a, Op op_b, int m, int n, int k, const float* a, int lda,
           const float* b, int ldb, float* c, int ldc, const Epilogue& e, int threads) {
   (void)Isa();  // fixes the path and BLAS threads before the first product
-  // Split C's columns into `threads` contiguous ranges of whole 32-column blocks.
-  const int blocks = (n + 31) / 32;
-  threads = std::clamp(threads, 1, std::max(blocks, 1));
-  if (static_cast<int64_t>(m) * n * k < kSplitMacs) threads = 1;
-  if (threads == 1) {
+  if (static_cast<int64_t>(m) * n * k < kSplitMacs) {
     GemmOneThread(precision, op_a, op_b, m, n, k, a, lda, b, ldb, c, ldc, e);
     return;
   }
-  RunParallel(threads, [&](int part) {
-    const int first = blocks * part / threads * 32;
-    const int last = std::min(n, blocks * (part + 1) / threads * 32);
+  // C's columns [first, last) in one call. Column j of op(B) is column j (kN) or row j (kT) of
+  // B; likewise of C, the mask.
+  auto columns = [&](int first, int last) {
     if (first >= last) return;
-    // Column j of op(B) is column j (kN) or row j (kT) of B; likewise of C, the mask.
     const float* b_part = op_b == Op::kN ? b + static_cast<int64_t>(first) * ldb : b + first;
     Epilogue ep = e;
     if (ep.mask) ep.mask += static_cast<int64_t>(first) * ldc;
     GemmOneThread(precision, op_a, op_b, m, last - first, k, a, lda, b_part, ldb,
                   c + static_cast<int64_t>(first) * ldc, ldc, ep);
+  };
+  const bool amx = precision == Precision::kBf16 && AmxActive();
+  // Units of columns a thread takes whole: 32-column blocks on AMX, fixed chunks on the BLAS.
+  const int unit = amx ? 32 : kBlasChunkColumns;
+  const int units = (n + unit - 1) / unit;
+  threads = std::clamp(threads, 1, std::max(units, 1));
+  if (amx && threads == 1) {
+    columns(0, n);
+    return;
+  }
+  RunParallel(threads, [&](int part) {
+    const int first = units * part / threads, last = units * (part + 1) / threads;
+    if (amx) {
+      columns(first * unit, std::min(n, last * unit));
+      return;
+    }
+    for (int u = first; u < last; ++u) columns(u * unit, std::min(n, (u + 1) * unit));
   });
 }
 

@@ -15,9 +15,11 @@
 // OPENBLAS_CORETYPE forces one). With one thread and one path, the same inputs give the same
 // bits on every call.
 //
-// Threads: Gemm may run on `threads` threads of a process-wide pool (columns of C split into
-// contiguous ranges of whole 32-column blocks, each computed exactly as one thread would, so the
-// result does not depend on the thread count); it splits only products of at least
+// Threads: Gemm may run on `threads` threads of a process-wide pool, and the result does not
+// depend on the thread count: columns of C are split into contiguous ranges of whole 32-column
+// blocks on AMX (whose kernel computes a column alike in any call), and into fixed 256-column
+// chunks, one BLAS call each, on the BLAS path (whose bits may depend on the call's shape:
+// OpenBLAS's Haswell kernels' do) whatever the thread count; it splits only products of at least
 // kSplitMacs multiply-adds, below which waking a thread costs more than it saves. RunParallel
 // runs independent jobs on the same pool. Both are safe to call from several threads at once
 // (calls take turns on the pool); a job running on the pool must not itself ask for more than

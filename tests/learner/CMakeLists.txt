@@ -28,9 +28,11 @@ needlerl_test(learner_transfer_learning_test learning SOURCES transfer_learning_
 add_test(NAME learner.kernels_avx2 COMMAND learner_kernels_test)
 add_test(NAME learner.mlp_avx2 COMMAND learner_mlp_test)
 add_test(NAME learner.td3_avx2 COMMAND learner_td3_test)
+# OPENBLAS_CORETYPE=Haswell: OpenBLAS's kernels for an AVX2 CPU too, whose bits depend on the
+# shape of a call (the thread-count tests failed on them before Gemm's fixed BLAS chunks).
 set_tests_properties(learner.kernels_avx2 learner.mlp_avx2 learner.td3_avx2 PROPERTIES
                      LABELS unit TIMEOUT 60
-                     ENVIRONMENT NEEDLERL_ISA=avx2)
+                     ENVIRONMENT "NEEDLERL_ISA=avx2;OPENBLAS_CORETYPE=Haswell")
 if(TARGET learner_toy_learning_test)
   add_test(NAME learner.toy_learning_avx2 COMMAND learner_toy_learning_test)
   set_tests_properties(learner.toy_learning_avx2 PROPERTIES LABELS learning TIMEOUT 60
