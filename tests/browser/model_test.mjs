@@ -158,3 +158,38 @@ test('a success band is clamped to [0, 1]', () => {
   assert.deepEqual([band.lower[0], band.upper[0]], [0, 1]);
   assert.ok(MeanBand([[[0], [0]], [[0], [1]], [[0], [1]]]).lower[0] < 0, 'unclamped it leaves [0, 1]');
 });
+
+test('smoothing is a debiased EMA that skips gaps; weight 0 leaves the values', async () => {
+  const { Ema } = await import('../../web/js/stats.js');
+  assert.deepEqual(Ema([1, 2, 3], 0), [1, 2, 3]);
+  const out = Ema([1, 2, null, 3], 0.5);
+  assert.equal(out[0], 1);
+  assert.ok(Math.abs(out[1] - (0.25 + 1) / 0.75) < 1e-12);
+  assert.equal(out[2], null);
+  assert.ok(Math.abs(out[3] - (0.5 * (0.25 + 1) + 1.5) / 0.875) < 1e-12);
+});
+
+test('wall time is interpolated from perf/wall_s, from 0 before it and at its last rate after', async () => {
+  const { WallClock } = await import('../../web/js/stats.js');
+  assert.equal(WallClock([[], []]), null);
+  const clock = WallClock([[100, 200], [1, 3]]);
+  assert.equal(clock(0), 0);
+  assert.equal(clock(50), 0.5);
+  assert.equal(clock(150), 2);
+  assert.equal(clock(300), 5);
+});
+
+test('metric values read in their own unit', async () => {
+  const { UnitOf } = await import('../../web/js/model.js');
+  const { FormatValue } = await import('../../web/js/util.js');
+  assert.equal(UnitOf('eval/success_rate'), 'percent');
+  assert.equal(UnitOf('eval/mean_episode_length'), 'steps');
+  assert.equal(UnitOf('perf/wall_s'), 'seconds');
+  assert.equal(UnitOf('perf/env_steps_per_s'), 'per_second');
+  assert.equal(UnitOf('perf/sample_us'), 'microseconds');
+  assert.equal(UnitOf('train/critic_loss'), 'number');
+  assert.equal(FormatValue('percent', 1), '100.0 %');
+  assert.equal(FormatValue('seconds', 37.281), '37 s');
+  assert.equal(FormatValue('steps', 12.5), '12.5 steps');
+  assert.equal(FormatValue('number', null), '–');
+});

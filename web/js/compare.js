@@ -5,17 +5,19 @@
 // Without a choice it shows pickers for both.
 
 import { ApiError, Get } from './api.js';
+import { ChartGroup } from './chart_group.js';
 import { LineChart } from './charts.js';
 import { kTerminalStates, ListFrom, ReadJob, ReadMetrics, SuccessSeries } from './model.js';
-import { MeanBand } from './stats.js';
+import { MeanBand, WallClock } from './stats.js';
 import { FormatNumber, FormatPercent, FormatSteps, h } from './util.js';
 
 const kMaxPoints = 1000;
 const kRefreshMs = 5000;
 
+// A job's success curve [steps, values] and its clock (step -> training wall time, or null).
 async function SuccessOf(job_id) {
   const series = ReadMetrics(await Get(`/jobs/${job_id}/metrics`, { query: { max_points: kMaxPoints } }));
-  return SuccessSeries(series) || [[], []];
+  return { curve: SuccessSeries(series) || [[], []], clock: WallClock(series.get('perf/wall_s')) };
 }
 
 function JobLabel(job) {
@@ -103,9 +105,11 @@ async function AblationData(id) {
   const bands = [];
   const counts = [];
   for (const [variant, jobs] of by_variant) {
-    const curves = (await Promise.all(jobs.map((j) => SuccessOf(j.id)))).filter((c) => c[0].length);
-    if (!curves.length) continue;
-    bands.push({ label: variant, ...MeanBand(curves, 1, [0, 1]), seeds: curves });
+    const runs = (await Promise.all(jobs.map((j) => SuccessOf(j.id)))).filter((r) => r.curve[0].length);
+    if (!runs.length) continue;
+    const curves = runs.map((r) => r.curve);
+    bands.push({ label: variant, ...MeanBand(curves, 1, [0, 1]), seeds: curves, clocks: runs.map((r) => r.clock),
+                 clamp: [0, 1] });
     counts.push({ variant, n: curves.length });
   }
   const report = await Get(`/jobs/${id}/report`).catch((error) => error);
@@ -115,9 +119,9 @@ async function AblationData(id) {
 
 async function JobsData(ids) {
   const jobs = await Promise.all(ids.map(async (id) => ReadJob(await Get(`/jobs/${id}`))));
-  const curves = await Promise.all(jobs.map((j) => SuccessOf(j.id)));
+  const runs = await Promise.all(jobs.map((j) => SuccessOf(j.id)));
   return { title: 'Success rate of the chosen jobs', jobs, bands: [],
-           lines: jobs.map((j, i) => ({ label: JobLabel(j), data: curves[i] })),
+           lines: jobs.map((j, i) => ({ label: JobLabel(j), data: runs[i].curve, clock: runs[i].clock, unit: 'percent' })),
            finished: jobs.every((j) => kTerminalStates.includes(j.state)) };
 }
 
@@ -130,13 +134,15 @@ class ComparePanel {
     this.seeds = h('p', { class: 'muted', id: 'compare-seeds' });
     this.warning = h('p', { class: 'warning', id: 'compare-warning', hidden: true });
     const slot = h('div', { class: 'chart-slot wide', id: 'compare-chart' });
+    this.group = new ChartGroup();
     this.report = h('div', { id: 'report' });
     this.summary = h('table', { class: 'kv', id: 'compare-jobs' });
-    box.replaceChildren(this.heading, ...(ablation ? [this.seeds, this.warning] : []), slot,
+    box.replaceChildren(this.heading, ...(ablation ? [this.seeds, this.warning] : []), this.group.toolbar, slot,
                         ...(ablation ? [h('h2', {}, 'Report'), this.report] : [this.summary]));
     const title = ablation ? 'Evaluation success rate: mean over seeds, 95 % band, each seed thin'
                            : 'Evaluation success rate';
-    this.chart = new LineChart(slot, { title, y_range: [0, 1], percent: true, height: 320, end_labels: true });
+    this.chart = new LineChart(slot, { title, y_range: [0, 1], percent: true, height: 320, end_labels: true,
+                                             group: this.group });
   }
 
   Update(shown) {

@@ -3,10 +3,12 @@
 // with download links, its children, and its log.
 
 import { ApiError, Download, FollowEvents, Get, GetAll, Post } from './api.js';
+import { ChartGroup } from './chart_group.js';
 import { LineChart } from './charts.js';
 import { JobActions, JobRow, JobTable, ProgressBar, StateBadge } from './jobs.js';
 import { ChartGroupOf, kChartGroups, kTerminalStates, ListFrom, MergePoints, ReadJob,
-         ReadMetrics, ReadProgress } from './model.js';
+         ReadMetrics, ReadProgress, UnitOf } from './model.js';
+import { WallClock } from './stats.js';
 import { FormatNumber, FormatPercent, FormatTime, h } from './util.js';
 
 const kRedrawMs = 400;
@@ -80,10 +82,14 @@ function CheckpointTable(list, context) {
 
 // The job's learning curves: every metric series it has, drawn one chart per group of
 // kChartGroups (shown before their first point), then one per metric that fits no group
-// (throughput, wall time, ...), each on its own scale. Redraws are batched.
+// (throughput, wall time, ...), each on its own scale. Redraws are batched. The charts are one
+// ChartGroup (smoothing, log y, x as steps or wall time, one cursor and zoom): its toolbar is
+// `toolbar`. Wall time comes from the job's own perf/wall_s series.
 class CurveBoard {
   constructor(grid) {
     this.grid = grid;
+    this.group = new ChartGroup();
+    this.toolbar = this.group.toolbar;
     this.series = new Map();  // name -> [[steps], [values]]
     this.charts = new Map();  // chart key -> LineChart
     this.timer = null;
@@ -115,6 +121,7 @@ class CurveBoard {
       if (key === 'other') groups.set(`metric:${name}`, { title: MetricLabel(name), names: [name] });
       else groups.get(key).names.push(name);
     }
+    const clock = WallClock(this.series.get('perf/wall_s'));
     for (const [key, group] of groups) {
       // ε (a target's guided actor loss) and the lift rate exist only for stage-2 targets.
       if ((key === 'epsilon' || key === 'lift') && !group.names.length && this.kind !== 'target') continue;
@@ -122,10 +129,12 @@ class CurveBoard {
         const slot = h('div', { class: 'chart-slot', dataset: { chart: key } });
         this.grid.append(slot);
         const rate = key === 'success' || key === 'lift';
+        const unit = group.names.length ? UnitOf(group.names[0]) : rate ? 'percent' : key === 'length' ? 'steps' : 'number';
         this.charts.set(key, new LineChart(slot, { title: group.title, y_range: rate ? [0, 1] : undefined, percent: rate,
-                                                    end_labels: 'several' }));
+                                                    unit, end_labels: 'several', group: this.group }));
       }
-      this.charts.get(key).Set(group.names.map((n) => ({ label: MetricLabel(n), data: this.series.get(n) })));
+      this.charts.get(key).Set(group.names.map((n) => ({ label: MetricLabel(n), data: this.series.get(n),
+                                                         unit: UnitOf(n), clock })));
     }
   }
 
@@ -160,7 +169,8 @@ export function Mount(container, route, context) {
   const children_box = h('div', { id: 'job-children' });
   const log_box = h('ol', { class: 'log', id: 'job-log', dataset: { empty: 'no log entries yet' } });
   const live = h('span', { class: 'muted live', id: 'job-live' }, 'connecting…');
-  const curves_panel = h('section', { class: 'panel' }, h('div', { class: 'toolbar' }, h('h2', {}, 'Learning curves'), live), chart_grid);
+  const curves_panel = h('section', { class: 'panel' }, h('div', { class: 'toolbar' }, h('h2', {}, 'Learning curves'), live, board.toolbar),
+                         chart_grid);
   const runs_body = h('tbody');
   const runs_panel = h('section', { class: 'panel', hidden: true },
                        h('h2', {}, 'Runs of this study'), h('div', { class: 'table-wrap' }, JobTable(runs_body, 'job-runs')));

@@ -189,3 +189,14 @@ export function ReadEpisodes(body) {
     return { id: item.id ?? index, ...data };
   }).filter((e) => Array.isArray(e.steps));
 }
+
+// How a metric's values read: 'percent' (success, lift and other rates and shares in [0, 1]),
+// 'seconds', 'microseconds', 'per_second', 'steps' (episode lengths), or 'number'.
+export function UnitOf(name) {
+  if (/success|lift|_rate$|share|kept|fraction/i.test(name)) return 'percent';
+  if (/_us$/.test(name)) return 'microseconds';
+  if (/per_s$/.test(name)) return 'per_second';
+  if (/_s$/.test(name)) return 'seconds';
+  if (/length|ep_len|steps$/i.test(name)) return 'steps';
+  return 'number';
+}

@@ -76,3 +76,40 @@ export function AlignSeries(curves) {
   });
   return [xs, ...ys];
 }
+
+// An exponential moving average of `values` with weight `weight` in [0, 1) on the previous
+// average, debiased at the start (as TensorBoard smooths): the first output is the first value,
+// not a fraction of it. Points are weighted by index, not by their spacing. Nulls stay null and
+// do not move the average. Weight 0 returns the values as they are.
+export function Ema(values, weight) {
+  if (!(weight > 0)) return values.slice();
+  let average = 0;
+  let mass = 0;
+  return values.map((v) => {
+    if (v === null || v === undefined || !Number.isFinite(v)) return null;
+    average = weight * average + (1 - weight) * v;
+    mass = weight * mass + (1 - weight);
+    return average / mass;
+  });
+}
+
+// The training wall time at any step, from a job's perf/wall_s series ([steps, seconds], the
+// trainer's cumulative wall time at each evaluation): linear between its points, from (0, 0)
+// before the first, and at the rate of the last stretch after the last (a running job's newest
+// points, a final evaluation that has no perf/wall_s of its own). Returns a function step ->
+// seconds, or null when the series has no point.
+export function WallClock(series) {
+  const [steps, walls] = series || [[], []];
+  if (!steps.length) return null;
+  const xs = steps[0] > 0 ? [0, ...steps] : steps;
+  const ys = steps[0] > 0 ? [0, ...walls] : walls;
+  const n = xs.length;
+  return (step) => {
+    if (n === 1) return ys[0];
+    if (step >= xs[n - 1]) {
+      const rate = (ys[n - 1] - ys[n - 2]) / Math.max(1e-9, xs[n - 1] - xs[n - 2]);
+      return ys[n - 1] + rate * (step - xs[n - 1]);
+    }
+    return ValueAt([xs, ys], Math.max(xs[0], step));
+  };
+}

@@ -86,3 +86,24 @@ export function ParseRoute(hash) {
   const [name = 'jobs', ...args] = path.split('/').filter(Boolean);
   return { name, args, query: new URLSearchParams(query) };
 }
+
+// A value in `unit` (model.js UnitOf): "91.1 %", "12.3 s", "35 µs", "1.2k /s", "12.5 steps".
+export function FormatValue(unit, v) {
+  if (v === null || v === undefined || !Number.isFinite(v)) return '–';
+  switch (unit) {
+    case 'percent': return FormatPercent(v);
+    case 'seconds': return FormatSeconds(v);
+    case 'microseconds': return `${FormatNumber(v, 1)} µs`;
+    case 'per_second': return `${FormatSteps(Math.round(v))} /s`;
+    case 'steps': return `${FormatSteps(Math.round(v * 10) / 10)} steps`;
+    default: return String(FormatNumber(v));
+  }
+}
+
+// Seconds short enough for an axis tick: "45 s", "2.5 min", "1.2 h".
+export function FormatSeconds(s) {
+  if (s === null || s === undefined || !Number.isFinite(s)) return '–';
+  if (Math.abs(s) < 120) return `${Number(s.toFixed(s < 10 ? 1 : 0))} s`;
+  if (Math.abs(s) < 7200) return `${Number((s / 60).toFixed(1))} min`;
+  return `${Number((s / 3600).toFixed(1))} h`;
+}
