@@ -309,12 +309,31 @@ json Api::JobJson(const Job& job, bool detailed) {
               {"created_at", job.created_at},
               {"started_at", job.started_at ? json(*job.started_at) : json()},
               {"finished_at", job.finished_at ? json(*job.finished_at) : json()},
-              {"updated_at", job.updated_at}};
+              {"updated_at", job.updated_at},
+              {"source_checkpoint", SourceCheckpoint(job)}};
   if (detailed) {
     out["depends_on"] = job.depends_on;
     out["children"] = job.children;
   }
   return out;
+}
+
+json Api::SourceCheckpoint(const Job& job) {
+  const auto IdIn = [](const json& ref) -> std::optional<int64_t> {
+    if (!ref.is_object() || !ref.contains("checkpoint") || !ref["checkpoint"].is_number_integer())
+      return std::nullopt;
+    return ref["checkpoint"].get<int64_t>();
+  };
+  std::optional<int64_t> id;
+  if (job.kind == "eval") id = IdIn(job.spec);
+  if (job.kind == "target") {
+    id = job.result.is_object() ? IdIn(job.result.value("prior_checkpoint", json())) : std::nullopt;
+    if (!id) id = IdIn(job.spec.value("prior", json()));
+  }
+  if (!id) return nullptr;
+  auto row = store_.GetCheckpoint(*id);
+  if (!row) return {{"id", *id}};
+  return {{"id", row->id}, {"job_id", row->job_id}, {"step", row->step}, {"kind", row->kind}};
 }
 
 void Api::SubmitJob(const httplib::Request& req, httplib::Response& res) {

@@ -152,6 +152,10 @@ class Api {
 
   Job MustGetJob(const httplib::Request& req);
   nlohmann::json JobJson(const Job& job, bool detailed);
+  // The checkpoint `job` starts from, for the dashboard's lineage links: a target's prior
+  // checkpoint (the one chosen when it ran, else one its spec names), an eval's checkpoint, as
+  // {"id", "job_id", "step", "kind"} (only "id" when the checkpoint is gone); null otherwise.
+  nlohmann::json SourceCheckpoint(const Job& job);
 
   Store& store_;
   JobRunner& runner_;

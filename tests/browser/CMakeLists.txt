@@ -7,6 +7,7 @@
 #   browser.compare     (a failing scenario leaves failed-<name>.png there too.)
 #   browser.cross_origin  hostile pages on other origins and a rebound DNS name (issue 16)
 #   browser.charts      the chart toolbar shared by a page's charts (issue 18)
+#   browser.runs        the runs table: lineage, replay links, search, filters, sort, compare
 find_program(NODE_EXECUTABLE node REQUIRED)
 
 add_test(NAME browser.model
@@ -17,7 +18,7 @@ set(browser_env
   "NEEDLERL_BIN=$<TARGET_FILE:needlerl>"
   "NEEDLERL_WEB=${PROJECT_SOURCE_DIR}/web"
   "ARTIFACTS_DIR=${CMAKE_CURRENT_BINARY_DIR}/artifacts")
-foreach(part dashboard live replay token compare cross_origin bands study layout charts)
+foreach(part dashboard live replay token compare cross_origin bands study layout charts runs)
   add_test(NAME browser.${part}
     COMMAND ${NODE_EXECUTABLE} --test ${CMAKE_CURRENT_SOURCE_DIR}/${part}_test.mjs)
   # A daemon with two workers and a browser: the two cores of the machine.

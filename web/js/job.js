@@ -5,7 +5,7 @@
 import { ApiError, Download, FollowEvents, Get, GetAll, Post } from './api.js';
 import { ChartGroup } from './chart_group.js';
 import { LineChart } from './charts.js';
-import { JobActions, JobRow, JobTable, ProgressBar, StateBadge } from './jobs.js';
+import { JobActions, JobLinks, JobRow, JobTable, ProgressBar, StateBadge } from './jobs.js';
 import { ChartGroupOf, kChartGroups, kTerminalStates, ListFrom, MergePoints, ReadJob,
          ReadMetrics, ReadProgress, UnitOf } from './model.js';
 import { WallClock } from './stats.js';
@@ -188,9 +188,9 @@ export function Mount(container, route, context) {
   }
 
   function DrawHeader() {
-    const links = [];
-    if (job.kind === 'ablation') links.push(h('a', { href: `#/compare?ablation=${job.id}` }, 'compare variants'));
-    if (job.kind !== 'ablation') links.push(h('a', { href: `#/replay/${job.id}` }, 'replay'));
+    // The row's links but "view" (this page): replay only where episodes were recorded.
+    const links = JobLinks(job).slice(1).filter((a) => !a.classList.contains('evaluate-link'));
+    if (job.kind === 'ablation') links.splice(0, links.length, h('a', { href: `#/compare?ablation=${job.id}` }, 'compare variants'));
     header.replaceChildren(
         h('h1', {}, `#${job.id} ${job.kind}`, job.name ? ` · ${job.name}` : '', ' ', StateBadge(job.state)),
         h('div', { class: 'job-meta' },

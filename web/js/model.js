@@ -71,6 +71,10 @@ export function ReadJob(raw) {
     progress: ReadProgress(raw),
     peak_success: Num(result.peak_success ?? raw.peak_success),
     final_success: Num(result.final_success),
+    // An evaluation's success rate over its episodes.
+    eval_success: (raw.kind ?? spec.kind) === 'eval' ? Num(result.success_rate) : null,
+    // {id, job_id, step, kind}: the checkpoint a target or an eval starts from, or null.
+    source_checkpoint: raw.source_checkpoint && typeof raw.source_checkpoint === 'object' ? raw.source_checkpoint : null,
     result,
     error,
     spec,
@@ -82,6 +86,37 @@ export function ReadJob(raw) {
     finished_at: raw.finished_at ?? null,
     raw,
   };
+}
+
+// How long a job has run: from its start to its end, or to `now_s` while it runs; null before.
+export function DurationOf(job, now_s = Date.now() / 1000) {
+  const start = Num(job.started_at);
+  if (start === null) return null;
+  const end = Num(job.finished_at) ?? (kTerminalStates.includes(job.state) ? null : now_s);
+  return end === null ? null : Math.max(0, end - start);
+}
+
+// Where a job comes from, for the runs table's lineage links: [{label, job}] from the job
+// itself back (a target: its prior checkpoint, then the prior's job, or the prior job its spec
+// names before one is chosen; an eval: its checkpoint and that checkpoint's job).
+export function LineageOf(job) {
+  const source = job.source_checkpoint;
+  if (source && source.id !== undefined) {
+    return [{ label: `checkpoint ${source.id}${source.step !== undefined ? ` (step ${source.step})` : ''}`,
+              job: source.job_id ?? null }];
+  }
+  const prior = job.spec && job.spec.prior;
+  if (job.kind === 'target' && prior && typeof prior === 'object' && prior.job !== undefined) {
+    return [{ label: 'prior', job: prior.job }];
+  }
+  return [];
+}
+
+// Whether a job has recorded episodes to replay: only evaluations record them (record_episodes,
+// 3 unless the spec says otherwise), once they have succeeded.
+export function HasEpisodes(job) {
+  if (job.kind !== 'eval' || job.state !== 'succeeded') return false;
+  return Num(job.spec?.record_episodes) === null || Num(job.spec.record_episodes) > 0;
 }
 
 // Points of one series as [[step...], [value...]], sorted by step, finite values only.
