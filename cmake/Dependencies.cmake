@@ -34,6 +34,13 @@ if(NOT HTTPLIB_FOUND)
   needlerl_missing("cpp-httplib" "libcpp-httplib-dev")
 endif()
 
+# zlib: the dashboard's files are served gzip-compressed (server/static_files.h); it comes with
+# cpp-httplib's own compression support.
+pkg_check_modules(ZLIB QUIET IMPORTED_TARGET zlib)
+if(NOT ZLIB_FOUND)
+  needlerl_missing("zlib" "zlib1g-dev")
+endif()
+
 # The learner's float32 products, and the GEMM yardstick of its benchmark.
 pkg_check_modules(OPENBLAS QUIET IMPORTED_TARGET openblas)
 if(NOT OPENBLAS_FOUND)

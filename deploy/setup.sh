@@ -7,7 +7,7 @@ cd "$(dirname "$0")/.."
 
 packages=(
   g++ cmake ninja-build pkg-config git
-  libode-dev libeigen3-dev libsqlite3-dev libcpp-httplib-dev nlohmann-json3-dev libvalijson-dev libcli11-dev libopenblas-dev
+  libode-dev libeigen3-dev libsqlite3-dev libcpp-httplib-dev zlib1g-dev nlohmann-json3-dev libvalijson-dev libcli11-dev libopenblas-dev
   libspdlog-dev
   libgtest-dev libgmock-dev libssl-dev
   clang-format clang-tidy

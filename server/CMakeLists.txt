@@ -97,6 +97,7 @@ add_library(needlerl_server
   http_semantics.cc
   http_server.cc
   http_stream.cc
+  static_files.cc
   http_work.cc
   job_log.cc
   job_progress.cc
@@ -127,7 +128,7 @@ add_library(needlerl_server
 )
 target_include_directories(needlerl_server PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(needlerl_server
-  PUBLIC needlerl_learner needlerl_sim nlohmann_json::nlohmann_json
+  PUBLIC needlerl_learner needlerl_sim nlohmann_json::nlohmann_json PkgConfig::ZLIB
   PRIVATE valijson PkgConfig::SQLITE3 PkgConfig::HTTPLIB PkgConfig::OPENSSL spdlog::spdlog
           Threads::Threads)
 

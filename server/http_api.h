@@ -27,6 +27,7 @@
 #include "server/request_metrics.h"
 #include "server/runner.h"
 #include "server/spec.h"
+#include "server/static_files.h"
 #include "server/store.h"
 
 namespace httplib {
@@ -165,6 +166,7 @@ class Api {
   std::unique_ptr<RequestMetrics> requests_;  // by route as Routes() lists them
   std::vector<std::string> route_templates_;  // RouteTemplate of each of Routes()
   std::atomic<int64_t> jobs_submitted_{0};
+  StaticFiles static_files_;   // web/'s files, read and compressed once (thread-safe)
   std::mutex episode_log_mu_;  // serializes writes of uploaded episode logs
   std::mutex streams_mu_;
   int streams_open_ = 0;                          // GUARDED_BY(streams_mu_)

@@ -86,6 +86,37 @@ std::string ContentRange(const RangeRequest& range, uint64_t size) {
   return "bytes */" + std::to_string(size);
 }
 
+bool AcceptsGzip(std::string_view accept_encoding) {
+  std::optional<bool> gzip, any;
+  size_t from = 0;
+  while (from <= accept_encoding.size()) {
+    size_t comma = accept_encoding.find(',', from);
+    if (comma == std::string_view::npos) comma = accept_encoding.size();
+    std::string_view item = accept_encoding.substr(from, comma - from);
+    from = comma + 1;
+    // "coding" or "coding;q=0.5" (with optional whitespace around each part).
+    const size_t semi = item.find(';');
+    std::string coding(Trim(item.substr(0, semi)));
+    std::transform(coding.begin(), coding.end(), coding.begin(),
+                   [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+    if (coding.empty()) continue;
+    double weight = 1;
+    if (semi != std::string_view::npos) {
+      std::string_view param = Trim(item.substr(semi + 1));
+      if (param.size() > 2 && (param[0] == 'q' || param[0] == 'Q') && param[1] == '=') {
+        try {
+          weight = std::stod(std::string(param.substr(2)));
+        } catch (const std::exception&) {
+          weight = 1;
+        }
+      }
+    }
+    if (coding == "gzip" || coding == "x-gzip") gzip = gzip.value_or(false) || weight > 0;
+    if (coding == "*") any = weight > 0;
+  }
+  return gzip ? *gzip : any.value_or(false);
+}
+
 std::string StrongETag(std::string_view hex) {
   std::string tag(1, '"');
   tag.append(hex).push_back('"');

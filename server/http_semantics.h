@@ -1,5 +1,6 @@
 // The parts of HTTP semantics the API's downloads share: byte ranges (RFC 9110 §14), entity tags
-// and If-None-Match (§8.8.3, §13.1.2) and the Repr-Digest field (RFC 9530).
+// and If-None-Match (§8.8.3, §13.1.2), content coding negotiation (Accept-Encoding, §12.5.3) and
+// the Repr-Digest field (RFC 9530).
 //
 // Ranges are served for one range at a time: a Range of several ranges, of another unit or that
 // does not parse is ignored and the whole representation sent, as §14.2 allows ("a server MAY
@@ -43,6 +44,12 @@ std::string StrongETag(std::string_view hex);
 // tags one of which equals it by the weak comparison (a W/ prefix is ignored). A value that does
 // not parse names nothing.
 bool NoneMatch(std::string_view if_none_match, std::string_view etag);
+
+// Whether an Accept-Encoding value accepts gzip: "gzip" (or "x-gzip") listed with a weight
+// above 0, or not listed and "*" is with a weight above 0. Codings compare case-insensitively;
+// "q=0" refuses. No field (`accept_encoding` empty) accepts nothing but identity, which is what
+// the daemon then sends. A weight that does not parse counts as 1.
+bool AcceptsGzip(std::string_view accept_encoding);
 
 // The Repr-Digest field value for a SHA-256 given as 64 hex digits: "sha-256=:<base64>:", the
 // base64 of the 32 raw bytes (RFC 9530 §3, an RFC 8941 byte sequence). Empty if `hex` is not one.

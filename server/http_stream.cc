@@ -188,31 +188,17 @@ void Api::JobEvents(const httplib::Request& req, httplib::Response& res) {
 
 namespace {
 
-std::string ContentType(const fs::path& path) {
-  std::string ext = path.extension().string();
-  if (ext == ".html") return "text/html; charset=utf-8";
-  if (ext == ".js" || ext == ".mjs") return "text/javascript; charset=utf-8";
-  if (ext == ".css") return "text/css; charset=utf-8";
-  if (ext == ".json" || ext == ".map") return "application/json";
-  if (ext == ".svg") return "image/svg+xml";
-  if (ext == ".png") return "image/png";
-  if (ext == ".ico") return "image/x-icon";
-  if (ext == ".wasm") return "application/wasm";
-  return "application/octet-stream";
-}
-
 constexpr const char* kPlaceholder =
     "<!doctype html><html><head><meta charset=\"utf-8\"><title>needlerl</title></head><body>"
     "<h1>needlerl</h1><p>The dashboard is not installed (no index.html in the web directory). "
     "The API is at <code>/api/v1</code>; see <a href=\"api/v1/info\">/api/v1/info</a>.</p>"
     "</body></html>";
 
-// A static body with its validator. No URL under web/ carries a content hash (there is no build
-// step), so no file may be used from a cache without asking: Cache-Control no-cache, with a
-// strong ETag (the content's SHA-256) that turns asking into a 304 without a body. The body goes
-// out as it is: httplib compresses a plain body on the fly (then one ETag would name two byte
-// sequences, and at brotli's slowest quality three.js took seconds); a body from a sized content
-// provider it leaves alone.
+// A body made here (the OpenAPI document, the placeholder page) with its validator:
+// Cache-Control no-cache, with a strong ETag (the content's SHA-256) that turns asking into a 304
+// without a body. It goes out as it is: httplib compresses a plain body on the fly (then one ETag
+// would name two byte sequences, and at brotli's slowest quality three.js took seconds); a body
+// from a sized content provider it leaves alone.
 void SendStatic(const httplib::Request& req, httplib::Response& res, std::string bytes,
                 const std::string& type) {
   res.set_header("Cache-Control", "no-cache");
@@ -229,6 +215,32 @@ void SendStatic(const httplib::Request& req, httplib::Response& res, std::string
                            });
 }
 
+// A file of web/ (static_files.h): gzip-compressed when the request accepts it (compressed once,
+// the same bytes for every such request, with a strong ETag of their own), else as it is; Vary:
+// Accept-Encoding when there are two forms. At a versioned library URL it may be cached for a
+// year; everything else is revalidated (no-cache) by its ETag, a 304 without a body.
+void SendFile(const httplib::Request& req, httplib::Response& res,
+              std::shared_ptr<const StaticFile> file, bool immutable) {
+  res.set_header("Cache-Control", immutable ? kImmutableCache : kRevalidateCache);
+  const bool two_forms = !file->gzip.empty();
+  if (two_forms) res.set_header("Vary", "Accept-Encoding");
+  const bool gzip = two_forms && AcceptsGzip(req.get_header_value("Accept-Encoding"));
+  if (NotModified(req, res, gzip ? file->gzip_etag : file->identity_etag)) return;
+  res.status = 200;
+  const std::string& body = gzip ? file->gzip : file->identity;
+  if (body.empty()) {
+    res.set_content("", file->type.c_str());
+    return;
+  }
+  if (gzip) res.set_header("Content-Encoding", "gzip");
+  // The provider holds `file`, so the bytes live as long as the response needs them.
+  res.set_content_provider(
+      body.size(), file->type.c_str(),
+      [file, data = body.data()](size_t offset, size_t length, httplib::DataSink& sink) {
+        return sink.write(data + offset, length);
+      });
+}
+
 }  // namespace
 
 void Api::Static(const httplib::Request& req, httplib::Response& res) {
@@ -242,6 +254,14 @@ void Api::Static(const httplib::Request& req, httplib::Response& res) {
   }
   std::string rel = path.substr(1);
   if (rel.empty() || rel.back() == '/') rel += "index.html";
+  // A library named with its version (index.html's import map) is that version or nothing.
+  std::optional<StaticPath> named = VersionedPath(options_.web_dir, rel);
+  if (!named) {
+    throw ApiError(
+        404, "not_found",
+        "no file " + BriefText(path) + " (the version in the path is not the installed one)");
+  }
+  rel = named->rel;
   std::error_code ec;
   fs::path root = fs::weakly_canonical(options_.web_dir, ec);
   fs::path file = fs::weakly_canonical(root / rel, ec);
@@ -249,13 +269,10 @@ void Api::Static(const httplib::Request& req, httplib::Response& res) {
   if (ec || end != root.end())
     throw ApiError(400, "bad_path", "path escapes the web directory: " + BriefText(path));
   if (fs::is_directory(file, ec)) file /= "index.html";
-  auto bytes = fs::is_regular_file(file, ec) ? ReadWholeFile(file) : std::nullopt;
-  if (!bytes) {
-    if (rel != "index.html") throw ApiError(404, "not_found", "no file " + BriefText(path));
-    bytes = kPlaceholder;  // the dashboard is not installed
-    file = "index.html";
-  }
-  SendStatic(req, res, std::move(*bytes), ContentType(file));
+  auto served = fs::is_regular_file(file, ec) ? static_files_.Get(file) : nullptr;
+  if (served) return SendFile(req, res, std::move(served), named->immutable);
+  if (rel != "index.html") throw ApiError(404, "not_found", "no file " + BriefText(path));
+  SendStatic(req, res, kPlaceholder, "text/html; charset=utf-8");  // the dashboard is not installed
 }
 
 void Api::OpenApi(const httplib::Request& req, httplib::Response& res) {

@@ -1,7 +1,8 @@
 // The views at a laptop's 1366×768 and a wide 1920×1080 while the daemon trains two jobs: the
 // jobs table fits its panel (no row clipped, the ablation's "compare" link in view), and a
 // screenshot set of each view goes to ARTIFACTS_DIR/screenshots (under build/, not committed).
-// It also reports the first view's load time: navigation start to the jobs table's first rows
+// The dashboard's libraries come gzip-compressed from versioned URLs with a year's cache lifetime,
+// its own files compressed and revalidated by ETag. It also reports the first view's load time: navigation start to the jobs table's first rows
 // (the page's own performance mark); reported, not asserted.
 
 import assert from 'node:assert/strict';
@@ -21,6 +22,25 @@ session.Test('the views fit a laptop and a wide screen; the first view loads', a
   const prior = await api.Post('/jobs', { kind: 'prior', preset: 'smoke', name: 'a prior with a longer name', seed: 7 });
   const dir = path.join(process.env.ARTIFACTS_DIR || '/tmp/needlerl-browser-artifacts', 'screenshots');
   fs.mkdirSync(dir, { recursive: true });
+
+  // The libraries come compressed, named with their version and cached for a year; the page's
+  // own files compressed and revalidated.
+  const responses = new Map();
+  const Note = (response) => responses.set(new URL(response.url()).pathname, response);
+  page.on('response', Note);
+  await page.goto(`${url}/#/jobs`);
+  await page.locator(`#jobs-table tr[data-job-id="${study.id}"]`).waitFor();
+  page.off('response', Note);
+  const uplot = [...responses.entries()].find(([p]) => /node_modules\/uplot@[^/]+\/dist\/uPlot\.min\.css$/.test(p));
+  assert.ok(uplot, `uPlot was loaded from a versioned URL: ${[...responses.keys()].join(' ')}`);
+  const lib = await uplot[1].allHeaders();
+  assert.equal(lib['content-encoding'], 'gzip');
+  assert.match(lib['cache-control'], /max-age=31536000.*immutable/);
+  const app = await responses.get('/js/jobs.js').allHeaders();
+  assert.equal(app['content-encoding'], 'gzip');
+  assert.equal(app['cache-control'], 'no-cache');
+  assert.ok(app.etag, 'the app\'s files carry an ETag');
+  t.diagnostic(`uPlot.min.css: ${lib['content-length']} bytes gzip; jobs.js: ${app['content-length']} bytes gzip`);
 
   for (const [name, width, height] of kViewports) {
     await page.setViewportSize({ width, height });

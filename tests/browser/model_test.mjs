@@ -193,3 +193,16 @@ test('metric values read in their own unit', async () => {
   assert.equal(FormatValue('steps', 12.5), '12.5 steps');
   assert.equal(FormatValue('number', null), '–');
 });
+
+test("the import map's library versions are the lockfile's (the daemon serves no other)", async () => {
+  const fs = await import('node:fs');
+  const web = new URL('../../web/', import.meta.url);
+  const html = fs.readFileSync(new URL('index.html', web), 'utf8');
+  const lock = JSON.parse(fs.readFileSync(new URL('package-lock.json', web), 'utf8'));
+  const named = [...html.matchAll(/node_modules\/([a-z0-9._-]+)@([0-9][^/"]*)\//g)];
+  assert.ok(named.length >= 3, `versioned library URLs in index.html: ${named.length}`);
+  for (const [, name, version] of named) {
+    assert.equal(version, lock.packages[`node_modules/${name}`]?.version, `${name} in index.html`);
+  }
+  assert.doesNotMatch(html, /node_modules\/[a-z0-9._-]+\//, 'every library URL names its version');
+});

@@ -1,6 +1,7 @@
 // HTTP semantics of the API (issue 20): byte ranges on checkpoint downloads, Repr-Digest, entity
 // tags and 304, 405 with Allow. The parsers alone, then against a real server on a free port.
 #include <httplib.h>
+#include <zlib.h>
 
 #include <fstream>
 #include <string>
@@ -77,6 +78,23 @@ TEST(ReprDigestTest, IsTheBase64OfTheRawSha256) {
             "sha-256=:ungWv48Bz+pBQUDeXa4iI7ADYaOWF3qctBD/YfIAFa0=:");
   EXPECT_EQ(ReprDigestSha256("abc"), "");
   EXPECT_EQ(ReprDigestSha256(std::string(64, 'g')), "");
+}
+
+TEST(AcceptsGzipTest, NegotiatesByCodingAndWeight) {
+  EXPECT_TRUE(AcceptsGzip("gzip"));
+  EXPECT_TRUE(AcceptsGzip("gzip, deflate, br, zstd"));  // what Chromium sends
+  EXPECT_TRUE(AcceptsGzip("br;q=1.0, GZIP;q=0.5"));
+  EXPECT_TRUE(AcceptsGzip("x-gzip"));
+  EXPECT_TRUE(AcceptsGzip("*"));
+  EXPECT_TRUE(AcceptsGzip(" deflate , gzip ; q=0.001"));
+  EXPECT_FALSE(AcceptsGzip(""));  // no field: identity
+  EXPECT_FALSE(AcceptsGzip("identity"));
+  EXPECT_FALSE(AcceptsGzip("br, deflate"));
+  EXPECT_FALSE(AcceptsGzip("gzip;q=0"));
+  EXPECT_FALSE(AcceptsGzip("gzip;q=0.000"));
+  EXPECT_FALSE(AcceptsGzip("*;q=0"));
+  EXPECT_FALSE(AcceptsGzip("gzip;q=0, *"));  // a coding listed is judged by its own weight
+  EXPECT_TRUE(AcceptsGzip("gzip, *;q=0"));
 }
 
 TEST(NoneMatchTest, ComparesEntityTagsWeakly) {
@@ -239,31 +257,47 @@ TEST_F(HttpSemanticsTest, ACheckpointHasAStrongETagAndIfNoneMatchIs304) {
   }
 }
 
-TEST_F(HttpSemanticsTest, StaticFilesAreRevalidatedByTheirContentHash) {
-  const std::string small = "console.log(1);", large(100 * 1024, 'x');
-  std::ofstream(dir_ / "web" / "app.js") << small;
-  std::ofstream(dir_ / "web" / "three.js") << large;
-  for (auto [target, content] :
-       std::vector<std::pair<std::string, std::string>>{{"/app.js", small}, {"/three.js", large}}) {
-    RawResponse first = RawExchange(port_, Request("GET", target, "Accept-Encoding: gzip, br\r\n"));
-    EXPECT_EQ(first.status, 200) << target;
-    const std::string etag = HashTag(content);
-    EXPECT_EQ(Header(first, "ETag"), etag) << first.head;
-    EXPECT_EQ(Header(first, "Cache-Control"), "no-cache") << first.head;
-    // The body as it is, so that the strong tag names the bytes sent.
-    EXPECT_EQ(Header(first, "Content-Encoding"), "") << first.head;
-    EXPECT_EQ(first.body, content) << target;
-    RawResponse again =
-        RawExchange(port_, Request("GET", target, "If-None-Match: " + etag + "\r\n"));
-    EXPECT_EQ(again.status, 304) << target << "\n" << again.head;
-    EXPECT_EQ(again.body, "");
-    EXPECT_EQ(Header(again, "ETag"), etag);
-    EXPECT_EQ(Header(again, "Cache-Control"), "no-cache");
+// The bytes a gzip member decompresses to ("" when they are not one).
+std::string Gunzip(const std::string& bytes) {
+  z_stream z{};
+  if (inflateInit2(&z, 15 + 16) != Z_OK) return "";
+  std::string out;
+  char buffer[16384];
+  z.next_in = reinterpret_cast<Bytef*>(const_cast<char*>(bytes.data()));
+  z.avail_in = static_cast<uInt>(bytes.size());
+  int status = Z_OK;
+  while (status == Z_OK) {
+    z.next_out = reinterpret_cast<Bytef*>(buffer);
+    z.avail_out = sizeof buffer;
+    status = inflate(&z, Z_NO_FLUSH);
+    out.append(buffer, sizeof buffer - z.avail_out);
   }
+  inflateEnd(&z);
+  return status == Z_STREAM_END ? out : "";
+}
+
+TEST_F(HttpSemanticsTest, StaticFilesAreRevalidatedByTheirContentHash) {
+  // Below 1 KiB a file goes out as it is, whatever the client accepts: one form, no Vary.
+  const std::string small = "console.log(1);";
+  std::ofstream(dir_ / "web" / "app.js") << small;
+  RawResponse first =
+      RawExchange(port_, Request("GET", "/app.js", "Accept-Encoding: gzip, br\r\n"));
+  EXPECT_EQ(first.status, 200);
+  const std::string etag = HashTag(small);
+  EXPECT_EQ(Header(first, "ETag"), etag) << first.head;
+  EXPECT_EQ(Header(first, "Cache-Control"), "no-cache") << first.head;
+  EXPECT_EQ(Header(first, "Content-Encoding"), "") << first.head;
+  EXPECT_EQ(Header(first, "Vary"), "") << first.head;
+  EXPECT_EQ(first.body, small);
+  RawResponse again =
+      RawExchange(port_, Request("GET", "/app.js", "If-None-Match: " + etag + "\r\n"));
+  EXPECT_EQ(again.status, 304) << again.head;
+  EXPECT_EQ(again.body, "");
+  EXPECT_EQ(Header(again, "ETag"), etag);
+  EXPECT_EQ(Header(again, "Cache-Control"), "no-cache");
   // A changed file has a new tag; the old one no longer matches.
-  const std::string old_etag = HashTag(small);
   std::ofstream(dir_ / "web" / "app.js") << "console.log(2);";
-  auto changed = client_->Get("/app.js", {{"If-None-Match", old_etag}});
+  auto changed = client_->Get("/app.js", {{"If-None-Match", etag}});
   EXPECT_EQ(changed->status, 200);
   EXPECT_EQ(changed->body, "console.log(2);");
   EXPECT_EQ(changed->get_header_value("ETag"), HashTag("console.log(2);"));
@@ -271,6 +305,79 @@ TEST_F(HttpSemanticsTest, StaticFilesAreRevalidatedByTheirContentHash) {
   auto page = client_->Get("/");
   auto cached = client_->Get("/", {{"If-None-Match", page->get_header_value("ETag")}});
   EXPECT_EQ(cached->status, 304);
+}
+
+TEST_F(HttpSemanticsTest, StaticTextIsSentGzippedToWhoAcceptsItEachFormWithItsOwnTag) {
+  std::string large;
+  for (int i = 0; i < 4000; ++i)
+    large += "export const line" + std::to_string(i) + " = " + std::to_string(i * i) + ";\n";
+  std::ofstream(dir_ / "web" / "three.js") << large;
+  RawResponse zipped =
+      RawExchange(port_, Request("GET", "/three.js", "Accept-Encoding: gzip, deflate, br\r\n"));
+  EXPECT_EQ(zipped.status, 200) << zipped.head;
+  EXPECT_EQ(Header(zipped, "Content-Encoding"), "gzip") << zipped.head;
+  EXPECT_EQ(Header(zipped, "Vary"), "Accept-Encoding");
+  EXPECT_EQ(Header(zipped, "Cache-Control"), "no-cache");
+  EXPECT_LT(zipped.body.size(), large.size() / 3);
+  EXPECT_EQ(Header(zipped, "Content-Length"), std::to_string(zipped.body.size()));
+  EXPECT_EQ(Gunzip(zipped.body), large);
+  const std::string gzip_tag = Header(zipped, "ETag");
+  EXPECT_NE(gzip_tag, HashTag(large));  // a strong tag names one sequence of bytes
+  // The same bytes again (compressed once), and a 304 for their tag.
+  RawResponse twice = RawExchange(port_, Request("GET", "/three.js", "Accept-Encoding: gzip\r\n"));
+  EXPECT_EQ(twice.body, zipped.body);
+  RawResponse fresh = RawExchange(
+      port_,
+      Request("GET", "/three.js", "Accept-Encoding: gzip\r\nIf-None-Match: " + gzip_tag + "\r\n"));
+  EXPECT_EQ(fresh.status, 304) << fresh.head;
+  EXPECT_EQ(fresh.body, "");
+  EXPECT_EQ(Header(fresh, "ETag"), gzip_tag);
+  EXPECT_EQ(Header(fresh, "Vary"), "Accept-Encoding");
+  // Refused or not asked for: the identity form and its tag; the gzip tag then matches nothing.
+  for (const std::string& accept : {std::string(), std::string("Accept-Encoding: identity\r\n"),
+                                    std::string("Accept-Encoding: gzip;q=0, br\r\n")}) {
+    RawResponse plain = RawExchange(
+        port_, Request("GET", "/three.js", accept + "If-None-Match: " + gzip_tag + "\r\n"));
+    EXPECT_EQ(plain.status, 200) << accept;
+    EXPECT_EQ(Header(plain, "Content-Encoding"), "") << accept;
+    EXPECT_EQ(Header(plain, "Vary"), "Accept-Encoding") << accept;
+    EXPECT_EQ(Header(plain, "ETag"), HashTag(large)) << accept;
+    EXPECT_EQ(plain.body, large) << accept;
+  }
+  RawResponse plain_fresh =
+      RawExchange(port_, Request("GET", "/three.js", "If-None-Match: " + HashTag(large) + "\r\n"));
+  EXPECT_EQ(plain_fresh.status, 304);
+  // A change is picked up: new bytes, new tags.
+  std::ofstream(dir_ / "web" / "three.js") << large << "// more\n";
+  RawResponse changed = RawExchange(
+      port_,
+      Request("GET", "/three.js", "Accept-Encoding: gzip\r\nIf-None-Match: " + gzip_tag + "\r\n"));
+  EXPECT_EQ(changed.status, 200);
+  EXPECT_EQ(Gunzip(changed.body), large + "// more\n");
+  EXPECT_NE(Header(changed, "ETag"), gzip_tag);
+}
+
+TEST_F(HttpSemanticsTest, ALibraryNamedWithItsInstalledVersionIsCachedForAYear) {
+  const auto lib = dir_ / "web" / "node_modules" / "lib";
+  std::filesystem::create_directories(lib / "dist");
+  std::ofstream(lib / "package.json") << R"({"name": "lib", "version": "1.2.3"})";
+  std::ofstream(lib / "dist" / "lib.js") << "export default 1;";
+  auto versioned = client_->Get("/node_modules/lib@1.2.3/dist/lib.js");
+  ASSERT_TRUE(versioned);
+  EXPECT_EQ(versioned->status, 200);
+  EXPECT_EQ(versioned->body, "export default 1;");
+  EXPECT_EQ(versioned->get_header_value("Cache-Control"), "public, max-age=31536000, immutable");
+  EXPECT_EQ(versioned->get_header_value("ETag"), HashTag("export default 1;"));
+  // Another version is not what is installed: nothing, rather than other bytes under its name.
+  auto other = client_->Get("/node_modules/lib@1.2.4/dist/lib.js");
+  EXPECT_EQ(other->status, 404);
+  EXPECT_EQ(client_->Get("/node_modules/nolib@1.0.0/x.js")->status, 404);
+  // Without a version the same file may change under its URL: revalidated.
+  auto plain = client_->Get("/node_modules/lib/dist/lib.js");
+  EXPECT_EQ(plain->status, 200);
+  EXPECT_EQ(plain->get_header_value("Cache-Control"), "no-cache");
+  // A version in the path does not let it out of web/.
+  EXPECT_EQ(client_->Get("/node_modules/lib@1.2.3/../../../etc/passwd")->status, 400);
 }
 
 TEST_F(HttpSemanticsTest, AWrongMethodOnAKnownPathIs405WithAllow) {
