@@ -10,6 +10,7 @@
 #include <thread>
 #include <vector>
 
+#include "learner/paper.h"
 #include "server/executor.h"
 #include "server/files.h"
 #include "server/http_api.h"
@@ -152,6 +153,8 @@ void Api::JobReport(const httplib::Request& req, httplib::Response& res) {
   json report = AblationReport(store_.List(filter));
   report["job_id"] = job.id;
   report["state"] = job.state;
+  // The paper's numbers, for the dashboard's table to set beside ours.
+  report["paper"] = {{"seeds", learner::kPaperSeeds}, {"results", learner::PaperResultsJson()}};
   SendJson(res, 200, report);
 }
 

@@ -1,7 +1,7 @@
 // The compare view of a 2-variant ablation submitted from the form on a prior picked from the
 // finished priors: once its runs have finished, the chart draws one mean curve with a 95 % band
-// per variant, each named on the plot, and the report table has a row per variant; a guided run's
-// job view draws its ε and lift-rate curves.
+// per variant, each named on the plot, and the report table has a row per variant with the paper's
+// number beside ours; a guided run's job view draws its ε and lift-rate curves.
 // Budgets are tiny (config overrides): the test is about the pipeline, not what is learnt.
 
 import assert from 'node:assert/strict';
@@ -64,6 +64,12 @@ session.Test('the compare view of a 2-variant ablation draws one band per varian
     assert.ok(cells.some((c) => /^\d+\.\d % \[\d+\.\d %, \d+\.\d %\]$/.test(c)), `mean [CI] in ${cells}`);
   }
   assert.match(await page.locator('#report-table caption').textContent(), /4 of 4 runs finished/);
+  // The paper's peak average success (Fig. 4) right beside our peak of the mean curve.
+  const paper = await page.locator('#report-table tbody tr').evaluateAll((rows) => Object.fromEntries(
+      rows.map((r) => [r.dataset.variant, r.querySelector('td.paper').textContent])));
+  assert.deepEqual(paper, { her: '0.0 %', ours: '91.1 %' });
+  const headings = await page.locator('#report-table thead th').evaluateAll((ths) => ths.map((th) => th.dataset.column));
+  assert.equal(headings[headings.indexOf('peak_of_mean_success') + 1], 'paper', `columns: ${headings}`);
   await session.Shot('compare');
 
   // The job view of the study lists its four runs, each done.

@@ -14,6 +14,7 @@
 
 import uPlot from 'uplot';
 
+import { ExportPng, ExportSvg } from './chart_export.js';
 import { AlignSeries, Ema, MeanBand } from './stats.js';
 import { FormatSeconds, FormatSteps, FormatValue, h } from './util.js';
 
@@ -37,6 +38,20 @@ function BandFill(colour, alpha = 0.18) {
 
 const kLabelFontPx = 12;
 const kDefaultSettings = { smooth: 0, log: false, x: 'steps' };
+
+// Sets each spot's `y` to its label's baseline: just above its point, never above the plot's
+// `top` nor below its `bottom`, labels `line_px` apart at least (sorted by y; a stack pushed below
+// the plot, as by lines that end together near 0, is moved back up). Shared with the SVG export.
+export function PlaceLabels(spots, top, bottom, line_px, ratio = 1) {
+  for (const spot of spots) spot.y = Math.min(bottom - 2 * ratio, Math.max(top + line_px, spot.y - 3 * ratio));
+  spots.sort((a, b) => a.y - b.y);
+  for (let i = 1; i < spots.length; i++) spots[i].y = Math.max(spots[i].y, spots[i - 1].y + line_px);
+  for (let i = spots.length - 1; i >= 0; i--) {
+    const limit = bottom - 2 * ratio - (spots.length - 1 - i) * line_px;
+    if (spots[i].y > limit) spots[i].y = limit;
+  }
+  return spots;
+}
 
 // Writes each labelled line's name just above-left of its last point inside the x range shown,
 // in the line's colour on a pale backing. Labels that would overlap are pushed apart vertically,
@@ -64,15 +79,7 @@ function DrawEndLabels(u, labelled) {
   const line_px = (kLabelFontPx + 4) * ratio;
   ctx.save();
   ctx.font = `600 ${kLabelFontPx * ratio}px system-ui, sans-serif`;
-  // A label's baseline: above its point, never above the plot's top, never below its bottom.
-  for (const spot of spots) spot.y = Math.min(bottom - 2 * ratio, Math.max(top + line_px, spot.y - 3 * ratio));
-  spots.sort((a, b) => a.y - b.y);
-  for (let i = 1; i < spots.length; i++) spots[i].y = Math.max(spots[i].y, spots[i - 1].y + line_px);
-  // Pushed below the plot (lines that end together near 0): move the stack back up.
-  for (let i = spots.length - 1; i >= 0; i--) {
-    const limit = bottom - 2 * ratio - (spots.length - 1 - i) * line_px;
-    if (spots[i].y > limit) spots[i].y = limit;
-  }
+  PlaceLabels(spots, top, bottom, line_px, ratio);
   ctx.textAlign = 'right';
   ctx.textBaseline = 'bottom';
   let outside = 0;
@@ -101,7 +108,7 @@ function OnX(curve, x_unit, clock) {
 
 export class LineChart {
   // `options`: {title, y_label, y_range: [min, max] (optional), percent, unit, height,
-  // end_labels, group}; end_labels true names every line at its end, 'several' only when the
+  // end_labels, group, export}; end_labels true names every line at its end, 'several' only when the
   // chart has two lines or more; `unit` (model.js UnitOf; percent: 'percent') is how the y axis
   // and a line without a unit of its own read; `group` is a ChartGroup.
   constructor(container, options = {}) {
@@ -114,8 +121,14 @@ export class LineChart {
     this.plot = null;
     this.shape = '';
     this.input = { lines: [], bands: [] };
+    // With `export`, the caption offers the figure as SVG and PNG files.
+    const exports = options.export
+        ? h('span', { class: 'chart-export' }, 'export ',
+            h('button', { type: 'button', class: 'small', dataset: { export: 'svg' }, onclick: () => this.plot && ExportSvg(this) }, 'SVG'),
+            h('button', { type: 'button', class: 'small', dataset: { export: 'png' }, onclick: () => this.plot && ExportPng(this) }, 'PNG'))
+        : '';
     this.frame = h('figure', { class: 'chart' },
-                   h('figcaption', {}, options.title || ''),
+                   h('figcaption', {}, h('span', {}, options.title || ''), exports),
                    this.body = h('div', { class: 'chart-body' }),
                    this.empty = h('p', { class: 'muted chart-empty' }, 'no points yet'));
     this.frame.chart = this;
@@ -233,6 +246,7 @@ export class LineChart {
       series.push({ label: line.label, ...line_style, width: 2, spanGaps: true,
                     points: { show: true, size: 5 }, value: (u, v) => FormatValue(unit, v) });
     }
+    this.labelled = labelled;
     const data = AlignSeries(curves);
     const points = curves.reduce((n, c) => n + c[0].length, 0);
     const d = this.frame.dataset;

@@ -60,7 +60,9 @@ export function ColumnLabel(column) {
   return column.replace(/(\d+)pct/g, '$1 %').replace(/_/g, ' ');
 }
 
-// The report as a table: one row per variant; the variant, then counts, then the statistics.
+// The report as a table: one row per variant; the variant, then counts, then the statistics,
+// with the paper's peak average success (the report's `paper`, learner/paper.h) beside our peak
+// of the mean curve, its measure.
 export function ReportTable(body) {
   let rows = ListFrom(body, 'variants', 'rows', 'report');
   const source = body && (body.variants ?? body.report);
@@ -70,17 +72,33 @@ export function ReportTable(body) {
   if (!rows.length) return h('p', { class: 'muted' }, 'no report yet');
   const IsStat = (c) => rows.some((r) => r[c] && typeof r[c] === 'object' && !Array.isArray(r[c]));
   const columns = [...new Set(rows.flatMap((r) => Object.keys(r)))].filter((c) => c !== 'variant');
-  const kOrder = ['peak_success', 'final_success', 'mean_episode_length'];
+  const kOrder = ['peak_of_mean_success', 'peak_success', 'final_success', 'mean_episode_length'];
   const Rank = (c) => (kOrder.includes(c) ? kOrder.indexOf(c) : kOrder.length);
   columns.sort((a, b) => IsStat(a) - IsStat(b) || Rank(a) - Rank(b));
   columns.unshift('variant');
+  const paper = new Map(ListFrom(body.paper, 'results').map((r) => [r.variant, r]));
+  const kPaper = 'paper';
+  if (paper.size) {
+    const ours = columns.indexOf('peak_of_mean_success');
+    columns.splice(ours >= 0 ? ours + 1 : columns.length, 0, kPaper);
+  }
+  const PaperCell = (variant) => {
+    const p = paper.get(variant);
+    if (!p) return h('td', { class: 'paper', dataset: { paper: '' } }, '–');
+    return h('td', { class: 'paper', dataset: { paper: String(p.peak_average_success) }, title: p.note || undefined },
+             FormatPercent(p.peak_average_success), p.note ? h('span', { class: 'muted' }, ` (${p.note})`) : '');
+  };
+  const Heading = (c) => (c === kPaper ? `paper: peak average success${body.paper.seeds ? ` (${body.paper.seeds} seeds)` : ''}`
+                                       : ColumnLabel(c));
   const finished = body.finished !== undefined && body.total !== undefined
                        ? ` · ${body.finished} of ${body.total} runs finished` : '';
   return h('table', { class: 'report', id: 'report-table' },
-           h('caption', {}, `Mean over seeds, with the 95 % confidence interval in brackets${finished}`),
-           h('thead', {}, h('tr', {}, columns.map((c) => h('th', {}, ColumnLabel(c))))),
+           h('caption', {}, `Mean over seeds, with the 95 % confidence interval in brackets${finished}` +
+                            (paper.size ? "; the paper's numbers (Fig. 4) beside ours" : '')),
+           h('thead', {}, h('tr', {}, columns.map((c) => h('th', { dataset: { column: c } }, Heading(c))))),
            h('tbody', {}, rows.map((r) => h('tr', { dataset: { variant: String(r.variant ?? '') } },
-                                           columns.map((c) => h('td', {}, c === 'variant' ? r[c] : Cell(r[c], c)))))));
+                                           columns.map((c) => (c === kPaper ? PaperCell(r.variant)
+                                                                          : h('td', {}, c === 'variant' ? r[c] : Cell(r[c], c))))))));
 }
 
 async function Children(ablation) {
@@ -142,7 +160,7 @@ class ComparePanel {
     const title = ablation ? 'Evaluation success rate: mean over seeds, 95 % band, each seed thin'
                            : 'Evaluation success rate';
     this.chart = new LineChart(slot, { title, y_range: [0, 1], percent: true, height: 320, end_labels: true,
-                                             group: this.group });
+                                             group: this.group, export: true });
   }
 
   Update(shown) {
