@@ -206,7 +206,11 @@ export function Mount(container, route, context) {
   compare_button.addEventListener('click', () => {
     location.hash = `#/compare?jobs=${[...ticked].sort((a, b) => a - b).join(',')}`;
   });
-  const table_wrap = h('div', { class: 'table-wrap' });
+  // The table is built once (a test or a screen reader may hold on to it); a new sort redraws
+  // only its headings.
+  const Headings = () => JobTable(h('tbody'), undefined, { sort: { ...sort, onsort: OnSort }, select: true }).tHead;
+  const table = JobTable(body, 'jobs-table', { sort: { ...sort, onsort: OnSort }, select: true });
+  const table_wrap = h('div', { class: 'table-wrap' }, table);
   const select = {
     ticked,
     onchange(id, on) {
@@ -226,7 +230,6 @@ export function Mount(container, route, context) {
     const shown = SortJobs(list.filter((j) => (!variant_filter.value || j.variant.split(', ').includes(variant_filter.value)) &&
                                              (!preset_filter.value || j.preset === preset_filter.value) &&
                                              MatchesSearch(j, search.value)), sort.key, sort.descending);
-    table_wrap.replaceChildren(JobTable(body, 'jobs-table', { sort: { ...sort, onsort: OnSort }, select: true }));
     body.replaceChildren(...shown.map((j) => JobRow(j, context, Refresh, select)));
     if (!shown.length) body.append(h('tr', {}, h('td', { colspan: String(kColumns.length + 1), class: 'muted' }, 'no jobs')));
     return shown.length;
@@ -235,6 +238,7 @@ export function Mount(container, route, context) {
   function OnSort(key) {
     if (sort.key === key) sort.descending = !sort.descending;
     else Object.assign(sort, { key, descending: key !== 'variant' && key !== 'kind' });
+    table.tHead.replaceWith(Headings());
     SaveRoute();
     Draw();
   }
