@@ -90,6 +90,10 @@ export class ChartGroup {
 
   // The x range one chart was zoomed to (null: everything), applied to every other chart.
   Zoom(range, from) {
+    // A redraw reports the scale it set; only a change is passed on (and never an empty range).
+    if (range && !(range.max > range.min)) return;
+    const same = (a, b) => (!a && !b) || (a && b && a.min === b.min && a.max === b.max);
+    if (same(range, this.x_zoom)) return;
     this.x_zoom = range;
     for (const chart of this.charts) if (chart !== from) chart.ApplyZoom();
   }

@@ -311,7 +311,7 @@ export class LineChart {
   OnScale(u, key) {
     if (key !== 'x' || this.applying || !this.full_x) return;
     const { min, max } = u.scales.x;
-    const span = Math.max(1e-9, this.full_x[1] - this.full_x[0]);
+    const span = Math.max(1, this.full_x[1] - this.full_x[0]);
     const zoomed = min > this.full_x[0] + 1e-6 * span || max < this.full_x[1] - 1e-6 * span;
     const range = zoomed ? { min, max } : null;
     if (this.group) this.group.Zoom(range, this);
@@ -325,7 +325,10 @@ export class LineChart {
     const zoom = this.Zoomed();
     this.applying = true;
     try {
-      this.plot.setScale('x', zoom || { min: this.full_x[0], max: this.full_x[1] });
+      // Zoomed out: the data again with its scales reset to their automatic ranges (a chart with
+      // one point has no range of its own to set).
+      if (zoom) this.plot.setScale('x', zoom);
+      else this.plot.setData(this.plot.data, true);
     } finally {
       this.applying = false;
     }
