@@ -5,17 +5,19 @@
 // Without a choice it shows pickers for both.
 
 import { ApiError, Get } from './api.js';
+import { ChartGroup } from './chart_group.js';
 import { LineChart } from './charts.js';
 import { kTerminalStates, ListFrom, ReadJob, ReadMetrics, SuccessSeries } from './model.js';
-import { MeanBand } from './stats.js';
+import { MeanBand, WallClock } from './stats.js';
 import { FormatNumber, FormatPercent, FormatSteps, h } from './util.js';
 
 const kMaxPoints = 1000;
 const kRefreshMs = 5000;
 
+// A job's success curve [steps, values] and its clock (step -> training wall time, or null).
 async function SuccessOf(job_id) {
   const series = ReadMetrics(await Get(`/jobs/${job_id}/metrics`, { query: { max_points: kMaxPoints } }));
-  return SuccessSeries(series) || [[], []];
+  return { curve: SuccessSeries(series) || [[], []], clock: WallClock(series.get('perf/wall_s')) };
 }
 
 function JobLabel(job) {
@@ -58,7 +60,9 @@ export function ColumnLabel(column) {
   return column.replace(/(\d+)pct/g, '$1 %').replace(/_/g, ' ');
 }
 
-// The report as a table: one row per variant; the variant, then counts, then the statistics.
+// The report as a table: one row per variant; the variant, then counts, then the statistics,
+// with the paper's peak average success (the report's `paper`, learner/paper.h) beside our peak
+// of the mean curve, its measure.
 export function ReportTable(body) {
   let rows = ListFrom(body, 'variants', 'rows', 'report');
   const source = body && (body.variants ?? body.report);
@@ -68,17 +72,33 @@ export function ReportTable(body) {
   if (!rows.length) return h('p', { class: 'muted' }, 'no report yet');
   const IsStat = (c) => rows.some((r) => r[c] && typeof r[c] === 'object' && !Array.isArray(r[c]));
   const columns = [...new Set(rows.flatMap((r) => Object.keys(r)))].filter((c) => c !== 'variant');
-  const kOrder = ['peak_success', 'final_success', 'mean_episode_length'];
+  const kOrder = ['peak_of_mean_success', 'peak_success', 'final_success', 'mean_episode_length'];
   const Rank = (c) => (kOrder.includes(c) ? kOrder.indexOf(c) : kOrder.length);
   columns.sort((a, b) => IsStat(a) - IsStat(b) || Rank(a) - Rank(b));
   columns.unshift('variant');
+  const paper = new Map(ListFrom(body.paper, 'results').map((r) => [r.variant, r]));
+  const kPaper = 'paper';
+  if (paper.size) {
+    const ours = columns.indexOf('peak_of_mean_success');
+    columns.splice(ours >= 0 ? ours + 1 : columns.length, 0, kPaper);
+  }
+  const PaperCell = (variant) => {
+    const p = paper.get(variant);
+    if (!p) return h('td', { class: 'paper', dataset: { paper: '' } }, '–');
+    return h('td', { class: 'paper', dataset: { paper: String(p.peak_average_success) }, title: p.note || undefined },
+             FormatPercent(p.peak_average_success), p.note ? h('span', { class: 'muted' }, ` (${p.note})`) : '');
+  };
+  const Heading = (c) => (c === kPaper ? `paper: peak average success${body.paper.seeds ? ` (${body.paper.seeds} seeds)` : ''}`
+                                       : ColumnLabel(c));
   const finished = body.finished !== undefined && body.total !== undefined
                        ? ` · ${body.finished} of ${body.total} runs finished` : '';
   return h('table', { class: 'report', id: 'report-table' },
-           h('caption', {}, `Mean over seeds, with the 95 % confidence interval in brackets${finished}`),
-           h('thead', {}, h('tr', {}, columns.map((c) => h('th', {}, ColumnLabel(c))))),
+           h('caption', {}, `Mean over seeds, with the 95 % confidence interval in brackets${finished}` +
+                            (paper.size ? "; the paper's numbers (Fig. 4) beside ours" : '')),
+           h('thead', {}, h('tr', {}, columns.map((c) => h('th', { dataset: { column: c } }, Heading(c))))),
            h('tbody', {}, rows.map((r) => h('tr', { dataset: { variant: String(r.variant ?? '') } },
-                                           columns.map((c) => h('td', {}, c === 'variant' ? r[c] : Cell(r[c], c)))))));
+                                           columns.map((c) => (c === kPaper ? PaperCell(r.variant)
+                                                                          : h('td', {}, c === 'variant' ? r[c] : Cell(r[c], c))))))));
 }
 
 async function Children(ablation) {
@@ -103,9 +123,11 @@ async function AblationData(id) {
   const bands = [];
   const counts = [];
   for (const [variant, jobs] of by_variant) {
-    const curves = (await Promise.all(jobs.map((j) => SuccessOf(j.id)))).filter((c) => c[0].length);
-    if (!curves.length) continue;
-    bands.push({ label: variant, ...MeanBand(curves, 1, [0, 1]), seeds: curves });
+    const runs = (await Promise.all(jobs.map((j) => SuccessOf(j.id)))).filter((r) => r.curve[0].length);
+    if (!runs.length) continue;
+    const curves = runs.map((r) => r.curve);
+    bands.push({ label: variant, ...MeanBand(curves, 1, [0, 1]), seeds: curves, clocks: runs.map((r) => r.clock),
+                 clamp: [0, 1] });
     counts.push({ variant, n: curves.length });
   }
   const report = await Get(`/jobs/${id}/report`).catch((error) => error);
@@ -115,9 +137,9 @@ async function AblationData(id) {
 
 async function JobsData(ids) {
   const jobs = await Promise.all(ids.map(async (id) => ReadJob(await Get(`/jobs/${id}`))));
-  const curves = await Promise.all(jobs.map((j) => SuccessOf(j.id)));
+  const runs = await Promise.all(jobs.map((j) => SuccessOf(j.id)));
   return { title: 'Success rate of the chosen jobs', jobs, bands: [],
-           lines: jobs.map((j, i) => ({ label: JobLabel(j), data: curves[i] })),
+           lines: jobs.map((j, i) => ({ label: JobLabel(j), data: runs[i].curve, clock: runs[i].clock, unit: 'percent' })),
            finished: jobs.every((j) => kTerminalStates.includes(j.state)) };
 }
 
@@ -130,13 +152,15 @@ class ComparePanel {
     this.seeds = h('p', { class: 'muted', id: 'compare-seeds' });
     this.warning = h('p', { class: 'warning', id: 'compare-warning', hidden: true });
     const slot = h('div', { class: 'chart-slot wide', id: 'compare-chart' });
+    this.group = new ChartGroup();
     this.report = h('div', { id: 'report' });
     this.summary = h('table', { class: 'kv', id: 'compare-jobs' });
-    box.replaceChildren(this.heading, ...(ablation ? [this.seeds, this.warning] : []), slot,
+    box.replaceChildren(this.heading, ...(ablation ? [this.seeds, this.warning] : []), this.group.toolbar, slot,
                         ...(ablation ? [h('h2', {}, 'Report'), this.report] : [this.summary]));
     const title = ablation ? 'Evaluation success rate: mean over seeds, 95 % band, each seed thin'
                            : 'Evaluation success rate';
-    this.chart = new LineChart(slot, { title, y_range: [0, 1], percent: true, height: 320, end_labels: true });
+    this.chart = new LineChart(slot, { title, y_range: [0, 1], percent: true, height: 320, end_labels: true,
+                                             group: this.group, export: true });
   }
 
   Update(shown) {
