@@ -161,10 +161,15 @@ std::string Percent(double v) {
 }
 
 // "91.1 % [85.0 %, 97.2 %]" (rates, the interval clipped to [0, 1]) or "42.3 [30.1, 54.5]";
-// "–" with no seed.
+// "–" with no seed; one seed has no interval: "98.0 % (1 seed)".
 std::string Cell(const learner::MeanCi& ci, bool rate) {
   if (ci.n == 0) return "–";
   char buf[96];
+  if (ci.n == 1) {
+    if (rate) return Percent(ci.mean) + " (1 seed)";
+    std::snprintf(buf, sizeof buf, "%.1f (1 seed)", ci.mean);
+    return buf;
+  }
   if (rate) {
     std::snprintf(buf, sizeof buf, "%s [%s, %s]", Percent(ci.mean).c_str(),
                   Percent(std::clamp(ci.low, 0.0, 1.0)).c_str(),

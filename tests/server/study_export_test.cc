@@ -187,6 +187,9 @@ TEST(StudyReport, FiguresAreWellFormedAndTheTableHasTheNumbers) {
   EXPECT_NE(table.find("| her | 0.0 % | 0.0 % [0.0 %, 0.0 %] | 10000 |"), std::string::npos)
       << table;
   EXPECT_NE(table.find("| her_bc | 0.0 % | not run |"), std::string::npos) << table;
+  // One seed has no interval (a [x, x] would read as certainty).
+  EXPECT_NE(table.find("| her_demo | 87.4 % | 100.0 % (1 seed) | 20000 |"), std::string::npos)
+      << table;
   EXPECT_NE(table.find("| preload_only | 42.0 % (then falls) | 50.0 %"), std::string::npos)
       << table;
   EXPECT_NE(table.find("2 of 3 (0, 1) |"), std::string::npos) << table;
