@@ -38,9 +38,11 @@ foreach(lib IN LISTS needlerl_web_libs)
   install(DIRECTORY ${needlerl_web_modules}/${lib}/
     DESTINATION ${CMAKE_INSTALL_DATADIR}/needlerl/web/node_modules/${lib})
 endforeach()
-install(FILES ${needlerl_web_modules}/three/LICENSE
+# Their package.json too: the daemon serves node_modules/NAME@VERSION/... only when NAME's
+# package.json has that version (server/static_files.cc).
+install(FILES ${needlerl_web_modules}/three/LICENSE ${needlerl_web_modules}/three/package.json
   DESTINATION ${CMAKE_INSTALL_DATADIR}/needlerl/web/node_modules/three)
-install(FILES ${needlerl_web_modules}/uplot/LICENSE
+install(FILES ${needlerl_web_modules}/uplot/LICENSE ${needlerl_web_modules}/uplot/package.json
   DESTINATION ${CMAKE_INSTALL_DATADIR}/needlerl/web/node_modules/uplot)
 
 install(FILES ${PROJECT_SOURCE_DIR}/deploy/systemd/needlerl.service DESTINATION /lib/systemd/system)

@@ -73,7 +73,8 @@ done
 # What the dashboard imports, followed from index.html through the import map.
 node "$src/tests/package/web_imports.mjs" "$root/usr/share/needlerl/web" > "$work/libs" ||
   fail "the dashboard imports files the package does not have"
-[ -n "$(grep node_modules/three/ "$work/libs")" ] && [ -n "$(grep node_modules/uplot/ "$work/libs")" ] ||
+[ -n "$(grep -E 'node_modules/three(@[^/]+)?/' "$work/libs")" ] &&
+  [ -n "$(grep -E 'node_modules/uplot(@[^/]+)?/' "$work/libs")" ] ||
   fail "the imports followed miss three or uPlot: $(cat "$work/libs")"
 echo "ok: binary (stripped, runs), man page, copyright, changelog, conffile, unit, scripts," \
   "and the $(wc -l < "$work/libs") library files the dashboard imports"

@@ -37,13 +37,28 @@ const importPatterns = [
   /\bimport\(\s*['"]([^'"\n]+)['"]\s*\)/g,
 ];
 
+// A library's URL carries its version (node_modules/NAME@VERSION/...); the daemon serves it from
+// node_modules/NAME/ when NAME's package.json has that version (server/static_files.cc), so the
+// file is looked for there and the package.json must say that version.
+function onDisk(path, from) {
+  const m = path.match(/^node_modules\/([^@/][^@/]*)@([^/]+)\/(.*)$/);
+  if (!m) return path;
+  const [, name, version, rest] = m;
+  const manifest = join(root, 'node_modules', name, 'package.json');
+  const found = existsSync(manifest) ? JSON.parse(readFileSync(manifest, 'utf8')).version : null;
+  if (found !== version) {
+    missing.push(`node_modules/${name}/package.json at version ${version} (found ${found}; for ${from})`);
+  }
+  return join('node_modules', name, rest);
+}
+
 const seen = new Set();
 const missing = [];
 const queue = [];
 function visit(path, from) {
   if (path === null || seen.has(path)) return;
   seen.add(path);
-  if (!existsSync(join(root, path))) {
+  if (!existsSync(join(root, onDisk(path, from)))) {
     missing.push(`${path} (imported by ${from})`);
     return;
   }
@@ -55,7 +70,7 @@ for (const [, , value] of html.matchAll(/<(?:script|link)\b[^>]*?\b(src|href)="(
 }
 while (queue.length) {
   const file = queue.shift();
-  const text = readFileSync(join(root, file), 'utf8');
+  const text = readFileSync(join(root, onDisk(file, file)), 'utf8');
   for (const pattern of importPatterns) {
     for (const [, specifier] of text.matchAll(pattern)) visit(resolve(specifier, file), file);
   }

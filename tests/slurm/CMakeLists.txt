@@ -7,3 +7,7 @@ set_tests_properties(slurm.executor PROPERTIES LABELS slurm TIMEOUT 300 SKIP_RET
 add_test(NAME slurm.faults COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/slurm_faults.sh $<TARGET_FILE:needlerl>)
 set_tests_properties(slurm.faults PROPERTIES LABELS slurm TIMEOUT 300 SKIP_RETURN_CODE 77
   RESOURCE_LOCK slurm)
+# Both mostly wait on Slurm (about 80 s together, on one core at most): a high COST starts them
+# first, beside the CPU-bound tests, instead of alone at the end of the run (ctest orders a run
+# without cost data by COST, then by declaration).
+set_tests_properties(slurm.executor slurm.faults PROPERTIES COST 10000)
