@@ -224,13 +224,17 @@ learner::SpecError ExplainHere(Node n, const json& v, const std::string& field) 
     if (v.is_object()) {
       const json properties = s.value("properties", json::object());
       for (const json& key : s.value("required", json::array())) {
-        if (v.contains(key.get<std::string>())) continue;
-        return {Dotted(field, key),
-                "is required: " +
-                    Describe({&s["properties"][key.get<std::string>()], candidates[0].doc})};
+        const std::string name = key.get<std::string>();
+        if (v.contains(name)) continue;
+        const json any = json::object();
+        const json* property = properties.contains(name) ? &properties[name] : &any;
+        return {Dotted(field, name), "is required: " + Describe({property, candidates[0].doc})};
       }
+      // Only "additionalProperties": false refuses a member no keyword describes.
+      const bool closed = s.contains("additionalProperties") &&
+                          s["additionalProperties"].is_boolean() && !s["additionalProperties"];
       for (const auto& [key, value] : v.items()) {
-        if (Member(candidates[0], v, key) || s.value("additionalProperties", true)) continue;
+        if (Member(candidates[0], v, key) || !closed) continue;
         std::vector<std::string> known;
         for (const auto& [name, sub] : properties.items()) known.push_back(name);
         return {Dotted(field, key), "unknown field; expected one of " + Join(known, ", ")};
