@@ -204,7 +204,9 @@ std::optional<Node> Member(Node n, const json& v, const std::string& key) {
   if (s.contains("properties") && s["properties"].contains(key)) {
     return Node{&s["properties"][key], candidates[0].doc};
   }
-  for (const auto& [pattern, sub] : s.value("patternProperties", json::object()).items()) {
+  // (Bound to a name: items() of a temporary would outlive it in the loop.)
+  const json patterns = s.value("patternProperties", json::object());
+  for (const auto& [pattern, sub] : patterns.items()) {
     if (std::regex_search(key, std::regex(pattern))) {
       return Node{&s["patternProperties"][pattern], candidates[0].doc};
     }
