@@ -13,36 +13,22 @@
 #include <vector>
 
 #include "server/store.h"
+#include "tests/server/temp_dir.h"
 
 namespace needlerl::server {
 namespace {
 
 namespace fs = std::filesystem;
 
-class TempDir {
- public:
-  TempDir() {
-    path_ = fs::temp_directory_path() /
-            ("needlerl_db_" + std::to_string(::getpid()) + "_" + std::to_string(counter_++));
-    fs::remove_all(path_);
-    fs::create_directories(path_);
+// The names of the files in `dir` ending in `suffix`.
+std::vector<std::string> FilesEndingIn(const TempDir& dir, const std::string& suffix) {
+  std::vector<std::string> out;
+  for (const auto& entry : fs::directory_iterator(dir.path())) {
+    const std::string name = entry.path().filename().string();
+    if (name.ends_with(suffix)) out.push_back(name);
   }
-  ~TempDir() { fs::remove_all(path_); }
-  std::string File(const std::string& name) const { return (path_ / name).string(); }
-  // The names of the files in the directory ending in `suffix`.
-  std::vector<std::string> FilesEndingIn(const std::string& suffix) const {
-    std::vector<std::string> out;
-    for (const auto& entry : fs::directory_iterator(path_)) {
-      const std::string name = entry.path().filename().string();
-      if (name.ends_with(suffix)) out.push_back(name);
-    }
-    return out;
-  }
-
- private:
-  static inline int counter_ = 0;
-  fs::path path_;
-};
+  return out;
+}
 
 // The first `n` embedded migrations: the schema an older needlerl left.
 std::vector<Migration> FirstMigrations(int n) {
@@ -58,7 +44,7 @@ int64_t Count(Db& db, const std::string& table) {
 
 TEST(DbUpgradeTest, OlderDatabaseIsBackedUpThenMigrated) {
   ASSERT_GE(EmbeddedMigrations().size(), 3u);
-  TempDir dir;
+  TempDir dir("db");
   const std::string path = dir.File("needlerl.db");
   {
     Db old(path);
@@ -67,13 +53,13 @@ TEST(DbUpgradeTest, OlderDatabaseIsBackedUpThenMigrated) {
         "INSERT INTO jobs (kind, name, spec, state, created_at, updated_at) VALUES "
         "('prior', 'a', '{}', 'queued', 1, 1), ('prior', 'b', '{}', 'succeeded', 2, 2)");
   }
-  EXPECT_TRUE(dir.FilesEndingIn(".bak").empty()) << "a new database has nothing to back up";
+  EXPECT_TRUE(FilesEndingIn(dir, ".bak").empty()) << "a new database has nothing to back up";
 
   Store store(path);  // migrates to the newest version
-  const std::vector<std::string> backups = dir.FilesEndingIn(".bak");
+  const std::vector<std::string> backups = FilesEndingIn(dir, ".bak");
   ASSERT_EQ(backups.size(), 1u);
   EXPECT_EQ(backups[0].rfind("needlerl.db.v2.", 0), 0u) << backups[0];
-  EXPECT_TRUE(dir.FilesEndingIn(".tmp").empty());
+  EXPECT_TRUE(FilesEndingIn(dir, ".tmp").empty());
 
   Db backup(dir.File(backups[0]), 1000, OpenMode::kReadOnly);
   EXPECT_EQ(backup.UserVersion(), 2);
@@ -88,21 +74,21 @@ TEST(DbUpgradeTest, OlderDatabaseIsBackedUpThenMigrated) {
 }
 
 TEST(DbUpgradeTest, UpToDateDatabaseIsNotBackedUp) {
-  TempDir dir;
+  TempDir dir("db");
   { Store first(dir.File("needlerl.db")); }
   { Store second(dir.File("needlerl.db")); }
-  EXPECT_TRUE(dir.FilesEndingIn(".bak").empty());
+  EXPECT_TRUE(FilesEndingIn(dir, ".bak").empty());
 }
 
 TEST(DbUpgradeTest, SecondUpgradeKeepsTheFirstBackup) {
   ASSERT_GE(EmbeddedMigrations().size(), 3u);
-  TempDir dir;
+  TempDir dir("db");
   const std::string path = dir.File("needlerl.db");
   Db db(path);
   db.Migrate(FirstMigrations(1));
   db.Migrate(FirstMigrations(2));
   db.Migrate(FirstMigrations(3));
-  std::vector<std::string> backups = dir.FilesEndingIn(".bak");
+  std::vector<std::string> backups = FilesEndingIn(dir, ".bak");
   std::sort(backups.begin(), backups.end());
   ASSERT_EQ(backups.size(), 2u);
   EXPECT_EQ(backups[0].rfind("needlerl.db.v1.", 0), 0u) << backups[0];
@@ -110,7 +96,7 @@ TEST(DbUpgradeTest, SecondUpgradeKeepsTheFirstBackup) {
 }
 
 TEST(DbUpgradeTest, BackupNeverReplacesAFile) {
-  TempDir dir;
+  TempDir dir("db");
   Db db(dir.File("needlerl.db"));
   db.Migrate();
   db.BackupTo(dir.File("copy.bak"));
@@ -120,7 +106,7 @@ TEST(DbUpgradeTest, BackupNeverReplacesAFile) {
 }
 
 TEST(DbUpgradeTest, NewerDatabaseIsRefusedNamingVersionsAndBackup) {
-  TempDir dir;
+  TempDir dir("db");
   const std::string path = dir.File("needlerl.db");
   const int known = EmbeddedMigrations().back().version;
   {
@@ -129,7 +115,7 @@ TEST(DbUpgradeTest, NewerDatabaseIsRefusedNamingVersionsAndBackup) {
     older.Migrate();  // the upgrade that backs up v(known-1)
     older.Exec("PRAGMA user_version=" + std::to_string(known + 1));  // a newer needlerl's
   }
-  const std::string backup = dir.File(dir.FilesEndingIn(".bak").at(0));
+  const std::string backup = dir.File(FilesEndingIn(dir, ".bak").at(0));
   try {
     Store store(path);
     FAIL() << "a database at version " << known + 1 << " was opened";
@@ -147,7 +133,7 @@ TEST(DbUpgradeTest, NewerDatabaseIsRefusedNamingVersionsAndBackup) {
 }
 
 TEST(DbUpgradeTest, NewerDatabaseWithoutBackupIsRefusedToo) {
-  TempDir dir;
+  TempDir dir("db");
   const std::string path = dir.File("needlerl.db");
   {
     Db db(path);

@@ -1,6 +1,7 @@
 // Tests of the SQLite job store: migrations, transactions, the atomic claim under contention,
 // leases and the completion fence, dependencies, and the user actions.
 #include "server/store.h"
+#include "tests/server/temp_dir.h"
 
 #include <gtest/gtest.h>
 
@@ -21,22 +22,6 @@ namespace {
 
 namespace fs = std::filesystem;
 
-class TempDir {
- public:
-  TempDir() {
-    path_ = fs::temp_directory_path() /
-            ("needlerl_store_" + std::to_string(::getpid()) + "_" + std::to_string(counter_++));
-    fs::remove_all(path_);
-    fs::create_directories(path_);
-  }
-  ~TempDir() { fs::remove_all(path_); }
-  std::string File(const std::string& name) const { return (path_ / name).string(); }
-
- private:
-  static inline int counter_ = 0;
-  fs::path path_;
-};
-
 NewJob Prior(int priority = 0) {
   NewJob job;
   job.kind = "prior";
@@ -46,7 +31,7 @@ NewJob Prior(int priority = 0) {
 }
 
 TEST(MigrationsTest, FromEmptyAndRerun) {
-  TempDir dir;
+  TempDir dir("store");
   const int latest = EmbeddedMigrations().back().version;
   {
     Db db(dir.File("a.db"));
@@ -70,7 +55,7 @@ TEST(MigrationsTest, FromEmptyAndRerun) {
 }
 
 TEST(MigrationsTest, FailingMigrationLeavesVersionUnchanged) {
-  TempDir dir;
+  TempDir dir("store");
   Db db(dir.File("b.db"));
   std::vector<Migration> migrations = {{1, "001_ok.sql", "CREATE TABLE t (x INTEGER);"},
                                        {2, "002_bad.sql", "CREATE TABLE u (;"}};
@@ -96,7 +81,7 @@ TEST(TransactionTest, RollsBackUnlessCommitted) {
 }
 
 TEST(StoreTest, ClaimsByPriorityThenId) {
-  TempDir dir;
+  TempDir dir("store");
   Store store(dir.File("s.db"));
   int64_t low = store.Submit(Prior(0)).id;
   int64_t high = store.Submit(Prior(5)).id;
@@ -108,7 +93,7 @@ TEST(StoreTest, ClaimsByPriorityThenId) {
 }
 
 TEST(StoreTest, EachJobClaimedOnceUnderContention) {
-  TempDir dir;
+  TempDir dir("store");
   Store store(dir.File("s.db"));
   constexpr int kJobs = 120;
   for (int i = 0; i < kJobs; ++i) store.Submit(Prior(i % 3));
@@ -133,7 +118,7 @@ TEST(StoreTest, EachJobClaimedOnceUnderContention) {
 }
 
 TEST(StoreTest, FenceStopsStaleWorker) {
-  TempDir dir;
+  TempDir dir("store");
   Store store(dir.File("s.db"));
   int64_t id = store.Submit(Prior()).id;
   Claim a = *store.ClaimNext("a", 30);
@@ -157,7 +142,7 @@ TEST(StoreTest, FenceStopsStaleWorker) {
 }
 
 TEST(StoreTest, ContendedFinishHasOneWinner) {
-  TempDir dir;
+  TempDir dir("store");
   Store store(dir.File("s.db"));
   int64_t id = store.Submit(Prior()).id;
   Claim a = *store.ClaimNext("a", 30);
@@ -180,7 +165,7 @@ TEST(StoreTest, ContendedFinishHasOneWinner) {
 }
 
 TEST(StoreTest, OutOfAttemptsFailsAsWorkerLost) {
-  TempDir dir;
+  TempDir dir("store");
   Store store(dir.File("s.db"));
   NewJob job = Prior();
   job.max_attempts = 2;
@@ -196,7 +181,7 @@ TEST(StoreTest, OutOfAttemptsFailsAsWorkerLost) {
 }
 
 TEST(StoreTest, GracefulRequeueKeepsAttempts) {
-  TempDir dir;
+  TempDir dir("store");
   Store store(dir.File("s.db"));
   int64_t id = store.Submit(Prior()).id;
   Claim a = *store.ClaimNext("a", 30);
@@ -207,7 +192,7 @@ TEST(StoreTest, GracefulRequeueKeepsAttempts) {
 }
 
 TEST(StoreTest, DependenciesReleaseOrCancel) {
-  TempDir dir;
+  TempDir dir("store");
   Store store(dir.File("s.db"));
   int64_t a = store.Submit(Prior()).id;
   NewJob dep = Prior();
@@ -234,7 +219,7 @@ TEST(StoreTest, DependenciesReleaseOrCancel) {
 }
 
 TEST(StoreTest, AblationWaitsForAllChildrenEvenFailed) {
-  TempDir dir;
+  TempDir dir("store");
   Store store(dir.File("s.db"));
   NewJob root;
   root.kind = "ablation";
@@ -256,7 +241,7 @@ TEST(StoreTest, AblationWaitsForAllChildrenEvenFailed) {
 }
 
 TEST(StoreTest, CancelRetryDelete) {
-  TempDir dir;
+  TempDir dir("store");
   Store store(dir.File("s.db"));
   int64_t queued = store.Submit(Prior()).id;
   EXPECT_EQ(store.Cancel(queued), ActionResult::kDone);
@@ -292,7 +277,7 @@ TEST(StoreTest, CancelRetryDelete) {
 }
 
 TEST(StoreTest, BestCheckpointIsTheBestValidatedOneElseTheFinal) {
-  TempDir dir;
+  TempDir dir("store");
   Store store(dir.File("s.db"));
   const int64_t id = store.Submit(Prior()).id;
   Claim c = *store.ClaimNext("w", 30);
@@ -338,7 +323,7 @@ TEST(StoreTest, BestCheckpointIsTheBestValidatedOneElseTheFinal) {
 }
 
 TEST(StoreTest, IdempotencyKeyReturnsSameJob) {
-  TempDir dir;
+  TempDir dir("store");
   Store store(dir.File("s.db"));
   NewJob job = Prior();
   job.idempotency_key = "k-1";
@@ -351,7 +336,7 @@ TEST(StoreTest, IdempotencyKeyReturnsSameJob) {
 }
 
 TEST(StoreTest, MetricsReplaceSameStepAndScanInOrder) {
-  TempDir dir;
+  TempDir dir("store");
   Store store(dir.File("s.db"));
   store.Submit(Prior());
   Claim c = *store.ClaimNext("w", 30);

@@ -19,6 +19,7 @@
 #include "server/db.h"
 #include "server/files.h"
 #include "server/report.h"
+#include "tests/server/temp_dir.h"
 
 namespace needlerl::server {
 namespace {
@@ -27,22 +28,6 @@ namespace fs = std::filesystem;
 using nlohmann::json;
 
 // A fresh directory, removed with everything in it at the end of the test.
-class TempDir {
- public:
-  explicit TempDir(const std::string& name) {
-    static int counter = 0;
-    path_ = fs::temp_directory_path() / ("needlerl_study_" + std::to_string(::getpid()) + "_" +
-                                         std::to_string(counter++) + "_" + name);
-    fs::remove_all(path_);
-    fs::create_directories(path_);
-  }
-  ~TempDir() { fs::remove_all(path_); }
-  const fs::path& path() const { return path_; }
-
- private:
-  fs::path path_;
-};
-
 std::string Read(const fs::path& path) { return ReadWholeFile(path).value_or(""); }
 
 // Whether `svg` is balanced XML: every element closed in order, nothing after the root.
