@@ -7,7 +7,6 @@ add_library(needlerl_learner
   kernels.cc
   kernels_amx.cc
   needle_task.cc
-  paper.cc
   replay.cc
   stats.cc
   study.cc
@@ -16,6 +15,7 @@ add_library(needlerl_learner
   trainer.cc
   trainer_checkpoint.cc
   trainer_transfer.cc
+  variants.cc
   version.cc
 )
 target_include_directories(needlerl_learner PUBLIC ${PROJECT_SOURCE_DIR})

@@ -4,6 +4,7 @@
 #include <sstream>
 #include <vector>
 
+#include "learner/variants.h"
 #include "sim/env.h"
 
 namespace needlerl::learner {
@@ -51,14 +52,8 @@ const std::vector<Field>& Fields() {
       {"max_steps", &Config::max_steps, nullptr, 0, 10000},
       {"grasp", nullptr, nullptr, 0, 0, nullptr, &Config::grasp,
        std::vector<std::string>(sim::GraspModeNames().begin(), sim::GraspModeNames().end())},
-      {"preload_source",
-       nullptr,
-       nullptr,
-       0,
-       0,
-       nullptr,
-       &Config::preload_source,
-       {"random", "prior", "planner"}},
+      {"preload_source", nullptr, nullptr, 0, 0, nullptr, &Config::preload_source,
+       std::vector<std::string>(PreloadSourceNames().begin(), PreloadSourceNames().end())},
       {"prior_guidance", nullptr, nullptr, 0, 0, &Config::prior_guidance},
       {"bc", nullptr, nullptr, 0, 0, &Config::bc},
       {"q_filter", nullptr, nullptr, 0, 0, &Config::q_filter},
@@ -166,10 +161,12 @@ void TargetPreset(std::string_view name, Config& c) {
   ApplyVariant("ours", c);
 }
 
-const char* const kVariants[] = {"ours",        "her",          "her_bc",       "her_demo",
-                                 "her_demo_bc", "preload_only", "guidance_only"};
-
 }  // namespace
+
+std::span<const std::string_view> PresetNames() {
+  static constexpr std::string_view kNames[] = {"paper", "fast", "smoke"};
+  return kNames;
+}
 
 std::optional<Config> Preset(std::string_view name, std::string_view stage) {
   std::optional<Config> c = StagePreset(name);
@@ -188,28 +185,13 @@ std::optional<Config> Preset(std::string_view name, std::string_view stage) {
   return c;
 }
 
-std::span<const char* const> VariantNames() { return kVariants; }
-
 bool ApplyVariant(std::string_view variant, Config& config) {
-  // variant: preload source, BC loss, prior-critic guidance (learner.md's table).
-  struct Row {
-    const char* name;
-    const char* source;
-    bool bc, guidance;
-  };
-  static const Row kRows[] = {
-      {"ours", "prior", false, true},          {"her", "random", false, false},
-      {"her_bc", "random", true, false},       {"her_demo", "planner", false, false},
-      {"her_demo_bc", "planner", true, false}, {"preload_only", "prior", false, false},
-      {"guidance_only", "random", false, true}};
-  for (const Row& row : kRows) {
-    if (variant != row.name) continue;
-    config.preload_source = row.source;
-    config.bc = row.bc;
-    config.prior_guidance = row.guidance;
-    return true;
-  }
-  return false;
+  const Variant* v = FindVariant(variant);
+  if (!v) return false;
+  config.preload_source = PreloadSourceName(v->preload);
+  config.bc = v->bc;
+  config.prior_guidance = v->guidance;
+  return true;
 }
 
 std::optional<std::pair<std::string, std::string>> ApplyConfigJson(const nlohmann::json& json,

@@ -71,10 +71,11 @@ struct Config {
 // "target": NeedlePickAndPlace, with its success threshold and longer runs). std::nullopt for an
 // unknown name.
 std::optional<Config> Preset(std::string_view name, std::string_view stage = "prior");
+// The presets' names: "paper", "fast", "smoke" (Preset knows each; /info lists them).
+std::span<const std::string_view> PresetNames();
 
-// The stage-2 variants of the paper's comparison and ablation (learner.md), in table order.
-std::span<const char* const> VariantNames();
-// Sets preload_source, prior_guidance and bc for the named variant; false for an unknown name.
+// Sets preload_source, prior_guidance and bc for the named variant (learner/variants.h); false
+// for an unknown name.
 bool ApplyVariant(std::string_view variant, Config& config);
 
 // Applies the overrides in `json` (an object of field: value) to `config`. On error returns

@@ -9,6 +9,7 @@
 #include "learner/prior.h"
 #include "learner/toy_task.h"
 #include "learner/trainer.h"
+#include "learner/variants.h"
 
 namespace needlerl::learner {
 namespace {
@@ -125,13 +126,8 @@ std::variant<nlohmann::json, SpecError> NormalizeSpec(const nlohmann::json& spec
   if (spec.contains("variant")) {
     if (stage != "target") return Bad("variant", "is only allowed with stage \"target\"");
     const nlohmann::json& v = spec["variant"];
-    bool known = false;
-    for (const char* name : VariantNames()) known |= v.is_string() && v.get<std::string>() == name;
-    if (!known) {
-      return Bad("variant",
-                 "must be one of ours, her, her_bc, her_demo, her_demo_bc, preload_only, "
-                 "guidance_only; got " +
-                     v.dump());
+    if (!v.is_string() || !FindVariant(v.get<std::string>())) {
+      return Bad("variant", "must be one of " + VariantNameList() + "; got " + v.dump());
     }
   }
   if (stage == "target") out["variant"] = spec.value("variant", std::string("ours"));

@@ -44,6 +44,7 @@ Trainer::Trainer(std::unique_ptr<GoalTask> task, std::unique_ptr<GoalTask> eval_
     : task_(std::move(task)),
       eval_task_(std::move(eval_task)),
       config_(config),
+      preload_source_(ParsePreloadSource(config.preload_source).value_or(PreloadSource::kRandom)),
       seed_(seed),
       channel_(channel),
       spec_json_(std::move(spec_json)),
@@ -88,7 +89,9 @@ Episode Trainer::CollectEpisode(bool preloading) {
 void Trainer::ExploreAction(bool preloading, const TaskObservation& o, std::span<float> a) {
   const int od = spec_.obs_dim, ad = spec_.action_dim;
   const double bound = spec_.action_bound;
-  const std::string_view source = preloading ? std::string_view(config_.preload_source) : "agent";
+  // Who acts: the preload source while preloading, else the agent (no source).
+  const std::optional<PreloadSource> source =
+      preloading ? std::optional(preload_source_) : std::nullopt;
   const auto add_noise = [&](double sigma) {
     for (int k = 0; k < ad; ++k) {
       const double noisy = a[k] + sigma * bound * explore_rng_.Normal();
@@ -96,18 +99,18 @@ void Trainer::ExploreAction(bool preloading, const TaskObservation& o, std::span
     }
   };
   // The scripted planner, with its own Gaussian noise.
-  if (source == "planner" && task_->ScriptedAction(a)) {
+  if (source == PreloadSource::kPlanner && task_->ScriptedAction(a)) {
     add_noise(config_.planner_noise);
     return;
   }
   // Explore: a uniform random action while preloading randomly or with probability random_eps,
   // else π(s) (the prior's on (obs, g1) while preloading from it) plus Gaussian noise.
-  if (source == "random" || explore_rng_.Uniform() < config_.random_eps) {
+  if (source == PreloadSource::kRandom || explore_rng_.Uniform() < config_.random_eps) {
     for (int k = 0; k < ad; ++k) a[k] = static_cast<float>(explore_rng_.Uniform(-bound, bound));
     return;
   }
   const std::span<const float> obs = std::span<const float>(o.obs).first(od);
-  if (source == "prior" && prior_) {
+  if (source == PreloadSource::kPrior && prior_) {
     prior_->Act(obs, GoalOf(spec_, o, 0), a);
   } else {
     agent_.Act(obs, GoalOf(spec_, o, channel_), a);

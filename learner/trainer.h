@@ -42,6 +42,7 @@
 #include "learner/seeds.h"
 #include "learner/task.h"
 #include "learner/td3.h"
+#include "learner/variants.h"
 
 namespace needlerl::learner {
 
@@ -160,6 +161,7 @@ class Trainer {
   std::unique_ptr<GoalTask> task_;
   std::unique_ptr<GoalTask> eval_task_;
   Config config_;
+  PreloadSource preload_source_;  // config_.preload_source, parsed once
   uint64_t seed_;
   int channel_;
   std::string spec_json_;

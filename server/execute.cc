@@ -9,6 +9,7 @@
 #include "server/files.h"
 #include "server/heartbeat.h"
 #include "server/job_log.h"
+#include "server/job_vocab.h"
 #include "server/report.h"
 #include "server/spec.h"
 #include "server/workers.h"
@@ -67,11 +68,11 @@ learner::RunRequest BuildRequest(Store& store, const WorkerOptions& options, con
   if (auto latest = store.LatestCheckpoint(claim.job_id, false)) {
     request.resume_checkpoint = ReadCheckpoint(options, *latest);
   }
-  if (claim.kind == "target") {
+  if (claim.kind == job_kind::kTarget) {
     request.prior_checkpoint =
         Referenced(store, options, claim.spec["prior"], "prior", claim.job_id, &prior_choice);
   }
-  if (claim.kind == "eval") {
+  if (claim.kind == job_kind::kEval) {
     request.eval_checkpoint = Referenced(store, options, {{"checkpoint", claim.spec["checkpoint"]}},
                                          "checkpoint", claim.job_id);
     request.eval_episodes = claim.spec.value("episodes", 100);
@@ -225,7 +226,7 @@ void RunLearning(Store& store, JobRunner& runner, const WorkerOptions& options, 
 void ExecuteClaim(Store& store, JobRunner& runner, const WorkerOptions& options, const Claim& claim,
                   const std::atomic<bool>& shutdown) {
   try {
-    if (claim.kind == "ablation") {
+    if (claim.kind == job_kind::kAblation) {
       RunAblationReport(store, claim);
     } else {
       RunLearning(store, runner, options, claim, shutdown);

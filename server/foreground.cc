@@ -14,6 +14,7 @@
 
 #include "server/commands.h"
 #include "server/files.h"
+#include "server/job_vocab.h"
 #include "server/log.h"
 #include "server/runner.h"
 #include "server/spec.h"
@@ -169,7 +170,7 @@ int RunForeground(const RunOptions& options) {
               << "` resumes it\n";
     return 130;
   }
-  return store.Get(id)->state == "succeeded" ? 0 : 1;
+  return store.Get(id)->state == job_state::kSucceeded ? 0 : 1;
 }
 
 int EvalCheckpoint(const EvalOptions& options) {

@@ -12,22 +12,20 @@
 
 #include "server/executor.h"
 #include "server/http_api.h"
+#include "server/job_vocab.h"
 #include "server/process_metrics.h"
 
 namespace needlerl::server {
 
 namespace {
 
-constexpr std::array<const char*, 6> kStates = {"waiting",   "queued", "running",
-                                                "succeeded", "failed", "cancelled"};
-constexpr std::array<const char*, 4> kKinds = {"prior", "target", "ablation", "eval"};
 // Bounds of needlerl_job_duration_seconds, in seconds: from a smoke test to a three-day study.
 constexpr std::array<double, 13> kJobBounds = {1,    10,   30,    60,    300,   600,   1800,
                                                3600, 7200, 14400, 28800, 86400, 259200};
 
 void WriteJobsByState(Store& store, std::ostream& out) {
   std::map<std::string, int64_t> by_state;
-  for (const char* s : kStates) by_state[s] = 0;
+  for (std::string_view s : job_state::kAll) by_state[std::string(s)] = 0;
   for (auto [state, n] : store.CountByState()) by_state[state] = n;
   out << "# HELP needlerl_jobs Jobs by state (as stored: an ablation waits for its children).\n"
       << "# TYPE needlerl_jobs gauge\n";
@@ -42,7 +40,7 @@ void WriteJobDurations(Store& store, std::ostream& out) {
     int64_t count = 0;
   };
   std::map<std::string, Series> by_kind;
-  for (const char* kind : kKinds) by_kind[kind];
+  for (std::string_view kind : job_kind::kAll) by_kind[std::string(kind)];
   for (const auto& [kind, seconds] : store.JobWallTimes()) {
     Series& s = by_kind[kind];
     size_t b = 0;

@@ -10,7 +10,8 @@
 #include <thread>
 #include <vector>
 
-#include "learner/paper.h"
+#include "learner/config.h"
+#include "learner/variants.h"
 #include "server/executor.h"
 #include "server/files.h"
 #include "server/http_api.h"
@@ -18,6 +19,7 @@
 #include "server/http_semantics.h"
 #include "server/http_server.h"
 #include "server/http_util.h"
+#include "server/job_vocab.h"
 #include "server/json_schema.h"
 #include "server/report.h"
 #include "sim/env.h"
@@ -142,7 +144,7 @@ void Api::DownloadCheckpoint(const httplib::Request& req, httplib::Response& res
 
 void Api::JobReport(const httplib::Request& req, httplib::Response& res) {
   Job job = MustGetJob(req);
-  if (job.kind != "ablation") {
+  if (job.kind != job_kind::kAblation) {
     throw ApiError(409, "not_an_ablation",
                    "job " + std::to_string(job.id) + " is a " + job.kind +
                        " job; reports exist for ablations");
@@ -206,6 +208,13 @@ json TasksInfo() {
             {"g1_needle_point", "g2_place"})});
 }
 
+// The variants' names (learner/variants.h), in table order.
+json VariantNames() {
+  json names = json::array();
+  for (const learner::Variant& v : learner::Variants()) names.push_back(v.name);
+  return names;
+}
+
 }  // namespace
 
 void Api::Info(const httplib::Request&, httplib::Response& res) {
@@ -213,28 +222,28 @@ void Api::Info(const httplib::Request&, httplib::Response& res) {
                                     kAblation = "job.ablation.schema.json",
                                     kEval = "job.eval.schema.json";
   const SpecLimits& l = options_.limits;
-  json info = {
-      {"version", kServerVersion},
-      {"kinds", {"prior", "target", "ablation", "eval"}},
-      {"tasks", TasksInfo()},
-      {"variants",
-       {"ours", "her", "her_bc", "her_demo", "her_demo_bc", "preload_only", "guidance_only"}},
-      {"presets", {"paper", "fast", "smoke"}},
-      {"grasp_modes",
-       std::vector<std::string>(sim::GraspModeNames().begin(), sim::GraspModeNames().end())},
-      {"limits",
-       {{"body_bytes", options_.body_limit},
-        {"name_chars", SchemaValue(kCommon, "/definitions/name/maxLength")},
-        {"depends_on", SchemaValue(kCommon, "/definitions/depends_on/maxItems")},
-        {"variants_x_seeds", l.max_runs},
-        {"seeds", SchemaValue(kAblation, "/properties/seeds/oneOf/1/maxItems")},
-        {"eval_episodes", SchemaValue(kEval, "/properties/episodes/maximum")},
-        {"record_episodes", SchemaValue(kEval, "/properties/record_episodes/maximum")},
-        {"config_steps", l.max_config_steps},
-        {"checkpoint_every", l.min_checkpoint_every}}},
-      {"workers", workers_ ? workers_->size() : 0},
-      {"executor", workers_ ? workers_->name() : "none"},
-      {"auth", !options_.token.empty()}};
+  json info = {{"version", kServerVersion},
+               {"kinds", std::vector<std::string>(job_kind::kAll.begin(), job_kind::kAll.end())},
+               {"tasks", TasksInfo()},
+               {"variants", VariantNames()},
+               {"variant_table", learner::VariantsJson()},
+               {"presets", std::vector<std::string>(learner::PresetNames().begin(),
+                                                    learner::PresetNames().end())},
+               {"grasp_modes", std::vector<std::string>(sim::GraspModeNames().begin(),
+                                                        sim::GraspModeNames().end())},
+               {"limits",
+                {{"body_bytes", options_.body_limit},
+                 {"name_chars", SchemaValue(kCommon, "/definitions/name/maxLength")},
+                 {"depends_on", SchemaValue(kCommon, "/definitions/depends_on/maxItems")},
+                 {"variants_x_seeds", l.max_runs},
+                 {"seeds", SchemaValue(kAblation, "/properties/seeds/oneOf/1/maxItems")},
+                 {"eval_episodes", SchemaValue(kEval, "/properties/episodes/maximum")},
+                 {"record_episodes", SchemaValue(kEval, "/properties/record_episodes/maximum")},
+                 {"config_steps", l.max_config_steps},
+                 {"checkpoint_every", l.min_checkpoint_every}}},
+               {"workers", workers_ ? workers_->size() : 0},
+               {"executor", workers_ ? workers_->name() : "none"},
+               {"auth", !options_.token.empty()}};
   SendJson(res, 200, info);
 }
 

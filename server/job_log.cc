@@ -2,6 +2,7 @@
 
 #include <cmath>
 
+#include "server/job_vocab.h"
 #include "server/log.h"
 
 namespace needlerl::server {
@@ -62,8 +63,8 @@ void LogEnded(Store& store, int64_t job_id) {
   if (job->error_message && !job->error_message->empty()) {
     fields["message"] = job->error_message->substr(0, 300);
   }
-  log::Write(job->state == "failed" ? log::Level::kWarn : log::Level::kInfo, "job finished",
-             fields);
+  log::Write(job->state == job_state::kFailed ? log::Level::kWarn : log::Level::kInfo,
+             "job finished", fields);
 }
 
 bool FinishJob(Store& store, const Claim& claim, Ending ending, const nlohmann::json& result,

@@ -2,6 +2,8 @@
 
 #include <algorithm>
 
+#include "server/job_vocab.h"
+
 namespace needlerl::server {
 
 using nlohmann::json;
@@ -21,7 +23,7 @@ json Progress(int64_t done, int64_t total) {
 JobView OwnView(const Job& job, double now) {
   JobView view{job.state, Progress(job.steps_done, job.steps_total)};
   const json& fraction = view.progress["fraction"];
-  if (job.state == "running" && job.started_at && fraction.is_number() && fraction > 0) {
+  if (job.state == job_state::kRunning && job.started_at && fraction.is_number() && fraction > 0) {
     const double f = fraction.get<double>();
     view.progress["eta_s"] = (now - *job.started_at) / f * (1.0 - f);
   }
@@ -36,8 +38,10 @@ JobView ViewJob(const Job& job, const ChildrenSummary* children, double now) {
   JobView view{job.state, Progress(c.steps_done, c.steps_total)};
   // Waiting for its children (or queued for its summary after them), the study runs as soon as
   // one of them has started.
-  if ((job.state == "waiting" || job.state == "queued") && c.started > 0) view.state = "running";
-  if (view.state == "running") {
+  if ((job.state == job_state::kWaiting || job.state == job_state::kQueued) && c.started > 0) {
+    view.state = job_state::kRunning;
+  }
+  if (view.state == job_state::kRunning) {
     const int64_t left = std::max<int64_t>(0, c.steps_total - c.steps_done);
     if (left == 0) {
       view.progress["eta_s"] = 0.0;

@@ -1,4 +1,5 @@
 #include "server/report.h"
+#include "server/job_vocab.h"
 
 #include <algorithm>
 #include <string>
@@ -14,20 +15,18 @@ json AblationReport(const std::vector<Job>& children) {
   // so that the table is the learner's StudyTable.
   std::vector<const Job*> targets;
   for (const Job& child : children) {
-    if (child.kind == "target") targets.push_back(&child);
+    if (child.kind == job_kind::kTarget) targets.push_back(&child);
   }
   std::sort(targets.begin(), targets.end(),
             [](const Job* a, const Job* b) { return a->id < b->id; });
   std::vector<learner::StudyRun> runs;
   int finished = 0;
   for (const Job* child : targets) {
-    if (child->state == "succeeded" || child->state == "failed" || child->state == "cancelled") {
-      ++finished;
-    }
+    if (job_state::IsFinal(child->state)) ++finished;
     learner::StudyRun run;
     run.variant = child->spec.value("variant", "");
     run.seed = child->spec.value("seed", uint64_t{0});
-    const bool ok = child->state == "succeeded" && child->result.is_object();
+    const bool ok = child->state == job_state::kSucceeded && child->result.is_object();
     run.result.outcome = ok ? learner::RunOutcome::kSucceeded : learner::RunOutcome::kFailed;
     if (ok) run.result.result = child->result;
     runs.push_back(std::move(run));

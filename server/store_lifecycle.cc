@@ -2,6 +2,7 @@
 #include <string>
 #include <vector>
 
+#include "server/job_vocab.h"
 #include "server/store.h"
 
 namespace needlerl::server {
@@ -78,9 +79,9 @@ bool Store::Finish(const Claim& c, Ending ending, const nlohmann::json& result,
     tx.Commit();
     return true;
   }
-  const char* state = ending == Ending::kSucceeded   ? "succeeded"
-                      : ending == Ending::kCancelled ? "cancelled"
-                                                     : "failed";
+  const std::string_view state = ending == Ending::kSucceeded   ? job_state::kSucceeded
+                                 : ending == Ending::kCancelled ? job_state::kCancelled
+                                                                : job_state::kFailed;
   Stmt s(*db,
          "UPDATE jobs SET state = ?, result = ?, error_reason = ?, error_message = ?, "
          "lease_owner = NULL, lease_expires = NULL, finished_at = ?, updated_at = ? WHERE id = ?");
@@ -258,9 +259,7 @@ ActionResult Store::Cancel(int64_t id) {
   Transaction tx(*db);
   std::string state = StateOf(*db, id);
   if (state.empty()) return ActionResult::kNotFound;
-  if (state == "succeeded" || state == "failed" || state == "cancelled") {
-    return ActionResult::kConflict;
-  }
+  if (job_state::IsFinal(state)) return ActionResult::kConflict;
   double now = NowSeconds();
   // Running jobs (this one or an ablation's children) stop at their next step boundary; the
   // rest are cancelled at once, children first so the parent is not released by them.

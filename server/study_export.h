@@ -19,7 +19,7 @@
 // its 95 % band; fig4b_episode_length.svg: the same variants' episode length;
 // fig4c_ablation.svg: ours, preload_only, guidance_only, her; fig4d_prior.svg: the prior's test
 // and validation success) and table.md: the study table (learner/study.h) beside the paper's
-// numbers (learner/paper.h). Variants the study lacks are left out of the figures and marked
+// numbers (learner/variants.h). Variants the study lacks are left out of the figures and marked
 // "not run" in the table.
 //
 // Thread safety: each call owns its state; the store is thread-safe.

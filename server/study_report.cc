@@ -7,8 +7,8 @@
 #include <set>
 #include <sstream>
 
-#include "learner/paper.h"
 #include "learner/study.h"
+#include "learner/variants.h"
 #include "server/commands.h"
 #include "server/files.h"
 #include "server/study_export.h"
@@ -57,12 +57,18 @@ std::map<std::string, Curve> ReadCurveCsv(const std::string& text) {
 // Curves of one study: per variant, per column, one curve per seed that succeeded.
 using StudyCurves = std::map<std::string, std::map<std::string, std::vector<Curve>>>;
 
-const std::map<std::string, std::string>& Colors() {
-  static const std::map<std::string, std::string> colors = {
-      {"ours", "#d62728"},         {"her", "#1f77b4"},         {"her_bc", "#17becf"},
-      {"her_demo", "#2ca02c"},     {"her_demo_bc", "#9467bd"}, {"preload_only", "#ff7f0e"},
-      {"guidance_only", "#8c564b"}};
-  return colors;
+std::string ColorOf(const std::string& variant) {
+  const learner::Variant* v = learner::FindVariant(variant);
+  return v ? std::string(v->color) : "#7f7f7f";
+}
+
+// The variants drawn in one of the paper's figures (learner::kFig*), in table order.
+std::vector<std::string> InFigure(unsigned figure) {
+  std::vector<std::string> names;
+  for (const learner::Variant& v : learner::Variants()) {
+    if (v.figures & figure) names.emplace_back(v.name);
+  }
+  return names;
 }
 
 // The across-seed mean of `column` for `variant` with its 95 % band (when there are >= 2 seeds),
@@ -70,8 +76,7 @@ const std::map<std::string, std::string>& Colors() {
 PlotSeries MeanSeries(const StudyCurves& curves, const std::string& variant,
                       const std::string& column, double lo, double hi) {
   PlotSeries s;
-  const auto it = Colors().find(variant);
-  s.color = it == Colors().end() ? "#7f7f7f" : it->second;
+  s.color = ColorOf(variant);
   const auto v = curves.find(variant);
   if (v == curves.end() || !v->second.count(column)) return s;
   const std::vector<Curve>& seeds = v->second.at(column);
@@ -104,8 +109,8 @@ std::optional<std::string> WriteFigure(const fs::path& path, const PlotOptions& 
 std::optional<std::string> WriteFigures(const StudyCurves& curves,
                                         const std::map<std::string, Curve>& prior,
                                         const fs::path& out) {
-  const std::vector<std::string> comparison = {"ours", "her", "her_bc", "her_demo", "her_demo_bc"};
-  const std::vector<std::string> ablation = {"ours", "preload_only", "guidance_only", "her"};
+  const std::vector<std::string> comparison = InFigure(learner::kFigComparison);
+  const std::vector<std::string> ablation = InFigure(learner::kFigAblation);
   std::vector<PlotSeries> a, b, c;
   for (const std::string& v : comparison) a.push_back(MeanSeries(curves, v, "success_rate", 0, 1));
   for (const std::string& v : comparison) {
@@ -183,10 +188,10 @@ std::string Cell(const learner::MeanCi& ci, bool rate) {
 std::string Steps(int64_t step) { return step < 0 ? "–" : std::to_string(step); }
 
 std::string PaperCell(const std::string& variant) {
-  const auto paper = learner::PaperResultOf(variant);
-  if (!paper) return "–";
-  std::string cell = Percent(paper->peak_average_success);
-  if (*paper->note) cell += " (" + std::string(paper->note) + ")";
+  const learner::Variant* v = learner::FindVariant(variant);
+  if (!v || !v->paper_peak) return "–";
+  std::string cell = Percent(*v->paper_peak);
+  if (!v->paper_note.empty()) cell += " (" + std::string(v->paper_note) + ")";
   return cell;
 }
 
@@ -210,7 +215,9 @@ std::string TableMarkdown(
         "lift rate | seeds |\n"
      << "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n";
   std::vector<std::string> order;
-  for (const learner::PaperResult& p : learner::PaperResults()) order.push_back(p.variant);
+  for (const learner::Variant& v : learner::Variants()) {
+    if (v.paper_peak) order.emplace_back(v.name);
+  }
   for (const auto& [name, row] : rows) {
     if (std::find(order.begin(), order.end(), name) == order.end()) order.push_back(name);
   }

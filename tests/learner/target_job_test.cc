@@ -11,6 +11,7 @@
 #include "learner/needle_task.h"
 #include "learner/replay.h"
 #include "learner/trainer.h"
+#include "learner/variants.h"
 #include "tests/learner/job_fixture.h"
 
 namespace needlerl::learner {
@@ -67,7 +68,8 @@ std::set<std::string> Names(const Collected& c) {
 }
 
 TEST(TargetJob, EveryVariantRunsWithItsMetrics) {
-  for (const char* variant : VariantNames()) {
+  for (const Variant& row : Variants()) {
+    const std::string variant(row.name);
     Collected c;
     const RunResult r = RunTarget(TargetSpec(variant), std::string("variant_") + variant, c);
     ASSERT_EQ(r.outcome, RunOutcome::kSucceeded) << variant << ": " << r.error_message;

@@ -8,6 +8,7 @@
 #include "learner/needle_task.h"
 #include "learner/td3.h"
 #include "learner/trainer.h"
+#include "learner/variants.h"
 #include "tests/learner/batch_fixture.h"
 
 namespace needlerl::learner {
@@ -173,7 +174,7 @@ TEST(Variants, ArePresetsOverTheSameConfig) {
   ASSERT_TRUE(ApplyVariant("ours", again));
   EXPECT_EQ(ConfigToJson(again), ConfigToJson(base));
   EXPECT_FALSE(ApplyVariant("mine", c));
-  EXPECT_EQ(VariantNames().size(), 7u);
+  EXPECT_EQ(Variants().size(), 7u);
 }
 
 // A NeedlePickAndPlace trainer that only preloads (no updates) from `source`.

@@ -18,6 +18,10 @@ needlerl_test(server_hardening_test unit SOURCES hardening_test.cc TIMEOUT 60
 # A seeded fuzzer: 4 categories x 300 requests (NEEDLERL_FUZZ_CASES scales it).
 needlerl_test(server_fuzz_test unit SOURCES fuzz_test.cc TIMEOUT 60
               LIBS needlerl_server PkgConfig::HTTPLIB PkgConfig::OPENSSL Threads::Threads)
+# Each vocabulary's table against the schemas, the OpenAPI document and the dashboard (issue 19).
+needlerl_test(server_vocab_test unit SOURCES vocab_test.cc LIBS needlerl_server)
+target_compile_definitions(server_vocab_test PRIVATE
+  NEEDLERL_WEB_JS_DIR="${PROJECT_SOURCE_DIR}/web/js")
 needlerl_test(server_spec_test unit SOURCES spec_test.cc LIBS needlerl_server)
 needlerl_test(server_results_test unit SOURCES results_test.cc LIBS needlerl_server)
 needlerl_test(server_spec_schema_test unit SOURCES spec_schema_test.cc LIBS needlerl_server)

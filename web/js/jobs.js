@@ -197,8 +197,8 @@ export function Mount(container, route, context) {
   const state_filter = Select('filter-state', 'state', kStates, q.get('state'));
   const kind_filter = Select('filter-kind', 'kind', kKinds, q.get('kind'));
   const info = context.info() || {};
-  const variant_filter = Select('filter-variant', 'variant', info.variants || ['ours', 'her', 'her_bc', 'her_demo', 'her_demo_bc', 'preload_only', 'guidance_only'], q.get('variant'));
-  const preset_filter = Select('filter-preset', 'preset', info.presets || ['paper', 'fast', 'smoke'], q.get('preset'));
+  const variant_filter = Select('filter-variant', 'variant', info.variants || [], q.get('variant'));
+  const preset_filter = Select('filter-preset', 'preset', info.presets || [], q.get('preset'));
   const search = h('input', { type: 'search', id: 'jobs-search', placeholder: 'search', 'aria-label': 'search jobs', value: q.get('q') || '' });
   const body = h('tbody');
   const count = h('span', { class: 'muted', id: 'jobs-count' });

@@ -4,7 +4,7 @@
 
 import { ApiError, Get, Post } from './api.js';
 import { ListFrom, ReadJob } from './model.js';
-import { BuildSpec, FieldFor, kDefaultVariants, kPresetKinds } from './spec.js';
+import { BuildSpec, FieldFor, kPresetKinds } from './spec.js';
 import { h } from './util.js';
 
 const kPresetKey = 'needlerl.preset';
@@ -43,8 +43,10 @@ function Field(name, label, control, hint) {
 
 export function MountSubmitForm(container, context, on_submitted) {
   const info = context.info() || {};
-  const presets = Names(info.presets, ['smoke', 'fast', 'paper']);
-  const variants = Names(info.variants, kDefaultVariants);
+  // The server's vocabulary (GET /api/v1/info), never a copy of it: the page shows what the
+  // daemon it talks to accepts.
+  const presets = Names(info.presets, []);
+  const variants = Names(info.variants, []);
   let idempotency_key = NewKey();
 
   const kind_radios = kPresetKinds.map((k) => h('label', { class: 'radio' },
@@ -57,8 +59,9 @@ export function MountSubmitForm(container, context, on_submitted) {
   const seed = h('input', { id: 'f-seed', type: 'text', inputmode: 'numeric', value: '0' });
   const variant = h('select', { id: 'f-variant' }, variants.map((v) => h('option', { value: v }, v)));
   const prior = h('select', { id: 'f-prior' });
-  const variant_boxes = variants.map((v) => h('label', { class: 'check' },
-                                             h('input', { type: 'checkbox', value: v, checked: v === 'ours' || v === 'her' }), ` ${v}`));
+  // The first two variants of the server's table are the method and its plain baseline.
+  const variant_boxes = variants.map((v, i) => h('label', { class: 'check' },
+                                                  h('input', { type: 'checkbox', value: v, checked: i < 2 }), ` ${v}`));
   const seeds = h('input', { id: 'f-seeds', type: 'text', value: '0, 1', placeholder: 'e.g. 0, 1, 2' });
   const overrides = h('textarea', { id: 'f-config', rows: '3', placeholder: '{"eval_every": 1000}' });
   const preview = h('pre', { class: 'spec-preview', id: 'spec-preview' });

@@ -2,8 +2,6 @@
 // server's error.field back to the form field that shows it. Pure functions; node tests them.
 
 export const kPresetKinds = ['prior', 'target', 'ablation'];
-export const kDefaultVariants = ['ours', 'her', 'her_bc', 'her_demo', 'her_demo_bc',
-                                 'preload_only', 'guidance_only'];
 
 // Parses "0, 1, 2" or "3" (a count: seeds 0..2) into a list of seeds. Values that are not
 // integers are kept as they are so that the server, not the page, judges them.

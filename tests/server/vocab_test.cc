@@ -1,0 +1,102 @@
+// Each vocabulary is one table in the library that owns it (learner/variants.h, learner/config.h,
+// sim/env.h, server/job_vocab.h); the JSON Schemas' enums, the OpenAPI document's and the
+// dashboard must agree with those tables, never hold copies that can drift.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <regex>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "learner/config.h"
+#include "learner/variants.h"
+#include "server/job_vocab.h"
+#include "server/json_schema.h"
+#include "server/openapi.h"
+#include "sim/env.h"
+
+namespace needlerl::server {
+namespace {
+
+using nlohmann::json;
+
+template <typename Range>
+std::vector<std::string> Strings(const Range& range) {
+  std::vector<std::string> out;
+  for (const auto& item : range) out.emplace_back(item);
+  return out;
+}
+
+std::vector<std::string> VariantNames() {
+  std::vector<std::string> out;
+  for (const learner::Variant& v : learner::Variants()) out.emplace_back(v.name);
+  return out;
+}
+
+json Common() { return json::parse(FindSchema("job.common.schema.json")->text); }
+
+TEST(Vocabulary, TheJobSchemasEnumsAreTheTables) {
+  const json defs = Common()["definitions"];
+  EXPECT_EQ(defs["kind"]["enum"].get<std::vector<std::string>>(), Strings(job_kind::kAll));
+  EXPECT_EQ(defs["variant"]["enum"].get<std::vector<std::string>>(), VariantNames());
+  EXPECT_EQ(defs["preset"]["enum"].get<std::vector<std::string>>(),
+            Strings(learner::PresetNames()));
+  const json& config = defs["config"]["properties"];
+  EXPECT_EQ(config["preload_source"]["enum"].get<std::vector<std::string>>(),
+            Strings(learner::PreloadSourceNames()));
+  EXPECT_EQ(config["grasp"]["enum"].get<std::vector<std::string>>(),
+            Strings(sim::GraspModeNames()));
+  EXPECT_EQ(SchemaKinds(), Strings(job_kind::kAll));
+}
+
+TEST(Vocabulary, TheOpenApiDocumentsEnumsAreTheTables) {
+  const json schemas = json::parse(OpenApiDocument())["components"]["schemas"];
+  EXPECT_EQ(schemas["JobKind"]["enum"].get<std::vector<std::string>>(), Strings(job_kind::kAll));
+  EXPECT_EQ(schemas["JobState"]["enum"].get<std::vector<std::string>>(), Strings(job_state::kAll));
+  const json& row = schemas["Info"]["properties"]["variant_table"]["items"]["properties"];
+  EXPECT_EQ(row["preload_source"]["enum"].get<std::vector<std::string>>(),
+            Strings(learner::PreloadSourceNames()));
+}
+
+TEST(Vocabulary, EveryVariantRowIsWhole) {
+  for (const learner::Variant& v : learner::Variants()) {
+    learner::Config c;
+    ASSERT_TRUE(learner::ApplyVariant(v.name, c)) << v.name;
+    EXPECT_EQ(c.preload_source, learner::PreloadSourceName(v.preload)) << v.name;
+    EXPECT_EQ(c.bc, v.bc) << v.name;
+    EXPECT_EQ(c.prior_guidance, v.guidance) << v.name;
+    EXPECT_NE(v.figures, 0u) << v.name << " is drawn in no figure";
+    EXPECT_TRUE(std::regex_match(std::string(v.color), std::regex("#[0-9a-f]{6}"))) << v.name;
+    EXPECT_FALSE(v.doc.empty()) << v.name;
+    if (v.paper_peak) {
+      EXPECT_TRUE(*v.paper_peak >= 0 && *v.paper_peak <= 1) << v.name;
+    }
+  }
+}
+
+// The dashboard reads variants from GET /api/v1/info: no script names one.
+TEST(Vocabulary, TheDashboardHoldsNoCopyOfTheVariants) {
+  int scripts = 0;
+  for (const auto& entry : std::filesystem::directory_iterator(NEEDLERL_WEB_JS_DIR)) {
+    if (entry.path().extension() != ".js") continue;
+    ++scripts;
+    std::ifstream in(entry.path());
+    std::stringstream text;
+    text << in.rdbuf();
+    for (const std::string& name : VariantNames()) {
+      for (const char quote : {'\'', '"', '`'}) {
+        const std::string literal = quote + name + quote;
+        EXPECT_EQ(text.str().find(literal), std::string::npos)
+            << entry.path().filename() << " names the variant " << literal;
+      }
+    }
+  }
+  EXPECT_GT(scripts, 5);
+}
+
+}  // namespace
+}  // namespace needlerl::server
