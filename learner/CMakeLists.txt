@@ -6,6 +6,7 @@ add_library(needlerl_learner
   job.cc
   kernels.cc
   kernels_amx.cc
+  metric_names.cc
   needle_task.cc
   replay.cc
   stats.cc

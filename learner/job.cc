@@ -5,6 +5,7 @@
 
 #include "learner/checkpoint.h"
 #include "learner/config.h"
+#include "learner/metric_names.h"
 #include "learner/needle_task.h"
 #include "learner/prior.h"
 #include "learner/toy_task.h"
@@ -292,11 +293,11 @@ RunResult RunEval(const RunRequest& request, const RunHooks& hooks) {
   const EvalResult e =
       trainer.Evaluate(request.eval_episodes, request.record_episodes, hooks.on_recorded_episode);
   const int64_t step = trainer.env_steps();
-  std::vector<MetricPoint> points = {{step, "eval/success_rate", e.success_rate},
-                                     {step, "eval/mean_episode_length", e.mean_length},
-                                     {step, "eval/mean_return", e.mean_return}};
+  std::vector<MetricPoint> points = {{step, metric::kEvalSuccessRate, e.success_rate},
+                                     {step, metric::kEvalEpisodeLength, e.mean_length},
+                                     {step, metric::kEvalReturn, e.mean_return}};
   const bool target = spec.value("stage", "") == "target";
-  if (target) points.push_back({step, "eval/lift_rate", e.lift_rate});
+  if (target) points.push_back({step, metric::kEvalLiftRate, e.lift_rate});
   if (hooks.on_metrics) hooks.on_metrics(points);
   RunResult r;
   r.outcome = RunOutcome::kSucceeded;

@@ -5,6 +5,7 @@
 #include <cmath>
 
 #include "learner/checkpoint.h"
+#include "learner/metric_names.h"
 #include "learner/seeds.h"
 
 namespace needlerl::learner {
@@ -273,23 +274,23 @@ void Trainer::EmitEvaluation(const TrainerHooks& hooks) {
   eval_history_.emplace_back(env_steps_, last_eval_.success_rate);
   if (channel_ == 1) lift_history_.push_back(last_eval_.lift_rate);
   std::vector<Metric> m = {
-      {env_steps_, "eval/success_rate", last_eval_.success_rate},
-      {env_steps_, "eval/mean_episode_length", last_eval_.mean_length},
-      {env_steps_, "eval/mean_return", last_eval_.mean_return},
-      {env_steps_, "buffer/steps", static_cast<double>(buffer_.num_steps())},
-      {env_steps_, "train/sim_errors", static_cast<double>(sim_errors_)},
+      {env_steps_, metric::kEvalSuccessRate, last_eval_.success_rate},
+      {env_steps_, metric::kEvalEpisodeLength, last_eval_.mean_length},
+      {env_steps_, metric::kEvalReturn, last_eval_.mean_return},
+      {env_steps_, metric::kBufferSteps, static_cast<double>(buffer_.num_steps())},
+      {env_steps_, metric::kSimErrors, static_cast<double>(sim_errors_)},
   };
   if (config_.val_episodes > 0) {
     const EvalResult val =
         EvaluateOn(SeedRange::kValidation, static_cast<int>(config_.val_episodes));
-    m.push_back({env_steps_, "val/success_rate", val.success_rate});
+    m.push_back({env_steps_, metric::kValSuccessRate, val.success_rate});
   }
   if (critic_count_ > 0) {
-    m.push_back({env_steps_, "train/critic_loss", critic_loss_sum_ / critic_count_});
-    m.push_back({env_steps_, "train/mean_q", q_sum_ / critic_count_});
+    m.push_back({env_steps_, metric::kCriticLoss, critic_loss_sum_ / critic_count_});
+    m.push_back({env_steps_, metric::kMeanQ, q_sum_ / critic_count_});
   }
   if (actor_count_ > 0) {
-    m.push_back({env_steps_, "train/actor_loss", actor_loss_sum_ / actor_count_});
+    m.push_back({env_steps_, metric::kActorLoss, actor_loss_sum_ / actor_count_});
   }
   if (channel_ == 1) AddStage2Metrics(m);
   critic_loss_sum_ = q_sum_ = actor_loss_sum_ = 0;

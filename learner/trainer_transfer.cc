@@ -3,6 +3,7 @@
 #include <algorithm>
 
 #include "learner/checkpoint.h"
+#include "learner/metric_names.h"
 #include "learner/trainer.h"
 
 namespace needlerl::learner {
@@ -47,21 +48,21 @@ void Trainer::RestoreEpisode(Episode episode) {
 }
 
 void Trainer::AddStage2Metrics(std::vector<Metric>& m) {
-  if (config_.prior_guidance) m.push_back({env_steps_, "train/epsilon", Epsilon()});
+  if (config_.prior_guidance) m.push_back({env_steps_, metric::kEpsilon, Epsilon()});
   if (actor_count_ > 0 && guidance_) {
-    m.push_back({env_steps_, "train/prior_q", prior_q_sum_ / actor_count_});
+    m.push_back({env_steps_, metric::kPriorQ, prior_q_sum_ / actor_count_});
   }
   if (actor_count_ > 0 && demo_) {
-    m.push_back({env_steps_, "train/bc_loss", bc_loss_sum_ / actor_count_});
+    m.push_back({env_steps_, metric::kBcLoss, bc_loss_sum_ / actor_count_});
     if (config_.q_filter) {
-      m.push_back({env_steps_, "train/q_filter_kept", q_filter_sum_ / actor_count_});
+      m.push_back({env_steps_, metric::kQFilterKept, q_filter_sum_ / actor_count_});
     }
   }
   if (preload_episodes_ > 0) {
-    m.push_back({env_steps_, "preload/lift_rate",
+    m.push_back({env_steps_, metric::kPreloadLiftRate,
                  static_cast<double>(preload_lifted_) / static_cast<double>(preload_episodes_)});
   }
-  m.push_back({env_steps_, "eval/lift_rate", last_eval_.lift_rate});
+  m.push_back({env_steps_, metric::kEvalLiftRate, last_eval_.lift_rate});
   // The lifted share of the agent's own exploring episodes over the last eval_every steps: whether
   // exploration reaches grasps at all, which the deterministic evaluation may not show yet.
   int64_t n = 0, lifted = 0;
@@ -72,7 +73,7 @@ void Trainer::AddStage2Metrics(std::vector<Metric>& m) {
   }
   if (n > 0) {
     m.push_back(
-        {env_steps_, "train/lift_rate", static_cast<double>(lifted) / static_cast<double>(n)});
+        {env_steps_, metric::kTrainLiftRate, static_cast<double>(lifted) / static_cast<double>(n)});
   }
 }
 

@@ -12,6 +12,7 @@
 #include <mutex>
 #include <string>
 
+#include "learner/metric_names.h"
 #include "server/commands.h"
 #include "server/files.h"
 #include "server/job_vocab.h"
@@ -46,7 +47,7 @@ class ProgressRunner : public JobRunner {
     learner::RunHooks wrapped = hooks;
     wrapped.on_metrics = [&](std::span<const learner::MetricPoint> points) {
       for (const auto& p : points) {
-        if (p.name == "eval/success_rate") {
+        if (p.name == learner::metric::kEvalSuccessRate) {
           success_ = p.value;
           if (!tty_) std::cerr << "step " << p.step << ": success " << p.value << "\n";
         }

@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "learner/config.h"
+#include "learner/metric_names.h"
 #include "learner/variants.h"
 #include "server/executor.h"
 #include "server/files.h"
@@ -208,6 +209,15 @@ json TasksInfo() {
             {"g1_needle_point", "g2_place"})});
 }
 
+// Every metric a run may emit (learner/metric_names.h): name, unit, what it measures.
+json MetricsInfo() {
+  json rows = json::array();
+  for (const learner::MetricInfo& m : learner::Metrics()) {
+    rows.push_back({{"name", m.name}, {"unit", m.unit}, {"doc", m.doc}});
+  }
+  return rows;
+}
+
 // The variants' names (learner/variants.h), in table order.
 json VariantNames() {
   json names = json::array();
@@ -227,6 +237,7 @@ void Api::Info(const httplib::Request&, httplib::Response& res) {
                {"tasks", TasksInfo()},
                {"variants", VariantNames()},
                {"variant_table", learner::VariantsJson()},
+               {"metrics", MetricsInfo()},
                {"presets", std::vector<std::string>(learner::PresetNames().begin(),
                                                     learner::PresetNames().end())},
                {"grasp_modes", std::vector<std::string>(sim::GraspModeNames().begin(),

@@ -1,8 +1,11 @@
 #include "server/store.h"
 
 #include <chrono>
+#include <sstream>
 #include <stdexcept>
 #include <utility>
+
+#include "learner/metric_names.h"
 
 namespace needlerl::server {
 
@@ -365,9 +368,10 @@ json CheckpointChoiceJson(const CheckpointChoice& choice) {
 }
 
 std::string CheckpointChoiceLabel(const CheckpointChoice& choice) {
-  std::string label = CheckpointLabel(choice.row) + ", chosen on " + choice.chosen_on;
-  if (choice.value) label += " " + json(*choice.value).dump();
-  return label;
+  std::ostringstream label;
+  label << CheckpointLabel(choice.row) << ", chosen on " << choice.chosen_on;
+  if (choice.value) label << ' ' << json(*choice.value).dump();
+  return label.str();
 }
 
 std::optional<CheckpointChoice> Store::BestCheckpoint(int64_t job_id) {
@@ -376,9 +380,9 @@ std::optional<CheckpointChoice> Store::BestCheckpoint(int64_t job_id) {
     Stmt s(*db,
            "SELECT c.id, c.job_id, c.step, c.bytes, c.kind, c.path, c.sha256, c.created_at, "
            "m.value FROM checkpoints c JOIN metrics m ON m.job_id = c.job_id AND "
-           "m.name = 'val/success_rate' AND m.step = c.step "
+           "m.name = ? AND m.step = c.step "
            "WHERE c.job_id = ? ORDER BY m.value DESC, c.step DESC, c.id DESC LIMIT 1");
-    if (s.Bind(1, job_id).Step()) {
+    if (s.Bind(1, learner::metric::kValSuccessRate).Bind(2, job_id).Step()) {
       return CheckpointChoice{ReadCheckpoint(s), "validation success_rate", s.Real(8)};
     }
   }

@@ -8,6 +8,7 @@
 #include <map>
 #include <span>
 
+#include "learner/metric_names.h"
 #include "server/commands.h"
 #include "server/files.h"
 #include "server/report.h"
@@ -15,12 +16,16 @@
 namespace needlerl::server {
 
 const CurveColumn kRunCurveColumns[6] = {
-    {"success_rate", "eval/success_rate"},    {"mean_episode_length", "eval/mean_episode_length"},
-    {"mean_return", "eval/mean_return"},      {"lift_rate", "eval/lift_rate"},
-    {"val_success_rate", "val/success_rate"}, {"wall_s", "perf/wall_s"}};
-const CurveColumn kPriorCurveColumns[3] = {{"success_rate", "eval/success_rate"},
-                                           {"val_success_rate", "val/success_rate"},
-                                           {"mean_episode_length", "eval/mean_episode_length"}};
+    {"success_rate", learner::metric::kEvalSuccessRate},
+    {"mean_episode_length", learner::metric::kEvalEpisodeLength},
+    {"mean_return", learner::metric::kEvalReturn},
+    {"lift_rate", learner::metric::kEvalLiftRate},
+    {"val_success_rate", learner::metric::kValSuccessRate},
+    {"wall_s", learner::metric::kWallS}};
+const CurveColumn kPriorCurveColumns[3] = {
+    {"success_rate", learner::metric::kEvalSuccessRate},
+    {"val_success_rate", learner::metric::kValSuccessRate},
+    {"mean_episode_length", learner::metric::kEvalEpisodeLength}};
 
 namespace {
 

@@ -8,6 +8,7 @@
 
 #include "learner/config.h"
 #include "learner/job.h"
+#include "learner/metric_names.h"
 #include "learner/needle_task.h"
 #include "learner/replay.h"
 #include "learner/trainer.h"
@@ -86,6 +87,12 @@ TEST(TargetJob, EveryVariantRunsWithItsMetrics) {
     }
     EXPECT_EQ(names.count("train/epsilon"), guided ? 1u : 0u) << variant;
     EXPECT_EQ(names.count("train/bc_loss"), bc ? 1u : 0u) << variant;
+    // Every metric emitted is in the one table of metrics (/info lists it).
+    for (const std::string& name : names) {
+      bool listed = false;
+      for (const MetricInfo& m : Metrics()) listed |= m.name == name;
+      EXPECT_TRUE(listed) << variant << " emits " << name << ", not in learner/metric_names.h";
+    }
     // ε decays from 1 to 0 over the 800 steps after the preload.
     if (guided) {
       double first = -1, last = -1;
