@@ -10,8 +10,9 @@
 namespace needlerl::learner {
 namespace {
 
-// One field: its name, where it lives (exactly one member pointer is set), and its allowed
-// closed range (numbers) or values (strings).
+// One field: its name, where it lives (exactly one member pointer is set), its allowed closed
+// range (numbers) or values (strings), and what it means. The one declaration of each field's
+// meaning and range: the JSON parser, /info (ConfigFieldsJson) and the errors read it.
 struct Field {
   const char* name;
   int64_t Config::*integer = nullptr;
@@ -21,45 +22,171 @@ struct Field {
   bool Config::*flag = nullptr;
   std::string Config::*text = nullptr;
   std::vector<std::string> choices = {};
+  const char* doc = "";
 };
 
 const std::vector<Field>& Fields() {
   static const std::vector<Field> fields = {
-      {"total_steps", &Config::total_steps, nullptr, 1, 1e9},
-      {"preload_steps", &Config::preload_steps, nullptr, 0, 1e8},
-      {"buffer_capacity", &Config::buffer_capacity, nullptr, 1000, 1e8},
-      {"random_eps", nullptr, &Config::random_eps, 0, 1},
-      {"exploration_noise", nullptr, &Config::exploration_noise, 0, 10},
-      {"batch_size", &Config::batch_size, nullptr, 1, 65536},
-      {"updates_per_step", nullptr, &Config::updates_per_step, 0, 64},
-      {"her_k", &Config::her_k, nullptr, 0, 64},
-      {"hidden_layers", &Config::hidden_layers, nullptr, 1, 8},
-      {"hidden_units", &Config::hidden_units, nullptr, 1, 4096},
-      {"actor_lr", nullptr, &Config::actor_lr, 1e-8, 1},
-      {"critic_lr", nullptr, &Config::critic_lr, 1e-8, 1},
-      {"gamma", nullptr, &Config::gamma, 0, 0.9999},
-      {"tau", nullptr, &Config::tau, 0, 1},
-      {"policy_delay", &Config::policy_delay, nullptr, 1, 100},
-      {"target_noise", nullptr, &Config::target_noise, 0, 10},
-      {"target_noise_clip", nullptr, &Config::target_noise_clip, 0, 10},
-      {"action_l2", nullptr, &Config::action_l2, 0, 100},
-      {"precision", nullptr, nullptr, 0, 0, nullptr, &Config::precision, {"fp32", "bf16"}},
-      {"eval_every", &Config::eval_every, nullptr, 1, 1e9},
-      {"eval_episodes", &Config::eval_episodes, nullptr, 1, 10000},
-      {"val_episodes", &Config::val_episodes, nullptr, 0, 10000},
-      {"checkpoint_every", &Config::checkpoint_every, nullptr, 1, 1e9},
-      {"success_threshold_m", nullptr, &Config::success_threshold_m, 1e-6, 1},
-      {"max_steps", &Config::max_steps, nullptr, 0, 10000},
-      {"grasp", nullptr, nullptr, 0, 0, nullptr, &Config::grasp,
-       std::vector<std::string>(sim::GraspModeNames().begin(), sim::GraspModeNames().end())},
-      {"preload_source", nullptr, nullptr, 0, 0, nullptr, &Config::preload_source,
-       std::vector<std::string>(PreloadSourceNames().begin(), PreloadSourceNames().end())},
-      {"prior_guidance", nullptr, nullptr, 0, 0, &Config::prior_guidance},
-      {"bc", nullptr, nullptr, 0, 0, &Config::bc},
-      {"q_filter", nullptr, nullptr, 0, 0, &Config::q_filter},
-      {"epsilon_decay_steps", &Config::epsilon_decay_steps, nullptr, 0, 1e9},
-      {"bc_lambda", nullptr, &Config::bc_lambda, 0, 1000},
-      {"planner_noise", nullptr, &Config::planner_noise, 0, 10},
+      {.name = "total_steps",
+       .integer = &Config::total_steps,
+       .lo = 1,
+       .hi = 1e9,
+       .doc = "environment steps in all, preload included"},
+      {.name = "preload_steps",
+       .integer = &Config::preload_steps,
+       .lo = 0,
+       .hi = 1e8,
+       .doc = "random-action steps stored before learning starts"},
+      {.name = "buffer_capacity",
+       .integer = &Config::buffer_capacity,
+       .lo = 1000,
+       .hi = 1e8,
+       .doc = "replay capacity in steps (oldest episodes dropped whole)"},
+      {.name = "random_eps",
+       .real = &Config::random_eps,
+       .lo = 0,
+       .hi = 1,
+       .doc = "probability of a uniform random action when exploring"},
+      {.name = "exploration_noise",
+       .real = &Config::exploration_noise,
+       .lo = 0,
+       .hi = 10,
+       .doc = "σ of the Gaussian action noise, in action bounds"},
+      {.name = "batch_size",
+       .integer = &Config::batch_size,
+       .lo = 1,
+       .hi = 65536,
+       .doc = "samples per TD3 update"},
+      {.name = "updates_per_step",
+       .real = &Config::updates_per_step,
+       .lo = 0,
+       .hi = 64,
+       .doc = "update-to-data ratio: TD3 updates per environment step"},
+      {.name = "her_k",
+       .integer = &Config::her_k,
+       .lo = 0,
+       .hi = 64,
+       .doc = "HER ratio k: future_p = 1 − 1/(1 + k)"},
+      {.name = "hidden_layers",
+       .integer = &Config::hidden_layers,
+       .lo = 1,
+       .hi = 8,
+       .doc = "hidden layers of actor and critics"},
+      {.name = "hidden_units",
+       .integer = &Config::hidden_units,
+       .lo = 1,
+       .hi = 4096,
+       .doc = "units per hidden layer"},
+      {.name = "actor_lr",
+       .real = &Config::actor_lr,
+       .lo = 1e-8,
+       .hi = 1,
+       .doc = "Adam learning rate of the actor"},
+      {.name = "critic_lr",
+       .real = &Config::critic_lr,
+       .lo = 1e-8,
+       .hi = 1,
+       .doc = "Adam learning rate of the critics"},
+      {.name = "gamma", .real = &Config::gamma, .lo = 0, .hi = 0.9999, .doc = "discount"},
+      {.name = "tau",
+       .real = &Config::tau,
+       .lo = 0,
+       .hi = 1,
+       .doc = "Polyak rate: target ← (1 − τ) target + τ online"},
+      {.name = "policy_delay",
+       .integer = &Config::policy_delay,
+       .lo = 1,
+       .hi = 100,
+       .doc = "critic updates per actor and target update"},
+      {.name = "target_noise",
+       .real = &Config::target_noise,
+       .lo = 0,
+       .hi = 10,
+       .doc = "σ of target policy smoothing, in action bounds"},
+      {.name = "target_noise_clip",
+       .real = &Config::target_noise_clip,
+       .lo = 0,
+       .hi = 10,
+       .doc = "clip of the smoothing noise, in action bounds"},
+      {.name = "action_l2",
+       .real = &Config::action_l2,
+       .lo = 0,
+       .hi = 100,
+       .doc = "weight of the mean squared (action / bound) in the actor loss"},
+      {.name = "precision",
+       .text = &Config::precision,
+       .choices = {"fp32", "bf16"},
+       .doc = "of the networks' products: \"bf16\" (operands rounded to bfloat16, float32 sums: "
+              "AMX tiles where the CPU has them, emulated on sgemm elsewhere) or \"fp32\" (sgemm); "
+              "weights, gradients and Adam stay float32 (learner/kernels.h)"},
+      {.name = "eval_every",
+       .integer = &Config::eval_every,
+       .lo = 1,
+       .hi = 1e9,
+       .doc = "environment steps between evaluations"},
+      {.name = "eval_episodes",
+       .integer = &Config::eval_episodes,
+       .lo = 1,
+       .hi = 10000,
+       .doc = "deterministic episodes per evaluation, on test seeds"},
+      {.name = "val_episodes",
+       .integer = &Config::val_episodes,
+       .lo = 0,
+       .hi = 10000,
+       .doc = "deterministic episodes per evaluation on validation seeds (val/success_rate; 0 = "
+              "none)"},
+      {.name = "checkpoint_every",
+       .integer = &Config::checkpoint_every,
+       .lo = 1,
+       .hi = 1e9,
+       .doc = "environment steps between \"latest\" checkpoints"},
+      {.name = "success_threshold_m",
+       .real = &Config::success_threshold_m,
+       .lo = 1e-6,
+       .hi = 1,
+       .doc = "success distance of the learned goal (task's norm), m"},
+      {.name = "max_steps",
+       .integer = &Config::max_steps,
+       .lo = 0,
+       .hi = 10000,
+       .doc = "episode step limit; 0 = the task's default"},
+      {.name = "grasp",
+       .text = &Config::grasp,
+       .choices =
+           std::vector<std::string>(sim::GraspModeNames().begin(), sim::GraspModeNames().end()),
+       .doc = "NeedlePickAndPlace's grasp mode (sim::GraspModeNames)"},
+      {.name = "preload_source",
+       .text = &Config::preload_source,
+       .choices =
+           std::vector<std::string>(PreloadSourceNames().begin(), PreloadSourceNames().end()),
+       .doc = "who acts the preload episodes: \"random\" (uniform actions), \"prior\" (the prior's "
+              "actor on (obs, g1), with the exploration noise), \"planner\" (the scripted planner "
+              "plus planner_noise)"},
+      {.name = "prior_guidance",
+       .flag = &Config::prior_guidance,
+       .doc = "actor loss also climbs the prior critic, weight ε"},
+      {.name = "bc",
+       .flag = &Config::bc,
+       .doc = "behaviour-cloning loss on the preloaded episodes"},
+      {.name = "q_filter",
+       .flag = &Config::q_filter,
+       .doc = "BC only where Q(s*, a*) > Q(s*, A(s*)) (Nair et al.)"},
+      {.name = "epsilon_decay_steps",
+       .integer = &Config::epsilon_decay_steps,
+       .lo = 0,
+       .hi = 1e9,
+       .doc = "env steps after the preload over which ε decays linearly 1 → 0; 0 = the whole "
+              "stage, i.e. total_steps − preload_steps"},
+      {.name = "bc_lambda",
+       .real = &Config::bc_lambda,
+       .lo = 0,
+       .hi = 1000,
+       .doc = "weight λ of the BC loss λ · mean ‖a* − A(s*)‖₂"},
+      {.name = "planner_noise",
+       .real = &Config::planner_noise,
+       .lo = 0,
+       .hi = 10,
+       .doc = "σ of Gaussian noise on planner actions, in bounds"},
   };
   return fields;
 }
@@ -208,6 +335,28 @@ std::optional<std::pair<std::string, std::string>> ApplyConfigJson(const nlohman
     }
   }
   return std::nullopt;
+}
+
+nlohmann::json ConfigFieldsJson(const Config& defaults) {
+  const nlohmann::json values = ConfigToJson(defaults);
+  nlohmann::json rows = nlohmann::json::array();
+  for (const Field& f : Fields()) {
+    nlohmann::json row = {{"name", f.name}};
+    if (f.flag) {
+      row["type"] = "boolean";
+    } else if (f.text) {
+      row["type"] = "string";
+      row["enum"] = f.choices;
+    } else {
+      row["type"] = f.integer ? "integer" : "number";
+      row["minimum"] = f.lo;
+      row["maximum"] = f.hi;
+    }
+    row["default"] = values[f.name];
+    row["doc"] = f.doc;
+    rows.push_back(std::move(row));
+  }
+  return rows;
 }
 
 nlohmann::json ConfigToJson(const Config& config) {

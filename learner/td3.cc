@@ -6,6 +6,19 @@
 #include <cmath>
 
 namespace needlerl::learner {
+Td3Params Td3ParamsFrom(const Config& c) {
+  return {.hidden = std::vector<int>(c.hidden_layers, static_cast<int>(c.hidden_units)),
+          .gamma = c.gamma,
+          .tau = c.tau,
+          .policy_delay = static_cast<int>(c.policy_delay),
+          .target_noise = c.target_noise,
+          .target_noise_clip = c.target_noise_clip,
+          .actor_lr = c.actor_lr,
+          .critic_lr = c.critic_lr,
+          .action_l2 = c.action_l2,
+          .precision = kernels::ParsePrecision(c.precision).value_or(kernels::Precision::kFp32)};
+}
+
 namespace {
 
 MlpShape ActorShape(const TaskSpec& spec, const Td3Params& p) {

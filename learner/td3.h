@@ -19,6 +19,7 @@
 #include <span>
 #include <vector>
 
+#include "learner/config.h"
 #include "learner/mlp.h"
 #include "learner/replay.h"
 #include "learner/rng.h"
@@ -26,18 +27,26 @@
 
 namespace needlerl::learner {
 
+// The networks' and the update's settings. A run's come from its Config (Td3ParamsFrom); the
+// defaults here are Config's (the one place that declares them), except the precision: fp32
+// unless set, the exact arithmetic the unit tests compare against.
 struct Td3Params {
-  std::vector<int> hidden{256, 256, 256};
-  double gamma = 0.98;
-  double tau = 0.05;               // target ← (1 − τ) target + τ online
-  int policy_delay = 2;            // critic updates per actor (and target) update
-  double target_noise = 0.2;       // σ of the target smoothing noise, in action bounds
-  double target_noise_clip = 0.5;  // its clip, in action bounds
-  double actor_lr = 1e-3;
-  double critic_lr = 1e-3;
-  double action_l2 = 1.0;  // weight of the action magnitude penalty in the actor loss
+  std::vector<int> hidden = std::vector<int>(DefaultConfig().hidden_layers,
+                                             static_cast<int>(DefaultConfig().hidden_units));
+  double gamma = DefaultConfig().gamma;
+  double tau = DefaultConfig().tau;  // target ← (1 − τ) target + τ online
+  int policy_delay = static_cast<int>(DefaultConfig().policy_delay);  // critic updates per actor
+                                                                      // (and target) update
+  double target_noise = DefaultConfig().target_noise;  // σ of the target smoothing noise, in
+                                                       // action bounds
+  double target_noise_clip = DefaultConfig().target_noise_clip;  // its clip, in action bounds
+  double actor_lr = DefaultConfig().actor_lr;
+  double critic_lr = DefaultConfig().critic_lr;
+  double action_l2 = DefaultConfig().action_l2;  // weight of the action magnitude penalty
   kernels::Precision precision = kernels::Precision::kFp32;  // of every network's products
 };
+// The Td3Params of `config` (its network, learning and smoothing fields).
+Td3Params Td3ParamsFrom(const Config& config);
 
 // An extra actor-loss term: given the batch and the actor's actions (action_dim × B), adds its
 // dL/da into grad_actions and returns its loss value. q_weight scales the TD3 term −mean Q1.

@@ -11,21 +11,6 @@
 namespace needlerl::learner {
 namespace {
 
-Td3Params AgentParams(const Config& c) {
-  Td3Params p;
-  p.hidden.assign(c.hidden_layers, static_cast<int>(c.hidden_units));
-  p.gamma = c.gamma;
-  p.tau = c.tau;
-  p.policy_delay = static_cast<int>(c.policy_delay);
-  p.target_noise = c.target_noise;
-  p.target_noise_clip = c.target_noise_clip;
-  p.actor_lr = c.actor_lr;
-  p.critic_lr = c.critic_lr;
-  p.action_l2 = c.action_l2;
-  p.precision = kernels::ParsePrecision(c.precision).value_or(kernels::Precision::kFp32);
-  return p;
-}
-
 double Seconds(std::chrono::steady_clock::time_point since) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - since).count();
 }
@@ -51,7 +36,7 @@ Trainer::Trainer(std::unique_ptr<GoalTask> task, std::unique_ptr<GoalTask> eval_
       spec_json_(std::move(spec_json)),
       spec_(task_->spec()),
       future_p_(1.0 - 1.0 / (1.0 + static_cast<double>(config.her_k))),
-      agent_(spec_, AgentParams(config), seed ^ 0x1111),
+      agent_(spec_, Td3ParamsFrom(config), seed ^ 0x1111),
       buffer_(spec_, config.buffer_capacity),
       episode_rng_(seed ^ 0x2222),
       explore_rng_(seed ^ 0x3333),

@@ -238,6 +238,7 @@ void Api::Info(const httplib::Request&, httplib::Response& res) {
                {"variants", VariantNames()},
                {"variant_table", learner::VariantsJson()},
                {"metrics", MetricsInfo()},
+               {"config_fields", learner::ConfigFieldsJson(*learner::Preset("fast", "prior"))},
                {"presets", std::vector<std::string>(learner::PresetNames().begin(),
                                                     learner::PresetNames().end())},
                {"grasp_modes", std::vector<std::string>(sim::GraspModeNames().begin(),

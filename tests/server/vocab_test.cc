@@ -3,6 +3,7 @@
 // dashboard must agree with those tables, never hold copies that can drift.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
 #include <regex>
@@ -51,6 +52,29 @@ TEST(Vocabulary, TheJobSchemasEnumsAreTheTables) {
   EXPECT_EQ(config["grasp"]["enum"].get<std::vector<std::string>>(),
             Strings(sim::GraspModeNames()));
   EXPECT_EQ(SchemaKinds(), Strings(job_kind::kAll));
+}
+
+// What the job schema says of a config field (a range, the values) is what the learner's one
+// field table says.
+TEST(Vocabulary, TheSchemasConfigFieldsAreTheLearnersTable) {
+  const json common = Common();
+  const json& properties = common["definitions"]["config"]["properties"];
+  const json fields = learner::ConfigFieldsJson(learner::Config());
+  int compared = 0;
+  for (const auto& [name, property] : properties.items()) {
+    const auto row = std::find_if(fields.begin(), fields.end(),
+                                  [&](const json& f) { return f["name"] == name; });
+    ASSERT_NE(row, fields.end()) << "the schema describes config." << name << ", no field";
+    for (const char* key : {"minimum", "maximum", "enum"}) {
+      if (!property.contains(key)) continue;
+      EXPECT_EQ(property[key], (*row)[key]) << "config." << name << " " << key;
+      ++compared;
+    }
+    if (property.contains("type") && property["type"] != "number") {
+      EXPECT_EQ(property["type"], (*row)["type"]) << "config." << name;
+    }
+  }
+  EXPECT_GE(compared, 6);
 }
 
 TEST(Vocabulary, TheOpenApiDocumentsEnumsAreTheTables) {
