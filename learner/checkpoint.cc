@@ -31,8 +31,13 @@ void ByteWriter::PutString(std::string_view s) {
 
 std::string ByteReader::GetString(std::string_view what) {
   const uint64_t n = Get<uint64_t>(what);
-  if (!ok() || !Need(n, what)) return {};
-  std::string s(bytes_.substr(offset_, n));
+  if (!ok()) return {};
+  return std::string(Take(n, what));
+}
+
+std::string_view ByteReader::Take(uint64_t n, std::string_view what) {
+  if (!Need(n, what)) return {};
+  const std::string_view s = bytes_.substr(offset_, n);
   offset_ += n;
   return s;
 }
@@ -58,7 +63,7 @@ std::string WrapCheckpoint(std::string_view payload) {
   return out;
 }
 
-std::variant<std::string_view, std::string> UnwrapCheckpoint(std::string_view bytes) {
+std::variant<CheckpointPayload, std::string> UnwrapCheckpoint(std::string_view bytes) {
   if (bytes.size() < kHeaderSize || std::memcmp(bytes.data(), kMagic, sizeof(kMagic)) != 0) {
     return std::string("checkpoint: not a needlerl checkpoint (bad magic)");
   }
@@ -66,9 +71,9 @@ std::variant<std::string_view, std::string> UnwrapCheckpoint(std::string_view by
   uint64_t size = 0;
   std::memcpy(&version, bytes.data() + sizeof(kMagic), sizeof(version));
   std::memcpy(&size, bytes.data() + sizeof(kMagic) + sizeof(version), sizeof(size));
-  if (version != kCheckpointVersion) {
+  if (version < 1 || version > kCheckpointVersion) {
     return "checkpoint: format version " + std::to_string(version) +
-           " is not supported (expected " + std::to_string(kCheckpointVersion) + ")";
+           " is not supported (this build reads 1 to " + std::to_string(kCheckpointVersion) + ")";
   }
   if (bytes.size() != kHeaderSize + size + sizeof(uint32_t)) {
     return "checkpoint: size " + std::to_string(bytes.size()) +
@@ -79,7 +84,66 @@ std::variant<std::string_view, std::string> UnwrapCheckpoint(std::string_view by
   uint32_t crc = 0;
   std::memcpy(&crc, bytes.data() + kHeaderSize + size, sizeof(crc));
   if (crc != Crc32(payload)) return std::string("checkpoint: checksum mismatch (corrupt file)");
-  return payload;
+  return CheckpointPayload{version, payload};
+}
+
+std::optional<std::string> ReadCheckpointSpec(std::string_view bytes, std::string& spec) {
+  auto unwrapped = UnwrapCheckpoint(bytes);
+  if (auto* e = std::get_if<std::string>(&unwrapped)) return *e;
+  const CheckpointPayload& payload = std::get<CheckpointPayload>(unwrapped);
+  std::string error;
+  if (payload.version == 1) {
+    ByteReader in(payload.bytes);
+    spec = in.GetString("spec");
+    error = in.error();
+  } else {
+    RecordReader in(payload.bytes);
+    in.Read("spec", [&](ByteReader& r) { spec = r.GetString("spec"); });
+    error = in.error();
+  }
+  if (!error.empty()) return "checkpoint: " + error;
+  return std::nullopt;
+}
+
+RecordReader::RecordReader(std::string_view payload) {
+  ByteReader in(payload);
+  while (in.ok() && !in.at_end()) {
+    std::string tag = in.GetString("record tag");
+    const uint64_t n = in.Get<uint64_t>("record " + tag);
+    if (!in.ok()) break;
+    const std::string_view bytes = in.Take(n, "record " + tag);
+    if (!in.ok()) break;
+    if (Has(tag)) {
+      Fail("record '" + tag + "' appears twice");
+      return;
+    }
+    records_.emplace_back(std::move(tag), bytes);
+  }
+  if (!in.ok()) Fail(in.error());
+}
+
+bool RecordReader::Has(std::string_view tag) const {
+  for (const auto& [name, bytes] : records_) {
+    if (name == tag) return true;
+  }
+  return false;
+}
+
+std::optional<std::string_view> RecordReader::Find(std::string_view tag) {
+  if (!ok()) return std::nullopt;
+  for (const auto& [name, bytes] : records_) {
+    if (name == tag) return bytes;
+  }
+  Fail("missing field '" + std::string(tag) + "'");
+  return std::nullopt;
+}
+
+void RecordReader::Check(const ByteReader& in, std::string_view tag) {
+  if (!in.ok()) {
+    Fail(in.error());
+  } else if (!in.at_end()) {
+    Fail(std::string(tag) + ": unexpected bytes at the end of the record");
+  }
 }
 
 void WriteAgent(Td3& agent, ByteWriter& out) {

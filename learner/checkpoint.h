@@ -1,9 +1,15 @@
 // The checkpoint container and the byte-level reader and writer used to fill it.
 //
 // File layout: magic "NRLCKPT1" (8 bytes), format version (u32), payload size (u64), payload,
-// CRC-32 of the payload (u32). The payload is written field by field by the trainer (spec JSON,
-// networks, targets, optimizer states, normalizer, RNG states, counters); every array carries its
-// length, so loading into a network of another shape is a clear error, not a silent misread.
+// CRC-32 of the payload (u32).
+//
+// Payload, version 2 (written now): a sequence of named records, each a tag and its bytes
+// (RecordWriter / RecordReader): a reader takes the records it knows by name, skips unknown ones
+// (a newer writer's additions) and names a missing one it needs, so adding state to a
+// checkpoint does not break older files or older readers. The spec JSON is the record "spec".
+// Version 1 (read only): the same fields positionally, spec first (Trainer::LoadCheckpointV1).
+// Every array carries its length, so loading into a network of another shape is a clear error,
+// not a silent misread.
 //
 // Thread safety: plain values.
 #ifndef NEEDLERL_LEARNER_CHECKPOINT_H_
@@ -12,16 +18,19 @@
 #include <cstdint>
 #include <cstring>
 #include <memory>
+#include <optional>
 #include <string>
 #include <string_view>
+#include <utility>
 #include <variant>
+#include <vector>
 
 #include "learner/mlp.h"
 #include "learner/td3.h"
 
 namespace needlerl::learner {
 
-inline constexpr uint32_t kCheckpointVersion = 1;
+inline constexpr uint32_t kCheckpointVersion = 2;
 
 class ByteWriter {
  public:
@@ -55,6 +64,8 @@ class ByteReader {
     return value;
   }
   std::string GetString(std::string_view what);
+  // The next n bytes, as a view into the input.
+  std::string_view Take(uint64_t n, std::string_view what);
   // Reads a vector into `v`, which must already have the expected size.
   template <typename S>
   void GetVector(VectorT<S>& v, std::string_view what) {
@@ -84,10 +95,73 @@ class ByteReader {
   std::string error_;
 };
 
-// Frames `payload` as a checkpoint file.
+// A record payload: tag and bytes per record, in the order added.
+class RecordWriter {
+ public:
+  // One record named `tag` holding what `fill(ByteWriter&)` writes.
+  template <typename Fill>
+  void Add(std::string_view tag, Fill&& fill) {
+    ByteWriter record;
+    fill(record);
+    out_.PutString(tag);
+    out_.PutString(record.bytes());
+  }
+  template <typename T>
+  void Put(std::string_view tag, const T& value) {
+    Add(tag, [&](ByteWriter& w) { w.Put(value); });
+  }
+  const std::string& bytes() const { return out_.bytes(); }
+
+ private:
+  ByteWriter out_;
+};
+
+// Reads a RecordWriter's payload by tag. The first failure (a malformed or repeated record, a
+// missing one, a record not read exactly to its end) is kept in error(); later reads are no-ops.
+class RecordReader {
+ public:
+  explicit RecordReader(std::string_view payload);
+  bool Has(std::string_view tag) const;
+  // Calls read(ByteReader&) over the record's bytes; a missing record is an error naming it.
+  template <typename ReadFn>
+  void Read(std::string_view tag, ReadFn&& read) {
+    std::optional<std::string_view> bytes = Find(tag);
+    if (!bytes) return;
+    ByteReader in(*bytes);
+    read(in);
+    Check(in, tag);
+  }
+  template <typename T>
+  T Get(std::string_view tag) {
+    T value{};
+    Read(tag, [&](ByteReader& in) { value = in.Get<T>(tag); });
+    return value;
+  }
+  bool ok() const { return error_.empty(); }
+  const std::string& error() const { return error_; }
+  void Fail(std::string message) {
+    if (error_.empty()) error_ = std::move(message);
+  }
+
+ private:
+  std::optional<std::string_view> Find(std::string_view tag);
+  void Check(const ByteReader& in, std::string_view tag);
+  std::vector<std::pair<std::string, std::string_view>> records_;
+  std::string error_;
+};
+
+// Frames `payload` as a checkpoint file of the current version.
 std::string WrapCheckpoint(std::string_view payload);
+
+struct CheckpointPayload {
+  uint32_t version;  // 1 (positional) or 2 (records)
+  std::string_view bytes;
+};
 // Checks magic, version, size and checksum; returns the payload or an error naming the problem.
-std::variant<std::string_view, std::string> UnwrapCheckpoint(std::string_view bytes);
+std::variant<CheckpointPayload, std::string> UnwrapCheckpoint(std::string_view bytes);
+// Sets `spec` to the spec JSON text a checkpoint file was written for; else returns an error
+// naming the problem.
+std::optional<std::string> ReadCheckpointSpec(std::string_view bytes, std::string& spec);
 
 // The agent's part of the payload: networks, targets, optimizer states, normalizer, counter.
 void WriteAgent(Td3& agent, ByteWriter& out);

@@ -276,12 +276,12 @@ RunResult RunEval(const RunRequest& request, const RunHooks& hooks) {
   if (!request.eval_checkpoint) {
     return Failed("invalid_spec", "eval_checkpoint: stage \"eval\" needs a checkpoint");
   }
-  auto unwrapped = UnwrapCheckpoint(*request.eval_checkpoint);
-  if (auto* e = std::get_if<std::string>(&unwrapped)) return Failed("io_error", *e);
-  ByteReader reader(std::get<std::string_view>(unwrapped));
-  const std::string spec_text = reader.GetString("spec");
+  std::string spec_text;
+  if (auto e = ReadCheckpointSpec(*request.eval_checkpoint, spec_text)) {
+    return Failed("io_error", *e);
+  }
   const nlohmann::json spec = nlohmann::json::parse(spec_text, nullptr, /*allow_exceptions=*/false);
-  if (!reader.ok() || spec.is_discarded() || !spec.contains("stage")) {
+  if (spec.is_discarded() || !spec.contains("stage")) {
     return Failed("io_error", "eval_checkpoint: its spec is unreadable");
   }
   auto made = MakeTrainer(spec);
@@ -314,12 +314,10 @@ RunResult RunEval(const RunRequest& request, const RunHooks& hooks) {
 
 }  // namespace
 std::variant<Prior, std::string> LoadPrior(std::string_view checkpoint) {
-  auto unwrapped = UnwrapCheckpoint(checkpoint);
-  if (auto* e = std::get_if<std::string>(&unwrapped)) return "prior " + *e;
-  ByteReader reader(std::get<std::string_view>(unwrapped));
-  nlohmann::json spec =
-      nlohmann::json::parse(reader.GetString("spec"), nullptr, /*allow_exceptions=*/false);
-  if (!reader.ok() || spec.is_discarded() || spec.value("stage", "") != "prior") {
+  std::string spec_text;
+  if (auto e = ReadCheckpointSpec(checkpoint, spec_text)) return "prior " + *e;
+  nlohmann::json spec = nlohmann::json::parse(spec_text, nullptr, /*allow_exceptions=*/false);
+  if (spec.is_discarded() || spec.value("stage", "") != "prior") {
     return std::string("prior checkpoint: not the checkpoint of a stage \"prior\" job");
   }
   auto made = MakeTrainer(spec);

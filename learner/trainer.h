@@ -46,8 +46,9 @@
 
 namespace needlerl::learner {
 
-class ByteWriter;
 class ByteReader;
+class RecordReader;
+class RecordWriter;
 
 struct Metric {
   int64_t step;
@@ -155,8 +156,14 @@ class Trainer {
   void StoreEpisode(Episode episode, bool preloaded, int64_t end_step);
   void AddStage2Metrics(std::vector<Metric>& metrics);
   void EmitEvaluation(const TrainerHooks& hooks);
-  void SaveStage2(ByteWriter& out) const;
-  void LoadStage2(ByteReader& in);
+  // Checkpoint parts (trainer_checkpoint.cc, trainer_transfer.cc): version-2 records, and the
+  // version-1 positional reader.
+  void LoadRunState(RecordReader& in);
+  std::optional<std::string> LoadCheckpointV1(std::string_view payload);
+  void SaveStage2(RecordWriter& out) const;
+  void LoadStage2(RecordReader& in);
+  void LoadStage2V1(ByteReader& in);
+  void GetLiftHistory(ByteReader& in);
 
   std::unique_ptr<GoalTask> task_;
   std::unique_ptr<GoalTask> eval_task_;

@@ -77,24 +77,40 @@ void Trainer::AddStage2Metrics(std::vector<Metric>& m) {
   }
 }
 
-void Trainer::SaveStage2(ByteWriter& out) const {
-  out.Put(preload_episodes_);
-  out.Put(preload_lifted_);
-  out.Put(prior_q_sum_);
-  out.Put(bc_loss_sum_);
-  out.Put(q_filter_sum_);
-  out.Put(last_eval_.lift_rate);
-  out.Put<uint64_t>(lift_history_.size());
-  for (double lift : lift_history_) out.Put(lift);
+void Trainer::SaveStage2(RecordWriter& out) const {
+  out.Put("stage2.preload_episodes", preload_episodes_);
+  out.Put("stage2.preload_lifted", preload_lifted_);
+  out.Put("stage2.prior_q_sum", prior_q_sum_);
+  out.Put("stage2.bc_loss_sum", bc_loss_sum_);
+  out.Put("stage2.q_filter_sum", q_filter_sum_);
+  out.Put("stage2.last_eval.lift_rate", last_eval_.lift_rate);
+  out.Add("stage2.lift_history", [&](ByteWriter& w) {
+    w.Put<uint64_t>(lift_history_.size());
+    for (double lift : lift_history_) w.Put(lift);
+  });
 }
 
-void Trainer::LoadStage2(ByteReader& in) {
+void Trainer::LoadStage2(RecordReader& in) {
+  preload_episodes_ = in.Get<int64_t>("stage2.preload_episodes");
+  preload_lifted_ = in.Get<int64_t>("stage2.preload_lifted");
+  prior_q_sum_ = in.Get<double>("stage2.prior_q_sum");
+  bc_loss_sum_ = in.Get<double>("stage2.bc_loss_sum");
+  q_filter_sum_ = in.Get<double>("stage2.q_filter_sum");
+  last_eval_.lift_rate = in.Get<double>("stage2.last_eval.lift_rate");
+  in.Read("stage2.lift_history", [&](ByteReader& r) { GetLiftHistory(r); });
+}
+
+void Trainer::LoadStage2V1(ByteReader& in) {
   preload_episodes_ = in.Get<int64_t>("preload_episodes");
   preload_lifted_ = in.Get<int64_t>("preload_lifted");
   prior_q_sum_ = in.Get<double>("prior_q_sum");
   bc_loss_sum_ = in.Get<double>("bc_loss_sum");
   q_filter_sum_ = in.Get<double>("q_filter_sum");
   last_eval_.lift_rate = in.Get<double>("last_eval.lift_rate");
+  GetLiftHistory(in);
+}
+
+void Trainer::GetLiftHistory(ByteReader& in) {
   const uint64_t n = in.Get<uint64_t>("lift_history");
   lift_history_.clear();
   for (uint64_t i = 0; i < n && in.ok(); ++i) lift_history_.push_back(in.Get<double>("lift"));

@@ -4,6 +4,10 @@ needlerl_test(learner_mlp_test unit SOURCES mlp_test.cc LIBS needlerl_learner)
 needlerl_test(learner_kernels_test unit SOURCES kernels_test.cc LIBS needlerl_learner)
 needlerl_test(learner_bench_test unit SOURCES bench_test.cc LIBS needlerl_learner)
 needlerl_test(learner_replay_test unit SOURCES replay_test.cc LIBS needlerl_learner)
+# The checkpoint's named, versioned records; version-1 files from tests/learner/data (issue 19).
+needlerl_test(learner_checkpoint_test unit SOURCES checkpoint_test.cc LIBS needlerl_learner)
+target_compile_definitions(learner_checkpoint_test PRIVATE
+  NEEDLERL_TEST_DATA="${CMAKE_CURRENT_SOURCE_DIR}/data")
 # Learning tests: one CPU-bound thread each; TIMEOUT over 3x the slowest test's quiet time.
 # Toy: 2.6 CPU-s.
 needlerl_test(learner_toy_learning_test learning SOURCES toy_learning_test.cc LIBS needlerl_learner)
