@@ -77,9 +77,10 @@ TEST(TargetJob, EveryVariantRunsWithItsMetrics) {
     EXPECT_GE(r.result["steps"].get<int64_t>(), 1200) << variant;
     EXPECT_TRUE(r.result.contains("final_lift_rate")) << variant;
     const std::set<std::string> names = Names(c);
-    const std::string v = variant;
-    const bool guided = v == "ours" || v == "guidance_only";
-    const bool bc = v == "her_bc" || v == "her_demo_bc";
+    // What each of the paper's variants changes is checked against learner.md's table in
+    // transfer_test (Variants.*); here every row's switches show in its metrics.
+    const bool guided = row.guidance;
+    const bool bc = row.bc;
     for (const char* always :
          {"eval/success_rate", "eval/lift_rate", "preload/lift_rate", "train/lift_rate",
           "train/mean_q", "train/prior_q", "train/actor_loss"}) {

@@ -177,6 +177,29 @@ TEST(Variants, ArePresetsOverTheSameConfig) {
   EXPECT_EQ(Variants().size(), 7u);
 }
 
+// learner.md's table of the paper's variants: who preloads, BC, the prior critic's guidance.
+TEST(Variants, ThePapersSevenAreLearnerMdsTable) {
+  struct Row {
+    const char* name;
+    PreloadSource preload;
+    bool bc, guidance;
+  };
+  for (const Row& row : {Row{"ours", PreloadSource::kPrior, false, true},
+                         Row{"her", PreloadSource::kRandom, false, false},
+                         Row{"her_bc", PreloadSource::kRandom, true, false},
+                         Row{"her_demo", PreloadSource::kPlanner, false, false},
+                         Row{"her_demo_bc", PreloadSource::kPlanner, true, false},
+                         Row{"preload_only", PreloadSource::kPrior, false, false},
+                         Row{"guidance_only", PreloadSource::kRandom, false, true}}) {
+    const Variant* v = FindVariant(row.name);
+    ASSERT_NE(v, nullptr) << row.name;
+    EXPECT_EQ(v->preload, row.preload) << row.name;
+    EXPECT_EQ(v->bc, row.bc) << row.name;
+    EXPECT_EQ(v->guidance, row.guidance) << row.name;
+    EXPECT_TRUE(v->paper_peak.has_value()) << row.name;
+  }
+}
+
 // A NeedlePickAndPlace trainer that only preloads (no updates) from `source`.
 std::unique_ptr<Trainer> PreloadOnly(const std::string& source, Config c) {
   c.total_steps = c.preload_steps = 120;
