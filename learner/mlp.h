@@ -289,12 +289,22 @@ class Normalizer {
   // out = clip((clip(x, ±200) − mean) / std, ±5), both dim × B. out may not alias x.
   template <typename In, typename Out>
   void Normalize(const Eigen::MatrixBase<In>& x, Eigen::MatrixBase<Out>& out) const {
+    NormalizeRows(x, 0, out);
+  }
+  // The same for the rows [first, first + x.rows()) of the statistics: x is that slice of the
+  // input (e.g. the goal part of [obs; goal]); out, x.rows() × B, may be a block of a matrix.
+  template <typename In, typename Out>
+  void NormalizeRows(const Eigen::MatrixBase<In>& x, Eigen::Index first,
+                     Eigen::MatrixBase<Out>& out) const {
     const S clip_raw = static_cast<S>(kClipRaw), clip_n = static_cast<S>(kClipNormalized);
-    out.derived() = ((x.array().max(-clip_raw).min(clip_raw).colwise() - mean_.array()).colwise() /
-                     std_.array())
-                        .max(-clip_n)
-                        .min(clip_n)
-                        .matrix();
+    const Eigen::Index n = x.rows();
+    out.derived() =
+        ((x.array().max(-clip_raw).min(clip_raw).colwise() - mean_.segment(first, n).array())
+             .colwise() /
+         std_.segment(first, n).array())
+            .max(-clip_n)
+            .min(clip_n)
+            .matrix();
   }
 
   const Vector& mean() const { return mean_; }

@@ -91,20 +91,8 @@ void Td3::NormalizeInputs(const Matrix& obs, const Matrix& goal, Matrix& out) co
   auto top = out.topRows(od);
   auto bottom = out.bottomRows(gd);
   // The normalizer covers [obs; goal]; normalize each part with its slice of the statistics.
-  const float clip_raw = Normalizer<float>::kClipRaw, clip_n = Normalizer<float>::kClipNormalized;
-  const auto& mean = normalizer_.mean();
-  const auto& std = normalizer_.std();
-  top = ((obs.array().max(-clip_raw).min(clip_raw).colwise() - mean.head(od).array()).colwise() /
-         std.head(od).array())
-            .max(-clip_n)
-            .min(clip_n)
-            .matrix();
-  bottom =
-      ((goal.array().max(-clip_raw).min(clip_raw).colwise() - mean.tail(gd).array()).colwise() /
-       std.tail(gd).array())
-          .max(-clip_n)
-          .min(clip_n)
-          .matrix();
+  normalizer_.NormalizeRows(obs, 0, top);
+  normalizer_.NormalizeRows(goal, od, bottom);
 }
 
 void Td3::Act(std::span<const float> obs, std::span<const float> goal, std::span<float> action) {
