@@ -156,13 +156,13 @@ class Trainer {
   void StoreEpisode(Episode episode, bool preloaded, int64_t end_step);
   void AddStage2Metrics(std::vector<Metric>& metrics);
   void EmitEvaluation(const TrainerHooks& hooks);
-  // Checkpoint parts (trainer_checkpoint.cc, trainer_transfer.cc): version-2 records, and the
-  // version-1 positional reader.
-  void LoadRunState(RecordReader& in);
-  std::optional<std::string> LoadCheckpointV1(std::string_view payload);
+  // Checkpoint parts (trainer_checkpoint.cc, trainer_transfer.cc). In is a ByteReader (the
+  // positional version 1) or a RecordReader (version 2).
+  template <typename In>
+  std::optional<std::string> ReadCheckpoint(In& in);
+  template <typename In>
+  void ReadState(In& in);
   void SaveStage2(RecordWriter& out) const;
-  void LoadStage2(RecordReader& in);
-  void LoadStage2V1(ByteReader& in);
   void GetLiftHistory(ByteReader& in);
 
   std::unique_ptr<GoalTask> task_;

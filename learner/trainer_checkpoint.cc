@@ -68,94 +68,96 @@ std::string Trainer::SaveCheckpoint() {
   return WrapCheckpoint(out.bytes());
 }
 
+// A part of the state that is one record in version 2 and inline in version 1.
+template <typename Fn>
+void ReadPart(ByteReader& in, std::string_view, Fn&& read) {
+  read(in);
+}
+template <typename Fn>
+void ReadPart(RecordReader& in, std::string_view tag, Fn&& read) {
+  in.Read(tag, read);
+}
+
+// Both versions hold the same fields, in this order in version 1, by these names in version 2.
+template <typename In>
+void Trainer::ReadState(In& in) {
+  env_steps_ = in.template Get<int64_t>("env_steps");
+  episodes_stored_ = in.template Get<int64_t>("episodes_stored");
+  next_eval_ = in.template Get<int64_t>("next_eval");
+  next_checkpoint_ = in.template Get<int64_t>("next_checkpoint");
+  update_credit_ = in.template Get<double>("update_credit");
+  sim_errors_ = in.template Get<int64_t>("sim_errors");
+  for (auto [tag, rng] : {std::pair<const char*, Rng*>{"rng.episode", &episode_rng_},
+                          {"rng.explore", &explore_rng_},
+                          {"rng.sample", &sample_rng_},
+                          {"rng.noise", &noise_rng_}}) {
+    ReadPart(in, tag, [&](ByteReader& r) { GetRng(r, *rng, tag); });
+  }
+  ReadPart(in, "agent", [&](ByteReader& r) { ReadAgent(r, agent_); });
+  critic_loss_sum_ = in.template Get<double>("critic_loss_sum");
+  q_sum_ = in.template Get<double>("q_sum");
+  actor_loss_sum_ = in.template Get<double>("actor_loss_sum");
+  critic_count_ = in.template Get<int64_t>("critic_count");
+  actor_count_ = in.template Get<int64_t>("actor_count");
+  wall_s_ = in.template Get<double>("wall_s");
+  last_eval_ = EvalResult{};
+  last_eval_.success_rate = in.template Get<double>("last_eval.success_rate");
+  last_eval_.mean_length = in.template Get<double>("last_eval.mean_length");
+  last_eval_.mean_return = in.template Get<double>("last_eval.mean_return");
+  ReadPart(in, "eval_history", [&](ByteReader& r) { GetHistory(r, eval_history_); });
+  if (channel_ != 1) return;
+  preload_episodes_ = in.template Get<int64_t>("stage2.preload_episodes");
+  preload_lifted_ = in.template Get<int64_t>("stage2.preload_lifted");
+  prior_q_sum_ = in.template Get<double>("stage2.prior_q_sum");
+  bc_loss_sum_ = in.template Get<double>("stage2.bc_loss_sum");
+  q_filter_sum_ = in.template Get<double>("stage2.q_filter_sum");
+  last_eval_.lift_rate = in.template Get<double>("stage2.last_eval.lift_rate");
+  ReadPart(in, "stage2.lift_history", [&](ByteReader& r) { GetLiftHistory(r); });
+}
+
+// The spec, seed and goal channel first (both versions), then the rest of the state.
+template <typename In>
+std::optional<std::string> Trainer::ReadCheckpoint(In& in) {
+  std::string spec;
+  ReadPart(in, "spec", [&](ByteReader& r) { spec = r.GetString("spec"); });
+  if (in.ok() && spec != spec_json_) {
+    return "checkpoint: made for a different spec (" + spec + "), not this job's (" + spec_json_ +
+           ")";
+  }
+  const uint64_t seed = in.template Get<uint64_t>("seed");
+  const int32_t channel = in.template Get<int32_t>("channel");
+  if (in.ok() && (seed != seed_ || channel != channel_)) {
+    return std::string("checkpoint: seed or goal channel differs from this job's");
+  }
+  ReadState(in);
+  return std::nullopt;
+}
+
 std::optional<std::string> Trainer::LoadCheckpoint(std::string_view bytes) {
   auto unwrapped = UnwrapCheckpoint(bytes);
   if (auto* error = std::get_if<std::string>(&unwrapped)) return *error;
   const CheckpointPayload& payload = std::get<CheckpointPayload>(unwrapped);
-  if (payload.version == 1) return LoadCheckpointV1(payload.bytes);
-  RecordReader in(payload.bytes);
-  std::string spec;
-  in.Read("spec", [&](ByteReader& r) { spec = r.GetString("spec"); });
-  if (in.ok() && spec != spec_json_) {
-    return "checkpoint: made for a different spec (" + spec + "), not this job's (" + spec_json_ +
-           ")";
+  std::optional<std::string> mismatch;
+  std::string error;
+  if (payload.version == 1) {  // positional: every byte must be read
+    ByteReader in(payload.bytes);
+    mismatch = ReadCheckpoint(in);
+    if (!mismatch && in.ok() && !in.at_end()) in.Fail("unexpected bytes after the last field");
+    error = in.error();
+  } else {
+    RecordReader in(payload.bytes);
+    mismatch = ReadCheckpoint(in);
+    error = in.error();
   }
-  const uint64_t seed = in.Get<uint64_t>("seed");
-  const int32_t channel = in.Get<int32_t>("channel");
-  if (in.ok() && (seed != seed_ || channel != channel_)) {
-    return std::string("checkpoint: seed or goal channel differs from this job's");
-  }
-  LoadRunState(in);
-  if (channel_ == 1) LoadStage2(in);
-  if (!in.ok()) return "checkpoint: " + in.error();
+  if (mismatch) return mismatch;
+  if (!error.empty()) return "checkpoint: " + error;
   return std::nullopt;
 }
 
-void Trainer::LoadRunState(RecordReader& in) {
-  env_steps_ = in.Get<int64_t>("env_steps");
-  episodes_stored_ = in.Get<int64_t>("episodes_stored");
-  next_eval_ = in.Get<int64_t>("next_eval");
-  next_checkpoint_ = in.Get<int64_t>("next_checkpoint");
-  update_credit_ = in.Get<double>("update_credit");
-  sim_errors_ = in.Get<int64_t>("sim_errors");
-  in.Read("rng.episode", [&](ByteReader& r) { GetRng(r, episode_rng_, "rng.episode"); });
-  in.Read("rng.explore", [&](ByteReader& r) { GetRng(r, explore_rng_, "rng.explore"); });
-  in.Read("rng.sample", [&](ByteReader& r) { GetRng(r, sample_rng_, "rng.sample"); });
-  in.Read("rng.noise", [&](ByteReader& r) { GetRng(r, noise_rng_, "rng.noise"); });
-  in.Read("agent", [&](ByteReader& r) { ReadAgent(r, agent_); });
-  critic_loss_sum_ = in.Get<double>("critic_loss_sum");
-  q_sum_ = in.Get<double>("q_sum");
-  actor_loss_sum_ = in.Get<double>("actor_loss_sum");
-  critic_count_ = in.Get<int64_t>("critic_count");
-  actor_count_ = in.Get<int64_t>("actor_count");
-  wall_s_ = in.Get<double>("wall_s");
-  last_eval_ = EvalResult{};
-  last_eval_.success_rate = in.Get<double>("last_eval.success_rate");
-  last_eval_.mean_length = in.Get<double>("last_eval.mean_length");
-  last_eval_.mean_return = in.Get<double>("last_eval.mean_return");
-  in.Read("eval_history", [&](ByteReader& r) { GetHistory(r, eval_history_); });
-}
-
-// Version 1: the fields above in this fixed order, stage 2's after them (checkpoints written
-// before the records; tests/learner/data holds two).
-std::optional<std::string> Trainer::LoadCheckpointV1(std::string_view payload) {
-  ByteReader in(payload);
-  const std::string spec = in.GetString("spec");
-  if (in.ok() && spec != spec_json_) {
-    return "checkpoint: made for a different spec (" + spec + "), not this job's (" + spec_json_ +
-           ")";
-  }
-  const uint64_t seed = in.Get<uint64_t>("seed");
-  const int32_t channel = in.Get<int32_t>("channel");
-  if (in.ok() && (seed != seed_ || channel != channel_)) {
-    return std::string("checkpoint: seed or goal channel differs from this job's");
-  }
-  env_steps_ = in.Get<int64_t>("env_steps");
-  episodes_stored_ = in.Get<int64_t>("episodes_stored");
-  next_eval_ = in.Get<int64_t>("next_eval");
-  next_checkpoint_ = in.Get<int64_t>("next_checkpoint");
-  update_credit_ = in.Get<double>("update_credit");
-  sim_errors_ = in.Get<int64_t>("sim_errors");
-  GetRng(in, episode_rng_, "episode_rng");
-  GetRng(in, explore_rng_, "explore_rng");
-  GetRng(in, sample_rng_, "sample_rng");
-  GetRng(in, noise_rng_, "noise_rng");
-  ReadAgent(in, agent_);
-  critic_loss_sum_ = in.Get<double>("critic_loss_sum");
-  q_sum_ = in.Get<double>("q_sum");
-  actor_loss_sum_ = in.Get<double>("actor_loss_sum");
-  critic_count_ = in.Get<int64_t>("critic_count");
-  actor_count_ = in.Get<int64_t>("actor_count");
-  wall_s_ = in.Get<double>("wall_s");
-  last_eval_ = EvalResult{};
-  last_eval_.success_rate = in.Get<double>("last_eval.success_rate");
-  last_eval_.mean_length = in.Get<double>("last_eval.mean_length");
-  last_eval_.mean_return = in.Get<double>("last_eval.mean_return");
-  GetHistory(in, eval_history_);
-  if (channel_ == 1) LoadStage2V1(in);
-  if (in.ok() && !in.at_end()) in.Fail("checkpoint: unexpected bytes after the last field");
-  if (!in.ok()) return "checkpoint: " + in.error();
-  return std::nullopt;
+void Trainer::GetLiftHistory(ByteReader& in) {
+  const uint64_t n = in.Get<uint64_t>("lift_history");
+  lift_history_.clear();
+  for (uint64_t i = 0; i < n && in.ok(); ++i) lift_history_.push_back(in.Get<double>("lift"));
 }
 
 }  // namespace needlerl::learner

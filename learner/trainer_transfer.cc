@@ -90,30 +90,4 @@ void Trainer::SaveStage2(RecordWriter& out) const {
   });
 }
 
-void Trainer::LoadStage2(RecordReader& in) {
-  preload_episodes_ = in.Get<int64_t>("stage2.preload_episodes");
-  preload_lifted_ = in.Get<int64_t>("stage2.preload_lifted");
-  prior_q_sum_ = in.Get<double>("stage2.prior_q_sum");
-  bc_loss_sum_ = in.Get<double>("stage2.bc_loss_sum");
-  q_filter_sum_ = in.Get<double>("stage2.q_filter_sum");
-  last_eval_.lift_rate = in.Get<double>("stage2.last_eval.lift_rate");
-  in.Read("stage2.lift_history", [&](ByteReader& r) { GetLiftHistory(r); });
-}
-
-void Trainer::LoadStage2V1(ByteReader& in) {
-  preload_episodes_ = in.Get<int64_t>("preload_episodes");
-  preload_lifted_ = in.Get<int64_t>("preload_lifted");
-  prior_q_sum_ = in.Get<double>("prior_q_sum");
-  bc_loss_sum_ = in.Get<double>("bc_loss_sum");
-  q_filter_sum_ = in.Get<double>("q_filter_sum");
-  last_eval_.lift_rate = in.Get<double>("last_eval.lift_rate");
-  GetLiftHistory(in);
-}
-
-void Trainer::GetLiftHistory(ByteReader& in) {
-  const uint64_t n = in.Get<uint64_t>("lift_history");
-  lift_history_.clear();
-  for (uint64_t i = 0; i < n && in.ok(); ++i) lift_history_.push_back(in.Get<double>("lift"));
-}
-
 }  // namespace needlerl::learner
