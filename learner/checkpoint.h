@@ -7,7 +7,7 @@
 // (RecordWriter / RecordReader): a reader takes the records it knows by name, skips unknown ones
 // (a newer writer's additions) and names a missing one it needs, so adding state to a
 // checkpoint does not break older files or older readers. The spec JSON is the record "spec".
-// Version 1 (read only): the same fields positionally, spec first (Trainer::LoadCheckpointV1).
+// Version 1 (read only): the same fields positionally, spec first (Trainer::ReadState).
 // Every array carries its length, so loading into a network of another shape is a clear error,
 // not a silent misread.
 //
