@@ -125,6 +125,7 @@ add_library(needlerl_server
   study_report.cc
   svg_plot.cc
   version.cc
+  wake_loop.cc
   work.cc
   workers.cc
   "${CMAKE_CURRENT_BINARY_DIR}/migrations.cc"

@@ -220,33 +220,22 @@ void SlurmExecutor::Start() {
   thread_ = std::thread([this] { Loop(); });
 }
 
-void SlurmExecutor::Wake() {
-  std::lock_guard<std::mutex> lock(mu_);
-  ++wake_count_;
-  wake_.notify_all();
-}
+void SlurmExecutor::Wake() { loop_.Wake(); }
 
 void SlurmExecutor::Stop() {
-  stopping_ = true;
-  Wake();
+  loop_.RequestStop();
   if (thread_.joinable()) thread_.join();
 }
 
 void SlurmExecutor::Loop() {
-  while (!stopping_) {
-    uint64_t seen;
-    {
-      std::lock_guard<std::mutex> lock(mu_);
-      seen = wake_count_;
-    }
+  loop_.Run(options_.poll, [this] {
     try {
       ReconcileOnce();
     } catch (const std::exception& e) {
       log::Error("slurm executor error", {{"error", e.what()}});
     }
-    std::unique_lock<std::mutex> lock(mu_);
-    wake_.wait_for(lock, options_.poll, [&] { return stopping_ || wake_count_ != seen; });
-  }
+    return false;  // the next pass waits for a wake-up or the poll period
+  });
 }
 
 bool SlurmExecutor::ReconcileOnce() {

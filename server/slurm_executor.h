@@ -32,12 +32,10 @@
 
 #include <atomic>
 #include <chrono>
-#include <condition_variable>
 #include <cstdint>
 #include <filesystem>
 #include <functional>
 #include <map>
-#include <mutex>
 #include <optional>
 #include <set>
 #include <string>
@@ -48,6 +46,7 @@
 #include "server/runner.h"
 #include "server/slurm_accounting.h"
 #include "server/store.h"
+#include "server/wake_loop.h"
 
 namespace needlerl::server {
 
@@ -187,7 +186,6 @@ class SlurmExecutor : public Executor {
   CommandRunner run_;
   std::string owner_;
   std::string user_;  // squeue -u
-  std::atomic<bool> stopping_{false};
   std::atomic<int> busy_{0};
   int sbatch_failures_ = 0;                               // consecutive; pass thread only
   std::chrono::steady_clock::time_point submit_after_{};  // pass thread only
@@ -196,9 +194,7 @@ class SlurmExecutor : public Executor {
   std::map<std::string, SlurmFinal> ended_;        // looked up, by Slurm id; pass thread only
   // Slurm id → when it was first seen running for a requeued attempt; pass thread only.
   std::map<std::string, std::chrono::steady_clock::time_point> stale_since_;
-  std::mutex mu_;
-  std::condition_variable wake_;
-  uint64_t wake_count_ = 0;  // GUARDED_BY(mu_)
+  WakeLoop loop_;
   std::thread thread_;
 };
 

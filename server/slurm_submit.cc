@@ -26,12 +26,12 @@ void SlurmExecutor::SubmitRunnable() {
   local.data_dir = options_.data_dir;
   // Claim what may run now, then submit the children of one ablation together.
   std::vector<Claim> claimed;
-  while (!stopping_ && busy_ + static_cast<int>(claimed.size()) < options_.max_submitted) {
+  while (!loop_.stopping() && busy_ + static_cast<int>(claimed.size()) < options_.max_submitted) {
     auto claim = store_.ClaimNext(owner_, options_.pending_lease_s);
     if (!claim) break;
     LogClaimed(*claim, owner_);
     if (claim->kind == "ablation") {
-      ExecuteClaim(store_, runner_, local, *claim, stopping_);
+      ExecuteClaim(store_, runner_, local, *claim, loop_.stopping());
       continue;
     }
     claimed.push_back(std::move(*claim));

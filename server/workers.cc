@@ -27,15 +27,10 @@ void WorkerPool::Start() {
   for (int i = 0; i < options_.workers; ++i) threads_.emplace_back([this, i] { Loop(i); });
 }
 
-void WorkerPool::Wake() {
-  std::lock_guard<std::mutex> lock(mu_);
-  ++wake_count_;
-  wake_.notify_all();
-}
+void WorkerPool::Wake() { loop_.Wake(); }
 
 void WorkerPool::Stop() {
-  stopping_ = true;
-  Wake();
+  loop_.RequestStop();
   for (std::thread& t : threads_) {
     if (t.joinable()) t.join();
   }
@@ -44,38 +39,34 @@ void WorkerPool::Stop() {
 
 void WorkerPool::Loop(int index) {
   const std::string owner = options_.owner_prefix + std::to_string(index);
-  while (!stopping_) {
-    uint64_t seen;
-    {
-      std::lock_guard<std::mutex> lock(mu_);
-      seen = wake_count_;
-    }
-    try {
-      // Leases that were not renewed in time belong to lost workers (another process, or a
-      // hung run); any idle worker puts them back, at most once a second.
-      double now = NowSeconds();
-      if (now - last_recovery_.load() > 1.0) {
-        last_recovery_ = now;
-        if (int lost = store_.RecoverLeases(now); lost > 0) {
-          log::Warn("requeued or failed job(s) whose lease ran out", {{"jobs", lost}});
-        }
+  loop_.Run(options_.idle_poll, [&] { return Pass(owner); });
+}
+
+bool WorkerPool::Pass(const std::string& owner) {
+  try {
+    // Leases that were not renewed in time belong to lost workers (another process, or a
+    // hung run); any idle worker puts them back, at most once a second.
+    double now = NowSeconds();
+    if (now - last_recovery_.load() > 1.0) {
+      last_recovery_ = now;
+      if (int lost = store_.RecoverLeases(now); lost > 0) {
+        log::Warn("requeued or failed job(s) whose lease ran out", {{"jobs", lost}});
       }
-      if (auto claim = store_.ClaimNext(owner, options_.lease_s)) {
-        LogClaimed(*claim, owner);
-        ++busy_;
-        struct BusyGuard {
-          std::atomic<int>& n;
-          ~BusyGuard() { --n; }
-        } guard{busy_};
-        ExecuteClaim(store_, runner_, options_, *claim, stopping_);
-        continue;
-      }
-    } catch (const std::exception& e) {
-      log::Error("worker error", {{"worker", owner}, {"error", e.what()}});
     }
-    std::unique_lock<std::mutex> lock(mu_);
-    wake_.wait_for(lock, options_.idle_poll, [&] { return stopping_ || wake_count_ != seen; });
+    if (auto claim = store_.ClaimNext(owner, options_.lease_s)) {
+      LogClaimed(*claim, owner);
+      ++busy_;
+      struct BusyGuard {
+        std::atomic<int>& n;
+        ~BusyGuard() { --n; }
+      } guard{busy_};
+      ExecuteClaim(store_, runner_, options_, *claim, loop_.stopping());
+      return true;
+    }
+  } catch (const std::exception& e) {
+    log::Error("worker error", {{"worker", owner}, {"error", e.what()}});
   }
+  return false;
 }
 
 }  // namespace needlerl::server

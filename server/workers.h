@@ -9,9 +9,7 @@
 
 #include <atomic>
 #include <chrono>
-#include <condition_variable>
 #include <filesystem>
-#include <mutex>
 #include <string>
 #include <thread>
 #include <vector>
@@ -19,6 +17,7 @@
 #include "server/executor.h"
 #include "server/runner.h"
 #include "server/store.h"
+#include "server/wake_loop.h"
 
 namespace needlerl::server {
 
@@ -63,16 +62,16 @@ class WorkerPool : public Executor {
 
  private:
   void Loop(int index);
+  // One pass of worker `owner`: recovers lost leases (at most once a second), then claims and runs
+  // one job. True when it ran one (it looks for the next at once).
+  bool Pass(const std::string& owner);
 
   Store& store_;
   JobRunner& runner_;
   WorkerOptions options_;
-  std::atomic<bool> stopping_{false};
   std::atomic<int> busy_{0};
   std::atomic<double> last_recovery_{0};
-  std::mutex mu_;
-  std::condition_variable wake_;
-  uint64_t wake_count_ = 0;  // GUARDED_BY(mu_)
+  WakeLoop loop_;
   std::vector<std::thread> threads_;
 };
 

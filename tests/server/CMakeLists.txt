@@ -8,6 +8,7 @@ needlerl_test(server_notify_test unit SOURCES notify_test.cc LIBS needlerl_serve
 # The downsampled metric query over pre-aggregated blocks (issue 20).
 needlerl_test(server_store_metrics_test unit SOURCES store_metrics_test.cc LIBS needlerl_server)
 needlerl_test(server_heartbeat_test unit SOURCES heartbeat_test.cc LIBS needlerl_server)
+needlerl_test(server_wake_loop_test unit SOURCES wake_loop_test.cc LIBS needlerl_server)
 needlerl_test(server_http_test unit SOURCES http_test.cc
               LIBS needlerl_server PkgConfig::HTTPLIB PkgConfig::OPENSSL Threads::Threads)
 # Ranges, digests, entity tags and methods (issue 20).
