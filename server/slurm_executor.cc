@@ -289,9 +289,8 @@ void SlurmExecutor::ScancelUnowned(const std::map<SlurmKey, const SlurmJob*>& ou
   stale_since_ = std::move(stale);
 }
 
-void SlurmExecutor::Reconcile(const std::vector<SlurmJob>& listed) {
-  const std::map<std::string, SlurmFinal> ended = LookUpEnded(listed);
-  // This daemon's Slurm jobs by (job id, attempt); of two with one tag, a live one wins.
+std::map<SlurmExecutor::SlurmKey, const SlurmJob*> SlurmExecutor::Ours(
+    const std::vector<SlurmJob>& listed) const {
   std::map<SlurmKey, const SlurmJob*> ours;
   for (const SlurmJob& sj : listed) {
     auto tag = SlurmTagOf(sj);
@@ -301,6 +300,42 @@ void SlurmExecutor::Reconcile(const std::vector<SlurmJob>& listed) {
     if (it == ours.end() || (!SlurmStateAlive(it->second->state) && SlurmStateAlive(sj.state)))
       ours[key] = &sj;
   }
+  return ours;
+}
+
+bool SlurmExecutor::ReconcileAttempt(const Job& job, const Claim& claim, const SlurmJob* sj,
+                                     const std::map<std::string, SlurmFinal>& ended, double now) {
+  const bool alive = sj && SlurmStateAlive(sj->state);
+  if (job.cancel_requested) {
+    if (alive) Scancel(sj->slurm_id);
+    FinishJob(store_, claim, Ending::kCancelled, nullptr, "cancelled", "cancelled by request");
+    return false;
+  }
+  if (!sj) {
+    AbandonJob(store_, claim, "its Slurm job vanished from squeue");
+    return false;
+  }
+  if (!alive && sj->state != "COMPLETING") {
+    auto final = ended.find(sj->slurm_id);
+    EndUnreported(claim, *sj, final == ended.end() ? nullptr : &final->second);
+    return false;
+  }
+  if (sj->state == "PENDING" || sj->state == "CONFIGURING" || sj->state == "COMPLETING" ||
+      sj->state.rfind("REQUEUE", 0) == 0) {
+    // Waiting in Slurm's queue is not a lost worker, nor is a step Slurm is ending (its end
+    // is judged once it has ended): the daemon holds the lease meanwhile.
+    store_.RenewLease(claim, options_.pending_lease_s, nullptr);
+  } else if (job.lease_expires && *job.lease_expires < now) {
+    Scancel(sj->slurm_id);
+    AbandonJob(store_, claim, "Slurm job " + sj->slurm_id + " stopped renewing its lease");
+    return false;
+  }
+  return true;
+}
+
+void SlurmExecutor::Reconcile(const std::vector<SlurmJob>& listed) {
+  const std::map<std::string, SlurmFinal> ended = LookUpEnded(listed);
+  const std::map<SlurmKey, const SlurmJob*> ours = Ours(listed);
   JobFilter filter;
   filter.state = "running";
   filter.limit = 1000000;
@@ -318,33 +353,7 @@ void SlurmExecutor::Reconcile(const std::vector<SlurmJob>& listed) {
     const SlurmKey key{job.id, job.attempts};
     claimed.insert(key);
     auto it = ours.find(key);
-    const SlurmJob* sj = it == ours.end() ? nullptr : it->second;
-    const bool alive = sj && SlurmStateAlive(sj->state);
-    if (job.cancel_requested) {
-      if (alive) Scancel(sj->slurm_id);
-      FinishJob(store_, claim, Ending::kCancelled, nullptr, "cancelled", "cancelled by request");
-      continue;
-    }
-    if (!sj) {
-      AbandonJob(store_, claim, "its Slurm job vanished from squeue");
-      continue;
-    }
-    if (!alive && sj->state != "COMPLETING") {
-      auto final = ended.find(sj->slurm_id);
-      EndUnreported(claim, *sj, final == ended.end() ? nullptr : &final->second);
-      continue;
-    }
-    if (sj->state == "PENDING" || sj->state == "CONFIGURING" || sj->state == "COMPLETING" ||
-        sj->state.rfind("REQUEUE", 0) == 0) {
-      // Waiting in Slurm's queue is not a lost worker, nor is a step Slurm is ending (its end
-      // is judged once it has ended): the daemon holds the lease meanwhile.
-      store_.RenewLease(claim, options_.pending_lease_s, nullptr);
-    } else if (job.lease_expires && *job.lease_expires < now) {
-      Scancel(sj->slurm_id);
-      AbandonJob(store_, claim, "Slurm job " + sj->slurm_id + " stopped renewing its lease");
-      continue;
-    }
-    ++busy;
+    if (ReconcileAttempt(job, claim, it == ours.end() ? nullptr : it->second, ended, now)) ++busy;
   }
   ScancelUnowned(ours, claimed);
   busy_ = busy;

@@ -173,7 +173,15 @@ class SlurmExecutor : public Executor {
   // Scancels the live ones of `ours` that no attempt in `claimed` (running, ours) owns.
   void ScancelUnowned(const std::map<SlurmKey, const SlurmJob*>& ours,
                       const std::set<SlurmKey>& claimed);
+  // Matches the running jobs this daemon claimed to `listed` and ends, renews or requeues each.
   void Reconcile(const std::vector<SlurmJob>& listed);
+  // The Slurm jobs of `listed` tagged with this daemon's id; of two with one tag, a live one.
+  std::map<SlurmKey, const SlurmJob*> Ours(const std::vector<SlurmJob>& listed) const;
+  // Reconciles one running attempt (`claim` of `job`) with its Slurm job `sj` (nullptr if squeue
+  // lists none) and `ended`, the ended jobs' finals: cancels, ends, abandons or renews it. True
+  // while it still runs or waits in Slurm (it counts as busy).
+  bool ReconcileAttempt(const Job& job, const Claim& claim, const SlurmJob* sj,
+                        const std::map<std::string, SlurmFinal>& ended, double now);
   void SubmitRunnable();
   // One sbatch for the claims: a single job, or a job array of siblings that became ready
   // together. False when sbatch failed (each claim then uses up its attempt).
