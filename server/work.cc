@@ -204,30 +204,68 @@ learner::RunRequest Prepare(Daemon& daemon, const json& start, const fs::path& d
   return request;
 }
 
+// The run's hooks: reports go to `reporter` (a recording straight to the daemon); the run stops
+// on a signal, a cancellation or a lost claim. A checkpoint or recording the daemon refuses
+// marks the claim lost.
+learner::RunHooks ReportingHooks(Daemon& daemon, Reporter& reporter) {
+  learner::RunHooks hooks;
+  hooks.on_metrics = [r = &reporter](std::span<const learner::MetricPoint> p) { r->AddMetrics(p); };
+  hooks.on_progress = [r = &reporter](int64_t done, int64_t total) { r->SetProgress(done, total); };
+  hooks.on_checkpoint = [r = &reporter](int64_t step, std::string_view kind,
+                                        const std::string& bytes) {
+    try {
+      r->Checkpoint(step, kind, bytes);
+    } catch (const WorkError& e) {
+      std::cerr << "needlerl work: " << e.message << "\n";
+      r->MarkLost();
+    }
+  };
+  hooks.should_stop = [r = &reporter] { return g_terminate || r->cancelled() || r->lost(); };
+  hooks.on_recorded_episode = [d = &daemon, r = &reporter](const json& episode) {
+    try {
+      d->Post("/recordings", episode.dump(), "application/json");
+    } catch (const WorkError& e) {
+      std::cerr << "needlerl work: " << e.message << "\n";
+      r->MarkLost();
+    }
+  };
+  return hooks;
+}
+
+// The body of /finish for the run's result.
+json FinishBody(const learner::RunResult& result) {
+  switch (result.outcome) {
+    case learner::RunOutcome::kSucceeded:
+      return {{"outcome", "succeeded"}, {"result", result.result}};
+    case learner::RunOutcome::kFailed:
+      return {{"outcome", "failed"},
+              {"result", result.result},
+              {"reason", result.error_reason},
+              {"message", result.error_message}};
+    case learner::RunOutcome::kStopped:
+      return {{"outcome", "stopped"}};
+  }
+  return json();
+}
+
+// The step's exit code for the run's outcome; a stopped run's is the state /finish answered.
+int ExitCode(learner::RunOutcome outcome, const json& finish_answer) {
+  switch (outcome) {
+    case learner::RunOutcome::kSucceeded:
+      return 0;
+    case learner::RunOutcome::kFailed:
+      return 1;
+    case learner::RunOutcome::kStopped:
+      break;
+  }
+  return finish_answer.value("state", "") == "cancelled" ? kExitCancelled : kExitInterrupted;
+}
+
 // Runs the claimed job and reports its end; returns the process exit code.
 int RunClaimed(Daemon& daemon, JobRunner& runner, const json& start, const fs::path& dir) {
   learner::RunRequest request = Prepare(daemon, start, dir);
   Reporter reporter(daemon, request.episode_log);
-  learner::RunHooks hooks;
-  hooks.on_metrics = [&](std::span<const learner::MetricPoint> p) { reporter.AddMetrics(p); };
-  hooks.on_progress = [&](int64_t done, int64_t total) { reporter.SetProgress(done, total); };
-  hooks.on_checkpoint = [&](int64_t step, std::string_view kind, const std::string& bytes) {
-    try {
-      reporter.Checkpoint(step, kind, bytes);
-    } catch (const WorkError& e) {
-      std::cerr << "needlerl work: " << e.message << "\n";
-      reporter.MarkLost();
-    }
-  };
-  hooks.should_stop = [&] { return g_terminate || reporter.cancelled() || reporter.lost(); };
-  hooks.on_recorded_episode = [&](const json& episode) {
-    try {
-      daemon.Post("/recordings", episode.dump(), "application/json");
-    } catch (const WorkError& e) {
-      std::cerr << "needlerl work: " << e.message << "\n";
-      reporter.MarkLost();
-    }
-  };
+  const learner::RunHooks hooks = ReportingHooks(daemon, reporter);
   Heartbeat heartbeat(kHeartbeat, [&] { reporter.Beat(); });
   learner::RunResult result;
   try {
@@ -241,33 +279,10 @@ int RunClaimed(Daemon& daemon, JobRunner& runner, const json& start, const fs::p
     return 3;
   }
   reporter.Flush();
-  json finish;
-  switch (result.outcome) {
-    case learner::RunOutcome::kSucceeded:
-      finish = {{"outcome", "succeeded"}, {"result", result.result}};
-      break;
-    case learner::RunOutcome::kFailed:
-      finish = {{"outcome", "failed"},
-                {"result", result.result},
-                {"reason", result.error_reason},
-                {"message", result.error_message}};
-      break;
-    case learner::RunOutcome::kStopped:
-      finish = {{"outcome", "stopped"}};
-      break;
-  }
-  json answer = json::parse(daemon.Post("/finish", finish.dump(), "application/json"));
+  json answer = json::parse(daemon.Post("/finish", FinishBody(result).dump(), "application/json"));
   std::cerr << "needlerl work: job " << start["job_id"] << " attempt " << start["attempt"] << " "
             << answer.value("state", "?") << "\n";
-  switch (result.outcome) {
-    case learner::RunOutcome::kSucceeded:
-      return 0;
-    case learner::RunOutcome::kFailed:
-      return 1;
-    case learner::RunOutcome::kStopped:
-      break;
-  }
-  return answer.value("state", "") == "cancelled" ? kExitCancelled : kExitInterrupted;
+  return ExitCode(result.outcome, answer);
 }
 
 }  // namespace
