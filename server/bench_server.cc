@@ -87,6 +87,114 @@ json ConcurrentGets(int port, int64_t job_id, int clients, std::chrono::seconds 
           {"errors", errors.load()}};
 }
 
+// The downsampled query of the 1M-point series over HTTP, beside the yardstick: reading every
+// point of the same series straight from SQLite, which a query that scans the series cannot
+// beat (each the median of 5).
+json MeasureMetricQuery(httplib::Client& client, Store& store, int64_t series_job) {
+  std::vector<double> query_ms;
+  size_t points = 0;
+  for (int i = 0; i < 5; ++i) {
+    auto q0 = Clock::now();
+    auto res = client.Get("/api/v1/jobs/" + std::to_string(series_job) +
+                          "/metrics?names=train/critic_loss&max_points=1000");
+    query_ms.push_back(Ms(Clock::now() - q0));
+    if (res && res->status == 200) {
+      points = json::parse(res->body)["series"]["train/critic_loss"].size();
+    }
+  }
+  std::vector<double> scan_ms;
+  int64_t scanned = 0;
+  for (int i = 0; i < 5; ++i) {
+    auto s0 = Clock::now();
+    scanned = 0;
+    store.ScanMetrics(series_job, "train/critic_loss", 0, INT64_MAX,
+                      [&](int64_t, double) { ++scanned; });
+    scan_ms.push_back(Ms(Clock::now() - s0));
+  }
+  const double median_ms = Percentile(query_ms, 0.5), scan_median_ms = Percentile(scan_ms, 0.5);
+  return {{"max_points", 1000},
+          {"points_returned", points},
+          {"median_ms", median_ms},
+          {"max_ms", Percentile(query_ms, 1.0)},
+          {"target_ms", 50},
+          {"sqlite_scan_points", scanned},
+          {"sqlite_scan_median_ms", scan_median_ms},
+          {"ratio_to_scan", median_ms / scan_median_ms}};
+}
+
+// Two jobs that train for the rest of the benchmark; their ids. They use the learner's ODE-free
+// PointReach2D task: two concurrent ODE worlds abort inside ODE's default threading (see the
+// server report), and the load on the daemon is the same.
+std::vector<int64_t> StartTrainers(httplib::Client& client) {
+  json trainer = {{"kind", "prior"},
+                  {"preset", "smoke"},
+                  {"task", "PointReach2D"},
+                  {"config", {{"total_steps", 2000000}}}};
+  std::vector<int64_t> training;
+  for (int i = 0; i < 2; ++i) {
+    auto res = client.Post("/api/v1/jobs", trainer.dump(), "application/json");
+    training.push_back(json::parse(res->body)["id"].get<int64_t>());
+  }
+  return training;
+}
+
+void CancelJobs(httplib::Client& client, const std::vector<int64_t>& ids) {
+  for (int64_t id : ids)
+    client.Post("/api/v1/jobs/" + std::to_string(id) + "/cancel", "", "application/json");
+}
+
+// Submission latency: 100 jobs that wait behind the trainers, cancelled afterwards.
+json MeasureSubmission(httplib::Client& client) {
+  std::vector<double> submit_ms;
+  std::vector<int64_t> submitted;
+  json queued = {{"kind", "prior"}, {"preset", "smoke"}, {"priority", -10}};
+  for (int i = 0; i < 100; ++i) {
+    auto s0 = Clock::now();
+    auto res = client.Post("/api/v1/jobs", queued.dump(), "application/json");
+    submit_ms.push_back(Ms(Clock::now() - s0));
+    if (res && res->status == 201) submitted.push_back(json::parse(res->body)["id"]);
+  }
+  json report = {{"jobs", submitted.size()},
+                 {"p50_ms", Percentile(submit_ms, 0.5)},
+                 {"p99_ms", Percentile(submit_ms, 0.99)}};
+  CancelJobs(client, submitted);
+  return report;
+}
+
+// Starts a daemon (two workers, the API on a free loopback port) on `store`, adds its
+// measurements to `report`, and stops it.
+void MeasureDaemon(Store& store, JobRunner& learner, const fs::path& dir, int64_t series_job,
+                   json& report) {
+  WorkerOptions wopts;
+  wopts.workers = 2;
+  wopts.data_dir = dir;
+  WorkerPool pool(store, learner, wopts);
+  ApiOptions aopts;
+  aopts.data_dir = dir;
+  aopts.web_dir = dir / "web";
+  Api api(store, learner, &pool, aopts);
+  httplib::Server http;
+  http.new_task_queue = [] { return new httplib::ThreadPool(64); };
+  http.set_keep_alive_max_count(100000);
+  api.Register(http);
+  int port = http.bind_to_any_port("127.0.0.1");
+  std::thread listener([&] { http.listen_after_bind(); });
+  pool.Start();
+  httplib::Client client("127.0.0.1", port);
+  client.set_read_timeout(60, 0);
+
+  report["metric_query_1m_points"] = MeasureMetricQuery(client, store, series_job);
+  const std::vector<int64_t> training = StartTrainers(client);
+  report["submit"] = MeasureSubmission(client);
+  report["get_job_concurrent"] = ConcurrentGets(port, training[0], 50, std::chrono::seconds(10));
+  report["get_job_concurrent"]["while_training"] = pool.busy();
+  CancelJobs(client, training);
+  api.StopStreams();
+  pool.Stop();
+  http.stop();
+  listener.join();
+}
+
 }  // namespace
 
 int RunBench(std::ostream& out) {
@@ -102,93 +210,7 @@ int RunBench(std::ostream& out) {
     auto t0 = Clock::now();
     int64_t series_job = SeedSeries(store, 1'000'000);
     report["seed_1m_points_s"] = Ms(Clock::now() - t0) / 1000;
-
-    WorkerOptions wopts;
-    wopts.workers = 2;
-    wopts.data_dir = dir;
-    WorkerPool pool(store, *learner, wopts);
-    ApiOptions aopts;
-    aopts.data_dir = dir;
-    aopts.web_dir = dir / "web";
-    Api api(store, *learner, &pool, aopts);
-    httplib::Server http;
-    http.new_task_queue = [] { return new httplib::ThreadPool(64); };
-    http.set_keep_alive_max_count(100000);
-    api.Register(http);
-    int port = http.bind_to_any_port("127.0.0.1");
-    std::thread listener([&] { http.listen_after_bind(); });
-    pool.Start();
-    httplib::Client client("127.0.0.1", port);
-    client.set_read_timeout(60, 0);
-
-    // The downsampled query of the 1M-point series (median of 5).
-    std::vector<double> query_ms;
-    size_t points = 0;
-    for (int i = 0; i < 5; ++i) {
-      auto q0 = Clock::now();
-      auto res = client.Get("/api/v1/jobs/" + std::to_string(series_job) +
-                            "/metrics?names=train/critic_loss&max_points=1000");
-      query_ms.push_back(Ms(Clock::now() - q0));
-      if (res && res->status == 200) {
-        points = json::parse(res->body)["series"]["train/critic_loss"].size();
-      }
-    }
-    // The yardstick: reading every point of the same series straight from SQLite (median of 5),
-    // which a query that scans the series cannot beat.
-    std::vector<double> scan_ms;
-    int64_t scanned = 0;
-    for (int i = 0; i < 5; ++i) {
-      auto s0 = Clock::now();
-      scanned = 0;
-      store.ScanMetrics(series_job, "train/critic_loss", 0, INT64_MAX,
-                        [&](int64_t, double) { ++scanned; });
-      scan_ms.push_back(Ms(Clock::now() - s0));
-    }
-    const double median_ms = Percentile(query_ms, 0.5), scan_median_ms = Percentile(scan_ms, 0.5);
-    report["metric_query_1m_points"] = {{"max_points", 1000},
-                                        {"points_returned", points},
-                                        {"median_ms", median_ms},
-                                        {"max_ms", Percentile(query_ms, 1.0)},
-                                        {"target_ms", 50},
-                                        {"sqlite_scan_points", scanned},
-                                        {"sqlite_scan_median_ms", scan_median_ms},
-                                        {"ratio_to_scan", median_ms / scan_median_ms}};
-
-    // Two jobs train in the background for the rest of the benchmark. They use the learner's
-    // ODE-free PointReach2D task: two concurrent ODE worlds abort inside ODE's default threading
-    // (see the server report), and the load on the daemon is the same.
-    json trainer = {{"kind", "prior"},
-                    {"preset", "smoke"},
-                    {"task", "PointReach2D"},
-                    {"config", {{"total_steps", 2000000}}}};
-    std::vector<int64_t> training;
-    for (int i = 0; i < 2; ++i) {
-      auto res = client.Post("/api/v1/jobs", trainer.dump(), "application/json");
-      training.push_back(json::parse(res->body)["id"].get<int64_t>());
-    }
-    // Submission latency: jobs that wait behind the trainers (cancelled afterwards).
-    std::vector<double> submit_ms;
-    std::vector<int64_t> submitted;
-    json queued = {{"kind", "prior"}, {"preset", "smoke"}, {"priority", -10}};
-    for (int i = 0; i < 100; ++i) {
-      auto s0 = Clock::now();
-      auto res = client.Post("/api/v1/jobs", queued.dump(), "application/json");
-      submit_ms.push_back(Ms(Clock::now() - s0));
-      if (res && res->status == 201) submitted.push_back(json::parse(res->body)["id"]);
-    }
-    report["submit"] = {{"jobs", submitted.size()},
-                        {"p50_ms", Percentile(submit_ms, 0.5)},
-                        {"p99_ms", Percentile(submit_ms, 0.99)}};
-    for (int64_t id : submitted)
-      client.Post("/api/v1/jobs/" + std::to_string(id) + "/cancel", "", "application/json");
-    report["get_job_concurrent"] = ConcurrentGets(port, training[0], 50, std::chrono::seconds(10));
-    report["get_job_concurrent"]["while_training"] = pool.busy();
-    for (int64_t id : training)
-      client.Post("/api/v1/jobs/" + std::to_string(id) + "/cancel", "", "application/json");
-    api.StopStreams();
-    pool.Stop();
-    http.stop();
-    listener.join();
+    MeasureDaemon(store, *learner, dir, series_job, report);
   }
   fs::remove_all(dir);
   out << report.dump(2) << "\n";
