@@ -222,6 +222,66 @@ Packed& Buffers() {
   return packed;
 }
 
+// Accumulator tile `t` (0-3) to `dst`, rows `stride` bytes apart. A switch: the tile
+// instructions name their tile register in the instruction itself.
+void StoreAccumulator(int t, void* dst, int stride) {
+  switch (t) {
+    case 0:
+      _tile_stored(0, dst, stride);
+      break;
+    case 1:
+      _tile_stored(1, dst, stride);
+      break;
+    case 2:
+      _tile_stored(2, dst, stride);
+      break;
+    default:
+      _tile_stored(3, dst, stride);
+      break;
+  }
+}
+
+// Accumulates the 32 × 32 block of Cᵀ at rows j0.., columns i0.. over the whole K: tiles 0 and 1
+// its upper left and right 16 × 16 quarters, tiles 2 and 3 the lower ones (those outside the
+// padded Cᵀ, where !two_rows or !two_cols, are left at zero).
+void MultiplyBlock(const uint16_t* rows, const uint16_t* pairs, int kp, int mp, int j0, int i0,
+                   bool two_rows, bool two_cols) {
+  const int row_stride = kp * 2, pair_stride = mp * 4;  // bytes
+  _tile_zero(0);
+  _tile_zero(1);
+  _tile_zero(2);
+  _tile_zero(3);
+  for (int p = 0; p < kp; p += 32) {
+    const uint16_t* a0 = rows + static_cast<int64_t>(j0) * kp + p;
+    const uint16_t* b0 = pairs + static_cast<int64_t>(p / 2) * mp * 2 + i0 * 2;
+    _tile_loadd(4, a0, row_stride);
+    _tile_loadd(6, b0, pair_stride);
+    _tile_dpbf16ps(0, 4, 6);
+    if (two_cols) {
+      _tile_loadd(7, b0 + 32, pair_stride);
+      _tile_dpbf16ps(1, 4, 7);
+    }
+    if (two_rows) {
+      _tile_loadd(5, a0 + 16 * kp, row_stride);
+      _tile_dpbf16ps(2, 5, 6);
+      if (two_cols) _tile_dpbf16ps(3, 5, 7);
+    }
+  }
+}
+
+// Accumulator tile `t`, rows `row`.. and columns `col`.. of Cᵀ, into C. A whole tile without an
+// epilogue goes straight into C; the rest through the 16 × 16 buffer `tile`.
+void StoreBlockTile(int t, int row, int col, int m, int n, float* c, int ldc, const Epilogue& e,
+                    float* tile) {
+  const bool plain = !e.bias && !e.relu && !e.mask && !e.accumulate;
+  if (plain && row + 16 <= n && col + 16 <= m) {
+    StoreAccumulator(t, c + static_cast<int64_t>(row) * ldc + col, ldc * 4);
+    return;
+  }
+  StoreAccumulator(t, tile, 64);
+  StoreTile(tile, row, col, m, n, c, ldc, e);
+}
+
 }  // namespace
 
 void Gemm(Op op_a, Op op_b, int m, int n, int k, const float* a, int lda, const float* b, int ldb,
@@ -237,73 +297,17 @@ void Gemm(Op op_a, Op op_b, int m, int n, int k, const float* a, int lda, const 
   PackRows(op_b, n, k, b, ldb, np, kp, rows);
   PackPairs(op_a, m, k, a, lda, mp, kp, pairs);
 
-  const int row_stride = kp * 2, pair_stride = mp * 4;  // bytes
-  alignas(64) float tile[1][256];
+  // Cᵀ in 32 × 32 blocks, each four accumulator tiles (fewer at the padded edges).
+  alignas(64) float tile[256];
   for (int j0 = 0; j0 < np; j0 += 32) {
     const bool two_rows = j0 + 16 < np;
     for (int i0 = 0; i0 < mp; i0 += 32) {
       const bool two_cols = i0 + 16 < mp;
-      _tile_zero(0);
-      _tile_zero(1);
-      _tile_zero(2);
-      _tile_zero(3);
-      for (int p = 0; p < kp; p += 32) {
-        const uint16_t* a0 = rows + static_cast<int64_t>(j0) * kp + p;
-        const uint16_t* b0 = pairs + static_cast<int64_t>(p / 2) * mp * 2 + i0 * 2;
-        _tile_loadd(4, a0, row_stride);
-        _tile_loadd(6, b0, pair_stride);
-        _tile_dpbf16ps(0, 4, 6);
-        if (two_cols) {
-          _tile_loadd(7, b0 + 32, pair_stride);
-          _tile_dpbf16ps(1, 4, 7);
-        }
-        if (two_rows) {
-          _tile_loadd(5, a0 + 16 * kp, row_stride);
-          _tile_dpbf16ps(2, 5, 6);
-          if (two_cols) _tile_dpbf16ps(3, 5, 7);
-        }
-      }
-      // Whole tiles without an epilogue go straight into C; the rest through the buffer.
-      const bool plain = !e.bias && !e.relu && !e.mask && !e.accumulate;
-      const auto store = [&](int t, int row, int col) {
-        float* dst = c + static_cast<int64_t>(row) * ldc + col;
-        if (plain && row + 16 <= n && col + 16 <= m) {
-          switch (t) {
-            case 0:
-              _tile_stored(0, dst, ldc * 4);
-              break;
-            case 1:
-              _tile_stored(1, dst, ldc * 4);
-              break;
-            case 2:
-              _tile_stored(2, dst, ldc * 4);
-              break;
-            default:
-              _tile_stored(3, dst, ldc * 4);
-              break;
-          }
-          return;
-        }
-        switch (t) {
-          case 0:
-            _tile_stored(0, tile[0], 64);
-            break;
-          case 1:
-            _tile_stored(1, tile[0], 64);
-            break;
-          case 2:
-            _tile_stored(2, tile[0], 64);
-            break;
-          default:
-            _tile_stored(3, tile[0], 64);
-            break;
-        }
-        StoreTile(tile[0], row, col, m, n, c, ldc, e);
-      };
-      store(0, j0, i0);
-      if (two_cols) store(1, j0, i0 + 16);
-      if (two_rows) store(2, j0 + 16, i0);
-      if (two_rows && two_cols) store(3, j0 + 16, i0 + 16);
+      MultiplyBlock(rows, pairs, kp, mp, j0, i0, two_rows, two_cols);
+      StoreBlockTile(0, j0, i0, m, n, c, ldc, e, tile);
+      if (two_cols) StoreBlockTile(1, j0, i0 + 16, m, n, c, ldc, e, tile);
+      if (two_rows) StoreBlockTile(2, j0 + 16, i0, m, n, c, ldc, e, tile);
+      if (two_rows && two_cols) StoreBlockTile(3, j0 + 16, i0 + 16, m, n, c, ldc, e, tile);
     }
   }
 }
