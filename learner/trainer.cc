@@ -186,81 +186,93 @@ std::optional<std::string> Trainer::TrainUpdates(int updates) {
 
 TrainResult Trainer::Run(const TrainerHooks& hooks) {
   const auto start = std::chrono::steady_clock::now();
-  auto window_start = start;
-  int64_t window_steps = env_steps_;
-  PerfCounters window_perf = perf_;
-  const auto checkpoint = [&](std::string_view kind) {
-    const double saved = wall_s_;
-    wall_s_ += Seconds(start);
-    if (hooks.on_checkpoint) hooks.on_checkpoint(env_steps_, kind, SaveCheckpoint());
-    wall_s_ = saved;
-  };
-
+  PerfWindow window{start, env_steps_, perf_};
   while (env_steps_ < config_.total_steps) {
     if (hooks.update_threads) SetThreads(hooks.update_threads());
     if (hooks.should_stop && hooks.should_stop()) {
-      checkpoint("latest");
+      EmitLatestCheckpoint(hooks, start);
       return {TrainOutcome::kStopped, "stopped at step " + std::to_string(env_steps_)};
     }
     // Collect one episode (by the preload source while preloading) and store it.
     const bool preloading = env_steps_ < config_.preload_steps;
-    Episode episode = CollectEpisode(preloading);
-    if (episode.length == 0) {
-      ++sim_errors_;
-      continue;
-    }
-    env_steps_ += episode.length;
-    ++episodes_stored_;
-    UpdateNormalizer(episode);
-    if (hooks.on_episode) hooks.on_episode(episode);
-    const int length = episode.length;
-    if (preloading && channel_ == 1) {
-      ++preload_episodes_;
-      preload_lifted_ += NeedleLifted(spec_, episode);
-    }
-    StoreEpisode(std::move(episode), preloading, env_steps_);
-
-    // Update: updates_per_step TD3 updates per collected step once the preload is in.
+    const int length = CollectAndStore(preloading, hooks);
+    if (length == 0) continue;
+    // Update once the preload is in.
     if (!preloading) {
-      update_credit_ += config_.updates_per_step * length;
-      const int updates = static_cast<int>(update_credit_);
-      update_credit_ -= updates;
-      if (auto diverged = TrainUpdates(updates)) return {TrainOutcome::kDiverged, *diverged};
+      if (auto diverged = UpdateAfter(length)) return {TrainOutcome::kDiverged, *diverged};
     }
-
     // Evaluate every eval_every steps and report.
     if (env_steps_ >= next_eval_) {
       while (next_eval_ <= env_steps_) next_eval_ += config_.eval_every;
-      // Updates per second of update time (sampling included; what `needlerl bench learner`
-      // measures), the time per update spent sampling, and the share of wall time in updates.
-      const double window_s = std::max(Seconds(window_start), 1e-9);
-      const int64_t updates = perf_.updates - window_perf.updates;
-      const double sample_s = perf_.sample_s - window_perf.sample_s;
-      const double busy_s = sample_s + perf_.update_s - window_perf.update_s;
-      std::vector<Metric> perf = {
-          {env_steps_, "perf/env_steps_per_s", (env_steps_ - window_steps) / window_s},
-          {env_steps_, "perf/wall_s", wall_s_ + Seconds(start)}};
-      if (updates > 0) {
-        perf.push_back({env_steps_, "perf/updates_per_s", updates / std::max(busy_s, 1e-9)});
-        perf.push_back({env_steps_, "perf/sample_us", 1e6 * sample_s / updates});
-        perf.push_back({env_steps_, "perf/update_share", busy_s / window_s});
-      }
+      const std::vector<Metric> perf = PerfMetrics(window, start);
       EmitEvaluation(hooks);
       if (hooks.on_metrics) hooks.on_metrics(perf);
-      window_start = std::chrono::steady_clock::now();
-      window_steps = env_steps_;
-      window_perf = perf_;
+      window = {std::chrono::steady_clock::now(), env_steps_, perf_};
     }
     if (hooks.on_progress) hooks.on_progress(env_steps_, config_.total_steps);
     if (env_steps_ >= next_checkpoint_) {
       while (next_checkpoint_ <= env_steps_) next_checkpoint_ += config_.checkpoint_every;
-      checkpoint("latest");
+      EmitLatestCheckpoint(hooks, start);
     }
   }
   if (eval_history_.empty() || eval_history_.back().first != env_steps_) EmitEvaluation(hooks);
   wall_s_ += Seconds(start);
   if (hooks.on_checkpoint) hooks.on_checkpoint(env_steps_, "final", SaveCheckpoint());
   return {TrainOutcome::kFinished, ""};
+}
+
+int Trainer::CollectAndStore(bool preloading, const TrainerHooks& hooks) {
+  Episode episode = CollectEpisode(preloading);
+  if (episode.length == 0) {
+    ++sim_errors_;
+    return 0;
+  }
+  env_steps_ += episode.length;
+  ++episodes_stored_;
+  UpdateNormalizer(episode);
+  if (hooks.on_episode) hooks.on_episode(episode);
+  const int length = episode.length;
+  if (preloading && channel_ == 1) {
+    ++preload_episodes_;
+    preload_lifted_ += NeedleLifted(spec_, episode);
+  }
+  StoreEpisode(std::move(episode), preloading, env_steps_);
+  return length;
+}
+
+std::optional<std::string> Trainer::UpdateAfter(int length) {
+  update_credit_ += config_.updates_per_step * length;
+  const int updates = static_cast<int>(update_credit_);
+  update_credit_ -= updates;
+  return TrainUpdates(updates);
+}
+
+std::vector<Metric> Trainer::PerfMetrics(const PerfWindow& window,
+                                         std::chrono::steady_clock::time_point run_start) const {
+  // Updates per second of update time (sampling included; what `needlerl bench learner`
+  // measures), the time per update spent sampling, and the share of wall time in updates.
+  const double window_s = std::max(Seconds(window.start), 1e-9);
+  const int64_t updates = perf_.updates - window.perf.updates;
+  const double sample_s = perf_.sample_s - window.perf.sample_s;
+  const double busy_s = sample_s + perf_.update_s - window.perf.update_s;
+  std::vector<Metric> perf = {
+      {env_steps_, "perf/env_steps_per_s", (env_steps_ - window.env_steps) / window_s},
+      {env_steps_, "perf/wall_s", wall_s_ + Seconds(run_start)}};
+  if (updates > 0) {
+    perf.push_back({env_steps_, "perf/updates_per_s", updates / std::max(busy_s, 1e-9)});
+    perf.push_back({env_steps_, "perf/sample_us", 1e6 * sample_s / updates});
+    perf.push_back({env_steps_, "perf/update_share", busy_s / window_s});
+  }
+  return perf;
+}
+
+void Trainer::EmitLatestCheckpoint(const TrainerHooks& hooks,
+                                   std::chrono::steady_clock::time_point run_start) {
+  // The checkpoint holds the wall time so far; the run adds its own once, at its end.
+  const double saved = wall_s_;
+  wall_s_ += Seconds(run_start);
+  if (hooks.on_checkpoint) hooks.on_checkpoint(env_steps_, "latest", SaveCheckpoint());
+  wall_s_ = saved;
 }
 
 void Trainer::EmitEvaluation(const TrainerHooks& hooks) {

@@ -28,6 +28,7 @@
 #ifndef NEEDLERL_LEARNER_TRAINER_H_
 #define NEEDLERL_LEARNER_TRAINER_H_
 
+#include <chrono>
 #include <cstdint>
 #include <functional>
 #include <memory>
@@ -154,6 +155,25 @@ class Trainer {
   void StoreEpisode(Episode episode, bool preloaded, int64_t end_step);
   void AddStage2Metrics(std::vector<Metric>& metrics);
   void EmitEvaluation(const TrainerHooks& hooks);
+  // Run's steps. Collects an episode and stores it (counting its steps, updating the normalizer,
+  // handing it to on_episode); its length, or 0 after a simulator error (counted, not stored).
+  int CollectAndStore(bool preloading, const TrainerHooks& hooks);
+  // The TD3 updates owed for `length` more steps (updates_per_step each, the fraction carried
+  // to the next episode); an error message as TrainUpdates gives one.
+  std::optional<std::string> UpdateAfter(int length);
+  // What perf/ reports covers the time since the last evaluation: when it began and the
+  // counters then.
+  struct PerfWindow {
+    std::chrono::steady_clock::time_point start;
+    int64_t env_steps = 0;
+    PerfCounters perf;
+  };
+  // The perf/ metrics of `window`; perf/wall_s counts this run from `run_start`.
+  std::vector<Metric> PerfMetrics(const PerfWindow& window,
+                                  std::chrono::steady_clock::time_point run_start) const;
+  // A "latest" checkpoint whose wall time includes this run so far (from `run_start`).
+  void EmitLatestCheckpoint(const TrainerHooks& hooks,
+                            std::chrono::steady_clock::time_point run_start);
   void SaveStage2(ByteWriter& out) const;
   void LoadStage2(ByteReader& in);
 
