@@ -231,27 +231,33 @@ std::string ListenFailure(const std::string& listen, int port, int bind_errno) {
   return out;
 }
 
-}  // namespace
-
-int ServeWith(const ServeOptions& options, JobRunner& runner) {
-  if (!InitLog(options)) return kExitConfig;
-  auto address = ParseListen(options.listen);
-  if (!address) {
+// The address to listen on and the token, from `options`; 0, or the exit code after logging why
+// they are unusable (a token is required off loopback).
+int ListenAndToken(const ServeOptions& options, ListenAddress* address, std::string* token) {
+  auto parsed = ParseListen(options.listen);
+  if (!parsed) {
     log::Error("needlerl serve: --listen must be host:port, got '" + options.listen + "'");
     return kExitConfig;
   }
+  *address = *parsed;
   std::string error;
-  std::string token = LoadToken(options.token_file, &error);
+  *token = LoadToken(options.token_file, &error);
   if (!error.empty()) {
     log::Error("needlerl serve: " + error);
     return kExitConfig;
   }
-  if (!IsLoopback(address->host) && token.empty()) {
+  if (!IsLoopback(address->host) && token->empty()) {
     log::Error("needlerl serve: refusing to listen on " + address->host +
                " (not loopback) without a token; pass --token-file or set NEEDLERL_TOKEN");
     return kExitConfig;
   }
-  fs::path data = options.data_dir;
+  return 0;
+}
+
+// Creates the data directory and takes its lock (held by `lock` until the daemon ends); 0, or
+// the exit code after logging why not. One daemon per data directory: then every lease held by
+// a local worker at start belongs to a daemon that died, and its job can be requeued at once.
+int LockDataDir(const fs::path& data, FdGuard* lock) {
   std::error_code ec;
   fs::create_directories(data / "checkpoints", ec);
   fs::create_directories(data / "episodes", ec);
@@ -260,30 +266,34 @@ int ServeWith(const ServeOptions& options, JobRunner& runner) {
                "': " + ec.message());
     return kExitConfig;
   }
-  // One daemon per data directory: then every lease held by a local worker at start belongs to
-  // a daemon that died, and its job can be requeued at once.
-  FdGuard lock{::open((data / "needlerl.lock").c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644)};
-  if (lock.fd < 0) {
+  lock->fd = ::open((data / "needlerl.lock").c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
+  if (lock->fd < 0) {
     log::Error("needlerl serve: data directory '" + data.string() +
                "' is not writable: cannot open needlerl.lock: " + std::strerror(errno));
     return kExitConfig;
   }
-  if (::flock(lock.fd, LOCK_EX | LOCK_NB) != 0) {
+  if (::flock(lock->fd, LOCK_EX | LOCK_NB) != 0) {
     log::Error("needlerl serve: data directory '" + data.string() +
                "' is in use by another daemon (lock file needlerl.lock)");
     return 2;
   }
+  return 0;
+}
 
-  // Every connection and event stream is a descriptor: as many as the hard limit allows.
+// Every connection and event stream is a descriptor: as many as the hard limit allows.
+void RaiseFileLimit() {
   rlimit files{};
   if (::getrlimit(RLIMIT_NOFILE, &files) == 0 && files.rlim_cur < files.rlim_max) {
     files.rlim_cur = files.rlim_max;
     ::setrlimit(RLIMIT_NOFILE, &files);
   }
+}
 
-  // SIGTERM and SIGINT reach a handler that only writes the signal to a pipe, read by one thread.
-  // (Blocking them and sigwait is not enough: threads started before main, such as OpenBLAS's
-  // pool, do not block them, and one delivered there killed the daemon without a shutdown.)
+// SIGTERM and SIGINT reach a handler that only writes the signal to a pipe, read by one thread.
+// (Blocking them and sigwait is not enough: threads started before main, such as OpenBLAS's
+// pool, do not block them, and one delivered there killed the daemon without a shutdown.)
+// SIGPIPE is ignored. 0, or the exit code after logging why not.
+int InstallStopHandler() {
   if (::pipe2(g_signal_pipe, O_CLOEXEC) != 0) {
     log::Error(std::string("needlerl serve: cannot create the signal pipe: ") +
                std::strerror(errno));
@@ -295,63 +305,73 @@ int ServeWith(const ServeOptions& options, JobRunner& runner) {
   ::sigaction(SIGTERM, &on_stop, nullptr);
   ::sigaction(SIGINT, &on_stop, nullptr);
   ::signal(SIGPIPE, SIG_IGN);
+  return 0;
+}
 
-  // A store that cannot be opened (not writable, not a database, migrated by a newer needlerl)
-  // does not open on a retry either.
-  std::optional<Store> opened;
+// Opens the store into `store` and requeues the jobs the last daemon left running; 0, or the
+// exit code after logging why not. A store that cannot be opened (not writable, not a database,
+// migrated by a newer needlerl) does not open on a retry either.
+int OpenStore(const fs::path& data, std::optional<Store>* store) {
   try {
-    opened.emplace((data / "needlerl.db").string());
+    store->emplace((data / "needlerl.db").string());
   } catch (const DbError& e) {
     log::Error(std::string("needlerl serve: ") + e.what());
     return kExitConfig;
   }
-  Store& store = *opened;
-  int recovered = store.RecoverAfterRestart("local:");
+  int recovered = (*store)->RecoverAfterRestart("local:");
   if (recovered > 0) {
     log::Warn("requeued " + std::to_string(recovered) +
                   " interrupted job(s) (running when the last daemon stopped)",
               {{"jobs", recovered}});
   }
+  return 0;
+}
 
-  GuardedServer http;
-  int port = address->port;
+// Binds `http` to the address (port 0: any free one); the port, or -1 after logging why not.
+int BindPort(GuardedServer& http, const std::string& listen, const ListenAddress& address) {
+  int port = address.port;
   errno = 0;
   if (port == 0) {
-    port = http.bind_to_any_port(address->host);
-  } else if (!http.bind_to_port(address->host, port)) {
+    port = http.bind_to_any_port(address.host);
+  } else if (!http.bind_to_port(address.host, port)) {
     port = -1;
   }
-  if (port < 0) {
-    log::Error(ListenFailure(options.listen, address->port, errno));
-    return 2;
-  }
+  if (port < 0) log::Error(ListenFailure(listen, address.port, errno));
+  return port;
+}
 
-  std::unique_ptr<Executor> executor;
-  std::string executor_note;
+// The executor --executor names, and in `note` how the start-up line describes it; nullptr after
+// logging why it cannot be made.
+std::unique_ptr<Executor> MakeExecutor(const ServeOptions& options, const fs::path& data,
+                                       const std::string& host, int port, Store& store,
+                                       JobRunner& runner, std::string* note) {
   if (options.executor == "slurm") {
-    auto slurm = MakeSlurmOptions(options, data, address->host, port, &error);
+    std::string error;
+    auto slurm = MakeSlurmOptions(options, data, host, port, &error);
     if (!slurm) {
       log::Error("needlerl serve: " + error);
-      return kExitConfig;
+      return nullptr;
     }
-    executor_note = "the slurm executor (daemon id " + slurm->daemon_id + ", steps report to " +
-                    slurm->server_url + ")";
-    executor = std::make_unique<SlurmExecutor>(store, runner, std::move(*slurm));
-  } else {
-    WorkerOptions wopts;
-    wopts.workers =
-        options.workers > 0 ? options.workers : std::max(1u, std::thread::hardware_concurrency());
-    wopts.data_dir = data;
-    wopts.threads_per_job = options.threads_per_job;
-    wopts.owner_prefix = "local:" + std::to_string(::getpid()) + ":";
-    executor_note = std::to_string(wopts.workers) + " worker(s)";
-    executor = std::make_unique<WorkerPool>(store, runner, wopts);
+    *note = "the slurm executor (daemon id " + slurm->daemon_id + ", steps report to " +
+            slurm->server_url + ")";
+    return std::make_unique<SlurmExecutor>(store, runner, std::move(*slurm));
   }
+  WorkerOptions wopts;
+  wopts.workers =
+      options.workers > 0 ? options.workers : std::max(1u, std::thread::hardware_concurrency());
+  wopts.data_dir = data;
+  wopts.threads_per_job = options.threads_per_job;
+  wopts.owner_prefix = "local:" + std::to_string(::getpid()) + ":";
+  *note = std::to_string(wopts.workers) + " worker(s)";
+  return std::make_unique<WorkerPool>(store, runner, wopts);
+}
 
+ApiOptions MakeApiOptions(const ServeOptions& options, const std::string& host,
+                          const std::string& token, const fs::path& data) {
   ApiOptions aopts;
   aopts.token = token;
   aopts.server_names = options.server_name;
-  if (!IsLoopback(address->host)) {
+  if (!IsLoopback(host)) {
     // Reached from other machines by this one's name, too.
     char name[256] = {};
     if (::gethostname(name, sizeof name - 1) == 0 && name[0]) aopts.server_names.push_back(name);
@@ -360,44 +380,85 @@ int ServeWith(const ServeOptions& options, JobRunner& runner) {
   aopts.max_queued = options.max_queued;
   aopts.data_dir = data;
   aopts.web_dir = options.web_dir;
-  Api api(store, runner, executor.get(), aopts);
-  api.Register(http);
-  executor->Start();
+  return aopts;
+}
+
+// Logs the start-up line (and a token batch steps cannot read) and tells systemd the daemon is
+// ready: the store is open and migrated, the port accepts connections, jobs are dispatched.
+void AnnounceReady(const ServeOptions& options, const std::string& token, const std::string& host,
+                   int port, const Executor& executor, const std::string& executor_note,
+                   const fs::path& data) {
   if (options.executor == "slurm" && options.token_file.empty() && !token.empty() &&
       !std::getenv("NEEDLERL_TOKEN")) {
     log::Warn(
         "the token came from a credential, which batch steps cannot read: pass "
         "--token-file with a token file the compute nodes share (deploy/slurm/README.md)");
   }
-  log::Info("listening on http://" + address->host + ":" + std::to_string(port) + " with " +
-                executor_note + ", data in " + data.string() +
-                (token.empty() ? "" : ", token required"),
-            {{"port", port}, {"executor", executor->name()}, {"data", data.string()}});
-  // Ready: the store is open and migrated, the port accepts connections, jobs are dispatched.
+  log::Info("listening on http://" + host + ":" + std::to_string(port) + " with " + executor_note +
+                ", data in " + data.string() + (token.empty() ? "" : ", token required"),
+            {{"port", port}, {"executor", executor.name()}, {"data", data.string()}});
   if (std::string e = NotifyServiceManager("READY=1"); !e.empty()) log::Warn(e);
+}
 
-  std::atomic<bool> signalled{false};
-  std::thread signal_thread([&] {
-    unsigned char sig = 0;
-    while (::read(g_signal_pipe[0], &sig, 1) < 0 && errno == EINTR) {
-    }
-    signalled = true;
-    NotifyServiceManager("STOPPING=1");
-    log::Info("signal " + std::to_string(sig) + "; stopping (running jobs checkpoint and requeue)",
-              {{"signal", sig}});
-    api.StopStreams();
-    http.stop();
-  });
-  http.listen_after_bind();
+// The signal thread: waits for a signal's byte on the pipe, then ends the event streams and
+// the HTTP server's listen(); `signalled` says a signal came.
+void StopOnSignal(Api& api, GuardedServer& http, std::atomic<bool>& signalled) {
+  unsigned char sig = 0;
+  while (::read(g_signal_pipe[0], &sig, 1) < 0 && errno == EINTR) {
+  }
+  signalled = true;
+  NotifyServiceManager("STOPPING=1");
+  log::Info("signal " + std::to_string(sig) + "; stopping (running jobs checkpoint and requeue)",
+            {{"signal", sig}});
+  api.StopStreams();
+  http.stop();
+}
 
-  // Workers stop at their jobs' next step boundary; a run that does not return in time is left
-  // to the next start, which requeues it from its last checkpoint.
-  auto stopped = std::async(std::launch::async, [&] { executor->Stop(); });
+// Workers stop at their jobs' next step boundary; a run that does not return in time is left
+// to the next start, which requeues it from its last checkpoint (the process exits at once).
+void StopExecutor(Executor& executor) {
+  auto stopped = std::async(std::launch::async, [&] { executor.Stop(); });
   if (stopped.wait_for(kShutdownGrace) != std::future_status::ready) {
     log::Error("workers did not stop within " + std::to_string(kShutdownGrace.count()) +
                " s; exiting anyway (the next start requeues their jobs)");
     std::_Exit(1);
   }
+}
+
+}  // namespace
+
+int ServeWith(const ServeOptions& options, JobRunner& runner) {
+  // Configuration, the data directory, the process: each step logs why it failed.
+  if (!InitLog(options)) return kExitConfig;
+  ListenAddress address;
+  std::string token;
+  if (int code = ListenAndToken(options, &address, &token); code != 0) return code;
+  const fs::path data = options.data_dir;
+  FdGuard lock;
+  if (int code = LockDataDir(data, &lock); code != 0) return code;
+  RaiseFileLimit();
+  if (int code = InstallStopHandler(); code != 0) return code;
+  std::optional<Store> store;
+  if (int code = OpenStore(data, &store); code != 0) return code;
+
+  // The port, then the executor (a Slurm one tells its steps the bound port), then the API.
+  GuardedServer http;
+  const int port = BindPort(http, options.listen, address);
+  if (port < 0) return 2;
+  std::string executor_note;
+  std::unique_ptr<Executor> executor =
+      MakeExecutor(options, data, address.host, port, *store, runner, &executor_note);
+  if (!executor) return kExitConfig;
+  Api api(*store, runner, executor.get(), MakeApiOptions(options, address.host, token, data));
+  api.Register(http);
+  executor->Start();
+  AnnounceReady(options, token, address.host, port, *executor, executor_note, data);
+
+  // Serve until a signal (or a socket error) ends listen(), then stop the executor.
+  std::atomic<bool> signalled{false};
+  std::thread signal_thread([&] { StopOnSignal(api, http, signalled); });
+  http.listen_after_bind();
+  StopExecutor(*executor);
   // listen() can also end without a signal (a socket error): then wake the signal thread.
   if (!signalled) OnStopSignal(SIGTERM);
   signal_thread.join();
