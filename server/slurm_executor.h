@@ -32,12 +32,10 @@
 
 #include <atomic>
 #include <chrono>
-#include <condition_variable>
 #include <cstdint>
 #include <filesystem>
 #include <functional>
 #include <map>
-#include <mutex>
 #include <optional>
 #include <set>
 #include <string>
@@ -48,6 +46,7 @@
 #include "server/runner.h"
 #include "server/slurm_accounting.h"
 #include "server/store.h"
+#include "server/wake_loop.h"
 
 namespace needlerl::server {
 
@@ -174,7 +173,15 @@ class SlurmExecutor : public Executor {
   // Scancels the live ones of `ours` that no attempt in `claimed` (running, ours) owns.
   void ScancelUnowned(const std::map<SlurmKey, const SlurmJob*>& ours,
                       const std::set<SlurmKey>& claimed);
+  // Matches the running jobs this daemon claimed to `listed` and ends, renews or requeues each.
   void Reconcile(const std::vector<SlurmJob>& listed);
+  // The Slurm jobs of `listed` tagged with this daemon's id; of two with one tag, a live one.
+  std::map<SlurmKey, const SlurmJob*> Ours(const std::vector<SlurmJob>& listed) const;
+  // Reconciles one running attempt (`claim` of `job`) with its Slurm job `sj` (nullptr if squeue
+  // lists none) and `ended`, the ended jobs' finals: cancels, ends, abandons or renews it. True
+  // while it still runs or waits in Slurm (it counts as busy).
+  bool ReconcileAttempt(const Job& job, const Claim& claim, const SlurmJob* sj,
+                        const std::map<std::string, SlurmFinal>& ended, double now);
   void SubmitRunnable();
   // One sbatch for the claims: a single job, or a job array of siblings that became ready
   // together. False when sbatch failed (each claim then uses up its attempt).
@@ -187,7 +194,6 @@ class SlurmExecutor : public Executor {
   CommandRunner run_;
   std::string owner_;
   std::string user_;  // squeue -u
-  std::atomic<bool> stopping_{false};
   std::atomic<int> busy_{0};
   int sbatch_failures_ = 0;                               // consecutive; pass thread only
   std::chrono::steady_clock::time_point submit_after_{};  // pass thread only
@@ -196,9 +202,7 @@ class SlurmExecutor : public Executor {
   std::map<std::string, SlurmFinal> ended_;        // looked up, by Slurm id; pass thread only
   // Slurm id → when it was first seen running for a requeued attempt; pass thread only.
   std::map<std::string, std::chrono::steady_clock::time_point> stale_since_;
-  std::mutex mu_;
-  std::condition_variable wake_;
-  uint64_t wake_count_ = 0;  // GUARDED_BY(mu_)
+  WakeLoop loop_;
   std::thread thread_;
 };
 
