@@ -92,15 +92,10 @@ std::optional<SpecError> CheckStageConfig(const std::string& stage, const std::s
 
 }  // namespace
 
-std::variant<nlohmann::json, SpecError> NormalizeSpec(const nlohmann::json& spec) {
-  if (!spec.is_object()) return Bad("", "the spec must be a JSON object");
-  for (const auto& [key, value] : spec.items()) {
-    if (key != "stage" && key != "preset" && key != "seed" && key != "variant" && key != "config" &&
-        key != "task") {
-      return Bad(key, "is not a known spec field (stage, preset, seed, variant, task, config)");
-    }
-  }
-  nlohmann::json out;
+namespace {
+
+// The spec's stage, preset and seed, into `out`.
+std::optional<SpecError> NormalizeRun(const nlohmann::json& spec, nlohmann::json& out) {
   if (!spec.contains("stage") || !spec["stage"].is_string()) {
     return Bad("stage", "must be one of \"prior\", \"target\", \"eval\"");
   }
@@ -115,15 +110,19 @@ std::variant<nlohmann::json, SpecError> NormalizeSpec(const nlohmann::json& spec
     return Bad("preset",
                "must be one of \"paper\", \"fast\", \"smoke\", got " + preset_json.dump());
   }
-  const std::string preset = preset_json;
-  out["preset"] = preset;
+  out["preset"] = preset_json;
 
   const nlohmann::json seed = spec.value("seed", nlohmann::json(0));
   if (!seed.is_number_integer() || seed.get<int64_t>() < 0) {
     return Bad("seed", "must be an integer >= 0, got " + seed.dump());
   }
   out["seed"] = seed.get<uint64_t>();
+  return std::nullopt;
+}
 
+// A target's variant and the task of `out["stage"]`, into `out`.
+std::optional<SpecError> NormalizeTask(const nlohmann::json& spec, nlohmann::json& out) {
+  const std::string stage = out["stage"];
   if (spec.contains("variant")) {
     if (stage != "target") return Bad("variant", "is only allowed with stage \"target\"");
     const nlohmann::json& v = spec["variant"];
@@ -144,6 +143,23 @@ std::variant<nlohmann::json, SpecError> NormalizeSpec(const nlohmann::json& spec
                            ", got " + task_json.dump());
   }
   out["task"] = task;
+  return std::nullopt;
+}
+
+}  // namespace
+
+std::variant<nlohmann::json, SpecError> NormalizeSpec(const nlohmann::json& spec) {
+  if (!spec.is_object()) return Bad("", "the spec must be a JSON object");
+  for (const auto& [key, value] : spec.items()) {
+    if (key != "stage" && key != "preset" && key != "seed" && key != "variant" && key != "config" &&
+        key != "task") {
+      return Bad(key, "is not a known spec field (stage, preset, seed, variant, task, config)");
+    }
+  }
+  nlohmann::json out;
+  if (auto error = NormalizeRun(spec, out)) return *error;
+  if (auto error = NormalizeTask(spec, out)) return *error;
+  const std::string stage = out["stage"], preset = out["preset"], task = out["task"];
 
   // Config: the stage's preset, then the variant's fields, then the spec's overrides.
   Config config = *Preset(preset, stage);
@@ -205,29 +221,61 @@ std::optional<std::string> CheckPriorShape(const TaskSpec& prior, const TaskSpec
 
 namespace {
 
-// Either stage: train, resuming from a checkpoint plus the episode log.
-RunResult RunTraining(Trainer& trainer, const RunRequest& request, const RunHooks& hooks) {
-  // Resume: restore the state, refill the buffer from the log's first episodes_stored() records
-  // and cut the log there (dropping a partial or extra tail written after the checkpoint).
-  size_t log_keep = 0;
-  if (request.resume_checkpoint) {
-    if (auto error = trainer.LoadCheckpoint(*request.resume_checkpoint)) {
-      return Failed("io_error", "resume_checkpoint: " + *error);
-    }
-    std::string log;
-    if (!ReadFile(request.episode_log, log) && trainer.episodes_stored() > 0) {
-      return Failed("io_error", "episode_log: cannot read " + request.episode_log.string());
-    }
-    for (int64_t i = 0; i < trainer.episodes_stored(); ++i) {
-      auto episode = ParseEpisodeRecord(log, log_keep);
-      if (!episode) {
-        return Failed("io_error", "episode_log: " + request.episode_log.string() + " holds only " +
-                                      std::to_string(i) + " complete episodes, the checkpoint " +
-                                      std::to_string(trainer.episodes_stored()));
-      }
-      trainer.RestoreEpisode(std::move(*episode));
-    }
+// Resume: restore the state and refill the buffer from the log's first episodes_stored()
+// records; `log_keep` is where they end. A failure, or std::nullopt.
+std::optional<RunResult> Resume(Trainer& trainer, const RunRequest& request, size_t& log_keep) {
+  log_keep = 0;
+  if (!request.resume_checkpoint) return std::nullopt;
+  if (auto error = trainer.LoadCheckpoint(*request.resume_checkpoint)) {
+    return Failed("io_error", "resume_checkpoint: " + *error);
   }
+  std::string log;
+  if (!ReadFile(request.episode_log, log) && trainer.episodes_stored() > 0) {
+    return Failed("io_error", "episode_log: cannot read " + request.episode_log.string());
+  }
+  for (int64_t i = 0; i < trainer.episodes_stored(); ++i) {
+    auto episode = ParseEpisodeRecord(log, log_keep);
+    if (!episode) {
+      return Failed("io_error", "episode_log: " + request.episode_log.string() + " holds only " +
+                                    std::to_string(i) + " complete episodes, the checkpoint " +
+                                    std::to_string(trainer.episodes_stored()));
+    }
+    trainer.RestoreEpisode(std::move(*episode));
+  }
+  return std::nullopt;
+}
+
+// The trainer's hooks: each episode appended to `log` (a write failure sets `log_failed` and
+// stops the run), metrics and the rest handed on to the job's hooks.
+TrainerHooks LoggingHooks(const RunHooks& hooks, std::ofstream& log, bool& log_failed) {
+  TrainerHooks th;
+  th.on_episode = [&log, &log_failed](const Episode& e) {
+    std::string record;
+    AppendEpisodeRecord(e, record);
+    log.write(record.data(), static_cast<std::streamsize>(record.size()));
+    log.flush();
+    log_failed |= !log.good();
+  };
+  th.on_metrics = [&hooks](const std::vector<Metric>& metrics) {
+    if (!hooks.on_metrics) return;
+    std::vector<MetricPoint> points;
+    for (const Metric& m : metrics) points.push_back({m.step, m.name, m.value});
+    hooks.on_metrics(points);
+  };
+  th.on_progress = hooks.on_progress;
+  th.on_checkpoint = hooks.on_checkpoint;
+  th.should_stop = [&hooks, &log_failed] {
+    return log_failed || (hooks.should_stop && hooks.should_stop());
+  };
+  th.update_threads = hooks.update_threads;
+  return th;
+}
+
+// Either stage: train, resuming from a checkpoint plus the episode log (cut where the
+// checkpoint's episodes end, dropping a partial or extra tail written after it).
+RunResult RunTraining(Trainer& trainer, const RunRequest& request, const RunHooks& hooks) {
+  size_t log_keep = 0;
+  if (auto failed = Resume(trainer, request, log_keep)) return *failed;
   std::error_code ec;
   if (std::filesystem::exists(request.episode_log, ec)) {
     std::filesystem::resize_file(request.episode_log, log_keep, ec);
@@ -238,26 +286,8 @@ RunResult RunTraining(Trainer& trainer, const RunRequest& request, const RunHook
                                   " for appending" + (ec ? ": " + ec.message() : ""));
   }
 
-  TrainerHooks th;
   bool log_failed = false;
-  th.on_episode = [&](const Episode& e) {
-    std::string record;
-    AppendEpisodeRecord(e, record);
-    log.write(record.data(), static_cast<std::streamsize>(record.size()));
-    log.flush();
-    log_failed |= !log.good();
-  };
-  th.on_metrics = [&](const std::vector<Metric>& metrics) {
-    if (!hooks.on_metrics) return;
-    std::vector<MetricPoint> points;
-    for (const Metric& m : metrics) points.push_back({m.step, m.name, m.value});
-    hooks.on_metrics(points);
-  };
-  th.on_progress = hooks.on_progress;
-  th.on_checkpoint = hooks.on_checkpoint;
-  th.should_stop = [&] { return log_failed || (hooks.should_stop && hooks.should_stop()); };
-  th.update_threads = hooks.update_threads;
-
+  const TrainerHooks th = LoggingHooks(hooks, log, log_failed);
   const TrainResult result = trainer.Run(th);
   if (log_failed) {
     return Failed("io_error", "episode_log: writing " + request.episode_log.string() + " failed");
