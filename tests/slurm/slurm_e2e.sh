@@ -13,60 +13,17 @@ set -euo pipefail
 
 # shellcheck source=tests/lib.sh
 source "$(dirname "${BASH_SOURCE[0]}")/../lib.sh"
+# shellcheck source=tests/slurm/lib.sh
+source "$(dirname "${BASH_SOURCE[0]}")/lib.sh"
 bin=$(realpath "$1")
 here=$(cd "$(dirname "$0")" && pwd)
 repo=$(cd "$here/../.." && pwd)
 new_workspace slurm
 fail_logs=("$work/daemon.log" "$work/slurm/log/slurmctld.log" "$work/data/slurm/*.out")
-cluster_up=""
 
-skip() {
-  echo "SKIP: $*"
-  exit 77
-}
-step() { echo "== $* ($SECONDS s)"; }
-
-# The pids of `needlerl work` steps that report to this test's daemon.
-step_pids() {
-  local p
-  for p in /proc/[0-9]*; do
-    if tr '\0' ' ' 2>/dev/null <"$p/cmdline" | grep -q -- "work --server http://127.0.0.1:$port "; then
-      echo "${p#/proc/}"
-    fi
-  done
-}
-
-cleanup() {
-  set +e
-  if [ -n "$cluster_up" ]; then
-    # Slurm's steps outlive slurmd: cancel every job of this cluster first, then stop it.
-    for id in $(squeue -h -o %i 2>/dev/null); do scancel "$id" 2>/dev/null; done
-    for _ in $(seq 100); do [ -z "$(squeue -h -o %i 2>/dev/null)" ] && break; sleep 0.1; done
-  fi
-  if [ -n "$pid" ] && kill -0 "$pid" 2>/dev/null; then
-    kill -TERM "$pid" 2>/dev/null
-    for _ in $(seq 100); do kill -0 "$pid" 2>/dev/null || break; sleep 0.1; done
-    kill -KILL "$pid" 2>/dev/null
-  fi
-  if [ -n "$port" ]; then
-    for p in $(step_pids); do kill -KILL "$p" 2>/dev/null; done
-  fi
-  [ -n "$cluster_up" ] && "$here/slurm_cluster.sh" stop "$work/slurm" >/dev/null 2>&1
-  rm -rf "$work"
-}
 trap cleanup EXIT
 
-# Slurm: installed by the set-up script when missing (as CI does), then started.
-if ! command -v sbatch >/dev/null || ! command -v slurmctld >/dev/null || ! command -v munged >/dev/null; then
-  "$repo/deploy/setup.sh" --slurm >/dev/null 2>&1 || true
-fi
-for tool in sbatch squeue scancel slurmctld slurmd munged; do
-  command -v "$tool" >/dev/null || skip "Slurm cannot be installed here ($tool missing after deploy/setup.sh --slurm)"
-done
-cluster_up=1
-exports=$("$here/slurm_cluster.sh" start "$work/slurm" 2>"$work/cluster.err") ||
-  skip "a single-node Slurm cannot be started here: $(tail -3 "$work/cluster.err" | tr '\n' ' ')"
-eval "$exports"
+start_slurm sbatch squeue scancel slurmctld slurmd munged
 jobcomp="$work/slurm/log/jobcomp.log"
 
 step "daemon with the slurm executor"
@@ -76,9 +33,6 @@ start_daemon "$work/daemon.log" --executor slurm --slurm-cpus-per-job 1 --slurm-
 daemon_id=$(cat "$work/data/daemon_id")
 grep -q "slurm executor (daemon id $daemon_id" "$work/daemon.log" || fail "daemon is not on the slurm executor"
 
-api() { curl_api "$1" "$2" -H 'Content-Type: application/json' "${@:3}"; }
-job() { api GET "/api/v1/jobs/$1"; }
-submit() { api POST /api/v1/jobs -H 'Content-Type: application/json' -d "$1" | jq -r .id; }
 # The Slurm job id squeue lists for a needlerl job and attempt, or nothing.
 slurm_id() { squeue -h --states=all -o '%i %j' | awk -v n="needlerl-$daemon_id-j$1-a$2" '$2 == n {print $1}' | tail -1; }
 # A job ran in Slurm: its result lists a Slurm job that completed (recorded by the daemon's next
@@ -151,10 +105,7 @@ until [ "$(api GET "/api/v1/jobs/$crash/checkpoints" | jq '.checkpoints | length
   [ $((SECONDS - start)) -lt 240 ] || fail "no checkpoint before the kill"
   sleep 0.2
 done
-victim=""
-for p in $(step_pids); do
-  tr '\0' ' ' 2>/dev/null <"/proc/$p/cmdline" | grep -q -- "--job $crash " && victim=$p
-done
+victim=$(step_pids "$crash" | tail -1)
 [ -n "$victim" ] || fail "no batch step process for job $crash"
 first_sid=$(slurm_id "$crash" 1)
 kill -KILL "$victim"

@@ -19,68 +19,18 @@ set -euo pipefail
 
 # shellcheck source=tests/lib.sh
 source "$(dirname "${BASH_SOURCE[0]}")/../lib.sh"
+# shellcheck source=tests/slurm/lib.sh
+source "$(dirname "${BASH_SOURCE[0]}")/lib.sh"
 bin=$(realpath "$1")
 here=$(cd "$(dirname "$0")" && pwd)
 repo=$(cd "$here/../.." && pwd)
 new_workspace slurm-faults
 fail_logs=("$work/daemon*.log" "$work/slurm/log/slurmctld.log" "$work/slurm/log/slurmd.log" "$work/data/slurm/*.out")
-cluster_up=""
 
-skip() {
-  echo "SKIP: $*"
-  exit 77
-}
-step() { echo "== $* ($SECONDS s)"; }
-
-# The pids of `needlerl work` steps for job $1 of this test's daemon.
-step_pids() {
-  local p
-  for p in /proc/[0-9]*; do
-    if tr '\0' ' ' 2>/dev/null <"$p/cmdline" | grep -q -- "work --server http://127.0.0.1:$port --job $1 "; then
-      echo "${p#/proc/}"
-    fi
-  done
-  return 0
-}
-
-stop_daemon() {
-  if [ -n "$pid" ] && kill -0 "$pid" 2>/dev/null; then
-    kill -TERM "$pid" 2>/dev/null
-    for _ in $(seq 100); do kill -0 "$pid" 2>/dev/null || break; sleep 0.1; done
-    kill -KILL "$pid" 2>/dev/null || true
-  fi
-  pid=""
-}
-
-cleanup() {
-  set +e
-  if [ -n "$cluster_up" ]; then
-    for id in $(squeue -h -o %i 2>/dev/null); do scancel "$id" 2>/dev/null; done
-    for _ in $(seq 100); do [ -z "$(squeue -h -o %i 2>/dev/null)" ] && break; sleep 0.1; done
-  fi
-  stop_daemon
-  if [ -n "$port" ]; then
-    for p in $(step_pids ''); do kill -CONT "$p" 2>/dev/null; kill -KILL "$p" 2>/dev/null; done
-  fi
-  [ -n "$cluster_up" ] && "$here/slurm_cluster.sh" stop "$work/slurm" >/dev/null 2>&1
-  rm -rf "$work"
-}
 trap cleanup EXIT
 
-if ! command -v sbatch >/dev/null || ! command -v slurmctld >/dev/null || ! command -v munged >/dev/null; then
-  "$repo/deploy/setup.sh" --slurm >/dev/null 2>&1 || true
-fi
-for tool in sbatch squeue scancel scontrol slurmctld slurmd munged; do
-  command -v "$tool" >/dev/null || skip "Slurm cannot be installed here ($tool missing after deploy/setup.sh --slurm)"
-done
-cluster_up=1
-exports=$("$here/slurm_cluster.sh" start "$work/slurm" 2>"$work/cluster.err") ||
-  skip "a single-node Slurm cannot be started here: $(tail -3 "$work/cluster.err" | tr '\n' ' ')"
-eval "$exports"
+start_slurm sbatch squeue scancel scontrol slurmctld slurmd munged
 
-api() { curl_api "$1" "$2" -H 'Content-Type: application/json' "${@:3}"; }
-job() { api GET "/api/v1/jobs/$1"; }
-submit() { api POST /api/v1/jobs -d "$1" | jq -r .id; }
 # daemon N [serve args...]: (re)starts the daemon on the same data directory.
 daemon() {
   local n=$1
