@@ -4,6 +4,7 @@ add_library(needlerl_sim
   env.cc
   planner.cc
   world.cc
+  world_contacts.cc
   world_fast.cc
   world_grasp.cc
   kinematics.cc

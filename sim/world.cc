@@ -1,3 +1,6 @@
+// The bodies of World (world.h): ODE's set-up, the needle and the jaws built and placed, the jaw
+// drive, the needle's speed bound and sleep, and the full-solver substep. The contacts are in
+// world_contacts.cc, the assisted grasp in world_grasp.cc, the solver's shortcuts in world_fast.cc.
 #include "sim/world.h"
 
 #include <algorithm>
@@ -15,15 +18,6 @@ constexpr double kJawCloseTorqueNm = 0.004;  // ~0.4 N of grip at the jaw tips
 constexpr double kJawOpenTorqueNm = 0.02;
 constexpr double kJawServoGainPerS = 50.0;  // symmetry servo of the two jaws
 constexpr double kJawServoTorqueNm = 0.05;
-// Contacts.
-constexpr int kMaxContactsPerPair = 2;
-constexpr int kMaxPadContacts = 5;
-constexpr double kContactSoftErp = 0.4;
-constexpr double kContactSoftCfm = 1e-6;
-constexpr double kSpeculativeM = 0.005;  // pad contacts start this far above the pad
-// A candidate pad contact is kept when its predicted gap after the substep is below this.
-constexpr double kSpeculativeSlackM = 2e-4;
-constexpr double kJawContactSoftCfm = 1e-4;
 // Safety bound on the needle's speed. A needle wedged between a jaw (moved kinematically by the
 // arm) and the pad would otherwise be shot away by the solver, and a needle falling faster and
 // pivoting onto the pad could outrun the speculative band. A free fall reaches it after 1.3 cm,
@@ -118,19 +112,7 @@ World::World() {
   dWorldSetContactSurfaceLayer(w, 1e-5);
   dWorldSetContactMaxCorrectingVel(w, 0.05);
   dWorldSetAutoDisableFlag(w, 0);
-
-  // The pad's top face and the table's (as in the reference scene, so a needle pushed off the
-  // pad's edge lands on it rather than falling for ever) collide as planes raised kSpeculativeM
-  // above the real faces; contacts in that band are speculative (see CollidePair), and each
-  // plane's contacts are kept only over its own face (the pad's footprint, or outside it). A
-  // plane's contact normal is its face's normal however deep a capsule sinks, where a box's would
-  // come from its box-box fallback once the wire's centre line is inside the box. Capsules that
-  // cross the pad's outline also collide with the pad as a box (its true size), which supports a
-  // wire lying over the pad's edge and stops one on the table at the pad's side.
-  pad_ = dCreatePlane(space_.get(), 0.0, 0.0, 1.0, kSpeculativeM);
-  table_ = dCreatePlane(space_.get(), 0.0, 0.0, 1.0, -kPadSizeZ + kSpeculativeM);
-  pad_edge_ = dCreateBox(space_.get(), kPadSizeX, kPadSizeY, kPadSizeZ);
-  dGeomSetPosition(pad_edge_, 0.0, 0.0, -kPadSizeZ / 2);
+  BuildSupports();
   BuildNeedle();
   BuildJaws();
 }
@@ -280,154 +262,6 @@ double World::NeedleMinZ() const {
 }
 
 double World::JawAngle() const { return dJointGetHingeAngle(hinge_[0]); }
-
-static bool AabbOverlap(dGeomID a, dGeomID b) {
-  dReal aa[6], bb[6];
-  dGeomGetAABB(a, aa);
-  dGeomGetAABB(b, bb);
-  for (int i = 0; i < 3; ++i) {
-    if (aa[2 * i] > bb[2 * i + 1] || bb[2 * i] > aa[2 * i + 1]) return false;
-  }
-  return true;
-}
-
-static bool OverPad(const dReal* point) {
-  return std::abs(point[0]) <= kPadSizeX / 2 && std::abs(point[1]) <= kPadSizeY / 2;
-}
-
-// True if the geom's bounding box reaches across the pad's outline (in x or y) below the top of
-// the speculative band.
-static bool CrossesPadOutline(dGeomID g, double band_m) {
-  dReal box[6];
-  dGeomGetAABB(g, box);
-  if (box[4] > band_m) return false;
-  const auto crosses = [](double lo, double hi, double half) {
-    return (lo < half && hi > half) || (lo < -half && hi > -half);
-  };
-  return crosses(box[0], box[1], kPadSizeX / 2) || crosses(box[2], box[3], kPadSizeY / 2);
-}
-
-int World::CollidePair(dGeomID needle_geom, dGeomID other, dContact* out) const {
-  const bool plane = other == pad_ || other == table_;
-  const bool support = plane || other == pad_edge_;
-  const double soft_cfm = support ? kContactSoftCfm : kJawContactSoftCfm;
-  if (!plane && !AabbOverlap(needle_geom, other)) return 0;
-  int n = dCollide(needle_geom, other, kMaxContactsPerPair, &out[0].geom, sizeof(dContact));
-  if (plane) {
-    // Each plane supports only over its own face: the pad over its footprint, the table off it.
-    int kept = 0;
-    for (int i = 0; i < n; ++i) {
-      if (OverPad(out[i].geom.pos) == (other == pad_)) out[kept++].geom = out[i].geom;
-    }
-    n = kept;
-  }
-  for (int i = 0; i < n; ++i) {
-    dSurfaceParameters& surface = out[i].surface;
-    surface.mode = dContactApprox1 | dContactSoftERP | dContactSoftCFM;
-    // A failed centred grasp slips: its jaw contacts lose their friction (see UpdateGraspJoint).
-    surface.mu = !support && grasp_slipping_ ? 0.0 : kNeedleFriction;
-    surface.soft_erp = kContactSoftErp;
-    surface.soft_cfm = soft_cfm;
-    if (!plane) continue;
-    // Speculative pad contact: a wire `gap` above the real top face may close the gap in this
-    // substep but not pass it, so a fast fall (a pivoting needle's far side moves ~2 mm in one
-    // substep) stops at the pad instead of tunnelling into it.
-    dContactGeom& g = out[i].geom;
-    const double gap = kSpeculativeM - g.depth;
-    g.depth = std::max(0.0, -gap);
-    if (gap > 0.0) {
-      surface.mode |= dContactMotionN;
-      surface.motionN = -gap / kSubstepS;
-    }
-  }
-  return n;
-}
-
-dJointID World::AddContact(dContact& c) {
-  dJointID j = dJointCreateContact(world_.get(), contacts_.get(), &c);
-  dJointAttach(j, dGeomGetBody(c.geom.g1), dGeomGetBody(c.geom.g2));
-  ++contact_count_;
-  return j;
-}
-
-void World::AddPadContacts() {
-  // Keep a few well-spread support points among the candidates that will touch the pad during
-  // this substep (predicted gap, from the gap and the point's vertical speed, at most zero):
-  // first the one that would sink deepest, then repeatedly the one farthest from those kept.
-  // Fewer rows keep the LCP small; the support polygon stays wide.
-  const Eigen::Vector3d v = Vec(dBodyGetLinearVel(needle_));
-  const Eigen::Vector3d w = Vec(dBodyGetAngularVel(needle_));
-  const Eigen::Vector3d com = Vec(dBodyGetPosition(needle_));
-  std::array<double, kPadBufferSize> predicted{};
-  std::array<bool, kPadBufferSize> kept{};
-  int best = -1;
-  for (int i = 0; i < pad_count_; ++i) {
-    const dContact& c = pad_buffer_[i];
-    const double gap =
-        (c.surface.mode & dContactMotionN) ? -c.surface.motionN * kSubstepS : -c.geom.depth;
-    const Eigen::Vector3d p = Vec(c.geom.pos);
-    predicted[i] = gap + (v + w.cross(p - com)).z() * kSubstepS;
-    if (best < 0 || predicted[i] < predicted[best]) best = i;
-  }
-  if (best >= 0 && predicted[best] > kSpeculativeSlackM) return;  // nothing reaches the pad
-  for (int n = 0; n < kMaxPadContacts && best >= 0; ++n) {
-    kept[best] = true;
-    AddContact(pad_buffer_[best]);
-    best = -1;
-    double best_d = 0.0;
-    for (int i = 0; i < pad_count_; ++i) {
-      if (kept[i] || predicted[i] > kSpeculativeSlackM) continue;
-      double d = INFINITY;
-      for (int k = 0; k < pad_count_; ++k) {
-        if (!kept[k]) continue;
-        const Eigen::Vector3d a = Vec(pad_buffer_[i].geom.pos), b = Vec(pad_buffer_[k].geom.pos);
-        d = std::min(d, (a - b).squaredNorm());
-      }
-      if (d > best_d + 1e-14) {
-        best_d = d;
-        best = i;
-      }
-    }
-  }
-}
-
-void World::Collide(bool with_jaws) {
-  // Pairs are tested in a fixed order (not ODE's space order, which changes as geoms move), so
-  // that the contact list, and with it the whole step, is reproducible.
-  dJointGroupEmpty(contacts_.get());
-  contact_count_ = 0;
-  std::array<dContact, kMaxContactsPerPair> found;
-  if (with_jaws) touching_ = {false, false};
-  jaw_feedback_count_ = 0;
-  for (int i = 0; with_jaws && i < 2; ++i) {
-    for (dGeomID g : needle_geoms_) {
-      const int n = CollidePair(g, jaw_geom_[i], found.data());
-      // The needle is each contact's first body, so its feedback f1 is the jaw's force on it.
-      for (int k = 0; k < n; ++k) {
-        dJointSetFeedback(AddContact(found[k]), &jaw_feedback_[jaw_feedback_count_++]);
-      }
-      touching_[i] = touching_[i] || n > 0;
-    }
-  }
-  if (touching_[0] || touching_[1]) {
-    dBodyEnable(needle_);
-    still_substeps_ = 0;
-  }
-  // A sleeping needle untouched by the jaws stays where it is; its pad contacts would do nothing.
-  if (!needle_awake()) return;
-  pad_count_ = 0;
-  for (dGeomID support : {pad_, table_}) {
-    for (dGeomID g : needle_geoms_) {
-      pad_count_ += CollidePair(g, support, &pad_buffer_[pad_count_]);
-    }
-  }
-  for (dGeomID g : needle_geoms_) {
-    if (CrossesPadOutline(g, kSpeculativeM)) {
-      pad_count_ += CollidePair(g, pad_edge_, &pad_buffer_[pad_count_]);
-    }
-  }
-  AddPadContacts();
-}
 
 void World::DriveJaws() {
   // Opening (hinge 0): towards 40 deg, or shut with a bounded torque.

@@ -157,6 +157,8 @@ class World {
   void set_shortcuts_for_testing(bool enabled) { shortcuts_ = enabled; }
 
  private:
+  // The pad and the table as raised planes, and the pad's edge box (world_contacts.cc).
+  void BuildSupports();
   void BuildNeedle();
   void BuildJaws();
   void PoseJaws(const Eigen::Isometry3d& tip, double jaw_rad);
@@ -173,8 +175,8 @@ class World {
   bool JawsNearNeedle() const;
   // For a sleeping needle: makes this substep's contacts and says whether a jaw touches it.
   bool JawsTouchSleepingNeedle();
-  // Creates this substep's contacts: needle-pad, and needle-jaw unless with_jaws is false (then
-  // the jaw contact flags keep their values).
+  // Creates this substep's contacts (world_contacts.cc): needle-pad, and needle-jaw unless
+  // with_jaws is false (then the jaw contact flags keep their values).
   void Collide(bool with_jaws);
   void MoveWrist(const Eigen::Isometry3d& from, const Eigen::Isometry3d& to);
   void StepSolver();
