@@ -90,10 +90,12 @@ add_library(needlerl_server
   heartbeat.cc
   http_access.cc
   http_api.cc
+  http_error.cc
   http_guard.cc
   http_pages.cc
   http_prometheus.cc
   http_results.cc
+  http_route.cc
   http_semantics.cc
   http_server.cc
   http_stream.cc

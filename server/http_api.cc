@@ -14,7 +14,6 @@
 #include "server/executor.h"
 #include "server/http_guard.h"
 #include "server/http_pages.h"
-#include "server/http_server.h"
 #include "server/http_util.h"
 #include "server/job_log.h"
 #include "server/job_progress.h"
@@ -25,99 +24,23 @@ namespace needlerl::server {
 
 using nlohmann::json;
 
-namespace {
-
-constexpr size_t kMaxMessageBytes = 400;
-
-// The request as routing sees it, after CheckRequest: a POST without Content-Length has an empty
-// body (what `curl -X POST` sends). (httplib's Request is its own non-const object.)
-void Normalize(const httplib::Request& req) {
-  if (!req.has_header("Content-Length") && req.method != "GET" && req.method != "HEAD") {
-    const_cast<httplib::Request&>(req).headers.emplace("Content-Length", "0");
-  }
-}
-
-}  // namespace
-
-void SetError(httplib::Response& res, int status, const std::string& code,
-              const std::string& message, const std::string& field) {
-  json body = {{"error", {{"code", code}, {"message", BriefText(message, kMaxMessageBytes)}}}};
-  if (!field.empty()) body["error"]["field"] = BriefText(field, 100);
-  res.status = status;
-  res.set_content(SafeDump(body), "application/json");
-}
-
-namespace {
-
-// The pre-routing check (http_guard.h) and its answer; true when it answered the request.
-bool PreRoute(const GuardOptions& guard, const httplib::Request& req, httplib::Response& res) {
-  RequestMetrics::Begin();
-  // Routes serve ranges themselves (http_server.h); on a server other than GuardedServer, whose
-  // Range httplib parses, a Range would still cut our error bodies.
-  const_cast<httplib::Request&>(req).ranges.clear();
-  std::optional<Refusal> refusal = CheckRequest(req, guard);
-  const std::string origin = req.get_header_value("Origin");
-  if (!refusal && !origin.empty() && OriginListed(origin, guard)) {
-    // An --allow-origin page reads the answers and may send JSON (after a preflight).
-    res.set_header("Access-Control-Allow-Origin", origin);
-    res.set_header("Vary", "Origin");
-    // A preflight is answered here; any other OPTIONS is routed (and refused, 405).
-    if (req.method == "OPTIONS" && req.has_header("Access-Control-Request-Method")) {
-      res.set_header("Access-Control-Allow-Methods", "GET, POST, DELETE");
-      res.set_header("Access-Control-Allow-Headers",
-                     "Authorization, Content-Type, Idempotency-Key, Last-Event-ID");
-      res.set_header("Access-Control-Max-Age", "600");
-      res.status = 204;
-      return true;
-    }
-  }
-  if (!refusal) {
-    Normalize(req);
-    return false;
-  }
-  if (refusal->status == 401) res.set_header("WWW-Authenticate", "Bearer");
-  // The body was not read: the connection cannot carry another request.
-  const std::string length = req.get_header_value("Content-Length");
-  const bool unread =
-      req.has_header("Transfer-Encoding") || length.find_first_not_of('0') != std::string::npos;
-  if (refusal->close || unread) {
-    res.set_header("Connection", "close");
-    GuardedServer::CloseAfterResponse(unread);
-  }
-  SetError(res, refusal->status, refusal->code, refusal->message);
-  return true;
-}
-
-// The last resort: an exception no handler caught is a 500 in the error shape, its text only in
-// the daemon's log.
-void LastResort(const httplib::Request& req, httplib::Response& res, std::exception_ptr error) {
-  std::string what = "unknown exception";
-  try {
-    if (error) std::rethrow_exception(error);
-  } catch (const std::exception& e) {
-    what = e.what();
-  } catch (...) {
-  }
-  log::Error(
-      "internal error",
-      {{"method", req.method}, {"path", BriefText(req.path)}, {"error", BriefText(what, 200)}});
-  SetError(res, 500, "internal", "internal error; the daemon's log has the details");
-}
-
-}  // namespace
-
 Api::Api(Store& store, JobRunner& runner, Executor* workers, ApiOptions options)
-    : store_(store), runner_(runner), workers_(workers), options_(std::move(options)) {
+    : store_(store),
+      runner_(runner),
+      workers_(workers),
+      options_(std::move(options)),
+      work_(store, workers,
+            WorkApiOptions{options_.data_dir, options_.work_lease_s, options_.keep_checkpoints}) {
   std::vector<RequestMetrics::RouteLabel> labels;
-  for (const Route& route : Routes()) {
+  for (const RouteInfo& route : Routes()) {
     labels.push_back({RouteTemplate(route), route.method});
     route_templates_.push_back(labels.back().route);
   }
   requests_ = std::make_unique<RequestMetrics>(std::move(labels));
 }
 
-const std::vector<Api::Route>& Api::Routes() {
-  static const std::vector<Route> kRoutes = {
+const std::vector<Route<Api>>& Api::RestRoutes() {
+  static const std::vector<Route<Api>> kRoutes = {
       {"POST", "/api/v1/jobs", &Api::SubmitJob},
       {"GET", "/api/v1/jobs", &Api::ListJobs},
       {"GET", R"(/api/v1/jobs/(\d+))", &Api::GetJob},
@@ -134,56 +57,52 @@ const std::vector<Api::Route>& Api::Routes() {
       {"GET", "/api/v1/schemas", &Api::ListSchemas},
       {"GET", "/api/v1/openapi.json", &Api::OpenApi},
       {"GET", R"(/api/v1/schemas/([A-Za-z0-9_.-]+))", &Api::GetSchema},
-      {"POST", R"(/api/v1/work/(\d+)/start)", &Api::WorkStart},
-      {"POST", R"(/api/v1/work/(\d+)/progress)", &Api::WorkProgress},
-      {"POST", R"(/api/v1/work/(\d+)/checkpoints)", &Api::WorkCheckpoint, true},
-      {"POST", R"(/api/v1/work/(\d+)/episode-log)", &Api::WorkPutEpisodeLog, true},
-      {"GET", R"(/api/v1/work/(\d+)/episode-log)", &Api::WorkGetEpisodeLog},
-      {"POST", R"(/api/v1/work/(\d+)/recordings)", &Api::WorkRecording, true},
-      {"POST", R"(/api/v1/work/(\d+)/finish)", &Api::WorkFinish},
-      {"GET", "/healthz", &Api::Health},
-      {"GET", "/metrics", &Api::Prometheus},
-      {"GET", "/api/.*", &Api::NoRoute},
-      {"GET", "/.*", &Api::Static},
-      // Whatever the routes above do not serve, for every method httplib dispatches.
-      {"POST", "/.*", &Api::NoRoute},
-      {"PUT", "/.*", &Api::NoRoute},
-      {"PATCH", "/.*", &Api::NoRoute},
-      {"DELETE", "/.*", &Api::NoRoute},
-      {"OPTIONS", "/.*", &Api::NoRoute},
   };
   return kRoutes;
 }
 
-std::string Api::RouteTemplate(const Route& route) {
-  if (route.handler == &Api::NoRoute) return "";
-  if (route.handler == &Api::Static) return "/{path}";
-  std::string out = route.pattern;
-  static const std::string kId = R"((\d+))";
-  for (size_t at; (at = out.find(kId)) != std::string::npos;) out.replace(at, kId.size(), "{id}");
-  // Any other capture (no nested groups in our patterns) is a name.
-  for (size_t at; (at = out.find('(')) != std::string::npos;) {
-    const size_t close = out.find(')', at);
-    if (close == std::string::npos) break;
-    out.replace(at, close - at + 1, "{name}");
-  }
-  return out;
+const std::vector<Route<Api>>& Api::DaemonRoutes() {
+  constexpr RouteKind kNoRoute = RouteKind::kNoRoute;
+  static const std::vector<Route<Api>> kRoutes = {
+      {"GET", "/healthz", &Api::Health},
+      {"GET", "/metrics", &Api::Prometheus},
+      {"GET", "/api/.*", &Api::NoRoute, false, kNoRoute},
+      {"GET", "/.*", &Api::Static, false, RouteKind::kStatic},
+      // Whatever the routes above do not serve, for every method httplib dispatches.
+      {"POST", "/.*", &Api::NoRoute, false, kNoRoute},
+      {"PUT", "/.*", &Api::NoRoute, false, kNoRoute},
+      {"PATCH", "/.*", &Api::NoRoute, false, kNoRoute},
+      {"DELETE", "/.*", &Api::NoRoute, false, kNoRoute},
+      {"OPTIONS", "/.*", &Api::NoRoute, false, kNoRoute},
+  };
+  return kRoutes;
+}
+
+const std::vector<RouteInfo>& Api::Routes() {
+  static const std::vector<RouteInfo> kRoutes = [] {
+    std::vector<RouteInfo> out;
+    for (const Route<Api>& route : RestRoutes()) out.push_back(route.info());
+    for (const Route<WorkApi>& route : WorkApi::Routes()) out.push_back(route.info());
+    for (const Route<Api>& route : DaemonRoutes()) out.push_back(route.info());
+    return out;
+  }();
+  return kRoutes;
 }
 
 std::vector<Api::RouteName> Api::DocumentedRoutes() {
   std::vector<RouteName> out;
-  for (const Route& route : Routes()) {
-    if (route.handler == &Api::NoRoute || route.handler == &Api::Static) continue;
+  for (const RouteInfo& route : Routes()) {
+    if (route.kind != RouteKind::kOperation) continue;
     out.push_back({route.method, RouteTemplate(route)});
   }
   return out;
 }
 
 std::string Api::AllowedMethods(const std::string& path) {
-  static const std::vector<Route>& routes = Routes();
+  static const std::vector<RouteInfo>& routes = Routes();
   static const std::vector<std::regex> patterns = [] {
     std::vector<std::regex> out;
-    for (const Route& route : routes) out.emplace_back(route.pattern);
+    for (const RouteInfo& route : routes) out.emplace_back(route.pattern);
     return out;
   }();
   // As httplib dispatches: per method, the first route whose pattern matches the whole path.
@@ -191,7 +110,7 @@ std::string Api::AllowedMethods(const std::string& path) {
   for (size_t i = 0; i < routes.size(); ++i) {
     if (decided.count(routes[i].method) || !std::regex_match(path, patterns[i])) continue;
     decided.insert(routes[i].method);
-    if (routes[i].handler != &Api::NoRoute) allowed.insert(routes[i].method);
+    if (routes[i].kind != RouteKind::kNoRoute) allowed.insert(routes[i].method);
   }
   std::string allow;
   for (const char* method : {"GET", "HEAD", "POST", "PUT", "PATCH", "DELETE"}) {
@@ -204,85 +123,19 @@ std::string Api::AllowedMethods(const std::string& path) {
 }
 
 void Api::Register(httplib::Server& server) {
-  const std::vector<Route>& routes = Routes();
-  for (size_t index = 0; index < routes.size(); ++index) {
-    const Route& route = routes[index];
-    size_t limit = route.upload ? options_.upload_limit : options_.body_limit;
-    auto handler = [this, h = route.handler, limit, index](const httplib::Request& req,
-                                                           httplib::Response& res) {
-      RequestMetrics::NoteRoute(index);
-      Wrap(h, limit, req, res);
-    };
-    const std::string method = route.method;
-    if (method == "GET") server.Get(route.pattern, handler);
-    if (method == "POST") server.Post(route.pattern, handler);
-    if (method == "PUT") server.Put(route.pattern, handler);
-    if (method == "PATCH") server.Patch(route.pattern, handler);
-    if (method == "DELETE") server.Delete(route.pattern, handler);
-    if (method == "OPTIONS") server.Options(route.pattern, handler);
-  }
-  // httplib's own limit is the larger one; CheckRequest and Wrap hold each route to its own.
-  server.set_payload_max_length(std::max(options_.body_limit, options_.upload_limit));
-  GuardOptions guard{options_.token, options_.server_names, options_.allowed_origins,
-                     options_.body_limit, options_.upload_limit};
-  // Before routing (and before the body is read): Host, framing, Origin, token, Content-Type.
-  server.set_pre_routing_handler([guard](const httplib::Request& req, httplib::Response& res) {
-    return PreRoute(guard, req, res) ? httplib::Server::HandlerResponse::Handled
-                                     : httplib::Server::HandlerResponse::Unhandled;
-  });
-  server.set_exception_handler(LastResort);
-  // httplib calls this for every response >= 400; the errors it produces itself (a bad request
-  // line, an unparsable Range) get the same body as ours.
-  server.set_error_handler([this](const httplib::Request&, httplib::Response& res) {
-    if (!res.body.empty()) return;
-    std::string code = res.status == 413 ? "body_too_large" : "http_error";
-    std::string message =
-        res.status == 413 ? "request body exceeds " + std::to_string(options_.body_limit) + " bytes"
-                          : "HTTP status " + std::to_string(res.status);
-    SetError(res, res.status, code, message);
-  });
+  // In the order of Routes(): for each method httplib takes the first route that matches.
+  const BodyLimits limits{options_.body_limit, options_.upload_limit};
+  size_t index = AddRoutes(server, *this, RestRoutes(), 0, limits);
+  index = work_.Register(server, index, limits);
+  AddRoutes(server, *this, DaemonRoutes(), index, limits);
+  GuardServer(server, GuardOptions{options_.token, options_.server_names, options_.allowed_origins,
+                                   options_.body_limit, options_.upload_limit});
   // After each response is written, with the status sent: the access line, then the request
   // counters of /metrics (which forget the thread's request).
   server.set_logger([this](const httplib::Request& req, const httplib::Response& res) {
     LogAccess(req, res);
     requests_->Record(req.method, res.status);
   });
-}
-
-void Api::Wrap(Handler handler, size_t body_limit, const httplib::Request& req,
-               httplib::Response& res) {
-  try {
-    if (req.body.size() > body_limit) {
-      throw ApiError(413, "body_too_large",
-                     "request body exceeds " + std::to_string(body_limit) + " bytes");
-    }
-    (this->*handler)(req, res);
-  } catch (const ApiError& e) {
-    SetError(res, e.status, e.code, e.what(), e.field);
-  } catch (const json::exception&) {
-    // A body field of the wrong type or range that a handler read without checking.
-    SetError(res, 400, "invalid_body", "a field of the body has the wrong type or is out of range");
-  } catch (const DbError& e) {
-    log::Error("storage error", {{"method", req.method},
-                                 {"path", BriefText(req.path)},
-                                 {"error", BriefText(e.what(), 200)}});
-    res.set_header("Retry-After", "1");
-    SetError(res, 503, "storage_error", "the database is busy or failing; try again");
-  } catch (const std::exception& e) {
-    log::Error("internal error", {{"method", req.method},
-                                  {"path", BriefText(req.path)},
-                                  {"error", BriefText(e.what(), 200)}});
-    SetError(res, 500, "internal", "internal error; the daemon's log has the details");
-  } catch (...) {
-    SetError(res, 500, "internal", "internal error; the daemon's log has the details");
-  }
-}
-
-Job Api::MustGetJob(const httplib::Request& req) {
-  int64_t id = PathId(req);
-  auto job = store_.Get(id);
-  if (!job) throw ApiError(404, "not_found", "job " + std::to_string(id) + " does not exist");
-  return *job;
 }
 
 json Api::JobJson(const Job& job, bool detailed) {
@@ -452,7 +305,7 @@ void Api::ListJobs(const httplib::Request& req, httplib::Response& res) {
 }
 
 void Api::GetJob(const httplib::Request& req, httplib::Response& res) {
-  SendJson(res, 200, JobJson(MustGetJob(req), true));
+  SendJson(res, 200, JobJson(MustGetJob(store_, req), true));
 }
 
 void Api::CancelJob(const httplib::Request& req, httplib::Response& res) {

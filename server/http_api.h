@@ -1,14 +1,19 @@
-// The HTTP API under /api/v1, /healthz, /metrics and the static dashboard from web/.
+// The public HTTP API: the REST API under /api/v1 (jobs, metrics, event streams, checkpoints,
+// reports, episodes, schemas, info, the OpenAPI document), /healthz, /metrics and the static
+// dashboard from web/. Api also registers the worker protocol under /api/v1/work (WorkApi,
+// http_work.h) beside its own routes, and owns what both share on the server: the guard every
+// request passes (http_guard.h), the request metrics and the access log.
 //
-// Every route is registered in one table (Api::Routes); every handler runs inside one wrapper
-// that maps exceptions to a status and the shared error body
+// Every route is in one table, the daemon's (Api::Routes: this API's routes, the worker
+// protocol's, then the catch-alls); every handler runs inside one wrapper (http_route.h) that
+// maps exceptions to a status and the shared error body (http_error.h)
 //   {"error": {"code": "...", "message": "...", "field": "..."}}.
 // A path that some route serves, asked with a method none does, is 405 with an Allow header
 // naming the methods that are (HEAD wherever GET is; OPTIONS only as a CORS preflight).
 // With a token configured, every /api request needs "Authorization: Bearer <token>".
 //
 // Thread safety: an Api serves concurrent requests (httplib's thread pool); its state is the
-// thread-safe Store, the WorkerPool and atomic counters.
+// thread-safe Store, the WorkerPool, atomic counters and the stream slots behind streams_mu_.
 #ifndef NEEDLERL_SERVER_HTTP_API_H_
 #define NEEDLERL_SERVER_HTTP_API_H_
 
@@ -18,12 +23,14 @@
 #include <map>
 #include <memory>
 #include <mutex>
-#include <stdexcept>
 #include <string>
 #include <vector>
 
 #include <nlohmann/json.hpp>
 
+#include "server/http_error.h"
+#include "server/http_route.h"
+#include "server/http_work.h"
 #include "server/request_metrics.h"
 #include "server/runner.h"
 #include "server/spec.h"
@@ -41,19 +48,6 @@ namespace needlerl::server {
 class Executor;
 
 inline constexpr const char* kServerVersion = "0.1.0";
-
-// Thrown by handlers; the wrapper turns it into the error body with this status.
-class ApiError : public std::runtime_error {
- public:
-  ApiError(int status, std::string code, const std::string& message, std::string field = "")
-      : std::runtime_error(message),
-        status(status),
-        code(std::move(code)),
-        field(std::move(field)) {}
-  int status;
-  std::string code;
-  std::string field;
-};
 
 struct ApiOptions {
   std::string token;                         // empty: no authentication
@@ -76,7 +70,8 @@ class Api {
  public:
   Api(Store& store, JobRunner& runner, Executor* workers, ApiOptions options);
 
-  // Registers every route, the authentication check and the error handler on `server`.
+  // Registers every route of the daemon (this API's and the worker protocol's), the guard, the
+  // error handler and the access log on `server`.
   void Register(httplib::Server& server);
   // Ends open event streams (for shutdown).
   void StopStreams() { stopping_ = true; }
@@ -86,29 +81,22 @@ class Api {
   struct RouteName {
     std::string method, path;
   };
-  // Every route of Routes() but the catch-alls (NoRoute, Static), by template: what the document
-  // must describe, no more and no less.
+  // Every route of the daemon's table (this API's and the worker protocol's) but the catch-alls
+  // (NoRoute, Static), by template: what the document must describe, no more and no less.
   static std::vector<RouteName> DocumentedRoutes();
 
  private:
-  using Handler = void (Api::*)(const httplib::Request&, httplib::Response&);
-  struct Route {
-    const char* method;
-    const char* pattern;
-    Handler handler;
-    bool upload = false;  // the body may be up to upload_limit instead of body_limit
-  };
-  // The whole API: for each method httplib takes the first route whose pattern matches.
-  static const std::vector<Route>& Routes();
-  // A route's template for /metrics and the OpenAPI document, from its pattern:
-  // "/api/v1/jobs/{id}" for "/api/v1/jobs/(\d+)", "{name}" for any other capture
-  // ("/api/v1/schemas/{name}"), "/{path}" for the static files; empty for the NoRoute catch-alls.
-  static std::string RouteTemplate(const Route& route);
+  // This API's routes, registered before and after the worker protocol's (Routes): the REST API
+  // under /api/v1, then the daemon's own (/healthz, /metrics, the dashboard's files) and the
+  // catch-alls. For each method httplib takes the first route whose pattern matches.
+  static const std::vector<Route<Api>>& RestRoutes();
+  static const std::vector<Route<Api>>& DaemonRoutes();
+  // The daemon's whole table, in the order Register registers it: RestRoutes(),
+  // WorkApi::Routes(), DaemonRoutes().
+  static const std::vector<RouteInfo>& Routes();
   // The methods with a route for `path` other than NoRoute, as an Allow value ("GET, HEAD,
   // POST"); empty when there is none.
   static std::string AllowedMethods(const std::string& path);
-  void Wrap(Handler handler, size_t body_limit, const httplib::Request& req,
-            httplib::Response& res);
   // The access line of a request whose response has been written (http_access.cc): method,
   // route template, path, status, bytes, ms and client, at info (health checks, scrapes and
   // batch steps' progress reports at debug, server errors at warn). An event stream's line is
@@ -139,19 +127,6 @@ class Api {
   // What no route serves: 405 with Allow when another method of the path has a route, else 404.
   void NoRoute(const httplib::Request& req, httplib::Response& res);
 
-  // The batch step's routes under /api/v1/work/{id}/ (http_work.cc).
-  void WorkStart(const httplib::Request& req, httplib::Response& res);
-  void WorkProgress(const httplib::Request& req, httplib::Response& res);
-  void WorkCheckpoint(const httplib::Request& req, httplib::Response& res);
-  void WorkPutEpisodeLog(const httplib::Request& req, httplib::Response& res);
-  void WorkGetEpisodeLog(const httplib::Request& req, httplib::Response& res);
-  void WorkRecording(const httplib::Request& req, httplib::Response& res);
-  void WorkFinish(const httplib::Request& req, httplib::Response& res);
-  // The fence a work request carries (X-Needlerl-Owner, X-Needlerl-Attempt), renewed; 409 when
-  // it no longer holds. `cancel_requested` is set from the job.
-  Claim WorkClaim(const httplib::Request& req, bool* cancel_requested = nullptr);
-
-  Job MustGetJob(const httplib::Request& req);
   nlohmann::json JobJson(const Job& job, bool detailed);
   // The checkpoint `job` starts from, for the dashboard's lineage links: a target's prior
   // checkpoint (the one chosen when it ran, else one its spec names), an eval's checkpoint, as
@@ -166,8 +141,8 @@ class Api {
   std::unique_ptr<RequestMetrics> requests_;  // by route as Routes() lists them
   std::vector<std::string> route_templates_;  // RouteTemplate of each of Routes()
   std::atomic<int64_t> jobs_submitted_{0};
-  StaticFiles static_files_;   // web/'s files, read and compressed once (thread-safe)
-  std::mutex episode_log_mu_;  // serializes writes of uploaded episode logs
+  StaticFiles static_files_;  // web/'s files, read and compressed once (thread-safe)
+  WorkApi work_;              // the worker protocol's routes
   std::mutex streams_mu_;
   int streams_open_ = 0;                          // GUARDED_BY(streams_mu_)
   std::map<std::string, int> streams_by_client_;  // GUARDED_BY(streams_mu_)
@@ -175,10 +150,6 @@ class Api {
   // nothing when a cap is reached.
   std::shared_ptr<void> AcquireStream(const std::string& client);
 };
-
-// Writes the error body with `status` into `res`.
-void SetError(httplib::Response& res, int status, const std::string& code,
-              const std::string& message, const std::string& field = "");
 
 }  // namespace needlerl::server
 

@@ -2,7 +2,7 @@
 
 #include <string>
 
-#include "server/http_api.h"
+#include "server/http_error.h"
 #include "server/http_semantics.h"
 #include "server/http_util.h"
 

@@ -47,7 +47,7 @@ std::vector<std::string> SplitNames(const std::string& text) {
 }  // namespace
 
 void Api::JobMetrics(const httplib::Request& req, httplib::Response& res) {
-  Job job = MustGetJob(req);
+  Job job = MustGetJob(store_, req);
   int64_t from = QueryInt(req, "from", 0, INT64_MAX).value_or(0);
   int64_t to = QueryInt(req, "to", 0, INT64_MAX).value_or(INT64_MAX);
   int max_points = static_cast<int>(QueryInt(req, "max_points", 2, 100000).value_or(1000));
@@ -70,7 +70,7 @@ void Api::JobMetrics(const httplib::Request& req, httplib::Response& res) {
 }
 
 void Api::JobCheckpoints(const httplib::Request& req, httplib::Response& res) {
-  Job job = MustGetJob(req);
+  Job job = MustGetJob(store_, req);
   const PageRequest page = ReadPage(req, kCheckpointsPage, kCheckpointsPageMax);
   // One more than the page, to know whether a next page exists.
   std::vector<CheckpointRow> rows =
@@ -141,7 +141,7 @@ void Api::DownloadCheckpoint(const httplib::Request& req, httplib::Response& res
 }
 
 void Api::JobReport(const httplib::Request& req, httplib::Response& res) {
-  Job job = MustGetJob(req);
+  Job job = MustGetJob(store_, req);
   if (job.kind != "ablation") {
     throw ApiError(409, "not_an_ablation",
                    "job " + std::to_string(job.id) + " is a " + job.kind +
@@ -159,7 +159,7 @@ void Api::JobReport(const httplib::Request& req, httplib::Response& res) {
 }
 
 void Api::JobEpisodes(const httplib::Request& req, httplib::Response& res) {
-  Job job = MustGetJob(req);
+  Job job = MustGetJob(store_, req);
   const PageRequest page = ReadPage(req, kEpisodesPage, kEpisodesPageMax);
   std::vector<Store::RecordingRow> rows =
       store_.Recordings(job.id, page.after.value_or(0), page.limit + 1);

@@ -100,7 +100,7 @@ std::shared_ptr<void> Api::AcquireStream(const std::string& client) {
 }
 
 void Api::JobEvents(const httplib::Request& req, httplib::Response& res) {
-  Job job = MustGetJob(req);
+  Job job = MustGetJob(store_, req);
   // Streams are capped in all and per client address; beyond, an immediate 503.
   std::shared_ptr<void> slot = AcquireStream(req.remote_addr);
   if (!slot) {

@@ -1,5 +1,5 @@
-// Small helpers shared by the API's route files: JSON responses, path ids, query integers,
-// entity tags.
+// Small helpers shared by the route files of the public API and the worker protocol: JSON
+// responses, entity tags, path ids, the job a path names, query integers.
 // Internal to server/; include only from .cc files that already use httplib.
 #ifndef NEEDLERL_SERVER_HTTP_UTIL_H_
 #define NEEDLERL_SERVER_HTTP_UTIL_H_
@@ -12,9 +12,10 @@
 
 #include <nlohmann/json.hpp>
 
-#include "server/http_api.h"
+#include "server/http_error.h"
 #include "server/http_semantics.h"
 #include "server/json_body.h"
+#include "server/store.h"
 
 namespace needlerl::server {
 
@@ -41,6 +42,19 @@ inline int64_t PathId(const httplib::Request& req) {
   } catch (const std::exception&) {
     throw ApiError(404, "not_found", "no such id: " + BriefText(req.matches[1].str()));
   }
+}
+
+// The answer to a path naming job `id`, which does not exist: 404.
+inline ApiError NoSuchJob(int64_t id) {
+  return ApiError(404, "not_found", "job " + std::to_string(id) + " does not exist");
+}
+
+// The job the route's first capture names; 404 when there is none.
+inline Job MustGetJob(Store& store, const httplib::Request& req) {
+  const int64_t id = PathId(req);
+  std::optional<Job> job = store.Get(id);
+  if (!job) throw NoSuchJob(id);
+  return *job;
 }
 
 // A query parameter that must be an integer in [lo, hi] when present.

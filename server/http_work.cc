@@ -1,20 +1,17 @@
-// The routes a batch step (`needlerl work`, the Slurm executor's job) uses, under
-// /api/v1/work/{id}/, behind the same token and limits as the rest of the API.
-//
-// A step starts by asking for its claim; every later request carries the claim's fence in the
-// headers X-Needlerl-Owner and X-Needlerl-Attempt and renews the lease. A request whose fence no
-// longer holds (the job was requeued, cancelled or claimed again) is answered 409 lease_lost,
-// and the step stops.
+// The worker protocol's routes (http_work.h).
+#include "server/http_work.h"
+
 #include <fcntl.h>
 #include <unistd.h>
 
 #include <filesystem>
 #include <fstream>
 #include <string>
+#include <utility>
+#include <vector>
 
 #include "server/executor.h"
 #include "server/files.h"
-#include "server/http_api.h"
 #include "server/http_util.h"
 #include "server/job_log.h"
 #include "server/json_body.h"
@@ -49,7 +46,27 @@ fs::path EpisodeLogPath(const fs::path& data_dir, int64_t job_id) {
 
 }  // namespace
 
-Claim Api::WorkClaim(const httplib::Request& req, bool* cancel_requested) {
+WorkApi::WorkApi(Store& store, Executor* workers, WorkApiOptions options)
+    : store_(store), workers_(workers), options_(std::move(options)) {}
+
+const std::vector<Route<WorkApi>>& WorkApi::Routes() {
+  static const std::vector<Route<WorkApi>> kRoutes = {
+      {"POST", R"(/api/v1/work/(\d+)/start)", &WorkApi::Start},
+      {"POST", R"(/api/v1/work/(\d+)/progress)", &WorkApi::Progress},
+      {"POST", R"(/api/v1/work/(\d+)/checkpoints)", &WorkApi::Checkpoint, true},
+      {"POST", R"(/api/v1/work/(\d+)/episode-log)", &WorkApi::PutEpisodeLog, true},
+      {"GET", R"(/api/v1/work/(\d+)/episode-log)", &WorkApi::GetEpisodeLog},
+      {"POST", R"(/api/v1/work/(\d+)/recordings)", &WorkApi::Recording, true},
+      {"POST", R"(/api/v1/work/(\d+)/finish)", &WorkApi::Finish},
+  };
+  return kRoutes;
+}
+
+size_t WorkApi::Register(httplib::Server& server, size_t index, const BodyLimits& limits) {
+  return AddRoutes(server, *this, Routes(), index, limits);
+}
+
+Claim WorkApi::HeldClaim(const httplib::Request& req, bool* cancel_requested) {
   Claim claim;
   claim.job_id = PathId(req);
   claim.owner = req.get_header_value("X-Needlerl-Owner");
@@ -69,7 +86,7 @@ Claim Api::WorkClaim(const httplib::Request& req, bool* cancel_requested) {
   }
   claim.attempt = std::stoi(attempt);
   bool cancel = false;
-  if (!store_.RenewLease(claim, options_.work_lease_s, &cancel)) {
+  if (!store_.RenewLease(claim, options_.lease_s, &cancel)) {
     throw ApiError(409, "lease_lost",
                    "job " + std::to_string(claim.job_id) + " attempt " + attempt +
                        " is no longer held by " + claim.owner +
@@ -79,8 +96,8 @@ Claim Api::WorkClaim(const httplib::Request& req, bool* cancel_requested) {
   return claim;
 }
 
-void Api::WorkStart(const httplib::Request& req, httplib::Response& res) {
-  Job job = MustGetJob(req);
+void WorkApi::Start(const httplib::Request& req, httplib::Response& res) {
+  Job job = MustGetJob(store_, req);
   json body = ObjectBody(req);
   const std::string id = std::to_string(job.id);
   if (job.state != "running" || !job.lease_owner ||
@@ -98,7 +115,7 @@ void Api::WorkStart(const httplib::Request& req, httplib::Response& res) {
   }
   Claim claim{job.id, *job.lease_owner, job.attempts, job.kind, job.spec};
   bool cancel = false;
-  if (!store_.RenewLease(claim, options_.work_lease_s, &cancel)) {
+  if (!store_.RenewLease(claim, options_.lease_s, &cancel)) {
     throw ApiError(409, "lease_lost", "job " + id + " changed hands while starting");
   }
   json out = {{"job_id", job.id},
@@ -106,7 +123,7 @@ void Api::WorkStart(const httplib::Request& req, httplib::Response& res) {
               {"attempt", claim.attempt},
               {"kind", job.kind},
               {"spec", LearningPart(job.spec)},
-              {"lease_s", options_.work_lease_s},
+              {"lease_s", options_.lease_s},
               {"cancel_requested", cancel},
               {"resume", nullptr},
               {"prior", nullptr},
@@ -132,9 +149,9 @@ void Api::WorkStart(const httplib::Request& req, httplib::Response& res) {
   SendJson(res, 200, out);
 }
 
-void Api::WorkProgress(const httplib::Request& req, httplib::Response& res) {
+void WorkApi::Progress(const httplib::Request& req, httplib::Response& res) {
   bool cancel = false;
-  Claim claim = WorkClaim(req, &cancel);
+  Claim claim = HeldClaim(req, &cancel);
   json body = ObjectBody(req);
   std::vector<MetricRow> metrics;
   const json& points = body.value("metrics", json::array());
@@ -160,8 +177,8 @@ void Api::WorkProgress(const httplib::Request& req, httplib::Response& res) {
   SendJson(res, 200, {{"cancel_requested", cancel}});
 }
 
-void Api::WorkCheckpoint(const httplib::Request& req, httplib::Response& res) {
-  Claim claim = WorkClaim(req);
+void WorkApi::Checkpoint(const httplib::Request& req, httplib::Response& res) {
+  Claim claim = HeldClaim(req);
   int64_t step = QueryInt(req, "step", 0, INT64_MAX).value_or(-1);
   std::string kind = req.get_param_value("kind");
   if (step < 0) throw ApiError(400, "invalid_parameter", "step: is required", "step");
@@ -200,8 +217,8 @@ void Api::WorkCheckpoint(const httplib::Request& req, httplib::Response& res) {
            {{"step", step}, {"kind", kind}, {"bytes", req.body.size()}, {"sha256", actual}});
 }
 
-void Api::WorkPutEpisodeLog(const httplib::Request& req, httplib::Response& res) {
-  Claim claim = WorkClaim(req);
+void WorkApi::PutEpisodeLog(const httplib::Request& req, httplib::Response& res) {
+  Claim claim = HeldClaim(req);
   auto offset = QueryInt(req, "offset", 0, INT64_MAX);
   if (!offset) throw ApiError(400, "invalid_parameter", "offset: is required", "offset");
   fs::path path = EpisodeLogPath(options_.data_dir, claim.job_id);
@@ -235,8 +252,8 @@ void Api::WorkPutEpisodeLog(const httplib::Request& req, httplib::Response& res)
   SendJson(res, 200, {{"bytes", *offset + static_cast<int64_t>(req.body.size())}});
 }
 
-void Api::WorkGetEpisodeLog(const httplib::Request& req, httplib::Response& res) {
-  Claim claim = WorkClaim(req);
+void WorkApi::GetEpisodeLog(const httplib::Request& req, httplib::Response& res) {
+  Claim claim = HeldClaim(req);
   fs::path path = EpisodeLogPath(options_.data_dir, claim.job_id);
   std::error_code ec;
   auto size = fs::file_size(path, ec);
@@ -254,8 +271,8 @@ void Api::WorkGetEpisodeLog(const httplib::Request& req, httplib::Response& res)
                            });
 }
 
-void Api::WorkRecording(const httplib::Request& req, httplib::Response& res) {
-  Claim claim = WorkClaim(req);
+void WorkApi::Recording(const httplib::Request& req, httplib::Response& res) {
+  Claim claim = HeldClaim(req);
   json episode = ObjectBody(req);
   if (!store_.AddRecording(claim, episode.dump())) {
     throw ApiError(409, "lease_lost", "job " + std::to_string(claim.job_id) + " changed hands");
@@ -263,16 +280,16 @@ void Api::WorkRecording(const httplib::Request& req, httplib::Response& res) {
   SendJson(res, 201, {{"ok", true}});
 }
 
-void Api::WorkFinish(const httplib::Request& req, httplib::Response& res) {
+void WorkApi::Finish(const httplib::Request& req, httplib::Response& res) {
   bool cancel = false;
-  Claim claim = WorkClaim(req, &cancel);
+  Claim claim = HeldClaim(req, &cancel);
   json body = ObjectBody(req);
   std::string outcome = body.value("outcome", "");
   bool done = false;
   std::string state;
   if (outcome == "succeeded") {
     // A target's result records the prior checkpoint it ran on. The prior has finished (the
-    // target depended on it), so choosing again gives the checkpoint WorkStart handed out.
+    // target depended on it), so choosing again gives the checkpoint Start handed out.
     json result = body.value("result", json());
     const std::optional<Job> job = store_.Get(claim.job_id);
     if (job && job->kind == "target" && result.is_object() && job->spec.contains("prior")) {

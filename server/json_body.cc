@@ -2,7 +2,7 @@
 
 #include <string>
 
-#include "server/http_api.h"
+#include "server/http_error.h"
 
 namespace needlerl::server {
 
