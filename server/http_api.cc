@@ -24,6 +24,30 @@ namespace needlerl::server {
 
 using nlohmann::json;
 
+namespace {
+
+// A store action on job `id` that was refused: 404 when the job does not exist, 409 conflict
+// ("job <id><why>") when it cannot take the action; nothing when the action was done.
+void CheckAction(ActionResult result, int64_t id, const std::string& why) {
+  if (result == ActionResult::kNotFound) throw NoSuchJob(id);
+  if (result == ActionResult::kConflict) {
+    throw ApiError(409, "conflict", "job " + std::to_string(id) + why);
+  }
+}
+
+// The Idempotency-Key of a submission, if it has one (1 to 200 characters; 400 otherwise).
+std::optional<std::string> IdempotencyKey(const httplib::Request& req) {
+  if (!req.has_header("Idempotency-Key")) return std::nullopt;
+  std::string key = req.get_header_value("Idempotency-Key");
+  if (key.empty() || key.size() > 200) {
+    throw ApiError(400, "invalid_header", "Idempotency-Key: must be 1 to 200 characters",
+                   "Idempotency-Key");
+  }
+  return key;
+}
+
+}  // namespace
+
 Api::Api(Store& store, JobRunner& runner, Executor* workers, ApiOptions options)
     : store_(store),
       runner_(runner),
@@ -194,7 +218,7 @@ json Api::SourceCheckpoint(const Job& job) {
   return {{"id", row->id}, {"job_id", row->job_id}, {"step", row->step}, {"kind", row->kind}};
 }
 
-void Api::SubmitJob(const httplib::Request& req, httplib::Response& res) {
+ValidatedSpec Api::ValidateSubmission(const httplib::Request& req) {
   json spec = ParseJsonBody(req.body);
   SpecContext context;
   context.job_kind = [this](int64_t id) -> std::optional<std::string> {
@@ -216,13 +240,17 @@ void Api::SubmitJob(const httplib::Request& req, httplib::Response& res) {
   };
   count_steps(v.root);
   for (NewJob& child : v.children) count_steps(child);
+  return std::move(v);
+}
+
+void Api::CheckQueueRoom(const ValidatedSpec& spec, httplib::Response& res) {
   // A cap on what waits to run (a resubmission with a known Idempotency-Key adds nothing, but is
   // refused the same when the queue is full: the check needs no lookup).
   int64_t pending = 0;
   for (const auto& [state, n] : store_.CountByState()) {
     if (state == "waiting" || state == "queued") pending += n;
   }
-  const int64_t adding = 1 + static_cast<int64_t>(v.children.size());
+  const int64_t adding = 1 + static_cast<int64_t>(spec.children.size());
   if (pending + adding > options_.max_queued) {
     res.set_header("Retry-After", "60");
     throw ApiError(429, "queue_full",
@@ -230,14 +258,12 @@ void Api::SubmitJob(const httplib::Request& req, httplib::Response& res) {
                        "this submission adds " + std::to_string(adding) + " and the limit is " +
                        std::to_string(options_.max_queued) + " (--max-queued)");
   }
-  if (req.has_header("Idempotency-Key")) {
-    std::string key = req.get_header_value("Idempotency-Key");
-    if (key.empty() || key.size() > 200) {
-      throw ApiError(400, "invalid_header", "Idempotency-Key: must be 1 to 200 characters",
-                     "Idempotency-Key");
-    }
-    v.root.idempotency_key = key;
-  }
+}
+
+void Api::SubmitJob(const httplib::Request& req, httplib::Response& res) {
+  ValidatedSpec v = ValidateSubmission(req);
+  CheckQueueRoom(v, res);
+  if (std::optional<std::string> key = IdempotencyKey(req)) v.root.idempotency_key = *key;
   Store::Submitted submitted;
   try {
     submitted = store_.Submit(v.root, v.children);
@@ -310,12 +336,7 @@ void Api::GetJob(const httplib::Request& req, httplib::Response& res) {
 
 void Api::CancelJob(const httplib::Request& req, httplib::Response& res) {
   int64_t id = PathId(req);
-  ActionResult r = store_.Cancel(id);
-  if (r == ActionResult::kNotFound)
-    throw ApiError(404, "not_found", "job " + std::to_string(id) + " does not exist");
-  if (r == ActionResult::kConflict) {
-    throw ApiError(409, "conflict", "job " + std::to_string(id) + " has already finished");
-  }
+  CheckAction(store_.Cancel(id), id, " has already finished");
   if (workers_) workers_->Wake();  // a remote executor cancels the job's batch job
   const Job job = *store_.Get(id);
   // A job that was not running is cancelled at once; a running one when its worker stops.
@@ -326,13 +347,7 @@ void Api::CancelJob(const httplib::Request& req, httplib::Response& res) {
 
 void Api::RetryJob(const httplib::Request& req, httplib::Response& res) {
   int64_t id = PathId(req);
-  ActionResult r = store_.Retry(id);
-  if (r == ActionResult::kNotFound)
-    throw ApiError(404, "not_found", "job " + std::to_string(id) + " does not exist");
-  if (r == ActionResult::kConflict) {
-    throw ApiError(409, "conflict",
-                   "job " + std::to_string(id) + " is not failed or cancelled; only those retry");
-  }
+  CheckAction(store_.Retry(id), id, " is not failed or cancelled; only those retry");
   log::Info("job retried", {{"id", id}});
   if (workers_) workers_->Wake();
   SendJson(res, 200, JobJson(*store_.Get(id), true));
@@ -341,14 +356,8 @@ void Api::RetryJob(const httplib::Request& req, httplib::Response& res) {
 void Api::DeleteJob(const httplib::Request& req, httplib::Response& res) {
   int64_t id = PathId(req);
   std::vector<std::string> files;
-  ActionResult r = store_.Delete(id, &files);
-  if (r == ActionResult::kNotFound)
-    throw ApiError(404, "not_found", "job " + std::to_string(id) + " does not exist");
-  if (r == ActionResult::kConflict) {
-    throw ApiError(409, "conflict",
-                   "job " + std::to_string(id) +
-                       " (or a child) has not finished, or an unfinished job depends on it");
-  }
+  CheckAction(store_.Delete(id, &files), id,
+              " (or a child) has not finished, or an unfinished job depends on it");
   // The rows are gone; the files follow (a crash here leaves only unreferenced files).
   std::error_code ec;
   for (const std::string& f : files) std::filesystem::remove(options_.data_dir / f, ec);

@@ -127,6 +127,10 @@ class Api {
   // What no route serves: 405 with Allow when another method of the path has a route, else 404.
   void NoRoute(const httplib::Request& req, httplib::Response& res);
 
+  // The steps of SubmitJob: the body as a validated spec, each learning job's steps counted (400
+  // invalid_spec otherwise); room for it in the queue (429 queue_full otherwise).
+  ValidatedSpec ValidateSubmission(const httplib::Request& req);
+  void CheckQueueRoom(const ValidatedSpec& spec, httplib::Response& res);
   nlohmann::json JobJson(const Job& job, bool detailed);
   // The checkpoint `job` starts from, for the dashboard's lineage links: a target's prior
   // checkpoint (the one chosen when it ran, else one its spec names), an eval's checkpoint, as
