@@ -3,6 +3,7 @@
 #include <httplib.h>
 
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <filesystem>
 #include <memory>
@@ -81,6 +82,94 @@ bool IsFinished(const std::string& state) {
   return state == "succeeded" || state == "failed" || state == "cancelled";
 }
 
+// Where a stream asked for by `req` starts: at its Last-Event-ID (the header, else the
+// last_event_id parameter); a new stream gets all of the (few) log events, and metric points
+// from now on (history comes from /metrics, downsampled).
+StreamCursor StartCursor(const httplib::Request& req, const Job& job) {
+  StreamCursor cursor;
+  cursor.job_id = job.id;
+  std::string resume = req.get_header_value("Last-Event-ID");
+  if (resume.empty() && req.has_param("last_event_id"))
+    resume = req.get_param_value("last_event_id");
+  if (!ParseCursor(resume, &cursor)) {
+    cursor.event_id = 0;
+    cursor.metric_step = job.steps_done;
+  }
+  return cursor;
+}
+
+// The steps of one pass of a stream (StreamPass). Each sends what is new since the cursor and
+// sets `wrote` when it sent something; false when the client is gone.
+bool SendLogEvents(Store& store, StreamCursor& cursor, httplib::DataSink& sink, bool& wrote) {
+  for (const EventRow& e : store.Events(cursor.job_id, cursor.event_id, 200)) {
+    cursor.event_id = e.id;
+    if (!Send(sink, cursor, "log", {{"time", e.time}, {"level", e.level}, {"message", e.message}}))
+      return false;
+    wrote = true;
+  }
+  return true;
+}
+
+bool SendMetricPoints(Store& store, StreamCursor& cursor, httplib::DataSink& sink, bool& wrote) {
+  auto points = store.MetricsAfter(cursor.job_id, cursor.metric_step, 5000);
+  if (points.empty()) return true;
+  json list = json::array();
+  for (const MetricRow& p : points) {
+    list.push_back({{"name", p.name}, {"step", p.step}, {"value", p.value}});
+  }
+  // Only whole steps advance the cursor, so a step split across batches is not skipped.
+  int64_t last = points.back().step;
+  if (points.size() == 5000 && points.front().step != last) {
+    while (!list.empty() && list.back()["step"] == last) list.erase(list.end() - 1);
+    last = list.back()["step"];
+  }
+  cursor.metric_step = last;
+  if (!Send(sink, cursor, "metrics", {{"points", list}})) return false;
+  wrote = true;
+  return true;
+}
+
+bool SendChangedState(Store& store, const Job& job, StreamCursor& cursor, httplib::DataSink& sink,
+                      bool& wrote) {
+  json state = StateEvent(store, job);
+  if (SafeDump(state) == cursor.last_state) return true;
+  cursor.last_state = SafeDump(state);
+  if (!Send(sink, cursor, "state", state)) return false;
+  wrote = true;
+  return true;
+}
+
+// One call of a stream's content provider: sends what is new (log events, metric points, a
+// changed state); ends the stream when the job is gone, the daemon stops, or the job has
+// finished and nothing was left to send; else, when nothing was new, waits `poll` (with a
+// comment now and then, which keeps proxies from closing the stream and notices a gone client).
+// False when the client is gone.
+bool StreamPass(Store& store, StreamCursor& cursor, httplib::DataSink& sink,
+                const std::atomic<bool>& stopping, std::chrono::milliseconds poll) {
+  auto current = store.Get(cursor.job_id);
+  if (!current || stopping) {
+    sink.done();
+    return true;
+  }
+  bool wrote = false;
+  if (!SendLogEvents(store, cursor, sink, wrote) || !SendMetricPoints(store, cursor, sink, wrote) ||
+      !SendChangedState(store, *current, cursor, sink, wrote)) {
+    return false;
+  }
+  if (IsFinished(current->state) && !wrote) {
+    sink.done();
+    return true;
+  }
+  if (!wrote) {
+    if (std::chrono::steady_clock::now() - cursor.last_write > std::chrono::seconds(15)) {
+      cursor.last_write = std::chrono::steady_clock::now();
+      if (!sink.write(":\n\n", 3)) return false;
+    }
+    std::this_thread::sleep_for(poll);
+  }
+  return sink.is_writable();
+}
+
 }  // namespace
 
 std::shared_ptr<void> Api::AcquireStream(const std::string& client) {
@@ -114,72 +203,13 @@ void Api::JobEvents(const httplib::Request& req, httplib::Response& res) {
   // The stream holds this thread until it ends, outside the request threads' count.
   GuardedServer::BeginStream();
   requests_->NoteStream();
-  auto cursor = std::make_shared<StreamCursor>();
-  cursor->job_id = job.id;
-  std::string resume = req.get_header_value("Last-Event-ID");
-  if (resume.empty() && req.has_param("last_event_id"))
-    resume = req.get_param_value("last_event_id");
-  if (!ParseCursor(resume, cursor.get())) {
-    // A new stream: all of the (few) log events, and metric points from now on (history comes
-    // from /metrics, downsampled).
-    cursor->event_id = 0;
-    cursor->metric_step = job.steps_done;
-  }
+  auto cursor = std::make_shared<StreamCursor>(StartCursor(req, job));
   res.set_header("Cache-Control", "no-cache");
   res.set_header("X-Accel-Buffering", "no");
   res.set_chunked_content_provider(
       "text/event-stream", [this, cursor, slot](size_t, httplib::DataSink& sink) {
         try {
-          auto current = store_.Get(cursor->job_id);
-          if (!current || stopping_) {
-            sink.done();
-            return true;
-          }
-          bool wrote = false;
-          for (const EventRow& e : store_.Events(cursor->job_id, cursor->event_id, 200)) {
-            cursor->event_id = e.id;
-            if (!Send(sink, *cursor, "log",
-                      {{"time", e.time}, {"level", e.level}, {"message", e.message}})) {
-              return false;
-            }
-            wrote = true;
-          }
-          auto points = store_.MetricsAfter(cursor->job_id, cursor->metric_step, 5000);
-          if (!points.empty()) {
-            json list = json::array();
-            for (const MetricRow& p : points) {
-              list.push_back({{"name", p.name}, {"step", p.step}, {"value", p.value}});
-            }
-            // Only whole steps advance the cursor, so a step split across batches is not skipped.
-            int64_t last = points.back().step;
-            if (points.size() == 5000 && points.front().step != last) {
-              while (!list.empty() && list.back()["step"] == last) list.erase(list.end() - 1);
-              last = list.back()["step"];
-            }
-            cursor->metric_step = last;
-            if (!Send(sink, *cursor, "metrics", {{"points", list}})) return false;
-            wrote = true;
-          }
-          json state = StateEvent(store_, *current);
-          if (SafeDump(state) != cursor->last_state) {
-            cursor->last_state = SafeDump(state);
-            if (!Send(sink, *cursor, "state", state)) return false;
-            wrote = true;
-          }
-          if (IsFinished(current->state) && !wrote) {
-            sink.done();
-            return true;
-          }
-          if (!wrote) {
-            // A comment now and then keeps proxies from closing the stream and notices a gone
-            // client.
-            if (std::chrono::steady_clock::now() - cursor->last_write > std::chrono::seconds(15)) {
-              cursor->last_write = std::chrono::steady_clock::now();
-              if (!sink.write(":\n\n", 3)) return false;
-            }
-            std::this_thread::sleep_for(options_.sse_poll);
-          }
-          return sink.is_writable();
+          return StreamPass(store_, *cursor, sink, stopping_, options_.sse_poll);
         } catch (const std::exception&) {
           return false;
         }
