@@ -7,6 +7,8 @@
 #define NEEDLERL_SERVER_JOB_VOCAB_H_
 
 #include <array>
+#include <cstddef>
+#include <string>
 #include <string_view>
 
 namespace needlerl::server {
@@ -33,6 +35,25 @@ constexpr bool IsFinal(std::string_view state) {
   return state == kSucceeded || state == kFailed || state == kCancelled;
 }
 }  // namespace job_state
+
+// Whether `name` is in `table` (one of the tables above).
+template <size_t N>
+constexpr bool OneOf(const std::array<std::string_view, N>& table, std::string_view name) {
+  for (std::string_view entry : table) {
+    if (entry == name) return true;
+  }
+  return false;
+}
+// "a, b, c": a table's names for a message.
+template <size_t N>
+std::string Listed(const std::array<std::string_view, N>& table) {
+  std::string out;
+  for (std::string_view entry : table) {
+    if (!out.empty()) out += ", ";
+    out += entry;
+  }
+  return out;
+}
 
 }  // namespace needlerl::server
 

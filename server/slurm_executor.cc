@@ -1,4 +1,5 @@
 #include "server/slurm_executor.h"
+#include "server/job_vocab.h"
 
 #include <pwd.h>
 #include <unistd.h>
@@ -277,10 +278,10 @@ void SlurmExecutor::ScancelUnowned(const std::map<SlurmKey, const SlurmJob*>& ou
   for (const auto& [key, sj] : ours) {
     if (!SlurmStateAlive(sj->state) || claimed.count(key)) continue;
     auto job = store_.Get(key.first);
-    if (!job || job->state == "cancelled") {
+    if (!job || job->state == job_state::kCancelled) {
       Scancel(sj->slurm_id);
-    } else if (job->state == "queued" || job->state == "waiting" ||
-               (job->state == "running" && job->attempts != key.second)) {
+    } else if (job->state == job_state::kQueued || job->state == job_state::kWaiting ||
+               (job->state == job_state::kRunning && job->attempts != key.second)) {
       auto since = stale_since_.find(sj->slurm_id);
       stale[sj->slurm_id] = since == stale_since_.end() ? steady_now : since->second;
       if (steady_now - stale[sj->slurm_id] >= options_.stale_grace) Scancel(sj->slurm_id);
@@ -345,7 +346,7 @@ void SlurmExecutor::Reconcile(const std::vector<SlurmJob>& listed) {
   for (const Job& job : store_.List(filter)) {
     if (job.lease_owner != owner_) continue;
     const Claim claim{job.id, owner_, job.attempts, job.kind, job.spec};
-    if (job.kind == "ablation") {
+    if (job.kind == job_kind::kAblation) {
       // Summaries run to their end within a pass: one still running was cut off by a restart.
       AbandonJob(store_, claim, "the daemon stopped while summarising the study");
       continue;

@@ -3,6 +3,7 @@
 #include <map>
 
 #include "server/job_log.h"
+#include "server/job_vocab.h"
 #include "server/log.h"
 #include "server/slurm_executor.h"
 #include "server/workers.h"
@@ -30,7 +31,7 @@ void SlurmExecutor::SubmitRunnable() {
     auto claim = store_.ClaimNext(owner_, options_.pending_lease_s);
     if (!claim) break;
     LogClaimed(*claim, owner_);
-    if (claim->kind == "ablation") {
+    if (claim->kind == job_kind::kAblation) {
       ExecuteClaim(store_, runner_, local, *claim, loop_.stopping());
       continue;
     }
