@@ -37,12 +37,6 @@
 #include "server/static_files.h"
 #include "server/store.h"
 
-namespace httplib {
-class Server;
-struct Request;
-struct Response;
-}  // namespace httplib
-
 namespace needlerl::server {
 
 class Executor;

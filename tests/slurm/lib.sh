@@ -1,9 +1,15 @@
 # shellcheck shell=bash
-# Helpers shared by the Slurm tests (slurm_e2e.sh, slurm_faults.sh), on top of tests/lib.sh, which
-# the caller sources first. Sourced, not run: `source "$(dirname "${BASH_SOURCE[0]}")/lib.sh"`.
+# Helpers shared by the Slurm tests (slurm_e2e.sh, slurm_faults.sh), on top of those of
+# tests/lib.sh, which this sources. Sourced, not run:
+#   source "$(dirname "${BASH_SOURCE[0]}")/lib.sh"
 #
-# The caller sets `here` (this directory) and `repo` (the source tree); new_workspace (tests/lib.sh)
-# sets `work`, `token`, `pid` and `port`. start_slurm sets `cluster_up`.
+# Sets `here` (this directory), `repo` (the source tree) and, in start_slurm, `cluster_up`; the
+# caller sets what tests/lib.sh asks for, and new_workspace sets `work`, `token`, `pid`, `port`.
+
+# shellcheck source=tests/lib.sh
+source "$(dirname "${BASH_SOURCE[0]}")/../lib.sh"
+here=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
+repo=$(cd "$here/../.." && pwd)
 cluster_up=""
 
 # skip MESSAGE: the test cannot run here (exit 77, ctest's SKIP_RETURN_CODE).

@@ -11,13 +11,9 @@
 # cannot be installed or started. Usage: slurm_e2e.sh PATH/TO/needlerl
 set -euo pipefail
 
-# shellcheck source=tests/lib.sh
-source "$(dirname "${BASH_SOURCE[0]}")/../lib.sh"
 # shellcheck source=tests/slurm/lib.sh
 source "$(dirname "${BASH_SOURCE[0]}")/lib.sh"
 bin=$(realpath "$1")
-here=$(cd "$(dirname "$0")" && pwd)
-repo=$(cd "$here/../.." && pwd)
 new_workspace slurm
 fail_logs=("$work/daemon.log" "$work/slurm/log/slurmctld.log" "$work/data/slurm/*.out")
 

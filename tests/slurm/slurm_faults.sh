@@ -17,13 +17,9 @@
 # or started. Usage: slurm_faults.sh PATH/TO/needlerl
 set -euo pipefail
 
-# shellcheck source=tests/lib.sh
-source "$(dirname "${BASH_SOURCE[0]}")/../lib.sh"
 # shellcheck source=tests/slurm/lib.sh
 source "$(dirname "${BASH_SOURCE[0]}")/lib.sh"
 bin=$(realpath "$1")
-here=$(cd "$(dirname "$0")" && pwd)
-repo=$(cd "$here/../.." && pwd)
 new_workspace slurm-faults
 fail_logs=("$work/daemon*.log" "$work/slurm/log/slurmctld.log" "$work/slurm/log/slurmd.log" "$work/data/slurm/*.out")
 
