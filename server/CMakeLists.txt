@@ -80,6 +80,7 @@ std::string_view OpenApiDocument() {
 ")
 
 add_library(needlerl_server
+  attempt.cc
   bench_server.cc
   commands.cc
   db.cc
@@ -103,6 +104,7 @@ add_library(needlerl_server
   http_work.cc
   job_log.cc
   job_progress.cc
+  job_service.cc
   json_body.cc
   json_schema.cc
   learner_runner.cc

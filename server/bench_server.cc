@@ -15,6 +15,7 @@
 #include <vector>
 
 #include "server/commands.h"
+#include "server/data_paths.h"
 #include "server/http_api.h"
 #include "server/log.h"
 #include "server/runner.h"
@@ -206,7 +207,7 @@ int RunBench(std::ostream& out) {
   auto learner = MakeLearnerRunner();
   json report;
   {
-    Store store((dir / "needlerl.db").string());
+    Store store(data_paths::Database(dir).string());
     auto t0 = Clock::now();
     int64_t series_job = SeedSeries(store, 1'000'000);
     report["seed_1m_points_s"] = Ms(Clock::now() - t0) / 1000;

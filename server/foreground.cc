@@ -14,7 +14,9 @@
 
 #include "learner/metric_names.h"
 #include "server/commands.h"
+#include "server/data_paths.h"
 #include "server/files.h"
+#include "server/job_service.h"
 #include "server/job_vocab.h"
 #include "server/log.h"
 #include "server/runner.h"
@@ -130,7 +132,7 @@ int RunForeground(const RunOptions& options) {
   fs::path out = options.out_dir;
   std::error_code ec;
   fs::create_directories(out, ec);
-  Store store((out / "needlerl.db").string());
+  Store store(data_paths::Database(out).string());
   auto learner = MakeLearnerRunner();
   SpecContext context;
   context.job_kind = [&](int64_t id) -> std::optional<std::string> {
@@ -158,7 +160,7 @@ int RunForeground(const RunOptions& options) {
   log::Init({log::Level::kWarn, log::Format::kText, nullptr});
   // Jobs run one after another (an ablation's prior, then its runs) until none is left.
   while (!g_interrupted) {
-    auto claim = store.ClaimNext(wopts.owner_prefix + "0", wopts.lease_s);
+    auto claim = ClaimRunnable(store, wopts.owner_prefix + "0", wopts.lease_s);
     if (!claim) break;
     std::cerr << "running job " << claim->job_id << " (" << claim->kind
               << (claim->spec.value("name", "").empty() ? "" : ", " + claim->spec.value("name", ""))

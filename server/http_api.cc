@@ -1,4 +1,5 @@
 #include "server/http_api.h"
+#include "server/data_paths.h"
 
 #include <httplib.h>
 
@@ -359,7 +360,7 @@ void Api::DeleteJob(const httplib::Request& req, httplib::Response& res) {
   // The rows are gone; the files follow (a crash here leaves only unreferenced files).
   std::error_code ec;
   for (const std::string& f : files) std::filesystem::remove(options_.data_dir / f, ec);
-  std::filesystem::remove_all(options_.data_dir / "checkpoints" / std::to_string(id), ec);
+  std::filesystem::remove_all(data_paths::JobCheckpointsDir(options_.data_dir, id), ec);
   res.status = 204;
 }
 

@@ -10,14 +10,14 @@
 #include <utility>
 #include <vector>
 
+#include "server/attempt.h"
+#include "server/data_paths.h"
 #include "server/executor.h"
 #include "server/files.h"
 #include "server/http_util.h"
-#include "server/job_log.h"
 #include "server/job_vocab.h"
 #include "server/json_body.h"
 #include "server/log.h"
-#include "server/spec.h"
 
 namespace needlerl::server {
 
@@ -29,20 +29,11 @@ namespace {
 constexpr const char* kBatchOwnerPrefix = "slurm:";
 constexpr size_t kMaxMetricsPerRequest = 100000;
 
-json CheckpointRef(const CheckpointRow& row) {
-  return {{"id", row.id},     {"job_id", row.job_id}, {"step", row.step},
-          {"kind", row.kind}, {"bytes", row.bytes},   {"sha256", row.sha256}};
-}
-
 // A JSON body that must be an object.
 json ObjectBody(const httplib::Request& req) {
   json body = req.body.empty() ? json::object() : ParseJsonBody(req.body);
   if (!body.is_object()) throw ApiError(400, "invalid_body", "the body must be a JSON object");
   return body;
-}
-
-fs::path EpisodeLogPath(const fs::path& data_dir, int64_t job_id) {
-  return data_dir / "episodes" / (std::to_string(job_id) + ".log");
 }
 
 }  // namespace
@@ -94,7 +85,17 @@ Claim WorkApi::HeldClaim(const httplib::Request& req, bool* cancel_requested) {
                        " (requeued, cancelled or claimed again)");
   }
   if (cancel_requested) *cancel_requested = cancel;
+  if (std::optional<Job> job = store_.Get(claim.job_id)) {
+    claim.kind = job->kind;
+    claim.spec = job->spec;
+  }
   return claim;
+}
+
+StoreChannel WorkApi::Channel(const Claim& claim) const {
+  return StoreChannel(store_, claim,
+                      {options_.data_dir, options_.lease_s, options_.keep_checkpoints,
+                       StoreChannel::OnStop::kInterrupt});
 }
 
 void WorkApi::Start(const httplib::Request& req, httplib::Response& res) {
@@ -119,33 +120,23 @@ void WorkApi::Start(const httplib::Request& req, httplib::Response& res) {
   if (!store_.RenewLease(claim, options_.lease_s, &cancel)) {
     throw ApiError(409, "lease_lost", "job " + id + " changed hands while starting");
   }
-  json out = {{"job_id", job.id},
+  auto inputs = ResolveInputs(store_, claim);
+  if (auto* fault = std::get_if<AttemptFault>(&inputs)) {
+    // The job fails as a local worker's would: its inputs are gone, no attempt can run.
+    Channel(claim).Finish(FailedOutcome(*fault));
+    if (workers_) workers_->Wake();
+    throw ApiError(409, "inputs_missing", "job " + id + ": " + fault->message);
+  }
+  json out = InputsJson(std::get<AttemptInputs>(inputs));
+  out.update({{"job_id", job.id},
               {"owner", claim.owner},
               {"attempt", claim.attempt},
               {"kind", job.kind},
-              {"spec", LearningPart(job.spec)},
               {"lease_s", options_.lease_s},
-              {"cancel_requested", cancel},
-              {"resume", nullptr},
-              {"prior", nullptr},
-              {"eval", nullptr}};
+              {"cancel_requested", cancel}});
   std::error_code ec;
-  auto log_bytes = fs::file_size(EpisodeLogPath(options_.data_dir, job.id), ec);
+  auto log_bytes = fs::file_size(data_paths::EpisodeLog(options_.data_dir, job.id), ec);
   out["episode_log_bytes"] = ec ? 0 : log_bytes;
-  if (auto latest = store_.LatestCheckpoint(job.id, false)) out["resume"] = CheckpointRef(*latest);
-  if (job.kind == job_kind::kTarget) {
-    const std::optional<CheckpointChoice> chosen = store_.ReferencedCheckpoint(job.spec["prior"]);
-    if (!chosen) throw ApiError(409, "prior_missing", "prior of job " + id + " has no checkpoint");
-    store_.AddEvent(job.id, "info", "prior: " + CheckpointChoiceLabel(*chosen));
-    out["prior"] = CheckpointRef(chosen->row);
-  }
-  if (job.kind == job_kind::kEval) {
-    auto row = store_.GetCheckpoint(job.spec["checkpoint"].get<int64_t>());
-    if (!row) throw ApiError(409, "checkpoint_missing", "checkpoint of job " + id + " is gone");
-    out["eval"] = CheckpointRef(*row);
-    out["eval_episodes"] = job.spec.value("episodes", 100);
-    out["record_episodes"] = job.spec.value("record_episodes", 3);
-  }
   log::Info("batch step started", {{"id", job.id}, {"attempt", claim.attempt}});
   SendJson(res, 200, out);
 }
@@ -172,10 +163,11 @@ void WorkApi::Progress(const httplib::Request& req, httplib::Response& res) {
   }
   int64_t done = body.value("steps_done", int64_t{0}),
           total = body.value("steps_total", int64_t{0});
-  if (!store_.WriteProgress(claim, done, total, metrics)) {
+  const AttemptChannel::Answer answer = Channel(claim).Report(done, total, metrics);
+  if (!answer.held) {
     throw ApiError(409, "lease_lost", "job " + std::to_string(claim.job_id) + " changed hands");
   }
-  SendJson(res, 200, {{"cancel_requested", cancel}});
+  SendJson(res, 200, {{"cancel_requested", cancel || answer.cancel}});
 }
 
 void WorkApi::Checkpoint(const httplib::Request& req, httplib::Response& res) {
@@ -197,22 +189,14 @@ void WorkApi::Checkpoint(const httplib::Request& req, httplib::Response& res) {
                        BriefText(claimed, 80) + "\"",
                    "X-Checkpoint-Sha256");
   }
-  std::string rel = "checkpoints/" + std::to_string(claim.job_id) + "/a" +
-                    std::to_string(claim.attempt) + "-" + std::to_string(step) + "-" + kind +
-                    ".ckpt";
-  std::string error = WriteFileAtomic(options_.data_dir / rel, req.body);
-  if (!error.empty())
-    throw ApiError(500, "io_error", "checkpoint at step " + std::to_string(step) + ": " + error);
-  if (!store_.AddCheckpoint(claim, step, kind, rel, static_cast<int64_t>(req.body.size()),
-                            actual)) {
-    std::error_code ec;
-    fs::remove(options_.data_dir / rel, ec);
-    throw ApiError(409, "lease_lost", "job " + std::to_string(claim.job_id) + " changed hands");
+  bool held = false;
+  try {
+    held = Channel(claim).Checkpoint(step, kind, req.body);
+  } catch (const AttemptFault& fault) {
+    throw ApiError(500, "io_error", fault.message);
   }
-  LogCheckpoint(claim, step, kind);
-  std::error_code ec;
-  for (const std::string& old : store_.PruneCheckpoints(claim.job_id, options_.keep_checkpoints)) {
-    fs::remove(options_.data_dir / old, ec);
+  if (!held) {
+    throw ApiError(409, "lease_lost", "job " + std::to_string(claim.job_id) + " changed hands");
   }
   SendJson(res, 201,
            {{"step", step}, {"kind", kind}, {"bytes", req.body.size()}, {"sha256", actual}});
@@ -222,7 +206,7 @@ void WorkApi::PutEpisodeLog(const httplib::Request& req, httplib::Response& res)
   Claim claim = HeldClaim(req);
   auto offset = QueryInt(req, "offset", 0, INT64_MAX);
   if (!offset) throw ApiError(400, "invalid_parameter", "offset: is required", "offset");
-  fs::path path = EpisodeLogPath(options_.data_dir, claim.job_id);
+  fs::path path = data_paths::EpisodeLog(options_.data_dir, claim.job_id);
   std::lock_guard<std::mutex> lock(episode_log_mu_);
   std::error_code ec;
   fs::create_directories(path.parent_path(), ec);
@@ -255,7 +239,7 @@ void WorkApi::PutEpisodeLog(const httplib::Request& req, httplib::Response& res)
 
 void WorkApi::GetEpisodeLog(const httplib::Request& req, httplib::Response& res) {
   Claim claim = HeldClaim(req);
-  fs::path path = EpisodeLogPath(options_.data_dir, claim.job_id);
+  fs::path path = data_paths::EpisodeLog(options_.data_dir, claim.job_id);
   std::error_code ec;
   auto size = fs::file_size(path, ec);
   if (ec) size = 0;
@@ -275,62 +259,32 @@ void WorkApi::GetEpisodeLog(const httplib::Request& req, httplib::Response& res)
 void WorkApi::Recording(const httplib::Request& req, httplib::Response& res) {
   Claim claim = HeldClaim(req);
   json episode = ObjectBody(req);
-  if (!store_.AddRecording(claim, episode.dump())) {
+  if (!Channel(claim).Record(episode)) {
     throw ApiError(409, "lease_lost", "job " + std::to_string(claim.job_id) + " changed hands");
   }
   SendJson(res, 201, {{"ok", true}});
 }
 
 void WorkApi::Finish(const httplib::Request& req, httplib::Response& res) {
-  bool cancel = false;
-  Claim claim = HeldClaim(req, &cancel);
+  Claim claim = HeldClaim(req);
   json body = ObjectBody(req);
-  std::string outcome = body.value("outcome", "");
-  bool done = false;
-  std::string state;
-  if (outcome == "succeeded") {
-    // A target's result records the prior checkpoint it ran on. The prior has finished (the
-    // target depended on it), so choosing again gives the checkpoint Start handed out.
-    json result = body.value("result", json());
-    const std::optional<Job> job = store_.Get(claim.job_id);
-    if (job && job->kind == job_kind::kTarget && result.is_object() &&
-        job->spec.contains("prior")) {
-      if (auto chosen = store_.ReferencedCheckpoint(job->spec["prior"])) {
-        result["prior_checkpoint"] = CheckpointChoiceJson(*chosen);
-      }
-    }
-    done = FinishJob(store_, claim, Ending::kSucceeded, result);
-    state = "succeeded";
-  } else if (outcome == "failed") {
-    std::string reason = body.value("reason", "internal");
-    if (reason != "invalid_spec" && reason != "diverged" && reason != "io_error")
-      reason = "internal";
-    done = FinishJob(store_, claim, Ending::kFailed, body.value("result", json()), reason,
-                     body.value("message", std::string("the batch step failed")));
-    state = "failed";
-  } else if (outcome == "stopped") {
-    // Stopped without a cancellation (the step was signalled: a time limit, a preemption):
-    // back to the queue, resuming from the checkpoint it has just uploaded. The attempt is
-    // counted as interrupted, not against max_attempts; the next submission is the next
-    // attempt, so that every Slurm submission of a job carries its own tag and fence.
-    done = cancel ? FinishJob(store_, claim, Ending::kCancelled, nullptr, "cancelled",
-                              "cancelled by request")
-                  : store_.Interrupt(claim,
-                                     "the batch step was stopped by a signal (a time limit, a "
-                                     "preemption, scancel)") != Store::Abandoned::kFenceLost;
-    if (done && !cancel) LogEnded(store_, claim.job_id);
-    state = cancel ? "cancelled" : store_.Get(claim.job_id)->state;
-  } else {
+  const std::optional<AttemptOutcome> outcome = OutcomeFromJson(body);
+  if (!outcome) {
     throw ApiError(400, "invalid_body",
                    "outcome: must be \"succeeded\", \"failed\" or \"stopped\", got \"" +
-                       BriefText(outcome) + "\"",
+                       BriefText(body.value("outcome", "")) + "\"",
                    "outcome");
   }
-  if (!done) {
+  // A stopped step without a cancellation was signalled (a time limit, a preemption): back to
+  // the queue, resuming from the checkpoint it has just uploaded, the attempt counted as
+  // interrupted; the next submission is the next attempt, so that every Slurm submission of a
+  // job carries its own tag and fence.
+  const std::optional<std::string> state = Channel(claim).Finish(*outcome);
+  if (!state) {
     throw ApiError(409, "lease_lost", "job " + std::to_string(claim.job_id) + " changed hands");
   }
   if (workers_) workers_->Wake();
-  SendJson(res, 200, {{"state", state}});
+  SendJson(res, 200, {{"state", *state}});
 }
 
 }  // namespace needlerl::server

@@ -17,6 +17,7 @@
 #include <mutex>
 #include <vector>
 
+#include "server/attempt.h"
 #include "server/http_route.h"
 #include "server/store.h"
 
@@ -58,6 +59,8 @@ class WorkApi {
   // The fence a work request carries (X-Needlerl-Owner, X-Needlerl-Attempt), renewed; 409 when
   // it no longer holds. `cancel_requested` is set from the job.
   Claim HeldClaim(const httplib::Request& req, bool* cancel_requested = nullptr);
+  // The store as the attempt's channel (attempt.h): a stopped step was interrupted.
+  StoreChannel Channel(const Claim& claim) const;
 
   Store& store_;
   Executor* workers_;

@@ -1,4 +1,6 @@
 #include "server/serve.h"
+#include "server/data_paths.h"
+#include "server/job_service.h"
 
 #include <fcntl.h>
 #include <httplib.h>
@@ -118,7 +120,7 @@ namespace {
 // The daemon's id, made once and kept in DATA/daemon_id: every Slurm job it submits carries it,
 // so a restarted daemon recognises its own jobs (and no other daemon's).
 std::optional<std::string> DaemonId(const fs::path& data, std::string* error) {
-  const fs::path path = data / "daemon_id";
+  const fs::path path = data_paths::DaemonId(data);
   if (auto bytes = ReadWholeFile(path)) {
     std::string id = bytes->substr(0, bytes->find_first_of("\r\n"));
     if (!id.empty() && id.size() <= 32 &&
@@ -259,14 +261,14 @@ int ListenAndToken(const ServeOptions& options, ListenAddress* address, std::str
 // a local worker at start belongs to a daemon that died, and its job can be requeued at once.
 int LockDataDir(const fs::path& data, FdGuard* lock) {
   std::error_code ec;
-  fs::create_directories(data / "checkpoints", ec);
-  fs::create_directories(data / "episodes", ec);
+  fs::create_directories(data_paths::CheckpointsDir(data), ec);
+  fs::create_directories(data_paths::EpisodesDir(data), ec);
   if (ec) {
     log::Error("needlerl serve: cannot create data directory '" + data.string() +
                "': " + ec.message());
     return kExitConfig;
   }
-  lock->fd = ::open((data / "needlerl.lock").c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
+  lock->fd = ::open(data_paths::Lock(data).c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
   if (lock->fd < 0) {
     log::Error("needlerl serve: data directory '" + data.string() +
                "' is not writable: cannot open needlerl.lock: " + std::strerror(errno));
@@ -313,12 +315,15 @@ int InstallStopHandler() {
 // migrated by a newer needlerl) does not open on a retry either.
 int OpenStore(const fs::path& data, std::optional<Store>* store) {
   try {
-    store->emplace((data / "needlerl.db").string());
+    store->emplace(data_paths::Database(data).string());
   } catch (const DbError& e) {
     log::Error(std::string("needlerl serve: ") + e.what());
     return kExitConfig;
   }
-  int recovered = (*store)->RecoverAfterRestart("local:");
+  // Local workers' jobs and study summaries run in this process: any still running were cut
+  // off when the last daemon stopped.
+  const int recovered =
+      (*store)->RecoverAfterRestart("local:") + (*store)->RecoverAfterRestart(kStudyOwnerPrefix);
   if (recovered > 0) {
     log::Warn("requeued " + std::to_string(recovered) +
                   " interrupted job(s) (running when the last daemon stopped)",
@@ -354,7 +359,7 @@ std::unique_ptr<Executor> MakeExecutor(const ServeOptions& options, const fs::pa
     }
     *note = "the slurm executor (daemon id " + slurm->daemon_id + ", steps report to " +
             slurm->server_url + ")";
-    return std::make_unique<SlurmExecutor>(store, runner, std::move(*slurm));
+    return std::make_unique<SlurmExecutor>(store, std::move(*slurm));
   }
   WorkerOptions wopts;
   wopts.workers =

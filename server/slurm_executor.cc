@@ -1,4 +1,5 @@
 #include "server/slurm_executor.h"
+#include "server/data_paths.h"
 #include "server/job_vocab.h"
 
 #include <pwd.h>
@@ -149,8 +150,7 @@ std::string RenderBatchScript(const std::string& script, const SlurmOptions& opt
 
 std::string RenderBatchScript(const std::string& script, const SlurmOptions& options,
                               const BatchFields& fields) {
-  std::filesystem::path log_dir =
-      options.log_dir.empty() ? options.data_dir / "slurm" : options.log_dir;
+  std::filesystem::path log_dir = data_paths::SlurmLogDir(options.data_dir, options.log_dir);
   const std::map<std::string, std::string> values = {
       {"{{NEEDLERL}}", ShellQuote(options.needlerl_path)},
       {"{{SERVER_URL}}", ShellQuote(options.server_url)},
@@ -203,10 +203,8 @@ std::string CurrentUser() {
   return std::to_string(::geteuid());
 }
 
-SlurmExecutor::SlurmExecutor(Store& store, JobRunner& runner, SlurmOptions options,
-                             CommandRunner run)
+SlurmExecutor::SlurmExecutor(Store& store, SlurmOptions options, CommandRunner run)
     : store_(store),
-      runner_(runner),
       options_(std::move(options)),
       run_(std::move(run)),
       owner_("slurm:" + options_.daemon_id),
@@ -216,8 +214,8 @@ SlurmExecutor::~SlurmExecutor() { Stop(); }
 
 void SlurmExecutor::Start() {
   std::error_code ec;
-  std::filesystem::create_directories(
-      options_.log_dir.empty() ? options_.data_dir / "slurm" : options_.log_dir, ec);
+  std::filesystem::create_directories(data_paths::SlurmLogDir(options_.data_dir, options_.log_dir),
+                                      ec);
   thread_ = std::thread([this] { Loop(); });
 }
 
@@ -346,11 +344,6 @@ void SlurmExecutor::Reconcile(const std::vector<SlurmJob>& listed) {
   for (const Job& job : store_.List(filter)) {
     if (job.lease_owner != owner_) continue;
     const Claim claim{job.id, owner_, job.attempts, job.kind, job.spec};
-    if (job.kind == job_kind::kAblation) {
-      // Summaries run to their end within a pass: one still running was cut off by a restart.
-      AbandonJob(store_, claim, "the daemon stopped while summarising the study");
-      continue;
-    }
     const SlurmKey key{job.id, job.attempts};
     claimed.insert(key);
     auto it = ours.find(key);

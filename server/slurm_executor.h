@@ -136,8 +136,7 @@ std::string CurrentUser();
 
 class SlurmExecutor : public Executor {
  public:
-  SlurmExecutor(Store& store, JobRunner& runner, SlurmOptions options,
-                CommandRunner run = RunCommand);
+  SlurmExecutor(Store& store, SlurmOptions options, CommandRunner run = RunCommand);
   ~SlurmExecutor() override;
   SlurmExecutor(const SlurmExecutor&) = delete;
   SlurmExecutor& operator=(const SlurmExecutor&) = delete;
@@ -189,7 +188,6 @@ class SlurmExecutor : public Executor {
   void Scancel(const std::string& slurm_id);
 
   Store& store_;
-  JobRunner& runner_;
   SlurmOptions options_;
   CommandRunner run_;
   std::string owner_;

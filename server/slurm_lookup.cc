@@ -3,6 +3,7 @@
 #include <fstream>
 #include <set>
 
+#include "server/data_paths.h"
 #include "server/job_log.h"
 #include "server/log.h"
 #include "server/slurm_executor.h"
@@ -92,7 +93,7 @@ std::map<std::string, SlurmFinal> SlurmExecutor::LookUpEnded(const std::vector<S
     // Memory enforced by polling leaves the job FAILED; slurmstepd's line in the output says why.
     std::filesystem::path out = final.stdout_path;
     if (out.empty())
-      out = (options_.log_dir.empty() ? options_.data_dir / "slurm" : options_.log_dir) /
+      out = data_paths::SlurmLogDir(options_.data_dir, options_.log_dir) /
             (sj->name + "-" + sj->slurm_id + ".out");
     if (final.state != "COMPLETED") {
       if (auto rss = MemoryKillRss(Tail(out))) {

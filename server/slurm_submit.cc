@@ -3,10 +3,10 @@
 #include <map>
 
 #include "server/job_log.h"
+#include "server/job_service.h"
 #include "server/job_vocab.h"
 #include "server/log.h"
 #include "server/slurm_executor.h"
-#include "server/workers.h"
 
 namespace needlerl::server {
 
@@ -23,18 +23,11 @@ std::string ByTaskIndex(const std::vector<std::string>& values) {
 
 void SlurmExecutor::SubmitRunnable() {
   if (std::chrono::steady_clock::now() < submit_after_) return;
-  WorkerOptions local;
-  local.data_dir = options_.data_dir;
   // Claim what may run now, then submit the children of one ablation together.
   std::vector<Claim> claimed;
   while (!loop_.stopping() && busy_ + static_cast<int>(claimed.size()) < options_.max_submitted) {
-    auto claim = store_.ClaimNext(owner_, options_.pending_lease_s);
+    auto claim = ClaimRunnable(store_, owner_, options_.pending_lease_s);
     if (!claim) break;
-    LogClaimed(*claim, owner_);
-    if (claim->kind == job_kind::kAblation) {
-      ExecuteClaim(store_, runner_, local, *claim, loop_.stopping());
-      continue;
-    }
     claimed.push_back(std::move(*claim));
   }
   std::map<int64_t, std::vector<Claim>> by_parent;  // parent id → its children claimed now

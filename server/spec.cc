@@ -137,8 +137,8 @@ ValidatedSpec Eval(const json& spec, const JobRunner& runner, const SpecContext&
     Fault("checkpoint", "checkpoint " + std::to_string(checkpoint) + " does not exist");
   }
   out.root.spec["checkpoint"] = checkpoint;
-  out.root.spec["episodes"] = spec.value("episodes", 100);
-  out.root.spec["record_episodes"] = spec.value("record_episodes", 3);
+  out.root.spec["episodes"] = spec.value("episodes", kDefaultEvalEpisodes);
+  out.root.spec["record_episodes"] = spec.value("record_episodes", kDefaultRecordEpisodes);
   out.root.spec.update(
       NormalizeLearning(PickLearning(spec, "eval", kLearningKeys), runner, limits, ""));
   return out;

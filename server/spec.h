@@ -58,6 +58,10 @@ std::variant<ValidatedSpec, SpecError> ValidateSpec(const nlohmann::json& spec,
                                                     const SpecContext& context,
                                                     const SpecLimits& limits = {});
 
+// An evaluation's episodes and recorded episodes when its spec names none (as its schema says).
+inline constexpr int kDefaultEvalEpisodes = 100;
+inline constexpr int kDefaultRecordEpisodes = 3;
+
 // The learning part of a stored (normalized) spec, as learner::RunRequest::spec wants it.
 nlohmann::json LearningPart(const nlohmann::json& normalized);
 

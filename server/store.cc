@@ -220,16 +220,17 @@ std::vector<Job> Store::List(const JobFilter& f) {
   return out;
 }
 
-std::optional<Claim> Store::ClaimNext(const std::string& owner, double lease_s) {
+std::optional<Claim> Store::ClaimNext(const std::string& owner, double lease_s, Claimable which) {
   Conn db = Acquire();
   double now = NowSeconds();
   Transaction tx(*db);
   Stmt s(*db,
          "UPDATE jobs SET state = 'running', lease_owner = ?1, lease_expires = ?2, "
          "attempts = attempts + 1, started_at = coalesce(started_at, ?3), updated_at = ?3 "
-         "WHERE id = (SELECT id FROM jobs WHERE state = 'queued' ORDER BY priority DESC, id "
+         "WHERE id = (SELECT id FROM jobs WHERE state = 'queued' AND "
+         "(?4 = 0 OR (kind = 'ablation') = (?4 = 2)) ORDER BY priority DESC, id "
          "LIMIT 1) RETURNING id, attempts, kind, spec");
-  s.Bind(1, owner).Bind(2, now + lease_s).Bind(3, now);
+  s.Bind(1, owner).Bind(2, now + lease_s).Bind(3, now).Bind(4, static_cast<int64_t>(which));
   if (!s.Step()) return std::nullopt;
   Claim claim{s.Int(0), owner, static_cast<int>(s.Int(1)), s.Text(2), json::parse(s.Text(3))};
   s.Run();

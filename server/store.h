@@ -158,8 +158,12 @@ class Store {
   std::optional<Job> Get(int64_t id);
   std::vector<Job> List(const JobFilter& filter);
 
+  // Which queued jobs a claim may take: any, runs only (every kind but ablation), or studies
+  // only (ablations, which the queue summarises: job_service.h).
+  enum class Claimable { kAny, kRuns, kStudies };
   // Claims the queued job of highest priority (then lowest id) for `owner`, or nothing.
-  std::optional<Claim> ClaimNext(const std::string& owner, double lease_s);
+  std::optional<Claim> ClaimNext(const std::string& owner, double lease_s,
+                                 Claimable which = Claimable::kAny);
   // Extends the lease; false when the fence no longer holds (the job was lost or re-claimed).
   // `cancel_requested` is set from the row.
   bool RenewLease(const Claim& claim, double lease_s, bool* cancel_requested);

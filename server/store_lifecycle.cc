@@ -2,6 +2,7 @@
 #include <string>
 #include <vector>
 
+#include "server/data_paths.h"
 #include "server/job_vocab.h"
 #include "server/store.h"
 
@@ -339,7 +340,7 @@ ActionResult Store::Delete(int64_t id, std::vector<std::string>* files) {
   while (paths.Step()) files->push_back(paths.Text(0));
   Stmt tree(*db, "SELECT id FROM jobs WHERE id = ?1 OR parent_id = ?1");
   tree.Bind(1, id);
-  while (tree.Step()) files->push_back("episodes/" + std::to_string(tree.Int(0)) + ".log");
+  while (tree.Step()) files->push_back(data_paths::EpisodeLogFile(tree.Int(0)));
   Stmt del(*db, "DELETE FROM jobs WHERE id = ?");
   del.Bind(1, id).Run();
   tx.Commit();

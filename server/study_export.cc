@@ -1,6 +1,7 @@
 // ExportStudy and `needlerl export-study`: an ablation in a store as a study directory (see
 // server/study_export.h).
 #include "server/study_export.h"
+#include "server/data_paths.h"
 
 #include <algorithm>
 #include <charconv>
@@ -144,7 +145,7 @@ std::optional<std::string> ExportStudy(Store& store, int64_t ablation_id, const 
 }
 
 int ExportStudyCommand(const ExportStudyOptions& options) {
-  const fs::path db = fs::path(options.data_dir) / "needlerl.db";
+  const fs::path db = data_paths::Database(options.data_dir);
   std::error_code ec;
   if (!fs::exists(db, ec)) {
     std::cerr << "needlerl export-study: --data " << options.data_dir << ": no needlerl.db there\n";

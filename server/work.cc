@@ -24,9 +24,9 @@
 #include <mutex>
 #include <thread>
 
+#include "server/attempt.h"
 #include "server/commands.h"
 #include "server/files.h"
-#include "server/heartbeat.h"
 #include "server/runner.h"
 #include "server/serve.h"
 #include "server/slurm_accounting.h"
@@ -111,44 +111,64 @@ class Daemon {
   httplib::Headers headers_;
 };
 
-// A checkpoint named by /start, downloaded and checked against its sha256.
-std::string FetchCheckpoint(Daemon& daemon, const json& ref) {
-  std::string bytes = daemon.Get("/api/v1/checkpoints/" + std::to_string(ref["id"].get<int64_t>()));
-  if (Sha256Hex(bytes) != ref["sha256"].get<std::string>()) {
-    throw WorkError{"checkpoint " + ref["id"].dump() + ": the download does not match its sha256"};
-  }
-  return bytes;
-}
-
-// The run's reports, batched: the heartbeat thread sends progress and metrics (renewing the
-// lease and learning of a cancellation); checkpoints flush them first.
-class Reporter {
+// The daemon as the attempt's channel (attempt.h): progress and metrics (which renew the
+// lease), checkpoints after the episode log up to them, recordings, the end. A refusal of the
+// claim (409) is a lost claim; another error of a checkpoint or recording is logged and loses
+// it too (the daemon would not know of that state).
+class DaemonChannel : public AttemptChannel {
  public:
-  Reporter(Daemon& daemon, fs::path log) : daemon_(daemon), log_(std::move(log)) {}
+  DaemonChannel(Daemon& daemon, fs::path log) : daemon_(daemon), log_(std::move(log)) {}
 
-  void AddMetrics(std::span<const learner::MetricPoint> points) {
-    std::lock_guard<std::mutex> lock(mu_);
-    for (const auto& p : points) pending_.push_back(json::array({p.name, p.step, p.value}));
-  }
-  void SetProgress(int64_t done, int64_t total) {
-    std::lock_guard<std::mutex> lock(mu_);
-    done_ = done;
-    total_ = total;
-  }
-  void Flush() {
-    json body;
-    {
-      std::lock_guard<std::mutex> lock(mu_);
-      body = {{"steps_done", done_}, {"steps_total", total_}, {"metrics", std::move(pending_)}};
-      pending_ = json::array();
+  Answer Report(int64_t done, int64_t total, const std::vector<MetricRow>& metrics) override {
+    json points = json::array();
+    for (const MetricRow& m : metrics) points.push_back(json::array({m.name, m.step, m.value}));
+    json body = {{"steps_done", done}, {"steps_total", total}, {"metrics", std::move(points)}};
+    try {
+      json answer = json::parse(daemon_.Post("/progress", body.dump(), "application/json"));
+      return {true, answer.value("cancel_requested", false)};
+    } catch (const WorkError& e) {
+      if (!e.lost) {
+        std::cerr << "needlerl work: " << e.message << "\n";
+        throw;  // the next heartbeat tries again
+      }
+      return {false, false};
     }
-    json answer = json::parse(daemon_.Post("/progress", body.dump(), "application/json"));
-    if (answer.value("cancel_requested", false)) cancel_ = true;
   }
   // The episode log up to now (all of it on the attempt's first upload: a resumed run cuts its
   // log at the checkpoint), then the checkpoint with its digest.
-  void Checkpoint(int64_t step, std::string_view kind, const std::string& bytes) {
-    Flush();
+  bool Checkpoint(int64_t step, std::string_view kind, const std::string& bytes) override {
+    try {
+      SendLog();
+      daemon_.Post("/checkpoints?step=" + std::to_string(step) + "&kind=" + std::string(kind),
+                   bytes, "application/octet-stream", {{"X-Checkpoint-Sha256", Sha256Hex(bytes)}});
+      return true;
+    } catch (const WorkError& e) {
+      std::cerr << "needlerl work: " << e.message << "\n";
+      return false;
+    }
+  }
+  bool Record(const json& episode) override {
+    try {
+      daemon_.Post("/recordings", episode.dump(), "application/json");
+      return true;
+    } catch (const WorkError& e) {
+      std::cerr << "needlerl work: " << e.message << "\n";
+      return false;
+    }
+  }
+  std::optional<std::string> Finish(const AttemptOutcome& outcome) override {
+    try {
+      json answer =
+          json::parse(daemon_.Post("/finish", OutcomeJson(outcome).dump(), "application/json"));
+      return answer.value("state", "?");
+    } catch (const WorkError& e) {
+      if (!e.lost) throw;
+      return std::nullopt;
+    }
+  }
+
+ private:
+  void SendLog() {
     std::ifstream in(log_, std::ios::binary);
     in.seekg(static_cast<std::streamoff>(log_sent_));
     std::string chunk(kLogChunk, '\0');
@@ -158,131 +178,64 @@ class Reporter {
                    "application/octet-stream");
       log_sent_ += n;
     }
-    daemon_.Post("/checkpoints?step=" + std::to_string(step) + "&kind=" + std::string(kind), bytes,
-                 "application/octet-stream", {{"X-Checkpoint-Sha256", Sha256Hex(bytes)}});
   }
-  // One heartbeat: the batch so far, which renews the lease; errors are noted, not thrown.
-  void Beat() {
-    try {
-      Flush();
-    } catch (const WorkError& e) {
-      if (e.lost) lost_ = true;
-      std::cerr << "needlerl work: " << e.message << "\n";
-    }
-  }
-  bool cancelled() const { return cancel_; }
-  bool lost() const { return lost_; }
-  void MarkLost() { lost_ = true; }
 
- private:
   Daemon& daemon_;
   fs::path log_;
   uint64_t log_sent_ = 0;  // run thread only
-  std::mutex mu_;
-  json pending_ = json::array();  // GUARDED_BY(mu_)
-  int64_t done_ = 0, total_ = 0;  // GUARDED_BY(mu_)
-  std::atomic<bool> cancel_{false}, lost_{false};
 };
+
+// A checkpoint named by /start, downloaded and checked against its sha256.
+std::string FetchCheckpoint(Daemon& daemon, const CheckpointRow& row) {
+  std::string bytes = daemon.Get("/api/v1/checkpoints/" + std::to_string(row.id));
+  if (Sha256Hex(bytes) != row.sha256) {
+    throw WorkError{"checkpoint " + std::to_string(row.id) +
+                    ": the download does not match its sha256"};
+  }
+  return bytes;
+}
 
 // Builds the request from /start's answer; the episode log is downloaded into `dir`.
 learner::RunRequest Prepare(Daemon& daemon, const json& start, const fs::path& dir) {
-  learner::RunRequest request;
-  request.spec = start["spec"];
-  request.episode_log = dir / "episodes.log";
-  if (!start["resume"].is_null()) {
-    request.resume_checkpoint = FetchCheckpoint(daemon, start["resume"]);
-    std::string log = daemon.GetWork("/episode-log");
-    std::string error = WriteFileAtomic(request.episode_log, log);
+  const AttemptInputs inputs = InputsFromJson(start);
+  const fs::path log = dir / "episodes.log";
+  if (inputs.resume) {
+    std::string error = WriteFileAtomic(log, daemon.GetWork("/episode-log"));
     if (!error.empty()) throw WorkError{"episode log: " + error};
   }
-  if (!start["prior"].is_null()) request.prior_checkpoint = FetchCheckpoint(daemon, start["prior"]);
-  if (!start["eval"].is_null()) {
-    request.eval_checkpoint = FetchCheckpoint(daemon, start["eval"]);
-    request.eval_episodes = start.value("eval_episodes", 100);
-    request.record_episodes = start.value("record_episodes", 3);
-  }
-  return request;
+  return MakeRequest(
+      inputs, [&daemon](const CheckpointRow& row) { return FetchCheckpoint(daemon, row); }, log);
 }
 
-// The run's hooks: reports go to `reporter` (a recording straight to the daemon); the run stops
-// on a signal, a cancellation or a lost claim. A checkpoint or recording the daemon refuses
-// marks the claim lost.
-learner::RunHooks ReportingHooks(Daemon& daemon, Reporter& reporter) {
-  learner::RunHooks hooks;
-  hooks.on_metrics = [r = &reporter](std::span<const learner::MetricPoint> p) { r->AddMetrics(p); };
-  hooks.on_progress = [r = &reporter](int64_t done, int64_t total) { r->SetProgress(done, total); };
-  hooks.on_checkpoint = [r = &reporter](int64_t step, std::string_view kind,
-                                        const std::string& bytes) {
-    try {
-      r->Checkpoint(step, kind, bytes);
-    } catch (const WorkError& e) {
-      std::cerr << "needlerl work: " << e.message << "\n";
-      r->MarkLost();
-    }
-  };
-  hooks.should_stop = [r = &reporter] { return g_terminate || r->cancelled() || r->lost(); };
-  hooks.on_recorded_episode = [d = &daemon, r = &reporter](const json& episode) {
-    try {
-      d->Post("/recordings", episode.dump(), "application/json");
-    } catch (const WorkError& e) {
-      std::cerr << "needlerl work: " << e.message << "\n";
-      r->MarkLost();
-    }
-  };
-  return hooks;
-}
-
-// The body of /finish for the run's result.
-json FinishBody(const learner::RunResult& result) {
-  switch (result.outcome) {
-    case learner::RunOutcome::kSucceeded:
-      return {{"outcome", "succeeded"}, {"result", result.result}};
-    case learner::RunOutcome::kFailed:
-      return {{"outcome", "failed"},
-              {"result", result.result},
-              {"reason", result.error_reason},
-              {"message", result.error_message}};
-    case learner::RunOutcome::kStopped:
-      return {{"outcome", "stopped"}};
-  }
-  return json();
-}
-
-// The step's exit code for the run's outcome; a stopped run's is the state /finish answered.
-int ExitCode(learner::RunOutcome outcome, const json& finish_answer) {
-  switch (outcome) {
-    case learner::RunOutcome::kSucceeded:
+// The step's exit code for the attempt's end.
+int ExitCode(const AttemptEnd& end) {
+  if (!end.state) return 3;
+  switch (end.outcome.kind) {
+    case AttemptOutcome::Kind::kSucceeded:
       return 0;
-    case learner::RunOutcome::kFailed:
+    case AttemptOutcome::Kind::kFailed:
       return 1;
-    case learner::RunOutcome::kStopped:
+    case AttemptOutcome::Kind::kStopped:
       break;
   }
-  return finish_answer.value("state", "") == "cancelled" ? kExitCancelled : kExitInterrupted;
+  return *end.state == "cancelled" ? kExitCancelled : kExitInterrupted;
 }
 
 // Runs the claimed job and reports its end; returns the process exit code.
 int RunClaimed(Daemon& daemon, JobRunner& runner, const json& start, const fs::path& dir) {
-  learner::RunRequest request = Prepare(daemon, start, dir);
-  Reporter reporter(daemon, request.episode_log);
-  const learner::RunHooks hooks = ReportingHooks(daemon, reporter);
-  Heartbeat heartbeat(kHeartbeat, [&] { reporter.Beat(); });
-  learner::RunResult result;
-  try {
-    result = runner.Run(request, hooks);
-  } catch (const std::exception& e) {
-    result = {learner::RunOutcome::kFailed, nullptr, "internal", e.what()};
-  }
-  heartbeat.Stop();
-  if (reporter.lost()) {
+  const learner::RunRequest request = Prepare(daemon, start, dir);
+  DaemonChannel channel(daemon, request.episode_log);
+  AttemptRunOptions run;
+  run.heartbeat = kHeartbeat;
+  run.stop = [] { return g_terminate.load(); };
+  const AttemptEnd end = RunAttempt(runner, request, channel, run);
+  if (!end.state) {
     std::cerr << "needlerl work: the job is no longer ours; nothing recorded\n";
-    return 3;
+  } else {
+    std::cerr << "needlerl work: job " << start["job_id"] << " attempt " << start["attempt"] << " "
+              << *end.state << "\n";
   }
-  reporter.Flush();
-  json answer = json::parse(daemon.Post("/finish", FinishBody(result).dump(), "application/json"));
-  std::cerr << "needlerl work: job " << start["job_id"] << " attempt " << start["attempt"] << " "
-            << answer.value("state", "?") << "\n";
-  return ExitCode(result.outcome, answer);
+  return ExitCode(end);
 }
 
 }  // namespace

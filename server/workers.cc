@@ -4,7 +4,7 @@
 #include <thread>
 #include <utility>
 
-#include "server/job_log.h"
+#include "server/job_service.h"
 #include "server/log.h"
 
 namespace needlerl::server {
@@ -53,8 +53,7 @@ bool WorkerPool::Pass(const std::string& owner) {
         log::Warn("requeued or failed job(s) whose lease ran out", {{"jobs", lost}});
       }
     }
-    if (auto claim = store_.ClaimNext(owner, options_.lease_s)) {
-      LogClaimed(*claim, owner);
+    if (auto claim = ClaimRunnable(store_, owner, options_.lease_s)) {
       ++busy_;
       struct BusyGuard {
         std::atomic<int>& n;

@@ -128,8 +128,7 @@ class SlurmExecutorTest : public ::testing::Test {
     o.mem = "4G";
     o.data_dir = dir_;
     executor_ = std::make_unique<SlurmExecutor>(
-        *store_, runner_, o,
-        [this](const std::vector<std::string>& argv, const std::string& input) {
+        *store_, o, [this](const std::vector<std::string>& argv, const std::string& input) {
           return slurm_(argv, input);
         });
   }

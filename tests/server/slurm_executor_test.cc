@@ -158,7 +158,7 @@ TEST_F(SlurmExecutorTest, AStaleAttemptStillInSlurmIsScancelledAfterItsGrace) {
   o.scancel = "fake-scancel";
   o.data_dir = dir_;
   o.stale_grace = std::chrono::milliseconds(0);
-  SlurmExecutor impatient(*store_, runner_, o,
+  SlurmExecutor impatient(*store_, o,
                           [this](const std::vector<std::string>& argv, const std::string& input) {
                             return slurm_(argv, input);
                           });
@@ -199,7 +199,7 @@ TEST_F(SlurmExecutorTest, SbatchFailuresAreBoundedByTheJobsAttempts) {
   o.scancel = "fake-scancel";
   o.data_dir = dir_;
   o.sbatch_backoff = std::chrono::milliseconds(0);
-  SlurmExecutor executor(*store_, runner_, o,
+  SlurmExecutor executor(*store_, o,
                          [this](const std::vector<std::string>& argv, const std::string& input) {
                            return slurm_(argv, input);
                          });
@@ -258,7 +258,7 @@ TEST_F(SlurmExecutorTest, ARestartedDaemonAdoptsItsSlurmJobsAndLeavesOthersAlone
   auto run = [this](const std::vector<std::string>& argv, const std::string& input) {
     return slurm_(argv, input);
   };
-  SlurmExecutor restarted(*store_, runner_, o, run);
+  SlurmExecutor restarted(*store_, o, run);
   ASSERT_TRUE(restarted.ReconcileOnce());
   EXPECT_EQ(Get(id).state, "running");
   EXPECT_EQ(Get(id).attempts, 1);
@@ -266,7 +266,7 @@ TEST_F(SlurmExecutorTest, ARestartedDaemonAdoptsItsSlurmJobsAndLeavesOthersAlone
   EXPECT_TRUE(slurm_.cancelled.empty());
   // A daemon with another id sees nothing of its own and touches nothing.
   o.daemon_id = "ffff";
-  SlurmExecutor stranger(*store_, runner_, o, run);
+  SlurmExecutor stranger(*store_, o, run);
   ASSERT_TRUE(stranger.ReconcileOnce());
   EXPECT_EQ(Get(id).attempts, 1);
   EXPECT_TRUE(slurm_.cancelled.empty());

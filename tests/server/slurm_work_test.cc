@@ -126,6 +126,22 @@ TEST_F(WorkApiTest, StartHandsOutTheClaimOnlyForTheCurrentBatchAttempt) {
   EXPECT_EQ(PostStatus("/api/v1/work/" + std::to_string(queued) + "/start", {}, "{}"), 409);
 }
 
+TEST_F(WorkApiTest, AStartWhoseInputsAreGoneFailsTheJobAsALocalWorkerWould) {
+  NewJob eval;
+  eval.kind = "eval";
+  eval.spec = {{"kind", "eval"}, {"stage", "eval"}, {"checkpoint", 9999}, {"episodes", 5}};
+  const int64_t id = store_->Submit(eval).id;
+  Claim c = *store_->ClaimNext(kOwner, 60);
+  std::string body;
+  EXPECT_EQ(PostStatus(Work(c, "/start"), {}, "{}", "application/json", &body), 409);
+  EXPECT_EQ(json::parse(body)["error"]["code"], "inputs_missing") << body;
+  const Job job = *store_->Get(id);
+  EXPECT_EQ(job.state, "failed");
+  EXPECT_EQ(job.error_reason, "io_error");
+  EXPECT_NE(job.error_message->find("checkpoint 9999 is gone"), std::string::npos)
+      << *job.error_message;
+}
+
 TEST_F(WorkApiTest, ProgressIsFencedOnOwnerAndAttempt) {
   Claim c = SubmitAndClaim();
   std::string body = R"({"steps_done": 7, "steps_total": 100, "metrics": [["eval/x", 7, 0.25]]})";

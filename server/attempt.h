@@ -1,0 +1,144 @@
+// One attempt of a job, from its claim to its recorded end, written once for every transport:
+//
+//   ResolveInputs    the store → what the run needs: the learning spec, the checkpoint it resumes
+//                    from, a target's prior (chosen by its reference), an evaluation's checkpoint
+//   MakeRequest      those inputs → a learner::RunRequest, each checkpoint fetched by the caller
+//                    (read from DATA, or downloaded) and checked against its sha256
+//   RunAttempt       runs the request with hooks that batch progress and metrics to the channel
+//                    (which renews the lease and learns of a cancellation), hand it checkpoints
+//                    and recordings, stop the run when asked, and end with channel.Finish
+//   AttemptChannel   where the attempt's reports go:
+//                      StoreChannel  the store itself: a local worker (server/execute.cc), and
+//                                    the daemon's side of the worker protocol (http_work.cc)
+//                      the daemon over HTTP: the Slurm batch step (server/work.cc)
+//
+// So a local worker, `needlerl run` and a Slurm batch step take the same inputs, checkpoint to
+// the same paths (server/data_paths.h), and map an outcome to the same store call.
+// An ablation is never an attempt: the queue summarises it (ClaimRunnable, job_service.h).
+//
+// Thread safety: RunAttempt calls the channel's Report from its heartbeat thread and everything
+// else from the calling thread, never two at once.
+#ifndef NEEDLERL_SERVER_ATTEMPT_H_
+#define NEEDLERL_SERVER_ATTEMPT_H_
+
+#include <chrono>
+#include <cstdint>
+#include <filesystem>
+#include <functional>
+#include <optional>
+#include <string>
+#include <string_view>
+#include <variant>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "server/runner.h"
+#include "server/store.h"
+
+namespace needlerl::server {
+
+// A step of an attempt that cannot go on: its job error reason (invalid_spec, io_error,
+// internal) and what happened.
+struct AttemptFault {
+  std::string reason, message;
+};
+
+// What a claimed attempt runs on.
+struct AttemptInputs {
+  nlohmann::json spec;                  // the learning part (LearningPart)
+  std::optional<CheckpointRow> resume;  // the job's newest checkpoint, for an exact resume
+  std::optional<CheckpointRow> prior;   // a target's prior checkpoint
+  std::optional<CheckpointRow> eval;    // an evaluation's checkpoint
+  int eval_episodes = 0, record_episodes = 0;
+};
+// The inputs of `claim`'s attempt; a target's choice of prior checkpoint goes to its events.
+std::variant<AttemptInputs, AttemptFault> ResolveInputs(Store& store, const Claim& claim);
+// The inputs as the worker protocol's /start answers them (checkpoints as {id, job_id, step,
+// kind, bytes, sha256}), and back.
+nlohmann::json InputsJson(const AttemptInputs& inputs);
+AttemptInputs InputsFromJson(const nlohmann::json& start);
+
+// A checkpoint's bytes for the run (from DATA, or downloaded); throws AttemptFault.
+using CheckpointFetch = std::function<std::string(const CheckpointRow& row)>;
+// The run's request; the episode log lives at `episode_log`.
+learner::RunRequest MakeRequest(const AttemptInputs& inputs, const CheckpointFetch& fetch,
+                                const std::filesystem::path& episode_log);
+// The bytes of a checkpoint file under `data_dir`, checked against the row's sha256.
+std::string ReadCheckpointFile(const std::filesystem::path& data_dir, const CheckpointRow& row);
+
+// How a run ended, as the store records it.
+struct AttemptOutcome {
+  enum class Kind { kSucceeded, kFailed, kStopped };
+  Kind kind = Kind::kFailed;
+  nlohmann::json result;        // succeeded (and failed, when the run has one)
+  std::string reason, message;  // failed
+};
+AttemptOutcome OutcomeOf(const learner::RunResult& result);
+AttemptOutcome FailedOutcome(const AttemptFault& fault);
+// {"outcome": "succeeded"|"failed"|"stopped", "result", "reason", "message"} (/finish's body),
+// and back: nothing for an unknown outcome.
+nlohmann::json OutcomeJson(const AttemptOutcome& outcome);
+std::optional<AttemptOutcome> OutcomeFromJson(const nlohmann::json& body);
+
+class AttemptChannel {
+ public:
+  struct Answer {
+    bool held = true;     // false: the claim is lost (another attempt owns the job)
+    bool cancel = false;  // a cancellation was requested
+  };
+  virtual ~AttemptChannel() = default;
+  // Progress and the metric points since the last report; renews the lease.
+  virtual Answer Report(int64_t done, int64_t total, const std::vector<MetricRow>& metrics) = 0;
+  // A checkpoint (kind "latest" or "final"), durable before it is recorded; false when the
+  // claim is lost. Throws AttemptFault when it cannot be stored.
+  virtual bool Checkpoint(int64_t step, std::string_view kind, const std::string& bytes) = 0;
+  // A recorded episode (the sim's recording JSON); false when the claim is lost.
+  virtual bool Record(const nlohmann::json& episode) = 0;
+  // Records the end; the job's state after it, or nothing when the claim is lost.
+  virtual std::optional<std::string> Finish(const AttemptOutcome& outcome) = 0;
+};
+
+// The store as a channel, for one claim.
+class StoreChannel : public AttemptChannel {
+ public:
+  // What a stopped run without a cancellation means: a daemon shutting down gives the attempt
+  // back (kRequeue); a batch step stopped by a signal (a time limit, a preemption) was
+  // interrupted (kInterrupt: the next submission is the next attempt, not counted).
+  enum class OnStop { kRequeue, kInterrupt };
+  struct Options {
+    std::filesystem::path data_dir;
+    double lease_s = 15;
+    size_t keep_checkpoints = 5;  // periodic checkpoints kept per job (PruneCheckpoints)
+    OnStop on_stop = OnStop::kRequeue;
+  };
+  StoreChannel(Store& store, Claim claim, Options options);
+
+  Answer Report(int64_t done, int64_t total, const std::vector<MetricRow>& metrics) override;
+  bool Checkpoint(int64_t step, std::string_view kind, const std::string& bytes) override;
+  bool Record(const nlohmann::json& episode) override;
+  std::optional<std::string> Finish(const AttemptOutcome& outcome) override;
+
+ private:
+  Store& store_;
+  const Claim claim_;
+  const Options options_;
+};
+
+struct AttemptRunOptions {
+  std::chrono::milliseconds heartbeat{500};  // how often progress is reported
+  std::function<bool()> stop;                // a shutdown or a signal: checkpoint and stop
+  std::function<int()> update_threads;       // may be empty (the runner's default)
+};
+struct AttemptEnd {
+  AttemptOutcome outcome;
+  std::optional<std::string> state;  // the job's state after Finish; nothing: the claim was lost
+};
+// Runs `request` through `runner`, reporting to `channel`, and records its end there. A fault
+// or an exception of the run becomes a failed outcome.
+AttemptEnd RunAttempt(JobRunner& runner, const learner::RunRequest& request,
+                      AttemptChannel& channel, const AttemptRunOptions& options);
+
+}  // namespace needlerl::server
+
+#endif  // NEEDLERL_SERVER_ATTEMPT_H_

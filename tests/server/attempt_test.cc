@@ -1,0 +1,157 @@
+// Tests of one job attempt's parts (server/attempt.h) on a real store: the inputs it resolves,
+// the store as its channel (checkpoints, a lost claim, the three ways a stopped run ends), and
+// the outcome as the worker protocol carries it.
+#include "server/attempt.h"
+
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <string>
+
+#include "server/data_paths.h"
+#include "server/files.h"
+#include "server/job_log.h"
+#include "tests/server/temp_dir.h"
+
+namespace needlerl::server {
+namespace {
+
+using nlohmann::json;
+
+NewJob Job(const std::string& kind, json spec = json::object()) {
+  NewJob job;
+  job.kind = kind;
+  job.spec = std::move(spec);
+  job.spec["kind"] = kind;
+  return job;
+}
+
+StoreChannel::Options Options(const TempDir& dir, StoreChannel::OnStop on_stop) {
+  return {dir.path(), 30, 5, on_stop};
+}
+
+const AttemptOutcome kStopped{AttemptOutcome::Kind::kStopped, nullptr, "", ""};
+
+TEST(StoreChannelTest, ACheckpointIsWrittenWhereDataPathsSaysBeforeItsRow) {
+  TempDir dir("attempt");
+  Store store(dir.File("s.db"));
+  store.Submit(Job("prior"));
+  const Claim c = *store.ClaimNext("w", 30);
+  StoreChannel channel(store, c, Options(dir, StoreChannel::OnStop::kRequeue));
+  ASSERT_TRUE(channel.Checkpoint(50, "latest", "weights"));
+  const CheckpointRow row = *store.LatestCheckpoint(c.job_id, false);
+  EXPECT_EQ(row.path, data_paths::CheckpointFile(c.job_id, 1, 50, "latest"));
+  EXPECT_EQ(ReadCheckpointFile(dir.path(), row), "weights");
+  // A file that no longer matches its row is refused, naming it.
+  std::ofstream(dir.path() / row.path) << "tampered";
+  try {
+    ReadCheckpointFile(dir.path(), row);
+    FAIL() << "a tampered checkpoint was read";
+  } catch (const AttemptFault& fault) {
+    EXPECT_EQ(fault.reason, "io_error");
+    EXPECT_NE(fault.message.find("sha256"), std::string::npos) << fault.message;
+  }
+}
+
+TEST(StoreChannelTest, ALostClaimRecordsNothingAndLeavesNoFile) {
+  TempDir dir("attempt");
+  Store store(dir.File("s.db"));
+  store.Submit(Job("prior"));
+  const Claim c = *store.ClaimNext("w", 30);
+  ASSERT_EQ(store.RecoverLeases(NowSeconds() + 1000), 1);  // the lease ran out; requeued
+  StoreChannel channel(store, c, Options(dir, StoreChannel::OnStop::kRequeue));
+  EXPECT_FALSE(channel.Report(10, 100, {{"eval/success_rate", 10, 1.0}}).held);
+  EXPECT_FALSE(channel.Checkpoint(10, "latest", "weights"));
+  EXPECT_FALSE(std::filesystem::exists(
+      dir.path() / data_paths::CheckpointFile(c.job_id, c.attempt, 10, "latest")));
+  EXPECT_FALSE(channel.Finish({AttemptOutcome::Kind::kSucceeded, json::object(), "", ""}));
+  EXPECT_EQ(store.Get(c.job_id)->state, "queued");
+  EXPECT_TRUE(store.MetricNames(c.job_id).empty());
+}
+
+TEST(StoreChannelTest, AStoppedRunIsRequeuedInterruptedOrCancelled) {
+  TempDir dir("attempt");
+  Store store(dir.File("s.db"));
+  for (int i = 0; i < 3; ++i) store.Submit(Job("prior"));
+  const Claim shutdown = *store.ClaimNext("w", 30);
+  const Claim signalled = *store.ClaimNext("w", 30);
+  const Claim cancelled = *store.ClaimNext("w", 30);
+  ASSERT_EQ(store.Cancel(cancelled.job_id), ActionResult::kDone);
+
+  EXPECT_EQ(
+      StoreChannel(store, shutdown, Options(dir, StoreChannel::OnStop::kRequeue)).Finish(kStopped),
+      "queued");
+  EXPECT_EQ(store.Get(shutdown.job_id)->attempts, 0);  // given back
+  EXPECT_EQ(StoreChannel(store, signalled, Options(dir, StoreChannel::OnStop::kInterrupt))
+                .Finish(kStopped),
+            "queued");
+  EXPECT_EQ(store.Get(signalled.job_id)->interrupted, 1);
+  EXPECT_EQ(StoreChannel(store, cancelled, Options(dir, StoreChannel::OnStop::kInterrupt))
+                .Finish(kStopped),
+            "cancelled");
+}
+
+TEST(StoreChannelTest, AFailureKeepsItsReasonOnlyWhenItIsAKnownOne) {
+  TempDir dir("attempt");
+  Store store(dir.File("s.db"));
+  store.Submit(Job("prior"));
+  store.Submit(Job("prior"));
+  const Claim a = *store.ClaimNext("w", 30);
+  const Claim b = *store.ClaimNext("w", 30);
+  learner::RunResult diverged{learner::RunOutcome::kFailed, nullptr, "diverged", "NaN at 40"};
+  learner::RunResult odd{learner::RunOutcome::kFailed, nullptr, "gremlins", "?"};
+  StoreChannel(store, a, Options(dir, StoreChannel::OnStop::kRequeue)).Finish(OutcomeOf(diverged));
+  StoreChannel(store, b, Options(dir, StoreChannel::OnStop::kRequeue)).Finish(OutcomeOf(odd));
+  EXPECT_EQ(store.Get(a.job_id)->error_reason, "diverged");
+  EXPECT_EQ(store.Get(a.job_id)->error_message, "NaN at 40");
+  EXPECT_EQ(store.Get(b.job_id)->error_reason, "internal");
+}
+
+TEST(ResolveInputsTest, ATargetGetsItsPriorsCheckpointAndAMissingOneIsAFault) {
+  TempDir dir("attempt");
+  Store store(dir.File("s.db"));
+  const int64_t prior = store.Submit(Job("prior")).id;
+  const Claim p = *store.ClaimNext("w", 30);
+  StoreChannel(store, p, Options(dir, StoreChannel::OnStop::kRequeue))
+      .Checkpoint(100, "final", "prior weights");
+  FinishJob(store, p, Ending::kSucceeded, json::object());
+  store.Submit(Job("target", {{"prior", {{"job", prior}}}, {"config", {{"steps", 7}}}}));
+  store.Submit(Job("target", {{"prior", {{"job", prior + 100}}}}));
+  const Claim t = *store.ClaimNext("w", 30);
+  auto inputs = ResolveInputs(store, t);
+  ASSERT_TRUE(std::holds_alternative<AttemptInputs>(inputs));
+  const AttemptInputs& in = std::get<AttemptInputs>(inputs);
+  ASSERT_TRUE(in.prior);
+  EXPECT_EQ(in.prior->job_id, prior);
+  EXPECT_FALSE(in.resume);
+  EXPECT_EQ(in.spec["config"]["steps"], 7);
+  EXPECT_FALSE(in.spec.contains("prior"));  // the learning part only
+  // The worker protocol carries them whole.
+  const AttemptInputs back = InputsFromJson(InputsJson(in));
+  EXPECT_EQ(back.prior->sha256, in.prior->sha256);
+  EXPECT_EQ(back.prior->id, in.prior->id);
+  EXPECT_EQ(back.spec, in.spec);
+
+  const Claim orphan = *store.ClaimNext("w", 30);
+  auto missing = ResolveInputs(store, orphan);
+  ASSERT_TRUE(std::holds_alternative<AttemptFault>(missing));
+  EXPECT_EQ(std::get<AttemptFault>(missing).reason, "io_error");
+  EXPECT_NE(std::get<AttemptFault>(missing).message.find("has no checkpoint"), std::string::npos);
+}
+
+TEST(AttemptOutcomeTest, TheWorkerProtocolCarriesAnOutcomeWhole) {
+  const AttemptOutcome failed{AttemptOutcome::Kind::kFailed, {{"steps", 3}}, "io_error", "disk"};
+  const std::optional<AttemptOutcome> back = OutcomeFromJson(OutcomeJson(failed));
+  ASSERT_TRUE(back);
+  EXPECT_EQ(back->kind, AttemptOutcome::Kind::kFailed);
+  EXPECT_EQ(back->result, failed.result);
+  EXPECT_EQ(back->reason, "io_error");
+  EXPECT_EQ(back->message, "disk");
+  EXPECT_EQ(OutcomeFromJson(OutcomeJson(kStopped))->kind, AttemptOutcome::Kind::kStopped);
+  EXPECT_FALSE(OutcomeFromJson({{"outcome", "exploded"}}));
+  EXPECT_EQ(OutcomeFromJson({{"outcome", "failed"}, {"reason", "gremlins"}})->reason, "internal");
+}
+
+}  // namespace
+}  // namespace needlerl::server
