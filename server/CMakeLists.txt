@@ -121,10 +121,13 @@ add_library(needlerl_server
   slurm_submit.cc
   spec.cc
   store.cc
-  store_lifecycle.cc
-  store_slurm.cc
-  store_metrics.cc
-  store_summary.cc
+  result_store.cc
+  job_queue.cc
+  db_pool.cc
+  job_queue_lifecycle.cc
+  job_queue_slurm.cc
+  result_store_metrics.cc
+  job_queue_summary.cc
   study_export.cc
   study_report.cc
   svg_plot.cc

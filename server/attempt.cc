@@ -9,6 +9,7 @@
 #include "server/files.h"
 #include "server/heartbeat.h"
 #include "server/job_log.h"
+#include "server/job_service.h"
 #include "server/job_vocab.h"
 #include "server/spec.h"
 
@@ -19,15 +20,15 @@ using nlohmann::json;
 
 namespace {
 
-// The checkpoint a spec reference names (Store::ReferencedCheckpoint); the job it is for records
-// which, and on what, as an event.
+// The checkpoint a spec reference names (ReferencedCheckpoint, job_service.h); the job it is for
+// records which, and on what, as an event.
 std::variant<CheckpointRow, AttemptFault> Referenced(Store& store, const json& ref,
                                                      const std::string& what, int64_t for_job) {
   const bool by_job = ref.contains("job") && ref["job"].is_number_integer();
   if (!by_job && !ref.contains("checkpoint")) {
     return AttemptFault{"invalid_spec", what + ": no job or checkpoint named"};
   }
-  const std::optional<CheckpointChoice> chosen = store.ReferencedCheckpoint(ref);
+  const std::optional<CheckpointChoice> chosen = ReferencedCheckpoint(store, ref);
   if (!chosen) {
     return AttemptFault{"io_error",
                         by_job ? what + ": job " + ref["job"].dump() + " has no checkpoint"
@@ -204,7 +205,8 @@ bool StoreChannel::Checkpoint(int64_t step, std::string_view kind, const std::st
   }
   LogCheckpoint(claim_, step, kind);
   // A job keeps a bounded number of periodic checkpoints (and its best and final ones).
-  for (const std::string& old : store_.PruneCheckpoints(claim_.job_id, options_.keep_checkpoints)) {
+  for (const std::string& old :
+       PruneCheckpoints(store_, claim_.job_id, options_.keep_checkpoints)) {
     fs::remove(options_.data_dir / old, ec);
   }
   return true;
@@ -222,7 +224,7 @@ std::optional<std::string> StoreChannel::Finish(const AttemptOutcome& outcome) {
       // target depended on it), so choosing again gives the checkpoint its inputs named.
       json result = outcome.result;
       if (claim_.kind == job_kind::kTarget && result.is_object() && claim_.spec.contains("prior")) {
-        if (auto chosen = store_.ReferencedCheckpoint(claim_.spec["prior"])) {
+        if (auto chosen = ReferencedCheckpoint(store_, claim_.spec["prior"])) {
           result["prior_checkpoint"] = CheckpointChoiceJson(*chosen);
         }
       }

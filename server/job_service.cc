@@ -1,13 +1,17 @@
-// The queue's policy: claims for executors and study summaries (job_service.h).
+// The policy above the store: checkpoint choice, claims for executors, study summaries
+// (job_service.h).
 #include "server/job_service.h"
 
 #include <unistd.h>
 #include <exception>
 
+#include "learner/metric_names.h"
 #include "server/job_log.h"
 #include "server/report.h"
 
 namespace needlerl::server {
+
+using nlohmann::json;
 
 namespace {
 
@@ -31,6 +35,48 @@ void Summarize(Store& store, const Claim& study) {
 }
 
 }  // namespace
+
+json CheckpointChoiceJson(const CheckpointChoice& choice) {
+  return {{"checkpoint", choice.row.id},
+          {"job", choice.row.job_id},
+          {"step", choice.row.step},
+          {"kind", choice.row.kind},
+          {"chosen_on", choice.chosen_on},
+          {"value", choice.value ? json(*choice.value) : json(nullptr)}};
+}
+
+std::string CheckpointChoiceLabel(const CheckpointChoice& choice) {
+  std::ostringstream label;
+  label << CheckpointLabel(choice.row) << ", chosen on " << choice.chosen_on;
+  if (choice.value) label << ' ' << json(*choice.value).dump();
+  return label.str();
+}
+
+std::optional<CheckpointChoice> BestCheckpoint(ResultStore& results, int64_t job_id) {
+  if (auto peak = results.CheckpointAtPeak(job_id, learner::metric::kValSuccessRate)) {
+    return CheckpointChoice{peak->first, "validation success_rate", peak->second};
+  }
+  auto final_row = results.LatestCheckpoint(job_id, true);
+  if (!final_row) return std::nullopt;
+  return CheckpointChoice{*final_row, "final (no validation evaluation at a checkpoint)", {}};
+}
+
+std::optional<CheckpointChoice> ReferencedCheckpoint(ResultStore& results, const json& ref) {
+  if (ref.contains("job") && ref["job"].is_number_integer()) {
+    return BestCheckpoint(results, ref["job"].get<int64_t>());
+  }
+  if (ref.contains("checkpoint") && ref["checkpoint"].is_number_integer()) {
+    auto row = results.GetCheckpoint(ref["checkpoint"].get<int64_t>());
+    if (!row) return std::nullopt;
+    return CheckpointChoice{*row, "named by id", {}};
+  }
+  return std::nullopt;
+}
+
+std::vector<std::string> PruneCheckpoints(ResultStore& results, int64_t job_id, size_t keep) {
+  const std::optional<CheckpointChoice> best = BestCheckpoint(results, job_id);
+  return results.PruneCheckpoints(job_id, keep, best ? best->row.id : int64_t{0});
+}
 
 int SummarizeReadyStudies(Store& store) {
   static const std::string owner = kStudyOwnerPrefix + std::to_string(::getpid());

@@ -216,7 +216,7 @@ ValidatedSpec Ablation(const json& spec, const JobRunner& runner, const SpecCont
       child.spec["prior"] = sibling_prior ? json{{"job", nullptr}} : prior;
       if (sibling_prior) {
         child.sibling_deps = {0};
-        child.prior_sibling = 0;
+        child.sibling_refs = {{"/prior", 0}};  // its own prior: the first child
       }
       if (!out.root.spec.contains("preset")) out.root.spec["preset"] = normalized["preset"];
       out.children.push_back(std::move(child));

@@ -1,428 +1,47 @@
+// What spans the job queue and the results store (store.h).
 #include "server/store.h"
 
-#include <chrono>
-#include <sstream>
-#include <stdexcept>
-#include <utility>
+#include <string>
+#include <vector>
 
-#include "learner/metric_names.h"
+#include "server/data_paths.h"
 
 namespace needlerl::server {
 
-using nlohmann::json;
-
-void InsertEvent(Db& db, int64_t job_id, const std::string& level, const std::string& message) {
-  Stmt s(db, "INSERT INTO events (job_id, time, level, message) VALUES (?, ?, ?, ?)");
-  s.Bind(1, job_id).Bind(2, NowSeconds()).Bind(3, level).Bind(4, message).Run();
-}
-
-double NowSeconds() {
-  using std::chrono::duration;
-  return duration<double>(std::chrono::system_clock::now().time_since_epoch()).count();
-}
-
-Store::Store(std::string path, OpenMode mode) : path_(std::move(path)), mode_(mode) {
-  auto db = std::make_unique<Db>(path_, 10000, mode_);
-  if (mode_ == OpenMode::kReadWrite) {
-    db->Migrate();
-  } else if (const int version = db->UserVersion();
-             version != EmbeddedMigrations().back().version) {
-    throw DbError("sqlite: '" + path_ + "' has schema version " + std::to_string(version) +
-                  ", this needlerl reads version " +
-                  std::to_string(EmbeddedMigrations().back().version));
-  }
-  open_ = 1;
-  Release(std::move(db));
-}
-
-Store::Conn Store::Acquire() {
-  // At most kMaxConnections are open: beyond, a caller waits for one to come back (opening one
-  // per caller under load cost more than the wait, and left descriptors behind).
-  std::unique_lock<std::mutex> lock(mu_);
-  returned_.wait(lock, [&] { return !idle_.empty() || open_ < kMaxConnections; });
-  if (!idle_.empty()) {
-    auto db = std::move(idle_.back());
-    idle_.pop_back();
-    return Conn(this, std::move(db));
-  }
-  ++open_;
-  lock.unlock();
-  try {
-    return Conn(this, std::make_unique<Db>(path_, 10000, mode_));
-  } catch (...) {
-    std::lock_guard<std::mutex> relock(mu_);
-    --open_;
-    returned_.notify_one();
-    throw;
-  }
-}
-
-void Store::Release(std::unique_ptr<Db> db) {
-  std::lock_guard<std::mutex> lock(mu_);
-  idle_.push_back(std::move(db));
-  returned_.notify_one();
-}
-
-namespace {
-
-constexpr const char* kJobColumns =
-    "id, kind, name, spec, state, priority, parent_id, attempts, max_attempts, lease_owner, "
-    "lease_expires, cancel_requested, steps_done, steps_total, result, error_reason, "
-    "error_message, created_at, updated_at, started_at, finished_at, interrupted";
-
-Job ReadJob(Stmt& s) {
-  Job j;
-  j.id = s.Int(0);
-  j.kind = s.Text(1);
-  j.name = s.Text(2);
-  j.spec = json::parse(s.Text(3));
-  j.state = s.Text(4);
-  j.priority = static_cast<int>(s.Int(5));
-  j.parent_id = s.OptInt(6);
-  j.attempts = static_cast<int>(s.Int(7));
-  j.max_attempts = static_cast<int>(s.Int(8));
-  j.lease_owner = s.OptText(9);
-  j.lease_expires = s.OptReal(10);
-  j.cancel_requested = s.Int(11) != 0;
-  j.steps_done = s.Int(12);
-  j.steps_total = s.Int(13);
-  if (auto r = s.OptText(14)) j.result = json::parse(*r);
-  j.error_reason = s.OptText(15);
-  j.error_message = s.OptText(16);
-  j.created_at = s.Real(17);
-  j.updated_at = s.Real(18);
-  j.started_at = s.OptReal(19);
-  j.finished_at = s.OptReal(20);
-  j.interrupted = static_cast<int>(s.Int(21));
-  return j;
-}
-
-std::vector<int64_t> Ids(Db& db, const char* sql, int64_t id) {
-  Stmt s(db, sql);
-  s.Bind(1, id);
-  std::vector<int64_t> out;
-  while (s.Step()) out.push_back(s.Int(0));
-  return out;
-}
-
-// Inserts one job; its state is waiting while any dependency has not succeeded.
-int64_t InsertJob(Db& db, const NewJob& job, std::optional<int64_t> parent,
-                  const std::vector<int64_t>& deps, double now) {
-  for (int64_t dep : deps) {
-    Stmt s(db, "SELECT 1 FROM jobs WHERE id = ?");
-    if (!s.Bind(1, dep).Step()) {
-      throw std::invalid_argument("depends_on: job " + std::to_string(dep) + " does not exist");
-    }
-  }
-  Stmt ins(db,
-           "INSERT INTO jobs (kind, name, spec, state, priority, parent_id, idempotency_key, "
-           "max_attempts, created_at, updated_at, steps_total) "
-           "VALUES (?, ?, ?, 'queued', ?, ?, ?, ?, ?, ?, ?)");
-  ins.Bind(1, job.kind).Bind(2, job.name).Bind(3, job.spec.dump()).Bind(4, job.priority);
-  ins.Bind(5, parent).Bind(6, job.idempotency_key).Bind(7, job.max_attempts).Bind(8, now);
-  ins.Bind(9, now).Bind(10, job.steps_total).Run();
-  int64_t id = db.LastInsertId();
-  for (int64_t dep : deps) {
-    Stmt s(db, "INSERT OR IGNORE INTO job_deps (job_id, depends_on) VALUES (?, ?)");
-    s.Bind(1, id).Bind(2, dep).Run();
-  }
-  Stmt wait(db,
-            "UPDATE jobs SET state = 'waiting' WHERE id = ?1 AND EXISTS (SELECT 1 FROM job_deps d "
-            "JOIN jobs o ON o.id = d.depends_on WHERE d.job_id = ?1 AND o.state != 'succeeded')");
-  wait.Bind(1, id).Run();
-  InsertEvent(db, id, "info", "submitted");
-  // A dependency that already failed or was cancelled will never succeed: the job ends now, as it
-  // would have had it been submitted before (cancelled, reason dependency).
-  Stmt dead(db,
-            "SELECT o.id, o.state FROM job_deps d JOIN jobs o ON o.id = d.depends_on "
-            "WHERE d.job_id = ? AND o.state IN ('failed', 'cancelled') ORDER BY o.id LIMIT 1");
-  if (dead.Bind(1, id).Step()) {
-    std::string why = "dependency job " + std::to_string(dead.Int(0)) + " did not succeed (" +
-                      dead.Text(1) + " before this job was submitted)";
-    Stmt c(db,
-           "UPDATE jobs SET state = 'cancelled', error_reason = 'dependency', error_message = ?, "
-           "finished_at = ?, updated_at = ? WHERE id = ?");
-    c.Bind(1, why).Bind(2, now).Bind(3, now).Bind(4, id).Run();
-    InsertEvent(db, id, "warn", why);
-  }
-  return id;
-}
-
-}  // namespace
-
-Store::Submitted Store::Submit(const NewJob& root, const std::vector<NewJob>& children) {
-  Conn db = Acquire();
+ActionResult Store::Delete(int64_t id, std::vector<std::string>* files) {
+  DbPool::Conn db = pool.Acquire();
   Transaction tx(*db);
-  if (root.idempotency_key) {
-    Stmt s(*db, "SELECT id FROM jobs WHERE idempotency_key = ?");
-    if (s.Bind(1, *root.idempotency_key).Step()) return {s.Int(0), false};
-  }
-  double now = NowSeconds();
-  std::vector<int64_t> child_ids;
-  int64_t root_id = 0;
-  if (children.empty()) {
-    root_id = InsertJob(*db, root, std::nullopt, root.depends_on, now);
-  } else {
-    // The root (an ablation) waits for all its children; they are inserted after it so that
-    // they can name it as parent, and its dependencies are added once they exist.
-    NewJob bare = root;
-    root_id = InsertJob(*db, bare, std::nullopt, root.depends_on, now);
-    for (const NewJob& child : children) {
-      std::vector<int64_t> deps = child.depends_on;
-      for (int index : child.sibling_deps) deps.push_back(child_ids.at(index));
-      NewJob resolved = child;
-      if (child.prior_sibling) {
-        resolved.spec["prior"] = {{"job", child_ids.at(*child.prior_sibling)}};
-      }
-      // As a target naming {"job": id} has it: read back and posted again, the same job.
-      resolved.spec["depends_on"] = deps;
-      child_ids.push_back(InsertJob(*db, resolved, root_id, deps, now));
-    }
-    for (int64_t child : child_ids) {
-      Stmt s(*db, "INSERT INTO job_deps (job_id, depends_on) VALUES (?, ?)");
-      s.Bind(1, root_id).Bind(2, child).Run();
-    }
-    Stmt wait(*db, "UPDATE jobs SET state = 'waiting' WHERE id = ? AND state = 'queued'");
-    wait.Bind(1, root_id).Run();
-    // Children that ended at submission (a dependency had already failed) release nobody: when
-    // none is left to run, the study is summarised at once.
-    Stmt ready(*db,
-               "UPDATE jobs SET state = 'queued' WHERE id = ?1 AND state = 'waiting' AND NOT "
-               "EXISTS (SELECT 1 FROM job_deps d JOIN jobs o ON o.id = d.depends_on WHERE "
-               "d.job_id = ?1 AND CASE WHEN o.parent_id = ?1 THEN o.state NOT IN ('succeeded', "
-               "'failed', 'cancelled') ELSE o.state != 'succeeded' END)");
-    ready.Bind(1, root_id).Run();
-  }
+  Stmt exists(*db, "SELECT 1 FROM jobs WHERE id = ?");
+  if (!exists.Bind(1, id).Step()) return ActionResult::kNotFound;
+  // Refuse while the job or a child runs, or while an unfinished job outside this tree still
+  // depends on it (a queued target needs its prior's checkpoint).
+  Stmt busy(*db,
+            "SELECT count(*) FROM jobs WHERE (id = ?1 OR parent_id = ?1) AND state NOT IN "
+            "('succeeded', 'failed', 'cancelled')");
+  busy.Bind(1, id).Step();
+  Stmt needed(*db,
+              "SELECT count(*) FROM job_deps d JOIN jobs j ON j.id = d.job_id WHERE "
+              "d.depends_on IN (SELECT id FROM jobs WHERE id = ?1 OR parent_id = ?1) AND "
+              "j.id != ?1 AND coalesce(j.parent_id, 0) != ?1 AND j.state NOT IN "
+              "('succeeded', 'failed', 'cancelled')");
+  needed.Bind(1, id).Step();
+  if (busy.Int(0) > 0 || needed.Int(0) > 0) return ActionResult::kConflict;
+  Stmt paths(*db,
+             "SELECT path FROM checkpoints WHERE job_id IN (SELECT id FROM jobs WHERE id = ?1 "
+             "OR parent_id = ?1)");
+  paths.Bind(1, id);
+  while (paths.Step()) files->push_back(paths.Text(0));
+  Stmt tree(*db, "SELECT id FROM jobs WHERE id = ?1 OR parent_id = ?1");
+  tree.Bind(1, id);
+  while (tree.Step()) files->push_back(data_paths::EpisodeLogFile(tree.Int(0)));
+  Stmt del(*db, "DELETE FROM jobs WHERE id = ?");
+  del.Bind(1, id).Run();
   tx.Commit();
-  return {root_id, true};
-}
-
-std::optional<Job> Store::Get(int64_t id) {
-  Conn db = Acquire();
-  Stmt s(*db, std::string("SELECT ") + kJobColumns + " FROM jobs WHERE id = ?");
-  if (!s.Bind(1, id).Step()) return std::nullopt;
-  Job job = ReadJob(s);
-  job.depends_on = Ids(*db, "SELECT depends_on FROM job_deps WHERE job_id = ? ORDER BY 1", id);
-  job.children = Ids(*db, "SELECT id FROM jobs WHERE parent_id = ? ORDER BY id", id);
-  return job;
-}
-
-std::vector<Job> Store::List(const JobFilter& f) {
-  Conn db = Acquire();
-  std::string sql = std::string("SELECT ") + kJobColumns +
-                    " FROM jobs WHERE (?1 IS NULL OR state = ?1) AND (?2 IS NULL OR kind = ?2)"
-                    " AND (?3 IS NULL OR parent_id = ?3) AND (?4 IS NULL OR id < ?4)"
-                    " ORDER BY id DESC LIMIT ?5";
-  Stmt s(*db, sql);
-  s.Bind(1, f.state).Bind(2, f.kind).Bind(3, f.parent_id).Bind(4, f.after).Bind(5, f.limit);
-  std::vector<Job> out;
-  while (s.Step()) out.push_back(ReadJob(s));
-  return out;
-}
-
-std::optional<Claim> Store::ClaimNext(const std::string& owner, double lease_s, Claimable which) {
-  Conn db = Acquire();
-  double now = NowSeconds();
-  Transaction tx(*db);
-  Stmt s(*db,
-         "UPDATE jobs SET state = 'running', lease_owner = ?1, lease_expires = ?2, "
-         "attempts = attempts + 1, started_at = coalesce(started_at, ?3), updated_at = ?3 "
-         "WHERE id = (SELECT id FROM jobs WHERE state = 'queued' AND "
-         "(?4 = 0 OR (kind = 'ablation') = (?4 = 2)) ORDER BY priority DESC, id "
-         "LIMIT 1) RETURNING id, attempts, kind, spec");
-  s.Bind(1, owner).Bind(2, now + lease_s).Bind(3, now).Bind(4, static_cast<int64_t>(which));
-  if (!s.Step()) return std::nullopt;
-  Claim claim{s.Int(0), owner, static_cast<int>(s.Int(1)), s.Text(2), json::parse(s.Text(3))};
-  s.Run();
-  InsertEvent(*db, claim.job_id, "info",
-              "attempt " + std::to_string(claim.attempt) + " started by " + owner);
-  tx.Commit();
-  return claim;
-}
-
-bool Store::FenceHolds(Db& db, const Claim& c) {
-  Stmt s(db,
-         "SELECT 1 FROM jobs WHERE id = ? AND lease_owner = ? AND attempts = ? AND "
-         "state = 'running'");
-  return s.Bind(1, c.job_id).Bind(2, c.owner).Bind(3, c.attempt).Step();
-}
-
-bool Store::RenewLease(const Claim& c, double lease_s, bool* cancel_requested) {
-  Conn db = Acquire();
-  Transaction tx(*db);
-  Stmt s(*db,
-         "UPDATE jobs SET lease_expires = ? WHERE id = ? AND lease_owner = ? AND attempts = ? "
-         "AND state = 'running' RETURNING cancel_requested");
-  s.Bind(1, NowSeconds() + lease_s).Bind(2, c.job_id).Bind(3, c.owner).Bind(4, c.attempt);
-  if (!s.Step()) return false;
-  if (cancel_requested) *cancel_requested = s.Int(0) != 0;
-  s.Run();
-  tx.Commit();
-  return true;
-}
-
-bool Store::WriteProgress(const Claim& c, int64_t steps_done, int64_t steps_total,
-                          const std::vector<MetricRow>& metrics) {
-  Conn db = Acquire();
-  Transaction tx(*db);
-  if (!FenceHolds(*db, c)) return false;
-  Stmt p(*db, "UPDATE jobs SET steps_done = ?, steps_total = ?, updated_at = ? WHERE id = ?");
-  p.Bind(1, steps_done).Bind(2, steps_total).Bind(3, NowSeconds()).Bind(4, c.job_id).Run();
-  Stmt m(*db, "INSERT OR REPLACE INTO metrics (job_id, name, step, value) VALUES (?, ?, ?, ?)");
-  for (const MetricRow& row : metrics) {
-    m.Reset();
-    m.Bind(1, c.job_id).Bind(2, row.name).Bind(3, row.step).Bind(4, row.value).Run();
-  }
-  UpdateMetricBlocks(*db, c.job_id, metrics);
-  tx.Commit();
-  return true;
-}
-
-bool Store::AddCheckpoint(const Claim& c, int64_t step, const std::string& kind,
-                          const std::string& path, int64_t bytes, const std::string& sha256) {
-  Conn db = Acquire();
-  Transaction tx(*db);
-  if (!FenceHolds(*db, c)) return false;
-  Stmt s(*db,
-         "INSERT INTO checkpoints (job_id, step, kind, path, bytes, sha256, created_at) "
-         "VALUES (?, ?, ?, ?, ?, ?, ?)");
-  s.Bind(1, c.job_id).Bind(2, step).Bind(3, kind).Bind(4, path).Bind(5, bytes).Bind(6, sha256);
-  s.Bind(7, NowSeconds()).Run();
-  tx.Commit();
-  return true;
-}
-
-bool Store::AddRecording(const Claim& c, const std::string& data) {
-  Conn db = Acquire();
-  Transaction tx(*db);
-  if (!FenceHolds(*db, c)) return false;
-  Stmt s(*db, "INSERT INTO recordings (job_id, data) VALUES (?, ?)");
-  s.Bind(1, c.job_id).Bind(2, data).Run();
-  tx.Commit();
-  return true;
-}
-
-void Store::AddEvent(int64_t job_id, const std::string& level, const std::string& message) {
-  Conn db = Acquire();
-  InsertEvent(*db, job_id, level, message);
-}
-
-std::vector<EventRow> Store::Events(int64_t job_id, int64_t after_id, int limit) {
-  Conn db = Acquire();
-  Stmt s(*db,
-         "SELECT id, time, level, message FROM events WHERE job_id = ? AND id > ? ORDER BY id "
-         "LIMIT ?");
-  s.Bind(1, job_id).Bind(2, after_id).Bind(3, limit);
-  std::vector<EventRow> out;
-  while (s.Step()) out.push_back({s.Int(0), job_id, s.Real(1), s.Text(2), s.Text(3)});
-  return out;
-}
-
-namespace {
-
-constexpr const char* kCheckpointColumns =
-    "SELECT id, job_id, step, bytes, kind, path, sha256, created_at FROM checkpoints ";
-
-CheckpointRow ReadCheckpoint(Stmt& s) {
-  return {s.Int(0), s.Int(1), s.Int(2), s.Int(3), s.Text(4), s.Text(5), s.Text(6), s.Real(7)};
-}
-
-}  // namespace
-
-std::vector<CheckpointRow> Store::Checkpoints(int64_t job_id, int64_t after_id, int limit) {
-  Conn db = Acquire();
-  Stmt s(*db, std::string(kCheckpointColumns) + "WHERE job_id = ? AND id > ? ORDER BY id LIMIT ?");
-  s.Bind(1, job_id).Bind(2, after_id).Bind(3, limit);
-  std::vector<CheckpointRow> out;
-  while (s.Step()) out.push_back(ReadCheckpoint(s));
-  return out;
-}
-
-std::optional<CheckpointRow> Store::GetCheckpoint(int64_t checkpoint_id) {
-  Conn db = Acquire();
-  Stmt s(*db, std::string(kCheckpointColumns) + "WHERE id = ?");
-  if (!s.Bind(1, checkpoint_id).Step()) return std::nullopt;
-  return ReadCheckpoint(s);
-}
-
-std::optional<CheckpointRow> Store::LatestCheckpoint(int64_t job_id, bool final_first) {
-  Conn db = Acquire();
-  Stmt s(*db, std::string(kCheckpointColumns) +
-                  "WHERE job_id = ? ORDER BY CASE WHEN ? AND kind = 'final' THEN 0 ELSE 1 END, "
-                  "id DESC LIMIT 1");
-  if (!s.Bind(1, job_id).Bind(2, final_first ? 1 : 0).Step()) return std::nullopt;
-  return ReadCheckpoint(s);
-}
-
-std::string CheckpointLabel(const CheckpointRow& row) {
-  return "checkpoint " + std::to_string(row.id) + " (job " + std::to_string(row.job_id) +
-         ", step " + std::to_string(row.step) + ", " + row.kind + ")";
-}
-
-json CheckpointChoiceJson(const CheckpointChoice& choice) {
-  return {{"checkpoint", choice.row.id},
-          {"job", choice.row.job_id},
-          {"step", choice.row.step},
-          {"kind", choice.row.kind},
-          {"chosen_on", choice.chosen_on},
-          {"value", choice.value ? json(*choice.value) : json(nullptr)}};
-}
-
-std::string CheckpointChoiceLabel(const CheckpointChoice& choice) {
-  std::ostringstream label;
-  label << CheckpointLabel(choice.row) << ", chosen on " << choice.chosen_on;
-  if (choice.value) label << ' ' << json(*choice.value).dump();
-  return label.str();
-}
-
-std::optional<CheckpointChoice> Store::BestCheckpoint(int64_t job_id) {
-  {
-    Conn db = Acquire();
-    Stmt s(*db,
-           "SELECT c.id, c.job_id, c.step, c.bytes, c.kind, c.path, c.sha256, c.created_at, "
-           "m.value FROM checkpoints c JOIN metrics m ON m.job_id = c.job_id AND "
-           "m.name = ? AND m.step = c.step "
-           "WHERE c.job_id = ? ORDER BY m.value DESC, c.step DESC, c.id DESC LIMIT 1");
-    if (s.Bind(1, learner::metric::kValSuccessRate).Bind(2, job_id).Step()) {
-      return CheckpointChoice{ReadCheckpoint(s), "validation success_rate", s.Real(8)};
-    }
-  }
-  auto final_row = LatestCheckpoint(job_id, true);
-  if (!final_row) return std::nullopt;
-  return CheckpointChoice{*final_row, "final (no validation evaluation at a checkpoint)", {}};
-}
-
-std::optional<CheckpointChoice> Store::ReferencedCheckpoint(const nlohmann::json& ref) {
-  if (ref.contains("job") && ref["job"].is_number_integer()) {
-    return BestCheckpoint(ref["job"].get<int64_t>());
-  }
-  if (ref.contains("checkpoint") && ref["checkpoint"].is_number_integer()) {
-    auto row = GetCheckpoint(ref["checkpoint"].get<int64_t>());
-    if (!row) return std::nullopt;
-    return CheckpointChoice{*row, "named by id", {}};
-  }
-  return std::nullopt;
-}
-
-std::vector<Store::RecordingRow> Store::Recordings(int64_t job_id, int64_t after_id, int limit) {
-  Conn db = Acquire();
-  Stmt s(*db, "SELECT id, data FROM recordings WHERE job_id = ? AND id > ? ORDER BY id LIMIT ?");
-  s.Bind(1, job_id).Bind(2, after_id).Bind(3, limit);
-  std::vector<RecordingRow> out;
-  while (s.Step()) out.push_back({s.Int(0), s.Text(1)});
-  return out;
-}
-
-std::vector<std::pair<std::string, int64_t>> Store::CountByState() {
-  Conn db = Acquire();
-  Stmt s(*db, "SELECT state, count(*) FROM jobs GROUP BY state ORDER BY state");
-  std::vector<std::pair<std::string, int64_t>> out;
-  while (s.Step()) out.emplace_back(s.Text(0), s.Int(1));
-  return out;
+  return ActionResult::kDone;
 }
 
 bool Store::IntegrityOk() {
-  Conn db = Acquire();
+  DbPool::Conn db = pool.Acquire();
   Stmt s(*db, "PRAGMA integrity_check");
   return s.Step() && s.Text(0) == "ok";
 }

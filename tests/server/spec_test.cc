@@ -67,7 +67,8 @@ TEST_F(SpecTest, AblationExpandsIntoPriorAndRuns) {
   EXPECT_EQ(out.children[0].kind, "prior");
   EXPECT_EQ(out.children[4].spec["variant"], "her");
   EXPECT_EQ(out.children[4].spec["seed"], 5);
-  EXPECT_EQ(out.children[4].prior_sibling, 0);
+  EXPECT_EQ(out.children[4].sibling_refs,
+            (std::vector<std::pair<std::string, int>>{{"/prior", 0}}));
   // Seed-major, so the first runs to finish cover every variant.
   std::vector<std::pair<std::string, int64_t>> order;
   for (size_t i = 1; i < out.children.size(); ++i) {

@@ -16,6 +16,7 @@
 #include <vector>
 
 #include "server/db.h"
+#include "server/job_service.h"
 
 namespace needlerl::server {
 namespace {
@@ -288,15 +289,15 @@ TEST(StoreTest, BestCheckpointIsTheBestValidatedOneElseTheFinal) {
   // Nothing validated at a checkpoint's step: the final, else the newest.
   add(10, "latest");
   add(20, "latest");
-  EXPECT_EQ(store.BestCheckpoint(id)->row.step, 20);
+  EXPECT_EQ(BestCheckpoint(store, id)->row.step, 20);
   add(30, "final");
   add(30, "latest");
-  EXPECT_EQ(store.BestCheckpoint(id)->row.kind, "final");
-  EXPECT_EQ(store.BestCheckpoint(id)->chosen_on,
+  EXPECT_EQ(BestCheckpoint(store, id)->row.kind, "final");
+  EXPECT_EQ(BestCheckpoint(store, id)->chosen_on,
             "final (no validation evaluation at a checkpoint)");
   // Test success alone chooses nothing.
   ASSERT_TRUE(store.WriteProgress(c, 30, 30, {{"eval/success_rate", 10, 1.0}}));
-  EXPECT_EQ(store.BestCheckpoint(id)->row.kind, "final");
+  EXPECT_EQ(BestCheckpoint(store, id)->row.kind, "final");
   // Validated: the highest validation success; among equals the latest step; test success,
   // other series and steps with no checkpoint do not count.
   ASSERT_TRUE(store.WriteProgress(c, 30, 30,
@@ -306,7 +307,7 @@ TEST(StoreTest, BestCheckpointIsTheBestValidatedOneElseTheFinal) {
                                    {"val/success_rate", 30, 0.3},
                                    {"eval/success_rate", 30, 1.0},
                                    {"eval/lift_rate", 30, 1.0}}));
-  const CheckpointChoice best = *store.BestCheckpoint(id);
+  const CheckpointChoice best = *BestCheckpoint(store, id);
   EXPECT_EQ(best.row.step, 20);
   EXPECT_EQ(best.row.kind, "latest");
   EXPECT_EQ(best.chosen_on, "validation success_rate");
@@ -315,9 +316,9 @@ TEST(StoreTest, BestCheckpointIsTheBestValidatedOneElseTheFinal) {
   EXPECT_EQ(recorded["checkpoint"], best.row.id);
   EXPECT_EQ(recorded["job"], id);
   EXPECT_EQ(recorded["step"], 20);
-  EXPECT_FALSE(store.BestCheckpoint(id + 1).has_value());
+  EXPECT_FALSE(BestCheckpoint(store, id + 1).has_value());
   // A checkpoint named by id is that one.
-  const CheckpointChoice named = *store.ReferencedCheckpoint({{"checkpoint", best.row.id - 1}});
+  const CheckpointChoice named = *ReferencedCheckpoint(store, {{"checkpoint", best.row.id - 1}});
   EXPECT_EQ(named.row.step, 10);
   EXPECT_EQ(named.chosen_on, "named by id");
 }

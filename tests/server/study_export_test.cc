@@ -4,6 +4,7 @@
 // a store filled with fake finished jobs, read-only while a writer holds it open, into a study
 // directory that round-trips into the report.
 #include "server/study_export.h"
+#include "server/job_service.h"
 
 #include <unistd.h>
 
@@ -207,7 +208,7 @@ int64_t FinishedAblation(Store& store) {
     children.push_back({.kind = "target",
                         .spec = {{"kind", "target"}, {"variant", r.variant}, {"seed", r.seed}},
                         .sibling_deps = {0},
-                        .prior_sibling = 0});
+                        .sibling_refs = {{"/prior", 0}}});
   }
   const int64_t id = store.Submit(root, children).id;
   // The prior: checkpoints at 100 and 200; validation prefers 100, test 200.
@@ -221,7 +222,7 @@ int64_t FinishedAblation(Store& store) {
   EXPECT_TRUE(store.AddCheckpoint(prior, 200, "final", "c/200", 1, "x"));
   EXPECT_TRUE(store.Finish(prior, Ending::kSucceeded, {{"peak_success", 1.0}}));
   // The targets, as the worker records them (prior_checkpoint: the validation choice).
-  const json choice = CheckpointChoiceJson(*store.BestCheckpoint(prior.job_id));
+  const json choice = CheckpointChoiceJson(*BestCheckpoint(store, prior.job_id));
   for (const FakeRun& r : kFixture) {
     if (r.variant != "ours" && r.variant != "her") continue;
     Claim c = *store.ClaimNext("w", 60);

@@ -1,10 +1,10 @@
-// The job store's state transitions: finishing, recovery, cancel, retry and delete (store.h).
+// The job queue's state transitions: finishing, recovery, cancel and retry (job_queue.h).
 #include <string>
 #include <vector>
 
 #include "server/data_paths.h"
+#include "server/job_queue.h"
 #include "server/job_vocab.h"
-#include "server/store.h"
 
 namespace needlerl::server {
 
@@ -63,8 +63,8 @@ void OnFinished(Db& db, int64_t id, bool succeeded, double now) {
 
 }  // namespace
 
-bool Store::Finish(const Claim& c, Ending ending, const nlohmann::json& result,
-                   const std::string& reason, const std::string& message) {
+bool JobQueue::Finish(const Claim& c, Ending ending, const nlohmann::json& result,
+                      const std::string& reason, const std::string& message) {
   Conn db = Acquire();
   Transaction tx(*db);
   if (!FenceHolds(*db, c)) return false;
@@ -105,7 +105,7 @@ bool Store::Finish(const Claim& c, Ending ending, const nlohmann::json& result,
   return true;
 }
 
-int Store::RecoverLeases(double now, const std::string& owner_prefix) {
+int JobQueue::RecoverLeases(double now, const std::string& owner_prefix) {
   Conn db = Acquire();
   Transaction tx(*db);
   Stmt s(*db,
@@ -136,7 +136,7 @@ int Store::RecoverLeases(double now, const std::string& owner_prefix) {
   return static_cast<int>(lost.size());
 }
 
-int Store::RecoverAfterRestart(const std::string& owner_prefix) {
+int JobQueue::RecoverAfterRestart(const std::string& owner_prefix) {
   Conn db = Acquire();
   Transaction tx(*db);
   const double now = NowSeconds();
@@ -177,25 +177,7 @@ int Store::RecoverAfterRestart(const std::string& owner_prefix) {
   return static_cast<int>(requeued.size());
 }
 
-std::vector<std::string> Store::PruneCheckpoints(int64_t job_id, size_t keep) {
-  const std::optional<CheckpointChoice> best = BestCheckpoint(job_id);
-  Conn db = Acquire();
-  Transaction tx(*db);
-  Stmt s(
-      *db,
-      "DELETE FROM checkpoints WHERE job_id = ?1 AND kind = 'latest' AND id != ?3 AND id NOT IN "
-      "(SELECT id FROM checkpoints WHERE job_id = ?1 AND kind = 'latest' ORDER BY id DESC "
-      "LIMIT ?2) AND id NOT IN (SELECT coalesce(json_extract(spec, '$.checkpoint'), 0) FROM jobs "
-      "WHERE kind = 'eval' UNION SELECT coalesce(json_extract(spec, '$.prior.checkpoint'), 0) "
-      "FROM jobs WHERE kind = 'target') RETURNING path");
-  s.Bind(1, job_id).Bind(2, static_cast<int64_t>(keep)).Bind(3, best ? best->row.id : int64_t{0});
-  std::vector<std::string> paths;
-  while (s.Step()) paths.push_back(s.Text(0));
-  tx.Commit();
-  return paths;
-}
-
-Store::Abandoned Store::Abandon(const Claim& c, const std::string& why) {
+JobQueue::Abandoned JobQueue::Abandon(const Claim& c, const std::string& why) {
   Conn db = Acquire();
   Transaction tx(*db);
   if (!FenceHolds(*db, c)) return Abandoned::kFenceLost;
@@ -224,7 +206,7 @@ Store::Abandoned Store::Abandon(const Claim& c, const std::string& why) {
   return exhausted ? Abandoned::kFailed : Abandoned::kRequeued;
 }
 
-Store::Abandoned Store::Interrupt(const Claim& c, const std::string& why) {
+JobQueue::Abandoned JobQueue::Interrupt(const Claim& c, const std::string& why) {
   Conn db = Acquire();
   Transaction tx(*db);
   if (!FenceHolds(*db, c)) return Abandoned::kFenceLost;
@@ -255,7 +237,7 @@ Store::Abandoned Store::Interrupt(const Claim& c, const std::string& why) {
   return Abandoned::kFailed;
 }
 
-ActionResult Store::Cancel(int64_t id) {
+ActionResult JobQueue::Cancel(int64_t id) {
   Conn db = Acquire();
   Transaction tx(*db);
   std::string state = StateOf(*db, id);
@@ -284,7 +266,7 @@ ActionResult Store::Cancel(int64_t id) {
   return ActionResult::kDone;
 }
 
-ActionResult Store::Retry(int64_t id) {
+ActionResult JobQueue::Retry(int64_t id) {
   Conn db = Acquire();
   Transaction tx(*db);
   std::string state = StateOf(*db, id);
@@ -311,38 +293,6 @@ ActionResult Store::Retry(int64_t id) {
     }
     InsertEvent(*db, j, "info", "retried");
   }
-  tx.Commit();
-  return ActionResult::kDone;
-}
-
-ActionResult Store::Delete(int64_t id, std::vector<std::string>* files) {
-  Conn db = Acquire();
-  Transaction tx(*db);
-  std::string state = StateOf(*db, id);
-  if (state.empty()) return ActionResult::kNotFound;
-  // Refuse while the job or a child runs, or while an unfinished job outside this tree still
-  // depends on it (a queued target needs its prior's checkpoint).
-  Stmt busy(*db,
-            "SELECT count(*) FROM jobs WHERE (id = ?1 OR parent_id = ?1) AND state NOT IN "
-            "('succeeded', 'failed', 'cancelled')");
-  busy.Bind(1, id).Step();
-  Stmt needed(*db,
-              "SELECT count(*) FROM job_deps d JOIN jobs j ON j.id = d.job_id WHERE "
-              "d.depends_on IN (SELECT id FROM jobs WHERE id = ?1 OR parent_id = ?1) AND "
-              "j.id != ?1 AND coalesce(j.parent_id, 0) != ?1 AND j.state NOT IN "
-              "('succeeded', 'failed', 'cancelled')");
-  needed.Bind(1, id).Step();
-  if (busy.Int(0) > 0 || needed.Int(0) > 0) return ActionResult::kConflict;
-  Stmt paths(*db,
-             "SELECT path FROM checkpoints WHERE job_id IN (SELECT id FROM jobs WHERE id = ?1 "
-             "OR parent_id = ?1)");
-  paths.Bind(1, id);
-  while (paths.Step()) files->push_back(paths.Text(0));
-  Stmt tree(*db, "SELECT id FROM jobs WHERE id = ?1 OR parent_id = ?1");
-  tree.Bind(1, id);
-  while (tree.Step()) files->push_back(data_paths::EpisodeLogFile(tree.Int(0)));
-  Stmt del(*db, "DELETE FROM jobs WHERE id = ?");
-  del.Bind(1, id).Run();
   tx.Commit();
   return ActionResult::kDone;
 }

@@ -1,12 +1,12 @@
-// The job store's record of the Slurm jobs that ran each attempt (store.h).
+// The job queue's record of the Slurm jobs that ran each attempt (job_queue.h).
 #include <string>
 #include <vector>
 
-#include "server/store.h"
+#include "server/job_queue.h"
 
 namespace needlerl::server {
 
-void Store::RecordSlurmRun(const SlurmRun& run) {
+void JobQueue::RecordSlurmRun(const SlurmRun& run) {
   Conn db = Acquire();
   Transaction tx(*db);
   Stmt s(*db,
@@ -25,7 +25,7 @@ void Store::RecordSlurmRun(const SlurmRun& run) {
   tx.Commit();
 }
 
-std::vector<Store::SlurmRun> Store::SlurmRuns(int64_t job_id) {
+std::vector<JobQueue::SlurmRun> JobQueue::SlurmRuns(int64_t job_id) {
   Conn db = Acquire();
   Stmt s(*db,
          "SELECT slurm_id, attempt, state, exit_code, coalesce(node, ''), elapsed_s, "
@@ -43,10 +43,10 @@ std::vector<Store::SlurmRun> Store::SlurmRuns(int64_t job_id) {
   return runs;
 }
 
-nlohmann::json SlurmRunsJson(const std::vector<Store::SlurmRun>& runs) {
+nlohmann::json SlurmRunsJson(const std::vector<JobQueue::SlurmRun>& runs) {
   auto opt = [](const auto& v) { return v ? nlohmann::json(*v) : nlohmann::json(); };
   nlohmann::json out = nlohmann::json::array();
-  for (const Store::SlurmRun& r : runs) {
+  for (const JobQueue::SlurmRun& r : runs) {
     out.push_back({{"job_id", r.slurm_id},
                    {"attempt", r.attempt},
                    {"node", r.node.empty() ? nlohmann::json() : nlohmann::json(r.node)},

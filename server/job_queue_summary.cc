@@ -1,14 +1,14 @@
-// The store's aggregate reads for the API (store.h): what an ablation's children add up to, and
-// the wall times of finished jobs.
+// The job queue's aggregate reads for the API (job_queue.h): what an ablation's children add up
+// to, and the wall times of finished jobs.
 #include <string>
 #include <utility>
 #include <vector>
 
-#include "server/store.h"
+#include "server/job_queue.h"
 
 namespace needlerl::server {
 
-ChildrenSummary Store::Children(int64_t parent_id, double now) {
+ChildrenSummary JobQueue::Children(int64_t parent_id, double now) {
   Conn db = Acquire();
   // One pass over the parent's children (jobs_parent index). A child's total is the larger of
   // what it reported and what its spec said at submission; a finished child counts all of it.
@@ -38,7 +38,7 @@ ChildrenSummary Store::Children(int64_t parent_id, double now) {
   return out;
 }
 
-std::vector<std::pair<std::string, double>> Store::JobWallTimes() {
+std::vector<std::pair<std::string, double>> JobQueue::JobWallTimes() {
   Conn db = Acquire();
   Stmt s(*db,
          "SELECT kind, finished_at - started_at FROM jobs WHERE finished_at IS NOT NULL AND "

@@ -1,5 +1,6 @@
-// The job store's metric series: names, scans, ranges, the pre-aggregated blocks that keep a
-// downsampled query of a long series fast, and that query (store.h, schema/003_metric_blocks.sql).
+// The results store's metric series: names, scans, ranges, the pre-aggregated blocks that keep
+// a downsampled query of a long series fast, and that query (result_store.h,
+// schema/003_metric_blocks.sql).
 #include <map>
 #include <set>
 #include <string>
@@ -7,7 +8,7 @@
 #include <vector>
 
 #include "server/downsample.h"
-#include "server/store.h"
+#include "server/result_store.h"
 
 namespace needlerl::server {
 
@@ -71,7 +72,7 @@ class LevelReader {
 
 }  // namespace
 
-void Store::UpdateMetricBlocks(Db& db, int64_t job_id, const std::vector<MetricRow>& rows) {
+void ResultStore::UpdateMetricBlocks(Db& db, int64_t job_id, const std::vector<MetricRow>& rows) {
   // The blocks of level 1 holding the rows, then their parents, level by level: each one
   // recomputed whole from its children, so a point replaced by a higher or lower value is right.
   std::map<std::string, std::set<int64_t>> touched;  // name -> blocks of the current level
@@ -96,8 +97,8 @@ void Store::UpdateMetricBlocks(Db& db, int64_t job_id, const std::vector<MetricR
   }
 }
 
-Store::Downsampled Store::DownsampledSeries(int64_t job_id, const std::string& name, int64_t from,
-                                            int64_t to, int max_points) {
+ResultStore::Downsampled ResultStore::DownsampledSeries(int64_t job_id, const std::string& name,
+                                                        int64_t from, int64_t to, int max_points) {
   const SeriesRange range = MetricRange(job_id, name, from, to, max_points + 1);
   Downsampler sampler(range.count, range.min_step, range.max_step, max_points);
   Downsampled out;
@@ -118,7 +119,7 @@ Store::Downsampled Store::DownsampledSeries(int64_t job_id, const std::string& n
   return out;
 }
 
-std::vector<std::string> Store::MetricNames(int64_t job_id) {
+std::vector<std::string> ResultStore::MetricNames(int64_t job_id) {
   Conn db = Acquire();
   Stmt s(*db, "SELECT DISTINCT name FROM metrics WHERE job_id = ? ORDER BY name");
   s.Bind(1, job_id);
@@ -127,8 +128,8 @@ std::vector<std::string> Store::MetricNames(int64_t job_id) {
   return out;
 }
 
-void Store::ScanMetrics(int64_t job_id, const std::string& name, int64_t from, int64_t to,
-                        const std::function<void(int64_t, double)>& visit) {
+void ResultStore::ScanMetrics(int64_t job_id, const std::string& name, int64_t from, int64_t to,
+                              const std::function<void(int64_t, double)>& visit) {
   Conn db = Acquire();
   Stmt s(*db,
          "SELECT step, value FROM metrics WHERE job_id = ? AND name = ? AND step BETWEEN ? AND ? "
@@ -137,8 +138,8 @@ void Store::ScanMetrics(int64_t job_id, const std::string& name, int64_t from, i
   while (s.Step()) visit(s.Int(0), s.Real(1));
 }
 
-Store::SeriesRange Store::MetricRange(int64_t job_id, const std::string& name, int64_t from,
-                                      int64_t to, int64_t count_limit) {
+ResultStore::SeriesRange ResultStore::MetricRange(int64_t job_id, const std::string& name,
+                                                  int64_t from, int64_t to, int64_t count_limit) {
   Conn db = Acquire();
   // min and max come from the index; the count stops at `count_limit` rows instead of scanning.
   Stmt s(*db,
@@ -152,7 +153,7 @@ Store::SeriesRange Store::MetricRange(int64_t job_id, const std::string& name, i
   return {s.Int(0), s.Int(1), s.Int(2)};
 }
 
-std::vector<MetricRow> Store::MetricsAfter(int64_t job_id, int64_t after_step, int limit) {
+std::vector<MetricRow> ResultStore::MetricsAfter(int64_t job_id, int64_t after_step, int limit) {
   Conn db = Acquire();
   Stmt s(*db,
          "SELECT name, step, value FROM metrics WHERE job_id = ? AND step > ? ORDER BY step, name "
