@@ -9,13 +9,13 @@ add_library(needlerl_learner
   metric_names.cc
   needle_task.cc
   replay.cc
+  stage2.cc
   stats.cc
   study.cc
   td3.cc
   toy_task.cc
   trainer.cc
   trainer_checkpoint.cc
-  trainer_transfer.cc
   variants.cc
   version.cc
 )

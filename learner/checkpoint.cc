@@ -29,6 +29,38 @@ void ByteWriter::PutString(std::string_view s) {
   bytes_.append(s);
 }
 
+void PutSeries(const StepSeries& series, ByteWriter& out) {
+  out.Put<uint64_t>(series.size());
+  for (const auto& [step, value] : series) {
+    out.Put(step);
+    out.Put(value);
+  }
+}
+
+void GetSeries(ByteReader& in, std::string_view what, StepSeries& series) {
+  const uint64_t n = in.Get<uint64_t>(what);
+  series.clear();
+  const std::string step_what = std::string(what) + ".step",
+                    value_what = std::string(what) + ".value";
+  for (uint64_t i = 0; i < n && in.ok(); ++i) {
+    const int64_t step = in.Get<int64_t>(step_what);
+    const double value = in.Get<double>(value_what);
+    series.emplace_back(step, value);
+  }
+}
+
+void PutSeries(const std::vector<double>& series, ByteWriter& out) {
+  out.Put<uint64_t>(series.size());
+  for (double value : series) out.Put(value);
+}
+
+void GetSeries(ByteReader& in, std::string_view what, std::vector<double>& series) {
+  const uint64_t n = in.Get<uint64_t>(what);
+  series.clear();
+  const std::string value_what = std::string(what) + ".value";
+  for (uint64_t i = 0; i < n && in.ok(); ++i) series.push_back(in.Get<double>(value_what));
+}
+
 std::string ByteReader::GetString(std::string_view what) {
   const uint64_t n = Get<uint64_t>(what);
   if (!ok()) return {};

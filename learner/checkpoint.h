@@ -7,7 +7,8 @@
 // (RecordWriter / RecordReader): a reader takes the records it knows by name, skips unknown ones
 // (a newer writer's additions) and names a missing one it needs, so adding state to a
 // checkpoint does not break older files or older readers. The spec JSON is the record "spec".
-// Version 1 (read only): the same fields positionally, spec first (Trainer::ReadState).
+// Version 1 (read only): the same fields positionally, spec first (Trainer::ReadState; a state's
+// list of fields, visited by FieldWriter and FieldReader below, is in version 1's order).
 // Every array carries its length, so loading into a network of another shape is a clear error,
 // not a silent misread.
 //
@@ -21,6 +22,7 @@
 #include <optional>
 #include <string>
 #include <string_view>
+#include <type_traits>
 #include <utility>
 #include <variant>
 #include <vector>
@@ -148,6 +150,53 @@ class RecordReader {
   void Check(const ByteReader& in, std::string_view tag);
   std::vector<std::pair<std::string, std::string_view>> records_;
   std::string error_;
+};
+
+// A part of the state that is one record in version 2 and inline in version 1: read(ByteReader&)
+// on the record's bytes or at the reader's position.
+template <typename Fn>
+void ReadPart(ByteReader& in, std::string_view, Fn&& read) {
+  read(in);
+}
+template <typename Fn>
+void ReadPart(RecordReader& in, std::string_view tag, Fn&& read) {
+  in.Read(tag, read);
+}
+
+// A series of a run's history, one entry per evaluation: (step, value) pairs or values, written
+// as their count and then the entries. Get replaces `series`; `what` names it in errors.
+using StepSeries = std::vector<std::pair<int64_t, double>>;
+void PutSeries(const StepSeries& series, ByteWriter& out);
+void GetSeries(ByteReader& in, std::string_view what, StepSeries& series);
+void PutSeries(const std::vector<double>& series, ByteWriter& out);
+void GetSeries(ByteReader& in, std::string_view what, std::vector<double>& series);
+
+// Visitors of a state's list of fields (a function calling field(tag, value) on each, in
+// version 1's order), so that writing and reading name every field once: FieldWriter adds each
+// as a record; FieldReader reads each from a ByteReader (version 1) or RecordReader (version 2).
+// A value is a number or a series.
+struct FieldWriter {
+  RecordWriter& out;
+  template <typename T>
+  void operator()(std::string_view tag, const T& value) const {
+    if constexpr (std::is_arithmetic_v<T>) {
+      out.Put(tag, value);
+    } else {
+      out.Add(tag, [&](ByteWriter& w) { PutSeries(value, w); });
+    }
+  }
+};
+template <typename In>
+struct FieldReader {
+  In& in;
+  template <typename T>
+  void operator()(std::string_view tag, T& value) const {
+    if constexpr (std::is_arithmetic_v<T>) {
+      value = in.template Get<T>(tag);
+    } else {
+      ReadPart(in, tag, [&](ByteReader& r) { GetSeries(r, tag, value); });
+    }
+  }
 };
 
 // Frames `payload` as a checkpoint file of the current version.

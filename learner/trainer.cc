@@ -41,14 +41,15 @@ Trainer::Trainer(std::unique_ptr<GoalTask> task, std::unique_ptr<GoalTask> eval_
       episode_rng_(seed ^ 0x2222),
       explore_rng_(seed ^ 0x3333),
       sample_rng_(seed ^ 0x4444),
-      noise_rng_(seed ^ 0x5555),
-      next_eval_(config.eval_every),
-      next_checkpoint_(config.checkpoint_every) {
-  // BC's demo buffer holds the preloaded episodes (all of them).
-  if (config.bc) {
-    demo_ = std::make_unique<HerBuffer>(spec_, config.preload_steps + spec_.max_steps);
-    bc_ = {.demo = &demo_batch_, .lambda = config.bc_lambda, .q_filter = config.q_filter};
-  }
+      noise_rng_(seed ^ 0x5555) {
+  state_.next_eval = config.eval_every;
+  state_.next_checkpoint = config.checkpoint_every;
+  if (config.bc) demos_ = std::make_unique<Demonstrations>(spec_, config);
+  if (channel == 1) stage2_ = std::make_unique<Stage2>(config);
+}
+
+void Trainer::SetPrior(std::unique_ptr<Td3> prior) {
+  if (stage2_) stage2_->SetPrior(std::move(prior));
 }
 
 Episode Trainer::CollectEpisode(bool preloading) {
@@ -96,11 +97,9 @@ void Trainer::ExploreAction(bool preloading, const TaskObservation& o, std::span
     return;
   }
   const std::span<const float> obs = std::span<const float>(o.obs).first(od);
-  if (source == PreloadSource::kPrior && prior_) {
-    prior_->Act(obs, GoalOf(spec_, o, 0), a);
-  } else {
-    agent_.Act(obs, GoalOf(spec_, o, channel_), a);
-  }
+  const bool by_prior =
+      source == PreloadSource::kPrior && stage2_ && stage2_->PriorAct(obs, GoalOf(spec_, o, 0), a);
+  if (!by_prior) agent_.Act(obs, GoalOf(spec_, o, channel_), a);
   add_noise(config_.exploration_noise);
 }
 
@@ -126,26 +125,23 @@ void Trainer::UpdateNormalizer(const Episode& e) {
 void Trainer::SetThreads(int threads) {
   if (threads == agent_.threads()) return;
   agent_.SetThreads(threads);
-  if (prior_) {
-    prior_->SetThreads(threads);
-    prior_->critic(0).set_threads(prior_->threads());  // used only outside the critic jobs
-  }
+  if (stage2_) stage2_->SetThreads(threads);
 }
 
 std::optional<std::string> Trainer::TrainUpdates(int updates) {
-  // Stage 2: ε for this episode's updates (0 without guidance: the prior critic is then only
-  // evaluated, for train/prior_q).
-  if (guidance_) guidance_->set_epsilon(config_.prior_guidance ? Epsilon() : 0.0);
+  // Stage 2: the prior critic's guidance, its ε for this episode's updates.
+  ActorLossTerm* guidance = stage2_ ? stage2_->Guidance(state_.env_steps) : nullptr;
   const int batch_size = static_cast<int>(config_.batch_size);
+  TrainStats& s = state_.stats;
   for (int i = 0; i < updates; ++i) {
-    // Sample (HER relabelling included), then update; each timed for perf/.
+    // Sample (HER relabelling included; the demo batch too with BC), then update; each timed
+    // for perf/.
     const auto t0 = std::chrono::steady_clock::now();
     buffer_.Sample(*task_, channel_, batch_size, future_p_, sample_rng_, batch_);
-    const bool bc = demo_ && demo_->num_episodes() > 0;
-    if (bc) demo_->Sample(*task_, channel_, batch_size, future_p_, sample_rng_, demo_batch_);
+    const BehaviourCloning* bc =
+        demos_ ? demos_->Sample(*task_, channel_, batch_size, future_p_, sample_rng_) : nullptr;
     const auto t1 = std::chrono::steady_clock::now();
-    const UpdateStats stats =
-        agent_.Update(batch_, noise_rng_, guidance_.get(), bc ? &bc_ : nullptr);
+    const UpdateStats stats = agent_.Update(batch_, noise_rng_, guidance, bc);
     const auto t2 = std::chrono::steady_clock::now();
     perf_.sample_s += std::chrono::duration<double>(t1 - t0).count();
     perf_.update_s += std::chrono::duration<double>(t2 - t1).count();
@@ -154,36 +150,36 @@ std::optional<std::string> Trainer::TrainUpdates(int updates) {
     const auto bad = [&](const char* what, double value) -> std::optional<std::string> {
       if (std::isfinite(value)) return std::nullopt;
       return std::string(what) + " is " + std::to_string(value) + " at step " +
-             std::to_string(env_steps_) + " (update " + std::to_string(agent_.updates()) + ")";
+             std::to_string(state_.env_steps) + " (update " + std::to_string(agent_.updates()) +
+             ")";
     };
     if (auto e = bad("critic_loss", stats.critic_loss)) return e;
     if (auto e = bad("mean_q", stats.mean_q)) return e;
     if (stats.actor_updated) {
       if (auto e = bad("actor_loss", stats.actor_loss)) return e;
-      actor_loss_sum_ += stats.actor_loss;
-      ++actor_count_;
-      if (guidance_) prior_q_sum_ += guidance_->last_mean_q();
-      bc_loss_sum_ += stats.bc_loss;
-      q_filter_sum_ += stats.q_filter_kept;
+      s.actor_loss_sum += stats.actor_loss;
+      ++s.actor_count;
+      if (stage2_) stage2_->OnActorUpdate(stats);
     }
-    critic_loss_sum_ += stats.critic_loss;
-    q_sum_ += stats.mean_q;
-    ++critic_count_;
+    s.critic_loss_sum += stats.critic_loss;
+    s.q_sum += stats.mean_q;
+    ++s.critic_count;
   }
   return std::nullopt;
 }
 
 TrainResult Trainer::Run(const TrainerHooks& hooks) {
   const auto start = std::chrono::steady_clock::now();
-  PerfWindow window{start, env_steps_, perf_};
-  while (env_steps_ < config_.total_steps) {
+  RunState& run = state_;
+  PerfWindow window{start, run.env_steps, perf_};
+  while (run.env_steps < config_.total_steps) {
     if (hooks.update_threads) SetThreads(hooks.update_threads());
     if (hooks.should_stop && hooks.should_stop()) {
       EmitLatestCheckpoint(hooks, start);
-      return {TrainOutcome::kStopped, "stopped at step " + std::to_string(env_steps_)};
+      return {TrainOutcome::kStopped, "stopped at step " + std::to_string(run.env_steps)};
     }
     // Collect one episode (by the preload source while preloading) and store it.
-    const bool preloading = env_steps_ < config_.preload_steps;
+    const bool preloading = run.env_steps < config_.preload_steps;
     const int length = CollectAndStore(preloading, hooks);
     if (length == 0) continue;
     // Update once the preload is in.
@@ -191,48 +187,61 @@ TrainResult Trainer::Run(const TrainerHooks& hooks) {
       if (auto diverged = UpdateAfter(length)) return {TrainOutcome::kDiverged, *diverged};
     }
     // Evaluate every eval_every steps and report.
-    if (env_steps_ >= next_eval_) {
-      while (next_eval_ <= env_steps_) next_eval_ += config_.eval_every;
+    if (run.env_steps >= run.next_eval) {
+      while (run.next_eval <= run.env_steps) run.next_eval += config_.eval_every;
       const std::vector<Metric> perf = PerfMetrics(window, start);
       EmitEvaluation(hooks);
       if (hooks.on_metrics) hooks.on_metrics(perf);
-      window = {std::chrono::steady_clock::now(), env_steps_, perf_};
+      window = {std::chrono::steady_clock::now(), run.env_steps, perf_};
     }
-    if (hooks.on_progress) hooks.on_progress(env_steps_, config_.total_steps);
-    if (env_steps_ >= next_checkpoint_) {
-      while (next_checkpoint_ <= env_steps_) next_checkpoint_ += config_.checkpoint_every;
+    if (hooks.on_progress) hooks.on_progress(run.env_steps, config_.total_steps);
+    if (run.env_steps >= run.next_checkpoint) {
+      while (run.next_checkpoint <= run.env_steps) run.next_checkpoint += config_.checkpoint_every;
       EmitLatestCheckpoint(hooks, start);
     }
   }
-  if (eval_history_.empty() || eval_history_.back().first != env_steps_) EmitEvaluation(hooks);
-  wall_s_ += Seconds(start);
-  if (hooks.on_checkpoint) hooks.on_checkpoint(env_steps_, "final", SaveCheckpoint());
+  if (run.eval_history.empty() || run.eval_history.back().first != run.env_steps) {
+    EmitEvaluation(hooks);
+  }
+  run.wall_s += Seconds(start);
+  if (hooks.on_checkpoint) hooks.on_checkpoint(run.env_steps, "final", SaveCheckpoint());
   return {TrainOutcome::kFinished, ""};
 }
 
 int Trainer::CollectAndStore(bool preloading, const TrainerHooks& hooks) {
   Episode episode = CollectEpisode(preloading);
   if (episode.length == 0) {
-    ++sim_errors_;
+    ++state_.sim_errors;
     return 0;
   }
-  env_steps_ += episode.length;
-  ++episodes_stored_;
+  state_.env_steps += episode.length;
+  ++state_.episodes_stored;
   UpdateNormalizer(episode);
   if (hooks.on_episode) hooks.on_episode(episode);
   const int length = episode.length;
-  if (preloading && channel_ == 1) {
-    ++preload_episodes_;
-    preload_lifted_ += NeedleLifted(spec_, episode);
-  }
-  StoreEpisode(std::move(episode), preloading, env_steps_);
+  if (preloading && stage2_) stage2_->OnPreloadEpisode(spec_, episode);
+  StoreEpisode(std::move(episode), preloading, state_.env_steps);
   return length;
 }
 
+void Trainer::StoreEpisode(Episode episode, bool preloaded, int64_t end_step) {
+  if (stage2_ && !preloaded) stage2_->OnAgentEpisode(spec_, episode, end_step);
+  if (preloaded && demos_) demos_->Store(episode);
+  buffer_.Store(std::move(episode));
+}
+
+// Restored episodes come in the logged order; the ones that began before preload_steps steps
+// had been collected were preloaded (sim errors store no episode and add no steps).
+void Trainer::RestoreEpisode(Episode episode) {
+  const bool preloaded = state_.restored_steps < config_.preload_steps;
+  state_.restored_steps += episode.length;
+  StoreEpisode(std::move(episode), preloaded, state_.restored_steps);
+}
+
 std::optional<std::string> Trainer::UpdateAfter(int length) {
-  update_credit_ += config_.updates_per_step * length;
-  const int updates = static_cast<int>(update_credit_);
-  update_credit_ -= updates;
+  state_.update_credit += config_.updates_per_step * length;
+  const int updates = static_cast<int>(state_.update_credit);
+  state_.update_credit -= updates;
   return TrainUpdates(updates);
 }
 
@@ -244,13 +253,13 @@ std::vector<Metric> Trainer::PerfMetrics(const PerfWindow& window,
   const int64_t updates = perf_.updates - window.perf.updates;
   const double sample_s = perf_.sample_s - window.perf.sample_s;
   const double busy_s = sample_s + perf_.update_s - window.perf.update_s;
-  std::vector<Metric> perf = {
-      {env_steps_, metric::kEnvStepsPerS, (env_steps_ - window.env_steps) / window_s},
-      {env_steps_, metric::kWallS, wall_s_ + Seconds(run_start)}};
+  const int64_t step = state_.env_steps;
+  std::vector<Metric> perf = {{step, metric::kEnvStepsPerS, (step - window.env_steps) / window_s},
+                              {step, metric::kWallS, state_.wall_s + Seconds(run_start)}};
   if (updates > 0) {
-    perf.push_back({env_steps_, metric::kUpdatesPerS, updates / std::max(busy_s, 1e-9)});
-    perf.push_back({env_steps_, metric::kSampleUs, 1e6 * sample_s / updates});
-    perf.push_back({env_steps_, metric::kUpdateShare, busy_s / window_s});
+    perf.push_back({step, metric::kUpdatesPerS, updates / std::max(busy_s, 1e-9)});
+    perf.push_back({step, metric::kSampleUs, 1e6 * sample_s / updates});
+    perf.push_back({step, metric::kUpdateShare, busy_s / window_s});
   }
   return perf;
 }
@@ -258,41 +267,42 @@ std::vector<Metric> Trainer::PerfMetrics(const PerfWindow& window,
 void Trainer::EmitLatestCheckpoint(const TrainerHooks& hooks,
                                    std::chrono::steady_clock::time_point run_start) {
   // The checkpoint holds the wall time so far; the run adds its own once, at its end.
-  const double saved = wall_s_;
-  wall_s_ += Seconds(run_start);
-  if (hooks.on_checkpoint) hooks.on_checkpoint(env_steps_, "latest", SaveCheckpoint());
-  wall_s_ = saved;
+  const double saved = state_.wall_s;
+  state_.wall_s += Seconds(run_start);
+  if (hooks.on_checkpoint) hooks.on_checkpoint(state_.env_steps, "latest", SaveCheckpoint());
+  state_.wall_s = saved;
 }
 
 void Trainer::EmitEvaluation(const TrainerHooks& hooks) {
   // The reported curve on the test range; beside it, validation success (what a later choice
   // of checkpoint reads; see learner/seeds.h).
-  last_eval_ = Evaluate(static_cast<int>(config_.eval_episodes));
-  eval_history_.emplace_back(env_steps_, last_eval_.success_rate);
-  if (channel_ == 1) lift_history_.push_back(last_eval_.lift_rate);
+  const int64_t step = state_.env_steps;
+  const EvalResult& eval = state_.last_eval = Evaluate(static_cast<int>(config_.eval_episodes));
+  state_.eval_history.emplace_back(step, eval.success_rate);
+  if (stage2_) stage2_->OnEvaluation(eval);
   std::vector<Metric> m = {
-      {env_steps_, metric::kEvalSuccessRate, last_eval_.success_rate},
-      {env_steps_, metric::kEvalEpisodeLength, last_eval_.mean_length},
-      {env_steps_, metric::kEvalReturn, last_eval_.mean_return},
-      {env_steps_, metric::kBufferSteps, static_cast<double>(buffer_.num_steps())},
-      {env_steps_, metric::kSimErrors, static_cast<double>(sim_errors_)},
+      {step, metric::kEvalSuccessRate, eval.success_rate},
+      {step, metric::kEvalEpisodeLength, eval.mean_length},
+      {step, metric::kEvalReturn, eval.mean_return},
+      {step, metric::kBufferSteps, static_cast<double>(buffer_.num_steps())},
+      {step, metric::kSimErrors, static_cast<double>(state_.sim_errors)},
   };
   if (config_.val_episodes > 0) {
     const EvalResult val =
         EvaluateOn(SeedRange::kValidation, static_cast<int>(config_.val_episodes));
-    m.push_back({env_steps_, metric::kValSuccessRate, val.success_rate});
+    m.push_back({step, metric::kValSuccessRate, val.success_rate});
   }
-  if (critic_count_ > 0) {
-    m.push_back({env_steps_, metric::kCriticLoss, critic_loss_sum_ / critic_count_});
-    m.push_back({env_steps_, metric::kMeanQ, q_sum_ / critic_count_});
+  const TrainStats& s = state_.stats;
+  if (s.critic_count > 0) {
+    m.push_back({step, metric::kCriticLoss, s.critic_loss_sum / s.critic_count});
+    m.push_back({step, metric::kMeanQ, s.q_sum / s.critic_count});
   }
-  if (actor_count_ > 0) {
-    m.push_back({env_steps_, metric::kActorLoss, actor_loss_sum_ / actor_count_});
+  if (s.actor_count > 0) m.push_back({step, metric::kActorLoss, s.actor_loss_sum / s.actor_count});
+  if (stage2_) {
+    stage2_->AddMetrics(state_, m);
+    stage2_->ResetStatistics();
   }
-  if (channel_ == 1) AddStage2Metrics(m);
-  critic_loss_sum_ = q_sum_ = actor_loss_sum_ = 0;
-  prior_q_sum_ = bc_loss_sum_ = q_filter_sum_ = 0;
-  critic_count_ = actor_count_ = 0;
+  state_.stats = {};
   if (hooks.on_metrics) hooks.on_metrics(m);
 }
 
@@ -328,7 +338,7 @@ EvalResult Trainer::EvaluateOn(SeedRange range, int episodes, int record,
     }
     if (recording) on_record(eval_task_->StopRecording());
     r.success_rate += success ? 1 : 0;
-    r.lift_rate += channel_ == 1 && lifted ? 1 : 0;
+    r.lift_rate += stage2_ && lifted ? 1 : 0;
     r.mean_length += length;
     r.mean_return += ret;
   }
@@ -340,38 +350,30 @@ EvalResult Trainer::EvaluateOn(SeedRange range, int episodes, int record,
 }
 
 nlohmann::json Trainer::Summary() const {
+  const auto& history = state_.eval_history;
   double peak = 0;
-  for (const auto& [step, success] : eval_history_) peak = std::max(peak, success);
+  for (const auto& [step, success] : history) peak = std::max(peak, success);
   int64_t steps_to_90 = -1;
-  for (const auto& [step, success] : eval_history_) {
+  for (const auto& [step, success] : history) {
     if (success >= 0.9 * peak && peak > 0) {
       steps_to_90 = step;
       break;
     }
   }
   nlohmann::json curve = nlohmann::json::array();
-  for (const auto& [step, success] : eval_history_) curve.push_back({step, success});
-  nlohmann::json summary = {
-      {"peak_success", peak},
-      {"final_success", eval_history_.empty() ? 0.0 : eval_history_.back().second},
-      {"steps_to_90pct_peak", steps_to_90},
-      {"mean_episode_length", last_eval_.mean_length},
-      {"mean_return", last_eval_.mean_return},
-      {"steps", env_steps_},
-      {"updates", agent_.updates()},
-      {"episodes", episodes_stored_},
-      {"buffer_bytes_per_step", buffer_.BytesPerStep()},
-      {"wall_s", wall_s_},
-      {"success_curve", curve}};
-  if (channel_ == 1) {
-    double peak_lift = 0;
-    for (double lift : lift_history_) peak_lift = std::max(peak_lift, lift);
-    summary["final_lift_rate"] = last_eval_.lift_rate;
-    summary["peak_lift_rate"] = peak_lift;
-    summary["preload_lift_rate"] =
-        preload_episodes_ > 0 ? static_cast<double>(preload_lifted_) / preload_episodes_ : 0.0;
-    summary["preload_source"] = config_.preload_source;
-  }
+  for (const auto& [step, success] : history) curve.push_back({step, success});
+  nlohmann::json summary = {{"peak_success", peak},
+                            {"final_success", history.empty() ? 0.0 : history.back().second},
+                            {"steps_to_90pct_peak", steps_to_90},
+                            {"mean_episode_length", state_.last_eval.mean_length},
+                            {"mean_return", state_.last_eval.mean_return},
+                            {"steps", state_.env_steps},
+                            {"updates", agent_.updates()},
+                            {"episodes", state_.episodes_stored},
+                            {"buffer_bytes_per_step", buffer_.BytesPerStep()},
+                            {"wall_s", state_.wall_s},
+                            {"success_curve", curve}};
+  if (stage2_) stage2_->AddSummary(state_, summary);
   return summary;
 }
 

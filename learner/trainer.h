@@ -3,17 +3,14 @@
 // ratio → evaluate every eval_every steps → report metrics → checkpoint.
 //
 // Stage 1 (channel 0, NeedleReach): vanilla TD3 + HER, preloaded with random (or planner) steps.
-// Stage 2 (channel 1, NeedlePickAndPlace; Algorithm 1 of the paper), given a frozen prior
-// (SetPrior): the first preload_steps steps are acted by config.preload_source ("prior": the
-// prior's actor on (obs, g1) with the exploration noise; "random"; "planner" with planner_noise);
-// with prior_guidance the actor loss is −[(1 − ε) Q(s², A(s²)) + ε Qⁿ(s¹, A(s²))], ε = 1 − (steps
-// after the preload) / horizon, clipped to [0, 1], horizon = epsilon_decay_steps or, when that is
-// 0, total_steps − preload_steps; with bc, a behaviour-cloning term on a separate buffer holding
-// the preloaded episodes (HER-sampled like the main one; see BehaviourCloning in td3.h).
+// Stage 2 (channel 1, NeedlePickAndPlace): the same loop plus a Stage2 (learner/stage2.h), which
+// holds the frozen prior (SetPrior) and its critic's guidance, the ε schedule and the lift
+// counters, their metrics and their part of the checkpoint; the trainer holds none for stage 1.
+// With bc (either stage), a behaviour-cloning term on the preloaded episodes (Demonstrations).
 //
-// Lift: an episode lifted the needle when its needle point rose at least kLiftM above its height
-// at the episode's start (the needle's rest height after the reset) at any step. Stage 2 reports
-// the share of preloaded episodes that lifted it and, at each evaluation, eval/lift_rate.
+// State: the config is fixed at construction; what the run has done so far is a RunState
+// (learner/run_state.h), which the checkpoint writes as a unit, beside the networks, the
+// generators and (rebuilt from the episode log) the buffers.
 //
 // Seeds (learner/seeds.h): training episodes draw from the training range; every evaluation
 // reports eval/* on the test range and val/success_rate on the validation range (val_episodes of
@@ -28,6 +25,7 @@
 #ifndef NEEDLERL_LEARNER_TRAINER_H_
 #define NEEDLERL_LEARNER_TRAINER_H_
 
+#include <array>
 #include <chrono>
 #include <cstdint>
 #include <functional>
@@ -35,37 +33,20 @@
 #include <optional>
 #include <string>
 #include <string_view>
+#include <utility>
 #include <vector>
 
 #include "learner/config.h"
 #include "learner/replay.h"
 #include "learner/rng.h"
+#include "learner/run_state.h"
 #include "learner/seeds.h"
+#include "learner/stage2.h"
 #include "learner/task.h"
 #include "learner/td3.h"
 #include "learner/variants.h"
 
 namespace needlerl::learner {
-
-class ByteReader;
-class RecordReader;
-class RecordWriter;
-
-struct Metric {
-  int64_t step;
-  std::string name;
-  double value;
-};
-
-// The lift criterion's height, metres (see the header comment).
-inline constexpr double kLiftM = 0.010;
-
-struct EvalResult {
-  double success_rate = 0;
-  double mean_length = 0;
-  double mean_return = 0;
-  double lift_rate = 0;  // share of episodes that lifted the needle (stage 2; else 0)
-};
 
 struct TrainerHooks {
   std::function<void(const std::vector<Metric>&)> on_metrics;
@@ -103,8 +84,8 @@ class Trainer {
   // should_stop (kStopped, after a "latest" checkpoint) or until a non-finite loss (kDiverged).
   TrainResult Run(const TrainerHooks& hooks);
 
-  // Stage 2: the frozen prior (its actor acts "prior" preloads, its critic guides and is
-  // reported as train/prior_q). Its task shape must equal this trainer's; call before Run.
+  // Stage 2: the frozen prior (Stage2::SetPrior). Its task shape must equal this trainer's; call
+  // before Run. A stage-1 trainer (channel 0) has no use for one and ignores it.
   void SetPrior(std::unique_ptr<Td3> prior);
 
   // Deterministic episodes (no noise) on the first `episodes` seeds of the test range (the
@@ -121,7 +102,7 @@ class Trainer {
   std::string SaveCheckpoint();
   std::optional<std::string> LoadCheckpoint(std::string_view bytes);
   void RestoreEpisode(Episode episode);
-  int64_t episodes_stored() const { return episodes_stored_; }
+  int64_t episodes_stored() const { return state_.episodes_stored; }
 
   // `updates` TD3 updates, each on a fresh HER batch (and demo batch with BC), exactly as Run
   // does between episodes; an error message names a non-finite loss. Needs a non-empty buffer.
@@ -131,21 +112,27 @@ class Trainer {
   void SetThreads(int threads);
   const PerfCounters& perf() const { return perf_; }
 
-  int64_t env_steps() const { return env_steps_; }
+  int64_t env_steps() const { return state_.env_steps; }
   Td3& agent() { return agent_; }
   HerBuffer& buffer() { return buffer_; }
   // BC's buffer of the preloaded episodes (nullptr without bc).
-  const HerBuffer* demo_buffer() const { return demo_.get(); }
+  const HerBuffer* demo_buffer() const { return demos_ ? &demos_->buffer() : nullptr; }
   // (step, success rate) of every evaluation so far.
-  const std::vector<std::pair<int64_t, double>>& eval_history() const { return eval_history_; }
+  const std::vector<std::pair<int64_t, double>>& eval_history() const {
+    return state_.eval_history;
+  }
   // The job result: peak and final success, steps to the first evaluation at >= 90 % of peak.
   nlohmann::json Summary() const;
 
-  // Prior-guidance weight ε after env_steps steps (see the header comment), and now.
-  static double EpsilonAt(const Config& config, int64_t env_steps);
-  double Epsilon() const { return EpsilonAt(config_, env_steps_); }
-  // Whether `episode` lifted the needle by kLiftM (stage 2's tasks).
-  static bool NeedleLifted(const TaskSpec& spec, const Episode& episode);
+  // Stage2's: prior-guidance weight ε after env_steps steps, and now; whether `episode` lifted
+  // the needle by kLiftM (stage 2's tasks).
+  static double EpsilonAt(const Config& config, int64_t env_steps) {
+    return Stage2::EpsilonAt(config, env_steps);
+  }
+  double Epsilon() const { return EpsilonAt(config_, state_.env_steps); }
+  static bool NeedleLifted(const TaskSpec& spec, const Episode& episode) {
+    return Stage2::NeedleLifted(spec, episode);
+  }
 
  private:
   Episode CollectEpisode(bool preloading);
@@ -155,7 +142,6 @@ class Trainer {
   // Stores a collected or restored episode that ended at env step `end_step` (and, if it was
   // preloaded, into the demo buffer).
   void StoreEpisode(Episode episode, bool preloaded, int64_t end_step);
-  void AddStage2Metrics(std::vector<Metric>& metrics);
   void EmitEvaluation(const TrainerHooks& hooks);
   // Run's steps. Collects an episode and stores it (counting its steps, updating the normalizer,
   // handing it to on_episode); its length, or 0 after a simulator error (counted, not stored).
@@ -176,55 +162,31 @@ class Trainer {
   // A "latest" checkpoint whose wall time includes this run so far (from `run_start`).
   void EmitLatestCheckpoint(const TrainerHooks& hooks,
                             std::chrono::steady_clock::time_point run_start);
-  // Checkpoint parts (trainer_checkpoint.cc, trainer_transfer.cc). In is a ByteReader (the
-  // positional version 1) or a RecordReader (version 2).
+  // Checkpoint parts (trainer_checkpoint.cc). In is a ByteReader (the positional version 1) or
+  // a RecordReader (version 2).
   template <typename In>
   std::optional<std::string> ReadCheckpoint(In& in);
   template <typename In>
   void ReadState(In& in);
-  void SaveStage2(RecordWriter& out) const;
-  void GetLiftHistory(ByteReader& in);
+  // The four generators with their checkpoint tags.
+  std::array<std::pair<const char*, Rng*>, 4> Generators();
 
   std::unique_ptr<GoalTask> task_;
   std::unique_ptr<GoalTask> eval_task_;
-  Config config_;
-  PreloadSource preload_source_;  // config_.preload_source, parsed once
-  uint64_t seed_;
-  int channel_;
-  std::string spec_json_;
-  TaskSpec spec_;
-  double future_p_;
+  const Config config_;
+  const PreloadSource preload_source_;  // config_.preload_source, parsed once
+  const uint64_t seed_;
+  const int channel_;
+  const std::string spec_json_;
+  const TaskSpec spec_;
+  const double future_p_;
   Td3 agent_;
   HerBuffer buffer_;
   Batch batch_;
-  // Stage 2: the frozen prior and its critic's guidance term; the demo buffer for BC.
-  std::unique_ptr<Td3> prior_;
-  std::unique_ptr<PriorCriticGuidance> guidance_;
-  std::unique_ptr<HerBuffer> demo_;
-  Batch demo_batch_;
-  BehaviourCloning bc_;
+  std::unique_ptr<Demonstrations> demos_;  // with bc
+  std::unique_ptr<Stage2> stage2_;         // for channel 1
   Rng episode_rng_, explore_rng_, sample_rng_, noise_rng_;
-
-  // Counters.
-  int64_t env_steps_ = 0;
-  int64_t episodes_stored_ = 0;
-  int64_t next_eval_ = 0;
-  int64_t next_checkpoint_ = 0;
-  double update_credit_ = 0;  // fractional updates carried between episodes
-  int64_t sim_errors_ = 0;
-  int64_t restored_steps_ = 0;  // steps of the episodes restored so far (which were preloaded)
-  int64_t preload_episodes_ = 0, preload_lifted_ = 0;
-  // Training statistics since the last evaluation.
-  double critic_loss_sum_ = 0, q_sum_ = 0, actor_loss_sum_ = 0;
-  int64_t critic_count_ = 0, actor_count_ = 0;
-  double prior_q_sum_ = 0, bc_loss_sum_ = 0, q_filter_sum_ = 0;
-  double wall_s_ = 0;  // wall time of earlier attempts (resumed runs), not part of determinism
-  std::vector<std::pair<int64_t, double>> eval_history_;
-  std::vector<double> lift_history_;  // stage 2: eval lift rate of each evaluation
-  // Stage 2: (end step, lifted) of every episode the agent acted after the preload. Rebuilt from
-  // the episode log on resume, so it is not checkpointed.
-  std::vector<std::pair<int64_t, bool>> explore_lifts_;
-  EvalResult last_eval_;
+  RunState state_;
   PerfCounters perf_;
 };
 

@@ -1,6 +1,9 @@
 // Trainer::SaveCheckpoint / LoadCheckpoint: the run's whole state except the replay buffer,
 // which is rebuilt from the episode log (see trainer.h). Written as named records (version 2,
 // learner/checkpoint.h); version-1 files, the same fields in a fixed order, are still read.
+//
+// The records: spec, seed and goal channel; the RunState's fields, with the generators and the
+// agent among them (where version 1 holds them); then, for stage 2, Stage2's.
 #include "learner/checkpoint.h"
 #include "learner/trainer.h"
 
@@ -17,102 +20,64 @@ void GetRng(ByteReader& in, Rng& rng, const char* what) {
   rng.set_state(state);
 }
 
-void PutHistory(const std::vector<std::pair<int64_t, double>>& history, ByteWriter& out) {
-  out.Put<uint64_t>(history.size());
-  for (const auto& [step, success] : history) {
-    out.Put(step);
-    out.Put(success);
-  }
-}
-
-void GetHistory(ByteReader& in, std::vector<std::pair<int64_t, double>>& history) {
-  const uint64_t evals = in.Get<uint64_t>("eval_history");
-  history.clear();
-  for (uint64_t i = 0; i < evals && in.ok(); ++i) {
-    const int64_t step = in.Get<int64_t>("eval_history.step");
-    const double success = in.Get<double>("eval_history.success");
-    history.emplace_back(step, success);
-  }
+// The RunState's checkpointed fields (all but restored_steps) in version 1's order, each as
+// field(tag, value); `models()` writes or reads the generators and the agent, which version 1
+// holds between the counters and the statistics.
+template <typename Run, typename Field, typename Models>
+void RunStateFields(Run& run, Field&& field, Models&& models) {
+  field("env_steps", run.env_steps);
+  field("episodes_stored", run.episodes_stored);
+  field("next_eval", run.next_eval);
+  field("next_checkpoint", run.next_checkpoint);
+  field("update_credit", run.update_credit);
+  field("sim_errors", run.sim_errors);
+  models();
+  // Statistics since the last evaluation, and the evaluation history.
+  field("critic_loss_sum", run.stats.critic_loss_sum);
+  field("q_sum", run.stats.q_sum);
+  field("actor_loss_sum", run.stats.actor_loss_sum);
+  field("critic_count", run.stats.critic_count);
+  field("actor_count", run.stats.actor_count);
+  field("wall_s", run.wall_s);
+  field("last_eval.success_rate", run.last_eval.success_rate);
+  field("last_eval.mean_length", run.last_eval.mean_length);
+  field("last_eval.mean_return", run.last_eval.mean_return);
+  field("eval_history", run.eval_history);
 }
 
 }  // namespace
+
+std::array<std::pair<const char*, Rng*>, 4> Trainer::Generators() {
+  return {{{"rng.episode", &episode_rng_},
+           {"rng.explore", &explore_rng_},
+           {"rng.sample", &sample_rng_},
+           {"rng.noise", &noise_rng_}}};
+}
 
 std::string Trainer::SaveCheckpoint() {
   RecordWriter out;
   out.Add("spec", [&](ByteWriter& w) { w.PutString(spec_json_); });
   out.Put<uint64_t>("seed", seed_);
   out.Put<int32_t>("channel", channel_);
-  out.Put("env_steps", env_steps_);
-  out.Put("episodes_stored", episodes_stored_);
-  out.Put("next_eval", next_eval_);
-  out.Put("next_checkpoint", next_checkpoint_);
-  out.Put("update_credit", update_credit_);
-  out.Put("sim_errors", sim_errors_);
-  out.Add("rng.episode", [&](ByteWriter& w) { PutRng(episode_rng_, w); });
-  out.Add("rng.explore", [&](ByteWriter& w) { PutRng(explore_rng_, w); });
-  out.Add("rng.sample", [&](ByteWriter& w) { PutRng(sample_rng_, w); });
-  out.Add("rng.noise", [&](ByteWriter& w) { PutRng(noise_rng_, w); });
-  out.Add("agent", [&](ByteWriter& w) { WriteAgent(agent_, w); });
-  // Statistics since the last evaluation, and the evaluation history.
-  out.Put("critic_loss_sum", critic_loss_sum_);
-  out.Put("q_sum", q_sum_);
-  out.Put("actor_loss_sum", actor_loss_sum_);
-  out.Put("critic_count", critic_count_);
-  out.Put("actor_count", actor_count_);
-  out.Put("wall_s", wall_s_);
-  out.Put("last_eval.success_rate", last_eval_.success_rate);
-  out.Put("last_eval.mean_length", last_eval_.mean_length);
-  out.Put("last_eval.mean_return", last_eval_.mean_return);
-  out.Add("eval_history", [&](ByteWriter& w) { PutHistory(eval_history_, w); });
-  if (channel_ == 1) SaveStage2(out);
+  RunStateFields(std::as_const(state_), FieldWriter{out}, [&] {
+    for (auto [tag, rng] : Generators()) out.Add(tag, [&](ByteWriter& w) { PutRng(*rng, w); });
+    out.Add("agent", [&](ByteWriter& w) { WriteAgent(agent_, w); });
+  });
+  if (stage2_) stage2_->Save(state_, out);
   return WrapCheckpoint(out.bytes());
-}
-
-// A part of the state that is one record in version 2 and inline in version 1.
-template <typename Fn>
-void ReadPart(ByteReader& in, std::string_view, Fn&& read) {
-  read(in);
-}
-template <typename Fn>
-void ReadPart(RecordReader& in, std::string_view tag, Fn&& read) {
-  in.Read(tag, read);
 }
 
 // Both versions hold the same fields, in this order in version 1, by these names in version 2.
 template <typename In>
 void Trainer::ReadState(In& in) {
-  env_steps_ = in.template Get<int64_t>("env_steps");
-  episodes_stored_ = in.template Get<int64_t>("episodes_stored");
-  next_eval_ = in.template Get<int64_t>("next_eval");
-  next_checkpoint_ = in.template Get<int64_t>("next_checkpoint");
-  update_credit_ = in.template Get<double>("update_credit");
-  sim_errors_ = in.template Get<int64_t>("sim_errors");
-  for (auto [tag, rng] : {std::pair<const char*, Rng*>{"rng.episode", &episode_rng_},
-                          {"rng.explore", &explore_rng_},
-                          {"rng.sample", &sample_rng_},
-                          {"rng.noise", &noise_rng_}}) {
-    ReadPart(in, tag, [&](ByteReader& r) { GetRng(r, *rng, tag); });
-  }
-  ReadPart(in, "agent", [&](ByteReader& r) { ReadAgent(r, agent_); });
-  critic_loss_sum_ = in.template Get<double>("critic_loss_sum");
-  q_sum_ = in.template Get<double>("q_sum");
-  actor_loss_sum_ = in.template Get<double>("actor_loss_sum");
-  critic_count_ = in.template Get<int64_t>("critic_count");
-  actor_count_ = in.template Get<int64_t>("actor_count");
-  wall_s_ = in.template Get<double>("wall_s");
-  last_eval_ = EvalResult{};
-  last_eval_.success_rate = in.template Get<double>("last_eval.success_rate");
-  last_eval_.mean_length = in.template Get<double>("last_eval.mean_length");
-  last_eval_.mean_return = in.template Get<double>("last_eval.mean_return");
-  ReadPart(in, "eval_history", [&](ByteReader& r) { GetHistory(r, eval_history_); });
-  if (channel_ != 1) return;
-  preload_episodes_ = in.template Get<int64_t>("stage2.preload_episodes");
-  preload_lifted_ = in.template Get<int64_t>("stage2.preload_lifted");
-  prior_q_sum_ = in.template Get<double>("stage2.prior_q_sum");
-  bc_loss_sum_ = in.template Get<double>("stage2.bc_loss_sum");
-  q_filter_sum_ = in.template Get<double>("stage2.q_filter_sum");
-  last_eval_.lift_rate = in.template Get<double>("stage2.last_eval.lift_rate");
-  ReadPart(in, "stage2.lift_history", [&](ByteReader& r) { GetLiftHistory(r); });
+  state_.last_eval = EvalResult{};
+  RunStateFields(state_, FieldReader<In>{in}, [&] {
+    for (auto [tag, rng] : Generators()) {
+      ReadPart(in, tag, [&](ByteReader& r) { GetRng(r, *rng, tag); });
+    }
+    ReadPart(in, "agent", [&](ByteReader& r) { ReadAgent(r, agent_); });
+  });
+  if (stage2_) stage2_->Read(in, state_);
 }
 
 // The spec, seed and goal channel first (both versions), then the rest of the state.
@@ -152,12 +117,6 @@ std::optional<std::string> Trainer::LoadCheckpoint(std::string_view bytes) {
   if (mismatch) return mismatch;
   if (!error.empty()) return "checkpoint: " + error;
   return std::nullopt;
-}
-
-void Trainer::GetLiftHistory(ByteReader& in) {
-  const uint64_t n = in.Get<uint64_t>("lift_history");
-  lift_history_.clear();
-  for (uint64_t i = 0; i < n && in.ok(); ++i) lift_history_.push_back(in.Get<double>("lift"));
 }
 
 }  // namespace needlerl::learner

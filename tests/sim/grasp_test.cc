@@ -19,7 +19,7 @@
 namespace needlerl::sim {
 namespace {
 
-// The learner's lift criterion (learner/trainer.h kLiftM): the needle point rose this far above
+// The learner's lift criterion (learner/stage2.h kLiftM): the needle point rose this far above
 // its rest height at some step.
 constexpr double kLiftM = 0.010;
 
