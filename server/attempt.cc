@@ -183,10 +183,10 @@ std::optional<AttemptOutcome> OutcomeFromJson(const json& body) {
 StoreChannel::StoreChannel(Store& store, Claim claim, Options options)
     : store_(store), claim_(std::move(claim)), options_(std::move(options)) {}
 
-AttemptChannel::Answer StoreChannel::Report(int64_t done, int64_t total,
-                                            const std::vector<MetricRow>& metrics) {
+AttemptChannel::Answer StoreChannel::Report(const std::optional<Progress>& progress) {
   Answer answer;
-  answer.held = store_.WriteProgress(claim_, done, total, metrics) &&
+  answer.held = (!progress || store_.WriteProgress(claim_, progress->done, progress->total,
+                                                   progress->metrics)) &&
                 store_.RenewLease(claim_, options_.lease_s, &answer.cancel);
   return answer;
 }
@@ -273,17 +273,19 @@ class Batcher {
     std::lock_guard<std::mutex> lock(mu_);
     done_ = done;
     total_ = total;
+    dirty_ = true;
   }
   void Flush() {
-    std::vector<MetricRow> batch;
-    int64_t done, total;
+    std::optional<AttemptChannel::Progress> progress;
     {
       std::lock_guard<std::mutex> lock(mu_);
-      batch.swap(pending_);
-      done = done_;
-      total = total_;
+      if (dirty_ || !pending_.empty()) {
+        progress = AttemptChannel::Progress{done_, total_, {}};
+        progress->metrics.swap(pending_);
+        dirty_ = false;
+      }
     }
-    const AttemptChannel::Answer answer = channel_.Report(done, total, batch);
+    const AttemptChannel::Answer answer = channel_.Report(progress);
     if (!answer.held) lost_ = true;
     if (answer.cancel) cancel_ = true;
   }
@@ -303,6 +305,7 @@ class Batcher {
   std::mutex mu_;
   std::vector<MetricRow> pending_;  // GUARDED_BY(mu_)
   int64_t done_ = 0, total_ = 0;    // GUARDED_BY(mu_)
+  bool dirty_ = false;              // GUARDED_BY(mu_): progress not yet reported
   std::atomic<bool> lost_{false}, cancel_{false};
 };
 

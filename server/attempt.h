@@ -87,9 +87,15 @@ class AttemptChannel {
     bool held = true;     // false: the claim is lost (another attempt owns the job)
     bool cancel = false;  // a cancellation was requested
   };
+  // Steps done of the total, and the metric points since the last report.
+  struct Progress {
+    int64_t done = 0, total = 0;
+    std::vector<MetricRow> metrics;
+  };
   virtual ~AttemptChannel() = default;
-  // Progress and the metric points since the last report; renews the lease.
-  virtual Answer Report(int64_t done, int64_t total, const std::vector<MetricRow>& metrics) = 0;
+  // Renews the lease, after recording `progress` when the run has reported any since the last
+  // call (without, a heartbeat only: a job's submitted total stands until the run reports).
+  virtual Answer Report(const std::optional<Progress>& progress) = 0;
   // A checkpoint (kind "latest" or "final"), durable before it is recorded; false when the
   // claim is lost. Throws AttemptFault when it cannot be stored.
   virtual bool Checkpoint(int64_t step, std::string_view kind, const std::string& bytes) = 0;
@@ -114,7 +120,7 @@ class StoreChannel : public AttemptChannel {
   };
   StoreChannel(Store& store, Claim claim, Options options);
 
-  Answer Report(int64_t done, int64_t total, const std::vector<MetricRow>& metrics) override;
+  Answer Report(const std::optional<Progress>& progress) override;
   bool Checkpoint(int64_t step, std::string_view kind, const std::string& bytes) override;
   bool Record(const nlohmann::json& episode) override;
   std::optional<std::string> Finish(const AttemptOutcome& outcome) override;

@@ -163,7 +163,12 @@ void WorkApi::Progress(const httplib::Request& req, httplib::Response& res) {
   }
   int64_t done = body.value("steps_done", int64_t{0}),
           total = body.value("steps_total", int64_t{0});
-  const AttemptChannel::Answer answer = Channel(claim).Report(done, total, metrics);
+  // A body without steps is a heartbeat: the lease renewed, the job's progress left as it is.
+  std::optional<AttemptChannel::Progress> progress;
+  if (body.contains("steps_done") || body.contains("steps_total") || !metrics.empty()) {
+    progress = AttemptChannel::Progress{done, total, std::move(metrics)};
+  }
+  const AttemptChannel::Answer answer = Channel(claim).Report(progress);
   if (!answer.held) {
     throw ApiError(409, "lease_lost", "job " + std::to_string(claim.job_id) + " changed hands");
   }

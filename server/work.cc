@@ -119,10 +119,17 @@ class DaemonChannel : public AttemptChannel {
  public:
   DaemonChannel(Daemon& daemon, fs::path log) : daemon_(daemon), log_(std::move(log)) {}
 
-  Answer Report(int64_t done, int64_t total, const std::vector<MetricRow>& metrics) override {
-    json points = json::array();
-    for (const MetricRow& m : metrics) points.push_back(json::array({m.name, m.step, m.value}));
-    json body = {{"steps_done", done}, {"steps_total", total}, {"metrics", std::move(points)}};
+  Answer Report(const std::optional<Progress>& progress) override {
+    json body = json::object();  // a heartbeat only
+    if (progress) {
+      json points = json::array();
+      for (const MetricRow& m : progress->metrics) {
+        points.push_back(json::array({m.name, m.step, m.value}));
+      }
+      body = {{"steps_done", progress->done},
+              {"steps_total", progress->total},
+              {"metrics", std::move(points)}};
+    }
     try {
       json answer = json::parse(daemon_.Post("/progress", body.dump(), "application/json"));
       return {true, answer.value("cancel_requested", false)};

@@ -54,6 +54,23 @@ TEST(StoreChannelTest, ACheckpointIsWrittenWhereDataPathsSaysBeforeItsRow) {
   }
 }
 
+TEST(StoreChannelTest, AHeartbeatRenewsTheLeaseAndLeavesTheSubmittedTotal) {
+  TempDir dir("attempt");
+  Store store(dir.File("s.db"));
+  NewJob prior = Job("prior");
+  prior.steps_total = 500;  // known from the spec at submission
+  store.Submit(prior);
+  const Claim c = *store.ClaimNext("w", 1);
+  const double leased_until = *store.Get(c.job_id)->lease_expires;
+  StoreChannel channel(store, c, Options(dir, StoreChannel::OnStop::kRequeue));
+  EXPECT_TRUE(channel.Report(std::nullopt).held);
+  EXPECT_EQ(store.Get(c.job_id)->steps_total, 500);
+  EXPECT_GT(*store.Get(c.job_id)->lease_expires, leased_until);  // a 30 s lease now, not 1 s
+  EXPECT_TRUE(channel.Report(AttemptChannel::Progress{20, 500, {{"train/q", 20, 0.5}}}).held);
+  EXPECT_EQ(store.Get(c.job_id)->steps_done, 20);
+  EXPECT_EQ(store.MetricNames(c.job_id), std::vector<std::string>{"train/q"});
+}
+
 TEST(StoreChannelTest, ALostClaimRecordsNothingAndLeavesNoFile) {
   TempDir dir("attempt");
   Store store(dir.File("s.db"));
@@ -61,7 +78,9 @@ TEST(StoreChannelTest, ALostClaimRecordsNothingAndLeavesNoFile) {
   const Claim c = *store.ClaimNext("w", 30);
   ASSERT_EQ(store.RecoverLeases(NowSeconds() + 1000), 1);  // the lease ran out; requeued
   StoreChannel channel(store, c, Options(dir, StoreChannel::OnStop::kRequeue));
-  EXPECT_FALSE(channel.Report(10, 100, {{"eval/success_rate", 10, 1.0}}).held);
+  EXPECT_FALSE(
+      channel.Report(AttemptChannel::Progress{10, 100, {{"eval/success_rate", 10, 1.0}}}).held);
+  EXPECT_FALSE(channel.Report(std::nullopt).held);
   EXPECT_FALSE(channel.Checkpoint(10, "latest", "weights"));
   EXPECT_FALSE(std::filesystem::exists(
       dir.path() / data_paths::CheckpointFile(c.job_id, c.attempt, 10, "latest")));
