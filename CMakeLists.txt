@@ -2,7 +2,7 @@ cmake_minimum_required(VERSION 3.25)
 project(needlerl VERSION 0.1.0 LANGUAGES CXX)
 
 # needlerl: learn surgical needle pick-and-place with TD3 + HER, served as an experiment daemon.
-# Libraries: sim (ODE needle world), learner (TD3 + HER), server (HTTP daemon, SQLite queue);
+# Libraries: base (the error type), sim (ODE needle world), learner (TD3 + HER), server (HTTP daemon, SQLite queue);
 # the needlerl executable is a thin main over them.
 
 set(CMAKE_CXX_STANDARD 20)
@@ -44,6 +44,7 @@ endif()
 include(cmake/Dependencies.cmake)
 include(cmake/Precompiled.cmake)
 
+add_subdirectory(base)
 add_subdirectory(sim)
 add_subdirectory(learner)
 add_subdirectory(server)

@@ -20,7 +20,7 @@ add_library(needlerl_learner
   version.cc
 )
 target_include_directories(needlerl_learner PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(needlerl_learner PUBLIC needlerl_sim Eigen3::Eigen nlohmann_json::nlohmann_json Threads::Threads
+target_link_libraries(needlerl_learner PUBLIC needlerl_base needlerl_sim Eigen3::Eigen nlohmann_json::nlohmann_json Threads::Threads
                       PRIVATE PkgConfig::OPENBLAS)
 # The AMX kernels are compiled alone with the instructions they use and run only where the CPU
 # has them (kernels.cc asks first), so the rest of the learner does not depend on them: a

@@ -136,7 +136,7 @@ add_library(needlerl_server
 )
 target_include_directories(needlerl_server PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(needlerl_server
-  PUBLIC needlerl_learner needlerl_sim nlohmann_json::nlohmann_json PkgConfig::ZLIB
+  PUBLIC needlerl_base needlerl_learner needlerl_sim nlohmann_json::nlohmann_json PkgConfig::ZLIB
   PRIVATE valijson PkgConfig::SQLITE3 PkgConfig::HTTPLIB PkgConfig::OPENSSL spdlog::spdlog
           Threads::Threads)
 

@@ -32,7 +32,7 @@ namespace {
 void CheckAction(ActionResult result, int64_t id, const std::string& why) {
   if (result == ActionResult::kNotFound) throw NoSuchJob(id);
   if (result == ActionResult::kConflict) {
-    throw ApiError(409, "conflict", "job " + std::to_string(id) + why);
+    throw ApiError(ErrorCode::kConflict, "job " + std::to_string(id) + why);
   }
 }
 
@@ -41,7 +41,7 @@ std::optional<std::string> IdempotencyKey(const httplib::Request& req) {
   if (!req.has_header("Idempotency-Key")) return std::nullopt;
   std::string key = req.get_header_value("Idempotency-Key");
   if (key.empty() || key.size() > 200) {
-    throw ApiError(400, "invalid_header", "Idempotency-Key: must be 1 to 200 characters",
+    throw ApiError(ErrorCode::kInvalidHeader, "Idempotency-Key: must be 1 to 200 characters",
                    "Idempotency-Key");
   }
   return key;
@@ -230,7 +230,7 @@ ValidatedSpec Api::ValidateSubmission(const httplib::Request& req) {
   context.checkpoint_exists = [this](int64_t id) { return store_.GetCheckpoint(id).has_value(); };
   auto validated = ValidateSpec(spec, runner_, context, options_.limits);
   if (auto* error = std::get_if<SpecError>(&validated)) {
-    throw ApiError(400, "invalid_spec",
+    throw ApiError(ErrorCode::kInvalidSpec,
                    (error->field.empty() ? "" : error->field + ": ") + error->message,
                    error->field);
   }
@@ -255,7 +255,7 @@ void Api::CheckQueueRoom(const ValidatedSpec& spec, httplib::Response& res) {
   const int64_t adding = 1 + static_cast<int64_t>(spec.children.size());
   if (pending + adding > options_.max_queued) {
     res.set_header("Retry-After", "60");
-    throw ApiError(429, "queue_full",
+    throw ApiError(ErrorCode::kQueueFull,
                    "the daemon holds " + std::to_string(pending) + " waiting or queued jobs; " +
                        "this submission adds " + std::to_string(adding) + " and the limit is " +
                        std::to_string(options_.max_queued) + " (--max-queued)");
@@ -270,11 +270,11 @@ void Api::SubmitJob(const httplib::Request& req, httplib::Response& res) {
   try {
     submitted = store_.Submit(v.root, v.children);
   } catch (const std::invalid_argument& e) {
-    throw ApiError(400, "invalid_spec", e.what(), "depends_on");
+    throw ApiError(ErrorCode::kInvalidSpec, e.what(), "depends_on");
   }
   Job job = *store_.Get(submitted.id);
   if (!submitted.created && job.spec != v.root.spec) {
-    throw ApiError(409, "idempotency_conflict",
+    throw ApiError(ErrorCode::kIdempotencyConflict,
                    "Idempotency-Key was used before for job " + std::to_string(job.id) +
                        " with a different spec",
                    "Idempotency-Key");
@@ -293,7 +293,7 @@ void Api::ListJobs(const httplib::Request& req, httplib::Response& res) {
   if (req.has_param("state")) {
     filter.state = req.get_param_value("state");
     if (!OneOf(job_state::kAll, *filter.state)) {
-      throw ApiError(400, "invalid_parameter",
+      throw ApiError(ErrorCode::kInvalidParameter,
                      "state: must be one of " + Listed(job_state::kAll) + ", got \"" +
                          BriefText(*filter.state) + "\"",
                      "state");
@@ -302,7 +302,7 @@ void Api::ListJobs(const httplib::Request& req, httplib::Response& res) {
   if (req.has_param("kind")) {
     filter.kind = req.get_param_value("kind");
     if (!OneOf(job_kind::kAll, *filter.kind)) {
-      throw ApiError(400, "invalid_parameter",
+      throw ApiError(ErrorCode::kInvalidParameter,
                      "kind: must be one of " + Listed(job_kind::kAll) + ", got \"" +
                          BriefText(*filter.kind) + "\"",
                      "kind");
@@ -366,10 +366,10 @@ void Api::DeleteJob(const httplib::Request& req, httplib::Response& res) {
 void Api::NoRoute(const httplib::Request& req, httplib::Response& res) {
   const std::string allow = AllowedMethods(req.path);
   if (allow.empty()) {
-    throw ApiError(404, "not_found", "no route for " + req.method + " " + BriefText(req.path));
+    throw ApiError(ErrorCode::kNotFound, "no route for " + req.method + " " + BriefText(req.path));
   }
   res.set_header("Allow", allow);
-  throw ApiError(405, "method_not_allowed",
+  throw ApiError(ErrorCode::kMethodNotAllowed,
                  req.method + " is not a method of " + BriefText(req.path) + "; it has " + allow);
 }
 

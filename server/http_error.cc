@@ -17,11 +17,15 @@ constexpr size_t kMaxMessageBytes = 400;
 
 }  // namespace
 
-void SetError(httplib::Response& res, int status, const std::string& code,
-              const std::string& message, const std::string& field) {
-  nlohmann::json body = {
-      {"error", {{"code", code}, {"message", BriefText(message, kMaxMessageBytes)}}}};
-  if (!field.empty()) body["error"]["field"] = BriefText(field, 100);
+void SetError(httplib::Response& res, const Status& error) {
+  SetError(res, HttpStatus(error.code()), error);
+}
+
+void SetError(httplib::Response& res, int status, const Status& error) {
+  nlohmann::json body = {{"error",
+                          {{"code", std::string(error.code_name())},
+                           {"message", BriefText(error.message(), kMaxMessageBytes)}}}};
+  if (!error.field().empty()) body["error"]["field"] = BriefText(error.field(), 100);
   res.status = status;
   res.set_content(SafeDump(body), "application/json");
 }

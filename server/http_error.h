@@ -1,15 +1,24 @@
 // The error answer every route of the daemon shares (the public API, http_api.h, and the worker
-// protocol, http_work.h): a handler throws ApiError, and the wrapper every handler runs in
-// (http_route.h) turns it into the status and the body
+// protocol, http_work.h): the one place a Status (base/status.h) becomes HTTP. A handler throws
+// ApiError, and the wrapper every handler runs in (http_route.h) turns it into the status of its
+// code (kHttpStatuses below) and the body
 //   {"error": {"code": "...", "message": "...", "field": "..."}}.
+// Throwing is the HTTP layer's alone (a handler's way out to the wrapper); functions outside it
+// return Status or Result, and a handler throws ApiError(status) with what they returned.
 //
-// Thread safety: both are pure values and functions.
+// Thread safety: pure values, constant tables and functions.
 #ifndef NEEDLERL_SERVER_HTTP_ERROR_H_
 #define NEEDLERL_SERVER_HTTP_ERROR_H_
 
+#include <array>
+#include <cstddef>
+#include <optional>
 #include <stdexcept>
 #include <string>
+#include <string_view>
 #include <utility>
+
+#include "base/status.h"
 
 namespace httplib {
 struct Response;
@@ -17,22 +26,97 @@ struct Response;
 
 namespace needlerl::server {
 
-// Thrown by handlers; the wrapper turns it into the error body with this status.
-class ApiError : public std::runtime_error {
- public:
-  ApiError(int status, std::string code, const std::string& message, std::string field = "")
-      : std::runtime_error(message),
-        status(status),
-        code(std::move(code)),
-        field(std::move(field)) {}
+struct HttpStatusOf {
+  ErrorCode code;
   int status;
-  std::string code;
-  std::string field;
 };
 
-// Writes the error body with `status` into `res`.
-void SetError(httplib::Response& res, int status, const std::string& code,
-              const std::string& message, const std::string& field = "");
+// The one table of the HTTP status each error code answers with, in ErrorCode's order.
+inline constexpr std::array<HttpStatusOf, kErrorCodes.size()> kHttpStatuses = {{
+    {ErrorCode::kOk, 200},
+    {ErrorCode::kInvalidSpec, 400},
+    {ErrorCode::kIoError, 500},
+    {ErrorCode::kNotFound, 404},
+    {ErrorCode::kConflict, 409},
+    {ErrorCode::kDiverged, 500},  // a job's reason, not an answer
+    {ErrorCode::kInternal, 500},
+    {ErrorCode::kOutOfMemory, 500},  // a job's reason, not an answer
+    {ErrorCode::kCancelled, 500},    // a job's reason, not an answer
+    {ErrorCode::kDependency, 500},   // a job's reason, not an answer
+    {ErrorCode::kWorkerLost, 500},   // a job's reason, not an answer
+    {ErrorCode::kInvalidBody, 400},
+    {ErrorCode::kMalformedJson, 400},
+    {ErrorCode::kInvalidHeader, 400},
+    {ErrorCode::kInvalidParameter, 400},
+    {ErrorCode::kBadPath, 400},
+    {ErrorCode::kChecksumMismatch, 400},
+    {ErrorCode::kHttpError, 400},  // httplib's own status, where it sets one (SetError's)
+    {ErrorCode::kUnauthorized, 401},
+    {ErrorCode::kForbiddenOrigin, 403},
+    {ErrorCode::kMethodNotAllowed, 405},
+    {ErrorCode::kLengthRequired, 411},
+    {ErrorCode::kBodyTooLarge, 413},
+    {ErrorCode::kUnsupportedMediaType, 415},
+    {ErrorCode::kRangeNotSatisfiable, 416},
+    {ErrorCode::kMisdirectedRequest, 421},
+    {ErrorCode::kQueueFull, 429},
+    {ErrorCode::kTooManyStreams, 503},
+    {ErrorCode::kStorageError, 503},
+    {ErrorCode::kIdempotencyConflict, 409},
+    {ErrorCode::kLeaseLost, 409},
+    {ErrorCode::kNotClaimed, 409},
+    {ErrorCode::kStaleAttempt, 409},
+    {ErrorCode::kPriorMissing, 409},
+    {ErrorCode::kCheckpointMissing, 409},
+    {ErrorCode::kNotAnAblation, 409},
+    {ErrorCode::kOffsetGap, 409},
+}};
+
+namespace http_error_internal {
+constexpr bool TableInEnumOrder() {
+  for (size_t i = 0; i < kHttpStatuses.size(); ++i) {
+    if (static_cast<size_t>(kHttpStatuses[i].code) != i) return false;
+  }
+  return true;
+}
+}  // namespace http_error_internal
+static_assert(http_error_internal::TableInEnumOrder(),
+              "kHttpStatuses must list every ErrorCode, in order");
+
+// The HTTP status an error of `code` answers with.
+constexpr int HttpStatus(ErrorCode code) { return kHttpStatuses[static_cast<size_t>(code)].status; }
+
+// Thrown by handlers; the wrapper turns it into the error body with its code's status.
+class ApiError : public std::runtime_error {
+ public:
+  explicit ApiError(Status error) : std::runtime_error(error.message()), error_(std::move(error)) {}
+  ApiError(ErrorCode code, std::string message, std::string field = "")
+      : ApiError(Status(code, std::move(message), std::move(field))) {}
+  // The older form, with the status spelled out, for the files still using it (http_work.cc):
+  // the pair must be a row of kHttpStatuses, else the error is an internal one (a bug).
+  ApiError(int status, std::string_view code, const std::string& message, std::string field = "")
+      : ApiError(FromPair(status, code, message, std::move(field))) {}
+
+  const Status& error() const { return error_; }
+  int status() const { return HttpStatus(error_.code()); }
+
+ private:
+  static Status FromPair(int status, std::string_view code, const std::string& message,
+                         std::string field) {
+    const std::optional<ErrorCode> known = CodeFromName(code);
+    if (!known || HttpStatus(*known) != status) {
+      return InternalError("ApiError(" + std::to_string(status) + ", " + std::string(code) +
+                           ") is not in kHttpStatuses: " + message);
+    }
+    return Status(*known, message, std::move(field));
+  }
+  Status error_;
+};
+
+// Writes the error body of `error` into `res`, with its code's status (or `status`, for the
+// answers httplib gives itself).
+void SetError(httplib::Response& res, const Status& error);
+void SetError(httplib::Response& res, int status, const Status& error);
 
 }  // namespace needlerl::server
 

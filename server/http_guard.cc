@@ -57,25 +57,27 @@ bool SameToken(const std::string& a, const std::string& b) {
 // The framing of the body, before any of it is read.
 std::optional<Refusal> CheckFraming(const httplib::Request& req, const GuardOptions& options) {
   if (req.has_header("Transfer-Encoding")) {
-    return Refusal{411, "length_required",
-                   "Transfer-Encoding is not accepted; send the body with a Content-Length", true};
+    return Refusal{Status(ErrorCode::kLengthRequired,
+                          "Transfer-Encoding is not accepted; send the body with a Content-Length"),
+                   true};
   }
   if (!req.has_header("Content-Length")) return std::nullopt;
   const std::string length = req.get_header_value("Content-Length");
   if (length.empty() || length.size() > 18 ||
       length.find_first_not_of("0123456789") != std::string::npos ||
       req.get_header_value_count("Content-Length") != 1) {
-    return Refusal{400, "invalid_header",
-                   "Content-Length: must be one decimal number of bytes, got \"" +
-                       BriefText(length, 24) + "\"",
+    return Refusal{Status(ErrorCode::kInvalidHeader,
+                          "Content-Length: must be one decimal number of bytes, got \"" +
+                              BriefText(length, 24) + "\""),
                    true};
   }
   const size_t limit =
       IsUploadRoute(req.method, req.path) ? options.upload_limit : options.body_limit;
   if (std::stoull(length) > limit) {
     return Refusal{
-        413, "body_too_large",
-        "request body of " + length + " bytes exceeds " + std::to_string(limit) + " bytes", true};
+        Status(ErrorCode::kBodyTooLarge,
+               "request body of " + length + " bytes exceeds " + std::to_string(limit) + " bytes"),
+        true};
   }
   return std::nullopt;
 }
@@ -116,26 +118,26 @@ bool IsUploadRoute(const std::string& method, const std::string& path) {
 std::optional<Refusal> CheckRequest(const httplib::Request& req, const GuardOptions& options) {
   const std::string host = req.get_header_value("Host");
   if (!HostAllowed(host, options)) {
-    return Refusal{421, "misdirected_request",
-                   "Host: \"" + BriefText(host) +
-                       "\" is not a name of this daemon (an IP address, localhost or a "
-                       "--server-name)",
+    return Refusal{Status(ErrorCode::kMisdirectedRequest,
+                          "Host: \"" + BriefText(host) +
+                              "\" is not a name of this daemon (an IP address, localhost or a "
+                              "--server-name)"),
                    true};
   }
   if (auto framing = CheckFraming(req, options)) return framing;
   const bool safe = req.method == "GET" || req.method == "HEAD" || req.method == "OPTIONS";
   if (!safe && req.has_header("Origin") &&
       !OriginAllowed(req.get_header_value("Origin"), host, options)) {
-    return Refusal{403, "forbidden_origin",
-                   "Origin: \"" + BriefText(req.get_header_value("Origin")) +
-                       "\" may not change this daemon's state (see --allow-origin)"};
+    return Refusal{Status(ErrorCode::kForbiddenOrigin,
+                          "Origin: \"" + BriefText(req.get_header_value("Origin")) +
+                              "\" may not change this daemon's state (see --allow-origin)")};
   }
   // (A CORS preflight carries no credentials; OPTIONS serves nothing else.)
   if (!options.token.empty() && req.method != "OPTIONS" && req.path.rfind("/api/", 0) == 0) {
     const std::string auth = req.get_header_value("Authorization");
     if (auth.rfind("Bearer ", 0) != 0 || !SameToken(auth.substr(7), options.token)) {
-      return Refusal{401, "unauthorized",
-                     "a valid 'Authorization: Bearer <token>' header is required"};
+      return Refusal{Status(ErrorCode::kUnauthorized,
+                            "a valid 'Authorization: Bearer <token>' header is required")};
     }
   }
   if (!safe && HasBody(req) && !IsUploadRoute(req.method, req.path)) {
@@ -143,9 +145,9 @@ std::optional<Refusal> CheckRequest(const httplib::Request& req, const GuardOpti
     type = type.substr(0, type.find(';'));
     while (!type.empty() && type.back() == ' ') type.pop_back();
     if (type != "application/json") {
-      return Refusal{415, "unsupported_media_type",
-                     "Content-Type: must be application/json, got \"" +
-                         BriefText(req.get_header_value("Content-Type")) + "\"",
+      return Refusal{Status(ErrorCode::kUnsupportedMediaType,
+                            "Content-Type: must be application/json, got \"" +
+                                BriefText(req.get_header_value("Content-Type")) + "\""),
                      true};
     }
   }

@@ -21,6 +21,8 @@
 #include <string>
 #include <vector>
 
+#include "base/status.h"
+
 namespace httplib {
 struct Request;
 }  // namespace httplib
@@ -35,11 +37,10 @@ struct GuardOptions {
   size_t upload_limit = size_t{1} << 28;  // the batch step's binary uploads (see IsUploadRoute)
 };
 
-// A refusal: the status, error code and message of the answer; `close` ends the connection
-// (its body was not read).
+// A refusal: the error of the answer (its HTTP status is its code's, http_error.h); `close`
+// ends the connection (its body was not read).
 struct Refusal {
-  int status;
-  std::string code, message;
+  Status error;
   bool close = false;
 };
 

@@ -25,7 +25,7 @@ PageRequest ReadPage(const httplib::Request& req, int default_limit, int max_lim
   }
   if (!ok) {
     throw ApiError(
-        400, "invalid_parameter",
+        ErrorCode::kInvalidParameter,
         "cursor: must be a next_cursor this list returned, got \"" + BriefText(text) + "\"",
         "cursor");
   }

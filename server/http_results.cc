@@ -102,7 +102,7 @@ void Api::DownloadCheckpoint(const httplib::Request& req, httplib::Response& res
   int64_t id = PathId(req);
   auto row = store_.GetCheckpoint(id);
   if (!row)
-    throw ApiError(404, "not_found", "checkpoint " + std::to_string(id) + " does not exist");
+    throw ApiError(ErrorCode::kNotFound, "checkpoint " + std::to_string(id) + " does not exist");
   // A checkpoint's bytes never change: its SHA-256 is a strong validator, checked before the
   // file is read.
   const std::string etag = StrongETag(row->sha256);
@@ -110,9 +110,8 @@ void Api::DownloadCheckpoint(const httplib::Request& req, httplib::Response& res
   if (NotModified(req, res, etag)) return;
   auto bytes = ReadWholeFile(options_.data_dir / row->path);
   if (!bytes) {
-    throw ApiError(
-        500, "io_error",
-        "checkpoint " + std::to_string(id) + ": file '" + row->path + "' cannot be read");
+    throw ApiError(ErrorCode::kIoError, "checkpoint " + std::to_string(id) + ": file '" +
+                                            row->path + "' cannot be read");
   }
   // The file's SHA-256 as the JSON listing has it (hex) and as RFC 9530 says (base64).
   res.set_header("X-Checkpoint-Sha256", row->sha256);
@@ -126,7 +125,7 @@ void Api::DownloadCheckpoint(const httplib::Request& req, httplib::Response& res
   const RangeRequest range = ParseRange(range_field, bytes->size());
   if (range.kind == RangeRequest::kUnsatisfiable) {
     res.set_header("Content-Range", ContentRange(range, bytes->size()));
-    throw ApiError(416, "range_not_satisfiable",
+    throw ApiError(ErrorCode::kRangeNotSatisfiable,
                    "Range: \"" + BriefText(range_field) + "\" selects no byte of checkpoint " +
                        std::to_string(id) + " (" + std::to_string(bytes->size()) + " bytes)",
                    "Range");
@@ -146,9 +145,8 @@ void Api::DownloadCheckpoint(const httplib::Request& req, httplib::Response& res
 void Api::JobReport(const httplib::Request& req, httplib::Response& res) {
   Job job = MustGetJob(store_, req);
   if (job.kind != job_kind::kAblation) {
-    throw ApiError(409, "not_an_ablation",
-                   "job " + std::to_string(job.id) + " is a " + job.kind +
-                       " job; reports exist for ablations");
+    throw ApiError(ErrorCode::kNotAnAblation, "job " + std::to_string(job.id) + " is a " +
+                                                  job.kind + " job; reports exist for ablations");
   }
   JobFilter filter;
   filter.parent_id = job.id;
@@ -271,7 +269,7 @@ void Api::GetSchema(const httplib::Request& req, httplib::Response& res) {
   const EmbeddedSchema* schema = FindSchema(req.matches[1].str());
   if (!schema) {
     throw ApiError(
-        404, "not_found",
+        ErrorCode::kNotFound,
         "no schema " + BriefText(req.matches[1].str()) + "; GET /api/v1/schemas lists them",
         "name");
   }
@@ -290,7 +288,7 @@ void Api::Health(const httplib::Request&, httplib::Response& res) {
   } catch (const std::exception& e) {
     detail = e.what();
   }
-  if (!ok) throw ApiError(503, "storage_error", "database check failed: " + detail);
+  if (!ok) throw ApiError(ErrorCode::kStorageError, "database check failed: " + detail);
   SendJson(res, 200, {{"ok", true}, {"db", "ok"}, {"version", kServerVersion}});
 }
 

@@ -54,7 +54,8 @@ bool PreRoute(const GuardOptions& guard, const httplib::Request& req, httplib::R
     Normalize(req);
     return false;
   }
-  if (refusal->status == 401) res.set_header("WWW-Authenticate", "Bearer");
+  if (refusal->error.code() == ErrorCode::kUnauthorized)
+    res.set_header("WWW-Authenticate", "Bearer");
   // The body was not read: the connection cannot carry another request.
   const std::string length = req.get_header_value("Content-Length");
   const bool unread =
@@ -63,7 +64,7 @@ bool PreRoute(const GuardOptions& guard, const httplib::Request& req, httplib::R
     res.set_header("Connection", "close");
     GuardedServer::CloseAfterResponse(unread);
   }
-  SetError(res, refusal->status, refusal->code, refusal->message);
+  SetError(res, refusal->error);
   return true;
 }
 
@@ -80,7 +81,7 @@ void LastResort(const httplib::Request& req, httplib::Response& res, std::except
   log::Error(
       "internal error",
       {{"method", req.method}, {"path", BriefText(req.path)}, {"error", BriefText(what, 200)}});
-  SetError(res, 500, "internal", "internal error; the daemon's log has the details");
+  SetError(res, InternalError("internal error; the daemon's log has the details"));
 }
 
 // The one wrapper every handler runs in (see AddRoute).
@@ -88,28 +89,29 @@ void Serve(const RouteHandler& handler, size_t body_limit, const httplib::Reques
            httplib::Response& res) {
   try {
     if (req.body.size() > body_limit) {
-      throw ApiError(413, "body_too_large",
+      throw ApiError(ErrorCode::kBodyTooLarge,
                      "request body exceeds " + std::to_string(body_limit) + " bytes");
     }
     handler(req, res);
   } catch (const ApiError& e) {
-    SetError(res, e.status, e.code, e.what(), e.field);
+    SetError(res, e.error());
   } catch (const nlohmann::json::exception&) {
     // A body field of the wrong type or range that a handler read without checking.
-    SetError(res, 400, "invalid_body", "a field of the body has the wrong type or is out of range");
+    SetError(res, Status(ErrorCode::kInvalidBody,
+                         "a field of the body has the wrong type or is out of range"));
   } catch (const DbError& e) {
     log::Error("storage error", {{"method", req.method},
                                  {"path", BriefText(req.path)},
                                  {"error", BriefText(e.what(), 200)}});
     res.set_header("Retry-After", "1");
-    SetError(res, 503, "storage_error", "the database is busy or failing; try again");
+    SetError(res, Status(ErrorCode::kStorageError, "the database is busy or failing; try again"));
   } catch (const std::exception& e) {
     log::Error("internal error", {{"method", req.method},
                                   {"path", BriefText(req.path)},
                                   {"error", BriefText(e.what(), 200)}});
-    SetError(res, 500, "internal", "internal error; the daemon's log has the details");
+    SetError(res, InternalError("internal error; the daemon's log has the details"));
   } catch (...) {
-    SetError(res, 500, "internal", "internal error; the daemon's log has the details");
+    SetError(res, InternalError("internal error; the daemon's log has the details"));
   }
 }
 
@@ -162,11 +164,11 @@ void GuardServer(httplib::Server& server, const GuardOptions& guard) {
   const size_t body_limit = guard.body_limit;
   server.set_error_handler([body_limit](const httplib::Request&, httplib::Response& res) {
     if (!res.body.empty()) return;
-    std::string code = res.status == 413 ? "body_too_large" : "http_error";
+    const ErrorCode code = res.status == 413 ? ErrorCode::kBodyTooLarge : ErrorCode::kHttpError;
     std::string message = res.status == 413
                               ? "request body exceeds " + std::to_string(body_limit) + " bytes"
                               : "HTTP status " + std::to_string(res.status);
-    SetError(res, res.status, code, message);
+    SetError(res, res.status, Status(code, message));
   });
 }
 

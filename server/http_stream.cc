@@ -193,7 +193,7 @@ void Api::JobEvents(const httplib::Request& req, httplib::Response& res) {
   std::shared_ptr<void> slot = AcquireStream(req.remote_addr);
   if (!slot) {
     res.set_header("Retry-After", "10");
-    throw ApiError(503, "too_many_streams",
+    throw ApiError(ErrorCode::kTooManyStreams,
                    "too many event streams are open (at most " +
                        std::to_string(options_.max_streams) + ", " +
                        std::to_string(options_.max_streams_per_client) +
@@ -279,16 +279,15 @@ void Api::Static(const httplib::Request& req, httplib::Response& res) {
   if (path.find('\0') != std::string::npos || path.find('\\') != std::string::npos ||
       path.find("/..") != std::string::npos || path.find("../") != std::string::npos ||
       path == "..") {
-    throw ApiError(400, "bad_path", "path escapes the web directory: " + BriefText(path));
+    throw ApiError(ErrorCode::kBadPath, "path escapes the web directory: " + BriefText(path));
   }
   std::string rel = path.substr(1);
   if (rel.empty() || rel.back() == '/') rel += "index.html";
   // A library named with its version (index.html's import map) is that version or nothing.
   std::optional<StaticPath> named = VersionedPath(options_.web_dir, rel);
   if (!named) {
-    throw ApiError(
-        404, "not_found",
-        "no file " + BriefText(path) + " (the version in the path is not the installed one)");
+    throw ApiError(ErrorCode::kNotFound, "no file " + BriefText(path) +
+                                             " (the version in the path is not the installed one)");
   }
   rel = named->rel;
   std::error_code ec;
@@ -296,11 +295,11 @@ void Api::Static(const httplib::Request& req, httplib::Response& res) {
   fs::path file = fs::weakly_canonical(root / rel, ec);
   auto [end, _] = std::mismatch(root.begin(), root.end(), file.begin(), file.end());
   if (ec || end != root.end())
-    throw ApiError(400, "bad_path", "path escapes the web directory: " + BriefText(path));
+    throw ApiError(ErrorCode::kBadPath, "path escapes the web directory: " + BriefText(path));
   if (fs::is_directory(file, ec)) file /= "index.html";
   auto served = fs::is_regular_file(file, ec) ? static_files_.Get(file) : nullptr;
   if (served) return SendFile(req, res, std::move(served), named->immutable);
-  if (rel != "index.html") throw ApiError(404, "not_found", "no file " + BriefText(path));
+  if (rel != "index.html") throw ApiError(ErrorCode::kNotFound, "no file " + BriefText(path));
   SendStatic(req, res, kPlaceholder, "text/html; charset=utf-8");  // the dashboard is not installed
 }
 

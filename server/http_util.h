@@ -40,13 +40,13 @@ inline int64_t PathId(const httplib::Request& req) {
   try {
     return std::stoll(req.matches[1].str());
   } catch (const std::exception&) {
-    throw ApiError(404, "not_found", "no such id: " + BriefText(req.matches[1].str()));
+    throw ApiError(ErrorCode::kNotFound, "no such id: " + BriefText(req.matches[1].str()));
   }
 }
 
 // The answer to a path naming job `id`, which does not exist: 404.
 inline ApiError NoSuchJob(int64_t id) {
-  return ApiError(404, "not_found", "job " + std::to_string(id) + " does not exist");
+  return ApiError(ErrorCode::kNotFound, "job " + std::to_string(id) + " does not exist");
 }
 
 // The job the route's first capture names; 404 when there is none.
@@ -70,7 +70,7 @@ inline std::optional<int64_t> QueryInt(const httplib::Request& req, const std::s
     used = 0;
   }
   if (text.empty() || used != text.size() || value < lo || value > hi) {
-    throw ApiError(400, "invalid_parameter",
+    throw ApiError(ErrorCode::kInvalidParameter,
                    key + ": must be an integer in [" + std::to_string(lo) + ", " +
                        std::to_string(hi) + "], got \"" + BriefText(text) + "\"",
                    key);

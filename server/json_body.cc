@@ -11,7 +11,7 @@ using nlohmann::json;
 namespace {
 
 [[noreturn]] void Malformed(const std::string& what) {
-  throw ApiError(400, "malformed_json", "request body is not valid JSON: " + what);
+  throw ApiError(ErrorCode::kMalformedJson, "request body is not valid JSON: " + what);
 }
 
 // One pass over the text: nesting depth and string lengths, strings and escapes skipped.

@@ -23,7 +23,7 @@ struct JsonLimits {
   size_t max_string_bytes = 64 * 1024;  // one string or key, as written (escapes included)
 };
 
-// The parsed body; throws ApiError(400, "malformed_json") when `text` is not JSON within limits.
+// The parsed body; throws ApiError (malformed_json) when `text` is not JSON within limits.
 nlohmann::json ParseJsonBody(std::string_view text, const JsonLimits& limits = {});
 
 // At most `max_chars` bytes of `value` as JSON (invalid UTF-8 replaced), with "..." when cut.

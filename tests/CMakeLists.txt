@@ -51,6 +51,7 @@ if(NEEDLERL_PCH)
                      LIBS nlohmann_json::nlohmann_json Eigen3::Eigen GTest::gtest)
 endif()
 
+add_subdirectory(base)
 add_subdirectory(sim)
 add_subdirectory(learner)
 add_subdirectory(server)

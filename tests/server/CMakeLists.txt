@@ -19,6 +19,9 @@ needlerl_test(server_hardening_test unit SOURCES hardening_test.cc TIMEOUT 60
 # A seeded fuzzer: 4 categories x 300 requests (NEEDLERL_FUZZ_CASES scales it).
 needlerl_test(server_fuzz_test unit SOURCES fuzz_test.cc TIMEOUT 60
               LIBS needlerl_server PkgConfig::HTTPLIB PkgConfig::OPENSSL Threads::Threads)
+# The error codes' HTTP statuses and the error body (issue 19).
+needlerl_test(server_http_error_test unit SOURCES http_error_test.cc
+              LIBS needlerl_server PkgConfig::HTTPLIB PkgConfig::OPENSSL Threads::Threads)
 # Each vocabulary's table against the schemas, the OpenAPI document and the dashboard (issue 19).
 needlerl_test(server_vocab_test unit SOURCES vocab_test.cc LIBS needlerl_server)
 target_compile_definitions(server_vocab_test PRIVATE
