@@ -47,9 +47,9 @@ double GemmGflops(F&& product) {
 // A trainer made from `request` and run (on one thread) to its end, then set to `threads`.
 std::variant<std::unique_ptr<Trainer>, std::string> RunTrainer(const nlohmann::json& request,
                                                                int threads) {
-  auto spec = NormalizeSpec(request);
-  if (auto* error = std::get_if<SpecError>(&spec)) return error->field + ": " + error->message;
-  auto made = MakeTrainer(std::get<nlohmann::json>(spec));
+  const Result<nlohmann::json> spec = NormalizeSpec(request);
+  if (!spec.ok()) return spec.status().ToString();
+  auto made = MakeTrainer(*spec);
   if (auto* error = std::get_if<std::string>(&made)) return *error;
   std::unique_ptr<Trainer> trainer = std::move(std::get<0>(made));
   trainer->SetThreads(1);

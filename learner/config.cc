@@ -202,20 +202,20 @@ std::string Range(const Field& f) {
 }
 
 // Sets `field` of `config` from `value`, or returns why it cannot.
-std::optional<std::string> SetField(const Field& field, const nlohmann::json& value,
-                                    Config& config) {
-  const std::string expected = "must be " + Range(field) + ", got " + value.dump();
+Status SetField(const Field& field, const nlohmann::json& value, Config& config) {
+  const Status expected =
+      InvalidSpecError(field.name, "must be " + Range(field) + ", got " + value.dump());
   if (field.flag) {
     if (!value.is_boolean()) return expected;
     config.*(field.flag) = value.get<bool>();
-    return std::nullopt;
+    return Status::Ok();
   }
   if (field.text) {
     if (!value.is_string()) return expected;
     for (const std::string& choice : field.choices) {
       if (value.get<std::string>() == choice) {
         config.*(field.text) = choice;
-        return std::nullopt;
+        return Status::Ok();
       }
     }
     return expected;
@@ -231,7 +231,7 @@ std::optional<std::string> SetField(const Field& field, const nlohmann::json& va
   } else {
     config.*(field.real) = v;
   }
-  return std::nullopt;
+  return Status::Ok();
 }
 
 // The stage-1 presets (also the base of the stage-2 ones).
@@ -319,20 +319,17 @@ bool ApplyVariant(std::string_view variant, Config& config) {
   return true;
 }
 
-std::optional<std::pair<std::string, std::string>> ApplyConfigJson(const nlohmann::json& json,
-                                                                   Config& config) {
-  if (!json.is_object()) return std::pair<std::string, std::string>{"config", "must be an object"};
+Status ApplyConfigJson(const nlohmann::json& json, Config& config) {
+  if (!json.is_object()) return InvalidSpecError("config", "must be an object");
   for (const auto& [key, value] : json.items()) {
     const Field* field = nullptr;
     for (const Field& f : Fields()) {
       if (key == f.name) field = &f;
     }
-    if (!field) return std::pair<std::string, std::string>{key, "is not a known config field"};
-    if (auto error = SetField(*field, value, config)) {
-      return std::pair<std::string, std::string>{key, *error};
-    }
+    if (!field) return InvalidSpecError(key, "is not a known config field");
+    if (Status s = SetField(*field, value, config); !s.ok()) return s;
   }
-  return std::nullopt;
+  return Status::Ok();
 }
 
 nlohmann::json ConfigFieldsJson(const Config& defaults) {

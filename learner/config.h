@@ -15,6 +15,8 @@
 
 #include <nlohmann/json.hpp>
 
+#include "base/status.h"
+
 namespace needlerl::learner {
 
 // The fields' defaults are the "fast" preset of stage 1; what each one means and its allowed
@@ -84,10 +86,10 @@ bool ApplyVariant(std::string_view variant, Config& config);
 // value in `defaults`), "doc"}, ...], for /info.
 nlohmann::json ConfigFieldsJson(const Config& defaults);
 
-// Applies the overrides in `json` (an object of field: value) to `config`. On error returns
-// {field, message} with the field name and the allowed range or type.
-std::optional<std::pair<std::string, std::string>> ApplyConfigJson(const nlohmann::json& json,
-                                                                   Config& config);
+// Applies the overrides in `json` (an object of field: value) to `config`. On error an
+// invalid_spec Status whose field is the config field's name ("config" when `json` is not an
+// object) and whose message is the allowed range or type.
+Status ApplyConfigJson(const nlohmann::json& json, Config& config);
 // Every field of `config` as a JSON object.
 nlohmann::json ConfigToJson(const Config& config);
 

@@ -20,8 +20,8 @@ std::string DefaultTask(const std::string& stage) {
   return stage == "target" ? "NeedlePickAndPlace" : "NeedleReach";
 }
 
-SpecError Bad(std::string field, std::string message) {
-  return SpecError{std::move(field), std::move(message)};
+Status Bad(std::string field, std::string message) {
+  return InvalidSpecError(std::move(field), std::move(message));
 }
 
 RunResult Failed(std::string reason, std::string message) {
@@ -50,8 +50,8 @@ std::variant<std::unique_ptr<Trainer>, std::string> MakeTrainer(const nlohmann::
   auto preset = Preset(spec.value("preset", "fast"), stage);
   if (!preset) return std::string("the spec's preset is unknown");
   Config config = *preset;
-  if (auto error = ApplyConfigJson(spec.value("config", nlohmann::json::object()), config)) {
-    return "config." + error->first + ": " + error->second;
+  if (Status s = ApplyConfigJson(spec.value("config", nlohmann::json::object()), config); !s.ok()) {
+    return "config." + s.ToString();
   }
   auto task = MakeTask(spec, config);
   auto eval_task = MakeTask(spec, config);
@@ -76,8 +76,7 @@ RunResult RunEval(const RunRequest& request, const RunHooks& hooks);
 RunResult RunTraining(Trainer& trainer, const RunRequest& request, const RunHooks& hooks);
 
 // Stage-specific checks of a normalized config: what needs a prior, or a scripted planner.
-std::optional<SpecError> CheckStageConfig(const std::string& stage, const std::string& task,
-                                          const Config& config) {
+Status CheckStageConfig(const std::string& stage, const std::string& task, const Config& config) {
   if (stage != "target" && config.preload_source == "prior") {
     return Bad("config.preload_source", "\"prior\" needs a prior: only for stage \"target\"");
   }
@@ -87,7 +86,7 @@ std::optional<SpecError> CheckStageConfig(const std::string& stage, const std::s
   if (task == "PointReach2D" && config.preload_source == "planner") {
     return Bad("config.preload_source", "the task PointReach2D has no scripted planner");
   }
-  return std::nullopt;
+  return Status::Ok();
 }
 
 }  // namespace
@@ -95,7 +94,7 @@ std::optional<SpecError> CheckStageConfig(const std::string& stage, const std::s
 namespace {
 
 // The spec's stage, preset and seed, into `out`.
-std::optional<SpecError> NormalizeRun(const nlohmann::json& spec, nlohmann::json& out) {
+Status NormalizeRun(const nlohmann::json& spec, nlohmann::json& out) {
   if (!spec.contains("stage") || !spec["stage"].is_string()) {
     return Bad("stage", "must be one of \"prior\", \"target\", \"eval\"");
   }
@@ -117,11 +116,11 @@ std::optional<SpecError> NormalizeRun(const nlohmann::json& spec, nlohmann::json
     return Bad("seed", "must be an integer >= 0, got " + seed.dump());
   }
   out["seed"] = seed.get<uint64_t>();
-  return std::nullopt;
+  return Status::Ok();
 }
 
 // A target's variant and the task of `out["stage"]`, into `out`.
-std::optional<SpecError> NormalizeTask(const nlohmann::json& spec, nlohmann::json& out) {
+Status NormalizeTask(const nlohmann::json& spec, nlohmann::json& out) {
   const std::string stage = out["stage"];
   if (spec.contains("variant")) {
     if (stage != "target") return Bad("variant", "is only allowed with stage \"target\"");
@@ -143,12 +142,12 @@ std::optional<SpecError> NormalizeTask(const nlohmann::json& spec, nlohmann::jso
                            ", got " + task_json.dump());
   }
   out["task"] = task;
-  return std::nullopt;
+  return Status::Ok();
 }
 
 }  // namespace
 
-std::variant<nlohmann::json, SpecError> NormalizeSpec(const nlohmann::json& spec) {
+Result<nlohmann::json> NormalizeSpec(const nlohmann::json& spec) {
   if (!spec.is_object()) return Bad("", "the spec must be a JSON object");
   for (const auto& [key, value] : spec.items()) {
     if (key != "stage" && key != "preset" && key != "seed" && key != "variant" && key != "config" &&
@@ -157,29 +156,27 @@ std::variant<nlohmann::json, SpecError> NormalizeSpec(const nlohmann::json& spec
     }
   }
   nlohmann::json out;
-  if (auto error = NormalizeRun(spec, out)) return *error;
-  if (auto error = NormalizeTask(spec, out)) return *error;
+  if (Status s = NormalizeRun(spec, out); !s.ok()) return s;
+  if (Status s = NormalizeTask(spec, out); !s.ok()) return s;
   const std::string stage = out["stage"], preset = out["preset"], task = out["task"];
 
   // Config: the stage's preset, then the variant's fields, then the spec's overrides.
   Config config = *Preset(preset, stage);
   if (stage == "target") ApplyVariant(out["variant"].get<std::string>(), config);
   if (spec.contains("config")) {
-    if (auto error = ApplyConfigJson(spec["config"], config)) {
-      return Bad(error->first == "config" ? "config" : "config." + error->first, error->second);
+    if (Status s = ApplyConfigJson(spec["config"], config); !s.ok()) {
+      return s.field() == "config" ? s : s.WithFieldPrefix("config.");
     }
   }
-  if (auto error = CheckStageConfig(stage, task, config)) return *error;
+  if (Status s = CheckStageConfig(stage, task, config); !s.ok()) return s;
   out["config"] = ConfigToJson(config);
   return out;
 }
 
 RunResult RunJob(const RunRequest& request, const RunHooks& hooks) {
-  auto normalized = NormalizeSpec(request.spec);
-  if (auto* error = std::get_if<SpecError>(&normalized)) {
-    return Failed("invalid_spec", error->field + ": " + error->message);
-  }
-  const nlohmann::json& spec = std::get<nlohmann::json>(normalized);
+  const Result<nlohmann::json> normalized = NormalizeSpec(request.spec);
+  if (!normalized.ok()) return Failed("invalid_spec", normalized.status().ToString());
+  const nlohmann::json& spec = *normalized;
   const std::string stage = spec["stage"];
   if (stage == "eval") return RunEval(request, hooks);
   auto made = MakeTrainer(spec);

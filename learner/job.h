@@ -21,16 +21,10 @@
 
 #include <nlohmann/json.hpp>
 
+#include "base/status.h"
 #include "learner/task.h"
 
 namespace needlerl::learner {
-
-// A spec error names the field at fault (JSON-pointer-like dotted path, e.g. "config.batch_size")
-// and what was expected: "must be an integer in [1, 65536], got -5".
-struct SpecError {
-  std::string field;
-  std::string message;
-};
 
 // Validates the learning part of a job spec and returns it normalized, every default filled in:
 //   {"stage": "prior" | "target" | "eval",
@@ -44,9 +38,11 @@ struct SpecError {
 //            "NeedlePickAndPlace"                   (target; the only choice)
 //    "config": {field: value, ...}}                 (every hyperparameter, preset + overrides;
 //                                                    fields and ranges in learner/config.h)
-// Unknown fields, wrong types and out-of-range values are errors. "eval" runs with the spec
+// Unknown fields, wrong types and out-of-range values are errors: an invalid_spec Status whose
+// field is the field at fault (a dotted path, e.g. "config.batch_size") and whose message says
+// what was expected ("must be an integer in [1, 65536], got -5"). "eval" runs with the spec
 // stored in RunRequest::eval_checkpoint; its own spec needs only {"stage": "eval"}.
-std::variant<nlohmann::json, SpecError> NormalizeSpec(const nlohmann::json& spec);
+Result<nlohmann::json> NormalizeSpec(const nlohmann::json& spec);
 
 struct MetricPoint {
   int64_t step;

@@ -17,12 +17,12 @@ std::variant<nlohmann::json, std::string> RunSpec(const StudyOptions& o, const s
                                {"seed", seed},
                                {"variant", variant},
                                {"config", o.config}};
-  auto normalized = NormalizeSpec(spec);
-  if (auto* e = std::get_if<SpecError>(&normalized)) {
-    return "study run " + variant + "/seed" + std::to_string(seed) + ": " + e->field + ": " +
-           e->message;
+  Result<nlohmann::json> normalized = NormalizeSpec(spec);
+  if (!normalized.ok()) {
+    return "study run " + variant + "/seed" + std::to_string(seed) + ": " +
+           normalized.status().ToString();
   }
-  return std::get<nlohmann::json>(normalized);
+  return std::move(normalized).value();
 }
 
 MeanCi Measure(const std::vector<const RunResult*>& results, const char* key) {

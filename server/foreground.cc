@@ -36,9 +36,7 @@ class ProgressRunner : public JobRunner {
  public:
   explicit ProgressRunner(JobRunner& inner) : inner_(inner), tty_(::isatty(STDERR_FILENO)) {}
 
-  std::variant<json, learner::SpecError> Normalize(const json& spec) const override {
-    return inner_.Normalize(spec);
-  }
+  Result<json> Normalize(const json& spec) const override { return inner_.Normalize(spec); }
 
   learner::RunResult Run(const learner::RunRequest& request,
                          const learner::RunHooks& hooks) override {
@@ -139,12 +137,13 @@ int RunForeground(const RunOptions& options) {
     return job->kind;
   };
   context.checkpoint_exists = [&](int64_t id) { return store.GetCheckpoint(id).has_value(); };
-  auto validated = ValidateSpec(spec, *learner, context);
-  if (auto* error = std::get_if<SpecError>(&validated)) {
-    std::cerr << "needlerl run: invalid spec: " << error->field << ": " << error->message << "\n";
+  Result<ValidatedSpec> validated = ValidateSpec(spec, *learner, context);
+  if (!validated.ok()) {
+    const Status& error = validated.status();
+    std::cerr << "needlerl run: invalid spec: " << error.field() << ": " << error.message() << "\n";
     return 2;
   }
-  auto& v = std::get<ValidatedSpec>(validated);
+  ValidatedSpec& v = *validated;
   int64_t id = store.Submit(v.root, v.children).id;
   std::signal(SIGINT, OnInterrupt);
   std::signal(SIGTERM, OnInterrupt);
@@ -181,15 +180,16 @@ int EvalCheckpoint(const EvalOptions& options) {
     return 2;
   }
   auto learner = MakeLearnerRunner();
-  auto normalized = learner->Normalize({{"stage", "eval"}});
-  if (auto* error = std::get_if<learner::SpecError>(&normalized)) {
-    std::cerr << "needlerl eval: " << error->field << ": " << error->message << "\n";
+  const Result<json> normalized = learner->Normalize({{"stage", "eval"}});
+  if (!normalized.ok()) {
+    std::cerr << "needlerl eval: " << normalized.status().field() << ": "
+              << normalized.status().message() << "\n";
     return 2;
   }
   fs::path temp = fs::temp_directory_path() / ("needlerl-eval-" + std::to_string(::getpid()));
   fs::create_directories(temp);
   learner::RunRequest request;
-  request.spec = std::get<json>(normalized);
+  request.spec = *normalized;
   request.episode_log = temp / "episodes.log";
   request.eval_checkpoint = std::move(*bytes);
   request.eval_episodes = options.episodes;

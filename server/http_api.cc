@@ -228,13 +228,13 @@ ValidatedSpec Api::ValidateSubmission(const httplib::Request& req) {
     return job->kind;
   };
   context.checkpoint_exists = [this](int64_t id) { return store_.GetCheckpoint(id).has_value(); };
-  auto validated = ValidateSpec(spec, runner_, context, options_.limits);
-  if (auto* error = std::get_if<SpecError>(&validated)) {
-    throw ApiError(ErrorCode::kInvalidSpec,
-                   (error->field.empty() ? "" : error->field + ": ") + error->message,
-                   error->field);
+  Result<ValidatedSpec> validated = ValidateSpec(spec, runner_, context, options_.limits);
+  if (!validated.ok()) {
+    // The message names the field too, for a reader of the message alone.
+    const Status& error = validated.status();
+    throw ApiError(error.code(), error.ToString(), error.field());
   }
-  ValidatedSpec& v = std::get<ValidatedSpec>(validated);
+  ValidatedSpec& v = *validated;
   // What each learning job will run, so that a study's progress counts it from submission.
   auto count_steps = [this](NewJob& job) {
     if (job.kind == job_kind::kPrior || job.kind == job_kind::kTarget)

@@ -219,7 +219,7 @@ std::string Dotted(const std::string& field, const std::string& key) {
 }
 
 // The error for `v` at `field`, which fails `n` at this level (not in a member).
-learner::SpecError ExplainHere(Node n, const json& v, const std::string& field) {
+Status ExplainHere(Node n, const json& v, const std::string& field) {
   std::vector<Node> candidates = Alternatives(n, v);
   if (candidates.size() == 1) {
     const json& s = *candidates[0].schema;
@@ -230,7 +230,8 @@ learner::SpecError ExplainHere(Node n, const json& v, const std::string& field) 
         if (v.contains(name)) continue;
         const json any = json::object();
         const json* property = properties.contains(name) ? &properties[name] : &any;
-        return {Dotted(field, name), "is required: " + Describe({property, candidates[0].doc})};
+        return InvalidSpecError(Dotted(field, name),
+                                "is required: " + Describe({property, candidates[0].doc}));
       }
       // Only "additionalProperties": false refuses a member no keyword describes.
       const bool closed = s.contains("additionalProperties") &&
@@ -239,20 +240,21 @@ learner::SpecError ExplainHere(Node n, const json& v, const std::string& field) 
         if (Member(candidates[0], v, key) || !closed) continue;
         std::vector<std::string> known;
         for (const auto& [name, sub] : properties.items()) known.push_back(name);
-        return {Dotted(field, key), "unknown field; expected one of " + Join(known, ", ")};
+        return InvalidSpecError(Dotted(field, key),
+                                "unknown field; expected one of " + Join(known, ", "));
       }
     }
     if (v.is_array() && s.value("uniqueItems", false)) {
       for (size_t j = 1; j < v.size(); ++j) {
         if (std::find(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(j), v[j]) !=
             v.begin() + static_cast<std::ptrdiff_t>(j)) {
-          return {Dotted(field, std::to_string(j)), "repeats " + Brief(v[j])};
+          return InvalidSpecError(Dotted(field, std::to_string(j)), "repeats " + Brief(v[j]));
         }
       }
     }
   }
-  return {field,
-          "must be " + Describe(candidates.size() == 1 ? candidates[0] : n) + ", got " + Brief(v)};
+  return InvalidSpecError(field, "must be " + Describe(candidates.size() == 1 ? candidates[0] : n) +
+                                     ", got " + Brief(v));
 }
 
 // Member `key` of an object, or element `key` (decimal) of an array; null when there is none.
@@ -297,13 +299,13 @@ const json& SchemaValue(std::string_view schema, const std::string& pointer) {
   }
 }
 
-std::optional<learner::SpecError> CheckSpecSchema(const json& spec) {
+Status CheckSpecSchema(const json& spec) {
   const Compiled& compiled = Schemas();
   const std::string kind = spec.at("kind");
   valijson::Validator validator;
   valijson::ValidationResults results;
   valijson::adapters::NlohmannJsonAdapter target(spec);
-  if (validator.validate(*compiled.validators.at(kind), target, &results)) return std::nullopt;
+  if (validator.validate(*compiled.validators.at(kind), target, &results)) return Status::Ok();
   // The deepest failure is the value at fault; the ones above it only say a part failed.
   std::vector<std::string> deepest;
   valijson::ValidationResults::Error error;
@@ -326,9 +328,8 @@ std::optional<learner::SpecError> CheckSpecSchema(const json& spec) {
     value = member;
     field = Dotted(field, key);
   }
-  learner::SpecError out = ExplainHere(node, *value, field);
-  if (out.message.empty()) out.message = fallback;
-  return out;
+  const Status out = ExplainHere(node, *value, field);
+  return out.message().empty() ? InvalidSpecError(out.field(), fallback) : out;
 }
 
 }  // namespace needlerl::server

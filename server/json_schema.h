@@ -18,7 +18,7 @@
 
 #include <nlohmann/json.hpp>
 
-#include "learner/job.h"
+#include "base/status.h"
 
 namespace needlerl::server {
 
@@ -38,8 +38,9 @@ const EmbeddedSchema* FindSchema(std::string_view name);
 const std::vector<std::string>& SchemaKinds();
 
 // Checks `spec`, an object whose "kind" is one of SchemaKinds(), against job.<kind>.schema.json:
-// nullopt when it conforms, else the field at fault (dotted, "" for the whole spec) and why.
-std::optional<learner::SpecError> CheckSpecSchema(const nlohmann::json& spec);
+// OK when it conforms, else an invalid_spec error with the field at fault (dotted, "" for the
+// whole spec) and why.
+Status CheckSpecSchema(const nlohmann::json& spec);
 
 // A value of a schema, by JSON pointer into it (e.g. "/definitions/name/maxLength" of
 // "job.common.schema.json"); throws std::out_of_range when there is none. What /info reports

@@ -7,8 +7,7 @@ namespace {
 
 class LearnerRunner : public JobRunner {
  public:
-  std::variant<nlohmann::json, learner::SpecError> Normalize(
-      const nlohmann::json& learning_spec) const override {
+  Result<nlohmann::json> Normalize(const nlohmann::json& learning_spec) const override {
     return learner::NormalizeSpec(learning_spec);
   }
   learner::RunResult Run(const learner::RunRequest& request,

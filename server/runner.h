@@ -8,10 +8,10 @@
 
 #include <cstdint>
 #include <memory>
-#include <variant>
 
 #include <nlohmann/json.hpp>
 
+#include "base/status.h"
 #include "learner/job.h"
 
 namespace needlerl::server {
@@ -19,9 +19,9 @@ namespace needlerl::server {
 class JobRunner {
  public:
   virtual ~JobRunner() = default;
-  // The learner's NormalizeSpec: {stage, preset, seed, variant, config} with defaults filled in.
-  virtual std::variant<nlohmann::json, learner::SpecError> Normalize(
-      const nlohmann::json& learning_spec) const = 0;
+  // The learner's NormalizeSpec: {stage, preset, seed, variant, config} with defaults filled in,
+  // or an invalid_spec error naming the field.
+  virtual Result<nlohmann::json> Normalize(const nlohmann::json& learning_spec) const = 0;
   // The learner's RunJob.
   virtual learner::RunResult Run(const learner::RunRequest& request,
                                  const learner::RunHooks& hooks) = 0;

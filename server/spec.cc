@@ -14,14 +14,14 @@ using nlohmann::json;
 
 namespace {
 
-// Thrown inside this file only; ValidateSpec returns it as a SpecError.
+// Thrown inside this file only (the checks run deep in the spec's parts); ValidateSpec returns
+// its error.
 struct SpecFault {
-  std::string field;
-  std::string message;
+  Status error;
 };
 
 [[noreturn]] void Fault(const std::string& field, const std::string& message) {
-  throw SpecFault{field, message};
+  throw SpecFault{InvalidSpecError(field, message)};
 }
 
 // The server fields every kind shares, into `job` and its normalized spec (the schema has
@@ -44,11 +44,9 @@ NewJob Common(const json& spec, const std::string& kind) {
 // Hands the learning part to the runner and checks the server's own size limits on the result.
 json NormalizeLearning(const json& learning, const JobRunner& runner, const SpecLimits& limits,
                        const std::string& field_prefix) {
-  auto normalized = runner.Normalize(learning);
-  if (auto* error = std::get_if<SpecError>(&normalized)) {
-    Fault(field_prefix + error->field, error->message);
-  }
-  json out = std::get<json>(std::move(normalized));
+  Result<json> normalized = runner.Normalize(learning);
+  if (!normalized.ok()) throw SpecFault{normalized.status().WithFieldPrefix(field_prefix)};
+  json out = std::move(normalized).value();
   if (out.contains("config") && out["config"].is_object() &&
       out["config"].contains("checkpoint_every")) {
     const json& every = out["config"]["checkpoint_every"];
@@ -208,8 +206,8 @@ ValidatedSpec Ablation(const json& spec, const JobRunner& runner, const SpecCont
       try {
         normalized = NormalizeLearning(learning, runner, limits, "");
       } catch (const SpecFault& fault) {
-        Fault(fault.field == "variant" ? "variants." + std::to_string(v) : fault.field,
-              fault.message);
+        if (fault.error.field() != "variant") throw;
+        Fault("variants." + std::to_string(v), fault.error.message());
       }
       const std::string name = out.root.name + "/" + variants[v] + "/seed" + std::to_string(seed);
       NewJob child = Child(out.root, "target", name, normalized, target_template.depends_on);
@@ -233,9 +231,8 @@ ValidatedSpec Ablation(const json& spec, const JobRunner& runner, const SpecCont
 
 }  // namespace
 
-std::variant<ValidatedSpec, SpecError> ValidateSpec(const json& spec, const JobRunner& runner,
-                                                    const SpecContext& context,
-                                                    const SpecLimits& limits) {
+Result<ValidatedSpec> ValidateSpec(const json& spec, const JobRunner& runner,
+                                   const SpecContext& context, const SpecLimits& limits) {
   try {
     if (!spec.is_object()) Fault("", "a job spec must be a JSON object, got " + Brief(spec));
     if (!spec.contains("kind") || !spec["kind"].is_string()) {
@@ -246,13 +243,13 @@ std::variant<ValidatedSpec, SpecError> ValidateSpec(const json& spec, const JobR
     if (std::find(kinds.begin(), kinds.end(), kind) == kinds.end()) {
       Fault("kind", "must be one of prior, target, ablation, eval, got \"" + kind + "\"");
     }
-    if (auto error = CheckSpecSchema(spec)) return *error;
+    if (Status error = CheckSpecSchema(spec); !error.ok()) return error;
     if (kind == "prior") return Prior(spec, runner, limits);
     if (kind == "target") return Target(spec, runner, context, limits);
     if (kind == "eval") return Eval(spec, runner, context, limits);
     return Ablation(spec, runner, context, limits);
   } catch (const SpecFault& fault) {
-    return SpecError{fault.field, fault.message};
+    return fault.error;
   }
 }
 

@@ -15,11 +15,11 @@
 #include <functional>
 #include <optional>
 #include <string>
-#include <variant>
 #include <vector>
 
 #include <nlohmann/json.hpp>
 
+#include "base/status.h"
 #include "learner/job.h"
 #include "server/json_schema.h"
 #include "server/runner.h"
@@ -51,12 +51,10 @@ struct ValidatedSpec {
   std::vector<NewJob> children;  // an ablation's optional prior, then its variants × seeds
 };
 
-using SpecError = learner::SpecError;
-
-std::variant<ValidatedSpec, SpecError> ValidateSpec(const nlohmann::json& spec,
-                                                    const JobRunner& runner,
-                                                    const SpecContext& context,
-                                                    const SpecLimits& limits = {});
+// The spec validated and normalized, or an invalid_spec error naming the field at fault (dotted,
+// "" for the whole spec) and what was expected.
+Result<ValidatedSpec> ValidateSpec(const nlohmann::json& spec, const JobRunner& runner,
+                                   const SpecContext& context, const SpecLimits& limits = {});
 
 // The learning part of a stored (normalized) spec, as learner::RunRequest::spec wants it.
 nlohmann::json LearningPart(const nlohmann::json& normalized);

@@ -22,8 +22,8 @@ std::unique_ptr<Trainer> SmallTrainer() {
       {"config",
        {{"total_steps", 1200}, {"preload_steps", 600}, {"eval_every", 300}, {"eval_episodes", 2}}}};
   auto spec = NormalizeSpec(request);
-  EXPECT_TRUE(std::holds_alternative<nlohmann::json>(spec));
-  auto made = MakeTrainer(std::get<nlohmann::json>(spec));
+  EXPECT_TRUE(spec.ok());
+  auto made = MakeTrainer(spec.value());
   EXPECT_TRUE(std::holds_alternative<std::unique_ptr<Trainer>>(made));
   return std::move(std::get<0>(made));
 }
@@ -61,9 +61,8 @@ TEST(LearnerBench, ItsTrainerSpecsAreValid) {
   for (const char* precision : {"bf16", "fp32"}) {
     for (int batch : {256, 2048}) {
       auto spec = NormalizeSpec(BenchTrainerSpec(batch, precision));
-      ASSERT_TRUE(std::holds_alternative<nlohmann::json>(spec))
-          << std::get<SpecError>(spec).field << ": " << std::get<SpecError>(spec).message;
-      const nlohmann::json& config = std::get<nlohmann::json>(spec)["config"];
+      ASSERT_TRUE(spec.ok()) << spec.status().ToString();
+      const nlohmann::json& config = (*spec)["config"];
       EXPECT_EQ(config["batch_size"], batch);
       EXPECT_EQ(config["precision"], precision);
       EXPECT_EQ(config["hidden_units"], 256);
@@ -76,16 +75,15 @@ TEST(LearnerBench, ItsTrainerSpecsAreValid) {
 // case it is compared with), with training steps after its preload.
 TEST(LearnerBench, ItsLoopIsAFastRunAtTheDefaultBatchAndPrecision) {
   auto spec = NormalizeSpec(BenchLoopSpec());
-  ASSERT_TRUE(std::holds_alternative<nlohmann::json>(spec))
-      << std::get<SpecError>(spec).field << ": " << std::get<SpecError>(spec).message;
-  const nlohmann::json& config = std::get<nlohmann::json>(spec)["config"];
+  ASSERT_TRUE(spec.ok()) << spec.status().ToString();
+  const nlohmann::json& config = (*spec)["config"];
   const Config defaults;
   EXPECT_EQ(config["batch_size"], defaults.batch_size);
   EXPECT_EQ(config["precision"], defaults.precision);
   EXPECT_EQ(config["hidden_units"], 256);
   EXPECT_GT(config["total_steps"].get<int64_t>(), config["preload_steps"].get<int64_t>());
-  EXPECT_EQ(config["preload_steps"], std::get<nlohmann::json>(NormalizeSpec(BenchTrainerSpec(
-                                         256, "bf16")))["config"]["preload_steps"]);
+  EXPECT_EQ(config["preload_steps"],
+            NormalizeSpec(BenchTrainerSpec(256, "bf16")).value()["config"]["preload_steps"]);
 }
 
 }  // namespace

@@ -35,8 +35,8 @@ nlohmann::json ToySpec() {
 
 TEST(NormalizeSpec, FillsEveryDefault) {
   auto out = NormalizeSpec({{"stage", "prior"}});
-  ASSERT_TRUE(std::holds_alternative<nlohmann::json>(out));
-  const nlohmann::json& spec = std::get<nlohmann::json>(out);
+  ASSERT_TRUE(out.ok());
+  const nlohmann::json& spec = *out;
   EXPECT_EQ(spec["preset"], "fast");
   EXPECT_EQ(spec["seed"], 0);
   EXPECT_EQ(spec["task"], "NeedleReach");
@@ -46,14 +46,14 @@ TEST(NormalizeSpec, FillsEveryDefault) {
   EXPECT_EQ(spec["config"]["grasp"], "assisted");
   // Normalizing is idempotent.
   auto again = NormalizeSpec(spec);
-  ASSERT_TRUE(std::holds_alternative<nlohmann::json>(again));
-  EXPECT_EQ(std::get<nlohmann::json>(again), spec);
+  ASSERT_TRUE(again.ok());
+  EXPECT_EQ(*again, spec);
   auto target = NormalizeSpec({{"stage", "target"}});
-  EXPECT_EQ(std::get<nlohmann::json>(target)["variant"], "ours");
+  EXPECT_EQ((*target)["variant"], "ours");
 }
 
 TEST(NormalizeSpec, TargetVariantsArePresetsAndFieldsOverride) {
-  auto spec = [](const nlohmann::json& s) { return std::get<nlohmann::json>(NormalizeSpec(s)); };
+  auto spec = [](const nlohmann::json& s) { return NormalizeSpec(s).value(); };
   const nlohmann::json ours = spec({{"stage", "target"}, {"preset", "smoke"}});
   EXPECT_EQ(ours["task"], "NeedlePickAndPlace");
   EXPECT_EQ(ours["config"]["preload_source"], "prior");
@@ -81,41 +81,41 @@ TEST(NormalizeSpec, TargetVariantsArePresetsAndFieldsOverride) {
 TEST(NormalizeSpec, ErrorsNameTheFieldAndTheRange) {
   auto error = [](const nlohmann::json& spec) {
     auto out = NormalizeSpec(spec);
-    EXPECT_TRUE(std::holds_alternative<SpecError>(out)) << spec.dump();
-    return std::holds_alternative<SpecError>(out) ? std::get<SpecError>(out) : SpecError{};
+    EXPECT_FALSE(out.ok()) << spec.dump();
+    return out.status();
   };
-  SpecError e = error({{"stage", "prior"}, {"config", {{"batch_size", -5}}}});
-  EXPECT_EQ(e.field, "config.batch_size");
-  EXPECT_EQ(e.message, "must be an integer in [1, 65536], got -5");
+  Status e = error({{"stage", "prior"}, {"config", {{"batch_size", -5}}}});
+  EXPECT_EQ(e.field(), "config.batch_size");
+  EXPECT_EQ(e.message(), "must be an integer in [1, 65536], got -5");
   e = error({{"stage", "prior"}, {"config", {{"gamma", 1.5}}}});
-  EXPECT_EQ(e.field, "config.gamma");
-  EXPECT_NE(e.message.find("[0, 0.9999]"), std::string::npos);
-  EXPECT_EQ(error({{"stage", "prior"}, {"config", {{"nope", 1}}}}).field, "config.nope");
-  EXPECT_EQ(error({{"stage", "prior"}, {"colour", 1}}).field, "colour");
-  EXPECT_EQ(error({{"stage", "later"}}).field, "stage");
-  EXPECT_EQ(error({{"stage", "prior"}, {"preset", 3}}).field, "preset");
-  EXPECT_EQ(error({{"stage", "prior"}, {"seed", -1}}).field, "seed");
-  EXPECT_EQ(error({{"stage", "prior"}, {"variant", "ours"}}).field, "variant");
-  EXPECT_EQ(error({{"stage", "target"}, {"variant", "mine"}}).field, "variant");
-  EXPECT_EQ(error({{"stage", "prior"}, {"config", {{"hidden_layers", 2.5}}}}).field,
+  EXPECT_EQ(e.field(), "config.gamma");
+  EXPECT_NE(e.message().find("[0, 0.9999]"), std::string::npos);
+  EXPECT_EQ(error({{"stage", "prior"}, {"config", {{"nope", 1}}}}).field(), "config.nope");
+  EXPECT_EQ(error({{"stage", "prior"}, {"colour", 1}}).field(), "colour");
+  EXPECT_EQ(error({{"stage", "later"}}).field(), "stage");
+  EXPECT_EQ(error({{"stage", "prior"}, {"preset", 3}}).field(), "preset");
+  EXPECT_EQ(error({{"stage", "prior"}, {"seed", -1}}).field(), "seed");
+  EXPECT_EQ(error({{"stage", "prior"}, {"variant", "ours"}}).field(), "variant");
+  EXPECT_EQ(error({{"stage", "target"}, {"variant", "mine"}}).field(), "variant");
+  EXPECT_EQ(error({{"stage", "prior"}, {"config", {{"hidden_layers", 2.5}}}}).field(),
             "config.hidden_layers");
   e = error({{"stage", "target"}, {"config", {{"preload_source", "expert"}}}});
-  EXPECT_EQ(e.field, "config.preload_source");
-  EXPECT_EQ(e.message, "must be one of \"random\", \"prior\", \"planner\", got \"expert\"");
+  EXPECT_EQ(e.field(), "config.preload_source");
+  EXPECT_EQ(e.message(), "must be one of \"random\", \"prior\", \"planner\", got \"expert\"");
   e = error({{"stage", "target"}, {"config", {{"grasp", "glue"}}}});
-  EXPECT_EQ(e.field, "config.grasp");
-  EXPECT_EQ(e.message,
+  EXPECT_EQ(e.field(), "config.grasp");
+  EXPECT_EQ(e.message(),
             "must be one of \"assisted\", \"friction\", \"assisted_centred\", got \"glue\"");
   e = error({{"stage", "target"}, {"config", {{"bc", 1}}}});
-  EXPECT_EQ(e.message, "must be a boolean, got 1");
-  EXPECT_EQ(error({{"stage", "prior"}, {"config", {{"preload_source", "prior"}}}}).field,
+  EXPECT_EQ(e.message(), "must be a boolean, got 1");
+  EXPECT_EQ(error({{"stage", "prior"}, {"config", {{"preload_source", "prior"}}}}).field(),
             "config.preload_source");
-  EXPECT_EQ(error({{"stage", "prior"}, {"config", {{"prior_guidance", true}}}}).field,
+  EXPECT_EQ(error({{"stage", "prior"}, {"config", {{"prior_guidance", true}}}}).field(),
             "config.prior_guidance");
   EXPECT_EQ(error({{"stage", "prior"},
                    {"task", "PointReach2D"},
                    {"config", {{"preload_source", "planner"}}}})
-                .field,
+                .field(),
             "config.preload_source");
 }
 
@@ -190,9 +190,9 @@ TEST(Checkpoint, RoundTripsAndRejectsDamage) {
   Collected c;
   RunJob({.spec = ToySpec(), .episode_log = TempLog("ckpt")}, c.Hooks());
   const std::string bytes = c.last_checkpoint;
-  const auto spec = std::get<nlohmann::json>(NormalizeSpec(ToySpec()));
+  const auto spec = NormalizeSpec(ToySpec()).value();
   Config config = *Preset("smoke");
-  ApplyConfigJson(spec["config"], config);
+  (void)ApplyConfigJson(spec["config"], config);
   const auto make = [&] {
     return Trainer(std::make_unique<PointReachTask>(), std::make_unique<PointReachTask>(), config,
                    7, 0, spec.dump());

@@ -23,8 +23,7 @@ namespace needlerl::server {
 
 class FakeRunner : public JobRunner {
  public:
-  std::variant<nlohmann::json, learner::SpecError> Normalize(
-      const nlohmann::json& spec) const override {
+  Result<nlohmann::json> Normalize(const nlohmann::json& spec) const override {
     using nlohmann::json;
     const std::vector<std::string> variants = {"ours", "her", "her_bc", "her_demo"};
     json out = {{"stage", spec.value("stage", "prior")},
@@ -35,35 +34,35 @@ class FakeRunner : public JobRunner {
       if (key == "stage") continue;
       if (key == "preset") {
         if (!value.is_string() || (value != "fast" && value != "smoke" && value != "paper")) {
-          return learner::SpecError{"preset",
-                                    "must be one of paper, fast, smoke, got " + value.dump()};
+          return InvalidSpecError("preset",
+                                  "must be one of paper, fast, smoke, got " + value.dump());
         }
         out["preset"] = value;
       } else if (key == "seed") {
         if (!value.is_number_integer() || value.get<int64_t>() < 0) {
-          return learner::SpecError{"seed", "must be an integer >= 0, got " + value.dump()};
+          return InvalidSpecError("seed", "must be an integer >= 0, got " + value.dump());
         }
         out["seed"] = value;
       } else if (key == "variant" && out["stage"] == "target") {
         if (!value.is_string() || std::find(variants.begin(), variants.end(),
                                             value.get<std::string>()) == variants.end()) {
-          return learner::SpecError{
-              "variant", "must be one of ours, her, her_bc, her_demo, got " + value.dump()};
+          return InvalidSpecError(
+              "variant", "must be one of ours, her, her_bc, her_demo, got " + value.dump());
         }
         out["variant"] = value;
       } else if (key == "config" && value.is_object()) {
         for (const auto& [ck, cv] : value.items()) {
           if (ck != "steps" && ck != "checkpoint_every" && ck != "peak_at" && ck != "val_peak_at") {
-            return learner::SpecError{"config." + ck, "unknown field"};
+            return InvalidSpecError("config." + ck, "unknown field");
           }
           if (!cv.is_number_integer() || cv.get<int64_t>() < 1 || cv.get<int64_t>() > 1000000000) {
-            return learner::SpecError{"config." + ck,
-                                      "must be an integer in [1, 1000000000], got " + cv.dump()};
+            return InvalidSpecError("config." + ck,
+                                    "must be an integer in [1, 1000000000], got " + cv.dump());
           }
           out["config"][ck] = cv;
         }
       } else {
-        return learner::SpecError{key, "unknown field"};
+        return InvalidSpecError(key, "unknown field");
       }
     }
     if (out["stage"] == "target" && !out.contains("variant")) out["variant"] = "ours";

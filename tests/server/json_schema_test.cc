@@ -76,11 +76,11 @@ TEST(JsonSchema, ARefusalNamesTheDeepestFieldInTheSchemasWords) {
        "must be \"eval\", got \"prior\""},
   };
   for (const Refusal& c : kCases) {
-    auto error = CheckSpecSchema(c.spec);
-    ASSERT_TRUE(error) << c.spec.dump();
-    EXPECT_EQ(error->field, c.field) << c.spec.dump() << ": " << error->message;
-    EXPECT_EQ(error->message.rfind(c.message, 0), 0u)
-        << c.spec.dump() << ": got \"" << error->message << "\", expected it to start \""
+    const Status error = CheckSpecSchema(c.spec);
+    ASSERT_FALSE(error.ok()) << c.spec.dump();
+    EXPECT_EQ(error.field(), c.field) << c.spec.dump() << ": " << error.message();
+    EXPECT_EQ(error.message().rfind(c.message, 0), 0u)
+        << c.spec.dump() << ": got \"" << error.message() << "\", expected it to start \""
         << c.message << "\"";
   }
 }
@@ -91,8 +91,8 @@ TEST(JsonSchema, AcceptsWhatTheSchemaAllows) {
         json{{"kind", "target"}, {"prior", {{"checkpoint", 2}}}, {"stage", "target"}},
         json{{"kind", "ablation"}, {"variants", {"ours", "her"}}, {"seeds", {0, 5}}},
         json{{"kind", "eval"}, {"checkpoint", 1}, {"episodes", 10000}, {"task", "NeedleReach"}}}) {
-    auto error = CheckSpecSchema(spec);
-    EXPECT_FALSE(error) << spec.dump() << ": " << error->field << ": " << error->message;
+    const Status error = CheckSpecSchema(spec);
+    EXPECT_TRUE(error.ok()) << spec.dump() << ": " << error.field() << ": " << error.message();
   }
 }
 

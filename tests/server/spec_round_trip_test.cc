@@ -39,7 +39,7 @@ class SpecRoundTripTest : public ServerFixture {
     json first = PostWithKey(spec, key, &status);
     EXPECT_EQ(status, 201) << spec.dump() << " -> " << first.dump();
     json stored = Get("/api/v1/jobs/" + std::to_string(first.value("id", 0)))["spec"];
-    EXPECT_FALSE(CheckSpecSchema(stored)) << "stored spec fails its schema: " << stored.dump();
+    EXPECT_TRUE(CheckSpecSchema(stored).ok()) << "stored spec fails its schema: " << stored.dump();
     json again = PostWithKey(stored, key, &status);
     EXPECT_EQ(status, 200) << "posted back: " << stored.dump() << " -> " << again.dump();
     EXPECT_EQ(again.value("id", -1), first.value("id", 0));

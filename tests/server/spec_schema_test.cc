@@ -28,9 +28,8 @@ TEST(SpecSchemaTest, ServerAgreesWithTheSharedCases) {
   context.checkpoint_exists = [](int64_t id) { return id == 7; };
   for (const auto& c : cases) {
     auto result = ValidateSpec(c["spec"], *runner, context);
-    bool valid = std::holds_alternative<ValidatedSpec>(result);
-    std::string why =
-        valid ? "" : std::get<SpecError>(result).field + ": " + std::get<SpecError>(result).message;
+    bool valid = result.ok();
+    std::string why = valid ? "" : result.status().field() + ": " + result.status().message();
     EXPECT_EQ(valid, c["valid"].get<bool>()) << c["name"] << " " << why;
   }
 }

@@ -25,7 +25,7 @@ class SpecTest : public ::testing::Test {
     };
     context_.checkpoint_exists = [](int64_t id) { return id == 7; };
   }
-  std::variant<ValidatedSpec, SpecError> Validate(const json& spec) {
+  Result<ValidatedSpec> Validate(const json& spec) {
     SpecLimits limits;
     limits.min_checkpoint_every = 1;  // the fake runner checkpoints every 50 steps
     return ValidateSpec(spec, runner_, context_, limits);
@@ -36,8 +36,8 @@ class SpecTest : public ::testing::Test {
 
 TEST_F(SpecTest, PriorIsNormalizedWithDefaults) {
   auto v = Validate({{"kind", "prior"}, {"name", "p"}});
-  ASSERT_TRUE(std::holds_alternative<ValidatedSpec>(v));
-  const json& spec = std::get<ValidatedSpec>(v).root.spec;
+  ASSERT_TRUE(v.ok());
+  const json& spec = v->root.spec;
   EXPECT_EQ(spec["kind"], "prior");
   EXPECT_EQ(spec["stage"], "prior");
   EXPECT_EQ(spec["priority"], 0);
@@ -52,8 +52,8 @@ TEST_F(SpecTest, PriorIsNormalizedWithDefaults) {
 
 TEST_F(SpecTest, TargetDependsOnItsPriorJob) {
   auto v = Validate({{"kind", "target"}, {"prior", {{"job", 1}}}});
-  ASSERT_TRUE(std::holds_alternative<ValidatedSpec>(v));
-  const NewJob& job = std::get<ValidatedSpec>(v).root;
+  ASSERT_TRUE(v.ok());
+  const NewJob& job = v->root;
   EXPECT_EQ(job.depends_on, std::vector<int64_t>{1});
   EXPECT_EQ(job.spec["variant"], "ours");
   EXPECT_EQ(job.spec["prior"], json({{"job", 1}}));
@@ -61,8 +61,8 @@ TEST_F(SpecTest, TargetDependsOnItsPriorJob) {
 
 TEST_F(SpecTest, AblationExpandsIntoPriorAndRuns) {
   auto v = Validate({{"kind", "ablation"}, {"variants", {"ours", "her"}}, {"seeds", {3, 5}}});
-  ASSERT_TRUE(std::holds_alternative<ValidatedSpec>(v));
-  const auto& out = std::get<ValidatedSpec>(v);
+  ASSERT_TRUE(v.ok());
+  const auto& out = *v;
   ASSERT_EQ(out.children.size(), 5u);
   EXPECT_EQ(out.children[0].kind, "prior");
   EXPECT_EQ(out.children[4].spec["variant"], "her");
@@ -77,9 +77,9 @@ TEST_F(SpecTest, AblationExpandsIntoPriorAndRuns) {
                        {"ours", 3}, {"her", 3}, {"ours", 5}, {"her", 5}}));
   EXPECT_EQ(out.root.spec["seeds"], json({3, 5}));
   auto reuse = Validate({{"kind", "ablation"}, {"variants", {"ours"}}, {"prior", {{"job", 1}}}});
-  ASSERT_TRUE(std::holds_alternative<ValidatedSpec>(reuse));
-  EXPECT_EQ(std::get<ValidatedSpec>(reuse).children.size(), 3u);  // default 3 seeds, no prior
-  EXPECT_EQ(std::get<ValidatedSpec>(reuse).children[0].depends_on, std::vector<int64_t>{1});
+  ASSERT_TRUE(reuse.ok());
+  EXPECT_EQ(reuse->children.size(), 3u);  // default 3 seeds, no prior
+  EXPECT_EQ(reuse->children[0].depends_on, std::vector<int64_t>{1});
 }
 
 struct BadSpec {
@@ -148,10 +148,10 @@ TEST_F(SpecTest, BadSpecsNameTheField) {
   };
   for (const BadSpec& c : kCases) {
     auto v = Validate(c.spec);
-    ASSERT_TRUE(std::holds_alternative<SpecError>(v)) << c.what;
-    const SpecError& e = std::get<SpecError>(v);
-    EXPECT_EQ(e.field, c.field) << c.what << ": " << e.message;
-    EXPECT_NE(e.message.find(c.message_part), std::string::npos) << c.what << ": " << e.message;
+    ASSERT_FALSE(v.ok()) << c.what;
+    const Status e = v.status();
+    EXPECT_EQ(e.field(), c.field) << c.what << ": " << e.message();
+    EXPECT_NE(e.message().find(c.message_part), std::string::npos) << c.what << ": " << e.message();
   }
 }
 
