@@ -26,12 +26,13 @@ namespace needlerl {
 enum class ErrorCode : uint8_t {
   kOk,
   // Expected failures any library returns; also a failed job's reason.
-  kInvalidSpec,  // a job spec (or its learning part) is refused; `field` names where
-  kIoError,      // a file cannot be read or written
-  kNotFound,     // what was asked for does not exist
-  kConflict,     // the request does not fit the current state
-  kDiverged,     // training produced non-finite values
-  kInternal,     // a bug, or a failure without a better class
+  kInvalidSpec,      // a job spec (or its learning part) is refused; `field` names where
+  kInvalidArgument,  // another input is unusable: an option, a file's content
+  kIoError,          // a file cannot be read or written
+  kNotFound,         // what was asked for does not exist
+  kConflict,         // the request does not fit the current state
+  kDiverged,         // training produced non-finite values
+  kInternal,         // a bug, or a failure without a better class
   // A job's reasons beyond those, set by the queue (server/store_lifecycle.cc, slurm_lookup.cc).
   kOutOfMemory,
   kCancelled,
@@ -73,9 +74,10 @@ struct ErrorCodeName {
 };
 
 // The one table of error codes and their names.
-inline constexpr std::array<ErrorCodeName, 37> kErrorCodes = {{
+inline constexpr std::array<ErrorCodeName, 38> kErrorCodes = {{
     {ErrorCode::kOk, "ok"},
     {ErrorCode::kInvalidSpec, "invalid_spec"},
+    {ErrorCode::kInvalidArgument, "invalid_argument"},
     {ErrorCode::kIoError, "io_error"},
     {ErrorCode::kNotFound, "not_found"},
     {ErrorCode::kConflict, "conflict"},
@@ -179,6 +181,9 @@ class [[nodiscard]] Status {
 inline Status InvalidSpecError(std::string field, std::string message) {
   return Status(ErrorCode::kInvalidSpec, std::move(message), std::move(field));
 }
+inline Status InvalidArgumentError(std::string message, std::string field = "") {
+  return Status(ErrorCode::kInvalidArgument, std::move(message), std::move(field));
+}
 inline Status IoError(std::string message) {
   return Status(ErrorCode::kIoError, std::move(message));
 }
@@ -226,6 +231,11 @@ class [[nodiscard]] Result {
   T&& operator*() && { return std::move(*this).value(); }
   T* operator->() { return &value(); }
   const T* operator->() const { return &value(); }
+  // The value, or `fallback` when there is none.
+  template <typename U>
+  T value_or(U&& fallback) const& {
+    return ok() ? std::get<0>(value_) : static_cast<T>(std::forward<U>(fallback));
+  }
 
  private:
   void Check() const {

@@ -28,7 +28,7 @@ struct JobFault {
 // The bytes of a checkpoint row's file, checked against its recorded sha256.
 std::string ReadCheckpoint(const WorkerOptions& options, const CheckpointRow& row) {
   auto bytes = ReadWholeFile(options.data_dir / row.path);
-  if (!bytes) {
+  if (!bytes.ok()) {
     throw JobFault{"io_error", "checkpoint " + std::to_string(row.id) + " file '" + row.path +
                                    "' cannot be read"};
   }
@@ -143,9 +143,8 @@ void SaveCheckpoint(Store& store, const WorkerOptions& options, const Claim& cla
   std::string rel = "checkpoints/" + std::to_string(claim.job_id) + "/a" +
                     std::to_string(claim.attempt) + "-" + std::to_string(step) + "-" +
                     std::string(kind) + ".ckpt";
-  std::string error = WriteFileAtomic(options.data_dir / rel, bytes);
-  if (!error.empty())
-    throw JobFault{"io_error", "checkpoint at step " + std::to_string(step) + ": " + error};
+  if (Status s = WriteFileAtomic(options.data_dir / rel, bytes); !s.ok())
+    throw JobFault{"io_error", "checkpoint at step " + std::to_string(step) + ": " + s.message()};
   state.Flush();
   if (!store.AddCheckpoint(claim, step, std::string(kind), rel, static_cast<int64_t>(bytes.size()),
                            Sha256Hex(bytes))) {

@@ -22,16 +22,19 @@ struct FdCloser {
   }
 };
 
-std::string Errno(const std::string& what, const fs::path& path) {
-  return what + " '" + path.string() + "': " + std::strerror(errno);
+Status Errno(const std::string& what, const fs::path& path) {
+  return IoError(what + " '" + path.string() + "': " + std::strerror(errno));
 }
 
 }  // namespace
 
-std::string WriteFileAtomic(const fs::path& path, std::string_view bytes) {
+Status WriteFileAtomic(const fs::path& path, std::string_view bytes) {
   std::error_code ec;
   fs::create_directories(path.parent_path(), ec);
-  if (ec) return "cannot create directory '" + path.parent_path().string() + "': " + ec.message();
+  if (ec) {
+    return IoError("cannot create directory '" + path.parent_path().string() +
+                   "': " + ec.message());
+  }
   fs::path temp = path;
   temp += ".tmp";
   {
@@ -51,15 +54,15 @@ std::string WriteFileAtomic(const fs::path& path, std::string_view bytes) {
   FdCloser dir{::open(path.parent_path().c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC)};
   if (dir.fd < 0 || ::fsync(dir.fd) != 0)
     return Errno("cannot fsync directory", path.parent_path());
-  return "";
+  return Status::Ok();
 }
 
-std::optional<std::string> ReadWholeFile(const fs::path& path) {
+Result<std::string> ReadWholeFile(const fs::path& path) {
   std::ifstream in(path, std::ios::binary);
-  if (!in) return std::nullopt;
+  if (!in) return Errno("cannot open", path);
   std::ostringstream out;
   out << in.rdbuf();
-  if (in.bad()) return std::nullopt;
+  if (in.bad()) return Errno("cannot read", path);
   return std::move(out).str();
 }
 

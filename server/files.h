@@ -7,18 +7,19 @@
 #define NEEDLERL_SERVER_FILES_H_
 
 #include <filesystem>
-#include <optional>
 #include <string>
 #include <string_view>
+
+#include "base/status.h"
 
 namespace needlerl::server {
 
 // Writes `bytes` so that `path` holds either its old content or all of the new, even after a
-// crash. Creates parent directories. Returns an error message, or empty on success.
-std::string WriteFileAtomic(const std::filesystem::path& path, std::string_view bytes);
+// crash. Creates parent directories. OK, or an io_error saying which step failed and why.
+Status WriteFileAtomic(const std::filesystem::path& path, std::string_view bytes);
 
-// The whole file, or nothing if it cannot be read.
-std::optional<std::string> ReadWholeFile(const std::filesystem::path& path);
+// The whole file, or an io_error when it cannot be read.
+Result<std::string> ReadWholeFile(const std::filesystem::path& path);
 
 // Lowercase hex SHA-256 of `bytes`.
 std::string Sha256Hex(std::string_view bytes);

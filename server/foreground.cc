@@ -115,8 +115,8 @@ void PrintSummary(Store& store, int64_t id, const fs::path& out) {
 }  // namespace
 
 int RunForeground(const RunOptions& options) {
-  auto text = ReadWholeFile(options.spec_path);
-  if (!text) {
+  const Result<std::string> text = ReadWholeFile(options.spec_path);
+  if (!text.ok()) {
     std::cerr << "needlerl run: cannot read spec '" << options.spec_path << "'\n";
     return 2;
   }
@@ -174,8 +174,8 @@ int RunForeground(const RunOptions& options) {
 }
 
 int EvalCheckpoint(const EvalOptions& options) {
-  auto bytes = ReadWholeFile(options.checkpoint_path);
-  if (!bytes) {
+  Result<std::string> bytes = ReadWholeFile(options.checkpoint_path);
+  if (!bytes.ok()) {
     std::cerr << "needlerl eval: cannot read checkpoint '" << options.checkpoint_path << "'\n";
     return 2;
   }

@@ -35,6 +35,7 @@ struct HttpStatusOf {
 inline constexpr std::array<HttpStatusOf, kErrorCodes.size()> kHttpStatuses = {{
     {ErrorCode::kOk, 200},
     {ErrorCode::kInvalidSpec, 400},
+    {ErrorCode::kInvalidArgument, 400},
     {ErrorCode::kIoError, 500},
     {ErrorCode::kNotFound, 404},
     {ErrorCode::kConflict, 409},

@@ -108,8 +108,8 @@ void Api::DownloadCheckpoint(const httplib::Request& req, httplib::Response& res
   const std::string etag = StrongETag(row->sha256);
   res.set_header("Accept-Ranges", "bytes");
   if (NotModified(req, res, etag)) return;
-  auto bytes = ReadWholeFile(options_.data_dir / row->path);
-  if (!bytes) {
+  Result<std::string> bytes = ReadWholeFile(options_.data_dir / row->path);
+  if (!bytes.ok()) {
     throw ApiError(ErrorCode::kIoError, "checkpoint " + std::to_string(id) + ": file '" +
                                             row->path + "' cannot be read");
   }

@@ -200,9 +200,9 @@ void WorkApi::Checkpoint(const httplib::Request& req, httplib::Response& res) {
   std::string rel = "checkpoints/" + std::to_string(claim.job_id) + "/a" +
                     std::to_string(claim.attempt) + "-" + std::to_string(step) + "-" + kind +
                     ".ckpt";
-  std::string error = WriteFileAtomic(options_.data_dir / rel, req.body);
-  if (!error.empty())
-    throw ApiError(500, "io_error", "checkpoint at step " + std::to_string(step) + ": " + error);
+  if (Status s = WriteFileAtomic(options_.data_dir / rel, req.body); !s.ok())
+    throw ApiError(500, "io_error",
+                   "checkpoint at step " + std::to_string(step) + ": " + s.message());
   if (!store_.AddCheckpoint(claim, step, kind, rel, static_cast<int64_t>(req.body.size()),
                             actual)) {
     std::error_code ec;

@@ -61,15 +61,14 @@ void TrimLineEnd(std::string& token) {
 }
 
 // The token in the file at `path`, at least 16 characters; `source` names it in errors.
-std::string ReadToken(const std::string& path, const std::string& source, std::string* error) {
-  auto bytes = ReadWholeFile(path);
-  if (!bytes) {
-    *error = source + " cannot be read";
-    return "";
-  }
-  std::string token = *bytes;
+Result<std::string> ReadToken(const std::string& path, const std::string& source) {
+  Result<std::string> bytes = ReadWholeFile(path);
+  if (!bytes.ok()) return IoError(source + " cannot be read");
+  std::string token = std::move(bytes).value();
   TrimLineEnd(token);
-  if (token.size() < 16) *error = source + ": the token must be at least 16 characters";
+  if (token.size() < 16) {
+    return InvalidArgumentError(source + ": the token must be at least 16 characters");
+  }
   return token;
 }
 
@@ -97,14 +96,14 @@ bool IsLoopback(const std::string& host) {
   return host == "127.0.0.1" || host == "localhost" || host == "::1" || host.rfind("127.", 0) == 0;
 }
 
-std::string LoadToken(const std::string& token_file, std::string* error) {
-  if (!token_file.empty()) return ReadToken(token_file, "--token-file '" + token_file + "'", error);
+Result<std::string> LoadToken(const std::string& token_file) {
+  if (!token_file.empty()) return ReadToken(token_file, "--token-file '" + token_file + "'");
   // The credential systemd passes a unit with LoadCredential=token:FILE, readable by the
   // service alone whatever FILE's owner and mode.
   if (const char* dir = std::getenv("CREDENTIALS_DIRECTORY"); dir && *dir) {
     const fs::path credential = fs::path(dir) / "token";
     if (fs::exists(credential)) {
-      return ReadToken(credential.string(), "the credential '" + credential.string() + "'", error);
+      return ReadToken(credential.string(), "the credential '" + credential.string() + "'");
     }
   }
   std::string token;
@@ -117,26 +116,25 @@ namespace {
 
 // The daemon's id, made once and kept in DATA/daemon_id: every Slurm job it submits carries it,
 // so a restarted daemon recognises its own jobs (and no other daemon's).
-std::optional<std::string> DaemonId(const fs::path& data, std::string* error) {
+Result<std::string> DaemonId(const fs::path& data) {
   const fs::path path = data / "daemon_id";
-  if (auto bytes = ReadWholeFile(path)) {
+  if (const Result<std::string> bytes = ReadWholeFile(path); bytes.ok()) {
     std::string id = bytes->substr(0, bytes->find_first_of("\r\n"));
     if (!id.empty() && id.size() <= 32 &&
         id.find_first_not_of("0123456789abcdefghijklmnopqrstuvwxyz") == std::string::npos) {
       return id;
     }
-    *error = "'" + path.string() + "' must hold a daemon id (1-32 of [0-9a-z]), got '" + id + "'";
-    return std::nullopt;
+    return InvalidArgumentError("'" + path.string() +
+                                "' must hold a daemon id (1-32 of [0-9a-z]), got '" + id + "'");
   }
   unsigned char raw[6];
   std::ifstream urandom("/dev/urandom", std::ios::binary);
   urandom.read(reinterpret_cast<char*>(raw), sizeof raw);
   std::string id;
   for (unsigned char c : raw) id += "0123456789abcdef"[c >> 4], id += "0123456789abcdef"[c & 15];
-  std::string write_error = WriteFileAtomic(path, id + "\n");
-  if (!urandom || !write_error.empty()) {
-    *error = "cannot create the daemon id in '" + path.string() + "': " + write_error;
-    return std::nullopt;
+  const Status written = WriteFileAtomic(path, id + "\n");
+  if (!urandom || !written.ok()) {
+    return IoError("cannot create the daemon id in '" + path.string() + "': " + written.message());
   }
   return id;
 }
@@ -147,13 +145,12 @@ std::string Tool(const std::string& flag, const char* env, const char* fallback)
   return value && *value ? value : fallback;
 }
 
-std::optional<SlurmOptions> MakeSlurmOptions(const ServeOptions& options, const fs::path& data,
-                                             const std::string& host, int port,
-                                             std::string* error) {
+Result<SlurmOptions> MakeSlurmOptions(const ServeOptions& options, const fs::path& data,
+                                      const std::string& host, int port) {
   SlurmOptions slurm;
-  auto id = DaemonId(data, error);
-  if (!id) return std::nullopt;
-  slurm.daemon_id = *id;
+  Result<std::string> id = DaemonId(data);
+  if (!id.ok()) return id.status();
+  slurm.daemon_id = std::move(id).value();
   slurm.server_url = options.slurm_server_url;
   if (slurm.server_url.empty()) {
     std::string reach = host;
@@ -167,10 +164,7 @@ std::optional<SlurmOptions> MakeSlurmOptions(const ServeOptions& options, const 
   }
   std::error_code ec;
   slurm.needlerl_path = fs::read_symlink("/proc/self/exe", ec).string();
-  if (ec) {
-    *error = "cannot find this binary's path for the batch script: " + ec.message();
-    return std::nullopt;
-  }
+  if (ec) return IoError("cannot find this binary's path for the batch script: " + ec.message());
   if (!options.token_file.empty()) slurm.token_file = fs::absolute(options.token_file).string();
   slurm.partition = options.slurm_partition;
   slurm.cpus_per_job = options.slurm_cpus_per_job;
@@ -178,12 +172,11 @@ std::optional<SlurmOptions> MakeSlurmOptions(const ServeOptions& options, const 
   slurm.squeue = Tool(options.squeue, "NEEDLERL_SQUEUE", "squeue");
   slurm.scancel = Tool(options.scancel, "NEEDLERL_SCANCEL", "scancel");
   if (!options.slurm_template.empty()) {
-    auto script = ReadWholeFile(options.slurm_template);
-    if (!script) {
-      *error = "--slurm-template '" + options.slurm_template + "' cannot be read";
-      return std::nullopt;
+    Result<std::string> script = ReadWholeFile(options.slurm_template);
+    if (!script.ok()) {
+      return IoError("--slurm-template '" + options.slurm_template + "' cannot be read");
     }
-    slurm.batch_template = *script;
+    slurm.batch_template = std::move(script).value();
   }
   slurm.data_dir = fs::absolute(data);
   slurm.poll = std::chrono::milliseconds(options.slurm_poll_s > 0
@@ -240,12 +233,12 @@ int ListenAndToken(const ServeOptions& options, ListenAddress* address, std::str
     return kExitConfig;
   }
   *address = *parsed;
-  std::string error;
-  *token = LoadToken(options.token_file, &error);
-  if (!error.empty()) {
-    log::Error("needlerl serve: " + error);
+  Result<std::string> loaded = LoadToken(options.token_file);
+  if (!loaded.ok()) {
+    log::Error("needlerl serve: " + loaded.status().message());
     return kExitConfig;
   }
+  *token = std::move(loaded).value();
   if (!IsLoopback(address->host) && token->empty()) {
     log::Error("needlerl serve: refusing to listen on " + address->host +
                " (not loopback) without a token; pass --token-file or set NEEDLERL_TOKEN");
@@ -346,10 +339,9 @@ std::unique_ptr<Executor> MakeExecutor(const ServeOptions& options, const fs::pa
                                        const std::string& host, int port, Store& store,
                                        JobRunner& runner, std::string* note) {
   if (options.executor == "slurm") {
-    std::string error;
-    auto slurm = MakeSlurmOptions(options, data, host, port, &error);
-    if (!slurm) {
-      log::Error("needlerl serve: " + error);
+    Result<SlurmOptions> slurm = MakeSlurmOptions(options, data, host, port);
+    if (!slurm.ok()) {
+      log::Error("needlerl serve: " + slurm.status().message());
       return nullptr;
     }
     *note = "the slurm executor (daemon id " + slurm->daemon_id + ", steps report to " +

@@ -7,6 +7,7 @@
 #include <optional>
 #include <string>
 
+#include "base/status.h"
 #include "server/commands.h"
 #include "server/runner.h"
 
@@ -34,8 +35,8 @@ bool IsLoopback(const std::string& host);
 
 // The token from `token_file`, else from the systemd credential $CREDENTIALS_DIRECTORY/token when
 // that file exists, else from NEEDLERL_TOKEN, else empty. A token read from a file must be at
-// least 16 characters; sets `error` on failure.
-std::string LoadToken(const std::string& token_file, std::string* error);
+// least 16 characters (else an invalid_argument error; io_error when the file cannot be read).
+Result<std::string> LoadToken(const std::string& token_file);
 
 }  // namespace needlerl::server
 

@@ -34,8 +34,8 @@ std::optional<StaticPath> VersionedPath(const fs::path& web_dir, const std::stri
     return StaticPath{rel, false};
   }
   const std::string name = segment.substr(0, at), version = segment.substr(at + 1);
-  auto text = ReadWholeFile(web_dir / "node_modules" / name / "package.json");
-  if (!text) return std::nullopt;
+  const Result<std::string> text = ReadWholeFile(web_dir / "node_modules" / name / "package.json");
+  if (!text.ok()) return std::nullopt;
   const nlohmann::json package = nlohmann::json::parse(*text, nullptr, false);
   if (!package.is_object() || package.value("version", "") != version) return std::nullopt;
   return StaticPath{std::string(kModules) + name + rel.substr(name_end), true};
@@ -84,8 +84,8 @@ std::shared_ptr<const StaticFile> StaticFiles::Get(const fs::path& file) {
     }
   }
   // Read and compress outside the lock: two first requests may both do it, and one wins.
-  auto bytes = ReadWholeFile(file);
-  if (!bytes) return nullptr;
+  Result<std::string> bytes = ReadWholeFile(file);
+  if (!bytes.ok()) return nullptr;
   auto entry = std::make_shared<StaticFile>();
   entry->type = StaticContentType(file);
   entry->mtime = mtime;

@@ -85,11 +85,12 @@ std::string CurveFileName(const Job& run) {
 
 }  // namespace
 
-std::optional<std::string> ExportStudy(Store& store, int64_t ablation_id, const fs::path& out) {
+Status ExportStudy(Store& store, int64_t ablation_id, const fs::path& out) {
   const std::optional<Job> ablation = store.Get(ablation_id);
-  if (!ablation) return "job " + std::to_string(ablation_id) + " does not exist";
+  if (!ablation) return NotFoundError("job " + std::to_string(ablation_id) + " does not exist");
   if (ablation->kind != "ablation") {
-    return "job " + std::to_string(ablation_id) + " is a " + ablation->kind + ", not an ablation";
+    return Status(ErrorCode::kNotAnAblation, "job " + std::to_string(ablation_id) + " is a " +
+                                                 ablation->kind + ", not an ablation");
   }
   JobFilter filter;
   filter.parent_id = ablation_id;
@@ -99,16 +100,17 @@ std::optional<std::string> ExportStudy(Store& store, int64_t ablation_id, const 
             [](const Job& a, const Job& b) { return a.id < b.id; });
   std::error_code ec;
   fs::create_directories(out / "curves", ec);
-  if (ec) return "--out " + out.string() + ": " + ec.message();
+  if (ec) return IoError("--out " + out.string() + ": " + ec.message());
 
   // Each run's curve file and its row of report.json.
   json runs = json::array();
   for (const Job& run : children) {
     if (run.kind != "target") continue;
     const std::string file = "curves/" + CurveFileName(run);
-    const std::string error =
-        WriteFileAtomic(out / file, CurveCsv(store, run.id, kRunCurveColumns));
-    if (!error.empty()) return file + ": " + error;
+    if (Status s = WriteFileAtomic(out / file, CurveCsv(store, run.id, kRunCurveColumns));
+        !s.ok()) {
+      return s.WithMessagePrefix(file + ": ");
+    }
     const json prior_checkpoint = run.result.is_object() && run.result.contains("prior_checkpoint")
                                       ? run.result["prior_checkpoint"]
                                       : json(nullptr);
@@ -126,9 +128,11 @@ std::optional<std::string> ExportStudy(Store& store, int64_t ablation_id, const 
     if (job)
       prior = {
           {"job", job->id}, {"state", job->state}, {"spec", job->spec}, {"result", job->result}};
-    const std::string error =
-        WriteFileAtomic(out / "prior.csv", CurveCsv(store, *prior_id, kPriorCurveColumns));
-    if (!error.empty()) return "prior.csv: " + error;
+    if (Status s =
+            WriteFileAtomic(out / "prior.csv", CurveCsv(store, *prior_id, kPriorCurveColumns));
+        !s.ok()) {
+      return s.WithMessagePrefix("prior.csv: ");
+    }
   }
   const json report = {{"ablation",
                         {{"job", ablation->id},
@@ -138,9 +142,8 @@ std::optional<std::string> ExportStudy(Store& store, int64_t ablation_id, const 
                        {"prior", prior},
                        {"report", AblationReport(children)},
                        {"runs", runs}};
-  const std::string error = WriteFileAtomic(out / "report.json", report.dump(2) + "\n");
-  if (!error.empty()) return "report.json: " + error;
-  return std::nullopt;
+  return WriteFileAtomic(out / "report.json", report.dump(2) + "\n")
+      .WithMessagePrefix("report.json: ");
 }
 
 int ExportStudyCommand(const ExportStudyOptions& options) {
@@ -152,8 +155,8 @@ int ExportStudyCommand(const ExportStudyOptions& options) {
   }
   try {
     Store store(db.string(), OpenMode::kReadOnly);
-    if (auto error = ExportStudy(store, options.job_id, options.out_dir)) {
-      std::cerr << "needlerl export-study: " << *error << "\n";
+    if (Status error = ExportStudy(store, options.job_id, options.out_dir); !error.ok()) {
+      std::cerr << "needlerl export-study: " << error.message() << "\n";
       return 1;
     }
   } catch (const std::exception& e) {

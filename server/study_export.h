@@ -31,19 +31,18 @@
 #include <optional>
 #include <string>
 
+#include "base/status.h"
 #include "server/store.h"
 
 namespace needlerl::server {
 
-// Writes the study directory `out` (created) for ablation `ablation_id`; an error message naming
-// what is wrong, or std::nullopt.
-std::optional<std::string> ExportStudy(Store& store, int64_t ablation_id,
-                                       const std::filesystem::path& out);
+// Writes the study directory `out` (created) for ablation `ablation_id`: OK, or an error
+// (not_found, not_an_ablation, io_error) whose message names what is wrong.
+Status ExportStudy(Store& store, int64_t ablation_id, const std::filesystem::path& out);
 
-// Writes the figures and table.md into `out` (created) from the study directory `study`; an
-// error message naming the file at fault, or std::nullopt.
-std::optional<std::string> RenderStudyReport(const std::filesystem::path& study,
-                                             const std::filesystem::path& out);
+// Writes the figures and table.md into `out` (created) from the study directory `study`: OK, or
+// an error (io_error, invalid_argument) whose message names the file at fault.
+Status RenderStudyReport(const std::filesystem::path& study, const std::filesystem::path& out);
 
 // The columns of a curve file and the metric each comes from ("step" first, not listed).
 struct CurveColumn {

@@ -95,20 +95,18 @@ PlotSeries MeanSeries(const StudyCurves& curves, const std::string& variant,
   return s;
 }
 
-std::optional<std::string> WriteFigure(const fs::path& path, const PlotOptions& options,
-                                       const std::vector<PlotSeries>& series) {
+Status WriteFigure(const fs::path& path, const PlotOptions& options,
+                   const std::vector<PlotSeries>& series) {
   std::vector<PlotSeries> drawn;
   for (const PlotSeries& s : series) {
     if (!s.x.empty()) drawn.push_back(s);
   }
-  const std::string error = WriteFileAtomic(path, RenderSvgPlot(options, drawn));
-  if (!error.empty()) return path.filename().string() + ": " + error;
-  return std::nullopt;
+  return WriteFileAtomic(path, RenderSvgPlot(options, drawn))
+      .WithMessagePrefix(path.filename().string() + ": ");
 }
 
-std::optional<std::string> WriteFigures(const StudyCurves& curves,
-                                        const std::map<std::string, Curve>& prior,
-                                        const fs::path& out) {
+Status WriteFigures(const StudyCurves& curves, const std::map<std::string, Curve>& prior,
+                    const fs::path& out) {
   const std::vector<std::string> comparison = InFigure(learner::kFigComparison);
   const std::vector<std::string> ablation = InFigure(learner::kFigAblation);
   std::vector<PlotSeries> a, b, c;
@@ -125,21 +123,24 @@ std::optional<std::string> WriteFigures(const StudyCurves& curves,
     o.y_max = y_max;
     return o;
   };
-  if (auto e = WriteFigure(
+  if (Status e = WriteFigure(
           out / "fig4a_success.svg",
           plot("(a) Success rate on test episodes: mean over seeds, 95 % band", "success rate", 1),
-          a)) {
+          a);
+      !e.ok()) {
     return e;
   }
-  if (auto e = WriteFigure(
+  if (Status e = WriteFigure(
           out / "fig4b_episode_length.svg",
           plot("(b) Mean episode length: mean over seeds, 95 % band", "episode length (steps)", 0),
-          b)) {
+          b);
+      !e.ok()) {
     return e;
   }
-  if (auto e = WriteFigure(
+  if (Status e = WriteFigure(
           out / "fig4c_ablation.svg",
-          plot("(c) Ablation: success rate, mean over seeds, 95 % band", "success rate", 1), c)) {
+          plot("(c) Ablation: success rate, mean over seeds, 95 % band", "success rate", 1), c);
+      !e.ok()) {
     return e;
   }
   // (d) The prior: one run, its test curve and (dashed) its validation curve.
@@ -263,12 +264,13 @@ std::string PriorMarkdown(const json& report) {
 
 }  // namespace
 
-std::optional<std::string> RenderStudyReport(const fs::path& study, const fs::path& out) {
-  const auto text = ReadWholeFile(study / "report.json");
-  if (!text) return (study / "report.json").string() + ": cannot be read";
+Status RenderStudyReport(const fs::path& study, const fs::path& out) {
+  const Result<std::string> text = ReadWholeFile(study / "report.json");
+  if (!text.ok()) return IoError((study / "report.json").string() + ": cannot be read");
   const json report = json::parse(*text, nullptr, /*allow_exceptions=*/false);
   if (report.is_discarded() || !report.contains("runs") || !report["runs"].is_array()) {
-    return (study / "report.json").string() + ": not a study report (no \"runs\" array)";
+    return InvalidArgumentError((study / "report.json").string() +
+                                ": not a study report (no \"runs\" array)");
   }
   // The runs as the learner's study runs, and their curve files.
   std::vector<learner::StudyRun> runs;
@@ -283,38 +285,38 @@ std::optional<std::string> RenderStudyReport(const fs::path& study, const fs::pa
     runs.push_back(r);
     if (!ok) continue;
     const std::string file = run.value("curve_file", std::string());
-    const auto csv = ReadWholeFile(study / file);
-    if (file.empty() || !csv) return (study / file).string() + ": cannot be read";
+    const Result<std::string> csv = ReadWholeFile(study / file);
+    if (file.empty() || !csv.ok()) return IoError((study / file).string() + ": cannot be read");
     try {
       for (auto& [column, curve] : ReadCurveCsv(*csv)) {
         curves[r.variant][column].push_back(std::move(curve));
       }
     } catch (const std::exception&) {
-      return (study / file).string() + ": not a curve file (a cell is not a number)";
+      return InvalidArgumentError((study / file).string() +
+                                  ": not a curve file (a cell is not a number)");
     }
   }
   std::map<std::string, Curve> prior;
-  if (const auto csv = ReadWholeFile(study / "prior.csv")) {
+  if (const Result<std::string> csv = ReadWholeFile(study / "prior.csv"); csv.ok()) {
     try {
       prior = ReadCurveCsv(*csv);
     } catch (const std::exception&) {
-      return (study / "prior.csv").string() + ": not a curve file (a cell is not a number)";
+      return InvalidArgumentError((study / "prior.csv").string() +
+                                  ": not a curve file (a cell is not a number)");
     }
   }
   std::error_code ec;
   fs::create_directories(out, ec);
-  if (ec) return "--out " + out.string() + ": " + ec.message();
-  if (auto e = WriteFigures(curves, prior, out)) return e;
+  if (ec) return IoError("--out " + out.string() + ": " + ec.message());
+  if (Status e = WriteFigures(curves, prior, out); !e.ok()) return e;
   const std::string md =
       TableMarkdown(report, learner::SummarizeStudy(runs)) + PriorMarkdown(report);
-  const std::string error = WriteFileAtomic(out / "table.md", md);
-  if (!error.empty()) return "table.md: " + error;
-  return std::nullopt;
+  return WriteFileAtomic(out / "table.md", md).WithMessagePrefix("table.md: ");
 }
 
 int StudyReportCommand(const StudyReportOptions& options) {
-  if (auto error = RenderStudyReport(options.study_dir, options.out_dir)) {
-    std::cerr << "needlerl report: " << *error << "\n";
+  if (Status error = RenderStudyReport(options.study_dir, options.out_dir); !error.ok()) {
+    std::cerr << "needlerl report: " << error.message() << "\n";
     return 1;
   }
   std::cout << "wrote " << options.out_dir << "/fig4a_success.svg, fig4b_episode_length.svg, "

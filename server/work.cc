@@ -192,8 +192,8 @@ learner::RunRequest Prepare(Daemon& daemon, const json& start, const fs::path& d
   if (!start["resume"].is_null()) {
     request.resume_checkpoint = FetchCheckpoint(daemon, start["resume"]);
     std::string log = daemon.GetWork("/episode-log");
-    std::string error = WriteFileAtomic(request.episode_log, log);
-    if (!error.empty()) throw WorkError{"episode log: " + error};
+    if (Status s = WriteFileAtomic(request.episode_log, log); !s.ok())
+      throw WorkError{"episode log: " + s.message()};
   }
   if (!start["prior"].is_null()) request.prior_checkpoint = FetchCheckpoint(daemon, start["prior"]);
   if (!start["eval"].is_null()) {
@@ -294,10 +294,9 @@ int Work(const WorkOptions& options) {
 
 int WorkWith(const WorkOptions& options, JobRunner& runner) {
   g_terminate = false;
-  std::string error;
-  std::string token = LoadToken(options.token_file, &error);
-  if (!error.empty()) {
-    std::cerr << "needlerl work: " << error << "\n";
+  Result<std::string> token = LoadToken(options.token_file);
+  if (!token.ok()) {
+    std::cerr << "needlerl work: " << token.status().message() << "\n";
     return 2;
   }
   struct sigaction action {};
@@ -307,7 +306,7 @@ int WorkWith(const WorkOptions& options, JobRunner& runner) {
   sigaction(SIGUSR1, &action, nullptr);
   ::signal(SIGPIPE, SIG_IGN);
 
-  Daemon daemon(options.server_url, token, options.job_id);
+  Daemon daemon(options.server_url, *token, options.job_id);
   int attempt = options.attempt;
   if (attempt == 0) {
     if (const char* env = std::getenv("NEEDLERL_ATTEMPT")) attempt = std::atoi(env);

@@ -40,6 +40,7 @@ TEST(Status, PrefixesFieldAndMessage) {
 }
 
 TEST(Status, FactoriesHaveTheirCodes) {
+  EXPECT_EQ(InvalidArgumentError("m").code(), ErrorCode::kInvalidArgument);
   EXPECT_EQ(IoError("m").code(), ErrorCode::kIoError);
   EXPECT_EQ(NotFoundError("m").code(), ErrorCode::kNotFound);
   EXPECT_EQ(ConflictError("m").code(), ErrorCode::kConflict);
@@ -68,6 +69,7 @@ TEST(Result, HoldsAValue) {
   EXPECT_EQ(r.value(), "token");
   EXPECT_EQ(*r, "token");
   EXPECT_EQ(r->size(), 5u);
+  EXPECT_EQ(r.value_or("other"), "token");
   const std::string moved = std::move(r).value();
   EXPECT_EQ(moved, "token");
 }
@@ -78,6 +80,7 @@ TEST(Result, HoldsAnError) {
   EXPECT_EQ(r.status().code(), ErrorCode::kNotFound);
   EXPECT_EQ(r.status().message(), "no job 7");
   EXPECT_THROW((void)r.value(), std::logic_error);  // a bug, not an expected failure
+  EXPECT_EQ(r.value_or(3), 3);
 }
 
 TEST(Result, AnOkStatusIsNotAValue) {

@@ -113,7 +113,7 @@ TEST(StudyReport, FiguresAreWellFormedAndTheTableHasTheNumbers) {
   json runs = json::array();
   for (const FakeRun& r : kFixture) {
     const std::string file = "curves/" + r.variant + "_seed" + std::to_string(r.seed) + ".csv";
-    ASSERT_EQ(WriteFileAtomic(study / file, CurveCsv(r)), "");
+    ASSERT_TRUE(WriteFileAtomic(study / file, CurveCsv(r)).ok());
     runs.push_back({{"variant", r.variant},
                     {"seed", r.seed},
                     {"state", "succeeded"},
@@ -124,14 +124,14 @@ TEST(StudyReport, FiguresAreWellFormedAndTheTableHasTheNumbers) {
       {{"variant", "preload_only"}, {"seed", 2}, {"state", "failed"}, {"result", nullptr}});
   const json report = {
       {"ablation", {{"job", 7}, {"name", "fixture"}}}, {"prior", {{"job", 1}}}, {"runs", runs}};
-  ASSERT_EQ(WriteFileAtomic(study / "report.json", report.dump()), "");
-  ASSERT_EQ(WriteFileAtomic(study / "prior.csv",
-                            "step,success_rate,val_success_rate,mean_episode_length\n"
-                            "10000,0.5,0.4,20\n20000,1,0.9,8\n"),
-            "");
+  ASSERT_TRUE(WriteFileAtomic(study / "report.json", report.dump()).ok());
+  ASSERT_TRUE(WriteFileAtomic(study / "prior.csv",
+                              "step,success_rate,val_success_rate,mean_episode_length\n"
+                              "10000,0.5,0.4,20\n20000,1,0.9,8\n")
+                  .ok());
   const fs::path out = study / "figures";
-  const auto error = RenderStudyReport(study, out);
-  ASSERT_FALSE(error) << *error;
+  const Status error = RenderStudyReport(study, out);
+  ASSERT_TRUE(error.ok()) << error.message();
 
   // Lines, and bands only where two or more seeds give an interval.
   struct Expected {
@@ -184,16 +184,16 @@ TEST(StudyReport, FiguresAreWellFormedAndTheTableHasTheNumbers) {
 TEST(StudyReport, ABrokenStudyDirectoryIsAnErrorNamingTheFile) {
   const TempDir temp("broken");
   const fs::path& study = temp.path();
-  auto error = RenderStudyReport(study, study / "out");
-  ASSERT_TRUE(error);
-  EXPECT_NE(error->find("report.json"), std::string::npos) << *error;
-  ASSERT_EQ(WriteFileAtomic(study / "report.json",
-                            R"({"runs": [{"variant": "ours", "seed": 0, "state": "succeeded",
-                                "curve_file": "curves/missing.csv", "result": {}}]})"),
-            "");
+  Status error = RenderStudyReport(study, study / "out");
+  ASSERT_FALSE(error.ok());
+  EXPECT_NE(error.message().find("report.json"), std::string::npos) << error.message();
+  ASSERT_TRUE(WriteFileAtomic(study / "report.json",
+                              R"({"runs": [{"variant": "ours", "seed": 0, "state": "succeeded",
+                                "curve_file": "curves/missing.csv", "result": {}}]})")
+                  .ok());
   error = RenderStudyReport(study, study / "out");
-  ASSERT_TRUE(error);
-  EXPECT_NE(error->find("curves/missing.csv"), std::string::npos) << *error;
+  ASSERT_FALSE(error.ok());
+  EXPECT_NE(error.message().find("curves/missing.csv"), std::string::npos) << error.message();
 }
 
 // Fills `store` with a finished ablation: a prior whose test success peaks at step 200 and whose
@@ -249,8 +249,8 @@ TEST(ExportStudy, AStoreRoundTripsIntoTheReport) {
   EXPECT_THROW(reader.AddEvent(id, "info", "read-only"), DbError);
 
   const fs::path study = dir / "study";
-  const auto error = ExportStudy(reader, id, study);
-  ASSERT_FALSE(error) << *error;
+  const Status error = ExportStudy(reader, id, study);
+  ASSERT_TRUE(error.ok()) << error.message();
   const json report = json::parse(Read(study / "report.json"));
   EXPECT_EQ(report["ablation"]["job"], id);
   EXPECT_EQ(report["ablation"]["name"], "exported");
@@ -273,8 +273,8 @@ TEST(ExportStudy, AStoreRoundTripsIntoTheReport) {
 
   // The exported directory renders: ours' row as in the fixture, the prior's choice below.
   const fs::path figures = dir / "figures";
-  const auto rendered = RenderStudyReport(study, figures);
-  ASSERT_FALSE(rendered) << *rendered;
+  const Status rendered = RenderStudyReport(study, figures);
+  ASSERT_TRUE(rendered.ok()) << rendered.message();
   const std::string table = Read(figures / "table.md");
   EXPECT_NE(table.find("| ours | 91.1 % | 80.0 % [55.2 %, 100.0 %] | 20000 |"), std::string::npos)
       << table;
@@ -283,9 +283,9 @@ TEST(ExportStudy, AStoreRoundTripsIntoTheReport) {
   EXPECT_EQ(Count(Read(figures / "fig4d_prior.svg"), "<path class=\"series\""), 2);
 
   // Errors name the job.
-  EXPECT_NE(ExportStudy(reader, id + 100, study).value_or("").find("does not exist"),
+  EXPECT_NE(ExportStudy(reader, id + 100, study).message().find("does not exist"),
             std::string::npos);
-  EXPECT_NE(ExportStudy(reader, id + 1, study).value_or("").find("not an ablation"),
+  EXPECT_NE(ExportStudy(reader, id + 1, study).message().find("not an ablation"),
             std::string::npos);
 }
 
