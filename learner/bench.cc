@@ -45,13 +45,12 @@ double GemmGflops(F&& product) {
 }
 
 // A trainer made from `request` and run (on one thread) to its end, then set to `threads`.
-std::variant<std::unique_ptr<Trainer>, std::string> RunTrainer(const nlohmann::json& request,
-                                                               int threads) {
+Result<std::unique_ptr<Trainer>> RunTrainer(const nlohmann::json& request, int threads) {
   const Result<nlohmann::json> spec = NormalizeSpec(request);
-  if (!spec.ok()) return spec.status().ToString();
-  auto made = MakeTrainer(*spec);
-  if (auto* error = std::get_if<std::string>(&made)) return *error;
-  std::unique_ptr<Trainer> trainer = std::move(std::get<0>(made));
+  if (!spec.ok()) return spec.status();
+  Result<std::unique_ptr<Trainer>> made = MakeTrainer(*spec);
+  if (!made.ok()) return made.status();
+  std::unique_ptr<Trainer> trainer = std::move(made).value();
   trainer->SetThreads(1);
   trainer->Run({});
   trainer->SetThreads(threads);
@@ -59,9 +58,9 @@ std::variant<std::unique_ptr<Trainer>, std::string> RunTrainer(const nlohmann::j
 }
 
 nlohmann::json BenchCase(int batch, int threads, const std::string& precision, double gemm) {
-  auto made = RunTrainer(BenchTrainerSpec(batch, precision), threads);
-  if (auto* error = std::get_if<std::string>(&made)) return {{"error", *error}};
-  Trainer& trainer = *std::get<0>(made);
+  Result<std::unique_ptr<Trainer>> made = RunTrainer(BenchTrainerSpec(batch, precision), threads);
+  if (!made.ok()) return {{"error", made.status().ToString()}};
+  Trainer& trainer = **made;
   const UpdateTiming t = TimeUpdates(trainer, kCaseSeconds);
   const double flop = trainer.agent().FlopsPerUpdate(batch);
   const double gflops = t.updates_per_s() * flop / 1e9;
@@ -83,9 +82,9 @@ nlohmann::json LoopCase(double gemm) {
   const Config defaults;
   const int batch = static_cast<int>(defaults.batch_size);
   const nlohmann::json before = BenchCase(batch, 1, defaults.precision, gemm);
-  auto made = RunTrainer(BenchLoopSpec(), 1);
-  if (auto* error = std::get_if<std::string>(&made)) return {{"error", *error}};
-  const PerfCounters& p = std::get<0>(made)->perf();
+  Result<std::unique_ptr<Trainer>> made = RunTrainer(BenchLoopSpec(), 1);
+  if (!made.ok()) return {{"error", made.status().ToString()}};
+  const PerfCounters& p = (*made)->perf();
   const nlohmann::json after = BenchCase(batch, 1, defaults.precision, gemm);
   if (before.contains("error")) return before;
   if (after.contains("error")) return after;

@@ -87,11 +87,11 @@ std::variant<CheckpointPayload, std::string> UnwrapCheckpoint(std::string_view b
   return CheckpointPayload{version, payload};
 }
 
-std::optional<std::string> ReadCheckpointSpec(std::string_view bytes, std::string& spec) {
+Result<std::string> ReadCheckpointSpec(std::string_view bytes) {
   auto unwrapped = UnwrapCheckpoint(bytes);
-  if (auto* e = std::get_if<std::string>(&unwrapped)) return *e;
+  if (auto* e = std::get_if<std::string>(&unwrapped)) return IoError(*e);
   const CheckpointPayload& payload = std::get<CheckpointPayload>(unwrapped);
-  std::string error;
+  std::string spec, error;
   if (payload.version == 1) {
     ByteReader in(payload.bytes);
     spec = in.GetString("spec");
@@ -101,8 +101,8 @@ std::optional<std::string> ReadCheckpointSpec(std::string_view bytes, std::strin
     in.Read("spec", [&](ByteReader& r) { spec = r.GetString("spec"); });
     error = in.error();
   }
-  if (!error.empty()) return "checkpoint: " + error;
-  return std::nullopt;
+  if (!error.empty()) return IoError("checkpoint: " + error);
+  return spec;
 }
 
 RecordReader::RecordReader(std::string_view payload) {

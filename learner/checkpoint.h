@@ -25,6 +25,7 @@
 #include <variant>
 #include <vector>
 
+#include "base/status.h"
 #include "learner/mlp.h"
 #include "learner/td3.h"
 
@@ -159,9 +160,8 @@ struct CheckpointPayload {
 };
 // Checks magic, version, size and checksum; returns the payload or an error naming the problem.
 std::variant<CheckpointPayload, std::string> UnwrapCheckpoint(std::string_view bytes);
-// Sets `spec` to the spec JSON text a checkpoint file was written for; else returns an error
-// naming the problem.
-std::optional<std::string> ReadCheckpointSpec(std::string_view bytes, std::string& spec);
+// The spec JSON text a checkpoint file was written for, or an io_error naming the problem.
+Result<std::string> ReadCheckpointSpec(std::string_view bytes);
 
 // The agent's part of the payload: networks, targets, optimizer states, normalizer, counter.
 void WriteAgent(Td3& agent, ByteWriter& out);

@@ -24,16 +24,16 @@ Status Bad(std::string field, std::string message) {
   return InvalidSpecError(std::move(field), std::move(message));
 }
 
-RunResult Failed(std::string reason, std::string message) {
+// A failed run: its reason the error's code, its message the error's text (field first).
+RunResult Failed(const Status& error) {
   RunResult r;
   r.outcome = RunOutcome::kFailed;
-  r.error_reason = std::move(reason);
-  r.error_message = std::move(message);
+  r.error_reason = std::string(error.code_name());
+  r.error_message = error.ToString();
   return r;
 }
 
-std::variant<std::unique_ptr<GoalTask>, std::string> MakeTask(const nlohmann::json& spec,
-                                                              const Config& config) {
+Result<std::unique_ptr<GoalTask>> MakeTask(const nlohmann::json& spec, const Config& config) {
   const std::string name = spec["task"];
   if (name == "PointReach2D") return std::unique_ptr<GoalTask>(std::make_unique<PointReachTask>());
   return MakeNeedleTask({.pick_and_place = name == "NeedlePickAndPlace",
@@ -44,20 +44,21 @@ std::variant<std::unique_ptr<GoalTask>, std::string> MakeTask(const nlohmann::js
 
 }  // namespace
 
-// A trainer for a normalized spec (the target stage learns channel 1, g2), or an error message.
-std::variant<std::unique_ptr<Trainer>, std::string> MakeTrainer(const nlohmann::json& spec) {
+// A trainer for a normalized spec (the target stage learns channel 1, g2), or an error.
+Result<std::unique_ptr<Trainer>> MakeTrainer(const nlohmann::json& spec) {
   const std::string stage = spec.value("stage", "prior");
   auto preset = Preset(spec.value("preset", "fast"), stage);
-  if (!preset) return std::string("the spec's preset is unknown");
+  if (!preset) return InvalidSpecError("", "the spec's preset is unknown");
   Config config = *preset;
   if (Status s = ApplyConfigJson(spec.value("config", nlohmann::json::object()), config); !s.ok()) {
-    return "config." + s.ToString();
+    return s.WithFieldPrefix("config.");
   }
-  auto task = MakeTask(spec, config);
-  auto eval_task = MakeTask(spec, config);
-  if (auto* e = std::get_if<std::string>(&task)) return "task: " + *e;
-  return std::make_unique<Trainer>(std::move(std::get<0>(task)), std::move(std::get<0>(eval_task)),
-                                   config, spec["seed"].get<uint64_t>(),
+  Result<std::unique_ptr<GoalTask>> task = MakeTask(spec, config);
+  Result<std::unique_ptr<GoalTask>> eval_task = MakeTask(spec, config);
+  if (!task.ok()) return InvalidSpecError("task", task.status().message());
+  if (!eval_task.ok()) return InvalidSpecError("task", eval_task.status().message());
+  return std::make_unique<Trainer>(std::move(task).value(), std::move(eval_task).value(), config,
+                                   spec["seed"].get<uint64_t>(),
                                    /*channel=*/stage == "target" ? 1 : 0, spec.dump());
 }
 
@@ -175,45 +176,47 @@ Result<nlohmann::json> NormalizeSpec(const nlohmann::json& spec) {
 
 RunResult RunJob(const RunRequest& request, const RunHooks& hooks) {
   const Result<nlohmann::json> normalized = NormalizeSpec(request.spec);
-  if (!normalized.ok()) return Failed("invalid_spec", normalized.status().ToString());
+  if (!normalized.ok()) return Failed(normalized.status());
   const nlohmann::json& spec = *normalized;
   const std::string stage = spec["stage"];
   if (stage == "eval") return RunEval(request, hooks);
-  auto made = MakeTrainer(spec);
-  if (auto* e = std::get_if<std::string>(&made)) return Failed("invalid_spec", *e);
-  Trainer& trainer = *std::get<0>(made);
+  Result<std::unique_ptr<Trainer>> made = MakeTrainer(spec);
+  if (!made.ok()) return Failed(made.status());
+  Trainer& trainer = **made;
   if (stage == "target") {
     // Stage 2 learns from a NeedleReach prior whose shapes match the target's.
     if (!request.prior_checkpoint) {
-      return Failed("invalid_spec", "prior_checkpoint: stage \"target\" needs a prior checkpoint");
+      return Failed(
+          InvalidSpecError("prior_checkpoint", "stage \"target\" needs a prior checkpoint"));
     }
-    auto loaded = LoadPrior(*request.prior_checkpoint);
-    if (auto* e = std::get_if<std::string>(&loaded)) return Failed("invalid_spec", *e);
-    Prior& prior = std::get<Prior>(loaded);
+    Result<Prior> loaded = LoadPrior(*request.prior_checkpoint);
+    if (!loaded.ok()) return Failed(loaded.status());
+    Prior& prior = *loaded;
     if (prior.spec.value("task", "") != "NeedleReach") {
-      return Failed("invalid_spec", "prior checkpoint: not a NeedleReach prior (its task is " +
-                                        prior.spec.value("task", nlohmann::json()).dump() + ")");
+      return Failed(InvalidSpecError("", "prior checkpoint: not a NeedleReach prior (its task is " +
+                                             prior.spec.value("task", nlohmann::json()).dump() +
+                                             ")"));
     }
-    if (auto e = CheckPriorShape(prior.agent->spec(), trainer.agent().spec())) {
-      return Failed("invalid_spec", *e);
+    if (Status s = CheckPriorShape(prior.agent->spec(), trainer.agent().spec()); !s.ok()) {
+      return Failed(s);
     }
     trainer.SetPrior(std::move(prior.agent));
   }
   return RunTraining(trainer, request, hooks);
 }
 
-std::optional<std::string> CheckPriorShape(const TaskSpec& prior, const TaskSpec& target) {
+Status CheckPriorShape(const TaskSpec& prior, const TaskSpec& target) {
   if (prior.obs_dim == target.obs_dim && prior.goal_dim == target.goal_dim &&
       prior.action_dim == target.action_dim && prior.action_bound == target.action_bound) {
-    return std::nullopt;
+    return Status::Ok();
   }
   const auto shape = [](const TaskSpec& s) {
     return "obs " + std::to_string(s.obs_dim) + ", goal " + std::to_string(s.goal_dim) +
            ", action " + std::to_string(s.action_dim) + " (bound " +
            std::to_string(s.action_bound) + ")";
   };
-  return "prior checkpoint: its shapes (" + shape(prior) + ") do not match the target's (" +
-         shape(target) + ")";
+  return InvalidSpecError("", "prior checkpoint: its shapes (" + shape(prior) +
+                                  ") do not match the target's (" + shape(target) + ")");
 }
 
 namespace {
@@ -224,18 +227,18 @@ std::optional<RunResult> Resume(Trainer& trainer, const RunRequest& request, siz
   log_keep = 0;
   if (!request.resume_checkpoint) return std::nullopt;
   if (auto error = trainer.LoadCheckpoint(*request.resume_checkpoint)) {
-    return Failed("io_error", "resume_checkpoint: " + *error);
+    return Failed(IoError("resume_checkpoint: " + *error));
   }
   std::string log;
   if (!ReadFile(request.episode_log, log) && trainer.episodes_stored() > 0) {
-    return Failed("io_error", "episode_log: cannot read " + request.episode_log.string());
+    return Failed(IoError("episode_log: cannot read " + request.episode_log.string()));
   }
   for (int64_t i = 0; i < trainer.episodes_stored(); ++i) {
     auto episode = ParseEpisodeRecord(log, log_keep);
     if (!episode) {
-      return Failed("io_error", "episode_log: " + request.episode_log.string() + " holds only " +
-                                    std::to_string(i) + " complete episodes, the checkpoint " +
-                                    std::to_string(trainer.episodes_stored()));
+      return Failed(IoError("episode_log: " + request.episode_log.string() + " holds only " +
+                            std::to_string(i) + " complete episodes, the checkpoint " +
+                            std::to_string(trainer.episodes_stored())));
     }
     trainer.RestoreEpisode(std::move(*episode));
   }
@@ -279,17 +282,17 @@ RunResult RunTraining(Trainer& trainer, const RunRequest& request, const RunHook
   }
   std::ofstream log(request.episode_log, std::ios::binary | std::ios::app);
   if (ec || !log) {
-    return Failed("io_error", "episode_log: cannot open " + request.episode_log.string() +
-                                  " for appending" + (ec ? ": " + ec.message() : ""));
+    return Failed(IoError("episode_log: cannot open " + request.episode_log.string() +
+                          " for appending" + (ec ? ": " + ec.message() : "")));
   }
 
   bool log_failed = false;
   const TrainerHooks th = LoggingHooks(hooks, log, log_failed);
   const TrainResult result = trainer.Run(th);
   if (log_failed) {
-    return Failed("io_error", "episode_log: writing " + request.episode_log.string() + " failed");
+    return Failed(IoError("episode_log: writing " + request.episode_log.string() + " failed"));
   }
-  if (result.outcome == TrainOutcome::kDiverged) return Failed("diverged", result.message);
+  if (result.outcome == TrainOutcome::kDiverged) return Failed(DivergedError(result.message));
   RunResult r;
   r.outcome =
       result.outcome == TrainOutcome::kStopped ? RunOutcome::kStopped : RunOutcome::kSucceeded;
@@ -301,21 +304,20 @@ RunResult RunTraining(Trainer& trainer, const RunRequest& request, const RunHook
 // recorded.
 RunResult RunEval(const RunRequest& request, const RunHooks& hooks) {
   if (!request.eval_checkpoint) {
-    return Failed("invalid_spec", "eval_checkpoint: stage \"eval\" needs a checkpoint");
+    return Failed(InvalidSpecError("eval_checkpoint", "stage \"eval\" needs a checkpoint"));
   }
-  std::string spec_text;
-  if (auto e = ReadCheckpointSpec(*request.eval_checkpoint, spec_text)) {
-    return Failed("io_error", *e);
-  }
-  const nlohmann::json spec = nlohmann::json::parse(spec_text, nullptr, /*allow_exceptions=*/false);
+  const Result<std::string> spec_text = ReadCheckpointSpec(*request.eval_checkpoint);
+  if (!spec_text.ok()) return Failed(spec_text.status());
+  const nlohmann::json spec =
+      nlohmann::json::parse(*spec_text, nullptr, /*allow_exceptions=*/false);
   if (spec.is_discarded() || !spec.contains("stage")) {
-    return Failed("io_error", "eval_checkpoint: its spec is unreadable");
+    return Failed(IoError("eval_checkpoint: its spec is unreadable"));
   }
-  auto made = MakeTrainer(spec);
-  if (auto* e = std::get_if<std::string>(&made)) return Failed("invalid_spec", *e);
-  Trainer& trainer = *std::get<0>(made);
+  Result<std::unique_ptr<Trainer>> made = MakeTrainer(spec);
+  if (!made.ok()) return Failed(made.status());
+  Trainer& trainer = **made;
   if (auto error = trainer.LoadCheckpoint(*request.eval_checkpoint)) {
-    return Failed("io_error", "eval_checkpoint: " + *error);
+    return Failed(IoError("eval_checkpoint: " + *error));
   }
   const EvalResult e =
       trainer.Evaluate(request.eval_episodes, request.record_episodes, hooks.on_recorded_episode);
@@ -340,17 +342,19 @@ RunResult RunEval(const RunRequest& request, const RunHooks& hooks) {
 }
 
 }  // namespace
-std::variant<Prior, std::string> LoadPrior(std::string_view checkpoint) {
-  std::string spec_text;
-  if (auto e = ReadCheckpointSpec(checkpoint, spec_text)) return "prior " + *e;
-  nlohmann::json spec = nlohmann::json::parse(spec_text, nullptr, /*allow_exceptions=*/false);
+Result<Prior> LoadPrior(std::string_view checkpoint) {
+  const Result<std::string> spec_text = ReadCheckpointSpec(checkpoint);
+  if (!spec_text.ok()) return InvalidSpecError("", "prior " + spec_text.status().message());
+  nlohmann::json spec = nlohmann::json::parse(*spec_text, nullptr, /*allow_exceptions=*/false);
   if (spec.is_discarded() || spec.value("stage", "") != "prior") {
-    return std::string("prior checkpoint: not the checkpoint of a stage \"prior\" job");
+    return InvalidSpecError("", "prior checkpoint: not the checkpoint of a stage \"prior\" job");
   }
-  auto made = MakeTrainer(spec);
-  if (auto* e = std::get_if<std::string>(&made)) return "prior checkpoint: " + *e;
-  Trainer& trainer = *std::get<0>(made);
-  if (auto error = trainer.LoadCheckpoint(checkpoint)) return "prior " + *error;
+  Result<std::unique_ptr<Trainer>> made = MakeTrainer(spec);
+  if (!made.ok()) return InvalidSpecError("", "prior checkpoint: " + made.status().ToString());
+  Trainer& trainer = **made;
+  if (auto error = trainer.LoadCheckpoint(checkpoint)) {
+    return InvalidSpecError("", "prior " + *error);
+  }
   Prior prior;
   prior.steps = trainer.env_steps();
   prior.agent = std::make_unique<Td3>(std::move(trainer.agent()));

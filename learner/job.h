@@ -88,7 +88,8 @@ struct RunResult {
   // On success: {"peak_success", "final_success", "steps_to_90pct_peak", "mean_episode_length",
   // "steps", "wall_s", ...}.
   nlohmann::json result;
-  // On failure: reason is one of "invalid_spec", "diverged", "io_error", "internal".
+  // On failure: reason is the name of an ErrorCode (base/status.h): invalid_spec, diverged,
+  // io_error or internal.
   std::string error_reason;
   std::string error_message;
 };
@@ -99,13 +100,13 @@ struct RunResult {
 // guidance and BC are in its normalized config (learner/config.h).
 RunResult RunJob(const RunRequest& request, const RunHooks& hooks);
 
-// The trainer a normalized spec (NormalizeSpec's output) runs, or an error message; for
+// The trainer a normalized spec (NormalizeSpec's output) runs, or an invalid_spec error; for
 // benchmarks and tests that drive a Trainer directly.
-std::variant<std::unique_ptr<class Trainer>, std::string> MakeTrainer(const nlohmann::json& spec);
+Result<std::unique_ptr<class Trainer>> MakeTrainer(const nlohmann::json& spec);
 
-// Whether a prior with task shape `prior` can guide a target of shape `target`: std::nullopt, or
-// an error naming both shapes.
-std::optional<std::string> CheckPriorShape(const TaskSpec& prior, const TaskSpec& target);
+// Whether a prior with task shape `prior` can guide a target of shape `target`: OK, or an
+// invalid_spec error naming both shapes.
+Status CheckPriorShape(const TaskSpec& prior, const TaskSpec& target);
 
 }  // namespace needlerl::learner
 

@@ -97,9 +97,10 @@ class NeedleTask : public GoalTask {
 
 }  // namespace
 
-std::variant<std::unique_ptr<GoalTask>, std::string> MakeNeedleTask(
-    const NeedleTaskOptions& options) {
-  if (!sim::ParseGraspMode(options.grasp)) return "unknown grasp mode \"" + options.grasp + "\"";
+Result<std::unique_ptr<GoalTask>> MakeNeedleTask(const NeedleTaskOptions& options) {
+  if (!sim::ParseGraspMode(options.grasp)) {
+    return InvalidArgumentError("unknown grasp mode \"" + options.grasp + "\"");
+  }
   return std::unique_ptr<GoalTask>(std::make_unique<NeedleTask>(options));
 }
 

@@ -10,8 +10,8 @@
 
 #include <memory>
 #include <string>
-#include <variant>
 
+#include "base/status.h"
 #include "learner/task.h"
 
 namespace needlerl::learner {
@@ -23,9 +23,8 @@ struct NeedleTaskOptions {
   std::string grasp = "assisted";  // NeedlePickAndPlace's grasp mode (sim::GraspModeNames)
 };
 
-// A NeedleReach or NeedlePickAndPlace task (the variant leaves room for a construction error).
-std::variant<std::unique_ptr<GoalTask>, std::string> MakeNeedleTask(
-    const NeedleTaskOptions& options);
+// A NeedleReach or NeedlePickAndPlace task, or an invalid_argument error (an unknown grasp mode).
+Result<std::unique_ptr<GoalTask>> MakeNeedleTask(const NeedleTaskOptions& options);
 
 }  // namespace needlerl::learner
 

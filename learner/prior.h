@@ -7,10 +7,10 @@
 #include <memory>
 #include <string>
 #include <string_view>
-#include <variant>
 
 #include <nlohmann/json.hpp>
 
+#include "base/status.h"
 #include "learner/td3.h"
 
 namespace needlerl::learner {
@@ -21,8 +21,9 @@ struct Prior {
   int64_t steps = 0;           // environment steps the prior was trained for
 };
 
-// Reads a stage-1 ("prior") checkpoint; an error message names what is wrong with it.
-std::variant<Prior, std::string> LoadPrior(std::string_view checkpoint);
+// Reads a stage-1 ("prior") checkpoint; else an invalid_spec error whose message names what is
+// wrong with it.
+Result<Prior> LoadPrior(std::string_view checkpoint);
 
 }  // namespace needlerl::learner
 

@@ -10,8 +10,7 @@ namespace needlerl::learner {
 namespace {
 
 // The normalized spec of one run, or an error naming the run.
-std::variant<nlohmann::json, std::string> RunSpec(const StudyOptions& o, const std::string& variant,
-                                                  uint64_t seed) {
+Result<nlohmann::json> RunSpec(const StudyOptions& o, const std::string& variant, uint64_t seed) {
   const nlohmann::json spec = {{"stage", "target"},
                                {"preset", o.preset},
                                {"seed", seed},
@@ -19,10 +18,10 @@ std::variant<nlohmann::json, std::string> RunSpec(const StudyOptions& o, const s
                                {"config", o.config}};
   Result<nlohmann::json> normalized = NormalizeSpec(spec);
   if (!normalized.ok()) {
-    return "study run " + variant + "/seed" + std::to_string(seed) + ": " +
-           normalized.status().ToString();
+    return InvalidSpecError("", "study run " + variant + "/seed" + std::to_string(seed) + ": " +
+                                    normalized.status().ToString());
   }
-  return std::move(normalized).value();
+  return normalized;
 }
 
 MeanCi Measure(const std::vector<const RunResult*>& results, const char* key) {
@@ -78,23 +77,23 @@ void MeasureMeanCurve(const std::vector<const RunResult*>& results, VariantSumma
 
 }  // namespace
 
-std::variant<StudyResult, std::string> RunStudy(const StudyOptions& options) {
+Result<StudyResult> RunStudy(const StudyOptions& options) {
   if (options.variants.empty() || options.seeds.empty()) {
-    return std::string("study: needs at least one variant and one seed");
+    return InvalidArgumentError("study: needs at least one variant and one seed");
   }
-  if (options.threads < 1) return std::string("study: threads must be >= 1");
+  if (options.threads < 1) return InvalidArgumentError("study: threads must be >= 1");
   std::error_code ec;
   std::filesystem::create_directories(options.work_dir, ec);
-  if (ec) return "study: work_dir " + options.work_dir.string() + ": " + ec.message();
+  if (ec) return IoError("study: work_dir " + options.work_dir.string() + ": " + ec.message());
 
   // Every run's spec is checked before the first one starts.
   StudyResult out;
   std::vector<nlohmann::json> specs;
   for (const std::string& variant : options.variants) {
     for (uint64_t seed : options.seeds) {
-      auto spec = RunSpec(options, variant, seed);
-      if (auto* e = std::get_if<std::string>(&spec)) return *e;
-      specs.push_back(std::get<nlohmann::json>(std::move(spec)));
+      Result<nlohmann::json> spec = RunSpec(options, variant, seed);
+      if (!spec.ok()) return spec.status();
+      specs.push_back(std::move(spec).value());
       out.runs.push_back({variant, seed, {}});
     }
   }

@@ -15,11 +15,11 @@
 #include <filesystem>
 #include <functional>
 #include <string>
-#include <variant>
 #include <vector>
 
 #include <nlohmann/json.hpp>
 
+#include "base/status.h"
 #include "learner/job.h"
 #include "learner/stats.h"
 
@@ -80,7 +80,8 @@ struct StudyResult {
 
 // Runs every (variant, seed) target, then summarises. An error (a bad variant, spec or work_dir)
 // is returned before anything runs; a run that fails is kept in runs (and not in the summary).
-std::variant<StudyResult, std::string> RunStudy(const StudyOptions& options);
+// Errors: invalid_argument (no variant or seed, threads < 1), io_error (work_dir), invalid_spec.
+Result<StudyResult> RunStudy(const StudyOptions& options);
 
 // Per variant, in the order of first appearance, over the succeeded runs' results.
 std::vector<std::pair<std::string, VariantSummary>> SummarizeStudy(

@@ -24,8 +24,8 @@ std::unique_ptr<Trainer> SmallTrainer() {
   auto spec = NormalizeSpec(request);
   EXPECT_TRUE(spec.ok());
   auto made = MakeTrainer(spec.value());
-  EXPECT_TRUE(std::holds_alternative<std::unique_ptr<Trainer>>(made));
-  return std::move(std::get<0>(made));
+  EXPECT_TRUE(made.ok());
+  return std::move(made).value();
 }
 
 TEST(LearnerBench, TimesTheUpdatesTheTrainingLoopRunsAndCounts) {

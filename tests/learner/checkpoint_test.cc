@@ -24,17 +24,17 @@ std::string ReadFile(const std::string& name) {
 
 // A trainer for the spec the checkpoint was written for.
 std::unique_ptr<Trainer> TrainerFor(const std::string& checkpoint) {
-  std::string spec;
-  if (auto error = ReadCheckpointSpec(checkpoint, spec)) {
-    ADD_FAILURE() << *error;
+  const Result<std::string> spec = ReadCheckpointSpec(checkpoint);
+  if (!spec.ok()) {
+    ADD_FAILURE() << spec.status().message();
     return nullptr;
   }
-  auto made = MakeTrainer(nlohmann::json::parse(spec));
-  if (auto* error = std::get_if<std::string>(&made)) {
-    ADD_FAILURE() << *error;
+  Result<std::unique_ptr<Trainer>> made = MakeTrainer(nlohmann::json::parse(*spec));
+  if (!made.ok()) {
+    ADD_FAILURE() << made.status().ToString();
     return nullptr;
   }
-  return std::move(std::get<0>(made));
+  return std::move(made).value();
 }
 
 // `payload`'s records without the one named `drop`, plus `extra` appended.

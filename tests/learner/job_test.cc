@@ -250,10 +250,10 @@ TEST(Prior, LoadsFrozenAgentAndGuidesWithItsCritic) {
   nlohmann::json spec = ToySpec();
   spec["config"]["precision"] = "fp32";
   RunJob({.spec = spec, .episode_log = TempLog("prior")}, c.Hooks());
-  EXPECT_NE(std::get<std::string>(LoadPrior("junk")).find("magic"), std::string::npos);
-  auto loaded = LoadPrior(c.last_checkpoint);
-  ASSERT_TRUE(std::holds_alternative<Prior>(loaded)) << std::get<std::string>(loaded);
-  Prior& prior = std::get<Prior>(loaded);
+  EXPECT_NE(LoadPrior("junk").status().message().find("magic"), std::string::npos);
+  Result<Prior> loaded = LoadPrior(c.last_checkpoint);
+  ASSERT_TRUE(loaded.ok()) << loaded.status().message();
+  Prior& prior = *loaded;
   EXPECT_GE(prior.steps, 4000);
   EXPECT_GT(prior.agent->normalizer().count(), 0);
 

@@ -14,8 +14,8 @@ namespace {
 
 std::unique_ptr<GoalTask> Reach(const Config& c) {
   auto task = MakeNeedleTask({.success_threshold_m = c.success_threshold_m});
-  EXPECT_TRUE(std::holds_alternative<std::unique_ptr<GoalTask>>(task));
-  return std::move(std::get<0>(task));
+  EXPECT_TRUE(task.ok());
+  return std::move(task).value();
 }
 
 TEST(NeedleTask, GoalsAreTheDocumentedObservationSlices) {

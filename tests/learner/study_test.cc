@@ -139,8 +139,8 @@ TEST(Study, RunsVariantsTimesSeedsOverOnePrior) {
   int reported = 0;
   options.on_run = [&](const StudyRun&) { ++reported; };
   auto two = RunStudy(options);
-  ASSERT_TRUE(std::holds_alternative<StudyResult>(two)) << std::get<std::string>(two);
-  const StudyResult& r = std::get<StudyResult>(two);
+  ASSERT_TRUE(two.ok()) << two.status().message();
+  const StudyResult& r = *two;
   EXPECT_EQ(reported, 4);
   ASSERT_EQ(r.runs.size(), 4u);
   EXPECT_EQ(r.runs[1].variant, "ours");
@@ -159,20 +159,19 @@ TEST(Study, RunsVariantsTimesSeedsOverOnePrior) {
   options.threads = 1;
   options.on_run = nullptr;
   auto one = RunStudy(options);
-  ASSERT_TRUE(std::holds_alternative<StudyResult>(one));
+  ASSERT_TRUE(one.ok());
   for (size_t i = 0; i < 4; ++i) {
-    EXPECT_EQ(std::get<StudyResult>(one).runs[i].result.result["success_curve"],
+    EXPECT_EQ(one->runs[i].result.result["success_curve"],
               r.runs[i].result.result["success_curve"]);
-    EXPECT_EQ(std::get<StudyResult>(one).runs[i].result.result["updates"],
-              r.runs[i].result.result["updates"]);
+    EXPECT_EQ(one->runs[i].result.result["updates"], r.runs[i].result.result["updates"]);
   }
 
   // Bad runs are refused before any starts.
   options.variants = {"ours", "best"};
   auto bad = RunStudy(options);
-  ASSERT_TRUE(std::holds_alternative<std::string>(bad));
-  EXPECT_NE(std::get<std::string>(bad).find("best/seed3: variant"), std::string::npos)
-      << std::get<std::string>(bad);
+  ASSERT_FALSE(bad.ok());
+  EXPECT_NE(bad.status().message().find("best/seed3: variant"), std::string::npos)
+      << bad.status().message();
 }
 
 }  // namespace

@@ -168,7 +168,7 @@ TEST(TargetJob, TrainLiftRateCountsTheAgentsRecentEpisodesOnly) {
 
   std::ifstream in(log, std::ios::binary);
   const std::string data((std::istreambuf_iterator<char>(in)), {});
-  const TaskSpec task = std::get<0>(MakeNeedleTask({.pick_and_place = true}))->spec();
+  const TaskSpec task = MakeNeedleTask({.pick_and_place = true}).value()->spec();
   std::vector<std::pair<int64_t, bool>> agent_episodes;  // (end step, lifted)
   int64_t steps = 0, preload_lifted = 0;
   size_t offset = 0;
@@ -243,19 +243,17 @@ TEST(TargetJob, BadPriorsAreInvalidSpecErrors) {
   // Shapes: the toy task's (2-D) against the needle tasks' (17-D observations).
   TaskSpec toy_shape{.obs_dim = 2, .goal_dim = 2, .action_dim = 2};
   TaskSpec needle{.obs_dim = 17, .goal_dim = 3, .action_dim = 5, .action_bound = 0.5};
-  EXPECT_EQ(CheckPriorShape(needle, needle), std::nullopt);
-  const std::string e = CheckPriorShape(toy_shape, needle).value_or("");
+  EXPECT_TRUE(CheckPriorShape(needle, needle).ok());
+  const std::string e = CheckPriorShape(toy_shape, needle).message();
   EXPECT_NE(e.find("do not match"), std::string::npos) << e;
   EXPECT_NE(e.find("obs 2, goal 2"), std::string::npos) << e;
 }
 
 TEST(NeedleTask, GraspModeIsChecked) {
-  EXPECT_EQ(std::get<std::string>(MakeNeedleTask({.pick_and_place = true, .grasp = "glue"})),
+  EXPECT_EQ(MakeNeedleTask({.pick_and_place = true, .grasp = "glue"}).status().message(),
             "unknown grasp mode \"glue\"");
   for (const char* mode : {"assisted", "assisted_centred", "friction"}) {
-    EXPECT_TRUE(std::holds_alternative<std::unique_ptr<GoalTask>>(
-        MakeNeedleTask({.pick_and_place = true, .grasp = mode})))
-        << mode;
+    EXPECT_TRUE(MakeNeedleTask({.pick_and_place = true, .grasp = mode}).ok()) << mode;
   }
 }
 

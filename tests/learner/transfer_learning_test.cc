@@ -37,9 +37,10 @@ namespace needlerl::learner {
 namespace {
 
 std::unique_ptr<GoalTask> PickAndPlace(const Config& c) {
-  return std::move(std::get<0>(MakeNeedleTask({.pick_and_place = true,
-                                               .success_threshold_m = c.success_threshold_m,
-                                               .max_steps = static_cast<int>(c.max_steps)})));
+  return MakeNeedleTask({.pick_and_place = true,
+                         .success_threshold_m = c.success_threshold_m,
+                         .max_steps = static_cast<int>(c.max_steps)})
+      .value();
 }
 
 // Mean over held-out episodes of the closest the tip comes to the needle point, metres.
@@ -97,8 +98,8 @@ TEST(TransferLearning, OursLiftsInMoreTrainingEpisodesAndReachesCloserThanHer) {
       c.eval_every = 20000;
       Trainer trainer(PickAndPlace(c), PickAndPlace(c), c, seed, /*channel=*/1, variants[v]);
       auto loaded = LoadPrior(prior.last_checkpoint);
-      ASSERT_TRUE(std::holds_alternative<Prior>(loaded));
-      trainer.SetPrior(std::move(std::get<Prior>(loaded).agent));
+      ASSERT_TRUE(loaded.ok());
+      trainer.SetPrior(std::move(loaded->agent));
       int episodes = 0, lifts = 0;
       const TaskSpec spec = PickAndPlace(c)->spec();
       TrainerHooks hooks;

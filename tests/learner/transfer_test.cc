@@ -207,7 +207,7 @@ std::unique_ptr<Trainer> PreloadOnly(const std::string& source, Config c) {
   c.preload_source = source;
   c.eval_episodes = 1;
   const auto task = [&] {
-    return std::move(std::get<0>(MakeNeedleTask({.pick_and_place = true, .max_steps = 30})));
+    return MakeNeedleTask({.pick_and_place = true, .max_steps = 30}).value();
   };
   auto trainer = std::make_unique<Trainer>(task(), task(), c, 3, /*channel=*/1, source);
   return trainer;
@@ -221,7 +221,7 @@ TEST(Preload, SourcesFillTheBufferWithBothGoalChannels) {
   c.planner_noise = 0;
   c.bc = true;
   // A (random, untrained) NeedleReach-shaped prior: what matters is who acts.
-  auto reach = std::move(std::get<0>(MakeNeedleTask({})));
+  auto reach = MakeNeedleTask({}).value();
   auto prior = std::make_unique<Td3>(reach->spec(), Td3Params{.hidden = {16}}, 11);
   Td3& prior_ref = *prior;
   for (const std::string source : {"random", "prior", "planner"}) {
@@ -233,7 +233,7 @@ TEST(Preload, SourcesFillTheBufferWithBothGoalChannels) {
     const TaskSpec& spec = reach->spec();
     ASSERT_NE(trainer->demo_buffer(), nullptr);
     EXPECT_EQ(trainer->demo_buffer()->num_episodes(), buffer.num_episodes());
-    auto replay = std::move(std::get<0>(MakeNeedleTask({.pick_and_place = true, .max_steps = 30})));
+    auto replay = MakeNeedleTask({.pick_and_place = true, .max_steps = 30}).value();
     int matching = 0, steps = 0;
     for (int64_t i = 0; i < buffer.num_episodes(); ++i) {
       const Episode& e = buffer.episode(i);
