@@ -1,20 +1,25 @@
 // Each vocabulary is one table in the library that owns it (learner/variants.h, learner/config.h,
-// sim/env.h, server/job_vocab.h); the JSON Schemas' enums, the OpenAPI document's and the
-// dashboard must agree with those tables, never hold copies that can drift.
+// sim/env.h, server/job_vocab.h, base/status.h's error codes); the JSON Schemas' enums, the OpenAPI
+// document's and the dashboard must agree with those tables, never hold copies that can drift.
 #include <gtest/gtest.h>
 
 #include <algorithm>
 #include <filesystem>
 #include <fstream>
+#include <map>
+#include <optional>
 #include <regex>
+#include <set>
 #include <sstream>
 #include <string>
 #include <vector>
 
 #include <nlohmann/json.hpp>
 
+#include "base/status.h"
 #include "learner/config.h"
 #include "learner/variants.h"
+#include "server/http_error.h"
 #include "server/job_vocab.h"
 #include "server/json_schema.h"
 #include "server/openapi.h"
@@ -84,6 +89,47 @@ TEST(Vocabulary, TheOpenApiDocumentsEnumsAreTheTables) {
   const json& row = schemas["Info"]["properties"]["variant_table"]["items"]["properties"];
   EXPECT_EQ(row["preload_source"]["enum"].get<std::vector<std::string>>(),
             Strings(learner::PreloadSourceNames()));
+}
+
+// The error codes the document names are rows of base/status.h's table: each error response lists
+// its codes ("a, b or c: what they mean"), and they answer with that response's HTTP status.
+TEST(Vocabulary, TheOpenApiDocumentsErrorCodesAreTheTable) {
+  const json doc = json::parse(OpenApiDocument());
+  std::map<std::string, std::set<int>> statuses;  // response name -> the statuses it is used for
+  for (const auto& [path, operations] : doc["paths"].items()) {
+    for (const auto& [method, operation] : operations.items()) {
+      if (!operation.is_object() || !operation.contains("responses")) continue;
+      for (const auto& [status, response] : operation["responses"].items()) {
+        if (!response.contains("$ref") || status == "default") continue;
+        const std::string ref = response["$ref"];
+        statuses[ref.substr(ref.rfind('/') + 1)].insert(std::stoi(status));
+      }
+    }
+  }
+  int listed = 0;
+  for (const auto& [name, response] : doc["components"]["responses"].items()) {
+    if (!statuses.count(name)) continue;
+    const std::string head = response["description"].get<std::string>().substr(
+        0, response["description"].get<std::string>().find(':'));
+    static const std::regex kWord("[a-z][a-z_]*");
+    for (auto it = std::sregex_iterator(head.begin(), head.end(), kWord);
+         it != std::sregex_iterator(); ++it) {
+      if (it->str() == "or") continue;
+      const std::optional<ErrorCode> code = CodeFromName(it->str());
+      ASSERT_TRUE(code) << name << " lists " << it->str() << ", not in kErrorCodes";
+      EXPECT_EQ(statuses[name], std::set<int>{HttpStatus(*code)}) << name << ": " << it->str();
+      ++listed;
+    }
+  }
+  EXPECT_GE(listed, 10);
+  // A failed step's reasons, and the reasons a job may show.
+  const json& finish = doc["paths"]["/api/v1/work/{id}/finish"]["post"]["requestBody"]["content"]
+                          ["application/json"]["schema"]["properties"]["reason"]["enum"];
+  for (const json& reason : finish) EXPECT_TRUE(CodeFromName(reason.get<std::string>())) << reason;
+  for (const json& reason :
+       doc["components"]["schemas"]["JobError"]["properties"]["reason"]["examples"]) {
+    EXPECT_TRUE(CodeFromName(reason.get<std::string>())) << reason;
+  }
 }
 
 TEST(Vocabulary, EveryVariantRowIsWhole) {
