@@ -177,12 +177,13 @@ class [[nodiscard]] Status {
   std::string field_;
 };
 
-// The errors libraries return most; other codes through the constructor.
+// The errors libraries return most (a spec error always names its field); other codes, or a
+// field with them, through the constructor.
 inline Status InvalidSpecError(std::string field, std::string message) {
   return Status(ErrorCode::kInvalidSpec, std::move(message), std::move(field));
 }
-inline Status InvalidArgumentError(std::string message, std::string field = "") {
-  return Status(ErrorCode::kInvalidArgument, std::move(message), std::move(field));
+inline Status InvalidArgumentError(std::string message) {
+  return Status(ErrorCode::kInvalidArgument, std::move(message));
 }
 inline Status IoError(std::string message) {
   return Status(ErrorCode::kIoError, std::move(message));
@@ -212,7 +213,10 @@ class [[nodiscard]] Result {
 
   bool ok() const { return value_.index() == 0; }
   // OK when there is a value, else the error.
-  Status status() const { return ok() ? Status::Ok() : std::get<1>(value_); }
+  const Status& status() const {
+    static const Status kOk;
+    return ok() ? kOk : std::get<1>(value_);
+  }
 
   T& value() & {
     Check();
