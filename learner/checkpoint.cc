@@ -95,35 +95,38 @@ std::string WrapCheckpoint(std::string_view payload) {
   return out;
 }
 
-std::variant<CheckpointPayload, std::string> UnwrapCheckpoint(std::string_view bytes) {
+Result<CheckpointPayload> UnwrapCheckpoint(std::string_view bytes) {
   if (bytes.size() < kHeaderSize || std::memcmp(bytes.data(), kMagic, sizeof(kMagic)) != 0) {
-    return std::string("checkpoint: not a needlerl checkpoint (bad magic)");
+    return InvalidArgumentError("checkpoint: not a needlerl checkpoint (bad magic)");
   }
   uint32_t version = 0;
   uint64_t size = 0;
   std::memcpy(&version, bytes.data() + sizeof(kMagic), sizeof(version));
   std::memcpy(&size, bytes.data() + sizeof(kMagic) + sizeof(version), sizeof(size));
   if (version < 1 || version > kCheckpointVersion) {
-    return "checkpoint: format version " + std::to_string(version) +
-           " is not supported (this build reads 1 to " + std::to_string(kCheckpointVersion) + ")";
+    return InvalidArgumentError("checkpoint: format version " + std::to_string(version) +
+                                " is not supported (this build reads 1 to " +
+                                std::to_string(kCheckpointVersion) + ")");
   }
   if (bytes.size() != kHeaderSize + size + sizeof(uint32_t)) {
-    return "checkpoint: size " + std::to_string(bytes.size()) +
-           " bytes does not match its header (" +
-           std::to_string(kHeaderSize + size + sizeof(uint32_t)) + " expected; truncated?)";
+    return InvalidArgumentError(
+        "checkpoint: size " + std::to_string(bytes.size()) + " bytes does not match its header (" +
+        std::to_string(kHeaderSize + size + sizeof(uint32_t)) + " expected; truncated?)");
   }
   const std::string_view payload = bytes.substr(kHeaderSize, size);
   uint32_t crc = 0;
   std::memcpy(&crc, bytes.data() + kHeaderSize + size, sizeof(crc));
-  if (crc != Crc32(payload)) return std::string("checkpoint: checksum mismatch (corrupt file)");
+  if (crc != Crc32(payload)) {
+    return InvalidArgumentError("checkpoint: checksum mismatch (corrupt file)");
+  }
   return CheckpointPayload{version, payload};
 }
 
-std::optional<std::string> ReadCheckpointSpec(std::string_view bytes, std::string& spec) {
-  auto unwrapped = UnwrapCheckpoint(bytes);
-  if (auto* e = std::get_if<std::string>(&unwrapped)) return *e;
-  const CheckpointPayload& payload = std::get<CheckpointPayload>(unwrapped);
-  std::string error;
+Result<std::string> ReadCheckpointSpec(std::string_view bytes) {
+  const Result<CheckpointPayload> unwrapped = UnwrapCheckpoint(bytes);
+  if (!unwrapped.ok()) return IoError(unwrapped.status().message());
+  const CheckpointPayload& payload = *unwrapped;
+  std::string spec, error;
   if (payload.version == 1) {
     ByteReader in(payload.bytes);
     spec = in.GetString("spec");
@@ -133,8 +136,8 @@ std::optional<std::string> ReadCheckpointSpec(std::string_view bytes, std::strin
     in.Read("spec", [&](ByteReader& r) { spec = r.GetString("spec"); });
     error = in.error();
   }
-  if (!error.empty()) return "checkpoint: " + error;
-  return std::nullopt;
+  if (!error.empty()) return IoError("checkpoint: " + error);
+  return spec;
 }
 
 RecordReader::RecordReader(std::string_view payload) {

@@ -21,16 +21,10 @@
 
 #include <nlohmann/json.hpp>
 
+#include "base/status.h"
 #include "learner/task.h"
 
 namespace needlerl::learner {
-
-// A spec error names the field at fault (JSON-pointer-like dotted path, e.g. "config.batch_size")
-// and what was expected: "must be an integer in [1, 65536], got -5".
-struct SpecError {
-  std::string field;
-  std::string message;
-};
 
 // Validates the learning part of a job spec and returns it normalized, every default filled in:
 //   {"stage": "prior" | "target" | "eval",
@@ -44,9 +38,11 @@ struct SpecError {
 //            "NeedlePickAndPlace"                   (target; the only choice)
 //    "config": {field: value, ...}}                 (every hyperparameter, preset + overrides;
 //                                                    fields and ranges in learner/config.h)
-// Unknown fields, wrong types and out-of-range values are errors. "eval" runs with the spec
+// Unknown fields, wrong types and out-of-range values are errors: an invalid_spec Status whose
+// field is the field at fault (a dotted path, e.g. "config.batch_size") and whose message says
+// what was expected ("must be an integer in [1, 65536], got -5"). "eval" runs with the spec
 // stored in RunRequest::eval_checkpoint; its own spec needs only {"stage": "eval"}.
-std::variant<nlohmann::json, SpecError> NormalizeSpec(const nlohmann::json& spec);
+Result<nlohmann::json> NormalizeSpec(const nlohmann::json& spec);
 
 struct MetricPoint {
   int64_t step;
@@ -92,7 +88,8 @@ struct RunResult {
   // On success: {"peak_success", "final_success", "steps_to_90pct_peak", "mean_episode_length",
   // "steps", "wall_s", ...}.
   nlohmann::json result;
-  // On failure: reason is one of "invalid_spec", "diverged", "io_error", "internal".
+  // On failure: reason is the name of an ErrorCode (base/status.h): invalid_spec, diverged,
+  // io_error or internal.
   std::string error_reason;
   std::string error_message;
 };
@@ -103,13 +100,13 @@ struct RunResult {
 // guidance and BC are in its normalized config (learner/config.h).
 RunResult RunJob(const RunRequest& request, const RunHooks& hooks);
 
-// The trainer a normalized spec (NormalizeSpec's output) runs, or an error message; for
+// The trainer a normalized spec (NormalizeSpec's output) runs, or an invalid_spec error; for
 // benchmarks and tests that drive a Trainer directly.
-std::variant<std::unique_ptr<class Trainer>, std::string> MakeTrainer(const nlohmann::json& spec);
+Result<std::unique_ptr<class Trainer>> MakeTrainer(const nlohmann::json& spec);
 
-// Whether a prior with task shape `prior` can guide a target of shape `target`: std::nullopt, or
-// an error naming both shapes.
-std::optional<std::string> CheckPriorShape(const TaskSpec& prior, const TaskSpec& target);
+// Whether a prior with task shape `prior` can guide a target of shape `target`: OK, or an
+// invalid_spec error naming both shapes.
+Status CheckPriorShape(const TaskSpec& prior, const TaskSpec& target);
 
 }  // namespace needlerl::learner
 

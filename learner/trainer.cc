@@ -128,7 +128,7 @@ void Trainer::SetThreads(int threads) {
   if (stage2_) stage2_->SetThreads(threads);
 }
 
-std::optional<std::string> Trainer::TrainUpdates(int updates) {
+Status Trainer::TrainUpdates(int updates) {
   // Stage 2: the prior critic's guidance, its ε for this episode's updates.
   ActorLossTerm* guidance = stage2_ ? stage2_->Guidance(state_.env_steps) : nullptr;
   const int batch_size = static_cast<int>(config_.batch_size);
@@ -147,16 +147,16 @@ std::optional<std::string> Trainer::TrainUpdates(int updates) {
     perf_.update_s += std::chrono::duration<double>(t2 - t1).count();
     ++perf_.updates;
     // A non-finite loss or Q ends the run: name the quantity and where.
-    const auto bad = [&](const char* what, double value) -> std::optional<std::string> {
-      if (std::isfinite(value)) return std::nullopt;
-      return std::string(what) + " is " + std::to_string(value) + " at step " +
-             std::to_string(state_.env_steps) + " (update " + std::to_string(agent_.updates()) +
-             ")";
+    const auto bad = [&](const char* what, double value) -> Status {
+      if (std::isfinite(value)) return Status::Ok();
+      return DivergedError(std::string(what) + " is " + std::to_string(value) + " at step " +
+                           std::to_string(state_.env_steps) + " (update " +
+                           std::to_string(agent_.updates()) + ")");
     };
-    if (auto e = bad("critic_loss", stats.critic_loss)) return e;
-    if (auto e = bad("mean_q", stats.mean_q)) return e;
+    if (Status e = bad("critic_loss", stats.critic_loss); !e.ok()) return e;
+    if (Status e = bad("mean_q", stats.mean_q); !e.ok()) return e;
     if (stats.actor_updated) {
-      if (auto e = bad("actor_loss", stats.actor_loss)) return e;
+      if (Status e = bad("actor_loss", stats.actor_loss); !e.ok()) return e;
       s.actor_loss_sum += stats.actor_loss;
       ++s.actor_count;
       if (stage2_) stage2_->OnActorUpdate(stats);
@@ -165,7 +165,7 @@ std::optional<std::string> Trainer::TrainUpdates(int updates) {
     s.q_sum += stats.mean_q;
     ++s.critic_count;
   }
-  return std::nullopt;
+  return Status::Ok();
 }
 
 TrainResult Trainer::Run(const TrainerHooks& hooks) {
@@ -184,7 +184,9 @@ TrainResult Trainer::Run(const TrainerHooks& hooks) {
     if (length == 0) continue;
     // Update once the preload is in.
     if (!preloading) {
-      if (auto diverged = UpdateAfter(length)) return {TrainOutcome::kDiverged, *diverged};
+      if (Status diverged = UpdateAfter(length); !diverged.ok()) {
+        return {TrainOutcome::kDiverged, diverged.message()};
+      }
     }
     // Evaluate every eval_every steps and report.
     if (run.env_steps >= run.next_eval) {
@@ -238,7 +240,7 @@ void Trainer::RestoreEpisode(Episode episode) {
   StoreEpisode(std::move(episode), preloaded, state_.restored_steps);
 }
 
-std::optional<std::string> Trainer::UpdateAfter(int length) {
+Status Trainer::UpdateAfter(int length) {
   state_.update_credit += config_.updates_per_step * length;
   const int updates = static_cast<int>(state_.update_credit);
   state_.update_credit -= updates;

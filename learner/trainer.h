@@ -36,6 +36,7 @@
 #include <utility>
 #include <vector>
 
+#include "base/status.h"
 #include "learner/config.h"
 #include "learner/replay.h"
 #include "learner/rng.h"
@@ -100,14 +101,14 @@ class Trainer {
   // message or std::nullopt; it leaves the replay buffer empty: refill it with RestoreEpisode in
   // the logged order, episodes_stored() of them.
   std::string SaveCheckpoint();
-  std::optional<std::string> LoadCheckpoint(std::string_view bytes);
+  Status LoadCheckpoint(std::string_view bytes);
   void RestoreEpisode(Episode episode);
   int64_t episodes_stored() const { return state_.episodes_stored; }
 
   // `updates` TD3 updates, each on a fresh HER batch (and demo batch with BC), exactly as Run
   // does between episodes; an error message names a non-finite loss. Needs a non-empty buffer.
   // needlerl bench learner times this.
-  std::optional<std::string> TrainUpdates(int updates);
+  Status TrainUpdates(int updates);
   // Threads of each update (Td3::SetThreads), the prior's guidance included.
   void SetThreads(int threads);
   const PerfCounters& perf() const { return perf_; }
@@ -148,7 +149,7 @@ class Trainer {
   int CollectAndStore(bool preloading, const TrainerHooks& hooks);
   // The TD3 updates owed for `length` more steps (updates_per_step each, the fraction carried
   // to the next episode); an error message as TrainUpdates gives one.
-  std::optional<std::string> UpdateAfter(int length);
+  Status UpdateAfter(int length);
   // What perf/ reports covers the time since the last evaluation: when it began and the
   // counters then.
   struct PerfWindow {
@@ -165,7 +166,7 @@ class Trainer {
   // Checkpoint parts (trainer_checkpoint.cc). In is a ByteReader (the positional version 1) or
   // a RecordReader (version 2).
   template <typename In>
-  std::optional<std::string> ReadCheckpoint(In& in);
+  Status ReadCheckpoint(In& in);
   template <typename In>
   void ReadState(In& in);
   // The four generators with their checkpoint tags.

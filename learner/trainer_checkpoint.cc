@@ -82,41 +82,41 @@ void Trainer::ReadState(In& in) {
 
 // The spec, seed and goal channel first (both versions), then the rest of the state.
 template <typename In>
-std::optional<std::string> Trainer::ReadCheckpoint(In& in) {
+Status Trainer::ReadCheckpoint(In& in) {
   std::string spec;
   ReadPart(in, "spec", [&](ByteReader& r) { spec = r.GetString("spec"); });
   if (in.ok() && spec != spec_json_) {
-    return "checkpoint: made for a different spec (" + spec + "), not this job's (" + spec_json_ +
-           ")";
+    return InvalidArgumentError("checkpoint: made for a different spec (" + spec +
+                                "), not this job's (" + spec_json_ + ")");
   }
   const uint64_t seed = in.template Get<uint64_t>("seed");
   const int32_t channel = in.template Get<int32_t>("channel");
   if (in.ok() && (seed != seed_ || channel != channel_)) {
-    return std::string("checkpoint: seed or goal channel differs from this job's");
+    return InvalidArgumentError("checkpoint: seed or goal channel differs from this job's");
   }
   ReadState(in);
-  return std::nullopt;
+  return Status::Ok();
 }
 
-std::optional<std::string> Trainer::LoadCheckpoint(std::string_view bytes) {
-  auto unwrapped = UnwrapCheckpoint(bytes);
-  if (auto* error = std::get_if<std::string>(&unwrapped)) return *error;
-  const CheckpointPayload& payload = std::get<CheckpointPayload>(unwrapped);
-  std::optional<std::string> mismatch;
+Status Trainer::LoadCheckpoint(std::string_view bytes) {
+  const Result<CheckpointPayload> unwrapped = UnwrapCheckpoint(bytes);
+  if (!unwrapped.ok()) return unwrapped.status();
+  const CheckpointPayload& payload = *unwrapped;
+  Status mismatch;
   std::string error;
   if (payload.version == 1) {  // positional: every byte must be read
     ByteReader in(payload.bytes);
     mismatch = ReadCheckpoint(in);
-    if (!mismatch && in.ok() && !in.at_end()) in.Fail("unexpected bytes after the last field");
+    if (mismatch.ok() && in.ok() && !in.at_end()) in.Fail("unexpected bytes after the last field");
     error = in.error();
   } else {
     RecordReader in(payload.bytes);
     mismatch = ReadCheckpoint(in);
     error = in.error();
   }
-  if (mismatch) return mismatch;
-  if (!error.empty()) return "checkpoint: " + error;
-  return std::nullopt;
+  if (!mismatch.ok()) return mismatch;
+  if (!error.empty()) return InvalidArgumentError("checkpoint: " + error);
+  return Status::Ok();
 }
 
 }  // namespace needlerl::learner

@@ -22,17 +22,16 @@ namespace {
 
 // The checkpoint a spec reference names (ReferencedCheckpoint, job_service.h); the job it is for
 // records which, and on what, as an event.
-std::variant<CheckpointRow, AttemptFault> Referenced(Store& store, const json& ref,
-                                                     const std::string& what, int64_t for_job) {
+Result<CheckpointRow> Referenced(Store& store, const json& ref, const std::string& what,
+                                 int64_t for_job) {
   const bool by_job = ref.contains("job") && ref["job"].is_number_integer();
   if (!by_job && !ref.contains("checkpoint")) {
-    return AttemptFault{"invalid_spec", what + ": no job or checkpoint named"};
+    return InvalidSpecError(what, what + ": no job or checkpoint named");
   }
   const std::optional<CheckpointChoice> chosen = ReferencedCheckpoint(store, ref);
   if (!chosen) {
-    return AttemptFault{"io_error",
-                        by_job ? what + ": job " + ref["job"].dump() + " has no checkpoint"
-                               : what + ": checkpoint " + ref["checkpoint"].dump() + " is gone"};
+    return IoError(by_job ? what + ": job " + ref["job"].dump() + " has no checkpoint"
+                          : what + ": checkpoint " + ref["checkpoint"].dump() + " is gone");
   }
   store.AddEvent(for_job, "info", what + ": " + CheckpointChoiceLabel(*chosen));
   return chosen->row;
@@ -56,33 +55,34 @@ std::optional<CheckpointRow> RowFromJson(const json& j) {
   return row;
 }
 
-// The reasons a run's failure is recorded with; anything else is recorded as internal.
+// The reasons a run's failure is recorded with (codes of base/status.h); anything else is
+// recorded as internal.
 std::string KnownReason(const std::string& reason) {
-  for (const char* known : {"invalid_spec", "diverged", "io_error"}) {
-    if (reason == known) return reason;
+  for (ErrorCode known : {ErrorCode::kInvalidSpec, ErrorCode::kDiverged, ErrorCode::kIoError}) {
+    if (reason == CodeName(known)) return reason;
   }
-  return "internal";
+  return std::string(CodeName(ErrorCode::kInternal));
 }
 
 }  // namespace
 
-std::variant<AttemptInputs, AttemptFault> ResolveInputs(Store& store, const Claim& claim) {
+Result<AttemptInputs> ResolveInputs(Store& store, const Claim& claim) {
   if (claim.kind == job_kind::kAblation) {
-    return AttemptFault{"internal", "an ablation is summarised by the queue, not run"};
+    return InternalError("an ablation is summarised by the queue, not run");
   }
   AttemptInputs in;
   in.spec = LearningPart(claim.spec);
   in.resume = store.LatestCheckpoint(claim.job_id, false);
   if (claim.kind == job_kind::kTarget) {
-    auto prior = Referenced(store, claim.spec["prior"], "prior", claim.job_id);
-    if (auto* fault = std::get_if<AttemptFault>(&prior)) return *fault;
-    in.prior = std::get<CheckpointRow>(prior);
+    Result<CheckpointRow> prior = Referenced(store, claim.spec["prior"], "prior", claim.job_id);
+    if (!prior.ok()) return prior.status();
+    in.prior = *prior;
   }
   if (claim.kind == job_kind::kEval) {
-    auto eval =
+    Result<CheckpointRow> eval =
         Referenced(store, {{"checkpoint", claim.spec["checkpoint"]}}, "checkpoint", claim.job_id);
-    if (auto* fault = std::get_if<AttemptFault>(&eval)) return *fault;
-    in.eval = std::get<CheckpointRow>(eval);
+    if (!eval.ok()) return eval.status();
+    in.eval = *eval;
     in.eval_episodes = claim.spec.value("episodes", kDefaultEvalEpisodes);
     in.record_episodes = claim.spec.value("record_episodes", kDefaultRecordEpisodes);
   }
@@ -109,29 +109,32 @@ AttemptInputs InputsFromJson(const json& start) {
   return in;
 }
 
-learner::RunRequest MakeRequest(const AttemptInputs& inputs, const CheckpointFetch& fetch,
-                                const fs::path& episode_log) {
+Result<learner::RunRequest> MakeRequest(const AttemptInputs& inputs, const CheckpointFetch& fetch,
+                                        const fs::path& episode_log) {
   learner::RunRequest request;
   request.spec = inputs.spec;
   request.episode_log = episode_log;
-  if (inputs.resume) request.resume_checkpoint = fetch(*inputs.resume);
-  if (inputs.prior) request.prior_checkpoint = fetch(*inputs.prior);
+  for (auto [row, bytes] : {std::pair{&inputs.resume, &request.resume_checkpoint},
+                            std::pair{&inputs.prior, &request.prior_checkpoint},
+                            std::pair{&inputs.eval, &request.eval_checkpoint}}) {
+    if (!*row) continue;
+    Result<std::string> fetched = fetch(**row);
+    if (!fetched.ok()) return fetched.status();
+    *bytes = std::move(*fetched);
+  }
   if (inputs.eval) {
-    request.eval_checkpoint = fetch(*inputs.eval);
     request.eval_episodes = inputs.eval_episodes;
     request.record_episodes = inputs.record_episodes;
   }
   return request;
 }
 
-std::string ReadCheckpointFile(const fs::path& data_dir, const CheckpointRow& row) {
-  auto bytes = ReadWholeFile(data_dir / row.path);
+Result<std::string> ReadCheckpointFile(const fs::path& data_dir, const CheckpointRow& row) {
+  Result<std::string> bytes = ReadWholeFile(data_dir / row.path);
   const std::string what = "checkpoint " + std::to_string(row.id) + " file '" + row.path + "'";
-  if (!bytes) throw AttemptFault{"io_error", what + " cannot be read"};
-  if (Sha256Hex(*bytes) != row.sha256) {
-    throw AttemptFault{"io_error", what + " does not match its sha256"};
-  }
-  return std::move(*bytes);
+  if (!bytes.ok()) return IoError(what + " cannot be read");
+  if (Sha256Hex(*bytes) != row.sha256) return IoError(what + " does not match its sha256");
+  return bytes;
 }
 
 AttemptOutcome OutcomeOf(const learner::RunResult& result) {
@@ -147,8 +150,8 @@ AttemptOutcome OutcomeOf(const learner::RunResult& result) {
   return {AttemptOutcome::Kind::kStopped, nullptr, "", ""};
 }
 
-AttemptOutcome FailedOutcome(const AttemptFault& fault) {
-  return {AttemptOutcome::Kind::kFailed, nullptr, fault.reason, fault.message};
+AttemptOutcome FailedOutcome(const Status& error) {
+  return {AttemptOutcome::Kind::kFailed, nullptr, std::string(error.code_name()), error.message()};
 }
 
 json OutcomeJson(const AttemptOutcome& outcome) {
@@ -191,17 +194,16 @@ AttemptChannel::Answer StoreChannel::Report(const std::optional<Progress>& progr
   return answer;
 }
 
-bool StoreChannel::Checkpoint(int64_t step, std::string_view kind, const std::string& bytes) {
+Status StoreChannel::Checkpoint(int64_t step, std::string_view kind, const std::string& bytes) {
   const std::string rel = data_paths::CheckpointFile(claim_.job_id, claim_.attempt, step, kind);
-  std::string error = WriteFileAtomic(options_.data_dir / rel, bytes);
-  if (!error.empty()) {
-    throw AttemptFault{"io_error", "checkpoint at step " + std::to_string(step) + ": " + error};
+  if (Status written = WriteFileAtomic(options_.data_dir / rel, bytes); !written.ok()) {
+    return written.WithMessagePrefix("checkpoint at step " + std::to_string(step) + ": ");
   }
   std::error_code ec;
   if (!store_.AddCheckpoint(claim_, step, std::string(kind), rel,
                             static_cast<int64_t>(bytes.size()), Sha256Hex(bytes))) {
     fs::remove(options_.data_dir / rel, ec);
-    return false;
+    return Status(ErrorCode::kLeaseLost, "job " + std::to_string(claim_.job_id) + " changed hands");
   }
   LogCheckpoint(claim_, step, kind);
   // A job keeps a bounded number of periodic checkpoints (and its best and final ones).
@@ -209,7 +211,7 @@ bool StoreChannel::Checkpoint(int64_t step, std::string_view kind, const std::st
        PruneCheckpoints(store_, claim_.job_id, options_.keep_checkpoints)) {
     fs::remove(options_.data_dir / old, ec);
   }
-  return true;
+  return Status::Ok();
 }
 
 bool StoreChannel::Record(const json& episode) {
@@ -299,6 +301,17 @@ class Batcher {
   bool lost() const { return lost_; }
   bool cancelled() const { return cancel_; }
   void MarkLost() { lost_ = true; }
+  // A checkpoint that could not be stored: the run stops, and fails with the first such error.
+  void Fail(Status error) {
+    std::lock_guard<std::mutex> lock(mu_);
+    if (fault_.ok()) fault_ = std::move(error);
+    failed_ = true;
+  }
+  bool failed() const { return failed_; }
+  Status fault() {
+    std::lock_guard<std::mutex> lock(mu_);
+    return fault_;
+  }
 
  private:
   AttemptChannel& channel_;
@@ -306,7 +319,8 @@ class Batcher {
   std::vector<MetricRow> pending_;  // GUARDED_BY(mu_)
   int64_t done_ = 0, total_ = 0;    // GUARDED_BY(mu_)
   bool dirty_ = false;              // GUARDED_BY(mu_): progress not yet reported
-  std::atomic<bool> lost_{false}, cancel_{false};
+  Status fault_;                    // GUARDED_BY(mu_)
+  std::atomic<bool> lost_{false}, cancel_{false}, failed_{false};
 };
 
 learner::RunHooks Hooks(Batcher& batcher, AttemptChannel& channel,
@@ -317,10 +331,16 @@ learner::RunHooks Hooks(Batcher& batcher, AttemptChannel& channel,
   hooks.on_checkpoint = [&batcher, &channel](int64_t step, std::string_view kind,
                                              const std::string& bytes) {
     batcher.Flush();  // the metrics up to a checkpoint are stored before it
-    if (!channel.Checkpoint(step, kind, bytes)) batcher.MarkLost();
+    Status stored = channel.Checkpoint(step, kind, bytes);
+    if (stored.code() == ErrorCode::kLeaseLost) {
+      batcher.MarkLost();
+    } else if (!stored.ok()) {
+      batcher.Fail(std::move(stored));
+    }
   };
   hooks.should_stop = [&batcher, &options] {
-    return (options.stop && options.stop()) || batcher.cancelled() || batcher.lost();
+    return (options.stop && options.stop()) || batcher.cancelled() || batcher.lost() ||
+           batcher.failed();
   };
   hooks.update_threads = options.update_threads;
   hooks.on_recorded_episode = [&batcher, &channel](const json& episode) {
@@ -341,12 +361,11 @@ AttemptEnd RunAttempt(JobRunner& runner, const learner::RunRequest& request,
     Heartbeat heartbeat(options.heartbeat, [&] { batcher.Beat(); });
     try {
       end.outcome = OutcomeOf(runner.Run(request, hooks));
-    } catch (const AttemptFault& fault) {
-      end.outcome = FailedOutcome(fault);
     } catch (const std::exception& e) {
-      end.outcome = FailedOutcome({"internal", e.what()});
+      end.outcome = FailedOutcome(InternalError(e.what()));
     }
   }
+  if (batcher.failed()) end.outcome = FailedOutcome(batcher.fault());
   if (!batcher.lost()) batcher.Flush();
   if (batcher.lost()) return end;  // another attempt owns the job now; record nothing
   end.state = channel.Finish(end.outcome);

@@ -28,21 +28,15 @@
 #include <optional>
 #include <string>
 #include <string_view>
-#include <variant>
 #include <vector>
 
 #include <nlohmann/json.hpp>
 
+#include "base/status.h"
 #include "server/runner.h"
 #include "server/store.h"
 
 namespace needlerl::server {
-
-// A step of an attempt that cannot go on: its job error reason (invalid_spec, io_error,
-// internal) and what happened.
-struct AttemptFault {
-  std::string reason, message;
-};
 
 // What a claimed attempt runs on.
 struct AttemptInputs {
@@ -53,19 +47,22 @@ struct AttemptInputs {
   int eval_episodes = 0, record_episodes = 0;
 };
 // The inputs of `claim`'s attempt; a target's choice of prior checkpoint goes to its events.
-std::variant<AttemptInputs, AttemptFault> ResolveInputs(Store& store, const Claim& claim);
+// An error (invalid_spec: the reference names nothing; io_error: its checkpoint is gone) is the
+// job's failure.
+Result<AttemptInputs> ResolveInputs(Store& store, const Claim& claim);
 // The inputs as the worker protocol's /start answers them (checkpoints as {id, job_id, step,
 // kind, bytes, sha256}), and back.
 nlohmann::json InputsJson(const AttemptInputs& inputs);
 AttemptInputs InputsFromJson(const nlohmann::json& start);
 
-// A checkpoint's bytes for the run (from DATA, or downloaded); throws AttemptFault.
-using CheckpointFetch = std::function<std::string(const CheckpointRow& row)>;
-// The run's request; the episode log lives at `episode_log`.
-learner::RunRequest MakeRequest(const AttemptInputs& inputs, const CheckpointFetch& fetch,
-                                const std::filesystem::path& episode_log);
-// The bytes of a checkpoint file under `data_dir`, checked against the row's sha256.
-std::string ReadCheckpointFile(const std::filesystem::path& data_dir, const CheckpointRow& row);
+// A checkpoint's bytes for the run (from DATA, or downloaded), or why there are none.
+using CheckpointFetch = std::function<Result<std::string>(const CheckpointRow& row)>;
+// The run's request; the episode log lives at `episode_log`. The first failed fetch is the error.
+Result<learner::RunRequest> MakeRequest(const AttemptInputs& inputs, const CheckpointFetch& fetch,
+                                        const std::filesystem::path& episode_log);
+// The bytes of a checkpoint file under `data_dir`, checked against the row's sha256 (io_error).
+Result<std::string> ReadCheckpointFile(const std::filesystem::path& data_dir,
+                                       const CheckpointRow& row);
 
 // How a run ended, as the store records it.
 struct AttemptOutcome {
@@ -75,7 +72,8 @@ struct AttemptOutcome {
   std::string reason, message;  // failed
 };
 AttemptOutcome OutcomeOf(const learner::RunResult& result);
-AttemptOutcome FailedOutcome(const AttemptFault& fault);
+// A failure with the error's code as its reason.
+AttemptOutcome FailedOutcome(const Status& error);
 // {"outcome": "succeeded"|"failed"|"stopped", "result", "reason", "message"} (/finish's body),
 // and back: nothing for an unknown outcome.
 nlohmann::json OutcomeJson(const AttemptOutcome& outcome);
@@ -96,9 +94,9 @@ class AttemptChannel {
   // Renews the lease, after recording `progress` when the run has reported any since the last
   // call (without, a heartbeat only: a job's submitted total stands until the run reports).
   virtual Answer Report(const std::optional<Progress>& progress) = 0;
-  // A checkpoint (kind "latest" or "final"), durable before it is recorded; false when the
-  // claim is lost. Throws AttemptFault when it cannot be stored.
-  virtual bool Checkpoint(int64_t step, std::string_view kind, const std::string& bytes) = 0;
+  // A checkpoint (kind "latest" or "final"), durable before it is recorded. lease_lost when the
+  // claim is lost; another error (io_error: it cannot be stored) fails the run.
+  virtual Status Checkpoint(int64_t step, std::string_view kind, const std::string& bytes) = 0;
   // A recorded episode (the sim's recording JSON); false when the claim is lost.
   virtual bool Record(const nlohmann::json& episode) = 0;
   // Records the end; the job's state after it, or nothing when the claim is lost.
@@ -121,7 +119,7 @@ class StoreChannel : public AttemptChannel {
   StoreChannel(Store& store, Claim claim, Options options);
 
   Answer Report(const std::optional<Progress>& progress) override;
-  bool Checkpoint(int64_t step, std::string_view kind, const std::string& bytes) override;
+  Status Checkpoint(int64_t step, std::string_view kind, const std::string& bytes) override;
   bool Record(const nlohmann::json& episode) override;
   std::optional<std::string> Finish(const AttemptOutcome& outcome) override;
 
@@ -140,8 +138,9 @@ struct AttemptEnd {
   AttemptOutcome outcome;
   std::optional<std::string> state;  // the job's state after Finish; nothing: the claim was lost
 };
-// Runs `request` through `runner`, reporting to `channel`, and records its end there. A fault
-// or an exception of the run becomes a failed outcome.
+// Runs `request` through `runner`, reporting to `channel`, and records its end there. A
+// checkpoint the channel cannot store stops the run and is its failure; an exception escaping
+// the runner (a bug) is recorded as an internal failure.
 AttemptEnd RunAttempt(JobRunner& runner, const learner::RunRequest& request,
                       AttemptChannel& channel, const AttemptRunOptions& options);
 

@@ -43,7 +43,7 @@ int64_t SeedSeries(Store& store, int64_t n) {
   holder.kind = "prior";
   holder.spec = {{"kind", "prior"}, {"bench", true}};
   holder.priority = 1000;
-  int64_t id = store.Submit(holder).id;
+  int64_t id = store.Submit(holder)->id;
   Claim claim = *store.ClaimNext("bench:seed", 600);
   std::vector<MetricRow> batch;
   for (int64_t step = 0; step < n; ++step) {

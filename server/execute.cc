@@ -1,5 +1,6 @@
 // One claimed job on a local worker: its attempt (attempt.h) on the store directly, checkpoint
 // files read from and written to the data directory.
+#include <exception>
 #include <filesystem>
 
 #include "server/attempt.h"
@@ -14,25 +15,28 @@ void ExecuteClaim(Store& store, JobRunner& runner, const WorkerOptions& options,
                        {options.data_dir, options.lease_s, options.keep_checkpoints,
                         StoreChannel::OnStop::kRequeue});
   try {
-    auto inputs = ResolveInputs(store, claim);
-    if (auto* fault = std::get_if<AttemptFault>(&inputs)) {
-      channel.Finish(FailedOutcome(*fault));
+    Result<AttemptInputs> inputs = ResolveInputs(store, claim);
+    if (!inputs.ok()) {
+      channel.Finish(FailedOutcome(inputs.status()));
       return;
     }
     std::filesystem::create_directories(data_paths::EpisodesDir(options.data_dir));
-    const learner::RunRequest request = MakeRequest(
-        std::get<AttemptInputs>(inputs),
+    Result<learner::RunRequest> request = MakeRequest(
+        *inputs,
         [&](const CheckpointRow& row) { return ReadCheckpointFile(options.data_dir, row); },
         data_paths::EpisodeLog(options.data_dir, claim.job_id));
+    if (!request.ok()) {
+      channel.Finish(FailedOutcome(request.status()));
+      return;
+    }
     AttemptRunOptions run;
     run.heartbeat = options.flush_every;
     run.stop = [&shutdown] { return shutdown.load(); };
     run.update_threads = [&options] { return UpdateThreads(options); };
-    RunAttempt(runner, request, channel, run);
-  } catch (const AttemptFault& fault) {
-    channel.Finish(FailedOutcome(fault));
+    RunAttempt(runner, *request, channel, run);
   } catch (const std::exception& e) {
-    channel.Finish(FailedOutcome({"internal", e.what()}));
+    // The database failing under the attempt (DbError), or a bug: recorded if it still can be.
+    channel.Finish(FailedOutcome(InternalError(e.what())));
   }
 }
 

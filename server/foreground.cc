@@ -38,9 +38,7 @@ class ProgressRunner : public JobRunner {
  public:
   explicit ProgressRunner(JobRunner& inner) : inner_(inner), tty_(::isatty(STDERR_FILENO)) {}
 
-  std::variant<json, learner::SpecError> Normalize(const json& spec) const override {
-    return inner_.Normalize(spec);
-  }
+  Result<json> Normalize(const json& spec) const override { return inner_.Normalize(spec); }
 
   learner::RunResult Run(const learner::RunRequest& request,
                          const learner::RunHooks& hooks) override {
@@ -116,11 +114,27 @@ void PrintSummary(Store& store, int64_t id, const fs::path& out) {
   std::cout << "  metrics and checkpoints in " << out.string() << " (needlerl.db)\n";
 }
 
+// The spec checked as the daemon checks a submission, then submitted to `store`; its job id.
+Result<int64_t> SubmitSpec(Store& store, const JobRunner& learner, const json& spec) {
+  SpecContext context;
+  context.job_kind = [&](int64_t id) -> std::optional<std::string> {
+    auto job = store.Get(id);
+    if (!job) return std::nullopt;
+    return job->kind;
+  };
+  context.checkpoint_exists = [&](int64_t id) { return store.GetCheckpoint(id).has_value(); };
+  Result<ValidatedSpec> validated = ValidateSpec(spec, learner, context);
+  if (!validated.ok()) return validated.status();
+  const Result<Store::Submitted> submitted = store.Submit(validated->root, validated->children);
+  if (!submitted.ok()) return submitted.status();
+  return submitted->id;
+}
+
 }  // namespace
 
 int RunForeground(const RunOptions& options) {
-  auto text = ReadWholeFile(options.spec_path);
-  if (!text) {
+  const Result<std::string> text = ReadWholeFile(options.spec_path);
+  if (!text.ok()) {
     std::cerr << "needlerl run: cannot read spec '" << options.spec_path << "'\n";
     return 2;
   }
@@ -134,20 +148,12 @@ int RunForeground(const RunOptions& options) {
   fs::create_directories(out, ec);
   Store store(data_paths::Database(out).string());
   auto learner = MakeLearnerRunner();
-  SpecContext context;
-  context.job_kind = [&](int64_t id) -> std::optional<std::string> {
-    auto job = store.Get(id);
-    if (!job) return std::nullopt;
-    return job->kind;
-  };
-  context.checkpoint_exists = [&](int64_t id) { return store.GetCheckpoint(id).has_value(); };
-  auto validated = ValidateSpec(spec, *learner, context);
-  if (auto* error = std::get_if<SpecError>(&validated)) {
-    std::cerr << "needlerl run: invalid spec: " << error->field << ": " << error->message << "\n";
+  const Result<int64_t> submitted = SubmitSpec(store, *learner, spec);
+  if (!submitted.ok()) {
+    std::cerr << "needlerl run: invalid spec: " << submitted.status().ToString() << "\n";
     return 2;
   }
-  auto& v = std::get<ValidatedSpec>(validated);
-  int64_t id = store.Submit(v.root, v.children).id;
+  const int64_t id = *submitted;
   std::signal(SIGINT, OnInterrupt);
   std::signal(SIGTERM, OnInterrupt);
   ProgressRunner runner(*learner);
@@ -177,21 +183,22 @@ int RunForeground(const RunOptions& options) {
 }
 
 int EvalCheckpoint(const EvalOptions& options) {
-  auto bytes = ReadWholeFile(options.checkpoint_path);
-  if (!bytes) {
+  Result<std::string> bytes = ReadWholeFile(options.checkpoint_path);
+  if (!bytes.ok()) {
     std::cerr << "needlerl eval: cannot read checkpoint '" << options.checkpoint_path << "'\n";
     return 2;
   }
   auto learner = MakeLearnerRunner();
-  auto normalized = learner->Normalize({{"stage", "eval"}});
-  if (auto* error = std::get_if<learner::SpecError>(&normalized)) {
-    std::cerr << "needlerl eval: " << error->field << ": " << error->message << "\n";
+  const Result<json> normalized = learner->Normalize({{"stage", "eval"}});
+  if (!normalized.ok()) {
+    std::cerr << "needlerl eval: " << normalized.status().field() << ": "
+              << normalized.status().message() << "\n";
     return 2;
   }
   fs::path temp = fs::temp_directory_path() / ("needlerl-eval-" + std::to_string(::getpid()));
   fs::create_directories(temp);
   learner::RunRequest request;
-  request.spec = std::get<json>(normalized);
+  request.spec = *normalized;
   request.episode_log = temp / "episodes.log";
   request.eval_checkpoint = std::move(*bytes);
   request.eval_episodes = options.episodes;

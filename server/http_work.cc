@@ -32,7 +32,7 @@ constexpr size_t kMaxMetricsPerRequest = 100000;
 // A JSON body that must be an object.
 json ObjectBody(const httplib::Request& req) {
   json body = req.body.empty() ? json::object() : ParseJsonBody(req.body);
-  if (!body.is_object()) throw ApiError(400, "invalid_body", "the body must be a JSON object");
+  if (!body.is_object()) throw ApiError(ErrorCode::kInvalidBody, "the body must be a JSON object");
   return body;
 }
 
@@ -64,14 +64,14 @@ Claim WorkApi::HeldClaim(const httplib::Request& req, bool* cancel_requested) {
   claim.owner = req.get_header_value("X-Needlerl-Owner");
   std::string attempt = req.get_header_value("X-Needlerl-Attempt");
   if (claim.owner.rfind(kBatchOwnerPrefix, 0) != 0) {
-    throw ApiError(400, "invalid_header",
+    throw ApiError(ErrorCode::kInvalidHeader,
                    "X-Needlerl-Owner: must be the lease owner /start returned, got \"" +
                        BriefText(claim.owner) + "\"",
                    "X-Needlerl-Owner");
   }
   if (attempt.empty() || attempt.size() > 9 ||
       attempt.find_first_not_of("0123456789") != std::string::npos) {
-    throw ApiError(400, "invalid_header",
+    throw ApiError(ErrorCode::kInvalidHeader,
                    "X-Needlerl-Attempt: must be the attempt /start returned, got \"" +
                        BriefText(attempt) + "\"",
                    "X-Needlerl-Attempt");
@@ -79,10 +79,9 @@ Claim WorkApi::HeldClaim(const httplib::Request& req, bool* cancel_requested) {
   claim.attempt = std::stoi(attempt);
   bool cancel = false;
   if (!store_.RenewLease(claim, options_.lease_s, &cancel)) {
-    throw ApiError(409, "lease_lost",
-                   "job " + std::to_string(claim.job_id) + " attempt " + attempt +
-                       " is no longer held by " + claim.owner +
-                       " (requeued, cancelled or claimed again)");
+    throw ApiError(ErrorCode::kLeaseLost, "job " + std::to_string(claim.job_id) + " attempt " +
+                                              attempt + " is no longer held by " + claim.owner +
+                                              " (requeued, cancelled or claimed again)");
   }
   if (cancel_requested) *cancel_requested = cancel;
   if (std::optional<Job> job = store_.Get(claim.job_id)) {
@@ -104,13 +103,12 @@ void WorkApi::Start(const httplib::Request& req, httplib::Response& res) {
   const std::string id = std::to_string(job.id);
   if (job.state != job_state::kRunning || !job.lease_owner ||
       job.lease_owner->rfind(kBatchOwnerPrefix, 0) != 0 || job.kind == job_kind::kAblation) {
-    throw ApiError(
-        409, "not_claimed",
-        "job " + id + " is " + job.state + " (" + job.kind + "), not running on a batch executor");
+    throw ApiError(ErrorCode::kNotClaimed, "job " + id + " is " + job.state + " (" + job.kind +
+                                               "), not running on a batch executor");
   }
   if (body.contains("attempt") && !body["attempt"].is_null() &&
       (!body["attempt"].is_number_integer() || body["attempt"].get<int>() != job.attempts)) {
-    throw ApiError(409, "stale_attempt",
+    throw ApiError(ErrorCode::kStaleAttempt,
                    "job " + id + " is on attempt " + std::to_string(job.attempts) + ", not " +
                        Brief(body["attempt"]),
                    "attempt");
@@ -118,16 +116,16 @@ void WorkApi::Start(const httplib::Request& req, httplib::Response& res) {
   Claim claim{job.id, *job.lease_owner, job.attempts, job.kind, job.spec};
   bool cancel = false;
   if (!store_.RenewLease(claim, options_.lease_s, &cancel)) {
-    throw ApiError(409, "lease_lost", "job " + id + " changed hands while starting");
+    throw ApiError(ErrorCode::kLeaseLost, "job " + id + " changed hands while starting");
   }
-  auto inputs = ResolveInputs(store_, claim);
-  if (auto* fault = std::get_if<AttemptFault>(&inputs)) {
+  Result<AttemptInputs> inputs = ResolveInputs(store_, claim);
+  if (!inputs.ok()) {
     // The job fails as a local worker's would: its inputs are gone, no attempt can run.
-    Channel(claim).Finish(FailedOutcome(*fault));
+    Channel(claim).Finish(FailedOutcome(inputs.status()));
     if (workers_) workers_->Wake();
-    throw ApiError(409, "inputs_missing", "job " + id + ": " + fault->message);
+    throw ApiError(ErrorCode::kInputsMissing, "job " + id + ": " + inputs.status().message());
   }
-  json out = InputsJson(std::get<AttemptInputs>(inputs));
+  json out = InputsJson(*inputs);
   out.update({{"job_id", job.id},
               {"owner", claim.owner},
               {"attempt", claim.attempt},
@@ -148,7 +146,7 @@ void WorkApi::Progress(const httplib::Request& req, httplib::Response& res) {
   std::vector<MetricRow> metrics;
   const json& points = body.value("metrics", json::array());
   if (!points.is_array() || points.size() > kMaxMetricsPerRequest) {
-    throw ApiError(400, "invalid_body",
+    throw ApiError(ErrorCode::kInvalidBody,
                    "metrics: must be an array of at most " + std::to_string(kMaxMetricsPerRequest) +
                        " [name, step, value] triples",
                    "metrics");
@@ -156,7 +154,7 @@ void WorkApi::Progress(const httplib::Request& req, httplib::Response& res) {
   for (const json& p : points) {
     if (!p.is_array() || p.size() != 3 || !p[0].is_string() || !p[1].is_number_integer() ||
         !p[2].is_number()) {
-      throw ApiError(400, "invalid_body", "metrics: each point must be [name, step, value]",
+      throw ApiError(ErrorCode::kInvalidBody, "metrics: each point must be [name, step, value]",
                      "metrics");
     }
     metrics.push_back({p[0].get<std::string>(), p[1].get<int64_t>(), p[2].get<double>()});
@@ -170,7 +168,7 @@ void WorkApi::Progress(const httplib::Request& req, httplib::Response& res) {
   }
   const AttemptChannel::Answer answer = Channel(claim).Report(progress);
   if (!answer.held) {
-    throw ApiError(409, "lease_lost", "job " + std::to_string(claim.job_id) + " changed hands");
+    throw ApiError(ErrorCode::kLeaseLost, "job " + std::to_string(claim.job_id) + " changed hands");
   }
   SendJson(res, 200, {{"cancel_requested", cancel || answer.cancel}});
 }
@@ -179,9 +177,9 @@ void WorkApi::Checkpoint(const httplib::Request& req, httplib::Response& res) {
   Claim claim = HeldClaim(req);
   int64_t step = QueryInt(req, "step", 0, INT64_MAX).value_or(-1);
   std::string kind = req.get_param_value("kind");
-  if (step < 0) throw ApiError(400, "invalid_parameter", "step: is required", "step");
+  if (step < 0) throw ApiError(ErrorCode::kInvalidParameter, "step: is required", "step");
   if (kind != "latest" && kind != "final") {
-    throw ApiError(400, "invalid_parameter",
+    throw ApiError(ErrorCode::kInvalidParameter,
                    "kind: must be \"latest\" or \"final\", got \"" + BriefText(kind) + "\"",
                    "kind");
   }
@@ -189,19 +187,13 @@ void WorkApi::Checkpoint(const httplib::Request& req, httplib::Response& res) {
   const std::string claimed = req.get_header_value("X-Checkpoint-Sha256");
   const std::string actual = Sha256Hex(req.body);
   if (claimed != actual) {
-    throw ApiError(400, "checksum_mismatch",
+    throw ApiError(ErrorCode::kChecksumMismatch,
                    "X-Checkpoint-Sha256: the body's sha256 is " + actual + ", the header says \"" +
                        BriefText(claimed, 80) + "\"",
                    "X-Checkpoint-Sha256");
   }
-  bool held = false;
-  try {
-    held = Channel(claim).Checkpoint(step, kind, req.body);
-  } catch (const AttemptFault& fault) {
-    throw ApiError(500, "io_error", fault.message);
-  }
-  if (!held) {
-    throw ApiError(409, "lease_lost", "job " + std::to_string(claim.job_id) + " changed hands");
+  if (Status stored = Channel(claim).Checkpoint(step, kind, req.body); !stored.ok()) {
+    throw ApiError(stored);  // lease_lost (409) or io_error (500)
   }
   SendJson(res, 201,
            {{"step", step}, {"kind", kind}, {"bytes", req.body.size()}, {"sha256", actual}});
@@ -210,7 +202,7 @@ void WorkApi::Checkpoint(const httplib::Request& req, httplib::Response& res) {
 void WorkApi::PutEpisodeLog(const httplib::Request& req, httplib::Response& res) {
   Claim claim = HeldClaim(req);
   auto offset = QueryInt(req, "offset", 0, INT64_MAX);
-  if (!offset) throw ApiError(400, "invalid_parameter", "offset: is required", "offset");
+  if (!offset) throw ApiError(ErrorCode::kInvalidParameter, "offset: is required", "offset");
   fs::path path = data_paths::EpisodeLog(options_.data_dir, claim.job_id);
   std::lock_guard<std::mutex> lock(episode_log_mu_);
   std::error_code ec;
@@ -220,7 +212,7 @@ void WorkApi::PutEpisodeLog(const httplib::Request& req, httplib::Response& res)
   // The bytes go at `offset`, replacing whatever followed it (a resumed run cuts the log at its
   // checkpoint); a gap would corrupt it.
   if (static_cast<uint64_t>(*offset) > size) {
-    throw ApiError(409, "offset_gap",
+    throw ApiError(ErrorCode::kOffsetGap,
                    "offset: the daemon holds " + std::to_string(size) + " bytes of the log, got " +
                        std::to_string(*offset),
                    "offset");
@@ -237,7 +229,7 @@ void WorkApi::PutEpisodeLog(const httplib::Request& req, httplib::Response& res)
   ok = ok && ::fsync(fd) == 0;
   if (fd >= 0) ::close(fd);
   if (!ok)
-    throw ApiError(500, "io_error",
+    throw ApiError(ErrorCode::kIoError,
                    "episode log of job " + std::to_string(claim.job_id) + " cannot be written");
   SendJson(res, 200, {{"bytes", *offset + static_cast<int64_t>(req.body.size())}});
 }
@@ -265,7 +257,7 @@ void WorkApi::Recording(const httplib::Request& req, httplib::Response& res) {
   Claim claim = HeldClaim(req);
   json episode = ObjectBody(req);
   if (!Channel(claim).Record(episode)) {
-    throw ApiError(409, "lease_lost", "job " + std::to_string(claim.job_id) + " changed hands");
+    throw ApiError(ErrorCode::kLeaseLost, "job " + std::to_string(claim.job_id) + " changed hands");
   }
   SendJson(res, 201, {{"ok", true}});
 }
@@ -275,7 +267,7 @@ void WorkApi::Finish(const httplib::Request& req, httplib::Response& res) {
   json body = ObjectBody(req);
   const std::optional<AttemptOutcome> outcome = OutcomeFromJson(body);
   if (!outcome) {
-    throw ApiError(400, "invalid_body",
+    throw ApiError(ErrorCode::kInvalidBody,
                    "outcome: must be \"succeeded\", \"failed\" or \"stopped\", got \"" +
                        BriefText(body.value("outcome", "")) + "\"",
                    "outcome");
@@ -286,7 +278,7 @@ void WorkApi::Finish(const httplib::Request& req, httplib::Response& res) {
   // job carries its own tag and fence.
   const std::optional<std::string> state = Channel(claim).Finish(*outcome);
   if (!state) {
-    throw ApiError(409, "lease_lost", "job " + std::to_string(claim.job_id) + " changed hands");
+    throw ApiError(ErrorCode::kLeaseLost, "job " + std::to_string(claim.job_id) + " changed hands");
   }
   if (workers_) workers_->Wake();
   SendJson(res, 200, {{"state", *state}});

@@ -3,7 +3,6 @@
 #include "server/job_queue.h"
 
 #include <chrono>
-#include <stdexcept>
 #include <utility>
 
 namespace needlerl::server {
@@ -62,15 +61,25 @@ std::vector<int64_t> Ids(Db& db, const char* sql, int64_t id) {
   return out;
 }
 
+// Every job the submission's entries name in depends_on exists (siblings are inserted by it).
+Status DependenciesExist(Db& db, const NewJob& root, const std::vector<NewJob>& children) {
+  std::vector<const NewJob*> entries = {&root};
+  for (const NewJob& child : children) entries.push_back(&child);
+  for (const NewJob* entry : entries) {
+    for (int64_t dep : entry->depends_on) {
+      Stmt s(db, "SELECT 1 FROM jobs WHERE id = ?");
+      if (!s.Bind(1, dep).Step()) {
+        return InvalidSpecError("depends_on",
+                                "depends_on: job " + std::to_string(dep) + " does not exist");
+      }
+    }
+  }
+  return Status::Ok();
+}
+
 // Inserts one job; its state is waiting while any dependency has not succeeded.
 int64_t InsertJob(Db& db, const NewJob& job, std::optional<int64_t> parent,
                   const std::vector<int64_t>& deps, double now) {
-  for (int64_t dep : deps) {
-    Stmt s(db, "SELECT 1 FROM jobs WHERE id = ?");
-    if (!s.Bind(1, dep).Step()) {
-      throw std::invalid_argument("depends_on: job " + std::to_string(dep) + " does not exist");
-    }
-  }
   Stmt ins(db,
            "INSERT INTO jobs (kind, name, spec, state, priority, parent_id, idempotency_key, "
            "max_attempts, created_at, updated_at, steps_total) "
@@ -107,13 +116,15 @@ int64_t InsertJob(Db& db, const NewJob& job, std::optional<int64_t> parent,
 
 }  // namespace
 
-JobQueue::Submitted JobQueue::Submit(const NewJob& root, const std::vector<NewJob>& children) {
+Result<JobQueue::Submitted> JobQueue::Submit(const NewJob& root,
+                                             const std::vector<NewJob>& children) {
   Conn db = Acquire();
   Transaction tx(*db);
   if (root.idempotency_key) {
     Stmt s(*db, "SELECT id FROM jobs WHERE idempotency_key = ?");
-    if (s.Bind(1, *root.idempotency_key).Step()) return {s.Int(0), false};
+    if (s.Bind(1, *root.idempotency_key).Step()) return Submitted{s.Int(0), false};
   }
+  if (Status exist = DependenciesExist(*db, root, children); !exist.ok()) return exist;
   double now = NowSeconds();
   std::vector<int64_t> child_ids;
   int64_t root_id = 0;
@@ -151,7 +162,7 @@ JobQueue::Submitted JobQueue::Submit(const NewJob& root, const std::vector<NewJo
     ready.Bind(1, root_id).Run();
   }
   tx.Commit();
-  return {root_id, true};
+  return Submitted{root_id, true};
 }
 
 std::optional<Job> JobQueue::Get(int64_t id) {

@@ -21,6 +21,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "base/status.h"
 #include "server/db.h"
 #include "server/db_pool.h"
 
@@ -122,12 +123,12 @@ class JobQueue {
 
   // Inserts `root` (and `children` with parent_id = root) in one transaction. With an
   // idempotency key already present, inserts nothing and returns that job with created = false.
-  // Throws std::invalid_argument naming the field when a dependency does not exist.
+  // A dependency that does not exist is an invalid_spec error (field depends_on).
   struct Submitted {
     int64_t id;
     bool created;
   };
-  Submitted Submit(const NewJob& root, const std::vector<NewJob>& children = {});
+  Result<Submitted> Submit(const NewJob& root, const std::vector<NewJob>& children = {});
 
   std::optional<Job> Get(int64_t id);
   std::vector<Job> List(const JobFilter& filter);

@@ -143,15 +143,16 @@ class DaemonChannel : public AttemptChannel {
   }
   // The episode log up to now (all of it on the attempt's first upload: a resumed run cuts its
   // log at the checkpoint), then the checkpoint with its digest.
-  bool Checkpoint(int64_t step, std::string_view kind, const std::string& bytes) override {
+  // Whatever went wrong, the daemon does not have this state: the claim is given up.
+  Status Checkpoint(int64_t step, std::string_view kind, const std::string& bytes) override {
     try {
       SendLog();
       daemon_.Post("/checkpoints?step=" + std::to_string(step) + "&kind=" + std::string(kind),
                    bytes, "application/octet-stream", {{"X-Checkpoint-Sha256", Sha256Hex(bytes)}});
-      return true;
+      return Status::Ok();
     } catch (const WorkError& e) {
       std::cerr << "needlerl work: " << e.message << "\n";
-      return false;
+      return Status(ErrorCode::kLeaseLost, e.message);
     }
   }
   bool Record(const json& episode) override {
@@ -193,22 +194,28 @@ class DaemonChannel : public AttemptChannel {
 };
 
 // A checkpoint named by /start, downloaded and checked against its sha256.
-std::string FetchCheckpoint(Daemon& daemon, const CheckpointRow& row) {
-  std::string bytes = daemon.Get("/api/v1/checkpoints/" + std::to_string(row.id));
+Result<std::string> FetchCheckpoint(Daemon& daemon, const CheckpointRow& row) {
+  std::string bytes;
+  try {
+    bytes = daemon.Get("/api/v1/checkpoints/" + std::to_string(row.id));
+  } catch (const WorkError& e) {
+    return Status(e.lost ? ErrorCode::kLeaseLost : ErrorCode::kIoError, e.message);
+  }
   if (Sha256Hex(bytes) != row.sha256) {
-    throw WorkError{"checkpoint " + std::to_string(row.id) +
-                    ": the download does not match its sha256"};
+    return IoError("checkpoint " + std::to_string(row.id) +
+                   ": the download does not match its sha256");
   }
   return bytes;
 }
 
 // Builds the request from /start's answer; the episode log is downloaded into `dir`.
-learner::RunRequest Prepare(Daemon& daemon, const json& start, const fs::path& dir) {
+Result<learner::RunRequest> Prepare(Daemon& daemon, const json& start, const fs::path& dir) {
   const AttemptInputs inputs = InputsFromJson(start);
   const fs::path log = dir / "episodes.log";
   if (inputs.resume) {
-    std::string error = WriteFileAtomic(log, daemon.GetWork("/episode-log"));
-    if (!error.empty()) throw WorkError{"episode log: " + error};
+    if (Status s = WriteFileAtomic(log, daemon.GetWork("/episode-log")); !s.ok()) {
+      return s.WithMessagePrefix("episode log: ");
+    }
   }
   return MakeRequest(
       inputs, [&daemon](const CheckpointRow& row) { return FetchCheckpoint(daemon, row); }, log);
@@ -230,12 +237,18 @@ int ExitCode(const AttemptEnd& end) {
 
 // Runs the claimed job and reports its end; returns the process exit code.
 int RunClaimed(Daemon& daemon, JobRunner& runner, const json& start, const fs::path& dir) {
-  const learner::RunRequest request = Prepare(daemon, start, dir);
-  DaemonChannel channel(daemon, request.episode_log);
+  const Result<learner::RunRequest> request = Prepare(daemon, start, dir);
+  if (!request.ok()) {
+    // Nothing ran: the daemon's lease runs out and the job is given to another attempt.
+    std::cerr << "needlerl work: job " << start["job_id"] << ": " << request.status().ToString()
+              << "\n";
+    return request.status().code() == ErrorCode::kLeaseLost ? 3 : 1;
+  }
+  DaemonChannel channel(daemon, request->episode_log);
   AttemptRunOptions run;
   run.heartbeat = kHeartbeat;
   run.stop = [] { return g_terminate.load(); };
-  const AttemptEnd end = RunAttempt(runner, request, channel, run);
+  const AttemptEnd end = RunAttempt(runner, *request, channel, run);
   if (!end.state) {
     std::cerr << "needlerl work: the job is no longer ours; nothing recorded\n";
   } else {
@@ -254,10 +267,9 @@ int Work(const WorkOptions& options) {
 
 int WorkWith(const WorkOptions& options, JobRunner& runner) {
   g_terminate = false;
-  std::string error;
-  std::string token = LoadToken(options.token_file, &error);
-  if (!error.empty()) {
-    std::cerr << "needlerl work: " << error << "\n";
+  Result<std::string> token = LoadToken(options.token_file);
+  if (!token.ok()) {
+    std::cerr << "needlerl work: " << token.status().message() << "\n";
     return 2;
   }
   struct sigaction action {};
@@ -267,7 +279,7 @@ int WorkWith(const WorkOptions& options, JobRunner& runner) {
   sigaction(SIGUSR1, &action, nullptr);
   ::signal(SIGPIPE, SIG_IGN);
 
-  Daemon daemon(options.server_url, token, options.job_id);
+  Daemon daemon(options.server_url, *token, options.job_id);
   int attempt = options.attempt;
   if (attempt == 0) {
     if (const char* env = std::getenv("NEEDLERL_ATTEMPT")) attempt = std::atoi(env);

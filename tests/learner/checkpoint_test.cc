@@ -24,17 +24,17 @@ std::string ReadFile(const std::string& name) {
 
 // A trainer for the spec the checkpoint was written for.
 std::unique_ptr<Trainer> TrainerFor(const std::string& checkpoint) {
-  std::string spec;
-  if (auto error = ReadCheckpointSpec(checkpoint, spec)) {
-    ADD_FAILURE() << *error;
+  const Result<std::string> spec = ReadCheckpointSpec(checkpoint);
+  if (!spec.ok()) {
+    ADD_FAILURE() << spec.status().message();
     return nullptr;
   }
-  auto made = MakeTrainer(nlohmann::json::parse(spec));
-  if (auto* error = std::get_if<std::string>(&made)) {
-    ADD_FAILURE() << *error;
+  Result<std::unique_ptr<Trainer>> made = MakeTrainer(nlohmann::json::parse(*spec));
+  if (!made.ok()) {
+    ADD_FAILURE() << made.status().ToString();
     return nullptr;
   }
-  return std::move(std::get<0>(made));
+  return std::move(made).value();
 }
 
 // `payload`'s records without the one named `drop`, plus `extra` appended.
@@ -63,18 +63,18 @@ TEST(CheckpointFormat, VersionOneFilesLoadAndWriteTheSameStateAsRecords) {
     SCOPED_TRACE(f.file);
     const std::string v1 = ReadFile(f.file);
     auto unwrapped = UnwrapCheckpoint(v1);
-    ASSERT_TRUE(std::holds_alternative<CheckpointPayload>(unwrapped));
-    EXPECT_EQ(std::get<CheckpointPayload>(unwrapped).version, 1u);
+    ASSERT_TRUE(unwrapped.ok());
+    EXPECT_EQ(unwrapped->version, 1u);
     auto trainer = TrainerFor(v1);
     ASSERT_TRUE(trainer);
-    ASSERT_EQ(trainer->LoadCheckpoint(v1), std::nullopt);
+    ASSERT_TRUE(trainer->LoadCheckpoint(v1).ok());
     EXPECT_EQ(trainer->env_steps(), f.steps);
     // Saved again as records and loaded into a fresh trainer, the state is the same.
     const std::string v2 = trainer->SaveCheckpoint();
-    EXPECT_EQ(std::get<CheckpointPayload>(UnwrapCheckpoint(v2)).version, kCheckpointVersion);
+    EXPECT_EQ(UnwrapCheckpoint(v2)->version, kCheckpointVersion);
     auto again = TrainerFor(v2);
     ASSERT_TRUE(again);
-    ASSERT_EQ(again->LoadCheckpoint(v2), std::nullopt);
+    ASSERT_TRUE(again->LoadCheckpoint(v2).ok());
     EXPECT_EQ(again->SaveCheckpoint(), v2);
   }
 }
@@ -83,32 +83,32 @@ TEST(CheckpointFormat, AnUnknownRecordIsSkippedAndAMissingOneNamed) {
   const std::string v1 = ReadFile("v1_target_step1000.ckpt");
   auto trainer = TrainerFor(v1);
   ASSERT_TRUE(trainer);
-  ASSERT_EQ(trainer->LoadCheckpoint(v1), std::nullopt);
+  ASSERT_TRUE(trainer->LoadCheckpoint(v1).ok());
   const std::string v2 = trainer->SaveCheckpoint();
-  const std::string_view payload = std::get<CheckpointPayload>(UnwrapCheckpoint(v2)).bytes;
+  const std::string_view payload = UnwrapCheckpoint(v2)->bytes;
 
   RecordWriter newer;
   newer.Put("a_later_field", 42.0);
   const std::string with_extra = WrapCheckpoint(Rewrite(payload, "", newer.bytes()));
   auto reader = TrainerFor(with_extra);
   ASSERT_TRUE(reader);
-  EXPECT_EQ(reader->LoadCheckpoint(with_extra), std::nullopt);
+  EXPECT_TRUE(reader->LoadCheckpoint(with_extra).ok());
   EXPECT_EQ(reader->SaveCheckpoint(), v2);
 
   for (const char* field : {"env_steps", "agent", "rng.sample", "stage2.lift_history"}) {
     const std::string without = WrapCheckpoint(Rewrite(payload, field, ""));
     auto fresh = TrainerFor(v2);
     ASSERT_TRUE(fresh);
-    const auto error = fresh->LoadCheckpoint(without);
-    ASSERT_TRUE(error.has_value()) << field;
-    EXPECT_NE(error->find(std::string("missing field '") + field + "'"), std::string::npos)
-        << *error;
+    const Status error = fresh->LoadCheckpoint(without);
+    ASSERT_FALSE(error.ok()) << field;
+    EXPECT_NE(error.message().find(std::string("missing field '") + field + "'"), std::string::npos)
+        << error.message();
   }
   // A repeated record is refused.
   RecordWriter repeated;
   repeated.Put<int64_t>("env_steps", 7);
   const std::string twice = WrapCheckpoint(Rewrite(payload, "", repeated.bytes()));
-  EXPECT_NE(TrainerFor(v2)->LoadCheckpoint(twice).value_or("").find("appears twice"),
+  EXPECT_NE(TrainerFor(v2)->LoadCheckpoint(twice).message().find("appears twice"),
             std::string::npos);
 }
 

@@ -35,8 +35,8 @@ nlohmann::json ToySpec() {
 
 TEST(NormalizeSpec, FillsEveryDefault) {
   auto out = NormalizeSpec({{"stage", "prior"}});
-  ASSERT_TRUE(std::holds_alternative<nlohmann::json>(out));
-  const nlohmann::json& spec = std::get<nlohmann::json>(out);
+  ASSERT_TRUE(out.ok());
+  const nlohmann::json& spec = *out;
   EXPECT_EQ(spec["preset"], "fast");
   EXPECT_EQ(spec["seed"], 0);
   EXPECT_EQ(spec["task"], "NeedleReach");
@@ -46,14 +46,14 @@ TEST(NormalizeSpec, FillsEveryDefault) {
   EXPECT_EQ(spec["config"]["grasp"], "assisted");
   // Normalizing is idempotent.
   auto again = NormalizeSpec(spec);
-  ASSERT_TRUE(std::holds_alternative<nlohmann::json>(again));
-  EXPECT_EQ(std::get<nlohmann::json>(again), spec);
+  ASSERT_TRUE(again.ok());
+  EXPECT_EQ(*again, spec);
   auto target = NormalizeSpec({{"stage", "target"}});
-  EXPECT_EQ(std::get<nlohmann::json>(target)["variant"], "ours");
+  EXPECT_EQ((*target)["variant"], "ours");
 }
 
 TEST(NormalizeSpec, TargetVariantsArePresetsAndFieldsOverride) {
-  auto spec = [](const nlohmann::json& s) { return std::get<nlohmann::json>(NormalizeSpec(s)); };
+  auto spec = [](const nlohmann::json& s) { return NormalizeSpec(s).value(); };
   const nlohmann::json ours = spec({{"stage", "target"}, {"preset", "smoke"}});
   EXPECT_EQ(ours["task"], "NeedlePickAndPlace");
   EXPECT_EQ(ours["config"]["preload_source"], "prior");
@@ -81,41 +81,41 @@ TEST(NormalizeSpec, TargetVariantsArePresetsAndFieldsOverride) {
 TEST(NormalizeSpec, ErrorsNameTheFieldAndTheRange) {
   auto error = [](const nlohmann::json& spec) {
     auto out = NormalizeSpec(spec);
-    EXPECT_TRUE(std::holds_alternative<SpecError>(out)) << spec.dump();
-    return std::holds_alternative<SpecError>(out) ? std::get<SpecError>(out) : SpecError{};
+    EXPECT_FALSE(out.ok()) << spec.dump();
+    return out.status();
   };
-  SpecError e = error({{"stage", "prior"}, {"config", {{"batch_size", -5}}}});
-  EXPECT_EQ(e.field, "config.batch_size");
-  EXPECT_EQ(e.message, "must be an integer in [1, 65536], got -5");
+  Status e = error({{"stage", "prior"}, {"config", {{"batch_size", -5}}}});
+  EXPECT_EQ(e.field(), "config.batch_size");
+  EXPECT_EQ(e.message(), "must be an integer in [1, 65536], got -5");
   e = error({{"stage", "prior"}, {"config", {{"gamma", 1.5}}}});
-  EXPECT_EQ(e.field, "config.gamma");
-  EXPECT_NE(e.message.find("[0, 0.9999]"), std::string::npos);
-  EXPECT_EQ(error({{"stage", "prior"}, {"config", {{"nope", 1}}}}).field, "config.nope");
-  EXPECT_EQ(error({{"stage", "prior"}, {"colour", 1}}).field, "colour");
-  EXPECT_EQ(error({{"stage", "later"}}).field, "stage");
-  EXPECT_EQ(error({{"stage", "prior"}, {"preset", 3}}).field, "preset");
-  EXPECT_EQ(error({{"stage", "prior"}, {"seed", -1}}).field, "seed");
-  EXPECT_EQ(error({{"stage", "prior"}, {"variant", "ours"}}).field, "variant");
-  EXPECT_EQ(error({{"stage", "target"}, {"variant", "mine"}}).field, "variant");
-  EXPECT_EQ(error({{"stage", "prior"}, {"config", {{"hidden_layers", 2.5}}}}).field,
+  EXPECT_EQ(e.field(), "config.gamma");
+  EXPECT_NE(e.message().find("[0, 0.9999]"), std::string::npos);
+  EXPECT_EQ(error({{"stage", "prior"}, {"config", {{"nope", 1}}}}).field(), "config.nope");
+  EXPECT_EQ(error({{"stage", "prior"}, {"colour", 1}}).field(), "colour");
+  EXPECT_EQ(error({{"stage", "later"}}).field(), "stage");
+  EXPECT_EQ(error({{"stage", "prior"}, {"preset", 3}}).field(), "preset");
+  EXPECT_EQ(error({{"stage", "prior"}, {"seed", -1}}).field(), "seed");
+  EXPECT_EQ(error({{"stage", "prior"}, {"variant", "ours"}}).field(), "variant");
+  EXPECT_EQ(error({{"stage", "target"}, {"variant", "mine"}}).field(), "variant");
+  EXPECT_EQ(error({{"stage", "prior"}, {"config", {{"hidden_layers", 2.5}}}}).field(),
             "config.hidden_layers");
   e = error({{"stage", "target"}, {"config", {{"preload_source", "expert"}}}});
-  EXPECT_EQ(e.field, "config.preload_source");
-  EXPECT_EQ(e.message, "must be one of \"random\", \"prior\", \"planner\", got \"expert\"");
+  EXPECT_EQ(e.field(), "config.preload_source");
+  EXPECT_EQ(e.message(), "must be one of \"random\", \"prior\", \"planner\", got \"expert\"");
   e = error({{"stage", "target"}, {"config", {{"grasp", "glue"}}}});
-  EXPECT_EQ(e.field, "config.grasp");
-  EXPECT_EQ(e.message,
+  EXPECT_EQ(e.field(), "config.grasp");
+  EXPECT_EQ(e.message(),
             "must be one of \"assisted\", \"friction\", \"assisted_centred\", got \"glue\"");
   e = error({{"stage", "target"}, {"config", {{"bc", 1}}}});
-  EXPECT_EQ(e.message, "must be a boolean, got 1");
-  EXPECT_EQ(error({{"stage", "prior"}, {"config", {{"preload_source", "prior"}}}}).field,
+  EXPECT_EQ(e.message(), "must be a boolean, got 1");
+  EXPECT_EQ(error({{"stage", "prior"}, {"config", {{"preload_source", "prior"}}}}).field(),
             "config.preload_source");
-  EXPECT_EQ(error({{"stage", "prior"}, {"config", {{"prior_guidance", true}}}}).field,
+  EXPECT_EQ(error({{"stage", "prior"}, {"config", {{"prior_guidance", true}}}}).field(),
             "config.prior_guidance");
   EXPECT_EQ(error({{"stage", "prior"},
                    {"task", "PointReach2D"},
                    {"config", {{"preload_source", "planner"}}}})
-                .field,
+                .field(),
             "config.preload_source");
 }
 
@@ -190,31 +190,30 @@ TEST(Checkpoint, RoundTripsAndRejectsDamage) {
   Collected c;
   RunJob({.spec = ToySpec(), .episode_log = TempLog("ckpt")}, c.Hooks());
   const std::string bytes = c.last_checkpoint;
-  const auto spec = std::get<nlohmann::json>(NormalizeSpec(ToySpec()));
+  const auto spec = NormalizeSpec(ToySpec()).value();
   Config config = *Preset("smoke");
-  ApplyConfigJson(spec["config"], config);
+  (void)ApplyConfigJson(spec["config"], config);
   const auto make = [&] {
     return Trainer(std::make_unique<PointReachTask>(), std::make_unique<PointReachTask>(), config,
                    7, 0, spec.dump());
   };
   Trainer t = make();
-  ASSERT_EQ(t.LoadCheckpoint(bytes), std::nullopt);
+  ASSERT_TRUE(t.LoadCheckpoint(bytes).ok());
   EXPECT_EQ(t.SaveCheckpoint(), bytes);
   EXPECT_GE(t.env_steps(), 4000);
 
   std::string corrupt = bytes;
   corrupt[corrupt.size() / 2] ^= 0x01;
-  EXPECT_NE(make().LoadCheckpoint(corrupt).value_or("").find("checksum"), std::string::npos);
-  EXPECT_NE(
-      make().LoadCheckpoint(bytes.substr(0, bytes.size() - 10)).value_or("").find("truncated"),
-      std::string::npos);
-  EXPECT_NE(make().LoadCheckpoint("hello").value_or("").find("magic"), std::string::npos);
+  EXPECT_NE(make().LoadCheckpoint(corrupt).message().find("checksum"), std::string::npos);
+  EXPECT_NE(make().LoadCheckpoint(bytes.substr(0, bytes.size() - 10)).message().find("truncated"),
+            std::string::npos);
+  EXPECT_NE(make().LoadCheckpoint("hello").message().find("magic"), std::string::npos);
   std::string future = bytes;
   future[8] = 99;  // format version
-  EXPECT_NE(make().LoadCheckpoint(future).value_or("").find("version"), std::string::npos);
+  EXPECT_NE(make().LoadCheckpoint(future).message().find("version"), std::string::npos);
   Trainer other(std::make_unique<PointReachTask>(), std::make_unique<PointReachTask>(), config, 7,
                 0, "another spec");
-  EXPECT_NE(other.LoadCheckpoint(bytes).value_or("").find("different spec"), std::string::npos);
+  EXPECT_NE(other.LoadCheckpoint(bytes).message().find("different spec"), std::string::npos);
 
   // An evaluation job on the checkpoint reproduces the run's final evaluation.
   Collected e;
@@ -250,10 +249,10 @@ TEST(Prior, LoadsFrozenAgentAndGuidesWithItsCritic) {
   nlohmann::json spec = ToySpec();
   spec["config"]["precision"] = "fp32";
   RunJob({.spec = spec, .episode_log = TempLog("prior")}, c.Hooks());
-  EXPECT_NE(std::get<std::string>(LoadPrior("junk")).find("magic"), std::string::npos);
-  auto loaded = LoadPrior(c.last_checkpoint);
-  ASSERT_TRUE(std::holds_alternative<Prior>(loaded)) << std::get<std::string>(loaded);
-  Prior& prior = std::get<Prior>(loaded);
+  EXPECT_NE(LoadPrior("junk").status().message().find("magic"), std::string::npos);
+  Result<Prior> loaded = LoadPrior(c.last_checkpoint);
+  ASSERT_TRUE(loaded.ok()) << loaded.status().message();
+  Prior& prior = *loaded;
   EXPECT_GE(prior.steps, 4000);
   EXPECT_GT(prior.agent->normalizer().count(), 0);
 

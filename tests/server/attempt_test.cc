@@ -36,22 +36,20 @@ const AttemptOutcome kStopped{AttemptOutcome::Kind::kStopped, nullptr, "", ""};
 TEST(StoreChannelTest, ACheckpointIsWrittenWhereDataPathsSaysBeforeItsRow) {
   TempDir dir("attempt");
   Store store(dir.File("s.db"));
-  store.Submit(Job("prior"));
+  ASSERT_TRUE(store.Submit(Job("prior")).ok());
   const Claim c = *store.ClaimNext("w", 30);
   StoreChannel channel(store, c, Options(dir, StoreChannel::OnStop::kRequeue));
-  ASSERT_TRUE(channel.Checkpoint(50, "latest", "weights"));
+  ASSERT_TRUE(channel.Checkpoint(50, "latest", "weights").ok());
   const CheckpointRow row = *store.LatestCheckpoint(c.job_id, false);
   EXPECT_EQ(row.path, data_paths::CheckpointFile(c.job_id, 1, 50, "latest"));
-  EXPECT_EQ(ReadCheckpointFile(dir.path(), row), "weights");
+  EXPECT_EQ(ReadCheckpointFile(dir.path(), row).value(), "weights");
   // A file that no longer matches its row is refused, naming it.
   std::ofstream(dir.path() / row.path) << "tampered";
-  try {
-    ReadCheckpointFile(dir.path(), row);
-    FAIL() << "a tampered checkpoint was read";
-  } catch (const AttemptFault& fault) {
-    EXPECT_EQ(fault.reason, "io_error");
-    EXPECT_NE(fault.message.find("sha256"), std::string::npos) << fault.message;
-  }
+  const Result<std::string> tampered = ReadCheckpointFile(dir.path(), row);
+  ASSERT_FALSE(tampered.ok());
+  EXPECT_EQ(tampered.status().code(), ErrorCode::kIoError);
+  EXPECT_NE(tampered.status().message().find("sha256"), std::string::npos)
+      << tampered.status().message();
 }
 
 TEST(StoreChannelTest, AHeartbeatRenewsTheLeaseAndLeavesTheSubmittedTotal) {
@@ -59,7 +57,7 @@ TEST(StoreChannelTest, AHeartbeatRenewsTheLeaseAndLeavesTheSubmittedTotal) {
   Store store(dir.File("s.db"));
   NewJob prior = Job("prior");
   prior.steps_total = 500;  // known from the spec at submission
-  store.Submit(prior);
+  ASSERT_TRUE(store.Submit(prior).ok());
   const Claim c = *store.ClaimNext("w", 1);
   const double leased_until = *store.Get(c.job_id)->lease_expires;
   StoreChannel channel(store, c, Options(dir, StoreChannel::OnStop::kRequeue));
@@ -74,14 +72,14 @@ TEST(StoreChannelTest, AHeartbeatRenewsTheLeaseAndLeavesTheSubmittedTotal) {
 TEST(StoreChannelTest, ALostClaimRecordsNothingAndLeavesNoFile) {
   TempDir dir("attempt");
   Store store(dir.File("s.db"));
-  store.Submit(Job("prior"));
+  ASSERT_TRUE(store.Submit(Job("prior")).ok());
   const Claim c = *store.ClaimNext("w", 30);
   ASSERT_EQ(store.RecoverLeases(NowSeconds() + 1000), 1);  // the lease ran out; requeued
   StoreChannel channel(store, c, Options(dir, StoreChannel::OnStop::kRequeue));
   EXPECT_FALSE(
       channel.Report(AttemptChannel::Progress{10, 100, {{"eval/success_rate", 10, 1.0}}}).held);
   EXPECT_FALSE(channel.Report(std::nullopt).held);
-  EXPECT_FALSE(channel.Checkpoint(10, "latest", "weights"));
+  EXPECT_EQ(channel.Checkpoint(10, "latest", "weights").code(), ErrorCode::kLeaseLost);
   EXPECT_FALSE(std::filesystem::exists(
       dir.path() / data_paths::CheckpointFile(c.job_id, c.attempt, 10, "latest")));
   EXPECT_FALSE(channel.Finish({AttemptOutcome::Kind::kSucceeded, json::object(), "", ""}));
@@ -92,7 +90,7 @@ TEST(StoreChannelTest, ALostClaimRecordsNothingAndLeavesNoFile) {
 TEST(StoreChannelTest, AStoppedRunIsRequeuedInterruptedOrCancelled) {
   TempDir dir("attempt");
   Store store(dir.File("s.db"));
-  for (int i = 0; i < 3; ++i) store.Submit(Job("prior"));
+  for (int i = 0; i < 3; ++i) ASSERT_TRUE(store.Submit(Job("prior")).ok());
   const Claim shutdown = *store.ClaimNext("w", 30);
   const Claim signalled = *store.ClaimNext("w", 30);
   const Claim cancelled = *store.ClaimNext("w", 30);
@@ -114,8 +112,8 @@ TEST(StoreChannelTest, AStoppedRunIsRequeuedInterruptedOrCancelled) {
 TEST(StoreChannelTest, AFailureKeepsItsReasonOnlyWhenItIsAKnownOne) {
   TempDir dir("attempt");
   Store store(dir.File("s.db"));
-  store.Submit(Job("prior"));
-  store.Submit(Job("prior"));
+  ASSERT_TRUE(store.Submit(Job("prior")).ok());
+  ASSERT_TRUE(store.Submit(Job("prior")).ok());
   const Claim a = *store.ClaimNext("w", 30);
   const Claim b = *store.ClaimNext("w", 30);
   learner::RunResult diverged{learner::RunOutcome::kFailed, nullptr, "diverged", "NaN at 40"};
@@ -130,17 +128,19 @@ TEST(StoreChannelTest, AFailureKeepsItsReasonOnlyWhenItIsAKnownOne) {
 TEST(ResolveInputsTest, ATargetGetsItsPriorsCheckpointAndAMissingOneIsAFault) {
   TempDir dir("attempt");
   Store store(dir.File("s.db"));
-  const int64_t prior = store.Submit(Job("prior")).id;
+  const int64_t prior = store.Submit(Job("prior"))->id;
   const Claim p = *store.ClaimNext("w", 30);
-  StoreChannel(store, p, Options(dir, StoreChannel::OnStop::kRequeue))
-      .Checkpoint(100, "final", "prior weights");
+  ASSERT_TRUE(StoreChannel(store, p, Options(dir, StoreChannel::OnStop::kRequeue))
+                  .Checkpoint(100, "final", "prior weights")
+                  .ok());
   FinishJob(store, p, Ending::kSucceeded, json::object());
-  store.Submit(Job("target", {{"prior", {{"job", prior}}}, {"config", {{"steps", 7}}}}));
-  store.Submit(Job("target", {{"prior", {{"job", prior + 100}}}}));
+  ASSERT_TRUE(
+      store.Submit(Job("target", {{"prior", {{"job", prior}}}, {"config", {{"steps", 7}}}})).ok());
+  ASSERT_TRUE(store.Submit(Job("target", {{"prior", {{"job", prior + 100}}}})).ok());
   const Claim t = *store.ClaimNext("w", 30);
-  auto inputs = ResolveInputs(store, t);
-  ASSERT_TRUE(std::holds_alternative<AttemptInputs>(inputs));
-  const AttemptInputs& in = std::get<AttemptInputs>(inputs);
+  const Result<AttemptInputs> inputs = ResolveInputs(store, t);
+  ASSERT_TRUE(inputs.ok()) << inputs.status().ToString();
+  const AttemptInputs& in = *inputs;
   ASSERT_TRUE(in.prior);
   EXPECT_EQ(in.prior->job_id, prior);
   EXPECT_FALSE(in.resume);
@@ -153,10 +153,10 @@ TEST(ResolveInputsTest, ATargetGetsItsPriorsCheckpointAndAMissingOneIsAFault) {
   EXPECT_EQ(back.spec, in.spec);
 
   const Claim orphan = *store.ClaimNext("w", 30);
-  auto missing = ResolveInputs(store, orphan);
-  ASSERT_TRUE(std::holds_alternative<AttemptFault>(missing));
-  EXPECT_EQ(std::get<AttemptFault>(missing).reason, "io_error");
-  EXPECT_NE(std::get<AttemptFault>(missing).message.find("has no checkpoint"), std::string::npos);
+  const Result<AttemptInputs> missing = ResolveInputs(store, orphan);
+  ASSERT_FALSE(missing.ok());
+  EXPECT_EQ(missing.status().code_name(), "io_error");
+  EXPECT_NE(missing.status().message().find("has no checkpoint"), std::string::npos);
 }
 
 TEST(AttemptOutcomeTest, TheWorkerProtocolCarriesAnOutcomeWhole) {

@@ -143,7 +143,7 @@ class SlurmExecutorTest : public ::testing::Test {
     job.name = "p";
     job.spec = {{"kind", "prior"}, {"stage", "prior"}, {"config", {{"steps", 10}}}};
     job.max_attempts = max_attempts;
-    return store_->Submit(job).id;
+    return store_->Submit(job)->id;
   }
   Job Get(int64_t id) { return *store_->Get(id); }
   bool HasEvent(int64_t id, const std::string& needle) {

@@ -29,7 +29,7 @@ int64_t SubmitStudy(Store& store, int runs, int priority = 0) {
     run.priority = priority;
     children.push_back(run);
   }
-  return store.Submit(root, children).id;
+  return store.Submit(root, children)->id;
 }
 
 json Result(double peak) {
@@ -77,7 +77,7 @@ TEST(JobServiceTest, AReadyStudyDoesNotHoldUpTheRunsBehindIt) {
   NewJob prior;
   prior.kind = "prior";
   prior.spec = {{"kind", "prior"}};
-  const int64_t run = store.Submit(prior).id;
+  const int64_t run = store.Submit(prior)->id;
   const std::optional<Claim> next = ClaimRunnable(store, "w", 30);
   ASSERT_TRUE(next);
   EXPECT_EQ(next->job_id, run);

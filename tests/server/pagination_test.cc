@@ -25,7 +25,7 @@ class PaginationTest : public ServerFixture {
     NewJob job;
     job.kind = "prior";
     job.spec = {{"kind", "prior"}};
-    store_->Submit(job);
+    EXPECT_TRUE(store_->Submit(job).ok());
     Claim c = *store_->ClaimNext("test", 60);
     for (int i = 0; i < n; ++i) {
       store_->AddCheckpoint(c, 10 * i, "latest", "ckpt" + std::to_string(i), 1, "00");

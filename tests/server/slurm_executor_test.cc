@@ -231,7 +231,7 @@ TEST_F(SlurmExecutorTest, AnAblationIsSummarisedInTheDaemonOnceItsRunsEnd) {
   child.kind = "target";
   child.name = "c";
   child.spec = {{"kind", "target"}, {"stage", "target"}, {"variant", "ours"}, {"seed", 0}};
-  int64_t study = store_->Submit(root, {child}).id;
+  int64_t study = store_->Submit(root, {child})->id;
   executor_->ReconcileOnce();
   ASSERT_EQ(slurm_.submissions.size(), 1u);  // the child only
   int64_t child_id = Get(study).children.at(0);
@@ -283,7 +283,7 @@ TEST_F(SlurmExecutorTest, AnAblationsRunsReadyTogetherGoInAsOneJobArray) {
     children[i].name = "c" + std::to_string(i);
     children[i].spec = {{"kind", "target"}, {"variant", "ours"}, {"seed", i}};
   }
-  int64_t study = store_->Submit(root, children).id;
+  int64_t study = store_->Submit(root, children)->id;
   const std::vector<int64_t> ids = Get(study).children;
   ASSERT_EQ(ids.size(), 3u);
   SubmitPrior();  // a job of its own, submitted alone

@@ -130,7 +130,7 @@ TEST_F(WorkApiTest, AStartWhoseInputsAreGoneFailsTheJobAsALocalWorkerWould) {
   NewJob eval;
   eval.kind = "eval";
   eval.spec = {{"kind", "eval"}, {"stage", "eval"}, {"checkpoint", 9999}, {"episodes", 5}};
-  const int64_t id = store_->Submit(eval).id;
+  const int64_t id = store_->Submit(eval)->id;
   Claim c = *store_->ClaimNext(kOwner, 60);
   std::string body;
   EXPECT_EQ(PostStatus(Work(c, "/start"), {}, "{}", "application/json", &body), 409);

@@ -78,7 +78,7 @@ TEST(StoreMetricsTest, BlocksAgreeWithTheDownsamplerAfterReplacements) {
   NewJob job;
   job.kind = "prior";
   job.spec = {{"kind", "prior"}};
-  store.Submit(job);
+  ASSERT_TRUE(store.Submit(job).ok());
   Claim c = *store.ClaimNext("w", 30);
   std::mt19937_64 rng(7);
   std::vector<MetricRow> rows = Series(rng, 1.0);

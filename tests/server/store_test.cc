@@ -84,9 +84,9 @@ TEST(TransactionTest, RollsBackUnlessCommitted) {
 TEST(StoreTest, ClaimsByPriorityThenId) {
   TempDir dir("store");
   Store store(dir.File("s.db"));
-  int64_t low = store.Submit(Prior(0)).id;
-  int64_t high = store.Submit(Prior(5)).id;
-  int64_t low2 = store.Submit(Prior(0)).id;
+  int64_t low = store.Submit(Prior(0))->id;
+  int64_t high = store.Submit(Prior(5))->id;
+  int64_t low2 = store.Submit(Prior(0))->id;
   EXPECT_EQ(store.ClaimNext("w", 30)->job_id, high);
   EXPECT_EQ(store.ClaimNext("w", 30)->job_id, low);
   EXPECT_EQ(store.ClaimNext("w", 30)->job_id, low2);
@@ -97,7 +97,7 @@ TEST(StoreTest, EachJobClaimedOnceUnderContention) {
   TempDir dir("store");
   Store store(dir.File("s.db"));
   constexpr int kJobs = 120;
-  for (int i = 0; i < kJobs; ++i) store.Submit(Prior(i % 3));
+  for (int i = 0; i < kJobs; ++i) ASSERT_TRUE(store.Submit(Prior(i % 3)).ok());
   std::mutex mu;
   std::map<int64_t, int> claims;
   std::vector<std::thread> threads;
@@ -121,7 +121,7 @@ TEST(StoreTest, EachJobClaimedOnceUnderContention) {
 TEST(StoreTest, FenceStopsStaleWorker) {
   TempDir dir("store");
   Store store(dir.File("s.db"));
-  int64_t id = store.Submit(Prior()).id;
+  int64_t id = store.Submit(Prior())->id;
   Claim a = *store.ClaimNext("a", 30);
   bool cancel = true;
   EXPECT_TRUE(store.RenewLease(a, 30, &cancel));
@@ -145,7 +145,7 @@ TEST(StoreTest, FenceStopsStaleWorker) {
 TEST(StoreTest, ContendedFinishHasOneWinner) {
   TempDir dir("store");
   Store store(dir.File("s.db"));
-  int64_t id = store.Submit(Prior()).id;
+  int64_t id = store.Submit(Prior())->id;
   Claim a = *store.ClaimNext("a", 30);
   store.RecoverLeases(NowSeconds() + 60);
   Claim b = *store.ClaimNext("b", 30);
@@ -170,7 +170,7 @@ TEST(StoreTest, OutOfAttemptsFailsAsWorkerLost) {
   Store store(dir.File("s.db"));
   NewJob job = Prior();
   job.max_attempts = 2;
-  int64_t id = store.Submit(job).id;
+  int64_t id = store.Submit(job)->id;
   store.ClaimNext("a", 30);
   EXPECT_EQ(store.RecoverLeases(0, "a"), 1);
   EXPECT_EQ(store.Get(id)->state, "queued");
@@ -184,7 +184,7 @@ TEST(StoreTest, OutOfAttemptsFailsAsWorkerLost) {
 TEST(StoreTest, GracefulRequeueKeepsAttempts) {
   TempDir dir("store");
   Store store(dir.File("s.db"));
-  int64_t id = store.Submit(Prior()).id;
+  int64_t id = store.Submit(Prior())->id;
   Claim a = *store.ClaimNext("a", 30);
   EXPECT_TRUE(store.Finish(a, Ending::kRequeued));
   Job job = *store.Get(id);
@@ -195,20 +195,22 @@ TEST(StoreTest, GracefulRequeueKeepsAttempts) {
 TEST(StoreTest, DependenciesReleaseOrCancel) {
   TempDir dir("store");
   Store store(dir.File("s.db"));
-  int64_t a = store.Submit(Prior()).id;
+  int64_t a = store.Submit(Prior())->id;
   NewJob dep = Prior();
   dep.depends_on = {a};
-  int64_t b = store.Submit(dep).id;
+  int64_t b = store.Submit(dep)->id;
   dep.depends_on = {b};
-  int64_t c = store.Submit(dep).id;
+  int64_t c = store.Submit(dep)->id;
   EXPECT_EQ(store.Get(b)->state, "waiting");
-  EXPECT_THROW(
-      {
-        NewJob bad = Prior();
-        bad.depends_on = {999};
-        store.Submit(bad);
-      },
-      std::invalid_argument);
+  {
+    NewJob bad = Prior();
+    bad.depends_on = {999};
+    const Result<Store::Submitted> refused = store.Submit(bad);
+    ASSERT_FALSE(refused.ok());
+    EXPECT_EQ(refused.status().code(), ErrorCode::kInvalidSpec);
+    EXPECT_EQ(refused.status().field(), "depends_on");
+    EXPECT_EQ(store.List({}).size(), 3u);  // nothing of it was inserted
+  }
   store.Finish(*store.ClaimNext("w", 30), Ending::kSucceeded);
   EXPECT_EQ(store.Get(b)->state, "queued");
   Claim cb = *store.ClaimNext("w", 30);
@@ -229,7 +231,7 @@ TEST(StoreTest, AblationWaitsForAllChildrenEvenFailed) {
   NewJob seed = Prior();
   seed.kind = "target";
   seed.sibling_deps = {0};
-  int64_t id = store.Submit(root, {prior, seed, seed}).id;
+  int64_t id = store.Submit(root, {prior, seed, seed})->id;
   Job parent = *store.Get(id);
   ASSERT_EQ(parent.children.size(), 3u);
   EXPECT_EQ(parent.state, "waiting");
@@ -244,13 +246,13 @@ TEST(StoreTest, AblationWaitsForAllChildrenEvenFailed) {
 TEST(StoreTest, CancelRetryDelete) {
   TempDir dir("store");
   Store store(dir.File("s.db"));
-  int64_t queued = store.Submit(Prior()).id;
+  int64_t queued = store.Submit(Prior())->id;
   EXPECT_EQ(store.Cancel(queued), ActionResult::kDone);
   EXPECT_EQ(store.Get(queued)->state, "cancelled");
   EXPECT_EQ(store.Cancel(queued), ActionResult::kConflict);
   EXPECT_EQ(store.Cancel(12345), ActionResult::kNotFound);
 
-  int64_t running = store.Submit(Prior()).id;
+  int64_t running = store.Submit(Prior())->id;
   Claim c = *store.ClaimNext("w", 30);
   ASSERT_EQ(c.job_id, running);
   EXPECT_EQ(store.Cancel(running), ActionResult::kDone);
@@ -280,7 +282,7 @@ TEST(StoreTest, CancelRetryDelete) {
 TEST(StoreTest, BestCheckpointIsTheBestValidatedOneElseTheFinal) {
   TempDir dir("store");
   Store store(dir.File("s.db"));
-  const int64_t id = store.Submit(Prior()).id;
+  const int64_t id = store.Submit(Prior())->id;
   Claim c = *store.ClaimNext("w", 30);
   auto add = [&](int64_t step, const char* kind) {
     const std::string path = "checkpoints/1/" + std::to_string(step) + kind;
@@ -328,8 +330,8 @@ TEST(StoreTest, IdempotencyKeyReturnsSameJob) {
   Store store(dir.File("s.db"));
   NewJob job = Prior();
   job.idempotency_key = "k-1";
-  auto first = store.Submit(job);
-  auto second = store.Submit(job);
+  const Store::Submitted first = *store.Submit(job);
+  const Store::Submitted second = *store.Submit(job);
   EXPECT_TRUE(first.created);
   EXPECT_FALSE(second.created);
   EXPECT_EQ(first.id, second.id);
@@ -339,7 +341,7 @@ TEST(StoreTest, IdempotencyKeyReturnsSameJob) {
 TEST(StoreTest, MetricsReplaceSameStepAndScanInOrder) {
   TempDir dir("store");
   Store store(dir.File("s.db"));
-  store.Submit(Prior());
+  ASSERT_TRUE(store.Submit(Prior()).ok());
   Claim c = *store.ClaimNext("w", 30);
   store.WriteProgress(c, 3, 10, {{"m", 3, 0.3}, {"m", 1, 0.1}, {"n", 2, 5.0}});
   store.WriteProgress(c, 3, 10, {{"m", 3, 0.9}});
