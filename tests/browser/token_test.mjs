@@ -16,6 +16,8 @@ session.Test('the page asks for the token, stores it and then lists jobs', async
 
   await page.goto(`${url}/#/jobs`);
   await page.locator('#token-form').waitFor();
+  // The form and the banner's message come from the same refusal but may paint apart.
+  await page.locator('#banner:has-text("token")').waitFor();
   assert.match(await page.locator('#banner').textContent(), /token/i);
 
   await page.fill('#token-input', 'wrong');
