@@ -277,7 +277,10 @@ class Batcher {
     total_ = total;
     dirty_ = true;
   }
+  // One flush at a time (the heartbeat's and a checkpoint's), so that the points a checkpoint's
+  // flush finds gone are stored before it returns.
   void Flush() {
+    std::lock_guard<std::mutex> flushing(flush_mu_);
     std::optional<AttemptChannel::Progress> progress;
     {
       std::lock_guard<std::mutex> lock(mu_);
@@ -315,6 +318,7 @@ class Batcher {
 
  private:
   AttemptChannel& channel_;
+  std::mutex flush_mu_;  // held across a whole Flush; taken before mu_
   std::mutex mu_;
   std::vector<MetricRow> pending_;  // GUARDED_BY(mu_)
   int64_t done_ = 0, total_ = 0;    // GUARDED_BY(mu_)

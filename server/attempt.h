@@ -16,8 +16,9 @@
 // the same paths (server/data_paths.h), and map an outcome to the same store call.
 // An ablation is never an attempt: the queue summarises it (ClaimRunnable, job_service.h).
 //
-// Thread safety: RunAttempt calls the channel's Report from its heartbeat thread and everything
-// else from the calling thread, never two at once.
+// Thread safety: RunAttempt calls the channel's Report from its heartbeat thread and from the
+// calling thread (before a checkpoint), one call at a time; everything else from the calling
+// thread.
 #ifndef NEEDLERL_SERVER_ATTEMPT_H_
 #define NEEDLERL_SERVER_ATTEMPT_H_
 
