@@ -38,9 +38,7 @@ Result<CheckpointRow> Referenced(Store& store, const json& ref, const std::strin
 }
 
 json RowJson(const std::optional<CheckpointRow>& row) {
-  if (!row) return nullptr;
-  return {{"id", row->id},     {"job_id", row->job_id}, {"step", row->step},
-          {"kind", row->kind}, {"bytes", row->bytes},   {"sha256", row->sha256}};
+  return row ? CheckpointRowJson(*row) : json(nullptr);
 }
 
 std::optional<CheckpointRow> RowFromJson(const json& j) {
@@ -195,13 +193,18 @@ AttemptChannel::Answer StoreChannel::Report(const std::optional<Progress>& progr
 }
 
 Status StoreChannel::Checkpoint(int64_t step, std::string_view kind, const std::string& bytes) {
+  return Checkpoint(step, kind, bytes, Sha256Hex(bytes));
+}
+
+Status StoreChannel::Checkpoint(int64_t step, std::string_view kind, const std::string& bytes,
+                                const std::string& sha256) {
   const std::string rel = data_paths::CheckpointFile(claim_.job_id, claim_.attempt, step, kind);
   if (Status written = WriteFileAtomic(options_.data_dir / rel, bytes); !written.ok()) {
     return written.WithMessagePrefix("checkpoint at step " + std::to_string(step) + ": ");
   }
   std::error_code ec;
   if (!store_.AddCheckpoint(claim_, step, std::string(kind), rel,
-                            static_cast<int64_t>(bytes.size()), Sha256Hex(bytes))) {
+                            static_cast<int64_t>(bytes.size()), sha256)) {
     fs::remove(options_.data_dir / rel, ec);
     return Status(ErrorCode::kLeaseLost, "job " + std::to_string(claim_.job_id) + " changed hands");
   }

@@ -121,6 +121,9 @@ class StoreChannel : public AttemptChannel {
 
   Answer Report(const std::optional<Progress>& progress) override;
   Status Checkpoint(int64_t step, std::string_view kind, const std::string& bytes) override;
+  // The same with the bytes' sha256 already known (the worker protocol checked it on receipt).
+  Status Checkpoint(int64_t step, std::string_view kind, const std::string& bytes,
+                    const std::string& sha256);
   bool Record(const nlohmann::json& episode) override;
   std::optional<std::string> Finish(const AttemptOutcome& outcome) override;
 

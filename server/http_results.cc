@@ -85,14 +85,10 @@ void Api::JobCheckpoints(const httplib::Request& req, httplib::Response& res) {
   }
   json list = json::array();
   for (const CheckpointRow& c : rows) {
-    list.push_back({{"id", c.id},
-                    {"job_id", c.job_id},
-                    {"step", c.step},
-                    {"kind", c.kind},
-                    {"bytes", c.bytes},
-                    {"sha256", c.sha256},
-                    {"created_at", c.created_at},
-                    {"url", "/api/v1/checkpoints/" + std::to_string(c.id)}});
+    json item = CheckpointRowJson(c);
+    item["created_at"] = c.created_at;
+    item["url"] = "/api/v1/checkpoints/" + std::to_string(c.id);
+    list.push_back(std::move(item));
   }
   json next = NextPage(req, res, last);
   SendJson(res, 200, {{"checkpoints", list}, {"next_cursor", next}});

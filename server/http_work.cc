@@ -84,10 +84,6 @@ Claim WorkApi::HeldClaim(const httplib::Request& req, bool* cancel_requested) {
                                               " (requeued, cancelled or claimed again)");
   }
   if (cancel_requested) *cancel_requested = cancel;
-  if (std::optional<Job> job = store_.Get(claim.job_id)) {
-    claim.kind = job->kind;
-    claim.spec = job->spec;
-  }
   return claim;
 }
 
@@ -192,7 +188,7 @@ void WorkApi::Checkpoint(const httplib::Request& req, httplib::Response& res) {
                        BriefText(claimed, 80) + "\"",
                    "X-Checkpoint-Sha256");
   }
-  if (Status stored = Channel(claim).Checkpoint(step, kind, req.body); !stored.ok()) {
+  if (Status stored = Channel(claim).Checkpoint(step, kind, req.body, actual); !stored.ok()) {
     throw ApiError(stored);  // lease_lost (409) or io_error (500)
   }
   SendJson(res, 201,
@@ -276,6 +272,11 @@ void WorkApi::Finish(const httplib::Request& req, httplib::Response& res) {
   // the queue, resuming from the checkpoint it has just uploaded, the attempt counted as
   // interrupted; the next submission is the next attempt, so that every Slurm submission of a
   // job carries its own tag and fence.
+  // The outcome's record needs what the job is (a target's prior is stamped on its result).
+  if (std::optional<Job> job = store_.Get(claim.job_id)) {
+    claim.kind = job->kind;
+    claim.spec = job->spec;
+  }
   const std::optional<std::string> state = Channel(claim).Finish(*outcome);
   if (!state) {
     throw ApiError(ErrorCode::kLeaseLost, "job " + std::to_string(claim.job_id) + " changed hands");

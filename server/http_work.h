@@ -57,7 +57,8 @@ class WorkApi {
   // POST finish: the step's outcome (succeeded, failed, stopped).
   void Finish(const httplib::Request& req, httplib::Response& res);
   // The fence a work request carries (X-Needlerl-Owner, X-Needlerl-Attempt), renewed; 409 when
-  // it no longer holds. `cancel_requested` is set from the job.
+  // it no longer holds. `cancel_requested` is set from the job. The claim's kind and spec are
+  // left empty (only Finish needs them, and reads them).
   Claim HeldClaim(const httplib::Request& req, bool* cancel_requested = nullptr);
   // The store as the attempt's channel (attempt.h): a stopped step was interrupted.
   StoreChannel Channel(const Claim& claim) const;

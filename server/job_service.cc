@@ -7,6 +7,7 @@
 
 #include "learner/metric_names.h"
 #include "server/job_log.h"
+#include "server/job_vocab.h"
 #include "server/report.h"
 
 namespace needlerl::server {
@@ -80,6 +81,13 @@ std::vector<std::string> PruneCheckpoints(ResultStore& results, int64_t job_id, 
 
 int SummarizeReadyStudies(Store& store) {
   static const std::string owner = kStudyOwnerPrefix + std::to_string(::getpid());
+  // Every idle worker's poll comes here: a read finds most of them with no study ready, without
+  // taking the database's write lock as a claim does.
+  JobFilter ready;
+  ready.state = std::string(job_state::kQueued);
+  ready.kind = std::string(job_kind::kAblation);
+  ready.limit = 1;
+  if (store.List(ready).empty()) return 0;
   int summarised = 0;
   while (auto study = store.ClaimNext(owner, kStudyLeaseS, Store::Claimable::kStudies)) {
     LogClaimed(*study, owner);

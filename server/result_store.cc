@@ -124,6 +124,11 @@ std::vector<ResultStore::RecordingRow> ResultStore::Recordings(int64_t job_id, i
   return out;
 }
 
+json CheckpointRowJson(const CheckpointRow& row) {
+  return {{"id", row.id},     {"job_id", row.job_id}, {"step", row.step},
+          {"kind", row.kind}, {"bytes", row.bytes},   {"sha256", row.sha256}};
+}
+
 std::string CheckpointLabel(const CheckpointRow& row) {
   return "checkpoint " + std::to_string(row.id) + " (job " + std::to_string(row.job_id) +
          ", step " + std::to_string(row.step) + ", " + row.kind + ")";

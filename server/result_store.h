@@ -15,6 +15,8 @@
 #include <utility>
 #include <vector>
 
+#include <nlohmann/json.hpp>
+
 #include "server/db.h"
 #include "server/db_pool.h"
 #include "server/job_queue.h"
@@ -28,6 +30,9 @@ struct CheckpointRow {
 };
 // "checkpoint 8 (job 1, step 160026, latest)", for events and errors.
 std::string CheckpointLabel(const CheckpointRow& row);
+// {id, job_id, step, kind, bytes, sha256}: a checkpoint as the API and the worker protocol
+// show it.
+nlohmann::json CheckpointRowJson(const CheckpointRow& row);
 
 struct MetricRow {
   std::string name;
