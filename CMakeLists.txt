@@ -17,6 +17,10 @@ option(NEEDLERL_NATIVE "Compile for the host's vector instructions (-march=nativ
 set(NEEDLERL_BASELINE_ARCH "x86-64-v3" CACHE STRING
     "-march of a portable build (NEEDLERL_NATIVE=OFF): x86-64-v3, x86-64-v2 or x86-64")
 option(NEEDLERL_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+# A sanitizer tree builds only the tests marked SANITIZE (tests/CMakeLists.txt: the parsers', the
+# fuzz and hardening tests, the kernels' and the buffers'), which CI runs; with this, every test.
+option(NEEDLERL_SANITIZE_ALL "In a sanitizer tree, build every test, not only those marked SANITIZE"
+       OFF)
 option(NEEDLERL_BUILD_TESTS "Build the test suite" ON)
 # The sanitize preset builds only the unit tests it runs; a label left out builds no binary.
 set(NEEDLERL_TEST_LABELS "unit;learning;e2e;browser;slurm" CACHE STRING

@@ -6,10 +6,9 @@ mapfile -t files < <(git ls-files -co --exclude-standard -- 'base/*' 'sim/*' 'le
   | grep -E '\.(cc|h)$' | while read -r f; do [ -f "$f" ] && echo "$f"; done)
 [ ${#files[@]} -gt 0 ] || exit 0
 if [ "${1:-}" = "--check" ]; then
-  bad=()
-  for f in "${files[@]}"; do
-    clang-format --style=file "$f" | cmp -s - "$f" || bad+=("$f")
-  done
+  # One clang-format per file, as many at once as there are cores.
+  mapfile -t bad < <(printf '%s\0' "${files[@]}" | xargs -0 -n 8 -P "$(nproc)" sh -c \
+    'for f; do clang-format --style=file "$f" | cmp -s - "$f" || echo "$f"; done' sh | sort)
   if [ ${#bad[@]} -gt 0 ]; then
     echo "format.sh: these files differ from clang-format (run deploy/format.sh):" >&2
     printf '  %s\n' "${bad[@]}" >&2

@@ -2,6 +2,9 @@
 # Installs what needlerl needs on Debian 12, and nothing when all is there (quiet, idempotent).
 #   deploy/setup.sh            build tools, libraries, curl/jq, Node.js, chromium, qemu-user, npm packages
 #   deploy/setup.sh --slurm    also slurm-wlm and munge (for the tests labelled slurm)
+#   deploy/setup.sh --apt      only the Debian packages (what a build needs)
+#   deploy/setup.sh --npm      only the npm packages (what the tests and the package need), whose
+#                              download deploy/test.sh overlaps with the build
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -16,10 +19,14 @@ packages=(
   lintian dpkg-dev systemd python3
   qemu-user  # runs the portable binary as a CPU without AVX-512 (tests/isa_haswell_test.sh)
 )
+apt=1
+npm=1
 for arg in "$@"; do
   case "$arg" in
     --slurm) packages+=(slurm-wlm munge) ;;
-    *) echo "setup.sh: unknown option '$arg' (expected --slurm)" >&2; exit 2 ;;
+    --apt) npm=0 ;;
+    --npm) apt=0 ;;
+    *) echo "setup.sh: unknown option '$arg' (expected --slurm, --apt or --npm)" >&2; exit 2 ;;
   esac
 done
 # Node.js may come from another source than Debian (with its own npm); only ask Debian when absent.
@@ -27,9 +34,11 @@ command -v node >/dev/null 2>&1 || packages+=(nodejs)
 command -v npm >/dev/null 2>&1 || packages+=(npm)
 
 missing=()
-for p in "${packages[@]}"; do
-  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
-done
+if ((apt)); then
+  for p in "${packages[@]}"; do
+    dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+  done
+fi
 
 if [ ${#missing[@]} -gt 0 ]; then
   echo "setup.sh: installing ${missing[*]}"
@@ -40,19 +49,20 @@ if [ ${#missing[@]} -gt 0 ]; then
   $sudo_cmd apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
 fi
 
-# The dashboard's libraries and the browser test's driver, from the committed lockfile.
-if [ -f web/package-lock.json ]; then
-  stamp=web/node_modules/.needlerl-lock
-  if [ ! -f "$stamp" ] || ! cmp -s web/package-lock.json "$stamp"; then
-    echo "setup.sh: npm ci in web/"
-    (cd web && npm ci --no-audit --no-fund --loglevel=error >/dev/null)
-    cp web/package-lock.json "$stamp"
+((npm)) || exit 0
+# npm_ci DIR: `npm ci` in DIR from its committed lockfile, unless node_modules already holds it.
+npm_ci() {
+  local stamp=$1/node_modules/.needlerl-lock
+  [ -f "$1/package-lock.json" ] || return 0
+  if [ ! -f "$stamp" ] || ! cmp -s "$1/package-lock.json" "$stamp"; then
+    echo "setup.sh: npm ci in $1/"
+    (cd "$1" && npm ci --no-audit --no-fund --loglevel=error >/dev/null)
+    cp "$1/package-lock.json" "$stamp"
   fi
-fi
-# The JSON Schema validator of the spec agreement test, from its committed lockfile.
-stamp=tests/server/node_modules/.needlerl-lock
-if [ ! -f "$stamp" ] || ! cmp -s tests/server/package-lock.json "$stamp"; then
-  echo "setup.sh: npm ci in tests/server/"
-  (cd tests/server && npm ci --no-audit --no-fund --loglevel=error >/dev/null)
-  cp tests/server/package-lock.json "$stamp"
-fi
+}
+# The dashboard's libraries and the browser test's driver, and the JSON Schema validator of the
+# spec agreement test, at once (each mostly waits on the registry).
+npm_ci web &
+web=$!
+npm_ci tests/server
+wait "$web"

@@ -3,44 +3,43 @@
 #   deploy/test.sh              what CI runs:
 #     1. formatting of project sources (clang-format, fails on any difference)
 #     2. release build (and the package preset's, if any): every test (labels unit, learning,
-#        e2e, browser, slurm, package)
-#   deploy/test.sh --sanitize   the same, then
-#     3. sanitizer build (ASan + UBSan): the unit tests
-#
-# Why the sanitizer pass is not in CI: on the 2-core machine CI runs on it costs about as much
-# CPU as everything else together (a second build of every library and unit test, instrumented:
-# ~10 CPU-minutes), which put the run at 13-14 minutes against a 12-minute budget. Run it before
-# merging a change to memory handling, parsing or the HTTP layer (the fuzz and hardening tests
-# are unit tests, so it covers them).
+#        e2e, browser, slurm, package; the learning tests once per kernel path and precision)
+#     3. sanitizer build (ASan + UBSan) of the libraries and the tests marked SANITIZE (the
+#        parsers', the fuzz and hardening tests, the kernels' and buffers'): those tests
+#   deploy/test.sh --sanitize   the same, with every unit test in the sanitizer build (a second
+#                               build of every library and unit test, ~10 CPU-minutes more); run
+#                               it before merging a change to memory handling
 #
 # The sanitizer tree builds from the start, beside the release build and then the release suite,
 # at the lowest priority (nice 19): it takes the CPU they leave idle (link steps; the daemon and
 # browser tests mostly wait) and yields the rest, so the tests' timeouts hold. Its log is
-# build/sanitize.log. Each phase prints the time it starts at.
+# build/sanitize.log. The npm packages download during the build too (the suite needs them, the
+# build does not). Each phase prints the time it starts at.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-sanitize=0
+sanitize_all=OFF
 case "${1:-}" in
   "") ;;
-  --sanitize) sanitize=1 ;;
+  --sanitize) sanitize_all=ON ;;
   *) echo "usage: deploy/test.sh [--sanitize]" >&2; exit 2 ;;
 esac
 phase() { echo "== $1 (at ${SECONDS} s)"; }
-deploy/setup.sh --slurm
+deploy/setup.sh --slurm --apt
+mkdir -p build
+deploy/setup.sh --npm >build/npm.log 2>&1 &
+npm=$!
 
 phase "format check"
 deploy/format.sh --check
 
-if ((sanitize)); then
-  mkdir -p build
-  # setsid: its own process group, to stop it as one. That also makes it its own autogroup, and
-  # the scheduler shares the CPU equally between autogroups whatever their processes' nice, so
-  # the group itself is set to nice 19 (/proc/self/autogroup) as well.
-  setsid bash -c 'echo 19 >/proc/self/autogroup 2>/dev/null || true
-                  exec nice -n 19 deploy/build.sh sanitize' >build/sanitize.log 2>&1 &
-  sanitize_build=$!
-  trap 'kill -- -"$sanitize_build" 2>/dev/null || true' EXIT
-fi
+# setsid: its own process group, to stop it as one. That also makes it its own autogroup, and
+# the scheduler shares the CPU equally between autogroups whatever their processes' nice, so the
+# group itself is set to nice 19 (/proc/self/autogroup) as well.
+setsid bash -c 'echo 19 >/proc/self/autogroup 2>/dev/null || true
+                cmake --preset sanitize -DNEEDLERL_SANITIZE_ALL='"$sanitize_all"' >/dev/null &&
+                exec nice -n 19 deploy/build.sh sanitize' >build/sanitize.log 2>&1 &
+sanitize_build=$!
+trap 'kill -- -"$sanitize_build" 2>/dev/null || true' EXIT
 
 phase "release build"
 deploy/build.sh release
@@ -50,18 +49,23 @@ if cmake --list-presets 2>/dev/null | grep -q '^ *"package" '; then
   deploy/build.sh package
 fi
 
+phase "npm packages"
+if ! wait "$npm"; then
+  cat build/npm.log
+  echo "test.sh: deploy/setup.sh --npm failed" >&2
+  exit 1
+fi
+
 phase "release test suite"
 ctest --preset release -j 2
 
-if ((sanitize)); then
-  phase "sanitizer build"
-  if ! wait "$sanitize_build"; then
-    tail -n 50 build/sanitize.log
-    echo "test.sh: the sanitizer build failed (whole log: build/sanitize.log)" >&2
-    exit 1
-  fi
-  trap - EXIT
-  phase "sanitizer unit tests"
-  ctest --preset sanitize -j 2
+phase "sanitizer build"
+if ! wait "$sanitize_build"; then
+  tail -n 50 build/sanitize.log
+  echo "test.sh: the sanitizer build failed (whole log: build/sanitize.log)" >&2
+  exit 1
 fi
+trap - EXIT
+phase "sanitizer tests"
+ctest --preset sanitize -j 2
 phase "done"

@@ -22,16 +22,39 @@ else()
   set(needlerl_timeout_scale 1)
 endif()
 
-# needlerl_test(NAME LABEL SOURCES... LIBS... [TIMEOUT s] [PROCESSORS n]): a GoogleTest binary
-# registered test by test, each with LABEL and TIMEOUT (default 60 s, each test's quiet time is
-# under 3 s). Not built when LABEL is not in NEEDLERL_TEST_LABELS.
+# Test code compiles at -Og in an optimised tree: the libraries it tests keep the tree's -O3 (or
+# the sanitizers' -O1), and a test file's own code, mostly GoogleTest macros and JSON literals,
+# compiles in half the time (a server test: 14 CPU-s at -O3, 7 at -Og) with no test the slower
+# for it. The precompiled header of the tests is built with the same option.
+if(CMAKE_BUILD_TYPE MATCHES "^(Release|RelWithDebInfo)$")
+  set(needlerl_test_options -Og)
+else()
+  set(needlerl_test_options "")
+endif()
+
+# Whether this tree builds every test: not a sanitizer tree's CI subset (NEEDLERL_SANITIZE_ALL).
+if(NEEDLERL_SANITIZE AND NOT NEEDLERL_SANITIZE_ALL)
+  set(needlerl_every_test OFF)
+else()
+  set(needlerl_every_test ON)
+endif()
+
+# needlerl_test(NAME LABEL SOURCES... LIBS... [DEFINITIONS...] [TIMEOUT s] [PROCESSORS n] [PATHS]
+#               [SANITIZE]): a GoogleTest binary (compiled with DEFINITIONS) registered test by
+# test, each with LABEL and TIMEOUT (default 60 s, each test's quiet time is under 3 s). With
+# PATHS (the learning tests), every test is registered once per kernel path and precision
+# instead (needlerl_path_variants). Not built when LABEL is not in NEEDLERL_TEST_LABELS, nor
+# without SANITIZE in a sanitizer tree's CI subset (NEEDLERL_SANITIZE_ALL off).
 function(needlerl_test name label)
-  cmake_parse_arguments(ARG "" "TIMEOUT;PROCESSORS" "SOURCES;LIBS" ${ARGN})
-  if(NOT label IN_LIST NEEDLERL_TEST_LABELS)
+  cmake_parse_arguments(ARG "PATHS;SANITIZE" "TIMEOUT;PROCESSORS" "SOURCES;LIBS;DEFINITIONS"
+                        ${ARGN})
+  if(NOT label IN_LIST NEEDLERL_TEST_LABELS OR NOT (needlerl_every_test OR ARG_SANITIZE))
     return()
   endif()
   add_executable(${name} ${ARG_SOURCES})
   target_link_libraries(${name} PRIVATE ${ARG_LIBS} GTest::gtest GTest::gtest_main)
+  target_compile_definitions(${name} PRIVATE ${ARG_DEFINITIONS})
+  target_compile_options(${name} PRIVATE ${needlerl_test_options})
   set_property(GLOBAL APPEND PROPERTY needlerl_test_binaries ${name})
   if(NOT ARG_TIMEOUT)
     set(ARG_TIMEOUT 60)
@@ -40,15 +63,37 @@ function(needlerl_test name label)
     set(ARG_PROCESSORS 1)
   endif()
   math(EXPR timeout "${ARG_TIMEOUT} * ${needlerl_timeout_scale}")
+  if(ARG_PATHS)
+    needlerl_path_variants(${name} ${label} ${timeout})
+    return()
+  endif()
   # Listing the tests at ctest time (PRE_TEST), not as a step of the build: a build running at
   # low priority beside the release suite would otherwise starve the listing into its timeout.
   gtest_discover_tests(${name} PROPERTIES LABELS ${label} TIMEOUT ${timeout}
                        PROCESSORS ${ARG_PROCESSORS} DISCOVERY_TIMEOUT 60 DISCOVERY_MODE PRE_TEST)
 endfunction()
 
+# needlerl_path_variants(BINARY LABEL TIMEOUT): registers each test of BINARY, when ctest loads
+# the tests, once per kernel path (the CPU's default, NEEDLERL_ISA=avx512, NEEDLERL_ISA=avx2) and
+# per precision (fp32, bf16), as SUITE.NAME.PATH.PRECISION with LABEL and TIMEOUT
+# (tests/path_variants.cmake; tests/learner/learning_variant.h is the tests' side). A variant
+# that would repeat another's products on this CPU reports itself skipped.
+function(needlerl_path_variants binary label timeout)
+  set(script "${CMAKE_CURRENT_BINARY_DIR}/${binary}_variants.cmake")
+  file(GENERATE OUTPUT "${script}" CONTENT
+"set(binary [==[$<TARGET_FILE:${binary}>]==])
+set(label ${label})
+set(timeout ${timeout})
+set(working_dir [==[${CMAKE_CURRENT_BINARY_DIR}]==])
+include([==[${PROJECT_SOURCE_DIR}/tests/path_variants.cmake]==])
+")
+  set_property(DIRECTORY APPEND PROPERTY TEST_INCLUDE_FILES "${script}")
+endfunction()
+
 if(NEEDLERL_PCH)
   needlerl_pch_owner(needlerl_pch_test HEADERS <gtest/gtest.h>
                      LIBS nlohmann_json::nlohmann_json Eigen3::Eigen GTest::gtest)
+  target_compile_options(needlerl_pch_test PRIVATE ${needlerl_test_options})
 endif()
 
 add_subdirectory(base)
@@ -97,6 +142,8 @@ if(NOT NEEDLERL_SANITIZE AND NOT NEEDLERL_NATIVE)
 endif()
 
 # A missing dependency stops the configure step with the Debian package to install.
-add_test(NAME cmake.missing_dependency
-  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/missing_dependency_test.sh ${PROJECT_SOURCE_DIR})
-set_tests_properties(cmake.missing_dependency PROPERTIES LABELS unit TIMEOUT 120)
+if(needlerl_every_test)
+  add_test(NAME cmake.missing_dependency
+    COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/missing_dependency_test.sh ${PROJECT_SOURCE_DIR})
+  set_tests_properties(cmake.missing_dependency PROPERTIES LABELS unit TIMEOUT 120)
+endif()

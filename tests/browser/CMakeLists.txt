@@ -10,9 +10,11 @@
 #   browser.runs        the runs table: lineage, replay links, search, filters, sort, compare
 find_program(NODE_EXECUTABLE node REQUIRED)
 
-add_test(NAME browser.model
-  COMMAND ${NODE_EXECUTABLE} --test ${CMAKE_CURRENT_SOURCE_DIR}/model_test.mjs)
-set_tests_properties(browser.model PROPERTIES LABELS unit TIMEOUT 60)
+if(needlerl_every_test)
+  add_test(NAME browser.model
+    COMMAND ${NODE_EXECUTABLE} --test ${CMAKE_CURRENT_SOURCE_DIR}/model_test.mjs)
+  set_tests_properties(browser.model PROPERTIES LABELS unit TIMEOUT 60)
+endif()
 
 set(browser_env
   "NEEDLERL_BIN=$<TARGET_FILE:needlerl>"

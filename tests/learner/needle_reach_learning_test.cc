@@ -1,5 +1,11 @@
 // Learning, not just running: the smoke preset learns NeedleReach (with the smoke preset's
-// loosened success threshold) to a success rate well above an untrained agent's.
+// loosened success threshold) to a success rate well above an untrained agent's, in 10k steps,
+// on every kernel path and in both precisions (tests/learner/learning_variant.h).
+//
+// Measured (seeds 1-4, bf16 and fp32, OpenBLAS's Haswell and Cooperlake kernels): untrained
+// 0.00 every time; success at 2.5k/5k/7.5k/10k steps 0.00-0.70 / 0.85-1.00 / 0.95-1.00 /
+// 0.95-1.00, so the best of the last two is at least 0.95 against the 0.5 asked for; with the
+// learning rates at 0 it stays 0.00. 3-4 CPU-s (the smoke preset's own 30k steps took 12).
 #include <algorithm>
 #include <cstdio>
 
@@ -8,6 +14,7 @@
 #include "learner/config.h"
 #include "learner/needle_task.h"
 #include "learner/trainer.h"
+#include "tests/learner/learning_variant.h"
 
 namespace needlerl::learner {
 namespace {
@@ -34,8 +41,12 @@ TEST(NeedleTask, GoalsAreTheDocumentedObservationSlices) {
             s.success);
 }
 
-TEST(NeedleReachLearning, SmokePresetLearnsWellAboveUntrained) {
-  Config c = *Preset("smoke");
+using NeedleReachLearning = LearningVariant;
+
+TEST_F(NeedleReachLearning, SmokePresetLearnsWellAboveUntrained) {
+  Config c = InTestPrecision(*Preset("smoke"));
+  c.total_steps = 10000;
+  c.eval_every = 2500;
   Trainer trainer(Reach(c), Reach(c), c, /*seed=*/1, /*channel=*/0, "smoke");
   const double untrained = trainer.Evaluate(static_cast<int>(c.eval_episodes)).success_rate;
   const TrainResult r = trainer.Run({});

@@ -1,14 +1,18 @@
-// Learning, not just running: TD3 + HER learns the toy 2-D goal-reaching task.
+// Learning, not just running: TD3 + HER learns the toy 2-D goal-reaching task, on every kernel
+// path and in both precisions (tests/learner/learning_variant.h). Measured (seeds 1-4, bf16 and
+// fp32, OpenBLAS's Haswell and Cooperlake kernels): untrained 0.01-0.03, success 1.00 at every
+// evaluation; with the learning rates at 0, 0.02. About 2 CPU-s.
 #include <gtest/gtest.h>
 
 #include "learner/toy_task.h"
 #include "learner/trainer.h"
+#include "tests/learner/learning_variant.h"
 
 namespace needlerl::learner {
 namespace {
 
 Config ToyConfig() {
-  Config c = *Preset("smoke");
+  Config c = InTestPrecision(*Preset("smoke"));
   c.total_steps = 9000;
   c.preload_steps = 1000;
   c.eval_every = 3000;
@@ -17,7 +21,9 @@ Config ToyConfig() {
   return c;
 }
 
-TEST(ToyLearning, ReachesNinetyPercentSuccess) {
+using ToyLearning = LearningVariant;
+
+TEST_F(ToyLearning, ReachesNinetyPercentSuccess) {
   Trainer trainer(std::make_unique<PointReachTask>(), std::make_unique<PointReachTask>(),
                   ToyConfig(), /*seed=*/1, /*channel=*/0, "toy");
   const double untrained = trainer.Evaluate(100).success_rate;

@@ -1,18 +1,33 @@
-// Learning, stage 2, each test within about a CPU-minute.
+// Learning, stage 2, each test within about half a CPU-minute, on every kernel path and in both
+// precisions (tests/learner/learning_variant.h). Each path's rounding makes a different run of
+// the same seed, so each statistic below was measured over several runs of OpenBLAS's Haswell
+// and Cooperlake kernels (AVX2 and AVX-512 sgemm) in fp32 and bf16, and a test asks for what
+// every run showed with room to spare, not for one run's numbers.
 //
-// 1. At a small budget (20k steps, a 40k-step prior), with each of two seeds against `her`:
-//    - ours' training episodes (the prior's preload and its own exploration) lift the needle in
-//      a clearly larger share: measured 14 % / 7 % of 200 episodes against her's 0 % / 0 %
-//      (reference grasp, bf16 products; 46 s of CPU for the prior and all four runs);
-//    - its deterministic policy brings the tip closer to the needle point (closest approach per
-//      episode, mean over 20 episodes), and on average within 3/4 of her's distance: measured
-//      0.011 / 0.012 m against 0.054 / 0.069 m.
-//    The prior reaches to NeedleReach's own 0.8 mm, not the smoke preset's loosened 5 mm.
+// 1. The prior's guidance teaches the stage-2 agent to grasp: a smoke-sized prior (20k steps of
+//    NeedleReach to its own 0.8 mm) guides `ours` for 20k steps (the first 5k the prior's
+//    preload), with seeds 2 and 3; the agent's own episodes after the preload (150 per seed:
+//    its actor, with the exploration noise) lift the needle in at least kMinLifts of the 300.
+//    Measured, lifting episodes over both seeds, with 18 priors (seeds 1-6 bf16 Haswell, 1-4
+//    each of bf16 Cooperlake, fp32 Haswell, fp32 Cooperlake: every prior another sample of what
+//    a path's rounding gives): 13-58, median 38; per seed 3-38. Without learning there are
+//    none: `her` 0-1, `preload_only` (ours without the guidance, the prior's preload only) 1-2
+//    (per seed 0-3, also with a 40k-step prior), ours with learning rates 0: 0. kMinLifts = 8
+//    sits between.
+//    (10 CPU-s for the prior, 9 for each run.)
+//    What the former version asked for no longer holds across paths: the deterministic
+//    policy's closest approach to the needle point after 20k steps is bimodal (ours
+//    0.001-0.074 m, her 0.010-0.072 m over the same runs), and the lifted share of all
+//    training episodes counts the prior's preload, which lifts without any learning
+//    (preload_only: 2-8 % of all episodes, of its own 0-2 %).
 //
-// 2. The stage-2 learner itself learns pick-and-place when its buffer holds grasps. `her_demo`
-//    (planner preload) on the smoke preset lifts and places the needle in most evaluation
-//    episodes after 60k steps, where `her` with the same seed and budget never lifts it.
-//    Measured: her_demo peak success 1.0, lift 1.0; her 0 and 0.
+// 2. The stage-2 learner itself learns pick-and-place when its buffer holds grasps: `her_demo`
+//    (planner preload) on the smoke preset, seed 2, reaches 0.5 eval success and 0.5 eval lift
+//    rate, where `her` with the same seed and as many steps never lifts the needle in an
+//    evaluation. Measured (evaluations every 5k steps, seeds 2 and 3): her_demo first at or
+//    above 0.5 at 30k-45k steps, then 0.8-1.0 by 45k-60k; her's eval lift rate 0.00 at every
+//    evaluation to 60k; her_demo with learning rates 0 never succeeds. The test stops her_demo
+//    at that first evaluation (at most 60k steps) and runs her as far.
 //
 // Not a test: ours' deterministic policy lifting the needle in evaluation episodes needs far
 // more than a CPU-minute at smoke size (300k steps, its ε decaying below ~0.2 first; at 100k
@@ -21,17 +36,19 @@
 // learner/studies/smoke_lift_study.json (`needlerl run learner/studies/smoke_lift_study.json
 // --out DIR`), and the fast study is learner/studies/fast_study.json.
 #include <algorithm>
-#include <array>
-#include <cmath>
 #include <cstdio>
+#include <functional>
+#include <vector>
 
 #include <gtest/gtest.h>
 
 #include "learner/config.h"
+#include "learner/metric_names.h"
 #include "learner/needle_task.h"
 #include "learner/prior.h"
 #include "learner/trainer.h"
 #include "tests/learner/job_fixture.h"
+#include "tests/learner/learning_variant.h"
 
 namespace needlerl::learner {
 namespace {
@@ -43,114 +60,110 @@ std::unique_ptr<GoalTask> PickAndPlace(const Config& c) {
       .value();
 }
 
-// Mean over held-out episodes of the closest the tip comes to the needle point, metres.
-double MeanClosestApproachM(Trainer& trainer, const Config& c, int episodes) {
-  auto task = PickAndPlace(c);
-  const TaskSpec& spec = task->spec();
-  double sum = 0;
-  std::array<float, kMaxActionDim> a{};
-  for (int i = 0; i < episodes; ++i) {
-    TaskObservation o = task->Reset(0xabc000 + i);
-    double closest = 1e9;
-    for (int t = 0; t < spec.max_steps; ++t) {
-      const std::span<const float> obs = std::span<const float>(o.obs).first(spec.obs_dim);
-      trainer.agent().Act(obs, std::span<const float>(o.desired[1]).first(3), a);
-      const TaskStep step = task->Step(std::span<const float>(a).first(spec.action_dim));
-      o = step.observation;
-      double d2 = 0;
-      for (int k = 0; k < 3; ++k) {
-        const double d = o.obs[spec.achieved_offset[0] + k] - o.obs[spec.achieved_offset[1] + k];
-        d2 += d * d;
-      }
-      closest = std::min(closest, std::sqrt(d2));
-      if (step.error || step.terminated || step.truncated) break;
-    }
-    sum += closest;
-  }
-  return sum / episodes;
-}
+// The fewest lifting episodes of the agent's own, over both seeds, that show it learned to grasp
+// (test 1 in the header comment).
+constexpr int kMinLifts = 8;
 
-TEST(TransferLearning, OursLiftsInMoreTrainingEpisodesAndReachesCloserThanHer) {
+using TransferLearning = LearningVariant;
+
+TEST_F(TransferLearning, PriorGuidanceTeachesTheAgentToLiftInItsOwnEpisodes) {
   // The prior: smoke-sized NeedleReach, to NeedleReach's own success threshold.
   Collected prior;
-  const RunResult p = RunJob({.spec = {{"stage", "prior"},
-                                       {"preset", "smoke"},
-                                       {"seed", 1},
-                                       {"config",
-                                        {{"total_steps", 40000},
-                                         {"preload_steps", 1000},
-                                         {"success_threshold_m", 0.0008}}}},
-                              .episode_log = TempLog("transfer_prior")},
-                             prior.Hooks());
+  const RunResult p = RunJob(
+      {.spec = {{"stage", "prior"},
+                {"preset", "smoke"},
+                {"seed", 1},
+                {"config", InTestPrecision(nlohmann::json{{"total_steps", 20000},
+                                                          {"preload_steps", 1000},
+                                                          {"success_threshold_m", 0.0008}})}},
+       .episode_log = TempLog("transfer_prior")},
+      prior.Hooks());
   ASSERT_EQ(p.outcome, RunOutcome::kSucceeded) << p.error_message;
   std::printf("prior success %.2f\n", p.result["final_success"].get<double>());
 
-  // Each variant with the same two seeds.
-  const char* const variants[] = {"ours", "her"};
-  std::array<std::array<double, 2>, 2> closest{}, lifted{};
-  for (int v = 0; v < 2; ++v) {
-    for (int k = 0; k < 2; ++k) {
-      const uint64_t seed = 2 + k;
-      Config c = *Preset("smoke", "target");
-      ApplyVariant(variants[v], c);
-      c.total_steps = 20000;
-      c.preload_steps = 5000;
-      c.eval_every = 20000;
-      Trainer trainer(PickAndPlace(c), PickAndPlace(c), c, seed, /*channel=*/1, variants[v]);
-      auto loaded = LoadPrior(prior.last_checkpoint);
-      ASSERT_TRUE(loaded.ok());
-      trainer.SetPrior(std::move(loaded->agent));
-      int episodes = 0, lifts = 0;
-      const TaskSpec spec = PickAndPlace(c)->spec();
-      TrainerHooks hooks;
-      hooks.on_episode = [&](const Episode& e) {
-        ++episodes;
-        lifts += Trainer::NeedleLifted(spec, e);
-      };
-      const TrainResult r = trainer.Run(hooks);
-      ASSERT_EQ(r.outcome, TrainOutcome::kFinished) << r.message;
-      ASSERT_GT(episodes, 0);
-      lifted[v][k] = static_cast<double>(lifts) / episodes;
-      closest[v][k] = MeanClosestApproachM(trainer, c, 20);
-      const nlohmann::json summary = trainer.Summary();
-      std::printf(
-          "%s seed %d: training episodes lifted %.3f (%d of %d; preload %.2f), closest approach "
-          "%.4f m, eval lift rate %.2f\n",
-          variants[v], static_cast<int>(seed), lifted[v][k], lifts, episodes,
-          summary["preload_lift_rate"].get<double>(), closest[v][k],
-          summary["final_lift_rate"].get<double>());
-    }
+  int total_lifts = 0;
+  for (const uint64_t seed : {2, 3}) {
+    Config c = InTestPrecision(*Preset("smoke", "target"));
+    ApplyVariant("ours", c);
+    c.total_steps = 20000;
+    c.preload_steps = 5000;
+    c.eval_every = 20000;
+    Trainer trainer(PickAndPlace(c), PickAndPlace(c), c, seed, /*channel=*/1, "ours");
+    auto loaded = LoadPrior(prior.last_checkpoint);
+    ASSERT_TRUE(loaded.ok());
+    trainer.SetPrior(std::move(loaded->agent));
+    // The agent's own episodes: those begun after the preload.
+    int episodes = 0, lifts = 0;
+    const TaskSpec spec = PickAndPlace(c)->spec();
+    TrainerHooks hooks;
+    hooks.on_episode = [&](const Episode& e) {
+      if (trainer.env_steps() - e.length < c.preload_steps) return;
+      ++episodes;
+      lifts += Trainer::NeedleLifted(spec, e);
+    };
+    const TrainResult r = trainer.Run(hooks);
+    ASSERT_EQ(r.outcome, TrainOutcome::kFinished) << r.message;
+    ASSERT_GT(episodes, 100);
+    const nlohmann::json summary = trainer.Summary();
+    std::printf(
+        "ours seed %d: the agent's own episodes lifted %d of %d (the prior's preload %.2f)\n",
+        static_cast<int>(seed), lifts, episodes, summary["preload_lift_rate"].get<double>());
+    total_lifts += lifts;
   }
-  for (int k = 0; k < 2; ++k) {
-    EXPECT_GE(lifted[0][k], 0.04) << "seed " << 2 + k;
-    EXPECT_GE(lifted[0][k], 3 * lifted[1][k] + 0.03) << "seed " << 2 + k;
-    EXPECT_LT(closest[0][k], closest[1][k]) << "seed " << 2 + k;
-  }
-  EXPECT_LT(closest[0][0] + closest[0][1], 0.75 * (closest[1][0] + closest[1][1]));
+  EXPECT_GE(total_lifts, kMinLifts) << "lifting episodes of the agent's own, over both seeds";
 }
 
-TEST(TransferLearning, PlannerDemosTeachPickAndPlaceWhereHerAloneNeverLifts) {
-  nlohmann::json summary[2];
-  const char* const variants[] = {"her_demo", "her"};
-  for (int v = 0; v < 2; ++v) {
-    Config c = *Preset("smoke", "target");
-    ApplyVariant(variants[v], c);
-    c.total_steps = 60000;
-    c.preload_steps = 10000;
-    c.eval_every = 10000;
-    Trainer trainer(PickAndPlace(c), PickAndPlace(c), c, /*seed=*/2, /*channel=*/1, variants[v]);
-    const TrainResult r = trainer.Run({});
-    ASSERT_EQ(r.outcome, TrainOutcome::kFinished) << r.message;
-    summary[v] = trainer.Summary();
-    std::printf("%s: peak success %.2f, peak eval lift rate %.2f, preload lift rate %.2f\n",
-                variants[v], summary[v]["peak_success"].get<double>(),
-                summary[v]["peak_lift_rate"].get<double>(),
-                summary[v]["preload_lift_rate"].get<double>());
-  }
-  EXPECT_GE(summary[0]["peak_success"].get<double>(), 0.5);
-  EXPECT_GE(summary[0]["peak_lift_rate"].get<double>(), 0.5);
-  EXPECT_GE(summary[0]["peak_lift_rate"].get<double>(),
-            summary[1]["peak_lift_rate"].get<double>() + 0.4);
+// A smoke-preset stage-2 trainer of `variant`, evaluating every 5000 steps, that stops at the
+// first evaluation where `done(success, lift)` holds or after `max_steps`. Returns the steps it
+// ran and the peak eval success and lift rate.
+struct PlannerRun {
+  int64_t steps = 0;
+  double peak_success = 0, peak_lift = 0;
+};
+PlannerRun RunUntil(const char* variant, int64_t max_steps,
+                    const std::function<bool(double, double)>& done) {
+  Config c = InTestPrecision(*Preset("smoke", "target"));
+  ApplyVariant(variant, c);
+  c.total_steps = max_steps;
+  c.preload_steps = 10000;
+  c.eval_every = 5000;
+  Trainer trainer(PickAndPlace(c), PickAndPlace(c), c, /*seed=*/2, /*channel=*/1, variant);
+  PlannerRun run;
+  double success = -1, lift = -1;
+  bool reached = false;
+  TrainerHooks hooks;
+  hooks.on_metrics = [&](const std::vector<Metric>& metrics) {
+    for (const Metric& m : metrics) {
+      if (m.name == metric::kEvalSuccessRate) success = m.value;
+      if (m.name == metric::kEvalLiftRate) lift = m.value;
+    }
+    if (success < 0 || lift < 0) return;
+    std::printf("%s step %lld: eval success %.2f, lift %.2f\n", variant,
+                static_cast<long long>(trainer.env_steps()), success, lift);
+    run.peak_success = std::max(run.peak_success, success);
+    run.peak_lift = std::max(run.peak_lift, lift);
+    reached = reached || done(success, lift);
+    success = lift = -1;
+  };
+  hooks.should_stop = [&] { return reached; };
+  const TrainResult r = trainer.Run(hooks);
+  EXPECT_NE(r.outcome, TrainOutcome::kDiverged) << r.message;
+  run.steps = trainer.env_steps();
+  return run;
+}
+
+TEST_F(TransferLearning, PlannerDemosTeachPickAndPlaceWhereHerAloneNeverLifts) {
+  const PlannerRun demo = RunUntil(
+      "her_demo", 60000, [](double success, double lift) { return success >= 0.5 && lift >= 0.5; });
+  const PlannerRun her = RunUntil("her", demo.steps, [](double, double) { return false; });
+  std::printf(
+      "her_demo: %lld steps, peak success %.2f, lift %.2f; her: %lld steps, peak success "
+      "%.2f, lift %.2f\n",
+      static_cast<long long>(demo.steps), demo.peak_success, demo.peak_lift,
+      static_cast<long long>(her.steps), her.peak_success, her.peak_lift);
+  EXPECT_GE(demo.peak_success, 0.5);
+  EXPECT_GE(demo.peak_lift, 0.5);
+  EXPECT_GE(demo.peak_lift, her.peak_lift + 0.4);
 }
 
 }  // namespace

@@ -16,39 +16,43 @@ needlerl_test(server_http_test unit SOURCES http_test.cc
               LIBS needlerl_server PkgConfig::HTTPLIB PkgConfig::OPENSSL Threads::Threads)
 # Ranges, digests, entity tags and methods (issue 20).
 needlerl_test(server_http_semantics_test unit SOURCES http_semantics_test.cc
-              LIBS needlerl_server PkgConfig::HTTPLIB PkgConfig::OPENSSL Threads::Threads)
+              LIBS needlerl_server PkgConfig::HTTPLIB PkgConfig::OPENSSL Threads::Threads
+              SANITIZE)
 needlerl_test(server_hardening_test unit SOURCES hardening_test.cc TIMEOUT 60
-              LIBS needlerl_server PkgConfig::HTTPLIB PkgConfig::OPENSSL Threads::Threads)
+              LIBS needlerl_server PkgConfig::HTTPLIB PkgConfig::OPENSSL Threads::Threads
+              SANITIZE)
 # A seeded fuzzer: 4 categories x 300 requests (NEEDLERL_FUZZ_CASES scales it).
 needlerl_test(server_fuzz_test unit SOURCES fuzz_test.cc TIMEOUT 60
-              LIBS needlerl_server PkgConfig::HTTPLIB PkgConfig::OPENSSL Threads::Threads)
+              LIBS needlerl_server PkgConfig::HTTPLIB PkgConfig::OPENSSL Threads::Threads
+              SANITIZE)
 # The error codes' HTTP statuses and the error body (issue 19).
 needlerl_test(server_http_error_test unit SOURCES http_error_test.cc
               LIBS needlerl_server PkgConfig::HTTPLIB PkgConfig::OPENSSL Threads::Threads)
 # Each vocabulary's table against the schemas, the OpenAPI document and the dashboard (issue 19).
-needlerl_test(server_vocab_test unit SOURCES vocab_test.cc LIBS needlerl_server)
-target_compile_definitions(server_vocab_test PRIVATE
-  NEEDLERL_WEB_JS_DIR="${PROJECT_SOURCE_DIR}/web/js")
-needlerl_test(server_spec_test unit SOURCES spec_test.cc LIBS needlerl_server)
+needlerl_test(server_vocab_test unit SOURCES vocab_test.cc LIBS needlerl_server
+              DEFINITIONS NEEDLERL_WEB_JS_DIR="${PROJECT_SOURCE_DIR}/web/js")
+needlerl_test(server_spec_test unit SOURCES spec_test.cc LIBS needlerl_server SANITIZE)
 needlerl_test(server_results_test unit SOURCES results_test.cc LIBS needlerl_server)
-needlerl_test(server_spec_schema_test unit SOURCES spec_schema_test.cc LIBS needlerl_server)
-target_compile_definitions(server_spec_schema_test PRIVATE
-  NEEDLERL_SPEC_CASES="${CMAKE_CURRENT_SOURCE_DIR}/spec_cases.json")
-needlerl_test(server_json_schema_test unit SOURCES json_schema_test.cc LIBS needlerl_server)
-target_compile_definitions(server_json_schema_test PRIVATE
-  NEEDLERL_SCHEMA_DIR="${PROJECT_SOURCE_DIR}/schema")
+needlerl_test(server_spec_schema_test unit SOURCES spec_schema_test.cc LIBS needlerl_server
+              DEFINITIONS NEEDLERL_SPEC_CASES="${CMAKE_CURRENT_SOURCE_DIR}/spec_cases.json"
+              SANITIZE)
+needlerl_test(server_json_schema_test unit SOURCES json_schema_test.cc LIBS needlerl_server
+              DEFINITIONS NEEDLERL_SCHEMA_DIR="${PROJECT_SOURCE_DIR}/schema" SANITIZE)
 needlerl_test(server_spec_round_trip_test unit SOURCES spec_round_trip_test.cc
-              LIBS needlerl_server PkgConfig::HTTPLIB PkgConfig::OPENSSL Threads::Threads)
+              LIBS needlerl_server PkgConfig::HTTPLIB PkgConfig::OPENSSL Threads::Threads
+              SANITIZE)
 # The same cases against the JSON Schemas, with ajv from tests/server/package-lock.json
 # (deploy/setup.sh runs npm ci here).
-add_test(NAME server.schema_agreement
-  COMMAND node ${CMAKE_CURRENT_SOURCE_DIR}/schema_check.mjs ${PROJECT_SOURCE_DIR}/schema
-          ${CMAKE_CURRENT_SOURCE_DIR}/spec_cases.json)
-set_tests_properties(server.schema_agreement PROPERTIES LABELS unit TIMEOUT 60)
+if(needlerl_every_test)
+  add_test(NAME server.schema_agreement
+    COMMAND node ${CMAKE_CURRENT_SOURCE_DIR}/schema_check.mjs ${PROJECT_SOURCE_DIR}/schema
+            ${CMAKE_CURRENT_SOURCE_DIR}/spec_cases.json)
+  set_tests_properties(server.schema_agreement PROPERTIES LABELS unit TIMEOUT 60)
+endif()
 # The Slurm executor against a fake Slurm, and the batch step's routes and client.
 needlerl_test(server_slurm_executor_test unit SOURCES slurm_executor_test.cc LIBS needlerl_server)
 needlerl_test(server_slurm_accounting_test unit SOURCES slurm_accounting_test.cc
-              LIBS needlerl_server)
+              LIBS needlerl_server SANITIZE)
 needlerl_test(server_slurm_work_test unit SOURCES slurm_work_test.cc
               LIBS needlerl_server PkgConfig::HTTPLIB PkgConfig::OPENSSL Threads::Threads)
 # The study artifact: export-study from a store, and the report's figures and table.
@@ -66,15 +70,17 @@ needlerl_test(server_ablation_progress_test unit SOURCES ablation_progress_test.
 # The OpenAPI document against Api::Routes() (every route documented, every documented route
 # registered) and as the daemon serves it (issue 20).
 needlerl_test(server_openapi_test unit SOURCES openapi_test.cc
-              LIBS needlerl_server PkgConfig::HTTPLIB PkgConfig::OPENSSL Threads::Threads)
-target_compile_definitions(server_openapi_test PRIVATE
-  NEEDLERL_OPENAPI_FILE="${PROJECT_SOURCE_DIR}/server/openapi.json"
-  NEEDLERL_SCHEMA_DIR="${PROJECT_SOURCE_DIR}/schema")
+              LIBS needlerl_server PkgConfig::HTTPLIB PkgConfig::OPENSSL Threads::Threads
+              DEFINITIONS NEEDLERL_OPENAPI_FILE="${PROJECT_SOURCE_DIR}/server/openapi.json"
+                          NEEDLERL_SCHEMA_DIR="${PROJECT_SOURCE_DIR}/schema")
 # The document is valid OpenAPI 3.1 and its schemas compile (ajv, from package-lock.json); the
 # e2e run (tests/e2e/server_e2e.sh) validates its live responses with the same script.
-add_test(NAME server.openapi_document
-  COMMAND node ${CMAKE_CURRENT_SOURCE_DIR}/openapi_check.mjs ${PROJECT_SOURCE_DIR}/server/openapi.json)
-set_tests_properties(server.openapi_document PROPERTIES LABELS unit TIMEOUT 60)
+if(needlerl_every_test)
+  add_test(NAME server.openapi_document
+    COMMAND node ${CMAKE_CURRENT_SOURCE_DIR}/openapi_check.mjs
+            ${PROJECT_SOURCE_DIR}/server/openapi.json)
+  set_tests_properties(server.openapi_document PROPERTIES LABELS unit TIMEOUT 60)
+endif()
 # The daemon's log: formats, levels, access lines and job lifecycle lines (issue 20).
 needlerl_test(server_log_test unit SOURCES log_test.cc
               LIBS needlerl_server PkgConfig::HTTPLIB PkgConfig::OPENSSL Threads::Threads)
