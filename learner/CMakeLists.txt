@@ -6,6 +6,8 @@ add_library(needlerl_learner
   job.cc
   kernels.cc
   kernels_amx.cc
+  kernels_avx2.cc
+  kernels_avx512.cc
   metric_names.cc
   needle_task.cc
   replay.cc
@@ -28,6 +30,11 @@ target_link_libraries(needlerl_learner PUBLIC needlerl_base needlerl_sim Eigen3:
 # tests/isa_dispatch_test.sh checks on the linked binary (kernels_amx.h says what may be here).
 set_source_files_properties(kernels_amx.cc PROPERTIES COMPILE_OPTIONS
   "-mamx-tile;-mamx-bf16;-mavx512f;-mavx512bw;-mavx512vl;-mavx512bf16")
+# Likewise the AVX-512 and AVX2 kernels (kernels_avx512.h, kernels_avx2.h): the AVX2 file has its
+# own flags because a portable build's baseline may be below x86-64-v3.
+set_source_files_properties(kernels_avx512.cc PROPERTIES COMPILE_OPTIONS
+  "-mavx512f;-mavx512bw;-mavx512vl;-mavx512dq;-mavx512bf16;-mfma")
+set_source_files_properties(kernels_avx2.cc PROPERTIES COMPILE_OPTIONS "-mavx2;-mfma")
 # Adam's sqrt vectorizes only without errno (nothing here reads errno).
 target_compile_options(needlerl_learner PRIVATE -fno-math-errno)
 # The bench reports which -march the build targets.

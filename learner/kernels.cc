@@ -12,12 +12,15 @@
 
 #include <cblas.h>
 #include <cpuid.h>
+#include <dlfcn.h>
 #include <sys/syscall.h>
 #include <unistd.h>
 #include <xmmintrin.h>
 #include <Eigen/Core>
 
 #include "learner/kernels_amx.h"
+#include "learner/kernels_avx2.h"
+#include "learner/kernels_avx512.h"
 
 // OpenBLAS's own: ends its thread pool (started when the library loads).
 extern "C" int blas_thread_shutdown_(void);
@@ -125,6 +128,7 @@ void BlasGemm(Precision precision, Op op_a, Op op_b, int m, int n, int k, const 
 // state. This file is compiled for the baseline only, so asking runs on every CPU.
 struct Cpu {
   bool avx2 = false, fma = false, avx512f = false, avx512bf16 = false, amx_bf16 = false;
+  bool avx512_core = false;  // F, BW, VL and DQ: what kernels_avx512.cc is compiled for
   bool amx_granted = false;  // Linux handed this process the 8 KiB tile data state
 };
 
@@ -137,12 +141,14 @@ Cpu DetectCpu() {
   cpu.avx2 = __builtin_cpu_supports("avx2");
   cpu.fma = __builtin_cpu_supports("fma");
   cpu.avx512f = __builtin_cpu_supports("avx512f");
+  cpu.avx512_core = cpu.avx512f && __builtin_cpu_supports("avx512bw") &&
+                    __builtin_cpu_supports("avx512vl") && __builtin_cpu_supports("avx512dq");
   unsigned eax = 0, ebx = 0, ecx = 0, edx = 0;
   if (__get_cpuid_count(7, 0, &eax, &ebx, &ecx, &edx)) {
     cpu.amx_bf16 = (edx & (1u << 22)) && (edx & (1u << 24));  // AMX-BF16 and AMX-TILE
   }
-  cpu.avx512bf16 = cpu.avx512f && __builtin_cpu_supports("avx512bw") &&
-                   __get_cpuid_count(7, 1, &eax, &ebx, &ecx, &edx) && (eax & (1u << 5));
+  cpu.avx512bf16 =
+      cpu.avx512_core && __get_cpuid_count(7, 1, &eax, &ebx, &ecx, &edx) && (eax & (1u << 5));
   // Asked only when the tiles would be used (once per process; refused where XCR0 lacks them).
   if (cpu.amx_bf16 && cpu.avx512bf16) {
     cpu.amx_granted = syscall(SYS_arch_prctl, kArchReqXcompPerm, kXfeatureXtiledata) == 0;
@@ -155,24 +161,81 @@ const Cpu& TheCpu() {
   return cpu;
 }
 
-// The ISA after NEEDLERL_ISA: the CPU's best unless the variable names a lesser one.
-std::string DetectIsa() {
-  const Cpu& cpu = TheCpu();
-  std::string best = cpu.amx_granted ? "amx-bf16+avx512"
-                     : cpu.avx512f   ? "avx512"
-                     : cpu.avx2      ? "avx2"
-                                     : "generic";
+// The paths from least to best; NEEDLERL_ISA names one (or "amx" for the last).
+enum class Path { kGeneric, kAvx2, kAvx512, kAvx512Bf16, kAmx };
+constexpr const char* kPathNames[] = {"generic", "avx2", "avx512", "avx512-bf16",
+                                      "amx-bf16+avx512"};
+
+Path BestPath(const Cpu& cpu) {
+  if (cpu.amx_granted) return Path::kAmx;
+  if (cpu.avx512bf16) return Path::kAvx512Bf16;
+  if (cpu.avx512_core && cpu.fma) return Path::kAvx512;
+  if (cpu.avx2 && cpu.fma) return Path::kAvx2;
+  return Path::kGeneric;
+}
+
+// The path after NEEDLERL_ISA: the CPU's best unless the variable names a lesser one (an unknown
+// name is ignored).
+Path DetectPath() {
+  const Path best = BestPath(TheCpu());
   const char* forced = std::getenv("NEEDLERL_ISA");
   if (forced == nullptr || *forced == '\0') return best;
-  const std::vector<std::string> order = {"generic", "avx2", "avx512", "amx-bf16+avx512"};
-  std::string want = forced;
-  if (want == "amx") want = "amx-bf16+avx512";
-  const auto at = [&](const std::string& s) {
-    return std::find(order.begin(), order.end(), s) - order.begin();
-  };
-  if (at(want) >= static_cast<long>(order.size())) return best;  // unknown name: ignored
-  return at(want) < at(best) ? want : best;
+  const std::string want = std::string(forced) == "amx" ? kPathNames[4] : forced;
+  for (int p = 0; p < 5; ++p) {
+    if (want == kPathNames[p]) return std::min(static_cast<Path>(p), best);
+  }
+  return best;
 }
+
+// OpenBLAS's kernels ("core") for a path, when its own choice is a lesser one: Debian's 0.3.21
+// does not know AMD's Zen 4 and 5 and takes its Haswell (AVX2) kernels there, half the speed of
+// its AVX-512 ones. Forcing a lesser path (NEEDLERL_ISA=avx2) takes OpenBLAS down with it, so
+// that both run what a CPU of that kind would. An OPENBLAS_CORETYPE set by the user stands.
+const char* WantedBlasCore(Path path, const Cpu& cpu, const std::string& current) {
+  const bool avx512_core =
+      current == "SkylakeX" || current == "Cooperlake" || current == "SapphireRapids";
+  if (path >= Path::kAvx512) {
+    if (avx512_core) return nullptr;
+    return cpu.avx512bf16 ? "Cooperlake" : "SkylakeX";
+  }
+  if (path == Path::kAvx2 && avx512_core) return "Haswell";
+  return nullptr;
+}
+
+// What ChooseBlasCore did, for BlasName.
+std::string& BlasCoreNote() {
+  static std::string note;
+  return note;
+}
+
+// Re-runs OpenBLAS's core selection (its gotoblas_dynamic_init, which reads OPENBLAS_CORETYPE)
+// with the core the path wants, before the first product. Only where the library exports its
+// DYNAMIC_ARCH table (`gotoblas`, as Debian's does); elsewhere the BLAS keeps its own choice.
+// Sets the variable only for the call: a child process (a Slurm step on another node) chooses
+// for its own CPU.
+void ChooseBlasCore(Path path) {
+  if (std::getenv("OPENBLAS_CORETYPE") != nullptr) {
+    BlasCoreNote() = "OPENBLAS_CORETYPE";
+    return;
+  }
+  const std::string current = openblas_get_corename();
+  const char* want = WantedBlasCore(path, TheCpu(), current);
+  if (want == nullptr) return;
+  void** table = static_cast<void**>(dlsym(RTLD_DEFAULT, "gotoblas"));
+  auto* init = reinterpret_cast<void (*)()>(dlsym(RTLD_DEFAULT, "gotoblas_dynamic_init"));
+  if (table == nullptr || init == nullptr) {
+    BlasCoreNote() = std::string("kept: no DYNAMIC_ARCH table to choose ") + want;
+    return;
+  }
+  setenv("OPENBLAS_CORETYPE", want, 1);
+  *table = nullptr;
+  init();
+  unsetenv("OPENBLAS_CORETYPE");
+  BlasCoreNote() = "chosen by needlerl for " + std::string(kPathNames[static_cast<int>(path)]) +
+                   "; OpenBLAS chose " + current;
+}
+
+Path ThePath();
 
 // A small pool of worker threads for Gemm's column split: job i of `count` runs on worker i - 1
 // (job 0 on the caller). One Run at a time (callers serialise on a mutex).
@@ -251,10 +314,25 @@ class Pool {
 
 void GemmOneThread(Precision precision, Op op_a, Op op_b, int m, int n, int k, const float* a,
                    int lda, const float* b, int ldb, float* c, int ldc, const Epilogue& e) {
-  if (precision == Precision::kBf16 && AmxActive()) {
-    amx::Gemm(op_a, op_b, m, n, k, a, lda, b, ldb, c, ldc, e);
-  } else {
-    BlasGemm(precision, op_a, op_b, m, n, k, a, lda, b, ldb, c, ldc, e);
+  switch (ThePath()) {
+    case Path::kAmx:
+      if (precision == Precision::kBf16) {
+        amx::Gemm(op_a, op_b, m, n, k, a, lda, b, ldb, c, ldc, e);
+        return;
+      }
+      avx512::Gemm(precision, true, op_a, op_b, m, n, k, a, lda, b, ldb, c, ldc, e);
+      return;
+    case Path::kAvx512Bf16:
+    case Path::kAvx512:
+      avx512::Gemm(precision, ThePath() == Path::kAvx512Bf16, op_a, op_b, m, n, k, a, lda, b, ldb,
+                   c, ldc, e);
+      return;
+    case Path::kAvx2:
+      avx2::Gemm(precision, op_a, op_b, m, n, k, a, lda, b, ldb, c, ldc, e);
+      return;
+    case Path::kGeneric:
+      BlasGemm(precision, op_a, op_b, m, n, k, a, lda, b, ldb, c, ldc, e);
+      return;
   }
 }
 
@@ -270,21 +348,33 @@ std::optional<Precision> ParsePrecision(std::string_view name) {
   return std::nullopt;
 }
 
-const std::string& Isa() {
-  static const std::string isa = [] {
+namespace {
+
+Path ThePath() {
+  static const Path path = [] {
     // One BLAS thread: parallelism is ours (Gemm's threads, one job per worker). The pool that
     // OpenBLAS started at load time is ended too: its threads do not block the signals that a
     // daemon takes with sigwait, so a SIGTERM could land on one and kill the process.
     openblas_set_num_threads(1);
     blas_thread_shutdown_();
-    return DetectIsa();
+    const Path chosen = DetectPath();
+    ChooseBlasCore(chosen);
+    return chosen;
   }();
+  return path;
+}
+
+}  // namespace
+
+const std::string& Isa() {
+  static const std::string isa = kPathNames[static_cast<int>(ThePath())];
   return isa;
 }
 
-bool AmxActive() {
-  static const bool active = Isa() == "amx-bf16+avx512";
-  return active;
+bool AmxActive() { return ThePath() == Path::kAmx; }
+
+Precision NativePrecision() {
+  return ThePath() >= Path::kAvx512Bf16 ? Precision::kBf16 : Precision::kFp32;
 }
 
 std::string CpuFeatures() {
@@ -294,6 +384,7 @@ std::string CpuFeatures() {
       {cpu.avx2, "avx2"},
       {cpu.fma, "fma"},
       {cpu.avx512f, "avx512f"},
+      {cpu.avx512_core, "avx512bw/vl/dq"},
       {cpu.avx512bf16, "avx512bf16"},
       {cpu.amx_bf16, cpu.amx_granted ? "amx-bf16" : "amx-bf16(denied)"}};
   for (const auto& [has, name] : features) {
@@ -312,24 +403,41 @@ std::string IsaReport() {
 }
 
 std::string BlasName() {
-  std::string config = openblas_get_config();
-  return config + " (core " + openblas_get_corename() + ")";
+  (void)ThePath();  // the core is chosen with the path
+  std::string name = std::string(openblas_get_config()) + " (core " + openblas_get_corename();
+  if (!BlasCoreNote().empty()) name += ", " + BlasCoreNote();
+  return name + ")";
 }
 
 namespace {
 
 // The BLAS's bits for a column of C can depend on the shape of the call that computes it
-// (OpenBLAS's Haswell kernels' do; its SkylakeX ones' and our AMX kernel's do not). On the BLAS
-// path a split product is therefore always computed in the same chunks of columns, one call
-// each, whatever the thread count; a thread takes whole chunks. (A call per chunk repacks the
-// 256 x 256 operand A, a few per mille of the chunk's multiply-adds.)
+// (OpenBLAS's Haswell kernels' do), so on the BLAS path (generic) a split product is always
+// computed in the same chunks of columns, one call each, whatever the thread count; a thread
+// takes whole chunks. Our kernels compute each element alike in any call (kernels_simd.inc, and
+// the AMX kernel by 32-column blocks), so there a thread takes any range of whole blocks.
 constexpr int kBlasChunkColumns = 256;
+constexpr int kOwnUnitColumns = 32;
+
+// Flushes denormals to zero (FTZ, DAZ) in this thread while it lives, as VDPBF16PS and the AMX
+// tiles always do, so that every path and precision rounds alike; gives the thread its mode back.
+class FlushDenormals {
+ public:
+  FlushDenormals() : saved_(_mm_getcsr()) { _mm_setcsr(saved_ | 0x8040u); }
+  ~FlushDenormals() { _mm_setcsr(saved_); }
+  FlushDenormals(const FlushDenormals&) = delete;
+  FlushDenormals& operator=(const FlushDenormals&) = delete;
+
+ private:
+  unsigned int saved_;
+};
 
 }  // namespace
 
 void Gemm(Precision precision, Op op_a, Op op_b, int m, int n, int k, const float* a, int lda,
           const float* b, int ldb, float* c, int ldc, const Epilogue& e, int threads) {
-  (void)Isa();  // fixes the path and BLAS threads before the first product
+  (void)ThePath();  // fixes the path, the BLAS's core and its threads before the first product
+  const FlushDenormals flush;
   if (static_cast<int64_t>(m) * n * k < kSplitMacs) {
     GemmOneThread(precision, op_a, op_b, m, n, k, a, lda, b, ldb, c, ldc, e);
     return;
@@ -344,18 +452,18 @@ void Gemm(Precision precision, Op op_a, Op op_b, int m, int n, int k, const floa
     GemmOneThread(precision, op_a, op_b, m, last - first, k, a, lda, b_part, ldb,
                   c + static_cast<int64_t>(first) * ldc, ldc, ep);
   };
-  const bool amx = precision == Precision::kBf16 && AmxActive();
-  // Units of columns a thread takes whole: 32-column blocks on AMX, fixed chunks on the BLAS.
-  const int unit = amx ? 32 : kBlasChunkColumns;
+  const bool blas = ThePath() == Path::kGeneric;
+  // Units of columns a thread takes whole: any block of ours, fixed chunks on the BLAS.
+  const int unit = blas ? kBlasChunkColumns : kOwnUnitColumns;
   const int units = (n + unit - 1) / unit;
   threads = std::clamp(threads, 1, std::max(units, 1));
-  if (amx && threads == 1) {
+  if (!blas && threads == 1) {
     columns(0, n);
     return;
   }
   RunParallel(threads, [&](int part) {
     const int first = units * part / threads, last = units * (part + 1) / threads;
-    if (amx) {
+    if (!blas) {
       columns(first * unit, std::min(n, last * unit));
       return;
     }
@@ -372,7 +480,7 @@ void RunParallelJobs(int count, void (*run)(const void* job, int index), const v
 }
 
 void BlasSgemm(int m, int n, int k, const float* a, const float* b, float* c) {
-  (void)Isa();
+  (void)ThePath();
   cblas_sgemm(CblasColMajor, CblasNoTrans, CblasNoTrans, m, n, k, 1.0f, a, m, b, k, 0.0f, c, m);
 }
 
