@@ -196,12 +196,12 @@ void PackPairsB(Op op_b, int n, int k, const float* b, int ldb, int kq, uint32_t
 struct Bf16Native {
   using T = uint32_t;
   template <int R, int NC>
-  static inline void Run(const uint32_t* panel, int kq, const uint32_t* const* col, int64_t ks,
-                         __m512 (&acc)[R][NC]) {
+  static inline void Run(const uint32_t* panel, int64_t ps, int kq, const uint32_t* const* col,
+                         int64_t ks, __m512 (&acc)[R][NC]) {
     for (int q = 0; q < kq; ++q) {
       __m512bh x[R];
       for (int r = 0; r < R; ++r) {
-        x[r] = (__m512bh)_mm512_loadu_si512(panel + static_cast<int64_t>(q) * kMr + r * 16);
+        x[r] = (__m512bh)_mm512_loadu_si512(panel + q * ps + r * 16);
       }
       for (int c = 0; c < NC; ++c) {
         const __m512bh y = (__m512bh)_mm512_set1_epi32(static_cast<int>(col[c][q * ks]));
@@ -221,7 +221,8 @@ void GemmNativeBf16(Op op_a, Op op_b, int m, int n, int k, const float* a, int l
   PackPairsA(op_a, m, k, a, lda, kq, pa);
   int64_t cs = 0, ks = 0;
   PackPairsB(op_b, n, k, b, ldb, kq, pb, cs, ks);
-  MultiplyColumns<Bf16Native>(m, kq, pa, pb, cs, ks, n, c, ldc, e, PartialFor(s, m, n, kq));
+  const Panels<uint32_t> panels{.packed = pa};
+  MultiplyColumns<Bf16Native>(m, kq, panels, pb, cs, ks, n, c, ldc, e, PartialFor(s, m, n, kq));
 }
 
 }  // namespace

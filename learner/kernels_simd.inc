@@ -120,25 +120,25 @@ int RoundedSwappedCopy(Op op_b, int n, int k, const float* b, int ldb, float* ou
   return n;
 }
 
-// The chains of a block, as policies of Block: Run<R, NC>(panel, steps, col, ks, acc) adds to
-// acc[r][c] the products of the packed panel's rows r·kLanes … and column c (element s at
-// col[c][s · ks]) over `steps` steps of the panel (kMr values each).
+// The chains of a block, as policies of Block: Run<R, NC>(panel, ps, steps, col, ks, acc) adds
+// to acc[r][c] the products of the panel's rows r·kLanes … (step s at panel + s · ps) and column
+// c (step s at col[c][s · ks]) over `steps` steps.
 //
 // Fp32Chain: one step per kk, in order.
 struct Fp32Chain {
   using T = float;
   template <int R, int NC>
-  static inline void Run(const float* panel, int k, const float* const* col, int64_t ks,
-                         typename V::F (&acc)[R][NC]) {
-    for (int kk = 0; kk < k; ++kk) Step<R, NC>(panel, kk, col, ks, acc);
+  static inline void Run(const float* panel, int64_t ps, int k, const float* const* col,
+                         int64_t ks, typename V::F (&acc)[R][NC]) {
+    for (int kk = 0; kk < k; ++kk) Step<R, NC>(panel, ps, kk, col, ks, acc);
   }
   template <int R, int NC>
-  static inline void Step(const float* panel, int kk, const float* const* col, int64_t ks,
-                          typename V::F (&acc)[R][NC]) {
+  static inline void Step(const float* panel, int64_t ps, int kk, const float* const* col,
+                          int64_t ks, typename V::F (&acc)[R][NC]) {
     typename V::F x[R];
     #pragma GCC unroll 16
     for (int r = 0; r < R; ++r) {
-      x[r] = V::Load(panel + static_cast<int64_t>(kk) * kMr + r * V::kLanes);
+      x[r] = V::Load(panel + kk * ps + r * V::kLanes);
     }
     #pragma GCC unroll 16
     for (int c = 0; c < NC; ++c) {
@@ -184,9 +184,9 @@ struct Chunk {
 };
 
 template <class Chain, int R, int NC>
-void Block(const typename Chain::T* panel, int steps, const typename Chain::T* const* col,
-           int64_t ks, int i0, int rows, int j0, float* c, int ldc, const Epilogue& e,
-           const Chunk& chunk) {
+void Block(const typename Chain::T* panel, int64_t ps, int steps,
+           const typename Chain::T* const* col, int64_t ks, int i0, int rows, int j0, float* c,
+           int ldc, const Epilogue& e, const Chunk& chunk) {
   typename V::F acc[R][NC];
   #pragma GCC unroll 16
   for (int r = 0; r < R; ++r) {
@@ -198,7 +198,7 @@ void Block(const typename Chain::T* panel, int steps, const typename Chain::T* c
                               : V::Zero();
     }
   }
-  Chain::template Run<R, NC>(panel, steps, col, ks, acc);
+  Chain::template Run<R, NC>(panel, ps, steps, col, ks, acc);
   if (chunk.to == nullptr) {
     StoreBlock<R, NC>(acc, i0, rows, j0, c, ldc, e);
     return;
@@ -215,29 +215,49 @@ void Block(const typename Chain::T* panel, int steps, const typename Chain::T* c
 
 // One block of `nc` (1 … kNr) columns and `rows` (1 … kMr) rows, at compile-time sizes.
 template <class Chain, int NC = kNr>
-void BlockOf(int nc, const typename Chain::T* panel, int steps,
+void BlockOf(int nc, const typename Chain::T* panel, int64_t ps, int steps,
              const typename Chain::T* const* col, int64_t ks, int i0, int rows, int j0, float* c,
              int ldc, const Epilogue& e, const Chunk& chunk) {
   if constexpr (NC > 1) {
     if (nc < NC) {
-      BlockOf<Chain, NC - 1>(nc, panel, steps, col, ks, i0, rows, j0, c, ldc, e, chunk);
+      BlockOf<Chain, NC - 1>(nc, panel, ps, steps, col, ks, i0, rows, j0, c, ldc, e, chunk);
       return;
     }
   }
   if (rows > V::kLanes) {
-    Block<Chain, 2, NC>(panel, steps, col, ks, i0, rows, j0, c, ldc, e, chunk);
+    Block<Chain, 2, NC>(panel, ps, steps, col, ks, i0, rows, j0, c, ldc, e, chunk);
   } else {
-    Block<Chain, 1, NC>(panel, steps, col, ks, i0, rows, j0, c, ldc, e, chunk);
+    Block<Chain, 1, NC>(panel, ps, steps, col, ks, i0, rows, j0, c, ldc, e, chunk);
   }
 }
 
-// C's n columns from op(A) packed in panels of `steps` steps and op(B) read in place (column j's
-// step s at b[j · cs + s · ks]), chunk by chunk of K through `partial` (m × n floats) when there
-// is more than one.
+// Where op(A)'s panels are: rows [0, in_place) read from A itself (op(A) = A, one column a step:
+// panel i0 at a + i0, steps lda apart), the rest packed (PackA's layout from row in_place on).
+template <class T>
+struct Panels {
+  const T* packed = nullptr;
+  const T* a = nullptr;
+  int64_t lda = 0;
+  int in_place = 0;
+
+  // Panel i0 at step s0, and the distance between its steps.
+  const T* At(int i0, int s0, int steps, int64_t& ps) const {
+    if (i0 < in_place) {
+      ps = lda;
+      return a + i0 + s0 * lda;
+    }
+    ps = kMr;
+    return packed + static_cast<int64_t>(i0 - in_place) * steps + static_cast<int64_t>(s0) * kMr;
+  }
+};
+
+// C's n columns from op(A)'s panels of `steps` steps and op(B) read in place (column j's step s
+// at b[j · cs + s · ks]), chunk by chunk of K through `partial` (m × n floats) when there is more
+// than one.
 template <class Chain>
-void MultiplyColumns(int m, int steps, const typename Chain::T* packed, const typename Chain::T* b,
-                     int64_t cs, int64_t ks, int n, float* c, int ldc, const Epilogue& e,
-                     float* partial) {
+void MultiplyColumns(int m, int steps, const Panels<typename Chain::T>& panels,
+                     const typename Chain::T* b, int64_t cs, int64_t ks, int n, float* c, int ldc,
+                     const Epilogue& e, float* partial) {
   using T = typename Chain::T;
   for (int s0 = 0; s0 < steps || s0 == 0; s0 += kKc) {
     const int chunk_steps = steps - s0 < kKc ? steps - s0 : kKc;
@@ -250,9 +270,10 @@ void MultiplyColumns(int m, int steps, const typename Chain::T* packed, const ty
       #pragma GCC unroll 16
       for (int cc = 0; cc < kNr; ++cc) col[cc] = b + (j0 + (cc < nc ? cc : 0)) * cs + s0 * ks;
       for (int i0 = 0; i0 < m; i0 += kMr) {
-        const T* panel = packed + static_cast<int64_t>(i0) * steps + static_cast<int64_t>(s0) * kMr;
+        int64_t ps = 0;
+        const T* panel = panels.At(i0, s0, steps, ps);
         const int rows = m - i0 < kMr ? m - i0 : kMr;
-        BlockOf<Chain>(nc, panel, chunk_steps, col, ks, i0, rows, j0, c, ldc, e, chunk);
+        BlockOf<Chain>(nc, panel, ps, chunk_steps, col, ks, i0, rows, j0, c, ldc, e, chunk);
       }
     }
   }
@@ -283,14 +304,27 @@ void GemmColumns(Op op_a, Op op_b, int m, int n, int k, const float* a, int lda,
   if (m <= 0 || n <= 0) return;
   const int steps = Steps<kPairs>(k);
   Scratch& s = ThreadScratch();
-  float* packed = s.a.Reserve(static_cast<size_t>(RoundUp(m, kMr)) * (steps > 0 ? steps : 1));
-  PackA<kPairs>(op_a, m, k, a, lda, packed);
+  // In float32, when K takes more than one chunk (a weight gradient over a large batch), the
+  // whole panels of op(A) = A are read in place (its columns are the panels' steps) rather than
+  // copied: m · k values, megabytes at a batch of 2048. Only the rows past them are packed.
+  Panels<float> panels;
+  if (!kPairs && op_a == Op::kN && steps > kKc) {
+    panels = {.a = a, .lda = lda, .in_place = m / kMr * kMr};
+  }
+  const int packed_rows = m - panels.in_place;
+  float* packed = s.a.Reserve(static_cast<size_t>(RoundUp(packed_rows, kMr)) * (steps > 0 ? steps : 1));
+  if (packed_rows > 0) {
+    PackA<kPairs>(op_a, packed_rows, k,
+                  a + (op_a == Op::kN ? panels.in_place : static_cast<int64_t>(panels.in_place) * lda),
+                  lda, packed);
+  }
+  panels.packed = packed;
   if constexpr (kPairs) {
     float* copy = s.b.Reserve(static_cast<size_t>(RoundUp(n, V::kLanes)) * (steps > 0 ? steps : 1));
     ldb = RoundedSwappedCopy(op_b, n, k, b, ldb, copy);
     b = copy;
   }
   const int64_t cs = op_b == Op::kN ? ldb : 1, ks = op_b == Op::kN ? 1 : ldb;
-  MultiplyColumns<Fp32Chain>(m, steps, packed, b, cs, ks, n, c, ldc, e,
+  MultiplyColumns<Fp32Chain>(m, steps, panels, b, cs, ks, n, c, ldc, e,
                              PartialFor(s, m, n, steps));
 }
