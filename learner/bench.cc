@@ -81,18 +81,19 @@ nlohmann::json BenchCase(int batch, int threads, const std::string& precision, d
 nlohmann::json LoopCase(double gemm) {
   const Config defaults;
   const int batch = static_cast<int>(defaults.batch_size);
-  const nlohmann::json before = BenchCase(batch, 1, defaults.precision, gemm);
+  const std::string precision = kernels::PrecisionName(*kernels::ParsePrecision(defaults.precision));
+  const nlohmann::json before = BenchCase(batch, 1, precision, gemm);
   Result<std::unique_ptr<Trainer>> made = RunTrainer(BenchLoopSpec(), 1);
   if (!made.ok()) return {{"error", made.status().ToString()}};
   const PerfCounters& p = (*made)->perf();
-  const nlohmann::json after = BenchCase(batch, 1, defaults.precision, gemm);
+  const nlohmann::json after = BenchCase(batch, 1, precision, gemm);
   if (before.contains("error")) return before;
   if (after.contains("error")) return after;
   const double busy_s = p.sample_s + p.update_s;
   const double loop = busy_s > 0 ? p.updates / busy_s : 0;
   const double bench =
       0.5 * (before["updates_per_s"].get<double>() + after["updates_per_s"].get<double>());
-  return {{"precision", defaults.precision},
+  return {{"precision", precision},
           {"batch", batch},
           {"threads", 1},
           {"updates", p.updates},
@@ -147,30 +148,68 @@ UpdateTiming TimeUpdates(Trainer& trainer, double min_seconds) {
   return t;
 }
 
+namespace {
+
+// The yardstick: OpenBLAS's sgemm of 256³ on one thread at each core this CPU runs, the fastest
+// of them named; the BLAS is left at the core it had.
+nlohmann::json BlasYardstick() {
+  const auto sgemm = [](const float* a, const float* b, float* c) {
+    kernels::BlasSgemm(256, 256, 256, a, b, c);
+  };
+  const std::string kept = kernels::BlasCore();
+  nlohmann::json cores = nlohmann::json::object();
+  std::string best = kept;
+  double best_gflops = GemmGflops(sgemm);
+  cores[kept] = best_gflops;
+  for (const std::string& core : kernels::BlasCores()) {
+    if (core == kept || !kernels::UseBlasCore(core)) continue;
+    const double gflops = GemmGflops(sgemm);
+    cores[core] = gflops;
+    if (gflops > best_gflops) {
+      best = core;
+      best_gflops = gflops;
+    }
+  }
+  kernels::UseBlasCore(kept);
+  return {{"gemm_gflops", best_gflops}, {"gemm_core", best}, {"blas_cores_gflops", cores}};
+}
+
+// Our own product of 256³ on one thread in `precision`, on this path.
+double OwnGemmGflops(kernels::Precision precision) {
+  return GemmGflops([precision](const float* a, const float* b, float* c) {
+    kernels::Gemm(precision, kernels::Op::kN, kernels::Op::kN, 256, 256, 256, a, 256, b, 256, c,
+                  256);
+  });
+}
+
+}  // namespace
+
 int RunBench(std::ostream& out) {
-  const double gemm = GemmGflops(
-      [](const float* a, const float* b, float* c) { kernels::BlasSgemm(256, 256, 256, a, b, c); });
+  const nlohmann::json yardstick = BlasYardstick();
+  const double gemm = yardstick["gemm_gflops"];
+  const std::string native = kernels::PrecisionName(kernels::NativePrecision());
   nlohmann::json result = {
       {"threads", {1, 2}},
       {"isa", kernels::Isa()},
+      {"kernels", kernels::IsaReport()},
       {"compiler_isa", VectorIsa()},
-      {"build",
-       std::string("-march=") + NEEDLERL_MARCH +
-           (std::string_view(NEEDLERL_MARCH) == "native" ? ""
-                                                         : ", AMX kernels dispatched at run time")},
+      {"build", std::string("-march=") + NEEDLERL_MARCH +
+                    (std::string_view(NEEDLERL_MARCH) == "native"
+                         ? ""
+                         : ", AVX-512 and AMX kernels dispatched at run time")},
       {"blas", kernels::BlasName()},
       {"gemm_gflops", gemm},
-      {"gemm", "sgemm 256 x 256 x 256, one thread, through the BLAS"},
-      {"default_precision", Config{}.precision},
+      {"gemm_core", yardstick["gemm_core"]},
+      {"blas_cores_gflops", yardstick["blas_cores_gflops"]},
+      {"gemm",
+       "OpenBLAS sgemm 256 x 256 x 256, one thread, at the fastest of its cores this CPU runs"},
+      {"own_gemm_gflops",
+       {{"fp32", OwnGemmGflops(kernels::Precision::kFp32)},
+        {"bf16", OwnGemmGflops(kernels::Precision::kBf16)}}},
+      {"default_precision", native},
       {"networks", "fast preset: actor and twin critics, 3 x 256 ReLU, NeedleReach shapes"},
       {"flops_counted", "matrix products only (forward, dW, dX)"},
       {"cases", nlohmann::json::array()}};
-  if (kernels::AmxActive()) {
-    result["amx_gemm_gflops"] = GemmGflops([](const float* a, const float* b, float* c) {
-      kernels::Gemm(kernels::Precision::kBf16, kernels::Op::kN, kernels::Op::kN, 256, 256, 256, a,
-                    256, b, 256, c, 256);
-    });
-  }
   for (const char* precision : {"bf16", "fp32"}) {
     for (int batch : {256, 2048}) {
       for (int threads : {1, 2}) {

@@ -2,12 +2,15 @@
 // (Trainer::TrainUpdates: HER sampling, then Td3::Update, timed by the trainer's own counters
 // behind perf/updates_per_s) on the fast preset's NeedleReach trainer (3 × 256, twin critics)
 // with a fast prior's preload (10,000 random steps) in its buffer, at batch 256 and 2048, on 1
-// and 2 threads, in both precisions; next to the machine's yardstick, a float32 GEMM of
-// 256 × 256 × 256 through the BLAS, measured in the same run. Then "loop": a short training run
-// (4,000 steps after that preload, episodes collected between updates) whose own counters give
-// the figure its perf/updates_per_s would report, as a ratio to the matching case timed just
-// before and after it. One JSON object:
-//   {"threads", "isa", "blas", "gemm_gflops", "amx_gemm_gflops", "default_precision",
+// and 2 threads, in both precisions; next to the machine's yardstick, measured in the same run:
+// OpenBLAS's float32 GEMM of 256 × 256 × 256 on one thread at the fastest of the cores this CPU
+// runs (each is timed; where Debian's OpenBLAS, or an OPENBLAS_CORETYPE, takes a lesser one the
+// yardstick is still the machine's), and our own kernels' 256³ in each precision (with native
+// bf16, its peak). Then "loop": a short training run (4,000 steps after that preload, episodes
+// collected between updates) whose own counters give the figure its perf/updates_per_s would
+// report, as a ratio to the matching case timed just before and after it. One JSON object:
+//   {"threads", "isa", "kernels", "blas", "gemm_gflops", "gemm_core", "blas_cores_gflops",
+//    "own_gemm_gflops": {"fp32", "bf16"}, "default_precision",
 //    "cases": [{"precision", "batch", "threads", "updates_per_s", "sample_us", "gflops",
 //               "gemm_fraction", "gflop_per_update"}],
 //    "loop": {"precision", "batch", "threads", "updates", "updates_per_s", "sample_us",

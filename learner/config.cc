@@ -116,10 +116,12 @@ const std::vector<Field> kFields = {
      .doc = "weight of the mean squared (action / bound) in the actor loss"},
     {.name = "precision",
      .text = &Config::precision,
-     .choices = {"fp32", "bf16"},
+     .choices = {"auto", "fp32", "bf16"},
      .doc = "of the networks' products: \"bf16\" (operands rounded to bfloat16, float32 sums: "
-            "AMX tiles where the CPU has them, emulated on sgemm elsewhere) or \"fp32\" (sgemm); "
-            "weights, gradients and Adam stay float32 (learner/kernels.h)"},
+            "on AMX or AVX512_BF16 where the CPU has them, emulated on FMAs elsewhere, same bits "
+            "but on AMX), \"fp32\", or \"auto\": the fastest the CPU runs natively (bf16 with "
+            "AMX or AVX512_BF16, else fp32), written into the normalised spec; weights, "
+            "gradients and Adam stay float32 (learner/kernels.h)"},
     {.name = "eval_every",
      .integer = &Config::eval_every,
      .lo = 1,

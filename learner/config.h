@@ -43,7 +43,7 @@ struct Config {
   double target_noise = 0.2;
   double target_noise_clip = 0.5;
   double action_l2 = 1.0;
-  std::string precision = "bf16";
+  std::string precision = "auto";  // NormalizeSpec resolves "auto" to the CPU's native one
   // Evaluation and checkpoints.
   int64_t eval_every = 10000;
   int64_t eval_episodes = 50;

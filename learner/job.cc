@@ -5,6 +5,7 @@
 
 #include "learner/checkpoint.h"
 #include "learner/config.h"
+#include "learner/kernels.h"
 #include "learner/metric_names.h"
 #include "learner/needle_task.h"
 #include "learner/prior.h"
@@ -170,6 +171,11 @@ Result<nlohmann::json> NormalizeSpec(const nlohmann::json& spec) {
     }
   }
   if (Status s = CheckStageConfig(stage, task, config); !s.ok()) return s;
+  // "auto" becomes this CPU's native precision, so that the stored spec says what ran and runs
+  // the same elsewhere (bf16 is emulated with the same bits where it is not native).
+  if (config.precision == "auto") {
+    config.precision = kernels::PrecisionName(kernels::NativePrecision());
+  }
   out["config"] = ConfigToJson(config);
   return out;
 }

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <atomic>
+#include <cctype>
 #include <condition_variable>
 #include <cstdlib>
 #include <cstring>
@@ -209,10 +210,27 @@ std::string& BlasCoreNote() {
 }
 
 // Re-runs OpenBLAS's core selection (its gotoblas_dynamic_init, which reads OPENBLAS_CORETYPE)
-// with the core the path wants, before the first product. Only where the library exports its
-// DYNAMIC_ARCH table (`gotoblas`, as Debian's does); elsewhere the BLAS keeps its own choice.
-// Sets the variable only for the call: a child process (a Slurm step on another node) chooses
-// for its own CPU.
+// with `core`. Only where the library exports its DYNAMIC_ARCH table (`gotoblas`, as Debian's
+// does); elsewhere it keeps its choice and this returns false. Sets the variable only for the
+// call (restoring a value the user set): a child process chooses for its own CPU.
+bool SwitchBlasCore(const char* core) {
+  void** table = static_cast<void**>(dlsym(RTLD_DEFAULT, "gotoblas"));
+  auto* init = reinterpret_cast<void (*)()>(dlsym(RTLD_DEFAULT, "gotoblas_dynamic_init"));
+  if (table == nullptr || init == nullptr) return false;
+  const char* user = std::getenv("OPENBLAS_CORETYPE");
+  const std::string saved = user ? user : "";
+  setenv("OPENBLAS_CORETYPE", core, 1);
+  *table = nullptr;
+  init();
+  if (user) {
+    setenv("OPENBLAS_CORETYPE", saved.c_str(), 1);
+  } else {
+    unsetenv("OPENBLAS_CORETYPE");
+  }
+  return true;
+}
+
+// Sets OpenBLAS to the core the path wants, before the first product.
 void ChooseBlasCore(Path path) {
   if (std::getenv("OPENBLAS_CORETYPE") != nullptr) {
     BlasCoreNote() = "OPENBLAS_CORETYPE";
@@ -221,16 +239,10 @@ void ChooseBlasCore(Path path) {
   const std::string current = openblas_get_corename();
   const char* want = WantedBlasCore(path, TheCpu(), current);
   if (want == nullptr) return;
-  void** table = static_cast<void**>(dlsym(RTLD_DEFAULT, "gotoblas"));
-  auto* init = reinterpret_cast<void (*)()>(dlsym(RTLD_DEFAULT, "gotoblas_dynamic_init"));
-  if (table == nullptr || init == nullptr) {
+  if (!SwitchBlasCore(want)) {
     BlasCoreNote() = std::string("kept: no DYNAMIC_ARCH table to choose ") + want;
     return;
   }
-  setenv("OPENBLAS_CORETYPE", want, 1);
-  *table = nullptr;
-  init();
-  unsetenv("OPENBLAS_CORETYPE");
   BlasCoreNote() = "chosen by needlerl for " + std::string(kPathNames[static_cast<int>(path)]) +
                    "; OpenBLAS chose " + current;
 }
@@ -345,6 +357,7 @@ const char* PrecisionName(Precision precision) {
 std::optional<Precision> ParsePrecision(std::string_view name) {
   if (name == "fp32") return Precision::kFp32;
   if (name == "bf16") return Precision::kBf16;
+  if (name == "auto") return NativePrecision();
   return std::nullopt;
 }
 
@@ -477,6 +490,34 @@ void RunParallelJobs(int count, void (*run)(const void* job, int index), const v
     return;
   }
   Pool::Get().Run(count, run, job);
+}
+
+std::vector<std::string> BlasCores() {
+  (void)ThePath();
+  if (dlsym(RTLD_DEFAULT, "gotoblas") == nullptr) return {};
+  const Cpu& cpu = TheCpu();
+  std::vector<std::string> cores;
+  if (cpu.avx2 && cpu.fma) cores.push_back("Haswell");
+  if (cpu.avx512_core) cores.push_back("SkylakeX");
+  if (cpu.avx512bf16) cores.push_back("Cooperlake");
+  return cores;
+}
+
+std::string BlasCore() {
+  (void)ThePath();
+  return openblas_get_corename();
+}
+
+bool UseBlasCore(const std::string& core) {
+  (void)ThePath();
+  const std::vector<std::string> cores = BlasCores();
+  if (std::find(cores.begin(), cores.end(), core) == cores.end()) return false;
+  if (!SwitchBlasCore(core.c_str())) return false;
+  // OpenBLAS names its cores in lower case once chosen ("cooperlake").
+  std::string now = openblas_get_corename(), want = core;
+  for (char& ch : now) ch = static_cast<char>(std::tolower(static_cast<unsigned char>(ch)));
+  for (char& ch : want) ch = static_cast<char>(std::tolower(static_cast<unsigned char>(ch)));
+  return now == want;
 }
 
 void BlasSgemm(int m, int n, int k, const float* a, const float* b, float* c) {

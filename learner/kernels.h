@@ -40,13 +40,14 @@
 #include <optional>
 #include <string>
 #include <string_view>
+#include <vector>
 
 namespace needlerl::learner::kernels {
 
 enum class Precision { kFp32, kBf16 };
 enum class Op { kN, kT };  // use a matrix as stored, or its transpose
 
-// "fp32" / "bf16", and back (std::nullopt for another name).
+// "fp32" / "bf16", and back: "auto" is NativePrecision() (std::nullopt for another name).
 const char* PrecisionName(Precision precision);
 std::optional<Precision> ParsePrecision(std::string_view name);
 
@@ -107,6 +108,15 @@ std::string BlasName();
 // Plain sgemm through the BLAS (C = A · B, all column-major, no transposes), for benchmarks'
 // yardsticks.
 void BlasSgemm(int m, int n, int k, const float* a, const float* b, float* c);
+
+// OpenBLAS's kernels ("cores") this CPU can run, least to best: "Haswell" (AVX2), "SkylakeX"
+// (AVX-512), "Cooperlake" (AVX-512 with BF16); empty where the library cannot switch (no
+// DYNAMIC_ARCH table). For a benchmark to find the machine's fastest sgemm.
+std::vector<std::string> BlasCores();
+// OpenBLAS's current core, and a switch to another of BlasCores() (false if it cannot). Not
+// thread-safe: call only while no product runs.
+std::string BlasCore();
+bool UseBlasCore(const std::string& core);
 
 }  // namespace needlerl::learner::kernels
 

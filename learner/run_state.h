@@ -48,6 +48,9 @@ struct RunState {
   double wall_s = 0;  // wall time of earlier attempts (resumed runs), not part of determinism
   std::vector<std::pair<int64_t, double>> eval_history;  // (step, success rate) of each
   EvalResult last_eval;
+  // The kernel paths (kernels::Isa()) the run's products took: (first step, path) of each, one
+  // more whenever an attempt resumed on another path. Checkpointed as its own record.
+  std::vector<std::pair<int64_t, std::string>> kernel_paths;
 };
 
 }  // namespace needlerl::learner

@@ -5,6 +5,7 @@
 #include <cmath>
 
 #include "learner/checkpoint.h"
+#include "learner/kernels.h"
 #include "learner/metric_names.h"
 #include "learner/seeds.h"
 
@@ -171,6 +172,9 @@ Status Trainer::TrainUpdates(int updates) {
 TrainResult Trainer::Run(const TrainerHooks& hooks) {
   const auto start = std::chrono::steady_clock::now();
   RunState& run = state_;
+  if (run.kernel_paths.empty() || run.kernel_paths.back().second != kernels::Isa()) {
+    run.kernel_paths.emplace_back(run.env_steps, kernels::Isa());
+  }
   PerfWindow window{start, run.env_steps, perf_};
   while (run.env_steps < config_.total_steps) {
     if (hooks.update_threads) SetThreads(hooks.update_threads());
@@ -351,6 +355,19 @@ EvalResult Trainer::EvaluateOn(SeedRange range, int episodes, int record,
   return r;
 }
 
+namespace {
+
+// [{"from_step", "path"}, …]: the kernel paths the run took, where each began.
+nlohmann::json KernelPathsJson(const RunState& run) {
+  nlohmann::json out = nlohmann::json::array();
+  for (const auto& [step, path] : run.kernel_paths) {
+    out.push_back({{"from_step", step}, {"path", path}});
+  }
+  return out;
+}
+
+}  // namespace
+
 nlohmann::json Trainer::Summary() const {
   const auto& history = state_.eval_history;
   double peak = 0;
@@ -374,6 +391,9 @@ nlohmann::json Trainer::Summary() const {
                             {"episodes", state_.episodes_stored},
                             {"buffer_bytes_per_step", buffer_.BytesPerStep()},
                             {"wall_s", state_.wall_s},
+                            {"precision", config_.precision},
+                            {"kernel_path", kernels::Isa()},
+                            {"kernel_paths", KernelPathsJson(state_)},
                             {"success_curve", curve}};
   if (stage2_) stage2_->AddSummary(state_, summary);
   return summary;

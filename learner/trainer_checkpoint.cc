@@ -4,6 +4,8 @@
 //
 // The records: spec, seed and goal channel; the RunState's fields, with the generators and the
 // agent among them (where version 1 holds them); then, for stage 2, Stage2's.
+#include <type_traits>
+
 #include "learner/checkpoint.h"
 #include "learner/trainer.h"
 
@@ -64,6 +66,13 @@ std::string Trainer::SaveCheckpoint() {
     out.Add("agent", [&](ByteWriter& w) { WriteAgent(agent_, w); });
   });
   if (stage2_) stage2_->Save(state_, out);
+  out.Add("kernel_paths", [&](ByteWriter& w) {
+    w.Put<uint32_t>(static_cast<uint32_t>(state_.kernel_paths.size()));
+    for (const auto& [step, path] : state_.kernel_paths) {
+      w.Put<int64_t>(step);
+      w.PutString(path);
+    }
+  });
   return WrapCheckpoint(out.bytes());
 }
 
@@ -78,6 +87,18 @@ void Trainer::ReadState(In& in) {
     ReadPart(in, "agent", [&](ByteReader& r) { ReadAgent(r, agent_); });
   });
   if (stage2_) stage2_->Read(in, state_);
+  // The kernel paths, in version 2 files written since the record exists; else unknown (empty).
+  state_.kernel_paths.clear();
+  if constexpr (std::is_same_v<In, RecordReader>) {
+    if (!in.Has("kernel_paths")) return;
+    ReadPart(in, "kernel_paths", [&](ByteReader& r) {
+      const uint32_t count = r.Get<uint32_t>("kernel_paths");
+      for (uint32_t i = 0; i < count && r.ok(); ++i) {
+        const int64_t step = r.Get<int64_t>("kernel_paths step");
+        state_.kernel_paths.emplace_back(step, r.GetString("kernel_paths path"));
+      }
+    });
+  }
 }
 
 // The spec, seed and goal channel first (both versions), then the rest of the state.

@@ -27,7 +27,12 @@ int PrintVersion() {
             << "  cpp-httplib  " << srv::HttplibVersion() << "\n"
             << "  nlohmann-json " << srv::JsonVersion() << "\n"
             << "  vector ISA   " << needlerl::learner::VectorIsa() << " (the build's baseline)\n"
-            << "  kernels      " << needlerl::learner::kernels::IsaReport() << "\n";
+            << "  kernels      " << needlerl::learner::kernels::IsaReport() << "\n"
+            << "  precision    "
+            << needlerl::learner::kernels::PrecisionName(
+                   needlerl::learner::kernels::NativePrecision())
+            << " by default here (config.precision \"auto\"; a spec may pin fp32 or bf16)\n"
+            << "  BLAS         " << needlerl::learner::kernels::BlasName() << "\n";
   return 0;
 }
 

@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # A portable build runs on any x86-64-v3 CPU: its only AVX-512 and AMX instructions are in the
-# kernels chosen at run time (namespace needlerl::learner::kernels::amx, learner/kernels_amx.h).
+# kernels chosen at run time (namespaces needlerl::learner::kernels::amx and ::avx512,
+# learner/kernels_amx.h and kernels_avx512.h).
 # Disassembles the linked binary and fails on any other function that holds one, naming it.
 #   isa_dispatch_test.sh BINARY
 #
@@ -34,17 +35,19 @@ report=$(objdump -d -C -w "$bin" | awk -F'\t' '
     for (f in amx) print "amx", amx[f], f
   }')
 
-allowed='^needlerl::learner::kernels::amx::'
+allowed='^needlerl::learner::kernels::(amx|avx512)::'
 kernels=$(awk -v allowed="$allowed" '{ f = $0; sub(/^[a-z]+ [0-9]+ /, "", f) } f ~ allowed' <<<"$report")
 others=$(awk -v allowed="$allowed" '{ f = $0; sub(/^[a-z]+ [0-9]+ /, "", f) } f !~ allowed' <<<"$report")
 
 if [ -n "$others" ]; then
-  echo "FAIL: AVX-512 or AMX instructions outside namespace needlerl::learner::kernels::amx"
+  echo "FAIL: AVX-512 or AMX instructions outside namespaces needlerl::learner::kernels::amx/avx512"
   echo "(kind, instructions, function):"
   sort -k3 <<<"$others" | head -40
   exit 1
 fi
-grep -q '^evex ' <<<"$kernels" || { echo "FAIL: no EVEX instruction seen in the AMX kernels"; exit 1; }
+grep -q '^evex .*kernels::amx::' <<<"$kernels" || { echo "FAIL: no EVEX instruction seen in the AMX kernels"; exit 1; }
+grep -q '^evex .*kernels::avx512::' <<<"$kernels" ||
+  { echo "FAIL: no EVEX instruction seen in the AVX-512 kernels"; exit 1; }
 grep -q '^amx ' <<<"$kernels" || { echo "FAIL: no tile instruction seen in the AMX kernels"; exit 1; }
 echo "ok: AVX-512/AMX instructions only in the dispatched kernels:"
 sort -k3 <<<"$kernels"

@@ -9,6 +9,7 @@
 
 #include "learner/config.h"
 #include "learner/job.h"
+#include "learner/kernels.h"
 #include "learner/trainer.h"
 
 namespace needlerl::learner {
@@ -79,7 +80,9 @@ TEST(LearnerBench, ItsLoopIsAFastRunAtTheDefaultBatchAndPrecision) {
   const nlohmann::json& config = (*spec)["config"];
   const Config defaults;
   EXPECT_EQ(config["batch_size"], defaults.batch_size);
-  EXPECT_EQ(config["precision"], defaults.precision);
+  // "auto" is normalised to this CPU's native precision, the one the case runs in.
+  EXPECT_EQ(defaults.precision, "auto");
+  EXPECT_EQ(config["precision"], kernels::PrecisionName(kernels::NativePrecision()));
   EXPECT_EQ(config["hidden_units"], 256);
   EXPECT_GT(config["total_steps"].get<int64_t>(), config["preload_steps"].get<int64_t>());
   EXPECT_EQ(config["preload_steps"],

@@ -4,6 +4,7 @@
 #include <cstdlib>
 #include <cstring>
 #include <limits>
+#include <xmmintrin.h>
 #include <string>
 #include <tuple>
 #include <vector>
@@ -11,6 +12,8 @@
 #include <gtest/gtest.h>
 #include <Eigen/Core>
 
+#include "learner/kernels_avx2.h"
+#include "learner/kernels_avx512.h"
 #include "learner/rng.h"
 
 namespace needlerl::learner::kernels {
@@ -98,6 +101,115 @@ TEST_P(GemmTest, MatchesTheProductOfTheRoundedOperandsInDouble) {
   }
 }
 
+// The chain every element of our kernels is (kernels_simd.inc): float32 FMAs over kk = 0, 1, …
+// from +0; for bf16 over the rounded operands in VDPBF16PS's order, 1, 0, 3, 2, …, a +0 first for
+// the pad of odd k; then the epilogue; denormals flushed to zero as Gemm has them.
+MatrixF ReferenceChain(Precision precision, Op op_a, Op op_b, int m, int n, int k, const MatrixF& a,
+                       const MatrixF& b, const MatrixF& start, const Epilogue& e) {
+  const unsigned int mxcsr = _mm_getcsr();
+  _mm_setcsr(mxcsr | 0x8040u);
+  const bool bf16 = precision == Precision::kBf16;
+  auto at = [&](const MatrixF& x, Op op, int r, int c) {
+    const float v = op == Op::kN ? x(r, c) : x(c, r);
+    return bf16 ? static_cast<float>(Bf16(v)) : v;
+  };
+  MatrixF c = start;
+  for (int j = 0; j < n; ++j) {
+    for (int i = 0; i < m; ++i) {
+      volatile float acc = 0.0f;  // volatile: one rounding per step, as the kernels do
+      auto step = [&](int kk) { acc = std::fma(at(a, op_a, i, kk), at(b, op_b, kk, j), acc); };
+      if (!bf16) {
+        for (int kk = 0; kk < k; ++kk) step(kk);
+      } else {
+        int kk = 0;
+        for (; kk + 1 < k; kk += 2) {
+          step(kk + 1);
+          step(kk);
+        }
+        if (kk < k) {
+          acc = acc + 0.0f;
+          step(kk);
+        }
+      }
+      float v = acc;
+      if (e.accumulate) v = start(i, j) + v;
+      if (e.bias) v += e.bias[i];
+      if (e.relu && v < 0.0f) v = 0.0f;
+      if (e.mask && !(e.mask[i + static_cast<int64_t>(j) * m] > 0.0f)) v = 0.0f;
+      c(i, j) = v;
+    }
+  }
+  _mm_setcsr(mxcsr);
+  return c;
+}
+
+// On our kernels (every path but AMX and the BLAS) each element is exactly that chain, whatever
+// the shape, the block it falls in, the chunk of K (k = 600 takes three) or the vector width: so
+// fp32 and bf16 give the same bits on avx2, avx512 and avx512-bf16. Run under each NEEDLERL_ISA.
+TEST_P(GemmTest, EveryElementIsOneChainOfFmas) {
+  if (Isa() == "generic" || (AmxActive() && GetParam() == Precision::kBf16)) {
+    GTEST_SKIP() << "products on " << Isa() << " are not our chain";
+  }
+  const Precision precision = GetParam();
+  Rng rng(13);
+  std::vector<Case> cases(std::begin(kCases), std::end(kCases));
+  cases.push_back({40, 19, 600, Op::kN, Op::kT});  // three chunks of K
+  cases.push_back({33, 9, 601, Op::kT, Op::kN});
+  for (const auto& [m, n, k, op_a, op_b] : cases) {
+    SCOPED_TRACE(testing::Message() << m << "x" << n << "x" << k << " ta " << (op_a == Op::kT)
+                                    << " tb " << (op_b == Op::kT));
+    const MatrixF a = op_a == Op::kN ? Random(m, k, rng) : Random(k, m, rng);
+    const MatrixF b = op_b == Op::kN ? Random(k, n, rng) : Random(n, k, rng);
+    const MatrixF bias = Random(m, 1, rng), mask = Random(m, n, rng), start = Random(m, n, rng);
+    const Epilogue epilogues[] = {
+        {}, {.bias = bias.data(), .relu = true}, {.mask = mask.data()}, {.accumulate = true}};
+    for (const Epilogue& e : epilogues) {
+      MatrixF c = start;
+      Gemm(precision, op_a, op_b, m, n, k, a.data(), a.rows(), b.data(), b.rows(), c.data(), m, e);
+      const MatrixF want = ReferenceChain(precision, op_a, op_b, m, n, k, a, b, start, e);
+      EXPECT_EQ(std::memcmp(c.data(), want.data(), sizeof(float) * c.size()), 0)
+          << "max difference " << (c - want).cwiseAbs().maxCoeff();
+    }
+  }
+}
+
+// The three kernels of this file's CPU called side by side: bf16 on VDPBF16PS and emulated on
+// AVX-512 and AVX2 FMAs give the same bits, and so does fp32 on AVX-512 and AVX2.
+TEST(GemmPathsTest, TheCpuPathsGiveTheSameBits) {
+  const std::string features = " " + CpuFeatures() + " ";
+  if (features.find(" avx512bw/vl/dq ") == std::string::npos) {
+    GTEST_SKIP() << "no AVX-512 here: " << features;
+  }
+  const bool native = features.find(" avx512bf16 ") != std::string::npos;
+  Rng rng(17);
+  const unsigned int mxcsr = _mm_getcsr();
+  _mm_setcsr(mxcsr | 0x8040u);  // as Gemm sets it
+  for (const auto& [m, n, k, op_a, op_b] : kCases) {
+    SCOPED_TRACE(testing::Message() << m << "x" << n << "x" << k);
+    const MatrixF a = op_a == Op::kN ? Random(m, k, rng) : Random(k, m, rng);
+    const MatrixF b = op_b == Op::kN ? Random(k, n, rng) : Random(n, k, rng);
+    const MatrixF bias = Random(m, 1, rng);
+    const Epilogue e{.bias = bias.data(), .relu = true};
+    for (const Precision precision : {Precision::kFp32, Precision::kBf16}) {
+      MatrixF on_avx2(m, n), on_avx512(m, n), on_native(m, n);
+      avx2::Gemm(precision, op_a, op_b, m, n, k, a.data(), a.rows(), b.data(), b.rows(),
+                 on_avx2.data(), m, e);
+      avx512::Gemm(precision, false, op_a, op_b, m, n, k, a.data(), a.rows(), b.data(), b.rows(),
+                   on_avx512.data(), m, e);
+      EXPECT_EQ(std::memcmp(on_avx2.data(), on_avx512.data(), sizeof(float) * m * n), 0)
+          << PrecisionName(precision);
+      if (precision == Precision::kBf16 && native) {
+        avx512::Gemm(precision, true, op_a, op_b, m, n, k, a.data(), a.rows(), b.data(),
+                     b.rows(), on_native.data(), m, e);
+        EXPECT_EQ(std::memcmp(on_native.data(), on_avx512.data(), sizeof(float) * m * n), 0)
+            << "VDPBF16PS against its emulation, max difference "
+            << (on_native - on_avx512).cwiseAbs().maxCoeff();
+      }
+    }
+  }
+  _mm_setcsr(mxcsr);
+}
+
 // bf16 really rounds: its products differ from float32's by about 2⁻⁹ relative, not 2⁻²⁴.
 TEST(GemmPrecisionTest, Bf16RoundsTheOperandsAndFp32DoesNot) {
   Rng rng(3);
@@ -153,17 +265,30 @@ INSTANTIATE_TEST_SUITE_P(Precisions, GemmTest,
                          ::testing::Values(Precision::kFp32, Precision::kBf16),
                          [](const auto& info) { return std::string(PrecisionName(info.param)); });
 
-// NEEDLERL_ISA forces a lesser path (the package's portable kernels, issue 17): with "avx2"
-// nothing runs on AMX, and every test above passes through the BLAS emulation instead.
+// NEEDLERL_ISA forces a lesser path (the package's portable kernels, issue 17): "avx2" keeps
+// every product off AVX-512 and AMX, "avx512" off VDPBF16PS and AMX; the native precision
+// follows the path.
 TEST(KernelsTest, TheIsaFollowsNeedlerlIsa) {
   const char* forced = std::getenv("NEEDLERL_ISA");
-  if (forced == nullptr || std::string(forced) != "avx2")
-    GTEST_SKIP() << "NEEDLERL_ISA is not avx2";
-  EXPECT_EQ(Isa(), "avx2");
+  if (forced == nullptr || *forced == '\0') GTEST_SKIP() << "NEEDLERL_ISA is not set";
+  const std::string want = forced;
+  if (want != "avx2" && want != "avx512") GTEST_SKIP() << "NEEDLERL_ISA=" << want;
+  EXPECT_EQ(Isa(), want);
   EXPECT_FALSE(AmxActive());
+  EXPECT_EQ(NativePrecision(), Precision::kFp32);
   // `needlerl version` says what was chosen, from what, and why.
-  EXPECT_EQ(IsaReport().rfind("avx2 (cpu: " + CpuFeatures(), 0), 0u) << IsaReport();
-  EXPECT_NE(IsaReport().find("; NEEDLERL_ISA=avx2)"), std::string::npos) << IsaReport();
+  EXPECT_EQ(IsaReport().rfind(want + " (cpu: " + CpuFeatures(), 0), 0u) << IsaReport();
+  EXPECT_NE(IsaReport().find("; NEEDLERL_ISA=" + want + ")"), std::string::npos) << IsaReport();
+  // OpenBLAS follows: AVX2 kernels for avx2 (unless the user named a core).
+  if (want == "avx2" && std::getenv("OPENBLAS_CORETYPE") == nullptr) {
+    EXPECT_NE(BlasName().find("core Haswell"), std::string::npos) << BlasName();
+  }
+}
+
+// The native precision is bf16 exactly where a path has it in hardware.
+TEST(KernelsTest, NativePrecisionIsBf16OnlyWithBf16Hardware) {
+  const bool bf16_hardware = Isa() == "avx512-bf16" || AmxActive();
+  EXPECT_EQ(NativePrecision(), bf16_hardware ? Precision::kBf16 : Precision::kFp32) << Isa();
 }
 
 // The features are the CPU's, whatever was forced: the CPU's own answer agrees.

@@ -55,12 +55,12 @@ int64_t AllocationsOfUpdates(Td3& agent, int batch_size) {
 }
 #endif
 
-// In bf16 on AMX every product is ours, so a step allocates nothing at all.
+// On every path but the BLAS's every product is ours, so a step allocates nothing at all.
 TEST(Td3, TrainingStepAllocatesNothingAfterWarmUp) {
 #if !NEEDLERL_COUNT_MALLOC
   GTEST_SKIP() << "malloc is AddressSanitizer's in this build";
 #else
-  if (!kernels::AmxActive()) GTEST_SKIP() << "bf16 goes through the BLAS here: " << kernels::Isa();
+  if (kernels::Isa() == "generic") GTEST_SKIP() << "bf16 goes through the BLAS here";
   Td3 agent(Spec(), {.hidden = {32, 32}, .precision = kernels::Precision::kBf16}, 1);
   EXPECT_EQ(AllocationsOfUpdates(agent, 64), 0);
   // The counter does see Eigen's allocations: a new batch size resizes the work buffers.
