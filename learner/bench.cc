@@ -81,7 +81,8 @@ nlohmann::json BenchCase(int batch, int threads, const std::string& precision, d
 nlohmann::json LoopCase(double gemm) {
   const Config defaults;
   const int batch = static_cast<int>(defaults.batch_size);
-  const std::string precision = kernels::PrecisionName(*kernels::ParsePrecision(defaults.precision));
+  const std::string precision =
+      kernels::PrecisionName(*kernels::ParsePrecision(defaults.precision));
   const nlohmann::json before = BenchCase(batch, 1, precision, gemm);
   Result<std::unique_ptr<Trainer>> made = RunTrainer(BenchLoopSpec(), 1);
   if (!made.ok()) return {{"error", made.status().ToString()}};

@@ -37,6 +37,16 @@ add_test(NAME learner.td3_avx2 COMMAND learner_td3_test)
 set_tests_properties(learner.kernels_avx2 learner.mlp_avx2 learner.td3_avx2 PROPERTIES
                      LABELS unit TIMEOUT 60
                      ENVIRONMENT "NEEDLERL_ISA=avx2;OPENBLAS_CORETYPE=Haswell")
+# The same on the AVX-512 path without VDPBF16PS (bf16 emulated on its FMAs), as an Intel
+# Skylake-SP to Ice Lake runs it, and the BLAS's path (generic), as far as this CPU has them (the
+# tests skip what a path cannot run; EveryElementIsOneChainOfFmas holds on avx2 and avx512).
+add_test(NAME learner.kernels_avx512 COMMAND learner_kernels_test)
+add_test(NAME learner.td3_avx512 COMMAND learner_td3_test)
+add_test(NAME learner.kernels_generic COMMAND learner_kernels_test)
+set_tests_properties(learner.kernels_avx512 learner.td3_avx512 PROPERTIES
+                     LABELS unit TIMEOUT 60 ENVIRONMENT "NEEDLERL_ISA=avx512")
+set_tests_properties(learner.kernels_generic PROPERTIES
+                     LABELS unit TIMEOUT 60 ENVIRONMENT "NEEDLERL_ISA=generic")
 if(TARGET learner_toy_learning_test)
   add_test(NAME learner.toy_learning_avx2 COMMAND learner_toy_learning_test)
   set_tests_properties(learner.toy_learning_avx2 PROPERTIES LABELS learning TIMEOUT 60

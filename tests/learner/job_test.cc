@@ -1,14 +1,17 @@
 // The server-facing API on the toy task: spec validation, determinism, checkpoints, exact resume.
 #include "learner/job.h"
 
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <limits>
 
 #include <unistd.h>
 
 #include <gtest/gtest.h>
 
+#include "learner/kernels.h"
 #include "learner/prior.h"
 #include "learner/toy_task.h"
 #include "learner/trainer.h"
@@ -171,6 +174,78 @@ TEST(RunJob, ResumedRunEqualsTheUninterruptedOne) {
   EXPECT_EQ(joined, full.metrics);
   EXPECT_EQ(resumed.result["peak_success"], rf.result["peak_success"]);
   EXPECT_EQ(resumed.result["updates"], rf.result["updates"]);
+}
+
+// A run records its precision and kernel path. Stopped on the AVX2 path (a child process with
+// NEEDLERL_ISA=avx2) and resumed here on this CPU's best, it records both paths, and its curve
+// is the uninterrupted run's: fp32 and bf16 give the same bits on every path but AMX.
+TEST(RunJob, AResumeOnAnotherPathIsRecordedAndChangesNoBit) {
+  const char* stop_into = std::getenv("NEEDLERL_TEST_STOP_INTO");
+  nlohmann::json spec = ToySpec();
+  spec["config"]["precision"] = std::getenv("NEEDLERL_TEST_PRECISION") != nullptr
+                                    ? std::getenv("NEEDLERL_TEST_PRECISION")
+                                    : "bf16";
+  if (stop_into != nullptr) {  // the child: run to step 2300, leave the checkpoint and metrics
+    Collected first;
+    RunHooks hooks = first.Hooks();
+    int64_t done = 0;
+    hooks.on_progress = [&](int64_t steps, int64_t) { done = steps; };
+    hooks.should_stop = [&] { return done >= 2300; };
+    const std::string dir = stop_into;
+    RunJob({.spec = spec, .episode_log = dir + "/episodes.log"}, hooks);
+    std::ofstream(dir + "/checkpoint", std::ios::binary) << first.last_checkpoint;
+    std::ofstream metrics(dir + "/metrics");
+    for (const auto& [step, name, value] : first.metrics) {
+      metrics << step << " " << name << " " << nlohmann::json(value).dump() << "\n";
+    }
+    return;
+  }
+  if (kernels::Isa() == "avx2" || kernels::Isa() == "generic" || kernels::AmxActive()) {
+    GTEST_SKIP() << "this CPU's path (" << kernels::Isa()
+                 << ") is not a second path of our kernels";
+  }
+  for (const char* precision : {"fp32", "bf16"}) {
+    SCOPED_TRACE(precision);
+    spec["config"]["precision"] = precision;
+    const std::filesystem::path dir =
+        TempLog(std::string("other_path_") + precision).parent_path() /
+        (std::string("other_path_") + precision);
+    std::filesystem::create_directories(dir);
+    const std::string command =
+        "NEEDLERL_ISA=avx2 NEEDLERL_TEST_PRECISION=" + std::string(precision) +
+        " NEEDLERL_TEST_STOP_INTO=" + dir.string() + " /proc/" + std::to_string(::getpid()) +
+        "/exe --gtest_filter=RunJob.AResumeOnAnotherPath* >/dev/null";
+    ASSERT_EQ(std::system(command.c_str()), 0) << command;
+    std::ifstream in(dir / "checkpoint", std::ios::binary);
+    const std::string checkpoint((std::istreambuf_iterator<char>(in)), {});
+    ASSERT_FALSE(checkpoint.empty());
+
+    Collected full, second;
+    const RunResult uninterrupted = RunJob(
+        {.spec = spec, .episode_log = TempLog(std::string("full_") + precision)}, full.Hooks());
+    const RunResult resumed =
+        RunJob({.spec = spec, .episode_log = dir / "episodes.log", .resume_checkpoint = checkpoint},
+               second.Hooks());
+    ASSERT_EQ(resumed.outcome, RunOutcome::kSucceeded) << resumed.error_message;
+    EXPECT_EQ(resumed.result["precision"], precision);
+    EXPECT_EQ(resumed.result["kernel_path"], kernels::Isa());
+    ASSERT_EQ(resumed.result["kernel_paths"].size(), 2u) << resumed.result["kernel_paths"];
+    EXPECT_EQ(resumed.result["kernel_paths"][0]["path"], "avx2");
+    EXPECT_EQ(resumed.result["kernel_paths"][0]["from_step"], 0);
+    EXPECT_EQ(resumed.result["kernel_paths"][1]["path"], kernels::Isa());
+    EXPECT_GE(resumed.result["kernel_paths"][1]["from_step"].get<int64_t>(), 2300);
+    EXPECT_EQ(uninterrupted.result["kernel_paths"].size(), 1u);
+    // The child's metrics, then ours, are the uninterrupted run's, bit for bit.
+    std::vector<std::tuple<int64_t, std::string, double>> joined;
+    std::ifstream metrics(dir / "metrics");
+    int64_t step = 0;
+    std::string name, value;
+    while (metrics >> step >> name >> value) {
+      joined.emplace_back(step, name, nlohmann::json::parse(value).get<double>());
+    }
+    joined.insert(joined.end(), second.metrics.begin(), second.metrics.end());
+    EXPECT_EQ(joined, full.metrics);
+  }
 }
 
 TEST(RunJob, ResumeWithAShortLogIsAnError) {

@@ -1,10 +1,10 @@
 #include "learner/kernels.h"
 
+#include <xmmintrin.h>
 #include <cmath>
 #include <cstdlib>
 #include <cstring>
 #include <limits>
-#include <xmmintrin.h>
 #include <string>
 #include <tuple>
 #include <vector>
@@ -199,8 +199,8 @@ TEST(GemmPathsTest, TheCpuPathsGiveTheSameBits) {
       EXPECT_EQ(std::memcmp(on_avx2.data(), on_avx512.data(), sizeof(float) * m * n), 0)
           << PrecisionName(precision);
       if (precision == Precision::kBf16 && native) {
-        avx512::Gemm(precision, true, op_a, op_b, m, n, k, a.data(), a.rows(), b.data(),
-                     b.rows(), on_native.data(), m, e);
+        avx512::Gemm(precision, true, op_a, op_b, m, n, k, a.data(), a.rows(), b.data(), b.rows(),
+                     on_native.data(), m, e);
         EXPECT_EQ(std::memcmp(on_native.data(), on_avx512.data(), sizeof(float) * m * n), 0)
             << "VDPBF16PS against its emulation, max difference "
             << (on_native - on_avx512).cwiseAbs().maxCoeff();
