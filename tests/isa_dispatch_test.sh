@@ -35,7 +35,10 @@ report=$(objdump -d -C -w "$bin" | awk -F'\t' '
     for (f in amx) print "amx", amx[f], f
   }')
 
-allowed='^needlerl::learner::kernels::(amx|avx512)::'
+# A function of those namespaces, after the return type a template's demangled name begins with
+# ("void needlerl::…::avx512::(anonymous namespace)::Block<…>(…)"); a template of another
+# namespace instantiated on their types ("void std::f<int, needlerl::…>") is not one.
+allowed='^([A-Za-z_0-9:]+ )?needlerl::learner::kernels::(amx|avx512)::'
 kernels=$(awk -v allowed="$allowed" '{ f = $0; sub(/^[a-z]+ [0-9]+ /, "", f) } f ~ allowed' <<<"$report")
 others=$(awk -v allowed="$allowed" '{ f = $0; sub(/^[a-z]+ [0-9]+ /, "", f) } f !~ allowed' <<<"$report")
 
