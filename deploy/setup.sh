@@ -12,6 +12,7 @@ packages=(
   libgtest-dev libgmock-dev libssl-dev
   clang-format clang-tidy
   curl jq sqlite3 chromium python3-prometheus-client
+  prometheus  # for promtool (server_metrics_test: promtool check metrics)
   # the package tests (lintian; dpkg-shlibdeps for cpack; systemd-analyze) and e2e.systemd
   lintian dpkg-dev systemd python3
   qemu-user  # runs the portable binary as a CPU without AVX-512 (tests/isa_haswell_test.sh)
@@ -38,6 +39,11 @@ if [ ${#missing[@]} -gt 0 ]; then
   export DEBIAN_FRONTEND=noninteractive
   $sudo_cmd apt-get update -qq
   $sudo_cmd apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
+  # Only its promtool is wanted: where systemd started the Prometheus server this just installed,
+  # stop it and keep it from starting at boot.
+  if [[ " ${missing[*]} " == *" prometheus "* ]] && [ -d /run/systemd/system ]; then
+    $sudo_cmd systemctl disable --now prometheus.service >/dev/null 2>&1 || true
+  fi
 fi
 
 # The dashboard's libraries and the browser test's driver, from the committed lockfile.
@@ -49,7 +55,8 @@ if [ -f web/package-lock.json ]; then
     cp web/package-lock.json "$stamp"
   fi
 fi
-# The JSON Schema validator of the spec agreement test, from its committed lockfile.
+# The JSON Schema validator of the spec agreement test, and the OpenAPI linters, openapi-typescript
+# and tsc of the contract test (tests/contract), from their committed lockfile.
 stamp=tests/server/node_modules/.needlerl-lock
 if [ ! -f "$stamp" ] || ! cmp -s tests/server/package-lock.json "$stamp"; then
   echo "setup.sh: npm ci in tests/server/"

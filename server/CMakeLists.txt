@@ -83,6 +83,7 @@ add_library(needlerl_server
   attempt.cc
   bench_server.cc
   commands.cc
+  contract.cc
   db.cc
   downsample.cc
   execute.cc
@@ -111,6 +112,7 @@ add_library(needlerl_server
   log.cc
   notify.cc
   process_metrics.cc
+  queue_metrics.cc
   report.cc
   request_metrics.cc
   run_command.cc
@@ -131,6 +133,7 @@ add_library(needlerl_server
   study_export.cc
   study_report.cc
   svg_plot.cc
+  timestamp.cc
   version.cc
   wake_loop.cc
   work.cc
@@ -150,3 +153,9 @@ target_link_libraries(needlerl_server
 if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)
   set_source_files_properties(json_schema.cc PROPERTIES COMPILE_OPTIONS "-Wno-array-bounds;-Wno-restrict")
 endif()
+
+# The generator of the contract's derived parts (server/contract.h): not installed; the test
+# server.contract_generated runs it with --check against the source tree.
+add_executable(needlerl-contract contract_main.cc)
+target_link_libraries(needlerl-contract PRIVATE needlerl_server)
+set_target_properties(needlerl-contract PROPERTIES RUNTIME_OUTPUT_DIRECTORY "${PROJECT_BINARY_DIR}")

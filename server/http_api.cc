@@ -21,6 +21,7 @@
 #include "server/job_vocab.h"
 #include "server/json_body.h"
 #include "server/log.h"
+#include "server/timestamp.h"
 
 namespace needlerl::server {
 
@@ -185,10 +186,10 @@ json Api::JobJson(const Job& job, bool detailed) {
               {"error", job.error_reason ? json{{"reason", *job.error_reason},
                                                 {"message", job.error_message.value_or("")}}
                                          : json()},
-              {"created_at", job.created_at},
-              {"started_at", job.started_at ? json(*job.started_at) : json()},
-              {"finished_at", job.finished_at ? json(*job.finished_at) : json()},
-              {"updated_at", job.updated_at},
+              {"created_at", Rfc3339(job.created_at)},
+              {"started_at", Rfc3339OrNull(job.started_at)},
+              {"finished_at", Rfc3339OrNull(job.finished_at)},
+              {"updated_at", Rfc3339(job.updated_at)},
               {"source_checkpoint", SourceCheckpoint(job)}};
   if (detailed) {
     out["depends_on"] = job.depends_on;

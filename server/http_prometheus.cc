@@ -1,10 +1,9 @@
 // GET /metrics: the Prometheus text exposition (version 0.0.4) of the daemon (see http_api.h):
-// jobs by state, job wall times by kind, the executor's workers, HTTP requests by route template
-// and method (request_metrics.h), and the standard process metrics (process_metrics.h).
+// jobs by state (a gauge read from the database), jobs ended and their wall times by kind (counted
+// in the process: queue_metrics.h), the executor's workers, HTTP requests by route template,
+// method and status (request_metrics.h), and the standard process metrics (process_metrics.h).
 #include <httplib.h>
 
-#include <array>
-#include <cstdio>
 #include <map>
 #include <sstream>
 #include <string>
@@ -19,10 +18,6 @@ namespace needlerl::server {
 
 namespace {
 
-// Bounds of needlerl_job_duration_seconds, in seconds: from a smoke test to a three-day study.
-constexpr std::array<double, 13> kJobBounds = {1,    10,   30,    60,    300,   600,   1800,
-                                               3600, 7200, 14400, 28800, 86400, 259200};
-
 void WriteJobsByState(Store& store, std::ostream& out) {
   std::map<std::string, int64_t> by_state;
   for (std::string_view s : job_state::kAll) by_state[std::string(s)] = 0;
@@ -30,47 +25,6 @@ void WriteJobsByState(Store& store, std::ostream& out) {
   out << "# HELP needlerl_jobs Jobs by state (as stored: an ablation waits for its children).\n"
       << "# TYPE needlerl_jobs gauge\n";
   for (auto [state, n] : by_state) out << "needlerl_jobs{state=\"" << state << "\"} " << n << "\n";
-}
-
-// A histogram of every finished job's wall time (first start to end) that the database holds.
-void WriteJobDurations(Store& store, std::ostream& out) {
-  struct Series {
-    std::array<int64_t, kJobBounds.size() + 1> buckets{};  // not cumulative; the last is +Inf
-    double sum = 0;
-    int64_t count = 0;
-  };
-  std::map<std::string, Series> by_kind;
-  for (std::string_view kind : job_kind::kAll) by_kind[std::string(kind)];
-  for (const auto& [kind, seconds] : store.JobWallTimes()) {
-    Series& s = by_kind[kind];
-    size_t b = 0;
-    while (b < kJobBounds.size() && seconds > kJobBounds[b]) ++b;
-    ++s.buckets[b];
-    s.sum += seconds;
-    ++s.count;
-  }
-  out << "# HELP needlerl_job_duration_seconds Wall time of finished jobs (first start to end) "
-         "by kind, over the jobs the database holds.\n"
-      << "# TYPE needlerl_job_duration_seconds histogram\n";
-  for (const auto& [kind, s] : by_kind) {
-    const std::string labels = "kind=\"" + kind + "\"";
-    int64_t cumulative = 0;
-    for (size_t b = 0; b < s.buckets.size(); ++b) {
-      cumulative += s.buckets[b];
-      char le[32];
-      if (b < kJobBounds.size()) {
-        std::snprintf(le, sizeof le, "%g", kJobBounds[b]);
-      } else {
-        std::snprintf(le, sizeof le, "+Inf");
-      }
-      out << "needlerl_job_duration_seconds_bucket{" << labels << ",le=\"" << le << "\"} "
-          << cumulative << "\n";
-    }
-    char sum[32];
-    std::snprintf(sum, sizeof sum, "%.3f", s.sum);
-    out << "needlerl_job_duration_seconds_sum{" << labels << "} " << sum << "\n"
-        << "needlerl_job_duration_seconds_count{" << labels << "} " << s.count << "\n";
-  }
 }
 
 void WriteExecutor(const Executor* executor, std::ostream& out) {
@@ -93,7 +47,7 @@ void WriteExecutor(const Executor* executor, std::ostream& out) {
 void Api::Prometheus(const httplib::Request&, httplib::Response& res) {
   std::ostringstream out;
   WriteJobsByState(store_, out);
-  WriteJobDurations(store_, out);
+  store_.queue_metrics().Write(out);
   WriteExecutor(workers_, out);
   out << "# HELP needlerl_jobs_submitted_total Jobs submitted since start.\n"
       << "# TYPE needlerl_jobs_submitted_total counter\n"

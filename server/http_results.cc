@@ -13,6 +13,7 @@
 #include "learner/config.h"
 #include "learner/metric_names.h"
 #include "learner/variants.h"
+#include "server/contract.h"
 #include "server/executor.h"
 #include "server/files.h"
 #include "server/http_api.h"
@@ -23,6 +24,7 @@
 #include "server/job_vocab.h"
 #include "server/json_schema.h"
 #include "server/report.h"
+#include "server/timestamp.h"
 #include "sim/env.h"
 
 namespace needlerl::server {
@@ -86,7 +88,7 @@ void Api::JobCheckpoints(const httplib::Request& req, httplib::Response& res) {
   json list = json::array();
   for (const CheckpointRow& c : rows) {
     json item = CheckpointRowJson(c);
-    item["created_at"] = c.created_at;
+    item["created_at"] = Rfc3339(c.created_at);
     item["url"] = "/api/v1/checkpoints/" + std::to_string(c.id);
     list.push_back(std::move(item));
   }
@@ -232,7 +234,7 @@ void Api::Info(const httplib::Request&, httplib::Response& res) {
                {"variants", VariantNames()},
                {"variant_table", learner::VariantsJson()},
                {"metrics", MetricsInfo()},
-               {"config_fields", learner::ConfigFieldsJson(*learner::Preset("fast", "prior"))},
+               {"config_fields", EnforcedConfigFields(*learner::Preset("fast", "prior"), l)},
                {"presets", std::vector<std::string>(learner::PresetNames().begin(),
                                                     learner::PresetNames().end())},
                {"grasp_modes", std::vector<std::string>(sim::GraspModeNames().begin(),

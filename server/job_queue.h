@@ -24,6 +24,7 @@
 #include "base/status.h"
 #include "server/db.h"
 #include "server/db_pool.h"
+#include "server/queue_metrics.h"
 
 namespace needlerl::server {
 
@@ -117,6 +118,12 @@ enum class ActionResult { kDone, kNotFound, kConflict };
 // transaction: every fenced write of the queue and the results store checks it first.
 bool FenceHolds(Db& db, const Claim& claim);
 
+// The jobs a transaction has ended so far, counted in the queue's metrics once it commits.
+using Endings = std::vector<QueueMetrics::Ended>;
+// Notes that job `id` has just reached its final state (its row updated), in the caller's
+// transaction.
+void NoteEnded(Db& db, int64_t id, Endings* endings);
+
 class JobQueue {
  public:
   explicit JobQueue(DbPool& pool) : pool_(pool) {}
@@ -195,16 +202,19 @@ class JobQueue {
   std::vector<EventRow> Events(int64_t job_id, int64_t after_id, int limit = 500);
   // What the children of `parent_id` add up to at time `now` (job_queue_summary.cc).
   ChildrenSummary Children(int64_t parent_id, double now);
-  // Every finished job that ran, as (kind, finished_at - started_at in seconds), for /metrics.
-  std::vector<std::pair<std::string, double>> JobWallTimes();
+  // The jobs this queue has ended since the process started (queue_metrics.h), for /metrics.
+  const QueueMetrics& queue_metrics() const { return metrics_; }
   // Job counts per state, for /metrics.
   std::vector<std::pair<std::string, int64_t>> CountByState();
 
  private:
   using Conn = DbPool::Conn;
   Conn Acquire() { return pool_.Acquire(); }
+  // Counts what a committed transaction ended.
+  void Count(const Endings& endings);
 
   DbPool& pool_;
+  QueueMetrics metrics_;
 };
 
 // A job's Slurm runs as its result lists them (result.slurm): [{job_id, attempt, node, state,

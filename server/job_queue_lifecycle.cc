@@ -29,8 +29,9 @@ int64_t UnmetDeps(Db& db, int64_t id) {
 }
 
 // After `id` finished: queue dependents whose dependencies are now met; cancel those that can
-// never run because `id` did not succeed (and, in turn, their dependents).
-void OnFinished(Db& db, int64_t id, bool succeeded, double now) {
+// never run because `id` did not succeed (and, in turn, their dependents), noting them in
+// `endings`.
+void OnFinished(Db& db, int64_t id, bool succeeded, double now, Endings* endings) {
   Stmt s(db,
          "SELECT j.id, j.kind, coalesce(f.parent_id, 0) FROM job_deps d "
          "JOIN jobs j ON j.id = d.job_id JOIN jobs f ON f.id = d.depends_on "
@@ -56,7 +57,8 @@ void OnFinished(Db& db, int64_t id, bool succeeded, double now) {
       std::string why = "dependency job " + std::to_string(id) + " did not succeed";
       c.Bind(1, why).Bind(2, now).Bind(3, now).Bind(4, d.id).Run();
       InsertEvent(db, d.id, "warn", why);
-      OnFinished(db, d.id, false, now);
+      NoteEnded(db, d.id, endings);
+      OnFinished(db, d.id, false, now, endings);
     }
   }
 }
@@ -100,8 +102,11 @@ bool JobQueue::Finish(const Claim& c, Ending ending, const nlohmann::json& resul
   s.Bind(5, now).Bind(6, now).Bind(7, c.job_id).Run();
   InsertEvent(*db, c.job_id, ending == Ending::kFailed ? "error" : "info",
               std::string(state) + (message.empty() ? "" : ": " + message));
-  OnFinished(*db, c.job_id, ending == Ending::kSucceeded, now);
+  Endings endings;
+  NoteEnded(*db, c.job_id, &endings);
+  OnFinished(*db, c.job_id, ending == Ending::kSucceeded, now, &endings);
   tx.Commit();
+  Count(endings);
   return true;
 }
 
@@ -114,6 +119,7 @@ int JobQueue::RecoverLeases(double now, const std::string& owner_prefix) {
   s.Bind(1, now).Bind(2, owner_prefix);
   std::vector<std::pair<int64_t, bool>> lost;
   while (s.Step()) lost.emplace_back(s.Int(0), s.Int(1) != 0);
+  Endings endings;
   for (auto [id, exhausted] : lost) {
     if (exhausted) {
       Stmt f(*db,
@@ -123,7 +129,8 @@ int JobQueue::RecoverLeases(double now, const std::string& owner_prefix) {
              "WHERE id = ?2");
       f.Bind(1, now).Bind(2, id).Run();
       InsertEvent(*db, id, "error", "worker lost; out of attempts");
-      OnFinished(*db, id, false, now);
+      NoteEnded(*db, id, &endings);
+      OnFinished(*db, id, false, now, &endings);
     } else {
       Stmt q(*db,
              "UPDATE jobs SET state = 'queued', lease_owner = NULL, lease_expires = NULL, "
@@ -133,6 +140,7 @@ int JobQueue::RecoverLeases(double now, const std::string& owner_prefix) {
     }
   }
   tx.Commit();
+  Count(endings);
   return static_cast<int>(lost.size());
 }
 
@@ -147,6 +155,7 @@ int JobQueue::RecoverAfterRestart(const std::string& owner_prefix) {
   s.Bind(1, now).Bind(2, owner_prefix);
   std::vector<std::pair<int64_t, int64_t>> requeued;
   while (s.Step()) requeued.emplace_back(s.Int(0), s.Int(1));
+  Endings endings;
   for (auto [id, interrupted] : requeued) {
     if (interrupted < kMaxInterruptions) {
       InsertEvent(*db, id, "warn",
@@ -163,7 +172,8 @@ int JobQueue::RecoverAfterRestart(const std::string& owner_prefix) {
            "finished_at = ?2, updated_at = ?2 WHERE id = ?3");
     f.Bind(1, why).Bind(2, now).Bind(3, id).Run();
     InsertEvent(*db, id, "error", why);
-    OnFinished(*db, id, false, now);
+    NoteEnded(*db, id, &endings);
+    OnFinished(*db, id, false, now, &endings);
   }
   // Waiting jobs whose dependencies all ended (before they were settled at submission).
   Stmt ended(*db,
@@ -172,8 +182,9 @@ int JobQueue::RecoverAfterRestart(const std::string& owner_prefix) {
              "o.state IN ('succeeded', 'failed', 'cancelled') ORDER BY o.id");
   std::vector<std::pair<int64_t, bool>> finished;
   while (ended.Step()) finished.emplace_back(ended.Int(0), ended.Int(1) != 0);
-  for (auto [id, succeeded] : finished) OnFinished(*db, id, succeeded, now);
+  for (auto [id, succeeded] : finished) OnFinished(*db, id, succeeded, now, &endings);
   tx.Commit();
+  Count(endings);
   return static_cast<int>(requeued.size());
 }
 
@@ -185,6 +196,7 @@ JobQueue::Abandoned JobQueue::Abandon(const Claim& c, const std::string& why) {
   Stmt s(*db, "SELECT attempts - interrupted >= max_attempts FROM jobs WHERE id = ?");
   s.Bind(1, c.job_id).Step();
   const bool exhausted = s.Int(0) != 0;
+  Endings endings;
   if (exhausted) {
     Stmt f(*db,
            "UPDATE jobs SET state = 'failed', error_reason = 'worker_lost', error_message = ?1, "
@@ -193,7 +205,8 @@ JobQueue::Abandoned JobQueue::Abandon(const Claim& c, const std::string& why) {
     f.Bind(1, why + " on its last allowed attempt (max_attempts)").Bind(2, now).Bind(3, c.job_id);
     f.Run();
     InsertEvent(*db, c.job_id, "error", "worker lost (" + why + "); out of attempts");
-    OnFinished(*db, c.job_id, false, now);
+    NoteEnded(*db, c.job_id, &endings);
+    OnFinished(*db, c.job_id, false, now, &endings);
   } else {
     Stmt q(*db,
            "UPDATE jobs SET state = 'queued', lease_owner = NULL, lease_expires = NULL, "
@@ -203,6 +216,7 @@ JobQueue::Abandoned JobQueue::Abandon(const Claim& c, const std::string& why) {
                 "worker lost (" + why + "); requeued to resume from its last checkpoint");
   }
   tx.Commit();
+  Count(endings);
   return exhausted ? Abandoned::kFailed : Abandoned::kRequeued;
 }
 
@@ -232,8 +246,11 @@ JobQueue::Abandoned JobQueue::Interrupt(const Claim& c, const std::string& why) 
          "finished_at = ?2, updated_at = ?2 WHERE id = ?3");
   f.Bind(1, message).Bind(2, now).Bind(3, c.job_id).Run();
   InsertEvent(*db, c.job_id, "error", message);
-  OnFinished(*db, c.job_id, false, now);
+  Endings endings;
+  NoteEnded(*db, c.job_id, &endings);
+  OnFinished(*db, c.job_id, false, now, &endings);
   tx.Commit();
+  Count(endings);
   return Abandoned::kFailed;
 }
 
@@ -257,12 +274,15 @@ ActionResult JobQueue::Cancel(int64_t id) {
   q.Bind(1, now).Bind(2, id);
   std::vector<int64_t> done;
   while (q.Step()) done.push_back(q.Int(0));
+  Endings endings;
   for (int64_t j : done) {
     InsertEvent(*db, j, "info", "cancelled by request");
-    OnFinished(*db, j, false, now);
+    NoteEnded(*db, j, &endings);
+    OnFinished(*db, j, false, now, &endings);
   }
   if (state == "running") InsertEvent(*db, id, "info", "cancel requested");
   tx.Commit();
+  Count(endings);
   return ActionResult::kDone;
 }
 

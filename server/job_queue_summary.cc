@@ -38,14 +38,4 @@ ChildrenSummary JobQueue::Children(int64_t parent_id, double now) {
   return out;
 }
 
-std::vector<std::pair<std::string, double>> JobQueue::JobWallTimes() {
-  Conn db = Acquire();
-  Stmt s(*db,
-         "SELECT kind, finished_at - started_at FROM jobs WHERE finished_at IS NOT NULL AND "
-         "started_at IS NOT NULL AND state IN ('succeeded', 'failed', 'cancelled')");
-  std::vector<std::pair<std::string, double>> out;
-  while (s.Step()) out.emplace_back(s.Text(0), s.Real(1));
-  return out;
-}
-
 }  // namespace needlerl::server

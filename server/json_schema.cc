@@ -51,7 +51,12 @@ Compiled Compile() {
     out.kinds.push_back(kind.get<std::string>());
   }
   using Adapter = valijson::adapters::NlohmannJsonAdapter;
-  auto fetch = [&out](const std::string& uri) -> const json* {
+  // A spec's config is the runner's to check (the learner's field table, worded by it), so the
+  // validators take any object there; the schema documents that same table (server/contract.h).
+  json relaxed = out.docs.find(kCommon)->second;
+  relaxed["definitions"]["config"] = {{"type", "object"}};
+  auto fetch = [&out, &relaxed](const std::string& uri) -> const json* {
+    if (RefFile(uri) == kCommon) return new json(relaxed);
     auto it = out.docs.find(RefFile(uri));
     return it == out.docs.end() ? nullptr : new json(it->second);
   };

@@ -1,6 +1,8 @@
 // The JSON Schemas of schema/*.schema.json, compiled into the binary: the one statement of what
 // a job spec may hold. POST /api/v1/jobs checks every body against its kind's schema (valijson,
 // draft 7) before anything else looks at it, and GET /api/v1/schemas/{name} serves the same text.
+// One part is left to the runner: a spec's `config`, which the learner checks against its field
+// table (learner/config.cc), the table the schema's config is generated from (server/contract.h).
 //
 // A spec the schema refuses is reported as one field and what it expected, worded from the
 // schema itself ("must be an integer in [1, 10], got 0"): valijson finds the deepest value at

@@ -15,6 +15,8 @@
 #include <spdlog/sinks/base_sink.h>
 #include <spdlog/sinks/stdout_sinks.h>
 
+#include "server/timestamp.h"
+
 namespace needlerl::server::log {
 
 namespace {
@@ -73,17 +75,10 @@ int SyslogPriority(spdlog::level::level_enum level) {
   }
 }
 
-// ISO-8601 UTC with milliseconds: 2025-01-02T03:04:05.678Z.
+// RFC 3339 UTC with milliseconds, as the API writes times: 2025-01-02T03:04:05.678Z.
 std::string Timestamp(std::chrono::system_clock::time_point time) {
   const auto ms = std::chrono::duration_cast<std::chrono::milliseconds>(time.time_since_epoch());
-  const std::time_t seconds = static_cast<std::time_t>(ms.count() / 1000);
-  std::tm utc{};
-  ::gmtime_r(&seconds, &utc);
-  char out[80];
-  std::snprintf(out, sizeof out, "%04d-%02d-%02dT%02d:%02d:%02d.%03dZ", utc.tm_year + 1900,
-                utc.tm_mon + 1, utc.tm_mday, utc.tm_hour, utc.tm_min, utc.tm_sec,
-                static_cast<int>(ms.count() % 1000));
-  return out;
+  return Rfc3339Millis(ms.count());
 }
 
 // Whether stderr is journald's stream: $JOURNAL_STREAM is "<device>:<inode>" of it.

@@ -2,6 +2,7 @@
 
 #include <chrono>
 #include <cstdio>
+#include <memory>
 #include <optional>
 #include <utility>
 
@@ -33,7 +34,25 @@ thread_local ThreadRequest tls_request;
 RequestMetrics::RequestMetrics(std::vector<RouteLabel> routes)
     : routes_(std::move(routes)),
       slots_(routes_.size() * 2 + kUnroutedMethods.size()),
-      histograms_(new Histogram[slots_]) {}
+      series_(new std::atomic<Series*>[slots_ * kCodes]) {
+  for (size_t i = 0; i < slots_ * kCodes; ++i) series_[i].store(nullptr, std::memory_order_relaxed);
+}
+
+RequestMetrics::~RequestMetrics() {
+  for (size_t i = 0; i < slots_ * kCodes; ++i) delete series_[i].load(std::memory_order_acquire);
+}
+
+RequestMetrics::Series& RequestMetrics::At(size_t slot, int status) {
+  std::atomic<Series*>& cell = series_[slot * kCodes + static_cast<size_t>(status - kFirstCode)];
+  Series* series = cell.load(std::memory_order_acquire);
+  if (series) return *series;
+  auto made = std::make_unique<Series>();
+  // Another thread may have made it first: then its series is the one.
+  if (cell.compare_exchange_strong(series, made.get(), std::memory_order_acq_rel)) {
+    return *made.release();
+  }
+  return *series;
+}
 
 void RequestMetrics::Begin() { tls_request = {Clock::now(), std::nullopt, false, 0}; }
 
@@ -65,17 +84,19 @@ size_t RequestMetrics::Slot(const std::string& method) const {
 }
 
 void RequestMetrics::Record(const std::string& method, int status) {
-  if (status >= 0 && static_cast<size_t>(status) < by_status_.size()) {
-    by_status_[status].fetch_add(1, std::memory_order_relaxed);
+  if (status < kFirstCode || status >= kFirstCode + kCodes) {
+    tls_request = {};
+    return;
   }
+  Series& series = At(Slot(method), status);
+  series.responses.fetch_add(1, std::memory_order_relaxed);
   if (tls_request.begun && !tls_request.stream) {
     // A head httplib could not parse never began: it has a status but no duration.
     const double seconds = std::chrono::duration<double>(Clock::now() - *tls_request.begun).count();
     size_t bucket = 0;
     while (bucket < kBounds.size() && seconds > kBounds[bucket]) ++bucket;
-    Histogram& h = histograms_[Slot(method)];
-    h.buckets[bucket].fetch_add(1, std::memory_order_relaxed);
-    h.sum_ns.fetch_add(static_cast<uint64_t>(seconds * 1e9), std::memory_order_relaxed);
+    series.buckets[bucket].fetch_add(1, std::memory_order_relaxed);
+    series.sum_ns.fetch_add(static_cast<uint64_t>(seconds * 1e9), std::memory_order_relaxed);
   }
   tls_request = {};
 }
@@ -89,36 +110,50 @@ std::string RequestMetrics::SlotLabels(size_t slot) const {
          kUnroutedMethods[slot - routes_.size() * 2] + "\"";
 }
 
-void RequestMetrics::Write(std::ostream& out) const {
+void RequestMetrics::WriteDurations(std::ostream& out) const {
   out << "# HELP needlerl_http_request_duration_seconds Time from a request's parsed head to its "
-         "written response, by route template and method (event streams excluded).\n"
+         "written response, by route template, method and status (event streams excluded).\n"
       << "# TYPE needlerl_http_request_duration_seconds histogram\n";
   for (size_t slot = 0; slot < slots_; ++slot) {
-    const Histogram& h = histograms_[slot];
-    std::array<uint64_t, kBuckets> counts;
-    uint64_t total = 0;
-    for (size_t b = 0; b < kBuckets; ++b) {
-      counts[b] = h.buckets[b].load(std::memory_order_relaxed);
-      total += counts[b];
+    for (int code = 0; code < kCodes; ++code) {
+      const Series* h = series_[slot * kCodes + code].load(std::memory_order_acquire);
+      if (!h) continue;
+      std::array<uint64_t, kBuckets> counts;
+      uint64_t total = 0;
+      for (size_t b = 0; b < kBuckets; ++b) {
+        counts[b] = h->buckets[b].load(std::memory_order_relaxed);
+        total += counts[b];
+      }
+      if (total == 0) continue;  // streams only, or heads never parsed
+      const std::string labels =
+          SlotLabels(slot) + ",code=\"" + std::to_string(kFirstCode + code) + "\"";
+      uint64_t cumulative = 0;
+      for (size_t b = 0; b < kBuckets; ++b) {
+        cumulative += counts[b];
+        out << "needlerl_http_request_duration_seconds_bucket{" << labels << ",le=\""
+            << (b < kBucketLabels.size() ? kBucketLabels[b] : "+Inf") << "\"} " << cumulative
+            << "\n";
+      }
+      char sum[32];
+      std::snprintf(sum, sizeof sum, "%.6f", h->sum_ns.load(std::memory_order_relaxed) * 1e-9);
+      out << "needlerl_http_request_duration_seconds_sum{" << labels << "} " << sum << "\n"
+          << "needlerl_http_request_duration_seconds_count{" << labels << "} " << total << "\n";
     }
-    if (total == 0) continue;  // a route never asked has no series
-    const std::string labels = SlotLabels(slot);
-    uint64_t cumulative = 0;
-    for (size_t b = 0; b < kBuckets; ++b) {
-      cumulative += counts[b];
-      out << "needlerl_http_request_duration_seconds_bucket{" << labels << ",le=\""
-          << (b < kBucketLabels.size() ? kBucketLabels[b] : "+Inf") << "\"} " << cumulative << "\n";
-    }
-    char sum[32];
-    std::snprintf(sum, sizeof sum, "%.6f", h.sum_ns.load(std::memory_order_relaxed) * 1e-9);
-    out << "needlerl_http_request_duration_seconds_sum{" << labels << "} " << sum << "\n"
-        << "needlerl_http_request_duration_seconds_count{" << labels << "} " << total << "\n";
   }
-  out << "# HELP needlerl_http_responses_total HTTP responses by the status sent, since start.\n"
+}
+
+void RequestMetrics::Write(std::ostream& out) const {
+  WriteDurations(out);
+  out << "# HELP needlerl_http_responses_total HTTP responses since start, by route template, "
+         "method and the status sent (event streams included).\n"
       << "# TYPE needlerl_http_responses_total counter\n";
-  for (size_t status = 0; status < by_status_.size(); ++status) {
-    const uint64_t n = by_status_[status].load(std::memory_order_relaxed);
-    if (n > 0) out << "needlerl_http_responses_total{code=\"" << status << "\"} " << n << "\n";
+  for (size_t slot = 0; slot < slots_; ++slot) {
+    for (int code = 0; code < kCodes; ++code) {
+      const Series* h = series_[slot * kCodes + code].load(std::memory_order_acquire);
+      if (!h) continue;
+      out << "needlerl_http_responses_total{" << SlotLabels(slot) << ",code=\""
+          << kFirstCode + code << "\"} " << h->responses.load(std::memory_order_relaxed) << "\n";
+    }
   }
   out << "# HELP needlerl_http_streams_total Event streams opened since start.\n"
       << "# TYPE needlerl_http_streams_total counter\n"

@@ -1,5 +1,5 @@
-// The HTTP side of /metrics: a duration histogram per route template and method, responses by
-// the status actually sent, and the event streams opened.
+// The HTTP side of /metrics: responses and a duration histogram per route template, method and
+// the status actually sent (labels route, method, code), and the event streams opened.
 //
 // A request is recorded once, after its response has been written (httplib's logger): Begin()
 // when its head has been parsed (pre-routing), NoteRoute() when a route's handler runs,
@@ -8,9 +8,10 @@
 // thread). A stream is counted in needlerl_http_streams_total when it opens and by its status
 // when it ends, but not in the histogram (its duration is the client's choice). A request no
 // route served (refused before routing, a path or method without a route) is labelled
-// route="(unrouted)"; a head httplib could not parse is counted by status only.
+// route="(unrouted)"; a head httplib could not parse is counted in responses but has no duration.
 //
-// The hot path is a few relaxed atomic increments on fixed buckets; no lock, no allocation.
+// The hot path is a few relaxed atomic increments; no lock. A series (route, method, code) is
+// allocated by the first response it counts and lives as long as this object.
 //
 // Thread safety: every member may be called from any thread at once. A scrape (Write) reads
 // each counter once, so it may see a request's bucket and not yet its sum; _count is the sum of
@@ -44,6 +45,9 @@ class RequestMetrics {
       "0.25",  "0.5",    "1",     "2.5",  "5",     "10"};
 
   explicit RequestMetrics(std::vector<RouteLabel> routes);
+  ~RequestMetrics();
+  RequestMetrics(const RequestMetrics&) = delete;
+  RequestMetrics& operator=(const RequestMetrics&) = delete;
 
   // For the request on the calling thread (see the file comment).
   static void Begin();
@@ -60,7 +64,8 @@ class RequestMetrics {
     uint64_t stream_bytes = 0;
   };
   static Noted Current();
-  // Records the calling thread's request, answered `status` to `method`, and forgets it.
+  // Records the calling thread's request, answered `status` to `method`, and forgets it. A
+  // status outside 100-599 (none was sent) is not counted.
   void Record(const std::string& method, int status);
 
   // The exposition of needlerl_http_request_duration_seconds, needlerl_http_responses_total
@@ -69,19 +74,24 @@ class RequestMetrics {
 
  private:
   static constexpr size_t kBuckets = kBucketLabels.size() + 1;  // the last is +Inf
-  struct Histogram {
+  static constexpr int kFirstCode = 100, kCodes = 500;          // statuses 100-599
+  // One (route, method, code): its responses, and the durations of those that were not streams.
+  struct Series {
+    std::atomic<uint64_t> responses{0};
     std::array<std::atomic<uint64_t>, kBuckets> buckets{};  // not cumulative
     std::atomic<uint64_t> sum_ns{0};
   };
-  // Series slots: per route its own method and HEAD (a GET route serves HEAD), then one unrouted
-  // slot per method of kUnroutedMethods.
+  // Slots: per route its own method and HEAD (a GET route serves HEAD), then one unrouted slot
+  // per method of kUnroutedMethods; each has a series per code.
   size_t Slot(const std::string& method) const;
   std::string SlotLabels(size_t slot) const;
+  // The series of (slot, status), made on first use.
+  Series& At(size_t slot, int status);
+  void WriteDurations(std::ostream& out) const;
 
   std::vector<RouteLabel> routes_;
   size_t slots_;
-  std::unique_ptr<Histogram[]> histograms_;  // slots_ of them
-  std::array<std::atomic<uint64_t>, 600> by_status_{};
+  std::unique_ptr<std::atomic<Series*>[]> series_;  // slots_ × kCodes, null until used
   std::atomic<uint64_t> streams_{0};
 };
 

@@ -32,9 +32,8 @@ namespace needlerl::server {
 // schema saw.
 struct SpecLimits {
   int max_runs = 64;  // an ablation's variants × seeds
-  // Any config field whose name ends in "steps" (the schema's own bound).
-  int64_t max_config_steps =
-      SchemaValue("job.common.schema.json", "/definitions/config/patternProperties/steps$/maximum");
+  // Any config field whose name ends in "steps" (the schema's bound: server/contract.h).
+  int64_t max_config_steps = 20000000;
   // config.checkpoint_every: each periodic checkpoint is a file written and fsynced. An
   // operator's floor, above the schema's (tests lower it).
   int64_t min_checkpoint_every = 1000;

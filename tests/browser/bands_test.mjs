@@ -24,8 +24,8 @@ function Job(id, kind, state, spec, extra = {}) {
   return { id, kind, name: '', state, priority: 0, parent_id: kind === 'ablation' ? null : kStudy,
            attempts: 1, interrupted: false, max_attempts: 3, cancel_requested: false,
            progress: { steps_done: 0, steps_total: 10000, fraction: 0, eta_s: null }, spec, result: {},
-           error: null, created_at: 1700000000, started_at: 1700000000, finished_at: null,
-           updated_at: 1700000000, ...extra };
+           error: null, created_at: '2023-11-14T22:13:20.000Z',
+           started_at: '2023-11-14T22:13:20.000Z', finished_at: null, updated_at: '2023-11-14T22:13:20.000Z', ...extra };
 }
 
 // Fulfils the page's requests about the made-up study; each metrics answer has one evaluation

@@ -6,12 +6,14 @@
 
 #include <chrono>
 #include <cstdio>
+#include <filesystem>
 #include <fstream>
 #include <map>
 #include <memory>
 #include <sstream>
 #include <string>
 #include <thread>
+#include <vector>
 
 #include "server/process_metrics.h"
 #include "tests/server/server_fixture.h"
@@ -31,6 +33,47 @@ std::map<std::string, double> Samples(const std::string& text) {
     out[line.substr(0, space)] = std::stod(line.substr(space + 1));
   }
   return out;
+}
+
+// The samples of an exposition's counters and histograms (the families declared "# TYPE name
+// counter|histogram"): what Prometheus' rate() reads, which must never go down.
+std::map<std::string, double> MonotonicSamples(const std::string& text) {
+  std::vector<std::string> families;
+  std::istringstream in(text);
+  for (std::string line; std::getline(in, line);) {
+    std::istringstream words(line);
+    std::string hash, type, name, kind;
+    if (words >> hash >> type >> name >> kind && hash == "#" && type == "TYPE" &&
+        (kind == "counter" || kind == "histogram")) {
+      families.push_back(name);
+    }
+  }
+  std::map<std::string, double> out;
+  for (const auto& [sample, value] : Samples(text)) {
+    const std::string name = sample.substr(0, sample.find('{'));
+    for (const std::string& f : families) {
+      if (name == f || name == f + "_bucket" || name == f + "_sum" || name == f + "_count") {
+        out[sample] = value;
+      }
+    }
+  }
+  return out;
+}
+
+// Runs `command` with `input` on its standard input; its exit status, and what it printed (both
+// streams) in `output`.
+int RunWithInput(const std::filesystem::path& dir, const std::string& command,
+                 const std::string& input, std::string* output) {
+  const std::string file = (dir / "stdin.txt").string();
+  std::ofstream(file) << input;
+  const std::string line = command + " < " + file + " 2>&1";
+  std::unique_ptr<FILE, int (*)(FILE*)> pipe(::popen(line.c_str(), "r"), ::pclose);
+  if (!pipe) return -1;
+  char buffer[4096];
+  for (size_t n; (n = std::fread(buffer, 1, sizeof buffer, pipe.get())) > 0;) {
+    output->append(buffer, n);
+  }
+  return ::pclose(pipe.release());
 }
 
 class MetricsTest : public ServerFixture {
@@ -56,8 +99,9 @@ class MetricsTest : public ServerFixture {
     return samples;
   }
   // Known traffic: a job submitted and run, asked for 3 times and once under an unknown id, a
-  // HEAD, an event stream, a method without a route, and a request without the token.
-  void MakeTraffic() {
+  // HEAD, an event stream, a method without a route, and a request without the token. Returns the
+  // job's id.
+  int64_t MakeTraffic() {
     const int64_t id = Submit({{"kind", "prior"}, {"config", {{"steps", 20}}}});
     WaitState(id, "succeeded");
     const std::string job = "/api/v1/jobs/" + std::to_string(id);
@@ -68,27 +112,44 @@ class MetricsTest : public ServerFixture {
     EXPECT_EQ(client_->Put(job, "{}", "application/json")->status, 405);
     httplib::Client anonymous("127.0.0.1", port_);
     EXPECT_EQ(anonymous.Get("/api/v1/info")->status, 401);
+    return id;
   }
 };
 
 constexpr const char* kJobGet =
-    "needlerl_http_request_duration_seconds_count{route=\"/api/v1/jobs/{id}\",method=\"GET\"}";
+    "needlerl_http_request_duration_seconds_count{route=\"/api/v1/jobs/{id}\",method=\"GET\","
+    "code=\"200\"}";
 
-TEST_F(MetricsTest, SeriesCarryRouteTemplatesAndTheStatusesSent) {
+TEST_F(MetricsTest, SeriesCarryRouteTemplatesMethodsAndTheStatusesSent) {
   MakeTraffic();
   // Every request above counted (the last ones may be recorded just after the scrape asked).
   const std::map<std::string, double> expected = {
-      {"needlerl_http_responses_total{code=\"201\"}", 1},
-      {"needlerl_http_responses_total{code=\"401\"}", 1},
-      {"needlerl_http_responses_total{code=\"404\"}", 1},
-      {"needlerl_http_responses_total{code=\"405\"}", 1},
+      {"needlerl_http_responses_total{route=\"/api/v1/jobs\",method=\"POST\",code=\"201\"}", 1},
+      {"needlerl_http_responses_total{route=\"/api/v1/jobs/{id}\",method=\"GET\",code=\"404\"}",
+       1},
+      {"needlerl_http_responses_total{route=\"/api/v1/info\",method=\"HEAD\",code=\"200\"}", 1},
+      {"needlerl_http_responses_total{route=\"(unrouted)\",method=\"PUT\",code=\"405\"}", 1},
+      {"needlerl_http_responses_total{route=\"(unrouted)\",method=\"GET\",code=\"401\"}", 1},
+      // The stream: a response by the status it sent, but no duration.
+      {"needlerl_http_responses_total{route=\"/api/v1/jobs/{id}/events\",method=\"GET\","
+       "code=\"200\"}",
+       1},
       {"needlerl_http_streams_total", 1},
-      {"needlerl_http_request_duration_seconds_count{route=\"/api/v1/jobs\",method=\"POST\"}", 1},
-      {"needlerl_http_request_duration_seconds_count{route=\"/api/v1/info\",method=\"HEAD\"}", 1},
-      {"needlerl_http_request_duration_seconds_count{route=\"(unrouted)\",method=\"PUT\"}",
-       1},  // 405
-      {"needlerl_http_request_duration_seconds_count{route=\"(unrouted)\",method=\"GET\"}",
-       1},  // 401
+      {"needlerl_http_request_duration_seconds_count{route=\"/api/v1/jobs\",method=\"POST\","
+       "code=\"201\"}",
+       1},
+      {"needlerl_http_request_duration_seconds_count{route=\"/api/v1/jobs/{id}\",method=\"GET\","
+       "code=\"404\"}",
+       1},
+      {"needlerl_http_request_duration_seconds_count{route=\"/api/v1/info\",method=\"HEAD\","
+       "code=\"200\"}",
+       1},
+      {"needlerl_http_request_duration_seconds_count{route=\"(unrouted)\",method=\"PUT\","
+       "code=\"405\"}",
+       1},
+      {"needlerl_http_request_duration_seconds_count{route=\"(unrouted)\",method=\"GET\","
+       "code=\"401\"}",
+       1},
   };
   std::string text;
   auto s = ScrapeUntil(
@@ -96,26 +157,29 @@ TEST_F(MetricsTest, SeriesCarryRouteTemplatesAndTheStatusesSent) {
         for (const auto& [key, value] : expected) {
           if (!m.count(key) || m.at(key) != value) return false;
         }
-        return m.count(kJobGet) && m.at(kJobGet) >= 4;
+        return m.count(kJobGet) && m.at(kJobGet) >= 3;
       },
       &text);
-  // Request durations: by template, never by the raw path; each series' +Inf bucket is its count.
+  // Request durations: by template, never by the raw path; each series' +Inf bucket is its count,
+  // and a route that never streams has as many durations as responses.
   ASSERT_TRUE(s.count(kJobGet)) << text;
-  EXPECT_GE(s[kJobGet], 4);  // WaitState's polls, two more and the unknown id
+  EXPECT_GE(s[kJobGet], 3);  // WaitState's polls and two more
   EXPECT_EQ(s["needlerl_http_request_duration_seconds_bucket{route=\"/api/v1/jobs/{id}\","
-              "method=\"GET\",le=\"+Inf\"}"],
+              "method=\"GET\",code=\"200\",le=\"+Inf\"}"],
             s[kJobGet]);
+  EXPECT_EQ(
+      s["needlerl_http_responses_total{route=\"/api/v1/jobs/{id}\",method=\"GET\",code=\"200\"}"],
+      s[kJobGet]);
   EXPECT_EQ(text.find("route=\"/api/v1/jobs/1\""), std::string::npos);
-  EXPECT_EQ(text.find("route=\"/api/v1/jobs/{id}/events\""), std::string::npos);  // a stream
-  // Responses by the status sent: the stream's is 200, no -1.
+  EXPECT_EQ(text.find("duration_seconds_count{route=\"/api/v1/jobs/{id}/events\""),
+            std::string::npos);  // a stream
   EXPECT_EQ(text.find("code=\"-1\""), std::string::npos);
-  EXPECT_GE(s["needlerl_http_responses_total{code=\"200\"}"], s[kJobGet]);
   EXPECT_EQ(s["needlerl_http_streams_open"], 0);
   // The scrape itself is counted once it is written: a later one sees it.
   ScrapeUntil([](const auto& m) {
     return m.count(
-               "needlerl_http_request_duration_seconds_count{route=\"/metrics\","
-               "method=\"GET\"}") > 0;
+               "needlerl_http_responses_total{route=\"/metrics\",method=\"GET\",code=\"200\"}") >
+           0;
   });
 }
 
@@ -132,6 +196,8 @@ TEST_F(MetricsTest, JobsWorkersAndProcess) {
   EXPECT_EQ(s["needlerl_job_duration_seconds_bucket{kind=\"prior\",le=\"+Inf\"}"], 1);
   EXPECT_EQ(s["needlerl_job_duration_seconds_bucket{kind=\"prior\",le=\"10\"}"], 1);  // 20 steps
   EXPECT_EQ(s["needlerl_job_duration_seconds_count{kind=\"target\"}"], 0);
+  EXPECT_EQ(s["needlerl_jobs_finished_total{kind=\"prior\",state=\"succeeded\"}"], 1);
+  EXPECT_EQ(s["needlerl_jobs_finished_total{kind=\"prior\",state=\"failed\"}"], 0);
   EXPECT_GE(s["needlerl_job_duration_seconds_sum{kind=\"prior\"}"], 0);
   EXPECT_EQ(s["needlerl_workers{executor=\"local\"}"], 2);
   EXPECT_EQ(s["needlerl_workers_busy{executor=\"local\"}"], 0);
@@ -189,29 +255,79 @@ for name, kind in sorted(families.items()):
 TEST_F(MetricsTest, TheWholeExpositionParsesAsPrometheusText) {
   MakeTraffic();
   const std::string text = Scrape();
-  const std::string script = (dir_ / "parse.py").string(), input = (dir_ / "metrics.txt").string();
+  const std::string script = (dir_ / "parse.py").string();
   std::ofstream(script) << kParseScript;
-  std::ofstream(input) << text;
   // The system's python3, where Debian installs the client (deploy/setup.sh).
-  const std::string command = "/usr/bin/python3 " + script + " < " + input + " 2>&1";
-  std::unique_ptr<FILE, int (*)(FILE*)> pipe(::popen(command.c_str(), "r"), ::pclose);
-  ASSERT_TRUE(pipe);
   std::string out;
-  char buffer[4096];
-  for (size_t n; (n = std::fread(buffer, 1, sizeof buffer, pipe.get())) > 0;) out.append(buffer, n);
-  const int status = ::pclose(pipe.release());
-  ASSERT_EQ(status, 0) << "the parser refused the exposition (is python3-prometheus-client "
-                          "installed? deploy/setup.sh installs it):\n"
-                       << out << "\n--- exposition:\n"
-                       << text;
+  ASSERT_EQ(RunWithInput(dir_, "/usr/bin/python3 " + script, text, &out), 0)
+      << "the parser refused the exposition (is python3-prometheus-client installed? "
+         "deploy/setup.sh installs it):\n"
+      << out << "\n--- exposition:\n"
+      << text;
   for (const char* family :
        {"needlerl_http_request_duration_seconds histogram", "needlerl_http_responses counter",
         "needlerl_http_streams counter", "needlerl_jobs gauge",
-        "needlerl_job_duration_seconds histogram", "needlerl_workers gauge",
+        "needlerl_job_duration_seconds histogram", "needlerl_jobs_finished counter",
+        "needlerl_workers gauge",
         "process_cpu_seconds counter", "process_resident_memory_bytes gauge",
         "process_open_fds gauge", "process_start_time_seconds gauge"}) {
     EXPECT_NE(out.find(std::string(family) + "\n"), std::string::npos) << family << "\n" << out;
   }
+}
+
+// Prometheus' own linter (promtool, Debian's package prometheus: deploy/setup.sh) finds nothing
+// to say about the exposition: names, units, HELP and TYPE lines, histogram and counter suffixes.
+TEST_F(MetricsTest, PromtoolCheckMetricsIsClean) {
+  MakeTraffic();
+  const std::string text = Scrape();
+  std::string out;
+  EXPECT_EQ(RunWithInput(dir_, "promtool check metrics", text, &out), 0)
+      << "promtool (deploy/setup.sh installs package prometheus) refused it:\n"
+      << out;
+  EXPECT_EQ(out, "") << text;
+}
+
+// Deleting a finished job removes its rows, but not what was counted while it ran: every sample
+// of every counter and histogram is as large after the delete as before (issue 28: the job
+// duration histogram was read from the rows, and its _count went from 2 to 1).
+TEST_F(MetricsTest, ADeleteNeverLowersACounter) {
+  const int64_t succeeded = MakeTraffic();
+  // A second job cancelled while it runs: it ran, so it has a wall time too.
+  runner_.HoldAt(10);
+  const int64_t cancelled = Submit({{"kind", "prior"}, {"config", {{"steps", 20}}}});
+  WaitState(cancelled, "running");
+  int status = 0;
+  Post("/api/v1/jobs/" + std::to_string(cancelled) + "/cancel", nlohmann::json::object(), &status);
+  ASSERT_EQ(status, 200);
+  WaitState(cancelled, "cancelled");
+  const auto ready = [](const std::map<std::string, double>& m) {
+    const std::string busy = "needlerl_workers_busy{executor=\"local\"}";
+    const std::string ended = "needlerl_jobs{state=\"cancelled\"}";
+    return m.count(busy) && m.at(busy) == 0 && m.count(ended) && m.at(ended) == 1;
+  };
+  std::string text;
+  ScrapeUntil(ready, &text);
+  const std::map<std::string, double> before = MonotonicSamples(text);
+  ASSERT_EQ(before.at("needlerl_job_duration_seconds_count{kind=\"prior\"}"), 2) << text;
+  ASSERT_EQ(before.at("needlerl_jobs_finished_total{kind=\"prior\",state=\"cancelled\"}"), 1);
+  for (int64_t id : {succeeded, cancelled}) {
+    auto res = client_->Delete("/api/v1/jobs/" + std::to_string(id));
+    ASSERT_TRUE(res);
+    ASSERT_EQ(res->status, 204) << res->body;
+  }
+  // Once both deletes are recorded: the jobs are gone (a gauge may fall), no counter did.
+  const std::string deleted =
+      "needlerl_http_responses_total{route=\"/api/v1/jobs/{id}\",method=\"DELETE\",code=\"204\"}";
+  const auto after = ScrapeUntil([&](const auto& m) { return m.count(deleted) && m.at(deleted) == 2; },
+                                 &text);
+  EXPECT_EQ(after.at("needlerl_jobs{state=\"succeeded\"}"), 0);
+  EXPECT_EQ(after.at("needlerl_jobs{state=\"cancelled\"}"), 0);
+  const std::map<std::string, double> now = MonotonicSamples(text);
+  for (const auto& [sample, value] : before) {
+    ASSERT_TRUE(now.count(sample)) << sample << " is gone after the delete";
+    EXPECT_GE(now.at(sample), value) << sample;
+  }
+  EXPECT_EQ(now.at("needlerl_job_duration_seconds_count{kind=\"prior\"}"), 2);
 }
 
 }  // namespace

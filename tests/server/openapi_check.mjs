@@ -47,6 +47,9 @@ const ajv = new Ajv2020({ allErrors: true, strict: true, validateFormats: false 
 for (const keyword of ['openapi', 'info', 'jsonSchemaDialect', 'servers', 'security', 'tags', 'paths', 'components', 'webhooks', 'externalDocs']) {
   ajv.addKeyword(keyword);
 }
+// OpenAPI's own schema keyword: which member of a oneOf the "kind" names, an annotation for
+// validation (the oneOf decides).
+ajv.addKeyword('discriminator');
 const kDocId = 'https://needlerl.example/openapi.json';
 ajv.addSchema({ ...doc, $id: kDocId });
 
@@ -77,9 +80,7 @@ let compiled = 0;
 {
   const places = [...Object.keys(doc.components?.schemas || {}).map((name) => ['components', 'schemas', name])];
   for (const [parts, schema] of Schemas(doc.paths, ['paths'])) {
-    // The job schemas of schema/ are draft-07 documents served by the daemon; openapi_test.cc
-    // checks that each named one exists.
-    if (!JSON.stringify(schema).includes('"/api/v1/schemas/')) places.push(parts);
+    places.push(parts);
   }
   for (const [parts] of Schemas(doc.components, ['components'])) places.push(parts);
   for (const parts of places) {

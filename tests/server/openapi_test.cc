@@ -162,27 +162,26 @@ void CollectRefs(const json& node, const std::string& at,
   }
 }
 
-TEST(OpenApiTest, EveryReferenceResolves) {
+// Self-contained (issue 28): every reference is into the document itself and resolves, so a
+// saved copy needs nothing else; the job submission's body is the bundled job schemas.
+TEST(OpenApiTest, EveryReferenceIsLocalAndResolves) {
   const json doc = Document();
   std::vector<std::pair<std::string, std::string>> refs;
   CollectRefs(doc, "", &refs);
   std::vector<std::string> broken;
-  int schema_refs = 0;
-  const std::string kSchemas = "/api/v1/schemas/";
   for (const auto& [at, ref] : refs) {
-    if (ref.rfind(kSchemas, 0) == 0) {
-      // A JSON Schema of schema/, as GET /api/v1/schemas/{name} serves it.
-      ++schema_refs;
-      const std::filesystem::path file =
-          std::filesystem::path(NEEDLERL_SCHEMA_DIR) / ref.substr(kSchemas.size());
-      if (!std::filesystem::is_regular_file(file)) broken.push_back(at + ": " + ref + " (no file)");
+    if (ref.rfind("#/", 0) != 0) {
+      broken.push_back(at + ": " + ref + " (not in this document)");
     } else if (!Resolve(doc, ref)) {
       broken.push_back(at + ": " + ref);
     }
   }
-  EXPECT_TRUE(broken.empty()) << "references that name nothing:" << Join(broken);
-  // The job submission's body is the four job schemas.
-  EXPECT_GE(schema_refs, 4);
+  EXPECT_TRUE(broken.empty()) << "references that name nothing here:" << Join(broken);
+  EXPECT_GE(refs.size(), 100u);
+  const json& body = doc["paths"]["/api/v1/jobs"]["post"]["requestBody"]["content"]
+                        ["application/json"]["schema"];
+  EXPECT_EQ(body, json({{"$ref", "#/components/schemas/JobSpec"}}));
+  EXPECT_EQ(doc["components"]["schemas"]["JobSpec"]["oneOf"].size(), 4u);
 }
 
 TEST(OpenApiTest, OperationIdsAreUniqueAndErrorsHaveTheErrorShape) {

@@ -19,6 +19,7 @@
 #include "base/status.h"
 #include "learner/config.h"
 #include "learner/variants.h"
+#include "server/contract.h"
 #include "server/http_error.h"
 #include "server/job_vocab.h"
 #include "server/json_schema.h"
@@ -59,27 +60,28 @@ TEST(Vocabulary, TheJobSchemasEnumsAreTheTables) {
   EXPECT_EQ(SchemaKinds(), Strings(job_kind::kAll));
 }
 
-// What the job schema says of a config field (a range, the values) is what the learner's one
-// field table says.
+// The job schema's config has every field of the learner's one field table, none else, each with
+// the range this server enforces (server/contract.h; contract.generated checks the whole text).
 TEST(Vocabulary, TheSchemasConfigFieldsAreTheLearnersTable) {
   const json common = Common();
   const json& properties = common["definitions"]["config"]["properties"];
-  const json fields = learner::ConfigFieldsJson(learner::Config());
+  const json fields = EnforcedConfigFields(learner::Config(), SpecLimits{});
+  EXPECT_EQ(common["definitions"]["config"]["additionalProperties"], false);
+  EXPECT_EQ(properties.size(), fields.size());
   int compared = 0;
-  for (const auto& [name, property] : properties.items()) {
-    const auto row = std::find_if(fields.begin(), fields.end(),
-                                  [&](const json& f) { return f["name"] == name; });
-    ASSERT_NE(row, fields.end()) << "the schema describes config." << name << ", no field";
-    for (const char* key : {"minimum", "maximum", "enum"}) {
-      if (!property.contains(key)) continue;
-      EXPECT_EQ(property[key], (*row)[key]) << "config." << name << " " << key;
+  for (const json& row : fields) {
+    const std::string name = row["name"];
+    ASSERT_TRUE(properties.contains(name)) << "the schema lacks config." << name;
+    for (const char* key : {"type", "minimum", "maximum", "enum"}) {
+      if (!row.contains(key)) continue;
+      EXPECT_EQ(properties[name][key], row[key]) << "config." << name << " " << key;
       ++compared;
     }
-    if (property.contains("type") && property["type"] != "number") {
-      EXPECT_EQ(property["type"], (*row)["type"]) << "config." << name;
-    }
   }
-  EXPECT_GE(compared, 6);
+  EXPECT_GE(compared, 2 * static_cast<int>(fields.size()));
+  // The server's own limits are in it: at most max_config_steps steps, the checkpoint floor.
+  EXPECT_EQ(properties["total_steps"]["maximum"], SpecLimits{}.max_config_steps);
+  EXPECT_EQ(properties["checkpoint_every"]["minimum"], SpecLimits{}.min_checkpoint_every);
 }
 
 TEST(Vocabulary, TheOpenApiDocumentsEnumsAreTheTables) {

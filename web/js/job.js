@@ -183,7 +183,7 @@ export function Mount(container, route, context) {
   function Log(level, message, time) {
     if (log_lines.some((l) => l.message === message && l.time === time)) return;
     log_lines.push({ level, message, time });
-    log_box.append(h('li', { class: `level-${level}` }, h('span', { class: 'muted' }, `${FormatTime(time ?? Date.now() / 1000)} `),
+    log_box.append(h('li', { class: `level-${level}` }, h('span', { class: 'muted' }, `${FormatTime(time ?? new Date().toISOString())} `),
                      h('strong', {}, `${level} `), message));
   }
 

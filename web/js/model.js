@@ -9,6 +9,15 @@ export const kTerminalStates = ['succeeded', 'failed', 'cancelled'];
 export const kStates = ['waiting', 'queued', 'running', ...kTerminalStates];
 export const kKinds = ['prior', 'target', 'ablation', 'eval'];
 
+// A time of the API (an RFC 3339 string: the OpenAPI document's Timestamp, e.g.
+// "2025-01-02T03:04:05.678Z") as Unix seconds; null for none or one that does not parse. The
+// one place the dashboard reads a time.
+export function TimeSeconds(value) {
+  if (typeof value !== 'string' || value === '') return null;
+  const ms = Date.parse(value);
+  return Number.isNaN(ms) ? null : ms / 1000;
+}
+
 function Num(value) {
   const number = typeof value === 'string' && value.trim() !== '' ? Number(value) : value;
   return typeof number === 'number' && Number.isFinite(number) ? number : null;
@@ -90,9 +99,9 @@ export function ReadJob(raw) {
 
 // How long a job has run: from its start to its end, or to `now_s` while it runs; null before.
 export function DurationOf(job, now_s = Date.now() / 1000) {
-  const start = Num(job.started_at);
+  const start = TimeSeconds(job.started_at);
   if (start === null) return null;
-  const end = Num(job.finished_at) ?? (kTerminalStates.includes(job.state) ? null : now_s);
+  const end = TimeSeconds(job.finished_at) ?? (kTerminalStates.includes(job.state) ? null : now_s);
   return end === null ? null : Math.max(0, end - start);
 }
 

@@ -1,5 +1,7 @@
 // Small DOM and formatting helpers shared by the views.
 
+import { TimeSeconds } from './model.js';
+
 // Creates an element: h('a', {href: '#', class: 'x', onclick: fn}, 'text', child...).
 export function h(tag, attrs = {}, ...children) {
   const el = document.createElement(tag);
@@ -50,14 +52,13 @@ export function FormatSteps(n) {
   return String(n);
 }
 
-// Unix seconds (or an ISO string) as a Date, or null.
+// An API time (model.js TimeSeconds) as a Date, or null.
 function ToDate(value) {
-  if (value === null || value === undefined || value === '') return null;
-  const date = typeof value === 'number' ? new Date(value * 1000) : new Date(value);
-  return Number.isNaN(date.getTime()) ? null : date;
+  const seconds = TimeSeconds(value);
+  return seconds === null ? null : new Date(seconds * 1000);
 }
 
-// Unix seconds (or an ISO string) as local date and time.
+// An API time as local date and time.
 export function FormatTime(value) {
   const date = ToDate(value);
   return date ? date.toLocaleString() : value ? String(value) : '–';
