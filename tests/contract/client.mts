@@ -21,7 +21,7 @@ const checks: [
   Is<Job['created_at'], string>,
 ] = [true, true, true, true, true];
 // @ts-expect-error: total_step is not a config field (total_steps is).
-const typo: JobSpecPrior = { kind: 'prior', config: { total_step: 1000 } };
+export const typo: JobSpecPrior = { kind: 'prior', config: { total_step: 1000 } };
 
 const [url, token] = process.argv.slice(2);
 const headers = { Authorization: `Bearer ${token}`, 'Content-Type': 'application/json' };
@@ -74,8 +74,8 @@ async function Main(): Promise<void> {
   if (!times.every(Number.isFinite) || !(times[0] <= times[1] && times[1] <= times[2])) {
     Fail(`times out of order or unreadable: ${job.created_at}, ${job.started_at}, ${job.finished_at}`);
   }
-  console.log(`job ${job.id}: final_success ${final}, peak_success ${peak}, ${steps} steps, ` +
-              `${checks.length} type checks, ${Object.keys(typo).length > 0 ? 'typo refused' : ''}`);
+  console.log(`job ${job.id}: final_success ${final}, peak_success ${peak}, ${steps} steps ` +
+              `(and ${checks.length} type checks compiled)`);
 }
 
 await Main();

@@ -16,7 +16,7 @@ src=$(realpath "$2")
 modules="$src/tests/server/node_modules"
 [ -x "$modules/.bin/redocly" ] || { echo "FAIL: $modules has no redocly: run deploy/setup.sh" >&2; exit 1; }
 new_workspace contract
-fail_logs=("$work/daemon.log" "$work/*.out")
+fail_logs=("$work/daemon.log")
 cleanup() {
   if [ -n "$pid" ] && kill -0 "$pid" 2>/dev/null; then kill -TERM "$pid" 2>/dev/null || true; fi
   rm -rf "$work"
