@@ -42,8 +42,7 @@ needlerl::Result<std::map<fs::path, std::string>> Generate(const fs::path& sourc
       ReadFile(openapi), needlerl::server::BundledJobSchemas(docs));
   if (!spliced.ok()) return spliced.status();
   return std::map<fs::path, std::string>{
-      {source / "schema" / "job.common.schema.json", common.dump(2) + "\n"},
-      {openapi, *spliced}};
+      {source / "schema" / "job.common.schema.json", common.dump(2) + "\n"}, {openapi, *spliced}};
 }
 
 }  // namespace

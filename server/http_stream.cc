@@ -103,7 +103,8 @@ StreamCursor StartCursor(const httplib::Request& req, const Job& job) {
 bool SendLogEvents(Store& store, StreamCursor& cursor, httplib::DataSink& sink, bool& wrote) {
   for (const EventRow& e : store.Events(cursor.job_id, cursor.event_id, 200)) {
     cursor.event_id = e.id;
-    if (!Send(sink, cursor, "log", {{"time", Rfc3339(e.time)}, {"level", e.level}, {"message", e.message}}))
+    if (!Send(sink, cursor, "log",
+              {{"time", Rfc3339(e.time)}, {"level", e.level}, {"message", e.message}}))
       return false;
     wrote = true;
   }

@@ -24,7 +24,7 @@ class QueueMetrics {
  public:
   // The bounds of needlerl_job_duration_seconds, in seconds (then +Inf): from a smoke test to a
   // three-day study.
-  static constexpr std::array<double, 13> kBounds = {1,    10,   30,    60,    300,   600,  1800,
+  static constexpr std::array<double, 13> kBounds = {1,    10,   30,    60,    300,   600,   1800,
                                                      3600, 7200, 14400, 28800, 86400, 259200};
 
   // One job that reached a final state: its kind, that state, and its wall time when it ran.

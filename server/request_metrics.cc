@@ -151,8 +151,8 @@ void RequestMetrics::Write(std::ostream& out) const {
     for (int code = 0; code < kCodes; ++code) {
       const Series* h = series_[slot * kCodes + code].load(std::memory_order_acquire);
       if (!h) continue;
-      out << "needlerl_http_responses_total{" << SlotLabels(slot) << ",code=\""
-          << kFirstCode + code << "\"} " << h->responses.load(std::memory_order_relaxed) << "\n";
+      out << "needlerl_http_responses_total{" << SlotLabels(slot) << ",code=\"" << kFirstCode + code
+          << "\"} " << h->responses.load(std::memory_order_relaxed) << "\n";
     }
   }
   out << "# HELP needlerl_http_streams_total Event streams opened since start.\n"

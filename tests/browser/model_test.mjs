@@ -4,8 +4,8 @@
 import assert from 'node:assert/strict';
 import { test } from 'node:test';
 
-import { ChartGroupOf, MergePoints, ReadEpisodes, ReadJob, ReadMetrics, ReadProgress,
-         SuccessSeries } from '../../web/js/model.js';
+import { ChartGroupOf, DurationOf, MergePoints, ReadEpisodes, ReadJob, ReadMetrics, ReadProgress,
+         SuccessSeries, TimeSeconds } from '../../web/js/model.js';
 import { BuildSpec, FieldFor, ParseSeeds } from '../../web/js/spec.js';
 import { AlignSeries, MeanBand, MeanCi, T975, ValueAt } from '../../web/js/stats.js';
 
@@ -14,6 +14,18 @@ test('progress is read flat or nested and clamped to [0, 1]', () => {
                    { done: 50, total: 200, fraction: 0.25, eta_s: 3, children: null });
   assert.equal(ReadProgress({ steps_done: 300, steps_total: 200 }).fraction, 1);
   assert.equal(ReadProgress({}).fraction, null);
+});
+
+test('times are read as the API writes them, RFC 3339 strings, and durations from them', () => {
+  assert.equal(TimeSeconds('2025-01-02T03:04:05.678Z'), 1735787045.678);
+  assert.equal(TimeSeconds(null), null);
+  assert.equal(TimeSeconds('yesterday'), null);
+  const job = ReadJob({ id: 1, kind: 'prior', state: 'succeeded', created_at: '2025-01-02T03:04:00.000Z',
+                        started_at: '2025-01-02T03:04:05.000Z', finished_at: '2025-01-02T03:05:35.500Z' });
+  assert.equal(DurationOf(job), 90.5);
+  const running = ReadJob({ id: 2, kind: 'prior', state: 'running', started_at: '2025-01-02T03:04:05.000Z' });
+  assert.equal(DurationOf(running, TimeSeconds('2025-01-02T03:04:15.000Z')), 10);
+  assert.equal(DurationOf(ReadJob({ id: 3, kind: 'prior', state: 'queued', started_at: null })), null);
 });
 
 test('a job row takes variant and seed from its spec, an ablation lists them', () => {

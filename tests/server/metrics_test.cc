@@ -125,8 +125,7 @@ TEST_F(MetricsTest, SeriesCarryRouteTemplatesMethodsAndTheStatusesSent) {
   // Every request above counted (the last ones may be recorded just after the scrape asked).
   const std::map<std::string, double> expected = {
       {"needlerl_http_responses_total{route=\"/api/v1/jobs\",method=\"POST\",code=\"201\"}", 1},
-      {"needlerl_http_responses_total{route=\"/api/v1/jobs/{id}\",method=\"GET\",code=\"404\"}",
-       1},
+      {"needlerl_http_responses_total{route=\"/api/v1/jobs/{id}\",method=\"GET\",code=\"404\"}", 1},
       {"needlerl_http_responses_total{route=\"/api/v1/info\",method=\"HEAD\",code=\"200\"}", 1},
       {"needlerl_http_responses_total{route=\"(unrouted)\",method=\"PUT\",code=\"405\"}", 1},
       {"needlerl_http_responses_total{route=\"(unrouted)\",method=\"GET\",code=\"401\"}", 1},
@@ -178,8 +177,7 @@ TEST_F(MetricsTest, SeriesCarryRouteTemplatesMethodsAndTheStatusesSent) {
   // The scrape itself is counted once it is written: a later one sees it.
   ScrapeUntil([](const auto& m) {
     return m.count(
-               "needlerl_http_responses_total{route=\"/metrics\",method=\"GET\",code=\"200\"}") >
-           0;
+               "needlerl_http_responses_total{route=\"/metrics\",method=\"GET\",code=\"200\"}") > 0;
   });
 }
 
@@ -264,13 +262,12 @@ TEST_F(MetricsTest, TheWholeExpositionParsesAsPrometheusText) {
          "deploy/setup.sh installs it):\n"
       << out << "\n--- exposition:\n"
       << text;
-  for (const char* family :
-       {"needlerl_http_request_duration_seconds histogram", "needlerl_http_responses counter",
-        "needlerl_http_streams counter", "needlerl_jobs gauge",
-        "needlerl_job_duration_seconds histogram", "needlerl_jobs_finished counter",
-        "needlerl_workers gauge",
-        "process_cpu_seconds counter", "process_resident_memory_bytes gauge",
-        "process_open_fds gauge", "process_start_time_seconds gauge"}) {
+  for (const char* family : {"needlerl_http_request_duration_seconds histogram",
+                             "needlerl_http_responses counter", "needlerl_http_streams counter",
+                             "needlerl_jobs gauge", "needlerl_job_duration_seconds histogram",
+                             "needlerl_jobs_finished counter", "needlerl_workers gauge",
+                             "process_cpu_seconds counter", "process_resident_memory_bytes gauge",
+                             "process_open_fds gauge", "process_start_time_seconds gauge"}) {
     EXPECT_NE(out.find(std::string(family) + "\n"), std::string::npos) << family << "\n" << out;
   }
 }
@@ -318,8 +315,8 @@ TEST_F(MetricsTest, ADeleteNeverLowersACounter) {
   // Once both deletes are recorded: the jobs are gone (a gauge may fall), no counter did.
   const std::string deleted =
       "needlerl_http_responses_total{route=\"/api/v1/jobs/{id}\",method=\"DELETE\",code=\"204\"}";
-  const auto after = ScrapeUntil([&](const auto& m) { return m.count(deleted) && m.at(deleted) == 2; },
-                                 &text);
+  const auto after =
+      ScrapeUntil([&](const auto& m) { return m.count(deleted) && m.at(deleted) == 2; }, &text);
   EXPECT_EQ(after.at("needlerl_jobs{state=\"succeeded\"}"), 0);
   EXPECT_EQ(after.at("needlerl_jobs{state=\"cancelled\"}"), 0);
   const std::map<std::string, double> now = MonotonicSamples(text);

@@ -178,8 +178,8 @@ TEST(OpenApiTest, EveryReferenceIsLocalAndResolves) {
   }
   EXPECT_TRUE(broken.empty()) << "references that name nothing here:" << Join(broken);
   EXPECT_GE(refs.size(), 100u);
-  const json& body = doc["paths"]["/api/v1/jobs"]["post"]["requestBody"]["content"]
-                        ["application/json"]["schema"];
+  const json& body =
+      doc["paths"]["/api/v1/jobs"]["post"]["requestBody"]["content"]["application/json"]["schema"];
   EXPECT_EQ(body, json({{"$ref", "#/components/schemas/JobSpec"}}));
   EXPECT_EQ(doc["components"]["schemas"]["JobSpec"]["oneOf"].size(), 4u);
 }
