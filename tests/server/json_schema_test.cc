@@ -68,9 +68,7 @@ TEST(JsonSchema, ARefusalNamesTheDeepestFieldInTheSchemasWords) {
       {{{"kind", "ablation"}, {"variants", {"ours"}}, {"prior", {{"job", 1}, {"train", {}}}}},
        "prior",
        "must be {\"job\": an integer >= 1} or {\"checkpoint\": an integer >= 1} or {\"train\": "},
-      {{{"kind", "prior"}, {"config", {{"total_steps", 3e7}}}},
-       "config.total_steps",
-       "must be a number at most 20000000"},
+      {{{"kind", "prior"}, {"config", 3}}, "config", "must be an object, got 3"},
       {{{"kind", "eval"}, {"checkpoint", 3}, {"stage", "prior"}},
        "stage",
        "must be \"eval\", got \"prior\""},
@@ -83,6 +81,21 @@ TEST(JsonSchema, ARefusalNamesTheDeepestFieldInTheSchemasWords) {
         << c.spec.dump() << ": got \"" << error.message() << "\", expected it to start \""
         << c.message << "\"";
   }
+}
+
+// A config's fields are the runner's to check (the learner's table, which the schema's config is
+// made from: server/contract.h): the schema check takes any object there, so a test runner's
+// own fields pass it.
+TEST(JsonSchema, LeavesTheConfigsFieldsToTheRunner) {
+  EXPECT_TRUE(CheckSpecSchema({{"kind", "prior"}, {"config", {{"steps", 20}}}}).ok());
+  EXPECT_TRUE(
+      CheckSpecSchema(
+          {{"kind", "ablation"}, {"variants", {"ours"}}, {"config", {{"total_steps", 3e7}}}})
+          .ok());
+  const json common = json::parse(FindSchema("job.common.schema.json")->text);
+  const json& documented = common["definitions"]["config"];
+  EXPECT_EQ(documented["additionalProperties"], false);
+  EXPECT_EQ(documented["properties"]["total_steps"]["maximum"], 20000000);
 }
 
 TEST(JsonSchema, AcceptsWhatTheSchemaAllows) {
