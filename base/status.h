@@ -10,8 +10,10 @@
 #define NEEDLERL_BASE_STATUS_H_
 
 #include <array>
+#include <cerrno>
 #include <cstddef>
 #include <cstdint>
+#include <cstring>
 #include <optional>
 #include <stdexcept>
 #include <string>
@@ -57,6 +59,11 @@ enum class ErrorCode : uint8_t {
   kQueueFull,
   kTooManyStreams,
   kStorageError,
+  // The data directory cannot take writes (server/storage_health.h): a state the daemon waits
+  // out, never a job's failure; submissions meanwhile are answered 507.
+  kStorageFull,        // no space left (ENOSPC, a quota, SQLite's "database or disk is full")
+  kStorageUnwritable,  // read-only or failing (EROFS, EACCES, EIO, SQLite's read-only errors)
+  kCheckpointCorrupt,  // a checkpoint file's bytes do not match its recorded sha256
   // The queue's conflicts a request meets (409 besides conflict).
   kIdempotencyConflict,
   kLeaseLost,
@@ -73,7 +80,7 @@ struct ErrorCodeName {
 };
 
 // The one table of error codes and their names.
-inline constexpr std::array<ErrorCodeName, 37> kErrorCodes = {{
+inline constexpr std::array<ErrorCodeName, 40> kErrorCodes = {{
     {ErrorCode::kOk, "ok"},
     {ErrorCode::kInvalidSpec, "invalid_spec"},
     {ErrorCode::kInvalidArgument, "invalid_argument"},
@@ -104,6 +111,9 @@ inline constexpr std::array<ErrorCodeName, 37> kErrorCodes = {{
     {ErrorCode::kQueueFull, "queue_full"},
     {ErrorCode::kTooManyStreams, "too_many_streams"},
     {ErrorCode::kStorageError, "storage_error"},
+    {ErrorCode::kStorageFull, "storage_full"},
+    {ErrorCode::kStorageUnwritable, "storage_unwritable"},
+    {ErrorCode::kCheckpointCorrupt, "checkpoint_corrupt"},
     {ErrorCode::kIdempotencyConflict, "idempotency_conflict"},
     {ErrorCode::kLeaseLost, "lease_lost"},
     {ErrorCode::kNotClaimed, "not_claimed"},
@@ -197,6 +207,31 @@ inline Status DivergedError(std::string message) {
 }
 inline Status InternalError(std::string message) {
   return Status(ErrorCode::kInternal, std::move(message));
+}
+
+// Whether `error` says the storage cannot take writes now (kStorageFull, kStorageUnwritable):
+// what a caller waits out rather than fails on.
+inline bool IsStorageFault(const Status& error) {
+  return error.code() == ErrorCode::kStorageFull || error.code() == ErrorCode::kStorageUnwritable;
+}
+
+// The error of a write that failed with `errno_value`: kStorageFull for no space (ENOSPC,
+// EDQUOT), kStorageUnwritable for a read-only or failing file system (EROFS, EACCES, EPERM,
+// EIO), io_error otherwise. `message` says what was written; the cause is appended.
+inline Status WriteError(int errno_value, std::string message) {
+  message += std::string(": ") + std::strerror(errno_value);
+  switch (errno_value) {
+    case ENOSPC:
+    case EDQUOT:
+      return Status(ErrorCode::kStorageFull, std::move(message));
+    case EROFS:
+    case EACCES:
+    case EPERM:
+    case EIO:
+      return Status(ErrorCode::kStorageUnwritable, std::move(message));
+    default:
+      return Status(ErrorCode::kIoError, std::move(message));
+  }
 }
 
 // A T, or the error why there is none. value() (and * and ->) of an error is a bug: it throws

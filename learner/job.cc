@@ -1,5 +1,11 @@
 #include "learner/job.h"
 
+#include <fcntl.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <cerrno>
 #include <fstream>
 #include <sstream>
 
@@ -245,16 +251,68 @@ std::optional<RunResult> Resume(Trainer& trainer, const RunRequest& request, siz
   return std::nullopt;
 }
 
-// The trainer's hooks: each episode appended to `log` (a write failure sets `log_failed` and
-// stops the run), metrics and the rest handed on to the job's hooks.
-TrainerHooks LoggingHooks(const RunHooks& hooks, std::ofstream& log, bool& log_failed) {
+// A job's episode log, opened for appending after its first `keep` bytes (a resumed run drops
+// what was written after its checkpoint). A record that cannot be written whole is cut off
+// again, so the log only ever holds whole records and may be appended to once more.
+class EpisodeLog {
+ public:
+  ~EpisodeLog() {
+    if (fd_ >= 0) ::close(fd_);
+  }
+  Status Open(const std::filesystem::path& path, size_t keep) {
+    if (fd_ >= 0) ::close(fd_);
+    path_ = path;
+    fd_ = ::open(path.c_str(), O_WRONLY | O_CREAT | O_CLOEXEC, 0644);
+    if (fd_ < 0) return WriteError(errno, "episode_log: cannot open " + path.string());
+    struct stat st {};
+    if (::fstat(fd_, &st) != 0) return WriteError(errno, "episode_log: " + path.string());
+    size_ = std::min(static_cast<size_t>(st.st_size), keep);
+    if (::ftruncate(fd_, static_cast<off_t>(size_)) != 0) {
+      return WriteError(errno, "episode_log: cannot cut " + path.string());
+    }
+    return Status::Ok();
+  }
+  // Appends `record` whole, or leaves the log as it was and says why not.
+  Status Append(const std::string& record) {
+    size_t written = 0;
+    while (written < record.size()) {
+      const ssize_t n = ::pwrite(fd_, record.data() + written, record.size() - written,
+                                 static_cast<off_t>(size_ + written));
+      if (n < 0 && errno == EINTR) continue;
+      if (n < 0) {
+        const Status error = WriteError(errno, "episode_log: writing " + path_.string());
+        [[maybe_unused]] int cut = ::ftruncate(fd_, static_cast<off_t>(size_));
+        return error;
+      }
+      written += static_cast<size_t>(n);
+    }
+    size_ += record.size();
+    return Status::Ok();
+  }
+
+ private:
+  std::filesystem::path path_;
+  int fd_ = -1;
+  size_t size_ = 0;
+};
+
+// The trainer's hooks: each episode appended to `log` (a write that fails is handed to
+// hooks.on_write_error, which may wait for storage and have it tried again; otherwise the
+// failure is kept in `log_failed` and stops the run), metrics and the rest handed on to the
+// job's hooks.
+TrainerHooks LoggingHooks(const RunHooks& hooks, EpisodeLog& log, Status& log_failed) {
   TrainerHooks th;
-  th.on_episode = [&log, &log_failed](const Episode& e) {
+  th.on_episode = [&hooks, &log, &log_failed](const Episode& e) {
     std::string record;
     AppendEpisodeRecord(e, record);
-    log.write(record.data(), static_cast<std::streamsize>(record.size()));
-    log.flush();
-    log_failed |= !log.good();
+    for (;;) {
+      Status appended = log.Append(record);
+      if (appended.ok()) return;
+      if (!hooks.on_write_error || !hooks.on_write_error(appended)) {
+        if (log_failed.ok()) log_failed = std::move(appended);
+        return;
+      }
+    }
   };
   th.on_metrics = [&hooks](const std::vector<Metric>& metrics) {
     if (!hooks.on_metrics) return;
@@ -265,7 +323,7 @@ TrainerHooks LoggingHooks(const RunHooks& hooks, std::ofstream& log, bool& log_f
   th.on_progress = hooks.on_progress;
   th.on_checkpoint = hooks.on_checkpoint;
   th.should_stop = [&hooks, &log_failed] {
-    return log_failed || (hooks.should_stop && hooks.should_stop());
+    return !log_failed.ok() || (hooks.should_stop && hooks.should_stop());
   };
   th.update_threads = hooks.update_threads;
   return th;
@@ -276,22 +334,15 @@ TrainerHooks LoggingHooks(const RunHooks& hooks, std::ofstream& log, bool& log_f
 RunResult RunTraining(Trainer& trainer, const RunRequest& request, const RunHooks& hooks) {
   size_t log_keep = 0;
   if (auto failed = Resume(trainer, request, log_keep)) return *failed;
-  std::error_code ec;
-  if (std::filesystem::exists(request.episode_log, ec)) {
-    std::filesystem::resize_file(request.episode_log, log_keep, ec);
+  EpisodeLog log;
+  for (Status opened = log.Open(request.episode_log, log_keep); !opened.ok();
+       opened = log.Open(request.episode_log, log_keep)) {
+    if (!hooks.on_write_error || !hooks.on_write_error(opened)) return Failed(opened);
   }
-  std::ofstream log(request.episode_log, std::ios::binary | std::ios::app);
-  if (ec || !log) {
-    return Failed(IoError("episode_log: cannot open " + request.episode_log.string() +
-                          " for appending" + (ec ? ": " + ec.message() : "")));
-  }
-
-  bool log_failed = false;
+  Status log_failed;
   const TrainerHooks th = LoggingHooks(hooks, log, log_failed);
   const TrainResult result = trainer.Run(th);
-  if (log_failed) {
-    return Failed(IoError("episode_log: writing " + request.episode_log.string() + " failed"));
-  }
+  if (!log_failed.ok()) return Failed(log_failed);
   if (result.outcome == TrainOutcome::kDiverged) return Failed(DivergedError(result.message));
   RunResult r;
   r.outcome =

@@ -67,6 +67,11 @@ struct RunHooks {
   std::function<int()> update_threads;
   // A recorded episode (sim's recording JSON) for the replay view.
   std::function<void(const nlohmann::json& episode)> on_recorded_episode;
+  // A write of the run's own (the episode log) failed with `error` (storage_full or
+  // storage_unwritable when the disk is full or read-only, else io_error; the log is left as it
+  // was). True: the caller waited until the storage may take it, and the write is tried again;
+  // false (or no hook): the run fails with `error`.
+  std::function<bool(const Status& error)> on_write_error;
 };
 
 struct RunRequest {

@@ -81,6 +81,7 @@ std::string_view OpenApiDocument() {
 
 add_library(needlerl_server
   attempt.cc
+  attempt_run.cc
   bench_server.cc
   commands.cc
   db.cc
@@ -121,6 +122,7 @@ add_library(needlerl_server
   slurm_submit.cc
   spec.cc
   store.cc
+  storage_health.cc
   result_store.cc
   job_queue.cc
   db_pool.cc

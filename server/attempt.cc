@@ -1,11 +1,13 @@
 // One attempt of a job over any transport (attempt.h).
 #include "server/attempt.h"
 
-#include <atomic>
+#include <chrono>
 #include <mutex>
+#include <thread>
 #include <utility>
 
 #include "server/data_paths.h"
+#include "server/db.h"
 #include "server/files.h"
 #include "server/heartbeat.h"
 #include "server/job_log.h"
@@ -56,7 +58,8 @@ std::optional<CheckpointRow> RowFromJson(const json& j) {
 // The reasons a run's failure is recorded with (codes of base/status.h); anything else is
 // recorded as internal.
 std::string KnownReason(const std::string& reason) {
-  for (ErrorCode known : {ErrorCode::kInvalidSpec, ErrorCode::kDiverged, ErrorCode::kIoError}) {
+  for (ErrorCode known : {ErrorCode::kInvalidSpec, ErrorCode::kDiverged, ErrorCode::kIoError,
+                          ErrorCode::kCheckpointCorrupt}) {
     if (reason == CodeName(known)) return reason;
   }
   return std::string(CodeName(ErrorCode::kInternal));
@@ -131,7 +134,11 @@ Result<std::string> ReadCheckpointFile(const fs::path& data_dir, const Checkpoin
   Result<std::string> bytes = ReadWholeFile(data_dir / row.path);
   const std::string what = "checkpoint " + std::to_string(row.id) + " file '" + row.path + "'";
   if (!bytes.ok()) return IoError(what + " cannot be read");
-  if (Sha256Hex(*bytes) != row.sha256) return IoError(what + " does not match its sha256");
+  if (const std::string digest = Sha256Hex(*bytes); digest != row.sha256) {
+    return Status(ErrorCode::kCheckpointCorrupt, what + " is corrupt: its bytes hash to sha256 " +
+                                                     digest + ", the store " + "recorded " +
+                                                     row.sha256 + "; it is not used");
+  }
   return bytes;
 }
 
@@ -184,11 +191,58 @@ std::optional<AttemptOutcome> OutcomeFromJson(const json& body) {
 StoreChannel::StoreChannel(Store& store, Claim claim, Options options)
     : store_(store), claim_(std::move(claim)), options_(std::move(options)) {}
 
+StoreChannel::~StoreChannel() {
+  std::lock_guard<std::mutex> lock(wait_mu_);
+  if (waiting_) store_.health().EndWait(claim_.job_id);
+}
+
+bool AttemptChannel::WaitForStorage(const Status&, const std::function<bool()>& stop) {
+  // Checked every 100 ms, so that a stop is not kept waiting.
+  for (int i = 0; i < 10; ++i) {
+    if (stop && stop()) return false;
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  }
+  return !(stop && stop());
+}
+
+void StoreChannel::BeginWait() {
+  std::lock_guard<std::mutex> lock(wait_mu_);
+  if (waiting_) return;
+  waiting_ = true;
+  store_.health().BeginWait(claim_.job_id);
+}
+
+template <typename Write>
+auto StoreChannel::Guarded(Write write, bool renews) -> decltype(write()) {
+  try {
+    auto result = write();
+    if (renews) {
+      std::lock_guard<std::mutex> lock(wait_mu_);
+      if (waiting_) store_.health().EndWait(claim_.job_id);
+      waiting_ = false;
+    }
+    return result;
+  } catch (const DbError& e) {
+    if (!e.storage_fault().ok()) BeginWait();
+    throw;
+  }
+}
+
+bool StoreChannel::WaitForStorage(const Status& fault, const std::function<bool()>& stop) {
+  BeginWait();
+  store_.health().Fault(fault);  // a file's error (the database's reach the health themselves)
+  return store_.health().WaitWritable(stop);
+}
+
 AttemptChannel::Answer StoreChannel::Report(const std::optional<Progress>& progress) {
   Answer answer;
-  answer.held = (!progress || store_.WriteProgress(claim_, progress->done, progress->total,
-                                                   progress->metrics)) &&
-                store_.RenewLease(claim_, options_.lease_s, &answer.cancel);
+  answer.held = Guarded(
+      [&] {
+        return (!progress ||
+                store_.WriteProgress(claim_, progress->done, progress->total, progress->metrics)) &&
+               store_.RenewLease(claim_, options_.lease_s, &answer.cancel);
+      },
+      /*renews=*/true);
   return answer;
 }
 
@@ -199,29 +253,51 @@ Status StoreChannel::Checkpoint(int64_t step, std::string_view kind, const std::
 Status StoreChannel::Checkpoint(int64_t step, std::string_view kind, const std::string& bytes,
                                 const std::string& sha256) {
   const std::string rel = data_paths::CheckpointFile(claim_.job_id, claim_.attempt, step, kind);
+  const std::string what = "checkpoint at step " + std::to_string(step) + ": ";
   if (Status written = WriteFileAtomic(options_.data_dir / rel, bytes); !written.ok()) {
-    return written.WithMessagePrefix("checkpoint at step " + std::to_string(step) + ": ");
+    return written.WithMessagePrefix(what);
   }
   std::error_code ec;
-  if (!store_.AddCheckpoint(claim_, step, std::string(kind), rel,
-                            static_cast<int64_t>(bytes.size()), sha256)) {
+  try {
+    if (!Guarded(
+            [&] {
+              return store_.AddCheckpoint(claim_, step, std::string(kind), rel,
+                                          static_cast<int64_t>(bytes.size()), sha256);
+            },
+            false)) {
+      fs::remove(options_.data_dir / rel, ec);
+      return Status(ErrorCode::kLeaseLost,
+                    "job " + std::to_string(claim_.job_id) + " changed hands");
+    }
+  } catch (const DbError& e) {
+    // The file is written again with the row, once the store takes writes.
     fs::remove(options_.data_dir / rel, ec);
-    return Status(ErrorCode::kLeaseLost, "job " + std::to_string(claim_.job_id) + " changed hands");
+    if (e.storage_fault().ok()) throw;
+    return e.storage_fault().WithMessagePrefix(what);
   }
   LogCheckpoint(claim_, step, kind);
-  // A job keeps a bounded number of periodic checkpoints (and its best and final ones).
-  for (const std::string& old :
-       PruneCheckpoints(store_, claim_.job_id, options_.keep_checkpoints)) {
-    fs::remove(options_.data_dir / old, ec);
+  // A job keeps a bounded number of periodic checkpoints (and its best and final ones); what a
+  // full disk keeps from pruning now goes at the next checkpoint.
+  try {
+    for (const std::string& old :
+         PruneCheckpoints(store_, claim_.job_id, options_.keep_checkpoints)) {
+      fs::remove(options_.data_dir / old, ec);
+    }
+  } catch (const DbError& e) {
+    if (e.storage_fault().ok()) throw;
   }
   return Status::Ok();
 }
 
 bool StoreChannel::Record(const json& episode) {
-  return store_.AddRecording(claim_, episode.dump());
+  return Guarded([&] { return store_.AddRecording(claim_, episode.dump()); }, false);
 }
 
 std::optional<std::string> StoreChannel::Finish(const AttemptOutcome& outcome) {
+  return Guarded([&] { return FinishOnce(outcome); }, /*renews=*/true);
+}
+
+std::optional<std::string> StoreChannel::FinishOnce(const AttemptOutcome& outcome) {
   bool done = false;
   switch (outcome.kind) {
     case AttemptOutcome::Kind::kSucceeded: {
@@ -260,123 +336,6 @@ std::optional<std::string> StoreChannel::Finish(const AttemptOutcome& outcome) {
   if (!done) return std::nullopt;
   const std::optional<Job> job = store_.Get(claim_.job_id);
   return job ? job->state : std::string();
-}
-
-namespace {
-
-// The run's reports, batched: the heartbeat thread reports progress and metrics (renewing the
-// lease and learning of a cancellation); checkpoints report them first.
-class Batcher {
- public:
-  explicit Batcher(AttemptChannel& channel) : channel_(channel) {}
-
-  void AddMetrics(std::span<const learner::MetricPoint> points) {
-    std::lock_guard<std::mutex> lock(mu_);
-    for (const auto& p : points) pending_.push_back({p.name, p.step, p.value});
-  }
-  void SetProgress(int64_t done, int64_t total) {
-    std::lock_guard<std::mutex> lock(mu_);
-    done_ = done;
-    total_ = total;
-    dirty_ = true;
-  }
-  // One flush at a time (the heartbeat's and a checkpoint's), so that the points a checkpoint's
-  // flush finds gone are stored before it returns.
-  void Flush() {
-    std::lock_guard<std::mutex> flushing(flush_mu_);
-    std::optional<AttemptChannel::Progress> progress;
-    {
-      std::lock_guard<std::mutex> lock(mu_);
-      if (dirty_ || !pending_.empty()) {
-        progress = AttemptChannel::Progress{done_, total_, {}};
-        progress->metrics.swap(pending_);
-        dirty_ = false;
-      }
-    }
-    const AttemptChannel::Answer answer = channel_.Report(progress);
-    if (!answer.held) lost_ = true;
-    if (answer.cancel) cancel_ = true;
-  }
-  // One heartbeat; an error (the database busy, the daemon unreachable) waits for the next.
-  void Beat() {
-    try {
-      Flush();
-    } catch (const std::exception&) {
-    }
-  }
-  bool lost() const { return lost_; }
-  bool cancelled() const { return cancel_; }
-  void MarkLost() { lost_ = true; }
-  // A checkpoint that could not be stored: the run stops, and fails with the first such error.
-  void Fail(Status error) {
-    std::lock_guard<std::mutex> lock(mu_);
-    if (fault_.ok()) fault_ = std::move(error);
-    failed_ = true;
-  }
-  bool failed() const { return failed_; }
-  Status fault() {
-    std::lock_guard<std::mutex> lock(mu_);
-    return fault_;
-  }
-
- private:
-  AttemptChannel& channel_;
-  std::mutex flush_mu_;  // held across a whole Flush; taken before mu_
-  std::mutex mu_;
-  std::vector<MetricRow> pending_;  // GUARDED_BY(mu_)
-  int64_t done_ = 0, total_ = 0;    // GUARDED_BY(mu_)
-  bool dirty_ = false;              // GUARDED_BY(mu_): progress not yet reported
-  Status fault_;                    // GUARDED_BY(mu_)
-  std::atomic<bool> lost_{false}, cancel_{false}, failed_{false};
-};
-
-learner::RunHooks Hooks(Batcher& batcher, AttemptChannel& channel,
-                        const AttemptRunOptions& options) {
-  learner::RunHooks hooks;
-  hooks.on_metrics = [&batcher](std::span<const learner::MetricPoint> p) { batcher.AddMetrics(p); };
-  hooks.on_progress = [&batcher](int64_t done, int64_t total) { batcher.SetProgress(done, total); };
-  hooks.on_checkpoint = [&batcher, &channel](int64_t step, std::string_view kind,
-                                             const std::string& bytes) {
-    batcher.Flush();  // the metrics up to a checkpoint are stored before it
-    Status stored = channel.Checkpoint(step, kind, bytes);
-    if (stored.code() == ErrorCode::kLeaseLost) {
-      batcher.MarkLost();
-    } else if (!stored.ok()) {
-      batcher.Fail(std::move(stored));
-    }
-  };
-  hooks.should_stop = [&batcher, &options] {
-    return (options.stop && options.stop()) || batcher.cancelled() || batcher.lost() ||
-           batcher.failed();
-  };
-  hooks.update_threads = options.update_threads;
-  hooks.on_recorded_episode = [&batcher, &channel](const json& episode) {
-    if (!channel.Record(episode)) batcher.MarkLost();
-  };
-  return hooks;
-}
-
-}  // namespace
-
-AttemptEnd RunAttempt(JobRunner& runner, const learner::RunRequest& request,
-                      AttemptChannel& channel, const AttemptRunOptions& options) {
-  Batcher batcher(channel);
-  const learner::RunHooks hooks = Hooks(batcher, channel, options);
-  AttemptEnd end;
-  {
-    // Stopped (on the way out of this block) before the last report.
-    Heartbeat heartbeat(options.heartbeat, [&] { batcher.Beat(); });
-    try {
-      end.outcome = OutcomeOf(runner.Run(request, hooks));
-    } catch (const std::exception& e) {
-      end.outcome = FailedOutcome(InternalError(e.what()));
-    }
-  }
-  if (batcher.failed()) end.outcome = FailedOutcome(batcher.fault());
-  if (!batcher.lost()) batcher.Flush();
-  if (batcher.lost()) return end;  // another attempt owns the job now; record nothing
-  end.state = channel.Finish(end.outcome);
-  return end;
 }
 
 }  // namespace needlerl::server

@@ -26,6 +26,7 @@
 #include <cstdint>
 #include <filesystem>
 #include <functional>
+#include <mutex>
 #include <optional>
 #include <string>
 #include <string_view>
@@ -102,6 +103,10 @@ class AttemptChannel {
   virtual bool Record(const nlohmann::json& episode) = 0;
   // Records the end; the job's state after it, or nothing when the claim is lost.
   virtual std::optional<std::string> Finish(const AttemptOutcome& outcome) = 0;
+  // A write of the attempt failed for want of storage (`fault`, IsStorageFault): waits until
+  // the storage may take it (true: try again) or until `stop` says to give up (false). This one
+  // waits a second (a channel without a view of its storage: the batch step's own disk).
+  virtual bool WaitForStorage(const Status& fault, const std::function<bool()>& stop);
 };
 
 // The store as a channel, for one claim.
@@ -118,6 +123,8 @@ class StoreChannel : public AttemptChannel {
     OnStop on_stop = OnStop::kRequeue;
   };
   StoreChannel(Store& store, Claim claim, Options options);
+  // Ends a wait still counted (an attempt given up while waiting, a worker protocol request).
+  ~StoreChannel() override;
 
   Answer Report(const std::optional<Progress>& progress) override;
   Status Checkpoint(int64_t step, std::string_view kind, const std::string& bytes) override;
@@ -126,11 +133,23 @@ class StoreChannel : public AttemptChannel {
                     const std::string& sha256);
   bool Record(const nlohmann::json& episode) override;
   std::optional<std::string> Finish(const AttemptOutcome& outcome) override;
+  // Marks the job as waiting (StorageHealth::BeginWait: its lease is not recovered meanwhile)
+  // and waits for a probe of the data directory to pass.
+  bool WaitForStorage(const Status& fault, const std::function<bool()>& stop) override;
 
  private:
+  // Calls `write` (a store call); a storage fault it throws (DbError) marks the job as
+  // waiting and is thrown on; a lease renewal that got through ends the wait.
+  template <typename Write>
+  auto Guarded(Write write, bool renews) -> decltype(write());
+  void BeginWait();
+  std::optional<std::string> FinishOnce(const AttemptOutcome& outcome);
+
   Store& store_;
   const Claim claim_;
   const Options options_;
+  std::mutex wait_mu_;
+  bool waiting_ = false;  // GUARDED_BY(wait_mu_): counted in StorageHealth's waiting()
 };
 
 struct AttemptRunOptions {
@@ -144,7 +163,10 @@ struct AttemptEnd {
 };
 // Runs `request` through `runner`, reporting to `channel`, and records its end there. A
 // checkpoint the channel cannot store stops the run and is its failure; an exception escaping
-// the runner (a bug) is recorded as an internal failure.
+// the runner (a bug) is recorded as an internal failure. A write that fails for want of storage
+// (a full or read-only disk) is not a failure: the run waits at it (channel.WaitForStorage),
+// keeping the metrics not yet stored, and goes on once the storage takes writes; a stop while
+// it waits leaves the job to the next start (it is requeued from its last checkpoint).
 AttemptEnd RunAttempt(JobRunner& runner, const learner::RunRequest& request,
                       AttemptChannel& channel, const AttemptRunOptions& options);
 

@@ -1,7 +1,8 @@
 // `needlerl bench server`: a daemon in process on a free loopback port with a fresh data
 // directory, measured over HTTP: a downsampled query of a 1M-point series (beside a plain SQLite
 // scan of the same points, the machine's yardstick), job submission
-// latency, and GET /jobs/{id} from 50 concurrent clients while two jobs train.
+// latency, and GET /jobs/{id} and /healthz while two jobs train, from 1 and 64 clients, each on
+// fresh connections and on kept-alive ones (the daemon's own GuardedServer, as it serves).
 #include <httplib.h>
 #include <unistd.h>
 
@@ -11,12 +12,16 @@
 #include <filesystem>
 #include <iostream>
 #include <mutex>
+#include <optional>
+#include <string>
 #include <thread>
+#include <utility>
 #include <vector>
 
 #include "server/commands.h"
 #include "server/data_paths.h"
 #include "server/http_api.h"
+#include "server/http_server.h"
 #include "server/log.h"
 #include "server/runner.h"
 #include "server/store.h"
@@ -58,21 +63,27 @@ int64_t SeedSeries(Store& store, int64_t n) {
   return id;
 }
 
-json ConcurrentGets(int port, int64_t job_id, int clients, std::chrono::seconds duration) {
+// GET `path` from `clients` concurrent clients for `duration`: each on one kept-alive connection,
+// or (fresh) on a new connection per request.
+json ConcurrentGets(int port, const std::string& path, int clients, bool kept_alive,
+                    std::chrono::seconds duration) {
   std::vector<std::vector<double>> latencies(clients);
   std::atomic<int64_t> errors{0};
   std::vector<std::thread> threads;
   auto end = Clock::now() + duration;
   for (int c = 0; c < clients; ++c) {
     threads.emplace_back([&, c] {
-      httplib::Client client("127.0.0.1", port);
-      client.set_keep_alive(true);
-      std::string path = "/api/v1/jobs/" + std::to_string(job_id);
+      std::optional<httplib::Client> client;
       while (Clock::now() < end) {
+        if (!client) {
+          client.emplace("127.0.0.1", port);
+          client->set_keep_alive(kept_alive);
+        }
         auto t0 = Clock::now();
-        auto res = client.Get(path);
+        auto res = client->Get(path);
         latencies[c].push_back(Ms(Clock::now() - t0));
         if (!res || res->status != 200) ++errors;
+        if (!kept_alive) client.reset();
       }
     });
   }
@@ -81,11 +92,37 @@ json ConcurrentGets(int port, int64_t job_id, int clients, std::chrono::seconds 
   for (auto& l : latencies) all.insert(all.end(), l.begin(), l.end());
   double seconds = static_cast<double>(duration.count());
   return {{"clients", clients},
+          {"connections", kept_alive ? "kept_alive" : "fresh_each_request"},
           {"requests", all.size()},
           {"requests_per_s", static_cast<double>(all.size()) / seconds},
           {"p50_ms", Percentile(all, 0.5)},
           {"p99_ms", Percentile(all, 0.99)},
           {"errors", errors.load()}};
+}
+
+// GET /api/v1/jobs/{id} and /healthz, fresh and kept alive: one client (the latency a
+// researcher's script sees) and 64 at once; the kept-alive figures beside the fresh ones, so
+// that a kept-alive penalty (a response waiting on the client's delayed ACK) shows.
+json MeasureGets(int port, int64_t job_id) {
+  const std::string job = "/api/v1/jobs/" + std::to_string(job_id);
+  json out;
+  for (const auto& [name, path] :
+       {std::pair{"get_job", job}, std::pair{"healthz", std::string("/healthz")}}) {
+    for (bool kept_alive : {false, true}) {
+      const std::string key = std::string(name) + (kept_alive ? "_kept_alive" : "_fresh");
+      out[key + "_1_client"] = ConcurrentGets(port, path, 1, kept_alive, std::chrono::seconds(2));
+      out[key + "_64_clients"] =
+          ConcurrentGets(port, path, 64, kept_alive, std::chrono::seconds(4));
+    }
+  }
+  out["kept_alive_over_fresh_p50_1_client"] =
+      out["get_job_kept_alive_1_client"]["p50_ms"].get<double>() /
+      std::max(1e-6, out["get_job_fresh_1_client"]["p50_ms"].get<double>());
+  out["targets"] = {{"kept_alive_p50_ms", 1},
+                    {"kept_alive_p99_ms", 10},
+                    {"get_job_requests_per_s", 5000},
+                    {"clients", 64}};
+  return out;
 }
 
 // The downsampled query of the 1M-point series over HTTP, beside the yardstick: reading every
@@ -174,9 +211,10 @@ void MeasureDaemon(Store& store, JobRunner& learner, const fs::path& dir, int64_
   aopts.data_dir = dir;
   aopts.web_dir = dir / "web";
   Api api(store, learner, &pool, aopts);
-  httplib::Server http;
-  http.new_task_queue = [] { return new httplib::ThreadPool(64); };
-  http.set_keep_alive_max_count(100000);
+  // The daemon's own server (http_server.h), as `needlerl serve` runs it.
+  ConnectionOptions connections;
+  connections.keep_alive_max = 1000000;
+  GuardedServer http(connections);
   api.Register(http);
   int port = http.bind_to_any_port("127.0.0.1");
   std::thread listener([&] { http.listen_after_bind(); });
@@ -187,8 +225,8 @@ void MeasureDaemon(Store& store, JobRunner& learner, const fs::path& dir, int64_
   report["metric_query_1m_points"] = MeasureMetricQuery(client, store, series_job);
   const std::vector<int64_t> training = StartTrainers(client);
   report["submit"] = MeasureSubmission(client);
-  report["get_job_concurrent"] = ConcurrentGets(port, training[0], 50, std::chrono::seconds(10));
-  report["get_job_concurrent"]["while_training"] = pool.busy();
+  report["requests"] = MeasureGets(port, training[0]);
+  report["requests"]["while_training"] = pool.busy();
   CancelJobs(client, training);
   api.StopStreams();
   pool.Stop();

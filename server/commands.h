@@ -45,6 +45,14 @@ struct ServeOptions {
   // Host names the daemon answers to besides IP addresses and localhost (DNS-rebinding defence).
   std::vector<std::string> server_name;
   int max_queued = 1000;  // waiting or queued jobs; a submission beyond is answered 429
+  // Event streams open at once, and from one client; beyond, 503 with Retry-After.
+  int max_streams = 256;
+  int max_streams_per_client = 32;
+  // Seconds a client has for a request's line and headers, from its first byte.
+  double header_timeout_s = 10;
+  // Behind a reverse proxy: a client is the last address of X-Forwarded-For (the one the proxy
+  // added), for the per-client stream cap and the access log; without it, the peer address.
+  bool trust_proxy = false;
   // The daemon's log on stderr (server/log.h): the lowest level written (trace, debug, info,
   // warn, error, off) and the line format (text, json). main.cc checks the names.
   std::string log_level = "info";

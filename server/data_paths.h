@@ -4,6 +4,7 @@
 //   DATA/needlerl.db                  the store (SQLite; -wal and -shm beside it)
 //   DATA/needlerl.lock                held (flock) by the one daemon serving DATA
 //   DATA/daemon_id                    that daemon's id, the tag of every Slurm job it submits
+//   DATA/.storage-probe               written and removed to learn whether DATA takes writes
 //   DATA/checkpoints/J/aA-S-K.ckpt    job J's checkpoint of attempt A at step S, kind K
 //   DATA/episodes/J.log               job J's episode log (its replay buffer, for an exact resume)
 //   DATA/slurm/                       Slurm batch output (unless --slurm-log-dir names another)
@@ -28,6 +29,9 @@ inline std::filesystem::path Lock(const std::filesystem::path& data) {
 }
 inline std::filesystem::path DaemonId(const std::filesystem::path& data) {
   return data / "daemon_id";
+}
+inline std::filesystem::path StorageProbe(const std::filesystem::path& data) {
+  return data / ".storage-probe";
 }
 
 inline std::filesystem::path CheckpointsDir(const std::filesystem::path& data) {

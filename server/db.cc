@@ -81,8 +81,9 @@ Db::Db(const std::string& path, int busy_timeout_ms, OpenMode mode) {
   int rc = sqlite3_open_v2(path.c_str(), &raw, flags, nullptr);
   db_.reset(raw);
   if (rc != SQLITE_OK) {
-    throw DbError("sqlite: cannot open '" + path +
-                  "': " + (raw ? sqlite3_errmsg(raw) : sqlite3_errstr(rc)));
+    throw DbError(
+        "sqlite: cannot open '" + path + "': " + (raw ? sqlite3_errmsg(raw) : sqlite3_errstr(rc)),
+        rc);
   }
   sqlite3_busy_timeout(raw, busy_timeout_ms);
   // WAL lets readers proceed while one writer commits; NORMAL sync is durable at checkpoints
@@ -92,8 +93,32 @@ Db::Db(const std::string& path, int busy_timeout_ms, OpenMode mode) {
   Exec("PRAGMA foreign_keys=ON");
 }
 
+DbError::DbError(const std::string& message, int sqlite_code) : std::runtime_error(message) {
+  switch (sqlite_code & 0xff) {
+    case SQLITE_FULL:
+      storage_fault_ = Status(ErrorCode::kStorageFull, message);
+      break;
+    case SQLITE_READONLY:
+    case SQLITE_IOERR:
+    case SQLITE_CANTOPEN:
+      storage_fault_ = Status(ErrorCode::kStorageUnwritable, message);
+      break;
+    default:
+      break;
+  }
+}
+
+void Db::Throw(const std::string& message) const {
+  DbError error(message, sqlite3_extended_errcode(db_.get()));
+  if (!error.storage_fault().ok()) {
+    faulted_ = true;
+    if (sink_) sink_(error.storage_fault());
+  }
+  throw error;
+}
+
 void Db::Fail(std::string_view what) const {
-  throw DbError("sqlite: " + std::string(what) + ": " + sqlite3_errmsg(db_.get()));
+  Throw("sqlite: " + std::string(what) + ": " + sqlite3_errmsg(db_.get()));
 }
 
 void Db::Exec(std::string_view sql) {
@@ -102,7 +127,7 @@ void Db::Exec(std::string_view sql) {
   if (sqlite3_exec(db_.get(), text.c_str(), nullptr, nullptr, &err) != SQLITE_OK) {
     std::string message = err ? err : "unknown error";
     sqlite3_free(err);
-    throw DbError("sqlite: " + message + " (in: " + text.substr(0, 80) + ")");
+    Throw("sqlite: " + message + " (in: " + text.substr(0, 80) + ")");
   }
 }
 

@@ -8,6 +8,7 @@
 #define NEEDLERL_SERVER_DB_H_
 
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <optional>
 #include <stdexcept>
@@ -16,6 +17,8 @@
 #include <utility>
 #include <vector>
 
+#include "base/status.h"
+
 struct sqlite3;
 struct sqlite3_stmt;
 
@@ -23,7 +26,14 @@ namespace needlerl::server {
 
 class DbError : public std::runtime_error {
  public:
-  using std::runtime_error::runtime_error;
+  // `sqlite_code`: SQLite's (extended) result code of the failure, 0 when none applies.
+  explicit DbError(const std::string& message, int sqlite_code = 0);
+  // The storage fault this failure is (storage_full: SQLITE_FULL; storage_unwritable:
+  // SQLITE_READONLY, SQLITE_IOERR, SQLITE_CANTOPEN), or OK when it is another failure.
+  const Status& storage_fault() const { return storage_fault_; }
+
+ private:
+  Status storage_fault_;
 };
 
 // The database was migrated by a newer needlerl than this one: its schema is at a version this
@@ -94,6 +104,9 @@ class Stmt {
 // database another process may be writing; nothing is written, not even the journal mode).
 enum class OpenMode { kReadWrite, kReadOnly };
 
+// Told of every storage fault a connection meets (DbError::storage_fault), before it is thrown.
+using FaultSink = std::function<void(const Status& fault)>;
+
 // A connection with WAL, foreign keys and a busy timeout set.
 class Db {
  public:
@@ -124,9 +137,20 @@ class Db {
   int Changes() const;
   sqlite3* handle() const { return db_.get(); }
   [[noreturn]] void Fail(std::string_view what) const;
+  // Where this connection reports storage faults (none by default).
+  void set_fault_sink(FaultSink sink) { sink_ = std::move(sink); }
+  // Whether this connection has met a storage fault (it may have fallen back to read-only: a
+  // pool opens a new one instead).
+  bool faulted() const { return faulted_; }
 
  private:
+  // Throws the DbError of `message` with the connection's last result code, after telling the
+  // sink when it is a storage fault.
+  [[noreturn]] void Throw(const std::string& message) const;
+
   std::unique_ptr<sqlite3, SqliteCloser> db_;
+  FaultSink sink_;
+  mutable bool faulted_ = false;
 };
 
 // BEGIN IMMEDIATE on construction; rolls back in the destructor unless Commit() was called.

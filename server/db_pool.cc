@@ -5,8 +5,10 @@
 
 namespace needlerl::server {
 
-DbPool::DbPool(std::string path, OpenMode mode) : path_(std::move(path)), mode_(mode) {
+DbPool::DbPool(std::string path, OpenMode mode, FaultSink sink)
+    : path_(std::move(path)), mode_(mode), sink_(std::move(sink)) {
   auto db = std::make_unique<Db>(path_, 10000, mode_);
+  db->set_fault_sink(sink_);
   if (mode_ == OpenMode::kReadWrite) {
     db->Migrate();
   } else if (const int version = db->UserVersion();
@@ -30,7 +32,16 @@ DbPool::Conn DbPool::Acquire() {
   ++open_;
   lock.unlock();
   try {
-    return Conn(this, std::make_unique<Db>(path_, 10000, mode_));
+    auto db = std::make_unique<Db>(path_, 10000, mode_);
+    db->set_fault_sink(sink_);
+    return Conn(this, std::move(db));
+  } catch (const DbError& e) {
+    std::lock_guard<std::mutex> relock(mu_);
+    --open_;
+    returned_.notify_one();
+    // A connection that cannot be opened (a read-only or vanished directory) is a fault too.
+    if (sink_ && !e.storage_fault().ok()) sink_(e.storage_fault());
+    throw;
   } catch (...) {
     std::lock_guard<std::mutex> relock(mu_);
     --open_;
@@ -40,8 +51,15 @@ DbPool::Conn DbPool::Acquire() {
 }
 
 void DbPool::Release(std::unique_ptr<Db> db) {
+  // A connection that met a storage fault is closed, not kept: opened while the directory was
+  // read-only, SQLite made it a read-only connection for good.
+  if (db->faulted()) db.reset();
   std::lock_guard<std::mutex> lock(mu_);
-  idle_.push_back(std::move(db));
+  if (db) {
+    idle_.push_back(std::move(db));
+  } else {
+    --open_;
+  }
   returned_.notify_one();
 }
 

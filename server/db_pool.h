@@ -2,7 +2,8 @@
 // store (store.h): each call takes its own connection, so callers on different threads never
 // share a sqlite3 handle. At most kMaxConnections are open; beyond, a caller waits for one to
 // come back (opening one per caller under load cost more than the wait, and left descriptors
-// behind).
+// behind). A connection that met a storage fault (a full or read-only disk) is closed when it
+// comes back, so that the next is opened afresh once the directory takes writes.
 //
 // Thread safety: Acquire may be called from any thread.
 #ifndef NEEDLERL_SERVER_DB_POOL_H_
@@ -24,7 +25,8 @@ class DbPool {
  public:
   // Opens (creating) the database and applies the migrations. Read-only, it opens an existing
   // database of this schema version and throws DbError otherwise; every write then fails.
-  DbPool(std::string path, OpenMode mode);
+  // Every connection reports its storage faults to `sink` (when set).
+  DbPool(std::string path, OpenMode mode, FaultSink sink = nullptr);
   DbPool(const DbPool&) = delete;
   DbPool& operator=(const DbPool&) = delete;
 
@@ -52,6 +54,7 @@ class DbPool {
   static constexpr size_t kMaxConnections = 32;
   const std::string path_;
   const OpenMode mode_;
+  const FaultSink sink_;
   std::mutex mu_;
   std::condition_variable returned_;
   std::vector<std::unique_ptr<Db>> idle_;  // GUARDED_BY(mu_)

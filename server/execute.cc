@@ -5,6 +5,7 @@
 
 #include "server/attempt.h"
 #include "server/data_paths.h"
+#include "server/db.h"
 #include "server/workers.h"
 
 namespace needlerl::server {
@@ -34,6 +35,22 @@ void ExecuteClaim(Store& store, JobRunner& runner, const WorkerOptions& options,
     run.stop = [&shutdown] { return shutdown.load(); };
     run.update_threads = [&options] { return UpdateThreads(options); };
     RunAttempt(runner, *request, channel, run);
+  } catch (const DbError& e) {
+    if (e.storage_fault().ok()) {
+      channel.Finish(FailedOutcome(InternalError(e.what())));
+      return;
+    }
+    // The store could not take the attempt's first writes (its inputs' events): the attempt is
+    // given back once it can, and runs again from the queue. Given up (a shutdown), the job is
+    // left to the next start.
+    while (channel.WaitForStorage(e.storage_fault(), [&shutdown] { return shutdown.load(); })) {
+      try {
+        channel.Finish({AttemptOutcome::Kind::kStopped, nullptr, "", ""});
+        return;
+      } catch (const DbError& again) {
+        if (again.storage_fault().ok()) throw;
+      }
+    }
   } catch (const std::exception& e) {
     // The database failing under the attempt (DbError), or a bug: recorded if it still can be.
     channel.Finish(FailedOutcome(InternalError(e.what())));

@@ -15,7 +15,9 @@
 namespace needlerl::server {
 
 // Writes `bytes` so that `path` holds either its old content or all of the new, even after a
-// crash. Creates parent directories. OK, or an io_error saying which step failed and why.
+// crash. Creates parent directories. OK, or an error saying which step failed and why:
+// storage_full or storage_unwritable when the file system is full or read-only (WriteError),
+// io_error otherwise. A failed write leaves no temporary file behind when it can remove it.
 Status WriteFileAtomic(const std::filesystem::path& path, std::string_view bytes);
 
 // The whole file, or an io_error when it cannot be read.

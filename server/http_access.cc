@@ -45,7 +45,7 @@ void Api::LogAccess(const httplib::Request& req, const httplib::Response& res) c
               {"status", res.status},
               {"bytes", BodyBytes(req, res, noted)},
               {"ms", ms},
-              {"client", req.remote_addr}});
+              {"client", ClientAddress(req)}});
 }
 
 }  // namespace needlerl::server

@@ -189,7 +189,8 @@ json Api::JobJson(const Job& job, bool detailed) {
               {"started_at", job.started_at ? json(*job.started_at) : json()},
               {"finished_at", job.finished_at ? json(*job.finished_at) : json()},
               {"updated_at", job.updated_at},
-              {"source_checkpoint", SourceCheckpoint(job)}};
+              {"source_checkpoint", SourceCheckpoint(job)},
+              {"waiting_for_storage", WaitingForStorage(store_, view.state)}};
   if (detailed) {
     out["depends_on"] = job.depends_on;
     out["children"] = job.children;
@@ -246,28 +247,24 @@ ValidatedSpec Api::ValidateSubmission(const httplib::Request& req) {
   return std::move(v);
 }
 
-void Api::CheckQueueRoom(const ValidatedSpec& spec, httplib::Response& res) {
-  // A cap on what waits to run (a resubmission with a known Idempotency-Key adds nothing, but is
-  // refused the same when the queue is full: the check needs no lookup).
-  int64_t pending = 0;
-  for (const auto& [state, n] : store_.CountByState()) {
-    if (state == job_state::kWaiting || state == job_state::kQueued) pending += n;
-  }
-  const int64_t adding = 1 + static_cast<int64_t>(spec.children.size());
-  if (pending + adding > options_.max_queued) {
-    res.set_header("Retry-After", "60");
-    throw ApiError(ErrorCode::kQueueFull,
-                   "the daemon holds " + std::to_string(pending) + " waiting or queued jobs; " +
-                       "this submission adds " + std::to_string(adding) + " and the limit is " +
-                       std::to_string(options_.max_queued) + " (--max-queued)");
-  }
+void Api::CheckStorage(httplib::Response& res) {
+  store_.health().Probe();
+  const std::optional<StorageHealth::Degraded> degraded = store_.health().degraded();
+  if (!degraded) return;
+  res.set_header("Retry-After", "30");
+  throw ApiError(degraded->fault.code(),
+                 "the data directory cannot take writes (" + degraded->fault.message() +
+                     "); nothing was submitted. Jobs wait until it can; GET /healthz says when");
 }
 
 void Api::SubmitJob(const httplib::Request& req, httplib::Response& res) {
   ValidatedSpec v = ValidateSubmission(req);
-  CheckQueueRoom(v, res);
+  CheckStorage(res);
   if (std::optional<std::string> key = IdempotencyKey(req)) v.root.idempotency_key = *key;
-  const Result<Store::Submitted> inserted = store_.Submit(v.root, v.children);
+  // A cap on what waits to run, checked in the insert's transaction (concurrent submissions
+  // cannot pass it together); a resubmission with a known Idempotency-Key adds nothing.
+  const Result<Store::Submitted> inserted = store_.Submit(v.root, v.children, options_.max_queued);
+  if (inserted.status().code() == ErrorCode::kQueueFull) res.set_header("Retry-After", "60");
   if (!inserted.ok()) throw ApiError(inserted.status());
   const Store::Submitted submitted = *inserted;
   Job job = *store_.Get(submitted.id);

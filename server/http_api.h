@@ -55,7 +55,8 @@ struct ApiOptions {
   SpecLimits limits;
   std::chrono::milliseconds sse_poll{250};
   int max_streams = 256;            // event streams open at once; beyond, 503 + Retry-After
-  int max_streams_per_client = 32;  // ... from one client address
+  int max_streams_per_client = 32;  // ... from one client (ClientAddress)
+  bool trust_proxy = false;         // a client is the last address of X-Forwarded-For
   int max_queued = 1000;            // jobs waiting or queued; a submission beyond is 429
   size_t keep_checkpoints = 5;      // periodic checkpoints kept per job (besides best and final)
 };
@@ -122,9 +123,10 @@ class Api {
   void NoRoute(const httplib::Request& req, httplib::Response& res);
 
   // The steps of SubmitJob: the body as a validated spec, each learning job's steps counted (400
-  // invalid_spec otherwise); room for it in the queue (429 queue_full otherwise).
+  // invalid_spec otherwise); a data directory that takes writes (507 storage_full or
+  // storage_unwritable otherwise, with Retry-After).
   ValidatedSpec ValidateSubmission(const httplib::Request& req);
-  void CheckQueueRoom(const ValidatedSpec& spec, httplib::Response& res);
+  void CheckStorage(httplib::Response& res);
   nlohmann::json JobJson(const Job& job, bool detailed);
   // The checkpoint `job` starts from, for the dashboard's lineage links: a target's prior
   // checkpoint (the one chosen when it ran, else one its spec names), an eval's checkpoint, as
@@ -147,6 +149,10 @@ class Api {
   // A slot for one event stream of `client`, released when the returned handle is destroyed;
   // nothing when a cap is reached.
   std::shared_ptr<void> AcquireStream(const std::string& client);
+  // Who sent `req`: with trust_proxy, the last address of its X-Forwarded-For (the one the
+  // proxy in front of the daemon added; those before it are the client's word), else (or
+  // without the field) the peer address.
+  std::string ClientAddress(const httplib::Request& req) const;
 };
 
 }  // namespace needlerl::server

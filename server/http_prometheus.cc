@@ -98,6 +98,14 @@ void Api::Prometheus(const httplib::Request&, httplib::Response& res) {
   out << "# HELP needlerl_jobs_submitted_total Jobs submitted since start.\n"
       << "# TYPE needlerl_jobs_submitted_total counter\n"
       << "needlerl_jobs_submitted_total " << jobs_submitted_.load() << "\n";
+  const bool degraded = store_.health().degraded().has_value();
+  out << "# HELP needlerl_store_degraded 1 while the data directory cannot take writes (disk "
+         "full or read-only): jobs wait, submissions are refused.\n"
+      << "# TYPE needlerl_store_degraded gauge\n"
+      << "needlerl_store_degraded " << (degraded ? 1 : 0) << "\n"
+      << "# HELP needlerl_store_waiting_attempts Job attempts waiting for storage to take writes.\n"
+      << "# TYPE needlerl_store_waiting_attempts gauge\n"
+      << "needlerl_store_waiting_attempts " << store_.health().waiting() << "\n";
   requests_->Write(out);
   {
     std::lock_guard<std::mutex> lock(streams_mu_);

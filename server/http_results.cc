@@ -13,6 +13,7 @@
 #include "learner/config.h"
 #include "learner/metric_names.h"
 #include "learner/variants.h"
+#include "server/attempt.h"
 #include "server/executor.h"
 #include "server/files.h"
 #include "server/http_api.h"
@@ -104,11 +105,10 @@ void Api::DownloadCheckpoint(const httplib::Request& req, httplib::Response& res
   const std::string etag = StrongETag(row->sha256);
   res.set_header("Accept-Ranges", "bytes");
   if (NotModified(req, res, etag)) return;
-  Result<std::string> bytes = ReadWholeFile(options_.data_dir / row->path);
-  if (!bytes.ok()) {
-    throw ApiError(ErrorCode::kIoError, "checkpoint " + std::to_string(id) + ": file '" +
-                                            row->path + "' cannot be read");
-  }
+  // Checked against its recorded sha256 on every read: a file changed on disk is refused (500
+  // checkpoint_corrupt), never served.
+  Result<std::string> bytes = ReadCheckpointFile(options_.data_dir, *row);
+  if (!bytes.ok()) throw ApiError(bytes.status());
   // The file's SHA-256 as the JSON listing has it (hex) and as RFC 9530 says (base64).
   res.set_header("X-Checkpoint-Sha256", row->sha256);
   if (const std::string digest = ReprDigestSha256(row->sha256); !digest.empty()) {
@@ -285,7 +285,32 @@ void Api::Health(const httplib::Request&, httplib::Response& res) {
     detail = e.what();
   }
   if (!ok) throw ApiError(ErrorCode::kStorageError, "database check failed: " + detail);
-  SendJson(res, 200, {{"ok", true}, {"db", "ok"}, {"version", kServerVersion}});
+  // A data directory that cannot take writes: alive and readable, but degraded (503, with why
+  // and since when); a monitor's check fails until it takes writes again.
+  store_.health().Probe();
+  if (const auto degraded = store_.health().degraded()) {
+    const json storage = {{"code", degraded->fault.code_name()},
+                          {"message", degraded->fault.message()},
+                          {"since", degraded->since}};
+    res.set_header("Retry-After", "30");
+    SendJson(
+        res, 503,
+        {{"ok", false},
+         {"db", "ok"},
+         {"store", "degraded"},
+         {"storage", storage},
+         {"version", kServerVersion},
+         {"error",
+          {{"code", degraded->fault.code_name()},
+           {"message", "the data directory cannot take writes: " + degraded->fault.message()}}}});
+    return;
+  }
+  SendJson(res, 200,
+           {{"ok", true},
+            {"db", "ok"},
+            {"store", "ok"},
+            {"storage", nullptr},
+            {"version", kServerVersion}});
 }
 
 }  // namespace needlerl::server

@@ -100,6 +100,13 @@ void Serve(const RouteHandler& handler, size_t body_limit, const httplib::Reques
     SetError(res, Status(ErrorCode::kInvalidBody,
                          "a field of the body has the wrong type or is out of range"));
   } catch (const DbError& e) {
+    if (const Status& fault = e.storage_fault(); !fault.ok()) {
+      // A full or read-only disk: the store's health has logged it; the answer says it.
+      res.set_header("Retry-After", "30");
+      SetError(res, Status(fault.code(), "the data directory cannot take writes (" +
+                                             fault.message() + "); nothing was changed"));
+      return;
+    }
     log::Error("storage error", {{"method", req.method},
                                  {"path", BriefText(req.path)},
                                  {"error", BriefText(e.what(), 200)}});

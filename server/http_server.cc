@@ -2,6 +2,7 @@
 
 #include <arpa/inet.h>
 #include <netinet/in.h>
+#include <netinet/tcp.h>
 #include <poll.h>
 #include <sys/socket.h>
 #include <unistd.h>
@@ -23,6 +24,8 @@ using Clock = std::chrono::steady_clock;
 
 // How long one wait sleeps before looking again whether the server is stopping.
 constexpr auto kStopCheck = std::chrono::milliseconds(250);
+// A response's head and a body chunk up to this size in all go out in one send.
+constexpr size_t kCoalesceBytes = 64 * 1024;
 
 // What the connection loop and the handlers running on its thread share.
 struct ConnectionState {
@@ -122,8 +125,12 @@ class DeadlineStream : public httplib::Stream {
                  std::function<bool()> stopping)
       : fd_(fd), options_(options), state_(state), stopping_(std::move(stopping)) {}
 
-  // Before each request: its head goes through the RangeRenamer.
-  void BeginRequest() { renamer_.Begin(); }
+  // Before each request: its head goes through the RangeRenamer, and its response's head is held
+  // (see write).
+  void BeginRequest() {
+    renamer_.Begin();
+    hold_head_ = true;
+  }
 
   bool is_readable() const override {
     if (!renamed_.empty() || begin_ < end_) return true;
@@ -148,12 +155,36 @@ class DeadlineStream : public httplib::Stream {
     renamed_.erase(0, n);
     return static_cast<ssize_t>(n);
   }
+  // cpp-httplib writes a response's head and its body in two calls: the head is held and goes
+  // out in one send with the start of the body (or alone, at Flush). An interim answer (100
+  // Continue) is not held: the client waits for it.
   ssize_t write(const char* ptr, size_t size) override {
-    short revents = WaitFd(fd_, POLLOUT, Clock::now() + options_.write_timeout, {});
-    if (!(revents & POLLOUT) || (revents & (POLLERR | POLLHUP))) return -1;
-    ssize_t n = ::send(fd_, ptr, size, MSG_NOSIGNAL | MSG_DONTWAIT);
-    if (n < 0 && (errno == EAGAIN || errno == EWOULDBLOCK)) return 0;
-    return n;
+    if (hold_head_) {
+      hold_head_ = false;
+      if (std::string_view(ptr, std::min<size_t>(size, 10)) != "HTTP/1.1 1") {
+        held_.assign(ptr, size);
+        return static_cast<ssize_t>(size);
+      }
+    }
+    if (!held_.empty()) {
+      if (held_.size() + size <= kCoalesceBytes) {
+        held_.append(ptr, size);
+        return Flush() ? static_cast<ssize_t>(size) : -1;
+      }
+      if (!Flush()) return -1;
+    }
+    return SendSome(ptr, size);
+  }
+  // Sends what is held; false when the client cannot take it.
+  bool Flush() {
+    size_t sent = 0;
+    while (sent < held_.size()) {
+      ssize_t n = SendSome(held_.data() + sent, held_.size() - sent);
+      if (n < 0) return false;
+      sent += static_cast<size_t>(n);
+    }
+    held_.clear();
+    return true;
   }
   void get_remote_ip_and_port(std::string& ip, int& port) const override {
     sockaddr_storage addr{};
@@ -182,6 +213,14 @@ class DeadlineStream : public httplib::Stream {
     return static_cast<ssize_t>(n);
   }
 
+  ssize_t SendSome(const char* ptr, size_t size) {
+    short revents = WaitFd(fd_, POLLOUT, Clock::now() + options_.write_timeout, {});
+    if (!(revents & POLLOUT) || (revents & (POLLERR | POLLHUP))) return -1;
+    ssize_t n = ::send(fd_, ptr, size, MSG_NOSIGNAL | MSG_DONTWAIT);
+    if (n < 0 && (errno == EAGAIN || errno == EWOULDBLOCK)) return 0;
+    return n;
+  }
+
   // A streaming handler reads nothing; a generous bound all the same.
   Clock::time_point ReadDeadline() const {
     return state_.deadline.value_or(Clock::now() + std::chrono::minutes(1));
@@ -194,7 +233,9 @@ class DeadlineStream : public httplib::Stream {
   char buffer_[4096];
   size_t begin_ = 0, end_ = 0;
   RangeRenamer renamer_;
-  std::string renamed_;  // head bytes out of the renamer, not yet read
+  std::string renamed_;     // head bytes out of the renamer, not yet read
+  bool hold_head_ = false;  // the next write is a response's head
+  std::string held_;        // a response's head (and the start of its body), not yet sent
 };
 
 // The time a request's body may take: body_timeout plus its declared length at min_body_rate.
@@ -318,6 +359,10 @@ bool GuardedServer::listen_after_bind() {
 }
 
 bool GuardedServer::process_and_close_socket(socket_t sock) {
+  // No Nagle: a response's last segment must not wait for the client's delayed ACK of the one
+  // before (40 ms on Linux, on every request of a kept-alive connection).
+  int yes = 1;
+  ::setsockopt(sock, IPPROTO_TCP, TCP_NODELAY, &yes, sizeof yes);
   ConnectionState state;
   state.deadline = Clock::now() + options_.header_timeout;
   tls_connection = &state;
@@ -338,6 +383,8 @@ bool GuardedServer::process_and_close_socket(socket_t sock) {
     ok = process_request(stream, last, closed, [&](httplib::Request& req) {
       state.deadline = Clock::now() + BodyBudget(req, options_);
     });
+    // A response without a body (204, 304, HEAD) is its held head alone.
+    if (!stream.Flush()) ok = false;
     if (!ok || closed || state.close_after || stopping()) break;
   }
   tls_connection = nullptr;

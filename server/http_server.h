@@ -3,7 +3,7 @@
 //
 // cpp-httplib alone serves each connection on one of a fixed number of threads and bounds each
 // read separately (5 s), so a client sending a header line every 2 s, or a few dozen idle sockets
-// or event streams, hold every thread. GuardedServer replaces two parts of it:
+// or event streams, hold every thread. GuardedServer replaces three parts of it:
 //   - the connection loop (process_and_close_socket): each read waits at most until a deadline
 //     for the whole request line and headers (header_timeout from the first byte waited for), then
 //     for the whole body (body_timeout plus the declared length at min_body_rate), so a request is
@@ -13,8 +13,17 @@
 //     at once, and exit after a while idle. A handler that turns its response into a long-lived
 //     stream (an event stream) calls BeginStream(): its thread then no longer counts toward
 //     max_threads, so streams (capped by the API, see http_api.h) cannot starve requests.
+//   - the socket's writes: cpp-httplib (0.11.4) sends a response's head and its body in two
+//     writes and leaves Nagle's algorithm on (set_tcp_nodelay acts on the listening socket
+//     only), so on a kept-alive connection the body waited for the client's delayed ACK of the
+//     head, ~40 ms per request. Every accepted socket gets TCP_NODELAY, and the head is held
+//     until the body's first write, so that both go out in one send (a head alone, at the end
+//     of the response).
 // The listening socket has SO_REUSEADDR but not the SO_REUSEPORT cpp-httplib sets, so a second
 // daemon cannot bind a port that is in use.
+//
+// Every workaround of cpp-httplib's limits lives here and in http_route.cc (the Range field,
+// its error bodies); nothing else in the daemon depends on its internals.
 //
 // A request's Range field reaches handlers renamed kRangeField: cpp-httplib (0.11.4) never sees
 // one. Its own range handling answers a Range it cannot parse with 416 before any handler runs

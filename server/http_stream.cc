@@ -74,7 +74,8 @@ json StateEvent(Store& store, const Job& job) {
                 {"steps_total", view.progress["steps_total"]},
                 {"error", job.error_reason ? json{{"reason", *job.error_reason},
                                                   {"message", job.error_message.value_or("")}}
-                                           : json()}};
+                                           : json()},
+                {"waiting_for_storage", WaitingForStorage(store, view.state)}};
   if (view.progress.contains("children")) state["children"] = view.progress["children"];
   return state;
 }
@@ -187,10 +188,22 @@ std::shared_ptr<void> Api::AcquireStream(const std::string& client) {
   });
 }
 
+std::string Api::ClientAddress(const httplib::Request& req) const {
+  if (!options_.trust_proxy || !req.has_header("X-Forwarded-For")) return req.remote_addr;
+  // Several fields are one list, in order; the last entry is the proxy's.
+  const size_t count = req.get_header_value_count("X-Forwarded-For");
+  std::string last = req.get_header_value("X-Forwarded-For", count - 1);
+  last = last.substr(last.rfind(',') == std::string::npos ? 0 : last.rfind(',') + 1);
+  const size_t begin = last.find_first_not_of(" \t");
+  const size_t end = last.find_last_not_of(" \t");
+  if (begin == std::string::npos) return req.remote_addr;
+  return last.substr(begin, end - begin + 1);
+}
+
 void Api::JobEvents(const httplib::Request& req, httplib::Response& res) {
   Job job = MustGetJob(store_, req);
-  // Streams are capped in all and per client address; beyond, an immediate 503.
-  std::shared_ptr<void> slot = AcquireStream(req.remote_addr);
+  // Streams are capped in all and per client; beyond, an immediate 503.
+  std::shared_ptr<void> slot = AcquireStream(ClientAddress(req));
   if (!slot) {
     res.set_header("Retry-After", "10");
     throw ApiError(ErrorCode::kTooManyStreams,

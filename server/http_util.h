@@ -14,6 +14,7 @@
 
 #include "server/http_error.h"
 #include "server/http_semantics.h"
+#include "server/job_vocab.h"
 #include "server/json_body.h"
 #include "server/store.h"
 
@@ -33,6 +34,18 @@ inline bool NotModified(const httplib::Request& req, httplib::Response& res,
     return false;
   res.status = 304;
   return true;
+}
+
+// What an unfinished job waits for while the data directory cannot take writes (nothing can
+// progress: claims, progress, checkpoints are all writes): {"code", "message", "since"}, null
+// when the store takes writes or the job (in `state`) has finished.
+inline nlohmann::json WaitingForStorage(Store& store, const std::string& state) {
+  if (job_state::IsFinal(state)) return nullptr;
+  const std::optional<StorageHealth::Degraded> degraded = store.health().degraded();
+  if (!degraded) return nullptr;
+  return {{"code", degraded->fault.code_name()},
+          {"message", degraded->fault.message()},
+          {"since", degraded->since}};
 }
 
 // The first capture of the route's pattern as an id.

@@ -123,12 +123,16 @@ class JobQueue {
 
   // Inserts `root` (and `children` with parent_id = root) in one transaction. With an
   // idempotency key already present, inserts nothing and returns that job with created = false.
-  // A dependency that does not exist is an invalid_spec error (field depends_on).
+  // A dependency that does not exist is an invalid_spec error (field depends_on). When the
+  // jobs waiting or queued plus those added would exceed `max_pending`, inserts nothing and
+  // returns a queue_full error (counted in the same transaction, so that concurrent submissions
+  // cannot overshoot the cap together).
   struct Submitted {
     int64_t id;
     bool created;
   };
-  Result<Submitted> Submit(const NewJob& root, const std::vector<NewJob>& children = {});
+  Result<Submitted> Submit(const NewJob& root, const std::vector<NewJob>& children = {},
+                           int64_t max_pending = INT64_MAX);
 
   std::optional<Job> Get(int64_t id);
   std::vector<Job> List(const JobFilter& filter);

@@ -115,7 +115,7 @@ void AddServeSlurm(CLI::App* cmd, srv::ServeOptions& serve) {
       ->capture_default_str();
 }
 
-// serve: who may use the API, how much it queues, and its log.
+// serve: who may use the API and how much it queues.
 void AddServeAccessAndLog(CLI::App* cmd, srv::ServeOptions& serve) {
   cmd->add_option("--allow-origin", serve.allow_origin,
                   "an origin (scheme://host[:port], or *) whose pages may submit, cancel, "
@@ -127,7 +127,30 @@ void AddServeAccessAndLog(CLI::App* cmd, srv::ServeOptions& serve) {
                   "waiting or queued jobs at most; a submission beyond is answered 429")
       ->check(CLI::Range(1, 1000000))
       ->capture_default_str();
+}
 
+// serve: the limits on connections and event streams.
+void AddServeConnections(CLI::App* cmd, srv::ServeOptions& serve) {
+  cmd->add_option("--max-streams", serve.max_streams,
+                  "event streams (GET /jobs/{id}/events) open at once; beyond, 503")
+      ->check(CLI::Range(1, 100000))
+      ->capture_default_str();
+  cmd->add_option("--max-streams-per-client", serve.max_streams_per_client,
+                  "event streams open at once from one client address; beyond, 503")
+      ->check(CLI::Range(1, 100000))
+      ->capture_default_str();
+  cmd->add_option("--header-timeout", serve.header_timeout_s,
+                  "seconds a client has to send a request's line and headers; then the "
+                  "connection is closed")
+      ->check(CLI::Range(0.1, 3600.0))
+      ->capture_default_str();
+  cmd->add_flag("--trust-proxy", serve.trust_proxy,
+                "behind a reverse proxy: a client is the last address of X-Forwarded-For "
+                "(for the per-client stream cap and the access log)");
+}
+
+// serve: the daemon's log.
+void AddServeLog(CLI::App* cmd, srv::ServeOptions& serve) {
   cmd->add_option("--log-level", serve.log_level,
                   "lowest level of the log on stderr (request lines are info, health and "
                   "metrics scrapes debug)")
@@ -144,6 +167,8 @@ CLI::App* AddServe(CLI::App& app, srv::ServeOptions& serve) {
   AddServeBasics(cmd, serve);
   AddServeSlurm(cmd, serve);
   AddServeAccessAndLog(cmd, serve);
+  AddServeConnections(cmd, serve);
+  AddServeLog(cmd, serve);
   return cmd;
 }
 

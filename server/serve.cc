@@ -375,6 +375,9 @@ ApiOptions MakeApiOptions(const ServeOptions& options, const std::string& host,
   }
   aopts.allowed_origins = options.allow_origin;
   aopts.max_queued = options.max_queued;
+  aopts.max_streams = options.max_streams;
+  aopts.max_streams_per_client = options.max_streams_per_client;
+  aopts.trust_proxy = options.trust_proxy;
   aopts.data_dir = data;
   aopts.web_dir = options.web_dir;
   return aopts;
@@ -439,7 +442,10 @@ int ServeWith(const ServeOptions& options, JobRunner& runner) {
   if (int code = OpenStore(data, &store); code != 0) return code;
 
   // The port, then the executor (a Slurm one tells its steps the bound port), then the API.
-  GuardedServer http;
+  ConnectionOptions connections;
+  connections.header_timeout =
+      std::chrono::milliseconds(static_cast<int64_t>(options.header_timeout_s * 1000));
+  GuardedServer http(connections);
   const int port = BindPort(http, options.listen, address);
   if (port < 0) return 2;
   std::string executor_note;

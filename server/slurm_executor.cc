@@ -1,5 +1,7 @@
 #include "server/slurm_executor.h"
+
 #include "server/data_paths.h"
+#include "server/db.h"
 #include "server/job_vocab.h"
 
 #include <pwd.h>
@@ -231,13 +233,18 @@ void SlurmExecutor::Loop() {
     try {
       ReconcileOnce();
     } catch (const std::exception& e) {
-      log::Error("slurm executor error", {{"error", e.what()}});
+      const auto* db = dynamic_cast<const DbError*>(&e);
+      if (!db || db->storage_fault().ok())
+        log::Error("slurm executor error", {{"error", e.what()}});
     }
     return false;  // the next pass waits for a wake-up or the poll period
   });
 }
 
 bool SlurmExecutor::ReconcileOnce() {
+  // While the data directory cannot take writes, nothing is reconciled or submitted (both
+  // write); each pass probes it (storage_health.h).
+  if (!store_.health().Probe()) return false;
   // The listing comes first: a job submitted after it is only judged by the next pass, and a
   // step that reported its end before it is no longer running when the jobs are read.
   auto listed = ListSlurmJobs();

@@ -7,18 +7,25 @@
 #ifndef NEEDLERL_SERVER_STORE_H_
 #define NEEDLERL_SERVER_STORE_H_
 
+#include <filesystem>
 #include <string>
 #include <vector>
 
 #include "server/db_pool.h"
 #include "server/job_queue.h"
 #include "server/result_store.h"
+#include "server/storage_health.h"
 
 namespace needlerl::server {
 
-// The pool, constructed before the two stores that share it.
+// The storage's health and the pool that reports to it, constructed before the two stores that
+// share them. The health probes the database's directory (none for ":memory:").
 struct StorePool {
-  StorePool(std::string path, OpenMode mode) : pool(std::move(path), mode) {}
+  StorePool(std::string path, OpenMode mode)
+      : health(path == ":memory:" ? std::filesystem::path()
+                                  : std::filesystem::absolute(path).parent_path()),
+        pool(std::move(path), mode, [this](const Status& fault) { health.Fault(fault); }) {}
+  StorageHealth health;
   DbPool pool;
 };
 
@@ -35,6 +42,8 @@ class Store : private StorePool, public JobQueue, public ResultStore {
   ActionResult Delete(int64_t id, std::vector<std::string>* files);
   // PRAGMA integrity_check == "ok".
   bool IntegrityOk();
+  // Whether the data directory takes writes (storage_health.h).
+  StorageHealth& health() { return StorePool::health; }
 };
 
 }  // namespace needlerl::server

@@ -44,11 +44,20 @@ constexpr size_t kLogChunk = size_t{64} << 20;
 std::atomic<bool> g_terminate{false};
 void OnTerminate(int) { g_terminate = true; }
 
-// The step could not go on: `lost` when the daemon says the claim is no longer ours.
+// The step could not go on: `lost` when the daemon says the claim is no longer ours; `code`
+// the error code of the daemon's answer, if it had one.
 struct WorkError {
   std::string message;
   bool lost = false;
+  std::string code;
 };
+
+// The code of an error body ({"error": {"code": ...}}), or empty.
+std::string ErrorCodeOf(const std::string& body) {
+  const json parsed = json::parse(body, nullptr, /*allow_exceptions=*/false);
+  if (!parsed.is_object() || !parsed.contains("error") || !parsed["error"].is_object()) return "";
+  return parsed["error"].value("code", "");
+}
 
 // The daemon's HTTP API with the claim's fence, retrying transport errors for a while.
 class Daemon {
@@ -89,11 +98,13 @@ class Daemon {
       std::lock_guard<std::mutex> lock(mu_);
       httplib::Result res = send(headers);
       if (res && res->status >= 200 && res->status < 300) return res->body;
-      if (res && res->status < 500) {
+      if (res && (res->status < 500 || ErrorCodeOf(res->body) == "checkpoint_corrupt")) {
         throw WorkError{
             what + ": the daemon answered " + std::to_string(res->status) + ": " + res->body,
-            res->status == 409};
+            res->status == 409, ErrorCodeOf(res->body)};
       }
+      // 507: the daemon's disk is full or read-only; the step waits as long as the daemon does.
+      if (res && res->status == 507) deadline = std::chrono::steady_clock::now() + kRetryFor;
       if (std::chrono::steady_clock::now() > deadline) {
         throw WorkError{
             what + ": the daemon is unreachable (" +
@@ -199,11 +210,14 @@ Result<std::string> FetchCheckpoint(Daemon& daemon, const CheckpointRow& row) {
   try {
     bytes = daemon.Get("/api/v1/checkpoints/" + std::to_string(row.id));
   } catch (const WorkError& e) {
-    return Status(e.lost ? ErrorCode::kLeaseLost : ErrorCode::kIoError, e.message);
+    const ErrorCode code = e.lost                           ? ErrorCode::kLeaseLost
+                           : e.code == "checkpoint_corrupt" ? ErrorCode::kCheckpointCorrupt
+                                                            : ErrorCode::kIoError;
+    return Status(code, e.message);
   }
   if (Sha256Hex(bytes) != row.sha256) {
-    return IoError("checkpoint " + std::to_string(row.id) +
-                   ": the download does not match its sha256");
+    return Status(ErrorCode::kCheckpointCorrupt, "checkpoint " + std::to_string(row.id) +
+                                                     ": the download does not match its sha256");
   }
   return bytes;
 }

@@ -4,6 +4,7 @@
 #include <thread>
 #include <utility>
 
+#include "server/db.h"
 #include "server/job_service.h"
 #include "server/log.h"
 
@@ -43,11 +44,16 @@ void WorkerPool::Loop(int index) {
 }
 
 bool WorkerPool::Pass(const std::string& owner) {
+  // While the data directory cannot take writes nothing is claimed (a claim is a write); an
+  // idle worker probes it instead (storage_health.h).
+  StorageHealth& health = store_.health();
+  if (!health.Probe()) return false;
   try {
     // Leases that were not renewed in time belong to lost workers (another process, or a
-    // hung run); any idle worker puts them back, at most once a second.
+    // hung run); any idle worker puts them back, at most once a second. Not while an attempt
+    // waits for storage: its lease ran out because the store could not take the renewal.
     double now = NowSeconds();
-    if (now - last_recovery_.load() > 1.0) {
+    if (health.waiting() == 0 && now - last_recovery_.load() > 1.0) {
       last_recovery_ = now;
       if (int lost = store_.RecoverLeases(now); lost > 0) {
         log::Warn("requeued or failed job(s) whose lease ran out", {{"jobs", lost}});
@@ -62,6 +68,10 @@ bool WorkerPool::Pass(const std::string& owner) {
       ExecuteClaim(store_, runner_, options_, *claim, loop_.stopping());
       return true;
     }
+  } catch (const DbError& e) {
+    // A storage fault is the health's to report (once, not on every pass).
+    if (e.storage_fault().ok())
+      log::Error("worker error", {{"worker", owner}, {"error", e.what()}});
   } catch (const std::exception& e) {
     log::Error("worker error", {{"worker", owner}, {"error", e.what()}});
   }

@@ -18,3 +18,8 @@ add_test(NAME e2e.systemd
   COMMAND python3 ${CMAKE_CURRENT_SOURCE_DIR}/systemd_e2e.py $<TARGET_FILE:needlerl>
           ${PROJECT_SOURCE_DIR})
 set_tests_properties(e2e.systemd PROPERTIES LABELS e2e TIMEOUT 120)
+# A full disk, a read-only data directory and a corrupt checkpoint on a tmpfs the test mounts
+# (issue 32); skipped (77) only where a tmpfs cannot be mounted.
+add_test(NAME e2e.storage_faults
+  COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/storage_faults_e2e.sh $<TARGET_FILE:needlerl>)
+set_tests_properties(e2e.storage_faults PROPERTIES LABELS e2e TIMEOUT 300 SKIP_RETURN_CODE 77)

@@ -78,3 +78,11 @@ set_tests_properties(server.openapi_document PROPERTIES LABELS unit TIMEOUT 60)
 # The daemon's log: formats, levels, access lines and job lifecycle lines (issue 20).
 needlerl_test(server_log_test unit SOURCES log_test.cc
               LIBS needlerl_server PkgConfig::HTTPLIB PkgConfig::OPENSSL Threads::Threads)
+# Kept-alive connections as fast as fresh ones, and the operator's connection knobs (issue 32).
+needlerl_test(server_connection_test unit SOURCES connection_test.cc TIMEOUT 60
+              LIBS needlerl_server PkgConfig::HTTPLIB PkgConfig::OPENSSL Threads::Threads)
+# A full or read-only disk as a state: storage faults, the health a probe clears, an attempt
+# that waits losing nothing, and the API meanwhile (issue 32; the real disk in e2e.storage_faults).
+needlerl_test(server_storage_test unit SOURCES storage_test.cc TIMEOUT 60
+              LIBS needlerl_server PkgConfig::HTTPLIB PkgConfig::OPENSSL Threads::Threads
+                   PkgConfig::SQLITE3)

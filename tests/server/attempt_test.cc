@@ -47,7 +47,7 @@ TEST(StoreChannelTest, ACheckpointIsWrittenWhereDataPathsSaysBeforeItsRow) {
   std::ofstream(dir.path() / row.path) << "tampered";
   const Result<std::string> tampered = ReadCheckpointFile(dir.path(), row);
   ASSERT_FALSE(tampered.ok());
-  EXPECT_EQ(tampered.status().code(), ErrorCode::kIoError);
+  EXPECT_EQ(tampered.status().code(), ErrorCode::kCheckpointCorrupt);
   EXPECT_NE(tampered.status().message().find("sha256"), std::string::npos)
       << tampered.status().message();
 }

@@ -21,6 +21,18 @@ function MetricLabel(name) {
 
 // A result field's label and value: rates in per cent, "wall_s" as "wall time" in seconds,
 // "steps_to_90pct_of_peak" as "steps to 90 % of peak" (none when negative).
+// Why the job failed, or what it waits for while the daemon's disk cannot take writes.
+function ErrorBox(job) {
+  const waiting = job.raw.waiting_for_storage;
+  if (job.error) {
+    return h('div', { class: 'error-box' }, h('strong', {}, job.error.reason || 'error'), ': ', job.error.message || '');
+  }
+  if (waiting && typeof waiting === 'object') {
+    return h('div', { class: 'error-box' }, h('strong', {}, 'waiting for storage'), ': ', waiting.message || waiting.code || '');
+  }
+  return '';
+}
+
 export function ResultLabel(key) {
   if (/_s$/.test(key)) return `${key.slice(0, -2).replace(/_/g, ' ')} time`.replace(/ time time$/, ' time');
   return key.replace(/(\d+)pct/g, '$1 %').replace(/_/g, ' ');
@@ -302,7 +314,7 @@ export function Mount(container, route, context) {
       DrawHeader();
       spec_box.textContent = JSON.stringify(job.spec, null, 2);
       result_box.replaceChildren(KeyValues(job.result));
-      error_box.replaceChildren(job.error ? h('div', { class: 'error-box' }, h('strong', {}, job.error.reason || 'error'), ': ', job.error.message || '') : '');
+      error_box.replaceChildren(ErrorBox(job));
       for (const e of ListFrom(job.raw.events ?? job.raw.log)) Log(e.level || 'info', e.message, e.time);
       curves_panel.hidden = job.kind === 'ablation';
       runs_panel.hidden = job.kind !== 'ablation';

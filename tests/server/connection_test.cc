@@ -1,0 +1,171 @@
+// Connections as clients reuse them and the operator's connection knobs (issue 32): a kept-alive
+// request is not slower than a fresh one (the API, /healthz, a static file); the queue cap holds
+// under concurrent submitters; the per-client stream cap follows X-Forwarded-For behind a
+// trusted proxy.
+#include <httplib.h>
+
+#include <algorithm>
+#include <atomic>
+#include <fstream>
+#include <future>
+#include <memory>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include "tests/server/server_fixture.h"
+
+namespace needlerl::server {
+namespace {
+
+using nlohmann::json;
+using Clock = std::chrono::steady_clock;
+
+class ConnectionTest : public ServerFixture {};
+
+double Median(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  return v[v.size() / 2];
+}
+
+// The milliseconds of one GET of `path` on `client`; fails the test on an error status.
+double TimedGet(httplib::Client& client, const std::string& path) {
+  const auto start = Clock::now();
+  auto res = client.Get(path);
+  const double ms = std::chrono::duration<double, std::milli>(Clock::now() - start).count();
+  EXPECT_TRUE(res && res->status == 200) << path << ": " << (res ? res->status : -1);
+  return ms;
+}
+
+// Before issue 32 a response went out in two writes with Nagle's algorithm on, so on a
+// kept-alive connection its second segment waited for the client's delayed ACK: ~40 ms per
+// request against well under a millisecond on a fresh connection. The requests alternate
+// between the two kinds, so the machine's load weighs on both alike; the medians are compared
+// as a ratio (a fresh connection costs a connect and an accept more, so kept-alive requests
+// should be the faster).
+TEST_F(ConnectionTest, KeptAliveRequestsAreNotSlowerThanFreshOnes) {
+  const int64_t id = Submit({{"kind", "prior"}, {"config", {{"steps", 20}}}});
+  WaitState(id, "succeeded");
+  std::ofstream(dir_ / "web" / "index.html") << "<!doctype html><title>needlerl</title>";
+  httplib::Client kept("127.0.0.1", port_);
+  kept.set_keep_alive(true);
+  kept.set_bearer_token_auth(kToken);
+  for (const std::string path : {"/api/v1/jobs/" + std::to_string(id), std::string("/healthz"),
+                                 std::string("/index.html")}) {
+    std::vector<double> fresh_ms, kept_ms;
+    for (int i = 0; i < 40; ++i) {
+      httplib::Client fresh("127.0.0.1", port_);
+      fresh.set_bearer_token_auth(kToken);
+      fresh_ms.push_back(TimedGet(fresh, path));
+      kept_ms.push_back(TimedGet(kept, path));
+    }
+    EXPECT_LT(Median(kept_ms), 3 * Median(fresh_ms))
+        << path << ": kept-alive median " << Median(kept_ms) << " ms, fresh " << Median(fresh_ms)
+        << " ms";
+  }
+}
+
+// The queue cap is counted in the insert's transaction: 20 submitters at once, with room for
+// 5, make exactly 5 jobs (counted apart from the insert, several passed the count together).
+class QueueCapTest : public ServerFixture {
+  void ConfigureApi(ApiOptions& options) override { options.max_queued = 5; }
+  bool StartWorkers() const override { return false; }  // nothing leaves the queue
+};
+
+TEST_F(QueueCapTest, ConcurrentSubmittersAtTheCapDoNotOvershootIt) {
+  std::atomic<int> created{0}, refused{0}, other{0};
+  std::atomic<bool> go{false};
+  std::vector<std::thread> submitters;
+  for (int i = 0; i < 20; ++i) {
+    submitters.emplace_back([&] {
+      httplib::Client client("127.0.0.1", port_);
+      client.set_bearer_token_auth(kToken);
+      while (!go) std::this_thread::yield();
+      auto res = client.Post("/api/v1/jobs", R"({"kind": "prior"})", "application/json");
+      if (res && res->status == 201) {
+        ++created;
+      } else if (res && res->status == 429 &&
+                 json::parse(res->body)["error"]["code"] == "queue_full") {
+        ++refused;
+      } else {
+        ++other;
+      }
+    });
+  }
+  go = true;
+  for (std::thread& t : submitters) t.join();
+  EXPECT_EQ(created, 5);
+  EXPECT_EQ(refused, 15);
+  EXPECT_EQ(other, 0);
+  EXPECT_EQ(Get("/api/v1/jobs?state=queued")["jobs"].size(), 5u);
+}
+
+// The per-client stream cap: by the peer address, or with --trust-proxy by the last address of
+// X-Forwarded-For (the one the proxy added; a client cannot pass for another by the first).
+class StreamCapByClientTest : public ServerFixture {
+ protected:
+  void ConfigureApi(ApiOptions& options) override {
+    options.max_streams_per_client = 1;
+    options.trust_proxy = TrustProxy();
+  }
+  virtual bool TrustProxy() const { return false; }
+  // The status of a stream opened with `forwarded_for` (none if empty); the connection stays
+  // open (in `held_`) until the test ends.
+  int OpenStream(int64_t id, const std::string& forwarded_for) {
+    httplib::Headers headers = {{"Authorization", std::string("Bearer ") + kToken}};
+    if (!forwarded_for.empty()) headers.emplace("X-Forwarded-For", forwarded_for);
+    auto client = std::make_unique<httplib::Client>("127.0.0.1", port_);
+    auto status = std::make_shared<std::promise<int>>();
+    auto answered = status->get_future();
+    held_.emplace_back([this, status, c = client.get(), headers, id] {
+      bool told = false;
+      auto res = c->Get(
+          "/api/v1/jobs/" + std::to_string(id) + "/events", headers,
+          [&](const httplib::Response& r) {
+            status->set_value(r.status);
+            told = true;
+            return r.status == 200;
+          },
+          [&](const char*, size_t) { return !done_.load(); });
+      if (!told) status->set_value(res ? res->status : -1);
+    });
+    clients_.push_back(std::move(client));
+    return answered.get();
+  }
+  void TearDown() override {
+    done_ = true;
+    api_->StopStreams();
+    runner_.Release();
+    for (std::thread& t : held_) t.join();
+    ServerFixture::TearDown();
+  }
+  std::atomic<bool> done_{false};
+  std::vector<std::unique_ptr<httplib::Client>> clients_;
+  std::vector<std::thread> held_;
+};
+
+TEST_F(StreamCapByClientTest, WithoutTrustProxyTheForwardedForIsIgnored) {
+  runner_.HoldAt(1);
+  const int64_t id = Submit({{"kind", "prior"}, {"config", {{"steps", 5}}}});
+  EXPECT_EQ(OpenStream(id, "192.0.2.1"), 200);
+  EXPECT_EQ(OpenStream(id, "192.0.2.2"), 503);  // the same peer, 127.0.0.1
+}
+
+class TrustedProxyTest : public StreamCapByClientTest {
+  bool TrustProxy() const override { return true; }
+};
+
+TEST_F(TrustedProxyTest, ClientsBehindTheProxyHaveACapEach) {
+  runner_.HoldAt(1);
+  const int64_t id = Submit({{"kind", "prior"}, {"config", {{"steps", 5}}}});
+  EXPECT_EQ(OpenStream(id, "192.0.2.1"), 200);
+  EXPECT_EQ(OpenStream(id, "192.0.2.2"), 200);
+  EXPECT_EQ(OpenStream(id, "198.51.100.7, 192.0.2.1"), 503);  // the proxy says 192.0.2.1
+  EXPECT_EQ(OpenStream(id, ""), 200);                         // the proxy itself
+}
+
+}  // namespace
+}  // namespace needlerl::server
