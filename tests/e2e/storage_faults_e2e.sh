@@ -67,7 +67,8 @@ check_degraded() {
     fail "a submission while degraded: $(cat "$work/answer")"
   jq -e --arg c "$want" '.error.code == $c and (.error.message | test("cannot take writes"))' \
     "$work/answer" >/dev/null || fail "the 507's body: $(cat "$work/answer")"
-  curl_api GET /metrics | grep -qx 'needlerl_store_degraded 1' || fail "/metrics not degraded"
+  curl_api GET /metrics >"$work/metrics"
+  grep -qx 'needlerl_store_degraded 1' "$work/metrics" || fail "/metrics not degraded"
 }
 # series ID: the job's eval/success_rate points, as [[step, value], ...].
 series() {

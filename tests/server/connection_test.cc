@@ -53,8 +53,8 @@ TEST_F(ConnectionTest, KeptAliveRequestsAreNotSlowerThanFreshOnes) {
   httplib::Client kept("127.0.0.1", port_);
   kept.set_keep_alive(true);
   kept.set_bearer_token_auth(kToken);
-  for (const std::string path : {"/api/v1/jobs/" + std::to_string(id), std::string("/healthz"),
-                                 std::string("/index.html")}) {
+  for (const std::string& path : {"/api/v1/jobs/" + std::to_string(id), std::string("/healthz"),
+                                  std::string("/index.html")}) {
     std::vector<double> fresh_ms, kept_ms;
     for (int i = 0; i < 40; ++i) {
       httplib::Client fresh("127.0.0.1", port_);
@@ -68,10 +68,12 @@ TEST_F(ConnectionTest, KeptAliveRequestsAreNotSlowerThanFreshOnes) {
   }
 }
 
-// The queue cap is counted in the insert's transaction: 20 submitters at once, with room for
-// 5, make exactly 5 jobs (counted apart from the insert, several passed the count together).
+// The queue cap is counted in the insert's transaction: 20 submitters of a study at once (each
+// 22 jobs: the study, its prior and 4 variants x 5 seeds), with room for 5 studies, make exactly
+// 5. Counted apart from the insert, all 20 passed the count together (a study's insert is long
+// enough for the others to count meanwhile): 440 jobs against a cap of 110.
 class QueueCapTest : public ServerFixture {
-  void ConfigureApi(ApiOptions& options) override { options.max_queued = 5; }
+  void ConfigureApi(ApiOptions& options) override { options.max_queued = 5 * 22; }
   bool StartWorkers() const override { return false; }  // nothing leaves the queue
 };
 
@@ -84,7 +86,10 @@ TEST_F(QueueCapTest, ConcurrentSubmittersAtTheCapDoNotOvershootIt) {
       httplib::Client client("127.0.0.1", port_);
       client.set_bearer_token_auth(kToken);
       while (!go) std::this_thread::yield();
-      auto res = client.Post("/api/v1/jobs", R"({"kind": "prior"})", "application/json");
+      auto res = client.Post("/api/v1/jobs",
+                             R"({"kind": "ablation", "seeds": 5,
+                                 "variants": ["ours", "her", "her_bc", "her_demo"]})",
+                             "application/json");
       if (res && res->status == 201) {
         ++created;
       } else if (res && res->status == 429 &&
@@ -100,7 +105,11 @@ TEST_F(QueueCapTest, ConcurrentSubmittersAtTheCapDoNotOvershootIt) {
   EXPECT_EQ(created, 5);
   EXPECT_EQ(refused, 15);
   EXPECT_EQ(other, 0);
-  EXPECT_EQ(Get("/api/v1/jobs?state=queued")["jobs"].size(), 5u);
+  int64_t pending = 0;
+  for (const auto& [state, n] : store_->CountByState()) {
+    if (state == "waiting" || state == "queued") pending += n;
+  }
+  EXPECT_EQ(pending, 5 * 22);
 }
 
 // The per-client stream cap: by the peer address, or with --trust-proxy by the last address of
