@@ -285,32 +285,20 @@ void Api::Health(const httplib::Request&, httplib::Response& res) {
     detail = e.what();
   }
   if (!ok) throw ApiError(ErrorCode::kStorageError, "database check failed: " + detail);
-  // A data directory that cannot take writes: alive and readable, but degraded (503, with why
-  // and since when); a monitor's check fails until it takes writes again.
+  // A data directory that cannot take writes: alive and readable, but degraded: 503 in the
+  // error shape, with why and for how long; a monitor's check fails until it takes writes again.
   store_.health().Probe();
   if (const auto degraded = store_.health().degraded()) {
-    const json storage = {{"code", degraded->fault.code_name()},
-                          {"message", degraded->fault.message()},
-                          {"since", degraded->since}};
     res.set_header("Retry-After", "30");
-    SendJson(
-        res, 503,
-        {{"ok", false},
-         {"db", "ok"},
-         {"store", "degraded"},
-         {"storage", storage},
-         {"version", kServerVersion},
-         {"error",
-          {{"code", degraded->fault.code_name()},
-           {"message", "the data directory cannot take writes: " + degraded->fault.message()}}}});
+    const auto seconds = static_cast<int64_t>(NowSeconds() - degraded->since);
+    SetError(res, 503,
+             Status(degraded->fault.code(), "store degraded for " + std::to_string(seconds) +
+                                                " s: the data directory cannot take writes (" +
+                                                degraded->fault.message() +
+                                                "); jobs wait, submissions are refused"));
     return;
   }
-  SendJson(res, 200,
-           {{"ok", true},
-            {"db", "ok"},
-            {"store", "ok"},
-            {"storage", nullptr},
-            {"version", kServerVersion}});
+  SendJson(res, 200, {{"ok", true}, {"db", "ok"}, {"version", kServerVersion}});
 }
 
 }  // namespace needlerl::server

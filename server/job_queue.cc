@@ -116,6 +116,24 @@ int64_t InsertJob(Db& db, const NewJob& job, std::optional<int64_t> parent,
 
 }  // namespace
 
+namespace {
+
+// Whether `adding` more jobs fit under `max_pending` waiting or queued ones (queue_full if not),
+// counted in the caller's transaction.
+Status QueueRoom(Db& db, int64_t adding, int64_t max_pending) {
+  if (max_pending == INT64_MAX) return Status::Ok();
+  Stmt count(db, "SELECT count(*) FROM jobs WHERE state IN ('waiting', 'queued')");
+  count.Step();
+  const int64_t pending = count.Int(0);
+  if (pending + adding <= max_pending) return Status::Ok();
+  return Status(ErrorCode::kQueueFull, "the daemon holds " + std::to_string(pending) +
+                                           " waiting or queued jobs; " + "this submission adds " +
+                                           std::to_string(adding) + " and the limit is " +
+                                           std::to_string(max_pending) + " (--max-queued)");
+}
+
+}  // namespace
+
 Result<JobQueue::Submitted> JobQueue::Submit(const NewJob& root,
                                              const std::vector<NewJob>& children,
                                              int64_t max_pending) {
@@ -125,17 +143,9 @@ Result<JobQueue::Submitted> JobQueue::Submit(const NewJob& root,
     Stmt s(*db, "SELECT id FROM jobs WHERE idempotency_key = ?");
     if (s.Bind(1, *root.idempotency_key).Step()) return Submitted{s.Int(0), false};
   }
-  if (max_pending < INT64_MAX) {
-    Stmt count(*db, "SELECT count(*) FROM jobs WHERE state IN ('waiting', 'queued')");
-    count.Step();
-    const int64_t pending = count.Int(0);
-    const int64_t adding = 1 + static_cast<int64_t>(children.size());
-    if (pending + adding > max_pending) {
-      return Status(ErrorCode::kQueueFull,
-                    "the daemon holds " + std::to_string(pending) + " waiting or queued jobs; " +
-                        "this submission adds " + std::to_string(adding) + " and the limit is " +
-                        std::to_string(max_pending) + " (--max-queued)");
-    }
+  if (Status room = QueueRoom(*db, 1 + static_cast<int64_t>(children.size()), max_pending);
+      !room.ok()) {
+    return room;
   }
   if (Status exist = DependenciesExist(*db, root, children); !exist.ok()) return exist;
   double now = NowSeconds();

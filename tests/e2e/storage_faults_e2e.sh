@@ -2,7 +2,7 @@
 # A full disk, a read-only data directory and a corrupt checkpoint under a real `needlerl serve`
 # (issue 32). The data directory is a small tmpfs the test mounts:
 #   1. disk full: a job that has checkpointed waits (waiting_for_storage, storage_full), /healthz
-#      says 503 degraded, /metrics needlerl_store_degraded 1, a submission is 507; once the
+#      says 503 store degraded, /metrics needlerl_store_degraded 1, a submission is 507; once the
 #      filler is removed it goes on by itself and succeeds on its one attempt (max_attempts 1:
 #      a burnt attempt would fail it), with the same curve and result as the same spec run
 #      without a fault, nothing lost;
@@ -58,7 +58,8 @@ wait_health() {
 # The checks while the store is degraded with CODE, for job ID.
 check_degraded() {
   local id=$1 want=$2
-  jq -e --arg c "$want" '.store == "degraded" and .storage.code == $c' "$work/answer" >/dev/null ||
+  jq -e --arg c "$want" '.error.code == $c and (.error.message | test("store degraded"))' \
+    "$work/answer" >/dev/null ||
     fail "/healthz while degraded: $(cat "$work/answer")"
   wait_for "$id" ".waiting_for_storage.code == \"$want\"" 30
   job "$id" | jq -e '.state == "running" and .attempts == 1 and .error == null' >/dev/null ||

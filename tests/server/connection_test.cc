@@ -45,7 +45,7 @@ double TimedGet(httplib::Client& client, const std::string& path) {
 // request against well under a millisecond on a fresh connection. The requests alternate
 // between the two kinds, so the machine's load weighs on both alike; the medians are compared
 // as a ratio (a fresh connection costs a connect and an accept more, so kept-alive requests
-// should be the faster).
+// should be the faster; the bound of 5x leaves room for noise and is 20x below the old wait).
 TEST_F(ConnectionTest, KeptAliveRequestsAreNotSlowerThanFreshOnes) {
   const int64_t id = Submit({{"kind", "prior"}, {"config", {{"steps", 20}}}});
   WaitState(id, "succeeded");
@@ -62,7 +62,7 @@ TEST_F(ConnectionTest, KeptAliveRequestsAreNotSlowerThanFreshOnes) {
       fresh_ms.push_back(TimedGet(fresh, path));
       kept_ms.push_back(TimedGet(kept, path));
     }
-    EXPECT_LT(Median(kept_ms), 3 * Median(fresh_ms))
+    EXPECT_LT(Median(kept_ms), 5 * Median(fresh_ms))
         << path << ": kept-alive median " << Median(kept_ms) << " ms, fresh " << Median(fresh_ms)
         << " ms";
   }

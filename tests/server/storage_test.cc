@@ -156,8 +156,10 @@ TEST_F(StorageApiTest, ADegradedStoreIsShownAndRefusesSubmissionsUntilAProbePass
   auto health = client_->Get("/healthz");
   ASSERT_TRUE(health);
   EXPECT_EQ(health->status, 503);
-  EXPECT_EQ(json::parse(health->body)["store"], "degraded");
-  EXPECT_EQ(json::parse(health->body)["storage"]["code"], "storage_full");
+  EXPECT_EQ(json::parse(health->body)["error"]["code"], "storage_full");
+  EXPECT_NE(json::parse(health->body)["error"]["message"].get<std::string>().find("store degraded"),
+            std::string::npos)
+      << health->body;
   int status = 0;
   const json refused = Post("/api/v1/jobs", {{"kind", "prior"}}, &status);
   EXPECT_EQ(status, 507);
