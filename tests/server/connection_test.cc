@@ -1,7 +1,7 @@
 // Connections as clients reuse them and the operator's connection knobs (issue 32): a kept-alive
-// connection is reused with Nagle's algorithm off (the API, /healthz, a static file); the queue
-// cap holds under concurrent submitters; the per-client stream cap follows X-Forwarded-For
-// behind a trusted proxy.
+// connection is reused with Nagle's algorithm off, and is not 40 ms-class slower than a fresh
+// one (a ratio: the API, /healthz, a static file); the queue cap holds under concurrent
+// submitters; the per-client stream cap follows X-Forwarded-For behind a trusted proxy.
 #include <httplib.h>
 
 #include <netinet/in.h>
@@ -27,6 +27,7 @@ namespace needlerl::server {
 namespace {
 
 using nlohmann::json;
+using Clock = std::chrono::steady_clock;
 
 class ConnectionTest : public ServerFixture {};
 
@@ -50,8 +51,8 @@ std::vector<int> AcceptedSockets(int port) {
 
 // Before issue 32 a response went out in two writes with Nagle's algorithm on, so on a
 // kept-alive connection its second segment waited for the client's delayed ACK: ~40 ms per
-// request against well under a millisecond on a fresh connection. Timing that here would hang
-// on the machine's load; the cause is checked instead: the connection that carried requests
+// request against well under a millisecond on a fresh connection. The cause is checked without
+// a clock (the ratio test below checks the effect): the connection that carried requests
 // for the API, /healthz and a static file is one accepted socket, kept open between them, and
 // it has Nagle's algorithm off.
 TEST_F(ConnectionTest, AKeptAliveConnectionIsReusedAndHasNagleOff) {
@@ -78,6 +79,48 @@ TEST_F(ConnectionTest, AKeptAliveConnectionIsReusedAndHasNagleOff) {
       ASSERT_EQ(::getsockopt(now[0], IPPROTO_TCP, TCP_NODELAY, &nodelay, &len), 0);
       EXPECT_NE(nodelay, 0) << path << ": Nagle's algorithm is on for an accepted socket";
     }
+  }
+}
+
+double Median(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  return v[v.size() / 2];
+}
+
+// The milliseconds of one GET of `path` on `client`; fails the test on an error status.
+double TimedGet(httplib::Client& client, const std::string& path) {
+  const auto start = Clock::now();
+  auto res = client.Get(path);
+  const double ms = std::chrono::duration<double, std::milli>(Clock::now() - start).count();
+  EXPECT_TRUE(res && res->status == 200) << path << ": " << (res ? res->status : -1);
+  return ms;
+}
+
+// Before issue 32 a response went out in two writes with Nagle's algorithm on, so on a
+// kept-alive connection its second segment waited for the client's delayed ACK: ~40 ms per
+// request against well under a millisecond on a fresh connection. The requests alternate
+// between the two kinds, so the machine's load weighs on both alike; the medians are compared
+// as a ratio (a fresh connection costs a connect and an accept more, so kept-alive requests
+// should be the faster; the bound of 10x leaves room for noise and is still ~10x below the old wait).
+TEST_F(ConnectionTest, KeptAliveRequestsAreNotSlowerThanFreshOnes) {
+  const int64_t id = Submit({{"kind", "prior"}, {"config", {{"steps", 20}}}});
+  WaitState(id, "succeeded");
+  std::ofstream(dir_ / "web" / "index.html") << "<!doctype html><title>needlerl</title>";
+  httplib::Client kept("127.0.0.1", port_);
+  kept.set_keep_alive(true);
+  kept.set_bearer_token_auth(kToken);
+  for (const std::string& path : {"/api/v1/jobs/" + std::to_string(id), std::string("/healthz"),
+                                  std::string("/index.html")}) {
+    std::vector<double> fresh_ms, kept_ms;
+    for (int i = 0; i < 40; ++i) {
+      httplib::Client fresh("127.0.0.1", port_);
+      fresh.set_bearer_token_auth(kToken);
+      fresh_ms.push_back(TimedGet(fresh, path));
+      kept_ms.push_back(TimedGet(kept, path));
+    }
+    EXPECT_LT(Median(kept_ms), 10 * Median(fresh_ms))
+        << path << ": kept-alive median " << Median(kept_ms) << " ms, fresh " << Median(fresh_ms)
+        << " ms";
   }
 }
 
