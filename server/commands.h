@@ -21,6 +21,7 @@ struct ServeOptions {
   int workers = 0;                        // 0: one per core
   int threads_per_job = 0;                // threads of each job's TD3 updates; 0: the cores
                                           // shared by the running jobs (WorkerOptions)
+  int worker_nice = 10;                   // nice value of training threads (WorkerOptions)
   std::string token_file;                 // bearer token; NEEDLERL_TOKEN also works
   std::string web_dir = "web";            // static dashboard files
   std::string executor = "local";         // "local" or "slurm"

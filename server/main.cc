@@ -69,6 +69,11 @@ void AddServeBasics(CLI::App* cmd, srv::ServeOptions& serve) {
                   "jobs, rechecked every episode; results do not depend on it)")
       ->check(CLI::Range(0, 64))
       ->capture_default_str();
+  cmd->add_option("--worker-nice", serve.worker_nice,
+                  "nice value training threads run at, so requests are answered while every "
+                  "core trains (0: the daemon's own)")
+      ->check(CLI::Range(0, 19))
+      ->capture_default_str();
   cmd->add_option("--token-file", serve.token_file,
                   "file holding the bearer token every /api request must carry");
   cmd->add_option("--web", serve.web_dir, "directory of the dashboard's static files")

@@ -358,6 +358,7 @@ std::unique_ptr<Executor> MakeExecutor(const ServeOptions& options, const fs::pa
       options.workers > 0 ? options.workers : std::max(1u, std::thread::hardware_concurrency());
   wopts.data_dir = data;
   wopts.threads_per_job = options.threads_per_job;
+  wopts.nice = options.worker_nice;
   wopts.owner_prefix = "local:" + std::to_string(::getpid()) + ":";
   *note = std::to_string(wopts.workers) + " worker(s)";
   return std::make_unique<WorkerPool>(store, runner, wopts);

@@ -1,6 +1,10 @@
 #include "server/workers.h"
 
+#include <sys/resource.h>
+#include <unistd.h>
+
 #include <algorithm>
+#include <cerrno>
 #include <thread>
 #include <utility>
 
@@ -39,6 +43,14 @@ void WorkerPool::Stop() {
 }
 
 void WorkerPool::Loop(int index) {
+  // Linux keeps a nice value per thread: this one and the threads it starts train below the
+  // HTTP threads (at the daemon's own nice when that is already lower).
+  if (options_.nice > 0) {
+    const int tid = static_cast<int>(::gettid());
+    errno = 0;
+    const int current = ::getpriority(PRIO_PROCESS, tid);
+    if (errno == 0 && current < options_.nice) ::setpriority(PRIO_PROCESS, tid, options_.nice);
+  }
   const std::string owner = options_.owner_prefix + std::to_string(index);
   loop_.Run(options_.idle_poll, [&] { return Pass(owner); });
 }

@@ -32,6 +32,9 @@ struct WorkerOptions {
   // running now (at least 1; polled by the job at every episode boundary). Results do not
   // depend on it (learner/kernels.h).
   int threads_per_job = 0;
+  // The nice value worker threads (and the update threads they start, which inherit it) run at,
+  // so that the HTTP threads answer at once while every core trains: 0 keeps the daemon's own.
+  int nice = 10;
   const std::atomic<int>* running = nullptr;  // set by WorkerPool: its busy workers
   size_t keep_checkpoints = 5;  // periodic checkpoints kept per job, besides its best and final
 };

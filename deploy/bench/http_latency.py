@@ -5,9 +5,13 @@ Starts the daemon on a free loopback port with a fresh data directory, submits t
 PointReach2D priors, and measures with Python's http.client (the standard library, one client
 at a time): GET /healthz and GET /api/v1/jobs/{id}, each on a new connection per request and on
 one kept-alive connection. When wrk is installed (Debian's package), it then loads
-GET /api/v1/jobs/{id} with 64 kept-alive connections. Prints one JSON object.
+GET /api/v1/jobs/{id} with 64 kept-alive connections as fast as they go (closed loop: at 64
+connections the latency is 64 / throughput, Little's law). With --autocannon PATH (npm's
+autocannon) it also holds 64 kept-alive connections at fixed overall rates (--rates), where the
+latency is the server's own and not the queue the load tool builds. Prints one JSON object.
 
 Usage: deploy/bench/http_latency.py PATH/TO/needlerl [--requests N] [--wrk-seconds S]
+       [--autocannon node_modules/.bin/autocannon --rates 1000,2000,4000]
 Not a test: timings depend on the machine and on what else runs on it.
 """
 import argparse
@@ -106,11 +110,27 @@ def run_wrk(port, path, seconds):
     return result
 
 
+def run_autocannon(autocannon, port, path, seconds, rate):
+    out = subprocess.run([autocannon, "--json", "-c", "64", "-d", str(seconds), "--overallRate",
+                          str(rate), f"http://127.0.0.1:{port}{path}"],
+                         capture_output=True, text=True).stdout
+    data = json.loads(out)
+    lat = data["latency"]
+    return {"command": f"autocannon -c 64 -d {seconds} --overallRate {rate} URL",
+            "connections": 64, "offered_per_s": rate,
+            "requests_per_s": round(data["requests"]["average"], 1),
+            "p50_ms": lat["p50"], "p99_ms": lat["p99"], "max_ms": lat["max"],
+            "non_2xx": data.get("non2xx", 0), "errors": data.get("errors", 0)}
+
+
 def main():
     parser = argparse.ArgumentParser()
     parser.add_argument("binary")
     parser.add_argument("--requests", type=int, default=400)
     parser.add_argument("--wrk-seconds", type=int, default=10)
+    parser.add_argument("--autocannon", help="path to npm's autocannon binary")
+    parser.add_argument("--rates", default="1000,2000,4000",
+                        help="overall requests/s autocannon offers, comma-separated")
     args = parser.parse_args()
     work = tempfile.mkdtemp(prefix="needlerl-http-latency.")
     proc, port = start_daemon(os.path.abspath(args.binary), work)
@@ -127,6 +147,10 @@ def main():
                 "fresh_connection_each": measure(port, path, args.requests, False),
                 "one_kept_alive_connection": measure(port, path, args.requests, True)}
         report["wrk_get_job"] = run_wrk(port, job, args.wrk_seconds)
+        if args.autocannon:
+            report["autocannon_get_job"] = [
+                run_autocannon(args.autocannon, port, job, args.wrk_seconds, int(rate))
+                for rate in args.rates.split(",")]
         running = json.loads(call(port, "GET", "/api/v1/jobs?state=running"))["jobs"]
         report["still_training"] = len(running)
         for i in ids:

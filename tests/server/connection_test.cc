@@ -6,7 +6,9 @@
 
 #include <netinet/in.h>
 #include <netinet/tcp.h>
+#include <sys/resource.h>
 #include <sys/socket.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <filesystem>
@@ -122,6 +124,18 @@ TEST_F(ConnectionTest, KeptAliveRequestsAreNotSlowerThanFreshOnes) {
         << path << ": kept-alive median " << Median(kept_ms) << " ms, fresh " << Median(fresh_ms)
         << " ms";
   }
+}
+
+// Training threads run below the HTTP threads (WorkerOptions::nice): a run's thread has nice 10,
+// this process's other threads keep their own.
+TEST_F(ConnectionTest, JobsTrainAtAHigherNiceThanTheRequestThreads) {
+  const int own = ::getpriority(PRIO_PROCESS, static_cast<id_t>(::gettid()));
+  const int64_t id = Submit({{"kind", "prior"}, {"config", {{"steps", 20}}}});
+  WaitState(id, "succeeded");
+  EXPECT_EQ(runner_.run_nice(), std::max(own, 10));
+  EXPECT_EQ(::getpriority(PRIO_PROCESS, static_cast<id_t>(::gettid())), own);
+  auto res = client_->Get("/healthz");
+  EXPECT_TRUE(res && res->status == 200);
 }
 
 // The queue cap is counted in the insert's transaction: 20 submitters of a study at once (each

@@ -8,6 +8,9 @@
 #ifndef NEEDLERL_TESTS_SERVER_FAKE_RUNNER_H_
 #define NEEDLERL_TESTS_SERVER_FAKE_RUNNER_H_
 
+#include <sys/resource.h>
+#include <unistd.h>
+
 #include <atomic>
 #include <chrono>
 #include <condition_variable>
@@ -76,6 +79,7 @@ class FakeRunner : public JobRunner {
   learner::RunResult Run(const learner::RunRequest& request,
                          const learner::RunHooks& hooks) override {
     runs_started_++;
+    run_nice_ = ::getpriority(PRIO_PROCESS, static_cast<id_t>(::gettid()));
     const auto& config = request.spec["config"];
     const int64_t steps = config["steps"], every = config["checkpoint_every"];
     const int64_t peak_at = config.value("peak_at", steps);
@@ -140,6 +144,8 @@ class FakeRunner : public JobRunner {
   // Targets of this seed fail (diverged) at step 5; -1: none.
   void FailSeed(int64_t seed) { fail_seed_ = seed; }
   int runs_started() const { return runs_started_; }
+  // The nice value of the thread the last run ran on.
+  int run_nice() const { return run_nice_; }
   int64_t resumed_from() const { return resumed_from_; }
   // The prior checkpoint's bytes (the step it was taken at) of the last run that had one.
   std::string prior_used() {
@@ -160,6 +166,7 @@ class FakeRunner : public JobRunner {
   int64_t hold_at_ = -1;
   std::string prior_used_;
   std::atomic<int> runs_started_{0};
+  std::atomic<int> run_nice_{0};
   std::atomic<int64_t> resumed_from_{0};
   std::atomic<int64_t> fail_seed_{-1};
 };
