@@ -15,6 +15,7 @@ packages=(
   libgtest-dev libgmock-dev libssl-dev
   clang-format clang-tidy
   curl jq sqlite3 chromium python3-prometheus-client
+  prometheus  # for promtool (server_metrics_test: promtool check metrics)
   # the package tests (lintian; dpkg-shlibdeps for cpack; systemd-analyze) and e2e.systemd
   lintian dpkg-dev systemd python3
   qemu-user  # runs the portable binary as a CPU without AVX-512 (tests/isa_haswell_test.sh)
@@ -47,6 +48,11 @@ if [ ${#missing[@]} -gt 0 ]; then
   export DEBIAN_FRONTEND=noninteractive
   $sudo_cmd apt-get update -qq
   $sudo_cmd apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
+  # Only its promtool is wanted: where systemd started the Prometheus server this just installed,
+  # stop it and keep it from starting at boot.
+  if [[ " ${missing[*]} " == *" prometheus "* ]] && [ -d /run/systemd/system ]; then
+    $sudo_cmd systemctl disable --now prometheus.service >/dev/null 2>&1 || true
+  fi
 fi
 
 ((npm)) || exit 0
@@ -60,8 +66,9 @@ npm_ci() {
     cp "$1/package-lock.json" "$stamp"
   fi
 }
-# The dashboard's libraries and the browser test's driver, and the JSON Schema validator of the
-# spec agreement test, at once (each mostly waits on the registry).
+# The dashboard's libraries and the browser test's driver; the JSON Schema validator of the spec
+# agreement test and the OpenAPI linters, openapi-typescript and tsc of the contract test
+# (tests/contract): both at once (each mostly waits on the registry).
 npm_ci web &
 web=$!
 npm_ci tests/server

@@ -31,10 +31,21 @@ needlerl_test(learner_transfer_learning_test learning SOURCES transfer_learning_
 # kernels for this CPU, and tests/isa_haswell_test.sh runs the kernels on an emulated Haswell).
 # OPENBLAS_CORETYPE=Haswell: OpenBLAS's kernels for an AVX2 CPU too, whose bits depend on the
 # shape of a call (the thread-count tests failed on them before Gemm's fixed BLAS chunks).
-foreach(part kernels mlp td3)
+# needlerl_path_test(PART PATH ENV): learner_PART_test again as learner.PART_PATH, with ENV.
+function(needlerl_path_test part path env)
   if(TARGET learner_${part}_test)
-    add_test(NAME learner.${part}_avx2 COMMAND learner_${part}_test)
-    set_tests_properties(learner.${part}_avx2 PROPERTIES LABELS unit TIMEOUT 60
-                         ENVIRONMENT "NEEDLERL_ISA=avx2;OPENBLAS_CORETYPE=Haswell")
+    add_test(NAME learner.${part}_${path} COMMAND learner_${part}_test)
+    set_tests_properties(learner.${part}_${path} PROPERTIES LABELS unit TIMEOUT 60
+                         ENVIRONMENT "${env}")
   endif()
+endfunction()
+foreach(part kernels mlp td3)
+  needlerl_path_test(${part} avx2 "NEEDLERL_ISA=avx2;OPENBLAS_CORETYPE=Haswell")
 endforeach()
+# The same on the AVX-512 path without VDPBF16PS (bf16 emulated on its FMAs), as an Intel
+# Skylake-SP to Ice Lake runs it, and the BLAS's path (generic), as far as this CPU has them (the
+# tests skip what a path cannot run; EveryElementIsOneChainOfFmas holds on avx2 and avx512).
+foreach(part kernels td3)
+  needlerl_path_test(${part} avx512 NEEDLERL_ISA=avx512)
+endforeach()
+needlerl_path_test(kernels generic NEEDLERL_ISA=generic)
