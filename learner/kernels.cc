@@ -175,17 +175,20 @@ Path BestPath(const Cpu& cpu) {
   return Path::kGeneric;
 }
 
-// The path after NEEDLERL_ISA: the CPU's best unless the variable names a lesser one (an unknown
-// name is ignored).
-Path DetectPath() {
+// The path after NEEDLERL_ISA = `forced`: the CPU's best unless it names a lesser one (an unknown
+// name, or none, is ignored).
+Path PathAfter(std::string_view forced) {
   const Path best = BestPath(TheCpu());
-  const char* forced = std::getenv("NEEDLERL_ISA");
-  if (forced == nullptr || *forced == '\0') return best;
-  const std::string want = std::string(forced) == "amx" ? kPathNames[4] : forced;
+  const std::string_view want = forced == "amx" ? kPathNames[4] : forced;
   for (int p = 0; p < 5; ++p) {
     if (want == kPathNames[p]) return std::min(static_cast<Path>(p), best);
   }
   return best;
+}
+
+Path DetectPath() {
+  const char* forced = std::getenv("NEEDLERL_ISA");
+  return PathAfter(forced == nullptr ? "" : forced);
 }
 
 // OpenBLAS's kernels ("core") for a path, when its own choice is a lesser one: Debian's 0.3.21
@@ -382,6 +385,10 @@ Path ThePath() {
 const std::string& Isa() {
   static const std::string isa = kPathNames[static_cast<int>(ThePath())];
   return isa;
+}
+
+const char* IsaUnder(std::string_view forced) {
+  return kPathNames[static_cast<int>(PathAfter(forced))];
 }
 
 bool AmxActive() { return ThePath() == Path::kAmx; }

@@ -89,6 +89,9 @@ inline double GemmFlops(int m, int n, int k) { return 2.0 * m * n * k; }
 // sigwait calls it first, before any thread of its own exists (choosing the BLAS's kernels sets
 // and unsets OPENBLAS_CORETYPE in the environment for a moment).
 const std::string& Isa();
+// What Isa() is in a process of this CPU whose NEEDLERL_ISA is `forced` ("" when unset), for
+// a test that compares the paths its processes run on.
+const char* IsaUnder(std::string_view forced);
 // True when bf16 products run on AMX tiles in this process.
 bool AmxActive();
 // The fastest precision this path runs natively: kBf16 on AMX and AVX512_BF16, else kFp32.

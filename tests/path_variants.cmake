@@ -1,11 +1,16 @@
 # Run by ctest when it loads the tests (a TEST_INCLUDE_FILES script written by
-# needlerl_path_variants in tests/CMakeLists.txt, which sets `binary`, `label`, `timeout` and
-# `working_dir`): registers every GoogleTest test of `binary` once per kernel path and precision,
-# as SUITE.NAME.PATH.PRECISION, each with its environment (tests/learner/learning_variant.h):
+# needlerl_path_variants in tests/CMakeLists.txt, which sets `binary`, `label`, `timeout`,
+# `working_dir` and `run_repeats`): registers every GoogleTest test of `binary` once per kernel
+# path and precision, as SUITE.NAME.PATH.PRECISION, each with its environment
+# (tests/learner/learning_variant.h):
 #   PATH       default   the CPU's own path
 #              avx512    NEEDLERL_ISA=avx512
-#              avx2      NEEDLERL_ISA=avx2 and OPENBLAS_CORETYPE=Haswell (an AVX2 CPU's BLAS too)
+#              avx2      NEEDLERL_ISA=avx2
+#              generic   NEEDLERL_ISA=generic (the BLAS's sgemm)
 #   PRECISION  fp32, bf16 (NEEDLERL_TEST_PRECISION)
+# With `run_repeats` on, NEEDLERL_TEST_RUN_REPEATS=1 too: variants that repeat another's
+# products run all the same (else they skip, and NEEDLERL_TEST_RUN_REPEATS=1 in ctest's own
+# environment runs them).
 # gtest_discover_tests cannot do this: it passes a test's ENVIRONMENT on as separate words, so a
 # test gets only the first of several variables.
 if(NOT EXISTS "${binary}")
@@ -24,12 +29,13 @@ foreach(line IN LISTS lines)
     set(suite "${CMAKE_MATCH_1}")
   elseif(line MATCHES "^  ([A-Za-z0-9_/]+)" AND NOT suite STREQUAL "")
     set(test "${suite}.${CMAKE_MATCH_1}")
-    foreach(path default avx512 avx2)
+    foreach(path default avx512 avx2 generic)
       set(path_env "NEEDLERL_TEST_PATH=${path}")
-      if(path STREQUAL "avx512")
-        list(APPEND path_env "NEEDLERL_ISA=avx512")
-      elseif(path STREQUAL "avx2")
-        list(APPEND path_env "NEEDLERL_ISA=avx2" "OPENBLAS_CORETYPE=Haswell")
+      if(NOT path STREQUAL "default")
+        list(APPEND path_env "NEEDLERL_ISA=${path}")
+      endif()
+      if(run_repeats)
+        list(APPEND path_env "NEEDLERL_TEST_RUN_REPEATS=1")
       endif()
       foreach(precision fp32 bf16)
         set(name "${test}.${path}.${precision}")

@@ -11,11 +11,11 @@ needlerl_test(learner_checkpoint_test unit SOURCES checkpoint_test.cc LIBS needl
 # (PATHS: TEST.PATH.PRECISION, tests/learner/learning_variant.h); TIMEOUT over 3x the slowest
 # test's quiet time. Toy: 2.6 CPU-s.
 needlerl_test(learner_toy_learning_test learning SOURCES toy_learning_test.cc LIBS needlerl_learner
-              PATHS)
+              PATHS RUN_REPEATS)
 needlerl_test(learner_job_test unit SOURCES job_test.cc LIBS needlerl_learner)
 # NeedleReach smoke: 13.5 CPU-s.
 needlerl_test(learner_needle_reach_learning_test learning SOURCES needle_reach_learning_test.cc
-              LIBS needlerl_learner TIMEOUT 120 PATHS)
+              LIBS needlerl_learner TIMEOUT 120 PATHS RUN_REPEATS)
 needlerl_test(learner_td3_test unit SOURCES td3_test.cc LIBS needlerl_learner)
 needlerl_test(learner_transfer_test unit SOURCES transfer_test.cc LIBS needlerl_learner)
 needlerl_test(learner_target_job_test unit SOURCES target_job_test.cc LIBS needlerl_learner)

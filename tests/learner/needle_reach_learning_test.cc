@@ -25,29 +25,13 @@ std::unique_ptr<GoalTask> Reach(const Config& c) {
   return std::move(task).value();
 }
 
-TEST(NeedleTask, GoalsAreTheDocumentedObservationSlices) {
-  Config c = *Preset("smoke");
-  auto task = Reach(c);
-  const TaskSpec& spec = task->spec();
-  const TaskObservation o = task->Reset(3);
-  for (int k = 0; k < 3; ++k) {
-    // g1 (the needle point now) is the observation's needle_point slice.
-    EXPECT_FLOAT_EQ(o.obs[spec.desired_offset[0] + k], o.desired[0][k]);
-  }
-  std::array<float, 5> a{0.5f, 0, -0.5f, 0, 0};
-  const TaskStep s = task->Step(a);
-  const std::span<const float> tip(s.observation.obs.data() + spec.achieved_offset[0], 3);
-  EXPECT_EQ(task->IsSuccess(0, tip, std::span<const float>(s.observation.desired[0]).first(3)),
-            s.success);
-}
-
 using NeedleReachLearning = LearningVariant;
 
 TEST_F(NeedleReachLearning, SmokePresetLearnsWellAboveUntrained) {
   Config c = InTestPrecision(*Preset("smoke"));
   c.total_steps = 10000;
   c.eval_every = 2500;
-  Trainer trainer(Reach(c), Reach(c), c, /*seed=*/1, /*channel=*/0, "smoke");
+  Trainer trainer(Reach(c), Reach(c), c, TestSeed(1), /*channel=*/0, "smoke");
   const double untrained = trainer.Evaluate(static_cast<int>(c.eval_episodes)).success_rate;
   const TrainResult r = trainer.Run({});
   ASSERT_EQ(r.outcome, TrainOutcome::kFinished) << r.message;

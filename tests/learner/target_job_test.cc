@@ -1,5 +1,7 @@
 // Stage-2 ("target") jobs through RunJob: every variant runs, its metrics are there, a target run
-// is deterministic and resumes exactly, and a bad prior is a clear invalid_spec error.
+// is deterministic and resumes exactly, and a bad prior is a clear invalid_spec error; the needle
+// task's goals and grasp modes.
+#include <array>
 #include <fstream>
 #include <iterator>
 #include <set>
@@ -247,6 +249,21 @@ TEST(TargetJob, BadPriorsAreInvalidSpecErrors) {
   const std::string e = CheckPriorShape(toy_shape, needle).message();
   EXPECT_NE(e.find("do not match"), std::string::npos) << e;
   EXPECT_NE(e.find("obs 2, goal 2"), std::string::npos) << e;
+}
+
+TEST(NeedleTask, GoalsAreTheDocumentedObservationSlices) {
+  auto task = MakeNeedleTask({.success_threshold_m = Preset("smoke")->success_threshold_m}).value();
+  const TaskSpec& spec = task->spec();
+  const TaskObservation o = task->Reset(3);
+  for (int k = 0; k < 3; ++k) {
+    // g1 (the needle point now) is the observation's needle_point slice.
+    EXPECT_FLOAT_EQ(o.obs[spec.desired_offset[0] + k], o.desired[0][k]);
+  }
+  std::array<float, 5> a{0.5f, 0, -0.5f, 0, 0};
+  const TaskStep s = task->Step(a);
+  const std::span<const float> tip(s.observation.obs.data() + spec.achieved_offset[0], 3);
+  EXPECT_EQ(task->IsSuccess(0, tip, std::span<const float>(s.observation.desired[0]).first(3)),
+            s.success);
 }
 
 TEST(NeedleTask, GraspModeIsChecked) {

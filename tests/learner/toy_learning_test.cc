@@ -25,7 +25,7 @@ using ToyLearning = LearningVariant;
 
 TEST_F(ToyLearning, ReachesNinetyPercentSuccess) {
   Trainer trainer(std::make_unique<PointReachTask>(), std::make_unique<PointReachTask>(),
-                  ToyConfig(), /*seed=*/1, /*channel=*/0, "toy");
+                  ToyConfig(), TestSeed(1), /*channel=*/0, "toy");
   const double untrained = trainer.Evaluate(100).success_rate;
   std::printf("untrained success %.2f\n", untrained);
   EXPECT_LT(untrained, 0.3);

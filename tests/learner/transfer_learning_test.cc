@@ -72,7 +72,7 @@ TEST_F(TransferLearning, PriorGuidanceTeachesTheAgentToLiftInItsOwnEpisodes) {
   const RunResult p = RunJob(
       {.spec = {{"stage", "prior"},
                 {"preset", "smoke"},
-                {"seed", 1},
+                {"seed", TestSeed(1)},
                 {"config", InTestPrecision(nlohmann::json{{"total_steps", 20000},
                                                           {"preload_steps", 1000},
                                                           {"success_threshold_m", 0.0008}})}},
@@ -88,7 +88,7 @@ TEST_F(TransferLearning, PriorGuidanceTeachesTheAgentToLiftInItsOwnEpisodes) {
     c.total_steps = 20000;
     c.preload_steps = 5000;
     c.eval_every = 20000;
-    Trainer trainer(PickAndPlace(c), PickAndPlace(c), c, seed, /*channel=*/1, "ours");
+    Trainer trainer(PickAndPlace(c), PickAndPlace(c), c, TestSeed(seed), /*channel=*/1, "ours");
     auto loaded = LoadPrior(prior.last_checkpoint);
     ASSERT_TRUE(loaded.ok());
     trainer.SetPrior(std::move(loaded->agent));
@@ -107,7 +107,8 @@ TEST_F(TransferLearning, PriorGuidanceTeachesTheAgentToLiftInItsOwnEpisodes) {
     const nlohmann::json summary = trainer.Summary();
     std::printf(
         "ours seed %d: the agent's own episodes lifted %d of %d (the prior's preload %.2f)\n",
-        static_cast<int>(seed), lifts, episodes, summary["preload_lift_rate"].get<double>());
+        static_cast<int>(TestSeed(seed)), lifts, episodes,
+        summary["preload_lift_rate"].get<double>());
     total_lifts += lifts;
   }
   EXPECT_GE(total_lifts, kMinLifts) << "lifting episodes of the agent's own, over both seeds";
@@ -127,7 +128,7 @@ PlannerRun RunUntil(const char* variant, int64_t max_steps,
   c.total_steps = max_steps;
   c.preload_steps = 10000;
   c.eval_every = 5000;
-  Trainer trainer(PickAndPlace(c), PickAndPlace(c), c, /*seed=*/2, /*channel=*/1, variant);
+  Trainer trainer(PickAndPlace(c), PickAndPlace(c), c, TestSeed(2), /*channel=*/1, variant);
   PlannerRun run;
   double success = -1, lift = -1;
   bool reached = false;

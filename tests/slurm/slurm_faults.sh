@@ -48,14 +48,15 @@ catches() {
   [ -n "$mask" ] && (( 16#$mask & (1 << ($2 - 1)) ))
 }
 # stopped_step ID: the pid of job ID's batch step, stopped (SIGSTOP: no CPU, no heartbeats) the
-# moment it is found, seconds of work before it could finish its run. Until it catches SIGUSR1
-# a signal that came while it is stopped would kill it, so until its handler is set it runs in
-# slices of 0.01 s.
+# moment it is found (looked for every 0.02 s), seconds of work before it could finish its run.
+# Until it catches SIGUSR1 a signal that came while it is stopped would kill it, so until its
+# handler is set it runs in slices of 0.01 s.
 stopped_step() {
   local id=$1 start=$SECONDS p=""
   until [ -n "$p" ]; do
     [ $((SECONDS - start)) -lt 120 ] || fail "no batch step process for job $id"
     p=$(step_pids "$id" | head -1)
+    [ -n "$p" ] || sleep 0.02
   done
   kill -STOP "$p" 2>/dev/null || fail "the batch step of job $id ended before it could be held"
   until catches "$p" 10; do
