@@ -14,7 +14,7 @@
 # at the lowest priority (nice 19): it takes the CPU they leave idle (link steps; the daemon and
 # browser tests mostly wait) and yields the rest, so the tests' timeouts hold. Its log is
 # build/sanitize.log. The npm packages download during the build too (the suite needs them, the
-# build does not). Each phase prints the time it starts at.
+# build does not). Each phase prints the time it starts at and the CPU time used until then.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 sanitize_all=OFF
@@ -23,9 +23,17 @@ case "${1:-}" in
   --sanitize) sanitize_all=ON ;;
   *) echo "usage: deploy/test.sh [--sanitize]" >&2; exit 2 ;;
 esac
-phase() { echo "== $1 (at ${SECONDS} s)"; }
-deploy/setup.sh --slurm --apt
+# phase NAME: prints the phase, when it starts and the CPU time (user + sys) of the commands
+# finished so far (a background build counts once it has been waited for).
+phase() {
+  times >build/.times
+  local cpu
+  cpu=$(awk 'NR == 2 { for (i = 1; i <= 2; ++i) { split($i, t, /[ms]/); s += t[1] * 60 + t[2] } }
+             END { printf "%.0f", s }' build/.times)
+  echo "== $1 (at ${SECONDS} s, ${cpu} CPU-s)"
+}
 mkdir -p build
+deploy/setup.sh --slurm --apt
 deploy/setup.sh --npm >build/npm.log 2>&1 &
 npm=$!
 

@@ -161,3 +161,7 @@ endif()
 add_executable(needlerl-contract contract_main.cc)
 target_link_libraries(needlerl-contract PRIVATE needlerl_server)
 set_target_properties(needlerl-contract PROPERTIES RUNTIME_OUTPUT_DIRECTORY "${PROJECT_BINARY_DIR}")
+# A sanitizer tree's CI subset (tests/CMakeLists.txt) does not run it.
+if(NEEDLERL_SANITIZE AND NOT NEEDLERL_SANITIZE_ALL)
+  set_target_properties(needlerl-contract PROPERTIES EXCLUDE_FROM_ALL ON)
+endif()

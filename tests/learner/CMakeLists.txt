@@ -9,28 +9,29 @@ needlerl_test(learner_checkpoint_test unit SOURCES checkpoint_test.cc LIBS needl
               DEFINITIONS NEEDLERL_TEST_DATA="${CMAKE_CURRENT_SOURCE_DIR}/data" SANITIZE)
 # Learning tests: one CPU-bound thread each, registered once per kernel path and precision
 # (PATHS: TEST.PATH.PRECISION, tests/learner/learning_variant.h); TIMEOUT over 3x the slowest
-# test's quiet time. Toy: 2.6 CPU-s.
+# test's quiet time. The toy (1-2 CPU-s) and NeedleReach (2-3.5 CPU-s) run every variant
+# (RUN_REPEATS); the transfer tests (20-30 and 6-21 CPU-s) skip those that repeat another's
+# products, so CI runs them on the two roundings of each precision this CPU has (our FMA
+# chains, the BLAS).
 needlerl_test(learner_toy_learning_test learning SOURCES toy_learning_test.cc LIBS needlerl_learner
               PATHS RUN_REPEATS)
 needlerl_test(learner_job_test unit SOURCES job_test.cc LIBS needlerl_learner)
-# NeedleReach smoke: 13.5 CPU-s.
 needlerl_test(learner_needle_reach_learning_test learning SOURCES needle_reach_learning_test.cc
-              LIBS needlerl_learner TIMEOUT 120 PATHS RUN_REPEATS)
+              LIBS needlerl_learner PATHS RUN_REPEATS)
 needlerl_test(learner_td3_test unit SOURCES td3_test.cc LIBS needlerl_learner)
 needlerl_test(learner_transfer_test unit SOURCES transfer_test.cc LIBS needlerl_learner)
 needlerl_test(learner_target_job_test unit SOURCES target_job_test.cc LIBS needlerl_learner)
 needlerl_test(learner_study_test unit SOURCES study_test.cc LIBS needlerl_learner)
 needlerl_test(learner_seeds_test unit SOURCES seeds_test.cc LIBS needlerl_learner)
-# Transfer: the small-budget ours-vs-her comparison 63 CPU-s, the planner demos 48 CPU-s (173 s
-# and 141 s wall on this 2-core machine at load 7: 300 s leaves room for a busy machine).
+# 300 s: a transfer test took 128 s wall at a load of 10 on this 2-core machine.
 needlerl_test(learner_transfer_learning_test learning SOURCES transfer_learning_test.cc
               LIBS needlerl_learner TIMEOUT 300 PATHS)
-# The kernels, the gradients and the TD3 step on the forced AVX2 path, as the
-# portable binary runs on a CPU without AVX-512: NEEDLERL_ISA keeps the products off AMX (the rest
-# of a portable build has no AVX-512 at all: tests/isa_dispatch_test.sh; OpenBLAS still picks its
-# kernels for this CPU, and tests/isa_haswell_test.sh runs the kernels on an emulated Haswell).
-# OPENBLAS_CORETYPE=Haswell: OpenBLAS's kernels for an AVX2 CPU too, whose bits depend on the
-# shape of a call (the thread-count tests failed on them before Gemm's fixed BLAS chunks).
+# The kernels, the gradients and the TD3 step on the forced AVX2 path, as the portable binary
+# runs on a CPU without AVX-512: NEEDLERL_ISA keeps the products off AMX (the rest of a portable
+# build has no AVX-512 at all: tests/isa_dispatch_test.sh; tests/isa_haswell_test.sh runs the
+# kernels on an emulated Haswell). OPENBLAS_CORETYPE=Haswell: OpenBLAS's kernels for an AVX2 CPU
+# too, whose bits depend on the shape of a call (the thread-count tests failed on them before
+# Gemm's fixed BLAS chunks).
 # needlerl_path_test(PART PATH ENV): learner_PART_test again as learner.PART_PATH, with ENV.
 function(needlerl_path_test part path env)
   if(TARGET learner_${part}_test)

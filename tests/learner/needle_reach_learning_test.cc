@@ -2,10 +2,11 @@
 // loosened success threshold) to a success rate well above an untrained agent's, in 10k steps,
 // on every kernel path and in both precisions (tests/learner/learning_variant.h).
 //
-// Measured (seeds 1-4, bf16 and fp32, OpenBLAS's Haswell and Cooperlake kernels): untrained
-// 0.00 every time; success at 2.5k/5k/7.5k/10k steps 0.00-0.70 / 0.85-1.00 / 0.95-1.00 /
-// 0.95-1.00, so the best of the last two is at least 0.95 against the 0.5 asked for; with the
-// learning rates at 0 it stays 0.00. 3-4 CPU-s (the smoke preset's own 30k steps took 12).
+// Measured (NEEDLERL_TEST_SEED_SHIFT 0, 10, 20, 30; fp32 and bf16; our FMA chains and
+// OpenBLAS's Haswell sgemm, and its SkylakeX sgemm for shifts 0 and 10): untrained 0.00 every
+// time; success at 2.5k/5k/7.5k/10k steps 0.00-0.50 / 0.95-1.00 / 0.90-1.00 / 0.85-1.00, the
+// best of the last two at least 0.95 against the 0.5 asked for. Earlier, with the learning rates
+// at 0, it stayed at 0.00. 2-3.5 CPU-s.
 #include <algorithm>
 #include <cstdio>
 

@@ -1,7 +1,9 @@
 // Learning, not just running: TD3 + HER learns the toy 2-D goal-reaching task, on every kernel
-// path and in both precisions (tests/learner/learning_variant.h). Measured (seeds 1-4, bf16 and
-// fp32, OpenBLAS's Haswell and Cooperlake kernels): untrained 0.01-0.03, success 1.00 at every
-// evaluation; with the learning rates at 0, 0.02. About 2 CPU-s.
+// path and in both precisions (tests/learner/learning_variant.h). Measured
+// (NEEDLERL_TEST_SEED_SHIFT 0, 10, 20, 30; fp32 and bf16; our FMA chains and OpenBLAS's Haswell
+// sgemm, and its SkylakeX sgemm for shifts 0 and 10): untrained 0.01-0.02, success 0.99-1.00 at
+// every evaluation (3k, 6k, 9k steps) against the 0.9 asked for; earlier, with the learning
+// rates at 0, 0.02. 1-2 CPU-s.
 #include <gtest/gtest.h>
 
 #include "learner/toy_task.h"

@@ -1,33 +1,34 @@
-// Learning, stage 2, each test within about half a CPU-minute, on every kernel path and in both
+// Learning, stage 2, each test within half a CPU-minute, on every kernel path and in both
 // precisions (tests/learner/learning_variant.h). Each path's rounding makes a different run of
-// the same seed, so each statistic below was measured over several runs of OpenBLAS's Haswell
-// and Cooperlake kernels (AVX2 and AVX-512 sgemm) in fp32 and bf16, and a test asks for what
-// every run showed with room to spare, not for one run's numbers.
+// the same seed, so each statistic below was measured over several seeds (NEEDLERL_TEST_SEED_SHIFT
+// 0, 10, 20, 30) on our FMA chains (the default, avx512 and avx2 paths) and OpenBLAS's sgemm at
+// its Haswell core (generic), in fp32 and bf16, and against controls that cannot learn; a test
+// asks for what every run showed with room to spare, not for one run's numbers.
 //
 // 1. The prior's guidance teaches the stage-2 agent to grasp: a smoke-sized prior (20k steps of
 //    NeedleReach to its own 0.8 mm) guides `ours` for 20k steps (the first 5k the prior's
 //    preload), with seeds 2 and 3; the agent's own episodes after the preload (150 per seed:
 //    its actor, with the exploration noise) lift the needle in at least kMinLifts of the 300.
-//    Measured, lifting episodes over both seeds, with 18 priors (seeds 1-6 bf16 Haswell, 1-4
-//    each of bf16 Cooperlake, fp32 Haswell, fp32 Cooperlake: every prior another sample of what
-//    a path's rounding gives): 13-58, median 38; per seed 3-38. Without learning there are
-//    none: `her` 0-1, `preload_only` (ours without the guidance, the prior's preload only) 1-2
-//    (per seed 0-3, also with a 40k-step prior), ours with learning rates 0: 0. kMinLifts = 8
-//    sits between.
-//    (10 CPU-s for the prior, 9 for each run.)
-//    What the former version asked for no longer holds across paths: the deterministic
-//    policy's closest approach to the needle point after 20k steps is bimodal (ours
-//    0.001-0.074 m, her 0.010-0.072 m over the same runs), and the lifted share of all
-//    training episodes counts the prior's preload, which lifts without any learning
-//    (preload_only: 2-8 % of all episodes, of its own 0-2 %).
+//    Measured, lifting episodes over both seeds: our chains 24-64 (bf16 50, 34, 24, 35; fp32
+//    24, 48, 36, 64 over the four shifts), generic 32-44 (shifts 0 and 10); per seed 9-39.
+//    Earlier, on OpenBLAS's Haswell and Cooperlake cores for every product, 13-58 over 18
+//    priors. Without learning there are almost none: `her` 1 and 2, `preload_only` (ours
+//    without the guidance: the prior's preload only) 0 and 2, ours with learning rates 0: 0
+//    (bf16, shifts 0 and 10). kMinLifts = 8 sits between. 20-30 CPU-s (the prior a third).
+//    What an earlier version asked for did not hold across paths: the deterministic policy's
+//    closest approach to the needle point after 20k steps is bimodal (ours 0.001-0.074 m, her
+//    0.010-0.072 m over the same runs), and the lifted share of all training episodes counts
+//    the prior's preload, which lifts without any learning (preload_only: 2-8 % of all
+//    episodes, of its own 0-2 %).
 //
 // 2. The stage-2 learner itself learns pick-and-place when its buffer holds grasps: `her_demo`
 //    (planner preload) on the smoke preset, seed 2, reaches 0.5 eval success and 0.5 eval lift
 //    rate, where `her` with the same seed and as many steps never lifts the needle in an
-//    evaluation. Measured (evaluations every 5k steps, seeds 2 and 3): her_demo first at or
-//    above 0.5 at 30k-45k steps, then 0.8-1.0 by 45k-60k; her's eval lift rate 0.00 at every
-//    evaluation to 60k; her_demo with learning rates 0 never succeeds. The test stops her_demo
-//    at that first evaluation (at most 60k steps) and runs her as far.
+//    evaluation. The test stops her_demo at that first evaluation (every 5k steps, at most 60k)
+//    and runs her as far. Measured: her_demo first there at 20k-45k steps (our chains, shifts
+//    0, 10, 20 in both precisions; generic, shift 0 in both), with eval lift rates 0.55-1.00
+//    then; her's eval lift rate 0.00 at every evaluation of every run; earlier, her_demo with
+//    learning rates 0 never succeeded. 6-21 CPU-s.
 //
 // Not a test: ours' deterministic policy lifting the needle in evaluation episodes needs far
 // more than a CPU-minute at smoke size (300k steps, its ε decaying below ~0.2 first; at 100k
