@@ -22,6 +22,12 @@ option(NEEDLERL_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanit
 option(NEEDLERL_SANITIZE_ALL "In a sanitizer tree, build every test, not only those marked SANITIZE"
        OFF)
 option(NEEDLERL_BUILD_TESTS "Build the test suite" ON)
+# Unity builds of the libraries: each compiles as a few files that include 8 of its sources
+# each, so the headers and templates they share are parsed and compiled once per 8 files, not
+# per file (a clean release build: 651 CPU-s file by file, 511 in unity; the libraries' part 385
+# and 240). OFF compiles file by file (with NEEDLERL_PCH=OFF: the way to check that a file
+# includes what it uses); the tests compile file by file either way.
+option(NEEDLERL_UNITY "Compile the libraries as unity builds (8 sources per file)" ON)
 # The sanitize preset builds only the unit tests it runs; a label left out builds no binary.
 set(NEEDLERL_TEST_LABELS "unit;learning;e2e;browser;slurm" CACHE STRING
     "Test labels whose tests are built and registered")
@@ -31,8 +37,12 @@ if(NEEDLERL_NATIVE)
 else()
   add_compile_options(-march=${NEEDLERL_BASELINE_ARCH})
 endif()
+# UBSan's vptr check (dynamic types of polymorphic objects) is left out: it adds a third to the
+# instrumented compile of a file, for a class of bug this code, with few class hierarchies and no
+# unchecked downcasts, hardly has (http_api.cc: 26 CPU-s with it, 19.5 without, 15 under ASan alone).
 if(NEEDLERL_SANITIZE)
-  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  add_compile_options(-fsanitize=address,undefined -fno-sanitize=vptr -fno-omit-frame-pointer
+                      -fno-sanitize-recover=undefined)
   add_link_options(-fsanitize=address,undefined)
 endif()
 # GCC 12 reports false maybe-uninitialized warnings inside Eigen's AVX-512 kernels; designated
@@ -59,6 +69,8 @@ target_compile_definitions(needlerl PRIVATE NEEDLERL_SOURCE_DIR="${CMAKE_SOURCE_
 foreach(target needlerl_sim needlerl_learner needlerl_server needlerl)
   needlerl_use_pch(${target} needlerl_pch_lib)
 endforeach()
+set_target_properties(needlerl_sim needlerl_learner needlerl_server PROPERTIES
+                      UNITY_BUILD ${NEEDLERL_UNITY})
 # The sanitizer tree runs the unit tests of the libraries; the release tree tests the binary.
 if(NEEDLERL_SANITIZE)
   set_target_properties(needlerl PROPERTIES EXCLUDE_FROM_ALL ON)

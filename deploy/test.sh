@@ -3,7 +3,8 @@
 #   deploy/test.sh              what CI runs:
 #     1. formatting of project sources (clang-format, fails on any difference)
 #     2. release build (and the package preset's, if any): every test (labels unit, learning,
-#        e2e, browser, slurm, package; the learning tests once per kernel path and precision)
+#        e2e, browser, slurm, package; the learning tests once per kernel path and precision,
+#        but those labelled `extra`)
 #     3. sanitizer build (ASan + UBSan) of the libraries and the tests marked SANITIZE (the
 #        parsers', the fuzz and hardening tests, the kernels' and buffers'): those tests
 #   deploy/test.sh --sanitize   the same, with every unit test in the sanitizer build (a second
@@ -65,7 +66,8 @@ if ! wait "$npm"; then
 fi
 
 phase "release test suite"
-ctest --preset release -j 2
+# Label `extra`: learning-test variants registered for runs by hand (tests/learner/CMakeLists.txt).
+ctest --preset release -j 2 -LE extra
 
 phase "sanitizer build"
 if ! wait "$sanitize_build"; then

@@ -40,15 +40,15 @@ else()
 endif()
 
 # needlerl_test(NAME LABEL SOURCES... LIBS... [DEFINITIONS...] [TIMEOUT s] [PROCESSORS n]
-#               [PATHS [RUN_REPEATS]] [SANITIZE]): a GoogleTest binary (compiled with DEFINITIONS)
-# registered test by test, each with LABEL and TIMEOUT (default 60 s, each test's quiet time is
-# under 3 s). With PATHS (the learning tests), every test is registered once per kernel path and
-# precision instead (needlerl_path_variants; RUN_REPEATS: variants repeating another's products
-# run too). Not built when LABEL is not in NEEDLERL_TEST_LABELS, nor without SANITIZE in a
-# sanitizer tree's CI subset (NEEDLERL_SANITIZE_ALL off).
+#               [PATHS [RUN_REPEATS] [EXTRA_PATHS path...]] [SANITIZE]): a GoogleTest binary
+# (compiled with DEFINITIONS) registered test by test, each with LABEL and TIMEOUT (default 60 s,
+# each test's quiet time is under 3 s). With PATHS (the learning tests), every test is
+# registered once per kernel path and precision instead (needlerl_path_variants). Not built when
+# LABEL is not in NEEDLERL_TEST_LABELS, nor without SANITIZE in a sanitizer tree's CI subset
+# (NEEDLERL_SANITIZE_ALL off).
 function(needlerl_test name label)
-  cmake_parse_arguments(ARG "PATHS;RUN_REPEATS;SANITIZE" "TIMEOUT;PROCESSORS" "SOURCES;LIBS;DEFINITIONS"
-                        ${ARGN})
+  cmake_parse_arguments(ARG "PATHS;RUN_REPEATS;SANITIZE" "TIMEOUT;PROCESSORS"
+                        "SOURCES;LIBS;DEFINITIONS;EXTRA_PATHS" ${ARGN})
   if(NOT label IN_LIST NEEDLERL_TEST_LABELS OR NOT (needlerl_every_test OR ARG_SANITIZE))
     return()
   endif()
@@ -65,7 +65,7 @@ function(needlerl_test name label)
   endif()
   math(EXPR timeout "${ARG_TIMEOUT} * ${needlerl_timeout_scale}")
   if(ARG_PATHS)
-    needlerl_path_variants(${name} ${label} ${timeout} "${ARG_RUN_REPEATS}")
+    needlerl_path_variants(${name} ${label} ${timeout} "${ARG_RUN_REPEATS}" "${ARG_EXTRA_PATHS}")
     return()
   endif()
   # Listing the tests at ctest time (PRE_TEST), not as a step of the build: a build running at
@@ -74,12 +74,13 @@ function(needlerl_test name label)
                        PROCESSORS ${ARG_PROCESSORS} DISCOVERY_TIMEOUT 60 DISCOVERY_MODE PRE_TEST)
 endfunction()
 
-# needlerl_path_variants(BINARY LABEL TIMEOUT RUN_REPEATS): registers each test of BINARY, when
-# ctest loads the tests, once per kernel path (the CPU's default, NEEDLERL_ISA=avx512, avx2 and
-# generic) and per precision (fp32, bf16), as SUITE.NAME.PATH.PRECISION with LABEL and TIMEOUT
-# (tests/path_variants.cmake; tests/learner/learning_variant.h is the tests' side). A variant
-# whose products another computes on this CPU skips, unless RUN_REPEATS is true.
-function(needlerl_path_variants binary label timeout run_repeats)
+# needlerl_path_variants(BINARY LABEL TIMEOUT RUN_REPEATS EXTRA_PATHS): registers each test of
+# BINARY, when ctest loads the tests, once per kernel path (the CPU's default, NEEDLERL_ISA=avx512,
+# avx2 and generic) and per precision (fp32, bf16), as SUITE.NAME.PATH.PRECISION with LABEL and
+# TIMEOUT (tests/path_variants.cmake; tests/learner/learning_variant.h is the tests' side). A
+# variant whose products another computes on this CPU skips, unless RUN_REPEATS is true. The
+# variants of the paths in EXTRA_PATHS have the label `extra` too, which deploy/test.sh leaves out.
+function(needlerl_path_variants binary label timeout run_repeats extra_paths)
   set(script "${CMAKE_CURRENT_BINARY_DIR}/${binary}_variants.cmake")
   file(GENERATE OUTPUT "${script}" CONTENT
 "set(binary [==[$<TARGET_FILE:${binary}>]==])
@@ -87,6 +88,7 @@ set(label ${label})
 set(timeout ${timeout})
 set(working_dir [==[${CMAKE_CURRENT_BINARY_DIR}]==])
 set(run_repeats \"${run_repeats}\")
+set(extra_paths \"${extra_paths}\")
 include([==[${PROJECT_SOURCE_DIR}/tests/path_variants.cmake]==])
 ")
   set_property(DIRECTORY APPEND PROPERTY TEST_INCLUDE_FILES "${script}")

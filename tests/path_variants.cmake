@@ -1,7 +1,7 @@
 # Run by ctest when it loads the tests (a TEST_INCLUDE_FILES script written by
 # needlerl_path_variants in tests/CMakeLists.txt, which sets `binary`, `label`, `timeout`,
-# `working_dir` and `run_repeats`): registers every GoogleTest test of `binary` once per kernel
-# path and precision, as SUITE.NAME.PATH.PRECISION, each with its environment
+# `working_dir`, `run_repeats` and `extra_paths`): registers every GoogleTest test of `binary`
+# once per kernel path and precision, as SUITE.NAME.PATH.PRECISION, each with its environment
 # (tests/learner/learning_variant.h):
 #   PATH       default   the CPU's own path
 #              avx512    NEEDLERL_ISA=avx512
@@ -10,7 +10,7 @@
 #   PRECISION  fp32, bf16 (NEEDLERL_TEST_PRECISION)
 # With `run_repeats` on, NEEDLERL_TEST_RUN_REPEATS=1 too: variants that repeat another's
 # products run all the same (else they skip, and NEEDLERL_TEST_RUN_REPEATS=1 in ctest's own
-# environment runs them).
+# environment runs them). The variants of a path in `extra_paths` have the label `extra` too.
 # gtest_discover_tests cannot do this: it passes a test's ENVIRONMENT on as separate words, so a
 # test gets only the first of several variables.
 if(NOT EXISTS "${binary}")
@@ -37,11 +37,15 @@ foreach(line IN LISTS lines)
       if(run_repeats)
         list(APPEND path_env "NEEDLERL_TEST_RUN_REPEATS=1")
       endif()
+      set(labels "${label}")
+      if(path IN_LIST extra_paths)
+        list(APPEND labels extra)
+      endif()
       foreach(precision fp32 bf16)
         set(name "${test}.${path}.${precision}")
         add_test("${name}" "${binary}" "--gtest_filter=${test}")
         set_tests_properties("${name}" PROPERTIES
-          LABELS "${label}" TIMEOUT "${timeout}" WORKING_DIRECTORY "${working_dir}"
+          LABELS "${labels}" TIMEOUT "${timeout}" WORKING_DIRECTORY "${working_dir}"
           ENVIRONMENT "${path_env};NEEDLERL_TEST_PRECISION=${precision}"
           SKIP_REGULAR_EXPRESSION "\\[  SKIPPED \\]")
       endforeach()

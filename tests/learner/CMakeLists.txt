@@ -10,9 +10,10 @@ needlerl_test(learner_checkpoint_test unit SOURCES checkpoint_test.cc LIBS needl
 # Learning tests: one CPU-bound thread each, registered once per kernel path and precision
 # (PATHS: TEST.PATH.PRECISION, tests/learner/learning_variant.h); TIMEOUT over 3x the slowest
 # test's quiet time. The toy (1-2 CPU-s) and NeedleReach (2-3.5 CPU-s) run every variant
-# (RUN_REPEATS); the transfer tests (20-30 and 6-21 CPU-s) skip those that repeat another's
-# products, so CI runs them on the two roundings of each precision this CPU has (our FMA
-# chains, the BLAS).
+# (RUN_REPEATS). The transfer tests (20-30 and 6-21 CPU-s) skip the variants that repeat
+# another's products, and their generic variants (the BLAS's sgemm, the path of a CPU without
+# AVX2: 92 CPU-s for the four) are `extra`, left out of CI: deploy/test.sh runs them on our
+# chains in both precisions, the bits of the avx2, avx512 and avx512-bf16 paths on every CPU.
 needlerl_test(learner_toy_learning_test learning SOURCES toy_learning_test.cc LIBS needlerl_learner
               PATHS RUN_REPEATS)
 needlerl_test(learner_job_test unit SOURCES job_test.cc LIBS needlerl_learner)
@@ -25,7 +26,7 @@ needlerl_test(learner_study_test unit SOURCES study_test.cc LIBS needlerl_learne
 needlerl_test(learner_seeds_test unit SOURCES seeds_test.cc LIBS needlerl_learner)
 # 300 s: a transfer test took 128 s wall at a load of 10 on this 2-core machine.
 needlerl_test(learner_transfer_learning_test learning SOURCES transfer_learning_test.cc
-              LIBS needlerl_learner TIMEOUT 300 PATHS)
+              LIBS needlerl_learner TIMEOUT 300 PATHS EXTRA_PATHS generic)
 # The kernels, the gradients and the TD3 step on the forced AVX2 path, as the portable binary
 # runs on a CPU without AVX-512: NEEDLERL_ISA keeps the products off AMX (the rest of a portable
 # build has no AVX-512 at all: tests/isa_dispatch_test.sh; tests/isa_haswell_test.sh runs the
