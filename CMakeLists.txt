@@ -2,8 +2,9 @@ cmake_minimum_required(VERSION 3.25)
 project(needlerl VERSION 0.1.0 LANGUAGES CXX)
 
 # needlerl: learn surgical needle pick-and-place with TD3 + HER, served as an experiment daemon.
-# Libraries: base (the error type), sim (ODE needle world), learner (TD3 + HER), server (HTTP daemon, SQLite queue);
-# the needlerl executable is a thin main over them.
+# Libraries: base (the error type, exit codes), sim (ODE needle world), learner (TD3 + HER), server
+# (HTTP daemon, SQLite queue), client (`needlerl job`, over the HTTP API); the needlerl executable
+# is a thin main over them.
 
 set(CMAKE_CXX_STANDARD 20)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
@@ -41,6 +42,15 @@ if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_L
   add_compile_options(-Wno-stringop-overflow)
 endif()
 
+# Hardening, as Debian builds its packages (lintian checks the .deb for both): glibc's checked
+# string and memory functions where the optimizer can size their buffers (optimized builds
+# without the sanitizers, which replace those functions), and every symbol bound at load time so
+# that the GOT can be read-only (-z now, with the default -z relro).
+if(NOT NEEDLERL_SANITIZE)
+  add_compile_definitions($<$<CONFIG:Release,RelWithDebInfo,MinSizeRel>:_FORTIFY_SOURCE=2>)
+endif()
+add_link_options(-Wl,-z,relro -Wl,-z,now)
+
 include(cmake/Dependencies.cmake)
 include(cmake/Precompiled.cmake)
 
@@ -48,11 +58,12 @@ add_subdirectory(base)
 add_subdirectory(sim)
 add_subdirectory(learner)
 add_subdirectory(server)
+add_subdirectory(client)
 
-add_executable(needlerl server/main.cc)
-target_link_libraries(needlerl PRIVATE needlerl_server needlerl_learner needlerl_sim CLI11::CLI11)
-target_compile_definitions(needlerl PRIVATE NEEDLERL_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
-foreach(target needlerl_sim needlerl_learner needlerl_server needlerl)
+add_executable(needlerl server/main.cc server/cli_commands.cc)
+target_link_libraries(needlerl PRIVATE needlerl_server needlerl_client needlerl_learner needlerl_sim
+                      CLI11::CLI11)
+foreach(target needlerl_sim needlerl_learner needlerl_server needlerl_client needlerl)
   needlerl_use_pch(${target} needlerl_pch_lib)
 endforeach()
 # The sanitizer tree runs the unit tests of the libraries; the release tree tests the binary.

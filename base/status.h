@@ -65,6 +65,8 @@ enum class ErrorCode : uint8_t {
   kInputsMissing,  // a batch step's prior or checkpoint is gone (its job has failed)
   kNotAnAblation,
   kOffsetGap,
+  // The command-line client's own (client/): the daemon could not be reached, or did not answer.
+  kUnavailable,
 };
 
 struct ErrorCodeName {
@@ -73,7 +75,7 @@ struct ErrorCodeName {
 };
 
 // The one table of error codes and their names.
-inline constexpr std::array<ErrorCodeName, 37> kErrorCodes = {{
+inline constexpr std::array<ErrorCodeName, 38> kErrorCodes = {{
     {ErrorCode::kOk, "ok"},
     {ErrorCode::kInvalidSpec, "invalid_spec"},
     {ErrorCode::kInvalidArgument, "invalid_argument"},
@@ -111,6 +113,7 @@ inline constexpr std::array<ErrorCodeName, 37> kErrorCodes = {{
     {ErrorCode::kInputsMissing, "inputs_missing"},
     {ErrorCode::kNotAnAblation, "not_an_ablation"},
     {ErrorCode::kOffsetGap, "offset_gap"},
+    {ErrorCode::kUnavailable, "unavailable"},
 }};
 
 namespace status_internal {
@@ -122,7 +125,7 @@ constexpr bool TableInEnumOrder() {
 }
 }  // namespace status_internal
 static_assert(status_internal::TableInEnumOrder(), "kErrorCodes must list ErrorCode in order");
-static_assert(static_cast<size_t>(ErrorCode::kOffsetGap) + 1 == kErrorCodes.size(),
+static_assert(static_cast<size_t>(ErrorCode::kUnavailable) + 1 == kErrorCodes.size(),
               "every ErrorCode has a row in kErrorCodes");
 
 // The wire name of `code`.

@@ -1,7 +1,8 @@
 # `cmake --install` layout and the .deb built with CPack (`cpack -G DEB` in the build dir; the
 # test package.deb builds it and checks it with lintian, tests/package/):
 #   /usr/bin/needlerl, /usr/share/man/man1/needlerl.1.gz (made from the binary's --help)
-#   /usr/share/needlerl/web/          dashboard (with the npm libraries it imports)
+#   /usr/share/needlerl/web/          dashboard (with the files of the npm libraries it loads)
+#   /usr/share/bash-completion/completions/needlerl
 #   /usr/share/needlerl/slurm/        the batch script template and the cluster guide
 #   /usr/share/doc/needlerl/          copyright, changelog.gz
 #   /lib/systemd/system/needlerl.service, /etc/default/needlerl (a conffile)
@@ -29,15 +30,20 @@ install(CODE [[
 ]])
 
 install(TARGETS needlerl RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+# No .comment section (the compiler's and the C runtime's version strings) in the installed
+# binary; after install(TARGETS), which strips it when packaging.
+install(CODE "execute_process(COMMAND \"${CMAKE_OBJCOPY}\" --remove-section=.comment
+  \"\$ENV{DESTDIR}\${CMAKE_INSTALL_PREFIX}/${CMAKE_INSTALL_BINDIR}/needlerl\" COMMAND_ERROR_IS_FATAL ANY)")
 install(DIRECTORY ${PROJECT_SOURCE_DIR}/web/ DESTINATION ${CMAKE_INSTALL_DATADIR}/needlerl/web
   PATTERN "node_modules" EXCLUDE
   PATTERN "package*.json" EXCLUDE
   PATTERN "README.md" EXCLUDE)
-# Only the browser builds of the libraries, not the whole node_modules tree.
-foreach(lib IN LISTS needlerl_web_libs)
-  install(DIRECTORY ${needlerl_web_modules}/${lib}/
-    DESTINATION ${CMAKE_INSTALL_DATADIR}/needlerl/web/node_modules/${lib})
-endforeach()
+# Of the libraries, only the files the dashboard loads (cmake/InstallWebLibs.cmake).
+find_program(NODE_EXECUTABLE node)
+install(CODE "set(needlerl_node \"${NODE_EXECUTABLE}\")
+set(needlerl_web_source \"${PROJECT_SOURCE_DIR}/web\")
+set(needlerl_web_dest \"${CMAKE_INSTALL_DATADIR}/needlerl/web\")")
+install(SCRIPT ${PROJECT_SOURCE_DIR}/cmake/InstallWebLibs.cmake)
 # Their package.json too: the daemon serves node_modules/NAME@VERSION/... only when NAME's
 # package.json has that version (server/static_files.cc).
 install(FILES ${needlerl_web_modules}/three/LICENSE ${needlerl_web_modules}/three/package.json
@@ -48,6 +54,10 @@ install(FILES ${needlerl_web_modules}/uplot/LICENSE ${needlerl_web_modules}/uplo
 install(FILES ${PROJECT_SOURCE_DIR}/deploy/systemd/needlerl.service DESTINATION /lib/systemd/system)
 install(FILES ${PROJECT_SOURCE_DIR}/deploy/systemd/needlerl.default
   DESTINATION /etc/default RENAME needlerl)
+# Bash completion of subcommands, options, their values and job ids (read from --help at
+# completion time).
+install(FILES ${PROJECT_SOURCE_DIR}/deploy/completion/needlerl.bash
+  DESTINATION ${CMAKE_INSTALL_DATADIR}/bash-completion/completions RENAME needlerl)
 # The Slurm executor's example batch template (a script: executable) and guide.
 install(PROGRAMS ${PROJECT_SOURCE_DIR}/deploy/slurm/needlerl.sbatch
   DESTINATION ${CMAKE_INSTALL_DATADIR}/needlerl/slurm)

@@ -2,7 +2,7 @@
 # Formats project sources with clang-format; with --check, fails (and lists files) on any difference.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-mapfile -t files < <(git ls-files -co --exclude-standard -- 'base/*' 'sim/*' 'learner/*' 'server/*' 'tests/*' \
+mapfile -t files < <(git ls-files -co --exclude-standard -- 'base/*' 'sim/*' 'learner/*' 'server/*' 'client/*' 'tests/*' \
   | grep -E '\.(cc|h)$' | while read -r f; do [ -f "$f" ] && echo "$f"; done)
 [ ${#files[@]} -gt 0 ] || exit 0
 if [ "${1:-}" = "--check" ]; then

@@ -3,6 +3,7 @@ add_library(needlerl_learner
   bench.cc
   checkpoint.cc
   config.cc
+  cost_model.cc
   job.cc
   kernels.cc
   kernels_amx.cc

@@ -60,7 +60,10 @@ Episode Trainer::CollectEpisode(bool preloading) {
   e.desired = o.desired;
   e.obs.assign(o.obs.begin(), o.obs.begin() + od);
   std::array<float, kMaxActionDim> a{};
-  for (int t = 0; t < spec_.max_steps; ++t) {
+  // The run ends at total_steps exactly: its last episode is cut (truncated) there.
+  const int64_t left = std::max<int64_t>(1, config_.total_steps - state_.env_steps);
+  const int limit = static_cast<int>(std::min<int64_t>(spec_.max_steps, left));
+  for (int t = 0; t < limit; ++t) {
     ExploreAction(preloading, o, std::span<float>(a).first(ad));
     const TaskStep step = task_->Step(std::span<const float>(a).first(ad));
     if (step.error) return Episode{};  // length 0: discarded by the caller

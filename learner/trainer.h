@@ -81,7 +81,8 @@ class Trainer {
   Trainer(std::unique_ptr<GoalTask> task, std::unique_ptr<GoalTask> eval_task, const Config& config,
           uint64_t seed, int channel, std::string spec_json);
 
-  // Runs until total_steps (kFinished, after a final evaluation and a "final" checkpoint), until
+  // Runs until total_steps, exactly (the last episode is truncated there; kFinished, after a
+  // final evaluation and a "final" checkpoint), until
   // should_stop (kStopped, after a "latest" checkpoint) or until a non-finite loss (kDiverged).
   TrainResult Run(const TrainerHooks& hooks);
 

@@ -83,6 +83,7 @@ add_library(needlerl_server
   attempt.cc
   bench_server.cc
   commands.cc
+  cost_estimate.cc
   db.cc
   downsample.cc
   execute.cc
@@ -102,6 +103,7 @@ add_library(needlerl_server
   http_stream.cc
   static_files.cc
   http_work.cc
+  install_paths.cc
   job_log.cc
   job_progress.cc
   job_service.cc
@@ -144,6 +146,11 @@ target_link_libraries(needlerl_server
   PUBLIC needlerl_base needlerl_learner needlerl_sim nlohmann_json::nlohmann_json PkgConfig::ZLIB
   PRIVATE valijson PkgConfig::SQLITE3 PkgConfig::HTTPLIB PkgConfig::OPENSSL spdlog::spdlog
           Threads::Threads)
+
+# A binary in its build tree serves the source tree's dashboard when none is installed
+# (install_paths.h).
+set_source_files_properties(install_paths.cc PROPERTIES
+  COMPILE_DEFINITIONS "NEEDLERL_SOURCE_DIR=\"${PROJECT_SOURCE_DIR}\"")
 
 # GCC 12 reports false -Warray-bounds and -Wrestrict inside valijson's JSON-pointer code (std::string::replace
 # inlined; GCC bug 105329), which json_schema.cc alone includes.

@@ -252,7 +252,7 @@ std::optional<std::string> StoreChannel::Finish(const AttemptOutcome& outcome) {
         done = store_.Interrupt(claim_,
                                 "the batch step was stopped by a signal (a time limit, a "
                                 "preemption, scancel)") != Store::Abandoned::kFenceLost;
-        if (done) LogEnded(store_, claim_.job_id);
+        if (done) LogIfRequeued(store_, claim_.job_id);
       }
       break;
     }

@@ -8,21 +8,25 @@
 #include <string>
 #include <vector>
 
+#include "base/exit_codes.h"
+
 namespace needlerl::server {
 
-// The exit code of a configuration error (sysexits.h's EX_CONFIG): a bad option, an unreadable
-// token, a data directory or database that cannot be used. Retrying cannot help, so the systemd
-// unit does not restart on it (RestartPreventExitStatus=78).
-constexpr int kExitConfig = 78;
+// The exit code of a configuration error (base/exit_codes.h's, sysexits.h's EX_CONFIG): an
+// unreadable token, a data directory or database that cannot be used. Retrying cannot help, so
+// the systemd unit does not restart on it (RestartPreventExitStatus=2 78, with usage errors).
+constexpr int kExitConfig = exit_code::kConfig;
 
 struct ServeOptions {
   std::string listen = "127.0.0.1:8080";  // host:port
-  std::string data_dir = "var";           // SQLite DB, checkpoints/, episodes/
+  std::string data_dir;                   // SQLite DB, checkpoints/, episodes/; empty: the
+                                          // default of the install (install_paths.h)
   int workers = 0;                        // 0: one per core
   int threads_per_job = 0;                // threads of each job's TD3 updates; 0: the cores
                                           // shared by the running jobs (WorkerOptions)
   std::string token_file;                 // bearer token; NEEDLERL_TOKEN also works
-  std::string web_dir = "web";            // static dashboard files
+  std::string web_dir;                    // static dashboard files; empty: the installed ones
+                                          // (install_paths.h), else none (a warning)
   std::string executor = "local";         // "local" or "slurm"
   std::string slurm_partition;            // empty: the cluster's default
   int slurm_cpus_per_job = 1;
@@ -78,7 +82,7 @@ int Work(const WorkOptions& options);
 // `needlerl export-study`: an ablation of a daemon's store (opened read-only) as a study
 // directory (server/study_export.h).
 struct ExportStudyOptions {
-  std::string data_dir = "var";
+  std::string data_dir;  // empty: the default of the install (install_paths.h)
   int64_t job_id = 0;
   std::string out_dir;
 };
@@ -94,10 +98,12 @@ int StudyReportCommand(const StudyReportOptions& options);
 // `needlerl bench server`: JSON object on `out`.
 int RunBench(std::ostream& out);
 
-// Versions of SQLite, cpp-httplib and nlohmann-json this build uses.
+// Versions of SQLite, cpp-httplib, nlohmann-json, spdlog and OpenSSL this build uses.
 std::string SqliteVersion();
 std::string HttplibVersion();
 std::string JsonVersion();
+std::string SpdlogVersion();
+std::string OpensslVersion();
 
 }  // namespace needlerl::server
 

@@ -9,9 +9,11 @@
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
+#include <iterator>
 #include <mutex>
 #include <string>
 
+#include "base/exit_codes.h"
 #include "learner/metric_names.h"
 #include "server/commands.h"
 #include "server/data_paths.h"
@@ -114,46 +116,85 @@ void PrintSummary(Store& store, int64_t id, const fs::path& out) {
   std::cout << "  metrics and checkpoints in " << out.string() << " (needlerl.db)\n";
 }
 
-// The spec checked as the daemon checks a submission, then submitted to `store`; its job id.
-Result<int64_t> SubmitSpec(Store& store, const JobRunner& learner, const json& spec) {
+// The store's lookups for the spec's references (none without a store: a new --out has no
+// jobs or checkpoints to name).
+SpecContext ContextOf(Store* store) {
   SpecContext context;
-  context.job_kind = [&](int64_t id) -> std::optional<std::string> {
-    auto job = store.Get(id);
+  context.job_kind = [store](int64_t id) -> std::optional<std::string> {
+    auto job = store ? store->Get(id) : std::nullopt;
     if (!job) return std::nullopt;
     return job->kind;
   };
-  context.checkpoint_exists = [&](int64_t id) { return store.GetCheckpoint(id).has_value(); };
-  Result<ValidatedSpec> validated = ValidateSpec(spec, learner, context);
-  if (!validated.ok()) return validated.status();
-  const Result<Store::Submitted> submitted = store.Submit(validated->root, validated->children);
-  if (!submitted.ok()) return submitted.status();
-  return submitted->id;
+  context.checkpoint_exists = [store](int64_t id) {
+    return store && store->GetCheckpoint(id).has_value();
+  };
+  return context;
+}
+
+// The spec file's text ("-": standard input), or why it cannot be read.
+Result<std::string> ReadSpecText(const std::string& path) {
+  if (path != "-") return ReadWholeFile(path);
+  return std::string(std::istreambuf_iterator<char>(std::cin), std::istreambuf_iterator<char>());
+}
+
+// The spec of `options` read, parsed, validated and submitted to `store`: --out's existing
+// one, else one made only now that the spec is known to be good (a bad spec creates nothing).
+// 0 with the job's id in `id`, or the exit code after saying why not.
+int SubmitRun(const RunOptions& options, const JobRunner& learner, std::optional<Store>& store,
+              int64_t* id) {
+  const std::string source =
+      options.spec_path == "-" ? "standard input" : "'" + options.spec_path + "'";
+  const Result<std::string> text = ReadSpecText(options.spec_path);
+  if (!text.ok()) {
+    std::cerr << "needlerl run: cannot read the spec " << source << "\n";
+    return exit_code::kNotFound;
+  }
+  json spec = json::parse(*text, nullptr, false);
+  if (spec.is_discarded()) {
+    std::cerr << "needlerl run: " << source << " is not valid JSON\n";
+    return exit_code::kDataError;
+  }
+  const fs::path out_dir = options.out_dir;
+  std::error_code ec;
+  if (fs::exists(data_paths::Database(out_dir), ec)) {
+    store.emplace(data_paths::Database(out_dir).string());
+  }
+  Result<ValidatedSpec> validated =
+      ValidateSpec(spec, learner, ContextOf(store ? &*store : nullptr));
+  if (!validated.ok()) {
+    std::cerr << "needlerl run: invalid spec: " << validated.status().ToString() << "\n";
+    return ExitCodeFor(validated.status().code());
+  }
+  // What each job will run, so that a study's progress counts it from submission.
+  validated->root.steps_total = learner.TotalSteps(validated->root.spec);
+  for (NewJob& child : validated->children) child.steps_total = learner.TotalSteps(child.spec);
+  if (!store) {
+    fs::create_directories(out_dir, ec);
+    if (ec) {
+      std::cerr << "needlerl run: cannot create --out '" << out_dir.string()
+                << "': " << ec.message() << "\n";
+      return exit_code::kIoError;
+    }
+    store.emplace(data_paths::Database(out_dir).string());
+  }
+  const Result<Store::Submitted> submitted = store->Submit(validated->root, validated->children);
+  if (!submitted.ok()) {
+    std::cerr << "needlerl run: invalid spec: " << submitted.status().ToString() << "\n";
+    return ExitCodeFor(submitted.status().code());
+  }
+  *id = submitted->id;
+  return exit_code::kOk;
 }
 
 }  // namespace
 
 int RunForeground(const RunOptions& options) {
-  const Result<std::string> text = ReadWholeFile(options.spec_path);
-  if (!text.ok()) {
-    std::cerr << "needlerl run: cannot read spec '" << options.spec_path << "'\n";
-    return 2;
-  }
-  json spec = json::parse(*text, nullptr, false);
-  if (spec.is_discarded()) {
-    std::cerr << "needlerl run: '" << options.spec_path << "' is not valid JSON\n";
-    return 2;
-  }
-  fs::path out = options.out_dir;
-  std::error_code ec;
-  fs::create_directories(out, ec);
-  Store store(data_paths::Database(out).string());
   auto learner = MakeLearnerRunner();
-  const Result<int64_t> submitted = SubmitSpec(store, *learner, spec);
-  if (!submitted.ok()) {
-    std::cerr << "needlerl run: invalid spec: " << submitted.status().ToString() << "\n";
-    return 2;
-  }
-  const int64_t id = *submitted;
+  std::optional<Store> opened;
+  int64_t id = 0;
+  if (int code = SubmitRun(options, *learner, opened, &id); code != exit_code::kOk) return code;
+  Store& store = *opened;
+  const fs::path out = options.out_dir;
   std::signal(SIGINT, OnInterrupt);
   std::signal(SIGTERM, OnInterrupt);
   ProgressRunner runner(*learner);
@@ -177,23 +218,25 @@ int RunForeground(const RunOptions& options) {
   if (g_interrupted) {
     std::cerr << "needlerl run: interrupted; checkpointed, `needlerl serve --data " << out.string()
               << "` resumes it\n";
-    return 130;
+    return exit_code::kTryAgain;
   }
-  return store.Get(id)->state == job_state::kSucceeded ? 0 : 1;
+  const std::string state = store.Get(id)->state;
+  if (state == job_state::kSucceeded) return exit_code::kOk;
+  return state == job_state::kCancelled ? exit_code::kJobCancelled : exit_code::kJobFailed;
 }
 
 int EvalCheckpoint(const EvalOptions& options) {
   Result<std::string> bytes = ReadWholeFile(options.checkpoint_path);
   if (!bytes.ok()) {
     std::cerr << "needlerl eval: cannot read checkpoint '" << options.checkpoint_path << "'\n";
-    return 2;
+    return exit_code::kNotFound;
   }
   auto learner = MakeLearnerRunner();
   const Result<json> normalized = learner->Normalize({{"stage", "eval"}});
   if (!normalized.ok()) {
     std::cerr << "needlerl eval: " << normalized.status().field() << ": "
               << normalized.status().message() << "\n";
-    return 2;
+    return exit_code::kDataError;
   }
   fs::path temp = fs::temp_directory_path() / ("needlerl-eval-" + std::to_string(::getpid()));
   fs::create_directories(temp);
@@ -213,7 +256,7 @@ int EvalCheckpoint(const EvalOptions& options) {
   fs::remove_all(temp);
   if (result.outcome != learner::RunOutcome::kSucceeded) {
     std::cerr << "needlerl eval: " << result.error_reason << ": " << result.error_message << "\n";
-    return 1;
+    return exit_code::kJobFailed;
   }
   std::cout << result.result.dump(2) << "\n";
   return 0;

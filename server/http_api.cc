@@ -56,7 +56,8 @@ Api::Api(Store& store, JobRunner& runner, Executor* workers, ApiOptions options)
       workers_(workers),
       options_(std::move(options)),
       work_(store, workers,
-            WorkApiOptions{options_.data_dir, options_.work_lease_s, options_.keep_checkpoints}) {
+            WorkApiOptions{options_.data_dir, options_.work_lease_s, options_.keep_checkpoints}),
+      estimator_(runner) {
   std::vector<RequestMetrics::RouteLabel> labels;
   for (const RouteInfo& route : Routes()) {
     labels.push_back({RouteTemplate(route), route.method});
@@ -263,8 +264,42 @@ void Api::CheckQueueRoom(const ValidatedSpec& spec, httplib::Response& res) {
   }
 }
 
+namespace {
+
+// Whether the submission asks for a dry run (?dry_run=true; false or absent: a submission).
+bool DryRunRequested(const httplib::Request& req) {
+  if (!req.has_param("dry_run")) return false;
+  const std::string value = req.get_param_value("dry_run");
+  if (value == "true" || value == "1") return true;
+  if (value == "false" || value == "0") return false;
+  throw ApiError(ErrorCode::kInvalidParameter,
+                 "dry_run: must be true or false, got \"" + BriefText(value) + "\"", "dry_run");
+}
+
+}  // namespace
+
+void Api::DryRun(const httplib::Request& req, httplib::Response& res, const ValidatedSpec& v) {
+  Parallelism parallel;
+  parallel.slots = workers_ ? workers_->size() : 1;
+  if (workers_ && workers_->name() == "slurm") parallel.unit = "Slurm job(s)";
+  if (std::optional<int64_t> slots = QueryInt(req, "parallel", 1, 100000)) {
+    parallel.slots = static_cast<int>(*slots);
+  }
+  // An evaluation costs what its checkpoint's trainer costs per step.
+  const auto trained_spec = [this](int64_t checkpoint_id) -> std::optional<json> {
+    const auto row = store_.GetCheckpoint(checkpoint_id);
+    const auto job = row ? store_.Get(row->job_id) : std::nullopt;
+    if (!job) return std::nullopt;
+    return LearningPart(job->spec);
+  };
+  Result<json> answer = estimator_.Estimate(v, parallel, trained_spec);
+  if (!answer.ok()) throw ApiError(answer.status());
+  SendJson(res, 200, *answer);
+}
+
 void Api::SubmitJob(const httplib::Request& req, httplib::Response& res) {
   ValidatedSpec v = ValidateSubmission(req);
+  if (DryRunRequested(req)) return DryRun(req, res, v);
   CheckQueueRoom(v, res);
   if (std::optional<std::string> key = IdempotencyKey(req)) v.root.idempotency_key = *key;
   const Result<Store::Submitted> inserted = store_.Submit(v.root, v.children);
@@ -337,7 +372,6 @@ void Api::CancelJob(const httplib::Request& req, httplib::Response& res) {
   const Job job = *store_.Get(id);
   // A job that was not running is cancelled at once; a running one when its worker stops.
   log::Info("job cancel requested", {{"id", id}, {"state", job.state}});
-  if (job.finished_at) LogEnded(store_, id);
   SendJson(res, 200, JobJson(job, true));
 }
 

@@ -28,6 +28,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "server/cost_estimate.h"
 #include "server/http_error.h"
 #include "server/http_route.h"
 #include "server/http_work.h"
@@ -124,6 +125,9 @@ class Api {
   // The steps of SubmitJob: the body as a validated spec, each learning job's steps counted (400
   // invalid_spec otherwise); room for it in the queue (429 queue_full otherwise).
   ValidatedSpec ValidateSubmission(const httplib::Request& req);
+  // POST /jobs?dry_run=true: the expansion and cost estimate of `v` (cost_estimate.h), stored
+  // nowhere; ?parallel=N sets the slots its wall time assumes (default: the executor's size).
+  void DryRun(const httplib::Request& req, httplib::Response& res, const ValidatedSpec& v);
   void CheckQueueRoom(const ValidatedSpec& spec, httplib::Response& res);
   nlohmann::json JobJson(const Job& job, bool detailed);
   // The checkpoint `job` starts from, for the dashboard's lineage links: a target's prior
@@ -141,6 +145,7 @@ class Api {
   std::atomic<int64_t> jobs_submitted_{0};
   StaticFiles static_files_;  // web/'s files, read and compressed once (thread-safe)
   WorkApi work_;              // the worker protocol's routes
+  CostEstimator estimator_;   // dry runs' rates, measured once per kind of trainer
   std::mutex streams_mu_;
   int streams_open_ = 0;                          // GUARDED_BY(streams_mu_)
   std::map<std::string, int> streams_by_client_;  // GUARDED_BY(streams_mu_)

@@ -70,6 +70,7 @@ inline constexpr std::array<HttpStatusOf, kErrorCodes.size()> kHttpStatuses = {{
     {ErrorCode::kInputsMissing, 409},
     {ErrorCode::kNotAnAblation, 409},
     {ErrorCode::kOffsetGap, 409},
+    {ErrorCode::kUnavailable, 503},  // the client's, not an answer
 }};
 
 namespace http_error_internal {

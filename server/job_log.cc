@@ -46,15 +46,10 @@ void LogCheckpoint(const Claim& claim, int64_t step, std::string_view kind) {
                                {"kind", std::string(kind)}});
 }
 
-void LogEnded(Store& store, int64_t job_id) {
+void LogFinished(Store& store, int64_t job_id) {
   if (!log::Enabled(log::Level::kInfo)) return;
   const std::optional<Job> job = store.Get(job_id);
-  if (!job) return;
-  if (!job->finished_at) {
-    log::Info("job requeued",
-              {{"id", job->id}, {"state", job->state}, {"attempts", job->attempts}});
-    return;
-  }
+  if (!job || !job->finished_at) return;
   log::Fields duration;
   if (job->started_at) duration = std::round((*job->finished_at - *job->started_at) * 1000) / 1000;
   log::Fields reason = job->error_reason ? log::Fields(*job->error_reason) : log::Fields();
@@ -67,10 +62,17 @@ void LogEnded(Store& store, int64_t job_id) {
              "job finished", fields);
 }
 
+void LogIfRequeued(Store& store, int64_t job_id) {
+  if (!log::Enabled(log::Level::kInfo)) return;
+  const std::optional<Job> job = store.Get(job_id);
+  if (!job || job->finished_at) return;
+  log::Info("job requeued", {{"id", job->id}, {"state", job->state}, {"attempts", job->attempts}});
+}
+
 bool FinishJob(Store& store, const Claim& claim, Ending ending, const nlohmann::json& result,
                const std::string& reason, const std::string& message) {
   const bool done = store.Finish(claim, ending, result, reason, message);
-  if (done) LogEnded(store, claim.job_id);
+  if (done) LogIfRequeued(store, claim.job_id);
   return done;
 }
 
@@ -79,7 +81,7 @@ Store::Abandoned AbandonJob(Store& store, const Claim& claim, const std::string&
   if (abandoned != Store::Abandoned::kFenceLost) {
     log::Warn("job attempt abandoned",
               {{"id", claim.job_id}, {"attempt", claim.attempt}, {"why", why}});
-    LogEnded(store, claim.job_id);
+    LogIfRequeued(store, claim.job_id);
   }
   return abandoned;
 }

@@ -77,9 +77,10 @@ Status DependenciesExist(Db& db, const NewJob& root, const std::vector<NewJob>& 
   return Status::Ok();
 }
 
-// Inserts one job; its state is waiting while any dependency has not succeeded.
+// Inserts one job; its state is waiting while any dependency has not succeeded. A job cancelled
+// at once (a dependency already failed) is added to `ended`.
 int64_t InsertJob(Db& db, const NewJob& job, std::optional<int64_t> parent,
-                  const std::vector<int64_t>& deps, double now) {
+                  const std::vector<int64_t>& deps, double now, std::vector<int64_t>& ended) {
   Stmt ins(db,
            "INSERT INTO jobs (kind, name, spec, state, priority, parent_id, idempotency_key, "
            "max_attempts, created_at, updated_at, steps_total) "
@@ -110,6 +111,7 @@ int64_t InsertJob(Db& db, const NewJob& job, std::optional<int64_t> parent,
            "finished_at = ?, updated_at = ? WHERE id = ?");
     c.Bind(1, why).Bind(2, now).Bind(3, now).Bind(4, id).Run();
     InsertEvent(db, id, "warn", why);
+    ended.push_back(id);
   }
   return id;
 }
@@ -126,15 +128,15 @@ Result<JobQueue::Submitted> JobQueue::Submit(const NewJob& root,
   }
   if (Status exist = DependenciesExist(*db, root, children); !exist.ok()) return exist;
   double now = NowSeconds();
-  std::vector<int64_t> child_ids;
+  std::vector<int64_t> child_ids, ended;
   int64_t root_id = 0;
   if (children.empty()) {
-    root_id = InsertJob(*db, root, std::nullopt, root.depends_on, now);
+    root_id = InsertJob(*db, root, std::nullopt, root.depends_on, now, ended);
   } else {
     // The root (an ablation) waits for all its children; they are inserted after it so that
     // they can name it as parent, and its dependencies are added once they exist.
     NewJob bare = root;
-    root_id = InsertJob(*db, bare, std::nullopt, root.depends_on, now);
+    root_id = InsertJob(*db, bare, std::nullopt, root.depends_on, now, ended);
     for (const NewJob& child : children) {
       std::vector<int64_t> deps = child.depends_on;
       for (int index : child.sibling_deps) deps.push_back(child_ids.at(index));
@@ -144,7 +146,7 @@ Result<JobQueue::Submitted> JobQueue::Submit(const NewJob& root,
       }
       // As a target naming {"job": id} has it: read back and posted again, the same job.
       resolved.spec["depends_on"] = deps;
-      child_ids.push_back(InsertJob(*db, resolved, root_id, deps, now));
+      child_ids.push_back(InsertJob(*db, resolved, root_id, deps, now, ended));
     }
     for (int64_t child : child_ids) {
       Stmt s(*db, "INSERT INTO job_deps (job_id, depends_on) VALUES (?, ?)");
@@ -162,6 +164,7 @@ Result<JobQueue::Submitted> JobQueue::Submit(const NewJob& root,
     ready.Bind(1, root_id).Run();
   }
   tx.Commit();
+  NotifyEnded(ended);
   return Submitted{root_id, true};
 }
 

@@ -14,6 +14,7 @@
 #define NEEDLERL_SERVER_JOB_QUEUE_H_
 
 #include <cstdint>
+#include <functional>
 #include <optional>
 #include <string>
 #include <utility>
@@ -121,6 +122,14 @@ class JobQueue {
  public:
   explicit JobQueue(DbPool& pool) : pool_(pool) {}
 
+  // Called once for every job that reaches a final state (succeeded, failed, cancelled), by
+  // whichever call ends it (a worker's Finish, a cancel, a dependency that failed, recovery, a
+  // submission whose dependency had already failed), after that call's transaction committed.
+  // Set it before the queue is used (Store logs the "job finished" line through it).
+  void SetEndedListener(std::function<void(int64_t job_id)> listener) {
+    on_ended_ = std::move(listener);
+  }
+
   // Inserts `root` (and `children` with parent_id = root) in one transaction. With an
   // idempotency key already present, inserts nothing and returns that job with created = false.
   // A dependency that does not exist is an invalid_spec error (field depends_on).
@@ -203,8 +212,11 @@ class JobQueue {
  private:
   using Conn = DbPool::Conn;
   Conn Acquire() { return pool_.Acquire(); }
+  // The listener on each of `ended` (jobs a committed call ended).
+  void NotifyEnded(const std::vector<int64_t>& ended) const;
 
   DbPool& pool_;
+  std::function<void(int64_t)> on_ended_;
 };
 
 // A job's Slurm runs as its result lists them (result.slurm): [{job_id, attempt, node, state,

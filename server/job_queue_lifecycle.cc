@@ -29,8 +29,9 @@ int64_t UnmetDeps(Db& db, int64_t id) {
 }
 
 // After `id` finished: queue dependents whose dependencies are now met; cancel those that can
-// never run because `id` did not succeed (and, in turn, their dependents).
-void OnFinished(Db& db, int64_t id, bool succeeded, double now) {
+// never run because `id` did not succeed (and, in turn, their dependents), adding them to
+// `ended`.
+void OnFinished(Db& db, int64_t id, bool succeeded, double now, std::vector<int64_t>& ended) {
   Stmt s(db,
          "SELECT j.id, j.kind, coalesce(f.parent_id, 0) FROM job_deps d "
          "JOIN jobs j ON j.id = d.job_id JOIN jobs f ON f.id = d.depends_on "
@@ -56,12 +57,18 @@ void OnFinished(Db& db, int64_t id, bool succeeded, double now) {
       std::string why = "dependency job " + std::to_string(id) + " did not succeed";
       c.Bind(1, why).Bind(2, now).Bind(3, now).Bind(4, d.id).Run();
       InsertEvent(db, d.id, "warn", why);
-      OnFinished(db, d.id, false, now);
+      ended.push_back(d.id);
+      OnFinished(db, d.id, false, now, ended);
     }
   }
 }
 
 }  // namespace
+
+void JobQueue::NotifyEnded(const std::vector<int64_t>& ended) const {
+  if (!on_ended_) return;
+  for (int64_t id : ended) on_ended_(id);
+}
 
 bool JobQueue::Finish(const Claim& c, Ending ending, const nlohmann::json& result,
                       const std::string& reason, const std::string& message) {
@@ -100,8 +107,10 @@ bool JobQueue::Finish(const Claim& c, Ending ending, const nlohmann::json& resul
   s.Bind(5, now).Bind(6, now).Bind(7, c.job_id).Run();
   InsertEvent(*db, c.job_id, ending == Ending::kFailed ? "error" : "info",
               std::string(state) + (message.empty() ? "" : ": " + message));
-  OnFinished(*db, c.job_id, ending == Ending::kSucceeded, now);
+  std::vector<int64_t> ended = {c.job_id};
+  OnFinished(*db, c.job_id, ending == Ending::kSucceeded, now, ended);
   tx.Commit();
+  NotifyEnded(ended);
   return true;
 }
 
@@ -114,6 +123,7 @@ int JobQueue::RecoverLeases(double now, const std::string& owner_prefix) {
   s.Bind(1, now).Bind(2, owner_prefix);
   std::vector<std::pair<int64_t, bool>> lost;
   while (s.Step()) lost.emplace_back(s.Int(0), s.Int(1) != 0);
+  std::vector<int64_t> ended;
   for (auto [id, exhausted] : lost) {
     if (exhausted) {
       Stmt f(*db,
@@ -123,7 +133,8 @@ int JobQueue::RecoverLeases(double now, const std::string& owner_prefix) {
              "WHERE id = ?2");
       f.Bind(1, now).Bind(2, id).Run();
       InsertEvent(*db, id, "error", "worker lost; out of attempts");
-      OnFinished(*db, id, false, now);
+      ended.push_back(id);
+      OnFinished(*db, id, false, now, ended);
     } else {
       Stmt q(*db,
              "UPDATE jobs SET state = 'queued', lease_owner = NULL, lease_expires = NULL, "
@@ -133,6 +144,7 @@ int JobQueue::RecoverLeases(double now, const std::string& owner_prefix) {
     }
   }
   tx.Commit();
+  NotifyEnded(ended);
   return static_cast<int>(lost.size());
 }
 
@@ -147,6 +159,7 @@ int JobQueue::RecoverAfterRestart(const std::string& owner_prefix) {
   s.Bind(1, now).Bind(2, owner_prefix);
   std::vector<std::pair<int64_t, int64_t>> requeued;
   while (s.Step()) requeued.emplace_back(s.Int(0), s.Int(1));
+  std::vector<int64_t> ended;
   for (auto [id, interrupted] : requeued) {
     if (interrupted < kMaxInterruptions) {
       InsertEvent(*db, id, "warn",
@@ -163,17 +176,19 @@ int JobQueue::RecoverAfterRestart(const std::string& owner_prefix) {
            "finished_at = ?2, updated_at = ?2 WHERE id = ?3");
     f.Bind(1, why).Bind(2, now).Bind(3, id).Run();
     InsertEvent(*db, id, "error", why);
-    OnFinished(*db, id, false, now);
+    ended.push_back(id);
+    OnFinished(*db, id, false, now, ended);
   }
   // Waiting jobs whose dependencies all ended (before they were settled at submission).
-  Stmt ended(*db,
-             "SELECT DISTINCT o.id, o.state = 'succeeded' FROM job_deps d JOIN jobs j ON "
-             "j.id = d.job_id JOIN jobs o ON o.id = d.depends_on WHERE j.state = 'waiting' AND "
-             "o.state IN ('succeeded', 'failed', 'cancelled') ORDER BY o.id");
+  Stmt settled(*db,
+               "SELECT DISTINCT o.id, o.state = 'succeeded' FROM job_deps d JOIN jobs j ON "
+               "j.id = d.job_id JOIN jobs o ON o.id = d.depends_on WHERE j.state = 'waiting' AND "
+               "o.state IN ('succeeded', 'failed', 'cancelled') ORDER BY o.id");
   std::vector<std::pair<int64_t, bool>> finished;
-  while (ended.Step()) finished.emplace_back(ended.Int(0), ended.Int(1) != 0);
-  for (auto [id, succeeded] : finished) OnFinished(*db, id, succeeded, now);
+  while (settled.Step()) finished.emplace_back(settled.Int(0), settled.Int(1) != 0);
+  for (auto [id, succeeded] : finished) OnFinished(*db, id, succeeded, now, ended);
   tx.Commit();
+  NotifyEnded(ended);
   return static_cast<int>(requeued.size());
 }
 
@@ -185,6 +200,7 @@ JobQueue::Abandoned JobQueue::Abandon(const Claim& c, const std::string& why) {
   Stmt s(*db, "SELECT attempts - interrupted >= max_attempts FROM jobs WHERE id = ?");
   s.Bind(1, c.job_id).Step();
   const bool exhausted = s.Int(0) != 0;
+  std::vector<int64_t> ended;
   if (exhausted) {
     Stmt f(*db,
            "UPDATE jobs SET state = 'failed', error_reason = 'worker_lost', error_message = ?1, "
@@ -193,7 +209,8 @@ JobQueue::Abandoned JobQueue::Abandon(const Claim& c, const std::string& why) {
     f.Bind(1, why + " on its last allowed attempt (max_attempts)").Bind(2, now).Bind(3, c.job_id);
     f.Run();
     InsertEvent(*db, c.job_id, "error", "worker lost (" + why + "); out of attempts");
-    OnFinished(*db, c.job_id, false, now);
+    ended.push_back(c.job_id);
+    OnFinished(*db, c.job_id, false, now, ended);
   } else {
     Stmt q(*db,
            "UPDATE jobs SET state = 'queued', lease_owner = NULL, lease_expires = NULL, "
@@ -203,6 +220,7 @@ JobQueue::Abandoned JobQueue::Abandon(const Claim& c, const std::string& why) {
                 "worker lost (" + why + "); requeued to resume from its last checkpoint");
   }
   tx.Commit();
+  NotifyEnded(ended);
   return exhausted ? Abandoned::kFailed : Abandoned::kRequeued;
 }
 
@@ -232,8 +250,10 @@ JobQueue::Abandoned JobQueue::Interrupt(const Claim& c, const std::string& why) 
          "finished_at = ?2, updated_at = ?2 WHERE id = ?3");
   f.Bind(1, message).Bind(2, now).Bind(3, c.job_id).Run();
   InsertEvent(*db, c.job_id, "error", message);
-  OnFinished(*db, c.job_id, false, now);
+  std::vector<int64_t> ended = {c.job_id};
+  OnFinished(*db, c.job_id, false, now, ended);
   tx.Commit();
+  NotifyEnded(ended);
   return Abandoned::kFailed;
 }
 
@@ -257,12 +277,14 @@ ActionResult JobQueue::Cancel(int64_t id) {
   q.Bind(1, now).Bind(2, id);
   std::vector<int64_t> done;
   while (q.Step()) done.push_back(q.Int(0));
+  std::vector<int64_t> ended = done;
   for (int64_t j : done) {
     InsertEvent(*db, j, "info", "cancelled by request");
-    OnFinished(*db, j, false, now);
+    OnFinished(*db, j, false, now, ended);
   }
   if (state == "running") InsertEvent(*db, id, "info", "cancel requested");
   tx.Commit();
+  NotifyEnded(ended);
   return ActionResult::kDone;
 }
 

@@ -1,4 +1,5 @@
 // The in-process learner behind the JobRunner seam (runner.h).
+#include "learner/cost_model.h"
 #include "learner/job.h"
 #include "server/runner.h"
 
@@ -13,6 +14,9 @@ class LearnerRunner : public JobRunner {
   learner::RunResult Run(const learner::RunRequest& request,
                          const learner::RunHooks& hooks) override {
     return learner::RunJob(request, hooks);
+  }
+  Result<learner::RunRates> MeasureRates(const nlohmann::json& learning_spec) const override {
+    return learner::MeasureRunRates(learning_spec);
   }
 };
 

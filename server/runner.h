@@ -12,6 +12,7 @@
 #include <nlohmann/json.hpp>
 
 #include "base/status.h"
+#include "learner/cost_model.h"
 #include "learner/job.h"
 
 namespace needlerl::server {
@@ -32,6 +33,12 @@ class JobRunner {
     if (config == spec.end() || !config->is_object()) return 0;
     const auto steps = config->find("total_steps");
     return steps != config->end() && steps->is_number_integer() ? steps->get<int64_t>() : 0;
+  }
+  // This CPU's rates for a normalized prior or target spec's trainer, on one thread (the
+  // learner's MeasureRunRates: about a second of calibration), for a dry run's cost estimate;
+  // an error when this runner cannot tell.
+  virtual Result<learner::RunRates> MeasureRates(const nlohmann::json& learning_spec) const {
+    return Status(ErrorCode::kInternal, "this runner cannot measure its rates");
   }
 };
 

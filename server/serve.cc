@@ -24,6 +24,7 @@
 #include "server/files.h"
 #include "server/http_api.h"
 #include "server/http_server.h"
+#include "server/install_paths.h"
 #include "server/log.h"
 #include "server/notify.h"
 #include "server/slurm_executor.h"
@@ -270,7 +271,7 @@ int LockDataDir(const fs::path& data, FdGuard* lock) {
   if (::flock(lock->fd, LOCK_EX | LOCK_NB) != 0) {
     log::Error("needlerl serve: data directory '" + data.string() +
                "' is in use by another daemon (lock file needlerl.lock)");
-    return 2;
+    return exit_code::kUnavailable;
   }
   return 0;
 }
@@ -292,7 +293,7 @@ int InstallStopHandler() {
   if (::pipe2(g_signal_pipe, O_CLOEXEC) != 0) {
     log::Error(std::string("needlerl serve: cannot create the signal pipe: ") +
                std::strerror(errno));
-    return 2;
+    return exit_code::kUnavailable;
   }
   struct sigaction on_stop {};
   on_stop.sa_handler = OnStopSignal;
@@ -376,7 +377,7 @@ ApiOptions MakeApiOptions(const ServeOptions& options, const std::string& host,
   aopts.allowed_origins = options.allow_origin;
   aopts.max_queued = options.max_queued;
   aopts.data_dir = data;
-  aopts.web_dir = options.web_dir;
+  aopts.web_dir = options.web_dir.empty() ? DefaultWebDir() : options.web_dir;
   return aopts;
 }
 
@@ -384,7 +385,7 @@ ApiOptions MakeApiOptions(const ServeOptions& options, const std::string& host,
 // ready: the store is open and migrated, the port accepts connections, jobs are dispatched.
 void AnnounceReady(const ServeOptions& options, const std::string& token, const std::string& host,
                    int port, const Executor& executor, const std::string& executor_note,
-                   const fs::path& data) {
+                   const fs::path& data, const std::string& web_dir) {
   if (options.executor == "slurm" && options.token_file.empty() && !token.empty() &&
       !std::getenv("NEEDLERL_TOKEN")) {
     log::Warn(
@@ -394,6 +395,14 @@ void AnnounceReady(const ServeOptions& options, const std::string& token, const 
   log::Info("listening on http://" + host + ":" + std::to_string(port) + " with " + executor_note +
                 ", data in " + data.string() + (token.empty() ? "" : ", token required"),
             {{"port", port}, {"executor", executor.name()}, {"data", data.string()}});
+  if (!HasDashboard(web_dir)) {
+    log::Warn("the dashboard is not installed: no index.html in " +
+                  (web_dir.empty() ? std::string("any default place (install_paths.h)")
+                                   : "'" + web_dir + "'") +
+                  "; / serves a placeholder page, the API works (--web DIR names the "
+                  "dashboard's directory)",
+              {{"web", web_dir}});
+  }
   if (std::string e = NotifyServiceManager("READY=1"); !e.empty()) log::Warn(e);
 }
 
@@ -430,7 +439,7 @@ int ServeWith(const ServeOptions& options, JobRunner& runner) {
   ListenAddress address;
   std::string token;
   if (int code = ListenAndToken(options, &address, &token); code != 0) return code;
-  const fs::path data = options.data_dir;
+  const fs::path data = options.data_dir.empty() ? DefaultDataDir() : options.data_dir;
   FdGuard lock;
   if (int code = LockDataDir(data, &lock); code != 0) return code;
   RaiseFileLimit();
@@ -441,15 +450,17 @@ int ServeWith(const ServeOptions& options, JobRunner& runner) {
   // The port, then the executor (a Slurm one tells its steps the bound port), then the API.
   GuardedServer http;
   const int port = BindPort(http, options.listen, address);
-  if (port < 0) return 2;
+  if (port < 0) return exit_code::kUnavailable;
   std::string executor_note;
   std::unique_ptr<Executor> executor =
       MakeExecutor(options, data, address.host, port, *store, runner, &executor_note);
   if (!executor) return kExitConfig;
-  Api api(*store, runner, executor.get(), MakeApiOptions(options, address.host, token, data));
+  ApiOptions api_options = MakeApiOptions(options, address.host, token, data);
+  const std::string web_dir = api_options.web_dir.string();
+  Api api(*store, runner, executor.get(), std::move(api_options));
   api.Register(http);
   executor->Start();
-  AnnounceReady(options, token, address.host, port, *executor, executor_note, data);
+  AnnounceReady(options, token, address.host, port, *executor, executor_note, data, web_dir);
 
   // Serve until a signal (or a socket error) ends listen(), then stop the executor.
   std::atomic<bool> signalled{false};

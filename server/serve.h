@@ -13,8 +13,10 @@
 
 namespace needlerl::server {
 
-// Runs until SIGTERM/SIGINT; returns the process exit code: 0 after a clean stop, kExitConfig
-// on a configuration error, 2 when the data directory is in use or the port cannot be bound.
+// Runs until SIGTERM/SIGINT; returns the process exit code (base/exit_codes.h): 0 after a clean
+// stop, kExitConfig on a configuration error, 69 (unavailable) when the data directory is in use
+// or the port cannot be bound. An empty data_dir or web_dir is the install's default
+// (install_paths.h); a missing dashboard is logged as a warning.
 // Under systemd (Type=notify) it sends READY=1 once the store is open and the port bound, and
 // STOPPING=1 when a signal starts the shutdown.
 int ServeWith(const ServeOptions& options, JobRunner& runner);

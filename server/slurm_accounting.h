@@ -11,13 +11,15 @@
 #include <optional>
 #include <string>
 
+#include "base/exit_codes.h"
+
 namespace needlerl::server {
 
 // The exit status of a batch step that was stopped by a signal (a preemption's grace, the
 // --signal lead of a time limit, scancel), checkpointed and reported: "requeue me" (EX_TEMPFAIL).
-inline constexpr int kExitInterrupted = 75;
+inline constexpr int kExitInterrupted = exit_code::kTryAgain;
 // The exit status of a batch step whose job was cancelled through the daemon.
-inline constexpr int kExitCancelled = 4;
+inline constexpr int kExitCancelled = exit_code::kJobCancelled;
 
 // One Slurm job as Slurm's accounting (or controller) saw it.
 struct SlurmFinal {

@@ -126,7 +126,7 @@ void SlurmExecutor::EndUnreported(const Claim& claim, const SlurmJob& sj, const 
   switch (ClassifySlurmEnd(seen, false)) {
     case SlurmEnd::kInterrupted:
       if (store_.Interrupt(claim, what + " ended " + how) != Store::Abandoned::kFenceLost)
-        LogEnded(store_, claim.job_id);
+        LogIfRequeued(store_, claim.job_id);
       return;
     case SlurmEnd::kOutOfMemory: {
       std::string message = what + " exceeded its memory limit" +

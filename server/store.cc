@@ -5,8 +5,14 @@
 #include <vector>
 
 #include "server/data_paths.h"
+#include "server/job_log.h"
 
 namespace needlerl::server {
+
+Store::Store(std::string path, OpenMode mode)
+    : StorePool(std::move(path), mode), JobQueue(pool), ResultStore(pool) {
+  SetEndedListener([this](int64_t job_id) { LogFinished(*this, job_id); });
+}
 
 ActionResult Store::Delete(int64_t id, std::vector<std::string>* files) {
   DbPool::Conn db = pool.Acquire();

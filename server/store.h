@@ -27,8 +27,9 @@ class Store : private StorePool, public JobQueue, public ResultStore {
   // Opens (creating) the database file and applies the migrations. Read-only (OpenMode::
   // kReadOnly, e.g. `needlerl export-study` beside a running daemon), it opens an existing
   // database of this schema version and throws DbError otherwise; every write then fails.
-  explicit Store(std::string path, OpenMode mode = OpenMode::kReadWrite)
-      : StorePool(std::move(path), mode), JobQueue(pool), ResultStore(pool) {}
+  // Every job that reaches a final state through it is logged once ("job finished",
+  // job_log.h's LogFinished).
+  explicit Store(std::string path, OpenMode mode = OpenMode::kReadWrite);
 
   // Deletes a finished job (and its children) with their metrics, checkpoints and recordings;
   // `files` receives the paths (relative to the data directory) it owned.

@@ -12,6 +12,7 @@
 #include "learner/metric_names.h"
 #include "server/commands.h"
 #include "server/files.h"
+#include "server/install_paths.h"
 #include "server/report.h"
 
 namespace needlerl::server {
@@ -148,21 +149,22 @@ Status ExportStudy(Store& store, int64_t ablation_id, const fs::path& out) {
 }
 
 int ExportStudyCommand(const ExportStudyOptions& options) {
-  const fs::path db = data_paths::Database(options.data_dir);
+  const fs::path data = options.data_dir.empty() ? DefaultDataDir() : options.data_dir;
+  const fs::path db = data_paths::Database(data);
   std::error_code ec;
   if (!fs::exists(db, ec)) {
-    std::cerr << "needlerl export-study: --data " << options.data_dir << ": no needlerl.db there\n";
-    return 2;
+    std::cerr << "needlerl export-study: --data " << data.string() << ": no needlerl.db there\n";
+    return exit_code::kNotFound;
   }
   try {
     Store store(db.string(), OpenMode::kReadOnly);
     if (Status error = ExportStudy(store, options.job_id, options.out_dir); !error.ok()) {
       std::cerr << "needlerl export-study: " << error.message() << "\n";
-      return 1;
+      return ExitCodeFor(error.code());
     }
   } catch (const std::exception& e) {
     std::cerr << "needlerl export-study: " << e.what() << "\n";
-    return 1;
+    return exit_code::kConfig;
   }
   std::cout << "wrote " << options.out_dir << "/report.json, curves/ and prior.csv\n";
   return 0;

@@ -317,7 +317,7 @@ Status RenderStudyReport(const fs::path& study, const fs::path& out) {
 int StudyReportCommand(const StudyReportOptions& options) {
   if (Status error = RenderStudyReport(options.study_dir, options.out_dir); !error.ok()) {
     std::cerr << "needlerl report: " << error.message() << "\n";
-    return 1;
+    return ExitCodeFor(error.code());
   }
   std::cout << "wrote " << options.out_dir << "/fig4a_success.svg, fig4b_episode_length.svg, "
             << "fig4c_ablation.svg, fig4d_prior.svg and table.md\n";

@@ -1,3 +1,5 @@
+#include <openssl/crypto.h>
+#include <spdlog/version.h>
 #include <sqlite3.h>
 
 #include <httplib.h>
@@ -14,5 +16,10 @@ std::string JsonVersion() {
          std::to_string(NLOHMANN_JSON_VERSION_MINOR) + "." +
          std::to_string(NLOHMANN_JSON_VERSION_PATCH);
 }
+std::string SpdlogVersion() {
+  return std::to_string(SPDLOG_VER_MAJOR) + "." + std::to_string(SPDLOG_VER_MINOR) + "." +
+         std::to_string(SPDLOG_VER_PATCH);
+}
+std::string OpensslVersion() { return OpenSSL_version(OPENSSL_VERSION); }
 
 }  // namespace needlerl::server

@@ -9,8 +9,8 @@
 // run at its next episode boundary with a checkpoint; the job goes back to the daemon's queue
 // without using an attempt, and the step exits kExitInterrupted so that Slurm's record says it
 // did not finish.
-// Exit status: 0 succeeded, 1 failed, 2 bad options, 3 the claim was lost, kExitCancelled
-// cancelled, kExitInterrupted stopped by a signal.
+// Exit status (base/exit_codes.h): 0 succeeded, 1 failed, 3 the claim was lost, 4
+// (kExitCancelled) cancelled, 75 (kExitInterrupted) stopped by a signal, 78 an unreadable token.
 #include <httplib.h>
 #include <signal.h>
 #include <unistd.h>
@@ -223,7 +223,7 @@ Result<learner::RunRequest> Prepare(Daemon& daemon, const json& start, const fs:
 
 // The step's exit code for the attempt's end.
 int ExitCode(const AttemptEnd& end) {
-  if (!end.state) return 3;
+  if (!end.state) return exit_code::kClaimLost;
   switch (end.outcome.kind) {
     case AttemptOutcome::Kind::kSucceeded:
       return 0;
@@ -242,7 +242,8 @@ int RunClaimed(Daemon& daemon, JobRunner& runner, const json& start, const fs::p
     // Nothing ran: the daemon's lease runs out and the job is given to another attempt.
     std::cerr << "needlerl work: job " << start["job_id"] << ": " << request.status().ToString()
               << "\n";
-    return request.status().code() == ErrorCode::kLeaseLost ? 3 : 1;
+    return request.status().code() == ErrorCode::kLeaseLost ? exit_code::kClaimLost
+                                                            : exit_code::kJobFailed;
   }
   DaemonChannel channel(daemon, request->episode_log);
   AttemptRunOptions run;
@@ -270,7 +271,7 @@ int WorkWith(const WorkOptions& options, JobRunner& runner) {
   Result<std::string> token = LoadToken(options.token_file);
   if (!token.ok()) {
     std::cerr << "needlerl work: " << token.status().message() << "\n";
-    return 2;
+    return exit_code::kConfig;
   }
   struct sigaction action {};
   action.sa_handler = OnTerminate;
@@ -298,7 +299,7 @@ int WorkWith(const WorkOptions& options, JobRunner& runner) {
     code = RunClaimed(daemon, runner, start, dir);
   } catch (const WorkError& e) {
     std::cerr << "needlerl work: job " << options.job_id << ": " << e.message << "\n";
-    code = e.lost ? 3 : 1;
+    code = e.lost ? exit_code::kClaimLost : exit_code::kJobFailed;
   } catch (const std::exception& e) {
     std::cerr << "needlerl work: job " << options.job_id << ": " << e.what() << "\n";
   }

@@ -55,6 +55,7 @@ add_subdirectory(base)
 add_subdirectory(sim)
 add_subdirectory(learner)
 add_subdirectory(server)
+add_subdirectory(client)
 add_subdirectory(e2e)
 add_subdirectory(browser)
 add_subdirectory(slurm)
@@ -78,6 +79,11 @@ if(NOT NEEDLERL_SANITIZE)
   add_test(NAME cli.log_options
     COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_log_options_test.sh $<TARGET_FILE:needlerl>)
   set_tests_properties(cli.log_options PROPERTIES LABELS unit TIMEOUT 30)
+  # One exit-code table, messages naming the bad word, --version, the config file and the
+  # environment behind the options, default data directories, the missing-dashboard warning.
+  add_test(NAME cli.conventions
+    COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_conventions_test.sh $<TARGET_FILE:needlerl>)
+  set_tests_properties(cli.conventions PROPERTIES LABELS unit TIMEOUT 60)
 endif()
 
 # A portable build (NEEDLERL_NATIVE=OFF, the release preset) runs on a CPU without AVX-512: no

@@ -2,6 +2,9 @@
 add_test(NAME e2e.server COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/server_e2e.sh $<TARGET_FILE:needlerl>)
 # The daemon runs two workers: the two cores of the machine.
 set_tests_properties(e2e.server PROPERTIES LABELS e2e TIMEOUT 240 PROCESSORS 2)
+# `needlerl job ...`, every subcommand against a real daemon with one worker (issue 28).
+add_test(NAME e2e.client COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/client_e2e.sh $<TARGET_FILE:needlerl>)
+set_tests_properties(e2e.client PROPERTIES LABELS e2e TIMEOUT 240)
 add_test(NAME e2e.run COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/run_e2e.sh $<TARGET_FILE:needlerl>)
 set_tests_properties(e2e.run PROPERTIES LABELS e2e TIMEOUT 60)
 add_test(NAME e2e.hardening

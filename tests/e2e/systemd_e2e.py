@@ -3,8 +3,8 @@
 
 The readiness datagram (READY=1 on $NOTIFY_SOCKET, abstract namespace) comes once the port
 serves, with writable-and-executable memory refused as MemoryDenyWriteExecute= does; the token is the credential $CREDENTIALS_DIRECTORY/token; SIGTERM sends STOPPING=1 and
-exits 0. Configuration errors exit 78 (RestartPreventExitStatus) without READY=1, a port in use
-still exits 2, and a v2 database is backed up before it is migrated.
+exits 0. Configuration errors exit 78 and usage errors 2 (RestartPreventExitStatus) without
+READY=1, a port in use exits 69 (unavailable: the unit restarts), and a v2 database is backed up before it is migrated.
 Usage: systemd_e2e.py PATH/TO/needlerl SOURCE_DIR
 """
 import ctypes
@@ -176,7 +176,9 @@ def main():
         print("ok: a training run needs no writable-and-executable memory")
 
         fresh = ["--data", str(work / "fresh")]
-        expect_exit(work, "bad option", 78, ["--workers=-3", *fresh], r"--workers")
+        # A bad option is a usage error (2), on which the unit does not restart either.
+        expect_exit(work, "bad option", 2, ["--workers=-3", *fresh],
+                    r"--workers: must be an integer in \[0, 256\], got '-3'")
         expect_exit(work, "bad listen address", 78, ["--listen", "nowhere", *fresh],
                     r"--listen must be host:port")
         expect_exit(work, "unreadable token file", 78,
@@ -194,7 +196,7 @@ def main():
         with socket.socket() as taken:
             taken.bind(("127.0.0.1", 0))
             taken.listen()
-            expect_exit(work, "port in use", 2,
+            expect_exit(work, "port in use", 69,
                         ["--listen", f"127.0.0.1:{taken.getsockname()[1]}", *fresh],
                         r"port \d+ is in use")
 

@@ -12,6 +12,8 @@ target_compile_definitions(learner_checkpoint_test PRIVATE
 # Toy: 2.6 CPU-s.
 needlerl_test(learner_toy_learning_test learning SOURCES toy_learning_test.cc LIBS needlerl_learner)
 needlerl_test(learner_job_test unit SOURCES job_test.cc LIBS needlerl_learner)
+# The dry run's cost model: about 2 CPU-s of calibration runs.
+needlerl_test(learner_cost_model_test unit SOURCES cost_model_test.cc LIBS needlerl_learner)
 # NeedleReach smoke: 13.5 CPU-s.
 needlerl_test(learner_needle_reach_learning_test learning SOURCES needle_reach_learning_test.cc
               LIBS needlerl_learner TIMEOUT 120)

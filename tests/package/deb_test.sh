@@ -71,10 +71,61 @@ done
 [ -x "$root/usr/share/needlerl/slurm/needlerl.sbatch" ] || fail "needlerl.sbatch is not executable"
 
 # What the dashboard imports, followed from index.html through the import map.
-node "$src/tests/package/web_imports.mjs" "$root/usr/share/needlerl/web" > "$work/libs" ||
+node "$src/deploy/web_imports.mjs" "$root/usr/share/needlerl/web" > "$work/libs" ||
   fail "the dashboard imports files the package does not have"
 [ -n "$(grep -E 'node_modules/three(@[^/]+)?/' "$work/libs")" ] &&
   [ -n "$(grep -E 'node_modules/uplot(@[^/]+)?/' "$work/libs")" ] ||
   fail "the imports followed miss three or uPlot: $(cat "$work/libs")"
 echo "ok: binary (stripped, runs), man page, copyright, changelog, conffile, unit, scripts," \
   "and the $(wc -l < "$work/libs") library files the dashboard imports"
+
+echo "== trimmed: only the library files the dashboard loads"
+modules="$root/usr/share/needlerl/web/node_modules"
+(cd "$modules" && find . -type f ! -name package.json ! -name LICENSE | sed 's|^\./||' | sort) >"$work/shipped"
+sed -E 's|^node_modules/([^@/]+)@[^/]+/|\1/|' "$work/libs" | sort >"$work/loaded"
+diff "$work/loaded" "$work/shipped" >"$work/extra" ||
+  fail "the package ships library files the dashboard does not load (or lacks some): $(cat "$work/extra")"
+kib=$(du -sk "$modules" | cut -f1)
+[ "$kib" -lt 2048 ] || fail "the dashboard's libraries take $kib KiB"
+echo "ok: $(wc -l <"$work/shipped") library files, $kib KiB"
+
+echo "== hardened: bind now, fortified, no .comment"
+readelf -d "$bin" | grep -qE 'BIND_NOW|FLAGS_1.*NOW' || fail "/usr/bin/needlerl is not linked with -z now"
+readelf -lW "$bin" | grep -q GNU_RELRO || fail "/usr/bin/needlerl has no RELRO segment"
+nm -D "$bin" | grep -qE ' __[a-z_]+_chk(@|$)' || fail "/usr/bin/needlerl calls no fortified function"
+readelf -SW "$bin" | grep -q '\.comment' && fail "/usr/bin/needlerl has a .comment section"
+lintian --info "$deb" 2>&1 | grep -q 'hardening-no-' && fail "lintian reports missing hardening"
+echo "ok: -z now, relro, _FORTIFY_SOURCE, no .comment"
+
+echo "== the packaged binary serves its dashboard without --web"
+"$bin" serve --listen 127.0.0.1:0 --data "$work/data" >"$work/serve.log" 2>&1 &
+serve_pid=$!
+port=""
+for _ in $(seq 1 300); do
+  port=$(grep -o 'listening on http://127.0.0.1:[0-9]*' "$work/serve.log" | grep -o '[0-9]*$' || true)
+  [ -n "$port" ] && break
+  kill -0 "$serve_pid" 2>/dev/null || break
+  sleep 0.1
+done
+page=$(curl -s "http://127.0.0.1:$port/" || true)
+kill -TERM "$serve_pid" 2>/dev/null || true
+wait "$serve_pid" || true
+[ -n "$port" ] || fail "the packaged daemon did not start: $(cat "$work/serve.log")"
+grep -q 'dashboard is not installed' "$work/serve.log" && fail "the packaged daemon warned: $(cat "$work/serve.log")"
+grep -q 'type="importmap"' <<<"$page" || fail "/ is not the dashboard: ${page:0:300}"
+echo "ok: / is the installed dashboard"
+
+echo "== bash completion"
+completion="$root/usr/share/bash-completion/completions/needlerl"
+[ -f "$completion" ] || fail "no bash completion in the package"
+# complete WORDS...: what the completion offers for the last word (the binary is the package's).
+complete_words() {
+  bash -c 'source "$1"; shift; COMP_WORDS=("$@"); COMP_CWORD=$(($# - 1)); _needlerl; printf "%s\n" "${COMPREPLY[@]}"' \
+    _ "$completion" "$bin" "$@"
+}
+complete_words "" | grep -qx job || fail "completion offers no 'job' subcommand"
+complete_words job s | grep -qx submit || fail "completion offers no 'job submit'"
+complete_words job submit --dr | grep -qx -- --dry-run || fail "completion offers no --dry-run"
+complete_words job list --state f | grep -qx failed || fail "completion offers no --state values"
+complete_words serve --wor | grep -qx -- --workers || fail "completion offers no serve options"
+echo "ok: subcommands, actions, options and their values complete"

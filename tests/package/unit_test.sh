@@ -10,10 +10,10 @@ work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
 fail() { echo "FAIL: $*" >&2; exit 1; }
 
-# The directives, read from the unit: readiness, the credential, no restart on a config error,
-# the sandbox the issue asks for.
+# The directives, read from the unit: readiness, the credential, no restart on a usage or config
+# error, the sandbox the issue asks for.
 for directive in "Type=notify" "LoadCredential=token:/etc/needlerl/token" \
-    "RestartPreventExitStatus=78" "PrivateDevices=true" "ProtectKernelTunables=true" \
+    "RestartPreventExitStatus=2 78" "PrivateDevices=true" "ProtectKernelTunables=true" \
     "ProtectKernelModules=true" "ProtectKernelLogs=true" "ProtectControlGroups=true" \
     "ProtectClock=true" "ProtectHostname=true" "RestrictAddressFamilies=AF_INET AF_INET6 AF_UNIX" \
     "SystemCallFilter=@system-service" "SystemCallArchitectures=native" "UMask=0077" \

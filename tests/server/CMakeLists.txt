@@ -4,6 +4,8 @@ needlerl_test(server_store_test unit SOURCES store_test.cc LIBS needlerl_server)
 # One job attempt (store channel, inputs, outcome) and the queue's policy (issue 19).
 needlerl_test(server_attempt_test unit SOURCES attempt_test.cc LIBS needlerl_server)
 needlerl_test(server_job_service_test unit SOURCES job_service_test.cc LIBS needlerl_server)
+# A dry run's expansion, pricing and schedule (issue 28).
+needlerl_test(server_cost_estimate_test unit SOURCES cost_estimate_test.cc LIBS needlerl_server)
 # A newer database refused, an older one backed up before it is migrated (issue 17).
 needlerl_test(server_db_test unit SOURCES db_test.cc LIBS needlerl_server)
 # The systemd readiness datagram (issue 17).

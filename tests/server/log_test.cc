@@ -248,5 +248,45 @@ TEST_F(LogServerTest, FailedJobFinishesWithItsReasonAtWarn) {
   EXPECT_EQ(line["reason"], "diverged");
 }
 
+// Every job that reaches a final state logs "job finished" once, whatever ended it: a cancel of
+// a queued job, a dependency that did not succeed (a waiting job cancelled by it, and one
+// submitted after it had ended, which is cancelled at submission), the children of an ablation
+// cancelled with it.
+TEST_F(LogServerTest, EveryEndedJobLogsItsEndOnceWhateverEndedIt) {
+  LogCapture capture(log::Level::kInfo, log::Format::kJson);
+  const int64_t first = Submit({{"kind", "prior"}, {"config", {{"steps", 10}}}});
+  const int64_t waiting =
+      Submit({{"kind", "prior"}, {"config", {{"steps", 10}}}, {"depends_on", {first}}});
+  const int64_t study = Submit({{"kind", "ablation"},
+                                {"prior", {{"job", first}}},
+                                {"variants", {"ours", "her"}},
+                                {"seeds", {0}}});
+  ASSERT_EQ(client_->Post("/api/v1/jobs/" + std::to_string(first) + "/cancel")->status, 200);
+  const int64_t late =
+      Submit({{"kind", "prior"}, {"config", {{"steps", 10}}}, {"depends_on", {first}}});
+  ASSERT_TRUE(first > 0 && waiting > 0 && study > 0 && late > 0);
+  pool_->Start();  // the study, its runs cancelled, is summarised by a worker
+  WaitState(study, "failed");
+  std::vector<int64_t> ended = {first, waiting, late, study};
+  for (int64_t child : Get("/api/v1/jobs/" + std::to_string(study))["children"]) {
+    ended.push_back(child);
+  }
+  ASSERT_EQ(ended.size(), 6u);
+  capture.WaitFor([&](const json& r) {
+    return r.value("msg", "") == "job finished" && r.value("id", int64_t{0}) == study;
+  });
+  for (int64_t id : ended) {
+    int lines = 0;
+    std::string state;
+    for (const json& r : capture.Records()) {
+      if (r.value("msg", "") != "job finished" || r.value("id", int64_t{0}) != id) continue;
+      ++lines;
+      state = r.value("state", "");
+    }
+    EXPECT_EQ(lines, 1) << "job " << id << ":\n" << capture.Joined();
+    EXPECT_EQ(state, id == study ? "failed" : "cancelled") << "job " << id;
+  }
+}
+
 }  // namespace
 }  // namespace needlerl::server

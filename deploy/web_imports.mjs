@@ -1,6 +1,8 @@
 // Every file the dashboard loads, followed from web/index.html: its stylesheets and scripts,
 // the import map, and each ES module's static and dynamic imports, transitively (into the npm
 // libraries too). Prints the node_modules files reached; exits 1 naming any that is missing.
+// The install (cmake/InstallWebLibs.cmake) ships exactly those files of the libraries, and the
+// package test (tests/package/deb_test.sh) checks the package has each of them.
 //   node web_imports.mjs WEB_DIR
 import { existsSync, readFileSync } from 'node:fs';
 import { dirname, join, normalize, relative } from 'node:path';

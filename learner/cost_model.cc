@@ -1,0 +1,193 @@
+#include "learner/cost_model.h"
+
+#include <algorithm>
+#include <chrono>
+#include <memory>
+#include <optional>
+
+#include "learner/bench.h"
+#include "learner/job.h"
+#include "learner/kernels.h"
+#include "learner/trainer.h"
+
+namespace needlerl::learner {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+using nlohmann::json;
+
+// The calibration: preload steps at most, and training episodes (of the task's limit, guessed
+// before the trainer exists) after them.
+constexpr int64_t kCalibrationPreload = 600;
+constexpr int kCalibrationEpisodes = 5;
+constexpr int kCalibrationEvalEpisodes = 3;
+
+double Since(Clock::time_point start) {
+  return std::chrono::duration<double>(Clock::now() - start).count();
+}
+
+const json& ConfigOf(const json& spec) {
+  static const json kEmpty = json::object();
+  const auto it = spec.find("config");
+  return it != spec.end() && it->is_object() ? *it : kEmpty;
+}
+
+// The spec's trainer made to run briefly: its preload (at most kCalibrationPreload steps) and
+// a few episodes with no updates, one evaluation episode at the end, no checkpoint.
+Result<std::unique_ptr<Trainer>> CalibrationTrainer(const json& spec, int64_t* preload) {
+  json cal = spec;
+  json& c = cal["config"];
+  const int64_t guess_max =
+      c.value("max_steps", int64_t{0}) > 0 ? c.value("max_steps", int64_t{0}) : int64_t{100};
+  *preload = std::min<int64_t>(c.value("preload_steps", int64_t{0}), kCalibrationPreload);
+  const int64_t total = *preload + kCalibrationEpisodes * guess_max;
+  c["preload_steps"] = *preload;
+  c["total_steps"] = total;
+  c["updates_per_step"] = 0;
+  c["eval_every"] = total;
+  c["checkpoint_every"] = total;
+  c["eval_episodes"] = 1;
+  c["val_episodes"] = 0;
+  c["buffer_capacity"] = std::max<int64_t>(1000, total + 1000);
+  Result<json> normalized = NormalizeSpec(cal);
+  if (!normalized.ok()) return normalized.status();
+  return MakeTrainer(*normalized);
+}
+
+// A prior for a target whose variant needs one (preload from it, or its critic's guidance):
+// fresh NeedleReach networks of the target's sizes (what it costs, not what it knows).
+Result<std::unique_ptr<Td3>> StandInPrior(const json& spec) {
+  const json& c = ConfigOf(spec);
+  json prior = {{"stage", "prior"},
+                {"preset", spec.value("preset", "fast")},
+                {"config",
+                 {{"hidden_layers", c.value("hidden_layers", int64_t{3})},
+                  {"hidden_units", c.value("hidden_units", int64_t{256})},
+                  {"precision", c.value("precision", "bf16")},
+                  {"total_steps", 1},
+                  {"preload_steps", 0}}}};
+  Result<json> normalized = NormalizeSpec(prior);
+  if (!normalized.ok()) return normalized.status();
+  Result<std::unique_ptr<Trainer>> made = MakeTrainer(*normalized);
+  if (!made.ok()) return made.status();
+  return std::make_unique<Td3>(std::move((*made)->agent()));
+}
+
+// Collection rates from a calibration run: the preload phase (until the first progress report
+// at or past `preload` steps) and the training episodes after it, the last one (with the
+// evaluation) left out.
+struct Phases {
+  double preload_s = 0, train_s = 0;
+  int64_t preload_steps = 0, train_steps = 0;
+};
+Phases TimeCollection(Trainer& trainer, int64_t preload) {
+  Phases p;
+  const Clock::time_point start = Clock::now();
+  std::optional<double> preload_end;
+  double last_at = 0;
+  int64_t last_steps = 0;
+  TrainerHooks hooks;
+  hooks.on_progress = [&](int64_t done, int64_t total) {
+    const double at = Since(start);
+    if (!preload_end && done >= preload) {
+      preload_end = at;
+      p.preload_s = at;
+      p.preload_steps = done;
+    } else if (preload_end && done < total) {
+      last_at = at;
+      last_steps = done;
+    }
+  };
+  trainer.Run(hooks);
+  if (preload_end && last_steps > p.preload_steps) {
+    p.train_s = last_at - *preload_end;
+    p.train_steps = last_steps - p.preload_steps;
+  }
+  return p;
+}
+
+}  // namespace
+
+json RunRates::ToJson() const {
+  return {{"preload_step_us", preload_step_s * 1e6},
+          {"train_step_us", train_step_s * 1e6},
+          {"updates_per_s", update_s > 0 ? 1.0 / update_s : 0.0},
+          {"eval_step_us", eval_step_s * 1e6},
+          {"max_steps", max_steps},
+          {"isa", kernels::Isa()}};
+}
+
+std::string RatesKey(const json& spec) {
+  const json& c = ConfigOf(spec);
+  json key = {{"stage", spec.value("stage", "")}, {"task", spec.value("task", json())}};
+  for (const char* field :
+       {"batch_size", "hidden_layers", "hidden_units", "precision", "her_k", "policy_delay",
+        "preload_source", "prior_guidance", "bc", "q_filter", "grasp", "max_steps"}) {
+    key[field] = c.value(field, json());
+  }
+  return key.dump();
+}
+
+RunWork WorkOf(const json& spec, int max_steps) {
+  const json& c = ConfigOf(spec);
+  const int64_t total = c.value("total_steps", int64_t{0});
+  const int64_t eval_every = std::max<int64_t>(1, c.value("eval_every", total));
+  RunWork w;
+  w.preload_steps = std::min(total, c.value("preload_steps", int64_t{0}));
+  w.train_steps = total - w.preload_steps;
+  w.updates =
+      static_cast<int64_t>(static_cast<double>(w.train_steps) * c.value("updates_per_step", 0.0));
+  // An evaluation at every multiple of eval_every, and one at the end when that is none.
+  w.evaluations = total / eval_every + (total % eval_every != 0 ? 1 : 0);
+  const int64_t episodes =
+      c.value("eval_episodes", int64_t{0}) + c.value("val_episodes", int64_t{0});
+  w.eval_steps = w.evaluations * episodes * max_steps;
+  return w;
+}
+
+RunWork EvalWork(int64_t episodes, int max_steps) {
+  RunWork w;
+  w.evaluations = 1;
+  w.eval_steps = episodes * max_steps;
+  return w;
+}
+
+double CoreSeconds(const RunWork& work, const RunRates& rates) {
+  return static_cast<double>(work.preload_steps) * rates.preload_step_s +
+         static_cast<double>(work.train_steps) * rates.train_step_s +
+         static_cast<double>(work.updates) * rates.update_s +
+         static_cast<double>(work.eval_steps) * rates.eval_step_s;
+}
+
+Result<RunRates> MeasureRunRates(const json& spec, double update_seconds) {
+  int64_t preload = 0;
+  Result<std::unique_ptr<Trainer>> made = CalibrationTrainer(spec, &preload);
+  if (!made.ok()) return made.status();
+  Trainer& trainer = **made;
+  trainer.SetThreads(1);
+  const json& c = ConfigOf(spec);
+  if (spec.value("stage", "") == "target" &&
+      (c.value("preload_source", "") == "prior" || c.value("prior_guidance", false))) {
+    Result<std::unique_ptr<Td3>> prior = StandInPrior(spec);
+    if (!prior.ok()) return prior.status();
+    trainer.SetPrior(std::move(prior).value());
+  }
+  const Phases phases = TimeCollection(trainer, preload);
+  RunRates rates;
+  rates.max_steps = trainer.agent().spec().max_steps;
+  rates.train_step_s = phases.train_steps > 0 ? phases.train_s / phases.train_steps : 0;
+  rates.preload_step_s =
+      phases.preload_steps > 0 ? phases.preload_s / phases.preload_steps : rates.train_step_s;
+  // Evaluation episodes of the untrained agent (most run to max_steps).
+  const Clock::time_point eval_start = Clock::now();
+  const EvalResult eval = trainer.Evaluate(kCalibrationEvalEpisodes);
+  const double eval_steps = std::max(1.0, eval.mean_length * kCalibrationEvalEpisodes);
+  rates.eval_step_s = Since(eval_start) / eval_steps;
+  // The updates, as the benchmark times them (the buffer holds the calibration's episodes).
+  const UpdateTiming timing = TimeUpdates(trainer, update_seconds);
+  rates.update_s = timing.updates > 0 ? timing.busy_s / static_cast<double>(timing.updates) : 0;
+  return rates;
+}
+
+}  // namespace needlerl::learner
