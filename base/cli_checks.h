@@ -34,7 +34,7 @@ inline CLI::Validator IntIn(int64_t lo, int64_t hi) {
         }
         return "";
       },
-      "INT in [" + std::to_string(lo) + ", " + std::to_string(hi) + "]", "IntIn");
+      "[" + std::to_string(lo) + ", " + std::to_string(hi) + "]", "IntIn");
 }
 
 // A number in [lo, hi].
@@ -55,8 +55,7 @@ inline CLI::Validator NumberIn(double lo, double hi) {
         }
         return "";
       },
-      "NUMBER in [" + CLI::detail::to_string(lo) + ", " + CLI::detail::to_string(hi) + "]",
-      "NumberIn");
+      "[" + CLI::detail::to_string(lo) + ", " + CLI::detail::to_string(hi) + "]", "NumberIn");
 }
 
 // One of `names`.

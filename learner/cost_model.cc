@@ -1,7 +1,8 @@
 #include "learner/cost_model.h"
 
+#include <time.h>
+
 #include <algorithm>
-#include <chrono>
 #include <memory>
 #include <optional>
 
@@ -14,7 +15,6 @@ namespace needlerl::learner {
 
 namespace {
 
-using Clock = std::chrono::steady_clock;
 using nlohmann::json;
 
 // The calibration: preload steps at most, and training episodes (of the task's limit, guessed
@@ -23,8 +23,12 @@ constexpr int64_t kCalibrationPreload = 600;
 constexpr int kCalibrationEpisodes = 5;
 constexpr int kCalibrationEvalEpisodes = 3;
 
-double Since(Clock::time_point start) {
-  return std::chrono::duration<double>(Clock::now() - start).count();
+// CPU seconds this thread has run: a core's time, whatever else shares the machine (a busy
+// host stretches wall time, not this).
+double ThreadCpuSeconds() {
+  timespec t{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t);
+  return static_cast<double>(t.tv_sec) + 1e-9 * static_cast<double>(t.tv_nsec);
 }
 
 const json& ConfigOf(const json& spec) {
@@ -49,6 +53,12 @@ Result<std::unique_ptr<Trainer>> CalibrationTrainer(const json& spec, int64_t* p
   c["checkpoint_every"] = total;
   c["eval_episodes"] = 1;
   c["val_episodes"] = 0;
+  // Guidance keeps the weight it has through most of the real run (ε > 0: the prior's critic
+  // backward runs), not the one a short run's decay would reach.
+  c["epsilon_decay_steps"] =
+      std::max<int64_t>(1, c.value("epsilon_decay_steps", int64_t{0}) > 0
+                               ? c.value("epsilon_decay_steps", int64_t{0})
+                               : ConfigOf(spec).value("total_steps", int64_t{1}) - *preload);
   c["buffer_capacity"] = std::max<int64_t>(1000, total + 1000);
   Result<json> normalized = NormalizeSpec(cal);
   if (!normalized.ok()) return normalized.status();
@@ -83,13 +93,13 @@ struct Phases {
 };
 Phases TimeCollection(Trainer& trainer, int64_t preload) {
   Phases p;
-  const Clock::time_point start = Clock::now();
+  const double start = ThreadCpuSeconds();
   std::optional<double> preload_end;
   double last_at = 0;
   int64_t last_steps = 0;
   TrainerHooks hooks;
   hooks.on_progress = [&](int64_t done, int64_t total) {
-    const double at = Since(start);
+    const double at = ThreadCpuSeconds() - start;
     if (!preload_end && done >= preload) {
       preload_end = at;
       p.preload_s = at;
@@ -180,13 +190,17 @@ Result<RunRates> MeasureRunRates(const json& spec, double update_seconds) {
   rates.preload_step_s =
       phases.preload_steps > 0 ? phases.preload_s / phases.preload_steps : rates.train_step_s;
   // Evaluation episodes of the untrained agent (most run to max_steps).
-  const Clock::time_point eval_start = Clock::now();
+  const double eval_start = ThreadCpuSeconds();
   const EvalResult eval = trainer.Evaluate(kCalibrationEvalEpisodes);
   const double eval_steps = std::max(1.0, eval.mean_length * kCalibrationEvalEpisodes);
-  rates.eval_step_s = Since(eval_start) / eval_steps;
-  // The updates, as the benchmark times them (the buffer holds the calibration's episodes).
-  const UpdateTiming timing = TimeUpdates(trainer, update_seconds);
-  rates.update_s = timing.updates > 0 ? timing.busy_s / static_cast<double>(timing.updates) : 0;
+  rates.eval_step_s = (ThreadCpuSeconds() - eval_start) / eval_steps;
+  // The updates as the benchmark times them (the buffer holds the calibration's episodes), in
+  // this thread's CPU time (warm-up included: the same updates).
+  const int64_t updates_before = trainer.perf().updates;
+  const double updates_start = ThreadCpuSeconds();
+  static_cast<void>(TimeUpdates(trainer, update_seconds));
+  const int64_t updates = trainer.perf().updates - updates_before;
+  rates.update_s = updates > 0 ? (ThreadCpuSeconds() - updates_start) / updates : 0;
   return rates;
 }
 

@@ -34,7 +34,8 @@ struct RunWork {
   int64_t env_steps() const { return preload_steps + train_steps; }
 };
 
-// One thread's time per unit of work for a spec's trainer, measured on this CPU.
+// One thread's CPU time per unit of work for a spec's trainer, measured on this CPU (CPU time,
+// not wall time: a core-hour is the same on a busy host).
 struct RunRates {
   double preload_step_s = 0;  // a preload env step (its preload source acting)
   double train_step_s = 0;    // a training env step (the agent acting, exploring)
@@ -57,10 +58,11 @@ RunWork EvalWork(int64_t episodes, int max_steps);
 // One thread's seconds for `work` at `rates`.
 double CoreSeconds(const RunWork& work, const RunRates& rates);
 
-// Measures the rates of a normalized prior, target or eval spec: a trainer of its config (with a
-// freshly made prior of the same networks when the variant needs one) collects a few preload and
-// training episodes, its updates are timed for about `update_seconds` (as `needlerl bench
-// learner` times them), and a few evaluation episodes. Takes about a second on the fast preset.
+// Measures the rates of a normalized prior or target spec: a trainer of its config (with a
+// freshly made prior of the same networks when the variant needs one, its guidance weight held
+// as the real run has it) collects a few preload and training episodes, its updates are timed
+// for about `update_seconds` (as `needlerl bench learner` times them), and a few evaluation
+// episodes, each in the calling thread's CPU time. About a second on the fast preset.
 Result<RunRates> MeasureRunRates(const nlohmann::json& spec, double update_seconds = 0.4);
 
 }  // namespace needlerl::learner

@@ -232,6 +232,7 @@ void AddCommands(CLI::App& app, Commands& c) {
       "version", "Print versions of needlerl and its libraries, and the kernels it runs");
   for (CLI::App* sub : app.get_subcommands([](CLI::App*) { return true; })) {
     if (sub->get_footer().empty()) sub->footer("Exit status: the table in `needlerl --help`.");
+    sub->fallthrough();  // --config may follow the subcommand
   }
 }
 

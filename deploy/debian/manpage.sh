@@ -32,13 +32,14 @@ help_to_roff() {
       if (desc != "") print text(desc)
       next
     }
+    /^[^ ]/ { printf ".PP\n%s\n", text($0); next }
     { sub(/^ +/, ""); print text($0) }
   '
 }
 
 top=$("$bin" --help)
 summary=$(printf '%s\n' "$top" | sed -n '1s/^needlerl: //p')
-subcommands=$(printf '%s\n' "$top" | awk '/^Subcommands:$/ { on = 1; next } on && /^  [^ ]/ { print $1 }')
+subcommands=$(printf '%s\n' "$top" | awk '/^Subcommands:$/ { on = 1; next } /^[^ ]/ { on = 0 } on && /^  [^ ]/ { print $1 }')
 
 cat <<ROFF
 .TH NEEDLERL 1 "$date" "needlerl $version" "User Commands"
@@ -81,6 +82,7 @@ printf '%s\n' "$top" | awk '
   on && /^  [0-9]/ { code = $1; sub(/^  [0-9]+ +/, ""); gsub(/\\/, "\\e"); gsub(/-/, "\\-"); printf ".TP\n.B %s\n%s\n", code, $0 }
 '
 cat <<'ROFF'
+.PP
 The systemd unit does not restart the daemon after 2 or 78 (RestartPreventExitStatus).
 .SH ENVIRONMENT
 A value on the command line wins over the config file, which wins over these.

@@ -1,10 +1,11 @@
 #!/usr/bin/env bash
 # Checks a dry run's cost estimate against the study it describes, run to its end: a daemon on a
-# free port with one worker and one thread per job (so each run's wall time is its core time),
-# `needlerl job submit --dry-run` of the study, then the study itself; prints, per run and in
-# all, the estimated core-seconds beside the measured ones (started_at to finished_at) and
-# their ratio. A measurement, not a test (it takes minutes, and this machine's speed drifts):
-# the results are in learner/studies/README.md.
+# free port with one worker and one thread per job, `needlerl job submit --dry-run` of the study,
+# then the study itself. The estimate is of core time, so the check is the daemon's CPU time
+# (user + system, /proc/PID/stat) over the study against the estimated core-seconds; each run's
+# wall time (started_at to finished_at) is printed beside its estimate too, which equals its core
+# time only on an otherwise idle machine. A measurement, not a test (it takes minutes): the
+# results are in learner/studies/README.md.
 #   learner/studies/estimate_check.sh BUILD/needlerl [SPEC.json]
 # The default spec is the smoke study: a smoke prior, then ours and her on 2 seeds each.
 set -euo pipefail
@@ -19,7 +20,7 @@ trap cleanup EXIT
 if [ $# -ge 2 ]; then
   cp "$2" "$work/spec.json"
 else
-  echo '{"kind": "ablation", "name": "smoke study", "preset": "smoke", "prior": {"train": {}},
+  echo '{"kind": "ablation", "name": "smoke study", "preset": "smoke", "prior": {"train": {"preset": "smoke"}},
          "variants": ["ours", "her"], "seeds": [0, 1]}' >"$work/spec.json"
 fi
 
@@ -41,24 +42,27 @@ start=$SECONDS
 echo "answered in $((SECONDS - start)) s (the rates measured on first use)"
 jq -r '.estimate.basis_text' "$work/dry.json"
 
+# The daemon's CPU seconds so far (utime + stime, fields 14 and 15 of /proc/PID/stat).
+cpu_s() { awk -v tck="$(getconf CLK_TCK)" '{ print ($14 + $15) / tck }' "/proc/$pid/stat"; }
+
 echo "== the study itself"
+cpu_before=$(cpu_s)
 "$bin" job submit "$work/spec.json" --wait
 study=$("$bin" job list --kind ablation --json | jq '.jobs[0].id')
+cpu_used=$(awk -v a="$cpu_before" -v b="$(cpu_s)" 'BEGIN { print b - a }')
 echo "finished $(date -u +%FT%TZ), load $(cut -d' ' -f1-3 /proc/loadavg)"
 
 "$bin" job list --parent "$study" --all --json | jq '.jobs | sort_by(.id)' >"$work/runs.json"
 jq -r --slurpfile dry "$work/dry.json" '
   def secs(t): if (t | type) == "number" then t else (t | sub("\\.[0-9]+"; "") | fromdateiso8601) end;
   ($dry[0].runs) as $est
-  | ["run", "kind", "variant", "seed", "estimated_s", "measured_s", "measured/estimated"],
+  | ["run", "kind", "variant", "seed", "estimated_core_s", "wall_s", "wall/estimated"],
     (to_entries[] | .key as $i | .value as $job
      | (secs($job.finished_at) - secs($job.started_at)) as $m
      | [$i, $job.kind, ($job.spec.variant // "-"), $job.spec.seed, ($est[$i].core_seconds | floor),
         ($m | floor), (($m / $est[$i].core_seconds) * 100 | floor / 100)])
   | @tsv' "$work/runs.json" | column -t
-jq -r --slurpfile dry "$work/dry.json" '
-  def secs(t): if (t | type) == "number" then t else (t | sub("\\.[0-9]+"; "") | fromdateiso8601) end;
-  (map(secs(.finished_at) - secs(.started_at)) | add) as $m
-  | ($dry[0].estimate.core_seconds) as $e
-  | "total: estimated \($e | floor) core-s, measured \($m | floor) s on one core: ratio \(($m / $e) * 100 | floor / 100) (\(if ($m / $e - 1) | fabs <= 0.3 then "within" else "outside" end) 30 %)"' \
-  "$work/runs.json"
+jq -rn --slurpfile dry "$work/dry.json" --argjson m "$cpu_used" '
+  ($dry[0].estimate.core_seconds) as $e
+  | "total: estimated \($e | floor) core-s, the daemon used \($m | floor) CPU-s: ratio \(($m / $e) * 100 | floor / 100) (\(if ($m / $e - 1) | fabs <= 0.3 then "within" else "outside" end) 30 %)"'
+

@@ -49,10 +49,14 @@ readelf -S "$bin" | grep -q '\.symtab\|\.debug_' && fail "/usr/bin/needlerl is n
 
 man=$(zcat "$root/usr/share/man/man1/needlerl.1.gz")
 grep -q '^\.TH NEEDLERL 1 ' <<<"$man" || fail "the man page has no .TH line"
-for sub in $("$bin" --help | awk '/^Subcommands:$/ { on = 1; next } on && /^  [^ ]/ { print $1 }'); do
+for sub in $("$bin" --help | awk '/^Subcommands:$/ { on = 1; next } /^[^ ]/ { on = 0 } on && /^  [^ ]/ { print $1 }'); do
   grep -qx "\.SS $sub" <<<"$man" || fail "the man page has no section for '$sub'"
 done
 grep -qF '\-\-token\-file' <<<"$man" || fail "the man page lacks the options"
+for action in submit list status logs wait cancel retry delete download report; do
+  grep -qx "\.SS job $action" <<<"$man" || fail "the man page has no section for 'job $action'"
+done
+grep -qx '\.SH EXIT STATUS' <<<"$man" && grep -qx '\.B 69' <<<"$man" || fail "the man page lacks the exit codes"
 
 doc="$root/usr/share/doc/needlerl"
 head -1 "$doc/copyright" | grep -qx 'Format: https://www.debian.org/doc/packaging-manuals/copyright-format/1.0/' ||

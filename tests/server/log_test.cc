@@ -260,7 +260,7 @@ TEST_F(LogServerTest, EveryEndedJobLogsItsEndOnceWhateverEndedIt) {
   const int64_t study = Submit({{"kind", "ablation"},
                                 {"prior", {{"job", first}}},
                                 {"variants", {"ours", "her"}},
-                                {"seeds", {0}}});
+                                {"seeds", json::array({0})}});
   ASSERT_EQ(client_->Post("/api/v1/jobs/" + std::to_string(first) + "/cancel")->status, 200);
   const int64_t late =
       Submit({{"kind", "prior"}, {"config", {{"steps", 10}}}, {"depends_on", {first}}});
@@ -268,9 +268,8 @@ TEST_F(LogServerTest, EveryEndedJobLogsItsEndOnceWhateverEndedIt) {
   pool_->Start();  // the study, its runs cancelled, is summarised by a worker
   WaitState(study, "failed");
   std::vector<int64_t> ended = {first, waiting, late, study};
-  for (int64_t child : Get("/api/v1/jobs/" + std::to_string(study))["children"]) {
-    ended.push_back(child);
-  }
+  const json children = Get("/api/v1/jobs/" + std::to_string(study))["children"];
+  for (int64_t child : children) ended.push_back(child);
   ASSERT_EQ(ended.size(), 6u);
   capture.WaitFor([&](const json& r) {
     return r.value("msg", "") == "job finished" && r.value("id", int64_t{0}) == study;
