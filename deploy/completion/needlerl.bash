@@ -8,7 +8,7 @@ declare -gA _needlerl_help_cache
 
 # _needlerl_help WORDS...: `needlerl WORDS --help`, cached.
 _needlerl_help() {
-  local key="$*"
+  local key="needlerl $*"
   if [[ -z ${_needlerl_help_cache[$key]+set} ]]; then
     _needlerl_help_cache[$key]=$("${_needlerl_bin:-needlerl}" "$@" --help 2>/dev/null)
   fi

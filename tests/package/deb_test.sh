@@ -89,8 +89,12 @@ modules="$root/usr/share/needlerl/web/node_modules"
 sed -E 's|^node_modules/([^@/]+)@[^/]+/|\1/|' "$work/libs" | sort >"$work/loaded"
 diff "$work/loaded" "$work/shipped" >"$work/extra" ||
   fail "the package ships library files the dashboard does not load (or lacks some): $(cat "$work/extra")"
+# The whole builds and examples they come from take 7.6 MiB; what loads, about 2.3.
 kib=$(du -sk "$modules" | cut -f1)
-[ "$kib" -lt 2048 ] || fail "the dashboard's libraries take $kib KiB"
+[ "$kib" -lt 3072 ] || fail "the dashboard's libraries take $kib KiB"
+for unloaded in three/build/three.cjs three/build/three.webgpu.js three/build/three.tsl.js; do
+  [ ! -e "$modules/$unloaded" ] || fail "the package ships $unloaded, which never loads"
+done
 echo "ok: $(wc -l <"$work/shipped") library files, $kib KiB"
 
 echo "== hardened: bind now, fortified, no .comment"
