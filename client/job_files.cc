@@ -118,7 +118,7 @@ void PrintDryRun(const json& answer) {
   const json estimate = answer.value("estimate", json::object());
   std::cout << "dry run (nothing was stored): " << Number(totals.value("runs", json()))
             << " run(s)\n";
-  Table runs({"  RUN", "KIND", "VARIANT", "SEED", "ENV STEPS", "UPDATES", "CORE-H"});
+  Table runs({"  RUN", "KIND", "VARIANT", "SEED", "ENV STEPS", "UPDATES", "CORE-H", "PRICED FROM"});
   int index = 0;
   for (const json& run : answer.value("runs", json::array())) {
     const json spec = run.value("spec", json::object());
@@ -126,7 +126,8 @@ void PrintDryRun(const json& answer) {
               spec.value("variant", json("-")).is_string() ? spec.value("variant", "-") : "-",
               spec.contains("seed") ? spec["seed"].dump() : "-",
               Number(run.value("env_steps", json())), Number(run.value("updates", json())),
-              Number(json(run.value("core_seconds", 0.0) / 3600), "%.3f")});
+              Number(json(run.value("core_seconds", 0.0) / 3600), "%.3f"),
+              run.value("priced_from", "-")});
   }
   runs.Print(std::cout);
   Table t({"env steps", Number(totals.value("env_steps", json())) + " training, at most " +

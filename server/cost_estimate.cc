@@ -1,7 +1,10 @@
 #include "server/cost_estimate.h"
 
 #include <algorithm>
+#include <cstdint>
 #include <cstdio>
+#include <map>
+#include <optional>
 #include <vector>
 
 #include "server/job_queue.h"
@@ -26,24 +29,92 @@ json EvalLearningSpec(const NewJob& run,
   return own;
 }
 
-// "2 x prior/fast: 3400 updates/s, 38 us per env step (240 us preloading), 30 us evaluating".
+// "1 run(s) like run 0: 3400 updates/s, 38 us per env step (42 preloading), 36 evaluating; 2
+// finished here: 310 us per env step outside updates".
 std::string BasisText(const json& basis) {
   std::string out;
   for (const json& b : basis) {
-    char line[256];
+    char line[320];
     std::snprintf(line, sizeof line,
-                  "%s%lld run(s) like run %lld: %.0f updates/s, %.0f us per "
-                  "env step (%.0f preloading), %.0f evaluating",
+                  "%s%lld run(s) like run %lld: %.0f updates/s, %.0f us per env step (%.0f "
+                  "preloading), %.0f evaluating",
                   out.empty() ? "" : "; ", static_cast<long long>(b.value("runs", 0)),
                   static_cast<long long>(b.value("first_run", 0)), b.value("updates_per_s", 0.0),
                   b.value("train_step_us", 0.0), b.value("preload_step_us", 0.0),
                   b.value("eval_step_us", 0.0));
     out += line;
+    if (b.contains("finished_runs")) {
+      std::snprintf(line, sizeof line, "; %lld finished here: %.0f us per env step outside updates",
+                    static_cast<long long>(b.value("finished_runs", 0)),
+                    b.value("finished_step_us", 0.0));
+      out += line;
+    }
   }
   return out;
 }
 
+// CPU seconds per env step outside updates, from finished runs: their time outside updates
+// over their update time (wall time, both stretched alike by a busy host) times the CPU time
+// their updates take here, spread over their env steps. Nothing without history.
+std::optional<double> LearnedStepSeconds(const RunHistory& h, double update_s) {
+  if (h.runs == 0 || h.update_wall_s <= 0 || h.env_steps <= 0 || h.wall_s < h.update_wall_s) {
+    return std::nullopt;
+  }
+  return (h.wall_s - h.update_wall_s) / h.update_wall_s * static_cast<double>(h.updates) *
+         update_s / static_cast<double>(h.env_steps);
+}
+
+// Wall seconds one finished job spent in updates: each window between evaluations (its steps at
+// its perf/env_steps_per_s) times its perf/update_share.
+double UpdateWallSeconds(Store& store, int64_t job_id) {
+  std::map<int64_t, double> rate, share;
+  store.ScanMetrics(job_id, "perf/env_steps_per_s", 0, INT64_MAX,
+                    [&](int64_t step, double v) { rate[step] = v; });
+  store.ScanMetrics(job_id, "perf/update_share", 0, INT64_MAX,
+                    [&](int64_t step, double v) { share[step] = v; });
+  double seconds = 0;
+  int64_t window_start = 0;
+  for (const auto& [step, steps_per_s] : rate) {
+    if (steps_per_s > 0 && share.count(step)) {
+      seconds += static_cast<double>(step - window_start) / steps_per_s * share[step];
+    }
+    window_start = step;
+  }
+  return seconds;
+}
+
 }  // namespace
+
+RunHistory FinishedRunsLike(Store& store, const JobRunner& runner, const std::string& key,
+                            int max_runs) {
+  RunHistory h;
+  const json parsed = json::parse(key, nullptr, false);
+  if (!parsed.is_object()) return h;
+  JobFilter filter;
+  filter.state = std::string(job_state::kSucceeded);
+  filter.kind = parsed.value("stage", "");  // a prior's or a target's, as the key's stage says
+  if (*filter.kind != job_kind::kPrior && *filter.kind != job_kind::kTarget) return h;
+  filter.limit = 200;
+  for (const Job& job : store.List(filter)) {
+    if (h.runs >= max_runs) break;
+    const Result<json> normalized = runner.Normalize(LearningPart(job.spec));
+    if (!normalized.ok() || learner::RatesKey(*normalized) != key) continue;
+    const json& r = job.result;
+    if (!r.is_object() || !r.value("wall_s", json()).is_number() ||
+        !r.value("updates", json()).is_number_integer() ||
+        !r.value("steps", json()).is_number_integer()) {
+      continue;
+    }
+    const double update_wall = UpdateWallSeconds(store, job.id);
+    if (update_wall <= 0) continue;
+    ++h.runs;
+    h.wall_s += r["wall_s"].get<double>();
+    h.update_wall_s += update_wall;
+    h.updates += r["updates"].get<int64_t>();
+    h.env_steps += r["steps"].get<int64_t>();
+  }
+  return h;
+}
 
 double ScheduleSeconds(const std::vector<double>& seconds,
                        const std::vector<std::vector<int>>& depends_on, int slots) {
@@ -83,7 +154,7 @@ Result<CostEstimator::Measured> CostEstimator::Rates(const json& learning_spec,
 
 Result<json> CostEstimator::PriceRun(
     const NewJob& run, const std::function<std::optional<json>(int64_t)>& trained_spec,
-    std::string* key) {
+    std::map<std::string, RunHistory>& histories, std::string* key) {
   const bool eval = run.kind == job_kind::kEval;
   const json learning = eval ? EvalLearningSpec(run, trained_spec) : LearningPart(run.spec);
   Result<Measured> measured = Rates(learning, key);
@@ -94,6 +165,18 @@ Result<json> CostEstimator::PriceRun(
            : learner::WorkOf(run.spec, rates.max_steps);
   json basis = rates.ToJson();
   basis["measured_at"] = measured->measured_at;
+  double seconds = learner::CoreSeconds(work, rates);
+  std::string priced_from = "calibration";
+  // Finished runs of this kind of trainer, when there are any, say what its steps cost.
+  if (history_ && !eval && !histories.count(*key)) histories[*key] = history_(*key);
+  const RunHistory history = eval ? RunHistory{} : histories[*key];
+  if (const std::optional<double> step_s = LearnedStepSeconds(history, rates.update_s)) {
+    seconds = static_cast<double>(work.updates) * rates.update_s +
+              static_cast<double>(work.env_steps()) * *step_s;
+    priced_from = "finished runs";
+    basis["finished_runs"] = history.runs;
+    basis["finished_step_us"] = *step_s * 1e6;
+  }
   return json{{"kind", run.kind},
               {"name", run.name},
               {"spec", run.spec},
@@ -102,7 +185,8 @@ Result<json> CostEstimator::PriceRun(
               {"updates", work.updates},
               {"evaluations", work.evaluations},
               {"eval_steps", work.eval_steps},
-              {"core_seconds", learner::CoreSeconds(work, rates)},
+              {"core_seconds", seconds},
+              {"priced_from", priced_from},
               {"rates", basis}};
 }
 
@@ -121,9 +205,10 @@ Result<json> CostEstimator::Estimate(
   std::vector<double> seconds;
   std::vector<std::vector<int>> deps;
   int64_t env_steps = 0, updates = 0, eval_steps = 0;
+  std::map<std::string, RunHistory> histories;
   for (size_t i = 0; i < runs.size(); ++i) {
     std::string key;
-    Result<json> entry = PriceRun(*runs[i], trained_spec, &key);
+    Result<json> entry = PriceRun(*runs[i], trained_spec, histories, &key);
     if (!entry.ok()) return entry.status().WithMessagePrefix("run " + std::to_string(i) + ": ");
     (*entry)["depends_on_runs"] = runs[i]->sibling_deps;
     seconds.push_back((*entry)["core_seconds"].get<double>());
@@ -153,9 +238,12 @@ Result<json> CostEstimator::Estimate(
       {"basis", basis},
       {"basis_text", BasisText(basis)},
       {"assumes",
-       "one core per run at the rates measured on this machine (with whatever else it runs "
-       "then); every evaluation episode at the task's max_steps (an upper bound); runs start in "
-       "order as their dependencies allow; dependencies on existing jobs are taken as met"}};
+       "one core per run at the CPU rates measured on this machine; env steps at what finished "
+       "runs of the same kind of trainer spent per step here, else at an untrained agent's "
+       "(low for variants guided by the prior's critic, whose contacts cost several times more "
+       "while the guidance lasts); every evaluation episode at the task's max_steps (an upper "
+       "bound); runs start in order as their dependencies allow, on an otherwise idle machine; "
+       "dependencies on existing jobs are taken as met"}};
   return json{{"dry_run", true},
               {"stored", false},
               {"spec", spec.root.spec},

@@ -7,13 +7,23 @@
 // the daemon's life. The wall time schedules the runs, each on one core, in submission order as
 // their dependencies allow, on `parallel` slots: the daemon's workers, or Slurm jobs at once.
 //
+// The calibration sees an untrained agent act. How a trained one acts changes what its physics
+// steps cost, and no calibration of a second foresees it: on the smoke study, a run guided by
+// its prior's critic (ours, guidance_only) spends 7-10x the CPU per env step while the guidance
+// lasts (the gripper pressed against the needle: contacts), so ours costs twice what her does at
+// the same updates. When this daemon has finished runs of the same kind of trainer, a run's
+// time outside its updates is priced as theirs was ("priced_from": "finished runs"); else from
+// the calibration alone ("calibration"), a low estimate for guided variants.
+//
 //   {"dry_run": true, "stored": false,
 //    "spec": the normalized spec, as POST would store it,
 //    "runs": [{"kind", "name", "spec", "depends_on_runs": [index...], "env_steps",
-//              "preload_steps", "updates", "evaluations", "eval_steps", "core_seconds"}],
+//              "preload_steps", "updates", "evaluations", "eval_steps", "core_seconds",
+//              "priced_from", "rates"}],
 //    "totals": {"runs", "env_steps", "updates", "eval_steps"},
 //    "estimate": {"core_seconds", "core_hours", "wall_s", "parallel", "parallel_unit",
-//                 "basis": [{"key", "runs", "measured_at", rates...}], "basis_text", "assumes"}}
+//                 "basis": [{"key", "runs", "measured_at", rates..., "finished_runs",
+//                 "finished_step_us"}], "basis_text", "assumes"}}
 //
 // Thread safety: thread-safe; one measurement runs at a time (the cache behind a mutex).
 #ifndef NEEDLERL_SERVER_COST_ESTIMATE_H_
@@ -36,6 +46,19 @@
 
 namespace needlerl::server {
 
+// What finished runs of one kind of trainer (one learner::RatesKey) took on this daemon: their
+// wall time in all and inside TD3 updates (from their perf/ metrics), their updates and env
+// steps.
+struct RunHistory {
+  int runs = 0;
+  double wall_s = 0, update_wall_s = 0;
+  int64_t updates = 0, env_steps = 0;
+};
+// The history of the newest (at most `max_runs`) succeeded prior and target jobs of `store`
+// whose trainer has rates key `key`.
+RunHistory FinishedRunsLike(Store& store, const JobRunner& runner, const std::string& key,
+                            int max_runs = 5);
+
 // How many runs go at once, and what a slot is ("worker(s)", "Slurm job(s)").
 struct Parallelism {
   int slots = 1;
@@ -44,7 +67,13 @@ struct Parallelism {
 
 class CostEstimator {
  public:
-  explicit CostEstimator(const JobRunner& runner) : runner_(runner) {}
+  // `history` (may be empty) gives the finished runs of a rates key: when there are some, a
+  // run's time outside its updates is priced as theirs was (the wall-time ratio of the two,
+  // which a busy host stretches alike, times this CPU's measured update time); else at the
+  // calibration's rates.
+  explicit CostEstimator(const JobRunner& runner,
+                         std::function<RunHistory(const std::string& key)> history = nullptr)
+      : runner_(runner), history_(std::move(history)) {}
 
   // The dry run's answer (above) for `spec`. `trained_spec` gives the normalized learning spec of
   // the job that wrote a checkpoint (an evaluation is priced at its trainer's rates), or nothing
@@ -61,12 +90,14 @@ class CostEstimator {
   // The rates of a learning spec (normalized here; its learner::RatesKey in `key`): from the
   // cache, else measured now and kept.
   Result<Measured> Rates(const nlohmann::json& learning_spec, std::string* key);
-  // One run's entry of "runs" (its work and core seconds), and its rates key in `key`.
+  // One run's entry of "runs" (its work and core seconds), and its rates key in `key`;
+  // `histories` keeps the history of each key this estimate has looked up.
   Result<nlohmann::json> PriceRun(
       const NewJob& run, const std::function<std::optional<nlohmann::json>(int64_t)>& trained_spec,
-      std::string* key);
+      std::map<std::string, RunHistory>& histories, std::string* key);
 
   const JobRunner& runner_;
+  const std::function<RunHistory(const std::string&)> history_;
   std::mutex mu_;
   std::map<std::string, Measured> cache_;  // GUARDED_BY(mu_), by learner::RatesKey
 };

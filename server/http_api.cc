@@ -57,7 +57,9 @@ Api::Api(Store& store, JobRunner& runner, Executor* workers, ApiOptions options)
       options_(std::move(options)),
       work_(store, workers,
             WorkApiOptions{options_.data_dir, options_.work_lease_s, options_.keep_checkpoints}),
-      estimator_(runner) {
+      estimator_(runner, [this](const std::string& key) {
+        return FinishedRunsLike(store_, runner_, key);
+      }) {
   std::vector<RequestMetrics::RouteLabel> labels;
   for (const RouteInfo& route : Routes()) {
     labels.push_back({RouteTemplate(route), route.method});

@@ -91,11 +91,13 @@ study_spec=$(spec study '{"kind": "ablation", "preset": "smoke", "prior": {"job"
 expect 0 submit "$study_spec" --dry-run --json
 jq -e '.dry_run == true and .stored == false and (.runs | length) == 2 and .totals.env_steps == 2400
        and .totals.updates == (.runs | map(.updates) | add) and .estimate.core_hours > 0
+       and ([.runs[].priced_from] | unique) == ["calibration"]
        and .estimate.wall_s > 0 and .estimate.parallel == 1 and (.runs[0].spec.variant == "ours")' \
   "$work/out" >/dev/null || fail "dry run: $(cat "$work/out")"
 expect 0 submit "$study_spec" --dry-run --parallel 2
 out_has "^dry run \(nothing was stored\): 2 run\(s\)$"
 out_has "core-hours on the daemon's machine; wall .* on 2 worker\(s\)$"
+out_has "^  0 +target +ours +0 +1200 +[0-9]+ +[0-9.]+ +calibration$"
 expect 0 list --json
 [ "$(jq '.jobs | length' "$work/out")" = 1 ] || fail "a dry run stored a job: $(cat "$work/out")"
 
@@ -118,6 +120,12 @@ expect 0 report 2 --json
 jq -e '.variants.ours.runs == 1 and .variants.her.runs == 1' "$work/out" >/dev/null || fail "report --json"
 expect 5 report 1
 err_has "not_an_ablation|is a prior job"
+# The study's runs have finished: a dry run of the same trainers prices their env steps as the
+# finished runs had them (their perf/ metrics), the prior-less rest as before.
+expect 0 submit "$study_spec" --dry-run --json
+jq -e '([.runs[].priced_from] | unique) == ["finished runs"] and (.runs | map(.rates.finished_runs) | unique) == [1]
+       and (.estimate.basis_text | test("1 finished here: [0-9]+ us per env step outside updates"))' \
+  "$work/out" >/dev/null || fail "dry run after the study: $(cat "$work/out")"
 
 step "list: the API's filters, a table or JSON"
 expect 0 list

@@ -7,6 +7,8 @@
 #include <map>
 
 #include "server/job_vocab.h"
+#include "server/store.h"
+#include "tests/server/temp_dir.h"
 
 namespace needlerl::server {
 namespace {
@@ -104,6 +106,49 @@ TEST(CostEstimate, AnAblationIsItsPriorThenEachVariantAndSeed) {
   for (const auto& [key, n] : runner.measured_) EXPECT_EQ(n, 1) << key;
 }
 
+TEST(CostEstimate, FinishedRunsPriceWhatTheirStepsCostOutsideUpdates) {
+  FixedRatesRunner runner;
+  // Two finished runs of every target trainer: 100 s in all, 40 of them in 20000 updates, over
+  // 24000 env steps. None of the prior's.
+  std::map<std::string, int> looked_up;
+  const RunHistory finished{2, 100.0, 40.0, 20000, 24000};
+  CostEstimator estimator(runner, [&](const std::string& key) {
+    ++looked_up[key];
+    return json::parse(key)["stage"] == "target" ? finished : RunHistory{};
+  });
+  const ValidatedSpec v = Validated(runner, {{"kind", "ablation"},
+                                             {"preset", "smoke"},
+                                             {"prior", {{"train", json::object()}}},
+                                             {"variants", {"ours", "her"}},
+                                             {"seeds", {0, 1}}});
+  Result<json> answer = estimator.Estimate(v, {1, "worker(s)"}, nullptr);
+  ASSERT_TRUE(answer.ok()) << answer.status().ToString();
+  const json& runs = (*answer)["runs"];
+  ASSERT_EQ(runs.size(), 5u);
+  EXPECT_EQ(runs[0]["priced_from"], "calibration");
+  EXPECT_NEAR(runs[0]["core_seconds"].get<double>(), Expected(runner, v.children[0].spec), 1e-9);
+  for (size_t i = 1; i < runs.size(); ++i) {
+    const json& spec = v.children[i].spec;
+    const learner::RunRates r = FixedRatesRunner::RatesOf(*runner.Normalize(LearningPart(spec)));
+    // Outside updates: 60 wall-s for every 40 in updates, which take 20000 · update_s here.
+    const double step_s = 60.0 / 40.0 * 20000 * r.update_s / 24000;
+    const learner::RunWork work = learner::WorkOf(spec, r.max_steps);
+    EXPECT_EQ(runs[i]["priced_from"], "finished runs") << i;
+    EXPECT_NEAR(runs[i]["core_seconds"].get<double>(),
+                static_cast<double>(work.updates) * r.update_s +
+                    static_cast<double>(work.env_steps()) * step_s,
+                1e-9)
+        << i;
+    EXPECT_NE(runs[i]["core_seconds"].get<double>(), Expected(runner, spec)) << i;
+    EXPECT_EQ(runs[i]["rates"]["finished_runs"], 2) << i;
+  }
+  // Each kind of trainer's history is read once per estimate, however many runs it has.
+  EXPECT_EQ(looked_up.size(), 3u);
+  for (const auto& [key, n] : looked_up) EXPECT_EQ(n, 1) << key;
+  EXPECT_NE((*answer)["estimate"]["basis_text"].get<std::string>().find("2 finished here: "),
+            std::string::npos);
+}
+
 TEST(CostEstimate, OneJobIsOneRun) {
   FixedRatesRunner runner;
   CostEstimator estimator(runner);
@@ -114,6 +159,53 @@ TEST(CostEstimate, OneJobIsOneRun) {
   EXPECT_EQ((*answer)["spec"], v.root.spec);
   EXPECT_DOUBLE_EQ((*answer)["estimate"]["wall_s"].get<double>(),
                    (*answer)["estimate"]["core_seconds"].get<double>());
+}
+
+// A succeeded target job of `variant` whose perf/ metrics say it spent half of each of two
+// windows of 1000 steps (at 100 steps/s) in updates: 10 wall-s of its `wall_s`.
+int64_t FinishedTarget(Store& store, const std::string& variant, double wall_s, bool succeed) {
+  NewJob job;
+  job.kind = "target";
+  job.spec = {{"kind", "target"},   {"stage", "target"}, {"preset", "smoke"},
+              {"variant", variant}, {"seed", 0},         {"prior", {{"checkpoint", 1}}}};
+  const int64_t id = store.Submit(job)->id;
+  const Claim claim = *store.ClaimNext("w", 30);
+  EXPECT_EQ(claim.job_id, id);
+  std::vector<MetricRow> perf;
+  for (int64_t step : {1000, 2000}) {
+    perf.push_back({"perf/env_steps_per_s", step, 100.0});
+    perf.push_back({"perf/update_share", step, 0.5});
+  }
+  EXPECT_TRUE(store.WriteProgress(claim, 2000, 2000, perf));
+  EXPECT_TRUE(store.Finish(claim, succeed ? Ending::kSucceeded : Ending::kFailed,
+                           {{"wall_s", wall_s}, {"updates", 1800}, {"steps", 2000}},
+                           succeed ? "" : "diverged", succeed ? "" : "test"));
+  return id;
+}
+
+TEST(FinishedRuns, AreTheSucceededRunsOfTheSameTrainer) {
+  TempDir dir("cost");
+  Store store(dir.File("s.db"));
+  const std::unique_ptr<JobRunner> runner = MakeLearnerRunner();
+  FinishedTarget(store, "ours", 25, true);
+  FinishedTarget(store, "her", 99, true);    // another trainer
+  FinishedTarget(store, "ours", 99, false);  // failed: not counted
+  FinishedTarget(store, "ours", 35, true);
+  const json ours = *runner->Normalize(
+      {{"stage", "target"}, {"preset", "smoke"}, {"variant", "ours"}, {"seed", 3}});
+  const RunHistory h = FinishedRunsLike(store, *runner, learner::RatesKey(ours));
+  EXPECT_EQ(h.runs, 2);
+  EXPECT_DOUBLE_EQ(h.wall_s, 60);
+  EXPECT_DOUBLE_EQ(h.update_wall_s, 20);
+  EXPECT_EQ(h.updates, 3600);
+  EXPECT_EQ(h.env_steps, 4000);
+  // At most max_runs, the newest first.
+  const RunHistory newest = FinishedRunsLike(store, *runner, learner::RatesKey(ours), 1);
+  EXPECT_EQ(newest.runs, 1);
+  EXPECT_DOUBLE_EQ(newest.wall_s, 35);
+  // No prior finished: nothing.
+  const json prior = *runner->Normalize({{"stage", "prior"}, {"preset", "smoke"}});
+  EXPECT_EQ(FinishedRunsLike(store, *runner, learner::RatesKey(prior)).runs, 0);
 }
 
 TEST(Schedule, RunsStartWhenASlotIsFreeAndTheirDependenciesHaveEnded) {
