@@ -31,8 +31,9 @@ inline constexpr int kNotFound = 66;      // EX_NOINPUT: no such job, checkpoint
 inline constexpr int kUnavailable = 69;   // EX_UNAVAILABLE: daemon unreachable or failing;
                                           // serve: port or data directory in use
 inline constexpr int kIoError = 74;       // EX_IOERR: a file not written, a digest mismatch
+                                          // (here or in the daemon's checkpoint)
 inline constexpr int kTryAgain = 75;      // EX_TEMPFAIL: stopped and checkpointed, queue full,
-                                          // wait timed out
+                                          // daemon's storage full, wait timed out
 inline constexpr int kNoPermission = 77;  // EX_NOPERM: the daemon refused the token
 inline constexpr int kConfig = 78;        // EX_CONFIG: a config file, token file, data
                                           // directory or database that cannot be used
@@ -56,10 +57,12 @@ inline constexpr std::array<ExitCodeRow, 13> kExitCodes = {{
     {exit_code::kNotFound, "no such job or checkpoint, or an input file that cannot be read"},
     {exit_code::kUnavailable,
      "the daemon cannot be reached or failed (5xx); serve: the port or data directory is in use"},
-    {exit_code::kIoError, "a file cannot be written, or a download does not match its sha256"},
+    {exit_code::kIoError,
+     "a file cannot be written, or a checkpoint does not match its sha256 (a download, or the "
+     "daemon's file: checkpoint_corrupt)"},
     {exit_code::kTryAgain,
      "try again later: stopped by a signal after a checkpoint (run, work), the queue is full, "
-     "or job wait --timeout passed"},
+     "the daemon's data directory cannot take writes (507), or job wait --timeout passed"},
     {exit_code::kNoPermission, "the daemon refused the token (401, 403)"},
     {exit_code::kConfig,
      "configuration error: a config file, token file, data directory or database that cannot "
@@ -88,9 +91,12 @@ constexpr int ExitCodeFor(ErrorCode code) {
       return exit_code::kNoPermission;
     case ErrorCode::kQueueFull:
     case ErrorCode::kTooManyStreams:
+    case ErrorCode::kStorageFull:
+    case ErrorCode::kStorageUnwritable:
       return exit_code::kTryAgain;
     case ErrorCode::kIoError:
     case ErrorCode::kChecksumMismatch:
+    case ErrorCode::kCheckpointCorrupt:
       return exit_code::kIoError;
     case ErrorCode::kInternal:
     case ErrorCode::kStorageError:

@@ -31,7 +31,9 @@ std::string VersionText() {
          "  cpp-httplib  " + HttplibVersion() + "\n" + "  nlohmann-json " + JsonVersion() + "\n" +
          "  spdlog       " + SpdlogVersion() + "\n" + "  CLI11        " + CLI11_VERSION + "\n" +
          "  OpenSSL      " + OpensslVersion() + "\n" + "  vector ISA   " + learner::VectorIsa() +
-         " (the build's baseline)\n" + "  kernels      " + learner::kernels::IsaReport();
+         " (the build's baseline)\n" + "  kernels      " + learner::kernels::IsaReport() + "\n" +
+         "  precision    " + learner::kernels::PrecisionName(learner::kernels::NativePrecision()) +
+         " by default here (config.precision \"auto\"; a spec may pin fp32 or bf16)";
 }
 
 // Every subcommand's options, and its node in the parser (true once it is the one parsed). The
@@ -73,6 +75,11 @@ void AddServeBasics(CLI::App* cmd, ServeOptions& serve) {
                   "threads of each job's TD3 updates (0: the cores shared by the running "
                   "jobs, rechecked every episode; results do not depend on it)")
       ->check(cli::IntIn(0, 64))
+      ->capture_default_str();
+  cmd->add_option("--worker-nice", serve.worker_nice,
+                  "nice value training threads run at, so requests are answered while every "
+                  "core trains (0: the daemon's own)")
+      ->check(cli::IntIn(0, 19))
       ->capture_default_str();
   cmd->add_option("--token-file", serve.token_file,
                   "file holding the bearer token every /api request must carry");
@@ -127,8 +134,8 @@ void AddServeSlurm(CLI::App* cmd, ServeOptions& serve) {
       ->capture_default_str();
 }
 
-// serve: who may use the API, how much it queues, and its log.
-void AddServeAccessAndLog(CLI::App* cmd, ServeOptions& serve) {
+// serve: who may use the API and how much it queues.
+void AddServeAccess(CLI::App* cmd, ServeOptions& serve) {
   cmd->add_option("--allow-origin", serve.allow_origin,
                   "an origin (scheme://host[:port], or *) whose pages may submit, cancel, "
                   "retry or delete jobs besides the daemon's own (repeatable)");
@@ -139,6 +146,30 @@ void AddServeAccessAndLog(CLI::App* cmd, ServeOptions& serve) {
                   "waiting or queued jobs at most; a submission beyond is answered 429")
       ->check(cli::IntIn(1, 1000000))
       ->capture_default_str();
+}
+
+// serve: the limits on connections and event streams.
+void AddServeConnections(CLI::App* cmd, ServeOptions& serve) {
+  cmd->add_option("--max-streams", serve.max_streams,
+                  "event streams (GET /jobs/{id}/events) open at once; beyond, 503")
+      ->check(cli::IntIn(1, 100000))
+      ->capture_default_str();
+  cmd->add_option("--max-streams-per-client", serve.max_streams_per_client,
+                  "event streams open at once from one client address; beyond, 503")
+      ->check(cli::IntIn(1, 100000))
+      ->capture_default_str();
+  cmd->add_option("--header-timeout", serve.header_timeout_s,
+                  "seconds a client has to send a request's line and headers; then the "
+                  "connection is closed")
+      ->check(cli::NumberIn(0.1, 3600.0))
+      ->capture_default_str();
+  cmd->add_flag("--trust-proxy", serve.trust_proxy,
+                "behind a reverse proxy: a client is the last address of X-Forwarded-For "
+                "(for the per-client stream cap and the access log)");
+}
+
+// serve: the daemon's log.
+void AddServeLog(CLI::App* cmd, ServeOptions& serve) {
   cmd->add_option("--log-level", serve.log_level,
                   "lowest level of the log on stderr (request lines are info, health and "
                   "metrics scrapes debug)")
@@ -154,7 +185,9 @@ CLI::App* AddServe(CLI::App& app, ServeOptions& serve) {
   auto* cmd = app.add_subcommand("serve", "Run the daemon: HTTP API, dashboard, job queue");
   AddServeBasics(cmd, serve);
   AddServeSlurm(cmd, serve);
-  AddServeAccessAndLog(cmd, serve);
+  AddServeAccess(cmd, serve);
+  AddServeConnections(cmd, serve);
+  AddServeLog(cmd, serve);
   return cmd;
 }
 

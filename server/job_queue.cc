@@ -78,9 +78,9 @@ Status DependenciesExist(Db& db, const NewJob& root, const std::vector<NewJob>& 
 }
 
 // Inserts one job; its state is waiting while any dependency has not succeeded. A job cancelled
-// at once (a dependency already failed) is added to `ended`.
+// at once (a dependency already failed) is noted in `endings`.
 int64_t InsertJob(Db& db, const NewJob& job, std::optional<int64_t> parent,
-                  const std::vector<int64_t>& deps, double now, std::vector<int64_t>& ended) {
+                  const std::vector<int64_t>& deps, double now, Endings* endings) {
   Stmt ins(db,
            "INSERT INTO jobs (kind, name, spec, state, priority, parent_id, idempotency_key, "
            "max_attempts, created_at, updated_at, steps_total) "
@@ -111,32 +111,56 @@ int64_t InsertJob(Db& db, const NewJob& job, std::optional<int64_t> parent,
            "finished_at = ?, updated_at = ? WHERE id = ?");
     c.Bind(1, why).Bind(2, now).Bind(3, now).Bind(4, id).Run();
     InsertEvent(db, id, "warn", why);
-    ended.push_back(id);
+    NoteEnded(db, id, endings);
   }
   return id;
 }
 
 }  // namespace
 
+namespace {
+
+// Whether `adding` more jobs fit under `max_pending` waiting or queued ones (queue_full if not),
+// counted in the caller's transaction.
+Status QueueRoom(Db& db, int64_t adding, int64_t max_pending) {
+  if (max_pending == INT64_MAX) return Status::Ok();
+  Stmt count(db, "SELECT count(*) FROM jobs WHERE state IN ('waiting', 'queued')");
+  count.Step();
+  const int64_t pending = count.Int(0);
+  if (pending + adding <= max_pending) return Status::Ok();
+  return Status(ErrorCode::kQueueFull, "the daemon holds " + std::to_string(pending) +
+                                           " waiting or queued jobs; " + "this submission adds " +
+                                           std::to_string(adding) + " and the limit is " +
+                                           std::to_string(max_pending) + " (--max-queued)");
+}
+
+}  // namespace
+
 Result<JobQueue::Submitted> JobQueue::Submit(const NewJob& root,
-                                             const std::vector<NewJob>& children) {
+                                             const std::vector<NewJob>& children,
+                                             int64_t max_pending) {
   Conn db = Acquire();
   Transaction tx(*db);
   if (root.idempotency_key) {
     Stmt s(*db, "SELECT id FROM jobs WHERE idempotency_key = ?");
     if (s.Bind(1, *root.idempotency_key).Step()) return Submitted{s.Int(0), false};
   }
+  if (Status room = QueueRoom(*db, 1 + static_cast<int64_t>(children.size()), max_pending);
+      !room.ok()) {
+    return room;
+  }
   if (Status exist = DependenciesExist(*db, root, children); !exist.ok()) return exist;
   double now = NowSeconds();
-  std::vector<int64_t> child_ids, ended;
+  Endings endings;
+  std::vector<int64_t> child_ids;
   int64_t root_id = 0;
   if (children.empty()) {
-    root_id = InsertJob(*db, root, std::nullopt, root.depends_on, now, ended);
+    root_id = InsertJob(*db, root, std::nullopt, root.depends_on, now, &endings);
   } else {
     // The root (an ablation) waits for all its children; they are inserted after it so that
     // they can name it as parent, and its dependencies are added once they exist.
     NewJob bare = root;
-    root_id = InsertJob(*db, bare, std::nullopt, root.depends_on, now, ended);
+    root_id = InsertJob(*db, bare, std::nullopt, root.depends_on, now, &endings);
     for (const NewJob& child : children) {
       std::vector<int64_t> deps = child.depends_on;
       for (int index : child.sibling_deps) deps.push_back(child_ids.at(index));
@@ -146,7 +170,7 @@ Result<JobQueue::Submitted> JobQueue::Submit(const NewJob& root,
       }
       // As a target naming {"job": id} has it: read back and posted again, the same job.
       resolved.spec["depends_on"] = deps;
-      child_ids.push_back(InsertJob(*db, resolved, root_id, deps, now, ended));
+      child_ids.push_back(InsertJob(*db, resolved, root_id, deps, now, &endings));
     }
     for (int64_t child : child_ids) {
       Stmt s(*db, "INSERT INTO job_deps (job_id, depends_on) VALUES (?, ?)");
@@ -164,7 +188,7 @@ Result<JobQueue::Submitted> JobQueue::Submit(const NewJob& root,
     ready.Bind(1, root_id).Run();
   }
   tx.Commit();
-  NotifyEnded(ended);
+  Count(endings);
   return Submitted{root_id, true};
 }
 
@@ -217,6 +241,19 @@ bool FenceHolds(Db& db, const Claim& c) {
          "SELECT 1 FROM jobs WHERE id = ? AND lease_owner = ? AND attempts = ? AND "
          "state = 'running'");
   return s.Bind(1, c.job_id).Bind(2, c.owner).Bind(3, c.attempt).Step();
+}
+
+void NoteEnded(Db& db, int64_t id, Endings* endings) {
+  Stmt s(db, "SELECT kind, state, finished_at - started_at FROM jobs WHERE id = ?");
+  if (!s.Bind(1, id).Step()) return;
+  endings->push_back({s.Text(0), s.Text(1), s.OptReal(2), id});
+}
+
+void JobQueue::Count(const Endings& endings) {
+  for (const QueueMetrics::Ended& ended : endings) {
+    metrics_.Add(ended);
+    if (on_ended_) on_ended_(ended.job_id);
+  }
 }
 
 bool JobQueue::RenewLease(const Claim& c, double lease_s, bool* cancel_requested) {

@@ -25,6 +25,7 @@
 #include "base/status.h"
 #include "server/db.h"
 #include "server/db_pool.h"
+#include "server/queue_metrics.h"
 
 namespace needlerl::server {
 
@@ -118,6 +119,12 @@ enum class ActionResult { kDone, kNotFound, kConflict };
 // transaction: every fenced write of the queue and the results store checks it first.
 bool FenceHolds(Db& db, const Claim& claim);
 
+// The jobs a transaction has ended so far, counted in the queue's metrics once it commits.
+using Endings = std::vector<QueueMetrics::Ended>;
+// Notes that job `id` has just reached its final state (its row updated), in the caller's
+// transaction.
+void NoteEnded(Db& db, int64_t id, Endings* endings);
+
 class JobQueue {
  public:
   explicit JobQueue(DbPool& pool) : pool_(pool) {}
@@ -132,12 +139,16 @@ class JobQueue {
 
   // Inserts `root` (and `children` with parent_id = root) in one transaction. With an
   // idempotency key already present, inserts nothing and returns that job with created = false.
-  // A dependency that does not exist is an invalid_spec error (field depends_on).
+  // A dependency that does not exist is an invalid_spec error (field depends_on). When the
+  // jobs waiting or queued plus those added would exceed `max_pending`, inserts nothing and
+  // returns a queue_full error (counted in the same transaction, so that concurrent submissions
+  // cannot overshoot the cap together).
   struct Submitted {
     int64_t id;
     bool created;
   };
-  Result<Submitted> Submit(const NewJob& root, const std::vector<NewJob>& children = {});
+  Result<Submitted> Submit(const NewJob& root, const std::vector<NewJob>& children = {},
+                           int64_t max_pending = INT64_MAX);
 
   std::optional<Job> Get(int64_t id);
   std::vector<Job> List(const JobFilter& filter);
@@ -204,18 +215,19 @@ class JobQueue {
   std::vector<EventRow> Events(int64_t job_id, int64_t after_id, int limit = 500);
   // What the children of `parent_id` add up to at time `now` (job_queue_summary.cc).
   ChildrenSummary Children(int64_t parent_id, double now);
-  // Every finished job that ran, as (kind, finished_at - started_at in seconds), for /metrics.
-  std::vector<std::pair<std::string, double>> JobWallTimes();
+  // The jobs this queue has ended since the process started (queue_metrics.h), for /metrics.
+  const QueueMetrics& queue_metrics() const { return metrics_; }
   // Job counts per state, for /metrics.
   std::vector<std::pair<std::string, int64_t>> CountByState();
 
  private:
   using Conn = DbPool::Conn;
   Conn Acquire() { return pool_.Acquire(); }
-  // The listener on each of `ended` (jobs a committed call ended).
-  void NotifyEnded(const std::vector<int64_t>& ended) const;
+  // Counts what a committed transaction ended, and calls the ended listener on each.
+  void Count(const Endings& endings);
 
   DbPool& pool_;
+  QueueMetrics metrics_;
   std::function<void(int64_t)> on_ended_;
 };
 
