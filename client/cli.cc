@@ -83,8 +83,11 @@ void AddFollowers(JobCli& cli) {
 
 void AddActions(JobCli& cli) {
   JobOptions& o = cli.options;
+  // `stop` as `ray job stop` and `scancel` users reach for it.
   AddIds(Action(cli, "cancel",
-                "Cancel jobs: at once when not running, at the next episode boundary when running"),
+                "Cancel jobs: at once when not running, at the next episode boundary when "
+                "running")
+             ->alias("stop"),
          o, true);
   AddIds(Action(cli, "retry", "Requeue failed or cancelled jobs (they resume from a checkpoint)"),
          o, true);

@@ -126,15 +126,17 @@ void PrintDryRun(const json& answer) {
               spec.value("variant", json("-")).is_string() ? spec.value("variant", "-") : "-",
               spec.contains("seed") ? spec["seed"].dump() : "-",
               Number(run.value("env_steps", json())), Number(run.value("updates", json())),
-              Number(json(run.value("core_seconds", 0.0) / 3600), "%.3f"),
+              Number(json(run.value("core_seconds", 0.0) / 3600), "%.3g"),
               run.value("priced_from", "-")});
   }
   runs.Print(std::cout);
   Table t({"env steps", Number(totals.value("env_steps", json())) + " training, at most " +
                             Number(totals.value("eval_steps", json())) + " in evaluations"});
   t.Add({"updates", Number(totals.value("updates", json()))});
-  t.Add({"estimate", Number(estimate.value("core_hours", json()), "%.3f") +
-                         " core-hours on the daemon's machine; wall " +
+  // "%.3g": a smoke run's 0.000194 core-hours as a paper study's 520.
+  t.Add({"estimate", Number(estimate.value("core_hours", json()), "%.3g") + " core-hours (" +
+                         FormatDuration(estimate.value("core_seconds", -1.0)) +
+                         " of one core) on the daemon's machine; wall " +
                          FormatDuration(estimate.value("wall_s", -1.0)) + " on " +
                          Number(estimate.value("parallel", json())) + " " +
                          estimate.value("parallel_unit", "worker(s)")});

@@ -15,9 +15,11 @@ _needlerl_help() {
   printf '%s\n' "${_needlerl_help_cache[$key]}"
 }
 
-# _needlerl_subcommands WORDS...: the subcommands of `needlerl WORDS`.
+# _needlerl_subcommands WORDS...: the subcommands of `needlerl WORDS`, aliases too ("  cancel,
+# stop    Cancel jobs..." lists two).
 _needlerl_subcommands() {
-  _needlerl_help "$@" | awk '/^Subcommands:$/ { on = 1; next } /^[^ ]/ { on = 0 } on && /^  [^ ]/ { print $1 }'
+  _needlerl_help "$@" | awk '/^Subcommands:$/ { on = 1; next } /^[^ ]/ { on = 0 }
+    on && /^  [^ ]/ { split($0, parts, /  +/); n = split(parts[2], names, /, */); for (i = 1; i <= n; i++) print names[i] }'
 }
 
 # _needlerl_options WORDS...: the options of `needlerl WORDS` (with job's own after an action).

@@ -55,7 +55,7 @@ serves that as an experiment daemon:
 .B needlerl serve
 runs the HTTP API, the dashboard and the job queue (SQLite);
 .B needlerl job
-is its client from a shell (submit, list, status, logs, wait, cancel, retry, delete, download,
+is its client from a shell (submit, list, status, logs, wait, cancel (or stop), retry, delete, download,
 report), over the HTTP API alone; the other subcommands run one job in the foreground, evaluate
 a policy, benchmark, or run one job for a remote daemon as a Slurm batch step.
 .SH OPTIONS
@@ -67,7 +67,7 @@ for sub in $subcommands; do
   help=$("$bin" "$sub" --help)
   echo ".SS $sub"
   printf '%s\n' "$help" | help_to_roff
-  actions=$(printf '%s\n' "$help" | awk '/^Subcommands:$/ { on = 1; next } /^[^ ]/ { on = 0 } on && /^  [^ ]/ { print $1 }')
+  actions=$(printf '%s\n' "$help" | awk '/^Subcommands:$/ { on = 1; next } /^[^ ]/ { on = 0 } on && /^  [^ ]/ { sub(/,$/, "", $1); print $1 }')
   for action in $actions; do
     echo ".SS $sub $action"
     "$bin" "$sub" "$action" --help | help_to_roff

@@ -96,8 +96,8 @@ jq -e '.dry_run == true and .stored == false and (.runs | length) == 2 and .tota
   "$work/out" >/dev/null || fail "dry run: $(cat "$work/out")"
 expect 0 submit "$study_spec" --dry-run --parallel 2
 out_has "^dry run \(nothing was stored\): 2 run\(s\)$"
-out_has "core-hours on the daemon's machine; wall .* on 2 worker\(s\)$"
-out_has "^  0 +target +ours +0 +1200 +[0-9]+ +[0-9.]+ +calibration$"
+out_has "^estimate +[0-9.e+-]+ core-hours \([0-9.]+s of one core\) on the daemon's machine; wall [0-9.]+s on 2 worker\(s\)$"
+out_has "^  0 +target +ours +0 +1200 +[0-9]+ +[0-9.e+-]+ +calibration$"
 expect 0 list --json
 [ "$(jq '.jobs | length' "$work/out")" = 1 ] || fail "a dry run stored a job: $(cat "$work/out")"
 
@@ -213,7 +213,8 @@ expect 5 cancel 1
 err_has "job 1 has already finished"
 expect 0 retry "$waiting"
 out_has "^job $waiting requeued: (waiting|queued)$"
-expect 0 cancel "$waiting"
+expect 0 stop "$waiting"  # cancel's alias, as `ray job stop`
+out_has "^job $waiting cancelled$"
 expect 66 delete 99999
 expect 0 delete "$waiting" "$long"
 out_has "^job $waiting deleted$"

@@ -133,6 +133,8 @@ complete_words() {
 }
 complete_words "" | grep -qx job || fail "completion offers no 'job' subcommand"
 complete_words job s | grep -qx submit || fail "completion offers no 'job submit'"
+complete_words job s | grep -qx stop || fail "completion offers no 'job stop' (cancel's alias)"
+complete_words job c | grep -qx cancel || fail "completion offers no 'job cancel'"
 complete_words job submit --dr | grep -qx -- --dry-run || fail "completion offers no --dry-run"
 complete_words job list --state f | grep -qx failed || fail "completion offers no --state values"
 complete_words serve --wor | grep -qx -- --workers || fail "completion offers no serve options"
