@@ -10,9 +10,10 @@
 // The calibration sees an untrained agent act. How a trained one acts changes what its physics
 // steps cost, and no calibration of a second foresees it: on the smoke study, a run guided by
 // its prior's critic (ours, guidance_only) spends 7-10x the CPU per env step while the guidance
-// lasts (ODE contacts, most likely), so ours costs twice what her does at the same updates. When this daemon has finished runs of the same kind of trainer, a run's
-// time outside its updates is priced as theirs was ("priced_from": "finished runs"); else from
-// the calibration alone ("calibration"), a low estimate for guided variants.
+// lasts (ODE contacts, most likely), so ours costs twice what her does at the same updates. When
+// this daemon has finished runs of the same kind of trainer, a run's time outside its updates is
+// priced as theirs was ("priced_from": "finished runs"); else from the calibration alone
+// ("calibration"), a low estimate for guided variants.
 //
 //   {"dry_run": true, "stored": false,
 //    "spec": the normalized spec, as POST would store it,
