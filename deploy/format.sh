@@ -1,20 +1,36 @@
 #!/usr/bin/env bash
-# Formats project sources with clang-format; with --check, fails (and lists files) on any difference.
+# Formats project sources: C++ with clang-format, the dashboard's JavaScript (web/js, its browser
+# tests) with prettier, both from the files' own configuration (.clang-format, web/.prettierrc.json);
+# with --check, fails (and lists files) on any difference, and on any finding of eslint
+# (web/eslint.config.js: its recommended rules, functions of at most 60 lines). prettier and
+# eslint come from web/'s lockfile (npm ci, deploy/setup.sh).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 mapfile -t files < <(git ls-files -co --exclude-standard -- 'base/*' 'sim/*' 'learner/*' 'server/*' 'tests/*' \
   | grep -E '\.(cc|h)$' | while read -r f; do [ -f "$f" ] && echo "$f"; done)
-[ ${#files[@]} -gt 0 ] || exit 0
+mapfile -t js < <(git ls-files -co --exclude-standard -- 'web/js/*.js' 'web/eslint.config.js' 'tests/browser/*.mjs' \
+  | while read -r f; do [ -f "$f" ] && echo "$f"; done)
+bin=web/node_modules/.bin
+if [ ${#js[@]} -gt 0 ] && [ ! -x "$bin/prettier" ]; then
+  echo "format.sh: $bin/prettier is missing (run deploy/setup.sh, or npm ci in web/)" >&2
+  exit 1
+fi
+prettier=("$bin/prettier" --config web/.prettierrc.json)
 if [ "${1:-}" = "--check" ]; then
   bad=()
   for f in "${files[@]}"; do
     clang-format --style=file "$f" | cmp -s - "$f" || bad+=("$f")
   done
+  if [ ${#js[@]} -gt 0 ]; then
+    mapfile -t -O "${#bad[@]}" bad < <("${prettier[@]}" --list-different "${js[@]}" || true)
+  fi
   if [ ${#bad[@]} -gt 0 ]; then
-    echo "format.sh: these files differ from clang-format (run deploy/format.sh):" >&2
+    echo "format.sh: these files differ from clang-format or prettier (run deploy/format.sh):" >&2
     printf '  %s\n' "${bad[@]}" >&2
     exit 1
   fi
+  [ ${#js[@]} -eq 0 ] || "$bin/eslint" -c web/eslint.config.js --max-warnings 0 "${js[@]}"
 else
-  clang-format --style=file -i "${files[@]}"
+  [ ${#files[@]} -eq 0 ] || clang-format --style=file -i "${files[@]}"
+  [ ${#js[@]} -eq 0 ] || "${prettier[@]}" --log-level warn --write "${js[@]}"
 fi

@@ -87,4 +87,10 @@ MeanCi MeanWithCi(const std::vector<double>& values) {
   return out;
 }
 
+MeanCi ClippedToRate(MeanCi ci) {
+  ci.low = std::clamp(ci.low, 0.0, 1.0);
+  ci.high = std::clamp(ci.high, 0.0, 1.0);
+  return ci;
+}
+
 }  // namespace needlerl::learner

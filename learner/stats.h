@@ -27,6 +27,11 @@ struct MeanCi {
 // mean ± t_{0.975, n−1} · s / √n, with s the sample standard deviation (n − 1 in the divisor).
 MeanCi MeanWithCi(const std::vector<double>& values);
 
+// The interval of a rate (a share in [0, 1]: success, lift) cut to [0, 1]: with few seeds
+// Student's t reaches far outside ("33.3 % [-29.2 %, 95.8 %]"), and no rate can. The one rule for
+// every rate's interval the study table, the daemon's report and the dashboard show.
+MeanCi ClippedToRate(MeanCi ci);
+
 }  // namespace needlerl::learner
 
 #endif  // NEEDLERL_LEARNER_STATS_H_

@@ -38,6 +38,9 @@ nlohmann::json CiJson(const MeanCi& ci) {
   return {{"n", ci.n}, {"mean", ci.mean}, {"ci95", {ci.low, ci.high}}};
 }
 
+// A rate's mean and CI, the CI cut to [0, 1].
+nlohmann::json RateJson(const MeanCi& ci) { return CiJson(ClippedToRate(ci)); }
+
 // A run's success_curve ([[step, success], ...]), empty when it has none.
 Curve SuccessCurve(const RunResult& r) {
   Curve curve;
@@ -173,7 +176,7 @@ std::vector<MeanCurvePoint> MeanCurve(const std::vector<Curve>& curves) {
 nlohmann::json StudyTable(const std::vector<std::pair<std::string, VariantSummary>>& summary) {
   nlohmann::json variants = nlohmann::json::object();
   for (const auto& [name, s] : summary) {
-    nlohmann::json peak = CiJson(s.peak_of_mean_success);
+    nlohmann::json peak = RateJson(s.peak_of_mean_success);
     peak["step"] = s.peak_step;
     variants[name] = {{"runs", s.runs},
                       {"succeeded", s.succeeded},
@@ -183,12 +186,12 @@ nlohmann::json StudyTable(const std::vector<std::pair<std::string, VariantSummar
                       {"steps_to_90pct_of_peak", s.steps_to_90pct_of_peak < 0
                                                      ? nlohmann::json(nullptr)
                                                      : nlohmann::json(s.steps_to_90pct_of_peak)},
-                      {"final_success", CiJson(s.final_success)},
-                      {"mean_of_seed_peak_success", CiJson(s.mean_of_seed_peak_success)},
+                      {"final_success", RateJson(s.final_success)},
+                      {"mean_of_seed_peak_success", RateJson(s.mean_of_seed_peak_success)},
                       {"mean_episode_length", CiJson(s.mean_episode_length)},
-                      {"final_lift_rate", CiJson(s.final_lift_rate)},
-                      {"peak_lift_rate", CiJson(s.peak_lift_rate)},
-                      {"preload_lift_rate", CiJson(s.preload_lift_rate)}};
+                      {"final_lift_rate", RateJson(s.final_lift_rate)},
+                      {"peak_lift_rate", RateJson(s.peak_lift_rate)},
+                      {"preload_lift_rate", RateJson(s.preload_lift_rate)}};
   }
   static const nlohmann::json kDefinitions = {
       {"peak_of_mean_success",
@@ -201,7 +204,10 @@ nlohmann::json StudyTable(const std::vector<std::pair<std::string, VariantSummar
       {"final_lift_rate", "share of evaluation episodes lifting the needle, last evaluation"},
       {"peak_lift_rate", "each seed's highest evaluation lift rate"},
       {"preload_lift_rate", "share of preloaded episodes that lifted the needle"},
-      {"seed_range", "every number is measured on test episodes (learner/seeds.h)"}};
+      {"seed_range", "every number is measured on test episodes (learner/seeds.h)"},
+      {"rate_intervals",
+       "a rate's 95 % interval is cut to [0 %, 100 %]: with few seeds Student's t reaches past "
+       "both ends"}};
   return {{"variants", variants}, {"definitions", kDefinitions}};
 }
 

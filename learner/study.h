@@ -55,7 +55,8 @@ struct MeanCurvePoint {
 };
 std::vector<MeanCurvePoint> MeanCurve(const std::vector<Curve>& curves);
 
-// A variant's row of the study table. Rates are shares in [0, 1]; their CIs are not clipped.
+// A variant's row of the study table. Rates are shares in [0, 1]; their CIs here are Student's t
+// as computed (StudyTable writes them cut to [0, 1], ClippedToRate).
 struct VariantSummary {
   int runs = 0, succeeded = 0;
   std::vector<uint64_t> seeds;  // of the succeeded runs, in order
@@ -91,7 +92,8 @@ std::vector<std::pair<std::string, VariantSummary>> SummarizeStudy(
 // "succeeded", "n_seeds", "seeds", "peak_of_mean_success": {"n", "mean", "ci95": [lo, hi], "step"},
 // "steps_to_90pct_of_peak" (null when the peak is 0), "final_success", "mean_of_seed_peak_success",
 // "mean_episode_length", "final_lift_rate", "peak_lift_rate", "preload_lift_rate": {"n", "mean",
-// "ci95"}}}, "definitions": {measure: what it is}}. The server's ablation report is this table.
+// "ci95"}}}, "definitions": {measure: what it is}}; every rate's ci95 within [0, 1]
+// (ClippedToRate). The server's ablation report is this table.
 nlohmann::json StudyTable(const std::vector<std::pair<std::string, VariantSummary>>& summary);
 
 }  // namespace needlerl::learner

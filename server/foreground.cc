@@ -122,7 +122,13 @@ Result<int64_t> SubmitSpec(Store& store, const JobRunner& learner, const json& s
     if (!job) return std::nullopt;
     return job->kind;
   };
-  context.checkpoint_exists = [&](int64_t id) { return store.GetCheckpoint(id).has_value(); };
+  context.checkpoint_job_kind = [&](int64_t id) -> std::optional<std::string> {
+    auto row = store.GetCheckpoint(id);
+    if (!row) return std::nullopt;
+    auto job = store.Get(row->job_id);
+    if (!job) return std::nullopt;
+    return job->kind;
+  };
   Result<ValidatedSpec> validated = ValidateSpec(spec, learner, context);
   if (!validated.ok()) return validated.status();
   const Result<Store::Submitted> submitted = store.Submit(validated->root, validated->children);

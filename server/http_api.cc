@@ -74,6 +74,7 @@ const std::vector<Route<Api>>& Api::RestRoutes() {
       {"POST", R"(/api/v1/jobs/(\d+)/retry)", &Api::RetryJob},
       {"DELETE", R"(/api/v1/jobs/(\d+))", &Api::DeleteJob},
       {"GET", R"(/api/v1/jobs/(\d+)/metrics)", &Api::JobMetrics},
+      {"GET", R"(/api/v1/jobs/(\d+)/curves)", &Api::JobCurves},
       {"GET", R"(/api/v1/jobs/(\d+)/events)", &Api::JobEvents},
       {"GET", R"(/api/v1/jobs/(\d+)/checkpoints)", &Api::JobCheckpoints},
       {"GET", R"(/api/v1/checkpoints/(\d+))", &Api::DownloadCheckpoint},
@@ -167,7 +168,7 @@ void Api::Register(httplib::Server& server) {
 json Api::JobJson(const Job& job, bool detailed) {
   const double now = NowSeconds();
   std::optional<ChildrenSummary> children;
-  if (job.kind == job_kind::kAblation) children = store_.Children(job.id, now);
+  if (job.kind == job_kind::kAblation) children = store_.Children(job.id);
   JobView view = ViewJob(job, children ? &*children : nullptr, now);
   json out = {{"id", job.id},
               {"kind", job.kind},
@@ -217,7 +218,18 @@ json Api::SourceCheckpoint(const Job& job) {
   if (!id) return nullptr;
   auto row = store_.GetCheckpoint(*id);
   if (!row) return {{"id", *id}};
-  return {{"id", row->id}, {"job_id", row->job_id}, {"step", row->step}, {"kind", row->kind}};
+  json out = {{"id", row->id}, {"job_id", row->job_id}, {"step", row->step}, {"kind", row->kind}};
+  // What an evaluation runs: the network of the job that trained the checkpoint.
+  if (job.kind == job_kind::kEval) {
+    const std::optional<Job> source = store_.Get(row->job_id);
+    const json config = source ? source->spec.value("config", json::object()) : json::object();
+    json network = json::object();
+    for (const char* key : {"hidden_layers", "hidden_units", "precision"}) {
+      if (config.contains(key)) network[key] = config[key];
+    }
+    out["network"] = network;
+  }
+  return out;
 }
 
 ValidatedSpec Api::ValidateSubmission(const httplib::Request& req) {
@@ -228,7 +240,13 @@ ValidatedSpec Api::ValidateSubmission(const httplib::Request& req) {
     if (!job) return std::nullopt;
     return job->kind;
   };
-  context.checkpoint_exists = [this](int64_t id) { return store_.GetCheckpoint(id).has_value(); };
+  context.checkpoint_job_kind = [this](int64_t id) -> std::optional<std::string> {
+    auto row = store_.GetCheckpoint(id);
+    if (!row) return std::nullopt;
+    auto job = store_.Get(row->job_id);
+    if (!job) return std::nullopt;
+    return job->kind;
+  };
   Result<ValidatedSpec> validated = ValidateSpec(spec, runner_, context, options_.limits);
   if (!validated.ok()) {
     // The message names the field too, for a reader of the message alone.

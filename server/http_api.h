@@ -104,6 +104,8 @@ class Api {
   void RetryJob(const httplib::Request& req, httplib::Response& res);
   void DeleteJob(const httplib::Request& req, httplib::Response& res);
   void JobMetrics(const httplib::Request& req, httplib::Response& res);
+  // An ablation's runs and their series in one answer (the compare view of a 35-run study).
+  void JobCurves(const httplib::Request& req, httplib::Response& res);
   void JobEvents(const httplib::Request& req, httplib::Response& res);
   void JobCheckpoints(const httplib::Request& req, httplib::Response& res);
   void DownloadCheckpoint(const httplib::Request& req, httplib::Response& res);
@@ -128,7 +130,9 @@ class Api {
   nlohmann::json JobJson(const Job& job, bool detailed);
   // The checkpoint `job` starts from, for the dashboard's lineage links: a target's prior
   // checkpoint (the one chosen when it ran, else one its spec names), an eval's checkpoint, as
-  // {"id", "job_id", "step", "kind"} (only "id" when the checkpoint is gone); null otherwise.
+  // {"id", "job_id", "step", "kind"} (only "id" when the checkpoint is gone), an eval's with the
+  // "network" that made it ({"hidden_layers", "hidden_units", "precision"} of its job's config);
+  // null otherwise.
   nlohmann::json SourceCheckpoint(const Job& job);
 
   Store& store_;

@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <chrono>
 #include <filesystem>
+#include <set>
 #include <sstream>
 #include <string>
 #include <thread>
@@ -70,6 +71,46 @@ void Api::JobMetrics(const httplib::Request& req, httplib::Response& res) {
             {"series", series},
             {"downsampled", downsampled},
             {"max_points", max_points}});
+}
+
+void Api::JobCurves(const httplib::Request& req, httplib::Response& res) {
+  Job job = MustGetJob(store_, req);
+  if (job.kind != job_kind::kAblation) {
+    throw ApiError(ErrorCode::kNotAnAblation, "job " + std::to_string(job.id) + " is a " +
+                                                  job.kind + " job; curves exist for ablations");
+  }
+  const int max_points = static_cast<int>(QueryInt(req, "max_points", 2, 100000).value_or(1000));
+  const bool named = req.has_param("names");
+  const std::vector<std::string> asked =
+      named ? SplitNames(req.get_param_value("names")) : std::vector<std::string>{};
+  JobFilter filter;
+  filter.parent_id = job.id;
+  filter.kind = std::string(job_kind::kTarget);
+  filter.limit = 10000;
+  std::vector<Job> children = store_.List(filter);
+  std::sort(children.begin(), children.end(),
+            [](const Job& a, const Job& b) { return a.id < b.id; });
+  // Every run's series of the names asked (all of them by default), and the names any run has.
+  std::set<std::string> all_names;
+  json runs = json::array();
+  for (const Job& child : children) {
+    const std::vector<std::string> names = store_.MetricNames(child.id);
+    all_names.insert(names.begin(), names.end());
+    json series = json::object();
+    for (const std::string& name : named ? asked : names) {
+      json points = json::array();
+      for (auto [s, v] : store_.DownsampledSeries(child.id, name, 0, INT64_MAX, max_points).points)
+        points.push_back({s, v});
+      series[name] = std::move(points);
+    }
+    runs.push_back({{"id", child.id},
+                    {"variant", child.spec.value("variant", "")},
+                    {"seed", child.spec.value("seed", json())},
+                    {"state", child.state},
+                    {"series", std::move(series)}});
+  }
+  SendJson(res, 200,
+           {{"job_id", job.id}, {"names", all_names}, {"max_points", max_points}, {"runs", runs}});
 }
 
 void Api::JobCheckpoints(const httplib::Request& req, httplib::Response& res) {

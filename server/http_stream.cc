@@ -59,19 +59,20 @@ bool Send(httplib::DataSink& sink, StreamCursor& cursor, const std::string& type
   return sink.write(frame.data(), frame.size());
 }
 
-// The "state" event: the job's state and steps as GET /jobs/{id} reports them (an ablation's
-// over its children, with their counts; job_progress.h). The ETA is left out: it changes on
-// every poll, and the event is sent only when something in it changes.
+// The "state" event: the job's state, steps and ETA as GET /jobs/{id} reports them (an
+// ablation's over its children, with their counts; job_progress.h). The event is sent only when
+// something in it changes; the ETA, rounded to two digits, changes seldom while nothing else does.
 json StateEvent(Store& store, const Job& job) {
   const double now = NowSeconds();
   std::optional<ChildrenSummary> children;
-  if (job.kind == job_kind::kAblation) children = store.Children(job.id, now);
+  if (job.kind == job_kind::kAblation) children = store.Children(job.id);
   const JobView view = ViewJob(job, children ? &*children : nullptr, now);
   json state = {{"id", job.id},
                 {"state", view.state},
                 {"attempts", job.attempts},
                 {"steps_done", view.progress["steps_done"]},
                 {"steps_total", view.progress["steps_total"]},
+                {"eta_s", view.progress["eta_s"]},
                 {"error", job.error_reason ? json{{"reason", *job.error_reason},
                                                   {"message", job.error_message.value_or("")}}
                                            : json()}};

@@ -95,6 +95,13 @@ struct JobFilter {
   int limit = 50;
 };
 
+// One child of an ablation as its study's ETA reads it (Store::Children).
+struct ChildRun {
+  std::string kind, state;
+  int64_t steps_done = 0, steps_total = 0;  // steps_total: the larger of reported and submitted
+  std::optional<double> started_at, finished_at;
+};
+
 // What an ablation's children add up to (Store::Children). A finished child's steps all count as
 // done (nothing of it remains to run); an unfinished one counts what it reported, out of the
 // larger of its reported and its submitted total.
@@ -102,9 +109,7 @@ struct ChildrenSummary {
   int64_t total = 0, finished = 0, running = 0, failed = 0;
   int64_t started = 0;  // children that have ever been claimed
   int64_t steps_done = 0, steps_total = 0;
-  // The running children's rates added up (steps_done / seconds since each started): the
-  // study's present throughput, for an ETA.
-  double steps_per_s = 0;
+  std::vector<ChildRun> runs;  // every child, for the ETA (job_progress.h StudyEta)
 };
 
 // How a running job ended, for Finish().
@@ -193,8 +198,8 @@ class JobQueue {
 
   void AddEvent(int64_t job_id, const std::string& level, const std::string& message);
   std::vector<EventRow> Events(int64_t job_id, int64_t after_id, int limit = 500);
-  // What the children of `parent_id` add up to at time `now` (job_queue_summary.cc).
-  ChildrenSummary Children(int64_t parent_id, double now);
+  // What the children of `parent_id` add up to, and each of them (job_queue_summary.cc).
+  ChildrenSummary Children(int64_t parent_id);
   // Every finished job that ran, as (kind, finished_at - started_at in seconds), for /metrics.
   std::vector<std::pair<std::string, double>> JobWallTimes();
   // Job counts per state, for /metrics.

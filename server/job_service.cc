@@ -16,6 +16,9 @@ using nlohmann::json;
 
 namespace {
 
+// The chosen_on of a checkpoint a spec named by its id.
+constexpr char kNamedById[] = "named by id";
+
 // A summary reads its runs' rows and writes one; this bounds a stall, not the work.
 constexpr double kStudyLeaseS = 60;
 
@@ -48,9 +51,14 @@ json CheckpointChoiceJson(const CheckpointChoice& choice) {
 
 std::string CheckpointChoiceLabel(const CheckpointChoice& choice) {
   std::ostringstream label;
-  label << CheckpointLabel(choice.row) << ", chosen on " << choice.chosen_on;
+  label << CheckpointLabel(choice.row) << ChosenOnWording(choice.chosen_on);
   if (choice.value) label << ' ' << json(*choice.value).dump();
   return label.str();
+}
+
+std::string ChosenOnWording(const std::string& chosen_on) {
+  if (chosen_on == kNamedById) return ", " + chosen_on;
+  return ", chosen on " + chosen_on;
 }
 
 std::optional<CheckpointChoice> BestCheckpoint(ResultStore& results, int64_t job_id) {
@@ -69,7 +77,7 @@ std::optional<CheckpointChoice> ReferencedCheckpoint(ResultStore& results, const
   if (ref.contains("checkpoint") && ref["checkpoint"].is_number_integer()) {
     auto row = results.GetCheckpoint(ref["checkpoint"].get<int64_t>());
     if (!row) return std::nullopt;
-    return CheckpointChoice{*row, "named by id", {}};
+    return CheckpointChoice{*row, kNamedById, {}};
   }
   return std::nullopt;
 }

@@ -43,8 +43,12 @@ struct CheckpointChoice {
 // {"checkpoint", "job", "step", "kind", "chosen_on", "value" (or null)}, as a target's result
 // records its prior.
 nlohmann::json CheckpointChoiceJson(const CheckpointChoice& choice);
-// CheckpointLabel plus what chose it: "checkpoint 8 (...), chosen on validation success_rate 0.96".
+// CheckpointLabel plus what chose it: "checkpoint 8 (...), chosen on validation success_rate 0.96",
+// or "checkpoint 8 (...), named by id".
 std::string CheckpointChoiceLabel(const CheckpointChoice& choice);
+// How a choice reads after its checkpoint: ", chosen on <chosen_on>" for a choice by a measure
+// (or the final one), ", named by id" for one the spec named (chosen_on "named by id").
+std::string ChosenOnWording(const std::string& chosen_on);
 
 // The checkpoint a {"job": id} reference names (see above).
 std::optional<CheckpointChoice> BestCheckpoint(ResultStore& results, int64_t job_id);

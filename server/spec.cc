@@ -95,9 +95,13 @@ json PriorReference(const json& ref, const SpecContext& context, NewJob* job) {
     return {{"job", id}};
   }
   if (ref.contains("checkpoint")) {
+    // A target starts from a prior's checkpoint only: a target's would fail when it runs.
     const int64_t id = ref["checkpoint"];
-    if (!context.checkpoint_exists(id)) {
-      Fault("prior.checkpoint", "checkpoint " + std::to_string(id) + " does not exist");
+    const std::optional<std::string> kind = context.checkpoint_job_kind(id);
+    if (!kind) Fault("prior.checkpoint", "checkpoint " + std::to_string(id) + " does not exist");
+    if (*kind != "prior") {
+      Fault("prior.checkpoint", "checkpoint " + std::to_string(id) + " is a " + *kind +
+                                    " job's, expected a prior's checkpoint");
     }
     return {{"checkpoint", id}};
   }
@@ -131,7 +135,7 @@ ValidatedSpec Eval(const json& spec, const JobRunner& runner, const SpecContext&
                    const SpecLimits& limits) {
   ValidatedSpec out{Common(spec, "eval"), {}};
   const int64_t checkpoint = spec["checkpoint"];
-  if (!context.checkpoint_exists(checkpoint)) {
+  if (!context.checkpoint_job_kind(checkpoint)) {
     Fault("checkpoint", "checkpoint " + std::to_string(checkpoint) + " does not exist");
   }
   out.root.spec["checkpoint"] = checkpoint;

@@ -40,10 +40,11 @@ struct SpecLimits {
   int64_t min_checkpoint_every = 1000;
 };
 
-// Lookups into the store: the kind of an existing job, whether a checkpoint exists.
+// Lookups into the store: the kind of an existing job, and the kind of the job that wrote an
+// existing checkpoint (nullopt: no such job or checkpoint).
 struct SpecContext {
   std::function<std::optional<std::string>(int64_t job_id)> job_kind;
-  std::function<bool(int64_t checkpoint_id)> checkpoint_exists;
+  std::function<std::optional<std::string>(int64_t checkpoint_id)> checkpoint_job_kind;
 };
 
 struct ValidatedSpec {

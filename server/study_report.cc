@@ -11,6 +11,7 @@
 #include "learner/variants.h"
 #include "server/commands.h"
 #include "server/files.h"
+#include "server/job_service.h"
 #include "server/study_export.h"
 #include "server/svg_plot.h"
 
@@ -253,7 +254,7 @@ std::string PriorMarkdown(const json& report) {
     if (!c.is_object()) continue;
     std::string text = "checkpoint " + c.value("checkpoint", json()).dump() + " (job " +
                        c.value("job", json()).dump() + ", step " + c.value("step", json()).dump() +
-                       "), chosen on " + c.value("chosen_on", std::string("?"));
+                       ")" + ChosenOnWording(c.value("chosen_on", std::string("?")));
     if (c.contains("value") && c["value"].is_number()) text += " " + c["value"].dump();
     choices.insert(text);
   }

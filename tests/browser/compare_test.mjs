@@ -9,13 +9,23 @@ import assert from 'node:assert/strict';
 import { BrowserSession, WaitSucceeded } from './harness.mjs';
 
 const kStudyTimeoutMs = 600000;
-const kTiny = { total_steps: 3000, preload_steps: 1000, eval_every: 1500, eval_episodes: 3,
-                checkpoint_every: 1500 };
+const kTiny = {
+  total_steps: 3000,
+  preload_steps: 1000,
+  eval_every: 1500,
+  eval_episodes: 3,
+  checkpoint_every: 1500,
+};
 const session = BrowserSession();
 
 session.Test('the compare view of a 2-variant ablation draws one band per variant', async (t) => {
   const { page, api, url } = session;
-  const prior = await api.Post('/jobs', { kind: 'prior', preset: 'smoke', name: 'tiny prior', config: kTiny });
+  const prior = await api.Post('/jobs', {
+    kind: 'prior',
+    preset: 'smoke',
+    name: 'tiny prior',
+    config: kTiny,
+  });
   await WaitSucceeded(api, prior.id, kStudyTimeoutMs);
 
   await page.goto(`${url}/#/jobs`);
@@ -53,23 +63,41 @@ session.Test('the compare view of a 2-variant ablation draws one band per varian
   const legend = await page.locator('#compare-chart .u-legend').textContent();
   assert.match(legend, /ours \(mean\)/);
   assert.match(legend, /her \(mean\)/);
-  assert.match(await page.locator('#compare-seeds').textContent(), /ours: 2 seeds · her: 2 seeds|her: 2 seeds · ours: 2 seeds/);
-  const variants = await page.locator('#report-table tbody tr').evaluateAll(
-      (rows) => rows.map((r) => r.dataset.variant).sort());
+  assert.match(
+    await page.locator('#compare-seeds').textContent(),
+    /ours: 2 seeds · her: 2 seeds|her: 2 seeds · ours: 2 seeds/,
+  );
+  const variants = await page
+    .locator('#report-table tbody tr')
+    .evaluateAll((rows) => rows.map((r) => r.dataset.variant).sort());
   assert.deepEqual(variants, ['her', 'ours']);
   // Each row: its seeds in order, and success as a mean with its 95 % interval.
   for (const row of await page.locator('#report-table tbody tr').all()) {
     const cells = await row.locator('td').allTextContents();
     assert.ok(cells.includes('0, 1'), `seeds in ${cells}`);
-    assert.ok(cells.some((c) => /^\d+\.\d % \[\d+\.\d %, \d+\.\d %\]$/.test(c)), `mean [CI] in ${cells}`);
+    assert.ok(
+      cells.some((c) => /^\d+\.\d % \[\d+\.\d %, \d+\.\d %\]$/.test(c)),
+      `mean [CI] in ${cells}`,
+    );
   }
   assert.match(await page.locator('#report-table caption').textContent(), /4 of 4 runs finished/);
   // The paper's peak average success (Fig. 4) right beside our peak of the mean curve.
-  const paper = await page.locator('#report-table tbody tr').evaluateAll((rows) => Object.fromEntries(
-      rows.map((r) => [r.dataset.variant, r.querySelector('td.paper').textContent])));
+  const paper = await page
+    .locator('#report-table tbody tr')
+    .evaluateAll((rows) =>
+      Object.fromEntries(
+        rows.map((r) => [r.dataset.variant, r.querySelector('td.paper').textContent]),
+      ),
+    );
   assert.deepEqual(paper, { her: '0.0 %', ours: '91.1 %' });
-  const headings = await page.locator('#report-table thead th').evaluateAll((ths) => ths.map((th) => th.dataset.column));
-  assert.equal(headings[headings.indexOf('peak_of_mean_success') + 1], 'paper', `columns: ${headings}`);
+  const headings = await page
+    .locator('#report-table thead th')
+    .evaluateAll((ths) => ths.map((th) => th.dataset.column));
+  assert.equal(
+    headings[headings.indexOf('peak_of_mean_success') + 1],
+    'paper',
+    `columns: ${headings}`,
+  );
   await session.Shot('compare');
 
   // The job view of the study lists its four runs, each done.
@@ -83,7 +111,9 @@ session.Test('the compare view of a 2-variant ablation draws one band per varian
   const ours = runs.find((r) => r.spec.variant === 'ours');
   await page.goto(`${url}/#/job/${ours.id}`);
   for (const key of ['success', 'epsilon', 'lift']) {
-    await page.locator(`#job-charts [data-chart=${key}] figure:not([data-points="0"])[data-points]`).waitFor();
+    await page
+      .locator(`#job-charts [data-chart=${key}] figure:not([data-points="0"])[data-points]`)
+      .waitFor();
   }
   await session.Shot('job-target');
 });

@@ -13,7 +13,10 @@ import { BrowserSession, WaitFor } from './harness.mjs';
 
 let pages = null;
 let pages_port = 0;
-const options = { extra_args: [], browser_args: ['--host-resolver-rules=MAP *.test 127.0.0.1'] };
+const options = {
+  extra_args: [],
+  browser_args: ['--host-resolver-rules=MAP *.test 127.0.0.1'],
+};
 
 // Before the session's own hook (registration order): the page server, whose port the daemon's
 // --allow-origin names.
@@ -29,7 +32,11 @@ before(async () => {
 after(() => pages && pages.close());
 
 const session = BrowserSession(options);
-const kSpec = { kind: 'prior', preset: 'smoke', config: { total_steps: 400000 } };
+const kSpec = {
+  kind: 'prior',
+  preset: 'smoke',
+  config: { total_steps: 400000 },
+};
 // The console reports the blocked requests; those are what the test expects.
 const kBlocked = /CORS|Failed to load|net::ERR|status of 4\d\d/;
 
@@ -37,95 +44,166 @@ async function JobCount() {
   return (await session.api.Get('/jobs')).jobs.length;
 }
 
-session.Test('a page on another origin can neither submit, cancel nor read', async () => {
-  const { page, api, url } = session;
-  const victim = await api.Post('/jobs', kSpec);
-  await WaitFor('the victim job to run', async () => (await api.Get(`/jobs/${victim.id}`)).state === 'running');
-  const before_count = await JobCount();
+session.Test(
+  'a page on another origin can neither submit, cancel nor read',
+  async () => {
+    const { page, api, url } = session;
+    const victim = await api.Post('/jobs', kSpec);
+    await WaitFor(
+      'the victim job to run',
+      async () => (await api.Get(`/jobs/${victim.id}`)).state === 'running',
+    );
+    const before_count = await JobCount();
 
-  await page.goto(`http://evil.test:${pages_port}/`);
-  const attempts = await page.evaluate(async ({ daemon, spec, id }) => {
-    const out = {};
-    const Try = async (name, fn) => {
-      try {
-        out[name] = await fn();
-      } catch (error) {
-        out[name] = `blocked: ${error.name}`;
-      }
-    };
-    // Simple requests: sent without a preflight; the page cannot read the answer.
-    await Try('submit_text_plain', async () => (await fetch(`${daemon}/api/v1/jobs`, {
-      method: 'POST', mode: 'no-cors', headers: { 'Content-Type': 'text/plain' },
-      body: JSON.stringify(spec) })).type);
-    await Try('cancel_no_body', async () => (await fetch(`${daemon}/api/v1/jobs/${id}/cancel`, {
-      method: 'POST', mode: 'no-cors' })).type);
-    await Try('delete', async () => (await fetch(`${daemon}/api/v1/jobs/${id}`, {
-      method: 'DELETE', mode: 'no-cors' })).type);
-    // A form posts text/plain too.
-    await new Promise((resolve) => {
-      const frame = document.createElement('iframe');
-      frame.name = 'sink';
-      frame.onload = resolve;
-      document.body.append(frame);
-      const form = document.createElement('form');
-      form.method = 'POST';
-      form.action = `${daemon}/api/v1/jobs`;
-      form.enctype = 'text/plain';
-      form.target = 'sink';
-      const field = document.createElement('input');
-      field.name = '{"kind":"prior","x":"';
-      field.value = '"}';
-      form.append(field);
-      document.body.append(form);
-      form.submit();
-    });
-    // JSON needs a preflight, which the daemon does not grant this origin; nor may it read.
-    await Try('submit_json', async () => (await fetch(`${daemon}/api/v1/jobs`, {
-      method: 'POST', headers: { 'Content-Type': 'application/json' },
-      body: JSON.stringify(spec) })).status);
-    await Try('read', async () => (await fetch(`${daemon}/api/v1/jobs`)).status);
-    return out;
-  }, { daemon: url, spec: kSpec, id: victim.id });
+    await page.goto(`http://evil.test:${pages_port}/`);
+    const attempts = await page.evaluate(
+      async ({ daemon, spec, id }) => {
+        const out = {};
+        const Try = async (name, fn) => {
+          try {
+            out[name] = await fn();
+          } catch (error) {
+            out[name] = `blocked: ${error.name}`;
+          }
+        };
+        // Simple requests: sent without a preflight; the page cannot read the answer.
+        await Try(
+          'submit_text_plain',
+          async () =>
+            (
+              await fetch(`${daemon}/api/v1/jobs`, {
+                method: 'POST',
+                mode: 'no-cors',
+                headers: { 'Content-Type': 'text/plain' },
+                body: JSON.stringify(spec),
+              })
+            ).type,
+        );
+        await Try(
+          'cancel_no_body',
+          async () =>
+            (
+              await fetch(`${daemon}/api/v1/jobs/${id}/cancel`, {
+                method: 'POST',
+                mode: 'no-cors',
+              })
+            ).type,
+        );
+        await Try(
+          'delete',
+          async () =>
+            (
+              await fetch(`${daemon}/api/v1/jobs/${id}`, {
+                method: 'DELETE',
+                mode: 'no-cors',
+              })
+            ).type,
+        );
+        // A form posts text/plain too.
+        await new Promise((resolve) => {
+          const frame = document.createElement('iframe');
+          frame.name = 'sink';
+          frame.onload = resolve;
+          document.body.append(frame);
+          const form = document.createElement('form');
+          form.method = 'POST';
+          form.action = `${daemon}/api/v1/jobs`;
+          form.enctype = 'text/plain';
+          form.target = 'sink';
+          const field = document.createElement('input');
+          field.name = '{"kind":"prior","x":"';
+          field.value = '"}';
+          form.append(field);
+          document.body.append(form);
+          form.submit();
+        });
+        // JSON needs a preflight, which the daemon does not grant this origin; nor may it read.
+        await Try(
+          'submit_json',
+          async () =>
+            (
+              await fetch(`${daemon}/api/v1/jobs`, {
+                method: 'POST',
+                headers: { 'Content-Type': 'application/json' },
+                body: JSON.stringify(spec),
+              })
+            ).status,
+        );
+        await Try('read', async () => (await fetch(`${daemon}/api/v1/jobs`)).status);
+        return out;
+      },
+      { daemon: url, spec: kSpec, id: victim.id },
+    );
 
-  assert.match(attempts.submit_json, /^blocked/, JSON.stringify(attempts));
-  assert.match(attempts.read, /^blocked/, JSON.stringify(attempts));
-  assert.equal(await JobCount(), before_count, `a job was submitted: ${JSON.stringify(attempts)}`);
-  const victim_now = await api.Get(`/jobs/${victim.id}`);
-  assert.equal(victim_now.cancel_requested, false, 'the page cancelled a job');
-  assert.equal(victim_now.state, 'running');
-  await api.Call('POST', `/jobs/${victim.id}/cancel`);
-}, { allow: kBlocked });
+    assert.match(attempts.submit_json, /^blocked/, JSON.stringify(attempts));
+    assert.match(attempts.read, /^blocked/, JSON.stringify(attempts));
+    assert.equal(
+      await JobCount(),
+      before_count,
+      `a job was submitted: ${JSON.stringify(attempts)}`,
+    );
+    const victim_now = await api.Get(`/jobs/${victim.id}`);
+    assert.equal(victim_now.cancel_requested, false, 'the page cancelled a job');
+    assert.equal(victim_now.state, 'running');
+    await api.Call('POST', `/jobs/${victim.id}/cancel`);
+  },
+  { allow: kBlocked },
+);
 
-session.Test('a DNS name rebound to the daemon is refused with 421', async () => {
-  const { page, url } = session;
-  const port = new URL(url).port;
-  const landing = await page.goto(`http://attacker.test:${port}/`);
-  assert.equal(landing.status(), 421);
-  // Same origin now, as far as the browser knows: the page tries to read and to submit.
-  const seen = await page.evaluate(async (spec) => {
-    const list = await fetch('/api/v1/jobs');
-    const submit = await fetch('/api/v1/jobs', {
-      method: 'POST', headers: { 'Content-Type': 'application/json' }, body: JSON.stringify(spec) });
-    return { list: list.status, list_body: await list.json(), submit: submit.status };
-  }, kSpec);
-  assert.equal(seen.list, 421);
-  assert.equal(seen.list_body.error.code, 'misdirected_request');
-  assert.equal(seen.list_body.jobs, undefined);
-  assert.equal(seen.submit, 421);
-}, { allow: kBlocked });
+session.Test(
+  'a DNS name rebound to the daemon is refused with 421',
+  async () => {
+    const { page, url } = session;
+    const port = new URL(url).port;
+    const landing = await page.goto(`http://attacker.test:${port}/`);
+    assert.equal(landing.status(), 421);
+    // Same origin now, as far as the browser knows: the page tries to read and to submit.
+    const seen = await page.evaluate(async (spec) => {
+      const list = await fetch('/api/v1/jobs');
+      const submit = await fetch('/api/v1/jobs', {
+        method: 'POST',
+        headers: { 'Content-Type': 'application/json' },
+        body: JSON.stringify(spec),
+      });
+      return {
+        list: list.status,
+        list_body: await list.json(),
+        submit: submit.status,
+      };
+    }, kSpec);
+    assert.equal(seen.list, 421);
+    assert.equal(seen.list_body.error.code, 'misdirected_request');
+    assert.equal(seen.list_body.jobs, undefined);
+    assert.equal(seen.submit, 421);
+  },
+  { allow: kBlocked },
+);
 
-session.Test('an --allow-origin page can submit and read the answer', async () => {
-  const { page, url, api } = session;
-  const before_count = await JobCount();
-  await page.goto(`http://friend.test:${pages_port}/`);
-  const answer = await page.evaluate(async ({ daemon }) => {
-    const response = await fetch(`${daemon}/api/v1/jobs`, {
-      method: 'POST', headers: { 'Content-Type': 'application/json' },
-      body: JSON.stringify({ kind: 'prior', preset: 'smoke', name: 'from a friend' }) });
-    return { status: response.status, job: await response.json() };
-  }, { daemon: url });
-  assert.equal(answer.status, 201, JSON.stringify(answer));
-  assert.equal(answer.job.name, 'from a friend');
-  assert.equal(await JobCount(), before_count + 1);
-  await api.Call('POST', `/jobs/${answer.job.id}/cancel`);
-}, { allow: kBlocked });
+session.Test(
+  'an --allow-origin page can submit and read the answer',
+  async () => {
+    const { page, url, api } = session;
+    const before_count = await JobCount();
+    await page.goto(`http://friend.test:${pages_port}/`);
+    const answer = await page.evaluate(
+      async ({ daemon }) => {
+        const response = await fetch(`${daemon}/api/v1/jobs`, {
+          method: 'POST',
+          headers: { 'Content-Type': 'application/json' },
+          body: JSON.stringify({
+            kind: 'prior',
+            preset: 'smoke',
+            name: 'from a friend',
+          }),
+        });
+        return { status: response.status, job: await response.json() };
+      },
+      { daemon: url },
+    );
+    assert.equal(answer.status, 201, JSON.stringify(answer));
+    assert.equal(answer.job.name, 'from a friend');
+    assert.equal(await JobCount(), before_count + 1);
+    await api.Call('POST', `/jobs/${answer.job.id}/cancel`);
+  },
+  { allow: kBlocked },
+);

@@ -18,67 +18,90 @@ session.Test('the jobs page loads with no console errors', async () => {
   const { page, url } = session;
   await page.goto(`${url}/`);
   await page.waitForSelector('#jobs-table tbody tr');
-  await page.waitForSelector('#submit-form #f-preset option', { state: 'attached' });
-  assert.equal(await page.locator('#banner').isHidden(), true, await page.locator('#banner').textContent());
+  await page.waitForSelector('#submit-form #f-preset option', {
+    state: 'attached',
+  });
+  assert.equal(
+    await page.locator('#banner').isHidden(),
+    true,
+    await page.locator('#banner').textContent(),
+  );
   assert.match(await page.locator('#server-info').textContent(), /needlerl/);
 });
 
-session.Test('a smoke prior submitted from the form appears, runs to done and draws its curve', async (t) => {
-  const { page, api, url } = session;
-  await page.goto(`${url}/#/jobs`);
-  await page.check('input[name=kind][value=prior]');
-  await page.selectOption('#f-preset', 'smoke');
-  await page.fill('#f-seed', '0');
-  await page.click('#submit-job');
-  const link = page.locator('#submit-status a');
-  await link.waitFor();
-  prior_id = Number((await link.textContent()).replace('#', ''));
-  assert.ok(prior_id > 0);
-  const job = await api.Get(`/jobs/${prior_id}`);
-  assert.equal(job.kind ?? job.spec?.kind, 'prior');
+session.Test(
+  'a smoke prior submitted from the form appears, runs to done and draws its curve',
+  async (t) => {
+    const { page, api, url } = session;
+    await page.goto(`${url}/#/jobs`);
+    await page.check('input[name=kind][value=prior]');
+    await page.selectOption('#f-preset', 'smoke');
+    await page.fill('#f-seed', '0');
+    await page.click('#submit-job');
+    const link = page.locator('#submit-status a');
+    await link.waitFor();
+    prior_id = Number((await link.textContent()).replace('#', ''));
+    assert.ok(prior_id > 0);
+    const job = await api.Get(`/jobs/${prior_id}`);
+    assert.equal(job.kind ?? job.spec?.kind, 'prior');
 
-  // The row appears; record every fraction its progress bar shows until the job is done.
-  const row = page.locator(`#jobs-table tr[data-job-id="${prior_id}"]`);
-  await row.waitFor();
-  await page.evaluate((id) => {
-    window.__fractions = [];
-    const Record = () => {
-      const bar = document.querySelector(`#jobs-table tr[data-job-id="${id}"] .progress`);
-      if (bar) window.__fractions.push(Number(bar.dataset.fraction));
-    };
-    Record();
-    new MutationObserver(Record).observe(document.getElementById('jobs-table'), { childList: true, subtree: true });
-  }, prior_id);
-  await page.locator(`#jobs-table tr[data-job-id="${prior_id}"][data-state=succeeded]`)
+    // The row appears; record every fraction its progress bar shows until the job is done.
+    const row = page.locator(`#jobs-table tr[data-job-id="${prior_id}"]`);
+    await row.waitFor();
+    await page.evaluate((id) => {
+      window.__fractions = [];
+      const Record = () => {
+        const bar = document.querySelector(`#jobs-table tr[data-job-id="${id}"] .progress`);
+        if (bar) window.__fractions.push(Number(bar.dataset.fraction));
+      };
+      Record();
+      new MutationObserver(Record).observe(document.getElementById('jobs-table'), {
+        childList: true,
+        subtree: true,
+      });
+    }, prior_id);
+    await page
+      .locator(`#jobs-table tr[data-job-id="${prior_id}"][data-state=succeeded]`)
       .waitFor({ timeout: kJobTimeoutMs });
-  const fractions = await page.evaluate(() => window.__fractions);
-  t.diagnostic(`progress fractions shown: ${[...new Set(fractions)].map((f) => f.toFixed(2)).join(' ')}`);
-  assert.ok(fractions.length >= 1);
-  for (let i = 1; i < fractions.length; i++) assert.ok(fractions[i] >= fractions[i - 1], `${fractions}`);
-  assert.equal(fractions[fractions.length - 1], 1);
-  assert.equal(await row.locator('.progress-text').textContent(), 'done');
-  await session.Shot('jobs');
+    const fractions = await page.evaluate(() => window.__fractions);
+    t.diagnostic(
+      `progress fractions shown: ${[...new Set(fractions)].map((f) => f.toFixed(2)).join(' ')}`,
+    );
+    assert.ok(fractions.length >= 1);
+    for (let i = 1; i < fractions.length; i++)
+      assert.ok(fractions[i] >= fractions[i - 1], `${fractions}`);
+    assert.equal(fractions[fractions.length - 1], 1);
+    assert.equal(await row.locator('.progress-text').textContent(), 'done');
+    await session.Shot('jobs');
 
-  // Its job view draws the success curve with at least one point.
-  await page.click(`#jobs-table tr[data-job-id="${prior_id}"] a[href="#/job/${prior_id}"] >> nth=0`);
-  const chart = page.locator('#job-charts [data-chart=success] figure');
-  await WaitFor('the success chart to have points',
-                async () => Number(await chart.getAttribute('data-points')) > 0, { timeout_ms: 20000 });
-  await page.locator('#job-checkpoints table').waitFor();
-  await session.Shot('job');
+    // Its job view draws the success curve with at least one point.
+    await page.click(
+      `#jobs-table tr[data-job-id="${prior_id}"] a[href="#/job/${prior_id}"] >> nth=0`,
+    );
+    const chart = page.locator('#job-charts [data-chart=success] figure');
+    await WaitFor(
+      'the success chart to have points',
+      async () => Number(await chart.getAttribute('data-points')) > 0,
+      { timeout_ms: 20000 },
+    );
+    await page.locator('#job-checkpoints table').waitFor();
+    await session.Shot('job');
 
-  // A checkpoint's download link hands over the stored file: same size and sha256.
-  const listed = await api.Get(`/jobs/${prior_id}/checkpoints`);
-  const final = (listed.checkpoints ?? listed).find((c) => c.kind === 'final');
-  assert.ok(final, 'the finished prior has a final checkpoint');
-  const download_link = page.locator(`#job-checkpoints tr[data-checkpoint-id="${final.id}"] a.download`);
-  const [download] = await Promise.all([page.waitForEvent('download'), download_link.click()]);
-  const bytes = fs.readFileSync(await download.path());
-  assert.equal(bytes.length, final.bytes);
-  assert.equal(crypto.createHash('sha256').update(bytes).digest('hex'), final.sha256);
-});
+    // A checkpoint's download link hands over the stored file: same size and sha256.
+    const listed = await api.Get(`/jobs/${prior_id}/checkpoints`);
+    const final = (listed.checkpoints ?? listed).find((c) => c.kind === 'final');
+    assert.ok(final, 'the finished prior has a final checkpoint');
+    const download_link = page.locator(
+      `#job-checkpoints tr[data-checkpoint-id="${final.id}"] a.download`,
+    );
+    const [download] = await Promise.all([page.waitForEvent('download'), download_link.click()]);
+    const bytes = fs.readFileSync(await download.path());
+    assert.equal(bytes.length, final.bytes);
+    assert.equal(crypto.createHash('sha256').update(bytes).digest('hex'), final.sha256);
+  },
+);
 
-session.Test('the compare view overlays a chosen job\'s success curve', async () => {
+session.Test("the compare view overlays a chosen job's success curve", async () => {
   const { page, url } = session;
   assert.ok(prior_id, 'needs the prior of the test before');
   await page.goto(`${url}/#/compare`);
@@ -89,7 +112,10 @@ session.Test('the compare view overlays a chosen job\'s success curve', async ()
   assert.equal(await chart.getAttribute('data-series'), '1');
   assert.equal(await chart.getAttribute('data-bands'), '0');
   assert.ok(Number(await chart.getAttribute('data-points')) > 0);
-  assert.match(await page.locator('#compare-chart .u-legend').textContent(), new RegExp(`#${prior_id} prior`));
+  assert.match(
+    await page.locator('#compare-chart .u-legend').textContent(),
+    new RegExp(`#${prior_id} prior`),
+  );
   // The line is named on the plot itself, not by its colour alone.
   assert.equal(await chart.getAttribute('data-end-labels'), '1');
   await session.Shot('compare-overlay');
@@ -97,8 +123,9 @@ session.Test('the compare view overlays a chosen job\'s success curve', async ()
 
 // How many of the job view's charts sit side by side in its first row.
 async function ChartColumns(page) {
-  return page.locator('#job-charts .chart-slot').evaluateAll((slots) =>
-      slots.filter((s) => s.offsetTop === slots[0].offsetTop).length);
+  return page
+    .locator('#job-charts .chart-slot')
+    .evaluateAll((slots) => slots.filter((s) => s.offsetTop === slots[0].offsetTop).length);
 }
 
 session.Test('the views fit a laptop screen and spread out on a wide one', async () => {
@@ -106,18 +133,26 @@ session.Test('the views fit a laptop screen and spread out on a wide one', async
   assert.ok(prior_id, 'needs the prior of the test before');
   const views = [
     ['jobs', '#/jobs', `#jobs-table tr[data-job-id="${prior_id}"]`],
-    ['job', `#/job/${prior_id}`, '#job-charts [data-chart=success] figure:not([data-points="0"])[data-points]'],
+    [
+      'job',
+      `#/job/${prior_id}`,
+      '#job-charts [data-chart=success] figure:not([data-points="0"])[data-points]',
+    ],
     ['compare', `#/compare?jobs=${prior_id}`, '#compare-chart figure[data-series="1"]'],
   ];
   const columns = {};
   try {
-    for (const [screen, width, height] of [['laptop', 1366, 768], ['wide', 2560, 1440]]) {
+    for (const [screen, width, height] of [
+      ['laptop', 1366, 768],
+      ['wide', 2560, 1440],
+    ]) {
       await page.setViewportSize({ width, height });
       for (const [view, route, ready] of views) {
         await page.goto(`${url}/${route}`);
         await page.locator(ready).waitFor();
-        const sideways = await page.evaluate(() => document.documentElement.scrollWidth -
-                                                   document.documentElement.clientWidth);
+        const sideways = await page.evaluate(
+          () => document.documentElement.scrollWidth - document.documentElement.clientWidth,
+        );
         assert.equal(sideways, 0, `the ${view} view at ${width}×${height} scrolls sideways`);
         if (view === 'job') columns[screen] = await ChartColumns(page);
         await session.Shot(`${view}-${screen}`);
@@ -127,7 +162,10 @@ session.Test('the views fit a laptop screen and spread out on a wide one', async
     await page.setViewportSize({ width: 1440, height: 900 });
   }
   assert.ok(columns.laptop >= 2, `${columns.laptop} chart columns on a laptop`);
-  assert.ok(columns.wide > columns.laptop, `${columns.wide} chart columns wide, ${columns.laptop} on a laptop`);
+  assert.ok(
+    columns.wide > columns.laptop,
+    `${columns.wide} chart columns wide, ${columns.laptop} on a laptop`,
+  );
 });
 
 session.Test('the target preset offers finished priors and submits the chosen one', async () => {
@@ -150,48 +188,68 @@ session.Test('the target preset offers finished priors and submits the chosen on
   assert.equal(target.spec.variant, 'her');
 });
 
-session.Test('an invalid form value shows the server message at its field', async () => {
-  const { page, api, url } = session;
-  await page.goto(`${url}/#/jobs`);
-  await page.check('input[name=kind][value=prior]');
-  await page.selectOption('#f-preset', 'smoke');
-  await page.fill('#f-seed', '-3');
-  const spec = JSON.parse(await page.locator('#spec-preview').textContent());
-  const direct = await api.Call('POST', '/jobs', spec);
-  assert.equal(direct.status, 400);
-  assert.equal(direct.body.error.field, 'seed');
+session.Test(
+  'an invalid form value shows the server message at its field',
+  async () => {
+    const { page, api, url } = session;
+    await page.goto(`${url}/#/jobs`);
+    await page.check('input[name=kind][value=prior]');
+    await page.selectOption('#f-preset', 'smoke');
+    await page.fill('#f-seed', '-3');
+    const spec = JSON.parse(await page.locator('#spec-preview').textContent());
+    const direct = await api.Call('POST', '/jobs', spec);
+    assert.equal(direct.status, 400);
+    assert.equal(direct.body.error.field, 'seed');
 
-  await page.click('#submit-job');
-  const slot = page.locator('.field[data-field=seed] .field-error');
-  await WaitFor('the seed error', async () => (await slot.textContent()) !== '', { timeout_ms: 10000 });
-  assert.equal(await slot.textContent(), direct.body.error.message);
-  assert.equal(await page.locator('.field[data-field=seed]').getAttribute('class'), 'field invalid');
-  // Assistive technology hears it too: the field is marked invalid and names its message.
-  assert.equal(await page.locator('#f-seed').getAttribute('aria-invalid'), 'true');
-  assert.equal(await page.locator('#f-seed').getAttribute('aria-describedby'), 'error-seed');
-  assert.equal(await page.locator('#submit-status a').count(), 0);
-  await session.Shot('jobs-invalid');
-  await page.fill('#f-seed', '5');
-  await page.click('#submit-job');
-  await page.locator('#submit-status a').waitFor();
-  assert.equal(await page.locator('#f-seed').getAttribute('aria-invalid'), null, 'cleared once valid');
-}, { allow: /status of 400/ });
+    await page.click('#submit-job');
+    const slot = page.locator('.field[data-field=seed] .field-error');
+    await WaitFor('the seed error', async () => (await slot.textContent()) !== '', {
+      timeout_ms: 10000,
+    });
+    assert.equal(await slot.textContent(), direct.body.error.message);
+    assert.equal(
+      await page.locator('.field[data-field=seed]').getAttribute('class'),
+      'field invalid',
+    );
+    // Assistive technology hears it too: the field is marked invalid and names its message.
+    assert.equal(await page.locator('#f-seed').getAttribute('aria-invalid'), 'true');
+    assert.equal(await page.locator('#f-seed').getAttribute('aria-describedby'), 'error-seed');
+    assert.equal(await page.locator('#submit-status a').count(), 0);
+    await session.Shot('jobs-invalid');
+    await page.fill('#f-seed', '5');
+    await page.click('#submit-job');
+    await page.locator('#submit-status a').waitFor();
+    assert.equal(
+      await page.locator('#f-seed').getAttribute('aria-invalid'),
+      null,
+      'cleared once valid',
+    );
+  },
+  { allow: /status of 400/ },
+);
 
-session.Test('the form names kind and preset as the API does, and remembers the preset', async () => {
-  const { page, api, url } = session;
-  await page.goto(`${url}/#/jobs`);
-  assert.equal(await page.locator('.field[data-field=kind] > label').textContent(), 'Kind');
-  assert.equal(await page.locator('.field[data-field=preset] > label').textContent(), 'Preset');
-  await page.check('input[name=kind][value=prior]');
-  await page.selectOption('#f-preset', 'smoke');
-  await page.fill('#f-seed', '11');
-  await page.click('#submit-job');
-  const link = page.locator('#submit-status a');
-  await link.waitFor();
-  const job = await api.Get(`/jobs/${(await link.textContent()).replace('#', '')}`);
-  assert.equal(job.spec.preset, 'smoke');
-  await api.Call('POST', `/jobs/${job.id}/cancel`);
-  await page.reload();
-  await page.locator('#f-preset option').first().waitFor({ state: 'attached' });
-  assert.equal(await page.locator('#f-preset').inputValue(), 'smoke', 'the preset last submitted is the default');
-});
+session.Test(
+  'the form names kind and preset as the API does, and remembers the preset',
+  async () => {
+    const { page, api, url } = session;
+    await page.goto(`${url}/#/jobs`);
+    assert.equal(await page.locator('.field[data-field=kind] > label').textContent(), 'Kind');
+    assert.equal(await page.locator('.field[data-field=preset] > label').textContent(), 'Preset');
+    await page.check('input[name=kind][value=prior]');
+    await page.selectOption('#f-preset', 'smoke');
+    await page.fill('#f-seed', '11');
+    await page.click('#submit-job');
+    const link = page.locator('#submit-status a');
+    await link.waitFor();
+    const job = await api.Get(`/jobs/${(await link.textContent()).replace('#', '')}`);
+    assert.equal(job.spec.preset, 'smoke');
+    await api.Call('POST', `/jobs/${job.id}/cancel`);
+    await page.reload();
+    await page.locator('#f-preset option').first().waitFor({ state: 'attached' });
+    assert.equal(
+      await page.locator('#f-preset').inputValue(),
+      'smoke',
+      'the preset last submitted is the default',
+    );
+  },
+);

@@ -21,7 +21,8 @@ import path from 'node:path';
 import { after, before, test } from 'node:test';
 
 const kWeb = process.env.NEEDLERL_WEB || path.resolve(import.meta.dirname, '../../web');
-const kArtifacts = process.env.ARTIFACTS_DIR || path.join(os.tmpdir(), 'needlerl-browser-artifacts');
+const kArtifacts =
+  process.env.ARTIFACTS_DIR || path.join(os.tmpdir(), 'needlerl-browser-artifacts');
 const kChromium = process.env.CHROMIUM || '/usr/bin/chromium';
 
 // A port the kernel just handed out and released; the daemon binds it right after.
@@ -50,8 +51,10 @@ export async function WaitFor(what, probe, { timeout_ms = 60000, interval_ms = 2
       last_error = error;
     }
     if (Date.now() > deadline) {
-      throw new Error(`timed out after ${timeout_ms} ms waiting for ${what}` +
-                      (last_error ? ` (last error: ${last_error.message})` : ''));
+      throw new Error(
+        `timed out after ${timeout_ms} ms waiting for ${what}` +
+          (last_error ? ` (last error: ${last_error.message})` : ''),
+      );
     }
     await new Promise((resolve) => setTimeout(resolve, interval_ms));
   }
@@ -61,14 +64,28 @@ export async function WaitFor(what, probe, { timeout_ms = 60000, interval_ms = 2
 // With `token`, the daemon requires it as a bearer token on every /api request.
 // `extra_args` are more `needlerl serve` flags.
 export async function StartDaemon({ workers = 2, token = '', extra_args = [] } = {}) {
-  if (process.env.NEEDLERL_URL) return { url: process.env.NEEDLERL_URL.replace(/\/$/, ''), Stop: async () => {} };
+  if (process.env.NEEDLERL_URL)
+    return {
+      url: process.env.NEEDLERL_URL.replace(/\/$/, ''),
+      Stop: async () => {},
+    };
   const bin = process.env.NEEDLERL_BIN;
   assert.ok(bin && fs.existsSync(bin), `NEEDLERL_BIN must name the needlerl binary, got '${bin}'`);
   const data = fs.mkdtempSync(path.join(os.tmpdir(), 'needlerl-browser-data-'));
   const port = await FreePort();
   const url = `http://127.0.0.1:${port}`;
-  const args = ['serve', '--listen', `127.0.0.1:${port}`, '--data', data, '--web', kWeb,
-                '--workers', String(workers), ...extra_args];
+  const args = [
+    'serve',
+    '--listen',
+    `127.0.0.1:${port}`,
+    '--data',
+    data,
+    '--web',
+    kWeb,
+    '--workers',
+    String(workers),
+    ...extra_args,
+  ];
   if (token) {
     const token_file = path.join(data, 'token');
     fs.writeFileSync(token_file, `${token}\n`, { mode: 0o600 });
@@ -82,11 +99,15 @@ export async function StartDaemon({ workers = 2, token = '', extra_args = [] } =
   child.stderr.on('data', (d) => (output += d));
   let exited = null;
   child.on('exit', (code, signal) => (exited = { code, signal }));
-  await WaitFor('the daemon to answer /healthz', async () => {
-    if (exited) throw new Error(`daemon exited early (${JSON.stringify(exited)}): ${output}`);
-    const response = await fetch(`${url}/healthz`);
-    return response.ok;
-  }, { timeout_ms: 30000, interval_ms: 100 }).catch((error) => {
+  await WaitFor(
+    'the daemon to answer /healthz',
+    async () => {
+      if (exited) throw new Error(`daemon exited early (${JSON.stringify(exited)}): ${output}`);
+      const response = await fetch(`${url}/healthz`);
+      return response.ok;
+    },
+    { timeout_ms: 30000, interval_ms: 100 },
+  ).catch((error) => {
     child.kill('SIGKILL');
     throw new Error(`${error.message}\ndaemon output:\n${output}`);
   });
@@ -118,11 +139,20 @@ export async function OpenBrowser(base_url, { args = [] } = {}) {
     executablePath: kChromium,
     headless: true,
     viewport: { width: 1440, height: 900 },
-    args: ['--headless', '--no-sandbox', '--disable-gpu', '--disable-quic', '--no-first-run',
-           '--disable-background-networking', '--disable-component-update', '--disable-sync',
-           '--enable-unsafe-swiftshader', ...args],
+    args: [
+      '--headless',
+      '--no-sandbox',
+      '--disable-gpu',
+      '--disable-quic',
+      '--no-first-run',
+      '--disable-background-networking',
+      '--disable-component-update',
+      '--disable-sync',
+      '--enable-unsafe-swiftshader',
+      ...args,
+    ],
   });
-  const page = context.pages()[0] || await context.newPage();
+  const page = context.pages()[0] || (await context.newPage());
   // Generous: the machine is shared, and a cold page load fetches three.js and uPlot.
   page.setDefaultTimeout(60000);
   page.setDefaultNavigationTimeout(120000);
@@ -182,17 +212,25 @@ export function Api(base_url, token = '') {
 
 // Waits until job `id` is in a finished state; fails unless it succeeded.
 export async function WaitSucceeded(api, id, timeout_ms) {
-  const job = await WaitFor(`job ${id} to finish`, async () => {
-    const j = await api.Get(`/jobs/${id}`);
-    return ['succeeded', 'failed', 'cancelled'].includes(j.state) ? j : null;
-  }, { timeout_ms, interval_ms: 500 });
+  const job = await WaitFor(
+    `job ${id} to finish`,
+    async () => {
+      const j = await api.Get(`/jobs/${id}`);
+      return ['succeeded', 'failed', 'cancelled'].includes(j.state) ? j : null;
+    },
+    { timeout_ms, interval_ms: 500 },
+  );
   assert.equal(job.state, 'succeeded', `job ${id}: ${JSON.stringify(job.error ?? job)}`);
   return job;
 }
 
 // A file name for `text`: lower case, runs of other characters as one dash.
 function Slug(text) {
-  return text.toLowerCase().replace(/[^a-z0-9]+/g, '-').replace(/^-|-$/g, '').slice(0, 80);
+  return text
+    .toLowerCase()
+    .replace(/[^a-z0-9]+/g, '-')
+    .replace(/^-|-$/g, '')
+    .slice(0, 80);
 }
 
 // Registers the hooks of one test file: before its tests, a daemon (StartDaemon's `options`; with
@@ -205,7 +243,11 @@ function Slug(text) {
 //                            saves failed-<name>.png and reports the daemon's last output lines.
 export function BrowserSession(options = {}) {
   const session = {
-    daemon: null, url: '', api: null, browser: null, page: null,
+    daemon: null,
+    url: '',
+    api: null,
+    browser: null,
+    page: null,
     Shot: (name) => session.browser.Shot(name),
     Test(name, fn, { allow = null } = {}) {
       test(name, async (t) => {
@@ -213,13 +255,19 @@ export function BrowserSession(options = {}) {
         errors.length = 0;
         try {
           await fn(t);
-          assert.deepEqual(errors.filter((e) => !(allow && allow.test(e))), [],
-                           'the page logged errors');
+          assert.deepEqual(
+            errors.filter((e) => !(allow && allow.test(e))),
+            [],
+            'the page logged errors',
+          );
         } catch (error) {
           const file = await session.Shot(`failed-${Slug(name)}`).catch(() => null);
           if (file) t.diagnostic(`screenshot of the failure: ${file}`);
           const output = session.daemon.Output ? session.daemon.Output() : '';
-          const tail = output.split('\n').filter((l) => l && !l.startsWith('ODE Message')).slice(-20);
+          const tail = output
+            .split('\n')
+            .filter((l) => l && !l.startsWith('ODE Message'))
+            .slice(-20);
           for (const line of tail) t.diagnostic(`daemon: ${line}`);
           throw error;
         }
@@ -230,7 +278,9 @@ export function BrowserSession(options = {}) {
     session.daemon = await StartDaemon(options);
     session.url = session.daemon.url;
     session.api = Api(session.url, options.token || '');
-    session.browser = await OpenBrowser(session.url, { args: options.browser_args || [] });
+    session.browser = await OpenBrowser(session.url, {
+      args: options.browser_args || [],
+    });
     session.page = session.browser.page;
   });
   after(async () => {

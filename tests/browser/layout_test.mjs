@@ -11,16 +11,32 @@ import path from 'node:path';
 
 import { BrowserSession } from './harness.mjs';
 
-const kViewports = [['laptop', 1366, 768], ['wide', 1920, 1080]];
+const kViewports = [
+  ['laptop', 1366, 768],
+  ['wide', 1920, 1080],
+];
 const session = BrowserSession();
 
 session.Test('the views fit a laptop and a wide screen; the first view loads', async (t) => {
   const { page, api, url } = session;
   // Two jobs training (an ablation's own prior and a prior), the ablation waiting for its prior.
-  const study = await api.Post('/jobs', { kind: 'ablation', preset: 'smoke', name: 'layout study',
-                                          variants: ['ours', 'her'], seeds: [0, 1] });
-  const prior = await api.Post('/jobs', { kind: 'prior', preset: 'smoke', name: 'a prior with a longer name', seed: 7 });
-  const dir = path.join(process.env.ARTIFACTS_DIR || '/tmp/needlerl-browser-artifacts', 'screenshots');
+  const study = await api.Post('/jobs', {
+    kind: 'ablation',
+    preset: 'smoke',
+    name: 'layout study',
+    variants: ['ours', 'her'],
+    seeds: [0, 1],
+  });
+  const prior = await api.Post('/jobs', {
+    kind: 'prior',
+    preset: 'smoke',
+    name: 'a prior with a longer name',
+    seed: 7,
+  });
+  const dir = path.join(
+    process.env.ARTIFACTS_DIR || '/tmp/needlerl-browser-artifacts',
+    'screenshots',
+  );
   fs.mkdirSync(dir, { recursive: true });
 
   // The libraries come compressed, named with their version and cached for a year; the page's
@@ -31,7 +47,9 @@ session.Test('the views fit a laptop and a wide screen; the first view loads', a
   await page.goto(`${url}/#/jobs`);
   await page.locator(`#jobs-table tr[data-job-id="${study.id}"]`).waitFor();
   page.off('response', Note);
-  const uplot = [...responses.entries()].find(([p]) => /node_modules\/uplot@[^/]+\/dist\/uPlot\.min\.css$/.test(p));
+  const uplot = [...responses.entries()].find(([p]) =>
+    /node_modules\/uplot@[^/]+\/dist\/uPlot\.min\.css$/.test(p),
+  );
   assert.ok(uplot, `uPlot was loaded from a versioned URL: ${[...responses.keys()].join(' ')}`);
   const lib = await uplot[1].allHeaders();
   assert.equal(lib['content-encoding'], 'gzip');
@@ -39,8 +57,10 @@ session.Test('the views fit a laptop and a wide screen; the first view loads', a
   const app = await responses.get('/js/jobs.js').allHeaders();
   assert.equal(app['content-encoding'], 'gzip');
   assert.equal(app['cache-control'], 'no-cache');
-  assert.ok(app.etag, 'the app\'s files carry an ETag');
-  t.diagnostic(`uPlot.min.css: ${lib['content-length']} bytes gzip; jobs.js: ${app['content-length']} bytes gzip`);
+  assert.ok(app.etag, "the app's files carry an ETag");
+  t.diagnostic(
+    `uPlot.min.css: ${lib['content-length']} bytes gzip; jobs.js: ${app['content-length']} bytes gzip`,
+  );
 
   for (const [name, width, height] of kViewports) {
     await page.setViewportSize({ width, height });
@@ -48,18 +68,39 @@ session.Test('the views fit a laptop and a wide screen; the first view loads', a
     await page.goto(`${url}/#/jobs`);
     await page.reload();
     await page.locator(`#jobs-table tr[data-job-id="${study.id}"]`).waitFor();
-    const load_ms = await page.evaluate(() => performance.getEntriesByName('jobs-table-rendered')[0]?.startTime);
-    t.diagnostic(`${name} ${width}×${height}: first view (navigation start to the jobs table) ${load_ms?.toFixed(0)} ms`);
+    const load_ms = await page.evaluate(
+      () => performance.getEntriesByName('jobs-table-rendered')[0]?.startTime,
+    );
+    t.diagnostic(
+      `${name} ${width}×${height}: first view (navigation start to the jobs table) ${load_ms?.toFixed(0)} ms`,
+    );
     const fit = await page.evaluate((id) => {
       const wrap = document.querySelector('#jobs-table').closest('.table-wrap');
-      const link = document.querySelector(`#jobs-table tr[data-job-id="${id}"] a[href^="#/compare"]`);
+      const link = document.querySelector(
+        `#jobs-table tr[data-job-id="${id}"] a[href^="#/compare"]`,
+      );
       const panel = wrap.getBoundingClientRect();
-      return { scroll: wrap.scrollWidth, client: wrap.clientWidth, link_right: link.getBoundingClientRect().right,
-               panel_right: panel.right, page: document.documentElement.scrollWidth, viewport: innerWidth };
+      return {
+        scroll: wrap.scrollWidth,
+        client: wrap.clientWidth,
+        link_right: link.getBoundingClientRect().right,
+        panel_right: panel.right,
+        page: document.documentElement.scrollWidth,
+        viewport: innerWidth,
+      };
     }, study.id);
-    assert.ok(fit.scroll <= fit.client, `${name}: the jobs table is ${fit.scroll - fit.client} px too wide`);
-    assert.ok(fit.link_right <= fit.panel_right, `${name}: the compare link is clipped (${JSON.stringify(fit)})`);
-    assert.ok(fit.page <= fit.viewport, `${name}: the page scrolls sideways (${fit.page} > ${fit.viewport})`);
+    assert.ok(
+      fit.scroll <= fit.client,
+      `${name}: the jobs table is ${fit.scroll - fit.client} px too wide`,
+    );
+    assert.ok(
+      fit.link_right <= fit.panel_right,
+      `${name}: the compare link is clipped (${JSON.stringify(fit)})`,
+    );
+    assert.ok(
+      fit.page <= fit.viewport,
+      `${name}: the page scrolls sideways (${fit.page} > ${fit.viewport})`,
+    );
     await page.screenshot({ path: path.join(dir, `${name}-jobs.png`) });
     await page.goto(`${url}/#/job/${prior.id}`);
     await page.locator('#job-live[data-status=open]').waitFor();

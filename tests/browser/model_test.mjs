@@ -4,51 +4,118 @@
 import assert from 'node:assert/strict';
 import { test } from 'node:test';
 
-import { ChartGroupOf, MergePoints, ReadEpisodes, ReadJob, ReadMetrics, ReadProgress,
-         SuccessSeries } from '../../web/js/model.js';
+import {
+  ChartGroupOf,
+  MergePoints,
+  ReadEpisodes,
+  ReadJob,
+  ReadMetrics,
+  ReadProgress,
+  SuccessSeries,
+} from '../../web/js/model.js';
 import { BuildSpec, FieldFor, ParseSeeds } from '../../web/js/spec.js';
 import { AlignSeries, MeanBand, MeanCi, T975, ValueAt } from '../../web/js/stats.js';
 
 test('progress is read flat or nested and clamped to [0, 1]', () => {
-  assert.deepEqual(ReadProgress({ progress: { steps_done: 50, steps_total: 200, eta_s: 3 } }),
-                   { done: 50, total: 200, fraction: 0.25, eta_s: 3, children: null });
+  assert.deepEqual(ReadProgress({ progress: { steps_done: 50, steps_total: 200, eta_s: 3 } }), {
+    done: 50,
+    total: 200,
+    fraction: 0.25,
+    eta_s: 3,
+    children: null,
+  });
   assert.equal(ReadProgress({ steps_done: 300, steps_total: 200 }).fraction, 1);
   assert.equal(ReadProgress({}).fraction, null);
 });
 
 test('a job row takes variant and seed from its spec, an ablation lists them', () => {
-  const target = ReadJob({ id: 4, kind: 'target', state: 'running',
-                           spec: { variant: 'her', seed: 2 }, result: { peak_success: 0.5 } });
+  const target = ReadJob({
+    id: 4,
+    kind: 'target',
+    state: 'running',
+    spec: { variant: 'her', seed: 2 },
+    result: { peak_success: 0.5 },
+  });
   assert.equal(target.variant, 'her');
   assert.equal(target.seed, 2);
   assert.equal(target.peak_success, 0.5);
-  const ablation = ReadJob({ id: 5, kind: 'ablation', spec: { variants: ['ours', 'her'], seeds: [0, 1] },
-                             children: [{ id: 6 }, 7] });
+  const ablation = ReadJob({
+    id: 5,
+    kind: 'ablation',
+    spec: { variants: ['ours', 'her'], seeds: [0, 1] },
+    children: [{ id: 6 }, 7],
+  });
   assert.equal(ablation.variant, 'ours, her');
   assert.equal(ablation.seed, '0, 1');
   assert.deepEqual(ablation.children, [6, 7]);
-  const failed = ReadJob({ id: 8, state: 'failed', error_reason: 'diverged', error_message: 'nan at step 9' });
-  assert.deepEqual(failed.error, { reason: 'diverged', message: 'nan at step 9' });
+  const failed = ReadJob({
+    id: 8,
+    state: 'failed',
+    error_reason: 'diverged',
+    error_message: 'nan at step 9',
+  });
+  assert.deepEqual(failed.error, {
+    reason: 'diverged',
+    message: 'nan at step 9',
+  });
 });
 
 test('metrics are read from every documented shape, sorted, non-finite values dropped', () => {
-  const expected = [[10, 20], [0.5, 0.75]];
+  const expected = [
+    [10, 20],
+    [0.5, 0.75],
+  ];
   for (const body of [
-    { series: { 'eval/success_rate': [[20, 0.75], [10, 0.5], [30, null]] } },
+    {
+      series: {
+        'eval/success_rate': [
+          [20, 0.75],
+          [10, 0.5],
+          [30, null],
+        ],
+      },
+    },
     { 'eval/success_rate': { steps: [10, 20], values: [0.5, 0.75] } },
-    [{ name: 'eval/success_rate', points: [{ step: 10, value: 0.5 }, { step: 20, value: 0.75 }] }],
-    [{ name: 'eval/success_rate', step: 20, value: 0.75 }, { name: 'eval/success_rate', step: 10, value: 0.5 }],
+    [
+      {
+        name: 'eval/success_rate',
+        points: [
+          { step: 10, value: 0.5 },
+          { step: 20, value: 0.75 },
+        ],
+      },
+    ],
+    [
+      { name: 'eval/success_rate', step: 20, value: 0.75 },
+      { name: 'eval/success_rate', step: 10, value: 0.5 },
+    ],
   ]) {
     assert.deepEqual(ReadMetrics(body).get('eval/success_rate'), expected, JSON.stringify(body));
   }
 });
 
 test('live points merge in step order and replace a repeated step', () => {
-  const series = new Map([['a', [[10, 30], [1, 3]]]]);
-  const touched = MergePoints(series, { points: [{ name: 'a', step: 20, value: 2 }, { name: 'a', step: 30, value: 4 },
-                                                 { name: 'b', step: 5, value: 'x' }] });
+  const series = new Map([
+    [
+      'a',
+      [
+        [10, 30],
+        [1, 3],
+      ],
+    ],
+  ]);
+  const touched = MergePoints(series, {
+    points: [
+      { name: 'a', step: 20, value: 2 },
+      { name: 'a', step: 30, value: 4 },
+      { name: 'b', step: 5, value: 'x' },
+    ],
+  });
   assert.deepEqual([...touched], ['a']);
-  assert.deepEqual(series.get('a'), [[10, 20, 30], [1, 2, 4]]);
+  assert.deepEqual(series.get('a'), [
+    [10, 20, 30],
+    [1, 2, 4],
+  ]);
   MergePoints(series, { step: 40, values: { a: 5, c: 1 } });
   assert.deepEqual(series.get('a')[0], [10, 20, 30, 40]);
   assert.deepEqual(series.get('c'), [[40], [1]]);
@@ -68,7 +135,10 @@ test('metric names go to their charts; the eval success series is preferred', ()
   assert.equal(ChartGroupOf('train/bc_loss'), 'loss');
   assert.equal(ChartGroupOf('eval/lift_rate'), 'lift');
   assert.equal(ChartGroupOf('preload/lift_rate'), 'lift');
-  const series = new Map([['train/success_rate', [[1], [0]]], ['eval/success_rate', [[1], [1]]]]);
+  const series = new Map([
+    ['train/success_rate', [[1], [0]]],
+    ['eval/success_rate', [[1], [1]]],
+  ]);
   assert.deepEqual(SuccessSeries(series), [[1], [1]]);
 });
 
@@ -78,36 +148,123 @@ test('the 95 % interval uses Student t and is zero-width for one seed', () => {
   const { mean, half, n } = MeanCi([0.2, 0.4, 0.6]);
   assert.equal(n, 3);
   assert.ok(Math.abs(mean - 0.4) < 1e-12);
-  assert.ok(Math.abs(half - 4.303 * 0.2 / Math.sqrt(3)) < 1e-12);
+  assert.ok(Math.abs(half - (4.303 * 0.2) / Math.sqrt(3)) < 1e-12);
   assert.deepEqual(MeanCi([0.7]), { mean: 0.7, half: 0, n: 1 });
 });
 
 test('the band over seeds interpolates curves evaluated at different steps', () => {
-  assert.equal(ValueAt([[0, 10], [0, 1]], 5), 0.5);
-  assert.equal(ValueAt([[0, 10], [0, 1]], 11), null);
-  const band = MeanBand([[[0, 10], [0, 1]], [[0, 5, 10], [0, 1, 1]]]);
+  assert.equal(
+    ValueAt(
+      [
+        [0, 10],
+        [0, 1],
+      ],
+      5,
+    ),
+    0.5,
+  );
+  assert.equal(
+    ValueAt(
+      [
+        [0, 10],
+        [0, 1],
+      ],
+      11,
+    ),
+    null,
+  );
+  const band = MeanBand([
+    [
+      [0, 10],
+      [0, 1],
+    ],
+    [
+      [0, 5, 10],
+      [0, 1, 1],
+    ],
+  ]);
   assert.deepEqual(band.steps, [0, 5, 10]);
   assert.deepEqual(band.mean, [0, 0.75, 1]);
   assert.deepEqual(band.n, [2, 2, 2]);
   assert.ok(band.lower[1] < 0.75 && band.upper[1] > 0.75);
   assert.equal(band.lower[2], 1);
-  assert.deepEqual(MeanBand([[[0], [1]], [[5], [1]]], 2).steps, []);
-  assert.deepEqual(AlignSeries([[[1, 3], [10, 30]], [[2, 3], [20, 31]]]),
-                   [[1, 2, 3], [10, null, 30], [null, 20, 31]]);
+  assert.deepEqual(
+    MeanBand(
+      [
+        [[0], [1]],
+        [[5], [1]],
+      ],
+      2,
+    ).steps,
+    [],
+  );
+  assert.deepEqual(
+    AlignSeries([
+      [
+        [1, 3],
+        [10, 30],
+      ],
+      [
+        [2, 3],
+        [20, 31],
+      ],
+    ]),
+    [
+      [1, 2, 3],
+      [10, null, 30],
+      [null, 20, 31],
+    ],
+  );
 });
 
 test('the form builds the spec per preset and leaves judging to the server', () => {
-  assert.deepEqual(BuildSpec({ kind: 'prior', preset: 'smoke', seed: '3', name: ' a ' }).spec,
-                   { kind: 'prior', name: 'a', preset: 'smoke', seed: 3 });
-  assert.deepEqual(BuildSpec({ kind: 'target', preset: 'fast', seed: 'x', variant: 'her', prior: '12' }).spec,
-                   { kind: 'target', preset: 'fast', seed: 'x', variant: 'her', prior: { job: 12 } });
-  assert.deepEqual(BuildSpec({ kind: 'ablation', preset: 'smoke', variants: ['ours', 'her'], seeds: '0, 1', prior: '' }).spec,
-                   { kind: 'ablation', preset: 'smoke', variants: ['ours', 'her'], seeds: [0, 1],
-                     prior: { train: { preset: 'smoke' } } });
-  assert.deepEqual(BuildSpec({ kind: 'ablation', variants: [], seeds: '2', prior: '4' }).spec.prior, { job: 4 });
+  assert.deepEqual(BuildSpec({ kind: 'prior', preset: 'smoke', seed: '3', name: ' a ' }).spec, {
+    kind: 'prior',
+    name: 'a',
+    preset: 'smoke',
+    seed: 3,
+  });
+  assert.deepEqual(
+    BuildSpec({
+      kind: 'target',
+      preset: 'fast',
+      seed: 'x',
+      variant: 'her',
+      prior: '12',
+    }).spec,
+    {
+      kind: 'target',
+      preset: 'fast',
+      seed: 'x',
+      variant: 'her',
+      prior: { job: 12 },
+    },
+  );
+  assert.deepEqual(
+    BuildSpec({
+      kind: 'ablation',
+      preset: 'smoke',
+      variants: ['ours', 'her'],
+      seeds: '0, 1',
+      prior: '',
+    }).spec,
+    {
+      kind: 'ablation',
+      preset: 'smoke',
+      variants: ['ours', 'her'],
+      seeds: [0, 1],
+      prior: { train: { preset: 'smoke' } },
+    },
+  );
+  assert.deepEqual(
+    BuildSpec({ kind: 'ablation', variants: [], seeds: '2', prior: '4' }).spec.prior,
+    { job: 4 },
+  );
   assert.deepEqual(ParseSeeds('0 1,-2 a'), [0, 1, -2, 'a']);
   assert.equal(BuildSpec({ kind: 'prior', overrides: '[1]' }).error.field, 'config');
-  assert.deepEqual(BuildSpec({ kind: 'prior', overrides: '{"eval_every": 5}' }).spec.config, { eval_every: 5 });
+  assert.deepEqual(BuildSpec({ kind: 'prior', overrides: '{"eval_every": 5}' }).spec.config, {
+    eval_every: 5,
+  });
 });
 
 test('a server error field finds the form field that shows it', () => {
@@ -122,7 +279,9 @@ test('a server error field finds the form field that shows it', () => {
 
 test('recorded episodes are read whether wrapped, stringified or bare', () => {
   const recording = { task: 'NeedleReach', steps: [{ tip_pos: [0, 0, 0] }] };
-  const episodes = ReadEpisodes({ episodes: [{ id: 3, data: JSON.stringify(recording) }, recording, { id: 9 }] });
+  const episodes = ReadEpisodes({
+    episodes: [{ id: 3, data: JSON.stringify(recording) }, recording, { id: 9 }],
+  });
   assert.equal(episodes.length, 2);
   assert.equal(episodes[0].id, 3);
   assert.equal(episodes[0].task, 'NeedleReach');
@@ -131,8 +290,9 @@ test('recorded episodes are read whether wrapped, stringified or bare', () => {
 
 test('JSON integers beyond 2^53 are kept exact as strings, everything else as JSON.parse reads it', async () => {
   const { ParseJson } = await import('../../web/js/api.js');
-  const text = '{"seed":6840123409045651457,"small":12,"neg":-9223372036854775807,"f":1.5e300,' +
-               '"s":"x 6840123409045651457 \\" 1234567890123456789","list":[9007199254740993,1]}';
+  const text =
+    '{"seed":6840123409045651457,"small":12,"neg":-9223372036854775807,"f":1.5e300,' +
+    '"s":"x 6840123409045651457 \\" 1234567890123456789","list":[9007199254740993,1]}';
   const parsed = ParseJson(text);
   assert.equal(parsed.seed, '6840123409045651457');
   assert.equal(parsed.neg, '-9223372036854775807');
@@ -145,18 +305,38 @@ test('JSON integers beyond 2^53 are kept exact as strings, everything else as JS
 
 test("a download's file name is read from Content-Disposition", async () => {
   const { DispositionFilename } = await import('../../web/js/api.js');
-  assert.equal(DispositionFilename('attachment; filename="needlerl-job1-step3016-latest.ckpt"'),
-               'needlerl-job1-step3016-latest.ckpt');
-  assert.equal(DispositionFilename("attachment; filename*=UTF-8''a%20b.ckpt; filename=\"x\""), 'a b.ckpt');
+  assert.equal(
+    DispositionFilename('attachment; filename="needlerl-job1-step3016-latest.ckpt"'),
+    'needlerl-job1-step3016-latest.ckpt',
+  );
+  assert.equal(
+    DispositionFilename('attachment; filename*=UTF-8\'\'a%20b.ckpt; filename="x"'),
+    'a b.ckpt',
+  );
   assert.equal(DispositionFilename('attachment; filename=plain.bin'), 'plain.bin');
   assert.equal(DispositionFilename(null), '');
 });
 
 test('a success band is clamped to [0, 1]', () => {
-  const band = MeanBand([[[0], [0]], [[0], [1]], [[0], [1]]], 1, [0, 1]);
+  const band = MeanBand(
+    [
+      [[0], [0]],
+      [[0], [1]],
+      [[0], [1]],
+    ],
+    1,
+    [0, 1],
+  );
   assert.ok(Math.abs(band.mean[0] - 2 / 3) < 1e-12);
   assert.deepEqual([band.lower[0], band.upper[0]], [0, 1]);
-  assert.ok(MeanBand([[[0], [0]], [[0], [1]], [[0], [1]]]).lower[0] < 0, 'unclamped it leaves [0, 1]');
+  assert.ok(
+    MeanBand([
+      [[0], [0]],
+      [[0], [1]],
+      [[0], [1]],
+    ]).lower[0] < 0,
+    'unclamped it leaves [0, 1]',
+  );
 });
 
 test('smoothing is a debiased EMA that skips gaps; weight 0 leaves the values', async () => {
@@ -172,7 +352,10 @@ test('smoothing is a debiased EMA that skips gaps; weight 0 leaves the values', 
 test('wall time is interpolated from perf/wall_s, from 0 before it and at its last rate after', async () => {
   const { WallClock } = await import('../../web/js/stats.js');
   assert.equal(WallClock([[], []]), null);
-  const clock = WallClock([[100, 200], [1, 3]]);
+  const clock = WallClock([
+    [100, 200],
+    [1, 3],
+  ]);
   assert.equal(clock(0), 0);
   assert.equal(clock(50), 0.5);
   assert.equal(clock(150), 2);

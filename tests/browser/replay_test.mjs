@@ -11,7 +11,11 @@ const session = BrowserSession();
 // A job with recorded episodes: the prior itself when it records any, else an eval of its
 // final checkpoint.
 async function JobWithEpisodes(api) {
-  const prior = await api.Post('/jobs', { kind: 'prior', preset: 'smoke', seed: 0 });
+  const prior = await api.Post('/jobs', {
+    kind: 'prior',
+    preset: 'smoke',
+    seed: 0,
+  });
   await WaitSucceeded(api, prior.id, kJobTimeoutMs);
   const own = await api.Get(`/jobs/${prior.id}/episodes`);
   if ((own.episodes ?? own).length) return prior.id;
@@ -19,8 +23,12 @@ async function JobWithEpisodes(api) {
   const list = checkpoints.checkpoints ?? checkpoints;
   const final = list.find((c) => c.kind === 'final') ?? list[list.length - 1];
   assert.ok(final, `prior ${prior.id} has no checkpoint`);
-  const evaluation = await api.Post('/jobs', { kind: 'eval', checkpoint: final.id, episodes: 3,
-                                               record_episodes: 2 });
+  const evaluation = await api.Post('/jobs', {
+    kind: 'eval',
+    checkpoint: final.id,
+    episodes: 3,
+    record_episodes: 2,
+  });
   await WaitSucceeded(api, evaluation.id, kJobTimeoutMs);
   return evaluation.id;
 }
@@ -37,14 +45,22 @@ session.Test('the replay view plays a recorded episode', async () => {
   await session.Shot('replay-start');
 
   await page.click('#replay-play');
-  await WaitFor('playback to pass step 0', async () => Number(await stage.getAttribute('data-step')) > 0,
-                { timeout_ms: 20000 });
-  await WaitFor('playback to reach the last step and stop',
-                async () => (await stage.getAttribute('data-playing')) === 'false',
-                { timeout_ms: 120000 });
+  await WaitFor(
+    'playback to pass step 0',
+    async () => Number(await stage.getAttribute('data-step')) > 0,
+    { timeout_ms: 20000 },
+  );
+  await WaitFor(
+    'playback to reach the last step and stop',
+    async () => (await stage.getAttribute('data-playing')) === 'false',
+    { timeout_ms: 120000 },
+  );
   assert.equal(Number(await stage.getAttribute('data-step')), last);
   assert.equal(await page.locator('#replay-slider').inputValue(), String(last));
-  assert.match(await page.locator('#replay-readout').textContent(), new RegExp(`step ${last} / ${last}`));
+  assert.match(
+    await page.locator('#replay-readout').textContent(),
+    new RegExp(`step ${last} / ${last}`),
+  );
 
   // The slider seeks.
   await page.locator('#replay-slider').fill('1');
@@ -58,8 +74,14 @@ session.Test('the replay view plays a recorded episode', async () => {
   assert.ok(seeds.length >= 2, `recorded seeds: ${seeds}`);
   const labels = await page.locator('#replay-episode option').allTextContents();
   for (const seed of seeds) {
-    assert.ok(labels.some((l) => l.includes(`seed ${seed} `)), `seed ${seed} in ${labels.join(' | ')}`);
+    assert.ok(
+      labels.some((l) => l.includes(`seed ${seed} `)),
+      `seed ${seed} in ${labels.join(' | ')}`,
+    );
   }
   assert.equal(new Set(seeds).size, seeds.length, `the recorded seeds differ: ${seeds}`);
-  assert.ok(seeds.some((s) => !Number.isSafeInteger(Number(s))), `a seed beyond 2^53 among ${seeds}`);
+  assert.ok(
+    seeds.some((s) => !Number.isSafeInteger(Number(s))),
+    `a seed beyond 2^53 among ${seeds}`,
+  );
 });

@@ -102,7 +102,14 @@ TEST(Study, SummaryIsPerVariantOverSucceededRuns) {
   const nlohmann::json& row = table["variants"]["ours"];
   EXPECT_EQ(row["n_seeds"], 2);
   EXPECT_EQ(row["peak_of_mean_success"]["step"], 31);
-  EXPECT_NEAR(row["peak_of_mean_success"]["ci95"][0].get<double>(), 0.8 - 2.541241, 1e-6);
+  // Issue 31: the table cuts a rate's interval to [0, 1] (0.8 ± 2.54 would be [-174 %, 334 %]);
+  // a length's is left as it is.
+  EXPECT_EQ(row["peak_of_mean_success"]["ci95"], nlohmann::json::array({0.0, 1.0}));
+  for (const char* rate : {"final_success", "mean_of_seed_peak_success", "peak_lift_rate"}) {
+    EXPECT_GE(row[rate]["ci95"][0].get<double>(), 0.0) << rate;
+    EXPECT_LE(row[rate]["ci95"][1].get<double>(), 1.0) << rate;
+  }
+  EXPECT_LT(row["mean_episode_length"]["ci95"][0].get<double>(), 0.0);
   EXPECT_DOUBLE_EQ(row["mean_of_seed_peak_success"]["mean"].get<double>(), 0.95);
   EXPECT_EQ(row["steps_to_90pct_of_peak"], 21);
   EXPECT_TRUE(table["variants"]["her"]["steps_to_90pct_of_peak"].is_null());

@@ -97,24 +97,28 @@ TEST(JobViewTest, StudyStateAndEtaFromItsChildren) {
   ChildrenSummary c;
   c.total = 4;
   c.steps_total = 400;
+  c.runs.assign(4, ChildRun{"target", "queued", 0, 100, {}, {}});
   JobView view = ViewJob(study, &c, 1000);
   EXPECT_EQ(view.state, "waiting");  // nothing started
   EXPECT_DOUBLE_EQ(view.progress["fraction"].get<double>(), 0.0);
   EXPECT_TRUE(view.progress["eta_s"].is_null());
+  // Two running for 10 s at 50 steps each (0.2 s a step); two queued: 300 steps to go at 0.2 s
+  // on two slots.
   c.started = c.running = 2;
   c.steps_done = 100;
-  c.steps_per_s = 10;  // two children at 5 steps/s each
+  for (int i = 0; i < 2; ++i) c.runs[i] = ChildRun{"target", "running", 50, 100, 990.0, {}};
   view = ViewJob(study, &c, 1000);
   EXPECT_EQ(view.state, "running");
   EXPECT_DOUBLE_EQ(view.progress["fraction"].get<double>(), 0.25);
-  EXPECT_DOUBLE_EQ(view.progress["eta_s"].get<double>(), 30.0);  // 300 steps at 10/s
+  EXPECT_DOUBLE_EQ(view.progress["eta_s"].get<double>(), 30.0);
   // Between children (one finished, the next not yet claimed) the study still runs.
   c.running = 0;
-  c.steps_per_s = 0;
   c.finished = 1;
+  c.runs = {ChildRun{"target", "succeeded", 100, 100, 900.0, 950.0},
+            ChildRun{"target", "queued", 0, 100, {}, {}}};
   view = ViewJob(study, &c, 1000);
   EXPECT_EQ(view.state, "running");
-  EXPECT_TRUE(view.progress["eta_s"].is_null());
+  EXPECT_DOUBLE_EQ(view.progress["eta_s"].get<double>(), 50.0);  // 100 steps at 0.5 s
   // A job that is not a study keeps its own progress.
   Job prior;
   prior.kind = "prior";
@@ -125,6 +129,53 @@ TEST(JobViewTest, StudyStateAndEtaFromItsChildren) {
   view = ViewJob(prior, nullptr, 1000);
   EXPECT_DOUBLE_EQ(view.progress["eta_s"].get<double>(), 300.0);  // 100 s for a quarter
   EXPECT_FALSE(view.progress.contains("children"));
+}
+
+// Issue 31: the ETA the issue saw collapse from 57 min to 1 min when the prior finished (the
+// targets' first steps, their preload, run fast) and then grow every poll. Measured on the
+// study's finished targets it holds still; a kind with no measure borrows the others'.
+TEST(JobViewTest, StudyEtaIsMeasuredOnTheRunsStillToGo) {
+  const std::vector<ChildRun> prior_running = {
+      {"prior", "running", 500, 1000, 0.0, {}},  // 0.1 s a step
+      {"target", "waiting", 0, 2000, {}, {}},
+      {"target", "waiting", 0, 2000, {}, {}}};
+  // 500 prior steps and 4000 target steps (no target measured yet: the prior's rate).
+  EXPECT_DOUBLE_EQ(*StudyEta(prior_running, 50.0), 450.0);
+  // The targets just started: 1000 preload steps in 10 s; one target has finished at 0.5 s a
+  // step over its whole run, which rules: (1000 + 1000) steps to go at 0.5 s on 2 slots.
+  std::vector<ChildRun> runs = {{"prior", "succeeded", 1000, 1000, 0.0, 100.0},
+                                {"target", "succeeded", 2000, 2000, 100.0, 1100.0},
+                                {"target", "running", 1000, 2000, 1090.0, {}},
+                                {"target", "running", 1000, 2000, 1090.0, {}}};
+  EXPECT_DOUBLE_EQ(*StudyEta(runs, 1100.0), 500.0);
+  // Ten seconds later, with nothing reported meanwhile, the estimate is the same.
+  EXPECT_DOUBLE_EQ(*StudyEta(runs, 1110.0), 500.0);
+  // No measure at all: no estimate.
+  EXPECT_FALSE(StudyEta({{"target", "queued", 0, 100, {}, {}}}, 10.0).has_value());
+  EXPECT_DOUBLE_EQ(RoundEta(4321), 4300);
+  EXPECT_DOUBLE_EQ(RoundEta(47.4), 47);
+}
+
+// Issue 31: GET /jobs/{id}/curves answers every run of a study with its series in one request.
+TEST_F(AblationProgressTest, AStudysCurvesComeInOneAnswer) {
+  const int64_t id = SubmitStudy();
+  WaitFor(id, [](const json& j) { return j["state"] == "succeeded"; });
+  const json curves = Get("/api/v1/jobs/" + std::to_string(id) + "/curves?names=eval/success_rate");
+  EXPECT_EQ(curves["job_id"], id);
+  ASSERT_EQ(curves["runs"].size(), 4u) << curves.dump();  // the targets, not the prior
+  for (const json& run : curves["runs"]) {
+    EXPECT_EQ(run["state"], "succeeded");
+    EXPECT_TRUE(run["variant"] == "ours" || run["variant"] == "her") << run.dump();
+    ASSERT_TRUE(run["series"].contains("eval/success_rate")) << run.dump();
+    EXPECT_EQ(run["series"].size(), 1u);
+    const json metrics =
+        Get("/api/v1/jobs/" + run["id"].dump() + "/metrics?names=eval/success_rate");
+    EXPECT_EQ(run["series"]["eval/success_rate"], metrics["series"]["eval/success_rate"]);
+  }
+  EXPECT_FALSE(curves["names"].empty());
+  int status = 0;
+  const json refused = Get("/api/v1/jobs/" + std::to_string(id + 1) + "/curves", &status);
+  EXPECT_EQ(status, 409) << refused.dump();  // the study's prior: not an ablation
 }
 
 }  // namespace

@@ -208,11 +208,11 @@ TEST_F(HttpTest, AblationExpandsAndReports) {
   const json& ours = report["variants"]["ours"];
   EXPECT_EQ(ours["succeeded"], 2);
   // Seeds 0 and 1 peak at 0.5 and 0.6 (their last evaluations): mean 0.55, half-width
-  // t(1) · s / sqrt(2) = 12.7062047 · 0.05, for the peak of the mean curve and the mean of peaks.
+  // t(1) · s / sqrt(2) = 12.7062047 · 0.05, for the peak of the mean curve and the mean of peaks;
+  // a rate's interval is cut to [0, 1] (issue 31): 0.55 - 0.635 < 0 and 0.55 + 0.635 > 1.
   EXPECT_NEAR(ours["mean_of_seed_peak_success"]["mean"].get<double>(), 0.55, 1e-9);
   EXPECT_NEAR(ours["peak_of_mean_success"]["mean"].get<double>(), 0.55, 1e-9);
-  EXPECT_NEAR(ours["peak_of_mean_success"]["ci95"][1].get<double>(), 0.55 + 12.7062047 * 0.05,
-              1e-6);
+  EXPECT_EQ(ours["peak_of_mean_success"]["ci95"], json::array({0.0, 1.0}));
   EXPECT_EQ(ours["peak_of_mean_success"]["step"], 20);
   EXPECT_EQ(done["result"]["variants"]["her"]["runs"], 2);
   int status = 0;

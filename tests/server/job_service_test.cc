@@ -98,5 +98,16 @@ TEST(JobServiceTest, ASummaryCutOffByARestartIsRequeuedAndDoneByTheNextClaim) {
   EXPECT_EQ(store.Get(study)->state, "succeeded");
 }
 
+// Issue 31: a checkpoint the spec named reads "named by id", not "chosen on named by id".
+TEST(JobServiceTest, AChoiceReadsAsWhatChoseIt) {
+  EXPECT_EQ(ChosenOnWording("named by id"), ", named by id");
+  EXPECT_EQ(ChosenOnWording("validation success_rate"), ", chosen on validation success_rate");
+  CheckpointChoice named{CheckpointRow{}, "named by id", {}};
+  named.row.id = 8;
+  const std::string label = CheckpointChoiceLabel(named);
+  EXPECT_NE(label.find(", named by id"), std::string::npos) << label;
+  EXPECT_EQ(label.find("chosen on"), std::string::npos) << label;
+}
+
 }  // namespace
 }  // namespace needlerl::server

@@ -25,7 +25,10 @@ TEST(SpecSchemaTest, ServerAgreesWithTheSharedCases) {
     if (id == 2) return "target";
     return std::nullopt;
   };
-  context.checkpoint_exists = [](int64_t id) { return id == 7; };
+  context.checkpoint_job_kind = [](int64_t id) -> std::optional<std::string> {
+    if (id == 7) return std::string("prior");
+    return std::nullopt;
+  };
   for (const auto& c : cases) {
     auto result = ValidateSpec(c["spec"], *runner, context);
     bool valid = result.ok();

@@ -23,7 +23,11 @@ class SpecTest : public ::testing::Test {
       if (id == 2) return "target";
       return std::nullopt;
     };
-    context_.checkpoint_exists = [](int64_t id) { return id == 7; };
+    context_.checkpoint_job_kind = [](int64_t id) -> std::optional<std::string> {
+      if (id == 7) return "prior";
+      if (id == 9) return "target";
+      return std::nullopt;
+    };
   }
   Result<ValidatedSpec> Validate(const json& spec) {
     SpecLimits limits;
@@ -119,6 +123,15 @@ TEST_F(SpecTest, BadSpecsNameTheField) {
        {{"kind", "target"}, {"prior", {{"checkpoint", 8}}}},
        "prior.checkpoint",
        "does not exist"},
+      // Issue 31: a target's checkpoint as a prior fails only when the run starts; refused here.
+      {"prior checkpoint of a target",
+       {{"kind", "target"}, {"prior", {{"checkpoint", 9}}}},
+       "prior.checkpoint",
+       "is a target job's, expected a prior's checkpoint"},
+      {"ablation prior checkpoint of a target",
+       {{"kind", "ablation"}, {"variants", {"ours"}}, {"prior", {{"checkpoint", 9}}}},
+       "prior.checkpoint",
+       "expected a prior's checkpoint"},
       {"bad variant",
        {{"kind", "target"}, {"prior", {{"job", 1}}}, {"variant", "best"}},
        "variant",

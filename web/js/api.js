@@ -5,6 +5,8 @@
 // stream is read with fetch (not EventSource) so that it can carry the Authorization header and
 // Last-Event-ID when it reconnects.
 
+import { SaveBlob } from './util.js';
+
 const kBase = 'api/v1';
 const kTokenKey = 'needlerl.token';
 
@@ -26,6 +28,41 @@ export function SetToken(token) {
   else localStorage.removeItem(kTokenKey);
 }
 
+// Listeners of the daemon's reachability: each is called with true after any answer, false after
+// a request that got none (the banner's "Failed to fetch" goes once the daemon answers again).
+const reach_listeners = new Set();
+export function OnReachable(listener) {
+  reach_listeners.add(listener);
+  return () => reach_listeners.delete(listener);
+}
+function NoteReach(ok) {
+  for (const listener of reach_listeners) listener(ok);
+}
+
+// fetch(), telling the reachability listeners how it went.
+async function Fetch(url, init) {
+  let response;
+  try {
+    response = await fetch(url, init);
+  } catch (error) {
+    if (error && error.name !== 'AbortError') NoteReach(false);
+    throw error;
+  }
+  NoteReach(true);
+  return response;
+}
+
+// JSON text of `value`, BigInts written as the exact integers they are (a 64-bit seed beyond
+// 2^53 goes out as typed, not as the nearest double).
+export function StringifyJson(value, indent) {
+  const marked = JSON.stringify(
+    value,
+    (key, v) => (typeof v === 'bigint' ? `@@bigint:${v}@@` : v),
+    indent,
+  );
+  return marked === undefined ? marked : marked.replace(/"@@bigint:(-?\d+)@@"/g, '$1');
+}
+
 function Headers(extra = {}) {
   const headers = { Accept: 'application/json', ...extra };
   const token = GetToken();
@@ -43,8 +80,12 @@ async function ErrorFrom(response) {
   }
   const error = body && body.error ? body.error : {};
   const message = error.message || `${response.status} ${response.statusText || 'error'}`;
-  return new ApiError(response.status, error.code || `http_${response.status}`, message,
-                      error.field);
+  return new ApiError(
+    response.status,
+    error.code || `http_${response.status}`,
+    message,
+    error.field,
+  );
 }
 
 // One JSON request. `path` is relative to /api/v1; `query` values that are empty are left out.
@@ -60,10 +101,10 @@ export async function Request(method, path, { query, body, headers, signal } = {
   }
   const init = { method, headers: Headers(headers), signal };
   if (body !== undefined) {
-    init.body = JSON.stringify(body);
+    init.body = StringifyJson(body);
     init.headers['Content-Type'] = 'application/json';
   }
-  const response = await fetch(url, init);
+  const response = await Fetch(url, init);
   if (!response.ok) throw await ErrorFrom(response);
   if (response.status === 204) return null;
   const text = await response.text();
@@ -90,7 +131,12 @@ export function QuoteBigIntegers(text) {
     }
     if ((c === '-' || (c >= '0' && c <= '9')) && !/[\w.]/.test(text[i - 1] || '')) {
       const match = /^-?\d+([.eE][-+\d.eE]*)?/.exec(text.slice(i, i + 40));
-      if (match && !match[1] && match[0].replace('-', '').length > 15 && !Number.isSafeInteger(Number(match[0]))) {
+      if (
+        match &&
+        !match[1] &&
+        match[0].replace('-', '').length > 15 &&
+        !Number.isSafeInteger(Number(match[0]))
+      ) {
         out += `${text.slice(from, i)}"${match[0]}"`;
         from = i + match[0].length;
       }
@@ -102,6 +148,7 @@ export function QuoteBigIntegers(text) {
 
 export const Get = (path, options) => Request('GET', path, options);
 export const Post = (path, body, options = {}) => Request('POST', path, { ...options, body });
+export const Delete = (path, options) => Request('DELETE', path, options);
 
 // Every page of a cursor-paginated list (`next_cursor` beside the array `key`): one body with
 // `key` holding all the items, in order. At most `max_pages` requests.
@@ -136,17 +183,10 @@ export function DispositionFilename(header) {
 // Downloads a binary resource with the token and hands it to the browser as a file, named as
 // the server's Content-Disposition says (`fallback` when it says nothing). Returns the name.
 export async function Download(path, fallback) {
-  const response = await fetch(`${kBase}${path}`, { headers: Headers({ Accept: '*/*' }) });
+  const response = await Fetch(`${kBase}${path}`, { headers: Headers({ Accept: '*/*' }) });
   if (!response.ok) throw await ErrorFrom(response);
   const filename = DispositionFilename(response.headers.get('Content-Disposition')) || fallback;
-  const url = URL.createObjectURL(await response.blob());
-  const link = document.createElement('a');
-  link.href = url;
-  link.download = filename;
-  document.body.append(link);
-  link.click();
-  link.remove();
-  setTimeout(() => URL.revokeObjectURL(url), 10000);
+  SaveBlob(await response.blob(), filename);
   return filename;
 }
 
@@ -168,77 +208,82 @@ function ParseEventBlock(block) {
   return event;
 }
 
+// Reads one connection of `url`'s event stream until it ends, handing each event to on_event
+// (type, parsed JSON or raw text, id); `state.last_id` follows the ids. Returns whether any event
+// came.
+async function ReadStream(url, state, signal, on_event, on_open) {
+  const extra = { Accept: 'text/event-stream' };
+  if (state.last_id !== null) extra['Last-Event-ID'] = state.last_id;
+  const response = await Fetch(url, { headers: Headers(extra), signal });
+  if (!response.ok) throw await ErrorFrom(response);
+  on_open();
+  let received = false;
+  const reader = response.body.pipeThrough(new TextDecoderStream()).getReader();
+  let buffer = '';
+  for (;;) {
+    const { value, done } = await reader.read();
+    if (done) return received;
+    buffer += value.replace(/\r\n?/g, '\n');
+    let cut;
+    while ((cut = buffer.indexOf('\n\n')) >= 0) {
+      const event = ParseEventBlock(buffer.slice(0, cut));
+      buffer = buffer.slice(cut + 2);
+      if (event.id !== null) state.last_id = event.id;
+      if (!event.data) continue;
+      received = true;
+      on_event(event.event, ParseOrRaw(event.data), event.id);
+    }
+  }
+}
+
+function ParseOrRaw(text) {
+  try {
+    return ParseJson(text);
+  } catch {
+    return text;
+  }
+}
+
 // Follows /jobs/{id}/events until close() is called, reconnecting with Last-Event-ID after a
 // dropped connection, with a backoff from 0.5 s to 10 s (at once after a stream that ended
 // normally). on_event receives (type, parsed JSON data or raw text, id). `last_id` resumes an
 // earlier stream. Returns {close, last_id()}. on_status (optional) receives 'open' (on every
 // connection, so the caller can reload what it may have missed) | 'retrying' | 'closed' (with
 // the ApiError when the server refused the stream with a 4xx: no point in asking again).
-export function FollowEvents(job_id, on_event, on_status = () => {}, { last_id: resume = null } = {}) {
+export function FollowEvents(job_id, on_event, on_status = () => {}, { last_id = null } = {}) {
   const controller = new AbortController();
-  let last_id = resume;
-  let closed = false;
-
-  async function ReadOnce() {
-    const extra = { Accept: 'text/event-stream' };
-    if (last_id !== null) extra['Last-Event-ID'] = last_id;
-    const response = await fetch(`${kBase}/jobs/${job_id}/events`,
-                                 { headers: Headers(extra), signal: controller.signal });
-    if (!response.ok) throw await ErrorFrom(response);
-    on_status('open');
-    let received = false;
-    const reader = response.body.pipeThrough(new TextDecoderStream()).getReader();
-    let buffer = '';
-    for (;;) {
-      const { value, done } = await reader.read();
-      if (done) return received;
-      buffer += value.replace(/\r\n?/g, '\n');
-      let cut;
-      while ((cut = buffer.indexOf('\n\n')) >= 0) {
-        const event = ParseEventBlock(buffer.slice(0, cut));
-        buffer = buffer.slice(cut + 2);
-        if (event.id !== null) last_id = event.id;
-        if (!event.data) continue;
-        received = true;
-        let data = event.data;
-        try {
-          data = ParseJson(event.data);
-        } catch {
-          // Keep the raw text.
-        }
-        on_event(event.event, data, event.id);
-      }
-    }
-  }
-
+  const state = { last_id, closed: false };
+  const url = `${kBase}/jobs/${job_id}/events`;
   (async () => {
     let delay_ms = 500;
-    while (!closed) {
+    while (!state.closed) {
       try {
         // A stream that ended after sending something is picked up again at once.
-        if (await ReadOnce()) delay_ms = 250;
+        const got = await ReadStream(url, state, controller.signal, on_event, () =>
+          on_status('open'),
+        );
+        if (got) delay_ms = 250;
       } catch (error) {
-        if (closed) break;
+        if (state.closed) break;
         if (error instanceof ApiError && error.status >= 400 && error.status < 500) {
-          closed = true;
+          state.closed = true;
           on_status('closed', error);
           return;
         }
       }
-      if (closed) break;
+      if (state.closed) break;
       on_status('retrying');
       await new Promise((resolve) => setTimeout(resolve, delay_ms));
       delay_ms = Math.min(delay_ms * 2, 10000);
     }
   })();
-
   return {
     close() {
-      if (closed) return;
-      closed = true;
+      if (state.closed) return;
+      state.closed = true;
       controller.abort();
       on_status('closed');
     },
-    last_id: () => last_id,
+    last_id: () => state.last_id,
   };
 }

@@ -2,7 +2,7 @@
 // /info line and the error banner. Each view module exports Mount(container, route, context)
 // and returns a function that stops its timers and streams when the view is left.
 
-import { ApiError, Get, GetToken, SetToken } from './api.js';
+import { ApiError, Get, GetToken, OnReachable, SetToken } from './api.js';
 import { Clear, ParseRoute } from './util.js';
 
 // Views load on first use, so the jobs page does not wait for three.js.
@@ -20,11 +20,17 @@ const token_input = document.getElementById('token-input');
 let unmount = null;
 let info = null;
 
-// Shows (or with an empty message hides) the page-wide banner.
-function ShowBanner(message) {
+// Shows (or with an empty message hides) the page-wide banner; `network` marks a message about
+// the daemon being out of reach, which goes as soon as it answers again.
+function ShowBanner(message, network = false) {
   banner_el.textContent = message || '';
   banner_el.hidden = !message;
+  banner_el.dataset.network = String(Boolean(message) && network);
 }
+
+OnReachable((ok) => {
+  if (ok && banner_el.dataset.network === 'true') ShowBanner('');
+});
 
 // A failed request from any view: 401 asks for the token, others go to the banner.
 function ReportError(error) {
@@ -34,14 +40,24 @@ function ReportError(error) {
     return;
   }
   if (error && error.name === 'AbortError') return;
-  ShowBanner(error instanceof Error ? error.message : String(error));
+  // fetch() rejects with a TypeError when no answer came ("Failed to fetch").
+  const network = error instanceof TypeError;
+  ShowBanner(
+    error instanceof Error
+      ? network
+        ? `The daemon does not answer: ${error.message}`
+        : error.message
+      : String(error),
+    network,
+  );
 }
 
 async function LoadInfo() {
   try {
     info = await Get('/info');
     const version = info.version ? `needlerl ${info.version}` : 'needlerl';
-    const count = typeof info.workers === 'object' && info.workers ? info.workers.count : info.workers;
+    const count =
+      typeof info.workers === 'object' && info.workers ? info.workers.count : info.workers;
     const workers = count !== undefined ? ` · ${count} worker${count === 1 ? '' : 's'}` : '';
     document.getElementById('server-info').textContent = `${version}${workers}`;
     ShowBanner('');
@@ -68,7 +84,8 @@ async function Route() {
   }
   if (serial !== route_serial) return;
   for (const link of document.querySelectorAll('[data-nav]')) {
-    const active = link.dataset.nav === route.name || (route.name === 'job' && link.dataset.nav === 'jobs');
+    const active =
+      link.dataset.nav === route.name || (route.name === 'job' && link.dataset.nav === 'jobs');
     link.classList.toggle('active', active);
     if (active) link.setAttribute('aria-current', 'page');
     else link.removeAttribute('aria-current');

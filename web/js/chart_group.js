@@ -30,33 +30,53 @@ export class ChartGroup {
     this.settings = LoadSettings();
     this.sync_key = `needlerl-charts-${++group_serial}`;
     this.charts = new Set();
-    this.x_zoom = null;  // {min, max} in the current x unit, or null for everything
+    this.x_zoom = null; // {min, max} in the current x unit, or null for everything
     this.toolbar = this.BuildToolbar();
   }
 
   BuildToolbar() {
     const s = this.settings;
     const shown = h('output', { id: 'chart-smooth-value' }, s.smooth.toFixed(2));
-    const smooth = h('input', { type: 'range', id: 'chart-smooth', min: '0', max: '0.99', step: '0.01',
-                                value: String(s.smooth), 'aria-label': 'smoothing' });
+    const smooth = h('input', {
+      type: 'range',
+      id: 'chart-smooth',
+      min: '0',
+      max: '0.99',
+      step: '0.01',
+      value: String(s.smooth),
+      'aria-label': 'smoothing',
+    });
     smooth.addEventListener('input', () => {
       shown.textContent = Number(smooth.value).toFixed(2);
       this.Change({ smooth: Number(smooth.value) });
     });
     const log = h('input', { type: 'checkbox', id: 'chart-log', checked: s.log });
     log.addEventListener('change', () => this.Change({ log: log.checked }));
-    const x = h('select', { id: 'chart-x', 'aria-label': 'x axis' },
-                h('option', { value: 'steps' }, 'environment steps'),
-                h('option', { value: 'wall' }, 'wall time'));
+    const x = h(
+      'select',
+      { id: 'chart-x', 'aria-label': 'x axis' },
+      h('option', { value: 'steps' }, 'environment steps'),
+      h('option', { value: 'wall' }, 'wall time'),
+    );
     x.value = s.x;
     x.addEventListener('change', () => this.Change({ x: x.value }));
     const reset = h('button', { type: 'button', class: 'small', id: 'chart-reset' }, 'reset zoom');
     reset.addEventListener('click', () => this.Zoom(null, null));
-    const bar = h('div', { class: 'chart-toolbar', id: 'chart-toolbar', role: 'toolbar', 'aria-label': 'charts' },
-                  h('label', { title: 'exponential moving average; the raw line stays faint behind' }, 'smoothing ', smooth, ' ', shown),
-                  h('label', {}, log, ' log y'),
-                  h('label', {}, 'x ', x),
-                  reset);
+    const bar = h(
+      'div',
+      { class: 'chart-toolbar', id: 'chart-toolbar', role: 'toolbar', 'aria-label': 'charts' },
+      h(
+        'label',
+        { title: 'exponential moving average; the raw line stays faint behind' },
+        'smoothing ',
+        smooth,
+        ' ',
+        shown,
+      ),
+      h('label', {}, log, ' log y'),
+      h('label', {}, 'x ', x),
+      reset,
+    );
     this.Note(bar);
     return bar;
   }

@@ -5,6 +5,8 @@
 // object wrapping it, progress flat or nested), so a small change on the server side shows up
 // as a missing value rather than a broken page.
 
+import { TimeSeconds } from './util.js';
+
 export const kTerminalStates = ['succeeded', 'failed', 'cancelled'];
 export const kStates = ['waiting', 'queued', 'running', ...kTerminalStates];
 export const kKinds = ['prior', 'target', 'ablation', 'eval'];
@@ -28,9 +30,10 @@ export function ListFrom(body, ...keys) {
 // {done, total, fraction (0..1 or null), eta_s (or null), children} from a job or an SSE state
 // or progress event; `children` is an ablation's {total, finished, running, failed} (else null).
 export function ReadProgress(source) {
-  const p = source && typeof source.progress === 'object' && source.progress !== null
-                ? source.progress
-                : source || {};
+  const p =
+    source && typeof source.progress === 'object' && source.progress !== null
+      ? source.progress
+      : source || {};
   const done = Num(p.steps_done ?? p.done ?? p.step);
   const total = Num(p.steps_total ?? p.total);
   let fraction = Num(p.fraction);
@@ -38,10 +41,15 @@ export function ReadProgress(source) {
   if (fraction !== null) fraction = Math.min(1, Math.max(0, fraction));
   const eta_s = Num(p.eta_s ?? p.eta_seconds ?? p.eta);
   const c = p.children ?? source?.children;
-  const children = c && typeof c === 'object' && !Array.isArray(c) && Num(c.total) !== null
-                       ? { total: Num(c.total), finished: Num(c.finished) ?? 0, running: Num(c.running) ?? 0,
-                           failed: Num(c.failed) ?? 0 }
-                       : null;
+  const children =
+    c && typeof c === 'object' && !Array.isArray(c) && Num(c.total) !== null
+      ? {
+          total: Num(c.total),
+          finished: Num(c.finished) ?? 0,
+          running: Num(c.running) ?? 0,
+          failed: Num(c.failed) ?? 0,
+        }
+      : null;
   return { done, total, fraction, eta_s, children };
 }
 
@@ -49,16 +57,18 @@ export function ReadProgress(source) {
 export function ReadJob(raw) {
   const spec = raw.spec && typeof raw.spec === 'object' ? raw.spec : {};
   const result = raw.result && typeof raw.result === 'object' ? raw.result : {};
-  const error = raw.error && typeof raw.error === 'object'
-                    ? raw.error
-                    : raw.error || raw.error_message
-                    ? { reason: raw.error_reason || '', message: raw.error_message || raw.error }
-                    : null;
-  const variant = raw.variant ?? spec.variant ?? (Array.isArray(spec.variants)
-                                                      ? spec.variants.join(', ')
-                                                      : null);
-  const seed = raw.seed ?? spec.seed ?? (Array.isArray(spec.seeds) ? spec.seeds.join(', ')
-                                                                    : spec.seeds ?? null);
+  const error =
+    raw.error && typeof raw.error === 'object'
+      ? raw.error
+      : raw.error || raw.error_message
+        ? { reason: raw.error_reason || '', message: raw.error_message || raw.error }
+        : null;
+  const variant =
+    raw.variant ?? spec.variant ?? (Array.isArray(spec.variants) ? spec.variants.join(', ') : null);
+  const seed =
+    raw.seed ??
+    spec.seed ??
+    (Array.isArray(spec.seeds) ? spec.seeds.join(', ') : (spec.seeds ?? null));
   const children = ListFrom(raw.children).map((c) => (typeof c === 'object' ? c.id : c));
   return {
     id: raw.id,
@@ -74,7 +84,10 @@ export function ReadJob(raw) {
     // An evaluation's success rate over its episodes.
     eval_success: (raw.kind ?? spec.kind) === 'eval' ? Num(result.success_rate) : null,
     // {id, job_id, step, kind}: the checkpoint a target or an eval starts from, or null.
-    source_checkpoint: raw.source_checkpoint && typeof raw.source_checkpoint === 'object' ? raw.source_checkpoint : null,
+    source_checkpoint:
+      raw.source_checkpoint && typeof raw.source_checkpoint === 'object'
+        ? raw.source_checkpoint
+        : null,
     result,
     error,
     spec,
@@ -89,11 +102,55 @@ export function ReadJob(raw) {
 }
 
 // How long a job has run: from its start to its end, or to `now_s` while it runs; null before.
+// Times may be Unix seconds or RFC 3339 strings (util.js TimeSeconds).
 export function DurationOf(job, now_s = Date.now() / 1000) {
-  const start = Num(job.started_at);
+  const start = TimeSeconds(job.started_at);
   if (start === null) return null;
-  const end = Num(job.finished_at) ?? (kTerminalStates.includes(job.state) ? null : now_s);
+  const end = TimeSeconds(job.finished_at) ?? (kTerminalStates.includes(job.state) ? null : now_s);
   return end === null ? null : Math.max(0, end - start);
+}
+
+// What a waiting job waits on: the jobs it depends on (its depends_on, else the prior job its
+// spec names), as ids.
+export function WaitsOn(job) {
+  const deps = ListFrom(job.raw?.depends_on).filter((d) => Num(d) !== null);
+  if (deps.length) return deps.map(Number);
+  const prior = job.spec?.prior;
+  return prior && typeof prior === 'object' && Num(prior.job) !== null ? [Number(prior.job)] : [];
+}
+
+// Every attempt of a job, from its log ({level, message, time} in order): each "attempt N
+// started" opens one (a retry starts again at 1, so `round` counts the retries before it), the
+// next "succeeded", "failed: …", "cancelled…" or "…requeued" line ends it. Returns
+// [{round, attempt, started, ended, outcome, message}] oldest first; outcome is '' while it runs.
+export function AttemptsOf(log) {
+  const attempts = [];
+  let round = 0;
+  for (const line of log) {
+    const message = String(line.message ?? '');
+    const started = /^attempt (\d+) started/.exec(message);
+    const open =
+      attempts.length && !attempts[attempts.length - 1].outcome
+        ? attempts[attempts.length - 1]
+        : null;
+    if (message === 'retried') round++;
+    else if (started) {
+      attempts.push({
+        round,
+        attempt: Number(started[1]),
+        started: line.time,
+        ended: null,
+        outcome: '',
+        message: '',
+      });
+    } else if (open) {
+      const end =
+        /^(succeeded|failed|cancelled)(: (.*))?/.exec(message) ||
+        (/requeued|worker lost/.test(message) ? [message, 'requeued', '', message] : null);
+      if (end) Object.assign(open, { ended: line.time, outcome: end[1], message: end[3] || '' });
+    }
+  }
+  return attempts;
 }
 
 // Where a job comes from, for the runs table's lineage links: [{label, job}] from the job
@@ -102,8 +159,12 @@ export function DurationOf(job, now_s = Date.now() / 1000) {
 export function LineageOf(job) {
   const source = job.source_checkpoint;
   if (source && source.id !== undefined) {
-    return [{ label: `checkpoint ${source.id}${source.step !== undefined ? ` (step ${source.step})` : ''}`,
-              job: source.job_id ?? null }];
+    return [
+      {
+        label: `checkpoint ${source.id}${source.step !== undefined ? ` (step ${source.step})` : ''}`,
+        job: source.job_id ?? null,
+      },
+    ];
   }
   const prior = job.spec && job.spec.prior;
   if (job.kind === 'target' && prior && typeof prior === 'object' && prior.job !== undefined) {
@@ -139,7 +200,7 @@ function PointsFrom(series) {
 // {name: points}, [{name, points|steps/values}] and flat [{name, step, value}] rows.
 export function ReadMetrics(body) {
   const out = new Map();
-  const source = body && body.series !== undefined ? body.series : body?.metrics ?? body;
+  const source = body && body.series !== undefined ? body.series : (body?.metrics ?? body);
   if (Array.isArray(source)) {
     const flat = source.length && source[0].step !== undefined && source[0].name !== undefined;
     if (flat) {
@@ -218,11 +279,13 @@ export function SuccessSeries(series) {
 // Recorded episodes from /jobs/{id}/episodes: each item may be the recording itself or wrap
 // it ({id, data} with data as an object or a JSON string).
 export function ReadEpisodes(body) {
-  return ListFrom(body, 'episodes', 'recordings').map((item, index) => {
-    let data = item.data ?? item.episode ?? item.recording ?? item;
-    if (typeof data === 'string') data = JSON.parse(data);
-    return { id: item.id ?? index, ...data };
-  }).filter((e) => Array.isArray(e.steps));
+  return ListFrom(body, 'episodes', 'recordings')
+    .map((item, index) => {
+      let data = item.data ?? item.episode ?? item.recording ?? item;
+      if (typeof data === 'string') data = JSON.parse(data);
+      return { id: item.id ?? index, ...data };
+    })
+    .filter((e) => Array.isArray(e.steps));
 }
 
 // How a metric's values read: 'percent' (success, lift and other rates and shares in [0, 1]),

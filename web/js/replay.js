@@ -11,14 +11,37 @@ import * as THREE from 'three';
 import { OrbitControls } from 'three/addons/controls/OrbitControls.js';
 
 import { Get, GetAll } from './api.js';
-import { ListFrom, ReadEpisodes, ReadJob } from './model.js';
+import { HasEpisodes, ListFrom, ReadEpisodes, ReadJob } from './model.js';
 import { h } from './util.js';
 
-const kPad = { x: 0.101, y: 0.170, z: 0.0052 };
-const kNeedleRadiusM = 0.020;
+const kPad = { x: 0.101, y: 0.17, z: 0.0052 };
+const kNeedleRadiusM = 0.02;
 const kWireRadiusM = 0.0006;
-const kJawLengthM = 0.010;
+const kJawLengthM = 0.01;
 const kPlaceToleranceM = 0.005;
+
+// The tool: a shaft and two jaws hinged kJawLengthM above the tip, opening in the yaw plane.
+function BuildTool() {
+  const tool = new THREE.Group();
+  const steel = new THREE.MeshStandardMaterial({ color: 0x8a939b, metalness: 0.6, roughness: 0.4 });
+  const shaft = new THREE.Mesh(new THREE.CylinderGeometry(0.0025, 0.0025, 0.06, 16), steel);
+  shaft.rotation.x = Math.PI / 2;
+  shaft.position.z = kJawLengthM + 0.03;
+  tool.add(shaft);
+  const jaws = [0, 1].map(() => {
+    const hinge = new THREE.Group();
+    hinge.position.z = kJawLengthM;
+    const jaw = new THREE.Mesh(
+      new THREE.BoxGeometry(0.0015, 0.0025, kJawLengthM),
+      new THREE.MeshStandardMaterial({ color: 0x0072b2 }),
+    );
+    jaw.position.z = -kJawLengthM / 2;
+    hinge.add(jaw);
+    tool.add(hinge);
+    return hinge;
+  });
+  return { tool, jaws };
+}
 
 // A scene with everything but the changing poses; returns the parts to move.
 function BuildScene() {
@@ -29,8 +52,10 @@ function BuildScene() {
   sun.position.set(0.1, -0.2, 0.3);
   scene.add(sun);
 
-  const pad = new THREE.Mesh(new THREE.BoxGeometry(kPad.x, kPad.y, kPad.z),
-                             new THREE.MeshStandardMaterial({ color: 0xb8c4cc, roughness: 0.9 }));
+  const pad = new THREE.Mesh(
+    new THREE.BoxGeometry(kPad.x, kPad.y, kPad.z),
+    new THREE.MeshStandardMaterial({ color: 0xb8c4cc, roughness: 0.9 }),
+  );
   pad.position.z = -kPad.z / 2;
   scene.add(pad);
   const grid = new THREE.GridHelper(0.1, 10, 0x8899aa, 0xa8b4be);
@@ -41,40 +66,37 @@ function BuildScene() {
   // The needle: a half torus in its body's xy plane around the arc centre; the needle point
   // (arc midpoint) on +y, marked by a small sphere.
   const needle = new THREE.Group();
-  needle.add(new THREE.Mesh(new THREE.TorusGeometry(kNeedleRadiusM, kWireRadiusM * 1.5, 8, 48, Math.PI),
-                            new THREE.MeshStandardMaterial({ color: 0x555a60, metalness: 0.8, roughness: 0.3 })));
-  const point = new THREE.Mesh(new THREE.SphereGeometry(0.0015, 12, 8),
-                               new THREE.MeshStandardMaterial({ color: 0xd55e00 }));
+  needle.add(
+    new THREE.Mesh(
+      new THREE.TorusGeometry(kNeedleRadiusM, kWireRadiusM * 1.5, 8, 48, Math.PI),
+      new THREE.MeshStandardMaterial({ color: 0x555a60, metalness: 0.8, roughness: 0.3 }),
+    ),
+  );
+  const point = new THREE.Mesh(
+    new THREE.SphereGeometry(0.0015, 12, 8),
+    new THREE.MeshStandardMaterial({ color: 0xd55e00 }),
+  );
   point.position.set(0, kNeedleRadiusM, 0);
   needle.add(point);
   scene.add(needle);
 
-  // The tool: a shaft and two jaws hinged kJawLengthM above the tip, opening in the yaw plane.
-  const tool = new THREE.Group();
-  const steel = new THREE.MeshStandardMaterial({ color: 0x8a939b, metalness: 0.6, roughness: 0.4 });
-  const shaft = new THREE.Mesh(new THREE.CylinderGeometry(0.0025, 0.0025, 0.06, 16), steel);
-  shaft.rotation.x = Math.PI / 2;
-  shaft.position.z = kJawLengthM + 0.03;
-  tool.add(shaft);
-  const jaws = [0, 1].map(() => {
-    const hinge = new THREE.Group();
-    hinge.position.z = kJawLengthM;
-    const jaw = new THREE.Mesh(new THREE.BoxGeometry(0.0015, 0.0025, kJawLengthM),
-                               new THREE.MeshStandardMaterial({ color: 0x0072b2 }));
-    jaw.position.z = -kJawLengthM / 2;
-    hinge.add(jaw);
-    tool.add(hinge);
-    return hinge;
-  });
+  const { tool, jaws } = BuildTool();
   scene.add(tool);
 
-  const goal = new THREE.Mesh(new THREE.SphereGeometry(kPlaceToleranceM, 20, 14),
-                              new THREE.MeshStandardMaterial({ color: 0x009e73, transparent: true, opacity: 0.35 }));
+  const goal = new THREE.Mesh(
+    new THREE.SphereGeometry(kPlaceToleranceM, 20, 14),
+    new THREE.MeshStandardMaterial({ color: 0x009e73, transparent: true, opacity: 0.35 }),
+  );
   scene.add(goal);
-  const goal_needle = new THREE.Mesh(new THREE.OctahedronGeometry(0.0015),
-                                     new THREE.MeshStandardMaterial({ color: 0xcc79a7 }));
+  const goal_needle = new THREE.Mesh(
+    new THREE.OctahedronGeometry(0.0015),
+    new THREE.MeshStandardMaterial({ color: 0xcc79a7 }),
+  );
   scene.add(goal_needle);
-  const trail = new THREE.Line(new THREE.BufferGeometry(), new THREE.LineDashedMaterial({ color: 0x333333, dashSize: 0.002, gapSize: 0.0015 }));
+  const trail = new THREE.Line(
+    new THREE.BufferGeometry(),
+    new THREE.LineDashedMaterial({ color: 0x333333, dashSize: 0.002, gapSize: 0.0015 }),
+  );
   scene.add(trail);
   return { scene, needle, tool, jaws, goal, goal_needle, trail };
 }
@@ -100,9 +122,10 @@ function Pose(parts, episode, t) {
   // point, which sits at (0, R, 0) in the needle's frame.
   const q = Quat(a.needle_quat).slerp(Quat(b.needle_quat), f);
   const point = Vec(a.needle_pos).lerp(Vec(b.needle_pos), f);
-  const centre = a.needle_centre && b.needle_centre
-                     ? Vec(a.needle_centre).lerp(Vec(b.needle_centre), f)
-                     : point.sub(new THREE.Vector3(0, kNeedleRadiusM, 0).applyQuaternion(q));
+  const centre =
+    a.needle_centre && b.needle_centre
+      ? Vec(a.needle_centre).lerp(Vec(b.needle_centre), f)
+      : point.sub(new THREE.Vector3(0, kNeedleRadiusM, 0).applyQuaternion(q));
   parts.needle.position.copy(centre);
   parts.needle.quaternion.copy(q);
 }
@@ -198,8 +221,9 @@ class Playback {
     const s = this.episode.steps[step];
     this.slider.value = String(step);
     this.player.Show(this.t);
-    this.readout.textContent = `step ${step} / ${this.Last()} · t ${(step * (this.episode.dt_s || 0.2)).toFixed(1)} s` +
-                               ` · reward ${s.reward} · ${s.success ? 'success' : 'not yet'}`;
+    this.readout.textContent =
+      `step ${step} / ${this.Last()} · t ${(step * (this.episode.dt_s || 0.2)).toFixed(1)} s` +
+      ` · reward ${s.reward} · ${s.success ? 'success' : 'not yet'}`;
     this.stage.dataset.step = String(step);
   }
 
@@ -234,19 +258,70 @@ class Playback {
   }
 }
 
+// The page's controls.
+function Controls() {
+  return {
+    job: h('select', { id: 'replay-job', 'aria-label': 'job' }),
+    episode: h('select', { id: 'replay-episode', 'aria-label': 'episode' }),
+    play: h('button', { id: 'replay-play', type: 'button', disabled: true }, '▶ Play'),
+    slider: h('input', {
+      id: 'replay-slider',
+      type: 'range',
+      min: '0',
+      max: '0',
+      step: '1',
+      value: '0',
+      disabled: true,
+      'aria-label': 'time step',
+    }),
+    readout: h('span', { id: 'replay-readout', class: 'mono' }, ''),
+    stage: h('div', { class: 'stage', id: 'replay-stage' }),
+  };
+}
+
+// The jobs with recorded episodes (succeeded evaluations), the routed one chosen.
+async function FillJobs(select, id, context) {
+  try {
+    const answer = await Get('/jobs', { query: { kind: 'eval', state: 'succeeded', limit: 200 } });
+    const jobs = ListFrom(answer, 'jobs')
+      .map(ReadJob)
+      .filter((j) => HasEpisodes(j) || String(j.id) === id);
+    const label = (j) =>
+      `#${j.id} eval${j.name ? ` ${j.name}` : ''} of checkpoint ${j.spec.checkpoint ?? '?'}`;
+    select.replaceChildren(
+      h(
+        'option',
+        { value: '' },
+        jobs.length ? '— pick an evaluation —' : 'no recorded episodes yet',
+      ),
+      ...jobs.map((j) => h('option', { value: String(j.id) }, label(j))),
+    );
+  } catch (error) {
+    context.report(error);
+  }
+  if (id && ![...select.options].some((o) => o.value === id))
+    select.append(h('option', { value: id }, `#${id}`));
+  select.value = id;
+}
+
 export function Mount(container, route, context) {
-  const job_select = h('select', { id: 'replay-job', 'aria-label': 'job' });
-  const episode_select = h('select', { id: 'replay-episode', 'aria-label': 'episode' });
-  const play = h('button', { id: 'replay-play', type: 'button', disabled: true }, '▶ Play');
-  const slider = h('input', { id: 'replay-slider', type: 'range', min: '0', max: '0', step: '1', value: '0', disabled: true, 'aria-label': 'time step' });
-  const readout = h('span', { id: 'replay-readout', class: 'mono' }, '');
-  const stage = h('div', { class: 'stage', id: 'replay-stage' });
-  const legend = h('p', { class: 'muted legend' },
-                   'pad (grey) · needle arc with its grasp point (orange dot) · jaws (blue) · place goal (green sphere, 5 mm) · needle goal (pink) · tip path (dashed)');
-  container.append(h('section', { class: 'panel' },
-                     h('div', { class: 'toolbar' }, h('h2', {}, 'Replay'), job_select, episode_select),
-                     stage, h('div', { class: 'player' }, play, slider, readout), legend));
-  const playback = new Playback(stage, play, slider, readout);
+  const c = Controls();
+  const legend = h(
+    'p',
+    { class: 'muted legend' },
+    'pad (grey) · needle arc with its grasp point (orange dot) · jaws (blue) · place goal (green sphere, 5 mm) · needle goal (pink) · tip path (dashed)',
+  );
+  container.append(
+    h(
+      'section',
+      { class: 'panel', 'aria-label': 'replay' },
+      h('div', { class: 'toolbar' }, h('h1', {}, 'Replay'), c.job, c.episode),
+      c.stage,
+      h('div', { class: 'player' }, c.play, c.slider, c.readout),
+      legend,
+    ),
+  );
+  const playback = new Playback(c.stage, c.play, c.slider, c.readout);
   let episodes = [];
 
   async function LoadEpisodes(id) {
@@ -259,33 +334,19 @@ export function Mount(container, route, context) {
         context.report(error);
       }
     }
-    episode_select.replaceChildren(...(episodes.length ? episodes.map((e, i) => h('option', { value: String(i) }, EpisodeLabel(e, i)))
-                                                       : [h('option', { value: '' }, id ? 'no recorded episodes' : '—')]));
+    const options = episodes.length
+      ? episodes.map((e, i) => h('option', { value: String(i) }, EpisodeLabel(e, i)))
+      : [h('option', { value: '' }, id ? 'no recorded episodes' : '—')];
+    c.episode.replaceChildren(...options);
     playback.Load(episodes[0]);
   }
 
-  episode_select.addEventListener('change', () => playback.Load(episodes[episode_select.value]));
-  job_select.addEventListener('change', () => {
-    history.replaceState(null, '', `#/replay/${job_select.value}`);
-    LoadEpisodes(job_select.value);
+  c.episode.addEventListener('change', () => playback.Load(episodes[c.episode.value]));
+  c.job.addEventListener('change', () => {
+    history.replaceState(null, '', `#/replay/${c.job.value}`);
+    LoadEpisodes(c.job.value);
   });
-
-  // The jobs that may have recordings (finished ones), with the routed one chosen.
-  (async () => {
-    const id = route.args[0] || '';
-    try {
-      const answer = await Get('/jobs', { query: { limit: 200 } });
-      const jobs = ListFrom(answer, 'jobs').map(ReadJob)
-                       .filter((j) => (j.state === 'succeeded' && j.kind !== 'ablation') || String(j.id) === id);
-      job_select.replaceChildren(h('option', { value: '' }, '— pick a job —'),
-                                 ...jobs.map((j) => h('option', { value: String(j.id) }, `#${j.id} ${j.kind} ${j.variant || ''}`)));
-    } catch (error) {
-      context.report(error);
-    }
-    if (id && ![...job_select.options].some((o) => o.value === id)) job_select.append(h('option', { value: id }, `#${id}`));
-    job_select.value = id;
-    await LoadEpisodes(id);
-  })();
-
+  const id = route.args[0] || '';
+  FillJobs(c.job, id, context).then(() => LoadEpisodes(id));
   return () => playback.Destroy();
 }

@@ -3,20 +3,42 @@
 
 export const kPresetKinds = ['prior', 'target', 'ablation'];
 
-// Parses "0, 1, 2" or "3" (a count: seeds 0..2) into a list of seeds. Values that are not
-// integers are kept as they are so that the server, not the page, judges them.
-export function ParseSeeds(text) {
+// An integer typed in a field, exactly: a Number when it is one exactly, a BigInt beyond 2^53
+// (a 64-bit seed), else the text itself, so that the server, not the page, judges it.
+export function ExactInt(text) {
   const trimmed = String(text ?? '').trim();
-  if (trimmed === '') return [];
-  const parts = trimmed.split(/[\s,]+/).filter(Boolean);
-  const numbers = parts.map((p) => (/^-?\d+$/.test(p) ? Number(p) : p));
-  return numbers;
+  if (!/^-?\d+$/.test(trimmed)) return trimmed;
+  const number = Number(trimmed);
+  return Number.isSafeInteger(number) ? number : BigInt(trimmed);
 }
 
-// A value from a text input: an integer when it reads as one, else the text itself.
-function IntOrText(text) {
+// An ablation's seeds as the API reads them: "3" (one integer, no comma) is a count, seeds 0..2;
+// "0, 1, 2" or "3," a list. Empty leaves the API's default (3). Each value ExactInt.
+export function ParseSeeds(text) {
   const trimmed = String(text ?? '').trim();
-  return /^-?\d+$/.test(trimmed) ? Number(trimmed) : trimmed;
+  if (trimmed === '') return undefined;
+  if (/^\d+$/.test(trimmed)) return ExactInt(trimmed);
+  return trimmed
+    .split(/[\s,]+/)
+    .filter(Boolean)
+    .map(ExactInt);
+}
+
+// What the Seeds field's value means, for its hint: "3 seeds: 0, 1, 2" or "2 seeds: 5, 9".
+export function DescribeSeeds(text) {
+  const seeds = ParseSeeds(text);
+  if (seeds === undefined) return 'the default: 3 seeds, 0, 1, 2';
+  const list = Array.isArray(seeds)
+    ? seeds
+    : typeof seeds === 'number'
+      ? [...Array(seeds).keys()]
+      : [];
+  if (!list.length) return 'a count n (seeds 0 … n−1) or a list such as 0, 1, 2';
+  const shown =
+    list.length > 6
+      ? `${list.slice(0, 5).join(', ')}, …, ${list[list.length - 1]}`
+      : list.join(', ');
+  return `${list.length} seed${list.length === 1 ? '' : 's'}: ${shown}`;
 }
 
 // values: {kind, name, preset, seed, variant, prior (a job id), variants: [], seeds,
@@ -26,17 +48,18 @@ export function BuildSpec(values) {
   const spec = { kind: values.kind };
   if (values.name && values.name.trim()) spec.name = values.name.trim();
   if (values.preset) spec.preset = values.preset;
-  if (values.kind === 'prior' || values.kind === 'target') spec.seed = IntOrText(values.seed);
+  if (values.kind === 'prior' || values.kind === 'target') spec.seed = ExactInt(values.seed);
   if (values.kind === 'target') spec.variant = values.variant;
   if (values.kind === 'ablation') {
     spec.variants = values.variants || [];
-    spec.seeds = ParseSeeds(values.seeds);
+    const seeds = ParseSeeds(values.seeds);
+    if (seeds !== undefined) spec.seeds = seeds;
   }
   // A prior is {"job": id} of a finished prior; an ablation without one trains its own at the
   // same size.
   const has_prior = values.prior !== '' && values.prior !== undefined && values.prior !== null;
   if ((values.kind === 'target' || values.kind === 'ablation') && has_prior) {
-    spec.prior = { job: IntOrText(values.prior) };
+    spec.prior = { job: ExactInt(values.prior) };
   } else if (values.kind === 'ablation') {
     spec.prior = { train: values.preset ? { preset: values.preset } : {} };
   }
@@ -46,7 +69,9 @@ export function BuildSpec(values) {
     try {
       parsed = JSON.parse(overrides);
     } catch (error) {
-      return { error: { field: 'config', message: `config: must be a JSON object (${error.message})` } };
+      return {
+        error: { field: 'config', message: `config: must be a JSON object (${error.message})` },
+      };
     }
     if (!parsed || typeof parsed !== 'object' || Array.isArray(parsed)) {
       return { error: { field: 'config', message: 'config: must be a JSON object of overrides' } };
@@ -60,7 +85,10 @@ export function BuildSpec(values) {
 // "seeds[1]" or "seeds.1" -> "seeds", "spec.seed" -> "seed"), or '' for the form as a whole.
 export function FieldFor(field, known) {
   if (!field) return '';
-  let name = String(field).replace(/^\/+/, '').replace(/\//g, '.').replace(/\[\d+\]/g, '');
+  let name = String(field)
+    .replace(/^\/+/, '')
+    .replace(/\//g, '.')
+    .replace(/\[\d+\]/g, '');
   if (name.startsWith('spec.')) name = name.slice(5);
   const parts = name.split('.');
   for (let n = parts.length; n > 0; n--) {

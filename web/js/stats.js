@@ -1,10 +1,13 @@
 // Statistics for the compare view: mean and 95 % confidence band over seeds of curves that may
-// have been evaluated at slightly different steps. Pure functions; node tests them.
+// have been evaluated at slightly different steps, a rate's interval rule, smoothing and the
+// training wall clock. Pure functions; node tests them.
 
 // Two-sided 97.5 % quantiles of Student's t for 1..30 degrees of freedom; 1.96 beyond.
-const kT975 = [12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201,
-               2.179, 2.160, 2.145, 2.131, 2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074,
-               2.069, 2.064, 2.060, 2.056, 2.052, 2.048, 2.045, 2.042];
+const kT975 = [
+  12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179, 2.16, 2.145,
+  2.131, 2.12, 2.11, 2.101, 2.093, 2.086, 2.08, 2.074, 2.069, 2.064, 2.06, 2.056, 2.052, 2.048,
+  2.045, 2.042,
+];
 
 export function T975(dof) {
   if (dof < 1) return NaN;
@@ -37,25 +40,33 @@ export function ValueAt([steps, values], step) {
   return values[lo] + t * (values[hi] - values[lo]);
 }
 
-// Mean curve and 95 % band over `curves` (each [steps, values]) on the union of their steps.
-// A step where fewer than `min_seeds` curves have a value is left out. With `clamp` [lo, hi] the
-// band is cut to it (a success rate's interval cannot leave [0, 1]; with few seeds Student's t
-// would draw it far outside).
-// Returns {steps, mean, lower, upper, n} (arrays of equal length).
-export function MeanBand(curves, min_seeds = 1, clamp = null) {
-  const all = new Set();
-  for (const [steps] of curves) steps.forEach((s) => all.add(s));
+// A rate's interval cut to [0, 1] (learner/stats.h ClippedToRate, the daemon's report): with few
+// seeds Student's t reaches far outside, and no rate can. The one rule the chart's band and the
+// report table both follow.
+export function ClipRate(value) {
+  return Math.min(1, Math.max(0, value));
+}
+
+// Mean curve and 95 % band over `curves` (each [steps, values], one per seed), aligned by
+// evaluation as the daemon's report aligns them (learner/study.h MeanCurve): the k-th point is
+// the mean over the seeds of their k-th evaluation, at the mean of those evaluations' steps
+// (rounded), and the curve is as long as the shortest seed's. Seeds end at slightly different
+// steps (30011 … 30096), so aligning by step would average the last points over one or two seeds;
+// every point here is over all of them (`n` says how many). With `rate`, the band is cut to
+// [0, 1] (ClipRate). Returns {steps, mean, lower, upper, n} (arrays of equal length).
+export function MeanBand(curves, rate = false) {
   const out = { steps: [], mean: [], lower: [], upper: [], n: [] };
-  for (const step of [...all].sort((a, b) => a - b)) {
-    const at = curves.map((c) => ValueAt(c, step)).filter((v) => v !== null);
-    if (at.length < min_seeds) continue;
-    const { mean, half } = MeanCi(at);
-    out.steps.push(step);
+  if (!curves.length) return out;
+  const length = Math.min(...curves.map(([steps]) => steps.length));
+  const Cut = (v) => (rate ? ClipRate(v) : v);
+  for (let k = 0; k < length; k++) {
+    const { mean, half } = MeanCi(curves.map(([, values]) => values[k]));
+    const step = curves.reduce((sum, [steps]) => sum + steps[k], 0) / curves.length;
+    out.steps.push(Math.round(step * 1000) / 1000);
     out.mean.push(mean);
-    const Cut = (v) => (clamp ? Math.min(clamp[1], Math.max(clamp[0], v)) : v);
     out.lower.push(Cut(mean - half));
     out.upper.push(Cut(mean + half));
-    out.n.push(at.length);
+    out.n.push(curves.length);
   }
   return out;
 }

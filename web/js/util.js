@@ -29,10 +29,11 @@ export function Clear(el) {
   return el;
 }
 
+// A share in [0, 1] in per cent: "91.1 %" ('–' when there is none).
 export function FormatPercent(fraction, digits = 1) {
   return fraction === null || fraction === undefined || Number.isNaN(fraction)
-             ? '–'
-             : `${(100 * fraction).toFixed(digits)} %`;
+    ? '–'
+    : `${(100 * fraction).toFixed(digits)} %`;
 }
 
 export function FormatDuration(seconds) {
@@ -43,21 +44,42 @@ export function FormatDuration(seconds) {
   return `${Math.floor(s / 3600)} h ${Math.floor((s % 3600) / 60)} min`;
 }
 
-export function FormatSteps(n) {
+// Steps as "950", "29.4k", "1.25M"; with `digits`, that many decimals after the k or M.
+export function FormatSteps(n, digits = null) {
   if (n === null || n === undefined) return '–';
-  if (n >= 1e6) return `${(n / 1e6).toFixed(n % 1e6 ? 2 : 0)}M`;
-  if (n >= 1e3) return `${(n / 1e3).toFixed(n % 1e3 ? 1 : 0)}k`;
-  return String(n);
+  const abs = Math.abs(n);
+  if (abs >= 1e6) return `${(n / 1e6).toFixed(digits ?? (n % 1e6 ? 2 : 0))}M`;
+  if (abs >= 1e3) return `${(n / 1e3).toFixed(digits ?? (n % 1e3 ? 1 : 0))}k`;
+  return digits === null ? String(n) : String(Number(n.toFixed(Math.min(digits, 2))));
 }
 
-// Unix seconds (or an ISO string) as a Date, or null.
+// Axis tick labels of `values` by `Format(value, digits)`, with the fewest digits (0 to 4) that
+// keep neighbouring ticks apart: a zoomed-in axis reads "29.41k 29.42k", not "29.4k 29.4k".
+export function TickLabels(values, Format) {
+  for (let digits = 0; digits <= 4; digits++) {
+    const labels = values.map((v) => (v === null || v === undefined ? '' : Format(v, digits)));
+    if (labels.every((l, i) => i === 0 || l !== labels[i - 1])) return labels;
+  }
+  return values.map((v) => (v === null || v === undefined ? '' : Format(v, 4)));
+}
+
+// Every time the API sends, as Unix seconds (or null): the daemon's times are numbers of seconds
+// today and RFC 3339 strings ("2026-12-23T17:43:44.5Z") after issue 28; both read here, so that
+// no view parses a time itself.
+export function TimeSeconds(value) {
+  if (typeof value === 'number') return Number.isFinite(value) ? value : null;
+  if (typeof value !== 'string' || value.trim() === '') return null;
+  if (/^-?\d+(\.\d+)?$/.test(value.trim())) return Number(value);
+  const ms = Date.parse(value);
+  return Number.isNaN(ms) ? null : ms / 1000;
+}
+
 function ToDate(value) {
-  if (value === null || value === undefined || value === '') return null;
-  const date = typeof value === 'number' ? new Date(value * 1000) : new Date(value);
-  return Number.isNaN(date.getTime()) ? null : date;
+  const seconds = TimeSeconds(value);
+  return seconds === null ? null : new Date(seconds * 1000);
 }
 
-// Unix seconds (or an ISO string) as local date and time.
+// A time of the API (TimeSeconds) as local date and time.
 export function FormatTime(value) {
   const date = ToDate(value);
   return date ? date.toLocaleString() : value ? String(value) : '–';
@@ -68,15 +90,22 @@ export function FormatShortTime(value) {
   const date = ToDate(value);
   if (!date) return '–';
   const today = date.toDateString() === new Date().toDateString();
-  return today ? date.toLocaleTimeString([], { hour: '2-digit', minute: '2-digit', second: '2-digit' })
-               : date.toLocaleString([], { month: 'short', day: 'numeric', hour: '2-digit', minute: '2-digit' });
+  return today
+    ? date.toLocaleTimeString([], { hour: '2-digit', minute: '2-digit', second: '2-digit' })
+    : date.toLocaleString([], {
+        month: 'short',
+        day: 'numeric',
+        hour: '2-digit',
+        minute: '2-digit',
+      });
 }
 
 export function FormatNumber(value, digits = 3) {
   if (typeof value !== 'number' || !Number.isFinite(value)) return value ?? '–';
   if (Number.isInteger(value)) return String(value);
-  return Math.abs(value) >= 1000 || Math.abs(value) < 0.001 ? value.toExponential(2)
-                                                            : value.toFixed(digits);
+  return Math.abs(value) >= 1000 || Math.abs(value) < 0.001
+    ? value.toExponential(2)
+    : value.toFixed(digits);
 }
 
 // A hash route "#/job/12?tab=x" as {name: 'job', args: ['12'], query: URLSearchParams}.
@@ -91,19 +120,47 @@ export function ParseRoute(hash) {
 export function FormatValue(unit, v) {
   if (v === null || v === undefined || !Number.isFinite(v)) return '–';
   switch (unit) {
-    case 'percent': return FormatPercent(v);
-    case 'seconds': return FormatSeconds(v);
-    case 'microseconds': return `${FormatNumber(v, 1)} µs`;
-    case 'per_second': return `${FormatSteps(Math.round(v))} /s`;
-    case 'steps': return `${FormatSteps(Math.round(v * 10) / 10)} steps`;
-    default: return String(FormatNumber(v));
+    case 'percent':
+      return FormatPercent(v);
+    case 'seconds':
+      return FormatSeconds(v);
+    case 'microseconds':
+      return `${FormatNumber(v, 1)} µs`;
+    case 'per_second':
+      return `${FormatSteps(Math.round(v))} /s`;
+    case 'steps':
+      return `${FormatSteps(Math.round(v * 10) / 10)} steps`;
+    default:
+      return String(FormatNumber(v));
   }
 }
 
-// Seconds short enough for an axis tick: "45 s", "2.5 min", "1.2 h".
-export function FormatSeconds(s) {
+// Seconds short enough for an axis tick: "45 s", "2.5 min", "1.2 h" (`digits` decimals).
+export function FormatSeconds(s, digits = null) {
   if (s === null || s === undefined || !Number.isFinite(s)) return '–';
-  if (Math.abs(s) < 120) return `${Number(s.toFixed(s < 10 ? 1 : 0))} s`;
-  if (Math.abs(s) < 7200) return `${Number((s / 60).toFixed(1))} min`;
-  return `${Number((s / 3600).toFixed(1))} h`;
+  const Fixed = (v, d) => Number(v.toFixed(digits ?? d));
+  if (Math.abs(s) < 120) return `${Fixed(s, s < 10 ? 1 : 0)} s`;
+  if (Math.abs(s) < 7200) return `${Fixed(s / 60, 1)} min`;
+  return `${Fixed(s / 3600, 1)} h`;
+}
+
+// A file name's part for `text`: lower case, runs of other characters as one dash.
+export function Slug(text, max = 60) {
+  return String(text || '')
+    .toLowerCase()
+    .replace(/[^a-z0-9]+/g, '-')
+    .replace(/^-|-$/g, '')
+    .slice(0, max);
+}
+
+// Hands `blob` to the browser as a download named `filename`.
+export function SaveBlob(blob, filename) {
+  const url = URL.createObjectURL(blob);
+  const link = document.createElement('a');
+  link.href = url;
+  link.download = filename;
+  document.body.append(link);
+  link.click();
+  link.remove();
+  setTimeout(() => URL.revokeObjectURL(url), 10000);
 }
