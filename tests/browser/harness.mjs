@@ -114,6 +114,7 @@ export async function StartDaemon({ workers = 2, token = '', extra_args = [] } =
   return {
     url,
     pid: child.pid,
+    data,
     Output: () => output,
     // SIGTERM by pid, then SIGKILL if it is still there after 15 s; removes the data dir.
     async Stop() {
@@ -180,6 +181,22 @@ export async function OpenBrowser(base_url, { args = [] } = {}) {
       fs.rmSync(profile, { recursive: true, force: true });
     },
   };
+}
+
+// The accessibility violations axe-core (web/'s lockfile) finds on the page as it is now, as
+// readable lines ("color-contrast: .badge (3.4:1)"); none is the bar.
+export async function AxeViolations(page) {
+  if (!(await page.evaluate(() => Boolean(window.axe)))) {
+    await page.addScriptTag({ path: path.join(kWeb, 'node_modules/axe-core/axe.min.js') });
+  }
+  const violations = await page.evaluate(async () => {
+    const result = await window.axe.run(document, { resultTypes: ['violations'] });
+    return result.violations.map(
+      (v) =>
+        `${v.id}: ${v.nodes.map((n) => `${n.target.join(' ')}${n.failureSummary ? ` (${n.failureSummary.split('\n').slice(1).join(' ').trim()})` : ''}`).join('; ')}`,
+    );
+  });
+  return violations;
 }
 
 // JSON over the daemon's API, for setting up and checking what the page shows.
@@ -249,6 +266,11 @@ export function BrowserSession(options = {}) {
     browser: null,
     page: null,
     Shot: (name) => session.browser.Shot(name),
+    // Fails unless axe-core finds no violation on the page (`what` names the page).
+    async Accessible(what) {
+      const violations = await AxeViolations(session.page);
+      assert.deepEqual(violations, [], `axe-core on ${what}`);
+    },
     Test(name, fn, { allow = null } = {}) {
       test(name, async (t) => {
         const errors = session.browser.errors;

@@ -5,7 +5,9 @@ import assert from 'node:assert/strict';
 import { test } from 'node:test';
 
 import {
+  AttemptsOf,
   ChartGroupOf,
+  DurationOf,
   MergePoints,
   ReadEpisodes,
   ReadJob,
@@ -13,8 +15,18 @@ import {
   ReadProgress,
   SuccessSeries,
 } from '../../web/js/model.js';
-import { BuildSpec, FieldFor, ParseSeeds } from '../../web/js/spec.js';
-import { AlignSeries, MeanBand, MeanCi, T975, ValueAt } from '../../web/js/stats.js';
+import { StringifyJson } from '../../web/js/api.js';
+import { MatchesSearch, SortJobs } from '../../web/js/jobs_table.js';
+import {
+  CellText,
+  ReportCsv,
+  ReportLatex,
+  ReportRows,
+  ReportTsv,
+} from '../../web/js/report_table.js';
+import { BuildSpec, DescribeSeeds, FieldFor, ParseSeeds } from '../../web/js/spec.js';
+import { AlignSeries, ClipRate, MeanBand, MeanCi, T975, ValueAt } from '../../web/js/stats.js';
+import { FormatSteps, TickLabels, TimeSeconds } from '../../web/js/util.js';
 
 test('progress is read flat or nested and clamped to [0, 1]', () => {
   assert.deepEqual(ReadProgress({ progress: { steps_done: 50, steps_total: 200, eta_s: 3 } }), {
@@ -152,51 +164,46 @@ test('the 95 % interval uses Student t and is zero-width for one seed', () => {
   assert.deepEqual(MeanCi([0.7]), { mean: 0.7, half: 0, n: 1 });
 });
 
-test('the band over seeds interpolates curves evaluated at different steps', () => {
-  assert.equal(
+test('the band over seeds aligns them by evaluation, as the report does (issue 31)', () => {
+  // Seeds end at 30011, 30096 and 30040: aligned by step, the last points would average one or
+  // two seeds; by evaluation, every point is over all three.
+  const seeds = [
+    [
+      [10000, 20005, 30011],
+      [0.2, 0.3, 0.3],
+    ],
+    [
+      [10040, 20050, 30096],
+      [0.1, 0.4, 0.4],
+    ],
+    [
+      [10020, 20030, 30040],
+      [0.3, 0.5, 0.3],
+    ],
+  ];
+  const band = MeanBand(seeds, true);
+  assert.deepEqual(band.n, [3, 3, 3]);
+  assert.equal(band.steps.length, 3);
+  assert.ok(Math.abs(band.steps[2] - (30011 + 30096 + 30040) / 3) < 1e-3);
+  assert.ok(
+    Math.abs(band.mean[2] - 1 / 3) < 1e-12,
+    `the final mean is the 3-seed final: ${band.mean[2]}`,
+  );
+  assert.ok(
+    band.lower[2] < band.mean[2] && band.upper[2] > band.mean[2],
+    'a band, not a collapsed one',
+  );
+  // A seed that is behind shortens the mean: it never shows a point over fewer seeds.
+  const behind = MeanBand([seeds[0], [[10040], [0.1]]]);
+  assert.deepEqual(behind.n, [2]);
+  assert.ok(
     ValueAt(
       [
         [0, 10],
         [0, 1],
       ],
       5,
-    ),
-    0.5,
-  );
-  assert.equal(
-    ValueAt(
-      [
-        [0, 10],
-        [0, 1],
-      ],
-      11,
-    ),
-    null,
-  );
-  const band = MeanBand([
-    [
-      [0, 10],
-      [0, 1],
-    ],
-    [
-      [0, 5, 10],
-      [0, 1, 1],
-    ],
-  ]);
-  assert.deepEqual(band.steps, [0, 5, 10]);
-  assert.deepEqual(band.mean, [0, 0.75, 1]);
-  assert.deepEqual(band.n, [2, 2, 2]);
-  assert.ok(band.lower[1] < 0.75 && band.upper[1] > 0.75);
-  assert.equal(band.lower[2], 1);
-  assert.deepEqual(
-    MeanBand(
-      [
-        [[0], [1]],
-        [[5], [1]],
-      ],
-      2,
-    ).steps,
-    [],
+    ) === 0.5,
   );
   assert.deepEqual(
     AlignSeries([
@@ -214,6 +221,158 @@ test('the band over seeds interpolates curves evaluated at different steps', () 
       [10, null, 30],
       [null, 20, 31],
     ],
+  );
+});
+
+test("a rate's interval is cut to [0, 1] by one rule", () => {
+  const band = MeanBand(
+    [
+      [[0], [0]],
+      [[0], [1]],
+      [[0], [1]],
+    ],
+    true,
+  );
+  assert.ok(Math.abs(band.mean[0] - 2 / 3) < 1e-12);
+  assert.deepEqual([band.lower[0], band.upper[0]], [0, 1]);
+  assert.ok(
+    MeanBand([
+      [[0], [0]],
+      [[0], [1]],
+      [[0], [1]],
+    ]).lower[0] < 0,
+    'a length is not cut',
+  );
+  assert.deepEqual([ClipRate(-0.29), ClipRate(1.48), ClipRate(0.5)], [0, 1, 0.5]);
+  // The report table: "33.3 % [-29.2 %, 95.8 %]" reads "33.3 % [0.0 %, 95.8 %]".
+  const stat = { n: 3, mean: 1 / 3, ci95: [-0.292, 0.958] };
+  assert.equal(CellText(stat, 'final_success'), '33.3 % [0.0 %, 95.8 %]');
+  assert.equal(
+    CellText({ n: 3, mean: 40, ci95: [-87, 167] }, 'mean_episode_length'),
+    '40 [-87, 167]',
+  );
+});
+
+test('the report table goes out as CSV, LaTeX and tab-separated text', () => {
+  const body = {
+    variants: {
+      ours: { runs: 2, seeds: [1, 0], final_success: { n: 2, mean: 0.5, ci95: [-1, 2] } },
+    },
+    paper: { seeds: 5, results: [{ variant: 'ours', peak_average_success: 0.911 }] },
+    finished: 2,
+    total: 2,
+  };
+  const table = ReportRows(body);
+  assert.deepEqual(table.columns.slice(0, 1), ['variant']);
+  const csv = ReportCsv(table).split('\n');
+  assert.match(csv[0], /^variant,runs,seeds/);
+  assert.match(csv[1], /^ours,2,"0, 1",/);
+  assert.match(csv[1], /50\.0 % \[0\.0 %, 100\.0 %\]/);
+  const tex = ReportLatex(table);
+  assert.match(tex, /\\begin\{tabular\}\{lrrrr\}/);
+  assert.match(tex, /ours & 2 & 0, 1 & 50\.0 \\% \[0\.0 \\%, 100\.0 \\%\] & 91\.1 \\%/);
+  assert.equal(ReportTsv(table).split('\n')[1].split('\t')[0], 'ours');
+});
+
+test('times are read as Unix seconds or RFC 3339 strings through one function', () => {
+  assert.equal(TimeSeconds(1700000000.5), 1700000000.5);
+  assert.equal(TimeSeconds('2023-11-14T22:13:20Z'), 1700000000);
+  assert.equal(TimeSeconds('2023-11-14T22:13:20.250+00:00'), 1700000000.25);
+  assert.equal(TimeSeconds(null), null);
+  assert.equal(TimeSeconds('soon'), null);
+  const job = { state: 'succeeded', started_at: '2023-11-14T22:13:20Z', finished_at: 1700000090 };
+  assert.equal(DurationOf(job), 90);
+});
+
+test('every attempt is read from the log, retries counted', () => {
+  const log = [
+    { message: 'submitted', time: 1 },
+    { message: 'attempt 1 started by local:1:0', time: 2 },
+    { message: 'failed: checkpoint 4: file gone', time: 3 },
+    { message: 'retried', time: 4 },
+    { message: 'attempt 1 started by local:1:1', time: 5 },
+    { message: 'failed: checkpoint 4: file gone', time: 6 },
+  ];
+  const attempts = AttemptsOf(log);
+  assert.equal(attempts.length, 2);
+  assert.deepEqual(
+    attempts.map((a) => [a.round, a.attempt, a.outcome]),
+    [
+      [0, 1, 'failed'],
+      [1, 1, 'failed'],
+    ],
+  );
+  assert.equal(attempts[1].message, 'checkpoint 4: file gone');
+});
+
+test('search matches ids and seeds exactly; seeds sort with ablation rows present', () => {
+  const Job = (id, seed, kind = 'target') => ({
+    id,
+    seed,
+    kind,
+    name: '',
+    preset: 'smoke',
+    variant: 'ours',
+    state: 'succeeded',
+    progress: {},
+  });
+  const jobs = [
+    Job(1, 5),
+    Job(12, 0),
+    Job(21, '2, 0, 1', 'ablation'),
+    Job(3, '9007199254740993'),
+    Job(4, ''),
+  ];
+  assert.deepEqual(
+    jobs.filter((j) => MatchesSearch(j, '#1')).map((j) => j.id),
+    [1],
+  );
+  assert.deepEqual(
+    jobs.filter((j) => MatchesSearch(j, '12')).map((j) => j.id),
+    [12],
+  );
+  assert.deepEqual(
+    jobs.filter((j) => MatchesSearch(j, '5 ours')).map((j) => j.id),
+    [1],
+  );
+  assert.deepEqual(
+    SortJobs(jobs, 'seed', false).map((j) => j.id),
+    [12, 21, 1, 3, 4],
+  );
+  assert.deepEqual(
+    SortJobs(jobs, 'seed', true).map((j) => j.id),
+    [3, 1, 21, 12, 4],
+  );
+});
+
+test('zoomed-in tick labels keep neighbouring ticks apart', () => {
+  assert.deepEqual(TickLabels([29400, 29410, 29420], FormatSteps), ['29.40k', '29.41k', '29.42k']);
+  assert.deepEqual(TickLabels([0, 10000, 20000], FormatSteps), ['0', '10k', '20k']);
+});
+
+test("no two of the page's modules import each other, directly or not", async () => {
+  const fs = await import('node:fs');
+  const dir = new URL('../../web/js/', import.meta.url);
+  const graph = new Map();
+  for (const file of fs.readdirSync(dir).filter((f) => f.endsWith('.js'))) {
+    const text = fs.readFileSync(new URL(file, dir), 'utf8');
+    graph.set(
+      file,
+      [...text.matchAll(/^(?:import|export)[^;]*?from '\.\/([\w.]+)'/gms)].map((m) => m[1]),
+    );
+  }
+  const Reach = (from, seen = new Set()) => {
+    for (const to of graph.get(from) || []) if (!seen.has(to)) (seen.add(to), Reach(to, seen));
+    return seen;
+  };
+  for (const file of graph.keys())
+    assert.ok(
+      !Reach(file).has(file),
+      `${file} imports itself through ${[...Reach(file)].join(', ')}`,
+    );
+  assert.ok(
+    graph.get('charts.js').includes('chart_export.js') &&
+      !Reach('chart_export.js').has('charts.js'),
   );
 });
 
@@ -261,6 +420,14 @@ test('the form builds the spec per preset and leaves judging to the server', () 
     { job: 4 },
   );
   assert.deepEqual(ParseSeeds('0 1,-2 a'), [0, 1, -2, 'a']);
+  // One rule, the API's (issue 31): "3" is a count, "3," a list; big seeds stay exact.
+  assert.equal(ParseSeeds('3'), 3);
+  assert.deepEqual(ParseSeeds('3,'), [3]);
+  assert.equal(ParseSeeds(''), undefined);
+  assert.equal(DescribeSeeds('3'), '3 seeds: 0, 1, 2');
+  assert.deepEqual(ParseSeeds('9007199254740993, 1'), [9007199254740993n, 1]);
+  const spec = BuildSpec({ kind: 'prior', seed: '9007199254740993' }).spec;
+  assert.equal(StringifyJson(spec), '{"kind":"prior","seed":9007199254740993}');
   assert.equal(BuildSpec({ kind: 'prior', overrides: '[1]' }).error.field, 'config');
   assert.deepEqual(BuildSpec({ kind: 'prior', overrides: '{"eval_every": 5}' }).spec.config, {
     eval_every: 5,
@@ -315,28 +482,6 @@ test("a download's file name is read from Content-Disposition", async () => {
   );
   assert.equal(DispositionFilename('attachment; filename=plain.bin'), 'plain.bin');
   assert.equal(DispositionFilename(null), '');
-});
-
-test('a success band is clamped to [0, 1]', () => {
-  const band = MeanBand(
-    [
-      [[0], [0]],
-      [[0], [1]],
-      [[0], [1]],
-    ],
-    1,
-    [0, 1],
-  );
-  assert.ok(Math.abs(band.mean[0] - 2 / 3) < 1e-12);
-  assert.deepEqual([band.lower[0], band.upper[0]], [0, 1]);
-  assert.ok(
-    MeanBand([
-      [[0], [0]],
-      [[0], [1]],
-      [[0], [1]],
-    ]).lower[0] < 0,
-    'unclamped it leaves [0, 1]',
-  );
 });
 
 test('smoothing is a debiased EMA that skips gaps; weight 0 leaves the values', async () => {

@@ -32,7 +32,7 @@ function Elements(id) {
       id: 'job-spec',
       tabindex: '0',
       role: 'region',
-      'aria-label': 'spec',
+      'aria-label': 'the spec as JSON',
     }),
     network: h('p', { class: 'muted', id: 'job-network', hidden: true }),
     result: h('div', { id: 'job-result' }),

@@ -169,7 +169,7 @@ export function JobLinks(job) {
 function Reason(job) {
   if (!job.error) return '';
   const text = [job.error.reason, job.error.message].filter(Boolean).join(': ');
-  return h('span', { class: 'reason', title: text }, ` ${text}`);
+  return h('span', { class: 'reason cut', title: text }, ` ${text}`);
 }
 
 // The checkbox cell of a row.
@@ -185,35 +185,45 @@ function SelectCell(job, select) {
   return h('td', { class: 'select' }, box);
 }
 
+// A row's kind, preset, study and lineage, cut to the cell (all of it in its tooltip).
+function KindText(job) {
+  const study = job.parent
+    ? h(
+        'span',
+        { class: 'muted' },
+        ' in ',
+        h('a', { href: `#/job/${job.parent}` }, `#${job.parent}`),
+      )
+    : '';
+  const span = h(
+    'span',
+    { class: 'cut' },
+    `${job.kind}${job.preset ? ` · ${job.preset}` : ''}`,
+    study,
+    Lineage(job),
+  );
+  span.title = span.textContent;
+  return span;
+}
+
+// Text cut to its cell's width, whole in its tooltip.
+const Cut = (text) => h('span', { class: 'cut', title: text }, text);
+
 // The cells of one row; with `select` ({ticked: Set of ids, onchange}), a checkbox first.
 function Cells(job, context, refresh, select) {
   const duration = DurationOf(job);
   const success = SuccessOfRow(job);
   const cells = select ? [SelectCell(job, select)] : [];
-  const kind = `${job.kind}${job.preset ? ` · ${job.preset}` : ''}`;
   cells.push(
     h(
       'td',
       { class: 'num id', title: `created ${FormatTime(job.created_at)}` },
       h('a', { href: `#/job/${job.id}` }, `#${job.id}`),
-      job.name ? h('span', { class: 'muted job-name', title: job.name }, ` ${job.name}`) : '',
+      job.name ? h('span', { class: 'muted job-name cut', title: job.name }, ` ${job.name}`) : '',
     ),
-    h(
-      'td',
-      { class: 'kind' },
-      kind,
-      job.parent
-        ? h(
-            'span',
-            { class: 'muted' },
-            ' in ',
-            h('a', { href: `#/job/${job.parent}` }, `#${job.parent}`),
-          )
-        : '',
-      Lineage(job),
-    ),
-    h('td', { class: 'variant' }, job.variant || '–'),
-    h('td', { class: 'num seed' }, job.seed === '' ? '–' : String(job.seed)),
+    h('td', { class: 'kind' }, KindText(job)),
+    h('td', { class: 'variant' }, Cut(job.variant || '–')),
+    h('td', { class: 'num seed' }, Cut(job.seed === '' ? '–' : String(job.seed))),
     h('td', { class: 'state' }, StateBadge(job.state), Reason(job)),
     h('td', { class: 'progress-cell' }, ProgressBar(job)),
     h(
