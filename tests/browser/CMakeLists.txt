@@ -18,7 +18,7 @@ set(browser_env
   "NEEDLERL_BIN=$<TARGET_FILE:needlerl>"
   "NEEDLERL_WEB=${PROJECT_SOURCE_DIR}/web"
   "ARTIFACTS_DIR=${CMAKE_CURRENT_BINARY_DIR}/artifacts")
-foreach(part dashboard live replay token compare cross_origin bands study layout charts runs pages)
+foreach(part dashboard live replay token compare cross_origin bands study layout charts runs pages study_page manage table)
   add_test(NAME browser.${part}
     COMMAND ${NODE_EXECUTABLE} --test ${CMAKE_CURRENT_SOURCE_DIR}/${part}_test.mjs)
   # A daemon with two workers and a browser: the two cores of the machine.
