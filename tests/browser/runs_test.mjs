@@ -1,6 +1,6 @@
 // The runs table (issue 18) over a prior, a target trained on it and an evaluation of the prior's
 // final checkpoint: lineage links (target → its prior checkpoint → the prior's job; eval → its
-// checkpoint's job), replay only for the evaluation (the others say "evaluate to record"), the
+// checkpoint's job), replay only for the evaluation (the others point to "evaluate"), the
 // evaluation's success and every run's duration, search, the variant and preset filters, sorting
 // by a column heading both ways, and "compare selected" opening the compare view of the ticked rows.
 // Budgets are tiny (config overrides): the test is about the page, not what is learnt.
@@ -99,7 +99,7 @@ session.Test(
         0,
         `#${id} has no episodes to replay`,
       );
-      assert.equal(await Row(id).locator('a.evaluate-link').textContent(), 'evaluate to record');
+      assert.equal(await Row(id).locator('a.evaluate-link').textContent(), 'evaluate');
     }
 
     // The evaluation's success rate, and each run's duration.

@@ -48,22 +48,20 @@ session.Test(
     store.Apply(daemon);
     await page.goto(`${url}/#/compare?ablation=${study.id}`);
     await page.locator('#compare-chart figure[data-bands="7"]').waitFor();
-    const bands = await page
-      .locator('#compare-chart figure')
-      .evaluate((f) =>
-        Object.fromEntries(
-          f.chart.input.bands.map((b) => [
-            b.label,
-            {
-              n: b.n.at(-1),
-              mean: b.mean.at(-1),
-              lower: b.lower.at(-1),
-              upper: b.upper.at(-1),
-              step: b.steps.at(-1),
-            },
-          ]),
-        ),
-      );
+    const bands = await page.locator('#compare-chart figure').evaluate((f) =>
+      Object.fromEntries(
+        f.chart.input.bands.map((b) => [
+          b.label,
+          {
+            n: b.n.at(-1),
+            mean: b.mean.at(-1),
+            lower: b.lower.at(-1),
+            upper: b.upper.at(-1),
+            step: b.steps.at(-1),
+          },
+        ]),
+      ),
+    );
     const her = bands.her;
     assert.equal(
       her.n,

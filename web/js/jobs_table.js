@@ -158,7 +158,7 @@ export function JobLinks(job) {
           title:
             'no recorded episodes yet: evaluate one of its checkpoints (on its page) to record some',
         },
-        'evaluate to record',
+        'evaluate',
       ),
     );
   }
@@ -169,7 +169,7 @@ export function JobLinks(job) {
 function Reason(job) {
   if (!job.error) return '';
   const text = [job.error.reason, job.error.message].filter(Boolean).join(': ');
-  return h('span', { class: 'reason cut', title: text }, ` ${text}`);
+  return h('span', { class: 'reason cut', title: text }, text);
 }
 
 // The checkbox cell of a row.
@@ -224,8 +224,9 @@ function Cells(job, context, refresh, select) {
     h('td', { class: 'kind' }, KindText(job)),
     h('td', { class: 'variant' }, Cut(job.variant || '–')),
     h('td', { class: 'num seed' }, Cut(job.seed === '' ? '–' : String(job.seed))),
-    h('td', { class: 'state' }, StateBadge(job.state), Reason(job)),
-    h('td', { class: 'progress-cell' }, ProgressBar(job)),
+    h('td', { class: 'state' }, StateBadge(job.state)),
+    // A failed job's progress is why it failed.
+    h('td', { class: 'progress-cell' }, job.error ? Reason(job) : ProgressBar(job)),
     h(
       'td',
       {
@@ -257,10 +258,13 @@ export function JobRow(job, context, refresh, select = null) {
   );
 }
 
-// Rewrites `cell` to look like `fresh` when they differ, keeping the element (and what has
-// focus inside it when it did not change).
+// Rewrites `cell` as `fresh` when what was built for it last differs, keeping the element (and
+// what has focus inside it when it did not change). What was built is compared, not the live
+// cell, which a script or the browser may have marked.
 function Patch(cell, fresh) {
-  if (cell.outerHTML === fresh.outerHTML) return;
+  const built = fresh.outerHTML;
+  if (cell.built === built) return;
+  cell.built = built;
   for (const { name } of [...cell.attributes])
     if (!fresh.hasAttribute(name)) cell.removeAttribute(name);
   for (const { name, value } of [...fresh.attributes])
@@ -285,6 +289,7 @@ export class RowSet {
       const cells = Cells(job, this.context, this.refresh, this.select);
       if (!row) {
         row = h('tr', {}, ...cells);
+        cells.forEach((cell) => (cell.built = cell.outerHTML));
         this.rows.set(job.id, row);
       } else {
         cells.forEach((cell, k) => Patch(row.cells[k], cell));
