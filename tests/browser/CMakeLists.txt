@@ -8,6 +8,10 @@
 #   browser.cross_origin  hostile pages on other origins and a rebound DNS name (issue 16)
 #   browser.charts      the chart toolbar shared by a page's charts (issue 18)
 #   browser.runs        the runs table: lineage, replay links, search, filters, sort, compare
+#   browser.pages       axe-core on every page, the screenshot set at 1366x768 and 1920x1080
+#   browser.study_page  a synthetic 35-run study: curve ends, intervals, ETA, report, requests (issue 31)
+#   browser.manage      failed, retried, deleted, waiting and evaluation jobs; banner, errors (issue 31)
+#   browser.table       the runs table at 1366 px, held still through refreshes; exact seeds (issue 31)
 find_program(NODE_EXECUTABLE node REQUIRED)
 
 add_test(NAME browser.model
