@@ -64,7 +64,7 @@ TEST(JsonSchema, ARefusalNamesTheDeepestFieldInTheSchemasWords) {
        "must be an integer in [1, 32], got 40"},
       {{{"kind", "ablation"}, {"variants", {"ours"}}, {"prior", {{"train", {{"seed", -1}}}}}},
        "prior.train.seed",
-       "must be an integer >= 0, got -1"},
+       "must be an integer in [0, 9223372036854775807], got -1"},
       {{{"kind", "ablation"}, {"variants", {"ours"}}, {"prior", {{"job", 1}, {"train", {}}}}},
        "prior",
        "must be {\"job\": an integer >= 1} or {\"checkpoint\": an integer >= 1} or {\"train\": "},

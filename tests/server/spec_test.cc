@@ -103,7 +103,7 @@ TEST_F(SpecTest, BadSpecsNameTheField) {
       {"float for int", {{"kind", "prior"}, {"max_attempts", 1.5}}, "max_attempts", "integer"},
       {"out of range", {{"kind", "prior"}, {"max_attempts", 0}}, "max_attempts", "[1, 10]"},
       {"unknown field", {{"kind", "prior"}, {"colour", "red"}}, "colour", "unknown field"},
-      {"learner field", {{"kind", "prior"}, {"seed", -2}}, "seed", ">= 0"},
+      {"learner field", {{"kind", "prior"}, {"seed", -2}}, "seed", "[0, 9223372036854775807]"},
       {"learner config", {{"kind", "prior"}, {"config", {{"lr", 1}}}}, "config.lr", "unknown"},
       {"too many steps",
        {{"kind", "prior"}, {"config", {{"steps", 30000000}}}},
@@ -157,7 +157,7 @@ TEST_F(SpecTest, BadSpecsNameTheField) {
       {"bad train prior",
        {{"kind", "ablation"}, {"variants", {"ours"}}, {"prior", {{"train", {{"seed", "x"}}}}}},
        "prior.train.seed",
-       ">= 0"},
+       "[0, 9223372036854775807]"},
       {"depends_on type", {{"kind", "prior"}, {"depends_on", {"a"}}}, "depends_on.0", "integer"},
   };
   for (const BadSpec& c : kCases) {
