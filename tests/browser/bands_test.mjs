@@ -44,7 +44,7 @@ function Job(id, kind, state, spec, extra = {}) {
   };
 }
 
-// Fulfils the page's requests about the made-up study; each metrics answer has one evaluation
+// Fulfils the page's requests about the made-up study; each curves answer has one evaluation
 // more than the last (every 1000 steps), and `world.ended` runs are reported succeeded.
 async function FakeStudy(page, url, world) {
   const State = (run) => (world.ended.has(run.id) ? 'succeeded' : 'running');
@@ -81,6 +81,20 @@ async function FakeStudy(page, url, world) {
         total: 4,
         complete: false,
       });
+    // Every run's curve in one answer (issue 31), one evaluation more each time.
+    if (path === `/jobs/${kStudy}/curves`) {
+      world.answers = (world.answers || 0) + 1;
+      const points = (run) =>
+        Array.from({ length: 2 + world.answers }, (_, i) => [1000 * (i + 1), run.value]);
+      const runs = kRuns.map((run) => ({
+        id: run.id,
+        variant: run.variant,
+        seed: run.seed,
+        state: State(run),
+        series: { 'eval/success_rate': points(run) },
+      }));
+      return Json({ job_id: kStudy, names: ['eval/success_rate'], max_points: 1000, runs });
+    }
     const match = /^\/jobs\/(\d+)(\/metrics)?$/.exec(path);
     const run = match && kRuns.find((r) => r.id === Number(match[1]));
     if (!run) return route.continue();
