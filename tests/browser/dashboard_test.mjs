@@ -233,8 +233,14 @@ session.Test(
   async () => {
     const { page, api, url } = session;
     await page.goto(`${url}/#/jobs`);
-    assert.equal(await page.locator('.field[data-field=kind] > label').textContent(), 'Kind');
-    assert.equal(await page.locator('.field[data-field=preset] > label').textContent(), 'Preset');
+    assert.equal(
+      await page.locator('.field[data-field=kind] > .field-label').textContent(),
+      'Kind',
+    );
+    assert.equal(
+      await page.locator('.field[data-field=preset] > .field-label').textContent(),
+      'Preset',
+    );
     await page.check('input[name=kind][value=prior]');
     await page.selectOption('#f-preset', 'smoke');
     await page.fill('#f-seed', '11');

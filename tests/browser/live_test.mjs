@@ -142,7 +142,8 @@ session.Test(
     page.on('request', Count);
     await page.evaluate(() => (location.hash = '#/job/987654'));
     await page.locator('#job-not-found').waitFor();
-    assert.ok(await page.locator('#banner').isVisible(), 'the 404 is reported');
+    // Said once, on the page (issue 31: not in the banner too).
+    assert.ok(await page.locator('#banner').isHidden(), 'the 404 is not repeated in the banner');
     // The old page polled every 3 s: four seconds see at most the first load and the stream.
     await page.waitForTimeout(4000);
     page.off('request', Count);
