@@ -66,7 +66,11 @@ function Elements(id) {
     h('h2', {}, 'Report'),
     e.study,
     h('h2', {}, 'Runs of this study'),
-    h('div', { class: 'table-wrap' }, JobTable(e.runs_body, 'job-runs')),
+    h(
+      'div',
+      { class: 'table-wrap', tabindex: '0', role: 'region', 'aria-label': 'runs of this study' },
+      JobTable(e.runs_body, 'job-runs'),
+    ),
   );
   e.side = h(
     'section',

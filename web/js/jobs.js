@@ -112,7 +112,11 @@ class JobsPage {
         'section',
         { class: 'panel', 'aria-label': 'jobs' },
         tools,
-        h('div', { class: 'table-wrap' }, this.table),
+        h(
+          'div',
+          { class: 'table-wrap', tabindex: '0', role: 'region', 'aria-label': 'the jobs table' },
+          this.table,
+        ),
         this.more,
       ),
       this.form_box,

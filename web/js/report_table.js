@@ -256,7 +256,11 @@ export function ReportSection(body, study_id) {
     'div',
     { class: 'report-section' },
     ExportBar(table, study_id, status),
-    h('div', { class: 'table-wrap' }, TableElement(table)),
+    h(
+      'div',
+      { class: 'table-wrap', tabindex: '0', role: 'region', 'aria-label': 'the report table' },
+      TableElement(table),
+    ),
     Definitions(body),
   );
 }
