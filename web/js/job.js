@@ -112,6 +112,7 @@ class JobPage {
     });
     this.e = Elements(id);
     this.runs = new RowSet(this.e.runs_body, context, () => this.Reload());
+    this.ListenToNetwork();
     const e = this.e;
     container.append(
       e.header,
@@ -142,6 +143,21 @@ class JobPage {
         h('section', { class: 'panel', 'aria-label': 'log' }, h('h2', {}, 'Log'), e.log),
       ),
     );
+  }
+
+  // Offline, the stream cannot be trusted (an open one may just stay silent): it is dropped,
+  // and followed again, with a reload, once the browser is back online.
+  ListenToNetwork() {
+    this.on_offline = () => {
+      this.Unfollow();
+      this.ShowLive('retrying');
+    };
+    this.on_online = () => {
+      if (!this.Finished()) this.Follow();
+      this.Reload();
+    };
+    window.addEventListener('offline', this.on_offline);
+    window.addEventListener('online', this.on_online);
   }
 
   Log(level, message, time) {
@@ -426,6 +442,8 @@ class JobPage {
   }
 
   Stop() {
+    window.removeEventListener('offline', this.on_offline);
+    window.removeEventListener('online', this.on_online);
     this.stopped = true;
     clearTimeout(this.reload_timer);
     clearTimeout(this.runs_timer);
