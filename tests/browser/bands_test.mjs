@@ -36,10 +36,10 @@ function Job(id, kind, state, spec, extra = {}) {
     spec,
     result: {},
     error: null,
-    created_at: 1700000000,
-    started_at: 1700000000,
+    created_at: '2023-11-14T22:13:20.000Z',
+    started_at: '2023-11-14T22:13:20.000Z',
     finished_at: null,
-    updated_at: 1700000000,
+    updated_at: '2023-11-14T22:13:20.000Z',
     ...extra,
   };
 }

@@ -14,6 +14,7 @@ import {
   ReadMetrics,
   ReadProgress,
   SuccessSeries,
+  TimeSeconds as ModelTimeSeconds,
 } from '../../web/js/model.js';
 import { StringifyJson } from '../../web/js/api.js';
 import { MatchesSearch, SortJobs } from '../../web/js/jobs_table.js';
@@ -274,16 +275,6 @@ test('the report table goes out as CSV, LaTeX and tab-separated text', () => {
   assert.equal(ReportTsv(table).split('\n')[1].split('\t')[0], 'ours');
 });
 
-test('times are read as Unix seconds or RFC 3339 strings through one function', () => {
-  assert.equal(TimeSeconds(1700000000.5), 1700000000.5);
-  assert.equal(TimeSeconds('2023-11-14T22:13:20Z'), 1700000000);
-  assert.equal(TimeSeconds('2023-11-14T22:13:20.250+00:00'), 1700000000.25);
-  assert.equal(TimeSeconds(null), null);
-  assert.equal(TimeSeconds('soon'), null);
-  const job = { state: 'succeeded', started_at: '2023-11-14T22:13:20Z', finished_at: 1700000090 };
-  assert.equal(DurationOf(job), 90);
-});
-
 test('every attempt is read from the log, retries counted', () => {
   const log = [
     { message: 'submitted', time: 1 },
@@ -533,4 +524,38 @@ test("the import map's library versions are the lockfile's (the daemon serves no
     assert.equal(version, lock.packages[`node_modules/${name}`]?.version, `${name} in index.html`);
   }
   assert.doesNotMatch(html, /node_modules\/[a-z0-9._-]+\//, 'every library URL names its version');
+});
+
+test('times are read as the API writes them, RFC 3339 strings, and durations from them', () => {
+  assert.equal(ModelTimeSeconds, TimeSeconds, 'one function reads every time');
+  assert.equal(TimeSeconds('2023-11-14T22:13:20.250+00:00'), 1700000000.25);
+  // Unix seconds, as the daemon wrote times before issue 28 (a page open across the upgrade).
+  assert.equal(TimeSeconds(1700000000.5), 1700000000.5);
+  assert.equal(
+    DurationOf({ state: 'succeeded', started_at: '2023-11-14T22:13:20Z', finished_at: 1700000090 }),
+    90,
+  );
+  assert.equal(TimeSeconds('2025-01-02T03:04:05.678Z'), 1735787045.678);
+  assert.equal(TimeSeconds(null), null);
+  assert.equal(TimeSeconds('yesterday'), null);
+  const job = ReadJob({
+    id: 1,
+    kind: 'prior',
+    state: 'succeeded',
+    created_at: '2025-01-02T03:04:00.000Z',
+    started_at: '2025-01-02T03:04:05.000Z',
+    finished_at: '2025-01-02T03:05:35.500Z',
+  });
+  assert.equal(DurationOf(job), 90.5);
+  const running = ReadJob({
+    id: 2,
+    kind: 'prior',
+    state: 'running',
+    started_at: '2025-01-02T03:04:05.000Z',
+  });
+  assert.equal(DurationOf(running, TimeSeconds('2025-01-02T03:04:15.000Z')), 10);
+  assert.equal(
+    DurationOf(ReadJob({ id: 3, kind: 'prior', state: 'queued', started_at: null })),
+    null,
+  );
 });

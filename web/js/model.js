@@ -7,6 +7,10 @@
 
 import { TimeSeconds } from './util.js';
 
+// The one function that reads the API's times (util.js): RFC 3339 strings, and Unix seconds as
+// the daemon sent them before issue 28.
+export { TimeSeconds };
+
 export const kTerminalStates = ['succeeded', 'failed', 'cancelled'];
 export const kStates = ['waiting', 'queued', 'running', ...kTerminalStates];
 export const kKinds = ['prior', 'target', 'ablation', 'eval'];

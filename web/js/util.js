@@ -74,12 +74,13 @@ export function TimeSeconds(value) {
   return Number.isNaN(ms) ? null : ms / 1000;
 }
 
+// An API time (TimeSeconds) as a Date, or null.
 function ToDate(value) {
   const seconds = TimeSeconds(value);
   return seconds === null ? null : new Date(seconds * 1000);
 }
 
-// A time of the API (TimeSeconds) as local date and time.
+// An API time as local date and time.
 export function FormatTime(value) {
   const date = ToDate(value);
   return date ? date.toLocaleString() : value ? String(value) : '–';
