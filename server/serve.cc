@@ -358,6 +358,7 @@ std::unique_ptr<Executor> MakeExecutor(const ServeOptions& options, const fs::pa
       options.workers > 0 ? options.workers : std::max(1u, std::thread::hardware_concurrency());
   wopts.data_dir = data;
   wopts.threads_per_job = options.threads_per_job;
+  wopts.nice = options.worker_nice;
   wopts.owner_prefix = "local:" + std::to_string(::getpid()) + ":";
   *note = std::to_string(wopts.workers) + " worker(s)";
   return std::make_unique<WorkerPool>(store, runner, wopts);
@@ -375,6 +376,9 @@ ApiOptions MakeApiOptions(const ServeOptions& options, const std::string& host,
   }
   aopts.allowed_origins = options.allow_origin;
   aopts.max_queued = options.max_queued;
+  aopts.max_streams = options.max_streams;
+  aopts.max_streams_per_client = options.max_streams_per_client;
+  aopts.trust_proxy = options.trust_proxy;
   aopts.data_dir = data;
   aopts.web_dir = options.web_dir;
   return aopts;
@@ -439,7 +443,10 @@ int ServeWith(const ServeOptions& options, JobRunner& runner) {
   if (int code = OpenStore(data, &store); code != 0) return code;
 
   // The port, then the executor (a Slurm one tells its steps the bound port), then the API.
-  GuardedServer http;
+  ConnectionOptions connections;
+  connections.header_timeout =
+      std::chrono::milliseconds(static_cast<int64_t>(options.header_timeout_s * 1000));
+  GuardedServer http(connections);
   const int port = BindPort(http, options.listen, address);
   if (port < 0) return 2;
   std::string executor_note;
