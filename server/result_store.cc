@@ -2,11 +2,61 @@
 // are result_store_metrics.cc.
 #include "server/result_store.h"
 
+#include <cstdio>
+#include <string_view>
 #include <utility>
+
+#include "learner/metric_names.h"
 
 namespace needlerl::server {
 
 using nlohmann::json;
+
+std::string EvaluationLine(const std::vector<MetricRow>& metrics, int64_t step) {
+  namespace metric = learner::metric;
+  // What the trainer reports of an evaluation, in this order; rates in per cent.
+  static constexpr std::pair<const char*, const char*> kShown[] = {
+      {metric::kEvalSuccessRate, "success"},   {metric::kEvalLiftRate, "lift"},
+      {metric::kValSuccessRate, "validation"}, {metric::kEvalEpisodeLength, "episode length"},
+      {metric::kEvalReturn, "return"},         {metric::kCriticLoss, "critic loss"},
+      {metric::kActorLoss, "actor loss"},      {metric::kEpsilon, "epsilon"},
+  };
+  std::string line = "evaluation at step " + std::to_string(step) + ":";
+  const char* separator = " ";
+  for (const auto& [name, label] : kShown) {
+    for (const MetricRow& row : metrics) {
+      if (row.step != step || row.name != name) continue;
+      char value[32];
+      if (std::string_view(name).ends_with("_rate")) {
+        std::snprintf(value, sizeof value, "%.1f %%", 100 * row.value);
+      } else {
+        std::snprintf(value, sizeof value, "%.4g", row.value);
+      }
+      line += separator + std::string(label) + " " + value;
+      separator = ", ";
+      break;
+    }
+  }
+  return line;
+}
+
+namespace {
+
+// A log line for each evaluation among `metrics` (EvaluationLine), except one whose success
+// rate is stored already: the same points sent again (a resumed attempt redoing a step as it
+// was, a worker's retried request) say nothing new.
+void LogEvaluations(Db& db, int64_t job_id, const std::vector<MetricRow>& metrics) {
+  Stmt stored(db, "SELECT value FROM metrics WHERE job_id = ? AND name = ? AND step = ?");
+  for (const MetricRow& row : metrics) {
+    if (row.name != learner::metric::kEvalSuccessRate) continue;
+    stored.Reset();
+    stored.Bind(1, job_id).Bind(2, row.name).Bind(3, row.step);
+    if (stored.Step() && stored.Real(0) == row.value) continue;
+    InsertEvent(db, job_id, "info", EvaluationLine(metrics, row.step));
+  }
+}
+
+}  // namespace
 
 bool ResultStore::WriteProgress(const Claim& c, int64_t steps_done, int64_t steps_total,
                                 const std::vector<MetricRow>& metrics) {
@@ -15,6 +65,7 @@ bool ResultStore::WriteProgress(const Claim& c, int64_t steps_done, int64_t step
   if (!FenceHolds(*db, c)) return false;
   Stmt p(*db, "UPDATE jobs SET steps_done = ?, steps_total = ?, updated_at = ? WHERE id = ?");
   p.Bind(1, steps_done).Bind(2, steps_total).Bind(3, NowSeconds()).Bind(4, c.job_id).Run();
+  LogEvaluations(*db, c.job_id, metrics);
   Stmt m(*db, "INSERT OR REPLACE INTO metrics (job_id, name, step, value) VALUES (?, ?, ?, ?)");
   for (const MetricRow& row : metrics) {
     m.Reset();
@@ -35,6 +86,8 @@ bool ResultStore::AddCheckpoint(const Claim& c, int64_t step, const std::string&
          "VALUES (?, ?, ?, ?, ?, ?, ?)");
   s.Bind(1, c.job_id).Bind(2, step).Bind(3, kind).Bind(4, path).Bind(5, bytes).Bind(6, sha256);
   s.Bind(7, NowSeconds()).Run();
+  InsertEvent(*db, c.job_id, "info",
+              "checkpoint at step " + std::to_string(step) + " (" + kind + ")");
   tx.Commit();
   return true;
 }

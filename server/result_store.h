@@ -40,14 +40,21 @@ struct MetricRow {
   double value = 0;
 };
 
+// The log line of the evaluation at `step`, from what `metrics` (a batch the trainer sent) has at
+// that step: "evaluation at step 5000: success 30.0 %, episode length 31.5, return -20.1, critic
+// loss 0.0123" (rates in per cent; the metrics the batch lacks are left out).
+std::string EvaluationLine(const std::vector<MetricRow>& metrics, int64_t step);
+
 class ResultStore {
  public:
   explicit ResultStore(DbPool& pool) : pool_(pool) {}
 
-  // Records progress and a batch of metric points (replacing points at the same step).
+  // Records progress and a batch of metric points (replacing points at the same step); each new
+  // evaluation among them is a line of the job's log (EvaluationLine).
   bool WriteProgress(const Claim& claim, int64_t steps_done, int64_t steps_total,
                      const std::vector<MetricRow>& metrics);
-  // Records a checkpoint whose file is already durable at `path` (relative to the data dir).
+  // Records a checkpoint whose file is already durable at `path` (relative to the data dir), and a
+  // line of the job's log: "checkpoint at step 5000 (latest)".
   bool AddCheckpoint(const Claim& claim, int64_t step, const std::string& kind,
                      const std::string& path, int64_t bytes, const std::string& sha256);
   bool AddRecording(const Claim& claim, const std::string& data);

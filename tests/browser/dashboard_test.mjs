@@ -1,8 +1,8 @@
 // The dashboard in a real browser against a real daemon: the page loads cleanly, a smoke prior
-// submitted from the form appears and runs to done with a success curve, the compare view
-// overlays that curve, the views fit a laptop screen and use a wide one, the target preset
-// offers the prior, and a bad form value shows the server's own validation message at the
-// field it names.
+// submitted from the form appears and runs to done with a success curve and a log with its
+// evaluations and checkpoints, the compare view overlays that curve, the views fit a laptop
+// screen and use a wide one, the target preset offers the prior, and a bad form value shows the
+// server's own validation message at the field it names.
 
 import assert from 'node:assert/strict';
 import crypto from 'node:crypto';
@@ -86,6 +86,21 @@ session.Test(
     );
     await page.locator('#job-checkpoints table').waitFor();
     await session.Shot('job');
+
+    // Its log has the trainer's evaluations and checkpoints between its start and its end, each
+    // with its time; none is listed from the curves instead.
+    const log = await page.locator('#job-log li').allTextContents();
+    const Index = (pattern) => log.findIndex((line) => pattern.test(line));
+    const started = Index(/attempt 1 started/);
+    const evaluation = Index(/info evaluation at step \d+: success \d+\.\d %, .*episode length/);
+    const checkpoint = Index(/info checkpoint at step \d+ \(final\)/);
+    const ended = Index(/info succeeded/);
+    assert.ok(
+      started >= 0 && started < evaluation && evaluation < checkpoint && checkpoint < ended,
+      `the log in order: ${log.join(' | ')}`,
+    );
+    assert.match(log[evaluation], /^\S.* info evaluation/, 'a logged evaluation has its time');
+    assert.equal(await page.locator('#job-log-evaluations').isVisible(), false);
 
     // A checkpoint's download link hands over the stored file: same size and sha256.
     const listed = await api.Get(`/jobs/${prior_id}/checkpoints`);

@@ -2,8 +2,10 @@
 // daemon with one worker: a failed job says why first; a spec that could only fail at run time is
 // refused at submission; a retried job that fails again shows every attempt; delete from the page
 // (saying what it does to a study); a waiting job names what it waits on; an evaluation shows its
-// own results and network; the replay picker lists only recorded jobs; the log has evaluations;
-// the banner, a field's error and the 404 page each go or say it once; line names cover no point.
+// own results and network; the replay picker lists only recorded jobs; a log without evaluations
+// lists them from the curves;
+// the banner, a field's error and the 404 page each go or say it once; line names cover no point;
+// a job waiting for storage (a full disk) says so.
 
 import assert from 'node:assert/strict';
 
@@ -232,6 +234,75 @@ session.Test(
   },
 );
 
+// The daemon's answers with the store degraded (a full disk), as the API says it then: every
+// unfinished job has waiting_for_storage {code, message, since}. (The daemon's side is
+// tests/e2e/storage_faults_e2e.sh, on a real full tmpfs; here the page's side of it.)
+async function DiskFull(page, url, job) {
+  const wait = {
+    code: 'storage_full',
+    message: 'database or disk is full',
+    since: '2025-01-02T03:04:05.000Z',
+  };
+  const Waiting = (j) =>
+    ['succeeded', 'failed', 'cancelled'].includes(j.state)
+      ? j
+      : { ...j, waiting_for_storage: wait };
+  const Rewrite = (Change) => async (route) => {
+    const answer = await route.fetch();
+    await route.fulfill({ response: answer, json: Change(await answer.json()) });
+  };
+  const routes = [
+    [`${url}/api/v1/jobs/${job}`, Rewrite(Waiting)],
+    [`${url}/api/v1/jobs?*`, Rewrite((body) => ({ ...body, jobs: body.jobs.map(Waiting) }))],
+    // No stream meanwhile: its state events would say what the real daemon says.
+    [`${url}/api/v1/jobs/${job}/events*`, (route) => route.abort('failed')],
+  ];
+  for (const [pattern, handler] of routes) await page.route(pattern, handler);
+  return async () => {
+    for (const [pattern, handler] of routes) await page.unroute(pattern, handler);
+  };
+}
+
+session.Test(
+  'a job waiting for storage says so, on its page and in the runs table, until it goes on',
+  async () => {
+    const { page, url } = session;
+    const healthy = await DiskFull(page, url, jobs.running);
+    await page.goto(`${url}/#/jobs`);
+    const bar = page.locator(`#jobs-table tr[data-job-id="${jobs.running}"] .progress`);
+    await page
+      .locator(`#jobs-table tr[data-job-id="${jobs.running}"] .progress[data-storage]`)
+      .waitFor();
+    assert.equal(await bar.getAttribute('data-storage'), 'storage_full');
+    assert.match(await bar.textContent(), /waiting for storage \(disk full\)/);
+    assert.match(
+      await bar.getAttribute('title'),
+      /the data directory is full \(database or disk is full\)/,
+    );
+    const finished = page.locator(`#jobs-table tr[data-job-id="${jobs.prior}"] .progress`);
+    assert.doesNotMatch(
+      await finished.textContent(),
+      /storage/,
+      'a finished job waits for nothing',
+    );
+    await page.goto(`${url}/#/job/${jobs.running}`);
+    const box = page.locator('#job-storage-wait');
+    await box.waitFor();
+    const since = await page.evaluate(() => new Date('2025-01-02T03:04:05.000Z').toLocaleString());
+    assert.equal(
+      await box.textContent(),
+      `Waiting for storage since ${since}: the data directory is full (database or disk is full); ` +
+        'the job goes on by itself once the disk takes writes again.',
+    );
+    await session.Accessible('the page of a job waiting for storage');
+    // The disk takes writes again: the stream comes back, and with it the daemon's word.
+    await healthy();
+    await box.waitFor({ state: 'detached', timeout: 30000 });
+    await page.locator('#job-live[data-status=open]').waitFor({ timeout: 30000 });
+  },
+  { allow: /ERR_FAILED|Failed to fetch/ },
+);
+
 session.Test(
   'the replay picker lists only recorded jobs; the log has the evaluations',
   async () => {
@@ -244,12 +315,15 @@ session.Test(
       .locator('#replay-job option')
       .evaluateAll((os) => os.map((o) => o.value).filter(Boolean));
     assert.deepEqual(offered, [String(jobs.evaluation)]);
+    // A job whose log has no evaluations (run before the daemon logged them): they are listed
+    // from its curves, under the log.
     await page.goto(`${url}/#/job/${jobs.prior}`);
-    await page.locator('#job-log li.level-eval >> nth=3').waitFor();
+    await page.locator('#job-log-evaluations li >> nth=3').waitFor();
     assert.match(
-      await page.locator('#job-log').textContent(),
+      await page.locator('#job-log-evaluations').textContent(),
       /evaluation at step 4k: success 30\.0 %/,
     );
+    assert.equal(await page.locator('#job-log-evaluations').isVisible(), true);
   },
 );
 

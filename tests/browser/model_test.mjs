@@ -13,6 +13,8 @@ import {
   ReadJob,
   ReadMetrics,
   ReadProgress,
+  ReadStorageWait,
+  StorageWaitText,
   SuccessSeries,
   TimeSeconds as ModelTimeSeconds,
 } from '../../web/js/model.js';
@@ -558,4 +560,29 @@ test('times are read as the API writes them, RFC 3339 strings, and durations fro
     DurationOf(ReadJob({ id: 3, kind: 'prior', state: 'queued', started_at: null })),
     null,
   );
+});
+
+test('what a job waits for while the disk cannot take writes is read and said', () => {
+  const raw = {
+    id: 4,
+    kind: 'prior',
+    state: 'running',
+    waiting_for_storage: {
+      code: 'storage_unwritable',
+      message: 'attempt a readonly database',
+      since: '2025-01-02T03:04:05.000Z',
+    },
+  };
+  const wait = ReadJob(raw).storage_wait;
+  assert.deepEqual(wait, { ...raw.waiting_for_storage });
+  assert.equal(
+    StorageWaitText(wait),
+    'the data directory is read-only (attempt a readonly database)',
+  );
+  assert.equal(
+    StorageWaitText(ReadStorageWait({ code: 'storage_full', message: '' })),
+    'the data directory is full',
+  );
+  assert.equal(ReadJob({ ...raw, waiting_for_storage: null }).storage_wait, null);
+  assert.equal(ReadJob({ id: 5, kind: 'prior', state: 'running' }).storage_wait, null);
 });

@@ -356,5 +356,37 @@ TEST(StoreTest, MetricsReplaceSameStepAndScanInOrder) {
   EXPECT_EQ(range.max_step, 3);
 }
 
+// The trainer's evaluations and checkpoints are lines of the job's log (what the dashboard's log
+// shows beside the lifecycle), each once: the same points sent again add nothing.
+TEST(StoreTest, EvaluationsAndCheckpointsAreLogged) {
+  TempDir dir("store");
+  Store store(dir.File("s.db"));
+  ASSERT_TRUE(store.Submit(Prior()).ok());
+  Claim c = *store.ClaimNext("w", 30);
+  const std::vector<MetricRow> evaluation = {{"eval/success_rate", 500, 0.3},
+                                             {"eval/mean_episode_length", 500, 31.5},
+                                             {"train/critic_loss", 500, 0.01234},
+                                             {"eval/success_rate", 250, 0.1},
+                                             {"train/critic_loss", 400, 9.0}};
+  ASSERT_TRUE(store.WriteProgress(c, 500, 1000, evaluation));
+  ASSERT_TRUE(store.WriteProgress(c, 500, 1000, evaluation));  // sent again (a retried request)
+  ASSERT_TRUE(store.WriteProgress(c, 600, 1000, {{"train/critic_loss", 600, 1.0}}));
+  ASSERT_TRUE(store.AddCheckpoint(c, 500, "latest", "checkpoints/1/500.ckpt", 4, "abcd"));
+  ASSERT_TRUE(store.WriteProgress(c, 500, 1000, {{"eval/success_rate", 500, 0.4}}));  // redone
+  std::vector<std::string> lines;
+  for (const EventRow& e : store.Events(c.job_id, 0)) {
+    if (e.message.starts_with("evaluation") || e.message.starts_with("checkpoint")) {
+      lines.push_back(e.message);
+    }
+  }
+  EXPECT_EQ(lines, (std::vector<std::string>{
+                       "evaluation at step 500: success 30.0 %, episode length 31.5, "
+                       "critic loss 0.01234",
+                       "evaluation at step 250: success 10.0 %",
+                       "checkpoint at step 500 (latest)",
+                       "evaluation at step 500: success 40.0 %",
+                   }));
+}
+
 }  // namespace
 }  // namespace needlerl::server

@@ -1,8 +1,9 @@
 // The Job view: state and progress (the server's, ETA included), why a failed job failed (first),
 // live learning curves over SSE (success rate, episode length, losses, Q, epsilon and anything
 // else the job records), its spec and result, its checkpoints with download links, every
-// attempt, and its log (lifecycle and evaluations). An ablation's page is its study: the report
-// with its definitions and exports, and its runs; an evaluation's shows its own results.
+// attempt, and its log (job_log.js: lifecycle, evaluations, checkpoints). An ablation's page is
+// its study: the report with its definitions and exports, and its runs; an evaluation's shows its
+// own results. A job waiting for storage (a full disk) says so in its header.
 
 import { ApiError, FollowEvents, Get, GetAll } from './api.js';
 import { CurveBoard } from './job_board.js';
@@ -14,10 +15,18 @@ import {
   KeyValues,
   NetworkText,
 } from './job_panels.js';
+import { JobLog } from './job_log.js';
 import { JobTable, RowSet } from './jobs_table.js';
-import { kTerminalStates, ListFrom, ReadJob, ReadMetrics, ReadProgress } from './model.js';
+import {
+  kTerminalStates,
+  ListFrom,
+  ReadJob,
+  ReadMetrics,
+  ReadProgress,
+  ReadStorageWait,
+} from './model.js';
 import { ReportSection } from './report_table.js';
-import { FormatPercent, FormatSteps, FormatTime, h } from './util.js';
+import { h } from './util.js';
 
 const kMaxPoints = 2000;
 const kRunsMs = 2000;
@@ -39,13 +48,6 @@ function Elements(id) {
     checkpoints: h('div', { id: 'job-checkpoints' }),
     children: h('div', { id: 'job-children' }),
     attempts: h('div', { id: 'job-attempts-box' }),
-    log: h('ol', {
-      class: 'log',
-      id: 'job-log',
-      tabindex: '0',
-      'aria-label': 'log',
-      dataset: { empty: 'no log entries yet' },
-    }),
     live: h('span', { class: 'muted live', id: 'job-live' }, 'connecting…'),
     no_curves: h('p', { class: 'muted', id: 'job-no-curves', hidden: true }),
     eval: h('section', { class: 'panel', hidden: true, 'aria-labelledby': 'eval-heading' }),
@@ -107,7 +109,7 @@ class JobPage {
       opened: 0,
       streams: 0,
       runs_timer: null,
-      log_lines: [],
+      log: new JobLog(),
       waits: new Map(),
     });
     this.e = Elements(id);
@@ -140,7 +142,7 @@ class JobPage {
           h('h2', {}, 'Attempts'),
           e.attempts,
         ),
-        h('section', { class: 'panel', 'aria-label': 'log' }, h('h2', {}, 'Log'), e.log),
+        this.log.panel,
       ),
     );
   }
@@ -160,36 +162,9 @@ class JobPage {
     window.addEventListener('online', this.on_online);
   }
 
-  Log(level, message, time) {
-    if (this.log_lines.some((l) => l.message === message && l.time === time)) return;
-    this.log_lines.push({ level, message, time });
-    const when = time === null || time === undefined ? '' : `${FormatTime(time)} `;
-    this.e.log.append(
-      h(
-        'li',
-        { class: `level-${level}` },
-        h('span', { class: 'muted' }, when),
-        h('strong', {}, `${level} `),
-        message,
-      ),
-    );
-  }
-
-  // Evaluations among `points` ({name, step, value}) as log lines.
-  LogEvaluations(points) {
-    for (const p of points) {
-      if (p.name === 'eval/success_rate')
-        this.Log(
-          'eval',
-          `evaluation at step ${FormatSteps(p.step)}: success ${FormatPercent(p.value)}`,
-          null,
-        );
-    }
-  }
-
   DrawHeader() {
     this.e.header.replaceChildren(...Header(this.job, this));
-    this.e.attempts.replaceChildren(AttemptsList(this.log_lines));
+    this.e.attempts.replaceChildren(AttemptsList(this.log.lines));
   }
 
   // After a button of the header: a retried job's stream is opened again (its new attempts are
@@ -211,7 +186,7 @@ class JobPage {
     this.e.board.AddAnswer(answer);
     const success = ReadMetrics(answer).get('eval/success_rate');
     if (success)
-      this.LogEvaluations(
+      this.log.AddCurvePoints(
         success[0].map((step, i) => ({ name: 'eval/success_rate', step, value: success[1][i] })),
       );
     this.metrics_loaded = true;
@@ -403,20 +378,23 @@ class JobPage {
     this.job.progress = ReadProgress(data);
     if (!this.job.progress.children) this.job.progress.children = before.children;
     if (data.attempts !== undefined) this.job.attempts = data.attempts;
+    if ('waiting_for_storage' in data)
+      this.job.storage_wait = ReadStorageWait(data.waiting_for_storage);
   }
 
   // One SSE message: "log" {time, level, message}, "metrics" {points: [{name, step, value}]},
-  // "state" {state, steps_done, steps_total, eta_s, error}. A change of state reloads the job.
+  // "state" {state, steps_done, steps_total, eta_s, error, waiting_for_storage}. A change of
+  // state reloads the job.
   OnEvent(type, data) {
     if (!data || typeof data !== 'object') return;
     if (type === 'log') {
-      this.Log(data.level || 'info', data.message ?? '', data.time);
-      if (this.job) this.e.attempts.replaceChildren(AttemptsList(this.log_lines));
+      this.log.Add(data.level || 'info', data.message ?? '', data.time);
+      if (this.job) this.e.attempts.replaceChildren(AttemptsList(this.log.lines));
       return;
     }
     if (/metric/.test(type) || Array.isArray(data.points)) {
       this.e.live.dataset.metricEvents = String(Number(this.e.live.dataset.metricEvents || 0) + 1);
-      this.LogEvaluations(Array.isArray(data.points) ? data.points : [data]);
+      this.log.AddCurvePoints(Array.isArray(data.points) ? data.points : [data]);
       return this.e.board.Add(data);
     }
     if (data.state === undefined || !this.job) return;

@@ -4,7 +4,7 @@
 
 import { Download, Post } from './api.js';
 import { JobActions, JobLinks, ProgressBar, StateBadge } from './jobs_table.js';
-import { AttemptsOf, WaitsOn } from './model.js';
+import { AttemptsOf, StorageWaitText, WaitsOn } from './model.js';
 import { FormatNumber, FormatPercent, FormatTime, h } from './util.js';
 
 // A result field's label and value: rates in per cent, "wall_s" as "wall time" in seconds,
@@ -135,6 +135,20 @@ function ErrorBox(job) {
   );
 }
 
+// What the job waits for while the daemon's disk cannot take writes (it goes on by itself once
+// the disk can: nothing is lost meanwhile).
+function StorageBox(job) {
+  const wait = job.storage_wait;
+  if (!wait) return '';
+  return h(
+    'div',
+    { class: 'error-box storage-wait', id: 'job-storage-wait', role: 'status' },
+    h('strong', {}, `Waiting for storage since ${FormatTime(wait.since)}:`),
+    ' ',
+    `${StorageWaitText(wait)}; the job goes on by itself once the disk takes writes again.`,
+  );
+}
+
 // What a waiting job waits on, with each job's state as last read (`waits`: id -> state).
 function WaitsBox(job, waits) {
   if (job.state !== 'waiting' || job.kind === 'ablation') return '';
@@ -171,7 +185,7 @@ export function Header(job, page) {
     'div',
     { class: 'job-meta' },
     h('span', {}, `variant ${job.variant || '–'} · seed ${job.seed === '' ? '–' : job.seed}`),
-    h('span', { id: 'job-attempt' }, AttemptText(job, page.log_lines)),
+    h('span', { id: 'job-attempt' }, AttemptText(job, page.log.lines)),
     h('span', { class: 'muted' }, ` · created ${FormatTime(job.created_at)}`),
     job.parent
       ? h('span', {}, ' · part of ', h('a', { href: `#/job/${job.parent}` }, `#${job.parent}`))
@@ -187,6 +201,7 @@ export function Header(job, page) {
       StateBadge(job.state),
     ),
     ErrorBox(job),
+    StorageBox(job),
     WaitsBox(job, page.waits),
     meta,
     h('div', { class: 'job-progress' }, ProgressBar(job)),

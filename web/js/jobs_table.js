@@ -5,15 +5,27 @@
 // selection and a sort made from the keyboard survive it.
 
 import { Delete, Post } from './api.js';
-import { DurationOf, HasEpisodes, kStates, kTerminalStates, LineageOf, WaitsOn } from './model.js';
+import {
+  DurationOf,
+  HasEpisodes,
+  kStates,
+  kTerminalStates,
+  LineageOf,
+  StorageWaitText,
+  WaitsOn,
+} from './model.js';
 import { FormatDuration, FormatPercent, FormatSteps, FormatTime, h } from './util.js';
 
-// The progress text: per cent, steps or an ablation's runs, the server's ETA, what a waiting job
-// waits on.
+// The progress text: per cent, what an unfinished job waits for while the disk cannot take
+// writes, steps or an ablation's runs, the server's ETA, what a waiting job waits on.
 export function ProgressText(job) {
   const { fraction, done, total, eta_s, children } = job.progress;
   if (job.state === 'succeeded') return children ? `done · ${children.total} runs` : 'done';
   let text = FormatPercent(job.state === 'succeeded' ? 1 : (fraction ?? 0), 0);
+  if (job.storage_wait) {
+    const disk = { storage_full: 'disk full', storage_unwritable: 'disk read-only' };
+    text += ` · waiting for storage (${disk[job.storage_wait.code] ?? 'disk'})`;
+  }
   if (children) {
     text += ` · ${children.running} / ${children.total} running`;
     if (children.finished) text += ` · ${children.finished} done`;
@@ -41,8 +53,8 @@ export function ProgressBar(job) {
       'aria-valuemax': '100',
       'aria-valuenow': String(Math.round(100 * shown)),
       'aria-valuetext': text,
-      title: text,
-      dataset: { fraction: String(shown) },
+      title: job.storage_wait ? `${text}: ${StorageWaitText(job.storage_wait)}` : text,
+      dataset: { fraction: String(shown), storage: job.storage_wait?.code },
     },
     h('div', { class: 'progress-fill', style: `width: ${(100 * shown).toFixed(1)}%` }),
     h('span', { class: 'progress-text' }, text),

@@ -101,8 +101,32 @@ export function ReadJob(raw) {
     created_at: raw.created_at ?? null,
     started_at: raw.started_at ?? null,
     finished_at: raw.finished_at ?? null,
+    storage_wait: ReadStorageWait(raw.waiting_for_storage),
     raw,
   };
+}
+
+// What an unfinished job waits for while the daemon's data directory cannot take writes: the
+// API's waiting_for_storage ({code, message, since}; null while the disk takes writes) as
+// {code, message, since}, or null.
+export function ReadStorageWait(value) {
+  if (!value || typeof value !== 'object') return null;
+  return {
+    code: String(value.code ?? ''),
+    message: String(value.message ?? ''),
+    since: value.since ?? null,
+  };
+}
+
+// A storage wait (ReadStorageWait) in words: what is wrong with the disk, then the daemon's
+// message: "the data directory is full (no space left on device)".
+export function StorageWaitText(wait) {
+  const what =
+    {
+      storage_full: 'the data directory is full',
+      storage_unwritable: 'the data directory is read-only',
+    }[wait.code] ?? `the data directory cannot take writes${wait.code ? ` (${wait.code})` : ''}`;
+  return wait.message ? `${what} (${wait.message})` : what;
 }
 
 // How long a job has run: from its start to its end, or to `now_s` while it runs; null before.

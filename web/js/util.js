@@ -10,7 +10,9 @@ export function h(tag, attrs = {}, ...children) {
     } else if (key === 'class') {
       el.className = value;
     } else if (key === 'dataset') {
-      Object.assign(el.dataset, value);
+      for (const [name, data] of Object.entries(value)) {
+        if (data !== undefined && data !== null) el.dataset[name] = data;
+      }
     } else if (key in el && typeof value !== 'string') {
       el[key] = value;
     } else {
