@@ -234,6 +234,32 @@ session.Test(
   },
 );
 
+session.Test("a running job's header keeps keyboard focus while its progress moves", async () => {
+  const { page, url, daemon } = session;
+  await page.goto(`${url}/#/job/${jobs.running}`);
+  await page.locator('#job-live[data-status=open]').waitFor();
+  const cancel = page.locator('.job-header [data-action=cancel]');
+  await cancel.focus();
+  const text = page.locator('.job-header .progress-text');
+  for (const done of [1000, 2000]) {
+    const store = new Store();
+    store.sql.push(
+      `UPDATE jobs SET steps_done = ${done}, updated_at = ${Date.now() / 1000} WHERE id = ${jobs.running};`,
+    );
+    store.Apply(daemon);
+    await WaitFor(
+      `the header at ${done} steps`,
+      async () => (await text.textContent()).includes(`${done / 1000}k/4k`),
+      { timeout_ms: 30000 },
+    );
+  }
+  assert.equal(
+    await page.evaluate(() => document.activeElement?.dataset.action),
+    'cancel',
+    'the focused button is the one the header had',
+  );
+});
+
 // The daemon's answers with the store degraded (a full disk), as the API says it then: every
 // unfinished job has waiting_for_storage {code, message, since}. (The daemon's side is
 // tests/e2e/storage_faults_e2e.sh, on a real full tmpfs; here the page's side of it.)

@@ -26,7 +26,7 @@ import {
   ReadStorageWait,
 } from './model.js';
 import { ReportSection } from './report_table.js';
-import { h } from './util.js';
+import { h, PatchChildren } from './util.js';
 
 const kMaxPoints = 2000;
 const kRunsMs = 2000;
@@ -163,7 +163,7 @@ class JobPage {
   }
 
   DrawHeader() {
-    this.e.header.replaceChildren(...Header(this.job, this));
+    PatchChildren(this.e.header, Header(this.job, this).filter(Boolean));
     this.e.attempts.replaceChildren(AttemptsList(this.log.lines));
   }
 

@@ -55,6 +55,21 @@ export function FormatSteps(n, digits = null) {
   return digits === null ? String(n) : String(Number(n.toFixed(Math.min(digits, 2))));
 }
 
+// Gives `parent` the children `fresh` (elements), keeping in place each one whose HTML is what
+// the last call built there: a redraw (a job's header on every state event) then leaves focus, a
+// text selection and a hover in its unchanged parts alone.
+export function PatchChildren(parent, fresh) {
+  fresh.forEach((node, i) => {
+    const old = parent.children[i];
+    const html = node.outerHTML;
+    if (old && old.built === html) return;
+    node.built = html;
+    if (old) parent.replaceChild(node, old);
+    else parent.append(node);
+  });
+  while (parent.children.length > fresh.length) parent.lastElementChild.remove();
+}
+
 // Axis tick labels of `values` by `Format(value, digits)`, with the fewest digits (0 to 4) that
 // keep neighbouring ticks apart: a zoomed-in axis reads "29.41k 29.42k", not "29.4k 29.4k".
 export function TickLabels(values, Format) {
