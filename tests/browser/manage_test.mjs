@@ -350,6 +350,10 @@ session.Test(
       /evaluation at step 4k: success 30\.0 %/,
     );
     assert.equal(await page.locator('#job-log-evaluations').isVisible(), true);
+    const steps = await page
+      .locator('#job-log-evaluations li')
+      .evaluateAll((items) => items.map((li) => Number(li.dataset.step)));
+    assert.deepEqual(steps, [1000, 2000, 3000, 4000], 'in step order, each once');
   },
 );
 

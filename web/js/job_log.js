@@ -60,18 +60,18 @@ export class JobLog {
   }
 
   // The evaluations among metric points `points` ({name, step, value}), for the list from the
-  // curves (shown only while the log has no evaluation of its own).
+  // curves, in step order (shown only while the log has no evaluation of its own).
   AddCurvePoints(points) {
     for (const p of points) {
       if (p.name !== 'eval/success_rate' || this.curve_steps.has(p.step)) continue;
       this.curve_steps.add(p.step);
-      this.evaluations.append(
-        h(
-          'li',
-          { class: 'level-eval' },
-          `evaluation at step ${FormatSteps(p.step)}: success ${FormatPercent(p.value)}`,
-        ),
+      const item = h(
+        'li',
+        { class: 'level-eval', dataset: { step: String(p.step) } },
+        `evaluation at step ${FormatSteps(p.step)}: success ${FormatPercent(p.value)}`,
       );
+      const after = [...this.evaluations.children].find((li) => Number(li.dataset.step) > p.step);
+      this.evaluations.insertBefore(item, after ?? null);
     }
     this.ShowFromCurves();
   }
