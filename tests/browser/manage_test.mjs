@@ -243,9 +243,7 @@ session.Test("a running job's header keeps keyboard focus while its progress mov
   const text = page.locator('.job-header .progress-text');
   for (const done of [1000, 2000]) {
     const store = new Store();
-    store.sql.push(
-      `UPDATE jobs SET steps_done = ${done}, updated_at = ${Date.now() / 1000} WHERE id = ${jobs.running};`,
-    );
+    store.Steps(jobs.running, done);
     store.Apply(daemon);
     await WaitFor(
       `the header at ${done} steps`,

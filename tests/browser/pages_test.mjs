@@ -9,20 +9,11 @@ import fs from 'node:fs';
 import path from 'node:path';
 
 import { BrowserSession } from './harness.mjs';
-import { Store, Study } from './synthetic.mjs';
+import { kPaperVariants, Store, Study } from './synthetic.mjs';
 
 const kViewports = [
   ['1366x768', 1366, 768],
   ['1920x1080', 1920, 1080],
-];
-const kVariants = [
-  'ours',
-  'her',
-  'her_bc',
-  'her_demo',
-  'her_demo_bc',
-  'preload_only',
-  'guidance_only',
 ];
 const session = BrowserSession({ workers: 1 });
 
@@ -52,7 +43,7 @@ function Recording() {
 function Seed(daemon) {
   const store = new Store();
   const study = Study(store, {
-    variants: kVariants,
+    variants: kPaperVariants,
     seeds: 5,
     running: 2,
     success: (v, seed, k) => (v % 2 ? 0 : Math.min(1, 0.25 * k + 0.05 * seed)),

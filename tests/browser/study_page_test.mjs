@@ -10,17 +10,8 @@ import fs from 'node:fs';
 
 import { FormatDuration } from '../../web/js/util.js';
 import { BrowserSession, WaitFor } from './harness.mjs';
-import { Store, Study } from './synthetic.mjs';
+import { kPaperVariants, Store, Study } from './synthetic.mjs';
 
-const kVariants = [
-  'ours',
-  'her',
-  'her_bc',
-  'her_demo',
-  'her_demo_bc',
-  'preload_only',
-  'guidance_only',
-];
 // her: finals 0.2 0.4 0.3 0.5 0.1 (mean 0.3); her_bc: finals 0 1 1 0 1 (Student's t: [-8 %, 128 %]).
 const kHerFinals = [0.2, 0.4, 0.3, 0.5, 0.1];
 const kHerBcFinals = [0, 1, 1, 0, 1];
@@ -39,7 +30,7 @@ session.Test(
     const { page, url, daemon } = session;
     const store = new Store();
     study = Study(store, {
-      variants: kVariants,
+      variants: kPaperVariants,
       seeds: 5,
       running: 2,
       run_s: 600,
@@ -174,9 +165,7 @@ session.Test("one ETA, the server's, from measured rates, on every page", async 
   await page.locator('#job-live[data-status=open]').waitFor();
   for (const done of [20000, 25000]) {
     const store = new Store();
-    store.sql.push(
-      `UPDATE jobs SET steps_done = ${done}, updated_at = ${Date.now() / 1000} WHERE id = ${run.id};`,
-    );
+    store.Steps(run.id, done);
     store.Apply(daemon);
     await WaitFor(
       `the run's ETA at ${done} steps`,

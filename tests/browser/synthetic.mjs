@@ -6,6 +6,17 @@
 import { execFileSync } from 'node:child_process';
 import path from 'node:path';
 
+// The variants of the paper's study (learner/studies), in its order.
+export const kPaperVariants = [
+  'ours',
+  'her',
+  'her_bc',
+  'her_demo',
+  'her_demo_bc',
+  'preload_only',
+  'guidance_only',
+];
+
 const q = (text) => `'${String(text).replace(/'/g, "''")}'`;
 const J = (value) => q(JSON.stringify(value));
 
@@ -33,6 +44,13 @@ export class Store {
     for (const dep of o.depends_on || [])
       this.sql.push(`INSERT INTO job_deps (job_id, depends_on) VALUES (${id}, ${dep});`);
     return id;
+  }
+
+  // A running job's progress as its worker reports it: `done` steps, now.
+  Steps(job, done) {
+    this.sql.push(
+      `UPDATE jobs SET steps_done = ${done}, updated_at = ${Date.now() / 1000} WHERE id = ${job};`,
+    );
   }
 
   // Points of one series: [[step, value], ...].

@@ -7,17 +7,8 @@
 import assert from 'node:assert/strict';
 
 import { BrowserSession } from './harness.mjs';
-import { Store, Study } from './synthetic.mjs';
+import { kPaperVariants, Store, Study } from './synthetic.mjs';
 
-const kVariants = [
-  'ours',
-  'her',
-  'her_bc',
-  'her_demo',
-  'her_demo_bc',
-  'preload_only',
-  'guidance_only',
-];
 const session = BrowserSession({ workers: 1 });
 let study = null;
 
@@ -32,7 +23,7 @@ session.Test('at 1366×768 the runs table fits with one-line rows', async () => 
   const { page, url, daemon } = session;
   const store = new Store();
   study = Study(store, {
-    variants: kVariants,
+    variants: kPaperVariants,
     seeds: 5,
     running: 2,
     success: (v, seed, k) => 0.2 * k,
