@@ -23,7 +23,11 @@ class SpecTest : public ::testing::Test {
       if (id == 2) return "target";
       return std::nullopt;
     };
-    context_.checkpoint_exists = [](int64_t id) { return id == 7; };
+    context_.checkpoint_job_kind = [](int64_t id) -> std::optional<std::string> {
+      if (id == 7) return "prior";
+      if (id == 9) return "target";
+      return std::nullopt;
+    };
   }
   Result<ValidatedSpec> Validate(const json& spec) {
     SpecLimits limits;
@@ -99,7 +103,7 @@ TEST_F(SpecTest, BadSpecsNameTheField) {
       {"float for int", {{"kind", "prior"}, {"max_attempts", 1.5}}, "max_attempts", "integer"},
       {"out of range", {{"kind", "prior"}, {"max_attempts", 0}}, "max_attempts", "[1, 10]"},
       {"unknown field", {{"kind", "prior"}, {"colour", "red"}}, "colour", "unknown field"},
-      {"learner field", {{"kind", "prior"}, {"seed", -2}}, "seed", ">= 0"},
+      {"learner field", {{"kind", "prior"}, {"seed", -2}}, "seed", "[0, 9223372036854775807]"},
       {"learner config", {{"kind", "prior"}, {"config", {{"lr", 1}}}}, "config.lr", "unknown"},
       {"too many steps",
        {{"kind", "prior"}, {"config", {{"steps", 30000000}}}},
@@ -119,6 +123,15 @@ TEST_F(SpecTest, BadSpecsNameTheField) {
        {{"kind", "target"}, {"prior", {{"checkpoint", 8}}}},
        "prior.checkpoint",
        "does not exist"},
+      // Issue 31: a target's checkpoint as a prior fails only when the run starts; refused here.
+      {"prior checkpoint of a target",
+       {{"kind", "target"}, {"prior", {{"checkpoint", 9}}}},
+       "prior.checkpoint",
+       "is a target job's, expected a prior's checkpoint"},
+      {"ablation prior checkpoint of a target",
+       {{"kind", "ablation"}, {"variants", {"ours"}}, {"prior", {{"checkpoint", 9}}}},
+       "prior.checkpoint",
+       "expected a prior's checkpoint"},
       {"bad variant",
        {{"kind", "target"}, {"prior", {{"job", 1}}}, {"variant", "best"}},
        "variant",
@@ -144,7 +157,7 @@ TEST_F(SpecTest, BadSpecsNameTheField) {
       {"bad train prior",
        {{"kind", "ablation"}, {"variants", {"ours"}}, {"prior", {{"train", {{"seed", "x"}}}}}},
        "prior.train.seed",
-       ">= 0"},
+       "[0, 9223372036854775807]"},
       {"depends_on type", {{"kind", "prior"}, {"depends_on", {"a"}}}, "depends_on.0", "integer"},
   };
   for (const BadSpec& c : kCases) {
