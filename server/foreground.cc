@@ -125,8 +125,11 @@ SpecContext ContextOf(Store* store) {
     if (!job) return std::nullopt;
     return job->kind;
   };
-  context.checkpoint_exists = [store](int64_t id) {
-    return store && store->GetCheckpoint(id).has_value();
+  context.checkpoint_job_kind = [store](int64_t id) -> std::optional<std::string> {
+    auto row = store ? store->GetCheckpoint(id) : std::nullopt;
+    auto job = row ? store->Get(row->job_id) : std::nullopt;
+    if (!job) return std::nullopt;
+    return job->kind;
   };
   return context;
 }

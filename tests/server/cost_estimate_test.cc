@@ -47,7 +47,7 @@ class FixedRatesRunner : public JobRunner {
 ValidatedSpec Validated(const JobRunner& runner, const json& spec) {
   SpecContext none;
   none.job_kind = [](int64_t) { return std::nullopt; };
-  none.checkpoint_exists = [](int64_t) { return false; };
+  none.checkpoint_job_kind = [](int64_t) { return std::nullopt; };
   Result<ValidatedSpec> v = ValidateSpec(spec, runner, none);
   EXPECT_TRUE(v.ok()) << v.status().ToString();
   return *v;
