@@ -44,7 +44,7 @@ version=$(field Version)
 
 bin="$root/usr/bin/needlerl"
 [ -x "$bin" ] || fail "no executable /usr/bin/needlerl"
-readelf -S "$bin" | grep -q '\.symtab\|\.debug_' && fail "/usr/bin/needlerl is not stripped"
+grep -q '\.symtab\|\.debug_' <<<"$(readelf -S "$bin")" && fail "/usr/bin/needlerl is not stripped"
 "$bin" version | grep -q "^needlerl $version" || fail "the packaged binary does not run as $version"
 
 man=$(zcat "$root/usr/share/man/man1/needlerl.1.gz")
@@ -98,11 +98,14 @@ done
 echo "ok: $(wc -l <"$work/shipped") library files, $kib KiB"
 
 echo "== hardened: bind now, fortified, no .comment"
-readelf -d "$bin" | grep -qE 'BIND_NOW|FLAGS_1.*NOW' || fail "/usr/bin/needlerl is not linked with -z now"
-readelf -lW "$bin" | grep -q GNU_RELRO || fail "/usr/bin/needlerl has no RELRO segment"
-nm -D "$bin" | grep -qE ' __[a-z_]+_chk(@|$)' || fail "/usr/bin/needlerl calls no fortified function"
-readelf -SW "$bin" | grep -q '\.comment' && fail "/usr/bin/needlerl has a .comment section"
-lintian --info "$deb" 2>&1 | grep -q 'hardening-no-' && fail "lintian reports missing hardening"
+# Each listing read whole before grep looks (grep -q on a pipe stops reading at its first match,
+# and under pipefail the writer's SIGPIPE then fails the check).
+dynamic=$(readelf -d "$bin") segments=$(readelf -lW "$bin") symbols=$(nm -D "$bin") sections=$(readelf -SW "$bin")
+grep -qE 'BIND_NOW|FLAGS_1.*NOW' <<<"$dynamic" || fail "/usr/bin/needlerl is not linked with -z now"
+grep -q GNU_RELRO <<<"$segments" || fail "/usr/bin/needlerl has no RELRO segment"
+grep -qE ' __[a-z_]+_chk(@|$)' <<<"$symbols" || fail "/usr/bin/needlerl calls no fortified function"
+grep -q '\.comment' <<<"$sections" && fail "/usr/bin/needlerl has a .comment section"
+grep -q 'hardening-no-' <<<"$(lintian --info "$deb" 2>&1)" && fail "lintian reports missing hardening"
 echo "ok: -z now, relro, _FORTIFY_SOURCE, no .comment"
 
 echo "== the packaged binary serves its dashboard without --web"
