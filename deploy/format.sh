@@ -6,7 +6,7 @@
 # eslint come from web/'s lockfile (npm ci, deploy/setup.sh).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-mapfile -t files < <(git ls-files -co --exclude-standard -- 'base/*' 'sim/*' 'learner/*' 'server/*' 'tests/*' \
+mapfile -t files < <(git ls-files -co --exclude-standard -- 'base/*' 'sim/*' 'learner/*' 'server/*' 'client/*' 'tests/*' \
   | grep -E '\.(cc|h)$' | while read -r f; do [ -f "$f" ] && echo "$f"; done)
 mapfile -t js < <(git ls-files -co --exclude-standard -- 'web/js/*.js' 'web/eslint.config.js' 'tests/browser/*.mjs' \
   | while read -r f; do [ -f "$f" ] && echo "$f"; done)

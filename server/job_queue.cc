@@ -77,7 +77,8 @@ Status DependenciesExist(Db& db, const NewJob& root, const std::vector<NewJob>& 
   return Status::Ok();
 }
 
-// Inserts one job; its state is waiting while any dependency has not succeeded.
+// Inserts one job; its state is waiting while any dependency has not succeeded. A job cancelled
+// at once (a dependency already failed) is noted in `endings`.
 int64_t InsertJob(Db& db, const NewJob& job, std::optional<int64_t> parent,
                   const std::vector<int64_t>& deps, double now, Endings* endings) {
   Stmt ins(db,
@@ -245,11 +246,14 @@ bool FenceHolds(Db& db, const Claim& c) {
 void NoteEnded(Db& db, int64_t id, Endings* endings) {
   Stmt s(db, "SELECT kind, state, finished_at - started_at FROM jobs WHERE id = ?");
   if (!s.Bind(1, id).Step()) return;
-  endings->push_back({s.Text(0), s.Text(1), s.OptReal(2)});
+  endings->push_back({s.Text(0), s.Text(1), s.OptReal(2), id});
 }
 
 void JobQueue::Count(const Endings& endings) {
-  for (const QueueMetrics::Ended& ended : endings) metrics_.Add(ended);
+  for (const QueueMetrics::Ended& ended : endings) {
+    metrics_.Add(ended);
+    if (on_ended_) on_ended_(ended.job_id);
+  }
 }
 
 bool JobQueue::RenewLease(const Claim& c, double lease_s, bool* cancel_requested) {

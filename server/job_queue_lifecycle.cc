@@ -176,12 +176,12 @@ int JobQueue::RecoverAfterRestart(const std::string& owner_prefix) {
     OnFinished(*db, id, false, now, &endings);
   }
   // Waiting jobs whose dependencies all ended (before they were settled at submission).
-  Stmt ended(*db,
-             "SELECT DISTINCT o.id, o.state = 'succeeded' FROM job_deps d JOIN jobs j ON "
-             "j.id = d.job_id JOIN jobs o ON o.id = d.depends_on WHERE j.state = 'waiting' AND "
-             "o.state IN ('succeeded', 'failed', 'cancelled') ORDER BY o.id");
+  Stmt settled(*db,
+               "SELECT DISTINCT o.id, o.state = 'succeeded' FROM job_deps d JOIN jobs j ON "
+               "j.id = d.job_id JOIN jobs o ON o.id = d.depends_on WHERE j.state = 'waiting' AND "
+               "o.state IN ('succeeded', 'failed', 'cancelled') ORDER BY o.id");
   std::vector<std::pair<int64_t, bool>> finished;
-  while (ended.Step()) finished.emplace_back(ended.Int(0), ended.Int(1) != 0);
+  while (settled.Step()) finished.emplace_back(settled.Int(0), settled.Int(1) != 0);
   for (auto [id, succeeded] : finished) OnFinished(*db, id, succeeded, now, &endings);
   tx.Commit();
   Count(endings);

@@ -31,6 +31,7 @@ class QueueMetrics {
   struct Ended {
     std::string kind, state;
     std::optional<double> seconds;
+    int64_t job_id = 0;
   };
   // Counts `job`; a kind or state outside job_vocab.h's tables is not counted.
   void Add(const Ended& job);

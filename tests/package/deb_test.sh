@@ -49,10 +49,14 @@ readelf -S "$bin" | grep -q '\.symtab\|\.debug_' && fail "/usr/bin/needlerl is n
 
 man=$(zcat "$root/usr/share/man/man1/needlerl.1.gz")
 grep -q '^\.TH NEEDLERL 1 ' <<<"$man" || fail "the man page has no .TH line"
-for sub in $("$bin" --help | awk '/^Subcommands:$/ { on = 1; next } on && /^  [^ ]/ { print $1 }'); do
+for sub in $("$bin" --help | awk '/^Subcommands:$/ { on = 1; next } /^[^ ]/ { on = 0 } on && /^  [^ ]/ { print $1 }'); do
   grep -qx "\.SS $sub" <<<"$man" || fail "the man page has no section for '$sub'"
 done
 grep -qF '\-\-token\-file' <<<"$man" || fail "the man page lacks the options"
+for action in submit list status logs wait cancel retry delete download report; do
+  grep -qx "\.SS job $action" <<<"$man" || fail "the man page has no section for 'job $action'"
+done
+grep -qx '\.SH EXIT STATUS' <<<"$man" && grep -qx '\.B 69' <<<"$man" || fail "the man page lacks the exit codes"
 
 doc="$root/usr/share/doc/needlerl"
 head -1 "$doc/copyright" | grep -qx 'Format: https://www.debian.org/doc/packaging-manuals/copyright-format/1.0/' ||
@@ -71,10 +75,67 @@ done
 [ -x "$root/usr/share/needlerl/slurm/needlerl.sbatch" ] || fail "needlerl.sbatch is not executable"
 
 # What the dashboard imports, followed from index.html through the import map.
-node "$src/tests/package/web_imports.mjs" "$root/usr/share/needlerl/web" > "$work/libs" ||
+node "$src/deploy/web_imports.mjs" "$root/usr/share/needlerl/web" > "$work/libs" ||
   fail "the dashboard imports files the package does not have"
 [ -n "$(grep -E 'node_modules/three(@[^/]+)?/' "$work/libs")" ] &&
   [ -n "$(grep -E 'node_modules/uplot(@[^/]+)?/' "$work/libs")" ] ||
   fail "the imports followed miss three or uPlot: $(cat "$work/libs")"
 echo "ok: binary (stripped, runs), man page, copyright, changelog, conffile, unit, scripts," \
   "and the $(wc -l < "$work/libs") library files the dashboard imports"
+
+echo "== trimmed: only the library files the dashboard loads"
+modules="$root/usr/share/needlerl/web/node_modules"
+(cd "$modules" && find . -type f ! -name package.json ! -name LICENSE | sed 's|^\./||' | sort) >"$work/shipped"
+sed -E 's|^node_modules/([^@/]+)@[^/]+/|\1/|' "$work/libs" | sort >"$work/loaded"
+diff "$work/loaded" "$work/shipped" >"$work/extra" ||
+  fail "the package ships library files the dashboard does not load (or lacks some): $(cat "$work/extra")"
+# The whole builds and examples they come from take 7.6 MiB; what loads, about 2.3.
+kib=$(du -sk "$modules" | cut -f1)
+[ "$kib" -lt 3072 ] || fail "the dashboard's libraries take $kib KiB"
+for unloaded in three/build/three.cjs three/build/three.webgpu.js three/build/three.tsl.js; do
+  [ ! -e "$modules/$unloaded" ] || fail "the package ships $unloaded, which never loads"
+done
+echo "ok: $(wc -l <"$work/shipped") library files, $kib KiB"
+
+echo "== hardened: bind now, fortified, no .comment"
+readelf -d "$bin" | grep -qE 'BIND_NOW|FLAGS_1.*NOW' || fail "/usr/bin/needlerl is not linked with -z now"
+readelf -lW "$bin" | grep -q GNU_RELRO || fail "/usr/bin/needlerl has no RELRO segment"
+nm -D "$bin" | grep -qE ' __[a-z_]+_chk(@|$)' || fail "/usr/bin/needlerl calls no fortified function"
+readelf -SW "$bin" | grep -q '\.comment' && fail "/usr/bin/needlerl has a .comment section"
+lintian --info "$deb" 2>&1 | grep -q 'hardening-no-' && fail "lintian reports missing hardening"
+echo "ok: -z now, relro, _FORTIFY_SOURCE, no .comment"
+
+echo "== the packaged binary serves its dashboard without --web"
+"$bin" serve --listen 127.0.0.1:0 --data "$work/data" >"$work/serve.log" 2>&1 &
+serve_pid=$!
+port=""
+for _ in $(seq 1 300); do
+  port=$(grep -o 'listening on http://127.0.0.1:[0-9]*' "$work/serve.log" | grep -o '[0-9]*$' || true)
+  [ -n "$port" ] && break
+  kill -0 "$serve_pid" 2>/dev/null || break
+  sleep 0.1
+done
+page=$(curl -s "http://127.0.0.1:$port/" || true)
+kill -TERM "$serve_pid" 2>/dev/null || true
+wait "$serve_pid" || true
+[ -n "$port" ] || fail "the packaged daemon did not start: $(cat "$work/serve.log")"
+grep -q 'dashboard is not installed' "$work/serve.log" && fail "the packaged daemon warned: $(cat "$work/serve.log")"
+grep -q 'type="importmap"' <<<"$page" || fail "/ is not the dashboard: ${page:0:300}"
+echo "ok: / is the installed dashboard"
+
+echo "== bash completion"
+completion="$root/usr/share/bash-completion/completions/needlerl"
+[ -f "$completion" ] || fail "no bash completion in the package"
+# complete WORDS...: what the completion offers for the last word (the binary is the package's).
+complete_words() {
+  bash -c 'source "$1"; shift; COMP_WORDS=("$@"); COMP_CWORD=$(($# - 1)); _needlerl; printf "%s\n" "${COMPREPLY[@]}"' \
+    _ "$completion" "$bin" "$@"
+}
+complete_words "" | grep -qx job || fail "completion offers no 'job' subcommand"
+complete_words job s | grep -qx submit || fail "completion offers no 'job submit'"
+complete_words job s | grep -qx stop || fail "completion offers no 'job stop' (cancel's alias)"
+complete_words job c | grep -qx cancel || fail "completion offers no 'job cancel'"
+complete_words job submit --dr | grep -qx -- --dry-run || fail "completion offers no --dry-run"
+complete_words job list --state f | grep -qx failed || fail "completion offers no --state values"
+complete_words serve --wor | grep -qx -- --workers || fail "completion offers no serve options"
+echo "ok: subcommands, actions, options and their values complete"
