@@ -40,6 +40,20 @@ constexpr std::array<ObsField, 6> kLayout = {{
 
 Vec3 ToVec3(const Eigen::Vector3d& v) { return {v.x(), v.y(), v.z()}; }
 
+GraspRule RuleOf(GraspMode mode) {
+  switch (mode) {
+    case GraspMode::kAssisted:
+      return GraspRule::kReference;
+    case GraspMode::kAssistedCentred:
+      return GraspRule::kCentred;
+    case GraspMode::kAssistedRechecked:
+      return GraspRule::kRechecked;
+    case GraspMode::kFriction:
+      break;
+  }
+  return GraspRule::kNone;
+}
+
 nlohmann::json Json(const Eigen::Vector3d& v) { return {v.x(), v.y(), v.z()}; }
 
 }  // namespace
@@ -56,7 +70,8 @@ std::optional<TaskKind> ParseTaskName(std::string_view name) {
 
 std::span<const std::string_view> GraspModeNames() {
   // In GraspMode's order.
-  static constexpr std::string_view kNames[] = {"assisted", "friction", "assisted_centred"};
+  static constexpr std::string_view kNames[] = {"assisted", "friction", "assisted_centred",
+                                                "assisted_rechecked"};
   return kNames;
 }
 
@@ -124,11 +139,7 @@ struct Env::State {
 
   GraspRule rule;
 
-  explicit State(const TaskConfig& c)
-      : config(c),
-        rule(c.grasp == GraspMode::kAssisted          ? GraspRule::kReference
-             : c.grasp == GraspMode::kAssistedCentred ? GraspRule::kCentred
-                                                      : GraspRule::kNone) {}
+  explicit State(const TaskConfig& c) : config(c), rule(RuleOf(c.grasp)) {}
   Observation Observe() const;
   void Record(const Observation& obs, double reward, bool success);
   bool RunSubsteps(const Eigen::Vector3d& tip_to, double yaw_to);
@@ -208,6 +219,7 @@ bool Env::grasped() const {
 }
 
 int Env::grasp_binds() const { return state_->world.grasp_binds(); }
+const GraspEvents& Env::grasp_events() const { return state_->world.grasp_events(); }
 
 Observation Env::Reset(uint64_t seed) {
   State& s = *state_;
@@ -304,6 +316,7 @@ StepResult Env::Step(const Action& action) {
 }
 
 void Env::CorruptStateForTesting() { state_->world.CorruptNeedle(); }
+void Env::SetShortcutsForTesting(bool enabled) { state_->world.set_shortcuts_for_testing(enabled); }
 
 void Env::StartRecording() {
   state_->recording = true;

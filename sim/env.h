@@ -33,12 +33,16 @@ using Action = std::array<double, kActionDim>;
 enum class TaskKind { kNeedleReach, kNeedlePickAndPlace };
 // kAssisted: the reference's assisted grasp (sim.md); kFriction: contacts only; kAssistedCentred:
 // an assisted grasp that binds only jaws closed on the needle point square to the wire (within
-// 1.6 mm and 15 deg) and makes any other lift slip, kept for comparison.
-enum class GraspMode { kAssisted, kFriction, kAssistedCentred };
+// 1.6 mm and 15 deg) and makes any other lift slip, kept for comparison; kAssistedRechecked: the
+// reference's assisted grasp with the bound needle under the full solver every substep, its
+// jaws simulated and their contacts re-collided, released as soon as no jaw touches it (kAssisted
+// poses the jaws of a bound needle and never recomputes their contacts, so it never loses one
+// by contact). Same binding rule, costlier while a needle is held.
+enum class GraspMode { kAssisted, kFriction, kAssistedCentred, kAssistedRechecked };
 enum class GoalNorm { kL1, kL2 };
 
 // Names used in specs and JSON: "NeedleReach", "NeedlePickAndPlace"; "assisted", "friction",
-// "assisted_centred" (GraspModeNames lists them).
+// "assisted_centred", "assisted_rechecked" (GraspModeNames lists them).
 std::string_view TaskName(TaskKind task);
 std::optional<TaskKind> ParseTaskName(std::string_view name);
 std::string_view GraspModeName(GraspMode mode);
@@ -94,6 +98,20 @@ struct Observation {
   const Vec3& desired(TaskKind task) const;
 };
 
+// What the assisted grasp's joint did in an episode (all zero in friction mode). Releases by
+// cause: the jaw opened, no jaw touched the needle any more, or the grasp's load passed the
+// 2 N hold bound. bound_substeps counts the substeps the full solver ran with the needle bound
+// (a shortcut's are not counted), one_jaw_substeps those of them in which exactly one jaw
+// touched it.
+struct GraspEvents {
+  int binds = 0;
+  int released_opened = 0;
+  int released_contact_lost = 0;
+  int released_overload = 0;
+  int64_t bound_substeps = 0;
+  int64_t one_jaw_substeps = 0;
+};
+
 struct StepResult {
   Observation observation;
   double reward = -1.0;
@@ -130,6 +148,8 @@ class Env {
   bool grasped() const;
   // Assisted-grasp joints made this episode (0 in friction mode).
   int grasp_binds() const;
+  // What the grasp joint did this episode.
+  const GraspEvents& grasp_events() const;
   // Current joint positions q1..q6 (rad or m) and jaw opening (rad).
   std::array<double, 6> joint_positions() const;
   double jaw_angle_rad() const;
@@ -139,6 +159,9 @@ class Env {
   // For tests of the error path: makes the needle's state non-finite, as diverged physics would,
   // so that the next Step must report an error.
   void CorruptStateForTesting();
+  // For tests: false sends every substep through the full solver (the reference the world's
+  // shortcuts must reproduce); true (the default) lets the shortcuts run.
+  void SetShortcutsForTesting(bool enabled);
 
   // Recording: every Reset and Step after StartRecording is kept until StopRecording, as JSON
   // {"task", "grasp", "seed", "dt_s", "goal_needle", "goal_place", "steps": [{"tip_pos",

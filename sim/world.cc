@@ -211,12 +211,12 @@ void World::PoseJaws(const Eigen::Isometry3d& tip, double jaw_rad) {
 }
 
 void World::PlaceArm(const Eigen::Isometry3d& tip, double jaw_rad) {
-  ReleaseNeedle();
+  ReleaseNeedle(Release::kReset);
   dBodyEnable(jaw_[0]);
   dBodyEnable(jaw_[1]);
   jaws_enabled_ = true;
   grasp_slipping_ = false;
-  grasp_binds_ = 0;
+  grasp_events_ = {};
   PoseJaws(tip, jaw_rad);
   touching_ = {false, false};
 }
@@ -316,9 +316,11 @@ bool World::Substep(const Eigen::Isometry3d& from, const Eigen::Isometry3d& to, 
   EnsureOdeForThisThread();  // an Env may be built in one thread and stepped in another
   // Shortcuts: nothing can touch the sleeping needle (no solver), the needle is held by the grasp
   // joint clear of the pad for the whole substep (no solver; the tool stays down, so only the
-  // wrist's descent lowers the needle), or held near the pad (solver without the jaws).
-  // Otherwise the full dynamics run.
-  const bool held = shortcuts_ && grasp_joint_ != nullptr && jaw_closing_;
+  // wrist's descent lowers the needle), or held near the pad (solver without the jaws). The last
+  // two never recompute the jaws' contacts, so kRechecked takes neither. Otherwise the full
+  // dynamics run.
+  const bool held =
+      shortcuts_ && grasp_joint_ != nullptr && jaw_closing_ && rule != GraspRule::kRechecked;
   const bool needle_was_awake = needle_awake();
   const bool skip_free = shortcuts_ && grasp_joint_ == nullptr && !needle_was_awake;
   if (!held && !jaws_enabled_) {
@@ -368,7 +370,7 @@ void World::StepSolver() {
   if (grasp_joint_ != nullptr) {
     Eigen::Vector3d hold = Vec(grasp_feedback_.f1);
     for (int i = 0; i < jaw_feedback_count_; ++i) hold += Vec(jaw_feedback_[i].f1);
-    if (hold.norm() > kGraspHoldForceN) ReleaseNeedle();
+    if (hold.norm() > kGraspHoldForceN) ReleaseNeedle(Release::kOverload);
   }
   ClampNeedleSpeed();
   UpdateSleep();

@@ -23,6 +23,8 @@
 #include <ode/ode.h>
 #include <Eigen/Geometry>
 
+#include "sim/env.h"
+
 namespace needlerl::sim {
 
 // Needle: a semicircular arc of capsules in one rigid body.
@@ -59,6 +61,10 @@ enum class GraspRule {
                // binds the needle at its current relative pose, wherever the jaws hold it
   kCentred,    // stricter: binds only with the needle point in the grip and the wire square to
                // the jaws; a friction lift anywhere else is made to slip
+  kRechecked,  // the reference's binding, and while bound every substep runs the full solver: the
+               // jaws are simulated, their contacts with the needle collided afresh, and the
+               // joint released as soon as no jaw touches the needle (or the jaw opens, or the
+               // load passes the bound). No shortcut poses the jaws of a bound needle.
 };
 
 // The lowest tip height (m, task frame) at which no part of either jaw, at any opening the jaws
@@ -146,7 +152,10 @@ class World {
   bool needle_awake() const { return dBodyIsEnabled(needle_) != 0; }
   int last_contact_count() const { return contact_count_; }
   // Grasp joints made since the last PlaceArm.
-  int grasp_binds() const { return grasp_binds_; }
+  int grasp_binds() const { return grasp_events_.binds; }
+  // What the grasp joint did since the last PlaceArm (binds, releases by cause, contacts while
+  // bound; see GraspEvents in env.h).
+  const GraspEvents& grasp_events() const { return grasp_events_; }
 
   // For tests: how many substeps of each kind ran (see Substep), and a switch that sends every
   // substep through the full solver (the reference the shortcuts must reproduce).
@@ -186,8 +195,11 @@ class World {
   // or lost all contact; under kCentred, binds or makes slip a needle lifted kGraspRiseM.
   void UpdateGraspJoint(GraspRule rule);
   bool NeedleRisen() const;  // the needle point kGraspRiseM above its resting height
+  static bool ReferenceBinding(GraspRule rule);  // kReference or kRechecked
   void BindNeedle();
-  void ReleaseNeedle();
+  // Removes the grasp joint, if any, counting why in grasp_events_.
+  enum class Release { kReset, kOpened, kContactLost, kOverload };
+  void ReleaseNeedle(Release why);
   bool GripsNeedlePoint() const;
   double DistanceToGrip(const Eigen::Vector3d& point) const;
   void UpdateSleep();
@@ -231,7 +243,7 @@ class World {
   // kCentred only: a grasp judged off the needle point. The jaw contacts are frictionless until
   // the jaws open, so the needle slides out.
   bool grasp_slipping_ = false;
-  int grasp_binds_ = 0;
+  GraspEvents grasp_events_;
   bool shortcuts_ = true;
   SubstepCounts counts_;
   std::array<bool, 2> touching_{};

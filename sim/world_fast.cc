@@ -95,7 +95,7 @@ void World::CarrySubstep(const Eigen::Isometry3d& from, const Eigen::Isometry3d&
   const Eigen::Vector3d load =
       kNeedleMass * (dv / kSubstepS + Eigen::Vector3d(0.0, 0.0, kGravityMPerS2));
   if (load.norm() > kGraspHoldForceN) {
-    ReleaseNeedle();
+    ReleaseNeedle(Release::kOverload);
     ClampNeedleSpeed();
   }
 }

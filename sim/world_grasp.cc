@@ -1,6 +1,7 @@
 // The assisted grasp of World (sim.md, "Grasping"): the joint that binds the needle to the jaw
-// frame, under the reference's rule (GraspRule::kReference, judged once per env step as SurRoL's
-// PsmEnv does) or the centred one (GraspRule::kCentred, judged every substep), and its release.
+// frame, under the reference's rule (GraspRule::kReference and kRechecked, judged once per env step
+// as SurRoL's PsmEnv does) or the centred one (GraspRule::kCentred, judged every substep), and its
+// release.
 // The hold-force bound is applied where the joint's load is known: StepSolver (world.cc) and
 // CarrySubstep (world_fast.cc).
 #include <algorithm>
@@ -38,12 +39,16 @@ bool World::GripsNeedlePoint() const {
          std::abs(tangent.dot(hinge_axis)) >= std::cos(kGraspAxisToleranceRad);
 }
 
+bool World::ReferenceBinding(GraspRule rule) {
+  return rule == GraspRule::kReference || rule == GraspRule::kRechecked;
+}
+
 bool World::NeedleRisen() const { return NeedlePoint().z() - rest_point_z_ >= kGraspRiseM; }
 
 void World::BeginGraspStep(GraspRule rule) {
   // SurRoL's PsmEnv._activate, called as a closing jaw command is set: the grasp is activated
   // when both jaws touch the needle, and stays so until the jaw opens or the joint is released.
-  if (rule == GraspRule::kReference && jaw_closing_ && touching_[0] && touching_[1]) {
+  if (ReferenceBinding(rule) && jaw_closing_ && touching_[0] && touching_[1]) {
     grasp_armed_ = true;
   }
 }
@@ -53,11 +58,12 @@ void World::EndGraspStep(GraspRule rule) {
   // the friction lift has raised the needle point kGraspRiseM, at the current relative pose,
   // wherever the jaws hold it; a bound needle that no jaw touches any more is released. (The
   // reference binds without looking at the contacts, and would drop such a joint at its next
-  // check; here a jaw must touch the needle for it to bind.)
-  if (rule != GraspRule::kReference) return;
+  // check; here a jaw must touch the needle for it to bind.) Under kReference the contacts of a
+  // bound needle are those of the last full-solver substep; under kRechecked, of this one.
+  if (!ReferenceBinding(rule)) return;
   const bool touching = touching_[0] || touching_[1];
   if (grasp_joint_ != nullptr) {
-    if (!touching) ReleaseNeedle();
+    if (!touching) ReleaseNeedle(Release::kContactLost);
     return;
   }
   if (grasp_armed_ && jaw_closing_ && touching && NeedleRisen()) BindNeedle();
@@ -65,10 +71,17 @@ void World::EndGraspStep(GraspRule rule) {
 
 void World::UpdateGraspJoint(GraspRule rule) {
   // Every substep with the full solver: a joint is released when the jaw opens or neither jaw
-  // touches the needle any more.
+  // touches the needle any more (SurRoL's PsmEnv._step_callback keeps it while any contact
+  // remains on either jaw link).
   const bool touching = touching_[0] || touching_[1];
   if (grasp_joint_ != nullptr) {
-    if (!jaw_closing_ || !touching) ReleaseNeedle();
+    ++grasp_events_.bound_substeps;
+    if (touching_[0] != touching_[1]) ++grasp_events_.one_jaw_substeps;
+    if (!jaw_closing_) {
+      ReleaseNeedle(Release::kOpened);
+    } else if (!touching) {
+      ReleaseNeedle(Release::kContactLost);
+    }
     return;
   }
   // kCentred: once the friction lift has raised the needle point, the grasp is judged. Closed
@@ -89,15 +102,18 @@ void World::BindNeedle() {
   dJointSetFixed(grasp_joint_);
   dJointSetFeedback(grasp_joint_, &grasp_feedback_);
   grasp_relative_ = BodyPose(wrist_).inverse() * BodyPose(needle_);
-  ++grasp_binds_;
+  ++grasp_events_.binds;
 }
 
-void World::ReleaseNeedle() {
+void World::ReleaseNeedle(Release why) {
   // As the reference's release: the activation ends with the joint.
   grasp_armed_ = false;
   if (grasp_joint_ == nullptr) return;
   dJointDestroy(grasp_joint_);
   grasp_joint_ = nullptr;
+  if (why == Release::kOpened) ++grasp_events_.released_opened;
+  if (why == Release::kContactLost) ++grasp_events_.released_contact_lost;
+  if (why == Release::kOverload) ++grasp_events_.released_overload;
 }
 
 }  // namespace needlerl::sim

@@ -105,7 +105,8 @@ TEST(NormalizeSpec, ErrorsNameTheFieldAndTheRange) {
   e = error({{"stage", "target"}, {"config", {{"grasp", "glue"}}}});
   EXPECT_EQ(e.field(), "config.grasp");
   EXPECT_EQ(e.message(),
-            "must be one of \"assisted\", \"friction\", \"assisted_centred\", got \"glue\"");
+            "must be one of \"assisted\", \"friction\", \"assisted_centred\", "
+            "\"assisted_rechecked\", got \"glue\"");
   e = error({{"stage", "target"}, {"config", {{"bc", 1}}}});
   EXPECT_EQ(e.message(), "must be a boolean, got 1");
   EXPECT_EQ(error({{"stage", "prior"}, {"config", {{"preload_source", "prior"}}}}).field(),

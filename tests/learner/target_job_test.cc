@@ -252,7 +252,7 @@ TEST(TargetJob, BadPriorsAreInvalidSpecErrors) {
 TEST(NeedleTask, GraspModeIsChecked) {
   EXPECT_EQ(MakeNeedleTask({.pick_and_place = true, .grasp = "glue"}).status().message(),
             "unknown grasp mode \"glue\"");
-  for (const char* mode : {"assisted", "assisted_centred", "friction"}) {
+  for (const char* mode : {"assisted", "assisted_centred", "friction", "assisted_rechecked"}) {
     EXPECT_TRUE(MakeNeedleTask({.pick_and_place = true, .grasp = mode}).ok()) << mode;
   }
 }

@@ -307,7 +307,8 @@ TEST_F(HttpTest, InfoDescribesEachTaskFromTheSim) {
   EXPECT_EQ(info["tasks"][1]["max_steps"], 100);
   EXPECT_DOUBLE_EQ(info["tasks"][1]["success_threshold_m"].get<double>(), 0.005);
   EXPECT_EQ(info["tasks"][1]["desired_goals"].size(), 2u);
-  EXPECT_EQ(info["grasp_modes"], json({"assisted", "friction", "assisted_centred"}));
+  EXPECT_EQ(info["grasp_modes"],
+            json({"assisted", "friction", "assisted_centred", "assisted_rechecked"}));
 }
 
 }  // namespace
