@@ -34,10 +34,10 @@ enum class TaskKind { kNeedleReach, kNeedlePickAndPlace };
 // kAssisted: the reference's assisted grasp (sim.md); kFriction: contacts only; kAssistedCentred:
 // an assisted grasp that binds only jaws closed on the needle point square to the wire (within
 // 1.6 mm and 15 deg) and makes any other lift slip, kept for comparison; kAssistedRechecked: the
-// reference's assisted grasp with the bound needle under the full solver every substep, its
-// jaws simulated and their contacts re-collided, released as soon as no jaw touches it (kAssisted
-// poses the jaws of a bound needle and never recomputes their contacts, so it never loses one
-// by contact). Same binding rule, costlier while a needle is held.
+// reference's assisted grasp with every substep under the full solver (no shortcut), so a bound
+// needle's jaws are simulated and their contacts re-collided, and it is released as soon as no
+// jaw touches it (kAssisted poses the jaws of a bound needle and never recomputes their
+// contacts, so it never loses one by contact). Same binding rule; about half as fast.
 enum class GraspMode { kAssisted, kFriction, kAssistedCentred, kAssistedRechecked };
 enum class GoalNorm { kL1, kL2 };
 

@@ -317,12 +317,14 @@ bool World::Substep(const Eigen::Isometry3d& from, const Eigen::Isometry3d& to, 
   // Shortcuts: nothing can touch the sleeping needle (no solver), the needle is held by the grasp
   // joint clear of the pad for the whole substep (no solver; the tool stays down, so only the
   // wrist's descent lowers the needle), or held near the pad (solver without the jaws). The last
-  // two never recompute the jaws' contacts, so kRechecked takes neither. Otherwise the full
+  // two never recompute the jaws' contacts, and the first moves the jaws by their velocity law,
+  // not the solver's (a difference of rounding, which a marginal friction lift can amplify), so
+  // kRechecked takes none: it is the full solver's result bit for bit. Otherwise the full
   // dynamics run.
-  const bool held =
-      shortcuts_ && grasp_joint_ != nullptr && jaw_closing_ && rule != GraspRule::kRechecked;
+  const bool shortcuts = shortcuts_ && rule != GraspRule::kRechecked;
+  const bool held = shortcuts && grasp_joint_ != nullptr && jaw_closing_;
   const bool needle_was_awake = needle_awake();
-  const bool skip_free = shortcuts_ && grasp_joint_ == nullptr && !needle_was_awake;
+  const bool skip_free = shortcuts && grasp_joint_ == nullptr && !needle_was_awake;
   if (!held && !jaws_enabled_) {
     dBodyEnable(jaw_[0]);
     dBodyEnable(jaw_[1]);

@@ -61,10 +61,10 @@ enum class GraspRule {
                // binds the needle at its current relative pose, wherever the jaws hold it
   kCentred,    // stricter: binds only with the needle point in the grip and the wire square to
                // the jaws; a friction lift anywhere else is made to slip
-  kRechecked,  // the reference's binding, and while bound every substep runs the full solver: the
-               // jaws are simulated, their contacts with the needle collided afresh, and the
-               // joint released as soon as no jaw touches the needle (or the jaw opens, or the
-               // load passes the bound). No shortcut poses the jaws of a bound needle.
+  kRechecked,  // the reference's binding, and every substep runs the full solver (no shortcut):
+               // the jaws of a bound needle are simulated, their contacts with it collided
+               // afresh, and the joint released as soon as no jaw touches the needle (or the jaw
+               // opens, or the load passes the bound).
 };
 
 // The lowest tip height (m, task frame) at which no part of either jaw, at any opening the jaws
