@@ -211,5 +211,38 @@ TEST(WorldGrasp, ClearOfThePadTheCarryPathTakesOverFromTheHeldOne) {
   EXPECT_TRUE(world.grasp_joint_active());
 }
 
+// The friction grasp (GraspRule::kNone) is contacts alone: the jaws' bounded squeeze and the
+// wire's friction (mu = 1) hold the needle's weight under a gentle lift, and a yank whose
+// acceleration needs more than the friction can give leaves the needle behind.
+TEST(WorldFriction, PinchedNeedleLiftsGentlyAndSlipsWhenYanked) {
+  World world;
+  world.PlaceNeedle(0.0, -0.02, 0.0);  // the wire runs along x at the needle point (0, 0)
+  Eigen::Isometry3d tip = ToolDownPose(Eigen::Vector3d(0.0, 0.0, TipPadFloorM()), kPi);
+  world.PlaceArm(tip, 40 * kDeg);
+  const auto move = [&](const Eigen::Vector3d& delta, int substeps) {
+    for (int k = 0; k < substeps; ++k) {
+      Eigen::Isometry3d to = tip;
+      to.translation() += delta / substeps;
+      ASSERT_TRUE(world.Substep(tip, to, GraspRule::kNone));
+      tip = to;
+    }
+  };
+  world.SetJawClosing(false);
+  move(Eigen::Vector3d::Zero(), 48);
+  const double rest_z = world.NeedlePoint().z();
+  world.SetJawClosing(true);
+  move(Eigen::Vector3d::Zero(), 48);
+  move(Eigen::Vector3d(0.0, 0.0, 0.02), 200);  // 2 cm at 24 mm/s
+  EXPECT_GT(world.NeedlePoint().z() - rest_z, 0.018) << "lifted with the tip";
+  EXPECT_TRUE(world.jaw_touching(0) && world.jaw_touching(1));
+  EXPECT_FALSE(world.grasp_joint_active());
+  EXPECT_LT((world.NeedlePoint() - tip.translation()).norm(), 0.003);
+  // 2 cm sideways in one substep: 4.8 m/s, which needs ~12 N where the grip gives < 1 N.
+  move(Eigen::Vector3d(0.0, 0.02, 0.0), 1);
+  move(Eigen::Vector3d::Zero(), 48);
+  EXPECT_GT((world.NeedlePoint() - tip.translation()).norm(), 0.01) << "left behind";
+  EXPECT_EQ(world.grasp_binds(), 0);
+}
+
 }  // namespace
 }  // namespace needlerl::sim
