@@ -38,7 +38,8 @@ struct Run {
   long steps = 0;
   int episodes = 0;
   int successes = 0;
-  double seconds = 0.0;  // stepping only (resets excluded)
+  int lifted = 0, held = 0, slipped = 0;  // RunPlanner's episodes, as in the learner's evaluation
+  double seconds = 0.0;                   // stepping only (resets excluded)
   double reset_seconds = 0.0;
   double wall_seconds = 0.0;
 };
@@ -76,14 +77,22 @@ Run RunPlanner(const TaskConfig& config, int episodes) {
     Observation o = env.Reset(e);
     planner.Reset();
     run.reset_seconds += Seconds(reset_start);
+    const double rest_z = o.obs[9];
+    bool lifted = false, up = false, slipped = false;
     const Clock::time_point start = Clock::now();
     for (int t = 0; t < config.max_steps; ++t) {
       const StepResult r = env.Step(planner.Act(o));
       ++run.steps;
       o = r.observation;
+      up = o.obs[9] - rest_z >= 0.010;
+      slipped = slipped || (lifted && !up);
+      lifted = lifted || up;
       if (r.success) ++run.successes;
       if (r.terminated || r.error) break;
     }
+    run.lifted += lifted;
+    run.held += lifted && up;
+    run.slipped += slipped;
     run.seconds += Seconds(start);
     run.wall_seconds += WallSeconds(start);
     ++run.episodes;
@@ -103,6 +112,27 @@ double SolverSubstepUs() {
   const Clock::time_point start = Clock::now();
   for (int k = 0; k < kSubsteps; ++k) world.Substep(grip, grip, GraspRule::kNone);
   return 1e6 * Seconds(start) / kSubsteps;
+}
+
+// Per grasp mode: random actions and the planner, each episode's lift, hold and slip as the
+// learner's evaluation counts them (needle point 1 cm above its rest).
+nlohmann::json ModeCosts() {
+  nlohmann::json modes = nlohmann::json::object();
+  for (std::string_view name : GraspModeNames()) {
+    TaskConfig config = DefaultTaskConfig(TaskKind::kNeedlePickAndPlace);
+    config.grasp = *ParseGraspMode(name);
+    const Run random = RunRandom(config, 20);
+    const Run planner = RunPlanner(config, 50);
+    modes[std::string(name)] = {
+        {"random_env_steps_per_s", random.steps / random.seconds},
+        {"planner_env_steps_per_s", planner.steps / planner.seconds},
+        {"planner_success_rate", static_cast<double>(planner.successes) / planner.episodes},
+        {"planner_mean_episode_length", static_cast<double>(planner.steps) / planner.episodes},
+        {"planner_lift_rate", static_cast<double>(planner.lifted) / planner.episodes},
+        {"planner_hold_rate", static_cast<double>(planner.held) / planner.episodes},
+        {"planner_slip_rate", static_cast<double>(planner.slipped) / planner.episodes}};
+  }
+  return modes;
 }
 
 }  // namespace
@@ -141,6 +171,7 @@ int RunBench(std::ostream& out) {
       {"substep_s", StepDurationS() / SubstepsPerStep()},
       {"substep_us", 1e6 / (random_rate * SubstepsPerStep())},
       {"solver_substep_us", SolverSubstepUs()},
+      {"grasp_modes", ModeCosts()},
   };
   out << result.dump() << "\n";
   return 0;
