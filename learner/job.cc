@@ -326,7 +326,11 @@ RunResult RunEval(const RunRequest& request, const RunHooks& hooks) {
                                      {step, metric::kEvalEpisodeLength, e.mean_length},
                                      {step, metric::kEvalReturn, e.mean_return}};
   const bool target = spec.value("stage", "") == "target";
-  if (target) points.push_back({step, metric::kEvalLiftRate, e.lift_rate});
+  if (target) {
+    points.push_back({step, metric::kEvalLiftRate, e.lift_rate});
+    points.push_back({step, metric::kEvalHoldRate, e.hold_rate});
+    points.push_back({step, metric::kEvalSlipRate, e.slip_rate});
+  }
   if (hooks.on_metrics) hooks.on_metrics(points);
   RunResult r;
   r.outcome = RunOutcome::kSucceeded;
@@ -337,7 +341,11 @@ RunResult RunEval(const RunRequest& request, const RunHooks& hooks) {
               {"checkpoint_step", step},
               {"checkpoint_spec", spec},
               {"seed_range", "test"}};
-  if (target) r.result["lift_rate"] = e.lift_rate;
+  if (target) {
+    r.result["lift_rate"] = e.lift_rate;
+    r.result["hold_rate"] = e.hold_rate;
+    r.result["slip_rate"] = e.slip_rate;
+  }
   return r;
 }
 

@@ -17,6 +17,8 @@ inline constexpr char kEvalSuccessRate[] = "eval/success_rate";
 inline constexpr char kEvalEpisodeLength[] = "eval/mean_episode_length";
 inline constexpr char kEvalReturn[] = "eval/mean_return";
 inline constexpr char kEvalLiftRate[] = "eval/lift_rate";
+inline constexpr char kEvalHoldRate[] = "eval/hold_rate";
+inline constexpr char kEvalSlipRate[] = "eval/slip_rate";
 // The same on the validation seeds: what a checkpoint is chosen on, never reported.
 inline constexpr char kValSuccessRate[] = "val/success_rate";
 // Training, averaged over the updates since the last evaluation.

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 
+#include "learner/seeds.h"
 #include "sim/env.h"
 
 namespace needlerl::learner {
@@ -14,16 +15,28 @@ int FieldOffset(std::string_view name) {
   return -1;
 }
 
+// The sim task of `options` (its grasp mode checked by the caller).
+sim::TaskConfig TaskConfigOf(const NeedleTaskOptions& options) {
+  sim::TaskConfig c = sim::DefaultTaskConfig(
+      options.pick_and_place ? sim::TaskKind::kNeedlePickAndPlace : sim::TaskKind::kNeedleReach);
+  if (options.success_threshold_m > 0) c.success_threshold_m = options.success_threshold_m;
+  if (options.max_steps > 0) c.max_steps = options.max_steps;
+  // NeedleReach keeps the default grasp mode (its tip reaches the needle, it never grasps).
+  if (options.pick_and_place) {
+    c.grasp = sim::ParseGraspMode(options.grasp).value_or(sim::GraspMode::kAssisted);
+  }
+  return c;
+}
+
 class NeedleTask : public GoalTask {
  public:
   explicit NeedleTask(const NeedleTaskOptions& options)
       : reach_(sim::DefaultTaskConfig(sim::TaskKind::kNeedleReach)),
         place_(sim::DefaultTaskConfig(sim::TaskKind::kNeedlePickAndPlace)),
         channel_(options.pick_and_place ? 1 : 0) {
-    sim::TaskConfig& own = options.pick_and_place ? place_ : reach_;
-    if (options.success_threshold_m > 0) own.success_threshold_m = options.success_threshold_m;
-    if (options.max_steps > 0) own.max_steps = options.max_steps;
+    (options.pick_and_place ? place_ : reach_) = TaskConfigOf(options);
     place_.grasp = sim::ParseGraspMode(options.grasp).value_or(sim::GraspMode::kAssisted);
+    const sim::TaskConfig& own = options.pick_and_place ? place_ : reach_;
     env_ = std::make_unique<sim::Env>(own);
     planner_ = std::make_unique<sim::Planner>(own);
     spec_.obs_dim = sim::kObsDim;
@@ -102,6 +115,38 @@ Result<std::unique_ptr<GoalTask>> MakeNeedleTask(const NeedleTaskOptions& option
     return InvalidArgumentError("unknown grasp mode \"" + options.grasp + "\"");
   }
   return std::unique_ptr<GoalTask>(std::make_unique<NeedleTask>(options));
+}
+
+Result<TestEpisodeReference> MeasureTestEpisodes(const NeedleTaskOptions& options, int episodes) {
+  if (!sim::ParseGraspMode(options.grasp)) {
+    return InvalidArgumentError("unknown grasp mode \"" + options.grasp + "\"");
+  }
+  if (episodes < 1) return InvalidArgumentError("episodes: must be at least 1");
+  const sim::TaskConfig config = TaskConfigOf(options);
+  sim::Env env(config);
+  sim::Planner planner(config);
+  TestEpisodeReference r;
+  r.episodes = episodes;
+  for (int i = 0; i < episodes; ++i) {
+    sim::Observation o = env.Reset(EvaluationSeed(SeedRange::kTest, static_cast<uint64_t>(i)));
+    planner.Reset();
+    r.kinematic_minimum_steps += sim::KinematicMinimumSteps(config, o);
+    int steps = 0;
+    bool success = false;
+    while (steps < config.max_steps) {
+      const sim::StepResult step = env.Step(planner.Act(o));
+      o = step.observation;
+      ++steps;
+      success = step.success;
+      if (step.error || step.terminated || step.truncated) break;
+    }
+    r.planner_steps += steps;
+    r.planner_success_rate += success ? 1 : 0;
+  }
+  r.kinematic_minimum_steps /= episodes;
+  r.planner_steps /= episodes;
+  r.planner_success_rate /= episodes;
+  return r;
 }
 
 }  // namespace needlerl::learner

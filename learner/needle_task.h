@@ -26,6 +26,19 @@ struct NeedleTaskOptions {
 // A NeedleReach or NeedlePickAndPlace task, or an invalid_argument error (an unknown grasp mode).
 Result<std::unique_ptr<GoalTask>> MakeNeedleTask(const NeedleTaskOptions& options);
 
+// What the test episodes ask of a policy, to read episode lengths by: over the first `episodes`
+// test seeds (learner/seeds.h), the mean of sim::KinematicMinimumSteps from each reset, and the
+// scripted planner's mean length (an unsuccessful episode counts max_steps, as in evaluation) and
+// success rate, on the task `options` describe. Deterministic: the same options give the same
+// numbers. Errors: invalid_argument (an unknown grasp mode, episodes < 1).
+struct TestEpisodeReference {
+  int episodes = 0;
+  double kinematic_minimum_steps = 0;
+  double planner_steps = 0;
+  double planner_success_rate = 0;
+};
+Result<TestEpisodeReference> MeasureTestEpisodes(const NeedleTaskOptions& options, int episodes);
+
 }  // namespace needlerl::learner
 
 #endif  // NEEDLERL_LEARNER_NEEDLE_TASK_H_

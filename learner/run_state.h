@@ -24,7 +24,11 @@ struct EvalResult {
   double success_rate = 0;
   double mean_length = 0;
   double mean_return = 0;
-  double lift_rate = 0;  // share of episodes that lifted the needle (stage 2; else 0)
+  // Stage 2 (else 0): shares of the episodes that lifted the needle, held it to the end and
+  // slipped (dropped it after lifting it); see LiftOutcome in learner/stage2.h.
+  double lift_rate = 0;
+  double hold_rate = 0;
+  double slip_rate = 0;
 };
 
 // The TD3 updates' losses since the last evaluation, which reports their means.

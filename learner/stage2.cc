@@ -3,6 +3,7 @@
 #include "learner/stage2.h"
 
 #include <algorithm>
+#include <type_traits>
 
 #include "learner/checkpoint.h"
 #include "learner/metric_names.h"
@@ -91,6 +92,8 @@ void Stage2::AddMetrics(const RunState& run, std::vector<Metric>& m) const {
                  static_cast<double>(preload_lifted_) / static_cast<double>(preload_episodes_)});
   }
   m.push_back({step, metric::kEvalLiftRate, run.last_eval.lift_rate});
+  m.push_back({step, metric::kEvalHoldRate, run.last_eval.hold_rate});
+  m.push_back({step, metric::kEvalSlipRate, run.last_eval.slip_rate});
   // The lifted share of the agent's own exploring episodes over the last eval_every steps: whether
   // exploration reaches grasps at all, which the deterministic evaluation may not show yet.
   int64_t n = 0, lifted = 0;
@@ -109,6 +112,8 @@ void Stage2::AddSummary(const RunState& run, nlohmann::json& summary) const {
   double peak_lift = 0;
   for (double lift : lift_history_) peak_lift = std::max(peak_lift, lift);
   summary["final_lift_rate"] = run.last_eval.lift_rate;
+  summary["final_hold_rate"] = run.last_eval.hold_rate;
+  summary["final_slip_rate"] = run.last_eval.slip_rate;
   summary["peak_lift_rate"] = peak_lift;
   summary["preload_lift_rate"] =
       preload_episodes_ > 0 ? static_cast<double>(preload_lifted_) / preload_episodes_ : 0.0;
@@ -126,13 +131,23 @@ void Stage2::Fields(Self& self, Run& run, Field&& field) {
   field("stage2.lift_history", self.lift_history_);
 }
 
+// Records added after version 2's first checkpoints: written always, read where present.
+constexpr char kHoldRateTag[] = "stage2.last_eval.hold_rate";
+constexpr char kSlipRateTag[] = "stage2.last_eval.slip_rate";
+
 void Stage2::Save(const RunState& run, RecordWriter& out) const {
   Fields(*this, run, FieldWriter{out});
+  out.Put(kHoldRateTag, run.last_eval.hold_rate);
+  out.Put(kSlipRateTag, run.last_eval.slip_rate);
 }
 
 template <typename In>
 void Stage2::Read(In& in, RunState& run) {
   Fields(*this, run, FieldReader<In>{in});
+  if constexpr (std::is_same_v<In, RecordReader>) {
+    if (in.Has(kHoldRateTag)) run.last_eval.hold_rate = in.template Get<double>(kHoldRateTag);
+    if (in.Has(kSlipRateTag)) run.last_eval.slip_rate = in.template Get<double>(kSlipRateTag);
+  }
 }
 template void Stage2::Read(ByteReader& in, RunState& run);
 template void Stage2::Read(RecordReader& in, RunState& run);

@@ -14,7 +14,7 @@
 // Lift: an episode lifted the needle when its needle point rose at least kLiftM above its height
 // at the episode's start (the needle's rest height after the reset) at any step. Stage 2 reports
 // the share of preloaded episodes that lifted it, the share of the agent's own exploring episodes
-// that did, and, at each evaluation, eval/lift_rate.
+// that did, and, at each evaluation, eval/lift_rate and the hold and slip rates of LiftOutcome.
 //
 // Checkpoint: Stage2 writes and reads its own records ("stage2.*"), after the Trainer's.
 //
@@ -43,6 +43,21 @@ class RecordWriter;
 
 // The lift criterion's height, metres (see the header comment).
 inline constexpr double kLiftM = 0.010;
+
+// One episode's lift, hold and slip, from the needle point's rise above its height at the start,
+// observed after every step: lifted (it rose kLiftM at some step), held (lifted, and still kLiftM
+// up at the episode's last step: carried to the end, which success ends), slipped (after first
+// reaching kLiftM it fell back below at some step: dropped, or slipped in the grasp). An episode
+// that drops the needle and lifts it again is both slipped and held.
+struct LiftOutcome {
+  bool lifted = false, held = false, slipped = false;
+  void Observe(double rise_m) {
+    const bool up = rise_m >= kLiftM;
+    slipped = slipped || (lifted && !up);
+    lifted = lifted || up;
+    held = lifted && up;
+  }
+};
 
 // BC's demonstrations: the preloaded episodes (all of them) in a buffer of their own, sampled like
 // the main one, and the behaviour-cloning term on a batch of them. The Trainer holds one whenever
@@ -92,8 +107,9 @@ class Stage2 {
   // Its part of the job result: lift rates and the preload source.
   void AddSummary(const RunState& run, nlohmann::json& summary) const;
 
-  // Its checkpoint records, after the Trainer's (`run` holds last_eval.lift_rate). Read takes a
-  // ByteReader (version 1, positional) or a RecordReader (version 2).
+  // Its checkpoint records, after the Trainer's (`run` holds last_eval's lift, hold and slip
+  // rates). Read takes a ByteReader (version 1, positional) or a RecordReader (version 2); the
+  // hold and slip rates are optional records (checkpoints before them read as 0).
   void Save(const RunState& run, RecordWriter& out) const;
   template <typename In>
   void Read(In& in, RunState& run);

@@ -148,6 +148,8 @@ std::vector<std::pair<std::string, VariantSummary>> SummarizeStudy(
     s.final_lift_rate = Measure(succeeded[v], "final_lift_rate");
     s.peak_lift_rate = Measure(succeeded[v], "peak_lift_rate");
     s.preload_lift_rate = Measure(succeeded[v], "preload_lift_rate");
+    s.final_hold_rate = Measure(succeeded[v], "final_hold_rate");
+    s.final_slip_rate = Measure(succeeded[v], "final_slip_rate");
   }
   return out;
 }
@@ -188,7 +190,9 @@ nlohmann::json StudyTable(const std::vector<std::pair<std::string, VariantSummar
                       {"mean_episode_length", CiJson(s.mean_episode_length)},
                       {"final_lift_rate", CiJson(s.final_lift_rate)},
                       {"peak_lift_rate", CiJson(s.peak_lift_rate)},
-                      {"preload_lift_rate", CiJson(s.preload_lift_rate)}};
+                      {"preload_lift_rate", CiJson(s.preload_lift_rate)},
+                      {"final_hold_rate", CiJson(s.final_hold_rate)},
+                      {"final_slip_rate", CiJson(s.final_slip_rate)}};
   }
   static const nlohmann::json kDefinitions = {
       {"peak_of_mean_success",
@@ -201,6 +205,11 @@ nlohmann::json StudyTable(const std::vector<std::pair<std::string, VariantSummar
       {"final_lift_rate", "share of evaluation episodes lifting the needle, last evaluation"},
       {"peak_lift_rate", "each seed's highest evaluation lift rate"},
       {"preload_lift_rate", "share of preloaded episodes that lifted the needle"},
+      {"final_hold_rate",
+       "share of evaluation episodes still holding the lifted needle at their end, last "
+       "evaluation"},
+      {"final_slip_rate",
+       "share of evaluation episodes whose lifted needle fell back below 1 cm, last evaluation"},
       {"seed_range", "every number is measured on test episodes (learner/seeds.h)"}};
   return {{"variants", variants}, {"definitions", kDefinitions}};
 }

@@ -69,8 +69,10 @@ struct VariantSummary {
   // Per seed: the last evaluation's success and episode length, and the best evaluation's
   // success (whose mean is the mean of per-seed peaks, not the peak of the mean).
   MeanCi final_success, mean_of_seed_peak_success, mean_episode_length;
-  // Stage 2: lift rates of the last evaluation, the best evaluation, and the preloaded episodes.
+  // Stage 2: lift rates of the last evaluation, the best evaluation, and the preloaded episodes;
+  // the last evaluation's hold and slip rates (learner/stage2.h LiftOutcome).
   MeanCi final_lift_rate, peak_lift_rate, preload_lift_rate;
+  MeanCi final_hold_rate, final_slip_rate;
 };
 
 struct StudyResult {
@@ -90,8 +92,9 @@ std::vector<std::pair<std::string, VariantSummary>> SummarizeStudy(
 // The table as JSON, each measure named for what it is: {"variants": {name: {"runs",
 // "succeeded", "n_seeds", "seeds", "peak_of_mean_success": {"n", "mean", "ci95": [lo, hi], "step"},
 // "steps_to_90pct_of_peak" (null when the peak is 0), "final_success", "mean_of_seed_peak_success",
-// "mean_episode_length", "final_lift_rate", "peak_lift_rate", "preload_lift_rate": {"n", "mean",
-// "ci95"}}}, "definitions": {measure: what it is}}. The server's ablation report is this table.
+// "mean_episode_length", "final_lift_rate", "peak_lift_rate", "preload_lift_rate",
+// "final_hold_rate", "final_slip_rate": {"n", "mean", "ci95"}}}, "definitions": {measure: what it
+// is}}. The server's ablation report is this table.
 nlohmann::json StudyTable(const std::vector<std::pair<std::string, VariantSummary>>& summary);
 
 }  // namespace needlerl::learner

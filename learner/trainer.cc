@@ -327,7 +327,8 @@ EvalResult Trainer::EvaluateOn(SeedRange range, int episodes, int record,
     const float rest_z = o.obs[z];
     int length = 0;
     double ret = 0;
-    bool success = false, lifted = false;
+    bool success = false;
+    LiftOutcome lift;
     for (int t = 0; t < spec_.max_steps; ++t) {
       agent_.Act(std::span<const float>(o.obs).first(od), GoalOf(spec_, o, channel_), a);
       const TaskStep step = eval_task_->Step(std::span<const float>(a).first(ad));
@@ -335,12 +336,16 @@ EvalResult Trainer::EvaluateOn(SeedRange range, int episodes, int record,
       ret += step.reward;
       o = step.observation;
       success = step.success;
-      lifted |= o.obs[z] - rest_z >= kLiftM;
+      lift.Observe(o.obs[z] - rest_z);
       if (step.error || step.terminated || step.truncated) break;
     }
     if (recording) on_record(eval_task_->StopRecording());
     r.success_rate += success ? 1 : 0;
-    r.lift_rate += stage2_ && lifted ? 1 : 0;
+    if (stage2_) {
+      r.lift_rate += lift.lifted;
+      r.hold_rate += lift.held;
+      r.slip_rate += lift.slipped;
+    }
     r.mean_length += length;
     r.mean_return += ret;
   }
@@ -348,6 +353,8 @@ EvalResult Trainer::EvaluateOn(SeedRange range, int episodes, int record,
   r.mean_length /= episodes;
   r.mean_return /= episodes;
   r.lift_rate /= episodes;
+  r.hold_rate /= episodes;
+  r.slip_rate /= episodes;
   return r;
 }
 

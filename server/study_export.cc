@@ -16,11 +16,13 @@
 
 namespace needlerl::server {
 
-const CurveColumn kRunCurveColumns[6] = {
+const CurveColumn kRunCurveColumns[8] = {
     {"success_rate", learner::metric::kEvalSuccessRate},
     {"mean_episode_length", learner::metric::kEvalEpisodeLength},
     {"mean_return", learner::metric::kEvalReturn},
     {"lift_rate", learner::metric::kEvalLiftRate},
+    {"hold_rate", learner::metric::kEvalHoldRate},
+    {"slip_rate", learner::metric::kEvalSlipRate},
     {"val_success_rate", learner::metric::kValSuccessRate},
     {"wall_s", learner::metric::kWallS}};
 const CurveColumn kPriorCurveColumns[3] = {

@@ -6,9 +6,10 @@
 //                  "report": the ablation's report (server/report.h), "runs": [{"variant",
 //                  "seed", "job", "state", "prior_checkpoint", "result"}, ...]}
 //   curves/<variant>_seed<S>.csv   one row per evaluation: step, success_rate,
-//                  mean_episode_length, mean_return, lift_rate, val_success_rate, wall_s (the
-//                  eval/*, val/success_rate and perf/wall_s metrics; a cell is empty where the
-//                  run has no such point)
+//                  mean_episode_length, mean_return, lift_rate, hold_rate, slip_rate,
+//                  val_success_rate, wall_s (the eval/*, val/success_rate and perf/wall_s
+//                  metrics; a cell is empty where the run has no such point: hold_rate and
+//                  slip_rate in runs before they existed)
 //   prior.csv      the prior's evaluations: step, success_rate, val_success_rate,
 //                  mean_episode_length
 // Every number in report.json and the curves' eval columns is measured on test episodes;
@@ -49,7 +50,7 @@ struct CurveColumn {
   const char* column;
   const char* metric;
 };
-extern const CurveColumn kRunCurveColumns[6];
+extern const CurveColumn kRunCurveColumns[8];
 extern const CurveColumn kPriorCurveColumns[3];
 
 }  // namespace needlerl::server

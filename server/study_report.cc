@@ -4,9 +4,11 @@
 #include <cstdio>
 #include <iostream>
 #include <map>
+#include <optional>
 #include <set>
 #include <sstream>
 
+#include "learner/needle_task.h"
 #include "learner/study.h"
 #include "learner/variants.h"
 #include "server/commands.h"
@@ -188,6 +190,36 @@ std::string Cell(const learner::MeanCi& ci, bool rate) {
 
 std::string Steps(int64_t step) { return step < 0 ? "–" : std::to_string(step); }
 
+// "1.23 [0.95, 1.50]": a per-seed measure divided by `by`; "–" without seeds or divisor.
+std::string RatioCell(const learner::MeanCi& ci, double by) {
+  if (ci.n == 0 || by <= 0) return "–";
+  char buf[96];
+  if (ci.n == 1) {
+    std::snprintf(buf, sizeof buf, "%.2f (1 seed)", ci.mean / by);
+  } else {
+    std::snprintf(buf, sizeof buf, "%.2f [%.2f, %.2f]", ci.mean / by, std::max(ci.low, 0.0) / by,
+                  ci.high / by);
+  }
+  return buf;
+}
+
+// The test episodes of a study's targets, measured again from its spec (the task, grasp,
+// threshold, step limit and evaluation count of the ablation's config), or nullopt for a study
+// whose task cannot be rebuilt.
+std::optional<learner::TestEpisodeReference> TestEpisodesOf(const json& report) {
+  const json& ablation = report.value("ablation", json::object());
+  const json config = ablation.value("spec", json::object()).value("config", json::object());
+  const learner::NeedleTaskOptions options = {
+      .pick_and_place = true,
+      .success_threshold_m = config.value("success_threshold_m", 0.0),
+      .max_steps = static_cast<int>(config.value("max_steps", int64_t{0})),
+      .grasp = config.value("grasp", std::string("assisted"))};
+  const int episodes = static_cast<int>(config.value("eval_episodes", int64_t{50}));
+  Result<learner::TestEpisodeReference> r = learner::MeasureTestEpisodes(options, episodes);
+  if (!r.ok()) return std::nullopt;
+  return *r;
+}
+
 std::string PaperCell(const std::string& variant) {
   const learner::Variant* v = learner::FindVariant(variant);
   if (!v || !v->paper_peak) return "–";
@@ -198,9 +230,11 @@ std::string PaperCell(const std::string& variant) {
 
 // The study table beside the paper's: every paper variant (marked "not run" when the study has
 // none of it), then any other variant the study ran.
-std::string TableMarkdown(
-    const json& report, const std::vector<std::pair<std::string, learner::VariantSummary>>& rows) {
+std::string TableMarkdown(const json& report,
+                          const std::vector<std::pair<std::string, learner::VariantSummary>>& rows,
+                          const std::optional<learner::TestEpisodeReference>& test) {
   std::ostringstream md;
+  const double minimum = test ? test->kinematic_minimum_steps : 0.0;
   const json& ablation = report.value("ablation", json::object());
   md << "# Study " << ablation.value("name", std::string()) << " (ablation job "
      << ablation.value("job", int64_t{0}) << ") beside the paper\n\n"
@@ -208,13 +242,16 @@ std::string TableMarkdown(
         "with its Student-t 95 % interval in brackets (rates' intervals clipped to [0, 100 %]). "
         "*Peak of mean* is the highest point of the across-seed mean success curve (what the "
         "paper reports as peak average success rate), at the step given; *mean of seed peaks* "
-        "averages each seed's best evaluation. Episode length and lift rates are at each seed's "
-        "last evaluation. The paper ran "
+        "averages each seed's best evaluation. Episode length and the lift, hold and slip rates "
+        "are at each seed's last evaluation (lift: the needle point 1 cm above its rest at some "
+        "step; hold: still up at the episode's end; slip: back below 1 cm after lifting; "
+        "learner/stage2.h); *length ÷ minimum* is the episode length over the mean kinematic "
+        "minimum of the same test episodes (below). The paper ran "
      << learner::kPaperSeeds << " seeds of each variant; *seeds* says how many this study ran.\n\n"
      << "| variant | paper: peak average success | peak of mean success | at step | final success "
-        "| mean of seed peaks | episode length | steps to 90 % of peak | final lift rate | preload "
-        "lift rate | seeds |\n"
-     << "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n";
+        "| mean of seed peaks | episode length | length ÷ minimum | steps to 90 % of peak | final "
+        "lift rate | final hold rate | final slip rate | preload lift rate | seeds |\n"
+     << "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n";
   std::vector<std::string> order;
   for (const learner::Variant& v : learner::Variants()) {
     if (v.paper_peak) order.emplace_back(v.name);
@@ -227,7 +264,7 @@ std::string TableMarkdown(
         std::find_if(rows.begin(), rows.end(), [&](const auto& r) { return r.first == name; });
     md << "| " << name << " | " << PaperCell(name) << " | ";
     if (it == rows.end()) {
-      md << "not run | | | | | | | | |\n";
+      md << "not run | | | | | | | | | | | |\n";
       continue;
     }
     const learner::VariantSummary& s = it->second;
@@ -235,9 +272,29 @@ std::string TableMarkdown(
     for (uint64_t seed : s.seeds) seeds += (seeds.empty() ? "" : ", ") + std::to_string(seed);
     md << Cell(s.peak_of_mean_success, true) << " | " << Steps(s.peak_step) << " | "
        << Cell(s.final_success, true) << " | " << Cell(s.mean_of_seed_peak_success, true) << " | "
-       << Cell(s.mean_episode_length, false) << " | " << Steps(s.steps_to_90pct_of_peak) << " | "
-       << Cell(s.final_lift_rate, true) << " | " << Cell(s.preload_lift_rate, true) << " | "
-       << s.succeeded << " of " << s.runs << " (" << seeds << ") |\n";
+       << Cell(s.mean_episode_length, false) << " | " << RatioCell(s.mean_episode_length, minimum)
+       << " | " << Steps(s.steps_to_90pct_of_peak) << " | " << Cell(s.final_lift_rate, true)
+       << " | " << Cell(s.final_hold_rate, true) << " | " << Cell(s.final_slip_rate, true) << " | "
+       << Cell(s.preload_lift_rate, true) << " | " << s.succeeded << " of " << s.runs << " ("
+       << seeds << ") |\n";
+  }
+  if (test) {
+    const auto fixed = [](double v, int digits) {
+      char buf[32];
+      std::snprintf(buf, sizeof buf, "%.*f", digits, v);
+      return std::string(buf);
+    };
+    md << "\nThe " << test->episodes
+       << " test episodes, rebuilt from the spec (sim::KinematicMinimumSteps, "
+          "learner::MeasureTestEpisodes): kinematic minimum "
+       << fixed(test->kinematic_minimum_steps, 2)
+       << " steps on average (reach the needle point at 1 cm a step per axis, one step closing "
+          "the jaws, carry the needle point to within the threshold at 1 cm a step); the scripted "
+          "planner takes "
+       << fixed(test->planner_steps, 2) << " steps ("
+       << fixed(test->planner_steps / test->kinematic_minimum_steps, 2)
+       << " × the minimum) and succeeds in " << fixed(100 * test->planner_success_rate, 1)
+       << " % of them.\n";
   }
   return md.str();
 }
@@ -310,7 +367,8 @@ Status RenderStudyReport(const fs::path& study, const fs::path& out) {
   if (ec) return IoError("--out " + out.string() + ": " + ec.message());
   if (Status e = WriteFigures(curves, prior, out); !e.ok()) return e;
   const std::string md =
-      TableMarkdown(report, learner::SummarizeStudy(runs)) + PriorMarkdown(report);
+      TableMarkdown(report, learner::SummarizeStudy(runs), TestEpisodesOf(report)) +
+      PriorMarkdown(report);
   return WriteFileAtomic(out / "table.md", md).WithMessagePrefix("table.md: ");
 }
 

@@ -192,6 +192,17 @@ class Planner {
   double yaw_target_rad_ = 0.0;
 };
 
+// The fewest env steps in which an episode can succeed from its reset observation, by the
+// planner's strategy at the action bound: reach the grasp pose (the tip on the needle point at
+// the wire's underside, floored at the pad, the jaws across the wire: yaw or yaw + pi, whichever
+// is nearer) at 1 cm a step per axis, turning 30 deg a step meanwhile; one step closing the jaws;
+// then carry the needle point, which moves with the tip, at 1 cm a step per axis until it is
+// within the success threshold of the place goal (the task's norm). NeedleReach: the tip to
+// within the threshold of g1. It ignores the jaws' opening (under a step, done on the way) and
+// grasps away from the needle point; with success ending the episode, a policy's mean length
+// over the same episodes divided by theirs says how far from the bound it acts.
+int KinematicMinimumSteps(const TaskConfig& config, const Observation& reset);
+
 // Library versions this build uses, for `needlerl version`.
 std::string OdeVersion();
 

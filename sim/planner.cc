@@ -40,7 +40,37 @@ double NeedleYaw(const Observation& o) {
   return std::atan2(x.y(), x.x());
 }
 
+// The fewest steps of at most kMoveM per axis after which `delta` is within `threshold_m` (L1 or
+// L2 of what is left on each axis), or, with threshold_m = 0, covered exactly.
+int StepsToWithin(const Eigen::Vector3d& delta, double threshold_m, GoalNorm norm) {
+  constexpr double kMoveM = 0.01;
+  if (threshold_m <= 0) {
+    return static_cast<int>(std::ceil(delta.cwiseAbs().maxCoeff() / kMoveM - 1e-9));
+  }
+  for (int k = 0;; ++k) {
+    const Eigen::Vector3d left = (delta.cwiseAbs().array() - k * kMoveM).max(0.0).matrix();
+    const double d = norm == GoalNorm::kL1 ? left.sum() : left.norm();
+    if (d < threshold_m) return k;
+  }
+}
+
 }  // namespace
+
+int KinematicMinimumSteps(const TaskConfig& config, const Observation& o) {
+  const Eigen::Vector3d tip = Slice3(o, 0), point = Slice3(o, 7);
+  if (config.task == TaskKind::kNeedleReach) {
+    return StepsToWithin(point - tip, config.success_threshold_m, config.norm);
+  }
+  Eigen::Vector3d grasp = point + Eigen::Vector3d(0.0, 0.0, kGraspDzM);
+  grasp.z() = std::max(grasp.z(), TipPadFloorM());
+  const double psi = NeedleYaw(o);
+  const double turn =
+      std::min(std::abs(WrapPi(psi - o.obs[5])), std::abs(WrapPi(psi + kPi - o.obs[5])));
+  const int reach = std::max(StepsToWithin(grasp - tip, 0.0, config.norm),
+                             static_cast<int>(std::ceil(turn / (kPi / 6) - 1e-9)));
+  const Eigen::Vector3d place(o.goal_place[0], o.goal_place[1], o.goal_place[2]);
+  return reach + 1 + StepsToWithin(place - point, config.success_threshold_m, config.norm);
+}
 
 Planner::Planner(const TaskConfig& config) : config_(config) {}
 

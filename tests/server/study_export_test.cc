@@ -8,6 +8,7 @@
 
 #include <unistd.h>
 
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <regex>
@@ -17,6 +18,7 @@
 
 #include <gtest/gtest.h>
 
+#include "learner/needle_task.h"
 #include "server/db.h"
 #include "server/files.h"
 #include "server/report.h"
@@ -82,6 +84,8 @@ json ResultOf(const FakeRun& r) {
           {"mean_episode_length", r.length},
           {"success_curve", curve},
           {"final_lift_rate", 0.5},
+          {"final_hold_rate", 0.4},
+          {"final_slip_rate", 0.1},
           {"preload_lift_rate", 0.25}};
 }
 
@@ -123,8 +127,13 @@ TEST(StudyReport, FiguresAreWellFormedAndTheTableHasTheNumbers) {
   }
   runs.push_back(
       {{"variant", "preload_only"}, {"seed", 2}, {"state", "failed"}, {"result", nullptr}});
+  // The targets' task, as the ablation's spec gives it: the report measures its test episodes.
+  const json config = {
+      {"eval_episodes", 20}, {"grasp", "friction"}, {"success_threshold_m", 0.005}};
   const json report = {
-      {"ablation", {{"job", 7}, {"name", "fixture"}}}, {"prior", {{"job", 1}}}, {"runs", runs}};
+      {"ablation", {{"job", 7}, {"name", "fixture"}, {"spec", {{"config", config}}}}},
+      {"prior", {{"job", 1}}},
+      {"runs", runs}};
   ASSERT_TRUE(WriteFileAtomic(study / "report.json", report.dump()).ok());
   ASSERT_TRUE(WriteFileAtomic(study / "prior.csv",
                               "step,success_rate,val_success_rate,mean_episode_length\n"
@@ -163,13 +172,28 @@ TEST(StudyReport, FiguresAreWellFormedAndTheTableHasTheNumbers) {
 
   // ours at 20k: {0.9, 0.8, 0.7}, s = 0.1, half-width 4.302653 · 0.1 / √3 = 0.248414; final
   // {0.8, 0.9, 0.6}: 0.766667 ± 0.379460; seed peaks {0.9, 0.9, 0.7}: 0.833333 ± 0.286844;
-  // length {40, 50, 60}: 50 ± 24.841.
+  // length {40, 50, 60}: 50 ± 24.841, over the kinematic minimum of the spec's 20 test episodes.
+  const learner::TestEpisodeReference test =
+      learner::MeasureTestEpisodes(
+          {.pick_and_place = true, .success_threshold_m = 0.005, .grasp = "friction"}, 20)
+          .value();
+  const double minimum = test.kinematic_minimum_steps;
+  char ratio[64];
+  std::snprintf(ratio, sizeof ratio, "%.2f [%.2f, %.2f]", 50 / minimum, (50 - 24.841) / minimum,
+                (50 + 24.841) / minimum);
   const std::string table = Read(out / "table.md");
   EXPECT_NE(table.find("| ours | 91.1 % | 80.0 % [55.2 %, 100.0 %] | 20000 | 76.7 % [38.7 %, "
-                       "100.0 %] | 83.3 % [54.6 %, 100.0 %] | 50.0 [25.2, 74.8] | 20000 | "
-                       "50.0 % [50.0 %, 50.0 %] | 25.0 % [25.0 %, 25.0 %] | 3 of 3 (0, 1, 2) |"),
+                       "100.0 %] | 83.3 % [54.6 %, 100.0 %] | 50.0 [25.2, 74.8] | " +
+                       std::string(ratio) +
+                       " | 20000 | 50.0 % [50.0 %, 50.0 %] | 40.0 % [40.0 %, 40.0 %] | 10.0 % "
+                       "[10.0 %, 10.0 %] | 25.0 % [25.0 %, 25.0 %] | 3 of 3 (0, 1, 2) |"),
             std::string::npos)
       << table;
+  char minimum_text[32];
+  std::snprintf(minimum_text, sizeof minimum_text, "kinematic minimum %.2f steps", minimum);
+  EXPECT_NE(table.find("The 20 test episodes"), std::string::npos) << table;
+  EXPECT_NE(table.find(minimum_text), std::string::npos) << table;
+  EXPECT_GT(minimum, 6);  // a reach of 4 cm down alone takes 4
   EXPECT_NE(table.find("| her | 0.0 % | 0.0 % [0.0 %, 0.0 %] | 10000 |"), std::string::npos)
       << table;
   EXPECT_NE(table.find("| her_bc | 0.0 % | not run |"), std::string::npos) << table;
@@ -267,8 +291,9 @@ TEST(ExportStudy, AStoreRoundTripsIntoTheReport) {
   EXPECT_EQ(report["runs"][0]["variant"], "ours");
   EXPECT_EQ(report["runs"][0]["curve_file"], "curves/ours_seed0.csv");
   EXPECT_EQ(Read(study / "curves/ours_seed1.csv"),
-            "step,success_rate,mean_episode_length,mean_return,lift_rate,val_success_rate,wall_s\n"
-            "10000,0.4,50,,,0.2,\n20000,0.8,50,,,0.4,\n30000,0.9,50,,,0.45,\n");
+            "step,success_rate,mean_episode_length,mean_return,lift_rate,hold_rate,slip_rate,"
+            "val_success_rate,wall_s\n"
+            "10000,0.4,50,,,,,0.2,\n20000,0.8,50,,,,,0.4,\n30000,0.9,50,,,,,0.45,\n");
   EXPECT_EQ(Read(study / "prior.csv"),
             "step,success_rate,val_success_rate,mean_episode_length\n100,0.5,0.9,\n200,1,0.6,\n");
 

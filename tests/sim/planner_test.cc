@@ -87,5 +87,61 @@ TEST(Planner, PickAndPlaceRecheckedAtLeast95Percent) {
   EXPECT_EQ(rates.slipped, 0.0);  // carried gently, a bound needle keeps its contacts
 }
 
+TEST(KinematicMinimum, CountsReachCloseAndCarryAtTheBound) {
+  TaskConfig config = DefaultTaskConfig(TaskKind::kNeedlePickAndPlace);
+  Observation o;
+  const double tip[3] = {-0.05, 0.05, 0.0387}, point[3] = {0.0, 0.02, 0.0006};
+  for (int i = 0; i < 3; ++i) {
+    o.obs[i] = tip[i];
+    o.obs[7 + i] = point[i];
+  }
+  o.obs[5] = 3.14159265358979;  // jaw yaw pi: across a wire along x (needle yaw 0), no turn
+  o.obs[13] = 1.0;              // needle quaternion: identity
+  o.goal_place = {0.0, 0.0, 0.034};
+  // Reach: 5 cm in x is the longest axis (5 steps); close: 1; carry (0, -2, 3.34) cm to within
+  // 5 mm L1: after 3 steps 0.34 mm of z is left.
+  EXPECT_EQ(KinematicMinimumSteps(config, o), 5 + 1 + 3);
+  // Turned 90 deg to the wire, the 3 steps of yaw fit in the reach.
+  o.obs[5] = 3.14159265358979 / 2;
+  EXPECT_EQ(KinematicMinimumSteps(config, o), 9);
+  // Under L2 the carry's 2 cm of y and 3.34 of z: after 2 steps (0, 0, 1.34) cm, after 3 within.
+  config.norm = GoalNorm::kL2;
+  EXPECT_EQ(KinematicMinimumSteps(config, o), 9);
+  o.goal_place = {0.0, 0.02, 0.025};  // 2.44 cm straight up: 2 steps to within 5 mm
+  EXPECT_EQ(KinematicMinimumSteps(config, o), 5 + 1 + 2);
+  // NeedleReach: the tip onto the needle point to within 0.8 mm: 5 steps.
+  EXPECT_EQ(KinematicMinimumSteps(DefaultTaskConfig(TaskKind::kNeedleReach), o), 5);
+}
+
+TEST(KinematicMinimum, NeverAboveThePlannersLength) {
+  // The planner acts the same strategy with waypoints in sequence, so each of its successful
+  // episodes takes at least the bound (measured: 17.8 steps against 10.0 on seeds 0-49).
+  const TaskConfig config = DefaultTaskConfig(TaskKind::kNeedlePickAndPlace);
+  Env env(config);
+  Planner planner(config);
+  double planner_steps = 0, minimum_steps = 0;
+  for (uint64_t seed = 0; seed < 50; ++seed) {
+    Observation o = env.Reset(seed);
+    planner.Reset();
+    const int minimum = KinematicMinimumSteps(config, o);
+    int steps = 0;
+    bool success = false;
+    for (; steps < config.max_steps && !success;) {
+      const StepResult r = env.Step(planner.Act(o));
+      o = r.observation;
+      ++steps;
+      success = r.success;
+    }
+    ASSERT_TRUE(success) << "seed " << seed;
+    EXPECT_LE(minimum, steps) << "seed " << seed;
+    EXPECT_GE(minimum, 6) << "seed " << seed;
+    planner_steps += steps;
+    minimum_steps += minimum;
+  }
+  std::printf("planner %.2f steps, kinematic minimum %.2f steps (mean of 50)\n", planner_steps / 50,
+              minimum_steps / 50);
+  RecordProperty("kinematic_minimum_mean_x100", static_cast<int>(minimum_steps * 2));
+}
+
 }  // namespace
 }  // namespace needlerl::sim
