@@ -58,7 +58,8 @@ StudyRun MadeRun(const std::string& variant, uint64_t seed, const Curve& curve, 
   run.result.result = {{"peak_success", peak},          {"final_success", curve.back().second},
                        {"mean_episode_length", length}, {"success_curve", points},
                        {"final_lift_rate", 0.5},        {"peak_lift_rate", 0.75},
-                       {"preload_lift_rate", 0.1}};
+                       {"preload_lift_rate", 0.1},      {"final_hold_rate", 0.4},
+                       {"final_slip_rate", 0.2}};
   return run;
 }
 
@@ -94,6 +95,9 @@ TEST(Study, SummaryIsPerVariantOverSucceededRuns) {
   EXPECT_DOUBLE_EQ(ours.final_success.mean, 0.8);
   EXPECT_DOUBLE_EQ(ours.mean_episode_length.mean, 40);
   EXPECT_DOUBLE_EQ(ours.peak_lift_rate.mean, 0.75);
+  EXPECT_DOUBLE_EQ(ours.final_hold_rate.mean, 0.4);
+  EXPECT_DOUBLE_EQ(ours.final_slip_rate.mean, 0.2);
+  EXPECT_EQ(ours.final_slip_rate.n, 2);
   const VariantSummary& her = summary[1].second;
   EXPECT_DOUBLE_EQ(her.peak_of_mean_success.mean, 0.0);
   EXPECT_EQ(her.steps_to_90pct_of_peak, -1);
@@ -107,6 +111,9 @@ TEST(Study, SummaryIsPerVariantOverSucceededRuns) {
   EXPECT_EQ(row["steps_to_90pct_of_peak"], 21);
   EXPECT_TRUE(table["variants"]["her"]["steps_to_90pct_of_peak"].is_null());
   EXPECT_TRUE(table["definitions"].contains("peak_of_mean_success"));
+  EXPECT_DOUBLE_EQ(row["final_hold_rate"]["mean"].get<double>(), 0.4);
+  EXPECT_DOUBLE_EQ(row["final_slip_rate"]["mean"].get<double>(), 0.2);
+  EXPECT_TRUE(table["definitions"].contains("final_slip_rate"));
 }
 
 TEST(Study, RunsVariantsTimesSeedsOverOnePrior) {

@@ -3,6 +3,7 @@
 #include <fstream>
 #include <iterator>
 #include <set>
+#include <vector>
 
 #include <gtest/gtest.h>
 
@@ -11,6 +12,7 @@
 #include "learner/metric_names.h"
 #include "learner/needle_task.h"
 #include "learner/replay.h"
+#include "learner/stage2.h"
 #include "learner/trainer.h"
 #include "learner/variants.h"
 #include "tests/learner/job_fixture.h"
@@ -75,15 +77,17 @@ TEST(TargetJob, EveryVariantRunsWithItsMetrics) {
     const RunResult r = RunTarget(TargetSpec(variant), std::string("variant_") + variant, c);
     ASSERT_EQ(r.outcome, RunOutcome::kSucceeded) << variant << ": " << r.error_message;
     EXPECT_GE(r.result["steps"].get<int64_t>(), 1200) << variant;
-    EXPECT_TRUE(r.result.contains("final_lift_rate")) << variant;
+    for (const char* key : {"final_lift_rate", "final_hold_rate", "final_slip_rate"}) {
+      EXPECT_TRUE(r.result.contains(key)) << variant << " lacks " << key;
+    }
     const std::set<std::string> names = Names(c);
     // What each of the paper's variants changes is checked against learner.md's table in
     // transfer_test (Variants.*); here every row's switches show in its metrics.
     const bool guided = row.guidance;
     const bool bc = row.bc;
-    for (const char* always :
-         {"eval/success_rate", "eval/lift_rate", "preload/lift_rate", "train/lift_rate",
-          "train/mean_q", "train/prior_q", "train/actor_loss"}) {
+    for (const char* always : {"eval/success_rate", "eval/lift_rate", "eval/hold_rate",
+                               "eval/slip_rate", "preload/lift_rate", "train/lift_rate",
+                               "train/mean_q", "train/prior_q", "train/actor_loss"}) {
       EXPECT_TRUE(names.count(always)) << variant << " lacks " << always;
     }
     EXPECT_EQ(names.count("train/epsilon"), guided ? 1u : 0u) << variant;
@@ -150,6 +154,7 @@ TEST(TargetJob, ResumedRunEqualsTheUninterruptedOne) {
     joined.insert(joined.end(), second.metrics.begin(), second.metrics.end());
     EXPECT_EQ(joined, full.metrics) << spec["variant"];
     EXPECT_EQ(resumed.result["preload_lift_rate"], rf.result["preload_lift_rate"]);
+    EXPECT_EQ(resumed.result["final_hold_rate"], rf.result["final_hold_rate"]);
     EXPECT_EQ(resumed.result["updates"], rf.result["updates"]);
   }
 }
@@ -203,13 +208,34 @@ TEST(TargetJob, EvaluatingATargetCheckpointReportsTheLiftRate) {
   Collected c;
   ASSERT_EQ(RunTarget(TargetSpec("her"), "eval_src", c).outcome, RunOutcome::kSucceeded);
   Collected e;
+  RunHooks hooks = e.Hooks();
+  std::vector<nlohmann::json> recorded;
+  hooks.on_recorded_episode = [&](const nlohmann::json& episode) { recorded.push_back(episode); };
   const RunResult r = RunJob({.spec = {{"stage", "eval"}},
                               .episode_log = TempLog("eval"),
                               .eval_checkpoint = c.last_checkpoint,
-                              .eval_episodes = 3},
-                             e.Hooks());
+                              .eval_episodes = 3,
+                              .record_episodes = 3},
+                             hooks);
   ASSERT_EQ(r.outcome, RunOutcome::kSucceeded) << r.error_message;
-  EXPECT_TRUE(r.result.contains("lift_rate"));
+  // The lift, hold and slip rates are those of the recorded episodes' needle points.
+  ASSERT_EQ(recorded.size(), 3u);
+  double lifted = 0, held = 0, slipped = 0;
+  for (const nlohmann::json& episode : recorded) {
+    const nlohmann::json& steps = episode["steps"];
+    const double rest_z = steps[0]["needle_pos"][2].get<double>();
+    LiftOutcome o;
+    for (size_t t = 1; t < steps.size(); ++t) {
+      o.Observe(static_cast<float>(steps[t]["needle_pos"][2].get<double>()) -
+                static_cast<float>(rest_z));
+    }
+    lifted += o.lifted / 3.0;
+    held += o.held / 3.0;
+    slipped += o.slipped / 3.0;
+  }
+  EXPECT_DOUBLE_EQ(r.result["lift_rate"].get<double>(), lifted);
+  EXPECT_DOUBLE_EQ(r.result["hold_rate"].get<double>(), held);
+  EXPECT_DOUBLE_EQ(r.result["slip_rate"].get<double>(), slipped);
   double final_success = -1;
   for (const auto& [step, name, value] : c.metrics) {
     if (name == "eval/success_rate") final_success = value;

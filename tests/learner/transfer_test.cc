@@ -6,6 +6,7 @@
 
 #include "learner/config.h"
 #include "learner/needle_task.h"
+#include "learner/stage2.h"
 #include "learner/td3.h"
 #include "learner/trainer.h"
 #include "learner/variants.h"
@@ -37,6 +38,22 @@ TEST(Epsilon, DecaysLinearlyAfterThePreloadOverTheHorizon) {
   EXPECT_DOUBLE_EQ(Trainer::EpsilonAt(c, 1500), 0.75);
   EXPECT_EQ(Trainer::EpsilonAt(c, 3000), 0.0);
   EXPECT_EQ(Trainer::EpsilonAt(c, 9000), 0.0);  // stays at 0
+}
+
+TEST(LiftOutcome, LiftHoldAndSlipFromTheNeedlePointsRise) {
+  const auto outcome = [](std::initializer_list<double> rises_cm) {
+    LiftOutcome o;
+    for (double cm : rises_cm) o.Observe(cm / 100);
+    return o;
+  };
+  const auto is = [](const LiftOutcome& o, bool lifted, bool held, bool slipped) {
+    return o.lifted == lifted && o.held == held && o.slipped == slipped;
+  };
+  EXPECT_TRUE(is(outcome({0, 0.5, 0.99}), false, false, false));        // never 1 cm up
+  EXPECT_TRUE(is(outcome({0, 1.0, 3.4}), true, true, false));           // carried to the end
+  EXPECT_TRUE(is(outcome({0, 2.0, 0.2, 0.0}), true, false, true));      // dropped
+  EXPECT_TRUE(is(outcome({0, 2.0, 0.5, 1.5, 3.0}), true, true, true));  // dropped, lifted again
+  EXPECT_TRUE(is(outcome({}), false, false, false));
 }
 
 TEST(CompositeActorLoss, EpsilonZeroIsPlainTd3) {
