@@ -156,6 +156,10 @@ const std::vector<Field> kFields = {
      .choices =
          std::vector<std::string>(sim::GraspModeNames().begin(), sim::GraspModeNames().end()),
      .doc = "NeedlePickAndPlace's grasp mode (sim::GraspModeNames)"},
+    {.name = "terminate_on_success",
+     .flag = &Config::terminate_on_success,
+     .doc = "success ends the episode (and is terminal for the critic); false: every episode runs "
+            "to max_steps and success is judged at its last step, as the reference's"},
     {.name = "preload_source",
      .text = &Config::preload_source,
      .choices = std::vector<std::string>(PreloadSourceNames().begin(), PreloadSourceNames().end()),

@@ -39,7 +39,8 @@ Result<std::unique_ptr<GoalTask>> MakeTask(const nlohmann::json& spec, const Con
   return MakeNeedleTask({.pick_and_place = name == "NeedlePickAndPlace",
                          .success_threshold_m = config.success_threshold_m,
                          .max_steps = static_cast<int>(config.max_steps),
-                         .grasp = config.grasp});
+                         .grasp = config.grasp,
+                         .terminate_on_success = config.terminate_on_success});
 }
 
 }  // namespace

@@ -21,6 +21,7 @@ sim::TaskConfig TaskConfigOf(const NeedleTaskOptions& options) {
       options.pick_and_place ? sim::TaskKind::kNeedlePickAndPlace : sim::TaskKind::kNeedleReach);
   if (options.success_threshold_m > 0) c.success_threshold_m = options.success_threshold_m;
   if (options.max_steps > 0) c.max_steps = options.max_steps;
+  c.terminate_on_success = options.terminate_on_success;
   // NeedleReach keeps the default grasp mode (its tip reaches the needle, it never grasps).
   if (options.pick_and_place) {
     c.grasp = sim::ParseGraspMode(options.grasp).value_or(sim::GraspMode::kAssisted);
@@ -44,6 +45,7 @@ class NeedleTask : public GoalTask {
     spec_.action_dim = sim::kActionDim;
     spec_.action_bound = sim::kActionBound;
     spec_.max_steps = own.max_steps;
+    spec_.success_terminates = own.terminate_on_success;
     spec_.achieved_offset = {FieldOffset("tip_pos"), FieldOffset("needle_point")};
     spec_.desired_offset = {FieldOffset("needle_point"), -1};
   }

@@ -79,7 +79,7 @@ void HerBuffer::Sample(const GoalTask& task, int channel, int batch_size, double
     const std::span<const float> achieved_next(AchievedGoal(spec_, e, channel, t + 1), gd);
     const bool success = task.IsSuccess(channel, achieved_next, std::span<const float>(goal, gd));
     batch.reward(0, j) = success ? 0.0f : -1.0f;
-    batch.terminated(0, j) = success ? 1.0f : 0.0f;
+    batch.terminated(0, j) = success && spec_.success_terminates ? 1.0f : 0.0f;
   }
 }
 

@@ -46,7 +46,8 @@ struct Batch {
   MatrixT<float> other_goal;  // goal_dim × B, the other channel's desired goal at t
   MatrixT<float> action;      // action_dim × B
   MatrixT<float> reward;      // 1 × B, recomputed: Reward(achieved at t + 1, goal)
-  MatrixT<float> terminated;  // 1 × B, recomputed: IsSuccess(achieved at t + 1, goal)
+  MatrixT<float> terminated;  // 1 × B, recomputed: IsSuccess(achieved at t + 1, goal), where
+                              // the task's success_terminates
   int relabelled = 0;         // how many samples got a future goal
   void Resize(const TaskSpec& spec, int batch_size);
 };

@@ -33,6 +33,9 @@ struct TaskSpec {
   int action_dim = 0;
   double action_bound = 1.0;  // every action component lies in [-action_bound, action_bound]
   int max_steps = 0;          // episodes are truncated (not terminated) after this many steps
+  // Success ends an episode, and the critic's target treats it as terminal; false: episodes run
+  // to max_steps, and a success is a step like any other (reward 0) whose future still counts.
+  bool success_terminates = true;
   // Per channel: offset of the achieved goal in the observation.
   std::array<int, kNumChannels> achieved_offset{};
   // Per channel: offset of the desired goal in the observation, or -1 if it is constant over an

@@ -309,7 +309,7 @@ StepResult Env::Step(const Action& action) {
   const Observation& o = result.observation;
   result.success = IsSuccess(s.config, o.achieved(s.config.task), o.desired(s.config.task));
   result.reward = result.success ? 0.0 : -1.0;
-  result.terminated = result.success;
+  result.terminated = result.success && s.config.terminate_on_success;
   result.truncated = !result.terminated && s.step_count >= s.config.max_steps;
   s.Record(o, result.reward, result.success);
   return result;

@@ -74,6 +74,10 @@ struct TaskConfig {
   int max_steps = 50;                   // 50 for NeedleReach, 100 for NeedlePickAndPlace
   double success_threshold_m = 0.0008;  // 0.0008 for NeedleReach, 0.005 for NeedlePickAndPlace
   GoalNorm norm = GoalNorm::kL1;
+  // true: success ends the episode (sim.md). false: as the reference (SurRoL's step returns
+  // done = False; gym's time limit ends every episode at max_steps): the episode runs on,
+  // rewarding 0 each step the goal is met, and what counts is whether it is met at the end.
+  bool terminate_on_success = true;
 };
 TaskConfig DefaultTaskConfig(TaskKind task);
 
@@ -116,7 +120,7 @@ struct StepResult {
   Observation observation;
   double reward = -1.0;
   bool success = false;
-  bool terminated = false;  // success ends the episode
+  bool terminated = false;  // success ends the episode (unless terminate_on_success is false)
   bool truncated = false;   // max_steps reached without success (not terminal for learning)
   // Set when the physics produced a non-finite state; names the episode seed and step.
   // The episode is over; the Env must be Reset before the next Step.

@@ -50,19 +50,30 @@ TEST(HerBuffer, RelabelledGoalsComeFromTheSameEpisodesFuture) {
   EXPECT_NEAR(static_cast<double>(relabelled) / total, 0.8, 0.02);
 }
 
-TEST(HerBuffer, RewardAndTerminationMatchTheTask) {
-  PointReachTask task;
+// A task whose successes do not end episodes (the reference's protocol): the same rewards, and no
+// transition is terminal.
+class NonTerminalPointReach : public PointReachTask {
+ public:
+  NonTerminalPointReach() { spec_.success_terminates = false; }
+  const TaskSpec& spec() const override { return spec_; }
+
+ private:
+  TaskSpec spec_ = PointReachTask().spec();
+};
+
+void ExpectRewardAndTermination(const PointReachTask& task) {
+  PointReachTask acting;
   HerBuffer buffer(task.spec(), 100000);
   Rng rng(5);
   for (int e = 0; e < 30; ++e) {
     Episode ep;
-    TaskObservation o = task.Reset(rng.Next());
+    TaskObservation o = acting.Reset(rng.Next());
     ep.desired = o.desired;
     ep.obs = {o.obs[0], o.obs[1]};
     for (int t = 0; t < PointReachTask::kMaxSteps; ++t) {
       const std::array<float, 2> a{static_cast<float>(rng.Uniform(-1, 1)),
                                    static_cast<float>(rng.Uniform(-1, 1))};
-      const TaskStep s = task.Step(a);
+      const TaskStep s = acting.Step(a);
       ep.actions.insert(ep.actions.end(), a.begin(), a.end());
       ep.obs.insert(ep.obs.end(), s.observation.obs.begin(), s.observation.obs.begin() + 2);
       ++ep.length;
@@ -79,9 +90,14 @@ TEST(HerBuffer, RewardAndTerminationMatchTheTask) {
     const bool success = std::sqrt(dx * dx + dy * dy) < PointReachTask::kThreshold;
     successes += success;
     ASSERT_EQ(batch.reward(0, j), success ? 0.0f : -1.0f);
-    ASSERT_EQ(batch.terminated(0, j), success ? 1.0f : 0.0f);
+    ASSERT_EQ(batch.terminated(0, j), success && task.spec().success_terminates ? 1.0f : 0.0f);
   }
   EXPECT_GT(successes, 0);  // relabelling produces some successes to learn from
+}
+
+TEST(HerBuffer, RewardAndTerminationMatchTheTask) {
+  ExpectRewardAndTermination(PointReachTask());
+  ExpectRewardAndTermination(NonTerminalPointReach());
 }
 
 TEST(HerBuffer, DropsOldestEpisodesWholeAndStaysCompact) {

@@ -234,6 +234,33 @@ TEST(EnvStep, TruncatedAtMaxStepsNotTerminated) {
   EXPECT_EQ(env.step_count(), 50);
 }
 
+TEST(EnvStep, WithoutTerminationAnEpisodeRunsOnPastSuccess) {
+  // The reference's protocol: the planner reaches the place goal and stays there; every step in
+  // the goal rewards 0, none terminates, and the episode ends truncated at max_steps.
+  TaskConfig config = DefaultTaskConfig(TaskKind::kNeedlePickAndPlace);
+  config.terminate_on_success = false;
+  Env env(config);
+  Planner planner(config);
+  Observation o = env.Reset(3);
+  planner.Reset();
+  int first_success = -1, successes = 0;
+  StepResult r;
+  for (int t = 0; t < config.max_steps; ++t) {
+    r = env.Step(planner.Act(o));
+    o = r.observation;
+    EXPECT_FALSE(r.terminated) << t;
+    EXPECT_EQ(r.reward, r.success ? 0.0 : -1.0);
+    EXPECT_EQ(r.truncated, t == config.max_steps - 1) << t;
+    if (r.success && first_success < 0) first_success = t;
+    successes += r.success;
+  }
+  ASSERT_GE(first_success, 0);
+  EXPECT_LT(first_success, 30);
+  EXPECT_TRUE(r.success);  // still in the goal at the end
+  EXPECT_EQ(successes, config.max_steps - first_success);
+  EXPECT_EQ(env.step_count(), config.max_steps);
+}
+
 TEST(EnvDeterminism, SameSeedSameActionsBitIdentical) {
   const std::vector<double> a = RandomRollout(11, 60, TaskKind::kNeedlePickAndPlace);
   const std::vector<double> b = RandomRollout(11, 60, TaskKind::kNeedlePickAndPlace);
