@@ -33,7 +33,8 @@ needlerl_test(server_spec_test unit SOURCES spec_test.cc LIBS needlerl_server)
 needlerl_test(server_results_test unit SOURCES results_test.cc LIBS needlerl_server)
 needlerl_test(server_spec_schema_test unit SOURCES spec_schema_test.cc LIBS needlerl_server)
 target_compile_definitions(server_spec_schema_test PRIVATE
-  NEEDLERL_SPEC_CASES="${CMAKE_CURRENT_SOURCE_DIR}/spec_cases.json")
+  NEEDLERL_SPEC_CASES="${CMAKE_CURRENT_SOURCE_DIR}/spec_cases.json"
+  NEEDLERL_STUDIES_DIR="${PROJECT_SOURCE_DIR}/learner/studies")
 needlerl_test(server_json_schema_test unit SOURCES json_schema_test.cc LIBS needlerl_server)
 target_compile_definitions(server_json_schema_test PRIVATE
   NEEDLERL_SCHEMA_DIR="${PROJECT_SOURCE_DIR}/schema")

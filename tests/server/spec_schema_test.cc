@@ -2,6 +2,7 @@
 // spec_cases.json, which schema_check.mjs also checks against the JSON Schemas in schema/.
 #include <gtest/gtest.h>
 
+#include <filesystem>
 #include <fstream>
 #include <string>
 
@@ -32,6 +33,36 @@ TEST(SpecSchemaTest, ServerAgreesWithTheSharedCases) {
     std::string why = valid ? "" : result.status().field() + ": " + result.status().message();
     EXPECT_EQ(valid, c["valid"].get<bool>()) << c["name"] << " " << why;
   }
+}
+
+// The committed study specs (learner/studies/*.json) validate, as the study daemon that runs them
+// sees them: its job 2 is the fast prior several of them name. The grasp studies' targets carry
+// their grasp mode.
+TEST(SpecSchemaTest, TheCommittedStudySpecsAreValid) {
+  auto runner = MakeLearnerRunner();
+  SpecContext context;
+  context.job_kind = [](int64_t id) -> std::optional<std::string> {
+    if (id == 2) return "prior";
+    return std::nullopt;
+  };
+  context.checkpoint_exists = [](int64_t) { return false; };
+  int checked = 0;
+  for (const auto& entry : std::filesystem::directory_iterator(NEEDLERL_STUDIES_DIR)) {
+    if (entry.path().extension() != ".json") continue;
+    std::ifstream in(entry.path());
+    const nlohmann::json spec = nlohmann::json::parse(in);
+    auto result = ValidateSpec(spec, *runner, context);
+    ASSERT_TRUE(result.ok()) << entry.path() << ": " << result.status().ToString();
+    ++checked;
+    const std::string name = entry.path().filename().string();
+    if (name.rfind("grasp_", 0) != 0) continue;
+    const std::string grasp = spec["config"]["grasp"];
+    EXPECT_EQ(result->children.size(), 35u) << name;  // 7 variants x 5 seeds, the prior named
+    for (const NewJob& child : result->children) {
+      EXPECT_EQ(child.spec["config"]["grasp"], grasp) << name;
+    }
+  }
+  EXPECT_GE(checked, 8);
 }
 
 }  // namespace
