@@ -13,6 +13,7 @@
 #include "learner/config.h"
 #include "learner/metric_names.h"
 #include "learner/variants.h"
+#include "server/attempt.h"
 #include "server/contract.h"
 #include "server/executor.h"
 #include "server/files.h"
@@ -106,11 +107,10 @@ void Api::DownloadCheckpoint(const httplib::Request& req, httplib::Response& res
   const std::string etag = StrongETag(row->sha256);
   res.set_header("Accept-Ranges", "bytes");
   if (NotModified(req, res, etag)) return;
-  Result<std::string> bytes = ReadWholeFile(options_.data_dir / row->path);
-  if (!bytes.ok()) {
-    throw ApiError(ErrorCode::kIoError, "checkpoint " + std::to_string(id) + ": file '" +
-                                            row->path + "' cannot be read");
-  }
+  // Checked against its recorded sha256 on every read: a file changed on disk is refused (500
+  // checkpoint_corrupt), never served.
+  Result<std::string> bytes = ReadCheckpointFile(options_.data_dir, *row);
+  if (!bytes.ok()) throw ApiError(bytes.status());
   // The file's SHA-256 as the JSON listing has it (hex) and as RFC 9530 says (base64).
   res.set_header("X-Checkpoint-Sha256", row->sha256);
   if (const std::string digest = ReprDigestSha256(row->sha256); !digest.empty()) {
@@ -287,6 +287,19 @@ void Api::Health(const httplib::Request&, httplib::Response& res) {
     detail = e.what();
   }
   if (!ok) throw ApiError(ErrorCode::kStorageError, "database check failed: " + detail);
+  // A data directory that cannot take writes: alive and readable, but degraded: 503 in the
+  // error shape, with why and for how long; a monitor's check fails until it takes writes again.
+  store_.health().Probe();
+  if (const auto degraded = store_.health().degraded()) {
+    res.set_header("Retry-After", "30");
+    const auto seconds = static_cast<int64_t>(NowSeconds() - degraded->since);
+    SetError(res, 503,
+             Status(degraded->fault.code(), "store degraded for " + std::to_string(seconds) +
+                                                " s: the data directory cannot take writes (" +
+                                                degraded->fault.message() +
+                                                "); jobs wait, submissions are refused"));
+    return;
+  }
   SendJson(res, 200, {{"ok", true}, {"db", "ok"}, {"version", kServerVersion}});
 }
 
