@@ -11,8 +11,8 @@
 #include <unistd.h>
 
 #include <algorithm>
-#include <filesystem>
 #include <atomic>
+#include <filesystem>
 #include <fstream>
 #include <future>
 #include <memory>
@@ -67,8 +67,8 @@ TEST_F(ConnectionTest, AKeptAliveConnectionIsReusedAndHasNagleOff) {
   const std::vector<int> before = AcceptedSockets(port_);
   std::vector<int> during;
   for (int round = 0; round < 3; ++round) {
-    for (const std::string& path : {"/api/v1/jobs/" + std::to_string(id),
-                                    std::string("/healthz"), std::string("/index.html")}) {
+    for (const std::string& path : {"/api/v1/jobs/" + std::to_string(id), std::string("/healthz"),
+                                    std::string("/index.html")}) {
       auto res = kept.Get(path);
       ASSERT_TRUE(res && res->status == 200) << path << ": " << (res ? res->status : -1);
       std::vector<int> now = AcceptedSockets(port_);
@@ -103,7 +103,8 @@ double TimedGet(httplib::Client& client, const std::string& path) {
 // request against well under a millisecond on a fresh connection. The requests alternate
 // between the two kinds, so the machine's load weighs on both alike; the medians are compared
 // as a ratio (a fresh connection costs a connect and an accept more, so kept-alive requests
-// should be the faster; the bound of 10x leaves room for noise and is still ~10x below the old wait).
+// should be the faster; the bound of 10x leaves room for noise and is still ~10x below the old
+// wait).
 TEST_F(ConnectionTest, KeptAliveRequestsAreNotSlowerThanFreshOnes) {
   const int64_t id = Submit({{"kind", "prior"}, {"config", {{"steps", 20}}}});
   WaitState(id, "succeeded");
