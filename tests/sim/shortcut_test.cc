@@ -204,5 +204,29 @@ TEST(Shortcuts, OnlyTheRecheckedGraspLosesAShakenNeedleByContact) {
   EXPECT_GT(assisted.released_overload + rechecked.released_overload, 0);
 }
 
+TEST(ShakenHold, FrictionLosesTheNeedleWhereABoundOneHoldsIt) {
+  // The planner's commands shaken once the needle is up (sigma 0.2 of the 0.5 bound): a needle
+  // held by friction alone is shaken out of the grip in most episodes, a bound one (assisted,
+  // and assisted_rechecked, whose jaws are simulated and may lose it) in few.
+  constexpr int kEpisodes = 50;
+  constexpr double kShake = 0.2;
+  int held[3] = {0, 0, 0}, slipped[3] = {0, 0, 0};
+  const GraspMode modes[3] = {GraspMode::kAssisted, GraspMode::kAssistedRechecked,
+                              GraspMode::kFriction};
+  for (int m = 0; m < 3; ++m) {
+    for (uint64_t seed = 0; seed < kEpisodes; ++seed) {
+      const Outcome o = RunEpisode(modes[m], seed, true, kShake);
+      held[m] += o.held;
+      slipped[m] += o.slipped;
+    }
+    std::printf("shaken (sigma %.1f), %-18s held to the end %d of %d, slipped %d\n", kShake,
+                std::string(GraspModeName(modes[m])).c_str(), held[m], kEpisodes, slipped[m]);
+  }
+  EXPECT_GE(held[0], kEpisodes * 9 / 10);
+  EXPECT_GE(held[1], kEpisodes * 9 / 10);
+  EXPECT_LE(held[2], kEpisodes * 6 / 10);
+  EXPECT_GE(slipped[2], kEpisodes / 2);
+}
+
 }  // namespace
 }  // namespace needlerl::sim
