@@ -1,5 +1,6 @@
 // Stage-2 ("target") jobs through RunJob: every variant runs, its metrics are there, a target run
 // is deterministic and resumes exactly, and a bad prior is a clear invalid_spec error.
+#include <array>
 #include <fstream>
 #include <iterator>
 #include <set>
@@ -281,6 +282,35 @@ TEST(NeedleTask, GraspModeIsChecked) {
   for (const char* mode : {"assisted", "assisted_centred", "friction", "assisted_rechecked"}) {
     EXPECT_TRUE(MakeNeedleTask({.pick_and_place = true, .grasp = mode}).ok()) << mode;
   }
+}
+
+TEST(NeedleTask, WithoutTerminationTheScriptedEpisodeRunsOnToMaxSteps) {
+  // The reference's protocol through the learner's task: the planner reaches the place goal, no
+  // step terminates, and the episode is truncated at max_steps; by default the success ends it.
+  const auto run = [](bool terminate_on_success) {
+    auto task = MakeNeedleTask(
+        {.pick_and_place = true, .max_steps = 50, .terminate_on_success = terminate_on_success});
+    EXPECT_TRUE(task.ok());
+    EXPECT_EQ((*task)->spec().success_terminates, terminate_on_success);
+    (*task)->Reset(3);
+    std::array<float, 5> a{};
+    int steps = 0, successes = 0;
+    TaskStep s;
+    do {
+      EXPECT_TRUE((*task)->ScriptedAction(a));
+      s = (*task)->Step(a);
+      ++steps;
+      successes += s.success;
+    } while (!s.terminated && !s.truncated);
+    return std::array<int, 3>{steps, successes, s.terminated};
+  };
+  const std::array<int, 3> stops = run(true), runs_on = run(false);
+  EXPECT_EQ(stops[1], 1);  // the success, which ends it
+  EXPECT_EQ(stops[2], 1);
+  EXPECT_LT(stops[0], 50);
+  EXPECT_EQ(runs_on[0], 50);
+  EXPECT_EQ(runs_on[2], 0);
+  EXPECT_GT(runs_on[1], 1);  // the goal held for the steps after the first success
 }
 
 }  // namespace
