@@ -26,7 +26,10 @@ TEST(SpecSchemaTest, ServerAgreesWithTheSharedCases) {
     if (id == 2) return "target";
     return std::nullopt;
   };
-  context.checkpoint_exists = [](int64_t id) { return id == 7; };
+  context.checkpoint_job_kind = [](int64_t id) -> std::optional<std::string> {
+    if (id == 7) return std::string("prior");
+    return std::nullopt;
+  };
   for (const auto& c : cases) {
     auto result = ValidateSpec(c["spec"], *runner, context);
     bool valid = result.ok();
@@ -45,7 +48,7 @@ TEST(SpecSchemaTest, TheCommittedStudySpecsAreValid) {
     if (id == 2) return "prior";
     return std::nullopt;
   };
-  context.checkpoint_exists = [](int64_t) { return false; };
+  context.checkpoint_job_kind = [](int64_t) -> std::optional<std::string> { return std::nullopt; };
   int checked = 0;
   for (const auto& entry : std::filesystem::directory_iterator(NEEDLERL_STUDIES_DIR)) {
     if (entry.path().extension() != ".json") continue;
