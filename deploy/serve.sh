@@ -4,5 +4,6 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 deploy/setup.sh
-deploy/build.sh release
+# Only the daemon and the libraries it links, not the tests.
+deploy/build.sh release needlerl
 exec build/release/needlerl serve --listen 127.0.0.1:8080 --data ./var --web web "$@"

@@ -22,14 +22,14 @@ skip() {
 step() { echo "== $* ($SECONDS s)"; }
 
 # step_pids [JOB]: the pids of the `needlerl work` steps that report to this test's daemon (of
-# needlerl job JOB only, when given).
+# needlerl job JOB only, when given). Reads /proc with builtins only (no process per entry), so
+# it takes milliseconds however loaded the machine.
 step_pids() {
-  local p pattern="work --server http://127.0.0.1:$port "
+  local p args pattern="work --server http://127.0.0.1:$port "
   [ -n "${1:-}" ] && pattern+="--job $1 "
   for p in /proc/[0-9]*; do
-    if tr '\0' ' ' 2>/dev/null <"$p/cmdline" | grep -q -- "$pattern"; then
-      echo "${p#/proc/}"
-    fi
+    mapfile -d '' -t args 2>/dev/null <"$p/cmdline" || continue
+    [[ "${args[*]} " == *"$pattern"* ]] && echo "${p#/proc/}"
   done
   return 0
 }

@@ -41,14 +41,53 @@ curve() {
   api GET "/api/v1/jobs/$1/metrics?max_points=100000" |
     jq -S '.series | with_entries(select(.key | startswith("perf/") | not))'
 }
-# hold_until_signalled PID SIGNAL_NUMBER SECONDS: stops the process (no CPU, no heartbeats)
-# until SIGNAL is pending for it, then continues it; returns early when Slurm continued it
-# itself (a preemption sends SIGCONT with its signal) or it ended. After SECONDS (under the
-# 60 s lease) it continues it anyway: the signal may have come just before the stop, and what
-# the step did is checked afterwards, not here.
+# catches PID SIGNAL_NUMBER: whether the process has a handler for the signal (/proc's SigCgt).
+catches() {
+  local mask
+  mask=$(awk '/^SigCgt:/ {print $2}' "/proc/$1/status" 2>/dev/null) || return 1
+  [ -n "$mask" ] && (( 16#$mask & (1 << ($2 - 1)) ))
+}
+# stopped_step ID: the pid of job ID's batch step, stopped (SIGSTOP: no CPU, no heartbeats) the
+# moment it is found, seconds of work before it could finish its run. Until it catches SIGUSR1
+# a signal that came while it is stopped would kill it, so until its handler is set it runs in
+# slices of 0.01 s.
+stopped_step() {
+  local id=$1 start=$SECONDS p=""
+  until [ -n "$p" ]; do
+    [ $((SECONDS - start)) -lt 120 ] || fail "no batch step process for job $id"
+    p=$(step_pids "$id" | head -1)
+  done
+  kill -STOP "$p" 2>/dev/null || fail "the batch step of job $id ended before it could be held"
+  until catches "$p" 10; do
+    [ -d "/proc/$p" ] && [ $((SECONDS - start)) -lt 120 ] ||
+      fail "the batch step of job $id never set its SIGUSR1 handler"
+    kill -CONT "$p"
+    sleep 0.01
+    kill -STOP "$p"
+  done
+  echo "$p"
+}
+# run_to_checkpoint ID PID: lets the stopped step PID of job ID run in slices of 0.1 s (continued,
+# then stopped again) until the job has a checkpoint, and returns with the step stopped. The test
+# looks at the job only while the step cannot move, so however slow the machine (or the test's
+# own requests), the step is held a slice past its first checkpoint (step 1000 of 4000), never
+# at the end of its run.
+run_to_checkpoint() {
+  local id=$1 p=$2 start=$SECONDS
+  until [ "$(api GET "/api/v1/jobs/$id/checkpoints" | jq '.checkpoints | length')" -ge 1 ]; do
+    [ $((SECONDS - start)) -lt 120 ] || fail "job $id made no checkpoint"
+    kill -CONT "$p"
+    sleep 0.1
+    kill -STOP "$p"
+  done
+}
+# hold_until_signalled PID SIGNAL_NUMBER SECONDS: keeps the stopped process stopped until SIGNAL
+# is pending for it, then continues it; returns early when Slurm continued it itself (a
+# preemption sends SIGCONT with its signal) or it ended. After SECONDS (under the 60 s lease) it
+# continues it anyway: the signal may have come just before the stop, and what the step did is
+# checked afterwards, not here.
 hold_until_signalled() {
   local p=$1 bit=$(( 1 << ($2 - 1) )) limit=$3 start=$SECONDS status mask
-  kill -STOP "$p"
   while true; do
     status=$(cat "/proc/$p/status" 2>/dev/null) || return 0
     grep -q '^State:.*stopped' <<<"$status" || return 0
@@ -62,22 +101,6 @@ hold_until_signalled() {
     fi
     sleep 0.2
   done
-}
-# The step process of job $1 once it runs (and, with "checkpointed", has uploaded a checkpoint).
-running_step() {
-  local id=$1 start=$SECONDS p=""
-  if [ "${2:-}" = checkpointed ]; then
-    wait_for "$id" '.state == "running"' 120
-    until [ "$(api GET "/api/v1/jobs/$id/checkpoints" | jq '.checkpoints | length')" -ge 1 ]; do
-      [ $((SECONDS - start)) -lt 120 ] || fail "job $id made no checkpoint"
-      sleep 0.1
-    done
-  fi
-  until [ -n "$p" ]; do
-    [ $((SECONDS - start)) -lt 120 ] || fail "no batch step process for job $id"
-    p=$(step_pids "$id" | head -1)
-  done
-  echo "$p"
 }
 # check_requeued ID REFERENCE: succeeded after one interruption, no attempt used, resumed from a
 # checkpoint, its first Slurm job ended with exit 75, and the same curve as REFERENCE.
@@ -118,7 +141,8 @@ job "$ref" | jq -e '.interrupted == 0 and .attempts == 1 and (.result.slurm | le
 
 step "1. preemption by a job in a higher-priority partition"
 pre=$(submit "$spec")
-victim=$(running_step "$pre" checkpointed)
+victim=$(stopped_step "$pre")
+run_to_checkpoint "$pre" "$victim"
 urgent=$(sbatch --parsable -p urgent -n "$(nproc)" -o /dev/null --wrap "sleep 2")
 hold_until_signalled "$victim" 10 60
 check_requeued "$pre" "$ref"
@@ -129,7 +153,7 @@ daemon 2 --slurm-signal-lead 20 --slurm-time 1
 timed=$(submit "$spec")
 # Held from its start: Slurm checks limits every 30 s or so and may signal up to a minute early,
 # so with a 1 minute limit the signal comes at its first check.
-victim=$(running_step "$timed")
+victim=$(stopped_step "$timed")
 hold_until_signalled "$victim" 10 50
 check_requeued "$timed" "$ref"
 scontrol show job -o "$(job "$timed" | jq -r '.result.slurm[0].job_id')" | grep -q "TimeLimit=00:01:00" ||
