@@ -61,7 +61,10 @@ Episode Trainer::CollectEpisode(bool preloading) {
   e.desired = o.desired;
   e.obs.assign(o.obs.begin(), o.obs.begin() + od);
   std::array<float, kMaxActionDim> a{};
-  for (int t = 0; t < spec_.max_steps; ++t) {
+  // The run ends at total_steps exactly: its last episode is cut (truncated) there.
+  const int64_t left = std::max<int64_t>(1, config_.total_steps - state_.env_steps);
+  const int limit = static_cast<int>(std::min<int64_t>(spec_.max_steps, left));
+  for (int t = 0; t < limit; ++t) {
     ExploreAction(preloading, o, std::span<float>(a).first(ad));
     const TaskStep step = task_->Step(std::span<const float>(a).first(ad));
     if (step.error) return Episode{};  // length 0: discarded by the caller
@@ -331,7 +334,8 @@ EvalResult Trainer::EvaluateOn(SeedRange range, int episodes, int record,
     const float rest_z = o.obs[z];
     int length = 0;
     double ret = 0;
-    bool success = false, lifted = false;
+    bool success = false;
+    LiftOutcome lift;
     for (int t = 0; t < spec_.max_steps; ++t) {
       agent_.Act(std::span<const float>(o.obs).first(od), GoalOf(spec_, o, channel_), a);
       const TaskStep step = eval_task_->Step(std::span<const float>(a).first(ad));
@@ -339,12 +343,16 @@ EvalResult Trainer::EvaluateOn(SeedRange range, int episodes, int record,
       ret += step.reward;
       o = step.observation;
       success = step.success;
-      lifted |= o.obs[z] - rest_z >= kLiftM;
+      lift.Observe(o.obs[z] - rest_z);
       if (step.error || step.terminated || step.truncated) break;
     }
     if (recording) on_record(eval_task_->StopRecording());
     r.success_rate += success ? 1 : 0;
-    r.lift_rate += stage2_ && lifted ? 1 : 0;
+    if (stage2_) {
+      r.lift_rate += lift.lifted;
+      r.hold_rate += lift.held;
+      r.slip_rate += lift.slipped;
+    }
     r.mean_length += length;
     r.mean_return += ret;
   }
@@ -352,6 +360,8 @@ EvalResult Trainer::EvaluateOn(SeedRange range, int episodes, int record,
   r.mean_length /= episodes;
   r.mean_return /= episodes;
   r.lift_rate /= episodes;
+  r.hold_rate /= episodes;
+  r.slip_rate /= episodes;
   return r;
 }
 

@@ -57,7 +57,10 @@ Api::Api(Store& store, JobRunner& runner, Executor* workers, ApiOptions options)
       workers_(workers),
       options_(std::move(options)),
       work_(store, workers,
-            WorkApiOptions{options_.data_dir, options_.work_lease_s, options_.keep_checkpoints}) {
+            WorkApiOptions{options_.data_dir, options_.work_lease_s, options_.keep_checkpoints}),
+      estimator_(runner, [this](const std::string& key) {
+        return FinishedRunsLike(store_, runner_, key);
+      }) {
   std::vector<RequestMetrics::RouteLabel> labels;
   for (const RouteInfo& route : Routes()) {
     labels.push_back({RouteTemplate(route), route.method});
@@ -75,6 +78,7 @@ const std::vector<Route<Api>>& Api::RestRoutes() {
       {"POST", R"(/api/v1/jobs/(\d+)/retry)", &Api::RetryJob},
       {"DELETE", R"(/api/v1/jobs/(\d+))", &Api::DeleteJob},
       {"GET", R"(/api/v1/jobs/(\d+)/metrics)", &Api::JobMetrics},
+      {"GET", R"(/api/v1/jobs/(\d+)/curves)", &Api::JobCurves},
       {"GET", R"(/api/v1/jobs/(\d+)/events)", &Api::JobEvents},
       {"GET", R"(/api/v1/jobs/(\d+)/checkpoints)", &Api::JobCheckpoints},
       {"GET", R"(/api/v1/checkpoints/(\d+))", &Api::DownloadCheckpoint},
@@ -168,7 +172,7 @@ void Api::Register(httplib::Server& server) {
 json Api::JobJson(const Job& job, bool detailed) {
   const double now = NowSeconds();
   std::optional<ChildrenSummary> children;
-  if (job.kind == job_kind::kAblation) children = store_.Children(job.id, now);
+  if (job.kind == job_kind::kAblation) children = store_.Children(job.id);
   JobView view = ViewJob(job, children ? &*children : nullptr, now);
   json out = {{"id", job.id},
               {"kind", job.kind},
@@ -219,7 +223,18 @@ json Api::SourceCheckpoint(const Job& job) {
   if (!id) return nullptr;
   auto row = store_.GetCheckpoint(*id);
   if (!row) return {{"id", *id}};
-  return {{"id", row->id}, {"job_id", row->job_id}, {"step", row->step}, {"kind", row->kind}};
+  json out = {{"id", row->id}, {"job_id", row->job_id}, {"step", row->step}, {"kind", row->kind}};
+  // What an evaluation runs: the network of the job that trained the checkpoint.
+  if (job.kind == job_kind::kEval) {
+    const std::optional<Job> source = store_.Get(row->job_id);
+    const json config = source ? source->spec.value("config", json::object()) : json::object();
+    json network = json::object();
+    for (const char* key : {"hidden_layers", "hidden_units", "precision"}) {
+      if (config.contains(key)) network[key] = config[key];
+    }
+    out["network"] = network;
+  }
+  return out;
 }
 
 ValidatedSpec Api::ValidateSubmission(const httplib::Request& req) {
@@ -230,7 +245,13 @@ ValidatedSpec Api::ValidateSubmission(const httplib::Request& req) {
     if (!job) return std::nullopt;
     return job->kind;
   };
-  context.checkpoint_exists = [this](int64_t id) { return store_.GetCheckpoint(id).has_value(); };
+  context.checkpoint_job_kind = [this](int64_t id) -> std::optional<std::string> {
+    auto row = store_.GetCheckpoint(id);
+    if (!row) return std::nullopt;
+    auto job = store_.Get(row->job_id);
+    if (!job) return std::nullopt;
+    return job->kind;
+  };
   Result<ValidatedSpec> validated = ValidateSpec(spec, runner_, context, options_.limits);
   if (!validated.ok()) {
     // The message names the field too, for a reader of the message alone.
@@ -258,8 +279,43 @@ void Api::CheckStorage(httplib::Response& res) {
                      "); nothing was submitted. Jobs wait until it can; GET /healthz says when");
 }
 
+namespace {
+
+// Whether the submission asks for a dry run (?dry_run=true; false or absent: a submission).
+bool DryRunRequested(const httplib::Request& req) {
+  if (!req.has_param("dry_run")) return false;
+  const std::string value = req.get_param_value("dry_run");
+  if (value == "true" || value == "1") return true;
+  if (value == "false" || value == "0") return false;
+  throw ApiError(ErrorCode::kInvalidParameter,
+                 "dry_run: must be true or false, got \"" + BriefText(value) + "\"", "dry_run");
+}
+
+}  // namespace
+
+void Api::DryRun(const httplib::Request& req, httplib::Response& res, const ValidatedSpec& v) {
+  Parallelism parallel;
+  parallel.slots = workers_ ? workers_->size() : 1;
+  if (workers_ && workers_->name() == "slurm") parallel.unit = "Slurm job(s)";
+  if (std::optional<int64_t> slots = QueryInt(req, "parallel", 1, 100000)) {
+    parallel.slots = static_cast<int>(*slots);
+  }
+  // An evaluation costs what its checkpoint's trainer costs per step.
+  const auto trained_spec = [this](int64_t checkpoint_id) -> std::optional<json> {
+    const auto row = store_.GetCheckpoint(checkpoint_id);
+    const auto job = row ? store_.Get(row->job_id) : std::nullopt;
+    if (!job) return std::nullopt;
+    return LearningPart(job->spec);
+  };
+  Result<json> answer = estimator_.Estimate(v, parallel, trained_spec);
+  if (!answer.ok()) throw ApiError(answer.status());
+  SendJson(res, 200, *answer);
+}
+
 void Api::SubmitJob(const httplib::Request& req, httplib::Response& res) {
   ValidatedSpec v = ValidateSubmission(req);
+  // A dry run stores nothing: it needs neither room in the queue nor a writable disk.
+  if (DryRunRequested(req)) return DryRun(req, res, v);
   CheckStorage(res);
   if (std::optional<std::string> key = IdempotencyKey(req)) v.root.idempotency_key = *key;
   // A cap on what waits to run, checked in the insert's transaction (concurrent submissions
@@ -335,7 +391,6 @@ void Api::CancelJob(const httplib::Request& req, httplib::Response& res) {
   const Job job = *store_.Get(id);
   // A job that was not running is cancelled at once; a running one when its worker stops.
   log::Info("job cancel requested", {{"id", id}, {"state", job.state}});
-  if (job.finished_at) LogEnded(store_, id);
   SendJson(res, 200, JobJson(job, true));
 }
 

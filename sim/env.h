@@ -33,12 +33,16 @@ using Action = std::array<double, kActionDim>;
 enum class TaskKind { kNeedleReach, kNeedlePickAndPlace };
 // kAssisted: the reference's assisted grasp (sim.md); kFriction: contacts only; kAssistedCentred:
 // an assisted grasp that binds only jaws closed on the needle point square to the wire (within
-// 1.6 mm and 15 deg) and makes any other lift slip, kept for comparison.
-enum class GraspMode { kAssisted, kFriction, kAssistedCentred };
+// 1.6 mm and 15 deg) and makes any other lift slip, kept for comparison; kAssistedRechecked: the
+// reference's assisted grasp with every substep under the full solver (no shortcut), so a bound
+// needle's jaws are simulated and their contacts re-collided, and it is released as soon as no
+// jaw touches it (kAssisted poses the jaws of a bound needle and never recomputes their
+// contacts, so it never loses one by contact). Same binding rule; about half as fast.
+enum class GraspMode { kAssisted, kFriction, kAssistedCentred, kAssistedRechecked };
 enum class GoalNorm { kL1, kL2 };
 
 // Names used in specs and JSON: "NeedleReach", "NeedlePickAndPlace"; "assisted", "friction",
-// "assisted_centred" (GraspModeNames lists them).
+// "assisted_centred", "assisted_rechecked" (GraspModeNames lists them).
 std::string_view TaskName(TaskKind task);
 std::optional<TaskKind> ParseTaskName(std::string_view name);
 std::string_view GraspModeName(GraspMode mode);
@@ -70,6 +74,10 @@ struct TaskConfig {
   int max_steps = 50;                   // 50 for NeedleReach, 100 for NeedlePickAndPlace
   double success_threshold_m = 0.0008;  // 0.0008 for NeedleReach, 0.005 for NeedlePickAndPlace
   GoalNorm norm = GoalNorm::kL1;
+  // true: success ends the episode (sim.md). false: as the reference (SurRoL's step returns
+  // done = False; gym's time limit ends every episode at max_steps): the episode runs on,
+  // rewarding 0 each step the goal is met, and what counts is whether it is met at the end.
+  bool terminate_on_success = true;
 };
 TaskConfig DefaultTaskConfig(TaskKind task);
 
@@ -94,11 +102,25 @@ struct Observation {
   const Vec3& desired(TaskKind task) const;
 };
 
+// What the assisted grasp's joint did in an episode (all zero in friction mode). Releases by
+// cause: the jaw opened, no jaw touched the needle any more, or the grasp's load passed the
+// 2 N hold bound. bound_substeps counts the substeps the full solver ran with the needle bound
+// (a shortcut's are not counted), one_jaw_substeps those of them in which exactly one jaw
+// touched it.
+struct GraspEvents {
+  int binds = 0;
+  int released_opened = 0;
+  int released_contact_lost = 0;
+  int released_overload = 0;
+  int64_t bound_substeps = 0;
+  int64_t one_jaw_substeps = 0;
+};
+
 struct StepResult {
   Observation observation;
   double reward = -1.0;
   bool success = false;
-  bool terminated = false;  // success ends the episode
+  bool terminated = false;  // success ends the episode (unless terminate_on_success is false)
   bool truncated = false;   // max_steps reached without success (not terminal for learning)
   // Set when the physics produced a non-finite state; names the episode seed and step.
   // The episode is over; the Env must be Reset before the next Step.
@@ -130,6 +152,8 @@ class Env {
   bool grasped() const;
   // Assisted-grasp joints made this episode (0 in friction mode).
   int grasp_binds() const;
+  // What the grasp joint did this episode.
+  const GraspEvents& grasp_events() const;
   // Current joint positions q1..q6 (rad or m) and jaw opening (rad).
   std::array<double, 6> joint_positions() const;
   double jaw_angle_rad() const;
@@ -139,6 +163,9 @@ class Env {
   // For tests of the error path: makes the needle's state non-finite, as diverged physics would,
   // so that the next Step must report an error.
   void CorruptStateForTesting();
+  // For tests: false sends every substep through the full solver (the reference the world's
+  // shortcuts must reproduce); true (the default) lets the shortcuts run.
+  void SetShortcutsForTesting(bool enabled);
 
   // Recording: every Reset and Step after StartRecording is kept until StopRecording, as JSON
   // {"task", "grasp", "seed", "dt_s", "goal_needle", "goal_place", "steps": [{"tip_pos",
@@ -168,6 +195,17 @@ class Planner {
   int phase_steps_ = 0;
   double yaw_target_rad_ = 0.0;
 };
+
+// The fewest env steps in which an episode can succeed from its reset observation, by the
+// planner's strategy at the action bound: reach the grasp pose (the tip on the needle point at
+// the wire's underside, floored at the pad, the jaws across the wire: yaw or yaw + pi, whichever
+// is nearer) at 1 cm a step per axis, turning 30 deg a step meanwhile; one step closing the jaws;
+// then carry the needle point, which moves with the tip, at 1 cm a step per axis until it is
+// within the success threshold of the place goal (the task's norm). NeedleReach: the tip to
+// within the threshold of g1. It ignores the jaws' opening (under a step, done on the way) and
+// grasps away from the needle point; with success ending the episode, a policy's mean length
+// over the same episodes divided by theirs says how far from the bound it acts.
+int KinematicMinimumSteps(const TaskConfig& config, const Observation& reset);
 
 // Library versions this build uses, for `needlerl version`.
 std::string OdeVersion();
