@@ -14,9 +14,11 @@
 #   browser.table       the runs table at 1366 px, held still through refreshes; exact seeds (issue 31)
 find_program(NODE_EXECUTABLE node REQUIRED)
 
-add_test(NAME browser.model
-  COMMAND ${NODE_EXECUTABLE} --test ${CMAKE_CURRENT_SOURCE_DIR}/model_test.mjs)
-set_tests_properties(browser.model PROPERTIES LABELS unit TIMEOUT 60)
+if(needlerl_every_test)
+  add_test(NAME browser.model
+    COMMAND ${NODE_EXECUTABLE} --test ${CMAKE_CURRENT_SOURCE_DIR}/model_test.mjs)
+  set_tests_properties(browser.model PROPERTIES LABELS unit TIMEOUT 60)
+endif()
 
 set(browser_env
   "NEEDLERL_BIN=$<TARGET_FILE:needlerl>"
