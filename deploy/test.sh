@@ -1,11 +1,12 @@
 #!/usr/bin/env bash
 # The second of the README's two commands: install what is missing, build, run the whole suite.
 #   deploy/test.sh              what CI runs:
-#     1. formatting of project sources (clang-format, fails on any difference)
-#     2. release build (and the package preset's, if any): every test (labels unit, learning,
-#        e2e, browser, slurm, package; the learning tests once per kernel path and precision,
-#        but those labelled `extra`)
-#     3. sanitizer build (ASan + UBSan) of the libraries and the tests marked SANITIZE (the
+#     1. release build (and the package preset's, if any)
+#     2. formatting of project sources (clang-format; prettier and eslint for the dashboard's
+#        JavaScript, from web/'s npm packages, so after they are installed): fails on any difference
+#     3. the release tree's every test (labels unit, learning, e2e, browser, slurm, package; the
+#        learning tests once per kernel path and precision, but those labelled `extra`)
+#     4. sanitizer build (ASan + UBSan) of the libraries and the tests marked SANITIZE (the
 #        parsers', the fuzz and hardening tests, the kernels' and buffers'): those tests
 #   deploy/test.sh --sanitize   the same, with every unit test in the sanitizer build (a second
 #                               build of every library and unit test, ~10 CPU-minutes more); run
@@ -38,9 +39,6 @@ deploy/setup.sh --slurm --apt
 deploy/setup.sh --npm >build/npm.log 2>&1 &
 npm=$!
 
-phase "format check"
-deploy/format.sh --check
-
 # setsid: its own process group, to stop it as one. That also makes it its own autogroup, and
 # the scheduler shares the CPU equally between autogroups whatever their processes' nice, so the
 # group itself is set to nice 19 (/proc/self/autogroup) as well.
@@ -64,6 +62,9 @@ if ! wait "$npm"; then
   echo "test.sh: deploy/setup.sh --npm failed" >&2
   exit 1
 fi
+# After the npm packages: the check of the dashboard's JavaScript runs web/'s prettier and eslint.
+phase "format check"
+deploy/format.sh --check
 
 phase "release test suite"
 # Label `extra`: learning-test variants registered for runs by hand (tests/learner/CMakeLists.txt).
