@@ -51,7 +51,7 @@ trap 'kill -- -"$sanitize_build" 2>/dev/null || true' EXIT
 phase "release build"
 deploy/build.sh release
 # The .deb is built from the package preset's tree when there is one (tests/package/deb_test.sh).
-if cmake --list-presets 2>/dev/null | grep -q '^ *"package" '; then
+if grep -q '^ *"package" ' <<<"$(cmake --list-presets 2>/dev/null)"; then
   phase "package build"
   deploy/build.sh package
 fi

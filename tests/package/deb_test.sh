@@ -13,7 +13,7 @@ work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
 fail() { echo "FAIL: $*" >&2; exit 1; }
 
-if (cd "$src" && cmake --list-presets) | grep -q '^ *"package" '; then
+if grep -q '^ *"package" ' <<<"$(cd "$src" && cmake --list-presets)"; then
   # Its tree is where configuring it writes (it may inherit its binaryDir, even this tree's).
   out=$(cd "$src" && cmake --preset package 2>&1) || { echo "$out"; fail "cmake --preset package"; }
   tree=$(sed -n 's/^-- Build files have been written to: //p' <<<"$out" | tail -1)
@@ -45,7 +45,7 @@ version=$(field Version)
 bin="$root/usr/bin/needlerl"
 [ -x "$bin" ] || fail "no executable /usr/bin/needlerl"
 grep -q '\.symtab\|\.debug_' <<<"$(readelf -S "$bin")" && fail "/usr/bin/needlerl is not stripped"
-"$bin" version | grep -q "^needlerl $version" || fail "the packaged binary does not run as $version"
+grep -q "^needlerl $version" <<<"$("$bin" version)" || fail "the packaged binary does not run as $version"
 
 man=$(zcat "$root/usr/share/man/man1/needlerl.1.gz")
 grep -q '^\.TH NEEDLERL 1 ' <<<"$man" || fail "the man page has no .TH line"
@@ -129,16 +129,18 @@ echo "ok: / is the installed dashboard"
 echo "== bash completion"
 completion="$root/usr/share/bash-completion/completions/needlerl"
 [ -f "$completion" ] || fail "no bash completion in the package"
-# complete WORDS...: what the completion offers for the last word (the binary is the package's).
+# complete_words WORDS...: what the completion offers for the last word (the binary is the
+# package's). Read whole before grep looks, as above: grep -q on a pipe stops at its first match
+# and, under pipefail, the writer's SIGPIPE fails the check (it did, now and then).
 complete_words() {
   bash -c 'source "$1"; shift; COMP_WORDS=("$@"); COMP_CWORD=$(($# - 1)); _needlerl; printf "%s\n" "${COMPREPLY[@]}"' \
     _ "$completion" "$bin" "$@"
 }
-complete_words "" | grep -qx job || fail "completion offers no 'job' subcommand"
-complete_words job s | grep -qx submit || fail "completion offers no 'job submit'"
-complete_words job s | grep -qx stop || fail "completion offers no 'job stop' (cancel's alias)"
-complete_words job c | grep -qx cancel || fail "completion offers no 'job cancel'"
-complete_words job submit --dr | grep -qx -- --dry-run || fail "completion offers no --dry-run"
-complete_words job list --state f | grep -qx failed || fail "completion offers no --state values"
-complete_words serve --wor | grep -qx -- --workers || fail "completion offers no serve options"
+grep -qx job <<<"$(complete_words "")" || fail "completion offers no 'job' subcommand"
+grep -qx submit <<<"$(complete_words job s)" || fail "completion offers no 'job submit'"
+grep -qx stop <<<"$(complete_words job s)" || fail "completion offers no 'job stop' (cancel's alias)"
+grep -qx cancel <<<"$(complete_words job c)" || fail "completion offers no 'job cancel'"
+grep -qx -- --dry-run <<<"$(complete_words job submit --dr)" || fail "completion offers no --dry-run"
+grep -qx failed <<<"$(complete_words job list --state f)" || fail "completion offers no --state values"
+grep -qx -- --workers <<<"$(complete_words serve --wor)" || fail "completion offers no serve options"
 echo "ok: subcommands, actions, options and their values complete"

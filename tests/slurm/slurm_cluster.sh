@@ -88,7 +88,7 @@ CONF
   slurmctld -f "$SLURM_CONF"
   slurmd -f "$SLURM_CONF" -N needlerlnode
   for _ in $(seq 100); do
-    if sinfo -h -o %T 2>/dev/null | grep -qE '^(idle|mixed|allocated)'; then
+    if grep -qE '^(idle|mixed|allocated)' <<<"$(sinfo -h -o %T 2>/dev/null)"; then
       echo "export SLURM_CONF=$SLURM_CONF"
       return 0
     fi

@@ -88,7 +88,7 @@ code=$(api POST "/api/v1/jobs/$long/cancel" -d '' -o /dev/null -w '%{http_code}'
 [ "$code" = 200 ] || fail "cancel answered $code"
 wait_for "$long" '.state == "cancelled"' 60
 start=$SECONDS
-while squeue -h -j "$sid" -o %T 2>/dev/null | grep -qE 'PENDING|RUNNING|CONFIGURING|COMPLETING|SUSPENDED'; do
+while grep -qE 'PENDING|RUNNING|CONFIGURING|COMPLETING|SUSPENDED' <<<"$(squeue -h -j "$sid" -o %T 2>/dev/null)"; do
   [ $((SECONDS - start)) -lt 90 ] || fail "Slurm job $sid still listed after the cancel: $(squeue -h -j "$sid" -o %T)"
   sleep 0.2
 done
