@@ -12,8 +12,8 @@
 # half as fast) still passes. The sanitizers make a test 2-4x slower: under NEEDLERL_SANITIZE each
 # timeout is scaled by needlerl_timeout_scale. (A test registered without one gets the test
 # preset's default, 120 s in release and 360 s under the sanitizers.) ctest runs two tests at a time (-j 2, one per
-# core); a test that keeps both cores busy (a daemon with two workers, a browser) says
-# PROCESSORS 2 and runs alone, so two CPU-bound learning tests never share the machine with it.
+# core); a test that keeps both cores busy (a daemon training with two workers) says PROCESSORS 2
+# and runs alone, so two CPU-bound learning tests never share the machine with it.
 include(GoogleTest)
 
 if(NEEDLERL_SANITIZE)

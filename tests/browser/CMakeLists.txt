@@ -27,7 +27,9 @@ set(browser_env
 foreach(part dashboard live replay token compare cross_origin bands study layout charts runs pages study_page manage table)
   add_test(NAME browser.${part}
     COMMAND ${NODE_EXECUTABLE} --test ${CMAKE_CURRENT_SOURCE_DIR}/${part}_test.mjs)
-  # A daemon with two workers and a browser: the two cores of the machine.
-  set_tests_properties(browser.${part} PROPERTIES LABELS browser TIMEOUT 180 PROCESSORS 2
+  # A daemon with two workers and a browser, but they mostly wait (on the page, the daemon's
+  # short jobs): about one core on average. Two at a time, then: on a quiet 2-core machine the
+  # 15 took 214 s one by one (PROCESSORS 2), 124 s two at a time, with 123 CPU-s.
+  set_tests_properties(browser.${part} PROPERTIES LABELS browser TIMEOUT 180 PROCESSORS 1
     ENVIRONMENT "${browser_env}")
 endforeach()
