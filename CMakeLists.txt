@@ -80,11 +80,12 @@ target_link_libraries(needlerl PRIVATE needlerl_server needlerl_client needlerl_
 foreach(target needlerl_sim needlerl_learner needlerl_server needlerl_client needlerl)
   needlerl_use_pch(${target} needlerl_pch_lib)
 endforeach()
-set_target_properties(needlerl_sim needlerl_learner needlerl_server PROPERTIES
+set_target_properties(needlerl_sim needlerl_learner needlerl_server needlerl_client PROPERTIES
                       UNITY_BUILD ${NEEDLERL_UNITY})
-# The sanitizer tree runs the unit tests of the libraries; the release tree tests the binary.
+# The sanitizer tree runs the unit tests of the libraries; the release tree tests the binary. The
+# client is built there only for a test that links it (none in CI's subset: ~100 CPU-s saved).
 if(NEEDLERL_SANITIZE)
-  set_target_properties(needlerl PROPERTIES EXCLUDE_FROM_ALL ON)
+  set_target_properties(needlerl needlerl_client PROPERTIES EXCLUDE_FROM_ALL ON)
 endif()
 
 if(NEEDLERL_BUILD_TESTS)
