@@ -117,13 +117,17 @@ session.Test('a retried job stays live on its page', async () => {
     .waitFor({ timeout: kJobTimeoutMs });
   await page.locator('#job-live[data-status=closed]').waitFor();
   const log = await page.locator('#job-log li').allTextContents();
+  // A line is its text and the daemon's time: two events can read the same within a second.
+  const entries = await page
+    .locator('#job-log li')
+    .evaluateAll((items) => items.map((li) => `${li.dataset.time} ${li.textContent}`));
   const cancelled = log.findIndex((l) => /cancel/.test(l));
   assert.ok(cancelled >= 0, `the log has the cancellation: ${log.join(' | ')}`);
   assert.ok(
     log.slice(cancelled + 1).some((l) => /succeeded/.test(l)),
     `the log goes on after the cancellation to the end: ${log.join(' | ')}`,
   );
-  assert.equal(new Set(log).size, log.length, 'no log line twice');
+  assert.equal(new Set(entries).size, entries.length, `no log line twice: ${entries.join(' | ')}`);
   assert.ok(
     Number(await page.locator('#job-live').getAttribute('data-metric-events')) > metric_events,
     'points of the rerun arrive over the stream',

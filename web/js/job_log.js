@@ -50,7 +50,9 @@ export class JobLog {
     this.list.append(
       h(
         'li',
-        { class: `level-${level}` },
+        // The daemon's own time, to tell two lines of the same text within a second apart (a
+        // retried job's first attempt and its retry's are both "attempt 1 started by ...").
+        { class: `level-${level}`, dataset: { time: String(time ?? '') } },
         h('span', { class: 'muted' }, when),
         h('strong', {}, `${level} `),
         message,
