@@ -15,28 +15,26 @@ int FieldOffset(std::string_view name) {
   return -1;
 }
 
-// The sim task of `options` (its grasp mode checked by the caller).
-sim::TaskConfig TaskConfigOf(const NeedleTaskOptions& options) {
+// The sim task of `options`, with the grasp mode parsed from options.grasp.
+sim::TaskConfig TaskConfigOf(const NeedleTaskOptions& options, sim::GraspMode grasp) {
   sim::TaskConfig c = sim::DefaultTaskConfig(
       options.pick_and_place ? sim::TaskKind::kNeedlePickAndPlace : sim::TaskKind::kNeedleReach);
   if (options.success_threshold_m > 0) c.success_threshold_m = options.success_threshold_m;
   if (options.max_steps > 0) c.max_steps = options.max_steps;
   c.terminate_on_success = options.terminate_on_success;
   // NeedleReach keeps the default grasp mode (its tip reaches the needle, it never grasps).
-  if (options.pick_and_place) {
-    c.grasp = sim::ParseGraspMode(options.grasp).value_or(sim::GraspMode::kAssisted);
-  }
+  if (options.pick_and_place) c.grasp = grasp;
   return c;
 }
 
 class NeedleTask : public GoalTask {
  public:
-  explicit NeedleTask(const NeedleTaskOptions& options)
+  NeedleTask(const NeedleTaskOptions& options, sim::GraspMode grasp)
       : reach_(sim::DefaultTaskConfig(sim::TaskKind::kNeedleReach)),
         place_(sim::DefaultTaskConfig(sim::TaskKind::kNeedlePickAndPlace)),
         channel_(options.pick_and_place ? 1 : 0) {
-    (options.pick_and_place ? place_ : reach_) = TaskConfigOf(options);
-    place_.grasp = sim::ParseGraspMode(options.grasp).value_or(sim::GraspMode::kAssisted);
+    (options.pick_and_place ? place_ : reach_) = TaskConfigOf(options, grasp);
+    place_.grasp = grasp;
     const sim::TaskConfig& own = options.pick_and_place ? place_ : reach_;
     env_ = std::make_unique<sim::Env>(own);
     planner_ = std::make_unique<sim::Planner>(own);
@@ -76,7 +74,7 @@ class NeedleTask : public GoalTask {
     step.success = r.success;
     step.terminated = r.terminated;
     step.truncated = r.truncated;
-    step.error = r.error;
+    if (!r.status.ok()) step.error = r.status.message();
     return step;
   }
 
@@ -113,18 +111,16 @@ class NeedleTask : public GoalTask {
 }  // namespace
 
 Result<std::unique_ptr<GoalTask>> MakeNeedleTask(const NeedleTaskOptions& options) {
-  if (!sim::ParseGraspMode(options.grasp)) {
-    return InvalidArgumentError("unknown grasp mode \"" + options.grasp + "\"");
-  }
-  return std::unique_ptr<GoalTask>(std::make_unique<NeedleTask>(options));
+  const Result<sim::GraspMode> grasp = sim::ParseGraspMode(options.grasp);
+  if (!grasp.ok()) return grasp.status();
+  return std::unique_ptr<GoalTask>(std::make_unique<NeedleTask>(options, *grasp));
 }
 
 Result<TestEpisodeReference> MeasureTestEpisodes(const NeedleTaskOptions& options, int episodes) {
-  if (!sim::ParseGraspMode(options.grasp)) {
-    return InvalidArgumentError("unknown grasp mode \"" + options.grasp + "\"");
-  }
+  const Result<sim::GraspMode> grasp = sim::ParseGraspMode(options.grasp);
+  if (!grasp.ok()) return grasp.status();
   if (episodes < 1) return InvalidArgumentError("episodes: must be at least 1");
-  const sim::TaskConfig config = TaskConfigOf(options);
+  const sim::TaskConfig config = TaskConfigOf(options, *grasp);
   sim::Env env(config);
   sim::Planner planner(config);
   TestEpisodeReference r;
@@ -140,7 +136,7 @@ Result<TestEpisodeReference> MeasureTestEpisodes(const NeedleTaskOptions& option
       o = step.observation;
       ++steps;
       success = step.success;
-      if (step.error || step.terminated || step.truncated) break;
+      if (!step.status.ok() || step.terminated || step.truncated) break;
     }
     r.planner_steps += steps;
     r.planner_success_rate += success ? 1 : 0;

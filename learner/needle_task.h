@@ -24,7 +24,8 @@ struct NeedleTaskOptions {
   bool terminate_on_success = true;  // sim::TaskConfig's: false runs every episode to max_steps
 };
 
-// A NeedleReach or NeedlePickAndPlace task, or an invalid_argument error (an unknown grasp mode).
+// A NeedleReach or NeedlePickAndPlace task, or ParseGraspMode's invalid_argument error (an
+// unknown grasp mode, field "grasp").
 Result<std::unique_ptr<GoalTask>> MakeNeedleTask(const NeedleTaskOptions& options);
 
 // What the test episodes ask of a policy, to read episode lengths by: over the first `episodes`

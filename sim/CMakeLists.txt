@@ -3,10 +3,11 @@ add_library(needlerl_sim
   bench.cc
   env.cc
   planner.cc
+  grasp.cc
   world.cc
   world_contacts.cc
   world_fast.cc
-  world_grasp.cc
+  world_model.cc
   kinematics.cc
   version.cc
 )

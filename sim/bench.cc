@@ -59,7 +59,7 @@ Run RunRandom(const TaskConfig& config, int episodes) {
       for (double& v : a) v = rng.Uniform(-kActionBound, kActionBound);
       const StepResult r = env.Step(a);
       ++run.steps;
-      if (r.terminated || r.error) break;
+      if (r.terminated || !r.status.ok()) break;
     }
     run.seconds += Seconds(start);
     run.wall_seconds += WallSeconds(start);
@@ -88,7 +88,7 @@ Run RunPlanner(const TaskConfig& config, int episodes) {
       slipped = slipped || (lifted && !up);
       lifted = lifted || up;
       if (r.success) ++run.successes;
-      if (r.terminated || r.error) break;
+      if (r.terminated || !r.status.ok()) break;
     }
     run.lifted += lifted;
     run.held += lifted && up;
@@ -103,14 +103,14 @@ Run RunPlanner(const TaskConfig& config, int episodes) {
 // Microseconds per substep with the full solver running: jaws pinching the needle on the pad
 // (jaw and pad contacts, hinges), the costliest case, which the fast paths never take.
 double SolverSubstepUs() {
-  World world;
+  World world(GraspMode::kFriction);
   world.PlaceNeedle(0.0, -0.02, 0.0);
   const Eigen::Isometry3d grip = ToolDownPose(Eigen::Vector3d(0.0, 0.0, TipPadFloorM()), kPi);
   world.PlaceArm(grip, 40 * kDeg);
   world.SetJawClosing(true);
   constexpr int kSubsteps = 4800;
   const Clock::time_point start = Clock::now();
-  for (int k = 0; k < kSubsteps; ++k) world.Substep(grip, grip, GraspRule::kNone);
+  for (int k = 0; k < kSubsteps; ++k) world.Substep(grip, grip);
   return 1e6 * Seconds(start) / kSubsteps;
 }
 
@@ -120,7 +120,7 @@ nlohmann::json ModeCosts() {
   nlohmann::json modes = nlohmann::json::object();
   for (std::string_view name : GraspModeNames()) {
     TaskConfig config = DefaultTaskConfig(TaskKind::kNeedlePickAndPlace);
-    config.grasp = *ParseGraspMode(name);
+    config.grasp = ParseGraspMode(name).value();
     const Run random = RunRandom(config, 20);
     const Run planner = RunPlanner(config, 50);
     modes[std::string(name)] = {

@@ -40,20 +40,6 @@ constexpr std::array<ObsField, 6> kLayout = {{
 
 Vec3 ToVec3(const Eigen::Vector3d& v) { return {v.x(), v.y(), v.z()}; }
 
-GraspRule RuleOf(GraspMode mode) {
-  switch (mode) {
-    case GraspMode::kAssisted:
-      return GraspRule::kReference;
-    case GraspMode::kAssistedCentred:
-      return GraspRule::kCentred;
-    case GraspMode::kAssistedRechecked:
-      return GraspRule::kRechecked;
-    case GraspMode::kFriction:
-      break;
-  }
-  return GraspRule::kNone;
-}
-
 nlohmann::json Json(const Eigen::Vector3d& v) { return {v.x(), v.y(), v.z()}; }
 
 }  // namespace
@@ -65,23 +51,6 @@ std::string_view TaskName(TaskKind task) {
 std::optional<TaskKind> ParseTaskName(std::string_view name) {
   if (name == "NeedleReach") return TaskKind::kNeedleReach;
   if (name == "NeedlePickAndPlace") return TaskKind::kNeedlePickAndPlace;
-  return std::nullopt;
-}
-
-std::span<const std::string_view> GraspModeNames() {
-  // In GraspMode's order.
-  static constexpr std::string_view kNames[] = {"assisted", "friction", "assisted_centred",
-                                                "assisted_rechecked"};
-  return kNames;
-}
-
-std::string_view GraspModeName(GraspMode mode) { return GraspModeNames()[static_cast<int>(mode)]; }
-
-std::optional<GraspMode> ParseGraspMode(std::string_view name) {
-  const std::span<const std::string_view> names = GraspModeNames();
-  for (size_t i = 0; i < names.size(); ++i) {
-    if (name == names[i]) return static_cast<GraspMode>(i);
-  }
   return std::nullopt;
 }
 
@@ -123,23 +92,34 @@ const Vec3& Observation::desired(TaskKind task) const {
 }
 
 struct Env::State {
-  TaskConfig config;
+  explicit State(const TaskConfig& c) : config(c), world(c.grasp) {}
+
+  // Fixed for the Env's life.
+  const TaskConfig config;
+  // The needle world, its grasp under config.grasp.
   World world;
-  Rng rng{0};
-  uint64_t seed = 0;
-  int step_count = 0;
-  Joints q{};
-  Eigen::Vector3d tip = kTipStart;
-  double yaw_rad = kStartYaw;  // continuous (not wrapped), follows q4
-  bool jaw_closing = true;
-  Eigen::Vector3d goal_place = Eigen::Vector3d::Zero();
-  std::optional<std::string> error;
-  bool recording = false;
-  nlohmann::json record;
 
-  GraspRule rule;
+  // The episode: its generator and seed, the arm's commanded pose, the place goal and whether
+  // the physics diverged. Reset starts it afresh.
+  struct Episode {
+    Rng rng{0};
+    uint64_t seed = 0;
+    int step_count = 0;
+    Joints q{};
+    Eigen::Vector3d tip = kTipStart;
+    double yaw_rad = kStartYaw;  // continuous (not wrapped), follows q4
+    Eigen::Vector3d goal_place = Eigen::Vector3d::Zero();
+    Status error;  // OK until the physics diverges, then the episode's error until Reset
+  };
+  Episode episode;
 
-  explicit State(const TaskConfig& c) : config(c), rule(RuleOf(c.grasp)) {}
+  // The record of the episode's steps, kept between StartRecording and StopRecording.
+  struct Recording {
+    bool on = false;
+    nlohmann::json record;
+  };
+  Recording recording;
+
   Observation Observe() const;
   void Record(const Observation& obs, double reward, bool success);
   bool RunSubsteps(const Eigen::Vector3d& tip_to, double yaw_to);
@@ -147,7 +127,7 @@ struct Env::State {
 
 Observation Env::State::Observe() const {
   Observation o;
-  const Eigen::Isometry3d tip_pose = PsmForward(q);
+  const Eigen::Isometry3d tip_pose = PsmForward(episode.q);
   const Eigen::Vector3d tip_m = tip_pose.translation();
   const Eigen::Vector3d rpy = RollPitchYaw(tip_pose.linear());
   const Eigen::Vector3d point = world.NeedlePoint();
@@ -169,14 +149,14 @@ Observation Env::State::Observe() const {
   o.achieved_tip = ToVec3(tip_m);
   o.achieved_needle = ToVec3(point);
   o.goal_needle = ToVec3(point);
-  o.goal_place = ToVec3(goal_place);
+  o.goal_place = ToVec3(episode.goal_place);
   return o;
 }
 
 void Env::State::Record(const Observation& obs, double reward, bool success) {
-  if (!recording) return;
+  if (!recording.on) return;
   const Eigen::Quaterniond quat(obs.obs[13], obs.obs[14], obs.obs[15], obs.obs[16]);
-  record["steps"].push_back({
+  recording.record["steps"].push_back({
       {"tip_pos", {obs.obs[0], obs.obs[1], obs.obs[2]}},
       {"tip_yaw", obs.obs[5]},
       {"jaw_angle", obs.obs[6]},
@@ -190,14 +170,14 @@ void Env::State::Record(const Observation& obs, double reward, bool success) {
 
 bool Env::State::RunSubsteps(const Eigen::Vector3d& tip_to, double yaw_to) {
   // The tip moves in a straight line at constant speed, the yaw at a constant rate.
-  const Eigen::Vector3d tip_from = tip;
-  const double yaw_from = yaw_rad;
+  const Eigen::Vector3d tip_from = episode.tip;
+  const double yaw_from = episode.yaw_rad;
   Eigen::Isometry3d from = ToolDownPose(tip_from, yaw_from);
   for (int k = 1; k <= kSubsteps; ++k) {
     const double s = static_cast<double>(k) / kSubsteps;
     const Eigen::Isometry3d to =
         ToolDownPose(tip_from + s * (tip_to - tip_from), yaw_from + s * (yaw_to - yaw_from));
-    if (!world.Substep(from, to, rule)) return false;
+    if (!world.Substep(from, to)) return false;
     from = to;
   }
   return true;
@@ -207,10 +187,10 @@ Env::Env(const TaskConfig& config) : state_(std::make_unique<State>(config)) {}
 Env::~Env() = default;
 
 const TaskConfig& Env::config() const { return state_->config; }
-int Env::step_count() const { return state_->step_count; }
+int Env::step_count() const { return state_->episode.step_count; }
 double Env::jaw_angle_rad() const { return state_->world.JawAngle(); }
 double Env::needle_min_z_m() const { return state_->world.NeedleMinZ(); }
-std::array<double, 6> Env::joint_positions() const { return state_->q; }
+std::array<double, 6> Env::joint_positions() const { return state_->episode.q; }
 
 bool Env::grasped() const {
   const World& w = state_->world;
@@ -223,40 +203,40 @@ const GraspEvents& Env::grasp_events() const { return state_->world.grasp_events
 
 Observation Env::Reset(uint64_t seed) {
   State& s = *state_;
-  s.rng = Rng(seed);
-  s.seed = seed;
-  s.step_count = 0;
-  s.error.reset();
+  s.episode.rng = Rng(seed);
+  s.episode.seed = seed;
+  s.episode.step_count = 0;
+  s.episode.error = Status::Ok();
   // Needle pose, then place goal, drawn in a fixed order from the episode's generator.
-  const double cx = s.rng.Uniform(-0.01, 0.01);
-  const double cy = s.rng.Uniform(-0.01, 0.01);
-  const double needle_yaw = s.rng.Uniform(-kPi / 2, kPi / 2);
+  const double cx = s.episode.rng.Uniform(-0.01, 0.01);
+  const double cy = s.episode.rng.Uniform(-0.01, 0.01);
+  const double needle_yaw = s.episode.rng.Uniform(-kPi / 2, kPi / 2);
   for (int i = 0; i < 2; ++i) {
-    s.goal_place[i] = std::clamp(s.rng.Normal() * kPlaceGoalStd, kWorkspaceLo[i], kWorkspaceHi[i]);
+    s.episode.goal_place[i] =
+        std::clamp(s.episode.rng.Normal() * kPlaceGoalStd, kWorkspaceLo[i], kWorkspaceHi[i]);
   }
-  s.goal_place.z() = kPlaceGoalZ;
+  s.episode.goal_place.z() = kPlaceGoalZ;
   // Arm at its start pose, jaw closed.
-  s.tip = kTipStart;
-  s.yaw_rad = kStartYaw;
-  s.q = *PsmInverse(ToolDownPose(s.tip, s.yaw_rad), 0.0);
-  s.jaw_closing = true;
+  s.episode.tip = kTipStart;
+  s.episode.yaw_rad = kStartYaw;
+  s.episode.q = *PsmInverse(ToolDownPose(s.episode.tip, s.episode.yaw_rad), 0.0);
   s.world.SetJawClosing(true);
-  s.world.PlaceArm(ToolDownPose(s.tip, s.yaw_rad), kJawLower);
+  s.world.PlaceArm(ToolDownPose(s.episode.tip, s.episode.yaw_rad), kJawLower);
   s.world.PlaceNeedle(cx, cy, needle_yaw);
   // Let the needle settle (it sleeps once still).
   for (int k = 0; k < kSettleSteps && s.world.needle_awake(); ++k) {
-    if (!s.RunSubsteps(s.tip, s.yaw_rad)) break;
+    if (!s.RunSubsteps(s.episode.tip, s.episode.yaw_rad)) break;
   }
   s.world.MarkNeedleRest();
   const Observation obs = s.Observe();
-  if (s.recording) {
-    s.record = {{"task", TaskName(s.config.task)},
-                {"grasp", GraspModeName(s.config.grasp)},
-                {"seed", seed},
-                {"dt_s", kStepS},
-                {"goal_needle", obs.goal_needle},
-                {"goal_place", obs.goal_place},
-                {"steps", nlohmann::json::array()}};
+  if (s.recording.on) {
+    s.recording.record = {{"task", TaskName(s.config.task)},
+                          {"grasp", GraspModeName(s.config.grasp)},
+                          {"seed", seed},
+                          {"dt_s", kStepS},
+                          {"goal_needle", obs.goal_needle},
+                          {"goal_place", obs.goal_place},
+                          {"steps", nlohmann::json::array()}};
     s.Record(obs, 0.0, false);
   }
   return obs;
@@ -265,15 +245,15 @@ Observation Env::Reset(uint64_t seed) {
 StepResult Env::Step(const Action& action) {
   State& s = *state_;
   StepResult result;
-  if (s.error) {
+  if (!s.episode.error.ok()) {
     result.observation = s.Observe();
-    result.error = *s.error;
+    result.status = s.episode.error;
     return result;
   }
   Action a = action;
   for (double& v : a) v = std::isfinite(v) ? std::clamp(v, -kActionBound, kActionBound) : 0.0;
   // Target: measured tip plus the displacement, clipped to the workspace; yaw plus its change.
-  Eigen::Vector3d target = s.tip + kMoveScaleM * Eigen::Vector3d(a[0], a[1], a[2]);
+  Eigen::Vector3d target = s.episode.tip + kMoveScaleM * Eigen::Vector3d(a[0], a[1], a[2]);
   target = target.cwiseMax(kWorkspaceLo).cwiseMin(kWorkspaceHi);
   // The pad is solid. sim.md's workspace reaches 3 mm below its top, as the reference's does, but
   // there the jaws collide with the tray and a command below it only presses them onto the tray.
@@ -281,36 +261,35 @@ StepResult Env::Step(const Action& action) {
   // on the tip: no part of the jaws goes below the pad's top face (the x-y workspace lies wholly
   // over the pad). Without it, jaws 3 mm down scoop the needle under the pad top.
   target.z() = std::max(target.z(), TipPadFloorM());
-  double yaw_target = s.yaw_rad + kYawScaleRad * a[3];
-  const std::optional<Joints> q = PsmInverse(ToolDownPose(target, yaw_target), s.q[3]);
+  double yaw_target = s.episode.yaw_rad + kYawScaleRad * a[3];
+  const std::optional<Joints> q = PsmInverse(ToolDownPose(target, yaw_target), s.episode.q[3]);
   if (!q) {
     // Outside the joint limits: keep the last reachable target.
-    target = s.tip;
-    yaw_target = s.yaw_rad;
+    target = s.episode.tip;
+    yaw_target = s.episode.yaw_rad;
   }
-  s.jaw_closing = a[4] < 0.0;
-  s.world.SetJawClosing(s.jaw_closing);
-  s.world.BeginGraspStep(s.rule);
+  s.world.SetJawClosing(a[4] < 0.0);
+  s.world.BeginGraspStep();
   const bool finite = s.RunSubsteps(target, yaw_target);
-  s.world.EndGraspStep(s.rule);
-  if (q) s.q = *q;
-  s.tip = PsmForward(s.q).translation();
-  s.yaw_rad = yaw_target;
-  ++s.step_count;
+  s.world.EndGraspStep();
+  if (q) s.episode.q = *q;
+  s.episode.tip = PsmForward(s.episode.q).translation();
+  s.episode.yaw_rad = yaw_target;
+  ++s.episode.step_count;
   result.observation = s.Observe();
   if (!finite) {
     std::ostringstream msg;
-    msg << "physics: non-finite state in episode seed " << s.seed << " at step " << s.step_count
-        << " (needle or jaw position, orientation or velocity)";
-    s.error = msg.str();
-    result.error = s.error;
+    msg << "physics: non-finite state in episode seed " << s.episode.seed << " at step "
+        << s.episode.step_count << " (needle or jaw position, orientation or velocity)";
+    s.episode.error = DivergedError(msg.str());
+    result.status = s.episode.error;
     return result;
   }
   const Observation& o = result.observation;
   result.success = IsSuccess(s.config, o.achieved(s.config.task), o.desired(s.config.task));
   result.reward = result.success ? 0.0 : -1.0;
   result.terminated = result.success && s.config.terminate_on_success;
-  result.truncated = !result.terminated && s.step_count >= s.config.max_steps;
+  result.truncated = !result.terminated && s.episode.step_count >= s.config.max_steps;
   s.Record(o, result.reward, result.success);
   return result;
 }
@@ -319,14 +298,15 @@ void Env::CorruptStateForTesting() { state_->world.CorruptNeedle(); }
 void Env::SetShortcutsForTesting(bool enabled) { state_->world.set_shortcuts_for_testing(enabled); }
 
 void Env::StartRecording() {
-  state_->recording = true;
-  state_->record = nlohmann::json::object();
+  state_->recording.on = true;
+  state_->recording.record = nlohmann::json::object();
 }
 
 nlohmann::json Env::StopRecording() {
-  state_->recording = false;
-  nlohmann::json out = std::move(state_->record);
-  state_->record = nlohmann::json::object();
+  State::Recording& r = state_->recording;
+  r.on = false;
+  nlohmann::json out = std::move(r.record);
+  r.record = nlohmann::json::object();
   return out;
 }
 

@@ -19,6 +19,9 @@
 
 #include <nlohmann/json_fwd.hpp>
 
+#include "base/status.h"
+#include "sim/grasp_mode.h"
+
 namespace needlerl::sim {
 
 using Vec3 = std::array<double, 3>;
@@ -31,23 +34,12 @@ inline constexpr double kActionBound = 0.5;
 using Action = std::array<double, kActionDim>;
 
 enum class TaskKind { kNeedleReach, kNeedlePickAndPlace };
-// kAssisted: the reference's assisted grasp (sim.md); kFriction: contacts only; kAssistedCentred:
-// an assisted grasp that binds only jaws closed on the needle point square to the wire (within
-// 1.6 mm and 15 deg) and makes any other lift slip, kept for comparison; kAssistedRechecked: the
-// reference's assisted grasp with every substep under the full solver (no shortcut), so a bound
-// needle's jaws are simulated and their contacts re-collided, and it is released as soon as no
-// jaw touches it (kAssisted poses the jaws of a bound needle and never recomputes their
-// contacts, so it never loses one by contact). Same binding rule; about half as fast.
-enum class GraspMode { kAssisted, kFriction, kAssistedCentred, kAssistedRechecked };
 enum class GoalNorm { kL1, kL2 };
 
-// Names used in specs and JSON: "NeedleReach", "NeedlePickAndPlace"; "assisted", "friction",
-// "assisted_centred", "assisted_rechecked" (GraspModeNames lists them).
+// Names used in specs and JSON: "NeedleReach", "NeedlePickAndPlace" (the grasp modes' are in
+// sim/grasp_mode.h).
 std::string_view TaskName(TaskKind task);
 std::optional<TaskKind> ParseTaskName(std::string_view name);
-std::string_view GraspModeName(GraspMode mode);
-std::optional<GraspMode> ParseGraspMode(std::string_view name);
-std::span<const std::string_view> GraspModeNames();
 
 // One named slice of the 17-value scene observation.
 struct ObsField {
@@ -102,29 +94,16 @@ struct Observation {
   const Vec3& desired(TaskKind task) const;
 };
 
-// What the assisted grasp's joint did in an episode (all zero in friction mode). Releases by
-// cause: the jaw opened, no jaw touched the needle any more, or the grasp's load passed the
-// 2 N hold bound. bound_substeps counts the substeps the full solver ran with the needle bound
-// (a shortcut's are not counted), one_jaw_substeps those of them in which exactly one jaw
-// touched it.
-struct GraspEvents {
-  int binds = 0;
-  int released_opened = 0;
-  int released_contact_lost = 0;
-  int released_overload = 0;
-  int64_t bound_substeps = 0;
-  int64_t one_jaw_substeps = 0;
-};
-
 struct StepResult {
   Observation observation;
   double reward = -1.0;
   bool success = false;
   bool terminated = false;  // success ends the episode (unless terminate_on_success is false)
   bool truncated = false;   // max_steps reached without success (not terminal for learning)
-  // Set when the physics produced a non-finite state; names the episode seed and step.
-  // The episode is over; the Env must be Reset before the next Step.
-  std::optional<std::string> error;
+  // OK, or a diverged error when the physics produced a non-finite state (its message names the
+  // episode seed and step). After an error the episode is over; the Env must be Reset before the
+  // next Step, which until then returns the same error.
+  Status status;
 };
 
 class Env {

@@ -1,6 +1,6 @@
-// The contacts of World (world.h): the pad and the table as planes raised by a speculative band,
-// the pad's edge as a box, the needle's pairs with them and with the jaws collided in a fixed
-// order, and the few well-spread pad contacts kept of each substep's candidates.
+// The contacts of World (world.h): the needle's pairs with the pad and the table (planes raised by
+// a speculative band, world_model.h), the pad's edge box and the jaws, collided in a fixed order,
+// and the few well-spread pad contacts kept of each substep's candidates.
 #include <algorithm>
 #include <array>
 #include <cmath>
@@ -15,7 +15,6 @@ constexpr int kMaxContactsPerPair = 2;
 constexpr int kMaxPadContacts = 5;
 constexpr double kContactSoftErp = 0.4;
 constexpr double kContactSoftCfm = 1e-6;
-constexpr double kSpeculativeM = 0.005;  // pad contacts start this far above the pad
 // A candidate pad contact is kept when its predicted gap after the substep is below this.
 constexpr double kSpeculativeSlackM = 2e-4;
 constexpr double kJawContactSoftCfm = 1e-4;
@@ -48,24 +47,9 @@ bool CrossesPadOutline(dGeomID g, double band_m) {
 
 }  // namespace
 
-void World::BuildSupports() {
-  // The pad's top face and the table's (as in the reference scene, so a needle pushed off the
-  // pad's edge lands on it rather than falling for ever) collide as planes raised kSpeculativeM
-  // above the real faces; contacts in that band are speculative (see CollidePair), and each
-  // plane's contacts are kept only over its own face (the pad's footprint, or outside it). A
-  // plane's contact normal is its face's normal however deep a capsule sinks, where a box's would
-  // come from its box-box fallback once the wire's centre line is inside the box. Capsules that
-  // cross the pad's outline also collide with the pad as a box (its true size), which supports a
-  // wire lying over the pad's edge and stops one on the table at the pad's side.
-  pad_ = dCreatePlane(space_.get(), 0.0, 0.0, 1.0, kSpeculativeM);
-  table_ = dCreatePlane(space_.get(), 0.0, 0.0, 1.0, -kPadSizeZ + kSpeculativeM);
-  pad_edge_ = dCreateBox(space_.get(), kPadSizeX, kPadSizeY, kPadSizeZ);
-  dGeomSetPosition(pad_edge_, 0.0, 0.0, -kPadSizeZ / 2);
-}
-
 int World::CollidePair(dGeomID needle_geom, dGeomID other, dContact* out) const {
-  const bool plane = other == pad_ || other == table_;
-  const bool support = plane || other == pad_edge_;
+  const bool plane = other == model_.pad || other == model_.table;
+  const bool support = plane || other == model_.pad_edge;
   const double soft_cfm = support ? kContactSoftCfm : kJawContactSoftCfm;
   if (!plane && !AabbOverlap(needle_geom, other)) return 0;
   int n = dCollide(needle_geom, other, kMaxContactsPerPair, &out[0].geom, sizeof(dContact));
@@ -73,15 +57,15 @@ int World::CollidePair(dGeomID needle_geom, dGeomID other, dContact* out) const 
     // Each plane supports only over its own face: the pad over its footprint, the table off it.
     int kept = 0;
     for (int i = 0; i < n; ++i) {
-      if (OverPad(out[i].geom.pos) == (other == pad_)) out[kept++].geom = out[i].geom;
+      if (OverPad(out[i].geom.pos) == (other == model_.pad)) out[kept++].geom = out[i].geom;
     }
     n = kept;
   }
   for (int i = 0; i < n; ++i) {
     dSurfaceParameters& surface = out[i].surface;
     surface.mode = dContactApprox1 | dContactSoftERP | dContactSoftCFM;
-    // A failed centred grasp slips: its jaw contacts lose their friction (see UpdateGraspJoint).
-    surface.mu = !support && grasp_slipping_ ? 0.0 : kNeedleFriction;
+    // The jaws' friction is the grasp's to say: none while a failed centred grasp slips.
+    surface.mu = support ? kNeedleFriction : grasp_.JawFriction();
     surface.soft_erp = kContactSoftErp;
     surface.soft_cfm = soft_cfm;
     if (!plane) continue;
@@ -100,9 +84,9 @@ int World::CollidePair(dGeomID needle_geom, dGeomID other, dContact* out) const 
 }
 
 dJointID World::AddContact(dContact& c) {
-  dJointID j = dJointCreateContact(world_.get(), contacts_.get(), &c);
+  dJointID j = dJointCreateContact(model_.world.get(), model_.contacts.get(), &c);
   dJointAttach(j, dGeomGetBody(c.geom.g1), dGeomGetBody(c.geom.g2));
-  ++contact_count_;
+  ++state_.contact_count;
   return j;
 }
 
@@ -111,9 +95,9 @@ void World::AddPadContacts() {
   // this substep (predicted gap, from the gap and the point's vertical speed, at most zero):
   // first the one that would sink deepest, then repeatedly the one farthest from those kept.
   // Fewer rows keep the LCP small; the support polygon stays wide.
-  const Eigen::Vector3d v = Vec(dBodyGetLinearVel(needle_));
-  const Eigen::Vector3d w = Vec(dBodyGetAngularVel(needle_));
-  const Eigen::Vector3d com = Vec(dBodyGetPosition(needle_));
+  const Eigen::Vector3d v = Vec(dBodyGetLinearVel(model_.needle));
+  const Eigen::Vector3d w = Vec(dBodyGetAngularVel(model_.needle));
+  const Eigen::Vector3d com = Vec(dBodyGetPosition(model_.needle));
   std::array<double, kPadBufferSize> predicted{};
   std::array<bool, kPadBufferSize> kept{};
   int best = -1;
@@ -150,36 +134,36 @@ void World::AddPadContacts() {
 void World::Collide(bool with_jaws) {
   // Pairs are tested in a fixed order (not ODE's space order, which changes as geoms move), so
   // that the contact list, and with it the whole step, is reproducible.
-  dJointGroupEmpty(contacts_.get());
-  contact_count_ = 0;
+  dJointGroupEmpty(model_.contacts.get());
+  state_.contact_count = 0;
   std::array<dContact, kMaxContactsPerPair> found;
-  if (with_jaws) touching_ = {false, false};
+  if (with_jaws) state_.touching = {false, false};
   jaw_feedback_count_ = 0;
   for (int i = 0; with_jaws && i < 2; ++i) {
-    for (dGeomID g : needle_geoms_) {
-      const int n = CollidePair(g, jaw_geom_[i], found.data());
+    for (dGeomID g : model_.needle_geoms) {
+      const int n = CollidePair(g, model_.jaw_geom[i], found.data());
       // The needle is each contact's first body, so its feedback f1 is the jaw's force on it.
       for (int k = 0; k < n; ++k) {
         dJointSetFeedback(AddContact(found[k]), &jaw_feedback_[jaw_feedback_count_++]);
       }
-      touching_[i] = touching_[i] || n > 0;
+      state_.touching[i] = state_.touching[i] || n > 0;
     }
   }
-  if (touching_[0] || touching_[1]) {
-    dBodyEnable(needle_);
-    still_substeps_ = 0;
+  if (state_.touching[0] || state_.touching[1]) {
+    dBodyEnable(model_.needle);
+    state_.still_substeps = 0;
   }
   // A sleeping needle untouched by the jaws stays where it is; its pad contacts would do nothing.
   if (!needle_awake()) return;
   pad_count_ = 0;
-  for (dGeomID support : {pad_, table_}) {
-    for (dGeomID g : needle_geoms_) {
+  for (dGeomID support : {model_.pad, model_.table}) {
+    for (dGeomID g : model_.needle_geoms) {
       pad_count_ += CollidePair(g, support, &pad_buffer_[pad_count_]);
     }
   }
-  for (dGeomID g : needle_geoms_) {
+  for (dGeomID g : model_.needle_geoms) {
     if (CrossesPadOutline(g, kSpeculativeM)) {
-      pad_count_ += CollidePair(g, pad_edge_, &pad_buffer_[pad_count_]);
+      pad_count_ += CollidePair(g, model_.pad_edge, &pad_buffer_[pad_count_]);
     }
   }
   AddPadContacts();

@@ -35,7 +35,7 @@ void SetMotion(dBodyID body, const Eigen::Isometry3d& before, const Eigen::Isome
 
 bool World::JawsNearNeedle() const {
   dReal needle[6] = {INFINITY, -INFINITY, INFINITY, -INFINITY, INFINITY, -INFINITY};
-  for (dGeomID g : needle_geoms_) {
+  for (dGeomID g : model_.needle_geoms) {
     dReal box[6];
     dGeomGetAABB(g, box);
     for (int i = 0; i < 3; ++i) {
@@ -43,7 +43,7 @@ bool World::JawsNearNeedle() const {
       needle[2 * i + 1] = std::max(needle[2 * i + 1], box[2 * i + 1]);
     }
   }
-  for (dGeomID jaw : jaw_geom_) {
+  for (dGeomID jaw : model_.jaw_geom) {
     dReal box[6];
     dGeomGetAABB(jaw, box);
     if (BoxesOverlap(box, needle, kNearMarginM)) return true;
@@ -53,30 +53,31 @@ bool World::JawsNearNeedle() const {
 
 bool World::JawsTouchSleepingNeedle() {
   if (!JawsNearNeedle()) {
-    dJointGroupEmpty(contacts_.get());
-    contact_count_ = 0;
-    touching_ = {false, false};
+    dJointGroupEmpty(model_.contacts.get());
+    state_.contact_count = 0;
+    state_.touching = {false, false};
     return false;
   }
   Collide(/*with_jaws=*/true);  // wakes the needle if a jaw touches it
-  return touching_[0] || touching_[1];
+  return state_.touching[0] || state_.touching[1];
 }
 
 void World::MoveArmKinematically(const Eigen::Isometry3d& to, double jaw_rad) {
-  const Eigen::Isometry3d wrist_before = BodyPose(wrist_);
-  const std::array<Eigen::Isometry3d, 2> jaw_before = {BodyPose(jaw_[0]), BodyPose(jaw_[1])};
-  PoseJaws(to, jaw_rad);
-  SetMotion(wrist_, wrist_before, BodyPose(wrist_));
-  for (int i = 0; i < 2; ++i) SetMotion(jaw_[i], jaw_before[i], BodyPose(jaw_[i]));
+  const Eigen::Isometry3d wrist_before = BodyPose(model_.wrist);
+  const std::array<Eigen::Isometry3d, 2> jaw_before = {BodyPose(model_.jaw[0]),
+                                                       BodyPose(model_.jaw[1])};
+  model_.PoseJaws(to, jaw_rad);
+  SetMotion(model_.wrist, wrist_before, BodyPose(model_.wrist));
+  for (int i = 0; i < 2; ++i) SetMotion(model_.jaw[i], jaw_before[i], BodyPose(model_.jaw[i]));
 }
 
 void World::FreeSubstep(const Eigen::Isometry3d& from, const Eigen::Isometry3d& to) {
-  dJointGroupEmpty(contacts_.get());
-  touching_ = {false, false};
-  contact_count_ = 0;
+  dJointGroupEmpty(model_.contacts.get());
+  state_.touching = {false, false};
+  state_.contact_count = 0;
   // Unloaded, the jaw motor achieves its commanded velocity exactly (see DriveJaws).
   const double opening = JawAngle();
-  const double target = jaw_closing_ ? kJawLower : kJawOpenRad;
+  const double target = state_.jaw_closing ? kJawLower : kJawOpenRad;
   const double rate =
       std::clamp(kJawGainPerS * (target - opening), -kJawSpeedRadPerS, kJawSpeedRadPerS);
   MoveArmKinematically(to, opening + rate * kSubstepS);
@@ -85,28 +86,26 @@ void World::FreeSubstep(const Eigen::Isometry3d& from, const Eigen::Isometry3d& 
 void World::CarrySubstep(const Eigen::Isometry3d& from, const Eigen::Isometry3d& to) {
   // The jaws keep their grip; the needle keeps its pose relative to the wrist. The joint's load is
   // what changes the needle's momentum against gravity; past the hold-force bound the joint
-  // breaks after the substep, as it does in the solver (StepSolver), and the needle is free.
-  dJointGroupEmpty(contacts_.get());
-  contact_count_ = 0;
-  const Eigen::Vector3d v_before = Vec(dBodyGetLinearVel(needle_));
+  // breaks after the substep, as it does in the solver (Grasp::LimitLoad), and the needle is free.
+  dJointGroupEmpty(model_.contacts.get());
+  state_.contact_count = 0;
+  const Eigen::Vector3d v_before = Vec(dBodyGetLinearVel(model_.needle));
   MoveArmKinematically(to, JawAngle());
-  SetMotion(needle_, BodyPose(needle_), BodyPose(wrist_) * grasp_relative_);
-  const Eigen::Vector3d dv = Vec(dBodyGetLinearVel(needle_)) - v_before;
+  SetMotion(model_.needle, BodyPose(model_.needle),
+            BodyPose(model_.wrist) * grasp_.relative_pose());
+  const Eigen::Vector3d dv = Vec(dBodyGetLinearVel(model_.needle)) - v_before;
   const Eigen::Vector3d load =
       kNeedleMass * (dv / kSubstepS + Eigen::Vector3d(0.0, 0.0, kGravityMPerS2));
-  if (load.norm() > kGraspHoldForceN) {
-    ReleaseNeedle(Release::kOverload);
-    ClampNeedleSpeed();
-  }
+  if (grasp_.LimitLoad(load)) ClampNeedleSpeed();
 }
 
 void World::HeldSubstep(const Eigen::Isometry3d& from, const Eigen::Isometry3d& to) {
   // The needle is bound to the wrist but may touch the pad, so the solver runs for it, its joint
   // and its pad contacts. The jaws keep their grip on it: they are posed, not simulated.
-  if (jaws_enabled_) {
-    dBodyDisable(jaw_[0]);
-    dBodyDisable(jaw_[1]);
-    jaws_enabled_ = false;
+  if (state_.jaws_enabled) {
+    dBodyDisable(model_.jaw[0]);
+    dBodyDisable(model_.jaw[1]);
+    state_.jaws_enabled = false;
   }
   const double opening = JawAngle();
   Collide(/*with_jaws=*/false);

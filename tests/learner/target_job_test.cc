@@ -277,8 +277,10 @@ TEST(TargetJob, BadPriorsAreInvalidSpecErrors) {
 }
 
 TEST(NeedleTask, GraspModeIsChecked) {
-  EXPECT_EQ(MakeNeedleTask({.pick_and_place = true, .grasp = "glue"}).status().message(),
-            "unknown grasp mode \"glue\"");
+  const Status glue = MakeNeedleTask({.pick_and_place = true, .grasp = "glue"}).status();
+  EXPECT_EQ(glue.code(), ErrorCode::kInvalidArgument);
+  EXPECT_EQ(glue.field(), "grasp");
+  EXPECT_NE(glue.message().find("got \"glue\""), std::string::npos) << glue.message();
   for (const char* mode : {"assisted", "assisted_centred", "friction", "assisted_rechecked"}) {
     EXPECT_TRUE(MakeNeedleTask({.pick_and_place = true, .grasp = mode}).ok()) << mode;
   }

@@ -42,11 +42,23 @@ TEST(EnvNames, RoundTrip) {
   for (TaskKind t : {TaskKind::kNeedleReach, TaskKind::kNeedlePickAndPlace}) {
     EXPECT_EQ(ParseTaskName(TaskName(t)), t);
   }
-  for (GraspMode g : {GraspMode::kAssisted, GraspMode::kFriction, GraspMode::kAssistedCentred}) {
-    EXPECT_EQ(ParseGraspMode(GraspModeName(g)), g);
+  for (GraspMode g : {GraspMode::kAssisted, GraspMode::kFriction, GraspMode::kAssistedCentred,
+                      GraspMode::kAssistedRechecked}) {
+    EXPECT_EQ(ParseGraspMode(GraspModeName(g)).value(), g);
   }
   EXPECT_FALSE(ParseTaskName("NeedlePick").has_value());
-  EXPECT_FALSE(ParseGraspMode("glue").has_value());
+}
+
+TEST(EnvNames, AnUnknownGraspModeIsAnErrorNamingTheChoices) {
+  const Result<GraspMode> glue = ParseGraspMode("glue");
+  ASSERT_FALSE(glue.ok());
+  EXPECT_EQ(glue.status().code(), ErrorCode::kInvalidArgument);
+  EXPECT_EQ(glue.status().field(), "grasp");
+  EXPECT_EQ(glue.status().message(),
+            "must be one of \"assisted\", \"friction\", \"assisted_centred\", "
+            "\"assisted_rechecked\", got \"glue\"");
+  EXPECT_FALSE(ParseGraspMode("").ok());
+  EXPECT_FALSE(ParseGraspMode("Assisted").ok());  // names are exact
 }
 
 TEST(EnvLayout, SeventeenContiguousValues) {
@@ -173,7 +185,7 @@ TEST(EnvStep, RandomActionsStayFiniteWithinLimitsAndAbovePad) {
         const StepResult r = env.Step(a);
         SCOPED_TRACE(testing::Message() << TaskName(task) << " " << GraspModeName(grasp) << " seed "
                                         << seed << " step " << t);
-        ASSERT_FALSE(r.error.has_value()) << *r.error;
+        ASSERT_TRUE(r.status.ok()) << r.status.ToString();
         for (double v : r.observation.obs) ASSERT_TRUE(std::isfinite(v));
         EXPECT_TRUE(WithinJointLimits(env.joint_positions()));
         for (int i = 0; i < 2; ++i) {
@@ -202,7 +214,7 @@ TEST(EnvStep, NonFiniteActionsAreIgnoredAndClipped) {
   b.Reset(3);
   const StepResult ra = a.Step({NAN, 7.0, -INFINITY, 0.0, 1.0});
   const StepResult rb = b.Step({0.0, 0.5, 0.0, 0.0, 0.5});
-  EXPECT_FALSE(ra.error.has_value());
+  EXPECT_TRUE(ra.status.ok());
   EXPECT_EQ(ra.observation.obs, rb.observation.obs);
   EXPECT_NEAR(ra.observation.obs[1], 0.05, 1e-9);  // y clipped at the workspace edge
 }
@@ -213,12 +225,13 @@ TEST(EnvStep, NonFiniteStateEndsEpisodeWithError) {
   env.Step({0.1, 0.0, 0.0, 0.0, -0.5});
   env.CorruptStateForTesting();
   const StepResult r = env.Step({0.0, 0.0, 0.0, 0.0, -0.5});
-  ASSERT_TRUE(r.error.has_value());
-  EXPECT_NE(r.error->find("seed 42"), std::string::npos) << *r.error;
-  EXPECT_NE(r.error->find("step 2"), std::string::npos) << *r.error;
-  EXPECT_TRUE(env.Step({}).error.has_value());  // stays over until Reset
+  ASSERT_FALSE(r.status.ok());
+  EXPECT_EQ(r.status.code(), ErrorCode::kDiverged);
+  EXPECT_NE(r.status.message().find("seed 42"), std::string::npos) << r.status.message();
+  EXPECT_NE(r.status.message().find("step 2"), std::string::npos) << r.status.message();
+  EXPECT_EQ(env.Step({}).status, r.status);  // stays over until Reset
   env.Reset(42);
-  EXPECT_FALSE(env.Step({}).error.has_value());
+  EXPECT_TRUE(env.Step({}).status.ok());
 }
 
 TEST(EnvStep, TruncatedAtMaxStepsNotTerminated) {

@@ -194,7 +194,7 @@ TEST(Grasp, RandomActionsRarelyLiftTheNeedle) {
       Action a;
       for (double& v : a) v = rng.Uniform(-kActionBound, kActionBound);
       const StepResult r = env.Step(a);
-      ASSERT_FALSE(r.error.has_value()) << *r.error;
+      ASSERT_TRUE(r.status.ok()) << r.status.ToString();
       lift = lift || r.observation.obs[9] - rest_z >= kLiftM;
       if (r.terminated) break;
     }

@@ -28,7 +28,7 @@ PlannerRates MeasurePlanner(const TaskConfig& config, int episodes) {
     bool lifted = false, up = false, slipped = false;
     for (int t = 0; t < config.max_steps; ++t) {
       const StepResult r = env.Step(planner.Act(o));
-      EXPECT_FALSE(r.error.has_value()) << *r.error;
+      EXPECT_TRUE(r.status.ok()) << r.status.ToString();
       o = r.observation;
       up = o.obs[9] - rest_z >= kLiftM;
       slipped = slipped || (lifted && !up);

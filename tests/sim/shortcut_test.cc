@@ -63,7 +63,7 @@ Outcome RunEpisode(GraspMode mode, uint64_t seed, bool shortcuts, double shake =
       if (std::abs(a[i]) < 0.49) a[i] += perturb;
     }
     const StepResult r = env.Step(a);
-    EXPECT_FALSE(r.error.has_value()) << *r.error;
+    EXPECT_TRUE(r.status.ok()) << r.status.ToString();
     o = r.observation;
     out.observations.push_back(o);
     ++out.steps;

@@ -14,7 +14,7 @@ const Eigen::Isometry3d kParked = ToolDownPose(Eigen::Vector3d(-0.05, 0.05, 0.03
 
 // Drops the needle from `height_m` (lowest point), tilted by tilt_rad about its arc's x axis.
 void ExpectLandsAndRests(double height_m, double tilt_rad) {
-  World world;
+  World world(GraspMode::kAssisted);
   world.PlaceArm(kParked, kJawLower);
   world.SetJawClosing(true);
   world.PlaceNeedle(0.002, -0.003, 0.4, height_m + 0.02 * std::max(0.0, std::sin(-tilt_rad)),
@@ -22,7 +22,7 @@ void ExpectLandsAndRests(double height_m, double tilt_rad) {
   double lowest = 1.0;
   int substeps = 0;
   for (; substeps < 960 && world.needle_awake(); ++substeps) {
-    ASSERT_TRUE(world.Substep(kParked, kParked, GraspRule::kReference));
+    ASSERT_TRUE(world.Substep(kParked, kParked));
     lowest = std::min(lowest, world.NeedleMinZ());
   }
   SCOPED_TRACE(testing::Message() << "height " << height_m << " tilt " << tilt_rad);
@@ -31,8 +31,7 @@ void ExpectLandsAndRests(double height_m, double tilt_rad) {
   EXPECT_GT(lowest, -1e-4) << "went into the pad";
   EXPECT_NEAR(world.NeedleMinZ(), 0.0, 1e-4);
   const Eigen::Vector3d rest = world.NeedlePoint();
-  for (int k = 0; k < 4800; ++k)
-    ASSERT_TRUE(world.Substep(kParked, kParked, GraspRule::kReference));
+  for (int k = 0; k < 4800; ++k) ASSERT_TRUE(world.Substep(kParked, kParked));
   EXPECT_LT((world.NeedlePoint() - rest).norm(), 1e-4);
 }
 
@@ -46,36 +45,36 @@ TEST(World, DroppedNeedleLandsOnThePadAndComesToRest) {
 }
 
 TEST(World, NeedleOffThePadLandsOnTheTable) {
-  World world;
+  World world(GraspMode::kAssisted);
   world.PlaceArm(kParked, kJawLower);
   world.PlaceNeedle(0.09, 0.0, 0.0);  // wholly beyond the pad's +x edge (0.0505 m)
   for (int k = 0; k < 480 && world.needle_awake(); ++k) {
-    ASSERT_TRUE(world.Substep(kParked, kParked, GraspRule::kReference));
+    ASSERT_TRUE(world.Substep(kParked, kParked));
   }
   EXPECT_FALSE(world.needle_awake());
   EXPECT_NEAR(world.NeedleMinZ(), -kPadSizeZ, 1e-4);
 }
 
 TEST(World, JawsOpenAndCloseWithinTheirRange) {
-  World world;
+  World world(GraspMode::kAssisted);
   world.PlaceArm(kParked, kJawLower);
   world.PlaceNeedle(0.0, 0.0, 0.0);
   world.SetJawClosing(false);
-  for (int k = 0; k < 120; ++k) ASSERT_TRUE(world.Substep(kParked, kParked, GraspRule::kReference));
+  for (int k = 0; k < 120; ++k) ASSERT_TRUE(world.Substep(kParked, kParked));
   EXPECT_NEAR(world.JawAngle(), 40 * kDeg, 0.5 * kDeg);
   world.SetJawClosing(true);
-  for (int k = 0; k < 120; ++k) ASSERT_TRUE(world.Substep(kParked, kParked, GraspRule::kReference));
+  for (int k = 0; k < 120; ++k) ASSERT_TRUE(world.Substep(kParked, kParked));
   EXPECT_NEAR(world.JawAngle(), kJawLower, 0.5 * kDeg);
 }
 
 TEST(World, ClosedJawsPinchTheWireSymmetrically) {
-  World world;
+  World world(GraspMode::kAssisted);
   const double yaw = kPi;  // needle yaw 0: the wire runs along x at the needle point (0, 0.02)
   world.PlaceNeedle(0.0, -0.02, 0.0);
   const Eigen::Isometry3d grip = ToolDownPose(Eigen::Vector3d(0.0, 0.0, TipPadFloorM()), yaw);
   world.PlaceArm(grip, 40 * kDeg);
   world.SetJawClosing(true);
-  for (int k = 0; k < 96; ++k) ASSERT_TRUE(world.Substep(grip, grip, GraspRule::kReference));
+  for (int k = 0; k < 96; ++k) ASSERT_TRUE(world.Substep(grip, grip));
   EXPECT_TRUE(world.jaw_touching(0));
   EXPECT_TRUE(world.jaw_touching(1));
   // Stopped by the 1.2 mm wire, well above the closed limit.
@@ -100,7 +99,7 @@ Eigen::Isometry3d MoveTip(World& world, Eigen::Isometry3d tip, const Eigen::Vect
   for (int k = 0; k < substeps; ++k) {
     Eigen::Isometry3d to = tip;
     to.translation() += delta / substeps;
-    EXPECT_TRUE(world.Substep(tip, to, GraspRule::kReference));
+    EXPECT_TRUE(world.Substep(tip, to));
     tip = to;
   }
   return tip;
@@ -114,15 +113,15 @@ Eigen::Isometry3d BindNeedle(World& world) {
   Eigen::Isometry3d tip = ToolDownPose(Eigen::Vector3d(0.0, 0.0, TipPadFloorM()), kPi);
   world.PlaceArm(tip, 40 * kDeg);
   world.SetJawClosing(false);
-  for (int k = 0; k < 48; ++k) EXPECT_TRUE(world.Substep(tip, tip, GraspRule::kReference));
+  for (int k = 0; k < 48; ++k) EXPECT_TRUE(world.Substep(tip, tip));
   world.MarkNeedleRest();
   world.SetJawClosing(true);
-  for (int k = 0; k < 48; ++k) EXPECT_TRUE(world.Substep(tip, tip, GraspRule::kReference));
+  for (int k = 0; k < 48; ++k) EXPECT_TRUE(world.Substep(tip, tip));
   // Env steps of one substep each: the reference's rule is judged around every step.
   for (int k = 0; k < 100 && !world.grasp_joint_active(); ++k) {
-    world.BeginGraspStep(GraspRule::kReference);
+    world.BeginGraspStep();
     tip = MoveTip(world, tip, Eigen::Vector3d(0.0, 0.0, 1e-4), 1);
-    world.EndGraspStep(GraspRule::kReference);
+    world.EndGraspStep();
   }
   EXPECT_TRUE(world.grasp_joint_active());
   EXPECT_EQ(world.grasp_binds(), 1);
@@ -149,7 +148,7 @@ TEST(WorldGrasp, BoundNeedleYankedPastTheBoundComesLoose) {
   // gentle moves before it (24 mm/s) stay far below the 2 N bound and keep it bound.
   for (Path path : {Path::kFull, Path::kCarry, Path::kHeld}) {
     SCOPED_TRACE(PathName(path));
-    World world;
+    World world(GraspMode::kAssisted);
     world.set_shortcuts_for_testing(path != Path::kFull);
     Eigen::Isometry3d tip = BindNeedle(world);
     if (path != Path::kHeld) {
@@ -169,7 +168,7 @@ TEST(WorldGrasp, BoundNeedleYankedPastTheBoundComesLoose) {
     // Loose, the needle is under the full solver again (whether the still-closing jaws then hold
     // it by friction, and the reference's rule binds it again, is the physics' to decide).
     const World::SubstepCounts loose = world.substep_counts();
-    ASSERT_TRUE(world.Substep(tip, tip, GraspRule::kReference));
+    ASSERT_TRUE(world.Substep(tip, tip));
     EXPECT_EQ(Since(world, loose).dynamic, 1);
   }
 }
@@ -179,7 +178,7 @@ TEST(WorldGrasp, BoundNeedlePushedIntoThePadComesLoose) {
   // (to the tip's floor, at 24 mm/s): the pad's reaction on it passes the bound.
   for (Path path : {Path::kFull, Path::kHeld}) {
     SCOPED_TRACE(PathName(path));
-    World world;
+    World world(GraspMode::kAssisted);
     world.set_shortcuts_for_testing(path != Path::kFull);
     Eigen::Isometry3d tip = BindNeedle(world);
     // Held still, it stays bound: only the push breaks it.
@@ -200,7 +199,7 @@ TEST(WorldGrasp, BoundNeedlePushedIntoThePadComesLoose) {
 
 TEST(WorldGrasp, ClearOfThePadTheCarryPathTakesOverFromTheHeldOne) {
   // Lifted, the bound needle leaves the held path for the carry path, and stays bound.
-  World world;
+  World world(GraspMode::kAssisted);
   Eigen::Isometry3d tip = BindNeedle(world);
   const World::SubstepCounts before = world.substep_counts();
   tip = MoveTip(world, tip, Eigen::Vector3d(0.0, 0.0, 0.02), 200);
@@ -211,11 +210,11 @@ TEST(WorldGrasp, ClearOfThePadTheCarryPathTakesOverFromTheHeldOne) {
   EXPECT_TRUE(world.grasp_joint_active());
 }
 
-// The friction grasp (GraspRule::kNone) is contacts alone: the jaws' bounded squeeze and the
+// The friction grasp (GraspMode::kFriction) is contacts alone: the jaws' bounded squeeze and the
 // wire's friction (mu = 1) hold the needle's weight under a gentle lift, and a yank whose
 // acceleration needs more than the friction can give leaves the needle behind.
 TEST(WorldFriction, PinchedNeedleLiftsGentlyAndSlipsWhenYanked) {
-  World world;
+  World world(GraspMode::kFriction);
   world.PlaceNeedle(0.0, -0.02, 0.0);  // the wire runs along x at the needle point (0, 0)
   Eigen::Isometry3d tip = ToolDownPose(Eigen::Vector3d(0.0, 0.0, TipPadFloorM()), kPi);
   world.PlaceArm(tip, 40 * kDeg);
@@ -223,7 +222,7 @@ TEST(WorldFriction, PinchedNeedleLiftsGentlyAndSlipsWhenYanked) {
     for (int k = 0; k < substeps; ++k) {
       Eigen::Isometry3d to = tip;
       to.translation() += delta / substeps;
-      ASSERT_TRUE(world.Substep(tip, to, GraspRule::kNone));
+      ASSERT_TRUE(world.Substep(tip, to));
       tip = to;
     }
   };
