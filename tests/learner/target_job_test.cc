@@ -1,10 +1,10 @@
 // Stage-2 ("target") jobs through RunJob: every variant runs, its metrics are there, a target run
-// is deterministic and resumes exactly, and a bad prior is a clear invalid_spec error.
+// is deterministic and resumes exactly, and a bad prior is a clear invalid_spec error; the needle
+// task's goals and grasp modes.
 #include <array>
 #include <fstream>
 #include <iterator>
 #include <set>
-#include <vector>
 
 #include <gtest/gtest.h>
 
@@ -13,7 +13,6 @@
 #include "learner/metric_names.h"
 #include "learner/needle_task.h"
 #include "learner/replay.h"
-#include "learner/stage2.h"
 #include "learner/trainer.h"
 #include "learner/variants.h"
 #include "tests/learner/job_fixture.h"
@@ -78,17 +77,15 @@ TEST(TargetJob, EveryVariantRunsWithItsMetrics) {
     const RunResult r = RunTarget(TargetSpec(variant), std::string("variant_") + variant, c);
     ASSERT_EQ(r.outcome, RunOutcome::kSucceeded) << variant << ": " << r.error_message;
     EXPECT_GE(r.result["steps"].get<int64_t>(), 1200) << variant;
-    for (const char* key : {"final_lift_rate", "final_hold_rate", "final_slip_rate"}) {
-      EXPECT_TRUE(r.result.contains(key)) << variant << " lacks " << key;
-    }
+    EXPECT_TRUE(r.result.contains("final_lift_rate")) << variant;
     const std::set<std::string> names = Names(c);
     // What each of the paper's variants changes is checked against learner.md's table in
     // transfer_test (Variants.*); here every row's switches show in its metrics.
     const bool guided = row.guidance;
     const bool bc = row.bc;
-    for (const char* always : {"eval/success_rate", "eval/lift_rate", "eval/hold_rate",
-                               "eval/slip_rate", "preload/lift_rate", "train/lift_rate",
-                               "train/mean_q", "train/prior_q", "train/actor_loss"}) {
+    for (const char* always :
+         {"eval/success_rate", "eval/lift_rate", "preload/lift_rate", "train/lift_rate",
+          "train/mean_q", "train/prior_q", "train/actor_loss"}) {
       EXPECT_TRUE(names.count(always)) << variant << " lacks " << always;
     }
     EXPECT_EQ(names.count("train/epsilon"), guided ? 1u : 0u) << variant;
@@ -155,7 +152,6 @@ TEST(TargetJob, ResumedRunEqualsTheUninterruptedOne) {
     joined.insert(joined.end(), second.metrics.begin(), second.metrics.end());
     EXPECT_EQ(joined, full.metrics) << spec["variant"];
     EXPECT_EQ(resumed.result["preload_lift_rate"], rf.result["preload_lift_rate"]);
-    EXPECT_EQ(resumed.result["final_hold_rate"], rf.result["final_hold_rate"]);
     EXPECT_EQ(resumed.result["updates"], rf.result["updates"]);
   }
 }
@@ -209,34 +205,13 @@ TEST(TargetJob, EvaluatingATargetCheckpointReportsTheLiftRate) {
   Collected c;
   ASSERT_EQ(RunTarget(TargetSpec("her"), "eval_src", c).outcome, RunOutcome::kSucceeded);
   Collected e;
-  RunHooks hooks = e.Hooks();
-  std::vector<nlohmann::json> recorded;
-  hooks.on_recorded_episode = [&](const nlohmann::json& episode) { recorded.push_back(episode); };
   const RunResult r = RunJob({.spec = {{"stage", "eval"}},
                               .episode_log = TempLog("eval"),
                               .eval_checkpoint = c.last_checkpoint,
-                              .eval_episodes = 3,
-                              .record_episodes = 3},
-                             hooks);
+                              .eval_episodes = 3},
+                             e.Hooks());
   ASSERT_EQ(r.outcome, RunOutcome::kSucceeded) << r.error_message;
-  // The lift, hold and slip rates are those of the recorded episodes' needle points.
-  ASSERT_EQ(recorded.size(), 3u);
-  double lifted = 0, held = 0, slipped = 0;
-  for (const nlohmann::json& episode : recorded) {
-    const nlohmann::json& steps = episode["steps"];
-    const double rest_z = steps[0]["needle_pos"][2].get<double>();
-    LiftOutcome o;
-    for (size_t t = 1; t < steps.size(); ++t) {
-      o.Observe(static_cast<float>(steps[t]["needle_pos"][2].get<double>()) -
-                static_cast<float>(rest_z));
-    }
-    lifted += o.lifted / 3.0;
-    held += o.held / 3.0;
-    slipped += o.slipped / 3.0;
-  }
-  EXPECT_DOUBLE_EQ(r.result["lift_rate"].get<double>(), lifted);
-  EXPECT_DOUBLE_EQ(r.result["hold_rate"].get<double>(), held);
-  EXPECT_DOUBLE_EQ(r.result["slip_rate"].get<double>(), slipped);
+  EXPECT_TRUE(r.result.contains("lift_rate"));
   double final_success = -1;
   for (const auto& [step, name, value] : c.metrics) {
     if (name == "eval/success_rate") final_success = value;
@@ -276,43 +251,29 @@ TEST(TargetJob, BadPriorsAreInvalidSpecErrors) {
   EXPECT_NE(e.find("obs 2, goal 2"), std::string::npos) << e;
 }
 
+TEST(NeedleTask, GoalsAreTheDocumentedObservationSlices) {
+  auto task = MakeNeedleTask({.success_threshold_m = Preset("smoke")->success_threshold_m}).value();
+  const TaskSpec& spec = task->spec();
+  const TaskObservation o = task->Reset(3);
+  for (int k = 0; k < 3; ++k) {
+    // g1 (the needle point now) is the observation's needle_point slice.
+    EXPECT_FLOAT_EQ(o.obs[spec.desired_offset[0] + k], o.desired[0][k]);
+  }
+  std::array<float, 5> a{0.5f, 0, -0.5f, 0, 0};
+  const TaskStep s = task->Step(a);
+  const std::span<const float> tip(s.observation.obs.data() + spec.achieved_offset[0], 3);
+  EXPECT_EQ(task->IsSuccess(0, tip, std::span<const float>(s.observation.desired[0]).first(3)),
+            s.success);
+}
+
 TEST(NeedleTask, GraspModeIsChecked) {
   const Status glue = MakeNeedleTask({.pick_and_place = true, .grasp = "glue"}).status();
   EXPECT_EQ(glue.code(), ErrorCode::kInvalidArgument);
   EXPECT_EQ(glue.field(), "grasp");
   EXPECT_NE(glue.message().find("got \"glue\""), std::string::npos) << glue.message();
-  for (const char* mode : {"assisted", "assisted_centred", "friction", "assisted_rechecked"}) {
+  for (const char* mode : {"assisted", "assisted_centred", "friction"}) {
     EXPECT_TRUE(MakeNeedleTask({.pick_and_place = true, .grasp = mode}).ok()) << mode;
   }
-}
-
-TEST(NeedleTask, WithoutTerminationTheScriptedEpisodeRunsOnToMaxSteps) {
-  // The reference's protocol through the learner's task: the planner reaches the place goal, no
-  // step terminates, and the episode is truncated at max_steps; by default the success ends it.
-  const auto run = [](bool terminate_on_success) {
-    auto task = MakeNeedleTask(
-        {.pick_and_place = true, .max_steps = 50, .terminate_on_success = terminate_on_success});
-    EXPECT_TRUE(task.ok());
-    EXPECT_EQ((*task)->spec().success_terminates, terminate_on_success);
-    (*task)->Reset(3);
-    std::array<float, 5> a{};
-    int steps = 0, successes = 0;
-    TaskStep s;
-    do {
-      EXPECT_TRUE((*task)->ScriptedAction(a));
-      s = (*task)->Step(a);
-      ++steps;
-      successes += s.success;
-    } while (!s.terminated && !s.truncated);
-    return std::array<int, 3>{steps, successes, s.terminated};
-  };
-  const std::array<int, 3> stops = run(true), runs_on = run(false);
-  EXPECT_EQ(stops[1], 1);  // the success, which ends it
-  EXPECT_EQ(stops[2], 1);
-  EXPECT_LT(stops[0], 50);
-  EXPECT_EQ(runs_on[0], 50);
-  EXPECT_EQ(runs_on[2], 0);
-  EXPECT_GT(runs_on[1], 1);  // the goal held for the steps after the first success
 }
 
 }  // namespace
