@@ -110,6 +110,7 @@ add_library(needlerl_server
   job_progress.cc
   job_service.cc
   json_body.cc
+  json_text.cc
   json_schema.cc
   learner_runner.cc
   log.cc
@@ -134,6 +135,7 @@ add_library(needlerl_server
   job_queue_slurm.cc
   result_store_metrics.cc
   job_queue_summary.cc
+  study_commands.cc
   study_export.cc
   study_report.cc
   svg_plot.cc

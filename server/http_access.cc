@@ -5,7 +5,7 @@
 #include <string>
 
 #include "server/http_api.h"
-#include "server/json_body.h"
+#include "server/json_text.h"
 #include "server/log.h"
 
 namespace needlerl::server {

@@ -20,6 +20,7 @@
 #include "server/job_progress.h"
 #include "server/job_vocab.h"
 #include "server/json_body.h"
+#include "server/json_text.h"
 #include "server/log.h"
 #include "server/timestamp.h"
 

@@ -7,7 +7,7 @@
 
 #include <nlohmann/json.hpp>
 
-#include "server/json_body.h"
+#include "server/json_text.h"
 
 namespace needlerl::server {
 

@@ -7,7 +7,7 @@
 #include <cctype>
 #include <regex>
 
-#include "server/json_body.h"
+#include "server/json_text.h"
 
 namespace needlerl::server {
 

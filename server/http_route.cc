@@ -12,7 +12,7 @@
 #include "server/http_error.h"
 #include "server/http_guard.h"
 #include "server/http_server.h"
-#include "server/json_body.h"
+#include "server/json_text.h"
 #include "server/log.h"
 #include "server/request_metrics.h"
 

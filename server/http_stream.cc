@@ -17,7 +17,7 @@
 #include "server/http_util.h"
 #include "server/job_progress.h"
 #include "server/job_vocab.h"
-#include "server/json_body.h"
+#include "server/json_text.h"
 #include "server/openapi.h"
 #include "server/timestamp.h"
 

@@ -15,7 +15,7 @@
 #include "server/http_error.h"
 #include "server/http_semantics.h"
 #include "server/job_vocab.h"
-#include "server/json_body.h"
+#include "server/json_text.h"
 #include "server/store.h"
 #include "server/timestamp.h"
 

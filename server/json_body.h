@@ -1,4 +1,5 @@
-// JSON request bodies parsed within limits, and short renderings of values for error messages.
+// JSON request bodies parsed within limits (the short renderings of values that its messages and
+// every other error message use are json_text.h's).
 //
 // nlohmann::json parses any depth, but copying, printing or destroying a deeply nested value
 // recurses: a 200 kB body of 100,000 '[' overflowed the stack. ParseJsonBody first scans the text
@@ -11,7 +12,6 @@
 #define NEEDLERL_SERVER_JSON_BODY_H_
 
 #include <cstddef>
-#include <string>
 #include <string_view>
 
 #include <nlohmann/json.hpp>
@@ -25,13 +25,6 @@ struct JsonLimits {
 
 // The parsed body; throws ApiError (malformed_json) when `text` is not JSON within limits.
 nlohmann::json ParseJsonBody(std::string_view text, const JsonLimits& limits = {});
-
-// At most `max_chars` bytes of `value` as JSON (invalid UTF-8 replaced), with "..." when cut.
-std::string Brief(const nlohmann::json& value, size_t max_chars = 60);
-// The same for raw text (a path, a query parameter): valid UTF-8, at most `max_chars` bytes.
-std::string BriefText(std::string_view text, size_t max_chars = 60);
-// `value` dumped as JSON with invalid UTF-8 replaced (U+FFFD), never throwing for it.
-std::string SafeDump(const nlohmann::json& value);
 
 }  // namespace needlerl::server
 

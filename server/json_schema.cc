@@ -15,7 +15,7 @@
 #include <valijson/validation_results.hpp>
 #include <valijson/validator.hpp>
 
-#include "server/json_body.h"
+#include "server/json_text.h"
 
 namespace needlerl::server {
 

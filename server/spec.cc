@@ -5,8 +5,8 @@
 #include <string>
 #include <utility>
 
-#include "server/json_body.h"
 #include "server/json_schema.h"
+#include "server/json_text.h"
 
 namespace needlerl::server {
 

@@ -1,18 +1,14 @@
-// ExportStudy and `needlerl export-study`: an ablation in a store as a study directory (see
-// server/study_export.h).
+// ExportStudy: an ablation in a store as a study directory (see server/study_export.h).
 #include "server/study_export.h"
 #include "server/data_paths.h"
 
 #include <algorithm>
 #include <charconv>
-#include <iostream>
 #include <map>
 #include <span>
 
 #include "learner/metric_names.h"
-#include "server/commands.h"
 #include "server/files.h"
-#include "server/install_paths.h"
 #include "server/report.h"
 
 namespace needlerl::server {
@@ -148,28 +144,6 @@ Status ExportStudy(Store& store, int64_t ablation_id, const fs::path& out) {
                        {"runs", runs}};
   return WriteFileAtomic(out / "report.json", report.dump(2) + "\n")
       .WithMessagePrefix("report.json: ");
-}
-
-int ExportStudyCommand(const ExportStudyOptions& options) {
-  const fs::path data = options.data_dir.empty() ? DefaultDataDir() : options.data_dir;
-  const fs::path db = data_paths::Database(data);
-  std::error_code ec;
-  if (!fs::exists(db, ec)) {
-    std::cerr << "needlerl export-study: --data " << data.string() << ": no needlerl.db there\n";
-    return exit_code::kNotFound;
-  }
-  try {
-    Store store(db.string(), OpenMode::kReadOnly);
-    if (Status error = ExportStudy(store, options.job_id, options.out_dir); !error.ok()) {
-      std::cerr << "needlerl export-study: " << error.message() << "\n";
-      return ExitCodeFor(error.code());
-    }
-  } catch (const std::exception& e) {
-    std::cerr << "needlerl export-study: " << e.what() << "\n";
-    return exit_code::kConfig;
-  }
-  std::cout << "wrote " << options.out_dir << "/report.json, curves/ and prior.csv\n";
-  return 0;
 }
 
 }  // namespace needlerl::server

@@ -1,8 +1,7 @@
-// RenderStudyReport and `needlerl report`: the paper's Fig. 4 and a table beside the paper's
+// RenderStudyReport: the paper's Fig. 4 and a table beside the paper's
 // numbers, from a study directory alone (see server/study_export.h).
 #include <algorithm>
 #include <cstdio>
-#include <iostream>
 #include <map>
 #include <optional>
 #include <set>
@@ -11,7 +10,6 @@
 #include "learner/needle_task.h"
 #include "learner/study.h"
 #include "learner/variants.h"
-#include "server/commands.h"
 #include "server/files.h"
 #include "server/job_service.h"
 #include "server/study_export.h"
@@ -371,16 +369,6 @@ Status RenderStudyReport(const fs::path& study, const fs::path& out) {
       TableMarkdown(report, learner::SummarizeStudy(runs), TestEpisodesOf(report)) +
       PriorMarkdown(report);
   return WriteFileAtomic(out / "table.md", md).WithMessagePrefix("table.md: ");
-}
-
-int StudyReportCommand(const StudyReportOptions& options) {
-  if (Status error = RenderStudyReport(options.study_dir, options.out_dir); !error.ok()) {
-    std::cerr << "needlerl report: " << error.message() << "\n";
-    return ExitCodeFor(error.code());
-  }
-  std::cout << "wrote " << options.out_dir << "/fig4a_success.svg, fig4b_episode_length.svg, "
-            << "fig4c_ablation.svg, fig4d_prior.svg and table.md\n";
-  return 0;
 }
 
 }  // namespace needlerl::server
