@@ -60,10 +60,11 @@ add_subdirectory(learner)
 add_subdirectory(server)
 add_subdirectory(client)
 
-add_executable(needlerl server/main.cc server/cli_commands.cc)
+add_executable(needlerl server/cli/main.cc server/cli/cli_commands.cc)
 target_link_libraries(needlerl PRIVATE needlerl_server needlerl_client needlerl_learner needlerl_sim
                       CLI11::CLI11)
-foreach(target needlerl_sim needlerl_learner needlerl_server needlerl_client needlerl)
+# (server/CMakeLists.txt gives each of its rooms the header.)
+foreach(target needlerl_sim needlerl_learner needlerl_client needlerl)
   needlerl_use_pch(${target} needlerl_pch_lib)
 endforeach()
 # The sanitizer tree runs the unit tests of the libraries; the release tree tests the binary.

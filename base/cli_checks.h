@@ -1,7 +1,7 @@
 // CLI11 checks of option values whose errors say what was expected and what was given, as every
 // other error of the project does: "--workers: must be an integer in [0, 256], got 'x'" (CLI11
-// puts the option's name before the message). Header-only; for the command lines (server/main.cc
-// and the client module), which link CLI11.
+// puts the option's name before the message). Header-only; for the command lines
+// (server/cli/main.cc and the client module), which link CLI11.
 //
 // Thread safety: the validators are values; CLI11 runs them while parsing.
 #ifndef NEEDLERL_BASE_CLI_CHECKS_H_

@@ -2,7 +2,7 @@
 // a message for a person, and the field at fault (a dotted path into a spec or body, or empty).
 // Result<T> is a T or an error Status. Functions return them for expected failures (a spec the
 // learner refuses, a file that cannot be read); exceptions are for bugs. The HTTP layer maps a
-// code to its status in one place (server/http_error.h) and writes the three parts as
+// code to its status in one place (server/http/http_error.h) and writes the three parts as
 //   {"error": {"code": "...", "message": "...", "field": "..."}}.
 //
 // Thread safety: values; constant tables and pure functions.
@@ -35,7 +35,8 @@ enum class ErrorCode : uint8_t {
   kConflict,         // the request does not fit the current state
   kDiverged,         // training produced non-finite values
   kInternal,         // a bug, or a failure without a better class
-  // A job's reasons beyond those, set by the queue (server/store_lifecycle.cc, slurm_lookup.cc).
+  // A job's reasons beyond those, set by the queue (server/store/job_queue_lifecycle.cc,
+  // server/exec/slurm_lookup.cc).
   kOutOfMemory,
   kCancelled,
   kDependency,
@@ -59,7 +60,7 @@ enum class ErrorCode : uint8_t {
   kQueueFull,
   kTooManyStreams,
   kStorageError,
-  // The data directory cannot take writes (server/storage_health.h): a state the daemon waits
+  // The data directory cannot take writes (server/store/storage_health.h): a state the daemon waits
   // out, never a job's failure; submissions meanwhile are answered 507.
   kStorageFull,        // no space left (ENOSPC, a quota, SQLite's "database or disk is full")
   kStorageUnwritable,  // read-only or failing (EROFS, EACCES, EIO, SQLite's read-only errors)

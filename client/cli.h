@@ -1,5 +1,5 @@
 // The command line of `needlerl job ...` (CLI11): its subcommands and options, parsed into a
-// JobOptions (job_command.h). server/main.cc adds it beside the daemon's subcommands.
+// JobOptions (job_command.h). server/cli/main.cc adds it beside the daemon's subcommands.
 //
 // Thread safety: the parser keeps references into the JobCli; build and parse on one thread.
 #ifndef NEEDLERL_CLIENT_CLI_H_

@@ -34,7 +34,7 @@ if(NOT HTTPLIB_FOUND)
   needlerl_missing("cpp-httplib" "libcpp-httplib-dev")
 endif()
 
-# zlib: the dashboard's files are served gzip-compressed (server/static_files.h); it comes with
+# zlib: the dashboard's files are served gzip-compressed (server/http/static_files.h); it comes with
 # cpp-httplib's own compression support.
 pkg_check_modules(ZLIB QUIET IMPORTED_TARGET zlib)
 if(NOT ZLIB_FOUND)
@@ -63,7 +63,7 @@ if(NOT CLI11_FOUND)
   needlerl_missing("CLI11" "libcli11-dev")
 endif()
 
-# The daemon's log (server/log.h); Debian's build is compiled against its libfmt.
+# The daemon's log (server/common/log.h); Debian's build is compiled against its libfmt.
 find_package(spdlog 1.10 QUIET)
 if(NOT spdlog_FOUND)
   needlerl_missing("spdlog" "libspdlog-dev")

@@ -45,7 +45,7 @@ set(needlerl_web_source \"${PROJECT_SOURCE_DIR}/web\")
 set(needlerl_web_dest \"${CMAKE_INSTALL_DATADIR}/needlerl/web\")")
 install(SCRIPT ${PROJECT_SOURCE_DIR}/cmake/InstallWebLibs.cmake)
 # Their package.json too: the daemon serves node_modules/NAME@VERSION/... only when NAME's
-# package.json has that version (server/static_files.cc).
+# package.json has that version (server/http/static_files.cc).
 install(FILES ${needlerl_web_modules}/three/LICENSE ${needlerl_web_modules}/three/package.json
   DESTINATION ${CMAKE_INSTALL_DATADIR}/needlerl/web/node_modules/three)
 install(FILES ${needlerl_web_modules}/uplot/LICENSE ${needlerl_web_modules}/uplot/package.json

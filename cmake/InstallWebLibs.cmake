@@ -17,7 +17,7 @@ if(failed)
 endif()
 string(REPLACE "\n" ";" reached "${reached}")
 foreach(path IN LISTS reached)
-  # node_modules/NAME@VERSION/REST, served from node_modules/NAME/REST (server/static_files.cc).
+  # node_modules/NAME@VERSION/REST, served from node_modules/NAME/REST (server/http/static_files.cc).
   if(NOT path MATCHES "^node_modules/([^@/]+)@[^/]+/(.+)$")
     continue()
   endif()

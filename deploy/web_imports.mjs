@@ -40,7 +40,7 @@ const importPatterns = [
 ];
 
 // A library's URL carries its version (node_modules/NAME@VERSION/...); the daemon serves it from
-// node_modules/NAME/ when NAME's package.json has that version (server/static_files.cc), so the
+// node_modules/NAME/ when NAME's package.json has that version (server/http/static_files.cc), so the
 // file is looked for there and the package.json must say that version.
 function onDisk(path, from) {
   const m = path.match(/^node_modules\/([^@/][^@/]*)@([^/]+)\/(.*)$/);

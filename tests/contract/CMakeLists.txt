@@ -1,5 +1,5 @@
 # The API's contract as third-party tools read it (issue 28): the generated parts are what
-# needlerl-contract makes (server/contract.h), and the document lints clean and types a client
+# needlerl-contract makes (server/jobs/contract.h), and the document lints clean and types a client
 # that runs against a real daemon (contract_test.sh; npm packages of tests/server/).
 add_test(NAME contract.generated
   COMMAND $<TARGET_FILE:needlerl-contract> --check ${PROJECT_SOURCE_DIR})

@@ -46,7 +46,7 @@ lint() {
   [ "$errors" -eq 0 ] || fail "spectral lint $file: $(jq -c '[.[] | select(.severity == 0) | {code, message, path: (.path | join("."))}]' "$work/$name.spectral.out")"
 }
 
-lint repository "$src/server/openapi.json"
+lint repository "$src/server/api/openapi.json"
 
 start_daemon "$work/daemon.log" --listen 127.0.0.1:0 --data "$work/data" --web "$work/web" \
   --token-file "$work/token" --workers 1
@@ -55,8 +55,8 @@ url="http://127.0.0.1:$port"
 mkdir "$work/saved"
 curl -sSf -H "Authorization: Bearer $token" "$url/api/v1/openapi.json" -o "$work/saved/openapi.json" ||
   fail "GET /api/v1/openapi.json failed"
-cmp -s "$work/saved/openapi.json" "$src/server/openapi.json" ||
-  fail "the daemon serves another document than server/openapi.json (rebuild?)"
+cmp -s "$work/saved/openapi.json" "$src/server/api/openapi.json" ||
+  fail "the daemon serves another document than server/api/openapi.json (rebuild?)"
 lint saved "$work/saved/openapi.json"
 
 mkdir "$work/client"

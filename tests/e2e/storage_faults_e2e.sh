@@ -130,7 +130,7 @@ job "$ro" | jq -e '.attempts == 1' >/dev/null || fail "read-only: $(job "$ro" | 
 step "corrupt checkpoint: refused at load with a named error"
 curl_api GET "/api/v1/jobs/$reference/checkpoints" | jq -c '.checkpoints[-1]' >"$work/ckpt"
 ckpt=$(jq -r .id "$work/ckpt")
-# Where server/data_paths.h keeps it: checkpoints/JOB/aATTEMPT-STEP-KIND.ckpt.
+# Where server/common/data_paths.h keeps it: checkpoints/JOB/aATTEMPT-STEP-KIND.ckpt.
 path="$data/checkpoints/$reference/a1-$(jq -r .step "$work/ckpt")-$(jq -r .kind "$work/ckpt").ckpt"
 [ -f "$path" ] || fail "no file for checkpoint $ckpt at $path"
 size=$(stat -c %s "$path")

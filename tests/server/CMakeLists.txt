@@ -71,12 +71,12 @@ needlerl_test(server_ablation_progress_test unit SOURCES ablation_progress_test.
 needlerl_test(server_openapi_test unit SOURCES openapi_test.cc
               LIBS needlerl_server PkgConfig::HTTPLIB PkgConfig::OPENSSL Threads::Threads)
 target_compile_definitions(server_openapi_test PRIVATE
-  NEEDLERL_OPENAPI_FILE="${PROJECT_SOURCE_DIR}/server/openapi.json"
+  NEEDLERL_OPENAPI_FILE="${PROJECT_SOURCE_DIR}/server/api/openapi.json"
   NEEDLERL_SCHEMA_DIR="${PROJECT_SOURCE_DIR}/schema")
 # The document is valid OpenAPI 3.1 and its schemas compile (ajv, from package-lock.json); the
 # e2e run (tests/e2e/server_e2e.sh) validates its live responses with the same script.
 add_test(NAME server.openapi_document
-  COMMAND node ${CMAKE_CURRENT_SOURCE_DIR}/openapi_check.mjs ${PROJECT_SOURCE_DIR}/server/openapi.json)
+  COMMAND node ${CMAKE_CURRENT_SOURCE_DIR}/openapi_check.mjs ${PROJECT_SOURCE_DIR}/server/api/openapi.json)
 set_tests_properties(server.openapi_document PROPERTIES LABELS unit TIMEOUT 60)
 # The daemon's log: formats, levels, access lines and job lifecycle lines (issue 20).
 needlerl_test(server_log_test unit SOURCES log_test.cc
@@ -89,3 +89,9 @@ needlerl_test(server_connection_test unit SOURCES connection_test.cc TIMEOUT 60
 needlerl_test(server_storage_test unit SOURCES storage_test.cc TIMEOUT 60
               LIBS needlerl_server PkgConfig::HTTPLIB PkgConfig::OPENSSL Threads::Threads
                    PkgConfig::SQLITE3)
+# The server's rooms keep their order: no file includes a header of a room its room does not use
+# (the table in server/CMakeLists.txt), and no source file stands outside a room.
+add_test(NAME server.rooms
+  COMMAND ${CMAKE_COMMAND} -DSOURCE_DIR=${PROJECT_SOURCE_DIR}
+          -DROOMS_FILE=${NEEDLERL_SERVER_ROOMS_FILE} -P ${CMAKE_CURRENT_SOURCE_DIR}/rooms_check.cmake)
+set_tests_properties(server.rooms PROPERTIES LABELS unit TIMEOUT 30)

@@ -8,7 +8,7 @@
 #include <thread>
 #include <vector>
 
-#include "server/job_progress.h"
+#include "server/jobs/job_progress.h"
 #include "tests/server/server_fixture.h"
 
 namespace needlerl::server {

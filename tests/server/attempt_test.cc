@@ -1,7 +1,7 @@
-// Tests of one job attempt's parts (server/attempt.h) on a real store: the inputs it resolves,
+// Tests of one job attempt's parts (server/exec/attempt.h) on a real store: the inputs it resolves,
 // the store as its channel (checkpoints, a lost claim, the three ways a stopped run ends), and
 // the outcome as the worker protocol carries it.
-#include "server/attempt.h"
+#include "server/exec/attempt.h"
 
 #include <gtest/gtest.h>
 
@@ -9,9 +9,9 @@
 #include <fstream>
 #include <string>
 
-#include "server/data_paths.h"
-#include "server/files.h"
-#include "server/job_log.h"
+#include "server/common/data_paths.h"
+#include "server/common/files.h"
+#include "server/store/job_log.h"
 #include "tests/server/temp_dir.h"
 
 namespace needlerl::server {

@@ -1,13 +1,13 @@
-// A dry run's answer (server/cost_estimate.h): a submission expanded into its runs, each run's
+// A dry run's answer (server/jobs/cost_estimate.h): a submission expanded into its runs, each run's
 // work priced at rates measured once per kind of trainer, and the runs scheduled on the slots.
-#include "server/cost_estimate.h"
+#include "server/jobs/cost_estimate.h"
 
 #include <gtest/gtest.h>
 
 #include <map>
 
-#include "server/job_vocab.h"
-#include "server/store.h"
+#include "server/store/job_vocab.h"
+#include "server/store/store.h"
 #include "tests/server/temp_dir.h"
 
 namespace needlerl::server {

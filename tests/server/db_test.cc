@@ -1,7 +1,7 @@
 // Tests of the database's upgrade safety: a database newer than the binary's migrations is
 // refused with a message naming both versions and the backup to restore, and an older one is
 // copied (SQLite online backup) before it is migrated.
-#include "server/db.h"
+#include "server/store/db.h"
 
 #include <gtest/gtest.h>
 
@@ -12,7 +12,7 @@
 #include <string>
 #include <vector>
 
-#include "server/store.h"
+#include "server/store/store.h"
 #include "tests/server/temp_dir.h"
 
 namespace needlerl::server {

@@ -20,7 +20,7 @@
 #include <thread>
 #include <vector>
 
-#include "server/runner.h"
+#include "server/jobs/runner.h"
 
 namespace needlerl::server {
 

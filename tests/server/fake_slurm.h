@@ -12,7 +12,7 @@
 
 #include <gtest/gtest.h>
 
-#include "server/slurm_executor.h"
+#include "server/exec/slurm_executor.h"
 #include "tests/server/fake_runner.h"
 
 namespace needlerl::server {

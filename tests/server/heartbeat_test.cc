@@ -1,6 +1,6 @@
 // server::Heartbeat: it beats until stopped, Stop wakes it at once (a test that waited out the
 // hour-long period would hit ctest's timeout), and no beat follows Stop.
-#include "server/heartbeat.h"
+#include "server/common/heartbeat.h"
 
 #include <atomic>
 #include <chrono>

@@ -1,5 +1,5 @@
-// The one code -> HTTP status table (server/http_error.h) and the error body it writes.
-#include "server/http_error.h"
+// The one code -> HTTP status table (server/http/http_error.h) and the error body it writes.
+#include "server/http/http_error.h"
 
 #include <httplib.h>
 

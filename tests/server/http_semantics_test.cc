@@ -11,8 +11,8 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
-#include "server/files.h"
-#include "server/http_semantics.h"
+#include "server/common/files.h"
+#include "server/http/http_semantics.h"
 #include "tests/server/raw_http.h"
 #include "tests/server/server_fixture.h"
 

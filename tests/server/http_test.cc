@@ -8,7 +8,7 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
-#include "server/files.h"
+#include "server/common/files.h"
 #include "tests/server/server_fixture.h"
 
 namespace needlerl::server {

@@ -1,13 +1,13 @@
-// Tests of the queue's policy (server/job_service.h): a study is summarised by the queue once
+// Tests of the queue's policy (server/jobs/job_service.h): a study is summarised by the queue once
 // its runs have ended and never handed to an executor; a summary cut off by a restart is
 // requeued and done by the next claim.
-#include "server/job_service.h"
+#include "server/jobs/job_service.h"
 
 #include <gtest/gtest.h>
 
 #include <string>
 
-#include "server/job_log.h"
+#include "server/store/job_log.h"
 #include "tests/server/temp_dir.h"
 
 namespace needlerl::server {

@@ -1,6 +1,6 @@
 // The compiled-in JSON Schemas: what they accept is what the schema files say (valijson), and a
 // refusal names the deepest field at fault in words taken from the schema.
-#include "server/json_schema.h"
+#include "server/jobs/json_schema.h"
 
 #include <gtest/gtest.h>
 
@@ -84,7 +84,7 @@ TEST(JsonSchema, ARefusalNamesTheDeepestFieldInTheSchemasWords) {
 }
 
 // A config's fields are the runner's to check (the learner's table, which the schema's config is
-// made from: server/contract.h): the schema check takes any object there, so a test runner's
+// made from: server/jobs/contract.h): the schema check takes any object there, so a test runner's
 // own fields pass it.
 TEST(JsonSchema, LeavesTheConfigsFieldsToTheRunner) {
   EXPECT_TRUE(CheckSpecSchema({{"kind", "prior"}, {"config", {{"steps", 20}}}}).ok());

@@ -1,6 +1,6 @@
-// The daemon's log (server/log.h): the formats and levels, the access line of a request, and a
-// job's lifecycle lines, read through a sink the test installs.
-#include "server/log.h"
+// The daemon's log (server/common/log.h): the formats and levels, the access line of a request, and
+// a job's lifecycle lines, read through a sink the test installs.
+#include "server/common/log.h"
 
 #include <algorithm>
 #include <chrono>

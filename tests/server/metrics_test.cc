@@ -15,7 +15,7 @@
 #include <thread>
 #include <vector>
 
-#include "server/process_metrics.h"
+#include "server/api/process_metrics.h"
 #include "tests/server/server_fixture.h"
 
 namespace needlerl::server {

@@ -1,6 +1,6 @@
 // Tests of the readiness protocol: the datagram reaches a socket named by a path or by an
 // abstract name, NotifyServiceManager follows $NOTIFY_SOCKET, and failures are reported.
-#include "server/notify.h"
+#include "server/common/notify.h"
 
 #include <gtest/gtest.h>
 

@@ -1,4 +1,4 @@
-// Checks the OpenAPI document (server/openapi.json) with ajv, and live responses against it.
+// Checks the OpenAPI document (server/api/openapi.json) with ajv, and live responses against it.
 //   node tests/server/openapi_check.mjs OPENAPI_JSON [RESPONSES_DIR]
 // Without RESPONSES_DIR: the document is valid OpenAPI 3.1 (the specification's own JSON Schema,
 // from @apidevtools/openapi-schemas) and every schema in it compiles under JSON Schema 2020-12 in

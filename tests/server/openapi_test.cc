@@ -1,4 +1,4 @@
-// The OpenAPI document (server/openapi.json, served as /api/v1/openapi.json) against the routes
+// The OpenAPI document (server/api/openapi.json, served as /api/v1/openapi.json) against the routes
 // the daemon registers: every route of Api::Routes() is documented with its method, and every
 // documented operation is a route; path parameters, $refs, operation ids and error responses are
 // checked for consistency; the served document is the committed file. (The document's validity as
@@ -17,8 +17,8 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
-#include "server/http_api.h"
-#include "server/openapi.h"
+#include "server/api/http_api.h"
+#include "server/api/openapi.h"
 #include "tests/server/server_fixture.h"
 
 namespace needlerl::server {
@@ -81,7 +81,7 @@ TEST(OpenApiTest, IsOpenApi31OfThisServerVersion) {
   const json doc = Document();
   EXPECT_EQ(doc.value("openapi", "").rfind("3.1.", 0), 0u) << doc.value("openapi", "");
   EXPECT_EQ(doc["info"].value("version", ""), kServerVersion)
-      << "server/openapi.json info.version must be kServerVersion (server/http_api.h)";
+      << "server/api/openapi.json info.version must be kServerVersion (server/api/http_api.h)";
   ASSERT_TRUE(doc["paths"].is_object());
   EXPECT_TRUE(doc["components"]["schemas"].contains("Error"));
 }
@@ -92,7 +92,7 @@ TEST(OpenApiTest, EveryRegisteredRouteIsDocumented) {
   for (const std::string& op : RegisteredOperations()) {
     if (!documented.count(op)) missing.push_back(op);
   }
-  EXPECT_TRUE(missing.empty()) << "routes of Api::Routes() that server/openapi.json lacks:"
+  EXPECT_TRUE(missing.empty()) << "routes of Api::Routes() that server/api/openapi.json lacks:"
                                << Join(missing);
   // The catch-alls are not operations, yet the routes are there.
   EXPECT_GE(RegisteredOperations().size(), 20u);
@@ -104,8 +104,8 @@ TEST(OpenApiTest, EveryDocumentedOperationIsARegisteredRoute) {
   for (const std::string& op : DocumentedOperations(Document())) {
     if (!registered.count(op)) extra.push_back(op);
   }
-  EXPECT_TRUE(extra.empty()) << "operations of server/openapi.json with no route in Api::Routes():"
-                             << Join(extra);
+  EXPECT_TRUE(extra.empty())
+      << "operations of server/api/openapi.json with no route in Api::Routes():" << Join(extra);
 }
 
 // The path parameters an operation declares (at the path or the operation), by name.
@@ -229,7 +229,7 @@ TEST_F(OpenApiServedTest, ServesTheCommittedDocumentWithAnETag) {
   // Byte for byte the file in the tree: a binary configured before an edit would differ.
   const std::string committed = ReadFile(NEEDLERL_OPENAPI_FILE);
   ASSERT_FALSE(committed.empty());
-  EXPECT_TRUE(res->body == committed) << "the served document is not server/openapi.json; "
+  EXPECT_TRUE(res->body == committed) << "the served document is not server/api/openapi.json; "
                                          "re-run the configure step";
   const std::string etag = res->get_header_value("ETag");
   ASSERT_FALSE(etag.empty());

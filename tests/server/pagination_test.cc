@@ -8,7 +8,7 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
-#include "server/store.h"
+#include "server/store/store.h"
 #include "tests/server/server_fixture.h"
 
 namespace needlerl::server {

@@ -4,8 +4,8 @@
 #include <algorithm>
 #include <cmath>
 
-#include "server/downsample.h"
-#include "server/report.h"
+#include "server/jobs/report.h"
+#include "server/store/downsample.h"
 
 namespace needlerl::server {
 namespace {

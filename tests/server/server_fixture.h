@@ -15,10 +15,10 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
-#include "server/http_api.h"
-#include "server/http_server.h"
-#include "server/store.h"
-#include "server/workers.h"
+#include "server/api/http_api.h"
+#include "server/exec/workers.h"
+#include "server/http/http_server.h"
+#include "server/store/store.h"
 #include "tests/server/fake_runner.h"
 
 namespace needlerl::server {

@@ -1,6 +1,6 @@
 // How the Slurm executor reads a Slurm job's end (sacct, else scontrol) and what it does with
 // it: requeue without an attempt, fail as out_of_memory, or use an attempt (fake_slurm.h).
-#include "server/slurm_accounting.h"
+#include "server/exec/slurm_accounting.h"
 
 #include <fstream>
 

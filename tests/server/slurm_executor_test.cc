@@ -1,5 +1,5 @@
 // The Slurm executor's reconciliation against a fake Slurm (fake_slurm.h).
-#include "server/slurm_executor.h"
+#include "server/exec/slurm_executor.h"
 
 #include <signal.h>
 #include <unistd.h>

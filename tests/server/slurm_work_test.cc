@@ -15,13 +15,13 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
-#include "server/commands.h"
-#include "server/files.h"
-#include "server/http_api.h"
-#include "server/http_server.h"
-#include "server/serve.h"
-#include "server/slurm_accounting.h"
-#include "server/store.h"
+#include "server/api/http_api.h"
+#include "server/cli/commands.h"
+#include "server/cli/serve.h"
+#include "server/common/files.h"
+#include "server/exec/slurm_accounting.h"
+#include "server/http/http_server.h"
+#include "server/store/store.h"
 #include "tests/server/fake_runner.h"
 
 namespace needlerl::server {

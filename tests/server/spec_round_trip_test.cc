@@ -8,8 +8,8 @@
 
 #include <nlohmann/json.hpp>
 
-#include "server/json_schema.h"
-#include "server/runner.h"
+#include "server/jobs/json_schema.h"
+#include "server/jobs/runner.h"
 #include "tests/server/server_fixture.h"
 
 namespace needlerl::server {

@@ -8,8 +8,8 @@
 
 #include <nlohmann/json.hpp>
 
-#include "server/runner.h"
-#include "server/spec.h"
+#include "server/jobs/runner.h"
+#include "server/jobs/spec.h"
 
 namespace needlerl::server {
 namespace {

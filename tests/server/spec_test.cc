@@ -1,6 +1,6 @@
 // Tests of job spec validation: normalization per kind and a table of bad specs, each naming the
 // field at fault.
-#include "server/spec.h"
+#include "server/jobs/spec.h"
 
 #include <gtest/gtest.h>
 

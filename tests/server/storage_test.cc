@@ -1,6 +1,6 @@
 // A full or read-only disk as a state (issue 32): which failures are storage faults, the health
 // that a probe clears, and an attempt that waits through a full store losing nothing.
-#include "server/storage_health.h"
+#include "server/store/storage_health.h"
 
 #include <sqlite3.h>
 
@@ -12,9 +12,9 @@
 #include <mutex>
 #include <vector>
 
-#include "server/attempt.h"
-#include "server/data_paths.h"
-#include "server/db.h"
+#include "server/common/data_paths.h"
+#include "server/exec/attempt.h"
+#include "server/store/db.h"
 #include "tests/server/fake_runner.h"
 #include "tests/server/server_fixture.h"
 #include "tests/server/temp_dir.h"

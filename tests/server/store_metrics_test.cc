@@ -10,9 +10,9 @@
 #include <utility>
 #include <vector>
 
-#include "server/db.h"
-#include "server/downsample.h"
-#include "server/store.h"
+#include "server/store/db.h"
+#include "server/store/downsample.h"
+#include "server/store/store.h"
 
 namespace needlerl::server {
 namespace {

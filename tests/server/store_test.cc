@@ -1,6 +1,6 @@
 // Tests of the SQLite job store: migrations, transactions, the atomic claim under contention,
 // leases and the completion fence, dependencies, and the user actions.
-#include "server/store.h"
+#include "server/store/store.h"
 #include "tests/server/temp_dir.h"
 
 #include <gtest/gtest.h>
@@ -15,8 +15,8 @@
 #include <thread>
 #include <vector>
 
-#include "server/db.h"
-#include "server/job_service.h"
+#include "server/jobs/job_service.h"
+#include "server/store/db.h"
 
 namespace needlerl::server {
 namespace {

@@ -3,8 +3,8 @@
 // right numbers beside the paper's, from a fixture study directory; `needlerl export-study` reads
 // a store filled with fake finished jobs, read-only while a writer holds it open, into a study
 // directory that round-trips into the report.
-#include "server/study_export.h"
-#include "server/job_service.h"
+#include "server/study/study_export.h"
+#include "server/jobs/job_service.h"
 
 #include <unistd.h>
 
@@ -19,9 +19,9 @@
 #include <gtest/gtest.h>
 
 #include "learner/needle_task.h"
-#include "server/db.h"
-#include "server/files.h"
-#include "server/report.h"
+#include "server/common/files.h"
+#include "server/jobs/report.h"
+#include "server/store/db.h"
 #include "tests/server/temp_dir.h"
 
 namespace needlerl::server {

@@ -1,6 +1,6 @@
 #include <gtest/gtest.h>
 
-#include "server/commands.h"
+#include "server/cli/commands.h"
 
 TEST(ServerVersion, NamesLibraries) {
   EXPECT_EQ(needlerl::server::SqliteVersion().substr(0, 2), "3.");

@@ -1,6 +1,7 @@
 // Each vocabulary is one table in the library that owns it (learner/variants.h, learner/config.h,
-// sim/env.h, server/job_vocab.h, base/status.h's error codes); the JSON Schemas' enums, the OpenAPI
-// document's and the dashboard must agree with those tables, never hold copies that can drift.
+// sim/env.h, server/store/job_vocab.h, base/status.h's error codes); the JSON Schemas' enums, the
+// OpenAPI document's and the dashboard must agree with those tables, never hold copies that can
+// drift.
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -19,11 +20,11 @@
 #include "base/status.h"
 #include "learner/config.h"
 #include "learner/variants.h"
-#include "server/contract.h"
-#include "server/http_error.h"
-#include "server/job_vocab.h"
-#include "server/json_schema.h"
-#include "server/openapi.h"
+#include "server/api/openapi.h"
+#include "server/http/http_error.h"
+#include "server/jobs/contract.h"
+#include "server/jobs/json_schema.h"
+#include "server/store/job_vocab.h"
 #include "sim/env.h"
 
 namespace needlerl::server {
@@ -61,7 +62,8 @@ TEST(Vocabulary, TheJobSchemasEnumsAreTheTables) {
 }
 
 // The job schema's config has every field of the learner's one field table, none else, each with
-// the range this server enforces (server/contract.h; contract.generated checks the whole text).
+// the range this server enforces (server/jobs/contract.h; contract.generated checks the whole
+// text).
 TEST(Vocabulary, TheSchemasConfigFieldsAreTheLearnersTable) {
   const json common = Common();
   const json& properties = common["definitions"]["config"]["properties"];

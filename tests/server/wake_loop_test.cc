@@ -1,7 +1,7 @@
 // server::WakeLoop: a Wake during a pass ends the sleep after it, a pass that found work is
 // followed at once, and RequestStop ends the loop. The period is an hour throughout, so a test
 // whose loop slept it out would hit ctest's timeout instead of passing.
-#include "server/wake_loop.h"
+#include "server/common/wake_loop.h"
 
 #include <chrono>
 

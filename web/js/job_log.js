@@ -4,7 +4,7 @@
 
 import { FormatPercent, FormatSteps, FormatTime, h } from './util.js';
 
-// The daemon's line for an evaluation (server/result_store.h EvaluationLine).
+// The daemon's line for an evaluation (server/store/result_store.h EvaluationLine).
 const kEvaluationLine = /^evaluation at step \d+/;
 
 export class JobLog {

@@ -1,0 +1,55 @@
+// What spans the job queue and the results store (store.h).
+#include "server/store/store.h"
+
+#include <string>
+#include <vector>
+
+#include "server/common/data_paths.h"
+#include "server/store/job_log.h"
+
+namespace needlerl::server {
+
+Store::Store(std::string path, OpenMode mode)
+    : StorePool(std::move(path), mode), JobQueue(pool), ResultStore(pool) {
+  SetEndedListener([this](int64_t job_id) { LogFinished(*this, job_id); });
+}
+
+ActionResult Store::Delete(int64_t id, std::vector<std::string>* files) {
+  DbPool::Conn db = pool.Acquire();
+  Transaction tx(*db);
+  Stmt exists(*db, "SELECT 1 FROM jobs WHERE id = ?");
+  if (!exists.Bind(1, id).Step()) return ActionResult::kNotFound;
+  // Refuse while the job or a child runs, or while an unfinished job outside this tree still
+  // depends on it (a queued target needs its prior's checkpoint).
+  Stmt busy(*db,
+            "SELECT count(*) FROM jobs WHERE (id = ?1 OR parent_id = ?1) AND state NOT IN "
+            "('succeeded', 'failed', 'cancelled')");
+  busy.Bind(1, id).Step();
+  Stmt needed(*db,
+              "SELECT count(*) FROM job_deps d JOIN jobs j ON j.id = d.job_id WHERE "
+              "d.depends_on IN (SELECT id FROM jobs WHERE id = ?1 OR parent_id = ?1) AND "
+              "j.id != ?1 AND coalesce(j.parent_id, 0) != ?1 AND j.state NOT IN "
+              "('succeeded', 'failed', 'cancelled')");
+  needed.Bind(1, id).Step();
+  if (busy.Int(0) > 0 || needed.Int(0) > 0) return ActionResult::kConflict;
+  Stmt paths(*db,
+             "SELECT path FROM checkpoints WHERE job_id IN (SELECT id FROM jobs WHERE id = ?1 "
+             "OR parent_id = ?1)");
+  paths.Bind(1, id);
+  while (paths.Step()) files->push_back(paths.Text(0));
+  Stmt tree(*db, "SELECT id FROM jobs WHERE id = ?1 OR parent_id = ?1");
+  tree.Bind(1, id);
+  while (tree.Step()) files->push_back(data_paths::EpisodeLogFile(tree.Int(0)));
+  Stmt del(*db, "DELETE FROM jobs WHERE id = ?");
+  del.Bind(1, id).Run();
+  tx.Commit();
+  return ActionResult::kDone;
+}
+
+bool Store::IntegrityOk() {
+  DbPool::Conn db = pool.Acquire();
+  Stmt s(*db, "PRAGMA integrity_check");
+  return s.Step() && s.Text(0) == "ok";
+}
+
+}  // namespace needlerl::server
