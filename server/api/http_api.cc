@@ -6,8 +6,6 @@
 #include <algorithm>
 #include <filesystem>
 #include <optional>
-#include <regex>
-#include <set>
 #include <string>
 #include <utility>
 #include <vector>
@@ -19,6 +17,7 @@
 #include "server/common/timestamp.h"
 #include "server/exec/executor.h"
 #include "server/http/http_guard.h"
+#include "server/http/httplib_adapter.h"
 #include "server/http/json_body.h"
 #include "server/jobs/job_progress.h"
 #include "server/store/job_log.h"
@@ -131,27 +130,14 @@ std::vector<Api::RouteName> Api::DocumentedRoutes() {
 }
 
 std::string Api::AllowedMethods(const std::string& path) {
-  static const std::vector<RouteInfo>& routes = Routes();
-  static const std::vector<std::regex> patterns = [] {
-    std::vector<std::regex> out;
-    for (const RouteInfo& route : routes) out.emplace_back(route.pattern);
-    return out;
+  static const MethodDispatch dispatch = [] {
+    std::vector<MethodPattern> patterns;
+    for (const RouteInfo& route : Routes()) {
+      patterns.push_back({route.method, route.pattern, route.kind != RouteKind::kNoRoute});
+    }
+    return MethodDispatch(std::move(patterns));
   }();
-  // As httplib dispatches: per method, the first route whose pattern matches the whole path.
-  std::set<std::string> decided, allowed;
-  for (size_t i = 0; i < routes.size(); ++i) {
-    if (decided.count(routes[i].method) || !std::regex_match(path, patterns[i])) continue;
-    decided.insert(routes[i].method);
-    if (routes[i].kind != RouteKind::kNoRoute) allowed.insert(routes[i].method);
-  }
-  std::string allow;
-  for (const char* method : {"GET", "HEAD", "POST", "PUT", "PATCH", "DELETE"}) {
-    // httplib serves HEAD with the GET route.
-    if (!allowed.count(std::string(method) == "HEAD" ? "GET" : method)) continue;
-    if (!allow.empty()) allow += ", ";
-    allow += method;
-  }
-  return allow;
+  return dispatch.Allowed(path);
 }
 
 void Api::Register(httplib::Server& server) {

@@ -5,6 +5,7 @@
 #include "server/api/http_util.h"
 #include "server/http/http_error.h"
 #include "server/http/http_semantics.h"
+#include "server/http/httplib_adapter.h"
 
 namespace needlerl::server {
 
@@ -42,8 +43,7 @@ nlohmann::json NextPage(const httplib::Request& req, httplib::Response& res,
   std::string query;
   for (const auto& [key, value] : req.params) {
     if (key == "cursor") continue;
-    query += (query.empty() ? "" : "&") + httplib::detail::encode_query_param(key) + "=" +
-             httplib::detail::encode_query_param(value);
+    query += (query.empty() ? "" : "&") + EncodeQueryParam(key) + "=" + EncodeQueryParam(value);
   }
   query += (query.empty() ? "" : "&") + std::string("cursor=") + cursor;
   res.set_header("Link", "<" + req.path + "?" + query + ">; rel=\"next\"");

@@ -22,7 +22,7 @@
 #include "server/exec/attempt.h"
 #include "server/exec/executor.h"
 #include "server/http/http_semantics.h"
-#include "server/http/http_server.h"
+#include "server/http/httplib_adapter.h"
 #include "server/jobs/contract.h"
 #include "server/jobs/json_schema.h"
 #include "server/jobs/report.h"

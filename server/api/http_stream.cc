@@ -17,7 +17,7 @@
 #include "server/common/files.h"
 #include "server/common/json_text.h"
 #include "server/common/timestamp.h"
-#include "server/http/http_server.h"
+#include "server/http/httplib_adapter.h"
 #include "server/jobs/job_progress.h"
 #include "server/store/job_vocab.h"
 

@@ -23,7 +23,7 @@
 #include "server/common/data_paths.h"
 #include "server/common/log.h"
 #include "server/exec/workers.h"
-#include "server/http/http_server.h"
+#include "server/http/httplib_adapter.h"
 #include "server/jobs/runner.h"
 #include "server/store/store.h"
 
@@ -211,7 +211,7 @@ void MeasureDaemon(Store& store, JobRunner& learner, const fs::path& dir, int64_
   aopts.data_dir = dir;
   aopts.web_dir = dir / "web";
   Api api(store, learner, &pool, aopts);
-  // The daemon's own server (http_server.h), as `needlerl serve` runs it.
+  // The daemon's own server (httplib_adapter.h), as `needlerl serve` runs it.
   ConnectionOptions connections;
   connections.keep_alive_max = 1000000;
   GuardedServer http(connections);

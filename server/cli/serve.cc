@@ -28,7 +28,7 @@
 #include "server/common/notify.h"
 #include "server/exec/slurm_executor.h"
 #include "server/exec/workers.h"
-#include "server/http/http_server.h"
+#include "server/http/httplib_adapter.h"
 #include "server/store/store.h"
 
 namespace needlerl::server {

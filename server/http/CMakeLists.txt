@@ -7,7 +7,7 @@ add_library(needlerl_server_http STATIC
   http_guard.cc
   http_route.cc
   http_semantics.cc
-  http_server.cc
+  httplib_adapter.cc
   json_body.cc
   request_metrics.cc
   static_files.cc

@@ -12,7 +12,7 @@
 #include "server/common/log.h"
 #include "server/http/http_error.h"
 #include "server/http/http_guard.h"
-#include "server/http/http_server.h"
+#include "server/http/httplib_adapter.h"
 #include "server/http/request_metrics.h"
 #include "server/store/db.h"
 
@@ -20,20 +20,11 @@ namespace needlerl::server {
 
 namespace {
 
-// The request as routing sees it, after CheckRequest: a POST without Content-Length has an empty
-// body (what `curl -X POST` sends). (httplib's Request is its own non-const object.)
-void Normalize(const httplib::Request& req) {
-  if (!req.has_header("Content-Length") && req.method != "GET" && req.method != "HEAD") {
-    const_cast<httplib::Request&>(req).headers.emplace("Content-Length", "0");
-  }
-}
-
 // The pre-routing check (http_guard.h) and its answer; true when it answered the request.
 bool PreRoute(const GuardOptions& guard, const httplib::Request& req, httplib::Response& res) {
   RequestMetrics::Begin();
-  // Routes serve ranges themselves (http_server.h); on a server other than GuardedServer, whose
-  // Range httplib parses, a Range would still cut our error bodies.
-  const_cast<httplib::Request&>(req).ranges.clear();
+  // Routes serve ranges themselves (httplib_adapter.h).
+  DropParsedRanges(req);
   std::optional<Refusal> refusal = CheckRequest(req, guard);
   const std::string origin = req.get_header_value("Origin");
   if (!refusal && !origin.empty() && OriginListed(origin, guard)) {
@@ -51,7 +42,8 @@ bool PreRoute(const GuardOptions& guard, const httplib::Request& req, httplib::R
     }
   }
   if (!refusal) {
-    Normalize(req);
+    // A POST without Content-Length (what `curl -X POST` sends) has an empty body.
+    SetEmptyBodyLength(req);
     return false;
   }
   if (refusal->error.code() == ErrorCode::kUnauthorized)

@@ -1,10 +1,12 @@
 // HTTP semantics of the API (issue 20): byte ranges on checkpoint downloads, Repr-Digest, entity
-// tags and 304, 405 with Allow. The parsers alone, then against a real server on a free port.
+// tags and 304, 405 with Allow. The parsers alone, then against a real server on a free port; and
+// a Range on a plain httplib server cutting no error body.
 #include <httplib.h>
 #include <zlib.h>
 
 #include <fstream>
 #include <string>
+#include <thread>
 #include <utility>
 #include <vector>
 
@@ -12,6 +14,9 @@
 #include <nlohmann/json.hpp>
 
 #include "server/common/files.h"
+#include "server/http/http_error.h"
+#include "server/http/http_guard.h"
+#include "server/http/http_route.h"
 #include "server/http/http_semantics.h"
 #include "tests/server/raw_http.h"
 #include "tests/server/server_fixture.h"
@@ -447,6 +452,31 @@ TEST_F(CorsMethodsTest, OnlyAPreflightOptionsIsAnswered) {
   EXPECT_EQ(plain.status, 405) << plain.head;
   EXPECT_EQ(Header(plain, "Allow"), "GET, HEAD, POST");
   EXPECT_EQ(Header(plain, "Access-Control-Allow-Origin"), "http://tools.example:3000");
+}
+
+// On a server that lets httplib parse a Range field (a plain httplib::Server: GuardedServer
+// renames the field before httplib sees it), the guard still forgets the parsed ranges
+// (DropParsedRanges, httplib_adapter.h), so an error body goes out whole with its own status;
+// httplib would otherwise cut it to the range.
+TEST(PlainServerRangeTest, AnErrorBodyIsNotCutToTheRange) {
+  httplib::Server server;
+  GuardServer(server, GuardOptions{});
+  AddRoute(server, RouteInfo{"GET", "/missing"}, 0, BodyLimits{1024, 1024},
+           [](const httplib::Request&, httplib::Response&) {
+             throw ApiError(ErrorCode::kNotFound, "nothing is served at this path");
+           });
+  const int port = server.bind_to_any_port("127.0.0.1");
+  ASSERT_GT(port, 0);
+  std::thread serving([&] { server.listen_after_bind(); });
+  httplib::Client client("127.0.0.1", port);
+  auto res = client.Get("/missing", {{"Range", "bytes=0-3"}});
+  server.stop();
+  serving.join();
+  ASSERT_TRUE(res);
+  EXPECT_EQ(res->status, 404);
+  json body = json::parse(res->body, nullptr, false);
+  ASSERT_TRUE(body.is_object()) << "the error body was cut: \"" << res->body << "\"";
+  EXPECT_EQ(body["error"]["code"], "not_found");
 }
 
 }  // namespace

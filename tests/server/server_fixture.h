@@ -17,7 +17,7 @@
 
 #include "server/api/http_api.h"
 #include "server/exec/workers.h"
-#include "server/http/http_server.h"
+#include "server/http/httplib_adapter.h"
 #include "server/store/store.h"
 #include "tests/server/fake_runner.h"
 

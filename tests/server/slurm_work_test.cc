@@ -20,7 +20,7 @@
 #include "server/cli/serve.h"
 #include "server/common/files.h"
 #include "server/exec/slurm_accounting.h"
-#include "server/http/http_server.h"
+#include "server/http/httplib_adapter.h"
 #include "server/store/store.h"
 #include "tests/server/fake_runner.h"
 

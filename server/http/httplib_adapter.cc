@@ -1,4 +1,4 @@
-#include "server/http/http_server.h"
+#include "server/http/httplib_adapter.h"
 
 #include <arpa/inet.h>
 #include <netinet/in.h>
@@ -12,6 +12,7 @@
 #include <cerrno>
 #include <cstring>
 #include <optional>
+#include <set>
 #include <string>
 #include <string_view>
 #include <utility>
@@ -71,7 +72,7 @@ void Address(const sockaddr_storage& addr, std::string& ip, int& port) {
   ip = text;
 }
 
-// Passes a request head on with its Range field renamed kRangeField (see http_server.h): a line
+// Passes a request head on with its Range field renamed kRangeField (see httplib_adapter.h): a line
 // that starts "Range:" (in any case; httplib takes nothing else for that field) is held until
 // its sixth byte shows whether it is one. The blank line ends the head; what follows (the body)
 // is not looked at until the next Begin.
@@ -105,7 +106,12 @@ class RangeRenamer {
     held_ += c;
     const bool may_be = std::tolower(static_cast<unsigned char>(c)) == kName[held_.size() - 1];
     if (may_be && held_.size() < kName.size()) return;
-    out += may_be ? std::string(kRangeField) + ":" : held_;
+    if (may_be) {
+      out += kRangeField;
+      out += ':';
+    } else {
+      out += held_;
+    }
     held_.clear();
     passing_ = true;
   }
@@ -400,6 +406,41 @@ bool GuardedServer::process_and_close_socket(socket_t sock) {
   ::shutdown(sock, SHUT_RDWR);
   ::close(sock);
   return ok;
+}
+
+void SetEmptyBodyLength(const httplib::Request& req) {
+  if (!req.has_header("Content-Length") && req.method != "GET" && req.method != "HEAD") {
+    const_cast<httplib::Request&>(req).headers.emplace("Content-Length", "0");
+  }
+}
+
+void DropParsedRanges(const httplib::Request& req) {
+  const_cast<httplib::Request&>(req).ranges.clear();
+}
+
+std::string EncodeQueryParam(const std::string& text) {
+  return httplib::detail::encode_query_param(text);
+}
+
+MethodDispatch::MethodDispatch(std::vector<MethodPattern> routes) : routes_(std::move(routes)) {
+  for (const MethodPattern& route : routes_) patterns_.emplace_back(route.pattern);
+}
+
+std::string MethodDispatch::Allowed(const std::string& path) const {
+  // Per method, the first route whose pattern matches the whole path decides.
+  std::set<std::string> decided, allowed;
+  for (size_t i = 0; i < routes_.size(); ++i) {
+    if (decided.count(routes_[i].method) || !std::regex_match(path, patterns_[i])) continue;
+    decided.insert(routes_[i].method);
+    if (routes_[i].serves) allowed.insert(routes_[i].method);
+  }
+  std::string allow;
+  for (const char* method : {"GET", "HEAD", "POST", "PUT", "PATCH", "DELETE"}) {
+    if (!allowed.count(std::string(method) == "HEAD" ? "GET" : method)) continue;
+    if (!allow.empty()) allow += ", ";
+    allow += method;
+  }
+  return allow;
 }
 
 }  // namespace needlerl::server
