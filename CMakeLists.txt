@@ -74,13 +74,15 @@ add_subdirectory(learner)
 add_subdirectory(server)
 add_subdirectory(client)
 
-add_executable(needlerl server/main.cc server/cli_commands.cc)
+add_executable(needlerl server/cli/main.cc server/cli/cli_commands.cc)
 target_link_libraries(needlerl PRIVATE needlerl_server needlerl_client needlerl_learner needlerl_sim
                       CLI11::CLI11)
-foreach(target needlerl_sim needlerl_learner needlerl_server needlerl_client needlerl)
+# (server/CMakeLists.txt gives each of its rooms the header.)
+foreach(target needlerl_sim needlerl_learner needlerl_client needlerl)
   needlerl_use_pch(${target} needlerl_pch_lib)
 endforeach()
-set_target_properties(needlerl_sim needlerl_learner needlerl_server needlerl_client PROPERTIES
+# (server/CMakeLists.txt makes each of its rooms a unity build.)
+set_target_properties(needlerl_sim needlerl_learner needlerl_client PROPERTIES
                       UNITY_BUILD ${NEEDLERL_UNITY})
 # The sanitizer tree runs the unit tests of the libraries; the release tree tests the binary. The
 # client is built there only for a test that links it (none in CI's subset: ~100 CPU-s saved).
