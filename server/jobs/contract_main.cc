@@ -24,7 +24,14 @@ std::string ReadFile(const fs::path& path) {
 // The generated files of `source` as they should read: path → text.
 needlerl::Result<std::map<fs::path, std::string>> Generate(const fs::path& source) {
   std::map<std::string, ordered_json> docs;
-  for (const auto& entry : fs::directory_iterator(source / "schema")) {
+  std::error_code error;
+  fs::directory_iterator schemas(source / "schema", error);
+  if (error) {
+    return needlerl::InvalidArgumentError(
+        "SOURCE_DIR: expected a source tree with schema/, got \"" + source.string() + "\" (" +
+        error.message() + ")");
+  }
+  for (const auto& entry : schemas) {
     const std::string name = entry.path().filename().string();
     if (name.rfind("job.", 0) != 0 || entry.path().extension() != ".json") continue;
     ordered_json doc = ordered_json::parse(ReadFile(entry.path()), nullptr, false);
@@ -49,9 +56,15 @@ needlerl::Result<std::map<fs::path, std::string>> Generate(const fs::path& sourc
 
 int main(int argc, char** argv) {
   const std::vector<std::string> args(argv + 1, argv + argc);
+  constexpr const char* kUsage = "usage: needlerl-contract [--check] SOURCE_DIR\n";
+  if (args.size() == 1 && (args[0] == "--help" || args[0] == "-h")) {
+    std::cout << kUsage;
+    return 0;
+  }
   const bool check = !args.empty() && args[0] == "--check";
-  if (args.size() != (check ? 2u : 1u)) {
-    std::cerr << "usage: needlerl-contract [--check] SOURCE_DIR\n";
+  const bool unknown_option = !args.empty() && args.back().rfind("-", 0) == 0;
+  if (args.size() != (check ? 2u : 1u) || unknown_option) {
+    std::cerr << kUsage;
     return 2;
   }
   const auto files = Generate(args.back());

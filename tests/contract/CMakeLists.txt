@@ -5,6 +5,9 @@ if(needlerl_every_test)
   add_test(NAME contract.generated
     COMMAND $<TARGET_FILE:needlerl-contract> --check ${PROJECT_SOURCE_DIR})
   set_tests_properties(contract.generated PROPERTIES LABELS unit TIMEOUT 30)
+  add_test(NAME contract.cli
+    COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/contract_cli_test.sh $<TARGET_FILE:needlerl-contract>)
+  set_tests_properties(contract.cli PROPERTIES LABELS unit TIMEOUT 30)
 endif()
 add_test(NAME contract.tools
   COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/contract_test.sh $<TARGET_FILE:needlerl> ${PROJECT_SOURCE_DIR})
