@@ -103,9 +103,15 @@ Result<CheckpointPayload> UnwrapCheckpoint(std::string_view bytes) {
   uint64_t size = 0;
   std::memcpy(&version, bytes.data() + sizeof(kMagic), sizeof(version));
   std::memcpy(&size, bytes.data() + sizeof(kMagic) + sizeof(version), sizeof(size));
-  if (version < 1 || version > kCheckpointVersion) {
+  if (version == 1) {
+    return InvalidArgumentError(
+        "checkpoint: format version 1 (the first, positional format) is no longer read; this "
+        "build reads version " +
+        std::to_string(kCheckpointVersion) + " only");
+  }
+  if (version != kCheckpointVersion) {
     return InvalidArgumentError("checkpoint: format version " + std::to_string(version) +
-                                " is not supported (this build reads 1 to " +
+                                " is not supported (this build reads version " +
                                 std::to_string(kCheckpointVersion) + ")");
   }
   if (bytes.size() != kHeaderSize + size + sizeof(uint32_t)) {
@@ -125,18 +131,10 @@ Result<CheckpointPayload> UnwrapCheckpoint(std::string_view bytes) {
 Result<std::string> ReadCheckpointSpec(std::string_view bytes) {
   const Result<CheckpointPayload> unwrapped = UnwrapCheckpoint(bytes);
   if (!unwrapped.ok()) return IoError(unwrapped.status().message());
-  const CheckpointPayload& payload = *unwrapped;
-  std::string spec, error;
-  if (payload.version == 1) {
-    ByteReader in(payload.bytes);
-    spec = in.GetString("spec");
-    error = in.error();
-  } else {
-    RecordReader in(payload.bytes);
-    in.Read("spec", [&](ByteReader& r) { spec = r.GetString("spec"); });
-    error = in.error();
-  }
-  if (!error.empty()) return IoError("checkpoint: " + error);
+  RecordReader in(unwrapped->bytes);
+  std::string spec;
+  in.Read("spec", [&](ByteReader& r) { spec = r.GetString("spec"); });
+  if (!in.ok()) return IoError("checkpoint: " + in.status().message());
   return spec;
 }
 
@@ -154,7 +152,7 @@ RecordReader::RecordReader(std::string_view payload) {
     }
     records_.emplace_back(std::move(tag), bytes);
   }
-  if (!in.ok()) Fail(in.error());
+  if (!in.ok()) Fail(in.status().message());
 }
 
 bool RecordReader::Has(std::string_view tag) const {
@@ -175,7 +173,7 @@ std::optional<std::string_view> RecordReader::Find(std::string_view tag) {
 
 void RecordReader::Check(const ByteReader& in, std::string_view tag) {
   if (!in.ok()) {
-    Fail(in.error());
+    Fail(in.status().message());
   } else if (!in.at_end()) {
     Fail(std::string(tag) + ": unexpected bytes at the end of the record");
   }

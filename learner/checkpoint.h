@@ -3,14 +3,16 @@
 // File layout: magic "NRLCKPT1" (8 bytes), format version (u32), payload size (u64), payload,
 // CRC-32 of the payload (u32).
 //
-// Payload, version 2 (written now): a sequence of named records, each a tag and its bytes
-// (RecordWriter / RecordReader): a reader takes the records it knows by name, skips unknown ones
-// (a newer writer's additions) and names a missing one it needs, so adding state to a
-// checkpoint does not break older files or older readers. The spec JSON is the record "spec".
-// Version 1 (read only): the same fields positionally, spec first (Trainer::ReadState; a state's
-// list of fields, visited by FieldWriter and FieldReader below, is in version 1's order).
-// Every array carries its length, so loading into a network of another shape is a clear error,
-// not a silent misread.
+// Payload (version 2): a sequence of named records, each a tag and its bytes (RecordWriter /
+// RecordReader): a reader takes the records it knows by name, skips unknown ones (a newer
+// writer's additions) and names a missing one it needs, so adding state to a checkpoint does not
+// break older files or older readers. The spec JSON is the record "spec". Every array carries
+// its length, so loading into a network of another shape is a clear error, not a silent misread.
+// Version 1 (the first format, its fields positional) is refused with an error naming it.
+//
+// The readers are decoders over one buffer: the first failure is kept as their status() (an
+// invalid_argument error naming the field), and every read after it is a no-op returning a
+// zero value, so that a caller reads a whole record and checks once.
 //
 // Thread safety: plain values.
 #ifndef NEEDLERL_LEARNER_CHECKPOINT_H_
@@ -33,7 +35,7 @@
 
 namespace needlerl::learner {
 
-inline constexpr uint32_t kCheckpointVersion = 2;
+inline constexpr uint32_t kCheckpointVersion = 2;  // the version written and the only one read
 
 class ByteWriter {
  public:
@@ -53,7 +55,7 @@ class ByteWriter {
   std::string bytes_;
 };
 
-// Reads what a ByteWriter wrote. The first failure is kept in error(); later reads are no-ops.
+// Reads what a ByteWriter wrote. The first failure is kept in status(); later reads are no-ops.
 class ByteReader {
  public:
   explicit ByteReader(std::string_view bytes) : bytes_(bytes) {}
@@ -84,18 +86,20 @@ class ByteReader {
       offset_ += sizeof(S) * n;
     }
   }
-  bool ok() const { return error_.empty(); }
-  const std::string& error() const { return error_; }
+  bool ok() const { return status_.ok(); }
+  // OK, or the first failure: an invalid_argument error whose message names the field.
+  const Status& status() const { return status_; }
   bool at_end() const { return offset_ == bytes_.size(); }
+  // Keeps `message` as the failure, unless one is kept already.
   void Fail(std::string message) {
-    if (error_.empty()) error_ = std::move(message);
+    if (status_.ok()) status_ = InvalidArgumentError(std::move(message));
   }
 
  private:
   bool Need(size_t n, std::string_view what);
   std::string_view bytes_;
   size_t offset_ = 0;
-  std::string error_;
+  Status status_;
 };
 
 // A record payload: tag and bytes per record, in the order added.
@@ -120,7 +124,7 @@ class RecordWriter {
 };
 
 // Reads a RecordWriter's payload by tag. The first failure (a malformed or repeated record, a
-// missing one, a record not read exactly to its end) is kept in error(); later reads are no-ops.
+// missing one, a record not read exactly to its end) is kept in status(); later reads are no-ops.
 class RecordReader {
  public:
   explicit RecordReader(std::string_view payload);
@@ -140,29 +144,20 @@ class RecordReader {
     Read(tag, [&](ByteReader& in) { value = in.Get<T>(tag); });
     return value;
   }
-  bool ok() const { return error_.empty(); }
-  const std::string& error() const { return error_; }
+  bool ok() const { return status_.ok(); }
+  // OK, or the first failure: an invalid_argument error whose message names the record.
+  const Status& status() const { return status_; }
+  // Keeps `message` as the failure, unless one is kept already.
   void Fail(std::string message) {
-    if (error_.empty()) error_ = std::move(message);
+    if (status_.ok()) status_ = InvalidArgumentError(std::move(message));
   }
 
  private:
   std::optional<std::string_view> Find(std::string_view tag);
   void Check(const ByteReader& in, std::string_view tag);
   std::vector<std::pair<std::string, std::string_view>> records_;
-  std::string error_;
+  Status status_;
 };
-
-// A part of the state that is one record in version 2 and inline in version 1: read(ByteReader&)
-// on the record's bytes or at the reader's position.
-template <typename Fn>
-void ReadPart(ByteReader& in, std::string_view, Fn&& read) {
-  read(in);
-}
-template <typename Fn>
-void ReadPart(RecordReader& in, std::string_view tag, Fn&& read) {
-  in.Read(tag, read);
-}
 
 // A series of a run's history, one entry per evaluation: (step, value) pairs or values, written
 // as their count and then the entries. Get replaces `series`; `what` names it in errors.
@@ -172,10 +167,9 @@ void GetSeries(ByteReader& in, std::string_view what, StepSeries& series);
 void PutSeries(const std::vector<double>& series, ByteWriter& out);
 void GetSeries(ByteReader& in, std::string_view what, std::vector<double>& series);
 
-// Visitors of a state's list of fields (a function calling field(tag, value) on each, in
-// version 1's order), so that writing and reading name every field once: FieldWriter adds each
-// as a record; FieldReader reads each from a ByteReader (version 1) or RecordReader (version 2).
-// A value is a number or a series.
+// Visitors of a state's list of fields (a function calling field(tag, value) on each), so that
+// writing and reading name every field once: FieldWriter adds each as a record; FieldReader
+// reads each record back. A value is a number or a series.
 struct FieldWriter {
   RecordWriter& out;
   template <typename T>
@@ -187,15 +181,14 @@ struct FieldWriter {
     }
   }
 };
-template <typename In>
 struct FieldReader {
-  In& in;
+  RecordReader& in;
   template <typename T>
   void operator()(std::string_view tag, T& value) const {
     if constexpr (std::is_arithmetic_v<T>) {
-      value = in.template Get<T>(tag);
+      value = in.Get<T>(tag);
     } else {
-      ReadPart(in, tag, [&](ByteReader& r) { GetSeries(r, tag, value); });
+      in.Read(tag, [&](ByteReader& r) { GetSeries(r, tag, value); });
     }
   }
 };
@@ -204,10 +197,11 @@ struct FieldReader {
 std::string WrapCheckpoint(std::string_view payload);
 
 struct CheckpointPayload {
-  uint32_t version;  // 1 (positional) or 2 (records)
+  uint32_t version;  // kCheckpointVersion
   std::string_view bytes;
 };
-// Checks magic, version, size and checksum; returns the payload or an error naming the problem.
+// Checks magic, version, size and checksum; returns the payload or an invalid_argument error
+// naming the problem (a version other than kCheckpointVersion is named, with the one read).
 Result<CheckpointPayload> UnwrapCheckpoint(std::string_view bytes);
 // The spec JSON text a checkpoint file was written for, or an io_error naming the problem.
 Result<std::string> ReadCheckpointSpec(std::string_view bytes);

@@ -31,12 +31,10 @@ Status Bad(std::string field, std::string message) {
   return InvalidSpecError(std::move(field), std::move(message));
 }
 
-// A failed run: its reason the error's code, its message the error's text (field first).
-RunResult Failed(const Status& error) {
+RunResult Failed(Status error) {
   RunResult r;
   r.outcome = RunOutcome::kFailed;
-  r.error_reason = std::string(error.code_name());
-  r.error_message = error.ToString();
+  r.error = std::move(error);
   return r;
 }
 

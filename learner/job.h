@@ -93,10 +93,9 @@ struct RunResult {
   // On success: {"peak_success", "final_success", "steps_to_90pct_peak", "mean_episode_length",
   // "steps", "wall_s", ...}.
   nlohmann::json result;
-  // On failure: reason is the name of an ErrorCode (base/status.h): invalid_spec, diverged,
-  // io_error or internal.
-  std::string error_reason;
-  std::string error_message;
+  // On failure, why: invalid_spec (its field named), diverged, io_error, checkpoint_corrupt or
+  // internal. OK otherwise.
+  Status error;
 };
 
 // Runs a prior, target or eval job. A target job needs request.prior_checkpoint: the checkpoint

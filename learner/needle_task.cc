@@ -74,7 +74,7 @@ class NeedleTask : public GoalTask {
     step.success = r.success;
     step.terminated = r.terminated;
     step.truncated = r.truncated;
-    if (!r.status.ok()) step.error = r.status.message();
+    step.status = r.status;
     return step;
   }
 

@@ -3,7 +3,6 @@
 #include "learner/stage2.h"
 
 #include <algorithm>
-#include <type_traits>
 
 #include "learner/checkpoint.h"
 #include "learner/metric_names.h"
@@ -141,15 +140,10 @@ void Stage2::Save(const RunState& run, RecordWriter& out) const {
   out.Put(kSlipRateTag, run.last_eval.slip_rate);
 }
 
-template <typename In>
-void Stage2::Read(In& in, RunState& run) {
-  Fields(*this, run, FieldReader<In>{in});
-  if constexpr (std::is_same_v<In, RecordReader>) {
-    if (in.Has(kHoldRateTag)) run.last_eval.hold_rate = in.template Get<double>(kHoldRateTag);
-    if (in.Has(kSlipRateTag)) run.last_eval.slip_rate = in.template Get<double>(kSlipRateTag);
-  }
+void Stage2::Read(RecordReader& in, RunState& run) {
+  Fields(*this, run, FieldReader{in});
+  if (in.Has(kHoldRateTag)) run.last_eval.hold_rate = in.Get<double>(kHoldRateTag);
+  if (in.Has(kSlipRateTag)) run.last_eval.slip_rate = in.Get<double>(kSlipRateTag);
 }
-template void Stage2::Read(ByteReader& in, RunState& run);
-template void Stage2::Read(RecordReader& in, RunState& run);
 
 }  // namespace needlerl::learner

@@ -39,6 +39,7 @@
 
 namespace needlerl::learner {
 
+class RecordReader;
 class RecordWriter;
 
 // The lift criterion's height, metres (see the header comment).
@@ -108,11 +109,10 @@ class Stage2 {
   void AddSummary(const RunState& run, nlohmann::json& summary) const;
 
   // Its checkpoint records, after the Trainer's (`run` holds last_eval's lift, hold and slip
-  // rates). Read takes a ByteReader (version 1, positional) or a RecordReader (version 2); the
-  // hold and slip rates are optional records (checkpoints before them read as 0).
+  // rates). On Read, the hold and slip rates are optional records (checkpoints before them read
+  // as 0).
   void Save(const RunState& run, RecordWriter& out) const;
-  template <typename In>
-  void Read(In& in, RunState& run);
+  void Read(RecordReader& in, RunState& run);
 
   // Prior-guidance weight ε after env_steps steps (see the header comment).
   static double EpsilonAt(const Config& config, int64_t env_steps);
@@ -120,7 +120,7 @@ class Stage2 {
   static bool NeedleLifted(const TaskSpec& spec, const Episode& episode);
 
  private:
-  // The checkpointed fields in version 1's order, each as field(tag, value).
+  // The checkpointed fields, each as field(tag, value).
   template <typename Self, typename Run, typename Field>
   static void Fields(Self& self, Run& run, Field&& field);
 

@@ -13,11 +13,12 @@
 
 #include <array>
 #include <cstdint>
-#include <optional>
 #include <span>
 #include <string>
 
 #include <nlohmann/json.hpp>
+
+#include "base/status.h"
 
 namespace needlerl::learner {
 
@@ -58,7 +59,7 @@ struct TaskStep {
   bool success = false;              // of the task's own channel
   bool terminated = false;           // success ends the episode
   bool truncated = false;            // max_steps reached
-  std::optional<std::string> error;  // the simulation failed; the episode is over
+  Status status;                     // not OK: the simulation failed; the episode is over
 };
 
 class GoalTask {

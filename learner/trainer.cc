@@ -67,7 +67,7 @@ Episode Trainer::CollectEpisode(bool preloading) {
   for (int t = 0; t < limit; ++t) {
     ExploreAction(preloading, o, std::span<float>(a).first(ad));
     const TaskStep step = task_->Step(std::span<const float>(a).first(ad));
-    if (step.error) return Episode{};  // length 0: discarded by the caller
+    if (!step.status.ok()) return Episode{};  // length 0: discarded by the caller
     o = step.observation;
     e.actions.insert(e.actions.end(), a.begin(), a.begin() + ad);
     e.obs.insert(e.obs.end(), o.obs.begin(), o.obs.begin() + od);
@@ -344,7 +344,7 @@ EvalResult Trainer::EvaluateOn(SeedRange range, int episodes, int record,
       o = step.observation;
       success = step.success;
       lift.Observe(o.obs[z] - rest_z);
-      if (step.error || step.terminated || step.truncated) break;
+      if (!step.status.ok() || step.terminated || step.truncated) break;
     }
     if (recording) on_record(eval_task_->StopRecording());
     r.success_rate += success ? 1 : 0;

@@ -164,12 +164,10 @@ class Trainer {
   // A "latest" checkpoint whose wall time includes this run so far (from `run_start`).
   void EmitLatestCheckpoint(const TrainerHooks& hooks,
                             std::chrono::steady_clock::time_point run_start);
-  // Checkpoint parts (trainer_checkpoint.cc). In is a ByteReader (the positional version 1) or
-  // a RecordReader (version 2).
-  template <typename In>
-  Status ReadCheckpoint(In& in);
-  template <typename In>
-  void ReadState(In& in);
+  // Checkpoint parts (trainer_checkpoint.cc): the spec, seed and channel checked against this
+  // trainer's (an error when they differ), then the state; a record's failure is in.status().
+  Status ReadCheckpoint(RecordReader& in);
+  void ReadState(RecordReader& in);
   // The four generators with their checkpoint tags.
   std::array<std::pair<const char*, Rng*>, 4> Generators();
 

@@ -1,11 +1,9 @@
 // Trainer::SaveCheckpoint / LoadCheckpoint: the run's whole state except the replay buffer,
-// which is rebuilt from the episode log (see trainer.h). Written as named records (version 2,
-// learner/checkpoint.h); version-1 files, the same fields in a fixed order, are still read.
+// which is rebuilt from the episode log (see trainer.h). Written as named records
+// (learner/checkpoint.h).
 //
-// The records: spec, seed and goal channel; the RunState's fields, with the generators and the
-// agent among them (where version 1 holds them); then, for stage 2, Stage2's.
-#include <type_traits>
-
+// The records: spec, seed and goal channel; the RunState's fields, the generators and the agent;
+// then, for stage 2, Stage2's; then the kernel paths.
 #include "learner/checkpoint.h"
 #include "learner/trainer.h"
 
@@ -22,9 +20,9 @@ void GetRng(ByteReader& in, Rng& rng, const char* what) {
   rng.set_state(state);
 }
 
-// The RunState's checkpointed fields (all but restored_steps) in version 1's order, each as
-// field(tag, value); `models()` writes or reads the generators and the agent, which version 1
-// holds between the counters and the statistics.
+// The RunState's checkpointed fields (all but restored_steps), each as field(tag, value);
+// `models()` writes or reads the generators and the agent, between the counters and the
+// statistics (the order records are written in).
 template <typename Run, typename Field, typename Models>
 void RunStateFields(Run& run, Field&& field, Models&& models) {
   field("env_steps", run.env_steps);
@@ -76,42 +74,37 @@ std::string Trainer::SaveCheckpoint() {
   return WrapCheckpoint(out.bytes());
 }
 
-// Both versions hold the same fields, in this order in version 1, by these names in version 2.
-template <typename In>
-void Trainer::ReadState(In& in) {
+void Trainer::ReadState(RecordReader& in) {
   state_.last_eval = EvalResult{};
-  RunStateFields(state_, FieldReader<In>{in}, [&] {
+  RunStateFields(state_, FieldReader{in}, [&] {
     for (auto [tag, rng] : Generators()) {
-      ReadPart(in, tag, [&](ByteReader& r) { GetRng(r, *rng, tag); });
+      in.Read(tag, [&](ByteReader& r) { GetRng(r, *rng, tag); });
     }
-    ReadPart(in, "agent", [&](ByteReader& r) { ReadAgent(r, agent_); });
+    in.Read("agent", [&](ByteReader& r) { ReadAgent(r, agent_); });
   });
   if (stage2_) stage2_->Read(in, state_);
-  // The kernel paths, in version 2 files written since the record exists; else unknown (empty).
+  // The kernel paths, in files written since the record exists; else unknown (empty).
   state_.kernel_paths.clear();
-  if constexpr (std::is_same_v<In, RecordReader>) {
-    if (!in.Has("kernel_paths")) return;
-    ReadPart(in, "kernel_paths", [&](ByteReader& r) {
-      const uint32_t count = r.Get<uint32_t>("kernel_paths");
-      for (uint32_t i = 0; i < count && r.ok(); ++i) {
-        const int64_t step = r.Get<int64_t>("kernel_paths step");
-        state_.kernel_paths.emplace_back(step, r.GetString("kernel_paths path"));
-      }
-    });
-  }
+  if (!in.Has("kernel_paths")) return;
+  in.Read("kernel_paths", [&](ByteReader& r) {
+    const uint32_t count = r.Get<uint32_t>("kernel_paths");
+    for (uint32_t i = 0; i < count && r.ok(); ++i) {
+      const int64_t step = r.Get<int64_t>("kernel_paths step");
+      state_.kernel_paths.emplace_back(step, r.GetString("kernel_paths path"));
+    }
+  });
 }
 
-// The spec, seed and goal channel first (both versions), then the rest of the state.
-template <typename In>
-Status Trainer::ReadCheckpoint(In& in) {
+// The spec, seed and goal channel first, then the rest of the state.
+Status Trainer::ReadCheckpoint(RecordReader& in) {
   std::string spec;
-  ReadPart(in, "spec", [&](ByteReader& r) { spec = r.GetString("spec"); });
+  in.Read("spec", [&](ByteReader& r) { spec = r.GetString("spec"); });
   if (in.ok() && spec != spec_json_) {
     return InvalidArgumentError("checkpoint: made for a different spec (" + spec +
                                 "), not this job's (" + spec_json_ + ")");
   }
-  const uint64_t seed = in.template Get<uint64_t>("seed");
-  const int32_t channel = in.template Get<int32_t>("channel");
+  const uint64_t seed = in.Get<uint64_t>("seed");
+  const int32_t channel = in.Get<int32_t>("channel");
   if (in.ok() && (seed != seed_ || channel != channel_)) {
     return InvalidArgumentError("checkpoint: seed or goal channel differs from this job's");
   }
@@ -122,22 +115,9 @@ Status Trainer::ReadCheckpoint(In& in) {
 Status Trainer::LoadCheckpoint(std::string_view bytes) {
   const Result<CheckpointPayload> unwrapped = UnwrapCheckpoint(bytes);
   if (!unwrapped.ok()) return unwrapped.status();
-  const CheckpointPayload& payload = *unwrapped;
-  Status mismatch;
-  std::string error;
-  if (payload.version == 1) {  // positional: every byte must be read
-    ByteReader in(payload.bytes);
-    mismatch = ReadCheckpoint(in);
-    if (mismatch.ok() && in.ok() && !in.at_end()) in.Fail("unexpected bytes after the last field");
-    error = in.error();
-  } else {
-    RecordReader in(payload.bytes);
-    mismatch = ReadCheckpoint(in);
-    error = in.error();
-  }
-  if (!mismatch.ok()) return mismatch;
-  if (!error.empty()) return InvalidArgumentError("checkpoint: " + error);
-  return Status::Ok();
+  RecordReader in(unwrapped->bytes);
+  if (Status mismatch = ReadCheckpoint(in); !mismatch.ok()) return mismatch;
+  return in.status().WithMessagePrefix("checkpoint: ");
 }
 
 }  // namespace needlerl::learner

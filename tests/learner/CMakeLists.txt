@@ -4,7 +4,7 @@ needlerl_test(learner_mlp_test unit SOURCES mlp_test.cc LIBS needlerl_learner)
 needlerl_test(learner_kernels_test unit SOURCES kernels_test.cc LIBS needlerl_learner SANITIZE)
 needlerl_test(learner_bench_test unit SOURCES bench_test.cc LIBS needlerl_learner)
 needlerl_test(learner_replay_test unit SOURCES replay_test.cc LIBS needlerl_learner SANITIZE)
-# The checkpoint's named, versioned records; version-1 files from tests/learner/data (issue 19).
+# The checkpoint's named, versioned records, against the files in tests/learner/data.
 needlerl_test(learner_checkpoint_test unit SOURCES checkpoint_test.cc LIBS needlerl_learner
               DEFINITIONS NEEDLERL_TEST_DATA="${CMAKE_CURRENT_SOURCE_DIR}/data" SANITIZE)
 # Learning tests: one CPU-bound thread each, registered once per kernel path and precision

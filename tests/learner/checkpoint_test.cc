@@ -1,5 +1,6 @@
-// The checkpoint is a versioned record of named fields: files of the first (positional) format
-// still load, a field a newer writer adds is skipped, and a missing field is an error naming it.
+// The checkpoint is a versioned record of named fields: files written by an earlier build load
+// and save again byte for byte, a field a newer writer adds is skipped, a missing field is an
+// error naming it, and a file of the first (positional) format is refused naming its version.
 #include <gtest/gtest.h>
 
 #include <fstream>
@@ -48,7 +49,7 @@ std::string Rewrite(std::string_view payload, std::string_view drop, std::string
     out.PutString(tag);
     out.PutString(bytes);
   }
-  EXPECT_TRUE(in.ok()) << in.error();
+  EXPECT_TRUE(in.ok()) << in.status().ToString();
   return out.bytes() + std::string(extra);
 }
 
@@ -57,34 +58,47 @@ struct Fixture {
   int64_t steps;
 };
 
-TEST(CheckpointFormat, VersionOneFilesLoadAndWriteTheSameStateAsRecords) {
+TEST(CheckpointFormat, FilesOfAnEarlierBuildLoadAndSaveAgainTheSame) {
   for (const Fixture& f :
-       {Fixture{"v1_prior_toy_step1020.ckpt", 1020}, Fixture{"v1_target_step1000.ckpt", 1000}}) {
+       {Fixture{"v2_prior_toy_step1020.ckpt", 1020}, Fixture{"v2_target_step1000.ckpt", 1000}}) {
     SCOPED_TRACE(f.file);
-    const std::string v1 = ReadFile(f.file);
-    auto unwrapped = UnwrapCheckpoint(v1);
-    ASSERT_TRUE(unwrapped.ok());
-    EXPECT_EQ(unwrapped->version, 1u);
-    auto trainer = TrainerFor(v1);
+    const std::string file = ReadFile(f.file);
+    auto unwrapped = UnwrapCheckpoint(file);
+    ASSERT_TRUE(unwrapped.ok()) << unwrapped.status().ToString();
+    EXPECT_EQ(unwrapped->version, kCheckpointVersion);
+    auto trainer = TrainerFor(file);
     ASSERT_TRUE(trainer);
-    ASSERT_TRUE(trainer->LoadCheckpoint(v1).ok());
+    ASSERT_TRUE(trainer->LoadCheckpoint(file).ok());
     EXPECT_EQ(trainer->env_steps(), f.steps);
-    // Saved again as records and loaded into a fresh trainer, the state is the same.
-    const std::string v2 = trainer->SaveCheckpoint();
-    EXPECT_EQ(UnwrapCheckpoint(v2)->version, kCheckpointVersion);
-    auto again = TrainerFor(v2);
+    // Saved again, the bytes are the file's; loaded into a fresh trainer, the state is the same.
+    const std::string saved = trainer->SaveCheckpoint();
+    EXPECT_EQ(saved, file);
+    auto again = TrainerFor(saved);
     ASSERT_TRUE(again);
-    ASSERT_TRUE(again->LoadCheckpoint(v2).ok());
-    EXPECT_EQ(again->SaveCheckpoint(), v2);
+    ASSERT_TRUE(again->LoadCheckpoint(saved).ok());
+    EXPECT_EQ(again->SaveCheckpoint(), saved);
   }
 }
 
-TEST(CheckpointFormat, AnUnknownRecordIsSkippedAndAMissingOneNamed) {
-  const std::string v1 = ReadFile("v1_target_step1000.ckpt");
-  auto trainer = TrainerFor(v1);
+TEST(CheckpointFormat, AFileOfTheFirstFormatIsRefusedNamingItsVersion) {
+  const std::string v1 = ReadFile("v1_prior_toy_step1020.ckpt");
+  ASSERT_FALSE(v1.empty());
+  const Result<CheckpointPayload> unwrapped = UnwrapCheckpoint(v1);
+  ASSERT_FALSE(unwrapped.ok());
+  EXPECT_EQ(unwrapped.status().code(), ErrorCode::kInvalidArgument);
+  EXPECT_NE(unwrapped.status().message().find("format version 1"), std::string::npos)
+      << unwrapped.status().message();
+  EXPECT_NE(unwrapped.status().message().find("reads version 2 only"), std::string::npos)
+      << unwrapped.status().message();
+  // Its spec cannot be read either, and a trainer refuses it with the same error.
+  EXPECT_EQ(ReadCheckpointSpec(v1).status().code(), ErrorCode::kIoError);
+  auto trainer = TrainerFor(ReadFile("v2_prior_toy_step1020.ckpt"));
   ASSERT_TRUE(trainer);
-  ASSERT_TRUE(trainer->LoadCheckpoint(v1).ok());
-  const std::string v2 = trainer->SaveCheckpoint();
+  EXPECT_EQ(trainer->LoadCheckpoint(v1), unwrapped.status());
+}
+
+TEST(CheckpointFormat, AnUnknownRecordIsSkippedAndAMissingOneNamed) {
+  const std::string v2 = ReadFile("v2_target_step1000.ckpt");
   const std::string_view payload = UnwrapCheckpoint(v2)->bytes;
 
   RecordWriter newer;

@@ -127,8 +127,8 @@ TEST(RunJob, SameSpecAndSeedGiveIdenticalMetrics) {
   Collected a, b;
   const RunResult ra = RunJob({.spec = ToySpec(), .episode_log = TempLog("det_a")}, a.Hooks());
   const RunResult rb = RunJob({.spec = ToySpec(), .episode_log = TempLog("det_b")}, b.Hooks());
-  ASSERT_EQ(ra.outcome, RunOutcome::kSucceeded) << ra.error_message;
-  ASSERT_EQ(rb.outcome, RunOutcome::kSucceeded) << rb.error_message;
+  ASSERT_EQ(ra.outcome, RunOutcome::kSucceeded) << ra.error.ToString();
+  ASSERT_EQ(rb.outcome, RunOutcome::kSucceeded) << rb.error.ToString();
   ASSERT_GT(a.metrics.size(), 20u);
   EXPECT_EQ(a.metrics, b.metrics);
   // A different seed gives a different run.
@@ -148,7 +148,7 @@ TEST(RunJob, SameSpecAndSeedGiveIdenticalMetrics) {
 TEST(RunJob, ResumedRunEqualsTheUninterruptedOne) {
   Collected full;
   const RunResult rf = RunJob({.spec = ToySpec(), .episode_log = TempLog("full")}, full.Hooks());
-  ASSERT_EQ(rf.outcome, RunOutcome::kSucceeded) << rf.error_message;
+  ASSERT_EQ(rf.outcome, RunOutcome::kSucceeded) << rf.error.ToString();
 
   // Stop at step >= 2300 (between checkpoints and evaluations, after the preload).
   const auto log = TempLog("resume");
@@ -169,7 +169,7 @@ TEST(RunJob, ResumedRunEqualsTheUninterruptedOne) {
   Collected second;
   const RunResult resumed = RunJob(
       {.spec = ToySpec(), .episode_log = log, .resume_checkpoint = checkpoint}, second.Hooks());
-  ASSERT_EQ(resumed.outcome, RunOutcome::kSucceeded) << resumed.error_message;
+  ASSERT_EQ(resumed.outcome, RunOutcome::kSucceeded) << resumed.error.ToString();
   auto joined = first.metrics;
   joined.insert(joined.end(), second.metrics.begin(), second.metrics.end());
   EXPECT_EQ(joined, full.metrics);
@@ -227,7 +227,7 @@ TEST(RunJob, AResumeOnAnotherPathIsRecordedAndChangesNoBit) {
     const RunResult resumed =
         RunJob({.spec = spec, .episode_log = dir / "episodes.log", .resume_checkpoint = checkpoint},
                second.Hooks());
-    ASSERT_EQ(resumed.outcome, RunOutcome::kSucceeded) << resumed.error_message;
+    ASSERT_EQ(resumed.outcome, RunOutcome::kSucceeded) << resumed.error.ToString();
     EXPECT_EQ(resumed.result["precision"], precision);
     EXPECT_EQ(resumed.result["kernel_path"], kernels::Isa());
     ASSERT_EQ(resumed.result["kernel_paths"].size(), 2u) << resumed.result["kernel_paths"];
@@ -258,8 +258,8 @@ TEST(RunJob, ResumeWithAShortLogIsAnError) {
   std::filesystem::resize_file(log, std::filesystem::file_size(log) / 2);
   const RunResult r = RunJob(
       {.spec = ToySpec(), .episode_log = log, .resume_checkpoint = first.last_checkpoint}, {});
-  EXPECT_EQ(r.error_reason, "io_error");
-  EXPECT_NE(r.error_message.find("complete episodes"), std::string::npos) << r.error_message;
+  EXPECT_EQ(r.error.code_name(), "io_error");
+  EXPECT_NE(r.error.ToString().find("complete episodes"), std::string::npos) << r.error.ToString();
 }
 
 TEST(Checkpoint, RoundTripsAndRejectsDamage) {
@@ -298,7 +298,7 @@ TEST(Checkpoint, RoundTripsAndRejectsDamage) {
                                .eval_checkpoint = bytes,
                                .eval_episodes = 10},
                               e.Hooks());
-  ASSERT_EQ(er.outcome, RunOutcome::kSucceeded) << er.error_message;
+  ASSERT_EQ(er.outcome, RunOutcome::kSucceeded) << er.error.ToString();
   double final_success = -1;
   for (const auto& [step, name, value] : c.metrics) {
     if (name == "eval/success_rate") final_success = value;

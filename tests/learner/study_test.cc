@@ -136,7 +136,7 @@ TEST(Study, RunsVariantsTimesSeedsOverOnePrior) {
                                          {"eval_episodes", 2}}}},
                               .episode_log = TempLog("study_prior")},
                              prior.Hooks());
-  ASSERT_EQ(p.outcome, RunOutcome::kSucceeded) << p.error_message;
+  ASSERT_EQ(p.outcome, RunOutcome::kSucceeded) << p.error.ToString();
   StudyOptions options{.prior_checkpoint = prior.last_checkpoint,
                        .variants = {"ours", "her_bc"},
                        .seeds = {3, 4},
@@ -161,7 +161,7 @@ TEST(Study, RunsVariantsTimesSeedsOverOnePrior) {
   EXPECT_EQ(r.runs[1].seed, 4u);
   ASSERT_EQ(r.summary.size(), 2u);
   for (const StudyRun& run : r.runs) {
-    ASSERT_EQ(run.result.outcome, RunOutcome::kSucceeded) << run.result.error_message;
+    ASSERT_EQ(run.result.outcome, RunOutcome::kSucceeded) << run.result.error.ToString();
   }
   EXPECT_EQ(r.summary[1].second.succeeded, 2);
   EXPECT_EQ(r.summary[1].second.mean_episode_length.mean,

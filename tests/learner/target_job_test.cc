@@ -37,7 +37,7 @@ const std::string& ReachPrior() {
                                            {"eval_episodes", 2}}}},
                                 .episode_log = TempLog("reach_prior")},
                                c.Hooks());
-    EXPECT_EQ(r.outcome, RunOutcome::kSucceeded) << r.error_message;
+    EXPECT_EQ(r.outcome, RunOutcome::kSucceeded) << r.error.ToString();
     return c.last_checkpoint;
   }();
   return bytes;
@@ -75,7 +75,7 @@ TEST(TargetJob, EveryVariantRunsWithItsMetrics) {
     const std::string variant(row.name);
     Collected c;
     const RunResult r = RunTarget(TargetSpec(variant), std::string("variant_") + variant, c);
-    ASSERT_EQ(r.outcome, RunOutcome::kSucceeded) << variant << ": " << r.error_message;
+    ASSERT_EQ(r.outcome, RunOutcome::kSucceeded) << variant << ": " << r.error.ToString();
     EXPECT_GE(r.result["steps"].get<int64_t>(), 1200) << variant;
     EXPECT_TRUE(r.result.contains("final_lift_rate")) << variant;
     const std::set<std::string> names = Names(c);
@@ -130,7 +130,7 @@ TEST(TargetJob, ResumedRunEqualsTheUninterruptedOne) {
        {TargetSpec("ours"), TargetSpec("her_demo_bc", {{"q_filter", true}})}) {
     Collected full;
     const RunResult rf = RunTarget(spec, "full", full);
-    ASSERT_EQ(rf.outcome, RunOutcome::kSucceeded) << rf.error_message;
+    ASSERT_EQ(rf.outcome, RunOutcome::kSucceeded) << rf.error.ToString();
 
     const auto log = TempLog("resume");
     Collected first;
@@ -147,7 +147,7 @@ TEST(TargetJob, ResumedRunEqualsTheUninterruptedOne) {
                                       .resume_checkpoint = first.last_checkpoint,
                                       .prior_checkpoint = ReachPrior()},
                                      second.Hooks());
-    ASSERT_EQ(resumed.outcome, RunOutcome::kSucceeded) << resumed.error_message;
+    ASSERT_EQ(resumed.outcome, RunOutcome::kSucceeded) << resumed.error.ToString();
     auto joined = first.metrics;
     joined.insert(joined.end(), second.metrics.begin(), second.metrics.end());
     EXPECT_EQ(joined, full.metrics) << spec["variant"];
@@ -166,7 +166,7 @@ TEST(TargetJob, TrainLiftRateCountsTheAgentsRecentEpisodesOnly) {
   Collected c;
   const RunResult r =
       RunJob({.spec = spec, .episode_log = log, .prior_checkpoint = ReachPrior()}, c.Hooks());
-  ASSERT_EQ(r.outcome, RunOutcome::kSucceeded) << r.error_message;
+  ASSERT_EQ(r.outcome, RunOutcome::kSucceeded) << r.error.ToString();
 
   std::ifstream in(log, std::ios::binary);
   const std::string data((std::istreambuf_iterator<char>(in)), {});
@@ -210,7 +210,7 @@ TEST(TargetJob, EvaluatingATargetCheckpointReportsTheLiftRate) {
                               .eval_checkpoint = c.last_checkpoint,
                               .eval_episodes = 3},
                              e.Hooks());
-  ASSERT_EQ(r.outcome, RunOutcome::kSucceeded) << r.error_message;
+  ASSERT_EQ(r.outcome, RunOutcome::kSucceeded) << r.error.ToString();
   EXPECT_TRUE(r.result.contains("lift_rate"));
   double final_success = -1;
   for (const auto& [step, name, value] : c.metrics) {
@@ -224,8 +224,8 @@ TEST(TargetJob, BadPriorsAreInvalidSpecErrors) {
     const RunResult r = RunJob(
         {.spec = TargetSpec("her"), .episode_log = TempLog("bad"), .prior_checkpoint = prior}, {});
     EXPECT_EQ(r.outcome, RunOutcome::kFailed);
-    EXPECT_EQ(r.error_reason, "invalid_spec");
-    EXPECT_NE(r.error_message.find(expected), std::string::npos) << r.error_message;
+    EXPECT_EQ(r.error.code_name(), "invalid_spec");
+    EXPECT_NE(r.error.ToString().find(expected), std::string::npos) << r.error.ToString();
   };
   fails(std::nullopt, "needs a prior checkpoint");
   fails("not a checkpoint", "magic");

@@ -79,7 +79,7 @@ TEST_F(TransferLearning, PriorGuidanceTeachesTheAgentToLiftInItsOwnEpisodes) {
                                                           {"success_threshold_m", 0.0008}})}},
        .episode_log = TempLog("transfer_prior")},
       prior.Hooks());
-  ASSERT_EQ(p.outcome, RunOutcome::kSucceeded) << p.error_message;
+  ASSERT_EQ(p.outcome, RunOutcome::kSucceeded) << p.error.ToString();
   std::printf("prior success %.2f\n", p.result["final_success"].get<double>());
 
   int total_lifts = 0;
