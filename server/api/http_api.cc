@@ -29,13 +29,9 @@ using nlohmann::json;
 
 namespace {
 
-// A store action on job `id` that was refused: 404 when the job does not exist, 409 conflict
-// ("job <id><why>") when it cannot take the action; nothing when the action was done.
-void CheckAction(ActionResult result, int64_t id, const std::string& why) {
-  if (result == ActionResult::kNotFound) throw NoSuchJob(id);
-  if (result == ActionResult::kConflict) {
-    throw ApiError(ErrorCode::kConflict, "job " + std::to_string(id) + why);
-  }
+// A store action on a job that was refused (not_found, conflict) is the answer.
+void CheckAction(const Status& done) {
+  if (!done.ok()) throw ApiError(done);
 }
 
 // The Idempotency-Key of a submission, if it has one (1 to 200 characters; 400 otherwise).
@@ -373,7 +369,7 @@ void Api::GetJob(const httplib::Request& req, httplib::Response& res) {
 
 void Api::CancelJob(const httplib::Request& req, httplib::Response& res) {
   int64_t id = PathId(req);
-  CheckAction(store_.Cancel(id), id, " has already finished");
+  CheckAction(store_.Cancel(id));
   if (workers_) workers_->Wake();  // a remote executor cancels the job's batch job
   const Job job = *store_.Get(id);
   // A job that was not running is cancelled at once; a running one when its worker stops.
@@ -383,7 +379,7 @@ void Api::CancelJob(const httplib::Request& req, httplib::Response& res) {
 
 void Api::RetryJob(const httplib::Request& req, httplib::Response& res) {
   int64_t id = PathId(req);
-  CheckAction(store_.Retry(id), id, " is not failed or cancelled; only those retry");
+  CheckAction(store_.Retry(id));
   log::Info("job retried", {{"id", id}});
   if (workers_) workers_->Wake();
   SendJson(res, 200, JobJson(*store_.Get(id), true));
@@ -392,8 +388,7 @@ void Api::RetryJob(const httplib::Request& req, httplib::Response& res) {
 void Api::DeleteJob(const httplib::Request& req, httplib::Response& res) {
   int64_t id = PathId(req);
   std::vector<std::string> files;
-  CheckAction(store_.Delete(id, &files), id,
-              " (or a child) has not finished, or an unfinished job depends on it");
+  CheckAction(store_.Delete(id, &files));
   // The rows are gone; the files follow (a crash here leaves only unreferenced files).
   std::error_code ec;
   for (const std::string& f : files) std::filesystem::remove(options_.data_dir / f, ec);

@@ -1,4 +1,4 @@
-// Cursor pagination of the API's lists (issue 20): `?cursor=...&limit=N` in, a page of at most N
+// Cursor pagination of the API's lists: `?cursor=...&limit=N` in, a page of at most N
 // items out with `next_cursor` in the body and, when there is a next page, an RFC 8288
 // `Link: <...>; rel="next"` header whose URL repeats the request's other parameters.
 // The cursor is opaque to clients: "c" and the id of the last item of the previous page.

@@ -59,9 +59,7 @@ inline int64_t PathId(const httplib::Request& req) {
 }
 
 // The answer to a path naming job `id`, which does not exist: 404.
-inline ApiError NoSuchJob(int64_t id) {
-  return ApiError(ErrorCode::kNotFound, "job " + std::to_string(id) + " does not exist");
-}
+inline ApiError NoSuchJob(int64_t id) { return ApiError(NoSuchJobError(id)); }
 
 // The job the route's first capture names; 404 when there is none.
 inline Job MustGetJob(Store& store, const httplib::Request& req) {

@@ -37,6 +37,18 @@ json ObjectBody(const httplib::Request& req) {
   return body;
 }
 
+// The count at `key` of a progress body (0 when absent); 400 naming it when it is not a
+// non-negative integer.
+int64_t StepCount(const json& body, const char* key) {
+  if (!body.contains(key)) return 0;
+  const json& value = body[key];
+  if (!value.is_number_integer() || value.get<int64_t>() < 0) {
+    throw ApiError(ErrorCode::kInvalidBody,
+                   std::string(key) + ": must be a non-negative integer, got " + Brief(value), key);
+  }
+  return value.get<int64_t>();
+}
+
 }  // namespace
 
 WorkApi::WorkApi(Store& store, Executor* workers, WorkApiOptions options)
@@ -156,8 +168,7 @@ void WorkApi::Progress(const httplib::Request& req, httplib::Response& res) {
     }
     metrics.push_back({p[0].get<std::string>(), p[1].get<int64_t>(), p[2].get<double>()});
   }
-  int64_t done = body.value("steps_done", int64_t{0}),
-          total = body.value("steps_total", int64_t{0});
+  const int64_t done = StepCount(body, "steps_done"), total = StepCount(body, "steps_total");
   // A body without steps is a heartbeat: the lease renewed, the job's progress left as it is.
   std::optional<AttemptChannel::Progress> progress;
   if (body.contains("steps_done") || body.contains("steps_total") || !metrics.empty()) {
@@ -262,13 +273,8 @@ void WorkApi::Recording(const httplib::Request& req, httplib::Response& res) {
 void WorkApi::Finish(const httplib::Request& req, httplib::Response& res) {
   Claim claim = HeldClaim(req);
   json body = ObjectBody(req);
-  const std::optional<AttemptOutcome> outcome = OutcomeFromJson(body);
-  if (!outcome) {
-    throw ApiError(ErrorCode::kInvalidBody,
-                   "outcome: must be \"succeeded\", \"failed\" or \"stopped\", got \"" +
-                       BriefText(body.value("outcome", "")) + "\"",
-                   "outcome");
-  }
+  const Result<AttemptOutcome> outcome = OutcomeFromJson(body);
+  if (!outcome.ok()) throw ApiError(outcome.status());
   // A stopped step without a cancellation was signalled (a time limit, a preemption): back to
   // the queue, resuming from the checkpoint it has just uploaded, the attempt counted as
   // interrupted; the next submission is the next attempt, so that every Slurm submission of a

@@ -258,7 +258,7 @@ int EvalCheckpoint(const EvalOptions& options) {
   learner::RunResult result = learner->Run(request, hooks);
   fs::remove_all(temp);
   if (result.outcome != learner::RunOutcome::kSucceeded) {
-    std::cerr << "needlerl eval: " << result.error_reason << ": " << result.error_message << "\n";
+    std::cerr << "needlerl eval: " << result.error.code_name() << ": " << result.error.ToString() << "\n";
     return exit_code::kJobFailed;
   }
   std::cout << result.result.dump(2) << "\n";

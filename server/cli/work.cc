@@ -1,14 +1,15 @@
-// `needlerl work --server URL --job ID`: the Slurm executor's batch step. It asks the daemon for
-// its claim, fetches what the run needs (the normalized spec; the job's last checkpoint and its
-// episode log for an exact resume; a target's prior, an evaluation's checkpoint, each checked
-// against its sha256), runs the job through the in-process learner, and reports over
-// /api/v1/work/{id}/ (http_work.cc): batched progress and metrics that also renew the lease,
-// checkpoints with their sha256 (after the episode log up to them), and a fenced completion.
-// SIGUSR1 (sbatch --signal=B:USR1@lead before a time limit; a preemption, with Slurm's
-// preempt_send_user_signal) or SIGTERM (scancel, a preemption's grace, a time limit) stops the
-// run at its next episode boundary with a checkpoint; the job goes back to the daemon's queue
-// without using an attempt, and the step exits kExitInterrupted so that Slurm's record says it
-// did not finish.
+// `needlerl work --server URL --job ID`: the Slurm executor's batch step. It runs one claimed job
+// on a compute node and reports to the daemon over the worker protocol (http_work.h), so that a
+// job Slurm runs ends in the store as one a local worker runs does (attempt.h: the same inputs,
+// checkpoints and outcomes).
+//
+// The step takes its claim and inputs from /start, downloads what the run needs (the job's last
+// checkpoint and episode log for an exact resume, a target's prior, an evaluation's checkpoint;
+// each checked against its sha256), runs the in-process learner, and reports batched progress
+// and metrics (which renew the lease), checkpoints (after the episode log up to them) and a
+// fenced end. SIGUSR1 (sbatch --signal before a time limit, a preemption) or SIGTERM (scancel)
+// stops the run at its next episode boundary with a checkpoint: the job goes back to the queue
+// without using an attempt.
 // Exit status (base/exit_codes.h): 0 succeeded, 1 failed, 3 the claim was lost, 4
 // (kExitCancelled) cancelled, 75 (kExitInterrupted) stopped by a signal, 78 an unreadable token.
 #include <httplib.h>
@@ -22,6 +23,7 @@
 #include <fstream>
 #include <iostream>
 #include <mutex>
+#include <stdexcept>
 #include <thread>
 
 #include "server/cli/commands.h"
@@ -44,19 +46,33 @@ constexpr size_t kLogChunk = size_t{64} << 20;
 std::atomic<bool> g_terminate{false};
 void OnTerminate(int) { g_terminate = true; }
 
-// The step could not go on: `lost` when the daemon says the claim is no longer ours; `code`
-// the error code of the daemon's answer, if it had one.
-struct WorkError {
-  std::string message;
-  bool lost = false;
-  std::string code;
-};
-
 // The code of an error body ({"error": {"code": ...}}), or empty.
 std::string ErrorCodeOf(const std::string& body) {
   const json parsed = json::parse(body, nullptr, /*allow_exceptions=*/false);
-  if (!parsed.is_object() || !parsed.contains("error") || !parsed["error"].is_object()) return "";
-  return parsed["error"].value("code", "");
+  if (!parsed.is_object() || !parsed.contains("error") || !parsed["error"].is_object() ||
+      !parsed["error"].value("code", json()).is_string()) {
+    return "";
+  }
+  return parsed["error"]["code"].get<std::string>();
+}
+
+// The error of a daemon's refusal (status, body) of `what`: lease_lost when the claim is no
+// longer ours (409), checkpoint_corrupt when the daemon says so, io_error otherwise.
+Status Refusal(const std::string& what, int status, const std::string& body) {
+  const std::string message =
+      what + ": the daemon answered " + std::to_string(status) + ": " + body;
+  if (status == 409) return Status(ErrorCode::kLeaseLost, message);
+  if (ErrorCodeOf(body) == CodeName(ErrorCode::kCheckpointCorrupt)) {
+    return Status(ErrorCode::kCheckpointCorrupt, message);
+  }
+  return IoError(message);
+}
+
+// The answer of a daemon call, or a failure thrown (to the heartbeat, which tries again; to
+// RunAttempt, which leaves the job to the daemon's lease recovery).
+json ParsedOrThrow(const Result<std::string>& answer) {
+  if (!answer.ok()) throw std::runtime_error(answer.status().message());
+  return json::parse(*answer);
 }
 
 // The daemon's HTTP API with the claim's fence, retrying transport errors for a while.
@@ -72,8 +88,9 @@ class Daemon {
   void SetFence(const std::string& owner, int attempt) {
     headers_ = {{"X-Needlerl-Owner", owner}, {"X-Needlerl-Attempt", std::to_string(attempt)}};
   }
-  // POST base_ + path; the body of a 2xx answer.
-  std::string Post(const std::string& path, const std::string& body, const std::string& type,
+  // POST base_ + path; the body of a 2xx answer, or the error (Refusal's, or unavailable when
+  // the daemon cannot be reached for kRetryFor).
+  Result<std::string> Post(const std::string& path, const std::string& body, const std::string& type,
                    const httplib::Headers& extra = {}) {
     return Call(
         path,
@@ -82,14 +99,14 @@ class Daemon {
         },
         extra);
   }
-  std::string Get(const std::string& path) {
+  Result<std::string> Get(const std::string& path) {
     return Call(path, [&](const httplib::Headers& h) { return client_.Get(path.c_str(), h); });
   }
-  std::string GetWork(const std::string& path) { return Get(base_ + path); }
+  Result<std::string> GetWork(const std::string& path) { return Get(base_ + path); }
 
  private:
   template <typename Send>
-  std::string Call(const std::string& what, Send send, const httplib::Headers& extra = {}) {
+  Result<std::string> Call(const std::string& what, Send send, const httplib::Headers& extra = {}) {
     httplib::Headers headers = headers_;
     headers.insert(extra.begin(), extra.end());
     auto deadline = std::chrono::steady_clock::now() + kRetryFor;
@@ -99,17 +116,16 @@ class Daemon {
       httplib::Result res = send(headers);
       if (res && res->status >= 200 && res->status < 300) return res->body;
       if (res && (res->status < 500 || ErrorCodeOf(res->body) == "checkpoint_corrupt")) {
-        throw WorkError{
-            what + ": the daemon answered " + std::to_string(res->status) + ": " + res->body,
-            res->status == 409, ErrorCodeOf(res->body)};
+        return Refusal(what, res->status, res->body);
       }
       // 507: the daemon's disk is full or read-only; the step waits as long as the daemon does.
       if (res && res->status == 507) deadline = std::chrono::steady_clock::now() + kRetryFor;
       if (std::chrono::steady_clock::now() > deadline) {
-        throw WorkError{
+        return Status(
+            ErrorCode::kUnavailable,
             what + ": the daemon is unreachable (" +
-            (res ? "status " + std::to_string(res->status) : httplib::to_string(res.error())) +
-            ")"};
+                (res ? "status " + std::to_string(res->status) : httplib::to_string(res.error())) +
+                ")");
       }
       std::this_thread::sleep_for(pause);  // backoff between retries, not synchronisation
       pause = std::min(pause * 2, std::chrono::milliseconds(10000));
@@ -141,62 +157,55 @@ class DaemonChannel : public AttemptChannel {
               {"steps_total", progress->total},
               {"metrics", std::move(points)}};
     }
-    try {
-      json answer = json::parse(daemon_.Post("/progress", body.dump(), "application/json"));
-      return {true, answer.value("cancel_requested", false)};
-    } catch (const WorkError& e) {
-      if (!e.lost) {
-        std::cerr << "needlerl work: " << e.message << "\n";
-        throw;  // the next heartbeat tries again
-      }
-      return {false, false};
-    }
+    const Result<std::string> answer = daemon_.Post("/progress", body.dump(), "application/json");
+    if (!answer.ok() && answer.status().code() == ErrorCode::kLeaseLost) return {false, false};
+    if (!answer.ok()) std::cerr << "needlerl work: " << answer.status().message() << "\n";
+    return {true, ParsedOrThrow(answer).value("cancel_requested", false)};
   }
   // The episode log up to now (all of it on the attempt's first upload: a resumed run cuts its
   // log at the checkpoint), then the checkpoint with its digest.
   // Whatever went wrong, the daemon does not have this state: the claim is given up.
   Status Checkpoint(int64_t step, std::string_view kind, const std::string& bytes) override {
-    try {
-      SendLog();
-      daemon_.Post("/checkpoints?step=" + std::to_string(step) + "&kind=" + std::string(kind),
-                   bytes, "application/octet-stream", {{"X-Checkpoint-Sha256", Sha256Hex(bytes)}});
-      return Status::Ok();
-    } catch (const WorkError& e) {
-      std::cerr << "needlerl work: " << e.message << "\n";
-      return Status(ErrorCode::kLeaseLost, e.message);
+    Status sent = SendLog();
+    if (sent.ok()) {
+      sent = daemon_
+                 .Post("/checkpoints?step=" + std::to_string(step) + "&kind=" + std::string(kind),
+                       bytes, "application/octet-stream",
+                       {{"X-Checkpoint-Sha256", Sha256Hex(bytes)}})
+                 .status();
     }
+    if (sent.ok()) return sent;
+    std::cerr << "needlerl work: " << sent.message() << "\n";
+    return Status(ErrorCode::kLeaseLost, sent.message());
   }
   bool Record(const json& episode) override {
-    try {
-      daemon_.Post("/recordings", episode.dump(), "application/json");
-      return true;
-    } catch (const WorkError& e) {
-      std::cerr << "needlerl work: " << e.message << "\n";
-      return false;
-    }
+    const Status sent = daemon_.Post("/recordings", episode.dump(), "application/json").status();
+    if (!sent.ok()) std::cerr << "needlerl work: " << sent.message() << "\n";
+    return sent.ok();
   }
   std::optional<std::string> Finish(const AttemptOutcome& outcome) override {
-    try {
-      json answer =
-          json::parse(daemon_.Post("/finish", OutcomeJson(outcome).dump(), "application/json"));
-      return answer.value("state", "?");
-    } catch (const WorkError& e) {
-      if (!e.lost) throw;
-      return std::nullopt;
-    }
+    const Result<std::string> answer =
+        daemon_.Post("/finish", OutcomeJson(outcome).dump(), "application/json");
+    if (!answer.ok() && answer.status().code() == ErrorCode::kLeaseLost) return std::nullopt;
+    return ParsedOrThrow(answer).value("state", "?");
   }
 
  private:
-  void SendLog() {
+  // The episode log from where the last upload ended, in chunks; the first refusal is the error.
+  Status SendLog() {
     std::ifstream in(log_, std::ios::binary);
     in.seekg(static_cast<std::streamoff>(log_sent_));
     std::string chunk(kLogChunk, '\0');
     while (in.read(chunk.data(), static_cast<std::streamsize>(chunk.size())) || in.gcount() > 0) {
       size_t n = static_cast<size_t>(in.gcount());
-      daemon_.Post("/episode-log?offset=" + std::to_string(log_sent_), chunk.substr(0, n),
-                   "application/octet-stream");
+      const Status sent = daemon_
+                              .Post("/episode-log?offset=" + std::to_string(log_sent_),
+                                    chunk.substr(0, n), "application/octet-stream")
+                              .status();
+      if (!sent.ok()) return sent;
       log_sent_ += n;
     }
+    return Status::Ok();
   }
 
   Daemon& daemon_;
@@ -206,16 +215,12 @@ class DaemonChannel : public AttemptChannel {
 
 // A checkpoint named by /start, downloaded and checked against its sha256.
 Result<std::string> FetchCheckpoint(Daemon& daemon, const CheckpointRow& row) {
-  std::string bytes;
-  try {
-    bytes = daemon.Get("/api/v1/checkpoints/" + std::to_string(row.id));
-  } catch (const WorkError& e) {
-    const ErrorCode code = e.lost                           ? ErrorCode::kLeaseLost
-                           : e.code == "checkpoint_corrupt" ? ErrorCode::kCheckpointCorrupt
-                                                            : ErrorCode::kIoError;
-    return Status(code, e.message);
+  Result<std::string> bytes = daemon.Get("/api/v1/checkpoints/" + std::to_string(row.id));
+  if (!bytes.ok()) {
+    if (bytes.status().code() == ErrorCode::kUnavailable) return IoError(bytes.status().message());
+    return bytes;
   }
-  if (Sha256Hex(bytes) != row.sha256) {
+  if (Sha256Hex(*bytes) != row.sha256) {
     return Status(ErrorCode::kCheckpointCorrupt, "checkpoint " + std::to_string(row.id) +
                                                      ": the download does not match its sha256");
   }
@@ -227,7 +232,9 @@ Result<learner::RunRequest> Prepare(Daemon& daemon, const json& start, const fs:
   const AttemptInputs inputs = InputsFromJson(start);
   const fs::path log = dir / "episodes.log";
   if (inputs.resume) {
-    if (Status s = WriteFileAtomic(log, daemon.GetWork("/episode-log")); !s.ok()) {
+    const Result<std::string> episodes = daemon.GetWork("/episode-log");
+    if (!episodes.ok()) return episodes.status();
+    if (Status s = WriteFileAtomic(log, *episodes); !s.ok()) {
       return s.WithMessagePrefix("episode log: ");
     }
   }
@@ -302,18 +309,23 @@ int WorkWith(const WorkOptions& options, JobRunner& runner) {
   const fs::path dir =
       fs::temp_directory_path() /
       ("needlerl-work-" + std::to_string(options.job_id) + "-" + std::to_string(::getpid()));
-  int code = 1;
+  const json start_body = {{"attempt", attempt > 0 ? json(attempt) : json()}};
+  const Result<std::string> started =
+      daemon.Post("/start", start_body.dump(), "application/json");
+  if (!started.ok()) {
+    std::cerr << "needlerl work: job " << options.job_id << ": " << started.status().message()
+              << "\n";
+    return started.status().code() == ErrorCode::kLeaseLost ? exit_code::kClaimLost
+                                                            : exit_code::kJobFailed;
+  }
+  int code = exit_code::kJobFailed;
   try {
-    json start_body = {{"attempt", attempt > 0 ? json(attempt) : json()}};
-    json start = json::parse(daemon.Post("/start", start_body.dump(), "application/json"));
+    const json start = json::parse(*started);
     daemon.SetFence(start["owner"], start["attempt"]);
     std::cerr << "needlerl work: job " << options.job_id << " attempt " << start["attempt"]
               << (start["resume"].is_null() ? "" : ", resuming") << "\n";
     fs::create_directories(dir);
     code = RunClaimed(daemon, runner, start, dir);
-  } catch (const WorkError& e) {
-    std::cerr << "needlerl work: job " << options.job_id << ": " << e.message << "\n";
-    code = e.lost ? exit_code::kClaimLost : exit_code::kJobFailed;
   } catch (const std::exception& e) {
     std::cerr << "needlerl work: job " << options.job_id << ": " << e.what() << "\n";
   }

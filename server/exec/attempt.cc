@@ -9,6 +9,7 @@
 #include "server/common/data_paths.h"
 #include "server/common/files.h"
 #include "server/common/heartbeat.h"
+#include "server/common/json_text.h"
 #include "server/jobs/job_service.h"
 #include "server/jobs/spec.h"
 #include "server/store/db.h"
@@ -55,17 +56,26 @@ std::optional<CheckpointRow> RowFromJson(const json& j) {
   return row;
 }
 
-// The reasons a run's failure is recorded with (codes of base/status.h); anything else is
-// recorded as internal.
-std::string KnownReason(const std::string& reason) {
-  for (ErrorCode known : {ErrorCode::kInvalidSpec, ErrorCode::kDiverged, ErrorCode::kIoError,
-                          ErrorCode::kCheckpointCorrupt}) {
-    if (reason == CodeName(known)) return reason;
+// The string at `key` of /finish's body, `fallback` when absent; an invalid_body error naming
+// the key when it is not a string.
+Result<std::string> OptionalString(const json& body, const char* key, std::string fallback) {
+  if (!body.contains(key)) return fallback;
+  if (!body[key].is_string()) {
+    return Status(ErrorCode::kInvalidBody,
+                  std::string(key) + ": must be a string, got " + Brief(body[key]), key);
   }
-  return std::string(CodeName(ErrorCode::kInternal));
+  return body[key].get<std::string>();
 }
 
 }  // namespace
+
+ErrorCode RunFailureCode(ErrorCode code) {
+  for (ErrorCode known : {ErrorCode::kInvalidSpec, ErrorCode::kDiverged, ErrorCode::kIoError,
+                          ErrorCode::kCheckpointCorrupt}) {
+    if (code == known) return code;
+  }
+  return ErrorCode::kInternal;
+}
 
 Result<AttemptInputs> ResolveInputs(Store& store, const Claim& claim) {
   if (claim.kind == job_kind::kAblation) {
@@ -145,18 +155,18 @@ Result<std::string> ReadCheckpointFile(const fs::path& data_dir, const Checkpoin
 AttemptOutcome OutcomeOf(const learner::RunResult& result) {
   switch (result.outcome) {
     case learner::RunOutcome::kSucceeded:
-      return {AttemptOutcome::Kind::kSucceeded, result.result, "", ""};
+      return {AttemptOutcome::Kind::kSucceeded, result.result, Status::Ok()};
     case learner::RunOutcome::kFailed:
-      return {AttemptOutcome::Kind::kFailed, result.result, KnownReason(result.error_reason),
-              result.error_message};
+      return {AttemptOutcome::Kind::kFailed, result.result,
+              Status(RunFailureCode(result.error.code()), result.error.ToString())};
     case learner::RunOutcome::kStopped:
       break;
   }
-  return {AttemptOutcome::Kind::kStopped, nullptr, "", ""};
+  return {AttemptOutcome::Kind::kStopped, nullptr, Status::Ok()};
 }
 
-AttemptOutcome FailedOutcome(const Status& error) {
-  return {AttemptOutcome::Kind::kFailed, nullptr, std::string(error.code_name()), error.message()};
+AttemptOutcome FailedOutcome(Status error) {
+  return {AttemptOutcome::Kind::kFailed, nullptr, std::move(error)};
 }
 
 json OutcomeJson(const AttemptOutcome& outcome) {
@@ -166,26 +176,33 @@ json OutcomeJson(const AttemptOutcome& outcome) {
     case AttemptOutcome::Kind::kFailed:
       return {{"outcome", "failed"},
               {"result", outcome.result},
-              {"reason", outcome.reason},
-              {"message", outcome.message}};
+              {"reason", outcome.error.code_name()},
+              {"message", outcome.error.message()}};
     case AttemptOutcome::Kind::kStopped:
       break;
   }
   return {{"outcome", "stopped"}};
 }
 
-std::optional<AttemptOutcome> OutcomeFromJson(const json& body) {
-  const std::string outcome = body.value("outcome", "");
-  if (outcome == "succeeded") {
-    return AttemptOutcome{AttemptOutcome::Kind::kSucceeded, body.value("result", json()), "", ""};
+Result<AttemptOutcome> OutcomeFromJson(const json& body) {
+  const json outcome = body.value("outcome", json(""));
+  const json result = body.value("result", json());
+  if (outcome == "succeeded") return AttemptOutcome{AttemptOutcome::Kind::kSucceeded, result, {}};
+  if (outcome == "stopped") return AttemptOutcome{AttemptOutcome::Kind::kStopped, nullptr, {}};
+  if (outcome != "failed") {
+    const std::string got = outcome.is_string() ? BriefText(outcome.get<std::string>())
+                                                : Brief(outcome);
+    return Status(ErrorCode::kInvalidBody,
+                  "outcome: must be \"succeeded\", \"failed\" or \"stopped\", got \"" + got + "\"",
+                  "outcome");
   }
-  if (outcome == "failed") {
-    return AttemptOutcome{AttemptOutcome::Kind::kFailed, body.value("result", json()),
-                          KnownReason(body.value("reason", "internal")),
-                          body.value("message", std::string("the batch step failed"))};
-  }
-  if (outcome == "stopped") return AttemptOutcome{AttemptOutcome::Kind::kStopped, nullptr, "", ""};
-  return std::nullopt;
+  Result<std::string> reason = OptionalString(body, "reason", "internal");
+  if (!reason.ok()) return reason.status();
+  Result<std::string> message = OptionalString(body, "message", "the batch step failed");
+  if (!message.ok()) return message.status();
+  const ErrorCode code = CodeFromName(*reason).value_or(ErrorCode::kInternal);
+  return AttemptOutcome{AttemptOutcome::Kind::kFailed, result,
+                        Status(RunFailureCode(code), std::move(*message))};
 }
 
 StoreChannel::StoreChannel(Store& store, Claim claim, Options options)
@@ -313,8 +330,8 @@ std::optional<std::string> StoreChannel::FinishOnce(const AttemptOutcome& outcom
       break;
     }
     case AttemptOutcome::Kind::kFailed:
-      done = FinishJob(store_, claim_, Ending::kFailed, outcome.result, outcome.reason,
-                       outcome.message);
+      done = FinishJob(store_, claim_, Ending::kFailed, outcome.result,
+                       std::string(outcome.error.code_name()), outcome.error.message());
       break;
     case AttemptOutcome::Kind::kStopped: {
       bool cancel = false;

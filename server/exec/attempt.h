@@ -70,16 +70,23 @@ Result<std::string> ReadCheckpointFile(const std::filesystem::path& data_dir,
 struct AttemptOutcome {
   enum class Kind { kSucceeded, kFailed, kStopped };
   Kind kind = Kind::kFailed;
-  nlohmann::json result;        // succeeded (and failed, when the run has one)
-  std::string reason, message;  // failed
+  nlohmann::json result;  // succeeded (and failed, when the run has one)
+  // Failed: the job's error_reason is its code, its error_message its message. OK otherwise.
+  Status error;
 };
+// A run's end; a failure keeps its code when a run fails with it (RunFailureCode), its field
+// folded into the message.
 AttemptOutcome OutcomeOf(const learner::RunResult& result);
-// A failure with the error's code as its reason.
-AttemptOutcome FailedOutcome(const Status& error);
+// A failure with `error` (its code and message) as it is.
+AttemptOutcome FailedOutcome(Status error);
+// `code` when a run's failure is recorded with it (invalid_spec, diverged, io_error,
+// checkpoint_corrupt); internal for any other.
+ErrorCode RunFailureCode(ErrorCode code);
 // {"outcome": "succeeded"|"failed"|"stopped", "result", "reason", "message"} (/finish's body),
-// and back: nothing for an unknown outcome.
+// and back: an invalid_body error naming the field (an unknown outcome, a reason or message that
+// is not a string); a reason a run does not fail with becomes internal (RunFailureCode).
 nlohmann::json OutcomeJson(const AttemptOutcome& outcome);
-std::optional<AttemptOutcome> OutcomeFromJson(const nlohmann::json& body);
+Result<AttemptOutcome> OutcomeFromJson(const nlohmann::json& body);
 
 class AttemptChannel {
  public:

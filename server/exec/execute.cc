@@ -45,7 +45,7 @@ void ExecuteClaim(Store& store, JobRunner& runner, const WorkerOptions& options,
     // left to the next start.
     while (channel.WaitForStorage(e.storage_fault(), [&shutdown] { return shutdown.load(); })) {
       try {
-        channel.Finish({AttemptOutcome::Kind::kStopped, nullptr, "", ""});
+        channel.Finish({AttemptOutcome::Kind::kStopped, nullptr, Status::Ok()});
         return;
       } catch (const DbError& again) {
         if (again.storage_fault().ok()) throw;

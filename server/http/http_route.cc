@@ -87,10 +87,6 @@ void Serve(const RouteHandler& handler, size_t body_limit, const httplib::Reques
     handler(req, res);
   } catch (const ApiError& e) {
     SetError(res, e.error());
-  } catch (const nlohmann::json::exception&) {
-    // A body field of the wrong type or range that a handler read without checking.
-    SetError(res, Status(ErrorCode::kInvalidBody,
-                         "a field of the body has the wrong type or is out of range"));
   } catch (const DbError& e) {
     if (const Status& fault = e.storage_fault(); !fault.ok()) {
       // A full or read-only disk: the store's health has logged it; the answer says it.

@@ -67,9 +67,10 @@ using RouteHandler = std::function<void(const httplib::Request&, httplib::Respon
 
 // Registers `handler` for `route` on `server`, as route `index` of the daemon's table. The
 // handler runs inside the one wrapper: a body over the route's limit is 413; an ApiError becomes
-// its status and error body; a body field of the wrong type 400; a DbError of a full or
-// read-only disk 507 (storage_full, storage_unwritable), another 503, each with Retry-After;
-// anything else 500, its text only in the daemon's log.
+// its status and error body (a handler checks each body field where it reads it, and throws
+// ApiError naming the field); a DbError of a full or read-only disk 507 (storage_full,
+// storage_unwritable), another 503, each with Retry-After; anything else (a bug) 500, its text
+// only in the daemon's log.
 void AddRoute(httplib::Server& server, const RouteInfo& route, size_t index,
               const BodyLimits& limits, RouteHandler handler);
 

@@ -190,6 +190,33 @@ Result<json> CostEstimator::PriceRun(
               {"rates", basis}};
 }
 
+namespace {
+
+// The answer's "estimate": the runs' core time (`seconds`, each run's) and their wall time on
+// `parallel`'s slots as `deps` (each run's sibling dependencies) allow, with what it rests on.
+json EstimateJson(const std::vector<double>& seconds, const std::vector<std::vector<int>>& deps,
+                  const Parallelism& parallel, const json& basis) {
+  double core_seconds = 0;
+  for (double s : seconds) core_seconds += s;
+  return {
+      {"core_seconds", core_seconds},
+      {"core_hours", core_seconds / 3600},
+      {"wall_s", ScheduleSeconds(seconds, deps, parallel.slots)},
+      {"parallel", parallel.slots},
+      {"parallel_unit", parallel.unit},
+      {"basis", basis},
+      {"basis_text", BasisText(basis)},
+      {"assumes",
+       "one core per run at the CPU rates measured on this machine; env steps at what finished "
+       "runs of the same kind of trainer spent per step here, else at an untrained agent's "
+       "(low for variants guided by the prior's critic, whose contacts cost several times more "
+       "while the guidance lasts); every evaluation episode at the task's max_steps (an upper "
+       "bound); runs start in order as their dependencies allow, on an otherwise idle machine; "
+       "dependencies on existing jobs are taken as met"}};
+}
+
+}  // namespace
+
 Result<json> CostEstimator::Estimate(
     const ValidatedSpec& spec, const Parallelism& parallel,
     const std::function<std::optional<json>(int64_t)>& trained_spec) {
@@ -227,23 +254,7 @@ Result<json> CostEstimator::Estimate(
     basis[basis_of[key]]["runs"] = basis[basis_of[key]]["runs"].get<int>() + 1;
     entries.push_back(std::move(*entry));
   }
-  double core_seconds = 0;
-  for (double s : seconds) core_seconds += s;
-  const json estimate = {
-      {"core_seconds", core_seconds},
-      {"core_hours", core_seconds / 3600},
-      {"wall_s", ScheduleSeconds(seconds, deps, parallel.slots)},
-      {"parallel", parallel.slots},
-      {"parallel_unit", parallel.unit},
-      {"basis", basis},
-      {"basis_text", BasisText(basis)},
-      {"assumes",
-       "one core per run at the CPU rates measured on this machine; env steps at what finished "
-       "runs of the same kind of trainer spent per step here, else at an untrained agent's "
-       "(low for variants guided by the prior's critic, whose contacts cost several times more "
-       "while the guidance lasts); every evaluation episode at the task's max_steps (an upper "
-       "bound); runs start in order as their dependencies allow, on an otherwise idle machine; "
-       "dependencies on existing jobs are taken as met"}};
+  const json estimate = EstimateJson(seconds, deps, parallel, basis);
   return json{{"dry_run", true},
               {"stored", false},
               {"spec", spec.root.spec},

@@ -117,8 +117,8 @@ struct ChildrenSummary {
 // How a running job ended, for Finish().
 enum class Ending { kSucceeded, kFailed, kCancelled, kRequeued };
 
-// Outcome of a user action on a job (cancel, retry, delete).
-enum class ActionResult { kDone, kNotFound, kConflict };
+// The error of an action on job `id`, which does not exist (not_found).
+Status NoSuchJobError(int64_t id);
 
 // Whether `claim` still holds its job (running, same owner and attempt), in the caller's
 // transaction: every fenced write of the queue and the results store checks it first.
@@ -213,8 +213,13 @@ class JobQueue {
   // A job's Slurm jobs in the order they were first recorded.
   std::vector<SlurmRun> SlurmRuns(int64_t job_id);
 
-  ActionResult Cancel(int64_t id);
-  ActionResult Retry(int64_t id);
+  // A user's cancel: a queued or waiting job (and its unfinished children) is cancelled at once,
+  // a running one asked to stop at its next step boundary. not_found, or conflict when the job
+  // has already finished.
+  Status Cancel(int64_t id);
+  // A user's retry of a failed or cancelled job (and its failed or cancelled children): back to
+  // the queue from its last checkpoint. not_found, or conflict for a job in another state.
+  Status Retry(int64_t id);
 
   void AddEvent(int64_t job_id, const std::string& level, const std::string& message);
   std::vector<EventRow> Events(int64_t job_id, int64_t after_id, int limit = 500);

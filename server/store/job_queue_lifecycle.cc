@@ -254,12 +254,18 @@ JobQueue::Abandoned JobQueue::Interrupt(const Claim& c, const std::string& why) 
   return Abandoned::kFailed;
 }
 
-ActionResult JobQueue::Cancel(int64_t id) {
+Status NoSuchJobError(int64_t id) {
+  return NotFoundError("job " + std::to_string(id) + " does not exist");
+}
+
+Status JobQueue::Cancel(int64_t id) {
   Conn db = Acquire();
   Transaction tx(*db);
   std::string state = StateOf(*db, id);
-  if (state.empty()) return ActionResult::kNotFound;
-  if (job_state::IsFinal(state)) return ActionResult::kConflict;
+  if (state.empty()) return NoSuchJobError(id);
+  if (job_state::IsFinal(state)) {
+    return ConflictError("job " + std::to_string(id) + " has already finished");
+  }
   double now = NowSeconds();
   // Running jobs (this one or an ablation's children) stop at their next step boundary; the
   // rest are cancelled at once, children first so the parent is not released by them.
@@ -283,15 +289,18 @@ ActionResult JobQueue::Cancel(int64_t id) {
   if (state == "running") InsertEvent(*db, id, "info", "cancel requested");
   tx.Commit();
   Count(endings);
-  return ActionResult::kDone;
+  return Status::Ok();
 }
 
-ActionResult JobQueue::Retry(int64_t id) {
+Status JobQueue::Retry(int64_t id) {
   Conn db = Acquire();
   Transaction tx(*db);
   std::string state = StateOf(*db, id);
-  if (state.empty()) return ActionResult::kNotFound;
-  if (state != "failed" && state != "cancelled") return ActionResult::kConflict;
+  if (state.empty()) return NoSuchJobError(id);
+  if (state != "failed" && state != "cancelled") {
+    return ConflictError("job " + std::to_string(id) +
+                         " is not failed or cancelled; only those retry");
+  }
   double now = NowSeconds();
   // Children first (an ablation retries its unfinished study), then the job itself; each goes
   // back to waiting or queued by its dependencies and resumes from its last checkpoint.
@@ -314,7 +323,7 @@ ActionResult JobQueue::Retry(int64_t id) {
     InsertEvent(*db, j, "info", "retried");
   }
   tx.Commit();
-  return ActionResult::kDone;
+  return Status::Ok();
 }
 
 }  // namespace needlerl::server

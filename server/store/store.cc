@@ -14,11 +14,11 @@ Store::Store(std::string path, OpenMode mode)
   SetEndedListener([this](int64_t job_id) { LogFinished(*this, job_id); });
 }
 
-ActionResult Store::Delete(int64_t id, std::vector<std::string>* files) {
+Status Store::Delete(int64_t id, std::vector<std::string>* files) {
   DbPool::Conn db = pool.Acquire();
   Transaction tx(*db);
   Stmt exists(*db, "SELECT 1 FROM jobs WHERE id = ?");
-  if (!exists.Bind(1, id).Step()) return ActionResult::kNotFound;
+  if (!exists.Bind(1, id).Step()) return NoSuchJobError(id);
   // Refuse while the job or a child runs, or while an unfinished job outside this tree still
   // depends on it (a queued target needs its prior's checkpoint).
   Stmt busy(*db,
@@ -31,7 +31,10 @@ ActionResult Store::Delete(int64_t id, std::vector<std::string>* files) {
               "j.id != ?1 AND coalesce(j.parent_id, 0) != ?1 AND j.state NOT IN "
               "('succeeded', 'failed', 'cancelled')");
   needed.Bind(1, id).Step();
-  if (busy.Int(0) > 0 || needed.Int(0) > 0) return ActionResult::kConflict;
+  if (busy.Int(0) > 0 || needed.Int(0) > 0) {
+    return ConflictError("job " + std::to_string(id) +
+                         " (or a child) has not finished, or an unfinished job depends on it");
+  }
   Stmt paths(*db,
              "SELECT path FROM checkpoints WHERE job_id IN (SELECT id FROM jobs WHERE id = ?1 "
              "OR parent_id = ?1)");
@@ -43,7 +46,7 @@ ActionResult Store::Delete(int64_t id, std::vector<std::string>* files) {
   Stmt del(*db, "DELETE FROM jobs WHERE id = ?");
   del.Bind(1, id).Run();
   tx.Commit();
-  return ActionResult::kDone;
+  return Status::Ok();
 }
 
 bool Store::IntegrityOk() {

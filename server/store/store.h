@@ -39,8 +39,9 @@ class Store : private StorePool, public JobQueue, public ResultStore {
   explicit Store(std::string path, OpenMode mode = OpenMode::kReadWrite);
 
   // Deletes a finished job (and its children) with their metrics, checkpoints and recordings;
-  // `files` receives the paths (relative to the data directory) it owned.
-  ActionResult Delete(int64_t id, std::vector<std::string>* files);
+  // `files` receives the paths (relative to the data directory) it owned. not_found, or conflict
+  // while the job or a child has not finished or an unfinished job depends on it.
+  Status Delete(int64_t id, std::vector<std::string>* files);
   // PRAGMA integrity_check == "ok".
   bool IntegrityOk();
   // Whether the data directory takes writes (storage_health.h).

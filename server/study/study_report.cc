@@ -227,13 +227,9 @@ std::string PaperCell(const std::string& variant) {
   return cell;
 }
 
-// The study table beside the paper's: every paper variant (marked "not run" when the study has
-// none of it), then any other variant the study ran.
-std::string TableMarkdown(const json& report,
-                          const std::vector<std::pair<std::string, learner::VariantSummary>>& rows,
-                          const std::optional<learner::TestEpisodeReference>& test) {
+// The table's title, the paragraph saying what each column measures, and the header row.
+std::string TableHeaderMarkdown(const json& report) {
   std::ostringstream md;
-  const double minimum = test ? test->kinematic_minimum_steps : 0.0;
   const json& ablation = report.value("ablation", json::object());
   md << "# Study " << ablation.value("name", std::string()) << " (ablation job "
      << ablation.value("job", int64_t{0}) << ") beside the paper\n\n"
@@ -251,6 +247,54 @@ std::string TableMarkdown(const json& report,
         "| mean of seed peaks | episode length | length ÷ minimum | steps to 90 % of peak | final "
         "lift rate | final hold rate | final slip rate | preload lift rate | seeds |\n"
      << "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n";
+  return md.str();
+}
+
+// The cells after the paper's of a variant the study ran; `minimum` is the test episodes' mean
+// kinematic minimum (0: unknown).
+std::string RowMarkdown(const learner::VariantSummary& s, double minimum) {
+  std::ostringstream md;
+  std::string seeds;
+  for (uint64_t seed : s.seeds) seeds += (seeds.empty() ? "" : ", ") + std::to_string(seed);
+  md << Cell(s.peak_of_mean_success, true) << " | " << Steps(s.peak_step) << " | "
+     << Cell(s.final_success, true) << " | " << Cell(s.mean_of_seed_peak_success, true) << " | "
+     << Cell(s.mean_episode_length, false) << " | " << RatioCell(s.mean_episode_length, minimum)
+     << " | " << Steps(s.steps_to_90pct_of_peak) << " | " << Cell(s.final_lift_rate, true) << " | "
+     << Cell(s.final_hold_rate, true) << " | " << Cell(s.final_slip_rate, true) << " | "
+     << Cell(s.preload_lift_rate, true) << " | " << s.succeeded << " of " << s.runs << " ("
+     << seeds << ") |\n";
+  return md.str();
+}
+
+// The paragraph under the table on the test episodes: their kinematic minimum and the scripted
+// planner's length and success on them.
+std::string TestEpisodesMarkdown(const learner::TestEpisodeReference& test) {
+  const auto fixed = [](double v, int digits) {
+    char buf[32];
+    std::snprintf(buf, sizeof buf, "%.*f", digits, v);
+    return std::string(buf);
+  };
+  std::ostringstream md;
+  md << "\nThe " << test.episodes
+     << " test episodes, rebuilt from the spec (sim::KinematicMinimumSteps, "
+        "learner::MeasureTestEpisodes): kinematic minimum "
+     << fixed(test.kinematic_minimum_steps, 2)
+     << " steps on average (reach the needle point at 1 cm a step per axis, one step closing "
+        "the jaws, carry the needle point to within the threshold at 1 cm a step); the scripted "
+        "planner takes "
+     << fixed(test.planner_steps, 2) << " steps ("
+     << fixed(test.planner_steps / test.kinematic_minimum_steps, 2)
+     << " × the minimum) and succeeds in " << fixed(100 * test.planner_success_rate, 1)
+     << " % of them.\n";
+  return md.str();
+}
+
+// The study table beside the paper's: every paper variant (marked "not run" when the study has
+// none of it), then any other variant the study ran.
+std::string TableMarkdown(const json& report,
+                          const std::vector<std::pair<std::string, learner::VariantSummary>>& rows,
+                          const std::optional<learner::TestEpisodeReference>& test) {
+  std::string md = TableHeaderMarkdown(report);
   std::vector<std::string> order;
   for (const learner::Variant& v : learner::Variants()) {
     if (v.paper_peak) order.emplace_back(v.name);
@@ -258,44 +302,15 @@ std::string TableMarkdown(const json& report,
   for (const auto& [name, row] : rows) {
     if (std::find(order.begin(), order.end(), name) == order.end()) order.push_back(name);
   }
+  const double minimum = test ? test->kinematic_minimum_steps : 0.0;
   for (const std::string& name : order) {
     const auto it =
         std::find_if(rows.begin(), rows.end(), [&](const auto& r) { return r.first == name; });
-    md << "| " << name << " | " << PaperCell(name) << " | ";
-    if (it == rows.end()) {
-      md << "not run | | | | | | | | | | | |\n";
-      continue;
-    }
-    const learner::VariantSummary& s = it->second;
-    std::string seeds;
-    for (uint64_t seed : s.seeds) seeds += (seeds.empty() ? "" : ", ") + std::to_string(seed);
-    md << Cell(s.peak_of_mean_success, true) << " | " << Steps(s.peak_step) << " | "
-       << Cell(s.final_success, true) << " | " << Cell(s.mean_of_seed_peak_success, true) << " | "
-       << Cell(s.mean_episode_length, false) << " | " << RatioCell(s.mean_episode_length, minimum)
-       << " | " << Steps(s.steps_to_90pct_of_peak) << " | " << Cell(s.final_lift_rate, true)
-       << " | " << Cell(s.final_hold_rate, true) << " | " << Cell(s.final_slip_rate, true) << " | "
-       << Cell(s.preload_lift_rate, true) << " | " << s.succeeded << " of " << s.runs << " ("
-       << seeds << ") |\n";
+    md += "| " + name + " | " + PaperCell(name) + " | ";
+    md += it == rows.end() ? "not run | | | | | | | | | | | |\n" : RowMarkdown(it->second, minimum);
   }
-  if (test) {
-    const auto fixed = [](double v, int digits) {
-      char buf[32];
-      std::snprintf(buf, sizeof buf, "%.*f", digits, v);
-      return std::string(buf);
-    };
-    md << "\nThe " << test->episodes
-       << " test episodes, rebuilt from the spec (sim::KinematicMinimumSteps, "
-          "learner::MeasureTestEpisodes): kinematic minimum "
-       << fixed(test->kinematic_minimum_steps, 2)
-       << " steps on average (reach the needle point at 1 cm a step per axis, one step closing "
-          "the jaws, carry the needle point to within the threshold at 1 cm a step); the scripted "
-          "planner takes "
-       << fixed(test->planner_steps, 2) << " steps ("
-       << fixed(test->planner_steps / test->kinematic_minimum_steps, 2)
-       << " × the minimum) and succeeds in " << fixed(100 * test->planner_success_rate, 1)
-       << " % of them.\n";
-  }
-  return md.str();
+  if (test) md += TestEpisodesMarkdown(*test);
+  return md;
 }
 
 // The prior and the checkpoint each run used, as a paragraph under the table.

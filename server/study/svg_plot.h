@@ -3,6 +3,12 @@
 // that has a band (drawn beneath the lines, clipped to the y range), and a legend. For the study
 // report's figures (server/study/study_export.h).
 //
+// The dashboard has a plotter of its own (web/js/chart_export.js), on purpose: it draws the chart
+// the user is looking at (its zoom, the series shown, the wall-time axis, the line names as the
+// page placed them) from the browser's chart state, which the daemon never has; this one draws a
+// report's fixed figures from stored results where there is no browser (`needlerl report`,
+// `needlerl export-study`). Neither can draw the other's input.
+//
 // Thread safety: pure functions.
 #ifndef NEEDLERL_SERVER_SVG_PLOT_H_
 #define NEEDLERL_SERVER_SVG_PLOT_H_

@@ -31,7 +31,7 @@ StoreChannel::Options Options(const TempDir& dir, StoreChannel::OnStop on_stop) 
   return {dir.path(), 30, 5, on_stop};
 }
 
-const AttemptOutcome kStopped{AttemptOutcome::Kind::kStopped, nullptr, "", ""};
+const AttemptOutcome kStopped{AttemptOutcome::Kind::kStopped, nullptr, Status::Ok()};
 
 TEST(StoreChannelTest, ACheckpointIsWrittenWhereDataPathsSaysBeforeItsRow) {
   TempDir dir("attempt");
@@ -82,7 +82,7 @@ TEST(StoreChannelTest, ALostClaimRecordsNothingAndLeavesNoFile) {
   EXPECT_EQ(channel.Checkpoint(10, "latest", "weights").code(), ErrorCode::kLeaseLost);
   EXPECT_FALSE(std::filesystem::exists(
       dir.path() / data_paths::CheckpointFile(c.job_id, c.attempt, 10, "latest")));
-  EXPECT_FALSE(channel.Finish({AttemptOutcome::Kind::kSucceeded, json::object(), "", ""}));
+  EXPECT_FALSE(channel.Finish({AttemptOutcome::Kind::kSucceeded, json::object(), Status::Ok()}));
   EXPECT_EQ(store.Get(c.job_id)->state, "queued");
   EXPECT_TRUE(store.MetricNames(c.job_id).empty());
 }
@@ -94,7 +94,7 @@ TEST(StoreChannelTest, AStoppedRunIsRequeuedInterruptedOrCancelled) {
   const Claim shutdown = *store.ClaimNext("w", 30);
   const Claim signalled = *store.ClaimNext("w", 30);
   const Claim cancelled = *store.ClaimNext("w", 30);
-  ASSERT_EQ(store.Cancel(cancelled.job_id), ActionResult::kDone);
+  ASSERT_TRUE(store.Cancel(cancelled.job_id).ok());
 
   EXPECT_EQ(
       StoreChannel(store, shutdown, Options(dir, StoreChannel::OnStop::kRequeue)).Finish(kStopped),
@@ -109,15 +109,15 @@ TEST(StoreChannelTest, AStoppedRunIsRequeuedInterruptedOrCancelled) {
             "cancelled");
 }
 
-TEST(StoreChannelTest, AFailureKeepsItsReasonOnlyWhenItIsAKnownOne) {
+TEST(StoreChannelTest, AFailureKeepsItsCodeOnlyWhenARunFailsWithIt) {
   TempDir dir("attempt");
   Store store(dir.File("s.db"));
   ASSERT_TRUE(store.Submit(Job("prior")).ok());
   ASSERT_TRUE(store.Submit(Job("prior")).ok());
   const Claim a = *store.ClaimNext("w", 30);
   const Claim b = *store.ClaimNext("w", 30);
-  learner::RunResult diverged{learner::RunOutcome::kFailed, nullptr, "diverged", "NaN at 40"};
-  learner::RunResult odd{learner::RunOutcome::kFailed, nullptr, "gremlins", "?"};
+  learner::RunResult diverged{learner::RunOutcome::kFailed, nullptr, DivergedError("NaN at 40")};
+  learner::RunResult odd{learner::RunOutcome::kFailed, nullptr, Status(ErrorCode::kQueueFull, "?")};
   StoreChannel(store, a, Options(dir, StoreChannel::OnStop::kRequeue)).Finish(OutcomeOf(diverged));
   StoreChannel(store, b, Options(dir, StoreChannel::OnStop::kRequeue)).Finish(OutcomeOf(odd));
   EXPECT_EQ(store.Get(a.job_id)->error_reason, "diverged");
@@ -160,16 +160,25 @@ TEST(ResolveInputsTest, ATargetGetsItsPriorsCheckpointAndAMissingOneIsAFault) {
 }
 
 TEST(AttemptOutcomeTest, TheWorkerProtocolCarriesAnOutcomeWhole) {
-  const AttemptOutcome failed{AttemptOutcome::Kind::kFailed, {{"steps", 3}}, "io_error", "disk"};
-  const std::optional<AttemptOutcome> back = OutcomeFromJson(OutcomeJson(failed));
-  ASSERT_TRUE(back);
+  const AttemptOutcome failed{AttemptOutcome::Kind::kFailed, {{"steps", 3}}, IoError("disk")};
+  const Result<AttemptOutcome> back = OutcomeFromJson(OutcomeJson(failed));
+  ASSERT_TRUE(back.ok());
   EXPECT_EQ(back->kind, AttemptOutcome::Kind::kFailed);
   EXPECT_EQ(back->result, failed.result);
-  EXPECT_EQ(back->reason, "io_error");
-  EXPECT_EQ(back->message, "disk");
+  EXPECT_EQ(back->error, IoError("disk"));
   EXPECT_EQ(OutcomeFromJson(OutcomeJson(kStopped))->kind, AttemptOutcome::Kind::kStopped);
-  EXPECT_FALSE(OutcomeFromJson({{"outcome", "exploded"}}));
-  EXPECT_EQ(OutcomeFromJson({{"outcome", "failed"}, {"reason", "gremlins"}})->reason, "internal");
+  EXPECT_EQ(OutcomeFromJson({{"outcome", "failed"}, {"reason", "gremlins"}})->error.code(),
+            ErrorCode::kInternal);
+  // A body the batch step could not have sent is an invalid_body error naming the field.
+  for (const auto& [body, field] :
+       {std::pair{json{{"outcome", "exploded"}}, "outcome"}, std::pair{json{{"outcome", 3}}, "outcome"},
+        std::pair{json{{"outcome", "failed"}, {"reason", 7}}, "reason"},
+        std::pair{json{{"outcome", "failed"}, {"message", {1}}}, "message"}}) {
+    const Result<AttemptOutcome> refused = OutcomeFromJson(body);
+    ASSERT_FALSE(refused.ok()) << body;
+    EXPECT_EQ(refused.status().code(), ErrorCode::kInvalidBody) << body;
+    EXPECT_EQ(refused.status().field(), field) << body;
+  }
 }
 
 }  // namespace

@@ -88,7 +88,7 @@ class FakeRunner : public JobRunner {
     if (request.resume_checkpoint) step = std::stoll(*request.resume_checkpoint);
     resumed_from_ = step;
     if (request.spec["stage"] == "target" && !request.prior_checkpoint) {
-      return {learner::RunOutcome::kFailed, nullptr, "invalid_spec", "no prior checkpoint"};
+      return {learner::RunOutcome::kFailed, nullptr, InvalidSpecError("", "no prior checkpoint")};
     }
     if (request.prior_checkpoint) {
       std::lock_guard<std::mutex> lock(mu_);
@@ -96,18 +96,18 @@ class FakeRunner : public JobRunner {
     }
     if (request.spec["stage"] == "eval") {
       for (int i = 0; i < request.record_episodes; ++i) hooks.on_recorded_episode({{"i", i}});
-      return {learner::RunOutcome::kSucceeded, {{"success_rate", 0.5}}, "", ""};
+      return {learner::RunOutcome::kSucceeded, {{"success_rate", 0.5}}, Status::Ok()};
     }
     std::ofstream(request.episode_log, std::ios::app) << "resume " << step << "\n";
     while (step < steps) {
       WaitIfHeld(step, hooks);
       if (step == 5 && request.spec["stage"] == "target" &&
           request.spec["seed"] == fail_seed_.load()) {
-        return {learner::RunOutcome::kFailed, nullptr, "diverged", "the test's failing seed"};
+        return {learner::RunOutcome::kFailed, nullptr, DivergedError("the test's failing seed")};
       }
       if (hooks.should_stop()) {
         hooks.on_checkpoint(step, "latest", std::to_string(step));
-        return {learner::RunOutcome::kStopped, nullptr, "", ""};
+        return {learner::RunOutcome::kStopped, nullptr, Status::Ok()};
       }
       ++step;
       const double success = step <= peak_at ? static_cast<double>(step) / peak_at : 0.5;
@@ -128,8 +128,7 @@ class FakeRunner : public JobRunner {
              {"mean_episode_length", 40.0 + static_cast<double>(seed)},
              {"success_curve", {{step / 2, peak - 0.1}, {step, peak}}},
              {"steps", step}},
-            "",
-            ""};
+            Status::Ok()};
   }
 
   void HoldAt(int64_t step) {

@@ -131,7 +131,7 @@ TEST_F(SlurmExecutorTest, CancellingARunningJobScancelsItsSlurmJob) {
   int64_t id = SubmitPrior();
   executor_->ReconcileOnce();
   slurm_.SetState("100", "RUNNING");
-  ASSERT_EQ(store_->Cancel(id), ActionResult::kDone);
+  ASSERT_TRUE(store_->Cancel(id).ok());
   executor_->ReconcileOnce();
   ASSERT_EQ(slurm_.cancelled.size(), 1u);
   EXPECT_EQ(slurm_.cancelled[0], "100");

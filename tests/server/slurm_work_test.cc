@@ -11,6 +11,7 @@
 #include <sstream>
 #include <string>
 #include <thread>
+#include <tuple>
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
@@ -155,7 +156,7 @@ TEST_F(WorkApiTest, ProgressIsFencedOnOwnerAndAttempt) {
   Job job = *store_->Get(c.job_id);
   EXPECT_EQ(job.steps_done, 7);
   EXPECT_EQ(store_->MetricNames(c.job_id), std::vector<std::string>{"eval/x"});
-  ASSERT_EQ(store_->Cancel(c.job_id), ActionResult::kDone);
+  ASSERT_TRUE(store_->Cancel(c.job_id).ok());
   ASSERT_EQ(PostStatus(Work(c, "/progress"), Fence(c), body, "application/json", &answer), 200);
   EXPECT_EQ(json::parse(answer)["cancel_requested"], true);
   EXPECT_EQ(PostStatus(Work(c, "/progress"), Fence(c), R"({"metrics": [["x", 1]]})"), 400);
@@ -219,6 +220,24 @@ TEST_F(WorkApiTest, FinishIsFencedAndEndsTheAttempt) {
   // A stale step (the same fence, again) cannot overwrite the outcome.
   EXPECT_EQ(PostStatus(Work(c, "/finish"), Fence(c), R"({"outcome": "failed"})"), 409);
   EXPECT_EQ(store_->Get(c.job_id)->state, "succeeded");
+}
+
+TEST_F(WorkApiTest, ABodyFieldOfTheWrongTypeIsRefusedNamingIt) {
+  Claim c = SubmitAndClaim();
+  for (const auto& [route, body, field] :
+       {std::tuple{"/progress", R"({"steps_done": "ten"})", "steps_done"},
+        std::tuple{"/progress", R"({"steps_total": -1})", "steps_total"},
+        std::tuple{"/finish", R"({"outcome": ["failed"]})", "outcome"},
+        std::tuple{"/finish", R"({"outcome": "failed", "reason": 7})", "reason"},
+        std::tuple{"/finish", R"({"outcome": "failed", "message": {}})", "message"}}) {
+    std::string answer;
+    EXPECT_EQ(PostStatus(Work(c, route), Fence(c), body, "application/json", &answer), 400)
+        << body;
+    const json error = json::parse(answer)["error"];
+    EXPECT_EQ(error["code"], "invalid_body") << answer;
+    EXPECT_EQ(error["field"], field) << answer;
+  }
+  EXPECT_EQ(store_->Get(c.job_id)->state, "running");  // nothing was recorded
 }
 
 TEST_F(WorkApiTest, ABatchTargetRecordsThePriorCheckpointChosenOnValidation) {

@@ -247,32 +247,32 @@ TEST(StoreTest, CancelRetryDelete) {
   TempDir dir("store");
   Store store(dir.File("s.db"));
   int64_t queued = store.Submit(Prior())->id;
-  EXPECT_EQ(store.Cancel(queued), ActionResult::kDone);
+  EXPECT_TRUE(store.Cancel(queued).ok());
   EXPECT_EQ(store.Get(queued)->state, "cancelled");
-  EXPECT_EQ(store.Cancel(queued), ActionResult::kConflict);
-  EXPECT_EQ(store.Cancel(12345), ActionResult::kNotFound);
+  EXPECT_EQ(store.Cancel(queued).code(), ErrorCode::kConflict);
+  EXPECT_EQ(store.Cancel(12345).code(), ErrorCode::kNotFound);
 
   int64_t running = store.Submit(Prior())->id;
   Claim c = *store.ClaimNext("w", 30);
   ASSERT_EQ(c.job_id, running);
-  EXPECT_EQ(store.Cancel(running), ActionResult::kDone);
+  EXPECT_TRUE(store.Cancel(running).ok());
   bool cancel = false;
   EXPECT_TRUE(store.RenewLease(c, 30, &cancel));
   EXPECT_TRUE(cancel);
   std::vector<std::string> files;
-  EXPECT_EQ(store.Delete(running, &files), ActionResult::kConflict);
+  EXPECT_EQ(store.Delete(running, &files).code(), ErrorCode::kConflict);
   EXPECT_TRUE(store.AddCheckpoint(c, 10, "latest", "checkpoints/2/10.ckpt", 4, "abcd"));
   store.Finish(c, Ending::kCancelled, nullptr, "cancelled", "cancelled by request");
 
-  EXPECT_EQ(store.Retry(running), ActionResult::kDone);
+  EXPECT_TRUE(store.Retry(running).ok());
   Job retried = *store.Get(running);
   EXPECT_EQ(retried.state, "queued");
   EXPECT_EQ(retried.attempts, 0);
   EXPECT_FALSE(retried.cancel_requested);
-  EXPECT_EQ(store.Retry(running), ActionResult::kConflict);
+  EXPECT_EQ(store.Retry(running).code(), ErrorCode::kConflict);
   EXPECT_EQ(store.LatestCheckpoint(running, false)->step, 10);
 
-  EXPECT_EQ(store.Delete(queued, &files), ActionResult::kDone);
+  EXPECT_TRUE(store.Delete(queued, &files).ok());
   EXPECT_FALSE(store.Get(queued).has_value());
   EXPECT_NE(std::find(files.begin(), files.end(), "episodes/" + std::to_string(queued) + ".log"),
             files.end());
