@@ -41,7 +41,7 @@ enum class ErrorCode : uint8_t {
   kCancelled,
   kDependency,
   kWorkerLost,
-  // The HTTP layer's own (server/http_*.cc): what is wrong with the request itself.
+  // The HTTP layer's own (server/http/, server/api/): what is wrong with the request itself.
   kInvalidBody,
   kMalformedJson,
   kInvalidHeader,

@@ -9,6 +9,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <initializer_list>
 #include <mutex>
 #include <thread>
 
@@ -386,6 +387,34 @@ Result<DownloadResult> ApiClient::Download(const std::string& path, const std::s
   return result;
 }
 
+namespace {
+
+// Whether the file `part` downloaded from `path` is whole: a 206 answer continued it at `offset`
+// (its Content-Range says so), and the file hashes to each non-empty digest of `wants` (the
+// daemon's header, the caller's); on a digest mismatch the file and its ETag are removed, so that
+// the next try starts over.
+Status CheckReceived(const std::string& path, const std::string& part, int status, int64_t offset,
+                     const std::string& content_range, std::initializer_list<std::string> wants) {
+  if (status == 206 && content_range.rfind("bytes " + std::to_string(offset) + "-", 0) != 0) {
+    return Status(ErrorCode::kChecksumMismatch, "GET " + path + ": the daemon resumed at '" +
+                                                    content_range + "', not byte " +
+                                                    std::to_string(offset));
+  }
+  const std::string got = FileSha256(part);
+  for (const std::string& want : wants) {
+    if (!want.empty() && got != want) {
+      std::error_code ec;
+      fs::remove(part, ec);
+      fs::remove(part + ".etag", ec);
+      return Status(ErrorCode::kChecksumMismatch, "GET " + path + ": the file's sha256 is " + got +
+                                                      ", the checkpoint's is " + want);
+    }
+  }
+  return Status::Ok();
+}
+
+}  // namespace
+
 Result<DownloadResult> ApiClient::DownloadOnce(const std::string& path, const std::string& part,
                                                const std::string& want_sha256, bool resume) {
   std::error_code ec;
@@ -434,24 +463,15 @@ Result<DownloadResult> ApiClient::DownloadOnce(const std::string& path, const st
   if (status != 200 && status != 206) return StatusOfReply(status, error_body);
   out.close();
   if (!out) return IoError("cannot write '" + part + "'");
-  if (status == 206 && content_range.rfind("bytes " + std::to_string(offset) + "-", 0) != 0) {
-    return Status(ErrorCode::kChecksumMismatch, "GET " + path + ": the daemon resumed at '" +
-                                                    content_range + "', not byte " +
-                                                    std::to_string(offset));
+  if (Status checked =
+          CheckReceived(path, part, status, offset, content_range, {sha256, want_sha256});
+      !checked.ok()) {
+    return checked;
   }
   DownloadResult result;
   result.bytes_total = static_cast<int64_t>(fs::file_size(part, ec));
   result.bytes_resumed = status == 206 ? offset : 0;
   result.sha256 = sha256;
-  const std::string got = FileSha256(part);
-  for (const std::string& want : {sha256, want_sha256}) {
-    if (!want.empty() && got != want) {
-      fs::remove(part, ec);
-      fs::remove(etag_file, ec);
-      return Status(ErrorCode::kChecksumMismatch, "GET " + path + ": the file's sha256 is " + got +
-                                                      ", the checkpoint's is " + want);
-    }
-  }
   return result;
 }
 

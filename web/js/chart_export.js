@@ -2,6 +2,11 @@
 // names written from its data and scales, so it scales and edits cleanly) or PNG (that SVG drawn
 // at kPngScale times its size, print resolution). Each is handed to the browser as a download,
 // named for what it shows: "needlerl-<export_name>.svg", e.g. needlerl-study-7-eval-success-rate.
+//
+// The daemon's study report has its own plotter (server/study/svg_plot.h), on purpose: this one
+// draws the chart as the user sees it (zoom, series shown or hidden, wall-time axis, line names
+// placed as on the page) from the chart's state in the browser, which the daemon never has; the
+// daemon's draws a report's fixed figures from stored results without a browser.
 
 import { PlaceLabels } from './chart_labels.js';
 import { FormatSeconds, FormatSteps, SaveBlob, Slug, TickLabels } from './util.js';

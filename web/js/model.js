@@ -8,7 +8,7 @@
 import { TimeSeconds } from './util.js';
 
 // The one function that reads the API's times (util.js): RFC 3339 strings, and Unix seconds as
-// the daemon sent them before issue 28.
+// an older daemon sends them.
 export { TimeSeconds };
 
 export const kTerminalStates = ['succeeded', 'failed', 'cancelled'];

@@ -80,9 +80,9 @@ export function TickLabels(values, Format) {
   return values.map((v) => (v === null || v === undefined ? '' : Format(v, 4)));
 }
 
-// Every time the API sends, as Unix seconds (or null): the daemon's times are numbers of seconds
-// today and RFC 3339 strings ("2026-12-23T17:43:44.5Z") after issue 28; both read here, so that
-// no view parses a time itself.
+// Every time the API sends, as Unix seconds (or null): RFC 3339 strings
+// ("2026-12-23T17:43:44.5Z"), and numbers of seconds as an older daemon sends them; both read
+// here, so that no view parses a time itself.
 export function TimeSeconds(value) {
   if (typeof value === 'number') return Number.isFinite(value) ? value : null;
   if (typeof value !== 'string' || value.trim() === '') return null;
