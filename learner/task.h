@@ -55,11 +55,11 @@ struct TaskObservation {
 
 struct TaskStep {
   TaskObservation observation;
-  double reward = -1.0;              // of the task's own channel
-  bool success = false;              // of the task's own channel
-  bool terminated = false;           // success ends the episode
-  bool truncated = false;            // max_steps reached
-  Status status;                     // not OK: the simulation failed; the episode is over
+  double reward = -1.0;     // of the task's own channel
+  bool success = false;     // of the task's own channel
+  bool terminated = false;  // success ends the episode
+  bool truncated = false;   // max_steps reached
+  Status status;            // not OK: the simulation failed; the episode is over
 };
 
 class GoalTask {

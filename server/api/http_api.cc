@@ -155,7 +155,7 @@ void Api::Register(httplib::Server& server) {
 json Api::JobJson(const Job& job, bool detailed) {
   const double now = NowSeconds();
   std::optional<ChildrenSummary> children;
-  if (job.kind == job_kind::kAblation) children = store_.Children(job.id);
+  if (job.kind == job_kind::kAblation) children = store_.queue().Children(job.id);
   JobView view = ViewJob(job, children ? &*children : nullptr, now);
   json out = {{"id", job.id},
               {"kind", job.kind},
@@ -183,7 +183,7 @@ json Api::JobJson(const Job& job, bool detailed) {
     out["depends_on"] = job.depends_on;
     out["children"] = job.children;
     // Where a Slurm executor ran it: every Slurm job of every attempt (result.slurm).
-    if (auto runs = store_.SlurmRuns(job.id); !runs.empty()) {
+    if (auto runs = store_.queue().SlurmRuns(job.id); !runs.empty()) {
       if (!out["result"].is_object()) out["result"] = json::object();
       out["result"]["slurm"] = SlurmRunsJson(runs);
     }
@@ -204,12 +204,12 @@ json Api::SourceCheckpoint(const Job& job) {
     if (!id) id = IdIn(job.spec.value("prior", json()));
   }
   if (!id) return nullptr;
-  auto row = store_.GetCheckpoint(*id);
+  auto row = store_.results().GetCheckpoint(*id);
   if (!row) return {{"id", *id}};
   json out = {{"id", row->id}, {"job_id", row->job_id}, {"step", row->step}, {"kind", row->kind}};
   // What an evaluation runs: the network of the job that trained the checkpoint.
   if (job.kind == job_kind::kEval) {
-    const std::optional<Job> source = store_.Get(row->job_id);
+    const std::optional<Job> source = store_.queue().Get(row->job_id);
     const json config = source ? source->spec.value("config", json::object()) : json::object();
     json network = json::object();
     for (const char* key : {"hidden_layers", "hidden_units", "precision"}) {
@@ -224,14 +224,14 @@ ValidatedSpec Api::ValidateSubmission(const httplib::Request& req) {
   json spec = ParseJsonBody(req.body);
   SpecContext context;
   context.job_kind = [this](int64_t id) -> std::optional<std::string> {
-    auto job = store_.Get(id);
+    auto job = store_.queue().Get(id);
     if (!job) return std::nullopt;
     return job->kind;
   };
   context.checkpoint_job_kind = [this](int64_t id) -> std::optional<std::string> {
-    auto row = store_.GetCheckpoint(id);
+    auto row = store_.results().GetCheckpoint(id);
     if (!row) return std::nullopt;
-    auto job = store_.Get(row->job_id);
+    auto job = store_.queue().Get(row->job_id);
     if (!job) return std::nullopt;
     return job->kind;
   };
@@ -285,8 +285,8 @@ void Api::DryRun(const httplib::Request& req, httplib::Response& res, const Vali
   }
   // An evaluation costs what its checkpoint's trainer costs per step.
   const auto trained_spec = [this](int64_t checkpoint_id) -> std::optional<json> {
-    const auto row = store_.GetCheckpoint(checkpoint_id);
-    const auto job = row ? store_.Get(row->job_id) : std::nullopt;
+    const auto row = store_.results().GetCheckpoint(checkpoint_id);
+    const auto job = row ? store_.queue().Get(row->job_id) : std::nullopt;
     if (!job) return std::nullopt;
     return LearningPart(job->spec);
   };
@@ -303,11 +303,12 @@ void Api::SubmitJob(const httplib::Request& req, httplib::Response& res) {
   if (std::optional<std::string> key = IdempotencyKey(req)) v.root.idempotency_key = *key;
   // A cap on what waits to run, checked in the insert's transaction (concurrent submissions
   // cannot pass it together); a resubmission with a known Idempotency-Key adds nothing.
-  const Result<Store::Submitted> inserted = store_.Submit(v.root, v.children, options_.max_queued);
+  const Result<JobQueue::Submitted> inserted =
+      store_.queue().Submit(v.root, v.children, options_.max_queued);
   if (inserted.status().code() == ErrorCode::kQueueFull) res.set_header("Retry-After", "60");
   if (!inserted.ok()) throw ApiError(inserted.status());
-  const Store::Submitted submitted = *inserted;
-  Job job = *store_.Get(submitted.id);
+  const JobQueue::Submitted submitted = *inserted;
+  Job job = *store_.queue().Get(submitted.id);
   if (!submitted.created && job.spec != v.root.spec) {
     throw ApiError(ErrorCode::kIdempotencyConflict,
                    "Idempotency-Key was used before for job " + std::to_string(job.id) +
@@ -349,7 +350,7 @@ void Api::ListJobs(const httplib::Request& req, httplib::Response& res) {
   const PageRequest page = ReadPage(req, 50, 500);
   filter.after = page.after ? page.after : QueryInt(req, "after", 1, INT64_MAX);
   filter.limit = page.limit + 1;
-  std::vector<Job> list = store_.List(filter);
+  std::vector<Job> list = store_.queue().List(filter);
   std::optional<int64_t> last;
   if (list.size() > static_cast<size_t>(page.limit)) {
     list.pop_back();
@@ -369,9 +370,9 @@ void Api::GetJob(const httplib::Request& req, httplib::Response& res) {
 
 void Api::CancelJob(const httplib::Request& req, httplib::Response& res) {
   int64_t id = PathId(req);
-  CheckAction(store_.Cancel(id));
+  CheckAction(store_.queue().Cancel(id));
   if (workers_) workers_->Wake();  // a remote executor cancels the job's batch job
-  const Job job = *store_.Get(id);
+  const Job job = *store_.queue().Get(id);
   // A job that was not running is cancelled at once; a running one when its worker stops.
   log::Info("job cancel requested", {{"id", id}, {"state", job.state}});
   SendJson(res, 200, JobJson(job, true));
@@ -379,10 +380,10 @@ void Api::CancelJob(const httplib::Request& req, httplib::Response& res) {
 
 void Api::RetryJob(const httplib::Request& req, httplib::Response& res) {
   int64_t id = PathId(req);
-  CheckAction(store_.Retry(id));
+  CheckAction(store_.queue().Retry(id));
   log::Info("job retried", {{"id", id}});
   if (workers_) workers_->Wake();
-  SendJson(res, 200, JobJson(*store_.Get(id), true));
+  SendJson(res, 200, JobJson(*store_.queue().Get(id), true));
 }
 
 void Api::DeleteJob(const httplib::Request& req, httplib::Response& res) {

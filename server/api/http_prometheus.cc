@@ -21,7 +21,7 @@ namespace {
 void WriteJobsByState(Store& store, std::ostream& out) {
   std::map<std::string, int64_t> by_state;
   for (std::string_view s : job_state::kAll) by_state[std::string(s)] = 0;
-  for (auto [state, n] : store.CountByState()) by_state[state] = n;
+  for (auto [state, n] : store.queue().CountByState()) by_state[state] = n;
   out << "# HELP needlerl_jobs Jobs by state (as stored: an ablation waits for its children).\n"
       << "# TYPE needlerl_jobs gauge\n";
   for (auto [state, n] : by_state) out << "needlerl_jobs{state=\"" << state << "\"} " << n << "\n";
@@ -47,7 +47,7 @@ void WriteExecutor(const Executor* executor, std::ostream& out) {
 void Api::Prometheus(const httplib::Request&, httplib::Response& res) {
   std::ostringstream out;
   WriteJobsByState(store_, out);
-  store_.queue_metrics().Write(out);
+  store_.queue().queue_metrics().Write(out);
   WriteExecutor(workers_, out);
   out << "# HELP needlerl_jobs_submitted_total Jobs submitted since start.\n"
       << "# TYPE needlerl_jobs_submitted_total counter\n"

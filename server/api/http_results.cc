@@ -59,11 +59,12 @@ void Api::JobMetrics(const httplib::Request& req, httplib::Response& res) {
   int64_t to = QueryInt(req, "to", 0, INT64_MAX).value_or(INT64_MAX);
   int max_points = static_cast<int>(QueryInt(req, "max_points", 2, 100000).value_or(1000));
   std::vector<std::string> names = req.has_param("names") ? SplitNames(req.get_param_value("names"))
-                                                          : store_.MetricNames(job.id);
+                                                          : store_.results().MetricNames(job.id);
   json series = json::object();
   bool downsampled = false;
   for (const std::string& name : names) {
-    Store::Downsampled sampled = store_.DownsampledSeries(job.id, name, from, to, max_points);
+    ResultStore::Downsampled sampled =
+        store_.results().DownsampledSeries(job.id, name, from, to, max_points);
     downsampled = downsampled || sampled.downsampled;
     json points = json::array();
     for (auto [s, v] : sampled.points) points.push_back({s, v});
@@ -90,19 +91,20 @@ void Api::JobCurves(const httplib::Request& req, httplib::Response& res) {
   filter.parent_id = job.id;
   filter.kind = std::string(job_kind::kTarget);
   filter.limit = 10000;
-  std::vector<Job> children = store_.List(filter);
+  std::vector<Job> children = store_.queue().List(filter);
   std::sort(children.begin(), children.end(),
             [](const Job& a, const Job& b) { return a.id < b.id; });
   // Every run's series of the names asked (all of them by default), and the names any run has.
   std::set<std::string> all_names;
   json runs = json::array();
   for (const Job& child : children) {
-    const std::vector<std::string> names = store_.MetricNames(child.id);
+    const std::vector<std::string> names = store_.results().MetricNames(child.id);
     all_names.insert(names.begin(), names.end());
     json series = json::object();
     for (const std::string& name : named ? asked : names) {
       json points = json::array();
-      for (auto [s, v] : store_.DownsampledSeries(child.id, name, 0, INT64_MAX, max_points).points)
+      for (auto [s, v] :
+           store_.results().DownsampledSeries(child.id, name, 0, INT64_MAX, max_points).points)
         points.push_back({s, v});
       series[name] = std::move(points);
     }
@@ -121,7 +123,7 @@ void Api::JobCheckpoints(const httplib::Request& req, httplib::Response& res) {
   const PageRequest page = ReadPage(req, kCheckpointsPage, kCheckpointsPageMax);
   // One more than the page, to know whether a next page exists.
   std::vector<CheckpointRow> rows =
-      store_.Checkpoints(job.id, page.after.value_or(0), page.limit + 1);
+      store_.results().Checkpoints(job.id, page.after.value_or(0), page.limit + 1);
   std::optional<int64_t> last;
   if (rows.size() > static_cast<size_t>(page.limit)) {
     rows.pop_back();
@@ -140,7 +142,7 @@ void Api::JobCheckpoints(const httplib::Request& req, httplib::Response& res) {
 
 void Api::DownloadCheckpoint(const httplib::Request& req, httplib::Response& res) {
   int64_t id = PathId(req);
-  auto row = store_.GetCheckpoint(id);
+  auto row = store_.results().GetCheckpoint(id);
   if (!row)
     throw ApiError(ErrorCode::kNotFound, "checkpoint " + std::to_string(id) + " does not exist");
   // A checkpoint's bytes never change: its SHA-256 is a strong validator, checked before the
@@ -190,7 +192,7 @@ void Api::JobReport(const httplib::Request& req, httplib::Response& res) {
   JobFilter filter;
   filter.parent_id = job.id;
   filter.limit = 10000;
-  json report = AblationReport(store_.List(filter));
+  json report = AblationReport(store_.queue().List(filter));
   report["job_id"] = job.id;
   report["state"] = job.state;
   // The paper's numbers, for the dashboard's table to set beside ours.
@@ -201,15 +203,15 @@ void Api::JobReport(const httplib::Request& req, httplib::Response& res) {
 void Api::JobEpisodes(const httplib::Request& req, httplib::Response& res) {
   Job job = MustGetJob(store_, req);
   const PageRequest page = ReadPage(req, kEpisodesPage, kEpisodesPageMax);
-  std::vector<Store::RecordingRow> rows =
-      store_.Recordings(job.id, page.after.value_or(0), page.limit + 1);
+  std::vector<ResultStore::RecordingRow> rows =
+      store_.results().Recordings(job.id, page.after.value_or(0), page.limit + 1);
   std::optional<int64_t> last;
   if (rows.size() > static_cast<size_t>(page.limit)) {
     rows.pop_back();
     last = rows.back().id;
   }
   json list = json::array();
-  for (const Store::RecordingRow& r : rows) list.push_back(json::parse(r.data));
+  for (const ResultStore::RecordingRow& r : rows) list.push_back(json::parse(r.data));
   json next = NextPage(req, res, last);
   SendJson(res, 200, {{"job_id", job.id}, {"episodes", list}, {"next_cursor", next}});
 }
@@ -322,7 +324,7 @@ void Api::Health(const httplib::Request&, httplib::Response& res) {
   bool ok = false;
   std::string detail;
   try {
-    store_.CountByState();
+    store_.queue().CountByState();
     ok = true;
   } catch (const std::exception& e) {
     detail = e.what();

@@ -66,7 +66,7 @@ bool Send(httplib::DataSink& sink, StreamCursor& cursor, const std::string& type
 json StateEvent(Store& store, const Job& job) {
   const double now = NowSeconds();
   std::optional<ChildrenSummary> children;
-  if (job.kind == job_kind::kAblation) children = store.Children(job.id);
+  if (job.kind == job_kind::kAblation) children = store.queue().Children(job.id);
   const JobView view = ViewJob(job, children ? &*children : nullptr, now);
   json state = {{"id", job.id},
                 {"state", view.state},
@@ -103,7 +103,7 @@ StreamCursor StartCursor(const httplib::Request& req, const Job& job) {
 // The steps of one pass of a stream (StreamPass). Each sends what is new since the cursor and
 // sets `wrote` when it sent something; false when the client is gone.
 bool SendLogEvents(Store& store, StreamCursor& cursor, httplib::DataSink& sink, bool& wrote) {
-  for (const EventRow& e : store.Events(cursor.job_id, cursor.event_id, 200)) {
+  for (const EventRow& e : store.queue().Events(cursor.job_id, cursor.event_id, 200)) {
     cursor.event_id = e.id;
     if (!Send(sink, cursor, "log",
               {{"time", Rfc3339(e.time)}, {"level", e.level}, {"message", e.message}}))
@@ -114,7 +114,7 @@ bool SendLogEvents(Store& store, StreamCursor& cursor, httplib::DataSink& sink, 
 }
 
 bool SendMetricPoints(Store& store, StreamCursor& cursor, httplib::DataSink& sink, bool& wrote) {
-  auto points = store.MetricsAfter(cursor.job_id, cursor.metric_step, 5000);
+  auto points = store.results().MetricsAfter(cursor.job_id, cursor.metric_step, 5000);
   if (points.empty()) return true;
   json list = json::array();
   for (const MetricRow& p : points) {
@@ -149,7 +149,7 @@ bool SendChangedState(Store& store, const Job& job, StreamCursor& cursor, httpli
 // False when the client is gone.
 bool StreamPass(Store& store, StreamCursor& cursor, httplib::DataSink& sink,
                 const std::atomic<bool>& stopping, std::chrono::milliseconds poll) {
-  auto current = store.Get(cursor.job_id);
+  auto current = store.queue().Get(cursor.job_id);
   if (!current || stopping) {
     sink.done();
     return true;

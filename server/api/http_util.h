@@ -64,7 +64,7 @@ inline ApiError NoSuchJob(int64_t id) { return ApiError(NoSuchJobError(id)); }
 // The job the route's first capture names; 404 when there is none.
 inline Job MustGetJob(Store& store, const httplib::Request& req) {
   const int64_t id = PathId(req);
-  std::optional<Job> job = store.Get(id);
+  std::optional<Job> job = store.queue().Get(id);
   if (!job) throw NoSuchJob(id);
   return *job;
 }

@@ -91,7 +91,7 @@ Claim WorkApi::HeldClaim(const httplib::Request& req, bool* cancel_requested) {
   }
   claim.attempt = std::stoi(attempt);
   bool cancel = false;
-  if (!store_.RenewLease(claim, options_.lease_s, &cancel)) {
+  if (!store_.queue().RenewLease(claim, options_.lease_s, &cancel)) {
     throw ApiError(ErrorCode::kLeaseLost, "job " + std::to_string(claim.job_id) + " attempt " +
                                               attempt + " is no longer held by " + claim.owner +
                                               " (requeued, cancelled or claimed again)");
@@ -124,7 +124,7 @@ void WorkApi::Start(const httplib::Request& req, httplib::Response& res) {
   }
   Claim claim{job.id, *job.lease_owner, job.attempts, job.kind, job.spec};
   bool cancel = false;
-  if (!store_.RenewLease(claim, options_.lease_s, &cancel)) {
+  if (!store_.queue().RenewLease(claim, options_.lease_s, &cancel)) {
     throw ApiError(ErrorCode::kLeaseLost, "job " + id + " changed hands while starting");
   }
   Result<AttemptInputs> inputs = ResolveInputs(store_, claim);
@@ -280,7 +280,7 @@ void WorkApi::Finish(const httplib::Request& req, httplib::Response& res) {
   // interrupted; the next submission is the next attempt, so that every Slurm submission of a
   // job carries its own tag and fence.
   // The outcome's record needs what the job is (a target's prior is stamped on its result).
-  if (std::optional<Job> job = store_.Get(claim.job_id)) {
+  if (std::optional<Job> job = store_.queue().Get(claim.job_id)) {
     claim.kind = job->kind;
     claim.spec = job->spec;
   }

@@ -48,18 +48,18 @@ int64_t SeedSeries(Store& store, int64_t n) {
   holder.kind = "prior";
   holder.spec = {{"kind", "prior"}, {"bench", true}};
   holder.priority = 1000;
-  int64_t id = store.Submit(holder)->id;
-  Claim claim = *store.ClaimNext("bench:seed", 600);
+  int64_t id = store.queue().Submit(holder)->id;
+  Claim claim = *store.queue().ClaimNext("bench:seed", 600);
   std::vector<MetricRow> batch;
   for (int64_t step = 0; step < n; ++step) {
     batch.push_back({"train/critic_loss", step, std::sin(static_cast<double>(step) * 1e-4)});
     if (batch.size() == 50000) {
-      store.WriteProgress(claim, step, n, batch);
+      store.results().WriteProgress(claim, step, n, batch);
       batch.clear();
     }
   }
-  store.WriteProgress(claim, n, n, batch);
-  store.Finish(claim, Ending::kSucceeded, {{"bench", true}});
+  store.results().WriteProgress(claim, n, n, batch);
+  store.queue().Finish(claim, Ending::kSucceeded, {{"bench", true}});
   return id;
 }
 
@@ -145,8 +145,8 @@ json MeasureMetricQuery(httplib::Client& client, Store& store, int64_t series_jo
   for (int i = 0; i < 5; ++i) {
     auto s0 = Clock::now();
     scanned = 0;
-    store.ScanMetrics(series_job, "train/critic_loss", 0, INT64_MAX,
-                      [&](int64_t, double) { ++scanned; });
+    store.results().ScanMetrics(series_job, "train/critic_loss", 0, INT64_MAX,
+                                [&](int64_t, double) { ++scanned; });
     scan_ms.push_back(Ms(Clock::now() - s0));
   }
   const double median_ms = Percentile(query_ms, 0.5), scan_median_ms = Percentile(scan_ms, 0.5);

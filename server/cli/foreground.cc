@@ -99,7 +99,7 @@ class ProgressRunner : public JobRunner {
 };
 
 void PrintSummary(Store& store, int64_t id, const fs::path& out) {
-  Job job = *store.Get(id);
+  Job job = *store.queue().Get(id);
   std::cout << "job " << job.id << " (" << job.kind << ") " << job.state << "\n";
   if (job.error_reason)
     std::cout << "  error: " << *job.error_reason << ": " << job.error_message.value_or("") << "\n";
@@ -109,7 +109,7 @@ void PrintSummary(Store& store, int64_t id, const fs::path& out) {
       if (job.result.contains(key)) std::cout << "  " << key << ": " << job.result[key] << "\n";
     }
   }
-  if (auto ckpt = store.LatestCheckpoint(id, true)) {
+  if (auto ckpt = store.results().LatestCheckpoint(id, true)) {
     std::cout << "  checkpoint: " << (out / ckpt->path).string() << " (sha256 " << ckpt->sha256
               << ")\n";
   }
@@ -121,13 +121,13 @@ void PrintSummary(Store& store, int64_t id, const fs::path& out) {
 SpecContext ContextOf(Store* store) {
   SpecContext context;
   context.job_kind = [store](int64_t id) -> std::optional<std::string> {
-    auto job = store ? store->Get(id) : std::nullopt;
+    auto job = store ? store->queue().Get(id) : std::nullopt;
     if (!job) return std::nullopt;
     return job->kind;
   };
   context.checkpoint_job_kind = [store](int64_t id) -> std::optional<std::string> {
-    auto row = store ? store->GetCheckpoint(id) : std::nullopt;
-    auto job = row ? store->Get(row->job_id) : std::nullopt;
+    auto row = store ? store->results().GetCheckpoint(id) : std::nullopt;
+    auto job = row ? store->queue().Get(row->job_id) : std::nullopt;
     if (!job) return std::nullopt;
     return job->kind;
   };
@@ -180,7 +180,8 @@ int SubmitRun(const RunOptions& options, const JobRunner& learner, std::optional
     }
     store.emplace(data_paths::Database(out_dir).string());
   }
-  const Result<Store::Submitted> submitted = store->Submit(validated->root, validated->children);
+  const Result<JobQueue::Submitted> submitted =
+      store->queue().Submit(validated->root, validated->children);
   if (!submitted.ok()) {
     std::cerr << "needlerl run: invalid spec: " << submitted.status().ToString() << "\n";
     return ExitCodeFor(submitted.status().code());
@@ -223,7 +224,7 @@ int RunForeground(const RunOptions& options) {
               << "` resumes it\n";
     return exit_code::kTryAgain;
   }
-  const std::string state = store.Get(id)->state;
+  const std::string state = store.queue().Get(id)->state;
   if (state == job_state::kSucceeded) return exit_code::kOk;
   return state == job_state::kCancelled ? exit_code::kJobCancelled : exit_code::kJobFailed;
 }
@@ -258,7 +259,8 @@ int EvalCheckpoint(const EvalOptions& options) {
   learner::RunResult result = learner->Run(request, hooks);
   fs::remove_all(temp);
   if (result.outcome != learner::RunOutcome::kSucceeded) {
-    std::cerr << "needlerl eval: " << result.error.code_name() << ": " << result.error.ToString() << "\n";
+    std::cerr << "needlerl eval: " << result.error.code_name() << ": " << result.error.ToString()
+              << "\n";
     return exit_code::kJobFailed;
   }
   std::cout << result.result.dump(2) << "\n";

@@ -316,8 +316,8 @@ int OpenStore(const fs::path& data, std::optional<Store>* store) {
   }
   // Local workers' jobs and study summaries run in this process: any still running were cut
   // off when the last daemon stopped.
-  const int recovered =
-      (*store)->RecoverAfterRestart("local:") + (*store)->RecoverAfterRestart(kStudyOwnerPrefix);
+  const int recovered = (*store)->queue().RecoverAfterRestart("local:") +
+                        (*store)->queue().RecoverAfterRestart(kStudyOwnerPrefix);
   if (recovered > 0) {
     log::Warn("requeued " + std::to_string(recovered) +
                   " interrupted job(s) (running when the last daemon stopped)",

@@ -90,8 +90,8 @@ class Daemon {
   }
   // POST base_ + path; the body of a 2xx answer, or the error (Refusal's, or unavailable when
   // the daemon cannot be reached for kRetryFor).
-  Result<std::string> Post(const std::string& path, const std::string& body, const std::string& type,
-                   const httplib::Headers& extra = {}) {
+  Result<std::string> Post(const std::string& path, const std::string& body,
+                           const std::string& type, const httplib::Headers& extra = {}) {
     return Call(
         path,
         [&](const httplib::Headers& h) {
@@ -121,11 +121,10 @@ class Daemon {
       // 507: the daemon's disk is full or read-only; the step waits as long as the daemon does.
       if (res && res->status == 507) deadline = std::chrono::steady_clock::now() + kRetryFor;
       if (std::chrono::steady_clock::now() > deadline) {
-        return Status(
-            ErrorCode::kUnavailable,
-            what + ": the daemon is unreachable (" +
-                (res ? "status " + std::to_string(res->status) : httplib::to_string(res.error())) +
-                ")");
+        return Status(ErrorCode::kUnavailable, what + ": the daemon is unreachable (" +
+                                                   (res ? "status " + std::to_string(res->status)
+                                                        : httplib::to_string(res.error())) +
+                                                   ")");
       }
       std::this_thread::sleep_for(pause);  // backoff between retries, not synchronisation
       pause = std::min(pause * 2, std::chrono::milliseconds(10000));
@@ -168,11 +167,11 @@ class DaemonChannel : public AttemptChannel {
   Status Checkpoint(int64_t step, std::string_view kind, const std::string& bytes) override {
     Status sent = SendLog();
     if (sent.ok()) {
-      sent = daemon_
-                 .Post("/checkpoints?step=" + std::to_string(step) + "&kind=" + std::string(kind),
-                       bytes, "application/octet-stream",
-                       {{"X-Checkpoint-Sha256", Sha256Hex(bytes)}})
-                 .status();
+      sent =
+          daemon_
+              .Post("/checkpoints?step=" + std::to_string(step) + "&kind=" + std::string(kind),
+                    bytes, "application/octet-stream", {{"X-Checkpoint-Sha256", Sha256Hex(bytes)}})
+              .status();
     }
     if (sent.ok()) return sent;
     std::cerr << "needlerl work: " << sent.message() << "\n";
@@ -310,8 +309,7 @@ int WorkWith(const WorkOptions& options, JobRunner& runner) {
       fs::temp_directory_path() /
       ("needlerl-work-" + std::to_string(options.job_id) + "-" + std::to_string(::getpid()));
   const json start_body = {{"attempt", attempt > 0 ? json(attempt) : json()}};
-  const Result<std::string> started =
-      daemon.Post("/start", start_body.dump(), "application/json");
+  const Result<std::string> started = daemon.Post("/start", start_body.dump(), "application/json");
   if (!started.ok()) {
     std::cerr << "needlerl work: job " << options.job_id << ": " << started.status().message()
               << "\n";

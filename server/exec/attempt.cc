@@ -31,12 +31,12 @@ Result<CheckpointRow> Referenced(Store& store, const json& ref, const std::strin
   if (!by_job && !ref.contains("checkpoint")) {
     return InvalidSpecError(what, what + ": no job or checkpoint named");
   }
-  const std::optional<CheckpointChoice> chosen = ReferencedCheckpoint(store, ref);
+  const std::optional<CheckpointChoice> chosen = ReferencedCheckpoint(store.results(), ref);
   if (!chosen) {
     return IoError(by_job ? what + ": job " + ref["job"].dump() + " has no checkpoint"
                           : what + ": checkpoint " + ref["checkpoint"].dump() + " is gone");
   }
-  store.AddEvent(for_job, "info", what + ": " + CheckpointChoiceLabel(*chosen));
+  store.queue().AddEvent(for_job, "info", what + ": " + CheckpointChoiceLabel(*chosen));
   return chosen->row;
 }
 
@@ -83,7 +83,7 @@ Result<AttemptInputs> ResolveInputs(Store& store, const Claim& claim) {
   }
   AttemptInputs in;
   in.spec = LearningPart(claim.spec);
-  in.resume = store.LatestCheckpoint(claim.job_id, false);
+  in.resume = store.results().LatestCheckpoint(claim.job_id, false);
   if (claim.kind == job_kind::kTarget) {
     Result<CheckpointRow> prior = Referenced(store, claim.spec["prior"], "prior", claim.job_id);
     if (!prior.ok()) return prior.status();
@@ -190,8 +190,8 @@ Result<AttemptOutcome> OutcomeFromJson(const json& body) {
   if (outcome == "succeeded") return AttemptOutcome{AttemptOutcome::Kind::kSucceeded, result, {}};
   if (outcome == "stopped") return AttemptOutcome{AttemptOutcome::Kind::kStopped, nullptr, {}};
   if (outcome != "failed") {
-    const std::string got = outcome.is_string() ? BriefText(outcome.get<std::string>())
-                                                : Brief(outcome);
+    const std::string got =
+        outcome.is_string() ? BriefText(outcome.get<std::string>()) : Brief(outcome);
     return Status(ErrorCode::kInvalidBody,
                   "outcome: must be \"succeeded\", \"failed\" or \"stopped\", got \"" + got + "\"",
                   "outcome");
@@ -255,9 +255,9 @@ AttemptChannel::Answer StoreChannel::Report(const std::optional<Progress>& progr
   Answer answer;
   answer.held = Guarded(
       [&] {
-        return (!progress ||
-                store_.WriteProgress(claim_, progress->done, progress->total, progress->metrics)) &&
-               store_.RenewLease(claim_, options_.lease_s, &answer.cancel);
+        return (!progress || store_.results().WriteProgress(claim_, progress->done, progress->total,
+                                                            progress->metrics)) &&
+               store_.queue().RenewLease(claim_, options_.lease_s, &answer.cancel);
       },
       /*renews=*/true);
   return answer;
@@ -278,8 +278,8 @@ Status StoreChannel::Checkpoint(int64_t step, std::string_view kind, const std::
   try {
     if (!Guarded(
             [&] {
-              return store_.AddCheckpoint(claim_, step, std::string(kind), rel,
-                                          static_cast<int64_t>(bytes.size()), sha256);
+              return store_.results().AddCheckpoint(claim_, step, std::string(kind), rel,
+                                                    static_cast<int64_t>(bytes.size()), sha256);
             },
             false)) {
       fs::remove(options_.data_dir / rel, ec);
@@ -297,7 +297,7 @@ Status StoreChannel::Checkpoint(int64_t step, std::string_view kind, const std::
   // full disk keeps from pruning now goes at the next checkpoint.
   try {
     for (const std::string& old :
-         PruneCheckpoints(store_, claim_.job_id, options_.keep_checkpoints)) {
+         PruneCheckpoints(store_.results(), claim_.job_id, options_.keep_checkpoints)) {
       fs::remove(options_.data_dir / old, ec);
     }
   } catch (const DbError& e) {
@@ -307,7 +307,7 @@ Status StoreChannel::Checkpoint(int64_t step, std::string_view kind, const std::
 }
 
 bool StoreChannel::Record(const json& episode) {
-  return Guarded([&] { return store_.AddRecording(claim_, episode.dump()); }, false);
+  return Guarded([&] { return store_.results().AddRecording(claim_, episode.dump()); }, false);
 }
 
 std::optional<std::string> StoreChannel::Finish(const AttemptOutcome& outcome) {
@@ -322,7 +322,7 @@ std::optional<std::string> StoreChannel::FinishOnce(const AttemptOutcome& outcom
       // target depended on it), so choosing again gives the checkpoint its inputs named.
       json result = outcome.result;
       if (claim_.kind == job_kind::kTarget && result.is_object() && claim_.spec.contains("prior")) {
-        if (auto chosen = ReferencedCheckpoint(store_, claim_.spec["prior"])) {
+        if (auto chosen = ReferencedCheckpoint(store_.results(), claim_.spec["prior"])) {
           result["prior_checkpoint"] = CheckpointChoiceJson(*chosen);
         }
       }
@@ -335,23 +335,23 @@ std::optional<std::string> StoreChannel::FinishOnce(const AttemptOutcome& outcom
       break;
     case AttemptOutcome::Kind::kStopped: {
       bool cancel = false;
-      if (!store_.RenewLease(claim_, options_.lease_s, &cancel)) return std::nullopt;
+      if (!store_.queue().RenewLease(claim_, options_.lease_s, &cancel)) return std::nullopt;
       if (cancel) {
         done = FinishJob(store_, claim_, Ending::kCancelled, nullptr, "cancelled",
                          "cancelled by request");
       } else if (options_.on_stop == OnStop::kRequeue) {
         done = FinishJob(store_, claim_, Ending::kRequeued);
       } else {
-        done = store_.Interrupt(claim_,
-                                "the batch step was stopped by a signal (a time limit, a "
-                                "preemption, scancel)") != Store::Abandoned::kFenceLost;
+        done = store_.queue().Interrupt(claim_,
+                                        "the batch step was stopped by a signal (a time limit, a "
+                                        "preemption, scancel)") != JobQueue::Abandoned::kFenceLost;
         if (done) LogIfRequeued(store_, claim_.job_id);
       }
       break;
     }
   }
   if (!done) return std::nullopt;
-  const std::optional<Job> job = store_.Get(claim_.job_id);
+  const std::optional<Job> job = store_.queue().Get(claim_.job_id);
   return job ? job->state : std::string();
 }
 

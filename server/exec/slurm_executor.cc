@@ -282,7 +282,7 @@ void SlurmExecutor::ScancelUnowned(const std::map<SlurmKey, const SlurmJob*>& ou
   std::map<std::string, std::chrono::steady_clock::time_point> stale;
   for (const auto& [key, sj] : ours) {
     if (!SlurmStateAlive(sj->state) || claimed.count(key)) continue;
-    auto job = store_.Get(key.first);
+    auto job = store_.queue().Get(key.first);
     if (!job || job->state == job_state::kCancelled) {
       Scancel(sj->slurm_id);
     } else if (job->state == job_state::kQueued || job->state == job_state::kWaiting ||
@@ -330,7 +330,7 @@ bool SlurmExecutor::ReconcileAttempt(const Job& job, const Claim& claim, const S
       sj->state.rfind("REQUEUE", 0) == 0) {
     // Waiting in Slurm's queue is not a lost worker, nor is a step Slurm is ending (its end
     // is judged once it has ended): the daemon holds the lease meanwhile.
-    store_.RenewLease(claim, options_.pending_lease_s, nullptr);
+    store_.queue().RenewLease(claim, options_.pending_lease_s, nullptr);
   } else if (job.lease_expires && *job.lease_expires < now) {
     Scancel(sj->slurm_id);
     AbandonJob(store_, claim, "Slurm job " + sj->slurm_id + " stopped renewing its lease");
@@ -348,7 +348,7 @@ void SlurmExecutor::Reconcile(const std::vector<SlurmJob>& listed) {
   std::set<SlurmKey> claimed;
   const double now = NowSeconds();
   int busy = 0;
-  for (const Job& job : store_.List(filter)) {
+  for (const Job& job : store_.queue().List(filter)) {
     if (job.lease_owner != owner_) continue;
     const Claim claim{job.id, owner_, job.attempts, job.kind, job.spec};
     const SlurmKey key{job.id, job.attempts};
@@ -359,7 +359,7 @@ void SlurmExecutor::Reconcile(const std::vector<SlurmJob>& listed) {
   ScancelUnowned(ours, claimed);
   busy_ = busy;
   // Leases of other owners that ran out (a local worker of an earlier daemon, for one).
-  if (int lost = store_.RecoverLeases(now); lost > 0) {
+  if (int lost = store_.queue().RecoverLeases(now); lost > 0) {
     log::Warn("requeued or failed job(s) whose lease ran out", {{"jobs", lost}});
   }
 }

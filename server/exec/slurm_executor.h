@@ -10,7 +10,7 @@
 // (which knows it until MinJobAge); each is recorded as one of the job's Slurm runs
 // (result.slurm). Then, for a job whose step did not report its end:
 //   - preempted, timed out, node failed, or exited kExitInterrupted (the step checkpointed on
-//     its --signal): queued again without using an attempt (Store::Interrupt);
+//     its --signal): queued again without using an attempt (JobQueue::Interrupt);
 //   - out of memory (Slurm's OUT_OF_MEMORY, or slurmstepd's memory-kill line in the step's
 //     output): failed as out_of_memory with its peak RSS;
 //   - vanished, or ended any other way: queued again (at-least-once) and failed as worker_lost

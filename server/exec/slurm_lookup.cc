@@ -103,8 +103,9 @@ std::map<std::string, SlurmFinal> SlurmExecutor::LookUpEnded(const std::vector<S
     }
     SlurmTag tag;
     IsOurs(*sj, options_.daemon_id, &tag);
-    store_.RecordSlurmRun({tag.job_id, sj->slurm_id, tag.attempt, final.state, final.exit_code,
-                           final.node, final.elapsed_s, final.max_rss_bytes});
+    store_.queue().RecordSlurmRun({tag.job_id, sj->slurm_id, tag.attempt, final.state,
+                                   final.exit_code, final.node, final.elapsed_s,
+                                   final.max_rss_bytes});
     run_states_[sj->slurm_id] = final.state;
     ended_[sj->slurm_id] = std::move(final);
   }
@@ -114,7 +115,7 @@ std::map<std::string, SlurmFinal> SlurmExecutor::LookUpEnded(const std::vector<S
 void SlurmExecutor::RecordRun(const SlurmTag& tag, const SlurmJob& sj) {
   auto it = run_states_.find(sj.slurm_id);
   if (it != run_states_.end() && it->second == sj.state) return;
-  store_.RecordSlurmRun({tag.job_id, sj.slurm_id, tag.attempt, sj.state});
+  store_.queue().RecordSlurmRun({tag.job_id, sj.slurm_id, tag.attempt, sj.state});
   run_states_[sj.slurm_id] = sj.state;
 }
 
@@ -125,7 +126,8 @@ void SlurmExecutor::EndUnreported(const Claim& claim, const SlurmJob& sj, const 
   if (seen.exit_code) how += " (exit " + std::to_string(*seen.exit_code) + ")";
   switch (ClassifySlurmEnd(seen, false)) {
     case SlurmEnd::kInterrupted:
-      if (store_.Interrupt(claim, what + " ended " + how) != Store::Abandoned::kFenceLost)
+      if (store_.queue().Interrupt(claim, what + " ended " + how) !=
+          JobQueue::Abandoned::kFenceLost)
         LogIfRequeued(store_, claim.job_id);
       return;
     case SlurmEnd::kOutOfMemory: {

@@ -33,7 +33,7 @@ void SlurmExecutor::SubmitRunnable() {
   std::map<int64_t, std::vector<Claim>> by_parent;  // parent id → its children claimed now
   std::vector<std::vector<Claim>> submissions;
   for (Claim& claim : claimed) {
-    auto job = store_.Get(claim.job_id);
+    auto job = store_.queue().Get(claim.job_id);
     if (job && job->parent_id) {
       by_parent[*job->parent_id].push_back(std::move(claim));
     } else {
@@ -49,7 +49,8 @@ void SlurmExecutor::SubmitRunnable() {
     // sbatch is failing: the claims not tried go back to the queue as they were.
     for (size_t j = i + 1; j < submissions.size(); ++j) {
       for (const Claim& c : submissions[j])
-        store_.Finish(c, Ending::kRequeued, nullptr, "", "sbatch is failing; not submitted");
+        store_.queue().Finish(c, Ending::kRequeued, nullptr, "",
+                              "sbatch is failing; not submitted");
     }
     return;
   }
@@ -102,14 +103,14 @@ bool SlurmExecutor::Submit(const std::vector<Claim>& claims) {
   for (size_t i = 0; i < claims.size(); ++i) {
     const Claim& c = claims[i];
     const std::string id = claims.size() > 1 ? slurm_id + "_" + std::to_string(i) : slurm_id;
-    store_.RecordSlurmRun({c.job_id, id, c.attempt, "PENDING"});
+    store_.queue().RecordSlurmRun({c.job_id, id, c.attempt, "PENDING"});
     run_states_[id] = "PENDING";
     const std::string how = claims.size() > 1
                                 ? "in an array of " + std::to_string(claims.size()) + ", "
                                 : std::string();
-    store_.AddEvent(c.job_id, "info",
-                    "submitted to Slurm as job " + id + " (" + how +
-                        SlurmJobName({options_.daemon_id, c.job_id, c.attempt}) + ")");
+    store_.queue().AddEvent(c.job_id, "info",
+                            "submitted to Slurm as job " + id + " (" + how +
+                                SlurmJobName({options_.daemon_id, c.job_id, c.attempt}) + ")");
     log::Info("job sent to Slurm", {{"id", c.job_id}, {"attempt", c.attempt}, {"slurm_job", id}});
   }
   return true;

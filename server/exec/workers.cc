@@ -67,7 +67,7 @@ bool WorkerPool::Pass(const std::string& owner) {
     double now = NowSeconds();
     if (health.waiting() == 0 && now - last_recovery_.load() > 1.0) {
       last_recovery_ = now;
-      if (int lost = store_.RecoverLeases(now); lost > 0) {
+      if (int lost = store_.queue().RecoverLeases(now); lost > 0) {
         log::Warn("requeued or failed job(s) whose lease ran out", {{"jobs", lost}});
       }
     }

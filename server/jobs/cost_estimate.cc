@@ -68,10 +68,10 @@ std::optional<double> LearnedStepSeconds(const RunHistory& h, double update_s) {
 // its perf/env_steps_per_s) times its perf/update_share.
 double UpdateWallSeconds(Store& store, int64_t job_id) {
   std::map<int64_t, double> rate, share;
-  store.ScanMetrics(job_id, "perf/env_steps_per_s", 0, INT64_MAX,
-                    [&](int64_t step, double v) { rate[step] = v; });
-  store.ScanMetrics(job_id, "perf/update_share", 0, INT64_MAX,
-                    [&](int64_t step, double v) { share[step] = v; });
+  store.results().ScanMetrics(job_id, "perf/env_steps_per_s", 0, INT64_MAX,
+                              [&](int64_t step, double v) { rate[step] = v; });
+  store.results().ScanMetrics(job_id, "perf/update_share", 0, INT64_MAX,
+                              [&](int64_t step, double v) { share[step] = v; });
   double seconds = 0;
   int64_t window_start = 0;
   for (const auto& [step, steps_per_s] : rate) {
@@ -95,7 +95,7 @@ RunHistory FinishedRunsLike(Store& store, const JobRunner& runner, const std::st
   filter.kind = parsed.value("stage", "");  // a prior's or a target's, as the key's stage says
   if (*filter.kind != job_kind::kPrior && *filter.kind != job_kind::kTarget) return h;
   filter.limit = 200;
-  for (const Job& job : store.List(filter)) {
+  for (const Job& job : store.queue().List(filter)) {
     if (h.runs >= max_runs) break;
     const Result<json> normalized = runner.Normalize(LearningPart(job.spec));
     if (!normalized.ok() || learner::RatesKey(*normalized) != key) continue;
@@ -198,21 +198,20 @@ json EstimateJson(const std::vector<double>& seconds, const std::vector<std::vec
                   const Parallelism& parallel, const json& basis) {
   double core_seconds = 0;
   for (double s : seconds) core_seconds += s;
-  return {
-      {"core_seconds", core_seconds},
-      {"core_hours", core_seconds / 3600},
-      {"wall_s", ScheduleSeconds(seconds, deps, parallel.slots)},
-      {"parallel", parallel.slots},
-      {"parallel_unit", parallel.unit},
-      {"basis", basis},
-      {"basis_text", BasisText(basis)},
-      {"assumes",
-       "one core per run at the CPU rates measured on this machine; env steps at what finished "
-       "runs of the same kind of trainer spent per step here, else at an untrained agent's "
-       "(low for variants guided by the prior's critic, whose contacts cost several times more "
-       "while the guidance lasts); every evaluation episode at the task's max_steps (an upper "
-       "bound); runs start in order as their dependencies allow, on an otherwise idle machine; "
-       "dependencies on existing jobs are taken as met"}};
+  return {{"core_seconds", core_seconds},
+          {"core_hours", core_seconds / 3600},
+          {"wall_s", ScheduleSeconds(seconds, deps, parallel.slots)},
+          {"parallel", parallel.slots},
+          {"parallel_unit", parallel.unit},
+          {"basis", basis},
+          {"basis_text", BasisText(basis)},
+          {"assumes",
+           "one core per run at the CPU rates measured on this machine; env steps at what finished "
+           "runs of the same kind of trainer spent per step here, else at an untrained agent's "
+           "(low for variants guided by the prior's critic, whose contacts cost several times more "
+           "while the guidance lasts); every evaluation episode at the task's max_steps (an upper "
+           "bound); runs start in order as their dependencies allow, on an otherwise idle machine; "
+           "dependencies on existing jobs are taken as met"}};
 }
 
 }  // namespace

@@ -1,7 +1,7 @@
 // How the API reports a job's state and progress.
 //
 // A job's own progress is what its worker reported. An ablation's is computed over all its
-// children (Store::Children): steps summed over every child's total from submission (a child
+// children (JobQueue::Children): steps summed over every child's total from submission (a child
 // that has not started counts its spec's total as not done, so the fraction never goes back as
 // children start), k/N finished, running and failed, and an ETA from measured rates of the runs
 // still to go (StudyEta). Every ETA is rounded to two significant digits: it is an estimate, and

@@ -26,7 +26,7 @@ void Summarize(Store& store, const Claim& study) {
   JobFilter filter;
   filter.parent_id = study.job_id;
   filter.limit = 1000000;
-  const nlohmann::json report = AblationReport(store.List(filter));
+  const nlohmann::json report = AblationReport(store.queue().List(filter));
   int succeeded = 0;
   for (const auto& [name, row] : report["variants"].items()) {
     succeeded += row["succeeded"].get<int>();
@@ -95,9 +95,9 @@ int SummarizeReadyStudies(Store& store) {
   ready.state = std::string(job_state::kQueued);
   ready.kind = std::string(job_kind::kAblation);
   ready.limit = 1;
-  if (store.List(ready).empty()) return 0;
+  if (store.queue().List(ready).empty()) return 0;
   int summarised = 0;
-  while (auto study = store.ClaimNext(owner, kStudyLeaseS, Store::Claimable::kStudies)) {
+  while (auto study = store.queue().ClaimNext(owner, kStudyLeaseS, JobQueue::Claimable::kStudies)) {
     LogClaimed(*study, owner);
     try {
       Summarize(store, *study);
@@ -111,7 +111,7 @@ int SummarizeReadyStudies(Store& store) {
 
 std::optional<Claim> ClaimRunnable(Store& store, const std::string& owner, double lease_s) {
   SummarizeReadyStudies(store);
-  std::optional<Claim> claim = store.ClaimNext(owner, lease_s, Store::Claimable::kRuns);
+  std::optional<Claim> claim = store.queue().ClaimNext(owner, lease_s, JobQueue::Claimable::kRuns);
   if (claim) LogClaimed(*claim, owner);
   return claim;
 }

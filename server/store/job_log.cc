@@ -25,7 +25,7 @@ void LogSubmitted(Store& store, const Job& root) {
   JobFilter filter;
   filter.parent_id = root.id;
   filter.limit = static_cast<int>(root.children.size());
-  for (const Job& child : store.List(filter)) {
+  for (const Job& child : store.queue().List(filter)) {
     log::Info(
         "job submitted",
         {{"id", child.id}, {"kind", child.kind}, {"parent", root.id}, {"state", child.state}});
@@ -48,7 +48,7 @@ void LogCheckpoint(const Claim& claim, int64_t step, std::string_view kind) {
 
 void LogFinished(Store& store, int64_t job_id) {
   if (!log::Enabled(log::Level::kInfo)) return;
-  const std::optional<Job> job = store.Get(job_id);
+  const std::optional<Job> job = store.queue().Get(job_id);
   if (!job || !job->finished_at) return;
   log::Fields duration;
   if (job->started_at) duration = std::round((*job->finished_at - *job->started_at) * 1000) / 1000;
@@ -64,21 +64,21 @@ void LogFinished(Store& store, int64_t job_id) {
 
 void LogIfRequeued(Store& store, int64_t job_id) {
   if (!log::Enabled(log::Level::kInfo)) return;
-  const std::optional<Job> job = store.Get(job_id);
+  const std::optional<Job> job = store.queue().Get(job_id);
   if (!job || job->finished_at) return;
   log::Info("job requeued", {{"id", job->id}, {"state", job->state}, {"attempts", job->attempts}});
 }
 
 bool FinishJob(Store& store, const Claim& claim, Ending ending, const nlohmann::json& result,
                const std::string& reason, const std::string& message) {
-  const bool done = store.Finish(claim, ending, result, reason, message);
+  const bool done = store.queue().Finish(claim, ending, result, reason, message);
   if (done) LogIfRequeued(store, claim.job_id);
   return done;
 }
 
-Store::Abandoned AbandonJob(Store& store, const Claim& claim, const std::string& why) {
-  const Store::Abandoned abandoned = store.Abandon(claim, why);
-  if (abandoned != Store::Abandoned::kFenceLost) {
+JobQueue::Abandoned AbandonJob(Store& store, const Claim& claim, const std::string& why) {
+  const JobQueue::Abandoned abandoned = store.queue().Abandon(claim, why);
+  if (abandoned != JobQueue::Abandoned::kFenceLost) {
     log::Warn("job attempt abandoned",
               {{"id", claim.job_id}, {"attempt", claim.attempt}, {"why", why}});
     LogIfRequeued(store, claim.job_id);

@@ -38,11 +38,12 @@ void LogFinished(Store& store, int64_t job_id);
 // ended was logged by the Store).
 void LogIfRequeued(Store& store, int64_t job_id);
 
-// Store::Finish and Store::Abandon, then LogIfRequeued when they took effect (the fence held).
+// JobQueue::Finish and JobQueue::Abandon, then LogIfRequeued when they took effect (the fence
+// held).
 bool FinishJob(Store& store, const Claim& claim, Ending ending,
                const nlohmann::json& result = nullptr, const std::string& reason = "",
                const std::string& message = "");
-Store::Abandoned AbandonJob(Store& store, const Claim& claim, const std::string& why);
+JobQueue::Abandoned AbandonJob(Store& store, const Claim& claim, const std::string& why);
 
 }  // namespace needlerl::server
 

@@ -97,14 +97,14 @@ struct JobFilter {
   int limit = 50;
 };
 
-// One child of an ablation as its study's ETA reads it (Store::Children).
+// One child of an ablation as its study's ETA reads it (JobQueue::Children).
 struct ChildRun {
   std::string kind, state;
   int64_t steps_done = 0, steps_total = 0;  // steps_total: the larger of reported and submitted
   std::optional<double> started_at, finished_at;
 };
 
-// What an ablation's children add up to (Store::Children). A finished child's steps all count as
+// What an ablation's children add up to (JobQueue::Children). A finished child's steps all count as
 // done (nothing of it remains to run); an unfinished one counts what it reported, out of the
 // larger of its reported and its submitted total.
 struct ChildrenSummary {

@@ -1,6 +1,7 @@
 // What spans the job queue and the results store (store.h).
 #include "server/store/store.h"
 
+#include <filesystem>
 #include <string>
 #include <vector>
 
@@ -9,13 +10,26 @@
 
 namespace needlerl::server {
 
+namespace {
+
+// The directory the health probes: the database's, or none for an in-memory one.
+std::filesystem::path HealthDir(const std::string& path) {
+  return path == ":memory:" ? std::filesystem::path()
+                            : std::filesystem::absolute(path).parent_path();
+}
+
+}  // namespace
+
 Store::Store(std::string path, OpenMode mode)
-    : StorePool(std::move(path), mode), JobQueue(pool), ResultStore(pool) {
-  SetEndedListener([this](int64_t job_id) { LogFinished(*this, job_id); });
+    : health_(HealthDir(path)),
+      pool_(std::move(path), mode, [this](const Status& fault) { health_.Fault(fault); }),
+      queue_(pool_),
+      results_(pool_) {
+  queue_.SetEndedListener([this](int64_t job_id) { LogFinished(*this, job_id); });
 }
 
 Status Store::Delete(int64_t id, std::vector<std::string>* files) {
-  DbPool::Conn db = pool.Acquire();
+  DbPool::Conn db = pool_.Acquire();
   Transaction tx(*db);
   Stmt exists(*db, "SELECT 1 FROM jobs WHERE id = ?");
   if (!exists.Bind(1, id).Step()) return NoSuchJobError(id);
@@ -50,7 +64,7 @@ Status Store::Delete(int64_t id, std::vector<std::string>* files) {
 }
 
 bool Store::IntegrityOk() {
-  DbPool::Conn db = pool.Acquire();
+  DbPool::Conn db = pool_.Acquire();
   Stmt s(*db, "PRAGMA integrity_check");
   return s.Step() && s.Text(0) == "ok";
 }

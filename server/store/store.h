@@ -1,7 +1,9 @@
 // The store: the job queue (job_queue.h) and the results store (result_store.h) over one SQLite
-// database, through one connection pool (db_pool.h). A caller that needs both (the API, the
-// executors) holds a Store; what spans both — deleting a finished job with what it produced —
-// is here. The policy above them (claims, study summaries, checkpoint choice) is job_service.h.
+// database, through one connection pool (db_pool.h) that reports to the storage's health
+// (storage_health.h). A caller that needs both (the API, the executors) holds a Store and reaches
+// each through queue() and results(); what spans both (deleting a finished job with what it
+// produced) is here. The policy above them (claims, study summaries, checkpoint choice) is
+// job_service.h.
 //
 // Thread safety: a Store is thread-safe.
 #ifndef NEEDLERL_SERVER_STORE_H_
@@ -18,18 +20,7 @@
 
 namespace needlerl::server {
 
-// The storage's health and the pool that reports to it, constructed before the two stores that
-// share them. The health probes the database's directory (none for ":memory:").
-struct StorePool {
-  StorePool(std::string path, OpenMode mode)
-      : health(path == ":memory:" ? std::filesystem::path()
-                                  : std::filesystem::absolute(path).parent_path()),
-        pool(std::move(path), mode, [this](const Status& fault) { health.Fault(fault); }) {}
-  StorageHealth health;
-  DbPool pool;
-};
-
-class Store : private StorePool, public JobQueue, public ResultStore {
+class Store {
  public:
   // Opens (creating) the database file and applies the migrations. Read-only (OpenMode::
   // kReadOnly, e.g. `needlerl export-study` beside a running daemon), it opens an existing
@@ -38,6 +29,11 @@ class Store : private StorePool, public JobQueue, public ResultStore {
   // job_log.h's LogFinished).
   explicit Store(std::string path, OpenMode mode = OpenMode::kReadWrite);
 
+  // The job queue: submissions, claims, leases, endings, events.
+  JobQueue& queue() { return queue_; }
+  // The results: progress, metrics, checkpoints, recordings.
+  ResultStore& results() { return results_; }
+
   // Deletes a finished job (and its children) with their metrics, checkpoints and recordings;
   // `files` receives the paths (relative to the data directory) it owned. not_found, or conflict
   // while the job or a child has not finished or an unfinished job depends on it.
@@ -45,7 +41,14 @@ class Store : private StorePool, public JobQueue, public ResultStore {
   // PRAGMA integrity_check == "ok".
   bool IntegrityOk();
   // Whether the data directory takes writes (storage_health.h).
-  StorageHealth& health() { return StorePool::health; }
+  StorageHealth& health() { return health_; }
+
+ private:
+  // In this order: the pool reports to the health, and both stores share the pool.
+  StorageHealth health_;  // probes the database's directory (none for ":memory:")
+  DbPool pool_;
+  JobQueue queue_;
+  ResultStore results_;
 };
 
 }  // namespace needlerl::server

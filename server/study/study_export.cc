@@ -43,8 +43,8 @@ std::string Shortest(double v) {
 std::string CurveCsv(Store& store, int64_t job_id, std::span<const CurveColumn> columns) {
   std::vector<std::map<int64_t, double>> series(columns.size());
   for (size_t c = 0; c < columns.size(); ++c) {
-    store.ScanMetrics(job_id, columns[c].metric, 0, INT64_MAX,
-                      [&](int64_t step, double value) { series[c][step] = value; });
+    store.results().ScanMetrics(job_id, columns[c].metric, 0, INT64_MAX,
+                                [&](int64_t step, double value) { series[c][step] = value; });
   }
   std::string csv = "step";
   for (const CurveColumn& c : columns) csv += std::string(",") + c.column;
@@ -71,7 +71,8 @@ std::optional<int64_t> PriorJobOf(Store& store, const std::vector<Job>& children
     const json& ref = c.spec["prior"];
     if (ref.contains("job") && ref["job"].is_number_integer()) return ref["job"].get<int64_t>();
     if (ref.contains("checkpoint") && ref["checkpoint"].is_number_integer()) {
-      if (auto row = store.GetCheckpoint(ref["checkpoint"].get<int64_t>())) return row->job_id;
+      if (auto row = store.results().GetCheckpoint(ref["checkpoint"].get<int64_t>()))
+        return row->job_id;
     }
   }
   return std::nullopt;
@@ -86,7 +87,7 @@ std::string CurveFileName(const Job& run) {
 }  // namespace
 
 Status ExportStudy(Store& store, int64_t ablation_id, const fs::path& out) {
-  const std::optional<Job> ablation = store.Get(ablation_id);
+  const std::optional<Job> ablation = store.queue().Get(ablation_id);
   if (!ablation) return NotFoundError("job " + std::to_string(ablation_id) + " does not exist");
   if (ablation->kind != "ablation") {
     return Status(ErrorCode::kNotAnAblation, "job " + std::to_string(ablation_id) + " is a " +
@@ -95,7 +96,7 @@ Status ExportStudy(Store& store, int64_t ablation_id, const fs::path& out) {
   JobFilter filter;
   filter.parent_id = ablation_id;
   filter.limit = 100000;
-  std::vector<Job> children = store.List(filter);
+  std::vector<Job> children = store.queue().List(filter);
   std::sort(children.begin(), children.end(),
             [](const Job& a, const Job& b) { return a.id < b.id; });
   std::error_code ec;
@@ -124,7 +125,7 @@ Status ExportStudy(Store& store, int64_t ablation_id, const fs::path& out) {
   }
   json prior = nullptr;
   if (const std::optional<int64_t> prior_id = PriorJobOf(store, children)) {
-    const std::optional<Job> job = store.Get(*prior_id);
+    const std::optional<Job> job = store.queue().Get(*prior_id);
     if (job)
       prior = {
           {"job", job->id}, {"state", job->state}, {"spec", job->spec}, {"result", job->result}};

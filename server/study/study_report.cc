@@ -261,8 +261,8 @@ std::string RowMarkdown(const learner::VariantSummary& s, double minimum) {
      << Cell(s.mean_episode_length, false) << " | " << RatioCell(s.mean_episode_length, minimum)
      << " | " << Steps(s.steps_to_90pct_of_peak) << " | " << Cell(s.final_lift_rate, true) << " | "
      << Cell(s.final_hold_rate, true) << " | " << Cell(s.final_slip_rate, true) << " | "
-     << Cell(s.preload_lift_rate, true) << " | " << s.succeeded << " of " << s.runs << " ("
-     << seeds << ") |\n";
+     << Cell(s.preload_lift_rate, true) << " | " << s.succeeded << " of " << s.runs << " (" << seeds
+     << ") |\n";
   return md.str();
 }
 

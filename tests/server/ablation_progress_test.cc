@@ -57,7 +57,7 @@ TEST_F(AblationProgressTest, RunsWhileAChildRunsAndNeverGoesBack) {
   // it waiting for its children.
   json job = WaitFor(id, [](const json& j) { return j["progress"]["steps_done"] == 10; });
   EXPECT_EQ(job["state"], "running");
-  EXPECT_EQ(store_->Get(id)->state, "waiting");
+  EXPECT_EQ(store_->queue().Get(id)->state, "waiting");
   EXPECT_DOUBLE_EQ(job["progress"]["fraction"].get<double>(), 0.1);
   EXPECT_TRUE(job["progress"]["eta_s"].is_number()) << job.dump();
   EXPECT_EQ(job["progress"]["children"],

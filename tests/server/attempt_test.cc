@@ -36,11 +36,11 @@ const AttemptOutcome kStopped{AttemptOutcome::Kind::kStopped, nullptr, Status::O
 TEST(StoreChannelTest, ACheckpointIsWrittenWhereDataPathsSaysBeforeItsRow) {
   TempDir dir("attempt");
   Store store(dir.File("s.db"));
-  ASSERT_TRUE(store.Submit(Job("prior")).ok());
-  const Claim c = *store.ClaimNext("w", 30);
+  ASSERT_TRUE(store.queue().Submit(Job("prior")).ok());
+  const Claim c = *store.queue().ClaimNext("w", 30);
   StoreChannel channel(store, c, Options(dir, StoreChannel::OnStop::kRequeue));
   ASSERT_TRUE(channel.Checkpoint(50, "latest", "weights").ok());
-  const CheckpointRow row = *store.LatestCheckpoint(c.job_id, false);
+  const CheckpointRow row = *store.results().LatestCheckpoint(c.job_id, false);
   EXPECT_EQ(row.path, data_paths::CheckpointFile(c.job_id, 1, 50, "latest"));
   EXPECT_EQ(ReadCheckpointFile(dir.path(), row).value(), "weights");
   // A file that no longer matches its row is refused, naming it.
@@ -57,24 +57,25 @@ TEST(StoreChannelTest, AHeartbeatRenewsTheLeaseAndLeavesTheSubmittedTotal) {
   Store store(dir.File("s.db"));
   NewJob prior = Job("prior");
   prior.steps_total = 500;  // known from the spec at submission
-  ASSERT_TRUE(store.Submit(prior).ok());
-  const Claim c = *store.ClaimNext("w", 1);
-  const double leased_until = *store.Get(c.job_id)->lease_expires;
+  ASSERT_TRUE(store.queue().Submit(prior).ok());
+  const Claim c = *store.queue().ClaimNext("w", 1);
+  const double leased_until = *store.queue().Get(c.job_id)->lease_expires;
   StoreChannel channel(store, c, Options(dir, StoreChannel::OnStop::kRequeue));
   EXPECT_TRUE(channel.Report(std::nullopt).held);
-  EXPECT_EQ(store.Get(c.job_id)->steps_total, 500);
-  EXPECT_GT(*store.Get(c.job_id)->lease_expires, leased_until);  // a 30 s lease now, not 1 s
+  EXPECT_EQ(store.queue().Get(c.job_id)->steps_total, 500);
+  EXPECT_GT(*store.queue().Get(c.job_id)->lease_expires,
+            leased_until);  // a 30 s lease now, not 1 s
   EXPECT_TRUE(channel.Report(AttemptChannel::Progress{20, 500, {{"train/q", 20, 0.5}}}).held);
-  EXPECT_EQ(store.Get(c.job_id)->steps_done, 20);
-  EXPECT_EQ(store.MetricNames(c.job_id), std::vector<std::string>{"train/q"});
+  EXPECT_EQ(store.queue().Get(c.job_id)->steps_done, 20);
+  EXPECT_EQ(store.results().MetricNames(c.job_id), std::vector<std::string>{"train/q"});
 }
 
 TEST(StoreChannelTest, ALostClaimRecordsNothingAndLeavesNoFile) {
   TempDir dir("attempt");
   Store store(dir.File("s.db"));
-  ASSERT_TRUE(store.Submit(Job("prior")).ok());
-  const Claim c = *store.ClaimNext("w", 30);
-  ASSERT_EQ(store.RecoverLeases(NowSeconds() + 1000), 1);  // the lease ran out; requeued
+  ASSERT_TRUE(store.queue().Submit(Job("prior")).ok());
+  const Claim c = *store.queue().ClaimNext("w", 30);
+  ASSERT_EQ(store.queue().RecoverLeases(NowSeconds() + 1000), 1);  // the lease ran out; requeued
   StoreChannel channel(store, c, Options(dir, StoreChannel::OnStop::kRequeue));
   EXPECT_FALSE(
       channel.Report(AttemptChannel::Progress{10, 100, {{"eval/success_rate", 10, 1.0}}}).held);
@@ -83,27 +84,27 @@ TEST(StoreChannelTest, ALostClaimRecordsNothingAndLeavesNoFile) {
   EXPECT_FALSE(std::filesystem::exists(
       dir.path() / data_paths::CheckpointFile(c.job_id, c.attempt, 10, "latest")));
   EXPECT_FALSE(channel.Finish({AttemptOutcome::Kind::kSucceeded, json::object(), Status::Ok()}));
-  EXPECT_EQ(store.Get(c.job_id)->state, "queued");
-  EXPECT_TRUE(store.MetricNames(c.job_id).empty());
+  EXPECT_EQ(store.queue().Get(c.job_id)->state, "queued");
+  EXPECT_TRUE(store.results().MetricNames(c.job_id).empty());
 }
 
 TEST(StoreChannelTest, AStoppedRunIsRequeuedInterruptedOrCancelled) {
   TempDir dir("attempt");
   Store store(dir.File("s.db"));
-  for (int i = 0; i < 3; ++i) ASSERT_TRUE(store.Submit(Job("prior")).ok());
-  const Claim shutdown = *store.ClaimNext("w", 30);
-  const Claim signalled = *store.ClaimNext("w", 30);
-  const Claim cancelled = *store.ClaimNext("w", 30);
-  ASSERT_TRUE(store.Cancel(cancelled.job_id).ok());
+  for (int i = 0; i < 3; ++i) ASSERT_TRUE(store.queue().Submit(Job("prior")).ok());
+  const Claim shutdown = *store.queue().ClaimNext("w", 30);
+  const Claim signalled = *store.queue().ClaimNext("w", 30);
+  const Claim cancelled = *store.queue().ClaimNext("w", 30);
+  ASSERT_TRUE(store.queue().Cancel(cancelled.job_id).ok());
 
   EXPECT_EQ(
       StoreChannel(store, shutdown, Options(dir, StoreChannel::OnStop::kRequeue)).Finish(kStopped),
       "queued");
-  EXPECT_EQ(store.Get(shutdown.job_id)->attempts, 0);  // given back
+  EXPECT_EQ(store.queue().Get(shutdown.job_id)->attempts, 0);  // given back
   EXPECT_EQ(StoreChannel(store, signalled, Options(dir, StoreChannel::OnStop::kInterrupt))
                 .Finish(kStopped),
             "queued");
-  EXPECT_EQ(store.Get(signalled.job_id)->interrupted, 1);
+  EXPECT_EQ(store.queue().Get(signalled.job_id)->interrupted, 1);
   EXPECT_EQ(StoreChannel(store, cancelled, Options(dir, StoreChannel::OnStop::kInterrupt))
                 .Finish(kStopped),
             "cancelled");
@@ -112,32 +113,33 @@ TEST(StoreChannelTest, AStoppedRunIsRequeuedInterruptedOrCancelled) {
 TEST(StoreChannelTest, AFailureKeepsItsCodeOnlyWhenARunFailsWithIt) {
   TempDir dir("attempt");
   Store store(dir.File("s.db"));
-  ASSERT_TRUE(store.Submit(Job("prior")).ok());
-  ASSERT_TRUE(store.Submit(Job("prior")).ok());
-  const Claim a = *store.ClaimNext("w", 30);
-  const Claim b = *store.ClaimNext("w", 30);
+  ASSERT_TRUE(store.queue().Submit(Job("prior")).ok());
+  ASSERT_TRUE(store.queue().Submit(Job("prior")).ok());
+  const Claim a = *store.queue().ClaimNext("w", 30);
+  const Claim b = *store.queue().ClaimNext("w", 30);
   learner::RunResult diverged{learner::RunOutcome::kFailed, nullptr, DivergedError("NaN at 40")};
   learner::RunResult odd{learner::RunOutcome::kFailed, nullptr, Status(ErrorCode::kQueueFull, "?")};
   StoreChannel(store, a, Options(dir, StoreChannel::OnStop::kRequeue)).Finish(OutcomeOf(diverged));
   StoreChannel(store, b, Options(dir, StoreChannel::OnStop::kRequeue)).Finish(OutcomeOf(odd));
-  EXPECT_EQ(store.Get(a.job_id)->error_reason, "diverged");
-  EXPECT_EQ(store.Get(a.job_id)->error_message, "NaN at 40");
-  EXPECT_EQ(store.Get(b.job_id)->error_reason, "internal");
+  EXPECT_EQ(store.queue().Get(a.job_id)->error_reason, "diverged");
+  EXPECT_EQ(store.queue().Get(a.job_id)->error_message, "NaN at 40");
+  EXPECT_EQ(store.queue().Get(b.job_id)->error_reason, "internal");
 }
 
 TEST(ResolveInputsTest, ATargetGetsItsPriorsCheckpointAndAMissingOneIsAFault) {
   TempDir dir("attempt");
   Store store(dir.File("s.db"));
-  const int64_t prior = store.Submit(Job("prior"))->id;
-  const Claim p = *store.ClaimNext("w", 30);
+  const int64_t prior = store.queue().Submit(Job("prior"))->id;
+  const Claim p = *store.queue().ClaimNext("w", 30);
   ASSERT_TRUE(StoreChannel(store, p, Options(dir, StoreChannel::OnStop::kRequeue))
                   .Checkpoint(100, "final", "prior weights")
                   .ok());
   FinishJob(store, p, Ending::kSucceeded, json::object());
-  ASSERT_TRUE(
-      store.Submit(Job("target", {{"prior", {{"job", prior}}}, {"config", {{"steps", 7}}}})).ok());
-  ASSERT_TRUE(store.Submit(Job("target", {{"prior", {{"job", prior + 100}}}})).ok());
-  const Claim t = *store.ClaimNext("w", 30);
+  ASSERT_TRUE(store.queue()
+                  .Submit(Job("target", {{"prior", {{"job", prior}}}, {"config", {{"steps", 7}}}}))
+                  .ok());
+  ASSERT_TRUE(store.queue().Submit(Job("target", {{"prior", {{"job", prior + 100}}}})).ok());
+  const Claim t = *store.queue().ClaimNext("w", 30);
   const Result<AttemptInputs> inputs = ResolveInputs(store, t);
   ASSERT_TRUE(inputs.ok()) << inputs.status().ToString();
   const AttemptInputs& in = *inputs;
@@ -152,7 +154,7 @@ TEST(ResolveInputsTest, ATargetGetsItsPriorsCheckpointAndAMissingOneIsAFault) {
   EXPECT_EQ(back.prior->id, in.prior->id);
   EXPECT_EQ(back.spec, in.spec);
 
-  const Claim orphan = *store.ClaimNext("w", 30);
+  const Claim orphan = *store.queue().ClaimNext("w", 30);
   const Result<AttemptInputs> missing = ResolveInputs(store, orphan);
   ASSERT_FALSE(missing.ok());
   EXPECT_EQ(missing.status().code_name(), "io_error");
@@ -171,7 +173,8 @@ TEST(AttemptOutcomeTest, TheWorkerProtocolCarriesAnOutcomeWhole) {
             ErrorCode::kInternal);
   // A body the batch step could not have sent is an invalid_body error naming the field.
   for (const auto& [body, field] :
-       {std::pair{json{{"outcome", "exploded"}}, "outcome"}, std::pair{json{{"outcome", 3}}, "outcome"},
+       {std::pair{json{{"outcome", "exploded"}}, "outcome"},
+        std::pair{json{{"outcome", 3}}, "outcome"},
         std::pair{json{{"outcome", "failed"}, {"reason", 7}}, "reason"},
         std::pair{json{{"outcome", "failed"}, {"message", {1}}}, "message"}}) {
     const Result<AttemptOutcome> refused = OutcomeFromJson(body);

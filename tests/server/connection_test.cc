@@ -177,7 +177,7 @@ TEST_F(QueueCapTest, ConcurrentSubmittersAtTheCapDoNotOvershootIt) {
   EXPECT_EQ(refused, 15);
   EXPECT_EQ(other, 0);
   int64_t pending = 0;
-  for (const auto& [state, n] : store_->CountByState()) {
+  for (const auto& [state, n] : store_->queue().CountByState()) {
     if (state == "waiting" || state == "queued") pending += n;
   }
   EXPECT_EQ(pending, 5 * 22);

@@ -168,18 +168,18 @@ int64_t FinishedTarget(Store& store, const std::string& variant, double wall_s, 
   job.kind = "target";
   job.spec = {{"kind", "target"},   {"stage", "target"}, {"preset", "smoke"},
               {"variant", variant}, {"seed", 0},         {"prior", {{"checkpoint", 1}}}};
-  const int64_t id = store.Submit(job)->id;
-  const Claim claim = *store.ClaimNext("w", 30);
+  const int64_t id = store.queue().Submit(job)->id;
+  const Claim claim = *store.queue().ClaimNext("w", 30);
   EXPECT_EQ(claim.job_id, id);
   std::vector<MetricRow> perf;
   for (int64_t step : {1000, 2000}) {
     perf.push_back({"perf/env_steps_per_s", step, 100.0});
     perf.push_back({"perf/update_share", step, 0.5});
   }
-  EXPECT_TRUE(store.WriteProgress(claim, 2000, 2000, perf));
-  EXPECT_TRUE(store.Finish(claim, succeed ? Ending::kSucceeded : Ending::kFailed,
-                           {{"wall_s", wall_s}, {"updates", 1800}, {"steps", 2000}},
-                           succeed ? "" : "diverged", succeed ? "" : "test"));
+  EXPECT_TRUE(store.results().WriteProgress(claim, 2000, 2000, perf));
+  EXPECT_TRUE(store.queue().Finish(claim, succeed ? Ending::kSucceeded : Ending::kFailed,
+                                   {{"wall_s", wall_s}, {"updates", 1800}, {"steps", 2000}},
+                                   succeed ? "" : "diverged", succeed ? "" : "test"));
   return id;
 }
 

@@ -143,11 +143,11 @@ class SlurmExecutorTest : public ::testing::Test {
     job.name = "p";
     job.spec = {{"kind", "prior"}, {"stage", "prior"}, {"config", {{"steps", 10}}}};
     job.max_attempts = max_attempts;
-    return store_->Submit(job)->id;
+    return store_->queue().Submit(job)->id;
   }
-  Job Get(int64_t id) { return *store_->Get(id); }
+  Job Get(int64_t id) { return *store_->queue().Get(id); }
   bool HasEvent(int64_t id, const std::string& needle) {
-    for (const EventRow& e : store_->Events(id, 0))
+    for (const EventRow& e : store_->queue().Events(id, 0))
       if (e.message.find(needle) != std::string::npos) return true;
     return false;
   }

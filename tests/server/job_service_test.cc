@@ -29,7 +29,7 @@ int64_t SubmitStudy(Store& store, int runs, int priority = 0) {
     run.priority = priority;
     children.push_back(run);
   }
-  return store.Submit(root, children)->id;
+  return store.queue().Submit(root, children)->id;
 }
 
 json Result(double peak) {
@@ -47,11 +47,11 @@ TEST(JobServiceTest, AStudyIsSummarisedByTheQueueNeverClaimed) {
   EXPECT_NE(b.kind, "ablation");
   FinishJob(store, a, Ending::kSucceeded, Result(1.0));
   EXPECT_FALSE(ClaimRunnable(store, "w", 30));
-  EXPECT_EQ(store.Get(study)->state, "waiting");
+  EXPECT_EQ(store.queue().Get(study)->state, "waiting");
   FinishJob(store, b, Ending::kFailed, nullptr, "diverged", "NaN");
   // The last run ended: the next claim finds no run, and the study has its report.
   EXPECT_FALSE(ClaimRunnable(store, "w", 30));
-  const Job done = *store.Get(study);
+  const Job done = *store.queue().Get(study);
   EXPECT_EQ(done.state, "succeeded");
   EXPECT_EQ(done.result["variants"]["ours"]["succeeded"], 1);
   EXPECT_EQ(done.result["complete"], true);
@@ -63,7 +63,7 @@ TEST(JobServiceTest, AStudyWithNoSuccessfulRunFails) {
   const int64_t study = SubmitStudy(store, 1);
   FinishJob(store, *ClaimRunnable(store, "w", 30), Ending::kFailed, nullptr, "diverged", "NaN");
   EXPECT_EQ(SummarizeReadyStudies(store), 1);
-  const Job done = *store.Get(study);
+  const Job done = *store.queue().Get(study);
   EXPECT_EQ(done.state, "failed");
   EXPECT_EQ(done.error_message, "no run of the study succeeded");
   EXPECT_TRUE(done.result.is_object());  // the report says what failed
@@ -77,11 +77,11 @@ TEST(JobServiceTest, AReadyStudyDoesNotHoldUpTheRunsBehindIt) {
   NewJob prior;
   prior.kind = "prior";
   prior.spec = {{"kind", "prior"}};
-  const int64_t run = store.Submit(prior)->id;
+  const int64_t run = store.queue().Submit(prior)->id;
   const std::optional<Claim> next = ClaimRunnable(store, "w", 30);
   ASSERT_TRUE(next);
   EXPECT_EQ(next->job_id, run);
-  EXPECT_EQ(store.Get(study)->state, "succeeded");
+  EXPECT_EQ(store.queue().Get(study)->state, "succeeded");
 }
 
 TEST(JobServiceTest, ASummaryCutOffByARestartIsRequeuedAndDoneByTheNextClaim) {
@@ -91,11 +91,11 @@ TEST(JobServiceTest, ASummaryCutOffByARestartIsRequeuedAndDoneByTheNextClaim) {
   FinishJob(store, *ClaimRunnable(store, "w", 30), Ending::kSucceeded, Result(1.0));
   // A daemon took the study and died before finishing it.
   const std::string dead = std::string(kStudyOwnerPrefix) + "1";
-  ASSERT_EQ(store.ClaimNext(dead, 60, Store::Claimable::kStudies)->job_id, study);
-  EXPECT_EQ(store.Get(study)->state, "running");
-  EXPECT_EQ(store.RecoverAfterRestart(kStudyOwnerPrefix), 1);
+  ASSERT_EQ(store.queue().ClaimNext(dead, 60, JobQueue::Claimable::kStudies)->job_id, study);
+  EXPECT_EQ(store.queue().Get(study)->state, "running");
+  EXPECT_EQ(store.queue().RecoverAfterRestart(kStudyOwnerPrefix), 1);
   EXPECT_FALSE(ClaimRunnable(store, "w", 30));
-  EXPECT_EQ(store.Get(study)->state, "succeeded");
+  EXPECT_EQ(store.queue().Get(study)->state, "succeeded");
 }
 
 // Issue 31: a checkpoint the spec named reads "named by id", not "chosen on named by id".

@@ -25,11 +25,11 @@ class PaginationTest : public ServerFixture {
     NewJob job;
     job.kind = "prior";
     job.spec = {{"kind", "prior"}};
-    EXPECT_TRUE(store_->Submit(job).ok());
-    Claim c = *store_->ClaimNext("test", 60);
+    EXPECT_TRUE(store_->queue().Submit(job).ok());
+    Claim c = *store_->queue().ClaimNext("test", 60);
     for (int i = 0; i < n; ++i) {
-      store_->AddCheckpoint(c, 10 * i, "latest", "ckpt" + std::to_string(i), 1, "00");
-      store_->AddRecording(c, json{{"episode", i}}.dump());
+      store_->results().AddCheckpoint(c, 10 * i, "latest", "ckpt" + std::to_string(i), 1, "00");
+      store_->results().AddRecording(c, json{{"episode", i}}.dump());
     }
     return c.job_id;
   }

@@ -76,7 +76,7 @@ TEST(ReportTest, IsTheLearnersStudyTableOverSucceededTargets) {
   Job prior;
   prior.kind = "prior";
   prior.state = "succeeded";
-  // Newest first, as Store::List returns them.
+  // Newest first, as JobQueue::List returns them.
   auto report = AblationReport({run(5, "her", 1, "running", {}), run(4, "her", 0, "failed", {}),
                                 run(3, "ours", 1, "succeeded", {0.4, 1.0}),
                                 run(2, "ours", 0, "succeeded", {0.8, 0.6}), prior});

@@ -133,7 +133,7 @@ TEST_F(SlurmExecutorTest, AStepThatExitedRequeueMeIsResubmittedWithoutUsingAnAtt
   ASSERT_EQ(slurm_.submissions.size(), 2u);
   EXPECT_TRUE(HasEvent(id, "Slurm job 100 ended FAILED (exit 75) (interruption 1)"));
   // Both Slurm jobs are the job's runs: the first with how it ended, the second pending.
-  auto runs = store_->SlurmRuns(id);
+  auto runs = store_->queue().SlurmRuns(id);
   ASSERT_EQ(runs.size(), 2u);
   EXPECT_EQ(runs[0].slurm_id, "100");
   EXPECT_EQ(runs[0].exit_code, 75);
@@ -181,7 +181,7 @@ TEST_F(SlurmExecutorTest, WithoutAccountingScontrolAndTheStepsOutputTellTheEnd) 
   EXPECT_EQ(Get(timed_out).interrupted, 1);
   EXPECT_EQ(Get(killed).state, "failed");
   EXPECT_EQ(Get(killed).error_reason.value_or(""), "out_of_memory");
-  auto runs = store_->SlurmRuns(killed);
+  auto runs = store_->queue().SlurmRuns(killed);
   ASSERT_EQ(runs.size(), 1u);
   EXPECT_EQ(runs[0].max_rss_bytes, 99614720);
   EXPECT_EQ(runs[0].node, "node3");
@@ -198,7 +198,7 @@ TEST_F(SlurmExecutorTest, WithoutAccountingScontrolAndTheStepsOutputTellTheEnd) 
 TEST_F(SlurmExecutorTest, InterruptionsAreBoundedToo) {
   int64_t id = SubmitPrior(1);
   executor_->ReconcileOnce();
-  for (int i = 0; i < Store::kMaxInterruptions; ++i) {
+  for (int i = 0; i < JobQueue::kMaxInterruptions; ++i) {
     const std::string sid = std::to_string(100 + i);
     slurm_.SetState(sid, "PREEMPTED");
     slurm_.sacct_out = sid + "|needlerl-d0a1-j" + std::to_string(id) + "-a" +

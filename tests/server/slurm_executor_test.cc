@@ -131,7 +131,7 @@ TEST_F(SlurmExecutorTest, CancellingARunningJobScancelsItsSlurmJob) {
   int64_t id = SubmitPrior();
   executor_->ReconcileOnce();
   slurm_.SetState("100", "RUNNING");
-  ASSERT_TRUE(store_->Cancel(id).ok());
+  ASSERT_TRUE(store_->queue().Cancel(id).ok());
   executor_->ReconcileOnce();
   ASSERT_EQ(slurm_.cancelled.size(), 1u);
   EXPECT_EQ(slurm_.cancelled[0], "100");
@@ -146,7 +146,7 @@ TEST_F(SlurmExecutorTest, AStaleAttemptStillInSlurmIsScancelledAfterItsGrace) {
   // The daemon gave up on attempt 1 (its lease ran out) while Slurm still runs it: it is given
   // 30 s to end by itself (a step that has just reported is exiting).
   Claim claim{id, "slurm:d0a1", 1, "prior", {}};
-  ASSERT_EQ(store_->Abandon(claim, "test"), Store::Abandoned::kRequeued);
+  ASSERT_EQ(store_->queue().Abandon(claim, "test"), JobQueue::Abandoned::kRequeued);
   executor_->ReconcileOnce();
   EXPECT_TRUE(slurm_.cancelled.empty());
   EXPECT_EQ(slurm_.submissions.size(), 2u);
@@ -171,7 +171,7 @@ TEST_F(SlurmExecutorTest, ARunningStepThatStopsRenewingItsLeaseIsScancelledAndRe
   executor_->ReconcileOnce();
   slurm_.SetState("100", "RUNNING");
   Claim claim{id, "slurm:d0a1", 1, "prior", {}};
-  ASSERT_TRUE(store_->RenewLease(claim, -1, nullptr));  // expired a second ago
+  ASSERT_TRUE(store_->queue().RenewLease(claim, -1, nullptr));  // expired a second ago
   executor_->ReconcileOnce();
   EXPECT_EQ(slurm_.cancelled, std::vector<std::string>{"100"});
   EXPECT_TRUE(HasEvent(id, "stopped renewing its lease"));
@@ -231,13 +231,13 @@ TEST_F(SlurmExecutorTest, AnAblationIsSummarisedInTheDaemonOnceItsRunsEnd) {
   child.kind = "target";
   child.name = "c";
   child.spec = {{"kind", "target"}, {"stage", "target"}, {"variant", "ours"}, {"seed", 0}};
-  int64_t study = store_->Submit(root, {child})->id;
+  int64_t study = store_->queue().Submit(root, {child})->id;
   executor_->ReconcileOnce();
   ASSERT_EQ(slurm_.submissions.size(), 1u);  // the child only
   int64_t child_id = Get(study).children.at(0);
   Claim claim{child_id, "slurm:d0a1", 1, "target", {}};
-  ASSERT_TRUE(store_->Finish(claim, Ending::kSucceeded,
-                             json{{"peak_success", 0.5}, {"final_success", 0.4}}));
+  ASSERT_TRUE(store_->queue().Finish(claim, Ending::kSucceeded,
+                                     json{{"peak_success", 0.5}, {"final_success", 0.4}}));
   slurm_.SetState("100", "COMPLETED");
   executor_->ReconcileOnce();
   EXPECT_EQ(slurm_.submissions.size(), 1u);
@@ -283,7 +283,7 @@ TEST_F(SlurmExecutorTest, AnAblationsRunsReadyTogetherGoInAsOneJobArray) {
     children[i].name = "c" + std::to_string(i);
     children[i].spec = {{"kind", "target"}, {"variant", "ours"}, {"seed", i}};
   }
-  int64_t study = store_->Submit(root, children)->id;
+  int64_t study = store_->queue().Submit(root, children)->id;
   const std::vector<int64_t> ids = Get(study).children;
   ASSERT_EQ(ids.size(), 3u);
   SubmitPrior();  // a job of its own, submitted alone
@@ -301,7 +301,7 @@ TEST_F(SlurmExecutorTest, AnAblationsRunsReadyTogetherGoInAsOneJobArray) {
             std::string::npos)
       << array.script;
   EXPECT_TRUE(HasEvent(ids[1], "submitted to Slurm as job 101_1 (in an array of 3"));
-  EXPECT_EQ(store_->SlurmRuns(ids[2]).at(0).slurm_id, "101_2");
+  EXPECT_EQ(store_->queue().SlurmRuns(ids[2]).at(0).slurm_id, "101_2");
   // The tasks are reconciled one by one, by their index in the array's tag.
   slurm_.SetState("101_0", "RUNNING");
   slurm_.Vanish("101_1");

@@ -70,7 +70,7 @@ class WorkApiTest : public ::testing::Test {
         json{{"kind", "prior"}, {"config", {{"steps", steps}, {"checkpoint_every", 50}}}}.dump(),
         "application/json");
     EXPECT_EQ(res->status, 201) << res->body;
-    auto claim = store_->ClaimNext(kOwner, 60);
+    auto claim = store_->queue().ClaimNext(kOwner, 60);
     EXPECT_TRUE(claim);
     return *claim;
   }
@@ -122,7 +122,7 @@ TEST_F(WorkApiTest, StartHandsOutTheClaimOnlyForTheCurrentBatchAttempt) {
   auto res = client_->Post("/api/v1/jobs", json{{"kind", "prior"}}.dump(), "application/json");
   int64_t queued = json::parse(res->body)["id"];
   EXPECT_EQ(PostStatus("/api/v1/work/" + std::to_string(queued) + "/start", {}, "{}"), 409);
-  auto local = store_->ClaimNext("local:1:0", 60);
+  auto local = store_->queue().ClaimNext("local:1:0", 60);
   ASSERT_TRUE(local);
   EXPECT_EQ(PostStatus("/api/v1/work/" + std::to_string(queued) + "/start", {}, "{}"), 409);
 }
@@ -131,12 +131,12 @@ TEST_F(WorkApiTest, AStartWhoseInputsAreGoneFailsTheJobAsALocalWorkerWould) {
   NewJob eval;
   eval.kind = "eval";
   eval.spec = {{"kind", "eval"}, {"stage", "eval"}, {"checkpoint", 9999}, {"episodes", 5}};
-  const int64_t id = store_->Submit(eval)->id;
-  Claim c = *store_->ClaimNext(kOwner, 60);
+  const int64_t id = store_->queue().Submit(eval)->id;
+  Claim c = *store_->queue().ClaimNext(kOwner, 60);
   std::string body;
   EXPECT_EQ(PostStatus(Work(c, "/start"), {}, "{}", "application/json", &body), 409);
   EXPECT_EQ(json::parse(body)["error"]["code"], "inputs_missing") << body;
-  const Job job = *store_->Get(id);
+  const Job job = *store_->queue().Get(id);
   EXPECT_EQ(job.state, "failed");
   EXPECT_EQ(job.error_reason, "io_error");
   EXPECT_NE(job.error_message->find("checkpoint 9999 is gone"), std::string::npos)
@@ -153,10 +153,10 @@ TEST_F(WorkApiTest, ProgressIsFencedOnOwnerAndAttempt) {
   std::string answer;
   ASSERT_EQ(PostStatus(Work(c, "/progress"), Fence(c), body, "application/json", &answer), 200);
   EXPECT_EQ(json::parse(answer)["cancel_requested"], false);
-  Job job = *store_->Get(c.job_id);
+  Job job = *store_->queue().Get(c.job_id);
   EXPECT_EQ(job.steps_done, 7);
-  EXPECT_EQ(store_->MetricNames(c.job_id), std::vector<std::string>{"eval/x"});
-  ASSERT_TRUE(store_->Cancel(c.job_id).ok());
+  EXPECT_EQ(store_->results().MetricNames(c.job_id), std::vector<std::string>{"eval/x"});
+  ASSERT_TRUE(store_->queue().Cancel(c.job_id).ok());
   ASSERT_EQ(PostStatus(Work(c, "/progress"), Fence(c), body, "application/json", &answer), 200);
   EXPECT_EQ(json::parse(answer)["cancel_requested"], true);
   EXPECT_EQ(PostStatus(Work(c, "/progress"), Fence(c), R"({"metrics": [["x", 1]]})"), 400);
@@ -171,11 +171,11 @@ TEST_F(WorkApiTest, CheckpointsAreCheckedAgainstTheirSha256OnReceipt) {
   std::string answer;
   EXPECT_EQ(PostStatus(path, h, bytes, "application/octet-stream", &answer), 400);
   EXPECT_EQ(json::parse(answer)["error"]["code"], "checksum_mismatch");
-  EXPECT_TRUE(store_->Checkpoints(c.job_id).empty());
+  EXPECT_TRUE(store_->results().Checkpoints(c.job_id).empty());
   h = Fence(c);
   h.emplace("X-Checkpoint-Sha256", Sha256Hex(bytes));
   ASSERT_EQ(PostStatus(path, h, bytes, "application/octet-stream", &answer), 201) << answer;
-  auto rows = store_->Checkpoints(c.job_id);
+  auto rows = store_->results().Checkpoints(c.job_id);
   ASSERT_EQ(rows.size(), 1u);
   EXPECT_EQ(rows[0].step, 50);
   EXPECT_EQ(rows[0].sha256, Sha256Hex(bytes));
@@ -214,12 +214,12 @@ TEST_F(WorkApiTest, FinishIsFencedAndEndsTheAttempt) {
                        "application/json", &answer),
             200)
       << answer;
-  Job job = *store_->Get(c.job_id);
+  Job job = *store_->queue().Get(c.job_id);
   EXPECT_EQ(job.state, "succeeded");
   EXPECT_EQ(job.result["peak_success"], 0.75);
   // A stale step (the same fence, again) cannot overwrite the outcome.
   EXPECT_EQ(PostStatus(Work(c, "/finish"), Fence(c), R"({"outcome": "failed"})"), 409);
-  EXPECT_EQ(store_->Get(c.job_id)->state, "succeeded");
+  EXPECT_EQ(store_->queue().Get(c.job_id)->state, "succeeded");
 }
 
 TEST_F(WorkApiTest, ABodyFieldOfTheWrongTypeIsRefusedNamingIt) {
@@ -231,13 +231,12 @@ TEST_F(WorkApiTest, ABodyFieldOfTheWrongTypeIsRefusedNamingIt) {
         std::tuple{"/finish", R"({"outcome": "failed", "reason": 7})", "reason"},
         std::tuple{"/finish", R"({"outcome": "failed", "message": {}})", "message"}}) {
     std::string answer;
-    EXPECT_EQ(PostStatus(Work(c, route), Fence(c), body, "application/json", &answer), 400)
-        << body;
+    EXPECT_EQ(PostStatus(Work(c, route), Fence(c), body, "application/json", &answer), 400) << body;
     const json error = json::parse(answer)["error"];
     EXPECT_EQ(error["code"], "invalid_body") << answer;
     EXPECT_EQ(error["field"], field) << answer;
   }
-  EXPECT_EQ(store_->Get(c.job_id)->state, "running");  // nothing was recorded
+  EXPECT_EQ(store_->queue().Get(c.job_id)->state, "running");  // nothing was recorded
 }
 
 TEST_F(WorkApiTest, ABatchTargetRecordsThePriorCheckpointChosenOnValidation) {
@@ -249,14 +248,14 @@ TEST_F(WorkApiTest, ABatchTargetRecordsThePriorCheckpointChosenOnValidation) {
       "application/json");
   ASSERT_EQ(res->status, 201) << res->body;
   const int64_t prior = json::parse(res->body)["id"];
-  Claim p = *store_->ClaimNext(kOwner, 60);
+  Claim p = *store_->queue().ClaimNext(kOwner, 60);
   ASSERT_EQ(WorkWith(StepOptions(p), runner_), 0);
   res = client_->Post("/api/v1/jobs", json{{"kind", "target"}, {"prior", {{"job", prior}}}}.dump(),
                       "application/json");
   ASSERT_EQ(res->status, 201) << res->body;
-  Claim t = *store_->ClaimNext(kOwner, 60);
+  Claim t = *store_->queue().ClaimNext(kOwner, 60);
   ASSERT_EQ(WorkWith(StepOptions(t), runner_), 0);
-  const Job target = *store_->Get(t.job_id);
+  const Job target = *store_->queue().Get(t.job_id);
   ASSERT_EQ(target.state, "succeeded");
   EXPECT_EQ(runner_.prior_used(), "50");
   EXPECT_EQ(target.result["prior_checkpoint"]["job"], prior);
@@ -267,18 +266,19 @@ TEST_F(WorkApiTest, ABatchTargetRecordsThePriorCheckpointChosenOnValidation) {
 TEST_F(WorkApiTest, AWorkStepRunsTheJobAndReportsEverything) {
   Claim c = SubmitAndClaim(120);
   ASSERT_EQ(WorkWith(StepOptions(c), runner_), 0);
-  Job job = *store_->Get(c.job_id);
+  Job job = *store_->queue().Get(c.job_id);
   EXPECT_EQ(job.state, "succeeded");
   EXPECT_EQ(job.steps_done, 120);
   EXPECT_EQ(job.result["steps"], 120);
-  auto rows = store_->Checkpoints(c.job_id);
+  auto rows = store_->results().Checkpoints(c.job_id);
   ASSERT_EQ(rows.size(), 3u);  // 50, 100 and the final one
   EXPECT_EQ(rows.back().kind, "final");
   for (const CheckpointRow& row : rows) {
     EXPECT_EQ(Sha256Hex(*ReadWholeFile(dir_ / row.path)), row.sha256);
   }
   int64_t points = 0;
-  store_->ScanMetrics(c.job_id, "eval/success_rate", 0, 1000, [&](int64_t, double) { ++points; });
+  store_->results().ScanMetrics(c.job_id, "eval/success_rate", 0, 1000,
+                                [&](int64_t, double) { ++points; });
   EXPECT_EQ(points, 120);
   EXPECT_EQ(*ReadWholeFile(dir_ / "episodes" / (std::to_string(c.job_id) + ".log")), "resume 0\n");
 }
@@ -289,23 +289,24 @@ TEST_F(WorkApiTest, ASignalledStepCheckpointsExits75AndTheNextAttemptResumesFrom
   auto step = std::async(std::launch::async, [&] { return WorkWith(StepOptions(c), runner_); });
   // Wait (bounded) until the step is held at 70: its checkpoint at 50 has been uploaded.
   auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(30);
-  while (store_->Get(c.job_id)->steps_done < 70 && std::chrono::steady_clock::now() < deadline)
+  while (store_->queue().Get(c.job_id)->steps_done < 70 &&
+         std::chrono::steady_clock::now() < deadline)
     std::this_thread::sleep_for(std::chrono::milliseconds(10));
-  ASSERT_EQ(store_->Get(c.job_id)->steps_done, 70);
+  ASSERT_EQ(store_->queue().Get(c.job_id)->steps_done, 70);
   ::kill(::getpid(), SIGUSR1);  // as the --signal lead before a time limit, or a preemption
   // It exits "requeue me", never 0: Slurm's record must not say it completed.
   ASSERT_EQ(step.get(), kExitInterrupted);
-  Job job = *store_->Get(c.job_id);
+  Job job = *store_->queue().Get(c.job_id);
   EXPECT_EQ(job.state, "queued");
   EXPECT_EQ(job.interrupted, 1);  // the attempt is not counted against max_attempts
-  EXPECT_EQ(store_->LatestCheckpoint(c.job_id, false)->step, 70);
+  EXPECT_EQ(store_->results().LatestCheckpoint(c.job_id, false)->step, 70);
   runner_.Release();
   // The executor claims it again; the new step resumes from 70 with the episode log so far.
-  auto again = store_->ClaimNext(kOwner, 60);
+  auto again = store_->queue().ClaimNext(kOwner, 60);
   ASSERT_TRUE(again);
   ASSERT_EQ(WorkWith(StepOptions(*again), runner_), 0);
   EXPECT_EQ(runner_.resumed_from(), 70);
-  EXPECT_EQ(store_->Get(c.job_id)->state, "succeeded");
+  EXPECT_EQ(store_->queue().Get(c.job_id)->state, "succeeded");
   EXPECT_EQ(*ReadWholeFile(dir_ / "episodes" / (std::to_string(c.job_id) + ".log")),
             "resume 0\nresume 70\n");
 }

@@ -56,9 +56,9 @@ TEST_F(SpecRoundTripTest, EveryKindsStoredSpecPostsBackAsTheSameJob) {
           .value("id", 0);
   RoundTrip({{"kind", "target"}, {"prior", {{"job", prior}}}, {"variant", "her_bc"}});
   // A checkpoint of the prior, for the kinds that name one.
-  Claim claim = *store_->ClaimNext("test", 60);
+  Claim claim = *store_->queue().ClaimNext("test", 60);
   ASSERT_EQ(claim.job_id, prior);
-  ASSERT_TRUE(store_->AddCheckpoint(claim, 100, "latest", "ckpt", 1, "00"));
+  ASSERT_TRUE(store_->results().AddCheckpoint(claim, 100, "latest", "ckpt", 1, "00"));
   const int64_t checkpoint =
       Get("/api/v1/jobs/" + std::to_string(prior) + "/checkpoints")["checkpoints"][0]["id"];
   RoundTrip({{"kind", "target"}, {"prior", {{"checkpoint", checkpoint}}}, {"preset", "smoke"}});

@@ -36,9 +36,9 @@ class TempDb {
 // What the Downsampler makes of every point of the series in [from, to].
 Points Reference(Store& store, int64_t job, const std::string& name, int64_t from, int64_t to,
                  int max_points) {
-  auto range = store.MetricRange(job, name, from, to, max_points + 1);
+  auto range = store.results().MetricRange(job, name, from, to, max_points + 1);
   Downsampler sampler(range.count, range.min_step, range.max_step, max_points);
-  store.ScanMetrics(job, name, from, to, [&](int64_t s, double v) { sampler.Add(s, v); });
+  store.results().ScanMetrics(job, name, from, to, [&](int64_t s, double v) { sampler.Add(s, v); });
   return sampler.Finish();
 }
 
@@ -61,13 +61,15 @@ void ExpectAgreement(Store& store, int64_t job) {
       {0, INT64_MAX}, {0, 300000}, {12345, 123456}, {65536, 131071}, {299000, 299999}};
   for (auto [from, to] : ranges) {
     for (int max_points : {2, 3, 10, 999, 1000, 4096, 100000}) {
-      Store::Downsampled got = store.DownsampledSeries(job, "m", from, to, max_points);
+      ResultStore::Downsampled got =
+          store.results().DownsampledSeries(job, "m", from, to, max_points);
       Points want = Reference(store, job, "m", from, to, max_points);
       EXPECT_EQ(got.points, want) << "[" << from << ", " << to << "] max_points " << max_points;
       EXPECT_LE(got.points.size(), static_cast<size_t>(max_points));
-      EXPECT_EQ(got.downsampled,
-                want.size() <
-                    static_cast<size_t>(store.MetricRange(job, "m", from, to, INT64_MAX).count));
+      EXPECT_EQ(
+          got.downsampled,
+          want.size() < static_cast<size_t>(
+                            store.results().MetricRange(job, "m", from, to, INT64_MAX).count));
     }
   }
 }
@@ -78,13 +80,13 @@ TEST(StoreMetricsTest, BlocksAgreeWithTheDownsamplerAfterReplacements) {
   NewJob job;
   job.kind = "prior";
   job.spec = {{"kind", "prior"}};
-  ASSERT_TRUE(store.Submit(job).ok());
-  Claim c = *store.ClaimNext("w", 30);
+  ASSERT_TRUE(store.queue().Submit(job).ok());
+  Claim c = *store.queue().ClaimNext("w", 30);
   std::mt19937_64 rng(7);
   std::vector<MetricRow> rows = Series(rng, 1.0);
   for (size_t i = 0; i < rows.size(); i += 777) {
     std::vector<MetricRow> batch(rows.begin() + i, rows.begin() + std::min(i + 777, rows.size()));
-    ASSERT_TRUE(store.WriteProgress(c, 0, 1, batch));
+    ASSERT_TRUE(store.results().WriteProgress(c, 0, 1, batch));
   }
   ExpectAgreement(store, c.job_id);
   // A resumed attempt rewrites a stretch with other values (higher and lower): the blocks holding
@@ -94,7 +96,7 @@ TEST(StoreMetricsTest, BlocksAgreeWithTheDownsamplerAfterReplacements) {
   for (const MetricRow& row : Series(again, 0.5)) {
     if (row.step >= 100000 && row.step < 200000) rewritten.push_back(row);
   }
-  ASSERT_TRUE(store.WriteProgress(c, 0, 1, rewritten));
+  ASSERT_TRUE(store.results().WriteProgress(c, 0, 1, rewritten));
   ExpectAgreement(store, c.job_id);
 }
 

@@ -234,22 +234,22 @@ int64_t FinishedAblation(Store& store) {
                         .sibling_deps = {0},
                         .sibling_refs = {{"/prior", 0}}});
   }
-  const int64_t id = store.Submit(root, children)->id;
+  const int64_t id = store.queue().Submit(root, children)->id;
   // The prior: checkpoints at 100 and 200; validation prefers 100, test 200.
-  Claim prior = *store.ClaimNext("w", 60);
-  EXPECT_TRUE(store.WriteProgress(prior, 200, 200,
-                                  {{"eval/success_rate", 100, 0.5},
-                                   {"val/success_rate", 100, 0.9},
-                                   {"eval/success_rate", 200, 1.0},
-                                   {"val/success_rate", 200, 0.6}}));
-  EXPECT_TRUE(store.AddCheckpoint(prior, 100, "latest", "c/100", 1, "x"));
-  EXPECT_TRUE(store.AddCheckpoint(prior, 200, "final", "c/200", 1, "x"));
-  EXPECT_TRUE(store.Finish(prior, Ending::kSucceeded, {{"peak_success", 1.0}}));
+  Claim prior = *store.queue().ClaimNext("w", 60);
+  EXPECT_TRUE(store.results().WriteProgress(prior, 200, 200,
+                                            {{"eval/success_rate", 100, 0.5},
+                                             {"val/success_rate", 100, 0.9},
+                                             {"eval/success_rate", 200, 1.0},
+                                             {"val/success_rate", 200, 0.6}}));
+  EXPECT_TRUE(store.results().AddCheckpoint(prior, 100, "latest", "c/100", 1, "x"));
+  EXPECT_TRUE(store.results().AddCheckpoint(prior, 200, "final", "c/200", 1, "x"));
+  EXPECT_TRUE(store.queue().Finish(prior, Ending::kSucceeded, {{"peak_success", 1.0}}));
   // The targets, as the worker records them (prior_checkpoint: the validation choice).
-  const json choice = CheckpointChoiceJson(*BestCheckpoint(store, prior.job_id));
+  const json choice = CheckpointChoiceJson(*BestCheckpoint(store.results(), prior.job_id));
   for (const FakeRun& r : kFixture) {
     if (r.variant != "ours" && r.variant != "her") continue;
-    Claim c = *store.ClaimNext("w", 60);
+    Claim c = *store.queue().ClaimNext("w", 60);
     std::vector<MetricRow> metrics;
     for (size_t k = 0; k < r.success.size(); ++k) {
       const int64_t step = 10000 * static_cast<int64_t>(k + 1);
@@ -257,10 +257,10 @@ int64_t FinishedAblation(Store& store) {
       metrics.push_back({"eval/mean_episode_length", step, r.length});
       metrics.push_back({"val/success_rate", step, r.success[k] / 2});
     }
-    EXPECT_TRUE(store.WriteProgress(c, 30000, 30000, metrics));
+    EXPECT_TRUE(store.results().WriteProgress(c, 30000, 30000, metrics));
     json result = ResultOf(r);
     result["prior_checkpoint"] = choice;
-    EXPECT_TRUE(store.Finish(c, Ending::kSucceeded, result));
+    EXPECT_TRUE(store.queue().Finish(c, Ending::kSucceeded, result));
   }
   return id;
 }
@@ -271,7 +271,7 @@ TEST(ExportStudy, AStoreRoundTripsIntoTheReport) {
   Store daemon((dir / "needlerl.db").string());  // a writer keeps the store open throughout
   const int64_t id = FinishedAblation(daemon);
   Store reader((dir / "needlerl.db").string(), OpenMode::kReadOnly);
-  EXPECT_THROW(reader.AddEvent(id, "info", "read-only"), DbError);
+  EXPECT_THROW(reader.queue().AddEvent(id, "info", "read-only"), DbError);
 
   const fs::path study = dir / "study";
   const Status error = ExportStudy(reader, id, study);
@@ -281,7 +281,7 @@ TEST(ExportStudy, AStoreRoundTripsIntoTheReport) {
   EXPECT_EQ(report["ablation"]["name"], "exported");
   JobFilter filter;
   filter.parent_id = id;
-  EXPECT_EQ(report["report"], AblationReport(daemon.List(filter)));
+  EXPECT_EQ(report["report"], AblationReport(daemon.queue().List(filter)));
   ASSERT_EQ(report["runs"].size(), 5u);
   for (const json& run : report["runs"]) {
     EXPECT_EQ(run["state"], "succeeded");
