@@ -40,23 +40,22 @@ else()
 endif()
 
 # needlerl_test(NAME LABEL SOURCES... LIBS... [DEFINITIONS...] [TIMEOUT s] [PROCESSORS n]
-#               [PATHS [RUN_REPEATS] [EXTRA_PATHS path...]] [SANITIZE]): a GoogleTest binary
-# (compiled with DEFINITIONS) registered test by test, each with LABEL and TIMEOUT (default 60 s,
-# each test's quiet time is under 3 s). With PATHS (the learning tests), every test is
-# registered once per kernel path and precision instead (needlerl_path_variants). Not built when
-# LABEL is not in NEEDLERL_TEST_LABELS, nor without SANITIZE in a sanitizer tree's CI subset
-# (NEEDLERL_SANITIZE_ALL off).
+#               [PATHS [RUN_REPEATS] [EXTRA_PATHS path...]] [ALONE] [SANITIZE]): GoogleTest
+# sources (compiled with DEFINITIONS) registered test by test, each with LABEL and TIMEOUT
+# (default 60 s, each test's quiet time is under 3 s). The sources join their directory's
+# binary for LABEL, DIR_LABEL_tests, one unity build: the tests of a directory share their
+# headers' parsing (most of a test file's compile: 4 server test files take 27 CPU-s one by one,
+# 9 as one) and one link. ALONE gives NAME its own binary (a test that runs a whole binary again
+# under another environment, as the kernel path tests do). With PATHS (the learning tests), NAME
+# is its own binary too, and every test is registered once per kernel path and precision instead
+# (needlerl_path_variants). Not built when LABEL is not in NEEDLERL_TEST_LABELS, nor without
+# SANITIZE in a sanitizer tree's CI subset (NEEDLERL_SANITIZE_ALL off).
 function(needlerl_test name label)
-  cmake_parse_arguments(ARG "PATHS;RUN_REPEATS;SANITIZE" "TIMEOUT;PROCESSORS"
+  cmake_parse_arguments(ARG "PATHS;RUN_REPEATS;SANITIZE;ALONE" "TIMEOUT;PROCESSORS"
                         "SOURCES;LIBS;DEFINITIONS;EXTRA_PATHS" ${ARGN})
   if(NOT label IN_LIST NEEDLERL_TEST_LABELS OR NOT (needlerl_every_test OR ARG_SANITIZE))
     return()
   endif()
-  add_executable(${name} ${ARG_SOURCES})
-  target_link_libraries(${name} PRIVATE ${ARG_LIBS} GTest::gtest GTest::gtest_main)
-  target_compile_definitions(${name} PRIVATE ${ARG_DEFINITIONS})
-  target_compile_options(${name} PRIVATE ${needlerl_test_options})
-  set_property(GLOBAL APPEND PROPERTY needlerl_test_binaries ${name})
   if(NOT ARG_TIMEOUT)
     set(ARG_TIMEOUT 60)
   endif()
@@ -64,14 +63,68 @@ function(needlerl_test name label)
     set(ARG_PROCESSORS 1)
   endif()
   math(EXPR timeout "${ARG_TIMEOUT} * ${needlerl_timeout_scale}")
-  if(ARG_PATHS)
-    needlerl_path_variants(${name} ${label} ${timeout} "${ARG_RUN_REPEATS}" "${ARG_EXTRA_PATHS}")
-    return()
+  if(ARG_PATHS OR ARG_ALONE)
+    set(binary ${name})
+    needlerl_test_binary(${binary})
+  else()
+    cmake_path(GET CMAKE_CURRENT_SOURCE_DIR FILENAME dir)
+    set(binary ${dir}_${label}_tests)
+    if(NOT TARGET ${binary})
+      needlerl_test_binary(${binary})
+      set_target_properties(${binary} PROPERTIES UNITY_BUILD ${NEEDLERL_UNITY}
+                            needlerl_timeout 0 needlerl_processors 1)
+      # Registered once the directory has added every member: the timeout is the members' most.
+      cmake_language(EVAL CODE
+        "cmake_language(DEFER CALL needlerl_discover_tests [[${binary}]] [[${label}]])")
+    endif()
   endif()
-  # Listing the tests at ctest time (PRE_TEST), not as a step of the build: a build running at
-  # low priority beside the release suite would otherwise starve the listing into its timeout.
-  gtest_discover_tests(${name} PROPERTIES LABELS ${label} TIMEOUT ${timeout}
-                       PROCESSORS ${ARG_PROCESSORS} DISCOVERY_TIMEOUT 60 DISCOVERY_MODE PRE_TEST)
+  set_property(GLOBAL PROPERTY needlerl_binary_of_${name} ${binary})
+  target_sources(${binary} PRIVATE ${ARG_SOURCES})
+  target_link_libraries(${binary} PRIVATE ${ARG_LIBS})
+  target_compile_definitions(${binary} PRIVATE ${ARG_DEFINITIONS})
+  if(ARG_PATHS)
+    needlerl_path_variants(${binary} ${label} ${timeout} "${ARG_RUN_REPEATS}" "${ARG_EXTRA_PATHS}")
+  elseif(ARG_ALONE)
+    needlerl_discover(${binary} ${label} ${timeout} ${ARG_PROCESSORS})
+  else()
+    get_target_property(group_timeout ${binary} needlerl_timeout)
+    get_target_property(group_processors ${binary} needlerl_processors)
+    if(timeout GREATER group_timeout)
+      set_property(TARGET ${binary} PROPERTY needlerl_timeout ${timeout})
+    endif()
+    if(ARG_PROCESSORS GREATER group_processors)
+      set_property(TARGET ${binary} PROPERTY needlerl_processors ${ARG_PROCESSORS})
+    endif()
+  endif()
+endfunction()
+
+# needlerl_test_binary(NAME): an empty GoogleTest executable with the tests' options.
+function(needlerl_test_binary name)
+  add_executable(${name})
+  target_link_libraries(${name} PRIVATE GTest::gtest GTest::gtest_main)
+  target_compile_options(${name} PRIVATE ${needlerl_test_options})
+  set_property(GLOBAL APPEND PROPERTY needlerl_test_binaries ${name})
+endfunction()
+
+# needlerl_test_binary_of(NAME OUT): the binary NAME's tests were built into ("" if not built).
+function(needlerl_test_binary_of name out)
+  get_property(binary GLOBAL PROPERTY needlerl_binary_of_${name})
+  set(${out} "${binary}" PARENT_SCOPE)
+endfunction()
+
+# needlerl_discover(BINARY LABEL TIMEOUT PROCESSORS): registers BINARY's tests one by one.
+# Listing the tests at ctest time (PRE_TEST), not as a step of the build: a build running at
+# low priority beside the release suite would otherwise starve the listing into its timeout.
+function(needlerl_discover binary label timeout processors)
+  gtest_discover_tests(${binary} PROPERTIES LABELS ${label} TIMEOUT ${timeout}
+                       PROCESSORS ${processors} DISCOVERY_TIMEOUT 60 DISCOVERY_MODE PRE_TEST)
+endfunction()
+
+# needlerl_discover_tests(BINARY LABEL): a directory binary's tests, with its members' timeout.
+function(needlerl_discover_tests binary label)
+  get_target_property(timeout ${binary} needlerl_timeout)
+  get_target_property(processors ${binary} needlerl_processors)
+  needlerl_discover(${binary} ${label} ${timeout} ${processors})
 endfunction()
 
 # needlerl_path_variants(BINARY LABEL TIMEOUT RUN_REPEATS EXTRA_PATHS): registers each test of
@@ -144,10 +197,11 @@ if(NOT NEEDLERL_SANITIZE AND NOT NEEDLERL_NATIVE)
   add_test(NAME isa.dispatch_only_in_kernels
     COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/isa_dispatch_test.sh $<TARGET_FILE:needlerl>)
   set_tests_properties(isa.dispatch_only_in_kernels PROPERTIES LABELS unit TIMEOUT 60)
-  if(TARGET learner_kernels_test)
+  needlerl_test_binary_of(learner_kernels_test kernels_binary)
+  if(kernels_binary)
     add_test(NAME isa.runs_without_avx512
       COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/isa_haswell_test.sh $<TARGET_FILE:needlerl>
-              $<TARGET_FILE:learner_kernels_test>)
+              $<TARGET_FILE:${kernels_binary}>)
     set_tests_properties(isa.runs_without_avx512 PROPERTIES LABELS unit TIMEOUT 60)
   endif()
 endif()

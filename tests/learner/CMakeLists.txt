@@ -35,13 +35,25 @@ needlerl_test(learner_transfer_learning_test learning SOURCES transfer_learning_
 # kernels on an emulated Haswell). OPENBLAS_CORETYPE=Haswell: OpenBLAS's kernels for an AVX2 CPU
 # too, whose bits depend on the shape of a call (the thread-count tests failed on them before
 # Gemm's fixed BLAS chunks).
-# needlerl_path_test(PART PATH ENV): learner_PART_test again as learner.PART_PATH, with ENV.
+# needlerl_path_test(PART PATH ENV): the tests of PART_test.cc again as learner.PART_PATH, with
+# ENV: learner_unit_tests filtered to the suites the file declares (a TEST_P's under any prefix).
 function(needlerl_path_test part path env)
-  if(TARGET learner_${part}_test)
-    add_test(NAME learner.${part}_${path} COMMAND learner_${part}_test)
-    set_tests_properties(learner.${part}_${path} PROPERTIES LABELS unit TIMEOUT 60
-                         ENVIRONMENT "${env}")
+  needlerl_test_binary_of(learner_${part}_test binary)
+  if(NOT binary)
+    return()
   endif()
+  file(STRINGS ${part}_test.cc declarations REGEX "^TEST(_F|_P)?\\([A-Za-z0-9_]+,")
+  set(filter "")
+  foreach(declaration IN LISTS declarations)
+    string(REGEX REPLACE "^TEST(_F|_P)?\\(([A-Za-z0-9_]+),.*" "\\2" suite "${declaration}")
+    list(APPEND filter "${suite}.*" "*/${suite}.*")
+  endforeach()
+  list(REMOVE_DUPLICATES filter)
+  list(JOIN filter ":" filter)
+  add_test(NAME learner.${part}_${path}
+           COMMAND ${binary} --gtest_filter=${filter} --gtest_brief=1)
+  set_tests_properties(learner.${part}_${path} PROPERTIES LABELS unit TIMEOUT 60
+                       ENVIRONMENT "${env}")
 endfunction()
 foreach(part kernels mlp td3)
   needlerl_path_test(${part} avx2 "NEEDLERL_ISA=avx2;OPENBLAS_CORETYPE=Haswell")

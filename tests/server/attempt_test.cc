@@ -19,7 +19,7 @@ namespace {
 
 using nlohmann::json;
 
-NewJob Job(const std::string& kind, json spec = json::object()) {
+NewJob JobOfKind(const std::string& kind, json spec = json::object()) {
   NewJob job;
   job.kind = kind;
   job.spec = std::move(spec);
@@ -36,7 +36,7 @@ const AttemptOutcome kStopped{AttemptOutcome::Kind::kStopped, nullptr, "", ""};
 TEST(StoreChannelTest, ACheckpointIsWrittenWhereDataPathsSaysBeforeItsRow) {
   TempDir dir("attempt");
   Store store(dir.File("s.db"));
-  ASSERT_TRUE(store.Submit(Job("prior")).ok());
+  ASSERT_TRUE(store.Submit(JobOfKind("prior")).ok());
   const Claim c = *store.ClaimNext("w", 30);
   StoreChannel channel(store, c, Options(dir, StoreChannel::OnStop::kRequeue));
   ASSERT_TRUE(channel.Checkpoint(50, "latest", "weights").ok());
@@ -55,7 +55,7 @@ TEST(StoreChannelTest, ACheckpointIsWrittenWhereDataPathsSaysBeforeItsRow) {
 TEST(StoreChannelTest, AHeartbeatRenewsTheLeaseAndLeavesTheSubmittedTotal) {
   TempDir dir("attempt");
   Store store(dir.File("s.db"));
-  NewJob prior = Job("prior");
+  NewJob prior = JobOfKind("prior");
   prior.steps_total = 500;  // known from the spec at submission
   ASSERT_TRUE(store.Submit(prior).ok());
   const Claim c = *store.ClaimNext("w", 1);
@@ -72,7 +72,7 @@ TEST(StoreChannelTest, AHeartbeatRenewsTheLeaseAndLeavesTheSubmittedTotal) {
 TEST(StoreChannelTest, ALostClaimRecordsNothingAndLeavesNoFile) {
   TempDir dir("attempt");
   Store store(dir.File("s.db"));
-  ASSERT_TRUE(store.Submit(Job("prior")).ok());
+  ASSERT_TRUE(store.Submit(JobOfKind("prior")).ok());
   const Claim c = *store.ClaimNext("w", 30);
   ASSERT_EQ(store.RecoverLeases(NowSeconds() + 1000), 1);  // the lease ran out; requeued
   StoreChannel channel(store, c, Options(dir, StoreChannel::OnStop::kRequeue));
@@ -90,7 +90,7 @@ TEST(StoreChannelTest, ALostClaimRecordsNothingAndLeavesNoFile) {
 TEST(StoreChannelTest, AStoppedRunIsRequeuedInterruptedOrCancelled) {
   TempDir dir("attempt");
   Store store(dir.File("s.db"));
-  for (int i = 0; i < 3; ++i) ASSERT_TRUE(store.Submit(Job("prior")).ok());
+  for (int i = 0; i < 3; ++i) ASSERT_TRUE(store.Submit(JobOfKind("prior")).ok());
   const Claim shutdown = *store.ClaimNext("w", 30);
   const Claim signalled = *store.ClaimNext("w", 30);
   const Claim cancelled = *store.ClaimNext("w", 30);
@@ -112,8 +112,8 @@ TEST(StoreChannelTest, AStoppedRunIsRequeuedInterruptedOrCancelled) {
 TEST(StoreChannelTest, AFailureKeepsItsReasonOnlyWhenItIsAKnownOne) {
   TempDir dir("attempt");
   Store store(dir.File("s.db"));
-  ASSERT_TRUE(store.Submit(Job("prior")).ok());
-  ASSERT_TRUE(store.Submit(Job("prior")).ok());
+  ASSERT_TRUE(store.Submit(JobOfKind("prior")).ok());
+  ASSERT_TRUE(store.Submit(JobOfKind("prior")).ok());
   const Claim a = *store.ClaimNext("w", 30);
   const Claim b = *store.ClaimNext("w", 30);
   learner::RunResult diverged{learner::RunOutcome::kFailed, nullptr, "diverged", "NaN at 40"};
@@ -128,15 +128,16 @@ TEST(StoreChannelTest, AFailureKeepsItsReasonOnlyWhenItIsAKnownOne) {
 TEST(ResolveInputsTest, ATargetGetsItsPriorsCheckpointAndAMissingOneIsAFault) {
   TempDir dir("attempt");
   Store store(dir.File("s.db"));
-  const int64_t prior = store.Submit(Job("prior"))->id;
+  const int64_t prior = store.Submit(JobOfKind("prior"))->id;
   const Claim p = *store.ClaimNext("w", 30);
   ASSERT_TRUE(StoreChannel(store, p, Options(dir, StoreChannel::OnStop::kRequeue))
                   .Checkpoint(100, "final", "prior weights")
                   .ok());
   FinishJob(store, p, Ending::kSucceeded, json::object());
   ASSERT_TRUE(
-      store.Submit(Job("target", {{"prior", {{"job", prior}}}, {"config", {{"steps", 7}}}})).ok());
-  ASSERT_TRUE(store.Submit(Job("target", {{"prior", {{"job", prior + 100}}}})).ok());
+      store.Submit(JobOfKind("target", {{"prior", {{"job", prior}}}, {"config", {{"steps", 7}}}}))
+          .ok());
+  ASSERT_TRUE(store.Submit(JobOfKind("target", {{"prior", {{"job", prior + 100}}}})).ok());
   const Claim t = *store.ClaimNext("w", 30);
   const Result<AttemptInputs> inputs = ResolveInputs(store, t);
   ASSERT_TRUE(inputs.ok()) << inputs.status().ToString();

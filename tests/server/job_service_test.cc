@@ -32,7 +32,7 @@ int64_t SubmitStudy(Store& store, int runs, int priority = 0) {
   return store.Submit(root, children)->id;
 }
 
-json Result(double peak) {
+json ResultWithPeak(double peak) {
   return {
       {"peak_success", peak}, {"final_success", peak}, {"mean_episode_length", 10}, {"steps", 100}};
 }
@@ -45,7 +45,7 @@ TEST(JobServiceTest, AStudyIsSummarisedByTheQueueNeverClaimed) {
   const Claim b = *ClaimRunnable(store, "w", 30);
   EXPECT_NE(a.kind, "ablation");
   EXPECT_NE(b.kind, "ablation");
-  FinishJob(store, a, Ending::kSucceeded, Result(1.0));
+  FinishJob(store, a, Ending::kSucceeded, ResultWithPeak(1.0));
   EXPECT_FALSE(ClaimRunnable(store, "w", 30));
   EXPECT_EQ(store.Get(study)->state, "waiting");
   FinishJob(store, b, Ending::kFailed, nullptr, "diverged", "NaN");
@@ -73,7 +73,7 @@ TEST(JobServiceTest, AReadyStudyDoesNotHoldUpTheRunsBehindIt) {
   TempDir dir("service");
   Store store(dir.File("s.db"));
   const int64_t study = SubmitStudy(store, 1, /*priority=*/9);
-  FinishJob(store, *ClaimRunnable(store, "w", 30), Ending::kSucceeded, Result(0.5));
+  FinishJob(store, *ClaimRunnable(store, "w", 30), Ending::kSucceeded, ResultWithPeak(0.5));
   NewJob prior;
   prior.kind = "prior";
   prior.spec = {{"kind", "prior"}};
@@ -88,7 +88,7 @@ TEST(JobServiceTest, ASummaryCutOffByARestartIsRequeuedAndDoneByTheNextClaim) {
   TempDir dir("service");
   Store store(dir.File("s.db"));
   const int64_t study = SubmitStudy(store, 1);
-  FinishJob(store, *ClaimRunnable(store, "w", 30), Ending::kSucceeded, Result(1.0));
+  FinishJob(store, *ClaimRunnable(store, "w", 30), Ending::kSucceeded, ResultWithPeak(1.0));
   // A daemon took the study and died before finishing it.
   const std::string dead = std::string(kStudyOwnerPrefix) + "1";
   ASSERT_EQ(store.ClaimNext(dead, 60, Store::Claimable::kStudies)->job_id, study);

@@ -15,13 +15,10 @@
 #include "sim/kinematics.h"
 #include "sim/rng.h"
 #include "sim/world.h"
+#include "tests/sim/lift.h"
 
 namespace needlerl::sim {
 namespace {
-
-// The learner's lift criterion (learner/stage2.h kLiftM): the needle point rose this far above
-// its rest height at some step.
-constexpr double kLiftM = 0.010;
 
 double WrapPi(double a) {
   a = std::fmod(a + kPi, 2 * kPi);

@@ -18,11 +18,11 @@
 
 #include "sim/env.h"
 #include "sim/rng.h"
+#include "tests/sim/lift.h"
 
 namespace needlerl::sim {
 namespace {
 
-constexpr double kLiftM = 0.010;  // learner/stage2.h
 // Agreeing episodes' needle points stay this close to the solver's at every step: a needle bound
 // to the jaw frame, and one held by friction, which has play in the grip (the friction solver
 // against itself with 1e-6 added to the commands: 3.7e-4 m).
