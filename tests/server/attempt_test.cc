@@ -19,7 +19,7 @@ namespace {
 
 using nlohmann::json;
 
-NewJob Job(const std::string& kind, json spec = json::object()) {
+NewJob JobOfKind(const std::string& kind, json spec = json::object()) {
   NewJob job;
   job.kind = kind;
   job.spec = std::move(spec);
@@ -36,7 +36,7 @@ const AttemptOutcome kStopped{AttemptOutcome::Kind::kStopped, nullptr, Status::O
 TEST(StoreChannelTest, ACheckpointIsWrittenWhereDataPathsSaysBeforeItsRow) {
   TempDir dir("attempt");
   Store store(dir.File("s.db"));
-  ASSERT_TRUE(store.queue().Submit(Job("prior")).ok());
+  ASSERT_TRUE(store.queue().Submit(JobOfKind("prior")).ok());
   const Claim c = *store.queue().ClaimNext("w", 30);
   StoreChannel channel(store, c, Options(dir, StoreChannel::OnStop::kRequeue));
   ASSERT_TRUE(channel.Checkpoint(50, "latest", "weights").ok());
@@ -55,7 +55,7 @@ TEST(StoreChannelTest, ACheckpointIsWrittenWhereDataPathsSaysBeforeItsRow) {
 TEST(StoreChannelTest, AHeartbeatRenewsTheLeaseAndLeavesTheSubmittedTotal) {
   TempDir dir("attempt");
   Store store(dir.File("s.db"));
-  NewJob prior = Job("prior");
+  NewJob prior = JobOfKind("prior");
   prior.steps_total = 500;  // known from the spec at submission
   ASSERT_TRUE(store.queue().Submit(prior).ok());
   const Claim c = *store.queue().ClaimNext("w", 1);
@@ -73,7 +73,7 @@ TEST(StoreChannelTest, AHeartbeatRenewsTheLeaseAndLeavesTheSubmittedTotal) {
 TEST(StoreChannelTest, ALostClaimRecordsNothingAndLeavesNoFile) {
   TempDir dir("attempt");
   Store store(dir.File("s.db"));
-  ASSERT_TRUE(store.queue().Submit(Job("prior")).ok());
+  ASSERT_TRUE(store.queue().Submit(JobOfKind("prior")).ok());
   const Claim c = *store.queue().ClaimNext("w", 30);
   ASSERT_EQ(store.queue().RecoverLeases(NowSeconds() + 1000), 1);  // the lease ran out; requeued
   StoreChannel channel(store, c, Options(dir, StoreChannel::OnStop::kRequeue));
@@ -91,7 +91,7 @@ TEST(StoreChannelTest, ALostClaimRecordsNothingAndLeavesNoFile) {
 TEST(StoreChannelTest, AStoppedRunIsRequeuedInterruptedOrCancelled) {
   TempDir dir("attempt");
   Store store(dir.File("s.db"));
-  for (int i = 0; i < 3; ++i) ASSERT_TRUE(store.queue().Submit(Job("prior")).ok());
+  for (int i = 0; i < 3; ++i) ASSERT_TRUE(store.queue().Submit(JobOfKind("prior")).ok());
   const Claim shutdown = *store.queue().ClaimNext("w", 30);
   const Claim signalled = *store.queue().ClaimNext("w", 30);
   const Claim cancelled = *store.queue().ClaimNext("w", 30);
@@ -113,8 +113,8 @@ TEST(StoreChannelTest, AStoppedRunIsRequeuedInterruptedOrCancelled) {
 TEST(StoreChannelTest, AFailureKeepsItsCodeOnlyWhenARunFailsWithIt) {
   TempDir dir("attempt");
   Store store(dir.File("s.db"));
-  ASSERT_TRUE(store.queue().Submit(Job("prior")).ok());
-  ASSERT_TRUE(store.queue().Submit(Job("prior")).ok());
+  ASSERT_TRUE(store.queue().Submit(JobOfKind("prior")).ok());
+  ASSERT_TRUE(store.queue().Submit(JobOfKind("prior")).ok());
   const Claim a = *store.queue().ClaimNext("w", 30);
   const Claim b = *store.queue().ClaimNext("w", 30);
   learner::RunResult diverged{learner::RunOutcome::kFailed, nullptr, DivergedError("NaN at 40")};
@@ -129,16 +129,17 @@ TEST(StoreChannelTest, AFailureKeepsItsCodeOnlyWhenARunFailsWithIt) {
 TEST(ResolveInputsTest, ATargetGetsItsPriorsCheckpointAndAMissingOneIsAFault) {
   TempDir dir("attempt");
   Store store(dir.File("s.db"));
-  const int64_t prior = store.queue().Submit(Job("prior"))->id;
+  const int64_t prior = store.queue().Submit(JobOfKind("prior"))->id;
   const Claim p = *store.queue().ClaimNext("w", 30);
   ASSERT_TRUE(StoreChannel(store, p, Options(dir, StoreChannel::OnStop::kRequeue))
                   .Checkpoint(100, "final", "prior weights")
                   .ok());
   FinishJob(store, p, Ending::kSucceeded, json::object());
-  ASSERT_TRUE(store.queue()
-                  .Submit(Job("target", {{"prior", {{"job", prior}}}, {"config", {{"steps", 7}}}}))
-                  .ok());
-  ASSERT_TRUE(store.queue().Submit(Job("target", {{"prior", {{"job", prior + 100}}}})).ok());
+  ASSERT_TRUE(
+      store.queue()
+          .Submit(JobOfKind("target", {{"prior", {{"job", prior}}}, {"config", {{"steps", 7}}}}))
+          .ok());
+  ASSERT_TRUE(store.queue().Submit(JobOfKind("target", {{"prior", {{"job", prior + 100}}}})).ok());
   const Claim t = *store.queue().ClaimNext("w", 30);
   const Result<AttemptInputs> inputs = ResolveInputs(store, t);
   ASSERT_TRUE(inputs.ok()) << inputs.status().ToString();
