@@ -12,10 +12,8 @@
 
 #include <array>
 #include <cstddef>
-#include <optional>
 #include <stdexcept>
 #include <string>
-#include <string_view>
 #include <utility>
 
 #include "base/status.h"
@@ -96,24 +94,11 @@ class ApiError : public std::runtime_error {
   explicit ApiError(Status error) : std::runtime_error(error.message()), error_(std::move(error)) {}
   ApiError(ErrorCode code, std::string message, std::string field = "")
       : ApiError(Status(code, std::move(message), std::move(field))) {}
-  // The older form, with the status spelled out, for the files still using it (http_work.cc):
-  // the pair must be a row of kHttpStatuses, else the error is an internal one (a bug).
-  ApiError(int status, std::string_view code, const std::string& message, std::string field = "")
-      : ApiError(FromPair(status, code, message, std::move(field))) {}
 
   const Status& error() const { return error_; }
   int status() const { return HttpStatus(error_.code()); }
 
  private:
-  static Status FromPair(int status, std::string_view code, const std::string& message,
-                         std::string field) {
-    const std::optional<ErrorCode> known = CodeFromName(code);
-    if (!known || HttpStatus(*known) != status) {
-      return InternalError("ApiError(" + std::to_string(status) + ", " + std::string(code) +
-                           ") is not in kHttpStatuses: " + message);
-    }
-    return Status(*known, message, std::move(field));
-  }
   Status error_;
 };
 

@@ -38,15 +38,6 @@ TEST(HttpError, ApiErrorTakesItsStatusFromTheTable) {
   EXPECT_STREQ(e.what(), "limit: must be in [1, 500]");
 }
 
-TEST(HttpError, TheOlderFormMustBeARowOfTheTable) {
-  const ApiError known(409, "lease_lost", "job 3 changed hands");
-  EXPECT_EQ(known.error().code(), ErrorCode::kLeaseLost);
-  EXPECT_EQ(known.status(), 409);
-  const ApiError mismatched(404, "lease_lost", "job 3 changed hands");
-  EXPECT_EQ(mismatched.error().code(), ErrorCode::kInternal);
-  EXPECT_EQ(mismatched.status(), 500);
-}
-
 TEST(HttpError, SetErrorWritesTheWireShape) {
   httplib::Response res;
   SetError(res, InvalidSpecError("config.seed", "must be an integer >= 0"));
