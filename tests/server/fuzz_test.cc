@@ -252,70 +252,70 @@ class FuzzTest : public ServerFixture {
 
   std::mt19937 rng_{static_cast<std::mt19937::result_type>(
       std::getenv("NEEDLERL_FUZZ_SEED") ? std::atoi(std::getenv("NEEDLERL_FUZZ_SEED")) : 16)};
+
+  // The four categories of request, one per call.
+  // Bodies: specs with nasty values, deep nesting, mutations, random bytes.
+  std::string BodyRequest() {
+    std::string body = Body();
+    return "POST /api/v1/jobs HTTP/1.1\r\n" + Host() + Auth() +
+           "Content-Type: application/json\r\nContent-Length: " + std::to_string(body.size()) +
+           "\r\n\r\n" + body;
+  }
+  // Paths and queries: every route, percent-encoded bytes, bad parameters.
+  std::string PathRequest() {
+    return "GET " + Target() + " HTTP/1.1\r\n" + Host() + Auth() + Headers() + "\r\n";
+  }
+  // Framing: Content-Length and Transfer-Encoding of every kind, with bodies to match.
+  std::string FramingRequest() {
+    static const std::vector<std::string> kLengths = {
+        "0", "5", "-1", "99999999999999999999", "1073741824", "abc", "5, 5", "", " 5", "+5"};
+    // At least as long as any length declared below that is not refused outright, so that no
+    // request is left waiting for bytes that never come.
+    std::string body = Body().substr(0, 200);
+    body.resize(std::max<size_t>(body.size(), 16), ' ');
+    std::string framing;
+    switch (Int(0, 3)) {
+      case 0:
+        framing = "Content-Length: " + Pick(kLengths) + "\r\n";
+        break;
+      case 1:
+        framing = "Transfer-Encoding: " + Pick({"chunked", "gzip", "chunked, gzip", "x"}) + "\r\n";
+        break;
+      case 2:
+        framing = "Content-Length: 1\r\nContent-Length: 2\r\n";
+        break;
+      default:
+        framing = "Content-Length: " + std::to_string(body.size()) + "\r\n";
+        break;
+    }
+    std::string method = Pick({"POST", "PUT", "PATCH", "DELETE"});
+    return method + " " + Target() + " HTTP/1.1\r\n" + Host() + Auth() + Headers() + framing +
+           "\r\n" + body;
+  }
+  // Methods, hosts and origins on every route, bodies of any type.
+  std::string MethodRequest() {
+    std::string method = Pick({"GET", "HEAD", "POST", "PUT", "DELETE", "OPTIONS", "PATCH", "TRACE",
+                               "CONNECT", "BREW", "get"});
+    std::string host = Int(0, 2) ? Host()
+                                 : "Host: " +
+                                       Pick({"attacker.example", "localhost", "[::1]:1", "\xff",
+                                             "127.0.0.1.evil.example", ""}) +
+                                       "\r\n";
+    std::string body = Int(0, 1) ? Body().substr(0, 1000) : "";
+    std::string version = Int(0, 9) ? "HTTP/1.1" : Pick({"HTTP/1.0", "HTTP/2", "HTTP/9"});
+    return method + " " + Target() + " " + version + "\r\n" + host + Auth() + Headers() +
+           "Content-Length: " + std::to_string(body.size()) + "\r\n\r\n" + body;
+  }
+
   int requests_ = 0;
   double max_seconds_ = 0;
 };
 
 TEST_F(FuzzTest, HostileInputGetsPromptErrorsInTheErrorShape) {
-  // Bodies: specs with nasty values, deep nesting, mutations, random bytes.
-  RunCategory(
-      [&] {
-        std::string body = Body();
-        return "POST /api/v1/jobs HTTP/1.1\r\n" + Host() + Auth() +
-               "Content-Type: application/json\r\nContent-Length: " + std::to_string(body.size()) +
-               "\r\n\r\n" + body;
-      },
-      "body");
-  // Paths and queries: every route, percent-encoded bytes, bad parameters.
-  RunCategory(
-      [&] { return "GET " + Target() + " HTTP/1.1\r\n" + Host() + Auth() + Headers() + "\r\n"; },
-      "path");
-  // Framing: Content-Length and Transfer-Encoding of every kind, with bodies to match.
-  RunCategory(
-      [&] {
-        static const std::vector<std::string> kLengths = {
-            "0", "5", "-1", "99999999999999999999", "1073741824", "abc", "5, 5", "", " 5", "+5"};
-        // At least as long as any length declared below that is not refused outright, so that no
-        // request is left waiting for bytes that never come.
-        std::string body = Body().substr(0, 200);
-        body.resize(std::max<size_t>(body.size(), 16), ' ');
-        std::string framing;
-        switch (Int(0, 3)) {
-          case 0:
-            framing = "Content-Length: " + Pick(kLengths) + "\r\n";
-            break;
-          case 1:
-            framing =
-                "Transfer-Encoding: " + Pick({"chunked", "gzip", "chunked, gzip", "x"}) + "\r\n";
-            break;
-          case 2:
-            framing = "Content-Length: 1\r\nContent-Length: 2\r\n";
-            break;
-          default:
-            framing = "Content-Length: " + std::to_string(body.size()) + "\r\n";
-            break;
-        }
-        std::string method = Pick({"POST", "PUT", "PATCH", "DELETE"});
-        return method + " " + Target() + " HTTP/1.1\r\n" + Host() + Auth() + Headers() + framing +
-               "\r\n" + body;
-      },
-      "framing");
-  // Methods, hosts and origins on every route, bodies of any type.
-  RunCategory(
-      [&] {
-        std::string method = Pick({"GET", "HEAD", "POST", "PUT", "DELETE", "OPTIONS", "PATCH",
-                                   "TRACE", "CONNECT", "BREW", "get"});
-        std::string host = Int(0, 2) ? Host()
-                                     : "Host: " +
-                                           Pick({"attacker.example", "localhost", "[::1]:1", "\xff",
-                                                 "127.0.0.1.evil.example", ""}) +
-                                           "\r\n";
-        std::string body = Int(0, 1) ? Body().substr(0, 1000) : "";
-        std::string version = Int(0, 9) ? "HTTP/1.1" : Pick({"HTTP/1.0", "HTTP/2", "HTTP/9"});
-        return method + " " + Target() + " " + version + "\r\n" + host + Auth() + Headers() +
-               "Content-Length: " + std::to_string(body.size()) + "\r\n\r\n" + body;
-      },
-      "method");
+  RunCategory([&] { return BodyRequest(); }, "body");
+  RunCategory([&] { return PathRequest(); }, "path");
+  RunCategory([&] { return FramingRequest(); }, "framing");
+  RunCategory([&] { return MethodRequest(); }, "method");
   std::cout << "fuzz: " << requests_ << " requests, slowest answer " << max_seconds_ << " s\n";
 }
 

@@ -111,9 +111,8 @@ const std::vector<FakeRun> kFixture = {{"ours", 0, {0.2, 0.9, 0.8}, 40},
                                        {"preload_only", 0, {0.4, 0.1, 0}, 90},
                                        {"preload_only", 1, {0.6, 0.2, 0}, 95}};
 
-TEST(StudyReport, FiguresAreWellFormedAndTheTableHasTheNumbers) {
-  const TempDir temp("fixture");
-  const fs::path& study = temp.path();
+// Writes the fixture study into `study` and renders its report into study/figures.
+void RenderFixtureStudy(const fs::path& study) {
   fs::create_directories(study / "curves");
   json runs = json::array();
   for (const FakeRun& r : kFixture) {
@@ -139,10 +138,14 @@ TEST(StudyReport, FiguresAreWellFormedAndTheTableHasTheNumbers) {
                               "step,success_rate,val_success_rate,mean_episode_length\n"
                               "10000,0.5,0.4,20\n20000,1,0.9,8\n")
                   .ok());
-  const fs::path out = study / "figures";
-  const Status error = RenderStudyReport(study, out);
+  const Status error = RenderStudyReport(study, study / "figures");
   ASSERT_TRUE(error.ok()) << error.message();
+}
 
+TEST(StudyReport, FiguresAreWellFormed) {
+  const TempDir temp("fixture");
+  ASSERT_NO_FATAL_FAILURE(RenderFixtureStudy(temp.path()));
+  const fs::path out = temp.path() / "figures";
   // Lines, and bands only where two or more seeds give an interval.
   struct Expected {
     const char* file;
@@ -169,6 +172,12 @@ TEST(StudyReport, FiguresAreWellFormedAndTheTableHasTheNumbers) {
   }
   EXPECT_NE(Read(out / "fig4a_success.svg").find("data-series=\"ours (3 seeds)\""),
             std::string::npos);
+}
+
+TEST(StudyReport, TheTableHasTheNumbers) {
+  const TempDir temp("fixture");
+  ASSERT_NO_FATAL_FAILURE(RenderFixtureStudy(temp.path()));
+  const fs::path out = temp.path() / "figures";
 
   // ours at 20k: {0.9, 0.8, 0.7}, s = 0.1, half-width 4.302653 · 0.1 / √3 = 0.248414; final
   // {0.8, 0.9, 0.6}: 0.766667 ± 0.379460; seed peaks {0.9, 0.9, 0.7}: 0.833333 ± 0.286844;
