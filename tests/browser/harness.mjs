@@ -60,20 +60,9 @@ export async function WaitFor(what, probe, { timeout_ms = 60000, interval_ms = 2
   }
 }
 
-// Starts `needlerl serve` on a free port with a fresh data dir; resolves once /healthz answers.
-// With `token`, the daemon requires it as a bearer token on every /api request.
-// `extra_args` are more `needlerl serve` flags.
-export async function StartDaemon({ workers = 2, token = '', extra_args = [] } = {}) {
-  if (process.env.NEEDLERL_URL)
-    return {
-      url: process.env.NEEDLERL_URL.replace(/\/$/, ''),
-      Stop: async () => {},
-    };
-  const bin = process.env.NEEDLERL_BIN;
-  assert.ok(bin && fs.existsSync(bin), `NEEDLERL_BIN must name the needlerl binary, got '${bin}'`);
-  const data = fs.mkdtempSync(path.join(os.tmpdir(), 'needlerl-browser-data-'));
-  const port = await FreePort();
-  const url = `http://127.0.0.1:${port}`;
+// The `needlerl serve` arguments for a daemon on `port` with data in `data` (a token, when given,
+// written to a file there).
+function ServeArgs({ port, data, workers, token, extra_args }) {
   const args = [
     'serve',
     '--listen',
@@ -91,6 +80,24 @@ export async function StartDaemon({ workers = 2, token = '', extra_args = [] } =
     fs.writeFileSync(token_file, `${token}\n`, { mode: 0o600 });
     args.push('--token-file', token_file);
   }
+  return args;
+}
+
+// Starts `needlerl serve` on a free port with a fresh data dir; resolves once /healthz answers.
+// With `token`, the daemon requires it as a bearer token on every /api request.
+// `extra_args` are more `needlerl serve` flags.
+export async function StartDaemon({ workers = 2, token = '', extra_args = [] } = {}) {
+  if (process.env.NEEDLERL_URL)
+    return {
+      url: process.env.NEEDLERL_URL.replace(/\/$/, ''),
+      Stop: async () => {},
+    };
+  const bin = process.env.NEEDLERL_BIN;
+  assert.ok(bin && fs.existsSync(bin), `NEEDLERL_BIN must name the needlerl binary, got '${bin}'`);
+  const data = fs.mkdtempSync(path.join(os.tmpdir(), 'needlerl-browser-data-'));
+  const port = await FreePort();
+  const url = `http://127.0.0.1:${port}`;
+  const args = ServeArgs({ port, data, workers, token, extra_args });
   const env = { ...process.env };
   delete env.NEEDLERL_TOKEN;
   const child = spawn(bin, args, { stdio: ['ignore', 'pipe', 'pipe'], env });
