@@ -52,7 +52,7 @@ struct Config {
   // Task.
   double success_threshold_m = 0.0008;
   int64_t max_steps = 0;
-  std::string grasp = "assisted";
+  std::string grasp = "assisted_rechecked";
   bool terminate_on_success = true;
   // Preload and stage 2 (transfer). A variant (ApplyVariant) sets the first three.
   std::string preload_source = "random";

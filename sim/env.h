@@ -62,7 +62,7 @@ int SubstepsPerStep();
 // Fixed parameters of a task; an Env never changes them.
 struct TaskConfig {
   TaskKind task = TaskKind::kNeedleReach;
-  GraspMode grasp = GraspMode::kAssisted;
+  GraspMode grasp = GraspMode::kAssistedRechecked;
   int max_steps = 50;                   // 50 for NeedleReach, 100 for NeedlePickAndPlace
   double success_threshold_m = 0.0008;  // 0.0008 for NeedleReach, 0.005 for NeedlePickAndPlace
   GoalNorm norm = GoalNorm::kL1;

@@ -212,7 +212,7 @@ std::optional<learner::TestEpisodeReference> TestEpisodesOf(const json& report) 
       .pick_and_place = true,
       .success_threshold_m = config.value("success_threshold_m", 0.0),
       .max_steps = static_cast<int>(config.value("max_steps", int64_t{0})),
-      .grasp = config.value("grasp", std::string("assisted"))};
+      .grasp = config.value("grasp", learner::NeedleTaskOptions{}.grasp)};
   const int episodes = static_cast<int>(config.value("eval_episodes", int64_t{50}));
   Result<learner::TestEpisodeReference> r = learner::MeasureTestEpisodes(options, episodes);
   if (!r.ok()) return std::nullopt;

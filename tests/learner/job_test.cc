@@ -46,7 +46,7 @@ TEST(NormalizeSpec, FillsEveryDefault) {
   EXPECT_EQ(spec["config"]["batch_size"], 256);
   EXPECT_EQ(spec["config"]["her_k"], 4);
   EXPECT_EQ(spec["config"]["success_threshold_m"], 0.0008);
-  EXPECT_EQ(spec["config"]["grasp"], "assisted");
+  EXPECT_EQ(spec["config"]["grasp"], "assisted_rechecked");
   // Normalizing is idempotent.
   auto again = NormalizeSpec(spec);
   ASSERT_TRUE(again.ok());

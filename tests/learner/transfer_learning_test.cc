@@ -54,10 +54,13 @@
 namespace needlerl::learner {
 namespace {
 
+// NeedlePickAndPlace under the `assisted` grasp: the one the ranges in the header comment were
+// measured under (the default is `assisted_rechecked` since; learner/studies/README.md).
 std::unique_ptr<GoalTask> PickAndPlace(const Config& c) {
   return MakeNeedleTask({.pick_and_place = true,
                          .success_threshold_m = c.success_threshold_m,
-                         .max_steps = static_cast<int>(c.max_steps)})
+                         .max_steps = static_cast<int>(c.max_steps),
+                         .grasp = "assisted"})
       .value();
 }
 

@@ -335,7 +335,7 @@ TEST(EnvRecording, KeepsGoalsAndEveryStep) {
   for (int t = 0; t < 5; ++t) env.Step({0.1, 0.0, 0.0, 0.0, 0.5});
   const nlohmann::json rec = env.StopRecording();
   EXPECT_EQ(rec["task"], "NeedlePickAndPlace");
-  EXPECT_EQ(rec["grasp"], "assisted");
+  EXPECT_EQ(rec["grasp"], "assisted_rechecked");
   EXPECT_EQ(rec["seed"], 4);
   EXPECT_DOUBLE_EQ(rec["dt_s"].get<double>(), 0.2);
   EXPECT_EQ(rec["goal_place"].get<Vec3>(), o.goal_place);
