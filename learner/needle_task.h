@@ -17,10 +17,11 @@
 namespace needlerl::learner {
 
 struct NeedleTaskOptions {
-  bool pick_and_place = false;       // false: NeedleReach (channel 0); true: NeedlePickAndPlace
-  double success_threshold_m = 0;    // 0: the task's default
-  int max_steps = 0;                 // 0: the task's default
-  std::string grasp = "assisted_rechecked";  // NeedlePickAndPlace's grasp mode (sim::GraspModeNames)
+  bool pick_and_place = false;     // false: NeedleReach (channel 0); true: NeedlePickAndPlace
+  double success_threshold_m = 0;  // 0: the task's default
+  int max_steps = 0;               // 0: the task's default
+  std::string grasp =
+      "assisted_rechecked";          // NeedlePickAndPlace's grasp mode (sim::GraspModeNames)
   bool terminate_on_success = true;  // sim::TaskConfig's: false runs every episode to max_steps
 };
 
