@@ -84,8 +84,9 @@ endforeach()
 # (server/CMakeLists.txt makes each of its rooms a unity build.)
 set_target_properties(needlerl_sim needlerl_learner needlerl_client PROPERTIES
                       UNITY_BUILD ${NEEDLERL_UNITY})
-# The sanitizer tree runs the unit tests of the libraries; the release tree tests the binary. The
-# client is built there only for a test that links it (none in CI's subset: ~100 CPU-s saved).
+# The sanitizer tree runs the unit tests of the libraries; the release tree tests the binary. A
+# library is built there only for a test that links it: in CI's subset none links the client
+# (~100 CPU-s saved), the server's cli or study room (~45 CPU-s; server/CMakeLists.txt).
 if(NEEDLERL_SANITIZE)
   set_target_properties(needlerl needlerl_client PROPERTIES EXCLUDE_FROM_ALL ON)
 endif()

@@ -1,4 +1,5 @@
-# Tests of needlerl_server.
+# Tests of needlerl_server. A test run under the sanitizers (SANITIZE) links only the rooms it
+# uses: a sanitizer tree builds no other (../../CMakeLists.txt).
 needlerl_test(server_version_test unit SOURCES version_test.cc LIBS needlerl_server)
 needlerl_test(server_store_test unit SOURCES store_test.cc LIBS needlerl_server)
 # One job attempt (store channel, inputs, outcome) and the queue's policy (issue 19).
@@ -18,14 +19,14 @@ needlerl_test(server_http_test unit SOURCES http_test.cc
               LIBS needlerl_server PkgConfig::HTTPLIB PkgConfig::OPENSSL Threads::Threads)
 # Ranges, digests, entity tags and methods (issue 20).
 needlerl_test(server_http_semantics_test unit SOURCES http_semantics_test.cc
-              LIBS needlerl_server PkgConfig::HTTPLIB PkgConfig::OPENSSL Threads::Threads
+              LIBS needlerl_server_api PkgConfig::HTTPLIB PkgConfig::OPENSSL Threads::Threads
               SANITIZE)
 needlerl_test(server_hardening_test unit SOURCES hardening_test.cc TIMEOUT 60
-              LIBS needlerl_server PkgConfig::HTTPLIB PkgConfig::OPENSSL Threads::Threads
+              LIBS needlerl_server_api PkgConfig::HTTPLIB PkgConfig::OPENSSL Threads::Threads
               SANITIZE)
 # A seeded fuzzer: 4 categories x 300 requests (NEEDLERL_FUZZ_CASES scales it).
 needlerl_test(server_fuzz_test unit SOURCES fuzz_test.cc TIMEOUT 60
-              LIBS needlerl_server PkgConfig::HTTPLIB PkgConfig::OPENSSL Threads::Threads
+              LIBS needlerl_server_api PkgConfig::HTTPLIB PkgConfig::OPENSSL Threads::Threads
               SANITIZE)
 # The error codes' HTTP statuses and the error body (issue 19).
 needlerl_test(server_http_error_test unit SOURCES http_error_test.cc
@@ -33,15 +34,15 @@ needlerl_test(server_http_error_test unit SOURCES http_error_test.cc
 # Each vocabulary's table against the schemas, the OpenAPI document and the dashboard (issue 19).
 needlerl_test(server_vocab_test unit SOURCES vocab_test.cc LIBS needlerl_server
               DEFINITIONS NEEDLERL_WEB_JS_DIR="${PROJECT_SOURCE_DIR}/web/js")
-needlerl_test(server_spec_test unit SOURCES spec_test.cc LIBS needlerl_server SANITIZE)
+needlerl_test(server_spec_test unit SOURCES spec_test.cc LIBS needlerl_server_jobs SANITIZE)
 needlerl_test(server_results_test unit SOURCES results_test.cc LIBS needlerl_server)
-needlerl_test(server_spec_schema_test unit SOURCES spec_schema_test.cc LIBS needlerl_server
+needlerl_test(server_spec_schema_test unit SOURCES spec_schema_test.cc LIBS needlerl_server_jobs
               DEFINITIONS NEEDLERL_SPEC_CASES="${CMAKE_CURRENT_SOURCE_DIR}/spec_cases.json"
               NEEDLERL_STUDIES_DIR="${PROJECT_SOURCE_DIR}/learner/studies" SANITIZE)
-needlerl_test(server_json_schema_test unit SOURCES json_schema_test.cc LIBS needlerl_server
+needlerl_test(server_json_schema_test unit SOURCES json_schema_test.cc LIBS needlerl_server_jobs
               DEFINITIONS NEEDLERL_SCHEMA_DIR="${PROJECT_SOURCE_DIR}/schema" SANITIZE)
 needlerl_test(server_spec_round_trip_test unit SOURCES spec_round_trip_test.cc
-              LIBS needlerl_server PkgConfig::HTTPLIB PkgConfig::OPENSSL Threads::Threads
+              LIBS needlerl_server_api PkgConfig::HTTPLIB PkgConfig::OPENSSL Threads::Threads
               SANITIZE)
 # The same cases against the JSON Schemas, with ajv from tests/server/package-lock.json
 # (deploy/setup.sh runs npm ci here).
@@ -54,7 +55,7 @@ endif()
 # The Slurm executor against a fake Slurm, and the batch step's routes and client.
 needlerl_test(server_slurm_executor_test unit SOURCES slurm_executor_test.cc LIBS needlerl_server)
 needlerl_test(server_slurm_accounting_test unit SOURCES slurm_accounting_test.cc
-              LIBS needlerl_server SANITIZE)
+              LIBS needlerl_server_exec SANITIZE)
 needlerl_test(server_slurm_work_test unit SOURCES slurm_work_test.cc
               LIBS needlerl_server PkgConfig::HTTPLIB PkgConfig::OPENSSL Threads::Threads)
 # The study artifact: export-study from a store, and the report's figures and table.
