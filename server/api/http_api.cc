@@ -159,7 +159,7 @@ void Api::Register(httplib::Server& server) {
 json Api::JobJson(const Job& job, bool detailed) {
   const double now = NowSeconds();
   std::optional<ChildrenSummary> children;
-  if (job.kind == job_kind::kAblation) children = store_.Children(job.id);
+  if (IsStudyKind(job.kind)) children = store_.Children(job.id);
   JobView view = ViewJob(job, children ? &*children : nullptr, now);
   json out = {{"id", job.id},
               {"kind", job.kind},
@@ -201,9 +201,10 @@ json Api::SourceCheckpoint(const Job& job) {
       return std::nullopt;
     return ref["checkpoint"].get<int64_t>();
   };
+  const KindInputs inputs = InputsOf(job.kind);
   std::optional<int64_t> id;
-  if (job.kind == job_kind::kEval) id = IdIn(job.spec);
-  if (job.kind == job_kind::kTarget) {
+  if (inputs == KindInputs::kCheckpoint) id = IdIn(job.spec);
+  if (inputs == KindInputs::kPrior) {
     id = job.result.is_object() ? IdIn(job.result.value("prior_checkpoint", json())) : std::nullopt;
     if (!id) id = IdIn(job.spec.value("prior", json()));
   }
@@ -212,7 +213,7 @@ json Api::SourceCheckpoint(const Job& job) {
   if (!row) return {{"id", *id}};
   json out = {{"id", row->id}, {"job_id", row->job_id}, {"step", row->step}, {"kind", row->kind}};
   // What an evaluation runs: the network of the job that trained the checkpoint.
-  if (job.kind == job_kind::kEval) {
+  if (inputs == KindInputs::kCheckpoint) {
     const std::optional<Job> source = store_.Get(row->job_id);
     const json config = source ? source->spec.value("config", json::object()) : json::object();
     json network = json::object();
@@ -248,8 +249,7 @@ ValidatedSpec Api::ValidateSubmission(const httplib::Request& req) {
   ValidatedSpec& v = *validated;
   // What each learning job will run, so that a study's progress counts it from submission.
   auto count_steps = [this](NewJob& job) {
-    if (job.kind == job_kind::kPrior || job.kind == job_kind::kTarget)
-      job.steps_total = runner_.TotalSteps(job.spec);
+    if (FindJobKind(job.kind)->counts_steps) job.steps_total = runner_.TotalSteps(job.spec);
   };
   count_steps(v.root);
   for (NewJob& child : v.children) count_steps(child);
@@ -340,9 +340,9 @@ void Api::ListJobs(const httplib::Request& req, httplib::Response& res) {
   }
   if (req.has_param("kind")) {
     filter.kind = req.get_param_value("kind");
-    if (!OneOf(job_kind::kAll, *filter.kind)) {
+    if (!OneOf(kJobKindNames, *filter.kind)) {
       throw ApiError(ErrorCode::kInvalidParameter,
-                     "kind: must be one of " + Listed(job_kind::kAll) + ", got \"" +
+                     "kind: must be one of " + Listed(kJobKindNames) + ", got \"" +
                          BriefText(*filter.kind) + "\"",
                      "kind");
     }

@@ -255,6 +255,29 @@ json MetricsInfo() {
   return rows;
 }
 
+// Every job kind (server/store/job_vocab.h) with what its schema allows and requires, so that a
+// client builds its form from them.
+json KindTable() {
+  json rows = json::array();
+  for (const JobKind& kind : kJobKinds) {
+    const std::string schema = kind.schema();
+    json fields = json::array();
+    for (const auto& [name, property] : SchemaValue(schema, "/properties").items()) {
+      fields.push_back(name);
+    }
+    rows.push_back({{"name", kind.name},
+                    {"stage", kind.stage},
+                    {"inputs", InputsName(kind.inputs)},
+                    {"runs", kind.runs()},
+                    {"counts_steps", kind.counts_steps},
+                    {"schema", schema},
+                    {"fields", std::move(fields)},
+                    {"required", SchemaValue(schema, "/required")},
+                    {"doc", kind.doc}});
+  }
+  return rows;
+}
+
 // The variants' names (learner/variants.h), in table order.
 json VariantNames() {
   json names = json::array();
@@ -270,7 +293,8 @@ void Api::Info(const httplib::Request&, httplib::Response& res) {
                                     kEval = "job.eval.schema.json";
   const SpecLimits& l = options_.limits;
   json info = {{"version", kServerVersion},
-               {"kinds", std::vector<std::string>(job_kind::kAll.begin(), job_kind::kAll.end())},
+               {"kinds", std::vector<std::string>(kJobKindNames.begin(), kJobKindNames.end())},
+               {"kind_table", KindTable()},
                {"tasks", TasksInfo()},
                {"variants", VariantNames()},
                {"variant_table", learner::VariantsJson()},

@@ -66,7 +66,7 @@ bool Send(httplib::DataSink& sink, StreamCursor& cursor, const std::string& type
 json StateEvent(Store& store, const Job& job) {
   const double now = NowSeconds();
   std::optional<ChildrenSummary> children;
-  if (job.kind == job_kind::kAblation) children = store.Children(job.id);
+  if (IsStudyKind(job.kind)) children = store.Children(job.id);
   const JobView view = ViewJob(job, children ? &*children : nullptr, now);
   json state = {{"id", job.id},
                 {"state", view.state},

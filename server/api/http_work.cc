@@ -99,7 +99,7 @@ void WorkApi::Start(const httplib::Request& req, httplib::Response& res) {
   json body = ObjectBody(req);
   const std::string id = std::to_string(job.id);
   if (job.state != job_state::kRunning || !job.lease_owner ||
-      job.lease_owner->rfind(kBatchOwnerPrefix, 0) != 0 || job.kind == job_kind::kAblation) {
+      job.lease_owner->rfind(kBatchOwnerPrefix, 0) != 0 || IsStudyKind(job.kind)) {
     throw ApiError(ErrorCode::kNotClaimed, "job " + id + " is " + job.state + " (" + job.kind +
                                                "), not running on a batch executor");
   }

@@ -68,18 +68,21 @@ std::string KnownReason(const std::string& reason) {
 }  // namespace
 
 Result<AttemptInputs> ResolveInputs(Store& store, const Claim& claim) {
-  if (claim.kind == job_kind::kAblation) {
-    return InternalError("an ablation is summarised by the queue, not run");
+  const JobKind* kind = FindJobKind(claim.kind);
+  if (!kind)
+    return InternalError("job " + std::to_string(claim.job_id) + ": no kind " + claim.kind);
+  if (!kind->runs()) {
+    return InternalError("a " + claim.kind + " job is summarised by the queue, not run");
   }
   AttemptInputs in;
   in.spec = LearningPart(claim.spec);
   in.resume = store.LatestCheckpoint(claim.job_id, false);
-  if (claim.kind == job_kind::kTarget) {
+  if (kind->inputs == KindInputs::kPrior) {
     Result<CheckpointRow> prior = Referenced(store, claim.spec["prior"], "prior", claim.job_id);
     if (!prior.ok()) return prior.status();
     in.prior = *prior;
   }
-  if (claim.kind == job_kind::kEval) {
+  if (kind->inputs == KindInputs::kCheckpoint) {
     Result<CheckpointRow> eval =
         Referenced(store, {{"checkpoint", claim.spec["checkpoint"]}}, "checkpoint", claim.job_id);
     if (!eval.ok()) return eval.status();
@@ -301,10 +304,11 @@ std::optional<std::string> StoreChannel::FinishOnce(const AttemptOutcome& outcom
   bool done = false;
   switch (outcome.kind) {
     case AttemptOutcome::Kind::kSucceeded: {
-      // A target's result records the prior checkpoint it ran on. The prior has finished (the
-      // target depended on it), so choosing again gives the checkpoint its inputs named.
+      // A run from a prior records the prior checkpoint it ran on. The prior has finished (the
+      // run depended on it), so choosing again gives the checkpoint its inputs named.
       json result = outcome.result;
-      if (claim_.kind == job_kind::kTarget && result.is_object() && claim_.spec.contains("prior")) {
+      if (InputsOf(claim_.kind) == KindInputs::kPrior && result.is_object() &&
+          claim_.spec.contains("prior")) {
         if (auto chosen = ReferencedCheckpoint(store_, claim_.spec["prior"])) {
           result["prior_checkpoint"] = CheckpointChoiceJson(*chosen);
         }

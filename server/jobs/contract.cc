@@ -6,6 +6,8 @@
 #include <string_view>
 #include <vector>
 
+#include "server/store/job_vocab.h"
+
 namespace needlerl::server {
 
 using nlohmann::json;
@@ -76,7 +78,53 @@ std::string Indented(const std::string& text, const std::string& by) {
   return out;
 }
 
+// The kinds as OpenAPI components (server/store/job_vocab.h's table): JobKind, JobRunKind (the
+// kinds a worker runs), JobOfKind (one of <Kind>Job: a job's kind, spec and result).
+ordered_json KindComponents() {
+  ordered_json all = ordered_json::array(), runs = ordered_json::array();
+  ordered_json one_of = ordered_json::array(), members = ordered_json::object();
+  for (const JobKind& kind : kJobKinds) {
+    const std::string name(kind.name), member = Camel(name) + "Job";
+    all.push_back(name);
+    if (kind.runs()) runs.push_back(name);
+    one_of.push_back({{"$ref", "#/components/schemas/" + member}});
+    members[member] = {
+        {"type", "object"},
+        {"description", std::string(kind.doc) + " Its kind, spec and result."},
+        {"required", {"kind", "spec", "result"}},
+        {"properties",
+         {{"kind", {{"const", name}}},
+          {"spec", {{"$ref", "#/components/schemas/" + std::string(kPrefix) + Camel(name)}}},
+          {"result",
+           {{"oneOf",
+             {{{"$ref", "#/components/schemas/" + std::string(kind.result)}},
+              {{"type", "null"}}}}}}}}};
+  }
+  ordered_json out = {
+      {"JobKind", {{"enum", all}}},
+      {"JobRunKind",
+       {{"description", "The kinds a worker runs (the others are summarised from their children)."},
+        {"enum", runs}}},
+      {"JobOfKind",
+       {{"description",
+         "A job's kind with the spec and result of that kind (each member's `kind` is a constant, "
+         "so a client narrows on it). `spec` is the spec as stored: the one submitted, validated, "
+         "with its defaults filled in (posted again, it makes the same job). `result` is what the "
+         "job produced, null until it succeeded (a failed job may hold what there is of it); on "
+         "the Slurm executor it also lists in `slurm` every Slurm job that ran an attempt, and a "
+         "job that failed out_of_memory has `max_rss_bytes`."},
+        {"oneOf", one_of}}}};
+  for (auto& [name, schema] : members.items()) out[name] = schema;
+  return out;
+}
+
 }  // namespace
+
+ordered_json KindEnum() {
+  ordered_json names = ordered_json::array();
+  for (std::string_view name : kJobKindNames) names.push_back(name);
+  return names;
+}
 
 json EnforcedConfigFields(const learner::Config& defaults, const SpecLimits& limits) {
   json rows = learner::ConfigFieldsJson(defaults);
@@ -137,11 +185,11 @@ ordered_json BundledJobSchemas(const std::map<std::string, ordered_json>& docs) 
   std::set<std::string> used;
   ordered_json kinds = ordered_json::object();
   ordered_json one_of = ordered_json::array(), mapping = ordered_json::object();
-  for (const ordered_json& kind : common.at("definitions").at("kind").at("enum")) {
-    const std::string name = std::string(kPrefix) + Camel(kind.get<std::string>());
-    kinds[name] = AsComponent(docs.at("job." + kind.get<std::string>() + ".schema.json"), used);
+  for (const JobKind& kind : kJobKinds) {
+    const std::string name = std::string(kPrefix) + Camel(kind.name);
+    kinds[name] = AsComponent(docs.at(kind.schema()), used);
     one_of.push_back({{"$ref", "#/components/schemas/" + name}});
-    mapping[kind.get<std::string>()] = "#/components/schemas/" + name;
+    mapping[std::string(kind.name)] = "#/components/schemas/" + name;
   }
   // The definitions the kinds use, and those these use in turn, in the common schema's order.
   std::map<std::string, ordered_json> definitions;
@@ -166,6 +214,8 @@ ordered_json BundledJobSchemas(const std::map<std::string, ordered_json>& docs) 
   for (const auto& [name, schema] : common.at("definitions").items()) {
     if (definitions.count(name)) out[std::string(kPrefix) + Camel(name)] = definitions[name];
   }
+  const ordered_json kinds_own = KindComponents();
+  for (const auto& [name, schema] : kinds_own.items()) out[name] = schema;
   return out;
 }
 

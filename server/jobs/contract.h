@@ -1,6 +1,8 @@
 // The parts of the API's contract made from the code's own tables, so that they cannot drift:
 //   - every job spec's `config` schema (schema/job.common.schema.json, definitions.config), from
 //     learner/config.cc's field table with the limits this server adds (SpecLimits);
+//   - the job kinds' enum (the same file's definitions.kind) and the OpenAPI document's kind
+//     components, from server/store/job_vocab.h's table of kinds;
 //   - the OpenAPI document's copy of the job schemas (server/api/openapi.json, the last entries of
 //     components/schemas from "JobSpec" on), bundled from schema/*.schema.json so that a saved
 //     document resolves without the daemon.
@@ -31,10 +33,16 @@ nlohmann::json EnforcedConfigFields(const learner::Config& defaults, const SpecL
 // range or values, no other field.
 nlohmann::ordered_json ConfigSchema(const SpecLimits& limits);
 
+// The job kinds' names (server/store/job_vocab.h), as schema/job.common.schema.json's
+// definitions.kind.enum holds them.
+nlohmann::ordered_json KindEnum();
+
 // The job schemas (file name → parsed schema/*.schema.json) as OpenAPI components: "JobSpec"
 // (one of the kinds, by "kind"), then "JobSpec<Kind>" per job.<kind>.schema.json and
 // "JobSpec<Definition>" for each definition of job.common.schema.json they use, their $refs
-// rewritten to #/components/schemas/.
+// rewritten to #/components/schemas/; then the kinds' own components, from the kinds' table:
+// "JobKind" (every kind), "JobRunKind" (the kinds a worker runs) and "JobOfKind" (one of
+// "<Kind>Job": the kind's constant, its spec and its result).
 nlohmann::ordered_json BundledJobSchemas(const std::map<std::string, nlohmann::ordered_json>& docs);
 
 // `openapi_text` (server/api/openapi.json) with the entries of components/schemas from "JobSpec" to

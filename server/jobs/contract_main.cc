@@ -43,6 +43,7 @@ needlerl::Result<std::map<fs::path, std::string>> Generate(const fs::path& sourc
                                    ": no job.common.schema.json (is SOURCE_DIR the source tree?)");
   }
   ordered_json& common = docs["job.common.schema.json"];
+  common["definitions"]["kind"]["enum"] = needlerl::server::KindEnum();
   common["definitions"]["config"] = needlerl::server::ConfigSchema(needlerl::server::SpecLimits{});
   const fs::path openapi = source / "server" / "api" / "openapi.json";
   needlerl::Result<std::string> spliced = needlerl::server::SpliceComponents(
@@ -76,8 +77,9 @@ int main(int argc, char** argv) {
   for (const auto& [path, text] : *files) {
     if (ReadFile(path) == text) continue;
     if (check) {
-      std::cerr << path.string() << " is not what needlerl-contract makes from learner/config.cc "
-                << "and schema/: run build/release/needlerl-contract " << args.back() << "\n";
+      std::cerr << path.string() << " is not what needlerl-contract makes from learner/config.cc, "
+                << "server/store/job_vocab.h and schema/: run build/release/needlerl-contract "
+                << args.back() << "\n";
       ++stale;
     } else {
       std::ofstream(path, std::ios::binary) << text;

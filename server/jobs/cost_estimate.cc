@@ -92,8 +92,12 @@ RunHistory FinishedRunsLike(Store& store, const JobRunner& runner, const std::st
   if (!parsed.is_object()) return h;
   JobFilter filter;
   filter.state = std::string(job_state::kSucceeded);
-  filter.kind = parsed.value("stage", "");  // a prior's or a target's, as the key's stage says
-  if (*filter.kind != job_kind::kPrior && *filter.kind != job_kind::kTarget) return h;
+  // The kind that trains the key's stage (a prior's or a target's).
+  const std::string stage = parsed.value("stage", "");
+  for (const JobKind& kind : kJobKinds) {
+    if (kind.counts_steps && kind.stage == stage) filter.kind = std::string(kind.name);
+  }
+  if (!filter.kind) return h;
   filter.limit = 200;
   for (const Job& job : store.List(filter)) {
     if (h.runs >= max_runs) break;
@@ -155,7 +159,7 @@ Result<CostEstimator::Measured> CostEstimator::Rates(const json& learning_spec,
 Result<json> CostEstimator::PriceRun(
     const NewJob& run, const std::function<std::optional<json>(int64_t)>& trained_spec,
     std::map<std::string, RunHistory>& histories, std::string* key) {
-  const bool eval = run.kind == job_kind::kEval;
+  const bool eval = InputsOf(run.kind) == KindInputs::kCheckpoint;
   const json learning = eval ? EvalLearningSpec(run, trained_spec) : LearningPart(run.spec);
   Result<Measured> measured = Rates(learning, key);
   if (!measured.ok()) return measured.status();
@@ -195,7 +199,7 @@ Result<json> CostEstimator::Estimate(
     const std::function<std::optional<json>(int64_t)>& trained_spec) {
   // An ablation is its runs; any other job is one.
   std::vector<const NewJob*> runs;
-  if (spec.root.kind == job_kind::kAblation) {
+  if (IsStudyKind(spec.root.kind)) {
     for (const NewJob& child : spec.children) runs.push_back(&child);
   } else {
     runs.push_back(&spec.root);

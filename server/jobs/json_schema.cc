@@ -16,6 +16,7 @@
 #include <valijson/validator.hpp>
 
 #include "server/common/json_text.h"
+#include "server/store/job_vocab.h"
 
 namespace needlerl::server {
 
@@ -25,9 +26,11 @@ namespace {
 
 constexpr std::string_view kCommon = "job.common.schema.json";
 
-std::string SchemaFile(const std::string& kind) { return "job." + kind + ".schema.json"; }
+// The schema of a row of kJobKinds.
+std::string SchemaFile(const std::string& kind) { return FindJobKind(kind)->schema(); }
 
-// Every schema parsed, and the four job kinds' schemas compiled by valijson.
+// Every schema parsed, and the job kinds' schemas (a schema per row of kJobKinds) compiled by
+// valijson.
 struct Compiled {
   std::map<std::string, json, std::less<>> docs;
   std::vector<std::string> kinds;
@@ -63,7 +66,8 @@ Compiled Compile() {
   };
   auto free = [](const json* doc) { delete doc; };
   valijson::SchemaParser parser(valijson::SchemaParser::kDraft7);
-  for (const std::string& kind : out.kinds) {
+  for (const JobKind& row : kJobKinds) {
+    const std::string kind(row.name);
     auto schema = std::make_unique<valijson::Schema>();
     parser.populateSchema(Adapter(out.docs.at(SchemaFile(kind))), *schema,
                           std::function<const json*(const std::string&)>(fetch),

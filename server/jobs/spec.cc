@@ -7,6 +7,7 @@
 
 #include "server/common/json_text.h"
 #include "server/jobs/json_schema.h"
+#include "server/store/job_vocab.h"
 
 namespace needlerl::server {
 
@@ -86,7 +87,7 @@ json PriorReference(const json& ref, const SpecContext& context, NewJob* job) {
     const int64_t id = ref["job"];
     auto kind = context.job_kind(id);
     if (!kind) Fault("prior.job", "job " + std::to_string(id) + " does not exist");
-    if (*kind != "prior") {
+    if (*kind != job_kind::kPrior) {
       Fault("prior.job", "job " + std::to_string(id) + " is a " + *kind + " job, expected a prior");
     }
     if (std::find(job->depends_on.begin(), job->depends_on.end(), id) == job->depends_on.end()) {
@@ -99,7 +100,7 @@ json PriorReference(const json& ref, const SpecContext& context, NewJob* job) {
     const int64_t id = ref["checkpoint"];
     const std::optional<std::string> kind = context.checkpoint_job_kind(id);
     if (!kind) Fault("prior.checkpoint", "checkpoint " + std::to_string(id) + " does not exist");
-    if (*kind != "prior") {
+    if (*kind != job_kind::kPrior) {
       Fault("prior.checkpoint", "checkpoint " + std::to_string(id) + " is a " + *kind +
                                     " job's, expected a prior's checkpoint");
     }
@@ -113,36 +114,27 @@ json PriorReference(const json& ref, const SpecContext& context, NewJob* job) {
 const std::vector<std::string> kLearningKeys = {"stage",   "preset", "seed",
                                                 "variant", "task",   "config"};
 
-ValidatedSpec Prior(const json& spec, const JobRunner& runner, const SpecLimits& limits) {
-  ValidatedSpec out{Common(spec, "prior"), {}};
-  out.root.spec.update(
-      NormalizeLearning(PickLearning(spec, "prior", kLearningKeys), runner, limits, ""));
-  return out;
-}
-
-ValidatedSpec Target(const json& spec, const JobRunner& runner, const SpecContext& context,
-                     const SpecLimits& limits) {
-  ValidatedSpec out{Common(spec, "target"), {}};
-  json prior = PriorReference(spec["prior"], context, &out.root);
-  out.root.spec["depends_on"] = out.root.depends_on;
-  out.root.spec["prior"] = prior;
-  out.root.spec.update(
-      NormalizeLearning(PickLearning(spec, "target", kLearningKeys), runner, limits, ""));
-  return out;
-}
-
-ValidatedSpec Eval(const json& spec, const JobRunner& runner, const SpecContext& context,
-                   const SpecLimits& limits) {
-  ValidatedSpec out{Common(spec, "eval"), {}};
-  const int64_t checkpoint = spec["checkpoint"];
-  if (!context.checkpoint_job_kind(checkpoint)) {
-    Fault("checkpoint", "checkpoint " + std::to_string(checkpoint) + " does not exist");
+// A job that runs (every kind but an ablation): its inputs' references checked and normalized as
+// its row says, then its learning part for its row's stage.
+ValidatedSpec Run(const json& spec, const JobKind& kind, const JobRunner& runner,
+                  const SpecContext& context, const SpecLimits& limits) {
+  ValidatedSpec out{Common(spec, std::string(kind.name)), {}};
+  if (kind.inputs == KindInputs::kPrior) {
+    json prior = PriorReference(spec["prior"], context, &out.root);
+    out.root.spec["depends_on"] = out.root.depends_on;
+    out.root.spec["prior"] = prior;
   }
-  out.root.spec["checkpoint"] = checkpoint;
-  out.root.spec["episodes"] = spec.value("episodes", kDefaultEvalEpisodes);
-  out.root.spec["record_episodes"] = spec.value("record_episodes", kDefaultRecordEpisodes);
-  out.root.spec.update(
-      NormalizeLearning(PickLearning(spec, "eval", kLearningKeys), runner, limits, ""));
+  if (kind.inputs == KindInputs::kCheckpoint) {
+    const int64_t checkpoint = spec["checkpoint"];
+    if (!context.checkpoint_job_kind(checkpoint)) {
+      Fault("checkpoint", "checkpoint " + std::to_string(checkpoint) + " does not exist");
+    }
+    out.root.spec["checkpoint"] = checkpoint;
+    out.root.spec["episodes"] = spec.value("episodes", kDefaultEvalEpisodes);
+    out.root.spec["record_episodes"] = spec.value("record_episodes", kDefaultRecordEpisodes);
+  }
+  out.root.spec.update(NormalizeLearning(PickLearning(spec, std::string(kind.stage), kLearningKeys),
+                                         runner, limits, ""));
   return out;
 }
 
@@ -177,15 +169,15 @@ json TrainedPrior(const json& train, const JobRunner& runner, const SpecLimits& 
   json normalized =
       NormalizeLearning(PickLearning(train, "prior", {"stage", "preset", "seed", "task", "config"}),
                         runner, limits, "prior.train.");
-  out->children.push_back(
-      Child(out->root, "prior", out->root.name + "/prior", normalized, out->root.depends_on));
+  out->children.push_back(Child(out->root, std::string(job_kind::kPrior), out->root.name + "/prior",
+                                normalized, out->root.depends_on));
   return {{"train", LearningPart(normalized)}};
 }
 
 // An ablation: an optional prior of its own, then one target per variant × seed depending on it.
 ValidatedSpec Ablation(const json& spec, const JobRunner& runner, const SpecContext& context,
                        const SpecLimits& limits) {
-  ValidatedSpec out{Common(spec, "ablation"), {}};
+  ValidatedSpec out{Common(spec, std::string(job_kind::kAblation)), {}};
   const auto variants = spec["variants"].get<std::vector<std::string>>();
   const std::vector<int64_t> seeds = Seeds(spec);
   if (variants.size() * seeds.size() > static_cast<size_t>(limits.max_runs)) {
@@ -214,7 +206,8 @@ ValidatedSpec Ablation(const json& spec, const JobRunner& runner, const SpecCont
         Fault("variants." + std::to_string(v), fault.error.message());
       }
       const std::string name = out.root.name + "/" + variants[v] + "/seed" + std::to_string(seed);
-      NewJob child = Child(out.root, "target", name, normalized, target_template.depends_on);
+      NewJob child = Child(out.root, std::string(job_kind::kTarget), name, normalized,
+                           target_template.depends_on);
       child.spec["prior"] = sibling_prior ? json{{"job", nullptr}} : prior;
       if (sibling_prior) {
         child.sibling_deps = {0};
@@ -240,18 +233,14 @@ Result<ValidatedSpec> ValidateSpec(const json& spec, const JobRunner& runner,
   try {
     if (!spec.is_object()) Fault("", "a job spec must be a JSON object, got " + Brief(spec));
     if (!spec.contains("kind") || !spec["kind"].is_string()) {
-      Fault("kind", "is required: one of prior, target, ablation, eval");
+      Fault("kind", "is required: one of " + Listed(kJobKindNames));
     }
-    const std::string kind = spec["kind"];
-    const std::vector<std::string>& kinds = SchemaKinds();
-    if (std::find(kinds.begin(), kinds.end(), kind) == kinds.end()) {
-      Fault("kind", "must be one of prior, target, ablation, eval, got \"" + kind + "\"");
-    }
+    const std::string name = spec["kind"];
+    const JobKind* kind = FindJobKind(name);
+    if (!kind) Fault("kind", "must be one of " + Listed(kJobKindNames) + ", got \"" + name + "\"");
     if (Status error = CheckSpecSchema(spec); !error.ok()) return error;
-    if (kind == "prior") return Prior(spec, runner, limits);
-    if (kind == "target") return Target(spec, runner, context, limits);
-    if (kind == "eval") return Eval(spec, runner, context, limits);
-    return Ablation(spec, runner, context, limits);
+    if (!kind->runs()) return Ablation(spec, runner, context, limits);
+    return Run(spec, *kind, runner, context, limits);
   } catch (const SpecFault& fault) {
     return fault.error;
   }

@@ -5,6 +5,8 @@
 #include <chrono>
 #include <utility>
 
+#include "server/store/job_vocab.h"
+
 namespace needlerl::server {
 
 using nlohmann::json;
@@ -134,6 +136,22 @@ Status QueueRoom(Db& db, int64_t adding, int64_t max_pending) {
                                            std::to_string(max_pending) + " (--max-queued)");
 }
 
+// The kinds a claim of `which` may take, as the JSON array ClaimNext binds.
+const std::string& ClaimableKinds(JobQueue::Claimable which) {
+  static const std::string any = JobKindsJson([](const JobKind&) { return true; }),
+                           runs = JobKindsJson([](const JobKind&k) { return k.runs(); }),
+                           studies = JobKindsJson([](const JobKind&k) { return !k.runs(); });
+  switch (which) {
+    case JobQueue::Claimable::kRuns:
+      return runs;
+    case JobQueue::Claimable::kStudies:
+      return studies;
+    case JobQueue::Claimable::kAny:
+      break;
+  }
+  return any;
+}
+
 }  // namespace
 
 Result<JobQueue::Submitted> JobQueue::Submit(const NewJob& root,
@@ -224,9 +242,9 @@ std::optional<Claim> JobQueue::ClaimNext(const std::string& owner, double lease_
          "UPDATE jobs SET state = 'running', lease_owner = ?1, lease_expires = ?2, "
          "attempts = attempts + 1, started_at = coalesce(started_at, ?3), updated_at = ?3 "
          "WHERE id = (SELECT id FROM jobs WHERE state = 'queued' AND "
-         "(?4 = 0 OR (kind = 'ablation') = (?4 = 2)) ORDER BY priority DESC, id "
+         "kind IN (SELECT value FROM json_each(?4)) ORDER BY priority DESC, id "
          "LIMIT 1) RETURNING id, attempts, kind, spec");
-  s.Bind(1, owner).Bind(2, now + lease_s).Bind(3, now).Bind(4, static_cast<int64_t>(which));
+  s.Bind(1, owner).Bind(2, now + lease_s).Bind(3, now).Bind(4, ClaimableKinds(which));
   if (!s.Step()) return std::nullopt;
   Claim claim{s.Int(0), owner, static_cast<int>(s.Int(1)), s.Text(2), json::parse(s.Text(3))};
   s.Run();

@@ -158,8 +158,8 @@ class JobQueue {
   std::optional<Job> Get(int64_t id);
   std::vector<Job> List(const JobFilter& filter);
 
-  // Which queued jobs a claim may take: any, runs only (every kind but ablation), or studies
-  // only (ablations, which the service layer summarises: job_service.h).
+  // Which queued jobs a claim may take: any, runs only (the kinds that run: JobKind::runs), or
+  // studies only (the others, which the service layer summarises: job_service.h).
   enum class Claimable { kAny, kRuns, kStudies };
   // Claims the queued job of highest priority (then lowest id) for `owner`, or nothing.
   std::optional<Claim> ClaimNext(const std::string& owner, double lease_s,

@@ -21,10 +21,11 @@ int64_t UnmetDeps(Db& db, int64_t id) {
   Stmt s(db,
          "SELECT count(*) FROM job_deps d JOIN jobs o ON o.id = d.depends_on "
          "JOIN jobs me ON me.id = d.job_id WHERE d.job_id = ?1 AND CASE "
-         "WHEN me.kind = 'ablation' AND o.parent_id = me.id "
+         "WHEN me.kind IN (SELECT value FROM json_each(?2)) AND o.parent_id = me.id "
          "THEN o.state NOT IN ('succeeded', 'failed', 'cancelled') "
          "ELSE o.state != 'succeeded' END");
-  s.Bind(1, id).Step();
+  static const std::string studies = JobKindsJson([](const JobKind& k) { return !k.runs(); });
+  s.Bind(1, id).Bind(2, studies).Step();
   return s.Int(0);
 }
 
@@ -42,8 +43,7 @@ void OnFinished(Db& db, int64_t id, bool succeeded, double now, Endings* endings
     bool is_my_ablation;
   };
   std::vector<Dependent> dependents;
-  while (s.Step())
-    dependents.push_back({s.Int(0), s.Text(1) == "ablation" && s.Int(2) == s.Int(0)});
+  while (s.Step()) dependents.push_back({s.Int(0), IsStudyKind(s.Text(1)) && s.Int(2) == s.Int(0)});
   for (const Dependent& d : dependents) {
     if (succeeded || d.is_my_ablation) {
       if (UnmetDeps(db, d.id) > 0) continue;

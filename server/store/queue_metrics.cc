@@ -19,7 +19,7 @@ std::optional<size_t> IndexIn(const std::array<std::string_view, N>& table, std:
 }  // namespace
 
 void QueueMetrics::Add(const Ended& job) {
-  const std::optional<size_t> kind = IndexIn(job_kind::kAll, job.kind);
+  const std::optional<size_t> kind = IndexIn(kJobKindNames, job.kind);
   const std::optional<size_t> state = IndexIn(job_state::kFinal, job.state);
   if (!kind || !state) return;
   finished_[*kind * kFinal + *state].fetch_add(1, std::memory_order_relaxed);
@@ -38,7 +38,7 @@ void QueueMetrics::Write(std::ostream& out) const {
       << "# TYPE needlerl_jobs_finished_total counter\n";
   for (size_t k = 0; k < kKinds; ++k) {
     for (size_t s = 0; s < kFinal; ++s) {
-      out << "needlerl_jobs_finished_total{kind=\"" << job_kind::kAll[k] << "\",state=\""
+      out << "needlerl_jobs_finished_total{kind=\"" << kJobKindNames[k] << "\",state=\""
           << job_state::kFinal[s] << "\"} "
           << finished_[k * kFinal + s].load(std::memory_order_relaxed) << "\n";
     }
@@ -47,7 +47,7 @@ void QueueMetrics::Write(std::ostream& out) const {
          "ran and reached a final state since start, by kind.\n"
       << "# TYPE needlerl_job_duration_seconds histogram\n";
   for (size_t k = 0; k < kKinds; ++k) {
-    const std::string labels = "kind=\"" + std::string(job_kind::kAll[k]) + "\"";
+    const std::string labels = "kind=\"" + std::string(kJobKindNames[k]) + "\"";
     uint64_t cumulative = 0;
     for (size_t b = 0; b <= kBounds.size(); ++b) {
       cumulative += buckets_[k][b].load(std::memory_order_relaxed);

@@ -41,7 +41,7 @@ class QueueMetrics {
   void Write(std::ostream& out) const;
 
  private:
-  static constexpr size_t kKinds = job_kind::kAll.size(), kFinal = job_state::kFinal.size();
+  static constexpr size_t kKinds = kJobKindNames.size(), kFinal = job_state::kFinal.size();
   std::array<std::atomic<uint64_t>, kKinds * kFinal> finished_{};
   // Per kind its buckets (not cumulative; the last is +Inf), then the sum in milliseconds.
   std::array<std::array<std::atomic<uint64_t>, kBounds.size() + 1>, kKinds> buckets_{};

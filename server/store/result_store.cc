@@ -7,6 +7,7 @@
 #include <utility>
 
 #include "learner/metric_names.h"
+#include "server/store/job_vocab.h"
 
 namespace needlerl::server {
 
@@ -158,9 +159,16 @@ std::vector<std::string> ResultStore::PruneCheckpoints(int64_t job_id, size_t ke
       "DELETE FROM checkpoints WHERE job_id = ?1 AND kind = 'latest' AND id != ?3 AND id NOT IN "
       "(SELECT id FROM checkpoints WHERE job_id = ?1 AND kind = 'latest' ORDER BY id DESC "
       "LIMIT ?2) AND id NOT IN (SELECT coalesce(json_extract(spec, '$.checkpoint'), 0) FROM jobs "
-      "WHERE kind = 'eval' UNION SELECT coalesce(json_extract(spec, '$.prior.checkpoint'), 0) "
-      "FROM jobs WHERE kind = 'target') RETURNING path");
-  s.Bind(1, job_id).Bind(2, static_cast<int64_t>(keep)).Bind(3, spare);
+      "WHERE kind IN (SELECT value FROM json_each(?4)) UNION SELECT "
+      "coalesce(json_extract(spec, '$.prior.checkpoint'), 0) FROM jobs WHERE kind IN (SELECT "
+      "value FROM json_each(?5))) RETURNING path");
+  // The checkpoints jobs name as their inputs (KindInputs) are kept.
+  static const std::string by_checkpoint = JobKindsJson(
+                               [](const JobKind&k) { return k.inputs == KindInputs::kCheckpoint; }),
+                           by_prior = JobKindsJson(
+                               [](const JobKind&k) { return k.inputs == KindInputs::kPrior; });
+  s.Bind(1, job_id).Bind(2, static_cast<int64_t>(keep)).Bind(3, spare).Bind(4, by_checkpoint);
+  s.Bind(5, by_prior);
   std::vector<std::string> paths;
   while (s.Step()) paths.push_back(s.Text(0));
   tx.Commit();

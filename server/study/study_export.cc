@@ -10,6 +10,7 @@
 #include "learner/metric_names.h"
 #include "server/common/files.h"
 #include "server/jobs/report.h"
+#include "server/store/job_vocab.h"
 
 namespace needlerl::server {
 
@@ -64,10 +65,10 @@ std::string CurveCsv(Store& store, int64_t job_id, std::span<const CurveColumn> 
 // reference names (directly or through a checkpoint).
 std::optional<int64_t> PriorJobOf(Store& store, const std::vector<Job>& children) {
   for (const Job& c : children) {
-    if (c.kind == "prior") return c.id;
+    if (c.kind == job_kind::kPrior) return c.id;
   }
   for (const Job& c : children) {
-    if (c.kind != "target" || !c.spec.contains("prior")) continue;
+    if (c.kind != job_kind::kTarget || !c.spec.contains("prior")) continue;
     const json& ref = c.spec["prior"];
     if (ref.contains("job") && ref["job"].is_number_integer()) return ref["job"].get<int64_t>();
     if (ref.contains("checkpoint") && ref["checkpoint"].is_number_integer()) {
@@ -88,7 +89,7 @@ std::string CurveFileName(const Job& run) {
 Status ExportStudy(Store& store, int64_t ablation_id, const fs::path& out) {
   const std::optional<Job> ablation = store.Get(ablation_id);
   if (!ablation) return NotFoundError("job " + std::to_string(ablation_id) + " does not exist");
-  if (ablation->kind != "ablation") {
+  if (ablation->kind != job_kind::kAblation) {
     return Status(ErrorCode::kNotAnAblation, "job " + std::to_string(ablation_id) + " is a " +
                                                  ablation->kind + ", not an ablation");
   }
@@ -105,7 +106,7 @@ Status ExportStudy(Store& store, int64_t ablation_id, const fs::path& out) {
   // Each run's curve file and its row of report.json.
   json runs = json::array();
   for (const Job& run : children) {
-    if (run.kind != "target") continue;
+    if (run.kind != job_kind::kTarget) continue;
     const std::string file = "curves/" + CurveFileName(run);
     if (Status s = WriteFileAtomic(out / file, CurveCsv(store, run.id, kRunCurveColumns));
         !s.ok()) {

@@ -2,6 +2,7 @@
 // mean and 95 % band over seeds, building the submitted spec and placing a server error.
 
 import assert from 'node:assert/strict';
+import { readFileSync } from 'node:fs';
 import { test } from 'node:test';
 
 import {
@@ -27,7 +28,14 @@ import {
   ReportRows,
   ReportTsv,
 } from '../../web/js/report_table.js';
-import { BuildSpec, DescribeSeeds, FieldFor, ParseSeeds } from '../../web/js/spec.js';
+import {
+  BuildSpec,
+  DescribeSeeds,
+  FieldFor,
+  FormKinds,
+  ParseSeeds,
+  ShownFields,
+} from '../../web/js/spec.js';
 import { AlignSeries, ClipRate, MeanBand, MeanCi, T975, ValueAt } from '../../web/js/stats.js';
 import { FormatSteps, TickLabels, TimeSeconds } from '../../web/js/util.js';
 
@@ -369,15 +377,51 @@ test("no two of the page's modules import each other, directly or not", async ()
   );
 });
 
+// A kind's row as GET /api/v1/info's kind_table gives it: its schema's fields and required ones.
+function KindRow(kind) {
+  const url = new URL(`../../schema/job.${kind}.schema.json`, import.meta.url);
+  const schema = JSON.parse(readFileSync(url, 'utf8'));
+  return { name: kind, fields: Object.keys(schema.properties), required: schema.required };
+}
+const kRows = Object.fromEntries(
+  ['prior', 'target', 'ablation', 'eval'].map((k) => [k, KindRow(k)]),
+);
+const Build = (values) => BuildSpec(values, kRows[values.kind]);
+
+test('the form offers the kinds whose schema it can fill, showing the fields each allows', () => {
+  const offered = FormKinds(Object.values(kRows)).map((row) => row.name);
+  assert.deepEqual(offered, ['prior', 'target', 'ablation']); // an eval needs a checkpoint
+  assert.deepEqual(ShownFields(kRows.prior), ['kind', 'name', 'preset', 'seed', 'config']);
+  assert.deepEqual(ShownFields(kRows.target), [
+    'kind',
+    'name',
+    'preset',
+    'seed',
+    'variant',
+    'prior',
+    'config',
+  ]);
+  assert.deepEqual(ShownFields(kRows.ablation), [
+    'kind',
+    'name',
+    'preset',
+    'prior',
+    'variants',
+    'seeds',
+    'config',
+  ]);
+  assert.deepEqual(FormKinds(undefined), []);
+});
+
 test('the form builds the spec per preset and leaves judging to the server', () => {
-  assert.deepEqual(BuildSpec({ kind: 'prior', preset: 'smoke', seed: '3', name: ' a ' }).spec, {
+  assert.deepEqual(Build({ kind: 'prior', preset: 'smoke', seed: '3', name: ' a ' }).spec, {
     kind: 'prior',
     name: 'a',
     preset: 'smoke',
     seed: 3,
   });
   assert.deepEqual(
-    BuildSpec({
+    Build({
       kind: 'target',
       preset: 'fast',
       seed: 'x',
@@ -393,7 +437,7 @@ test('the form builds the spec per preset and leaves judging to the server', () 
     },
   );
   assert.deepEqual(
-    BuildSpec({
+    Build({
       kind: 'ablation',
       preset: 'smoke',
       variants: ['ours', 'her'],
@@ -408,10 +452,9 @@ test('the form builds the spec per preset and leaves judging to the server', () 
       prior: { train: { preset: 'smoke' } },
     },
   );
-  assert.deepEqual(
-    BuildSpec({ kind: 'ablation', variants: [], seeds: '2', prior: '4' }).spec.prior,
-    { job: 4 },
-  );
+  assert.deepEqual(Build({ kind: 'ablation', variants: [], seeds: '2', prior: '4' }).spec.prior, {
+    job: 4,
+  });
   assert.deepEqual(ParseSeeds('0 1,-2 a'), [0, 1, -2, 'a']);
   // One rule, the API's (issue 31): "3" is a count, "3," a list; big seeds stay exact.
   assert.equal(ParseSeeds('3'), 3);
@@ -419,10 +462,10 @@ test('the form builds the spec per preset and leaves judging to the server', () 
   assert.equal(ParseSeeds(''), undefined);
   assert.equal(DescribeSeeds('3'), '3 seeds: 0, 1, 2');
   assert.deepEqual(ParseSeeds('9007199254740993, 1'), [9007199254740993n, 1]);
-  const spec = BuildSpec({ kind: 'prior', seed: '9007199254740993' }).spec;
+  const spec = Build({ kind: 'prior', seed: '9007199254740993' }).spec;
   assert.equal(StringifyJson(spec), '{"kind":"prior","seed":9007199254740993}');
-  assert.equal(BuildSpec({ kind: 'prior', overrides: '[1]' }).error.field, 'config');
-  assert.deepEqual(BuildSpec({ kind: 'prior', overrides: '{"eval_every": 5}' }).spec.config, {
+  assert.equal(Build({ kind: 'prior', overrides: '[1]' }).error.field, 'config');
+  assert.deepEqual(Build({ kind: 'prior', overrides: '{"eval_every": 5}' }).spec.config, {
     eval_every: 5,
   });
 });

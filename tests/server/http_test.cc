@@ -1,8 +1,10 @@
 // Tests of the HTTP API against a real server on a free port, with the FakeRunner as learner.
 #include <httplib.h>
 
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <string>
 
 #include <gtest/gtest.h>
@@ -309,6 +311,35 @@ TEST_F(HttpTest, InfoDescribesEachTaskFromTheSim) {
   EXPECT_EQ(info["tasks"][1]["desired_goals"].size(), 2u);
   EXPECT_EQ(info["grasp_modes"],
             json({"assisted", "friction", "assisted_centred", "assisted_rechecked"}));
+}
+
+// The kinds' table as the dashboard reads it: one row per kind in `kinds` order, each with what
+// its schema allows and requires and what it is handed when it runs.
+TEST_F(HttpTest, InfoListsTheKindsTable) {
+  const json info = Get("/api/v1/info");
+  const json& table = info["kind_table"];
+  ASSERT_EQ(table.size(), info["kinds"].size());
+  std::map<std::string, json> rows;
+  for (size_t i = 0; i < table.size(); ++i) {
+    EXPECT_EQ(table[i]["name"], info["kinds"][i]);
+    EXPECT_EQ(table[i]["schema"], "job." + table[i]["name"].get<std::string>() + ".schema.json");
+    rows[table[i]["name"]] = table[i];
+  }
+  const auto has = [](const json& list, const char* name) {
+    return std::find(list.begin(), list.end(), json(name)) != list.end();
+  };
+  EXPECT_EQ(rows["target"]["inputs"], "prior");
+  EXPECT_TRUE(has(rows["target"]["required"], "prior"));
+  EXPECT_TRUE(has(rows["target"]["fields"], "variant"));
+  EXPECT_FALSE(has(rows["prior"]["fields"], "variant"));
+  EXPECT_EQ(rows["eval"]["inputs"], "checkpoint");
+  EXPECT_TRUE(has(rows["eval"]["required"], "checkpoint"));
+  EXPECT_FALSE(rows["eval"]["counts_steps"]);
+  EXPECT_EQ(rows["ablation"]["inputs"], "children");
+  EXPECT_FALSE(rows["ablation"]["runs"]);
+  EXPECT_TRUE(has(rows["ablation"]["fields"], "seeds"));
+  EXPECT_TRUE(rows["prior"]["counts_steps"]);
+  EXPECT_EQ(rows["prior"]["stage"], "prior");
 }
 
 }  // namespace

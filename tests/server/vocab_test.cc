@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cctype>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -47,9 +48,29 @@ std::vector<std::string> VariantNames() {
 
 json Common() { return json::parse(FindSchema("job.common.schema.json")->text); }
 
+// A kind's member of the OpenAPI document's JobOfKind: "prior" → "PriorJob".
+std::string JobOfKindMember(const JobKind& kind) {
+  std::string name(kind.name);
+  name[0] = static_cast<char>(std::toupper(static_cast<unsigned char>(name[0])));
+  return name + "Job";
+}
+
+// The text of every script of the dashboard, by file name.
+std::map<std::string, std::string> Scripts() {
+  std::map<std::string, std::string> out;
+  for (const auto& entry : std::filesystem::directory_iterator(NEEDLERL_WEB_JS_DIR)) {
+    if (entry.path().extension() != ".js") continue;
+    std::ifstream in(entry.path());
+    std::stringstream text;
+    text << in.rdbuf();
+    out[entry.path().filename().string()] = text.str();
+  }
+  return out;
+}
+
 TEST(Vocabulary, TheJobSchemasEnumsAreTheTables) {
   const json defs = Common()["definitions"];
-  EXPECT_EQ(defs["kind"]["enum"].get<std::vector<std::string>>(), Strings(job_kind::kAll));
+  EXPECT_EQ(defs["kind"]["enum"].get<std::vector<std::string>>(), Strings(kJobKindNames));
   EXPECT_EQ(defs["variant"]["enum"].get<std::vector<std::string>>(), VariantNames());
   EXPECT_EQ(defs["preset"]["enum"].get<std::vector<std::string>>(),
             Strings(learner::PresetNames()));
@@ -58,7 +79,7 @@ TEST(Vocabulary, TheJobSchemasEnumsAreTheTables) {
             Strings(learner::PreloadSourceNames()));
   EXPECT_EQ(config["grasp"]["enum"].get<std::vector<std::string>>(),
             Strings(sim::GraspModeNames()));
-  EXPECT_EQ(SchemaKinds(), Strings(job_kind::kAll));
+  EXPECT_EQ(SchemaKinds(), Strings(kJobKindNames));
 }
 
 // The job schema's config has every field of the learner's one field table, none else, each with
@@ -86,9 +107,49 @@ TEST(Vocabulary, TheSchemasConfigFieldsAreTheLearnersTable) {
   EXPECT_EQ(properties["checkpoint_every"]["minimum"], SpecLimits{}.min_checkpoint_every);
 }
 
+// Each row of the kinds' table is its schema's: the schema exists with the row's kind and stage as
+// constants, and requires the input the row says the kind is handed.
+TEST(Vocabulary, EveryKindRowIsItsSchemas) {
+  for (const JobKind& kind : kJobKinds) {
+    const EmbeddedSchema* file = FindSchema(kind.schema());
+    ASSERT_NE(file, nullptr) << kind.name << ": no " << kind.schema();
+    const json schema = json::parse(file->text);
+    const json& properties = schema["properties"];
+    EXPECT_EQ(properties["kind"]["const"], kind.name);
+    const auto required = schema["required"].get<std::vector<std::string>>();
+    const auto requires_field = [&](const std::string& field) {
+      return std::find(required.begin(), required.end(), field) != required.end();
+    };
+    EXPECT_EQ(requires_field("prior"), kind.inputs == KindInputs::kPrior) << kind.name;
+    EXPECT_EQ(requires_field("checkpoint"), kind.inputs == KindInputs::kCheckpoint) << kind.name;
+    if (kind.runs()) {
+      EXPECT_EQ(properties["stage"]["const"], kind.stage) << kind.name;
+    } else {
+      EXPECT_EQ(kind.stage, "") << kind.name;
+      EXPECT_FALSE(properties.contains("stage")) << kind.name;
+      EXPECT_FALSE(kind.counts_steps) << kind.name;
+    }
+    EXPECT_FALSE(kind.doc.empty()) << kind.name;
+  }
+}
+
 TEST(Vocabulary, TheOpenApiDocumentsEnumsAreTheTables) {
   const json schemas = json::parse(OpenApiDocument())["components"]["schemas"];
-  EXPECT_EQ(schemas["JobKind"]["enum"].get<std::vector<std::string>>(), Strings(job_kind::kAll));
+  EXPECT_EQ(schemas["JobKind"]["enum"].get<std::vector<std::string>>(), Strings(kJobKindNames));
+  std::vector<std::string> runs, members;
+  for (const JobKind& kind : kJobKinds) {
+    if (kind.runs()) runs.emplace_back(kind.name);
+    const json& member = schemas[JobOfKindMember(kind)];
+    EXPECT_EQ(member["properties"]["kind"]["const"], kind.name);
+    const std::string result = member["properties"]["result"]["oneOf"][0]["$ref"];
+    EXPECT_TRUE(schemas.contains(result.substr(result.rfind('/') + 1))) << result;
+    members.push_back("#/components/schemas/" + JobOfKindMember(kind));
+  }
+  EXPECT_EQ(schemas["JobRunKind"]["enum"].get<std::vector<std::string>>(), runs);
+  std::vector<std::string> one_of;
+  for (const json& ref : schemas["JobOfKind"]["oneOf"]) one_of.push_back(ref["$ref"]);
+  EXPECT_EQ(one_of, members);
+  EXPECT_EQ(schemas["WorkClaim"]["properties"]["kind"]["$ref"], "#/components/schemas/JobRunKind");
   EXPECT_EQ(schemas["JobState"]["enum"].get<std::vector<std::string>>(), Strings(job_state::kAll));
   const json& row = schemas["Info"]["properties"]["variant_table"]["items"]["properties"];
   EXPECT_EQ(row["preload_source"]["enum"].get<std::vector<std::string>>(),
@@ -154,22 +215,32 @@ TEST(Vocabulary, EveryVariantRowIsWhole) {
 
 // The dashboard reads variants from GET /api/v1/info: no script names one.
 TEST(Vocabulary, TheDashboardHoldsNoCopyOfTheVariants) {
-  int scripts = 0;
-  for (const auto& entry : std::filesystem::directory_iterator(NEEDLERL_WEB_JS_DIR)) {
-    if (entry.path().extension() != ".js") continue;
-    ++scripts;
-    std::ifstream in(entry.path());
-    std::stringstream text;
-    text << in.rdbuf();
+  const std::map<std::string, std::string> scripts = Scripts();
+  for (const auto& [file, text] : scripts) {
     for (const std::string& name : VariantNames()) {
       for (const char quote : {'\'', '"', '`'}) {
         const std::string literal = quote + name + quote;
-        EXPECT_EQ(text.str().find(literal), std::string::npos)
-            << entry.path().filename() << " names the variant " << literal;
+        EXPECT_EQ(text.find(literal), std::string::npos)
+            << file << " names the variant " << literal;
       }
     }
   }
-  EXPECT_GT(scripts, 5);
+  EXPECT_GT(scripts.size(), 5u);
+}
+
+// The dashboard reads the kinds, and which fields each allows, from GET /api/v1/info (kinds,
+// kind_table): no script lists kinds, or keys a table by them.
+TEST(Vocabulary, TheDashboardHoldsNoListOfTheKinds) {
+  std::string names;
+  for (std::string_view name : kJobKindNames)
+    names += (names.empty() ? "" : "|") + std::string(name);
+  const std::string quoted = "['\"`](" + names + ")['\"`]";
+  const std::regex list("\\[\\s*" + quoted + "\\s*,\\s*" + quoted);  // ['prior', 'target' ...
+  const std::regex keyed("\\{\\s*(" + names + ")\\s*:\\s*\\[");      // {prior: [...
+  for (const auto& [file, text] : Scripts()) {
+    EXPECT_FALSE(std::regex_search(text, list)) << file << " lists job kinds";
+    EXPECT_FALSE(std::regex_search(text, keyed)) << file << " keys a table by job kind";
+  }
 }
 
 }  // namespace

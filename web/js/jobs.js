@@ -8,7 +8,7 @@
 import { Get } from './api.js';
 import { JobTable, MatchesSearch, RowSet, SetHeadings, SortJobs } from './jobs_table.js';
 import { MountSubmitForm } from './jobs_form.js';
-import { kKinds, kStates, ListFrom, ReadJob } from './model.js';
+import { kStates, ListFrom, ReadJob } from './model.js';
 import { h } from './util.js';
 
 // What other views use from the table.
@@ -34,7 +34,7 @@ function Select(id, label, options, value) {
 function Controls(query, info) {
   return {
     state: Select('filter-state', 'state', kStates, query.get('state')),
-    kind: Select('filter-kind', 'kind', kKinds, query.get('kind')),
+    kind: Select('filter-kind', 'kind', info.kinds || [], query.get('kind')),
     variant: Select('filter-variant', 'variant', info.variants || [], query.get('variant')),
     preset: Select('filter-preset', 'preset', info.presets || [], query.get('preset')),
     q: h('input', {

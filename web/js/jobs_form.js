@@ -6,27 +6,11 @@
 
 import { ApiError, Get, Post, StringifyJson } from './api.js';
 import { ListFrom, ReadJob } from './model.js';
-import { BuildSpec, DescribeSeeds, FieldFor, kPresetKinds } from './spec.js';
+import { BuildSpec, DescribeSeeds, FieldFor, FormKinds, kFormFields, ShownFields } from './spec.js';
 import { h } from './util.js';
 
 const kPresetKey = 'needlerl.preset';
-const kFields = [
-  'kind',
-  'name',
-  'preset',
-  'seed',
-  'variant',
-  'prior',
-  'variants',
-  'seeds',
-  'config',
-];
-// Which fields each preset shows.
-const kShown = {
-  prior: ['kind', 'name', 'preset', 'seed', 'config'],
-  target: ['kind', 'name', 'preset', 'seed', 'variant', 'prior', 'config'],
-  ablation: ['kind', 'name', 'preset', 'variants', 'seeds', 'prior', 'config'],
-};
+const kFields = kFormFields;
 // Three seeds: fewer is a study the compare view warns about.
 const kDefaultSeeds = '0, 1, 2';
 
@@ -75,12 +59,13 @@ function Controls(info) {
       ? 'fast'
       : presets[0];
   return {
-    kind: kPresetKinds.map((k) =>
+    // The kinds the server's table lets the form submit, the first checked.
+    kind: FormKinds(info.kind_table).map((row, i) =>
       h(
         'label',
-        { class: 'radio' },
-        h('input', { type: 'radio', name: 'kind', value: k, checked: k === 'prior' }),
-        ` ${k}`,
+        { class: 'radio', title: row.doc || '' },
+        h('input', { type: 'radio', name: 'kind', value: row.name, checked: i === 0 }),
+        ` ${row.name}`,
       ),
     ),
     name: h('input', { id: 'f-name', type: 'text', placeholder: 'optional' }),
@@ -173,7 +158,12 @@ class SubmitForm {
   }
 
   Kind() {
-    return this.form.querySelector('input[name=kind]:checked').value;
+    return this.form.querySelector('input[name=kind]:checked')?.value ?? '';
+  }
+
+  // The checked kind's row of the server's kind table.
+  Row() {
+    return FormKinds(this.context.info()?.kind_table).find((row) => row.name === this.Kind());
   }
 
   Values() {
@@ -213,7 +203,7 @@ class SubmitForm {
   }
 
   ShowError(field, message) {
-    const at = FieldFor(field, kShown[this.Kind()]);
+    const at = FieldFor(field, ShownFields(this.Row()));
     const slot = at ? this.fields[at].querySelector('.field-error') : this.form_error;
     slot.textContent = message;
     if (!at) return;
@@ -226,8 +216,9 @@ class SubmitForm {
   }
 
   Update() {
-    for (const f of kFields) this.fields[f].hidden = !kShown[this.Kind()].includes(f);
-    const built = BuildSpec(this.Values());
+    const shown = ShownFields(this.Row());
+    for (const f of kFields) this.fields[f].hidden = !shown.includes(f);
+    const built = BuildSpec(this.Values(), this.Row());
     this.preview.textContent = built.spec ? StringifyJson(built.spec, 2) : built.error.message;
     this.fields.seeds.querySelector('small').textContent = DescribeSeeds(this.c.seeds.value);
     this.key = NewKey();
@@ -256,7 +247,9 @@ class SubmitForm {
       h(
         'option',
         { value: '' },
-        this.Kind() === 'ablation' ? 'train its own prior' : '— pick a finished prior —',
+        (this.Row()?.required || []).includes('prior')
+          ? '— pick a finished prior —'
+          : 'train its own prior',
       ),
     ];
     try {
@@ -289,7 +282,7 @@ class SubmitForm {
     event.preventDefault();
     this.ClearErrors();
     this.status.textContent = '';
-    const built = BuildSpec(this.Values());
+    const built = BuildSpec(this.Values(), this.Row());
     if (built.error) return this.ShowError(built.error.field, built.error.message);
     this.submit.disabled = true;
     try {

@@ -13,7 +13,6 @@ export { TimeSeconds };
 
 export const kTerminalStates = ['succeeded', 'failed', 'cancelled'];
 export const kStates = ['waiting', 'queued', 'running', ...kTerminalStates];
-export const kKinds = ['prior', 'target', 'ablation', 'eval'];
 
 function Num(value) {
   const number = typeof value === 'string' && value.trim() !== '' ? Number(value) : value;

@@ -1,7 +1,35 @@
 // The job spec the submit form sends, built from the form's values, and the mapping from the
 // server's error.field back to the form field that shows it. Pure functions; node tests them.
 
-export const kPresetKinds = ['prior', 'target', 'ablation'];
+// The fields of the form (jobs_form.js), in its order.
+export const kFormFields = [
+  'kind',
+  'name',
+  'preset',
+  'seed',
+  'variant',
+  'prior',
+  'variants',
+  'seeds',
+  'config',
+];
+
+// The kinds the form can submit: those of the server's kind table (GET /api/v1/info, kind_table)
+// whose schema requires only fields the form has (an eval needs a checkpoint: it is submitted from
+// a job's page).
+export function FormKinds(kind_table) {
+  return (Array.isArray(kind_table) ? kind_table : []).filter(
+    (row) =>
+      row &&
+      Array.isArray(row.fields) &&
+      (row.required || []).every((f) => kFormFields.includes(f)),
+  );
+}
+
+// The form's fields a kind's row allows.
+export function ShownFields(row) {
+  return row ? kFormFields.filter((f) => row.fields.includes(f)) : ['kind'];
+}
 
 // An integer typed in a field, exactly: a Number when it is one exactly, a BigInt beyond 2^53
 // (a 64-bit seed), else the text itself, so that the server, not the page, judges it.
@@ -42,25 +70,25 @@ export function DescribeSeeds(text) {
 }
 
 // values: {kind, name, preset, seed, variant, prior (a job id), variants: [], seeds,
-// overrides (JSON text)}.
+// overrides (JSON text)}; row: the kind's row of the server's kind table (its schema's fields
+// and required fields), which says which of the values the spec carries.
 // Returns {spec} or {error: {field, message}} when the overrides are not a JSON object.
-export function BuildSpec(values) {
+export function BuildSpec(values, row) {
   const spec = { kind: values.kind };
+  const allows = (field) => Boolean(row && row.fields.includes(field));
   if (values.name && values.name.trim()) spec.name = values.name.trim();
   if (values.preset) spec.preset = values.preset;
-  if (values.kind === 'prior' || values.kind === 'target') spec.seed = ExactInt(values.seed);
-  if (values.kind === 'target') spec.variant = values.variant;
-  if (values.kind === 'ablation') {
-    spec.variants = values.variants || [];
-    const seeds = ParseSeeds(values.seeds);
-    if (seeds !== undefined) spec.seeds = seeds;
-  }
-  // A prior is {"job": id} of a finished prior; an ablation without one trains its own at the
-  // same size.
+  if (allows('seed')) spec.seed = ExactInt(values.seed);
+  if (allows('variant')) spec.variant = values.variant;
+  if (allows('variants')) spec.variants = values.variants || [];
+  const seeds = allows('seeds') ? ParseSeeds(values.seeds) : undefined;
+  if (seeds !== undefined) spec.seeds = seeds;
+  // A prior is {"job": id} of a finished prior; a kind whose prior is optional (an ablation)
+  // trains its own at the same size without one.
   const has_prior = values.prior !== '' && values.prior !== undefined && values.prior !== null;
-  if ((values.kind === 'target' || values.kind === 'ablation') && has_prior) {
+  if (allows('prior') && has_prior) {
     spec.prior = { job: ExactInt(values.prior) };
-  } else if (values.kind === 'ablation') {
+  } else if (allows('prior') && !(row.required || []).includes('prior')) {
     spec.prior = { train: values.preset ? { preset: values.preset } : {} };
   }
   const overrides = String(values.overrides ?? '').trim();
