@@ -12,6 +12,7 @@ add_library(needlerl_learner
   metric_names.cc
   needle_task.cc
   replay.cc
+  run_spec.cc
   stage2.cc
   stats.cc
   study.cc

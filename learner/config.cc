@@ -360,6 +360,24 @@ nlohmann::json ConfigFieldsJson(const Config& defaults) {
   return rows;
 }
 
+Status CheckConfigField(const Config& config, std::string_view name) {
+  for (const Field& f : Fields()) {
+    if (name != f.name) continue;
+    Config copy;
+    return SetField(f, ConfigToJson(config)[f.name], copy);
+  }
+  return InvalidSpecError(std::string(name), "is not a known config field");
+}
+
+Status CheckConfig(const Config& config) {
+  const nlohmann::json values = ConfigToJson(config);
+  Config copy;
+  for (const Field& f : Fields()) {
+    if (Status s = SetField(f, values[f.name], copy); !s.ok()) return s;
+  }
+  return Status::Ok();
+}
+
 nlohmann::json ConfigToJson(const Config& config) {
   nlohmann::json j = nlohmann::json::object();
   for (const Field& f : Fields()) {

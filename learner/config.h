@@ -94,6 +94,13 @@ Status ApplyConfigJson(const nlohmann::json& json, Config& config);
 // Every field of `config` as a JSON object.
 nlohmann::json ConfigToJson(const Config& config);
 
+// Whether the field `name` of `config` holds one of its values or lies in its range (a Config set
+// in code is held to what ApplyConfigJson allows): OK, or an invalid_spec error whose field is
+// `name` and whose message is the allowed range or values and the value held.
+Status CheckConfigField(const Config& config, std::string_view name);
+// CheckConfigField for every field, in declaration order: the first error, or OK.
+Status CheckConfig(const Config& config);
+
 }  // namespace needlerl::learner
 
 #endif  // NEEDLERL_LEARNER_CONFIG_H_

@@ -11,25 +11,14 @@
 
 #include "learner/checkpoint.h"
 #include "learner/config.h"
-#include "learner/kernels.h"
 #include "learner/metric_names.h"
 #include "learner/needle_task.h"
 #include "learner/prior.h"
 #include "learner/toy_task.h"
 #include "learner/trainer.h"
-#include "learner/variants.h"
 
 namespace needlerl::learner {
 namespace {
-
-// The task a stage trains on by default, and the tasks it allows.
-std::string DefaultTask(const std::string& stage) {
-  return stage == "target" ? "NeedlePickAndPlace" : "NeedleReach";
-}
-
-Status Bad(std::string field, std::string message) {
-  return InvalidSpecError(std::move(field), std::move(message));
-}
 
 // A failed run: its reason the error's code, its message the error's text (field first).
 RunResult Failed(const Status& error) {
@@ -40,37 +29,18 @@ RunResult Failed(const Status& error) {
   return r;
 }
 
-Result<std::unique_ptr<GoalTask>> MakeTask(const nlohmann::json& spec, const Config& config) {
-  const std::string name = spec["task"];
-  if (name == "PointReach2D") return std::unique_ptr<GoalTask>(std::make_unique<PointReachTask>());
-  return MakeNeedleTask({.pick_and_place = name == "NeedlePickAndPlace",
+// The task of `run`: one for training, another for evaluating.
+Result<std::unique_ptr<GoalTask>> MakeTask(const RunSpec& run) {
+  if (run.task == "PointReach2D") {
+    return std::unique_ptr<GoalTask>(std::make_unique<PointReachTask>());
+  }
+  const Config& config = run.config;
+  return MakeNeedleTask({.pick_and_place = run.task == "NeedlePickAndPlace",
                          .success_threshold_m = config.success_threshold_m,
                          .max_steps = static_cast<int>(config.max_steps),
                          .grasp = config.grasp,
                          .terminate_on_success = config.terminate_on_success});
 }
-
-}  // namespace
-
-// A trainer for a normalized spec (the target stage learns channel 1, g2), or an error.
-Result<std::unique_ptr<Trainer>> MakeTrainer(const nlohmann::json& spec) {
-  const std::string stage = spec.value("stage", "prior");
-  auto preset = Preset(spec.value("preset", "fast"), stage);
-  if (!preset) return InvalidSpecError("", "the spec's preset is unknown");
-  Config config = *preset;
-  if (Status s = ApplyConfigJson(spec.value("config", nlohmann::json::object()), config); !s.ok()) {
-    return s.WithFieldPrefix("config.");
-  }
-  Result<std::unique_ptr<GoalTask>> task = MakeTask(spec, config);
-  Result<std::unique_ptr<GoalTask>> eval_task = MakeTask(spec, config);
-  if (!task.ok()) return InvalidSpecError("task", task.status().message());
-  if (!eval_task.ok()) return InvalidSpecError("task", eval_task.status().message());
-  return std::make_unique<Trainer>(std::move(task).value(), std::move(eval_task).value(), config,
-                                   spec["seed"].get<uint64_t>(),
-                                   /*channel=*/stage == "target" ? 1 : 0, spec.dump());
-}
-
-namespace {
 
 bool ReadFile(const std::filesystem::path& path, std::string& out) {
   std::ifstream in(path, std::ios::binary);
@@ -84,119 +54,40 @@ bool ReadFile(const std::filesystem::path& path, std::string& out) {
 RunResult RunEval(const RunRequest& request, const RunHooks& hooks);
 RunResult RunTraining(Trainer& trainer, const RunRequest& request, const RunHooks& hooks);
 
-// Stage-specific checks of a normalized config: what needs a prior, or a scripted planner.
-Status CheckStageConfig(const std::string& stage, const std::string& task, const Config& config) {
-  if (stage != "target" && config.preload_source == "prior") {
-    return Bad("config.preload_source", "\"prior\" needs a prior: only for stage \"target\"");
-  }
-  if (stage != "target" && config.prior_guidance) {
-    return Bad("config.prior_guidance", "needs a prior: only for stage \"target\"");
-  }
-  if (task == "PointReach2D" && config.preload_source == "planner") {
-    return Bad("config.preload_source", "the task PointReach2D has no scripted planner");
-  }
-  return Status::Ok();
-}
-
 }  // namespace
 
-namespace {
-
-// The spec's stage, preset and seed, into `out`.
-Status NormalizeRun(const nlohmann::json& spec, nlohmann::json& out) {
-  if (!spec.contains("stage") || !spec["stage"].is_string()) {
-    return Bad("stage", "must be one of \"prior\", \"target\", \"eval\"");
-  }
-  const std::string stage = spec["stage"];
-  if (stage != "prior" && stage != "target" && stage != "eval") {
-    return Bad("stage", "must be one of \"prior\", \"target\", \"eval\", got \"" + stage + "\"");
-  }
-  out["stage"] = stage;
-
-  const nlohmann::json preset_json = spec.value("preset", nlohmann::json("fast"));
-  if (!preset_json.is_string() || !Preset(preset_json.get<std::string>())) {
-    return Bad("preset",
-               "must be one of \"paper\", \"fast\", \"smoke\", got " + preset_json.dump());
-  }
-  out["preset"] = preset_json;
-
-  const nlohmann::json seed = spec.value("seed", nlohmann::json(0));
-  if (!seed.is_number_integer() || seed.get<int64_t>() < 0) {
-    return Bad("seed", "must be an integer >= 0, got " + seed.dump());
-  }
-  out["seed"] = seed.get<uint64_t>();
-  return Status::Ok();
+Result<std::unique_ptr<Trainer>> MakeTrainer(const RunSpec& run, std::string spec_json) {
+  if (Status s = CheckConfig(run.config); !s.ok()) return s.WithFieldPrefix("config.");
+  Result<std::unique_ptr<GoalTask>> task = MakeTask(run);
+  Result<std::unique_ptr<GoalTask>> eval_task = MakeTask(run);
+  if (!task.ok()) return InvalidSpecError("task", task.status().message());
+  if (!eval_task.ok()) return InvalidSpecError("task", eval_task.status().message());
+  if (spec_json.empty()) spec_json = run.ToJson().dump();
+  return std::make_unique<Trainer>(std::move(task).value(), std::move(eval_task).value(),
+                                   run.config, run.seed, run.channel(), std::move(spec_json));
 }
 
-// A target's variant and the task of `out["stage"]`, into `out`.
-Status NormalizeTask(const nlohmann::json& spec, nlohmann::json& out) {
-  const std::string stage = out["stage"];
-  if (spec.contains("variant")) {
-    if (stage != "target") return Bad("variant", "is only allowed with stage \"target\"");
-    const nlohmann::json& v = spec["variant"];
-    if (!v.is_string() || !FindVariant(v.get<std::string>())) {
-      return Bad("variant", "must be one of " + VariantNameList() + "; got " + v.dump());
-    }
-  }
-  if (stage == "target") out["variant"] = spec.value("variant", std::string("ours"));
-
-  const nlohmann::json task_json = spec.value("task", nlohmann::json(DefaultTask(stage)));
-  const std::string task = task_json.is_string() ? task_json.get<std::string>() : "";
-  const bool task_ok = stage == "target" ? task == "NeedlePickAndPlace"
-                                         : task == "NeedleReach" || task == "PointReach2D";
-  if (!task_ok) {
-    return Bad("task", (stage == "target" ? std::string("must be \"NeedlePickAndPlace\"")
-                                          : std::string("must be \"NeedleReach\" (or the test "
-                                                        "task \"PointReach2D\")")) +
-                           ", got " + task_json.dump());
-  }
-  out["task"] = task;
-  return Status::Ok();
+Result<std::unique_ptr<Trainer>> MakeTrainer(const nlohmann::json& spec) {
+  Result<RunSpec> run = ParseRunSpec(spec);
+  if (!run.ok()) return run.status();
+  return MakeTrainer(*run, spec.dump());
 }
-
-}  // namespace
 
 Result<nlohmann::json> NormalizeSpec(const nlohmann::json& spec) {
-  if (!spec.is_object()) return Bad("", "the spec must be a JSON object");
-  for (const auto& [key, value] : spec.items()) {
-    if (key != "stage" && key != "preset" && key != "seed" && key != "variant" && key != "config" &&
-        key != "task") {
-      return Bad(key, "is not a known spec field (stage, preset, seed, variant, task, config)");
-    }
-  }
-  nlohmann::json out;
-  if (Status s = NormalizeRun(spec, out); !s.ok()) return s;
-  if (Status s = NormalizeTask(spec, out); !s.ok()) return s;
-  const std::string stage = out["stage"], preset = out["preset"], task = out["task"];
-
-  // Config: the stage's preset, then the variant's fields, then the spec's overrides.
-  Config config = *Preset(preset, stage);
-  if (stage == "target") ApplyVariant(out["variant"].get<std::string>(), config);
-  if (spec.contains("config")) {
-    if (Status s = ApplyConfigJson(spec["config"], config); !s.ok()) {
-      return s.field() == "config" ? s : s.WithFieldPrefix("config.");
-    }
-  }
-  if (Status s = CheckStageConfig(stage, task, config); !s.ok()) return s;
-  // "auto" becomes this CPU's native precision, so that the stored spec says what ran and runs
-  // the same elsewhere (bf16 is emulated with the same bits where it is not native).
-  if (config.precision == "auto") {
-    config.precision = kernels::PrecisionName(kernels::NativePrecision());
-  }
-  out["config"] = ConfigToJson(config);
-  return out;
+  Result<RunSpec> run = ParseRunSpec(spec);
+  if (!run.ok()) return run.status();
+  return run->ToJson();
 }
 
 RunResult RunJob(const RunRequest& request, const RunHooks& hooks) {
-  const Result<nlohmann::json> normalized = NormalizeSpec(request.spec);
-  if (!normalized.ok()) return Failed(normalized.status());
-  const nlohmann::json& spec = *normalized;
-  const std::string stage = spec["stage"];
-  if (stage == "eval") return RunEval(request, hooks);
-  Result<std::unique_ptr<Trainer>> made = MakeTrainer(spec);
+  const Result<RunSpec> parsed = ParseRunSpec(request.spec);
+  if (!parsed.ok()) return Failed(parsed.status());
+  const RunSpec& run = *parsed;
+  if (run.stage == Stage::kEval) return RunEval(request, hooks);
+  Result<std::unique_ptr<Trainer>> made = MakeTrainer(run);
   if (!made.ok()) return Failed(made.status());
   Trainer& trainer = **made;
-  if (stage == "target") {
+  if (run.stage == Stage::kTarget) {
     // Stage 2 learns from a NeedleReach prior whose shapes match the target's.
     if (!request.prior_checkpoint) {
       return Failed(
@@ -371,7 +262,10 @@ RunResult RunEval(const RunRequest& request, const RunHooks& hooks) {
   if (spec.is_discarded() || !spec.contains("stage")) {
     return Failed(IoError("eval_checkpoint: its spec is unreadable"));
   }
-  Result<std::unique_ptr<Trainer>> made = MakeTrainer(spec);
+  const Result<RunSpec> run = ParseRunSpec(spec);
+  if (!run.ok()) return Failed(run.status());
+  // The trainer holds the checkpoint's own spec text, which it checks the checkpoint against.
+  Result<std::unique_ptr<Trainer>> made = MakeTrainer(*run, spec.dump());
   if (!made.ok()) return Failed(made.status());
   Trainer& trainer = **made;
   if (Status loaded = trainer.LoadCheckpoint(*request.eval_checkpoint); !loaded.ok()) {
@@ -383,7 +277,7 @@ RunResult RunEval(const RunRequest& request, const RunHooks& hooks) {
   std::vector<MetricPoint> points = {{step, metric::kEvalSuccessRate, e.success_rate},
                                      {step, metric::kEvalEpisodeLength, e.mean_length},
                                      {step, metric::kEvalReturn, e.mean_return}};
-  const bool target = spec.value("stage", "") == "target";
+  const bool target = run->stage == Stage::kTarget;
   if (target) {
     points.push_back({step, metric::kEvalLiftRate, e.lift_rate});
     points.push_back({step, metric::kEvalHoldRate, e.hold_rate});
@@ -412,10 +306,12 @@ Result<Prior> LoadPrior(std::string_view checkpoint) {
   const Result<std::string> spec_text = ReadCheckpointSpec(checkpoint);
   if (!spec_text.ok()) return InvalidSpecError("", "prior " + spec_text.status().message());
   nlohmann::json spec = nlohmann::json::parse(*spec_text, nullptr, /*allow_exceptions=*/false);
-  if (spec.is_discarded() || spec.value("stage", "") != "prior") {
+  const Result<RunSpec> run = ParseRunSpec(spec);
+  if (!run.ok()) return InvalidSpecError("", "prior checkpoint: " + run.status().ToString());
+  if (run->stage != Stage::kPrior) {
     return InvalidSpecError("", "prior checkpoint: not the checkpoint of a stage \"prior\" job");
   }
-  Result<std::unique_ptr<Trainer>> made = MakeTrainer(spec);
+  Result<std::unique_ptr<Trainer>> made = MakeTrainer(*run, spec.dump());
   if (!made.ok()) return InvalidSpecError("", "prior checkpoint: " + made.status().ToString());
   Trainer& trainer = **made;
   if (Status loaded = trainer.LoadCheckpoint(checkpoint); !loaded.ok()) {

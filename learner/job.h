@@ -22,6 +22,7 @@
 #include <nlohmann/json.hpp>
 
 #include "base/status.h"
+#include "learner/run_spec.h"
 #include "learner/task.h"
 
 namespace needlerl::learner {
@@ -42,6 +43,7 @@ namespace needlerl::learner {
 // field is the field at fault (a dotted path, e.g. "config.batch_size") and whose message says
 // what was expected ("must be an integer in [1, 65536], got -5"). "eval" runs with the spec
 // stored in RunRequest::eval_checkpoint; its own spec needs only {"stage": "eval"}.
+// ParseRunSpec(spec)'s ToJson (learner/run_spec.h).
 Result<nlohmann::json> NormalizeSpec(const nlohmann::json& spec);
 
 struct MetricPoint {
@@ -105,8 +107,12 @@ struct RunResult {
 // guidance and BC are in its normalized config (learner/config.h).
 RunResult RunJob(const RunRequest& request, const RunHooks& hooks);
 
-// The trainer a normalized spec (NormalizeSpec's output) runs, or an invalid_spec error; for
-// benchmarks and tests that drive a Trainer directly.
+// The trainer of a parsed spec, or an invalid_spec error (a config that fails CheckConfig, an
+// unknown grasp mode). `spec_json` is what its checkpoints record and are checked against
+// (default: run.ToJson()'s text).
+Result<std::unique_ptr<class Trainer>> MakeTrainer(const RunSpec& run, std::string spec_json = "");
+// MakeTrainer of ParseRunSpec(spec), recording spec's own text; for benchmarks and tests that
+// drive a Trainer directly.
 Result<std::unique_ptr<class Trainer>> MakeTrainer(const nlohmann::json& spec);
 
 // Whether a prior with task shape `prior` can guide a target of shape `target`: OK, or an

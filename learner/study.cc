@@ -10,7 +10,8 @@ namespace needlerl::learner {
 namespace {
 
 // The normalized spec of one run, or an error naming the run.
-Result<nlohmann::json> RunSpec(const StudyOptions& o, const std::string& variant, uint64_t seed) {
+Result<nlohmann::json> StudyRunSpec(const StudyOptions& o, const std::string& variant,
+                                    uint64_t seed) {
   const nlohmann::json spec = {{"stage", "target"},
                                {"preset", o.preset},
                                {"seed", seed},
@@ -94,7 +95,7 @@ Result<StudyResult> RunStudy(const StudyOptions& options) {
   std::vector<nlohmann::json> specs;
   for (const std::string& variant : options.variants) {
     for (uint64_t seed : options.seeds) {
-      Result<nlohmann::json> spec = RunSpec(options, variant, seed);
+      Result<nlohmann::json> spec = StudyRunSpec(options, variant, seed);
       if (!spec.ok()) return spec.status();
       specs.push_back(std::move(spec).value());
       out.runs.push_back({variant, seed, {}});

@@ -4,9 +4,12 @@
 
 #include <algorithm>
 #include <cmath>
+#include <stdexcept>
 
 namespace needlerl::learner {
 Td3Params Td3ParamsFrom(const Config& c) {
+  const std::optional<kernels::Precision> precision = kernels::ParsePrecision(c.precision);
+  if (!precision) throw std::invalid_argument(CheckConfigField(c, "precision").ToString());
   return {.hidden = std::vector<int>(c.hidden_layers, static_cast<int>(c.hidden_units)),
           .gamma = c.gamma,
           .tau = c.tau,
@@ -16,7 +19,7 @@ Td3Params Td3ParamsFrom(const Config& c) {
           .actor_lr = c.actor_lr,
           .critic_lr = c.critic_lr,
           .action_l2 = c.action_l2,
-          .precision = kernels::ParsePrecision(c.precision).value_or(kernels::Precision::kFp32)};
+          .precision = *precision};
 }
 
 namespace {

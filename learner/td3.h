@@ -45,7 +45,9 @@ struct Td3Params {
   double action_l2 = DefaultConfig().action_l2;  // weight of the action magnitude penalty
   kernels::Precision precision = kernels::Precision::kFp32;  // of every network's products
 };
-// The Td3Params of `config` (its network, learning and smoothing fields).
+// The Td3Params of `config` (its network, learning and smoothing fields). A precision that is
+// not one of config.precision's values throws std::invalid_argument naming the field and the
+// values (CheckConfigField): never a default in its place.
 Td3Params Td3ParamsFrom(const Config& config);
 
 // An extra actor-loss term: given the batch and the actor's actions (action_dim × B), adds its

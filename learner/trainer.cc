@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <stdexcept>
 
 #include "learner/checkpoint.h"
 #include "learner/kernels.h"
@@ -11,6 +12,14 @@
 
 namespace needlerl::learner {
 namespace {
+
+// config.preload_source parsed; a name that is none of its values throws std::invalid_argument
+// naming the field and the values (a Config set in code: JSON is checked when it is parsed).
+PreloadSource PreloadSourceOf(const Config& config) {
+  const std::optional<PreloadSource> source = ParsePreloadSource(config.preload_source);
+  if (!source) throw std::invalid_argument(CheckConfigField(config, "preload_source").ToString());
+  return *source;
+}
 
 double Seconds(std::chrono::steady_clock::time_point since) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - since).count();
@@ -31,7 +40,7 @@ Trainer::Trainer(std::unique_ptr<GoalTask> task, std::unique_ptr<GoalTask> eval_
     : task_(std::move(task)),
       eval_task_(std::move(eval_task)),
       config_(config),
-      preload_source_(ParsePreloadSource(config.preload_source).value_or(PreloadSource::kRandom)),
+      preload_source_(PreloadSourceOf(config)),
       seed_(seed),
       channel_(channel),
       spec_json_(std::move(spec_json)),

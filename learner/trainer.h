@@ -78,6 +78,9 @@ struct TrainResult {
 class Trainer {
  public:
   // `spec_json` is stored in checkpoints verbatim; `channel` is the goal channel learned.
+  // `config` must pass CheckConfig (MakeTrainer, learner/job.h, checks it and returns the error):
+  // a precision or preload_source that is none of its values throws std::invalid_argument
+  // naming the field and the values.
   Trainer(std::unique_ptr<GoalTask> task, std::unique_ptr<GoalTask> eval_task, const Config& config,
           uint64_t seed, int channel, std::string spec_json);
 

@@ -17,6 +17,8 @@ needlerl_test(learner_checkpoint_test unit SOURCES checkpoint_test.cc LIBS needl
 needlerl_test(learner_toy_learning_test learning SOURCES toy_learning_test.cc LIBS needlerl_learner
               PATHS RUN_REPEATS)
 needlerl_test(learner_job_test unit SOURCES job_test.cc LIBS needlerl_learner)
+# A spec parsed once into types; a bad name in a Config an error naming the field (issue 30).
+needlerl_test(learner_run_spec_test unit SOURCES run_spec_test.cc LIBS needlerl_learner)
 # The dry run's cost model: about 2 CPU-s of calibration runs.
 needlerl_test(learner_cost_model_test unit SOURCES cost_model_test.cc LIBS needlerl_learner)
 needlerl_test(learner_needle_reach_learning_test learning SOURCES needle_reach_learning_test.cc
