@@ -57,8 +57,8 @@ void AddList(JobCli& cli) {
   CLI::App* sub = Action(cli, "list", "List jobs, newest first");
   sub->add_option("--state", o.state, "only jobs in this state")
       ->check(cli::OneOf({"waiting", "queued", "running", "succeeded", "failed", "cancelled"}));
-  sub->add_option("--kind", o.kind, "only jobs of this kind")
-      ->check(cli::OneOf({"prior", "target", "ablation", "eval"}));
+  // The daemon's kinds (GET /api/v1/info): it answers an unknown one with invalid_parameter.
+  sub->add_option("--kind", o.kind, "only jobs of this kind (the daemon's: GET /api/v1/info)");
   sub->add_option("--parent", o.parent, "only the runs of this ablation")
       ->check(cli::IntIn(1, kMaxId));
   sub->add_option("--limit", o.limit, "jobs per page")

@@ -64,7 +64,7 @@ struct JobKind {
   std::string schema() const { return "job." + std::string(name) + ".schema.json"; }
 };
 
-inline constexpr std::array<JobKind, 4> kJobKinds = {{
+inline constexpr auto kJobKinds = std::to_array<JobKind>({
     {job_kind::kPrior, "prior", KindInputs::kNone, true, "PriorResult",
      "A stage-1 prior: TD3+HER on NeedleReach."},
     {job_kind::kTarget, "target", KindInputs::kPrior, true, "TargetResult",
@@ -75,7 +75,7 @@ inline constexpr std::array<JobKind, 4> kJobKinds = {{
      "summarised into a study table once they have finished."},
     {job_kind::kEval, "eval", KindInputs::kCheckpoint, false, "EvalResult",
      "An evaluation: a checkpoint's policy on the test seeds, a few episodes recorded."},
-}};
+});
 
 // The row named `name`, or nullptr.
 constexpr const JobKind* FindJobKind(std::string_view name) {
