@@ -16,7 +16,8 @@ find_program(NODE_EXECUTABLE node REQUIRED)
 
 if(needlerl_every_test)
   add_test(NAME browser.model
-    COMMAND ${NODE_EXECUTABLE} --test ${CMAKE_CURRENT_SOURCE_DIR}/model_test.mjs)
+    COMMAND ${NODE_EXECUTABLE} --test ${CMAKE_CURRENT_SOURCE_DIR}/model_test.mjs
+            ${CMAKE_CURRENT_SOURCE_DIR}/spec_test.mjs ${CMAKE_CURRENT_SOURCE_DIR}/modules_test.mjs)
   set_tests_properties(browser.model PROPERTIES LABELS unit TIMEOUT 60)
 endif()
 

@@ -2,7 +2,6 @@
 // mean and 95 % band over seeds, building the submitted spec and placing a server error.
 
 import assert from 'node:assert/strict';
-import { readFileSync } from 'node:fs';
 import { test } from 'node:test';
 
 import {
@@ -19,7 +18,6 @@ import {
   SuccessSeries,
   TimeSeconds as ModelTimeSeconds,
 } from '../../web/js/model.js';
-import { StringifyJson } from '../../web/js/api.js';
 import { MatchesSearch, SortJobs } from '../../web/js/jobs_table.js';
 import {
   CellText,
@@ -28,14 +26,6 @@ import {
   ReportRows,
   ReportTsv,
 } from '../../web/js/report_table.js';
-import {
-  BuildSpec,
-  DescribeSeeds,
-  FieldFor,
-  FormKinds,
-  ParseSeeds,
-  ShownFields,
-} from '../../web/js/spec.js';
 import { AlignSeries, ClipRate, MeanBand, MeanCi, T975, ValueAt } from '../../web/js/stats.js';
 import { FormatSteps, TickLabels, TimeSeconds } from '../../web/js/util.js';
 
@@ -351,135 +341,6 @@ test('zoomed-in tick labels keep neighbouring ticks apart', () => {
   assert.deepEqual(TickLabels([0, 10000, 20000], FormatSteps), ['0', '10k', '20k']);
 });
 
-test("no two of the page's modules import each other, directly or not", async () => {
-  const fs = await import('node:fs');
-  const dir = new URL('../../web/js/', import.meta.url);
-  const graph = new Map();
-  for (const file of fs.readdirSync(dir).filter((f) => f.endsWith('.js'))) {
-    const text = fs.readFileSync(new URL(file, dir), 'utf8');
-    graph.set(
-      file,
-      [...text.matchAll(/^(?:import|export)[^;]*?from '\.\/([\w.]+)'/gms)].map((m) => m[1]),
-    );
-  }
-  const Reach = (from, seen = new Set()) => {
-    for (const to of graph.get(from) || []) if (!seen.has(to)) (seen.add(to), Reach(to, seen));
-    return seen;
-  };
-  for (const file of graph.keys())
-    assert.ok(
-      !Reach(file).has(file),
-      `${file} imports itself through ${[...Reach(file)].join(', ')}`,
-    );
-  assert.ok(
-    graph.get('charts.js').includes('chart_export.js') &&
-      !Reach('chart_export.js').has('charts.js'),
-  );
-});
-
-// A kind's row as GET /api/v1/info's kind_table gives it: its schema's fields and required ones.
-function KindRow(kind) {
-  const url = new URL(`../../schema/job.${kind}.schema.json`, import.meta.url);
-  const schema = JSON.parse(readFileSync(url, 'utf8'));
-  return { name: kind, fields: Object.keys(schema.properties), required: schema.required };
-}
-const kRows = Object.fromEntries(
-  ['prior', 'target', 'ablation', 'eval'].map((k) => [k, KindRow(k)]),
-);
-const Build = (values) => BuildSpec(values, kRows[values.kind]);
-
-test('the form offers the kinds whose schema it can fill, showing the fields each allows', () => {
-  const offered = FormKinds(Object.values(kRows)).map((row) => row.name);
-  assert.deepEqual(offered, ['prior', 'target', 'ablation']); // an eval needs a checkpoint
-  assert.deepEqual(ShownFields(kRows.prior), ['kind', 'name', 'preset', 'seed', 'config']);
-  assert.deepEqual(ShownFields(kRows.target), [
-    'kind',
-    'name',
-    'preset',
-    'seed',
-    'variant',
-    'prior',
-    'config',
-  ]);
-  assert.deepEqual(ShownFields(kRows.ablation), [
-    'kind',
-    'name',
-    'preset',
-    'prior',
-    'variants',
-    'seeds',
-    'config',
-  ]);
-  assert.deepEqual(FormKinds(undefined), []);
-});
-
-test('the form builds the spec per preset and leaves judging to the server', () => {
-  assert.deepEqual(Build({ kind: 'prior', preset: 'smoke', seed: '3', name: ' a ' }).spec, {
-    kind: 'prior',
-    name: 'a',
-    preset: 'smoke',
-    seed: 3,
-  });
-  assert.deepEqual(
-    Build({
-      kind: 'target',
-      preset: 'fast',
-      seed: 'x',
-      variant: 'her',
-      prior: '12',
-    }).spec,
-    {
-      kind: 'target',
-      preset: 'fast',
-      seed: 'x',
-      variant: 'her',
-      prior: { job: 12 },
-    },
-  );
-  assert.deepEqual(
-    Build({
-      kind: 'ablation',
-      preset: 'smoke',
-      variants: ['ours', 'her'],
-      seeds: '0, 1',
-      prior: '',
-    }).spec,
-    {
-      kind: 'ablation',
-      preset: 'smoke',
-      variants: ['ours', 'her'],
-      seeds: [0, 1],
-      prior: { train: { preset: 'smoke' } },
-    },
-  );
-  assert.deepEqual(Build({ kind: 'ablation', variants: [], seeds: '2', prior: '4' }).spec.prior, {
-    job: 4,
-  });
-  assert.deepEqual(ParseSeeds('0 1,-2 a'), [0, 1, -2, 'a']);
-  // One rule, the API's (issue 31): "3" is a count, "3," a list; big seeds stay exact.
-  assert.equal(ParseSeeds('3'), 3);
-  assert.deepEqual(ParseSeeds('3,'), [3]);
-  assert.equal(ParseSeeds(''), undefined);
-  assert.equal(DescribeSeeds('3'), '3 seeds: 0, 1, 2');
-  assert.deepEqual(ParseSeeds('9007199254740993, 1'), [9007199254740993n, 1]);
-  const spec = Build({ kind: 'prior', seed: '9007199254740993' }).spec;
-  assert.equal(StringifyJson(spec), '{"kind":"prior","seed":9007199254740993}');
-  assert.equal(Build({ kind: 'prior', overrides: '[1]' }).error.field, 'config');
-  assert.deepEqual(Build({ kind: 'prior', overrides: '{"eval_every": 5}' }).spec.config, {
-    eval_every: 5,
-  });
-});
-
-test('a server error field finds the form field that shows it', () => {
-  const known = ['seed', 'seeds', 'config', 'prior'];
-  assert.equal(FieldFor('seed', known), 'seed');
-  assert.equal(FieldFor('config.batch_size', known), 'config');
-  assert.equal(FieldFor('seeds[1]', known), 'seeds');
-  assert.equal(FieldFor('/spec/prior', known), 'prior');
-  assert.equal(FieldFor('priority', known), '');
-  assert.equal(FieldFor('', known), '');
-});
-
 test('recorded episodes are read whether wrapped, stringified or bare', () => {
   const recording = { task: 'NeedleReach', steps: [{ tip_pos: [0, 0, 0] }] };
   const episodes = ReadEpisodes({
@@ -556,19 +417,6 @@ test('metric values read in their own unit', async () => {
   assert.equal(FormatValue('seconds', 37.281), '37 s');
   assert.equal(FormatValue('steps', 12.5), '12.5 steps');
   assert.equal(FormatValue('number', null), '–');
-});
-
-test("the import map's library versions are the lockfile's (the daemon serves no other)", async () => {
-  const fs = await import('node:fs');
-  const web = new URL('../../web/', import.meta.url);
-  const html = fs.readFileSync(new URL('index.html', web), 'utf8');
-  const lock = JSON.parse(fs.readFileSync(new URL('package-lock.json', web), 'utf8'));
-  const named = [...html.matchAll(/node_modules\/([a-z0-9._-]+)@([0-9][^/"]*)\//g)];
-  assert.ok(named.length >= 3, `versioned library URLs in index.html: ${named.length}`);
-  for (const [, name, version] of named) {
-    assert.equal(version, lock.packages[`node_modules/${name}`]?.version, `${name} in index.html`);
-  }
-  assert.doesNotMatch(html, /node_modules\/[a-z0-9._-]+\//, 'every library URL names its version');
 });
 
 test('times are read as the API writes them, RFC 3339 strings, and durations from them', () => {
