@@ -25,6 +25,7 @@
 #include "server/http/http_error.h"
 #include "server/jobs/contract.h"
 #include "server/jobs/json_schema.h"
+#include "server/store/db.h"
 #include "server/store/job_vocab.h"
 #include "sim/env.h"
 
@@ -131,6 +132,28 @@ TEST(Vocabulary, EveryKindRowIsItsSchemas) {
     }
     EXPECT_FALSE(kind.doc.empty()) << kind.name;
   }
+}
+
+// The jobs table's CHECK on its kind column (schema/001_init.sql) is the one copy of the kinds
+// outside the table that the code cannot write: SQLite cannot alter a CHECK, so a new kind needs a
+// migration that rebuilds the jobs table, and this test fails until it has one.
+TEST(Vocabulary, TheJobsTablesKindCheckIsTheTable) {
+  static const std::regex kCheck(R"(\bkind\s+TEXT\s+NOT NULL CHECK \(kind IN \(([^)]*)\)\))");
+  std::optional<std::string> listed;  // the last migration's that creates the jobs table
+  for (const Migration& m : EmbeddedMigrations()) {
+    const size_t jobs = m.sql.find("CREATE TABLE jobs");
+    if (jobs == std::string::npos) continue;
+    std::smatch match;
+    const std::string table = m.sql.substr(jobs, m.sql.find(");", jobs) - jobs);
+    ASSERT_TRUE(std::regex_search(table, match, kCheck)) << m.name << " has no CHECK on kind";
+    listed = match[1].str();
+  }
+  ASSERT_TRUE(listed);
+  std::string expected;
+  for (std::string_view name : kJobKindNames) {
+    expected += (expected.empty() ? "'" : ", '") + std::string(name) + "'";
+  }
+  EXPECT_EQ(*listed, expected);
 }
 
 TEST(Vocabulary, TheOpenApiDocumentsEnumsAreTheTables) {
