@@ -4,6 +4,7 @@
 
 #include <gtest/gtest.h>
 
+#include <filesystem>
 #include <fstream>
 #include <sstream>
 #include <string>
@@ -16,17 +17,21 @@ namespace {
 using nlohmann::json;
 
 TEST(JsonSchema, EmbedsEverySchemaFileByteForByte) {
-  ASSERT_EQ(SchemaKinds(), (std::vector<std::string>{"prior", "target", "ablation", "eval"}));
-  for (const char* name :
-       {"job.common.schema.json", "job.prior.schema.json", "job.target.schema.json",
-        "job.ablation.schema.json", "job.eval.schema.json"}) {
+  // Every schema file (the kinds' are held to the kinds' table by tests/server/vocab_test.cc).
+  size_t files = 0;
+  for (const auto& entry : std::filesystem::directory_iterator(NEEDLERL_SCHEMA_DIR)) {
+    const std::string name = entry.path().filename().string();
+    if (name.size() < 12 || name.compare(name.size() - 12, 12, ".schema.json") != 0) continue;
+    ++files;
     const EmbeddedSchema* schema = FindSchema(name);
     ASSERT_NE(schema, nullptr) << name;
-    std::ifstream in(std::string(NEEDLERL_SCHEMA_DIR) + "/" + name);
+    std::ifstream in(entry.path());
     std::stringstream file;
     file << in.rdbuf();
     EXPECT_EQ(schema->text, file.str()) << name;
   }
+  EXPECT_GE(files, 5u);
+  EXPECT_EQ(files, EmbeddedSchemas().size());
   EXPECT_EQ(FindSchema("job.train.schema.json"), nullptr);
 }
 

@@ -5,11 +5,13 @@
 
 #include <memory>
 #include <string>
+#include <vector>
 
 #include <nlohmann/json.hpp>
 
 #include "server/jobs/json_schema.h"
 #include "server/jobs/runner.h"
+#include "server/store/job_vocab.h"
 #include "tests/server/server_fixture.h"
 
 namespace needlerl::server {
@@ -93,7 +95,8 @@ TEST_F(SpecRoundTripTest, AStudysRunPostedBackIsTheSameRun) {
 
 TEST_F(SpecRoundTripTest, TheSchemasAreServedAsCompiledIn) {
   json list = Get("/api/v1/schemas");
-  EXPECT_EQ(list["kinds"], json({"prior", "target", "ablation", "eval"}));
+  EXPECT_EQ(list["kinds"],
+            json(std::vector<std::string>(kJobKindNames.begin(), kJobKindNames.end())));
   ASSERT_EQ(list["schemas"].size(), EmbeddedSchemas().size());
   for (const json& name : list["schemas"]) {
     auto res = client_->Get("/api/v1/schemas/" + name.get<std::string>());
