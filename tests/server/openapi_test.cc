@@ -19,6 +19,7 @@
 
 #include "server/api/http_api.h"
 #include "server/api/openapi.h"
+#include "server/store/job_vocab.h"
 #include "tests/server/server_fixture.h"
 
 namespace needlerl::server {
@@ -181,7 +182,7 @@ TEST(OpenApiTest, EveryReferenceIsLocalAndResolves) {
   const json& body =
       doc["paths"]["/api/v1/jobs"]["post"]["requestBody"]["content"]["application/json"]["schema"];
   EXPECT_EQ(body, json({{"$ref", "#/components/schemas/JobSpec"}}));
-  EXPECT_EQ(doc["components"]["schemas"]["JobSpec"]["oneOf"].size(), 4u);
+  EXPECT_EQ(doc["components"]["schemas"]["JobSpec"]["oneOf"].size(), kJobKinds.size());
 }
 
 TEST(OpenApiTest, OperationIdsAreUniqueAndErrorsHaveTheErrorShape) {
