@@ -34,3 +34,6 @@ foreach(part dashboard live replay token compare cross_origin bands study layout
   set_tests_properties(browser.${part} PROPERTIES LABELS browser TIMEOUT 180 PROCESSORS 1
     ENVIRONMENT "${browser_env}")
 endforeach()
+# browser.live watches a job train in the daemon (42 s quiet): on a machine at load 13 (CI beside
+# two builds and a study) its first part alone took 134 s, and the test hit 180 s.
+set_tests_properties(browser.live PROPERTIES TIMEOUT 360)
