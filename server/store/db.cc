@@ -67,6 +67,59 @@ std::string TooNewMessage(const std::string& db_path, int version, int known) {
          "-shm; what was recorded since is lost)";
 }
 
+// A migration that rebuilds a table says so on a line of its own (see Migration).
+constexpr std::string_view kRebuildsTables = "\n-- needlerl: rebuilds tables\n";
+
+// Turns a connection's foreign keys off for a table rebuild and back on when it goes, whatever
+// happened between (SQLite ignores the pragma inside a transaction, so this wraps one).
+class ForeignKeysOff {
+ public:
+  ForeignKeysOff(Db& db, bool active) : db_(active ? &db : nullptr) {
+    if (!db_) return;
+    db_->Exec("PRAGMA foreign_keys=OFF");
+    // Still on means a transaction is open: dropping a parent table would then cascade.
+    Stmt on(*db_, "PRAGMA foreign_keys");
+    if (on.Step() && on.Int(0) != 0) {
+      throw DbError(
+          "sqlite: cannot turn foreign keys off for a table rebuild inside a transaction");
+    }
+  }
+  ~ForeignKeysOff() {
+    if (db_) sqlite3_exec(db_->handle(), "PRAGMA foreign_keys=ON", nullptr, nullptr, nullptr);
+  }
+  ForeignKeysOff(const ForeignKeysOff&) = delete;
+  ForeignKeysOff& operator=(const ForeignKeysOff&) = delete;
+
+ private:
+  Db* db_;
+};
+
+// Throws naming the first row whose foreign key points at no row of its parent table.
+void CheckForeignKeys(Db& db) {
+  Stmt check(db, "PRAGMA foreign_key_check");
+  if (!check.Step()) return;
+  throw DbError("sqlite: foreign_key_check: " + check.Text(0) + " row " + check.Text(1) +
+                " references a row " + check.Text(2) + " lacks");
+}
+
+// Runs `m` and its version bump in one transaction, unless the database is past it already.
+void Apply(Db& db, const Migration& m) {
+  const bool rebuild = ("\n" + m.sql).find(kRebuildsTables) != std::string::npos;
+  const ForeignKeysOff keys_off(db, rebuild);  // destroyed after `tx` ends
+  // Each migration and its version bump commit together, so a crash leaves either both or
+  // neither; re-checking the version inside the transaction makes concurrent starts safe.
+  Transaction tx(db);
+  if (db.UserVersion() >= m.version) return;
+  try {
+    db.Exec(m.sql);
+    if (rebuild) CheckForeignKeys(db);
+  } catch (const DbError& e) {
+    throw DbError("migration " + m.name + " failed: " + e.what());
+  }
+  db.Exec("PRAGMA user_version=" + std::to_string(m.version));
+  tx.Commit();
+}
+
 }  // namespace
 
 void SqliteCloser::operator()(sqlite3* db) const { sqlite3_close_v2(db); }
@@ -191,19 +244,7 @@ int Db::Migrate(const std::vector<Migration>& migrations) {
   if (current > 0 && current < known && !Path().empty()) {
     BackupTo(FreeBackupName(Path(), current));
   }
-  for (const Migration& m : migrations) {
-    // Each migration and its version bump commit together, so a crash leaves either both or
-    // neither; re-checking the version inside the transaction makes concurrent starts safe.
-    Transaction tx(*this);
-    if (UserVersion() >= m.version) continue;
-    try {
-      Exec(m.sql);
-    } catch (const DbError& e) {
-      throw DbError("migration " + m.name + " failed: " + e.what());
-    }
-    Exec("PRAGMA user_version=" + std::to_string(m.version));
-    tx.Commit();
-  }
+  for (const Migration& m : migrations) Apply(*this, m);
   return UserVersion();
 }
 

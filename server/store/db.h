@@ -43,7 +43,13 @@ class SchemaTooNewError : public DbError {
   using DbError::DbError;
 };
 
-// One numbered migration: schema/NNN_name.sql.
+// One numbered migration: schema/NNN_name.sql. One whose SQL has the line
+// "-- needlerl: rebuilds tables" rebuilds a table the way SQLite documents for schema changes
+// ALTER TABLE cannot make (lang_altertable.html, "Making Other Kinds Of Table Schema Changes"):
+// its SQL creates the new table, copies the rows, drops the old, renames the new and recreates
+// its indexes and triggers; Migrate turns foreign keys off around its transaction (so dropping
+// the old table cascades to no child row), runs PRAGMA foreign_key_check before committing (any
+// row it reports fails the migration, which rolls back) and turns them on again after.
 struct Migration {
   int version;
   std::string name;

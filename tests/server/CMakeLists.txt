@@ -9,6 +9,8 @@ needlerl_test(server_job_service_test unit SOURCES job_service_test.cc LIBS need
 needlerl_test(server_cost_estimate_test unit SOURCES cost_estimate_test.cc LIBS needlerl_server)
 # A newer database refused, an older one backed up before it is migrated (issue 17).
 needlerl_test(server_db_test unit SOURCES db_test.cc LIBS needlerl_server)
+# Migrations that rebuild a table (schema/005): rows, foreign keys, failure and kill (issue 30).
+needlerl_test(server_db_rebuild_test unit SOURCES db_rebuild_test.cc LIBS needlerl_server)
 # The systemd readiness datagram (issue 17).
 needlerl_test(server_notify_test unit SOURCES notify_test.cc LIBS needlerl_server)
 # The downsampled metric query over pre-aggregated blocks (issue 20).

@@ -134,26 +134,26 @@ TEST(Vocabulary, EveryKindRowIsItsSchemas) {
   }
 }
 
-// The jobs table's CHECK on its kind column (schema/001_init.sql) is the one copy of the kinds
-// outside the table that the code cannot write: SQLite cannot alter a CHECK, so a new kind needs a
-// migration that rebuilds the jobs table, and this test fails until it has one.
-TEST(Vocabulary, TheJobsTablesKindCheckIsTheTable) {
-  static const std::regex kCheck(R"(\bkind\s+TEXT\s+NOT NULL CHECK \(kind IN \(([^)]*)\)\))");
-  std::optional<std::string> listed;  // the last migration's that creates the jobs table
-  for (const Migration& m : EmbeddedMigrations()) {
-    const size_t jobs = m.sql.find("CREATE TABLE jobs");
-    if (jobs == std::string::npos) continue;
-    std::smatch match;
-    const std::string table = m.sql.substr(jobs, m.sql.find(");", jobs) - jobs);
-    ASSERT_TRUE(std::regex_search(table, match, kCheck)) << m.name << " has no CHECK on kind";
-    listed = match[1].str();
+// The kinds are the table's alone: the database, migrated to the newest schema, names none of
+// them (no CHECK, default or trigger listing kinds), so a new kind is a row and its schema, with
+// no migration; and it stores a job of a kind no row has yet, leaving the API to refuse one.
+TEST(Vocabulary, TheDatabaseHoldsNoListOfKinds) {
+  Db db(":memory:");
+  db.Migrate();
+  Stmt objects(db, "SELECT name, sql FROM sqlite_master WHERE sql IS NOT NULL");
+  int count = 0;
+  while (objects.Step()) {
+    ++count;
+    for (std::string_view kind : kJobKindNames) {
+      EXPECT_EQ(objects.Text(1).find("'" + std::string(kind) + "'"), std::string::npos)
+          << objects.Text(0) << " names the kind " << kind;
+    }
   }
-  ASSERT_TRUE(listed);
-  std::string expected;
-  for (std::string_view name : kJobKindNames) {
-    expected += (expected.empty() ? "'" : ", '") + std::string(name) + "'";
-  }
-  EXPECT_EQ(*listed, expected);
+  EXPECT_GT(count, 0);
+  db.Exec(
+      "INSERT INTO jobs (kind, spec, state, created_at, updated_at) VALUES "
+      "('not_a_kind_yet', '{}', 'queued', 1, 1)");
+  EXPECT_EQ(db.Changes(), 1);
 }
 
 TEST(Vocabulary, TheOpenApiDocumentsEnumsAreTheTables) {
