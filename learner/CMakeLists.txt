@@ -9,6 +9,7 @@ add_library(needlerl_learner
   kernels_amx.cc
   kernels_avx2.cc
   kernels_avx512.cc
+  kernels_cpu.cc
   metric_names.cc
   needle_task.cc
   replay.cc
@@ -27,7 +28,7 @@ target_include_directories(needlerl_learner PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(needlerl_learner PUBLIC needlerl_base needlerl_sim Eigen3::Eigen nlohmann_json::nlohmann_json Threads::Threads
                       PRIVATE PkgConfig::OPENBLAS)
 # The AMX kernels are compiled alone with the instructions they use and run only where the CPU
-# has them (kernels.cc asks first), so the rest of the learner does not depend on them: a
+# has them (kernels_cpu.cc asks first), so the rest of the learner does not depend on them: a
 # portable build (NEEDLERL_NATIVE=OFF) has AVX-512 and AMX instructions in this file only, which
 # tests/isa_dispatch_test.sh checks on the linked binary (kernels_amx.h says what may be here).
 set_source_files_properties(kernels_amx.cc PROPERTIES COMPILE_OPTIONS

@@ -1,6 +1,6 @@
 // The AMX path of kernels::Gemm (bf16 operands, float32 accumulation on the tiles of Intel's
 // Advanced Matrix Extensions). Compiled alone with the AMX and AVX-512 flags; called only after
-// kernels.cc found AMX-BF16 and AVX512-BF16 on the CPU and the tile state granted, so the rest
+// kernels_cpu.cc found AMX-BF16 and AVX512-BF16 on the CPU and the tile state granted, so the rest
 // of the build needs neither and runs on any CPU of the baseline (x86-64-v3).
 //
 // Rules for this file, so that no AVX-512 instruction escapes into code every CPU runs (checked

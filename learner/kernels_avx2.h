@@ -2,7 +2,7 @@
 // rounded to bfloat16) on the same FMAs in the order of VDPBF16PS, so that both precisions give
 // the bits the AVX-512 path gives (the method and the rounding are in kernels_simd.inc).
 // Compiled alone with -mavx2 -mfma (a portable build's baseline may be below x86-64-v3) and
-// called only after kernels.cc found both on the CPU; the rules of kernels_avx512.h hold here
+// called only after kernels_cpu.cc found both on the CPU; the rules of kernels_avx512.h hold here
 // too, for namespace kernels::avx2.
 //
 // Thread safety: packed operands live in thread-local buffers; calls from several threads at once

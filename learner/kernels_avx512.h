@@ -2,7 +2,7 @@
 // VDPBF16PS where the CPU has AVX512_BF16 (AMD Zen 4 and later, Intel Cooper Lake and Sapphire
 // Rapids) or emulated on the FMAs where it has not, with the same bits either way (the method and
 // the rounding are in kernels_simd.inc). Compiled alone with the AVX-512 flags and called only
-// after kernels.cc found the features on the CPU, so the rest of a portable build (x86-64-v3)
+// after kernels_cpu.cc found the features on the CPU, so the rest of a portable build (x86-64-v3)
 // runs on any AVX2 CPU.
 //
 // Rules for this file, as for kernels_amx.cc, so that no AVX-512 instruction escapes into code
