@@ -40,18 +40,17 @@ else()
 endif()
 
 # needlerl_test(NAME LABEL SOURCES... LIBS... [DEFINITIONS...] [TIMEOUT s] [PROCESSORS n]
-#               [PATHS [RUN_REPEATS] [EXTRA_PATHS path...]] [ALONE] [SANITIZE]): GoogleTest
+#               [PATHS [RUN_REPEATS] [EXTRA_PATHS path...]] [SANITIZE]): GoogleTest
 # sources (compiled with DEFINITIONS) registered test by test, each with LABEL and TIMEOUT
 # (default 60 s, each test's quiet time is under 3 s). The sources join their directory's
 # binary for LABEL, DIR_LABEL_tests, one unity build: the tests of a directory share their
 # headers' parsing (most of a test file's compile: 4 server test files take 27 CPU-s one by one,
-# 9 as one) and one link. ALONE gives NAME its own binary (a test that runs a whole binary again
-# under another environment, as the kernel path tests do). With PATHS (the learning tests), NAME
-# is its own binary too, and every test is registered once per kernel path and precision instead
-# (needlerl_path_variants). Not built when LABEL is not in NEEDLERL_TEST_LABELS, nor without
-# SANITIZE in a sanitizer tree's CI subset (NEEDLERL_SANITIZE_ALL off).
+# 9 as one) and one link. With PATHS (the learning tests), NAME is its own binary, and every test
+# is registered once per kernel path and precision instead (needlerl_path_variants). Not built
+# when LABEL is not in NEEDLERL_TEST_LABELS, nor without SANITIZE in a sanitizer tree's CI subset
+# (NEEDLERL_SANITIZE_ALL off).
 function(needlerl_test name label)
-  cmake_parse_arguments(ARG "PATHS;RUN_REPEATS;SANITIZE;ALONE" "TIMEOUT;PROCESSORS"
+  cmake_parse_arguments(ARG "PATHS;RUN_REPEATS;SANITIZE" "TIMEOUT;PROCESSORS"
                         "SOURCES;LIBS;DEFINITIONS;EXTRA_PATHS" ${ARGN})
   if(NOT label IN_LIST NEEDLERL_TEST_LABELS OR NOT (needlerl_every_test OR ARG_SANITIZE))
     return()
@@ -63,7 +62,7 @@ function(needlerl_test name label)
     set(ARG_PROCESSORS 1)
   endif()
   math(EXPR timeout "${ARG_TIMEOUT} * ${needlerl_timeout_scale}")
-  if(ARG_PATHS OR ARG_ALONE)
+  if(ARG_PATHS)
     set(binary ${name})
     needlerl_test_binary(${binary})
   else()
@@ -84,8 +83,6 @@ function(needlerl_test name label)
   target_compile_definitions(${binary} PRIVATE ${ARG_DEFINITIONS})
   if(ARG_PATHS)
     needlerl_path_variants(${binary} ${label} ${timeout} "${ARG_RUN_REPEATS}" "${ARG_EXTRA_PATHS}")
-  elseif(ARG_ALONE)
-    needlerl_discover(${binary} ${label} ${timeout} ${ARG_PROCESSORS})
   else()
     get_target_property(group_timeout ${binary} needlerl_timeout)
     get_target_property(group_processors ${binary} needlerl_processors)
