@@ -6,6 +6,9 @@
 #include <fstream>
 #include <iterator>
 #include <limits>
+#include <string>
+#include <tuple>
+#include <vector>
 
 #include <unistd.h>
 
@@ -180,25 +183,43 @@ TEST(RunJob, ResumedRunEqualsTheUninterruptedOne) {
 // A run records its precision and kernel path. Stopped on the AVX2 path (a child process with
 // NEEDLERL_ISA=avx2) and resumed here on this CPU's best, it records both paths, and its curve
 // is the uninterrupted run's: fp32 and bf16 give the same bits on every path but AMX.
+// The child of AResumeOnAnotherPath…: runs `spec` to step 2300 and leaves its checkpoint and
+// metrics in `dir`.
+void RunToStep2300Into(const nlohmann::json& spec, const std::string& dir) {
+  Collected first;
+  RunHooks hooks = first.Hooks();
+  int64_t done = 0;
+  hooks.on_progress = [&](int64_t steps, int64_t) { done = steps; };
+  hooks.should_stop = [&] { return done >= 2300; };
+  RunJob({.spec = spec, .episode_log = dir + "/episodes.log"}, hooks);
+  std::ofstream(dir + "/checkpoint", std::ios::binary) << first.last_checkpoint;
+  std::ofstream metrics(dir + "/metrics");
+  for (const auto& [step, name, value] : first.metrics) {
+    metrics << step << " " << name << " " << nlohmann::json(value).dump() << "\n";
+  }
+}
+
+// The metrics RunToStep2300Into wrote into `dir`.
+std::vector<std::tuple<int64_t, std::string, double>> ReadMetrics(
+    const std::filesystem::path& dir) {
+  std::vector<std::tuple<int64_t, std::string, double>> read;
+  std::ifstream metrics(dir / "metrics");
+  int64_t step = 0;
+  std::string name, value;
+  while (metrics >> step >> name >> value) {
+    read.emplace_back(step, name, nlohmann::json::parse(value).get<double>());
+  }
+  return read;
+}
+
 TEST(RunJob, AResumeOnAnotherPathIsRecordedAndChangesNoBit) {
   const char* stop_into = std::getenv("NEEDLERL_TEST_STOP_INTO");
   nlohmann::json spec = ToySpec();
   spec["config"]["precision"] = std::getenv("NEEDLERL_TEST_PRECISION") != nullptr
                                     ? std::getenv("NEEDLERL_TEST_PRECISION")
                                     : "bf16";
-  if (stop_into != nullptr) {  // the child: run to step 2300, leave the checkpoint and metrics
-    Collected first;
-    RunHooks hooks = first.Hooks();
-    int64_t done = 0;
-    hooks.on_progress = [&](int64_t steps, int64_t) { done = steps; };
-    hooks.should_stop = [&] { return done >= 2300; };
-    const std::string dir = stop_into;
-    RunJob({.spec = spec, .episode_log = dir + "/episodes.log"}, hooks);
-    std::ofstream(dir + "/checkpoint", std::ios::binary) << first.last_checkpoint;
-    std::ofstream metrics(dir + "/metrics");
-    for (const auto& [step, name, value] : first.metrics) {
-      metrics << step << " " << name << " " << nlohmann::json(value).dump() << "\n";
-    }
+  if (stop_into != nullptr) {  // the child
+    RunToStep2300Into(spec, stop_into);
     return;
   }
   if (kernels::Isa() == "avx2" || kernels::Isa() == "generic" || kernels::AmxActive()) {
@@ -237,13 +258,7 @@ TEST(RunJob, AResumeOnAnotherPathIsRecordedAndChangesNoBit) {
     EXPECT_GE(resumed.result["kernel_paths"][1]["from_step"].get<int64_t>(), 2300);
     EXPECT_EQ(uninterrupted.result["kernel_paths"].size(), 1u);
     // The child's metrics, then ours, are the uninterrupted run's, bit for bit.
-    std::vector<std::tuple<int64_t, std::string, double>> joined;
-    std::ifstream metrics(dir / "metrics");
-    int64_t step = 0;
-    std::string name, value;
-    while (metrics >> step >> name >> value) {
-      joined.emplace_back(step, name, nlohmann::json::parse(value).get<double>());
-    }
+    std::vector<std::tuple<int64_t, std::string, double>> joined = ReadMetrics(dir);
     joined.insert(joined.end(), second.metrics.begin(), second.metrics.end());
     EXPECT_EQ(joined, full.metrics);
   }

@@ -123,7 +123,8 @@ TEST(Study, SummaryIsPerVariantOverSucceededRuns) {
   EXPECT_TRUE(table["definitions"].contains("final_slip_rate"));
 }
 
-TEST(Study, RunsVariantsTimesSeedsOverOnePrior) {
+// A tiny study's options: 2 variants × 2 seeds over a tiny prior, two runs at a time.
+StudyOptions TinyStudy() {
   Collected prior;
   const RunResult p = RunJob({.spec = {{"stage", "prior"},
                                        {"preset", "smoke"},
@@ -136,7 +137,7 @@ TEST(Study, RunsVariantsTimesSeedsOverOnePrior) {
                                          {"eval_episodes", 2}}}},
                               .episode_log = TempLog("study_prior")},
                              prior.Hooks());
-  ASSERT_EQ(p.outcome, RunOutcome::kSucceeded) << p.error.ToString();
+  EXPECT_EQ(p.outcome, RunOutcome::kSucceeded) << p.error.ToString();
   StudyOptions options{.prior_checkpoint = prior.last_checkpoint,
                        .variants = {"ours", "her_bc"},
                        .seeds = {3, 4},
@@ -150,6 +151,12 @@ TEST(Study, RunsVariantsTimesSeedsOverOnePrior) {
                                   {"eval_episodes", 3}},
                        .threads = 2,
                        .work_dir = TempLog("study_dir")};
+  return options;
+}
+
+TEST(Study, RunsVariantsTimesSeedsOverOnePrior) {
+  StudyOptions options = TinyStudy();
+  ASSERT_FALSE(options.prior_checkpoint.empty());
   int reported = 0;
   options.on_run = [&](const StudyRun&) { ++reported; };
   auto two = RunStudy(options);
