@@ -81,34 +81,40 @@ async function FakeStudy(page, url, world) {
         total: 4,
         complete: false,
       });
-    // Every run's curve in one answer (issue 31), one evaluation more each time.
-    if (path === `/jobs/${kStudy}/curves`) {
-      world.answers = (world.answers || 0) + 1;
-      const points = (run) =>
-        Array.from({ length: 2 + world.answers }, (_, i) => [1000 * (i + 1), run.value]);
-      const runs = kRuns.map((run) => ({
-        id: run.id,
-        variant: run.variant,
-        seed: run.seed,
-        state: State(run),
-        series: { 'eval/success_rate': points(run) },
-      }));
-      return Json({ job_id: kStudy, names: ['eval/success_rate'], max_points: 1000, runs });
-    }
+    if (path === `/jobs/${kStudy}/curves`) return Json(CurvesAnswer(world, State));
     const match = /^\/jobs\/(\d+)(\/metrics)?$/.exec(path);
     const run = match && kRuns.find((r) => r.id === Number(match[1]));
     if (!run) return route.continue();
-    if (!match[2]) return Json(RunJob(run));
-    world.answers = (world.answers || 0) + 1;
-    const evaluations = 3 + Math.floor(world.answers / kRuns.length);
-    const points = Array.from({ length: evaluations }, (_, i) => [1000 * (i + 1), run.value]);
-    return Json({
-      job_id: run.id,
-      downsampled: false,
-      max_points: 1000,
-      series: { 'eval/success_rate': points },
-    });
+    return Json(match[2] ? MetricsAnswer(world, run) : RunJob(run));
   });
+}
+
+// Every run's curve in one answer (issue 31), one evaluation more each time.
+function CurvesAnswer(world, State) {
+  world.answers = (world.answers || 0) + 1;
+  const points = (run) =>
+    Array.from({ length: 2 + world.answers }, (_, i) => [1000 * (i + 1), run.value]);
+  const runs = kRuns.map((run) => ({
+    id: run.id,
+    variant: run.variant,
+    seed: run.seed,
+    state: State(run),
+    series: { 'eval/success_rate': points(run) },
+  }));
+  return { job_id: kStudy, names: ['eval/success_rate'], max_points: 1000, runs };
+}
+
+// One run's metrics, an evaluation more every kRuns answers.
+function MetricsAnswer(world, run) {
+  world.answers = (world.answers || 0) + 1;
+  const evaluations = 3 + Math.floor(world.answers / kRuns.length);
+  const points = Array.from({ length: evaluations }, (_, i) => [1000 * (i + 1), run.value]);
+  return {
+    job_id: run.id,
+    downsampled: false,
+    max_points: 1000,
+    series: { 'eval/success_rate': points },
+  };
 }
 
 session.Test(

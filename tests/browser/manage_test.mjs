@@ -21,6 +21,25 @@ let jobs = null;
 // finished two-run study.
 function Seed(daemon) {
   const store = new Store(101);
+  const { prior, checkpoint } = SeedPrior(store);
+  const { failed, running, waiting } = SeedTargets(store, prior);
+  const evaluation = SeedEvaluation(store, checkpoint);
+  const { study, runs } = SeedStudy(store, prior);
+  store.Apply(daemon);
+  // Ids 1010 and up: "#101" must find the prior alone, not these too.
+  const later = new Store(1010);
+  const doomed = later.Job({
+    kind: 'eval',
+    state: 'queued',
+    name: 'its checkpoint file is gone',
+    spec: { checkpoint, episodes: 2, record_episodes: 0 },
+  });
+  later.Apply(daemon);
+  return { prior, checkpoint, failed, running, waiting, evaluation, study, runs, doomed };
+}
+
+// The prior (the store's first job), its falling evaluation curve and its checkpoint.
+function SeedPrior(store) {
   const prior = store.Job({
     kind: 'prior',
     state: 'succeeded',
@@ -33,7 +52,11 @@ function Seed(daemon) {
   });
   const curve = [1000, 2000, 3000, 4000].map((s, k) => [s, 0.9 - 0.2 * k]);
   store.Metrics(prior, 'eval/success_rate', curve);
-  const checkpoint = store.Checkpoint(prior, 4000);
+  return { prior, checkpoint: store.Checkpoint(prior, 4000) };
+}
+
+// A failed target of `prior`, a running prior and a target waiting on it.
+function SeedTargets(store, prior) {
   const failed = store.Job({
     kind: 'target',
     state: 'failed',
@@ -49,6 +72,11 @@ function Seed(daemon) {
     spec: { variant: 'her', seed: 1, prior: { job: running } },
     depends_on: [running],
   });
+  return { failed, running, waiting };
+}
+
+// A succeeded evaluation of `checkpoint` with one recorded episode.
+function SeedEvaluation(store, checkpoint) {
   const evaluation = store.Job({
     kind: 'eval',
     state: 'succeeded',
@@ -69,6 +97,11 @@ function Seed(daemon) {
       },
     ],
   });
+  return evaluation;
+}
+
+// A finished two-run study over `prior`.
+function SeedStudy(store, prior) {
   const study = store.Job({
     kind: 'ablation',
     state: 'succeeded',
@@ -88,17 +121,7 @@ function Seed(daemon) {
       result: RunResult([[100, 0.5 + 0.1 * seed]]),
     }),
   );
-  store.Apply(daemon);
-  // Ids 1010 and up: "#101" must find the prior alone, not these too.
-  const later = new Store(1010);
-  const doomed = later.Job({
-    kind: 'eval',
-    state: 'queued',
-    name: 'its checkpoint file is gone',
-    spec: { checkpoint, episodes: 2, record_episodes: 0 },
-  });
-  later.Apply(daemon);
-  return { prior, checkpoint, failed, running, waiting, evaluation, study, runs, doomed };
+  return { study, runs };
 }
 
 session.Test(
