@@ -216,39 +216,41 @@ session.Test(
     await page.locator('#compare-chart figure[data-zoomed=false]').waitFor();
     await session.Shot('charts-compare');
 
-    // Export: an SVG with both lines as vector paths and their names; a PNG of the drawn chart.
-    const Saved = async (format) => {
-      const [download] = await Promise.all([
-        page.waitForEvent('download'),
-        chart.locator(`button[data-export=${format}]`).click(),
-      ]);
-      return {
-        name: download.suggestedFilename(),
-        bytes: fs.readFileSync(await download.path()),
-      };
-    };
-    const svg = await Saved('svg');
-    fs.writeFileSync(`${process.env.ARTIFACTS_DIR || '/tmp'}/compare-export.svg`, svg.bytes);
-    assert.match(svg.name, /^needlerl-.*\.svg$/);
-    const text = svg.bytes.toString('utf8');
-    assert.match(text, /^<svg xmlns="http:\/\/www\.w3\.org\/2000\/svg"/);
-    for (const p of priors) {
-      assert.ok(text.includes(`data-label="#${p.id} prior`), `the SVG has the line of #${p.id}`);
-      assert.ok(text.includes(`>#${p.id} prior`), `the SVG names the line of #${p.id}`);
-    }
-    assert.equal((text.match(/<path class="series"/g) || []).length, 2);
-    assert.match(text, /environment steps/);
-    const png = await Saved('png');
-    assert.match(png.name, /^needlerl-.*\.png$/);
-    assert.deepEqual(
-      [...png.bytes.subarray(0, 8)],
-      [0x89, 0x50, 0x4e, 0x47, 0x0d, 0x0a, 0x1a, 0x0a],
-    );
-    const png_width = png.bytes.readUInt32BE(16);
-    const box = await chart.locator('canvas').boundingBox();
-    assert.ok(
-      png_width >= Math.floor(box.width),
-      `the PNG is ${png_width} px wide, the chart ${box.width}`,
-    );
+    await CheckExports(page, chart);
   },
 );
+
+// The chart's exports: an SVG with both priors' lines as vector paths and their names; a PNG of
+// the drawn chart, at least as wide as it.
+async function CheckExports(page, chart) {
+  const Saved = async (format) => {
+    const [download] = await Promise.all([
+      page.waitForEvent('download'),
+      chart.locator(`button[data-export=${format}]`).click(),
+    ]);
+    return {
+      name: download.suggestedFilename(),
+      bytes: fs.readFileSync(await download.path()),
+    };
+  };
+  const svg = await Saved('svg');
+  fs.writeFileSync(`${process.env.ARTIFACTS_DIR || '/tmp'}/compare-export.svg`, svg.bytes);
+  assert.match(svg.name, /^needlerl-.*\.svg$/);
+  const text = svg.bytes.toString('utf8');
+  assert.match(text, /^<svg xmlns="http:\/\/www\.w3\.org\/2000\/svg"/);
+  for (const p of priors) {
+    assert.ok(text.includes(`data-label="#${p.id} prior`), `the SVG has the line of #${p.id}`);
+    assert.ok(text.includes(`>#${p.id} prior`), `the SVG names the line of #${p.id}`);
+  }
+  assert.equal((text.match(/<path class="series"/g) || []).length, 2);
+  assert.match(text, /environment steps/);
+  const png = await Saved('png');
+  assert.match(png.name, /^needlerl-.*\.png$/);
+  assert.deepEqual([...png.bytes.subarray(0, 8)], [0x89, 0x50, 0x4e, 0x47, 0x0d, 0x0a, 0x1a, 0x0a]);
+  const png_width = png.bytes.readUInt32BE(16);
+  const box = await chart.locator('canvas').boundingBox();
+  assert.ok(
+    png_width >= Math.floor(box.width),
+    `the PNG is ${png_width} px wide, the chart ${box.width}`,
+  );
+}
