@@ -48,18 +48,7 @@ session.Test(
     // The row appears; record every fraction its progress bar shows until the job is done.
     const row = page.locator(`#jobs-table tr[data-job-id="${prior_id}"]`);
     await row.waitFor();
-    await page.evaluate((id) => {
-      window.__fractions = [];
-      const Record = () => {
-        const bar = document.querySelector(`#jobs-table tr[data-job-id="${id}"] .progress`);
-        if (bar) window.__fractions.push(Number(bar.dataset.fraction));
-      };
-      Record();
-      new MutationObserver(Record).observe(document.getElementById('jobs-table'), {
-        childList: true,
-        subtree: true,
-      });
-    }, prior_id);
+    await RecordFractions(page, prior_id);
     await page
       .locator(`#jobs-table tr[data-job-id="${prior_id}"][data-state=succeeded]`)
       .waitFor({ timeout: kJobTimeoutMs });
@@ -87,34 +76,58 @@ session.Test(
     await page.locator('#job-checkpoints table').waitFor();
     await session.Shot('job');
 
-    // Its log has the trainer's evaluations and checkpoints between its start and its end, each
-    // with its time; none is listed from the curves instead.
-    const log = await page.locator('#job-log li').allTextContents();
-    const Index = (pattern) => log.findIndex((line) => pattern.test(line));
-    const started = Index(/attempt 1 started/);
-    const evaluation = Index(/info evaluation at step \d+: success \d+\.\d %, .*episode length/);
-    const checkpoint = Index(/info checkpoint at step \d+ \(final\)/);
-    const ended = Index(/info succeeded/);
-    assert.ok(
-      started >= 0 && started < evaluation && evaluation < checkpoint && checkpoint < ended,
-      `the log in order: ${log.join(' | ')}`,
-    );
-    assert.match(log[evaluation], /^\S.* info evaluation/, 'a logged evaluation has its time');
-    assert.equal(await page.locator('#job-log-evaluations').isVisible(), false);
-
-    // A checkpoint's download link hands over the stored file: same size and sha256.
-    const listed = await api.Get(`/jobs/${prior_id}/checkpoints`);
-    const final = (listed.checkpoints ?? listed).find((c) => c.kind === 'final');
-    assert.ok(final, 'the finished prior has a final checkpoint');
-    const download_link = page.locator(
-      `#job-checkpoints tr[data-checkpoint-id="${final.id}"] a.download`,
-    );
-    const [download] = await Promise.all([page.waitForEvent('download'), download_link.click()]);
-    const bytes = fs.readFileSync(await download.path());
-    assert.equal(bytes.length, final.bytes);
-    assert.equal(crypto.createHash('sha256').update(bytes).digest('hex'), final.sha256);
+    await CheckLogOrder(page);
+    await CheckCheckpointDownload(page, api, prior_id);
   },
 );
+
+// Records in window.__fractions every fraction the progress bar of job `id`'s row shows.
+async function RecordFractions(page, id) {
+  await page.evaluate((job) => {
+    window.__fractions = [];
+    const Record = () => {
+      const bar = document.querySelector(`#jobs-table tr[data-job-id="${job}"] .progress`);
+      if (bar) window.__fractions.push(Number(bar.dataset.fraction));
+    };
+    Record();
+    new MutationObserver(Record).observe(document.getElementById('jobs-table'), {
+      childList: true,
+      subtree: true,
+    });
+  }, id);
+}
+
+// The job view's log has the trainer's evaluations and checkpoints between its start and its
+// end, each with its time; none is listed from the curves instead.
+async function CheckLogOrder(page) {
+  const log = await page.locator('#job-log li').allTextContents();
+  const Index = (pattern) => log.findIndex((line) => pattern.test(line));
+  const started = Index(/attempt 1 started/);
+  const evaluation = Index(/info evaluation at step \d+: success \d+\.\d %, .*episode length/);
+  const checkpoint = Index(/info checkpoint at step \d+ \(final\)/);
+  const ended = Index(/info succeeded/);
+  assert.ok(
+    started >= 0 && started < evaluation && evaluation < checkpoint && checkpoint < ended,
+    `the log in order: ${log.join(' | ')}`,
+  );
+  assert.match(log[evaluation], /^\S.* info evaluation/, 'a logged evaluation has its time');
+  assert.equal(await page.locator('#job-log-evaluations').isVisible(), false);
+}
+
+// The job view's download link of job `id`'s final checkpoint hands over the stored file: same
+// size and sha256.
+async function CheckCheckpointDownload(page, api, id) {
+  const listed = await api.Get(`/jobs/${id}/checkpoints`);
+  const final = (listed.checkpoints ?? listed).find((c) => c.kind === 'final');
+  assert.ok(final, 'the finished prior has a final checkpoint');
+  const download_link = page.locator(
+    `#job-checkpoints tr[data-checkpoint-id="${final.id}"] a.download`,
+  );
+  const [download] = await Promise.all([page.waitForEvent('download'), download_link.click()]);
+  const bytes = fs.readFileSync(await download.path());
+  assert.equal(bytes.length, final.bytes);
+  assert.equal(crypto.createHash('sha256').update(bytes).digest('hex'), final.sha256);
+}
 
 session.Test("the compare view overlays a chosen job's success curve", async () => {
   const { page, url } = session;
