@@ -14,9 +14,9 @@
 #
 # The sanitizer tree builds from the start, beside the release build and then the release suite,
 # at the lowest priority (nice 19): it takes the CPU they leave idle (link steps; the daemon and
-# browser tests mostly wait) and yields the rest, so the tests' timeouts hold. Its log is
-# build/sanitize.log. The npm packages download during the build too (the suite needs them, the
-# build does not). Each phase prints the time it starts at and the CPU time used until then.
+# browser tests mostly wait) and yields the rest, so the tests' timeouts hold; once the suite
+# is done it gets normal priority back. Its log is build/sanitize.log. The npm packages download
+# during the build too (the suite needs them, the build does not). Each phase prints the time it starts at and the CPU time used until then.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 sanitize_all=OFF
@@ -71,6 +71,12 @@ phase "release test suite"
 ctest --preset release -j 2 -LE extra
 
 phase "sanitizer build"
+# The suite is done: what is left of the sanitizer build is on the critical path, so it gets
+# normal priority back. At nice 19 it took the CPU only the suite left idle; on a machine busy
+# with other work it would otherwise get ~1.5 % of a core and stall the run (as it did beside
+# two busy loops: 2 of 39 steps in 150 s). Raising a priority needs root, which CI has.
+echo 0 >"/proc/$sanitize_build/autogroup" 2>/dev/null || true
+renice -n 0 -g "$sanitize_build" >/dev/null 2>&1 || true
 if ! wait "$sanitize_build"; then
   tail -n 50 build/sanitize.log
   echo "test.sh: the sanitizer build failed (whole log: build/sanitize.log)" >&2
