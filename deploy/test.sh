@@ -16,7 +16,8 @@
 # at the lowest priority (nice 19): it takes the CPU they leave idle (link steps; the daemon and
 # browser tests mostly wait) and yields the rest, so the tests' timeouts hold; once the suite
 # is done it gets normal priority back. Its log is build/sanitize.log. The npm packages download
-# during the build too (the suite needs them, the build does not). Each phase prints the time it starts at and the CPU time used until then.
+# during the build too (the suite needs them, the build does not). Each phase prints the time it
+# starts at and the CPU time used until then.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 sanitize_all=OFF
