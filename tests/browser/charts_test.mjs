@@ -48,30 +48,17 @@ function Charts(page) {
     );
 }
 
+// The visible series of chart `key`'s legend, joined by " | ".
+const Legend = async (page, key) =>
+  (await Chart(page, key).locator('.u-legend .u-series:not([hidden])').allTextContents()).join(
+    ' | ',
+  );
+
 session.Test(
   'the job page charts share a cursor, a zoom, smoothing, log y and wall time',
   async (t) => {
     const { page, api, url } = session;
-    const started = Date.now();
-    priors = [
-      await api.Post('/jobs', {
-        kind: 'prior',
-        preset: 'smoke',
-        name: 'chart prior a',
-        seed: 1,
-        config: kTiny,
-      }),
-      await api.Post('/jobs', {
-        kind: 'prior',
-        preset: 'smoke',
-        name: 'chart prior b',
-        seed: 2,
-        config: kTiny,
-      }),
-    ];
-    const done = [];
-    for (const p of priors) done.push(await WaitSucceeded(api, p.id, kJobTimeoutMs));
-    t.diagnostic(`two tiny priors took ${((Date.now() - started) / 1000).toFixed(0)} s`);
+    const done = await SeedPriors(api, t);
     const id = priors[0].id;
 
     await page.goto(`${url}/#/job/${id}`);
@@ -83,104 +70,144 @@ session.Test(
     const toolbar = page.locator('#chart-toolbar');
     assert.equal(await toolbar.getAttribute('data-x'), 'steps');
 
-    // Hovering the success chart: every chart's cursor follows; each legend reads its own unit.
-    const success_box = await Chart(page, 'success').locator('.u-over').boundingBox();
-    await page.mouse.move(
-      success_box.x + success_box.width - 2,
-      success_box.y + success_box.height / 2,
-    );
-    await WaitFor(
-      'the cursors of the other charts',
-      async () => {
-        const charts = await Charts(page);
-        return (
-          charts['length'].cursorIdx !== undefined &&
-          charts['length'].cursorIdx !== '' &&
-          charts.loss.cursorIdx !== ''
-        );
-      },
-      { timeout_ms: 5000 },
-    );
-    const legend = async (key) =>
-      (await Chart(page, key).locator('.u-legend .u-series:not([hidden])').allTextContents()).join(
-        ' | ',
-      );
-    assert.match(await legend('success'), /\d+\.\d %/, 'success reads in per cent');
-    assert.match(await legend('length'), /\d steps/, 'episode length reads in steps');
-    await page.mouse.move(0, 0);
-
-    // A zoom in the losses chart zooms every chart to the same steps.
-    await DragZoom(page, Chart(page, 'loss'), 0.15, 0.7);
-    let charts = await Charts(page);
-    for (const key of ['success', 'length', 'loss']) {
-      assert.equal(charts[key].zoomed, 'true', `${key} zoomed: ${JSON.stringify(charts[key])}`);
-      assert.equal(charts[key].xMin, charts.loss.xMin);
-      assert.equal(charts[key].xMax, charts.loss.xMax);
-    }
-    const zoom = [charts.loss.xMin, charts.loss.xMax];
-
-    // Smoothing: the EMA over a faint raw line; the zoom survives the redraw.
-    await page.locator('#chart-smooth').fill('0.6');
-    await WaitFor('the raw lines', async () => (await Charts(page)).loss.rawLines !== '0', {
-      timeout_ms: 5000,
-    });
-    charts = await Charts(page);
-    assert.deepEqual([charts.loss.xMin, charts.loss.xMax], zoom, 'the zoom survives smoothing');
-    assert.equal(charts.loss.rawLines, charts.loss.series);
-    const drawn = await Chart(page, 'loss').evaluate((f) => f.chart.plot.data.map((c) => [...c]));
-    // Series 1 is the first line's raw copy, series 2 the line itself: EMA(raw, 0.6).
-    const raw = drawn[1].filter((v) => v !== null);
-    const smooth = drawn[2].filter((v) => v !== null);
-    assert.ok(raw.length >= 2, `points in the losses chart: ${raw}`);
-    Ema(raw, 0.6).forEach((v, i) =>
-      assert.ok(Math.abs(v - smooth[i]) < 1e-9, `EMA at ${i}: ${v} vs ${smooth[i]}`),
-    );
-    assert.ok(
-      raw.some((v, i) => Math.abs(v - smooth[i]) > 1e-12),
-      'smoothing changed the line',
-    );
-
-    // Log y: log10 for the (positive) episode lengths; the losses may cross 0 (asinh) or not.
-    await page.check('#chart-log');
-    await WaitFor('log scales', async () => (await Charts(page)).length.yDistr === '3', {
-      timeout_ms: 5000,
-    });
-    charts = await Charts(page);
-    const losses = drawn
-      .slice(1)
-      .flat()
-      .filter((v) => v !== null);
-    assert.equal(charts.loss.yDistr, losses.every((v) => v > 0) ? '3' : '4');
-    assert.deepEqual([charts.loss.xMin, charts.loss.xMax], zoom, 'the zoom survives log y');
-    await page.uncheck('#chart-log');
-
-    // x as wall time: the zoom (in steps) is dropped, the axis ends near the job's wall time.
-    await page.selectOption('#chart-x', 'wall');
-    await WaitFor('wall-time x', async () => (await Charts(page)).success.xUnit === 'wall', {
-      timeout_ms: 5000,
-    });
-    charts = await Charts(page);
-    const wall_s = done[0].result.wall_s;
-    t.diagnostic(
-      `job ${id}: wall_s ${wall_s}, the success chart's x ends at ${charts.success.xMax} s`,
-    );
-    for (const key of ['success', 'length', 'loss']) {
-      assert.equal(charts[key].zoomed, 'false');
-      assert.ok(
-        Number(charts[key].xMax) > 0 && Number(charts[key].xMax) <= 1.5 * wall_s,
-        `${key}: x max ${charts[key].xMax} s against a wall time of ${wall_s} s`,
-      );
-    }
-    // The cursor's x reads in seconds.
-    const box = await Chart(page, 'success').locator('.u-over').boundingBox();
-    await page.mouse.move(box.x + box.width - 2, box.y + box.height / 2);
-    await WaitFor('a wall time in the legend', async () => /\d s/.test(await legend('success')), {
-      timeout_ms: 5000,
-    });
-    await page.mouse.move(0, 0);
+    await CheckSharedCursor(page);
+    const zoom = await CheckSharedZoom(page);
+    const drawn = await CheckSmoothing(page, zoom);
+    await CheckLogY(page, drawn, zoom);
+    await CheckWallTime(page, t, id, done[0].result.wall_s);
     await session.Shot('charts-job-wall');
   },
 );
+
+// Runs the two tiny priors (seeds 1 and 2) into `priors` and to success; returns the finished jobs.
+async function SeedPriors(api, t) {
+  const started = Date.now();
+  priors = [
+    await api.Post('/jobs', {
+      kind: 'prior',
+      preset: 'smoke',
+      name: 'chart prior a',
+      seed: 1,
+      config: kTiny,
+    }),
+    await api.Post('/jobs', {
+      kind: 'prior',
+      preset: 'smoke',
+      name: 'chart prior b',
+      seed: 2,
+      config: kTiny,
+    }),
+  ];
+  const done = [];
+  for (const p of priors) done.push(await WaitSucceeded(api, p.id, kJobTimeoutMs));
+  t.diagnostic(`two tiny priors took ${((Date.now() - started) / 1000).toFixed(0)} s`);
+  return done;
+}
+
+// Hovering the success chart: every chart's cursor follows; each legend reads its own unit.
+async function CheckSharedCursor(page) {
+  const success_box = await Chart(page, 'success').locator('.u-over').boundingBox();
+  await page.mouse.move(
+    success_box.x + success_box.width - 2,
+    success_box.y + success_box.height / 2,
+  );
+  await WaitFor(
+    'the cursors of the other charts',
+    async () => {
+      const charts = await Charts(page);
+      return (
+        charts['length'].cursorIdx !== undefined &&
+        charts['length'].cursorIdx !== '' &&
+        charts.loss.cursorIdx !== ''
+      );
+    },
+    { timeout_ms: 5000 },
+  );
+  assert.match(await Legend(page, 'success'), /\d+\.\d %/, 'success reads in per cent');
+  assert.match(await Legend(page, 'length'), /\d steps/, 'episode length reads in steps');
+  await page.mouse.move(0, 0);
+}
+
+// A zoom in the losses chart zooms every chart to the same steps; returns that zoom [min, max].
+async function CheckSharedZoom(page) {
+  await DragZoom(page, Chart(page, 'loss'), 0.15, 0.7);
+  const charts = await Charts(page);
+  for (const key of ['success', 'length', 'loss']) {
+    assert.equal(charts[key].zoomed, 'true', `${key} zoomed: ${JSON.stringify(charts[key])}`);
+    assert.equal(charts[key].xMin, charts.loss.xMin);
+    assert.equal(charts[key].xMax, charts.loss.xMax);
+  }
+  return [charts.loss.xMin, charts.loss.xMax];
+}
+
+// Smoothing: the EMA over a faint raw line; the zoom survives the redraw. Returns the losses
+// chart's drawn data.
+async function CheckSmoothing(page, zoom) {
+  await page.locator('#chart-smooth').fill('0.6');
+  await WaitFor('the raw lines', async () => (await Charts(page)).loss.rawLines !== '0', {
+    timeout_ms: 5000,
+  });
+  const charts = await Charts(page);
+  assert.deepEqual([charts.loss.xMin, charts.loss.xMax], zoom, 'the zoom survives smoothing');
+  assert.equal(charts.loss.rawLines, charts.loss.series);
+  const drawn = await Chart(page, 'loss').evaluate((f) => f.chart.plot.data.map((c) => [...c]));
+  // Series 1 is the first line's raw copy, series 2 the line itself: EMA(raw, 0.6).
+  const raw = drawn[1].filter((v) => v !== null);
+  const smooth = drawn[2].filter((v) => v !== null);
+  assert.ok(raw.length >= 2, `points in the losses chart: ${raw}`);
+  Ema(raw, 0.6).forEach((v, i) =>
+    assert.ok(Math.abs(v - smooth[i]) < 1e-9, `EMA at ${i}: ${v} vs ${smooth[i]}`),
+  );
+  assert.ok(
+    raw.some((v, i) => Math.abs(v - smooth[i]) > 1e-12),
+    'smoothing changed the line',
+  );
+  return drawn;
+}
+
+// Log y: log10 for the (positive) episode lengths; the losses (`drawn`) may cross 0 (asinh) or not.
+async function CheckLogY(page, drawn, zoom) {
+  await page.check('#chart-log');
+  await WaitFor('log scales', async () => (await Charts(page)).length.yDistr === '3', {
+    timeout_ms: 5000,
+  });
+  const charts = await Charts(page);
+  const losses = drawn
+    .slice(1)
+    .flat()
+    .filter((v) => v !== null);
+  assert.equal(charts.loss.yDistr, losses.every((v) => v > 0) ? '3' : '4');
+  assert.deepEqual([charts.loss.xMin, charts.loss.xMax], zoom, 'the zoom survives log y');
+  await page.uncheck('#chart-log');
+}
+
+// x as wall time: the zoom (in steps) is dropped, the axis ends near the job's wall time `wall_s`;
+// the cursor's x reads in seconds.
+async function CheckWallTime(page, t, id, wall_s) {
+  await page.selectOption('#chart-x', 'wall');
+  await WaitFor('wall-time x', async () => (await Charts(page)).success.xUnit === 'wall', {
+    timeout_ms: 5000,
+  });
+  const charts = await Charts(page);
+  t.diagnostic(
+    `job ${id}: wall_s ${wall_s}, the success chart's x ends at ${charts.success.xMax} s`,
+  );
+  for (const key of ['success', 'length', 'loss']) {
+    assert.equal(charts[key].zoomed, 'false');
+    assert.ok(
+      Number(charts[key].xMax) > 0 && Number(charts[key].xMax) <= 1.5 * wall_s,
+      `${key}: x max ${charts[key].xMax} s against a wall time of ${wall_s} s`,
+    );
+  }
+  const box = await Chart(page, 'success').locator('.u-over').boundingBox();
+  await page.mouse.move(box.x + box.width - 2, box.y + box.height / 2);
+  await WaitFor(
+    'a wall time in the legend',
+    async () => /\d s/.test(await Legend(page, 'success')),
+    { timeout_ms: 5000 },
+  );
+  await page.mouse.move(0, 0);
+}
 
 session.Test(
   'the compare view shares the toolbar and keeps line names inside the plot',

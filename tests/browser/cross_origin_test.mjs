@@ -56,84 +56,10 @@ session.Test(
     const before_count = await JobCount();
 
     await page.goto(`http://evil.test:${pages_port}/`);
-    const attempts = await page.evaluate(
-      async ({ daemon, spec, id }) => {
-        const out = {};
-        const Try = async (name, fn) => {
-          try {
-            out[name] = await fn();
-          } catch (error) {
-            out[name] = `blocked: ${error.name}`;
-          }
-        };
-        // Simple requests: sent without a preflight; the page cannot read the answer.
-        await Try(
-          'submit_text_plain',
-          async () =>
-            (
-              await fetch(`${daemon}/api/v1/jobs`, {
-                method: 'POST',
-                mode: 'no-cors',
-                headers: { 'Content-Type': 'text/plain' },
-                body: JSON.stringify(spec),
-              })
-            ).type,
-        );
-        await Try(
-          'cancel_no_body',
-          async () =>
-            (
-              await fetch(`${daemon}/api/v1/jobs/${id}/cancel`, {
-                method: 'POST',
-                mode: 'no-cors',
-              })
-            ).type,
-        );
-        await Try(
-          'delete',
-          async () =>
-            (
-              await fetch(`${daemon}/api/v1/jobs/${id}`, {
-                method: 'DELETE',
-                mode: 'no-cors',
-              })
-            ).type,
-        );
-        // A form posts text/plain too.
-        await new Promise((resolve) => {
-          const frame = document.createElement('iframe');
-          frame.name = 'sink';
-          frame.onload = resolve;
-          document.body.append(frame);
-          const form = document.createElement('form');
-          form.method = 'POST';
-          form.action = `${daemon}/api/v1/jobs`;
-          form.enctype = 'text/plain';
-          form.target = 'sink';
-          const field = document.createElement('input');
-          field.name = '{"kind":"prior","x":"';
-          field.value = '"}';
-          form.append(field);
-          document.body.append(form);
-          form.submit();
-        });
-        // JSON needs a preflight, which the daemon does not grant this origin; nor may it read.
-        await Try(
-          'submit_json',
-          async () =>
-            (
-              await fetch(`${daemon}/api/v1/jobs`, {
-                method: 'POST',
-                headers: { 'Content-Type': 'application/json' },
-                body: JSON.stringify(spec),
-              })
-            ).status,
-        );
-        await Try('read', async () => (await fetch(`${daemon}/api/v1/jobs`)).status);
-        return out;
-      },
-      { daemon: url, spec: kSpec, id: victim.id },
-    );
+    const args = { daemon: url, spec: kSpec, id: victim.id };
+    const attempts = await TrySimpleRequests(page, args);
+    await PostTextPlainForm(page, url);
+    Object.assign(attempts, await TryPreflightedRequests(page, args));
 
     assert.match(attempts.submit_json, /^blocked/, JSON.stringify(attempts));
     assert.match(attempts.read, /^blocked/, JSON.stringify(attempts));
@@ -149,6 +75,109 @@ session.Test(
   },
   { allow: kBlocked },
 );
+
+// From the page: the simple requests, sent without a preflight, whose answer the page cannot read
+// (a text/plain submit of `spec`, a cancel and a delete of job `id`). Returns per attempt the
+// response's type, or "blocked: ERROR" when fetch threw.
+function TrySimpleRequests(page, args) {
+  return page.evaluate(async ({ daemon, spec, id }) => {
+    const out = {};
+    const Try = async (name, fn) => {
+      try {
+        out[name] = await fn();
+      } catch (error) {
+        out[name] = `blocked: ${error.name}`;
+      }
+    };
+    await Try(
+      'submit_text_plain',
+      async () =>
+        (
+          await fetch(`${daemon}/api/v1/jobs`, {
+            method: 'POST',
+            mode: 'no-cors',
+            headers: { 'Content-Type': 'text/plain' },
+            body: JSON.stringify(spec),
+          })
+        ).type,
+    );
+    await Try(
+      'cancel_no_body',
+      async () =>
+        (
+          await fetch(`${daemon}/api/v1/jobs/${id}/cancel`, {
+            method: 'POST',
+            mode: 'no-cors',
+          })
+        ).type,
+    );
+    await Try(
+      'delete',
+      async () =>
+        (
+          await fetch(`${daemon}/api/v1/jobs/${id}`, {
+            method: 'DELETE',
+            mode: 'no-cors',
+          })
+        ).type,
+    );
+    return out;
+  }, args);
+}
+
+// From the page: a form posting text/plain to the daemon's jobs, into a hidden frame; resolves when
+// the frame has loaded the answer.
+function PostTextPlainForm(page, daemon) {
+  return page.evaluate(
+    (daemon) =>
+      new Promise((resolve) => {
+        const frame = document.createElement('iframe');
+        frame.name = 'sink';
+        frame.onload = resolve;
+        document.body.append(frame);
+        const form = document.createElement('form');
+        form.method = 'POST';
+        form.action = `${daemon}/api/v1/jobs`;
+        form.enctype = 'text/plain';
+        form.target = 'sink';
+        const field = document.createElement('input');
+        field.name = '{"kind":"prior","x":"';
+        field.value = '"}';
+        form.append(field);
+        document.body.append(form);
+        form.submit();
+      }),
+    daemon,
+  );
+}
+
+// From the page: a JSON submit of `spec`, which needs a preflight the daemon does not grant this
+// origin, and a read of the jobs. Returns per attempt the status, or "blocked: ERROR".
+function TryPreflightedRequests(page, args) {
+  return page.evaluate(async ({ daemon, spec }) => {
+    const out = {};
+    const Try = async (name, fn) => {
+      try {
+        out[name] = await fn();
+      } catch (error) {
+        out[name] = `blocked: ${error.name}`;
+      }
+    };
+    await Try(
+      'submit_json',
+      async () =>
+        (
+          await fetch(`${daemon}/api/v1/jobs`, {
+            method: 'POST',
+            headers: { 'Content-Type': 'application/json' },
+            body: JSON.stringify(spec),
+          })
+        ).status,
+    );
+    await Try('read', async () => (await fetch(`${daemon}/api/v1/jobs`)).status);
+    return out;
+  }, args);
+}
 
 session.Test(
   'a DNS name rebound to the daemon is refused with 421',
