@@ -258,7 +258,8 @@ json MetricsInfo() {
 }
 
 // Every job kind (server/store/job_vocab.h) with what its schema allows and requires, so that a
-// client builds its form from them.
+// client builds its form from them, and what its job is (its inputs, whether it counts steps, its
+// result's component), so that a client shows a job by its kind's row.
 json KindTable() {
   json rows = json::array();
   for (const JobKind& kind : kJobKinds) {
@@ -272,6 +273,7 @@ json KindTable() {
                     {"inputs", InputsName(kind.inputs)},
                     {"runs", kind.runs()},
                     {"counts_steps", kind.counts_steps},
+                    {"result", kind.result},
                     {"schema", schema},
                     {"fields", std::move(fields)},
                     {"required", SchemaValue(schema, "/required")},

@@ -1,5 +1,5 @@
 # The dashboard's tests, run by node's own test runner (node:test):
-#   browser.model       its pure logic (JSON readers, statistics, spec building), label unit
+#   browser.model       its pure logic (JSON readers, statistics, spec building, kind rows), label unit
 #   browser.dashboard   the page in Debian's chromium driven by playwright-core (installed from
 #   browser.live        web/'s lockfile by deploy/setup.sh) against a daemon each test starts on
 #   browser.replay      a free port with a fresh data dir, label browser; screenshots of each
@@ -12,12 +12,14 @@
 #   browser.study_page  a synthetic 35-run study: curve ends, intervals, ETA, report, requests (issue 31)
 #   browser.manage      failed, retried, deleted, waiting and evaluation jobs; banner, errors (issue 31)
 #   browser.table       the runs table at 1366 px, held still through refreshes; exact seeds (issue 31)
+#   browser.kinds       each job shown as its kind's row in /info says, under renamed kinds (issue 30)
 find_program(NODE_EXECUTABLE node REQUIRED)
 
 if(needlerl_every_test)
   add_test(NAME browser.model
     COMMAND ${NODE_EXECUTABLE} --test ${CMAKE_CURRENT_SOURCE_DIR}/model_test.mjs
-            ${CMAKE_CURRENT_SOURCE_DIR}/spec_test.mjs ${CMAKE_CURRENT_SOURCE_DIR}/modules_test.mjs)
+            ${CMAKE_CURRENT_SOURCE_DIR}/spec_test.mjs ${CMAKE_CURRENT_SOURCE_DIR}/modules_test.mjs
+            ${CMAKE_CURRENT_SOURCE_DIR}/kind_table_test.mjs)
   set_tests_properties(browser.model PROPERTIES LABELS unit TIMEOUT 60)
 endif()
 
@@ -25,7 +27,7 @@ set(browser_env
   "NEEDLERL_BIN=$<TARGET_FILE:needlerl>"
   "NEEDLERL_WEB=${PROJECT_SOURCE_DIR}/web"
   "ARTIFACTS_DIR=${CMAKE_CURRENT_BINARY_DIR}/artifacts")
-foreach(part dashboard live replay token compare cross_origin bands study layout charts runs pages study_page manage table)
+foreach(part dashboard live replay token compare cross_origin bands study layout charts runs pages study_page manage table kinds)
   add_test(NAME browser.${part}
     COMMAND ${NODE_EXECUTABLE} --test ${CMAKE_CURRENT_SOURCE_DIR}/${part}_test.mjs)
   # A daemon with two workers and a browser, but they mostly wait (on the page, the daemon's

@@ -340,6 +340,8 @@ TEST_F(HttpTest, InfoListsTheKindsTable) {
   EXPECT_TRUE(has(rows["ablation"]["fields"], "seeds"));
   EXPECT_TRUE(rows["prior"]["counts_steps"]);
   EXPECT_EQ(rows["prior"]["stage"], "prior");
+  EXPECT_EQ(rows["prior"]["result"], "PriorResult");
+  EXPECT_EQ(rows["eval"]["result"], "EvalResult");
 }
 
 }  // namespace

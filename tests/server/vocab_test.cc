@@ -266,5 +266,23 @@ TEST(Vocabulary, TheDashboardHoldsNoListOfTheKinds) {
   }
 }
 
+// The dashboard shows a job as its kind's row in kind_table says (web/js/model.js: IsStudy,
+// Trains, IsEvaluation, LearnsFromPrior), so that a new kind shows as its row says: no script
+// compares a kind with a kind's name.
+TEST(Vocabulary, TheDashboardComparesNoKindWithAName) {
+  std::string names;
+  for (std::string_view name : kJobKindNames)
+    names += (names.empty() ? "" : "|") + std::string(name);
+  const std::string quoted = "['\"`](" + names + ")['\"`]";
+  // job.kind === 'eval', (raw.kind ?? spec.kind) !== "ablation", 'target' === j.kind ...
+  const std::regex compared("kind\\)?\\s*[!=]==?\\s*" + quoted + "|" + quoted +
+                            "\\s*[!=]==?\\s*[\\w.]*kind\\b");
+  for (const auto& [file, text] : Scripts()) {
+    std::smatch found;
+    EXPECT_FALSE(std::regex_search(text, found, compared))
+        << file << " compares a kind with a name: " << found.str();
+  }
+}
+
 }  // namespace
 }  // namespace needlerl::server

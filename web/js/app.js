@@ -1,8 +1,10 @@
 // The dashboard's shell: hash routing between the four views, the token field, the server's
-// /info line and the error banner. Each view module exports Mount(container, route, context)
-// and returns a function that stops its timers and streams when the view is left.
+// /info line (its kind table is what the views show each job by) and the error banner. Each view
+// module exports Mount(container, route, context) and returns a function that stops its timers
+// and streams when the view is left.
 
 import { ApiError, Get, GetToken, OnReachable, SetToken } from './api.js';
+import { UseKindTable } from './model.js';
 import { Clear, ParseRoute } from './util.js';
 
 // Views load on first use, so the jobs page does not wait for three.js.
@@ -55,6 +57,7 @@ function ReportError(error) {
 async function LoadInfo() {
   try {
     info = await Get('/info');
+    UseKindTable(info.kind_table);
     const version = info.version ? `needlerl ${info.version}` : 'needlerl';
     const count =
       typeof info.workers === 'object' && info.workers ? info.workers.count : info.workers;
@@ -63,6 +66,7 @@ async function LoadInfo() {
     ShowBanner('');
   } catch (error) {
     info = null;
+    UseKindTable(null);
     ReportError(error);
   }
 }

@@ -10,7 +10,7 @@
 import { ApiError, Get } from './api.js';
 import { ChartGroup } from './chart_group.js';
 import { LineChart } from './charts.js';
-import { kTerminalStates, ListFrom, ReadJob, ReadMetrics, UnitOf } from './model.js';
+import { IsStudy, kTerminalStates, ListFrom, ReadJob, ReadMetrics, UnitOf } from './model.js';
 import { ReportSection } from './report_table.js';
 import { MeanBand, WallClock } from './stats.js';
 import { FormatPercent, FormatSteps, h } from './util.js';
@@ -218,7 +218,7 @@ class ComparePanel {
   }
 }
 
-// Checkboxes of jobs to overlay and a list of ablations to open, each with its state; redrawn on
+// Checkboxes of jobs to overlay and a list of studies (ablations: model.js IsStudy) to open, each with its state; redrawn on
 // every refresh, keeping what is ticked. Returns whether every listed job has finished.
 async function ShowPickers(box, chosen) {
   const jobs = ListFrom(await Get('/jobs', { query: { limit: 200 } }), 'jobs').map(ReadJob);
@@ -228,7 +228,7 @@ async function ShowPickers(box, chosen) {
   const State = (j) =>
     h('span', { class: 'muted', dataset: { jobState: j.state } }, ` (${j.state})`);
   const boxes = jobs
-    .filter((j) => j.kind !== 'ablation')
+    .filter((j) => !IsStudy(j))
     .map((j) =>
       h(
         'label',
@@ -260,7 +260,7 @@ async function ShowPickers(box, chosen) {
       .map((c) => c.value)
       .join(',')}`;
   });
-  const ablations = jobs.filter((j) => j.kind === 'ablation');
+  const ablations = jobs.filter(IsStudy);
   const list = ablations.length
     ? h(
         'ul',

@@ -1,9 +1,11 @@
 // The Job view: state and progress (the server's, ETA included), why a failed job failed (first),
 // live learning curves over SSE (success rate, episode length, losses, Q, epsilon and anything
 // else the job records), its spec and result, its checkpoints with download links, every
-// attempt, and its log (job_log.js: lifecycle, evaluations, checkpoints). An ablation's page is
-// its study: the report with its definitions and exports, and its runs; an evaluation's shows its
-// own results. A job waiting for storage (a full disk) says so in its header.
+// attempt, and its log (job_log.js: lifecycle, evaluations, checkpoints). A study's page (an
+// ablation's) is its report with its definitions and exports, and its runs; an evaluation's shows
+// its own results. Which of these a job shows its kind's row says (model.js: IsStudy, Trains,
+// IsEvaluation), so a kind the server's table does not list gets the generic page (header, spec,
+// result, attempts, log). A job waiting for storage (a full disk) says so in its header.
 
 import { ApiError, FollowEvents, Get, GetAll } from './api.js';
 import { CurveBoard } from './job_board.js';
@@ -18,12 +20,16 @@ import {
 import { JobLog } from './job_log.js';
 import { JobTable, RowSet } from './jobs_table.js';
 import {
+  IsEvaluation,
+  IsStudy,
   kTerminalStates,
+  LearnsFromPrior,
   ListFrom,
   ReadJob,
   ReadMetrics,
   ReadProgress,
   ReadStorageWait,
+  Trains,
 } from './model.js';
 import { ReportSection } from './report_table.js';
 import { h, PatchChildren } from './util.js';
@@ -192,7 +198,7 @@ class JobPage {
     this.metrics_loaded = true;
   }
 
-  // An ablation has no curves of its own: its report and runs are shown instead.
+  // A study (an ablation) has no curves of its own: its report and runs are shown instead.
   async LoadStudy() {
     const [answer, report] = await Promise.all([
       Get('/jobs', { query: { parent: this.id, limit: 500 } }),
@@ -205,7 +211,7 @@ class JobPage {
     this.e.study.replaceChildren(ReportSection(report, this.id));
   }
 
-  // An ablation's page follows its state events, at most every two seconds.
+  // A study's page follows its state events, at most every two seconds.
   ScheduleStudy() {
     if (this.runs_timer || this.stopped) return;
     this.runs_timer = setTimeout(() => {
@@ -220,7 +226,7 @@ class JobPage {
     this.e.checkpoints.replaceChildren(
       CheckpointTable(ListFrom(checkpoints, 'checkpoints'), this.context),
     );
-    if (job.children.length && job.kind !== 'ablation') {
+    if (job.children.length && !IsStudy(job)) {
       this.e.children.replaceChildren(
         h('h2', {}, 'Children'),
         h(
@@ -313,7 +319,8 @@ class JobPage {
     return this.loading;
   }
 
-  // Which panels the job's kind and state show.
+  // Which panels the job's kind row and state show: an evaluation's panel, the curves and the
+  // checkpoints of a job that trains, a study's runs.
   ShowPanels() {
     const job = this.job;
     const e = this.e;
@@ -323,12 +330,12 @@ class JobPage {
       ? `the evaluated checkpoint's network: ${NetworkText(job)}`
       : '';
     e.result.replaceChildren(KeyValues(job.result));
-    e.eval.hidden = job.kind !== 'eval';
-    if (job.kind === 'eval')
+    e.eval.hidden = !IsEvaluation(job);
+    if (IsEvaluation(job))
       e.eval.replaceChildren(h('h2', { id: 'eval-heading' }, 'Evaluation'), EvalPanel(job));
-    e.curves.hidden = job.kind === 'ablation' || job.kind === 'eval';
-    e.side.hidden = job.kind === 'ablation' || job.kind === 'eval';
-    e.runs.hidden = job.kind !== 'ablation';
+    e.curves.hidden = !Trains(job);
+    e.side.hidden = !Trains(job);
+    e.runs.hidden = !IsStudy(job);
     // A job that ended without a point: one line says so instead of empty charts.
     const empty = this.Finished() && this.metrics_loaded && !e.board.Points();
     e.no_curves.hidden = !empty;
@@ -345,11 +352,10 @@ class JobPage {
       const before = this.job ? this.job.state : null;
       this.job = ReadJob(await Get(`/jobs/${this.id}`));
       if (this.stopped) return;
-      this.e.board.kind = this.job.kind;
-      if (this.job.kind === 'ablation') await this.LoadStudy();
+      this.e.board.from_prior = LearnsFromPrior(this.job);
+      if (IsStudy(this.job)) await this.LoadStudy();
       if (before !== this.job.state || this.Finished()) await this.LoadSide();
-      if (this.job.kind !== 'ablation' && (!this.metrics_loaded || this.Finished()))
-        await this.LoadMetrics();
+      if (!IsStudy(this.job) && (!this.metrics_loaded || this.Finished())) await this.LoadMetrics();
       this.DrawHeader();
       this.ShowPanels();
       this.reload_failures = 0;
@@ -399,7 +405,7 @@ class JobPage {
     }
     if (data.state === undefined || !this.job) return;
     this.UpdateProgress(data);
-    if (this.job.kind === 'ablation') this.ScheduleStudy();
+    if (IsStudy(this.job)) this.ScheduleStudy();
     if (data.state !== this.job.state) {
       this.job.state = data.state;
       this.Reload();

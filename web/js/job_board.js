@@ -26,7 +26,7 @@ export class CurveBoard {
     this.series = new Map(); // name -> [[steps], [values]]
     this.charts = new Map(); // chart key -> LineChart
     this.timer = null;
-    this.kind = '';
+    this.from_prior = false; // whether the job learns from a prior (model.js LearnsFromPrior)
   }
 
   // Adds points in any shape MergePoints reads; redraws soon if any were new.
@@ -104,8 +104,9 @@ export class CurveBoard {
     this.timer = null;
     const clock = WallClock(this.series.get('perf/wall_s'));
     for (const [key, group] of this.Groups()) {
-      // ε (a target's guided actor loss) and the lift rate exist only for stage-2 targets.
-      if ((key === 'epsilon' || key === 'lift') && !group.names.length && this.kind !== 'target')
+      // ε (the prior's guidance weight) and the lift rate exist only for a job that learns from a
+      // prior (a stage-2 target): its charts wait for their first points, the others' do not show.
+      if ((key === 'epsilon' || key === 'lift') && !group.names.length && !this.from_prior)
         continue;
       this.Chart(key, group).Set(
         group.names.map((n) => ({

@@ -4,7 +4,7 @@
 
 import { Download, Post } from './api.js';
 import { JobActions, JobLinks, ProgressBar, StateBadge } from './jobs_table.js';
-import { AttemptsOf, StorageWaitText, WaitsOn } from './model.js';
+import { AttemptsOf, EvaluationKinds, IsStudy, StorageWaitText, WaitsOn } from './model.js';
 import { FormatNumber, FormatPercent, FormatTime, h } from './util.js';
 
 // A result field's label and value: rates in per cent, "wall_s" as "wall time" in seconds,
@@ -49,17 +49,11 @@ export function CheckpointLabel(checkpoint, list) {
   return (checkpoint.step ?? -1) === newest ? 'latest' : 'periodic';
 }
 
-function CheckpointRow(c, list, context) {
-  const path = `/checkpoints/${c.id}`;
-  // The server names the file (Content-Disposition); the link's own name is a fallback.
-  const fallback = `needlerl-job${c.job_id ?? ''}-step${c.step ?? ''}-${c.kind ?? 'checkpoint'}.ckpt`;
-  const link = h('a', { href: `api/v1${path}`, download: fallback, class: 'download' }, 'download');
-  link.addEventListener('click', (event) => {
-    event.preventDefault();
-    Download(path, fallback)
-      .then((name) => (link.dataset.savedAs = name))
-      .catch(context.report);
-  });
+// The button that submits an evaluation of checkpoint `c` (of the server's first kind that
+// evaluates a checkpoint, model.js EvaluationKinds) and opens its page; none when no kind does.
+function EvaluateButton(c, context) {
+  const kind = EvaluationKinds()[0];
+  if (!kind) return '';
   const evaluate = h(
     'button',
     {
@@ -72,13 +66,28 @@ function CheckpointRow(c, list, context) {
   evaluate.addEventListener('click', async () => {
     evaluate.disabled = true;
     try {
-      const answer = await Post('/jobs', { kind: 'eval', checkpoint: c.id, record_episodes: 3 });
+      const answer = await Post('/jobs', { kind, checkpoint: c.id, record_episodes: 3 });
       location.hash = `#/job/${(answer.job ?? answer).id}`;
     } catch (error) {
       context.report(error);
       evaluate.disabled = false;
     }
   });
+  return evaluate;
+}
+
+function CheckpointRow(c, list, context) {
+  const path = `/checkpoints/${c.id}`;
+  // The server names the file (Content-Disposition); the link's own name is a fallback.
+  const fallback = `needlerl-job${c.job_id ?? ''}-step${c.step ?? ''}-${c.kind ?? 'checkpoint'}.ckpt`;
+  const link = h('a', { href: `api/v1${path}`, download: fallback, class: 'download' }, 'download');
+  link.addEventListener('click', (event) => {
+    event.preventDefault();
+    Download(path, fallback)
+      .then((name) => (link.dataset.savedAs = name))
+      .catch(context.report);
+  });
+  const evaluate = EvaluateButton(c, context);
   const size = c.bytes !== undefined ? `${(c.bytes / 1024).toFixed(1)} KiB` : '–';
   return h(
     'tr',
@@ -151,7 +160,7 @@ function StorageBox(job) {
 
 // What a waiting job waits on, with each job's state as last read (`waits`: id -> state).
 function WaitsBox(job, waits) {
-  if (job.state !== 'waiting' || job.kind === 'ablation') return '';
+  if (job.state !== 'waiting' || IsStudy(job)) return '';
   const ids = WaitsOn(job);
   if (!ids.length)
     return h('p', { class: 'waits', id: 'job-waits' }, 'waiting for its dependencies');
@@ -171,7 +180,7 @@ function WaitsBox(job, waits) {
 // The header: title, state, lineage, why it failed, what it waits on, progress and actions.
 export function Header(job, page) {
   const links = JobLinks(job).filter((a) => !a.classList.contains('evaluate-link'));
-  if (job.kind === 'ablation')
+  if (IsStudy(job))
     links.splice(
       0,
       links.length,

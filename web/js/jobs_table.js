@@ -8,10 +8,13 @@ import { Delete, Post } from './api.js';
 import {
   DurationOf,
   HasEpisodes,
+  IsEvaluation,
+  IsStudy,
   kStates,
   kTerminalStates,
   LineageOf,
   StorageWaitText,
+  Trains,
   WaitsOn,
 } from './model.js';
 import { FormatDuration, FormatPercent, FormatSteps, FormatTime, h } from './util.js';
@@ -123,9 +126,9 @@ export function JobActions(job, context, after) {
   return actions;
 }
 
-// The success a row shows: a training job's peak, an evaluation's success rate.
+// The success a row shows: an evaluation's success rate, any other job's peak.
 function SuccessOfRow(job) {
-  return job.kind === 'eval' ? job.eval_success : job.peak_success;
+  return IsEvaluation(job) ? job.eval_success : job.peak_success;
 }
 
 // Lineage links after a row's kind: "← checkpoint 12 (step 4000) of #3" or "← prior #3".
@@ -152,15 +155,14 @@ function Lineage(job) {
   );
 }
 
-// The row's links: an ablation's compare; replay where recorded episodes exist, else (a finished
-// training job) a pointer to its checkpoints' evaluate buttons.
+// The row's links: a study's compare; replay where recorded episodes exist, else (a finished job
+// that trains) a pointer to its checkpoints' evaluate buttons.
 export function JobLinks(job) {
   const links = [];
-  if (job.kind === 'ablation')
-    links.push(h('a', { href: `#/compare?ablation=${job.id}` }, 'compare'));
+  if (IsStudy(job)) links.push(h('a', { href: `#/compare?ablation=${job.id}` }, 'compare'));
   if (HasEpisodes(job))
     links.push(h('a', { href: `#/replay/${job.id}`, class: 'replay-link' }, 'replay'));
-  else if ((job.kind === 'prior' || job.kind === 'target') && job.state === 'succeeded') {
+  else if (Trains(job) && job.state === 'succeeded') {
     links.push(
       h(
         'a',
@@ -244,10 +246,9 @@ function Cells(job, context, refresh, select) {
       {
         class: 'num success',
         dataset: { peak: String(job.peak_success ?? ''), success: String(success ?? '') },
-        title:
-          job.kind === 'eval'
-            ? 'success rate of the evaluation'
-            : 'peak success rate of its evaluations',
+        title: IsEvaluation(job)
+          ? 'success rate of the evaluation'
+          : 'peak success rate of its evaluations',
       },
       FormatPercent(success),
     ),

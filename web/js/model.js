@@ -56,6 +56,47 @@ export function ReadProgress(source) {
   return { done, total, fraction, eta_s, children };
 }
 
+// The server's kind table (GET /api/v1/info's kind_table) by name. The views show a job by its
+// kind's row, never by its name (the predicates below), so a new kind shows as its row says.
+let kind_rows = new Map();
+
+// Makes `kind_table` (info.kind_table: [{name, inputs, counts_steps, result, …}]) the table the
+// predicates below read; anything but an array empties it.
+export function UseKindTable(kind_table) {
+  const rows = Array.isArray(kind_table) ? kind_table : [];
+  kind_rows = new Map(rows.filter((row) => row && row.name).map((row) => [row.name, row]));
+}
+
+// The row of `job`'s kind ({kind} is enough), or null for a kind the table does not list (the
+// views then show a generic job: header, spec, result, attempts and log).
+export function KindRow(job) {
+  return kind_rows.get(job?.kind) ?? null;
+}
+
+// Whether `job` is a study: its children are its work (inputs "children"); it is never run, so it
+// has no curves or checkpoints of its own, and its page shows its report and its runs.
+export const IsStudy = (job) => KindRow(job)?.inputs === 'children';
+
+// Whether `job` trains: its progress counts env steps (counts_steps), so it has learning curves
+// and checkpoints one can evaluate, and its success is its evaluations' peak.
+export const Trains = (job) => KindRow(job)?.counts_steps === true;
+
+// Whether `job`'s result is an evaluation's (the EvalResult component): a success rate over its
+// episodes, of which it recorded some to replay.
+export const IsEvaluation = (job) => KindRow(job)?.result === 'EvalResult';
+
+// Whether `job` learns from a prior's checkpoint (inputs "prior"): the prior its spec names is
+// its lineage until a checkpoint is chosen, and it draws the guidance weight ε and the lift rate.
+export const LearnsFromPrior = (job) => KindRow(job)?.inputs === 'prior';
+
+// The kinds that evaluate a checkpoint (inputs "checkpoint", an EvalResult), in table order: what
+// an "evaluate" button submits (the first) and the replay view lists.
+export function EvaluationKinds() {
+  return [...kind_rows.values()]
+    .filter((row) => row.inputs === 'checkpoint' && row.result === 'EvalResult')
+    .map((row) => row.name);
+}
+
 // The normalized form of one job, whatever the daemon's exact spelling.
 export function ReadJob(raw) {
   const spec = raw.spec && typeof raw.spec === 'object' ? raw.spec : {};
@@ -73,9 +114,10 @@ export function ReadJob(raw) {
     spec.seed ??
     (Array.isArray(spec.seeds) ? spec.seeds.join(', ') : (spec.seeds ?? null));
   const children = ListFrom(raw.children).map((c) => (typeof c === 'object' ? c.id : c));
+  const kind = raw.kind ?? spec.kind ?? '';
   return {
     id: raw.id,
-    kind: raw.kind ?? spec.kind ?? '',
+    kind,
     name: raw.name || '',
     state: raw.state || '',
     variant: variant ?? '',
@@ -85,7 +127,7 @@ export function ReadJob(raw) {
     peak_success: Num(result.peak_success ?? raw.peak_success),
     final_success: Num(result.final_success),
     // An evaluation's success rate over its episodes.
-    eval_success: (raw.kind ?? spec.kind) === 'eval' ? Num(result.success_rate) : null,
+    eval_success: IsEvaluation({ kind }) ? Num(result.success_rate) : null,
     // {id, job_id, step, kind}: the checkpoint a target or an eval starts from, or null.
     source_checkpoint:
       raw.source_checkpoint && typeof raw.source_checkpoint === 'object'
@@ -181,8 +223,9 @@ export function AttemptsOf(log) {
 }
 
 // Where a job comes from, for the runs table's lineage links: [{label, job}] from the job
-// itself back (a target: its prior checkpoint, then the prior's job, or the prior job its spec
-// names before one is chosen; an eval: its checkpoint and that checkpoint's job).
+// itself back (a job that learns from a prior: its prior checkpoint, then the prior's job, or the
+// prior job its spec names before one is chosen; an evaluation: its checkpoint and that
+// checkpoint's job).
 export function LineageOf(job) {
   const source = job.source_checkpoint;
   if (source && source.id !== undefined) {
@@ -194,7 +237,7 @@ export function LineageOf(job) {
     ];
   }
   const prior = job.spec && job.spec.prior;
-  if (job.kind === 'target' && prior && typeof prior === 'object' && prior.job !== undefined) {
+  if (LearnsFromPrior(job) && prior && typeof prior === 'object' && prior.job !== undefined) {
     return [{ label: 'prior', job: prior.job }];
   }
   return [];
@@ -203,7 +246,7 @@ export function LineageOf(job) {
 // Whether a job has recorded episodes to replay: only evaluations record them (record_episodes,
 // 3 unless the spec says otherwise), once they have succeeded.
 export function HasEpisodes(job) {
-  if (job.kind !== 'eval' || job.state !== 'succeeded') return false;
+  if (!IsEvaluation(job) || job.state !== 'succeeded') return false;
   return Num(job.spec?.record_episodes) === null || Num(job.spec.record_episodes) > 0;
 }
 

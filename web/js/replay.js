@@ -11,7 +11,7 @@ import * as THREE from 'three';
 import { OrbitControls } from 'three/addons/controls/OrbitControls.js';
 
 import { Get, GetAll } from './api.js';
-import { HasEpisodes, ListFrom, ReadEpisodes, ReadJob } from './model.js';
+import { EvaluationKinds, HasEpisodes, ListFrom, ReadEpisodes, ReadJob } from './model.js';
 import { h } from './util.js';
 
 const kPad = { x: 0.101, y: 0.17, z: 0.0052 };
@@ -279,15 +279,21 @@ function Controls() {
   };
 }
 
-// The jobs with recorded episodes (succeeded evaluations), the routed one chosen.
+// The jobs with recorded episodes (succeeded evaluations, of every kind that evaluates a
+// checkpoint: model.js EvaluationKinds), the routed one chosen.
 async function FillJobs(select, id, context) {
   try {
-    const answer = await Get('/jobs', { query: { kind: 'eval', state: 'succeeded', limit: 200 } });
-    const jobs = ListFrom(answer, 'jobs')
+    const answers = await Promise.all(
+      EvaluationKinds().map((kind) =>
+        Get('/jobs', { query: { kind, state: 'succeeded', limit: 200 } }),
+      ),
+    );
+    const jobs = answers
+      .flatMap((answer) => ListFrom(answer, 'jobs'))
       .map(ReadJob)
       .filter((j) => HasEpisodes(j) || String(j.id) === id);
     const label = (j) =>
-      `#${j.id} eval${j.name ? ` ${j.name}` : ''} of checkpoint ${j.spec.checkpoint ?? '?'}`;
+      `#${j.id} ${j.kind}${j.name ? ` ${j.name}` : ''} of checkpoint ${j.spec.checkpoint ?? '?'}`;
     select.replaceChildren(
       h(
         'option',
