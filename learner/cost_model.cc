@@ -9,7 +9,9 @@
 #include "learner/bench.h"
 #include "learner/job.h"
 #include "learner/kernels.h"
+#include "learner/run_spec.h"
 #include "learner/trainer.h"
+#include "learner/variants.h"
 
 namespace needlerl::learner {
 
@@ -37,49 +39,41 @@ const json& ConfigOf(const json& spec) {
   return it != spec.end() && it->is_object() ? *it : kEmpty;
 }
 
-// The spec's trainer made to run briefly: its preload (at most kCalibrationPreload steps) and
+// The run's trainer made to run briefly: its preload (at most kCalibrationPreload steps) and
 // a few episodes with no updates, one evaluation episode at the end, no checkpoint.
-Result<std::unique_ptr<Trainer>> CalibrationTrainer(const json& spec, int64_t* preload) {
-  json cal = spec;
-  json& c = cal["config"];
-  const int64_t guess_max =
-      c.value("max_steps", int64_t{0}) > 0 ? c.value("max_steps", int64_t{0}) : int64_t{100};
-  *preload = std::min<int64_t>(c.value("preload_steps", int64_t{0}), kCalibrationPreload);
+Result<std::unique_ptr<Trainer>> CalibrationTrainer(RunSpec run, int64_t* preload) {
+  Config& c = run.config;
+  const int64_t guess_max = c.max_steps > 0 ? c.max_steps : int64_t{100};
+  *preload = std::min<int64_t>(c.preload_steps, kCalibrationPreload);
   const int64_t total = *preload + kCalibrationEpisodes * guess_max;
-  c["preload_steps"] = *preload;
-  c["total_steps"] = total;
-  c["updates_per_step"] = 0;
-  c["eval_every"] = total;
-  c["checkpoint_every"] = total;
-  c["eval_episodes"] = 1;
-  c["val_episodes"] = 0;
   // Guidance keeps the weight it has through most of the real run (ε > 0: the prior's critic
   // backward runs), not the one a short run's decay would reach.
-  c["epsilon_decay_steps"] =
-      std::max<int64_t>(1, c.value("epsilon_decay_steps", int64_t{0}) > 0
-                               ? c.value("epsilon_decay_steps", int64_t{0})
-                               : ConfigOf(spec).value("total_steps", int64_t{1}) - *preload);
-  c["buffer_capacity"] = std::max<int64_t>(1000, total + 1000);
-  Result<json> normalized = NormalizeSpec(cal);
-  if (!normalized.ok()) return normalized.status();
-  return MakeTrainer(*normalized);
+  c.epsilon_decay_steps = std::max<int64_t>(
+      1, c.epsilon_decay_steps > 0 ? c.epsilon_decay_steps : c.total_steps - *preload);
+  c.preload_steps = *preload;
+  c.total_steps = total;
+  c.updates_per_step = 0;
+  c.eval_every = total;
+  c.checkpoint_every = total;
+  c.eval_episodes = 1;
+  c.val_episodes = 0;
+  c.buffer_capacity = std::max<int64_t>(1000, total + 1000);
+  return MakeTrainer(run);
 }
 
 // A prior for a target whose variant needs one (preload from it, or its critic's guidance):
 // fresh NeedleReach networks of the target's sizes (what it costs, not what it knows).
-Result<std::unique_ptr<Td3>> StandInPrior(const json& spec) {
-  const json& c = ConfigOf(spec);
-  json prior = {{"stage", "prior"},
-                {"preset", spec.value("preset", "fast")},
-                {"config",
-                 {{"hidden_layers", c.value("hidden_layers", int64_t{3})},
-                  {"hidden_units", c.value("hidden_units", int64_t{256})},
-                  {"precision", c.value("precision", "bf16")},
-                  {"total_steps", 1},
-                  {"preload_steps", 0}}}};
-  Result<json> normalized = NormalizeSpec(prior);
-  if (!normalized.ok()) return normalized.status();
-  Result<std::unique_ptr<Trainer>> made = MakeTrainer(*normalized);
+Result<std::unique_ptr<Td3>> StandInPrior(const RunSpec& target) {
+  Result<RunSpec> prior = ParseRunSpec({{"stage", StageName(Stage::kPrior)},
+                                        {"preset", target.preset},
+                                        {"config",
+                                         {{"hidden_layers", target.config.hidden_layers},
+                                          {"hidden_units", target.config.hidden_units},
+                                          {"precision", target.config.precision},
+                                          {"total_steps", 1},
+                                          {"preload_steps", 0}}}});
+  if (!prior.ok()) return prior.status();
+  Result<std::unique_ptr<Trainer>> made = MakeTrainer(*prior);
   if (!made.ok()) return made.status();
   return std::make_unique<Td3>(std::move((*made)->agent()));
 }
@@ -171,15 +165,17 @@ double CoreSeconds(const RunWork& work, const RunRates& rates) {
 }
 
 Result<RunRates> MeasureRunRates(const json& spec, double update_seconds) {
+  Result<RunSpec> run = ParseRunSpec(spec);
+  if (!run.ok()) return run.status();
   int64_t preload = 0;
-  Result<std::unique_ptr<Trainer>> made = CalibrationTrainer(spec, &preload);
+  Result<std::unique_ptr<Trainer>> made = CalibrationTrainer(*run, &preload);
   if (!made.ok()) return made.status();
   Trainer& trainer = **made;
   trainer.SetThreads(1);
-  const json& c = ConfigOf(spec);
-  if (spec.value("stage", "") == "target" &&
-      (c.value("preload_source", "") == "prior" || c.value("prior_guidance", false))) {
-    Result<std::unique_ptr<Td3>> prior = StandInPrior(spec);
+  if (run->stage == Stage::kTarget &&
+      (run->config.preload_source == PreloadSourceName(PreloadSource::kPrior) ||
+       run->config.prior_guidance)) {
+    Result<std::unique_ptr<Td3>> prior = StandInPrior(*run);
     if (!prior.ok()) return prior.status();
     trainer.SetPrior(std::move(prior).value());
   }

@@ -6,13 +6,15 @@
 #include <mutex>
 #include <thread>
 
+#include "learner/run_spec.h"
+
 namespace needlerl::learner {
 namespace {
 
 // The normalized spec of one run, or an error naming the run.
 Result<nlohmann::json> StudyRunSpec(const StudyOptions& o, const std::string& variant,
                                     uint64_t seed) {
-  const nlohmann::json spec = {{"stage", "target"},
+  const nlohmann::json spec = {{"stage", StageName(Stage::kTarget)},
                                {"preset", o.preset},
                                {"seed", seed},
                                {"variant", variant},

@@ -242,14 +242,7 @@ ValidatedSpec Api::ValidateSubmission(const httplib::Request& req) {
     const Status& error = validated.status();
     throw ApiError(error.code(), error.ToString(), error.field());
   }
-  ValidatedSpec& v = *validated;
-  // What each learning job will run, so that a study's progress counts it from submission.
-  auto count_steps = [this](NewJob& job) {
-    if (FindJobKind(job.kind)->counts_steps) job.steps_total = runner_.TotalSteps(job.spec);
-  };
-  count_steps(v.root);
-  for (NewJob& child : v.children) count_steps(child);
-  return std::move(v);
+  return std::move(validated).value();
 }
 
 void Api::CheckStorage(httplib::Response& res) {

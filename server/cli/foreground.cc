@@ -168,9 +168,6 @@ int SubmitRun(const RunOptions& options, const JobRunner& learner, std::optional
     std::cerr << "needlerl run: invalid spec: " << validated.status().ToString() << "\n";
     return ExitCodeFor(validated.status().code());
   }
-  // What each job will run, so that a study's progress counts it from submission.
-  validated->root.steps_total = learner.TotalSteps(validated->root.spec);
-  for (NewJob& child : validated->children) child.steps_total = learner.TotalSteps(child.spec);
   if (!store) {
     fs::create_directories(out_dir, ec);
     if (ec) {

@@ -133,8 +133,10 @@ ValidatedSpec Run(const json& spec, const JobKind& kind, const JobRunner& runner
     out.root.spec["episodes"] = spec.value("episodes", kDefaultEvalEpisodes);
     out.root.spec["record_episodes"] = spec.value("record_episodes", kDefaultRecordEpisodes);
   }
-  out.root.spec.update(NormalizeLearning(PickLearning(spec, std::string(kind.stage), kLearningKeys),
-                                         runner, limits, ""));
+  const json learning = NormalizeLearning(
+      PickLearning(spec, std::string(kind.stage), kLearningKeys), runner, limits, "");
+  if (kind.counts_steps) out.root.steps_total = runner.TotalSteps(learning);
+  out.root.spec.update(learning);
   return out;
 }
 
@@ -147,10 +149,12 @@ std::vector<int64_t> Seeds(const json& spec) {
   return out;
 }
 
-// A job an ablation queues: it shares the ablation's priority and attempts.
+// A job an ablation queues: it shares the ablation's priority and attempts, and counts the
+// runner's TotalSteps of its normalized spec when its kind counts steps.
 NewJob Child(const NewJob& root, const std::string& kind, const std::string& name,
-             const json& normalized, std::vector<int64_t> depends_on) {
+             const json& normalized, std::vector<int64_t> depends_on, const JobRunner& runner) {
   NewJob child = Common(json::object(), kind);
+  if (FindJobKind(kind)->counts_steps) child.steps_total = runner.TotalSteps(normalized);
   child.name = name;
   child.priority = root.priority;
   child.max_attempts = root.max_attempts;
@@ -170,7 +174,7 @@ json TrainedPrior(const json& train, const JobRunner& runner, const SpecLimits& 
       NormalizeLearning(PickLearning(train, "prior", {"stage", "preset", "seed", "task", "config"}),
                         runner, limits, "prior.train.");
   out->children.push_back(Child(out->root, std::string(job_kind::kPrior), out->root.name + "/prior",
-                                normalized, out->root.depends_on));
+                                normalized, out->root.depends_on, runner));
   return {{"train", LearningPart(normalized)}};
 }
 
@@ -207,7 +211,7 @@ ValidatedSpec Ablation(const json& spec, const JobRunner& runner, const SpecCont
       }
       const std::string name = out.root.name + "/" + variants[v] + "/seed" + std::to_string(seed);
       NewJob child = Child(out.root, std::string(job_kind::kTarget), name, normalized,
-                           target_template.depends_on);
+                           target_template.depends_on, runner);
       child.spec["prior"] = sibling_prior ? json{{"job", nullptr}} : prior;
       if (sibling_prior) {
         child.sibling_deps = {0};

@@ -46,6 +46,8 @@ struct SpecContext {
   std::function<std::optional<std::string>(int64_t checkpoint_id)> checkpoint_job_kind;
 };
 
+// The jobs to insert, each with its normalized spec and, for a kind that counts steps, the steps
+// it will train (steps_total), so that a study's progress counts them from submission.
 struct ValidatedSpec {
   NewJob root;
   std::vector<NewJob> children;  // an ablation's optional prior, then its variants × seeds
