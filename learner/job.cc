@@ -78,12 +78,32 @@ Result<nlohmann::json> NormalizeSpec(const nlohmann::json& spec) {
   return run->ToJson();
 }
 
+namespace {
+
+// The spec text the run's checkpoints record and are checked against: its own normalized text,
+// or, when resuming, the checkpoint's, if that parses to the same run. A checkpoint written
+// before a config field was added lacks the field; its text parses with the field's default,
+// which is the behaviour the run had, so the run resumes (and goes on recording that text). A
+// checkpoint of another run keeps its own text and the trainer refuses it, naming both.
+std::string SpecTextToResume(const RunSpec& run, const RunRequest& request) {
+  std::string own = run.ToJson().dump();
+  if (!request.resume_checkpoint) return own;
+  const Result<std::string> written = ReadCheckpointSpec(*request.resume_checkpoint);
+  if (!written.ok() || *written == own) return own;
+  const nlohmann::json parsed = nlohmann::json::parse(*written, nullptr, false);
+  if (parsed.is_discarded()) return own;
+  const Result<RunSpec> then = ParseRunSpec(parsed);
+  return then.ok() && then->ToJson().dump() == own ? *written : own;
+}
+
+}  // namespace
+
 RunResult RunJob(const RunRequest& request, const RunHooks& hooks) {
   const Result<RunSpec> parsed = ParseRunSpec(request.spec);
   if (!parsed.ok()) return Failed(parsed.status());
   const RunSpec& run = *parsed;
   if (run.stage == Stage::kEval) return RunEval(request, hooks);
-  Result<std::unique_ptr<Trainer>> made = MakeTrainer(run);
+  Result<std::unique_ptr<Trainer>> made = MakeTrainer(run, SpecTextToResume(run, request));
   if (!made.ok()) return Failed(made.status());
   Trainer& trainer = **made;
   if (run.stage == Stage::kTarget) {

@@ -81,11 +81,13 @@ struct RunRequest {
   // Append-only log of the collected episodes; with resume_checkpoint, the run rebuilds its
   // replay buffer from it (exact resume). Must be the same path on every attempt of a job.
   std::filesystem::path episode_log;
-  std::optional<std::string> resume_checkpoint;  // bytes of this job's last checkpoint
-  std::optional<std::string> prior_checkpoint;   // target: bytes of the prior's checkpoint
-  std::optional<std::string> eval_checkpoint;    // eval: bytes of the checkpoint to evaluate
-  int eval_episodes = 100;                       // eval only
-  int record_episodes = 3;                       // eval only: how many to hand on_recorded_episode
+  // Bytes of this job's last checkpoint: its spec must be this run's, as text or, written by a
+  // build that lacked a field added since, as the run its text parses to.
+  std::optional<std::string> resume_checkpoint;
+  std::optional<std::string> prior_checkpoint;  // target: bytes of the prior's checkpoint
+  std::optional<std::string> eval_checkpoint;   // eval: bytes of the checkpoint to evaluate
+  int eval_episodes = 100;                      // eval only
+  int record_episodes = 3;                      // eval only: how many to hand on_recorded_episode
 };
 
 enum class RunOutcome { kSucceeded, kStopped, kFailed };

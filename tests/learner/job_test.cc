@@ -14,6 +14,7 @@
 
 #include <gtest/gtest.h>
 
+#include "learner/checkpoint.h"
 #include "learner/kernels.h"
 #include "learner/prior.h"
 #include "learner/toy_task.h"
@@ -275,6 +276,64 @@ TEST(RunJob, ResumeWithAShortLogIsAnError) {
       {.spec = ToySpec(), .episode_log = log, .resume_checkpoint = first.last_checkpoint}, {});
   EXPECT_EQ(r.error.code_name(), "io_error");
   EXPECT_NE(r.error.ToString().find("complete episodes"), std::string::npos) << r.error.ToString();
+}
+
+// `checkpoint` with its spec record's text replaced by `spec` (a checkpoint as another build
+// would have written it).
+std::string WithSpecText(const std::string& checkpoint, const std::string& spec) {
+  const Result<CheckpointPayload> payload = UnwrapCheckpoint(checkpoint);
+  EXPECT_TRUE(payload.ok()) << payload.status().ToString();
+  ByteReader in(payload->bytes);
+  ByteWriter out;
+  while (in.ok() && !in.at_end()) {
+    const std::string tag = in.GetString("tag");
+    const std::string record(in.Take(in.Get<uint64_t>("size"), "record"));
+    ByteWriter replaced;
+    replaced.PutString(spec);
+    out.PutString(tag);
+    out.PutString(tag == "spec" ? replaced.bytes() : record);
+  }
+  EXPECT_TRUE(in.ok()) << in.status().ToString();
+  return WrapCheckpoint(out.bytes());
+}
+
+// A checkpoint written before a config field existed lacks it in its spec text. Parsed, that
+// text is the same run (the field's default is what the run did), so the job resumes and its
+// curve is the uninterrupted run's; a checkpoint whose spec is another run is still refused.
+TEST(RunJob, ResumesACheckpointWrittenBeforeAConfigFieldExisted) {
+  Collected full;
+  const RunResult rf = RunJob({.spec = ToySpec(), .episode_log = TempLog("full")}, full.Hooks());
+  ASSERT_EQ(rf.outcome, RunOutcome::kSucceeded) << rf.error.ToString();
+  const auto log = TempLog("older");
+  Collected first;
+  RunHooks hooks = first.Hooks();
+  int64_t done = 0;
+  hooks.on_progress = [&](int64_t steps, int64_t) { done = steps; };
+  hooks.should_stop = [&] { return done >= 2300; };
+  ASSERT_EQ(RunJob({.spec = ToySpec(), .episode_log = log}, hooks).outcome, RunOutcome::kStopped);
+  nlohmann::json older = NormalizeSpec(ToySpec()).value();
+  ASSERT_EQ(older["config"].erase("planner_noise"), 1u);
+  const std::string checkpoint = WithSpecText(first.last_checkpoint, older.dump());
+
+  Collected second;
+  const RunResult resumed = RunJob(
+      {.spec = ToySpec(), .episode_log = log, .resume_checkpoint = checkpoint}, second.Hooks());
+  ASSERT_EQ(resumed.outcome, RunOutcome::kSucceeded) << resumed.error.ToString();
+  auto joined = first.metrics;
+  joined.insert(joined.end(), second.metrics.begin(), second.metrics.end());
+  EXPECT_EQ(joined, full.metrics);
+  // It goes on recording the text it resumed from.
+  EXPECT_EQ(ReadCheckpointSpec(second.last_checkpoint).value(), older.dump());
+
+  nlohmann::json other = older;
+  other["config"]["hidden_units"] = 64;
+  const RunResult refused =
+      RunJob({.spec = ToySpec(),
+              .episode_log = log,
+              .resume_checkpoint = WithSpecText(first.last_checkpoint, other.dump())},
+             {});
+  EXPECT_NE(refused.error.ToString().find("different spec"), std::string::npos)
+      << refused.error.ToString();
 }
 
 TEST(Checkpoint, RoundTripsAndRejectsDamage) {
