@@ -69,7 +69,10 @@ deploy/format.sh --check
 
 phase "release test suite"
 # Label `extra`: learning-test variants registered for runs by hand (tests/learner/CMakeLists.txt).
-ctest --preset release -j 2 -LE extra
+# One slot more than the cores: the Slurm and e2e tests spend most of their time waiting on
+# daemons, and with as many slots as cores a waiting test left its core to the nice-19 sanitizer
+# build alone (a quiet run at -j 2 kept 1.7 of 2 cores busy through the suite).
+ctest --preset release -j "$(($(nproc) + 1))" -LE extra
 
 phase "sanitizer build"
 # The suite is done: what is left of the sanitizer build is on the critical path, so it gets
