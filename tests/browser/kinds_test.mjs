@@ -52,7 +52,11 @@ function Seed(daemon) {
   });
   store.Metrics(target, 'eval/success_rate', [[3000, 0.6]]);
   const study = SeedStudy(store, prior);
-  const evaluation = SeedEvaluation(store, checkpoint);
+  const evaluation = store.Evaluation(checkpoint, {
+    success: 0.75,
+    episodes: 4,
+    name: 'renamed eval',
+  });
   const mystery = TrainedPrior('of no listed kind');
   store.Apply(daemon);
   return { prior, checkpoint, target, ...study, evaluation, mystery };
@@ -81,32 +85,6 @@ function SeedStudy(store, prior) {
     }),
   );
   return { study, runs };
-}
-
-// A succeeded evaluation of `checkpoint` (success 0.75) with one recorded episode.
-function SeedEvaluation(store, checkpoint) {
-  const evaluation = store.Job({
-    kind: 'eval',
-    state: 'succeeded',
-    name: 'renamed eval',
-    spec: { checkpoint, episodes: 4, record_episodes: 1 },
-    started: 50,
-    finished: 40,
-    result: { success_rate: 0.75, mean_episode_length: 31.5, episodes: 4, checkpoint_step: 4000 },
-  });
-  store.Recording(evaluation, {
-    task: 'NeedleReach',
-    steps: [
-      {
-        tip_pos: [0, 0, 0.02],
-        tip_yaw: 0,
-        jaw_angle: 0.3,
-        needle_pos: [0, 0.02, 0],
-        needle_quat: [1, 0, 0, 0],
-      },
-    ],
-  });
-  return evaluation;
 }
 
 // `body` with every job kind renamed (kRenamed) wherever the API gives one: a job's and its

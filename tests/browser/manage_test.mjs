@@ -23,7 +23,7 @@ function Seed(daemon) {
   const store = new Store(101);
   const { prior, checkpoint } = SeedPrior(store);
   const { failed, running, waiting } = SeedTargets(store, prior);
-  const evaluation = SeedEvaluation(store, checkpoint);
+  const evaluation = store.Evaluation(checkpoint, { success: 0.4, episodes: 10 });
   const { study, runs } = SeedStudy(store, prior);
   store.Apply(daemon);
   // Ids 1010 and up: "#101" must find the prior alone, not these too.
@@ -73,31 +73,6 @@ function SeedTargets(store, prior) {
     depends_on: [running],
   });
   return { failed, running, waiting };
-}
-
-// A succeeded evaluation of `checkpoint` with one recorded episode.
-function SeedEvaluation(store, checkpoint) {
-  const evaluation = store.Job({
-    kind: 'eval',
-    state: 'succeeded',
-    spec: { checkpoint, episodes: 10, record_episodes: 1 },
-    started: 50,
-    finished: 40,
-    result: { success_rate: 0.4, mean_episode_length: 31.5, episodes: 10, checkpoint_step: 4000 },
-  });
-  store.Recording(evaluation, {
-    task: 'NeedleReach',
-    steps: [
-      {
-        tip_pos: [0, 0, 0.02],
-        tip_yaw: 0,
-        jaw_angle: 0.3,
-        needle_pos: [0, 0.02, 0],
-        needle_quat: [1, 0, 0, 0],
-      },
-    ],
-  });
-  return evaluation;
 }
 
 // A finished two-run study over `prior`.

@@ -80,6 +80,33 @@ export class Store {
     this.sql.push(`INSERT INTO recordings (job_id, data) VALUES (${job}, ${J(recording)});`);
   }
 
+  // A succeeded evaluation of `checkpoint`, named `name`, with success rate `success` over
+  // `episodes` episodes and one recorded episode. Returns its id.
+  Evaluation(checkpoint, { success, episodes, name = '' }) {
+    const evaluation = this.Job({
+      kind: 'eval',
+      state: 'succeeded',
+      name,
+      spec: { checkpoint, episodes, record_episodes: 1 },
+      started: 50,
+      finished: 40,
+      result: { success_rate: success, mean_episode_length: 31.5, episodes, checkpoint_step: 4000 },
+    });
+    this.Recording(evaluation, {
+      task: 'NeedleReach',
+      steps: [
+        {
+          tip_pos: [0, 0, 0.02],
+          tip_yaw: 0,
+          jaw_angle: 0.3,
+          needle_pos: [0, 0.02, 0],
+          needle_quat: [1, 0, 0, 0],
+        },
+      ],
+    });
+    return evaluation;
+  }
+
   // Writes the script into the daemon's store in one transaction.
   Apply(daemon) {
     execFileSync('sqlite3', ['-cmd', '.timeout 20000', path.join(daemon.data, 'needlerl.db')], {

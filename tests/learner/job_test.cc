@@ -149,19 +149,24 @@ TEST(RunJob, SameSpecAndSeedGiveIdenticalMetrics) {
   EXPECT_GE(ra.result["steps"].get<int64_t>(), 4000);
 }
 
+// The toy run stopped at step >= 2300 (between checkpoints and evaluations, after the preload),
+// its episodes in `log` and what it reported in `first`.
+RunResult RunToyToStep2300(const std::filesystem::path& log, Collected& first) {
+  RunHooks hooks = first.Hooks();
+  int64_t done = 0;
+  hooks.on_progress = [&done](int64_t steps, int64_t) { done = steps; };
+  hooks.should_stop = [&done] { return done >= 2300; };
+  return RunJob({.spec = ToySpec(), .episode_log = log}, hooks);
+}
+
 TEST(RunJob, ResumedRunEqualsTheUninterruptedOne) {
   Collected full;
   const RunResult rf = RunJob({.spec = ToySpec(), .episode_log = TempLog("full")}, full.Hooks());
   ASSERT_EQ(rf.outcome, RunOutcome::kSucceeded) << rf.error.ToString();
 
-  // Stop at step >= 2300 (between checkpoints and evaluations, after the preload).
   const auto log = TempLog("resume");
   Collected first;
-  RunHooks hooks = first.Hooks();
-  int64_t done = 0;
-  hooks.on_progress = [&](int64_t steps, int64_t) { done = steps; };
-  hooks.should_stop = [&] { return done >= 2300; };
-  const RunResult stopped = RunJob({.spec = ToySpec(), .episode_log = log}, hooks);
+  const RunResult stopped = RunToyToStep2300(log, first);
   ASSERT_EQ(stopped.outcome, RunOutcome::kStopped);
   ASSERT_EQ(first.checkpoints.back().second, "latest");
   const std::string checkpoint = first.last_checkpoint;
@@ -306,11 +311,7 @@ TEST(RunJob, ResumesACheckpointWrittenBeforeAConfigFieldExisted) {
   ASSERT_EQ(rf.outcome, RunOutcome::kSucceeded) << rf.error.ToString();
   const auto log = TempLog("older");
   Collected first;
-  RunHooks hooks = first.Hooks();
-  int64_t done = 0;
-  hooks.on_progress = [&](int64_t steps, int64_t) { done = steps; };
-  hooks.should_stop = [&] { return done >= 2300; };
-  ASSERT_EQ(RunJob({.spec = ToySpec(), .episode_log = log}, hooks).outcome, RunOutcome::kStopped);
+  ASSERT_EQ(RunToyToStep2300(log, first).outcome, RunOutcome::kStopped);
   nlohmann::json older = NormalizeSpec(ToySpec()).value();
   ASSERT_EQ(older["config"].erase("planner_noise"), 1u);
   const std::string checkpoint = WithSpecText(first.last_checkpoint, older.dump());
