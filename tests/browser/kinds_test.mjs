@@ -115,6 +115,11 @@ async function RenameKinds(page, url, mystery) {
       const asked = new URL(route.request().url());
       const kind = asked.searchParams.get('kind');
       if (kind && back[kind]) asked.searchParams.set('kind', back[kind]);
+      // The unknown kind's metrics come a second late, so its stream's state event comes while
+      // the page's first load still waits for them: that event must not draw the header before
+      // the load has shown the panels (OpenJob waits for the header).
+      if (asked.pathname.endsWith(`/jobs/${mystery}/metrics`))
+        await new Promise((resolve) => setTimeout(resolve, 1000));
       const answer = await route.fetch({ url: asked.href });
       if (!/json/.test(answer.headers()['content-type'] || ''))
         return route.fulfill({ response: answer });

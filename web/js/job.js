@@ -112,6 +112,7 @@ class JobPage {
     });
     Object.assign(this, {
       metrics_loaded: false,
+      shown: false, // the first load has drawn the header and the panels
       opened: 0,
       streams: 0,
       runs_timer: null,
@@ -358,6 +359,7 @@ class JobPage {
       if (!IsStudy(this.job) && (!this.metrics_loaded || this.Finished())) await this.LoadMetrics();
       this.DrawHeader();
       this.ShowPanels();
+      this.shown = true;
       this.reload_failures = 0;
       this.context.banner('');
       if (!this.Finished()) this.Follow();
@@ -410,7 +412,9 @@ class JobPage {
       this.job.state = data.state;
       this.Reload();
     }
-    this.DrawHeader();
+    // The header is drawn with the panels the job's kind shows: not before the first load has
+    // shown them (an event can come while that load still waits on the side and the metrics).
+    if (this.shown) this.DrawHeader();
   }
 
   // The stream's status next to the curves; no stream for a finished job reads 'finished'.
