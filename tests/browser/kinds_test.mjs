@@ -51,7 +51,7 @@ function Seed(daemon) {
     result: RunResult([[3000, 0.6]]),
   });
   store.Metrics(target, 'eval/success_rate', [[3000, 0.6]]);
-  const study = SeedStudy(store, prior);
+  const study = store.FinishedStudy(prior, 'renamed study');
   const evaluation = store.Evaluation(checkpoint, {
     success: 0.75,
     episodes: 4,
@@ -60,31 +60,6 @@ function Seed(daemon) {
   const mystery = TrainedPrior('of no listed kind');
   store.Apply(daemon);
   return { prior, checkpoint, target, ...study, evaluation, mystery };
-}
-
-// A finished two-run study over `prior`: {study, runs}.
-function SeedStudy(store, prior) {
-  const study = store.Job({
-    kind: 'ablation',
-    state: 'succeeded',
-    name: 'renamed study',
-    started: 500,
-    finished: 10,
-    spec: { variants: ['ours'], seeds: [0, 1] },
-  });
-  const runs = [0, 1].map((seed) =>
-    store.Job({
-      kind: 'target',
-      state: 'succeeded',
-      parent: study,
-      started: 500,
-      finished: 20,
-      steps: [100, 100],
-      spec: { variant: 'ours', seed, prior: { job: prior } },
-      result: RunResult([[100, 0.5 + 0.1 * seed]]),
-    }),
-  );
-  return { study, runs };
 }
 
 // `body` with every job kind renamed (kRenamed) wherever the API gives one: a job's and its

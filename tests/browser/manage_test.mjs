@@ -10,7 +10,7 @@
 import assert from 'node:assert/strict';
 
 import { BrowserSession, WaitFor } from './harness.mjs';
-import { RunResult, Store } from './synthetic.mjs';
+import { Store } from './synthetic.mjs';
 
 const session = BrowserSession({ workers: 1 });
 let jobs = null;
@@ -24,7 +24,7 @@ function Seed(daemon) {
   const { prior, checkpoint } = SeedPrior(store);
   const { failed, running, waiting } = SeedTargets(store, prior);
   const evaluation = store.Evaluation(checkpoint, { success: 0.4, episodes: 10 });
-  const { study, runs } = SeedStudy(store, prior);
+  const { study, runs } = store.FinishedStudy(prior);
   store.Apply(daemon);
   // Ids 1010 and up: "#101" must find the prior alone, not these too.
   const later = new Store(1010);
@@ -73,30 +73,6 @@ function SeedTargets(store, prior) {
     depends_on: [running],
   });
   return { failed, running, waiting };
-}
-
-// A finished two-run study over `prior`.
-function SeedStudy(store, prior) {
-  const study = store.Job({
-    kind: 'ablation',
-    state: 'succeeded',
-    started: 500,
-    finished: 10,
-    spec: { variants: ['ours'], seeds: [0, 1] },
-  });
-  const runs = [0, 1].map((seed) =>
-    store.Job({
-      kind: 'target',
-      state: 'succeeded',
-      parent: study,
-      started: 500,
-      finished: 20,
-      steps: [100, 100],
-      spec: { variant: 'ours', seed, prior: { job: prior } },
-      result: RunResult([[100, 0.5 + 0.1 * seed]]),
-    }),
-  );
-  return { study, runs };
 }
 
 session.Test(

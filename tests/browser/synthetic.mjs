@@ -107,6 +107,32 @@ export class Store {
     return evaluation;
   }
 
+  // A finished study named `name`: `ours` × seeds 0 and 1 over `prior`, each run succeeded
+  // (success 0.5 and 0.6). Returns {study, runs}.
+  FinishedStudy(prior, name = '') {
+    const study = this.Job({
+      kind: 'ablation',
+      state: 'succeeded',
+      name,
+      started: 500,
+      finished: 10,
+      spec: { variants: ['ours'], seeds: [0, 1] },
+    });
+    const runs = [0, 1].map((seed) =>
+      this.Job({
+        kind: 'target',
+        state: 'succeeded',
+        parent: study,
+        started: 500,
+        finished: 20,
+        steps: [100, 100],
+        spec: { variant: 'ours', seed, prior: { job: prior } },
+        result: RunResult([[100, 0.5 + 0.1 * seed]]),
+      }),
+    );
+    return { study, runs };
+  }
+
   // Writes the script into the daemon's store in one transaction.
   Apply(daemon) {
     execFileSync('sqlite3', ['-cmd', '.timeout 20000', path.join(daemon.data, 'needlerl.db')], {

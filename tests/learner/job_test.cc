@@ -149,6 +149,13 @@ TEST(RunJob, SameSpecAndSeedGiveIdenticalMetrics) {
   EXPECT_GE(ra.result["steps"].get<int64_t>(), 4000);
 }
 
+// The metrics of a run stopped in `first` and resumed in `second`, in order.
+auto Joined(const Collected& first, const Collected& second) {
+  auto joined = first.metrics;
+  joined.insert(joined.end(), second.metrics.begin(), second.metrics.end());
+  return joined;
+}
+
 // The toy run stopped at step >= 2300 (between checkpoints and evaluations, after the preload),
 // its episodes in `log` and what it reported in `first`.
 RunResult RunToyToStep2300(const std::filesystem::path& log, Collected& first) {
@@ -179,9 +186,7 @@ TEST(RunJob, ResumedRunEqualsTheUninterruptedOne) {
   const RunResult resumed = RunJob(
       {.spec = ToySpec(), .episode_log = log, .resume_checkpoint = checkpoint}, second.Hooks());
   ASSERT_EQ(resumed.outcome, RunOutcome::kSucceeded) << resumed.error.ToString();
-  auto joined = first.metrics;
-  joined.insert(joined.end(), second.metrics.begin(), second.metrics.end());
-  EXPECT_EQ(joined, full.metrics);
+  EXPECT_EQ(Joined(first, second), full.metrics);
   EXPECT_EQ(resumed.result["peak_success"], rf.result["peak_success"]);
   EXPECT_EQ(resumed.result["updates"], rf.result["updates"]);
 }
@@ -320,9 +325,7 @@ TEST(RunJob, ResumesACheckpointWrittenBeforeAConfigFieldExisted) {
   const RunResult resumed = RunJob(
       {.spec = ToySpec(), .episode_log = log, .resume_checkpoint = checkpoint}, second.Hooks());
   ASSERT_EQ(resumed.outcome, RunOutcome::kSucceeded) << resumed.error.ToString();
-  auto joined = first.metrics;
-  joined.insert(joined.end(), second.metrics.begin(), second.metrics.end());
-  EXPECT_EQ(joined, full.metrics);
+  EXPECT_EQ(Joined(first, second), full.metrics);
   // It goes on recording the text it resumed from.
   EXPECT_EQ(ReadCheckpointSpec(second.last_checkpoint).value(), older.dump());
 
