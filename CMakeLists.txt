@@ -38,6 +38,11 @@ if(NEEDLERL_NATIVE)
 else()
   add_compile_options(-march=${NEEDLERL_BASELINE_ARCH})
 endif()
+# Math functions leave errno alone (nothing here reads it after one): the learner's Adam sqrt
+# vectorizes only so. Every target has it, so that every library shares one precompiled header
+# (with the learner's own, a tree built two: 7 CPU-s more, 8 under the sanitizers). A correctly
+# rounded sqrt gives the same bits inline or called.
+add_compile_options(-fno-math-errno)
 # UBSan's vptr check (dynamic types of polymorphic objects) is left out: it adds a third to the
 # instrumented compile of a file, for a class of bug this code, with few class hierarchies and no
 # unchecked downcasts, hardly has (http_api.cc: 26 CPU-s with it, 19.5 without, 15 under ASan alone).

@@ -35,7 +35,7 @@ function(needlerl_pch_owner name)
 endfunction()
 
 # needlerl_use_pch(TARGET OWNER): TARGET compiles with OWNER's precompiled header, or with a
-# header of its own when its compile options differ from OWNER's (-fno-math-errno, say, which
+# header of its own when its compile options differ from OWNER's (-ffast-math, say, which
 # GCC would refuse the shared header for). Files with options of their own (-mamx-tile, say)
 # compile without one. Call it after the target's options are set.
 function(needlerl_use_pch target owner)

@@ -38,8 +38,6 @@ set_source_files_properties(kernels_amx.cc PROPERTIES COMPILE_OPTIONS
 set_source_files_properties(kernels_avx512.cc PROPERTIES COMPILE_OPTIONS
   "-mavx512f;-mavx512bw;-mavx512vl;-mavx512dq;-mavx512bf16;-mfma")
 set_source_files_properties(kernels_avx2.cc PROPERTIES COMPILE_OPTIONS "-mavx2;-mfma")
-# Adam's sqrt vectorizes only without errno (nothing here reads errno).
-target_compile_options(needlerl_learner PRIVATE -fno-math-errno)
 # The bench reports which -march the build targets.
 if(NEEDLERL_NATIVE)
   set_property(SOURCE bench.cc APPEND PROPERTY COMPILE_DEFINITIONS NEEDLERL_MARCH="native")

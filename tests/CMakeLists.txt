@@ -23,7 +23,7 @@ else()
 endif()
 
 # Test code compiles at -Og in an optimised tree: the libraries it tests keep the tree's -O3 (or
-# the sanitizers' -O1), and a test file's own code, mostly GoogleTest macros and JSON literals,
+# the sanitizers' -O0), and a test file's own code, mostly GoogleTest macros and JSON literals,
 # compiles in half the time (a server test: 14 CPU-s at -O3, 7 at -Og) with no test the slower
 # for it. The precompiled header of the tests is built with the same option.
 if(CMAKE_BUILD_TYPE MATCHES "^(Release|RelWithDebInfo)$")

@@ -11,6 +11,7 @@ import fs from 'node:fs';
 import { BrowserSession, WaitFor } from './harness.mjs';
 
 const kJobTimeoutMs = 240000;
+const kShortConfig = { total_steps: 6000, eval_every: 2000, checkpoint_every: 2000 };
 const session = BrowserSession();
 let prior_id = null;
 
@@ -37,6 +38,8 @@ session.Test(
     await page.check('input[name=kind][value=prior]');
     await page.selectOption('#f-preset', 'smoke');
     await page.fill('#f-seed', '0');
+    // A fifth of the preset's steps, evaluated and checkpointed on the way: the form's config.
+    await page.fill('#f-config', JSON.stringify(kShortConfig));
     await page.click('#submit-job');
     const link = page.locator('#submit-status a');
     await link.waitFor();
@@ -44,6 +47,7 @@ session.Test(
     assert.ok(prior_id > 0);
     const job = await api.Get(`/jobs/${prior_id}`);
     assert.equal(job.kind ?? job.spec?.kind, 'prior');
+    assert.equal(job.spec.config.total_steps, kShortConfig.total_steps);
 
     // The row appears; record every fraction its progress bar shows until the job is done.
     const row = page.locator(`#jobs-table tr[data-job-id="${prior_id}"]`);
@@ -246,7 +250,9 @@ session.Test(
     await session.Shot('jobs-invalid');
     await page.fill('#f-seed', '5');
     await page.click('#submit-job');
-    await page.locator('#submit-status a').waitFor();
+    const link = page.locator('#submit-status a');
+    await link.waitFor();
+    await api.Call('POST', `/jobs/${(await link.textContent()).replace('#', '')}/cancel`);
     assert.equal(
       await page.locator('#f-seed').getAttribute('aria-invalid'),
       null,

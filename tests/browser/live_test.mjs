@@ -1,6 +1,6 @@
 // The job view follows a job live over SSE: opened while the job is still queued (behind
-// another on a one-worker daemon), it draws the success curve from streamed points and shows
-// the job finishing, without a reload.
+// another on a one-worker daemon, cancelled once the view follows), it draws the success curve
+// from streamed points and shows the job finishing, without a reload.
 
 import assert from 'node:assert/strict';
 
@@ -9,14 +9,19 @@ import { BrowserSession, WaitFor } from './harness.mjs';
 const kJobTimeoutMs = 300000;
 const session = BrowserSession({ workers: 1 });
 
+// A job longer than any test: it holds the one worker until the test cancels it.
+const kBlocker = { kind: 'prior', preset: 'smoke', config: { total_steps: 400000 } };
+// A job long enough to be cut off from mid-run, short enough for the test (about 10 s here).
+const kShortRun = {
+  kind: 'prior',
+  preset: 'smoke',
+  config: { total_steps: 8000, eval_every: 4000 },
+};
+
 session.Test('the job view draws streamed points of a job it saw queued', async (t) => {
   const { page, api, url } = session;
-  await api.Post('/jobs', { kind: 'prior', preset: 'smoke', seed: 1 });
-  const job = await api.Post('/jobs', {
-    kind: 'prior',
-    preset: 'smoke',
-    seed: 2,
-  });
+  const blocker = await api.Post('/jobs', { ...kBlocker, seed: 1 });
+  const job = await api.Post('/jobs', { ...kShortRun, seed: 2 });
 
   await page.goto(`${url}/#/job/${job.id}`);
   await page.locator('#job-live[data-status=open]').waitFor();
@@ -27,6 +32,8 @@ session.Test('the job view draws streamed points of a job it saw queued', async 
     await page.locator('#job-charts [data-chart=success] figure').getAttribute('data-points'),
     '0',
   );
+  const cancel = await api.Call('POST', `/jobs/${blocker.id}/cancel`);
+  assert.ok(cancel.status < 300, `cancelling the blocker: ${JSON.stringify(cancel)}`);
 
   await page
     .locator('.job-header .badge[data-state=succeeded]')
@@ -46,12 +53,6 @@ session.Test('the job view draws streamed points of a job it saw queued', async 
   await session.Shot('job-live');
 });
 
-// A job long enough to be cut off from mid-run, short enough for the test (about 10 s here).
-const kShortRun = {
-  kind: 'prior',
-  preset: 'smoke',
-  config: { total_steps: 8000, eval_every: 4000 },
-};
 // What chromium logs for a request that fails while it is offline or blocked by the test.
 const kDropped = /ERR_INTERNET_DISCONNECTED|ERR_FAILED|ERR_NETWORK_CHANGED|net::|Failed to fetch/;
 

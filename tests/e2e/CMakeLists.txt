@@ -15,6 +15,10 @@ find_program(NODE_EXECUTABLE node REQUIRED)
 add_test(NAME e2e.load
   COMMAND ${NODE_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/load_test.mjs $<TARGET_FILE:needlerl>)
 set_tests_properties(e2e.load PROPERTIES LABELS e2e TIMEOUT 90 PROCESSORS 2)
+# The two that take two slots start early (a high COST, as slurm's: tests/slurm/CMakeLists.txt):
+# left to their turn, ctest held them until two slots were free, and a run ended with e2e.server
+# and then e2e.load alone (60 s with a core left to the sanitizer build at most).
+set_tests_properties(e2e.server e2e.load PROPERTIES COST 5000)
 # The daemon under systemd's protocols without systemd: READY=1/STOPPING=1 on $NOTIFY_SOCKET, the
 # token as a credential, exit 78 on configuration errors, a database backup (issue 17).
 add_test(NAME e2e.systemd
