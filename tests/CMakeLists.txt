@@ -2,10 +2,10 @@
 # (bounded-minute learning checks), e2e (curl + jq against a real daemon), browser (chromium),
 # slurm (a real single-node Slurm), package (the .deb and the systemd unit).
 #
-# The sanitize test preset (CMakePresets.json) leaves out three statistical sim tests, which
-# repeat one episode loop over hundreds of seeds (a third of the sanitizer run's time); the
-# release suite runs them, and the same sim code runs under the sanitizers in the env, world,
-# grasp and planner tests.
+# A sanitizer tree leaves out three statistical sim tests (needlerl_sanitize_filter), which
+# repeat one episode loop over hundreds of seeds (a third of a sanitizer run's time with every
+# unit test); the release suite runs them, and the same sim code runs under the sanitizers in the
+# env, world, grasp and planner tests (deploy/test.sh --sanitize).
 #
 # Every test has its own TIMEOUT, at least 3x its time on a quiet 2-core machine, so that a hung
 # test fails in minutes while a machine with one core taken by something else (each test about
@@ -117,11 +117,26 @@ function(needlerl_discover binary label timeout processors)
                        PROCESSORS ${processors} DISCOVERY_TIMEOUT 60 DISCOVERY_MODE PRE_TEST)
 endfunction()
 
+# The statistical sim tests a sanitizer tree leaves out (top of this file), as a GoogleTest filter.
+set(needlerl_sanitize_filter
+    "-Grasp.OffGraspsLiftLessThanTheCorrectOne:Grasp.RandomActionsRarelyLiftTheNeedle:EnvStep.RandomActionsStayFiniteWithinLimitsAndAbovePad")
+
 # needlerl_discover_tests(BINARY LABEL): a directory binary's tests, with its members' timeout.
+# A sanitizer tree runs each binary as one test instead, all its tests in one process: under the
+# sanitizers a process's start and leak check take ~0.3 s, and CI's 88 sanitizer tests took 56 s
+# of test time one process each, 19 s as their three binaries. Its timeout is twice its slowest
+# member's, and so is its COST, which starts the longest first; a failure's output names the test.
 function(needlerl_discover_tests binary label)
   get_target_property(timeout ${binary} needlerl_timeout)
   get_target_property(processors ${binary} needlerl_processors)
-  needlerl_discover(${binary} ${label} ${timeout} ${processors})
+  if(NEEDLERL_SANITIZE)
+    math(EXPR timeout "${timeout} * 2")
+    add_test(NAME ${binary} COMMAND ${binary} --gtest_filter=${needlerl_sanitize_filter})
+    set_tests_properties(${binary} PROPERTIES LABELS ${label} TIMEOUT ${timeout} COST ${timeout}
+                         PROCESSORS ${processors})
+  else()
+    needlerl_discover(${binary} ${label} ${timeout} ${processors})
+  endif()
 endfunction()
 
 # needlerl_path_variants(BINARY LABEL TIMEOUT RUN_REPEATS EXTRA_PATHS): registers each test of
