@@ -2,7 +2,7 @@
 # (bounded-minute learning checks), e2e (curl + jq against a real daemon), browser (chromium),
 # slurm (a real single-node Slurm), package (the .deb and the systemd unit).
 #
-# A sanitizer tree leaves out three statistical sim tests (needlerl_sanitize_filter), which
+# A sanitizer tree leaves out three statistical sim tests (needlerl_test_filter), which
 # repeat one episode loop over hundreds of seeds (a third of a sanitizer run's time with every
 # unit test); the release suite runs them, and the same sim code runs under the sanitizers in the
 # env, world, grasp and planner tests (deploy/test.sh --sanitize).
@@ -109,29 +109,37 @@ function(needlerl_test_binary_of name out)
   set(${out} "${binary}" PARENT_SCOPE)
 endfunction()
 
+# The tests of a sanitizer tree, as a GoogleTest filter: all but the three statistical sim tests
+# (top of this file).
+if(NEEDLERL_SANITIZE)
+  set(needlerl_test_filter
+      "-Grasp.OffGraspsLiftLessThanTheCorrectOne:Grasp.RandomActionsRarelyLiftTheNeedle:EnvStep.RandomActionsStayFiniteWithinLimitsAndAbovePad")
+else()
+  set(needlerl_test_filter "*")
+endif()
+
 # needlerl_discover(BINARY LABEL TIMEOUT PROCESSORS): registers BINARY's tests one by one.
 # Listing the tests at ctest time (PRE_TEST), not as a step of the build: a build running at
 # low priority beside the release suite would otherwise starve the listing into its timeout.
 function(needlerl_discover binary label timeout processors)
-  gtest_discover_tests(${binary} PROPERTIES LABELS ${label} TIMEOUT ${timeout}
-                       PROCESSORS ${processors} DISCOVERY_TIMEOUT 60 DISCOVERY_MODE PRE_TEST)
+  gtest_discover_tests(${binary} TEST_FILTER ${needlerl_test_filter}
+                       PROPERTIES LABELS ${label} TIMEOUT ${timeout} PROCESSORS ${processors}
+                       DISCOVERY_TIMEOUT 60 DISCOVERY_MODE PRE_TEST)
 endfunction()
 
-# The statistical sim tests a sanitizer tree leaves out (top of this file), as a GoogleTest filter.
-set(needlerl_sanitize_filter
-    "-Grasp.OffGraspsLiftLessThanTheCorrectOne:Grasp.RandomActionsRarelyLiftTheNeedle:EnvStep.RandomActionsStayFiniteWithinLimitsAndAbovePad")
-
 # needlerl_discover_tests(BINARY LABEL): a directory binary's tests, with its members' timeout.
-# A sanitizer tree runs each binary as one test instead, all its tests in one process: under the
-# sanitizers a process's start and leak check take ~0.3 s, and CI's 88 sanitizer tests took 56 s
+# CI's sanitizer subset runs each binary as one test instead, all its tests in one process:
+# under the sanitizers a process's start and leak check take ~0.3 s, and its 88 tests took 56 s
 # of test time one process each, 19 s as their three binaries. Its timeout is twice its slowest
-# member's, and so is its COST, which starts the longest first; a failure's output names the test.
+# member's, and so is its COST, which starts the longest first; a failure's output names the
+# test. (With every unit test, deploy/test.sh --sanitize, a binary is too long for that: the sim
+# tests took 143 s in one process.)
 function(needlerl_discover_tests binary label)
   get_target_property(timeout ${binary} needlerl_timeout)
   get_target_property(processors ${binary} needlerl_processors)
-  if(NEEDLERL_SANITIZE)
+  if(NOT needlerl_every_test)
     math(EXPR timeout "${timeout} * 2")
-    add_test(NAME ${binary} COMMAND ${binary} --gtest_filter=${needlerl_sanitize_filter})
+    add_test(NAME ${binary} COMMAND ${binary} --gtest_filter=${needlerl_test_filter})
     set_tests_properties(${binary} PROPERTIES LABELS ${label} TIMEOUT ${timeout} COST ${timeout}
                          PROCESSORS ${processors})
   else()
