@@ -15,6 +15,13 @@ const kShortConfig = { total_steps: 6000, eval_every: 2000, checkpoint_every: 20
 const session = BrowserSession();
 let prior_id = null;
 
+// The id of the job the form has just submitted, once its status links to it ("#12").
+async function SubmittedId(page) {
+  const link = page.locator('#submit-status a');
+  await link.waitFor();
+  return Number((await link.textContent()).replace('#', ''));
+}
+
 session.Test('the jobs page loads with no console errors', async () => {
   const { page, url } = session;
   await page.goto(`${url}/`);
@@ -41,9 +48,7 @@ session.Test(
     // A fifth of the preset's steps, evaluated and checkpointed on the way: the form's config.
     await page.fill('#f-config', JSON.stringify(kShortConfig));
     await page.click('#submit-job');
-    const link = page.locator('#submit-status a');
-    await link.waitFor();
-    prior_id = Number((await link.textContent()).replace('#', ''));
+    prior_id = await SubmittedId(page);
     assert.ok(prior_id > 0);
     const job = await api.Get(`/jobs/${prior_id}`);
     assert.equal(job.kind ?? job.spec?.kind, 'prior');
@@ -210,9 +215,7 @@ session.Test('the target preset offers finished priors and submits the chosen on
   await page.selectOption('#f-preset', 'smoke');
   await page.selectOption('#f-variant', 'her');
   await page.click('#submit-job');
-  const link = page.locator('#submit-status a');
-  await link.waitFor();
-  const target_id = Number((await link.textContent()).replace('#', ''));
+  const target_id = await SubmittedId(page);
   const target = await api.Get(`/jobs/${target_id}`);
   await api.Call('POST', `/jobs/${target_id}/cancel`);
   assert.equal(target.kind, 'target');
@@ -250,9 +253,7 @@ session.Test(
     await session.Shot('jobs-invalid');
     await page.fill('#f-seed', '5');
     await page.click('#submit-job');
-    const link = page.locator('#submit-status a');
-    await link.waitFor();
-    await api.Call('POST', `/jobs/${(await link.textContent()).replace('#', '')}/cancel`);
+    await api.Call('POST', `/jobs/${await SubmittedId(page)}/cancel`);
     assert.equal(
       await page.locator('#f-seed').getAttribute('aria-invalid'),
       null,
@@ -279,9 +280,7 @@ session.Test(
     await page.selectOption('#f-preset', 'smoke');
     await page.fill('#f-seed', '11');
     await page.click('#submit-job');
-    const link = page.locator('#submit-status a');
-    await link.waitFor();
-    const job = await api.Get(`/jobs/${(await link.textContent()).replace('#', '')}`);
+    const job = await api.Get(`/jobs/${await SubmittedId(page)}`);
     assert.equal(job.spec.preset, 'smoke');
     await api.Call('POST', `/jobs/${job.id}/cancel`);
     await page.reload();
